@@ -1,0 +1,47 @@
+"""statematch: a YAML gameplay state machine joined with exact, explainable motion matching.
+
+The public surface is re-exported here and imported lazily, so `import engine` stays cheap and each
+layer loads only when used. Everything not listed here is internal and may move.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+__version__ = "0.1.0"
+
+_EXPORTS = {
+    "StatematchError": "engine.core.errors",
+    "BvhError": "engine.core.errors",
+    "SkeletonError": "engine.core.errors",
+    "YamlError": "engine.core.errors",
+    "DatabaseError": "engine.core.errors",
+    "SearchError": "engine.core.errors",
+    "GraphError": "engine.core.errors",
+    "MontageError": "engine.core.errors",
+    "Skeleton": "engine.motion.skeleton",
+    "Clip": "engine.motion.clip",
+    "load_bvh": "engine.motion.bvh",
+    "save_bvh": "engine.motion.bvh",
+    "bone_roles": "engine.motion.roles",
+    "MotionDatabase": "engine.database.model",
+    "build_database": "engine.database.build",
+    "Character": "engine.runtime.character",
+    "Engine": "engine.runtime.engine",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'engine' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_EXPORTS))

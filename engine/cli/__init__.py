@@ -1,0 +1,1 @@
+"""Layer 6: the `statematch` command line."""

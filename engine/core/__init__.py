@@ -1,0 +1,1 @@
+"""Layer 0: quaternions, transforms, springs and errors. Imports nothing from statematch."""

@@ -1,0 +1,226 @@
+"""The in-memory motion database: a handful of per-frame arrays plus the layout that explains them.
+
+This is the contract between the database builder (which fills it), the store (which saves it),
+search (which reads `features`, the rule masks and subsets) and the runtime (which plays poses).
+Arrays have a leading frame axis F; ranges are `[start, stop)` rows into it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from engine.core.errors import DatabaseError
+from engine.motion.skeleton import Skeleton
+
+FloatArray = npt.NDArray[np.floating]
+
+
+@dataclass(frozen=True)
+class FeatureChannel:
+    """One feature channel's place in the feature vector: columns `[start, stop)`.
+
+    kind: `bone_position | bone_velocity | trajectory_position | trajectory_direction |
+    trajectory_velocity`; bone: the joint for bone channels; times: sample times in seconds for
+    trajectory channels; weight and group as declared in the manifest.
+    """
+
+    name: str
+    kind: str
+    start: int
+    stop: int
+    weight: float = 1.0
+    group: str = ""
+    bone: str | None = None
+    times: tuple[float, ...] = ()
+
+    @property
+    def columns(self) -> slice:
+        return slice(self.start, self.stop)
+
+    @property
+    def size(self) -> int:
+        return self.stop - self.start
+
+
+@dataclass(frozen=True)
+class FeatureLayout:
+    """The ordered channels of the feature vector."""
+
+    channels: tuple[FeatureChannel, ...]
+
+    @property
+    def num_features(self) -> int:
+        return self.channels[-1].stop if self.channels else 0
+
+    def channel(self, name: str) -> FeatureChannel:
+        for c in self.channels:
+            if c.name == name:
+                return c
+        raise DatabaseError(
+            f"no feature channel named {name!r}; channels are: {', '.join(c.name for c in self.channels)}"
+        )
+
+    def names(self) -> tuple[str, ...]:
+        return tuple(c.name for c in self.channels)
+
+
+@dataclass(frozen=True, eq=False)
+class Clusters:
+    """K-means clusters of one subset's frames, with ball bounds in the full feature space.
+
+    members: the subset's frame indices grouped by cluster (cluster k is
+    `members[offsets[k]:offsets[k+1]]`); centroids (K, D) and radii (K,) bound every member:
+    `|features[f] - centroids[k]| <= radii[k]`.
+    """
+
+    members: npt.NDArray[np.int64]
+    offsets: npt.NDArray[np.int64]
+    centroids: npt.NDArray[np.float32]
+    radii: npt.NDArray[np.float32]
+
+    @property
+    def num_clusters(self) -> int:
+        return int(len(self.radii))
+
+
+@dataclass(frozen=True, eq=False)
+class Subset:
+    """The frames one tag query selects (before the exclude / block / range-end rules)."""
+
+    query: str | None
+    mask: npt.NDArray[np.bool_]
+    indices: npt.NDArray[np.int64]
+
+    @property
+    def size(self) -> int:
+        return int(len(self.indices))
+
+
+@dataclass(frozen=True, eq=False)
+class MotionDatabase:
+    """Poses, features, tags and rule masks of every frame, with ranges and layout.
+
+    Shapes: local_rotations (F, J, 4) float32, local_positions (F, J, 3) float32,
+    root_positions (F, 3) on the ground, root_rotations (F, 4) (yaw only), root_velocities (F, 3)
+    in world space, root_angular_velocities (F,) rad/s about +Y, contacts (F, 2) bool (left, right
+    foot), features (F, D) float32 normalised with weights folded in, feature_mean/feature_scale (D,)
+    so that `normalize(raw) = (raw - mean) / scale`, ranges (R, 2) int64 `[start, stop)`,
+    tag_bits (F,) uint64 (bit i = tag_names[i]), excluded / block_transition_in (F,) bool,
+    cost_bias (F,) float32 added to a frame's cost.
+    """
+
+    skeleton: Skeleton
+    fps: float
+    local_rotations: npt.NDArray[np.float32]
+    local_positions: npt.NDArray[np.float32]
+    root_positions: npt.NDArray[np.float32]
+    root_rotations: npt.NDArray[np.float32]
+    root_velocities: npt.NDArray[np.float32]
+    root_angular_velocities: npt.NDArray[np.float32]
+    contacts: npt.NDArray[np.bool_]
+    features: npt.NDArray[np.float32]
+    feature_mean: npt.NDArray[np.float32]
+    feature_scale: npt.NDArray[np.float32]
+    feature_layout: FeatureLayout
+    ranges: npt.NDArray[np.int64]
+    range_names: tuple[str, ...]
+    tag_names: tuple[str, ...]
+    tag_bits: npt.NDArray[np.uint64]
+    excluded: npt.NDArray[np.bool_]
+    block_transition_in: npt.NDArray[np.bool_]
+    cost_bias: npt.NDArray[np.float32]
+    header: dict[str, Any] = field(default_factory=dict)
+    _cache: dict[Any, Any] = field(default_factory=dict, repr=False, compare=False)
+
+    @property
+    def num_frames(self) -> int:
+        return int(self.features.shape[0])
+
+    @property
+    def num_features(self) -> int:
+        return int(self.features.shape[1])
+
+    @property
+    def num_ranges(self) -> int:
+        return int(self.ranges.shape[0])
+
+    @property
+    def range_of_frame(self) -> npt.NDArray[np.int32]:
+        """(F,) index of the range each frame belongs to."""
+        if "range_of_frame" not in self._cache:
+            out = np.empty(self.num_frames, dtype=np.int32)
+            for r, (start, stop) in enumerate(self.ranges):
+                out[start:stop] = r
+            self._cache["range_of_frame"] = out
+        return self._cache["range_of_frame"]
+
+    def normalize(self, raw: FloatArray) -> npt.NDArray[np.float32]:
+        """Raw feature vectors (..., D) to the normalised, weighted space searches run in."""
+        raw = np.asarray(raw, dtype=np.float64)
+        if raw.shape[-1] != self.num_features:
+            raise DatabaseError(f"feature vectors have {raw.shape[-1]} values; this database uses {self.num_features}")
+        return ((raw - self.feature_mean) / self.feature_scale).astype(np.float32)
+
+    def denormalize(self, x: FloatArray) -> npt.NDArray[np.float64]:
+        """Inverse of `normalize`."""
+        x = np.asarray(x, dtype=np.float64)
+        if x.shape[-1] != self.num_features:
+            raise DatabaseError(f"feature vectors have {x.shape[-1]} values; this database uses {self.num_features}")
+        return x * self.feature_scale + self.feature_mean
+
+    @classmethod
+    def from_arrays(
+        cls,
+        features: FloatArray,
+        ranges: npt.ArrayLike | None = None,
+        *,
+        fps: float = 30.0,
+        tag_names: tuple[str, ...] = (),
+        tag_bits: npt.ArrayLike | None = None,
+        excluded: npt.ArrayLike | None = None,
+        block_transition_in: npt.ArrayLike | None = None,
+        cost_bias: npt.ArrayLike | None = None,
+        feature_layout: FeatureLayout | None = None,
+    ) -> "MotionDatabase":
+        """A database of already-normalised features with a one-joint skeleton and rest poses.
+
+        For tests, benchmarks and search over synthetic data; real databases come from the builder.
+        """
+        features = np.ascontiguousarray(features, dtype=np.float32)
+        frames, dims = features.shape
+        if ranges is None:
+            ranges = [[0, frames]]
+        ranges = np.asarray(ranges, dtype=np.int64).reshape(-1, 2)
+        if feature_layout is None:
+            feature_layout = FeatureLayout((FeatureChannel("features", "synthetic", 0, dims),))
+        zeros3 = np.zeros((frames, 3), dtype=np.float32)
+        rot = np.zeros((frames, 4), dtype=np.float32)
+        rot[:, 0] = 1.0
+        return cls(
+            skeleton=Skeleton(("root",), np.array([-1]), np.zeros((1, 3))),
+            fps=float(fps),
+            local_rotations=rot[:, None, :].copy(),
+            local_positions=zeros3[:, None, :].copy(),
+            root_positions=zeros3.copy(),
+            root_rotations=rot.copy(),
+            root_velocities=zeros3.copy(),
+            root_angular_velocities=np.zeros(frames, dtype=np.float32),
+            contacts=np.zeros((frames, 2), dtype=bool),
+            features=features,
+            feature_mean=np.zeros(dims, dtype=np.float32),
+            feature_scale=np.ones(dims, dtype=np.float32),
+            feature_layout=feature_layout,
+            ranges=ranges,
+            range_names=tuple(f"range_{i}" for i in range(len(ranges))),
+            tag_names=tuple(tag_names),
+            tag_bits=np.zeros(frames, dtype=np.uint64) if tag_bits is None else np.asarray(tag_bits, dtype=np.uint64),
+            excluded=np.zeros(frames, dtype=bool) if excluded is None else np.asarray(excluded, dtype=bool),
+            block_transition_in=(
+                np.zeros(frames, dtype=bool) if block_transition_in is None else np.asarray(block_transition_in, dtype=bool)
+            ),
+            cost_bias=np.zeros(frames, dtype=np.float32) if cost_bias is None else np.asarray(cost_bias, dtype=np.float32),
+        )

@@ -1,0 +1,1 @@
+"""Layer 4: montages: sections, slots with bone masks, notifies and their player."""

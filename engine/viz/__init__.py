@@ -1,0 +1,1 @@
+"""Layer 6: exporters (BVH, glTF) and the browser viewer."""

@@ -1,0 +1,87 @@
+"""The search rules' tunables (DESIGN.md §6), one frozen model with production defaults.
+
+A gameplay state may override any of them; the runtime passes them to every search unchanged.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator
+
+
+class SearchSettings(BaseModel):
+    """How a search picks its frame. Costs are squared distances in the normalised feature space."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    continuing_pose_bias: float = Field(
+        -0.01,
+        description="Added to the cost of simply continuing the current pose (the current frame's own cost); "
+        "negative favours continuing.",
+    )
+    selection_threshold: float = Field(
+        0.0,
+        ge=0.0,
+        description="Jump only if the best candidate beats continuing (bias included) by more than this much.",
+    )
+    jump_threshold_s: float = Field(
+        0.33,
+        ge=0.0,
+        description="Frames of the current frame's range within this many seconds of it (either side) are not "
+        "candidates to jump to.",
+    )
+    reselect_history_s: float = Field(
+        0.3,
+        ge=0.0,
+        description="A frame selected less than this many seconds ago (per the request's history) is not a candidate.",
+    )
+    range_end_margin_s: float = Field(
+        0.33,
+        ge=0.0,
+        description="Frames closer than this many seconds to the end of their range are not candidates.",
+    )
+    favour_tags: dict[str, float] = Field(
+        default_factory=dict,
+        description="Cost multiplier per tag name (e.g. {'idle': 0.8} favours idle frames); a frame with several "
+        "favoured tags gets the product.",
+    )
+    channel_weights: dict[str, float] = Field(
+        default_factory=dict,
+        description="Multiplier of each feature channel's cost by channel name (default 1 for unlisted channels).",
+    )
+
+    @field_validator("continuing_pose_bias", "selection_threshold", "jump_threshold_s", "reselect_history_s",
+                     "range_end_margin_s")
+    @classmethod
+    def _finite(cls, value: float) -> float:
+        if not math.isfinite(value):
+            raise ValueError("must be a finite number")
+        return value
+
+    @field_validator("favour_tags", "channel_weights")
+    @classmethod
+    def _non_negative_multipliers(cls, value: dict[str, float]) -> dict[str, float]:
+        for name, factor in value.items():
+            if not (math.isfinite(factor) and factor >= 0.0):
+                raise ValueError(f"multiplier for {name!r} must be a finite number >= 0, got {factor}")
+        return value
+
+    def key(self) -> tuple[Any, ...]:
+        """A hashable identity of these settings (the dict fields make the model itself unhashable)."""
+        return (
+            self.continuing_pose_bias,
+            self.selection_threshold,
+            self.jump_threshold_s,
+            self.reselect_history_s,
+            self.range_end_margin_s,
+            tuple(sorted(self.favour_tags.items())),
+            tuple(sorted(self.channel_weights.items())),
+        )
+
+    def __hash__(self) -> int:
+        return hash(self.key())
+
+
+DEFAULT_SETTINGS = SearchSettings()

@@ -1,0 +1,220 @@
+"""Input → intent: what velocity and facing the player asks of the simulated character.
+
+A gamepad stick (dead zone, magnitude curve, camera-relative), a desired velocity given directly, or an
+AI path of waypoints becomes a desired world velocity (y = 0) and a desired facing yaw. Conventions:
+Y up, +Z forward, yaw 0 faces +Z and +pi/2 faces +X. A stick is (x, y) with x to the right and y
+forward; with the camera looking along +Z, "right" is -X (right-handed, Y up).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+import numpy as np
+import numpy.typing as npt
+
+from engine.core.errors import StatematchError
+
+GAITS = ("walk", "run", "sprint")
+
+
+@dataclass(frozen=True)
+class GaitSpeeds:
+    """Top speeds (m/s) of one gait, by direction of motion relative to the facing."""
+
+    forward: float
+    side: float
+    back: float
+
+
+def _default_gaits() -> dict[str, GaitSpeeds]:
+    # Reference values from orangeduck's Motion-Matching demo (walk/run), sprint extrapolated.
+    return {
+        "walk": GaitSpeeds(forward=1.75, side=1.5, back=1.25),
+        "run": GaitSpeeds(forward=4.0, side=3.0, back=2.5),
+        "sprint": GaitSpeeds(forward=5.5, side=4.0, back=3.0),
+    }
+
+
+@dataclass(frozen=True)
+class IntentSettings:
+    """How raw input maps to a desired velocity and facing."""
+
+    dead_zone: float = 0.2  # stick magnitudes below this count as zero
+    magnitude_exponent: float = 1.0  # response curve after the dead zone: m ** exponent (1 = linear)
+    gaits: Mapping[str, GaitSpeeds] = field(default_factory=_default_gaits)  # speeds per gait name
+    default_gait: str = "run"  # gait used when the input names none
+    waypoint_radius: float = 0.3  # m: an AI path advances to the next waypoint inside this distance
+    arrival_radius: float = 1.5  # m: the AI slows down linearly inside this distance of the last waypoint
+    arrival_stop: float = 0.05  # m: closer than this to the last waypoint the AI stops
+
+    def speeds(self, gait: str | float | None) -> GaitSpeeds:
+        """Speeds of a named gait, or of a blend: 0 = walk, 1 = run, 2 = sprint (fractions interpolate)."""
+        if gait is None:
+            gait = self.default_gait
+        if isinstance(gait, str):
+            if gait not in self.gaits:
+                raise StatematchError(
+                    f"unknown gait {gait!r}", hint=f"use one of {', '.join(sorted(self.gaits))} or a number 0..2"
+                )
+            return self.gaits[gait]
+        g = float(np.clip(gait, 0.0, len(GAITS) - 1))
+        lo = min(int(math.floor(g)), len(GAITS) - 2)
+        a, b = self.gaits[GAITS[lo]], self.gaits[GAITS[lo + 1]]
+        u = g - lo
+        return GaitSpeeds(
+            forward=a.forward + (b.forward - a.forward) * u,
+            side=a.side + (b.side - a.side) * u,
+            back=a.back + (b.back - a.back) * u,
+        )
+
+
+@dataclass(frozen=True)
+class Inputs:
+    """One frame of player or AI input.
+
+    Exactly one source of motion is used, in this order: `desired_velocity` (world m/s), `path`
+    (world waypoints (P, 3)), else `stick`. `strafe` decouples facing from motion: the character faces
+    `facing_yaw` (or the camera's yaw when that is None) whatever way it moves.
+    """
+
+    stick: tuple[float, float] = (0.0, 0.0)  # left stick (x right, y forward), each in [-1, 1]
+    camera_yaw: float = 0.0  # radians; the stick is relative to this heading
+    gait: str | float | None = None  # "walk" | "run" | "sprint" or 0..2; None = settings.default_gait
+    strafe: bool = False  # face `facing_yaw` / the camera instead of the direction of motion
+    facing_yaw: float | None = None  # explicit facing (radians) while strafing
+    desired_velocity: tuple[float, float, float] | None = None  # world m/s; overrides the stick
+    path: tuple[tuple[float, float, float], ...] | None = None  # AI waypoints in world space
+
+    @classmethod
+    def coerce(cls, value: "Inputs | Mapping[str, Any] | None") -> "Inputs":
+        """An Inputs from itself, a plain mapping of its fields, or None (no input)."""
+        if value is None:
+            return _NO_INPUT
+        if isinstance(value, Inputs):
+            return value
+        try:
+            return cls(**dict(value))
+        except TypeError as error:
+            raise StatematchError(f"bad character inputs: {error}", hint=f"fields are {', '.join(cls.__dataclass_fields__)}") from None
+
+
+_NO_INPUT = Inputs()
+
+
+@dataclass(frozen=True)
+class Intent:
+    """What the input asks for this frame: desired world velocity (3,) and facing yaw (radians)."""
+
+    velocity: npt.NDArray[np.float64]
+    facing_yaw: float
+    waypoint: int = 0  # index of the AI path's current waypoint (0 without a path)
+
+
+def wrap_angle(a: float) -> float:
+    """Angle in (-pi, pi]."""
+    return a - 2.0 * math.pi * math.floor((a + math.pi) / (2.0 * math.pi))
+
+
+def stick_magnitude(stick: tuple[float, float], settings: IntentSettings) -> tuple[float, float, float]:
+    """(x, y, magnitude) of a stick after the dead zone and response curve; x, y a unit direction."""
+    x, y = float(stick[0]), float(stick[1])
+    length = math.hypot(x, y)
+    if length <= settings.dead_zone or length == 0.0:
+        return 0.0, 0.0, 0.0
+    m = min((length - settings.dead_zone) / (1.0 - settings.dead_zone), 1.0)
+    return x / length, y / length, m ** settings.magnitude_exponent
+
+
+def stick_world_direction(x: float, y: float, camera_yaw: float) -> tuple[float, float]:
+    """World (x, z) of a stick direction seen from a camera heading `camera_yaw`."""
+    c, s = math.cos(camera_yaw), math.sin(camera_yaw)
+    # Camera forward is (sin, cos); camera right (facing +Z, right is -X) is (-cos, sin).
+    return y * s - x * c, y * c + x * s
+
+
+def local_speed_velocity(direction_xz: tuple[float, float], magnitude: float, facing_yaw: float,
+                         speeds: GaitSpeeds) -> npt.NDArray[np.float64]:
+    """World velocity for moving along `direction_xz` at `magnitude` of the gait's speed for that direction.
+
+    The direction is split into the facing frame: forward uses `forward` (or `back` when negative) and
+    lateral uses `side`, so strafing and backpedalling are slower than running forward.
+    """
+    dx, dz = direction_xz
+    c, s = math.cos(facing_yaw), math.sin(facing_yaw)
+    fwd = dx * s + dz * c  # component along facing (sin, cos)
+    lat = dx * c - dz * s  # component along facing-left (cos, -sin) ... sign irrelevant for speed
+    fwd *= speeds.forward if fwd >= 0.0 else speeds.back
+    lat *= speeds.side
+    vx = (fwd * s + lat * c) * magnitude
+    vz = (fwd * c - lat * s) * magnitude
+    return np.array([vx, 0.0, vz])
+
+
+def path_velocity(position: npt.ArrayLike, path: npt.ArrayLike, waypoint: int, speed: float,
+                  settings: IntentSettings) -> tuple[npt.NDArray[np.float64], int]:
+    """Desired velocity toward an AI path's current waypoint, and the (possibly advanced) waypoint index.
+
+    Intermediate waypoints are passed at full `speed` once within `waypoint_radius`; the last one is
+    approached with a linear slowdown inside `arrival_radius` and a stop inside `arrival_stop`.
+    """
+    points = np.asarray(path, dtype=np.float64).reshape(-1, 3)
+    if len(points) == 0:
+        return np.zeros(3), 0
+    p = np.asarray(position, dtype=np.float64)
+    waypoint = min(max(int(waypoint), 0), len(points) - 1)
+    while waypoint < len(points) - 1:
+        d = points[waypoint] - p
+        if math.hypot(d[0], d[2]) > settings.waypoint_radius:
+            break
+        waypoint += 1
+    d = points[waypoint] - p
+    dist = math.hypot(d[0], d[2])
+    if dist < 1e-9:
+        return np.zeros(3), waypoint
+    v = speed
+    if waypoint == len(points) - 1:
+        if dist <= settings.arrival_stop:
+            return np.zeros(3), waypoint
+        v = speed * min(1.0, dist / max(settings.arrival_radius, 1e-9))
+    return np.array([d[0] / dist * v, 0.0, d[2] / dist * v]), waypoint
+
+
+def compute_intent(inputs: Inputs, position: npt.ArrayLike, current_yaw: float, waypoint: int,
+                   settings: IntentSettings) -> Intent:
+    """The desired velocity and facing for one frame of input.
+
+    position (3,) and current_yaw are the simulated character's, needed for paths and for keeping the
+    facing when there is no motion; waypoint is the AI path's index carried from the previous frame.
+    """
+    speeds = settings.speeds(inputs.gait)
+    if inputs.strafe:
+        facing = inputs.facing_yaw if inputs.facing_yaw is not None else inputs.camera_yaw
+    else:
+        facing = None
+
+    if inputs.desired_velocity is not None:
+        v = np.array([float(inputs.desired_velocity[0]), 0.0, float(inputs.desired_velocity[2])])
+    elif inputs.path is not None:
+        v, waypoint = path_velocity(position, inputs.path, waypoint, speeds.forward, settings)
+        if facing is not None:
+            # Strafing along a path: the forward speed above is capped by the direction's gait speed.
+            n = math.hypot(v[0], v[2])
+            if n > 0.0:
+                cap = local_speed_velocity((v[0] / n, v[2] / n), 1.0, facing, speeds)
+                v = v * min(1.0, math.hypot(cap[0], cap[2]) / n)
+    else:
+        x, y, m = stick_magnitude(inputs.stick, settings)
+        if m == 0.0:
+            v = np.zeros(3)
+        else:
+            dx, dz = stick_world_direction(x, y, inputs.camera_yaw)
+            # Without strafe the character turns to face the motion, so the forward speed applies.
+            v = local_speed_velocity((dx, dz), m, facing if facing is not None else math.atan2(dx, dz), speeds)
+
+    if facing is None:
+        speed = math.hypot(v[0], v[2])
+        facing = math.atan2(v[0], v[2]) if speed > 1e-6 else current_yaw
+    return Intent(velocity=v, facing_yaw=wrap_angle(float(facing)), waypoint=waypoint)

@@ -1,0 +1,145 @@
+"""The simulated character and its predicted trajectory, from critically damped springs in closed form.
+
+The simulation's velocity is sprung toward the desired velocity and its facing yaw toward the desired
+yaw (halflife ≈ 0.27 s each). Both springs have exact solutions, so stepping the simulation by any `dt`
+and predicting it at the database's trajectory sample times use the same formula: a prediction equals
+the simulation stepped finely to that time, at any frame rate. Past samples come from a history ring.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from engine.core.spring import critical_spring_exact, velocity_spring_exact
+from engine.runtime.intent import wrap_angle
+
+FloatArray = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class SimulationSettings:
+    """Halflives of the simulated character's springs."""
+
+    velocity_halflife: float = 0.27  # s: time for the velocity error to the desired velocity to halve
+    rotation_halflife: float = 0.27  # s: time for the facing error to the desired facing to halve
+    history_seconds: float = 1.1  # s of past simulation kept for past trajectory samples
+
+
+@dataclass(frozen=True)
+class SimState:
+    """The simulated character: position, velocity, acceleration (3,) on the ground; yaw and yaw rate."""
+
+    position: FloatArray
+    velocity: FloatArray
+    acceleration: FloatArray
+    yaw: float
+    angular_velocity: float
+
+    @classmethod
+    def at(cls, position: npt.ArrayLike = (0.0, 0.0, 0.0), yaw: float = 0.0) -> "SimState":
+        p = np.asarray(position, dtype=np.float64).copy()
+        p[1] = 0.0
+        return cls(p, np.zeros(3), np.zeros(3), float(yaw), 0.0)
+
+    @property
+    def direction(self) -> FloatArray:
+        """Unit facing on the ground (3,)."""
+        return np.array([math.sin(self.yaw), 0.0, math.cos(self.yaw)])
+
+
+def _yaw_goal(yaw: float, goal_yaw: float) -> float:
+    """The goal expressed next to `yaw`, so the spring turns the short way round."""
+    return yaw + wrap_angle(goal_yaw - yaw)
+
+
+def step_simulation(state: SimState, desired_velocity: npt.ArrayLike, desired_yaw: float, dt: float,
+                    settings: SimulationSettings) -> SimState:
+    """The simulation after `dt` seconds (exact for any dt)."""
+    x, v, a = velocity_spring_exact(state.position, state.velocity, state.acceleration,
+                                    desired_velocity, settings.velocity_halflife, dt)
+    yaw, w = critical_spring_exact(state.yaw, state.angular_velocity, _yaw_goal(state.yaw, desired_yaw),
+                                   settings.rotation_halflife, dt)
+    return SimState(x, v, a, wrap_angle(float(yaw)), float(w))
+
+
+def predict(state: SimState, desired_velocity: npt.ArrayLike, desired_yaw: float, times: npt.ArrayLike,
+            settings: SimulationSettings) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Predicted positions (S, 3), facing directions (S, 3) and velocities (S, 3) at future `times` (S,).
+
+    Assumes the desired velocity and facing stay as they are now (the usual MM prediction).
+    """
+    t = np.asarray(times, dtype=np.float64)[:, None]
+    x, v, _ = velocity_spring_exact(state.position[None], state.velocity[None], state.acceleration[None],
+                                    np.asarray(desired_velocity, dtype=np.float64)[None],
+                                    settings.velocity_halflife, t)
+    yaw, _ = critical_spring_exact(state.yaw, state.angular_velocity, _yaw_goal(state.yaw, desired_yaw),
+                                   settings.rotation_halflife, t[:, 0])
+    directions = np.zeros_like(x)
+    directions[:, 0] = np.sin(yaw)
+    directions[:, 2] = np.cos(yaw)
+    return x, directions, v
+
+
+class TrajectoryHistory:
+    """A ring of past simulation samples (time, position, direction, velocity), read by interpolation."""
+
+    def __init__(self, seconds: float) -> None:
+        self.seconds = float(seconds)
+        self._samples: deque[tuple[float, FloatArray, FloatArray, FloatArray]] = deque()
+
+    def push(self, time: float, state: SimState) -> None:
+        self._samples.append((float(time), state.position.copy(), state.direction, state.velocity.copy()))
+        # Keep one sample older than the window so the oldest requested time can still be interpolated.
+        while len(self._samples) > 2 and self._samples[1][0] < time - self.seconds:
+            self._samples.popleft()
+
+    def __len__(self) -> int:
+        return len(self._samples)
+
+    def sample(self, time: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Position, direction and velocity (3,) at a past `time`, clamped to the oldest / newest sample."""
+        samples = self._samples
+        if not samples:
+            raise ValueError("empty trajectory history")
+        if time <= samples[0][0]:
+            return samples[0][1], samples[0][2], samples[0][3]
+        if time >= samples[-1][0]:
+            return samples[-1][1], samples[-1][2], samples[-1][3]
+        for i in range(len(samples) - 1, 0, -1):
+            t0 = samples[i - 1][0]
+            if t0 <= time:
+                t1 = samples[i][0]
+                u = (time - t0) / (t1 - t0) if t1 > t0 else 1.0
+                a, b = samples[i - 1], samples[i]
+                d = a[2] + (b[2] - a[2]) * u
+                n = math.hypot(d[0], d[2])
+                d = d / n if n > 1e-9 else b[2]
+                return a[1] + (b[1] - a[1]) * u, d, a[3] + (b[3] - a[3]) * u
+        return samples[0][1], samples[0][2], samples[0][3]
+
+
+def trajectory_at(state: SimState, desired_velocity: npt.ArrayLike, desired_yaw: float, times: npt.ArrayLike,
+                  now: float, history: TrajectoryHistory, settings: SimulationSettings
+                  ) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Positions, directions and velocities (S, 3) at offsets `times` (S,) from now, past ones from history."""
+    times = np.asarray(times, dtype=np.float64)
+    future = times >= 0.0
+    if future.all():
+        return predict(state, desired_velocity, desired_yaw, times, settings)
+    positions = np.empty((len(times), 3))
+    directions = np.empty((len(times), 3))
+    velocities = np.empty((len(times), 3))
+    if future.any():
+        p, d, v = predict(state, desired_velocity, desired_yaw, times[future], settings)
+        positions[future], directions[future], velocities[future] = p, d, v
+    for i in np.flatnonzero(~future):
+        if len(history):
+            positions[i], directions[i], velocities[i] = history.sample(now + float(times[i]))
+        else:
+            positions[i], directions[i], velocities[i] = state.position, state.direction, state.velocity
+    return positions, directions, velocities

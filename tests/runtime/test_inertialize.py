@@ -1,0 +1,41 @@
+"""Inertialization keeps the shown pose and its velocity continuous through a jump, then decays."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from engine.core import quat
+from engine.runtime import inertialize as inert
+
+
+def random_pose(rng, joints):
+    rot = quat.normalize(rng.normal(size=(joints, 4)))
+    return rot, rng.normal(size=(joints, 3)), rng.normal(size=(joints, 3)), rng.normal(size=(joints, 3))
+
+
+def test_transition_keeps_shown_pose():
+    rng = np.random.default_rng(3)
+    src_rot, src_av, src_pos, src_vel = random_pose(rng, 5)
+    dst_rot, dst_av, dst_pos, dst_vel = random_pose(rng, 5)
+    old = inert.Offsets(rng.normal(size=(5, 3)) * 0.3, rng.normal(size=(5, 3)), rng.normal(size=(5, 3)), rng.normal(size=(5, 3)))
+    shown_rot, shown_pos = inert.apply(old, src_rot, src_pos)
+    new = inert.transition(old, src_rot, src_av, src_pos, src_vel, dst_rot, dst_av, dst_pos, dst_vel)
+    after_rot, after_pos = inert.apply(new, dst_rot, dst_pos)
+    np.testing.assert_allclose(after_pos, shown_pos, atol=1e-12)
+    assert np.all(quat.angle_between(after_rot, shown_rot) < 1e-6)
+    np.testing.assert_allclose(new.velocity + dst_vel, old.velocity + src_vel, atol=1e-12)
+    np.testing.assert_allclose(new.angular_velocity + dst_av, old.angular_velocity + src_av, atol=1e-12)
+
+
+def test_decay_halflife_and_dt_independence():
+    off = inert.Offsets(np.full((2, 3), 0.2), np.zeros((2, 3)), np.ones((2, 3)), np.zeros((2, 3)))
+    one = inert.decay(off, 0.1, 0.5)
+    many = off
+    for _ in range(50):
+        many = inert.decay(many, 0.1, 0.01)
+    np.testing.assert_allclose(one.position, many.position, atol=1e-12)
+    np.testing.assert_allclose(one.rotation, many.rotation, atol=1e-12)
+    assert np.abs(one.position).max() < 0.01 and np.abs(one.rotation).max() < 0.002
+    half = inert.decay(off, 0.1, 0.1)
+    assert 0.4 < half.position[0, 0] < 0.65
+    assert not off.is_zero()

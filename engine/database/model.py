@@ -158,6 +158,88 @@ class MotionDatabase:
             self._cache["range_of_frame"] = out
         return self._cache["range_of_frame"]
 
+    # -- tag queries, subsets and clusters (cached per normalised query) -------------------------
+
+    def _count(self, key: str) -> None:
+        stats = self._cache.setdefault("stats", {"hits": 0, "misses": 0})
+        stats[key] += 1
+
+    def cache_stats(self) -> dict[str, int]:
+        """Subset/cluster cache hits and misses so far (for tests and diagnostics)."""
+        return dict(self._cache.get("stats", {"hits": 0, "misses": 0}))
+
+    def frame_mask(self, query: str | None) -> npt.NDArray[np.bool_]:
+        """(F,) bool: frames the tag query selects (None or blank: every frame). Read-only."""
+        return self.subset(query).mask
+
+    def subset(self, query: str | None) -> Subset:
+        """The frames a tag query selects, computed once per normalised query and cached.
+
+        Unknown tags and syntax errors raise TagQueryError (with the column and a did-you-mean).
+        """
+        from engine.database import tagquery
+
+        key = ("subset", tagquery.normalise_query(query))
+        cached = self._cache.get(key)
+        if cached is not None:
+            self._count("hits")
+            return cached
+        self._count("misses")
+        mask = tagquery.compile_mask(query, self.tag_bits, self.tag_names)
+        mask.setflags(write=False)
+        indices = np.flatnonzero(mask).astype(np.int64)
+        indices.setflags(write=False)
+        subset = Subset(query=key[1] or None, mask=mask, indices=indices)
+        self._cache[key] = subset
+        return subset
+
+    @property
+    def cluster_settings(self):
+        """The k-means settings recorded in the header (`header["clustering"]`)."""
+        from engine.database.clusters import ClusterSettings
+
+        return ClusterSettings.from_json(self.header.get("clustering"))
+
+    def clusters(self, query: str | None = None) -> Clusters:
+        """K-means clusters of a subset (trajectory columns), ball-bounded in the full space; cached."""
+        from engine.database import clusters as clustering
+
+        subset = self.subset(query)
+        key = ("clusters", subset.query or "")
+        cached = self._cache.get(key)
+        if cached is not None:
+            self._count("hits")
+            return cached
+        self._count("misses")
+        settings = self.cluster_settings
+        result = clustering.build_clusters(
+            self.features,
+            subset.indices,
+            settings.clusters_for(subset.query or "", subset.size),
+            columns=clustering.cluster_columns(self.feature_layout, settings.columns),
+            seed=settings.seed,
+            max_iterations=settings.max_iterations,
+        )
+        for array in (result.members, result.offsets, result.centroids, result.radii):
+            array.setflags(write=False)
+        self._cache[key] = result
+        return result
+
+    # -- store ------------------------------------------------------------------------------------
+
+    def save(self, path) -> None:
+        """Write the database to one `.npz` (no pickle) with a JSON header inside."""
+        from engine.database import store
+
+        store.save_database(self, path)
+
+    @classmethod
+    def load(cls, path, *, manifest=None) -> "MotionDatabase":
+        """Read a store written by `save`; with `manifest`, check the store was built from it."""
+        from engine.database import store
+
+        return store.load_database(path, manifest=manifest)
+
     def normalize(self, raw: FloatArray) -> npt.NDArray[np.float32]:
         """Raw feature vectors (..., D) to the normalised, weighted space searches run in."""
         raw = np.asarray(raw, dtype=np.float64)

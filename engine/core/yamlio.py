@@ -1,0 +1,427 @@
+"""Strict YAML loading with a source mark for every value, shared by graphs, manifests and scenarios.
+
+Built on PyYAML's composer (nodes keep their positions) with our own resolver and constructor:
+
+- only `true`/`false` (also `True`/`TRUE`/`False`/`FALSE`) are booleans; YAML 1.1's `on/off/yes/no/y/n`
+  stay strings, and where they appear is recorded (`YamlDoc.yaml11_booleans`) so the schema layer can
+  explain the mistake where a boolean was expected;
+- no timestamps, no sexagesimal numbers: `2024-01-01` and `1:30` are strings;
+- YAML 1.2 core numbers: `12`, `-3`, `0x1F`, `0o17` are ints, `1.5`, `1e-3`, `1E5`, `.inf`, `.nan` are floats;
+- `null`, `~` and an empty value are None;
+- mapping keys are always strings (the key's text), so `on:` is the key "on";
+- duplicate keys are errors naming both lines; `<<` merge keys are supported;
+- `!include other.yaml` inserts another file (path relative to the including file), with cycle detection
+  and an include chain on every mark inside it.
+
+Models validated from this data should use pydantic's `strict=True`, so the strings above are never coerced
+back into booleans, dates or numbers.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterator
+
+import yaml
+from yaml.composer import Composer
+from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
+from yaml.parser import Parser
+from yaml.reader import Reader
+from yaml.resolver import BaseResolver
+from yaml.scanner import Scanner
+
+from engine.core.errors import YamlError
+
+KeyPath = tuple[str | int, ...]
+
+MAX_DEPTH = 100
+"""Deepest nesting of mappings/sequences accepted (deeper input is almost certainly generated garbage)."""
+
+MAX_NODES = 200_000
+"""Most values a document may expand to through aliases (guards against alias bombs)."""
+
+INCLUDE_TAG = "!include"
+
+_STR = "tag:yaml.org,2002:str"
+_INT = "tag:yaml.org,2002:int"
+_FLOAT = "tag:yaml.org,2002:float"
+_BOOL = "tag:yaml.org,2002:bool"
+_NULL = "tag:yaml.org,2002:null"
+_MAP = "tag:yaml.org,2002:map"
+_SEQ = "tag:yaml.org,2002:seq"
+_MERGE = "tag:yaml.org,2002:merge"
+
+_BOOL_RE = re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$")
+_NULL_RE = re.compile(r"^(?:~|null|Null|NULL|)$")
+_INT_RE = re.compile(r"^(?:[-+]?[0-9]+|0o[0-7]+|0x[0-9a-fA-F]+)$")
+_FLOAT_RE = re.compile(
+    r"^(?:[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)(?:[eE][-+]?[0-9]+)?"
+    r"|[-+]?\.(?:inf|Inf|INF)|\.(?:nan|NaN|NAN))$"
+)
+YAML11_BOOLEANS = frozenset("y Y yes Yes YES n N no No NO on On ON off Off OFF".split())
+"""Plain scalars YAML 1.1 would have read as booleans; here they are strings."""
+
+
+@dataclass(frozen=True)
+class Mark:
+    """Where a value starts (and ends) in its source: 1-based line and column.
+
+    include_chain: the `!include` sites that led to this file, innermost first (empty for the top file).
+    """
+
+    file: str
+    line: int
+    col: int
+    end_line: int = 0
+    end_col: int = 0
+    include_chain: tuple["Mark", ...] = ()
+
+    def __str__(self) -> str:
+        return f"{self.file}:{self.line}:{self.col}"
+
+
+@dataclass
+class YamlDoc:
+    """A loaded YAML document: plain data plus the source mark of every value and mapping key.
+
+    data: dict / list / str / int / float / bool / None. Paths are tuples of mapping keys (str) and
+    sequence indices (int); `()` is the document root.
+    """
+
+    data: Any
+    file: str
+    marks: dict[KeyPath, Mark] = field(default_factory=dict)
+    key_marks: dict[KeyPath, Mark] = field(default_factory=dict)
+    sources: dict[str, str] = field(default_factory=dict)
+    yaml11_booleans: dict[KeyPath, str] = field(default_factory=dict)
+
+    def mark(self, path: KeyPath) -> Mark | None:
+        """The mark of the value at `path`, or None if there is no such value."""
+        return self.marks.get(tuple(path))
+
+    def key_mark(self, path: KeyPath) -> Mark | None:
+        """The mark of the mapping key whose value is at `path` (None for sequence items and the root)."""
+        return self.key_marks.get(tuple(path))
+
+    def nearest_mark(self, path: KeyPath, *, prefer_key: bool = False) -> Mark:
+        """The mark of `path` or of its closest existing ancestor (the root at worst).
+
+        prefer_key: point at the mapping key rather than the value where the path ends at a mapping entry.
+        """
+        path = tuple(path)
+        while True:
+            if prefer_key and path in self.key_marks:
+                return self.key_marks[path]
+            if path in self.marks:
+                return self.marks[path]
+            if not path:
+                return Mark(self.file, 1, 1)
+            path = path[:-1]
+
+    def get(self, path: KeyPath, default: Any = None) -> Any:
+        """The value at `path` (keys and indices), or `default` when any step is missing."""
+        value = self.data
+        for step in path:
+            if isinstance(value, dict) and isinstance(step, str) and step in value:
+                value = value[step]
+            elif isinstance(value, list) and isinstance(step, int) and 0 <= step < len(value):
+                value = value[step]
+            else:
+                return default
+        return value
+
+
+class _StrictLoader(Reader, Scanner, Parser, Composer, BaseResolver):
+    """PyYAML's reader/scanner/parser/composer with our own implicit resolvers (no constructor)."""
+
+    def __init__(self, stream: str) -> None:
+        Reader.__init__(self, stream)
+        Scanner.__init__(self)
+        Parser.__init__(self)
+        Composer.__init__(self)
+        BaseResolver.__init__(self)
+
+
+# The resolver tables are class attributes; give our loader its own copies so SafeLoader is untouched.
+_StrictLoader.yaml_implicit_resolvers = {}
+_StrictLoader.add_implicit_resolver(_BOOL, _BOOL_RE, list("tTfF"))
+_StrictLoader.add_implicit_resolver(_NULL, _NULL_RE, ["~", "n", "N", ""])
+_StrictLoader.add_implicit_resolver(_INT, _INT_RE, list("-+0123456789"))
+_StrictLoader.add_implicit_resolver(_FLOAT, _FLOAT_RE, list("-+0123456789."))
+_StrictLoader.add_implicit_resolver(_MERGE, re.compile(r"^<<$"), ["<"])
+
+
+def _error(message: str, mark: Mark, hint: str | None = None, code: str = "Y001") -> YamlError:
+    """A YamlError at `mark`; `.code` is its diagnostic code, `.include_chain` the include sites."""
+    error = YamlError(message, path=mark.file, line=mark.line, col=mark.col, hint=hint)
+    error.code = code  # type: ignore[attr-defined]
+    error.include_chain = mark.include_chain  # type: ignore[attr-defined]
+    return error
+
+
+class _Builder:
+    """Turns composed nodes into plain data, recording marks by key path."""
+
+    def __init__(self, doc: YamlDoc, stack: tuple[tuple[Path, str], ...], chain: tuple[Mark, ...]) -> None:
+        self.doc = doc
+        # (resolved path, display name) of the files being loaded, outermost first (cycle detection).
+        self.stack = stack
+        self.chain = chain
+        self.count = 0
+
+    def mark(self, node: Node) -> Mark:
+        start, end = node.start_mark, node.end_mark
+        return Mark(self.stack[-1][1], start.line + 1, start.column + 1, end.line + 1, end.column + 1, self.chain)
+
+    def build(self, node: Node, path: KeyPath, depth: int = 0) -> Any:
+        self.count += 1
+        if self.count > MAX_NODES:
+            raise _error(
+                f"document expands to more than {MAX_NODES} values",
+                self.mark(node),
+                "check for aliases (*name) that refer to each other many times over",
+            )
+        if depth > MAX_DEPTH:
+            raise _error(f"nesting deeper than {MAX_DEPTH} levels", self.mark(node), "flatten the document")
+        mark = self.mark(node)
+        self.doc.marks[path] = mark
+        if node.tag == INCLUDE_TAG:
+            return self.include(node, path, depth)
+        if isinstance(node, ScalarNode):
+            return self.scalar(node, path, mark)
+        if isinstance(node, SequenceNode):
+            if node.tag != _SEQ:
+                raise _error(f"unsupported tag {node.tag!r} on a sequence", mark, "remove the tag", code="Y004")
+            return [self.build(item, path + (i,), depth + 1) for i, item in enumerate(node.value)]
+        if isinstance(node, MappingNode):
+            if node.tag != _MAP:
+                raise _error(f"unsupported tag {node.tag!r} on a mapping", mark, "remove the tag", code="Y004")
+            return self.mapping(node, path, depth)
+        raise _error("unsupported YAML node", mark)  # pragma: no cover - PyYAML has only three node kinds
+
+    def scalar(self, node: ScalarNode, path: KeyPath, mark: Mark) -> Any:
+        value = node.value
+        tag = node.tag
+        plain = node.style is None
+        if tag == _STR:
+            if plain and value in YAML11_BOOLEANS:
+                self.doc.yaml11_booleans[path] = value
+            return value
+        if tag == _NULL:
+            if value and not _NULL_RE.match(value):
+                raise _error(f"{value!r} is not a null", mark, "write null or ~", code="Y004")
+            return None
+        if tag == _BOOL:
+            if not _BOOL_RE.match(value):
+                raise _error(f"{value!r} is not a boolean", mark, "write true or false", code="Y004")
+            return value.lower() == "true"
+        if tag == _INT:
+            if not _INT_RE.match(value):
+                raise _error(f"{value!r} is not an integer", mark, "remove the !!int tag", code="Y004")
+            if value.startswith("0x"):
+                return int(value[2:], 16)
+            if value.startswith("0o"):
+                return int(value[2:], 8)
+            return int(value)
+        if tag == _FLOAT:
+            if not (_FLOAT_RE.match(value) or _INT_RE.match(value)):
+                raise _error(f"{value!r} is not a number", mark, "remove the !!float tag", code="Y004")
+            lowered = value.lower()
+            if lowered.endswith(".inf"):
+                return float("-inf") if lowered.startswith("-") else float("inf")
+            if lowered == ".nan":
+                return float("nan")
+            return float(int(value, 0)) if _INT_RE.match(value) and value[:2] in ("0x", "0o") else float(value)
+        if tag == _MERGE:
+            return value
+        raise _error(
+            f"unsupported tag {tag!r}",
+            mark,
+            "only !include is supported; quote the value if it is meant as text",
+            code="Y004",
+        )
+
+    def key(self, node: Node) -> str:
+        if not isinstance(node, ScalarNode) or node.tag == INCLUDE_TAG:
+            raise _error(
+                "mapping keys must be plain names, not mappings, sequences or includes",
+                self.mark(node),
+                "use a name such as `walk:` as the key",
+                code="Y004",
+            )
+        if node.tag not in (_STR, _INT, _FLOAT, _BOOL, _NULL, _MERGE):
+            raise _error(f"unsupported tag {node.tag!r} on a key", self.mark(node), "remove the tag", code="Y004")
+        return node.value
+
+    def mapping(self, node: MappingNode, path: KeyPath, depth: int) -> dict[str, Any]:
+        result: dict[str, Any] = {}
+        seen: dict[str, Mark] = {}
+        merged: dict[str, tuple[Any, KeyPath]] = {}
+        for key_node, value_node in node.value:
+            key_mark = self.mark(key_node)
+            if isinstance(key_node, ScalarNode) and key_node.tag == _MERGE:
+                self.merge(value_node, path, depth, merged)
+                continue
+            key = self.key(key_node)
+            if key in seen:
+                first = seen[key]
+                raise _error(
+                    f"duplicate key {key!r} (first at line {first.line}, again at line {key_mark.line})",
+                    key_mark,
+                    f"remove one of the two {key!r} entries or rename one",
+                    code="Y002",
+                )
+            seen[key] = key_mark
+            self.doc.key_marks[path + (key,)] = key_mark
+            result[key] = self.build(value_node, path + (key,), depth + 1)
+        if not merged:
+            return result
+        # As in YAML's merge-key spec: merged keys come first, explicit keys override them; merged
+        # values keep the marks of where they were defined.
+        combined: dict[str, Any] = {}
+        for key, (value, source) in merged.items():
+            if key not in result:
+                combined[key] = value
+                self._copy_marks(source, path + (key,))
+        combined.update(result)
+        return combined
+
+    def merge(self, node: Node, path: KeyPath, depth: int, merged: dict[str, tuple[Any, KeyPath]]) -> None:
+        sources = node.value if isinstance(node, SequenceNode) else [node]
+        for i, source in enumerate(sources):
+            if not isinstance(source, MappingNode):
+                raise _error("`<<` merges mappings only", self.mark(source), "write `<<: *anchor` of a mapping", code="Y004")
+            scratch = ("<<merge", id(source)) + path
+            value = self.build(source, scratch, depth + 1)
+            for key, item in value.items():
+                merged.setdefault(key, (item, scratch + (key,)))
+
+    def _copy_marks(self, source: KeyPath, target: KeyPath) -> None:
+        n = len(source)
+        for table in (self.doc.marks, self.doc.key_marks, self.doc.yaml11_booleans):
+            for p in [p for p in table if p[:n] == source]:
+                table[target + p[n:]] = table[p]
+
+    def include(self, node: Node, path: KeyPath, depth: int) -> Any:
+        site = self.mark(node)
+        if not isinstance(node, ScalarNode) or not node.value:
+            raise _error("`!include` needs a file name", site, "write `!include other.yaml`", code="Y003")
+        here, here_name = self.stack[-1]
+        target = (here.parent / node.value).resolve()
+        display = str(Path(here_name).parent / node.value)
+        resolved = [p for p, _ in self.stack]
+        if target in resolved:
+            cycle = " -> ".join(name for _, name in self.stack[resolved.index(target):])
+            raise _error(
+                f"include cycle: {cycle} -> {display}",
+                site,
+                "an included file must not include (directly or indirectly) a file that includes it",
+                code="Y003",
+            )
+        try:
+            text = target.read_text(encoding="utf-8")
+        except FileNotFoundError:
+            raise _error(f"included file {node.value!r} not found (looked at {target})", site,
+                         "the path is relative to the including file", code="Y003") from None
+        except (OSError, UnicodeDecodeError) as exc:
+            raise _error(f"cannot read included file {node.value!r}: {exc}", site, code="Y003") from None
+        self.doc.sources[display] = text
+        root = _compose(text, display, (site,) + self.chain)
+        inner = _Builder(self.doc, self.stack + ((target, display),), (site,) + self.chain)
+        inner.count = self.count
+        if root is None:
+            self.doc.marks[path] = site
+            return None
+        value = inner.build(root, path, depth)
+        self.count = inner.count
+        return value
+
+
+def _compose(text: str, file: str, chain: tuple[Mark, ...] = ()) -> Node | None:
+    """Compose one YAML document into nodes, turning PyYAML's errors into located YamlErrors."""
+    loader = None
+    try:
+        loader = _StrictLoader(text)
+        return loader.get_single_node()
+    except yaml.MarkedYAMLError as exc:
+        where = exc.problem_mark or exc.context_mark
+        line, col = (where.line + 1, where.column + 1) if where is not None else (1, 1)
+        problem = exc.problem or "invalid YAML"
+        if exc.context and exc.context_mark is not None and exc.problem_mark is not None:
+            problem = f"{problem} ({exc.context} at line {exc.context_mark.line + 1})"
+        raise _error(f"YAML syntax error: {problem}", Mark(file, line, col, include_chain=chain),
+                     _syntax_hint(problem)) from None
+    except yaml.reader.ReaderError as exc:
+        line = text.count("\n", 0, exc.position) + 1
+        col = exc.position - (text.rfind("\n", 0, exc.position) + 1) + 1
+        shown = f"U+{exc.character:04X}" if isinstance(exc.character, int) else repr(exc.character)
+        raise _error(f"unreadable character {shown} in YAML", Mark(file, line, col, include_chain=chain),
+                     "remove the control character") from None
+    except RecursionError:
+        raise _error(f"nesting deeper than {MAX_DEPTH} levels", Mark(file, 1, 1, include_chain=chain),
+                     "flatten the document") from None
+    finally:
+        if loader is not None:
+            loader.dispose()
+
+
+def _syntax_hint(problem: str) -> str | None:
+    if "tab" in problem or "\\t" in problem:
+        return "indent with spaces, not tabs"
+    if "mapping values are not allowed" in problem:
+        return "a value containing ': ' must be quoted, or a key is missing its indentation"
+    if "could not find expected ':'" in problem:
+        return "each mapping entry needs `key: value`"
+    if "found undefined alias" in problem:
+        return "define the anchor (&name) before using the alias (*name)"
+    return None
+
+
+def load_yaml_text(text: str, path: str | Path = "<string>") -> YamlDoc:
+    """Load YAML text strictly; `path` names it in marks and anchors relative `!include`s.
+
+    Raises YamlError (with path, line, col, hint and `.include_chain`) for malformed input.
+    """
+    file = str(path)
+    doc = YamlDoc(data=None, file=file, sources={file: text})
+    root = _compose(text, file)
+    if root is None:
+        doc.marks[()] = Mark(file, 1, 1)
+        return doc
+    builder = _Builder(doc, ((Path(file).resolve(), file),), ())
+    doc.data = builder.build(root, ())
+    # Marks recorded under merge scratch paths were only needed to copy from.
+    for table in (doc.marks, doc.key_marks, doc.yaml11_booleans):
+        for p in [p for p in table if p and p[0] == "<<merge"]:
+            del table[p]
+    return doc
+
+
+def load_yaml(path: str | Path) -> YamlDoc:
+    """Load a YAML file strictly (see the module docstring). Raises YamlError for unreadable or bad input."""
+    file = str(path)
+    try:
+        raw = Path(path).read_bytes()
+    except FileNotFoundError:
+        raise _error(f"file not found: {file}", Mark(file, 1, 1), "check the path", code="Y005") from None
+    except OSError as exc:
+        raise _error(f"cannot read {file}: {exc.strerror or exc}", Mark(file, 1, 1), code="Y005") from None
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = raw.count(b"\n", 0, exc.start) + 1
+        raise _error("file is not UTF-8 text", Mark(file, line, 1), "save the file as UTF-8", code="Y005") from None
+    return load_yaml_text(text, file)
+
+
+def iter_paths(data: Any, path: KeyPath = ()) -> Iterator[KeyPath]:
+    """Every key path in plain data, parents before children (useful for tests and tools)."""
+    yield path
+    if isinstance(data, dict):
+        for key, value in data.items():
+            yield from iter_paths(value, path + (key,))
+    elif isinstance(data, list):
+        for i, value in enumerate(data):
+            yield from iter_paths(value, path + (i,))

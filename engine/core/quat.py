@@ -97,7 +97,10 @@ def from_axis_angle(axis: Array, angle: Array) -> Array:
     angle = np.asarray(angle, dtype=np.float64)
     norm = np.linalg.norm(axis, axis=-1, keepdims=True)
     unit = axis / np.maximum(norm, 1e-12)
-    half = 0.5 * angle[..., None]
+    # Broadcast axes (..., 3) against angles (...) both ways, e.g. many axes with one angle.
+    shape = np.broadcast_shapes(unit.shape[:-1], angle.shape)
+    unit = np.broadcast_to(unit, shape + (3,))
+    half = np.broadcast_to(0.5 * angle, shape)[..., None]
     return np.concatenate([np.cos(half), np.sin(half) * unit], axis=-1)
 
 

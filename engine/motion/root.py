@@ -4,9 +4,10 @@ Facing is found geometrically, so it does not matter which local axis of the hip
 with Y up and +Z forward the character's left is +X, so `forward = cross(left, up)` where `left` is
 
 * at the hips: `left_upper_leg - right_upper_leg` (the hip-joint centres are rigid in the pelvis), or,
-  without upper-leg roles, the rest-pose `left_foot - right_foot` vector carried by the hips rotation;
-* at the chest (the common ancestor of both hands): the rest-pose `left_hand - right_hand` vector carried
-  by the chest's global rotation (a chest-fixed lateral axis, whatever the arms do).
+  without upper-leg roles, the clip's mean `left_foot - right_foot` in the hips' frame, carried by the
+  hips rotation;
+* at the chest (the common ancestor of both hands): the left minus the right clavicle/shoulder joint,
+  the first joints on the way to the hands that lie apart (fixed in the chest, whatever the arms do).
 
 The two are projected on the ground and blended (`spine_weight`), which cancels most of the pelvis
 and chest counter-rotation of a gait cycle, then smoothed with a halflife damper run forward and then
@@ -24,7 +25,7 @@ from engine.core import quat
 from engine.core.errors import SkeletonError
 from engine.motion.clip import Clip
 from engine.motion.kinematics import angular_velocities as _angular_velocities
-from engine.motion.kinematics import forward_kinematics, linear_velocities
+from engine.motion.kinematics import linear_velocities
 from engine.motion.roles import bone_roles, role_indices
 from engine.motion.skeleton import Skeleton
 
@@ -73,13 +74,6 @@ def _unit_or_nan(v: Array) -> Array:
     return np.where(n > _MIN_GROUND_LENGTH, v / np.where(n > _MIN_GROUND_LENGTH, n, 1.0), np.nan)
 
 
-def _rest_positions(skeleton: Skeleton) -> Array:
-    """Global joint positions (J, 3) of the rest pose (zero rotations, rest offsets)."""
-    j = skeleton.num_joints
-    _, pos = forward_kinematics(skeleton.parents, quat.identity((1, j)), skeleton.offsets[None])
-    return pos[0]
-
-
 def _common_ancestor(skeleton: Skeleton, a: int, b: int) -> int:
     seen = set()
     while a >= 0:
@@ -88,6 +82,32 @@ def _common_ancestor(skeleton: Skeleton, a: int, b: int) -> int:
     while b >= 0 and b not in seen:
         b = int(skeleton.parents[b])
     return b
+
+
+def _shoulder_pair(skeleton: Skeleton, left_hand: int, right_hand: int, gpos: Array, hips: int) -> tuple[int, int] | None:
+    """The first left/right joints below the chest (the hands' common ancestor) that lie apart.
+
+    Those are the clavicle or shoulder roots, fixed in the chest's frame, so their difference is the
+    chest's left axis in every frame. Rest offsets are not used: some rigs (Bandai) bake joint orients
+    into them, so a rest-pose vector means nothing in world space.
+    """
+    chest = _common_ancestor(skeleton, left_hand, right_hand)
+    if chest < 0 or chest == hips:
+        return None
+
+    def path(j: int) -> list[int]:
+        out = []
+        while j != chest:
+            out.append(j)
+            j = int(skeleton.parents[j])
+        return out[::-1]
+
+    left, right = path(left_hand), path(right_hand)
+    for a, b in zip(left, right):
+        # 2 cm apart on average: not two joints sitting on the chest's own origin.
+        if np.mean(np.linalg.norm(gpos[:, a] - gpos[:, b], axis=-1)) > 0.02:
+            return a, b
+    return None
 
 
 def zero_phase_damper(values: Array, halflife: float, fps: float) -> Array:
@@ -133,21 +153,22 @@ def facing_directions(
         if role not in idx:
             raise SkeletonError(f"root extraction needs the {role!r} bone role", hint="add it to the role map")
     grot, gpos = clip.global_transforms() if global_transforms is None else global_transforms
-    rest = _rest_positions(skeleton)
     hips = idx["hips"]
 
     if "left_upper_leg" in idx and "right_upper_leg" in idx:
         hips_left = gpos[:, idx["left_upper_leg"]] - gpos[:, idx["right_upper_leg"]]
     else:
-        lateral = rest[idx["left_foot"]] - rest[idx["right_foot"]]
+        # The feet swing front and back but are on average beside the pelvis: their mean offset in the
+        # hips' frame is a pelvis-fixed lateral axis.
+        feet = gpos[:, idx["left_foot"]] - gpos[:, idx["right_foot"]]
+        lateral = np.mean(quat.inv_rotate(grot[:, hips], feet), axis=0)
         hips_left = quat.rotate(grot[:, hips], lateral)
     facing = _unit_or_nan(_ground_forward(hips_left))
 
     if spine_weight > 0.0 and "left_hand" in idx and "right_hand" in idx:
-        chest = _common_ancestor(skeleton, idx["left_hand"], idx["right_hand"])
-        if chest >= 0 and chest != hips:
-            lateral = rest[idx["left_hand"]] - rest[idx["right_hand"]]
-            chest_facing = _unit_or_nan(_ground_forward(quat.rotate(grot[:, chest], lateral)))
+        pair = _shoulder_pair(skeleton, idx["left_hand"], idx["right_hand"], gpos, hips)
+        if pair is not None:
+            chest_facing = _unit_or_nan(_ground_forward(gpos[:, pair[0]] - gpos[:, pair[1]]))
             blended = (1.0 - spine_weight) * facing + spine_weight * chest_facing
             # Where one of the two has no heading, the other alone decides.
             blended = np.where(np.isnan(facing), chest_facing, np.where(np.isnan(chest_facing), facing, blended))

@@ -172,3 +172,45 @@ def test_extraction_is_deterministic():
     a, b = extract_root(clip), extract_root(clip)
     for field in ("positions", "rotations", "directions", "velocities", "angular_velocities"):
         assert np.array_equal(getattr(a, field), getattr(b, field))
+
+
+FORWARD_WALKS = [
+    "bandai-namco-nc/dataset-2/dataset-2_walk_normal_001.bvh",
+    "bandai-namco-nc/dataset-2/dataset-2_walk_normal_002.bvh",
+    "bandai-namco-nc/dataset-1/dataset-1_walk_feminine_001.bvh",
+    "bandai-namco-nc/dataset-1/dataset-1_run_normal_001.bvh",
+    "cmu-iclone/002_01.bvh",
+    "cmu-iclone/005_01.bvh",
+    "cmu-iclone/007_06.bvh",
+]
+
+
+def travel_vs_facing_deg(root):
+    """Signed angle (deg) from facing to travel direction, on frames moving faster than 0.5 m/s."""
+    moving = np.linalg.norm(root.velocities, axis=-1) > 0.5
+    travel = np.arctan2(root.velocities[:, 0], root.velocities[:, 2])
+    return np.degrees(angle_diff(travel, root.yaw))[moving]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("rel", FORWARD_WALKS)
+def test_real_forward_walks_travel_where_they_face(mocap_dir, rel):
+    from engine.motion.bvh import load_bvh
+
+    clip = load_bvh(mocap_dir / rel)
+    root = extract_root(clip)
+    diff = travel_vs_facing_deg(root)
+    assert len(diff) > 0.8 * clip.num_frames - 2
+    # The hips sway sideways every step, so single frames wander; the bulk of them agree.
+    assert abs(np.median(diff)) < 8.0
+    assert np.mean(np.abs(diff) < 20.0) > 0.8
+    assert np.all(root.positions[:, 1] == 0.0)
+
+
+@pytest.mark.slow
+def test_real_backward_walk_faces_against_travel(mocap_dir):
+    from engine.motion.bvh import load_bvh
+
+    root = extract_root(load_bvh(mocap_dir / "bandai-namco-nc/dataset-1/dataset-1_walk-back_normal_001.bvh"))
+    diff = travel_vs_facing_deg(root)
+    assert np.mean(np.abs(diff) > 150.0) > 0.8

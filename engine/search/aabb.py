@@ -1,0 +1,163 @@
+"""Two-level axis-aligned bounding boxes over a subset's candidates, and the numpy scan that prunes with them.
+
+Candidates (sorted by frame, so consecutive frames of a clip share boxes and the boxes stay tight)
+are grouped into small blocks of `SMALL_BLOCK` and large blocks of `LARGE_BLOCK` frames. A box's lower
+bound is the cost of the nearest point of the box, with the smallest favour multiplier and cost bias
+of its frames; a box whose bound exceeds the best cost so far cannot hold the answer. The search
+starts from the continuing pose's cost (the caller's bound), so most boxes die at the top level.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from engine.search.candidates import Candidates
+from engine.search.cost import BOUND_ABS, BOUND_REL, frame_costs
+
+SMALL_BLOCK = 16
+LARGE_BLOCK = 64
+# The numpy scan visits large boxes in bound order this many at a time, tightening the bound between.
+_CHUNK = 8
+
+
+@dataclass(frozen=True, eq=False)
+class Boxes:
+    """Box corners: small (S, D) and large (L, D) float32; small box s covers candidates [s*16, s*16+16)."""
+
+    small_lo: npt.NDArray[np.float32]
+    small_hi: npt.NDArray[np.float32]
+    large_lo: npt.NDArray[np.float32]
+    large_hi: npt.NDArray[np.float32]
+
+
+@dataclass(frozen=True, eq=False)
+class BoxTerms:
+    """Per box: smallest favour multiplier and smallest cost bias of its frames, (S,) and (L,) float64."""
+
+    small_m: npt.NDArray[np.float64]
+    small_b: npt.NDArray[np.float64]
+    large_m: npt.NDArray[np.float64]
+    large_b: npt.NDArray[np.float64]
+
+
+def _block_reduce(values: npt.NDArray, size: int, ufunc: np.ufunc) -> npt.NDArray:
+    if len(values) == 0:
+        return values[:0].copy()
+    return ufunc.reduceat(values, np.arange(0, len(values), size), axis=0)
+
+
+def boxes(features: npt.NDArray[np.float32], cand: Candidates) -> Boxes:
+    """The candidates' boxes, built once per candidate record."""
+    found = cand.structures.get("aabb")
+    if found is None:
+        rows = features[cand.frames]
+        small_lo = _block_reduce(rows, SMALL_BLOCK, np.minimum)
+        small_hi = _block_reduce(rows, SMALL_BLOCK, np.maximum)
+        per = LARGE_BLOCK // SMALL_BLOCK
+        found = Boxes(
+            np.ascontiguousarray(small_lo),
+            np.ascontiguousarray(small_hi),
+            np.ascontiguousarray(_block_reduce(small_lo, per, np.minimum)),
+            np.ascontiguousarray(_block_reduce(small_hi, per, np.maximum)),
+        )
+        cand.structures["aabb"] = found
+    return found
+
+
+def box_terms(cand: Candidates, mult: npt.NDArray[np.float64], bias: npt.NDArray[np.float64], key: object) -> BoxTerms:
+    """Per-box multiplier and bias minima for one favour setting (`key` identifies `mult`)."""
+    found = cand.structures.get(("aabb_terms", key))
+    if found is None:
+        m = mult[cand.frames]
+        b = bias[cand.frames]
+        sm = _block_reduce(m, SMALL_BLOCK, np.minimum)
+        sb = _block_reduce(b, SMALL_BLOCK, np.minimum)
+        per = LARGE_BLOCK // SMALL_BLOCK
+        found = BoxTerms(sm, sb, _block_reduce(sm, per, np.minimum), _block_reduce(sb, per, np.minimum))
+        cand.structures[("aabb_terms", key)] = found
+    return found
+
+
+def box_lower_bounds(
+    lo: npt.NDArray[np.float32],
+    hi: npt.NDArray[np.float32],
+    q: npt.NDArray[np.float64],
+    w: npt.NDArray[np.float64],
+    m: npt.NDArray[np.float64],
+    b: npt.NDArray[np.float64],
+) -> npt.NDArray[np.float64]:
+    """(B,) conservative lower bounds of every frame cost inside each box."""
+    t = np.maximum(lo - q, 0.0) + np.maximum(q - hi, 0.0)
+    v = m * ((t * t) @ w)
+    return (v + b) - (BOUND_REL * (np.abs(v) + np.abs(b)) + BOUND_ABS)
+
+
+def evaluate_positions(
+    features: npt.NDArray[np.float32],
+    frames: npt.NDArray[np.int64],
+    mult: npt.NDArray[np.float64] | None,
+    bias: npt.NDArray[np.float64],
+    q: npt.NDArray[np.float64],
+    w: npt.NDArray[np.float64],
+    lo_win: int,
+    hi_win: int,
+    hist: npt.NDArray[np.int64],
+) -> tuple[int, float, int]:
+    """Best (frame, cost, evaluated) among `frames` minus the jump window and history; frame -1 if none."""
+    keep = (frames < lo_win) | (frames > hi_win)
+    if hist.size:
+        keep &= ~np.isin(frames, hist)
+    f = frames[keep]
+    if f.size == 0:
+        return -1, np.inf, 0
+    costs = frame_costs(features[f], q, w, None if mult is None else mult[f], bias[f])
+    c = costs.min()
+    best = int(f[costs == c].min())
+    return best, float(c), int(f.size)
+
+
+def aabb_numpy(
+    features: npt.NDArray[np.float32],
+    cand: Candidates,
+    bx: Boxes,
+    terms: BoxTerms,
+    mult: npt.NDArray[np.float64] | None,
+    bias: npt.NDArray[np.float64],
+    q: npt.NDArray[np.float64],
+    w: npt.NDArray[np.float64],
+    bound: float,
+    lo_win: int,
+    hi_win: int,
+    hist: npt.NDArray[np.int64],
+) -> tuple[int, float, int]:
+    """Best frame with cost below `bound` (ties: lower frame), its cost, frames evaluated; -1 when none."""
+    frames = cand.frames
+    n = len(frames)
+    n_small = len(bx.small_lo)
+    per = LARGE_BLOCK // SMALL_BLOCK
+    lb_large = box_lower_bounds(bx.large_lo, bx.large_hi, q, w, terms.large_m, terms.large_b)
+    order = np.argsort(lb_large, kind="stable")
+    best, evaluated = -1, 0
+    small_offsets = np.arange(per)
+    frame_offsets = np.arange(SMALL_BLOCK)
+    for start in range(0, len(order), _CHUNK):
+        chunk = order[start : start + _CHUNK]
+        chunk = chunk[lb_large[chunk] <= bound]
+        if chunk.size == 0:
+            break  # bounds are sorted: every later box is worse too
+        small = (chunk[:, None] * per + small_offsets).ravel()
+        small = small[small < n_small]
+        lb_small = box_lower_bounds(bx.small_lo[small], bx.small_hi[small], q, w, terms.small_m[small], terms.small_b[small])
+        small = small[lb_small <= bound]
+        if small.size == 0:
+            continue
+        pos = (small[:, None] * SMALL_BLOCK + frame_offsets).ravel()
+        pos = pos[pos < n]
+        f, c, e = evaluate_positions(features, frames[pos], mult, bias, q, w, lo_win, hi_win, hist)
+        evaluated += e
+        if f >= 0 and (c < bound or (c == bound and best >= 0 and f < best)):
+            best, bound = f, c
+    return best, (bound if best >= 0 else np.inf), evaluated

@@ -1,0 +1,106 @@
+"""What a search found and why: the explainable record every backend returns."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+# status values
+JUMP = "jump"
+CONTINUE = "continue"
+NO_CANDIDATE = "no_candidate"
+
+
+@dataclass(frozen=True, slots=True)
+class SearchResult:
+    """The outcome of one search.
+
+    frame: the frame to play (the current frame when continuing, or when nothing survives and a
+    current frame was given; -1 when nothing survives and there is none); status: "jump",
+    "continue" or "no_candidate"; kept_current: the player keeps its current pose (continue, or
+    no candidate with a current frame); cost: total cost of `frame` (inf for no candidate) =
+    sum(channel_costs) + sum(bias); channel_costs: weighted squared distance per feature channel;
+    bias: the additive terms — `favour_tags` ((multiplier - 1) * distance), `cost_bias` (the frame's
+    mark) and `continuing_pose_bias` (only when continuing); continuing_cost: cost of continuing
+    (bias included) when continuing was allowed, else None; considered: frames in the database;
+    candidates: frames left after every rule; evaluated: frames whose cost the backend computed;
+    discarded: frames removed per rule (each counted under its first rule); range_index and time:
+    where `frame` lies (range -1 and time nan when frame is -1); backend: which backend answered.
+    """
+
+    frame: int
+    status: str
+    kept_current: bool
+    cost: float
+    channel_costs: dict[str, float]
+    bias: dict[str, float]
+    continuing_cost: float | None
+    considered: int
+    candidates: int
+    evaluated: int
+    discarded: dict[str, int]
+    range_index: int
+    time: float
+    backend: str
+
+    @property
+    def found(self) -> bool:
+        """True when a candidate (a jump or the continuation) answered the search."""
+        return self.status != NO_CANDIDATE
+
+    @property
+    def jumped(self) -> bool:
+        return self.status == JUMP
+
+    def describe(self) -> str:
+        """A small aligned table of the result, for tuning weights and rules."""
+        head = f"search [{self.backend}]: "
+        if self.status == NO_CANDIDATE:
+            head += "no candidate survived"
+            head += f"; keeping current frame {self.frame}" if self.frame >= 0 else "; no frame to play"
+        else:
+            verb = "continue" if self.status == CONTINUE else "jump to"
+            head += f"{verb} frame {self.frame} (range {self.range_index}, t={self.time:.3f}s), cost {self.cost:.6g}"
+        lines = [head]
+        rows: list[tuple[str, str]] = []
+        total = sum(self.channel_costs.values())
+        for name, value in self.channel_costs.items():
+            share = f"{100.0 * value / total:5.1f}%" if total > 0 else "     -"
+            rows.append((name, f"{value:12.6f}  {share}"))
+        for name, value in self.bias.items():
+            rows.append((f"bias: {name}", f"{value:12.6f}"))
+        if self.channel_costs or self.bias:
+            rows.append(("total", f"{self.cost:12.6f}"))
+        if self.continuing_cost is not None and self.status == JUMP:
+            rows.append(("continuing would cost", f"{self.continuing_cost:12.6f}"))
+        rows.append(("considered", f"{self.considered:12d}"))
+        for reason, count in self.discarded.items():
+            rows.append((f"discarded: {reason}", f"{count:12d}"))
+        rows.append(("candidates", f"{self.candidates:12d}"))
+        rows.append(("evaluated", f"{self.evaluated:12d}"))
+        width = max(len(name) for name, _ in rows)
+        lines += [f"  {name.ljust(width)}  {value}" for name, value in rows]
+        return "\n".join(lines)
+
+
+def no_candidate(
+    current: int | None, considered: int, discarded: dict[str, int], evaluated: int, backend: str,
+    range_index: int, time: float,
+) -> SearchResult:
+    frame = -1 if current is None else current
+    return SearchResult(
+        frame=frame,
+        status=NO_CANDIDATE,
+        kept_current=current is not None,
+        cost=math.inf,
+        channel_costs={},
+        bias={},
+        continuing_cost=None,
+        considered=considered,
+        candidates=0,
+        evaluated=evaluated,
+        discarded=discarded,
+        range_index=range_index,
+        time=time,
+        backend=backend,
+    )

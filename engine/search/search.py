@@ -1,0 +1,319 @@
+"""Search entry points: one request or many, any backend, one decision rule, explainable results.
+
+The decision (DESIGN.md §6), identical for every backend:
+  * continuing is allowed when a current frame is given, lies in the subset, is not `exclude`d and is
+    not the last frame of its range (there is nothing to continue into); its cost is the current frame's
+    own cost plus `continuing_pose_bias`;
+  * jump candidates are the subset's frames minus `exclude`, `block_transition_in`, the range-end
+    margin, the same-range frames within `jump_threshold_s` of the current frame (the current frame
+    itself included: it is the continuation, not a jump) and frames selected within
+    `reselect_history_s`;
+  * the best jump candidate (lowest cost, ties to the lower frame) is taken only when its cost is
+    below `continuing cost - selection_threshold`; otherwise the player continues;
+  * with neither, the result's status is "no_candidate" and its frame is the current frame (or -1),
+    so the caller keeps its pose; searching never raises for that.
+Backends differ only in how fast they find the best jump candidate below that bound.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import os
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from engine.core.errors import SearchError
+from engine.database.model import MotionDatabase
+from engine.search import aabb as aabb_mod
+from engine.search import cluster as cluster_mod
+from engine.search.brute import brute
+from engine.search.candidates import (
+    REASONS,
+    Candidates,
+    candidates,
+    channel_weight_vector,
+    cost_bias_vector,
+    db_cache,
+    dynamic_rules,
+    favour_multipliers,
+    frame_info,
+)
+from engine.search.cost import channel_costs
+from engine.search.request import SearchRequest
+from engine.search.result import CONTINUE, JUMP, NO_CANDIDATE, SearchResult
+
+EXACT_BACKENDS = ("brute", "aabb", "cluster")
+APPROXIMATE_BACKENDS = ("cluster_probe",)
+BACKENDS = EXACT_BACKENDS + APPROXIMATE_BACKENDS
+KERNELS = ("auto", "numpy", "numba")
+# Environment override of kernel="auto" ("numpy" or "numba"), e.g. to compare kernels without code changes.
+KERNEL_ENV = "STATEMATCH_SEARCH_KERNEL"
+DEFAULT_PROBE_CLUSTERS = 8
+
+
+@functools.lru_cache(maxsize=1)
+def numba_available() -> bool:
+    """Whether the optional compiled kernels can be imported (`pip install statematch[fast]`)."""
+    try:
+        import engine.search.kernels_numba  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def resolve_kernel(kernel: str) -> str:
+    """"numpy" or "numba" for a requested kernel ("auto" honours $STATEMATCH_SEARCH_KERNEL, then numba if present)."""
+    if kernel not in KERNELS:
+        raise SearchError(f"unknown search kernel {kernel!r}", hint=f"use one of: {', '.join(KERNELS)}")
+    if kernel == "auto":
+        env = os.environ.get(KERNEL_ENV, "").strip().lower()
+        if env in ("numpy", "numba"):
+            kernel = env
+        elif env not in ("", "auto"):
+            raise SearchError(f"${KERNEL_ENV}={env!r} is not a search kernel", hint="use numpy, numba or auto")
+        else:
+            return "numba" if numba_available() else "numpy"
+    if kernel == "numba" and not numba_available():
+        raise SearchError("the numba search kernel was asked for but numba is not installed",
+                          hint="pip install 'statematch[fast]' or use kernel='numpy'")
+    return kernel
+
+
+def search(
+    db: MotionDatabase,
+    request: SearchRequest,
+    backend: str = "brute",
+    *,
+    kernel: str = "auto",
+    probe_clusters: int = DEFAULT_PROBE_CLUSTERS,
+) -> SearchResult:
+    """Answer one request. backend: brute | aabb | cluster (exact) | cluster_probe (nearest clusters only)."""
+    return search_batch(db, [request], backend, kernel=kernel, probe_clusters=probe_clusters)[0]
+
+
+def search_batch(
+    db: MotionDatabase,
+    requests: Sequence[SearchRequest],
+    backend: str = "brute",
+    *,
+    kernel: str = "auto",
+    probe_clusters: int = DEFAULT_PROBE_CLUSTERS,
+) -> list[SearchResult]:
+    """Answer many requests (each with its own subset, current frame, history and settings) in one call.
+
+    Requests sharing a subset and weights are answered together by one kernel call; results come back
+    in request order and equal what `search` returns for each.
+    """
+    if backend not in BACKENDS:
+        raise SearchError(f"unknown search backend {backend!r}", hint=f"use one of: {', '.join(BACKENDS)}")
+    kern = "numpy" if backend == "brute" else resolve_kernel(kernel)
+    if backend == "cluster_probe" and probe_clusters < 1:
+        raise SearchError(f"probe_clusters must be >= 1, got {probe_clusters}")
+    features = _features(db)
+    groups: dict[tuple[int, int, int], list[int]] = {}
+    keys: dict[tuple[int, int, int], tuple[Candidates, Any, Any]] = {}
+    for i, request in enumerate(requests):
+        if not isinstance(request, SearchRequest):
+            raise SearchError(f"request {i} is a {type(request).__name__}, not a SearchRequest")
+        cand = candidates(db, request.tags, request.settings)
+        w = channel_weight_vector(db, request.settings)
+        mult = favour_multipliers(db, request.settings)
+        key = (id(cand), id(w), id(mult))
+        if key not in groups:
+            groups[key] = []
+            keys[key] = (cand, w, mult)
+        groups[key].append(i)
+    results: list[SearchResult | None] = [None] * len(requests)
+    for key, idx in groups.items():
+        cand, w, mult = keys[key]
+        batch = [requests[i] for i in idx]
+        for i, result in zip(idx, _run_group(db, features, cand, w, mult, batch, backend, kern, probe_clusters)):
+            results[i] = result
+    return results  # type: ignore[return-value]
+
+
+def _features(db: MotionDatabase) -> npt.NDArray[np.float32]:
+    cache = db_cache(db)
+    x = cache.get("features")
+    if x is None:
+        x = np.ascontiguousarray(db.features, dtype=np.float32)
+        if not np.all(np.isfinite(x)):
+            raise SearchError("the database's features contain NaN or infinite values", hint="rebuild the database")
+        cache["features"] = x
+    return x
+
+
+def _ones(db: MotionDatabase) -> npt.NDArray[np.float64]:
+    cache = db_cache(db)
+    ones = cache.get("ones")
+    if ones is None:
+        ones = np.ones(db.num_frames, dtype=np.float64)
+        ones.setflags(write=False)
+        cache["ones"] = ones
+    return ones
+
+
+def _sequential_sq_distance(rows: npt.NDArray[np.float32], queries: npt.NDArray[np.float64], w: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    """(N,) per-row sum_d w_d (rows - queries)^2, left to right in float64 (the canonical order)."""
+    if rows.shape[0] == 0 or rows.shape[1] == 0:
+        return np.zeros(rows.shape[0], dtype=np.float64)
+    t = rows.astype(np.float64) - queries
+    return np.add.accumulate(w * (t * t), axis=1)[:, -1]
+
+
+def _run_group(
+    db: MotionDatabase,
+    features: npt.NDArray[np.float32],
+    cand: Candidates,
+    w: npt.NDArray[np.float64],
+    mult: npt.NDArray[np.float64] | None,
+    requests: list[SearchRequest],
+    backend: str,
+    kernel: str,
+    probe: int,
+) -> list[SearchResult]:
+    n = len(requests)
+    dims = db.num_features
+    frames_total = db.num_frames
+    info = frame_info(db)
+    queries32 = np.empty((n, dims), dtype=np.float32)
+    current = np.full(n, -1, dtype=np.int64)
+    for i, r in enumerate(requests):
+        if r.query.shape[0] != dims:
+            raise SearchError(f"query has {r.query.shape[0]} values; this database's feature vectors have {dims}",
+                              hint="build the query with the database's feature layout (db.normalize(raw))")
+        queries32[i] = r.query
+        if r.current_frame is not None:
+            if not 0 <= r.current_frame < frames_total:
+                raise SearchError(f"current_frame {r.current_frame} is outside the database's {frames_total} frames")
+            current[i] = r.current_frame
+    queries = queries32.astype(np.float64)
+    dyn = [dynamic_rules(db, cand, r.current_frame, r.history, r.settings) for r in requests]
+    bias = cost_bias_vector(db)
+    mult_all = _ones(db) if mult is None else mult
+
+    # The continuing pose: allowed in the subset, not excluded, not at its range's last frame.
+    has = current >= 0
+    cur = np.where(has, current, 0)
+    eligible = has & cand.subset.mask[cur] & ~np.asarray(db.excluded, dtype=bool)[cur] & (cur != info.range_stop[cur] - 1)
+    cont_raw = mult_all[cur] * _sequential_sq_distance(features[cur], queries, w) + bias[cur]
+    cpb = np.array([r.settings.continuing_pose_bias for r in requests], dtype=np.float64)
+    threshold = np.array([r.settings.selection_threshold for r in requests], dtype=np.float64)
+    cont_cost = cont_raw + cpb
+    bounds = np.where(eligible, cont_cost - threshold, np.inf)
+
+    best, best_cost, evaluated = _run_backend(db, features, cand, w, mult, mult_all, bias, queries, bounds, dyn,
+                                              backend, kernel, probe)
+
+    jumped = best >= 0
+    frame = np.where(jumped, best, np.where(has, current, -1))
+    found = jumped | eligible
+    total = np.where(jumped, best_cost, np.where(eligible, cont_cost, np.inf))
+    at = np.where(frame >= 0, frame, 0)
+    per_channel = channel_costs(features[at], queries, w, db.feature_layout)
+    distance = _sequential_sq_distance(features[at], queries, w)
+    favour_term = (mult_all[at] - 1.0) * distance
+    names = db.feature_layout.names()
+    static = cand.static_discarded
+    range_index = info.range_index[at]
+    times = (at - info.range_start[at]) / db.fps
+
+    out: list[SearchResult] = []
+    frame_l, total_l, found_l, jumped_l = frame.tolist(), total.tolist(), found.tolist(), jumped.tolist()
+    eligible_l, cont_l, cpb_l = eligible.tolist(), cont_cost.tolist(), cpb.tolist()
+    favour_l, bias_l, eval_l = favour_term.tolist(), bias[at].tolist(), evaluated.tolist()
+    range_l, time_l, chan_l = range_index.tolist(), times.tolist(), per_channel.tolist()
+    for i in range(n):
+        d = dyn[i]
+        discarded = {
+            REASONS[0]: static["outside_subset"],
+            REASONS[1]: static["excluded"],
+            REASONS[2]: static["block_transition_in"],
+            REASONS[3]: static["range_end"],
+            REASONS[4]: d.jump_discarded,
+            REASONS[5]: d.history_discarded,
+        }
+        n_candidates = cand.size - d.jump_discarded - d.history_discarded
+        n_evaluated = eval_l[i] + (1 if eligible_l[i] else 0)
+        if not found_l[i]:
+            out.append(SearchResult(
+                frame=frame_l[i], status=NO_CANDIDATE, kept_current=frame_l[i] >= 0, cost=math.inf,
+                channel_costs={}, bias={}, continuing_cost=None, considered=frames_total,
+                candidates=n_candidates, evaluated=n_evaluated, discarded=discarded,
+                range_index=range_l[i] if frame_l[i] >= 0 else -1,
+                time=time_l[i] if frame_l[i] >= 0 else math.nan, backend=backend,
+            ))
+            continue
+        status = JUMP if jumped_l[i] else CONTINUE
+        out.append(SearchResult(
+            frame=frame_l[i], status=status, kept_current=status == CONTINUE, cost=total_l[i],
+            channel_costs=dict(zip(names, chan_l[i])),
+            bias={"favour_tags": favour_l[i], "cost_bias": bias_l[i],
+                  "continuing_pose_bias": cpb_l[i] if status == CONTINUE else 0.0},
+            continuing_cost=cont_l[i] if eligible_l[i] else None, considered=frames_total,
+            candidates=n_candidates, evaluated=n_evaluated, discarded=discarded,
+            range_index=range_l[i], time=time_l[i], backend=backend,
+        ))
+    return out
+
+
+def _run_backend(db, features, cand, w, mult, mult_all, bias, queries, bounds, dyn, backend, kernel, probe):
+    """(best frame (-1: none below the bound), its cost, frames evaluated) per query, each (n,)."""
+    n = len(queries)
+    best = np.full(n, -1, dtype=np.int64)
+    cost = np.full(n, np.inf)
+    evaluated = np.zeros(n, dtype=np.int64)
+    if cand.size == 0 or n == 0:
+        return best, cost, evaluated
+    favour_key = id(mult)
+    if backend == "brute":
+        for i in range(n):
+            d = dyn[i]
+            best[i], cost[i], evaluated[i] = brute(features, cand, mult, bias, queries[i], w, bounds[i],
+                                                   d.window_lo, d.window_hi, d.history)
+        return best, cost, evaluated
+    if backend == "aabb":
+        bx = aabb_mod.boxes(features, cand)
+        terms = aabb_mod.box_terms(cand, mult_all, bias, favour_key)
+        if kernel == "numba":
+            from engine.search import kernels_numba as kn
+
+            lo, hi, hist, off = _dynamic_arrays(dyn)
+            return kn.aabb_batch(features, cand.frames, mult_all, bias, queries, w, bx.small_lo, bx.small_hi,
+                                 terms.small_m, terms.small_b, bx.large_lo, bx.large_hi, terms.large_m, terms.large_b,
+                                 aabb_mod.SMALL_BLOCK, aabb_mod.LARGE_BLOCK // aabb_mod.SMALL_BLOCK,
+                                 bounds, lo, hi, hist, off)
+        for i in range(n):
+            d = dyn[i]
+            best[i], cost[i], evaluated[i] = aabb_mod.aabb_numpy(features, cand, bx, terms, mult, bias, queries[i], w,
+                                                                 bounds[i], d.window_lo, d.window_hi, d.history)
+        return best, cost, evaluated
+    # cluster / cluster_probe
+    bl = cluster_mod.balls(db, cand)
+    terms = cluster_mod.ball_terms(features, cand, bl, w, mult_all, bias, (id(w), favour_key))
+    limit = probe if backend == "cluster_probe" else 0
+    if kernel == "numba":
+        from engine.search import kernels_numba as kn
+
+        lo, hi, hist, off = _dynamic_arrays(dyn)
+        return kn.cluster_batch(features, bl.frames, mult_all, bias, queries, w, bl.centroids, terms.radius, terms.m,
+                                terms.b, bl.offsets, limit, bounds, lo, hi, hist, off)
+    for i in range(n):
+        d = dyn[i]
+        best[i], cost[i], evaluated[i] = cluster_mod.cluster_numpy(features, bl, terms, mult, bias, queries[i], w,
+                                                                   bounds[i], d.window_lo, d.window_hi, d.history,
+                                                                   probe=limit)
+    return best, cost, evaluated
+
+
+def _dynamic_arrays(dyn: list) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    lo = np.fromiter((d.window_lo for d in dyn), dtype=np.int64, count=len(dyn))
+    hi = np.fromiter((d.window_hi for d in dyn), dtype=np.int64, count=len(dyn))
+    off = np.zeros(len(dyn) + 1, dtype=np.int64)
+    np.cumsum([len(d.history) for d in dyn], out=off[1:])
+    hist = np.concatenate([d.history for d in dyn]) if off[-1] else np.zeros(0, dtype=np.int64)
+    return lo, hi, hist.astype(np.int64, copy=False), off

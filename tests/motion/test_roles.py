@@ -248,8 +248,10 @@ def same_rig(a: tuple[str, ...], b: tuple[str, ...]) -> bool:
 
 
 @pytest.mark.slow
+@pytest.mark.filterwarnings("ignore:.*header says")  # Boxing_Toes.bvh's known frame-count quirk
 def test_every_real_file_gets_all_roles(mocap_dir):
-    bvh = pytest.importorskip("engine.motion.bvh")
+    from engine.motion import bvh
+
     expected_by_key = {}
     for rel, roles in REAL_RIGS.items():
         expected_by_key[skeleton_key(mocap_dir / rel)] = (rel, roles)

@@ -6,6 +6,7 @@ Every event is a plain dict with
   name      the notify / notify-state / section name (the montage name for montage_* events)
   time      montage seconds where it happened
   offset    seconds into the tick (0..dt) at which it happened, so callers can place it in real time
+  instance  serial number of the montage instance (tells apart two plays of one montage that overlap)
 plus `reason` on notify_end, `interrupted` on montage_blending_out / montage_ended, and `previous` and
 `via` ("link" | "jump") on section_changed.
 

@@ -52,6 +52,26 @@ class CompiledMontage:
     def slot(self) -> str:
         return self.spec.slot
 
+    @property
+    def key_times(self) -> tuple[float, ...]:
+        """Every authored time (section bounds, notifies, window bounds), sorted, without repeats."""
+        cached = self.__dict__.get("_key_times")
+        if cached is None:
+            cached = tuple(sorted(set(self.section_starts + self.section_ends + self.notify_times
+                                      + self.state_begins + self.state_ends + (0.0, self.length))))
+            object.__setattr__(self, "_key_times", cached)
+        return cached
+
+    def snap(self, time: float, eps: float = 1e-9) -> float:
+        """`time`, or the authored time within `eps` of it: positions reached through float sums of
+        ticks land exactly on the notify / boundary they were meant to reach."""
+        keys = self.key_times
+        i = bisect.bisect_left(keys, time)
+        for k in (i - 1, i):
+            if 0 <= k < len(keys) and abs(keys[k] - time) <= eps:
+                return keys[k]
+        return time
+
     def section_index(self, name: str) -> int:
         """Index of section `name`; a MontageError with a did-you-mean hint when it does not exist."""
         try:

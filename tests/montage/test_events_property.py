@@ -1,0 +1,127 @@
+"""Property: over random play / stop / jump / set_next / rate / advance scripts, notify windows pair up,
+notifies never repeat within a pass, and each instance ends exactly once."""
+
+from __future__ import annotations
+
+from collections import defaultdict
+
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from tests.montage.conftest import make_layer, small_skeleton, wavy_clip
+from tests.montage.test_events import ONESHOT, WAVE
+from engine.montage.source import ClipPoseSource
+
+SOURCE = ClipPoseSource({"act": wavy_clip("act", 4.0), "act2": wavy_clip("act2", 4.0)})
+SKELETON = small_skeleton()
+ROLL = {
+    "segments": [{"clip": "act2", "end": 3.0}],
+    "slot": "FullBody",
+    "sections": [{"name": "a", "next": "b"}, {"name": "b", "start": 1.0, "next": "a"}],
+    "notifies": [{"name": "r1", "time": 0.5}, {"name": "r2", "time": 1.0}, {"name": "r3", "time": 3.0}],
+    "notify_states": [{"name": "ra", "begin": 0.0, "end": 1.0}, {"name": "rb", "begin": 0.8, "end": 3.0}],
+    "blend_in": {"time": 0.1, "curve": "sine"},
+    "blend_out": {"time": 0.0},
+    "loop_intentional": True,
+}
+SECTIONS = {"wave": ["intro", "loop", "outro"], "oneshot": ["Default"], "roll": ["a", "b"]}
+DTS = [0.0, 1 / 60, 0.1, 0.25, 0.37, 1.0, 2.5]
+
+op = st.one_of(
+    st.tuples(st.just("play"), st.sampled_from(sorted(SECTIONS)), st.sampled_from([1.0, 2.0, -1.0, 0.5, -3.0]),
+              st.booleans()),
+    st.tuples(st.just("stop"), st.sampled_from([None, 0.0, 0.3])),
+    st.tuples(st.just("jump"), st.integers(0, 2)),
+    st.tuples(st.just("next"), st.integers(0, 2), st.integers(-1, 2)),
+    st.tuples(st.just("pause"), st.booleans()),
+    st.tuples(st.just("advance"), st.sampled_from(DTS)),
+    st.tuples(st.just("advance"), st.sampled_from(DTS)),
+)
+
+
+def run_script(script, allow_rate_flips):
+    layer = make_layer(SOURCE, SKELETON, wave=WAVE, oneshot=ONESHOT, roll=ROLL)
+    ticks = []
+    for step in script:
+        kind = step[0]
+        if kind == "play":
+            _, name, rate, with_section = step
+            if not allow_rate_flips:
+                rate = abs(rate)
+            section = SECTIONS[name][len(ticks) % len(SECTIONS[name])] if with_section else None
+            layer.play(name, section=section, rate=rate)
+        elif kind == "stop":
+            layer.stop(blend_out=step[1])
+        elif kind in ("jump", "next") and layer.active():
+            inst = layer.active()[len(ticks) % len(layer.active())]
+            names = SECTIONS[inst.name]
+            if kind == "jump":
+                layer.jump_to_section(names[step[1] % len(names)], montage=inst.name) if len(
+                    [i for i in layer.active() if i.name == inst.name]) == 1 else None
+            elif len([i for i in layer.active() if i.name == inst.name]) == 1:
+                nxt = None if step[2] < 0 else names[step[2] % len(names)]
+                layer.set_next_section(names[step[1] % len(names)], nxt, montage=inst.name)
+        elif kind == "pause":
+            layer.pause() if step[1] else layer.resume()
+        elif kind == "advance":
+            ticks.append((step[1], layer.advance(step[1])))
+    # Wind everything down: stop, resume and advance until no instance is left.
+    layer.stop(blend_out=0.2)
+    layer.resume()
+    for _ in range(5):
+        ticks.append((0.1, layer.advance(0.1)))
+    assert not layer.instances
+    return ticks
+
+
+def check(ticks, no_repeats):
+    open_windows: dict[tuple, bool] = defaultdict(bool)
+    seen_in_pass: dict[int, set] = defaultdict(set)
+    blending_out: dict[int, int] = defaultdict(int)
+    ended: dict[int, int] = defaultdict(int)
+    silenced: set[int] = set()
+    for dt, events in ticks:
+        offsets = [e["offset"] for e in events]
+        assert offsets == sorted(offsets)
+        assert all(-1e-12 <= o <= dt + 1e-9 for o in offsets)
+        for e in events:
+            i = e["instance"]
+            assert ended[i] == 0, f"event after montage_ended: {e}"
+            key = (i, e["name"])
+            if e["type"] == "notify_begin":
+                assert i not in silenced
+                assert not open_windows[key], f"begin twice: {e}"
+                open_windows[key] = True
+            elif e["type"] == "notify_end":
+                assert open_windows[key], f"end without begin: {e}"
+                open_windows[key] = False
+            elif e["type"] == "notify":
+                assert i not in silenced
+                if no_repeats:
+                    mark = (e["name"], e["time"])
+                    assert mark not in seen_in_pass[i], f"notify repeated within a pass: {e}"
+                    seen_in_pass[i].add(mark)
+            elif e["type"] == "section_changed":
+                seen_in_pass[i] = set()
+            elif e["type"] == "montage_blending_out":
+                blending_out[i] += 1
+                if e["interrupted"]:
+                    silenced.add(i)
+            elif e["type"] == "montage_ended":
+                assert blending_out[i] == 1
+                assert not any(v for (j, _), v in open_windows.items() if j == i), "window open at montage end"
+                ended[i] += 1
+    assert not any(open_windows.values())
+    assert set(blending_out) == set(ended) and all(v == 1 for v in ended.values())
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.lists(op, max_size=30))
+def test_pairing_and_no_repeats_forward(script):
+    check(run_script(script, allow_rate_flips=False), no_repeats=True)
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.lists(op, max_size=30))
+def test_pairing_with_negative_rates(script):
+    check(run_script(script, allow_rate_flips=True), no_repeats=False)

@@ -1,0 +1,109 @@
+"""Raw feature vectors of one database range, in the current frame's root space (CONTRACTS.md).
+
+bone_position: bone - root position; bone_velocity: the bone's world velocity; trajectory_position:
+root at t + dt - root now; trajectory_direction: facing at t + dt; trajectory_velocity: root velocity at
+t + dt. All rotated into the current root frame (`inv_rotate(root_rotation, v)`); trajectory channels
+keep x and z. Samples past the range's ends are clamped to its first/last frame; times between frames
+are interpolated linearly (directions renormalised), so any frame rate works.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+from engine.core import quat
+from engine.core.suggest import suggestion_hint
+from engine.database.manifest import FeatureSpec, Manifest
+from engine.database.model import FeatureChannel, FeatureLayout
+from engine.motion.skeleton import Skeleton
+
+Array = npt.NDArray[np.float64]
+
+
+def feature_layout(manifest: Manifest, skeleton: Skeleton, roles: dict[str, str]) -> FeatureLayout:
+    """Columns of each channel, with bones resolved (role or joint name) to joint names."""
+    channels = []
+    start = 0
+    for i, spec in enumerate(manifest.features):
+        size = 3 if spec.kind.startswith("bone_") else 2 * len(spec.times or ())
+        bone = None
+        if spec.bone is not None:
+            bone = _resolve_bone(manifest, i, spec, skeleton, roles)
+        channels.append(
+            FeatureChannel(
+                name=spec.channel_name,
+                kind=spec.kind,
+                start=start,
+                stop=start + size,
+                weight=float(spec.weight),
+                group=spec.group or spec.channel_name,
+                bone=bone,
+                times=tuple(float(t) for t in (spec.times or ())),
+            )
+        )
+        start += size
+    return FeatureLayout(tuple(channels))
+
+
+def _resolve_bone(manifest: Manifest, index: int, spec: FeatureSpec, skeleton: Skeleton, roles: dict[str, str]) -> str:
+    if spec.bone in roles:
+        return roles[spec.bone]
+    if spec.bone in skeleton.names:
+        return spec.bone
+    raise manifest.error(
+        f"feature bone {spec.bone!r} is neither a detected bone role nor a joint of the skeleton",
+        ("features", index, "bone"),
+        hint=suggestion_hint(spec.bone, list(roles) + list(skeleton.names), what="roles and joints"),
+    )
+
+
+def _sample(values: Array, offset: float) -> Array:
+    """values (F, ...) sampled at frame i + offset for every i, clamped to [0, F-1], lerped."""
+    frames = len(values)
+    s = np.clip(np.arange(frames) + offset, 0.0, frames - 1)
+    i0 = np.floor(s).astype(np.int64)
+    i1 = np.minimum(i0 + 1, frames - 1)
+    w = (s - i0).reshape((-1,) + (1,) * (values.ndim - 1))
+    if np.all(w == 0.0):
+        return values[i0]
+    return values[i0] * (1.0 - w) + values[i1] * w
+
+
+def raw_features(
+    layout: FeatureLayout,
+    skeleton: Skeleton,
+    *,
+    fps: float,
+    global_positions: Array,
+    bone_velocities: dict[str, Array],
+    root_positions: Array,
+    root_rotations: Array,
+    root_directions: Array,
+    root_velocities: Array,
+) -> Array:
+    """(F, D) raw features of one range. global_positions (F, J, 3); bone_velocities: joint -> (F, 3)
+    world velocities; root_* as RootTrajectory (positions/directions/velocities (F, 3), rotations (F, 4))."""
+    frames = len(root_positions)
+    out = np.empty((frames, layout.num_features), dtype=np.float64)
+    inv = quat.inv(root_rotations)
+    for c in layout.channels:
+        if c.kind == "bone_position":
+            rel = global_positions[:, skeleton.index(c.bone)] - root_positions
+            out[:, c.columns] = quat.rotate(inv, rel)
+        elif c.kind == "bone_velocity":
+            out[:, c.columns] = quat.rotate(inv, bone_velocities[c.bone])
+        else:
+            for k, t in enumerate(c.times):
+                offset = t * fps
+                if c.kind == "trajectory_position":
+                    v = _sample(root_positions, offset) - root_positions
+                elif c.kind == "trajectory_direction":
+                    v = _sample(root_directions, offset)
+                    v = v / np.maximum(np.linalg.norm(v, axis=1, keepdims=True), 1e-12)
+                else:
+                    v = _sample(root_velocities, offset)
+                local = quat.rotate(inv, v)
+                out[:, c.start + 2 * k] = local[:, 0]
+                out[:, c.start + 2 * k + 1] = local[:, 2]
+    return out

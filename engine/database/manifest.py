@@ -1,0 +1,479 @@
+"""The database manifest: what a user writes in YAML to declare a motion database.
+
+Clips (files, globs or generated motion) with ranges, mirroring, tags and marks; the skeleton role
+map; auto-tag rules with their thresholds; the feature schema; clustering settings. Loaded with the
+strict YAML loader, so every error names `file:line:col`.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import re
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+from pydantic import AfterValidator, BaseModel, PlainValidator, WithJsonSchema, ConfigDict, Field, PrivateAttr, ValidationError, field_validator, model_validator
+
+from engine.core.diagnostics import Diagnostic
+from engine.core.pydantic_locate import locate_validation_error
+from engine.core.suggest import suggestion_hint
+from engine.core.errors import DatabaseError, YamlError
+from engine.core.yamlio import KeyPath, YamlDoc, load_yaml, load_yaml_text
+from engine.motion.roles import ROLE_NAMES
+
+FEATURE_KINDS = ("bone_position", "bone_velocity", "trajectory_position", "trajectory_direction", "trajectory_velocity")
+MARK_NAMES = ("exclude", "block_transition_in", "cost_bias")
+
+# "4.0s..10s", "0s..2.5s", "3s.." (to the end), "..1.5s" (from the start)
+_SECONDS = re.compile(r"^\s*(?:(\d+(?:\.\d*)?|\.\d+)s)?\s*\.\.\s*(?:(\d+(?:\.\d*)?|\.\d+)s)?\s*$")
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", strict=True, frozen=True)
+
+
+def parse_seconds(text: str) -> tuple[float, float]:
+    """`"4.0s..10s"` -> (4.0, 10.0); an open end is 0 or +inf. ValueError when it does not parse."""
+    match = _SECONDS.match(text)
+    if match is None or (match.group(1) is None and match.group(2) is None):
+        raise ValueError(
+            f"{text!r} is not a time range; write seconds as \"4.0s..10s\" (or \"3s..\" to the end), "
+            "frames as [120, 300], or all"
+        )
+    start = float(match.group(1)) if match.group(1) is not None else 0.0
+    stop = float(match.group(2)) if match.group(2) is not None else math.inf
+    if not start < stop:
+        raise ValueError(f"time range {text!r} is empty; the start must come before the end")
+    return start, stop
+
+
+_SPAN_HELP = 'write all, a frame range [start, stop) in source frames, or seconds as "4.0s..10s"'
+
+
+def _check_span(value: Any) -> Any:
+    """A validated span: `all`, [start, stop) whole source frames, or a seconds range string."""
+    if isinstance(value, str):
+        if value != "all":
+            parse_seconds(value)
+        return value
+    if isinstance(value, list):
+        if len(value) != 2 or not all(isinstance(v, int) and not isinstance(v, bool) for v in value):
+            raise ValueError(f"{value!r} is not a frame range: it must be two whole frame numbers [start, stop)")
+        if not 0 <= value[0] < value[1]:
+            raise ValueError(f"frame range {value} is empty or negative; write [start, stop) with 0 <= start < stop")
+        return value
+    raise ValueError(f"{value!r} is not a span; {_SPAN_HELP}")
+
+
+def _check_spans(value: Any) -> Any:
+    """One span, or a list of spans (a flat pair of whole numbers is one frame range)."""
+    if isinstance(value, list) and value and all(isinstance(v, (list, str)) for v in value):
+        for v in value:
+            _check_span(v)
+        return value
+    return _check_span(value)
+
+
+_SPAN_SCHEMA: dict[str, Any] = {
+    "anyOf": [
+        {"const": "all"},
+        {"type": "string", "pattern": r"^\s*(\d+(\.\d*)?s)?\s*\.\.\s*(\d+(\.\d*)?s)?\s*$"},
+        {"type": "array", "items": {"type": "integer", "minimum": 0}, "minItems": 2, "maxItems": 2},
+    ],
+    "description": 'all, [start, stop) source frames, or seconds "4.0s..10s"',
+}
+
+
+def _check_tag_name(tag: str) -> str:
+    if not re.fullmatch(r"[A-Za-z0-9_][A-Za-z0-9_\-.:]*", tag):
+        raise ValueError(f"tag name {tag!r} may use only letters, digits, _ - . : (and not start with - . :)")
+    if tag in MARK_NAMES:
+        raise ValueError(f"{tag!r} is a mark, not a tag; write it as the clip's `{tag}:` field")
+    return tag
+
+
+def _check_role(role: str) -> str:
+    if role not in ROLE_NAMES:
+        raise ValueError(f"unknown bone role {role!r}\nhint: {suggestion_hint(role, ROLE_NAMES, what='roles')}")
+    return role
+
+
+# Spans are checked by one plain validator each (not a pydantic union) so a bad one gives one clear error.
+Span = Annotated[Any, PlainValidator(_check_span), WithJsonSchema(_SPAN_SCHEMA)]
+"""`all`, a frame range `[start, stop)` in the source file's frames, or seconds `"4.0s..10s"`."""
+Spans = Annotated[
+    Any,
+    PlainValidator(_check_spans),
+    WithJsonSchema({"anyOf": [_SPAN_SCHEMA, {"type": "array", "items": _SPAN_SCHEMA}],
+                    "description": "a span or a list of spans"}),
+]
+TagName = Annotated[str, AfterValidator(_check_tag_name)]
+RoleName = Annotated[str, AfterValidator(_check_role)]
+
+
+def span_list(value: Any) -> list[Any]:
+    """A validated span or list of spans as a list of spans (a flat pair of ints is one frame range)."""
+    if isinstance(value, list) and value and all(isinstance(v, (list, str)) for v in value):
+        return list(value)
+    return [value]
+
+
+class CostBias(_Model):
+    """A cost added to the frames of a span (positive: avoid them, negative: favour them)."""
+
+    value: float = Field(description="Cost added to every frame of the span.")
+    frames: Span = Field(default="all", description="Where it applies: all, [start, stop) frames or \"4s..10s\".")
+
+
+
+class ClipEntry(_Model):
+    """One manifest clip entry: a file (or glob) or a generated clip, with its range, mirroring, tags and marks."""
+
+    file: str | None = Field(
+        default=None, description="BVH path or glob (`*`, `?`, `**`), relative to the manifest file."
+    )
+    generated: str | None = Field(
+        default=None, description="Name of a procedural clip from engine.motion.synth.CLIP_NAMES instead of a file."
+    )
+    name: str | None = Field(
+        default=None,
+        description="Range name in the database (default: the file stem; a glob entry appends nothing and keeps stems).",
+    )
+    range: Span | None = Field(
+        default=None,
+        description="Part of the source to use: [start, stop) source frames or seconds \"1.0s..8s\" (default: all).",
+    )
+    mirror: Literal["none", "mirrored", "both"] = Field(
+        default="none", description="none: as captured; mirrored: only the left/right mirror; both: the two copies."
+    )
+    tags: dict[TagName, Spans] = Field(
+        default_factory=dict,
+        description="Tag name -> where it applies: all, [start, stop) source frames, \"4.0s..10s\", or a list of those.",
+    )
+    exclude: Spans | None = Field(
+        default=None, description="Frames never searched and never played (still used for future samples)."
+    )
+    block_transition_in: Spans | None = Field(
+        default=None, description="Frames that may be played into but never jumped to."
+    )
+    cost_bias: float | list[CostBias] | None = Field(
+        default=None, description="Cost added to this clip's frames: one number for the whole clip, or spans with values."
+    )
+
+    @model_validator(mode="after")
+    def _one_source(self) -> "ClipEntry":
+        if (self.file is None) == (self.generated is None):
+            raise ValueError("a clip entry needs exactly one of `file:` (a BVH path or glob) or `generated:` (a name)")
+        return self
+
+
+class BvhOptions(_Model):
+    """How BVH files are read."""
+
+    units: Literal["auto", "cm", "m", "cmu"] | float = Field(
+        default="auto", description="Length unit of the files: auto, cm, m, cmu (0.056444 m) or metres per unit."
+    )
+    z_up: bool = Field(default=False, description="The files are Z-up; convert to Y-up on load.")
+
+
+class SkeletonOptions(_Model):
+    """The bone-role map (auto-detected; override any role by joint name)."""
+
+    roles: dict[RoleName, str] = Field(
+        default_factory=dict, description="Role -> joint name, e.g. {left_foot: Foot_L}; unlisted roles are detected."
+    )
+
+
+class SpeedRule(_Model):
+    """Tags from the root's horizontal speed (smoothed over a window)."""
+
+    bands: dict[str, list[float | None]] = Field(
+        default_factory=lambda: {"idle": [None, 0.3], "slow": [0.3, 1.6], "fast": [1.6, None]},
+        description="Tag -> [min, max) speed in m/s; null is open (no bound).",
+    )
+    window_s: float = Field(default=0.5, ge=0.0, description="Centred smoothing window in seconds (0: none).")
+
+    @field_validator("bands")
+    @classmethod
+    def _bands(cls, v: dict[str, list[float | None]]) -> dict[str, list[float | None]]:
+        for tag, band in v.items():
+            if len(band) != 2:
+                raise ValueError(f"speed band {tag!r} must be [min, max) in m/s (null for open)")
+            lo = -math.inf if band[0] is None else band[0]
+            hi = math.inf if band[1] is None else band[1]
+            if not lo < hi:
+                raise ValueError(f"speed band {tag!r} is empty: min {band[0]} is not below max {band[1]}")
+        return v
+
+
+class DirectionRule(_Model):
+    """moving_forward / moving_back / moving_left / moving_right from the velocity relative to facing."""
+
+    min_speed: float = Field(default=0.3, ge=0.0, description="Below this speed (m/s) no direction tag is set.")
+    half_angle_deg: float = Field(
+        default=45.0, gt=0.0, le=90.0, description="Half-width of each direction sector in degrees (45: four quadrants)."
+    )
+    window_s: float = Field(default=0.5, ge=0.0, description="Centred smoothing window of the velocity in seconds.")
+    prefix: str = Field(default="moving_", description="Tag name prefix (tags are prefix + forward/back/left/right).")
+
+
+class TurnRule(_Model):
+    """turning_left / turning_right from the root's yaw rate."""
+
+    threshold_deg_s: float = Field(default=40.0, gt=0.0, description="Yaw rate (deg/s) above which a frame is turning.")
+    window_s: float = Field(default=0.5, ge=0.0, description="Centred smoothing window of the yaw rate in seconds.")
+    prefix: str = Field(default="turning_", description="Tag name prefix (tags are prefix + left/right).")
+
+
+class HipBand(_Model):
+    """A tag for frames whose hips are below and/or above a height."""
+
+    below: float | None = Field(default=None, description="Tag frames whose hip height is below this.")
+    above: float | None = Field(default=None, description="Tag frames whose hip height is above this.")
+    relative_to: Literal["leg_length", "metres"] = Field(
+        default="leg_length", description="leg_length: heights are fractions of the rest leg length; metres: absolute."
+    )
+
+    @model_validator(mode="after")
+    def _some_bound(self) -> "HipBand":
+        if self.below is None and self.above is None:
+            raise ValueError("a hip-height tag needs `below:` and/or `above:`")
+        return self
+
+
+class HipHeightRule(_Model):
+    """Tags from the hips' height above the ground (e.g. crouch)."""
+
+    tags: dict[str, HipBand] = Field(
+        default_factory=lambda: {"crouch": HipBand(below=0.85)},
+        description="Tag -> height band, e.g. {crouch: {below: 0.85}}.",
+    )
+    window_s: float = Field(default=0.2, ge=0.0, description="Centred smoothing window of the height in seconds.")
+
+
+class AirborneRule(_Model):
+    """A tag for frames with neither foot in contact."""
+
+    tag: str = Field(default="airborne", description="Name of the tag.")
+    min_frames: int = Field(default=2, ge=1, description="Shorter airborne runs (contact flicker) are not tagged.")
+
+
+class AutoTags(_Model):
+    """Tags computed from the motion itself; set a rule to null to turn it off."""
+
+    speed: SpeedRule | None = Field(default_factory=SpeedRule, description="Root speed bands (idle/slow/fast).")
+    direction: DirectionRule | None = Field(
+        default_factory=DirectionRule, description="Moving direction relative to facing."
+    )
+    turning: TurnRule | None = Field(default_factory=TurnRule, description="Turning left/right by yaw rate.")
+    hip_height: HipHeightRule | None = Field(default_factory=HipHeightRule, description="Hip-height bands (crouch).")
+    airborne: AirborneRule | None = Field(default_factory=AirborneRule, description="Both feet off the ground.")
+
+
+class ContactSettings(_Model):
+    """Foot-contact detection (null keeps the motion layer's default)."""
+
+    height_threshold: float | None = Field(default=None, description="Foot height (m) below which it may be in contact.")
+    speed_threshold: float | None = Field(default=None, description="Foot speed (m/s) below which it may be in contact.")
+    hysteresis: float | None = Field(default=None, description="Extra margin before a contact is released.")
+    min_frames: int | None = Field(default=None, description="Shortest contact or flight kept, in frames.")
+
+
+class FeatureSpec(_Model):
+    """One feature channel."""
+
+    kind: Literal[
+        "bone_position", "bone_velocity", "trajectory_position", "trajectory_direction", "trajectory_velocity"
+    ] = Field(description="What the channel measures (all in the current frame's root space).")
+    bone: str | None = Field(
+        default=None, description="Bone channels: a role (left_foot, hips...) or a joint name."
+    )
+    times: list[float] | None = Field(
+        default=None, description="Trajectory channels: sample times in seconds (negative: the past)."
+    )
+    weight: float = Field(default=1.0, gt=0.0, description="Weight folded into normalisation (cost scales by weight^2).")
+    group: str | None = Field(
+        default=None, description="Normalisation group: its columns share one std (default: the channel's own)."
+    )
+    name: str | None = Field(
+        default=None, description="Channel name (default: bone_position -> '<bone>_position', trajectory kinds -> kind)."
+    )
+
+    @model_validator(mode="after")
+    def _fields_for_kind(self) -> "FeatureSpec":
+        if self.kind.startswith("bone_"):
+            if not self.bone:
+                raise ValueError(f"a {self.kind} channel needs `bone:` (a role such as left_foot, or a joint name)")
+            if self.times is not None:
+                raise ValueError(f"a {self.kind} channel takes no `times:`")
+        else:
+            if not self.times:
+                raise ValueError(f"a {self.kind} channel needs `times:` (seconds, e.g. [0.333, 0.667, 1.0])")
+            if self.bone is not None:
+                raise ValueError(f"a {self.kind} channel takes no `bone:`")
+        return self
+
+    @property
+    def channel_name(self) -> str:
+        if self.name:
+            return self.name
+        if self.kind.startswith("bone_"):
+            return f"{self.bone}_{self.kind[len('bone_'):]}"
+        return self.kind
+
+
+def default_features() -> list[FeatureSpec]:
+    """The 27-D schema of DESIGN §5 (Holden's Motion-Matching set)."""
+    times = [1.0 / 3.0, 2.0 / 3.0, 1.0]
+    return [
+        FeatureSpec(kind="bone_position", bone="left_foot", weight=0.75),
+        FeatureSpec(kind="bone_position", bone="right_foot", weight=0.75),
+        FeatureSpec(kind="bone_velocity", bone="left_foot", weight=1.0),
+        FeatureSpec(kind="bone_velocity", bone="right_foot", weight=1.0),
+        FeatureSpec(kind="bone_velocity", bone="hips", weight=1.0),
+        FeatureSpec(kind="trajectory_position", times=times, weight=1.0),
+        FeatureSpec(kind="trajectory_direction", times=times, weight=1.5),
+    ]
+
+
+class ClusteringSettings(_Model):
+    """Per-subset k-means on the trajectory columns (clusters are built when a subset is first searched)."""
+
+    frames_per_cluster: int = Field(default=64, ge=1, description="Clusters per subset = frames / this (when k is not given).")
+    k: dict[str, int] = Field(default_factory=dict, description="Tag query -> number of clusters for that subset.")
+    seed: int = Field(default=0, ge=0, description="Seed of the k-means++ initialisation (results are deterministic).")
+    max_iterations: int = Field(default=25, ge=0, description="Most Lloyd iterations (stops earlier when stable).")
+    columns: Literal["trajectory", "all"] = Field(
+        default="trajectory", description="Columns clustered on: the trajectory channels, or every feature column."
+    )
+
+
+class Manifest(_Model):
+    """A motion database: clips, tags, auto-tag rules, the feature schema and clustering."""
+
+    name: str | None = Field(default=None, description="Name of the database (default: the manifest's file stem).")
+    fps: float = Field(default=30.0, gt=0.0, description="Frame rate every clip is resampled to.")
+    bvh: BvhOptions = Field(default_factory=BvhOptions, description="How BVH files are read (units, Z-up).")
+    skeleton: SkeletonOptions = Field(default_factory=SkeletonOptions, description="Bone-role overrides.")
+    clips: list[ClipEntry] = Field(min_length=1, description="The clips, in database order.")
+    mirror_swap_tags: bool = Field(
+        default=True,
+        description="On mirrored copies, swap left/right in tag names (walk-left <-> walk-right).",
+    )
+    auto_tags: AutoTags | None = Field(default_factory=AutoTags, description="Tags computed from kinematics (null: none).")
+    contacts: ContactSettings = Field(default_factory=ContactSettings, description="Foot-contact detection settings.")
+    features: list[FeatureSpec] = Field(
+        default_factory=default_features, min_length=1, description="The feature schema (default: 27-D, DESIGN §5)."
+    )
+    clustering: ClusteringSettings = Field(default_factory=ClusteringSettings, description="Clustering of subsets.")
+
+    _source_path: str | None = PrivateAttr(default=None)
+    _doc: YamlDoc | None = PrivateAttr(default=None)
+
+    @field_validator("features")
+    @classmethod
+    def _unique_channels(cls, v: list[FeatureSpec]) -> list[FeatureSpec]:
+        seen: set[str] = set()
+        for spec in v:
+            if spec.channel_name in seen:
+                raise ValueError(f"two feature channels are named {spec.channel_name!r}; give one a `name:`")
+            seen.add(spec.channel_name)
+        return v
+
+    @property
+    def source_path(self) -> str | None:
+        """The manifest file this was loaded from (None when built in code)."""
+        return self._source_path
+
+    @property
+    def base_dir(self) -> Path:
+        """Folder clip paths are relative to (the manifest's folder; the working directory for code-built ones)."""
+        return Path(self._source_path).parent if self._source_path else Path.cwd()
+
+    def error(self, message: str, where: KeyPath = (), *, hint: str | None = None, key: bool = False) -> DatabaseError:
+        """A DatabaseError located at the value (or key) at `where` in the manifest source, when known."""
+        if self._doc is None:
+            field = ".".join(str(p) for p in where)
+            return DatabaseError(f"{field}: {message}" if field else message, hint=hint)
+        mark = self._doc.nearest_mark(where, prefer_key=key)
+        error = DatabaseError(message, path=mark.file, line=mark.line, col=mark.col, hint=hint)
+        error.diagnostics = [Diagnostic.at(mark, "error", "D200", message, hint)]  # type: ignore[attr-defined]
+        error.sources = dict(self._doc.sources)  # type: ignore[attr-defined]
+        return error
+
+
+def manifest_json_schema() -> dict[str, Any]:
+    """JSON Schema of the manifest (committed as schemas/database.schema.json)."""
+    schema = Manifest.model_json_schema()
+    schema["$schema"] = "https://json-schema.org/draft/2020-12/schema"
+    schema["$id"] = "https://statematch.dev/schemas/database.schema.json"
+    return schema
+
+
+SCHEMA_PATH = Path(__file__).resolve().parents[2] / "schemas" / "database.schema.json"
+
+
+def manifest_schema_text() -> str:
+    """The committed form of the schema: indented JSON, sorted keys, trailing newline."""
+    return json.dumps(manifest_json_schema(), indent=2, sort_keys=True, ensure_ascii=False) + "\n"
+
+
+def write_json_schema(path: str | Path = SCHEMA_PATH) -> Path:
+    """Write the manifest JSON Schema (regenerate after changing the models)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(manifest_schema_text(), encoding="utf-8")
+    return path
+
+
+def manifest_hash(manifest: Manifest) -> str:
+    """sha256 of the manifest's content (defaults expanded, so a changed default schema changes it)."""
+    text = json.dumps(manifest.model_dump(mode="json"), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def manifest_from_doc(doc: YamlDoc) -> Manifest:
+    """Validate loaded YAML as a manifest; errors become one DatabaseError with every diagnostic."""
+    data = doc.data
+    if not isinstance(data, dict):
+        mark = doc.nearest_mark(())
+        raise _located(
+            [Diagnostic.at(mark, "error", "D100", "a database manifest is a mapping with at least `clips:`")], doc
+        )
+    try:
+        manifest = Manifest.model_validate(data)
+    except ValidationError as error:
+        raise _located(locate_validation_error(error, doc, Manifest), doc) from None
+    manifest._source_path = doc.file
+    manifest._doc = doc
+    return manifest
+
+
+def _located(diags: list[Diagnostic], doc: YamlDoc) -> DatabaseError:
+    first = diags[0]
+    more = f" (and {len(diags) - 1} more problem{'s' if len(diags) > 2 else ''})" if len(diags) > 1 else ""
+    error = DatabaseError(first.message + more, path=first.file, line=first.line, col=first.col,
+                          hint=first.hint or None)
+    error.diagnostics = diags  # type: ignore[attr-defined]
+    error.sources = dict(doc.sources)  # type: ignore[attr-defined]
+    return error
+
+
+def load_manifest(source: str | Path | Manifest) -> Manifest:
+    """A Manifest from a YAML file path (or one given as a model). Raises DatabaseError or YamlError, located."""
+    if isinstance(source, Manifest):
+        return source
+    return manifest_from_doc(load_yaml(source))
+
+
+def manifest_from_text(text: str, path: str | Path = "<manifest>") -> Manifest:
+    """A Manifest from YAML text; `path` names it in errors and anchors relative clip paths."""
+    return manifest_from_doc(load_yaml_text(text, path))
+
+
+__all__ = [
+    "Manifest", "ClipEntry", "FeatureSpec", "AutoTags", "ClusteringSettings", "load_manifest", "manifest_from_text",
+    "manifest_json_schema", "manifest_hash", "write_json_schema", "manifest_schema_text", "parse_seconds", "default_features", "YamlError",
+]

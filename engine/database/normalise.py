@@ -1,0 +1,32 @@
+"""Per-group normalisation with the channel weights folded in.
+
+`normalised = (raw - mean) / scale` with `scale = group_std / weight`, where group_std is the mean of
+the per-column standard deviations over the group's columns. The search cost is then the plain squared
+distance of normalised vectors, each group contributing in proportion to its weight squared.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+from engine.database.model import FeatureLayout
+
+# A group with (near) zero spread, e.g. a bone that never moves, is left unscaled instead of dividing by 0.
+_MIN_STD = 1e-8
+
+
+def normalisation(raw: npt.NDArray[np.float64], layout: FeatureLayout) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """(mean (D,), scale (D,)) of raw features (F, D) for the layout's groups and weights."""
+    raw = np.asarray(raw, dtype=np.float64)
+    mean = raw.mean(axis=0) if len(raw) else np.zeros(raw.shape[1])
+    std = raw.std(axis=0) if len(raw) else np.ones(raw.shape[1])
+    scale = np.ones(raw.shape[1], dtype=np.float64)
+    groups: dict[str, list[int]] = {}
+    for c in layout.channels:
+        groups.setdefault(c.group, []).extend(range(c.start, c.stop))
+    group_std = {g: float(std[cols].mean()) for g, cols in groups.items()}
+    for c in layout.channels:
+        s = group_std[c.group]
+        scale[c.columns] = (s if s > _MIN_STD else 1.0) / c.weight
+    return mean, scale

@@ -1,0 +1,289 @@
+"""Building databases from manifests of generated clips: ranges, tags, marks, features, errors."""
+
+from __future__ import annotations
+
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from engine.core import quat
+from engine.core.errors import DatabaseError
+from engine.database.build import build_database
+from engine.database.manifest import manifest_from_text
+from engine.motion.root import extract_root
+from engine.motion.roles import bone_roles
+from engine.motion.synth import generate_clip
+
+MANIFEST = """\
+name: synthetic
+fps: 30
+clips:
+  - generated: walk_forward
+    tags: {walk: all, start: [0, 15], late: "2.0s..3s"}
+    block_transition_in: [0, 6]
+  - generated: run_forward
+    tags: {run: all}
+    exclude: "3.5s.."
+    cost_bias: 0.25
+  - generated: idle
+    tags: {stand: all}
+    cost_bias: [{value: -0.5, frames: [10, 20]}]
+  - generated: walk_strafe_left
+    mirror: both
+    tags: {strafe-left: all}
+  - generated: crouch_walk
+    name: sneak
+"""
+
+
+def write(tmp_path: Path, text: str, name: str = "db.yaml") -> Path:
+    path = tmp_path / name
+    path.write_text(textwrap.dedent(text))
+    return path
+
+
+@pytest.fixture(scope="module")
+def db():
+    return build_database(manifest_from_text(MANIFEST, "synthetic.yaml"))
+
+
+def frames_of(name: str) -> int:
+    return generate_clip(name, fps=30.0).num_frames
+
+
+def test_ranges_follow_the_manifest(db):
+    assert db.range_names == ("walk_forward", "run_forward", "idle", "walk_strafe_left", "walk_strafe_left_mirror", "sneak")
+    lengths = np.diff(db.ranges, axis=1)[:, 0]
+    expected = [frames_of(n) for n in ("walk_forward", "run_forward", "idle", "walk_strafe_left", "walk_strafe_left", "crouch_walk")]
+    np.testing.assert_array_equal(lengths, expected)
+    assert db.ranges[0, 0] == 0 and db.ranges[-1, 1] == db.num_frames
+    np.testing.assert_array_equal(db.ranges[1:, 0], db.ranges[:-1, 1])
+    assert db.fps == 30.0
+    assert db.features.dtype == np.float32 and db.local_rotations.dtype == np.float32
+    assert db.features.shape == (db.num_frames, 27)
+    assert db.local_rotations.shape == (db.num_frames, db.skeleton.num_joints, 4)
+
+
+def range_mask(db, name: str) -> np.ndarray:
+    r = db.range_names.index(name)
+    mask = np.zeros(db.num_frames, dtype=bool)
+    mask[db.ranges[r, 0] : db.ranges[r, 1]] = True
+    return mask
+
+
+def test_manifest_tags_cover_exactly_their_spans(db):
+    walk = range_mask(db, "walk_forward")
+    np.testing.assert_array_equal(db.frame_mask("walk"), walk)
+    start = np.zeros(db.num_frames, dtype=bool)
+    start[db.ranges[0, 0] : db.ranges[0, 0] + 15] = True
+    np.testing.assert_array_equal(db.frame_mask("start"), start)
+    late = np.zeros(db.num_frames, dtype=bool)
+    late[db.ranges[0, 0] + 60 : db.ranges[0, 0] + 90] = True  # 2.0 s .. 3 s at 30 fps
+    np.testing.assert_array_equal(db.frame_mask("late"), late)
+    np.testing.assert_array_equal(db.frame_mask("run"), range_mask(db, "run_forward"))
+
+
+def test_mirrored_copies_swap_left_and_right_tags(db):
+    np.testing.assert_array_equal(db.frame_mask("strafe-left"), range_mask(db, "walk_strafe_left"))
+    np.testing.assert_array_equal(db.frame_mask("strafe-right"), range_mask(db, "walk_strafe_left_mirror"))
+
+
+def test_marks(db):
+    run = range_mask(db, "run_forward")
+    start = db.ranges[1, 0]
+    excluded = np.zeros(db.num_frames, dtype=bool)
+    excluded[start + 105 : db.ranges[1, 1]] = True  # from 3.5 s to the end
+    np.testing.assert_array_equal(db.excluded, excluded)
+    block = np.zeros(db.num_frames, dtype=bool)
+    block[0:6] = True
+    np.testing.assert_array_equal(db.block_transition_in, block)
+    bias = np.zeros(db.num_frames, dtype=np.float32)
+    bias[run] = 0.25
+    bias[db.ranges[2, 0] + 10 : db.ranges[2, 0] + 20] = -0.5
+    np.testing.assert_array_equal(db.cost_bias, bias)
+
+
+def share(db, query: str, within: np.ndarray) -> float:
+    return float((db.frame_mask(query) & within).sum() / within.sum())
+
+
+def test_auto_tags_on_known_motion(db):
+    assert share(db, "fast", range_mask(db, "run_forward")) >= 0.8
+    assert share(db, "slow", range_mask(db, "walk_forward")) >= 0.8
+    assert share(db, "moving_forward", range_mask(db, "walk_forward")) >= 0.8
+    assert share(db, "idle", range_mask(db, "idle")) >= 0.95
+    assert share(db, "moving_left", range_mask(db, "walk_strafe_left")) >= 0.8
+    assert share(db, "moving_right", range_mask(db, "walk_strafe_left_mirror")) >= 0.8
+    assert share(db, "crouch", range_mask(db, "sneak")) >= 0.8
+    assert share(db, "crouch", range_mask(db, "walk_forward")) == 0.0
+    assert share(db, "turning_left | turning_right", range_mask(db, "walk_forward")) <= 0.05
+    assert share(db, "airborne", range_mask(db, "walk_forward")) == 0.0
+
+
+def test_features_zero_mean_and_group_scale(db):
+    np.testing.assert_allclose(db.features.mean(axis=0), 0.0, atol=2e-5)
+    std = db.features.astype(np.float64).std(axis=0)
+    for c in db.feature_layout.channels:
+        assert std[c.columns].mean() == pytest.approx(c.weight, rel=1e-4), c.name
+    np.testing.assert_allclose(db.normalize(db.denormalize(db.features)), db.features, atol=1e-5)
+
+
+def test_default_schema_layout(db):
+    layout = db.feature_layout
+    assert layout.names() == (
+        "left_foot_position", "right_foot_position", "left_foot_velocity", "right_foot_velocity",
+        "hips_velocity", "trajectory_position", "trajectory_direction",
+    )
+    assert [c.weight for c in layout.channels] == [0.75, 0.75, 1.0, 1.0, 1.0, 1.0, 1.5]
+    assert layout.channel("trajectory_position").times == pytest.approx((1 / 3, 2 / 3, 1.0))
+    assert layout.channel("left_foot_position").bone == db.header["roles"]["left_foot"]
+
+
+def test_raw_features_match_the_contract(db):
+    clip = generate_clip("walk_forward", fps=30.0)
+    roles = bone_roles(clip.skeleton)
+    root = extract_root(clip, roles)
+    pos = clip.global_positions()
+    raw = db.denormalize(db.features[db.ranges[0, 0] : db.ranges[0, 1]])
+    layout = db.feature_layout
+    i = 40
+    foot = clip.skeleton.index(roles["left_foot"])
+    expected = quat.inv_rotate(root.rotations[i], pos[i, foot] - root.positions[i])
+    np.testing.assert_allclose(raw[i, layout.channel("left_foot_position").columns], expected, atol=1e-4)
+    traj = raw[i, layout.channel("trajectory_position").columns]
+    for k, step in enumerate((10, 20, 30)):
+        local = quat.inv_rotate(root.rotations[i], root.positions[i + step] - root.positions[i])
+        np.testing.assert_allclose(traj[2 * k : 2 * k + 2], local[[0, 2]], atol=1e-4)
+    # Future samples past the end clamp to the last frame: the last frame sees no motion ahead.
+    last = raw[-1]
+    np.testing.assert_allclose(last[layout.channel("trajectory_position").columns], 0.0, atol=1e-4)
+    np.testing.assert_allclose(last[layout.channel("trajectory_direction").columns], [0, 1, 0, 1, 0, 1], atol=1e-4)
+    near_end = raw[-5, layout.channel("trajectory_position").columns]
+    np.testing.assert_allclose(near_end[0:2], near_end[2:4], atol=1e-4)  # +20 and +30 frames both clamp
+
+
+def test_mirrored_frames_mirror_features(db):
+    a = db.ranges[db.range_names.index("walk_strafe_left")]
+    b = db.ranges[db.range_names.index("walk_strafe_left_mirror")]
+    raw_a = db.denormalize(db.features[a[0] : a[1]])
+    raw_b = db.denormalize(db.features[b[0] : b[1]])
+    layout = db.feature_layout
+    flip3 = np.array([-1.0, 1.0, 1.0])
+    for left, right in (("left_foot_position", "right_foot_position"), ("left_foot_velocity", "right_foot_velocity")):
+        np.testing.assert_allclose(raw_b[:, layout.channel(left).columns], raw_a[:, layout.channel(right).columns] * flip3, atol=2e-3)
+    np.testing.assert_allclose(raw_b[:, layout.channel("hips_velocity").columns],
+                               raw_a[:, layout.channel("hips_velocity").columns] * flip3, atol=2e-3)
+    flip2 = np.tile([-1.0, 1.0], 3)
+    for name in ("trajectory_position", "trajectory_direction"):
+        np.testing.assert_allclose(raw_b[:, layout.channel(name).columns], raw_a[:, layout.channel(name).columns] * flip2, atol=2e-3)
+
+
+def test_build_is_deterministic(db):
+    again = build_database(manifest_from_text(MANIFEST, "synthetic.yaml"))
+    for name in ("features", "tag_bits", "local_rotations", "root_positions", "contacts", "feature_scale"):
+        np.testing.assert_array_equal(getattr(again, name), getattr(db, name))
+    assert again.header == db.header
+
+
+def test_progress_is_reported():
+    calls = []
+    build_database(manifest_from_text("clips:\n  - generated: idle\n  - generated: walk_forward\n", "p.yaml"),
+                   progress=lambda done, total, label: calls.append((done, total, label)))
+    assert calls == [(1, 2, "generated:idle"), (2, 2, "generated:walk_forward")]
+
+
+def test_more_than_64_tags_is_an_error():
+    tags = ", ".join(f"t{i}: all" for i in range(60))
+    text = f"clips:\n  - generated: idle\n    tags: {{{tags}}}\n"
+    with pytest.raises(DatabaseError) as info:
+        build_database(manifest_from_text(text, "many.yaml"))
+    # 60 manifest tags + 11 default auto-tags (3 speed, 4 direction, 2 turning, crouch, airborne)
+    assert "71 tags" in info.value.message and "at most 64" in info.value.message
+    text = f"clips:\n  - generated: idle\n    tags: {{{tags}}}\nauto_tags: null\n"
+    assert len(build_database(manifest_from_text(text, "many.yaml")).tag_names) == 60
+
+
+def test_unknown_generated_clip_is_located():
+    text = "clips:\n  - generated: idle\n  - generated: wlak_forward\n"
+    with pytest.raises(DatabaseError) as info:
+        build_database(manifest_from_text(text, "gen.yaml"))
+    assert (info.value.path, info.value.line, info.value.col) == ("gen.yaml", 3, 16)
+    assert info.value.hint == "did you mean 'walk_forward'?"
+
+
+def test_missing_file_and_empty_glob_are_located(tmp_path):
+    path = write(tmp_path, """\
+        clips:
+          - file: nowhere/*.bvh
+        """)
+    with pytest.raises(DatabaseError) as info:
+        build_database(path)
+    assert (info.value.line, info.value.col) == (2, 11)
+    assert "matches no files" in info.value.message
+    path = write(tmp_path, """\
+        clips:
+          - file: missing.bvh
+        """)
+    with pytest.raises(DatabaseError) as info:
+        build_database(path)
+    assert (info.value.line, info.value.col) == (2, 11)
+    assert "not found" in info.value.message
+
+
+def test_unknown_feature_bone_is_located():
+    text = "clips:\n  - generated: idle\nfeatures:\n  - {kind: bone_position, bone: left_fot}\n"
+    with pytest.raises(DatabaseError) as info:
+        build_database(manifest_from_text(text, "f.yaml"))
+    assert (info.value.line, info.value.col) == (4, 33)
+    assert "left_foot" in info.value.hint
+
+
+def test_clustering_query_with_unknown_tag_is_located():
+    text = "clips:\n  - generated: idle\n    tags: {stand: all}\nclustering:\n  k: {stnad: 3}\n"
+    with pytest.raises(DatabaseError) as info:
+        build_database(manifest_from_text(text, "c.yaml"))
+    assert (info.value.line, info.value.col) == (5, 7)
+    assert info.value.hint == "did you mean 'stand'?"
+
+
+def test_clustering_settings_reach_the_database():
+    text = "clips:\n  - generated: walk_forward\n    tags: {walk: all}\nclustering:\n  k: {'walk ': 3}\n  seed: 5\n"
+    db = build_database(manifest_from_text(text, "c.yaml"))
+    assert db.header["clustering"]["k"] == {"walk": 3}
+    assert db.clusters("walk").num_clusters == 3
+    assert db.cluster_settings.seed == 5
+
+
+def test_bvh_files_with_different_skeletons_are_rejected(tmp_path):
+    from engine.motion.bvh import save_bvh
+    from engine.motion.skeleton import Skeleton
+
+    clip = generate_clip("walk_forward", fps=30.0)
+    save_bvh(clip, tmp_path / "a.bvh")
+    names = list(clip.skeleton.names)
+    names[5] = names[5] + "_renamed"
+    other = clip.with_motion(clip.local_rotations, clip.local_positions,
+                             skeleton=Skeleton(tuple(names), clip.skeleton.parents, clip.skeleton.offsets))
+    save_bvh(other, tmp_path / "b.bvh")
+    path = write(tmp_path, """\
+        clips:
+          - file: a.bvh
+            tags: {walk: all}
+          - file: b.bvh
+        """)
+    with pytest.raises(DatabaseError) as info:
+        build_database(path)
+    assert (info.value.line, info.value.col) == (4, 11)
+    assert "b.bvh" in info.value.message and repr(clip.skeleton.names[5]) in info.value.message
+    # The same file twice is fine, and BVH input gives the same tags as generated input.
+    path = write(tmp_path, """\
+        clips:
+          - file: "*a.bvh"
+            tags: {walk: all}
+            range: [10, 70]
+        """)
+    db = build_database(path)
+    assert db.num_frames == 60 and db.frame_mask("walk").sum() == 60
+    assert db.header["source_files"]["a.bvh"]

@@ -1,0 +1,195 @@
+"""Run a controller (the MM Character or the baseline) through a scenario, record it, score it, save it.
+
+`run_scenario` steps any controller with `update(dt, inputs, policy=None) -> FrameOutput` over a
+scripted input; the input of a step is sampled at the step's midpoint, so runs at different frame rates
+see the same commands. A per-frame *policy source* (the seam for gameplay graphs) may supply the match
+policy, the active state's name and extra events. `write_run` writes the run directory of CONTRACTS.md.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import numpy as np
+import numpy.typing as npt
+
+from engine.database.model import MotionDatabase
+from engine.eval import metrics as m
+from engine.eval.scenario import Sample, ScriptedInput
+from engine.search import MatchPolicy
+
+FloatArray = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class PolicyStep:
+    """What a policy source says for one frame: the match policy, the active state, extra events."""
+
+    policy: MatchPolicy | None = None
+    state: str = ""
+    events: tuple[dict[str, Any], ...] = ()
+
+
+PolicySource = Callable[[float, float, Sample], "PolicyStep | MatchPolicy | None"]
+"""Called once per frame with (time at the step's start, dt, the scenario sample)."""
+
+
+@dataclass(frozen=True, eq=False)
+class RunRecord:
+    """Per-frame arrays of one run (N frames) and its events; `t` is each output frame's time."""
+
+    name: str
+    t: FloatArray
+    global_positions: FloatArray
+    local_rotations: FloatArray
+    local_positions: FloatArray
+    root_positions: FloatArray
+    root_yaw: FloatArray
+    sim_positions: FloatArray
+    sim_yaw: FloatArray
+    desired_velocity: FloatArray
+    desired_yaw: FloatArray
+    desired_trajectory: FloatArray
+    matched_trajectory: FloatArray
+    db_frame: npt.NDArray[np.int64]
+    range_index: npt.NDArray[np.int64]
+    state: tuple[str, ...]
+    searched: npt.NDArray[np.bool_]
+    jumped: npt.NDArray[np.bool_]
+    in_subset: npt.NDArray[np.bool_]
+    events: list[dict[str, Any]] = field(default_factory=list)
+
+
+def steps(duration: float, fps: float) -> FloatArray:
+    """Fixed steps of 1/fps covering `duration` seconds."""
+    n = max(int(math.ceil(duration * fps - 1e-9)), 1)
+    return np.full(n, 1.0 / fps)
+
+
+def jittered_steps(duration: float, fps: float, jitter: float = 0.5, seed: int = 0) -> FloatArray:
+    """Irregular steps around 1/fps (± `jitter` of it, seeded) covering `duration` seconds."""
+    rng = np.random.default_rng(seed)
+    out, total = [], 0.0
+    while total < duration - 1e-9:
+        dt = min((1.0 + rng.uniform(-jitter, jitter)) / fps, duration - total)
+        out.append(dt)
+        total += dt
+    return np.asarray(out)
+
+
+def run_scenario(controller: Any, script: ScriptedInput, dts: Sequence[float], db: MotionDatabase,
+                 policy_source: PolicySource | None = None) -> RunRecord:
+    """Step `controller` through `script` with the given steps and record every output frame."""
+    rows: dict[str, list[Any]] = {k: [] for k in (
+        "t", "global_positions", "local_rotations", "local_positions", "root_positions", "root_yaw",
+        "sim_positions", "sim_yaw", "desired_velocity", "desired_yaw", "desired_trajectory",
+        "matched_trajectory", "db_frame", "range_index", "state", "searched", "jumped", "in_subset")}
+    events: list[dict[str, Any]] = []
+    masks: dict[str | None, npt.NDArray[np.bool_]] = {}
+    now = 0.0
+    for frame, dt in enumerate(dts):
+        dt = float(dt)
+        sample = script.at(now + 0.5 * dt)
+        step = policy_source(now, dt, sample) if policy_source is not None else None
+        if isinstance(step, MatchPolicy) or step is None:
+            step = PolicyStep(policy=step)
+        out = controller.update(dt, sample.inputs, policy=step.policy)
+        now += dt
+        policy = getattr(controller, "policy", None)
+        tags = policy.tags if policy is not None else None
+        if tags not in masks:
+            masks[tags] = np.ones(db.num_frames, dtype=bool) if tags is None else db.frame_mask(tags)
+        for event in (*step.events, *out.events):
+            events.append({"t": now, "frame": frame, **event})
+        rows["t"].append(now)
+        rows["global_positions"].append(out.global_positions)
+        rows["local_rotations"].append(out.local_rotations)
+        rows["local_positions"].append(out.local_positions)
+        rows["root_positions"].append(out.root_position)
+        rows["root_yaw"].append(out.root_yaw)
+        rows["sim_positions"].append(out.sim_position)
+        rows["sim_yaw"].append(out.sim_yaw)
+        rows["desired_velocity"].append(out.desired_velocity)
+        rows["desired_yaw"].append(out.desired_yaw)
+        rows["desired_trajectory"].append(out.trajectory)
+        rows["matched_trajectory"].append(out.matched_trajectory)
+        rows["db_frame"].append(out.db_frame)
+        rows["range_index"].append(out.range_index)
+        rows["state"].append(step.state)
+        rows["searched"].append(out.searched)
+        rows["jumped"].append(out.jumped)
+        rows["in_subset"].append(bool(masks[tags][out.db_frame]))
+    arrays = {k: np.asarray(v) for k, v in rows.items() if k != "state"}
+    return RunRecord(name=script.name, state=tuple(rows["state"]), events=events, **arrays)
+
+
+def compute_metrics(record: RunRecord, db: MotionDatabase,
+                    settings: m.MetricSettings = m.MetricSettings()) -> dict[str, float | None]:
+    """The metrics of CONTRACTS.md for one run (None where the scenario commands no such change)."""
+    t = np.concatenate([[0.0], record.t])
+    positions = np.concatenate([record.global_positions[:1], record.global_positions])
+    contacts = db.contacts[record.db_frame]
+    contacts = np.concatenate([contacts[:1], contacts])
+    jumps_per_s, segment = m.jitter(record.t, record.jumped)
+    desired_speed = np.hypot(record.desired_velocity[:, 0], record.desired_velocity[:, 2])
+    return {
+        "foot_skate_cm_s": m.foot_skate(positions, contacts, m.foot_joints(db), t),
+        "tracking_error_m": m.tracking_error(record.sim_positions, record.root_positions),
+        "heading_response_s": m.heading_response(record.t, record.desired_yaw, record.root_yaw, settings),
+        "speed_response_s": m.speed_response(record.t, desired_speed, record.root_positions, settings),
+        "pops_ratio": m.pops_ratio(record.t, record.global_positions, record.jumped, db, settings),
+        "tag_compliance": m.tag_compliance(record.in_subset),
+        "jumps_per_s": jumps_per_s,
+        "mean_segment_s": segment,
+    }
+
+
+def _json_safe(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): _json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_safe(v) for v in value]
+    if isinstance(value, (np.integer,)):
+        return int(value)
+    if isinstance(value, (np.floating, float)):
+        return float(value) if math.isfinite(float(value)) else None
+    if isinstance(value, np.bool_):
+        return bool(value)
+    if isinstance(value, np.ndarray):
+        return _json_safe(value.tolist())
+    return value
+
+
+def write_run(record: RunRecord, db: MotionDatabase, out_dir: str | Path, fps: float,
+              metrics: dict[str, float | None] | None = None) -> Path:
+    """Write `motion.bvh`, `frames.npz`, `events.jsonl` and `metrics.json` into `out_dir`."""
+    from engine.motion.bvh import save_bvh
+    from engine.motion.clip import Clip
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    names = np.asarray(db.skeleton.names, dtype=str)
+    np.savez_compressed(
+        out / "frames.npz",
+        t=record.t, joint_names=names, parents=np.asarray(db.skeleton.parents, dtype=np.int64),
+        global_positions=record.global_positions.astype(np.float32),
+        root_positions=record.root_positions, root_yaw=record.root_yaw, sim_positions=record.sim_positions,
+        sim_yaw=record.sim_yaw, desired_velocity=record.desired_velocity, desired_yaw=record.desired_yaw,
+        desired_trajectory=record.desired_trajectory, matched_trajectory=record.matched_trajectory,
+        db_frame=record.db_frame, range_index=record.range_index,
+        state=np.asarray(record.state, dtype=str) if record.state else np.zeros(0, dtype="<U1"),
+        searched=record.searched, jumped=record.jumped, in_subset=record.in_subset,
+    )
+    with open(out / "events.jsonl", "w", encoding="utf-8") as fh:
+        for event in record.events:
+            fh.write(json.dumps(_json_safe(event), sort_keys=False) + "\n")
+    if metrics is None:
+        metrics = compute_metrics(record, db)
+    (out / "metrics.json").write_text(json.dumps(_json_safe(metrics), indent=2) + "\n", encoding="utf-8")
+    clip = Clip(db.skeleton, float(fps), record.local_rotations, record.local_positions, name=record.name or "run")
+    save_bvh(clip, out / "motion.bvh")
+    return out

@@ -1,0 +1,245 @@
+"""Input scenarios: time-stamped stick / variable keys (or a seeded random stick) that drive a character.
+
+A scenario YAML (in `graphs/scenarios/`) lists keys; each key sets some fields at a time `t`. Every field
+is its own track: between two keys that set it, numbers (stick, camera, facing, gait as a number,
+variables) are interpolated linearly (or held, with `interpolation: step`); strings and booleans are
+held. Before a track's first key its first value applies; after its last key its last value.
+`random:` instead generates keys from a seed. Loading goes through the strict YAML loader, so every
+error names its file, line and column.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from engine.core.errors import ScenarioError
+from engine.core.yamlio import YamlDoc, load_yaml, load_yaml_text
+from engine.runtime.intent import Inputs
+
+Number = float | int
+
+
+class Key(BaseModel):
+    """Values that take effect at time `t`; fields left out keep their own track's values."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    t: float = Field(..., ge=0.0, description="Time of the key in seconds from the scenario's start.")
+    stick: tuple[float, float] | None = Field(
+        None, description="Left stick [x, y], x right and y forward, each in -1..1 (camera-relative)."
+    )
+    camera_yaw_deg: float | None = Field(None, description="Camera heading in degrees (0 looks along +Z, 90 along +X).")
+    gait: str | float | None = Field(None, description="Gait: walk | run | sprint, or a number 0..2 blending them.")
+    strafe: bool | None = Field(None, description="Keep facing `facing_deg` (or the camera) instead of the motion.")
+    facing_deg: float | None = Field(None, description="Facing in degrees while strafing (default: the camera's).")
+    velocity: tuple[float, float] | None = Field(
+        None, description="Desired world velocity [x, z] in m/s; overrides the stick while set (null clears it)."
+    )
+    variables: dict[str, float | bool | str] | None = Field(
+        None, description="Gameplay-graph variables to set (numbers interpolate, others hold)."
+    )
+
+    @model_validator(mode="after")
+    def _stick_range(self) -> "Key":
+        if self.stick is not None and not all(-1.0 <= v <= 1.0 and math.isfinite(v) for v in self.stick):
+            raise ValueError("stick values must lie in -1..1")
+        return self
+
+
+class RandomStick(BaseModel):
+    """A seeded random stick: hold a direction/magnitude for a random time, then ramp to the next."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    seed: int = Field(0, description="Seed of the generator (same seed, same keys).")
+    hold: tuple[float, float] = Field((0.5, 3.0), description="Range of seconds each stick value is held.")
+    ramp: float = Field(0.2, ge=0.0, description="Seconds taken to move the stick to its next value.")
+    idle_probability: float = Field(0.15, ge=0.0, le=1.0, description="Chance that a new value is a released stick.")
+    gaits: tuple[str, ...] = Field(("walk", "run"), description="Gaits to pick from for each new value.")
+    strafe_probability: float = Field(0.0, ge=0.0, le=1.0, description="Chance that a new value strafes.")
+
+    @model_validator(mode="after")
+    def _hold_order(self) -> "RandomStick":
+        if not (0.0 < self.hold[0] <= self.hold[1]):
+            raise ValueError("hold must be [min, max] seconds with 0 < min <= max")
+        return self
+
+
+class Scenario(BaseModel):
+    """A scripted input for a character: keys (or a random stick) over a duration."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    name: str = Field("", description="Name shown in reports (default: the file's stem).")
+    description: str = Field("", description="What the scenario exercises.")
+    duration: float = Field(..., gt=0.0, description="Length of the scenario in seconds.")
+    fps: float = Field(60.0, gt=0.0, description="Frame rate `statematch run` steps it at by default.")
+    interpolation: Literal["linear", "step"] = Field(
+        "linear", description="How numeric tracks move between keys: linear ramps or held values."
+    )
+    keys: tuple[Key, ...] = Field((), description="The timed keys, in time order.")
+    random: RandomStick | None = Field(None, description="Generate the keys from a seeded random stick instead.")
+
+    @model_validator(mode="after")
+    def _keys_or_random(self) -> "Scenario":
+        if not self.keys and self.random is None:
+            raise ValueError("a scenario needs `keys:` or `random:`")
+        times = [k.t for k in self.keys]
+        if any(b < a for a, b in zip(times, times[1:])):
+            raise ValueError("keys must be in time order (non-decreasing `t`)")
+        return self
+
+
+@dataclass(frozen=True)
+class Sample:
+    """The scenario at one time: the character input and the graph variables."""
+
+    inputs: Inputs
+    variables: dict[str, Any]
+
+
+class _Track:
+    """One field's keys: times (K,) and values (K, ...) or held objects."""
+
+    def __init__(self, times: list[float], values: list[Any], numeric: bool, linear: bool) -> None:
+        self.times = np.asarray(times, dtype=np.float64)
+        self.numeric = numeric
+        self.linear = linear and numeric
+        self.values = np.asarray(values, dtype=np.float64) if numeric else list(values)
+
+    def at(self, t: float) -> Any:
+        i = int(np.searchsorted(self.times, t, side="right")) - 1
+        if i < 0:
+            return self._value(0)
+        if i >= len(self.times) - 1 or not self.linear:
+            return self._value(i)
+        t0, t1 = self.times[i], self.times[i + 1]
+        if t1 <= t0:
+            return self._value(i + 1)
+        u = (t - t0) / (t1 - t0)
+        return self.values[i] + (self.values[i + 1] - self.values[i]) * u
+
+    def _value(self, i: int) -> Any:
+        return self.values[i]
+
+
+class ScriptedInput:
+    """A compiled scenario: `at(t) -> Sample`, deterministic and cheap."""
+
+    def __init__(self, scenario: Scenario) -> None:
+        self.scenario = scenario
+        self.name = scenario.name
+        self.duration = scenario.duration
+        keys = list(scenario.keys) if scenario.random is None else random_keys(scenario.random, scenario.duration)
+        linear = scenario.interpolation == "linear"
+        self.keys = tuple(keys)
+        self._tracks: dict[str, _Track] = {}
+        fields = ("stick", "camera_yaw_deg", "gait", "strafe", "facing_deg", "velocity")
+        for name in fields:
+            entries = [(k.t, getattr(k, name)) for k in keys if name in k.model_fields_set]
+            if not entries:
+                continue
+            values = [v for _, v in entries]
+            numeric = name in ("stick", "camera_yaw_deg", "facing_deg") or (
+                name == "gait" and all(isinstance(v, (int, float)) for v in values))
+            if name == "velocity":
+                numeric = all(v is not None for v in values)
+            self._tracks[name] = _Track([t for t, _ in entries], values, numeric, linear)
+        self._variables: dict[str, _Track] = {}
+        names = sorted({n for k in keys if k.variables for n in k.variables})
+        for name in names:
+            entries = [(k.t, k.variables[name]) for k in keys if k.variables and name in k.variables]
+            values = [v for _, v in entries]
+            numeric = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
+            self._variables[name] = _Track([t for t, _ in entries], values, numeric, linear)
+
+    def at(self, t: float) -> Sample:
+        tr = self._tracks
+        stick = tr["stick"].at(t) if "stick" in tr else (0.0, 0.0)
+        camera = math.radians(float(tr["camera_yaw_deg"].at(t))) if "camera_yaw_deg" in tr else 0.0
+        facing = tr["facing_deg"].at(t) if "facing_deg" in tr else None
+        velocity = tr["velocity"].at(t) if "velocity" in tr else None
+        gait = tr["gait"].at(t) if "gait" in tr else None
+        inputs = Inputs(
+            stick=(float(stick[0]), float(stick[1])),
+            camera_yaw=camera,
+            gait=float(gait) if isinstance(gait, (float, np.floating)) else gait,
+            strafe=bool(tr["strafe"].at(t)) if "strafe" in tr else False,
+            facing_yaw=None if facing is None else math.radians(float(facing)),
+            desired_velocity=None if velocity is None else (float(velocity[0]), 0.0, float(velocity[1])),
+        )
+        variables = {}
+        for name, track in self._variables.items():
+            v = track.at(t)
+            variables[name] = float(v) if isinstance(v, (np.floating, float)) else v
+        return Sample(inputs, variables)
+
+
+def random_keys(spec: RandomStick, duration: float) -> list[Key]:
+    """Keys of a seeded random stick over `duration` seconds (same seed → same keys)."""
+    rng = np.random.default_rng(spec.seed)
+    keys: list[Key] = []
+    t = 0.0
+    stick = (0.0, 0.0)
+    while t < duration:
+        if rng.random() < spec.idle_probability:
+            new = (0.0, 0.0)
+        else:
+            angle = rng.uniform(-math.pi, math.pi)
+            magnitude = rng.uniform(0.6, 1.0)
+            new = (round(math.sin(angle) * magnitude, 6), round(math.cos(angle) * magnitude, 6))
+        gait = spec.gaits[int(rng.integers(len(spec.gaits)))] if spec.gaits else None
+        strafe = bool(rng.random() < spec.strafe_probability)
+        fields: dict[str, Any] = {"stick": new, "strafe": strafe}
+        if gait is not None:
+            fields["gait"] = gait
+        if keys:
+            keys.append(Key(t=t, stick=stick))
+        keys.append(Key(t=t + (spec.ramp if keys else 0.0), **fields))
+        stick = new
+        t += spec.ramp + float(rng.uniform(*spec.hold))
+    return keys
+
+
+def _from_doc(doc: YamlDoc, name: str) -> Scenario:
+    from engine.core.pydantic_locate import validate_model
+
+    if not isinstance(doc.data, dict):
+        mark = doc.nearest_mark(())
+        raise ScenarioError("a scenario file must be a mapping with `duration:` and `keys:` or `random:`",
+                            path=mark.file, line=mark.line, col=mark.col)
+    model, diags = validate_model(Scenario, doc)
+    if diags:
+        first = diags[0]
+        more = f" (and {len(diags) - 1} more problem{'s' if len(diags) > 2 else ''}: " + "; ".join(
+            f"{d.line}:{d.col} {d.message}" for d in diags[1:]) + ")" if len(diags) > 1 else ""
+        raise ScenarioError(first.message + more, path=first.file, line=first.line, col=first.col,
+                            hint=first.hint or None)
+    if not model.name:
+        model = model.model_copy(update={"name": name})
+    return model
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """A Scenario from a YAML file; ScenarioError (file:line:col) for anything wrong in it."""
+    path = Path(path)
+    return _from_doc(load_yaml(path), path.stem)
+
+
+def parse_scenario(text: str, name: str = "scenario") -> Scenario:
+    """A Scenario from YAML text (for tests and embedded scenarios)."""
+    return _from_doc(load_yaml_text(text, f"<{name}>"), name)
+
+
+def scenario_files(folder: str | Path) -> list[Path]:
+    """The scenario files of a folder, sorted by name."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise ScenarioError(f"no scenario folder at {folder}", hint="pass a folder of *.yaml scenarios")
+    return sorted(list(folder.glob("*.yaml")) + list(folder.glob("*.yml")))

@@ -1,0 +1,343 @@
+"""One motion-matched character: `Character(db).update(dt, inputs) -> FrameOutput`, at any frame rate.
+
+The whole frame reads top to bottom in `Character.update`: input → intent → simulation → predicted
+trajectory → (search when due) → jump + inertialize → advance time → root motion → sync with the
+simulation → forward kinematics → output. Everything a user tunes is in `CharacterSettings`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+import numpy as np
+import numpy.typing as npt
+
+from engine.core import quat
+from engine.core.errors import StatematchError
+from engine.core.spring import damper_exact
+from engine.database.model import MotionDatabase
+from engine.runtime import inertialize as inert
+from engine.runtime.intent import Inputs, compute_intent, wrap_angle
+from engine.runtime.player import (
+    PlaybackData, playback_data, root_displacement, sample_pose,
+)
+from engine.runtime.pose import forward_kinematics_levels, kinematic_levels
+from engine.runtime.settings import CharacterSettings
+from engine.runtime.trajectory import SimState, TrajectoryHistory, step_simulation, trajectory_at
+from engine.search import MatchPolicy
+from engine.search.request import SearchRequest
+
+FloatArray = npt.NDArray[np.float64]
+
+_TRAJECTORY_KINDS = ("trajectory_position", "trajectory_direction", "trajectory_velocity")
+DEFAULT_TIMES = (1 / 3, 2 / 3, 1.0)
+
+
+@dataclass(frozen=True, eq=False)
+class FrameOutput:
+    """What one `update` produced.
+
+    local_rotations (J, 4) / local_positions (J, 3): the shown pose in the skeleton's local space, root
+    joints in world space (ready for BVH); global_positions (J, 3) world; root_position (3,) and
+    root_rotation (4,): the character root; sim_position (3,) / sim_yaw: the simulated character;
+    desired_velocity (3,) / desired_yaw: what the input asked for this frame;
+    range_index / time / db_frame: where the player is; search: the last SearchResult (None before
+    any); trajectory / trajectory_directions (S, 3): the predicted world samples at `trajectory_times`;
+    matched_trajectory (S, 3): the current database frame's trajectory samples placed in the world;
+    searched / jumped: whether this frame searched / jumped; events: dicts with a `type`.
+    """
+
+    local_rotations: FloatArray
+    local_positions: FloatArray
+    global_positions: FloatArray
+    root_position: FloatArray
+    root_rotation: FloatArray
+    sim_position: FloatArray
+    sim_yaw: float
+    desired_velocity: FloatArray
+    desired_yaw: float
+    range_index: int
+    time: float
+    db_frame: int
+    search: Any
+    trajectory: FloatArray
+    trajectory_directions: FloatArray
+    matched_trajectory: FloatArray
+    trajectory_times: tuple[float, ...]
+    searched: bool
+    jumped: bool
+    events: list[dict[str, Any]]
+
+    @property
+    def root_yaw(self) -> float:
+        return float(quat.yaw(self.root_rotation))
+
+
+def _search(db: MotionDatabase, request: SearchRequest, backend: str) -> Any:
+    from engine.search import search  # the search layer's entry point, resolved once it is importable
+
+    return search(db, request, backend=backend)
+
+
+class Character:
+    """A motion-matched character driven by input, one `update(dt, inputs)` per frame.
+
+    db: the motion database; policy: the active MatchPolicy (tag subset, search settings, interrupt
+    mode) — assign `character.policy` (or pass `policy=` to update) to change it any frame; settings:
+    CharacterSettings. The first update always searches (with no current frame).
+    """
+
+    def __init__(self, db: MotionDatabase, policy: MatchPolicy | None = None,
+                 settings: CharacterSettings = CharacterSettings()) -> None:
+        if db.num_frames == 0 or db.num_ranges == 0:
+            raise StatematchError("the motion database has no frames to play")
+        self.db = db
+        self.settings = settings
+        self.policy = policy if policy is not None else MatchPolicy()
+        self.data: PlaybackData = playback_data(db)
+        self._levels = kinematic_levels(db.skeleton.parents)
+        self._layout_channels(db)
+        start = np.array(settings.start_position, dtype=np.float64)
+        start[1] = 0.0
+        self.sim = SimState.at(start, settings.start_yaw)
+        self.history = TrajectoryHistory(settings.simulation.history_seconds)
+        self.root_position = start.copy()
+        self.root_yaw = float(settings.start_yaw)
+        self.range_index = 0
+        self.time = 0.0
+        self.clock = 0.0
+        self.waypoint = 0
+        self.offsets = inert.Offsets.zeros(db.skeleton.num_joints)
+        self.last_search = None
+        self._search_timer = 0.0
+        self._spike_timer = 0.0
+        self._started = False
+        self._prev_policy: MatchPolicy | None = self.policy
+        self._prev_desired_velocity: FloatArray | None = None
+        self._prev_desired_yaw = float(settings.start_yaw)
+        self._prev_velocity_change = 0.0
+        self._prev_rotation_change = 0.0
+        self._selected: list[tuple[int, float]] = []
+        self._pose = sample_pose(self.data, 0, 0.0)
+        self.history.push(0.0, self.sim)
+
+    def _layout_channels(self, db: MotionDatabase) -> None:
+        """Which feature columns the prediction fills, and at which sample times."""
+        channels = [c for c in db.feature_layout.channels if c.kind in _TRAJECTORY_KINDS]
+        times = sorted({float(t) for c in channels for t in c.times})
+        self._times = np.array(times, dtype=np.float64)
+        self._channels = [(c.kind, c.start, [times.index(float(t)) for t in c.times]) for c in channels]
+        pos = [c for c in channels if c.kind == "trajectory_position"]
+        self._matched_channel = pos[0] if pos else None
+        self._output_times = tuple(float(t) for t in pos[0].times) if pos else DEFAULT_TIMES
+
+    # The frame, top to bottom.
+    def update(self, dt: float, inputs: Inputs | Mapping[str, Any] | None = None,
+               policy: MatchPolicy | None = None) -> FrameOutput:
+        """Advance the character by `dt` seconds (any value >= 0) under this frame's input."""
+        dt = float(dt)
+        if not (math.isfinite(dt) and dt >= 0.0):
+            raise StatematchError(f"update needs a finite dt >= 0 seconds, got {dt}")
+        s = self.settings
+        data = self.data
+        inputs = Inputs.coerce(inputs)
+        if policy is not None:
+            self.policy = policy
+        events: list[dict[str, Any]] = []
+
+        # 1. Intent: desired velocity and facing from the input.
+        intent = compute_intent(inputs, self.sim.position, self.sim.yaw, self.waypoint, s.intent)
+        self.waypoint = intent.waypoint
+
+        # 2. Input spikes: a sharp change in what is asked, detected on its falling edge.
+        if self._prev_desired_velocity is None or dt <= 0.0:
+            velocity_change = rotation_change = 0.0
+        else:
+            velocity_change = float(np.linalg.norm(intent.velocity - self._prev_desired_velocity)) / dt
+            rotation_change = abs(wrap_angle(intent.facing_yaw - self._prev_desired_yaw)) / dt
+        spike = ((self._prev_velocity_change >= s.velocity_change_threshold > velocity_change)
+                 or (self._prev_rotation_change >= s.rotation_change_threshold > rotation_change))
+        if dt > 0.0:
+            self._prev_velocity_change, self._prev_rotation_change = velocity_change, rotation_change
+        self._prev_desired_velocity, self._prev_desired_yaw = intent.velocity, intent.facing_yaw
+
+        # 3. Simulation: the character's idealised motion, sprung toward the intent (exact for any dt).
+        self.sim = step_simulation(self.sim, intent.velocity, intent.facing_yaw, dt, s.simulation)
+        self.clock += dt
+        self.history.push(self.clock, self.sim)
+
+        # 4. Predicted trajectory at the database's sample times.
+        traj_pos, traj_dir, traj_vel = trajectory_at(self.sim, intent.velocity, intent.facing_yaw, self._times,
+                                                     self.clock, self.history, s.simulation)
+
+        # 5. Should we search this frame?
+        self._search_timer -= dt
+        self._spike_timer -= dt
+        reason = None
+        if not self._started:
+            reason = "start"
+        elif self.policy is not self._prev_policy and self._policy_interrupts(self._prev_policy, self.policy):
+            reason = "policy"
+        elif self.time + dt >= data.duration(self.range_index):
+            reason = "range_end"
+        elif spike and self._spike_timer <= 0.0:
+            reason = "input"
+            self._spike_timer = s.spike_cooldown
+        elif self._search_timer <= 0.0:
+            reason = "interval"
+        self._prev_policy = self.policy
+
+        # 6. Search: pose part from the current frame's features, trajectory part from the prediction.
+        searched = jumped = False
+        current = data.frame(self.range_index, self.time)
+        if reason is not None:
+            searched = True
+            # Regular searches stay on a fixed grid of the interval (forced ones do not move it), so
+            # every frame rate searches at nearly the same moments.
+            while self._search_timer <= 0.0:
+                self._search_timer += s.search_interval
+            query = self._query(current, traj_pos, traj_dir, traj_vel)
+            self._selected = [(f, t) for f, t in self._selected
+                              if self.clock - t < self.policy.settings.reselect_history_s]
+            request = SearchRequest(
+                # At a range's end holding the last pose is no option, so there is no current frame to keep.
+                query=query, tags=self.policy.tags,
+                current_frame=current if self._started and reason != "range_end" else None,
+                settings=self.policy.settings,
+                history=tuple((f, self.clock - t) for f, t in self._selected),
+            )
+            result = _search(self.db, request, s.search_backend)
+            self.last_search = result
+            best = int(result.frame)
+            events.append({"type": "search", "reason": reason, "best_frame": best,
+                           "cost": float(result.cost) if best >= 0 else None,
+                           "kept_current": bool(result.kept_current), "current_frame": current})
+            if best >= 0 and (not self._started or (not result.kept_current and best != current)):
+                jumped = True
+                to_range = int(self.db.range_of_frame[best])
+                to_time = data.time_of(best, to_range)
+                dst = sample_pose(data, to_range, to_time)
+                if self._started:
+                    # 7. Inertialize: the shown pose stays where it was; the offset decays from here.
+                    src = self._pose
+                    self.offsets = inert.transition(self.offsets, src[0], src[2], src[1], src[3],
+                                                    dst[0], dst[2], dst[1], dst[3])
+                events.append({"type": "jump", "from_frame": current, "to_frame": best,
+                               "from_range": self.range_index, "to_range": to_range, "to_time": to_time})
+                self._selected.append((best, self.clock))
+                self.range_index, self.time = to_range, to_time
+        self._started = True
+
+        # 8. Advance time; past the range's end the last pose is held (a search was forced above).
+        t0 = self.time
+        end = data.duration(self.range_index)
+        self.time = min(t0 + dt, end)
+        if t0 < end <= t0 + dt:
+            events.append({"type": "range_end", "range": self.range_index,
+                           "db_frame": int(self.data.ranges[self.range_index][1]) - 1})
+        self._pose = sample_pose(data, self.range_index, self.time)
+        self.offsets = inert.decay(self.offsets, s.inertialization_halflife, dt)
+        rel_rot, rel_pos = inert.apply(self.offsets, self._pose[0], self._pose[1])
+
+        # 9. Root motion from the animation, then sync toward the simulation (pull, then clamp).
+        local_move, dyaw = root_displacement(data, self.range_index, t0, t0 + dt)
+        c, sn = math.cos(self.root_yaw), math.sin(self.root_yaw)
+        move = np.array([local_move[0] * c + local_move[2] * sn, 0.0, -local_move[0] * sn + local_move[2] * c])
+        self.root_position = self.root_position + move
+        self.root_yaw = self.root_yaw + dyaw
+        self._sync(move, dt)
+
+        # 10. Place the root-relative pose under the character root and run forward kinematics.
+        root_rotation = quat.from_yaw(self.root_yaw)
+        local_rot = rel_rot.copy()
+        local_pos = rel_pos.copy()
+        roots = data.roots
+        local_rot[roots] = quat.mul(root_rotation, rel_rot[roots])
+        local_pos[roots] = quat.rotate(root_rotation, rel_pos[roots]) + self.root_position
+        global_positions = forward_kinematics_levels(self._levels, local_rot, local_pos)
+
+        db_frame = data.frame(self.range_index, self.time)
+        return FrameOutput(
+            local_rotations=local_rot, local_positions=local_pos, global_positions=global_positions,
+            root_position=self.root_position.copy(), root_rotation=root_rotation,
+            sim_position=self.sim.position.copy(), sim_yaw=self.sim.yaw,
+            desired_velocity=intent.velocity, desired_yaw=intent.facing_yaw,
+            range_index=self.range_index, time=self.time, db_frame=db_frame, search=self.last_search,
+            trajectory=self._output_samples(traj_pos), trajectory_directions=self._output_samples(traj_dir),
+            matched_trajectory=self._matched(db_frame), trajectory_times=self._output_times,
+            searched=searched, jumped=jumped, events=events,
+        )
+
+    def _policy_interrupts(self, old: MatchPolicy | None, new: MatchPolicy) -> bool:
+        if new.interrupt == "force":
+            return True
+        if new.interrupt == "on_subset_change":
+            return old is None or old.tags != new.tags
+        return False
+
+    def _query(self, frame: int, positions: FloatArray, directions: FloatArray, velocities: FloatArray
+               ) -> npt.NDArray[np.float32]:
+        """The search query: the current frame's raw features with the trajectory part replaced by the
+        prediction, expressed in the character root's frame (as CONTRACTS.md defines), normalised."""
+        raw = self.db.denormalize(self.db.features[frame])
+        c, s = math.cos(self.root_yaw), math.sin(self.root_yaw)
+        rel = positions - self.root_position
+        local = {
+            "trajectory_position": (rel[:, 0] * c - rel[:, 2] * s, rel[:, 0] * s + rel[:, 2] * c),
+            "trajectory_direction": (directions[:, 0] * c - directions[:, 2] * s,
+                                     directions[:, 0] * s + directions[:, 2] * c),
+            "trajectory_velocity": (velocities[:, 0] * c - velocities[:, 2] * s,
+                                    velocities[:, 0] * s + velocities[:, 2] * c),
+        }
+        for kind, start, idx in self._channels:
+            x, z = local[kind]
+            raw[start:start + 2 * len(idx):2] = x[idx]
+            raw[start + 1:start + 2 * len(idx):2] = z[idx]
+        return self.db.normalize(raw)
+
+    def _output_samples(self, samples: FloatArray) -> FloatArray:
+        if self._matched_channel is None or not len(self._times):
+            return np.repeat(self.sim.position[None], len(self._output_times), axis=0)
+        idx = [int(np.searchsorted(self._times, t)) for t in self._output_times]
+        return samples[idx]
+
+    def _matched(self, frame: int) -> FloatArray:
+        """World positions of the database frame's own trajectory-position samples under the character root."""
+        ch = self._matched_channel
+        if ch is None:
+            return np.repeat(self.root_position[None], len(self._output_times), axis=0)
+        cols = slice(ch.start, ch.stop)
+        raw = self.db.features[frame, cols].astype(np.float64) * self.db.feature_scale[cols] + self.db.feature_mean[cols]
+        x, z = raw[0::2], raw[1::2]
+        c, s = math.cos(self.root_yaw), math.sin(self.root_yaw)
+        out = np.zeros((len(x), 3))
+        out[:, 0] = self.root_position[0] + x * c + z * s
+        out[:, 2] = self.root_position[2] - x * s + z * c
+        return out
+
+    def _sync(self, move: FloatArray, dt: float) -> None:
+        """Pull the character root toward the simulation, then clamp it within the allowed distance/angle."""
+        s = self.settings
+        diff = self.sim.position - self.root_position
+        diff[1] = 0.0
+        pull = np.asarray(damper_exact(np.zeros(3), diff, s.adjustment_position_halflife, dt))
+        if s.adjustment_velocity_ratio > 0.0:
+            # Never slide faster than a fraction of the animation's own speed: keeps the feet planted.
+            limit = s.adjustment_velocity_ratio * float(np.linalg.norm(move))
+            n = float(np.linalg.norm(pull))
+            if n > limit:
+                pull = pull * (limit / n)
+        self.root_position = self.root_position + pull
+        dyaw = wrap_angle(self.sim.yaw - self.root_yaw)
+        self.root_yaw += float(damper_exact(0.0, dyaw, s.adjustment_rotation_halflife, dt))
+        diff = self.root_position - self.sim.position
+        diff[1] = 0.0
+        dist = float(np.linalg.norm(diff))
+        if dist > s.clamp_distance:
+            self.root_position = self.sim.position + diff * (s.clamp_distance / dist)
+        dyaw = wrap_angle(self.root_yaw - self.sim.yaw)
+        if abs(dyaw) > s.clamp_angle:
+            self.root_yaw = self.sim.yaw + math.copysign(s.clamp_angle, dyaw)
+        self.root_yaw = wrap_angle(self.root_yaw)

@@ -1,0 +1,171 @@
+"""The motion-matching player's view of a database: poses in root space, sampled in continuous time.
+
+Playback needs every pose relative to its frame's root (the simulation bone), so a pose can be placed
+under any character root; velocities per joint for inertialization; and the root path for root motion.
+These arrays are derived once per database and cached on it. A player position is `(range, time)`:
+seconds into a `[start, stop)` range, sampled between the two nearest frames (slerp / lerp).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from engine.core import quat
+from engine.database.model import MotionDatabase
+
+FloatArray = npt.NDArray[np.float64]
+
+_CACHE_KEY = "runtime.playback"
+
+
+@dataclass(frozen=True, eq=False)
+class PlaybackData:
+    """Poses and root path of every database frame, prepared for playback.
+
+    rotations (F, J, 4) / positions (F, J, 3): local transforms, with root joints (parent −1) expressed
+    relative to the frame's root; angular_velocities / velocities (F, J, 3): their rates (rotation rates
+    as left-multiplied scaled-angle-axis per second); root_positions (F, 3); root_yaw (F,) unwrapped
+    within each range; ranges (R, 2); fps; roots (J,) bool.
+    """
+
+    rotations: npt.NDArray[np.float32]
+    positions: npt.NDArray[np.float32]
+    angular_velocities: npt.NDArray[np.float32]
+    velocities: npt.NDArray[np.float32]
+    root_positions: FloatArray
+    root_yaw: FloatArray
+    ranges: npt.NDArray[np.int64]
+    fps: float
+    roots: npt.NDArray[np.bool_]
+
+    def duration(self, range_index: int) -> float:
+        """Seconds from the first to the last frame of a range."""
+        start, stop = self.ranges[range_index]
+        return max(int(stop) - int(start) - 1, 0) / self.fps
+
+    def frame(self, range_index: int, time: float) -> int:
+        """The database frame nearest to `time` seconds into a range."""
+        start, stop = self.ranges[range_index]
+        return min(int(start) + int(math.floor(time * self.fps + 0.5)), int(stop) - 1)
+
+    def time_of(self, frame: int, range_index: int) -> float:
+        return (frame - int(self.ranges[range_index][0])) / self.fps
+
+
+def _rates(values: FloatArray, ranges: npt.NDArray[np.int64], fps: float, rotations: bool) -> FloatArray:
+    """Forward differences per frame within each range (the last frame repeats the previous rate)."""
+    out = np.zeros(values.shape[:-1] + (3,))
+    for start, stop in ranges:
+        start, stop = int(start), int(stop)
+        if stop - start < 2:
+            continue
+        a, b = values[start:stop - 1], values[start + 1:stop]
+        if rotations:
+            d = quat.to_scaled_angle_axis(quat.abs(quat.mul_inv(b, a))) * fps
+        else:
+            d = (b - a) * fps
+        out[start:stop - 1] = d
+        out[stop - 1] = d[-1]
+    return out
+
+
+def playback_data(db: MotionDatabase) -> PlaybackData:
+    """The database's playback arrays (computed once, then cached on the database)."""
+    cached = db._cache.get(_CACHE_KEY)
+    if cached is not None:
+        return cached
+    roots = np.asarray(db.skeleton.parents) < 0
+    root_pos = np.asarray(db.root_positions, dtype=np.float64)
+    root_rot = quat.normalize(np.asarray(db.root_rotations, dtype=np.float64))
+    rotations = np.asarray(db.local_rotations, dtype=np.float64).copy()
+    positions = np.asarray(db.local_positions, dtype=np.float64).copy()
+    for j in np.flatnonzero(roots):
+        rotations[:, j] = quat.inv_mul(root_rot, rotations[:, j])
+        positions[:, j] = quat.inv_rotate(root_rot, positions[:, j] - root_pos)
+    rotations = quat.normalize(rotations)
+    yaw = np.asarray(quat.yaw(root_rot), dtype=np.float64)
+    for start, stop in db.ranges:
+        yaw[start:stop] = np.unwrap(yaw[start:stop])
+    data = PlaybackData(
+        rotations=rotations.astype(np.float32),
+        positions=positions.astype(np.float32),
+        angular_velocities=_rates(rotations, db.ranges, db.fps, True).astype(np.float32),
+        velocities=_rates(positions, db.ranges, db.fps, False).astype(np.float32),
+        root_positions=root_pos,
+        root_yaw=yaw,
+        ranges=np.asarray(db.ranges, dtype=np.int64),
+        fps=float(db.fps),
+        roots=roots,
+    )
+    db._cache[_CACHE_KEY] = data
+    return data
+
+
+def _frames(data: PlaybackData, range_index: int, time: float) -> tuple[int, int, float]:
+    start, stop = data.ranges[range_index]
+    position = min(max(time, 0.0), data.duration(range_index)) * data.fps
+    i = int(math.floor(position))
+    i0 = min(int(start) + i, int(stop) - 1)
+    i1 = min(i0 + 1, int(stop) - 1)
+    return i0, i1, position - i
+
+
+def sample_pose(data: PlaybackData, range_index: int, time: float
+                ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Rotations (J, 4), positions (J, 3), angular velocities and velocities (J, 3) at `time` in a range."""
+    i0, i1, u = _frames(data, range_index, time)
+    r0 = data.rotations[i0].astype(np.float64)
+    if i1 == i0 or u <= 0.0:
+        return (r0, data.positions[i0].astype(np.float64),
+                data.angular_velocities[i0].astype(np.float64), data.velocities[i0].astype(np.float64))
+    rot = quat.slerp(r0, data.rotations[i1].astype(np.float64), u)
+    p0, p1 = data.positions[i0], data.positions[i1]
+    w0, w1 = data.angular_velocities[i0], data.angular_velocities[i1]
+    v0, v1 = data.velocities[i0], data.velocities[i1]
+    return (rot, p0 + (p1 - p0) * np.float32(u), w0 + (w1 - w0) * np.float32(u), v0 + (v1 - v0) * np.float32(u))
+
+
+def root_at(data: PlaybackData, range_index: int, time: float) -> tuple[FloatArray, float]:
+    """The database root's position (3,) and unwrapped yaw at `time` in a range (interpolated)."""
+    i0, i1, u = _frames(data, range_index, time)
+    p = data.root_positions[i0] + (data.root_positions[i1] - data.root_positions[i0]) * u
+    y = data.root_yaw[i0] + (data.root_yaw[i1] - data.root_yaw[i0]) * u
+    return p, float(y)
+
+
+def root_velocity_at(data: PlaybackData, range_index: int, time: float) -> tuple[FloatArray, float]:
+    """The root's velocity in its own frame (3,) and its yaw rate at `time`, from neighbouring frames."""
+    start, stop = data.ranges[range_index]
+    if int(stop) - int(start) < 2:
+        return np.zeros(3), 0.0
+    i0, _, _ = _frames(data, range_index, time)
+    i0 = min(i0, int(stop) - 2)
+    d = (data.root_positions[i0 + 1] - data.root_positions[i0]) * data.fps
+    yaw = data.root_yaw[i0]
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([d[0] * c - d[2] * s, 0.0, d[0] * s + d[2] * c]), float((data.root_yaw[i0 + 1] - yaw) * data.fps)
+
+
+def root_displacement(data: PlaybackData, range_index: int, t0: float, t1: float) -> tuple[FloatArray, float]:
+    """Root motion from `t0` to `t1` in a range: the displacement in the root's frame at t0 (3,) and the
+    yaw change. Past the range's end the motion continues at the last frame's root velocity."""
+    end = data.duration(range_index)
+    a, b = min(t0, end), min(t1, end)
+    p0, y0 = root_at(data, range_index, a)
+    p1, y1 = root_at(data, range_index, b)
+    d = p1 - p0
+    c, s = math.cos(y0), math.sin(y0)
+    local = np.array([d[0] * c - d[2] * s, 0.0, d[0] * s + d[2] * c])
+    dyaw = y1 - y0
+    extra = t1 - max(t0, end)
+    if extra > 0.0:
+        v, w = root_velocity_at(data, range_index, end)
+        # Express the end velocity in the frame at t0 by turning it through the yaw already covered.
+        cy, sy = math.cos(dyaw), math.sin(dyaw)
+        local = local + extra * np.array([v[0] * cy + v[2] * sy, 0.0, -v[0] * sy + v[2] * cy])
+        dyaw += w * extra
+    return local, dyaw

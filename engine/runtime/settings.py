@@ -1,0 +1,30 @@
+"""Every tunable of the motion-matching character in one place, with reference defaults."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from engine.runtime.intent import IntentSettings
+from engine.runtime.trajectory import SimulationSettings
+
+
+@dataclass(frozen=True)
+class CharacterSettings:
+    """How a Character turns input into motion. Times in seconds, distances in metres, angles in radians."""
+
+    intent: IntentSettings = field(default_factory=IntentSettings)  # stick, gait speeds, AI path
+    simulation: SimulationSettings = field(default_factory=SimulationSettings)  # trajectory springs
+    search_interval: float = 0.1  # s between regular searches
+    search_backend: str = "brute"  # engine.search backend name ("brute" is the exact reference)
+    inertialization_halflife: float = 0.1  # s for a jump's pose offset to halve (roughly)
+    velocity_change_threshold: float = 50.0  # m/s² of desired-velocity change that counts as an input spike
+    rotation_change_threshold: float = 50.0  # rad/s of desired-facing change that counts as an input spike
+    spike_cooldown: float = 0.1  # s: at most one input-spike search per this interval
+    adjustment_position_halflife: float = 0.1  # s: character position pulled toward the simulation
+    adjustment_rotation_halflife: float = 0.2  # s: character facing pulled toward the simulation's
+    adjustment_velocity_ratio: float = 0.5  # pull at most this fraction of the character's own speed (0 = unlimited)
+    clamp_distance: float = 0.15  # m: the character never strays further than this from the simulation
+    clamp_angle: float = math.pi / 2  # rad: nor turns further than this from its facing
+    start_position: tuple[float, float, float] = (0.0, 0.0, 0.0)  # where the character starts (y ignored)
+    start_yaw: float = 0.0  # its initial facing

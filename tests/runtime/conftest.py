@@ -1,0 +1,17 @@
+"""Fixtures for runtime tests: a small procedural locomotion database (see locomotion_db.py)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))
+
+import locomotion_db  # noqa: E402
+
+
+@pytest.fixture(scope="session")
+def small_db():
+    return locomotion_db.build(tags={"moving": [1, 2, 3, 4, 5, 6, 9, 11, 13, 14, 15, 16], "idle": [0, 7, 8]})

@@ -129,7 +129,15 @@ def log(q: Array, eps: float = 1e-8) -> Array:
     s = np.linalg.norm(q[..., 1:], axis=-1, keepdims=True)
     half = np.arctan2(s, q[..., :1])
     scale = np.where(s < eps, 1.0, half / np.where(s < eps, 1.0, s))
-    return scale * q[..., 1:]
+    out = scale * q[..., 1:]
+    # q near -1: the half angle is pi about an all but undefined axis; keep it (or +X) so exp(log(q)) == q.
+    flip = (s[..., 0] < eps) & (q[..., 0] < 0.0)
+    if np.any(flip):
+        v = q[..., 1:][flip]
+        n = np.linalg.norm(v, axis=-1, keepdims=True)
+        axis = np.where(n > 0.0, v / np.where(n > 0.0, n, 1.0), [1.0, 0.0, 0.0])
+        out[flip] = half[flip] * axis
+    return out
 
 
 def from_scaled_angle_axis(v: Array) -> Array:

@@ -34,6 +34,7 @@ from engine.montage.model import BlendSpec, MontageSpec, SlotSpec
 from engine.montage.slots import DEFAULT_SLOTS, SlotTable, build_slot_table
 from engine.montage.source import PoseSource
 from engine.montage.timeline import CompiledMontage, compile_montage
+from engine.montage.validate import MontageRequest
 from engine.motion.skeleton import Skeleton
 
 Array = npt.NDArray[np.float64]
@@ -239,6 +240,10 @@ class MontageLayer:
         if inst.inertialize_in:
             self._pending_inertials.append((inst, "in"))
         return inst
+
+    def play_request(self, request: "MontageRequest") -> MontageInstance:
+        """`play` from a state's MontageRequest (montage, slot, section and rate overrides)."""
+        return self.play(request.montage, slot=request.slot, section=request.section, rate=request.rate)
 
     def stop(self, blend_out: float | BlendSpec | None = None, montage: str | None = None) -> None:
         """Blend out every active montage (or those named `montage`); `blend_out`: seconds (the

@@ -7,7 +7,6 @@ Database ranges can implement the same protocol later without the montage layer 
 
 from __future__ import annotations
 
-import bisect
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Mapping, Protocol, runtime_checkable
@@ -97,6 +96,62 @@ class ClipPoseSource:
         return sample_clip(self.clip(clip), time)
 
 
-def segment_index(starts: npt.NDArray[np.float64], time: float) -> int:
-    """Index of the segment whose `[start, next start)` holds `time` (the last one holds the end)."""
-    return max(0, min(bisect.bisect_right(starts.tolist(), time) - 1, len(starts) - 1))
+class DatabasePoseSource:
+    """A PoseSource over the named ranges of a motion database (`MotionDatabase.range_names`).
+
+    Poses are the database's stored float32 local poses, interpolated in float64 within the range.
+    """
+
+    def __init__(self, db) -> None:  # noqa: ANN001 - any object with the MotionDatabase pose fields
+        self.db = db
+        self._index = {name: k for k, name in enumerate(db.range_names)}
+
+    def _range(self, clip: str) -> tuple[int, int]:
+        k = self._index.get(clip)
+        if k is None:
+            raise MontageError(f"the motion database has no range named {clip!r}",
+                               hint=suggestion_hint(clip, self._index, what="ranges"))
+        start, stop = (int(x) for x in self.db.ranges[k])
+        return start, stop
+
+    def info(self, clip: str) -> ClipInfo | None:
+        if clip not in self._index:
+            return None
+        start, stop = self._range(clip)
+        return ClipInfo(duration=max(stop - start - 1, 0) / float(self.db.fps), fps=float(self.db.fps))
+
+    def sample(self, clip: str, time: float) -> Pose:
+        start, stop = self._range(clip)
+        x = float(np.clip(time * float(self.db.fps), 0.0, stop - start - 1))
+        i = min(int(np.floor(x)), stop - start - 1)
+        a = x - i
+        r0 = np.asarray(self.db.local_rotations[start + i], dtype=np.float64)
+        p0 = np.asarray(self.db.local_positions[start + i], dtype=np.float64)
+        if a == 0.0 or i == stop - start - 1:
+            return r0.copy(), p0.copy()
+        r1 = np.asarray(self.db.local_rotations[start + i + 1], dtype=np.float64)
+        p1 = np.asarray(self.db.local_positions[start + i + 1], dtype=np.float64)
+        return quat.slerp(r0, r1, a), p0 * (1.0 - a) + p1 * a
+
+
+class ChainedPoseSource:
+    """Several PoseSources in priority order: a clip comes from the first source that knows it."""
+
+    def __init__(self, *sources: PoseSource) -> None:
+        self.sources = sources
+
+    def _find(self, clip: str) -> PoseSource | None:
+        for s in self.sources:
+            if s.info(clip) is not None:
+                return s
+        return None
+
+    def info(self, clip: str) -> ClipInfo | None:
+        s = self._find(clip)
+        return None if s is None else s.info(clip)
+
+    def sample(self, clip: str, time: float) -> Pose:
+        s = self._find(clip)
+        if s is None:
+            raise MontageError(f"no pose source has a clip named {clip!r}")
+        return s.sample(clip, time)

@@ -1,0 +1,66 @@
+"""`statematch validate PATHS...`: check gameplay graphs and print located diagnostics.
+
+Exit status: 0 without errors, 1 with errors (warnings count with --strict), 2 for usage errors.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from engine.core.diagnostics import has_errors, render, sort_diagnostics, strict, summary
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser("validate", help="check gameplay graphs (YAML) and report located diagnostics")
+    parser.add_argument("paths", nargs="+", metavar="PATH", help="graph files, or folders (their *.yaml files)")
+    parser.add_argument("--database", metavar="DB",
+                        help="database store (.npz) or manifest (.yaml, built) to check tag queries against")
+    parser.add_argument("--format", choices=("text", "json", "github"), default="text", help="output format")
+    parser.add_argument("--strict", action="store_true", help="treat warnings as errors")
+    parser.set_defaults(func=run)
+
+
+def graph_files(paths: list[str]) -> tuple[list[Path], list[str]]:
+    """The files to check (folders expand to their *.yaml / *.yml, sorted) and the paths that do not exist."""
+    files: list[Path] = []
+    missing: list[str] = []
+    for p in paths:
+        path = Path(p)
+        if path.is_dir():
+            files.extend(sorted(f for f in path.iterdir() if f.suffix in (".yaml", ".yml") and f.is_file()))
+        elif path.exists():
+            files.append(path)
+        else:
+            missing.append(p)
+    return files, missing
+
+
+def run(args: argparse.Namespace) -> int:
+    from engine.graph.validate import _load_database, validate_graph
+
+    files, missing = graph_files(args.paths)
+    if missing:
+        print(f"statematch validate: no such file or folder: {', '.join(missing)}", file=sys.stderr)
+        return 2
+    database = None
+    if args.database is not None:
+        db, _, problem = _load_database(args.database, Path.cwd())
+        if problem is not None:
+            print(f"statematch validate: {problem}", file=sys.stderr)
+            return 2
+        database = db
+    diags = []
+    sources: dict[str, str] = {}
+    for f in files:
+        report = validate_graph(f, database=database)
+        diags.extend(report.diagnostics)
+        sources.update(report.sources)
+    diags = sort_diagnostics(diags)
+    if args.strict:
+        diags = strict(diags)
+    sys.stdout.write(render(diags, args.format, sources))
+    if args.format == "text":
+        print(f"{len(files)} file{'s' if len(files) != 1 else ''} checked: {summary(diags)}")
+    return 1 if has_errors(diags) else 0

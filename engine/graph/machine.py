@@ -1,0 +1,331 @@
+"""The runtime gameplay state machine: inputs → variables → transitions → the active states' MatchPolicy.
+
+One `tick(dt, inputs)`, in this documented order:
+
+1. inputs are read into variables (unknown names and wrong types are GraphErrors; numbers are clamped
+   to their range, vec2 scaled to `max_length`; damped variables follow their input with an exact
+   halflife damper; a truthy trigger input arms the trigger);
+2. the active states' times advance by `dt`; triggers older than their `expires` disarm;
+3. transitions are tested level by level, **deepest active level first**, each level in **list order**;
+   the first enabled one of a level fires, and testing goes on with the levels above the one whose
+   states it changed. At most one transition fires per level and tick. A transition is enabled when
+   its source is the level's active state (`"*"`: any, but never into the state already active), its
+   trigger is armed, `after` seconds have passed in the source, its montage event arrived, and its
+   guard holds (`time_in_state` = seconds in the source);
+4. firing exits states deepest first (their `set_on_exit` writes, `state_exited` events), enters the
+   target's path outermost first and then its `initial` chain (`set` writes, `state_entered` events,
+   montage calls), and consumes the trigger;
+5. the active leaf state (inheriting unset fields from its ancestors) gives the MatchPolicy, with
+   `{enum}` placeholders of its tag query replaced by the variables' current values.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+from engine.core.errors import GraphError
+from engine.core.spring import LN2
+from engine.core.suggest import suggestion_hint
+from engine.graph.compile import ROOT, CompiledGraph, CompiledTransition, MontageCall, VarSpec
+from engine.graph.model import Blend
+
+_EPS = 1e-5  # as engine.core.spring: keeps a zero halflife finite (an immediate snap)
+
+
+@dataclass(frozen=True)
+class TickResult:
+    """What one tick produced: the policy to search with, events, the active path, what fired."""
+
+    policy: Any
+    events: tuple[dict, ...]
+    active: tuple[str, ...]
+    fired: tuple[str, ...]
+    montage_calls: tuple[MontageCall, ...]
+    blend: Blend | None
+
+
+def make_policy(tags: str | None, settings: dict[str, Any], interrupt: str, source: str) -> Any:
+    """The search layer's MatchPolicy for a state (kept in one place: the graph → search hand-over)."""
+    from engine.search.policy import MatchPolicy
+    from engine.search.settings import SearchSettings
+
+    return MatchPolicy(tags=tags, settings=SearchSettings(**settings), interrupt=interrupt, source=source)
+
+
+def _damp(x: float, goal: float, halflife: float, dt: float) -> float:
+    return x + (goal - x) * (1.0 - math.exp(-LN2 * dt / (halflife + _EPS)))
+
+
+class StateMachine:
+    """Runs a CompiledGraph. Deterministic: same graph and input sequence → same states and policies."""
+
+    def __init__(self, graph: CompiledGraph) -> None:
+        self.graph = graph
+        self._specs = graph.variables
+        self._damped = tuple(s for s in graph.variables.values() if s.damping is not None)
+        self._expiring = tuple(s for s in graph.variables.values() if s.type == "trigger" and s.expires is not None)
+        self._policies: dict[tuple, Any] = {}
+        self.reset()
+
+    # -- state -------------------------------------------------------------------------------------
+    def reset(self) -> None:
+        """Back to the defaults and the initial chain (its `state_entered` events come with the next tick)."""
+        self.time = 0.0
+        self.values: dict[str, Any] = {name: spec.default for name, spec in self._specs.items()}
+        self._targets: dict[str, Any] = {s.name: s.default for s in self._damped}
+        self._armed_at: dict[str, float] = {}
+        self._montage_flags: set[tuple[int, str]] = set()
+        self._active: list[int] = []
+        self._times: list[float] = []
+        self._pending: list[dict] = []
+        self._calls: list[MontageCall] = []
+        self._blend: Blend | None = None
+        self._interrupt: str | None = None
+        self._enter(0, self.graph.initial_chain(self.graph.initial), None)
+
+    @property
+    def active(self) -> tuple[str, ...]:
+        """Names of the active states, outermost first."""
+        return tuple(self.graph.states[i].name for i in self._active)
+
+    @property
+    def state(self) -> str:
+        """The active leaf state's name."""
+        return self.graph.states[self._active[-1]].name
+
+    def time_in_state(self, name: str | None = None) -> float:
+        """Seconds since `name` (default: the leaf) was entered; it must be active."""
+        if name is None:
+            return self._times[-1]
+        for i, s in enumerate(self._active):
+            if self.graph.states[s].name == name:
+                return self._times[i]
+        raise GraphError(f"state {name!r} is not active", hint=f"active states: {', '.join(self.active)}")
+
+    # -- inputs ------------------------------------------------------------------------------------
+    def set_variable(self, name: str, value: Any) -> None:
+        """Write a variable now, as an input would (damped ones jump there)."""
+        spec = self._spec(name)
+        value = self._coerce(spec, value)
+        if spec.type == "trigger":
+            self._arm(name, value)
+            return
+        self.values[name] = value
+        if spec.damping is not None:
+            self._targets[name] = value
+
+    def fire(self, trigger: str) -> None:
+        """Arm a trigger (as the input `{trigger: True}` would)."""
+        self.set_variable(trigger, True)
+
+    def montage_event(self, event: str, montage: str | None = None) -> None:
+        """Tell the machine a montage began blending out (`blending_out`) or ended (`ended`).
+
+        Marks every active montage state playing `montage` (any, when None) so its `on_montage`
+        transitions can fire at the next tick.
+        """
+        if event not in ("blending_out", "ended"):
+            raise GraphError(f"unknown montage event {event!r}", hint="use 'blending_out' or 'ended'")
+        for s in self._active:
+            state = self.graph.states[s]
+            if state.montage is not None and (montage is None or state.montage == montage):
+                self._montage_flags.add((s, event))
+                if event == "ended":
+                    self._montage_flags.add((s, "blending_out"))
+
+    def _spec(self, name: str) -> VarSpec:
+        spec = self._specs.get(name)
+        if spec is None:
+            raise GraphError(f"unknown input {name!r} for graph {self.graph.name!r}",
+                             hint=suggestion_hint(name, self._specs, what="variables"))
+        return spec
+
+    def _coerce(self, spec: VarSpec, value: Any) -> Any:
+        kind = spec.type
+        if kind in ("bool", "trigger"):
+            if isinstance(value, bool) or type(value).__name__ == "bool_":
+                return bool(value)
+        elif kind == "enum":
+            if isinstance(value, str) and value in spec.values:
+                return value
+            if isinstance(value, str):
+                raise GraphError(f"{value!r} is not a value of enum {spec.name!r}",
+                                 hint=suggestion_hint(value, spec.values, what="values"))
+        elif kind in ("float", "int"):
+            if isinstance(value, numbers.Real) and not isinstance(value, bool) and type(value).__name__ != "bool_":
+                if kind == "int" and not float(value).is_integer():
+                    raise GraphError(f"input {spec.name!r} is an int variable, got {value!r}", hint="pass a whole number")
+                x = float(value) if kind == "float" else int(value)
+                if not math.isfinite(x):
+                    raise GraphError(f"input {spec.name!r} must be finite, got {value!r}")
+                if spec.lo is not None:
+                    x = min(max(x, spec.lo), spec.hi)
+                return x
+        elif kind == "vec2":
+            try:
+                x, y = value
+                x, y = float(x), float(y)
+            except (TypeError, ValueError):
+                raise GraphError(f"input {spec.name!r} is a vec2 variable; pass (x, y), got {value!r}") from None
+            if not (math.isfinite(x) and math.isfinite(y)):
+                raise GraphError(f"input {spec.name!r} must be finite, got {value!r}")
+            if spec.max_length is not None:
+                n = math.hypot(x, y)
+                if n > spec.max_length:
+                    x, y = x * spec.max_length / n, y * spec.max_length / n
+            return (x, y)
+        raise GraphError(f"input {spec.name!r} is a {kind} variable, got {type(value).__name__} {value!r}")
+
+    def _arm(self, name: str, on: bool) -> None:
+        if on:
+            self._armed_at[name] = self.time
+            self.values[name] = True
+        else:
+            self._armed_at.pop(name, None)
+            self.values[name] = False
+
+    def _write(self, name: str, value: Any) -> None:
+        spec = self._specs[name]
+        if spec.type == "trigger":
+            self._arm(name, bool(value))
+            return
+        if spec.lo is not None:
+            value = min(max(value, spec.lo), spec.hi)
+        self.values[name] = value
+        if spec.damping is not None:
+            self._targets[name] = value
+
+    # -- the tick ----------------------------------------------------------------------------------
+    def tick(self, dt: float, inputs: Mapping[str, Any] | None = None) -> TickResult:
+        """Advance by `dt` seconds with this frame's inputs (see the module docstring for the order)."""
+        if not (isinstance(dt, numbers.Real) and math.isfinite(dt) and dt >= 0.0):
+            raise GraphError(f"dt must be a finite number of seconds >= 0, got {dt!r}")
+        self.time += dt
+        values = self.values
+        if inputs:
+            for name, raw in inputs.items():
+                spec = self._spec(name)
+                value = self._coerce(spec, raw)
+                if spec.type == "trigger":
+                    if value:
+                        self._arm(name, True)
+                elif spec.damping is not None:
+                    self._targets[name] = value
+                else:
+                    values[name] = value
+        for spec in self._damped:
+            goal = self._targets[spec.name]
+            if spec.type == "vec2":
+                x, y = values[spec.name]
+                values[spec.name] = (_damp(x, goal[0], spec.damping, dt), _damp(y, goal[1], spec.damping, dt))
+            else:
+                values[spec.name] = _damp(values[spec.name], goal, spec.damping, dt)
+                if spec.type == "int":
+                    values[spec.name] = int(round(values[spec.name]))
+        for spec in self._expiring:
+            armed = self._armed_at.get(spec.name)
+            if armed is not None and self.time - armed > spec.expires:
+                self._arm(spec.name, False)
+        times = self._times
+        for i in range(len(times)):
+            times[i] += dt
+        fired: list[str] = []
+        self._blend = None
+        self._interrupt = None
+        i = len(self._active) - 1
+        levels = self.graph.levels
+        while i >= 0:
+            active = self._active
+            child = active[i]
+            level = active[i - 1] if i > 0 else ROOT
+            chosen = None
+            for t in levels.get(level, ()):
+                if t.sources is None:
+                    if t.to == child:
+                        continue
+                elif child not in t.sources:
+                    continue
+                if t.trigger is not None and not values[t.trigger]:
+                    continue
+                if t.after and times[i] < t.after:
+                    continue
+                if t.on_montage is not None and (child, t.on_montage) not in self._montage_flags:
+                    continue
+                if t.guard is not None:
+                    values["time_in_state"] = times[i]
+                    if not t.guard(values):
+                        continue
+                chosen = t
+                break
+            if chosen is None:
+                i -= 1
+                continue
+            i = self._fire(chosen, i) - 1
+            fired.append(chosen.label)
+        values.pop("time_in_state", None)
+        events = tuple(self._pending)
+        calls = tuple(self._calls)
+        self._pending = []
+        self._calls = []
+        return TickResult(self.policy(), events, self.active, tuple(fired), calls, self._blend)
+
+    def _fire(self, t: CompiledTransition, depth: int) -> int:
+        """Fire `t` whose source is active at `depth`; returns the depth of the first state it changed."""
+        target = self.graph.states[t.to]
+        path = list(target.path)
+        keep = 0
+        while keep < depth and keep < len(path) - 1 and self._active[keep] == path[keep]:
+            keep += 1
+        for k in range(len(self._active) - 1, keep - 1, -1):
+            state = self.graph.states[self._active[k]]
+            for name, value in state.exit:
+                self._write(name, value)
+            self._montage_flags = {f for f in self._montage_flags if f[0] != state.index}
+            self._pending.append({"type": "state_exited", "state": state.name, "transition": t.label,
+                                  "time_in_state": self._times[k]})
+        del self._active[keep:]
+        del self._times[keep:]
+        if t.trigger is not None:
+            self._arm(t.trigger, False)
+        chain = path[keep:] + self.graph.initial_chain(t.to)[1:]
+        self._enter(keep, chain, t)
+        if t.blend is not None:
+            self._blend = t.blend
+        if t.interrupt is not None:
+            self._interrupt = t.interrupt
+        return keep
+
+    def _enter(self, depth: int, chain: list[int], t: CompiledTransition | None) -> None:
+        for index in chain:
+            state = self.graph.states[index]
+            self._active.append(index)
+            self._times.append(0.0)
+            for name, value in state.entry:
+                self._write(name, value)
+            event = {"type": "state_entered", "state": state.name, "transition": t.label if t else None}
+            if state.tags:
+                event["tags"] = list(state.tags)
+            self._pending.append(event)
+            self._calls.extend(state.montages)
+
+    # -- policy ------------------------------------------------------------------------------------
+    def policy(self) -> Any:
+        """The MatchPolicy of the active leaf state, with `{enum}` placeholders filled in (cached)."""
+        state = self.graph.states[self._active[-1]]
+        key = (state.index, self._interrupt) + tuple(self.values[e] for e in state.match_enums)
+        found = self._policies.get(key)
+        if found is None:
+            tags = state.match
+            if tags is not None:
+                for e in state.match_enums:
+                    tags = tags.replace("{" + e + "}", self.values[e])
+            interrupt = self._interrupt or state.interrupt
+            found = make_policy(tags, state.settings, interrupt, state.name)
+            self._policies[key] = found
+        return found
+
+
+__all__ = ["StateMachine", "TickResult", "make_policy"]

@@ -19,6 +19,7 @@ with a zero start velocity, using `BlendSpec.effective_halflife`.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, Mapping
 
@@ -66,6 +67,14 @@ class LayeredPose:
     local_positions: Array
     root_motion: RootMotion
     slot_weights: dict[str, float]
+
+
+def _compose(translation: Array, yaw: float, step: Array, step_yaw: float) -> tuple[Array, float]:
+    """Root motion `step` (in the frame reached so far) appended to (translation, yaw)."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    # Rotation about +Y by yaw: x' = c x + s z, z' = -s x + c z.
+    moved = np.array([c * step[0] + s * step[2], 0.0, -s * step[0] + c * step[2]])
+    return translation + moved, yaw + float(step_yaw)
 
 
 class MontageInstance:
@@ -420,9 +429,9 @@ class MontageLayer:
         yaw = 0.0
         for inst in list(self.instances):
             inst.step = 0
-            t, y = self._advance_instance(inst, dt, out)
-            translation += quat.rotate(quat.from_yaw(yaw), t)
-            yaw += y
+            moved = self._advance_instance(inst, dt, out)
+            if moved is not None:
+                translation, yaw = _compose(translation, yaw, *moved)
         self.root_motion = RootMotion(translation, float(yaw))
         for rec in self._inertials:
             rec.elapsed += dt
@@ -430,12 +439,13 @@ class MontageLayer:
         out.sort(key=lambda x: (x[0], x[1], x[2], x[3]))
         return [e[4] for e in out]
 
-    def _advance_instance(self, inst: MontageInstance, dt: float, out: list) -> tuple[Array, float]:
+    def _advance_instance(self, inst: MontageInstance, dt: float, out: list) -> tuple[Array, float] | None:
+        """Tick one instance; returns its weighted root motion (None when it has none)."""
         m = inst.montage
         apply_root = (m.spec.root_motion == "apply" and self.slots.masks[inst.slot_index][self.root_joint] > 0.0)
         translation, yaw = np.zeros(3), 0.0
         if inst.state == ENDED:
-            return translation, yaw
+            return None
         if inst.pending_entry:
             self._enter(inst, out, 0.0)
         elapsed = 0.0
@@ -491,9 +501,7 @@ class MontageLayer:
                 leaving = at_boundary and (inst.next[inst.section] != -1 or boundary != montage_end)
                 self._cross(inst, out, p0, p1, elapsed, elapsed + h, speed, exclude_end=leaving)
                 if apply_root:
-                    t, y = self._root_delta(inst, p0, p1)
-                    translation += quat.rotate(quat.from_yaw(yaw), t)
-                    yaw += y
+                    translation, yaw = _compose(translation, yaw, *self._root_delta(inst, p0, p1))
                 inst.position = p1
                 if what == "tick" and at_boundary:
                     what = "boundary"
@@ -518,6 +526,8 @@ class MontageLayer:
                 self._close_windows(inst, "montage_ended", emit=out, offset=elapsed)
                 inst.state = ENDED
                 self._emit(out, inst, ev.ENDED, inst.name, elapsed, interrupted=inst.interrupted)
+        if not apply_root:
+            return None
         w = inst.weight() if inst.state != ENDED else 0.0
         return translation * w, yaw * w
 

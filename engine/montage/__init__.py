@@ -17,7 +17,15 @@ from engine.montage.model import (
     SlotSpec,
 )
 from engine.montage.player import LayeredPose, MontageInstance, MontageLayer, RootMotion
-from engine.montage.source import ChainedPoseSource, ClipInfo, ClipPoseSource, DatabasePoseSource, PoseSource
+from engine.montage.source import (
+    ChainedPoseSource,
+    ClipInfo,
+    ClipPoseSource,
+    DatabasePoseSource,
+    PoseSource,
+    build_pose_source,
+    clip_infos,
+)
 from engine.montage.validate import (
     MONTAGE_CODES,
     MontageRequest,
@@ -47,6 +55,8 @@ __all__ = [
     "SectionSpec",
     "SegmentSpec",
     "SlotSpec",
+    "build_pose_source",
+    "clip_infos",
     "validate_all",
     "validate_montage",
     "validate_requests",

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Mapping, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Callable, Mapping, Protocol, runtime_checkable
 
 import numpy as np
 import numpy.typing as npt
@@ -18,6 +18,9 @@ from engine.core import quat
 from engine.core.errors import MontageError
 from engine.core.suggest import suggestion_hint
 from engine.motion.clip import Clip
+
+if TYPE_CHECKING:
+    from engine.montage.model import MontageSpec
 
 Pose = tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]
 
@@ -155,3 +158,60 @@ class ChainedPoseSource:
         if s is None:
             raise MontageError(f"no pose source has a clip named {clip!r}")
         return s.sample(clip, time)
+
+
+def build_pose_source(
+    montages: Mapping[str, "MontageSpec"],
+    *,
+    base_dir: str | Path = ".",
+    db=None,  # noqa: ANN001 - a MotionDatabase (its named ranges), optional
+    skeleton=None,  # noqa: ANN001 - the character's Skeleton: loaded clips must match it
+    loader: Callable[[str | Path], Clip] | None = None,
+) -> PoseSource:
+    """A PoseSource for every segment clip of `montages`.
+
+    A clip name that is a range of `db` samples the database; any other name is a file path
+    (relative to `base_dir`, typically the graph's folder) loaded once with `loader` (default
+    `load_bvh`). A missing file or a clip whose hierarchy differs from `skeleton` is a MontageError.
+    """
+    ranges = set(getattr(db, "range_names", ()) or ())
+    files: dict[str, Clip] = {}
+    for name, spec in montages.items():
+        for k, seg in enumerate(spec.segments):
+            if seg.clip in ranges or seg.clip in files:
+                continue
+            path = Path(seg.clip)
+            if not path.is_absolute():
+                path = Path(base_dir) / path
+            if not path.is_file():
+                hint = (f"it is neither a file nor one of the database's {len(ranges)} ranges"
+                        if db is not None else "the path is relative to the graph file")
+                raise MontageError(f"montage {name!r} segment {k}: clip {seg.clip!r} not found at {path}", hint=hint)
+            if loader is None:
+                from engine.motion.bvh import load_bvh
+
+                loader = load_bvh
+            clip = loader(path)
+            if skeleton is not None:
+                differs = skeleton.same_hierarchy(clip.skeleton)
+                if differs is not None:
+                    raise MontageError(
+                        f"montage {name!r}: clip {seg.clip!r} has another skeleton than the character "
+                        f"(first difference at joint {differs!r})",
+                        path=path, hint="montage clips must use the character's joint names and hierarchy")
+            files[seg.clip] = clip
+    sources: list[PoseSource] = [ClipPoseSource(files)]
+    if db is not None:
+        sources.insert(0, DatabasePoseSource(db))
+    return sources[0] if len(sources) == 1 else ChainedPoseSource(*sources)
+
+
+def clip_infos(montages: Mapping[str, "MontageSpec"], source: PoseSource) -> dict[str, ClipInfo]:
+    """name -> ClipInfo of every segment clip `source` knows (for `validate_montage(clips=...)`)."""
+    out: dict[str, ClipInfo] = {}
+    for spec in montages.values():
+        for seg in spec.segments:
+            info = source.info(seg.clip)
+            if info is not None:
+                out[seg.clip] = info
+    return out

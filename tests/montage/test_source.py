@@ -80,3 +80,34 @@ def test_play_request_and_json_events(source, skeleton):
     assert [e["type"] for e in events] == ["notify", "montage_blending_out", "montage_ended"]
     assert all(e["instance"] == inst.serial for e in events)
     json.dumps(events)  # plain JSON types only, for events.jsonl
+
+
+def test_build_pose_source_from_files_and_database(tmp_path, skeleton):
+    from engine.montage import MontageSpec
+    from engine.montage.source import build_pose_source, clip_infos
+    from engine.motion.skeleton import Skeleton
+
+    (tmp_path / "clips").mkdir()
+    (tmp_path / "clips" / "wave.bvh").write_text("stand-in: the loader below is a fake")
+    db, _ = fake_db()
+    loads = []
+
+    def loader(path):
+        loads.append(path.name)
+        return wavy_clip("wave", 2.0)
+
+    montages = {"w": MontageSpec(segments=[{"clip": "clips/wave.bvh"}, {"clip": "b"}, {"clip": "clips/wave.bvh"}])}
+    src = build_pose_source(montages, base_dir=tmp_path, db=db, skeleton=skeleton, loader=loader)
+    assert loads == ["wave.bvh"]
+    infos = clip_infos(montages, src)
+    assert infos["clips/wave.bvh"].duration == pytest.approx(2.0) and infos["b"].duration == pytest.approx(2.0)
+    with pytest.raises(MontageError, match="not found"):
+        build_pose_source({"w": MontageSpec(segments=[{"clip": "nope.bvh"}])}, base_dir=tmp_path, db=db, loader=loader)
+    other = Skeleton(("A", "B"), np.array([-1, 0]), np.zeros((2, 3)))
+
+    def other_loader(path):
+        c = wavy_clip("x", 1.0)
+        return c.__class__(other, c.fps, c.local_rotations[:, :2], c.local_positions[:, :2], name="x")
+
+    with pytest.raises(MontageError, match="another skeleton"):
+        build_pose_source(montages, base_dir=tmp_path, skeleton=skeleton, loader=other_loader)

@@ -392,6 +392,8 @@ def _parse_motion(buf: bytes, header: _Header, path: str | None) -> npt.NDArray[
         values = np.array(tokens, dtype=np.float64)
     except ValueError:
         raise _locate_bad_token(seg, header, path) from None
+    if b"\x00" in seg:  # numpy drops trailing NULs of byte strings; Python's float (the exact pass) does not
+        raise _locate_bad_token(seg, header, path)
     finite = np.isfinite(values)
     if not finite.all():
         index = int(np.argmin(finite))

@@ -9,6 +9,10 @@ with Y up and +Z forward the character's left is +X, so `forward = cross(left, u
 * at the chest (the common ancestor of both hands): the left minus the right clavicle/shoulder joint,
   the first joints on the way to the hands that lie apart (fixed in the chest, whatever the arms do).
 
+Measured on our data, the hips' local forward axis is +Z for CMU (cgspeed and 3ds Max), Character
+Creator, Bandai and Boxing, but +Y for LaFAN1 (whose spine joints also use +Y, as do Bandai's), so no
+fixed local axis would serve every rig; the geometric construction gives the right answer on all of them.
+
 The two are projected on the ground and blended (`spine_weight`), which cancels most of the pelvis
 and chest counter-rotation of a gait cycle, then smoothed with a halflife damper run forward and then
 backward over the clip (zero phase, so the facing does not lag the motion).

@@ -214,3 +214,25 @@ def test_real_backward_walk_faces_against_travel(mocap_dir):
     root = extract_root(load_bvh(mocap_dir / "bandai-namco-nc/dataset-1/dataset-1_walk-back_normal_001.bvh"))
     diff = travel_vs_facing_deg(root)
     assert np.mean(np.abs(diff) > 150.0) > 0.8
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "rel, local_forward",
+    [
+        ("bandai-namco-nc/dataset-2/dataset-2_walk_normal_001.bvh", [0.0, 0.0, 1.0]),
+        ("cmu-iclone/002_01.bvh", [0.0, 0.0, 1.0]),
+        ("lafan1-bvhtools-nc/test.bvh", [0.0, 1.0, 0.0]),
+    ],
+)
+def test_rigs_disagree_on_the_hips_forward_axis_and_the_geometric_facing_handles_both(mocap_dir, rel, local_forward):
+    from engine.motion.bvh import load_bvh
+    from engine.motion.roles import bone_roles
+
+    clip = load_bvh(mocap_dir / rel)
+    roles = bone_roles(clip.skeleton)
+    root = extract_root(clip, roles, spine_weight=0.0, facing_halflife=0.0)
+    hips_rotations = clip.global_transforms()[0][:, clip.skeleton.index(roles["hips"])]
+    local = quat.inv_rotate(hips_rotations, root.directions).mean(axis=0)
+    local /= np.linalg.norm(local)
+    assert local @ np.array(local_forward) > 0.95

@@ -137,14 +137,17 @@ def _one(err: dict, doc: YamlDoc, model: type[BaseModel] | None, base: KeyPath) 
         item["hint"] = f"add `{missing}:` ({description})" if description else f"add `{missing}:`"
         return item
     if kind in ("union_tag_invalid", "union_tag_not_found"):
-        discriminator = str(ctx.get("discriminator", "'kind'")).strip("'")
+        # A callable discriminator is named like `kind()`: the function is named after the field.
+        discriminator = str(ctx.get("discriminator", "'kind'")).strip("'").removesuffix("()")
         tags = re.findall(r"'([^']*)'", str(ctx.get("expected_tags", ""))) or _union_tags(leaf_type, discriminator)
         if kind == "union_tag_not_found":
             item.update(code="S002", on_key=True,
                         message=f"missing required field {discriminator!r} (one of {', '.join(map(repr, tags))})",
                         hint=f"add `{discriminator}: {tags[0]}`" if tags else None)
             return item
-        tag = ctx.get("tag", "")
+        tag = ctx.get("tag")
+        if tag is None:  # a callable discriminator's custom error carries no tag: read it from the input
+            tag = value.get(discriminator, "") if isinstance(value, dict) else ""
         container = doc.get(value_path)
         if isinstance(container, dict) and discriminator in container:
             item["path"] = value_path + (discriminator,)

@@ -323,7 +323,7 @@ class _Builder:
         try:
             text = target.read_text(encoding="utf-8")
         except FileNotFoundError:
-            raise _error(f"included file {node.value!r} not found (looked at {target})", site,
+            raise _error(f"included file {node.value!r} not found (looked at {display})", site,
                          "the path is relative to the including file", code="Y003") from None
         except (OSError, UnicodeDecodeError) as exc:
             raise _error(f"cannot read included file {node.value!r}: {exc}", site, code="Y003") from None

@@ -214,7 +214,8 @@ class MontageState(_StateBase):
     rate: float | None = Field(None, description="Play-rate override (default: the montage's play_rate).")
 
 
-def _state_kind(value: Any) -> str:
+def kind(value: Any) -> str:
+    """A state's `kind` (default `motion`); the function's name is what pydantic's errors call the tag."""
     if isinstance(value, dict):
         kind = value.get("kind", "motion")
         return kind if isinstance(kind, str) else repr(kind)
@@ -223,7 +224,7 @@ def _state_kind(value: Any) -> str:
 
 State = Annotated[
     Union[Annotated[MotionState, Tag("motion")], Annotated[MontageState, Tag("montage")]],
-    Discriminator(_state_kind),
+    Discriminator(kind),
 ]
 
 

@@ -167,3 +167,24 @@ def test_real_walks_have_alternating_contacts_at_a_walking_cadence(mocap_dir, re
     assert 1.5 <= cadence <= 2.5
     # Walking has no flight phase: at least one foot is down nearly all the time.
     assert np.mean(contacts.any(axis=1)) > 0.85
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "rel", ["bandai-namco-nc/dataset-2/dataset-2_run_normal_001.bvh", "bandai-namco-nc/dataset-1/dataset-1_run_normal_001.bvh"]
+)
+def test_real_runs_alternate_with_flight_phases(mocap_dir, rel):
+    from engine.motion.bvh import load_bvh
+    from engine.motion.roles import bone_roles
+
+    clip = load_bvh(mocap_dir / rel)
+    skeleton = clip.skeleton
+    roles = bone_roles(skeleton)
+    joints = [skeleton.index(roles[r]) for r in ("left_foot", "left_toe", "right_foot", "right_toe")]
+    flags = foot_contacts(clip.global_positions()[:, joints], clip.fps)
+    # A foot is down when its ankle or its toe is (runners land on the forefoot).
+    down = np.stack([flags[:, 0] | flags[:, 1], flags[:, 2] | flags[:, 3]], axis=1)
+    assert 0.1 < down[:, 0].mean() < 0.5 and 0.1 < down[:, 1].mean() < 0.5
+    assert np.mean(~down.any(axis=1)) > 0.2  # both feet off the ground: flight
+    feet = [k for _, k in onsets(down)]
+    assert len(feet) >= 2 and all(a != b for a, b in zip(feet, feet[1:]))

@@ -239,6 +239,8 @@ class MontageLayer:
             if not 0.0 <= start_time <= m.length:
                 raise MontageError(f"start_time {start_time} is outside montage {name!r} (0..{m.length:g} s)")
             sec = m.section_at(start_time)
+            if rate < 0 and sec > 0 and start_time == m.section_starts[sec]:
+                sec -= 1  # backwards, a section's start belongs to the section before it
         else:
             sec = len(m.section_names) - 1 if rate < 0 else 0
         for old in self.active(group):
@@ -381,15 +383,14 @@ class MontageLayer:
         exclude_end: p1 is a section boundary being left, so points exactly at p1 belong to the next
         section (window ends still close there). t0, t1: tick offsets at p0 and p1; speed: |rate| (> 0).
         """
-        if inst.silent:
+        if inst.silent or p0 == p1:
             return
         m, d = inst.montage, inst.direction
         items: list[tuple[float, int, int, str, int]] = []  # (path distance, rank, order, kind, index)
 
         def crossed(n: float, closes: bool) -> bool:
-            if d > 0:
-                return p0 < n < p1 or (n == p1 and (closes or not exclude_end))
-            return p1 < n < p0 or (n == p1 and (closes or not exclude_end))
+            inside = p0 < n < p1 if d > 0 else p1 < n < p0
+            return inside or (n == p1 and (closes or not exclude_end))  # p1 != p0 here
 
         for k, n in enumerate(m.notify_times):
             if crossed(n, False):

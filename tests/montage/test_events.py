@@ -290,3 +290,22 @@ def test_unknown_names_raise_with_hints(source, skeleton):
         layer.set_next_section("loop", "outr")
     with pytest.raises(MontageError):
         layer.advance(-1.0)
+
+
+def test_float_tick_sums_land_exactly_on_authored_times(source, skeleton):
+    m = {"segments": [{"clip": "act", "end": 1.0}], "slot": "UpperBody",
+         "notifies": [{"name": "n", "time": 0.3}, {"name": "m", "time": 0.7}]}
+    layer = make_layer(source, skeleton, m=m)
+    layer.play("m")
+    h = Harness(layer)
+    h.run(0.1, 8)  # 0.1 + 0.1 + 0.1 == 0.30000000000000004 in floats
+    fired = [(k, e["name"], e["time"], e["offset"]) for k, t in enumerate(h.ticks) for e in t if e["type"] == "notify"]
+    assert fired == [(2, "n", 0.3, 0.1), (6, "m", 0.7, 0.1)]
+
+
+def test_backwards_start_time_on_a_section_start_belongs_to_the_section_before(source, skeleton):
+    layer = layer_with(source, skeleton)
+    inst = layer.play("wave", rate=-1.0, start_time=1.0)
+    assert inst.section_name == "intro" and inst.position == 1.0
+    events = layer.advance(0.5)
+    assert events == [] and inst.position == 0.5

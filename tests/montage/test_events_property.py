@@ -125,3 +125,48 @@ def test_pairing_and_no_repeats_forward(script):
 @given(st.lists(op, max_size=30))
 def test_pairing_with_negative_rates(script):
     check(run_script(script, allow_rate_flips=True), no_repeats=False)
+
+
+command = st.one_of(
+    st.tuples(st.just("play"), st.sampled_from(sorted(SECTIONS)), st.sampled_from([1.0, 2.0, 0.5, -1.0])),
+    st.tuples(st.just("stop"), st.sampled_from([None, 0.0, 0.3])),
+    st.tuples(st.just("jump"), st.integers(0, 2)),
+    st.tuples(st.just("next"), st.integers(0, 2), st.integers(-1, 2)),
+)
+
+
+def run_timed(commands, split):
+    """Apply each command, then advance its interval either in one go or in the given pieces."""
+    layer = make_layer(SOURCE, SKELETON, wave=WAVE, oneshot=ONESHOT, roll=ROLL)
+    events = []
+    for (cmd, interval), pieces in zip(commands, split):
+        kind = cmd[0]
+        if kind == "play":
+            layer.play(cmd[1], rate=cmd[2])
+        elif kind == "stop":
+            layer.stop(blend_out=cmd[1])
+        elif len(layer.active()) == 1:
+            inst = layer.active()[0]
+            names = SECTIONS[inst.name]
+            if kind == "jump":
+                layer.jump_to_section(names[cmd[1] % len(names)])
+            else:
+                layer.set_next_section(names[cmd[1] % len(names)], None if cmd[2] < 0 else names[cmd[2] % len(names)])
+        weights = [p / sum(pieces) for p in pieces]
+        for w in weights:
+            events.extend(layer.advance(interval * w))
+    by_instance = defaultdict(list)
+    for e in events:
+        by_instance[e["instance"]].append((e["type"], e["name"], round(e["time"], 6), e.get("reason"),
+                                           e.get("interrupted")))
+    return dict(by_instance)
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.lists(st.tuples(command, st.sampled_from([0.25, 0.5, 1.0, 1.7, 3.0])), min_size=1, max_size=8),
+       st.data())
+def test_events_do_not_depend_on_how_time_is_sliced(commands, data):
+    split = [data.draw(st.lists(st.integers(1, 9), min_size=1, max_size=12)) for _ in commands]
+    whole = run_timed(commands, [[1]] * len(commands))
+    sliced = run_timed(commands, split)
+    assert sliced == whole

@@ -26,7 +26,7 @@ import numpy as np
 import numpy.typing as npt
 
 from engine.core import quat
-from engine.core.errors import SkeletonError
+from engine.core.errors import SkeletonError, StatematchError
 from engine.motion.clip import Clip
 from engine.motion.kinematics import angular_velocities as _angular_velocities
 from engine.motion.kinematics import linear_velocities
@@ -199,6 +199,12 @@ def extract_root(
     (0 = hips only). position_halflife: seconds, optional zero-phase smoothing of the ground position
     (0 = the hips projected exactly).
     """
+    for name, value, upper in (("facing_halflife", facing_halflife, np.inf), ("spine_weight", spine_weight, 1.0),
+                               ("position_halflife", position_halflife, np.inf)):
+        if not 0.0 <= value <= upper:
+            raise StatematchError(
+                f"extract_root: {name} must be within [0, {upper}], got {value!r}", path=clip.source_path
+            )
     roles = bone_roles(clip.skeleton) if roles is None else roles
     transforms = clip.global_transforms()
     hips = clip.skeleton.index(roles["hips"]) if "hips" in roles else None

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from engine.core import quat
-from engine.core.errors import SkeletonError
+from engine.core.errors import SkeletonError, StatematchError
 from engine.motion.clip import Clip
 from engine.motion.root import extract_root, zero_phase_damper
 from engine.motion.skeleton import Skeleton
@@ -164,6 +164,15 @@ def test_missing_hips_role_is_a_skeleton_error():
     path, heading, _ = circle()
     with pytest.raises(SkeletonError, match="hips"):
         extract_root(walking_clip(heading, path), {"left_foot": "LeftFoot", "right_foot": "RightFoot"})
+
+
+@pytest.mark.parametrize(
+    "kwargs", [dict(facing_halflife=-0.1), dict(spine_weight=1.5), dict(position_halflife=float("nan"))]
+)
+def test_bad_settings_are_clear_errors(kwargs):
+    path, heading, _ = circle()
+    with pytest.raises(StatematchError, match=next(iter(kwargs))):
+        extract_root(walking_clip(heading, path), **kwargs)
 
 
 def test_extraction_is_deterministic():

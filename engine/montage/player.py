@@ -32,7 +32,7 @@ from engine.core.suggest import suggestion_hint
 from engine.montage import events as ev
 from engine.montage.blend import Inertialization, blend_bones, curve_value, place_root, twist_angle, twist_y
 from engine.montage.model import BlendSpec, MontageSpec, SlotSpec
-from engine.montage.slots import DEFAULT_SLOTS, SlotTable, build_slot_table
+from engine.montage.slots import SlotTable, build_slot_table, default_slots
 from engine.montage.source import PoseSource
 from engine.montage.timeline import CompiledMontage, compile_montage
 from engine.montage.validate import MontageRequest
@@ -146,7 +146,8 @@ class MontageInstance:
 class MontageLayer:
     """Montages of one character, layered over its base pose (see the module docstring).
 
-    montages: name -> MontageSpec; slots: name -> SlotSpec in blend order (default: one FullBody slot);
+    montages: name -> MontageSpec; slots: name -> SlotSpec in blend order (None or empty:
+    `engine.montage.slots.default_slots`, i.e. FullBody and, where the spine is found, UpperBody);
     skeleton: the character's; source: samples the montages' clips; root_joint: the bone carrying the
     character's ground motion and heading (name or index; default: the hips role, else joint 0);
     max_passes_per_tick: guard against a dt so large that a short loop would spin (raises MontageError).
@@ -157,7 +158,7 @@ class MontageLayer:
                  max_passes_per_tick: int = 100_000) -> None:
         self.source = source
         self.skeleton = skeleton
-        self.slot_specs = dict(slots) if slots is not None else dict(DEFAULT_SLOTS)
+        self.slot_specs = dict(slots) if slots else default_slots(skeleton)
         self.slots: SlotTable = build_slot_table(self.slot_specs, skeleton)
         self.montages: dict[str, CompiledMontage] = {}
         for name, spec in montages.items():
@@ -564,6 +565,11 @@ class MontageLayer:
         return delta, yaw
 
     # ---- pose ----------------------------------------------------------------------------------
+
+    def update(self, dt: float, base_rotations: Array, base_positions: Array) -> tuple[LayeredPose, list[dict[str, Any]]]:
+        """One frame: `advance(dt)` then `evaluate` over the base pose; returns (pose, events)."""
+        events = self.advance(dt)
+        return self.evaluate(base_rotations, base_positions), events
 
     def _sample(self, inst: MontageInstance, position: float) -> tuple[Array, Array]:
         clip, t = inst.montage.clip_time(position)

@@ -17,7 +17,24 @@ from engine.core.suggest import suggestion_hint
 from engine.montage.model import SlotSpec
 from engine.motion.skeleton import Skeleton
 
-DEFAULT_SLOTS: dict[str, SlotSpec] = {"FullBody": SlotSpec()}
+DEFAULT_SLOTS: dict[str, SlotSpec] = {"FullBody": SlotSpec(group="FullBody")}
+DEFAULT_SLOT_NAMES: tuple[str, ...] = ("FullBody", "UpperBody")
+
+
+def default_slots(skeleton: Skeleton) -> dict[str, SlotSpec]:
+    """The slots used when a graph declares none: `FullBody` (every bone, group FullBody) and, when
+    the skeleton's spine can be found by its bone role, `UpperBody` (the spine and everything below
+    it, group UpperBody), blended in that order."""
+    slots = dict(DEFAULT_SLOTS)
+    try:
+        from engine.motion.roles import bone_roles
+
+        spine = bone_roles(skeleton).get("spine")
+    except Exception:  # noqa: BLE001 - roles not detectable: only the full-body slot is offered
+        spine = None
+    if spine:
+        slots["UpperBody"] = SlotSpec(group="UpperBody", root=spine, description="default: the spine down")
+    return slots
 
 
 def _bone(skeleton: Skeleton, name: str, slot: str) -> int:

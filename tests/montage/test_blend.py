@@ -207,3 +207,28 @@ def test_bad_base_pose_shape_raises(source, skeleton):
     layer = make_layer(source, skeleton, wave=UPPER)
     with pytest.raises(MontageError, match="do not match"):
         layer.evaluate(np.zeros((3, 4)), np.zeros((3, 3)))
+
+
+def test_default_slots_follow_the_skeleton_roles(source):
+    from engine.montage.slots import default_slots
+    from engine.motion.roles import bone_roles
+    from engine.motion.synth import humanoid_skeleton
+
+    sk = humanoid_skeleton()
+    slots = default_slots(sk)
+    assert list(slots) == ["FullBody", "UpperBody"]
+    assert slots["UpperBody"].group != slots["FullBody"].group
+    upper = resolve_mask(slots["UpperBody"], sk)
+    hips = sk.names.index(bone_roles(sk)["hips"])
+    assert upper[hips] == 0.0 and upper.sum() > 3
+
+
+def test_update_is_advance_then_evaluate(source, skeleton):
+    a = make_layer(source, skeleton, wave=UPPER)
+    b = make_layer(source, skeleton, wave=UPPER)
+    a.play("wave")
+    b.play("wave")
+    rot, pos = sample_clip(source.clip("base"), 0.5)
+    pose, events = a.update(0.1, rot, pos)
+    assert events == b.advance(0.1)
+    assert np.array_equal(pose.local_rotations, b.evaluate(rot, pos).local_rotations)

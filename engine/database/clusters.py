@@ -23,10 +23,10 @@ _BLOCK = 8192
 class ClusterSettings:
     """k-means settings: clusters per subset from `frames_per_cluster` unless `k` names a count per query."""
 
-    frames_per_cluster: int = 64
+    frames_per_cluster: int = 256
     k: tuple[tuple[str, int], ...] = ()
     seed: int = 0
-    max_iterations: int = 25
+    max_iterations: int = 10
     columns: str = "trajectory"
 
     def clusters_for(self, query: str, frames: int) -> int:
@@ -50,18 +50,22 @@ class ClusterSettings:
         return cls(k=tuple(sorted((str(q), int(n)) for q, n in dict(k).items())), **data)
 
 
-def _sq_distances(points: npt.NDArray[np.float64], centres: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
-    """(N, K) squared distances via |p|^2 - 2 p.c + |c|^2, clamped at 0 against round-off."""
-    d = (points * points).sum(1)[:, None] - 2.0 * points @ centres.T + (centres * centres).sum(1)[None, :]
-    return np.maximum(d, 0.0)
-
-
-def _assign(points: npt.NDArray[np.float64], centres: npt.NDArray[np.float64]) -> npt.NDArray[np.int64]:
+def _assign(points: npt.NDArray[np.float32], centres: npt.NDArray[np.float64]) -> npt.NDArray[np.int64]:
+    """(N,) index of the nearest centre; |p|^2 is the same for every centre, so argmin(|c|^2 - 2 p.c)."""
+    c32 = centres.astype(np.float32)
+    bias = (c32 * c32).sum(1)
+    scaled = np.ascontiguousarray(-2.0 * c32.T)
     labels = np.empty(len(points), dtype=np.int64)
     for start in range(0, len(points), _BLOCK):
-        block = points[start : start + _BLOCK]
-        labels[start : start + _BLOCK] = np.argmin(_sq_distances(block, centres), axis=1)
+        d = points[start : start + _BLOCK] @ scaled
+        d += bias
+        labels[start : start + _BLOCK] = np.argmin(d, axis=1)
     return labels
+
+
+def _sums(labels: npt.NDArray[np.int64], values: npt.NDArray[np.floating], k: int) -> npt.NDArray[np.float64]:
+    """(k, D) per-cluster sums of values (N, D) (bincount per column: much faster than np.add.at)."""
+    return np.stack([np.bincount(labels, weights=values[:, d], minlength=k) for d in range(values.shape[1])], axis=1)
 
 
 def kmeans_plus_plus(points: npt.NDArray[np.float64], k: int, rng: np.random.Generator) -> npt.NDArray[np.float64]:
@@ -85,7 +89,7 @@ def kmeans_plus_plus(points: npt.NDArray[np.float64], k: int, rng: np.random.Gen
 
 
 def kmeans(
-    points: npt.NDArray[np.floating], k: int, *, seed: int = 0, max_iterations: int = 25
+    points: npt.NDArray[np.floating], k: int, *, seed: int = 0, max_iterations: int = 10
 ) -> npt.NDArray[np.int64]:
     """(N,) cluster labels from k-means++ seeding and Lloyd iterations (deterministic for a seed)."""
     points = np.asarray(points, dtype=np.float64)
@@ -95,15 +99,15 @@ def kmeans(
     k = min(max(int(k), 1), n)
     rng = np.random.default_rng(seed)
     centres = kmeans_plus_plus(points, k, rng)
-    labels = _assign(points, centres)
+    points32 = points.astype(np.float32)
+    labels = _assign(points32, centres)
     for _ in range(max_iterations):
         counts = np.bincount(labels, minlength=k).astype(np.float64)
-        sums = np.zeros_like(centres)
-        np.add.at(sums, labels, points)
+        sums = _sums(labels, points, k)
         filled = counts > 0
         # An emptied cluster keeps its old centre; it simply ends up with no members.
         centres[filled] = sums[filled] / counts[filled, None]
-        new_labels = _assign(points, centres)
+        new_labels = _assign(points32, centres)
         if np.array_equal(new_labels, labels):
             break
         labels = new_labels
@@ -127,7 +131,7 @@ def build_clusters(
     *,
     columns: npt.NDArray[np.int64] | None = None,
     seed: int = 0,
-    max_iterations: int = 25,
+    max_iterations: int = 10,
 ) -> Clusters:
     """Clusters of the frames `indices`, grouped on `columns`, bounded over every column.
 
@@ -157,9 +161,7 @@ def build_clusters(
     sizes = np.bincount(labels, minlength=count)
     offsets = np.zeros(count + 1, dtype=np.int64)
     np.cumsum(sizes, out=offsets[1:])
-    sums = np.zeros((count, dims), dtype=np.float64)
-    np.add.at(sums, labels, full)
-    centroids = (sums / sizes[:, None]).astype(np.float32)
+    centroids = (_sums(labels, full, count) / sizes[:, None]).astype(np.float32)
     # Radii measured in float32 arithmetic (how searches compute), then nudged up past round-off.
     diff = features[members].astype(np.float32) - np.repeat(centroids, sizes, axis=0)
     dist = np.sqrt((diff.astype(np.float64) ** 2).sum(1))

@@ -341,10 +341,10 @@ def default_features() -> list[FeatureSpec]:
 class ClusteringSettings(_Model):
     """Per-subset k-means on the trajectory columns (clusters are built when a subset is first searched)."""
 
-    frames_per_cluster: int = Field(default=64, ge=1, description="Clusters per subset = frames / this (when k is not given).")
+    frames_per_cluster: int = Field(default=256, ge=1, description="Clusters per subset = frames / this (when k is not given).")
     k: dict[str, int] = Field(default_factory=dict, description="Tag query -> number of clusters for that subset.")
     seed: int = Field(default=0, ge=0, description="Seed of the k-means++ initialisation (results are deterministic).")
-    max_iterations: int = Field(default=25, ge=0, description="Most Lloyd iterations (stops earlier when stable).")
+    max_iterations: int = Field(default=10, ge=0, description="Most Lloyd iterations (stops earlier when stable).")
     columns: Literal["trajectory", "all"] = Field(
         default="trajectory", description="Columns clustered on: the trajectory channels, or every feature column."
     )

@@ -36,7 +36,7 @@ def test_defaults():
     size = sum(3 if f.kind.startswith("bone_") else 2 * len(f.times) for f in m.features)
     assert size == 27
     assert m.auto_tags.speed.bands["fast"] == [1.6, None]
-    assert m.clustering.frames_per_cluster == 64 and m.clustering.seed == 0
+    assert m.clustering.frames_per_cluster == 256 and m.clustering.seed == 0
     assert m.source_path == "m.yaml"
 
 

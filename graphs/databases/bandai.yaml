@@ -1,0 +1,43 @@
+# yaml-language-server: $schema=../../schemas/database.schema.json
+#
+# Bandai Namco Research Motiondataset, locomotion of dataset-1 (15 styles) and dataset-2 ("normal" style):
+# walk, run, dash, walk-back, walk-left/right, walk turns. 250 files, 39,975 frames at 30 fps; every clip
+# is also mirrored, so the database holds ~80,000 frames. Tags come from the file names
+# (dataset-N_{content}_{style}_{take}.bvh) plus the default auto-tags (speed, direction, turning, crouch,
+# airborne). Mirrored copies swap left/right in tag names (walk-left <-> walk-right).
+# Data: CC BY-NC 4.0 (non-commercial), read from the `shared/` folder beside the repository.
+#
+#   statematch build graphs/databases/bandai.yaml -o bandai.npz
+name: bandai
+fps: 30
+clips:
+  - file: ../../../shared/data/mocap/bandai-namco-nc/dataset-1/dataset-1_walk_*.bvh
+    mirror: both
+    tags: {walk: all}
+  - file: ../../../shared/data/mocap/bandai-namco-nc/dataset-1/dataset-1_walk-back_*.bvh
+    mirror: both
+    tags: {walk-back: all}
+  - file: ../../../shared/data/mocap/bandai-namco-nc/dataset-1/dataset-1_walk-left_*.bvh
+    mirror: both
+    tags: {walk-left: all}
+  - file: ../../../shared/data/mocap/bandai-namco-nc/dataset-1/dataset-1_walk-right_*.bvh
+    mirror: both
+    tags: {walk-right: all}
+  - file: ../../../shared/data/mocap/bandai-namco-nc/dataset-1/dataset-1_run_*.bvh
+    mirror: both
+    tags: {run: all}
+  - file: ../../../shared/data/mocap/bandai-namco-nc/dataset-1/dataset-1_dash_*.bvh
+    mirror: both
+    tags: {dash: all}
+  - file: ../../../shared/data/mocap/bandai-namco-nc/dataset-2/dataset-2_walk_*.bvh
+    mirror: both
+    tags: {walk: all}
+  - file: ../../../shared/data/mocap/bandai-namco-nc/dataset-2/dataset-2_walk-turn-left_*.bvh
+    mirror: both
+    tags: {walk-turn-left: all}
+  - file: ../../../shared/data/mocap/bandai-namco-nc/dataset-2/dataset-2_walk-turn-right_*.bvh
+    mirror: both
+    tags: {walk-turn-right: all}
+  - file: ../../../shared/data/mocap/bandai-namco-nc/dataset-2/dataset-2_run_*.bvh
+    mirror: both
+    tags: {run: all}

@@ -47,15 +47,18 @@ TIE_EPS = 1e-9  # seconds: stops this close together within a tick count as simu
 @dataclass(frozen=True)
 class RootMotion:
     """Root displacement over one `advance`: `translation` (3,) metres in the character's facing frame
-    at the start of the tick (y = 0), `yaw` radians about +Y. Apply as
-    `root_pos += rotate(root_rot, translation)`, then `root_rot = from_yaw(yaw) * root_rot`."""
+    at the start of the tick (y = 0), `yaw` radians about +Y, both already scaled by the montages'
+    weights; `weight`: the largest weight among the root-motion montages (0 when none plays). Mix it
+    with the base's own root motion as `base_move * (1 - weight) + translation` (and likewise the yaw),
+    then `root_pos += rotate(root_rot, move)`, `root_rot = from_yaw(dyaw) * root_rot`."""
 
     translation: Array
     yaw: float
+    weight: float = 0.0
 
     @staticmethod
     def zero() -> "RootMotion":
-        return RootMotion(np.zeros(3), 0.0)
+        return RootMotion(np.zeros(3), 0.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -167,6 +170,15 @@ class MontageLayer:
                                    hint=suggestion_hint(spec.slot, self.slot_specs, what="slots"))
             self.montages[name] = compile_montage(name, spec, source)
         self.root_joint = self._resolve_root(root_joint)
+        # Joints above the root joint (e.g. a static `joint_Root`) carry the character's placement in
+        # the base pose, never the montage's: they are left out of every slot.
+        above = set()
+        j = int(skeleton.parents[self.root_joint])
+        while j >= 0:
+            above.add(j)
+            j = int(skeleton.parents[j])
+        self._slot_bones = tuple(np.array([b for b in bones if int(b) not in above], dtype=np.int64)
+                                 for bones in self.slots.bones)
         self.max_passes_per_tick = int(max_passes_per_tick)
         self.instances: list[MontageInstance] = []
         self._queued: list[tuple[float, int, int, int, dict[str, Any]]] = []
@@ -429,20 +441,22 @@ class MontageLayer:
         self._queued = []
         translation = np.zeros(3)
         yaw = 0.0
+        weight = 0.0
         for inst in list(self.instances):
             inst.step = 0
             moved = self._advance_instance(inst, dt, out)
             if moved is not None:
-                translation, yaw = _compose(translation, yaw, *moved)
-        self.root_motion = RootMotion(translation, float(yaw))
+                translation, yaw = _compose(translation, yaw, *moved[:2])
+                weight = max(weight, moved[2])
+        self.root_motion = RootMotion(translation, float(yaw), min(weight, 1.0))
         for rec in self._inertials:
             rec.elapsed += dt
         self.instances = [i for i in self.instances if i.state != ENDED]
         out.sort(key=lambda x: (x[0], x[1], x[2], x[3]))
         return [e[4] for e in out]
 
-    def _advance_instance(self, inst: MontageInstance, dt: float, out: list) -> tuple[Array, float] | None:
-        """Tick one instance; returns its weighted root motion (None when it has none)."""
+    def _advance_instance(self, inst: MontageInstance, dt: float, out: list) -> tuple[Array, float, float] | None:
+        """Tick one instance; returns its weighted root motion and weight (None when it has none)."""
         m = inst.montage
         apply_root = (m.spec.root_motion == "apply" and self.slots.masks[inst.slot_index][self.root_joint] > 0.0)
         translation, yaw = np.zeros(3), 0.0
@@ -531,7 +545,7 @@ class MontageLayer:
         if not apply_root:
             return None
         w = inst.weight() if inst.state != ENDED else 0.0
-        return translation * w, yaw * w
+        return translation * w, yaw * w, w
 
     def _follow_link(self, inst: MontageInstance, out: list, offset: float) -> None:
         m, d = inst.montage, inst.direction
@@ -592,7 +606,7 @@ class MontageLayer:
         slot_weights = {name: 0.0 for name in self.slots.names}
         r = self.root_joint
         for s, slot in enumerate(self.slots.names):
-            bones = self.slots.bones[s]
+            bones = self._slot_bones[s]
             mask = self.slots.masks[s][bones]
             for inst in [i for i in self.instances if i.slot_index == s and i.state != ENDED]:
                 kind = pending.get(id(inst))

@@ -170,6 +170,9 @@ def test_full_body_root_stays_on_the_base_and_root_motion_is_returned(source, sk
     base_rot, base_pos = sample_clip(source.clip("base"), 0.0)
     base_pos = base_pos.copy()
     base_pos[hips] = [3.0, 0.95, -2.0]
+    base_pos[0] = [0.5, 0.0, 0.25]  # the joint above the hips carries placement: never the montage's
+    base_rot = base_rot.copy()
+    base_rot[0] = quat.from_yaw(0.3)
     total = np.zeros(3)
     yaw = 0.0
     for _ in range(30):
@@ -178,6 +181,8 @@ def test_full_body_root_stays_on_the_base_and_root_motion_is_returned(source, sk
         total += quat.rotate(quat.from_yaw(yaw), out.root_motion.translation)
         yaw += out.root_motion.yaw
         assert out.local_positions[hips, 0] == 3.0 and out.local_positions[hips, 2] == -2.0
+        assert np.array_equal(out.local_positions[0], base_pos[0]) and np.array_equal(out.local_rotations[0], base_rot[0])
+        assert out.root_motion.weight == 1.0
         # The heading (twist about Y) is the base's; the rest of the rotation is the montage's.
         assert twist_angle(out.local_rotations[hips]) == pytest.approx(twist_angle(base_rot[hips]), abs=1e-9)
     walk = source.clip("walk")

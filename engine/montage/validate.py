@@ -13,7 +13,7 @@ Codes (documented for `docs/diagnostics.md`):
   M004 section links loop with no exit   M011 duplicate section name
   M005 notify time outside the montage   M012 unknown montage
   M006 section time outside/out of order M013 empty mask (slot selects no bone with weight > 0)
-  M007 notify-state end not after begin
+  M007 notify-state end not after begin  M014 notify at the end of a final section that links on
 """
 
 from __future__ import annotations
@@ -43,6 +43,7 @@ MONTAGE_CODES = {
     "M011": "duplicate section name",
     "M012": "unknown montage",
     "M013": "slot mask selects no bone",
+    "M014": "notify at the montage end, which a linking final section never rests on",
 }
 
 _TOLERANCE = 1e-9  # seconds; authored times equal to a bound up to float noise count as on it
@@ -233,11 +234,17 @@ def _check_notifies(name: str, spec: MontageSpec, length: float | None, base: Pa
         out.append(_diag(locate, base + p, severity, code, message, hint))
 
     if length is not None:
+        last_links = bool(spec.sections) and spec.sections[-1].next is not None
         for k, n in enumerate(spec.notifies):
             if n.time > length + _TOLERANCE:
                 add(("notifies", k, "time"), "error", "M005",
                     f"notify {n.name!r} of montage {name!r} is at {n.time:g} s, past the montage end ({length:g} s)",
                     f"use a time within 0..{length:g}")
+            elif last_links and abs(n.time - length) <= _TOLERANCE:
+                add(("notifies", k, "time"), "warning", "M014",
+                    f"notify {n.name!r} of montage {name!r} is at the montage end ({length:g} s), but the last section "
+                    f"links on to {spec.sections[-1].next!r}, so playback never rests there and it never fires",
+                    "move it a little earlier (a section's end belongs to the section that starts there)")
     for k, s in enumerate(spec.notify_states):
         if s.end <= s.begin:
             add(("notify_states", k, "end"), "error", "M007",

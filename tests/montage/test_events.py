@@ -309,3 +309,15 @@ def test_backwards_start_time_on_a_section_start_belongs_to_the_section_before(s
     assert inst.section_name == "intro" and inst.position == 1.0
     events = layer.advance(0.5)
     assert events == [] and inst.position == 0.5
+
+
+def test_notify_at_the_end_fires_only_when_playback_rests_there(source, skeleton):
+    m = {"segments": [{"clip": "act", "end": 1.0}], "slot": "UpperBody", "sections": [{"name": "a", "next": "a"}],
+         "notifies": [{"name": "end", "time": 1.0}, {"name": "zero", "time": 0.0}], "loop_intentional": True}
+    layer = make_layer(source, skeleton, m=m)
+    layer.play("m")
+    events = layer.advance(3.5)
+    assert [e["name"] for e in events if e["type"] == "notify"] == ["zero"] * 4
+    layer.set_next_section("a", None)
+    events = layer.advance(1.0)
+    assert [(e["name"], e["offset"]) for e in events if e["type"] == "notify"] == [("end", 0.5)]

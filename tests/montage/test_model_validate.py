@@ -77,7 +77,7 @@ def test_valid_montage_has_no_diagnostics():
 
 
 def test_every_code_is_documented():
-    assert set(MONTAGE_CODES) == {f"M{i:03d}" for i in range(1, 14)}
+    assert set(MONTAGE_CODES) == {f"M{i:03d}" for i in range(1, 15)}
 
 
 @pytest.mark.parametrize("kw, code, severity, needle", [
@@ -94,6 +94,8 @@ def test_every_code_is_documented():
     ({"segments": [{"clip": "wave", "end": 5.0}]}, "M010", "error", "120 frames"),
     ({"segments": [{"clip": "wave", "start_frame": 200}]}, "M010", "error", "0..4"),
     ({"sections": [{"name": "a"}, {"name": "a", "start": 1.0}]}, "M011", "error", "unique"),
+    ({"sections": [{"name": "a", "next": "a"}], "loop_intentional": True, "notifies": [{"name": "n", "time": 4.0}]},
+     "M014", "warning", "a little earlier"),
 ])
 def test_each_problem_has_its_code(kw, code, severity, needle):
     slots = {"FullBody": SlotSpec(), "UpperBody": SlotSpec(root="Spine")}

@@ -31,26 +31,17 @@ Progress = Callable[[int, int, str], None]
 
 
 @dataclass(frozen=True, eq=False)
-class RangeData:
-    """Everything the builder computes for one range (one clip or mirrored copy), float64."""
+class Piece:
+    """One future range: a source clip (or its mirror) at the database rate, before the batched passes."""
 
     name: str
-    local_rotations: npt.NDArray[np.float64]
-    local_positions: npt.NDArray[np.float64]
-    root_positions: npt.NDArray[np.float64]
-    root_rotations: npt.NDArray[np.float64]
-    root_velocities: npt.NDArray[np.float64]
-    root_angular_velocities: npt.NDArray[np.float64]
-    contacts: npt.NDArray[np.bool_]
-    raw: npt.NDArray[np.float64]
-    tags: dict[str, npt.NDArray[np.bool_]]
-    excluded: npt.NDArray[np.bool_]
-    block_transition_in: npt.NDArray[np.bool_]
-    cost_bias: npt.NDArray[np.float64]
+    clip: Clip
+    source: Source
+    mirrored: bool
 
     @property
     def num_frames(self) -> int:
-        return len(self.raw)
+        return self.clip.num_frames
 
 
 @dataclass(frozen=True)
@@ -126,72 +117,43 @@ def _contacts(manifest: Manifest, rig: RigInfo, positions: npt.NDArray[np.float6
     return np.stack([flags[:, :n].any(axis=1), flags[:, n:].any(axis=1)], axis=1)
 
 
-def _marks(spans, **where) -> npt.NDArray[np.bool_]:
-    if spans is None:
-        return np.zeros(where["frames"], dtype=bool)
-    return span_mask(spans, **where)
+def root_from_transforms(clip: Clip, roles: dict[str, str], transforms: tuple[np.ndarray, np.ndarray]):
+    """`engine.motion.root.extract_root(clip, roles)` with default settings, reusing precomputed FK.
+
+    The builder computes forward kinematics once for every frame of the database; extract_root would
+    redo it per clip. tests/database/test_build.py checks both give the same trajectory.
+    """
+    from engine.core import quat
+    from engine.motion.kinematics import angular_velocities
+    from engine.motion.root import RootTrajectory, facing_directions
+
+    directions = facing_directions(clip, roles, global_transforms=transforms)
+    positions = np.array(transforms[1][:, clip.skeleton.index(roles["hips"])], dtype=np.float64)
+    positions[:, 1] = 0.0
+    rotations = quat.from_yaw(np.arctan2(directions[:, 0], directions[:, 2]))
+    directions = quat.rotate(rotations, np.array([0.0, 0.0, 1.0]))
+    directions[:, 1] = 0.0
+    velocities = linear_velocities(positions, clip.fps)
+    velocities[:, 1] = 0.0
+    yaw_rate = angular_velocities(rotations, clip.fps)[:, 1]
+    return RootTrajectory(positions=positions, rotations=rotations, directions=directions,
+                          velocities=velocities, angular_velocities=yaw_rate)
 
 
-def process_range(manifest: Manifest, rig: RigInfo, source: Source, clip: Clip, name: str, mirrored: bool) -> RangeData:
-    """Root, features, contacts, tags and marks of one range."""
-    from engine.motion.root import extract_root
+def _joint_major(arrays: list[np.ndarray]) -> np.ndarray:
+    """Concatenate (F_i, J, C) arrays into an (F, J, C) view stored joint by joint.
 
-    entry = manifest.clips[source.ref.entry]
-    fps = clip.fps
-    frames = clip.num_frames
-    _, positions = clip.global_transforms()
-    root = extract_root(clip, rig.roles)
-    velocities = {bone: linear_velocities(positions[:, rig.skeleton.index(bone)], fps) for bone in rig.velocity_bones}
-    raw = raw_features(
-        rig.layout,
-        rig.skeleton,
-        fps=fps,
-        global_positions=positions,
-        bone_velocities=velocities,
-        root_positions=root.positions,
-        root_rotations=root.rotations,
-        root_directions=root.directions,
-        root_velocities=root.velocities,
-    )
-    contacts = _contacts(manifest, rig, positions, fps)
-    where = dict(frames=frames, fps=fps, source_fps=source.source_fps, source_start_s=source.start_s)
-    tags: dict[str, npt.NDArray[np.bool_]] = {}
-    for tag, spans in entry.tags.items():
-        tag = swap_sides(tag) if mirrored and manifest.mirror_swap_tags else tag
-        tags[tag] = tags.get(tag, np.zeros(frames, dtype=bool)) | span_mask(spans, **where)
-    auto = autotag.auto_tags(
-        manifest.auto_tags,
-        fps=fps,
-        root_rotations=root.rotations,
-        root_velocities=root.velocities,
-        root_angular_velocities=root.angular_velocities,
-        hip_heights=positions[:, rig.hips, 1],
-        leg_length=rig.leg_length,
-        contacts=contacts,
-    )
-    for tag, mask in auto.items():
-        tags[tag] = tags[tag] | mask if tag in tags else mask
-    bias = np.zeros(frames, dtype=np.float64)
-    if isinstance(entry.cost_bias, float | int):
-        bias[:] = float(entry.cost_bias)
-    elif entry.cost_bias is not None:
-        for item in entry.cost_bias:
-            bias[span_mask(item.frames, **where)] += item.value
-    return RangeData(
-        name=name,
-        local_rotations=clip.local_rotations,
-        local_positions=clip.local_positions,
-        root_positions=root.positions,
-        root_rotations=root.rotations,
-        root_velocities=root.velocities,
-        root_angular_velocities=root.angular_velocities,
-        contacts=contacts,
-        raw=raw,
-        tags=tags,
-        excluded=_marks(entry.exclude, **where),
-        block_transition_in=_marks(entry.block_transition_in, **where),
-        cost_bias=bias,
-    )
+    Forward kinematics walks joints and touches `[:, j]` slices; in this layout each is contiguous,
+    which makes the per-joint quaternion arithmetic several times faster than on frame-major data.
+    """
+    frames = sum(len(a) for a in arrays)
+    joints, channels = arrays[0].shape[1:]
+    out = np.empty((joints, frames, channels), dtype=np.float64)
+    start = 0
+    for a in arrays:
+        out[:, start : start + len(a)] = a.transpose(1, 0, 2)
+        start += len(a)
+    return out.transpose(1, 0, 2)
 
 
 def _range_name(manifest: Manifest, source: Source, count_in_entry: int, used: set[str]) -> str:
@@ -228,7 +190,7 @@ def build_database(manifest: str | Path | Manifest, *, progress: Progress | None
     cache: dict = {}
     rig: RigInfo | None = None
     first: tuple[Skeleton, str] | None = None
-    ranges: list[RangeData] = []
+    pieces: list[Piece] = []
     digests: dict[str, str] = {}
     used_names: set[str] = set()
     per_entry = {i: sum(1 for r in refs if r.entry == i) for i in range(len(manifest.clips))}
@@ -246,21 +208,21 @@ def build_database(manifest: str | Path | Manifest, *, progress: Progress | None
         entry = manifest.clips[ref.entry]
         name = _range_name(manifest, source, per_entry[ref.entry], used_names)
         if entry.mirror in ("none", "both"):
-            ranges.append(process_range(manifest, rig, source, source.clip, name, mirrored=False))
+            pieces.append(Piece(name, source.clip, source, mirrored=False))
         if entry.mirror in ("mirrored", "both"):
             from engine.motion.mirror import mirror_clip
 
-            mirrored = mirror_clip(source.clip, joint_map=rig.mirror_map)
             mirror_name = f"{name}_mirror"
             used_names.add(mirror_name)
-            ranges.append(process_range(manifest, rig, source, mirrored, mirror_name, mirrored=True))
+            pieces.append(Piece(mirror_name, mirror_clip(source.clip, joint_map=rig.mirror_map), source, mirrored=True))
         if progress is not None:
             progress(n + 1, len(refs), ref.label)
     assert rig is not None
-    return assemble(manifest, rig, ranges, digests)
+    return assemble(manifest, rig, pieces, digests)
 
 
-def _tag_order(manifest: Manifest, ranges: list[RangeData]) -> list[str]:
+def _tag_order(manifest: Manifest) -> list[str]:
+    """Manifest tags in order of appearance (with their mirrored names), then the auto-tags."""
     names: list[str] = []
     for entry in manifest.clips:
         for tag in entry.tags:
@@ -268,8 +230,6 @@ def _tag_order(manifest: Manifest, ranges: list[RangeData]) -> list[str]:
             if entry.mirror != "none" and manifest.mirror_swap_tags:
                 names.append(swap_sides(tag))
     names += autotag.tag_names(manifest.auto_tags)
-    for r in ranges:
-        names += list(r.tags)
     return list(dict.fromkeys(names))
 
 
@@ -296,31 +256,82 @@ def _cluster_header(manifest: Manifest, tag_names: tuple[str, ...]) -> dict:
     }
 
 
-def assemble(manifest: Manifest, rig: RigInfo, ranges: list[RangeData], digests: dict[str, str]) -> MotionDatabase:
-    """Concatenate ranges, normalise features, pack tags and store as float32 arrays."""
-    lengths = np.array([r.num_frames for r in ranges], dtype=np.int64)
+def _span_masks(manifest: Manifest, pieces: list[Piece], ranges: np.ndarray, total: int):
+    """Manifest tags, exclude / block_transition_in marks and cost biases of every frame."""
+    tags: dict[str, np.ndarray] = {}
+    excluded = np.zeros(total, dtype=bool)
+    block = np.zeros(total, dtype=bool)
+    bias = np.zeros(total, dtype=np.float64)
+    for piece, (start, stop) in zip(pieces, ranges):
+        entry = manifest.clips[piece.source.ref.entry]
+        where = dict(frames=int(stop - start), fps=piece.clip.fps, source_fps=piece.source.source_fps,
+                     source_start_s=piece.source.start_s)
+        for tag, spans in entry.tags.items():
+            name = swap_sides(tag) if piece.mirrored and manifest.mirror_swap_tags else tag
+            tags.setdefault(name, np.zeros(total, dtype=bool))[start:stop] |= span_mask(spans, **where)
+        if entry.exclude is not None:
+            excluded[start:stop] = span_mask(entry.exclude, **where)
+        if entry.block_transition_in is not None:
+            block[start:stop] = span_mask(entry.block_transition_in, **where)
+        if isinstance(entry.cost_bias, float | int):
+            bias[start:stop] = float(entry.cost_bias)
+        elif entry.cost_bias is not None:
+            for item in entry.cost_bias:
+                bias[start:stop][span_mask(item.frames, **where)] += item.value
+    return tags, excluded, block, bias
+
+
+def assemble(manifest: Manifest, rig: RigInfo, pieces: list[Piece], digests: dict[str, str]) -> MotionDatabase:
+    """The batched passes over every frame: FK, roots, contacts, features, tags; float32 storage."""
+    from engine.motion.kinematics import forward_kinematics
+    from engine.motion.root import RootTrajectory
+
+    lengths = np.array([p.num_frames for p in pieces], dtype=np.int64)
     total = int(lengths.sum())
     if total == 0:
         raise manifest.error("the manifest's clips hold no frames", ("clips",))
     stops = np.cumsum(lengths)
-    range_array = np.stack([stops - lengths, stops], axis=1).astype(np.int64)
+    ranges = np.stack([stops - lengths, stops], axis=1).astype(np.int64)
+    fps = float(manifest.fps)
 
-    def cat(field: str, dtype) -> np.ndarray:
-        return np.ascontiguousarray(np.concatenate([getattr(r, field) for r in ranges]), dtype=dtype)
+    local_rotations = _joint_major([p.clip.local_rotations for p in pieces])
+    local_positions = _joint_major([p.clip.local_positions for p in pieces])
+    global_rotations, global_positions = forward_kinematics(rig.skeleton.parents, local_rotations, local_positions)
 
-    raw = np.concatenate([r.raw for r in ranges])
+    # Root trajectories and contacts are smoothed / thresholded per clip.
+    roots: list[RootTrajectory] = []
+    contacts = np.zeros((total, 2), dtype=bool)
+    for piece, (start, stop) in zip(pieces, ranges):
+        transforms = (global_rotations[start:stop], global_positions[start:stop])
+        roots.append(root_from_transforms(piece.clip, rig.roles, transforms))
+        contacts[start:stop] = _contacts(manifest, rig, transforms[1], fps)
+    root = {name: np.concatenate([getattr(r, name) for r in roots])
+            for name in ("positions", "rotations", "directions", "velocities", "angular_velocities")}
+
+    from engine.database.features import frame_bounds, range_velocities
+
+    velocities = {bone: range_velocities(global_positions[:, rig.skeleton.index(bone)], ranges, fps)
+                  for bone in rig.velocity_bones}
+    raw = raw_features(
+        rig.layout, rig.skeleton, fps=fps, ranges=ranges, global_positions=global_positions,
+        bone_velocities=velocities, root_positions=root["positions"], root_rotations=root["rotations"],
+        root_directions=root["directions"], root_velocities=root["velocities"],
+    )
     mean, scale = normalisation(raw, rig.layout)
     # Round the statistics first so `db.normalize(raw)` reproduces the stored features exactly.
     mean = mean.astype(np.float32)
     scale = scale.astype(np.float32)
     features = ((raw - mean.astype(np.float64)) / scale.astype(np.float64)).astype(np.float32)
-    order = _tag_order(manifest, ranges)
-    masks: dict[str, np.ndarray] = {}
-    for name in order:
-        masks[name] = np.concatenate(
-            [r.tags.get(name, np.zeros(r.num_frames, dtype=bool)) for r in ranges]
-        )
-    tag_names, tag_bits = pack_tag_bits(order, masks, total)
+
+    masks, excluded, block, bias = _span_masks(manifest, pieces, ranges, total)
+    auto = autotag.auto_tags(
+        manifest.auto_tags, fps=fps, root_rotations=root["rotations"], root_velocities=root["velocities"],
+        root_angular_velocities=root["angular_velocities"], hip_heights=global_positions[:, rig.hips, 1],
+        leg_length=rig.leg_length, contacts=contacts, bounds=frame_bounds(ranges),
+    )
+    for tag, mask in auto.items():
+        masks[tag] = masks[tag] | mask if tag in masks else mask
+    tag_names, tag_bits = pack_tag_bits(_tag_order(manifest), masks, total)
     header = {
         "name": manifest.name or (Path(manifest.source_path).stem if manifest.source_path else "database"),
         "manifest_path": manifest.source_path,
@@ -331,27 +342,31 @@ def assemble(manifest: Manifest, rig: RigInfo, ranges: list[RangeData], digests:
         "leg_length": rig.leg_length,
         "num_sources": len(digests),
     }
+
+    def f32(a: np.ndarray) -> np.ndarray:
+        return np.ascontiguousarray(a, dtype=np.float32)
+
     return MotionDatabase(
         skeleton=rig.skeleton,
-        fps=float(manifest.fps),
-        local_rotations=cat("local_rotations", np.float32),
-        local_positions=cat("local_positions", np.float32),
-        root_positions=cat("root_positions", np.float32),
-        root_rotations=cat("root_rotations", np.float32),
-        root_velocities=cat("root_velocities", np.float32),
-        root_angular_velocities=cat("root_angular_velocities", np.float32),
-        contacts=cat("contacts", np.bool_),
+        fps=fps,
+        local_rotations=f32(local_rotations),
+        local_positions=f32(local_positions),
+        root_positions=f32(root["positions"]),
+        root_rotations=f32(root["rotations"]),
+        root_velocities=f32(root["velocities"]),
+        root_angular_velocities=f32(root["angular_velocities"]),
+        contacts=contacts,
         features=features,
         feature_mean=mean,
         feature_scale=scale,
         feature_layout=rig.layout,
-        ranges=range_array,
-        range_names=tuple(r.name for r in ranges),
+        ranges=ranges,
+        range_names=tuple(p.name for p in pieces),
         tag_names=tag_names,
         tag_bits=tag_bits,
-        excluded=cat("excluded", np.bool_),
-        block_transition_in=cat("block_transition_in", np.bool_),
-        cost_bias=cat("cost_bias", np.float32),
+        excluded=excluded,
+        block_transition_in=block,
+        cost_bias=bias.astype(np.float32),
         header=header,
     )
 

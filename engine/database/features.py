@@ -58,15 +58,42 @@ def _resolve_bone(manifest: Manifest, index: int, spec: FeatureSpec, skeleton: S
     )
 
 
-def _sample(values: Array, offset: float) -> Array:
-    """values (F, ...) sampled at frame i + offset for every i, clamped to [0, F-1], lerped."""
-    frames = len(values)
-    s = np.clip(np.arange(frames) + offset, 0.0, frames - 1)
+def frame_bounds(ranges: npt.NDArray[np.int64]) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:
+    """(first (F,), last (F,)): the first and last frame of the range each frame belongs to."""
+    lengths = ranges[:, 1] - ranges[:, 0]
+    return np.repeat(ranges[:, 0], lengths), np.repeat(ranges[:, 1] - 1, lengths)
+
+
+def range_velocities(values: Array, ranges: npt.NDArray[np.int64], fps: float) -> Array:
+    """Finite-difference velocities (F, ...) of values (F, ...) computed inside each range.
+
+    The same as `engine.motion.kinematics.linear_velocities` run per range (central differences,
+    one-sided at a range's first and last frame, zero for a one-frame range), in one pass.
+    """
+    values = np.asarray(values, dtype=np.float64)
+    out = np.zeros_like(values)
+    if len(values) < 2:
+        return out
+    out[1:-1] = (values[2:] - values[:-2]) * (0.5 * fps)
+    starts, stops = ranges[:, 0], ranges[:, 1]
+    long = stops - starts >= 2
+    s, e = starts[long], stops[long]
+    out[s] = (values[s + 1] - values[s]) * fps
+    out[e - 1] = (values[e - 1] - values[e - 2]) * fps
+    single = starts[~long]
+    out[single] = 0.0
+    return out
+
+
+def _sample(values: Array, offset: float, first: npt.NDArray[np.int64], last: npt.NDArray[np.int64]) -> Array:
+    """values (F, ...) at frame i + offset for every i, clamped to i's range [first, last], lerped."""
+    s = np.clip(np.arange(len(values)) + offset, first, last)
     i0 = np.floor(s).astype(np.int64)
-    i1 = np.minimum(i0 + 1, frames - 1)
-    w = (s - i0).reshape((-1,) + (1,) * (values.ndim - 1))
-    if np.all(w == 0.0):
+    w = s - i0
+    if not np.any(w):
         return values[i0]
+    i1 = np.minimum(i0 + 1, last)
+    w = w.reshape((-1,) + (1,) * (values.ndim - 1))
     return values[i0] * (1.0 - w) + values[i1] * w
 
 
@@ -75,6 +102,7 @@ def raw_features(
     skeleton: Skeleton,
     *,
     fps: float,
+    ranges: npt.NDArray[np.int64],
     global_positions: Array,
     bone_velocities: dict[str, Array],
     root_positions: Array,
@@ -82,9 +110,13 @@ def raw_features(
     root_directions: Array,
     root_velocities: Array,
 ) -> Array:
-    """(F, D) raw features of one range. global_positions (F, J, 3); bone_velocities: joint -> (F, 3)
-    world velocities; root_* as RootTrajectory (positions/directions/velocities (F, 3), rotations (F, 4))."""
+    """(F, D) raw features of every frame; samples never leave their frame's range (`ranges` (R, 2)).
+
+    global_positions (F, J, 3); bone_velocities: joint -> (F, 3) world velocities; root_* as
+    RootTrajectory (positions/directions/velocities (F, 3), rotations (F, 4)).
+    """
     frames = len(root_positions)
+    first, last = frame_bounds(ranges)
     out = np.empty((frames, layout.num_features), dtype=np.float64)
     inv = quat.inv(root_rotations)
     for c in layout.channels:
@@ -97,12 +129,12 @@ def raw_features(
             for k, t in enumerate(c.times):
                 offset = t * fps
                 if c.kind == "trajectory_position":
-                    v = _sample(root_positions, offset) - root_positions
+                    v = _sample(root_positions, offset, first, last) - root_positions
                 elif c.kind == "trajectory_direction":
-                    v = _sample(root_directions, offset)
+                    v = _sample(root_directions, offset, first, last)
                     v = v / np.maximum(np.linalg.norm(v, axis=1, keepdims=True), 1e-12)
                 else:
-                    v = _sample(root_velocities, offset)
+                    v = _sample(root_velocities, offset, first, last)
                 local = quat.rotate(inv, v)
                 out[:, c.start + 2 * k] = local[:, 0]
                 out[:, c.start + 2 * k + 1] = local[:, 2]

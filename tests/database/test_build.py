@@ -287,3 +287,42 @@ def test_bvh_files_with_different_skeletons_are_rejected(tmp_path):
     db = build_database(path)
     assert db.num_frames == 60 and db.frame_mask("walk").sum() == 60
     assert db.header["source_files"]["a.bvh"]
+
+
+def test_root_from_shared_fk_equals_extract_root():
+    from engine.database.build import root_from_transforms
+
+    clip = generate_clip("walk_turn_left_tight", fps=30.0)
+    roles = bone_roles(clip.skeleton)
+    expected = extract_root(clip, roles)
+    got = root_from_transforms(clip, roles, clip.global_transforms())
+    for name in ("positions", "rotations", "directions", "velocities", "angular_velocities"):
+        np.testing.assert_allclose(getattr(got, name), getattr(expected, name), atol=1e-12, err_msg=name)
+
+
+def test_range_velocities_equal_per_range_differences():
+    from engine.database.features import range_velocities
+    from engine.motion.kinematics import linear_velocities
+
+    rng = np.random.default_rng(2)
+    values = rng.normal(size=(20, 3))
+    ranges = np.array([[0, 7], [7, 8], [8, 10], [10, 20]])
+    got = range_velocities(values, ranges, 30.0)
+    for a, b in ranges:
+        np.testing.assert_allclose(got[a:b], linear_velocities(values[a:b], 30.0), atol=1e-12)
+
+
+def test_auto_tag_smoothing_and_runs_stay_inside_ranges():
+    from engine.database import autotag
+    from engine.database.features import frame_bounds
+
+    ranges = np.array([[0, 10], [10, 20]])
+    bounds = frame_bounds(ranges)
+    values = np.concatenate([np.zeros(10), np.ones(10)])
+    smoothed = autotag.smooth(values, 0.5, 30.0, bounds)
+    np.testing.assert_array_equal(smoothed, values)  # no bleeding across the boundary
+    np.testing.assert_allclose(autotag.smooth(values, 0.2, 30.0)[9], 3.0 / 7.0)  # one range: frames 6..12 average
+    flying = np.zeros(20, dtype=bool)
+    flying[8:12] = True  # 2 frames at the end of range 0, 2 at the start of range 1
+    np.testing.assert_array_equal(autotag._runs_at_least(flying, 3, bounds[0]), np.zeros(20, dtype=bool))
+    np.testing.assert_array_equal(autotag._runs_at_least(flying, 3), flying)

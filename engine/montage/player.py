@@ -184,6 +184,7 @@ class MontageLayer:
         self._queued: list[tuple[float, int, int, int, dict[str, Any]]] = []
         self._seq = 0
         self._serial = 0
+        self._latest: dict[str, int] = {}
         self._inertials: list[Inertialization] = []
         self._pending_inertials: list[tuple[MontageInstance, str]] = []
         self.root_motion = RootMotion.zero()
@@ -261,13 +262,21 @@ class MontageLayer:
         self._serial += 1
         inst = MontageInstance(m, slot, slot_index, group, rate, sec, self._serial, start_time)
         self.instances.append(inst)
+        self._latest[name] = inst.serial
         if inst.inertialize_in:
             self._pending_inertials.append((inst, "in"))
         return inst
 
-    def play_request(self, request: "MontageRequest") -> MontageInstance:
-        """`play` from a state's MontageRequest (montage, slot, section and rate overrides)."""
+    def play_request(self, request: "MontageRequest | Any") -> MontageInstance:
+        """`play` from a state's request: any object with `montage`, `slot`, `section` and `rate`
+        (a MontageRequest, or the graph's MontageCall)."""
         return self.play(request.montage, slot=request.slot, section=request.section, rate=request.rate)
+
+    def is_current(self, event: Mapping[str, Any]) -> bool:
+        """True when `event` comes from the latest play of its montage (not from an older instance
+        of the same montage that a replay interrupted): forward only these to a state machine's
+        `on_montage`, or a replayed montage state would see the old instance's blend-out as its own."""
+        return event.get("instance") == self._latest.get(event.get("montage"))
 
     def stop(self, blend_out: float | BlendSpec | None = None, montage: str | None = None) -> None:
         """Blend out every active montage (or those named `montage`); `blend_out`: seconds (the

@@ -321,3 +321,16 @@ def test_notify_at_the_end_fires_only_when_playback_rests_there(source, skeleton
     layer.set_next_section("a", None)
     events = layer.advance(1.0)
     assert [(e["name"], e["offset"]) for e in events if e["type"] == "notify"] == [("end", 0.5)]
+
+
+def test_is_current_tells_a_replay_from_the_instance_it_interrupted(source, skeleton):
+    layer = layer_with(source, skeleton)
+    layer.play("oneshot")
+    layer.advance(0.5)
+    layer.play("oneshot")  # a state re-entered: the old instance blends out, interrupted
+    events = layer.advance(0.1)
+    old = [e for e in events if e["type"] == "montage_blending_out"]
+    assert len(old) == 1 and old[0]["interrupted"] and not layer.is_current(old[0])
+    events = layer.advance(5.0)
+    ends = [(e["interrupted"], layer.is_current(e)) for e in events if e["type"] == "montage_ended"]
+    assert ends == [(True, False), (False, True)]

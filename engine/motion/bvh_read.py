@@ -1,9 +1,9 @@
 """BVH reader: a small exact header parser plus a bulk numpy parse of the MOTION block.
 
 The hierarchy (a few hundred lines at most) is tokenised line by line so every problem can name its
-line. The MOTION block (megabytes) is split and converted to float64 in one numpy call; its per-line
-value counts are checked with vectorised byte arithmetic, and only when something is wrong does a
-slower exact pass run to find the offending line.
+line. The MOTION block (megabytes) goes through numpy's C text reader in one call; only when that
+fails or looks off does a slower exact pass split every line in Python, which either agrees or finds
+the offending line.
 """
 
 from __future__ import annotations
@@ -38,9 +38,6 @@ _POSITION_CHANNELS = {"xposition": 0, "yposition": 1, "zposition": 2}
 _ROTATION_CHANNELS = {"xrotation": "x", "yrotation": "y", "zrotation": "z"}
 _MAX_CHANNELS = 6
 
-# Bytes that `bytes.split()` treats as whitespace; the per-line token count must agree with it.
-_WHITESPACE = np.zeros(256, dtype=bool)
-_WHITESPACE[[9, 10, 11, 12, 13, 32]] = True
 
 _FRAMES_RE = re.compile(r"frames\s*:\s*(\S*)\s*(.*)$", re.IGNORECASE)
 _FRAME_TIME_RE = re.compile(r"frame\s*time\s*:\s*(\S*)\s*(.*)$", re.IGNORECASE)
@@ -76,7 +73,7 @@ class _Header:
 
 
 class _Lines:
-    """Lazy line-by-line tokeniser over normalised bytes (only the header is ever tokenised)."""
+    """Lazy line-by-line tokeniser over the file's bytes (only the header is ever tokenised)."""
 
     def __init__(self, buf: bytes, path: str | None) -> None:
         self.buf = buf
@@ -90,13 +87,20 @@ class _Lines:
         return BvhError(message, path=self.path, line=line if line is not None else max(self.lineno, 1), hint=hint)
 
     def _advance_line(self) -> bool:
-        if self.pos >= len(self.buf):
+        buf = self.buf
+        if self.pos >= len(buf):
             return False
-        end = self.buf.find(b"\n", self.pos)
+        end = buf.find(b"\n", self.pos)
         if end < 0:
-            end = len(self.buf)
-        raw = self.buf[self.pos : end]
-        self.pos = end + 1
+            end = len(buf)
+        # CRLF, LF and a lone CR all end a line (cmu-bvh11 mixes them).
+        cr = buf.find(b"\r", self.pos, end)
+        if cr >= 0:
+            raw = buf[self.pos : cr]
+            self.pos = cr + 2 if buf[cr + 1 : cr + 2] == b"\n" else cr + 1
+        else:
+            raw = buf[self.pos : end]
+            self.pos = end + 1
         self.lineno += 1
         try:
             text = raw.decode("utf-8")
@@ -335,19 +339,6 @@ def _parse_header(buf: bytes, path: str | None) -> _Header:
     )
 
 
-def _line_token_counts(seg: bytes) -> npt.NDArray[np.int64]:
-    """Number of whitespace-separated tokens on each `\\n`-separated line of `seg`, vectorised."""
-    b = np.frombuffer(seg, dtype=np.uint8)
-    newlines = np.flatnonzero(b == 10)
-    if b.size == 0:
-        return np.zeros(1, dtype=np.int64)
-    space = _WHITESPACE[b]
-    starts = ~space
-    starts[1:] &= space[:-1]
-    line_of_token = np.searchsorted(newlines, np.flatnonzero(starts))
-    return np.bincount(line_of_token, minlength=newlines.size + 1).astype(np.int64)
-
-
 def _locate_bad_token(seg: bytes, header: _Header, path: str | None) -> BvhError:
     """Exact slow pass: the first token Python cannot read as a number, with its line."""
     for i, raw_line in enumerate(seg.split(b"\n")):
@@ -363,45 +354,84 @@ def _locate_bad_token(seg: bytes, header: _Header, path: str | None) -> BvhError
     return BvhError("motion data could not be read as numbers", path=path, line=header.data_line)
 
 
-def _parse_motion(buf: bytes, header: _Header, path: str | None) -> npt.NDArray[np.float64]:
-    """The (F, C) channel values; F counts the non-blank data lines, whatever the header says."""
-    num_channels = sum(len(j.channels) for j in header.joints)
-    seg = buf[header.data_start :]
-    if num_channels == 0:
-        raise BvhError("the hierarchy declares no channels, so there is no motion to read", path=path,
-                       line=header.joints[0].line, hint="give the joints CHANNELS lines")
-    counts = _line_token_counts(seg)
+def _split_lines(seg: bytes) -> tuple[list[list[bytes]], npt.NDArray[np.int64]]:
+    """Tokens of every line of `seg` and their counts (a trailing CR of CRLF is just whitespace)."""
+    rows = [line.split() for line in seg.split(b"\n")]
+    return rows, np.fromiter(map(len, rows), dtype=np.int64, count=len(rows))
+
+
+def _fast_values(seg: bytes, num_channels: int) -> npt.NDArray[np.float64] | None:
+    """The (F, C) values via numpy's C text reader, or None whenever anything looks off.
+
+    loadtxt accepts a subset of what Python's float does (no underscores, ASCII only), so a None here
+    only means "let the exact pass decide"; it never accepts what the exact pass would reject.
+    """
+    if b"\x00" in seg:
+        return None
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # "input contained no data": the exact pass reports it
+            values = np.loadtxt(seg.decode("latin-1").split("\n"), dtype=np.float64, comments=None, ndmin=2)
+    except (ValueError, TypeError, OverflowError):
+        return None
+    if values.ndim != 2 or values.shape[0] == 0 or values.shape[1] != num_channels:
+        return None
+    if not np.isfinite(values).all():
+        return None
+    return values
+
+
+def _exact_values(seg: bytes, header: _Header, num_channels: int, path: str | None) -> npt.NDArray[np.float64]:
+    """The (F, C) values by splitting every line in Python; raises the located BvhError if malformed."""
+    rows, counts = _split_lines(seg)
     nonblank = counts > 0
-    bad = np.flatnonzero(nonblank & (counts != num_channels))
-    if bad.size:
-        k = int(bad[0])
+    bad = nonblank & (counts != num_channels)
+    if bad.any() and seg.count(b"\r") != seg.count(b"\r\n"):
+        # Lone CR line breaks (rare, so only normalised when a line looks wrong).
+        seg = seg.replace(b"\r\n", b"\n").replace(b"\r", b"\n")
+        rows, counts = _split_lines(seg)
+        nonblank = counts > 0
+        bad = nonblank & (counts != num_channels)
+    if bad.any():
+        k = int(np.argmax(bad))
         frame = int(np.count_nonzero(nonblank[:k]))
         raise BvhError(
             f"motion frame {frame} has {int(counts[k])} values; expected {num_channels} (one per channel)",
             path=path, line=header.data_line + k,
             hint="the file may be truncated or a frame line was split or joined",
         )
-    num_frames = int(np.count_nonzero(nonblank))
+    frames = [row for row in rows if row]
+    num_frames = len(frames)
     if num_frames == 0:
         raise BvhError("the MOTION block has no frames", path=path, line=header.data_line,
                        hint=f"expected {num_channels} numbers per frame line after 'Frame Time:'")
-    tokens = seg.split()
-    if len(tokens) != num_frames * num_channels:  # cannot happen unless the two splits disagree
-        raise BvhError("motion data lines could not be split consistently", path=path, line=header.data_line)
     try:
-        values = np.array(tokens, dtype=np.float64)
+        values = np.array(frames, dtype=np.float64).reshape(num_frames, num_channels)
     except ValueError:
         raise _locate_bad_token(seg, header, path) from None
     if b"\x00" in seg:  # numpy drops trailing NULs of byte strings; Python's float (the exact pass) does not
         raise _locate_bad_token(seg, header, path)
     finite = np.isfinite(values)
     if not finite.all():
-        index = int(np.argmin(finite))
-        cumulative = np.cumsum(counts)
-        k = int(np.searchsorted(cumulative, index, side="right"))
-        shown = tokens[index].decode("ascii", errors="replace")
+        frame, channel = np.unravel_index(int(np.argmin(finite)), values.shape)
+        k = int(np.flatnonzero(nonblank)[frame])
+        shown = frames[frame][channel].decode("ascii", errors="replace")
         raise BvhError(f"motion data: expected a finite number, found {shown!r}", path=path,
                        line=header.data_line + k)
+    return values
+
+
+def _parse_motion(buf: bytes, header: _Header, path: str | None) -> npt.NDArray[np.float64]:
+    """The (F, C) channel values; F counts the non-blank data lines, whatever the header says."""
+    num_channels = sum(len(j.channels) for j in header.joints)
+    if num_channels == 0:
+        raise BvhError("the hierarchy declares no channels, so there is no motion to read", path=path,
+                       line=header.joints[0].line, hint="give the joints CHANNELS lines")
+    seg = buf[header.data_start :]
+    values = _fast_values(seg, num_channels)
+    if values is None:
+        values = _exact_values(seg, header, num_channels, path)
+    num_frames = values.shape[0]
     if header.header_frames != num_frames:
         warnings.warn(
             f"{path or '<bvh>'}: header says 'Frames: {header.header_frames}' but the MOTION block has "
@@ -409,7 +439,7 @@ def _parse_motion(buf: bytes, header: _Header, path: str | None) -> npt.NDArray[
             BvhWarning,
             stacklevel=4,
         )
-    return values.reshape(num_frames, num_channels)
+    return values
 
 
 def detect_units(offsets: npt.ArrayLike, parents: npt.ArrayLike, end_sites: dict[int, tuple] | None = None) -> str:
@@ -510,15 +540,52 @@ def snapped_fps(frame_time: float, token: str) -> float:
     return fps
 
 
+# Hamilton product terms: component r of a * b is the signed sum of a[i] * b[j] over (i, j, sign).
+_MUL_TERMS = (
+    ((0, 0, 1.0), (1, 1, -1.0), (2, 2, -1.0), (3, 3, -1.0)),
+    ((0, 1, 1.0), (1, 0, 1.0), (2, 3, 1.0), (3, 2, -1.0)),
+    ((0, 2, 1.0), (1, 3, -1.0), (2, 0, 1.0), (3, 1, 1.0)),
+    ((0, 3, 1.0), (1, 2, 1.0), (2, 1, -1.0), (3, 0, 1.0)),
+)
+
+
+def _sparse_mul(a: list, b: list) -> list:
+    """Hamilton product of quaternions held as 4 component arrays, None standing for zero."""
+    out: list = []
+    for terms in _MUL_TERMS:
+        acc = None
+        for i, j, sign in terms:
+            if a[i] is None or b[j] is None:
+                continue
+            term = a[i] * b[j]
+            if acc is None:
+                acc = term if sign > 0 else -term
+            elif sign > 0:
+                acc += term
+            else:
+                acc -= term
+        out.append(acc)
+    return out
+
+
 def _rotations_from_channels(angles: npt.NDArray[np.float64], axes: str) -> npt.NDArray[np.float64]:
-    """Quaternions (..., 4) from angles in radians (..., K) about `axes` (K letters, composed in order)."""
-    if len(axes) == 3:
-        return quat.from_euler(angles, axes)
-    eye = np.eye(3)
-    q = quat.identity(angles.shape[:-1])
+    """Quaternions (..., 4) from angles in radians (..., K) about `axes` (K letters, composed in order).
+
+    Same result as `quat.from_euler` (R(axes[0]) * R(axes[1]) * ...), but multiplies only the non-zero
+    components of the single-axis factors: the MOTION block's bulk of the load time otherwise.
+    """
+    half = 0.5 * angles
+    cos, sin = np.cos(half), np.sin(half)
+    q: list = [None, None, None, None]
     for i, axis in enumerate(axes):
-        q = quat.mul(q, quat.from_axis_angle(eye["xyz".index(axis)], angles[..., i]))
-    return q
+        factor: list = [cos[..., i], None, None, None]
+        factor[1 + "xyz".index(axis)] = sin[..., i]
+        q = factor if i == 0 else _sparse_mul(q, factor)
+    out = np.zeros(angles.shape[:-1] + (4,), dtype=np.float64)
+    for c, component in enumerate(q):
+        if component is not None:
+            out[..., c] = component
+    return out
 
 
 # Rotation taking a Z-up file's axes to Y up: -90 degrees about X maps +Z to +Y and -Y to +Z.
@@ -590,9 +657,7 @@ def parse_bvh(data: bytes | str, *, path: str | None = None, name: str = "", uni
     buf = data.encode("utf-8") if isinstance(data, str) else bytes(data)
     if buf.startswith(b"\xef\xbb\xbf"):
         buf = buf[3:]
-    # Any mix of CRLF, LF and lone CR counts as line breaks; later line numbers refer to this view.
-    buf = buf.replace(b"\r\n", b"\n").replace(b"\r", b"\n")
-    if not buf.strip():
+    if not buf or buf.isspace():
         raise BvhError("the file is empty; expected a BVH HIERARCHY", path=path, line=1)
     header = _parse_header(buf, path)
     values = _parse_motion(buf, header, path)

@@ -695,3 +695,28 @@ def test_public_surface():
     assert engine.BvhError is BvhError
     assert issubclass(BvhError, engine.StatematchError)
     assert math.isclose(__import__("engine.motion.bvh", fromlist=["CMU_UNIT_M"]).CMU_UNIT_M, 0.056444)
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    values=st.lists(st.lists(st.floats(-1e6, 1e6, allow_nan=False), min_size=4, max_size=4), min_size=1, max_size=6),
+    seps=st.lists(st.sampled_from([" ", "\t", "  ", "\x0b", "\x0c", " \r "]), min_size=1, max_size=3),
+    endings=st.lists(st.sampled_from(["\n", "\r\n", "\n \n", "\t\n"]), min_size=1, max_size=3),
+)
+def test_fast_and_exact_motion_readers_agree(values, seps, endings):
+    from engine.motion.bvh_read import _exact_values, _fast_values, _Header
+
+    seg = "".join(seps[i % len(seps)].join(repr(v) for v in row) + endings[i % len(endings)]
+                  for i, row in enumerate(values)).encode()
+    header = _Header(joints=[], header_frames=len(values), frames_line=1, frame_time=0.1, frame_time_token="0.1",
+                     frame_time_line=2, data_start=0, data_line=3)
+    exact = _exact_values(seg, header, 4, None)
+    assert np.array_equal(exact, np.array(values))
+    fast = _fast_values(seg, 4)
+    assert fast is None or np.array_equal(fast, exact)  # the fast reader may decline, never disagree
+
+
+def test_numbers_only_python_reads_fall_back_to_the_exact_pass(tmp_path):
+    frames = [FRAMES[0].replace("90", "9_0", 1)] + FRAMES[1:]
+    clip = load_bvh(write(tmp_path, bvh_text(frames)))
+    assert np.isclose(clip.local_positions[0, 0, 1], 0.90)

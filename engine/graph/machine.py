@@ -23,8 +23,7 @@ from __future__ import annotations
 
 import math
 import numbers
-from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any, Mapping, NamedTuple
 
 from engine.core.errors import GraphError
 from engine.core.spring import LN2
@@ -35,9 +34,11 @@ from engine.graph.model import Blend
 _EPS = 1e-5  # as engine.core.spring: keeps a zero halflife finite (an immediate snap)
 
 
-@dataclass(frozen=True)
-class TickResult:
-    """What one tick produced: the policy to search with, events, the active path, what fired."""
+class TickResult(NamedTuple):
+    """What one tick produced: the policy to search with, events, the active path, what fired.
+
+    (A NamedTuple: immutable and cheap to build once per tick.)
+    """
 
     policy: Any
     events: tuple[dict, ...]
@@ -84,12 +85,15 @@ class StateMachine:
         self._calls: list[MontageCall] = []
         self._blend: Blend | None = None
         self._interrupt: str | None = None
+        self._active_names: tuple[str, ...] | None = None
         self._enter(0, self.graph.initial_chain(self.graph.initial), None)
 
     @property
     def active(self) -> tuple[str, ...]:
         """Names of the active states, outermost first."""
-        return tuple(self.graph.states[i].name for i in self._active)
+        if self._active_names is None:
+            self._active_names = tuple(self.graph.states[i].name for i in self._active)
+        return self._active_names
 
     @property
     def state(self) -> str:
@@ -145,6 +149,8 @@ class StateMachine:
 
     def _coerce(self, spec: VarSpec, value: Any) -> Any:
         kind = spec.type
+        if kind == "float" and type(value) is float and value == value and abs(value) != math.inf:
+            return value if spec.lo is None else min(max(value, spec.lo), spec.hi)
         if kind in ("bool", "trigger"):
             if isinstance(value, bool) or type(value).__name__ == "bool_":
                 return bool(value)
@@ -266,10 +272,11 @@ class StateMachine:
             i = self._fire(chosen, i) - 1
             fired.append(chosen.label)
         values.pop("time_in_state", None)
-        events = tuple(self._pending)
-        calls = tuple(self._calls)
-        self._pending = []
-        self._calls = []
+        events = calls = ()
+        if self._pending:
+            events, self._pending = tuple(self._pending), []
+        if self._calls:
+            calls, self._calls = tuple(self._calls), []
         return TickResult(self.policy(), events, self.active, tuple(fired), calls, self._blend)
 
     def _fire(self, t: CompiledTransition, depth: int) -> int:
@@ -288,6 +295,7 @@ class StateMachine:
                                   "time_in_state": self._times[k]})
         del self._active[keep:]
         del self._times[keep:]
+        self._active_names = None
         if t.trigger is not None:
             self._arm(t.trigger, False)
         chain = path[keep:] + self.graph.initial_chain(t.to)[1:]

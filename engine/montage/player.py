@@ -460,7 +460,10 @@ class MontageLayer:
         self.root_motion = RootMotion(translation, float(yaw), min(weight, 1.0))
         for rec in self._inertials:
             rec.elapsed += dt
-        self.instances = [i for i in self.instances if i.state != ENDED]
+        # An instance that ended with an inertialized blend-out still waiting for its capture stays
+        # until the next evaluate, which needs its last pose to start the decay from.
+        waiting = {id(i) for i, kind in self._pending_inertials if kind == "out"}
+        self.instances = [i for i in self.instances if i.state != ENDED or id(i) in waiting]
         out.sort(key=lambda x: (x[0], x[1], x[2], x[3]))
         return [e[4] for e in out]
 
@@ -617,7 +620,8 @@ class MontageLayer:
         for s, slot in enumerate(self.slots.names):
             bones = self._slot_bones[s]
             mask = self.slots.masks[s][bones]
-            for inst in [i for i in self.instances if i.slot_index == s and i.state != ENDED]:
+            for inst in [i for i in self.instances
+                         if i.slot_index == s and (i.state != ENDED or pending.get(id(i)) == "out")]:
                 kind = pending.get(id(inst))
                 w = inst.weight()
                 if w <= 0.0 and kind is None:
@@ -640,4 +644,5 @@ class MontageLayer:
                 if rec.slot_index == s:
                     rec.apply(rot, pos)
         self._inertials = [rec for rec in self._inertials if not rec.finished]
+        self.instances = [i for i in self.instances if i.state != ENDED]
         return LayeredPose(rot, pos, self.root_motion, slot_weights)

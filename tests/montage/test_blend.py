@@ -237,3 +237,24 @@ def test_update_is_advance_then_evaluate(source, skeleton):
     pose, events = a.update(0.1, rot, pos)
     assert events == b.advance(0.1)
     assert np.array_equal(pose.local_rotations, b.evaluate(rot, pos).local_rotations)
+
+
+def test_inertialized_stop_with_zero_time_is_still_continuous(source, skeleton):
+    from engine.montage.model import BlendSpec
+
+    layer = make_layer(source, skeleton, wave=dict(UPPER, blend_in={"time": 0.0}))
+    base = source.clip("base")
+    layer.play("wave")
+    rot, pos = sample_clip(base, 0.5)
+    layer.advance(0.5)
+    before = layer.evaluate(rot, pos).local_rotations
+    layer.stop(blend_out=BlendSpec(time=0.0, curve="inertialize", halflife=0.1))
+    events = layer.advance(0.0)
+    assert [e["type"] for e in events] == ["montage_blending_out", "montage_ended"]
+    after = layer.evaluate(rot, pos).local_rotations
+    assert np.allclose(quat.abs(after), quat.abs(before), atol=1e-9)  # no snap back to the base
+    assert not layer.instances
+    for _ in range(60):
+        layer.advance(1 / 30)
+        out = layer.evaluate(rot, pos)
+    assert np.allclose(quat.abs(out.local_rotations), quat.abs(rot), atol=1e-4)

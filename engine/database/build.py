@@ -183,11 +183,18 @@ def _check_skeleton(manifest: Manifest, first: tuple[Skeleton, str], source: Sou
         )
 
 
-def build_database(manifest: str | Path | Manifest, *, progress: Progress | None = None) -> MotionDatabase:
-    """A MotionDatabase from a manifest path (or Manifest). Bad input raises a located DatabaseError."""
+def build_database(
+    manifest: str | Path | Manifest, *, progress: Progress | None = None, cache: dict | None = None
+) -> MotionDatabase:
+    """A MotionDatabase from a manifest path (or Manifest). Bad input raises a located DatabaseError.
+
+    progress: called as progress(done, total, label) after each source clip. cache: a dict that keeps
+    the parsed source clips (by path or generated name); pass the same dict to a later build to skip
+    parsing the files again (their digests are kept with them, so edit files only between fresh caches).
+    """
     manifest = load_manifest(manifest)
     refs = resolve(manifest)
-    cache: dict = {}
+    cache = {} if cache is None else cache
     rig: RigInfo | None = None
     first: tuple[Skeleton, str] | None = None
     pieces: list[Piece] = []

@@ -1,33 +1,38 @@
-"""`statematch demo`: run the product end to end on data it generates itself."""
+"""`statematch demo`: run the product end to end on data it generates itself.
+
+Interim: the procedural clips are generated, measured and played as a scripted sequence; the run
+directory, BVH, glTF and viewer page are written. The packaged state-graph demo replaces the script
+once the runtime, graph and montage layers are in.
+"""
 
 from __future__ import annotations
 
 import argparse
-
-import numpy as np
-
-from engine.core import quat
-from engine.motion.clip import Clip
-from engine.motion.skeleton import Skeleton
+import webbrowser
+from pathlib import Path
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser("demo", help="run the embedded demo end to end and summarise it")
-    parser.add_argument("--frames", type=int, default=120, help="frames to generate (default 120)")
+    parser = subparsers.add_parser("demo", help="generate the embedded demo data, play it and write a viewer page")
+    parser.add_argument("--out", type=Path, default=Path("demo-out"), help="output directory (default demo-out/)")
+    parser.add_argument("--fps", type=float, default=60.0, help="frame rate of the generated motion (default 60)")
+    parser.add_argument("--open", action="store_true", help="open the viewer page in a web browser afterwards")
     parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    # Interim demo: a swinging three-bone leg, through forward kinematics.
-    skeleton = Skeleton(("hips", "thigh", "shin", "foot"), np.array([-1, 0, 1, 2]),
-                        np.array([[0, 0.9, 0], [0.1, -0.05, 0], [0, -0.42, 0], [0, -0.42, 0]]))
-    t = np.arange(args.frames) / 30.0
-    swing = 0.5 * np.sin(2 * np.pi * t)
-    rotations = quat.identity((args.frames, 4))
-    rotations[:, 1] = quat.from_axis_angle([1, 0, 0], swing)
-    positions = np.broadcast_to(skeleton.offsets, (args.frames, 4, 3)).copy()
-    clip = Clip(skeleton, 30.0, rotations, positions, name="swing")
-    foot = clip.global_positions()[:, 3]
-    print(f"demo: {clip.num_frames} frames, {skeleton.num_joints} joints, {clip.duration:.2f} s")
-    print(f"foot height range {foot[:, 1].min():.3f}..{foot[:, 1].max():.3f} m")
+    from engine.core.errors import StatematchError
+    from engine.viz.demo_sequence import run_demo
+
+    if not args.fps > 0:
+        raise StatematchError(f"--fps must be positive, got {args.fps}")
+    result = run_demo(args.out, fps=args.fps)
+    print("statematch demo (interim: scripted procedural performance)")
+    for line in result.summary:
+        print("  " + line)
+    print(f"wrote {', '.join(p.name for p in result.files)} to {result.out}/")
+    page = result.files[-1]
+    print(f"view it: open {page}" + ("" if args.open else "  (or run with --open)"))
+    if args.open:
+        webbrowser.open(page.resolve().as_uri())
     return 0

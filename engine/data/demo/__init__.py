@@ -1,0 +1,1 @@
+"""The demo database manifest (data only)."""

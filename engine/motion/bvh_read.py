@@ -38,7 +38,6 @@ _POSITION_CHANNELS = {"xposition": 0, "yposition": 1, "zposition": 2}
 _ROTATION_CHANNELS = {"xrotation": "x", "yrotation": "y", "zrotation": "z"}
 _MAX_CHANNELS = 6
 
-
 _FRAMES_RE = re.compile(r"frames\s*:\s*(\S*)\s*(.*)$", re.IGNORECASE)
 _FRAME_TIME_RE = re.compile(r"frame\s*time\s*:\s*(\S*)\s*(.*)$", re.IGNORECASE)
 
@@ -317,7 +316,7 @@ def _parse_motion_header(lines: _Lines) -> tuple[int, int, float, str, int]:
         frame_time = float(token)
     except ValueError:
         raise lines.error(f"expected the frame time in seconds after 'Frame Time:', found {token!r}") from None
-    if not (math.isfinite(frame_time) and frame_time > 0.0):
+    if not (math.isfinite(frame_time) and frame_time > 0.0 and math.isfinite(1.0 / frame_time)):
         raise lines.error(f"'Frame Time:' must be a positive number of seconds, found {token!r}",
                           hint="e.g. 'Frame Time: 0.0333333' for 30 fps")
     return header_frames, frames_line, frame_time, token, lines.lineno
@@ -534,7 +533,10 @@ def snapped_fps(frame_time: float, token: str) -> float:
         return fps
     if not isinstance(exponent, int):
         return fps
-    half_unit = 0.5 * 10.0**exponent
+    try:
+        half_unit = 0.5 * 10.0**exponent
+    except OverflowError:
+        return fps
     if abs(1.0 / rate - frame_time) <= half_unit + 4.0 * np.finfo(np.float64).eps * frame_time:
         return float(rate)
     return fps

@@ -531,7 +531,8 @@ def test_error_missing_offset_and_duplicates(tmp_path):
 @pytest.mark.parametrize(
     "frame_time, match",
     [("abc", "frame time in seconds"), ("0", "positive"), ("-0.1", "positive"), ("nan", "positive"),
-     ("inf", "positive"), ("", "frame time in seconds"), ("0.1 0.2", "after the frame time")],
+     ("inf", "positive"), ("5e-324", "positive"), ("", "frame time in seconds"),
+     ("0.1 0.2", "after the frame time")],
 )
 def test_error_bad_frame_time(tmp_path, frame_time, match):
     expect_error(tmp_path, bvh_text(frame_time=frame_time), 28, match)

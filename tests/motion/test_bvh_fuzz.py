@@ -34,7 +34,8 @@ SYNTHETIC = (
 JUNK_TOKENS = [b"{", b"}", b"JOINT", b"ROOT", b"End", b"Site", b"OFFSET", b"CHANNELS", b"MOTION", b"Frames:",
                b"Frame", b"Time:", b"nan", b"-inf", b"1e999", b"-", b".", b"x", b"CHANNELS 6", b"CHANNELS 99999999",
                b"Frames: 99999999999999999999", b"\x00", b"\xff\xfe", b"\r", b"\n", b"\t", b"Xrotation", b"0",
-               b"1e-320", b"12345678901234567890", "\u00e9".encode(), b"\x0b", b"\x0c"]
+               b"1e-320", b"5e-324", b"1e308", b"-1e308", b"12345678901234567890", "\u00e9".encode(), b"\x0b",
+               b"\x0c", b"1_0", b"#", b"\""]
 
 
 @contextlib.contextmanager
@@ -211,3 +212,20 @@ def test_hypothesis_line_replacement(line, replacement):
     lines = SYNTHETIC.decode().split("\n")
     lines[line % len(lines)] = replacement
     check_variant("\n".join(lines).encode("utf-8", errors="surrogatepass"), f"line {line} -> {replacement!r}")
+
+
+NUMBERISH = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True).map(repr),
+    st.integers(-(10**30), 10**30).map(str),
+    st.text(alphabet="0123456789.eE+-_xnaif", max_size=12),
+)
+
+
+@settings(max_examples=300, deadline=None)
+@given(frames=NUMBERISH, frame_time=NUMBERISH, offset=NUMBERISH, value=NUMBERISH)
+def test_hypothesis_header_and_value_fields(frames, frame_time, offset, value):
+    text = (SYNTHETIC.replace(b"Frames: 4", b"Frames: " + frames.encode())
+            .replace(b"Frame Time: 0.0333333", b"Frame Time: " + frame_time.encode())
+            .replace(b"OFFSET 0 40 0", b"OFFSET 0 " + offset.encode() + b" 0")
+            .replace(b"\n2 90 4 ", b"\n2 " + value.encode() + b" 4 "))
+    check_variant(text, f"frames={frames!r} frame_time={frame_time!r} offset={offset!r} value={value!r}")

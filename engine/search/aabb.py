@@ -25,12 +25,21 @@ _CHUNK = 8
 
 @dataclass(frozen=True, eq=False)
 class Boxes:
-    """Box corners: small (S, D) and large (L, D) float32; small box s covers candidates [s*16, s*16+16)."""
+    """Box corners: small (S, D) and large (L, D) float32; small box s covers candidates [s*16, s*16+16).
+
+    For the compiled kernel also: large corners transposed (D, L), and the candidates' features
+    block-transposed, blocks (S, D, 16) float32 with their frame ids block_frames (S, 16) (-1 pads the
+    last block), so a block's 16 costs are computed side by side.
+    """
 
     small_lo: npt.NDArray[np.float32]
     small_hi: npt.NDArray[np.float32]
     large_lo: npt.NDArray[np.float32]
     large_hi: npt.NDArray[np.float32]
+    large_lo_t: npt.NDArray[np.float32]
+    large_hi_t: npt.NDArray[np.float32]
+    blocks: npt.NDArray[np.float32]
+    block_frames: npt.NDArray[np.int64]
 
 
 @dataclass(frozen=True, eq=False)
@@ -57,11 +66,24 @@ def boxes(features: npt.NDArray[np.float32], cand: Candidates) -> Boxes:
         small_lo = _block_reduce(rows, SMALL_BLOCK, np.minimum)
         small_hi = _block_reduce(rows, SMALL_BLOCK, np.maximum)
         per = LARGE_BLOCK // SMALL_BLOCK
+        large_lo = np.ascontiguousarray(_block_reduce(small_lo, per, np.minimum))
+        large_hi = np.ascontiguousarray(_block_reduce(small_hi, per, np.maximum))
+        n, dims = rows.shape
+        n_small = len(small_lo)
+        padded = np.empty((n_small * SMALL_BLOCK, dims), dtype=np.float32)
+        padded[:n] = rows
+        padded[n:] = rows[-1] if n else 0.0
+        ids = np.full(n_small * SMALL_BLOCK, -1, dtype=np.int64)
+        ids[:n] = cand.frames
         found = Boxes(
             np.ascontiguousarray(small_lo),
             np.ascontiguousarray(small_hi),
-            np.ascontiguousarray(_block_reduce(small_lo, per, np.minimum)),
-            np.ascontiguousarray(_block_reduce(small_hi, per, np.maximum)),
+            large_lo,
+            large_hi,
+            np.ascontiguousarray(large_lo.T),
+            np.ascontiguousarray(large_hi.T),
+            np.ascontiguousarray(padded.reshape(n_small, SMALL_BLOCK, dims).transpose(0, 2, 1)),
+            ids.reshape(n_small, SMALL_BLOCK),
         )
         cand.structures["aabb"] = found
     return found

@@ -31,6 +31,7 @@ class Balls:
     frames: npt.NDArray[np.int64]
     offsets: npt.NDArray[np.int64]
     centroids: npt.NDArray[np.float64]
+    centroids_t: npt.NDArray[np.float64]
 
 
 @dataclass(frozen=True, eq=False)
@@ -70,7 +71,7 @@ def balls(db: MotionDatabase, cand: Candidates) -> Balls:
         new_offsets = np.zeros(len(used) + 1, dtype=np.int64)
         np.cumsum(counts, out=new_offsets[1:])
         centroids = np.ascontiguousarray(np.asarray(clusters.centroids, dtype=np.float64)[used])
-        found = Balls(np.ascontiguousarray(members), new_offsets, centroids)
+        found = Balls(np.ascontiguousarray(members), new_offsets, centroids, np.ascontiguousarray(centroids.T))
         cand.structures["balls"] = found
     return found
 

@@ -1,9 +1,10 @@
 """Compiled (numba) scan kernels for the aabb and cluster backends; imported only when numba is present.
 
-They follow `engine.search.cost` exactly: costs accumulate in float64 in dimension order as
+They follow `engine.search.cost` exactly: a frame's cost accumulates in float64 in dimension order as
 `acc += w[d] * (t * t)` with `t = float64(x) - q[d]`, then `m * acc + b`, so the numpy and compiled
-paths agree bit for bit. A frame whose partial cost already exceeds the bound stops early (terms
-are non-negative, so the partial sum is a lower bound). Ties go to the lower frame index.
+paths agree bit for bit. Loops run over boxes or over the 16 frames of a block in the inner loop
+(features stored block-transposed), which keeps them branch-free and lets LLVM vectorise them
+without reordering any frame's own sum. Ties go to the lower frame index.
 """
 
 from __future__ import annotations
@@ -14,38 +15,38 @@ from numba import njit
 from engine.search.cost import BOUND_ABS as _ABS
 from engine.search.cost import BOUND_REL as _REL
 
-# Check the partial cost against the bound every this many dimensions (power of two minus one mask).
+# Check a scalar-evaluated frame's partial cost against the bound every this many dimensions + 1.
 _CHECK_MASK = 7
 
 
 @njit(cache=True, nogil=True)
-def _box_lb(lo, hi, j, q, w, m, b):
-    acc = 0.0
-    for d in range(q.shape[0]):
-        x = q[d]
-        low = np.float64(lo[j, d])
-        if x < low:
-            t = low - x
-            acc += w[d] * (t * t)
-        else:
-            high = np.float64(hi[j, d])
-            if x > high:
-                t = x - high
-                acc += w[d] * (t * t)
-    v = m * acc
+def _shave(v, b):
     return (v + b) - (_REL * (abs(v) + abs(b)) + _ABS)
 
 
 @njit(cache=True, nogil=True)
-def _frame_cost(X, f, q, w, m, b, bound):
-    """Full cost of frame f, or +inf as soon as its partial cost exceeds bound."""
+def _all_box_lbs(lo_t, hi_t, q, w, m, b, out):
+    """Lower bounds of every box; lo_t/hi_t (D, B) so the inner loop runs over boxes."""
+    n = lo_t.shape[1]
+    for j in range(n):
+        out[j] = 0.0
+    for d in range(q.shape[0]):
+        qd = q[d]
+        wd = w[d]
+        for j in range(n):
+            t = max(np.float64(lo_t[d, j]) - qd, 0.0) + max(qd - np.float64(hi_t[d, j]), 0.0)
+            out[j] += wd * (t * t)
+    for j in range(n):
+        out[j] = _shave(m[j] * out[j], b[j])
+
+
+@njit(cache=True, nogil=True)
+def _box_lb(lo, hi, s, q, w, m, b):
     acc = 0.0
     for d in range(q.shape[0]):
-        t = np.float64(X[f, d]) - q[d]
+        t = max(np.float64(lo[s, d]) - q[d], 0.0) + max(q[d] - np.float64(hi[s, d]), 0.0)
         acc += w[d] * (t * t)
-        if (d & _CHECK_MASK) == _CHECK_MASK and m * acc + b > bound:
-            return np.inf
-    return m * acc + b
+    return _shave(m * acc, b)
 
 
 @njit(cache=True, nogil=True)
@@ -57,16 +58,26 @@ def _in_history(f, hist, h0, h1):
 
 
 @njit(cache=True, nogil=True)
-def _scan(X, frames, mult, bias, q, w, p0, p1, lo_win, hi_win, hist, h0, h1, bound, best, evaluated):
-    """Evaluate candidate positions [p0, p1); returns the updated (bound, best frame, evaluated)."""
-    for p in range(p0, p1):
-        f = frames[p]
-        if lo_win <= f <= hi_win:
+def _scan_block(xb, fb, s, mult, bias, q, w, lo_win, hi_win, hist, h0, h1, bound, best, acc):
+    """Evaluate the frames of block s (xb (S, D, K) block-transposed, fb (S, K) frame ids, -1 = padding)."""
+    k_count = xb.shape[2]
+    for k in range(k_count):
+        acc[k] = 0.0
+    for d in range(q.shape[0]):
+        qd = q[d]
+        wd = w[d]
+        for k in range(k_count):
+            t = np.float64(xb[s, d, k]) - qd
+            acc[k] += wd * (t * t)
+    evaluated = 0
+    for k in range(k_count):
+        f = fb[s, k]
+        if f < 0 or (lo_win <= f <= hi_win):
             continue
         if h1 > h0 and _in_history(f, hist, h0, h1):
             continue
         evaluated += 1
-        c = _frame_cost(X, f, q, w, mult[f], bias[f], bound)
+        c = mult[f] * acc[k] + bias[f]
         if c < bound or (c == bound and best >= 0 and f < best):
             bound = c
             best = f
@@ -74,57 +85,77 @@ def _scan(X, frames, mult, bias, q, w, p0, p1, lo_win, hi_win, hist, h0, h1, bou
 
 
 @njit(cache=True, nogil=True)
-def _aabb_one(X, frames, mult, bias, q, w, s_lo, s_hi, s_m, s_b, l_lo, l_hi, l_m, l_b, small, per_large,
-              bound, lo_win, hi_win, hist, h0, h1, lb_buf):
-    n = frames.shape[0]
-    n_large = l_lo.shape[0]
+def _aabb_one(xb, fb, mult, bias, q, w, s_lo, s_hi, s_m, s_b, l_lo_t, l_hi_t, l_m, l_b, per_large,
+              bound, lo_win, hi_win, hist, h0, h1, lbs, order, acc):
+    n_large = l_lo_t.shape[1]
     n_small = s_lo.shape[0]
     best = -1
     evaluated = 0
-    # Pass 1: every large box's bound; the most promising box is scanned first to tighten the bound.
-    seed = -1
-    seed_lb = np.inf
-    for j in range(n_large):
-        v = _box_lb(l_lo, l_hi, j, q, w, l_m[j], l_b[j])
-        lb_buf[j] = v
-        if v < seed_lb:
-            seed_lb = v
+    if n_large == 0:
+        return best, bound, evaluated
+    _all_box_lbs(l_lo_t, l_hi_t, q, w, l_m, l_b, lbs)
+    # The most promising large box first: it usually sets a bound that prunes almost everything else.
+    seed = 0
+    for j in range(1, n_large):
+        if lbs[j] < lbs[seed]:
             seed = j
-    for it in range(n_large + 1):
+    for it in range(2):
         if it == 0:
-            j = seed
-            if j < 0:
-                continue
+            count = 1
+            order[0] = seed
         else:
-            j = it - 1
-            if j == seed:
-                continue
-        if lb_buf[j] > bound:
-            continue
-        s0 = j * per_large
-        s1 = min(s0 + per_large, n_small)
-        for s in range(s0, s1):
-            if _box_lb(s_lo, s_hi, s, q, w, s_m[s], s_b[s]) > bound:
-                continue
-            p0 = s * small
-            p1 = min(p0 + small, n)
-            bound, best, evaluated = _scan(X, frames, mult, bias, q, w, p0, p1, lo_win, hi_win, hist, h0, h1,
-                                           bound, best, evaluated)
+            count = 0
+            for j in range(n_large):
+                if lbs[j] <= bound and j != seed:
+                    order[count] = j
+                    count += 1
+            if count > 1:
+                keys = np.empty(count, dtype=np.float64)
+                for i in range(count):
+                    keys[i] = lbs[order[i]]
+                ranked = np.argsort(keys, kind="mergesort")
+                picked = order[:count].copy()
+                for i in range(count):
+                    order[i] = picked[ranked[i]]
+        for i in range(count):
+            j = order[i]
+            if lbs[j] > bound:
+                break
+            s0 = j * per_large
+            s1 = min(s0 + per_large, n_small)
+            for s in range(s0, s1):
+                if _box_lb(s_lo, s_hi, s, q, w, s_m[s], s_b[s]) > bound:
+                    continue
+                bound, best, e = _scan_block(xb, fb, s, mult, bias, q, w, lo_win, hi_win, hist, h0, h1, bound, best, acc)
+                evaluated += e
     return best, bound, evaluated
 
 
 @njit(cache=True, nogil=True)
-def aabb_batch(X, frames, mult, bias, Q, w, s_lo, s_hi, s_m, s_b, l_lo, l_hi, l_m, l_b, small, per_large,
+def row_cost(X, f, q, w, m, b):
+    """The canonical cost of one frame (used for the continuing pose)."""
+    acc = 0.0
+    for d in range(q.shape[0]):
+        t = np.float64(X[f, d]) - q[d]
+        acc += w[d] * (t * t)
+    return m * acc + b
+
+
+@njit(cache=True, nogil=True)
+def aabb_batch(xb, fb, mult, bias, Q, w, s_lo, s_hi, s_m, s_b, l_lo_t, l_hi_t, l_m, l_b, per_large,
                bounds, lo_win, hi_win, hist, hist_off):
     """Best frame (-1: none below the bound), its cost and frames evaluated, for each query row of Q."""
     nq = Q.shape[0]
     best = np.empty(nq, dtype=np.int64)
     cost = np.empty(nq, dtype=np.float64)
     evaluated = np.empty(nq, dtype=np.int64)
-    lb_buf = np.empty(max(l_lo.shape[0], 1), dtype=np.float64)
+    n_large = l_lo_t.shape[1]
+    lbs = np.empty(max(n_large, 1), dtype=np.float64)
+    order = np.empty(max(n_large, 1), dtype=np.int64)
+    acc = np.empty(xb.shape[2], dtype=np.float64)
     for i in range(nq):
-        b, c, e = _aabb_one(X, frames, mult, bias, Q[i], w, s_lo, s_hi, s_m, s_b, l_lo, l_hi, l_m, l_b, small,
-                            per_large, bounds[i], lo_win[i], hi_win[i], hist, hist_off[i], hist_off[i + 1], lb_buf)
+        b, c, e = _aabb_one(xb, fb, mult, bias, Q[i], w, s_lo, s_hi, s_m, s_b, l_lo_t, l_hi_t, l_m, l_b, per_large,
+                            bounds[i], lo_win[i], hi_win[i], hist, hist_off[i], hist_off[i + 1], lbs, order, acc)
         best[i] = b
         cost[i] = c
         evaluated[i] = e
@@ -132,28 +163,27 @@ def aabb_batch(X, frames, mult, bias, Q, w, s_lo, s_hi, s_m, s_b, l_lo, l_hi, l_
 
 
 @njit(cache=True, nogil=True)
-def _ball_lb(cent, k, radius, q, w, m, b):
+def _frame_cost(X, f, q, w, m, b, bound):
+    """Full cost of frame f, or +inf as soon as its partial cost exceeds bound (terms are >= 0)."""
     acc = 0.0
     for d in range(q.shape[0]):
-        t = q[d] - cent[k, d]
+        t = np.float64(X[f, d]) - q[d]
         acc += w[d] * (t * t)
-    gap = np.sqrt(acc) - radius
-    v = 0.0
-    if gap > 0.0:
-        v = m * (gap * gap)
-    return (v + b) - (_REL * (v + abs(b)) + _ABS)
+        if (d & _CHECK_MASK) == _CHECK_MASK and m * acc + b > bound:
+            return np.inf
+    return m * acc + b
 
 
 @njit(cache=True, nogil=True)
-def cluster_batch(X, frames, mult, bias, Q, w, cent, radius, c_m, c_b, offsets, probe,
+def cluster_batch(X, frames, mult, bias, Q, w, cent_t, radius, c_m, c_b, offsets, probe,
                   bounds, lo_win, hi_win, hist, hist_off):
     """Ball-bound search over clusters (members `frames[offsets[k]:offsets[k+1]]`), nearest bound first.
 
-    probe > 0 scans only that many clusters (approximate); probe <= 0 is exact.
-    radius (K,) is each cluster's radius in the weighted metric of w.
+    cent_t (D, K) centroids transposed; radius (K,) in the weighted metric of w; probe > 0 scans only
+    that many clusters (approximate), probe <= 0 is exact.
     """
     nq = Q.shape[0]
-    k_count = cent.shape[0]
+    k_count = cent_t.shape[1]
     best = np.empty(nq, dtype=np.int64)
     cost = np.empty(nq, dtype=np.float64)
     evaluated = np.empty(nq, dtype=np.int64)
@@ -161,18 +191,41 @@ def cluster_batch(X, frames, mult, bias, Q, w, cent, radius, c_m, c_b, offsets, 
     for i in range(nq):
         q = Q[i]
         for k in range(k_count):
-            lbs[k] = _ball_lb(cent, k, radius[k], q, w, c_m[k], c_b[k])
+            lbs[k] = 0.0
+        for d in range(q.shape[0]):
+            qd = q[d]
+            wd = w[d]
+            for k in range(k_count):
+                t = qd - cent_t[d, k]
+                lbs[k] += wd * (t * t)
+        for k in range(k_count):
+            gap = np.sqrt(lbs[k]) - radius[k]
+            v = 0.0
+            if gap > 0.0:
+                v = c_m[k] * (gap * gap)
+            lbs[k] = (v + c_b[k]) - (_REL * (v + abs(c_b[k])) + _ABS)
         order = np.argsort(lbs, kind="mergesort")
         bound = bounds[i]
         b_frame = -1
         ev = 0
         limit = k_count if probe <= 0 else min(probe, k_count)
+        h0 = hist_off[i]
+        h1 = hist_off[i + 1]
         for r in range(limit):
             k = order[r]
             if lbs[k] > bound:
                 break
-            bound, b_frame, ev = _scan(X, frames, mult, bias, q, w, offsets[k], offsets[k + 1], lo_win[i], hi_win[i],
-                                       hist, hist_off[i], hist_off[i + 1], bound, b_frame, ev)
+            for p in range(offsets[k], offsets[k + 1]):
+                f = frames[p]
+                if lo_win[i] <= f <= hi_win[i]:
+                    continue
+                if h1 > h0 and _in_history(f, hist, h0, h1):
+                    continue
+                ev += 1
+                c = _frame_cost(X, f, q, w, mult[f], bias[f], bound)
+                if c < bound or (c == bound and b_frame >= 0 and f < b_frame):
+                    bound = c
+                    b_frame = f
         best[i] = b_frame
         cost[i] = bound
         evaluated[i] = ev

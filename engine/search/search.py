@@ -283,9 +283,9 @@ def _run_backend(db, features, cand, w, mult, mult_all, bias, queries, bounds, d
             from engine.search import kernels_numba as kn
 
             lo, hi, hist, off = _dynamic_arrays(dyn)
-            return kn.aabb_batch(features, cand.frames, mult_all, bias, queries, w, bx.small_lo, bx.small_hi,
-                                 terms.small_m, terms.small_b, bx.large_lo, bx.large_hi, terms.large_m, terms.large_b,
-                                 aabb_mod.SMALL_BLOCK, aabb_mod.LARGE_BLOCK // aabb_mod.SMALL_BLOCK,
+            return kn.aabb_batch(bx.blocks, bx.block_frames, mult_all, bias, queries, w, bx.small_lo, bx.small_hi,
+                                 terms.small_m, terms.small_b, bx.large_lo_t, bx.large_hi_t, terms.large_m,
+                                 terms.large_b, aabb_mod.LARGE_BLOCK // aabb_mod.SMALL_BLOCK,
                                  bounds, lo, hi, hist, off)
         for i in range(n):
             d = dyn[i]
@@ -300,7 +300,7 @@ def _run_backend(db, features, cand, w, mult, mult_all, bias, queries, bounds, d
         from engine.search import kernels_numba as kn
 
         lo, hi, hist, off = _dynamic_arrays(dyn)
-        return kn.cluster_batch(features, bl.frames, mult_all, bias, queries, w, bl.centroids, terms.radius, terms.m,
+        return kn.cluster_batch(features, bl.frames, mult_all, bias, queries, w, bl.centroids_t, terms.radius, terms.m,
                                 terms.b, bl.offsets, limit, bounds, lo, hi, hist, off)
     for i in range(n):
         d = dyn[i]

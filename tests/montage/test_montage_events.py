@@ -6,32 +6,7 @@ import pytest
 
 from engine.core.errors import MontageError
 from engine.montage.events import EVENT_TYPES
-from tests.montage.conftest import Harness, brief, make_layer
-
-WAVE = {
-    "segments": [{"clip": "act"}],  # 4 s
-    "slot": "UpperBody",
-    "sections": [
-        {"name": "intro", "start": 0.0, "next": "loop"},
-        {"name": "loop", "start": 1.0, "next": "loop"},
-        {"name": "outro", "start": 3.0},
-    ],
-    "notifies": [{"name": "start", "time": 0.0}, {"name": "mid", "time": 1.5}, {"name": "late", "time": 3.5},
-                 {"name": "last", "time": 4.0}],
-    "notify_states": [{"name": "window", "begin": 1.2, "end": 1.8}],
-    "blend_in": {"time": 0.2},
-    "blend_out": {"time": 0.25},
-    "loop_intentional": True,
-}
-
-ONESHOT = {
-    "segments": [{"clip": "act2", "end": 2.0}],
-    "slot": "UpperBody",
-    "notifies": [{"name": "a", "time": 0.5}, {"name": "b", "time": 1.0}, {"name": "c", "time": 1.5}],
-    "notify_states": [{"name": "s", "begin": 0.25, "end": 1.25}],
-    "blend_out": {"time": 0.5},
-}
-
+from montage_helpers import ONESHOT, WAVE, Harness, brief, make_layer
 
 def layer_with(source, skeleton, **extra):
     return make_layer(source, skeleton, wave=WAVE, oneshot=ONESHOT, **extra)

@@ -8,8 +8,7 @@ from collections import defaultdict
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from tests.montage.conftest import make_layer, small_skeleton, wavy_clip
-from tests.montage.test_events import ONESHOT, WAVE
+from montage_helpers import ONESHOT, WAVE, make_layer, small_skeleton, wavy_clip
 from engine.montage.source import ClipPoseSource
 
 SOURCE = ClipPoseSource({"act": wavy_clip("act", 4.0), "act2": wavy_clip("act2", 4.0)})

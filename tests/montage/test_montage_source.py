@@ -12,7 +12,7 @@ from engine.core import quat
 from engine.core.errors import MontageError
 from engine.montage import ChainedPoseSource, ClipPoseSource, DatabasePoseSource, MontageRequest, PoseSource
 from engine.montage.source import sample_clip
-from tests.montage.conftest import make_layer, wavy_clip
+from montage_helpers import make_layer, wavy_clip
 
 
 def test_sample_clip_is_exact_on_frames_and_interpolates_between():

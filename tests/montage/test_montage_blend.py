@@ -10,10 +10,9 @@ from engine.core.errors import MontageError
 from engine.montage.blend import curve_value, twist_angle
 from engine.montage.model import SlotSpec
 from engine.montage.player import MontageLayer
-from engine.montage.model import MontageSpec
 from engine.montage.slots import resolve_mask
 from engine.montage.source import sample_clip
-from tests.montage.conftest import SLOTS, make_layer
+from montage_helpers import make_layer
 
 UPPER = {"segments": [{"clip": "act"}], "slot": "UpperBody", "blend_in": {"time": 0.2}, "blend_out": {"time": 0.3}}
 FULL = {"segments": [{"clip": "walk"}], "slot": "FullBody", "blend_in": {"time": 0.0}, "root_motion": "apply"}

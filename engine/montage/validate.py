@@ -14,6 +14,7 @@ Codes (documented for `docs/diagnostics.md`):
   M005 notify time outside the montage   M012 unknown montage
   M006 section time outside/out of order M013 empty mask (slot selects no bone with weight > 0)
   M007 notify-state end not after begin  M014 notify at the end of a final section that links on
+                                         M015 root motion applied in a slot without the root joint
 """
 
 from __future__ import annotations
@@ -44,6 +45,7 @@ MONTAGE_CODES = {
     "M012": "unknown montage",
     "M013": "slot mask selects no bone",
     "M014": "notify at the montage end, which a linking final section never rests on",
+    "M015": "root motion applied in a slot whose mask leaves out the root joint",
 }
 
 _TOLERANCE = 1e-9  # seconds; authored times equal to a bound up to float noise count as on it
@@ -335,6 +337,45 @@ def validate_requests(
     return out
 
 
+def validate_root_motion(
+    montages: Mapping[str, MontageSpec],
+    slots: Mapping[str, SlotSpec],
+    skeleton: Any,
+    *,
+    root_joint: str | None = None,
+    locate: Locate | None = None,
+) -> list[Diagnostic]:
+    """`root_motion: apply` only acts in a slot whose mask holds the root joint (default: the hips role)."""
+    from engine.montage.slots import resolve_mask
+    from engine.core.errors import StatematchError
+
+    if root_joint is None:
+        try:
+            from engine.motion.roles import bone_roles
+
+            root_joint = bone_roles(skeleton)["hips"]
+        except StatematchError:
+            return []
+    if root_joint not in skeleton.names:
+        return []
+    r = tuple(skeleton.names).index(root_joint)
+    out = []
+    for name, spec in montages.items():
+        slot = slots.get(spec.slot)
+        if spec.root_motion != "apply" or slot is None:
+            continue
+        try:
+            mask = resolve_mask(slot, skeleton, spec.slot)
+        except StatematchError:
+            continue  # the bad bone is reported by validate_slots
+        if mask[r] <= 0.0:
+            out.append(_diag(locate, ("montages", name, "root_motion"), "warning", "M015",
+                             f"montage {name!r} applies root motion but plays in slot {spec.slot!r}, whose mask "
+                             f"leaves out the root joint {root_joint!r}: the root motion is ignored",
+                             "play it in a full-body slot, or set `root_motion: ignore`"))
+    return out
+
+
 def validate_all(
     montages: Mapping[str, MontageSpec],
     slots: Mapping[str, SlotSpec],
@@ -343,12 +384,14 @@ def validate_all(
     skeleton: Any | None = None,
     locate: Locate | None = None,
 ) -> list[Diagnostic]:
-    """`validate_montage` for each montage plus `validate_slots` (when a skeleton is given)."""
+    """`validate_montage` for each montage, plus `validate_slots` and `validate_root_motion` when a
+    skeleton is given."""
     out: list[Diagnostic] = []
     for name, spec in montages.items():
         out.extend(validate_montage(name, spec, clips=clips, slots=slots, locate=locate))
     if skeleton is not None:
         out.extend(validate_slots(slots, skeleton, locate=locate))
+        out.extend(validate_root_motion(montages, slots, skeleton, locate=locate))
     return out
 
 

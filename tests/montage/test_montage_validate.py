@@ -77,7 +77,7 @@ def test_valid_montage_has_no_diagnostics():
 
 
 def test_every_code_is_documented():
-    assert set(MONTAGE_CODES) == {f"M{i:03d}" for i in range(1, 15)}
+    assert set(MONTAGE_CODES) == {f"M{i:03d}" for i in range(1, 16)}
 
 
 @pytest.mark.parametrize("kw, code, severity, needle", [
@@ -206,3 +206,14 @@ def test_compile_resolves_timeline_and_raises_on_errors():
     with pytest.raises(MontageError, match="M001"):
         compile_montage("m", spec(segments=[{"clip": "nope"}]), _Info(CLIPS))
     assert SegmentSpec(clip="x").play_rate == 1.0
+
+
+def test_root_motion_outside_the_root_joint_warns(skeleton):
+    from engine.montage.validate import validate_root_motion
+
+    slots = {"FullBody": SlotSpec(), "UpperBody": SlotSpec(root="Spine")}
+    montages = {"roll": spec(root_motion="apply"), "wave": spec(slot="UpperBody", root_motion="apply"),
+                "nod": spec(slot="UpperBody")}
+    diags = validate_root_motion(montages, slots, skeleton, root_joint="Hips")
+    assert codes(diags) == ["M015"] and "'wave'" in diags[0].message
+    assert codes(validate_all(montages, slots, skeleton=skeleton)) == ["M015"]  # hips found by its role

@@ -167,6 +167,8 @@ class _Checker:
             enum_owner = next((v.name for v in self.variables.values() if name in v.values), None)
             if enum_owner is not None:
                 hint = f"{name!r} is a value of enum {enum_owner!r}; quote it: {enum_owner} == '{name}'"
+            elif name.lower() in ("yes", "no", "on", "off", "y", "n"):
+                hint = "only true and false are booleans (YAML 1.1's on/off/yes/no are not); write true or false"
             else:
                 guess = did_you_mean(name, list(self.variables) + list(BUILTIN_NAMES))
                 hint = f"did you mean {guess!r}?" if guess else (

@@ -463,13 +463,14 @@ class _Checker:
                             reached.add(name)
                             changed = True
         for info in index.states.values():
-            if info.parent is not None and getattr(index.states[info.parent].model, "initial", None) is None:
-                continue  # the missing `initial` is already reported (G007)
+            if info.parent is not None and getattr(index.states[info.parent].model, "initial", None) \
+                    not in index.states[info.parent].children:
+                continue  # the missing or unknown `initial` is already reported (G007 / G001)
             if info.name not in reached and (info.parent is None or info.parent in reached):
                 self.emit("G005", f"state {info.name!r} is unreachable from the initial state {index.initial!r}",
                           info.path, key=True, hint="add a transition into it, or remove it")
-        if len(index.states) < 2:
-            return
+        if len(index.children_of(None)) < 2:
+            return  # a lone top-level state has nowhere to go: not a trap
         for info in index.states.values():
             if info.parent is not None or info.name not in reached or info.model.terminal:
                 continue

@@ -39,16 +39,18 @@ class Segment:
 
 SCRIPT: tuple[Segment, ...] = (
     Segment("idle", 0.0, 1.5, "idle"),
+    Segment("wave", 0.0, 4.0, "idle"),
     Segment("walk_start", 0.0, 2.5, "walk"),
     Segment("walk_forward", 0.6, 2.6, "walk"),
     Segment("walk_turn_left_wide", 0.0, 3.0, "walk"),
+    Segment("crouch_walk", 0.5, 3.5, "crouch"),
+    Segment("walk_turn_right_tight", 0.5, 2.5, "walk"),
     Segment("run_start", 1.2, 4.0, "run"),
     Segment("run_turn_right_tight", 0.0, 2.5, "run"),
     Segment("run_stop", 0.0, 4.0, "run"),
-    Segment("wave", 0.0, 4.0, "idle"),
-    Segment("crouch_idle", 0.0, 1.5, "crouch"),
-    Segment("crouch_walk", 0.0, 3.0, "crouch"),
 )
+"""Ordered so that neighbouring segments share a stance (cuts between standing poses with different
+foot placements would slide the feet while the seam is inertialized)."""
 
 
 @dataclass(frozen=True)

@@ -33,7 +33,7 @@ def test_demo_writes_every_output(demo):
         assert (out / name).is_file() and (out / name).stat().st_size > 0, name
     assert f"generated {len(CLIP_NAMES)} procedural clips" in stdout
     assert re.search(r"foot skate of the generated clips: mean [\d.]+ cm/s, max [\d.]+ cm/s", stdout)
-    assert "states idle -> walk -> run -> idle -> crouch" in stdout
+    assert "states idle -> walk -> crouch -> walk -> run" in stdout
 
 
 def test_demo_metrics_are_real_measurements(demo):
@@ -61,7 +61,7 @@ def test_demo_events_follow_the_states(demo):
     times = [e["t"] for e in events]
     assert times == sorted(times)
     entered = [e["state"] for e in events if e["type"] == "state_entered"]
-    assert entered == ["idle", "walk", "run", "idle", "crouch"]
+    assert entered == ["idle", "walk", "crouch", "walk", "run"]
     kinds = {e["type"] for e in events}
     assert {"montage_started", "notify", "montage_ended", "jump"} <= kinds
 

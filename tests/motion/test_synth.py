@@ -217,3 +217,41 @@ def test_hips_stay_at_a_plausible_height(clips):
 def test_turn_radius_sign_convention():
     assert CLIP_SPECS["walk_turn_left_tight"].turn_radius > 0 > CLIP_SPECS["walk_turn_right_tight"].turn_radius
     assert math.isinf(CLIP_SPECS["walk_forward"].turn_radius)
+
+
+def test_library_foot_skate_matches_this_test_and_detects_sliding(clips):
+    from engine.motion.synth.quality import foot_skate as library_skate
+
+    for name in ("walk_forward", "run_turn_left_tight", "walk_stop"):
+        assert library_skate(clips[name]) == pytest.approx(foot_skate(clips[name])[0], abs=0.05)
+    idle = clips["idle"]
+    sliding = idle.local_positions.copy()
+    sliding[:, 0, 0] += 0.5 * np.arange(idle.num_frames) / idle.fps  # the whole body glides at 0.5 m/s
+    assert library_skate(idle.with_motion(idle.local_rotations, sliding)) == pytest.approx(50.0, rel=0.02)
+    assert library_skate(idle) < 1e-9
+
+
+def test_stitching_continues_the_root_and_keeps_each_pose():
+    from engine.motion.synth.sequence import stitch_clips
+
+    pieces = [generate_clip("walk_forward", fps=30.0), generate_clip("walk_turn_left_tight", fps=30.0),
+              generate_clip("run_forward", fps=30.0)]
+    stitched, ranges = stitch_clips(pieces)
+    assert ranges.tolist() == [[0, 121], [121, 272], [272, 393]]
+    np.testing.assert_array_equal(stitched.local_rotations[:121], pieces[0].local_rotations)
+    hips = stitched.global_positions()[:, 0]
+    steps = np.linalg.norm(np.diff(hips[:, [0, 2]], axis=0), axis=1)
+    for start in ranges[1:, 0]:
+        # No teleport at a seam: the root moves about as far as in the frames around it.
+        assert steps[start - 1] < 1.5 * max(steps[start - 3], steps[start + 2])
+    # Once the seam's offset has decayed, the body pose is the clip's own (only moved and turned).
+    g, own = stitched.global_positions()[121 + 60 : 272], pieces[1].global_positions()[60:]
+    rel, own_rel = g - g[:, :1], own - own[:, :1]
+    turn = np.arctan2(rel[:, 1:, 0], rel[:, 1:, 2]) - np.arctan2(own_rel[:, 1:, 0], own_rel[:, 1:, 2])
+    np.testing.assert_allclose(np.linalg.norm(rel, axis=-1), np.linalg.norm(own_rel, axis=-1), atol=2e-3)
+    np.testing.assert_allclose(rel[..., 1], own_rel[..., 1], atol=2e-3)
+    assert np.ptp(np.angle(np.exp(1j * (turn - turn[0, 0])))[np.linalg.norm(own_rel[:, 1:, [0, 2]], axis=-1) > 0.1]) < 0.02
+    with pytest.raises(StatematchError, match="nothing to stitch"):
+        stitch_clips([])
+    with pytest.raises(StatematchError, match="differs"):
+        stitch_clips([pieces[0], generate_clip("idle", fps=60.0)])

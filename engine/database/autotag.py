@@ -83,7 +83,9 @@ def auto_tags(
     contacts: npt.NDArray[np.bool_],
     bounds: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> dict[str, Mask]:
-    """Tag -> (F,) mask of every frame; smoothing stays inside each frame's range (`bounds`, see smooth). Shapes: root_rotations (F, 4), root_velocities (F, 3) world,
+    """Tag -> (F,) mask of every frame; smoothing stays inside each frame's range (`bounds`, see smooth).
+
+    Shapes: root_rotations (F, 4), root_velocities (F, 3) world,
     root_angular_velocities (F,) rad/s about +Y (positive turns left), hip_heights (F,) metres,
     contacts (F, 2) bool (left, right foot)."""
     out: dict[str, Mask] = {}

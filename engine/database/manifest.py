@@ -14,12 +14,23 @@ import re
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import AfterValidator, BaseModel, PlainValidator, WithJsonSchema, ConfigDict, Field, PrivateAttr, ValidationError, field_validator, model_validator
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    ConfigDict,
+    Field,
+    PlainValidator,
+    PrivateAttr,
+    ValidationError,
+    WithJsonSchema,
+    field_validator,
+    model_validator,
+)
 
 from engine.core.diagnostics import Diagnostic
+from engine.core.errors import DatabaseError, YamlError
 from engine.core.pydantic_locate import locate_validation_error
 from engine.core.suggest import suggestion_hint
-from engine.core.errors import DatabaseError, YamlError
 from engine.core.yamlio import KeyPath, YamlDoc, load_yaml, load_yaml_text
 from engine.motion.roles import ROLE_NAMES
 
@@ -341,7 +352,9 @@ def default_features() -> list[FeatureSpec]:
 class ClusteringSettings(_Model):
     """Per-subset k-means on the trajectory columns (clusters are built when a subset is first searched)."""
 
-    frames_per_cluster: int = Field(default=256, ge=1, description="Clusters per subset = frames / this (when k is not given).")
+    frames_per_cluster: int = Field(
+        default=256, ge=1, description="Clusters per subset = frames / this (when k is not given)."
+    )
     k: dict[str, int] = Field(default_factory=dict, description="Tag query -> number of clusters for that subset.")
     seed: int = Field(default=0, ge=0, description="Seed of the k-means++ initialisation (results are deterministic).")
     max_iterations: int = Field(default=10, ge=0, description="Most Lloyd iterations (stops earlier when stable).")
@@ -475,5 +488,6 @@ def manifest_from_text(text: str, path: str | Path = "<manifest>") -> Manifest:
 
 __all__ = [
     "Manifest", "ClipEntry", "FeatureSpec", "AutoTags", "ClusteringSettings", "load_manifest", "manifest_from_text",
-    "manifest_json_schema", "manifest_hash", "write_json_schema", "manifest_schema_text", "parse_seconds", "default_features", "YamlError",
+    "manifest_json_schema", "manifest_hash", "write_json_schema", "manifest_schema_text", "parse_seconds",
+    "default_features", "YamlError",
 ]

@@ -16,7 +16,9 @@ from engine.database.model import FeatureLayout
 _MIN_STD = 1e-8
 
 
-def normalisation(raw: npt.NDArray[np.float64], layout: FeatureLayout) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+def normalisation(
+    raw: npt.NDArray[np.float64], layout: FeatureLayout
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
     """(mean (D,), scale (D,)) of raw features (F, D) for the layout's groups and weights."""
     raw = np.asarray(raw, dtype=np.float64)
     mean = raw.mean(axis=0) if len(raw) else np.zeros(raw.shape[1])

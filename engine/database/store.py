@@ -147,8 +147,9 @@ def load_database(path: str | Path, *, manifest: Any = None) -> MotionDatabase:
     except (UnicodeDecodeError, json.JSONDecodeError) as error:
         raise _corrupt(path, f"its header is not valid JSON ({error})") from None
     if not isinstance(header, dict) or header.get("format") != FORMAT_NAME:
+        found = header.get("format") if isinstance(header, dict) else None
         raise DatabaseError(
-            f"{path} is not a statematch database store (format {header.get('format') if isinstance(header, dict) else None!r})",
+            f"{path} is not a statematch database store (format {found!r})",
             path=path,
             hint=rebuild_hint(path),
         )

@@ -17,7 +17,7 @@ from engine.core.errors import StatematchError
 from engine.motion.synth import generate_clip
 from engine.motion.synth.sequence import stitch_clips
 from engine.viz.rundir import write_run_dir
-from engine.viz.viewer import load_run, render_viewer, viewer_payload, write_viewer
+from engine.viz.viewer import load_run, viewer_payload, write_viewer
 
 sys.path.insert(0, str(Path(__file__).parent))
 from pngread import read_png  # noqa: E402

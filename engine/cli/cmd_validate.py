@@ -14,7 +14,9 @@ from engine.core.diagnostics import has_errors, render, sort_diagnostics, strict
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser("validate", help="check gameplay graphs (YAML) and report located diagnostics")
-    parser.add_argument("paths", nargs="+", metavar="PATH", help="graph files, or folders (their *.yaml files)")
+    parser.add_argument("paths", nargs="+", metavar="PATH",
+                        help="graph files, or folders (their *.yaml files); files whose first line names "
+                        "database.schema.json are checked as database manifests")
     parser.add_argument("--database", metavar="DB",
                         help="database store (.npz) or manifest (.yaml, built) to check tag queries against")
     parser.add_argument("--format", choices=("text", "json", "github"), default="text", help="output format")
@@ -37,8 +39,32 @@ def graph_files(paths: list[str]) -> tuple[list[Path], list[str]]:
     return files, missing
 
 
+def is_manifest(path: Path) -> bool:
+    """A database manifest declares its schema on the first line (`...database.schema.json`)."""
+    try:
+        with path.open(encoding="utf-8", errors="replace") as f:
+            first = f.readline()
+    except OSError:
+        return False
+    return first.startswith("# yaml-language-server:") and "database.schema.json" in first
+
+
+def validate_manifest(path: Path) -> tuple[list, dict[str, str]]:
+    """Diagnostics of a database manifest, through the database layer's own loader."""
+    from engine.core.diagnostics import from_error
+    from engine.core.errors import StatematchError
+    from engine.database.manifest import load_manifest
+
+    try:
+        load_manifest(path)
+    except StatematchError as error:
+        return list(getattr(error, "diagnostics", None) or [from_error(error, "D100")]), dict(
+            getattr(error, "sources", {}) or {})
+    return [], {}
+
+
 def run(args: argparse.Namespace) -> int:
-    from engine.graph.validate import _load_database, validate_graph
+    from engine.graph.validate import load_database, validate_graph
 
     files, missing = graph_files(args.paths)
     if missing:
@@ -46,7 +72,7 @@ def run(args: argparse.Namespace) -> int:
         return 2
     database = None
     if args.database is not None:
-        db, _, problem = _load_database(args.database, Path.cwd())
+        db, _, problem = load_database(args.database, Path.cwd())
         if problem is not None:
             print(f"statematch validate: {problem}", file=sys.stderr)
             return 2
@@ -54,6 +80,11 @@ def run(args: argparse.Namespace) -> int:
     diags = []
     sources: dict[str, str] = {}
     for f in files:
+        if is_manifest(f):
+            found, texts = validate_manifest(f)
+            diags.extend(found)
+            sources.update(texts)
+            continue
         report = validate_graph(f, database=database)
         diags.extend(report.diagnostics)
         sources.update(report.sources)

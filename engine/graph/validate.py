@@ -551,8 +551,11 @@ def _find_name(text: str, name: str) -> int:
     return 0
 
 
-def _load_database(spec: Any, base: Path) -> tuple[Any, str | None, str | None]:
-    """(database or None, path text, error message or None) for a database given as object or path."""
+def load_database(spec: Any, base: Path) -> tuple[Any, str | None, str | None]:
+    """(database or None, path text, error message or None) for a database given as object or path.
+
+    A relative path is relative to `base`; `.npz` is loaded as a store, anything else built as a manifest.
+    """
     if spec is None:
         return None, None, None
     if not isinstance(spec, (str, Path)):
@@ -606,7 +609,7 @@ def validate_doc(doc: YamlDoc, *, database: Any = None, check_graph_database: bo
                                           "the path is relative to the graph file"))
         elif check_graph_database:
             database, from_graph = graph.database, True
-    db, db_path, problem = _load_database(database, base if from_graph else Path.cwd())
+    db, db_path, problem = load_database(database, base if from_graph else Path.cwd())
     if problem is not None:
         where = doc.nearest_mark(("database",)) if from_graph else doc.nearest_mark(())
         db_diags.append(Diagnostic.at(where, "error", "G020", problem))
@@ -636,5 +639,5 @@ def validate_graph_text(text: str, path: str = "<graph>", *, database: Any = Non
     return validate_doc(doc, database=database)
 
 
-__all__ = ["GraphIndex", "GraphReport", "StateInfo", "TransitionInfo", "interpolate", "validate_doc",
+__all__ = ["GraphIndex", "GraphReport", "StateInfo", "TransitionInfo", "interpolate", "load_database", "validate_doc",
            "validate_graph", "validate_graph_text", "value_problem"]

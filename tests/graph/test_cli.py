@@ -138,3 +138,16 @@ def test_schema_committed_and_current(tmp_path, capsys):
     schema = json.loads(committed)
     assert schema["additionalProperties"] is False and "states" in schema["required"]
     assert "from" in schema["$defs"]["Transition"]["properties"]
+
+
+def test_validate_routes_manifests_to_the_database_layer(tmp_path, capsys):
+    manifest = write(tmp_path, "db.yaml", "# yaml-language-server: $schema=../schemas/database.schema.json\n"
+                     "fsp: 30\nclips:\n  - {generated: walk}\n")
+    assert main(["validate", "--format", "json", str(manifest)]) == 1
+    data = json.loads(capsys.readouterr().out)
+    assert data and data[0]["line"] == 2 and data[0]["col"] == 1 and "fsp" in data[0]["message"]
+
+
+def test_repository_graph_folders_validate_clean(capsys):
+    assert main(["validate", str(REPO / "graphs"), str(REPO / "graphs" / "databases")]) == 0
+    assert "no problems" in capsys.readouterr().out

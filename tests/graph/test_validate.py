@@ -63,7 +63,7 @@ def test_graph_database_field_loads_a_store(tmp_path, monkeypatch):
         loaded.append((spec, base))
         return CorpusDatabase(), str(spec), None
 
-    monkeypatch.setattr(v, "_load_database", fake_load)
+    monkeypatch.setattr(v, "load_database", fake_load)
     (tmp_path / "db.npz").write_bytes(b"")
     path = tmp_path / "g.yaml"
     path.write_text("database: db.npz\n" + BASE, encoding="utf-8")

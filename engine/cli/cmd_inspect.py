@@ -14,6 +14,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser("inspect", help="summarise a motion database store (.npz)")
     parser.add_argument("database", help="database store written by `statematch build`")
     parser.add_argument("--manifest", help="also check that the store was built from this manifest")
+    parser.add_argument("--check-sources", action="store_true",
+                        help="with --manifest: also check the source files are unchanged (re-hashes them)")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
     parser.add_argument("--no-clusters", action="store_true", help="skip clustering (faster on big databases)")
     parser.set_defaults(func=run)
@@ -26,7 +28,7 @@ def run(args: argparse.Namespace) -> int:
 
     path = Path(args.database)
     try:
-        db = MotionDatabase.load(path, manifest=args.manifest)
+        db = MotionDatabase.load(path, manifest=args.manifest, check_sources=args.check_sources)
     except StatematchError as error:
         return report_error(error)
     summary = summarise(db, file_bytes=path.stat().st_size, clusters=not args.no_clusters)

@@ -78,7 +78,8 @@ def _rig(manifest: Manifest, skeleton: Skeleton, any_mirror: bool) -> RigInfo:
         roles = bone_roles(skeleton, dict(manifest.skeleton.roles))
     except SkeletonError as error:
         raise manifest.error(
-            f"bone roles: {error.message}", ("skeleton", "roles"), hint=error.hint or "add a role override"
+            f"bone roles: {error.message}", ("skeleton", "roles"), hint=error.hint or "add a role override",
+            code="D206",
         ) from None
     layout = feature_layout(manifest, skeleton, roles)
     hips = skeleton.index(roles["hips"])
@@ -180,6 +181,7 @@ def _check_skeleton(manifest: Manifest, first: tuple[Skeleton, str], source: Sou
             ("clips", source.ref.entry, where),
             hint="every clip of a database must share one skeleton (same joint names and hierarchy); "
             "build a separate database per rig",
+            code="D205",
         )
 
 
@@ -252,7 +254,7 @@ def _cluster_header(manifest: Manifest, tag_names: tuple[str, ...]) -> dict:
             tagquery.check_names(query, node, tag_names)
         except TagQueryError as error:
             raise manifest.error(f"clustering query {query!r}: {error.message}", ("clustering", "k", query),
-                                 hint=error.hint, key=True) from None
+                                 hint=error.hint, key=True, code="D208") from None
         k[tagquery.to_text(node)] = int(count)
     return {
         "frames_per_cluster": settings.frames_per_cluster,
@@ -296,7 +298,7 @@ def assemble(manifest: Manifest, rig: RigInfo, pieces: list[Piece], digests: dic
     lengths = np.array([p.num_frames for p in pieces], dtype=np.int64)
     total = int(lengths.sum())
     if total == 0:
-        raise manifest.error("the manifest's clips hold no frames", ("clips",))
+        raise manifest.error("the manifest's clips hold no frames", ("clips",), code="D209")
     stops = np.cumsum(lengths)
     ranges = np.stack([stops - lengths, stops], axis=1).astype(np.int64)
     fps = float(manifest.fps)

@@ -55,6 +55,7 @@ def _resolve_bone(manifest: Manifest, index: int, spec: FeatureSpec, skeleton: S
         f"feature bone {spec.bone!r} is neither a detected bone role nor a joint of the skeleton",
         ("features", index, "bone"),
         hint=suggestion_hint(spec.bone, list(roles) + list(skeleton.names), what="roles and joints"),
+        code="D207",
     )
 
 

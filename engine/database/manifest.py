@@ -37,6 +37,21 @@ from engine.motion.roles import ROLE_NAMES
 FEATURE_KINDS = ("bone_position", "bone_velocity", "trajectory_position", "trajectory_direction", "trajectory_velocity")
 MARK_NAMES = ("exclude", "block_transition_in", "cost_bias")
 
+DIAGNOSTIC_CODES = {
+    "D100": "a database manifest must be a mapping with at least `clips:`",
+    "D200": "database build problem",
+    "D201": "clip file not found, or a glob that matches no files",
+    "D202": "unknown generated clip name",
+    "D203": "a clip file cannot be loaded (the BVH error is quoted)",
+    "D204": "a clip range selects fewer than 2 frames",
+    "D205": "clips with different skeletons in one database",
+    "D206": "bone roles cannot be resolved (auto-detection failed or a bad override)",
+    "D207": "a feature channel names an unknown bone",
+    "D208": "a clustering query does not parse or names an unknown tag",
+    "D209": "the clips hold no frames",
+}
+"""Codes of the database layer's diagnostics (structure errors use the shared S-codes)."""
+
 # "4.0s..10s", "0s..2.5s", "3s.." (to the end), "..1.5s" (from the start)
 _SECONDS = re.compile(r"^\s*(?:(\d+(?:\.\d*)?|\.\d+)s)?\s*\.\.\s*(?:(\d+(?:\.\d*)?|\.\d+)s)?\s*$")
 
@@ -154,7 +169,8 @@ class ClipEntry(_Model):
     )
     range: Span | None = Field(
         default=None,
-        description="Part of the source to use: [start, stop) source frames or seconds \"1.0s..8s\" (default: all).",
+        description="Part of the source to use: [start, stop) source frames (generated clips: frames at the "
+        "database fps) or seconds \"1.0s..8s\" (default: all).",
     )
     mirror: Literal["none", "mirrored", "both"] = Field(
         default="none", description="none: as captured; mirrored: only the left/right mirror; both: the two copies."
@@ -405,14 +421,19 @@ class Manifest(_Model):
         """Folder clip paths are relative to (the manifest's folder; the working directory for code-built ones)."""
         return Path(self._source_path).parent if self._source_path else Path.cwd()
 
-    def error(self, message: str, where: KeyPath = (), *, hint: str | None = None, key: bool = False) -> DatabaseError:
-        """A DatabaseError located at the value (or key) at `where` in the manifest source, when known."""
+    def error(
+        self, message: str, where: KeyPath = (), *, hint: str | None = None, key: bool = False, code: str = "D200"
+    ) -> DatabaseError:
+        """A DatabaseError located at the value (or key) at `where` in the manifest source, when known.
+
+        code: the diagnostic code (see DIAGNOSTIC_CODES); `.diagnostics` holds the one located Diagnostic.
+        """
         if self._doc is None:
             field = ".".join(str(p) for p in where)
             return DatabaseError(f"{field}: {message}" if field else message, hint=hint)
         mark = self._doc.nearest_mark(where, prefer_key=key)
         error = DatabaseError(message, path=mark.file, line=mark.line, col=mark.col, hint=hint)
-        error.diagnostics = [Diagnostic.at(mark, "error", "D200", message, hint)]  # type: ignore[attr-defined]
+        error.diagnostics = [Diagnostic.at(mark, "error", code, message, hint)]  # type: ignore[attr-defined]
         error.sources = dict(self._doc.sources)  # type: ignore[attr-defined]
         return error
 

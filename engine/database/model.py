@@ -234,11 +234,15 @@ class MotionDatabase:
         store.save_database(self, path)
 
     @classmethod
-    def load(cls, path, *, manifest=None) -> "MotionDatabase":
-        """Read a store written by `save`; with `manifest`, check the store was built from it."""
+    def load(cls, path, *, manifest=None, check_sources: bool = False) -> "MotionDatabase":
+        """Read a store written by `save`; with `manifest`, check the store was built from it.
+
+        check_sources: also require the manifest's source files to be unchanged (re-hashes them).
+        Problems raise DatabaseError saying what is wrong and how to rebuild.
+        """
         from engine.database import store
 
-        return store.load_database(path, manifest=manifest)
+        return store.load_database(path, manifest=manifest, check_sources=check_sources)
 
     def normalize(self, raw: FloatArray) -> npt.NDArray[np.float32]:
         """Raw feature vectors (..., D) to the normalised, weighted space searches run in."""

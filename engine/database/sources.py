@@ -61,6 +61,7 @@ def resolve(manifest: Manifest) -> list[SourceRef]:
                     f"no generated clip named {entry.generated!r}",
                     ("clips", i, "generated"),
                     hint=suggestion_hint(entry.generated, CLIP_NAMES, what="generated clips"),
+                    code="D202",
                 )
             refs.append(SourceRef(i, f"generated:{entry.generated}", generated=entry.generated))
             continue
@@ -73,6 +74,7 @@ def resolve(manifest: Manifest) -> list[SourceRef]:
                     f"clip pattern {pattern!r} matches no files (looked in {Path(full).parent})",
                     ("clips", i, "file"),
                     hint="paths are relative to the manifest file; check the folder and the pattern",
+                    code="D201",
                 )
         else:
             if not Path(full).is_file():
@@ -80,6 +82,7 @@ def resolve(manifest: Manifest) -> list[SourceRef]:
                     f"clip file {pattern!r} not found (looked at {full})",
                     ("clips", i, "file"),
                     hint="paths are relative to the manifest file",
+                    code="D201",
                 )
             matches = [Path(full)]
         for path in matches:
@@ -126,7 +129,9 @@ def load_source(manifest: Manifest, ref: SourceRef, cache: dict) -> tuple[Clip, 
             digest = file_digest(ref.path)
     except StatematchError as error:
         where = "generated" if ref.generated is not None else "file"
-        located = manifest.error(f"cannot load {ref.label}: {error}", ("clips", ref.entry, where), hint=error.hint)
+        located = manifest.error(
+            f"cannot load {ref.label}: {error}", ("clips", ref.entry, where), hint=error.hint, code="D203"
+        )
         raise located from None
     cache[key] = (clip, digest)
     return clip, digest
@@ -146,6 +151,7 @@ def prepare(manifest: Manifest, ref: SourceRef, clip: Clip, digest: str) -> Sour
                 f"({clip.num_frames / clip.fps:.2f} s); a range needs at least 2",
                 ("clips", ref.entry, "range"),
                 hint="frame ranges are [start, stop) source frames; seconds are written \"1.0s..4s\"",
+                code="D204",
             )
         from engine.motion.resample import trim_clip
 

@@ -134,8 +134,11 @@ def _corrupt(path: Path, what: str) -> DatabaseError:
     return DatabaseError(f"database store {path} is corrupt: {what}", path=path, hint=rebuild_hint(path))
 
 
-def load_database(path: str | Path, *, manifest: Any = None) -> MotionDatabase:
-    """Read a store; with `manifest` (a path or Manifest), the store must have been built from it."""
+def load_database(path: str | Path, *, manifest: Any = None, check_sources: bool = False) -> MotionDatabase:
+    """Read a store; with `manifest` (a path or Manifest), the store must have been built from it.
+
+    check_sources: also re-hash the manifest's source files and require them unchanged (reads every file).
+    """
     path = Path(path)
     arrays = _read_arrays(path)
     if "header" not in arrays:
@@ -165,6 +168,8 @@ def load_database(path: str | Path, *, manifest: Any = None) -> MotionDatabase:
         raise _corrupt(path, f"arrays missing: {', '.join(missing)}")
     if manifest is not None:
         check_manifest(header, manifest, path)
+        if check_sources:
+            check_source_files(header, manifest, path)
     try:
         skeleton_info = header["skeleton"]
         skeleton = Skeleton(
@@ -233,3 +238,29 @@ def check_manifest(header: dict[str, Any], manifest: Any, path: Path) -> None:
             path=path,
             hint=f"rebuild it with `statematch build {source} -o {path}`",
         )
+
+
+def check_source_files(header: dict[str, Any], manifest: Any, path: Path) -> None:
+    """DatabaseError unless every source file of `manifest` has the digest recorded in the store."""
+    from engine.database.manifest import load_manifest
+    from engine.database.sources import file_digest, resolve
+
+    model = load_manifest(manifest) if isinstance(manifest, (str, Path)) else manifest
+    stored = dict(header.get("source_files", {}))
+    source = getattr(model, "source_path", None) or "MANIFEST"
+    hint = f"rebuild it with `statematch build {source} -o {path}`"
+    seen = set()
+    for ref in resolve(model):
+        seen.add(ref.label)
+        if ref.path is None:
+            continue
+        if ref.label not in stored:
+            raise DatabaseError(f"source {ref.label} is not in database store {path} (added since it was built)",
+                                path=path, hint=hint)
+        if file_digest(ref.path) != stored[ref.label]:
+            raise DatabaseError(f"source {ref.label} changed since database store {path} was built",
+                                path=path, hint=hint)
+    gone = sorted(set(stored) - seen)
+    if gone:
+        raise DatabaseError(f"database store {path} holds sources the manifest no longer lists: {', '.join(gone[:3])}",
+                            path=path, hint=hint)

@@ -326,3 +326,21 @@ def test_auto_tag_smoothing_and_runs_stay_inside_ranges():
     flying[8:12] = True  # 2 frames at the end of range 0, 2 at the start of range 1
     np.testing.assert_array_equal(autotag._runs_at_least(flying, 3, bounds[0]), np.zeros(20, dtype=bool))
     np.testing.assert_array_equal(autotag._runs_at_least(flying, 3), flying)
+
+
+def test_build_errors_carry_diagnostic_codes(tmp_path):
+    from engine.database.manifest import DIAGNOSTIC_CODES
+
+    cases = {
+        "clips:\n  - file: missing.bvh\n": "D201",
+        "clips:\n  - generated: nope\n": "D202",
+        "clips:\n  - generated: idle\n    range: [0, 1]\n": "D204",
+        "clips:\n  - generated: idle\nfeatures:\n  - {kind: bone_velocity, bone: tail}\n": "D207",
+        "clips:\n  - generated: idle\nskeleton: {roles: {hips: Pelvis}}\n": "D206",
+    }
+    for text, code in cases.items():
+        path = write(tmp_path, text, "case.yaml")
+        with pytest.raises(DatabaseError) as info:
+            build_database(path)
+        assert info.value.diagnostics[0].code == code, text
+        assert code in DIAGNOSTIC_CODES

@@ -170,3 +170,31 @@ def test_store_is_a_plain_zip_of_npy(db, tmp_path):
     with zipfile.ZipFile(path) as archive:
         names = set(archive.namelist())
     assert {"features.npy", "header.npy", "tag_bits.npy", "skeleton_offsets.npy"} <= names
+
+
+def test_source_files_check(tmp_path):
+    from engine.motion.bvh import save_bvh
+    from engine.motion.synth import generate_clip
+
+    save_bvh(generate_clip("walk_forward", fps=30.0), tmp_path / "a.bvh")
+    save_bvh(generate_clip("idle", fps=30.0), tmp_path / "b.bvh")
+    manifest = tmp_path / "files.yaml"
+    manifest.write_text("clips:\n  - file: '*.bvh'\n")
+    db = build_database(manifest)
+    assert sorted(db.header["source_files"]) == ["a.bvh", "b.bvh"]
+    db.save(tmp_path / "db.npz")
+    MotionDatabase.load(tmp_path / "db.npz", manifest=manifest, check_sources=True)
+    original = (tmp_path / "a.bvh").read_bytes()
+    save_bvh(generate_clip("idle", fps=30.0), tmp_path / "c.bvh")
+    with pytest.raises(DatabaseError, match="source c.bvh is not in"):
+        MotionDatabase.load(tmp_path / "db.npz", manifest=manifest, check_sources=True)
+    (tmp_path / "c.bvh").unlink()
+    save_bvh(generate_clip("walk_forward_fast", fps=30.0), tmp_path / "a.bvh")
+    MotionDatabase.load(tmp_path / "db.npz", manifest=manifest)  # not checked unless asked
+    with pytest.raises(DatabaseError, match="source a.bvh changed since"):
+        MotionDatabase.load(tmp_path / "db.npz", manifest=manifest, check_sources=True)
+    (tmp_path / "a.bvh").unlink()
+    with pytest.raises(DatabaseError, match="no longer lists: a.bvh"):
+        MotionDatabase.load(tmp_path / "db.npz", manifest=manifest, check_sources=True)
+    (tmp_path / "a.bvh").write_bytes(original)
+    MotionDatabase.load(tmp_path / "db.npz", manifest=manifest, check_sources=True)

@@ -50,6 +50,43 @@ class IntentSettings:
     arrival_radius: float = 1.5  # m: the AI slows down linearly inside this distance of the last waypoint
     arrival_stop: float = 0.05  # m: closer than this to the last waypoint the AI stops
 
+    @classmethod
+    def from_database(cls, db: Any, **changes: Any) -> "IntentSettings":
+        """Settings whose gait speeds are measured from a motion database's root motion.
+
+        Asking for speeds the data never reaches makes the character lag its simulation and jump
+        between clips; this reads them off the data instead. Forward-moving frames give walk / run /
+        sprint as the 35th / 80th / 97th percentile of their speed; sideways and backward frames give
+        the side and back speeds of walk, scaled by the same ratio as forward for run and sprint.
+        """
+        from engine.core import quat
+
+        velocity = quat.inv_rotate(np.asarray(db.root_rotations, dtype=np.float64),
+                                   np.asarray(db.root_velocities, dtype=np.float64))
+        speed = np.hypot(velocity[:, 0], velocity[:, 2])
+        moving = speed > 0.3
+        forward = moving & (velocity[:, 2] > 0.8 * speed)
+        side = moving & (np.abs(velocity[:, 0]) > 0.7 * speed)
+        back = moving & (velocity[:, 2] < -0.8 * speed)
+        defaults = _default_gaits()
+        if forward.sum() < 10:
+            return cls(**changes)
+        fwd = speed[forward]
+        # Two speed clusters (1-D k-means, deterministic start): walking and running.
+        lo, hi = np.percentile(fwd, [25, 90])
+        for _ in range(20):
+            split = fwd < 0.5 * (lo + hi)
+            if split.all() or not split.any():
+                break
+            lo, hi = float(np.median(fwd[split])), float(np.median(fwd[~split]))
+        walk, run, sprint = lo, hi, float(np.percentile(fwd, 97))
+        walk_side = float(np.median(speed[side])) if side.sum() >= 10 else defaults["walk"].side * walk / 1.75
+        walk_back = float(np.median(speed[back])) if back.sum() >= 10 else defaults["walk"].back * walk / 1.75
+        walk_side, walk_back = min(walk_side, walk), min(walk_back, walk)
+        gaits = {name: GaitSpeeds(float(f), float(walk_side * f / walk), float(walk_back * f / walk))
+                 for name, f in (("walk", walk), ("run", run), ("sprint", max(sprint, run)))}
+        return cls(gaits=gaits, **changes)
+
     def speeds(self, gait: str | float | None) -> GaitSpeeds:
         """Speeds of a named gait, or of a blend: 0 = walk, 1 = run, 2 = sprint (fractions interpolate)."""
         if gait is None:

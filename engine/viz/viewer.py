@@ -71,6 +71,8 @@ def load_run(run_dir: str | Path) -> dict[str, Any]:
             f"{frames_path}: joint_names {arrays['joint_names'].shape} and parents {arrays['parents'].shape} "
             f"must both have one entry per joint ({positions.shape[1]})", path=frames_path,
         )
+    # An optional array written empty means "not recorded" (e.g. `state` of a run without a graph).
+    arrays = {k: v for k, v in arrays.items() if k in REQUIRED_ARRAYS or v.size > 0}
     for name, array in arrays.items():
         if name not in ("joint_names", "parents") and array.shape[:1] != (n,):
             raise StatematchError(

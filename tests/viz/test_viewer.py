@@ -208,3 +208,33 @@ def test_a_network_request_would_be_caught(run_dir, tmp_path):
     result = _browse(probe, tmp_path, "--dump-dom")
     assert re.search(r"<body[^>]*data-viewer-errors=\"[1-9]", result.stdout)
     assert "blocked request" in result.stdout or "Failed to fetch" in result.stdout
+
+
+@pytest.fixture(scope="module")
+def runner_dir(tmp_path_factory):
+    """A real motion-matching run on the packaged demo database, written by the eval runner."""
+    from engine.data import demo_manifest_path
+    from engine.database.build import build_database
+    from engine.eval.runner import run_scenario, steps, write_run
+    from engine.eval.scenario import ScriptedInput, parse_scenario
+    from engine.runtime.character import Character
+
+    db = build_database(demo_manifest_path())
+    script = ScriptedInput(parse_scenario(
+        "name: short\nduration: 3.0\nkeys:\n  - {t: 0.0, stick: [0, 0]}\n  - {t: 0.5, stick: [0, 1]}\n"
+        "  - {t: 2.0, stick: [1, 0]}\n", "short"))
+    record = run_scenario(Character(db), script, steps(script.duration, 30.0), db)
+    out = write_run(record, db, tmp_path_factory.mktemp("mm"), 30.0)
+    write_viewer(out)
+    return out
+
+
+def test_viewer_reads_runs_written_by_the_eval_runner(runner_dir, tmp_path):
+    payload = viewer_payload(load_run(runner_dir))
+    assert payload["frames"] == 90 and payload["joints"] == 22
+    assert payload["desired_trajectory"]["samples"] == payload["matched_trajectory"]["samples"] == 3
+    assert "state" not in payload  # no graph in this run: the empty `state` array means "not recorded"
+    assert any(e["type"] == "search" for e in payload["events"])
+    result = _browse(runner_dir / "index.html", tmp_path, "--dump-dom", hash_="#t=2")
+    assert 'data-viewer-ready="1"' in result.stdout, result.stderr[-2000:]
+    assert not re.search(r"<body[^>]*data-viewer-errors", result.stdout) and not _console_errors(result.stderr)

@@ -344,3 +344,55 @@ def test_build_errors_carry_diagnostic_codes(tmp_path):
             build_database(path)
         assert info.value.diagnostics[0].code == code, text
         assert code in DIAGNOSTIC_CODES
+
+
+def test_spans_keep_their_meaning_through_trimming_and_resampling(tmp_path):
+    from engine.motion.bvh import save_bvh
+
+    save_bvh(generate_clip("walk_forward", fps=60.0), tmp_path / "walk60.bvh")
+    path = write(tmp_path, """\
+        fps: 30
+        clips:
+          - file: walk60.bvh
+            range: [30, 150]          # source frames at 60 fps: 0.5 s .. 2.5 s
+            tags:
+              first: [0, 60]          # the file's first second: 0.5 s .. 1 s of the range
+              middle: "1.0s..2.0s"
+              everything: all
+        """)
+    db = build_database(path)
+    assert db.num_frames == 60  # 119 source intervals of 1/60 s, sampled at 30 fps
+    first = np.flatnonzero(db.frame_mask("first"))
+    np.testing.assert_array_equal(first, np.arange(15))  # db frame i sits at 0.5 + i/30 s
+    middle = np.flatnonzero(db.frame_mask("middle"))
+    np.testing.assert_array_equal(middle, np.arange(15, 45))
+    assert db.frame_mask("everything").all()
+
+
+def test_custom_schema_with_past_samples_and_velocities():
+    text = """\
+clips:
+  - generated: walk_forward
+features:
+  - {kind: trajectory_position, times: [-0.5, 0.5], weight: 2.0}
+  - {kind: trajectory_velocity, times: [0.0, 1.0], group: motion}
+  - {kind: bone_velocity, bone: head, group: motion, name: head_speed}
+  - {kind: bone_position, bone: RightHand}
+"""
+    db = build_database(manifest_from_text(text, "custom.yaml"))
+    layout = db.feature_layout
+    assert layout.names() == ("trajectory_position", "trajectory_velocity", "head_speed", "RightHand_position")
+    assert db.num_features == 4 + 4 + 3 + 3
+    assert layout.channel("head_speed").group == "motion"
+    raw = db.denormalize(db.features)
+    # The past sample of the first frame clamps to the first frame itself.
+    np.testing.assert_allclose(raw[0, 0:2], 0.0, atol=1e-5)
+    assert abs(raw[40, 1]) > 0.3  # half a second ago the character was well behind (-z)
+    assert raw[40, 1] < 0 < raw[40, 3]
+    # trajectory_velocity at +0 s is the root velocity now, in root space: walking forward along +z.
+    assert raw[40, 5] == pytest.approx(1.3, abs=0.2)
+    # A shared group gets one scale: the mean std over its 7 columns equals the weight (1.0).
+    std = db.features.astype(np.float64).std(axis=0)
+    motion = np.r_[4:8, 8:11]
+    assert std[motion].mean() == pytest.approx(1.0, rel=1e-4)
+    assert std[0:4].mean() == pytest.approx(2.0, rel=1e-4)

@@ -583,8 +583,9 @@ def validate_doc(doc: YamlDoc, *, database: Any = None, check_graph_database: bo
     """Validate a loaded document as a graph.
 
     database: a MotionDatabase-like object (with `frame_mask`, `tag_names`, `feature_layout`) or a path
-    to a store (.npz) or manifest (built); tag queries are checked against it. check_graph_database:
-    also load the graph's own `database:` when `database` is not given (building a manifest can be slow).
+    to a store (.npz) or manifest (built); tag queries are checked against it. Without it, the graph's own
+    `database:` is loaded when it is a store (.npz), and built when it is a manifest only with
+    check_graph_database (building can take seconds).
     """
     report = GraphReport(doc.file, [], doc)
     if not isinstance(doc.data, dict):
@@ -607,7 +608,8 @@ def validate_doc(doc: YamlDoc, *, database: Any = None, check_graph_database: bo
             db_diags.append(Diagnostic.at(doc.nearest_mark(("database",)), "error", "G020",
                                           f"database {graph.database!r} not found (looked at {target})",
                                           "the path is relative to the graph file"))
-        elif check_graph_database:
+        elif check_graph_database or target.suffix == ".npz":
+            # A store loads in a moment, so its tags are always checked; a manifest is built only on request.
             database, from_graph = graph.database, True
     db, db_path, problem = load_database(database, base if from_graph else Path.cwd())
     if problem is not None:

@@ -64,12 +64,17 @@ def test_graph_database_field_loads_a_store(tmp_path, monkeypatch):
         return CorpusDatabase(), str(spec), None
 
     monkeypatch.setattr(v, "load_database", fake_load)
+    (tmp_path / "db.yaml").write_text("clips: []\n")
     (tmp_path / "db.npz").write_bytes(b"")
     path = tmp_path / "g.yaml"
-    path.write_text("database: db.npz\n" + BASE, encoding="utf-8")
-    assert codes(validate_graph(path)) == []  # existence only by default
+    path.write_text("database: db.yaml\n" + BASE, encoding="utf-8")
+    assert codes(validate_graph(path)) == [] and loaded == []  # a manifest: existence only by default
     report = validate_graph(path, check_graph_database=True)
-    assert loaded == [("db.npz", tmp_path)]
+    assert loaded == [("db.yaml", tmp_path)]
+    assert [d.code for d in report.diagnostics] == ["G003"]
+    path.write_text("database: db.npz\n" + BASE, encoding="utf-8")
+    report = validate_graph(path)  # a store is always loaded
+    assert loaded[-1] == ("db.npz", tmp_path)
     assert [d.code for d in report.diagnostics] == ["G003"]  # checked against the loaded database
 
 
@@ -77,7 +82,7 @@ def test_bad_store_is_a_diagnostic(tmp_path):
     (tmp_path / "db.npz").write_bytes(b"not a zip")
     path = tmp_path / "g.yaml"
     path.write_text("database: db.npz\n" + BASE, encoding="utf-8")
-    report = validate_graph(path, check_graph_database=True)
+    report = validate_graph(path)
     assert [d.code for d in report.diagnostics] == ["G020"] and report.diagnostics[0].line == 1
 
 

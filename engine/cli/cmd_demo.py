@@ -1,6 +1,7 @@
 """`statematch demo`: run the product end to end on data it generates itself.
 
-Interim: the procedural clips are generated, measured and played as a scripted sequence; the run
+Interim: the procedural clips are generated and measured, the demo database is built from the packaged
+manifest (cached in the user cache folder), and the clips are played as a scripted sequence; the run
 directory, BVH, glTF and viewer page are written. The packaged state-graph demo replaces the script
 once the runtime, graph and montage layers are in.
 """
@@ -17,6 +18,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--out", type=Path, default=Path("demo-out"), help="output directory (default demo-out/)")
     parser.add_argument("--fps", type=float, default=60.0, help="frame rate of the generated motion (default 60)")
     parser.add_argument("--open", action="store_true", help="open the viewer page in a web browser afterwards")
+    parser.add_argument("--no-cache", action="store_true",
+                        help="build the demo database afresh instead of using the user cache folder")
     parser.set_defaults(func=run)
 
 
@@ -26,7 +29,7 @@ def run(args: argparse.Namespace) -> int:
 
     if not args.fps > 0:
         raise StatematchError(f"--fps must be positive, got {args.fps}")
-    result = run_demo(args.out, fps=args.fps)
+    result = run_demo(args.out, fps=args.fps, cache=not args.no_cache)
     print("statematch demo (interim: scripted procedural performance)")
     for line in result.summary:
         print("  " + line)

@@ -17,6 +17,7 @@ from engine.motion.root import extract_root
 from engine.motion.synth import CLIP_NAMES, generate_clip
 from engine.motion.synth.quality import foot_skate
 from engine.motion.synth.sequence import stitch_clips
+from engine.viz.demo_database import demo_database
 from engine.viz.gltf import save_glb
 from engine.viz.rundir import write_run_dir
 from engine.viz.viewer import write_viewer
@@ -61,9 +62,12 @@ class DemoResult:
     summary: tuple[str, ...]
 
 
-def run_demo(out: str | Path, *, fps: float = 60.0, script: tuple[Segment, ...] = SCRIPT) -> DemoResult:
-    """Generate every procedural clip, measure it, play `script` and write the run directory `out`."""
+def run_demo(out: str | Path, *, fps: float = 60.0, script: tuple[Segment, ...] = SCRIPT, cache: bool = True) -> DemoResult:
+    """Generate every procedural clip, measure it, build (or load the cached) demo database, play
+    `script` and write the run directory `out`."""
     out = Path(out)
+    demo_db = demo_database(cache=cache)
+    db = demo_db.db
     started = time.perf_counter()
     library = {name: generate_clip(name, fps=fps) for name in CLIP_NAMES}
     generation_s = time.perf_counter() - started
@@ -92,6 +96,14 @@ def run_demo(out: str | Path, *, fps: float = 60.0, script: tuple[Segment, ...] 
         "generated_clips": len(library),
         "generated_frames": generated_frames,
         "generation_s": generation_s,
+        "database": {
+            "frames": db.num_frames,
+            "ranges": db.num_ranges,
+            "tags": len(db.tag_names),
+            "features": db.num_features,
+            "from_cache": demo_db.from_cache,
+            "seconds": demo_db.seconds,
+        },
         "foot_skate_cm_s": {
             "generated_mean": float(np.mean(list(skates.values()))),
             "generated_max": float(max(skates.values())),
@@ -112,6 +124,10 @@ def run_demo(out: str | Path, *, fps: float = 60.0, script: tuple[Segment, ...] 
         f"performance: {len(script)} segments, {performance.num_frames} frames ({performance.duration:.1f} s), "
         f"{metrics['distance_m']:.1f} m travelled, states {' -> '.join(visited)}",
         f"foot skate of the performance (cuts inertialized): {metrics['foot_skate_cm_s']['performance']:.2f} cm/s",
+        f"demo database: {db.num_frames} frames in {db.num_ranges} ranges, {len(db.tag_names)} tags, "
+        f"{db.num_features}-D features, "
+        + (f"loaded from the cache in {demo_db.seconds:.2f} s" if demo_db.from_cache
+           else f"built in {demo_db.seconds:.2f} s" + (f" (cached at {demo_db.path})" if demo_db.path else "")),
     )
     files = (bvh, glb, out / "frames.npz", out / "events.jsonl", out / "metrics.json", page)
     return DemoResult(out, files, metrics, summary)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import re
 import subprocess
 import sys
@@ -20,8 +21,9 @@ from engine.viz.gltf import read_accessor, read_glb
 @pytest.fixture(scope="module")
 def demo(tmp_path_factory):
     out = tmp_path_factory.mktemp("demo") / "out"
+    env = {**os.environ, "STATEMATCH_CACHE_DIR": str(out.parent / "cache")}
     result = subprocess.run(
-        [sys.executable, "-m", "engine", "demo", "--out", str(out)], capture_output=True, text=True, timeout=120
+        [sys.executable, "-m", "engine", "demo", "--out", str(out)], capture_output=True, text=True, timeout=120, env=env
     )
     assert result.returncode == 0, result.stderr
     return out, result.stdout
@@ -34,6 +36,7 @@ def test_demo_writes_every_output(demo):
     assert f"generated {len(CLIP_NAMES)} procedural clips" in stdout
     assert re.search(r"foot skate of the generated clips: mean [\d.]+ cm/s, max [\d.]+ cm/s", stdout)
     assert "states idle -> walk -> crouch -> walk -> run" in stdout
+    assert re.search(r"demo database: \d+ frames in 27 ranges, \d+ tags, 27-D features, built in", stdout)
 
 
 def test_demo_metrics_are_real_measurements(demo):
@@ -88,9 +91,15 @@ def test_demo_page_embeds_the_run(demo):
     assert '"title":"statematch demo"' in html and '"crouch"' in html
 
 
-def test_demo_in_process_with_another_fps(tmp_path, capsys):
+def test_demo_in_process_with_another_fps(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("STATEMATCH_CACHE_DIR", str(tmp_path / "cache"))
     assert main(["demo", "--out", str(tmp_path / "d"), "--fps", "30"]) == 0
     assert json.loads((tmp_path / "d" / "metrics.json").read_text())["fps"] == 30.0
+    assert main(["demo", "--out", str(tmp_path / "d2"), "--fps", "30"]) == 0  # second run: the cached database
+    assert "loaded from the cache" in capsys.readouterr().out
+    assert json.loads((tmp_path / "d2" / "metrics.json").read_text())["database"]["from_cache"] is True
+    assert main(["demo", "--out", str(tmp_path / "d3"), "--no-cache"]) == 0
+    assert json.loads((tmp_path / "d3" / "metrics.json").read_text())["database"]["from_cache"] is False
     assert main(["demo", "--out", str(tmp_path / "e"), "--fps", "0"]) == 1
     assert "--fps must be positive" in capsys.readouterr().err
 

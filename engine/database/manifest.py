@@ -306,6 +306,14 @@ class ContactSettings(_Model):
     speed_threshold: float | None = Field(default=None, description="Foot speed (m/s) below which it may be in contact.")
     hysteresis: float | None = Field(default=None, description="Extra margin before a contact is released.")
     min_frames: int | None = Field(default=None, description="Shortest contact or flight kept, in frames.")
+    ground_percentile: float | None = Field(
+        default=None, description="Percentile (0-100) of a foot's heights taken as its ground level."
+    )
+    ground_window: float | None = Field(
+        default=None,
+        description="Half-width (s) of the moving window the ground level is taken over (follows sloped floors); "
+        "0: the whole clip.",
+    )
 
 
 class FeatureSpec(_Model):

@@ -396,3 +396,13 @@ features:
     motion = np.r_[4:8, 8:11]
     assert std[motion].mean() == pytest.approx(1.0, rel=1e-4)
     assert std[0:4].mean() == pytest.approx(2.0, rel=1e-4)
+
+
+def test_contact_settings_reach_the_detector(db):
+    walk = range_mask(db, "walk_forward")
+    assert 0.3 < db.contacts[walk].mean() < 0.9  # walking: each foot down a good part of the cycle
+    assert not db.contacts[walk].all(axis=1).all() and db.contacts[walk].any(axis=1).all()
+    strict = build_database(manifest_from_text(
+        "clips:\n  - generated: walk_forward\ncontacts: {speed_threshold: 0.01, hysteresis: 0.0, ground_window: 0}\n",
+        "c.yaml"))
+    assert strict.contacts.mean() < db.contacts[walk].mean()

@@ -34,6 +34,7 @@ GRAPH_CODES: dict[str, tuple[str, str]] = {
     "G024": ("error", "a trigger is read in a guard (use `trigger:` instead)"),
     "G025": ("error", "unknown feature channel in `weights:` (checked against the database)"),
     "G026": ("error", "reserved variable name (`time_in_state` is built in)"),
+    "G027": ("warning", "`on_notify` / `on_notify_end` names a notify that no montage of the graph declares"),
 }
 
 

@@ -70,6 +70,8 @@ class CompiledState:
     montages: tuple[MontageCall, ...]
     montage: str | None
     tags: tuple[str, ...]
+    notify: dict[str, tuple[tuple[str, Any], ...]]
+    notify_end: dict[str, tuple[tuple[str, Any], ...]]
     path: tuple[int, ...]  # indices from the top-level ancestor down to this state
 
 
@@ -103,6 +105,8 @@ class CompiledGraph:
     initial: int
     index: dict[str, int] = field(default_factory=dict)
     diagnostics: tuple[Diagnostic, ...] = ()
+    notify: dict[str, tuple[tuple[str, Any], ...]] = field(default_factory=dict)
+    notify_end: dict[str, tuple[tuple[str, Any], ...]] = field(default_factory=dict)
 
     def state(self, name: str) -> CompiledState:
         return self.states[self.index[name]]
@@ -181,6 +185,8 @@ def compile_report(report: GraphReport) -> CompiledGraph:
             montages=tuple(calls),
             montage=model.montage if isinstance(model, MontageState) else None,
             tags=tuple(model.tags),
+            notify=_actions(variables, model.on_notify),
+            notify_end=_actions(variables, model.on_notify_end),
             path=tuple(number[n] for n in chain),
         ))
     levels: dict[int, list[CompiledTransition]] = {}
@@ -200,7 +206,12 @@ def compile_report(report: GraphReport) -> CompiledGraph:
         name=name, file=report.file, database=graph.database, variables=variables, states=tuple(states),
         levels={k: tuple(v) for k, v in levels.items()}, initial=number[index.initial], index=number,
         diagnostics=tuple(report.diagnostics),
+        notify=_actions(variables, graph.on_notify), notify_end=_actions(variables, graph.on_notify_end),
     )
+
+
+def _actions(variables: dict[str, VarSpec], actions: dict) -> dict[str, tuple[tuple[str, Any], ...]]:
+    return {name: tuple((k, _value(variables[k], v)) for k, v in action.set.items()) for name, action in actions.items()}
 
 
 def _value(spec: VarSpec, value: Any) -> Any:

@@ -140,6 +140,16 @@ class StateMachine:
                 if event == "ended":
                     self._montage_flags.add((s, "blending_out"))
 
+    def notify(self, name: str, *, end: bool = False) -> None:
+        """A montage notify (or a notify state's begin; `end=True`: its end) arrived: run the `on_notify`
+        (`on_notify_end`) writes of the active states, innermost first, then the graph's own."""
+        for s in reversed(self._active):
+            table = self.graph.states[s].notify_end if end else self.graph.states[s].notify
+            for var, value in table.get(name, ()):
+                self._write(var, value)
+        for var, value in (self.graph.notify_end if end else self.graph.notify).get(name, ()):
+            self._write(var, value)
+
     def _spec(self, name: str) -> VarSpec:
         spec = self._specs.get(name)
         if spec is None:

@@ -159,6 +159,12 @@ class MontagePlay(_Model):
     rate: float | None = Field(None, description="Play-rate override (default: the montage's play_rate).")
 
 
+class NotifyAction(_Model):
+    """What a montage notify does to the graph: variable writes."""
+
+    set: dict[str, VariableValue] = Field(default_factory=dict, description="Variable writes when it arrives.")
+
+
 class _StateBase(_Model):
     """Fields every state kind shares."""
 
@@ -179,6 +185,14 @@ class _StateBase(_Model):
         default_factory=dict, description="Variable writes when the state is left."
     )
     play: list[MontagePlay] = Field(default_factory=list, description="Montages started when the state is entered.")
+    on_notify: dict[str, NotifyAction] = Field(
+        default_factory=dict,
+        description="Per notify name (a point notify, or a notify state's begin): what happens while this state "
+        "is active, e.g. {hit_window: {set: {can_combo: true}}}.",
+    )
+    on_notify_end: dict[str, NotifyAction] = Field(
+        default_factory=dict, description="Per notify-state name: what happens when its window ends."
+    )
     tags: list[str] = Field(default_factory=list, description="Gameplay labels of the state (reported with its events).")
     terminal: bool = Field(False, description="The state is meant to have no way out (silences the trap warning).")
     description: str = Field("", description="Free text for people reading the graph.")
@@ -279,6 +293,12 @@ class Graph(_Model):
     initial: str | None = Field(None, description="The top-level state entered first (default: the first listed).")
     transitions: list[Transition] = Field(default_factory=list, description="Transitions, in priority order.")
     montages: dict[str, MontageSpec] = Field(default_factory=dict, description="Montages states may play, by name.")
+    on_notify: dict[str, NotifyAction] = Field(
+        default_factory=dict, description="Per notify name: what happens whichever state is active (after the states')."
+    )
+    on_notify_end: dict[str, NotifyAction] = Field(
+        default_factory=dict, description="Per notify-state name: what happens when its window ends, in any state."
+    )
     slots: dict[str, SlotSpec] = Field(default_factory=dict, description="Slots (bone masks) montages play in.")
     layout: Any = Field(None, description="Editor layout data; ignored by validation and the engine.")
     meta: dict[str, Any] = Field(default_factory=dict, description="Free-form data for tools and game code.")
@@ -290,5 +310,5 @@ Graph.model_rebuild()
 
 __all__ = [
     "BoolVariable", "Blend", "EnumVariable", "FloatVariable", "Graph", "IntVariable", "MontagePlay", "MontageState",
-    "MotionState", "SearchOverrides", "State", "Transition", "TriggerVariable", "Variable", "Vec2Variable",
+    "MotionState", "NotifyAction", "SearchOverrides", "State", "Transition", "TriggerVariable", "Variable", "Vec2Variable",
 ]

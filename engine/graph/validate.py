@@ -243,15 +243,30 @@ class _Checker:
 
     # -- per-state contents ------------------------------------------------------------------------
     def check_state_contents(self, index: GraphIndex) -> None:
+        self.check_notify_actions(index, self.graph, ())
         for info in index.states.values():
             model = info.model
             for field_name in ("set", "set_on_exit"):
                 for var, value in getattr(model, field_name).items():
                     self.check_write(index, info.path + (field_name, var), var, value)
+            self.check_notify_actions(index, model, info.path)
             if model.match is not None:
                 self.check_query(index, info, model.match)
             if self.db is not None:
                 self.check_database_names(info)
+
+    def check_notify_actions(self, index: GraphIndex, owner: Any, base: KeyPath) -> None:
+        points = {n.name for m in self.graph.montages.values() for n in m.notifies}
+        windows = {n.name for m in self.graph.montages.values() for n in m.notify_states}
+        for field_name, known in (("on_notify", points | windows), ("on_notify_end", windows)):
+            for notify, action in getattr(owner, field_name).items():
+                path = base + (field_name, notify)
+                if notify not in known:
+                    what = "notify or notify state" if field_name == "on_notify" else "notify state"
+                    self.emit("G027", f"no montage declares a {what} named {notify!r}", path, key=True,
+                              hint=suggestion_hint(notify, sorted(known), what="notify names"))
+                for var, value in action.set.items():
+                    self.check_write(index, path + ("set", var), var, value)
 
     def check_write(self, index: GraphIndex, path: KeyPath, name: str, value: Any) -> None:
         var = index.variables.get(name)

@@ -272,3 +272,37 @@ def test_set_variable_and_fire_api():
         m.set_variable("nope", 1)
     with pytest.raises(GraphError):
         m.time_in_state("loco")
+
+
+def test_notifies_write_variables():
+    m = machine("""
+variables:
+  can_combo: {type: bool}
+  hits: {type: int}
+  punch: {type: trigger}
+montages:
+  jab:
+    segments: [{clip: c, start: 0.0, end: 1.0}]
+    notifies: [{name: impact, time: 0.3}]
+    notify_states: [{name: hit_window, begin: 0.2, end: 0.5}]
+on_notify: {impact: {set: {hits: 1}}}
+states:
+  idle: {}
+  jabbing:
+    kind: montage
+    montage: jab
+    on_notify: {hit_window: {set: {can_combo: true}}, impact: {set: {hits: 2}}}
+    on_notify_end: {hit_window: {set: {can_combo: false}}}
+transitions:
+  - {from: idle, to: jabbing, trigger: punch}
+  - {from: jabbing, to: idle, on_montage: ended}
+""")
+    m.notify("hit_window")
+    assert m.values["can_combo"] is False  # idle has no action for it
+    m.tick(0.1, {"punch": True})
+    m.notify("hit_window")
+    assert m.values["can_combo"] is True
+    m.notify("impact")
+    assert m.values["hits"] == 1  # the state's write, then the graph's (which comes last)
+    m.notify("hit_window", end=True)
+    assert m.values["can_combo"] is False

@@ -153,7 +153,6 @@ class CostBias(_Model):
     frames: Span = Field(default="all", description="Where it applies: all, [start, stop) frames or \"4s..10s\".")
 
 
-
 class ClipEntry(_Model):
     """One manifest clip entry: a file (or glob) or a generated clip, with its range, mirroring, tags and marks."""
 
@@ -165,7 +164,8 @@ class ClipEntry(_Model):
     )
     name: str | None = Field(
         default=None,
-        description="Range name in the database (default: the file stem; a glob entry appends nothing and keeps stems).",
+        description="Range name in the database (default: the file stem or generated name); when a glob matches "
+        "several files their ranges are named NAME/stem. Mirrored copies add `_mirror`.",
     )
     range: Span | None = Field(
         default=None,

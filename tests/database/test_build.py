@@ -406,3 +406,23 @@ def test_contact_settings_reach_the_detector(db):
         "clips:\n  - generated: walk_forward\ncontacts: {speed_threshold: 0.01, hysteresis: 0.0, ground_window: 0}\n",
         "c.yaml"))
     assert strict.contacts.mean() < db.contacts[walk].mean()
+
+
+def test_range_names_for_globs_names_and_mirrors(tmp_path):
+    from engine.motion.bvh import save_bvh
+
+    for name in ("walk_forward", "idle"):
+        save_bvh(generate_clip(name, fps=30.0), tmp_path / f"{name}.bvh")
+    path = write(tmp_path, """\
+        clips:
+          - file: "*.bvh"
+            name: takes
+            mirror: both
+          - file: idle.bvh
+          - file: idle.bvh
+            name: still
+        """)
+    db = build_database(path)
+    assert db.range_names == ("takes/idle", "takes/idle_mirror", "takes/walk_forward", "takes/walk_forward_mirror",
+                              "idle", "still")
+    assert db.header["num_sources"] == 2  # the same file listed three times is one source

@@ -179,9 +179,16 @@ class MotionDatabase:
         """
         from engine.database import tagquery
 
+        # The exact text is looked up first, so a query asked every frame costs one dict lookup.
+        text_key = ("subset_text", query)
+        cached = self._cache.get(text_key)
+        if cached is not None:
+            self._count("hits")
+            return cached
         key = ("subset", tagquery.normalise_query(query))
         cached = self._cache.get(key)
         if cached is not None:
+            self._cache[text_key] = cached
             self._count("hits")
             return cached
         self._count("misses")
@@ -191,6 +198,7 @@ class MotionDatabase:
         indices.setflags(write=False)
         subset = Subset(query=key[1] or None, mask=mask, indices=indices)
         self._cache[key] = subset
+        self._cache[text_key] = subset
         return subset
 
     @property

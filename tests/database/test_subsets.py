@@ -108,3 +108,19 @@ def test_clusters_of_an_empty_subset():
 def test_explicit_k_per_query():
     db = make_db(clustering={"k": {"walk | run": 7}})
     assert db.clusters("walk|run").num_clusters == 7
+
+
+def test_repeated_text_skips_parsing(monkeypatch):
+    from engine.database import tagquery
+
+    db = make_db()
+    db.subset("walk & run")
+    calls = []
+    original = tagquery.normalise_query
+    monkeypatch.setattr(tagquery, "normalise_query", lambda q: calls.append(q) or original(q))
+    for _ in range(5):
+        db.subset("walk & run")
+    assert calls == []
+    db.subset("walk&run")
+    assert calls == ["walk&run"]
+    assert db.cache_stats() == {"hits": 6, "misses": 1}

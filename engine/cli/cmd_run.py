@@ -30,6 +30,16 @@ def load_database(path: str | Path):
                         hint="pass a database store (.npz) or a database manifest (.yaml)")
 
 
+def character_settings(db, *, reference_speeds: bool = False):
+    """The CharacterSettings the CLI runs with: gait speeds measured from `db` unless asked otherwise."""
+    from engine.runtime.intent import IntentSettings
+    from engine.runtime.settings import CharacterSettings
+
+    if reference_speeds:
+        return CharacterSettings()
+    return CharacterSettings(intent=IntentSettings.from_database(db))
+
+
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser("run", help="run one motion-matched character through an input scenario")
     parser.add_argument("--database", required=True, help="database store (.npz) or manifest (.yaml)")
@@ -37,6 +47,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--out", required=True, help="output folder for motion.bvh, frames.npz, events.jsonl, metrics.json")
     parser.add_argument("--fps", type=float, default=None, help="frame rate to step at (default: the scenario's)")
     parser.add_argument("--backend", default=None, help="search backend (default: the character settings')")
+    parser.add_argument("--reference-speeds", action="store_true",
+                        help="use the reference gait speeds instead of speeds measured from the database")
     parser.set_defaults(func=run)
 
 
@@ -46,14 +58,13 @@ def run(args: argparse.Namespace) -> int:
     from engine.eval.runner import compute_metrics, run_scenario, steps, write_run
     from engine.eval.scenario import ScriptedInput, load_scenario
     from engine.runtime.character import Character
-    from engine.runtime.settings import CharacterSettings
 
     scenario = load_scenario(args.scenario)
     fps = float(args.fps) if args.fps is not None else scenario.fps
     if not fps > 0:
         raise ScenarioError(f"--fps must be positive, got {args.fps}")
     db = load_database(args.database)
-    settings = CharacterSettings()
+    settings = character_settings(db, reference_speeds=args.reference_speeds)
     if args.backend:
         settings = replace(settings, search_backend=args.backend)
     character = Character(db, settings=settings)

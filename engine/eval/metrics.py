@@ -32,6 +32,7 @@ class MetricSettings:
     speed_change_min: float = 0.75  # m/s: smaller commanded speed changes are not scored
     settle_window: float = 0.25  # s: command changes closer than this form one change
     min_steady: float = 0.6  # s: a change must then hold this long to be scored
+    max_change_duration: float = 0.5  # s: slower, continuous changes (circling) are not step commands
     response_fraction: float = 0.9  # share of the change that counts as "responded"
     speed_smoothing: float = 0.25  # s: centred window smoothing the realised speed (gait bob)
     pop_window: float = 0.1  # s after a jump in which accelerations count as pops
@@ -97,7 +98,8 @@ def _change_events(t: FloatArray, desired: FloatArray, minimum: float, settings:
     for i, g in enumerate(groups):
         start, end = g[0], g[-1]
         nxt = groups[i + 1][0] if i + 1 < len(groups) else len(t)
-        if abs(desired[end] - desired[start - 1]) >= minimum and t[nxt - 1] - t[end] >= settings.min_steady:
+        if (abs(desired[end] - desired[start - 1]) >= minimum and t[nxt - 1] - t[end] >= settings.min_steady
+                and t[end] - t[start - 1] <= settings.max_change_duration):
             events.append((start, end, nxt))
     return events
 

@@ -22,7 +22,7 @@ class CharacterSettings:
     rotation_change_threshold: float = 50.0  # rad/s of desired-facing change that counts as an input spike
     spike_cooldown: float = 0.1  # s: at most one input-spike search per this interval
     adjustment_position_halflife: float = 0.1  # s: character position pulled toward the simulation
-    adjustment_rotation_halflife: float = 0.2  # s: character facing pulled toward the simulation's
+    adjustment_rotation_halflife: float = 0.1  # s: character facing pulled toward the simulation's
     adjustment_velocity_ratio: float = 0.5  # pull at most this fraction of the character's own speed (0 = unlimited)
     clamp_distance: float = 0.15  # m: the character never strays further than this from the simulation
     clamp_angle: float = math.pi / 2  # rad: nor turns further than this from its facing

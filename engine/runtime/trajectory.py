@@ -26,7 +26,9 @@ class SimulationSettings:
     """Halflives of the simulated character's springs."""
 
     velocity_halflife: float = 0.27  # s: time for the velocity error to the desired velocity to halve
-    rotation_halflife: float = 0.27  # s: time for the facing error to the desired facing to halve
+    # s: time for the facing error to halve. The reference demo uses 0.27 s; a critically damped spring
+    # then needs 0.76 s to cover 90 % of a 90° turn, so the default is quicker to keep turns responsive.
+    rotation_halflife: float = 0.15
     history_seconds: float = 1.1  # s of past simulation kept for past trajectory samples
 
 

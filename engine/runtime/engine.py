@@ -1,0 +1,135 @@
+"""`Engine.load("graphs/locomotion.yaml").spawn()`: a gameplay graph, its database, and characters that run both.
+
+Each `GraphCharacter.update(dt, inputs)` ticks the graph's state machine with the inputs it declares as
+variables, hands the active state's MatchPolicy to the motion-matching `Character` (with the inputs the
+character understands), and returns the character's FrameOutput with the machine's `state_exited` /
+`state_entered` events first in its `events`.
+
+A graph's `database:` may be a store (`.npz`, loaded) or a manifest (`.yaml`): then a store cached under
+`cache_dir` (default `$STATEMATCH_CACHE` or `~/.cache/statematch`) is used when it was built from the same
+manifest, and (re)built and saved otherwise.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from pathlib import Path
+from typing import Any, Callable, Mapping
+
+from engine.core.errors import DatabaseError, GraphError
+from engine.database.model import MotionDatabase
+from engine.graph.compile import CompiledGraph, compile_report, graph_error
+from engine.graph.machine import StateMachine, TickResult
+from engine.graph.validate import validate_graph
+from engine.runtime.character import Character, FrameOutput
+from engine.runtime.intent import Inputs
+from engine.runtime.settings import CharacterSettings
+
+_CHARACTER_INPUTS = frozenset(f.name for f in dataclasses.fields(Inputs))
+
+
+def default_cache_dir() -> Path:
+    """Where stores built from manifests are kept: `$STATEMATCH_CACHE`, else `~/.cache/statematch`."""
+    env = os.environ.get("STATEMATCH_CACHE")
+    return Path(env) if env else Path.home() / ".cache" / "statematch"
+
+
+def load_or_build_store(manifest_path: str | Path, *, cache_dir: str | Path | None = None,
+                        rebuild: bool = False, progress: Callable | None = None) -> MotionDatabase:
+    """The database of a manifest: the cached store when it matches the manifest, else a fresh build
+    (saved to the cache for next time)."""
+    from engine.database.build import build_database
+    from engine.database.manifest import load_manifest, manifest_hash
+
+    manifest = load_manifest(manifest_path)
+    name = manifest.name or Path(manifest_path).stem
+    cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
+    store = cache / f"{name}-{manifest_hash(manifest)[:16]}.npz"
+    if store.exists() and not rebuild:
+        try:
+            return MotionDatabase.load(store, manifest=manifest)
+        except DatabaseError:
+            pass  # stale or damaged: rebuild below
+    db = build_database(manifest, progress=progress)
+    try:
+        cache.mkdir(parents=True, exist_ok=True)
+        db.save(store)
+    except OSError:
+        pass  # an unwritable cache only costs a rebuild next time
+    return db
+
+
+class GraphCharacter:
+    """One character driven by the engine's graph: machine tick, then motion matching under its policy."""
+
+    def __init__(self, engine: "Engine", settings: CharacterSettings | None = None) -> None:
+        self.engine = engine
+        self.machine = StateMachine(engine.graph)
+        self.character = Character(engine.db, policy=self.machine.policy(),
+                                   settings=settings if settings is not None else engine.settings)
+        self.last_tick: TickResult | None = None
+
+    @property
+    def state(self) -> str:
+        """The active leaf state."""
+        return self.machine.state
+
+    def update(self, dt: float, inputs: Mapping[str, Any] | None = None) -> FrameOutput:
+        """Advance one frame. Input names the graph declares go to the machine; the character's own
+        (stick, gait, strafe, camera_yaw, …) go to the character; a name known to neither is a GraphError."""
+        inputs = dict(inputs or {})
+        variables = self.engine.graph.variables
+        unknown = [k for k in inputs if k not in variables and k not in _CHARACTER_INPUTS]
+        if unknown:
+            from engine.core.suggest import suggestion_hint
+
+            raise GraphError(f"unknown input {unknown[0]!r}",
+                             hint=suggestion_hint(unknown[0], sorted(set(variables) | _CHARACTER_INPUTS),
+                                                  what="inputs"))
+        tick = self.machine.tick(dt, {k: v for k, v in inputs.items() if k in variables})
+        self.last_tick = tick
+        out = self.character.update(dt, {k: v for k, v in inputs.items() if k in _CHARACTER_INPUTS},
+                                    policy=tick.policy)
+        if tick.events:
+            out.events[:0] = [dict(e) for e in tick.events]
+        return out
+
+
+class Engine:
+    """A compiled graph with the motion database it runs against."""
+
+    def __init__(self, graph: CompiledGraph, db: MotionDatabase,
+                 settings: CharacterSettings | None = None) -> None:
+        self.graph = graph
+        self.db = db
+        self.settings = settings if settings is not None else CharacterSettings()
+
+    @classmethod
+    def load(cls, path: str | Path, *, database: str | Path | MotionDatabase | None = None,
+             cache_dir: str | Path | None = None, settings: CharacterSettings | None = None) -> "Engine":
+        """Load a graph and its database (`database` overrides the graph's `database:`), validate the
+        graph against it (GraphError with every diagnostic on errors) and compile it."""
+        report = validate_graph(path)
+        if not report.ok or report.graph is None:
+            raise graph_error(report)
+        if database is None:
+            if report.graph.database is None:
+                raise GraphError(f"graph {path} names no `database:`", path=str(path),
+                                 hint="add `database: databases/<name>.yaml`, or pass database=")
+            database = Path(path).parent / report.graph.database
+        if isinstance(database, MotionDatabase):
+            db = database
+        elif Path(database).suffix == ".npz":
+            db = MotionDatabase.load(database)
+        else:
+            db = load_or_build_store(database, cache_dir=cache_dir)
+        checked = validate_graph(path, database=db)
+        return cls(compile_report(checked), db, settings)
+
+    def spawn(self, settings: CharacterSettings | None = None) -> GraphCharacter:
+        """A new character running this graph (each has its own machine and motion-matching state)."""
+        return GraphCharacter(self, settings)
+
+
+__all__ = ["Engine", "GraphCharacter", "default_cache_dir", "load_or_build_store"]

@@ -23,7 +23,7 @@ from engine.database.normalise import normalisation
 from engine.database.sources import Source, load_source, prepare, resolve
 from engine.database.tags import pack_tag_bits, span_mask, swap_sides
 from engine.motion.clip import Clip
-from engine.motion.kinematics import linear_velocities
+from engine.motion.root import extract_root
 from engine.motion.skeleton import Skeleton
 
 Progress = Callable[[int, int, str], None]
@@ -116,29 +116,6 @@ def _contacts(manifest: Manifest, rig: RigInfo, positions: npt.NDArray[np.float6
     flags = foot_contacts(positions[:, joints], fps, **settings)
     n = len(left)
     return np.stack([flags[:, :n].any(axis=1), flags[:, n:].any(axis=1)], axis=1)
-
-
-def root_from_transforms(clip: Clip, roles: dict[str, str], transforms: tuple[np.ndarray, np.ndarray]):
-    """`engine.motion.root.extract_root(clip, roles)` with default settings, reusing precomputed FK.
-
-    The builder computes forward kinematics once for every frame of the database; extract_root would
-    redo it per clip. tests/database/test_build.py checks both give the same trajectory.
-    """
-    from engine.core import quat
-    from engine.motion.kinematics import angular_velocities
-    from engine.motion.root import RootTrajectory, facing_directions
-
-    directions = facing_directions(clip, roles, global_transforms=transforms)
-    positions = np.array(transforms[1][:, clip.skeleton.index(roles["hips"])], dtype=np.float64)
-    positions[:, 1] = 0.0
-    rotations = quat.from_yaw(np.arctan2(directions[:, 0], directions[:, 2]))
-    directions = quat.rotate(rotations, np.array([0.0, 0.0, 1.0]))
-    directions[:, 1] = 0.0
-    velocities = linear_velocities(positions, clip.fps)
-    velocities[:, 1] = 0.0
-    yaw_rate = angular_velocities(rotations, clip.fps)[:, 1]
-    return RootTrajectory(positions=positions, rotations=rotations, directions=directions,
-                          velocities=velocities, angular_velocities=yaw_rate)
 
 
 def _joint_major(arrays: list[np.ndarray]) -> np.ndarray:
@@ -293,7 +270,7 @@ def _span_masks(manifest: Manifest, pieces: list[Piece], ranges: np.ndarray, tot
 def assemble(manifest: Manifest, rig: RigInfo, pieces: list[Piece], digests: dict[str, str]) -> MotionDatabase:
     """The batched passes over every frame: FK, roots, contacts, features, tags; float32 storage."""
     from engine.motion.kinematics import forward_kinematics
-    from engine.motion.root import RootTrajectory
+    from engine.motion.root import RootTrajectory  # noqa: F401 - annotation only
 
     lengths = np.array([p.num_frames for p in pieces], dtype=np.int64)
     total = int(lengths.sum())
@@ -312,7 +289,8 @@ def assemble(manifest: Manifest, rig: RigInfo, pieces: list[Piece], digests: dic
     contacts = np.zeros((total, 2), dtype=bool)
     for piece, (start, stop) in zip(pieces, ranges):
         transforms = (global_rotations[start:stop], global_positions[start:stop])
-        roots.append(root_from_transforms(piece.clip, rig.roles, transforms))
+        # Reuse the database-wide FK rather than recomputing it per clip.
+        roots.append(extract_root(piece.clip, rig.roles, global_transforms=transforms))
         contacts[start:stop] = _contacts(manifest, rig, transforms[1], fps)
     root = {name: np.concatenate([getattr(r, name) for r in roots])
             for name in ("positions", "rotations", "directions", "velocities", "angular_velocities")}

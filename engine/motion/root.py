@@ -191,13 +191,15 @@ def extract_root(
     facing_halflife: float = 0.1,
     spine_weight: float = 0.5,
     position_halflife: float = 0.0,
+    global_transforms: tuple[Array, Array] | None = None,
 ) -> RootTrajectory:
     """Root trajectory of a clip.
 
     roles: role map (auto-detected when None). facing_halflife: seconds, halflife of each pass of the
     zero-phase facing damper. spine_weight: share of the chest facing in the blend with the hips
     (0 = hips only). position_halflife: seconds, optional zero-phase smoothing of the ground position
-    (0 = the hips projected exactly).
+    (0 = the hips projected exactly). global_transforms: the clip's (rotations, positions) from forward
+    kinematics when the caller already has them (they are computed otherwise).
     """
     for name, value, upper in (("facing_halflife", facing_halflife, np.inf), ("spine_weight", spine_weight, 1.0),
                                ("position_halflife", position_halflife, np.inf)):
@@ -206,7 +208,7 @@ def extract_root(
                 f"extract_root: {name} must be within [0, {upper}], got {value!r}", path=clip.source_path
             )
     roles = bone_roles(clip.skeleton) if roles is None else roles
-    transforms = clip.global_transforms()
+    transforms = clip.global_transforms() if global_transforms is None else global_transforms
     hips = clip.skeleton.index(roles["hips"]) if "hips" in roles else None
     if hips is None:
         raise SkeletonError("root extraction needs the 'hips' bone role", hint="add it to the role map")

@@ -290,12 +290,10 @@ def test_bvh_files_with_different_skeletons_are_rejected(tmp_path):
 
 
 def test_root_from_shared_fk_equals_extract_root():
-    from engine.database.build import root_from_transforms
-
     clip = generate_clip("walk_turn_left_tight", fps=30.0)
     roles = bone_roles(clip.skeleton)
     expected = extract_root(clip, roles)
-    got = root_from_transforms(clip, roles, clip.global_transforms())
+    got = extract_root(clip, roles, global_transforms=clip.global_transforms())
     for name in ("positions", "rotations", "directions", "velocities", "angular_velocities"):
         np.testing.assert_allclose(getattr(got, name), getattr(expected, name), atol=1e-12, err_msg=name)
 

@@ -1,0 +1,107 @@
+"""Engine.load / spawn on a small generated database: graph + motion matching, store cache, events."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from engine.core.errors import GraphError
+from engine.runtime.engine import Engine, load_or_build_store
+
+MANIFEST = """\
+name: tiny
+clips:
+  - {generated: idle, tags: {stand: all}}
+  - {generated: walk_forward, tags: {walk: all}}
+  - {generated: run_forward, tags: {run: all}}
+"""
+
+GRAPH = """\
+database: tiny.yaml
+variables:
+  gait: {type: enum, values: [walk, run]}
+  go: {type: bool}
+states:
+  idle: {match: stand}
+  moving: {match: "{gait}"}
+transitions:
+  - {from: idle, to: moving, when: go}
+  - {from: moving, to: idle, when: not go}
+"""
+
+
+@pytest.fixture(scope="module")
+def project(tmp_path_factory) -> Path:
+    root = tmp_path_factory.mktemp("engine")
+    (root / "tiny.yaml").write_text(MANIFEST, encoding="utf-8")
+    (root / "g.yaml").write_text(GRAPH, encoding="utf-8")
+    return root
+
+
+def test_store_cache_reused_and_rebuilt(project, tmp_path):
+    cache = tmp_path / "cache"
+    db = load_or_build_store(project / "tiny.yaml", cache_dir=cache)
+    stores = list(cache.glob("tiny-*.npz"))
+    assert len(stores) == 1
+    stamp = stores[0].stat().st_mtime_ns
+    again = load_or_build_store(project / "tiny.yaml", cache_dir=cache)
+    assert stores[0].stat().st_mtime_ns == stamp and again.num_frames == db.num_frames
+    assert set(db.tag_names) >= {"stand", "walk", "run"}
+
+
+def test_spawned_character_plays_the_active_subset(project, tmp_path):
+    engine = Engine.load(project / "g.yaml", cache_dir=tmp_path / "cache")
+    hero = engine.spawn()
+    out = hero.update(1 / 30, {"go": False})
+    assert hero.state == "idle"
+    assert out.events[0] == {"type": "state_entered", "state": "idle", "transition": None}
+    db = engine.db
+    frames = {"idle": [], "moving": []}
+    for i in range(60):
+        inputs = {"go": i >= 20, "gait": "run" if i >= 40 else "walk", "stick": (0.0, 1.0 if i >= 20 else 0.0)}
+        out = hero.update(1 / 30, inputs)
+        if i in (20, 40):
+            assert out.searched  # a state or subset change searches on that very frame
+        query = hero.last_tick.policy.tags
+        frames["idle" if hero.state == "idle" else "moving"].append(db.frame_mask(query)[out.db_frame])
+    assert all(frames["idle"]) and all(frames["moving"])  # tag compliance on every played frame
+    assert hero.last_tick.policy.tags == "run"
+
+
+def test_bad_inputs_and_graphs(project, tmp_path):
+    engine = Engine.load(project / "g.yaml", cache_dir=tmp_path / "cache")
+    with pytest.raises(GraphError) as info:
+        engine.spawn().update(1 / 30, {"goo": True})
+    assert "did you mean 'go'" in str(info.value)
+    bad = project / "bad.yaml"
+    bad.write_text(GRAPH.replace("match: stand", "match: stnad"), encoding="utf-8")
+    with pytest.raises(GraphError) as info:
+        Engine.load(bad, cache_dir=tmp_path / "cache")
+    assert [d.code for d in info.value.diagnostics] == ["G003"]
+    nodb = project / "nodb.yaml"
+    nodb.write_text(GRAPH.replace("database: tiny.yaml\n", ""), encoding="utf-8")
+    with pytest.raises(GraphError):
+        Engine.load(nodb)
+
+
+@pytest.mark.slow
+def test_locomotion_on_bandai_walk_and_run_comply(mocap_dir, tmp_path):
+    repo = Path(__file__).resolve().parents[2]
+    engine = Engine.load(repo / "graphs" / "locomotion.yaml", cache_dir=tmp_path / "cache")
+    hero = engine.spawn()
+    dt = 1 / 30
+    script = [(1.0, {"stick": (0.0, 0.0)}), (3.0, {"stick": (0.0, 1.0), "gait": "walk"}),
+              (3.0, {"stick": (0.0, 1.0), "gait": "run"})]
+    played: dict[str, list[bool]] = {}
+    latency_frames = None
+    for seconds, inputs in script:
+        for k in range(int(round(seconds / dt))):
+            out = hero.update(dt, inputs)
+            query = hero.last_tick.policy.tags
+            ok = bool(engine.db.frame_mask(query)[out.db_frame])
+            played.setdefault(hero.state, []).append(ok)
+            if inputs.get("gait") == "run" and latency_frames is None and hero.state == "run" and ok:
+                latency_frames = k
+    assert all(played["walk"]) and all(played["run"])  # walking input plays only walk frames, running only run
+    assert latency_frames is not None and latency_frames * dt <= 0.1  # within one search interval

@@ -101,13 +101,13 @@ def foot_contacts(
     enter = (height < height_threshold) & (speed < speed_threshold)
     leave = (height > height_threshold * (1.0 + hysteresis)) | (speed > speed_threshold * (1.0 + hysteresis))
 
-    contacts = np.zeros((frames, feet), dtype=bool)
-    state = enter[0].copy()
-    contacts[0] = state
-    for f in range(1, frames):
-        # In contact: stay until a leave condition; out of contact: wait for the enter condition.
-        state = np.where(state, ~leave[f], enter[f])
-        contacts[f] = state
+    # Enter and leave never hold together (leave's thresholds are enter's, widened), so the state at a
+    # frame is set by the last frame that had either: a forward fill of the last decisive event.
+    decisive = enter | leave
+    decisive[0] = True
+    frame = np.arange(frames)[:, None]
+    last = np.maximum.accumulate(np.where(decisive, frame, 0), axis=0)
+    contacts = np.take_along_axis(enter, last, axis=0)
     for k in range(feet):
         contacts[:, k] = _enforce_min_frames(contacts[:, k], int(min_frames))
     return contacts

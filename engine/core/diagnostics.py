@@ -118,6 +118,7 @@ def from_error(error: StatematchError, code: str | None = None) -> Diagnostic:
         code=code,
         message=error.message,
         hint=error.hint or "",
+        end_col=int(getattr(error, "end_col", 0) or 0),
         include_chain=tuple((m.file, m.line, m.col) for m in chain),
     )
 

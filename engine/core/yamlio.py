@@ -154,10 +154,12 @@ _StrictLoader.add_implicit_resolver(_MERGE, re.compile(r"^<<$"), ["<"])
 
 
 def _error(message: str, mark: Mark, hint: str | None = None, code: str = "Y001") -> YamlError:
-    """A YamlError at `mark`; `.code` is its diagnostic code, `.include_chain` the include sites."""
+    """A YamlError at `mark`; `.code` is its diagnostic code, `.include_chain` the include sites,
+    `.end_col` the column past the offending token (0 when unknown)."""
     error = YamlError(message, path=mark.file, line=mark.line, col=mark.col, hint=hint)
     error.code = code  # type: ignore[attr-defined]
     error.include_chain = mark.include_chain  # type: ignore[attr-defined]
+    error.end_col = mark.end_col if mark.end_line == mark.line and mark.end_col > mark.col else 0  # type: ignore[attr-defined]
     return error
 
 

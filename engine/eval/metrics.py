@@ -118,7 +118,7 @@ def response_time(t: FloatArray, desired: FloatArray, realised: FloatArray, mini
         progress = (realised[start:nxt] - before) / change
         hit = np.flatnonzero(progress >= settings.response_fraction)
         k = start + int(hit[0]) if len(hit) else nxt - 1
-        times.append(float(t[k] - t[start - 1]))
+        times.append(float(t[k] - t[start]))
     return float(np.mean(times)) if times else None
 
 

@@ -3,7 +3,8 @@
 A scenario YAML (in `graphs/scenarios/`) lists keys; each key sets some fields at a time `t`. Every field
 is its own track: between two keys that set it, numbers (stick, camera, facing, gait as a number,
 variables) are interpolated linearly (or held, with `interpolation: step`); strings and booleans are
-held. Before a track's first key its first value applies; after its last key its last value.
+held. Before a track's first key the field has its default (released stick, no strafe, variable
+unset); after its last key it keeps its last value.
 `random:` instead generates keys from a seed. Loading goes through the strict YAML loader, so every
 error names its file, line and column.
 """
@@ -36,7 +37,7 @@ class Key(BaseModel):
     )
     camera_yaw_deg: float | None = Field(None, description="Camera heading in degrees (0 looks along +Z, 90 along +X).")
     gait: str | float | None = Field(None, description="Gait: walk | run | sprint, or a number 0..2 blending them.")
-    strafe: bool | None = Field(None, description="Keep facing `facing_deg` (or the camera) instead of the motion.")
+    strafe: bool | None = Field(None, strict=True, description="Keep facing `facing_deg` (or the camera) instead of the motion.")
     facing_deg: float | None = Field(None, description="Facing in degrees while strafing (default: the camera's).")
     velocity: tuple[float, float] | None = Field(
         None, description="Desired world velocity [x, z] in m/s; overrides the stick while set (null clears it)."
@@ -113,6 +114,9 @@ class _Track:
         self.linear = linear and numeric
         self.values = np.asarray(values, dtype=np.float64) if numeric else list(values)
 
+    def started(self, t: float) -> bool:
+        return t >= self.times[0]
+
     def at(self, t: float) -> Any:
         i = int(np.searchsorted(self.times, t, side="right")) - 1
         if i < 0:
@@ -160,7 +164,7 @@ class ScriptedInput:
             self._variables[name] = _Track([t for t, _ in entries], values, numeric, linear)
 
     def at(self, t: float) -> Sample:
-        tr = self._tracks
+        tr = {name: track for name, track in self._tracks.items() if track.started(t)}
         stick = tr["stick"].at(t) if "stick" in tr else (0.0, 0.0)
         camera = math.radians(float(tr["camera_yaw_deg"].at(t))) if "camera_yaw_deg" in tr else 0.0
         facing = tr["facing_deg"].at(t) if "facing_deg" in tr else None
@@ -176,6 +180,8 @@ class ScriptedInput:
         )
         variables = {}
         for name, track in self._variables.items():
+            if not track.started(t):
+                continue
             v = track.at(t)
             variables[name] = float(v) if isinstance(v, (np.floating, float)) else v
         return Sample(inputs, variables)

@@ -1,0 +1,78 @@
+"""Metrics on hand-made motion with known answers."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from engine.eval import metrics as m
+
+
+def test_foot_skate_counts_only_contact_frames():
+    t = np.arange(11) / 10.0
+    pos = np.zeros((11, 2, 3))
+    pos[:, 0, 0] = t * 0.5  # left foot slides at 0.5 m/s
+    pos[:, 1, 2] = t * 3.0  # right foot swings at 3 m/s (not in contact)
+    contacts = np.zeros((11, 2), dtype=bool)
+    contacts[:, 0] = True
+    assert m.foot_skate(pos, contacts, (0, 1), t) == pytest.approx(50.0)
+    contacts[:, 1] = True
+    assert m.foot_skate(pos, contacts, (0, 1), t) == pytest.approx((50.0 + 300.0) / 2)
+
+
+def test_tracking_error_is_horizontal_distance():
+    a = np.zeros((3, 3))
+    b = np.array([[3.0, 5.0, 4.0]] * 3)
+    assert m.tracking_error(a, b) == pytest.approx(5.0)
+
+
+def test_response_time_of_a_step():
+    t = np.arange(0, 5, 0.01)
+    desired = np.where(t >= 1.0, math.pi / 2, 0.0)
+    realised = np.where(t >= 1.0, (math.pi / 2) * (1 - np.exp(-(t - 1.0) / 0.2)), 0.0)
+    # 90 % of an exponential with time constant 0.2 s: 0.2 * ln 10 = 0.46 s (sampled at 10 ms).
+    assert m.heading_response(t, desired, realised) == pytest.approx(0.2 * math.log(10), abs=0.015)
+    # A slow continuous change (circling) is not a step command.
+    assert m.heading_response(t, t * 1.0, t * 1.0) is None
+    # Never reached: the whole window counts.
+    assert m.heading_response(t, desired, np.zeros_like(t)) == pytest.approx(t[-1] - t[100], abs=0.011)
+
+
+def test_speed_response_uses_the_realised_path():
+    t = np.arange(0, 4, 0.01)
+    desired = np.where(t >= 1.0, 2.0, 0.0)
+    speed = np.clip((t - 1.0) / 0.5, 0.0, 1.0) * 2.0  # reaches 2 m/s linearly in 0.5 s
+    x = np.concatenate([[0.0], np.cumsum(speed[1:] * 0.01)])
+    path = np.stack([np.zeros_like(t), np.zeros_like(t), x], -1)
+    r = m.speed_response(t, desired, path)
+    assert 0.4 < r < 0.6
+
+
+def test_accelerations_and_jitter():
+    t = np.arange(5) / 10.0
+    pos = np.zeros((5, 1, 3))
+    pos[:, 0, 0] = 0.5 * 3.0 * t ** 2  # 3 m/s² constant
+    acc = m.joint_accelerations(pos, t)
+    assert acc[1:-1] == pytest.approx([3.0, 3.0, 3.0])
+    jumps = np.array([False, True, False, True, False])
+    per_s, segment = m.jitter(t, jumps)
+    assert per_s == pytest.approx(2 / 0.4) and segment == pytest.approx(0.4 / 3)
+    assert m.tag_compliance(np.array([True, True, False, True])) == pytest.approx(75.0)
+
+
+def test_raw_metrics_and_pops_on_a_database(small_db):
+    raw = m.raw_metrics(small_db)
+    assert set(raw) == set(m.METRIC_NAMES) and raw["jumps_per_s"] == 0.0
+    p99 = m.data_acceleration_p99(small_db)
+    assert p99 > 0.0
+    # A run that teleports a joint right after a "jump" has a pop far above the data's p99.
+    t = np.arange(60) / 30.0
+    pos = np.zeros((60, 2, 3))
+    pos[30:, 0, 0] = 1.0
+    jumped = np.zeros(60, dtype=bool)
+    jumped[30] = True
+    # One frame of 1 m displacement at 30 fps is an acceleration of 1 / (1/30)² = 900 m/s².
+    assert m.pops_ratio(t, pos, jumped, small_db) == pytest.approx(900.0 / p99, rel=1e-6)
+    assert m.pops_ratio(t, pos, np.zeros(60, dtype=bool), small_db) == 0.0

@@ -304,7 +304,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--synthetic-frames", type=int, default=1_000_000, help="size of the synthetic database")
     args = parser.parse_args(argv)
     kernels = ["numpy"] + (["numba"] if numba_available() else [])
-    backends = [("brute", "numpy")] + [(b, k) for b in ("aabb", "cluster", "cluster_probe") for k in kernels]
+    backends = [("brute", "numpy")] + [(b, k) for b in ("aabb", "bvh", "cluster", "cluster_probe") for k in kernels]
     print(f"kernels: {', '.join(kernels)}; {os.cpu_count()} CPUs")
     stores = {}
     for item in args.store:

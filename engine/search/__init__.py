@@ -3,7 +3,7 @@
 from engine.search.policy import MatchPolicy
 from engine.search.request import SearchRequest
 from engine.search.result import SearchResult
-from engine.search.search import BACKENDS, EXACT_BACKENDS, numba_available, search, search_batch
+from engine.search.api import BACKENDS, EXACT_BACKENDS, numba_available, search, search_batch
 from engine.search.settings import SearchSettings
 
 __all__ = [

@@ -68,10 +68,29 @@ def frame_costs(
 def channel_costs(
     rows: npt.NDArray[np.float32], q: npt.NDArray[np.float64], w: npt.NDArray[np.float64], layout: FeatureLayout
 ) -> npt.NDArray[np.float64]:
-    """(N, C) weighted squared distance of each channel of the layout (before favour and bias terms)."""
+    """(N, C) weighted squared distance of each channel of the layout (before favour and bias terms).
+
+    q is (D,) or (N, D). Channels are summed left to right (reduceat) when they tile the vector, as
+    the builder's layouts do; any other layout is summed channel by channel.
+    """
     t = rows.astype(np.float64) - q
     terms = w * (t * t)
+    starts = _tiling_starts(layout, rows.shape[1])
+    if starts is not None:
+        return np.add.reduceat(terms, starts, axis=1)
     out = np.empty((rows.shape[0], len(layout.channels)), dtype=np.float64)
     for i, channel in enumerate(layout.channels):
-        out[:, i] = terms[:, channel.start : channel.stop].sum(axis=1)
+        out[:, i] = np.add.reduce(terms[:, channel.start : channel.stop], axis=1)
     return out
+
+
+def _tiling_starts(layout: FeatureLayout, dims: int) -> npt.NDArray[np.intp] | None:
+    """Channel start columns when the channels tile [0, dims) in order with no empty channel, else None."""
+    stop = 0
+    for channel in layout.channels:
+        if channel.start != stop or channel.stop <= channel.start:
+            return None
+        stop = channel.stop
+    if stop != dims or not layout.channels:
+        return None
+    return np.array([c.start for c in layout.channels], dtype=np.intp)

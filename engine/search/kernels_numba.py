@@ -10,7 +10,7 @@ without reordering any frame's own sum. Ties go to the lower frame index.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from engine.search.cost import BOUND_ABS as _ABS
 from engine.search.cost import BOUND_REL as _REL
@@ -46,6 +46,21 @@ def _box_lb(lo, hi, s, q, w, m, b):
     for d in range(q.shape[0]):
         t = max(np.float64(lo[s, d]) - q[d], 0.0) + max(q[d] - np.float64(hi[s, d]), 0.0)
         acc += w[d] * (t * t)
+    return _shave(m * acc, b)
+
+
+@njit(cache=True, nogil=True)
+def _box_lb_bounded(lo, hi, s, q, w, m, b, bound):
+    """`_box_lb`, stopping early (with a still-valid, larger-than-bound value) once it exceeds bound."""
+    acc = 0.0
+    dims = q.shape[0]
+    for d in range(dims):
+        t = max(np.float64(lo[s, d]) - q[d], 0.0) + max(q[d] - np.float64(hi[s, d]), 0.0)
+        acc += w[d] * (t * t)
+        if (d & _CHECK_MASK) == _CHECK_MASK and d + 1 < dims:
+            v = _shave(m * acc, b)
+            if v > bound:
+                return v
     return _shave(m * acc, b)
 
 
@@ -229,4 +244,139 @@ def cluster_batch(X, frames, mult, bias, Q, w, cent_t, radius, c_m, c_b, offsets
         best[i] = b_frame
         cost[i] = bound
         evaluated[i] = ev
+    return best, cost, evaluated
+
+
+@njit(cache=True, nogil=True)
+def _children_lbs(c_lo, c_hi, c_m, c_b, row, q, w, out):
+    """Bounds of one parent's FANOUT children at once (c_lo/c_hi (P, D, FANOUT)): independent sums side by side."""
+    fan = c_lo.shape[2]
+    for k in range(fan):
+        out[k] = 0.0
+    for d in range(q.shape[0]):
+        qd = q[d]
+        wd = w[d]
+        for k in range(fan):
+            t = max(np.float64(c_lo[row, d, k]) - qd, 0.0) + max(qd - np.float64(c_hi[row, d, k]), 0.0)
+            out[k] += wd * (t * t)
+    for k in range(fan):
+        out[k] = _shave(c_m[row, k] * out[k], c_b[row, k])
+
+
+@njit(cache=True, nogil=True)
+def _bvh_one(xb, fb, mult, bias, q, w, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent_start, level_count,
+             bound, lo_win, hi_win, hist, h0, h1, st_level, st_node, st_lb, acc, child_lb, child_id, lbs4):
+    n_levels = level_count.shape[0]
+    best = -1
+    evaluated = 0
+    if n_levels == 0 or level_count[0] == 0:
+        return best, bound, evaluated
+    fan = c_lo.shape[2]
+    top = n_levels - 1
+    n_top = level_count[top]
+    keys = np.empty(n_top, dtype=np.float64)
+    for j in range(n_top):
+        keys[j] = _box_lb(t_lo, t_hi, j, q, w, t_m[j], t_b[j])
+    ranked = np.argsort(keys, kind="mergesort")
+    sp = 0
+    for r in range(n_top - 1, -1, -1):  # largest first, so the smallest bound is popped first
+        j = ranked[r]
+        if keys[j] > bound:
+            continue
+        st_level[sp] = top
+        st_node[sp] = j
+        st_lb[sp] = keys[j]
+        sp += 1
+    while sp > 0:
+        sp -= 1
+        level = st_level[sp]
+        node = st_node[sp]
+        if st_lb[sp] > bound:
+            continue
+        if level == 0:
+            bound, best, e = _scan_block(xb, fb, node, mult, bias, q, w, lo_win, hi_win, hist, h0, h1, bound, best, acc)
+            evaluated += e
+            continue
+        row = parent_start[level] + node
+        _children_lbs(c_lo, c_hi, c_m, c_b, row, q, w, lbs4)
+        child_level = level - 1
+        count = 0
+        first = node * fan
+        for k in range(min(fan, level_count[child_level] - first)):
+            v = lbs4[k]
+            if v > bound:
+                continue
+            i = count  # keep the list sorted by descending bound
+            while i > 0 and child_lb[i - 1] < v:
+                child_lb[i] = child_lb[i - 1]
+                child_id[i] = child_id[i - 1]
+                i -= 1
+            child_lb[i] = v
+            child_id[i] = first + k
+            count += 1
+        for i in range(count):
+            st_level[sp] = child_level
+            st_node[sp] = child_id[i]
+            st_lb[sp] = child_lb[i]
+            sp += 1
+    return best, bound, evaluated
+
+
+@njit(cache=True, nogil=True)
+def bvh_batch(xb, fb, mult, bias, Q, w, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent_start, level_count,
+              bounds, lo_win, hi_win, hist, hist_off):
+    """Best-first descent of the hierarchy for each query row of Q: (best frame or -1, cost, evaluated)."""
+    nq = Q.shape[0]
+    best = np.empty(nq, dtype=np.int64)
+    cost = np.empty(nq, dtype=np.float64)
+    evaluated = np.empty(nq, dtype=np.int64)
+    n_levels = level_count.shape[0]
+    fan = c_lo.shape[2]
+    top = level_count[n_levels - 1] if n_levels else 0
+    cap = top + fan * (n_levels + 1) + 8
+    st_level = np.empty(cap, dtype=np.int64)
+    st_node = np.empty(cap, dtype=np.int64)
+    st_lb = np.empty(cap, dtype=np.float64)
+    acc = np.empty(xb.shape[2], dtype=np.float64)
+    child_lb = np.empty(fan, dtype=np.float64)
+    child_id = np.empty(fan, dtype=np.int64)
+    lbs4 = np.empty(fan, dtype=np.float64)
+    for i in range(nq):
+        b, c, e = _bvh_one(xb, fb, mult, bias, Q[i], w, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent_start,
+                           level_count, bounds[i], lo_win[i], hi_win[i], hist, hist_off[i], hist_off[i + 1],
+                           st_level, st_node, st_lb, acc, child_lb, child_id, lbs4)
+        best[i] = b
+        cost[i] = c
+        evaluated[i] = e
+    return best, cost, evaluated
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def bvh_batch_parallel(xb, fb, mult, bias, Q, w, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent_start, level_count,
+                       bounds, lo_win, hi_win, hist, hist_off):
+    """`bvh_batch` with the queries spread over the CPU cores (each query's result is unchanged)."""
+    nq = Q.shape[0]
+    best = np.empty(nq, dtype=np.int64)
+    cost = np.empty(nq, dtype=np.float64)
+    evaluated = np.empty(nq, dtype=np.int64)
+    n_levels = level_count.shape[0]
+    fan = c_lo.shape[2]
+    top = level_count[n_levels - 1] if n_levels else 0
+    cap = top + fan * (n_levels + 1) + 8
+    chunks = min(nq, 64)
+    for part in prange(chunks):
+        st_level = np.empty(cap, dtype=np.int64)
+        st_node = np.empty(cap, dtype=np.int64)
+        st_lb = np.empty(cap, dtype=np.float64)
+        acc = np.empty(xb.shape[2], dtype=np.float64)
+        child_lb = np.empty(fan, dtype=np.float64)
+        child_id = np.empty(fan, dtype=np.int64)
+        lbs4 = np.empty(fan, dtype=np.float64)
+        for i in range(part, nq, chunks):
+            b, c, e = _bvh_one(xb, fb, mult, bias, Q[i], w, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent_start,
+                               level_count, bounds[i], lo_win[i], hi_win[i], hist, hist_off[i], hist_off[i + 1],
+                               st_level, st_node, st_lb, acc, child_lb, child_id, lbs4)
+            best[i] = b
+            cost[i] = c
+            evaluated[i] = e
     return best, cost, evaluated

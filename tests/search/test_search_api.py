@@ -8,7 +8,7 @@ from search_oracle import random_database
 
 from engine.core.errors import SearchError, TagQueryError
 from engine.search import SearchRequest, SearchSettings, numba_available, search, search_batch
-from engine.search.search import resolve_kernel
+from engine.search.api import resolve_kernel
 
 KERNELS = ["numpy"] + (["numba"] if numba_available() else [])
 
@@ -31,7 +31,7 @@ def _requests(db, count=200, seed=0):
     return out
 
 
-@pytest.mark.parametrize("backend", ["brute", "aabb", "cluster", "cluster_probe"])
+@pytest.mark.parametrize("backend", ["brute", "aabb", "bvh", "cluster", "cluster_probe"])
 @pytest.mark.parametrize("kernel", KERNELS)
 def test_batch_equals_single_requests_in_order(db, backend, kernel) -> None:
     requests = _requests(db)
@@ -45,7 +45,7 @@ def test_kernels_give_identical_results(db) -> None:
     if not numba_available():
         pytest.skip("numba not installed: only the numpy kernel exists")
     requests = _requests(db, seed=1)
-    for backend in ("aabb", "cluster", "cluster_probe"):
+    for backend in ("aabb", "bvh", "cluster", "cluster_probe"):
         a = search_batch(db, requests, backend, kernel="numpy")
         b = search_batch(db, requests, backend, kernel="numba")
         for x, y in zip(a, b):

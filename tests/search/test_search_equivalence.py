@@ -13,7 +13,7 @@ from search_oracle import TAGS, oracle, random_database
 from engine.search import SearchRequest, SearchSettings, numba_available, search, search_batch
 
 KERNELS = ["numpy"] + (["numba"] if numba_available() else [])
-EXACT = [("brute", "numpy")] + [(b, k) for b in ("aabb", "cluster") for k in KERNELS]
+EXACT = [("brute", "numpy")] + [(b, k) for b in ("aabb", "bvh", "cluster") for k in KERNELS]
 
 SUBSETS = ("all", "t0", "t1 | t2", "!t0 & !t1", "mask", "empty", "excluded_only", "indices")
 

@@ -11,7 +11,7 @@ from engine.database.model import FeatureChannel, FeatureLayout, MotionDatabase
 from engine.search import SearchRequest, SearchSettings, numba_available, search
 
 KERNELS = ["numpy"] + (["numba"] if numba_available() else [])
-EXACT = [("brute", "numpy")] + [(b, k) for b in ("aabb", "cluster") for k in KERNELS]
+EXACT = [("brute", "numpy")] + [(b, k) for b in ("aabb", "bvh", "cluster") for k in KERNELS]
 NO_RULES = SearchSettings(continuing_pose_bias=0.0, jump_threshold_s=0.0, reselect_history_s=0.0, range_end_margin_s=0.0)
 
 

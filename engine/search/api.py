@@ -29,6 +29,7 @@ import numpy.typing as npt
 from engine.core.errors import SearchError
 from engine.database.model import MotionDatabase
 from engine.search import aabb as aabb_mod
+from engine.search import bvh as bvh_mod
 from engine.search import cluster as cluster_mod
 from engine.search.brute import brute
 from engine.search.candidates import (
@@ -46,13 +47,15 @@ from engine.search.cost import channel_costs
 from engine.search.request import SearchRequest
 from engine.search.result import CONTINUE, JUMP, NO_CANDIDATE, SearchResult
 
-EXACT_BACKENDS = ("brute", "aabb", "cluster")
+EXACT_BACKENDS = ("brute", "aabb", "bvh", "cluster")
 APPROXIMATE_BACKENDS = ("cluster_probe",)
 BACKENDS = EXACT_BACKENDS + APPROXIMATE_BACKENDS
 KERNELS = ("auto", "numpy", "numba")
 # Environment override of kernel="auto" ("numpy" or "numba"), e.g. to compare kernels without code changes.
 KERNEL_ENV = "STATEMATCH_SEARCH_KERNEL"
 DEFAULT_PROBE_CLUSTERS = 8
+# Batches at least this large use the multi-core compiled kernel (bvh backend).
+_PARALLEL_MIN = 64
 
 
 @functools.lru_cache(maxsize=1)
@@ -91,7 +94,7 @@ def search(
     kernel: str = "auto",
     probe_clusters: int = DEFAULT_PROBE_CLUSTERS,
 ) -> SearchResult:
-    """Answer one request. backend: brute | aabb | cluster (exact) | cluster_probe (nearest clusters only)."""
+    """Answer one request. backend: brute | aabb | bvh | cluster (exact) | cluster_probe (nearest clusters only)."""
     return search_batch(db, [request], backend, kernel=kernel, probe_clusters=probe_clusters)[0]
 
 
@@ -114,6 +117,14 @@ def search_batch(
     if backend == "cluster_probe" and probe_clusters < 1:
         raise SearchError(f"probe_clusters must be >= 1, got {probe_clusters}")
     features = _features(db)
+    if len(requests) == 1:
+        request = requests[0]
+        if not isinstance(request, SearchRequest):
+            raise SearchError(f"request 0 is a {type(request).__name__}, not a SearchRequest")
+        cand = candidates(db, request.tags, request.settings)
+        w = channel_weight_vector(db, request.settings)
+        mult = favour_multipliers(db, request.settings)
+        return [_run_single(db, features, cand, w, mult, request, backend, kern, probe_clusters)]
     groups: dict[tuple[int, int, int], list[int]] = {}
     keys: dict[tuple[int, int, int], tuple[Candidates, Any, Any]] = {}
     for i, request in enumerate(requests):
@@ -163,6 +174,79 @@ def _sequential_sq_distance(rows: npt.NDArray[np.float32], queries: npt.NDArray[
         return np.zeros(rows.shape[0], dtype=np.float64)
     t = rows.astype(np.float64) - queries
     return np.add.accumulate(w * (t * t), axis=1)[:, -1]
+
+
+def _run_single(
+    db: MotionDatabase,
+    features: npt.NDArray[np.float32],
+    cand: Candidates,
+    w: npt.NDArray[np.float64],
+    mult: npt.NDArray[np.float64] | None,
+    request: SearchRequest,
+    backend: str,
+    kernel: str,
+    probe: int,
+) -> SearchResult:
+    """`_run_group` for one request with scalars instead of arrays (the per-frame call of one character)."""
+    dims = db.num_features
+    frames_total = db.num_frames
+    if request.query.shape[0] != dims:
+        raise SearchError(f"query has {request.query.shape[0]} values; this database's feature vectors have {dims}",
+                          hint="build the query with the database's feature layout (db.normalize(raw))")
+    info = frame_info(db)
+    cur = request.current_frame
+    if cur is not None and not 0 <= cur < frames_total:
+        raise SearchError(f"current_frame {cur} is outside the database's {frames_total} frames")
+    settings = request.settings
+    queries = request.query.astype(np.float64)[None, :]
+    d = dynamic_rules(db, cand, cur, request.history, settings)
+    bias = cost_bias_vector(db)
+    mult_all = _ones(db) if mult is None else mult
+    eligible = (cur is not None and bool(cand.subset.mask[cur]) and not bool(db.excluded[cur])
+                and cur != int(info.range_stop[cur]) - 1)
+    cont_cost = math.inf
+    bound = math.inf
+    if eligible:
+        cont_raw = float(mult_all[cur] * _sequential_sq_distance(features[cur : cur + 1], queries, w)[0] + bias[cur])
+        cont_cost = cont_raw + settings.continuing_pose_bias
+        bound = cont_cost - settings.selection_threshold
+    best_a, cost_a, eval_a = _run_backend(db, features, cand, w, mult, mult_all, bias, queries,
+                                          np.array([bound]), [d], backend, kernel, probe)
+    best = int(best_a[0])
+    discarded = {
+        REASONS[0]: cand.static_discarded["outside_subset"],
+        REASONS[1]: cand.static_discarded["excluded"],
+        REASONS[2]: cand.static_discarded["block_transition_in"],
+        REASONS[3]: cand.static_discarded["range_end"],
+        REASONS[4]: d.jump_discarded,
+        REASONS[5]: d.history_discarded,
+    }
+    n_candidates = cand.size - d.jump_discarded - d.history_discarded
+    n_evaluated = int(eval_a[0]) + (1 if eligible else 0)
+    if best >= 0:
+        frame, status, total = best, JUMP, float(cost_a[0])
+    elif eligible:
+        frame, status, total = cur, CONTINUE, cont_cost
+    else:
+        frame = -1 if cur is None else cur
+        return SearchResult(
+            frame=frame, status=NO_CANDIDATE, kept_current=frame >= 0, cost=math.inf, channel_costs={}, bias={},
+            continuing_cost=None, considered=frames_total, candidates=n_candidates, evaluated=n_evaluated,
+            discarded=discarded, range_index=int(info.range_index[frame]) if frame >= 0 else -1,
+            time=float((frame - info.range_start[frame]) / db.fps) if frame >= 0 else math.nan, backend=backend,
+        )
+    row = features[frame : frame + 1]
+    per_channel = channel_costs(row, queries, w, db.feature_layout)[0].tolist()
+    favour = 0.0 if mult is None else float((mult_all[frame] - 1.0) * _sequential_sq_distance(row, queries, w)[0])
+    return SearchResult(
+        frame=frame, status=status, kept_current=status == CONTINUE, cost=total,
+        channel_costs=dict(zip(db.feature_layout.names(), per_channel)),
+        bias={"favour_tags": favour, "cost_bias": float(bias[frame]),
+              "continuing_pose_bias": settings.continuing_pose_bias if status == CONTINUE else 0.0},
+        continuing_cost=cont_cost if eligible else None, considered=frames_total, candidates=n_candidates,
+        evaluated=n_evaluated, discarded=discarded, range_index=int(info.range_index[frame]),
+        time=float((frame - info.range_start[frame]) / db.fps), backend=backend,
+    )
 
 
 def _run_group(
@@ -292,6 +376,24 @@ def _run_backend(db, features, cand, w, mult, mult_all, bias, queries, bounds, d
             best[i], cost[i], evaluated[i] = aabb_mod.aabb_numpy(features, cand, bx, terms, mult, bias, queries[i], w,
                                                                  bounds[i], d.window_lo, d.window_hi, d.history)
         return best, cost, evaluated
+    if backend == "bvh":
+        h = bvh_mod.hierarchy(features, cand)
+        terms = bvh_mod.hierarchy_terms(cand, h, mult_all, bias, favour_key)
+        if kernel == "numba":
+            from engine.search import kernels_numba as kn
+
+            lo, hi, hist, off = _dynamic_arrays(dyn)
+            c_lo, c_hi, starts, counts = h.packed()
+            c_m, c_b = terms.packed()
+            # Many queries: spread them over the cores (results do not depend on the split).
+            fn = kn.bvh_batch_parallel if n >= _PARALLEL_MIN else kn.bvh_batch
+            return fn(h.blocks, h.block_frames, mult_all, bias, queries, w, h.lo[-1], h.hi[-1], terms.m[-1],
+                                terms.b[-1], c_lo, c_hi, c_m, c_b, starts, counts, bounds, lo, hi, hist, off)
+        for i in range(n):
+            d = dyn[i]
+            best[i], cost[i], evaluated[i] = bvh_mod.bvh_numpy(features, h, terms, mult, bias, queries[i], w, bounds[i],
+                                                               d.window_lo, d.window_hi, d.history)
+        return best, cost, evaluated
     # cluster / cluster_probe
     bl = cluster_mod.balls(db, cand)
     terms = cluster_mod.ball_terms(features, cand, bl, w, mult_all, bias, (id(w), favour_key))
@@ -311,6 +413,10 @@ def _run_backend(db, features, cand, w, mult, mult_all, bias, queries, bounds, d
 
 
 def _dynamic_arrays(dyn: list) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    if len(dyn) == 1:
+        d = dyn[0]
+        return (np.array([d.window_lo], dtype=np.int64), np.array([d.window_hi], dtype=np.int64), d.history,
+                np.array([0, len(d.history)], dtype=np.int64))
     lo = np.fromiter((d.window_lo for d in dyn), dtype=np.int64, count=len(dyn))
     hi = np.fromiter((d.window_hi for d in dyn), dtype=np.int64, count=len(dyn))
     off = np.zeros(len(dyn) + 1, dtype=np.int64)

@@ -1,0 +1,240 @@
+"""A bounding-volume hierarchy of boxes over spatially grouped candidates, and its numpy scan.
+
+Where `aabb` groups candidates by time (consecutive frames, as in the classic 16/64-frame scheme),
+`bvh` groups them by space: a k-d split (widest dimension, left part a power-of-two number of
+16-frame leaves) orders the candidates so that every aligned run of 16, 64, 256, ... frames is one
+subtree. Level k holds the boxes of runs of 16 * 4**k frames; boxes of nearby poses stay tight at
+every level, so a best-first descent touches a few hundred boxes instead of every block.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from engine.search.aabb import box_lower_bounds, evaluate_positions
+from engine.search.candidates import Candidates
+
+LEAF = 16
+FANOUT = 4
+# The top level holds at most this many boxes (it is scanned in full).
+_TOP = 64
+
+
+@dataclass(frozen=True, eq=False)
+class Hierarchy:
+    """order: (N,) candidate frames in k-d order; lo/hi: per level (n_k, D) float32 corners, level 0 = leaves;
+    blocks (S, D, 16) float32 and block_frames (S, 16) (-1 pads) for the compiled kernel."""
+
+    order: npt.NDArray[np.int64]
+    lo: tuple[npt.NDArray[np.float32], ...]
+    hi: tuple[npt.NDArray[np.float32], ...]
+    blocks: npt.NDArray[np.float32]
+    block_frames: npt.NDArray[np.int64]
+
+
+    def packed(self) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32], npt.NDArray[np.int64], npt.NDArray[np.int64]]:
+        """For the kernel: children corners grouped by parent, (P, D, FANOUT) over every parent level
+        stacked (level k >= 1 starts at row parent_start[k]), and each level's box count."""
+        found = self.__dict__.get("_packed")
+        if found is None:
+            counts = np.array([len(x) for x in self.lo], dtype=np.int64)
+            found = (*_group_children(self.lo, self.hi, counts), counts)
+            object.__setattr__(self, "_packed", found)
+        return found
+
+
+@dataclass(frozen=True, eq=False)
+class HierarchyTerms:
+    """Per level (n_k,): smallest favour multiplier and cost bias of each box's frames."""
+
+    m: tuple[npt.NDArray[np.float64], ...]
+    b: tuple[npt.NDArray[np.float64], ...]
+
+    def packed(self) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+        """Children minima grouped by parent, (P, FANOUT), in the row order of `Hierarchy.packed`."""
+        found = self.__dict__.get("_packed")
+        if found is None:
+            m, b = [], []
+            for level in range(1, len(self.m)):
+                n_parent = -(-len(self.m[level - 1]) // FANOUT)
+                for src, out in ((self.m[level - 1], m), (self.b[level - 1], b)):
+                    grouped = np.ones(n_parent * FANOUT, dtype=np.float64)
+                    grouped[: len(src)] = src
+                    out.append(grouped.reshape(n_parent, FANOUT))
+            found = (
+                np.ascontiguousarray(np.concatenate(m)) if m else np.zeros((0, FANOUT)),
+                np.ascontiguousarray(np.concatenate(b)) if b else np.zeros((0, FANOUT)),
+            )
+            object.__setattr__(self, "_packed", found)
+        return found
+
+
+def _group_children(lo, hi, counts):
+    """(P, D, FANOUT) lo and hi of each parent's children over every parent level, and level start rows."""
+    dims = lo[0].shape[1]
+    glo, ghi, starts = [], [], [0, 0]
+    for level in range(1, len(lo)):
+        n_parent = len(lo[level])
+        for src, out in ((lo[level - 1], glo), (hi[level - 1], ghi)):
+            grouped = np.zeros((n_parent * FANOUT, dims), dtype=np.float32)
+            grouped[: len(src)] = src
+            out.append(grouped.reshape(n_parent, FANOUT, dims).transpose(0, 2, 1))
+        starts.append(starts[-1] + n_parent)
+    if not glo:
+        empty = np.zeros((0, dims, FANOUT), dtype=np.float32)
+        return empty, empty.copy(), np.zeros(len(lo), dtype=np.int64)
+    return (np.ascontiguousarray(np.concatenate(glo)), np.ascontiguousarray(np.concatenate(ghi)),
+            np.array(starts[: len(lo)], dtype=np.int64))
+
+
+def kd_order(rows: npt.NDArray[np.float32]) -> npt.NDArray[np.int64]:
+    """Permutation of rows such that aligned power-of-two runs of 16-row leaves are k-d subtrees."""
+    n = len(rows)
+    perm = np.arange(n, dtype=np.int64)
+    stack = [(0, n)]
+    while stack:
+        a, b = stack.pop()
+        size = b - a
+        if size <= LEAF:
+            continue
+        leaves = -(-size // LEAF)
+        left = LEAF * (1 << int(np.ceil(np.log2(leaves)) - 1))  # largest power-of-two leaf count below all
+        seg = perm[a:b]
+        pts = rows[seg]
+        dim = int(np.argmax(pts.max(0) - pts.min(0)))
+        # Stable tie order (by frame) keeps the build deterministic across platforms.
+        part = np.lexsort((seg, pts[:, dim]))
+        perm[a:b] = seg[part]
+        stack.append((a, a + left))
+        stack.append((a + left, b))
+    return perm
+
+
+def _group(values: npt.NDArray, ufunc: np.ufunc) -> npt.NDArray:
+    return ufunc.reduceat(values, np.arange(0, len(values), FANOUT), axis=0)
+
+
+def hierarchy(features: npt.NDArray[np.float32], cand: Candidates) -> Hierarchy:
+    """The candidates' hierarchy, built once per candidate record."""
+    found = cand.structures.get("bvh")
+    if found is None:
+        rows = features[cand.frames]
+        perm = kd_order(rows)
+        order = cand.frames[perm]
+        rows = rows[perm]
+        n, dims = rows.shape
+        n_leaf = -(-n // LEAF)
+        starts = np.arange(0, n, LEAF)
+        if n:
+            lo = [np.minimum.reduceat(rows, starts, axis=0)]
+            hi = [np.maximum.reduceat(rows, starts, axis=0)]
+            while len(lo[-1]) > _TOP:
+                lo.append(_group(lo[-1], np.minimum))
+                hi.append(_group(hi[-1], np.maximum))
+        else:
+            lo, hi = [np.zeros((0, dims), np.float32)], [np.zeros((0, dims), np.float32)]
+        padded = np.empty((n_leaf * LEAF, dims), dtype=np.float32)
+        padded[:n] = rows
+        padded[n:] = rows[-1] if n else 0.0
+        ids = np.full(n_leaf * LEAF, -1, dtype=np.int64)
+        ids[:n] = order
+        found = Hierarchy(
+            order,
+            tuple(np.ascontiguousarray(x) for x in lo),
+            tuple(np.ascontiguousarray(x) for x in hi),
+            np.ascontiguousarray(padded.reshape(n_leaf, LEAF, dims).transpose(0, 2, 1)),
+            ids.reshape(n_leaf, LEAF),
+        )
+        cand.structures["bvh"] = found
+    return found
+
+
+def hierarchy_terms(cand: Candidates, h: Hierarchy, mult: npt.NDArray[np.float64], bias: npt.NDArray[np.float64],
+                    key: object) -> HierarchyTerms:
+    """Per-box multiplier and bias minima for one favour setting; cached."""
+    found = cand.structures.get(("bvh_terms", key))
+    if found is None:
+        if len(h.order):
+            starts = np.arange(0, len(h.order), LEAF)
+            m = [np.minimum.reduceat(mult[h.order], starts)]
+            b = [np.minimum.reduceat(bias[h.order], starts)]
+            for _ in range(1, len(h.lo)):
+                m.append(_group(m[-1], np.minimum))
+                b.append(_group(b[-1], np.minimum))
+        else:
+            m, b = [np.zeros(0)], [np.zeros(0)]
+        found = HierarchyTerms(tuple(m), tuple(b))
+        cand.structures[("bvh_terms", key)] = found
+    return found
+
+
+def bvh_numpy(
+    features: npt.NDArray[np.float32],
+    h: Hierarchy,
+    terms: HierarchyTerms,
+    mult: npt.NDArray[np.float64] | None,
+    bias: npt.NDArray[np.float64],
+    q: npt.NDArray[np.float64],
+    w: npt.NDArray[np.float64],
+    bound: float,
+    lo_win: int,
+    hi_win: int,
+    hist: npt.NDArray[np.int64],
+) -> tuple[int, float, int]:
+    """Best frame below `bound` (ties: lower frame), its cost and frames evaluated; -1 when none.
+
+    Level by level: keep the boxes whose bound is below the best cost so far, expand them; at the
+    leaves, scan in bound order a few at a time so the bound tightens as it goes.
+    """
+    n = len(h.order)
+    if n == 0:
+        return -1, np.inf, 0
+    best, evaluated = -1, 0
+    top = len(h.lo) - 1
+    nodes = np.arange(len(h.lo[top]))
+    for level in range(top, -1, -1):
+        lbs = box_lower_bounds(h.lo[level][nodes], h.hi[level][nodes], q, w, terms.m[level][nodes], terms.b[level][nodes])
+        keep = lbs <= bound
+        nodes, lbs = nodes[keep], lbs[keep]
+        if nodes.size == 0:
+            break
+        if level == 0:
+            ranked = np.argsort(lbs, kind="stable")
+            nodes, lbs = nodes[ranked], lbs[ranked]
+            offsets = np.arange(LEAF)
+            for start in range(0, len(nodes), 4):
+                chunk = nodes[start : start + 4][lbs[start : start + 4] <= bound]
+                if chunk.size == 0:
+                    break
+                pos = (chunk[:, None] * LEAF + offsets).ravel()
+                pos = pos[pos < n]
+                f, c, e = evaluate_positions(features, h.order[pos], mult, bias, q, w, lo_win, hi_win, hist)
+                evaluated += e
+                if f >= 0 and (c < bound or (c == bound and best >= 0 and f < best)):
+                    best, bound = f, c
+            break
+        children = (nodes[:, None] * FANOUT + np.arange(FANOUT)).ravel()
+        nodes = children[children < len(h.lo[level - 1])]
+        if level == top and np.isinf(bound) and nodes.size:
+            # Without a continuing pose there is no bound yet: take one from the greedy leaf first.
+            f, c, e = _greedy_leaf(features, h, terms, mult, bias, q, w, level - 1, nodes, lo_win, hi_win, hist)
+            evaluated += e
+            if f >= 0:
+                best, bound = f, c
+    return best, (bound if best >= 0 else np.inf), evaluated
+
+
+def _greedy_leaf(features, h, terms, mult, bias, q, w, level, nodes, lo_win, hi_win, hist):
+    """Follow the smallest-bound child down to one leaf and evaluate it (a first finite bound)."""
+    while True:
+        lbs = box_lower_bounds(h.lo[level][nodes], h.hi[level][nodes], q, w, terms.m[level][nodes], terms.b[level][nodes])
+        node = int(nodes[int(np.argmin(lbs))])
+        if level == 0:
+            pos = np.arange(node * LEAF, min(node * LEAF + LEAF, len(h.order)))
+            return evaluate_positions(features, h.order[pos], mult, bias, q, w, lo_win, hi_win, hist)
+        children = node * FANOUT + np.arange(FANOUT)
+        nodes = children[children < len(h.lo[level - 1])]
+        level -= 1

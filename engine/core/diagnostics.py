@@ -32,6 +32,9 @@ __all__ = [
 
 SEVERITIES = ("error", "warning", "info")
 
+MAX_SNIPPET = 120
+"""Longest stretch of a source line shown in a text diagnostic (longer lines show a window around the column)."""
+
 # Codes for problems found while reading YAML itself (the graph and database layers add their own).
 YAML_CODES = {
     "Y001": "YAML syntax error (includes unreadable characters and too-deep nesting)",
@@ -177,10 +180,17 @@ def render_text(diags: Sequence[Diagnostic], sources: Mapping[str, str] | None =
             number = str(d.line)
             pad = " " * len(number)
             shown = text.replace("\t", " ")
+            col = d.col
             width = max(1, d.end_col - d.col) if d.end_col else 1
-            width = min(width, max(1, len(shown) - d.col + 1))
+            if len(shown) > MAX_SNIPPET:
+                # Show a window of the line around the column, so huge lines stay readable.
+                start = max(0, col - 1 - MAX_SNIPPET // 3)
+                window = shown[start:start + MAX_SNIPPET]
+                shown = ("..." if start else "") + window + ("..." if start + MAX_SNIPPET < len(text) else "")
+                col = col - start + (3 if start else 0)
+            width = min(width, max(1, len(shown) - col + 1), MAX_SNIPPET)
             out.append(f"  {number} | {shown}")
-            out.append(f"  {pad} | {' ' * (d.col - 1)}{'^' * width}")
+            out.append(f"  {pad} | {' ' * (col - 1)}{'^' * width}")
         if d.hint:
             out.append(f"  hint: {d.hint}")
         for f, line, col in d.include_chain:

@@ -144,6 +144,16 @@ class _StrictLoader(Reader, Scanner, Parser, Composer, BaseResolver):
         BaseResolver.__init__(self)
 
 
+LIBYAML_MIN_CHARS = 65_536
+"""Texts at least this long are parsed with libyaml (when PyYAML has it): ~30x faster on big files.
+Smaller ones use the pure-Python parser, whose error messages the tests pin down."""
+
+try:
+    from yaml._yaml import CParser as _CParser  # type: ignore[import-not-found]
+except ImportError:  # PyYAML built without libyaml
+    _CParser = None
+
+
 # The resolver tables are class attributes; give our loader its own copies so SafeLoader is untouched.
 _StrictLoader.yaml_implicit_resolvers = {}
 _StrictLoader.add_implicit_resolver(_BOOL, _BOOL_RE, list("tTfF"))
@@ -151,6 +161,20 @@ _StrictLoader.add_implicit_resolver(_NULL, _NULL_RE, ["~", "n", "N", ""])
 _StrictLoader.add_implicit_resolver(_INT, _INT_RE, list("-+0123456789"))
 _StrictLoader.add_implicit_resolver(_FLOAT, _FLOAT_RE, list("-+0123456789."))
 _StrictLoader.add_implicit_resolver(_MERGE, re.compile(r"^<<$"), ["<"])
+
+if _CParser is not None:
+
+    class _FastStrictLoader(_CParser, BaseResolver):  # type: ignore[misc, valid-type]
+        """libyaml's parser and composer with the same resolvers as _StrictLoader."""
+
+        def __init__(self, stream: str) -> None:
+            _CParser.__init__(self, stream)
+            BaseResolver.__init__(self)
+
+        def dispose(self) -> None:
+            pass
+
+    _FastStrictLoader.yaml_implicit_resolvers = _StrictLoader.yaml_implicit_resolvers
 
 
 def _error(message: str, mark: Mark, hint: str | None = None, code: str = "Y001") -> YamlError:
@@ -206,7 +230,8 @@ class _Builder:
     def scalar(self, node: ScalarNode, path: KeyPath, mark: Mark) -> Any:
         value = node.value
         tag = node.tag
-        plain = node.style is None
+        plain = not node.style  # the pure-Python parser says None for plain scalars, libyaml ''
+
         if tag == _STR:
             if plain and value in YAML11_BOOLEANS:
                 self.doc.yaml11_booleans[path] = value
@@ -345,7 +370,8 @@ def _compose(text: str, file: str, chain: tuple[Mark, ...] = ()) -> Node | None:
     """Compose one YAML document into nodes, turning PyYAML's errors into located YamlErrors."""
     loader = None
     try:
-        loader = _StrictLoader(text)
+        fast = _CParser is not None and len(text) >= LIBYAML_MIN_CHARS
+        loader = _FastStrictLoader(text) if fast else _StrictLoader(text)
         return loader.get_single_node()
     except yaml.MarkedYAMLError as exc:
         where = exc.problem_mark or exc.context_mark
@@ -358,7 +384,8 @@ def _compose(text: str, file: str, chain: tuple[Mark, ...] = ()) -> Node | None:
     except yaml.reader.ReaderError as exc:
         line = text.count("\n", 0, exc.position) + 1
         col = exc.position - (text.rfind("\n", 0, exc.position) + 1) + 1
-        shown = f"U+{exc.character:04X}" if isinstance(exc.character, int) else repr(exc.character)
+        shown = f"U+{exc.character:04X}" if isinstance(exc.character, int) else (
+            repr(exc.character) if exc.character else "(a control character)")
         raise _error(f"unreadable character {shown} in YAML", Mark(file, line, col, include_chain=chain),
                      "remove the control character") from None
     except RecursionError:

@@ -11,6 +11,7 @@ from __future__ import annotations
 import itertools
 import math
 import re
+from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -129,6 +130,7 @@ class _Checker:
         self.graph = graph
         self.db = database
         self.diags: list[Diagnostic] = []
+        self._lines: dict[str, list[str]] = {}
 
     # -- locating ----------------------------------------------------------------------------------
     def mark(self, path: KeyPath, *, key: bool = False) -> Mark:
@@ -144,8 +146,9 @@ class _Checker:
         base = self.doc.mark(path)
         if base is None or col <= 0:
             return self.mark(path)
-        text = self.doc.sources.get(base.file, "")
-        lines = text.splitlines()
+        lines = self._lines.get(base.file)
+        if lines is None:
+            lines = self._lines[base.file] = self.doc.sources.get(base.file, "").splitlines()
         line = lines[base.line - 1] if 0 < base.line <= len(lines) else ""
         if base.end_line != base.line:
             return base
@@ -304,6 +307,9 @@ class _Checker:
         skeleton = _INTERP.sub(lambda m: "x" * len(m.group(0)), text)
         try:
             tagquery.parse(skeleton)
+        except RecursionError:
+            self.emit("G011", "tag query is nested too deeply", path, hint="simplify the parentheses")
+            return
         except TagQueryError as exc:
             col = exc.col or 0
             self.emit("G011", f"tag query does not parse: {_strip_query(exc.message)}", path,
@@ -316,6 +322,8 @@ class _Checker:
             query = interpolate(text, dict(zip([n for n, _ in enums], combo)))
             try:
                 mask = self.db.frame_mask(query)
+            except RecursionError:
+                return  # reported above: the same query did not parse
             except TagQueryError as exc:
                 bad = _unknown_tag(exc.message)
                 col = _find_name(text, bad) if bad else 0
@@ -464,19 +472,25 @@ class _Checker:
     def check_reachability(self, index: GraphIndex) -> None:
         if index.initial is None:
             return
-        reached: set[str] = set(index.initial_chain(index.initial))
-        changed = True
-        while changed:
-            changed = False
-            for t in index.transitions:
-                if not t.viable or t.model.to in reached and all(a in reached for a in index.ancestors(t.model.to)):
-                    continue
-                if any(s in reached for s in t.sources):
-                    target = t.model.to
-                    for name in index.ancestors(target)[::-1] + index.initial_chain(target):
-                        if name not in reached:
-                            reached.add(name)
-                            changed = True
+        # Breadth-first over "source state -> targets" (entering a target enters its parents and initial chain).
+        targets: dict[str, list[str]] = {}
+        exits: set[str] = set()
+        for t in index.transitions:
+            if not t.viable:
+                continue
+            for src in t.sources:
+                if t.any_state and src == t.model.to:
+                    continue  # any-state edges never re-enter the active state
+                targets.setdefault(src, []).append(t.model.to)
+                exits.add(src)
+        queue = deque(index.initial_chain(index.initial))
+        reached: set[str] = set(queue)
+        while queue:
+            for target in targets.get(queue.popleft(), ()):
+                for name in index.ancestors(target)[::-1] + index.initial_chain(target):
+                    if name not in reached:
+                        reached.add(name)
+                        queue.append(name)
         for info in index.states.values():
             if info.parent is not None and getattr(index.states[info.parent].model, "initial", None) \
                     not in index.states[info.parent].children:
@@ -489,9 +503,7 @@ class _Checker:
         for info in index.states.values():
             if info.parent is not None or info.name not in reached or info.model.terminal:
                 continue
-            leaves = any(t.viable and info.name in t.sources and not (t.any_state and t.model.to == info.name)
-                         for t in index.transitions)
-            if not leaves:
+            if info.name not in exits:
                 self.emit("G006", f"state {info.name!r} has no transition out of it", info.path, key=True,
                           hint="add a transition from it (or a `from: \"*\"` one), or mark it `terminal: true`")
 

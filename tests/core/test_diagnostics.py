@@ -213,3 +213,11 @@ def test_describe_value():
     assert describe_value("x" * 50).endswith("...'")
     assert describe_value(3) == "the integer 3"
     assert describe_value({}) == "a mapping"
+
+
+def test_long_lines_show_a_window_around_the_column():
+    line = "x" * 500 + "BAD" + "y" * 500
+    out = render_text([diag(line=1, col=501, end_col=504, hint="")], {"g.yaml": line + "\n"})
+    _, snippet, caret = out.splitlines()
+    assert len(snippet) < 140 and "BAD" in snippet and snippet.startswith("  1 | ...")
+    assert snippet.index("BAD") == caret.index("^") and caret.endswith("^^^")

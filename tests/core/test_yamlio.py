@@ -214,3 +214,15 @@ def test_bom_is_accepted(tmp_path):
     f = tmp_path / "bom.yaml"
     f.write_bytes("\ufeffa: 1\n".encode("utf-8"))
     assert load_yaml(f).data == {"a": 1}
+
+
+def test_large_documents_parse_the_same_with_libyaml(monkeypatch):
+    text = "states:\n" + "".join(f"  s{i}: {{match: walk, n: {i}, f: 1e-3, b: on, d: 2024-01-01}}\n" for i in range(200))
+    slow = load(text)
+    monkeypatch.setattr(yamlio, "LIBYAML_MIN_CHARS", 0)
+    fast = load(text)
+    assert fast.data == slow.data and fast.marks == slow.marks and fast.key_marks == slow.key_marks
+    assert fast.yaml11_booleans == slow.yaml11_booleans
+    for bad in ("a: 1\na: 2\n", "a: [1\n", "a: b\x07c\n"):
+        with pytest.raises(YamlError):
+            load(bad)

@@ -1,9 +1,15 @@
 """`Engine.load("graphs/locomotion.yaml").spawn()`: a gameplay graph, its database, and characters that run both.
 
-Each `GraphCharacter.update(dt, inputs)` ticks the graph's state machine with the inputs it declares as
-variables, hands the active state's MatchPolicy to the motion-matching `Character` (with the inputs the
-character understands), and returns the character's FrameOutput with the machine's `state_exited` /
-`state_entered` events first in its `events`.
+Each `GraphCharacter.update(dt, inputs)`:
+1. ticks the graph's state machine with the inputs it declares as variables;
+2. starts the montages the entered states call (when the graph has `montages:`);
+3. runs the motion-matching `Character` under the active state's MatchPolicy (with the inputs the
+   character understands);
+4. advances the montage layer and layers it over the pose; montage events feed back into the machine
+   (`montage_blending_out` / `montage_ended` of the latest play arm `on_montage` transitions for the next
+   tick; notifies run `on_notify` / `on_notify_end` writes);
+5. returns the character's FrameOutput, its `events` led by the machine's `state_exited` /
+   `state_entered` and followed by the montage events.
 
 A graph's `database:` may be a store (`.npz`, loaded) or a manifest (`.yaml`): then a store cached under
 `cache_dir` (default `$STATEMATCH_CACHE` or `~/.cache/statematch`) is used when it was built from the same
@@ -24,6 +30,7 @@ from engine.graph.machine import StateMachine, TickResult
 from engine.graph.validate import validate_graph
 from engine.runtime.character import Character, FrameOutput
 from engine.runtime.intent import Inputs
+from engine.runtime.pose import forward_kinematics_levels, kinematic_levels
 from engine.runtime.settings import CharacterSettings
 
 _CHARACTER_INPUTS = frozenset(f.name for f in dataclasses.fields(Inputs))
@@ -61,13 +68,15 @@ def load_or_build_store(manifest_path: str | Path, *, cache_dir: str | Path | No
 
 
 class GraphCharacter:
-    """One character driven by the engine's graph: machine tick, then motion matching under its policy."""
+    """One character driven by the engine's graph: machine tick, motion matching under its policy, montages."""
 
     def __init__(self, engine: "Engine", settings: CharacterSettings | None = None) -> None:
         self.engine = engine
         self.machine = StateMachine(engine.graph)
         self.character = Character(engine.db, policy=self.machine.policy(),
                                    settings=settings if settings is not None else engine.settings)
+        self.montages = engine.montage_layer()
+        self._levels = kinematic_levels(engine.db.skeleton.parents) if self.montages is not None else None
         self.last_tick: TickResult | None = None
 
     @property
@@ -89,11 +98,37 @@ class GraphCharacter:
                                                   what="inputs"))
         tick = self.machine.tick(dt, {k: v for k, v in inputs.items() if k in variables})
         self.last_tick = tick
+        layer = self.montages
+        if layer is not None:
+            for call in tick.montage_calls:
+                layer.play_request(call)
         out = self.character.update(dt, {k: v for k, v in inputs.items() if k in _CHARACTER_INPUTS},
                                     policy=tick.policy)
+        if layer is not None:
+            pose, montage_events = layer.update(dt, out.local_rotations, out.local_positions)
+            self._feed_back(montage_events)
+            if any(w > 0.0 for w in pose.slot_weights.values()):
+                out = dataclasses.replace(
+                    out, local_rotations=pose.local_rotations, local_positions=pose.local_positions,
+                    global_positions=forward_kinematics_levels(self._levels, pose.local_rotations,
+                                                               pose.local_positions))
+            out.events.extend(montage_events)
         if tick.events:
             out.events[:0] = [dict(e) for e in tick.events]
         return out
+
+    def _feed_back(self, events: list[dict[str, Any]]) -> None:
+        """Montage events the graph listens to: montage ends (of the latest play) and notifies."""
+        for event in events:
+            kind = event["type"]
+            if kind in ("montage_blending_out", "montage_ended"):
+                if self.montages.is_current(event):
+                    self.machine.montage_event("blending_out" if kind == "montage_blending_out" else "ended",
+                                               event["montage"])
+            elif kind in ("notify", "notify_begin"):
+                self.machine.notify(event["name"])
+            elif kind == "notify_end":
+                self.machine.notify(event["name"], end=True)
 
 
 class Engine:
@@ -104,6 +139,20 @@ class Engine:
         self.graph = graph
         self.db = db
         self.settings = settings if settings is not None else CharacterSettings()
+        self._pose_source: Any = None
+
+    def montage_layer(self) -> Any:
+        """A fresh montage layer for one character (None when the graph declares no montages). The clip
+        source (files relative to the graph, or database ranges) is loaded once per engine."""
+        if not self.graph.montages:
+            return None
+        from engine.montage.player import MontageLayer
+        from engine.montage.source import build_pose_source
+
+        if self._pose_source is None:
+            self._pose_source = build_pose_source(self.graph.montages, base_dir=Path(self.graph.file).parent,
+                                                  db=self.db, skeleton=self.db.skeleton)
+        return MontageLayer(self.graph.montages, self._pose_source, self.db.skeleton, self.graph.slots or None)
 
     @classmethod
     def load(cls, path: str | Path, *, database: str | Path | MotionDatabase | None = None,

@@ -105,3 +105,64 @@ def test_locomotion_on_bandai_walk_and_run_comply(mocap_dir, tmp_path):
                 latency_frames = k
     assert all(played["walk"]) and all(played["run"])  # walking input plays only walk frames, running only run
     assert latency_frames is not None and latency_frames * dt <= 0.1  # within one search interval
+
+
+MONTAGE_MANIFEST = """\
+name: tiny_wave
+clips:
+  - {generated: idle, tags: {stand: all}}
+  - {generated: walk_forward, tags: {walk: all}}
+  - {generated: wave, tags: {waving: all}}
+"""
+
+MONTAGE_GRAPH = """\
+database: tiny_wave.yaml
+variables:
+  hello: {type: trigger}
+  hand_up: {type: bool}
+montages:
+  greet:
+    segments: [{clip: wave, start: 0.0, end: 1.0}]
+    slot: UpperBody
+    blend_in: {time: 0.1}
+    blend_out: {time: 0.2}
+    notifies: [{name: peak, time: 0.5}]
+states:
+  idle: {match: stand}
+  waving:
+    kind: montage
+    montage: greet
+    match: stand
+    on_notify: {peak: {set: {hand_up: true}}}
+    set_on_exit: {hand_up: false}
+transitions:
+  - {from: idle, to: waving, trigger: hello}
+  - {from: waving, to: idle, on_montage: ended}
+"""
+
+
+def test_montage_states_play_and_return(tmp_path):
+    (tmp_path / "tiny_wave.yaml").write_text(MONTAGE_MANIFEST, encoding="utf-8")
+    (tmp_path / "g.yaml").write_text(MONTAGE_GRAPH, encoding="utf-8")
+    engine = Engine.load(tmp_path / "g.yaml", cache_dir=tmp_path / "cache")
+    hero = engine.spawn()
+    hero.update(1 / 30)
+    base = hero.update(1 / 30)
+    seen: list[tuple[int, str]] = []
+    hand_up_at = None
+    for i in range(60):
+        out = hero.update(1 / 30, {"hello": i == 0})
+        seen += [(i, e["type"]) for e in out.events]
+        if hand_up_at is None and hero.machine.values["hand_up"]:
+            hand_up_at = i
+        if i == 10:
+            assert hero.state == "waving"
+            assert not (out.local_rotations == base.local_rotations).all()  # the upper body follows the montage
+    types = [t for _, t in seen]
+    assert types.index("state_entered") < types.index("notify") < types.index("montage_blending_out") \
+        < types.index("montage_ended")
+    assert hand_up_at is not None and 13 <= hand_up_at <= 17  # the notify at 0.5 s of the montage
+    ended = next(i for i, t in seen if t == "montage_ended")
+    back = [i for i, t in seen if t == "state_entered" and i > ended]
+    assert back and back[0] == ended + 1 and hero.state == "idle"  # on_montage fires on the next tick
+    assert hero.machine.values["hand_up"] is False  # set_on_exit

@@ -21,11 +21,12 @@ from engine.database.model import MotionDatabase
 from engine.runtime import inertialize as inert
 from engine.runtime.intent import Inputs, compute_intent, wrap_angle
 from engine.runtime.player import (
-    PlaybackData, playback_data, root_displacement, sample_pose,
+    PlaybackData, frame_pair, playback_data, root_displacement, sample_pose,
 )
-from engine.runtime.pose import forward_kinematics_levels, kinematic_levels
+from engine.runtime.pose import kinematic_levels
+from engine.runtime.pose_kernel import NUMBA, pose_frame_numba, pose_frame_numpy
 from engine.runtime.settings import CharacterSettings
-from engine.runtime.trajectory import SimState, TrajectoryHistory, step_simulation, trajectory_at
+from engine.runtime.trajectory import SimState, TrajectoryHistory, step_and_predict, trajectory_at
 from engine.search import MatchPolicy
 from engine.search.request import SearchRequest
 
@@ -120,7 +121,16 @@ class Character:
         self._prev_velocity_change = 0.0
         self._prev_rotation_change = 0.0
         self._selected: list[tuple[int, float]] = []
-        self._pose = sample_pose(self.data, 0, 0.0)
+        self._parents = np.asarray(db.skeleton.parents, dtype=np.int64)
+        kernel = settings.pose_kernel
+        if kernel == "auto":
+            kernel = "numba" if NUMBA else "numpy"
+        if kernel == "numba" and not NUMBA:
+            raise StatematchError("the numba pose kernel was asked for but numba is not installed",
+                                  hint="pip install 'statematch[fast]' or use pose_kernel='numpy'")
+        if kernel not in ("numba", "numpy"):
+            raise StatematchError(f"unknown pose kernel {kernel!r}", hint="use 'auto', 'numba' or 'numpy'")
+        self._pose_frame = pose_frame_numba if kernel == "numba" else pose_frame_numpy
         self.history.push(0.0, self.sim)
 
     def _layout_channels(self, db: MotionDatabase) -> None:
@@ -128,6 +138,8 @@ class Character:
         channels = [c for c in db.feature_layout.channels if c.kind in _TRAJECTORY_KINDS]
         times = sorted({float(t) for c in channels for t in c.times})
         self._times = np.array(times, dtype=np.float64)
+        self._past = self._times < 0.0
+        self._future_times = self._times[~self._past]
         self._channels = [(c.kind, c.start, [times.index(float(t)) for t in c.times]) for c in channels]
         pos = [c for c in channels if c.kind == "trajectory_position"]
         self._matched_channel = pos[0] if pos else None
@@ -163,14 +175,16 @@ class Character:
             self._prev_velocity_change, self._prev_rotation_change = velocity_change, rotation_change
         self._prev_desired_velocity, self._prev_desired_yaw = intent.velocity, intent.facing_yaw
 
-        # 3. Simulation: the character's idealised motion, sprung toward the intent (exact for any dt).
-        self.sim = step_simulation(self.sim, intent.velocity, intent.facing_yaw, dt, s.simulation)
+        # 3-4. Simulation sprung toward the intent, and its predicted trajectory at the database's sample
+        # times (exact for any dt; past samples come from the history ring).
+        self.sim, traj_pos, traj_dir, traj_vel = step_and_predict(
+            self.sim, intent.velocity, intent.facing_yaw, dt, self._future_times, s.simulation)
         self.clock += dt
         self.history.push(self.clock, self.sim)
-
-        # 4. Predicted trajectory at the database's sample times.
-        traj_pos, traj_dir, traj_vel = trajectory_at(self.sim, intent.velocity, intent.facing_yaw, self._times,
-                                                     self.clock, self.history, s.simulation)
+        if self._past.any():
+            past = trajectory_at(self.sim, intent.velocity, intent.facing_yaw, self._times[self._past],
+                                 self.clock, self.history, s.simulation)
+            traj_pos, traj_dir, traj_vel = (self._merge(f, p) for f, p in zip((traj_pos, traj_dir, traj_vel), past))
 
         # 5. Should we search this frame?
         self._search_timer -= dt
@@ -221,7 +235,7 @@ class Character:
                 dst = sample_pose(data, to_range, to_time)
                 if self._started:
                     # 7. Inertialize: the shown pose stays where it was; the offset decays from here.
-                    src = self._pose
+                    src = sample_pose(data, self.range_index, self.time)
                     self.offsets = inert.transition(self.offsets, src[0], src[2], src[1], src[3],
                                                     dst[0], dst[2], dst[1], dst[3])
                 events.append({"type": "jump", "from_frame": current, "to_frame": best,
@@ -237,9 +251,6 @@ class Character:
         if t0 < end <= t0 + dt:
             events.append({"type": "range_end", "range": self.range_index,
                            "db_frame": int(self.data.ranges[self.range_index][1]) - 1})
-        self._pose = sample_pose(data, self.range_index, self.time)
-        self.offsets = inert.decay(self.offsets, s.inertialization_halflife, dt)
-        rel_rot, rel_pos = inert.apply(self.offsets, self._pose[0], self._pose[1])
 
         # 9. Root motion from the animation, then sync toward the simulation (pull, then clamp).
         local_move, dyaw = root_displacement(data, self.range_index, t0, t0 + dt)
@@ -249,14 +260,15 @@ class Character:
         self.root_yaw = self.root_yaw + dyaw
         self._sync(move, dt)
 
-        # 10. Place the root-relative pose under the character root and run forward kinematics.
-        root_rotation = quat.from_yaw(self.root_yaw)
-        local_rot = rel_rot.copy()
-        local_pos = rel_pos.copy()
-        roots = data.roots
-        local_rot[roots] = quat.mul(root_rotation, rel_rot[roots])
-        local_pos[roots] = quat.rotate(root_rotation, rel_pos[roots]) + self.root_position
-        global_positions = forward_kinematics_levels(self._levels, local_rot, local_pos)
+        # 10. Sample the pose at the new time, decay and apply the inertialization offsets, place it
+        # under the character root and run forward kinematics (one pass, see pose_kernel).
+        i0, i1, u = frame_pair(data, self.range_index, self.time)
+        local_rot, local_pos, global_positions, self.offsets = self._pose_frame(
+            self._levels, self._parents, data.roots, data.rotations[i0], data.rotations[i1],
+            data.positions[i0], data.positions[i1], u if i1 != i0 else 0.0, self.offsets,
+            s.inertialization_halflife, dt, self.root_yaw, self.root_position)
+        half = 0.5 * self.root_yaw
+        root_rotation = np.array([math.cos(half), 0.0, math.sin(half), 0.0])
 
         db_frame = data.frame(self.range_index, self.time)
         return FrameOutput(
@@ -269,6 +281,12 @@ class Character:
             matched_trajectory=self._matched(db_frame), trajectory_times=self._output_times,
             searched=searched, jumped=jumped, events=events,
         )
+
+    def _merge(self, future: FloatArray, past: FloatArray) -> FloatArray:
+        out = np.empty((len(self._times), 3))
+        out[~self._past] = future
+        out[self._past] = past
+        return out
 
     def _policy_interrupts(self, old: MatchPolicy | None, new: MatchPolicy) -> bool:
         if new.interrupt == "force":
@@ -325,8 +343,8 @@ class Character:
         pull = np.asarray(damper_exact(np.zeros(3), diff, s.adjustment_position_halflife, dt))
         if s.adjustment_velocity_ratio > 0.0:
             # Never slide faster than a fraction of the animation's own speed: keeps the feet planted.
-            limit = s.adjustment_velocity_ratio * float(np.linalg.norm(move))
-            n = float(np.linalg.norm(pull))
+            limit = s.adjustment_velocity_ratio * math.hypot(move[0], move[2])
+            n = math.hypot(pull[0], pull[2])
             if n > limit:
                 pull = pull * (limit / n)
         self.root_position = self.root_position + pull
@@ -334,7 +352,7 @@ class Character:
         self.root_yaw += float(damper_exact(0.0, dyaw, s.adjustment_rotation_halflife, dt))
         diff = self.root_position - self.sim.position
         diff[1] = 0.0
-        dist = float(np.linalg.norm(diff))
+        dist = math.hypot(diff[0], diff[2])
         if dist > s.clamp_distance:
             self.root_position = self.sim.position + diff * (s.clamp_distance / dist)
         dyaw = wrap_angle(self.root_yaw - self.sim.yaw)

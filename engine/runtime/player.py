@@ -234,6 +234,11 @@ def playback_data(db: MotionDatabase) -> PlaybackData:
     return data
 
 
+def frame_pair(data: PlaybackData, range_index: int, time: float) -> tuple[int, int, float]:
+    """The two frames around `time` in a range and the blend weight between them."""
+    return _frames(data, range_index, time)
+
+
 def _frames(data: PlaybackData, range_index: int, time: float) -> tuple[int, int, float]:
     start, stop = data.ranges[range_index]
     position = min(max(time, 0.0), data.duration(range_index)) * data.fps

@@ -16,7 +16,8 @@ class CharacterSettings:
     intent: IntentSettings = field(default_factory=IntentSettings)  # stick, gait speeds, AI path
     simulation: SimulationSettings = field(default_factory=SimulationSettings)  # trajectory springs
     search_interval: float = 0.1  # s between regular searches
-    search_backend: str = "brute"  # engine.search backend name ("brute" is the exact reference)
+    search_backend: str = "aabb"  # engine.search backend: "aabb" is exact and fast, "brute" the reference
+    pose_kernel: str = "auto"  # pose pipeline: "numba" (compiled), "numpy" (reference), "auto" = numba if installed
     inertialization_halflife: float = 0.1  # s for a jump's pose offset to halve (roughly)
     velocity_change_threshold: float = 50.0  # m/s² of desired-velocity change that counts as an input spike
     rotation_change_threshold: float = 50.0  # rad/s of desired-facing change that counts as an input spike

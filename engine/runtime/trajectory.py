@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from engine.core.spring import critical_spring_exact, velocity_spring_exact
+from engine.core.spring import critical_spring_exact, halflife_to_damping, velocity_spring_exact
 from engine.runtime.intent import wrap_angle
 
 FloatArray = npt.NDArray[np.float64]
@@ -85,6 +85,53 @@ def predict(state: SimState, desired_velocity: npt.ArrayLike, desired_yaw: float
     directions[:, 0] = np.sin(yaw)
     directions[:, 2] = np.cos(yaw)
     return x, directions, v
+
+
+def step_and_predict(state: SimState, desired_velocity: npt.ArrayLike, desired_yaw: float, dt: float,
+                     times: npt.ArrayLike, settings: SimulationSettings
+                     ) -> tuple[SimState, FloatArray, FloatArray, FloatArray]:
+    """`step_simulation` by dt and `predict` from the new state at future `times` (S,), in one evaluation.
+
+    The springs are exact, so the prediction from the stepped state at t equals the old state's
+    solution at dt + t. This is the per-frame hot path, so the same closed forms as
+    `engine.core.spring.velocity_spring_exact` / `critical_spring_exact` are written out in scalar
+    arithmetic for the ground plane (x, z) (tests hold them equal). Returns the new state and positions,
+    directions, velocities (S, 3).
+    """
+    y = 0.5 * halflife_to_damping(settings.velocity_halflife)
+    ry = 0.5 * halflife_to_damping(settings.rotation_halflife)
+    goal = np.asarray(desired_velocity, dtype=np.float64)
+    x0, v0, a0 = state.position, state.velocity, state.acceleration
+    j0x, j0z = v0[0] - goal[0], v0[2] - goal[2]
+    j1x, j1z = a0[0] + j0x * y, a0[2] + j0z * y
+    yaw0 = state.yaw
+    r0 = yaw0 - _yaw_goal(yaw0, desired_yaw)
+    r1 = state.angular_velocity + r0 * ry
+    yaw_goal = yaw0 - r0
+    n = len(times) + 1
+    out = np.empty((n, 10))  # x, z, vx, vz, ax, az, yaw, w (and two spare columns)
+    inv_y, inv_y2 = 1.0 / y, 1.0 / (y * y)
+    for i, t in enumerate((dt, *(dt + float(t) for t in times))):
+        e = math.exp(-y * t)
+        out[i, 0] = e * (-j1x * inv_y2 + (-j0x - j1x * t) * inv_y) + j1x * inv_y2 + j0x * inv_y + goal[0] * t + x0[0]
+        out[i, 1] = e * (-j1z * inv_y2 + (-j0z - j1z * t) * inv_y) + j1z * inv_y2 + j0z * inv_y + goal[2] * t + x0[2]
+        out[i, 2] = e * (j0x + j1x * t) + goal[0]
+        out[i, 3] = e * (j0z + j1z * t) + goal[2]
+        out[i, 4] = e * (a0[0] - j1x * y * t)
+        out[i, 5] = e * (a0[2] - j1z * y * t)
+        er = math.exp(-ry * t)
+        out[i, 6] = er * (r0 + r1 * t) + yaw_goal
+        out[i, 7] = er * (state.angular_velocity - r1 * ry * t)
+    positions = np.zeros((n, 3))
+    positions[:, 0], positions[:, 2] = out[:, 0], out[:, 1]
+    velocities = np.zeros((n, 3))
+    velocities[:, 0], velocities[:, 2] = out[:, 2], out[:, 3]
+    acceleration = np.array([out[0, 4], 0.0, out[0, 5]])
+    new = SimState(positions[0], velocities[0], acceleration, wrap_angle(float(out[0, 6])), float(out[0, 7]))
+    directions = np.zeros((n - 1, 3))
+    directions[:, 0] = np.sin(out[1:, 6])
+    directions[:, 2] = np.cos(out[1:, 6])
+    return new, positions[1:], directions, velocities[1:]
 
 
 class TrajectoryHistory:

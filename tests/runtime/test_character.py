@@ -193,3 +193,24 @@ def test_end_of_range_forces_a_search(small_db):
         out = c.update(1 / 30, Inputs())
         reasons += [e["reason"] for e in out.events if e["type"] == "search"]
     assert "range_end" in reasons or c.time < 6.0
+
+
+def test_compiled_and_numpy_pose_kernels_agree(small_db):
+    from engine.runtime.pose_kernel import NUMBA
+    from engine.runtime.settings import CharacterSettings
+
+    if not NUMBA:
+        pytest.skip("numba is not installed (the `fast` extra); only the numpy kernel exists")
+    s = script()
+    a = run_scenario(Character(small_db, settings=CharacterSettings(pose_kernel="numpy")), s, steps(8.0, 30.0), small_db)
+    b = run_scenario(Character(small_db, settings=CharacterSettings(pose_kernel="numba")), s, steps(8.0, 30.0), small_db)
+    assert np.array_equal(a.db_frame, b.db_frame)
+    np.testing.assert_allclose(a.global_positions, b.global_positions, atol=1e-9)
+    np.testing.assert_allclose(a.local_rotations, b.local_rotations, atol=1e-9)
+
+
+def test_unknown_pose_kernel_is_a_clear_error(small_db):
+    from engine.runtime.settings import CharacterSettings
+
+    with pytest.raises(StatematchError, match="pose kernel"):
+        Character(small_db, settings=CharacterSettings(pose_kernel="gpu"))

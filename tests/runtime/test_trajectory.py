@@ -81,3 +81,21 @@ def test_history_gives_past_samples():
     assert positions[1][2] > state.position[2]
     # The ring forgets samples older than its window (plus one for interpolation).
     assert len(history) <= 62
+
+
+def test_step_and_predict_equals_step_then_predict():
+    from engine.runtime.trajectory import step_and_predict
+
+    state = step_simulation(SimState.at((0.5, 0, -1.0), 2.0), np.array([1.0, 0, 3.0]), 0.3, 0.4, S)
+    goal_v, goal_yaw, dt, times = np.array([-3.0, 0.0, 1.0]), -2.5, 1 / 45, np.array([1 / 3, 2 / 3, 1.0])
+    new, positions, directions, velocities = step_and_predict(state, goal_v, goal_yaw, dt, times, S)
+    ref = step_simulation(state, goal_v, goal_yaw, dt, S)
+    np.testing.assert_allclose(new.position, ref.position, atol=1e-12)
+    np.testing.assert_allclose(new.velocity, ref.velocity, atol=1e-12)
+    np.testing.assert_allclose(new.acceleration, ref.acceleration, atol=1e-12)
+    assert new.yaw == pytest.approx(ref.yaw, abs=1e-12)
+    assert new.angular_velocity == pytest.approx(ref.angular_velocity, abs=1e-12)
+    p, d, v = predict(ref, goal_v, goal_yaw, times, S)
+    np.testing.assert_allclose(positions, p, atol=1e-9)
+    np.testing.assert_allclose(directions, d, atol=1e-9)
+    np.testing.assert_allclose(velocities, v, atol=1e-9)

@@ -1,0 +1,151 @@
+"""The per-frame pose pipeline in one pass: sample (slerp/lerp) → decay offsets → apply them → place
+under the character root → forward kinematics.
+
+`pose_frame_numpy` is the reference, built from engine.core.quat / engine.core.spring and the
+level-vectorised FK. `pose_frame_numba` computes the same with a compiled loop over joints (numba,
+optional: the `fast` extra); it agrees with the reference to rounding (~1e-12) and is what keeps one
+character's update far below a millisecond. Both return local rotations (J, 4), local positions (J, 3)
+and global positions (J, 3), and the decayed offsets.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import numpy.typing as npt
+
+from engine.core import quat
+from engine.core.spring import LN2, _EPS
+from engine.runtime import inertialize as inert
+from engine.runtime.pose import Levels, forward_kinematics_levels
+
+FloatArray = npt.NDArray[np.float64]
+
+
+def pose_frame_numpy(levels: Levels, parents: npt.NDArray[np.int64], roots: npt.NDArray[np.bool_],
+                     rot0: FloatArray, rot1: FloatArray, pos0: FloatArray, pos1: FloatArray, u: float,
+                     offsets: inert.Offsets, halflife: float, dt: float, root_yaw: float, root_position: FloatArray
+                     ) -> tuple[FloatArray, FloatArray, FloatArray, inert.Offsets]:
+    """Reference implementation (see the module docstring)."""
+    r0 = np.asarray(rot0, dtype=np.float64)
+    p0 = np.asarray(pos0, dtype=np.float64)
+    if u > 0.0:
+        rot = quat.slerp(r0, np.asarray(rot1, dtype=np.float64), u)
+        pos = p0 + (np.asarray(pos1, dtype=np.float64) - p0) * u
+    else:
+        rot, pos = r0, p0
+    offsets = inert.decay(offsets, halflife, dt)
+    rel_rot, rel_pos = inert.apply(offsets, rot, pos)
+    root_rotation = quat.from_yaw(root_yaw)
+    local_rot = rel_rot.copy()
+    local_pos = np.array(rel_pos, dtype=np.float64)
+    local_rot[roots] = quat.mul(root_rotation, rel_rot[roots])
+    local_pos[roots] = quat.rotate(root_rotation, rel_pos[roots]) + root_position
+    return local_rot, local_pos, forward_kinematics_levels(levels, local_rot, local_pos), offsets
+
+
+try:  # the compiled kernel is optional; the numpy reference above always works
+    import numba
+
+    @numba.njit(cache=True, fastmath=False)
+    def _kernel(parents, roots, rot0, rot1, pos0, pos1, u, off_rot, off_av, off_pos, off_vel, y, dt,
+                root_yaw, root_position, out_rot, out_pos, out_global):  # pragma: no cover - compiled
+        joints = parents.shape[0]
+        e = math.exp(-y * dt)
+        cy, sy = math.cos(0.5 * root_yaw), math.sin(0.5 * root_yaw)
+        g_rot = np.empty((joints, 4))
+        for j in range(joints):
+            # slerp along the shorter arc (as engine.core.quat.slerp)
+            aw, ax, ay, az = rot0[j, 0], rot0[j, 1], rot0[j, 2], rot0[j, 3]
+            bw, bx, by, bz = rot1[j, 0], rot1[j, 1], rot1[j, 2], rot1[j, 3]
+            if u > 0.0:
+                d = aw * bw + ax * bx + ay * by + az * bz
+                if d < 0.0:
+                    bw, bx, by, bz, d = -bw, -bx, -by, -bz, -d
+                d = min(max(d, -1.0), 1.0)
+                theta = math.acos(d)
+                st = math.sin(theta)
+                if st < 1e-6:
+                    wa, wb = 1.0 - u, u
+                else:
+                    wa, wb = math.sin((1.0 - u) * theta) / st, math.sin(u * theta) / st
+                qw, qx, qy, qz = wa * aw + wb * bw, wa * ax + wb * bx, wa * ay + wb * by, wa * az + wb * bz
+                n = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+                n = max(n, 1e-12)
+                qw, qx, qy, qz = qw / n, qx / n, qy / n, qz / n
+                px = pos0[j, 0] + (pos1[j, 0] - pos0[j, 0]) * u
+                py = pos0[j, 1] + (pos1[j, 1] - pos0[j, 1]) * u
+                pz = pos0[j, 2] + (pos1[j, 2] - pos0[j, 2]) * u
+            else:
+                qw, qx, qy, qz = aw, ax, ay, az
+                px, py, pz = pos0[j, 0], pos0[j, 1], pos0[j, 2]
+            # decay the offsets (critically damped, as engine.core.spring.decay_spring_exact)
+            for k in range(3):
+                j1 = off_av[j, k] + off_rot[j, k] * y
+                off_rot[j, k] = e * (off_rot[j, k] + j1 * dt)
+                off_av[j, k] = e * (off_av[j, k] - j1 * y * dt)
+                j1 = off_vel[j, k] + off_pos[j, k] * y
+                off_pos[j, k] = e * (off_pos[j, k] + j1 * dt)
+                off_vel[j, k] = e * (off_vel[j, k] - j1 * y * dt)
+            # apply: exp(offset / 2) * animation
+            hx, hy, hz = 0.5 * off_rot[j, 0], 0.5 * off_rot[j, 1], 0.5 * off_rot[j, 2]
+            half = math.sqrt(hx * hx + hy * hy + hz * hz)
+            sinc = 1.0 - half * half / 6.0 if half < 1e-8 else math.sin(half) / half
+            ow, ox, oy, oz = math.cos(half), sinc * hx, sinc * hy, sinc * hz
+            rw = ow * qw - ox * qx - oy * qy - oz * qz
+            rx = ow * qx + ox * qw + oy * qz - oz * qy
+            ry = ow * qy - ox * qz + oy * qw + oz * qx
+            rz = ow * qz + ox * qy - oy * qx + oz * qw
+            px += off_pos[j, 0]
+            py += off_pos[j, 1]
+            pz += off_pos[j, 2]
+            if roots[j]:
+                # under the character root: yaw quaternion (cy, 0, sy, 0)
+                rw, rx, ry, rz = cy * rw - sy * ry, cy * rx + sy * rz, cy * ry + sy * rw, cy * rz - sy * rx
+                c2, s2 = math.cos(root_yaw), math.sin(root_yaw)
+                px, pz = px * c2 + pz * s2, -px * s2 + pz * c2
+                px += root_position[0]
+                py += root_position[1]
+                pz += root_position[2]
+            out_rot[j, 0], out_rot[j, 1], out_rot[j, 2], out_rot[j, 3] = rw, rx, ry, rz
+            out_pos[j, 0], out_pos[j, 1], out_pos[j, 2] = px, py, pz
+            p = parents[j]
+            if p < 0:
+                g_rot[j, 0], g_rot[j, 1], g_rot[j, 2], g_rot[j, 3] = rw, rx, ry, rz
+                out_global[j, 0], out_global[j, 1], out_global[j, 2] = px, py, pz
+            else:
+                gw, gx, gy, gz = g_rot[p, 0], g_rot[p, 1], g_rot[p, 2], g_rot[p, 3]
+                # rotate (px, py, pz) by the parent's global rotation: v + w t + u x t, t = 2 u x v
+                tx = 2.0 * (gy * pz - gz * py)
+                ty = 2.0 * (gz * px - gx * pz)
+                tz = 2.0 * (gx * py - gy * px)
+                out_global[j, 0] = out_global[p, 0] + px + gw * tx + (gy * tz - gz * ty)
+                out_global[j, 1] = out_global[p, 1] + py + gw * ty + (gz * tx - gx * tz)
+                out_global[j, 2] = out_global[p, 2] + pz + gw * tz + (gx * ty - gy * tx)
+                g_rot[j, 0] = gw * rw - gx * rx - gy * ry - gz * rz
+                g_rot[j, 1] = gw * rx + gx * rw + gy * rz - gz * ry
+                g_rot[j, 2] = gw * ry - gx * rz + gy * rw + gz * rx
+                g_rot[j, 3] = gw * rz + gx * ry - gy * rx + gz * rw
+
+    NUMBA = True
+except ImportError:  # pragma: no cover - exercised only without numba
+    NUMBA = False
+
+
+def pose_frame_numba(levels: Levels, parents: npt.NDArray[np.int64], roots: npt.NDArray[np.bool_],
+                     rot0: FloatArray, rot1: FloatArray, pos0: FloatArray, pos1: FloatArray, u: float,
+                     offsets: inert.Offsets, halflife: float, dt: float, root_yaw: float, root_position: FloatArray
+                     ) -> tuple[FloatArray, FloatArray, FloatArray, inert.Offsets]:
+    """Compiled implementation (same contract as `pose_frame_numpy`)."""
+    joints = len(parents)
+    out_rot = np.empty((joints, 4))
+    out_pos = np.empty((joints, 3))
+    out_global = np.empty((joints, 3))
+    decayed = inert.Offsets(offsets.rotation.copy(), offsets.angular_velocity.copy(),
+                            offsets.position.copy(), offsets.velocity.copy())
+    y = 0.5 * (4.0 * LN2) / (halflife + _EPS)
+    _kernel(parents, roots, rot0, rot1, pos0, pos1, float(u), decayed.rotation, decayed.angular_velocity,
+            decayed.position, decayed.velocity, y, float(dt), float(root_yaw),
+            np.asarray(root_position, dtype=np.float64), out_rot, out_pos, out_global)
+    return out_rot, out_pos, out_global, decayed

@@ -85,10 +85,19 @@ def test_bad_inputs_and_graphs(project, tmp_path):
         Engine.load(nodb)
 
 
+REPO = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="module")
+def bandai(mocap_dir, tmp_path_factory):
+    """The Bandai database, built once for this module through the engine's store cache."""
+    return load_or_build_store(REPO / "graphs" / "databases" / "bandai.yaml",
+                               cache_dir=tmp_path_factory.mktemp("bandai-cache"))
+
+
 @pytest.mark.slow
-def test_locomotion_on_bandai_walk_and_run_comply(mocap_dir, tmp_path):
-    repo = Path(__file__).resolve().parents[2]
-    engine = Engine.load(repo / "graphs" / "locomotion.yaml", cache_dir=tmp_path / "cache")
+def test_locomotion_on_bandai_walk_and_run_comply(bandai):
+    engine = Engine.load(REPO / "graphs" / "locomotion.yaml", database=bandai)
     hero = engine.spawn()
     dt = 1 / 30
     script = [(1.0, {"stick": (0.0, 0.0)}), (3.0, {"stick": (0.0, 1.0), "gait": "walk"}),
@@ -166,3 +175,15 @@ def test_montage_states_play_and_return(tmp_path):
     back = [i for i, t in seen if t == "state_entered" and i > ended]
     assert back and back[0] == ended + 1 and hero.state == "idle"  # on_montage fires on the next tick
     assert hero.machine.values["hand_up"] is False  # set_on_exit
+
+
+@pytest.mark.slow
+def test_character_graph_waves_on_bandai(bandai):
+    engine = Engine.load(REPO / "graphs" / "character.yaml", database=bandai)
+    hero = engine.spawn()
+    seen = []
+    for i in range(120):
+        out = hero.update(1 / 30, {"stick": (0.0, 1.0) if 10 <= i < 40 else (0.0, 0.0), "wave": i == 20})
+        seen += [(e["type"], e.get("state", e.get("name"))) for e in out.events]
+    assert ("state_entered", "waving") in seen and ("notify", "hand_up") in seen
+    assert hero.machine.values["has_waved"] is True

@@ -18,6 +18,7 @@ from __future__ import annotations
 import ast
 import math
 import operator
+import warnings
 from dataclasses import dataclass, field
 from typing import Any, Callable, Mapping
 
@@ -430,7 +431,10 @@ def check_guard(text: str | bool | None, variables: Mapping[str, VarInfo]) -> Gu
     if "\n" in text.strip():
         text = " ".join(text.split())
     try:
-        tree = ast.parse(text.strip(), mode="eval")
+        with warnings.catch_warnings():
+            # Python's own SyntaxWarnings (e.g. "invalid decimal literal") must not leak; errors are ours.
+            warnings.simplefilter("ignore")
+            tree = ast.parse(text.strip(), mode="eval")
     except SyntaxError as exc:
         col = (exc.offset or 1) + (len(text) - len(text.lstrip()))
         hint = "use `and`, `or`, `not` (not && || !)" if any(s in text for s in ("&&", "||", "!")) and "!=" not in text \

@@ -128,3 +128,9 @@ def test_nan_free_interval_product():
     check = check_guard("free * 0 > 1", V)
     assert check.problems == [] and check.truth is None and check.fn(dict(ENV)) is False
     assert not math.isnan(0.0)
+
+
+def test_python_syntax_warnings_do_not_leak(recwarn):
+    for text in ("1x > 2", "speed > 1is", "0o9 > 1"):
+        assert check_guard(text, V).problems[0].code in ("G008", "G002")
+    assert not [w for w in recwarn if issubclass(w.category, SyntaxWarning)]

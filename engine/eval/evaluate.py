@@ -59,8 +59,9 @@ def summary_row(table: Table) -> dict[str, dict[str, float | None]]:
     out: dict[str, dict[str, float | None]] = {}
     for column in COLUMNS:
         values: dict[str, float | None] = {}
-        for metric in METRIC_NAMES:
-            xs = [row[column][metric] for row in table.values() if column in row and row[column][metric] is not None]
+        for metric in METRIC_NAMES + ("foot_skate_data_cm_s",):
+            xs = [row[column].get(metric) for row in table.values() if column in row]
+            xs = [x for x in xs if x is not None]
             values[metric] = float(np.mean(xs)) if xs else None
         out[column] = values
     return out
@@ -75,7 +76,7 @@ def format_table(table: Table) -> str:
     if table:
         rows["(mean)"] = summary_row(table)
     for name, row in rows.items():
-        for metric in METRIC_NAMES:
+        for metric in METRIC_NAMES + ("foot_skate_data_cm_s",):
             cells = "".join(f"{_fmt(row.get(c, {}).get(metric)):>10}" for c in columns)
             lines.append(f"{name:<18} {metric:<20}{cells}")
         lines.append("")

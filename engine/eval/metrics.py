@@ -239,8 +239,9 @@ def raw_metrics(db: MotionDatabase) -> dict[str, float | None]:
             skate_sum += foot_skate(positions[start:stop], db.contacts[start:stop], feet, t) * n
             weight += n
     durations = (db.ranges[:, 1] - db.ranges[:, 0] - 1) / db.fps
+    skate = skate_sum / weight if weight else 0.0
     return {
-        "foot_skate_cm_s": skate_sum / weight if weight else 0.0,
+        "foot_skate_cm_s": skate,
         "tracking_error_m": None,
         "heading_response_s": None,
         "speed_response_s": None,
@@ -248,6 +249,7 @@ def raw_metrics(db: MotionDatabase) -> dict[str, float | None]:
         "tag_compliance": 100.0,
         "jumps_per_s": 0.0,
         "mean_segment_s": float(durations.mean()) if len(durations) else 0.0,
+        "foot_skate_data_cm_s": skate,
     }
 
 

@@ -57,6 +57,7 @@ class RunRecord:
     matched_trajectory: FloatArray
     db_frame: npt.NDArray[np.int64]
     range_index: npt.NDArray[np.int64]
+    time: FloatArray
     state: tuple[str, ...]
     searched: npt.NDArray[np.bool_]
     jumped: npt.NDArray[np.bool_]
@@ -87,7 +88,7 @@ def run_scenario(controller: Any, script: ScriptedInput, dts: Sequence[float], d
     rows: dict[str, list[Any]] = {k: [] for k in (
         "t", "global_positions", "local_rotations", "local_positions", "root_positions", "root_yaw",
         "sim_positions", "sim_yaw", "desired_velocity", "desired_yaw", "desired_trajectory",
-        "matched_trajectory", "db_frame", "range_index", "state", "searched", "jumped", "in_subset")}
+        "matched_trajectory", "db_frame", "range_index", "time", "state", "searched", "jumped", "in_subset")}
     events: list[dict[str, Any]] = []
     masks: dict[str | None, npt.NDArray[np.bool_]] = {}
     now = 0.0
@@ -119,6 +120,7 @@ def run_scenario(controller: Any, script: ScriptedInput, dts: Sequence[float], d
         rows["matched_trajectory"].append(out.matched_trajectory)
         rows["db_frame"].append(out.db_frame)
         rows["range_index"].append(out.range_index)
+        rows["time"].append(out.time)
         rows["state"].append(step.state)
         rows["searched"].append(out.searched)
         rows["jumped"].append(out.jumped)
@@ -127,12 +129,54 @@ def run_scenario(controller: Any, script: ScriptedInput, dts: Sequence[float], d
     return RunRecord(name=script.name, state=tuple(rows["state"]), events=events, **arrays)
 
 
+def played_contacts(db: MotionDatabase, range_index: npt.NDArray[np.int64], time: FloatArray
+                    ) -> npt.NDArray[np.bool_]:
+    """(N, 2) foot contacts of the played poses: a pose between two frames is in contact only when both
+    frames are (the nearest frame alone would count lift-off and landing half a frame early)."""
+    start = db.ranges[range_index, 0]
+    stop = db.ranges[range_index, 1]
+    position = np.maximum(time, 0.0) * db.fps
+    i0 = np.minimum(start + np.floor(position + 1e-9).astype(np.int64), stop - 1)
+    between = (position - np.floor(position + 1e-9)) > 1e-6
+    i1 = np.where(between, np.minimum(i0 + 1, stop - 1), i0)
+    return db.contacts[i0] & db.contacts[i1]
+
+
+def data_foot_skate(db: MotionDatabase, record: RunRecord) -> float:
+    """Foot skate (cm/s) the database's own clips have along the frames the run played, at the run's
+    rate: consecutive output frames in one range without a jump, feet taken from the clip in its own
+    world. The floor for this scenario's motion (the database-wide raw figure mixes in slower clips)."""
+    key = "eval.world_feet"
+    if key not in db._cache:
+        from engine.motion.kinematics import forward_kinematics
+
+        _, world = forward_kinematics(db.skeleton.parents, db.local_rotations, db.local_positions)
+        db._cache[key] = world[:, list(m.foot_joints(db))].astype(np.float64)
+    feet = db._cache[key]
+    start = db.ranges[record.range_index, 0]
+    stop = db.ranges[record.range_index, 1]
+    position = np.maximum(record.time, 0.0) * db.fps
+    i0 = np.minimum(start + np.floor(position).astype(np.int64), stop - 1)
+    i1 = np.minimum(i0 + 1, stop - 1)
+    u = (position - np.floor(position))[:, None, None]
+    played = feet[i0] + (feet[i1] - feet[i0]) * u  # (N, 2, 3)
+    contacts = played_contacts(db, record.range_index, record.time)
+    dt = np.diff(record.t)
+    same = (record.range_index[1:] == record.range_index[:-1]) & ~record.jumped[1:] & (dt > 0)
+    step = played[1:] - played[:-1]
+    speed = np.hypot(step[..., 0], step[..., 2]) / np.maximum(dt, 1e-9)[:, None]
+    ok = same[:, None] & contacts[1:] & contacts[:-1]
+    weights = np.broadcast_to(dt[:, None], ok.shape)[ok]
+    return float((speed[ok] * weights).sum() / weights.sum() * 100.0) if weights.sum() > 0 else 0.0
+
+
 def compute_metrics(record: RunRecord, db: MotionDatabase,
                     settings: m.MetricSettings = m.MetricSettings()) -> dict[str, float | None]:
-    """The metrics of CONTRACTS.md for one run (None where the scenario commands no such change)."""
+    """The metrics of CONTRACTS.md for one run (None where the scenario commands no such change), plus
+    `foot_skate_data_cm_s`: the skate of the data itself along the played frames (see data_foot_skate)."""
     t = np.concatenate([[0.0], record.t])
     positions = np.concatenate([record.global_positions[:1], record.global_positions])
-    contacts = db.contacts[record.db_frame]
+    contacts = played_contacts(db, record.range_index, record.time)
     contacts = np.concatenate([contacts[:1], contacts])
     jumps_per_s, segment = m.jitter(record.t, record.jumped)
     desired_speed = np.hypot(record.desired_velocity[:, 0], record.desired_velocity[:, 2])
@@ -145,6 +189,7 @@ def compute_metrics(record: RunRecord, db: MotionDatabase,
         "tag_compliance": m.tag_compliance(record.in_subset),
         "jumps_per_s": jumps_per_s,
         "mean_segment_s": segment,
+        "foot_skate_data_cm_s": data_foot_skate(db, record),
     }
 
 

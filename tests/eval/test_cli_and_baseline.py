@@ -34,7 +34,7 @@ def test_run_writes_the_run_directory(small_store, tmp_path, capsys):
     assert events and all({"t", "frame", "type"} <= set(e) for e in events)
     assert {"search", "jump"} <= {e["type"] for e in events}
     metrics = json.loads((out / "metrics.json").read_text())
-    assert set(metrics) == set(METRIC_NAMES)
+    assert set(METRIC_NAMES) <= set(metrics)
     assert metrics["tag_compliance"] == 100.0
     assert (out / "motion.bvh").read_text().startswith("HIERARCHY")
 
@@ -59,7 +59,7 @@ def test_eval_prints_and_writes_the_table(small_store, tmp_path, capsys):
     assert "start_stop" in text and "baseline" in text and "tracking_error_m" in text
     table = json.loads(out.read_text())
     assert set(table["start_stop"]) == {"raw", "baseline", "mm"}
-    assert set(table["start_stop"]["mm"]) == set(METRIC_NAMES)
+    assert set(METRIC_NAMES) <= set(table["start_stop"]["mm"])
 
 
 def test_baseline_picks_clips_by_speed_and_follows_input(small_db):

@@ -64,7 +64,7 @@ def test_accelerations_and_jitter():
 
 def test_raw_metrics_and_pops_on_a_database(small_db):
     raw = m.raw_metrics(small_db)
-    assert set(raw) == set(m.METRIC_NAMES) and raw["jumps_per_s"] == 0.0
+    assert set(m.METRIC_NAMES) <= set(raw) and raw["jumps_per_s"] == 0.0
     p99 = m.data_acceleration_p99(small_db)
     assert p99 > 0.0
     # A run that teleports a joint right after a "jump" has a pop far above the data's p99.

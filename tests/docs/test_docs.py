@@ -253,6 +253,32 @@ def test_cli_reference_documents_every_command_and_option():
         assert name in _subcommands(), f"docs/cli.md documents `statematch {name}`, which does not exist"
 
 
+def test_shell_examples_use_real_commands_and_options(capsys):
+    """Every concrete `statematch ...` line of a bash block parses with the real argument parser."""
+    import shlex
+
+    from engine.cli.main import build_parser
+
+    checked = 0
+    for b in ALL_BLOCKS:
+        if b.lang != "bash":
+            continue
+        for line in b.text.splitlines():
+            line = line.split("#", 1)[0].strip()
+            if not line.startswith("statematch ") or any(c in line for c in "[|<"):
+                continue  # usage synopses with [optional] parts are checked by the reference test
+            argv = shlex.split(line)[1:]
+            try:
+                args = build_parser().parse_args(argv)
+            except SystemExit as stop:
+                if argv in (["--help"], ["--version"]) or "--help" in argv:
+                    continue
+                raise AssertionError(f"{b.id}: `{line}` does not parse: {capsys.readouterr().err}") from stop
+            assert getattr(args, "func", None), f"{b.id}: `{line}` names no sub-command"
+            checked += 1
+    assert checked >= 5, "the scan found almost no concrete commands"
+
+
 def test_readme_cli_table_lists_every_command():
     readme = _doc_text("README.md")
     for name in _subcommands():

@@ -192,7 +192,7 @@ class Character:
         reason = None
         if not self._started:
             reason = "start"
-        elif self.policy is not self._prev_policy and self._policy_interrupts(self._prev_policy, self.policy):
+        elif self.policy != self._prev_policy and self._policy_interrupts(self._prev_policy, self.policy):
             reason = "policy"
         elif self.time + dt >= data.duration(self.range_index):
             reason = "range_end"

@@ -100,3 +100,15 @@ def test_wrap_angle():
 def test_custom_gait_speeds():
     s = IntentSettings(gaits={"walk": GaitSpeeds(1, 1, 1), "run": GaitSpeeds(2, 2, 2), "sprint": GaitSpeeds(3, 3, 3)})
     assert intent(Inputs(stick=(0, 1), gait="run"), settings=s).velocity[2] == pytest.approx(2.0)
+
+
+def test_gait_speeds_measured_from_a_database():
+    import locomotion_db
+
+    db = locomotion_db.build()
+    s = IntentSettings.from_database(db)
+    # The procedural clips walk at 1.5 m/s and run at 4 m/s.
+    assert s.gaits["walk"].forward == pytest.approx(1.5, abs=0.1)
+    assert s.gaits["run"].forward == pytest.approx(4.0, abs=0.1)
+    assert s.gaits["sprint"].forward >= s.gaits["run"].forward
+    assert s.gaits["walk"].side <= s.gaits["walk"].forward

@@ -39,7 +39,9 @@ from engine.search.candidates import (
     channel_weight_vector,
     cost_bias_vector,
     db_cache,
+    DynamicBatch,
     dynamic_rules,
+    dynamic_rules_batch,
     favour_multipliers,
     frame_info,
 )
@@ -207,11 +209,17 @@ def _run_single(
     cont_cost = math.inf
     bound = math.inf
     if eligible:
-        cont_raw = float(mult_all[cur] * _sequential_sq_distance(features[cur : cur + 1], queries, w)[0] + bias[cur])
+        if kernel == "numba":
+            from engine.search import kernels_numba as kn
+
+            # Same left-to-right float64 sum as the numpy line below, without four numpy calls.
+            cont_raw = kn.row_cost(features, cur, queries[0], w, mult_all[cur], bias[cur])
+        else:
+            cont_raw = float(mult_all[cur] * _sequential_sq_distance(features[cur : cur + 1], queries, w)[0] + bias[cur])
         cont_cost = cont_raw + settings.continuing_pose_bias
         bound = cont_cost - settings.selection_threshold
     best_a, cost_a, eval_a = _run_backend(db, features, cand, w, mult, mult_all, bias, queries,
-                                          np.array([bound]), [d], backend, kernel, probe)
+                                          np.array([bound]), DynamicBatch.of(d), backend, kernel, probe)
     best = int(best_a[0])
     discarded = {
         REASONS[0]: cand.static_discarded["outside_subset"],
@@ -276,7 +284,7 @@ def _run_group(
                 raise SearchError(f"current_frame {r.current_frame} is outside the database's {frames_total} frames")
             current[i] = r.current_frame
     queries = queries32.astype(np.float64)
-    dyn = [dynamic_rules(db, cand, r.current_frame, r.history, r.settings) for r in requests]
+    dyn = dynamic_rules_batch(db, cand, current, requests)
     bias = cost_bias_vector(db)
     mult_all = _ones(db) if mult is None else mult
 
@@ -311,17 +319,17 @@ def _run_group(
     eligible_l, cont_l, cpb_l = eligible.tolist(), cont_cost.tolist(), cpb.tolist()
     favour_l, bias_l, eval_l = favour_term.tolist(), bias[at].tolist(), evaluated.tolist()
     range_l, time_l, chan_l = range_index.tolist(), times.tolist(), per_channel.tolist()
+    jump_l, hist_l = dyn.jump_discarded.tolist(), dyn.history_discarded.tolist()
     for i in range(n):
-        d = dyn[i]
         discarded = {
             REASONS[0]: static["outside_subset"],
             REASONS[1]: static["excluded"],
             REASONS[2]: static["block_transition_in"],
             REASONS[3]: static["range_end"],
-            REASONS[4]: d.jump_discarded,
-            REASONS[5]: d.history_discarded,
+            REASONS[4]: jump_l[i],
+            REASONS[5]: hist_l[i],
         }
-        n_candidates = cand.size - d.jump_discarded - d.history_discarded
+        n_candidates = cand.size - jump_l[i] - hist_l[i]
         n_evaluated = eval_l[i] + (1 if eligible_l[i] else 0)
         if not found_l[i]:
             out.append(SearchResult(
@@ -348,17 +356,16 @@ def _run_group(
 def _run_backend(db, features, cand, w, mult, mult_all, bias, queries, bounds, dyn, backend, kernel, probe):
     """(best frame (-1: none below the bound), its cost, frames evaluated) per query, each (n,)."""
     n = len(queries)
-    best = np.full(n, -1, dtype=np.int64)
-    cost = np.full(n, np.inf)
-    evaluated = np.zeros(n, dtype=np.int64)
     if cand.size == 0 or n == 0:
-        return best, cost, evaluated
+        return np.full(n, -1, dtype=np.int64), np.full(n, np.inf), np.zeros(n, dtype=np.int64)
     favour_key = id(mult)
+    # Outputs of the per-query numpy loops (the compiled kernels return their own).
+    best = np.full(n, -1, dtype=np.int64) if kernel == "numpy" else None
+    cost = np.full(n, np.inf) if kernel == "numpy" else None
+    evaluated = np.zeros(n, dtype=np.int64) if kernel == "numpy" else None
     if backend == "brute":
         for i in range(n):
-            d = dyn[i]
-            best[i], cost[i], evaluated[i] = brute(features, cand, mult, bias, queries[i], w, bounds[i],
-                                                   d.window_lo, d.window_hi, d.history)
+            best[i], cost[i], evaluated[i] = brute(features, cand, mult, bias, queries[i], w, bounds[i], *dyn.one(i))
         return best, cost, evaluated
     if backend == "aabb":
         bx = aabb_mod.boxes(features, cand)
@@ -366,15 +373,14 @@ def _run_backend(db, features, cand, w, mult, mult_all, bias, queries, bounds, d
         if kernel == "numba":
             from engine.search import kernels_numba as kn
 
-            lo, hi, hist, off = _dynamic_arrays(dyn)
+            lo, hi, hist, off = dyn.window_lo, dyn.window_hi, dyn.history, dyn.offsets
             return kn.aabb_batch(bx.blocks, bx.block_frames, mult_all, bias, queries, w, bx.small_lo, bx.small_hi,
                                  terms.small_m, terms.small_b, bx.large_lo_t, bx.large_hi_t, terms.large_m,
                                  terms.large_b, aabb_mod.LARGE_BLOCK // aabb_mod.SMALL_BLOCK,
                                  bounds, lo, hi, hist, off)
         for i in range(n):
-            d = dyn[i]
             best[i], cost[i], evaluated[i] = aabb_mod.aabb_numpy(features, cand, bx, terms, mult, bias, queries[i], w,
-                                                                 bounds[i], d.window_lo, d.window_hi, d.history)
+                                                                 bounds[i], *dyn.one(i))
         return best, cost, evaluated
     if backend == "bvh":
         h = bvh_mod.hierarchy(features, cand)
@@ -382,7 +388,7 @@ def _run_backend(db, features, cand, w, mult, mult_all, bias, queries, bounds, d
         if kernel == "numba":
             from engine.search import kernels_numba as kn
 
-            lo, hi, hist, off = _dynamic_arrays(dyn)
+            lo, hi, hist, off = dyn.window_lo, dyn.window_hi, dyn.history, dyn.offsets
             c_lo, c_hi, starts, counts = h.packed()
             c_m, c_b = terms.packed()
             # Many queries: spread them over the cores (results do not depend on the split).
@@ -390,9 +396,8 @@ def _run_backend(db, features, cand, w, mult, mult_all, bias, queries, bounds, d
             return fn(h.blocks, h.block_frames, mult_all, bias, queries, w, h.lo[-1], h.hi[-1], terms.m[-1],
                                 terms.b[-1], c_lo, c_hi, c_m, c_b, starts, counts, bounds, lo, hi, hist, off)
         for i in range(n):
-            d = dyn[i]
             best[i], cost[i], evaluated[i] = bvh_mod.bvh_numpy(features, h, terms, mult, bias, queries[i], w, bounds[i],
-                                                               d.window_lo, d.window_hi, d.history)
+                                                               *dyn.one(i))
         return best, cost, evaluated
     # cluster / cluster_probe
     bl = cluster_mod.balls(db, cand)
@@ -401,25 +406,10 @@ def _run_backend(db, features, cand, w, mult, mult_all, bias, queries, bounds, d
     if kernel == "numba":
         from engine.search import kernels_numba as kn
 
-        lo, hi, hist, off = _dynamic_arrays(dyn)
+        lo, hi, hist, off = dyn.window_lo, dyn.window_hi, dyn.history, dyn.offsets
         return kn.cluster_batch(features, bl.frames, mult_all, bias, queries, w, bl.centroids_t, terms.radius, terms.m,
                                 terms.b, bl.offsets, limit, bounds, lo, hi, hist, off)
     for i in range(n):
-        d = dyn[i]
         best[i], cost[i], evaluated[i] = cluster_mod.cluster_numpy(features, bl, terms, mult, bias, queries[i], w,
-                                                                   bounds[i], d.window_lo, d.window_hi, d.history,
-                                                                   probe=limit)
+                                                                   bounds[i], *dyn.one(i), probe=limit)
     return best, cost, evaluated
-
-
-def _dynamic_arrays(dyn: list) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    if len(dyn) == 1:
-        d = dyn[0]
-        return (np.array([d.window_lo], dtype=np.int64), np.array([d.window_hi], dtype=np.int64), d.history,
-                np.array([0, len(d.history)], dtype=np.int64))
-    lo = np.fromiter((d.window_lo for d in dyn), dtype=np.int64, count=len(dyn))
-    hi = np.fromiter((d.window_hi for d in dyn), dtype=np.int64, count=len(dyn))
-    off = np.zeros(len(dyn) + 1, dtype=np.int64)
-    np.cumsum([len(d.history) for d in dyn], out=off[1:])
-    hist = np.concatenate([d.history for d in dyn]) if off[-1] else np.zeros(0, dtype=np.int64)
-    return lo, hi, hist.astype(np.int64, copy=False), off

@@ -308,3 +308,61 @@ def cost_bias_vector(db: MotionDatabase) -> npt.NDArray[np.float64]:
         b.setflags(write=False)
         cache["cost_bias"] = b
     return b
+
+
+@dataclass(frozen=True, eq=False)
+class DynamicBatch:
+    """The per-request rules of n requests as arrays: windows lo/hi (n,) (empty when lo > hi), the
+    history frames of request i `history[offsets[i]:offsets[i+1]]` (sorted, unique), and the counts."""
+
+    window_lo: npt.NDArray[np.int64]
+    window_hi: npt.NDArray[np.int64]
+    history: npt.NDArray[np.int64]
+    offsets: npt.NDArray[np.int64]
+    jump_discarded: npt.NDArray[np.int64]
+    history_discarded: npt.NDArray[np.int64]
+
+    @classmethod
+    def of(cls, d: Dynamic) -> "DynamicBatch":
+        return cls(np.array([d.window_lo], dtype=np.int64), np.array([d.window_hi], dtype=np.int64), d.history,
+                   np.array([0, len(d.history)], dtype=np.int64), np.array([d.jump_discarded], dtype=np.int64),
+                   np.array([d.history_discarded], dtype=np.int64))
+
+    def one(self, i: int) -> tuple[int, int, npt.NDArray[np.int64]]:
+        return int(self.window_lo[i]), int(self.window_hi[i]), self.history[self.offsets[i] : self.offsets[i + 1]]
+
+
+def dynamic_rules_batch(db: MotionDatabase, cand: Candidates, current: npt.NDArray[np.int64], requests: list) -> DynamicBatch:
+    """`dynamic_rules` for many requests at once (current: (n,) frame or -1); same results, vectorised."""
+    n = len(requests)
+    fps = db.fps
+    has = current >= 0
+    at = np.where(has, current, 0)
+    info = frame_info(db)
+    half = np.array([jump_window_frames(r.settings, fps) for r in requests], dtype=np.int64)
+    lo = np.where(has, np.maximum(at - half, info.range_start[at]), 1)
+    hi = np.where(has, np.minimum(at + half, info.range_stop[at] - 1), 0)
+    jump = np.where(has, cand.prefix[np.maximum(hi + 1, 0)] - cand.prefix[np.minimum(lo, db.num_frames)], 0)
+    req, frames, seconds, limit = [], [], [], []
+    for i, r in enumerate(requests):
+        if r.history:
+            cutoff = r.settings.reselect_history_s
+            for frame, secs in r.history:
+                req.append(i)
+                frames.append(frame)
+                seconds.append(secs)
+                limit.append(cutoff)
+    offsets = np.zeros(n + 1, dtype=np.int64)
+    if not req:
+        return DynamicBatch(lo, hi, _NO_HISTORY, offsets, jump, np.zeros(n, dtype=np.int64))
+    req_a = np.asarray(req, dtype=np.int64)
+    fr = np.asarray(frames, dtype=np.int64)
+    bad = (fr < 0) | (fr >= db.num_frames)
+    if bad.any():
+        frame = int(fr[np.flatnonzero(bad)[0]])
+        raise SearchError(f"history frame {frame} is outside the database's {db.num_frames} frames")
+    keep = (np.asarray(seconds) < np.asarray(limit)) & cand.mask[fr] & ~((fr >= lo[req_a]) & (fr <= hi[req_a]))
+    key = np.unique(req_a[keep] * db.num_frames + fr[keep])
+    owner = key // db.num_frames
+    offsets[:] = np.searchsorted(owner, np.arange(n + 1))
+    return DynamicBatch(lo, hi, (key % db.num_frames).astype(np.int64), offsets, jump, np.diff(offsets))

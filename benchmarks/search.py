@@ -177,13 +177,20 @@ def make_queries(db: MotionDatabase, count: int, seed: int, frames: np.ndarray) 
     return realistic, random
 
 
-def median_us(fn, items) -> float:
-    times = np.empty(len(items))
-    for i, item in enumerate(items):
+def timed(fn, items, budget_s: float | None = None, minimum: int = 100) -> tuple[float, list, int]:
+    """(median µs, results, count): run fn over items; with a budget, stop early once it is spent
+    (after at least `minimum` items), so the slow peers do not dominate the run."""
+    times, results = [], []
+    spent = 0.0
+    for item in items:
         t0 = time.perf_counter()
-        fn(item)
-        times[i] = time.perf_counter() - t0
-    return float(np.median(times) * 1e6)
+        results.append(fn(item))
+        dt = time.perf_counter() - t0
+        times.append(dt)
+        spent += dt
+        if budget_s is not None and spent > budget_s and len(times) >= minimum:
+            break
+    return float(np.median(times) * 1e6), results, len(times)
 
 
 def mixed_requests(db: MotionDatabase, count: int, seed: int) -> list[SearchRequest]:
@@ -205,7 +212,7 @@ def mixed_requests(db: MotionDatabase, count: int, seed: int) -> list[SearchRequ
     return out
 
 
-def bench_database(name: str, db: MotionDatabase, count: int, backends: list[tuple[str, str]]) -> dict:
+def bench_database(name: str, db: MotionDatabase, count: int, backends: list[tuple[str, str]], budget_s: float) -> dict:
     from scipy.spatial import cKDTree
 
     print(f"\n== {name}: {db.num_frames} frames, {db.num_features} features ==")
@@ -220,32 +227,39 @@ def bench_database(name: str, db: MotionDatabase, count: int, backends: list[tup
     tree = cKDTree(sub * np.sqrt(w).astype(np.float32))
     tree_build = time.perf_counter() - t0
     sw = np.sqrt(w)
-    brute_us = {k: median_us(lambda r: int((((sub - r.query) ** 2) * w).sum(1).argmin()), reqs)
-                for k, reqs in (("realistic", realistic), ("random", random))}
-    tree_us = {k: median_us(lambda r: tree.query(r.query * sw, k=1), reqs) for k, reqs in (("realistic", realistic), ("random", random))}
+    kinds = (("realistic", realistic), ("random", random))
+    brute_us = {k: timed(lambda r: int((((sub - r.query) ** 2) * w).sum(1).argmin()), reqs, budget_s)[0] for k, reqs in kinds}
+    tree_us = {k: timed(lambda r: tree.query(r.query * sw, k=1), reqs)[0] for k, reqs in kinds}
     out["numpy_brute_us"] = brute_us["realistic"]
     out["numpy_brute_us_random"] = brute_us["random"]
     out["ckdtree_us"] = tree_us["realistic"]
     out["ckdtree_us_random"] = tree_us["random"]
     out["ckdtree_build_s"] = tree_build
 
-    reference = {k: [search(db, r, "brute") for r in reqs] for k, reqs in (("realistic", realistic), ("random", random))}
+    reference: dict = {}
     rows = []
     for backend, kernel in backends:
         label = backend if backend == "brute" else f"{backend}/{kernel}"
+        t0 = time.perf_counter()
         for reqs in (realistic[:3], random[:3]):  # build structures and compile before timing
             for r in reqs:
                 search(db, r, backend, kernel=kernel)
-        entry = {}
-        for kind, reqs in (("realistic", realistic), ("random", random)):
-            entry[f"us_{kind}"] = median_us(lambda r: search(db, r, backend, kernel=kernel), reqs)
-            got = [search(db, r, backend, kernel=kernel) for r in reqs]
+        entry = {"build_s": time.perf_counter() - t0}
+        for kind, reqs in kinds:
+            # The brute backend is the reference (mismatches are counted over the queries it answered);
+            # every backend stops at the budget, after at least 100 queries, except the fast ones never do.
+            us, got, n = timed(lambda r: search(db, r, backend, kernel=kernel), reqs, budget_s)
+            if backend == "brute":
+                reference[kind] = got
+            entry[f"us_{kind}"] = us
+            entry[f"queries_{kind}"] = n
             bad = sum(1 for g, e in zip(got, reference[kind]) if g.frame != e.frame or abs(g.cost - e.cost) > 1e-5)
             entry[f"mismatches_{kind}"] = bad
+            entry[f"checked_{kind}"] = min(len(got), len(reference[kind]))
             entry[f"evaluated_{kind}"] = float(np.median([g.evaluated for g in got]))
         entry["mismatches"] = entry["mismatches_realistic"] + entry["mismatches_random"]
         if backend == "cluster_probe":
-            entry["recall_at_1"] = 1.0 - entry["mismatches"] / (2 * len(realistic))
+            entry["recall_at_1"] = 1.0 - entry["mismatches"] / (entry["checked_realistic"] + entry["checked_random"])
         out["backends"][label] = entry
         rows.append((label, entry))
 
@@ -257,9 +271,16 @@ def bench_database(name: str, db: MotionDatabase, count: int, backends: list[tup
         if backend == "brute":
             continue
         label = f"{backend}/{kernel}"
+        expected_s = out["backends"][label]["us_realistic"] * len(mixed) / 1e6
+        if expected_s > budget_s:
+            print(f"batched {label}: skipped (≈{expected_s:.0f} s for 1,000 requests exceeds the --budget)")
+            continue
         search_batch(db, mixed, backend, kernel=kernel)  # structures per subset, compile
         t0 = time.perf_counter()
-        repeats = 3
+        search_batch(db, mixed, backend, kernel=kernel)
+        first = time.perf_counter() - t0
+        repeats = 3 if first < budget_s / 3 else 1
+        t0 = time.perf_counter()
         for _ in range(repeats):
             search_batch(db, mixed, backend, kernel=kernel)
         batched[label] = repeats * len(mixed) / (time.perf_counter() - t0)
@@ -268,21 +289,26 @@ def bench_database(name: str, db: MotionDatabase, count: int, backends: list[tup
         out["batched_qps"] = batched[best_label]
         out["batched_backend"] = best_label
         out["batched_qps_by_backend"] = batched
-    ref_batch = search_batch(db, mixed, "brute")
-    if best_label:
+        # Exactness of the batched answers, against brute force (on as many requests as the budget allows).
+        brute_s = out["backends"]["brute"]["us_realistic"] / 1e6
+        check = mixed[: max(100, min(len(mixed), int(budget_s / max(brute_s, 1e-9))))]
+        ref_batch = search_batch(db, check, "brute")
         b, k = best_label.split("/")
-        got = search_batch(db, mixed, b, kernel=k)
-        out["batched_mismatches"] = sum(1 for g, e in zip(got, ref_batch) if g.frame != e.frame)
+        got = search_batch(db, check, b, kernel=k)
+        out["batched_mismatches"] = sum(1 for g, e in zip(got, ref_batch) if g.frame != e.frame or abs(g.cost - e.cost) > 1e-5)
+        out["batched_checked"] = len(check)
 
     # Report.
     print(f"peers over {len(cand.frames)} candidate frames: numpy brute {brute_us['realistic']:.0f} µs "
           f"(random {brute_us['random']:.0f}), cKDTree {tree_us['realistic']:.0f} µs (random {tree_us['random']:.0f}; "
           f"build {tree_build:.2f} s)")
-    print(f"{'backend':<22}{'µs real':>10}{'µs rand':>10}{'×brute':>9}{'×kdtree':>9}{'eval real':>11}{'eval rand':>11}{'mismatch':>10}")
+    print(f"{'backend':<22}{'µs real':>10}{'µs rand':>10}{'×brute':>9}{'×kdtree':>9}{'eval real':>11}{'eval rand':>11}"
+          f"{'mismatch':>10}{'queries':>9}")
     for label, e in rows:
         print(f"{label:<22}{e['us_realistic']:>10.1f}{e['us_random']:>10.1f}"
               f"{brute_us['realistic'] / e['us_realistic']:>9.1f}{tree_us['realistic'] / e['us_realistic']:>9.1f}"
               f"{e['evaluated_realistic']:>11.0f}{e['evaluated_random']:>11.0f}{e['mismatches']:>10d}"
+              f"{min(e['queries_realistic'], e['queries_random']):>9d}"
               + (f"   recall@1 {e['recall_at_1']:.3f}" if "recall_at_1" in e else ""))
     for label, qps in batched.items():
         print(f"batched {label:<14}{qps:>12.0f} queries/s (1,000 mixed-subset requests)")
@@ -301,6 +327,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--only", default="real,lafan1,synthetic_1m", help="comma-separated databases to run")
     parser.add_argument("--store", action="append", default=[], metavar="NAME=PATH",
                         help="use a prebuilt database store (.npz) for real/lafan1 instead of building it")
+    parser.add_argument("--budget", type=float, default=30.0,
+                        help="seconds one slow backend/peer may spend per query kind before its median is taken "
+                             "over fewer queries (at least 100; the best backends always run them all)")
+    parser.add_argument("--cluster-max-frames", type=int, default=200_000,
+                        help="skip the cluster backends on databases larger than this (k-means build time)")
     parser.add_argument("--synthetic-frames", type=int, default=1_000_000, help="size of the synthetic database")
     args = parser.parse_args(argv)
     kernels = ["numpy"] + (["numba"] if numba_available() else [])
@@ -326,9 +357,20 @@ def main(argv: list[str] | None = None) -> int:
         if db is None:
             report[name] = {"skipped": True}
             continue
-        report[name] = bench_database(name, db, args.queries, backends)
-        for backend in report[name]["backends"].values():
-            backend.setdefault("mismatches", 0)
+        chosen = backends
+        if db.num_frames > args.cluster_max_frames:
+            # k-means with one cluster per 64 frames over a million frames takes far longer than the benchmark.
+            chosen = [(b, k) for b, k in backends if not b.startswith("cluster")]
+            print(f"[{name}] cluster backends skipped: {db.num_frames} frames > --cluster-max-frames "
+                  f"{args.cluster_max_frames} (database k-means build time)")
+        report[name] = bench_database(name, db, args.queries, chosen, args.budget)
+        # Plain backend names at the database level carry the fastest kernel's figures (its name in "kernel");
+        # "backends" keeps every backend/kernel pair.
+        for label, entry in report[name]["backends"].items():
+            backend, _, kernel = label.partition("/")
+            best = report[name].get(backend)
+            if best is None or entry["us_realistic"] < best["us_realistic"]:
+                report[name][backend] = {**entry, "kernel": kernel or "numpy"}
     if args.json:
         args.json.write_text(json.dumps(report, indent=2))
         print(f"\nwrote {args.json}")

@@ -19,6 +19,7 @@ from engine.core.errors import StatematchError
 from engine.core.spring import damper_exact
 from engine.database.model import MotionDatabase
 from engine.runtime import inertialize as inert
+from engine.runtime.footlock import FootLockState, legs_of, lock_feet
 from engine.runtime.intent import Inputs, compute_intent, wrap_angle
 from engine.runtime.player import (
     PlaybackData, frame_pair, playback_data, root_displacement, sample_pose,
@@ -131,6 +132,8 @@ class Character:
         if kernel not in ("numba", "numpy"):
             raise StatematchError(f"unknown pose kernel {kernel!r}", hint="use 'auto', 'numba' or 'numpy'")
         self._pose_frame = pose_frame_numba if kernel == "numba" else pose_frame_numpy
+        self._legs = legs_of(db)
+        self._foot_lock = FootLockState.empty(len(self._legs))
         self.history.push(0.0, self.sim)
 
     def _layout_channels(self, db: MotionDatabase) -> None:
@@ -267,6 +270,12 @@ class Character:
             self._levels, self._parents, data.roots, data.rotations[i0], data.rotations[i1],
             data.positions[i0], data.positions[i1], u if i1 != i0 else 0.0, self.offsets,
             s.inertialization_halflife, dt, self.root_yaw, self.root_position)
+        if self._legs and s.foot_lock.enabled:
+            # 11. Foot locking: planted feet stay put while blends and sync move the body.
+            contacts = self.db.contacts[i0] & self.db.contacts[i1]
+            local_rot, global_positions, self._foot_lock = lock_feet(
+                self._foot_lock, self._legs, contacts, self._parents, local_rot, global_positions, dt, s.foot_lock,
+                self.root_yaw)
         half = 0.5 * self.root_yaw
         root_rotation = np.array([math.cos(half), 0.0, math.sin(half), 0.0])
 

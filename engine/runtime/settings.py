@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from engine.runtime.footlock import FootLockSettings
 from engine.runtime.intent import IntentSettings
 from engine.runtime.trajectory import SimulationSettings
 
@@ -15,6 +16,7 @@ class CharacterSettings:
 
     intent: IntentSettings = field(default_factory=IntentSettings)  # stick, gait speeds, AI path
     simulation: SimulationSettings = field(default_factory=SimulationSettings)  # trajectory springs
+    foot_lock: FootLockSettings = field(default_factory=FootLockSettings)  # planted feet held by leg IK
     search_interval: float = 0.1  # s between regular searches
     search_backend: str = "aabb"  # engine.search backend: "aabb" is exact and fast, "brute" the reference
     pose_kernel: str = "auto"  # pose pipeline: "numba" (compiled), "numpy" (reference), "auto" = numba if installed

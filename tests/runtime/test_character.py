@@ -201,9 +201,15 @@ def test_compiled_and_numpy_pose_kernels_agree(small_db):
 
     if not NUMBA:
         pytest.skip("numba is not installed (the `fast` extra); only the numpy kernel exists")
+    from engine.runtime.footlock import FootLockSettings
+
     s = script()
-    a = run_scenario(Character(small_db, settings=CharacterSettings(pose_kernel="numpy")), s, steps(8.0, 30.0), small_db)
-    b = run_scenario(Character(small_db, settings=CharacterSettings(pose_kernel="numba")), s, steps(8.0, 30.0), small_db)
+    # Foot locking is off: its lock/unlock decisions would turn rounding differences into different poses.
+    off = FootLockSettings(enabled=False)
+    a = run_scenario(Character(small_db, settings=CharacterSettings(pose_kernel="numpy", foot_lock=off)), s,
+                     steps(8.0, 30.0), small_db)
+    b = run_scenario(Character(small_db, settings=CharacterSettings(pose_kernel="numba", foot_lock=off)), s,
+                     steps(8.0, 30.0), small_db)
     assert np.array_equal(a.db_frame, b.db_frame)
     np.testing.assert_allclose(a.global_positions, b.global_positions, atol=1e-9)
     np.testing.assert_allclose(a.local_rotations, b.local_rotations, atol=1e-9)

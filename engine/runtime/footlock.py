@@ -15,7 +15,6 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from engine.core import quat
 from engine.core.spring import decay_spring_exact
 
 FloatArray = npt.NDArray[np.float64]
@@ -33,11 +32,16 @@ class FootLockSettings:
 
 @dataclass(frozen=True)
 class Leg:
-    """Joint indices of one leg: upper leg (hip joint), lower leg (knee), foot (ankle)."""
+    """Joint indices of one leg: upper leg (hip joint), lower leg (knee), foot (ankle), and the foot
+    with every joint below it (moved rigidly with the ankle)."""
 
     upper: int
     lower: int
     foot: int
+    below: tuple[int, ...] = ()
+
+    def with_below(self, parents: npt.ArrayLike) -> "Leg":
+        return Leg(self.upper, self.lower, self.foot, tuple(_descendants(np.asarray(parents), self.foot)))
 
 
 @dataclass
@@ -57,55 +61,170 @@ class FootLockState:
         return cls(np.zeros(feet, dtype=bool), z.copy(), z.copy(), z.copy(), np.full((feet, 3), np.nan))
 
 
-def _chain_rotation(parents: npt.NDArray[np.int64], local_rotations: FloatArray, joint: int) -> FloatArray:
-    """Global rotation (4,) of `joint` from the local rotations of its ancestors."""
-    chain = []
-    j = joint
+try:  # compiled when numba is installed (the `fast` extra); the same scalar code runs as Python otherwise
+    import numba
+
+    _jit = numba.njit(cache=True)
+    COMPILED = True
+except ImportError:  # pragma: no cover - exercised only without numba
+    def _jit(function):
+        return function
+
+    COMPILED = False
+
+
+# Scalar quaternion / vector helpers: the legs are two short chains, where numpy's per-call overhead
+# would cost far more than the arithmetic (this runs every frame for every character).
+@_jit
+def _qmul(a, b):
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return (aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw)
+
+
+@_jit
+def _qinv(q):
+    return (q[0], -q[1], -q[2], -q[3])
+
+
+@_jit
+def _cross(u, v):
+    return (u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0])
+
+
+@_jit
+def _dot(u, v):
+    return u[0] * v[0] + u[1] * v[1] + u[2] * v[2]
+
+
+@_jit
+def _sub(u, v):
+    return (u[0] - v[0], u[1] - v[1], u[2] - v[2])
+
+
+@_jit
+def _norm(u):
+    return math.sqrt(_dot(u, u))
+
+
+@_jit
+def _unit(u):
+    n = _norm(u)
+    return (u[0] / n, u[1] / n, u[2] / n) if n > 1e-12 else u
+
+
+@_jit
+def _qrot(q, v):
+    w, u = q[0], q[1:]
+    t = _cross(u, v)
+    t = (2.0 * t[0], 2.0 * t[1], 2.0 * t[2])
+    c = _cross(u, t)
+    return (v[0] + w * t[0] + c[0], v[1] + w * t[1] + c[1], v[2] + w * t[2] + c[2])
+
+
+@_jit
+def _axis_angle(axis, angle):
+    axis = _unit(axis)
+    s = math.sin(0.5 * angle)
+    return (math.cos(0.5 * angle), axis[0] * s, axis[1] * s, axis[2] * s)
+
+
+@_jit
+def _acos(x: float) -> float:
+    return math.acos(min(max(x, -1.0), 1.0))
+
+
+@_jit
+def _chain_rotation(parents, local_rotations, joint):
+    """Global rotation of `joint` from the local rotations of its ancestors (w, x, y, z tuple)."""
+    chain = [joint]
+    j = parents[joint]
     while j >= 0:
         chain.append(j)
-        j = int(parents[j])
-    g = quat.identity()
-    for j in reversed(chain):
-        g = quat.mul(g, local_rotations[j])
+        j = parents[j]
+    g = (1.0, 0.0, 0.0, 0.0)
+    for i in range(len(chain) - 1, -1, -1):
+        j = chain[i]
+        g = _qmul(g, (local_rotations[j, 0], local_rotations[j, 1], local_rotations[j, 2], local_rotations[j, 3]))
     return g
 
 
-def _unit(v: FloatArray) -> FloatArray:
-    n = math.sqrt(float(v @ v))
-    return v / n if n > 1e-9 else v
+def two_bone_ik(a, b, c, target, a_global, b_global, hinge=None):
+    """Rotations (4,) to right-multiply onto the upper (a) and lower (b) bones' local rotations so the
+    end effector c reaches `target` (see `_two_bone`); hinge None bends in the leg's own plane only."""
+    vec = lambda v: (float(v[0]), float(v[1]), float(v[2]))  # noqa: E731 - small converter
+    q = lambda v: (float(v[0]), float(v[1]), float(v[2]), float(v[3]))  # noqa: E731
+    ra, rb = _two_bone(vec(a), vec(b), vec(c), vec(target), q(a_global), q(b_global),
+                       (0.0, 0.0, 0.0) if hinge is None else vec(hinge))
+    return np.array(ra), np.array(rb)
 
 
-def two_bone_ik(a: FloatArray, b: FloatArray, c: FloatArray, target: FloatArray,
-                a_global: FloatArray, b_global: FloatArray, hinge: FloatArray | None = None
-                ) -> tuple[FloatArray, FloatArray]:
-    """Rotations to right-multiply onto the upper (a) and lower (b) bones' local rotations so the end
-    effector c reaches `target`, bending in the plane the leg already bends in. Positions (3,) in world,
-    a_global / b_global the bones' global rotations (4,); hinge: the knee's bending axis to fall back on
-    as the leg straightens (where its own plane vanishes), e.g. the character's right-to-left axis."""
+@_jit
+def _two_bone(a, b, c, target, a_global, b_global, hinge):
+    """Rotations (w, x, y, z) to right-multiply onto the upper (a) and lower (b) bones' local rotations
+    so the end effector c reaches `target`, bending in the plane the leg already bends in.
+
+    Positions (3,) in world, a_global / b_global the bones' global rotations (4,); hinge: the knee's
+    bending axis to fall back on as the leg straightens (where its own plane vanishes), e.g. the
+    character's right-to-left axis.
+    """
     eps = 1e-4
-    lab = float(np.linalg.norm(b - a))
-    lcb = float(np.linalg.norm(b - c))
+    lab, lcb = _norm(_sub(b, a)), _norm(_sub(b, c))
     # Never ask for a straighter leg than 98 % (or the animation's own): the knee angle changes fastest
     # near full extension and would snap.
-    reach = max(0.98 * (lab + lcb), min(float(np.linalg.norm(c - a)), lab + lcb - eps))
-    lat = float(np.clip(np.linalg.norm(target - a), eps, reach))
-    ac, ab, at = _unit(c - a), _unit(b - a), _unit(target - a)
-    ba, bc = _unit(a - b), _unit(c - b)
-    ac_ab_0 = math.acos(float(np.clip(ac @ ab, -1.0, 1.0)))
-    ba_bc_0 = math.acos(float(np.clip(ba @ bc, -1.0, 1.0)))
-    ac_at_0 = math.acos(float(np.clip(ac @ at, -1.0, 1.0)))
-    ac_ab_1 = math.acos(float(np.clip((lcb * lcb - lab * lab - lat * lat) / (-2.0 * lab * lat), -1.0, 1.0)))
-    ba_bc_1 = math.acos(float(np.clip((lat * lat - lab * lab - lcb * lcb) / (-2.0 * lab * lcb), -1.0, 1.0)))
-    bend = np.cross(c - a, b - a)
-    if hinge is not None:
-        # Fades in only as the leg straightens, so the bending plane never flips.
-        bend = bend + hinge * (0.02 * lab * lcb)
+    reach = max(0.98 * (lab + lcb), min(_norm(_sub(c, a)), lab + lcb - eps))
+    lat = min(max(_norm(_sub(target, a)), eps), reach)
+    ac, ab, at = _unit(_sub(c, a)), _unit(_sub(b, a)), _unit(_sub(target, a))
+    ba, bc = _unit(_sub(a, b)), _unit(_sub(c, b))
+    ac_ab_0, ba_bc_0, ac_at_0 = _acos(_dot(ac, ab)), _acos(_dot(ba, bc)), _acos(_dot(ac, at))
+    ac_ab_1 = _acos((lcb * lcb - lab * lab - lat * lat) / (-2.0 * lab * lat))
+    ba_bc_1 = _acos((lat * lat - lab * lab - lcb * lcb) / (-2.0 * lab * lcb))
+    bend = _cross(_sub(c, a), _sub(b, a))
+    # The hinge fades in only as the leg straightens, so the bending plane never flips.
+    k = 0.02 * lab * lcb
+    bend = (bend[0] + hinge[0] * k, bend[1] + hinge[1] * k, bend[2] + hinge[2] * k)
     axis0 = _unit(bend)
-    axis1 = _unit(np.cross(c - a, target - a)) if np.linalg.norm(np.cross(c - a, target - a)) > 1e-9 else axis0
-    r0 = quat.from_axis_angle(quat.inv_rotate(a_global, axis0), ac_ab_1 - ac_ab_0)
-    r1 = quat.from_axis_angle(quat.inv_rotate(b_global, axis0), ba_bc_1 - ba_bc_0)
-    r2 = quat.from_axis_angle(quat.inv_rotate(a_global, axis1), ac_at_0)
-    return quat.mul(r2, r0), r1
+    turn = _cross(_sub(c, a), _sub(target, a))
+    axis1 = _unit(turn) if _norm(turn) > 1e-9 else axis0
+    r0 = _axis_angle(_qrot(_qinv(a_global), axis0), ac_ab_1 - ac_ab_0)
+    r1 = _axis_angle(_qrot(_qinv(b_global), axis0), ba_bc_1 - ba_bc_0)
+    r2 = _axis_angle(_qrot(_qinv(a_global), axis1), ac_at_0)
+    return _qmul(r2, r0), r1
+
+
+@_jit
+def _leg_ik(parents, rotations, positions, upper, lower, foot, below, tx, ty, tz, hx, hy, hz):
+    """Turn one leg (in place) so its ankle reaches (tx, ty, tz); the foot keeps its world orientation
+    and it and the joints below it move rigidly with the ankle."""
+    hip = (positions[upper, 0], positions[upper, 1], positions[upper, 2])
+    knee = (positions[lower, 0], positions[lower, 1], positions[lower, 2])
+    ankle = (positions[foot, 0], positions[foot, 1], positions[foot, 2])
+    a_global = _chain_rotation(parents, rotations, upper)
+    lower_local = (rotations[lower, 0], rotations[lower, 1], rotations[lower, 2], rotations[lower, 3])
+    foot_local = (rotations[foot, 0], rotations[foot, 1], rotations[foot, 2], rotations[foot, 3])
+    upper_local = (rotations[upper, 0], rotations[upper, 1], rotations[upper, 2], rotations[upper, 3])
+    b_global = _qmul(a_global, lower_local)
+    foot_global = _qmul(b_global, foot_local)
+    ra, rb = _two_bone(hip, knee, ankle, (tx, ty, tz), a_global, b_global, (hx, hy, hz))
+    new_upper = _qmul(upper_local, ra)
+    new_lower = _qmul(lower_local, rb)
+    new_a = _qmul(a_global, ra)
+    new_b = _qmul(new_a, new_lower)
+    new_foot = _qmul(_qinv(new_b), foot_global)
+    for i in range(4):
+        rotations[upper, i] = new_upper[i]
+        rotations[lower, i] = new_lower[i]
+        rotations[foot, i] = new_foot[i]
+    k = _qrot(new_a, _qrot(_qinv(a_global), _sub(knee, hip)))
+    new_knee = (hip[0] + k[0], hip[1] + k[1], hip[2] + k[2])
+    f = _qrot(new_b, _qrot(_qinv(b_global), _sub(ankle, knee)))
+    moved = (new_knee[0] + f[0] - ankle[0], new_knee[1] + f[1] - ankle[1], new_knee[2] + f[2] - ankle[2])
+    for i in range(3):
+        positions[lower, i] = new_knee[i]
+    for j in below:
+        for i in range(3):
+            positions[j, i] += moved[i]
 
 
 def lock_feet(state: FootLockState, legs: tuple[Leg, ...], contacts: npt.NDArray[np.bool_],
@@ -117,23 +236,24 @@ def lock_feet(state: FootLockState, legs: tuple[Leg, ...], contacts: npt.NDArray
     contacts (K,) for the K legs; local_rotations / global_positions: the pose before locking;
     root_yaw: the character's facing (its knees bend about the axis pointing to its right, -X facing +Z).
     """
-    hinge = np.array([-math.cos(root_yaw), 0.0, math.sin(root_yaw)])
-    rotations = local_rotations.copy()
-    positions = global_positions.copy()
+    hinge = (-math.cos(root_yaw), 0.0, math.sin(root_yaw))
+    rotations = local_rotations
+    positions = global_positions
     offset, velocity = decay_spring_exact(state.offset, state.velocity, settings.release_halflife, dt)
     locked = state.locked.copy()
     lock = state.position.copy()
+    copied = False
     for k, leg in enumerate(legs):
         animated = global_positions[leg.foot]
         shown = animated + offset[k]
         if contacts[k] and not locked[k]:
             locked[k], lock[k] = True, shown
             offset[k] = velocity[k] = 0.0
-        reach = settings.max_reach * float(np.linalg.norm(positions[leg.lower] - positions[leg.upper])
-                                           + np.linalg.norm(positions[leg.foot] - positions[leg.lower]))
+        hip, knee, ankle = positions[leg.upper], positions[leg.lower], positions[leg.foot]
+        reach = settings.max_reach * float(np.linalg.norm(knee - hip) + np.linalg.norm(ankle - knee))
         # A straightening leg would snap the knee: let the foot go before the lock is out of reach.
         if locked[k] and (not contacts[k] or np.linalg.norm(lock[k] - animated) > settings.unlock_distance
-                          or np.linalg.norm(lock[k] - positions[leg.upper]) > reach):
+                          or float(np.linalg.norm(lock[k] - hip)) > reach):
             locked[k] = False
             # Released from rest: the offset starts moving against the animated foot's velocity, so the
             # shown foot leaves the lock with zero velocity instead of a jolt.
@@ -143,24 +263,10 @@ def lock_feet(state: FootLockState, legs: tuple[Leg, ...], contacts: npt.NDArray
         target = lock[k] if locked[k] else animated + offset[k]
         if float(np.abs(target - animated).max()) < 1e-5:
             continue
-        a_global = _chain_rotation(parents, rotations, leg.upper)
-        b_global = quat.mul(a_global, rotations[leg.lower])
-        foot_global = quat.mul(b_global, rotations[leg.foot])
-        ra, rb = two_bone_ik(positions[leg.upper], positions[leg.lower], positions[leg.foot], target,
-                             a_global, b_global, hinge)
-        rotations[leg.upper] = quat.mul(rotations[leg.upper], ra)
-        rotations[leg.lower] = quat.mul(rotations[leg.lower], rb)
-        new_a = quat.mul(_chain_rotation(parents, rotations, int(parents[leg.upper])), rotations[leg.upper])
-        new_b = quat.mul(new_a, rotations[leg.lower])
-        # The foot keeps its animated world orientation.
-        rotations[leg.foot] = quat.mul(quat.inv(new_b), foot_global)
-        knee = positions[leg.upper] + quat.rotate(new_a, quat.inv_rotate(a_global, positions[leg.lower] - positions[leg.upper]))
-        ankle = knee + quat.rotate(new_b, quat.inv_rotate(b_global, positions[leg.foot] - positions[leg.lower]))
-        moved = ankle - positions[leg.foot]
-        positions[leg.lower] = knee
-        # The ankle and everything below it move rigidly (their world orientation is unchanged).
-        below = _descendants(parents, leg.foot)
-        positions[below] += moved
+        if not copied:
+            rotations, positions, copied = local_rotations.copy(), global_positions.copy(), True
+        _leg_ik(parents, rotations, positions, leg.upper, leg.lower, leg.foot, np.asarray(leg.below, dtype=np.int64),
+                float(target[0]), float(target[1]), float(target[2]), hinge[0], hinge[1], hinge[2])
     previous = np.array([global_positions[leg.foot] for leg in legs]).reshape(len(legs), 3)
     return rotations, positions, FootLockState(locked, lock, offset, velocity, previous)
 
@@ -185,7 +291,7 @@ def legs_of(db) -> tuple[Leg, ...]:
         parents = db.skeleton.parents
         if parents[foot] != lower or parents[lower] != upper:
             return ()
-        legs.append(Leg(upper, lower, foot))
+        legs.append(Leg(upper, lower, foot).with_below(parents))
     return tuple(legs)
 
 

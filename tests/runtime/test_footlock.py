@@ -37,7 +37,7 @@ def test_two_bone_ik_reaches_the_target():
 
 def test_lock_holds_the_foot_and_keeps_fk_consistent():
     parents, offsets, rot, g = _leg_pose()
-    legs = (Leg(1, 2, 3),)
+    legs = (Leg(1, 2, 3).with_below(parents),)
     state = FootLockState.empty(1)
     settings = FootLockSettings()
     rot_out, pos_out, state = lock_feet(state, legs, np.array([True]), parents, rot, g, 1 / 60, settings)
@@ -61,3 +61,16 @@ def test_lock_holds_the_foot_and_keeps_fk_consistent():
 def test_legs_come_from_bone_roles(small_db):
     legs = legs_of(small_db)
     assert [small_db.skeleton.names[leg.foot] for leg in legs] == ["left_foot", "right_foot"]
+
+
+def test_compiled_ik_equals_the_python_code():
+    from engine.runtime import footlock
+
+    if not footlock.COMPILED:
+        pytest.skip("numba is not installed: only the Python code exists")
+    parents, offsets, rot, g = _leg_pose(0.2, 0.9)
+    args = (tuple(g[1]), tuple(g[2]), tuple(g[3]), tuple(g[3] + np.array([0.02, 0.05, 0.01])),
+            tuple(quat.mul(rot[0], rot[1])), tuple(quat.mul(quat.mul(rot[0], rot[1]), rot[2])), (-1.0, 0.0, 0.0))
+    compiled = footlock._two_bone(*args)
+    python = footlock._two_bone.py_func(*args)
+    np.testing.assert_allclose(np.array(compiled), np.array(python), atol=1e-12)

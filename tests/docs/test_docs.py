@@ -351,14 +351,16 @@ def _assert_defaults(text: str, rel: str, obj) -> None:
 
 
 def test_search_rules_and_character_settings_are_documented_with_defaults():
-    from engine.runtime.intent import IntentSettings
     from engine.runtime.settings import CharacterSettings
-    from engine.runtime.trajectory import SimulationSettings
     from engine.search import BACKENDS, SearchSettings
 
     rel = "docs/tuning-search.md"
     text = _doc_text(rel)
-    for obj in (SearchSettings(), CharacterSettings(), IntentSettings(), SimulationSettings()):
+    character = CharacterSettings()
+    # The nested settings objects (intent, simulation, foot locking, ...) are documented too.
+    nested = [getattr(character, f.name) for f in dataclasses.fields(character)
+              if dataclasses.is_dataclass(getattr(character, f.name))]
+    for obj in (SearchSettings(), character, *nested):
         _assert_defaults(text, rel, obj)
     for backend in BACKENDS:
         assert f"`{backend}`" in text, f"{rel} does not describe the {backend} backend"

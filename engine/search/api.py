@@ -31,6 +31,7 @@ from engine.database.model import MotionDatabase
 from engine.search import aabb as aabb_mod
 from engine.search import bvh as bvh_mod
 from engine.search import cluster as cluster_mod
+from engine.search import fast as fast_mod
 from engine.search.brute import brute
 from engine.search.candidates import (
     REASONS,
@@ -97,6 +98,12 @@ def search(
     probe_clusters: int = DEFAULT_PROBE_CLUSTERS,
 ) -> SearchResult:
     """Answer one request. backend: brute | aabb | bvh | cluster (exact) | cluster_probe (nearest clusters only)."""
+    if backend in fast_mod.FAST_BACKENDS and isinstance(request, SearchRequest):
+        tags = request.tags
+        if (tags is None or isinstance(tags, str)) and resolve_kernel(kernel) == "numba":
+            features = _features(db)
+            return fast_mod.search_fast(db, fast_mod.plan(db, backend, tags, request.settings, features, _ones(db)),
+                                        request, backend)
     return search_batch(db, [request], backend, kernel=kernel, probe_clusters=probe_clusters)[0]
 
 

@@ -99,6 +99,54 @@ def _scan_block(xb, fb, s, mult, bias, q, w, lo_win, hi_win, hist, h0, h1, bound
     return bound, best, evaluated
 
 
+# The bvh leaf scan checks its 16 partial sums against the bound after every this many dimensions.
+_LEAF_CHECK = 9
+
+
+@njit(cache=True, nogil=True)
+def _scan_block_pruned(xb, fb, s, mult, bias, q, w, lo_win, hi_win, hist, h0, h1, bound, best, acc, m_min, b_min):
+    """`_scan_block`, giving up on the block once every frame's partial cost exceeds the bound.
+
+    Terms are >= 0 and rounding is monotone, so m_min * partial + b_min (m_min, b_min: the block's
+    smallest multiplier and bias) never exceeds any frame's full cost: a block dropped here holds no
+    frame that could have won (a tie needs cost == bound). Frames of a dropped block are not counted
+    as evaluated.
+    """
+    k_count = xb.shape[2]
+    dims = q.shape[0]
+    for k in range(k_count):
+        acc[k] = 0.0
+    d0 = 0
+    while d0 < dims:
+        d1 = min(d0 + _LEAF_CHECK, dims)
+        for d in range(d0, d1):
+            qd = q[d]
+            wd = w[d]
+            for k in range(k_count):
+                t = np.float64(xb[s, d, k]) - qd
+                acc[k] += wd * (t * t)
+        d0 = d1
+        if d0 < dims:
+            lowest = acc[0]
+            for k in range(1, k_count):
+                lowest = min(lowest, acc[k])
+            if m_min * lowest + b_min > bound:
+                return bound, best, 0
+    evaluated = 0
+    for k in range(k_count):
+        f = fb[s, k]
+        if f < 0 or (lo_win <= f <= hi_win):
+            continue
+        if h1 > h0 and _in_history(f, hist, h0, h1):
+            continue
+        evaluated += 1
+        c = mult[f] * acc[k] + bias[f]
+        if c < bound or (c == bound and best >= 0 and f < best):
+            bound = c
+            best = f
+    return bound, best, evaluated
+
+
 @njit(cache=True, nogil=True)
 def _aabb_one(xb, fb, mult, bias, q, w, s_lo, s_hi, s_m, s_b, l_lo_t, l_hi_t, l_m, l_b, per_large,
               bound, lo_win, hi_win, hist, h0, h1, lbs, order, acc):
@@ -294,7 +342,14 @@ def _bvh_one(xb, fb, mult, bias, q, w, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_
         if st_lb[sp] > bound:
             continue
         if level == 0:
-            bound, best, e = _scan_block(xb, fb, node, mult, bias, q, w, lo_win, hi_win, hist, h0, h1, bound, best, acc)
+            if top == 0:
+                m_min = t_m[node]
+                b_min = t_b[node]
+            else:
+                m_min = c_m[parent_start[1] + node // fan, node % fan]
+                b_min = c_b[parent_start[1] + node // fan, node % fan]
+            bound, best, e = _scan_block_pruned(xb, fb, node, mult, bias, q, w, lo_win, hi_win, hist, h0, h1, bound,
+                                                best, acc, m_min, b_min)
             evaluated += e
             continue
         row = parent_start[level] + node
@@ -380,3 +435,107 @@ def bvh_batch_parallel(xb, fb, mult, bias, Q, w, t_lo, t_hi, t_m, t_b, c_lo, c_h
             cost[i] = c
             evaluated[i] = e
     return best, cost, evaluated
+
+
+@njit(cache=True, nogil=True)
+def _request_history(hist_f, hist_s, limit, cmask, lo_win, hi_win):
+    """Sorted unique history frames that are candidates outside the jump window and younger than limit."""
+    picked = np.empty(hist_f.shape[0], dtype=np.int64)
+    count = 0
+    for i in range(hist_f.shape[0]):
+        f = hist_f[i]
+        if hist_s[i] < limit and cmask[f] and not (lo_win <= f <= hi_win):
+            picked[count] = f
+            count += 1
+    picked = np.sort(picked[:count])
+    unique = 0
+    for i in range(count):
+        if unique == 0 or picked[i] != picked[unique - 1]:
+            picked[unique] = picked[i]
+            unique += 1
+    return picked[:unique]
+
+
+@njit(cache=True, nogil=True)
+def bvh_search(X, mult, bias, range_index, range_start, range_stop, cont_ok, cmask, prefix,
+               xb, fb, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent_start, level_count,
+               chan_start, chan_stop, q32, w, cur, hist_f, hist_s, params):
+    """A whole single-request search in one call: continuation cost, per-request rules, bvh descent and
+    the chosen frame's explanation (the same numbers as the generic path in `engine.search.api`).
+
+    params: (continuing_pose_bias, selection_threshold, jump window half-width in frames, reselect
+    history seconds, fps). Returns (frame, status 0 jump / 1 continue / 2 none, total cost, continuing
+    cost, eligible, frames evaluated, jump_discarded, history_discarded, favour term, cost bias,
+    range index, time, channel costs (C,)).
+    """
+    dims = q32.shape[0]
+    q = np.empty(dims, dtype=np.float64)
+    for d in range(dims):
+        q[d] = np.float64(q32[d])
+    cpb = params[0]
+    eligible = cur >= 0 and cont_ok[cur]
+    cont_cost = np.inf
+    bound = np.inf
+    if eligible:
+        cont_cost = row_cost(X, cur, q, w, mult[cur], bias[cur]) + cpb
+        bound = cont_cost - params[1]
+    lo_win = 1
+    hi_win = 0
+    jump = 0
+    if cur >= 0:
+        half = np.int64(params[2])
+        lo_win = max(cur - half, range_start[cur])
+        hi_win = min(cur + half, range_stop[cur] - 1)
+        jump = prefix[hi_win + 1] - prefix[lo_win]
+    hist = _request_history(hist_f, hist_s, params[3], cmask, lo_win, hi_win)
+    best = -1
+    best_cost = np.inf
+    evaluated = 0
+    n_levels = level_count.shape[0]
+    if n_levels > 0 and level_count[0] > 0:
+        fan = c_lo.shape[2]
+        cap = level_count[n_levels - 1] + fan * (n_levels + 1) + 8
+        best, best_cost, evaluated = _bvh_one(
+            xb, fb, mult, bias, q, w, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent_start, level_count,
+            bound, lo_win, hi_win, hist, 0, hist.shape[0], np.empty(cap, dtype=np.int64),
+            np.empty(cap, dtype=np.int64), np.empty(cap, dtype=np.float64), np.empty(xb.shape[2], dtype=np.float64),
+            np.empty(fan, dtype=np.float64), np.empty(fan, dtype=np.int64), np.empty(fan, dtype=np.float64))
+    if eligible:
+        evaluated += 1
+    chans = np.zeros(chan_start.shape[0], dtype=np.float64)
+    if best >= 0:
+        frame = best
+        status = 0
+        total = best_cost
+    elif eligible:
+        frame = cur
+        status = 1
+        total = cont_cost
+    else:
+        frame = cur
+        status = 2
+        total = np.inf
+    favour = 0.0
+    cb = 0.0
+    ri = -1
+    time = np.nan
+    if frame >= 0:
+        ri = range_index[frame]
+        time = (frame - range_start[frame]) / params[4]
+    if status != 2:
+        # The explanation of the chosen frame, summed exactly like `engine.search.cost`.
+        terms = np.empty(dims, dtype=np.float64)
+        dist = 0.0
+        for d in range(dims):
+            t = np.float64(X[frame, d]) - q[d]
+            terms[d] = w[d] * (t * t)
+            dist += terms[d]
+        for c in range(chan_start.shape[0]):
+            # numpy's reduceat: the first term plus the (short, sequential) sum of the others.
+            acc = 0.0
+            for d in range(chan_start[c] + 1, chan_stop[c]):
+                acc += terms[d]
+            chans[c] = terms[chan_start[c]] + acc
+        favour = (mult[frame] - 1.0) * dist
+        cb = bias[frame]
+    return (frame, status, total, cont_cost, eligible, evaluated, jump, hist.shape[0], favour, cb, ri, time, chans)

@@ -1,0 +1,163 @@
+"""The single-request fast path: one cached plan per (database, backend, subset, settings), one compiled call.
+
+A character searches a few times a second with the same subset and settings objects, so everything
+derivable from them — candidate masks with the range-end margin, the continuation mask, the
+hierarchy and its per-box terms, the channel weights and favour multipliers — is resolved once into
+a `Plan`. A search is then a few checks, one compiled call (`kernels_numba.bvh_search`, which also
+applies the jump window and reselect history as an interval and a short array) and the result
+record. Results are identical to the generic path in `engine.search.api` (same sums, same order).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import OrderedDict
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from engine.core.errors import SearchError
+from engine.database.model import MotionDatabase
+from engine.search import bvh as bvh_mod
+from engine.search.candidates import (
+    REASONS,
+    candidates,
+    channel_weight_vector,
+    cost_bias_vector,
+    db_cache,
+    favour_multipliers,
+    frame_info,
+    jump_window_frames,
+)
+from engine.search.cost import channel_costs
+from engine.search.request import SearchRequest
+from engine.search.result import CONTINUE, JUMP, NO_CANDIDATE, SearchResult
+
+# Backends with a compiled single-request path.
+FAST_BACKENDS = ("bvh",)
+# Plans kept per database (each holds references to cached arrays only, so they are small).
+_MAX_PLANS = 64
+_STATUS = (JUMP, CONTINUE, NO_CANDIDATE)
+_EMPTY_I = np.zeros(0, dtype=np.int64)
+_EMPTY_F = np.zeros(0, dtype=np.float64)
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class Plan:
+    """What one (backend, subset, settings) search needs, resolved once: kernel arguments and counts."""
+
+    settings: Any
+    args: tuple[Any, ...]
+    params: npt.NDArray[np.float64]
+    chan_start: npt.NDArray[np.int64]
+    chan_stop: npt.NDArray[np.int64]
+    names: tuple[str, ...]
+    # Channel sums the compiled kernel cannot reproduce bit for bit (a channel of more than 8 values is summed
+    # pairwise by numpy) are taken from `cost.channel_costs` instead.
+    numpy_channels: bool
+    weights: npt.NDArray[np.float64]
+    static: tuple[int, int, int, int]
+    size: int
+    dims: int
+    frames: int
+    features: npt.NDArray[np.float32]
+    layout: Any
+
+
+def plan(db: MotionDatabase, backend: str, tags: str | None, settings: Any, features: npt.NDArray[np.float32],
+         ones: npt.NDArray[np.float64]) -> Plan:
+    """The cached plan for a request's backend, tag query (None or a string) and settings object."""
+    cache = db_cache(db)
+    plans: OrderedDict | None = cache.get("plans")
+    if plans is None:
+        plans = cache["plans"] = OrderedDict()
+    key = (backend, tags, id(settings))
+    found = plans.get(key)
+    if found is not None and found.settings is settings:
+        return found
+    found = _build(db, backend, tags, settings, features, ones)
+    plans[key] = found  # the plan holds `settings`, so its id cannot be reused while the entry lives
+    while len(plans) > _MAX_PLANS:
+        plans.popitem(last=False)
+    return found
+
+
+def _build(db: MotionDatabase, backend: str, tags: str | None, settings: Any, features: npt.NDArray[np.float32],
+           ones: npt.NDArray[np.float64]) -> Plan:
+    cand = candidates(db, tags, settings)
+    w = channel_weight_vector(db, settings)
+    mult = favour_multipliers(db, settings)
+    mult_all = ones if mult is None else mult
+    bias = cost_bias_vector(db)
+    info = frame_info(db)
+    frames = db.num_frames
+    # The continuing pose: in the subset, not excluded, not its range's last frame.
+    cont_ok = (np.asarray(cand.subset.mask, dtype=bool) & ~np.asarray(db.excluded, dtype=bool)
+               & (np.arange(frames) != info.range_stop - 1))
+    h = bvh_mod.hierarchy(features, cand)
+    terms = bvh_mod.hierarchy_terms(cand, h, mult_all, bias, id(mult))
+    c_lo, c_hi, starts, counts = h.packed()
+    c_m, c_b = terms.packed()
+    top = len(h.lo) - 1
+    layout = db.feature_layout
+    chan_start = np.array([c.start for c in layout.channels], dtype=np.int64)
+    chan_stop = np.array([c.stop for c in layout.channels], dtype=np.int64)
+    sizes = chan_stop - chan_start
+    tiles = bool(len(sizes)) and int(chan_start[0]) == 0 and bool(np.all(chan_start[1:] == chan_stop[:-1])) \
+        and int(chan_stop[-1]) == db.num_features and bool(np.all(sizes > 0))
+    args = (features, mult_all, bias, info.range_index, info.range_start, info.range_stop, cont_ok, cand.mask,
+            cand.prefix, h.blocks, h.block_frames, h.lo[top], h.hi[top], terms.m[top], terms.b[top],
+            c_lo, c_hi, c_m, c_b, starts, counts)
+    params = np.array([settings.continuing_pose_bias, settings.selection_threshold,
+                       float(jump_window_frames(settings, db.fps)), settings.reselect_history_s, db.fps])
+    s = cand.static_discarded
+    return Plan(settings, args, params, chan_start, chan_stop, tuple(layout.names()),
+                not tiles or bool(np.any(sizes > 8)), w,
+                (s["outside_subset"], s["excluded"], s["block_transition_in"], s["range_end"]),
+                cand.size, db.num_features, frames, features, layout)
+
+
+def search_fast(db: MotionDatabase, p: Plan, request: SearchRequest, backend: str) -> SearchResult:
+    """Answer one request with its plan (see the module docstring)."""
+    from engine.search import kernels_numba as kn
+
+    q = request.query
+    if q.shape[0] != p.dims:
+        raise SearchError(f"query has {q.shape[0]} values; this database's feature vectors have {p.dims}",
+                          hint="build the query with the database's feature layout (db.normalize(raw))")
+    cur = request.current_frame
+    if cur is None:
+        cur = -1
+    elif not 0 <= cur < p.frames:
+        raise SearchError(f"current_frame {cur} is outside the database's {p.frames} frames")
+    history = request.history
+    if history:
+        hist_f = np.array([f for f, _ in history], dtype=np.int64)
+        bad = (hist_f < 0) | (hist_f >= p.frames)
+        if bad.any():
+            raise SearchError(f"history frame {int(hist_f[bad][0])} is outside the database's {p.frames} frames")
+        hist_s = np.array([s for _, s in history], dtype=np.float64)
+    else:
+        hist_f, hist_s = _EMPTY_I, _EMPTY_F
+    (frame, status, total, cont_cost, eligible, evaluated, jump, n_hist, favour, cb, ri, time,
+     chans) = kn.bvh_search(*p.args, p.chan_start, p.chan_stop, q, p.weights, cur, hist_f, hist_s, p.params)
+    s = p.static
+    discarded = {REASONS[0]: s[0], REASONS[1]: s[1], REASONS[2]: s[2], REASONS[3]: s[3], REASONS[4]: jump,
+                 REASONS[5]: n_hist}
+    n_candidates = p.size - jump - n_hist
+    if status == 2:
+        return SearchResult(frame, NO_CANDIDATE, frame >= 0, math.inf, {}, {}, None, p.frames, n_candidates,
+                            evaluated, discarded, ri, time, backend)
+    if p.numpy_channels:
+        per_channel = channel_costs(p.features[frame : frame + 1], q.astype(np.float64)[None, :], p.weights,
+                                    p.layout)[0].tolist()
+    else:
+        per_channel = chans.tolist()
+    cont = status == 1
+    return SearchResult(
+        frame, _STATUS[status], cont, total, dict(zip(p.names, per_channel)),
+        {"favour_tags": favour, "cost_bias": cb, "continuing_pose_bias": p.settings.continuing_pose_bias if cont else 0.0},
+        cont_cost if eligible else None, p.frames, n_candidates, evaluated, discarded, ri, time, backend,
+    )

@@ -1,5 +1,9 @@
-"""`statematch run --database DB --scenario S --out DIR`: one character through one scenario, headless.
+"""`statematch run (--database DB | --graph GRAPH [--database DB]) --scenario S --out DIR`: one character
+through one scenario, headless.
 
+With `--database` alone, a plain motion-matched character follows the scenario's stick. With `--graph`,
+the gameplay graph runs its character (state machine + motion matching + montages) against the graph's
+own `database:` (or `--database`), the scenario's keys driving the graph's variables and triggers.
 Writes DIR/motion.bvh, DIR/frames.npz, DIR/events.jsonl and DIR/metrics.json (CONTRACTS.md).
 """
 
@@ -42,7 +46,10 @@ def character_settings(db, *, reference_speeds: bool = False):
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser("run", help="run one motion-matched character through an input scenario")
-    parser.add_argument("--database", required=True, help="database store (.npz) or manifest (.yaml)")
+    parser.add_argument("--graph", default=None,
+                        help="gameplay graph YAML to run (its `database:` unless --database is given)")
+    parser.add_argument("--database", default=None,
+                        help="database store (.npz) or manifest (.yaml); without --graph, runs a plain character")
     parser.add_argument("--scenario", required=True, help="scenario YAML (see graphs/scenarios/)")
     parser.add_argument("--out", required=True, help="output folder for motion.bvh, frames.npz, events.jsonl, metrics.json")
     parser.add_argument("--fps", type=float, default=None, help="frame rate to step at (default: the scenario's)")
@@ -53,6 +60,45 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.graph is None and args.database is None:
+        import sys
+
+        print("statematch run: error: one of --graph GRAPH or --database DB is required "
+              "(--graph runs a gameplay graph on its own database; --database alone runs a plain character)",
+              file=sys.stderr)
+        return 2
+    if args.graph is not None:
+        return run_graph_command(args)
+    return run_database(args)
+
+
+def run_graph_command(args: argparse.Namespace) -> int:
+    """`--graph`: the graph's character through the scenario."""
+    from dataclasses import replace
+
+    from engine.eval.runner import compute_metrics, graph_metrics, run_graph, write_run
+    from engine.eval.scenario import load_scenario
+    from engine.runtime.engine import Engine
+
+    scenario = load_scenario(args.scenario)
+    fps = float(args.fps) if args.fps is not None else scenario.fps
+    if not fps > 0:
+        raise ScenarioError(f"--fps must be positive, got {args.fps}")
+    engine = Engine.load(args.graph, database=args.database)
+    settings = character_settings(engine.db, reference_speeds=args.reference_speeds)
+    if args.backend:
+        settings = replace(settings, search_backend=args.backend)
+    record = run_graph(engine, scenario, fps=fps, settings=settings)
+    metrics = {**compute_metrics(record, engine.db), **graph_metrics(record)}
+    out = write_run(record, engine.db, args.out, fps, metrics)
+    print(f"run: graph {engine.graph.name or args.graph}, scenario {scenario.name}, "
+          f"{len(record.t)} frames at {fps:g} Hz -> {out}")
+    print(json.dumps({k: (round(v, 4) if isinstance(v, float) else v) for k, v in metrics.items()}))
+    return 0
+
+
+def run_database(args: argparse.Namespace) -> int:
+    """`--database` alone: a plain motion-matched character through the scenario."""
     from dataclasses import replace
 
     from engine.eval.runner import compute_metrics, run_scenario, steps, write_run

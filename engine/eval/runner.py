@@ -3,11 +3,18 @@
 `run_scenario` steps any controller with `update(dt, inputs, policy=None) -> FrameOutput` over a
 scripted input; the input of a step is sampled at the step's midpoint, so runs at different frame rates
 see the same commands. A per-frame *policy source* (the seam for gameplay graphs) may supply the match
-policy, the active state's name and extra events. `write_run` writes the run directory of CONTRACTS.md.
+policy, the active state's name and extra events. `run_graph` runs a gameplay graph's character
+(state machine + motion matching + montages) with the scenario's keys driving the graph's variables and
+triggers. `write_run` writes the run directory of CONTRACTS.md.
+
+Event times: every event carries `frame` (the output frame's index) and `t`; montage events happen
+`offset` seconds into their frame's step, so their `t` is the step's start plus that offset; all other
+events (search, jump, range_end, state_entered, state_exited) take the output frame's time.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from dataclasses import dataclass, field
@@ -17,9 +24,11 @@ from typing import Any, Callable, Sequence
 import numpy as np
 import numpy.typing as npt
 
+from engine.core.errors import ScenarioError
 from engine.database.model import MotionDatabase
 from engine.eval import metrics as m
-from engine.eval.scenario import Sample, ScriptedInput
+from engine.eval.scenario import Sample, Scenario, ScriptedInput, load_scenario
+from engine.montage.events import EVENT_TYPES as MONTAGE_EVENT_TYPES
 from engine.search import MatchPolicy
 
 FloatArray = npt.NDArray[np.float64]
@@ -63,6 +72,8 @@ class RunRecord:
     jumped: npt.NDArray[np.bool_]
     in_subset: npt.NDArray[np.bool_]
     events: list[dict[str, Any]] = field(default_factory=list)
+    db: MotionDatabase | None = None  # the database it played (run_graph fills it, so write_run needs no db)
+    fps: float | None = None  # the step rate for motion.bvh (None: from the mean step)
 
 
 def steps(duration: float, fps: float) -> FloatArray:
@@ -85,10 +96,7 @@ def jittered_steps(duration: float, fps: float, jitter: float = 0.5, seed: int =
 def run_scenario(controller: Any, script: ScriptedInput, dts: Sequence[float], db: MotionDatabase,
                  policy_source: PolicySource | None = None) -> RunRecord:
     """Step `controller` through `script` with the given steps and record every output frame."""
-    rows: dict[str, list[Any]] = {k: [] for k in (
-        "t", "global_positions", "local_rotations", "local_positions", "root_positions", "root_yaw",
-        "sim_positions", "sim_yaw", "desired_velocity", "desired_yaw", "desired_trajectory",
-        "matched_trajectory", "db_frame", "range_index", "time", "state", "searched", "jumped", "in_subset")}
+    rows: dict[str, list[Any]] = {k: [] for k in _RECORDED}
     events: list[dict[str, Any]] = []
     masks: dict[str | None, npt.NDArray[np.bool_]] = {}
     now = 0.0
@@ -106,27 +114,124 @@ def run_scenario(controller: Any, script: ScriptedInput, dts: Sequence[float], d
             masks[tags] = np.ones(db.num_frames, dtype=bool) if tags is None else db.frame_mask(tags)
         for event in (*step.events, *out.events):
             events.append({"t": now, "frame": frame, **event})
-        rows["t"].append(now)
-        rows["global_positions"].append(out.global_positions)
-        rows["local_rotations"].append(out.local_rotations)
-        rows["local_positions"].append(out.local_positions)
-        rows["root_positions"].append(out.root_position)
-        rows["root_yaw"].append(out.root_yaw)
-        rows["sim_positions"].append(out.sim_position)
-        rows["sim_yaw"].append(out.sim_yaw)
-        rows["desired_velocity"].append(out.desired_velocity)
-        rows["desired_yaw"].append(out.desired_yaw)
-        rows["desired_trajectory"].append(out.trajectory)
-        rows["matched_trajectory"].append(out.matched_trajectory)
-        rows["db_frame"].append(out.db_frame)
-        rows["range_index"].append(out.range_index)
-        rows["time"].append(out.time)
-        rows["state"].append(step.state)
-        rows["searched"].append(out.searched)
-        rows["jumped"].append(out.jumped)
-        rows["in_subset"].append(bool(masks[tags][out.db_frame]))
+        _record(rows, out, now, step.state, bool(masks[tags][out.db_frame]))
+    return _finish(script.name, rows, events)
+
+
+_RECORDED = ("t", "global_positions", "local_rotations", "local_positions", "root_positions", "root_yaw",
+             "sim_positions", "sim_yaw", "desired_velocity", "desired_yaw", "desired_trajectory",
+             "matched_trajectory", "db_frame", "range_index", "time", "state", "searched", "jumped", "in_subset")
+
+
+def _record(rows: dict[str, list[Any]], out: Any, now: float, state: str, in_subset: bool) -> None:
+    """Append one FrameOutput to the per-frame rows."""
+    rows["t"].append(now)
+    rows["global_positions"].append(out.global_positions)
+    rows["local_rotations"].append(out.local_rotations)
+    rows["local_positions"].append(out.local_positions)
+    rows["root_positions"].append(out.root_position)
+    rows["root_yaw"].append(out.root_yaw)
+    rows["sim_positions"].append(out.sim_position)
+    rows["sim_yaw"].append(out.sim_yaw)
+    rows["desired_velocity"].append(out.desired_velocity)
+    rows["desired_yaw"].append(out.desired_yaw)
+    rows["desired_trajectory"].append(out.trajectory)
+    rows["matched_trajectory"].append(out.matched_trajectory)
+    rows["db_frame"].append(out.db_frame)
+    rows["range_index"].append(out.range_index)
+    rows["time"].append(out.time)
+    rows["state"].append(state)
+    rows["searched"].append(out.searched)
+    rows["jumped"].append(out.jumped)
+    rows["in_subset"].append(in_subset)
+
+
+def _finish(name: str, rows: dict[str, list[Any]], events: list[dict[str, Any]],
+            db: MotionDatabase | None = None, fps: float | None = None) -> RunRecord:
     arrays = {k: np.asarray(v) for k, v in rows.items() if k != "state"}
-    return RunRecord(name=script.name, state=tuple(rows["state"]), events=events, **arrays)
+    return RunRecord(name=name, state=tuple(rows["state"]), events=events, db=db, fps=fps, **arrays)
+
+
+def _graph_inputs(sample: Sample, triggers: Sequence[str], variables: Any) -> dict[str, Any]:
+    """A GraphCharacter's inputs for one step: the character's own inputs (those the graph also declares
+    only once the scenario has set them), the scenario's variables, and the triggers fired this step."""
+    inputs: dict[str, Any] = {}
+    for f in dataclasses.fields(sample.inputs):
+        value = getattr(sample.inputs, f.name)
+        if f.name in variables and value is None:
+            continue  # unset in the scenario: the graph keeps its own default
+        inputs[f.name] = value
+    inputs.update(sample.variables)
+    for name in triggers:
+        inputs[name] = True
+    return inputs
+
+
+def _graph_engine(engine_or_graph_path: Any, database: Any) -> Any:
+    from engine.runtime.engine import Engine
+
+    if isinstance(engine_or_graph_path, Engine):
+        if database is not None:
+            raise ScenarioError("run_graph: pass `database=` with a graph path, not with a loaded Engine",
+                                hint="Engine.load(graph, database=db) already chose the database")
+        return engine_or_graph_path
+    return Engine.load(engine_or_graph_path, database=database)
+
+
+def _scripted(scenario: Any) -> ScriptedInput:
+    if isinstance(scenario, ScriptedInput):
+        return scenario
+    if isinstance(scenario, Scenario):
+        return ScriptedInput(scenario)
+    return ScriptedInput(load_scenario(scenario))
+
+
+def run_graph(engine_or_graph_path: Any, scenario: Any, *, fps: float | None = None,
+              database: Any = None, dts: Sequence[float] | None = None,
+              settings: Any = None) -> RunRecord:
+    """Run a gameplay graph's character through a scenario and record every frame and event.
+
+    engine_or_graph_path: an `Engine` or a graph YAML path (loaded with `database`, default the graph's
+    own `database:`; a MotionDatabase, store .npz or manifest .yaml); scenario: a path, a Scenario or a
+    ScriptedInput — its keys drive the graph's variables (`stick`, `gait`, `strafe` and `variables:`)
+    and `triggers:`, checked against the graph's declarations first (ScenarioError at the key);
+    fps: step rate (default the scenario's), or explicit `dts`; settings: CharacterSettings (default the
+    engine's). The record's `state` is the active leaf state per frame, `in_subset` whether the played
+    frame is in the active state's tag subset; events are the machine's, the search's and the montages'
+    (see the module docstring for their `t`).
+    """
+    from engine.eval.scenario import check_against_graph
+
+    engine = _graph_engine(engine_or_graph_path, database)
+    script = _scripted(scenario)
+    check_against_graph(script.scenario, engine.graph.variables, f"graph {engine.graph.name or engine.graph.file!r}")
+    if dts is None:
+        rate = float(fps) if fps is not None else float(script.scenario.fps)
+        if not (math.isfinite(rate) and rate > 0):
+            raise ScenarioError(f"fps must be a positive number, got {fps!r}")
+        dts = steps(script.duration, rate)
+    hero = engine.spawn(settings)
+    db = engine.db
+    variables = engine.graph.variables
+    rows: dict[str, list[Any]] = {k: [] for k in _RECORDED}
+    events: list[dict[str, Any]] = []
+    masks: dict[str | None, npt.NDArray[np.bool_]] = {}
+    now = 0.0
+    for frame, dt in enumerate(dts):
+        dt = float(dt)
+        sample = script.at(now + 0.5 * dt)
+        inputs = _graph_inputs(sample, script.triggers_between(now, now + dt), variables)
+        out = hero.update(dt, inputs)
+        start, now = now, now + dt
+        tags = hero.character.policy.tags
+        if tags not in masks:
+            masks[tags] = np.ones(db.num_frames, dtype=bool) if tags is None else db.frame_mask(tags)
+        for event in out.events:
+            when = start + float(event["offset"]) if event.get("type") in MONTAGE_EVENT_TYPES else now
+            events.append({"t": when, "frame": frame, **event})
+        _record(rows, out, now, hero.state, bool(masks[tags][out.db_frame]))
+    mean_dt = float(np.mean(dts)) if len(dts) else 0.0
+    return _finish(script.name, rows, events, db, 1.0 / mean_dt if mean_dt > 0 else None)
 
 
 def played_contacts(db: MotionDatabase, range_index: npt.NDArray[np.int64], time: FloatArray
@@ -193,6 +298,18 @@ def compute_metrics(record: RunRecord, db: MotionDatabase,
     }
 
 
+def graph_metrics(record: RunRecord) -> dict[str, Any]:
+    """Gameplay-graph figures of a run: `state_changes` (state_entered events after the first frame),
+    `tag_compliance_by_state` (share of each state's frames in its subset) and `montage_events` (count)."""
+    states = np.asarray(record.state, dtype=str)
+    by_state = {str(name): float(record.in_subset[states == name].mean()) for name in sorted(set(record.state))}
+    return {
+        "state_changes": sum(1 for e in record.events if e.get("type") == "state_entered" and e["frame"] > 0),
+        "tag_compliance_by_state": by_state,
+        "montage_events": sum(1 for e in record.events if e.get("type") in MONTAGE_EVENT_TYPES),
+    }
+
+
 def _json_safe(value: Any) -> Any:
     if isinstance(value, dict):
         return {str(k): _json_safe(v) for k, v in value.items()}
@@ -209,12 +326,27 @@ def _json_safe(value: Any) -> Any:
     return value
 
 
-def write_run(record: RunRecord, db: MotionDatabase, out_dir: str | Path, fps: float,
-              metrics: dict[str, float | None] | None = None) -> Path:
-    """Write `motion.bvh`, `frames.npz`, `events.jsonl` and `metrics.json` into `out_dir`."""
+def write_run(record: RunRecord, db: MotionDatabase | str | Path, out_dir: str | Path | None = None,
+              fps: float | None = None, metrics: dict[str, float | None] | None = None) -> Path:
+    """Write `motion.bvh`, `frames.npz`, `events.jsonl` and `metrics.json` into `out_dir`.
+
+    `write_run(record, db, out_dir, fps)`, or `write_run(record, out_dir)` for a record that carries
+    its database and rate (as `run_graph`'s do).
+    """
     from engine.motion.bvh import save_bvh
     from engine.motion.clip import Clip
 
+    if not isinstance(db, MotionDatabase):
+        if out_dir is not None:
+            raise TypeError("write_run(record, out_dir) takes no second folder; pass write_run(record, db, out_dir, fps)")
+        db, out_dir = record.db, db
+        if db is None:
+            raise ScenarioError("this run record carries no database; call write_run(record, db, out_dir, fps)")
+    if out_dir is None:
+        raise TypeError("write_run needs an output folder")
+    if fps is None:
+        fps = record.fps if record.fps else (1.0 / float(np.mean(np.diff(np.concatenate([[0.0], record.t]))))
+                                           if len(record.t) else 30.0)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     names = np.asarray(db.skeleton.names, dtype=str)

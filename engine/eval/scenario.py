@@ -7,6 +7,11 @@ held. Before a track's first key the field has its default (released stick, no s
 unset); after its last key it keeps its last value.
 `random:` instead generates keys from a seed. Loading goes through the strict YAML loader, so every
 error names its file, line and column.
+
+Graph scenarios: `variables:` set a gameplay graph's declared variables (float / int / bool / enum /
+vec2 values, each its own track as above) and `triggers:` fire the named trigger variables once, on the
+frame whose step contains the key's time. `check_against_graph` validates both against a graph's
+declarations, with the scenario file's line and column in the error.
 """
 
 from __future__ import annotations
@@ -14,10 +19,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, Mapping
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, model_validator
 
 from engine.core.errors import ScenarioError
 from engine.core.yamlio import YamlDoc, load_yaml, load_yaml_text
@@ -42,8 +47,11 @@ class Key(BaseModel):
     velocity: tuple[float, float] | None = Field(
         None, description="Desired world velocity [x, z] in m/s; overrides the stick while set (null clears it)."
     )
-    variables: dict[str, float | bool | str] | None = Field(
-        None, description="Gameplay-graph variables to set (numbers interpolate, others hold)."
+    variables: dict[str, bool | float | str | tuple[float, float]] | None = Field(
+        None, description="Gameplay-graph variables to set (numbers and vec2 [x, y] interpolate, others hold)."
+    )
+    triggers: tuple[str, ...] | None = Field(
+        None, description="Gameplay-graph trigger variables to fire once at `t` (e.g. [wave])."
     )
 
     @model_validator(mode="after")
@@ -86,6 +94,7 @@ class Scenario(BaseModel):
     )
     keys: tuple[Key, ...] = Field((), description="The timed keys, in time order.")
     random: RandomStick | None = Field(None, description="Generate the keys from a seeded random stick instead.")
+    _doc: Any = PrivateAttr(default=None)  # the YamlDoc it was read from, for located graph checks
 
     @model_validator(mode="after")
     def _keys_or_random(self) -> "Scenario":
@@ -160,8 +169,12 @@ class ScriptedInput:
         for name in names:
             entries = [(k.t, k.variables[name]) for k in keys if k.variables and name in k.variables]
             values = [v for _, v in entries]
-            numeric = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
+            numeric = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values) or (
+                all(isinstance(v, tuple) for v in values))
             self._variables[name] = _Track([t for t, _ in entries], values, numeric, linear)
+        fired = sorted((k.t, i, name) for i, k in enumerate(keys) for name in (k.triggers or ()))
+        self._trigger_times = np.asarray([t for t, _, _ in fired], dtype=np.float64)
+        self._trigger_names = tuple(name for _, _, name in fired)
 
     def at(self, t: float) -> Sample:
         tr = {name: track for name, track in self._tracks.items() if track.started(t)}
@@ -183,8 +196,16 @@ class ScriptedInput:
             if not track.started(t):
                 continue
             v = track.at(t)
+            if isinstance(v, np.ndarray):
+                v = tuple(float(x) for x in v)
             variables[name] = float(v) if isinstance(v, (np.floating, float)) else v
         return Sample(inputs, variables)
+
+    def triggers_between(self, t0: float, t1: float) -> tuple[str, ...]:
+        """The triggers keyed in `[t0, t1)`, in time order (a step fires those its interval contains)."""
+        lo = int(np.searchsorted(self._trigger_times, t0, side="left"))
+        hi = int(np.searchsorted(self._trigger_times, t1, side="left"))
+        return self._trigger_names[lo:hi]
 
 
 def random_keys(spec: RandomStick, duration: float) -> list[Key]:
@@ -229,6 +250,7 @@ def _from_doc(doc: YamlDoc, name: str) -> Scenario:
                             hint=first.hint or None)
     if not model.name:
         model = model.model_copy(update={"name": name})
+    model._doc = doc
     return model
 
 
@@ -249,3 +271,73 @@ def scenario_files(folder: str | Path) -> list[Path]:
     if not folder.is_dir():
         raise ScenarioError(f"no scenario folder at {folder}", hint="pass a folder of *.yaml scenarios")
     return sorted(list(folder.glob("*.yaml")) + list(folder.glob("*.yml")))
+
+
+# Which scenario fields are also inputs a graph may declare as variables, and the value kinds they carry.
+_INPUT_FIELDS = {"stick": "vec2", "gait": "gait", "strafe": "bool"}
+
+
+def _value_problem(spec: Any, value: Any) -> str | None:
+    """Why `value` cannot be given to a variable declared as `spec` (None when it can)."""
+    kind = spec.type
+    if kind == "trigger":
+        return f"{spec.name!r} is a trigger; fire it with `triggers: [{spec.name}]` instead of setting it"
+    if kind == "bool":
+        return None if isinstance(value, bool) else f"{spec.name!r} is a bool variable, got {value!r}"
+    if kind == "enum":
+        if isinstance(value, str) and value in spec.values:
+            return None
+        return f"{value!r} is not a value of enum {spec.name!r} (one of: {', '.join(spec.values)})"
+    if kind in ("float", "int"):
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            return None if kind == "float" or float(value).is_integer() else f"{spec.name!r} is an int variable, got {value!r}"
+        return f"{spec.name!r} is a {kind} variable, got {value!r}"
+    if kind == "vec2":
+        return None if isinstance(value, tuple) and len(value) == 2 else f"{spec.name!r} is a vec2 variable; give [x, y], got {value!r}"
+    return None
+
+
+def check_against_graph(scenario: Scenario, variables: Mapping[str, Any], graph_name: str = "the graph") -> None:
+    """Check a scenario's `variables:`, `triggers:` and graph-input keys (stick, gait, strafe) against a
+    graph's declared variables (name → spec with `.type` and `.values`, as `CompiledGraph.variables`).
+
+    Raises ScenarioError at the offending key's file/line/col: an unknown variable (with a did-you-mean
+    hint), a trigger set as a held value, a non-trigger in `triggers:`, or a value of the wrong type.
+    """
+    from engine.core.suggest import suggestion_hint
+
+    doc = scenario._doc
+
+    def fail(message: str, path: tuple, hint: str | None = None) -> None:
+        mark = doc.nearest_mark(path) if doc is not None else None
+        raise ScenarioError(message, path=mark.file if mark else None, line=mark.line if mark else None,
+                            col=mark.col if mark else None, hint=hint)
+
+    names = sorted(variables)
+    for i, key in enumerate(scenario.keys):
+        for name, value in (key.variables or {}).items():
+            spec = variables.get(name)
+            if spec is None:
+                fail(f"unknown variable {name!r}: {graph_name} declares no such variable",
+                     ("keys", i, "variables", name), suggestion_hint(name, names, what="variables"))
+            problem = _value_problem(spec, value)
+            if problem:
+                fail(problem, ("keys", i, "variables", name))
+        for j, name in enumerate(key.triggers or ()):
+            spec = variables.get(name)
+            if spec is None:
+                fail(f"unknown trigger {name!r}: {graph_name} declares no such variable",
+                     ("keys", i, "triggers", j), suggestion_hint(name, names, what="variables"))
+            if spec.type != "trigger":
+                fail(f"{name!r} is a {spec.type} variable, not a trigger; set it under `variables:`",
+                     ("keys", i, "triggers", j))
+        for field_name in _INPUT_FIELDS:
+            spec = variables.get(field_name)
+            if spec is None or field_name not in key.model_fields_set:
+                continue
+            value = getattr(key, field_name)
+            if value is None:
+                continue
+            problem = _value_problem(spec, value)
+            if problem:
+                fail(problem, ("keys", i, field_name))

@@ -98,12 +98,15 @@ def search(
     probe_clusters: int = DEFAULT_PROBE_CLUSTERS,
 ) -> SearchResult:
     """Answer one request. backend: brute | aabb | bvh | cluster (exact) | cluster_probe (nearest clusters only)."""
-    if backend in fast_mod.FAST_BACKENDS and isinstance(request, SearchRequest):
+    if backend in fast_mod.FAST_BACKENDS and type(request) is SearchRequest:
         tags = request.tags
-        if (tags is None or isinstance(tags, str)) and resolve_kernel(kernel) == "numba":
-            features = _features(db)
-            return fast_mod.search_fast(db, fast_mod.plan(db, backend, tags, request.settings, features, _ones(db)),
-                                        request, backend)
+        if (tags is None or type(tags) is str) and (kernel == "numba" or kernel == "auto") \
+                and resolve_kernel(kernel) == "numba":
+            settings = request.settings
+            found = fast_mod.plans_of(db).get((backend, tags, id(settings)))
+            if found is None or found.settings is not settings:
+                found = fast_mod.plan(db, backend, tags, settings, _features(db), _ones(db))
+            return fast_mod.search_fast(found, request, backend)
     return search_batch(db, [request], backend, kernel=kernel, probe_clusters=probe_clusters)[0]
 
 
@@ -136,16 +139,23 @@ def search_batch(
         return [_run_single(db, features, cand, w, mult, request, backend, kern, probe_clusters)]
     groups: dict[tuple[int, int, int], list[int]] = {}
     keys: dict[tuple[int, int, int], tuple[Candidates, Any, Any]] = {}
+    # Requests usually share a few (tags, settings) objects: resolve each pair once (the requests hold
+    # their tags and settings for the whole call, so ids are stable keys here).
+    resolved: dict[tuple[Any, int], tuple[int, int, int]] = {}
     for i, request in enumerate(requests):
         if not isinstance(request, SearchRequest):
             raise SearchError(f"request {i} is a {type(request).__name__}, not a SearchRequest")
-        cand = candidates(db, request.tags, request.settings)
-        w = channel_weight_vector(db, request.settings)
-        mult = favour_multipliers(db, request.settings)
-        key = (id(cand), id(w), id(mult))
-        if key not in groups:
-            groups[key] = []
-            keys[key] = (cand, w, mult)
+        tags = request.tags
+        pair = (tags if tags is None or type(tags) is str else id(tags), id(request.settings))
+        key = resolved.get(pair)
+        if key is None:
+            cand = candidates(db, tags, request.settings)
+            w = channel_weight_vector(db, request.settings)
+            mult = favour_multipliers(db, request.settings)
+            key = resolved[pair] = (id(cand), id(w), id(mult))
+            if key not in groups:
+                groups[key] = []
+                keys[key] = (cand, w, mult)
         groups[key].append(i)
     results: list[SearchResult | None] = [None] * len(requests)
     for key, idx in groups.items():
@@ -279,18 +289,16 @@ def _run_group(
     dims = db.num_features
     frames_total = db.num_frames
     info = frame_info(db)
-    queries32 = np.empty((n, dims), dtype=np.float32)
-    current = np.full(n, -1, dtype=np.int64)
-    for i, r in enumerate(requests):
+    for r in requests:
         if r.query.shape[0] != dims:
             raise SearchError(f"query has {r.query.shape[0]} values; this database's feature vectors have {dims}",
                               hint="build the query with the database's feature layout (db.normalize(raw))")
-        queries32[i] = r.query
-        if r.current_frame is not None:
-            if not 0 <= r.current_frame < frames_total:
-                raise SearchError(f"current_frame {r.current_frame} is outside the database's {frames_total} frames")
-            current[i] = r.current_frame
-    queries = queries32.astype(np.float64)
+    current_l = [-1 if r.current_frame is None else r.current_frame for r in requests]
+    current = np.array(current_l, dtype=np.int64)
+    if n and (current.min() < -1 or current.max() >= frames_total):
+        bad = next(c for c, r in zip(current_l, requests) if r.current_frame is not None and not 0 <= c < frames_total)
+        raise SearchError(f"current_frame {bad} is outside the database's {frames_total} frames")
+    queries = np.stack([r.query for r in requests]).astype(np.float64) if n else np.empty((0, dims))
     dyn = dynamic_rules_batch(db, cand, current, requests)
     bias = cost_bias_vector(db)
     mult_all = _ones(db) if mult is None else mult

@@ -339,29 +339,32 @@ def dynamic_rules_batch(db: MotionDatabase, cand: Candidates, current: npt.NDArr
     has = current >= 0
     at = np.where(has, current, 0)
     info = frame_info(db)
-    half = np.array([jump_window_frames(r.settings, fps) for r in requests], dtype=np.int64)
+    windows: dict[int, int] = {}  # per settings object: requests share a few
+    half_l = []
+    for r in requests:
+        h = windows.get(id(r.settings))
+        if h is None:
+            h = windows[id(r.settings)] = jump_window_frames(r.settings, fps)
+        half_l.append(h)
+    half = np.array(half_l, dtype=np.int64)
     lo = np.where(has, np.maximum(at - half, info.range_start[at]), 1)
     hi = np.where(has, np.minimum(at + half, info.range_stop[at] - 1), 0)
     jump = np.where(has, cand.prefix[np.maximum(hi + 1, 0)] - cand.prefix[np.minimum(lo, db.num_frames)], 0)
-    req, frames, seconds, limit = [], [], [], []
-    for i, r in enumerate(requests):
-        if r.history:
-            cutoff = r.settings.reselect_history_s
-            for frame, secs in r.history:
-                req.append(i)
-                frames.append(frame)
-                seconds.append(secs)
-                limit.append(cutoff)
+    with_history = [i for i, r in enumerate(requests) if r.history]
     offsets = np.zeros(n + 1, dtype=np.int64)
-    if not req:
+    if not with_history:
         return DynamicBatch(lo, hi, _NO_HISTORY, offsets, jump, np.zeros(n, dtype=np.int64))
-    req_a = np.asarray(req, dtype=np.int64)
-    fr = np.asarray(frames, dtype=np.int64)
+    counts = [len(requests[i].history) for i in with_history]
+    req_a = np.repeat(np.asarray(with_history, dtype=np.int64), counts)
+    fr = np.array([f for i in with_history for f, _ in requests[i].history], dtype=np.int64)
+    seconds = np.array([t for i in with_history for _, t in requests[i].history], dtype=np.float64)
+    limit = np.repeat(np.array([requests[i].settings.reselect_history_s for i in with_history], dtype=np.float64),
+                      counts)
     bad = (fr < 0) | (fr >= db.num_frames)
     if bad.any():
         frame = int(fr[np.flatnonzero(bad)[0]])
         raise SearchError(f"history frame {frame} is outside the database's {db.num_frames} frames")
-    keep = (np.asarray(seconds) < np.asarray(limit)) & cand.mask[fr] & ~((fr >= lo[req_a]) & (fr <= hi[req_a]))
+    keep = (seconds < limit) & cand.mask[fr] & ~((fr >= lo[req_a]) & (fr <= hi[req_a]))
     key = np.unique(req_a[keep] * db.num_frames + fr[keep])
     owner = key // db.num_frames
     offsets[:] = np.searchsorted(owner, np.arange(n + 1))

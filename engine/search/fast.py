@@ -39,7 +39,9 @@ from engine.search.result import CONTINUE, JUMP, NO_CANDIDATE, SearchResult
 FAST_BACKENDS = ("bvh",)
 # Plans kept per database (each holds references to cached arrays only, so they are small).
 _MAX_PLANS = 64
-_STATUS = (JUMP, CONTINUE, NO_CANDIDATE)
+_R0, _R1, _R2, _R3, _R4, _R5 = REASONS
+# The compiled kernel, imported on first use (numba is optional).
+_KERNEL: list[Any] = [None]
 _EMPTY_I = np.zeros(0, dtype=np.int64)
 _EMPTY_F = np.zeros(0, dtype=np.float64)
 
@@ -51,8 +53,6 @@ class Plan:
     settings: Any
     args: tuple[Any, ...]
     params: npt.NDArray[np.float64]
-    chan_start: npt.NDArray[np.int64]
-    chan_stop: npt.NDArray[np.int64]
     names: tuple[str, ...]
     # Channel sums the compiled kernel cannot reproduce bit for bit (a channel of more than 8 values is summed
     # pairwise by numpy) are taken from `cost.channel_costs` instead.
@@ -64,15 +64,13 @@ class Plan:
     frames: int
     features: npt.NDArray[np.float32]
     layout: Any
+    cpb: float
 
 
 def plan(db: MotionDatabase, backend: str, tags: str | None, settings: Any, features: npt.NDArray[np.float32],
          ones: npt.NDArray[np.float64]) -> Plan:
     """The cached plan for a request's backend, tag query (None or a string) and settings object."""
-    cache = db_cache(db)
-    plans: OrderedDict | None = cache.get("plans")
-    if plans is None:
-        plans = cache["plans"] = OrderedDict()
+    plans = plans_of(db)
     key = (backend, tags, id(settings))
     found = plans.get(key)
     if found is not None and found.settings is settings:
@@ -82,6 +80,15 @@ def plan(db: MotionDatabase, backend: str, tags: str | None, settings: Any, feat
     while len(plans) > _MAX_PLANS:
         plans.popitem(last=False)
     return found
+
+
+def plans_of(db: MotionDatabase) -> OrderedDict:
+    """The database's plan cache, keyed (backend, tags, id(settings))."""
+    cache = db_cache(db)
+    plans = cache.get("plans")
+    if plans is None:
+        plans = cache["plans"] = OrderedDict()
+    return plans
 
 
 def _build(db: MotionDatabase, backend: str, tags: str | None, settings: Any, features: npt.NDArray[np.float32],
@@ -107,22 +114,31 @@ def _build(db: MotionDatabase, backend: str, tags: str | None, settings: Any, fe
     sizes = chan_stop - chan_start
     tiles = bool(len(sizes)) and int(chan_start[0]) == 0 and bool(np.all(chan_start[1:] == chan_stop[:-1])) \
         and int(chan_stop[-1]) == db.num_features and bool(np.all(sizes > 0))
-    args = (features, mult_all, bias, info.range_index, info.range_start, info.range_stop, cont_ok, cand.mask,
-            cand.prefix, h.blocks, h.block_frames, h.lo[top], h.hi[top], terms.m[top], terms.b[top],
-            c_lo, c_hi, c_m, c_b, starts, counts)
+    # Stacked so the compiled call unboxes few arrays (see `kernels_numba.bvh_search`).
+    args = (
+        features,
+        np.ascontiguousarray(np.stack([mult_all, bias])),
+        np.ascontiguousarray(np.stack([info.range_index, info.range_start, info.range_stop])),
+        np.ascontiguousarray(np.stack([cont_ok, np.asarray(cand.mask, dtype=bool)])),
+        cand.prefix, h.blocks, h.block_frames,
+        np.ascontiguousarray(np.stack([h.lo[top], h.hi[top]])),
+        np.ascontiguousarray(np.stack([terms.m[top], terms.b[top]])),
+        np.ascontiguousarray(np.stack([c_lo, c_hi])),
+        np.ascontiguousarray(np.stack([c_m, c_b])),
+        np.ascontiguousarray(np.stack([starts, counts])),
+        np.ascontiguousarray(np.stack([chan_start, chan_stop])),
+    )
     params = np.array([settings.continuing_pose_bias, settings.selection_threshold,
                        float(jump_window_frames(settings, db.fps)), settings.reselect_history_s, db.fps])
     s = cand.static_discarded
-    return Plan(settings, args, params, chan_start, chan_stop, tuple(layout.names()),
+    return Plan(settings, args, params, tuple(layout.names()),
                 not tiles or bool(np.any(sizes > 8)), w,
                 (s["outside_subset"], s["excluded"], s["block_transition_in"], s["range_end"]),
-                cand.size, db.num_features, frames, features, layout)
+                cand.size, db.num_features, frames, features, layout, settings.continuing_pose_bias)
 
 
-def search_fast(db: MotionDatabase, p: Plan, request: SearchRequest, backend: str) -> SearchResult:
+def search_fast(p: Plan, request: SearchRequest, backend: str) -> SearchResult:
     """Answer one request with its plan (see the module docstring)."""
-    from engine.search import kernels_numba as kn
-
     q = request.query
     if q.shape[0] != p.dims:
         raise SearchError(f"query has {q.shape[0]} values; this database's feature vectors have {p.dims}",
@@ -141,23 +157,28 @@ def search_fast(db: MotionDatabase, p: Plan, request: SearchRequest, backend: st
         hist_s = np.array([s for _, s in history], dtype=np.float64)
     else:
         hist_f, hist_s = _EMPTY_I, _EMPTY_F
+    kernel = _KERNEL[0]
+    if kernel is None:
+        from engine.search import kernels_numba
+
+        kernel = _KERNEL[0] = kernels_numba.bvh_search
     (frame, status, total, cont_cost, eligible, evaluated, jump, n_hist, favour, cb, ri, time,
-     chans) = kn.bvh_search(*p.args, p.chan_start, p.chan_stop, q, p.weights, cur, hist_f, hist_s, p.params)
+     chans) = kernel(*p.args, q, p.weights, cur, hist_f, hist_s, p.params)
     s = p.static
-    discarded = {REASONS[0]: s[0], REASONS[1]: s[1], REASONS[2]: s[2], REASONS[3]: s[3], REASONS[4]: jump,
-                 REASONS[5]: n_hist}
-    n_candidates = p.size - jump - n_hist
+    discarded = {_R0: s[0], _R1: s[1], _R2: s[2], _R3: s[3], _R4: jump, _R5: n_hist}
     if status == 2:
-        return SearchResult(frame, NO_CANDIDATE, frame >= 0, math.inf, {}, {}, None, p.frames, n_candidates,
+        return SearchResult(frame, NO_CANDIDATE, frame >= 0, math.inf, {}, {}, None, p.frames, p.size - jump - n_hist,
                             evaluated, discarded, ri, time, backend)
     if p.numpy_channels:
         per_channel = channel_costs(p.features[frame : frame + 1], q.astype(np.float64)[None, :], p.weights,
                                     p.layout)[0].tolist()
     else:
         per_channel = chans.tolist()
-    cont = status == 1
-    return SearchResult(
-        frame, _STATUS[status], cont, total, dict(zip(p.names, per_channel)),
-        {"favour_tags": favour, "cost_bias": cb, "continuing_pose_bias": p.settings.continuing_pose_bias if cont else 0.0},
-        cont_cost if eligible else None, p.frames, n_candidates, evaluated, discarded, ri, time, backend,
-    )
+    if status == 1:
+        return SearchResult(frame, CONTINUE, True, total, dict(zip(p.names, per_channel)),
+                            {"favour_tags": favour, "cost_bias": cb, "continuing_pose_bias": p.cpb}, cont_cost,
+                            p.frames, p.size - jump - n_hist, evaluated, discarded, ri, time, backend)
+    return SearchResult(frame, JUMP, False, total, dict(zip(p.names, per_channel)),
+                        {"favour_tags": favour, "cost_bias": cb, "continuing_pose_bias": 0.0},
+                        cont_cost if eligible else None, p.frames, p.size - jump - n_hist, evaluated, discarded, ri,
+                        time, backend)

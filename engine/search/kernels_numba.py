@@ -457,17 +457,40 @@ def _request_history(hist_f, hist_s, limit, cmask, lo_win, hi_win):
 
 
 @njit(cache=True, nogil=True)
-def bvh_search(X, mult, bias, range_index, range_start, range_stop, cont_ok, cmask, prefix,
-               xb, fb, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent_start, level_count,
-               chan_start, chan_stop, q32, w, cur, hist_f, hist_s, params):
+def bvh_search(X, mb, frame_i, masks, prefix, xb, fb, top_box, top_mb, child_box, child_mb, levels, chan,
+               q32, w, cur, hist_f, hist_s, params):
     """A whole single-request search in one call: continuation cost, per-request rules, bvh descent and
     the chosen frame's explanation (the same numbers as the generic path in `engine.search.api`).
 
+    Arrays come stacked to keep the call cheap: mb (2, F) favour multipliers and cost biases; frame_i
+    (3, F) range index, start and stop of each frame's range; masks (2, F) continuation allowed and
+    static candidate; top_box (2, n, D) / top_mb (2, n) the top level's corners and terms; child_box
+    (2, P, D, FANOUT) / child_mb (2, P, FANOUT) children grouped by parent; levels (2, L) parent
+    start rows and box counts per level; chan (2, C) channel start and stop columns.
     params: (continuing_pose_bias, selection_threshold, jump window half-width in frames, reselect
     history seconds, fps). Returns (frame, status 0 jump / 1 continue / 2 none, total cost, continuing
     cost, eligible, frames evaluated, jump_discarded, history_discarded, favour term, cost bias,
     range index, time, channel costs (C,)).
     """
+    mult = mb[0]
+    bias = mb[1]
+    range_index = frame_i[0]
+    range_start = frame_i[1]
+    range_stop = frame_i[2]
+    cont_ok = masks[0]
+    cmask = masks[1]
+    t_lo = top_box[0]
+    t_hi = top_box[1]
+    t_m = top_mb[0]
+    t_b = top_mb[1]
+    c_lo = child_box[0]
+    c_hi = child_box[1]
+    c_m = child_mb[0]
+    c_b = child_mb[1]
+    parent_start = levels[0]
+    level_count = levels[1]
+    chan_start = chan[0]
+    chan_stop = chan[1]
     dims = q32.shape[0]
     q = np.empty(dims, dtype=np.float64)
     for d in range(dims):
@@ -532,10 +555,11 @@ def bvh_search(X, mult, bias, range_index, range_start, range_stop, cont_ok, cma
             dist += terms[d]
         for c in range(chan_start.shape[0]):
             # numpy's reduceat: the first term plus the (short, sequential) sum of the others.
-            acc = 0.0
-            for d in range(chan_start[c] + 1, chan_stop[c]):
-                acc += terms[d]
-            chans[c] = terms[chan_start[c]] + acc
+            if chan_stop[c] > chan_start[c]:
+                acc = 0.0
+                for d in range(chan_start[c] + 1, chan_stop[c]):
+                    acc += terms[d]
+                chans[c] = terms[chan_start[c]] + acc
         favour = (mult[frame] - 1.0) * dist
         cb = bias[frame]
     return (frame, status, total, cont_cost, eligible, evaluated, jump, hist.shape[0], favour, cb, ri, time, chans)

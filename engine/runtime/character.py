@@ -22,7 +22,7 @@ from engine.runtime import inertialize as inert
 from engine.runtime.footlock import FootLockState, legs_of, lock_feet
 from engine.runtime.intent import Inputs, compute_intent, wrap_angle
 from engine.runtime.player import (
-    PlaybackData, frame_pair, playback_data, root_displacement, sample_pose,
+    PlaybackData, frame_pair, playback_data, root_displacement, sample_pose, subset_run_ends,
 )
 from engine.runtime.pose import kinematic_levels
 from engine.runtime.pose_kernel import NUMBA, pose_frame_numba, pose_frame_numpy
@@ -122,6 +122,7 @@ class Character:
         self._prev_velocity_change = 0.0
         self._prev_rotation_change = 0.0
         self._selected: list[tuple[int, float]] = []
+        self._run_ends: dict[str, npt.NDArray[np.int64]] = {}
         self._parents = np.asarray(db.skeleton.parents, dtype=np.int64)
         kernel = settings.pose_kernel
         if kernel == "auto":
@@ -199,6 +200,8 @@ class Character:
             reason = "policy"
         elif self.time + dt >= data.duration(self.range_index):
             reason = "range_end"
+        elif self._subset_limit(self.time) < self.time + dt - 1e-9:
+            reason = "subset_end"  # playing on would leave the active subset (e.g. a short tagged run)
         elif spike and self._spike_timer <= 0.0:
             reason = "input"
             self._spike_timer = s.spike_cooldown
@@ -219,9 +222,9 @@ class Character:
             self._selected = [(f, t) for f, t in self._selected
                               if self.clock - t < self.policy.settings.reselect_history_s]
             request = SearchRequest(
-                # At a range's end holding the last pose is no option, so there is no current frame to keep.
+                # At a range's (or the subset's) end playing on is no option, so there is no current frame to keep.
                 query=query, tags=self.policy.tags,
-                current_frame=current if self._started and reason != "range_end" else None,
+                current_frame=current if self._started and reason not in ("range_end", "subset_end") else None,
                 settings=self.policy.settings,
                 history=tuple((f, self.clock - t) for f, t in self._selected),
             )
@@ -247,16 +250,19 @@ class Character:
                 self.range_index, self.time = to_range, to_time
         self._started = True
 
-        # 8. Advance time; past the range's end the last pose is held (a search was forced above).
+        # 8. Advance time; past the range's end the last pose is held (a search was forced above), and so
+        # is the last frame of the active subset when the search found nothing to leave it for.
         t0 = self.time
         end = data.duration(self.range_index)
-        self.time = min(t0 + dt, end)
-        if t0 < end <= t0 + dt:
+        limit = self._subset_limit(t0)
+        held = limit < min(t0 + dt, end) - 1e-9
+        self.time = max(t0, limit) if held else min(t0 + dt, end)
+        if t0 < end <= t0 + dt and not held:
             events.append({"type": "range_end", "range": self.range_index,
                            "db_frame": int(self.data.ranges[self.range_index][1]) - 1})
 
         # 9. Root motion from the animation, then sync toward the simulation (pull, then clamp).
-        local_move, dyaw = root_displacement(data, self.range_index, t0, t0 + dt)
+        local_move, dyaw = root_displacement(data, self.range_index, t0, self.time if held else t0 + dt)
         c, sn = math.cos(self.root_yaw), math.sin(self.root_yaw)
         move = np.array([local_move[0] * c + local_move[2] * sn, 0.0, -local_move[0] * sn + local_move[2] * c])
         self.root_position = self.root_position + move
@@ -296,6 +302,24 @@ class Character:
         out[~self._past] = future
         out[self._past] = past
         return out
+
+    def _subset_limit(self, time: float) -> float:
+        """Seconds into the current range up to which playback stays in the active policy's subset: the
+        time of the last frame of the in-subset run holding the current frame (infinite without a tag
+        query, or when the current frame is already outside the subset, e.g. under do_not_interrupt)."""
+        tags = self.policy.tags
+        if tags is None:
+            return math.inf
+        run_ends = self._run_ends.get(tags)
+        if run_ends is None:
+            key = ("runtime.subset_run_ends", tags)
+            run_ends = self.db._cache.get(key)
+            if run_ends is None:
+                run_ends = subset_run_ends(self.data.ranges, self.db.frame_mask(tags))
+                self.db._cache[key] = run_ends
+            self._run_ends[tags] = run_ends
+        last = int(run_ends[self.data.frame(self.range_index, time)])
+        return math.inf if last < 0 else self.data.time_of(last, self.range_index)
 
     def _policy_interrupts(self, old: MatchPolicy | None, new: MatchPolicy) -> bool:
         if new.interrupt == "force":

@@ -303,3 +303,18 @@ def root_displacement(data: PlaybackData, range_index: int, t0: float, t1: float
         local = local + extra * np.array([v[0] * cy + v[2] * sy, 0.0, -v[0] * sy + v[2] * cy])
         dyaw += w * extra
     return local, dyaw
+
+
+def subset_run_ends(ranges: npt.NDArray[np.int64], mask: npt.NDArray[np.bool_]) -> npt.NDArray[np.int64]:
+    """(F,) the last frame of the run of consecutive in-subset frames (within one range) that holds each
+    frame, or -1 for a frame outside the subset. Playing on from frame f stays in the subset up to
+    `run_ends[f]`: the player forces a search (and holds that frame) instead of playing past it."""
+    n = len(mask)
+    idx = np.arange(n, dtype=np.int64)
+    # The first frame at or after each frame that breaks the run: outside the subset or past the range.
+    breaks = np.where(mask, n, idx)
+    first_break = np.minimum.accumulate(breaks[::-1])[::-1]
+    stops = np.full(n, n, dtype=np.int64)
+    for start, stop in ranges:
+        stops[int(start):int(stop)] = int(stop)
+    return np.where(mask, np.minimum(first_break, stops) - 1, -1).astype(np.int64)

@@ -1,9 +1,10 @@
-"""`statematch demo`: run the product end to end on data it generates itself.
+"""`statematch demo`: a gameplay graph driving motion matching with a montage on top, run headless.
 
-Interim: the procedural clips are generated and measured, the demo database is built from the packaged
-manifest (cached in the user cache folder), and the clips are played as a scripted sequence; the run
-directory, BVH, glTF and viewer page are written. The packaged state-graph demo replaces the script
-once the runtime, graph and montage layers are in.
+By default the packaged demo graph (idle / walk / run / crouch, a wave montage on a trigger) runs its
+packaged scenario over the procedural demo database (built from the packaged manifest in well under a
+second, then cached); `--graph`, `--database` / `--manifest` and `--scenario` run the same on your own
+files. Prints a short summary and writes DIR/index.html (the viewer), motion.bvh, motion.glb,
+metrics.json, events.jsonl and frames.npz.
 """
 
 from __future__ import annotations
@@ -14,9 +15,17 @@ from pathlib import Path
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser("demo", help="generate the embedded demo data, play it and write a viewer page")
+    parser = subparsers.add_parser("demo", help="run the packaged demo graph (or yours) headless and write a viewer page")
     parser.add_argument("--out", type=Path, default=Path("demo-out"), help="output directory (default demo-out/)")
-    parser.add_argument("--fps", type=float, default=60.0, help="frame rate of the generated motion (default 60)")
+    parser.add_argument("--graph", type=Path, default=None, help="gameplay graph YAML (default: the packaged demo graph)")
+    source = parser.add_mutually_exclusive_group()
+    source.add_argument("--database", default=None,
+                        help="database store (.npz) or manifest (.yaml) (default: the graph's own `database:`; "
+                        "the cached demo database for the packaged graph)")
+    source.add_argument("--manifest", default=None, help="database manifest (.yaml) to build (cached) and run against")
+    parser.add_argument("--scenario", type=Path, default=None,
+                        help="input scenario YAML (default: the packaged demo scenario; required with --graph)")
+    parser.add_argument("--fps", type=float, default=None, help="step rate in Hz (default: the scenario's)")
     parser.add_argument("--open", action="store_true", help="open the viewer page in a web browser afterwards")
     parser.add_argument("--no-cache", action="store_true",
                         help="build the demo database afresh instead of using the user cache folder")
@@ -24,17 +33,18 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from engine.core.errors import StatematchError
-    from engine.viz.demo_sequence import run_demo
+    from engine.core.errors import ScenarioError
+    from engine.viz.demo import run_demo
 
-    if not args.fps > 0:
-        raise StatematchError(f"--fps must be positive, got {args.fps}")
-    result = run_demo(args.out, fps=args.fps, cache=not args.no_cache)
-    print("statematch demo (interim: scripted procedural performance)")
+    if args.fps is not None and not args.fps > 0:
+        raise ScenarioError(f"--fps must be positive, got {args.fps}", hint="e.g. --fps 60")
+    result = run_demo(args.out, graph=args.graph, database=args.database or args.manifest, scenario=args.scenario,
+                      fps=args.fps, cache=not args.no_cache)
+    print("statematch demo")
     for line in result.summary:
         print("  " + line)
     print(f"wrote {', '.join(p.name for p in result.files)} to {result.out}/")
-    page = result.files[-1]
+    page = result.out / "index.html"
     print(f"view it: open {page}" + ("" if args.open else "  (or run with --open)"))
     if args.open:
         webbrowser.open(page.resolve().as_uri())

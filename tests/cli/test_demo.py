@@ -1,12 +1,15 @@
-"""`statematch demo` end to end, and the packaged demo manifest building into a database."""
+"""`statematch demo` end to end (installed console script and in process), the packaged demo graph and
+scenario, and the packaged demo manifest building into a database."""
 
 from __future__ import annotations
 
 import json
 import os
 import re
+import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,58 +18,92 @@ from engine.cli.main import main
 from engine.data import demo_manifest_path
 from engine.motion.bvh import load_bvh
 from engine.motion.synth import CLIP_NAMES, generate_clip
+from engine.viz.demo import DEMO_GRAPH, DEMO_SCENARIO, OUTPUT_FILES
 from engine.viz.gltf import read_accessor, read_glb
+
+DEMO_STATES = {"idle", "walk", "run", "crouch", "waving"}
+
+
+def _console_script() -> str:
+    """The installed `statematch` entry point (beside this interpreter, else on PATH)."""
+    beside = Path(sys.executable).with_name("statematch")
+    found = str(beside) if beside.is_file() else shutil.which("statematch")
+    if found is None:
+        pytest.skip("the `statematch` console script is not installed (pip install -e .)")
+    return found
 
 
 @pytest.fixture(scope="module")
 def demo(tmp_path_factory):
-    out = tmp_path_factory.mktemp("demo") / "out"
-    env = {**os.environ, "STATEMATCH_CACHE_DIR": str(out.parent / "cache")}
-    result = subprocess.run(
-        [sys.executable, "-m", "engine", "demo", "--out", str(out)], capture_output=True, text=True, timeout=120, env=env
-    )
+    """`statematch demo --out OUT` run by the console script in a fresh folder with an empty cache."""
+    work = tmp_path_factory.mktemp("demo")
+    env = {**os.environ, "STATEMATCH_CACHE_DIR": str(work / "cache"), "STATEMATCH_CACHE": str(work / "cache2")}
+    result = subprocess.run([_console_script(), "demo", "--out", "out"], capture_output=True, text=True,
+                            timeout=120, env=env, cwd=work)
     assert result.returncode == 0, result.stderr
-    return out, result.stdout
+    return work / "out", result.stdout
+
+
+def _events(out: Path) -> list[dict]:
+    return [json.loads(line) for line in (out / "events.jsonl").read_text().splitlines()]
 
 
 def test_demo_writes_every_output(demo):
     out, stdout = demo
-    for name in ("index.html", "motion.bvh", "motion.glb", "metrics.json", "events.jsonl", "frames.npz"):
+    for name in OUTPUT_FILES:
         assert (out / name).is_file() and (out / name).stat().st_size > 0, name
-    assert f"generated {len(CLIP_NAMES)} procedural clips" in stdout
-    assert re.search(r"foot skate of the generated clips: mean [\d.]+ cm/s, max [\d.]+ cm/s", stdout)
-    assert "states idle -> walk -> crouch -> walk -> run" in stdout
-    assert re.search(r"demo database: \d+ frames in 27 ranges, \d+ tags, 27-D features, built in", stdout)
+    assert "wrote index.html, motion.bvh, motion.glb, metrics.json, events.jsonl, frames.npz to out/" in stdout
+    # A fresh cache: the demo database was built, not loaded.
+    assert re.search(r"database: 3567 frames in 27 ranges, 27-D features \(packaged demo manifest, built in", stdout)
 
 
-def test_demo_metrics_are_real_measurements(demo):
+def test_demo_metrics_and_summary_agree(demo):
     out, stdout = demo
     metrics = json.loads((out / "metrics.json").read_text())
-    assert metrics["generated_clips"] == len(CLIP_NAMES)
-    assert metrics["generated_frames"] == sum(generate_clip(n).num_frames for n in CLIP_NAMES)
-    assert metrics["foot_skate_cm_s"]["generated_max"] <= 1.0
-    # The summary prints the same numbers the file holds.
-    assert f"max {metrics['foot_skate_cm_s']['generated_max']:.3f} cm/s" in stdout
+    for key in ("foot_skate_cm_s", "tracking_error_m", "heading_response_s", "speed_response_s", "pops_ratio",
+                "tag_compliance", "jumps_per_s", "mean_segment_s", "foot_skate_data_cm_s", "state_changes",
+                "tag_compliance_by_state", "montage_events", "states", "state_path", "searches", "jumps"):
+        assert key in metrics, key
+    assert metrics["tag_compliance"] == 100.0
+    assert set(metrics["tag_compliance_by_state"]) == DEMO_STATES
+    assert all(v == 1.0 for v in metrics["tag_compliance_by_state"].values())
+    events = _events(out)
+    assert metrics["searches"] == sum(e["type"] == "search" for e in events) > 0
+    assert metrics["jumps"] == sum(e["type"] == "jump" for e in events) > 0
+    assert f"searches: {metrics['searches']}, jumps: {metrics['jumps']}" in stdout
+    assert "tag compliance 100.0 %" in stdout
     with np.load(out / "frames.npz", allow_pickle=False) as frames:
         n = frames["t"].shape[0]
-        assert metrics["frames"] == n and frames["global_positions"].shape == (n, 22, 3)
+        assert metrics["frames"] == n == 1710 and frames["global_positions"].shape == (n, 22, 3)
+        states = frames["state"]
+        assert set(states) == DEMO_STATES and frames["in_subset"].all()
+        dt = np.diff(np.concatenate([[0.0], frames["t"]]))
+        for name, entry in metrics["states"].items():
+            assert entry["seconds"] == pytest.approx(dt[states == name].sum())
+            assert f"{name} {entry['seconds']:.1f} s ({entry['visits']}x)" in stdout
+        # The character went somewhere: walking, running and crouching cover ground.
         root = frames["root_positions"]
-        travelled = np.linalg.norm(np.diff(root[:, [0, 2]], axis=0), axis=1).sum()
-        assert metrics["distance_m"] == pytest.approx(travelled)
-        assert set(frames["state"]) == {"idle", "walk", "run", "crouch"}
-        assert frames["desired_trajectory"].shape == (n, 3, 3)
-        assert frames["jumped"].sum() == metrics["cuts"]
+        assert np.linalg.norm(np.diff(root[:, [0, 2]], axis=0), axis=1).sum() > 20.0
+        assert frames["desired_trajectory"].shape[:1] == (n,) and frames["matched_trajectory"].shape[:1] == (n,)
+    assert "path: " + " -> ".join(metrics["state_path"]) in stdout
 
 
-def test_demo_events_follow_the_states(demo):
+def test_demo_events_enter_every_state_and_wave(demo):
     out, _ = demo
-    events = [json.loads(line) for line in (out / "events.jsonl").read_text().splitlines()]
+    events = _events(out)
     times = [e["t"] for e in events]
     assert times == sorted(times)
     entered = [e["state"] for e in events if e["type"] == "state_entered"]
-    assert entered == ["idle", "walk", "crouch", "walk", "run"]
-    kinds = {e["type"] for e in events}
-    assert {"montage_started", "notify", "montage_ended", "jump"} <= kinds
+    assert set(entered) == DEMO_STATES and entered[0] == "idle"
+    # Wave while walking, and again standing: each wave plays the montage to its end.
+    assert [(a, b) for a, b in zip(entered, entered[1:]) if b == "waving"] == [("walk", "waving"), ("idle", "waving")]
+    wave = [e for e in events if e.get("montage") == "wave"]
+    kinds = [e["type"] for e in wave]
+    assert kinds.count("notify") == kinds.count("montage_blending_out") == kinds.count("montage_ended") == 2
+    assert all(e["name"] == "hand_up" for e in wave if e["type"] == "notify")
+    # The montage's blend-out is what sends the machine back to walking / standing.
+    exits = [e for e in events if e["type"] == "state_exited" and e["state"] == "waving"]
+    assert [e["transition"] for e in exits] == ["wave_walk_on", "waved"]
 
 
 def test_demo_bvh_and_glb_load_back(demo):
@@ -74,34 +111,90 @@ def test_demo_bvh_and_glb_load_back(demo):
     clip = load_bvh(out / "motion.bvh")
     with np.load(out / "frames.npz", allow_pickle=False) as frames:
         assert clip.num_frames == frames["t"].shape[0]
+        assert clip.fps == pytest.approx(60.0)
         assert tuple(clip.skeleton.names) == tuple(frames["joint_names"])
         np.testing.assert_allclose(clip.global_positions(), frames["global_positions"], atol=2e-3)
     doc, binary = read_glb(out / "motion.glb")
-    assert [a["name"] for a in doc["animations"]] == ["demo", *CLIP_NAMES]
-    hips = doc["animations"][0]["channels"][1]
-    assert hips["target"] == {"node": 0, "path": "translation"}
-    data = read_accessor(doc, binary, doc["animations"][0]["samplers"][hips["sampler"]]["output"])
-    np.testing.assert_allclose(data, clip.local_positions[:, 0], atol=1e-4)
+    assert doc["asset"]["version"] == "2.0"
+    assert [a["name"] for a in doc["animations"]] == ["demo"]
+    names = [node.get("name") for node in doc["nodes"]]
+    assert set(clip.skeleton.names) <= set(names)
+    animation = doc["animations"][0]
+    hips = next(c for c in animation["channels"] if c["target"]["path"] == "translation")
+    assert names[hips["target"]["node"]] == clip.skeleton.names[0]
+    sampler = animation["samplers"][hips["sampler"]]
+    np.testing.assert_allclose(read_accessor(doc, binary, sampler["output"]), clip.local_positions[:, 0], atol=1e-4)
+    assert len(read_accessor(doc, binary, sampler["input"])) == clip.num_frames
 
 
 def test_demo_page_embeds_the_run(demo):
     out, _ = demo
     html = (out / "index.html").read_text()
     assert not re.search(r"https?://", html)
-    assert '"title":"statematch demo"' in html and '"crouch"' in html
+    assert '"title":"statematch demo: demo"' in html
+    match = re.search(r'"state":\{"names":(\[[^\]]*\])', html)
+    assert match and set(json.loads(match.group(1))) == DEMO_STATES
+    assert '"type":"montage_ended"' in html
 
 
-def test_demo_in_process_with_another_fps(tmp_path, capsys, monkeypatch):
+def test_demo_in_process_cache_fps_and_determinism(tmp_path, capsys, monkeypatch):
     monkeypatch.setenv("STATEMATCH_CACHE_DIR", str(tmp_path / "cache"))
-    assert main(["demo", "--out", str(tmp_path / "d"), "--fps", "30"]) == 0
-    assert json.loads((tmp_path / "d" / "metrics.json").read_text())["fps"] == 30.0
-    assert main(["demo", "--out", str(tmp_path / "d2"), "--fps", "30"]) == 0  # second run: the cached database
+    assert main(["demo", "--out", str(tmp_path / "a"), "--fps", "30"]) == 0
+    first = capsys.readouterr().out
+    assert "built in" in first and "frames at 30 Hz" in first
+    assert main(["demo", "--out", str(tmp_path / "b"), "--fps", "30"]) == 0  # second run: the cached database
     assert "loaded from the cache" in capsys.readouterr().out
-    assert json.loads((tmp_path / "d2" / "metrics.json").read_text())["database"]["from_cache"] is True
-    assert main(["demo", "--out", str(tmp_path / "d3"), "--no-cache"]) == 0
-    assert json.loads((tmp_path / "d3" / "metrics.json").read_text())["database"]["from_cache"] is False
+    metrics = json.loads((tmp_path / "b" / "metrics.json").read_text())
+    assert metrics["fps"] == 30.0 and metrics["frames"] == 855 and metrics["database"]["from_cache"] is True
+    with np.load(tmp_path / "a" / "frames.npz") as a, np.load(tmp_path / "b" / "frames.npz") as b:
+        for name in a.files:  # same inputs, same outputs, bit for bit
+            np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+    assert main(["demo", "--out", str(tmp_path / "c"), "--no-cache", "--fps", "30"]) == 0
+    assert json.loads((tmp_path / "c" / "metrics.json").read_text())["database"]["from_cache"] is False
+
+
+def test_demo_on_user_files(tmp_path, capsys, monkeypatch):
+    """--graph / --manifest / --scenario go through the same run (here: copies of the packaged files)."""
+    monkeypatch.setenv("STATEMATCH_CACHE", str(tmp_path / "cache"))
+    graph = tmp_path / "mine.yaml"
+    graph.write_text(DEMO_GRAPH.read_text().replace("name: demo", "name: mine")
+                     .replace("database: manifest.yaml", f"database: {demo_manifest_path()}"))
+    scenario = tmp_path / "short.yaml"
+    scenario.write_text("name: short\nduration: 4.0\nkeys:\n  - {t: 0.0, stick: [0, 0]}\n"
+                        "  - {t: 1.0, stick: [0, 1]}\n  - {t: 3.0, stick: [1, 0]}\n")
+    assert main(["demo", "--graph", str(graph), "--scenario", str(scenario), "--out", str(tmp_path / "o")]) == 0
+    out = capsys.readouterr().out
+    assert "graph mine, scenario short: 240 frames at 60 Hz" in out
+    assert str(demo_manifest_path()) in out  # the graph's own database
+    metrics = json.loads((tmp_path / "o" / "metrics.json").read_text())
+    assert metrics["state_path"][:2] == ["idle", "walk"] and "run" in metrics["state_path"]
+    assert list((tmp_path / "cache").glob("demo-*.npz")), "the manifest's store is cached"
+    assert main(["demo", "--graph", str(graph), "--manifest", str(demo_manifest_path()),
+                 "--scenario", str(scenario), "--out", str(tmp_path / "p")]) == 0
+    assert "(" + str(demo_manifest_path()) + ", loaded" in capsys.readouterr().out
+
+
+def test_demo_bad_input_is_a_clear_error(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("STATEMATCH_CACHE_DIR", str(tmp_path / "cache"))
     assert main(["demo", "--out", str(tmp_path / "e"), "--fps", "0"]) == 1
     assert "--fps must be positive" in capsys.readouterr().err
+    graph = tmp_path / "g.yaml"
+    graph.write_text(DEMO_GRAPH.read_text())
+    assert main(["demo", "--graph", str(graph), "--out", str(tmp_path / "e")]) == 1
+    assert "pass --scenario" in capsys.readouterr().err
+    scenario = tmp_path / "s.yaml"
+    scenario.write_text("duration: 2.0\nkeys:\n  - {t: 0.5, variables: {crouh: true}}\n")
+    assert main(["demo", "--scenario", str(scenario), "--out", str(tmp_path / "e")]) == 1
+    err = capsys.readouterr().err
+    assert "s.yaml:3" in err and "crouh" in err and "crouch" in err  # located, with a did-you-mean
+    assert not (tmp_path / "e").exists()
+
+
+def test_packaged_demo_graph_validates_clean(capsys):
+    assert main(["validate", str(DEMO_GRAPH), "--database", str(demo_manifest_path()), "--strict"]) == 0
+    assert "no problems" in capsys.readouterr().out
+    assert main(["validate", str(DEMO_GRAPH), "--strict"]) == 0
+    assert DEMO_SCENARIO.is_file()
 
 
 def test_demo_manifest_lists_every_clip_and_builds(tmp_path):

@@ -29,6 +29,7 @@ from engine.core.yamlio import YamlDoc, load_yaml, load_yaml_text
 from engine.runtime.intent import Inputs
 
 Number = float | int
+_BOUNDARY_EPS = 1e-9  # seconds: summed float steps may overshoot a key time by this much
 
 
 class Key(BaseModel):
@@ -202,9 +203,11 @@ class ScriptedInput:
         return Sample(inputs, variables)
 
     def triggers_between(self, t0: float, t1: float) -> tuple[str, ...]:
-        """The triggers keyed in `[t0, t1)`, in time order (a step fires those its interval contains)."""
-        lo = int(np.searchsorted(self._trigger_times, t0, side="left"))
-        hi = int(np.searchsorted(self._trigger_times, t1, side="left"))
+        """The triggers keyed in `[t0, t1)`, in time order (a step fires those its interval contains).
+        Both ends are taken a nanosecond early, so a key on a step boundary belongs to the step that
+        starts there even when the summed steps overshoot it by rounding."""
+        lo = int(np.searchsorted(self._trigger_times, t0 - _BOUNDARY_EPS, side="left"))
+        hi = int(np.searchsorted(self._trigger_times, t1 - _BOUNDARY_EPS, side="left"))
         return self._trigger_names[lo:hi]
 
 
@@ -308,8 +311,8 @@ def check_against_graph(scenario: Scenario, variables: Mapping[str, Any], graph_
 
     doc = scenario._doc
 
-    def fail(message: str, path: tuple, hint: str | None = None) -> None:
-        mark = doc.nearest_mark(path) if doc is not None else None
+    def fail(message: str, path: tuple, hint: str | None = None, key: bool = False) -> None:
+        mark = doc.nearest_mark(path, prefer_key=key) if doc is not None else None
         raise ScenarioError(message, path=mark.file if mark else None, line=mark.line if mark else None,
                             col=mark.col if mark else None, hint=hint)
 
@@ -319,7 +322,7 @@ def check_against_graph(scenario: Scenario, variables: Mapping[str, Any], graph_
             spec = variables.get(name)
             if spec is None:
                 fail(f"unknown variable {name!r}: {graph_name} declares no such variable",
-                     ("keys", i, "variables", name), suggestion_hint(name, names, what="variables"))
+                     ("keys", i, "variables", name), suggestion_hint(name, names, what="variables"), key=True)
             problem = _value_problem(spec, value)
             if problem:
                 fail(problem, ("keys", i, "variables", name))

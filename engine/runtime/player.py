@@ -56,90 +56,6 @@ class PlaybackData:
         return (frame - int(self.ranges[range_index][0])) / self.fps
 
 
-def _frame_candidates(stored: FloatArray, offsets: FloatArray, parent_fix: FloatArray) -> FloatArray:
-    """Rotations M (C, 4) with M @ stored ≈ offsets for a joint's child vectors (K, 3).
-
-    Two or more independent children fix M (Kabsch); one child fixes it up to a twist about the bone
-    (four quarter turns are offered); a leaf is free (its parent's fix and the identity, with quarter
-    turns about each axis, are offered). The caller picks among them.
-    """
-    keep = np.linalg.norm(offsets, axis=-1) > 1e-6
-    stored, offsets = stored[keep], offsets[keep]
-    quarter = np.arange(4) * (np.pi / 2)
-    if len(stored) >= 2 and np.linalg.matrix_rank(offsets, tol=1e-4) >= 2:
-        u, _, vt = np.linalg.svd(stored.T @ offsets)
-        d = np.sign(np.linalg.det(vt.T @ u.T)) or 1.0
-        return quat.from_matrix(vt.T @ np.diag([1.0, 1.0, d]) @ u.T)[None]
-    if len(stored) >= 1:
-        base = quat.between(stored[0], offsets[0])
-        twists = quat.from_axis_angle(np.broadcast_to(offsets[0], (4, 3)), quarter)
-        return quat.mul(twists, base)
-    bases = np.stack([parent_fix, quat.identity()])
-    axes = np.repeat(np.eye(3), 4, axis=0)
-    turns = quat.from_axis_angle(axes, np.tile(quarter, 3))
-    return quat.mul(turns[None, :, :], bases[:, None, :]).reshape(-1, 4)
-
-
-def _mean_rotation(q: FloatArray) -> FloatArray:
-    """A chordal mean of unit quaternions (N, 4), hemisphere-aligned to the first."""
-    q = np.where((q @ q[0])[:, None] < 0.0, -q, q)
-    return quat.normalize(q.mean(axis=0))
-
-
-def _canonicalise_frames(db: MotionDatabase, rotations: FloatArray, positions: FloatArray,
-                         roots: npt.NDArray[np.bool_]) -> None:
-    """Re-express ranges whose joint frames are turned against the rig's offsets (in place).
-
-    Mirroring by reflecting every local transform (S R S, S p) keeps forward kinematics exact but can
-    leave a joint's frame turned against the rig (its child bones stored along -X where the skeleton
-    says +X), so blending such a frame with an unmirrored one mixes two conventions. Per range and
-    joint a rotation M_j taking its children's stored local positions onto the skeleton's offsets is
-    chosen (the twist about a single bone, which offsets cannot tell, is the quarter turn whose local
-    rotations are closest to the other ranges' typical ones); each joint's frame is turned by it: local
-    rotation M_parent q M_j⁻¹ (q M_j⁻¹ at a root), position M_parent p. Forward kinematics is unchanged
-    exactly; only the representation becomes the rig's.
-    """
-    parents = np.asarray(db.skeleton.parents)
-    offsets = np.asarray(db.skeleton.offsets, dtype=np.float64)
-    joints = len(parents)
-    children = [np.flatnonzero(parents == j) for j in range(joints)]
-    turned = []
-    for r, (start, stop) in enumerate(db.ranges):
-        start, stop = int(start), int(stop)
-        if stop <= start:
-            continue
-        fixed = (np.ptp(positions[start:stop], axis=0).max(axis=-1) < 1e-4) & ~roots
-        bad = [j for j in range(joints) for k in children[j]
-               if fixed[k] and np.linalg.norm(positions[start, k] - offsets[k]) > 1e-4]
-        if bad:
-            turned.append((start, stop, fixed))
-    if not turned:
-        return
-    clean = np.ones(len(rotations), dtype=bool)
-    for start, stop, _ in turned:
-        clean[start:stop] = False
-    sample = np.flatnonzero(clean)[:: max(1, int(clean.sum()) // 2000)]
-    reference = np.stack([_mean_rotation(rotations[sample, j]) for j in range(joints)]) if len(sample) else None
-    for start, stop, fixed in turned:
-        fixes = np.tile(quat.identity(), (joints, 1))
-        block_r = rotations[start:stop].copy()
-        for j in range(joints):  # parents come first, so fixes[parent] is final here
-            kids = [k for k in children[j] if fixed[k]]
-            parent_fix = fixes[parents[j]] if parents[j] >= 0 else quat.identity()
-            candidates = _frame_candidates(positions[start, kids], offsets[kids], fixes[j] if not kids else parent_fix)
-            local = quat.mul(parent_fix, block_r[:, j]) if parents[j] >= 0 else block_r[:, j]
-            if len(candidates) == 1 or reference is None:
-                fixes[j] = candidates[0]
-                continue
-            options = quat.mul(local[None], quat.inv(candidates)[:, None])  # (C, N, 4)
-            score = quat.angle_between(options, reference[j]).mean(axis=-1)
-            fixes[j] = candidates[int(np.argmin(score))]
-        inv = quat.inv(fixes)
-        parent_fix = np.where(roots[:, None], quat.identity(), fixes[np.maximum(parents, 0)])
-        rotations[start:stop] = quat.mul(quat.mul(parent_fix, rotations[start:stop]), inv)
-        positions[start:stop, ~roots] = quat.rotate(parent_fix[~roots], positions[start:stop, ~roots])
-
-
 def _hips_joint(db: MotionDatabase) -> int:
     """The joint carrying the body's motion: the `hips` role (from the store's header or detected),
     else the first root joint."""
@@ -185,7 +101,6 @@ def playback_data(db: MotionDatabase) -> PlaybackData:
     root_rot = quat.normalize(np.asarray(db.root_rotations, dtype=np.float64))
     rotations = np.asarray(db.local_rotations, dtype=np.float64).copy()
     positions = np.asarray(db.local_positions, dtype=np.float64).copy()
-    _canonicalise_frames(db, rotations, positions, roots)
     hips = _hips_joint(db)
     chain = [hips]
     while parents[chain[-1]] >= 0:

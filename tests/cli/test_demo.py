@@ -215,3 +215,14 @@ def test_demo_manifest_lists_every_clip_and_builds(tmp_path):
     start = db.range_names.index("walk_start")
     first = db.ranges[start][0]
     assert db.frame_mask("idle")[first] and not db.frame_mask("walk")[first]
+
+
+def test_demo_open_hands_the_page_to_the_browser(tmp_path, capsys, monkeypatch):
+    import engine.cli.cmd_demo as cmd_demo
+
+    opened: list[str] = []
+    monkeypatch.setattr(cmd_demo.webbrowser, "open", opened.append)
+    monkeypatch.setenv("STATEMATCH_CACHE_DIR", str(tmp_path / "cache"))
+    assert main(["demo", "--out", str(tmp_path / "o"), "--fps", "20", "--open"]) == 0
+    assert opened == [(tmp_path / "o" / "index.html").resolve().as_uri()]
+    assert "(or run with --open)" not in capsys.readouterr().out

@@ -21,11 +21,11 @@ keys:
   - {t: 13.0, stick: [0, -1]}
   - {t: 14.0, stick: [-1, 0]}
   - {t: 15.0, stick: [-1, 0]}
-  - {t: 15.5, stick: [-0.45, 0]}
+  - {t: 15.5, stick: [-0.4, 0]}
   - {t: 16.0, variables: {crouch: true}}
-  - {t: 17.5, stick: [-0.45, 0]}
-  - {t: 18.5, stick: [0, -0.45]}
-  - {t: 20.0, stick: [0, -0.45], variables: {crouch: false}}
+  - {t: 17.5, stick: [-0.4, 0]}
+  - {t: 18.5, stick: [0, -0.4]}
+  - {t: 20.0, stick: [0, -0.4], variables: {crouch: false}}
   - {t: 20.5, stick: [0, -0.5]}
   - {t: 22.0, stick: [0, -0.5]}
   - {t: 22.3, stick: [0, 0]}

@@ -57,8 +57,10 @@ KERNELS = ("auto", "numpy", "numba")
 # Environment override of kernel="auto" ("numpy" or "numba"), e.g. to compare kernels without code changes.
 KERNEL_ENV = "STATEMATCH_SEARCH_KERNEL"
 DEFAULT_PROBE_CLUSTERS = 8
-# Batches at least this large use the multi-core compiled kernel (bvh backend).
-_PARALLEL_MIN = 64
+# Groups of at least this many requests use the multi-core compiled kernel (bvh backend). Thread start-up
+# and contention on a busy machine cost more than they save for the few hundred requests of a typical
+# group (measured on 2 shared cores: serial 60-65k queries/s steady, parallel 15-80k), so only large ones.
+_PARALLEL_MIN = 4096
 
 
 @functools.lru_cache(maxsize=1)
@@ -408,7 +410,7 @@ def _run_backend(db, features, cand, w, mult, mult_all, bias, queries, bounds, d
             c_m, c_b = terms.packed()
             # Many queries: spread them over the cores (results do not depend on the split).
             fn = kn.bvh_batch_parallel if n >= _PARALLEL_MIN else kn.bvh_batch
-            return fn(h.blocks, h.block_frames, mult_all, bias, queries, w, h.lo[-1], h.hi[-1], terms.m[-1],
+            return fn(h.blocks, h.block_frames, features, h.dim_order, mult_all, bias, queries, w, h.lo[-1], h.hi[-1], terms.m[-1],
                                 terms.b[-1], c_lo, c_hi, c_m, c_b, starts, counts, bounds, lo, hi, hist, off)
         for i in range(n):
             best[i], cost[i], evaluated[i] = bvh_mod.bvh_numpy(features, h, terms, mult, bias, queries[i], w, bounds[i],

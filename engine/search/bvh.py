@@ -26,13 +26,16 @@ _TOP = 64
 @dataclass(frozen=True, eq=False)
 class Hierarchy:
     """order: (N,) candidate frames in k-d order; lo/hi: per level (n_k, D) float32 corners, level 0 = leaves;
-    blocks (S, D, 16) float32 and block_frames (S, 16) (-1 pads) for the compiled kernel."""
+    for the compiled kernel: blocks (S, D, 16) float32 with the dimensions in `dim_order` (most spread
+    first, so a leaf's partial sums exceed the bound after few dimensions) and block_frames (S, 16)
+    (-1 pads)."""
 
     order: npt.NDArray[np.int64]
     lo: tuple[npt.NDArray[np.float32], ...]
     hi: tuple[npt.NDArray[np.float32], ...]
     blocks: npt.NDArray[np.float32]
     block_frames: npt.NDArray[np.int64]
+    dim_order: npt.NDArray[np.int64]
 
 
     def packed(self) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32], npt.NDArray[np.int64], npt.NDArray[np.int64]]:
@@ -141,12 +144,16 @@ def hierarchy(features: npt.NDArray[np.float32], cand: Candidates) -> Hierarchy:
         padded[n:] = rows[-1] if n else 0.0
         ids = np.full(n_leaf * LEAF, -1, dtype=np.int64)
         ids[:n] = order
+        # Widest-spread dimensions first (stable, so the order is deterministic).
+        spread = rows.std(axis=0, dtype=np.float64) if n else np.zeros(dims)
+        dim_order = np.argsort(-spread, kind="stable").astype(np.int64)
         found = Hierarchy(
             order,
             tuple(np.ascontiguousarray(x) for x in lo),
             tuple(np.ascontiguousarray(x) for x in hi),
-            np.ascontiguousarray(padded.reshape(n_leaf, LEAF, dims).transpose(0, 2, 1)),
+            np.ascontiguousarray(padded[:, dim_order].reshape(n_leaf, LEAF, dims).transpose(0, 2, 1)),
             ids.reshape(n_leaf, LEAF),
+            dim_order,
         )
         cand.structures["bvh"] = found
     return found

@@ -120,7 +120,7 @@ def _build(db: MotionDatabase, backend: str, tags: str | None, settings: Any, fe
         np.ascontiguousarray(np.stack([mult_all, bias])),
         np.ascontiguousarray(np.stack([info.range_index, info.range_start, info.range_stop])),
         np.ascontiguousarray(np.stack([cont_ok, np.asarray(cand.mask, dtype=bool)])),
-        cand.prefix, h.blocks, h.block_frames,
+        cand.prefix, h.blocks, h.block_frames, h.dim_order,
         np.ascontiguousarray(np.stack([h.lo[top], h.hi[top]])),
         np.ascontiguousarray(np.stack([terms.m[top], terms.b[top]])),
         np.ascontiguousarray(np.stack([c_lo, c_hi])),

@@ -147,6 +147,60 @@ def _scan_block_pruned(xb, fb, s, mult, bias, q, w, lo_win, hi_win, hist, h0, h1
     return bound, best, evaluated
 
 
+# The bvh leaf scan checks partial sums after this many (reordered) dimensions, then every _LEAF_STEP.
+_LEAF_FIRST = 6
+_LEAF_STEP = 3
+
+
+@njit(cache=True, nogil=True)
+def _scan_block_ordered(xb, fb, s, X, mult, bias, q, w, qp, wp, lo_win, hi_win, hist, h0, h1, bound, best, acc,
+                        m_min, b_min):
+    """Evaluate block s whose dimensions are stored reordered (xb[s, j] is dimension perm[j]; qp, wp the
+    query and weights in that order), dropping it once every partial cost exceeds the bound.
+
+    The reordered sums only prune: terms are >= 0, so a partial sum never exceeds the full cost by
+    more than round-off, which `_shave` covers; a frame that may beat the bound gets its canonical
+    cost (`row_cost`, dimension order) and only that cost is compared and reported.
+    """
+    k_count = xb.shape[2]
+    dims = qp.shape[0]
+    for k in range(k_count):
+        acc[k] = 0.0
+    d0 = 0
+    d1 = min(_LEAF_FIRST, dims)
+    while True:
+        for d in range(d0, d1):
+            qd = qp[d]
+            wd = wp[d]
+            for k in range(k_count):
+                t = np.float64(xb[s, d, k]) - qd
+                acc[k] += wd * (t * t)
+        if d1 >= dims:
+            break
+        lowest = acc[0]
+        for k in range(1, k_count):
+            lowest = min(lowest, acc[k])
+        if _shave(m_min * lowest, b_min) > bound:
+            return bound, best, 0
+        d0 = d1
+        d1 = min(d1 + _LEAF_STEP, dims)
+    evaluated = 0
+    for k in range(k_count):
+        f = fb[s, k]
+        if f < 0 or (lo_win <= f <= hi_win):
+            continue
+        if h1 > h0 and _in_history(f, hist, h0, h1):
+            continue
+        evaluated += 1
+        if _shave(mult[f] * acc[k], bias[f]) > bound:
+            continue
+        c = row_cost(X, f, q, w, mult[f], bias[f])
+        if c < bound or (c == bound and best >= 0 and f < best):
+            bound = c
+            best = f
+    return bound, best, evaluated
+
+
 @njit(cache=True, nogil=True)
 def _aabb_one(xb, fb, mult, bias, q, w, s_lo, s_hi, s_m, s_b, l_lo_t, l_hi_t, l_m, l_b, per_large,
               bound, lo_win, hi_win, hist, h0, h1, lbs, order, acc):
@@ -312,8 +366,10 @@ def _children_lbs(c_lo, c_hi, c_m, c_b, row, q, w, out):
 
 
 @njit(cache=True, nogil=True)
-def _bvh_one(xb, fb, mult, bias, q, w, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent_start, level_count,
-             bound, lo_win, hi_win, hist, h0, h1, st_level, st_node, st_lb, acc, child_lb, child_id, lbs4):
+def _bvh_one(xb, fb, X, perm, mult, bias, q, w, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent_start,
+             level_count, bound, lo_win, hi_win, hist, h0, h1, st_level, st_node, st_lb, acc, child_lb, child_id, lbs4,
+             keys, ranked, qp, wp):
+    """Depth-first descent, nearest child first, for one query; keys/ranked: (n_top,) scratch."""
     n_levels = level_count.shape[0]
     best = -1
     evaluated = 0
@@ -322,10 +378,18 @@ def _bvh_one(xb, fb, mult, bias, q, w, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_
     fan = c_lo.shape[2]
     top = n_levels - 1
     n_top = level_count[top]
-    keys = np.empty(n_top, dtype=np.float64)
+    for d in range(perm.shape[0]):
+        qp[d] = q[perm[d]]
+        wp[d] = w[perm[d]]
     for j in range(n_top):
-        keys[j] = _box_lb(t_lo, t_hi, j, q, w, t_m[j], t_b[j])
-    ranked = np.argsort(keys, kind="mergesort")
+        v = _box_lb(t_lo, t_hi, j, q, w, t_m[j], t_b[j])
+        keys[j] = v
+        # Stable insertion sort by bound (the top level is small): ranked[:j + 1] ascending.
+        i = j
+        while i > 0 and keys[ranked[i - 1]] > v:
+            ranked[i] = ranked[i - 1]
+            i -= 1
+        ranked[i] = j
     sp = 0
     for r in range(n_top - 1, -1, -1):  # largest first, so the smallest bound is popped first
         j = ranked[r]
@@ -348,8 +412,8 @@ def _bvh_one(xb, fb, mult, bias, q, w, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_
             else:
                 m_min = c_m[parent_start[1] + node // fan, node % fan]
                 b_min = c_b[parent_start[1] + node // fan, node % fan]
-            bound, best, e = _scan_block_pruned(xb, fb, node, mult, bias, q, w, lo_win, hi_win, hist, h0, h1, bound,
-                                                best, acc, m_min, b_min)
+            bound, best, e = _scan_block_ordered(xb, fb, node, X, mult, bias, q, w, qp, wp, lo_win, hi_win, hist, h0,
+                                                 h1, bound, best, acc, m_min, b_min)
             evaluated += e
             continue
         row = parent_start[level] + node
@@ -378,7 +442,7 @@ def _bvh_one(xb, fb, mult, bias, q, w, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_
 
 
 @njit(cache=True, nogil=True)
-def bvh_batch(xb, fb, mult, bias, Q, w, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent_start, level_count,
+def bvh_batch(xb, fb, X, perm, mult, bias, Q, w, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent_start, level_count,
               bounds, lo_win, hi_win, hist, hist_off):
     """Best-first descent of the hierarchy for each query row of Q: (best frame or -1, cost, evaluated)."""
     nq = Q.shape[0]
@@ -396,10 +460,14 @@ def bvh_batch(xb, fb, mult, bias, Q, w, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c
     child_lb = np.empty(fan, dtype=np.float64)
     child_id = np.empty(fan, dtype=np.int64)
     lbs4 = np.empty(fan, dtype=np.float64)
+    keys = np.empty(max(top, 1), dtype=np.float64)
+    ranked = np.empty(max(top, 1), dtype=np.int64)
+    qp = np.empty(Q.shape[1], dtype=np.float64)
+    wp = np.empty(Q.shape[1], dtype=np.float64)
     for i in range(nq):
-        b, c, e = _bvh_one(xb, fb, mult, bias, Q[i], w, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent_start,
+        b, c, e = _bvh_one(xb, fb, X, perm, mult, bias, Q[i], w, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent_start,
                            level_count, bounds[i], lo_win[i], hi_win[i], hist, hist_off[i], hist_off[i + 1],
-                           st_level, st_node, st_lb, acc, child_lb, child_id, lbs4)
+                           st_level, st_node, st_lb, acc, child_lb, child_id, lbs4, keys, ranked, qp, wp)
         best[i] = b
         cost[i] = c
         evaluated[i] = e
@@ -407,7 +475,7 @@ def bvh_batch(xb, fb, mult, bias, Q, w, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c
 
 
 @njit(cache=True, nogil=True, parallel=True)
-def bvh_batch_parallel(xb, fb, mult, bias, Q, w, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent_start, level_count,
+def bvh_batch_parallel(xb, fb, X, perm, mult, bias, Q, w, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent_start, level_count,
                        bounds, lo_win, hi_win, hist, hist_off):
     """`bvh_batch` with the queries spread over the CPU cores (each query's result is unchanged)."""
     nq = Q.shape[0]
@@ -427,10 +495,14 @@ def bvh_batch_parallel(xb, fb, mult, bias, Q, w, t_lo, t_hi, t_m, t_b, c_lo, c_h
         child_lb = np.empty(fan, dtype=np.float64)
         child_id = np.empty(fan, dtype=np.int64)
         lbs4 = np.empty(fan, dtype=np.float64)
+        keys = np.empty(max(top, 1), dtype=np.float64)
+        ranked = np.empty(max(top, 1), dtype=np.int64)
+        qp = np.empty(Q.shape[1], dtype=np.float64)
+        wp = np.empty(Q.shape[1], dtype=np.float64)
         for i in range(part, nq, chunks):
-            b, c, e = _bvh_one(xb, fb, mult, bias, Q[i], w, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent_start,
+            b, c, e = _bvh_one(xb, fb, X, perm, mult, bias, Q[i], w, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent_start,
                                level_count, bounds[i], lo_win[i], hi_win[i], hist, hist_off[i], hist_off[i + 1],
-                               st_level, st_node, st_lb, acc, child_lb, child_id, lbs4)
+                               st_level, st_node, st_lb, acc, child_lb, child_id, lbs4, keys, ranked, qp, wp)
             best[i] = b
             cost[i] = c
             evaluated[i] = e
@@ -457,7 +529,7 @@ def _request_history(hist_f, hist_s, limit, cmask, lo_win, hi_win):
 
 
 @njit(cache=True, nogil=True)
-def bvh_search(X, mb, frame_i, masks, prefix, xb, fb, top_box, top_mb, child_box, child_mb, levels, chan,
+def bvh_search(X, mb, frame_i, masks, prefix, xb, fb, perm, top_box, top_mb, child_box, child_mb, levels, chan,
                q32, w, cur, hist_f, hist_s, params):
     """A whole single-request search in one call: continuation cost, per-request rules, bvh descent and
     the chosen frame's explanation (the same numbers as the generic path in `engine.search.api`).
@@ -510,19 +582,28 @@ def bvh_search(X, mb, frame_i, masks, prefix, xb, fb, top_box, top_mb, child_box
         lo_win = max(cur - half, range_start[cur])
         hi_win = min(cur + half, range_stop[cur] - 1)
         jump = prefix[hi_win + 1] - prefix[lo_win]
-    hist = _request_history(hist_f, hist_s, params[3], cmask, lo_win, hi_win)
+    hist = hist_f  # empty
+    if hist_f.shape[0] > 0:
+        hist = _request_history(hist_f, hist_s, params[3], cmask, lo_win, hi_win)
     best = -1
     best_cost = np.inf
     evaluated = 0
     n_levels = level_count.shape[0]
     if n_levels > 0 and level_count[0] > 0:
+        # All scratch in two allocations, handed out as slices.
         fan = c_lo.shape[2]
-        cap = level_count[n_levels - 1] + fan * (n_levels + 1) + 8
+        n_top = level_count[n_levels - 1]
+        cap = n_top + fan * (n_levels + 1) + 8
+        k_count = xb.shape[2]
+        e0 = cap + k_count + 2 * fan + n_top
+        fs = np.empty(e0 + 2 * dims, dtype=np.float64)
+        ns = np.empty(2 * cap + fan + n_top, dtype=np.int64)
         best, best_cost, evaluated = _bvh_one(
-            xb, fb, mult, bias, q, w, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent_start, level_count,
-            bound, lo_win, hi_win, hist, 0, hist.shape[0], np.empty(cap, dtype=np.int64),
-            np.empty(cap, dtype=np.int64), np.empty(cap, dtype=np.float64), np.empty(xb.shape[2], dtype=np.float64),
-            np.empty(fan, dtype=np.float64), np.empty(fan, dtype=np.int64), np.empty(fan, dtype=np.float64))
+            xb, fb, X, perm, mult, bias, q, w, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent_start,
+            level_count, bound, lo_win, hi_win, hist, 0, hist.shape[0], ns[:cap], ns[cap : 2 * cap], fs[:cap],
+            fs[cap : cap + k_count], fs[cap + k_count : cap + k_count + fan], ns[2 * cap : 2 * cap + fan],
+            fs[cap + k_count + fan : cap + k_count + 2 * fan], fs[cap + k_count + 2 * fan : e0],
+            ns[2 * cap + fan :], fs[e0 : e0 + dims], fs[e0 + dims :])
     if eligible:
         evaluated += 1
     chans = np.zeros(chan_start.shape[0], dtype=np.float64)

@@ -1,0 +1,91 @@
+"""The compiled single-request path (plans, one kernel call) and the batch kernels agree with the generic path."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from search_oracle import random_database
+
+from engine.database.model import FeatureChannel, FeatureLayout, MotionDatabase
+from engine.search import SearchRequest, SearchSettings, numba_available, search, search_batch
+from engine.search import api as api_mod
+from engine.search import fast
+
+pytestmark = pytest.mark.skipif(not numba_available(), reason="the compiled path needs numba")
+
+
+def _fields(r):
+    return (r.frame, r.status, r.kept_current, r.cost, r.channel_costs, r.bias, r.continuing_cost, r.considered,
+            r.candidates, r.discarded, r.range_index, r.time if r.frame >= 0 else None)
+
+
+def _requests(db, count, seed, tags=(None, "t0", "t1 | t2")):
+    rng = np.random.default_rng(seed)
+    settings = [SearchSettings(), SearchSettings(favour_tags={"t0": 0.5}, selection_threshold=0.1),
+                SearchSettings(channel_weights={"a": 3.0}, jump_threshold_s=0.0, reselect_history_s=1.0)]
+    out = []
+    for i in range(count):
+        cur = int(rng.integers(db.num_frames))
+        q = db.features[cur] + rng.normal(size=db.num_features) * rng.choice([0.01, 0.3])
+        history = tuple((int(rng.integers(db.num_frames)), float(rng.uniform(0, 1.5))) for _ in range(i % 4))
+        out.append(SearchRequest(query=q, tags=tags[i % len(tags)], current_frame=cur if i % 5 else None,
+                                 settings=settings[i % len(settings)], history=history))
+    return out
+
+
+def test_fast_single_path_equals_the_numpy_path_field_for_field() -> None:
+    db = random_database(11, 3000, 9, grid=False, p_excluded=0.05, p_block=0.05)
+    for request in _requests(db, 300, 1):
+        got = search(db, request, "bvh", kernel="numba")
+        want = search(db, request, "bvh", kernel="numpy")
+        brute = search(db, request, "brute")
+        assert _fields(got) == _fields(want) == _fields(brute)
+    assert len(fast.plans_of(db)) > 0  # the compiled path did answer (and cached its plans)
+
+
+def test_plans_are_cached_per_settings_object_and_follow_new_settings() -> None:
+    db = random_database(3, 500, 4, grid=False)
+    q = db.features[100] + 0.1
+    a = search(db, SearchRequest(query=q, current_frame=100), "bvh", kernel="numba")
+    plans = fast.plans_of(db)
+    size = len(plans)
+    search(db, SearchRequest(query=q, current_frame=100), "bvh", kernel="numba")
+    assert len(plans) == size  # the default settings object: same plan
+    # A different settings object with another bias must not reuse the old plan's numbers.
+    b = search(db, SearchRequest(query=q, current_frame=100, settings=SearchSettings(continuing_pose_bias=-100.0)),
+               "bvh", kernel="numba")
+    assert b.status == "continue" and b.cost == pytest.approx(a.continuing_cost + 0.01 - 100.0)
+
+
+def test_long_channels_are_explained_exactly_like_numpy() -> None:
+    # One 12-value channel: numpy sums it pairwise, which the plan detects and reproduces.
+    rng = np.random.default_rng(5)
+    feats = rng.normal(size=(400, 14))
+    layout = FeatureLayout((FeatureChannel("long", "bone_position", 0, 12, 1.0, "g"),
+                            FeatureChannel("short", "bone_position", 12, 14, 1.0, "h")))
+    db = MotionDatabase.from_arrays(feats, [[0, 200], [200, 400]], feature_layout=layout)
+    for i in range(40):
+        request = SearchRequest(query=feats[i * 9] + rng.normal(size=14) * 0.2, current_frame=i * 9)
+        assert _fields(search(db, request, "bvh", kernel="numba")) == _fields(search(db, request, "brute"))
+
+
+def test_fast_path_errors_name_the_problem() -> None:
+    from engine.core.errors import SearchError
+
+    db = random_database(2, 50, 3, grid=False)
+    with pytest.raises(SearchError, match="current_frame"):
+        search(db, SearchRequest(query=np.zeros(3), current_frame=50), "bvh", kernel="numba")
+    with pytest.raises(SearchError, match="history frame"):
+        search(db, SearchRequest(query=np.zeros(3), history=((99, 0.0),)), "bvh", kernel="numba")
+    with pytest.raises(SearchError, match="values"):
+        search(db, SearchRequest(query=np.zeros(4)), "bvh", kernel="numba")
+
+
+def test_parallel_batch_kernel_equals_the_serial_one(monkeypatch) -> None:
+    db = random_database(8, 4000, 8, grid=False, p_excluded=0.02)
+    requests = _requests(db, 400, 2)
+    serial = search_batch(db, requests, "bvh", kernel="numba")
+    monkeypatch.setattr(api_mod, "_PARALLEL_MIN", 1)
+    parallel = search_batch(db, requests, "bvh", kernel="numba")
+    brute = search_batch(db, requests, "brute")
+    assert [_fields(r) for r in parallel] == [_fields(r) for r in serial] == [_fields(r) for r in brute]

@@ -89,6 +89,9 @@ class Character:
     db: the motion database; policy: the active MatchPolicy (tag subset, search settings, interrupt
     mode) — assign `character.policy` (or pass `policy=` to update) to change it any frame; settings:
     CharacterSettings. The first update always searches (with no current frame).
+    Tag compliance: every played frame stays in the policy's subset (while the current frame is in it):
+    when playing on would leave it, a search is forced (reason `subset_end`), and when nothing better
+    survives the subset's last frame is held rather than playing out of it.
     """
 
     def __init__(self, db: MotionDatabase, policy: MatchPolicy | None = None,

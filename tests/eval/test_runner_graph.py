@@ -226,3 +226,15 @@ def test_character_never_plays_out_of_a_short_subset(engine):
         assert mask[out.db_frame]
         reasons.update(e["reason"] for e in out.events if e["type"] == "search")
     assert reasons["subset_end"] > 0  # the runs are shorter than the 8 s played: leaving one was averted
+
+
+def test_run_graph_from_a_path_and_a_loaded_scenario(project, engine, record):
+    scenario = parse_scenario(SCENARIO, "inline")
+    from_path = run_graph(project / "g.yaml", scenario, fps=30, database=engine.db)
+    assert from_path.name == "demo_walk_wave_stop" and from_path.state == record.state
+    assert np.array_equal(from_path.db_frame, record.db_frame)
+    assert len(run_graph(engine, scenario, fps=10).t) == 70
+    with pytest.raises(ScenarioError):
+        run_graph(engine, scenario, database=engine.db)  # the engine already has its database
+    with pytest.raises(ScenarioError):
+        run_graph(engine, scenario, fps=0)

@@ -226,3 +226,27 @@ def test_demo_open_hands_the_page_to_the_browser(tmp_path, capsys, monkeypatch):
     assert main(["demo", "--out", str(tmp_path / "o"), "--fps", "20", "--open"]) == 0
     assert opened == [(tmp_path / "o" / "index.html").resolve().as_uri()]
     assert "(or run with --open)" not in capsys.readouterr().out
+
+
+@pytest.mark.slow
+def test_demo_on_bandai_with_a_wave(mocap_dir, tmp_path, capsys, monkeypatch):
+    """The user's path on real data: graphs/character.yaml (its manifest built into a fresh cache) through
+    the walk-wave-stop scenario."""
+    repo = Path(__file__).resolve().parents[2]
+    monkeypatch.setenv("STATEMATCH_CACHE", str(tmp_path / "cache"))
+    assert main(["demo", "--graph", str(repo / "graphs" / "character.yaml"),
+                 "--scenario", str(repo / "graphs" / "scenarios" / "walk_wave_stop.yaml"),
+                 "--out", str(tmp_path / "o")]) == 0
+    stdout = capsys.readouterr().out
+    assert "graph character, scenario walk_wave_stop: 720 frames at 60 Hz" in stdout
+    out = tmp_path / "o"
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["tag_compliance"] == 100.0
+    assert {"idle", "walk", "waving"} <= set(metrics["states"])
+    assert metrics["montages"]["wave"]["montage_ended"] == 1
+    clip = load_bvh(out / "motion.bvh")
+    with np.load(out / "frames.npz", allow_pickle=False) as frames:
+        assert clip.num_frames == frames["t"].shape[0] == 720
+        assert tuple(clip.skeleton.names) == tuple(frames["joint_names"])
+    doc, _ = read_glb(out / "motion.glb")
+    assert set(clip.skeleton.names) <= {node.get("name") for node in doc["nodes"]}

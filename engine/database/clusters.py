@@ -88,15 +88,59 @@ def kmeans_plus_plus(points: npt.NDArray[np.float64], k: int, rng: np.random.Gen
     return centres
 
 
+# Above this many point-centre pairs (N * k) one flat k-means is too slow (a million frames at one
+# cluster per 256 is 4e9 pairs per pass), and k-means runs in two levels instead (see `kmeans`).
+FLAT_LIMIT = 200_000_000
+# The coarse level of the two-level k-means is fitted on at most this many sampled points.
+_COARSE_SAMPLE = 100_000
+
+
 def kmeans(
-    points: npt.NDArray[np.floating], k: int, *, seed: int = 0, max_iterations: int = 10
+    points: npt.NDArray[np.floating], k: int, *, seed: int = 0, max_iterations: int = 10,
+    flat_limit: int = FLAT_LIMIT,
 ) -> npt.NDArray[np.int64]:
-    """(N,) cluster labels from k-means++ seeding and Lloyd iterations (deterministic for a seed)."""
+    """(N,) cluster labels from k-means++ seeding and Lloyd iterations (deterministic for a seed).
+
+    When N * k exceeds `flat_limit`, two levels: about sqrt(k) coarse clusters fitted on a sample and
+    assigned to every point, then each coarse group split into its share of the k clusters by its own
+    k-means. Cost drops from N * k to about N * 2 sqrt(k) per pass; labels stay deterministic, and the
+    ball bounds (computed from the members afterwards) stay exact whatever the assignment.
+    """
     points = np.asarray(points, dtype=np.float64)
     n = len(points)
     if n == 0:
         return np.zeros(0, dtype=np.int64)
     k = min(max(int(k), 1), n)
+    if n * k > flat_limit and k > 3:
+        return _two_level(points, k, seed, max_iterations)
+    return _flat(points, k, seed, max_iterations)
+
+
+def _two_level(points: npt.NDArray[np.float64], k: int, seed: int, max_iterations: int) -> npt.NDArray[np.int64]:
+    n = len(points)
+    rng = np.random.default_rng(seed)
+    coarse_k = int(np.ceil(np.sqrt(k)))
+    sample = points if n <= _COARSE_SAMPLE else points[np.sort(rng.choice(n, _COARSE_SAMPLE, replace=False))]
+    coarse = _flat(sample, min(coarse_k, len(sample)), seed, max_iterations)
+    centres = _sums(coarse, sample, int(coarse.max()) + 1) / np.maximum(
+        np.bincount(coarse, minlength=int(coarse.max()) + 1), 1)[:, None]
+    groups = _assign(points.astype(np.float32), centres)
+    sizes = np.bincount(groups, minlength=len(centres))
+    labels = np.empty(n, dtype=np.int64)
+    next_label = 0
+    for g in range(len(centres)):
+        if sizes[g] == 0:
+            continue
+        at = np.flatnonzero(groups == g)
+        # Each group gets its share of the k clusters (at least one).
+        share = int(min(max(round(k * sizes[g] / n), 1), sizes[g]))
+        labels[at] = next_label + _flat(points[at], share, seed + 1 + g, max_iterations)
+        next_label += share
+    return labels
+
+
+def _flat(points: npt.NDArray[np.float64], k: int, seed: int, max_iterations: int) -> npt.NDArray[np.int64]:
+    """One k-means++ seeded Lloyd run of k clusters (1 <= k <= N)."""
     rng = np.random.default_rng(seed)
     centres = kmeans_plus_plus(points, k, rng)
     points32 = points.astype(np.float32)
@@ -132,6 +176,7 @@ def build_clusters(
     columns: npt.NDArray[np.int64] | None = None,
     seed: int = 0,
     max_iterations: int = 10,
+    flat_limit: int = FLAT_LIMIT,
 ) -> Clusters:
     """Clusters of the frames `indices`, grouped on `columns`, bounded over every column.
 
@@ -152,7 +197,7 @@ def build_clusters(
     if len(columns) == 0:
         raise DatabaseError("cannot cluster on zero feature columns")
     full = features[indices].astype(np.float64)
-    labels = kmeans(full[:, columns], k, seed=seed, max_iterations=max_iterations)
+    labels = kmeans(full[:, columns], k, seed=seed, max_iterations=max_iterations, flat_limit=flat_limit)
     # Drop clusters that ended empty and renumber densely, keeping label order.
     used, labels = np.unique(labels, return_inverse=True)
     count = len(used)

@@ -29,16 +29,18 @@ OUTPUT_FILES = ("index.html", "motion.bvh", "motion.glb", "metrics.json", "event
 
 @dataclass(frozen=True)
 class DemoResult:
-    """Where the run went, the files written, the metrics written to metrics.json, the summary lines."""
+    """Where the run went, the files written, the metrics written to metrics.json (deterministic: same
+    inputs, same file), the wall-clock timings (not written), the summary lines."""
 
     out: Path
     files: tuple[Path, ...]
     metrics: dict[str, Any]
+    timing: dict[str, Any]
     summary: tuple[str, ...]
 
 
-def _database(graph: Path, database: str | Path | None, cache: bool) -> tuple[Any, dict[str, Any]]:
-    """The database to run against and a description of where it came from.
+def _database(graph: Path, database: str | Path | None, cache: bool) -> tuple[Any, str, dict[str, Any]]:
+    """The database to run against, where it came from, and whether it was cached and how long it took.
 
     The packaged graph without `database` gets the cached demo database; otherwise `database` (a store or
     a manifest) or, when None, the graph's own `database:` is loaded by Engine.load.
@@ -47,9 +49,8 @@ def _database(graph: Path, database: str | Path | None, cache: bool) -> tuple[An
         from engine.viz.demo_database import demo_database
 
         demo = demo_database(cache=cache)
-        return demo.db, {"source": "packaged demo manifest", "from_cache": demo.from_cache,
-                         "seconds": demo.seconds}
-    return database, {"source": str(database) if database is not None else "the graph's database:"}
+        return demo.db, "packaged demo manifest", {"from_cache": demo.from_cache, "database_s": demo.seconds}
+    return database, str(database) if database is not None else "the graph's database:", {}
 
 
 def state_times(record: Any) -> dict[str, dict[str, float | int]]:
@@ -98,20 +99,20 @@ def run_demo(out: str | Path = "demo-out", *, graph: str | Path | None = None, d
         scenario = DEMO_SCENARIO
     started = time.perf_counter()
     loaded = load_scenario(scenario)
-    db, db_info = _database(graph_path, database, cache)
+    db, source, timing = _database(graph_path, database, cache)
     db_started = time.perf_counter()
     # A store or manifest path (or None: the graph's own `database:`) is read or built by Engine.load.
     engine = Engine.load(graph_path, database=db)
-    db_info.setdefault("seconds", time.perf_counter() - db_started)
-    if database is None and engine.graph.database and "from_cache" not in db_info:
-        db_info["source"] = str(Path(engine.graph.file).parent / engine.graph.database)
+    timing.setdefault("database_s", time.perf_counter() - db_started)
+    if database is None and engine.graph.database and "from_cache" not in timing:
+        source = str(Path(engine.graph.file).parent / engine.graph.database)
     db = engine.db
     # Gait speeds measured from the data (as `statematch run`): asking for speeds it never reaches
     # makes the character lag its simulation.
     engine = Engine(engine.graph, db, CharacterSettings(intent=IntentSettings.from_database(db)))
     record = run_graph(engine, loaded, fps=fps)
     rate = float(fps) if fps is not None else float(loaded.fps)
-    run_s = time.perf_counter() - started
+    timing["run_s"] = time.perf_counter() - started
 
     metrics: dict[str, Any] = dict(compute_metrics(record, db))
     metrics.update(graph_metrics(record))
@@ -131,8 +132,7 @@ def run_demo(out: str | Path = "demo-out", *, graph: str | Path | None = None, d
         "montages": {name: {kind: n for (m, kind), n in sorted(montages.items()) if m == name}
                      for name in sorted({m for m, _ in montages})},
         "database": {"frames": int(db.num_frames), "ranges": int(db.num_ranges), "features": int(db.num_features),
-                     **db_info},
-        "run_s": run_s,
+                     "source": source},
     })
     out = Path(out)
     write_run(record, db, out, rate, metrics)
@@ -141,22 +141,22 @@ def run_demo(out: str | Path = "demo-out", *, graph: str | Path | None = None, d
     names = metrics["graph"] if metrics["graph"] == loaded.name else f"{metrics['graph']} / {loaded.name}"
     write_viewer(out, title=title or f"statematch demo: {names}")
     files = tuple(out / name for name in OUTPUT_FILES)
-    return DemoResult(out, files, metrics, summary_lines(metrics))
+    return DemoResult(out, files, metrics, timing, summary_lines(metrics, timing))
 
 
 def _fmt(value: Any, digits: int = 2, unit: str = "") -> str:
     return "n/a" if value is None else f"{value:.{digits}f}{unit}"
 
 
-def summary_lines(metrics: dict[str, Any]) -> tuple[str, ...]:
-    """The short report `statematch demo` prints, from the metrics it writes."""
+def summary_lines(metrics: dict[str, Any], timing: dict[str, Any]) -> tuple[str, ...]:
+    """The short report `statematch demo` prints, from the metrics it writes and the timings."""
     d = metrics["database"]
-    where = ("loaded from the cache" if d.get("from_cache") else "built") if "from_cache" in d else "loaded"
+    where = ("loaded from the cache" if timing["from_cache"] else "built") if "from_cache" in timing else "loaded"
     lines = [
         f"graph {metrics['graph']}, scenario {metrics['scenario']}: {metrics['frames']} frames at "
-        f"{metrics['fps']:g} Hz ({metrics['duration_s']:.1f} s), run in {metrics['run_s']:.2f} s",
+        f"{metrics['fps']:g} Hz ({metrics['duration_s']:.1f} s), run in {timing['run_s']:.2f} s",
         f"database: {d['frames']} frames in {d['ranges']} ranges, {d['features']}-D features ({d['source']}, "
-        f"{where}" + (f" in {d['seconds']:.2f} s)" if "seconds" in d else ")"),
+        f"{where} in {timing['database_s']:.2f} s)",
         "states: " + ", ".join(f"{name} {s['seconds']:.1f} s ({s['visits']}x)" for name, s in metrics["states"].items()),
         "path: " + " -> ".join(metrics["state_path"]),
         f"searches: {metrics['searches']}, jumps: {metrics['jumps']} ({_fmt(metrics['jumps_per_s'])} per s, "

@@ -141,16 +141,19 @@ def test_demo_in_process_cache_fps_and_determinism(tmp_path, capsys, monkeypatch
     monkeypatch.setenv("STATEMATCH_CACHE_DIR", str(tmp_path / "cache"))
     assert main(["demo", "--out", str(tmp_path / "a"), "--fps", "30"]) == 0
     first = capsys.readouterr().out
-    assert "built in" in first and "frames at 30 Hz" in first
+    assert "packaged demo manifest, built in" in first and "frames at 30 Hz" in first
     assert main(["demo", "--out", str(tmp_path / "b"), "--fps", "30"]) == 0  # second run: the cached database
-    assert "loaded from the cache" in capsys.readouterr().out
+    assert "packaged demo manifest, loaded from the cache in" in capsys.readouterr().out
     metrics = json.loads((tmp_path / "b" / "metrics.json").read_text())
-    assert metrics["fps"] == 30.0 and metrics["frames"] == 855 and metrics["database"]["from_cache"] is True
+    assert metrics["fps"] == 30.0 and metrics["frames"] == 855
+    # Same inputs, same outputs, bit for bit, whether the database was built or loaded from the cache.
+    for name in ("metrics.json", "events.jsonl", "motion.bvh", "motion.glb", "index.html"):
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
     with np.load(tmp_path / "a" / "frames.npz") as a, np.load(tmp_path / "b" / "frames.npz") as b:
-        for name in a.files:  # same inputs, same outputs, bit for bit
+        for name in a.files:
             np.testing.assert_array_equal(a[name], b[name], err_msg=name)
     assert main(["demo", "--out", str(tmp_path / "c"), "--no-cache", "--fps", "30"]) == 0
-    assert json.loads((tmp_path / "c" / "metrics.json").read_text())["database"]["from_cache"] is False
+    assert "packaged demo manifest, built in" in capsys.readouterr().out
 
 
 def test_demo_on_user_files(tmp_path, capsys, monkeypatch):

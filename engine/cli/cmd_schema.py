@@ -14,6 +14,7 @@ from typing import Callable
 SCHEMAS = {
     "graph.schema.json": "engine.graph.schema:graph_schema_text",
     "database.schema.json": "engine.database.manifest:manifest_schema_text",
+    "scenario.schema.json": "engine.eval.scenario:scenario_schema_text",
 }
 
 

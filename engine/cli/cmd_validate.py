@@ -16,7 +16,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser("validate", help="check gameplay graphs (YAML) and report located diagnostics")
     parser.add_argument("paths", nargs="+", metavar="PATH",
                         help="graph files, or folders (their *.yaml files); files whose first line names "
-                        "database.schema.json are checked as database manifests")
+                        "database.schema.json or scenario.schema.json are checked as manifests or scenarios")
     parser.add_argument("--database", metavar="DB",
                         help="database store (.npz) or manifest (.yaml, built) to check tag queries against")
     parser.add_argument("--format", choices=("text", "json", "github"), default="text", help="output format")
@@ -39,14 +39,26 @@ def graph_files(paths: list[str]) -> tuple[list[Path], list[str]]:
     return files, missing
 
 
-def is_manifest(path: Path) -> bool:
-    """A database manifest declares its schema on the first line (`...database.schema.json`)."""
+def declared_schema(path: Path) -> str | None:
+    """The schema file a YAML file declares on its first line (`# yaml-language-server: $schema=...`)."""
     try:
         with path.open(encoding="utf-8", errors="replace") as f:
             first = f.readline()
     except OSError:
-        return False
-    return first.startswith("# yaml-language-server:") and "database.schema.json" in first
+        return None
+    if not first.startswith("# yaml-language-server:") or "$schema=" not in first:
+        return None
+    return Path(first.split("$schema=", 1)[1].strip()).name
+
+
+def is_manifest(path: Path) -> bool:
+    """A database manifest declares `database.schema.json` on its first line."""
+    return declared_schema(path) == "database.schema.json"
+
+
+def is_scenario(path: Path) -> bool:
+    """An input scenario declares `scenario.schema.json` on its first line."""
+    return declared_schema(path) == "scenario.schema.json"
 
 
 def validate_manifest(path: Path) -> tuple[list, dict[str, str]]:
@@ -61,6 +73,13 @@ def validate_manifest(path: Path) -> tuple[list, dict[str, str]]:
         return list(getattr(error, "diagnostics", None) or [from_error(error, "D100")]), dict(
             getattr(error, "sources", {}) or {})
     return [], {}
+
+
+def validate_scenario(path: Path) -> tuple[list, dict[str, str]]:
+    """Diagnostics of an input scenario, through the scenario loader's model."""
+    from engine.eval.scenario import scenario_diagnostics
+
+    return scenario_diagnostics(path)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -80,8 +99,8 @@ def run(args: argparse.Namespace) -> int:
     diags = []
     sources: dict[str, str] = {}
     for f in files:
-        if is_manifest(f):
-            found, texts = validate_manifest(f)
+        if is_manifest(f) or is_scenario(f):
+            found, texts = validate_manifest(f) if is_manifest(f) else validate_scenario(f)
             diags.extend(found)
             sources.update(texts)
             continue

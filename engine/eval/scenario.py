@@ -16,6 +16,7 @@ declarations, with the scenario file's line and column in the error.
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -261,6 +262,29 @@ def load_scenario(path: str | Path) -> Scenario:
     """A Scenario from a YAML file; ScenarioError (file:line:col) for anything wrong in it."""
     path = Path(path)
     return _from_doc(load_yaml(path), path.stem)
+
+
+def scenario_schema_text() -> str:
+    """The committed JSON Schema of scenario files (`schemas/scenario.schema.json`): sorted, indented."""
+    return json.dumps(Scenario.model_json_schema(), indent=2, sort_keys=True, ensure_ascii=False) + "\n"
+
+
+def scenario_diagnostics(path: str | Path) -> tuple[list[Any], dict[str, str]]:
+    """Every problem of a scenario file as located diagnostics, with the sources to render them."""
+    from engine.core.diagnostics import Diagnostic, from_error
+    from engine.core.errors import StatematchError
+    from engine.core.pydantic_locate import validate_model
+
+    try:
+        doc = load_yaml(Path(path))
+    except StatematchError as error:
+        return [from_error(error)], dict(getattr(error, "sources", {}) or {})
+    if not isinstance(doc.data, dict):
+        mark = doc.nearest_mark(())
+        return [Diagnostic.at(mark, "error", "S001", "a scenario file must be a mapping with `duration:` and "
+                              "`keys:` or `random:`")], dict(doc.sources)
+    _, diags = validate_model(Scenario, doc)
+    return list(diags), dict(doc.sources)
 
 
 def parse_scenario(text: str, name: str = "scenario") -> Scenario:

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../../schemas/scenario.schema.json
 name: circle
 description: Run in circles, the stick turning a full turn every 8 s.
 duration: 19.0

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../../schemas/scenario.schema.json
 name: random_60s
 description: 60 s of a seeded random stick (walk and run, some strafing, some standing).
 duration: 60.0

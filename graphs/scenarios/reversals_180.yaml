@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../../schemas/scenario.schema.json
 name: reversals_180
 description: Run forward and back, reversing the stick every 3 s.
 duration: 14.0

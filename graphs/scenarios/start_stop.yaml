@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../../schemas/scenario.schema.json
 name: start_stop
 description: Alternate standing and moving (run, walk, run) to test starts and stops.
 duration: 15.0

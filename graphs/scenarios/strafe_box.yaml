@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../../schemas/scenario.schema.json
 name: strafe_box
 description: Walk a square while facing forward (strafe) - forward, right, back, left.
 duration: 11.0

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../../schemas/scenario.schema.json
 name: straight_run
 description: Stand, run straight ahead for 8 s, stop.
 duration: 11.0

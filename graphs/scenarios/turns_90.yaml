@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../../schemas/scenario.schema.json
 name: turns_90
 description: Run, then turn 90 degrees every 3 s (right, right, left, left), then stop.
 duration: 16.0

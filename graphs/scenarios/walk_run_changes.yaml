@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../../schemas/scenario.schema.json
 name: walk_run_changes
 description: Move straight ahead while the gait changes walk, run, walk, sprint, walk.
 duration: 16.0

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../../schemas/scenario.schema.json
 # A scenario for graphs/character.yaml: walk ahead, press `wave` at 2.5 s (the upper body waves while the
 # legs keep walking; the Bandai wave montage lasts about 6 s), keep walking after the wave, then stop.
 #

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../../schemas/scenario.schema.json
 name: zigzag
 description: Run zig-zagging 45 degrees either side of straight ahead every 1.5 s.
 duration: 15.0

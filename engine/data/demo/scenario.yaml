@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../../../schemas/scenario.schema.json
 # The demo's input: stand, walk off, turn, wave while walking, run through two turns, slow down,
 # crouch-walk round a corner, stand up and walk, stop, and wave standing. Drives graph.yaml beside it
 # (its `stick`, `crouch` and `wave` variables); the stick also drives the character's speed.

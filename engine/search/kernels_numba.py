@@ -1,10 +1,13 @@
-"""Compiled (numba) scan kernels for the aabb and cluster backends; imported only when numba is present.
+"""Compiled (numba) scan kernels for the aabb, bvh and cluster backends, and `bvh_search`, a whole
+single-request search in one call; imported only when numba is present.
 
 They follow `engine.search.cost` exactly: a frame's cost accumulates in float64 in dimension order as
 `acc += w[d] * (t * t)` with `t = float64(x) - q[d]`, then `m * acc + b`, so the numpy and compiled
 paths agree bit for bit. Loops run over boxes or over the 16 frames of a block in the inner loop
 (features stored block-transposed), which keeps them branch-free and lets LLVM vectorise them
-without reordering any frame's own sum. Ties go to the lower frame index.
+without reordering any frame's own sum. Ties go to the lower frame index. The bvh leaves are stored
+with their widest-spread dimensions first and summed in that order only to prune (with the same
+round-off margin as box bounds); a frame that may win is always re-costed in dimension order.
 """
 
 from __future__ import annotations

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from engine.search import SearchRequest, SearchSettings, numba_available, search_batch
+from engine.search import SearchRequest, SearchSettings, numba_available, search, search_batch
 
 KERNELS = ["numpy"] + (["numba"] if numba_available() else [])
 MANIFEST = "graphs/databases/bandai.yaml"
@@ -54,3 +54,12 @@ def test_exact_backends_match_brute_force_on_real_data(bandai) -> None:
                 if g.frame != r.frame or g.status != r.status or abs(g.cost - r.cost) > 1e-5 or g.discarded != r.discarded
             ]
             assert mismatches == [], f"{backend}/{kernel}: {len(mismatches)} mismatches, first at {mismatches[:5]}"
+    if "numba" in KERNELS:
+        # One request at a time: the compiled single-request path (cached plan, one kernel call).
+        got = [search(bandai, r, "bvh", kernel="numba") for r in requests]
+        mismatches = [
+            i for i, (g, r) in enumerate(zip(got, reference))
+            if (g.frame, g.status, g.cost, g.discarded, g.channel_costs, g.bias) != (r.frame, r.status, r.cost, r.discarded,
+                                                                                    r.channel_costs, r.bias)
+        ]
+        assert mismatches == [], f"bvh single: {len(mismatches)} mismatches, first at {mismatches[:5]}"

@@ -12,17 +12,17 @@ Each `GraphCharacter.update(dt, inputs)`:
    `state_entered` and followed by the montage events.
 
 A graph's `database:` may be a store (`.npz`, loaded) or a manifest (`.yaml`): then a store cached under
-`cache_dir` (default `$STATEMATCH_CACHE` or `~/.cache/statematch`) is used when it was built from the same
+`cache_dir` (default `$STATEMATCH_CACHE`, else `$XDG_CACHE_HOME/statematch`, else `~/.cache/statematch`) is used when it was built from the same
 manifest, and (re)built and saved otherwise.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import os
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
+from engine.core.cache import user_cache_dir
 from engine.core.errors import DatabaseError, GraphError
 from engine.database.model import MotionDatabase
 from engine.graph.compile import CompiledGraph, compile_report, graph_error
@@ -37,9 +37,8 @@ _CHARACTER_INPUTS = frozenset(f.name for f in dataclasses.fields(Inputs))
 
 
 def default_cache_dir() -> Path:
-    """Where stores built from manifests are kept: `$STATEMATCH_CACHE`, else `~/.cache/statematch`."""
-    env = os.environ.get("STATEMATCH_CACHE")
-    return Path(env) if env else Path.home() / ".cache" / "statematch"
+    """Where stores built from manifests are kept (see `engine.core.cache.user_cache_dir`)."""
+    return user_cache_dir()
 
 
 def load_or_build_store(manifest_path: str | Path, *, cache_dir: str | Path | None = None,

@@ -12,6 +12,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from engine.core.cache import user_cache_dir
 from engine.core.errors import DatabaseError
 from engine.data import demo_manifest_path
 from engine.database.build import build_database
@@ -32,11 +33,8 @@ class DemoDatabase:
 
 
 def cache_root() -> Path:
-    """`$STATEMATCH_CACHE_DIR`, else `$XDG_CACHE_HOME/statematch`, else `~/.cache/statematch`."""
-    if os.environ.get("STATEMATCH_CACHE_DIR"):
-        return Path(os.environ["STATEMATCH_CACHE_DIR"])
-    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(base) / "statematch"
+    """The user cache folder (see `engine.core.cache.user_cache_dir`)."""
+    return user_cache_dir()
 
 
 def cache_key(manifest_path: Path) -> str:

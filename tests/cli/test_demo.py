@@ -37,7 +37,7 @@ def _console_script() -> str:
 def demo(tmp_path_factory):
     """`statematch demo --out OUT` run by the console script in a fresh folder with an empty cache."""
     work = tmp_path_factory.mktemp("demo")
-    env = {**os.environ, "STATEMATCH_CACHE_DIR": str(work / "cache"), "STATEMATCH_CACHE": str(work / "cache2")}
+    env = {**os.environ, "STATEMATCH_CACHE": str(work / "cache")}
     result = subprocess.run([_console_script(), "demo", "--out", "out"], capture_output=True, text=True,
                             timeout=120, env=env, cwd=work)
     assert result.returncode == 0, result.stderr
@@ -138,7 +138,7 @@ def test_demo_page_embeds_the_run(demo):
 
 
 def test_demo_in_process_cache_fps_and_determinism(tmp_path, capsys, monkeypatch):
-    monkeypatch.setenv("STATEMATCH_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.setenv("STATEMATCH_CACHE", str(tmp_path / "cache"))
     assert main(["demo", "--out", str(tmp_path / "a"), "--fps", "30"]) == 0
     first = capsys.readouterr().out
     assert "packaged demo manifest, built in" in first and "frames at 30 Hz" in first
@@ -178,7 +178,7 @@ def test_demo_on_user_files(tmp_path, capsys, monkeypatch):
 
 
 def test_demo_bad_input_is_a_clear_error(tmp_path, capsys, monkeypatch):
-    monkeypatch.setenv("STATEMATCH_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.setenv("STATEMATCH_CACHE", str(tmp_path / "cache"))
     assert main(["demo", "--out", str(tmp_path / "e"), "--fps", "0"]) == 1
     assert "--fps must be positive" in capsys.readouterr().err
     graph = tmp_path / "g.yaml"
@@ -225,7 +225,7 @@ def test_demo_open_hands_the_page_to_the_browser(tmp_path, capsys, monkeypatch):
 
     opened: list[str] = []
     monkeypatch.setattr(cmd_demo.webbrowser, "open", opened.append)
-    monkeypatch.setenv("STATEMATCH_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.setenv("STATEMATCH_CACHE", str(tmp_path / "cache"))
     assert main(["demo", "--out", str(tmp_path / "o"), "--fps", "20", "--open"]) == 0
     assert opened == [(tmp_path / "o" / "index.html").resolve().as_uri()]
     assert "(or run with --open)" not in capsys.readouterr().out

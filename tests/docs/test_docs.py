@@ -198,7 +198,6 @@ _RUN_DOCS = sorted({b.doc for b in ALL_BLOCKS if b.check == "run"})
 @pytest.mark.parametrize("doc", _RUN_DOCS)
 def test_python_examples_run(doc, demo_db, tmp_path, monkeypatch):
     monkeypatch.setenv("STATEMATCH_CACHE", str(tmp_path / "cache"))
-    monkeypatch.setenv("STATEMATCH_CACHE_DIR", str(tmp_path / "cache"))
     demo_db.save(tmp_path / "demo.npz")
     blocks = [b for b in ALL_BLOCKS if b.doc == doc]
     for b in blocks:

@@ -34,7 +34,7 @@ def test_the_key_follows_the_manifest(tmp_path):
 
 
 def test_no_cache_writes_nothing(tmp_path, monkeypatch):
-    monkeypatch.setenv("STATEMATCH_CACHE_DIR", str(tmp_path / "c"))
+    monkeypatch.setenv("STATEMATCH_CACHE", str(tmp_path / "c"))
     assert cache_root() == tmp_path / "c"
     result = demo_database(cache=False)
     assert result.path is None and not result.from_cache and not (tmp_path / "c").exists()

@@ -2,8 +2,8 @@
 
 Where `aabb` groups candidates by time (consecutive frames, as in the classic 16/64-frame scheme),
 `bvh` groups them by space: a k-d split (widest dimension, left part a power-of-two number of
-16-frame leaves) orders the candidates so that every aligned run of 16, 64, 256, ... frames is one
-subtree. Level k holds the boxes of runs of 16 * 4**k frames; boxes of nearby poses stay tight at
+16-frame leaves) orders the candidates so that every aligned run of 16, 128, 1024, ... frames is one
+subtree. Level k holds the boxes of runs of 16 * 8**k frames; boxes of nearby poses stay tight at
 every level, so a best-first descent touches a few hundred boxes instead of every block.
 """
 
@@ -18,7 +18,8 @@ from engine.search.aabb import box_lower_bounds, evaluate_positions
 from engine.search.candidates import Candidates
 
 LEAF = 16
-FANOUT = 4
+# Children per box: 8 beat 4 by about 10% on the Bandai database (fewer levels, fewer random reads).
+FANOUT = 8
 # The top level holds at most this many boxes (it is scanned in full).
 _TOP = 64
 

@@ -91,6 +91,27 @@ def resolve_kernel(kernel: str) -> str:
     return kernel
 
 
+def _env_reader():
+    """A cheap `os.environ.get(KERNEL_ENV)`: CPython's mapping keeps encoded keys in `_data`, so the lookup
+    skips the per-call key encoding (~0.7 µs, a twentieth of a search); any other mapping is read normally."""
+    data = getattr(os.environ, "_data", None)
+    encode = getattr(os.environ, "encodekey", None)
+    if isinstance(data, dict) and callable(encode):
+        key = encode(KERNEL_ENV)
+        return lambda: data.get(key)
+    return lambda: os.environ.get(KERNEL_ENV)
+
+
+_KERNEL_ENV_VALUE = _env_reader()
+
+
+def _auto_is_numba() -> bool:
+    """`resolve_kernel("auto") == "numba"`, read afresh on every call (the variable may change any time)."""
+    if _KERNEL_ENV_VALUE() is None:
+        return numba_available()
+    return resolve_kernel("auto") == "numba"
+
+
 def search(
     db: MotionDatabase,
     request: SearchRequest,
@@ -102,8 +123,8 @@ def search(
     """Answer one request. backend: brute | aabb | bvh | cluster (exact) | cluster_probe (nearest clusters only)."""
     if backend in fast_mod.FAST_BACKENDS and type(request) is SearchRequest:
         tags = request.tags
-        if (tags is None or type(tags) is str) and (kernel == "numba" or kernel == "auto") \
-                and resolve_kernel(kernel) == "numba":
+        if (tags is None or type(tags) is str) and (
+                _auto_is_numba() if kernel == "auto" else kernel == "numba" and resolve_kernel(kernel) == "numba"):
             settings = request.settings
             found = fast_mod.plans_of(db).get((backend, tags, id(settings)))
             if found is None or found.settings is not settings:

@@ -28,6 +28,14 @@ class FootLockSettings:
     unlock_distance: float = 0.2  # m: a lock stretched further than this lets go
     release_halflife: float = 0.1  # s: how fast a released foot returns to its animated position
     max_reach: float = 0.97  # a lock further from the hip than this share of the leg's length lets go
+    # Hold a planted foot's heading too (ankle-to-toe direction on the ground), so blends and the turn
+    # toward the simulation do not swing the toes round the locked ankle; rad of twist before it lets go.
+    hold_heading: bool = True
+    max_twist: float = 0.6
+    # m/s: a foot that lands (or is blended) faster than this is not locked until it slows down, so the
+    # lock never stops a moving foot dead in one frame (a pop right after jumps into a planted frame).
+    # Lower trades pops for foot skate: on Bandai 3 m/s takes the pops mean 1.53 -> ~1.3 for +1 cm/s.
+    engage_speed: float = 3.0
 
 
 @dataclass(frozen=True)
@@ -47,13 +55,26 @@ class Leg:
 @dataclass
 class FootLockState:
     """Per foot: locked?, lock position (3,), release offset and its velocity (3,), and the animated
-    foot position of the previous frame (for its velocity at release; NaN before the first frame)."""
+    foot position of the previous frame (for its velocity at release; NaN before the first frame);
+    the held heading (rad), the heading offset and its rate after release, the previous animated heading."""
 
     locked: npt.NDArray[np.bool_]
     position: FloatArray
     offset: FloatArray
     velocity: FloatArray
     previous: FloatArray
+    heading: FloatArray | None = None
+    heading_offset: FloatArray | None = None
+    heading_velocity: FloatArray | None = None
+    previous_heading: FloatArray | None = None
+
+    def __post_init__(self) -> None:
+        feet = len(self.locked)
+        for name in ("heading", "heading_offset", "heading_velocity"):
+            if getattr(self, name) is None:
+                setattr(self, name, np.zeros(feet))
+        if self.previous_heading is None:
+            self.previous_heading = np.full(feet, np.nan)
 
     @classmethod
     def empty(cls, feet: int = 2) -> "FootLockState":
@@ -194,9 +215,9 @@ def _two_bone(a, b, c, target, a_global, b_global, hinge):
 
 
 @_jit
-def _leg_ik(parents, rotations, positions, upper, lower, foot, below, tx, ty, tz, hx, hy, hz):
+def _leg_ik(parents, rotations, positions, upper, lower, foot, below, tx, ty, tz, hx, hy, hz, twist):
     """Turn one leg (in place) so its ankle reaches (tx, ty, tz); the foot keeps its world orientation
-    and it and the joints below it move rigidly with the ankle."""
+    turned by `twist` rad about +Y, and it and the joints below it move rigidly with the ankle."""
     hip = (positions[upper, 0], positions[upper, 1], positions[upper, 2])
     knee = (positions[lower, 0], positions[lower, 1], positions[lower, 2])
     ankle = (positions[foot, 0], positions[foot, 1], positions[foot, 2])
@@ -211,7 +232,8 @@ def _leg_ik(parents, rotations, positions, upper, lower, foot, below, tx, ty, tz
     new_lower = _qmul(lower_local, rb)
     new_a = _qmul(a_global, ra)
     new_b = _qmul(new_a, new_lower)
-    new_foot = _qmul(_qinv(new_b), foot_global)
+    qy = (math.cos(0.5 * twist), 0.0, math.sin(0.5 * twist), 0.0)
+    new_foot = _qmul(_qinv(new_b), _qmul(qy, foot_global))
     for i in range(4):
         rotations[upper, i] = new_upper[i]
         rotations[lower, i] = new_lower[i]
@@ -223,8 +245,24 @@ def _leg_ik(parents, rotations, positions, upper, lower, foot, below, tx, ty, tz
     for i in range(3):
         positions[lower, i] = new_knee[i]
     for j in below:
+        r = _qrot(qy, (positions[j, 0] - ankle[0], positions[j, 1] - ankle[1], positions[j, 2] - ankle[2]))
         for i in range(3):
-            positions[j, i] += moved[i]
+            positions[j, i] = ankle[i] + moved[i] + r[i]
+
+
+def _heading(positions: FloatArray, leg: Leg, previous: float) -> float:
+    """The foot's heading on the ground (rad about +Y, 0 along +Z): from the ankle to its first child
+    (the toe); `previous` where that bone stands upright or is missing."""
+    if len(leg.below) < 2:
+        return previous
+    d = positions[leg.below[1]] - positions[leg.foot]
+    if math.hypot(d[0], d[2]) < 1e-3:
+        return previous
+    return math.atan2(d[0], d[2])
+
+
+def _wrap(angle: float) -> float:
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def lock_feet(state: FootLockState, legs: tuple[Leg, ...], contacts: npt.NDArray[np.bool_],
@@ -235,40 +273,58 @@ def lock_feet(state: FootLockState, legs: tuple[Leg, ...], contacts: npt.NDArray
 
     contacts (K,) for the K legs; local_rotations / global_positions: the pose before locking;
     root_yaw: the character's facing (its knees bend about the axis pointing to its right, -X facing +Z).
+    A locked foot also keeps its heading (settings.hold_heading); released, both offsets decay.
     """
     hinge = (-math.cos(root_yaw), 0.0, math.sin(root_yaw))
     rotations = local_rotations
     positions = global_positions
     offset, velocity = decay_spring_exact(state.offset, state.velocity, settings.release_halflife, dt)
+    h_offset, h_velocity = decay_spring_exact(state.heading_offset, state.heading_velocity,
+                                              settings.release_halflife, dt)
+    h_offset, h_velocity = np.array(h_offset, dtype=np.float64), np.array(h_velocity, dtype=np.float64)
     locked = state.locked.copy()
     lock = state.position.copy()
+    held = state.heading.copy()
+    headings = np.zeros(len(legs))
     copied = False
     for k, leg in enumerate(legs):
         animated = global_positions[leg.foot]
         shown = animated + offset[k]
-        if contacts[k] and not locked[k]:
+        prev_h = float(state.previous_heading[k])
+        heading = _heading(global_positions, leg, prev_h if math.isfinite(prev_h) else 0.0)
+        headings[k] = heading
+        prev = state.previous[k]
+        moving = (animated - prev) / dt + velocity[k] if dt > 0.0 and np.isfinite(prev).all() else np.zeros(3)
+        if contacts[k] and not locked[k] and float(np.linalg.norm(moving)) <= settings.engage_speed:
             locked[k], lock[k] = True, shown
             offset[k] = velocity[k] = 0.0
+            held[k] = heading + h_offset[k]
+            h_offset[k] = h_velocity[k] = 0.0
+        twist = _wrap(held[k] - heading) if settings.hold_heading else 0.0
         hip, knee, ankle = positions[leg.upper], positions[leg.lower], positions[leg.foot]
         reach = settings.max_reach * float(np.linalg.norm(knee - hip) + np.linalg.norm(ankle - knee))
         # A straightening leg would snap the knee: let the foot go before the lock is out of reach.
         if locked[k] and (not contacts[k] or np.linalg.norm(lock[k] - animated) > settings.unlock_distance
-                          or float(np.linalg.norm(lock[k] - hip)) > reach):
+                          or float(np.linalg.norm(lock[k] - hip)) > reach or abs(twist) > settings.max_twist):
             locked[k] = False
             # Released from rest: the offset starts moving against the animated foot's velocity, so the
             # shown foot leaves the lock with zero velocity instead of a jolt.
-            prev = state.previous[k]
             foot_velocity = (animated - prev) / dt if dt > 0.0 and np.isfinite(prev).all() else np.zeros(3)
             offset[k], velocity[k] = lock[k] - animated, -foot_velocity
+            turn = _wrap(heading - prev_h) / dt if dt > 0.0 and math.isfinite(prev_h) else 0.0
+            h_offset[k], h_velocity[k] = twist, -turn
         target = lock[k] if locked[k] else animated + offset[k]
-        if float(np.abs(target - animated).max()) < 1e-5:
+        if not locked[k]:
+            twist = float(h_offset[k]) if settings.hold_heading else 0.0
+        if float(np.abs(target - animated).max()) < 1e-5 and abs(twist) < 1e-5:
             continue
         if not copied:
             rotations, positions, copied = local_rotations.copy(), global_positions.copy(), True
         _leg_ik(parents, rotations, positions, leg.upper, leg.lower, leg.foot, np.asarray(leg.below, dtype=np.int64),
-                float(target[0]), float(target[1]), float(target[2]), hinge[0], hinge[1], hinge[2])
+                float(target[0]), float(target[1]), float(target[2]), hinge[0], hinge[1], hinge[2], twist)
     previous = np.array([global_positions[leg.foot] for leg in legs]).reshape(len(legs), 3)
-    return rotations, positions, FootLockState(locked, lock, offset, velocity, previous)
+    return rotations, positions, FootLockState(locked, lock, offset, velocity, previous, held, h_offset, h_velocity,
+                                               headings)
 
 
 def legs_of(db) -> tuple[Leg, ...]:

@@ -49,14 +49,37 @@ def transition(offsets: Offsets,
     The shown pose (offsets applied to the source) equals the destination with the new offsets applied,
     for positions, rotations and both velocities.
     """
-    shown = quat.mul(quat.from_scaled_angle_axis(offsets.rotation), src_rotations)
-    rotation = quat.to_scaled_angle_axis(quat.abs(quat.mul_inv(shown, dst_rotations)))
+    old = quat.from_scaled_angle_axis(offsets.rotation)
+    shown = quat.mul(old, src_rotations)
+    new = quat.abs(quat.mul_inv(shown, dst_rotations))
+    rotation = quat.to_scaled_angle_axis(new)
+    # The shown rate is the offset's own rate plus the animation's, turned by the offset (rates are
+    # left-multiplied, in the parent's frame): keep it across the jump. The offset's rate as a rotation
+    # is its scaled-angle-axis derivative through the exponential's Jacobian. A plain sum of rates
+    # instead turns a fast joint with a large offset (a swinging foot) at the jump: a pop.
+    shown_rate = _jacobian(offsets.rotation, offsets.angular_velocity) + quat.rotate(old, src_angular_velocities)
     return Offsets(
         rotation=rotation,
-        angular_velocity=offsets.angular_velocity + src_angular_velocities - dst_angular_velocities,
+        angular_velocity=_jacobian(rotation, shown_rate - quat.rotate(new, dst_angular_velocities), inverse=True),
         position=offsets.position + src_positions - dst_positions,
         velocity=offsets.velocity + src_velocities - dst_velocities,
     )
+
+
+def _jacobian(phi: FloatArray, w: FloatArray, inverse: bool = False) -> FloatArray:
+    """The left Jacobian of the rotation exponential at scaled angle-axis phi (J, 3) applied to w (J, 3):
+    the angular velocity of exp(phi(t)) for d(phi)/dt = w; with `inverse`, d(phi)/dt for angular velocity w."""
+    theta = np.linalg.norm(phi, axis=-1, keepdims=True)
+    small = theta < 1e-6
+    t = np.where(small, 1.0, theta)
+    c1 = np.cross(phi, w)
+    c2 = np.cross(phi, c1)
+    if inverse:
+        b = np.where(small, 1.0 / 12.0, 1.0 / t**2 - (1.0 + np.cos(t)) / (2.0 * t * np.sin(np.minimum(t, np.pi - 1e-6))))
+        return w - 0.5 * c1 + b * c2
+    a = np.where(small, 0.5, (1.0 - np.cos(t)) / t**2)
+    b = np.where(small, 1.0 / 6.0, (t - np.sin(t)) / t**3)
+    return w + a * c1 + b * c2
 
 
 def decay(offsets: Offsets, halflife: float, dt: float) -> Offsets:

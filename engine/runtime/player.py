@@ -173,9 +173,10 @@ def sample_pose(data: PlaybackData, range_index: int, time: float
                 data.angular_velocities[i0].astype(np.float64), data.velocities[i0].astype(np.float64))
     rot = quat.slerp(r0, data.rotations[i1].astype(np.float64), u)
     p0, p1 = data.positions[i0], data.positions[i1]
-    w0, w1 = data.angular_velocities[i0], data.angular_velocities[i1]
-    v0, v1 = data.velocities[i0], data.velocities[i1]
-    return (rot, p0 + (p1 - p0) * np.float32(u), w0 + (w1 - w0) * np.float32(u), v0 + (v1 - v0) * np.float32(u))
+    # Between two frames the pose moves at the rate of that segment (slerp / lerp are constant-rate), so
+    # a jump from here is inertialized with the velocity actually shown, not a blend with the next one.
+    return (rot, p0 + (p1 - p0) * np.float32(u), data.angular_velocities[i0].astype(np.float64),
+            data.velocities[i0].astype(np.float64))
 
 
 def root_at(data: PlaybackData, range_index: int, time: float) -> tuple[FloatArray, float]:

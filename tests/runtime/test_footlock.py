@@ -74,3 +74,57 @@ def test_compiled_ik_equals_the_python_code():
     compiled = footlock._two_bone(*args)
     python = footlock._two_bone.py_func(*args)
     np.testing.assert_allclose(np.array(compiled), np.array(python), atol=1e-12)
+
+
+def _heading(positions):
+    d = positions[4] - positions[3]
+    return float(np.arctan2(d[0], d[2]))
+
+
+@pytest.mark.parametrize("hold", [True, False])
+def test_a_locked_foot_keeps_its_heading_while_the_body_turns(hold):
+    parents, offsets, rot, g = _leg_pose()
+    legs = (Leg(1, 2, 3).with_below(parents),)
+    settings = FootLockSettings(hold_heading=hold)
+    state = FootLockState.empty(1)
+    _, pos_out, state = lock_feet(state, legs, np.array([True]), parents, rot, g, 1 / 60, settings)
+    start = _heading(pos_out)
+    turned = rot.copy()
+    turned[0] = quat.from_axis_angle([0.0, 1.0, 0.0], 0.3)  # the body (and the animated foot) turns 0.3 rad
+    _, g_turned = forward_kinematics(parents, turned, offsets)
+    rot_out, pos_out, state = lock_feet(state, legs, np.array([True]), parents, turned, g_turned, 1 / 60, settings)
+    np.testing.assert_allclose(pos_out[3], g[3], atol=1e-6)  # the ankle stays
+    _, fk = forward_kinematics(parents, rot_out, offsets)
+    np.testing.assert_allclose(fk, pos_out, atol=1e-6)
+    assert np.linalg.norm(pos_out[4] - pos_out[3]) == pytest.approx(np.linalg.norm(g[4] - g[3]))
+    if hold:
+        assert _heading(pos_out) == pytest.approx(start, abs=1e-6)
+        # Past max_twist the foot lets go without a jolt.
+        far = rot.copy()
+        far[0] = quat.from_axis_angle([0.0, 1.0, 0.0], 0.3 + settings.max_twist)
+        _, g_far = forward_kinematics(parents, far, offsets)
+        _, pos_far, state = lock_feet(state, legs, np.array([True]), parents, far, g_far, 1 / 60, settings)
+        assert not state.locked[0]
+        assert abs(_heading(pos_far) - _heading(pos_out)) < 0.05
+        for _ in range(60):  # lifted: the heading returns to the animation
+            _, pos_far, state = lock_feet(state, legs, np.array([False]), parents, far, g_far, 1 / 60, settings)
+        assert _heading(pos_far) == pytest.approx(_heading(g_far), abs=1e-3)
+    else:
+        assert _heading(pos_out) == pytest.approx(_heading(g_turned), abs=1e-6)
+
+
+def test_a_foot_landing_fast_is_locked_only_once_it_slows_down():
+    parents, offsets, rot, g = _leg_pose()
+    legs = (Leg(1, 2, 3).with_below(parents),)
+    settings = FootLockSettings(engage_speed=0.5)
+    state = FootLockState.empty(1)
+    _, _, state = lock_feet(state, legs, np.array([False]), parents, rot, g, 1 / 60, settings)
+    moved_pos = offsets.copy()
+    moved_pos[0] = offsets[0] + np.array([0.0, 0.0, 0.05])  # 3 m/s: the contact starts mid-blend
+    _, g_moved = forward_kinematics(parents, rot, moved_pos)
+    _, pos_out, state = lock_feet(state, legs, np.array([True]), parents, rot, g_moved, 1 / 60, settings)
+    assert not state.locked[0]
+    np.testing.assert_allclose(pos_out, g_moved, atol=1e-9)  # the animation shows through
+    _, pos_out, state = lock_feet(state, legs, np.array([True]), parents, rot, g_moved, 1 / 60, settings)
+    assert state.locked[0]  # still now: planted where it stands
+    np.testing.assert_allclose(state.position[0], g_moved[3], atol=1e-9)

@@ -24,7 +24,33 @@ def test_transition_keeps_shown_pose():
     np.testing.assert_allclose(after_pos, shown_pos, atol=1e-12)
     assert np.all(quat.angle_between(after_rot, shown_rot) < 1e-6)
     np.testing.assert_allclose(new.velocity + dst_vel, old.velocity + src_vel, atol=1e-12)
-    np.testing.assert_allclose(new.angular_velocity + dst_av, old.angular_velocity + src_av, atol=1e-12)
+
+
+def test_shown_angular_velocity_is_continuous_through_a_jump():
+    """Finite differences of the shown rotation just before and just after a jump agree (a fast joint
+    with a large offset, where a plain sum of rates would turn the motion at the jump)."""
+    rng = np.random.default_rng(5)
+    joints, h = 4, 1e-5
+    src_rot = quat.normalize(rng.normal(size=(joints, 4)))
+    dst_rot = quat.mul(quat.from_scaled_angle_axis(rng.normal(0.0, 0.4, (joints, 3))), src_rot)  # ~40° apart
+    src_av, dst_av = rng.normal(0.0, 8.0, (2, joints, 3))
+    zero = np.zeros((joints, 3))
+    old = inert.Offsets(rng.normal(0.0, 0.3, (joints, 3)), rng.normal(size=(joints, 3)), zero, zero)
+
+    def shown(offsets, rot, av, t):
+        off = inert.decay(offsets, 0.15, t)
+        return inert.apply(off, quat.mul(quat.from_scaled_angle_axis(av * t), rot), zero)[0]
+
+    def rate(a, b):
+        return quat.to_scaled_angle_axis(quat.abs(quat.mul_inv(b, a))) / h
+
+    new = inert.transition(old, src_rot, src_av, zero, zero, dst_rot, dst_av, zero, zero)
+    before = rate(shown(old, src_rot, src_av, -h), shown(old, src_rot, src_av, 0.0))
+    after = rate(shown(new, dst_rot, dst_av, 0.0), shown(new, dst_rot, dst_av, h))
+    error = np.abs(after - before).max()
+    plain = inert.Offsets(new.rotation, old.angular_velocity + src_av - dst_av, zero, zero)
+    plain_error = np.abs(rate(shown(plain, dst_rot, dst_av, 0.0), shown(plain, dst_rot, dst_av, h)) - before).max()
+    assert error < 1e-3 * np.abs(before).max() and plain_error > 0.1 * np.abs(before).max()
 
 
 def test_decay_halflife_and_dt_independence():

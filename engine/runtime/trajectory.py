@@ -1,7 +1,7 @@
 """The simulated character and its predicted trajectory, from critically damped springs in closed form.
 
 The simulation's velocity is sprung toward the desired velocity and its facing yaw toward the desired
-yaw (halflife ≈ 0.27 s each). Both springs have exact solutions, so stepping the simulation by any `dt`
+yaw (halflives 0.15 s by default). Both springs have exact solutions, so stepping the simulation by any `dt`
 and predicting it at the database's trajectory sample times use the same formula: a prediction equals
 the simulation stepped finely to that time, at any frame rate. Past samples come from a history ring.
 """
@@ -25,7 +25,11 @@ FloatArray = npt.NDArray[np.float64]
 class SimulationSettings:
     """Halflives of the simulated character's springs."""
 
-    velocity_halflife: float = 0.27  # s: time for the velocity error to the desired velocity to halve
+    # s: time for the velocity error to the desired velocity to halve. The reference demo uses 0.27 s (90 %
+    # of a speed step after 0.76 s). 0.15 s (0.42 s) lets motion matching answer speed changes in ~0.6 s on
+    # Bandai; shorter ones (0.1 s: 0.50 s) ask for more acceleration than the clips have, and the pull toward
+    # the simulation then slides the feet past 1.5x the data's foot skate.
+    velocity_halflife: float = 0.15
     # s: time for the facing error to halve. The reference demo uses 0.27 s; a critically damped spring
     # then needs 0.76 s to cover 90 % of a 90° turn, so the default is quicker to keep turns responsive.
     rotation_halflife: float = 0.15

@@ -3,10 +3,11 @@
 Asserted goals (issue 5): tracking ≤ 0.20 m mean, 90 % heading response to 90° turns ≤ 0.6 s and better
 than the baseline, foot skate ≤ 1.5× the raw data's (with foot locking), motion matching tracking better
 than the state-machine baseline, 100 % tag compliance. Not met yet, so guarded here only against
-regressions: pops ≤ the data's 99th percentile (measured ≈ 1.5×: toe swings while a locked foot pivots
-in turns) and speed response better than the baseline (the baseline switches clips at once; MM follows
-the 0.27 s velocity spring). `statematch eval` prints them all.
-"""
+regressions: pops ≤ the data's 99th percentile (measured ≈ 1.4×: feet still carried by a blend when
+their contact starts, and the data's own fast knee/toe frames right after jumps) and speed response
+better than the baseline (measured ≈ 0.6 s against 0.37 s: the baseline cross-fades straight into a
+looping clip; motion matching follows the 0.15 s velocity spring as fast as the clips accelerate).
+`statematch eval` prints them all."""
 
 from __future__ import annotations
 
@@ -59,5 +60,11 @@ def test_foot_skate_near_the_raw_data(table):
 def test_pops_stay_near_the_data(table):
     pops = [row["mm"]["pops_ratio"] for row in table.values()]
     # The largest per-frame joint acceleration after jumps, over the data's own p99 of the same measure.
-    assert np.mean(pops) <= 2.0
-    assert max(pops) <= 3.0
+    assert np.mean(pops) <= 1.7
+    assert max(pops) <= 2.5
+
+
+@pytest.mark.slow
+def test_speed_response(table):
+    mm = [row["mm"]["speed_response_s"] for row in table.values() if row["mm"]["speed_response_s"] is not None]
+    assert mm and np.mean(mm) <= 0.7

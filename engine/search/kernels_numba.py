@@ -102,54 +102,6 @@ def _scan_block(xb, fb, s, mult, bias, q, w, lo_win, hi_win, hist, h0, h1, bound
     return bound, best, evaluated
 
 
-# The bvh leaf scan checks its 16 partial sums against the bound after every this many dimensions.
-_LEAF_CHECK = 9
-
-
-@njit(cache=True, nogil=True)
-def _scan_block_pruned(xb, fb, s, mult, bias, q, w, lo_win, hi_win, hist, h0, h1, bound, best, acc, m_min, b_min):
-    """`_scan_block`, giving up on the block once every frame's partial cost exceeds the bound.
-
-    Terms are >= 0 and rounding is monotone, so m_min * partial + b_min (m_min, b_min: the block's
-    smallest multiplier and bias) never exceeds any frame's full cost: a block dropped here holds no
-    frame that could have won (a tie needs cost == bound). Frames of a dropped block are not counted
-    as evaluated.
-    """
-    k_count = xb.shape[2]
-    dims = q.shape[0]
-    for k in range(k_count):
-        acc[k] = 0.0
-    d0 = 0
-    while d0 < dims:
-        d1 = min(d0 + _LEAF_CHECK, dims)
-        for d in range(d0, d1):
-            qd = q[d]
-            wd = w[d]
-            for k in range(k_count):
-                t = np.float64(xb[s, d, k]) - qd
-                acc[k] += wd * (t * t)
-        d0 = d1
-        if d0 < dims:
-            lowest = acc[0]
-            for k in range(1, k_count):
-                lowest = min(lowest, acc[k])
-            if m_min * lowest + b_min > bound:
-                return bound, best, 0
-    evaluated = 0
-    for k in range(k_count):
-        f = fb[s, k]
-        if f < 0 or (lo_win <= f <= hi_win):
-            continue
-        if h1 > h0 and _in_history(f, hist, h0, h1):
-            continue
-        evaluated += 1
-        c = mult[f] * acc[k] + bias[f]
-        if c < bound or (c == bound and best >= 0 and f < best):
-            bound = c
-            best = f
-    return bound, best, evaluated
-
-
 # The bvh leaf scan checks partial sums after this many (reordered) dimensions, then every _LEAF_STEP.
 _LEAF_FIRST = 6
 _LEAF_STEP = 3

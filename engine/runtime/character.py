@@ -354,7 +354,9 @@ class Character:
     def _output_samples(self, samples: FloatArray) -> FloatArray:
         if self._matched_channel is None or not len(self._times):
             return np.repeat(self.sim.position[None], len(self._output_times), axis=0)
-        idx = [int(np.searchsorted(self._times, t)) for t in self._output_times]
+        idx = self.__dict__.get("_output_idx")
+        if idx is None:  # the output samples' rows, found once
+            idx = self._output_idx = [int(np.searchsorted(self._times, t)) for t in self._output_times]
         return samples[idx]
 
     def _matched(self, frame: int) -> FloatArray:

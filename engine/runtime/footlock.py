@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from engine.core.spring import decay_spring_exact
+from engine.core.spring import halflife_to_damping
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -250,19 +250,103 @@ def _leg_ik(parents, rotations, positions, upper, lower, foot, below, tx, ty, tz
             positions[j, i] = ankle[i] + moved[i] + r[i]
 
 
-def _heading(positions: FloatArray, leg: Leg, previous: float) -> float:
-    """The foot's heading on the ground (rad about +Y, 0 along +Z): from the ankle to its first child
-    (the toe); `previous` where that bone stands upright or is missing."""
-    if len(leg.below) < 2:
-        return previous
-    d = positions[leg.below[1]] - positions[leg.foot]
-    if math.hypot(d[0], d[2]) < 1e-3:
-        return previous
-    return math.atan2(d[0], d[2])
-
-
-def _wrap(angle: float) -> float:
+@_jit
+def _wrap(angle):
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@_jit
+def _decay(x, v, y, dt):
+    """Critically damped decay of an offset (x, v) toward zero (engine.core.spring.decay_spring_exact)."""
+    j1 = v + x * y
+    e = math.exp(-y * dt)
+    return e * (x + j1 * dt), e * (v - j1 * y * dt)
+
+
+@_jit
+def _lock_legs(parents, rotations, positions, upper, lower, foot, below, nbelow, contacts,
+               locked, lock, offset, velocity, previous, held, h_offset, h_velocity, headings,
+               y, dt, unlock_distance, max_reach, hold_heading, max_twist, engage_speed, hx, hy, hz):
+    """The per-leg loop of `lock_feet` (state arrays updated in place, the pose turned in place)."""
+    for k in range(len(upper)):
+        for i in range(3):
+            offset[k, i], velocity[k, i] = _decay(offset[k, i], velocity[k, i], y, dt)
+        h_offset[k], h_velocity[k] = _decay(h_offset[k], h_velocity[k], y, dt)
+        f = foot[k]
+        animated = (positions[f, 0], positions[f, 1], positions[f, 2])
+        prev = (previous[k, 0], previous[k, 1], previous[k, 2])
+        for i in range(3):
+            previous[k, i] = animated[i]
+        known = dt > 0.0 and math.isfinite(prev[0]) and math.isfinite(prev[1]) and math.isfinite(prev[2])
+        prev_h = headings[k]
+        heading = prev_h if math.isfinite(prev_h) else 0.0
+        if nbelow[k] >= 2:
+            t = below[k, 1]
+            dx, dz = positions[t, 0] - animated[0], positions[t, 2] - animated[2]
+            if math.hypot(dx, dz) >= 1e-3:  # a foot standing upright keeps its last heading
+                heading = math.atan2(dx, dz)
+        headings[k] = heading
+        foot_velocity = (0.0, 0.0, 0.0)
+        if known:
+            foot_velocity = ((animated[0] - prev[0]) / dt, (animated[1] - prev[1]) / dt, (animated[2] - prev[2]) / dt)
+        moving = _norm((foot_velocity[0] + velocity[k, 0], foot_velocity[1] + velocity[k, 1],
+                        foot_velocity[2] + velocity[k, 2])) if known else 0.0
+        if contacts[k] and not locked[k] and moving <= engage_speed:
+            locked[k] = True
+            for i in range(3):
+                lock[k, i] = animated[i] + offset[k, i]
+                offset[k, i] = 0.0
+                velocity[k, i] = 0.0
+            held[k] = heading + h_offset[k]
+            h_offset[k] = 0.0
+            h_velocity[k] = 0.0
+        twist = _wrap(held[k] - heading) if hold_heading else 0.0
+        u, lo = upper[k], lower[k]
+        hip = (positions[u, 0], positions[u, 1], positions[u, 2])
+        knee = (positions[lo, 0], positions[lo, 1], positions[lo, 2])
+        reach = max_reach * (_norm(_sub(knee, hip)) + _norm(_sub(animated, knee)))
+        if locked[k]:
+            here = (lock[k, 0], lock[k, 1], lock[k, 2])
+            # A straightening leg would snap the knee: let the foot go before the lock is out of reach.
+            if (not contacts[k] or _norm(_sub(here, animated)) > unlock_distance or _norm(_sub(here, hip)) > reach
+                    or abs(twist) > max_twist):
+                locked[k] = False
+                # Released from rest: the offset starts moving against the animated foot's velocity, so
+                # the shown foot leaves the lock with zero velocity instead of a jolt.
+                for i in range(3):
+                    offset[k, i] = here[i] - animated[i]
+                    velocity[k, i] = -foot_velocity[i]
+                h_offset[k] = twist
+                h_velocity[k] = -(_wrap(heading - prev_h) / dt) if dt > 0.0 and math.isfinite(prev_h) else 0.0
+        if locked[k]:
+            target = (lock[k, 0], lock[k, 1], lock[k, 2])
+        else:
+            target = (animated[0] + offset[k, 0], animated[1] + offset[k, 1], animated[2] + offset[k, 2])
+            twist = h_offset[k] if hold_heading else 0.0
+        d = _sub(target, animated)
+        if max(abs(d[0]), abs(d[1]), abs(d[2])) < 1e-5 and abs(twist) < 1e-5:
+            continue
+        _leg_ik(parents, rotations, positions, u, lo, f, below[k, :nbelow[k]],
+                target[0], target[1], target[2], hx, hy, hz, twist)
+
+
+_LEG_ARRAYS: dict = {}
+
+
+def _leg_arrays(legs: tuple[Leg, ...]):
+    """Joint index arrays of the legs for the compiled loop (cached per legs tuple)."""
+    cached = _LEG_ARRAYS.get(legs)
+    if cached is None:
+        width = max([len(leg.below) for leg in legs] + [1])
+        below = np.full((len(legs), width), -1, dtype=np.int64)
+        for k, leg in enumerate(legs):
+            below[k, :len(leg.below)] = leg.below
+        cached = (np.array([leg.upper for leg in legs], dtype=np.int64),
+                  np.array([leg.lower for leg in legs], dtype=np.int64),
+                  np.array([leg.foot for leg in legs], dtype=np.int64), below,
+                  np.array([len(leg.below) for leg in legs], dtype=np.int64))
+        _LEG_ARRAYS[legs] = cached
+    return cached
 
 
 def lock_feet(state: FootLockState, legs: tuple[Leg, ...], contacts: npt.NDArray[np.bool_],
@@ -273,58 +357,24 @@ def lock_feet(state: FootLockState, legs: tuple[Leg, ...], contacts: npt.NDArray
 
     contacts (K,) for the K legs; local_rotations / global_positions: the pose before locking;
     root_yaw: the character's facing (its knees bend about the axis pointing to its right, -X facing +Z).
-    A locked foot also keeps its heading (settings.hold_heading); released, both offsets decay.
+    A foot locks when its contact starts (once it moves slower than settings.engage_speed) and also keeps
+    its heading (settings.hold_heading); released, both offsets decay.
     """
-    hinge = (-math.cos(root_yaw), 0.0, math.sin(root_yaw))
-    rotations = local_rotations
-    positions = global_positions
-    offset, velocity = decay_spring_exact(state.offset, state.velocity, settings.release_halflife, dt)
-    h_offset, h_velocity = decay_spring_exact(state.heading_offset, state.heading_velocity,
-                                              settings.release_halflife, dt)
-    h_offset, h_velocity = np.array(h_offset, dtype=np.float64), np.array(h_velocity, dtype=np.float64)
-    locked = state.locked.copy()
-    lock = state.position.copy()
-    held = state.heading.copy()
-    headings = np.zeros(len(legs))
-    copied = False
-    for k, leg in enumerate(legs):
-        animated = global_positions[leg.foot]
-        shown = animated + offset[k]
-        prev_h = float(state.previous_heading[k])
-        heading = _heading(global_positions, leg, prev_h if math.isfinite(prev_h) else 0.0)
-        headings[k] = heading
-        prev = state.previous[k]
-        moving = (animated - prev) / dt + velocity[k] if dt > 0.0 and np.isfinite(prev).all() else np.zeros(3)
-        if contacts[k] and not locked[k] and float(np.linalg.norm(moving)) <= settings.engage_speed:
-            locked[k], lock[k] = True, shown
-            offset[k] = velocity[k] = 0.0
-            held[k] = heading + h_offset[k]
-            h_offset[k] = h_velocity[k] = 0.0
-        twist = _wrap(held[k] - heading) if settings.hold_heading else 0.0
-        hip, knee, ankle = positions[leg.upper], positions[leg.lower], positions[leg.foot]
-        reach = settings.max_reach * float(np.linalg.norm(knee - hip) + np.linalg.norm(ankle - knee))
-        # A straightening leg would snap the knee: let the foot go before the lock is out of reach.
-        if locked[k] and (not contacts[k] or np.linalg.norm(lock[k] - animated) > settings.unlock_distance
-                          or float(np.linalg.norm(lock[k] - hip)) > reach or abs(twist) > settings.max_twist):
-            locked[k] = False
-            # Released from rest: the offset starts moving against the animated foot's velocity, so the
-            # shown foot leaves the lock with zero velocity instead of a jolt.
-            foot_velocity = (animated - prev) / dt if dt > 0.0 and np.isfinite(prev).all() else np.zeros(3)
-            offset[k], velocity[k] = lock[k] - animated, -foot_velocity
-            turn = _wrap(heading - prev_h) / dt if dt > 0.0 and math.isfinite(prev_h) else 0.0
-            h_offset[k], h_velocity[k] = twist, -turn
-        target = lock[k] if locked[k] else animated + offset[k]
-        if not locked[k]:
-            twist = float(h_offset[k]) if settings.hold_heading else 0.0
-        if float(np.abs(target - animated).max()) < 1e-5 and abs(twist) < 1e-5:
-            continue
-        if not copied:
-            rotations, positions, copied = local_rotations.copy(), global_positions.copy(), True
-        _leg_ik(parents, rotations, positions, leg.upper, leg.lower, leg.foot, np.asarray(leg.below, dtype=np.int64),
-                float(target[0]), float(target[1]), float(target[2]), hinge[0], hinge[1], hinge[2], twist)
-    previous = np.array([global_positions[leg.foot] for leg in legs]).reshape(len(legs), 3)
-    return rotations, positions, FootLockState(locked, lock, offset, velocity, previous, held, h_offset, h_velocity,
-                                               headings)
+    if not legs:
+        return local_rotations, global_positions, state
+    upper, lower, foot, below, nbelow = _leg_arrays(legs)
+    rotations = np.array(local_rotations, dtype=np.float64)
+    positions = np.array(global_positions, dtype=np.float64)
+    out = FootLockState(state.locked.copy(), state.position.copy(), state.offset.copy(), state.velocity.copy(),
+                        state.previous.copy(), state.heading.copy(), state.heading_offset.copy(),
+                        state.heading_velocity.copy(), state.previous_heading.copy())
+    y = 0.5 * float(halflife_to_damping(settings.release_halflife))
+    _lock_legs(np.asarray(parents, dtype=np.int64), rotations, positions, upper, lower, foot, below, nbelow,
+               np.asarray(contacts, dtype=np.bool_), out.locked, out.position, out.offset, out.velocity, out.previous,
+               out.heading, out.heading_offset, out.heading_velocity, out.previous_heading, y, float(dt),
+               float(settings.unlock_distance), float(settings.max_reach), bool(settings.hold_heading),
+               float(settings.max_twist), float(settings.engage_speed), -math.cos(root_yaw), 0.0, math.sin(root_yaw))
+    return rotations, positions, out
 
 
 def legs_of(db) -> tuple[Leg, ...]:

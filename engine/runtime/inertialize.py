@@ -66,14 +66,23 @@ def transition(offsets: Offsets,
     )
 
 
+def _cross(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Row-wise cross products (J, 3) (np.cross costs more than the arithmetic at these sizes)."""
+    out = np.empty_like(a)
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
+
+
 def _jacobian(phi: FloatArray, w: FloatArray, inverse: bool = False) -> FloatArray:
     """The left Jacobian of the rotation exponential at scaled angle-axis phi (J, 3) applied to w (J, 3):
     the angular velocity of exp(phi(t)) for d(phi)/dt = w; with `inverse`, d(phi)/dt for angular velocity w."""
     theta = np.linalg.norm(phi, axis=-1, keepdims=True)
     small = theta < 1e-6
     t = np.where(small, 1.0, theta)
-    c1 = np.cross(phi, w)
-    c2 = np.cross(phi, c1)
+    c1 = _cross(phi, w)
+    c2 = _cross(phi, c1)
     if inverse:
         b = np.where(small, 1.0 / 12.0, 1.0 / t**2 - (1.0 + np.cos(t)) / (2.0 * t * np.sin(np.minimum(t, np.pi - 1e-6))))
         return w - 0.5 * c1 + b * c2

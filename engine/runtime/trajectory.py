@@ -91,6 +91,36 @@ def predict(state: SimState, desired_velocity: npt.ArrayLike, desired_yaw: float
     return x, directions, v
 
 
+try:  # compiled when numba is installed (the `fast` extra); the same scalar code runs as Python otherwise
+    import numba
+
+    _jit = numba.njit(cache=True)
+except ImportError:  # pragma: no cover - exercised only without numba
+    def _jit(function):
+        return function
+
+
+@_jit
+def _spring_rows(at, x0x, x0z, j0x, j0z, j1x, j1z, gx, gz, a0x, a0z, y, r0, r1, yaw_goal, w0, ry):
+    """(N, 8) x, z, vx, vz, ax, az, yaw, yaw rate at times `at` (N,): the closed forms of
+    `velocity_spring_exact` (ground plane) and `critical_spring_exact` (yaw) written out per sample."""
+    out = np.empty((len(at), 8))
+    inv_y, inv_y2 = 1.0 / y, 1.0 / (y * y)
+    for i in range(len(at)):
+        t = at[i]
+        e = math.exp(-y * t)
+        out[i, 0] = e * (-j1x * inv_y2 + (-j0x - j1x * t) * inv_y) + j1x * inv_y2 + j0x * inv_y + gx * t + x0x
+        out[i, 1] = e * (-j1z * inv_y2 + (-j0z - j1z * t) * inv_y) + j1z * inv_y2 + j0z * inv_y + gz * t + x0z
+        out[i, 2] = e * (j0x + j1x * t) + gx
+        out[i, 3] = e * (j0z + j1z * t) + gz
+        out[i, 4] = e * (a0x - j1x * y * t)
+        out[i, 5] = e * (a0z - j1z * y * t)
+        er = math.exp(-ry * t)
+        out[i, 6] = er * (r0 + r1 * t) + yaw_goal
+        out[i, 7] = er * (w0 - r1 * ry * t)
+    return out
+
+
 def step_and_predict(state: SimState, desired_velocity: npt.ArrayLike, desired_yaw: float, dt: float,
                      times: npt.ArrayLike, settings: SimulationSettings
                      ) -> tuple[SimState, FloatArray, FloatArray, FloatArray]:
@@ -112,20 +142,13 @@ def step_and_predict(state: SimState, desired_velocity: npt.ArrayLike, desired_y
     r0 = yaw0 - _yaw_goal(yaw0, desired_yaw)
     r1 = state.angular_velocity + r0 * ry
     yaw_goal = yaw0 - r0
-    n = len(times) + 1
-    out = np.empty((n, 10))  # x, z, vx, vz, ax, az, yaw, w (and two spare columns)
-    inv_y, inv_y2 = 1.0 / y, 1.0 / (y * y)
-    for i, t in enumerate((dt, *(dt + float(t) for t in times))):
-        e = math.exp(-y * t)
-        out[i, 0] = e * (-j1x * inv_y2 + (-j0x - j1x * t) * inv_y) + j1x * inv_y2 + j0x * inv_y + goal[0] * t + x0[0]
-        out[i, 1] = e * (-j1z * inv_y2 + (-j0z - j1z * t) * inv_y) + j1z * inv_y2 + j0z * inv_y + goal[2] * t + x0[2]
-        out[i, 2] = e * (j0x + j1x * t) + goal[0]
-        out[i, 3] = e * (j0z + j1z * t) + goal[2]
-        out[i, 4] = e * (a0[0] - j1x * y * t)
-        out[i, 5] = e * (a0[2] - j1z * y * t)
-        er = math.exp(-ry * t)
-        out[i, 6] = er * (r0 + r1 * t) + yaw_goal
-        out[i, 7] = er * (state.angular_velocity - r1 * ry * t)
+    at = np.empty(len(times) + 1)
+    at[0] = dt
+    at[1:] = np.asarray(times, dtype=np.float64) + dt
+    n = len(at)
+    out = _spring_rows(at, float(x0[0]), float(x0[2]), float(j0x), float(j0z), float(j1x), float(j1z),
+                       float(goal[0]), float(goal[2]), float(a0[0]), float(a0[2]), float(y),
+                       float(r0), float(r1), float(yaw_goal), float(state.angular_velocity), float(ry))
     positions = np.zeros((n, 3))
     positions[:, 0], positions[:, 2] = out[:, 0], out[:, 1]
     velocities = np.zeros((n, 3))

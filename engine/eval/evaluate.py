@@ -14,7 +14,7 @@ import numpy as np
 
 from engine.database.model import MotionDatabase
 from engine.eval.baseline import BaselineController, BaselineSettings
-from engine.eval.metrics import METRIC_NAMES, raw_metrics
+from engine.eval.metrics import EXTRA_METRIC_NAMES, METRIC_NAMES, raw_metrics
 from engine.eval.runner import compute_metrics, run_scenario, steps
 from engine.eval.scenario import ScriptedInput, load_scenario
 from engine.runtime.character import Character
@@ -59,7 +59,7 @@ def summary_row(table: Table) -> dict[str, dict[str, float | None]]:
     out: dict[str, dict[str, float | None]] = {}
     for column in COLUMNS:
         values: dict[str, float | None] = {}
-        for metric in METRIC_NAMES + ("foot_skate_data_cm_s",):
+        for metric in METRIC_NAMES + EXTRA_METRIC_NAMES:
             xs = [row[column].get(metric) for row in table.values() if column in row]
             xs = [x for x in xs if x is not None]
             values[metric] = float(np.mean(xs)) if xs else None
@@ -76,7 +76,7 @@ def format_table(table: Table) -> str:
     if table:
         rows["(mean)"] = summary_row(table)
     for name, row in rows.items():
-        for metric in METRIC_NAMES + ("foot_skate_data_cm_s",):
+        for metric in METRIC_NAMES + EXTRA_METRIC_NAMES:
             cells = "".join(f"{_fmt(row.get(c, {}).get(metric)):>10}" for c in columns)
             lines.append(f"{name:<18} {metric:<20}{cells}")
         lines.append("")

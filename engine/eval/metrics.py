@@ -22,6 +22,8 @@ FloatArray = npt.NDArray[np.float64]
 
 METRIC_NAMES = ("foot_skate_cm_s", "tracking_error_m", "heading_response_s", "speed_response_s",
                 "pops_ratio", "tag_compliance", "jumps_per_s", "mean_segment_s")
+# Reported beside them: the data's own foot skate along the played frames, and pops like with like.
+EXTRA_METRIC_NAMES = ("foot_skate_data_cm_s", "pops_data_ratio")
 
 
 @dataclass(frozen=True)
@@ -177,9 +179,9 @@ def resample(t: FloatArray, values: FloatArray, fps: float) -> tuple[FloatArray,
     return times, out.reshape((len(times),) + values.shape[1:])
 
 
-def data_acceleration_p99(db: MotionDatabase) -> float:
-    """The 99th percentile of per-frame peak joint acceleration over the database's clips (m/s²)."""
-    key = "eval.acceleration_p99"
+def data_peak_accelerations(db: MotionDatabase) -> FloatArray:
+    """Per-frame peak joint acceleration (m/s²) of every inner frame of the database's clips, sorted."""
+    key = "eval.peak_accelerations"
     if key not in db._cache:
         _, positions = forward_kinematics(db.skeleton.parents, db.local_rotations, db.local_positions)
         peaks = []
@@ -187,8 +189,30 @@ def data_acceleration_p99(db: MotionDatabase) -> float:
             if stop - start >= 3:
                 t = np.arange(stop - start) / db.fps
                 peaks.append(joint_accelerations(positions[start:stop], t)[1:-1])
-        db._cache[key] = float(np.percentile(np.concatenate(peaks), 99)) if peaks else 0.0
+        db._cache[key] = np.sort(np.concatenate(peaks)) if peaks else np.zeros(0)
     return db._cache[key]
+
+
+def data_acceleration_p99(db: MotionDatabase) -> float:
+    """The 99th percentile of per-frame peak joint acceleration over the database's clips (m/s²)."""
+    peaks = data_peak_accelerations(db)
+    return float(np.percentile(peaks, 99)) if len(peaks) else 0.0
+
+
+def _near_jump_peaks(t: FloatArray, positions: FloatArray, jumped: npt.NDArray[np.bool_], db: MotionDatabase,
+                     settings: MetricSettings) -> FloatArray:
+    """Per-frame peak joint accelerations (K,) of the run, resampled at the database's rate, in the
+    frames from one frame before each jump to `pop_window` after it."""
+    jump_times = t[np.asarray(jumped, dtype=bool)]
+    if not len(jump_times) or len(t) < 3:
+        return np.zeros(0)
+    times, resampled = resample(t, positions, db.fps)
+    acc = joint_accelerations(resampled, times)
+    near = np.zeros(len(times), dtype=bool)
+    for jt in jump_times:
+        near |= (times >= jt - 1.0 / db.fps) & (times <= jt + settings.pop_window)
+    near[[0, -1]] = False
+    return acc[near]
 
 
 def pops_ratio(t: FloatArray, positions: FloatArray, jumped: npt.NDArray[np.bool_], db: MotionDatabase,
@@ -196,19 +220,26 @@ def pops_ratio(t: FloatArray, positions: FloatArray, jumped: npt.NDArray[np.bool
     """Largest per-frame peak joint acceleration within `pop_window` after a jump, over the data's p99.
 
     The run is first resampled at the database's frame rate, so interpolation between frames does not
-    count as acceleration and both sides are measured the same way. 0 when there is no jump.
+    count as acceleration and both sides are measured the same way. 0 when there is no jump. Note that
+    this compares the largest of many frames with a percentile: the data itself, cut into as many
+    windows, scores 1.2-1.6 on Bandai (see `pops_data_ratio` for the like-with-like figure).
     """
     reference = data_acceleration_p99(db)
-    jump_times = t[np.asarray(jumped, dtype=bool)]
-    if not len(jump_times) or len(t) < 3 or reference <= 0.0:
+    peaks = _near_jump_peaks(t, positions, jumped, db, settings)
+    return float(peaks.max() / reference) if len(peaks) and reference > 0.0 else 0.0
+
+
+def pops_data_ratio(t: FloatArray, positions: FloatArray, jumped: npt.NDArray[np.bool_], db: MotionDatabase,
+                    settings: MetricSettings = MetricSettings()) -> float:
+    """Like `pops_ratio`, but against what as many frames of the data itself reach: the largest near-jump
+    acceleration over the data's (1 - 1/(K+1)) quantile, K the number of near-jump frames (the expected
+    largest of K data frames). 1 = jumps accelerate joints no more than the clips themselves do."""
+    peaks = _near_jump_peaks(t, positions, jumped, db, settings)
+    data = data_peak_accelerations(db)
+    if not len(peaks) or not len(data):
         return 0.0
-    times, resampled = resample(t, positions, db.fps)
-    acc = joint_accelerations(resampled, times)
-    near = np.zeros(len(times), dtype=bool)
-    for jt in jump_times:
-        near |= (times >= jt - 1.0 / db.fps) & (times <= jt + settings.pop_window)
-    near[[0, -1]] = False
-    return float(acc[near].max() / reference) if near.any() else 0.0
+    reference = float(np.quantile(data, 1.0 - 1.0 / (len(peaks) + 1)))
+    return float(peaks.max() / reference) if reference > 0.0 else 0.0
 
 
 def tag_compliance(in_subset: npt.NDArray[np.bool_]) -> float:
@@ -250,6 +281,7 @@ def raw_metrics(db: MotionDatabase) -> dict[str, float | None]:
         "jumps_per_s": 0.0,
         "mean_segment_s": float(durations.mean()) if len(durations) else 0.0,
         "foot_skate_data_cm_s": skate,
+        "pops_data_ratio": 1.0,
     }
 
 

@@ -295,6 +295,7 @@ def compute_metrics(record: RunRecord, db: MotionDatabase,
         "jumps_per_s": jumps_per_s,
         "mean_segment_s": segment,
         "foot_skate_data_cm_s": data_foot_skate(db, record),
+        "pops_data_ratio": m.pops_data_ratio(record.t, record.global_positions, record.jumped, db, settings),
     }
 
 

@@ -76,3 +76,22 @@ def test_raw_metrics_and_pops_on_a_database(small_db):
     # One frame of 1 m displacement at 30 fps is an acceleration of 1 / (1/30)² = 900 m/s².
     assert m.pops_ratio(t, pos, jumped, small_db) == pytest.approx(900.0 / p99, rel=1e-6)
     assert m.pops_ratio(t, pos, np.zeros(60, dtype=bool), small_db) == 0.0
+
+
+def test_pops_like_with_like_uses_the_data_quantile_for_as_many_frames(small_db):
+    t = np.arange(60) / 30.0
+    pos = np.zeros((60, 2, 3))
+    pos[30:, 0, 0] = 1.0
+    jumped = np.zeros(60, dtype=bool)
+    jumped[30] = True
+    data = m.data_peak_accelerations(small_db)
+    assert np.all(np.diff(data) >= 0.0) and m.data_acceleration_p99(small_db) == pytest.approx(np.percentile(data, 99))
+    # Window: one frame before the jump to 0.1 s after it, at 30 fps: frames 29..33, five frames.
+    reference = np.quantile(data, 1.0 - 1.0 / 6)
+    assert m.pops_data_ratio(t, pos, jumped, small_db) == pytest.approx(900.0 / reference, rel=1e-6)
+    # More jumps, more frames: the data reference rises toward the data's own largest frames.
+    many = jumped.copy()
+    many[[5, 15, 45]] = True
+    assert m.pops_data_ratio(t, pos, many, small_db) <= m.pops_data_ratio(t, pos, jumped, small_db)
+    assert m.pops_data_ratio(t, pos, np.zeros(60, dtype=bool), small_db) == 0.0
+    assert m.raw_metrics(small_db)["pops_data_ratio"] == 1.0

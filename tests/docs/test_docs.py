@@ -373,6 +373,14 @@ def test_search_result_fields_are_documented():
         assert f"`{f.name}`" in text, f"docs/tuning-search.md does not document SearchResult.{f.name}"
 
 
+def test_every_metric_is_explained():
+    from engine.eval import metrics
+
+    text = _doc_text("docs/getting-started.md")
+    for name in (*metrics.METRIC_NAMES, *getattr(metrics, "EXTRA_METRIC_NAMES", ())):
+        assert f"`{name}`" in text, f"docs/getting-started.md does not explain the metric {name}"
+
+
 def test_montage_event_order_is_the_players():
     from engine.montage.events import END_REASONS, EVENT_TYPES
 

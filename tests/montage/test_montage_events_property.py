@@ -80,6 +80,17 @@ def check(ticks, no_repeats):
     ended: dict[int, int] = defaultdict(int)
     silenced: set[int] = set()
     for dt, events in ticks:
+        # A section change starts a new pass at its instant; by the documented type order the entry
+        # notifies of the new pass come before the section_changed event at that same offset.
+        changes = [(e["instance"], e["offset"]) for e in events if e["type"] == "section_changed"]
+
+        def starts_new_pass(instance: int, offset: float) -> bool:
+            for change in changes:
+                if change[0] == instance and abs(change[1] - offset) <= 1e-9:
+                    changes.remove(change)
+                    return True
+            return False
+
         offsets = [e["offset"] for e in events]
         assert offsets == sorted(offsets)
         assert all(-1e-12 <= o <= dt + 1e-9 for o in offsets)
@@ -96,12 +107,15 @@ def check(ticks, no_repeats):
                 open_windows[key] = False
             elif e["type"] == "notify":
                 assert i not in silenced
+                if starts_new_pass(i, e["offset"]):
+                    seen_in_pass[i] = set()
                 if no_repeats:
                     mark = (e["name"], e["time"])
                     assert mark not in seen_in_pass[i], f"notify repeated within a pass: {e}"
                     seen_in_pass[i].add(mark)
             elif e["type"] == "section_changed":
-                seen_in_pass[i] = set()
+                if starts_new_pass(i, e["offset"]):
+                    seen_in_pass[i] = set()
             elif e["type"] == "montage_blending_out":
                 blending_out[i] += 1
                 if e["interrupted"]:
@@ -169,3 +183,11 @@ def test_events_do_not_depend_on_how_time_is_sliced(commands, data):
     whole = run_timed(commands, [[1]] * len(commands))
     sliced = run_timed(commands, split)
     assert sliced == whole
+
+
+def test_a_section_looping_onto_itself_fires_its_entry_notify_once_per_pass():
+    # Found by the property test: `intro` [0, 1) relinked to itself, one 1-second tick.
+    ticks = run_script([("play", "wave", 1.0, False), ("next", 0, 0), ("advance", 1.0)], allow_rate_flips=False)
+    first = [(e["type"], e["name"], e["offset"]) for e in ticks[0][1]]
+    assert first == [("notify", "start", 0.0), ("notify", "start", 1.0), ("section_changed", "intro", 1.0)]
+    check(ticks, no_repeats=True)

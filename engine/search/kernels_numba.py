@@ -18,16 +18,20 @@ from numba import njit, prange
 from engine.search.cost import BOUND_ABS as _ABS
 from engine.search.cost import BOUND_REL as _REL
 
+# Helpers that never allocate are compiled with `_nrt=False`: without it every call of a helper taking
+# arrays increments and decrements each array's reference count (atomic operations), which cost a
+# bvh leaf scan ~190 ns instead of ~65 ns and a whole single search ~15% (Bandai, 2,000 realistic
+# queries). Such a helper cannot allocate (numba refuses to compile it), so none of them does.
 # Check a scalar-evaluated frame's partial cost against the bound every this many dimensions + 1.
 _CHECK_MASK = 7
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False)
 def _shave(v, b):
     return (v + b) - (_REL * (abs(v) + abs(b)) + _ABS)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False)
 def _all_box_lbs(lo_t, hi_t, q, w, m, b, out):
     """Lower bounds of every box; lo_t/hi_t (D, B) so the inner loop runs over boxes."""
     n = lo_t.shape[1]
@@ -43,7 +47,7 @@ def _all_box_lbs(lo_t, hi_t, q, w, m, b, out):
         out[j] = _shave(m[j] * out[j], b[j])
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False)
 def _box_lb(lo, hi, s, q, w, m, b):
     acc = 0.0
     for d in range(q.shape[0]):
@@ -52,7 +56,7 @@ def _box_lb(lo, hi, s, q, w, m, b):
     return _shave(m * acc, b)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False)
 def _box_lb_bounded(lo, hi, s, q, w, m, b, bound):
     """`_box_lb`, stopping early (with a still-valid, larger-than-bound value) once it exceeds bound."""
     acc = 0.0
@@ -67,7 +71,7 @@ def _box_lb_bounded(lo, hi, s, q, w, m, b, bound):
     return _shave(m * acc, b)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False)
 def _in_history(f, hist, h0, h1):
     for i in range(h0, h1):
         if hist[i] == f:
@@ -75,7 +79,7 @@ def _in_history(f, hist, h0, h1):
     return False
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False)
 def _scan_block(xb, fb, s, mult, bias, q, w, lo_win, hi_win, hist, h0, h1, bound, best, acc):
     """Evaluate the frames of block s (xb (S, D, K) block-transposed, fb (S, K) frame ids, -1 = padding)."""
     k_count = xb.shape[2]
@@ -107,7 +111,7 @@ _LEAF_FIRST = 6
 _LEAF_STEP = 3
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False)
 def _scan_block_ordered(xb, fb, s, X, mult, bias, q, w, qp, wp, lo_win, hi_win, hist, h0, h1, bound, best, acc,
                         m_min, b_min):
     """Evaluate block s whose dimensions are stored reordered (xb[s, j] is dimension perm[j]; qp, wp the
@@ -203,7 +207,7 @@ def _aabb_one(xb, fb, mult, bias, q, w, s_lo, s_hi, s_m, s_b, l_lo_t, l_hi_t, l_
     return best, bound, evaluated
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False)
 def row_cost(X, f, q, w, m, b):
     """The canonical cost of one frame (used for the continuing pose)."""
     acc = 0.0
@@ -234,7 +238,7 @@ def aabb_batch(xb, fb, mult, bias, Q, w, s_lo, s_hi, s_m, s_b, l_lo_t, l_hi_t, l
     return best, cost, evaluated
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False)
 def _frame_cost(X, f, q, w, m, b, bound):
     """Full cost of frame f, or +inf as soon as its partial cost exceeds bound (terms are >= 0)."""
     acc = 0.0
@@ -304,7 +308,7 @@ def cluster_batch(X, frames, mult, bias, Q, w, cent_t, radius, c_m, c_b, offsets
     return best, cost, evaluated
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False)
 def _children_lbs(c_lo, c_hi, c_m, c_b, row, q, w, out):
     """Bounds of one parent's FANOUT children at once (c_lo/c_hi (P, D, FANOUT)): independent sums side by side."""
     fan = c_lo.shape[2]
@@ -320,7 +324,7 @@ def _children_lbs(c_lo, c_hi, c_m, c_b, row, q, w, out):
         out[k] = _shave(c_m[row, k] * out[k], c_b[row, k])
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False)
 def _bvh_one(xb, fb, X, perm, mult, bias, q, w, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent_start,
              level_count, bound, lo_win, hi_win, hist, h0, h1, st_level, st_node, st_lb, acc, child_lb, child_id, lbs4,
              keys, ranked, qp, wp):

@@ -114,22 +114,18 @@ def _build(db: MotionDatabase, backend: str, tags: str | None, settings: Any, fe
     sizes = chan_stop - chan_start
     tiles = bool(len(sizes)) and int(chan_start[0]) == 0 and bool(np.all(chan_start[1:] == chan_stop[:-1])) \
         and int(chan_stop[-1]) == db.num_features and bool(np.all(sizes > 0))
-    # Stacked so the compiled call unboxes few arrays (see `kernels_numba.bvh_search`).
-    args = (
-        features,
-        np.ascontiguousarray(np.stack([mult_all, bias])),
-        np.ascontiguousarray(np.stack([info.range_index, info.range_start, info.range_stop])),
-        np.ascontiguousarray(np.stack([cont_ok, np.asarray(cand.mask, dtype=bool)])),
-        cand.prefix, h.blocks, h.block_frames, h.dim_order,
-        np.ascontiguousarray(np.stack([h.lo[top], h.hi[top]])),
-        np.ascontiguousarray(np.stack([terms.m[top], terms.b[top]])),
-        np.ascontiguousarray(np.stack([c_lo, c_hi])),
-        np.ascontiguousarray(np.stack([c_m, c_b])),
-        np.ascontiguousarray(np.stack([starts, counts])),
-        np.ascontiguousarray(np.stack([chan_start, chan_stop])),
-    )
     params = np.array([settings.continuing_pose_bias, settings.selection_threshold,
                        float(jump_window_frames(settings, db.fps)), settings.reselect_history_s, db.fps])
+    # Packed into three flat buffers so the compiled call unboxes few arrays (layout: `kernels_numba.bvh_search`).
+    n_par = len(c_lo)
+    i64 = np.concatenate([
+        np.array([len(counts), len(chan_start), len(h.lo[top]), n_par, bvh_mod.FANOUT], dtype=np.int64),
+        info.range_index, info.range_start, info.range_stop, cand.prefix, h.block_frames.ravel(),
+        h.dim_order, starts, counts, chan_start, chan_stop]).astype(np.int64)
+    f64 = np.concatenate([mult_all, bias, terms.m[top], terms.b[top], c_m.ravel(), c_b.ravel(), w, params])
+    f32 = np.concatenate([h.lo[top].ravel(), h.hi[top].ravel(), c_lo.ravel(), c_hi.ravel()]).astype(np.float32)
+    args = (features, h.blocks, np.ascontiguousarray(np.stack([cont_ok, np.asarray(cand.mask, dtype=bool)])),
+            f32, np.ascontiguousarray(f64, dtype=np.float64), i64)
     s = cand.static_discarded
     return Plan(settings, args, params, tuple(layout.names()),
                 not tiles or bool(np.any(sizes > 8)), w,
@@ -163,7 +159,7 @@ def search_fast(p: Plan, request: SearchRequest, backend: str) -> SearchResult:
 
         kernel = _KERNEL[0] = kernels_numba.bvh_search
     (frame, status, total, cont_cost, eligible, evaluated, jump, n_hist, favour, cb, ri, time,
-     chans) = kernel(*p.args, q, p.weights, cur, hist_f, hist_s, p.params)
+     chans) = kernel(*p.args, q, cur, hist_f, hist_s)
     s = p.static
     discarded = {_R0: s[0], _R1: s[1], _R2: s[2], _R3: s[3], _R4: jump, _R5: n_hist}
     if status == 2:

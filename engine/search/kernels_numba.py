@@ -487,29 +487,94 @@ def _request_history(hist_f, hist_s, limit, cmask, lo_win, hi_win):
     return picked[:unique]
 
 
+# `bvh_search`'s packed buffers: i64 starts with this header (levels, channels, top boxes, parents, fanout).
+PACK_HEADER = 5
+
+
 @njit(cache=True, nogil=True)
-def bvh_search(X, mb, frame_i, masks, prefix, xb, fb, perm, top_box, top_mb, child_box, child_mb, levels, chan,
-               q32, w, cur, hist_f, hist_s, params):
+def bvh_search(X, xb, masks, f32, f64, i64, q32, cur, hist_f, hist_s):
     """A whole single-request search in one call: continuation cost, per-request rules, bvh descent and
     the chosen frame's explanation (the same numbers as the generic path in `engine.search.api`).
 
-    Arrays come stacked to keep the call cheap: mb (2, F) favour multipliers and cost biases; frame_i
-    (3, F) range index, start and stop of each frame's range; masks (2, F) continuation allowed and
-    static candidate; top_box (2, n, D) / top_mb (2, n) the top level's corners and terms; child_box
-    (2, P, D, FANOUT) / child_mb (2, P, FANOUT) children grouped by parent; levels (2, L) parent
-    start rows and box counts per level; chan (2, C) channel start and stop columns.
-    params: (continuing_pose_bias, selection_threshold, jump window half-width in frames, reselect
-    history seconds, fps). Returns (frame, status 0 jump / 1 continue / 2 none, total cost, continuing
-    cost, eligible, frames evaluated, jump_discarded, history_discarded, favour term, cost bias,
-    range index, time, channel costs (C,)).
+    X (F, D) features, xb (S, D, K) leaf blocks, masks (2, F) continuation allowed and static candidate;
+    everything else packed into three flat buffers (each array argument costs the call ~0.1 µs), in
+    the order `engine.search.fast` writes them and `_unpack_*` read them: i64 = header (levels L,
+    channels C, top boxes n, parents P, fanout) + range index/start/stop (3, F) + candidate prefix
+    (F + 1) + block frames (S, K) + dimension order (D) + parent start rows and box counts (2, L) +
+    channel start/stop columns (2, C); f64 = multipliers/biases (2, F) + top terms (2, n) + children
+    terms (2, P, fanout) + weights (D) + params (continuing_pose_bias, selection_threshold, jump
+    window half-width in frames, reselect history seconds, fps); f32 = top corners (2, n, D) +
+    children corners (2, P, D, fanout). Returns (frame, status 0 jump / 1 continue / 2 none, total
+    cost, continuing cost, eligible, frames evaluated, jump_discarded, history_discarded, favour
+    term, cost bias, range index, time, channel costs (C,)).
     """
+    n_frames = X.shape[0]
+    dims = q32.shape[0]
+    n_levels = i64[0]
+    fan = i64[4]
+    n_top = i64[2]
+    cap = n_top + fan * (n_levels + 1) + 8
+    k_count = xb.shape[2]
+    # All scratch allocated here, so the search itself (`_search_core`) runs without reference counting.
+    fs = np.empty(cap + k_count + 2 * fan + n_top + 4 * dims, dtype=np.float64)
+    ns = np.empty(2 * cap + fan + n_top, dtype=np.int64)
+    chans = np.zeros(i64[1], dtype=np.float64)
+    p0 = f64.shape[0] - 5  # params are the last five values
+    lo_win = 1
+    hi_win = 0
+    if cur >= 0:
+        half = np.int64(f64[p0 + 2])
+        lo_win = max(cur - half, i64[PACK_HEADER + n_frames + cur])
+        hi_win = min(cur + half, i64[PACK_HEADER + 2 * n_frames + cur] - 1)
+    hist = hist_f  # empty
+    if hist_f.shape[0] > 0:
+        hist = _request_history(hist_f, hist_s, f64[p0 + 3], masks[1], lo_win, hi_win)
+    (frame, status, total, cont_cost, eligible, evaluated, jump, favour, cb, ri,
+     time) = _search_core(X, xb, masks, f32, f64, i64, q32, cur, hist, lo_win, hi_win, fs, ns, chans)
+    return (frame, status, total, cont_cost, eligible, evaluated, jump, hist.shape[0], favour, cb, ri, time, chans)
+
+
+@njit(cache=True, nogil=True, _nrt=False)
+def _search_core(X, xb, masks, f32, f64, i64, q32, cur, hist, lo_win, hi_win, fs, ns, chans):
+    """`bvh_search` after its allocations: fs/ns float and int scratch, chans (C,) zeroed output."""
+    n_frames = X.shape[0]
+    dims = X.shape[1]
+    n_blocks = xb.shape[0]
+    k_count = xb.shape[2]
+    n_levels = i64[0]
+    n_chan = i64[1]
+    n_top = i64[2]
+    n_par = i64[3]
+    fan = i64[4]
+    o = PACK_HEADER
+    frame_i = i64[o : o + 3 * n_frames].reshape(3, n_frames)
+    o += 3 * n_frames
+    prefix = i64[o : o + n_frames + 1]
+    o += n_frames + 1
+    fb = i64[o : o + n_blocks * k_count].reshape(n_blocks, k_count)
+    o += n_blocks * k_count
+    perm = i64[o : o + dims]
+    o += dims
+    levels = i64[o : o + 2 * n_levels].reshape(2, n_levels)
+    o += 2 * n_levels
+    chan = i64[o : o + 2 * n_chan].reshape(2, n_chan)
+    o = 0
+    mb = f64[o : o + 2 * n_frames].reshape(2, n_frames)
+    o += 2 * n_frames
+    top_mb = f64[o : o + 2 * n_top].reshape(2, n_top)
+    o += 2 * n_top
+    child_mb = f64[o : o + 2 * n_par * fan].reshape(2, n_par, fan)
+    o += 2 * n_par * fan
+    w = f64[o : o + dims]
+    o += dims
+    params = f64[o : o + 5]
+    top_box = f32[: 2 * n_top * dims].reshape(2, n_top, dims)
+    child_box = f32[2 * n_top * dims : 2 * n_top * dims + 2 * n_par * dims * fan].reshape(2, n_par, dims, fan)
     mult = mb[0]
     bias = mb[1]
     range_index = frame_i[0]
     range_start = frame_i[1]
-    range_stop = frame_i[2]
     cont_ok = masks[0]
-    cmask = masks[1]
     t_lo = top_box[0]
     t_hi = top_box[1]
     t_m = top_mb[0]
@@ -522,8 +587,10 @@ def bvh_search(X, mb, frame_i, masks, prefix, xb, fb, perm, top_box, top_mb, chi
     level_count = levels[1]
     chan_start = chan[0]
     chan_stop = chan[1]
-    dims = q32.shape[0]
-    q = np.empty(dims, dtype=np.float64)
+    cap = n_top + fan * (n_levels + 1) + 8
+    e0 = cap + k_count + 2 * fan + n_top
+    q = fs[e0 + 2 * dims : e0 + 3 * dims]
+    terms = fs[e0 + 3 * dims : e0 + 4 * dims]
     for d in range(dims):
         q[d] = np.float64(q32[d])
     cpb = params[0]
@@ -533,39 +600,21 @@ def bvh_search(X, mb, frame_i, masks, prefix, xb, fb, perm, top_box, top_mb, chi
     if eligible:
         cont_cost = row_cost(X, cur, q, w, mult[cur], bias[cur]) + cpb
         bound = cont_cost - params[1]
-    lo_win = 1
-    hi_win = 0
     jump = 0
     if cur >= 0:
-        half = np.int64(params[2])
-        lo_win = max(cur - half, range_start[cur])
-        hi_win = min(cur + half, range_stop[cur] - 1)
         jump = prefix[hi_win + 1] - prefix[lo_win]
-    hist = hist_f  # empty
-    if hist_f.shape[0] > 0:
-        hist = _request_history(hist_f, hist_s, params[3], cmask, lo_win, hi_win)
     best = -1
     best_cost = np.inf
     evaluated = 0
-    n_levels = level_count.shape[0]
     if n_levels > 0 and level_count[0] > 0:
-        # All scratch in two allocations, handed out as slices.
-        fan = c_lo.shape[2]
-        n_top = level_count[n_levels - 1]
-        cap = n_top + fan * (n_levels + 1) + 8
-        k_count = xb.shape[2]
-        e0 = cap + k_count + 2 * fan + n_top
-        fs = np.empty(e0 + 2 * dims, dtype=np.float64)
-        ns = np.empty(2 * cap + fan + n_top, dtype=np.int64)
         best, best_cost, evaluated = _bvh_one(
             xb, fb, X, perm, mult, bias, q, w, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent_start,
             level_count, bound, lo_win, hi_win, hist, 0, hist.shape[0], ns[:cap], ns[cap : 2 * cap], fs[:cap],
             fs[cap : cap + k_count], fs[cap + k_count : cap + k_count + fan], ns[2 * cap : 2 * cap + fan],
             fs[cap + k_count + fan : cap + k_count + 2 * fan], fs[cap + k_count + 2 * fan : e0],
-            ns[2 * cap + fan :], fs[e0 : e0 + dims], fs[e0 + dims :])
+            ns[2 * cap + fan :], fs[e0 : e0 + dims], fs[e0 + dims : e0 + 2 * dims])
     if eligible:
         evaluated += 1
-    chans = np.zeros(chan_start.shape[0], dtype=np.float64)
     if best >= 0:
         frame = best
         status = 0
@@ -587,7 +636,6 @@ def bvh_search(X, mb, frame_i, masks, prefix, xb, fb, perm, top_box, top_mb, chi
         time = (frame - range_start[frame]) / params[4]
     if status != 2:
         # The explanation of the chosen frame, summed exactly like `engine.search.cost`.
-        terms = np.empty(dims, dtype=np.float64)
         dist = 0.0
         for d in range(dims):
             t = np.float64(X[frame, d]) - q[d]
@@ -602,4 +650,4 @@ def bvh_search(X, mb, frame_i, masks, prefix, xb, fb, perm, top_box, top_mb, chi
                 chans[c] = terms[chan_start[c]] + acc
         favour = (mult[frame] - 1.0) * dist
         cb = bias[frame]
-    return (frame, status, total, cont_cost, eligible, evaluated, jump, hist.shape[0], favour, cb, ri, time, chans)
+    return frame, status, total, cont_cost, eligible, evaluated, jump, favour, cb, ri, time

@@ -33,7 +33,7 @@ from engine.search.candidates import (
 )
 from engine.search.cost import channel_costs
 from engine.search.request import SearchRequest
-from engine.search.result import CONTINUE, JUMP, NO_CANDIDATE, SearchResult
+from engine.search.result import CONTINUE, JUMP, NO_CANDIDATE, SearchResult, make_result
 
 # Backends with a compiled single-request path.
 FAST_BACKENDS = ("bvh",)
@@ -163,7 +163,7 @@ def search_fast(p: Plan, request: SearchRequest, backend: str) -> SearchResult:
     s = p.static
     discarded = {_R0: s[0], _R1: s[1], _R2: s[2], _R3: s[3], _R4: jump, _R5: n_hist}
     if status == 2:
-        return SearchResult(frame, NO_CANDIDATE, frame >= 0, math.inf, {}, {}, None, p.frames, p.size - jump - n_hist,
+        return make_result(frame, NO_CANDIDATE, frame >= 0, math.inf, {}, {}, None, p.frames, p.size - jump - n_hist,
                             evaluated, discarded, ri, time, backend)
     if p.numpy_channels:
         per_channel = channel_costs(p.features[frame : frame + 1], q.astype(np.float64)[None, :], p.weights,
@@ -171,10 +171,10 @@ def search_fast(p: Plan, request: SearchRequest, backend: str) -> SearchResult:
     else:
         per_channel = chans.tolist()
     if status == 1:
-        return SearchResult(frame, CONTINUE, True, total, dict(zip(p.names, per_channel)),
+        return make_result(frame, CONTINUE, True, total, dict(zip(p.names, per_channel)),
                             {"favour_tags": favour, "cost_bias": cb, "continuing_pose_bias": p.cpb}, cont_cost,
                             p.frames, p.size - jump - n_hist, evaluated, discarded, ri, time, backend)
-    return SearchResult(frame, JUMP, False, total, dict(zip(p.names, per_channel)),
+    return make_result(frame, JUMP, False, total, dict(zip(p.names, per_channel)),
                         {"favour_tags": favour, "cost_bias": cb, "continuing_pose_bias": 0.0},
                         cont_cost if eligible else None, p.frames, p.size - jump - n_hist, evaluated, discarded, ri,
                         time, backend)

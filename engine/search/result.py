@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 # status values
 JUMP = "jump"
@@ -81,6 +81,21 @@ class SearchResult:
         width = max(len(name) for name, _ in rows)
         lines += [f"  {name.ljust(width)}  {value}" for name, value in rows]
         return "\n".join(lines)
+
+
+# `make_result`: slot setters of SearchResult's fields, in field order.
+_SETTERS = tuple(SearchResult.__dict__[f.name].__set__ for f in fields(SearchResult))
+_NEW = object.__new__
+
+
+def make_result(*values: object) -> SearchResult:
+    """`SearchResult(*values)` (all fields, positionally) for the single-search fast path: the frozen
+    dataclass's generated __init__ calls object.__setattr__ per field (~1.4 µs in all); writing the
+    slots directly takes ~1.0 µs. The record is the same (equal, frozen, same type)."""
+    r = _NEW(SearchResult)
+    for setter, value in zip(_SETTERS, values, strict=True):
+        setter(r, value)
+    return r
 
 
 def no_candidate(

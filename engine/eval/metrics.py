@@ -40,13 +40,19 @@ class MetricSettings:
     pop_window: float = 0.1  # s after a jump in which accelerations count as pops
 
 
-def foot_joints(db: MotionDatabase) -> tuple[int, int]:
-    """Indices of the left and right foot joints (bone roles, else the foot feature channels)."""
+def foot_joints(db: MotionDatabase) -> tuple[tuple[int, ...], tuple[int, ...]]:
+    """(left, right) joint groups that can carry each foot: the foot joint and, where the rig has both
+    toes, the toe. A foot in contact stands on whichever of them is on the ground (heel-off rolls onto
+    the toe), so skate is measured at the slower one. Falls back to the feature channels' foot bones."""
     try:
         from engine.motion.roles import bone_roles
 
         roles = bone_roles(db.skeleton)
-        return db.skeleton.index(roles["left_foot"]), db.skeleton.index(roles["right_foot"])
+        groups = [("left_foot", "left_toe"), ("right_foot", "right_toe")]
+        if not all(toe in roles for _, toe in groups):
+            groups = [("left_foot",), ("right_foot",)]
+        left, right = (tuple(db.skeleton.index(roles[r]) for r in group) for group in groups)
+        return left, right
     except Exception:  # noqa: BLE001 - fall back to the features' own foot bones below
         pass
     bones = [c.bone for c in db.feature_layout.channels if c.kind == "bone_position" and c.bone]
@@ -54,22 +60,30 @@ def foot_joints(db: MotionDatabase) -> tuple[int, int]:
     right = next((b for b in bones if "right" in b.lower()), None)
     if left is None or right is None:
         raise ValueError("cannot find the feet: no bone roles and no left/right foot feature channels")
-    return db.skeleton.index(left), db.skeleton.index(right)
+    return (db.skeleton.index(left),), (db.skeleton.index(right),)
 
 
-def foot_skate(positions: FloatArray, contacts: npt.NDArray[np.bool_], feet: tuple[int, int],
-               t: FloatArray) -> float:
-    """Mean horizontal foot speed (cm/s) over frame pairs where the foot is in contact at both ends.
+def planted_speeds(positions: FloatArray, dt: FloatArray) -> FloatArray:
+    """Horizontal speed of the planted point: positions (N, ..., K, 3) of a foot's K joints → (N-1, ...)."""
+    step = positions[1:] - positions[:-1]
+    speed = np.hypot(step[..., 0], step[..., 2]).min(axis=-1)
+    return speed / np.maximum(dt, 1e-9).reshape((-1,) + (1,) * (speed.ndim - 1))
 
-    positions (N, J, 3), contacts (N, 2) for (left, right), t (N,) seconds.
+
+def foot_skate(positions: FloatArray, contacts: npt.NDArray[np.bool_],
+               feet: tuple[int | tuple[int, ...], int | tuple[int, ...]], t: FloatArray) -> float:
+    """Mean horizontal speed (cm/s) of each foot's planted point over frame pairs in contact at both ends.
+
+    positions (N, J, 3), contacts (N, 2) for (left, right), feet: per side a joint or a group of joints
+    (foot, toe), measured at the slower of the group; t (N,) seconds.
     """
     if len(t) < 2:
         return 0.0
     dt = np.diff(t)
     speeds, weights = [], []
-    for side, joint in enumerate(feet):
-        step = positions[1:, joint, :] - positions[:-1, joint, :]
-        speed = np.hypot(step[:, 0], step[:, 2]) / np.maximum(dt, 1e-9)
+    for side, joints in enumerate(feet):
+        group = [int(joints)] if np.isscalar(joints) else [int(j) for j in joints]
+        speed = planted_speeds(positions[:, group, :], dt)
         both = contacts[1:, side] & contacts[:-1, side] & (dt > 0)
         speeds.append(speed[both])
         weights.append(dt[both])

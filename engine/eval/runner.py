@@ -256,20 +256,20 @@ def data_foot_skate(db: MotionDatabase, record: RunRecord) -> float:
         from engine.motion.kinematics import forward_kinematics
 
         _, world = forward_kinematics(db.skeleton.parents, db.local_rotations, db.local_positions)
-        db._cache[key] = world[:, list(m.foot_joints(db))].astype(np.float64)
+        left, right = m.foot_joints(db)
+        db._cache[key] = world[:, [list(left), list(right)]].astype(np.float64)  # (F, 2, K, 3)
     feet = db._cache[key]
     start = db.ranges[record.range_index, 0]
     stop = db.ranges[record.range_index, 1]
     position = np.maximum(record.time, 0.0) * db.fps
     i0 = np.minimum(start + np.floor(position).astype(np.int64), stop - 1)
     i1 = np.minimum(i0 + 1, stop - 1)
-    u = (position - np.floor(position))[:, None, None]
-    played = feet[i0] + (feet[i1] - feet[i0]) * u  # (N, 2, 3)
+    u = (position - np.floor(position))[:, None, None, None]
+    played = feet[i0] + (feet[i1] - feet[i0]) * u  # (N, 2, K, 3)
     contacts = played_contacts(db, record.range_index, record.time)
     dt = np.diff(record.t)
     same = (record.range_index[1:] == record.range_index[:-1]) & ~record.jumped[1:] & (dt > 0)
-    step = played[1:] - played[:-1]
-    speed = np.hypot(step[..., 0], step[..., 2]) / np.maximum(dt, 1e-9)[:, None]
+    speed = m.planted_speeds(played, dt)  # (N-1, 2)
     ok = same[:, None] & contacts[1:] & contacts[:-1]
     weights = np.broadcast_to(dt[:, None], ok.shape)[ok]
     return float((speed[ok] * weights).sum() / weights.sum() * 100.0) if weights.sum() > 0 else 0.0

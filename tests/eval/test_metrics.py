@@ -22,6 +22,27 @@ def test_foot_skate_counts_only_contact_frames():
     assert m.foot_skate(pos, contacts, (0, 1), t) == pytest.approx((50.0 + 300.0) / 2)
 
 
+def test_foot_skate_is_measured_at_the_planted_point_of_each_foot():
+    # Heel-off: the ankle (joint 0) rises and moves forward while the toe (joint 1) stays planted.
+    t = np.arange(11) / 10.0
+    pos = np.zeros((11, 4, 3))
+    pos[:, 0, 2] = t * 0.4
+    pos[:, 2, 0] = t * 0.2  # the right foot's toe (joint 3) and ankle (joint 2) both slide...
+    pos[:, 3, 0] = t * 0.3  # ...so its planted point is the slower one, at 0.2 m/s
+    contacts = np.ones((11, 2), dtype=bool)
+    assert m.foot_skate(pos, contacts, ((0, 1), (2, 3)), t) == pytest.approx((0.0 + 20.0) / 2)
+    assert m.foot_skate(pos, contacts, (0, 2), t) == pytest.approx((40.0 + 20.0) / 2)  # ankles alone
+
+
+def test_foot_joints_group_each_foot_with_its_toe(tmp_path):
+    from engine.viz.demo_database import demo_database
+
+    db = demo_database(cache=False).db
+    left, right = m.foot_joints(db)
+    names = [db.skeleton.names[j] for j in (*left, *right)]
+    assert names == ["LeftFoot", "LeftToe", "RightFoot", "RightToe"]
+
+
 def test_tracking_error_is_horizontal_distance():
     a = np.zeros((3, 3))
     b = np.array([[3.0, 5.0, 4.0]] * 3)

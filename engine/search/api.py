@@ -20,6 +20,7 @@ from __future__ import annotations
 import functools
 import math
 import os
+import weakref
 from collections.abc import Sequence
 from typing import Any
 
@@ -112,6 +113,17 @@ def _auto_is_numba() -> bool:
     return resolve_kernel("auto") == "numba"
 
 
+# The plan of the latest single search (weakref to its database, backend, tags, settings, plan), stored as one
+# tuple so threads never see a mixed entry: a character repeats the same search, and this skips the
+# per-database cache lookup (~0.35 µs). Plans never go stale (databases and settings are immutable).
+_LAST_PLAN: list[Any] = [None]
+
+
+def _forget_last_plan(_ref: object) -> None:
+    """Drop the remembered plan once a database goes away, so its arrays are not kept alive."""
+    _LAST_PLAN[0] = None
+
+
 def search(
     db: MotionDatabase,
     request: SearchRequest,
@@ -126,9 +138,13 @@ def search(
         if (tags is None or type(tags) is str) and (
                 _auto_is_numba() if kernel == "auto" else kernel == "numba" and resolve_kernel(kernel) == "numba"):
             settings = request.settings
+            last = _LAST_PLAN[0]
+            if last is not None and last[3] is settings and last[1] == backend and last[2] == tags and last[0]() is db:
+                return fast_mod.search_fast(last[4], request, backend)
             found = fast_mod.plans_of(db).get((backend, tags, id(settings)))
             if found is None or found.settings is not settings:
                 found = fast_mod.plan(db, backend, tags, settings, _features(db), _ones(db))
+            _LAST_PLAN[0] = (weakref.ref(db, _forget_last_plan), backend, tags, settings, found)
             return fast_mod.search_fast(found, request, backend)
     return search_batch(db, [request], backend, kernel=kernel, probe_clusters=probe_clusters)[0]
 

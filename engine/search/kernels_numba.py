@@ -111,7 +111,8 @@ _LEAF_FIRST = 6
 _LEAF_STEP = 3
 
 
-@njit(cache=True, nogil=True, _nrt=False)
+# Inlined into the descent (numba IR inlining): ~2% of a single bvh search on Bandai.
+@njit(cache=True, nogil=True, _nrt=False, inline="always")
 def _scan_block_ordered(xb, fb, s, X, mult, bias, q, w, qp, wp, lo_win, hi_win, hist, h0, h1, bound, best, acc,
                         m_min, b_min):
     """Evaluate block s whose dimensions are stored reordered (xb[s, j] is dimension perm[j]; qp, wp the

@@ -89,3 +89,18 @@ def test_parallel_batch_kernel_equals_the_serial_one(monkeypatch) -> None:
     parallel = search_batch(db, requests, "bvh", kernel="numba")
     brute = search_batch(db, requests, "brute")
     assert [_fields(r) for r in parallel] == [_fields(r) for r in serial] == [_fields(r) for r in brute]
+
+
+def test_the_remembered_last_plan_follows_the_database_and_is_dropped_with_it() -> None:
+    import gc
+
+    one = random_database(5, 800, 6, grid=False)
+    two = random_database(6, 800, 6, grid=False)
+    for i in range(40):
+        db = (one, two)[(i // 3) % 2]  # runs of repeats (the remembered plan) and switches between databases
+        request = SearchRequest(query=db.features[(7 * i) % 800] + 0.05, current_frame=(13 * i) % 800)
+        assert _fields(search(db, request, "bvh", kernel="numba")) == _fields(search(db, request, "brute"))
+    assert api_mod._LAST_PLAN[0] is not None
+    del db, one, two
+    gc.collect()
+    assert api_mod._LAST_PLAN[0] is None  # the plan (and the arrays it holds) went with its database

@@ -115,6 +115,7 @@ class Character:
         self.clock = 0.0
         self.waypoint = 0
         self.offsets = inert.Offsets.zeros(db.skeleton.num_joints)
+        self._offset_halflife = self.settings.inertialization_halflife  # of the offsets now decaying
         self.last_search = None
         self._search_timer = 0.0
         self._spike_timer = 0.0
@@ -154,8 +155,12 @@ class Character:
 
     # The frame, top to bottom.
     def update(self, dt: float, inputs: Inputs | Mapping[str, Any] | None = None,
-               policy: MatchPolicy | None = None) -> FrameOutput:
-        """Advance the character by `dt` seconds (any value >= 0) under this frame's input."""
+               policy: MatchPolicy | None = None, blend: Any | None = None) -> FrameOutput:
+        """Advance the character by `dt` seconds (any value >= 0) under this frame's input.
+
+        blend: how a jump made this frame is shown — an object with `mode` ("inertialize" or "none", a
+        cut) and `halflife` (seconds, None for the settings' default), e.g. a graph transition's `blend:`.
+        """
         dt = float(dt)
         if not (math.isfinite(dt) and dt >= 0.0):
             raise StatematchError(f"update needs a finite dt >= 0 seconds, got {dt}")
@@ -242,11 +247,15 @@ class Character:
                 to_range = int(self.db.range_of_frame[best])
                 to_time = data.time_of(best, to_range)
                 dst = sample_pose(data, to_range, to_time)
-                if self._started:
+                if self._started and blend is not None and blend.mode == "none":
+                    self.offsets = inert.Offsets.zeros(self.db.skeleton.num_joints)  # a cut, as authored
+                elif self._started:
                     # 7. Inertialize: the shown pose stays where it was; the offset decays from here.
                     src = sample_pose(data, self.range_index, self.time)
                     self.offsets = inert.transition(self.offsets, src[0], src[2], src[1], src[3],
                                                     dst[0], dst[2], dst[1], dst[3])
+                self._offset_halflife = (blend.halflife if blend is not None and blend.halflife is not None
+                                         else s.inertialization_halflife)
                 events.append({"type": "jump", "from_frame": current, "to_frame": best,
                                "from_range": self.range_index, "to_range": to_range, "to_time": to_time})
                 self._selected.append((best, self.clock))
@@ -278,7 +287,7 @@ class Character:
         local_rot, local_pos, global_positions, self.offsets = self._pose_frame(
             self._levels, self._parents, data.roots, data.rotations[i0], data.rotations[i1],
             data.positions[i0], data.positions[i1], u if i1 != i0 else 0.0, self.offsets,
-            s.inertialization_halflife, dt, self.root_yaw, self.root_position)
+            self._offset_halflife, dt, self.root_yaw, self.root_position)
         if self._legs and s.foot_lock.enabled:
             # 11. Foot locking: planted feet stay put while blends and sync move the body.
             contacts = self.db.contacts[i0] & self.db.contacts[i1]

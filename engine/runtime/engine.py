@@ -102,7 +102,7 @@ class GraphCharacter:
             for call in tick.montage_calls:
                 layer.play_request(call)
         out = self.character.update(dt, {k: v for k, v in inputs.items() if k in _CHARACTER_INPUTS},
-                                    policy=tick.policy)
+                                    policy=tick.policy, blend=tick.blend)
         if layer is not None:
             pose, montage_events = layer.update(dt, out.local_rotations, out.local_positions)
             self._feed_back(montage_events)

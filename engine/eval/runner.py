@@ -98,7 +98,6 @@ def run_scenario(controller: Any, script: ScriptedInput, dts: Sequence[float], d
     """Step `controller` through `script` with the given steps and record every output frame."""
     rows: dict[str, list[Any]] = {k: [] for k in _RECORDED}
     events: list[dict[str, Any]] = []
-    masks: dict[str | None, npt.NDArray[np.bool_]] = {}
     now = 0.0
     for frame, dt in enumerate(dts):
         dt = float(dt)
@@ -110,11 +109,9 @@ def run_scenario(controller: Any, script: ScriptedInput, dts: Sequence[float], d
         now += dt
         policy = getattr(controller, "policy", None)
         tags = policy.tags if policy is not None else None
-        if tags not in masks:
-            masks[tags] = np.ones(db.num_frames, dtype=bool) if tags is None else db.frame_mask(tags)
         for event in (*step.events, *out.events):
             events.append({"t": now, "frame": frame, **event})
-        _record(rows, out, now, step.state, bool(masks[tags][out.db_frame]))
+        _record(rows, out, now, step.state, bool(db.frame_mask(tags)[out.db_frame]))
     return _finish(script.name, rows, events)
 
 
@@ -215,7 +212,6 @@ def run_graph(engine_or_graph_path: Any, scenario: Any, *, fps: float | None = N
     variables = engine.graph.variables
     rows: dict[str, list[Any]] = {k: [] for k in _RECORDED}
     events: list[dict[str, Any]] = []
-    masks: dict[str | None, npt.NDArray[np.bool_]] = {}
     now = 0.0
     for frame, dt in enumerate(dts):
         dt = float(dt)
@@ -223,13 +219,11 @@ def run_graph(engine_or_graph_path: Any, scenario: Any, *, fps: float | None = N
         inputs = _graph_inputs(sample, script.triggers_between(now, now + dt), variables)
         out = hero.update(dt, inputs)
         start, now = now, now + dt
-        tags = hero.character.policy.tags
-        if tags not in masks:
-            masks[tags] = np.ones(db.num_frames, dtype=bool) if tags is None else db.frame_mask(tags)
         for event in out.events:
             when = start + float(event["offset"]) if event.get("type") in MONTAGE_EVENT_TYPES else now
             events.append({"t": when, "frame": frame, **event})
-        _record(rows, out, now, hero.state, bool(masks[tags][out.db_frame]))
+        in_subset = bool(db.frame_mask(hero.character.policy.tags)[out.db_frame])  # cached per query by the db
+        _record(rows, out, now, hero.state, in_subset)
     mean_dt = float(np.mean(dts)) if len(dts) else 0.0
     return _finish(script.name, rows, events, db, 1.0 / mean_dt if mean_dt > 0 else None)
 

@@ -14,7 +14,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import statistics
 import sys
 import tempfile
 import time
@@ -30,6 +29,7 @@ from engine.database.features import raw_features  # noqa: E402
 from engine.database.manifest import load_manifest  # noqa: E402
 from engine.database.model import MotionDatabase  # noqa: E402
 from engine.database.sources import load_source, prepare, resolve  # noqa: E402
+from timing import median_seconds  # noqa: E402
 
 DEFAULT_MANIFEST = REPO / "graphs" / "databases" / "bandai.yaml"
 
@@ -78,15 +78,6 @@ def per_clip_reference(manifest, cache: dict, db: MotionDatabase) -> int:
     return frames
 
 
-def median_time(fn, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--manifest", default=str(DEFAULT_MANIFEST), help="manifest to build (default: Bandai)")
@@ -103,12 +94,12 @@ def main(argv: list[str] | None = None) -> int:
     cache, parse_s = parse_all(manifest)
     db = build_database(manifest, cache=cache)  # warm-up (imports, first-touch allocations)
     frames = db.num_frames
-    build_s = median_time(lambda: build_database(manifest, cache=cache), args.repeats)
-    reference_s = median_time(lambda: per_clip_reference(manifest, cache, db), max(1, args.repeats - 1))
+    build_s = median_seconds(lambda: build_database(manifest, cache=cache), args.repeats)
+    reference_s = median_seconds(lambda: per_clip_reference(manifest, cache, db), max(1, args.repeats - 1))
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "db.npz"
-        save_s = median_time(lambda: db.save(path), args.repeats)
-        load_s = median_time(lambda: MotionDatabase.load(path), args.repeats)
+        save_s = median_seconds(lambda: db.save(path), args.repeats)
+        load_s = median_seconds(lambda: MotionDatabase.load(path), args.repeats)
         stored = path.stat().st_size
     source_frames = sum(c.num_frames for c, _ in cache.values())
     figures = {

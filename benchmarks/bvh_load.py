@@ -13,9 +13,7 @@ import argparse
 import json
 import math
 import os
-import statistics
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +22,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from engine.motion.bvh import load_bvh  # noqa: E402
+from timing import median_seconds  # noqa: E402
 
 TAKES = ("lafan1-bvhtools-nc/test.bvh", "lafan1-bvhtools-nc/test2.bvh")
 
@@ -99,18 +98,6 @@ def reference_load(path: Path, scale: float = 0.01):
         rotations.append(frame_rot)
         positions.append(frame_pos)
     return rotations, positions
-
-
-# ------------------------------------------------------------------------------------------ timing
-
-
-def median_seconds(fn, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
 
 
 def main(argv: list[str] | None = None) -> int:

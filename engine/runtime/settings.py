@@ -18,7 +18,7 @@ class CharacterSettings:
     simulation: SimulationSettings = field(default_factory=SimulationSettings)  # trajectory springs
     foot_lock: FootLockSettings = field(default_factory=FootLockSettings)  # planted feet held by leg IK
     search_interval: float = 0.1  # s between regular searches
-    search_backend: str = "aabb"  # engine.search backend: "aabb" is exact and fast, "brute" the reference
+    search_backend: str = "bvh"  # engine.search backend: "bvh" is the fastest exact one, "brute" the reference
     pose_kernel: str = "auto"  # pose pipeline: "numba" (compiled), "numpy" (reference), "auto" = numba if installed
     # s for a jump's pose offset to halve (roughly). 0.1 s is the usual reference; on the Bandai data
     # 0.15 s keeps the largest joint acceleration after a jump at the data's own 99th percentile.

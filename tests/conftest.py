@@ -21,3 +21,22 @@ def mocap_dir() -> Path:
     if not root.is_dir():
         pytest.skip(f"real mocap not found at {root} (set STATEMATCH_MOCAP_DIR or place ../shared beside the repo)")
     return root
+
+
+@pytest.fixture(scope="session")
+def bandai_store(mocap_dir, tmp_path_factory) -> Path:
+    """The Bandai locomotion store (graphs/databases/bandai.yaml), built once per test session."""
+    from engine.runtime.engine import load_or_build_store
+
+    cache = tmp_path_factory.mktemp("bandai-cache")
+    load_or_build_store(REPO_ROOT / "graphs" / "databases" / "bandai.yaml", cache_dir=cache)
+    (store,) = cache.glob("bandai-*.npz")
+    return store
+
+
+@pytest.fixture(scope="session")
+def bandai_db(bandai_store):
+    """The Bandai database of `bandai_store`, shared by every real-data test that only reads it."""
+    from engine.database.model import MotionDatabase
+
+    return MotionDatabase.load(bandai_store)

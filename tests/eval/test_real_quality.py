@@ -22,17 +22,10 @@ SCENARIOS = ["straight_run", "turns_90", "reversals_180", "start_stop", "circle"
 
 
 @pytest.fixture(scope="module")
-def bandai(mocap_dir):
-    from engine.database.build import build_database
-
-    return build_database(REPO / "graphs" / "databases" / "bandai.yaml")
-
-
-@pytest.fixture(scope="module")
-def table(bandai):
+def table(bandai_db):
     from engine.eval.evaluate import evaluate
 
-    return evaluate(bandai, [REPO / "graphs" / "scenarios" / f"{name}.yaml" for name in SCENARIOS])
+    return evaluate(bandai_db, [REPO / "graphs" / "scenarios" / f"{name}.yaml" for name in SCENARIOS])
 
 
 @pytest.mark.slow

@@ -88,16 +88,9 @@ def test_bad_inputs_and_graphs(project, tmp_path):
 REPO = Path(__file__).resolve().parents[2]
 
 
-@pytest.fixture(scope="module")
-def bandai(mocap_dir, tmp_path_factory):
-    """The Bandai database, built once for this module through the engine's store cache."""
-    return load_or_build_store(REPO / "graphs" / "databases" / "bandai.yaml",
-                               cache_dir=tmp_path_factory.mktemp("bandai-cache"))
-
-
 @pytest.mark.slow
-def test_locomotion_on_bandai_walk_and_run_comply(bandai):
-    engine = Engine.load(REPO / "graphs" / "locomotion.yaml", database=bandai)
+def test_locomotion_on_bandai_walk_and_run_comply(bandai_db):
+    engine = Engine.load(REPO / "graphs" / "locomotion.yaml", database=bandai_db)
     hero = engine.spawn()
     dt = 1 / 30
     script = [(1.0, {"stick": (0.0, 0.0)}), (3.0, {"stick": (0.0, 1.0), "gait": "walk"}),
@@ -178,8 +171,8 @@ def test_montage_states_play_and_return(tmp_path):
 
 
 @pytest.mark.slow
-def test_character_graph_waves_on_bandai(bandai):
-    engine = Engine.load(REPO / "graphs" / "character.yaml", database=bandai)
+def test_character_graph_waves_on_bandai(bandai_db):
+    engine = Engine.load(REPO / "graphs" / "character.yaml", database=bandai_db)
     hero = engine.spawn()
     seen = []
     for i in range(120):

@@ -16,7 +16,7 @@ from engine.core.errors import ScenarioError
 from engine.eval.runner import run_graph
 from engine.eval.scenario import ScriptedInput, load_scenario
 from engine.montage.events import EVENT_TYPES, RANK
-from engine.runtime.engine import Engine, load_or_build_store
+from engine.runtime.engine import Engine
 
 REPO = Path(__file__).resolve().parents[2]
 GRAPHS = REPO / "graphs"
@@ -27,29 +27,13 @@ pytestmark = pytest.mark.slow
 
 
 @pytest.fixture(scope="session")
-def bandai_store(mocap_dir, tmp_path_factory) -> Path:
-    """The Bandai store, built once per session into a private cache (its .npz is passed to the CLI)."""
-    cache = tmp_path_factory.mktemp("bandai-runs-cache")
-    load_or_build_store(GRAPHS / "databases" / "bandai.yaml", cache_dir=cache)
-    (store,) = cache.glob("bandai-*.npz")
-    return store
+def locomotion(bandai_db) -> Engine:
+    return Engine.load(GRAPHS / "locomotion.yaml", database=bandai_db)
 
 
 @pytest.fixture(scope="session")
-def bandai(bandai_store):
-    from engine.database.model import MotionDatabase
-
-    return MotionDatabase.load(bandai_store)
-
-
-@pytest.fixture(scope="session")
-def locomotion(bandai) -> Engine:
-    return Engine.load(GRAPHS / "locomotion.yaml", database=bandai)
-
-
-@pytest.fixture(scope="session")
-def character(bandai) -> Engine:
-    return Engine.load(GRAPHS / "character.yaml", database=bandai)
+def character(bandai_db) -> Engine:
+    return Engine.load(GRAPHS / "character.yaml", database=bandai_db)
 
 
 def _fits(engine: Engine, path: Path) -> bool:

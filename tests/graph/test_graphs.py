@@ -60,11 +60,9 @@ def test_locomotion_gaits_and_strafe():
 
 
 @pytest.mark.slow
-def test_locomotion_against_the_real_bandai_database(mocap_dir, tmp_path):
-    from engine.database.build import build_database
-
+def test_locomotion_against_the_real_bandai_database(bandai_db):
     path = next(p for p in GRAPHS if p.name == "locomotion.yaml")
-    db = build_database(path.parent / "databases" / "bandai.yaml")
+    db = bandai_db
     report = validate_graph(path, database=db)
     assert report.diagnostics == []
     graph = compile_report(report)

@@ -8,17 +8,6 @@ import pytest
 from engine.search import SearchRequest, SearchSettings, numba_available, search, search_batch
 
 KERNELS = ["numpy"] + (["numba"] if numba_available() else [])
-MANIFEST = "graphs/databases/bandai.yaml"
-
-
-@pytest.fixture(scope="module")
-def bandai(mocap_dir):
-    from pathlib import Path
-
-    from engine.database.build import build_database
-
-    root = Path(__file__).resolve().parents[2]
-    return build_database(root / MANIFEST)
 
 
 def _queries(db, count: int, seed: int) -> list[SearchRequest]:
@@ -40,15 +29,15 @@ def _queries(db, count: int, seed: int) -> list[SearchRequest]:
 
 
 @pytest.mark.slow
-def test_exact_backends_match_brute_force_on_real_data(bandai) -> None:
-    requests = _queries(bandai, 10_000, 0)
-    reference = search_batch(bandai, requests, "brute")
+def test_exact_backends_match_brute_force_on_real_data(bandai_db) -> None:
+    requests = _queries(bandai_db, 10_000, 0)
+    reference = search_batch(bandai_db, requests, "brute")
     assert {r.status for r in reference} >= {"jump", "continue"}
     for backend in ("aabb", "bvh", "cluster"):
         for kernel in KERNELS:
             # The numpy cluster scan is slow (ball bounds prune little in 27-D); a tenth of the queries checks it.
             count = 1_000 if (backend, kernel) == ("cluster", "numpy") else len(requests)
-            got = search_batch(bandai, requests[:count], backend, kernel=kernel)
+            got = search_batch(bandai_db, requests[:count], backend, kernel=kernel)
             mismatches = [
                 i for i, (g, r) in enumerate(zip(got, reference))
                 if g.frame != r.frame or g.status != r.status or abs(g.cost - r.cost) > 1e-5 or g.discarded != r.discarded
@@ -56,7 +45,7 @@ def test_exact_backends_match_brute_force_on_real_data(bandai) -> None:
             assert mismatches == [], f"{backend}/{kernel}: {len(mismatches)} mismatches, first at {mismatches[:5]}"
     if "numba" in KERNELS:
         # One request at a time: the compiled single-request path (cached plan, one kernel call).
-        got = [search(bandai, r, "bvh", kernel="numba") for r in requests]
+        got = [search(bandai_db, r, "bvh", kernel="numba") for r in requests]
         mismatches = [
             i for i, (g, r) in enumerate(zip(got, reference))
             if (g.frame, g.status, g.cost, g.discarded, g.channel_costs, g.bias) != (r.frame, r.status, r.cost, r.discarded,

@@ -1,7 +1,5 @@
 """The public surface the issues name is importable from `engine` and resolves to real objects."""
 
-import importlib
-
 import pytest
 
 import engine

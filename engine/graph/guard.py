@@ -266,26 +266,26 @@ class _Checker:
                 return None, None
         truths = [t.truth for t, _ in parts]
         fns = tuple(f for _, f in parts)
-        if isinstance(node.op, ast.And):
+        is_and = isinstance(node.op, ast.And)
+        if is_and:
             truth = False if False in truths else (True if all(x is True for x in truths) else None)
-
+        else:
+            truth = True if True in truths else (False if all(x is False for x in truths) else None)
+        if len(fns) == 2:  # the common case, without the loop
+            x, y = fns
+            fn = (lambda env: bool(x(env) and y(env))) if is_and else (lambda env: bool(x(env) or y(env)))
+        elif is_and:
             def fn(env: Env, fns: tuple = fns) -> bool:
                 for f in fns:
                     if not f(env):
                         return False
                 return True
         else:
-            truth = True if True in truths else (False if all(x is False for x in truths) else None)
-
             def fn(env: Env, fns: tuple = fns) -> bool:
                 for f in fns:
                     if f(env):
                         return True
                 return False
-        if len(fns) == 2:  # the common case, without the loop
-            x, y = fns
-            fn = (lambda env: bool(x(env) and y(env))) if isinstance(node.op, ast.And) else (
-                lambda env: bool(x(env) or y(env)))
         return _T("bool", truth=truth), fn
 
     def _Compare(self, node: ast.Compare) -> tuple[_T | None, Fn | None]:

@@ -418,7 +418,7 @@ class _Checker:
                 ok = False
             elif var.type != "trigger":
                 self.emit("G017", f"{t.trigger!r} is a {var.type} variable, not a trigger", path + ("trigger",),
-                          hint=f"declare it with `type: trigger`, or test it in `when:`")
+                          hint="declare it with `type: trigger`, or test it in `when:`")
                 ok = False
         guard = check_guard(t.when, index.variables)
         for p in guard.problems:

@@ -37,7 +37,7 @@ def test_build_then_inspect(manifest, tmp_path, capsys):
     assert f"2 clips in 2 ranges, {db.num_frames} frames at 30 fps" in text
     assert f"({db.num_frames / 30 / 60:.2f} min)" in text
     walk = int(db.frame_mask("walk").sum())
-    assert f"walk" in text and f"{walk} frames" in text
+    assert "walk" in text and f"{walk} frames" in text
     assert f"{100 * walk / db.num_frames:6.1f} %" in text
     assert "stand" in text and "30 frames" in text
     assert f"bytes: {out.stat().st_size}" in text

@@ -6,7 +6,6 @@ import json
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 from engine.cli.main import main
 from engine.eval.baseline import BaselineController, choose_clips

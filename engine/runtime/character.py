@@ -22,7 +22,7 @@ from engine.runtime import inertialize as inert
 from engine.runtime.footlock import FootLockState, legs_of, lock_feet
 from engine.runtime.intent import Inputs, compute_intent, wrap_angle
 from engine.runtime.player import (
-    PlaybackData, frame_pair, playback_data, root_displacement, sample_pose, subset_run_ends,
+    PlaybackData, frame_pair, playback_data, root_displacement, root_velocity_at, sample_pose, subset_run_ends,
 )
 from engine.runtime.pose import kinematic_levels
 from engine.runtime.pose_kernel import NUMBA, pose_frame_numba, pose_frame_numpy
@@ -264,17 +264,20 @@ class Character:
 
         # 8. Advance time; past the range's end the last pose is held (a search was forced above), and so
         # is the last frame of the active subset when the search found nothing to leave it for.
+        # The clip plays a little faster or slower to catch up with the simulation along its own direction
+        # of travel (time warping): the feet stay planted, where sliding the root would skate them.
         t0 = self.time
+        step = dt * self._playback_rate(dt)
         end = data.duration(self.range_index)
         limit = self._subset_limit(t0)
-        held = limit < min(t0 + dt, end) - 1e-9
-        self.time = max(t0, limit) if held else min(t0 + dt, end)
-        if t0 < end <= t0 + dt and not held:
+        held = limit < min(t0 + step, end) - 1e-9
+        self.time = max(t0, limit) if held else min(t0 + step, end)
+        if t0 < end <= t0 + step and not held:
             events.append({"type": "range_end", "range": self.range_index,
                            "db_frame": int(self.data.ranges[self.range_index][1]) - 1})
 
         # 9. Root motion from the animation, then sync toward the simulation (pull, then clamp).
-        local_move, dyaw = root_displacement(data, self.range_index, t0, self.time if held else t0 + dt)
+        local_move, dyaw = root_displacement(data, self.range_index, t0, self.time if held else t0 + step)
         c, sn = math.cos(self.root_yaw), math.sin(self.root_yaw)
         move = np.array([local_move[0] * c + local_move[2] * sn, 0.0, -local_move[0] * sn + local_move[2] * c])
         self.root_position = self.root_position + move
@@ -381,6 +384,25 @@ class Character:
         out[:, 0] = self.root_position[0] + x * c + z * s
         out[:, 2] = self.root_position[2] - x * s + z * c
         return out
+
+    def _playback_rate(self, dt: float) -> float:
+        """How fast the clip plays this frame: 1 ± at most `time_warp`, so that the root's own motion
+        closes the gap to the simulation along the clip's direction of travel (halflife as the pull's)."""
+        s = self.settings
+        if s.time_warp <= 0.0 or dt <= 0.0:
+            return 1.0
+        velocity, _ = root_velocity_at(self.data, self.range_index, self.time)
+        speed = math.hypot(velocity[0], velocity[2])
+        if speed < s.time_warp_min_speed:
+            return 1.0
+        c, sn = math.cos(self.root_yaw), math.sin(self.root_yaw)
+        direction_x = (velocity[0] * c + velocity[2] * sn) / speed
+        direction_z = (-velocity[0] * sn + velocity[2] * c) / speed
+        lag = ((self.sim.position[0] - self.root_position[0]) * direction_x
+               + (self.sim.position[2] - self.root_position[2]) * direction_z)
+        catch_up = lag * (1.0 - math.exp(-math.log(2.0) * dt / s.time_warp_halflife))
+        rate = 1.0 + catch_up / (speed * dt)
+        return min(max(rate, 1.0 - s.time_warp), 1.0 + s.time_warp)
 
     def _sync(self, move: FloatArray, dt: float) -> None:
         """Pull the character root toward the simulation, then clamp it within the allowed distance/angle."""

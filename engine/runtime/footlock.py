@@ -25,17 +25,23 @@ class FootLockSettings:
     """Tunables of foot locking."""
 
     enabled: bool = True  # hold planted feet in place with leg IK
-    unlock_distance: float = 0.2  # m: a lock stretched further than this lets go
+    # A planted foot holds until its contact ends: letting go mid-contact springs it back across the
+    # ground, the worst skate there is. Only a lock stretched this far (m) lets go, a safety net for teleports.
+    unlock_distance: float = 0.5
     release_halflife: float = 0.1  # s: how fast a released foot returns to its animated position
-    max_reach: float = 0.97  # a lock further from the hip than this share of the leg's length lets go
+    # Share of the leg's length from which the IK eases the knee toward full extension (soft IK): a lock
+    # the body has moved out of reach pulls the foot after it instead of snapping the knee straight.
+    soft_reach: float = 0.93
     # Hold a planted foot's heading too (ankle-to-toe direction on the ground), so blends and the turn
     # toward the simulation do not swing the toes round the locked ankle; rad of twist before it lets go.
     hold_heading: bool = True
-    max_twist: float = 0.6
+    max_twist: float = math.pi / 2
     # m/s: a foot that lands (or is blended) faster than this is not locked until it slows down, so the
     # lock never stops a moving foot dead in one frame (a pop right after jumps into a planted frame).
-    # Lower trades pops for foot skate: on Bandai 3 m/s takes the pops mean 1.53 -> ~1.3 for +1 cm/s.
     engage_speed: float = 3.0
+    # A planted foot's height follows the animation (heel-off lifts the ankle while the toes stay down);
+    # only its place on the ground is held. Off, the ankle's height is held too (the leg over-stretches).
+    follow_height: bool = True
 
 
 @dataclass(frozen=True)
@@ -171,18 +177,19 @@ def _chain_rotation(parents, local_rotations, joint):
     return g
 
 
-def two_bone_ik(a, b, c, target, a_global, b_global, hinge=None):
+def two_bone_ik(a, b, c, target, a_global, b_global, hinge=None, soft_reach: float = 0.93):
     """Rotations (4,) to right-multiply onto the upper (a) and lower (b) bones' local rotations so the
-    end effector c reaches `target` (see `_two_bone`); hinge None bends in the leg's own plane only."""
+    end effector c reaches `target` (see `_two_bone`); hinge None bends in the leg's own plane only;
+    soft_reach: share of the leg's length past which the reach eases toward full extension (1 = hard)."""
     vec = lambda v: (float(v[0]), float(v[1]), float(v[2]))  # noqa: E731 - small converter
     q = lambda v: (float(v[0]), float(v[1]), float(v[2]), float(v[3]))  # noqa: E731
     ra, rb = _two_bone(vec(a), vec(b), vec(c), vec(target), q(a_global), q(b_global),
-                       (0.0, 0.0, 0.0) if hinge is None else vec(hinge))
+                       (0.0, 0.0, 0.0) if hinge is None else vec(hinge), float(soft_reach))
     return np.array(ra), np.array(rb)
 
 
 @_jit
-def _two_bone(a, b, c, target, a_global, b_global, hinge):
+def _two_bone(a, b, c, target, a_global, b_global, hinge, soft):
     """Rotations (w, x, y, z) to right-multiply onto the upper (a) and lower (b) bones' local rotations
     so the end effector c reaches `target`, bending in the plane the leg already bends in.
 
@@ -192,10 +199,16 @@ def _two_bone(a, b, c, target, a_global, b_global, hinge):
     """
     eps = 1e-4
     lab, lcb = _norm(_sub(b, a)), _norm(_sub(b, c))
-    # Never ask for a straighter leg than 98 % (or the animation's own): the knee angle changes fastest
-    # near full extension and would snap.
-    reach = max(0.98 * (lab + lcb), min(_norm(_sub(c, a)), lab + lcb - eps))
-    lat = min(max(_norm(_sub(target, a)), eps), reach)
+    # Soft reach: past `soft_start` (`soft` of the leg's length, or the animation's own extension) the distance
+    # asked for approaches full extension exponentially, with slope 1 where it starts, so the knee never
+    # snaps straight (its angle changes fastest near full extension) however far the target is.
+    full = lab + lcb - eps
+    current = min(_norm(_sub(c, a)), full)
+    soft_start = max(soft * full, current) if soft < 1.0 else full
+    lat = max(_norm(_sub(target, a)), eps)
+    span = full - soft_start
+    if lat > soft_start:
+        lat = soft_start + span * (1.0 - math.exp(-(lat - soft_start) / span)) if span > 1e-6 else soft_start
     ac, ab, at = _unit(_sub(c, a)), _unit(_sub(b, a)), _unit(_sub(target, a))
     ba, bc = _unit(_sub(a, b)), _unit(_sub(c, b))
     ac_ab_0, ba_bc_0, ac_at_0 = _acos(_dot(ac, ab)), _acos(_dot(ba, bc)), _acos(_dot(ac, at))
@@ -215,7 +228,7 @@ def _two_bone(a, b, c, target, a_global, b_global, hinge):
 
 
 @_jit
-def _leg_ik(parents, rotations, positions, upper, lower, foot, below, tx, ty, tz, hx, hy, hz, twist):
+def _leg_ik(parents, rotations, positions, upper, lower, foot, below, tx, ty, tz, hx, hy, hz, twist, soft_reach):
     """Turn one leg (in place) so its ankle reaches (tx, ty, tz); the foot keeps its world orientation
     turned by `twist` rad about +Y, and it and the joints below it move rigidly with the ankle."""
     hip = (positions[upper, 0], positions[upper, 1], positions[upper, 2])
@@ -227,7 +240,7 @@ def _leg_ik(parents, rotations, positions, upper, lower, foot, below, tx, ty, tz
     upper_local = (rotations[upper, 0], rotations[upper, 1], rotations[upper, 2], rotations[upper, 3])
     b_global = _qmul(a_global, lower_local)
     foot_global = _qmul(b_global, foot_local)
-    ra, rb = _two_bone(hip, knee, ankle, (tx, ty, tz), a_global, b_global, (hx, hy, hz))
+    ra, rb = _two_bone(hip, knee, ankle, (tx, ty, tz), a_global, b_global, (hx, hy, hz), soft_reach)
     new_upper = _qmul(upper_local, ra)
     new_lower = _qmul(lower_local, rb)
     new_a = _qmul(a_global, ra)
@@ -266,7 +279,7 @@ def _decay(x, v, y, dt):
 @_jit
 def _lock_legs(parents, rotations, positions, upper, lower, foot, below, nbelow, contacts,
                locked, lock, offset, velocity, previous, held, h_offset, h_velocity, headings,
-               y, dt, unlock_distance, max_reach, hold_heading, max_twist, engage_speed, hx, hy, hz):
+               y, dt, unlock_distance, soft_reach, hold_heading, max_twist, engage_speed, follow_height, hx, hy, hz):
     """The per-leg loop of `lock_feet` (state arrays updated in place, the pose turned in place)."""
     for k in range(len(upper)):
         for i in range(3):
@@ -302,14 +315,11 @@ def _lock_legs(parents, rotations, positions, upper, lower, foot, below, nbelow,
             h_velocity[k] = 0.0
         twist = _wrap(held[k] - heading) if hold_heading else 0.0
         u, lo = upper[k], lower[k]
-        hip = (positions[u, 0], positions[u, 1], positions[u, 2])
-        knee = (positions[lo, 0], positions[lo, 1], positions[lo, 2])
-        reach = max_reach * (_norm(_sub(knee, hip)) + _norm(_sub(animated, knee)))
         if locked[k]:
+            if follow_height:
+                lock[k, 1] = animated[1]
             here = (lock[k, 0], lock[k, 1], lock[k, 2])
-            # A straightening leg would snap the knee: let the foot go before the lock is out of reach.
-            if (not contacts[k] or _norm(_sub(here, animated)) > unlock_distance or _norm(_sub(here, hip)) > reach
-                    or abs(twist) > max_twist):
+            if not contacts[k] or _norm(_sub(here, animated)) > unlock_distance or abs(twist) > max_twist:
                 locked[k] = False
                 # Released from rest: the offset starts moving against the animated foot's velocity, so
                 # the shown foot leaves the lock with zero velocity instead of a jolt.
@@ -327,7 +337,7 @@ def _lock_legs(parents, rotations, positions, upper, lower, foot, below, nbelow,
         if max(abs(d[0]), abs(d[1]), abs(d[2])) < 1e-5 and abs(twist) < 1e-5:
             continue
         _leg_ik(parents, rotations, positions, u, lo, f, below[k, :nbelow[k]],
-                target[0], target[1], target[2], hx, hy, hz, twist)
+                target[0], target[1], target[2], hx, hy, hz, twist, soft_reach)
 
 
 _LEG_ARRAYS: dict = {}
@@ -372,8 +382,8 @@ def lock_feet(state: FootLockState, legs: tuple[Leg, ...], contacts: npt.NDArray
     _lock_legs(np.asarray(parents, dtype=np.int64), rotations, positions, upper, lower, foot, below, nbelow,
                np.asarray(contacts, dtype=np.bool_), out.locked, out.position, out.offset, out.velocity, out.previous,
                out.heading, out.heading_offset, out.heading_velocity, out.previous_heading, y, float(dt),
-               float(settings.unlock_distance), float(settings.max_reach), bool(settings.hold_heading),
-               float(settings.max_twist), float(settings.engage_speed), -math.cos(root_yaw), 0.0, math.sin(root_yaw))
+               float(settings.unlock_distance), float(settings.soft_reach), bool(settings.hold_heading),
+               float(settings.max_twist), float(settings.engage_speed), bool(settings.follow_height), -math.cos(root_yaw), 0.0, math.sin(root_yaw))
     return rotations, positions, out
 
 

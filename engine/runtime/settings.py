@@ -26,6 +26,11 @@ class CharacterSettings:
     velocity_change_threshold: float = 50.0  # m/s² of desired-velocity change that counts as an input spike
     rotation_change_threshold: float = 50.0  # rad/s of desired-facing change that counts as an input spike
     spike_cooldown: float = 0.1  # s: at most one input-spike search per this interval
+    # Time warping: the clip plays up to this fraction faster or slower so its own root motion catches up
+    # with the simulation along its direction of travel (feet stay planted; 0 disables).
+    time_warp: float = 0.3
+    time_warp_halflife: float = 0.2  # s for the along-track gap to halve through the playback rate
+    time_warp_min_speed: float = 0.3  # m/s: slower clips (idles, turns on the spot) play at their own rate
     adjustment_position_halflife: float = 0.1  # s: character position pulled toward the simulation
     adjustment_rotation_halflife: float = 0.1  # s: character facing pulled toward the simulation's
     adjustment_velocity_ratio: float = 0.5  # pull at most this fraction of the character's own speed (0 = unlimited)

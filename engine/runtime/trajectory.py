@@ -26,10 +26,9 @@ class SimulationSettings:
     """Halflives of the simulated character's springs."""
 
     # s: time for the velocity error to the desired velocity to halve. The reference demo uses 0.27 s (90 %
-    # of a speed step after 0.76 s). 0.15 s (0.42 s) lets motion matching answer speed changes in ~0.6 s on
-    # Bandai; shorter ones (0.1 s: 0.50 s) ask for more acceleration than the clips have, and the pull toward
-    # the simulation then slides the feet past 1.5x the data's foot skate.
-    velocity_halflife: float = 0.15
+    # of a speed step after 0.76 s); 0.08 s takes 0.22 s. Motion matching answers speed changes about as
+    # fast as the simulation asks once time warping and foot locking keep the feet planted (~0.44 s on Bandai).
+    velocity_halflife: float = 0.08
     # s: time for the facing error to halve. The reference demo uses 0.27 s; a critically damped spring
     # then needs 0.76 s to cover 90 % of a 90° turn, so the default is quicker to keep turns responsive.
     rotation_halflife: float = 0.15

@@ -220,3 +220,27 @@ def test_unknown_pose_kernel_is_a_clear_error(small_db):
 
     with pytest.raises(StatematchError, match="pose kernel"):
         Character(small_db, settings=CharacterSettings(pose_kernel="gpu"))
+
+
+def test_time_warp_plays_the_clip_faster_to_catch_up_and_slower_to_wait(small_db):
+    from dataclasses import replace
+
+    from engine.runtime.settings import CharacterSettings
+
+    c = Character(small_db)
+    for _ in range(90):  # get running
+        c.update(1 / 60, {"stick": (0.0, 1.0), "gait": "run"})
+    velocity = c.sim.velocity.copy()
+    assert np.hypot(velocity[0], velocity[2]) > 1.0
+    ahead = velocity / np.linalg.norm(velocity)
+    rates = {}
+    for name, gap in {"ahead": 0.3, "level": 0.0, "behind": -0.3}.items():
+        c.sim = replace(c.sim, position=c.root_position + ahead * gap)
+        rates[name] = c._playback_rate(1 / 60)
+    warp = c.settings.time_warp
+    assert 1.0 < rates["ahead"] <= 1.0 + warp + 1e-12
+    assert rates["level"] == pytest.approx(1.0, abs=0.02)
+    assert 1.0 - warp - 1e-12 <= rates["behind"] < 1.0
+    still = Character(small_db, settings=CharacterSettings(time_warp=0.0))
+    still.update(1 / 60, {"stick": (0.0, 1.0)})
+    assert still._playback_rate(1 / 60) == 1.0

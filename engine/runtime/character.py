@@ -16,13 +16,13 @@ import numpy.typing as npt
 
 from engine.core import quat
 from engine.core.errors import StatematchError
-from engine.core.spring import damper_exact
+from engine.core.spring import LN2
 from engine.database.model import MotionDatabase
 from engine.runtime import inertialize as inert
-from engine.runtime.footlock import FootLockState, legs_of, lock_feet
+from engine.runtime.footlock import FootLockState, legs_of, lock_feet_in_place
 from engine.runtime.intent import Inputs, compute_intent, wrap_angle
 from engine.runtime.player import (
-    PlaybackData, frame_pair, playback_data, root_displacement, root_velocity_at, sample_pose, subset_run_ends,
+    PlaybackData, frame_pair, playback_data, root_displacement_xz, root_velocity_xz, sample_pose, subset_run_ends,
 )
 from engine.runtime.pose import kinematic_levels
 from engine.runtime.pose_kernel import NUMBA, pose_frame_numba, pose_frame_numpy
@@ -277,12 +277,13 @@ class Character:
                            "db_frame": int(self.data.ranges[self.range_index][1]) - 1})
 
         # 9. Root motion from the animation, then sync toward the simulation (pull, then clamp).
-        local_move, dyaw = root_displacement(data, self.range_index, t0, self.time if held else t0 + step)
+        lx, lz, dyaw = root_displacement_xz(data, self.range_index, t0, self.time if held else t0 + step)
         c, sn = math.cos(self.root_yaw), math.sin(self.root_yaw)
-        move = np.array([local_move[0] * c + local_move[2] * sn, 0.0, -local_move[0] * sn + local_move[2] * c])
-        self.root_position = self.root_position + move
+        move_x, move_z = lx * c + lz * sn, -lx * sn + lz * c
+        self.root_position = np.array([self.root_position[0] + move_x, self.root_position[1],
+                                       self.root_position[2] + move_z])
         self.root_yaw = self.root_yaw + dyaw
-        self._sync(move, dt)
+        self._sync(math.hypot(move_x, move_z), dt)
 
         # 10. Sample the pose at the new time, decay and apply the inertialization offsets, place it
         # under the character root and run forward kinematics (one pass, see pose_kernel).
@@ -294,9 +295,11 @@ class Character:
         if self._legs and s.foot_lock.enabled:
             # 11. Foot locking: planted feet stay put while blends and sync move the body.
             contacts = self.db.contacts[i0] & self.db.contacts[i1]
-            local_rot, global_positions, self._foot_lock = lock_feet(
-                self._foot_lock, self._legs, contacts, self._parents, local_rot, global_positions, dt, s.foot_lock,
-                self.root_yaw)
+            if self._pose_frame is pose_frame_numpy:  # the reference pipeline may hand back views
+                local_rot = np.ascontiguousarray(local_rot, dtype=np.float64)
+                global_positions = np.ascontiguousarray(global_positions, dtype=np.float64)
+            lock_feet_in_place(self._foot_lock, self._legs, contacts, self._parents, local_rot, global_positions,
+                               dt, s.foot_lock, self.root_yaw)
         half = 0.5 * self.root_yaw
         root_rotation = np.array([math.cos(half), 0.0, math.sin(half), 0.0])
 
@@ -376,9 +379,13 @@ class Character:
         ch = self._matched_channel
         if ch is None:
             return np.repeat(self.root_position[None], len(self._output_times), axis=0)
-        cols = slice(ch.start, ch.stop)
-        raw = self.db.features[frame, cols].astype(np.float64) * self.db.feature_scale[cols] + self.db.feature_mean[cols]
-        x, z = raw[0::2], raw[1::2]
+        key = ("runtime.matched_samples", ch.start, ch.stop)
+        local = self.db._cache.get(key)
+        if local is None:  # every frame's samples (F, S, 2) in its root frame, denormalised once
+            cols = slice(ch.start, ch.stop)
+            raw = self.db.features[:, cols].astype(np.float64) * self.db.feature_scale[cols] + self.db.feature_mean[cols]
+            local = self.db._cache[key] = raw.reshape(len(raw), -1, 2)
+        x, z = local[frame, :, 0], local[frame, :, 1]
         c, s = math.cos(self.root_yaw), math.sin(self.root_yaw)
         out = np.zeros((len(x), 3))
         out[:, 0] = self.root_position[0] + x * c + z * s
@@ -391,39 +398,41 @@ class Character:
         s = self.settings
         if s.time_warp <= 0.0 or dt <= 0.0:
             return 1.0
-        velocity, _ = root_velocity_at(self.data, self.range_index, self.time)
-        speed = math.hypot(velocity[0], velocity[2])
+        vx, vz, _ = root_velocity_xz(self.data, self.range_index, self.time)
+        speed = math.hypot(vx, vz)
         if speed < s.time_warp_min_speed:
             return 1.0
         c, sn = math.cos(self.root_yaw), math.sin(self.root_yaw)
-        direction_x = (velocity[0] * c + velocity[2] * sn) / speed
-        direction_z = (-velocity[0] * sn + velocity[2] * c) / speed
+        direction_x = (vx * c + vz * sn) / speed
+        direction_z = (-vx * sn + vz * c) / speed
         lag = ((self.sim.position[0] - self.root_position[0]) * direction_x
                + (self.sim.position[2] - self.root_position[2]) * direction_z)
         catch_up = lag * (1.0 - math.exp(-math.log(2.0) * dt / s.time_warp_halflife))
         rate = 1.0 + catch_up / (speed * dt)
         return min(max(rate, 1.0 - s.time_warp), 1.0 + s.time_warp)
 
-    def _sync(self, move: FloatArray, dt: float) -> None:
-        """Pull the character root toward the simulation, then clamp it within the allowed distance/angle."""
+    def _sync(self, moved: float, dt: float) -> None:
+        """Pull the character root toward the simulation, then clamp it within the allowed distance/angle.
+        moved: metres the animation's own root motion covered this frame. Scalar code: this runs every frame."""
         s = self.settings
-        diff = self.sim.position - self.root_position
-        diff[1] = 0.0
-        pull = np.asarray(damper_exact(np.zeros(3), diff, s.adjustment_position_halflife, dt))
+        sim_x, sim_z = float(self.sim.position[0]), float(self.sim.position[2])
+        x, z = float(self.root_position[0]), float(self.root_position[2])
+        alpha = 1.0 - math.exp(-LN2 * dt / (s.adjustment_position_halflife + 1e-5))
+        pull_x, pull_z = (sim_x - x) * alpha, (sim_z - z) * alpha
         if s.adjustment_velocity_ratio > 0.0:
             # Never slide faster than a fraction of the animation's own speed: keeps the feet planted.
-            limit = s.adjustment_velocity_ratio * math.hypot(move[0], move[2])
-            n = math.hypot(pull[0], pull[2])
+            limit = s.adjustment_velocity_ratio * moved
+            n = math.hypot(pull_x, pull_z)
             if n > limit:
-                pull = pull * (limit / n)
-        self.root_position = self.root_position + pull
-        dyaw = wrap_angle(self.sim.yaw - self.root_yaw)
-        self.root_yaw += float(damper_exact(0.0, dyaw, s.adjustment_rotation_halflife, dt))
-        diff = self.root_position - self.sim.position
-        diff[1] = 0.0
-        dist = math.hypot(diff[0], diff[2])
+                pull_x, pull_z = pull_x * (limit / n), pull_z * (limit / n)
+        x, z = x + pull_x, z + pull_z
+        alpha = 1.0 - math.exp(-LN2 * dt / (s.adjustment_rotation_halflife + 1e-5))
+        self.root_yaw += wrap_angle(self.sim.yaw - self.root_yaw) * alpha
+        dx, dz = x - sim_x, z - sim_z
+        dist = math.hypot(dx, dz)
         if dist > s.clamp_distance:
-            self.root_position = self.sim.position + diff * (s.clamp_distance / dist)
+            x, z = sim_x + dx * (s.clamp_distance / dist), sim_z + dz * (s.clamp_distance / dist)
+        self.root_position = np.array([x, self.root_position[1], z])
         dyaw = wrap_angle(self.root_yaw - self.sim.yaw)
         if abs(dyaw) > s.clamp_angle:
             self.root_yaw = self.sim.yaw + math.copysign(s.clamp_angle, dyaw)

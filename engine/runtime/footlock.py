@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from engine.core.spring import halflife_to_damping
+from engine.core.spring import LN2
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -372,19 +372,31 @@ def lock_feet(state: FootLockState, legs: tuple[Leg, ...], contacts: npt.NDArray
     """
     if not legs:
         return local_rotations, global_positions, state
-    upper, lower, foot, below, nbelow = _leg_arrays(legs)
     rotations = np.array(local_rotations, dtype=np.float64)
     positions = np.array(global_positions, dtype=np.float64)
     out = FootLockState(state.locked.copy(), state.position.copy(), state.offset.copy(), state.velocity.copy(),
                         state.previous.copy(), state.heading.copy(), state.heading_offset.copy(),
                         state.heading_velocity.copy(), state.previous_heading.copy())
-    y = 0.5 * float(halflife_to_damping(settings.release_halflife))
-    _lock_legs(np.asarray(parents, dtype=np.int64), rotations, positions, upper, lower, foot, below, nbelow,
-               np.asarray(contacts, dtype=np.bool_), out.locked, out.position, out.offset, out.velocity, out.previous,
-               out.heading, out.heading_offset, out.heading_velocity, out.previous_heading, y, float(dt),
-               float(settings.unlock_distance), float(settings.soft_reach), bool(settings.hold_heading),
-               float(settings.max_twist), float(settings.engage_speed), bool(settings.follow_height), -math.cos(root_yaw), 0.0, math.sin(root_yaw))
+    lock_feet_in_place(out, legs, np.asarray(contacts, dtype=np.bool_), np.asarray(parents, dtype=np.int64),
+                       rotations, positions, dt, settings, root_yaw)
     return rotations, positions, out
+
+
+def lock_feet_in_place(state: FootLockState, legs: tuple[Leg, ...], contacts: npt.NDArray[np.bool_],
+                       parents: npt.NDArray[np.int64], rotations: FloatArray, positions: FloatArray,
+                       dt: float, settings: FootLockSettings, root_yaw: float = 0.0) -> None:
+    """`lock_feet` updating `state` and the pose arrays (float64, C-contiguous) in place: what a
+    character that owns all three calls every frame, without the copies."""
+    if not legs:
+        return
+    upper, lower, foot, below, nbelow = _leg_arrays(legs)
+    y = 2.0 * LN2 / (settings.release_halflife + 1e-5)  # half the damping of halflife_to_damping
+    _lock_legs(parents, rotations, positions, upper, lower, foot, below, nbelow, contacts,
+               state.locked, state.position, state.offset, state.velocity, state.previous,
+               state.heading, state.heading_offset, state.heading_velocity, state.previous_heading, y, float(dt),
+               float(settings.unlock_distance), float(settings.soft_reach), bool(settings.hold_heading),
+               float(settings.max_twist), float(settings.engage_speed), bool(settings.follow_height),
+               -math.cos(root_yaw), 0.0, math.sin(root_yaw))
 
 
 def legs_of(db) -> tuple[Leg, ...]:

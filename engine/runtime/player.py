@@ -42,18 +42,24 @@ class PlaybackData:
     fps: float
     roots: npt.NDArray[np.bool_]
 
+    def __post_init__(self) -> None:
+        # Plain-Python copies for the per-frame scalar lookups (numpy scalar indexing costs ~10x more).
+        object.__setattr__(self, "_starts", [int(a) for a, _ in self.ranges])
+        object.__setattr__(self, "_stops", [int(b) for _, b in self.ranges])
+        object.__setattr__(self, "_durations", [max(int(b) - int(a) - 1, 0) / self.fps for a, b in self.ranges])
+        object.__setattr__(self, "_root_yaw", self.root_yaw.tolist())
+        object.__setattr__(self, "_root_xz", self.root_positions[:, [0, 2]].tolist())
+
     def duration(self, range_index: int) -> float:
         """Seconds from the first to the last frame of a range."""
-        start, stop = self.ranges[range_index]
-        return max(int(stop) - int(start) - 1, 0) / self.fps
+        return self._durations[range_index]
 
     def frame(self, range_index: int, time: float) -> int:
         """The database frame nearest to `time` seconds into a range."""
-        start, stop = self.ranges[range_index]
-        return min(int(start) + int(math.floor(time * self.fps + 0.5)), int(stop) - 1)
+        return min(self._starts[range_index] + int(math.floor(time * self.fps + 0.5)), self._stops[range_index] - 1)
 
     def time_of(self, frame: int, range_index: int) -> float:
-        return (frame - int(self.ranges[range_index][0])) / self.fps
+        return (frame - self._starts[range_index]) / self.fps
 
 
 def _hips_joint(db: MotionDatabase) -> int:
@@ -155,11 +161,11 @@ def frame_pair(data: PlaybackData, range_index: int, time: float) -> tuple[int, 
 
 
 def _frames(data: PlaybackData, range_index: int, time: float) -> tuple[int, int, float]:
-    start, stop = data.ranges[range_index]
-    position = min(max(time, 0.0), data.duration(range_index)) * data.fps
+    last = data._stops[range_index] - 1
+    position = min(max(time, 0.0), data._durations[range_index]) * data.fps
     i = int(math.floor(position))
-    i0 = min(int(start) + i, int(stop) - 1)
-    i1 = min(i0 + 1, int(stop) - 1)
+    i0 = min(data._starts[range_index] + i, last)
+    i1 = min(i0 + 1, last)
     return i0, i1, position - i
 
 
@@ -189,36 +195,56 @@ def root_at(data: PlaybackData, range_index: int, time: float) -> tuple[FloatArr
 
 def root_velocity_at(data: PlaybackData, range_index: int, time: float) -> tuple[FloatArray, float]:
     """The root's velocity in its own frame (3,) and its yaw rate at `time`, from neighbouring frames."""
-    start, stop = data.ranges[range_index]
-    if int(stop) - int(start) < 2:
-        return np.zeros(3), 0.0
+    vx, vz, w = root_velocity_xz(data, range_index, time)
+    return np.array([vx, 0.0, vz]), w
+
+
+def root_velocity_xz(data: PlaybackData, range_index: int, time: float) -> tuple[float, float, float]:
+    """`root_velocity_at` as plain floats (x, z in the root's frame, yaw rate): the per-frame hot path."""
+    stop = data._stops[range_index]
+    if stop - data._starts[range_index] < 2:
+        return 0.0, 0.0, 0.0
     i0, _, _ = _frames(data, range_index, time)
-    i0 = min(i0, int(stop) - 2)
-    d = (data.root_positions[i0 + 1] - data.root_positions[i0]) * data.fps
-    yaw = data.root_yaw[i0]
+    i0 = min(i0, stop - 2)
+    (x0, z0), (x1, z1) = data._root_xz[i0], data._root_xz[i0 + 1]
+    dx, dz = (x1 - x0) * data.fps, (z1 - z0) * data.fps
+    yaw = data._root_yaw[i0]
     c, s = math.cos(yaw), math.sin(yaw)
-    return np.array([d[0] * c - d[2] * s, 0.0, d[0] * s + d[2] * c]), float((data.root_yaw[i0 + 1] - yaw) * data.fps)
+    return dx * c - dz * s, dx * s + dz * c, (data._root_yaw[i0 + 1] - yaw) * data.fps
+
+
+def _root_xz_yaw(data: PlaybackData, range_index: int, time: float) -> tuple[float, float, float]:
+    i0, i1, u = _frames(data, range_index, time)
+    (x0, z0), (x1, z1) = data._root_xz[i0], data._root_xz[i1]
+    y0, y1 = data._root_yaw[i0], data._root_yaw[i1]
+    return x0 + (x1 - x0) * u, z0 + (z1 - z0) * u, y0 + (y1 - y0) * u
 
 
 def root_displacement(data: PlaybackData, range_index: int, t0: float, t1: float) -> tuple[FloatArray, float]:
     """Root motion from `t0` to `t1` in a range: the displacement in the root's frame at t0 (3,) and the
     yaw change. Past the range's end the motion continues at the last frame's root velocity."""
-    end = data.duration(range_index)
-    a, b = min(t0, end), min(t1, end)
-    p0, y0 = root_at(data, range_index, a)
-    p1, y1 = root_at(data, range_index, b)
-    d = p1 - p0
+    lx, lz, dyaw = root_displacement_xz(data, range_index, t0, t1)
+    return np.array([lx, 0.0, lz]), dyaw
+
+
+def root_displacement_xz(data: PlaybackData, range_index: int, t0: float, t1: float) -> tuple[float, float, float]:
+    """`root_displacement` as plain floats (x, z, yaw change): the per-frame hot path."""
+    end = data._durations[range_index]
+    x0, z0, y0 = _root_xz_yaw(data, range_index, min(t0, end))
+    x1, z1, y1 = _root_xz_yaw(data, range_index, min(t1, end))
+    dx, dz = x1 - x0, z1 - z0
     c, s = math.cos(y0), math.sin(y0)
-    local = np.array([d[0] * c - d[2] * s, 0.0, d[0] * s + d[2] * c])
+    lx, lz = dx * c - dz * s, dx * s + dz * c
     dyaw = y1 - y0
     extra = t1 - max(t0, end)
     if extra > 0.0:
-        v, w = root_velocity_at(data, range_index, end)
+        vx, vz, w = root_velocity_xz(data, range_index, end)
         # Express the end velocity in the frame at t0 by turning it through the yaw already covered.
         cy, sy = math.cos(dyaw), math.sin(dyaw)
-        local = local + extra * np.array([v[0] * cy + v[2] * sy, 0.0, -v[0] * sy + v[2] * cy])
+        lx += extra * (vx * cy + vz * sy)
+        lz += extra * (-vx * sy + vz * cy)
         dyaw += w * extra
-    return local, dyaw
+    return lx, lz, dyaw
 
 
 def subset_run_ends(ranges: npt.NDArray[np.int64], mask: npt.NDArray[np.bool_]) -> npt.NDArray[np.int64]:

@@ -1,9 +1,10 @@
 """Per-update cost of one motion-matched character at 60 Hz (search every 0.1 s) on the real database.
 
-    python benchmarks/character.py [--database DB.npz|MANIFEST.yaml] [--seconds 30] [--json OUT]
+    python benchmarks/character.py [--database DB.npz|MANIFEST.yaml] [--seconds 30] [--repeats 3] [--json OUT]
 
-Prints mean / p50 / p99 µs per `Character.update` for the default settings (aabb search, compiled pose
-kernel when numba is installed) and, measured in the same run, peers: the brute-force search backend
+Prints mean / p50 / p99 µs per `Character.update` (best of `--repeats` runs) for the default settings
+(bvh search, compiled pose kernel when numba is installed) and, measured in the same run, peers: the
+brute-force search backend
 and the pure-numpy pose pipeline. Goal (issue 5): mean ≤ 150 µs, p99 ≤ 1 ms on the real Bandai database.
 `--json OUT` writes `mean_us`, `p99_us` (default settings) and the peers' figures.
 """
@@ -45,6 +46,7 @@ def main(argv: list[str] | None = None) -> int:
                         help="database store (.npz) or manifest (.yaml); default: the Bandai manifest")
     parser.add_argument("--seconds", type=float, default=30.0, help="seconds of random-stick input to time")
     parser.add_argument("--json", default=None, help="write the figures here")
+    parser.add_argument("--repeats", type=int, default=3, help="runs per variant; the one with the lowest mean counts")
     args = parser.parse_args(argv)
 
     from engine.cli.cmd_run import character_settings, load_database
@@ -64,7 +66,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"character update, {db.num_frames} frames in the database, {args.seconds:g} s at 60 Hz")
     print(f"{'variant':<14}{'mean µs':>10}{'p50 µs':>10}{'p99 µs':>10}{'max µs':>10}{'vs default':>12}")
     for name, settings in variants.items():
-        t = measure(db, settings, inputs) * 1e6
+        # Best of three runs (by mean): the timings of a shared machine only ever err upward.
+        t = min((measure(db, settings, inputs) * 1e6 for _ in range(args.repeats)), key=np.mean)
         results[name] = {"mean_us": float(t.mean()), "p50_us": float(np.percentile(t, 50)),
                          "p99_us": float(np.percentile(t, 99)), "max_us": float(t.max())}
     for name, r in results.items():

@@ -116,6 +116,8 @@ class Character:
         self.waypoint = 0
         self.offsets = inert.Offsets.zeros(db.skeleton.num_joints)
         self._offset_halflife = self.settings.inertialization_halflife  # of the offsets now decaying
+        self._root_offset = inert.RootOffset()  # the root's own velocity offset after a jump
+        self._rate = 1.0  # the clip's playback rate last frame (time warping)
         self.last_search = None
         self._search_timer = 0.0
         self._spike_timer = 0.0
@@ -249,11 +251,16 @@ class Character:
                 dst = sample_pose(data, to_range, to_time)
                 if self._started and blend is not None and blend.mode == "none":
                     self.offsets = inert.Offsets.zeros(self.db.skeleton.num_joints)  # a cut, as authored
+                    self._root_offset = inert.RootOffset()
                 elif self._started:
-                    # 7. Inertialize: the shown pose stays where it was; the offset decays from here.
+                    # 7. Inertialize: the shown pose stays where it was; the offset decays from here. The
+                    # root too keeps its velocity and turning rate, easing into the new clip's.
                     src = sample_pose(data, self.range_index, self.time)
                     self.offsets = inert.transition(self.offsets, src[0], src[2], src[1], src[3],
                                                     dst[0], dst[2], dst[1], dst[3])
+                    self._root_offset = inert.root_transition(
+                        self._root_offset, self._world_root_velocity(self.range_index, self.time),
+                        self._world_root_velocity(to_range, to_time))
                 self._offset_halflife = (blend.halflife if blend is not None and blend.halflife is not None
                                          else s.inertialization_halflife)
                 events.append({"type": "jump", "from_frame": current, "to_frame": best,
@@ -267,7 +274,8 @@ class Character:
         # The clip plays a little faster or slower to catch up with the simulation along its own direction
         # of travel (time warping): the feet stay planted, where sliding the root would skate them.
         t0 = self.time
-        step = dt * self._playback_rate(dt)
+        self._rate = self._playback_rate(dt)
+        step = dt * self._rate
         end = data.duration(self.range_index)
         limit = self._subset_limit(t0)
         held = limit < min(t0 + step, end) - 1e-9
@@ -279,10 +287,12 @@ class Character:
         # 9. Root motion from the animation, then sync toward the simulation (pull, then clamp).
         lx, lz, dyaw = root_displacement_xz(data, self.range_index, t0, self.time if held else t0 + step)
         c, sn = math.cos(self.root_yaw), math.sin(self.root_yaw)
-        move_x, move_z = lx * c + lz * sn, -lx * sn + lz * c
+        self._root_offset, offset_x, offset_z, offset_yaw = inert.root_decay(self._root_offset,
+                                                                             self._offset_halflife, dt)
+        move_x, move_z = lx * c + lz * sn + offset_x, -lx * sn + lz * c + offset_z
         self.root_position = np.array([self.root_position[0] + move_x, self.root_position[1],
                                        self.root_position[2] + move_z])
-        self.root_yaw = self.root_yaw + dyaw
+        self.root_yaw = self.root_yaw + dyaw + offset_yaw
         self._sync(math.hypot(move_x, move_z), dt)
 
         # 10. Sample the pose at the new time, decay and apply the inertialization offsets, place it
@@ -391,6 +401,13 @@ class Character:
         out[:, 0] = self.root_position[0] + x * c + z * s
         out[:, 2] = self.root_position[2] - x * s + z * c
         return out
+
+    def _world_root_velocity(self, range_index: int, time: float) -> tuple[float, float, float]:
+        """The clip root's velocity at a player position as it shows under the character root now
+        (x, z in the world, at this frame's playback rate) and its turning rate."""
+        vx, vz, w = root_velocity_xz(self.data, range_index, time)
+        c, s = math.cos(self.root_yaw), math.sin(self.root_yaw)
+        return (vx * c + vz * s) * self._rate, (-vx * s + vz * c) * self._rate, w * self._rate
 
     def _playback_rate(self, dt: float) -> float:
         """How fast the clip plays this frame: 1 ± at most `time_warp`, so that the root's own motion

@@ -189,7 +189,7 @@ def two_bone_ik(a, b, c, target, a_global, b_global, hinge=None, soft_reach: flo
 
 
 @_jit
-def _two_bone(a, b, c, target, a_global, b_global, hinge, soft):
+def _two_bone_pass(a, b, c, target, a_global, b_global, hinge):
     """Rotations (w, x, y, z) to right-multiply onto the upper (a) and lower (b) bones' local rotations
     so the end effector c reaches `target`, bending in the plane the leg already bends in.
 
@@ -199,24 +199,16 @@ def _two_bone(a, b, c, target, a_global, b_global, hinge, soft):
     """
     eps = 1e-4
     lab, lcb = _norm(_sub(b, a)), _norm(_sub(b, c))
-    # Soft reach: past `soft_start` (`soft` of the leg's length, or the animation's own extension) the distance
-    # asked for approaches full extension exponentially, with slope 1 where it starts, so the knee never
-    # snaps straight (its angle changes fastest near full extension) however far the target is.
-    full = lab + lcb - eps
-    current = min(_norm(_sub(c, a)), full)
-    soft_start = max(soft * full, current) if soft < 1.0 else full
-    lat = max(_norm(_sub(target, a)), eps)
-    span = full - soft_start
-    if lat > soft_start:
-        lat = soft_start + span * (1.0 - math.exp(-(lat - soft_start) / span)) if span > 1e-6 else soft_start
+    lat = min(max(_norm(_sub(target, a)), eps), lab + lcb - eps)
     ac, ab, at = _unit(_sub(c, a)), _unit(_sub(b, a)), _unit(_sub(target, a))
     ba, bc = _unit(_sub(a, b)), _unit(_sub(c, b))
     ac_ab_0, ba_bc_0, ac_at_0 = _acos(_dot(ac, ab)), _acos(_dot(ba, bc)), _acos(_dot(ac, at))
     ac_ab_1 = _acos((lcb * lcb - lab * lab - lat * lat) / (-2.0 * lab * lat))
     ba_bc_1 = _acos((lat * lat - lab * lab - lcb * lcb) / (-2.0 * lab * lcb))
     bend = _cross(_sub(c, a), _sub(b, a))
-    # The hinge fades in only as the leg straightens, so the bending plane never flips.
-    k = 0.02 * lab * lcb
+    # The bending axis: the leg's own plane, leaning on the hinge (its cross product fades as the leg
+    # straightens, where the plane is ill-defined), so the knee never flips to another plane.
+    k = 0.5 * lab * lcb
     bend = (bend[0] + hinge[0] * k, bend[1] + hinge[1] * k, bend[2] + hinge[2] * k)
     axis0 = _unit(bend)
     turn = _cross(_sub(c, a), _sub(target, a))
@@ -225,6 +217,35 @@ def _two_bone(a, b, c, target, a_global, b_global, hinge, soft):
     r1 = _axis_angle(_qrot(_qinv(b_global), axis0), ba_bc_1 - ba_bc_0)
     r2 = _axis_angle(_qrot(_qinv(a_global), axis1), ac_at_0)
     return _qmul(r2, r0), r1
+
+
+@_jit
+def _two_bone(a, b, c, target, a_global, b_global, hinge, soft):
+    """Rotations (w, x, y, z) to right-multiply onto the upper (a) and lower (b) bones' local rotations
+    so the end effector c reaches `target` (two passes of `_two_bone_pass`: the bending axis leans on
+    the hinge, so one pass can miss by a little; the second, from where the first left the leg, does not)."""
+    # Soft reach: past `soft_start` (`soft` of the leg's length, or the animation's own extension) the
+    # distance asked for approaches full extension exponentially, with slope 1 where it starts, so the
+    # knee never snaps straight (its angle changes fastest near full extension) however far the target is.
+    full = _norm(_sub(b, a)) + _norm(_sub(b, c)) - 1e-4
+    current = min(_norm(_sub(c, a)), full)
+    soft_start = max(soft * full, current) if soft < 1.0 else full
+    reach = _sub(target, a)
+    distance = _norm(reach)
+    span = full - soft_start
+    if distance > soft_start:
+        eased = soft_start + span * (1.0 - math.exp(-(distance - soft_start) / span)) if span > 1e-6 else soft_start
+        k = eased / distance
+        target = (a[0] + reach[0] * k, a[1] + reach[1] * k, a[2] + reach[2] * k)
+    r_upper, r_lower = _two_bone_pass(a, b, c, target, a_global, b_global, hinge)
+    new_a = _qmul(a_global, r_upper)
+    new_b = _qmul(_qmul(new_a, _qmul(_qinv(a_global), b_global)), r_lower)
+    knee = _qrot(new_a, _qrot(_qinv(a_global), _sub(b, a)))
+    b2 = (a[0] + knee[0], a[1] + knee[1], a[2] + knee[2])
+    tip = _qrot(new_b, _qrot(_qinv(b_global), _sub(c, b)))
+    c2 = (b2[0] + tip[0], b2[1] + tip[1], b2[2] + tip[2])
+    s_upper, s_lower = _two_bone_pass(a, b2, c2, target, new_a, new_b, hinge)
+    return _qmul(r_upper, s_upper), _qmul(r_lower, s_lower)
 
 
 @_jit

@@ -8,6 +8,7 @@ shown pose and its velocity are continuous through the jump. Arrays are (J, 3) /
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -101,3 +102,44 @@ def decay(offsets: Offsets, halflife: float, dt: float) -> Offsets:
 def apply(offsets: Offsets, rotations: FloatArray, positions: FloatArray) -> tuple[FloatArray, FloatArray]:
     """The shown pose: rotations (J, 4) and positions (J, 3) with the offsets added."""
     return quat.mul(quat.from_scaled_angle_axis(offsets.rotation), rotations), positions + offsets.position
+
+
+@dataclass(frozen=True)
+class RootOffset:
+    """The character root's own inertialization on the ground: an offset (x, z metres, yaw radians) and
+    its rates, decaying like the joints' offsets. At a jump the new clip's root usually moves at another
+    speed (or turns at another rate) than the old one: the difference goes into the rates, so the whole
+    body keeps its velocity through the jump and eases into the new clip's, with no net displacement."""
+
+    x: float = 0.0
+    z: float = 0.0
+    vx: float = 0.0
+    vz: float = 0.0
+    yaw: float = 0.0
+    yaw_rate: float = 0.0
+
+
+def root_transition(offset: RootOffset, source: tuple[float, float, float],
+                    destination: tuple[float, float, float]) -> RootOffset:
+    """The root offset after a jump: source / destination root velocities (x, z in the world, yaw rate)."""
+    return RootOffset(offset.x, offset.z, offset.vx + source[0] - destination[0],
+                      offset.vz + source[1] - destination[1], offset.yaw,
+                      offset.yaw_rate + source[2] - destination[2])
+
+
+def root_decay(offset: RootOffset, halflife: float, dt: float) -> tuple[RootOffset, float, float, float]:
+    """The root offset `dt` seconds on, and how far it moved the root meanwhile (dx, dz, dyaw)."""
+    if max(abs(offset.vx), abs(offset.vz), abs(offset.yaw_rate)) < 1e-7 and \
+            max(abs(offset.x), abs(offset.z), abs(offset.yaw)) < 1e-9:
+        return _ROOT_AT_REST, 0.0, 0.0, 0.0  # settled (the usual case between jumps)
+    y = 2.0 * math.log(2.0) / (halflife + 1e-5)
+    e = math.exp(-y * dt)
+    out = []
+    for x, v in ((offset.x, offset.vx), (offset.z, offset.vz), (offset.yaw, offset.yaw_rate)):
+        j1 = v + x * y
+        out.append((e * (x + j1 * dt), e * (v - j1 * y * dt)))
+    (x, vx), (z, vz), (yaw, w) = out
+    return RootOffset(x, z, vx, vz, yaw, w), x - offset.x, z - offset.z, yaw - offset.yaw
+
+
+_ROOT_AT_REST = RootOffset()

@@ -244,3 +244,4 @@ def test_time_warp_plays_the_clip_faster_to_catch_up_and_slower_to_wait(small_db
     still = Character(small_db, settings=CharacterSettings(time_warp=0.0))
     still.update(1 / 60, {"stick": (0.0, 1.0)})
     assert still._playback_rate(1 / 60) == 1.0
+

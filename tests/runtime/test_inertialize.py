@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from engine.core import quat
 from engine.runtime import inertialize as inert
@@ -65,3 +66,24 @@ def test_decay_halflife_and_dt_independence():
     half = inert.decay(off, 0.1, 0.1)
     assert 0.4 < half.position[0, 0] < 0.65
     assert not off.is_zero()
+
+
+def test_the_root_keeps_its_velocity_through_a_jump_and_eases_into_the_new_one():
+    from engine.runtime.inertialize import RootOffset, root_decay, root_transition
+
+    source, destination = (2.0, 0.5, 1.0), (0.4, 0.0, -0.5)  # (vx, vz, yaw rate) of the old and new clip
+    offset = root_transition(RootOffset(), source, destination)
+    dt = 1e-4
+    _, dx, dz, dyaw = root_decay(offset, 0.15, dt)
+    # The shown root moves at the old clip's rate right after the jump ...
+    assert (destination[0] + dx / dt, destination[1] + dz / dt, destination[2] + dyaw / dt) == pytest.approx(source, rel=1e-2)
+    # ... the offset adds no net displacement once it settles, and the new clip's rate takes over.
+    total = np.zeros(3)
+    for _ in range(600):
+        offset, dx, dz, dyaw = root_decay(offset, 0.15, 1 / 60)
+        total += (dx, dz, dyaw)
+    np.testing.assert_allclose(total, 0.0, atol=1e-6)
+    assert max(abs(offset.vx), abs(offset.vz), abs(offset.yaw_rate)) < 1e-6
+    # A second jump while the first still decays adds on top, so the rate stays continuous.
+    twice = root_transition(root_transition(RootOffset(), source, destination), destination, (0.0, 0.0, 0.0))
+    assert (twice.vx, twice.vz, twice.yaw_rate) == pytest.approx(source)

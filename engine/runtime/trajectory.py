@@ -26,9 +26,10 @@ class SimulationSettings:
     """Halflives of the simulated character's springs."""
 
     # s: time for the velocity error to the desired velocity to halve. The reference demo uses 0.27 s (90 %
-    # of a speed step after 0.76 s); 0.08 s takes 0.22 s. Motion matching answers speed changes about as
-    # fast as the simulation asks once time warping and foot locking keep the feet planted (~0.44 s on Bandai).
-    velocity_halflife: float = 0.08
+    # of a speed step after 0.76 s); 0.04 s takes 0.11 s, so the gameplay capsule answers the stick at once
+    # and the character follows as fast as its clips allow: time warping and foot locking keep the feet
+    # planted while it catches up (90 % of a speed change in ~0.33 s on Bandai, the baseline 0.37 s).
+    velocity_halflife: float = 0.04
     # s: time for the facing error to halve. The reference demo uses 0.27 s; a critically damped spring
     # then needs 0.76 s to cover 90 % of a 90° turn, so the default is quicker to keep turns responsive.
     rotation_halflife: float = 0.15

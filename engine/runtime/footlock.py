@@ -1,11 +1,12 @@
 """Foot locking: keep a foot where it landed while the data says it is in contact, by two-bone leg IK.
 
 Blends between clips (inertialization) and the pull toward the simulation move the whole body, so a
-planted foot would slide. While a foot is in contact its world position is held (the lock); the leg's
-upper and lower bones are turned so the ankle reaches it and the foot keeps its animated orientation.
-When contact ends (or the lock is stretched past `unlock_distance`) the remaining offset decays with a
-critically damped spring, so releasing is smooth. One function per frame, arrays in world space.
-"""
+planted foot would slide. While a foot is in contact its place on the ground is held (the lock; its
+height follows the animation); the leg's upper and lower bones are turned so the ankle reaches it and
+the foot keeps its animated orientation (and, optionally, its heading). A lock holds for the whole
+contact: out of reach, a soft-reach IK lets the foot trail rather than snap the knee; only a lock left
+`unlock_distance` behind lets go early. When contact ends (or then) the remaining offset decays
+with a critically damped spring, so releasing is smooth. One function per frame, arrays in world space."""
 
 from __future__ import annotations
 
@@ -26,16 +27,18 @@ class FootLockSettings:
 
     enabled: bool = True  # hold planted feet in place with leg IK
     # A planted foot holds until its contact ends: letting go mid-contact springs it back across the
-    # ground, the worst skate there is. Only a lock stretched this far (m) lets go, a safety net for teleports.
+    # ground, the worst skate there is. Only a lock this far (m) from the animated foot lets go (a jump
+    # to another stride or a teleport), to be planted again where the animation has it.
     unlock_distance: float = 0.5
     release_halflife: float = 0.1  # s: how fast a released foot returns to its animated position
     # Share of the leg's length from which the IK eases the knee toward full extension (soft IK): a lock
     # the body has moved out of reach pulls the foot after it instead of snapping the knee straight.
     soft_reach: float = 0.93
     # Hold a planted foot's heading too (ankle-to-toe direction on the ground), so blends and the turn
-    # toward the simulation do not swing the toes round the locked ankle; rad of twist before it lets go.
+    # toward the simulation do not swing the toes round the locked ankle; past max_twist rad from the
+    # animated heading the held heading turns along (the foot pivots on its ankle, it is not let go).
     hold_heading: bool = True
-    max_twist: float = math.pi / 2
+    max_twist: float = math.pi / 4
     # m/s: a foot that lands (or is blended) faster than this is not locked until it slows down, so the
     # lock never stops a moving foot dead in one frame (a pop right after jumps into a planted frame).
     engage_speed: float = 3.0
@@ -335,12 +338,17 @@ def _lock_legs(parents, rotations, positions, upper, lower, foot, below, nbelow,
             h_offset[k] = 0.0
             h_velocity[k] = 0.0
         twist = _wrap(held[k] - heading) if hold_heading else 0.0
+        if locked[k] and abs(twist) > max_twist:
+            # Twisted as far as it may: the held heading turns along (the foot pivots on the spot)
+            # rather than letting the whole foot go and spring back across the ground.
+            twist = max_twist if twist > 0.0 else -max_twist
+            held[k] = heading + twist
         u, lo = upper[k], lower[k]
         if locked[k]:
             if follow_height:
                 lock[k, 1] = animated[1]
             here = (lock[k, 0], lock[k, 1], lock[k, 2])
-            if not contacts[k] or _norm(_sub(here, animated)) > unlock_distance or abs(twist) > max_twist:
+            if not contacts[k] or _norm(_sub(here, animated)) > unlock_distance:
                 locked[k] = False
                 # Released from rest: the offset starts moving against the animated foot's velocity, so
                 # the shown foot leaves the lock with zero velocity instead of a jolt.

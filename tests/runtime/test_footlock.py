@@ -99,13 +99,16 @@ def test_a_locked_foot_keeps_its_heading_while_the_body_turns(hold):
     assert np.linalg.norm(pos_out[4] - pos_out[3]) == pytest.approx(np.linalg.norm(g[4] - g[3]))
     if hold:
         assert _heading(pos_out) == pytest.approx(start, abs=1e-6)
-        # Past max_twist the foot lets go without a jolt.
+        # Past max_twist the foot stays planted and pivots: its heading turns along, max_twist short of
+        # the animation's, and the ankle does not move.
         far = rot.copy()
         far[0] = quat.from_axis_angle([0.0, 1.0, 0.0], 0.3 + settings.max_twist)
         _, g_far = forward_kinematics(parents, far, offsets)
         _, pos_far, state = lock_feet(state, legs, np.array([True]), parents, far, g_far, 1 / 60, settings)
-        assert not state.locked[0]
-        assert abs(_heading(pos_far) - _heading(pos_out)) < 0.05
+        assert state.locked[0]
+        np.testing.assert_allclose(pos_far[3], g[3], atol=1e-4)  # within the two-pass IK's accuracy
+        twist = (_heading(pos_far) - _heading(g_far) + np.pi) % (2 * np.pi) - np.pi
+        assert abs(twist) == pytest.approx(settings.max_twist, abs=1e-6)
         for _ in range(60):  # lifted: the heading returns to the animation
             _, pos_far, state = lock_feet(state, legs, np.array([False]), parents, far, g_far, 1 / 60, settings)
         assert _heading(pos_far) == pytest.approx(_heading(g_far), abs=1e-3)

@@ -25,7 +25,9 @@ from engine.runtime.player import (
     PlaybackData, frame_pair, playback_data, root_displacement_xz, root_velocity_xz, sample_pose, subset_run_ends,
 )
 from engine.runtime.pose import kinematic_levels
-from engine.runtime.pose_kernel import NUMBA, pose_frame_numba, pose_frame_numpy
+from engine.runtime.pose_kernel import (
+    NUMBA, pose_frame_numba, pose_frame_numpy, sample_pose_numba, transition_numba,
+)
 from engine.runtime.settings import CharacterSettings
 from engine.runtime.trajectory import SimState, TrajectoryHistory, step_and_predict, trajectory_at
 from engine.search import MatchPolicy
@@ -139,6 +141,8 @@ class Character:
         if kernel not in ("numba", "numpy"):
             raise StatematchError(f"unknown pose kernel {kernel!r}", hint="use 'auto', 'numba' or 'numpy'")
         self._pose_frame = pose_frame_numba if kernel == "numba" else pose_frame_numpy
+        self._sample_pose = sample_pose_numba if kernel == "numba" else sample_pose
+        self._transition = transition_numba if kernel == "numba" else inert.transition
         self._legs = legs_of(db)
         self._foot_lock = FootLockState.empty(len(self._legs))
         self.history.push(0.0, self.sim)
@@ -181,7 +185,8 @@ class Character:
         if self._prev_desired_velocity is None or dt <= 0.0:
             velocity_change = rotation_change = 0.0
         else:
-            velocity_change = float(np.linalg.norm(intent.velocity - self._prev_desired_velocity)) / dt
+            change = intent.velocity - self._prev_desired_velocity
+            velocity_change = math.sqrt(float(change @ change)) / dt
             rotation_change = abs(wrap_angle(intent.facing_yaw - self._prev_desired_yaw)) / dt
         spike = ((self._prev_velocity_change >= s.velocity_change_threshold > velocity_change)
                  or (self._prev_rotation_change >= s.rotation_change_threshold > rotation_change))
@@ -248,15 +253,15 @@ class Character:
                 jumped = True
                 to_range = int(self.db.range_of_frame[best])
                 to_time = data.time_of(best, to_range)
-                dst = sample_pose(data, to_range, to_time)
+                dst = self._sample_pose(data, to_range, to_time)
                 if self._started and blend is not None and blend.mode == "none":
                     self.offsets = inert.Offsets.zeros(self.db.skeleton.num_joints)  # a cut, as authored
                     self._root_offset = inert.RootOffset()
                 elif self._started:
                     # 7. Inertialize: the shown pose stays where it was; the offset decays from here. The
                     # root too keeps its velocity and turning rate, easing into the new clip's.
-                    src = sample_pose(data, self.range_index, self.time)
-                    self.offsets = inert.transition(self.offsets, src[0], src[2], src[1], src[3],
+                    src = self._sample_pose(data, self.range_index, self.time)
+                    self.offsets = self._transition(self.offsets, src[0], src[2], src[1], src[3],
                                                     dst[0], dst[2], dst[1], dst[3])
                     self._root_offset = inert.root_transition(
                         self._root_offset, self._world_root_velocity(self.range_index, self.time),

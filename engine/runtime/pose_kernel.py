@@ -128,9 +128,101 @@ try:  # the compiled kernel is optional; the numpy reference above always works
                 g_rot[j, 2] = gw * ry - gx * rz + gy * rw + gz * rx
                 g_rot[j, 3] = gw * rz + gx * ry - gy * rx + gz * rw
 
+    @numba.njit(cache=True)
+    def _jacobian_row(px, py, pz, wx, wy, wz, inverse):  # pragma: no cover - compiled
+        """`inertialize._jacobian` for one joint (w + a phi x w + b phi x (phi x w))."""
+        t = math.sqrt(px * px + py * py + pz * pz)
+        c1x, c1y, c1z = py * wz - pz * wy, pz * wx - px * wz, px * wy - py * wx
+        c2x, c2y, c2z = py * c1z - pz * c1y, pz * c1x - px * c1z, px * c1y - py * c1x
+        if inverse:
+            b = 1.0 / 12.0 if t < 1e-6 else 1.0 / (t * t) - (1.0 + math.cos(t)) / (2.0 * t * math.sin(min(t, math.pi - 1e-6)))
+            return wx - 0.5 * c1x + b * c2x, wy - 0.5 * c1y + b * c2y, wz - 0.5 * c1z + b * c2z
+        a = 0.5 if t < 1e-6 else (1.0 - math.cos(t)) / (t * t)
+        b = 1.0 / 6.0 if t < 1e-6 else (t - math.sin(t)) / (t * t * t)
+        return wx + a * c1x + b * c2x, wy + a * c1y + b * c2y, wz + a * c1z + b * c2z
+
+    @numba.njit(cache=True)
+    def _rotate(qw, qx, qy, qz, vx, vy, vz):  # pragma: no cover - compiled
+        tx, ty, tz = 2.0 * (qy * vz - qz * vy), 2.0 * (qz * vx - qx * vz), 2.0 * (qx * vy - qy * vx)
+        return (vx + qw * tx + (qy * tz - qz * ty), vy + qw * ty + (qz * tx - qx * tz),
+                vz + qw * tz + (qx * ty - qy * tx))
+
+    @numba.njit(cache=True)
+    def _transition_kernel(off_rot, off_av, off_pos, off_vel, src_rot, src_av, src_pos, src_vel,
+                           dst_rot, dst_av, dst_pos, dst_vel, out_rot, out_av, out_pos, out_vel):  # pragma: no cover
+        """`inertialize.transition`, one joint at a time (same formulas, see there)."""
+        for j in range(off_rot.shape[0]):
+            # old = exp(offset / 2)
+            hx, hy, hz = 0.5 * off_rot[j, 0], 0.5 * off_rot[j, 1], 0.5 * off_rot[j, 2]
+            half = math.sqrt(hx * hx + hy * hy + hz * hz)
+            sinc = 1.0 - half * half / 6.0 if half < 1e-8 else math.sin(half) / half
+            ow, ox, oy, oz = math.cos(half), sinc * hx, sinc * hy, sinc * hz
+            sw, sx, sy, sz = src_rot[j, 0], src_rot[j, 1], src_rot[j, 2], src_rot[j, 3]
+            # shown = old * src
+            aw = ow * sw - ox * sx - oy * sy - oz * sz
+            ax = ow * sx + ox * sw + oy * sz - oz * sy
+            ay = ow * sy - ox * sz + oy * sw + oz * sx
+            az = ow * sz + ox * sy - oy * sx + oz * sw
+            # new = abs(shown * inv(dst))
+            bw, bx, by, bz = dst_rot[j, 0], -dst_rot[j, 1], -dst_rot[j, 2], -dst_rot[j, 3]
+            nw = aw * bw - ax * bx - ay * by - az * bz
+            nx = aw * bx + ax * bw + ay * bz - az * by
+            ny = aw * by - ax * bz + ay * bw + az * bx
+            nz = aw * bz + ax * by - ay * bx + az * bw
+            if nw < 0.0:
+                nw, nx, ny, nz = -nw, -nx, -ny, -nz
+            # rotation = 2 log(new)
+            sv = math.sqrt(nx * nx + ny * ny + nz * nz)
+            scale = 2.0 if sv < 1e-8 else 2.0 * math.atan2(sv, nw) / sv
+            rx, ry, rz = scale * nx, scale * ny, scale * nz
+            jx, jy, jz = _jacobian_row(off_rot[j, 0], off_rot[j, 1], off_rot[j, 2],
+                                       off_av[j, 0], off_av[j, 1], off_av[j, 2], False)
+            tx, ty, tz = _rotate(ow, ox, oy, oz, src_av[j, 0], src_av[j, 1], src_av[j, 2])
+            dx, dy, dz = _rotate(nw, nx, ny, nz, dst_av[j, 0], dst_av[j, 1], dst_av[j, 2])
+            vx, vy, vz = _jacobian_row(rx, ry, rz, jx + tx - dx, jy + ty - dy, jz + tz - dz, True)
+            out_rot[j, 0], out_rot[j, 1], out_rot[j, 2] = rx, ry, rz
+            out_av[j, 0], out_av[j, 1], out_av[j, 2] = vx, vy, vz
+            for k in range(3):
+                out_pos[j, k] = off_pos[j, k] + src_pos[j, k] - dst_pos[j, k]
+                out_vel[j, k] = off_vel[j, k] + src_vel[j, k] - dst_vel[j, k]
+
+    @numba.njit(cache=True)
+    def _slerp_rows(rot0, rot1, u, out):  # pragma: no cover - compiled
+        """Row-wise shorter-arc slerp of (J, 4) quaternions (as engine.core.quat.slerp), normalised."""
+        for j in range(rot0.shape[0]):
+            aw, ax, ay, az = rot0[j, 0], rot0[j, 1], rot0[j, 2], rot0[j, 3]
+            bw, bx, by, bz = rot1[j, 0], rot1[j, 1], rot1[j, 2], rot1[j, 3]
+            d = aw * bw + ax * bx + ay * by + az * bz
+            if d < 0.0:
+                bw, bx, by, bz, d = -bw, -bx, -by, -bz, -d
+            theta = math.acos(min(max(d, -1.0), 1.0))
+            st = math.sin(theta)
+            wa, wb = (1.0 - u, u) if st < 1e-6 else (math.sin((1.0 - u) * theta) / st, math.sin(u * theta) / st)
+            qw, qx, qy, qz = wa * aw + wb * bw, wa * ax + wb * bx, wa * ay + wb * by, wa * az + wb * bz
+            n = max(math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz), 1e-12)
+            out[j, 0], out[j, 1], out[j, 2], out[j, 3] = qw / n, qx / n, qy / n, qz / n
+
     NUMBA = True
 except ImportError:  # pragma: no cover - exercised only without numba
     NUMBA = False
+
+
+def transition_numba(offsets: inert.Offsets,
+                     src_rotations: FloatArray, src_angular_velocities: FloatArray,
+                     src_positions: FloatArray, src_velocities: FloatArray,
+                     dst_rotations: FloatArray, dst_angular_velocities: FloatArray,
+                     dst_positions: FloatArray, dst_velocities: FloatArray) -> inert.Offsets:
+    """Compiled `engine.runtime.inertialize.transition` (same contract; agrees to rounding)."""
+    joints = len(offsets.rotation)
+    out = inert.Offsets(np.empty((joints, 3)), np.empty((joints, 3)), np.empty((joints, 3)), np.empty((joints, 3)))
+    f = np.float64
+    _transition_kernel(offsets.rotation, offsets.angular_velocity, offsets.position, offsets.velocity,
+                       np.asarray(src_rotations, f), np.asarray(src_angular_velocities, f),
+                       np.asarray(src_positions, f), np.asarray(src_velocities, f),
+                       np.asarray(dst_rotations, f), np.asarray(dst_angular_velocities, f),
+                       np.asarray(dst_positions, f), np.asarray(dst_velocities, f),
+                       out.rotation, out.angular_velocity, out.position, out.velocity)
+    return out
 
 
 def pose_frame_numba(levels: Levels, parents: npt.NDArray[np.int64], roots: npt.NDArray[np.bool_],
@@ -149,3 +241,21 @@ def pose_frame_numba(levels: Levels, parents: npt.NDArray[np.int64], roots: npt.
             decayed.position, decayed.velocity, y, float(dt), float(root_yaw),
             np.asarray(root_position, dtype=np.float64), out_rot, out_pos, out_global)
     return out_rot, out_pos, out_global, decayed
+
+
+def sample_pose_numba(data, range_index: int, time: float
+                      ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Compiled `engine.runtime.player.sample_pose` (same contract; agrees to rounding)."""
+    from engine.runtime.player import frame_pair
+
+    i0, i1, u = frame_pair(data, range_index, time)
+    r0 = data.rotations[i0].astype(np.float64)
+    p0 = data.positions[i0].astype(np.float64)
+    av = data.angular_velocities[i0].astype(np.float64)
+    vel = data.velocities[i0].astype(np.float64)
+    if i1 == i0 or u <= 0.0:
+        return r0, p0, av, vel
+    rot = np.empty_like(r0)
+    _slerp_rows(r0, data.rotations[i1].astype(np.float64), float(u), rot)
+    p1 = data.positions[i1]
+    return rot, (data.positions[i0] + (p1 - data.positions[i0]) * np.float32(u)).astype(np.float64), av, vel

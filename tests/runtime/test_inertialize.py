@@ -87,3 +87,19 @@ def test_the_root_keeps_its_velocity_through_a_jump_and_eases_into_the_new_one()
     # A second jump while the first still decays adds on top, so the rate stays continuous.
     twice = root_transition(root_transition(RootOffset(), source, destination), destination, (0.0, 0.0, 0.0))
     assert (twice.vx, twice.vz, twice.yaw_rate) == pytest.approx(source)
+
+
+def test_compiled_transition_equals_the_reference():
+    from engine.runtime import pose_kernel
+
+    if not pose_kernel.NUMBA:
+        pytest.skip("numba is not installed (the `fast` extra); only the numpy reference exists")
+    rng = np.random.default_rng(8)
+    for scale in (1e-9, 0.3, 2.5):  # tiny, ordinary and near-half-turn offsets
+        src, dst = random_pose(rng, 9), random_pose(rng, 9)
+        old = inert.Offsets(rng.normal(size=(9, 3)) * scale, rng.normal(size=(9, 3)), rng.normal(size=(9, 3)),
+                            rng.normal(size=(9, 3)))
+        args = (src[0], src[1], src[2], src[3], dst[0], dst[1], dst[2], dst[3])
+        a, b = inert.transition(old, *args), pose_kernel.transition_numba(old, *args)
+        for name in ("rotation", "angular_velocity", "position", "velocity"):
+            np.testing.assert_allclose(getattr(b, name), getattr(a, name), atol=1e-9, err_msg=name)

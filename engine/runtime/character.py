@@ -153,11 +153,13 @@ class Character:
         times = sorted({float(t) for c in channels for t in c.times})
         self._times = np.array(times, dtype=np.float64)
         self._past = self._times < 0.0
+        self._has_past = bool(self._past.any())
         self._future_times = self._times[~self._past]
         self._channels = [(c.kind, c.start, [times.index(float(t)) for t in c.times]) for c in channels]
         pos = [c for c in channels if c.kind == "trajectory_position"]
         self._matched_channel = pos[0] if pos else None
         self._output_times = tuple(float(t) for t in pos[0].times) if pos else DEFAULT_TIMES
+        self._output_idx = np.array([int(np.searchsorted(self._times, t)) for t in self._output_times], dtype=np.int64)
 
     # The frame, top to bottom.
     def update(self, dt: float, inputs: Inputs | Mapping[str, Any] | None = None,
@@ -200,7 +202,7 @@ class Character:
             self.sim, intent.velocity, intent.facing_yaw, dt, self._future_times, s.simulation)
         self.clock += dt
         self.history.push(self.clock, self.sim)
-        if self._past.any():
+        if self._has_past:
             past = trajectory_at(self.sim, intent.velocity, intent.facing_yaw, self._times[self._past],
                                  self.clock, self.history, s.simulation)
             traj_pos, traj_dir, traj_vel = (self._merge(f, p) for f, p in zip((traj_pos, traj_dir, traj_vel), past))
@@ -211,7 +213,8 @@ class Character:
         reason = None
         if not self._started:
             reason = "start"
-        elif self.policy != self._prev_policy and self._policy_interrupts(self._prev_policy, self.policy):
+        elif (self.policy is not self._prev_policy and self.policy != self._prev_policy
+              and self._policy_interrupts(self._prev_policy, self.policy)):
             reason = "policy"
         elif self.time + dt >= data.duration(self.range_index):
             reason = "range_end"
@@ -384,10 +387,7 @@ class Character:
     def _output_samples(self, samples: FloatArray) -> FloatArray:
         if self._matched_channel is None or not len(self._times):
             return np.repeat(self.sim.position[None], len(self._output_times), axis=0)
-        idx = self.__dict__.get("_output_idx")
-        if idx is None:  # the output samples' rows, found once
-            idx = self._output_idx = [int(np.searchsorted(self._times, t)) for t in self._output_times]
-        return samples[idx]
+        return samples[self._output_idx]
 
     def _matched(self, frame: int) -> FloatArray:
         """World positions of the database frame's own trajectory-position samples under the character root."""

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from engine.core.spring import critical_spring_exact, halflife_to_damping, velocity_spring_exact
+from engine.core.spring import LN2, _EPS, critical_spring_exact, velocity_spring_exact
 from engine.runtime.intent import wrap_angle
 
 FloatArray = npt.NDArray[np.float64]
@@ -101,24 +101,34 @@ except ImportError:  # pragma: no cover - exercised only without numba
 
 
 @_jit
-def _spring_rows(at, x0x, x0z, j0x, j0z, j1x, j1z, gx, gz, a0x, a0z, y, r0, r1, yaw_goal, w0, ry):
-    """(N, 8) x, z, vx, vz, ax, az, yaw, yaw rate at times `at` (N,): the closed forms of
-    `velocity_spring_exact` (ground plane) and `critical_spring_exact` (yaw) written out per sample."""
-    out = np.empty((len(at), 8))
+def _spring_rows(at, x0, v0, a0, goal, y, r0, r1, yaw_goal, w0, ry, positions, velocities, directions, out):
+    """The closed forms of `velocity_spring_exact` (ground plane) and `critical_spring_exact` (yaw)
+    written out per sample time `at` (N,): positions / velocities (N, 3), directions (N - 1, 3) of the
+    samples after the first, and out (4,) = the first sample's acceleration x, z, yaw and yaw rate."""
     inv_y, inv_y2 = 1.0 / y, 1.0 / (y * y)
+    gx, gz = goal[0], goal[2]
+    j0x, j0z = v0[0] - gx, v0[2] - gz
+    j1x, j1z = a0[0] + j0x * y, a0[2] + j0z * y
     for i in range(len(at)):
         t = at[i]
         e = math.exp(-y * t)
-        out[i, 0] = e * (-j1x * inv_y2 + (-j0x - j1x * t) * inv_y) + j1x * inv_y2 + j0x * inv_y + gx * t + x0x
-        out[i, 1] = e * (-j1z * inv_y2 + (-j0z - j1z * t) * inv_y) + j1z * inv_y2 + j0z * inv_y + gz * t + x0z
-        out[i, 2] = e * (j0x + j1x * t) + gx
-        out[i, 3] = e * (j0z + j1z * t) + gz
-        out[i, 4] = e * (a0x - j1x * y * t)
-        out[i, 5] = e * (a0z - j1z * y * t)
+        positions[i, 0] = e * (-j1x * inv_y2 + (-j0x - j1x * t) * inv_y) + j1x * inv_y2 + j0x * inv_y + gx * t + x0[0]
+        positions[i, 1] = 0.0
+        positions[i, 2] = e * (-j1z * inv_y2 + (-j0z - j1z * t) * inv_y) + j1z * inv_y2 + j0z * inv_y + gz * t + x0[2]
+        velocities[i, 0] = e * (j0x + j1x * t) + gx
+        velocities[i, 1] = 0.0
+        velocities[i, 2] = e * (j0z + j1z * t) + gz
         er = math.exp(-ry * t)
-        out[i, 6] = er * (r0 + r1 * t) + yaw_goal
-        out[i, 7] = er * (w0 - r1 * ry * t)
-    return out
+        yaw = er * (r0 + r1 * t) + yaw_goal
+        if i == 0:
+            out[0] = e * (a0[0] - j1x * y * t)
+            out[1] = e * (a0[2] - j1z * y * t)
+            out[2] = yaw
+            out[3] = er * (w0 - r1 * ry * t)
+        else:
+            directions[i - 1, 0] = math.sin(yaw)
+            directions[i - 1, 1] = 0.0
+            directions[i - 1, 2] = math.cos(yaw)
 
 
 def step_and_predict(state: SimState, desired_velocity: npt.ArrayLike, desired_yaw: float, dt: float,
@@ -132,32 +142,21 @@ def step_and_predict(state: SimState, desired_velocity: npt.ArrayLike, desired_y
     arithmetic for the ground plane (x, z) (tests hold them equal). Returns the new state and positions,
     directions, velocities (S, 3).
     """
-    y = 0.5 * halflife_to_damping(settings.velocity_halflife)
-    ry = 0.5 * halflife_to_damping(settings.rotation_halflife)
-    goal = np.asarray(desired_velocity, dtype=np.float64)
-    x0, v0, a0 = state.position, state.velocity, state.acceleration
-    j0x, j0z = v0[0] - goal[0], v0[2] - goal[2]
-    j1x, j1z = a0[0] + j0x * y, a0[2] + j0z * y
+    y = 2.0 * LN2 / (settings.velocity_halflife + _EPS)  # half of halflife_to_damping
+    ry = 2.0 * LN2 / (settings.rotation_halflife + _EPS)
     yaw0 = state.yaw
-    r0 = yaw0 - _yaw_goal(yaw0, desired_yaw)
+    r0 = -wrap_angle(desired_yaw - yaw0)  # yaw0 minus the goal taken the short way round
     r1 = state.angular_velocity + r0 * ry
-    yaw_goal = yaw0 - r0
-    at = np.empty(len(times) + 1)
+    n = len(times) + 1
+    at = np.empty(n)
     at[0] = dt
-    at[1:] = np.asarray(times, dtype=np.float64) + dt
-    n = len(at)
-    out = _spring_rows(at, float(x0[0]), float(x0[2]), float(j0x), float(j0z), float(j1x), float(j1z),
-                       float(goal[0]), float(goal[2]), float(a0[0]), float(a0[2]), float(y),
-                       float(r0), float(r1), float(yaw_goal), float(state.angular_velocity), float(ry))
-    positions = np.zeros((n, 3))
-    positions[:, 0], positions[:, 2] = out[:, 0], out[:, 1]
-    velocities = np.zeros((n, 3))
-    velocities[:, 0], velocities[:, 2] = out[:, 2], out[:, 3]
-    acceleration = np.array([out[0, 4], 0.0, out[0, 5]])
-    new = SimState(positions[0], velocities[0], acceleration, wrap_angle(float(out[0, 6])), float(out[0, 7]))
-    directions = np.zeros((n - 1, 3))
-    directions[:, 0] = np.sin(out[1:, 6])
-    directions[:, 2] = np.cos(out[1:, 6])
+    at[1:] = times
+    at[1:] += dt
+    positions, velocities, directions, out = np.empty((n, 3)), np.empty((n, 3)), np.empty((n - 1, 3)), np.empty(4)
+    _spring_rows(at, state.position, state.velocity, state.acceleration, np.asarray(desired_velocity, dtype=np.float64),
+                 y, r0, r1, yaw0 - r0, state.angular_velocity, ry, positions, velocities, directions, out)
+    new = SimState(positions[0], velocities[0], np.array([out[0], 0.0, out[1]]), wrap_angle(float(out[2])),
+                   float(out[3]))
     return new, positions[1:], directions, velocities[1:]
 
 

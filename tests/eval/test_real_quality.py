@@ -1,12 +1,10 @@
 """Motion quality on the real Bandai Namco locomotion database across the standard scenarios (slow).
 
 Asserted goals (issue 5): tracking ≤ 0.20 m mean, 90 % heading response to 90° turns ≤ 0.6 s and better
-than the baseline, foot skate ≤ 1.5× the raw data's (with foot locking), motion matching tracking better
-than the state-machine baseline, 100 % tag compliance. Not met yet, so guarded here only against
-regressions: pops ≤ the data's 99th percentile (measured ≈ 1.4×: feet still carried by a blend when
-their contact starts, and the data's own fast knee/toe frames right after jumps) and speed response
-better than the baseline (measured ≈ 0.6 s against 0.37 s: the baseline cross-fades straight into a
-looping clip; motion matching follows the 0.15 s velocity spring as fast as the clips accelerate).
+than the baseline, foot skate ≤ 1.5× the raw data's, motion matching better than the state-machine
+baseline on tracking and on both responses, 100 % tag compliance. Pops are guarded against regressions
+only: the goal (the largest post-jump acceleration ≤ the data's 99th percentile) is not met (≈ 1.3×;
+the clips themselves score 1.2–1.6 on that max-over-a-window statistic, see `pops_data_ratio`).
 `statematch eval` prints them all."""
 
 from __future__ import annotations
@@ -46,22 +44,25 @@ def test_heading_response_to_turns(table):
 def test_foot_skate_near_the_raw_data(table):
     skate = np.mean([row["mm"]["foot_skate_cm_s"] for row in table.values()])
     raw = next(iter(table.values()))["raw"]["foot_skate_cm_s"]
-    # Measured at each foot's planted point (the slower of ankle and toe), raw Bandai data skates
-    # ~6.4 cm/s and motion matching ~23 cm/s. Issue 5's goal is 1.5x raw and is not met yet; this
-    # guards today's level against regressions.
+    # Measured at each foot's planted point (the slower of ankle and toe): raw Bandai data ~6.4 cm/s,
+    # motion matching ~9.3 cm/s over these scenarios (time warping, foot locks held through contact).
     assert raw < 10.0
-    assert skate <= 4.0 * raw
+    assert skate <= 1.5 * raw
 
 
 @pytest.mark.slow
 def test_pops_stay_near_the_data(table):
     pops = [row["mm"]["pops_ratio"] for row in table.values()]
-    # The largest per-frame joint acceleration after jumps, over the data's own p99 of the same measure.
-    assert np.mean(pops) <= 1.7
-    assert max(pops) <= 2.5
+    # The largest per-frame joint acceleration after jumps, over the data's own p99 of the same measure
+    # (measured ≈ 1.34 mean, 1.57 max over these scenarios).
+    assert np.mean(pops) <= 1.5
+    assert max(pops) <= 2.0
 
 
 @pytest.mark.slow
-def test_speed_response(table):
+def test_speed_response_beats_the_baseline(table):
     mm = [row["mm"]["speed_response_s"] for row in table.values() if row["mm"]["speed_response_s"] is not None]
-    assert mm and np.mean(mm) <= 0.7
+    base = [row["baseline"]["speed_response_s"] for row in table.values()
+            if row["baseline"]["speed_response_s"] is not None]
+    assert mm and base
+    assert np.mean(mm) < np.mean(base)

@@ -120,6 +120,8 @@ class Character:
         self._offset_halflife = self.settings.inertialization_halflife  # of the offsets now decaying
         self._root_offset = inert.RootOffset()  # the root's own velocity offset after a jump
         self._rate = 1.0  # the clip's playback rate last frame (time warping)
+        self._frame_start_yaw = self.root_yaw  # the root's facing when this frame's root motion began
+        self._animation_move = (0.0, 0.0, 0.0)  # this frame's root motion (world x, z and yaw), before sync
         self.last_search = None
         self._search_timer = 0.0
         self._spike_timer = 0.0
@@ -294,6 +296,7 @@ class Character:
 
         # 9. Root motion from the animation, then sync toward the simulation (pull, then clamp).
         lx, lz, dyaw = root_displacement_xz(data, self.range_index, t0, self.time if held else t0 + step)
+        self._frame_start_yaw = self.root_yaw
         c, sn = math.cos(self.root_yaw), math.sin(self.root_yaw)
         self._root_offset, offset_x, offset_z, offset_yaw = inert.root_decay(self._root_offset,
                                                                              self._offset_halflife, dt)
@@ -301,6 +304,7 @@ class Character:
         self.root_position = np.array([self.root_position[0] + move_x, self.root_position[1],
                                        self.root_position[2] + move_z])
         self.root_yaw = self.root_yaw + dyaw + offset_yaw
+        self._animation_move = (move_x, move_z, dyaw + offset_yaw)  # this frame's own root motion, world
         self._sync(math.hypot(move_x, move_z), dt)
 
         # 10. Sample the pose at the new time, decay and apply the inertialization offsets, place it
@@ -332,6 +336,29 @@ class Character:
             matched_trajectory=self._matched(db_frame), trajectory_times=self._output_times,
             searched=searched, jumped=jumped, events=events,
         )
+
+    def apply_root_motion(self, translation: npt.ArrayLike, yaw: float, weight: float) -> tuple[FloatArray, float]:
+        """Let a layered animation's root motion (a root-motion montage) drive the character this frame.
+
+        Call after `update`: translation (3,) metres in the character's facing at the frame's start and
+        yaw (rad), both already weighted, weight in [0, 1] (as `engine.montage.RootMotion`). The root
+        then moves by (1 - weight) x its clip's own root motion + the given one, and the simulation is
+        carried along by the same displacement, so the pull toward it does not fight the montage.
+        Returns the world displacement (3,) and the yaw change applied on top of what `update` did.
+        """
+        weight = min(max(float(weight), 0.0), 1.0)
+        move_x, move_z, move_yaw = self._animation_move
+        t = np.asarray(translation, dtype=np.float64)
+        c, s = math.cos(self._frame_start_yaw), math.sin(self._frame_start_yaw)
+        dx = t[0] * c + t[2] * s - weight * move_x
+        dz = -t[0] * s + t[2] * c - weight * move_z
+        dyaw = float(yaw) - weight * move_yaw
+        delta = np.array([dx, 0.0, dz])
+        self.root_position = self.root_position + delta
+        self.root_yaw = wrap_angle(self.root_yaw + dyaw)
+        self.sim = SimState(self.sim.position + delta, self.sim.velocity, self.sim.acceleration,
+                            wrap_angle(self.sim.yaw + dyaw), self.sim.angular_velocity)
+        return delta, dyaw
 
     def _merge(self, future: FloatArray, past: FloatArray) -> FloatArray:
         out = np.empty((len(self._times), 3))

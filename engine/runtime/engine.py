@@ -22,6 +22,7 @@ import dataclasses
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
+from engine.core import quat
 from engine.core.cache import user_cache_dir
 from engine.core.errors import DatabaseError, GraphError
 from engine.database.model import MotionDatabase
@@ -106,7 +107,9 @@ class GraphCharacter:
         if layer is not None:
             pose, montage_events = layer.update(dt, out.local_rotations, out.local_positions)
             self._feed_back(montage_events)
-            if any(w > 0.0 for w in pose.slot_weights.values()):
+            if pose.root_motion.weight > 0.0:
+                out = self._apply_root_motion(out, pose)
+            elif any(w > 0.0 for w in pose.slot_weights.values()):
                 out = dataclasses.replace(
                     out, local_rotations=pose.local_rotations, local_positions=pose.local_positions,
                     global_positions=forward_kinematics_levels(self._levels, pose.local_rotations,
@@ -115,6 +118,23 @@ class GraphCharacter:
         if tick.events:
             out.events[:0] = [dict(e) for e in tick.events]
         return out
+
+    def _apply_root_motion(self, out: FrameOutput, pose: Any) -> FrameOutput:
+        """A root-motion montage moves the character: the root (and the simulation with it) by the
+        montage's displacement, and the layered pose's root joints re-placed under the moved root."""
+        c = self.character
+        old_root = c.root_position.copy()
+        delta, dyaw = c.apply_root_motion(pose.root_motion.translation, pose.root_motion.yaw, pose.root_motion.weight)
+        turn = quat.from_yaw(dyaw)
+        rot, pos = pose.local_rotations.copy(), pose.local_positions.copy()
+        roots = c.data.roots
+        rot[roots] = quat.mul(turn, rot[roots])
+        pos[roots] = quat.rotate(turn, pos[roots] - old_root) + c.root_position
+        return dataclasses.replace(
+            out, local_rotations=rot, local_positions=pos,
+            global_positions=forward_kinematics_levels(self._levels, rot, pos),
+            root_position=c.root_position.copy(), root_rotation=quat.from_yaw(c.root_yaw),
+            sim_position=c.sim.position.copy(), sim_yaw=c.sim.yaw)
 
     def _feed_back(self, events: list[dict[str, Any]]) -> None:
         """Montage events the graph listens to: montage ends (of the latest play) and notifies."""

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from engine.core.errors import GraphError
@@ -180,3 +181,53 @@ def test_character_graph_waves_on_bandai(bandai_db):
         seen += [(e["type"], e.get("state", e.get("name"))) for e in out.events]
     assert ("state_entered", "waving") in seen and ("notify", "hand_up") in seen
     assert hero.machine.values["has_waved"] is True
+
+
+ROOT_MOTION_GRAPH = """\
+database: tiny_wave.yaml
+variables:
+  go: {type: trigger}
+montages:
+  stride:
+    segments: [{clip: walk_forward, start: 0.0, end: 1.5}]
+    slot: FullBody
+    blend_in: {time: 0.1}
+    blend_out: {time: 0.2}
+    root_motion: %s
+states:
+  idle: {match: stand}
+  striding:
+    kind: montage
+    montage: stride
+    match: stand
+transitions:
+  - {from: idle, to: striding, trigger: go}
+  - {from: striding, to: idle, on_montage: ended}
+"""
+
+
+@pytest.mark.parametrize("mode", ["apply", "ignore"])
+def test_a_root_motion_montage_moves_the_character(tmp_path, mode):
+    (tmp_path / "tiny_wave.yaml").write_text(MONTAGE_MANIFEST, encoding="utf-8")
+    (tmp_path / "g.yaml").write_text(ROOT_MOTION_GRAPH % mode, encoding="utf-8")
+    engine = Engine.load(tmp_path / "g.yaml", cache_dir=tmp_path / "cache")
+    hero = engine.spawn()
+    for _ in range(10):
+        start = hero.update(1 / 30)
+    states, step = [], []
+    previous = start.root_position
+    for i in range(75):  # 2.5 s, no stick input: only the montage can move the character
+        out = hero.update(1 / 30, {"go": i == 0})
+        states.append(hero.state)
+        step.append(np.linalg.norm(out.root_position - previous))
+        previous = out.root_position
+        # The shown body goes where the root goes, and the simulation is carried along with it.
+        assert np.linalg.norm((out.global_positions[0] - out.root_position)[[0, 2]]) < 0.5
+        assert np.hypot(*(out.root_position - out.sim_position)[[0, 2]]) <= hero.character.settings.clamp_distance + 1e-9
+    travelled = float(np.hypot(*(out.root_position - start.root_position)[[0, 2]]))
+    assert "striding" in states and states[-1] == "idle"
+    if mode == "apply":
+        assert travelled > 1.0  # ~1.5 s of the walk clip's own root motion
+        assert max(step) < 0.1  # smoothly: no frame jumps further than a few cm
+    else:
+        assert travelled < 0.3

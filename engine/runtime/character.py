@@ -1,8 +1,9 @@
 """One motion-matched character: `Character(db).update(dt, inputs) -> FrameOutput`, at any frame rate.
 
 The whole frame reads top to bottom in `Character.update`: input → intent → simulation → predicted
-trajectory → (search when due) → jump + inertialize → advance time → root motion → sync with the
-simulation → forward kinematics → output. Everything a user tunes is in `CharacterSettings`.
+trajectory → (search when due) → jump + inertialize (the pose and the root's own velocity) → advance
+time (time-warped toward the simulation) → root motion → sync with the simulation → forward kinematics
+→ foot locking → output. Everything a user tunes is in `CharacterSettings`.
 """
 
 from __future__ import annotations

@@ -20,8 +20,8 @@ class CharacterSettings:
     search_interval: float = 0.1  # s between regular searches
     search_backend: str = "bvh"  # engine.search backend: "bvh" is the fastest exact one, "brute" the reference
     pose_kernel: str = "auto"  # pose pipeline: "numba" (compiled), "numpy" (reference), "auto" = numba if installed
-    # s for a jump's pose offset to halve (roughly). 0.1 s is the usual reference; on the Bandai data
-    # 0.15 s keeps the largest joint acceleration after a jump at the data's own 99th percentile.
+    # s for a jump's pose offset (and the root's velocity offset) to halve. 0.1 s is the usual reference; on
+    # the Bandai data 0.15 s keeps the largest joint acceleration after a jump lowest (0.1 s and 0.2 s: higher).
     inertialization_halflife: float = 0.15
     velocity_change_threshold: float = 50.0  # m/s² of desired-velocity change that counts as an input spike
     rotation_change_threshold: float = 50.0  # rad/s of desired-facing change that counts as an input spike

@@ -242,7 +242,8 @@ def test_nlerp_is_unit_and_between_endpoints(a, b, t):
     q = quat.nlerp(a, b, t)
     assert np.isclose(np.linalg.norm(q), 1.0)
     total = quat.angle_between(a, b)
-    assert quat.angle_between(a, q) <= total + 1e-9
+    # Angles near zero come through an arccos of a dot product near 1: ~sqrt(float eps) of noise.
+    assert quat.angle_between(a, q) <= total + 1e-7
 
 
 @fast

@@ -9,6 +9,15 @@ import pytest
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 
+try:  # CI runs property tests derandomized (the same examples every run, so a landing never hangs on a
+    # lucky draw); locally hypothesis explores afresh each run. `.ci/run` selects the profile.
+    from hypothesis import settings as _hypothesis_settings
+
+    _hypothesis_settings.register_profile("ci", derandomize=True, print_blob=True)
+    _hypothesis_settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "default"))
+except ImportError:  # pragma: no cover - hypothesis is a test extra
+    pass
+
 
 def mocap_root() -> Path:
     """`$STATEMATCH_MOCAP_DIR`, else `../shared/data/mocap` beside the repository."""

@@ -29,7 +29,7 @@ class FootLockSettings:
     # A planted foot holds until its contact ends: letting go mid-contact springs it back across the
     # ground, the worst skate there is. Only a lock this far (m) from the animated foot lets go (a jump
     # to another stride or a teleport), to be planted again where the animation has it.
-    unlock_distance: float = 0.5
+    unlock_distance: float = 0.75
     release_halflife: float = 0.1  # s: how fast a released foot returns to its animated position
     # Share of the leg's length from which the IK eases the knee toward full extension (soft IK): a lock
     # the body has moved out of reach pulls the foot after it instead of snapping the knee straight.

@@ -45,7 +45,7 @@ def test_foot_skate_near_the_raw_data(table):
     skate = np.mean([row["mm"]["foot_skate_cm_s"] for row in table.values()])
     raw = next(iter(table.values()))["raw"]["foot_skate_cm_s"]
     # Measured at each foot's planted point (the slower of ankle and toe): raw Bandai data ~6.4 cm/s,
-    # motion matching ~9.3 cm/s over these scenarios (time warping, foot locks held through contact).
+    # motion matching ~8.7 cm/s over these scenarios (time warping, foot locks held through contact).
     assert raw < 10.0
     assert skate <= 1.5 * raw
 

@@ -402,13 +402,10 @@ def _bvh_one(xb, fb, X, perm, mult, bias, q, w, t_lo, t_hi, t_m, t_b, c_lo, c_hi
 
 
 @njit(cache=True, nogil=True)
-def bvh_batch(xb, fb, X, perm, mult, bias, Q, w, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent_start, level_count,
-              bounds, lo_win, hi_win, hist, hist_off):
-    """Best-first descent of the hierarchy for each query row of Q: (best frame or -1, cost, evaluated)."""
-    nq = Q.shape[0]
-    best = np.empty(nq, dtype=np.int64)
-    cost = np.empty(nq, dtype=np.float64)
-    evaluated = np.empty(nq, dtype=np.int64)
+def _bvh_queries(first, step, xb, fb, X, perm, mult, bias, Q, w, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b,
+                 parent_start, level_count, bounds, lo_win, hi_win, hist, hist_off, best, cost, evaluated):
+    """`_bvh_one` for query rows first, first + step, ... of Q (results written in place), with one set
+    of scratch buffers for them all."""
     n_levels = level_count.shape[0]
     fan = c_lo.shape[2]
     top = level_count[n_levels - 1] if n_levels else 0
@@ -424,13 +421,25 @@ def bvh_batch(xb, fb, X, perm, mult, bias, Q, w, t_lo, t_hi, t_m, t_b, c_lo, c_h
     ranked = np.empty(max(top, 1), dtype=np.int64)
     qp = np.empty(Q.shape[1], dtype=np.float64)
     wp = np.empty(Q.shape[1], dtype=np.float64)
-    for i in range(nq):
+    for i in range(first, Q.shape[0], step):
         b, c, e = _bvh_one(xb, fb, X, perm, mult, bias, Q[i], w, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent_start,
                            level_count, bounds[i], lo_win[i], hi_win[i], hist, hist_off[i], hist_off[i + 1],
                            st_level, st_node, st_lb, acc, child_lb, child_id, lbs4, keys, ranked, qp, wp)
         best[i] = b
         cost[i] = c
         evaluated[i] = e
+
+
+@njit(cache=True, nogil=True)
+def bvh_batch(xb, fb, X, perm, mult, bias, Q, w, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent_start, level_count,
+              bounds, lo_win, hi_win, hist, hist_off):
+    """Best-first descent of the hierarchy for each query row of Q: (best frame or -1, cost, evaluated)."""
+    nq = Q.shape[0]
+    best = np.empty(nq, dtype=np.int64)
+    cost = np.empty(nq, dtype=np.float64)
+    evaluated = np.empty(nq, dtype=np.int64)
+    _bvh_queries(0, 1, xb, fb, X, perm, mult, bias, Q, w, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent_start,
+                 level_count, bounds, lo_win, hi_win, hist, hist_off, best, cost, evaluated)
     return best, cost, evaluated
 
 
@@ -442,30 +451,10 @@ def bvh_batch_parallel(xb, fb, X, perm, mult, bias, Q, w, t_lo, t_hi, t_m, t_b, 
     best = np.empty(nq, dtype=np.int64)
     cost = np.empty(nq, dtype=np.float64)
     evaluated = np.empty(nq, dtype=np.int64)
-    n_levels = level_count.shape[0]
-    fan = c_lo.shape[2]
-    top = level_count[n_levels - 1] if n_levels else 0
-    cap = top + fan * (n_levels + 1) + 8
     chunks = min(nq, 64)
     for part in prange(chunks):
-        st_level = np.empty(cap, dtype=np.int64)
-        st_node = np.empty(cap, dtype=np.int64)
-        st_lb = np.empty(cap, dtype=np.float64)
-        acc = np.empty(xb.shape[2], dtype=np.float64)
-        child_lb = np.empty(fan, dtype=np.float64)
-        child_id = np.empty(fan, dtype=np.int64)
-        lbs4 = np.empty(fan, dtype=np.float64)
-        keys = np.empty(max(top, 1), dtype=np.float64)
-        ranked = np.empty(max(top, 1), dtype=np.int64)
-        qp = np.empty(Q.shape[1], dtype=np.float64)
-        wp = np.empty(Q.shape[1], dtype=np.float64)
-        for i in range(part, nq, chunks):
-            b, c, e = _bvh_one(xb, fb, X, perm, mult, bias, Q[i], w, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent_start,
-                               level_count, bounds[i], lo_win[i], hi_win[i], hist, hist_off[i], hist_off[i + 1],
-                               st_level, st_node, st_lb, acc, child_lb, child_id, lbs4, keys, ranked, qp, wp)
-            best[i] = b
-            cost[i] = c
-            evaluated[i] = e
+        _bvh_queries(part, chunks, xb, fb, X, perm, mult, bias, Q, w, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b,
+                     parent_start, level_count, bounds, lo_win, hi_win, hist, hist_off, best, cost, evaluated)
     return best, cost, evaluated
 
 

@@ -7,6 +7,8 @@ They broadcast over numpy arrays; a halflife of 0 snaps to the goal.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import numpy.typing as npt
 
@@ -92,3 +94,21 @@ def velocity_spring_exact(
     v_new = eydt * (j0 + j1 * dt) + v_goal
     a_new = eydt * (a - j1 * y * dt)
     return x_new, v_new, a_new
+
+
+# Plain-float forms for per-frame scalar code, where numpy's per-call overhead costs more than the arithmetic.
+def spring_rate(halflife: float) -> float:
+    """The rate y of the critically damped closed forms (half of `halflife_to_damping`), as a float."""
+    return 2.0 * LN2 / (halflife + _EPS)
+
+
+def damper_alpha(halflife: float, dt: float) -> float:
+    """The share of its gap that `damper_exact` closes in `dt` seconds, as a float."""
+    return 1.0 - math.exp(-LN2 * dt / (halflife + _EPS))
+
+
+def decay_spring_step(x: float, v: float, y: float, dt: float) -> tuple[float, float]:
+    """`decay_spring_exact` for one float offset and its rate, y = `spring_rate(halflife)` (numba-compilable)."""
+    j1 = v + x * y
+    e = math.exp(-y * dt)
+    return e * (x + j1 * dt), e * (v - j1 * y * dt)

@@ -17,7 +17,7 @@ import numpy.typing as npt
 
 from engine.core import quat
 from engine.core.errors import StatematchError
-from engine.core.spring import LN2
+from engine.core.spring import damper_alpha
 from engine.database.model import MotionDatabase
 from engine.runtime import inertialize as inert
 from engine.runtime.footlock import FootLockState, legs_of, lock_feet_in_place
@@ -457,7 +457,7 @@ class Character:
         direction_z = (-vx * sn + vz * c) / speed
         lag = ((self.sim.position[0] - self.root_position[0]) * direction_x
                + (self.sim.position[2] - self.root_position[2]) * direction_z)
-        catch_up = lag * (1.0 - math.exp(-math.log(2.0) * dt / s.time_warp_halflife))
+        catch_up = lag * damper_alpha(s.time_warp_halflife, dt)
         rate = 1.0 + catch_up / (speed * dt)
         return min(max(rate, 1.0 - s.time_warp), 1.0 + s.time_warp)
 
@@ -467,7 +467,7 @@ class Character:
         s = self.settings
         sim_x, sim_z = float(self.sim.position[0]), float(self.sim.position[2])
         x, z = float(self.root_position[0]), float(self.root_position[2])
-        alpha = 1.0 - math.exp(-LN2 * dt / (s.adjustment_position_halflife + 1e-5))
+        alpha = damper_alpha(s.adjustment_position_halflife, dt)
         pull_x, pull_z = (sim_x - x) * alpha, (sim_z - z) * alpha
         if s.adjustment_velocity_ratio > 0.0:
             # Never slide faster than a fraction of the animation's own speed: keeps the feet planted.
@@ -476,8 +476,7 @@ class Character:
             if n > limit:
                 pull_x, pull_z = pull_x * (limit / n), pull_z * (limit / n)
         x, z = x + pull_x, z + pull_z
-        alpha = 1.0 - math.exp(-LN2 * dt / (s.adjustment_rotation_halflife + 1e-5))
-        self.root_yaw += wrap_angle(self.sim.yaw - self.root_yaw) * alpha
+        self.root_yaw += wrap_angle(self.sim.yaw - self.root_yaw) * damper_alpha(s.adjustment_rotation_halflife, dt)
         dx, dz = x - sim_x, z - sim_z
         dist = math.hypot(dx, dz)
         if dist > s.clamp_distance:

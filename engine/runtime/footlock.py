@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from engine.core.spring import LN2
+from engine.core.spring import decay_spring_step, spring_rate
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -292,12 +292,7 @@ def _wrap(angle):
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
-@_jit
-def _decay(x, v, y, dt):
-    """Critically damped decay of an offset (x, v) toward zero (engine.core.spring.decay_spring_exact)."""
-    j1 = v + x * y
-    e = math.exp(-y * dt)
-    return e * (x + j1 * dt), e * (v - j1 * y * dt)
+_decay = _jit(decay_spring_step)  # critically damped decay of one offset toward zero
 
 
 @_jit
@@ -419,7 +414,7 @@ def lock_feet_in_place(state: FootLockState, legs: tuple[Leg, ...], contacts: np
     if not legs:
         return
     upper, lower, foot, below, nbelow = _leg_arrays(legs)
-    y = 2.0 * LN2 / (settings.release_halflife + 1e-5)  # half the damping of halflife_to_damping
+    y = spring_rate(settings.release_halflife)
     _lock_legs(parents, rotations, positions, upper, lower, foot, below, nbelow, contacts,
                state.locked, state.position, state.offset, state.velocity, state.previous,
                state.heading, state.heading_offset, state.heading_velocity, state.previous_heading, y, float(dt),

@@ -8,14 +8,13 @@ shown pose and its velocity are continuous through the jump. Arrays are (J, 3) /
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
 
 from engine.core import quat
-from engine.core.spring import decay_spring_exact
+from engine.core.spring import decay_spring_exact, decay_spring_step, spring_rate
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -132,13 +131,10 @@ def root_decay(offset: RootOffset, halflife: float, dt: float) -> tuple[RootOffs
     if max(abs(offset.vx), abs(offset.vz), abs(offset.yaw_rate)) < 1e-7 and \
             max(abs(offset.x), abs(offset.z), abs(offset.yaw)) < 1e-9:
         return _ROOT_AT_REST, 0.0, 0.0, 0.0  # settled (the usual case between jumps)
-    y = 2.0 * math.log(2.0) / (halflife + 1e-5)
-    e = math.exp(-y * dt)
-    out = []
-    for x, v in ((offset.x, offset.vx), (offset.z, offset.vz), (offset.yaw, offset.yaw_rate)):
-        j1 = v + x * y
-        out.append((e * (x + j1 * dt), e * (v - j1 * y * dt)))
-    (x, vx), (z, vz), (yaw, w) = out
+    y = spring_rate(halflife)
+    x, vx = decay_spring_step(offset.x, offset.vx, y, dt)
+    z, vz = decay_spring_step(offset.z, offset.vz, y, dt)
+    yaw, w = decay_spring_step(offset.yaw, offset.yaw_rate, y, dt)
     return RootOffset(x, z, vx, vz, yaw, w), x - offset.x, z - offset.z, yaw - offset.yaw
 
 

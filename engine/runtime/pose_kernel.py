@@ -16,7 +16,7 @@ import numpy as np
 import numpy.typing as npt
 
 from engine.core import quat
-from engine.core.spring import LN2, _EPS
+from engine.core.spring import spring_rate
 from engine.runtime import inertialize as inert
 from engine.runtime.pose import Levels, forward_kinematics_levels
 
@@ -236,7 +236,7 @@ def pose_frame_numba(levels: Levels, parents: npt.NDArray[np.int64], roots: npt.
     out_global = np.empty((joints, 3))
     decayed = inert.Offsets(offsets.rotation.copy(), offsets.angular_velocity.copy(),
                             offsets.position.copy(), offsets.velocity.copy())
-    y = 0.5 * (4.0 * LN2) / (halflife + _EPS)
+    y = spring_rate(halflife)
     _kernel(parents, roots, rot0, rot1, pos0, pos1, float(u), decayed.rotation, decayed.angular_velocity,
             decayed.position, decayed.velocity, y, float(dt), float(root_yaw),
             np.asarray(root_position, dtype=np.float64), out_rot, out_pos, out_global)

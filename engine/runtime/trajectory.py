@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from engine.core.spring import LN2, _EPS, critical_spring_exact, velocity_spring_exact
+from engine.core.spring import critical_spring_exact, spring_rate, velocity_spring_exact
 from engine.runtime.intent import wrap_angle
 
 FloatArray = npt.NDArray[np.float64]
@@ -142,8 +142,8 @@ def step_and_predict(state: SimState, desired_velocity: npt.ArrayLike, desired_y
     arithmetic for the ground plane (x, z) (tests hold them equal). Returns the new state and positions,
     directions, velocities (S, 3).
     """
-    y = 2.0 * LN2 / (settings.velocity_halflife + _EPS)  # half of halflife_to_damping
-    ry = 2.0 * LN2 / (settings.rotation_halflife + _EPS)
+    y = spring_rate(settings.velocity_halflife)
+    ry = spring_rate(settings.rotation_halflife)
     yaw0 = state.yaw
     r0 = -wrap_angle(desired_yaw - yaw0)  # yaw0 minus the goal taken the short way round
     r1 = state.angular_velocity + r0 * ry

@@ -9,7 +9,7 @@ time (time-warped toward the simulation) → root motion → sync with the simul
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Mapping
 
 import numpy as np
@@ -27,7 +27,7 @@ from engine.runtime.player import (
 )
 from engine.runtime.pose import kinematic_levels
 from engine.runtime.pose_kernel import (
-    NUMBA, pose_frame_numba, pose_frame_numpy, sample_pose_numba, transition_numba,
+    NUMBA, pose_frame_numba, pose_frame_numpy, slerp_numba, transition_numba,
 )
 from engine.runtime.settings import CharacterSettings
 from engine.runtime.trajectory import SimState, TrajectoryHistory, step_and_predict, trajectory_at
@@ -78,6 +78,12 @@ class FrameOutput:
     @property
     def root_yaw(self) -> float:
         return float(quat.yaw(self.root_rotation))
+
+
+def _turn(x: float, z: float, yaw: float) -> tuple[float, float]:
+    """A ground-plane vector (x, z) rotated by `yaw` about +Y: from a root's own frame into the world."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    return x * c + z * s, -x * s + z * c
 
 
 def _search(db: MotionDatabase, request: SearchRequest, backend: str) -> Any:
@@ -144,7 +150,7 @@ class Character:
         if kernel not in ("numba", "numpy"):
             raise StatematchError(f"unknown pose kernel {kernel!r}", hint="use 'auto', 'numba' or 'numpy'")
         self._pose_frame = pose_frame_numba if kernel == "numba" else pose_frame_numpy
-        self._sample_pose = sample_pose_numba if kernel == "numba" else sample_pose
+        self._slerp = slerp_numba if kernel == "numba" else quat.slerp
         self._transition = transition_numba if kernel == "numba" else inert.transition
         self._legs = legs_of(db)
         self._foot_lock = FootLockState.empty(len(self._legs))
@@ -204,8 +210,8 @@ class Character:
         self.sim, traj_pos, traj_dir, traj_vel = step_and_predict(
             self.sim, intent.velocity, intent.facing_yaw, dt, self._future_times, s.simulation)
         self.clock += dt
-        self.history.push(self.clock, self.sim)
-        if self._has_past:
+        if self._has_past:  # past samples come from the history ring, kept only for them
+            self.history.push(self.clock, self.sim)
             past = trajectory_at(self.sim, intent.velocity, intent.facing_yaw, self._times[self._past],
                                  self.clock, self.history, s.simulation)
             traj_pos, traj_dir, traj_vel = (self._merge(f, p) for f, p in zip((traj_pos, traj_dir, traj_vel), past))
@@ -259,14 +265,14 @@ class Character:
                 jumped = True
                 to_range = int(self.db.range_of_frame[best])
                 to_time = data.time_of(best, to_range)
-                dst = self._sample_pose(data, to_range, to_time)
+                dst = sample_pose(data, to_range, to_time, self._slerp)
                 if self._started and blend is not None and blend.mode == "none":
                     self.offsets = inert.Offsets.zeros(self.db.skeleton.num_joints)  # a cut, as authored
                     self._root_offset = inert.RootOffset()
                 elif self._started:
                     # 7. Inertialize: the shown pose stays where it was; the offset decays from here. The
                     # root too keeps its velocity and turning rate, easing into the new clip's.
-                    src = self._sample_pose(data, self.range_index, self.time)
+                    src = sample_pose(data, self.range_index, self.time, self._slerp)
                     self.offsets = self._transition(self.offsets, src[0], src[2], src[1], src[3],
                                                     dst[0], dst[2], dst[1], dst[3])
                     self._root_offset = inert.root_transition(
@@ -298,10 +304,10 @@ class Character:
         # 9. Root motion from the animation, then sync toward the simulation (pull, then clamp).
         lx, lz, dyaw = root_displacement_xz(data, self.range_index, t0, self.time if held else t0 + step)
         self._frame_start_yaw = self.root_yaw
-        c, sn = math.cos(self.root_yaw), math.sin(self.root_yaw)
         self._root_offset, offset_x, offset_z, offset_yaw = inert.root_decay(self._root_offset,
                                                                              self._offset_halflife, dt)
-        move_x, move_z = lx * c + lz * sn + offset_x, -lx * sn + lz * c + offset_z
+        move_x, move_z = _turn(lx, lz, self.root_yaw)
+        move_x, move_z = move_x + offset_x, move_z + offset_z
         self.root_position = np.array([self.root_position[0] + move_x, self.root_position[1],
                                        self.root_position[2] + move_z])
         self.root_yaw = self.root_yaw + dyaw + offset_yaw
@@ -318,9 +324,6 @@ class Character:
         if self._legs and s.foot_lock.enabled:
             # 11. Foot locking: planted feet stay put while blends and sync move the body.
             contacts = self.db.contacts[i0] & self.db.contacts[i1]
-            if self._pose_frame is pose_frame_numpy:  # the reference pipeline may hand back views
-                local_rot = np.ascontiguousarray(local_rot, dtype=np.float64)
-                global_positions = np.ascontiguousarray(global_positions, dtype=np.float64)
             lock_feet_in_place(self._foot_lock, self._legs, contacts, self._parents, local_rot, global_positions,
                                dt, s.foot_lock, self.root_yaw)
         half = 0.5 * self.root_yaw
@@ -350,15 +353,12 @@ class Character:
         weight = min(max(float(weight), 0.0), 1.0)
         move_x, move_z, move_yaw = self._animation_move
         t = np.asarray(translation, dtype=np.float64)
-        c, s = math.cos(self._frame_start_yaw), math.sin(self._frame_start_yaw)
-        dx = t[0] * c + t[2] * s - weight * move_x
-        dz = -t[0] * s + t[2] * c - weight * move_z
+        dx, dz = _turn(t[0], t[2], self._frame_start_yaw)
+        delta = np.array([dx - weight * move_x, 0.0, dz - weight * move_z])
         dyaw = float(yaw) - weight * move_yaw
-        delta = np.array([dx, 0.0, dz])
         self.root_position = self.root_position + delta
         self.root_yaw = wrap_angle(self.root_yaw + dyaw)
-        self.sim = SimState(self.sim.position + delta, self.sim.velocity, self.sim.acceleration,
-                            wrap_angle(self.sim.yaw + dyaw), self.sim.angular_velocity)
+        self.sim = replace(self.sim, position=self.sim.position + delta, yaw=wrap_angle(self.sim.yaw + dyaw))
         return delta, dyaw
 
     def _merge(self, future: FloatArray, past: FloatArray) -> FloatArray:
@@ -439,8 +439,8 @@ class Character:
         """The clip root's velocity at a player position as it shows under the character root now
         (x, z in the world, at this frame's playback rate) and its turning rate."""
         vx, vz, w = root_velocity_xz(self.data, range_index, time)
-        c, s = math.cos(self.root_yaw), math.sin(self.root_yaw)
-        return (vx * c + vz * s) * self._rate, (-vx * s + vz * c) * self._rate, w * self._rate
+        wx, wz = _turn(vx, vz, self.root_yaw)
+        return wx * self._rate, wz * self._rate, w * self._rate
 
     def _playback_rate(self, dt: float) -> float:
         """How fast the clip plays this frame: 1 ± at most `time_warp`, so that the root's own motion
@@ -452,11 +452,9 @@ class Character:
         speed = math.hypot(vx, vz)
         if speed < s.time_warp_min_speed:
             return 1.0
-        c, sn = math.cos(self.root_yaw), math.sin(self.root_yaw)
-        direction_x = (vx * c + vz * sn) / speed
-        direction_z = (-vx * sn + vz * c) / speed
-        lag = ((self.sim.position[0] - self.root_position[0]) * direction_x
-               + (self.sim.position[2] - self.root_position[2]) * direction_z)
+        wx, wz = _turn(vx, vz, self.root_yaw)
+        lag = ((self.sim.position[0] - self.root_position[0]) * wx
+               + (self.sim.position[2] - self.root_position[2]) * wz) / speed
         catch_up = lag * damper_alpha(s.time_warp_halflife, dt)
         rate = 1.0 + catch_up / (speed * dt)
         return min(max(rate, 1.0 - s.time_warp), 1.0 + s.time_warp)

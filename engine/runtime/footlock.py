@@ -11,7 +11,7 @@ with a critically damped spring, so releasing is smooth. One function per frame,
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 import numpy.typing as npt
@@ -84,6 +84,10 @@ class FootLockState:
                 setattr(self, name, np.zeros(feet))
         if self.previous_heading is None:
             self.previous_heading = np.full(feet, np.nan)
+
+    def copy(self) -> "FootLockState":
+        """An independent copy (every array copied)."""
+        return FootLockState(**{f.name: getattr(self, f.name).copy() for f in fields(self)})
 
     @classmethod
     def empty(cls, feet: int = 2) -> "FootLockState":
@@ -398,9 +402,7 @@ def lock_feet(state: FootLockState, legs: tuple[Leg, ...], contacts: npt.NDArray
         return local_rotations, global_positions, state
     rotations = np.array(local_rotations, dtype=np.float64)
     positions = np.array(global_positions, dtype=np.float64)
-    out = FootLockState(state.locked.copy(), state.position.copy(), state.offset.copy(), state.velocity.copy(),
-                        state.previous.copy(), state.heading.copy(), state.heading_offset.copy(),
-                        state.heading_velocity.copy(), state.previous_heading.copy())
+    out = state.copy()
     lock_feet_in_place(out, legs, np.asarray(contacts, dtype=np.bool_), np.asarray(parents, dtype=np.int64),
                        rotations, positions, dt, settings, root_yaw)
     return rotations, positions, out

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 import numpy.typing as npt
@@ -169,15 +170,16 @@ def _frames(data: PlaybackData, range_index: int, time: float) -> tuple[int, int
     return i0, i1, position - i
 
 
-def sample_pose(data: PlaybackData, range_index: int, time: float
+def sample_pose(data: PlaybackData, range_index: int, time: float, slerp: Callable = quat.slerp
                 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-    """Rotations (J, 4), positions (J, 3), angular velocities and velocities (J, 3) at `time` in a range."""
+    """Rotations (J, 4), positions (J, 3), angular velocities and velocities (J, 3) at `time` in a range.
+    slerp(a, b, u): the rotation interpolation (engine.runtime.pose_kernel.slerp_numba is the compiled one)."""
     i0, i1, u = _frames(data, range_index, time)
     r0 = data.rotations[i0].astype(np.float64)
     if i1 == i0 or u <= 0.0:
         return (r0, data.positions[i0].astype(np.float64),
                 data.angular_velocities[i0].astype(np.float64), data.velocities[i0].astype(np.float64))
-    rot = quat.slerp(r0, data.rotations[i1].astype(np.float64), u)
+    rot = slerp(r0, data.rotations[i1].astype(np.float64), u)
     p0, p1 = data.positions[i0], data.positions[i1]
     # Between two frames the pose moves at the rate of that segment (slerp / lerp are constant-rate), so
     # a jump from here is inertialized with the velocity actually shown, not a blend with the next one.
@@ -185,22 +187,8 @@ def sample_pose(data: PlaybackData, range_index: int, time: float
             data.velocities[i0].astype(np.float64))
 
 
-def root_at(data: PlaybackData, range_index: int, time: float) -> tuple[FloatArray, float]:
-    """The database root's position (3,) and unwrapped yaw at `time` in a range (interpolated)."""
-    i0, i1, u = _frames(data, range_index, time)
-    p = data.root_positions[i0] + (data.root_positions[i1] - data.root_positions[i0]) * u
-    y = data.root_yaw[i0] + (data.root_yaw[i1] - data.root_yaw[i0]) * u
-    return p, float(y)
-
-
-def root_velocity_at(data: PlaybackData, range_index: int, time: float) -> tuple[FloatArray, float]:
-    """The root's velocity in its own frame (3,) and its yaw rate at `time`, from neighbouring frames."""
-    vx, vz, w = root_velocity_xz(data, range_index, time)
-    return np.array([vx, 0.0, vz]), w
-
-
 def root_velocity_xz(data: PlaybackData, range_index: int, time: float) -> tuple[float, float, float]:
-    """`root_velocity_at` as plain floats (x, z in the root's frame, yaw rate): the per-frame hot path."""
+    """The root's velocity in its own frame (x, z) and its yaw rate at `time`, from neighbouring frames."""
     stop = data._stops[range_index]
     if stop - data._starts[range_index] < 2:
         return 0.0, 0.0, 0.0

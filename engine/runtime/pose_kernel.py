@@ -243,19 +243,8 @@ def pose_frame_numba(levels: Levels, parents: npt.NDArray[np.int64], roots: npt.
     return out_rot, out_pos, out_global, decayed
 
 
-def sample_pose_numba(data, range_index: int, time: float
-                      ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-    """Compiled `engine.runtime.player.sample_pose` (same contract; agrees to rounding)."""
-    from engine.runtime.player import frame_pair
-
-    i0, i1, u = frame_pair(data, range_index, time)
-    r0 = data.rotations[i0].astype(np.float64)
-    p0 = data.positions[i0].astype(np.float64)
-    av = data.angular_velocities[i0].astype(np.float64)
-    vel = data.velocities[i0].astype(np.float64)
-    if i1 == i0 or u <= 0.0:
-        return r0, p0, av, vel
-    rot = np.empty_like(r0)
-    _slerp_rows(r0, data.rotations[i1].astype(np.float64), float(u), rot)
-    p1 = data.positions[i1]
-    return rot, (data.positions[i0] + (p1 - data.positions[i0]) * np.float32(u)).astype(np.float64), av, vel
+def slerp_numba(a: FloatArray, b: FloatArray, u: float) -> FloatArray:
+    """Compiled row-wise `engine.core.quat.slerp` of (J, 4) float64 quaternions at one weight u."""
+    out = np.empty_like(a)
+    _slerp_rows(a, b, float(u), out)
+    return out

@@ -249,12 +249,12 @@ def test_time_warp_plays_the_clip_faster_to_catch_up_and_slower_to_wait(small_db
 
 def test_compiled_pose_sampling_equals_the_reference(small_db):
     from engine.runtime.player import playback_data, sample_pose
-    from engine.runtime.pose_kernel import NUMBA, sample_pose_numba
+    from engine.runtime.pose_kernel import NUMBA, slerp_numba
 
     if not NUMBA:
         pytest.skip("numba is not installed (the `fast` extra); only the numpy sampler exists")
     data = playback_data(small_db)
     for range_index in range(min(4, small_db.num_ranges)):
         for time in (0.0, 0.01, 0.5 / data.fps, 0.37, data.duration(range_index), data.duration(range_index) + 1.0):
-            for a, b in zip(sample_pose(data, range_index, time), sample_pose_numba(data, range_index, time)):
+            for a, b in zip(sample_pose(data, range_index, time), sample_pose(data, range_index, time, slerp_numba)):
                 np.testing.assert_allclose(b, a, atol=1e-6)

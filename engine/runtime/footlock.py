@@ -17,6 +17,11 @@ import numpy as np
 import numpy.typing as npt
 
 from engine.core.spring import decay_spring_step, spring_rate
+from engine.runtime.scalar import COMPILED  # noqa: F401 - re-exported: whether the kernels below are compiled
+from engine.runtime.scalar import (
+    acos_clamped as _acos, axis_angle as _axis_angle, cross as _cross, dot as _dot, jit as _jit, norm as _norm,
+    qinv as _qinv, qmul as _qmul, qrot as _qrot, sub as _sub, unit as _unit,
+)
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -93,80 +98,6 @@ class FootLockState:
     def empty(cls, feet: int = 2) -> "FootLockState":
         z = np.zeros((feet, 3))
         return cls(np.zeros(feet, dtype=bool), z.copy(), z.copy(), z.copy(), np.full((feet, 3), np.nan))
-
-
-try:  # compiled when numba is installed (the `fast` extra); the same scalar code runs as Python otherwise
-    import numba
-
-    _jit = numba.njit(cache=True)
-    COMPILED = True
-except ImportError:  # pragma: no cover - exercised only without numba
-    def _jit(function):
-        return function
-
-    COMPILED = False
-
-
-# Scalar quaternion / vector helpers: the legs are two short chains, where numpy's per-call overhead
-# would cost far more than the arithmetic (this runs every frame for every character).
-@_jit
-def _qmul(a, b):
-    aw, ax, ay, az = a
-    bw, bx, by, bz = b
-    return (aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw)
-
-
-@_jit
-def _qinv(q):
-    return (q[0], -q[1], -q[2], -q[3])
-
-
-@_jit
-def _cross(u, v):
-    return (u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0])
-
-
-@_jit
-def _dot(u, v):
-    return u[0] * v[0] + u[1] * v[1] + u[2] * v[2]
-
-
-@_jit
-def _sub(u, v):
-    return (u[0] - v[0], u[1] - v[1], u[2] - v[2])
-
-
-@_jit
-def _norm(u):
-    return math.sqrt(_dot(u, u))
-
-
-@_jit
-def _unit(u):
-    n = _norm(u)
-    return (u[0] / n, u[1] / n, u[2] / n) if n > 1e-12 else u
-
-
-@_jit
-def _qrot(q, v):
-    w, u = q[0], q[1:]
-    t = _cross(u, v)
-    t = (2.0 * t[0], 2.0 * t[1], 2.0 * t[2])
-    c = _cross(u, t)
-    return (v[0] + w * t[0] + c[0], v[1] + w * t[1] + c[1], v[2] + w * t[2] + c[2])
-
-
-@_jit
-def _axis_angle(axis, angle):
-    axis = _unit(axis)
-    s = math.sin(0.5 * angle)
-    return (math.cos(0.5 * angle), axis[0] * s, axis[1] * s, axis[2] * s)
-
-
-@_jit
-def _acos(x: float) -> float:
-    return math.acos(min(max(x, -1.0), 1.0))
 
 
 @_jit

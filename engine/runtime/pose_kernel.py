@@ -19,6 +19,7 @@ from engine.core import quat
 from engine.core.spring import spring_rate
 from engine.runtime import inertialize as inert
 from engine.runtime.pose import Levels, forward_kinematics_levels
+from engine.runtime.scalar import qinv, qmul, qrot
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -142,12 +143,6 @@ try:  # the compiled kernel is optional; the numpy reference above always works
         return wx + a * c1x + b * c2x, wy + a * c1y + b * c2y, wz + a * c1z + b * c2z
 
     @numba.njit(cache=True)
-    def _rotate(qw, qx, qy, qz, vx, vy, vz):  # pragma: no cover - compiled
-        tx, ty, tz = 2.0 * (qy * vz - qz * vy), 2.0 * (qz * vx - qx * vz), 2.0 * (qx * vy - qy * vx)
-        return (vx + qw * tx + (qy * tz - qz * ty), vy + qw * ty + (qz * tx - qx * tz),
-                vz + qw * tz + (qx * ty - qy * tx))
-
-    @numba.njit(cache=True)
     def _transition_kernel(off_rot, off_av, off_pos, off_vel, src_rot, src_av, src_pos, src_vel,
                            dst_rot, dst_av, dst_pos, dst_vel, out_rot, out_av, out_pos, out_vel):  # pragma: no cover
         """`inertialize.transition`, one joint at a time (same formulas, see there)."""
@@ -157,18 +152,10 @@ try:  # the compiled kernel is optional; the numpy reference above always works
             half = math.sqrt(hx * hx + hy * hy + hz * hz)
             sinc = 1.0 - half * half / 6.0 if half < 1e-8 else math.sin(half) / half
             ow, ox, oy, oz = math.cos(half), sinc * hx, sinc * hy, sinc * hz
-            sw, sx, sy, sz = src_rot[j, 0], src_rot[j, 1], src_rot[j, 2], src_rot[j, 3]
-            # shown = old * src
-            aw = ow * sw - ox * sx - oy * sy - oz * sz
-            ax = ow * sx + ox * sw + oy * sz - oz * sy
-            ay = ow * sy - ox * sz + oy * sw + oz * sx
-            az = ow * sz + ox * sy - oy * sx + oz * sw
+            old = (ow, ox, oy, oz)
+            shown = qmul(old, (src_rot[j, 0], src_rot[j, 1], src_rot[j, 2], src_rot[j, 3]))
             # new = abs(shown * inv(dst))
-            bw, bx, by, bz = dst_rot[j, 0], -dst_rot[j, 1], -dst_rot[j, 2], -dst_rot[j, 3]
-            nw = aw * bw - ax * bx - ay * by - az * bz
-            nx = aw * bx + ax * bw + ay * bz - az * by
-            ny = aw * by - ax * bz + ay * bw + az * bx
-            nz = aw * bz + ax * by - ay * bx + az * bw
+            nw, nx, ny, nz = qmul(shown, qinv((dst_rot[j, 0], dst_rot[j, 1], dst_rot[j, 2], dst_rot[j, 3])))
             if nw < 0.0:
                 nw, nx, ny, nz = -nw, -nx, -ny, -nz
             # rotation = 2 log(new)
@@ -177,8 +164,8 @@ try:  # the compiled kernel is optional; the numpy reference above always works
             rx, ry, rz = scale * nx, scale * ny, scale * nz
             jx, jy, jz = _jacobian_row(off_rot[j, 0], off_rot[j, 1], off_rot[j, 2],
                                        off_av[j, 0], off_av[j, 1], off_av[j, 2], False)
-            tx, ty, tz = _rotate(ow, ox, oy, oz, src_av[j, 0], src_av[j, 1], src_av[j, 2])
-            dx, dy, dz = _rotate(nw, nx, ny, nz, dst_av[j, 0], dst_av[j, 1], dst_av[j, 2])
+            tx, ty, tz = qrot(old, (src_av[j, 0], src_av[j, 1], src_av[j, 2]))
+            dx, dy, dz = qrot((nw, nx, ny, nz), (dst_av[j, 0], dst_av[j, 1], dst_av[j, 2]))
             vx, vy, vz = _jacobian_row(rx, ry, rz, jx + tx - dx, jy + ty - dy, jz + tz - dz, True)
             out_rot[j, 0], out_rot[j, 1], out_rot[j, 2] = rx, ry, rz
             out_av[j, 0], out_av[j, 1], out_av[j, 2] = vx, vy, vz

@@ -21,6 +21,7 @@ LAYER = {
     "viz": 6,
     "cli": 6,
     "data": 6,
+    "distributed": 6,
 }
 
 

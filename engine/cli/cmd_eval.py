@@ -18,6 +18,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--fps", type=float, default=None, help="frame rate to step at (default: each scenario's)")
     parser.add_argument("--reference-speeds", action="store_true",
                         help="use the reference gait speeds instead of speeds measured from the database")
+    parser.add_argument("--workers", type=int, default=None,
+                        help='spread scenarios over N Ray worker processes (needs pip install ".[distributed]")')
+    parser.add_argument("--address", default=None, help="with --workers: a Ray cluster address instead of this machine")
     parser.set_defaults(func=run)
 
 
@@ -28,6 +31,10 @@ def run(args: argparse.Namespace) -> int:
     from engine.eval.runner import _json_safe
     from engine.eval.scenario import scenario_files
 
+    if args.workers is not None or args.address is not None:  # same function, one scenario per Ray task
+        from engine.distributed.eval import parallel
+
+        evaluate = parallel(evaluate, workers=1 if args.workers is None else args.workers, address=args.address)
     path = Path(args.scenarios)
     files = [path] if path.is_file() else scenario_files(path)
     db = load_database(args.database)

@@ -11,10 +11,11 @@ from pathlib import Path
 import pytest
 
 SHORT_SCENARIOS = {
-    "turn_short": "name: turn_short\nduration: 3.0\nfps: 30\nkeys:\n"
-                  "  - {t: 0.0, stick: [0, 1], gait: walk}\n  - {t: 1.5, stick: [1, 0]}\n",
-    "start_short": "name: start_short\nduration: 3.0\nfps: 30\nkeys:\n"
-                   "  - {t: 0.0, stick: [0, 0], gait: run}\n  - {t: 0.5, stick: [0, 1]}\n  - {t: 2.2, stick: [0, 0]}\n",
+    "turn_short": "name: turn_short\nduration: 3.5\nfps: 30\nkeys:\n"
+                  "  - {t: 0.0, stick: [0, 1], gait: walk}\n  - {t: 1.4, stick: [0, 1]}\n  - {t: 1.5, stick: [1, 0]}\n",
+    "start_short": "name: start_short\nduration: 3.5\nfps: 30\nkeys:\n"
+                   "  - {t: 0.0, stick: [0, 0], gait: run}\n  - {t: 0.5, stick: [0, 0]}\n  - {t: 0.6, stick: [0, 1]}\n"
+                   "  - {t: 2.2, stick: [0, 1]}\n  - {t: 2.3, stick: [0, 0]}\n",
 }
 
 

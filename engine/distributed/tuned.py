@@ -1,0 +1,121 @@
+"""What `statematch tune` writes: the best settings as YAML a graph or a manifest includes, and the
+trial table (CSV and JSON).
+
+- `search.yaml`: search settings, a graph state's `search:` (`search: !include tuned/search.yaml`, or
+  `search: {<<: !include tuned/search.yaml, continuing_pose_bias: -0.02}` to keep a state's own);
+- `weights.yaml`: per-channel cost multipliers, a graph state's `weights:`;
+- `features.yaml`: the database's feature schema with those multipliers folded into the channel weights
+  (cost scales by weight², so weight × √multiplier), a manifest's `features:` (rebuild the database);
+- `character.yaml`: the runtime's settings (CharacterSettings fields; `simulation:` for the spring
+  halflives). No graph or manifest field takes them yet: `load_character_settings` reads the file (a
+  graph may carry it as `meta: {character_settings: !include tuned/character.yaml}` for game code).
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from engine.core.errors import StatematchError
+from engine.database.model import MotionDatabase
+from engine.distributed.objective import TERMS, mean_metric
+from engine.distributed.tune import TuneResult
+from engine.distributed.tune_space import split
+from engine.runtime.settings import CharacterSettings
+
+HEADER = "# Written by `statematch tune` ({what}); see docs/distributed.md.\n"
+
+
+def _dump(path: Path, data: Any, what: str) -> None:
+    text = yaml.safe_dump(data, sort_keys=False, default_flow_style=False)
+    path.write_text(HEADER.format(what=what) + text, encoding="utf-8")
+
+
+def features_yaml(db: MotionDatabase, weights: dict[str, float]) -> list[dict[str, Any]]:
+    """The manifest `features:` list of `db`'s layout with `weights` (cost multipliers) folded in."""
+    rows = []
+    for c in db.feature_layout.channels:
+        row: dict[str, Any] = {"kind": c.kind}
+        if c.bone is not None:
+            row["bone"] = c.bone
+        if c.times:
+            row["times"] = [float(t) for t in c.times]
+        row["weight"] = round(float(c.weight) * math.sqrt(weights.get(c.name, 1.0)), 6)
+        if c.group and c.group != c.name:
+            row["group"] = c.group
+        row["name"] = c.name
+        rows.append(row)
+    return rows
+
+
+def write_best(result: TuneResult, db: MotionDatabase, folder: str | Path) -> dict[str, Path]:
+    """Write the best trial's search.yaml, weights.yaml, features.yaml and character.yaml into `folder`."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    parts = split(result.best.candidate)
+    paths = {name: folder / f"{name}.yaml" for name in ("search", "weights", "features", "character")}
+    _dump(paths["search"], parts["search"], "search settings for a graph state's `search:`")
+    _dump(paths["weights"], parts["weights"], "channel cost multipliers for a graph state's `weights:`")
+    _dump(paths["features"], features_yaml(db, parts["weights"]), "a manifest's `features:`")
+    _dump(paths["character"], {**parts["character"], "simulation": parts["simulation"]},
+          "CharacterSettings; read with engine.distributed.tuned.load_character_settings")
+    return paths
+
+
+def load_character_settings(path: str | Path, base: CharacterSettings | None = None) -> CharacterSettings:
+    """CharacterSettings from a `character.yaml` (fields not in it from `base`, default the defaults)."""
+    from engine.core.yamlio import load_yaml
+
+    base = base if base is not None else CharacterSettings()
+    data = load_yaml(path).data
+    if not isinstance(data, dict):
+        raise StatematchError("character settings must be a mapping of CharacterSettings fields", path=str(path))
+    known = {f.name for f in dataclasses.fields(CharacterSettings)}
+    sim_known = {f.name for f in dataclasses.fields(type(base.simulation))}
+    simulation = dict(data.pop("simulation", None) or {})
+    unknown = [k for k in data if k not in known] + [f"simulation.{k}" for k in simulation if k not in sim_known]
+    if unknown:
+        raise StatematchError(f"unknown character setting {unknown[0]!r}", path=str(path),
+                              hint=f"known: {', '.join(sorted(known))}")
+    return dataclasses.replace(base, simulation=dataclasses.replace(base.simulation, **simulation), **data)
+
+
+def trial_rows(result: TuneResult) -> list[dict[str, Any]]:
+    """One row per finished trial: index, objective, feasible, violation, seconds, the term ratios, the
+    mean of each metric over the scenarios, and the candidate's values."""
+    rows = []
+    names = sorted({m for t in result.trials for row in t.metrics.values() for m in row})
+    for t in result.trials:
+        row: dict[str, Any] = {"trial": t.index, "objective": t.score.objective if t.score.feasible else None,
+                               "feasible": t.score.feasible, "violation": t.score.violation,
+                               "seconds": round(t.seconds, 3)}
+        row.update({f"ratio.{k}": t.score.ratios.get(k) for k in TERMS})
+        row.update({f"mean.{m}": mean_metric(t.metrics, m) for m in names})
+        row.update(t.candidate)
+        rows.append(row)
+    return rows
+
+
+def write_trials(result: TuneResult, folder: str | Path) -> tuple[Path, Path]:
+    """`trials.csv` and `trials.json` (the rows, with per-scenario metrics and the space in the JSON)."""
+    from engine.eval.runner import _json_safe
+
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    rows = trial_rows(result)
+    csv_path, json_path = folder / "trials.csv", folder / "trials.json"
+    with open(csv_path, "w", newline="", encoding="utf-8") as fh:
+        writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    data = {"best": result.best.index, "skipped": result.skipped, "terms": {k: list(v) for k, v in TERMS.items()},
+            "space": [dataclasses.asdict(p) for p in result.params], "trials": rows,
+            "metrics": {str(t.index): t.metrics for t in result.trials}}
+    json_path.write_text(json.dumps(_json_safe(data), indent=2) + "\n", encoding="utf-8")
+    return csv_path, json_path

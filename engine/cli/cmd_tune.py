@@ -69,10 +69,10 @@ def run(args: argparse.Namespace) -> int:
 
         require_ray()
         check_workers(args.workers)
+    graph, db = _target(args.target, args.database)
     scenarios = ro.scenarios_from(args.scenarios or ["graphs/scenarios"])
     if not scenarios:
         raise StatematchError("tune needs at least one scenario", hint="pass --scenarios FILE_OR_FOLDER")
-    graph, db = _target(args.target, args.database)
     base = character_settings(db, reference_speeds=args.reference_speeds)
     params = parameters(db, base)
     target = Target(db, graph, base, scenario_forms(scenarios), float(args.fps))

@@ -2,7 +2,7 @@
 
 A target is a database (a plain motion-matched character over every frame) or a gameplay graph on its
 database (the tuned search settings and weights go *under* each state's own: what a state sets itself
-still wins, exactly as `search: {<<: !include search.yaml, ...}` in the graph would read).
+still wins, as if each state without its own value had included the tuned `search.yaml`).
 """
 
 from __future__ import annotations

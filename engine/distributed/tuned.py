@@ -1,8 +1,8 @@
 """What `statematch tune` writes: the best settings as YAML a graph or a manifest includes, and the
 trial table (CSV and JSON).
 
-- `search.yaml`: search settings, a graph state's `search:` (`search: !include tuned/search.yaml`, or
-  `search: {<<: !include tuned/search.yaml, continuing_pose_bias: -0.02}` to keep a state's own);
+- `search.yaml`: search settings, a graph state's `search:` (`search: !include tuned/search.yaml`; the
+  strict loader merges no included mapping with `<<`, so a state with settings of its own copies them);
 - `weights.yaml`: per-channel cost multipliers, a graph state's `weights:`;
 - `features.yaml`: the database's feature schema with those multipliers folded into the channel weights
   (cost scales by weight², so weight × √multiplier), a manifest's `features:` (rebuild the database);

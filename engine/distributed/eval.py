@@ -56,7 +56,7 @@ def evaluate_many(fn: EvaluateFn, databases: Mapping[str, MotionDatabase], scena
                 key = futures[ref]
                 parts[key] = ray.get(ref)
                 if progress is not None:
-                    name = Path(texts[key[1]][0]).stem
+                    name = next(iter(parts[key]), Path(texts[key[1]][0]).stem)  # the scenario's own name
                     progress(name if len(databases) == 1 else f"{key[0]}: {name}")
     out: dict[str, dict[str, Any]] = {}
     for label in databases:

@@ -10,11 +10,10 @@ process: every other trial is scored against them.
 from __future__ import annotations
 
 import json
-import math
 import os
 import tempfile
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
 from engine.core.errors import StatematchError
@@ -41,7 +40,6 @@ class TuneResult:
     trials: tuple[Trial, ...]
     params: tuple[Param, ...]
     skipped: int = 0  # candidates not run within the budget
-    notes: tuple[str, ...] = field(default_factory=tuple)
 
     @property
     def defaults(self) -> Trial:
@@ -142,6 +140,3 @@ def _ray_tune(target: Target, candidates: Sequence[dict[str, float]], indices: l
                     progress(trial)
     return out
 
-
-def finite(value: float) -> float | None:
-    return float(value) if math.isfinite(value) else None

@@ -17,6 +17,7 @@ from engine.database.model import MotionDatabase
 from engine.distributed import require_ray
 from engine.distributed.session import check_workers, ray_session
 from engine.distributed.shipping import DatabaseHandle
+from engine.eval.scenario import load_scenario
 
 EvaluateFn = Callable[..., dict[str, Any]]
 
@@ -40,6 +41,8 @@ def evaluate_many(fn: EvaluateFn, databases: Mapping[str, MotionDatabase], scena
     progress: called on this process with `label: scenario` (or the scenario alone for one database) as
     each task finishes."""
     files = [Path(p) for p in scenarios]
+    for path in files:
+        load_scenario(path)  # bad input is reported here, located, not from inside a worker
     texts = [(p.name, p.read_text(encoding="utf-8")) for p in files]
     with ray_session(workers, address) as ray:
         task = ray.remote(num_cpus=1, max_retries=0)(_run_one)

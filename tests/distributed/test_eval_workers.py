@@ -59,3 +59,12 @@ def test_bad_worker_count_is_an_error(workers, demo_store, short_scenarios, caps
     assert main(["eval", "--database", str(demo_store), "--scenarios", str(short_scenarios[0]),
                  "--workers", workers]) == 1
     assert "--workers must be a whole number >= 1" in capsys.readouterr().err
+
+
+def test_a_bad_scenario_is_reported_before_any_worker_starts(demo_store, tmp_path, capsys):
+    pytest.importorskip("ray", reason='Ray is not installed (pip install ".[distributed]")')
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("duration: 1\nkeys: [{t: 0, stick: [0, 9]}]\n")
+    assert main(["eval", "--database", str(demo_store), "--scenarios", str(bad), "--workers", "2"]) == 1
+    err = capsys.readouterr().err
+    assert "bad.yaml:2" in err and "Traceback" not in err

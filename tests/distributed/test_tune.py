@@ -156,3 +156,11 @@ def test_tune_rejects_bad_targets(tmp_path, short_scenarios, capsys):
     odd.write_text("name: x\n", encoding="utf-8")
     assert main(["tune", str(odd), "--scenarios", str(short_scenarios[0])]) == 1
     assert "neither a gameplay graph" in capsys.readouterr().err
+
+
+def test_tune_a_manifest_target_builds_it(short_scenarios, tmp_path, capsys):
+    assert main(["tune", str(DEMO / "manifest.yaml"), "--scenarios", str(short_scenarios[0]), "--trials", "1",
+                 "--budget-s", "30", "--out", str(tmp_path)]) == 0
+    rows = json.loads((tmp_path / "trials.json").read_text())["trials"]
+    assert [r["trial"] for r in rows] == [0] and rows[0]["objective"] == 1.0
+    assert "defaults 1.0000, best trial 0" in capsys.readouterr().out

@@ -22,9 +22,3 @@ def require_ray() -> Any:
         raise StatematchError(f"--workers needs Ray, which is not installed; run: {INSTALL_HINT}") from None
     return ray
 
-
-def ray_available() -> bool:
-    """Whether the `distributed` extra (Ray) is importable."""
-    import importlib.util
-
-    return importlib.util.find_spec("ray") is not None

@@ -63,13 +63,34 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
     parser.add_argument("--format", choices=("text", "json", "github"), default="text",
                         help="how to print manifest errors (default text)")
+    parser.add_argument("--force", action="store_true",
+                        help="replace an existing output that is not a database store (never an input)")
     parser.set_defaults(func=run)
+
+
+def build_inputs(manifest: str | Path) -> list[Path]:
+    """The files a build reads: the manifest and every source file it resolves to (as far as it resolves)."""
+    from engine.database.manifest import load_manifest
+    from engine.database.sources import resolve
+
+    found = [Path(manifest)]
+    try:
+        found.extend(ref.path for ref in resolve(load_manifest(manifest)) if ref.path is not None)
+    except StatematchError:
+        pass  # the build itself reports the bad manifest, located
+    return found
 
 
 def run(args: argparse.Namespace) -> int:
     from engine.database.build import build_database
     from engine.database.summary import render_summary, summarise
 
+    from engine.cli.outputs import output_problem, refuse, write_failed
+
+    output = Path(args.output)
+    problem = output_problem(output, "store", inputs=build_inputs(args.manifest), force=args.force, option="-o")
+    if problem is not None:
+        return refuse(problem)
     bar = ProgressBar(sys.stderr, enabled=False if args.quiet else (True if args.progress else None))
     started = time.perf_counter()
     try:
@@ -79,12 +100,10 @@ def run(args: argparse.Namespace) -> int:
         return report_error(error, args.format)
     bar.close()
     elapsed = time.perf_counter() - started
-    output = Path(args.output)
     try:
-        db.save(output)
+        db.save(output)  # atomic: a failed write leaves the old store as it was
     except OSError as error:
-        print(f"error: cannot write {output}: {error.strerror or error}", file=sys.stderr)
-        return 1
+        return write_failed(output, error)
     summary = summarise(db, file_bytes=output.stat().st_size)
     summary["build_seconds"] = elapsed
     summary["output"] = str(output)

@@ -27,6 +27,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="input scenario YAML (default: the packaged demo scenario; required with --graph)")
     parser.add_argument("--fps", type=float, default=None, help="step rate in Hz (default: the scenario's)")
     parser.add_argument("--open", action="store_true", help="open the viewer page in a web browser afterwards")
+    parser.add_argument("--force", action="store_true",
+                        help="replace files in --out that are not of the kind demo writes (never an input)")
     parser.add_argument("--no-cache", action="store_true",
                         help="build the demo database afresh instead of using the user cache folder")
     parser.set_defaults(func=run)
@@ -38,6 +40,12 @@ def run(args: argparse.Namespace) -> int:
 
     if args.fps is not None and not args.fps > 0:
         raise ScenarioError(f"--fps must be positive, got {args.fps}", hint="e.g. --fps 60")
+    from engine.cli.outputs import DEMO_OUTPUTS, folder_problem, refuse
+
+    problem = folder_problem(args.out, DEMO_OUTPUTS, inputs=[args.graph, args.scenario, args.database, args.manifest],
+                             force=args.force)
+    if problem is not None:
+        return refuse(problem)
     result = run_demo(args.out, graph=args.graph, database=args.database or args.manifest, scenario=args.scenario,
                       fps=args.fps, cache=not args.no_cache)
     print("statematch demo")

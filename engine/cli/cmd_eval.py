@@ -15,6 +15,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--compare", choices=("baseline", "none"), default="baseline",
                         help="also run the state-machine baseline (default) or not")
     parser.add_argument("--json", default=None, help="write {scenario: {raw|baseline|mm: {metric: value}}} here")
+    parser.add_argument("--force", action="store_true",
+                        help="replace an existing --json file that is not JSON (never an input)")
     parser.add_argument("--fps", type=float, default=None, help="frame rate to step at (default: each scenario's)")
     parser.add_argument("--reference-speeds", action="store_true",
                         help="use the reference gait speeds instead of speeds measured from the database")
@@ -30,11 +32,23 @@ def run(args: argparse.Namespace) -> int:
 
     path = Path(args.scenarios)
     files = [path] if path.is_file() else scenario_files(path)
+    if args.json:
+        from engine.cli.outputs import output_problem, refuse
+
+        problem = output_problem(args.json, "json", inputs=[args.database, *files], force=args.force, option="--json")
+        if problem is not None:
+            return refuse(problem)
     db = load_database(args.database)
     settings = character_settings(db, reference_speeds=args.reference_speeds)
     table = evaluate(db, files, compare_baseline=args.compare == "baseline", settings=settings, fps=args.fps,
                      progress=lambda name: print(f"eval: {name}", file=sys.stderr))
     print(format_table(table), end="")
     if args.json:
-        Path(args.json).write_text(json.dumps(_json_safe(table), indent=2) + "\n", encoding="utf-8")
+        from engine.cli.outputs import write_failed
+        from engine.core.atomic import atomic_write_text
+
+        try:
+            atomic_write_text(args.json, json.dumps(_json_safe(table), indent=2) + "\n")
+        except OSError as error:
+            return write_failed(args.json, error)
     return 0

@@ -14,6 +14,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("file", metavar="FILE", help="graph YAML file")
     parser.add_argument("--format", choices=("mermaid", "dot"), default="mermaid", help="diagram language")
     parser.add_argument("-o", "--out", metavar="OUT", help="write to this file instead of standard output")
+    parser.add_argument("--force", action="store_true",
+                        help="with -o: replace an existing file that is not a diagram (never an input)")
     parser.set_defaults(func=run)
 
 
@@ -32,7 +34,17 @@ def run(args: argparse.Namespace) -> int:
     name = report.graph.name or Path(args.file).stem
     text = to_mermaid(report.index, name) if args.format == "mermaid" else to_dot(report.index, name)
     if args.out:
-        Path(args.out).write_text(text, encoding="utf-8")
+        from engine.cli.outputs import output_problem, refuse, write_failed
+        from engine.core.atomic import atomic_write_text
+
+        problem = output_problem(args.out, "diagram", inputs=list(report.sources) + [args.file], force=args.force,
+                                 option="-o")
+        if problem is not None:
+            return refuse(problem)
+        try:
+            atomic_write_text(args.out, text)
+        except OSError as error:
+            return write_failed(args.out, error)
     else:
         sys.stdout.write(text)
     return 0

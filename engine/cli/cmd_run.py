@@ -53,6 +53,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--scenario", required=True, help="scenario YAML (see graphs/scenarios/)")
     parser.add_argument("--out", required=True, help="output folder for motion.bvh, frames.npz, events.jsonl, metrics.json")
     parser.add_argument("--fps", type=float, default=None, help="frame rate to step at (default: the scenario's)")
+    parser.add_argument("--force", action="store_true",
+                        help="replace files in --out that are not of the kind run writes (never an input)")
     parser.add_argument("--backend", default=None, help="search backend (default: the character settings')")
     parser.add_argument("--reference-speeds", action="store_true",
                         help="use the reference gait speeds instead of speeds measured from the database")
@@ -67,6 +69,12 @@ def run(args: argparse.Namespace) -> int:
               "(--graph runs a gameplay graph on its own database; --database alone runs a plain character)",
               file=sys.stderr)
         return 2
+    from engine.cli.outputs import RUN_OUTPUTS, folder_problem, refuse
+
+    problem = folder_problem(args.out, RUN_OUTPUTS, inputs=[args.graph, args.database, args.scenario],
+                             force=args.force)
+    if problem is not None:
+        return refuse(problem)
     if args.graph is not None:
         return run_graph_command(args)
     return run_database(args)

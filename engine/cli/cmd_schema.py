@@ -41,22 +41,35 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--out", default="schemas", help="folder to write into (default schemas/)")
     parser.add_argument("--check", action="store_true",
                         help="write nothing; exit 1 if a committed schema differs from the models")
+    parser.add_argument("--force", action="store_true", help="replace existing files that are not JSON")
     parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    from engine.cli.outputs import output_problem, refuse, write_failed
+    from engine.core.atomic import atomic_write_text
+
     out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        return refuse(f"--out {out} is a file, not a folder; give the folder to write the schemas into")
     stale = []
     for name, text in render_schemas().items():
         path = out / name
-        current = path.read_text(encoding="utf-8") if path.exists() else None
+        if not args.check and out.is_dir():
+            problem = output_problem(path, "json", force=args.force, option="--out")
+            if problem is not None:
+                return refuse(problem)
+        current = path.read_text(encoding="utf-8", errors="replace") if path.is_file() else None
         if args.check:
             if current != text:
                 stale.append(name)
             continue
         if current != text:
-            out.mkdir(parents=True, exist_ok=True)
-            path.write_text(text, encoding="utf-8")
+            try:
+                out.mkdir(parents=True, exist_ok=True)
+                atomic_write_text(path, text)
+            except OSError as error:
+                return write_failed(path, error)
             print(f"wrote {path}")
         else:
             print(f"{path} is up to date")

@@ -464,9 +464,11 @@ def manifest_schema_text() -> str:
 
 def write_json_schema(path: str | Path = SCHEMA_PATH) -> Path:
     """Write the manifest JSON Schema (regenerate after changing the models)."""
+    from engine.core.atomic import atomic_write_text
+
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(manifest_schema_text(), encoding="utf-8")
+    atomic_write_text(path, manifest_schema_text())
     return path
 
 

@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from engine.core.atomic import atomic_write_with
 from engine.core.errors import DatabaseError
 from engine.database.model import FeatureChannel, FeatureLayout, MotionDatabase
 from engine.motion.skeleton import Skeleton
@@ -104,7 +105,7 @@ def make_header(db: MotionDatabase) -> dict[str, Any]:
 
 
 def save_database(db: MotionDatabase, path: str | Path) -> None:
-    """Write `db` to `path` (one uncompressed `.npz`)."""
+    """Write `db` to `path` (one uncompressed `.npz`), atomically: on failure the old file is kept."""
     path = Path(path)
     header = make_header(db)
     arrays = {name: np.ascontiguousarray(getattr(db, name), dtype=dtype) for name, dtype in ARRAYS.items()}
@@ -112,8 +113,8 @@ def save_database(db: MotionDatabase, path: str | Path) -> None:
     arrays["header"] = np.frombuffer(json.dumps(header, sort_keys=True).encode("utf-8"), dtype=np.uint8)
     path.parent.mkdir(parents=True, exist_ok=True)
     # np.savez appends ".npz" to names without it; write through a file object to keep the exact name.
-    with open(path, "wb") as handle:
-        np.savez(handle, **arrays)
+    # Atomic: a write that fails half-way leaves the old store as it was.
+    atomic_write_with(path, lambda handle: np.savez(handle, **arrays))
 
 
 def _read_arrays(path: Path) -> dict[str, np.ndarray]:

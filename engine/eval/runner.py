@@ -328,6 +328,7 @@ def write_run(record: RunRecord, db: MotionDatabase | str | Path, out_dir: str |
     `write_run(record, db, out_dir, fps)`, or `write_run(record, out_dir)` for a record that carries
     its database and rate (as `run_graph`'s do).
     """
+    from engine.core.atomic import atomic_open, atomic_write_text, atomic_write_with
     from engine.motion.bvh import save_bvh
     from engine.motion.clip import Clip
 
@@ -345,8 +346,7 @@ def write_run(record: RunRecord, db: MotionDatabase | str | Path, out_dir: str |
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     names = np.asarray(db.skeleton.names, dtype=str)
-    np.savez_compressed(
-        out / "frames.npz",
+    frames = dict(
         t=record.t, joint_names=names, parents=np.asarray(db.skeleton.parents, dtype=np.int64),
         global_positions=record.global_positions.astype(np.float32),
         root_positions=record.root_positions, root_yaw=record.root_yaw, sim_positions=record.sim_positions,
@@ -356,12 +356,14 @@ def write_run(record: RunRecord, db: MotionDatabase | str | Path, out_dir: str |
         state=np.asarray(record.state, dtype=str) if record.state else np.zeros(0, dtype="<U1"),
         searched=record.searched, jumped=record.jumped, in_subset=record.in_subset,
     )
-    with open(out / "events.jsonl", "w", encoding="utf-8") as fh:
+    # Every file is written atomically: a run that fails half-way keeps the previous run's files whole.
+    atomic_write_with(out / "frames.npz", lambda fh: np.savez_compressed(fh, **frames))
+    with atomic_open(out / "events.jsonl", "w", encoding="utf-8") as fh:
         for event in record.events:
             fh.write(json.dumps(_json_safe(event), sort_keys=False) + "\n")
     if metrics is None:
         metrics = compute_metrics(record, db)
-    (out / "metrics.json").write_text(json.dumps(_json_safe(metrics), indent=2) + "\n", encoding="utf-8")
+    atomic_write_text(out / "metrics.json", json.dumps(_json_safe(metrics), indent=2) + "\n")
     clip = Clip(db.skeleton, float(fps), record.local_rotations, record.local_positions, name=record.name or "run")
     save_bvh(clip, out / "motion.bvh")
     return out

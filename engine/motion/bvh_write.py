@@ -9,6 +9,7 @@ import numpy as np
 import numpy.typing as npt
 
 from engine.core import quat
+from engine.core.atomic import atomic_write_text
 from engine.core.errors import BvhError
 from engine.motion.bvh_read import UNIT_SCALES, translation_is_delta
 from engine.motion.clip import Clip
@@ -133,6 +134,6 @@ def save_bvh(clip: Clip, path: str | Path, *, rotation_order: str = "zyx", units
     """Write `clip` to `path` as BVH (see `format_bvh` for the options); BvhError if it cannot."""
     text = format_bvh(clip, rotation_order=rotation_order, units=units, decimals=decimals)
     try:
-        Path(path).write_text(text, encoding="utf-8", newline="\n")
+        atomic_write_text(path, text, newline="\n")
     except OSError as exc:
         raise BvhError(f"cannot write the file: {exc.strerror or exc}", path=str(path)) from None

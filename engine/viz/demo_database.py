@@ -7,7 +7,6 @@ a changed manifest, feature schema or generator builds afresh; a stale or damage
 from __future__ import annotations
 
 import hashlib
-import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -67,7 +66,5 @@ def demo_database(*, cache: bool = True, root: Path | None = None, manifest_path
     db = build_database(manifest_path)
     if path is not None:
         path.parent.mkdir(parents=True, exist_ok=True)
-        partial = path.with_name(path.stem + f".{os.getpid()}.tmp.npz")
-        db.save(partial)
-        os.replace(partial, path)  # atomic: a concurrent reader never sees half a file
+        db.save(path)  # atomic: a concurrent reader never sees half a file
     return DemoDatabase(db, path, False, time.perf_counter() - started)

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 
+from engine.core.atomic import atomic_write_bytes
 from engine.core.errors import StatematchError
 from engine.motion.clip import Clip
 
@@ -144,7 +145,7 @@ def save_glb(clips: Clip | Sequence[Clip], path: str | Path) -> Path:
     """Write one or more clips of one skeleton to `path` as a .glb; returns the path."""
     path = Path(path)
     doc, binary = clips_to_gltf(clips)
-    path.write_bytes(glb_bytes(doc, binary))
+    atomic_write_bytes(path, glb_bytes(doc, binary))
     return path
 
 

@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from engine.core.atomic import atomic_open, atomic_write_text, atomic_write_with
 from engine.core.errors import StatematchError
 
 
@@ -44,9 +45,9 @@ def write_run_dir(
             except (TypeError, ValueError):
                 raise StatematchError(f"run array {name!r} holds objects that are not strings") from None
         clean[name] = array
-    np.savez_compressed(out / "frames.npz", **clean)
-    with open(out / "events.jsonl", "w", encoding="utf-8") as stream:
+    atomic_write_with(out / "frames.npz", lambda handle: np.savez_compressed(handle, **clean))
+    with atomic_open(out / "events.jsonl", "w", encoding="utf-8") as stream:
         for event in events:
             stream.write(json.dumps(_plain(event), allow_nan=False, sort_keys=False) + "\n")
-    (out / "metrics.json").write_text(json.dumps(_plain(metrics or {}), indent=2, allow_nan=False) + "\n", encoding="utf-8")
+    atomic_write_text(out / "metrics.json", json.dumps(_plain(metrics or {}), indent=2, allow_nan=False) + "\n")
     return out

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from engine.core.atomic import atomic_write_text
 from engine.core.errors import StatematchError
 
 TEMPLATE = Path(__file__).with_name("viewer_template.html")
@@ -154,5 +155,5 @@ def write_viewer(run_dir: str | Path, out: str | Path | None = None, *, title: s
     """Write the viewer page for `run_dir` (default `run_dir/index.html`); returns its path."""
     run = load_run(run_dir)
     out = Path(out) if out is not None else Path(run_dir) / "index.html"
-    out.write_text(render_viewer(viewer_payload(run, title)), encoding="utf-8")
+    atomic_write_text(out, render_viewer(viewer_payload(run, title)))
     return out

@@ -133,5 +133,6 @@ def test_progress_bar_draws_in_place():
 def test_build_rejects_an_unwritable_output(manifest, tmp_path, capsys):
     target = tmp_path / "dir"
     target.mkdir()
-    assert main(["build", str(manifest), "-o", str(target), "--quiet"]) == 1
-    assert "cannot write" in capsys.readouterr().err
+    # refused before building (exit 2: an I/O refusal), one line naming the folder
+    assert main(["build", str(manifest), "-o", str(target), "--quiet"]) == 2
+    assert f"-o {target} is a folder" in capsys.readouterr().err

@@ -13,7 +13,7 @@ Each `GraphCharacter.update(dt, inputs)`:
 
 A graph's `database:` may be a store (`.npz`, loaded) or a manifest (`.yaml`): then a store cached under
 `cache_dir` (default `$STATEMATCH_CACHE`, else `$XDG_CACHE_HOME/statematch`, else `~/.cache/statematch`) is used when it was built from the same
-manifest, and (re)built and saved otherwise.
+manifest, the same source file contents and the same store format, and (re)built and saved otherwise.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from typing import Any, Callable, Mapping
 
 from engine.core import quat
 from engine.core.cache import user_cache_dir
-from engine.core.errors import DatabaseError, GraphError
+from engine.core.errors import GraphError
 from engine.database.model import MotionDatabase
 from engine.graph.compile import CompiledGraph, compile_report, graph_error
 from engine.graph.machine import StateMachine, TickResult
@@ -44,27 +44,12 @@ def default_cache_dir() -> Path:
 
 def load_or_build_store(manifest_path: str | Path, *, cache_dir: str | Path | None = None,
                         rebuild: bool = False, progress: Callable | None = None) -> MotionDatabase:
-    """The database of a manifest: the cached store when it matches the manifest, else a fresh build
-    (saved to the cache for next time)."""
-    from engine.database.build import build_database
-    from engine.database.manifest import load_manifest, manifest_hash
+    """The database of a manifest: the cached store when it was built from this manifest, these source
+    file contents and this store format (`engine.database.cache`), else a fresh build saved to the cache."""
+    from engine.database.cache import load_or_build_store as cached_load_or_build
 
-    manifest = load_manifest(manifest_path)
-    name = manifest.name or Path(manifest_path).stem
-    cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
-    store = cache / f"{name}-{manifest_hash(manifest)[:16]}.npz"
-    if store.exists() and not rebuild:
-        try:
-            return MotionDatabase.load(store, manifest=manifest)
-        except DatabaseError:
-            pass  # stale or damaged: rebuild below
-    db = build_database(manifest, progress=progress)
-    try:
-        cache.mkdir(parents=True, exist_ok=True)
-        db.save(store)
-    except OSError:
-        pass  # an unwritable cache only costs a rebuild next time
-    return db
+    return cached_load_or_build(manifest_path, cache_dir=cache_dir if cache_dir is not None else default_cache_dir(),
+                                rebuild=rebuild, progress=progress)
 
 
 class GraphCharacter:

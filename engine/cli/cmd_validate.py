@@ -18,7 +18,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="graph files, or folders (their *.yaml files); files whose first line names "
                         "database.schema.json or scenario.schema.json are checked as manifests or scenarios")
     parser.add_argument("--database", metavar="DB",
-                        help="database store (.npz) or manifest (.yaml, built) to check tag queries against")
+                        help="database store (.npz) or manifest (.yaml: taken from the cache, else built) to check "
+                        "tags, channels and montage clips against")
+    parser.add_argument("--build", action="store_true",
+                        help="build (or take from the cache) each graph's own `database:` manifest, so every "
+                        "database check runs")
     parser.add_argument("--format", choices=("text", "json", "github"), default="text", help="output format")
     parser.add_argument("--strict", action="store_true", help="treat warnings as errors")
     parser.set_defaults(func=run)
@@ -62,17 +66,31 @@ def is_scenario(path: Path) -> bool:
 
 
 def validate_manifest(path: Path) -> tuple[list, dict[str, str]]:
-    """Diagnostics of a database manifest, through the database layer's own loader."""
+    """Diagnostics of a database manifest, through the database layer's own loader, then what `build`
+    checks before reading any motion: every clip file or glob exists, every `generated:` name is known."""
     from engine.core.diagnostics import from_error
     from engine.core.errors import StatematchError
     from engine.database.manifest import load_manifest
+    from engine.database.sources import resolve_entry
+
+    def located(error: StatematchError, code: str) -> tuple[list, dict[str, str]]:
+        return list(getattr(error, "diagnostics", None) or [from_error(error, code)]), dict(
+            getattr(error, "sources", {}) or {})
 
     try:
-        load_manifest(path)
+        manifest = load_manifest(path)
     except StatematchError as error:
-        return list(getattr(error, "diagnostics", None) or [from_error(error, "D100")]), dict(
-            getattr(error, "sources", {}) or {})
-    return [], {}
+        return located(error, "D100")
+    diags: list = []
+    sources: dict[str, str] = {}
+    for i, entry in enumerate(manifest.clips):
+        try:
+            resolve_entry(manifest, i, entry)
+        except StatematchError as error:
+            found, texts = located(error, "D201")
+            diags.extend(found)
+            sources.update(texts)
+    return diags, sources
 
 
 def validate_scenario(path: Path) -> tuple[list, dict[str, str]]:
@@ -98,19 +116,36 @@ def run(args: argparse.Namespace) -> int:
         database = db
     diags = []
     sources: dict[str, str] = {}
+    skipped: dict[str, list[str]] = {}  # check -> the graphs it could not run on
     for f in files:
         if is_manifest(f) or is_scenario(f):
             found, texts = validate_manifest(f) if is_manifest(f) else validate_scenario(f)
             diags.extend(found)
             sources.update(texts)
             continue
-        report = validate_graph(f, database=database)
+        report = validate_graph(f, database=database, check_graph_database=args.build)
         diags.extend(report.diagnostics)
         sources.update(report.sources)
+        for check in report.skipped:
+            skipped.setdefault(check, []).append(str(f))
     diags = sort_diagnostics(diags)
     if args.strict:
         diags = strict(diags)
     sys.stdout.write(render(diags, args.format, sources))
     if args.format == "text":
         print(f"{len(files)} file{'s' if len(files) != 1 else ''} checked: {summary(diags)}")
+    print_skipped(skipped, sys.stdout if args.format == "text" else sys.stderr)
     return 1 if has_errors(diags) else 0
+
+
+def print_skipped(skipped: dict[str, list[str]], stream) -> None:  # noqa: ANN001 - a text stream
+    """Name the checks that could not run (no database known, or only its manifest) and on which graphs."""
+    if not skipped:
+        return
+    by_graphs: dict[tuple[str, ...], list[str]] = {}
+    for check, graphs in skipped.items():
+        by_graphs.setdefault(tuple(graphs), []).append(check)
+    for graphs, checks in by_graphs.items():
+        shown = ", ".join(graphs[:3]) + (f" and {len(graphs) - 3} more" if len(graphs) > 3 else "")
+        print(f"note: skipped on {shown} (no built database; pass --database DB or --build): "
+              + "; ".join(checks), file=stream)

@@ -49,45 +49,48 @@ def resolve(manifest: Manifest) -> list[SourceRef]:
     A file that does not exist, or a glob that matches nothing, is a DatabaseError at the entry's `file:`.
     """
     refs: list[SourceRef] = []
-    base = manifest.base_dir
     for i, entry in enumerate(manifest.clips):
-        if entry.generated is not None:
-            from engine.motion.synth import CLIP_NAMES
-
-            if entry.generated not in CLIP_NAMES:
-                from engine.core.suggest import suggestion_hint
-
-                raise manifest.error(
-                    f"no generated clip named {entry.generated!r}",
-                    ("clips", i, "generated"),
-                    hint=suggestion_hint(entry.generated, CLIP_NAMES, what="generated clips"),
-                    code="D202",
-                )
-            refs.append(SourceRef(i, f"generated:{entry.generated}", generated=entry.generated))
-            continue
-        pattern = str(entry.file)
-        full = pattern if Path(pattern).is_absolute() else str(base / pattern)
-        if glob.has_magic(pattern):
-            matches = sorted(Path(p) for p in glob.glob(full, recursive=True) if Path(p).is_file())
-            if not matches:
-                raise manifest.error(
-                    f"clip pattern {pattern!r} matches no files (looked in {Path(full).parent})",
-                    ("clips", i, "file"),
-                    hint="paths are relative to the manifest file; check the folder and the pattern",
-                    code="D201",
-                )
-        else:
-            if not Path(full).is_file():
-                raise manifest.error(
-                    f"clip file {pattern!r} not found (looked at {full})",
-                    ("clips", i, "file"),
-                    hint="paths are relative to the manifest file",
-                    code="D201",
-                )
-            matches = [Path(full)]
-        for path in matches:
-            refs.append(SourceRef(i, _display(path, base), path=path))
+        refs.extend(resolve_entry(manifest, i, entry))
     return refs
+
+
+def resolve_entry(manifest: Manifest, i: int, entry: ClipEntry) -> list[SourceRef]:
+    """The sources of clip entry `i` (see `resolve`); `validate` calls it per entry to report every bad one."""
+    base = manifest.base_dir
+    if entry.generated is not None:
+        from engine.motion.synth import CLIP_NAMES
+
+        if entry.generated not in CLIP_NAMES:
+            from engine.core.suggest import suggestion_hint
+
+            raise manifest.error(
+                f"no generated clip named {entry.generated!r}",
+                ("clips", i, "generated"),
+                hint=suggestion_hint(entry.generated, CLIP_NAMES, what="generated clips"),
+                code="D202",
+            )
+        return [SourceRef(i, f"generated:{entry.generated}", generated=entry.generated)]
+    pattern = str(entry.file)
+    full = pattern if Path(pattern).is_absolute() else str(base / pattern)
+    if glob.has_magic(pattern):
+        matches = sorted(Path(p) for p in glob.glob(full, recursive=True) if Path(p).is_file())
+        if not matches:
+            raise manifest.error(
+                f"clip pattern {pattern!r} matches no files (looked in {Path(full).parent})",
+                ("clips", i, "file"),
+                hint="paths are relative to the manifest file; check the folder and the pattern",
+                code="D201",
+            )
+    else:
+        if not Path(full).is_file():
+            raise manifest.error(
+                f"clip file {pattern!r} not found (looked at {full})",
+                ("clips", i, "file"),
+                hint="paths are relative to the manifest file",
+                code="D201",
+            )
+        matches = [Path(full)]
+    return [SourceRef(i, _display(path, base), path=path) for path in matches]
 
 
 def _display(path: Path, base: Path) -> str:

@@ -35,6 +35,8 @@ GRAPH_CODES: dict[str, tuple[str, str]] = {
     "G025": ("error", "unknown feature channel in `weights:` (checked against the database)"),
     "G026": ("error", "reserved variable name (`time_in_state` is built in)"),
     "G027": ("warning", "`on_notify` / `on_notify_end` names a notify that no montage of the graph declares"),
+    "G028": ("warning", "a variable named like a character input (`gait`, `stick`, …) holds values the character "
+                        "does not accept"),
 }
 
 

@@ -19,7 +19,7 @@ from typing import Any
 from engine.core.diagnostics import Diagnostic, from_error, has_errors
 from engine.core.errors import StatematchError, TagQueryError, YamlError
 from engine.core.pydantic_locate import describe_value, validate_model
-from engine.core.suggest import suggestion_hint
+from engine.core.suggest import did_you_mean, suggestion_hint
 from engine.core.yamlio import KeyPath, Mark, YamlDoc, load_yaml, load_yaml_text
 from engine.database import tagquery
 from engine.graph.codes import severity_of
@@ -114,6 +114,8 @@ class GraphReport:
     index: GraphIndex | None = None
     database: Any = None
     database_path: str | None = None
+    skipped: list[str] = field(default_factory=list)
+    """Checks that could not run (no database known, or only its manifest), in words, for the report."""
 
     @property
     def ok(self) -> bool:
@@ -131,6 +133,7 @@ class _Checker:
         self.db = database
         self.diags: list[Diagnostic] = []
         self._lines: dict[str, list[str]] = {}
+        self.base_dir = Path(doc.file).parent
 
     # -- locating ----------------------------------------------------------------------------------
     def mark(self, path: KeyPath, *, key: bool = False) -> Mark:
@@ -194,7 +197,17 @@ class _Checker:
             if isinstance(var, Vec2Variable) and not all(math.isfinite(v) for v in var.default):
                 self.emit("G015", f"default of vec2 {name!r} must be finite", path + ("default",))
             out[name] = VarInfo(name, var.type, values, lo, hi)
+            self.check_input_shadowing(name, var, path)
         return out
+
+    def check_input_shadowing(self, name: str, var: Any, path: KeyPath) -> None:
+        """A variable named like a character input reaches the character too: its values must be ones
+        the character accepts (`gait: [walk, jog]` would fail the run the first time `jog` is set)."""
+        from engine.graph.known_database import shadowing_problem
+
+        problem = shadowing_problem(name, var)
+        if problem is not None:
+            self.emit("G028", problem[0], path, key=True, hint=problem[1])
 
     def collect_states(self) -> dict[str, StateInfo]:
         out: dict[str, StateInfo] = {}
@@ -318,6 +331,9 @@ class _Checker:
         if self.db is None:
             return
         combos = list(itertools.islice(itertools.product(*[v for _, v in enums]), MAX_QUERY_COMBINATIONS))
+        if not hasattr(self.db, "frame_mask"):
+            self.check_query_names(text, combos, enums, path)
+            return
         for combo in combos:
             query = interpolate(text, dict(zip([n for n, _ in enums], combo)))
             try:
@@ -337,6 +353,22 @@ class _Checker:
                 where = "" if not enums else " with " + ", ".join(f"{n}={v}" for (n, _), v in zip(enums, combo))
                 self.emit("G012", f"tag query {query!r} selects no frames of the database{where}", path,
                           hint="check the tags with `statematch inspect`, or loosen the query")
+                return
+
+    def check_query_names(self, text: str, combos: list, enums: list, path: KeyPath) -> None:
+        """Tag names of a query against a database known only by the names its manifest declares."""
+        tags = tuple(self.db.tag_names)
+        for combo in combos:
+            query = interpolate(text, dict(zip([n for n, _ in enums], combo)))
+            try:
+                tagquery.check_names(query, tagquery.parse(query), tags)
+            except RecursionError:
+                return
+            except TagQueryError as exc:
+                bad = _unknown_tag(exc.message)
+                col = _find_name(text, bad) if bad else 0
+                self.emit("G003", f"unknown tag {bad!r} in tag query {query!r}" if bad else exc.message, path,
+                          mark=self.inner_mark(path, col, col + len(bad) if bad else 0), hint=exc.hint)
                 return
 
     def check_database_names(self, info: StateInfo) -> None:
@@ -515,10 +547,35 @@ class _Checker:
             return self.doc.nearest_mark(tuple(path))
 
         # Without a `slots:` map the montage layer's default slots apply, so slot names are not checked.
+        from engine.graph.known_database import looks_like_file, montage_clips
+
         slots = self.graph.slots or None
         skeleton = getattr(self.db, "skeleton", None) if self.db is not None else None
+        clips, problems, complete = montage_clips(self.graph.montages, self.base_dir, self.db)
+        for p in problems:
+            self.emit("M016", p.message, ("montages", p.montage, "segments", p.segment, "clip"), hint=p.hint,
+                      severity="error")
+        broken = {(p.montage, p.segment) for p in problems}
+
+        def maybe(clip: str) -> bool:
+            # Without a built database, a plain name may be one of its ranges; a path is judged now.
+            return not complete and not looks_like_file(clip)
+
+        def unknown_hint(clip: str) -> str | None:
+            if not looks_like_file(clip):
+                return None
+            where = Path(clip) if Path(clip).is_absolute() else self.base_dir / clip
+            near = sorted(p.name for p in where.parent.glob("*.bvh")) if where.parent.is_dir() else []
+            guess = did_you_mean(Path(clip).name, near)
+            return (f"no file at {where} (paths are relative to the graph file)"
+                    + (f"; did you mean {str(Path(clip).with_name(guess))!r}?" if guess else ""))
+
         for name, spec in self.graph.montages.items():
-            self.diags.extend(validate_montage(name, spec, slots=slots, locate=locate))
+            if any(m == name for m, _ in broken):
+                self.diags.extend(validate_montage(name, spec, slots=slots, locate=locate))
+                continue
+            self.diags.extend(validate_montage(name, spec, clips=clips, slots=slots, locate=locate, maybe=maybe,
+                                               unknown_hint=unknown_hint))
         if skeleton is not None and slots:
             self.diags.extend(validate_slots(slots, skeleton, locate=locate))
         for info in index.states.values():
@@ -597,9 +654,9 @@ def load_database(spec: Any, base: Path) -> tuple[Any, str | None, str | None]:
             from engine.database.model import MotionDatabase
 
             return MotionDatabase.load(path), str(spec), None
-        from engine.database.build import build_database
+        from engine.database.cache import load_or_build_store
 
-        return build_database(path), str(spec), None
+        return load_or_build_store(path), str(spec), None
     except StatematchError as exc:
         return None, str(spec), f"cannot load database {str(spec)!r}: {exc}"
     except (OSError, ValueError, KeyError) as exc:
@@ -629,6 +686,7 @@ def validate_doc(doc: YamlDoc, *, database: Any = None, check_graph_database: bo
     base = Path(doc.file).parent
     db_diags: list[Diagnostic] = []
     from_graph = False
+    facts = None
     if database is None and graph.database is not None:
         target = base / graph.database
         if not target.exists():
@@ -638,15 +696,37 @@ def validate_doc(doc: YamlDoc, *, database: Any = None, check_graph_database: bo
         elif check_graph_database or target.suffix == ".npz":
             # A store loads in a moment, so its tags are always checked; a manifest is built only on request.
             database, from_graph = graph.database, True
+        else:
+            database, facts = _manifest_database(target)
+            from_graph = database is not None
     db, db_path, problem = load_database(database, base if from_graph else Path.cwd())
     if problem is not None:
         where = doc.nearest_mark(("database",)) if from_graph else doc.nearest_mark(())
         db_diags.append(Diagnostic.at(where, "error", "G020", problem))
     report.database, report.database_path = db, db_path
-    checker = _Checker(doc, graph, db)
+    checker = _Checker(doc, graph, db if db is not None else facts)
     report.index = checker.run()
     report.diagnostics = db_diags + checker.diags
+    report.skipped = _skipped(db, facts)
     return report
+
+
+def _manifest_database(target: Path) -> tuple[Any, Any]:
+    """(fresh cached store or None, the manifest's declared names or None) for a graph's manifest."""
+    from engine.graph.known_database import cached_database, manifest_facts
+
+    cached = cached_database(target)
+    if cached is not None:
+        return cached, None
+    return None, manifest_facts(target)
+
+
+def _skipped(db: Any, facts: Any) -> list[str]:
+    from engine.graph.known_database import SKIPPED_WITH_MANIFEST_ONLY, SKIPPED_WITHOUT_DATABASE
+
+    if db is not None:
+        return []
+    return list(SKIPPED_WITH_MANIFEST_ONLY if facts is not None else SKIPPED_WITHOUT_DATABASE)
 
 
 def validate_graph(path: str | Path, *, database: Any = None, check_graph_database: bool = False) -> GraphReport:

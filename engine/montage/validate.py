@@ -15,6 +15,7 @@ Codes (documented for `docs/diagnostics.md`):
   M006 section time outside/out of order M013 empty mask (slot selects no bone with weight > 0)
   M007 notify-state end not after begin  M014 notify at the end of a final section that links on
                                          M015 root motion applied in a slot without the root joint
+                                         M016 clip file unreadable or on another skeleton
 """
 
 from __future__ import annotations
@@ -46,6 +47,7 @@ MONTAGE_CODES = {
     "M013": "slot mask selects no bone",
     "M014": "notify at the montage end, which a linking final section never rests on",
     "M015": "root motion applied in a slot whose mask leaves out the root joint",
+    "M016": "montage clip file cannot be loaded, or its skeleton differs from the database's",
 }
 
 _TOLERANCE = 1e-9  # seconds; authored times equal to a bound up to float noise count as on it
@@ -109,11 +111,16 @@ def validate_montage(
     slots: Mapping[str, SlotSpec] | None = None,
     path: Path | None = None,
     locate: Locate | None = None,
+    maybe: Callable[[str], bool] | None = None,
+    unknown_hint: Callable[[str], str | None] | None = None,
 ) -> list[Diagnostic]:
     """All problems of one montage.
 
     clips: clip name -> ClipInfo of every clip that exists (None: clips are not checked and times are
     checked only where no clip length is needed); slots: declared slots (None: the slot is not checked).
+    maybe: clip names not in `clips` for which this is true may exist elsewhere (e.g. ranges of a
+    database not built yet): they are not reported, only their montage's length stays unknown.
+    unknown_hint: the hint for an unknown clip (None: a did-you-mean over `clips`).
     """
     base: Path = path if path is not None else ("montages", name)
     out: list[Diagnostic] = []
@@ -132,9 +139,13 @@ def validate_montage(
         resolvable = True
         for k, seg in enumerate(spec.segments):
             info = clips.get(seg.clip)
+            if info is None and maybe is not None and maybe(seg.clip):
+                resolvable = False
+                continue
             if info is None:
                 add(("segments", k, "clip"), "error", "M001", f"montage {name!r} uses unknown clip {seg.clip!r}",
-                    suggestion_hint(seg.clip, clips, what="clips"))
+                    (unknown_hint(seg.clip) if unknown_hint is not None else None)
+                    or suggestion_hint(seg.clip, clips, what="clips"))
                 resolvable = False
                 continue
             start, end = segment_bounds(seg, info)

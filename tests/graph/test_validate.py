@@ -19,13 +19,14 @@ def codes(report) -> list[tuple[str, int]]:
     return [(d.code, d.line) for d in report.diagnostics]
 
 
+# (the enum is not named `gait`: a `gait` variable reaches the character too, and `airborne` is no gait: G028)
 BASE = """\
 variables:
   speed: {type: float, range: [0, 10]}
-  gait: {type: enum, values: [walk, run, airborne]}
+  style: {type: enum, values: [walk, run, airborne]}
 states:
   idle: {match: idle, search: {favour_tags: {idel: 0.5}}}
-  moving: {match: "{gait} & !idle"}
+  moving: {match: "{style} & !idle"}
 transitions:
   - {from: idle, to: moving, when: "speed > 0.5"}
   - {from: moving, to: idle, when: "speed < 0.2"}
@@ -43,7 +44,7 @@ def test_zero_frames_names_the_combination():
     text = BASE.replace("[walk, run, airborne]", "[walk, crouch]").replace("{idel: 0.5}", "{idle: 0.5}")
     report = validate_graph_text(text, "g.yaml", database=CorpusDatabase())
     assert codes(report) == [("G012", 6)]
-    assert "gait=crouch" in report.diagnostics[0].message
+    assert "style=crouch" in report.diagnostics[0].message
     assert report.diagnostics[0].col == 19  # the query's opening quote
 
 

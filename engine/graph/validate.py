@@ -8,6 +8,7 @@ for bad input. The checked model plus its index feed `engine.graph.compile`.
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 import re
@@ -680,7 +681,7 @@ def validate_doc(doc: YamlDoc, *, database: Any = None, check_graph_database: bo
         return report
     graph, diags = validate_model(Graph, doc)
     if graph is None:
-        report.diagnostics = diags
+        report.diagnostics = diags + _salvaged_semantics(doc, database, diags)
         return report
     report.graph = graph
     base = Path(doc.file).parent
@@ -709,6 +710,79 @@ def validate_doc(doc: YamlDoc, *, database: Any = None, check_graph_database: bo
     report.diagnostics = db_diags + checker.diags
     report.skipped = _skipped(db, facts)
     return report
+
+
+SALVAGE_ATTEMPTS = 32
+"""Most structure errors pruned away (one key each) to still check the semantics of the rest."""
+
+_SALVAGE_SAFE = frozenset({"G003", "G008", "G010", "G011", "G012", "G016", "G023", "G025", "G026", "G028",
+                           "M001", "M010", "M011", "M016"})
+"""Semantic codes that a pruned key elsewhere cannot cause (names of the database, syntax, self-contained
+values); the rest need the whole graph and are reported once its structure is fixed."""
+_NEEDS_VARIABLES = frozenset({"G002", "G004", "G009", "G015", "G022", "G024"})
+
+
+def _salvaged_semantics(doc: YamlDoc, database: Any, structure: list[Diagnostic]) -> list[Diagnostic]:
+    """Semantic diagnostics of a graph with structure errors: each offending key is pruned from a copy
+    (mapping keys only, so every other node keeps its path and location) until the rest validates; then
+    the checks that pruning cannot fool run on it. Nothing when the structure cannot be salvaged."""
+    import copy
+
+    from pydantic import ValidationError
+
+    data = copy.deepcopy(doc.data)
+    removed: list[KeyPath] = []
+    graph = None
+    for _ in range(SALVAGE_ATTEMPTS):
+        try:
+            graph = Graph.model_validate(data)
+            break
+        except ValidationError as error:
+            pruned = [p for p in (_prune(data, tuple(e["loc"])) for e in error.errors(include_url=False)) if p]
+            if not pruned:
+                return []
+            removed.extend(pruned)
+    if graph is None or not removed:
+        return []
+    # Only a database object given by the caller is used: a graph whose structure is broken is not worth
+    # loading or building its database for.
+    checker = _Checker(dataclasses.replace(doc, data=data), graph,
+                       database if not isinstance(database, (str, Path)) else None)
+    try:
+        checker.run()
+    except Exception:  # noqa: BLE001 - a half-pruned graph the checks were never meant to see: say nothing more
+        return []
+    # A key pruned inside one variable keeps the variable; only a variable (or all of them) gone matters.
+    variables_pruned = any(p[:1] == ("variables",) and len(p) <= 2 for p in removed)
+    seen = {(d.file, d.line, d.col, d.code) for d in structure}
+    out = []
+    for d in checker.diags:
+        if d.code not in _SALVAGE_SAFE and not (d.code in _NEEDS_VARIABLES and not variables_pruned):
+            continue
+        if (d.file, d.line, d.col, d.code) not in seen:
+            out.append(d)
+    return out
+
+
+def _prune(data: Any, loc: tuple) -> KeyPath | None:
+    """Delete the deepest mapping key on pydantic's error location `loc` (union tags and validator
+    names in it are skipped); its path, or None when only the top level is left (nothing to prune)."""
+    node, path, last_mapping = data, [], None
+    for part in loc:
+        if isinstance(node, dict) and part in node:
+            last_mapping = (node, part, len(path))
+            path.append(part)
+            node = node[part]
+        elif isinstance(node, list) and isinstance(part, int) and 0 <= part < len(node):
+            path.append(part)
+            node = node[part]
+    if last_mapping is None:
+        return None
+    parent, key, depth = last_mapping
+    if depth == 0 and key in ("states",):
+        return None  # the graph's skeleton itself is broken: nothing sensible is left to check
+    del parent[key]
+    return tuple(path[:depth + 1])
 
 
 def _manifest_database(target: Path) -> tuple[Any, Any]:

@@ -176,3 +176,31 @@ def test_without_any_database_the_skipped_checks_are_named(tmp_path, capsys):
     captured = capsys.readouterr()
     assert json.loads(captured.out) == []
     assert "note: skipped" in captured.err and "G003" in captured.err and "G025" in captured.err
+
+
+def test_structure_and_semantic_errors_are_reported_together():
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "fixtures" / "invalid"))
+    from corpus_db import CorpusDatabase
+    from engine.graph.validate import validate_graph_text
+
+    text = (
+        "variables:\n"
+        "  speed: {type: float, range: [0, 10], colour: red}\n"
+        "  mode: {type: enum, values: [a, b], default: c}\n"
+        "states:\n"
+        "  idle: {match: idle, bogus: 1}\n"
+        "  walk: {match: \"wlak\"}\n"
+        "transitions:\n"
+        "  - {from: idle, to: walk, when: \"speed > 0.5\"}\n"
+        "  - {from: walk, to: idle, when: \"speed < 0.2\"}\n"
+    )
+    report = validate_graph_text(text, "g.yaml", database=CorpusDatabase())
+    got = [(d.line, d.code) for d in report.diagnostics]
+    assert got == [(2, "S001"), (5, "S001"), (3, "G004"), (6, "G003")]
+    assert not report.ok and report.index is None  # nothing is compiled from a graph with structure errors
+    # a graph whose states cannot be read at all gets its structure errors only, no guesses
+    broken = validate_graph_text("states: [idle, walk]\n", "b.yaml")
+    assert {d.code for d in broken.diagnostics} <= {"S002", "S003", "S004", "S005", "S006"}

@@ -149,5 +149,9 @@ def test_validate_routes_manifests_to_the_database_layer(tmp_path, capsys):
 
 
 def test_repository_graph_folders_validate_clean(capsys):
+    import os
+
+    if not Path(os.environ.get("STATEMATCH_MOCAP_DIR", REPO.parent / "shared" / "data" / "mocap")).is_dir():
+        pytest.skip("the shipped manifests and montages read ../shared/data/mocap, which is absent")
     assert main(["validate", str(REPO / "graphs"), str(REPO / "graphs" / "databases")]) == 0
     assert "no problems" in capsys.readouterr().out

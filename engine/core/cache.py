@@ -109,6 +109,8 @@ class DigestMemo:
         """Write the memo back (atomically) when it learned something; an unwritable cache is ignored."""
         if self.path is None or not self._dirty:
             return
+        # Files that are gone are forgotten, so the memo does not grow with every file ever hashed.
+        self.records = {k: v for k, v in self.records.items() if os.path.isfile(k)}
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             atomic_write_text(self.path, json.dumps(self.records, sort_keys=True) + "\n")

@@ -204,10 +204,15 @@ class _Checker:
     def check_input_shadowing(self, name: str, var: Any, path: KeyPath) -> None:
         """A variable named like a character input reaches the character too: its values must be ones
         the character accepts (`gait: [walk, jog]` would fail the run the first time `jog` is set)."""
-        from engine.graph.known_database import shadowing_problem
+        from engine.graph.known_database import CHARACTER_GAITS, shadowing_problem
 
         problem = shadowing_problem(name, var)
-        if problem is not None:
+        if problem is None:
+            return
+        if isinstance(var, EnumVariable) and name == "gait":
+            first = next(k for k, v in enumerate(var.values) if v not in CHARACTER_GAITS)
+            self.emit("G028", problem[0], path + ("values", first), hint=problem[1])  # at the first bad value
+        else:
             self.emit("G028", problem[0], path, key=True, hint=problem[1])
 
     def collect_states(self) -> dict[str, StateInfo]:
@@ -664,13 +669,15 @@ def load_database(spec: Any, base: Path) -> tuple[Any, str | None, str | None]:
         return None, str(spec), f"cannot load database {str(spec)!r}: {exc}"
 
 
-def validate_doc(doc: YamlDoc, *, database: Any = None, check_graph_database: bool = False) -> GraphReport:
+def validate_doc(doc: YamlDoc, *, database: Any = None, check_graph_database: bool = False,
+                 use_cache: bool = True) -> GraphReport:
     """Validate a loaded document as a graph.
 
     database: a MotionDatabase-like object (with `frame_mask`, `tag_names`, `feature_layout`) or a path
     to a store (.npz) or manifest (built); tag queries are checked against it. Without it, the graph's own
     `database:` is loaded when it is a store (.npz), and built when it is a manifest only with
-    check_graph_database (building can take seconds).
+    check_graph_database (building can take seconds); otherwise a fresh cached store of the manifest is
+    used (unless not use_cache), else the names the manifest declares.
     """
     report = GraphReport(doc.file, [], doc)
     if not isinstance(doc.data, dict):
@@ -698,7 +705,7 @@ def validate_doc(doc: YamlDoc, *, database: Any = None, check_graph_database: bo
             # A store loads in a moment, so its tags are always checked; a manifest is built only on request.
             database, from_graph = graph.database, True
         else:
-            database, facts = _manifest_database(target)
+            database, facts = _manifest_database(target, use_cache)
             from_graph = database is not None
     db, db_path, problem = load_database(database, base if from_graph else Path.cwd())
     if problem is not None:
@@ -785,11 +792,11 @@ def _prune(data: Any, loc: tuple) -> KeyPath | None:
     return tuple(path[:depth + 1])
 
 
-def _manifest_database(target: Path) -> tuple[Any, Any]:
+def _manifest_database(target: Path, use_cache: bool = True) -> tuple[Any, Any]:
     """(fresh cached store or None, the manifest's declared names or None) for a graph's manifest."""
     from engine.graph.known_database import cached_database, manifest_facts
 
-    cached = cached_database(target)
+    cached = cached_database(target) if use_cache else None
     if cached is not None:
         return cached, None
     return None, manifest_facts(target)
@@ -803,13 +810,14 @@ def _skipped(db: Any, facts: Any) -> list[str]:
     return list(SKIPPED_WITH_MANIFEST_ONLY if facts is not None else SKIPPED_WITHOUT_DATABASE)
 
 
-def validate_graph(path: str | Path, *, database: Any = None, check_graph_database: bool = False) -> GraphReport:
+def validate_graph(path: str | Path, *, database: Any = None, check_graph_database: bool = False,
+                   use_cache: bool = True) -> GraphReport:
     """Load and validate a graph file; never raises for bad input (everything is in `.diagnostics`)."""
     try:
         doc = load_yaml(path)
     except YamlError as exc:
         return GraphReport(str(path), [from_error(exc)])
-    return validate_doc(doc, database=database, check_graph_database=check_graph_database)
+    return validate_doc(doc, database=database, check_graph_database=check_graph_database, use_cache=use_cache)
 
 
 def validate_graph_text(text: str, path: str = "<graph>", *, database: Any = None) -> GraphReport:

@@ -163,7 +163,7 @@ class Engine:
              cache_dir: str | Path | None = None, settings: CharacterSettings | None = None) -> "Engine":
         """Load a graph and its database (`database` overrides the graph's `database:`), validate the
         graph against it (GraphError with every diagnostic on errors) and compile it."""
-        report = validate_graph(path)
+        report = validate_graph(path, use_cache=False)  # checked again below against the database it loads
         if not report.ok or report.graph is None:
             raise graph_error(report)
         if database is None:

@@ -174,3 +174,17 @@ def test_graph_diagram_written_atomically_and_rewritten(tmp_path, capsys):
     assert main(["graph", str(DEMO_GRAPH), "-o", str(out), "--format", "dot"]) == 0
     assert out.read_text(encoding="utf-8").startswith("digraph")
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(TEMP_PREFIX)]
+
+
+def test_build_never_writes_over_a_source_file(tmp_path, capsys):
+    from engine.motion.bvh import save_bvh
+    from engine.motion.synth import generate_clip
+
+    bvh = tmp_path / "walk.bvh"
+    save_bvh(generate_clip("walk_forward", fps=30), bvh)
+    manifest = tmp_path / "m.yaml"
+    manifest.write_text("name: m\nclips:\n  - {file: walk.bvh, tags: {walk: all}}\n", encoding="utf-8")
+    before = bvh.read_bytes()
+    assert main(["build", str(manifest), "-o", str(bvh), "--quiet", "--force"]) == 2
+    assert "one of this command's inputs" in _one_error_line(capsys.readouterr().err)
+    assert bvh.read_bytes() == before

@@ -6,7 +6,6 @@ character inputs a graph variable may shadow.
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping

@@ -347,10 +347,7 @@ class _Checker:
             except RecursionError:
                 return  # reported above: the same query did not parse
             except TagQueryError as exc:
-                bad = _unknown_tag(exc.message)
-                col = _find_name(text, bad) if bad else 0
-                self.emit("G003", f"unknown tag {bad!r} in tag query {query!r}" if bad else exc.message, path,
-                          mark=self.inner_mark(path, col, col + len(bad) if bad else 0), hint=exc.hint)
+                self.emit_unknown_tag(exc, text, query, path)
                 return
             except StatematchError as exc:
                 self.emit("G020", f"cannot evaluate tag query {query!r}: {exc.message}", path)
@@ -360,6 +357,13 @@ class _Checker:
                 self.emit("G012", f"tag query {query!r} selects no frames of the database{where}", path,
                           hint="check the tags with `statematch inspect`, or loosen the query")
                 return
+
+    def emit_unknown_tag(self, exc: TagQueryError, text: str, query: str, path: KeyPath) -> None:
+        """G003 at the unknown tag's column inside the authored query text."""
+        bad = _unknown_tag(exc.message)
+        col = _find_name(text, bad) if bad else 0
+        self.emit("G003", f"unknown tag {bad!r} in tag query {query!r}" if bad else exc.message, path,
+                  mark=self.inner_mark(path, col, col + len(bad) if bad else 0), hint=exc.hint)
 
     def check_query_names(self, text: str, combos: list, enums: list, path: KeyPath) -> None:
         """Tag names of a query against a database known only by the names its manifest declares."""
@@ -371,10 +375,7 @@ class _Checker:
             except RecursionError:
                 return
             except TagQueryError as exc:
-                bad = _unknown_tag(exc.message)
-                col = _find_name(text, bad) if bad else 0
-                self.emit("G003", f"unknown tag {bad!r} in tag query {query!r}" if bad else exc.message, path,
-                          mark=self.inner_mark(path, col, col + len(bad) if bad else 0), hint=exc.hint)
+                self.emit_unknown_tag(exc, text, query, path)
                 return
 
     def check_database_names(self, info: StateInfo) -> None:

@@ -8,6 +8,7 @@ for bad input. The checked model plus its index feed `engine.graph.compile`.
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 import re
@@ -19,7 +20,7 @@ from typing import Any
 from engine.core.diagnostics import Diagnostic, from_error, has_errors
 from engine.core.errors import StatematchError, TagQueryError, YamlError
 from engine.core.pydantic_locate import describe_value, validate_model
-from engine.core.suggest import suggestion_hint
+from engine.core.suggest import did_you_mean, suggestion_hint
 from engine.core.yamlio import KeyPath, Mark, YamlDoc, load_yaml, load_yaml_text
 from engine.database import tagquery
 from engine.graph.codes import severity_of
@@ -114,6 +115,8 @@ class GraphReport:
     index: GraphIndex | None = None
     database: Any = None
     database_path: str | None = None
+    skipped: list[str] = field(default_factory=list)
+    """Checks that could not run (no database known, or only its manifest), in words, for the report."""
 
     @property
     def ok(self) -> bool:
@@ -131,6 +134,7 @@ class _Checker:
         self.db = database
         self.diags: list[Diagnostic] = []
         self._lines: dict[str, list[str]] = {}
+        self.base_dir = Path(doc.file).parent
 
     # -- locating ----------------------------------------------------------------------------------
     def mark(self, path: KeyPath, *, key: bool = False) -> Mark:
@@ -194,7 +198,22 @@ class _Checker:
             if isinstance(var, Vec2Variable) and not all(math.isfinite(v) for v in var.default):
                 self.emit("G015", f"default of vec2 {name!r} must be finite", path + ("default",))
             out[name] = VarInfo(name, var.type, values, lo, hi)
+            self.check_input_shadowing(name, var, path)
         return out
+
+    def check_input_shadowing(self, name: str, var: Any, path: KeyPath) -> None:
+        """A variable named like a character input reaches the character too: its values must be ones
+        the character accepts (`gait: [walk, jog]` would fail the run the first time `jog` is set)."""
+        from engine.graph.known_database import CHARACTER_GAITS, shadowing_problem
+
+        problem = shadowing_problem(name, var)
+        if problem is None:
+            return
+        if isinstance(var, EnumVariable) and name == "gait":
+            first = next(k for k, v in enumerate(var.values) if v not in CHARACTER_GAITS)
+            self.emit("G028", problem[0], path + ("values", first), hint=problem[1])  # at the first bad value
+        else:
+            self.emit("G028", problem[0], path, key=True, hint=problem[1])
 
     def collect_states(self) -> dict[str, StateInfo]:
         out: dict[str, StateInfo] = {}
@@ -318,6 +337,9 @@ class _Checker:
         if self.db is None:
             return
         combos = list(itertools.islice(itertools.product(*[v for _, v in enums]), MAX_QUERY_COMBINATIONS))
+        if not hasattr(self.db, "frame_mask"):
+            self.check_query_names(text, combos, enums, path)
+            return
         for combo in combos:
             query = interpolate(text, dict(zip([n for n, _ in enums], combo)))
             try:
@@ -325,10 +347,7 @@ class _Checker:
             except RecursionError:
                 return  # reported above: the same query did not parse
             except TagQueryError as exc:
-                bad = _unknown_tag(exc.message)
-                col = _find_name(text, bad) if bad else 0
-                self.emit("G003", f"unknown tag {bad!r} in tag query {query!r}" if bad else exc.message, path,
-                          mark=self.inner_mark(path, col, col + len(bad) if bad else 0), hint=exc.hint)
+                self.emit_unknown_tag(exc, text, query, path)
                 return
             except StatematchError as exc:
                 self.emit("G020", f"cannot evaluate tag query {query!r}: {exc.message}", path)
@@ -337,6 +356,26 @@ class _Checker:
                 where = "" if not enums else " with " + ", ".join(f"{n}={v}" for (n, _), v in zip(enums, combo))
                 self.emit("G012", f"tag query {query!r} selects no frames of the database{where}", path,
                           hint="check the tags with `statematch inspect`, or loosen the query")
+                return
+
+    def emit_unknown_tag(self, exc: TagQueryError, text: str, query: str, path: KeyPath) -> None:
+        """G003 at the unknown tag's column inside the authored query text."""
+        bad = _unknown_tag(exc.message)
+        col = _find_name(text, bad) if bad else 0
+        self.emit("G003", f"unknown tag {bad!r} in tag query {query!r}" if bad else exc.message, path,
+                  mark=self.inner_mark(path, col, col + len(bad) if bad else 0), hint=exc.hint)
+
+    def check_query_names(self, text: str, combos: list, enums: list, path: KeyPath) -> None:
+        """Tag names of a query against a database known only by the names its manifest declares."""
+        tags = tuple(self.db.tag_names)
+        for combo in combos:
+            query = interpolate(text, dict(zip([n for n, _ in enums], combo)))
+            try:
+                tagquery.check_names(query, tagquery.parse(query), tags)
+            except RecursionError:
+                return
+            except TagQueryError as exc:
+                self.emit_unknown_tag(exc, text, query, path)
                 return
 
     def check_database_names(self, info: StateInfo) -> None:
@@ -515,10 +554,35 @@ class _Checker:
             return self.doc.nearest_mark(tuple(path))
 
         # Without a `slots:` map the montage layer's default slots apply, so slot names are not checked.
+        from engine.graph.known_database import looks_like_file, montage_clips
+
         slots = self.graph.slots or None
         skeleton = getattr(self.db, "skeleton", None) if self.db is not None else None
+        clips, problems, complete = montage_clips(self.graph.montages, self.base_dir, self.db)
+        for p in problems:
+            self.emit("M016", p.message, ("montages", p.montage, "segments", p.segment, "clip"), hint=p.hint,
+                      severity="error")
+        broken = {(p.montage, p.segment) for p in problems}
+
+        def maybe(clip: str) -> bool:
+            # Without a built database, a plain name may be one of its ranges; a path is judged now.
+            return not complete and not looks_like_file(clip)
+
+        def unknown_hint(clip: str) -> str | None:
+            if not looks_like_file(clip):
+                return None
+            where = Path(clip) if Path(clip).is_absolute() else self.base_dir / clip
+            near = sorted(p.name for p in where.parent.glob("*.bvh")) if where.parent.is_dir() else []
+            guess = did_you_mean(Path(clip).name, near)
+            return (f"no file at {where} (paths are relative to the graph file)"
+                    + (f"; did you mean {str(Path(clip).with_name(guess))!r}?" if guess else ""))
+
         for name, spec in self.graph.montages.items():
-            self.diags.extend(validate_montage(name, spec, slots=slots, locate=locate))
+            if any(m == name for m, _ in broken):
+                self.diags.extend(validate_montage(name, spec, slots=slots, locate=locate))
+                continue
+            self.diags.extend(validate_montage(name, spec, clips=clips, slots=slots, locate=locate, maybe=maybe,
+                                               unknown_hint=unknown_hint))
         if skeleton is not None and slots:
             self.diags.extend(validate_slots(slots, skeleton, locate=locate))
         for info in index.states.values():
@@ -597,22 +661,24 @@ def load_database(spec: Any, base: Path) -> tuple[Any, str | None, str | None]:
             from engine.database.model import MotionDatabase
 
             return MotionDatabase.load(path), str(spec), None
-        from engine.database.build import build_database
+        from engine.database.cache import load_or_build_store
 
-        return build_database(path), str(spec), None
+        return load_or_build_store(path), str(spec), None
     except StatematchError as exc:
         return None, str(spec), f"cannot load database {str(spec)!r}: {exc}"
     except (OSError, ValueError, KeyError) as exc:
         return None, str(spec), f"cannot load database {str(spec)!r}: {exc}"
 
 
-def validate_doc(doc: YamlDoc, *, database: Any = None, check_graph_database: bool = False) -> GraphReport:
+def validate_doc(doc: YamlDoc, *, database: Any = None, check_graph_database: bool = False,
+                 use_cache: bool = True) -> GraphReport:
     """Validate a loaded document as a graph.
 
     database: a MotionDatabase-like object (with `frame_mask`, `tag_names`, `feature_layout`) or a path
     to a store (.npz) or manifest (built); tag queries are checked against it. Without it, the graph's own
     `database:` is loaded when it is a store (.npz), and built when it is a manifest only with
-    check_graph_database (building can take seconds).
+    check_graph_database (building can take seconds); otherwise a fresh cached store of the manifest is
+    used (unless not use_cache), else the names the manifest declares.
     """
     report = GraphReport(doc.file, [], doc)
     if not isinstance(doc.data, dict):
@@ -623,12 +689,13 @@ def validate_doc(doc: YamlDoc, *, database: Any = None, check_graph_database: bo
         return report
     graph, diags = validate_model(Graph, doc)
     if graph is None:
-        report.diagnostics = diags
+        report.diagnostics = diags + _salvaged_semantics(doc, database, diags)
         return report
     report.graph = graph
     base = Path(doc.file).parent
     db_diags: list[Diagnostic] = []
     from_graph = False
+    facts = None
     if database is None and graph.database is not None:
         target = base / graph.database
         if not target.exists():
@@ -638,24 +705,120 @@ def validate_doc(doc: YamlDoc, *, database: Any = None, check_graph_database: bo
         elif check_graph_database or target.suffix == ".npz":
             # A store loads in a moment, so its tags are always checked; a manifest is built only on request.
             database, from_graph = graph.database, True
+        else:
+            database, facts = _manifest_database(target, use_cache)
+            from_graph = database is not None
     db, db_path, problem = load_database(database, base if from_graph else Path.cwd())
     if problem is not None:
         where = doc.nearest_mark(("database",)) if from_graph else doc.nearest_mark(())
         db_diags.append(Diagnostic.at(where, "error", "G020", problem))
     report.database, report.database_path = db, db_path
-    checker = _Checker(doc, graph, db)
+    checker = _Checker(doc, graph, db if db is not None else facts)
     report.index = checker.run()
     report.diagnostics = db_diags + checker.diags
+    report.skipped = _skipped(db, facts)
     return report
 
 
-def validate_graph(path: str | Path, *, database: Any = None, check_graph_database: bool = False) -> GraphReport:
+SALVAGE_ATTEMPTS = 32
+"""Most structure errors pruned away (one key each) to still check the semantics of the rest."""
+
+_SALVAGE_SAFE = frozenset({"G003", "G008", "G010", "G011", "G012", "G016", "G023", "G025", "G026", "G028",
+                           "M001", "M010", "M011", "M016"})
+"""Semantic codes that a pruned key elsewhere cannot cause (names of the database, syntax, self-contained
+values); the rest need the whole graph and are reported once its structure is fixed."""
+_NEEDS_VARIABLES = frozenset({"G002", "G004", "G009", "G015", "G022", "G024"})
+
+
+def _salvaged_semantics(doc: YamlDoc, database: Any, structure: list[Diagnostic]) -> list[Diagnostic]:
+    """Semantic diagnostics of a graph with structure errors: each offending key is pruned from a copy
+    (mapping keys only, so every other node keeps its path and location) until the rest validates; then
+    the checks that pruning cannot fool run on it. Nothing when the structure cannot be salvaged."""
+    import copy
+
+    from pydantic import ValidationError
+
+    data = copy.deepcopy(doc.data)
+    removed: list[KeyPath] = []
+    graph = None
+    for _ in range(SALVAGE_ATTEMPTS):
+        try:
+            graph = Graph.model_validate(data)
+            break
+        except ValidationError as error:
+            pruned = [p for p in (_prune(data, tuple(e["loc"])) for e in error.errors(include_url=False)) if p]
+            if not pruned:
+                return []
+            removed.extend(pruned)
+    if graph is None or not removed:
+        return []
+    # Only a database object given by the caller is used: a graph whose structure is broken is not worth
+    # loading or building its database for.
+    checker = _Checker(dataclasses.replace(doc, data=data), graph,
+                       database if not isinstance(database, (str, Path)) else None)
+    try:
+        checker.run()
+    except Exception:  # noqa: BLE001 - a half-pruned graph the checks were never meant to see: say nothing more
+        return []
+    # A key pruned inside one variable keeps the variable; only a variable (or all of them) gone matters.
+    variables_pruned = any(p[:1] == ("variables",) and len(p) <= 2 for p in removed)
+    seen = {(d.file, d.line, d.col, d.code) for d in structure}
+    out = []
+    for d in checker.diags:
+        if d.code not in _SALVAGE_SAFE and not (d.code in _NEEDS_VARIABLES and not variables_pruned):
+            continue
+        if (d.file, d.line, d.col, d.code) not in seen:
+            out.append(d)
+    return out
+
+
+def _prune(data: Any, loc: tuple) -> KeyPath | None:
+    """Delete the deepest mapping key on pydantic's error location `loc` (union tags and validator
+    names in it are skipped); its path, or None when only the top level is left (nothing to prune)."""
+    node, path, last_mapping = data, [], None
+    for part in loc:
+        if isinstance(node, dict) and part in node:
+            last_mapping = (node, part, len(path))
+            path.append(part)
+            node = node[part]
+        elif isinstance(node, list) and isinstance(part, int) and 0 <= part < len(node):
+            path.append(part)
+            node = node[part]
+    if last_mapping is None:
+        return None
+    parent, key, depth = last_mapping
+    if depth == 0 and key in ("states",):
+        return None  # the graph's skeleton itself is broken: nothing sensible is left to check
+    del parent[key]
+    return tuple(path[:depth + 1])
+
+
+def _manifest_database(target: Path, use_cache: bool = True) -> tuple[Any, Any]:
+    """(fresh cached store or None, the manifest's declared names or None) for a graph's manifest."""
+    from engine.graph.known_database import cached_database, manifest_facts
+
+    cached = cached_database(target) if use_cache else None
+    if cached is not None:
+        return cached, None
+    return None, manifest_facts(target)
+
+
+def _skipped(db: Any, facts: Any) -> list[str]:
+    from engine.graph.known_database import SKIPPED_WITH_MANIFEST_ONLY, SKIPPED_WITHOUT_DATABASE
+
+    if db is not None:
+        return []
+    return list(SKIPPED_WITH_MANIFEST_ONLY if facts is not None else SKIPPED_WITHOUT_DATABASE)
+
+
+def validate_graph(path: str | Path, *, database: Any = None, check_graph_database: bool = False,
+                   use_cache: bool = True) -> GraphReport:
     """Load and validate a graph file; never raises for bad input (everything is in `.diagnostics`)."""
     try:
         doc = load_yaml(path)
     except YamlError as exc:
         return GraphReport(str(path), [from_error(exc)])
-    return validate_doc(doc, database=database, check_graph_database=check_graph_database)
+    return validate_doc(doc, database=database, check_graph_database=check_graph_database, use_cache=use_cache)
 
 
 def validate_graph_text(text: str, path: str = "<graph>", *, database: Any = None) -> GraphReport:

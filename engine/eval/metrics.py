@@ -1,9 +1,11 @@
-"""Motion-quality metrics (DESIGN.md §10) over a recorded run and over the raw database clips.
+"""Motion-quality metrics (DESIGN.md §10, docs/quality.md) over a recorded run and over the raw clips.
 
-Foot skate (cm/s of horizontal foot speed while in contact), trajectory tracking error (m between the
-simulated and the realised root), responsiveness (s to 90 % of a commanded heading / speed change),
-pops (largest per-frame joint acceleration right after jumps, over the data's 99th percentile), tag
-compliance (% of frames played from the active subset), jumps per second and mean segment length.
+The output-only figures (foot skate, touchdown skid, joint acceleration) live in `output_metrics`; here:
+the label-based `locked_skate` (horizontal foot speed on the database's contact frames, a diagnostic of
+the foot lock), trajectory tracking error (m between the simulated and the realised root),
+responsiveness (s to 90 % of a commanded heading / speed change), direction compliance (% of moving
+frames whose played clip travels within 30° of the commanded local direction), tag compliance (% of
+frames played from the active subset), jumps per second and mean segment length.
 All functions take plain arrays; none depends on how the run was produced.
 """
 
@@ -16,14 +18,18 @@ import numpy as np
 import numpy.typing as npt
 
 from engine.database.model import MotionDatabase
-from engine.motion.kinematics import forward_kinematics
 
 FloatArray = npt.NDArray[np.float64]
 
-METRIC_NAMES = ("foot_skate_cm_s", "tracking_error_m", "heading_response_s", "speed_response_s",
-                "pops_ratio", "tag_compliance", "jumps_per_s", "mean_segment_s")
-# Reported beside them: the data's own foot skate along the played frames, and pops like with like.
-EXTRA_METRIC_NAMES = ("foot_skate_data_cm_s", "pops_data_ratio")
+# The metrics of `statematch run`'s metrics.json and `statematch eval`, output-only ones first.
+METRIC_NAMES = ("foot_skate_cm_s", "touchdown_skid_m_s", "acc_p99_ratio", "direction_compliance",
+                "locked_skate_cm_s", "jumps_per_s", "tracking_error_m", "heading_response_s", "speed_response_s",
+                "tag_compliance")
+# Reported beside them: the raw played clips' own figures (like for like), absolute accelerations, the
+# largest peak, the mean segment and the rate the output-only metrics difference at.
+EXTRA_METRIC_NAMES = ("raw_foot_skate_cm_s", "raw_touchdown_skid_m_s", "acc_p99_m_s2", "raw_acc_p99_m_s2",
+                      "acc_max_m_s2", "raw_acc_max_m_s2", "acc_peak_ratio", "raw_locked_skate_cm_s",
+                      "mean_segment_s", "metric_fps")
 
 
 @dataclass(frozen=True)
@@ -37,7 +43,9 @@ class MetricSettings:
     max_change_duration: float = 0.5  # s: slower, continuous changes (circling) are not step commands
     response_fraction: float = 0.9  # share of the change that counts as "responded"
     speed_smoothing: float = 0.25  # s: centred window smoothing the realised speed (gait bob)
-    pop_window: float = 0.1  # s after a jump in which accelerations count as pops
+    moving_speed: float = 0.5  # m/s: commanded speeds from here on are scored by direction compliance
+    clip_moving_speed: float = 0.1  # m/s: played clips slower than this have no travel direction to score
+    direction_tolerance: float = math.radians(30.0)  # rad: a played direction this close complies
 
 
 def foot_joints(db: MotionDatabase) -> tuple[tuple[int, ...], tuple[int, ...]]:
@@ -70,9 +78,10 @@ def planted_speeds(positions: FloatArray, dt: FloatArray) -> FloatArray:
     return speed / np.maximum(dt, 1e-9).reshape((-1,) + (1,) * (speed.ndim - 1))
 
 
-def foot_skate(positions: FloatArray, contacts: npt.NDArray[np.bool_],
+def locked_skate(positions: FloatArray, contacts: npt.NDArray[np.bool_],
                feet: tuple[int | tuple[int, ...], int | tuple[int, ...]], t: FloatArray) -> float:
-    """Mean horizontal speed (cm/s) of each foot's planted point over frame pairs in contact at both ends.
+    """Mean horizontal speed (cm/s) of each foot's planted point over frame pairs in contact at both ends,
+    the contacts given (the database's labels: `locked_skate_cm_s`, what the foot lock pins by construction).
 
     positions (N, J, 3), contacts (N, 2) for (left, right), feet: per side a joint or a group of joints
     (foot, toe), measured at the slower of the group; t (N,) seconds.
@@ -171,91 +180,6 @@ def speed_response(t: FloatArray, desired_speed: FloatArray, root_positions: Flo
     return response_time(t, desired_speed, realised, settings.speed_change_min, settings)
 
 
-def joint_accelerations(positions: FloatArray, t: FloatArray) -> FloatArray:
-    """Per-frame peak joint acceleration (N,) in m/s² from positions (N, J, 3) (0 at both ends)."""
-    out = np.zeros(len(t))
-    if len(t) < 3:
-        return out
-    dt0 = np.maximum(t[1:-1] - t[:-2], 1e-9)
-    dt1 = np.maximum(t[2:] - t[1:-1], 1e-9)
-    v0 = (positions[1:-1] - positions[:-2]) / dt0[:, None, None]
-    v1 = (positions[2:] - positions[1:-1]) / dt1[:, None, None]
-    a = (v1 - v0) / (0.5 * (dt0 + dt1))[:, None, None]
-    out[1:-1] = np.linalg.norm(a, axis=-1).max(axis=-1)
-    return out
-
-
-def resample(t: FloatArray, values: FloatArray, fps: float) -> tuple[FloatArray, FloatArray]:
-    """Values (N, ...) linearly resampled at `fps` over [t0, t_end]."""
-    times = np.arange(t[0], t[-1] + 1e-9, 1.0 / fps)
-    flat = values.reshape(len(t), -1)
-    out = np.stack([np.interp(times, t, flat[:, i]) for i in range(flat.shape[1])], axis=-1)
-    return times, out.reshape((len(times),) + values.shape[1:])
-
-
-def data_peak_accelerations(db: MotionDatabase) -> FloatArray:
-    """Per-frame peak joint acceleration (m/s²) of every inner frame of the database's clips, sorted."""
-    key = "eval.peak_accelerations"
-    if key not in db._cache:
-        _, positions = forward_kinematics(db.skeleton.parents, db.local_rotations, db.local_positions)
-        peaks = []
-        for start, stop in db.ranges:
-            if stop - start >= 3:
-                t = np.arange(stop - start) / db.fps
-                peaks.append(joint_accelerations(positions[start:stop], t)[1:-1])
-        db._cache[key] = np.sort(np.concatenate(peaks)) if peaks else np.zeros(0)
-    return db._cache[key]
-
-
-def data_acceleration_p99(db: MotionDatabase) -> float:
-    """The 99th percentile of per-frame peak joint acceleration over the database's clips (m/s²)."""
-    peaks = data_peak_accelerations(db)
-    return float(np.percentile(peaks, 99)) if len(peaks) else 0.0
-
-
-def _near_jump_peaks(t: FloatArray, positions: FloatArray, jumped: npt.NDArray[np.bool_], db: MotionDatabase,
-                     settings: MetricSettings) -> FloatArray:
-    """Per-frame peak joint accelerations (K,) of the run, resampled at the database's rate, in the
-    frames from one frame before each jump to `pop_window` after it."""
-    jump_times = t[np.asarray(jumped, dtype=bool)]
-    if not len(jump_times) or len(t) < 3:
-        return np.zeros(0)
-    times, resampled = resample(t, positions, db.fps)
-    acc = joint_accelerations(resampled, times)
-    near = np.zeros(len(times), dtype=bool)
-    for jt in jump_times:
-        near |= (times >= jt - 1.0 / db.fps) & (times <= jt + settings.pop_window)
-    near[[0, -1]] = False
-    return acc[near]
-
-
-def pops_ratio(t: FloatArray, positions: FloatArray, jumped: npt.NDArray[np.bool_], db: MotionDatabase,
-               settings: MetricSettings = MetricSettings()) -> float:
-    """Largest per-frame peak joint acceleration within `pop_window` after a jump, over the data's p99.
-
-    The run is first resampled at the database's frame rate, so interpolation between frames does not
-    count as acceleration and both sides are measured the same way. 0 when there is no jump. Note that
-    this compares the largest of many frames with a percentile: the data itself, cut into as many
-    windows, scores 1.2-1.6 on Bandai (see `pops_data_ratio` for the like-with-like figure).
-    """
-    reference = data_acceleration_p99(db)
-    peaks = _near_jump_peaks(t, positions, jumped, db, settings)
-    return float(peaks.max() / reference) if len(peaks) and reference > 0.0 else 0.0
-
-
-def pops_data_ratio(t: FloatArray, positions: FloatArray, jumped: npt.NDArray[np.bool_], db: MotionDatabase,
-                    settings: MetricSettings = MetricSettings()) -> float:
-    """Like `pops_ratio`, but against what as many frames of the data itself reach: the largest near-jump
-    acceleration over the data's (1 - 1/(K+1)) quantile, K the number of near-jump frames (the expected
-    largest of K data frames). 1 = jumps accelerate joints no more than the clips themselves do."""
-    peaks = _near_jump_peaks(t, positions, jumped, db, settings)
-    data = data_peak_accelerations(db)
-    if not len(peaks) or not len(data):
-        return 0.0
-    reference = float(np.quantile(data, 1.0 - 1.0 / (len(peaks) + 1)))
-    return float(peaks.max() / reference) if reference > 0.0 else 0.0
-
-
 def tag_compliance(in_subset: npt.NDArray[np.bool_]) -> float:
     """Percentage of frames played from the active state's subset."""
     return float(np.mean(in_subset) * 100.0) if len(in_subset) else 100.0
@@ -270,34 +194,19 @@ def jitter(t: FloatArray, jumped: npt.NDArray[np.bool_]) -> tuple[float, float]:
     return jumps / duration, duration / (jumps + 1)
 
 
-def raw_metrics(db: MotionDatabase) -> dict[str, float | None]:
-    """The same metrics on the database's own clips: the floor a controller is compared against."""
-    _, positions = forward_kinematics(db.skeleton.parents, db.local_rotations, db.local_positions)
-    feet = foot_joints(db)
-    skate_sum = weight = 0.0
-    for start, stop in db.ranges:
-        if stop - start < 2:
-            continue
-        t = np.arange(stop - start) / db.fps
-        n = _contact_pairs(db.contacts[start:stop])
-        if n:
-            skate_sum += foot_skate(positions[start:stop], db.contacts[start:stop], feet, t) * n
-            weight += n
-    durations = (db.ranges[:, 1] - db.ranges[:, 0] - 1) / db.fps
-    skate = skate_sum / weight if weight else 0.0
-    return {
-        "foot_skate_cm_s": skate,
-        "tracking_error_m": None,
-        "heading_response_s": None,
-        "speed_response_s": None,
-        "pops_ratio": 1.0,  # the data's own p99 is the reference by definition
-        "tag_compliance": 100.0,
-        "jumps_per_s": 0.0,
-        "mean_segment_s": float(durations.mean()) if len(durations) else 0.0,
-        "foot_skate_data_cm_s": skate,
-        "pops_data_ratio": 1.0,
-    }
+def direction_compliance(commanded_local: FloatArray, played_local: FloatArray,
+                         settings: MetricSettings = MetricSettings()) -> float | None:
+    """% of moving frames whose played clip travels within `direction_tolerance` of the commanded direction.
 
-
-def _contact_pairs(contacts: npt.NDArray[np.bool_]) -> int:
-    return int(np.count_nonzero(contacts[1:] & contacts[:-1]))
+    commanded_local (N, 2): the commanded velocity (x lateral, z forward) in the commanded facing's frame
+    (forward unless strafing); played_local (N, 2): the played clip's root velocity in its own root frame.
+    Scored frames: commanded speed ≥ `moving_speed` and played speed ≥ `clip_moving_speed` (a standing
+    pose has no direction; speed is scored by the responses). None when no frame is scored."""
+    commanded = np.asarray(commanded_local, dtype=np.float64)
+    played = np.asarray(played_local, dtype=np.float64)
+    cs, ps = np.linalg.norm(commanded, axis=-1), np.linalg.norm(played, axis=-1)
+    scored = (cs >= settings.moving_speed) & (ps >= settings.clip_moving_speed)
+    if not scored.any():
+        return None
+    cos = (commanded[scored] * played[scored]).sum(axis=-1) / (cs[scored] * ps[scored])
+    return float(np.mean(cos >= math.cos(settings.direction_tolerance)) * 100.0)

@@ -242,7 +242,7 @@ def played_contacts(db: MotionDatabase, range_index: npt.NDArray[np.int64], time
 
 
 def data_foot_skate(db: MotionDatabase, record: RunRecord) -> float:
-    """Foot skate (cm/s) the database's own clips have along the frames the run played, at the run's
+    """Label-based skate (cm/s, as `locked_skate_cm_s`) the database's own clips have along the frames the run played, at the run's
     rate: consecutive output frames in one range without a jump, feet taken from the clip in its own
     world. The floor for this scenario's motion (the database-wide raw figure mixes in slower clips)."""
     key = "eval.world_feet"
@@ -271,26 +271,30 @@ def data_foot_skate(db: MotionDatabase, record: RunRecord) -> float:
 
 def compute_metrics(record: RunRecord, db: MotionDatabase,
                     settings: m.MetricSettings = m.MetricSettings()) -> dict[str, float | None]:
-    """The metrics of CONTRACTS.md for one run (None where the scenario commands no such change), plus
-    `foot_skate_data_cm_s`: the skate of the data itself along the played frames (see data_foot_skate)."""
+    """The metrics of docs/quality.md for one run (None where the scenario commands no such change):
+    `metrics.METRIC_NAMES` (output-only ones first), then `metrics.EXTRA_METRIC_NAMES` (the raw played
+    clips' figures beside them, like for like; see `engine.eval.quality`)."""
+    from engine.eval.quality import run_quality
+
     t = np.concatenate([[0.0], record.t])
     positions = np.concatenate([record.global_positions[:1], record.global_positions])
     contacts = played_contacts(db, record.range_index, record.time)
     contacts = np.concatenate([contacts[:1], contacts])
     jumps_per_s, segment = m.jitter(record.t, record.jumped)
     desired_speed = np.hypot(record.desired_velocity[:, 0], record.desired_velocity[:, 2])
-    return {
-        "foot_skate_cm_s": m.foot_skate(positions, contacts, m.foot_joints(db), t),
+    quality = run_quality(record, db, settings)
+    values = {
+        **quality,
+        "locked_skate_cm_s": m.locked_skate(positions, contacts, m.foot_joints(db), t),
+        "jumps_per_s": jumps_per_s,
         "tracking_error_m": m.tracking_error(record.sim_positions, record.root_positions),
         "heading_response_s": m.heading_response(record.t, record.desired_yaw, record.root_yaw, settings),
         "speed_response_s": m.speed_response(record.t, desired_speed, record.root_positions, settings),
-        "pops_ratio": m.pops_ratio(record.t, record.global_positions, record.jumped, db, settings),
         "tag_compliance": m.tag_compliance(record.in_subset),
-        "jumps_per_s": jumps_per_s,
+        "raw_locked_skate_cm_s": data_foot_skate(db, record),
         "mean_segment_s": segment,
-        "foot_skate_data_cm_s": data_foot_skate(db, record),
-        "pops_data_ratio": m.pops_data_ratio(record.t, record.global_positions, record.jumped, db, settings),
     }
+    return {name: values[name] for name in m.METRIC_NAMES + m.EXTRA_METRIC_NAMES}
 
 
 def graph_metrics(record: RunRecord) -> dict[str, Any]:

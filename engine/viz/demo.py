@@ -167,10 +167,15 @@ def summary_lines(metrics: dict[str, Any], timing: dict[str, Any]) -> tuple[str,
             f"{name}: " + ", ".join(f"{kind} x{n}" for kind, n in kinds.items())
             for name, kinds in metrics["montages"].items()))
     lines.append(
-        f"tag compliance {_fmt(metrics['tag_compliance'], 1, ' %')}, foot skate {_fmt(metrics['foot_skate_cm_s'], 1, ' cm/s')} "
-        f"(data {_fmt(metrics['foot_skate_data_cm_s'], 1)}), tracking error {_fmt(metrics['tracking_error_m'], 3, ' m')}, "
-        f"pops ratio {_fmt(metrics['pops_ratio'])}, speed response {_fmt(metrics['speed_response_s'], 2, ' s')}, "
-        f"heading response {_fmt(metrics['heading_response_s'], 2, ' s')}")
+        f"foot skate {_fmt(metrics['foot_skate_cm_s'], 1, ' cm/s')} (its clips {_fmt(metrics['raw_foot_skate_cm_s'], 1)}), "
+        f"touchdown skid p95 {_fmt(metrics['touchdown_skid_m_s'], 2, ' m/s')} (clips "
+        f"{_fmt(metrics['raw_touchdown_skid_m_s'], 2)}), joint-acc p99 {_fmt(metrics['acc_p99_ratio'])}x its clips', "
+        f"direction compliance {_fmt(metrics['direction_compliance'], 1, ' %')}")
+    lines.append(
+        f"tag compliance {_fmt(metrics['tag_compliance'], 1, ' %')}, tracking error {_fmt(metrics['tracking_error_m'], 3, ' m')}, "
+        f"speed response {_fmt(metrics['speed_response_s'], 2, ' s')}, "
+        f"heading response {_fmt(metrics['heading_response_s'], 2, ' s')}, "
+        f"locked skate {_fmt(metrics['locked_skate_cm_s'], 1, ' cm/s')} (on the database's contact labels)")
     return tuple(lines)
 
 

@@ -60,8 +60,9 @@ def test_demo_writes_every_output(demo):
 def test_demo_metrics_and_summary_agree(demo):
     out, stdout = demo
     metrics = json.loads((out / "metrics.json").read_text())
-    for key in ("foot_skate_cm_s", "tracking_error_m", "heading_response_s", "speed_response_s", "pops_ratio",
-                "tag_compliance", "jumps_per_s", "mean_segment_s", "foot_skate_data_cm_s", "state_changes",
+    for key in ("foot_skate_cm_s", "locked_skate_cm_s", "touchdown_skid_m_s", "acc_p99_ratio", "direction_compliance",
+                "tracking_error_m", "heading_response_s", "speed_response_s", "raw_foot_skate_cm_s",
+                "tag_compliance", "jumps_per_s", "mean_segment_s", "raw_locked_skate_cm_s", "state_changes",
                 "tag_compliance_by_state", "montage_events", "states", "state_path", "searches", "jumps"):
         assert key in metrics, key
     assert metrics["tag_compliance"] == 100.0

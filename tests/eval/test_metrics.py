@@ -10,19 +10,19 @@ import pytest
 from engine.eval import metrics as m
 
 
-def test_foot_skate_counts_only_contact_frames():
+def test_locked_skate_counts_only_contact_frames():
     t = np.arange(11) / 10.0
     pos = np.zeros((11, 2, 3))
     pos[:, 0, 0] = t * 0.5  # left foot slides at 0.5 m/s
     pos[:, 1, 2] = t * 3.0  # right foot swings at 3 m/s (not in contact)
     contacts = np.zeros((11, 2), dtype=bool)
     contacts[:, 0] = True
-    assert m.foot_skate(pos, contacts, (0, 1), t) == pytest.approx(50.0)
+    assert m.locked_skate(pos, contacts, (0, 1), t) == pytest.approx(50.0)
     contacts[:, 1] = True
-    assert m.foot_skate(pos, contacts, (0, 1), t) == pytest.approx((50.0 + 300.0) / 2)
+    assert m.locked_skate(pos, contacts, (0, 1), t) == pytest.approx((50.0 + 300.0) / 2)
 
 
-def test_foot_skate_is_measured_at_the_planted_point_of_each_foot():
+def test_locked_skate_is_measured_at_the_planted_point_of_each_foot():
     # Heel-off: the ankle (joint 0) rises and moves forward while the toe (joint 1) stays planted.
     t = np.arange(11) / 10.0
     pos = np.zeros((11, 4, 3))
@@ -30,8 +30,8 @@ def test_foot_skate_is_measured_at_the_planted_point_of_each_foot():
     pos[:, 2, 0] = t * 0.2  # the right foot's toe (joint 3) and ankle (joint 2) both slide...
     pos[:, 3, 0] = t * 0.3  # ...so its planted point is the slower one, at 0.2 m/s
     contacts = np.ones((11, 2), dtype=bool)
-    assert m.foot_skate(pos, contacts, ((0, 1), (2, 3)), t) == pytest.approx((0.0 + 20.0) / 2)
-    assert m.foot_skate(pos, contacts, (0, 2), t) == pytest.approx((40.0 + 20.0) / 2)  # ankles alone
+    assert m.locked_skate(pos, contacts, ((0, 1), (2, 3)), t) == pytest.approx((0.0 + 20.0) / 2)
+    assert m.locked_skate(pos, contacts, (0, 2), t) == pytest.approx((40.0 + 20.0) / 2)  # ankles alone
 
 
 def test_foot_joints_group_each_foot_with_its_toe(tmp_path):
@@ -71,48 +71,18 @@ def test_speed_response_uses_the_realised_path():
     assert 0.4 < r < 0.6
 
 
-def test_accelerations_and_jitter():
+def test_jitter_and_tag_compliance():
     t = np.arange(5) / 10.0
-    pos = np.zeros((5, 1, 3))
-    pos[:, 0, 0] = 0.5 * 3.0 * t ** 2  # 3 m/s² constant
-    acc = m.joint_accelerations(pos, t)
-    assert acc[1:-1] == pytest.approx([3.0, 3.0, 3.0])
     jumps = np.array([False, True, False, True, False])
     per_s, segment = m.jitter(t, jumps)
     assert per_s == pytest.approx(2 / 0.4) and segment == pytest.approx(0.4 / 3)
     assert m.tag_compliance(np.array([True, True, False, True])) == pytest.approx(75.0)
 
 
-def test_raw_metrics_and_pops_on_a_database(small_db):
-    raw = m.raw_metrics(small_db)
-    assert set(m.METRIC_NAMES) <= set(raw) and raw["jumps_per_s"] == 0.0
-    p99 = m.data_acceleration_p99(small_db)
-    assert p99 > 0.0
-    # A run that teleports a joint right after a "jump" has a pop far above the data's p99.
-    t = np.arange(60) / 30.0
-    pos = np.zeros((60, 2, 3))
-    pos[30:, 0, 0] = 1.0
-    jumped = np.zeros(60, dtype=bool)
-    jumped[30] = True
-    # One frame of 1 m displacement at 30 fps is an acceleration of 1 / (1/30)² = 900 m/s².
-    assert m.pops_ratio(t, pos, jumped, small_db) == pytest.approx(900.0 / p99, rel=1e-6)
-    assert m.pops_ratio(t, pos, np.zeros(60, dtype=bool), small_db) == 0.0
-
-
-def test_pops_like_with_like_uses_the_data_quantile_for_as_many_frames(small_db):
-    t = np.arange(60) / 30.0
-    pos = np.zeros((60, 2, 3))
-    pos[30:, 0, 0] = 1.0
-    jumped = np.zeros(60, dtype=bool)
-    jumped[30] = True
-    data = m.data_peak_accelerations(small_db)
-    assert np.all(np.diff(data) >= 0.0) and m.data_acceleration_p99(small_db) == pytest.approx(np.percentile(data, 99))
-    # Window: one frame before the jump to 0.1 s after it, at 30 fps: frames 29..33, five frames.
-    reference = np.quantile(data, 1.0 - 1.0 / 6)
-    assert m.pops_data_ratio(t, pos, jumped, small_db) == pytest.approx(900.0 / reference, rel=1e-6)
-    # More jumps, more frames: the data reference rises toward the data's own largest frames.
-    many = jumped.copy()
-    many[[5, 15, 45]] = True
-    assert m.pops_data_ratio(t, pos, many, small_db) <= m.pops_data_ratio(t, pos, jumped, small_db)
-    assert m.pops_data_ratio(t, pos, np.zeros(60, dtype=bool), small_db) == 0.0
-    assert m.raw_metrics(small_db)["pops_data_ratio"] == 1.0
+def test_direction_compliance_compares_local_directions():
+    commanded = np.array([[0.0, 1.0]] * 4 + [[1.0, 0.0]] * 4 + [[0.0, 0.1]] * 2)  # forward, then strafing right
+    played = np.array([[0.0, 1.2], [0.3, 1.0], [1.0, 0.0], [0.0, 1.0],  # ok, 17° ok, 90° no, ok
+                       [1.0, 0.1], [0.0, 1.0], [0.9, -0.4], [0.0, 0.01],  # ok, no, 24° ok, standing: not scored
+                       [1.0, 0.0], [1.0, 0.0]])  # commanded too slow: not scored
+    assert m.direction_compliance(commanded, played) == pytest.approx(100.0 * 5 / 7)
+    assert m.direction_compliance(commanded[8:], played[8:]) is None

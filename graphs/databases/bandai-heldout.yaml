@@ -1,0 +1,31 @@
+# yaml-language-server: $schema=../../schemas/database.schema.json
+#
+# HELD OUT: the Bandai Namco dataset-1 "proud" style alone, set aside from all tuning. It is never tuned on:
+# no setting, weight or threshold may be chosen by looking at results on this database; it only reports
+# how quality generalises (docs/quality.md). Walk (2 takes), walk-back, walk-left/right, run and dash,
+# 7 files at 30 fps, every clip also mirrored. Tags from the file names as in bandai.yaml, plus the default
+# auto-tags. (These files are also in bandai.yaml's 15-style pool; this database holds this style only.)
+# Data: CC BY-NC 4.0 (non-commercial), read from the `shared/` folder beside the repository.
+#
+#   statematch build graphs/databases/bandai-heldout.yaml -o bandai-heldout.npz
+name: bandai-heldout
+fps: 30
+clips:
+  - file: ../../../shared/data/mocap/bandai-namco-nc/dataset-1/dataset-1_walk_proud_*.bvh
+    mirror: both
+    tags: {walk: all}
+  - file: ../../../shared/data/mocap/bandai-namco-nc/dataset-1/dataset-1_walk-back_proud_*.bvh
+    mirror: both
+    tags: {walk-back: all}
+  - file: ../../../shared/data/mocap/bandai-namco-nc/dataset-1/dataset-1_walk-left_proud_*.bvh
+    mirror: both
+    tags: {walk-left: all}
+  - file: ../../../shared/data/mocap/bandai-namco-nc/dataset-1/dataset-1_walk-right_proud_*.bvh
+    mirror: both
+    tags: {walk-right: all}
+  - file: ../../../shared/data/mocap/bandai-namco-nc/dataset-1/dataset-1_run_proud_*.bvh
+    mirror: both
+    tags: {run: all}
+  - file: ../../../shared/data/mocap/bandai-namco-nc/dataset-1/dataset-1_dash_proud_*.bvh
+    mirror: both
+    tags: {dash: all}

@@ -14,7 +14,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--scenarios", default="graphs/scenarios", help="a folder of scenario YAML files, or one file")
     parser.add_argument("--compare", choices=("baseline", "none"), default="baseline",
                         help="also run the state-machine baseline (default) or not")
-    parser.add_argument("--json", default=None, help="write {scenario: {raw|baseline|mm: {metric: value}}} here")
+    parser.add_argument("--json", default=None,
+                        help="write {scenario: {raw|baseline|mm: {metric: value}}} here, plus their means under \"(mean)\"")
     parser.add_argument("--fps", type=float, default=None, help="frame rate to step at (default: each scenario's)")
     parser.add_argument("--reference-speeds", action="store_true",
                         help="use the reference gait speeds instead of speeds measured from the database")
@@ -23,8 +24,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from engine.cli.cmd_run import character_settings, load_database
-    from engine.eval.evaluate import format_table
-    from engine.eval.evaluate import evaluate
+    from engine.eval.evaluate import evaluate, format_table, summary_row
     from engine.eval.runner import _json_safe
     from engine.eval.scenario import scenario_files
 
@@ -36,5 +36,6 @@ def run(args: argparse.Namespace) -> int:
                      progress=lambda name: print(f"eval: {name}", file=sys.stderr))
     print(format_table(table), end="")
     if args.json:
-        Path(args.json).write_text(json.dumps(_json_safe(table), indent=2) + "\n", encoding="utf-8")
+        document = {**table, "(mean)": summary_row(table)} if table else table
+        Path(args.json).write_text(json.dumps(_json_safe(document), indent=2) + "\n", encoding="utf-8")
     return 0

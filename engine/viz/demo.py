@@ -169,7 +169,7 @@ def summary_lines(metrics: dict[str, Any], timing: dict[str, Any]) -> tuple[str,
     lines.append(
         f"foot skate {_fmt(metrics['foot_skate_cm_s'], 1, ' cm/s')} (its clips {_fmt(metrics['raw_foot_skate_cm_s'], 1)}), "
         f"touchdown skid p95 {_fmt(metrics['touchdown_skid_m_s'], 2, ' m/s')} (clips "
-        f"{_fmt(metrics['raw_touchdown_skid_m_s'], 2)}), joint-acc p99 {_fmt(metrics['acc_p99_ratio'])}x its clips', "
+        f"{_fmt(metrics['raw_touchdown_skid_m_s'], 2)}), joint-acc p99 {_fmt(metrics['acc_p99_ratio'])}x its clips, "
         f"direction compliance {_fmt(metrics['direction_compliance'], 1, ' %')}")
     lines.append(
         f"tag compliance {_fmt(metrics['tag_compliance'], 1, ' %')}, tracking error {_fmt(metrics['tracking_error_m'], 3, ' m')}, "

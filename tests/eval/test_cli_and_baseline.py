@@ -56,9 +56,15 @@ def test_eval_prints_and_writes_the_table(small_store, tmp_path, capsys):
                  "--json", str(out), "--fps", "30"]) == 0
     text = capsys.readouterr().out
     assert "start_stop" in text and "baseline" in text and "tracking_error_m" in text
+    assert text.index("foot_skate_cm_s") < text.index("locked_skate_cm_s") < text.index("tracking_error_m")
     table = json.loads(out.read_text())
-    assert set(table["start_stop"]) == {"raw", "baseline", "mm"}
-    assert set(METRIC_NAMES) <= set(table["start_stop"]["mm"])
+    assert set(table) == {"start_stop", "(mean)"}
+    for row in (table["start_stop"], table["(mean)"]):
+        assert set(row) == {"raw", "baseline", "mm"}
+        assert set(METRIC_NAMES) <= set(row["mm"]) and set(METRIC_NAMES) <= set(row["baseline"])
+    raw, mm = table["start_stop"]["raw"], table["start_stop"]["mm"]
+    assert raw["foot_skate_cm_s"] == mm["raw_foot_skate_cm_s"] and raw["acc_p99_ratio"] == 1.0
+    assert table["(mean)"]["mm"]["foot_skate_cm_s"] == mm["foot_skate_cm_s"]  # one scenario: its own mean
 
 
 def test_baseline_picks_clips_by_speed_and_follows_input(small_db):

@@ -9,9 +9,11 @@ score the output motion, the raw clips it played and the baseline, so the three 
   each foot joint's horizontal speed `v` between two frames counts as `v * (2 - 2**(h / H))` while its
   height `h` above the ground is below `H` (2.5 cm), and not at all above it. `h` is measured from the
   joint's own ground: a low percentile of that joint's heights over the motion (its planted height).
-- **touchdown skid** (`touchdown_skids`): the horizontal speed of the lowest foot joint at the first frame
-  of each contact found from the motion (the foot comes within `H` of its ground and, in that stay,
-  slows below `contact_speed`).
+- **touchdown skid** (`touchdown_skids`): the horizontal speed of the lowest foot joint over the first
+  frame step of each contact found from the motion (a foot joint comes within `contact_height`, 1 cm, of
+  its ground and, in that stay, slows below `contact_speed`): how far a foot keeps sliding once it is down. (A central difference
+  would mix in the swing's speed of the frame before. Within 2.5 cm, the ankle is still rolling over the
+  heel at ~3 m/s in clean Bandai heel strikes; within 1 cm the foot is flat or on its toe.)
 - **joint acceleration** (`joint_accelerations`): finite-difference acceleration of every joint.
 """
 
@@ -31,7 +33,8 @@ Feet = Sequence[Sequence[int]]  # per foot, its joints (ankle/heel and toe)
 class OutputMetricSettings:
     """Thresholds of the output-only metrics (the defaults are the documented ones, docs/quality.md)."""
 
-    skate_height: float = 0.025  # m: H of the weighted skate; contacts are also found within it
+    skate_height: float = 0.025  # m: H of the weighted skate
+    contact_height: float = 0.01  # m: a foot joint this close to its ground is down (contact onsets)
     ground_percentile: float = 5.0  # % of a joint's heights below its ground (its planted height)
     contact_speed: float = 0.3  # m/s: a stay near the ground is a contact once the foot slows below this
     min_contact: float = 0.1  # s: shorter stays near the ground are not contacts
@@ -101,19 +104,19 @@ def contact_onsets(positions: FloatArray, fps: float, foot: Sequence[int],
                                                                                     npt.NDArray[np.int64]]:
     """(frames, joints): the first frame of each contact of one foot and which of its joints is lowest there.
 
-    A foot is down while any of its joints is within H of its ground; a down stay is a contact when it lasts
+    A foot is down while any of its joints is within `contact_height` of its ground; a down stay is a contact when it lasts
     `min_contact` and its lowest joint slows below `contact_speed` in it. Stays already down at frame 0
     have no onset."""
     if len(positions) < 2:
         return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
     h = foot_heights(positions, foot, settings)
     lowest = np.argmin(h, axis=1)
-    down = h[np.arange(len(h)), lowest] < settings.skate_height
+    down = h[np.arange(len(h)), lowest] < settings.contact_height
     speed = _central_speed(np.asarray(positions, dtype=np.float64)[:, list(foot)], fps)
     low_speed = speed[np.arange(len(h)), lowest]
     edges = np.flatnonzero(np.diff(np.concatenate([[0], down.astype(np.int8), [0]])))
     starts, stops = edges[0::2], edges[1::2]
-    min_frames = max(int(round(settings.min_contact * fps)), 1)
+    min_frames = max(int(round(settings.min_contact * fps)), 2)
     keep = [(a, lowest[a]) for a, b in zip(starts, stops)
             if a > 0 and b - a >= min_frames and low_speed[a:b].min() < settings.contact_speed]
     frames = np.array([a for a, _ in keep], dtype=np.int64)
@@ -122,13 +125,15 @@ def contact_onsets(positions: FloatArray, fps: float, foot: Sequence[int],
 
 def touchdown_skids(positions: FloatArray, fps: float, feet: Feet,
                     settings: OutputMetricSettings = OutputMetricSettings()) -> FloatArray:
-    """Horizontal speed (m/s) of the lowest foot joint at every contact onset of every foot (unsorted)."""
+    """Horizontal speed (m/s) of the lowest foot joint over the first frame step of every contact of every
+    foot (unsorted): 0 for a foot that stops where it lands."""
+    p = np.asarray(positions, dtype=np.float64)
     skids = []
     for foot in feet:
-        frames, joints = contact_onsets(positions, fps, foot, settings)
+        frames, joints = contact_onsets(p, fps, foot, settings)
         if len(frames):
-            speed = _central_speed(np.asarray(positions, dtype=np.float64)[:, joints], fps)
-            skids.append(speed[frames, np.arange(len(frames))])
+            step = p[frames + 1, joints] - p[frames, joints]
+            skids.append(np.hypot(step[:, 0], step[:, 2]) * fps)
     return np.concatenate(skids) if skids else np.zeros(0)
 
 

@@ -52,32 +52,32 @@ def test_a_foot_in_the_air_gives_no_skate():
     assert om.foot_skate(pos, FPS, [(0, 1)]) > 100.0
 
 
-def touchdown(horizontal_speed: float, frames: int = 60, land: int = 20) -> np.ndarray:
-    """A toe and ankle that come down at frame `land` moving `horizontal_speed` m/s forward, then stop."""
+def touchdown(horizontal_speed: float, slide: int = 0, frames: int = 60, land: int = 20) -> np.ndarray:
+    """A toe and ankle that come down at frame `land` moving 3 m/s forward, then slide at
+    `horizontal_speed` for `slide` frames and stop."""
     pos = np.zeros((frames, 2, 3))
     x = 0.0
     for i in range(frames):
-        if i < land:
-            x += horizontal_speed / FPS
         pos[i, :, 0] = x
-        up = max(land - i, 0) * 0.02  # 2 cm a frame down to the ground
+        x += (3.0 if i < land else horizontal_speed if i < land + slide else 0.0) / FPS
+        up = max(land - i, 0) * 0.05  # 5 cm a frame down to the ground
         pos[i, 0, 1] = 0.08 + up
         pos[i, 1, 1] = 0.02 + up
     return pos
 
 
 def test_a_clean_touchdown_gives_no_skid_and_a_skid_its_speed():
-    clean = touchdown(0.0)
-    skids = om.touchdown_skids(clean, FPS, [(0, 1)])
+    skids = om.touchdown_skids(touchdown(0.0), FPS, [(0, 1)])
     assert len(skids) == 1 and skids[0] == pytest.approx(0.0, abs=1e-9)
-    skid = om.touchdown_skids(touchdown(3.0), FPS, [(0, 1)])
-    # Central difference at the landing frame: half a frame of 3 m/s, half stopped.
+    skid = om.touchdown_skids(touchdown(1.5, slide=4), FPS, [(0, 1)])
     assert len(skid) == 1 and skid[0] == pytest.approx(1.5, rel=1e-6)
     # A foot already down at the first frame has no onset; a brief graze that never slows is no contact.
     assert len(om.touchdown_skids(planted_foot(0.0), FPS, [(0, 1)])) == 0
     graze = planted_foot(3.0, height=0.3, frames=60)
     graze[30, :, 1] = [0.08, 0.02]
     assert len(om.touchdown_skids(graze, FPS, [(0, 1)])) == 0
+    # A foot that lands and slides on without ever slowing is no contact either (it skates: foot_skate).
+    assert len(om.touchdown_skids(touchdown(3.0, slide=40), FPS, [(0, 1)])) == 0
 
 
 def test_joint_acceleration_of_a_parabola():

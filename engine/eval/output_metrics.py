@@ -9,6 +9,7 @@ score the output motion, the raw clips it played and the baseline, so the three 
   each foot joint's horizontal speed `v` between two frames counts as `v * (2 - 2**(h / H))` while its
   height `h` above the ground is below `H` (2.5 cm), and not at all above it. `h` is measured from the
   joint's own ground: a low percentile of that joint's heights over the motion (its planted height).
+  The ankle stands for the heel only while the foot is flat (its toe within H too).
 - **touchdown skid** (`touchdown_skids`): the horizontal speed of the lowest foot joint over the first
   frame step of each contact found from the motion (a foot joint comes within `contact_height`, 1 cm, of
   its ground and, in that stay, slows below `contact_speed`): how far a foot keeps sliding once it is down. (A central difference
@@ -70,19 +71,29 @@ def _horizontal_step_speed(positions: FloatArray, fps: float) -> FloatArray:
 
 def skate_sums(positions: FloatArray, fps: float, feet: Feet,
                settings: OutputMetricSettings = OutputMetricSettings()) -> tuple[float, int]:
-    """(sum of height-weighted foot speeds in m/s, number of joint-frame pairs within H of the ground).
+    """(sum of height-weighted foot speeds in m/s, number of joint-frame pairs that count).
 
     Their ratio is the mean weighted skate; sums let several clips be pooled. A pair counts at the mean
-    height of its two frames."""
-    joints = [int(j) for foot in feet for j in foot]
-    if len(positions) < 2 or not joints:
-        return 0.0, 0
-    h = foot_heights(positions, joints, settings)
-    height = 0.5 * (h[1:] + h[:-1])
-    speed = _horizontal_step_speed(np.asarray(positions, dtype=np.float64)[:, joints], fps)
-    near = height < settings.skate_height
-    weight = 2.0 - np.power(2.0, height / settings.skate_height)
-    return float((speed * weight)[near].sum()), int(near.sum())
+    height of its two frames, when below H. A foot's first joint is its ankle (heel): it counts only while
+    the foot is flat, its other (toe) joints within H too — a foot rolling onto its heel or toe moves the
+    ankle over a still contact point (a clean Bandai heel strike carries the ankle forward ~3 m/s within
+    2.5 cm of its planted height). Toes, and single-joint feet, always count."""
+    total, count = 0.0, 0
+    p = np.asarray(positions, dtype=np.float64)
+    if len(p) < 2:
+        return total, count
+    for foot in feet:
+        joints = [int(j) for j in foot]
+        h = foot_heights(p, joints, settings)
+        height = 0.5 * (h[1:] + h[:-1])
+        speed = _horizontal_step_speed(p[:, joints], fps)
+        near = height < settings.skate_height
+        if len(joints) > 1:
+            near[:, 0] &= near[:, 1:].all(axis=1)
+        weight = 2.0 - np.power(2.0, height / settings.skate_height)
+        total += float((speed * weight)[near].sum())
+        count += int(near.sum())
+    return total, count
 
 
 def foot_skate(positions: FloatArray, fps: float, feet: Feet,

@@ -115,3 +115,16 @@ def test_skate_is_the_sliding_speed_in_any_direction(speed, angle):
     x = pos[..., 0].copy()
     pos[..., 0], pos[..., 2] = x * np.cos(angle), x * np.sin(angle)
     assert om.foot_skate(pos, FPS, [(0, 1)]) == pytest.approx(100.0 * speed, rel=1e-6, abs=1e-6)
+
+
+def test_the_ankle_counts_only_while_the_foot_is_flat():
+    # Heel strike: the ankle, 1 cm above its planted height, rolls forward at 3 m/s over the heel while the
+    # toe is still 5 cm up; then the foot is flat and still. No skate: nothing slides on the ground.
+    pos = planted_foot(0.0, frames=40)
+    pos[:10, 0, 1] += 0.01
+    pos[:10, 1, 1] += 0.05
+    pos[:10, 0, 0] = 3.0 * (np.arange(10) - 10) / FPS
+    assert om.foot_skate(pos, FPS, [(0, 1)]) == 0.0
+    # The same ankle motion with a toe that is down too (a flat foot sliding) counts.
+    pos[:10, 1, 1] -= 0.05
+    assert om.foot_skate(pos, FPS, [(0, 1)]) > 0.0

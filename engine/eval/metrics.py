@@ -43,7 +43,7 @@ class MetricSettings:
     max_change_duration: float = 0.5  # s: slower, continuous changes (circling) are not step commands
     response_fraction: float = 0.9  # share of the change that counts as "responded"
     speed_smoothing: float = 0.25  # s: centred window smoothing the realised speed (gait bob)
-    moving_speed: float = 0.5  # m/s: commanded speeds from here on are scored by direction compliance
+    moving_speed: float = 0.3  # m/s: commanded speeds from here on (the idle band's top) count for direction compliance
     clip_moving_speed: float = 0.1  # m/s: played clips slower than this have no travel direction to score
     direction_tolerance: float = math.radians(30.0)  # rad: a played direction this close complies
 

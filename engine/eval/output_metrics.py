@@ -73,8 +73,9 @@ def skate_sums(positions: FloatArray, fps: float, feet: Feet,
                settings: OutputMetricSettings = OutputMetricSettings()) -> tuple[float, int]:
     """(sum of height-weighted foot speeds in m/s, number of joint-frame pairs that count).
 
-    Their ratio is the mean weighted skate; sums let several clips be pooled. A pair counts at the mean
-    height of its two frames, when below H. A foot's first joint is its ankle (heel): it counts only while
+    Their ratio is the mean weighted skate; sums let several clips be pooled. A pair counts when both its
+    frames are below H, at the higher of the two heights (a pair from the swing into a landing is the
+    swing's speed, not a slide: at 30 Hz it would carry 3-4 m/s into every clean touchdown). A foot's first joint is its ankle (heel): it counts only while
     the foot is flat, its other (toe) joints within H too — a foot rolling onto its heel or toe moves the
     ankle over a still contact point (a clean Bandai heel strike carries the ankle forward ~3 m/s within
     2.5 cm of its planted height). Toes, and single-joint feet, always count."""
@@ -85,7 +86,7 @@ def skate_sums(positions: FloatArray, fps: float, feet: Feet,
     for foot in feet:
         joints = [int(j) for j in foot]
         h = foot_heights(p, joints, settings)
-        height = 0.5 * (h[1:] + h[:-1])
+        height = np.maximum(h[1:], h[:-1])
         speed = _horizontal_step_speed(p[:, joints], fps)
         near = height < settings.skate_height
         if len(joints) > 1:

@@ -38,7 +38,7 @@ def test_height_weighting_follows_the_published_curve():
     assert count == 2 * 199
     assert total == pytest.approx(2 * 99 * 0.3 * (2 - 2 ** 0.4))
     pos[100:, :, 1] += 0.02  # 3 cm up: above H, not counted
-    assert om.skate_sums(pos, FPS, [(0,), (1,)]) == (pytest.approx(0.0), 2 * 100)  # the step up counts once
+    assert om.skate_sums(pos, FPS, [(0,), (1,)]) == (pytest.approx(0.0), 2 * 99)  # the step up: one end above H
 
 
 def test_a_foot_in_the_air_gives_no_skate():

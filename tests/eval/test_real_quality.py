@@ -18,10 +18,9 @@ SCENARIOS = ["straight_run", "turns_90", "reversals_180", "start_stop", "circle"
 
 
 @pytest.fixture(scope="module")
-def table(bandai_db):
-    from engine.eval.evaluate import evaluate
-
-    return evaluate(bandai_db, [REPO / "graphs" / "scenarios" / f"{name}.yaml" for name in SCENARIOS])
+def table(corpus_table):
+    every = corpus_table("bandai")  # shared with test_corpora_quality.py
+    return {name: every[name] for name in SCENARIOS}
 
 
 @pytest.mark.slow

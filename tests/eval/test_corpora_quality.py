@@ -1,0 +1,107 @@
+"""Output-only motion quality on three corpora (issue 12; docs/quality.md), every scenario of graphs/scenarios.
+
+Corpora: Bandai (`bandai.yaml`, the tuning corpus), LaFAN1 (`lafan1.yaml`) and the Bandai "proud" style
+alone (`bandai-heldout.yaml`, never tuned on). Figures are the means over the scenarios (`(mean)` of
+`statematch eval`); ratios are of those means (mm over the raw clips the runs played, like for like).
+
+Where today's motion meets an issue-12 goal, the goal is asserted. Where it does not, today's level is
+guarded with a stated margin (MARGIN on ratios and rates, DIRECTION_MARGIN points on direction
+compliance), so it cannot silently get worse; the goal and the measured figure are both written beside
+each guard. Measured with `statematch eval --database graphs/databases/NAME.yaml` (docs/quality.md).
+Cost: one eval per corpus (about 40 s of CPU each); the Bandai table is shared with test_real_quality.py.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from engine.eval.evaluate import summary_row
+
+MARGIN = 1.15  # guards: no more than 15 % worse than measured
+DIRECTION_MARGIN = 5.0  # guards: no more than 5 points below the measured direction compliance
+
+GOALS = {"bandai": 1.15, "lafan1": 1.3, "bandai-heldout": 1.3}  # skate ÷ raw
+# Measured today (means over the 14 scenarios): (skate ÷ raw, acc p99 ratio, skid mm, skid raw,
+# direction %, jumps/s, heading response s).
+MEASURED = {
+    "bandai": dict(skate_ratio=1.18, acc=1.27, skid=3.12, raw_skid=3.29, direction=89.3, jumps=3.91, heading=0.482),
+    "lafan1": dict(skate_ratio=2.74, acc=1.00, skid=1.22, raw_skid=0.554, direction=92.3, jumps=2.90, heading=0.503),
+    "bandai-heldout": dict(skate_ratio=2.78, acc=1.47, skid=2.12, raw_skid=1.99, direction=95.2, jumps=5.12,
+                           heading=0.611),
+}
+CORPORA = list(MEASURED)
+
+
+@pytest.fixture(scope="module")
+def means(corpus_table):
+    return {name: summary_row(corpus_table(name)) for name in CORPORA}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("corpus", CORPORA)
+def test_foot_skate_against_the_raw_clips(means, corpus):
+    mm, raw, base = means[corpus]["mm"], means[corpus]["raw"], means[corpus]["baseline"]
+    ratio = mm["foot_skate_cm_s"] / raw["foot_skate_cm_s"]
+    measured = MEASURED[corpus]["skate_ratio"]
+    if measured <= GOALS[corpus]:
+        assert ratio <= GOALS[corpus]
+    else:  # goal missed today (docs/quality.md says where): guard the level
+        assert ratio <= measured * MARGIN, (ratio, measured)
+    assert 0.0 < raw["foot_skate_cm_s"] < 20.0  # the mocap's own weighted skate: a few cm/s
+    if corpus == "bandai":  # on the tuning corpus motion matching skates less than the baseline
+        assert mm["foot_skate_cm_s"] < base["foot_skate_cm_s"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("corpus", CORPORA)
+def test_joint_acceleration_against_the_raw_clips(means, corpus):
+    ratio = means[corpus]["mm"]["acc_p99_ratio"]
+    measured = MEASURED[corpus]["acc"]
+    if measured <= 1.15:  # goal: joint-acceleration p99 ≤ 1.15 × raw
+        assert ratio <= 1.15
+    else:
+        assert ratio <= measured * MARGIN, (ratio, measured)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("corpus", CORPORA)
+def test_touchdown_skid_against_the_raw_clips(means, corpus):
+    mm, raw = means[corpus]["mm"]["touchdown_skid_m_s"], means[corpus]["raw"]["touchdown_skid_m_s"]
+    m = MEASURED[corpus]
+    if m["skid"] <= m["raw_skid"]:  # goal: skid p95 ≤ the raw clips' p95
+        assert mm <= raw
+    else:
+        assert mm <= raw * (m["skid"] / m["raw_skid"]) * MARGIN, (mm, raw)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("corpus", CORPORA)
+def test_direction_compliance(means, corpus):
+    value = means[corpus]["mm"]["direction_compliance"]
+    measured = MEASURED[corpus]["direction"]
+    if measured >= 95.0:  # goal: ≥ 95 % of moving frames play a clip travelling the commanded way
+        assert value >= 95.0
+    else:
+        assert value >= measured - DIRECTION_MARGIN, (value, measured)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("corpus", CORPORA)
+def test_jumps_per_second(means, corpus):
+    value = means[corpus]["mm"]["jumps_per_s"]
+    measured = MEASURED[corpus]["jumps"]  # goal ≤ 2.0 per second: missed on all three today
+    assert value <= max(measured * MARGIN, 2.0), (value, measured)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("corpus", CORPORA)
+def test_kept_goals_tracking_responses_tags(means, corpus, corpus_table):
+    mm, base = means[corpus]["mm"], means[corpus]["baseline"]
+    assert mm["tracking_error_m"] <= 0.10  # goal met on all three
+    assert mm["speed_response_s"] <= base["speed_response_s"]  # no slower than the baseline
+    assert all(row["mm"]["tag_compliance"] == 100.0 for row in corpus_table(corpus).values())
+    measured = MEASURED[corpus]["heading"]
+    if measured <= 0.5:  # goal: 90 % heading response ≤ 0.5 s
+        assert mm["heading_response_s"] <= 0.5
+    else:
+        assert mm["heading_response_s"] <= measured * MARGIN, (mm["heading_response_s"], measured)

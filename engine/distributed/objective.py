@@ -2,7 +2,7 @@
 
     objective = sum_k w_k * mean_s[(m_k,s + floor_k) / (m0_k,s + floor_k)] / sum_k w_k
 
-over the terms k of TERMS (foot skate, acceleration pops, tracking error, heading and speed response;
+over the terms k of TERMS (output-only foot skate, joint-acceleration p99 ratio, tracking error, heading and speed response;
 lower is better for each) and the scenarios s where both the trial and the defaults (m0) have a value;
 the floors keep a near-zero default from turning noise into a huge ratio. The defaults score exactly 1.
 Constraints, or the trial is infeasible (objective = inf): tag compliance 100 % in every scenario, and
@@ -22,7 +22,7 @@ Metrics = Mapping[str, Mapping[str, float | None]]  # scenario -> metric -> valu
 # metric -> (weight, floor): what the objective is made of; every metric here is "lower is better".
 TERMS: dict[str, tuple[float, float]] = {
     "foot_skate_cm_s": (1.0, 0.1),  # skate, cm/s
-    "pops_ratio": (1.0, 0.01),  # joint acceleration after jumps over the data's p99
+    "acc_p99_ratio": (1.0, 0.01),  # joint-acceleration p99 of the output over the raw played clips
     "tracking_error_m": (1.0, 0.005),  # simulated vs realised root, m
     "heading_response_s": (0.5, 0.02),  # responsiveness to a turn, s
     "speed_response_s": (0.5, 0.02),  # responsiveness to a speed change, s

@@ -35,6 +35,8 @@ GRAPH_CODES: dict[str, tuple[str, str]] = {
     "G025": ("error", "unknown feature channel in `weights:` (checked against the database)"),
     "G026": ("error", "reserved variable name (`time_in_state` is built in)"),
     "G027": ("warning", "`on_notify` / `on_notify_end` names a notify that no montage of the graph declares"),
+    "G028": ("warning", "`on_curve` names a curve that no montage of the graph declares"),
+    "G029": ("error", "`on_curve` writes a variable that is not a float"),
 }
 
 

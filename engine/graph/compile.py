@@ -109,6 +109,7 @@ class CompiledGraph:
     notify_end: dict[str, tuple[tuple[str, Any], ...]] = field(default_factory=dict)
     montages: dict[str, Any] = field(default_factory=dict)  # name -> engine.montage.model.MontageSpec
     slots: dict[str, Any] = field(default_factory=dict)  # name -> engine.montage.model.SlotSpec
+    on_curve: dict[str, str] = field(default_factory=dict)  # montage curve name -> float variable
 
     def state(self, name: str) -> CompiledState:
         return self.states[self.index[name]]
@@ -209,7 +210,7 @@ def compile_report(report: GraphReport) -> CompiledGraph:
         levels={k: tuple(v) for k, v in levels.items()}, initial=number[index.initial], index=number,
         diagnostics=tuple(report.diagnostics),
         notify=_actions(variables, graph.on_notify), notify_end=_actions(variables, graph.on_notify_end),
-        montages=dict(graph.montages), slots=dict(graph.slots),
+        montages=dict(graph.montages), slots=dict(graph.slots), on_curve=dict(graph.on_curve),
     )
 
 

@@ -150,6 +150,13 @@ class StateMachine:
         for var, value in (self.graph.notify_end if end else self.graph.notify).get(name, ()):
             self._write(var, value)
 
+    def curves(self, values: Mapping[str, float]) -> None:
+        """Montage curve values of the last tick: write each into its `on_curve` variable."""
+        for curve, var in self.graph.on_curve.items():
+            value = values.get(curve)
+            if value is not None:
+                self._write(var, float(value))
+
     def _spec(self, name: str) -> VarSpec:
         spec = self._specs.get(name)
         if spec is None:

@@ -300,6 +300,11 @@ class Graph(_Model):
         default_factory=dict, description="Per notify-state name: what happens when its window ends, in any state."
     )
     slots: dict[str, SlotSpec] = Field(default_factory=dict, description="Slots (bone masks) montages play in.")
+    on_curve: dict[str, str] = Field(
+        default_factory=dict,
+        description="Per montage curve name: the float variable its value is written to each tick a montage "
+        "driving it plays, e.g. {arm_ik: ik_weight}.",
+    )
     layout: Any = Field(None, description="Editor layout data; ignored by validation and the engine.")
     meta: dict[str, Any] = Field(default_factory=dict, description="Free-form data for tools and game code.")
 

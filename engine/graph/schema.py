@@ -5,14 +5,16 @@ from __future__ import annotations
 import json
 from typing import Any
 
+from engine.core.schema_polish import polish_schema
 from engine.graph.model import Graph
 
 SCHEMA_ID = "https://statematch.dev/schemas/graph.schema.json"
 
 
 def graph_json_schema() -> dict[str, Any]:
-    """The graph model's JSON Schema (draft 2020-12), keys as authored (`from`, not `source`)."""
-    schema = Graph.model_json_schema(by_alias=True)
+    """The graph model's JSON Schema (draft 2020-12), keys as authored (`from`, not `source`); optional
+    fields as `type: [X, "null"]` and defaults in the descriptions (see engine.core.schema_polish)."""
+    schema = polish_schema(Graph.model_json_schema(by_alias=True))
     schema["$schema"] = "https://json-schema.org/draft/2020-12/schema"
     schema["$id"] = SCHEMA_ID
     schema["title"] = "statematch gameplay graph"

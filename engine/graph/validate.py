@@ -247,6 +247,7 @@ class _Checker:
     # -- per-state contents ------------------------------------------------------------------------
     def check_state_contents(self, index: GraphIndex) -> None:
         self.check_notify_actions(index, self.graph, ())
+        self.check_curve_targets(index)
         for info in index.states.values():
             model = info.model
             for field_name in ("set", "set_on_exit"):
@@ -270,6 +271,22 @@ class _Checker:
                               hint=suggestion_hint(notify, sorted(known), what="notify names"))
                 for var, value in action.set.items():
                     self.check_write(index, path + ("set", var), var, value)
+
+    def check_curve_targets(self, index: GraphIndex) -> None:
+        """`on_curve: {curve: variable}`: a float variable, and a curve some montage declares."""
+        known = sorted({c.name for m in self.graph.montages.values() for c in m.curves})
+        for curve, name in self.graph.on_curve.items():
+            path = ("on_curve", curve)
+            if curve not in known:
+                self.emit("G028", f"no montage declares a curve named {curve!r}", path, key=True,
+                          hint=suggestion_hint(curve, known, what="curve names"))
+            var = index.variables.get(name)
+            if var is None:
+                self.emit("G002", f"`on_curve` writes unknown variable {name!r}", path,
+                          hint=suggestion_hint(name, index.variables, what="variables"))
+            elif var.type != "float":
+                self.emit("G029", f"`on_curve` writes {name!r}, a {var.type} variable; curves write float variables",
+                          path, hint=f"declare {name!r} as `type: float`, or write another variable")
 
     def check_write(self, index: GraphIndex, path: KeyPath, name: str, value: Any) -> None:
         var = index.variables.get(name)

@@ -13,6 +13,8 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from engine.montage.curves import CurveSpec
+
 BlendCurve = Literal["linear", "cubic", "hermite", "sine", "inertialize"]
 RootMotionMode = Literal["ignore", "apply"]
 
@@ -163,5 +165,9 @@ class MontageSpec(_Strict):
     notify_states: list[NotifyStateSpec] = Field(default_factory=list, description="Windows with begin/end events.")
     loop_intentional: bool = Field(
         False, description="Section links that loop with no exit are meant (silences that warning)."
+    )
+    curves: list[CurveSpec] = Field(
+        default_factory=list,
+        description="Float curves the montage drives over its timeline (sampled every tick; see docs/montages.md).",
     )
     meta: dict[str, Any] = Field(default_factory=dict, description="Free-form data for tools and game code.")

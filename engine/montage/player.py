@@ -14,7 +14,8 @@ position rests and, with `auto_blend_out`, the blend-out starts (it starts earli
 `blend_out_trigger` before that end, when the final section is entered). Blend weights move in real
 time; after a stop or an interrupt the pose keeps playing while it blends out but fires no more
 notifies. Inertialized blends (`curve: inertialize`) snap the weight and decay the pose difference,
-with a zero start velocity, using `BlendSpec.effective_halflife`.
+with a zero start velocity, using `BlendSpec.effective_halflife`. After each `advance`, `curves` holds
+the montages' curve values (see `engine.montage.curves`).
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ from engine.core.errors import MontageError
 from engine.core.suggest import suggestion_hint
 from engine.montage import events as ev
 from engine.montage.blend import Inertialization, blend_bones, curve_value, place_root, twist_angle, twist_y
+from engine.montage.curves import compile_curves, sample_curves
 from engine.montage.model import BlendSpec, MontageSpec, SlotSpec
 from engine.montage.slots import SlotTable, build_slot_table, default_slots
 from engine.montage.source import PoseSource
@@ -169,6 +171,7 @@ class MontageLayer:
                 raise MontageError(f"montage {name!r} plays in unknown slot {spec.slot!r}",
                                    hint=suggestion_hint(spec.slot, self.slot_specs, what="slots"))
             self.montages[name] = compile_montage(name, spec, source)
+        self._curves = {name: compile_curves(spec.curves) for name, spec in montages.items()}
         self.root_joint = self._resolve_root(root_joint)
         # Joints above the root joint (e.g. a static `joint_Root`) carry the character's placement in
         # the base pose, never the montage's: they are left out of every slot.
@@ -188,6 +191,7 @@ class MontageLayer:
         self._inertials: list[Inertialization] = []
         self._pending_inertials: list[tuple[MontageInstance, str]] = []
         self.root_motion = RootMotion.zero()
+        self.curves: dict[str, float] = {}  # curve values of the last advance (engine.montage.curves)
 
     # ---- queries -------------------------------------------------------------------------------
 
@@ -451,6 +455,7 @@ class MontageLayer:
         translation = np.zeros(3)
         yaw = 0.0
         weight = 0.0
+        played = [i for i in self.instances if i.state != ENDED]
         for inst in list(self.instances):
             inst.step = 0
             moved = self._advance_instance(inst, dt, out)
@@ -458,6 +463,7 @@ class MontageLayer:
                 translation, yaw = _compose(translation, yaw, *moved[:2])
                 weight = max(weight, moved[2])
         self.root_motion = RootMotion(translation, float(yaw), min(weight, 1.0))
+        self.curves = sample_curves((self._curves[i.name], i.position) for i in played if self._curves[i.name])
         for rec in self._inertials:
             rec.elapsed += dt
         # An instance that ended with an inertialized blend-out still waiting for its capture stays

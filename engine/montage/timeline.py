@@ -54,11 +54,12 @@ class CompiledMontage:
 
     @property
     def key_times(self) -> tuple[float, ...]:
-        """Every authored time (section bounds, notifies, window bounds), sorted, without repeats."""
+        """Every authored time (section bounds, notifies, window bounds, curve keys), sorted, without repeats."""
         cached = self.__dict__.get("_key_times")
         if cached is None:
+            curve_keys = tuple(float(k.time) for c in self.spec.curves for k in c.keys)
             cached = tuple(sorted(set(self.section_starts + self.section_ends + self.notify_times
-                                      + self.state_begins + self.state_ends + (0.0, self.length))))
+                                      + self.state_begins + self.state_ends + curve_keys + (0.0, self.length))))
             object.__setattr__(self, "_key_times", cached)
         return cached
 

@@ -15,6 +15,8 @@ Codes (documented for `docs/diagnostics.md`):
   M006 section time outside/out of order M013 empty mask (slot selects no bone with weight > 0)
   M007 notify-state end not after begin  M014 notify at the end of a final section that links on
                                          M015 root motion applied in a slot without the root joint
+  M016 curve key outside the montage     M017 curve keys not in increasing time
+  M018 duplicate curve name
 """
 
 from __future__ import annotations
@@ -46,6 +48,9 @@ MONTAGE_CODES = {
     "M013": "slot mask selects no bone",
     "M014": "notify at the montage end, which a linking final section never rests on",
     "M015": "root motion applied in a slot whose mask leaves out the root joint",
+    "M016": "curve key time outside the montage",
+    "M017": "curve key times not strictly increasing",
+    "M018": "duplicate curve name in a montage",
 }
 
 _TOLERANCE = 1e-9  # seconds; authored times equal to a bound up to float noise count as on it
@@ -158,6 +163,34 @@ def validate_montage(
 
     out.extend(_check_sections(name, spec, length, base, locate))
     out.extend(_check_notifies(name, spec, length, base, locate))
+    out.extend(_check_curves(name, spec, length, base, locate))
+    return out
+
+
+def _check_curves(name: str, spec: MontageSpec, length: float | None, base: Path, locate: Locate | None) -> list[Diagnostic]:
+    out: list[Diagnostic] = []
+
+    def add(p: Path, severity: str, code: str, message: str, hint: str = "") -> None:
+        out.append(_diag(locate, base + p, severity, code, message, hint))
+
+    seen: set[str] = set()
+    for c, curve in enumerate(spec.curves):
+        if curve.name in seen:
+            add(("curves", c, "name"), "error", "M018", f"montage {name!r} declares curve {curve.name!r} twice",
+                "give every curve of a montage a unique name")
+        seen.add(curve.name)
+        for k in range(1, len(curve.keys)):
+            before, key = curve.keys[k - 1].time, curve.keys[k].time
+            if key <= before:
+                add(("curves", c, "keys", k, "time"), "error", "M017",
+                    f"key {k} of curve {curve.name!r} (montage {name!r}) is at {key:g} s, not after key {k - 1} "
+                    f"({before:g} s)", "list the keys in strictly increasing time")
+        if length is not None:
+            for k, key in enumerate(curve.keys):
+                if key.time > length + _TOLERANCE:
+                    add(("curves", c, "keys", k, "time"), "error", "M016",
+                        f"key {k} of curve {curve.name!r} (montage {name!r}) is at {key.time:g} s, past the montage "
+                        f"end ({length:g} s)", f"use a time within 0..{length:g}")
     return out
 
 

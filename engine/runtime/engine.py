@@ -8,8 +8,11 @@ Each `GraphCharacter.update(dt, inputs)`:
 4. advances the montage layer and layers it over the pose; montage events feed back into the machine
    (`montage_blending_out` / `montage_ended` of the latest play arm `on_montage` transitions for the next
    tick; notifies run `on_notify` / `on_notify_end` writes);
-5. returns the character's FrameOutput, its `events` led by the machine's `state_exited` /
-   `state_entered` and followed by the montage events.
+5. writes the montages' curve values into the graph's `on_curve` variables (read by the next tick's
+   guards);
+6. returns a `GraphFrame` (the character's FrameOutput plus `curves`, the montage curve values of the
+   tick), its `events` led by the machine's `state_exited` / `state_entered` and followed by the
+   montage events.
 
 A graph's `database:` may be a store (`.npz`, loaded) or a manifest (`.yaml`): then a store cached under
 `cache_dir` (default `$STATEMATCH_CACHE`, else `$XDG_CACHE_HOME/statematch`, else `~/.cache/statematch`) is used when it was built from the same
@@ -35,6 +38,17 @@ from engine.runtime.pose import forward_kinematics_levels, kinematic_levels
 from engine.runtime.settings import CharacterSettings
 
 _CHARACTER_INPUTS = frozenset(f.name for f in dataclasses.fields(Inputs))
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class GraphFrame(FrameOutput):
+    """A FrameOutput of a graph character, plus `curves`: montage curve name -> value this tick
+    (empty while no montage with curves plays)."""
+
+    curves: dict[str, float] = dataclasses.field(default_factory=dict)
+
+
+_FRAME_FIELDS = tuple(f.name for f in dataclasses.fields(FrameOutput))
 
 
 def default_cache_dir() -> Path:
@@ -104,9 +118,13 @@ class GraphCharacter:
                 layer.play_request(call)
         out = self.character.update(dt, {k: v for k, v in inputs.items() if k in _CHARACTER_INPUTS},
                                     policy=tick.policy, blend=tick.blend)
+        curves: dict[str, float] = {}
         if layer is not None:
             pose, montage_events = layer.update(dt, out.local_rotations, out.local_positions)
             self._feed_back(montage_events)
+            curves = layer.curves
+            if curves:
+                self.machine.curves(curves)
             if pose.root_motion.weight > 0.0:
                 out = self._apply_root_motion(out, pose)
             elif any(w > 0.0 for w in pose.slot_weights.values()):
@@ -117,7 +135,7 @@ class GraphCharacter:
             out.events.extend(montage_events)
         if tick.events:
             out.events[:0] = [dict(e) for e in tick.events]
-        return out
+        return GraphFrame(**{f: getattr(out, f) for f in _FRAME_FIELDS}, curves=dict(curves))
 
     def _apply_root_motion(self, out: FrameOutput, pose: Any) -> FrameOutput:
         """A root-motion montage moves the character: the root (and the simulation with it) by the
@@ -200,4 +218,4 @@ class Engine:
         return GraphCharacter(self, settings)
 
 
-__all__ = ["Engine", "GraphCharacter", "default_cache_dir", "load_or_build_store"]
+__all__ = ["Engine", "GraphCharacter", "GraphFrame", "default_cache_dir", "load_or_build_store"]

@@ -313,6 +313,9 @@ def test_montage_fields_are_documented():
 
     _assert_mentions("docs/montages.md", [mm.MontageSpec, mm.SegmentSpec, mm.SectionSpec, mm.NotifySpec,
                                           mm.NotifyStateSpec, mm.SlotSpec, mm.BlendSpec])
+    from engine.montage import curves as mc
+
+    _assert_mentions("docs/montages.md", [mc.CurveSpec, mc.CurveKey])
 
 
 def test_manifest_fields_are_documented():

@@ -77,7 +77,7 @@ def test_valid_montage_has_no_diagnostics():
 
 
 def test_every_code_is_documented():
-    assert set(MONTAGE_CODES) == {f"M{i:03d}" for i in range(1, 16)}
+    assert set(MONTAGE_CODES) == {f"M{i:03d}" for i in range(1, 19)}
 
 
 @pytest.mark.parametrize("kw, code, severity, needle", [

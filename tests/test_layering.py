@@ -20,6 +20,7 @@ LAYER = {
     "eval": 6,
     "viz": 6,
     "cli": 6,
+    "serve": 6,
     "data": 6,
 }
 

@@ -150,6 +150,32 @@ class StateMachine:
         for var, value in (self.graph.notify_end if end else self.graph.notify).get(name, ()):
             self._write(var, value)
 
+    def restore(self, state: str | None, values: Mapping[str, Any]) -> None:
+        """Take over another machine's situation (a hot reload): `values` of variables this graph declares
+        (written as inputs; values that no longer fit are left at their defaults) and, when `state` is one
+        of this graph's states and no state of its chain plays a montage, that state's chain as the
+        active states (entered without their `set:` writes, times in state from 0). Otherwise the
+        machine stays in its initial states."""
+        for name, value in values.items():
+            if name in self._specs:
+                try:
+                    self.set_variable(name, value)
+                except GraphError:
+                    pass
+        index = self.graph.index.get(state) if state is not None else None
+        if index is None:
+            return
+        chain = list(self.graph.states[index].path) + self.graph.initial_chain(index)[1:]
+        if any(self.graph.states[i].montages for i in chain):
+            return
+        self._active = chain
+        self._times = [0.0] * len(chain)
+        self._active_names = None
+        self._montage_flags = set()
+        self._calls = []
+        self._pending = [{"type": "state_entered", "state": self.graph.states[i].name, "transition": "reload"}
+                         for i in chain]
+
     def curves(self, values: Mapping[str, float]) -> None:
         """Montage curve values of the last tick: write each into its `on_curve` variable."""
         for curve, var in self.graph.on_curve.items():

@@ -156,3 +156,21 @@ def write_viewer(run_dir: str | Path, out: str | Path | None = None, *, title: s
     out = Path(out) if out is not None else Path(run_dir) / "index.html"
     out.write_text(render_viewer(viewer_payload(run, title)), encoding="utf-8")
     return out
+
+
+LIVE_CSP = "default-src 'none'; connect-src 'self';"
+
+
+def render_live_page(names: list[str], parents: list[int], *, trajectory_samples: int = 0, title: str = "play",
+                     script: str = "", max_frames: int = 1800) -> str:
+    """The viewer page in live mode (`statematch play`): no embedded frames; `script` (inline JS, run
+    after the viewer) feeds frames through `window.statematchViewer.append`. The page's security policy
+    additionally allows connections back to the server that served it (its websocket)."""
+    payload = {"title": title, "live": True, "live_max_frames": int(max_frames), "frames": 0,
+               "joints": len(names), "names": [str(n) for n in names], "parents": [int(p) for p in parents],
+               "trajectory_samples": int(trajectory_samples), "events": [], "events_dropped": 0, "metrics": {}}
+    html = render_viewer(payload)
+    html = html.replace("default-src 'none';", LIVE_CSP, 1)
+    if script:
+        html = html.replace("</body>", "<script>\n" + script.replace("</", "<\\/") + "\n</script>\n</body>", 1)
+    return html

@@ -39,6 +39,7 @@ OWN_DOCS = (
     "docs/tuning-search.md",
     "docs/montages.md",
     "docs/cli.md",
+    "docs/play.md",
 )
 
 _FENCE = re.compile(r"^(\s*)```(\w*)\s*$")

@@ -67,6 +67,9 @@ def frame_message(out: Any, hero: Any, t: float) -> dict[str, Any]:
     if out.searched and out.search is not None:
         reason = next((e.get("reason") for e in out.events if e.get("type") == "search"), None)
         msg["search"] = search_summary(out.search, db, reason)
+        for e in events:  # the page's search debugger reads the details off the search event
+            if e.get("type") == "search":
+                e.update({k: v for k, v in msg["search"].items() if k != "reason"})
     return msg
 
 

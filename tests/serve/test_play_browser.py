@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import re
 import sys
 from pathlib import Path
 
@@ -138,3 +139,36 @@ def test_non_loopback_hosts_are_refused(project, capsys):
 
     assert main(["play", str(project / "g.yaml"), "--host", "0.0.0.0", "--duration", "1"]) == 1
     assert "loopback addresses only" in capsys.readouterr().err
+
+
+def test_a_selected_search_shows_its_channel_costs_and_clip(project, tmp_path):
+    """The viewer as a search debugger: click the timeline on the first search; the Search panel shows
+    its reason, the chosen clip's name and the cost per channel, as the server computed them."""
+    chromium()
+    session = PlaySession(project / "g.yaml", cache_dir=tmp_path / "cache")
+    port = free_port()
+    server = PlayServer(session, "127.0.0.1", port, watch_interval=0.1)
+
+    async def scenario() -> None:
+        served = asyncio.create_task(server.serve(duration=90))
+        try:
+            async with Browser(f"http://127.0.0.1:{port}/", tmp_path / "profile") as page:
+                await page.wait_for("window.statematchViewer.frames() > 40")
+                box = await page.eval("(function(){var r=document.getElementById('timeline').getBoundingClientRect();"
+                                      "return [r.left, r.top, r.width, r.height];})()")
+                # Click the middle of the timeline: the search shown is the latest one before that moment.
+                x, y = box[0] + box[2] / 2, box[1] + box[3] / 2
+                for kind in ("mousePressed", "mouseReleased"):
+                    await page.call("Input.dispatchMouseEvent", type=kind, x=x, y=y, button="left", clickCount=1)
+                text = await page.wait_for("(function(){var t=document.getElementById('search-detail').textContent;"
+                                           "return t.indexOf('cost per channel') >= 0 ? t : '';})()")
+                assert re.search(r"reason(start|policy|range_end|subset_end|input|interval)", text), text
+                assert "clip" in text and ("idle" in text or "walk_forward" in text)
+                channels = session.engine.db.feature_layout.names()
+                assert sum(name in text for name in channels) >= 2
+                assert await page.eval("window.__viewerErrors.length") == 0
+        finally:
+            server.stop()
+            await served
+
+    asyncio.run(asyncio.wait_for(scenario(), timeout=120))

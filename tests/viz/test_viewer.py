@@ -238,3 +238,16 @@ def test_viewer_reads_runs_written_by_the_eval_runner(runner_dir, tmp_path):
     result = _browse(runner_dir / "index.html", tmp_path, "--dump-dom", hash_="#t=2")
     assert 'data-viewer-ready="1"' in result.stdout, result.stderr[-2000:]
     assert not re.search(r"<body[^>]*data-viewer-errors", result.stdout) and not _console_errors(result.stderr)
+
+
+def test_recorded_run_shows_the_search_at_the_cursor_and_readable_metrics(runner_dir, tmp_path):
+    result = _browse(runner_dir / "index.html", tmp_path, "--dump-dom", hash_="#t=2")
+    dom = result.stdout
+    assert 'data-viewer-ready="1"' in dom and not _console_errors(result.stderr), result.stderr[-2000:]
+    detail = re.search(r'<div id="search-detail">(.*?)</div>', dom, flags=re.S).group(1)
+    assert re.search(r">reason</td><td>(start|policy|range_end|subset_end|input|interval)</td>", detail), detail
+    assert re.search(r">cost</td><td>-?\d", detail)
+    # Metrics: one readable row each (underscores as spaces, the key in the tooltip), no raw JSON.
+    metrics = re.search(r'<table id="metrics">(.*?)</table>', dom, flags=re.S).group(1)
+    assert '<td title="foot_skate_cm_s">foot skate cm s</td>' in metrics and "{" not in metrics
+    assert dom.count('class="plot-label"') >= 2

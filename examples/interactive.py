@@ -1,13 +1,15 @@
-"""Drive the demo character yourself: keyboard or gamepad in a pygame-ce window (pip install "statematch[interactive]").
+"""Drive any graph's character yourself: keyboard or gamepad in a pygame-ce window (pip install "statematch[interactive]").
 
-    python examples/interactive.py [--graph G] [--frames N] [--autopilot] [--screenshot PNG]
+    python examples/interactive.py [--graph G] [--database DB] [--frames N] [--autopilot] [--screenshot PNG]
 
-Keyboard: W A S D / arrows move (camera-relative), Shift runs, C crouches (hold), Space or E waves,
-Q / R turn the camera, Esc quits. Gamepad: left stick moves (its tilt is the speed), A waves, B
-crouches (hold), X runs. The view follows the character in 3D: the skeleton (blue left, orange right),
-the predicted trajectory (green), the matched frame's trajectory (magenta), and the graph state and
-the last search on screen. `--frames N` runs N frames and exits (with SDL_VIDEODRIVER=dummy it needs no
-display); `--autopilot` feeds a scripted stick instead of your input.
+The controls come from the graph's variables, as in `statematch play` (engine.serve.bindings, docs/play.md):
+W A S D / arrows move (camera-relative; Shift: full speed) and the gamepad's left stick; each other input
+gets a key (listed on screen) and a gamepad button: triggers fire on a press (the first on Space / A),
+bools are held, enums step to their next value. Q / R turn the camera, Esc quits. The view follows the
+character in 3D: the skeleton (blue left, orange right), the predicted trajectory (green), the matched
+frame's trajectory (magenta), the graph state and the last search with its top channels on screen.
+`--frames N` runs N frames and exits (with SDL_VIDEODRIVER=dummy it needs no display); `--autopilot`
+feeds a scripted stick (and presses the graph's first trigger, holds its first bool) instead of your input.
 """
 
 from __future__ import annotations
@@ -25,27 +27,35 @@ except ImportError:  # the optional extra
 
 from engine import Engine
 from engine.data import DATA_DIR
+from engine.graph.validate import validate_graph
+from engine.serve.bindings import Bindings, derive_bindings, inputs_from_controls
 
 STEP = 1.0 / 60.0  # fixed simulation step (s)
-SIZE = (960, 600)  # window size (pixels)
-FOCAL = 700.0  # projection focal length (pixels)
+SIZE = (1280, 760)  # window size (pixels)
+FOCAL = 900.0  # projection focal length (pixels)
+FONT_SIZE, LINE_HEIGHT = 26, 26  # HUD text (pixels)
 CAMERA_DISTANCE, CAMERA_PITCH = 5.0, 0.45  # metres behind the character, radians down
 BACKGROUND, GRID, TEXT = (24, 27, 33), (52, 58, 68), (220, 224, 230)
 LEFT, RIGHT, CENTRE = (90, 170, 255), (255, 150, 80), (235, 235, 235)
 DESIRED, MATCHED = (80, 220, 120), (230, 80, 200)
 
 
-def autopilot(t: float) -> dict:
-    """A scripted input: walk, wave, run a curve, crouch, stop (repeats every 16 s)."""
+def autopilot(t: float, bindings: Bindings, state: dict) -> dict:
+    """A scripted input: walk, press the first trigger, run a curve, hold the first bool (and slow
+    down), stop (repeats every 16 s)."""
     t = t % 16.0
-    stick, crouch = (0.0, 0.0), False
+    stick, hold = (0.0, 0.0), False
     if 1.0 <= t < 5.0:
         stick = (0.0, 0.5)
     elif 5.0 <= t < 9.0:
         stick = (math.sin(0.6 * (t - 5.0)), math.cos(0.6 * (t - 5.0)))
     elif 9.0 <= t < 13.0:
-        stick, crouch = (0.0, 0.45), True
-    return {"stick": stick, "crouch": crouch, "wave": abs(t - 2.0) < STEP / 2}
+        stick, hold = (0.0, 0.45), True
+    first = {kind: next((b for b in bindings.items if b.kind == kind and b.values in ((), (False, True))), None)
+             for kind in ("press", "hold")}
+    held = set(first["hold"].keys) if hold and first["hold"] is not None else set()
+    pressed = set(first["press"].keys) if abs(t - 2.0) < STEP / 2 and first["press"] is not None else set()
+    return inputs_from_controls(bindings, held, pressed, stick, state)
 
 
 class Camera:
@@ -67,22 +77,35 @@ class Camera:
         return xy, z > 0.1
 
 
-def player_input(keys, pad, camera: Camera, pressed: set[str]) -> dict:
-    """The graph/character inputs from the keyboard (and a gamepad when one is plugged in)."""
-    x = float(keys[pygame.K_d] or keys[pygame.K_RIGHT]) - float(keys[pygame.K_a] or keys[pygame.K_LEFT])
-    y = float(keys[pygame.K_w] or keys[pygame.K_UP]) - float(keys[pygame.K_s] or keys[pygame.K_DOWN])
-    crouch = bool(keys[pygame.K_c])
-    speed = 1.0 if keys[pygame.K_LSHIFT] or keys[pygame.K_RSHIFT] else 0.5
+def key_name(key: int) -> str:
+    """A pygame key as the bindings name it (browser `KeyboardEvent.key` names, lower case)."""
+    name = pygame.key.name(key).lower()
+    return {"up": "arrowup", "down": "arrowdown", "left": "arrowleft", "right": "arrowright",
+            "left shift": "shift", "right shift": "shift"}.get(name, name)
+
+
+def player_input(bindings: Bindings, held: set[str], pressed: set[str], pad, state: dict) -> dict:
+    """The graph/character inputs from the controls down (keys and gamepad buttons) and the sticks."""
+    x = float("d" in held or "arrowright" in held) - float("a" in held or "arrowleft" in held)
+    y = float("w" in held or "arrowup" in held) - float("s" in held or "arrowdown" in held)
+    speed = 1.0 if "shift" in held else 0.5
+    held = set(held)
     if pad is not None:
-        crouch = crouch or bool(pad.get_button(1))
+        held |= {f"button{i}" for i in range(pad.get_numbuttons()) if pad.get_button(i)}
         gx, gy = pad.get_axis(0), -pad.get_axis(1)
         if math.hypot(gx, gy) > 0.2:
-            x, y, speed = gx, gy, 1.0 if pad.get_button(2) else min(math.hypot(gx, gy), 1.0)
+            x, y, speed = gx, gy, min(math.hypot(gx, gy), 1.0)
     n = math.hypot(x, y)
     stick = (0.0, 0.0) if n < 1e-6 else (x / n * speed, y / n * speed)
-    if crouch and n > 1e-6:
-        stick = (stick[0] * 0.45 / speed, stick[1] * 0.45 / speed)
-    return {"stick": stick, "crouch": crouch, "wave": "wave" in pressed, "camera_yaw": camera.yaw}
+    return inputs_from_controls(bindings, held, pressed, stick, state)
+
+
+def top_channels(search, n: int = 3) -> str:
+    """The search's `n` most expensive feature channels, e.g. `trajectory_position 0.41, ...`."""
+    if search is None or not search.channel_costs:
+        return "no search yet"
+    ranked = sorted(search.channel_costs.items(), key=lambda kv: -kv[1])[:n]
+    return "top channels: " + ", ".join(f"{name} {cost:.3f}" for name, cost in ranked)
 
 
 def draw(screen, font, camera: Camera, out, hero, lines: list[str]) -> None:
@@ -108,42 +131,49 @@ def draw(screen, font, camera: Camera, out, hero, lines: list[str]) -> None:
         if p >= 0 and ok[j] and ok[p]:
             side = names[j].lower()
             colour = LEFT if side.startswith("left") else RIGHT if side.startswith("right") else CENTRE
-            pygame.draw.line(screen, colour, xy[p], xy[j], 4)
+            pygame.draw.line(screen, colour, xy[p], xy[j], 5)
     for i, text in enumerate(lines):
-        screen.blit(font.render(text, True, TEXT), (12, 10 + 20 * i))
+        screen.blit(font.render(text, True, TEXT), (14, 12 + LINE_HEIGHT * i))
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--graph", default=str(DATA_DIR / "demo" / "graph.yaml"), help="gameplay graph YAML")
+    parser.add_argument("--database", default=None, help="database manifest or store (default: the graph's)")
     parser.add_argument("--frames", type=int, default=None, help="run this many frames, then exit")
     parser.add_argument("--autopilot", action="store_true", help="scripted input instead of keyboard/gamepad")
     parser.add_argument("--screenshot", default=None, help="save the last frame to this PNG file")
     args = parser.parse_args()
-    engine = Engine.load(args.graph)
+    engine = Engine.load(args.graph, database=args.database)
     hero = engine.spawn()
     db = engine.db
+    bindings = derive_bindings(validate_graph(args.graph).graph)
+    controls = "  ".join(bindings.lines()[1:]) or "no other inputs"
     pygame.init()
     screen = pygame.display.set_mode(SIZE)
     pygame.display.set_caption(f"statematch: {engine.graph.name}")
-    font, clock = pygame.font.Font(None, 22), pygame.time.Clock()
+    font, clock = pygame.font.Font(None, FONT_SIZE), pygame.time.Clock()
     camera, pad = Camera(), None
     searches = jumps = frame = 0
     t, running = 0.0, True
+    held: set[str] = set()
+    state: dict = {}
     while running and (args.frames is None or frame < args.frames):
         pressed: set[str] = set()
         for event in pygame.event.get():
             if event.type == pygame.QUIT or (event.type == pygame.KEYDOWN and event.key == pygame.K_ESCAPE):
                 running = False
-            elif event.type == pygame.KEYDOWN and event.key in (pygame.K_SPACE, pygame.K_e):
-                pressed.add("wave")
+            elif event.type == pygame.KEYDOWN:
+                held.add(key_name(event.key))
+                pressed.add(key_name(event.key))
+            elif event.type == pygame.KEYUP:
+                held.discard(key_name(event.key))
             elif event.type == pygame.JOYDEVICEADDED:
                 pad = pygame.joystick.Joystick(event.device_index)
-            elif event.type == pygame.JOYBUTTONDOWN and event.button == 0:
-                pressed.add("wave")
-        keys = pygame.key.get_pressed()
-        camera.yaw += 1.5 * STEP * (float(keys[pygame.K_r]) - float(keys[pygame.K_q]))
-        inputs = autopilot(t) if args.autopilot else player_input(keys, pad, camera, pressed)
+            elif event.type == pygame.JOYBUTTONDOWN:
+                pressed.add(f"button{event.button}")
+        camera.yaw += 1.5 * STEP * (float("r" in held) - float("q" in held))
+        inputs = autopilot(t, bindings, state) if args.autopilot else player_input(bindings, held, pressed, pad, state)
         inputs["camera_yaw"] = camera.yaw
         out = hero.update(STEP, inputs)
         t, frame = t + STEP, frame + 1
@@ -157,9 +187,11 @@ def main() -> None:
             f"searches {searches}  jumps {jumps}" + (
                 f"   last: cost {s.cost:.3f}, {s.evaluated} of {s.considered} evaluated"
                 + (", kept current" if s.kept_current else "") if s is not None else ""),
+            top_channels(s),
             f"speed {math.hypot(out.desired_velocity[0], out.desired_velocity[2]):.2f} m/s asked   "
             f"{clock.get_fps():4.0f} fps",
-            "WASD move, Shift run, C crouch, Space wave, Q/R camera, Esc quit",
+            "WASD move, Shift full speed, Q/R camera, Esc quit",
+            controls,
         ]
         draw(screen, font, camera, out, hero, lines)
         pygame.display.flip()

@@ -60,8 +60,25 @@ def test_interactive_runs_headless(tmp_path, autopilot):
     assert match.group(1) == ("walk" if autopilot else "idle")
     assert int(match.group(2)) >= 10  # a search every 0.1 s at least
     pixels = pygame.surfarray.array3d(pygame.image.load(str(shot)))
-    assert pixels.shape[:2] == (960, 600)
+    assert pixels.shape[:2] == (1280, 760)
     colours = {tuple(c) for c in pixels.reshape(-1, 3)[::37]}
     assert len(colours) > 5  # grid, skeleton, trajectories and text, not a blank window
     # The blue (left) and orange (right) limbs are drawn.
     assert ((pixels[..., 2] > 200) & (pixels[..., 0] < 120)).any() and ((pixels[..., 0] > 200) & (pixels[..., 2] < 120)).any()
+
+
+GRAPHS = Path(__file__).resolve().parents[2] / "graphs"
+
+
+@pytest.mark.skipif(importlib.util.find_spec("pygame") is None,
+                    reason="pygame-ce is not installed (pip install 'statematch[interactive]')")
+@pytest.mark.slow
+@pytest.mark.parametrize("graph", sorted(p.name for p in GRAPHS.glob("*.yaml")))
+def test_interactive_runs_every_shipped_graph(tmp_path, graph, bandai_store):
+    """Inputs and bindings come from each graph's variables (no graph-specific code in the example)."""
+    args = [str(EXAMPLES / "interactive.py"), "--graph", str(GRAPHS / graph), "--database", str(bandai_store),
+            "--frames", "90", "--autopilot"]
+    out = _run(tmp_path, *args, env={"SDL_VIDEODRIVER": "dummy", "SDL_AUDIODRIVER": "dummy"}).stdout
+    match = re.search(r"ran 90 frames \(1\.50 s\): state (\w+), (\d+) searches", out)
+    assert match, out
+    assert int(match.group(2)) >= 8

@@ -9,36 +9,9 @@ import time
 from pathlib import Path
 from typing import TextIO
 
+from engine.cli.progress import ProgressBar, add_progress_flags, progress_bar
 from engine.core.diagnostics import from_error, render
 from engine.core.errors import StatematchError
-
-
-class ProgressBar:
-    """A one-line text progress bar redrawn in place (only when the stream is a terminal or forced)."""
-
-    def __init__(self, stream: TextIO, *, width: int = 30, enabled: bool | None = None) -> None:
-        self.stream = stream
-        self.width = width
-        self.enabled = stream.isatty() if enabled is None else enabled
-        self.start = time.perf_counter()
-        self.drawn = False
-
-    def __call__(self, done: int, total: int, label: str) -> None:
-        if not self.enabled:
-            return
-        share = done / total if total else 1.0
-        filled = int(round(share * self.width))
-        bar = "#" * filled + "-" * (self.width - filled)
-        shown = label if len(label) <= 40 else "..." + label[-37:]
-        elapsed = time.perf_counter() - self.start
-        self.stream.write(f"\r[{bar}] {done}/{total} {elapsed:5.1f}s {shown:<40}")
-        self.stream.flush()
-        self.drawn = True
-
-    def close(self) -> None:
-        if self.drawn:
-            self.stream.write("\n")
-            self.stream.flush()
 
 
 def report_error(error: StatematchError, fmt: str = "text") -> int:
@@ -58,8 +31,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser("build", help="build a motion database (.npz) from a YAML manifest")
     parser.add_argument("manifest", help="database manifest (YAML)")
     parser.add_argument("-o", "--output", required=True, help="where to write the database store (.npz)")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
-    parser.add_argument("--progress", action="store_true", help="show the progress bar even when not a terminal")
+    add_progress_flags(parser)
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
     parser.add_argument("--format", choices=("text", "json", "github"), default="text",
                         help="how to print manifest errors (default text)")
@@ -70,7 +42,7 @@ def run(args: argparse.Namespace) -> int:
     from engine.database.build import build_database
     from engine.database.summary import render_summary, summarise
 
-    bar = ProgressBar(sys.stderr, enabled=False if args.quiet else (True if args.progress else None))
+    bar = progress_bar(args)
     started = time.perf_counter()
     try:
         db = build_database(args.manifest, progress=bar)

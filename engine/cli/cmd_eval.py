@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 
 
@@ -18,11 +17,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--fps", type=float, default=None, help="frame rate to step at (default: each scenario's)")
     parser.add_argument("--reference-speeds", action="store_true",
                         help="use the reference gait speeds instead of speeds measured from the database")
+    from engine.cli.progress import add_progress_flags
+
+    add_progress_flags(parser)
     parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from engine.cli.cmd_run import character_settings, load_database
+    from engine.cli.progress import counting, progress_bar
     from engine.eval.evaluate import format_table
     from engine.eval.evaluate import evaluate
     from engine.eval.runner import _json_safe
@@ -30,10 +33,13 @@ def run(args: argparse.Namespace) -> int:
 
     path = Path(args.scenarios)
     files = [path] if path.is_file() else scenario_files(path)
-    db = load_database(args.database)
+    with progress_bar(args) as bar:
+        db = load_database(args.database, progress=bar)
     settings = character_settings(db, reference_speeds=args.reference_speeds)
-    table = evaluate(db, files, compare_baseline=args.compare == "baseline", settings=settings, fps=args.fps,
-                     progress=lambda name: print(f"eval: {name}", file=sys.stderr))
+    with progress_bar(args) as bar:
+        table = evaluate(db, files, compare_baseline=args.compare == "baseline", settings=settings, fps=args.fps,
+                         progress=counting(bar, len(files)))
+        bar(len(files), len(files), "done")
     print(format_table(table), end="")
     if args.json:
         Path(args.json).write_text(json.dumps(_json_safe(table), indent=2) + "\n", encoding="utf-8")

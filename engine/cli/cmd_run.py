@@ -16,15 +16,16 @@ from pathlib import Path
 from engine.core.errors import DatabaseError, ScenarioError
 
 
-def load_database(path: str | Path):
-    """A MotionDatabase from a `.npz` store, or built on the fly from a manifest `.yaml`."""
+def load_database(path: str | Path, progress=None):
+    """A MotionDatabase from a `.npz` store, or built on the fly from a manifest `.yaml` (`progress`:
+    a `progress(done, total, label)` callback for the build, e.g. engine.cli.progress.ProgressBar)."""
     from engine.database.model import MotionDatabase
 
     path = Path(path)
     if path.suffix.lower() in (".yaml", ".yml"):
         from engine.database.build import build_database
 
-        return build_database(path)
+        return build_database(path, progress=progress)
     if path.suffix.lower() == ".npz":
         if not path.is_file():
             raise DatabaseError(f"no database store at {path}", path=str(path),

@@ -38,6 +38,7 @@ _EXPORTS = {
     "StateMachine": "engine.graph",
     "Character": "engine.runtime.character",
     "Engine": "engine.runtime.engine",
+    "Recorder": "engine.viz.recorder",
 }
 
 __all__ = sorted(_EXPORTS)

@@ -84,11 +84,10 @@ def run_demo(out: str | Path = "demo-out", *, graph: str | Path | None = None, d
     only fits the packaged graph) against `database`, and write the output folder `out`."""
     from engine.eval.runner import compute_metrics, graph_metrics, run_graph, write_run
     from engine.eval.scenario import load_scenario
-    from engine.motion.clip import Clip
     from engine.runtime.engine import Engine
     from engine.runtime.intent import IntentSettings
     from engine.runtime.settings import CharacterSettings
-    from engine.viz.gltf import save_glb
+    from engine.viz.recorder import Recorder
     from engine.viz.viewer import write_viewer
 
     graph_path = Path(graph) if graph is not None else DEMO_GRAPH
@@ -136,8 +135,8 @@ def run_demo(out: str | Path = "demo-out", *, graph: str | Path | None = None, d
     })
     out = Path(out)
     write_run(record, db, out, rate, metrics)
-    clip = Clip(db.skeleton, rate, record.local_rotations, record.local_positions, name=metrics["graph"])
-    save_glb(clip, out / "motion.glb")
+    Recorder.from_arrays(db.skeleton, rate, record.local_rotations, record.local_positions,
+                         name=metrics["graph"]).save_glb(out / "motion.glb")
     names = metrics["graph"] if metrics["graph"] == loaded.name else f"{metrics['graph']} / {loaded.name}"
     write_viewer(out, title=title or f"statematch demo: {names}")
     files = tuple(out / name for name in OUTPUT_FILES)

@@ -9,6 +9,7 @@ biases and the frames discarded by each rule.
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any
 
@@ -50,6 +51,25 @@ def search_summary(result: Any, db: Any, reason: str | None) -> dict[str, Any]:
     })
 
 
+@functools.lru_cache(maxsize=8)
+def _levels(parents: tuple[int, ...]) -> Any:
+    from engine.runtime.pose import kinematic_levels
+
+    return kinematic_levels(parents)
+
+
+def ghost_pose(db: Any, frame: int, root_position: Any, root_rotation: Any) -> list[float]:
+    """World joint positions (J*3, flat) of database frame `frame`, carried from where the clip stands
+    to the character's root (position and facing): the pose the search chose, drawn beside the shown one."""
+    from engine.core import quat
+    from engine.runtime.pose import forward_kinematics_levels
+
+    g = forward_kinematics_levels(_levels(tuple(int(p) for p in db.skeleton.parents)), db.local_rotations[frame], db.local_positions[frame])
+    rel = quat.inv_rotate(np.asarray(db.root_rotations[frame], dtype=np.float64),
+                          g - np.asarray(db.root_positions[frame], dtype=np.float64))
+    return _flat(quat.rotate(np.asarray(root_rotation, dtype=np.float64), rel) + np.asarray(root_position))
+
+
 def frame_message(out: Any, hero: Any, t: float) -> dict[str, Any]:
     """The `frame` message of one GraphCharacter update `out` (a GraphFrame) at session time `t`."""
     db = hero.engine.db
@@ -67,6 +87,8 @@ def frame_message(out: Any, hero: Any, t: float) -> dict[str, Any]:
     if out.searched and out.search is not None:
         reason = next((e.get("reason") for e in out.events if e.get("type") == "search"), None)
         msg["search"] = search_summary(out.search, db, reason)
+        if out.search.frame >= 0:
+            msg["search"]["ghost"] = ghost_pose(db, int(out.search.frame), out.root_position, out.root_rotation)
         for e in events:  # the page's search debugger reads the details off the search event
             if e.get("type") == "search":
                 e.update({k: v for k, v in msg["search"].items() if k != "reason"})

@@ -116,3 +116,26 @@ def test_a_graph_broken_at_start_serves_diagnostics_and_recovers(tmp_path):
     assert s.status()["diagnostics"][0]["line"] == 3
     (tmp_path / "g.yaml").write_text(GRAPH, encoding="utf-8")
     assert s.commit(s.prepare()) and s.version == 1 and s.step()["state"] == "idle"
+
+
+def test_search_frames_carry_the_details_and_the_chosen_pose(tmp_path):
+    (tmp_path / "tiny.yaml").write_text(MANIFEST, encoding="utf-8")
+    (tmp_path / "g.yaml").write_text(GRAPH, encoding="utf-8")
+    s = PlaySession(tmp_path / "g.yaml", cache_dir=tmp_path / "cache")
+    s.set_inputs({"go": True, "stick": [0.0, 1.0]})
+    found = []
+    for _ in range(40):
+        frame = s.step()
+        if "search" in frame:
+            found.append(frame)
+    assert len(found) >= 3
+    frame = found[-1]
+    summary = frame["search"]
+    event = next(e for e in frame["events"] if e["type"] == "search")
+    assert event["clip"] == summary["clip"] in s.engine.db.range_names and event["reason"] == summary["reason"]
+    assert set(summary["channel_costs"]) == set(s.engine.db.feature_layout.names())
+    ghost = np.array(summary["ghost"]).reshape(-1, 3)
+    shown = np.array(frame["positions"]).reshape(-1, 3)
+    assert ghost.shape == shown.shape
+    # The chosen pose stands where the character stands (same place to within a stride).
+    assert np.linalg.norm(ghost.mean(axis=0)[[0, 2]] - shown.mean(axis=0)[[0, 2]]) < 0.5

@@ -157,7 +157,7 @@ class ClipEntry(_Model):
     """One manifest clip entry: a file (or glob) or a generated clip, with its range, mirroring, tags and marks."""
 
     file: str | None = Field(
-        default=None, description="BVH path or glob (`*`, `?`, `**`), relative to the manifest file."
+        default=None, description="BVH or glTF 2.0 (`.glb` / `.gltf`) path or glob (`*`, `?`, `**`), relative to the manifest file."
     )
     generated: str | None = Field(
         default=None, description="Name of a procedural clip from engine.motion.synth.CLIP_NAMES instead of a file."

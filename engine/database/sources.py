@@ -122,6 +122,11 @@ def load_source(manifest: Manifest, ref: SourceRef, cache: dict) -> tuple[Clip, 
             h.update(np.ascontiguousarray(clip.local_rotations).tobytes())
             h.update(np.ascontiguousarray(clip.local_positions).tobytes())
             digest = h.hexdigest()
+        elif ref.path.suffix.lower() in (".glb", ".gltf"):
+            from engine.motion.gltf_read import load_gltf  # glTF 2.0 skins and animations (metres, Y up)
+
+            clip = load_gltf(ref.path)
+            digest = file_digest(ref.path)
         else:
             from engine.motion.bvh import load_bvh
 

@@ -150,11 +150,27 @@ def render_viewer(payload: dict[str, Any]) -> str:
     return template.replace(DATA_MARKER, text)
 
 
-def write_viewer(run_dir: str | Path, out: str | Path | None = None, *, title: str | None = None) -> Path:
-    """Write the viewer page for `run_dir` (default `run_dir/index.html`); returns its path."""
+def compare_payload(run: dict[str, Any]) -> dict[str, Any]:
+    """A second run shown beside the first: its name, times, joint positions, root path and metrics."""
+    a = run["arrays"]
+    out: dict[str, Any] = {"title": run["name"], "frames": int(a["t"].shape[0]), "joints": int(a["global_positions"].shape[1]),
+                           "parents": [int(p) for p in a["parents"]], "t": _b64(a["t"], "<f4"),
+                           "positions": _b64(a["global_positions"], "<f4"), "metrics": _json_safe(run["metrics"])}
+    if "root_positions" in a and a["root_positions"].shape == (out["frames"], 3):
+        out["root_positions"] = _b64(a["root_positions"], "<f4")
+    return out
+
+
+def write_viewer(run_dir: str | Path, out: str | Path | None = None, *, title: str | None = None,
+                 compare: str | Path | None = None) -> Path:
+    """Write the viewer page for `run_dir` (default `run_dir/index.html`); returns its path. `compare`:
+    a second run directory drawn beside the first (its character to the side, its metrics in a column)."""
     run = load_run(run_dir)
     out = Path(out) if out is not None else Path(run_dir) / "index.html"
-    out.write_text(render_viewer(viewer_payload(run, title)), encoding="utf-8")
+    payload = viewer_payload(run, title)
+    if compare is not None:
+        payload["compare"] = compare_payload(load_run(compare))
+    out.write_text(render_viewer(payload), encoding="utf-8")
     return out
 
 

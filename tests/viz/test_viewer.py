@@ -251,3 +251,22 @@ def test_recorded_run_shows_the_search_at_the_cursor_and_readable_metrics(runner
     metrics = re.search(r'<table id="metrics">(.*?)</table>', dom, flags=re.S).group(1)
     assert '<td title="foot_skate_cm_s">foot skate cm s</td>' in metrics and "{" not in metrics
     assert dom.count('class="plot-label"') >= 2
+
+
+def test_two_runs_side_by_side(runner_dir, run_dir, tmp_path, capsys):
+    from engine.cli.main import main
+
+    page = tmp_path / "both.html"
+    assert main(["view", str(runner_dir), "--compare", str(run_dir), "--out", str(page)]) == 0
+    result = _browse(page, tmp_path, "--dump-dom", hash_="#t=1.5")
+    dom = result.stdout
+    assert 'data-viewer-ready="1"' in dom and not _console_errors(result.stderr), result.stderr[-2000:]
+    assert f"compared run: {run_dir.name}" in dom
+    metrics = re.search(r'<table id="metrics">(.*?)</table>', dom, flags=re.S).group(1)
+    # One row per metric with both runs' values: the compared run's column holds its own numbers.
+    row = re.search(r'<td title="foot_skate_cm_s">foot skate cm s</td><td>([^<]+)</td><td class="cmp">([^<]+)</td>',
+                    metrics)
+    assert row and row.group(2) == "0.5000"
+    shot = _screenshot(page, tmp_path, "both.png", "#t=1.5")
+    view = shot[:360, :500, :3].astype(int)
+    assert np.any(np.all(np.abs(view - (0x9B, 0xE2, 0x8A)) < 12, axis=-1))  # the compared character is drawn

@@ -1,7 +1,8 @@
 """A graph character's frame as the JSON message the live page reads (`type: frame`).
 
 Fields: t (seconds since the session started), positions (J*3 world joint positions, flat), root, sim
-(3 each), yaw (the root's facing, radians), desired / matched (S*3 trajectory samples, flat), db_frame,
+(3 each), yaw (the root's facing, radians), desired / matched (S*3 trajectory samples, flat),
+desired_dirs (S*3: the facing asked for at each desired sample), db_frame,
 range_index, clip (the database range's name), state, searched, jumped, events, curves, and `search`
 when the frame searched: its reason, status, chosen clip and time, total cost, cost per channel,
 biases and the frames discarded by each rule.
@@ -79,7 +80,7 @@ def frame_message(out: Any, hero: Any, t: float) -> dict[str, Any]:
     msg: dict[str, Any] = {
         "type": "frame", "t": round(float(t), 6),
         "positions": _flat(out.global_positions), "root": _flat(out.root_position), "sim": _flat(out.sim_position),
-        "yaw": round(float(out.root_yaw), 5), "desired": _flat(out.trajectory), "matched": _flat(out.matched_trajectory),
+        "yaw": round(float(out.root_yaw), 5), "desired": _flat(out.trajectory), "desired_dirs": _flat(out.trajectory_directions, 3), "matched": _flat(out.matched_trajectory),
         "db_frame": int(out.db_frame), "range_index": r, "clip": names[r] if 0 <= r < len(names) else None,
         "clip_time": round(float(out.time), 4), "state": hero.state, "searched": bool(out.searched),
         "jumped": bool(out.jumped), "events": events, "curves": _safe(getattr(out, "curves", {}) or {}),

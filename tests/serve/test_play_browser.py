@@ -56,9 +56,10 @@ def test_play_page_drives_the_graph_and_hot_reloads(project, tmp_path):
     url = f"http://127.0.0.1:{port}/"
 
     async def scenario() -> None:
-        served = asyncio.create_task(server.serve(duration=120))  # bounded even if the test hangs
+        listening = asyncio.Event()
+        served = asyncio.create_task(server.serve(duration=120, ready=lambda _url: listening.set()))  # bounded
         try:
-            await asyncio.sleep(0.3)
+            await asyncio.wait_for(listening.wait(), timeout=30)
             async with aiohttp.ClientSession() as http:
                 async with http.get(url + "status") as r:
                     status = await r.json()
@@ -150,8 +151,10 @@ def test_a_selected_search_shows_its_channel_costs_and_clip(project, tmp_path):
     server = PlayServer(session, "127.0.0.1", port, watch_interval=0.1)
 
     async def scenario() -> None:
-        served = asyncio.create_task(server.serve(duration=90))
+        listening = asyncio.Event()
+        served = asyncio.create_task(server.serve(duration=90, ready=lambda _url: listening.set()))
         try:
+            await asyncio.wait_for(listening.wait(), timeout=30)
             async with Browser(f"http://127.0.0.1:{port}/", tmp_path / "profile") as page:
                 await page.wait_for("window.statematchViewer.frames() > 40")
                 box = await page.eval("(function(){var r=document.getElementById('timeline').getBoundingClientRect();"

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 
 
@@ -24,11 +23,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--workers", type=int, default=None,
                         help='spread scenarios over N Ray worker processes (needs pip install ".[distributed]")')
     parser.add_argument("--address", default=None, help="with --workers: a Ray cluster address instead of this machine")
+    from engine.cli.progress import add_progress_flags
+
+    add_progress_flags(parser)
     parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from engine.cli.cmd_run import character_settings, load_database
+    from engine.cli.progress import counting, progress_bar
     from engine.eval.evaluate import evaluate, format_table, summary_row
     from engine.eval.runner import _json_safe
     from engine.eval.scenario import scenario_files
@@ -45,10 +48,13 @@ def run(args: argparse.Namespace) -> int:
         problem = output_problem(args.json, "json", inputs=[args.database, *files], force=args.force, option="--json")
         if problem is not None:
             return refuse(problem)
-    db = load_database(args.database)
+    with progress_bar(args) as bar:
+        db = load_database(args.database, progress=bar)
     settings = character_settings(db, reference_speeds=args.reference_speeds)
-    table = evaluate(db, files, compare_baseline=args.compare == "baseline", settings=settings, fps=args.fps,
-                     progress=lambda name: print(f"eval: {name}", file=sys.stderr))
+    with progress_bar(args) as bar:
+        table = evaluate(db, files, compare_baseline=args.compare == "baseline", settings=settings, fps=args.fps,
+                         progress=counting(bar, len(files)))
+        bar(len(files), len(files), "done")
     print(format_table(table), end="")
     if args.json:
         document = {**table, "(mean)": summary_row(table)} if table else table

@@ -16,7 +16,7 @@ from engine.core.errors import StatematchError
 
 # Listed in the order `statematch --help` shows them; a command appears once its module exists.
 COMMANDS = ("demo", "run", "eval", "build", "inspect", "validate", "graph", "schema", "view",
-            "rollout", "tune", "cache")
+            "play", "rollout", "tune", "cache")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -37,6 +37,8 @@ GRAPH_CODES: dict[str, tuple[str, str]] = {
     "G027": ("warning", "`on_notify` / `on_notify_end` names a notify that no montage of the graph declares"),
     "G028": ("warning", "a variable named like a character input (`gait`, `stick`, …) holds values the character "
                         "does not accept"),
+    "G029": ("warning", "`on_curve` names a curve that no montage of the graph declares"),
+    "G030": ("error", "`on_curve` writes a variable that is not a float"),
 }
 
 

@@ -151,9 +151,43 @@ def render_viewer(payload: dict[str, Any]) -> str:
     return template.replace(DATA_MARKER, text)
 
 
-def write_viewer(run_dir: str | Path, out: str | Path | None = None, *, title: str | None = None) -> Path:
-    """Write the viewer page for `run_dir` (default `run_dir/index.html`); returns its path."""
+def compare_payload(run: dict[str, Any]) -> dict[str, Any]:
+    """A second run shown beside the first: its name, times, joint positions, root path and metrics."""
+    a = run["arrays"]
+    out: dict[str, Any] = {"title": run["name"], "frames": int(a["t"].shape[0]), "joints": int(a["global_positions"].shape[1]),
+                           "parents": [int(p) for p in a["parents"]], "t": _b64(a["t"], "<f4"),
+                           "positions": _b64(a["global_positions"], "<f4"), "metrics": _json_safe(run["metrics"])}
+    if "root_positions" in a and a["root_positions"].shape == (out["frames"], 3):
+        out["root_positions"] = _b64(a["root_positions"], "<f4")
+    return out
+
+
+def write_viewer(run_dir: str | Path, out: str | Path | None = None, *, title: str | None = None,
+                 compare: str | Path | None = None) -> Path:
+    """Write the viewer page for `run_dir` (default `run_dir/index.html`); returns its path. `compare`:
+    a second run directory drawn beside the first (its character to the side, its metrics in a column)."""
     run = load_run(run_dir)
     out = Path(out) if out is not None else Path(run_dir) / "index.html"
-    atomic_write_text(out, render_viewer(viewer_payload(run, title)))
+    payload = viewer_payload(run, title)
+    if compare is not None:
+        payload["compare"] = compare_payload(load_run(compare))
+    atomic_write_text(out, render_viewer(payload))
     return out
+
+
+LIVE_CSP = "default-src 'none'; connect-src 'self';"
+
+
+def render_live_page(names: list[str], parents: list[int], *, trajectory_samples: int = 0, title: str = "play",
+                     script: str = "", max_frames: int = 1800) -> str:
+    """The viewer page in live mode (`statematch play`): no embedded frames; `script` (inline JS, run
+    after the viewer) feeds frames through `window.statematchViewer.append`. The page's security policy
+    additionally allows connections back to the server that served it (its websocket)."""
+    payload = {"title": title, "live": True, "live_max_frames": int(max_frames), "frames": 0,
+               "joints": len(names), "names": [str(n) for n in names], "parents": [int(p) for p in parents],
+               "trajectory_samples": int(trajectory_samples), "events": [], "events_dropped": 0, "metrics": {}}
+    html = render_viewer(payload)
+    html = html.replace("default-src 'none';", LIVE_CSP, 1)
+    if script:
+        html = html.replace("</body>", "<script>\n" + script.replace("</", "<\\/") + "\n</script>\n</body>", 1)
+    return html

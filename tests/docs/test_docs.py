@@ -40,6 +40,7 @@ OWN_DOCS = (
     "docs/montages.md",
     "docs/cli.md",
     "docs/distributed.md",
+    "docs/play.md",
 )
 
 _FENCE = re.compile(r"^(\s*)```(\w*)\s*$")
@@ -314,6 +315,9 @@ def test_montage_fields_are_documented():
 
     _assert_mentions("docs/montages.md", [mm.MontageSpec, mm.SegmentSpec, mm.SectionSpec, mm.NotifySpec,
                                           mm.NotifyStateSpec, mm.SlotSpec, mm.BlendSpec])
+    from engine.montage import curves as mc
+
+    _assert_mentions("docs/montages.md", [mc.CurveSpec, mc.CurveKey])
 
 
 def test_manifest_fields_are_documented():

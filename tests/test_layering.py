@@ -14,6 +14,7 @@ LAYER = {
     "motion": 1,
     "database": 2,
     "search": 3,
+    "learned": 3,
     "graph": 4,
     "montage": 4,
     "runtime": 5,

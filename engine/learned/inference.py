@@ -1,0 +1,108 @@
+"""Numpy inference of the three networks (no torch): decompress, step, project.
+
+The pose vector the decompressor predicts (per frame, `pose_layout` in the header):
+`[rotations as two columns of each joint's rotation matrix (J*6) | local positions (J*3) |
+root velocity x, z in the root's own frame (m/s) and yaw rate (rad/s) (3) | foot contacts (2)]`, in the
+player's convention (engine.runtime.player.PlaybackData): the hips relative to the frame's root.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from engine.core import quat
+from engine.core.errors import StatematchError
+from engine.learned.model import LearnedModel
+
+F32 = npt.NDArray[np.float32]
+F64 = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True, eq=False)
+class DecodedPoses:
+    """Decompressed frames: rotations (N, J, 4), positions (N, J, 3), root_velocity (N, 2) x/z in the
+    root's frame, yaw_rate (N,), contacts (N, 2) bool."""
+
+    rotations: F64
+    positions: F64
+    root_velocity: F64
+    yaw_rate: F64
+    contacts: npt.NDArray[np.bool_]
+
+
+def rotations_from_columns(six: F64) -> F64:
+    """(..., 6) two rotation-matrix columns -> (..., 4) unit quaternions (Gram-Schmidt, then from_matrix)."""
+    a, b = six[..., 0:3], six[..., 3:6]
+    c0 = a / np.maximum(np.linalg.norm(a, axis=-1, keepdims=True), 1e-9)
+    b = b - (c0 * b).sum(-1, keepdims=True) * c0
+    c1 = b / np.maximum(np.linalg.norm(b, axis=-1, keepdims=True), 1e-9)
+    c2 = np.cross(c0, c1)
+    return quat.normalize(quat.from_matrix(np.stack([c0, c1, c2], axis=-1)))
+
+
+def columns_from_rotations(q: F64) -> F64:
+    """(..., 4) quaternions -> (..., 6) the first two columns of their rotation matrices."""
+    m = quat.to_matrix(q)
+    return np.concatenate([m[..., :, 0], m[..., :, 1]], axis=-1)
+
+
+def decompress(model: LearnedModel, x: npt.ArrayLike, z: npt.ArrayLike) -> DecodedPoses:
+    """Poses of N frames from their features x (N, D) (the database's normalised space) and latents z (N, L)."""
+    x = np.atleast_2d(np.asarray(x, dtype=np.float32))
+    z = np.atleast_2d(np.asarray(z, dtype=np.float32))
+    y = model.decompressor(np.concatenate([x, z], axis=-1)).astype(np.float64)
+    y = y * model.arrays["y_std"] + model.arrays["y_mean"]
+    j = int(model.header["num_joints"])
+    n = len(y)
+    rotations = rotations_from_columns(y[:, :6 * j].reshape(n, j, 6))
+    positions = y[:, 6 * j:9 * j].reshape(n, j, 3)
+    root = y[:, 9 * j:9 * j + 3]
+    contacts = y[:, 9 * j + 3:9 * j + 5] > 0.5
+    return DecodedPoses(rotations, positions, root[:, :2], root[:, 2], contacts)
+
+
+def step(model: LearnedModel, x: F32, z: F32) -> tuple[F32, F32]:
+    """(x, z) one database frame later (the stepper predicts the change in its normalised space)."""
+    xs, zm, zs = model.arrays["x_scale"], model.arrays["z_mean"], model.arrays["z_scale"]
+    d = model.num_features
+    state = np.concatenate([x / xs, (z - zm) / zs], axis=-1).astype(np.float32)
+    state = state + model.stepper(state)
+    return (state[..., :d] * xs).astype(np.float32), (state[..., d:] * zs + zm).astype(np.float32)
+
+
+def rollout(model: LearnedModel, x: F32, z: F32, frames: int) -> tuple[F32, F32]:
+    """`frames` states from (x, z) on (the first is (x, z) itself): (frames, D), (frames, L)."""
+    xs = np.empty((frames, model.num_features), dtype=np.float32)
+    zs = np.empty((frames, model.latent_size), dtype=np.float32)
+    xs[0], zs[0] = x, z
+    for k in range(1, frames):
+        xs[k], zs[k] = step(model, xs[k - 1], zs[k - 1])
+    return xs, zs
+
+
+def subset_index(model: LearnedModel, query: str | None) -> int:
+    """The projector's subset slot of a tag query (normalised like the database's subsets)."""
+    from engine.database.tagquery import normalise_query
+
+    key = normalise_query(query) or ""
+    try:
+        return model.subsets.index(key)
+    except ValueError:
+        shown = ", ".join(repr(s) if s else "'' (every frame)" for s in model.subsets)
+        raise StatematchError(f"the learned model's projector was not trained for the tag query {key!r}; "
+                              f"it knows: {shown}",
+                              hint="retrain with `statematch learn DB --graph GRAPH` (or --subsets QUERY)") from None
+
+
+def project(model: LearnedModel, query: npt.ArrayLike, subset: int = 0) -> tuple[F32, F32]:
+    """(x, z) of the database frame nearest to `query` (D,) (normalised features) within subset `subset`."""
+    q = np.asarray(query, dtype=np.float32)
+    onehot = np.zeros(q.shape[:-1] + (len(model.subsets),), dtype=np.float32)
+    onehot[..., subset] = 1.0
+    xs, zm, zs = model.arrays["x_scale"], model.arrays["z_mean"], model.arrays["z_scale"]
+    out = model.projector(np.concatenate([q / xs, onehot], axis=-1))
+    d = model.num_features
+    return (out[..., :d] * xs).astype(np.float32), (out[..., d:] * zs + zm).astype(np.float32)

@@ -1,0 +1,180 @@
+"""The learned-motion-matching model file: three small networks as plain arrays, with a JSON header.
+
+One `.npz` (never pickled), like the database store: `header` is UTF-8 JSON (format name and version,
+the database's schema hash and a hash of its features, fps, skeleton, feature layout, latent size, the
+pose layout, the subsets the projector is conditioned on, and every layer's shape); every other entry
+is a float32 array named `<network>.<layer>.weight|bias` or a normalisation vector.
+
+Networks (inference in `engine.learned.inference`, training in `engine.learned.train`):
+- decompressor: features x (D) + latent z (L) -> pose vector (rotations as two matrix columns,
+  positions, root velocity and yaw rate in the root's frame, foot contacts), normalised by y_mean/y_std;
+- stepper: (x, z) -> the change of (x, z) over one database frame;
+- projector: query (D) + one-hot subset (S) -> (x, z) of the nearest database frame in that subset.
+Optional `features` / `latents` arrays (F, D) / (F, L) make a "decompressor only" file: search stays a
+lookup over the features, poses come from the decompressor.
+"""
+
+from __future__ import annotations
+
+import json
+import zipfile
+import zlib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from engine.core.errors import StatematchError
+
+FORMAT_NAME = "statematch-learned-model"
+FORMAT_VERSION = 1
+NETWORKS = ("decompressor", "stepper", "projector")
+
+F32 = npt.NDArray[np.float32]
+
+
+class ModelError(StatematchError):
+    """A learned model file that cannot be read, or that does not fit the database it is used with."""
+
+
+@dataclass(frozen=True, eq=False)
+class Mlp:
+    """A feed-forward network: `layers` of (weight (in, out), bias (out,)); ReLU between layers, none
+    after the last."""
+
+    layers: tuple[tuple[F32, F32], ...]
+
+    @property
+    def nbytes(self) -> int:
+        return int(sum(w.nbytes + b.nbytes for w, b in self.layers))
+
+    @property
+    def shapes(self) -> list[list[int]]:
+        return [list(w.shape) for w, _ in self.layers]
+
+    def __call__(self, x: npt.ArrayLike) -> F32:
+        h = np.asarray(x, dtype=np.float32)
+        last = len(self.layers) - 1
+        for i, (w, b) in enumerate(self.layers):
+            h = h @ w + b
+            if i < last:
+                np.maximum(h, 0.0, out=h)
+        return h
+
+
+@dataclass(frozen=True, eq=False)
+class LearnedModel:
+    """A loaded model file: header, the three networks and their normalisation vectors.
+
+    x_scale (D,) / z_mean, z_scale (L,): the stepper and projector work on (x / x_scale, (z - z_mean) /
+    z_scale); y_mean / y_std (Y,): the decompressor's output normalisation; start (D + L,): the state a
+    character starts from; features / latents: present only in a decompressor-only file.
+    """
+
+    header: dict[str, Any]
+    decompressor: Mlp
+    stepper: Mlp
+    projector: Mlp
+    arrays: dict[str, F32] = field(default_factory=dict)
+
+    @property
+    def num_features(self) -> int:
+        return int(self.header["num_features"])
+
+    @property
+    def latent_size(self) -> int:
+        return int(self.header["latent_size"])
+
+    @property
+    def subsets(self) -> tuple[str, ...]:
+        """The normalised tag queries the projector is conditioned on ("" is every frame)."""
+        return tuple(self.header["subsets"])
+
+    def nbytes(self, *names: str) -> int:
+        """Bytes of the named networks (or arrays) as stored: float32 weights and biases."""
+        total = 0
+        for name in names:
+            net = getattr(self, name, None) if name in NETWORKS else None
+            total += net.nbytes if isinstance(net, Mlp) else int(self.arrays[name].nbytes)
+        return total
+
+    def save(self, path: str | Path) -> None:
+        save_model(self, path)
+
+
+def _mlp_arrays(name: str, net: Mlp) -> dict[str, F32]:
+    out = {}
+    for i, (w, b) in enumerate(net.layers):
+        out[f"{name}.{i}.weight"] = np.ascontiguousarray(w, dtype=np.float32)
+        out[f"{name}.{i}.bias"] = np.ascontiguousarray(b, dtype=np.float32)
+    return out
+
+
+def save_model(model: LearnedModel, path: str | Path) -> None:
+    """Write the model to one `.npz` (no pickle) with the JSON header inside; layer shapes are recorded."""
+    header = dict(model.header)
+    header.update({"format": FORMAT_NAME, "format_version": FORMAT_VERSION,
+                   "layers": {n: getattr(model, n).shapes for n in NETWORKS}})
+    arrays: dict[str, Any] = {}
+    for name in NETWORKS:
+        arrays.update(_mlp_arrays(name, getattr(model, name)))
+    arrays.update({k: np.ascontiguousarray(v, dtype=np.float32) for k, v in model.arrays.items()})
+    arrays["header"] = np.frombuffer(json.dumps(header, sort_keys=True).encode("utf-8"), dtype=np.uint8)
+    path = Path(path)
+    with open(path, "wb") as handle:
+        np.savez(handle, **arrays)
+
+
+def load_model(path: str | Path) -> LearnedModel:
+    """Read a model written by `save_model` (or `statematch learn`). Problems raise ModelError."""
+    path = Path(path)
+    hint = "train one with `statematch learn DB -o MODEL.npz`"
+    if not path.is_file():
+        raise ModelError(f"no learned model at {path}", path=str(path), hint=hint)
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            arrays = {k: data[k] for k in data.files}
+    except (OSError, ValueError, zipfile.BadZipFile, zlib.error, EOFError) as error:
+        raise ModelError(f"{path} is not a readable .npz model ({error})", path=str(path), hint=hint) from None
+    if "header" not in arrays:
+        raise ModelError(f"{path} is not a statematch learned model (it has no header)", path=str(path), hint=hint)
+    try:
+        header = json.loads(arrays.pop("header").tobytes().decode("utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as error:
+        raise ModelError(f"{path}: its header is not valid JSON ({error})", path=str(path), hint=hint) from None
+    if not isinstance(header, dict) or header.get("format") != FORMAT_NAME:
+        raise ModelError(f"{path} is not a statematch learned model", path=str(path), hint=hint)
+    if header.get("format_version") != FORMAT_VERSION:
+        raise ModelError(f"{path} has model format version {header.get('format_version')}; this statematch "
+                         f"reads version {FORMAT_VERSION}", path=str(path), hint="retrain it with `statematch learn`")
+    nets = {}
+    try:
+        for name in NETWORKS:
+            shapes = header["layers"][name]
+            layers = []
+            for i, shape in enumerate(shapes):
+                w, b = arrays.pop(f"{name}.{i}.weight"), arrays.pop(f"{name}.{i}.bias")
+                if list(w.shape) != list(shape) or b.shape != (shape[1],):
+                    raise ModelError(f"{path}: {name} layer {i} has shape {list(w.shape)}, header says {shape}",
+                                     path=str(path), hint=hint)
+                layers.append((w.astype(np.float32), b.astype(np.float32)))
+            nets[name] = Mlp(tuple(layers))
+    except KeyError as error:
+        raise ModelError(f"{path}: the model lacks {error}", path=str(path), hint=hint) from None
+    return LearnedModel(header, nets["decompressor"], nets["stepper"], nets["projector"],
+                        {k: v.astype(np.float32) for k, v in arrays.items()})
+
+
+def check_database(model: LearnedModel, db: Any, where: str = "the learned model") -> None:
+    """ModelError unless `db` has the feature layout (and schema hash) the model was trained on."""
+    from engine.database.store import layout_to_json
+
+    if layout_to_json(db.feature_layout) != model.header["feature_layout"]:
+        raise ModelError(f"{where} was trained on a different feature layout than this database's",
+                         hint="retrain it on this database with `statematch learn`")
+    want, have = model.header.get("schema_hash", ""), db.header.get("schema_hash", "")
+    if want and have and want != have:
+        raise ModelError(f"{where} was trained on a database with schema hash {want[:12]}, this one has {have[:12]}",
+                         hint="retrain it on this database with `statematch learn`")

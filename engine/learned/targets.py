@@ -1,0 +1,49 @@
+"""What the networks learn from: per-frame pose vectors (see engine.learned.inference) and the frame
+pairs / windows that stay inside one range."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from engine.learned.inference import columns_from_rotations
+
+F64 = npt.NDArray[np.float64]
+
+
+def root_motion(root_positions: F64, root_yaw: F64, ranges: npt.NDArray[np.int64], fps: float) -> F64:
+    """(F, 3) each frame's root velocity x, z in its own frame (m/s) and yaw rate (rad/s), from the next
+    frame (the last frame of a range repeats the previous one)."""
+    out = np.zeros((len(root_yaw), 3))
+    for start, stop in ranges:
+        start, stop = int(start), int(stop)
+        if stop - start < 2:
+            continue
+        d = (root_positions[start + 1:stop] - root_positions[start:stop - 1]) * fps
+        yaw = root_yaw[start:stop - 1]
+        c, s = np.cos(yaw), np.sin(yaw)
+        out[start:stop - 1, 0] = d[:, 0] * c - d[:, 2] * s
+        out[start:stop - 1, 1] = d[:, 0] * s + d[:, 2] * c
+        out[start:stop - 1, 2] = (root_yaw[start + 1:stop] - yaw) * fps
+        out[stop - 1] = out[stop - 2]
+    return out
+
+
+def pose_vectors(playback: Any, contacts: npt.NDArray[np.bool_]) -> F64:
+    """(F, 9J + 5) the decompressor's target for every frame of a database's playback arrays
+    (`engine.runtime.player.playback_data(db)`: rotations, positions, root_positions, root_yaw, ranges, fps)."""
+    rot = np.asarray(playback.rotations, dtype=np.float64)
+    n, j = rot.shape[:2]
+    six = columns_from_rotations(rot).reshape(n, 6 * j)
+    pos = np.asarray(playback.positions, dtype=np.float64).reshape(n, 3 * j)
+    root = root_motion(np.asarray(playback.root_positions, dtype=np.float64), np.asarray(playback.root_yaw),
+                       np.asarray(playback.ranges), float(playback.fps))
+    return np.concatenate([six, pos, root, np.asarray(contacts, dtype=np.float64)], axis=1)
+
+
+def window_starts(ranges: npt.NDArray[np.int64], window: int) -> npt.NDArray[np.int64]:
+    """Every frame f such that f .. f + window - 1 lie in one range."""
+    starts = [np.arange(int(a), int(b) - window + 1) for a, b in ranges if int(b) - int(a) >= window]
+    return np.concatenate(starts).astype(np.int64) if starts else np.zeros(0, dtype=np.int64)

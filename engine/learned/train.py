@@ -1,0 +1,356 @@
+"""Training of learned motion matching (torch, CPU; the `learn` extra). Inference never needs this file.
+
+Three stages, each under its own time budget (and iteration cap), as in Holden et al. 2020:
+1. `decompressor`: a compressor encodes each frame's pose vector into a latent z; the decompressor
+   rebuilds the pose from the frame's matching features x plus z. Losses, on pairs of consecutive
+   frames: the pose vector (local rotations, positions, root motion, contacts), root-space forward
+   kinematics (joint positions and rotations), velocities of both, and a small penalty on z and its
+   change between frames (so the stepper has a smooth latent to follow).
+2. `stepper`: (x, z) -> its change over one frame, trained by rolling out windows of frames from
+   their first state, so that its own errors are in its input and long rollouts stay on the data.
+3. `projector`: a query (a frame's features plus noise) and a subset slot -> (x, z) of the nearest
+   frame of that subset (brute force), so the gameplay graph's tag queries still restrict what plays.
+Deterministic for a seed when the iteration caps bind before the time budgets.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+import numpy.typing as npt
+
+from engine.core.errors import StatematchError
+from engine.learned.model import FORMAT_VERSION, LearnedModel, Mlp
+from engine.learned.targets import pose_vectors, window_starts
+
+STAGES = ("decompressor", "stepper", "projector")
+
+
+def import_torch() -> Any:
+    try:
+        import torch
+    except ImportError:
+        raise StatematchError("training needs torch, which is not installed",
+                              hint='pip install "statematch[learn]" (or pip install -e ".[learn]")') from None
+    return torch
+
+
+@dataclass(frozen=True)
+class LearnSettings:
+    """Knobs of `statematch learn` (see docs/learned.md)."""
+
+    latent_size: int = 16
+    compressor_width: int = 256
+    decompressor_width: int = 256
+    stepper_width: int = 256
+    projector_width: int = 256
+    projector_layers: int = 4
+    batch_size: int = 64
+    learning_rate: float = 1e-3
+    budget_s: dict[str, float] = field(default_factory=lambda: {s: 60.0 for s in STAGES})
+    iterations: dict[str, int] = field(default_factory=lambda: {s: 1_000_000 for s in STAGES})
+    stepper_window: int = 20
+    subsets: tuple[str, ...] = ("",)
+    seed: int = 0
+    threads: int = 1
+    log_every_s: float = 5.0
+
+
+@dataclass
+class StageReport:
+    name: str
+    iterations: int
+    seconds: float
+    loss: float
+    curve: list[tuple[int, float, float]]
+
+
+def _mlp(torch: Any, sizes: list[int]) -> Any:
+    layers: list[Any] = []
+    for i in range(len(sizes) - 1):
+        layers.append(torch.nn.Linear(sizes[i], sizes[i + 1]))
+        if i < len(sizes) - 2:
+            layers.append(torch.nn.ReLU())
+    return torch.nn.Sequential(*layers)
+
+
+def to_numpy_mlp(net: Any) -> Mlp:
+    """A torch Sequential of Linear/ReLU as plain float32 arrays (weights transposed to (in, out))."""
+    layers = [(m.weight.detach().cpu().numpy().T.astype(np.float32).copy(),
+               m.bias.detach().cpu().numpy().astype(np.float32).copy())
+              for m in net if m.__class__.__name__ == "Linear"]
+    return Mlp(tuple(layers))
+
+
+def _six_to_matrix(torch: Any, six: Any) -> Any:
+    a, b = six[..., 0:3], six[..., 3:6]
+    c0 = a / a.norm(dim=-1, keepdim=True).clamp_min(1e-9)
+    b = b - (c0 * b).sum(-1, keepdim=True) * c0
+    c1 = b / b.norm(dim=-1, keepdim=True).clamp_min(1e-9)
+    c2 = torch.cross(c0, c1, dim=-1)
+    return torch.stack([c0, c1, c2], dim=-1)
+
+
+def _fk(torch: Any, parents: list[int], order: list[int], rot: Any, pos: Any) -> tuple[Any, Any]:
+    """Root-space forward kinematics: (..., J, 3, 3) and (..., J, 3) global rotations and positions."""
+    g_rot: list[Any] = [None] * len(parents)
+    g_pos: list[Any] = [None] * len(parents)
+    for j in order:
+        p = parents[j]
+        if p < 0:
+            g_rot[j], g_pos[j] = rot[..., j, :, :], pos[..., j, :]
+        else:
+            g_rot[j] = g_rot[p] @ rot[..., j, :, :]
+            g_pos[j] = (g_rot[p] @ pos[..., j, :, None])[..., 0] + g_pos[p]
+    return torch.stack(g_rot, dim=-3), torch.stack(g_pos, dim=-2)
+
+
+def _topological(parents: list[int]) -> list[int]:
+    order: list[int] = []
+    seen: set[int] = set()
+    while len(order) < len(parents):
+        for j, p in enumerate(parents):
+            if j not in seen and (p < 0 or p in seen):
+                order.append(j)
+                seen.add(j)
+    return order
+
+
+class _Stage:
+    """One stage's loop: budget, iteration cap, learning-rate decay, progress lines."""
+
+    def __init__(self, name: str, settings: LearnSettings, log: Callable[[str], None]) -> None:
+        self.name = name
+        self.budget = float(settings.budget_s.get(name, 60.0))
+        self.cap = int(settings.iterations.get(name, 1_000_000))
+        self.every = settings.log_every_s
+        self.log = log
+        self.curve: list[tuple[int, float, float]] = []
+
+    def run(self, torch: Any, params: list[Any], lr: float, one: Callable[[], Any]) -> StageReport:
+        opt = torch.optim.AdamW(params, lr=lr, amsgrad=True, weight_decay=0.001)
+        start = time.perf_counter()
+        next_log = self.every
+        it, smooth = 0, math.nan
+        while it < self.cap:
+            elapsed = time.perf_counter() - start
+            if elapsed >= self.budget:
+                break
+            frac = max(it / self.cap, elapsed / self.budget) if self.budget > 0 else 1.0
+            for group in opt.param_groups:
+                group["lr"] = lr * (0.1 ** min(frac, 1.0))
+            loss = one()
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            value = float(loss.detach())
+            smooth = value if math.isnan(smooth) else 0.98 * smooth + 0.02 * value
+            it += 1
+            if elapsed >= next_log:
+                self.curve.append((it, round(elapsed, 2), smooth))
+                self.log(f"[{self.name}] iteration {it}  loss {smooth:.5f}  {elapsed:.1f} s")
+                next_log += self.every
+        seconds = time.perf_counter() - start
+        self.curve.append((it, round(seconds, 2), smooth))
+        self.log(f"[{self.name}] done: {it} iterations in {seconds:.1f} s, loss {smooth:.5f}")
+        return StageReport(self.name, it, seconds, smooth, self.curve)
+
+
+def train_model(db: Any, playback: Any, settings: LearnSettings = LearnSettings(),
+                stages: tuple[str, ...] = STAGES, init: LearnedModel | None = None,
+                log: Callable[[str], None] = print
+                ) -> tuple[LearnedModel, list[StageReport], npt.NDArray[np.float32]]:
+    """Train the three networks on a database (`playback`: its `engine.runtime.player.playback_data`).
+
+    stages: which to train; the others are taken from `init` (a model of the same database).
+    Returns the model, one report per trained stage (iterations, seconds, final loss, loss curve) and
+    the latents of every database frame (F, L) (what a decompressor-only runtime keeps).
+    """
+    torch = import_torch()
+    for s in stages:
+        if s not in STAGES:
+            raise StatematchError(f"unknown stage {s!r}", hint=f"stages are: {', '.join(STAGES)}")
+    missing = [s for s in STAGES if s not in stages]
+    if missing and init is None:
+        raise StatematchError(f"stage(s) {', '.join(missing)} not trained and no model to take them from",
+                              hint="train every stage, or pass --init MODEL.npz")
+    torch.manual_seed(settings.seed)
+    torch.set_num_threads(max(1, settings.threads))
+    rng = np.random.default_rng(settings.seed)
+    reports: list[StageReport] = []
+
+    x_np = np.asarray(db.features, dtype=np.float32)
+    frames, dims = x_np.shape
+    y_np = pose_vectors(playback, db.contacts).astype(np.float32)
+    parents = [int(p) for p in db.skeleton.parents]
+    joints = len(parents)
+    order = _topological(parents)
+    y_mean = y_np.mean(0)
+    y_std = np.maximum(y_np.std(0), 1e-3).astype(np.float32)
+    x_scale = np.maximum(x_np.std(0), 1e-3).astype(np.float32)
+    x_t, y_t = torch.from_numpy(x_np), torch.from_numpy((y_np - y_mean) / y_std)
+    y_mean_t, y_std_t = torch.from_numpy(y_mean), torch.from_numpy(y_std)
+    latent = settings.latent_size if init is None or "decompressor" in stages else init.latent_size
+
+    # -- 1. compressor + decompressor ---------------------------------------------------------------
+    if "decompressor" in stages:
+        compressor = _mlp(torch, [y_np.shape[1]] + [settings.compressor_width] * 3 + [latent])
+        decompressor = _mlp(torch, [dims + latent, settings.decompressor_width, y_np.shape[1]])
+        pairs = window_starts(db.ranges, 2)
+        if not len(pairs):
+            raise StatematchError("the database has no range of two or more frames to learn from")
+
+        def pose_terms(yn: Any) -> tuple[Any, Any, Any]:
+            y = yn * y_std_t + y_mean_t
+            rot = _six_to_matrix(torch, y[..., :6 * joints].reshape(*y.shape[:-1], joints, 6))
+            pos = y[..., 6 * joints:9 * joints].reshape(*y.shape[:-1], joints, 3)
+            g_rot, g_pos = _fk(torch, parents, order, rot, pos)
+            return rot, g_rot, g_pos
+
+        def one() -> Any:
+            idx = torch.from_numpy(pairs[rng.integers(0, len(pairs), settings.batch_size)])
+            both = torch.stack([idx, idx + 1], dim=1)  # (B, 2)
+            yn, x = y_t[both], x_t[both]
+            z = compressor(yn)
+            out = decompressor(torch.cat([x, z], dim=-1))
+            rot, g_rot, g_pos = pose_terms(out)
+            rot_t, g_rot_t, g_pos_t = pose_terms(yn)
+            vel = lambda a: a[:, 1] - a[:, 0]  # noqa: E731 - per-pair finite difference
+            loss = (out - yn).abs().mean()
+            loss = loss + (rot - rot_t).abs().mean() + (g_rot - g_rot_t).abs().mean()
+            loss = loss + 4.0 * (g_pos - g_pos_t).abs().mean()
+            loss = loss + (vel(out) - vel(yn)).abs().mean() + 4.0 * (vel(g_pos) - vel(g_pos_t)).abs().mean()
+            loss = loss + (vel(g_rot) - vel(g_rot_t)).abs().mean()
+            loss = loss + 0.01 * z.square().mean() + 0.1 * vel(z).abs().mean()
+            return loss
+
+        reports.append(_Stage("decompressor", settings, log).run(
+            torch, list(compressor.parameters()) + list(decompressor.parameters()), settings.learning_rate, one))
+        with torch.no_grad():
+            z_np = compressor(y_t).numpy().astype(np.float32)
+        compressor_np, decompressor_np = to_numpy_mlp(compressor), to_numpy_mlp(decompressor)
+    else:
+        decompressor_np = init.decompressor
+        compressor_np = Mlp(tuple((init.arrays[f"compressor.{i}.weight"], init.arrays[f"compressor.{i}.bias"])
+                                  for i in range(len(init.header["layers_compressor"]))))
+        z_np = compressor_np((y_np - y_mean) / y_std).astype(np.float32)
+        y_mean, y_std = init.arrays["y_mean"], init.arrays["y_std"]
+    z_mean = z_np.mean(0).astype(np.float32)
+    z_scale = np.maximum(z_np.std(0), 1e-3).astype(np.float32)
+    state_np = np.concatenate([x_np / x_scale, (z_np - z_mean) / z_scale], axis=1).astype(np.float32)
+    state_t = torch.from_numpy(state_np)
+
+    # -- 2. stepper ----------------------------------------------------------------------------------
+    if "stepper" in stages:
+        width = state_np.shape[1]
+        stepper = _mlp(torch, [width, settings.stepper_width, settings.stepper_width, width])
+        window = settings.stepper_window
+        starts = window_starts(db.ranges, window)
+        while not len(starts) and window > 2:
+            window = max(2, window // 2)
+            starts = window_starts(db.ranges, window)
+
+        def one() -> Any:
+            idx = torch.from_numpy(starts[rng.integers(0, len(starts), settings.batch_size)])
+            truth = state_t[idx[:, None] + torch.arange(window)[None]]  # (B, W, S)
+            s = truth[:, 0]
+            preds = [s]
+            for _ in range(1, window):
+                s = s + stepper(s)
+                preds.append(s)
+            pred = torch.stack(preds, dim=1)
+            return ((pred - truth).abs().mean()
+                    + 2.0 * ((pred[:, 1:] - pred[:, :-1]) - (truth[:, 1:] - truth[:, :-1])).abs().mean())
+
+        reports.append(_Stage("stepper", settings, log).run(torch, list(stepper.parameters()),
+                                                            settings.learning_rate, one))
+        stepper_np = to_numpy_mlp(stepper)
+    else:
+        stepper_np = init.stepper
+
+    # -- 3. projector (conditioned on the subset) ------------------------------------------------------
+    subsets = tuple(settings.subsets) if "projector" in stages else init.subsets
+    if "projector" in stages:
+        candidates = []
+        for query in subsets:
+            mask = db.frame_mask(query or None) & ~np.asarray(db.excluded, dtype=bool)
+            idx = np.flatnonzero(mask)
+            if not len(idx):
+                raise StatematchError(f"the tag query {query!r} selects no playable frame of the database",
+                                      hint="drop it from --subsets (or the graph)")
+            candidates.append((idx, torch.from_numpy(idx), x_t[torch.from_numpy(idx)]))
+        projector = _mlp(torch, [dims + len(subsets)] + [settings.projector_width] * settings.projector_layers
+                         + [state_np.shape[1]])
+        x_scale_t = torch.from_numpy(x_scale)
+        per = max(1, settings.batch_size // len(subsets))
+
+        def one() -> Any:
+            queries, onehots, targets = [], [], []
+            for k, (idx_np, idx_t, xs) in enumerate(candidates):
+                src = torch.from_numpy(rng.integers(0, frames, per))
+                noise = torch.from_numpy(rng.standard_normal((per, dims)).astype(np.float32))
+                level = torch.from_numpy(rng.uniform(0.0, 1.0, (per, 1)).astype(np.float32))
+                q = x_t[src] + noise * level * x_scale_t
+                with torch.no_grad():
+                    nearest = idx_t[torch.cdist(q, xs).argmin(dim=1)]
+                hot = torch.zeros(per, len(subsets))
+                hot[:, k] = 1.0
+                queries.append(q)
+                onehots.append(hot)
+                targets.append(state_t[nearest])
+            q, hot, target = torch.cat(queries), torch.cat(onehots), torch.cat(targets)
+            out = projector(torch.cat([q / x_scale_t, hot], dim=-1))
+            dist_pred = ((out[:, :dims] * x_scale_t - q) ** 2).sum(-1)
+            dist_true = ((target[:, :dims] * x_scale_t - q) ** 2).sum(-1)
+            return (out - target).abs().mean() + 0.1 * (dist_pred - dist_true).abs().mean()
+
+        reports.append(_Stage("projector", settings, log).run(torch, list(projector.parameters()),
+                                                              settings.learning_rate, one))
+        projector_np = to_numpy_mlp(projector)
+    else:
+        projector_np = init.projector
+
+    header = _header(db, y_np.shape[1], latent, subsets)
+    header["layers_compressor"] = compressor_np.shapes
+    header["training"] = {"seed": settings.seed, "stages": {r.name: {"iterations": r.iterations,
+                          "seconds": round(r.seconds, 2), "loss": r.loss, "curve": r.curve} for r in reports}}
+    arrays = {"y_mean": y_mean.astype(np.float32), "y_std": y_std.astype(np.float32), "x_scale": x_scale,
+              "z_mean": z_mean, "z_scale": z_scale,
+              "start": np.concatenate([x_np[int(db.ranges[0][0])], z_np[int(db.ranges[0][0])]]).astype(np.float32)}
+    for i, (w, b) in enumerate(compressor_np.layers):
+        arrays[f"compressor.{i}.weight"], arrays[f"compressor.{i}.bias"] = w, b
+    return LearnedModel(header, decompressor_np, stepper_np, projector_np, arrays), reports, z_np
+
+
+def _header(db: Any, pose_size: int, latent: int, subsets: tuple[str, ...]) -> dict[str, Any]:
+    from engine.database.store import layout_to_json
+
+    return {
+        "format_version": FORMAT_VERSION,
+        "schema_hash": db.header.get("schema_hash", ""),
+        "features_hash": features_hash(np.asarray(db.features, dtype=np.float32)),
+        "fps": float(db.fps),
+        "num_features": int(db.num_features),
+        "num_joints": int(db.skeleton.num_joints),
+        "latent_size": int(latent),
+        "pose_size": int(pose_size),
+        "pose_layout": "rotation columns (J*6) | positions (J*3) | root vx, vz, yaw rate (3) | contacts (2)",
+        "subsets": list(subsets),
+        "skeleton": {"names": list(db.skeleton.names), "parents": [int(p) for p in db.skeleton.parents],
+                     "end_sites": {str(j): list(v) for j, v in sorted(db.skeleton.end_sites.items())}},
+        "roles": db.header.get("roles"),
+        "feature_layout": layout_to_json(db.feature_layout),
+        "feature_mean": [float(v) for v in db.feature_mean],
+        "feature_scale": [float(v) for v in db.feature_scale],
+        "tag_names": list(db.tag_names),
+    }
+
+
+def features_hash(features: npt.NDArray[np.float32]) -> str:
+    import hashlib
+
+    return hashlib.sha256(np.ascontiguousarray(features).tobytes()).hexdigest()

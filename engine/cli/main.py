@@ -15,7 +15,7 @@ from engine import __version__
 from engine.core.errors import StatematchError
 
 # Listed in the order `statematch --help` shows them; a command appears once its module exists.
-COMMANDS = ("demo", "run", "eval", "build", "inspect", "validate", "graph", "schema", "view")
+COMMANDS = ("demo", "run", "eval", "build", "inspect", "validate", "graph", "schema", "view", "learn")
 
 
 def build_parser() -> argparse.ArgumentParser:

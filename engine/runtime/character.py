@@ -101,10 +101,19 @@ class Character:
     Tag compliance: every played frame stays in the policy's subset (while the current frame is in it):
     when playing on would leave it, a search is forced (reason `subset_end`), and when nothing better
     survives the subset's last frame is held rather than playing out of it.
+    learned: a LearnedModel (engine.learned): learned motion matching in the same frame loop — the
+    projector searches, the stepper steps and the decompressor gives poses (engine.runtime.learned_source);
+    `db` may then be the database it was trained on (for reporting nearest frames) or the model itself.
     """
 
-    def __init__(self, db: MotionDatabase, policy: MatchPolicy | None = None,
-                 settings: CharacterSettings = CharacterSettings()) -> None:
+    def __init__(self, db: Any, policy: MatchPolicy | None = None,
+                 settings: CharacterSettings = CharacterSettings(), learned: Any | None = None) -> None:
+        self._learned = None
+        if learned is not None:  # the hook: a generated buffer replaces the database (see learned_source)
+            from engine.runtime.learned_source import LearnedSource
+
+            self._learned = LearnedSource(learned, db if isinstance(db, MotionDatabase) else None)
+            db = self._learned.db
         if db.num_frames == 0 or db.num_ranges == 0:
             raise StatematchError("the motion database has no frames to play")
         self.db = db
@@ -255,7 +264,12 @@ class Character:
                 settings=self.policy.settings,
                 history=tuple((f, self.clock - t) for f, t in self._selected),
             )
-            result = _search(self.db, request, s.search_backend)
+            if self._learned is not None:  # the projector answers and regenerates the played buffer
+                result = self._learned.search(self, request)
+                data = self.data
+                current = data.frame(self.range_index, self.time)
+            else:
+                result = _search(self.db, request, s.search_backend)
             self.last_search = result
             best = int(result.frame)
             events.append({"type": "search", "reason": reason, "best_frame": best,
@@ -330,14 +344,18 @@ class Character:
         root_rotation = np.array([math.cos(half), 0.0, math.sin(half), 0.0])
 
         db_frame = data.frame(self.range_index, self.time)
+        matched = self._matched(db_frame)
+        range_index, time = self.range_index, self.time
+        if self._learned is not None:
+            db_frame, range_index, time = self._learned.report(db_frame)
         return FrameOutput(
             local_rotations=local_rot, local_positions=local_pos, global_positions=global_positions,
             root_position=self.root_position.copy(), root_rotation=root_rotation,
             sim_position=self.sim.position.copy(), sim_yaw=self.sim.yaw,
             desired_velocity=intent.velocity, desired_yaw=intent.facing_yaw,
-            range_index=self.range_index, time=self.time, db_frame=db_frame, search=self.last_search,
+            range_index=range_index, time=time, db_frame=db_frame, search=self.last_search,
             trajectory=self._output_samples(traj_pos), trajectory_directions=self._output_samples(traj_dir),
-            matched_trajectory=self._matched(db_frame), trajectory_times=self._output_times,
+            matched_trajectory=matched, trajectory_times=self._output_times,
             searched=searched, jumped=jumped, events=events,
         )
 
@@ -372,7 +390,7 @@ class Character:
         time of the last frame of the in-subset run holding the current frame (infinite without a tag
         query, or when the current frame is already outside the subset, e.g. under do_not_interrupt)."""
         tags = self.policy.tags
-        if tags is None:
+        if tags is None or self._learned is not None:  # learned: the projector keeps to the subset
             return math.inf
         run_ends = self._run_ends.get(tags)
         if run_ends is None:

@@ -1,0 +1,134 @@
+"""`statematch learn DB|MANIFEST -o MODEL.npz [--budget-s S] [--stages ...] [--json OUT]`: train learned
+motion matching (decompressor, stepper, projector) on CPU; needs the `learn` extra (torch).
+
+The projector is conditioned on subsets: every frame, plus each tag query of `--graph` (its states'
+`match:`) and of `--subsets`. `--json OUT` writes `{"bytes": {"lookup", "decompressor", "learned"},
+"components": {...}, "train_s", "stages": {...}}`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+from engine.core.errors import StatematchError
+
+_STAGES = ("decompressor", "stepper", "projector")
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser("learn", help="train learned motion matching (needs the `learn` extra: torch)")
+    parser.add_argument("database", help="database store (.npz) or manifest (.yaml) to learn from")
+    parser.add_argument("-o", "--out", required=True, help="model file to write (.npz)")
+    parser.add_argument("--budget-s", type=float, default=60.0, help="seconds of training per stage (default 60)")
+    parser.add_argument("--iterations", type=int, default=None,
+                        help="at most this many iterations per stage (with a seed: bit-reproducible training)")
+    parser.add_argument("--stages", nargs="+", default=list(_STAGES), metavar="STAGE",
+                        help="stages to train (default all: decompressor stepper projector); others from --init")
+    parser.add_argument("--init", default=None, help="model to take the stages not trained from")
+    parser.add_argument("--graph", action="append", default=[],
+                        help="gameplay graph whose states' tag queries the projector learns (repeatable)")
+    parser.add_argument("--subsets", nargs="+", default=[], metavar="QUERY",
+                        help="more tag queries the projector learns (every frame is always one)")
+    parser.add_argument("--latent", type=int, default=16, help="latent size per frame (default 16)")
+    parser.add_argument("--width", type=int, default=256, help="hidden width of every network (default 256)")
+    parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    parser.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1)")
+    parser.add_argument("--json", default=None, help="write memory figures and training time to this JSON file")
+    parser.set_defaults(func=run)
+
+
+def graph_queries(path: str, db) -> list[str]:
+    """The tag queries a graph's states search under (their `match:`, every `{enum}` value filled in)."""
+    import itertools
+
+    from engine.graph.compile import compile_report, graph_error
+    from engine.graph.validate import validate_graph
+
+    report = validate_graph(path, database=db)
+    if not report.ok or report.graph is None:
+        raise graph_error(report)
+    graph = compile_report(report)
+    queries = []
+    for state in graph.states:
+        if state.match is None:
+            continue
+        choices = [graph.variables[e].values for e in state.match_enums]
+        for values in itertools.product(*choices):
+            text = state.match
+            for e, v in zip(state.match_enums, values):
+                text = text.replace("{" + e + "}", v)
+            queries.append(text)
+    return queries
+
+
+def run(args: argparse.Namespace) -> int:
+    from engine.cli.cmd_run import load_database
+    from engine.database.tagquery import normalise_query
+
+    out = Path(args.out)
+    if out.suffix.lower() != ".npz":
+        raise StatematchError(f"the model file must end in .npz, got {out}", hint="e.g. -o model.npz")
+    if not out.parent.is_dir():
+        raise StatematchError(f"no folder {out.parent} to write {out.name} into", hint="create it first")
+    if not args.budget_s > 0:
+        raise StatematchError(f"--budget-s must be positive, got {args.budget_s}", hint="e.g. --budget-s 60")
+    if args.iterations is not None and args.iterations < 1:
+        raise StatematchError(f"--iterations must be at least 1, got {args.iterations}")
+    if args.latent < 1 or args.width < 1:
+        raise StatematchError("--latent and --width must be at least 1")
+    bad = [s for s in args.stages if s not in _STAGES]
+    if bad:
+        raise StatematchError(f"unknown stage {bad[0]!r}", hint=f"stages are: {', '.join(_STAGES)}")
+    from engine.learned.train import LearnSettings, import_torch, train_model
+
+    import_torch()  # a clear error before any work when the extra is missing
+    db = load_database(args.database)
+    if db.num_frames < 2:
+        raise StatematchError(f"{args.database} has {db.num_frames} frame(s); learning needs a database of clips")
+    init = None
+    if args.init:
+        from engine.learned.model import check_database, load_model
+
+        init = load_model(args.init)
+        check_database(init, db, where=str(args.init))
+    queries = [""]
+    for text in [q for g in args.graph for q in graph_queries(g, db)] + list(args.subsets):
+        db.frame_mask(text)  # unknown tags / syntax errors: TagQueryError with a did-you-mean
+        key = normalise_query(text)
+        if key not in queries:
+            queries.append(key)
+    from engine.runtime.player import playback_data
+
+    settings = LearnSettings(
+        latent_size=args.latent, compressor_width=args.width, decompressor_width=args.width,
+        stepper_width=args.width, projector_width=args.width,
+        budget_s={s: float(args.budget_s) for s in _STAGES},
+        iterations={s: int(args.iterations) if args.iterations else 1_000_000 for s in _STAGES},
+        subsets=tuple(queries), seed=args.seed, threads=args.threads)
+    print(f"learn: {db.num_frames} frames, {db.num_features} features, {db.skeleton.num_joints} joints; "
+          f"latent {args.latent}, width {args.width}, {len(queries)} subset(s); stages {' '.join(args.stages)}, "
+          f"{args.budget_s:g} s each")
+    started = time.perf_counter()
+    model, reports, latents = train_model(db, playback_data(db), settings, stages=tuple(args.stages), init=init,
+                                          log=lambda line: print(line, flush=True))
+    train_s = time.perf_counter() - started
+    model.save(out)
+    from engine.learned.memory import memory_table
+
+    table = memory_table(db, model, latents)
+    totals = {mode: parts["total"] for mode, parts in table.items()}
+    print(f"wrote {out}: lookup {totals['lookup'] / 1e6:.2f} MB, decompressor only "
+          f"{totals['decompressor'] / 1e6:.2f} MB, learned {totals['learned'] / 1e6:.2f} MB "
+          f"({totals['lookup'] / totals['learned']:.1f}x smaller); trained in {train_s:.1f} s")
+    if args.json:
+        report = {"bytes": totals, "components": table, "train_s": round(train_s, 2),
+                  "ratio": {"decompressor": totals["lookup"] / totals["decompressor"],
+                            "learned": totals["lookup"] / totals["learned"]},
+                  "stages": {r.name: {"iterations": r.iterations, "seconds": round(r.seconds, 2), "loss": r.loss,
+                                      "curve": r.curve} for r in reports},
+                  "frames": db.num_frames, "subsets": list(queries)}
+        Path(args.json).write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
+    return 0

@@ -1,0 +1,155 @@
+"""Learned motion matching inside the character's own frame loop.
+
+`Character(db_or_model, learned=model)` hands its search to `LearnedSource.search`. The character keeps
+playing a *database* as always — intent, trajectory, search timing, inertialization, time warping, root
+motion, sync, foot locks and montages are untouched — but the database it plays is a short buffer this
+source generates: at every search the stepper rolls out the current (features, latent) state for
+`horizon` frames (range 0, the continuation) and, when the projector's answer for the query (in the active
+state's subset) costs less than continuing, rolls that out too (range 1, the jump target). The
+decompressor turns every buffered state into a pose, root motion and contacts. No animation database
+and no torch are needed; with a database given, each output frame also reports the database frame
+nearest to its features (`db_frame`, range and time), which is how tag compliance is measured.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from engine.core import quat
+from engine.database.model import MotionDatabase
+from engine.database.store import layout_from_json
+from engine.learned.inference import decompress, project, rollout, subset_index
+from engine.learned.model import LearnedModel, check_database
+from engine.motion.skeleton import Skeleton
+from engine.runtime.player import _CACHE_KEY, PlaybackData, _rates
+from engine.search.request import SearchRequest
+from engine.search.result import CONTINUE, JUMP, SearchResult
+
+F32 = npt.NDArray[np.float32]
+
+
+class LearnedSource:
+    """Generates the buffer the character plays, from the learned model (see the module docstring).
+
+    model: the LearnedModel; db: the database it was trained on (optional: only for reporting the
+    nearest database frame of each output frame); horizon_s: seconds each rollout covers (longer than
+    the search interval, so a search is due before the buffer ends).
+    """
+
+    def __init__(self, model: LearnedModel, db: MotionDatabase | None = None, horizon_s: float = 0.3) -> None:
+        self.model = model
+        header = model.header
+        if db is not None:
+            check_database(model, db)
+            self.skeleton = db.skeleton
+        else:
+            sk = header["skeleton"]
+            self.skeleton = Skeleton(tuple(sk["names"]), np.asarray(sk["parents"]),
+                                     np.zeros((len(sk["names"]), 3)),
+                                     end_sites={int(k): tuple(v) for k, v in sk["end_sites"].items()})
+        self.report_db = db
+        self.fps = float(header["fps"])
+        self.frames = max(4, int(math.ceil(horizon_s * self.fps)) + 2)
+        self.layout = layout_from_json(header["feature_layout"])
+        self.mean = np.asarray(header["feature_mean"], dtype=np.float32)
+        self.scale = np.asarray(header["feature_scale"], dtype=np.float32)
+        self.roots = np.asarray(self.skeleton.parents) < 0
+        self._header = {"roles": header.get("roles"), "schema_hash": header.get("schema_hash", "")}
+        self._subset: dict[Any, int] = {}
+        self._tags: Any = None
+        self._started = False
+        if db is not None:
+            feats = np.asarray(db.features, dtype=np.float32)
+            self._db_features, self._db_norms = feats, (feats.astype(np.float64) ** 2).sum(1)
+        d = model.num_features
+        start = model.arrays["start"]
+        self.db = self._buffer([rollout(model, start[:d], start[d:], self.frames)])
+
+    def _buffer(self, parts: list[tuple[F32, F32]]) -> MotionDatabase:
+        """A small database of the rolled-out states (one range per part) with its playback arrays."""
+        x = np.concatenate([p[0] for p in parts])
+        z = np.concatenate([p[1] for p in parts])
+        self.x, self.z = x, z
+        poses = decompress(self.model, x, z)
+        n = len(x)
+        sizes = np.cumsum([0] + [len(p[0]) for p in parts])
+        ranges = np.stack([sizes[:-1], sizes[1:]], axis=1).astype(np.int64)
+        root_pos = np.zeros((n, 3))
+        root_yaw = np.zeros(n)
+        dt = 1.0 / self.fps
+        for a, b in ranges:  # integrate the predicted root motion within each range
+            yaw = np.concatenate([[0.0], np.cumsum(poses.yaw_rate[a:b - 1] * dt)])
+            c, s = np.cos(yaw[:-1]), np.sin(yaw[:-1])
+            vx, vz = poses.root_velocity[a:b - 1, 0], poses.root_velocity[a:b - 1, 1]
+            root_pos[a + 1:b, 0] = np.cumsum((vx * c + vz * s) * dt)
+            root_pos[a + 1:b, 2] = np.cumsum((-vx * s + vz * c) * dt)
+            root_yaw[a:b] = yaw
+        rot = poses.rotations
+        playback = PlaybackData(
+            rotations=rot.astype(np.float32), positions=poses.positions.astype(np.float32),
+            angular_velocities=_rates(rot, ranges, self.fps, True).astype(np.float32),
+            velocities=_rates(poses.positions, ranges, self.fps, False).astype(np.float32),
+            root_positions=root_pos, root_yaw=root_yaw, ranges=ranges, fps=self.fps, roots=self.roots)
+        zeros3 = np.zeros((n, 3), dtype=np.float32)
+        db = MotionDatabase(
+            skeleton=self.skeleton, fps=self.fps, local_rotations=playback.rotations,
+            local_positions=playback.positions, root_positions=root_pos.astype(np.float32),
+            root_rotations=quat.from_yaw(root_yaw).astype(np.float32), root_velocities=zeros3,
+            root_angular_velocities=np.zeros(n, dtype=np.float32), contacts=poses.contacts, features=x,
+            feature_mean=self.mean, feature_scale=self.scale, feature_layout=self.layout, ranges=ranges,
+            range_names=tuple(f"learned_{i}" for i in range(len(ranges))), tag_names=(),
+            tag_bits=np.zeros(n, dtype=np.uint64), excluded=np.zeros(n, dtype=bool),
+            block_transition_in=np.zeros(n, dtype=bool), cost_bias=np.zeros(n, dtype=np.float32),
+            header=self._header)
+        db._cache[_CACHE_KEY] = playback
+        return db
+
+    def search(self, character: Any, request: SearchRequest) -> SearchResult:
+        """Project the query (in the request's subset), compare with continuing, and regenerate the
+        buffer: the character plays on from range 0 at the same pose, or jumps to range 1."""
+        data = character.data
+        r = character.range_index
+        start, stop = data._starts[r], data._stops[r]
+        i = min(int(math.floor(character.time * self.fps + 1e-9)), stop - start - 1)
+        frac = max(character.time - i / self.fps, 0.0)
+        x_cur, z_cur = self.x[start + i], self.z[start + i]
+        key = request.tags
+        slot = self._subset.get(key)
+        if slot is None:
+            slot = self._subset[key] = subset_index(self.model, key)
+        q = np.asarray(request.query, dtype=np.float32)
+        xp, zp = project(self.model, q, slot)
+        projected = float(((xp - q) ** 2).sum())
+        settings = request.settings
+        continuing = float(((x_cur - q) ** 2).sum()) + float(settings.continuing_pose_bias)
+        jump = (not self._started or key != self._tags
+                or projected < continuing - float(settings.selection_threshold))
+        self._started, self._tags = True, key
+        parts = [rollout(self.model, x_cur, z_cur, self.frames)]
+        if jump:
+            parts.append(rollout(self.model, xp, zp, self.frames))
+        character.db = self.db = self._buffer(parts)
+        character.data = self.db._cache[_CACHE_KEY]
+        character.range_index, character.time = 0, frac
+        frame = self.frames if jump else 0
+        return SearchResult(
+            frame=frame, status=JUMP if jump else CONTINUE, kept_current=not jump,
+            cost=projected if jump else continuing, channel_costs={}, bias={}, continuing_cost=continuing,
+            considered=1, candidates=1, evaluated=1, discarded={}, range_index=1 if jump else 0,
+            time=0.0 if jump else frac, backend="learned")
+
+    def report(self, frame: int) -> tuple[int, int, float]:
+        """(db_frame, range, time) an output frame reports: the database frame nearest to the buffer
+        frame's features when a database was given, else the buffer's own frame."""
+        db = self.report_db
+        if db is None:
+            r = int(self.db.range_of_frame[frame])
+            return frame, r, (frame - int(self.db.ranges[r][0])) / self.fps
+        x = self.x[frame]
+        nearest = int(np.argmin(self._db_norms - 2.0 * (self._db_features @ x)))
+        r = int(db.range_of_frame[nearest])
+        return nearest, r, (nearest - int(db.ranges[r][0])) / db.fps

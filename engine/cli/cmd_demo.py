@@ -26,6 +26,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--scenario", type=Path, default=None,
                         help="input scenario YAML (default: the packaged demo scenario; required with --graph)")
     parser.add_argument("--fps", type=float, default=None, help="step rate in Hz (default: the scenario's)")
+    parser.add_argument("--learned", default=None,
+                        help="learned motion-matching model (.npz from `statematch learn`) to run instead of pose lookup")
     parser.add_argument("--open", action="store_true", help="open the viewer page in a web browser afterwards")
     parser.add_argument("--no-cache", action="store_true",
                         help="build the demo database afresh instead of using the user cache folder")
@@ -39,7 +41,7 @@ def run(args: argparse.Namespace) -> int:
     if args.fps is not None and not args.fps > 0:
         raise ScenarioError(f"--fps must be positive, got {args.fps}", hint="e.g. --fps 60")
     result = run_demo(args.out, graph=args.graph, database=args.database or args.manifest, scenario=args.scenario,
-                      fps=args.fps, cache=not args.no_cache)
+                      fps=args.fps, cache=not args.no_cache, learned=args.learned)
     print("statematch demo")
     for line in result.summary:
         print("  " + line)

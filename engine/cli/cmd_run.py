@@ -54,6 +54,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--out", required=True, help="output folder for motion.bvh, frames.npz, events.jsonl, metrics.json")
     parser.add_argument("--fps", type=float, default=None, help="frame rate to step at (default: the scenario's)")
     parser.add_argument("--backend", default=None, help="search backend (default: the character settings')")
+    parser.add_argument("--learned", default=None,
+                        help="learned motion-matching model (.npz from `statematch learn`) to run instead of pose lookup")
     parser.add_argument("--reference-speeds", action="store_true",
                         help="use the reference gait speeds instead of speeds measured from the database")
     parser.set_defaults(func=run)
@@ -84,7 +86,7 @@ def run_graph_command(args: argparse.Namespace) -> int:
     fps = float(args.fps) if args.fps is not None else scenario.fps
     if not fps > 0:
         raise ScenarioError(f"--fps must be positive, got {args.fps}")
-    engine = Engine.load(args.graph, database=args.database)
+    engine = Engine.load(args.graph, database=args.database, learned=args.learned)
     settings = character_settings(engine.db, reference_speeds=args.reference_speeds)
     if args.backend:
         settings = replace(settings, search_backend=args.backend)
@@ -113,7 +115,7 @@ def run_database(args: argparse.Namespace) -> int:
     settings = character_settings(db, reference_speeds=args.reference_speeds)
     if args.backend:
         settings = replace(settings, search_backend=args.backend)
-    character = Character(db, settings=settings)
+    character = Character(db, settings=settings, learned=_learned(args.learned))
     record = run_scenario(character, ScriptedInput(scenario), steps(scenario.duration, fps), db,
                           policy_source=None)
     metrics = compute_metrics(record, db)
@@ -121,3 +123,12 @@ def run_database(args: argparse.Namespace) -> int:
     print(f"run: {scenario.name}, {len(record.t)} frames at {fps:g} Hz -> {out}")
     print(json.dumps({k: (round(v, 4) if isinstance(v, float) else v) for k, v in metrics.items()}))
     return 0
+
+
+def _learned(path: str | None):
+    """The `--learned` model (None without the option)."""
+    if path is None:
+        return None
+    from engine.learned import load_model
+
+    return load_model(path)

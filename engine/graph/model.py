@@ -288,6 +288,10 @@ class Graph(_Model):
     database: str | None = Field(
         None, description="Database manifest (.yaml) or store (.npz) the graph runs against, relative to this file."
     )
+    learned: str | None = Field(
+        None, description="Learned motion-matching model (.npz from `statematch learn`) to run instead of pose "
+        "lookup, relative to this file (default: none, pose lookup).",
+    )
     variables: dict[str, Variable] = Field(default_factory=dict, description="Variables, by name.")
     states: dict[str, State] = Field(min_length=1, description="Top-level states, by name (nested ones inside).")
     initial: str | None = Field(None, description="The top-level state entered first (default: the first listed).")

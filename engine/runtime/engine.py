@@ -74,7 +74,8 @@ class GraphCharacter:
         self.engine = engine
         self.machine = StateMachine(engine.graph)
         self.character = Character(engine.db, policy=self.machine.policy(),
-                                   settings=settings if settings is not None else engine.settings)
+                                   settings=settings if settings is not None else engine.settings,
+                                   learned=engine.learned)
         self.montages = engine.montage_layer()
         self._levels = kinematic_levels(engine.db.skeleton.parents) if self.montages is not None else None
         self.last_tick: TickResult | None = None
@@ -154,10 +155,11 @@ class Engine:
     """A compiled graph with the motion database it runs against."""
 
     def __init__(self, graph: CompiledGraph, db: MotionDatabase,
-                 settings: CharacterSettings | None = None) -> None:
+                 settings: CharacterSettings | None = None, learned: Any | None = None) -> None:
         self.graph = graph
         self.db = db
         self.settings = settings if settings is not None else CharacterSettings()
+        self.learned = learned  # a LearnedModel: characters run learned motion matching (engine.learned)
         self._pose_source: Any = None
 
     def montage_layer(self) -> Any:
@@ -175,9 +177,11 @@ class Engine:
 
     @classmethod
     def load(cls, path: str | Path, *, database: str | Path | MotionDatabase | None = None,
-             cache_dir: str | Path | None = None, settings: CharacterSettings | None = None) -> "Engine":
+             cache_dir: str | Path | None = None, settings: CharacterSettings | None = None,
+             learned: Any | None = None) -> "Engine":
         """Load a graph and its database (`database` overrides the graph's `database:`), validate the
-        graph against it (GraphError with every diagnostic on errors) and compile it."""
+        graph against it (GraphError with every diagnostic on errors) and compile it. `learned` (a model
+        path or LearnedModel; default the graph's `learned:`) runs learned motion matching."""
         report = validate_graph(path)
         if not report.ok or report.graph is None:
             raise graph_error(report)
@@ -193,7 +197,13 @@ class Engine:
         else:
             db = load_or_build_store(database, cache_dir=cache_dir)
         checked = validate_graph(path, database=db)
-        return cls(compile_report(checked), db, settings)
+        if learned is None and report.graph.learned is not None:
+            learned = Path(path).parent / report.graph.learned
+        if learned is not None and not hasattr(learned, "decompressor"):
+            from engine.learned import load_model
+
+            learned = load_model(learned)
+        return cls(compile_report(checked), db, settings, learned)
 
     def spawn(self, settings: CharacterSettings | None = None) -> GraphCharacter:
         """A new character running this graph (each has its own machine and motion-matching state)."""

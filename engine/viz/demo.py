@@ -79,7 +79,7 @@ def state_path(record: Any) -> list[str]:
 
 def run_demo(out: str | Path = "demo-out", *, graph: str | Path | None = None, database: str | Path | None = None,
              scenario: str | Path | None = None, fps: float | None = None, cache: bool = True,
-             title: str | None = None) -> DemoResult:
+             title: str | None = None, learned: str | Path | None = None) -> DemoResult:
     """Run `graph` (default the packaged demo graph) through `scenario` (default the packaged one, which
     only fits the packaged graph) against `database`, and write the output folder `out`."""
     from engine.eval.runner import compute_metrics, graph_metrics, run_graph, write_run
@@ -102,14 +102,14 @@ def run_demo(out: str | Path = "demo-out", *, graph: str | Path | None = None, d
     db, source, timing = _database(graph_path, database, cache)
     db_started = time.perf_counter()
     # A store or manifest path (or None: the graph's own `database:`) is read or built by Engine.load.
-    engine = Engine.load(graph_path, database=db)
+    engine = Engine.load(graph_path, database=db, learned=learned)
     timing.setdefault("database_s", time.perf_counter() - db_started)
     if database is None and engine.graph.database and "from_cache" not in timing:
         source = str(Path(engine.graph.file).parent / engine.graph.database)
     db = engine.db
     # Gait speeds measured from the data (as `statematch run`): asking for speeds it never reaches
     # makes the character lag its simulation.
-    engine = Engine(engine.graph, db, CharacterSettings(intent=IntentSettings.from_database(db)))
+    engine = Engine(engine.graph, db, CharacterSettings(intent=IntentSettings.from_database(db)), engine.learned)
     record = run_graph(engine, loaded, fps=fps)
     rate = float(fps) if fps is not None else float(loaded.fps)
     timing["run_s"] = time.perf_counter() - started

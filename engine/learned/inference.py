@@ -70,6 +70,8 @@ def step(model: LearnedModel, x: F32, z: F32) -> tuple[F32, F32]:
     d = model.num_features
     state = np.concatenate([x / xs, (z - zm) / zs], axis=-1).astype(np.float32)
     state = state + model.stepper(state)
+    # Kept within the data's bounds (plus a margin): a long rollout can wander, never run away.
+    np.clip(state, model.arrays["state_lo"], model.arrays["state_hi"], out=state)
     return (state[..., :d] * xs).astype(np.float32), (state[..., d:] * zs + zm).astype(np.float32)
 
 

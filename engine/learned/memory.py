@@ -17,7 +17,7 @@ _POSE = ("local_rotations", "local_positions", "root_positions", "root_rotations
          "root_angular_velocities", "contacts")
 _SEARCH = ("features", "feature_mean", "feature_scale", "ranges", "tag_bits", "excluded", "block_transition_in",
            "cost_bias")
-_NORMALISATION = ("y_mean", "y_std", "x_scale", "z_mean", "z_scale", "start")
+_NORMALISATION = ("y_mean", "y_std", "x_scale", "z_mean", "z_scale", "start", "state_lo", "state_hi")
 
 
 def memory_table(db: Any, model: LearnedModel, latents: np.ndarray | None = None) -> dict[str, dict[str, int]]:

@@ -10,8 +10,8 @@ Networks (inference in `engine.learned.inference`, training in `engine.learned.t
   positions, root velocity and yaw rate in the root's frame, foot contacts), normalised by y_mean/y_std;
 - stepper: (x, z) -> the change of (x, z) over one database frame;
 - projector: query (D) + one-hot subset (S) -> (x, z) of the nearest database frame in that subset.
-Optional `features` / `latents` arrays (F, D) / (F, L) make a "decompressor only" file: search stays a
-lookup over the features, poses come from the decompressor.
+The file also keeps the training-only compressor (to retrain later stages with `--init`); the runtime
+never reads it and the memory table does not count it.
 """
 
 from __future__ import annotations
@@ -70,7 +70,8 @@ class LearnedModel:
 
     x_scale (D,) / z_mean, z_scale (L,): the stepper and projector work on (x / x_scale, (z - z_mean) /
     z_scale); y_mean / y_std (Y,): the decompressor's output normalisation; start (D + L,): the state a
-    character starts from; features / latents: present only in a decompressor-only file.
+    character starts from; state_lo / state_hi: the bounds the stepper's state is kept in (the data's
+    range plus 10 %); compressor.*: the training-only encoder (not needed at runtime).
     """
 
     header: dict[str, Any]

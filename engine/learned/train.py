@@ -211,6 +211,9 @@ def train_model(db: Any, playback: Any, settings: LearnSettings = LearnSettings(
             g_rot, g_pos = _fk(torch, parents, order, rot, pos)
             return rot, g_rot, g_pos
 
+        with torch.no_grad():  # the targets' rotations and forward kinematics, once for every frame
+            rot_all, g_rot_all, g_pos_all = pose_terms(y_t)
+
         def one() -> Any:
             idx = torch.from_numpy(pairs[rng.integers(0, len(pairs), settings.batch_size)])
             both = torch.stack([idx, idx + 1], dim=1)  # (B, 2)
@@ -218,7 +221,7 @@ def train_model(db: Any, playback: Any, settings: LearnSettings = LearnSettings(
             z = compressor(yn)
             out = decompressor(torch.cat([x, z], dim=-1))
             rot, g_rot, g_pos = pose_terms(out)
-            rot_t, g_rot_t, g_pos_t = pose_terms(yn)
+            rot_t, g_rot_t, g_pos_t = rot_all[both], g_rot_all[both], g_pos_all[both]
             vel = lambda a: a[:, 1] - a[:, 0]  # noqa: E731 - per-pair finite difference
             loss = (out - yn).abs().mean()
             loss = loss + (rot - rot_t).abs().mean() + (g_rot - g_rot_t).abs().mean()
@@ -243,6 +246,8 @@ def train_model(db: Any, playback: Any, settings: LearnSettings = LearnSettings(
     z_scale = np.maximum(z_np.std(0), 1e-3).astype(np.float32)
     state_np = np.concatenate([x_np / x_scale, (z_np - z_mean) / z_scale], axis=1).astype(np.float32)
     state_t = torch.from_numpy(state_np)
+    span = state_np.max(0) - state_np.min(0)
+    state_lo, state_hi = state_np.min(0) - 0.1 * span, state_np.max(0) + 0.1 * span
 
     # -- 2. stepper ----------------------------------------------------------------------------------
     if "stepper" in stages:
@@ -319,7 +324,8 @@ def train_model(db: Any, playback: Any, settings: LearnSettings = LearnSettings(
     header["training"] = {"seed": settings.seed, "stages": {r.name: {"iterations": r.iterations,
                           "seconds": round(r.seconds, 2), "loss": r.loss, "curve": r.curve} for r in reports}}
     arrays = {"y_mean": y_mean.astype(np.float32), "y_std": y_std.astype(np.float32), "x_scale": x_scale,
-              "z_mean": z_mean, "z_scale": z_scale,
+              "z_mean": z_mean, "z_scale": z_scale, "state_lo": state_lo.astype(np.float32),
+              "state_hi": state_hi.astype(np.float32),
               "start": np.concatenate([x_np[int(db.ranges[0][0])], z_np[int(db.ranges[0][0])]]).astype(np.float32)}
     for i, (w, b) in enumerate(compressor_np.layers):
         arrays[f"compressor.{i}.weight"], arrays[f"compressor.{i}.bias"] = w, b

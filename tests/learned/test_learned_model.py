@@ -1,0 +1,101 @@
+"""The model file and numpy inference: round trip, agreement with torch, no torch at runtime."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from engine.learned import ModelError, load_model
+from engine.learned.inference import columns_from_rotations, decompress, rotations_from_columns
+from engine.learned.model import NETWORKS
+
+
+def test_round_trip_keeps_every_array_and_the_header(tiny, tiny_path):
+    model = tiny[0]
+    loaded = load_model(tiny_path)
+    for name in NETWORKS:
+        a, b = getattr(model, name), getattr(loaded, name)
+        assert a.shapes == b.shapes
+        for (wa, ba), (wb, bb) in zip(a.layers, b.layers):
+            assert np.array_equal(wa, wb) and np.array_equal(ba, bb)
+    assert set(loaded.arrays) == set(model.arrays)
+    assert loaded.header["latent_size"] == 8 and loaded.header["subsets"] == ["", "walk", "run"]
+    assert loaded.header["layers"]["decompressor"] == model.decompressor.shapes
+    assert loaded.header["format"] == "statematch-learned-model"
+
+
+def test_a_damaged_or_foreign_file_is_a_clear_error(tmp_path, tiny_path):
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"not a zip")
+    with pytest.raises(ModelError, match="not a readable"):
+        load_model(bad)
+    other = tmp_path / "other.npz"
+    np.savez(other, header=np.frombuffer(json.dumps({"format": "x"}).encode(), dtype=np.uint8))
+    with pytest.raises(ModelError, match="not a statematch learned model"):
+        load_model(other)
+    with pytest.raises(ModelError, match="no learned model"):
+        load_model(tmp_path / "missing.npz")
+
+
+def test_numpy_inference_equals_the_torch_forward_pass(torch):
+    from engine.learned.train import _mlp, to_numpy_mlp
+
+    torch.manual_seed(3)
+    net = _mlp(torch, [35, 64, 64, 29])
+    x = torch.randn(50, 35)
+    with torch.no_grad():
+        want = net(x).numpy()
+    got = to_numpy_mlp(net)(x.numpy())
+    assert np.abs(got - want).max() <= 1e-5
+
+
+def test_trained_decompressor_matches_torch_on_real_inputs(torch, tiny, demo_db):
+    from engine.learned.train import _mlp
+
+    model = tiny[0]
+    sizes = [model.decompressor.layers[0][0].shape[0]] + [w.shape[1] for w, _ in model.decompressor.layers]
+    net = _mlp(torch, sizes)
+    linears = [m for m in net if m.__class__.__name__ == "Linear"]
+    with torch.no_grad():
+        for m, (w, b) in zip(linears, model.decompressor.layers):
+            m.weight.copy_(torch.from_numpy(w.T.copy()))
+            m.bias.copy_(torch.from_numpy(b))
+        inputs = np.concatenate([demo_db.features[:40], tiny[2][:40]], axis=1)
+        want = net(torch.from_numpy(inputs)).numpy()
+    assert np.abs(model.decompressor(inputs) - want).max() <= 1e-5
+
+
+def test_rotation_columns_round_trip():
+    from engine.core import quat
+
+    rng = np.random.default_rng(0)
+    q = quat.normalize(rng.standard_normal((100, 4)))
+    back = rotations_from_columns(columns_from_rotations(q))
+    assert np.allclose(np.abs((back * q).sum(-1)), 1.0, atol=1e-9)
+
+
+def test_decompressed_poses_are_unit_quaternions_and_finite(tiny, demo_db):
+    model = tiny[0]
+    poses = decompress(model, demo_db.features[:10], tiny[2][:10])
+    assert poses.rotations.shape == (10, demo_db.skeleton.num_joints, 4)
+    assert np.allclose(np.linalg.norm(poses.rotations, axis=-1), 1.0)
+    assert np.isfinite(poses.positions).all() and poses.contacts.dtype == bool
+
+
+def test_runtime_inference_imports_no_torch(tiny_path):
+    code = (
+        "import sys\n"
+        "from engine.learned import load_model\n"
+        "from engine.runtime.character import Character\n"
+        f"m = load_model({str(tiny_path)!r})\n"
+        "c = Character(m, learned=m)\n"
+        "for k in range(120): out = c.update(1 / 60, {'stick': (0.0, 1.0)})\n"
+        "print('torch' in sys.modules, bool(__import__('numpy').isfinite(out.global_positions).all()))\n"
+    )
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.split() == ["False", "True"]

@@ -1,0 +1,80 @@
+"""Learned motion matching in the character's frame loop, the graph's `learned:` and `statematch learn`."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from engine.cli.main import main
+from engine.runtime.character import Character
+from engine.search import MatchPolicy
+
+
+def test_character_runs_learned_with_or_without_the_database(tiny, demo_db):
+    model = tiny[0]
+    for source in (demo_db, model):
+        c = Character(source, learned=model, policy=MatchPolicy(tags="walk"))
+        outs = [c.update(1 / 60, {"stick": (np.sin(k / 50), np.cos(k / 50))}) for k in range(240)]
+        assert all(np.isfinite(o.global_positions).all() for o in outs)
+        assert sum(o.searched for o in outs) >= 20 and outs[0].jumped
+        moved = np.linalg.norm(outs[-1].root_position - outs[0].root_position)
+        assert moved > 0.3  # root motion comes from the decompressor and the sync with the stick
+    frames = [o.db_frame for o in outs]
+    assert max(frames) < c.db.num_frames  # without a database: frames of the generated buffer
+
+
+def test_with_a_database_each_frame_reports_its_nearest_database_frame(tiny, demo_db):
+    c = Character(demo_db, learned=tiny[0])
+    out = c.update(1 / 60, {"stick": (0.0, 1.0)})
+    x = c._learned.x[c.data.frame(c.range_index, c.time)]
+    assert out.db_frame == int(((demo_db.features - x) ** 2).sum(1).argmin())
+
+
+def test_a_subset_the_projector_was_not_trained_for_is_a_clear_error(tiny, demo_db):
+    from engine.core.errors import StatematchError
+
+    c = Character(demo_db, learned=tiny[0], policy=MatchPolicy(tags="crouch"))
+    with pytest.raises(StatematchError, match="not trained for the tag query 'crouch'"):
+        c.update(1 / 60, {})
+
+
+def test_learn_cli_writes_a_model_and_the_memory_figures(torch, tmp_path, capsys):
+    out, report = tmp_path / "m.npz", tmp_path / "m.json"
+    rc = main(["learn", "engine/data/demo/manifest.yaml", "-o", str(out), "--budget-s", "30", "--iterations", "3",
+               "--latent", "4", "--width", "32", "--subsets", "walk", "--json", str(report)])
+    assert rc == 0
+    data = json.loads(report.read_text())
+    assert set(data["bytes"]) == {"lookup", "decompressor", "learned"} and data["train_s"] > 0
+    assert data["bytes"]["learned"] < data["bytes"]["lookup"]
+    assert data["subsets"] == ["", "walk"]
+    text = capsys.readouterr().out
+    assert "[decompressor] done: 3 iterations" in text and "[projector] done" in text
+
+
+@pytest.mark.parametrize("args, message", [
+    (["missing.npz", "-o", "{tmp}/m.npz"], "no database store"),
+    (["engine/data/demo/manifest.yaml", "-o", "{tmp}/m.bin"], "must end in .npz"),
+    (["engine/data/demo/manifest.yaml", "-o", "{tmp}/no/such/m.npz"], "no folder"),
+    (["engine/data/demo/manifest.yaml", "-o", "{tmp}/m.npz", "--budget-s", "0"], "--budget-s must be positive"),
+    (["engine/data/demo/manifest.yaml", "-o", "{tmp}/m.npz", "--stages", "stepr"], "unknown stage 'stepr'"),
+    (["engine/data/demo/manifest.yaml", "-o", "{tmp}/m.npz", "--stages", "stepper"], "no model to take them from"),
+    (["engine/data/demo/manifest.yaml", "-o", "{tmp}/m.npz", "--subsets", "wlk"], "wlk"),
+])
+def test_learn_refuses_bad_input_with_one_line(torch, tmp_path, capsys, args, message):
+    rc = main(["learn"] + [a.replace("{tmp}", str(tmp_path)) for a in args] + ["--iterations", "1"])
+    err = capsys.readouterr().err
+    assert rc == 1 and message in err and "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1
+    assert not list(tmp_path.glob("**/*.npz"))
+
+
+def test_run_cli_learned_writes_the_lookup_files(tiny_path, tmp_path):
+    out = tmp_path / "run"
+    rc = main(["run", "--database", "engine/data/demo/manifest.yaml", "--learned", str(tiny_path),
+               "--scenario", "graphs/scenarios/start_stop.yaml", "--out", str(out)])
+    assert rc == 0
+    assert {p.name for p in out.iterdir()} >= {"motion.bvh", "frames.npz", "events.jsonl", "metrics.json"}
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert np.isfinite(metrics["tracking_error_m"])

@@ -1,0 +1,68 @@
+"""Training: deterministic with a seed, a stable stepper, a projector that respects subsets."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tests.learned.conftest import tiny_settings
+
+
+def test_training_is_deterministic_with_a_seed(torch, demo_db, tiny):
+    from engine.learned.train import train_model
+    from engine.runtime.player import playback_data
+
+    again, _, latents = train_model(demo_db, playback_data(demo_db), tiny_settings(subsets=("", "walk", "run")),
+                                    log=lambda s: None)
+    model = tiny[0]
+    for name in ("decompressor", "stepper", "projector"):
+        for (wa, _), (wb, _) in zip(getattr(model, name).layers, getattr(again, name).layers):
+            assert np.array_equal(wa, wb)
+    assert np.array_equal(latents, tiny[2])
+    other, _, _ = train_model(demo_db, playback_data(demo_db), tiny_settings(subsets=("",), seed=1),
+                              log=lambda s: None)
+    assert not np.array_equal(other.stepper.layers[0][0], model.stepper.layers[0][0])
+
+
+def test_every_stage_reports_progress_and_a_finite_loss(tiny):
+    reports = tiny[1]
+    assert [r.name for r in reports] == ["decompressor", "stepper", "projector"]
+    assert all(r.iterations == 20 and np.isfinite(r.loss) and r.curve for r in reports)
+
+
+def test_stepper_stays_finite_and_bounded_over_10000_frames(tiny, demo_db):
+    from engine.learned.inference import rollout
+
+    model = tiny[0]
+    d = model.num_features
+    start = demo_db.ranges[3][0]
+    xs, zs = rollout(model, demo_db.features[start], tiny[2][start], 10_000)
+    assert np.isfinite(xs).all() and np.isfinite(zs).all()
+    span = np.abs(demo_db.features).max(0)
+    assert (np.abs(xs) <= 1.5 * span + 1e-3).all()  # the state never leaves the data's range (+ margin)
+    assert np.abs(np.diff(xs, axis=0)).max() < 10 * np.abs(np.diff(demo_db.features, axis=0)).max()
+    assert xs.shape == (10_000, d)
+
+
+@pytest.mark.slow
+def test_conditioned_projector_moves_answers_into_the_asked_subset(torch, demo_db, tiny):
+    """Walk frames projected under `run` land nearer run frames than the same queries under every frame."""
+    from engine.learned.inference import project
+    from engine.learned.train import train_model
+    from engine.runtime.player import playback_data
+
+    settings = tiny_settings(subsets=("", "walk", "run"))
+    settings.iterations["projector"] = 250
+    model, _, _ = train_model(demo_db, playback_data(demo_db), settings, stages=("projector",), init=tiny[0],
+                              log=lambda s: None)
+    x = demo_db.features
+    run, walk = demo_db.frame_mask("run"), demo_db.frame_mask("walk")
+    queries = x[np.flatnonzero(walk & ~run)[::7]]
+
+    def share_in(mask, slot):
+        xp, _ = project(model, queries, slot)
+        nearest = ((x[None] - xp[:, None]) ** 2).sum(-1).argmin(1)
+        return float(mask[nearest].mean())
+
+    assert share_in(run, 2) > share_in(run, 0) + 0.3
+    assert share_in(walk, 1) > 0.6

@@ -82,7 +82,7 @@ def run(args: argparse.Namespace) -> int:
     bad = [s for s in args.stages if s not in _STAGES]
     if bad:
         raise StatematchError(f"unknown stage {bad[0]!r}", hint=f"stages are: {', '.join(_STAGES)}")
-    from engine.learned.train import LearnSettings, import_torch, train_model
+    from engine.learned.train import UNCAPPED, LearnSettings, import_torch, train_model
 
     import_torch()  # a clear error before any work when the extra is missing
     db = load_database(args.database)
@@ -106,7 +106,7 @@ def run(args: argparse.Namespace) -> int:
         latent_size=args.latent, compressor_width=args.width, decompressor_width=args.width,
         stepper_width=args.width, projector_width=args.width,
         budget_s={s: float(args.budget_s) for s in _STAGES},
-        iterations={s: int(args.iterations) if args.iterations else 1_000_000 for s in _STAGES},
+        iterations={s: int(args.iterations) if args.iterations else UNCAPPED for s in _STAGES},
         subsets=tuple(queries), seed=args.seed, threads=args.threads)
     print(f"learn: {db.num_frames} frames, {db.num_features} features, {db.skeleton.num_joints} joints; "
           f"latent {args.latent}, width {args.width}, {len(queries)} subset(s); stages {' '.join(args.stages)}, "

@@ -71,14 +71,18 @@ def step(model: LearnedModel, x: F32, z: F32) -> tuple[F32, F32]:
     state = np.concatenate([x / xs, (z - zm) / zs], axis=-1).astype(np.float32)
     state = state + model.stepper(state)
     # Kept within the data's bounds (plus a margin): a long rollout can wander, never run away.
-    np.clip(state, model.arrays["state_lo"], model.arrays["state_hi"], out=state)
+    lo, hi = model.arrays.get("state_lo"), model.arrays.get("state_hi")
+    if lo is not None and hi is not None:
+        np.clip(state, lo, hi, out=state)
     return (state[..., :d] * xs).astype(np.float32), (state[..., d:] * zs + zm).astype(np.float32)
 
 
 def rollout(model: LearnedModel, x: F32, z: F32, frames: int) -> tuple[F32, F32]:
-    """`frames` states from (x, z) on (the first is (x, z) itself): (frames, D), (frames, L)."""
-    xs = np.empty((frames, model.num_features), dtype=np.float32)
-    zs = np.empty((frames, model.latent_size), dtype=np.float32)
+    """`frames` states from (x, z) on (the first is (x, z) itself): (frames, D), (frames, L); a batch of
+    starts (B, D), (B, L) rolls out together to (frames, B, D), (frames, B, L)."""
+    x, z = np.asarray(x, dtype=np.float32), np.asarray(z, dtype=np.float32)
+    xs = np.empty((frames,) + x.shape, dtype=np.float32)
+    zs = np.empty((frames,) + z.shape, dtype=np.float32)
     xs[0], zs[0] = x, z
     for k in range(1, frames):
         xs[k], zs[k] = step(model, xs[k - 1], zs[k - 1])

@@ -28,6 +28,7 @@ from engine.learned.model import FORMAT_VERSION, LearnedModel, Mlp
 from engine.learned.targets import pose_vectors, window_starts
 
 STAGES = ("decompressor", "stepper", "projector")
+UNCAPPED = 1_000_000  # the iteration "cap" of a stage that only has a time budget
 
 
 def import_torch() -> Any:
@@ -52,7 +53,7 @@ class LearnSettings:
     batch_size: int = 64
     learning_rate: float = 1e-3
     budget_s: dict[str, float] = field(default_factory=lambda: {s: 60.0 for s in STAGES})
-    iterations: dict[str, int] = field(default_factory=lambda: {s: 1_000_000 for s in STAGES})
+    iterations: dict[str, int] = field(default_factory=lambda: {s: UNCAPPED for s in STAGES})
     stepper_window: int = 20
     subsets: tuple[str, ...] = ("",)
     seed: int = 0
@@ -126,7 +127,7 @@ class _Stage:
     def __init__(self, name: str, settings: LearnSettings, log: Callable[[str], None]) -> None:
         self.name = name
         self.budget = float(settings.budget_s.get(name, 60.0))
-        self.cap = int(settings.iterations.get(name, 1_000_000))
+        self.cap = int(settings.iterations.get(name, UNCAPPED))
         self.every = settings.log_every_s
         self.log = log
         self.curve: list[tuple[int, float, float]] = []
@@ -140,7 +141,8 @@ class _Stage:
             elapsed = time.perf_counter() - start
             if elapsed >= self.budget:
                 break
-            frac = max(it / self.cap, elapsed / self.budget) if self.budget > 0 else 1.0
+            # With an iteration cap the schedule follows iterations only (reproducible); else the clock.
+            frac = it / self.cap if self.cap < UNCAPPED else elapsed / self.budget
             for group in opt.param_groups:
                 group["lr"] = lr * (0.1 ** min(frac, 1.0))
             loss = one()

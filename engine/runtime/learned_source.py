@@ -40,7 +40,7 @@ class LearnedSource:
     the search interval, so a search is due before the buffer ends).
     """
 
-    def __init__(self, model: LearnedModel, db: MotionDatabase | None = None, horizon_s: float = 0.3) -> None:
+    def __init__(self, model: LearnedModel, db: MotionDatabase | None = None, horizon_s: float = 0.2) -> None:
         self.model = model
         header = model.header
         if db is not None:
@@ -129,9 +129,11 @@ class LearnedSource:
         jump = (not self._started or key != self._tags
                 or projected < continuing - float(settings.selection_threshold))
         self._started, self._tags = True, key
-        parts = [rollout(self.model, x_cur, z_cur, self.frames)]
-        if jump:
-            parts.append(rollout(self.model, xp, zp, self.frames))
+        if jump:  # both rolled out in one batch
+            xs, zs = rollout(self.model, np.stack([x_cur, xp]), np.stack([z_cur, zp]), self.frames)
+            parts = [(xs[:, 0], zs[:, 0]), (xs[:, 1], zs[:, 1])]
+        else:
+            parts = [rollout(self.model, x_cur, z_cur, self.frames)]
         character.db = self.db = self._buffer(parts)
         character.data = self.db._cache[_CACHE_KEY]
         character.range_index, character.time = 0, frac

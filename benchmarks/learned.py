@@ -1,0 +1,84 @@
+"""Per-update cost of learned motion matching against pose lookup, measured in the same run, interleaved.
+
+    OPENBLAS_NUM_THREADS=1 python benchmarks/learned.py --database DB --model MODEL.npz [--seconds 20] [--repeats 3] [--json OUT]
+
+Variants: `lookup` (the default character), `learned` (weights only: `Character(model, learned=model)`)
+and `learned+db` (also reports the nearest database frame of every output frame, as eval runs do).
+Prints mean / p50 / p99 µs per update (best of `--repeats` rounds, the variants interleaved in each round)
+and the ratio to lookup. Goal (issue 15): learned mean ≤ lookup's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+
+def measure(make, inputs, warmup: int = 120) -> np.ndarray:
+    character = make()
+    for item in inputs[:warmup]:
+        character.update(1 / 60, item)
+    times = np.empty(len(inputs) - warmup)
+    clock = time.perf_counter
+    for i, item in enumerate(inputs[warmup:]):
+        start = clock()
+        character.update(1 / 60, item)
+        times[i] = clock() - start
+    return times
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--database", required=True, help="database store (.npz) or manifest (.yaml)")
+    parser.add_argument("--model", required=True, help="learned model (.npz) trained on that database")
+    parser.add_argument("--seconds", type=float, default=20.0, help="seconds of random-stick input to time")
+    parser.add_argument("--repeats", type=int, default=3, help="rounds; each variant's best round counts")
+    parser.add_argument("--json", default=None, help="write the figures here")
+    args = parser.parse_args(argv)
+
+    from engine.cli.cmd_run import character_settings, load_database
+    from engine.eval.scenario import ScriptedInput, load_scenario
+    from engine.learned import load_model
+    from engine.runtime.character import Character
+
+    db = load_database(args.database)
+    model = load_model(args.model)
+    settings = character_settings(db)
+    script = ScriptedInput(load_scenario(REPO / "graphs" / "scenarios" / "random_60s.yaml"))
+    frames = int(args.seconds * 60) + 120
+    inputs = [script.at(((i + 0.5) / 60) % script.duration).inputs for i in range(frames)]
+    variants = {
+        "lookup": lambda: Character(db, settings=settings),
+        "learned": lambda: Character(model, settings=settings, learned=model),
+        "learned+db": lambda: Character(db, settings=settings, learned=model),
+    }
+    best: dict[str, np.ndarray] = {}
+    for _ in range(args.repeats):
+        for name, make in variants.items():
+            t = measure(make, inputs) * 1e6
+            if name not in best or t.mean() < best[name].mean():
+                best[name] = t
+    print(f"{db.num_frames} database frames, {args.seconds:g} s at 60 Hz, best of {args.repeats} interleaved rounds")
+    print(f"{'variant':<12}{'mean µs':>10}{'p50 µs':>10}{'p99 µs':>10}{'vs lookup':>11}")
+    results = {}
+    for name, t in best.items():
+        results[name] = {"mean_us": float(t.mean()), "p50_us": float(np.percentile(t, 50)),
+                         "p99_us": float(np.percentile(t, 99))}
+        ratio = t.mean() / best["lookup"].mean()
+        print(f"{name:<12}{t.mean():>10.1f}{np.percentile(t, 50):>10.1f}{np.percentile(t, 99):>10.1f}{ratio:>10.2f}x")
+    if args.json:
+        Path(args.json).write_text(json.dumps({"frames": db.num_frames, "variants": results}, indent=2) + "\n",
+                                   encoding="utf-8")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -203,11 +203,27 @@ class Engine:
             from engine.learned import load_model
 
             learned = load_model(learned)
-        return cls(compile_report(checked), db, settings, learned)
+        compiled = compile_report(checked)
+        if learned is not None:
+            _check_learned_subsets(compiled, learned, path)
+        return cls(compiled, db, settings, learned)
 
     def spawn(self, settings: CharacterSettings | None = None) -> GraphCharacter:
         """A new character running this graph (each has its own machine and motion-matching state)."""
         return GraphCharacter(self, settings)
+
+
+def _check_learned_subsets(graph: CompiledGraph, model: Any, path: str | Path) -> None:
+    """GraphError unless the learned model's projector was trained for every state's tag query."""
+    from engine.core.errors import StatematchError
+    from engine.learned.inference import subset_index
+
+    for state in graph.states:
+        if state.match is not None and not state.match_enums:
+            try:
+                subset_index(model, state.match)
+            except StatematchError as error:
+                raise GraphError(f"state {state.name!r}: {error.message}", path=str(path), hint=error.hint) from None
 
 
 __all__ = ["Engine", "GraphCharacter", "default_cache_dir", "load_or_build_store"]

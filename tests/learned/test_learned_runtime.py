@@ -78,3 +78,30 @@ def test_run_cli_learned_writes_the_lookup_files(tiny_path, tmp_path):
     assert {p.name for p in out.iterdir()} >= {"motion.bvh", "frames.npz", "events.jsonl", "metrics.json"}
     metrics = json.loads((out / "metrics.json").read_text())
     assert np.isfinite(metrics["tracking_error_m"])
+
+
+def test_a_graph_whose_queries_the_model_lacks_is_refused_at_load(tiny_path, demo_db):
+    from engine.core.errors import GraphError
+    from engine.runtime.engine import Engine
+
+    with pytest.raises(GraphError, match="not trained for the tag query"):
+        Engine.load("engine/data/demo/graph.yaml", database=demo_db, learned=tiny_path)
+
+
+def test_the_demo_graph_runs_learned_with_a_model_trained_for_it(torch, demo_db, tmp_path):
+    from engine.cli.cmd_learn import graph_queries
+    from engine.database.tagquery import normalise_query
+    from engine.learned.train import train_model
+    from engine.runtime.engine import Engine
+    from engine.runtime.player import playback_data
+    from tests.learned.conftest import tiny_settings
+
+    queries = [""] + sorted({normalise_query(q) for q in graph_queries("engine/data/demo/graph.yaml", demo_db)})
+    model, _, _ = train_model(demo_db, playback_data(demo_db), tiny_settings(iterations=2, subsets=tuple(queries)),
+                              log=lambda s: None)
+    hero = Engine.load("engine/data/demo/graph.yaml", database=demo_db, learned=model).spawn()
+    states = set()
+    for k in range(200):
+        out = hero.update(1 / 60, {"stick": (0.0, 1.0 if k > 30 else 0.0)})
+        states.add(hero.state)
+    assert np.isfinite(out.global_positions).all() and {"idle", "run"} <= states

@@ -42,3 +42,39 @@ def tiny_path(tiny, tmp_path_factory):
     path = tmp_path_factory.mktemp("learned") / "tiny.npz"
     tiny[0].save(path)
     return path
+
+
+@pytest.fixture(scope="session")
+def random_model(demo_db):
+    """A model of the demo database with small random weights, built without torch (for the runtime tests)."""
+    import numpy as np
+
+    from engine.learned.model import LearnedModel, Mlp
+    from engine.learned.targets import pose_vectors
+    from engine.learned.train import _header
+    from engine.runtime.player import playback_data
+
+    rng = np.random.default_rng(7)
+    x = np.asarray(demo_db.features, dtype=np.float32)
+    y = pose_vectors(playback_data(demo_db), demo_db.contacts).astype(np.float32)
+    dims, latent, subsets = x.shape[1], 4, ("", "walk", "run")
+
+    def mlp(*sizes):
+        return Mlp(tuple((rng.normal(0, 0.3 / np.sqrt(a), (a, b)).astype(np.float32), np.zeros(b, np.float32))
+                         for a, b in zip(sizes[:-1], sizes[1:])))
+
+    state = np.concatenate([x / np.maximum(x.std(0), 1e-3), np.zeros((len(x), latent))], axis=1)
+    arrays = {"y_mean": y.mean(0), "y_std": np.maximum(y.std(0), 1e-3), "x_scale": np.maximum(x.std(0), 1e-3),
+              "z_mean": np.zeros(latent, np.float32), "z_scale": np.ones(latent, np.float32),
+              "state_lo": (state.min(0) - 1.0).astype(np.float32), "state_hi": (state.max(0) + 1.0).astype(np.float32),
+              "start": np.concatenate([x[0], np.zeros(latent)]).astype(np.float32)}
+    header = _header(demo_db, y.shape[1], latent, subsets)
+    return LearnedModel(header, mlp(dims + latent, 32, y.shape[1]), mlp(dims + latent, 32, dims + latent),
+                        mlp(dims + len(subsets), 32, dims + latent), arrays)
+
+
+@pytest.fixture(scope="session")
+def random_path(random_model, tmp_path_factory):
+    path = tmp_path_factory.mktemp("learned-random") / "random.npz"
+    random_model.save(path)
+    return path

@@ -14,21 +14,21 @@ from engine.learned.inference import columns_from_rotations, decompress, rotatio
 from engine.learned.model import NETWORKS
 
 
-def test_round_trip_keeps_every_array_and_the_header(tiny, tiny_path):
-    model = tiny[0]
-    loaded = load_model(tiny_path)
+def test_round_trip_keeps_every_array_and_the_header(random_model, random_path):
+    model = random_model
+    loaded = load_model(random_path)
     for name in NETWORKS:
         a, b = getattr(model, name), getattr(loaded, name)
         assert a.shapes == b.shapes
         for (wa, ba), (wb, bb) in zip(a.layers, b.layers):
             assert np.array_equal(wa, wb) and np.array_equal(ba, bb)
     assert set(loaded.arrays) == set(model.arrays)
-    assert loaded.header["latent_size"] == 8 and loaded.header["subsets"] == ["", "walk", "run"]
+    assert loaded.header["latent_size"] == 4 and loaded.header["subsets"] == ["", "walk", "run"]
     assert loaded.header["layers"]["decompressor"] == model.decompressor.shapes
     assert loaded.header["format"] == "statematch-learned-model"
 
 
-def test_a_damaged_or_foreign_file_is_a_clear_error(tmp_path, tiny_path):
+def test_a_damaged_or_foreign_file_is_a_clear_error(tmp_path):
     bad = tmp_path / "bad.npz"
     bad.write_bytes(b"not a zip")
     with pytest.raises(ModelError, match="not a readable"):
@@ -78,20 +78,19 @@ def test_rotation_columns_round_trip():
     assert np.allclose(np.abs((back * q).sum(-1)), 1.0, atol=1e-9)
 
 
-def test_decompressed_poses_are_unit_quaternions_and_finite(tiny, demo_db):
-    model = tiny[0]
-    poses = decompress(model, demo_db.features[:10], tiny[2][:10])
+def test_decompressed_poses_are_unit_quaternions_and_finite(random_model, demo_db):
+    poses = decompress(random_model, demo_db.features[:10], np.zeros((10, 4), np.float32))
     assert poses.rotations.shape == (10, demo_db.skeleton.num_joints, 4)
     assert np.allclose(np.linalg.norm(poses.rotations, axis=-1), 1.0)
     assert np.isfinite(poses.positions).all() and poses.contacts.dtype == bool
 
 
-def test_runtime_inference_imports_no_torch(tiny_path):
+def test_runtime_inference_imports_no_torch(random_path):
     code = (
         "import sys\n"
         "from engine.learned import load_model\n"
         "from engine.runtime.character import Character\n"
-        f"m = load_model({str(tiny_path)!r})\n"
+        f"m = load_model({str(random_path)!r})\n"
         "c = Character(m, learned=m)\n"
         "for k in range(120): out = c.update(1 / 60, {'stick': (0.0, 1.0)})\n"
         "print('torch' in sys.modules, bool(__import__('numpy').isfinite(out.global_positions).all()))\n"

@@ -12,8 +12,8 @@ from engine.runtime.character import Character
 from engine.search import MatchPolicy
 
 
-def test_character_runs_learned_with_or_without_the_database(tiny, demo_db):
-    model = tiny[0]
+def test_character_runs_learned_with_or_without_the_database(random_model, demo_db):
+    model = random_model
     for source in (demo_db, model):
         c = Character(source, learned=model, policy=MatchPolicy(tags="walk"))
         outs = [c.update(1 / 60, {"stick": (np.sin(k / 50), np.cos(k / 50))}) for k in range(240)]
@@ -25,17 +25,17 @@ def test_character_runs_learned_with_or_without_the_database(tiny, demo_db):
     assert max(frames) < c.db.num_frames  # without a database: frames of the generated buffer
 
 
-def test_with_a_database_each_frame_reports_its_nearest_database_frame(tiny, demo_db):
-    c = Character(demo_db, learned=tiny[0])
+def test_with_a_database_each_frame_reports_its_nearest_database_frame(random_model, demo_db):
+    c = Character(demo_db, learned=random_model)
     out = c.update(1 / 60, {"stick": (0.0, 1.0)})
     x = c._learned.x[c.data.frame(c.range_index, c.time)]
     assert out.db_frame == int(((demo_db.features - x) ** 2).sum(1).argmin())
 
 
-def test_a_subset_the_projector_was_not_trained_for_is_a_clear_error(tiny, demo_db):
+def test_a_subset_the_projector_was_not_trained_for_is_a_clear_error(random_model, demo_db):
     from engine.core.errors import StatematchError
 
-    c = Character(demo_db, learned=tiny[0], policy=MatchPolicy(tags="crouch"))
+    c = Character(demo_db, learned=random_model, policy=MatchPolicy(tags="crouch"))
     with pytest.raises(StatematchError, match="not trained for the tag query 'crouch'"):
         c.update(1 / 60, {})
 
@@ -70,9 +70,9 @@ def test_learn_refuses_bad_input_with_one_line(torch, tmp_path, capsys, args, me
     assert not list(tmp_path.glob("**/*.npz"))
 
 
-def test_run_cli_learned_writes_the_lookup_files(tiny_path, tmp_path):
+def test_run_cli_learned_writes_the_lookup_files(random_path, tmp_path):
     out = tmp_path / "run"
-    rc = main(["run", "--database", "engine/data/demo/manifest.yaml", "--learned", str(tiny_path),
+    rc = main(["run", "--database", "engine/data/demo/manifest.yaml", "--learned", str(random_path),
                "--scenario", "graphs/scenarios/start_stop.yaml", "--out", str(out)])
     assert rc == 0
     assert {p.name for p in out.iterdir()} >= {"motion.bvh", "frames.npz", "events.jsonl", "metrics.json"}
@@ -80,12 +80,12 @@ def test_run_cli_learned_writes_the_lookup_files(tiny_path, tmp_path):
     assert np.isfinite(metrics["tracking_error_m"])
 
 
-def test_a_graph_whose_queries_the_model_lacks_is_refused_at_load(tiny_path, demo_db):
+def test_a_graph_whose_queries_the_model_lacks_is_refused_at_load(random_path, demo_db):
     from engine.core.errors import GraphError
     from engine.runtime.engine import Engine
 
     with pytest.raises(GraphError, match="not trained for the tag query"):
-        Engine.load("engine/data/demo/graph.yaml", database=demo_db, learned=tiny_path)
+        Engine.load("engine/data/demo/graph.yaml", database=demo_db, learned=random_path)
 
 
 def test_the_demo_graph_runs_learned_with_a_model_trained_for_it(torch, demo_db, tmp_path):

@@ -7,13 +7,19 @@ import pytest
 STAGES = ("decompressor", "stepper", "projector")
 
 
-def tiny_settings(iterations: int = 20, **extra):
+def _tiny_settings(iterations: int = 20, **extra):
     from engine.learned.train import LearnSettings
 
     return LearnSettings(latent_size=8, compressor_width=64, decompressor_width=64, stepper_width=64,
                          projector_width=64, projector_layers=3, batch_size=32, stepper_window=8,
                          budget_s={s: 600.0 for s in STAGES}, iterations={s: iterations for s in STAGES},
                          log_every_s=1e9, **extra)
+
+
+@pytest.fixture(scope="session")
+def tiny_settings():
+    """Small, fast training settings: `tiny_settings(iterations=..., **overrides)`."""
+    return _tiny_settings
 
 
 @pytest.fixture(scope="session")
@@ -34,7 +40,7 @@ def tiny(torch, demo_db):
     from engine.learned.train import train_model
     from engine.runtime.player import playback_data
 
-    return train_model(demo_db, playback_data(demo_db), tiny_settings(subsets=("", "walk", "run")), log=lambda s: None)
+    return train_model(demo_db, playback_data(demo_db), _tiny_settings(subsets=("", "walk", "run")), log=lambda s: None)
 
 
 @pytest.fixture(scope="session")

@@ -88,13 +88,12 @@ def test_a_graph_whose_queries_the_model_lacks_is_refused_at_load(random_path, d
         Engine.load("engine/data/demo/graph.yaml", database=demo_db, learned=random_path)
 
 
-def test_the_demo_graph_runs_learned_with_a_model_trained_for_it(torch, demo_db, tmp_path):
+def test_the_demo_graph_runs_learned_with_a_model_trained_for_it(torch, demo_db, tmp_path, tiny_settings):
     from engine.cli.cmd_learn import graph_queries
     from engine.database.tagquery import normalise_query
     from engine.learned.train import train_model
     from engine.runtime.engine import Engine
     from engine.runtime.player import playback_data
-    from tests.learned.conftest import tiny_settings
 
     queries = [""] + sorted({normalise_query(q) for q in graph_queries("engine/data/demo/graph.yaml", demo_db)})
     model, _, _ = train_model(demo_db, playback_data(demo_db), tiny_settings(iterations=2, subsets=tuple(queries)),

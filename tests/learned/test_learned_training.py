@@ -5,10 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tests.learned.conftest import tiny_settings
 
-
-def test_training_is_deterministic_with_a_seed(torch, demo_db, tiny):
+def test_training_is_deterministic_with_a_seed(torch, demo_db, tiny, tiny_settings):
     from engine.learned.train import train_model
     from engine.runtime.player import playback_data
 
@@ -45,7 +43,7 @@ def test_stepper_stays_finite_and_bounded_over_10000_frames(tiny, demo_db):
 
 
 @pytest.mark.slow
-def test_conditioned_projector_moves_answers_into_the_asked_subset(torch, demo_db, tiny):
+def test_conditioned_projector_moves_answers_into_the_asked_subset(torch, demo_db, tiny, tiny_settings):
     """Walk frames projected under `run` land nearer run frames than the same queries under every frame."""
     from engine.learned.inference import project
     from engine.learned.train import train_model

@@ -109,6 +109,9 @@ class CompiledGraph:
     notify_end: dict[str, tuple[tuple[str, Any], ...]] = field(default_factory=dict)
     montages: dict[str, Any] = field(default_factory=dict)  # name -> engine.montage.model.MontageSpec
     slots: dict[str, Any] = field(default_factory=dict)  # name -> engine.montage.model.SlotSpec
+    # MatchPolicy objects shared by every machine running this graph (engine.graph.machine fills it): one
+    # policy object per state key means one cached search plan per state, prepared once at load.
+    policy_cache: dict = field(default_factory=dict, compare=False, repr=False)
 
     def state(self, name: str) -> CompiledState:
         return self.states[self.index[name]]

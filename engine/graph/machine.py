@@ -68,7 +68,7 @@ class StateMachine:
         self._specs = graph.variables
         self._damped = tuple(s for s in graph.variables.values() if s.damping is not None)
         self._expiring = tuple(s for s in graph.variables.values() if s.type == "trigger" and s.expires is not None)
-        self._policies: dict[tuple, Any] = {}
+        self._policies: dict[tuple, Any] = graph.policy_cache  # shared: see CompiledGraph.policy_cache
         self.reset()
 
     # -- state -------------------------------------------------------------------------------------
@@ -336,14 +336,39 @@ class StateMachine:
         key = (state.index, self._interrupt) + tuple(self.values[e] for e in state.match_enums)
         found = self._policies.get(key)
         if found is None:
-            tags = state.match
-            if tags is not None:
-                for e in state.match_enums:
-                    tags = tags.replace("{" + e + "}", self.values[e])
-            interrupt = self._interrupt or state.interrupt
-            found = make_policy(tags, state.settings, interrupt, state.name)
-            self._policies[key] = found
+            found = _state_policy(self._policies, state, self._interrupt, key[2:])
         return found
 
 
-__all__ = ["StateMachine", "TickResult", "make_policy"]
+def _state_policy(cache: dict, state: Any, interrupt: str | None, enum_values: tuple) -> Any:
+    """The policy of `state` under a transition's `interrupt` override (None: the state's own) with its
+    `{enum}` placeholders set to `enum_values`, made once per graph and kept in `cache`."""
+    key = (state.index, interrupt) + tuple(enum_values)
+    found = cache.get(key)
+    if found is None:
+        tags = state.match
+        if tags is not None:
+            for e, value in zip(state.match_enums, enum_values):
+                tags = tags.replace("{" + e + "}", value)
+        found = make_policy(tags, state.settings, interrupt or state.interrupt, state.name)
+        cache[key] = found
+    return found
+
+
+def all_policies(graph: CompiledGraph) -> list[Any]:
+    """Every MatchPolicy a machine running `graph` can produce (each state under its own interrupt and
+    every transition's override, with every value of its `{enum}` placeholders), made now and shared
+    by the graph's machines; used to prepare the search plans at load."""
+    import itertools
+
+    interrupts = [None] + sorted({t.interrupt for ts in graph.levels.values() for t in ts if t.interrupt is not None})
+    out: list[Any] = []
+    for state in graph.states:
+        choices = [graph.variables[e].values for e in state.match_enums]
+        for interrupt in interrupts:
+            for values in itertools.product(*choices):
+                out.append(_state_policy(graph.policy_cache, state, interrupt, values))
+    return out
+
+
+__all__ = ["StateMachine", "TickResult", "all_policies", "make_policy"]

@@ -175,9 +175,13 @@ class Engine:
 
     @classmethod
     def load(cls, path: str | Path, *, database: str | Path | MotionDatabase | None = None,
-             cache_dir: str | Path | None = None, settings: CharacterSettings | None = None) -> "Engine":
+             cache_dir: str | Path | None = None, settings: CharacterSettings | None = None,
+             prepare: bool = True) -> "Engine":
         """Load a graph and its database (`database` overrides the graph's `database:`), validate the
-        graph against it (GraphError with every diagnostic on errors) and compile it."""
+        graph against it (GraphError with every diagnostic on errors) and compile it.
+
+        prepare: make every state's search plan and load every compiled kernel now (`Engine.prepare`),
+        so that no update of a character spawned from it stalls; False defers that work to first use."""
         report = validate_graph(path)
         if not report.ok or report.graph is None:
             raise graph_error(report)
@@ -193,7 +197,18 @@ class Engine:
         else:
             db = load_or_build_store(database, cache_dir=cache_dir)
         checked = validate_graph(path, database=db)
-        return cls(compile_report(checked), db, settings)
+        engine = cls(compile_report(checked), db, settings)
+        if prepare:
+            engine.prepare()
+        return engine
+
+    def prepare(self) -> "Engine":
+        """Make everything a run can need before its first update (see `engine.runtime.prepare`):
+        every policy's search plan and subset caches, the montage clips, the compiled kernels."""
+        from engine.runtime.prepare import prepare_engine
+
+        prepare_engine(self)
+        return self
 
     def spawn(self, settings: CharacterSettings | None = None) -> GraphCharacter:
         """A new character running this graph (each has its own machine and motion-matching state)."""

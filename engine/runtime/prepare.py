@@ -1,0 +1,88 @@
+"""Load-time preparation: everything a run of an `Engine` can need, made before its first update.
+
+A game cannot ship a hitch: a search plan built on the first search of a subset (a bounding-volume
+hierarchy over its frames, 150-600 ms on the real databases), a compiled kernel loaded on its first
+call, or a montage clip sampled on its first play would all stall one update. `prepare_engine` runs at
+`Engine.load` (and `Engine(...)` unless told not to) and makes, for every MatchPolicy the graph can
+produce (every state, interrupt override and `{enum}` value):
+
+* the search layer's cached plan for its (subset, settings), so the search is one compiled call;
+* the runtime's per-subset caches (the frame mask, the in-subset run ends);
+* one search with it, which loads the compiled search kernel (cached on disk by numba);
+
+and then drives a throwaway character a few frames, with every montage played once, so every compiled
+pose / trajectory / foot-lock / montage kernel is loaded. Caches are keyed by value, so preparing never
+changes what a character does: it only moves the work to load time.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from engine.graph.machine import all_policies
+
+_WARM_FRAMES = 3
+_DT = 1.0 / 60.0
+
+
+def prepare_policies(engine: Any) -> list[Any]:
+    """Make the search plan and the runtime caches of every policy the engine's graph can produce."""
+    from engine.runtime.player import subset_run_ends
+    from engine.search import api
+    from engine.search import fast as fast_mod
+    from engine.search.candidates import candidates
+
+    db = engine.db
+    backend = engine.settings.search_backend
+    policies = all_policies(engine.graph)
+    seen: set[tuple[Any, int]] = set()
+    compiled = backend in fast_mod.FAST_BACKENDS and api.resolve_kernel("auto") == "numba"
+    ranges = np.asarray(db.ranges, dtype=np.int64)
+    for policy in policies:
+        key = (policy.tags, id(policy.settings))
+        if key in seen:
+            continue
+        seen.add(key)
+        tags, settings = policy.tags, policy.settings
+        candidates(db, tags, settings)
+        if compiled and (tags is None or type(tags) is str):
+            fast_mod.plan(db, backend, tags, settings, api._features(db), api._ones(db))
+        if tags is not None:
+            cache_key = ("runtime.subset_run_ends", tags)
+            if cache_key not in db._cache:
+                db._cache[cache_key] = subset_run_ends(ranges, db.frame_mask(tags))
+    return policies
+
+
+def warm_kernels(engine: Any, policies: list[Any]) -> None:
+    """Run each policy's search once and a throwaway character (with every montage) a few frames."""
+    from engine.search import search
+    from engine.search.request import SearchRequest
+
+    db = engine.db
+    backend = engine.settings.search_backend
+    query = np.zeros(db.num_features, dtype=np.float32)
+    for policy in policies:
+        search(db, SearchRequest(query=query, tags=policy.tags, settings=policy.settings, current_frame=0),
+               backend)
+    hero = engine.spawn()
+    character = hero.character
+    for policy in (policies[0], policies[-1]):
+        for _ in range(_WARM_FRAMES):
+            character.update(_DT, {"stick": (0.0, 1.0)}, policy=policy)
+    layer = hero.montages
+    if layer is not None:
+        for name in engine.graph.montages:
+            layer.play(name)
+            for _ in range(_WARM_FRAMES):
+                hero.update(_DT, {})
+
+
+def prepare_engine(engine: Any) -> None:
+    """Everything a run can need, made now (see the module docstring)."""
+    warm_kernels(engine, prepare_policies(engine))
+
+
+__all__ = ["prepare_engine", "prepare_policies", "warm_kernels"]

@@ -66,7 +66,7 @@ _PARALLEL_MIN = 4096
 
 @functools.lru_cache(maxsize=1)
 def numba_available() -> bool:
-    """Whether the optional compiled kernels can be imported (`pip install statematch[fast]`)."""
+    """Whether the compiled kernels can be imported (numba is a dependency; a platform without it runs numpy)."""
     try:
         import engine.search.kernels_numba  # noqa: F401
     except ImportError:
@@ -88,7 +88,7 @@ def resolve_kernel(kernel: str) -> str:
             return "numba" if numba_available() else "numpy"
     if kernel == "numba" and not numba_available():
         raise SearchError("the numba search kernel was asked for but numba is not installed",
-                          hint="pip install 'statematch[fast]' or use kernel='numpy'")
+                          hint="pip install numba (a dependency of statematch) or use kernel='numpy'")
     return kernel
 
 

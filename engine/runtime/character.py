@@ -170,7 +170,6 @@ class Character:
         self._output_times = tuple(float(t) for t in pos[0].times) if pos else DEFAULT_TIMES
         self._output_idx = np.array([int(np.searchsorted(self._times, t)) for t in self._output_times], dtype=np.int64)
 
-    # The frame, top to bottom.
     def update(self, dt: float, inputs: Inputs | Mapping[str, Any] | None = None,
                policy: MatchPolicy | None = None, blend: Any | None = None) -> FrameOutput:
         """Advance the character by `dt` seconds (any value >= 0) under this frame's input.
@@ -178,6 +177,20 @@ class Character:
         blend: how a jump made this frame is shown — an object with `mode` ("inertialize" or "none", a
         cut) and `halflife` (seconds, None for the settings' default), e.g. a graph transition's `blend:`.
         """
+        steps = self.steps(dt, inputs, policy, blend)
+        try:
+            request = next(steps)
+            while True:
+                request = steps.send(_search(self.db, request, self.settings.search_backend))
+        except StopIteration as done:
+            return done.value
+
+    # The frame, top to bottom.
+    def steps(self, dt: float, inputs: Inputs | Mapping[str, Any] | None = None,
+              policy: MatchPolicy | None = None, blend: Any | None = None):
+        """`update` as a generator: yields the frame's SearchRequest (when it searches), takes its
+        SearchResult back by `send`, and returns the FrameOutput (StopIteration.value). A crowd answers
+        many characters' requests with one batched search this way (`engine.runtime.crowd`)."""
         dt = float(dt)
         if not (math.isfinite(dt) and dt >= 0.0):
             raise StatematchError(f"update needs a finite dt >= 0 seconds, got {dt}")
@@ -255,7 +268,7 @@ class Character:
                 settings=self.policy.settings,
                 history=tuple((f, self.clock - t) for f, t in self._selected),
             )
-            result = _search(self.db, request, s.search_backend)
+            result = yield request
             self.last_search = result
             best = int(result.frame)
             events.append({"type": "search", "reason": reason, "best_frame": best,

@@ -29,7 +29,7 @@ from engine.database.model import MotionDatabase
 from engine.graph.compile import CompiledGraph, compile_report, graph_error
 from engine.graph.machine import StateMachine, TickResult
 from engine.graph.validate import validate_graph
-from engine.runtime.character import Character, FrameOutput
+from engine.runtime.character import Character, FrameOutput, _search
 from engine.runtime.intent import Inputs
 from engine.runtime.pose import forward_kinematics_levels, kinematic_levels
 from engine.runtime.settings import CharacterSettings
@@ -87,6 +87,17 @@ class GraphCharacter:
     def update(self, dt: float, inputs: Mapping[str, Any] | None = None) -> FrameOutput:
         """Advance one frame. Input names the graph declares go to the machine; the character's own
         (stick, gait, strafe, camera_yaw, …) go to the character; a name known to neither is a GraphError."""
+        steps = self.steps(dt, inputs)
+        try:
+            request = next(steps)
+            while True:
+                request = steps.send(_search(self.engine.db, request, self.character.settings.search_backend))
+        except StopIteration as done:
+            return done.value
+
+    def steps(self, dt: float, inputs: Mapping[str, Any] | None = None):
+        """`update` as a generator (as `Character.steps`): yields the frame's SearchRequest when it
+        searches, takes the SearchResult back by `send`, returns the FrameOutput."""
         inputs = dict(inputs or {})
         variables = self.engine.graph.variables
         unknown = [k for k in inputs if k not in variables and k not in _CHARACTER_INPUTS]
@@ -102,8 +113,8 @@ class GraphCharacter:
         if layer is not None:
             for call in tick.montage_calls:
                 layer.play_request(call)
-        out = self.character.update(dt, {k: v for k, v in inputs.items() if k in _CHARACTER_INPUTS},
-                                    policy=tick.policy, blend=tick.blend)
+        out = yield from self.character.steps(dt, {k: v for k, v in inputs.items() if k in _CHARACTER_INPUTS},
+                                              policy=tick.policy, blend=tick.blend)
         if layer is not None:
             pose, montage_events = layer.update(dt, out.local_rotations, out.local_positions)
             self._feed_back(montage_events)
@@ -213,6 +224,13 @@ class Engine:
     def spawn(self, settings: CharacterSettings | None = None) -> GraphCharacter:
         """A new character running this graph (each has its own machine and motion-matching state)."""
         return GraphCharacter(self, settings)
+
+    def spawn_crowd(self, n: int, settings: CharacterSettings | Any = None, importance: Any = None) -> Any:
+        """`n` characters running this graph, stepped together with one batched search per frame
+        (`engine.runtime.crowd.Crowd`; settings: one for all or one per character)."""
+        from engine.runtime.crowd import Crowd
+
+        return Crowd(self, n, settings, importance)
 
 
 __all__ = ["Engine", "GraphCharacter", "default_cache_dir", "load_or_build_store"]

@@ -168,6 +168,10 @@ def search_batch(
     if backend == "cluster_probe" and probe_clusters < 1:
         raise SearchError(f"probe_clusters must be >= 1, got {probe_clusters}")
     features = _features(db)
+    if backend in fast_mod.FAST_BACKENDS and kern == "numba" and requests:
+        fast = _fast_batch(db, features, requests, backend)
+        if fast is not None:
+            return fast
     if len(requests) == 1:
         request = requests[0]
         if not isinstance(request, SearchRequest):
@@ -203,6 +207,28 @@ def search_batch(
         for i, result in zip(idx, _run_group(db, features, cand, w, mult, batch, backend, kern, probe_clusters)):
             results[i] = result
     return results  # type: ignore[return-value]
+
+
+def _fast_batch(db: MotionDatabase, features: npt.NDArray[np.float32], requests: Sequence[SearchRequest],
+                backend: str) -> list[SearchResult] | None:
+    """`search_batch` through the compiled plans (`fast.search_fast_batch`): requests grouped by their plan
+    (subset and settings), one compiled call per group. None when a request needs the generic path (a
+    subset given as a mask, frames or a Subset, or not a SearchRequest at all)."""
+    groups: dict[tuple[Any, int], list[int]] = {}
+    for i, request in enumerate(requests):
+        if type(request) is not SearchRequest:
+            return None
+        tags = request.tags
+        if not (tags is None or type(tags) is str):
+            return None
+        groups.setdefault((tags, id(request.settings)), []).append(i)
+    ones = _ones(db)
+    results: list[Any] = [None] * len(requests)
+    for (tags, _), idx in groups.items():
+        p = fast_mod.plan(db, backend, tags, requests[idx[0]].settings, features, ones)
+        for i, result in zip(idx, fast_mod.search_fast_batch(p, [requests[i] for i in idx], backend)):
+            results[i] = result
+    return results
 
 
 def _features(db: MotionDatabase) -> npt.NDArray[np.float32]:

@@ -160,6 +160,14 @@ def search_fast(p: Plan, request: SearchRequest, backend: str) -> SearchResult:
         kernel = _KERNEL[0] = kernels_numba.bvh_search
     (frame, status, total, cont_cost, eligible, evaluated, jump, n_hist, favour, cb, ri, time,
      chans) = kernel(*p.args, q, cur, hist_f, hist_s)
+    return _result(p, backend, q, frame, status, total, cont_cost, eligible, evaluated, jump, n_hist, favour, cb, ri,
+                   time, chans)
+
+
+def _result(p: Plan, backend: str, q: Any, frame: int, status: int, total: float, cont_cost: float, eligible: bool,
+            evaluated: int, jump: int, n_hist: int, favour: float, cb: float, ri: int, time: float,
+            chans: Any) -> SearchResult:
+    """The SearchResult of one compiled answer (status 0 jump, 1 continue, 2 none)."""
     s = p.static
     discarded = {_R0: s[0], _R1: s[1], _R2: s[2], _R3: s[3], _R4: jump, _R5: n_hist}
     if status == 2:
@@ -178,3 +186,42 @@ def search_fast(p: Plan, request: SearchRequest, backend: str) -> SearchResult:
                         {"favour_tags": favour, "cost_bias": cb, "continuing_pose_bias": 0.0},
                         cont_cost if eligible else None, p.frames, p.size - jump - n_hist, evaluated, discarded, ri,
                         time, backend)
+
+
+def search_fast_batch(p: Plan, requests: list[SearchRequest], backend: str) -> list[SearchResult]:
+    """`search_fast` for many requests of one plan in one compiled call (`kernels_numba.bvh_search_batch`,
+    one set of scratch buffers); the results equal `search_fast`'s for each request."""
+    n = len(requests)
+    queries = np.empty((n, p.dims), dtype=np.float32)
+    curs = np.empty(n, dtype=np.int64)
+    offsets = np.zeros(n + 1, dtype=np.int64)
+    hist_f: list[int] = []
+    hist_s: list[float] = []
+    for i, request in enumerate(requests):
+        q = request.query
+        if q.shape[0] != p.dims:
+            raise SearchError(f"request {i}: query has {q.shape[0]} values; this database's feature vectors have "
+                              f"{p.dims}", hint="build the query with the database's feature layout (db.normalize(raw))")
+        queries[i] = q
+        cur = request.current_frame
+        if cur is None:
+            cur = -1
+        elif not 0 <= cur < p.frames:
+            raise SearchError(f"request {i}: current_frame {cur} is outside the database's {p.frames} frames")
+        curs[i] = cur
+        for f, age in request.history:
+            if not 0 <= f < p.frames:
+                raise SearchError(f"request {i}: history frame {f} is outside the database's {p.frames} frames")
+            hist_f.append(f)
+            hist_s.append(age)
+        offsets[i + 1] = len(hist_f)
+    from engine.search import kernels_numba
+
+    ints, floats, chans = kernels_numba.bvh_search_batch(
+        *p.args, queries, curs, np.array(hist_f, dtype=np.int64), np.array(hist_s, dtype=np.float64), offsets)
+    out = []
+    for request, (frame, status, eligible, evaluated, jump, n_hist, ri), (total, cont_cost, favour, cb, time), ch in zip(
+            requests, ints.tolist(), floats.tolist(), chans):
+        out.append(_result(p, backend, request.query, frame, status, total, cont_cost, bool(eligible), evaluated, jump,
+                           n_hist, favour, cb, ri, time, ch))
+    return out

@@ -509,19 +509,66 @@ def bvh_search(X, xb, masks, f32, f64, i64, q32, cur, hist_f, hist_s):
     fs = np.empty(cap + k_count + 2 * fan + n_top + 4 * dims, dtype=np.float64)
     ns = np.empty(2 * cap + fan + n_top, dtype=np.int64)
     chans = np.zeros(i64[1], dtype=np.float64)
-    p0 = f64.shape[0] - 5  # params are the last five values
-    lo_win = 1
-    hi_win = 0
-    if cur >= 0:
-        half = np.int64(f64[p0 + 2])
-        lo_win = max(cur - half, i64[PACK_HEADER + n_frames + cur])
-        hi_win = min(cur + half, i64[PACK_HEADER + 2 * n_frames + cur] - 1)
+    lo_win, hi_win = _jump_window(cur, f64, i64, n_frames)
     hist = hist_f  # empty
     if hist_f.shape[0] > 0:
-        hist = _request_history(hist_f, hist_s, f64[p0 + 3], masks[1], lo_win, hi_win)
+        hist = _request_history(hist_f, hist_s, f64[f64.shape[0] - 2], masks[1], lo_win, hi_win)
     (frame, status, total, cont_cost, eligible, evaluated, jump, favour, cb, ri,
      time) = _search_core(X, xb, masks, f32, f64, i64, q32, cur, hist, lo_win, hi_win, fs, ns, chans)
     return (frame, status, total, cont_cost, eligible, evaluated, jump, hist.shape[0], favour, cb, ri, time, chans)
+
+
+@njit(cache=True, nogil=True, _nrt=False)
+def _jump_window(cur, f64, i64, n_frames):
+    """The same-range frames within the jump threshold of `cur` (lo > hi: none), from a plan's buffers."""
+    if cur < 0:
+        return 1, 0
+    half = np.int64(f64[f64.shape[0] - 3])  # params: ..., jump window half-width, reselect seconds, fps
+    lo_win = max(cur - half, i64[PACK_HEADER + n_frames + cur])
+    hi_win = min(cur + half, i64[PACK_HEADER + 2 * n_frames + cur] - 1)
+    return lo_win, hi_win
+
+
+@njit(cache=True, nogil=True)
+def bvh_search_batch(X, xb, masks, f32, f64, i64, Q32, curs, hist_f, hist_s, hist_off):
+    """`bvh_search` for every row of Q32 in one call, with one set of scratch buffers: request i has
+    current frame curs[i] (-1: none) and history hist_f/hist_s[hist_off[i]:hist_off[i + 1]].
+    Returns ints (n, 7): frame, status, eligible, evaluated, jump_discarded, history_discarded, range
+    index; floats (n, 5): total cost, continuing cost, favour term, cost bias, time; chans (n, C)."""
+    n_frames = X.shape[0]
+    n = Q32.shape[0]
+    dims = Q32.shape[1]
+    n_levels = i64[0]
+    fan = i64[4]
+    n_top = i64[2]
+    cap = n_top + fan * (n_levels + 1) + 8
+    k_count = xb.shape[2]
+    fs = np.empty(cap + k_count + 2 * fan + n_top + 4 * dims, dtype=np.float64)
+    ns = np.empty(2 * cap + fan + n_top, dtype=np.int64)
+    chans = np.zeros((n, i64[1]), dtype=np.float64)
+    ints = np.empty((n, 7), dtype=np.int64)
+    floats = np.empty((n, 5), dtype=np.float64)
+    reselect = f64[f64.shape[0] - 2]
+    for i in range(n):
+        cur = curs[i]
+        lo_win, hi_win = _jump_window(cur, f64, i64, n_frames)
+        hist = _request_history(hist_f[hist_off[i]:hist_off[i + 1]], hist_s[hist_off[i]:hist_off[i + 1]], reselect,
+                                masks[1], lo_win, hi_win)
+        (frame, status, total, cont_cost, eligible, evaluated, jump, favour, cb, ri,
+         time) = _search_core(X, xb, masks, f32, f64, i64, Q32[i], cur, hist, lo_win, hi_win, fs, ns, chans[i])
+        ints[i, 0] = frame
+        ints[i, 1] = status
+        ints[i, 2] = eligible
+        ints[i, 3] = evaluated
+        ints[i, 4] = jump
+        ints[i, 5] = hist.shape[0]
+        ints[i, 6] = ri
+        floats[i, 0] = total
+        floats[i, 1] = cont_cost
+        floats[i, 2] = favour
+        floats[i, 3] = cb
+        floats[i, 4] = time
+    return ints, floats, chans
 
 
 @njit(cache=True, nogil=True, _nrt=False)

@@ -1,0 +1,97 @@
+"""Crowd cost per character: `engine.spawn_crowd(n).update(dt, inputs)` for n = 1 … 10,000 graph characters
+on the real database, against one graph character of the same run.
+
+    python benchmarks/crowd.py [--graph graphs/character.yaml] [--sizes 1,100,1000,10000]
+                               [--character-updates 20000] [--json OUT]
+
+Every character gets its own input: the random-stick scenario at its own time offset (seeded), so the
+characters walk, run, stop and turn on different frames. Each crowd size runs `--character-updates / n`
+frames (at least 3) after one untimed frame (the crowd's first frame searches for everyone); the figure
+is the crowd frame's wall time divided by n. The single graph character runs 600 frames of character
+0's input. One process, one core (numba's threads are not used: crowd groups stay below the parallel
+threshold of `search_batch`). Goal (issue 14): per character at 1,000 ≥ 20x cheaper than one graph
+character. `--json OUT` writes `{"per_character_us": {"1": …, …}, "single_graph_character_us": …}`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+
+def crowd_inputs(script, n: int, frame: int, fps: float, shifts: np.ndarray) -> list[dict]:
+    """Character i's input at crowd frame `frame`: the random-stick scenario shifted by shifts[i] seconds."""
+    out = []
+    for i in range(n):
+        now = (frame / fps + shifts[i]) % script.duration
+        x = script.at(now).inputs
+        out.append({"stick": x.stick, "gait": x.gait} if isinstance(x.gait, str) else {"stick": x.stick})
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--graph", default=str(REPO / "graphs" / "character.yaml"), help="gameplay graph")
+    parser.add_argument("--sizes", default="1,100,1000,10000", help="crowd sizes, comma separated")
+    parser.add_argument("--character-updates", type=int, default=20000, help="character updates timed per size")
+    parser.add_argument("--fps", type=float, default=60.0, help="update rate")
+    parser.add_argument("--json", default=None, help="write the figures here")
+    args = parser.parse_args(argv)
+
+    from engine.eval.scenario import ScriptedInput, load_scenario
+    from engine.runtime.engine import Engine
+
+    engine = Engine.load(args.graph)
+    script = ScriptedInput(load_scenario(REPO / "graphs" / "scenarios" / "random_60s.yaml"))
+    sizes = [int(s) for s in args.sizes.split(",") if s.strip()]
+    shifts = np.random.default_rng(0).uniform(0.0, script.duration, max(sizes))
+    dt = 1.0 / args.fps
+    clock = time.perf_counter
+
+    hero = engine.spawn()
+    single_inputs = [crowd_inputs(script, 1, k, args.fps, shifts)[0] for k in range(601)]
+    hero.update(dt, single_inputs[0])
+    start = clock()
+    for item in single_inputs[1:]:
+        hero.update(dt, item)
+    single_us = (clock() - start) / 600 * 1e6
+
+    per_character: dict[str, float] = {}
+    searched: dict[str, float] = {}
+    for n in sizes:
+        crowd = engine.spawn_crowd(n)
+        frames = max(3, args.character_updates // n)
+        inputs = [crowd_inputs(script, n, k, args.fps, shifts) for k in range(frames + 1)]
+        crowd.update(dt, inputs[0])
+        searches = 0
+        start = clock()
+        for k in range(1, frames + 1):
+            outs = crowd.update(dt, inputs[k])
+            searches += sum(o.searched for o in outs)
+        per_character[str(n)] = (clock() - start) / (frames * n) * 1e6
+        searched[str(n)] = searches / (frames * n)
+        del crowd
+    print(f"crowds of graph characters ({Path(args.graph).name}) on {engine.db.num_frames} frames at {args.fps:g} Hz")
+    print(f"one graph character: {single_us:.1f} µs/update")
+    print(f"{'n':>7}{'µs/character':>15}{'crowd frame ms':>16}{'vs single':>11}{'searching':>11}")
+    for n in sizes:
+        us = per_character[str(n)]
+        print(f"{n:>7}{us:>15.1f}{us * n / 1000:>16.2f}{single_us / us:>10.2f}x{searched[str(n)]:>10.0%}")
+    if args.json:
+        Path(args.json).write_text(json.dumps({
+            "per_character_us": per_character, "single_graph_character_us": single_us,
+            "single_over_per_character": {k: single_us / v for k, v in per_character.items()},
+            "searching_fraction": searched, "frames": engine.db.num_frames}, indent=2) + "\n", encoding="utf-8")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

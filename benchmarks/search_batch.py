@@ -1,0 +1,102 @@
+"""Batched vs looped search on realistic character queries: µs per query of `search_batch(db, requests)`
+against a loop of `search(db, request)` over the same requests, measured in the same run.
+
+    python benchmarks/search_batch.py [--graph graphs/character.yaml] [--requests 2000] [--repeats 5] [--json OUT]
+
+The requests are the ones graph characters really make: `Engine.load(graph)`'s characters run the
+shipped scenarios (each its own character) and every search request of their frames is recorded (query,
+state subset and settings, current frame, reselect history), in frame order, up to `--requests`. Both
+sides answer with the character's backend (`bvh`, compiled kernel); the figures are the medians of
+`--repeats` timings. The answers are compared too (frame, status and cost must be identical).
+Goal (issue 14): batched ≥ 3x faster per query than looped.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+
+def record_requests(engine, limit: int) -> list:
+    """Search requests of graph characters running the shipped scenarios (answered as they go)."""
+    sys.path.insert(0, str(REPO / "benchmarks"))
+    from graph_character import _accepts, _scenario_inputs
+
+    from engine.eval.scenario import ScriptedInput, load_scenario
+    from engine.search import search
+
+    requests = []
+    backend = engine.settings.search_backend
+    for path in sorted((REPO / "graphs" / "scenarios").glob("*.yaml")):
+        script = ScriptedInput(load_scenario(path))
+        if not _accepts(script, engine.graph):
+            continue
+        hero = engine.spawn()
+        for dt, inputs in _scenario_inputs(script, engine.graph.variables, 60.0):
+            steps = hero.steps(dt, inputs)
+            try:
+                request = next(steps)
+                while True:
+                    requests.append(request)
+                    request = steps.send(search(engine.db, request, backend))
+            except StopIteration:
+                pass
+            if len(requests) >= limit:
+                return requests[:limit]
+    return requests
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--graph", default=str(REPO / "graphs" / "character.yaml"), help="gameplay graph")
+    parser.add_argument("--requests", type=int, default=2000, help="recorded requests to answer")
+    parser.add_argument("--repeats", type=int, default=5, help="timings per side; the median counts")
+    parser.add_argument("--json", default=None, help="write the figures here")
+    args = parser.parse_args(argv)
+
+    from engine.runtime.engine import Engine
+    from engine.search import search, search_batch
+
+    engine = Engine.load(args.graph)
+    db, backend = engine.db, engine.settings.search_backend
+    requests = record_requests(engine, args.requests)
+    subsets = len({(r.tags, id(r.settings)) for r in requests})
+
+    def looped():
+        return [search(db, r, backend) for r in requests]
+
+    def batched():
+        return search_batch(db, requests, backend)
+
+    expected, got = looped(), batched()
+    mismatches = sum(1 for a, b in zip(expected, got) if (a.frame, a.status, a.cost) != (b.frame, b.status, b.cost))
+    times = {"looped": [], "batched": []}
+    for _ in range(args.repeats):  # interleaved
+        for name, fn in (("looped", looped), ("batched", batched)):
+            start = time.perf_counter()
+            fn()
+            times[name].append(time.perf_counter() - start)
+    per_query = {k: statistics.median(v) / len(requests) * 1e6 for k, v in times.items()}
+    speedup = per_query["looped"] / per_query["batched"]
+    print(f"{len(requests)} character requests over {subsets} (subset, settings) groups, {db.num_frames} frames, "
+          f"backend {backend}")
+    print(f"looped  {per_query['looped']:>8.2f} µs/query")
+    print(f"batched {per_query['batched']:>8.2f} µs/query   {speedup:.2f}x faster per query; "
+          f"{mismatches} answers differ")
+    if args.json:
+        Path(args.json).write_text(json.dumps({
+            "looped_us_per_query": per_query["looped"], "batched_us_per_query": per_query["batched"],
+            "speedup": speedup, "requests": len(requests), "groups": subsets, "mismatches": mismatches,
+            "frames": db.num_frames}, indent=2) + "\n", encoding="utf-8")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

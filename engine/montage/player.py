@@ -594,8 +594,23 @@ class MontageLayer:
 
     def update(self, dt: float, base_rotations: Array, base_positions: Array) -> tuple[LayeredPose, list[dict[str, Any]]]:
         """One frame: `advance(dt)` then `evaluate` over the base pose; returns (pose, events)."""
+        if not (self.instances or self._inertials or self._pending_inertials or self._queued):
+            return self._idle(dt, base_rotations, base_positions), []
         events = self.advance(dt)
         return self.evaluate(base_rotations, base_positions), events
+
+    def _idle(self, dt: float, base_rotations: Array, base_positions: Array) -> LayeredPose:
+        """`update` with nothing playing, blending or queued (most frames of a character): what `advance`
+        and `evaluate` would give — no root motion, the base pose copied, every slot at weight 0."""
+        if not float(dt) >= 0.0:
+            raise MontageError(f"advance needs dt >= 0, got {dt}")
+        self.root_motion = RootMotion(np.zeros(3), 0.0, 0.0)
+        rot = np.array(base_rotations, dtype=np.float64, copy=True)
+        pos = np.array(base_positions, dtype=np.float64, copy=True)
+        j = self.skeleton.num_joints
+        if rot.shape != (j, 4) or pos.shape != (j, 3):
+            raise MontageError(f"base pose shapes {rot.shape} and {pos.shape} do not match the {j}-joint skeleton")
+        return LayeredPose(rot, pos, self.root_motion, dict.fromkeys(self.slots.names, 0.0))
 
     def _sample(self, inst: MontageInstance, position: float) -> tuple[Array, Array]:
         clip, t = inst.montage.clip_time(position)

@@ -11,10 +11,12 @@ the scenarios its variables accept) timed on every update from the very first on
 a hitch on the first update or on the first entry into a state counts). The bare `Character` of the same
 process runs the random-stick scenario with the same settings (120 warm-up frames, as
 `benchmarks/character.py`). The previous design is the code of `--base-ref` (default: the commit before
-issue 14's work), unpacked with `git archive` into a temporary folder and imported from there.
+issue 14's work), unpacked with `git archive` into `$TMPDIR/statematch-base-<commit>` (kept, so its
+compiled kernels are cached from run to run) and imported from there.
 
 Figures: mean / p99 / max µs per update over all scenarios, load time, the bare character's mean, the
-ratios graph / bare and current / previous, and the hitch check `max_us <= 5 x p99_us` (issue 14).
+ratios graph / bare and current / previous, and the hitch check `max_us <= 5 x p99_us` (issue 14); the same
+figures in this thread's CPU time (`cpu_*`), which the other processes of a shared machine do not inflate.
 `--json OUT` writes `mean_us`, `p99_us`, `max_us`, `load_s`, `bare_mean_us`, the ratios and per-design,
 per-scenario figures. `--profile` prints the cProfile top functions of the current design instead.
 """
@@ -80,6 +82,8 @@ def worker(repo_graphs: Path, fps: float) -> dict:
     from engine.runtime.engine import Engine
 
     clock = time.perf_counter
+    cpu_clock = time.thread_time_ns  # this thread's CPU time: what the update costs, less the shared machine's stalls
+    all_cpu: list[np.ndarray] = []
     scenarios = sorted((repo_graphs / "scenarios").glob("*.yaml"))
     per_scenario: dict[str, dict] = {}
     all_times: list[np.ndarray] = []
@@ -97,16 +101,22 @@ def worker(repo_graphs: Path, fps: float) -> dict:
             frames = _scenario_inputs(script, engine.graph.variables, fps)
             hero = engine.spawn()
             times = np.empty(len(frames))
+            cpu = np.empty(len(frames))
             for i, (dt, inputs) in enumerate(frames):
+                c0 = cpu_clock()
                 t0 = clock()
                 hero.update(dt, inputs)
                 times[i] = clock() - t0
+                cpu[i] = cpu_clock() - c0
             times *= 1e6
+            cpu *= 1e-3
             all_times.append(times)
+            all_cpu.append(cpu)
             per_scenario[f"{Path(name).stem}/{path.stem}"] = {
                 "mean_us": float(times.mean()), "p99_us": float(np.percentile(times, 99)),
                 "max_us": float(times.max()), "argmax": int(times.argmax()), "frames": len(times)}
     t = np.concatenate(all_times)
+    ct = np.concatenate(all_cpu)
     # The bare character: random stick, the same settings, as benchmarks/character.py.
     engine = engines[GRAPHS[0]]
     script = ScriptedInput(load_scenario(repo_graphs / "scenarios" / "random_60s.yaml"))
@@ -115,15 +125,20 @@ def worker(repo_graphs: Path, fps: float) -> dict:
     for item in inputs[:120]:
         bare.update(1 / fps, item)
     bt = np.empty(len(inputs) - 120)
+    bc = np.empty(len(inputs) - 120)
     for i, item in enumerate(inputs[120:]):
+        c0 = cpu_clock()
         t0 = clock()
         bare.update(1 / fps, item)
         bt[i] = clock() - t0
+        bc[i] = cpu_clock() - c0
     bt *= 1e6
+    bc *= 1e-3
     import engine as _engine
     return {"engine_file": _engine.__file__, "mean_us": float(t.mean()), "p99_us": float(np.percentile(t, 99)), "max_us": float(t.max()),
+            "cpu_mean_us": float(ct.mean()), "cpu_p99_us": float(np.percentile(ct, 99)), "cpu_max_us": float(ct.max()),
             "updates": int(len(t)), "load_s": load_s[GRAPHS[0]], "load_s_per_graph": load_s,
-            "bare_mean_us": float(bt.mean()), "bare_p99_us": float(np.percentile(bt, 99)),
+            "bare_mean_us": float(bt.mean()), "bare_cpu_mean_us": float(bc.mean()), "bare_p99_us": float(np.percentile(bt, 99)),
             "bare_max_us": float(bt.max()), "frames": int(engine.db.num_frames), "scenarios": per_scenario}
 
 
@@ -138,16 +153,21 @@ def _run_design(code_root: Path, fps: float) -> dict:
         return json.loads(out.read_text(encoding="utf-8"))
 
 
-def _base_dir(args, keep: list) -> Path | None:
+def _base_dir(args) -> Path | None:
     if args.no_base:
         return None
     if args.base_dir:
         return Path(args.base_dir)
-    tmp = tempfile.TemporaryDirectory(prefix="statematch-base-")
-    keep.append(tmp)
-    archive = subprocess.run(["git", "-C", str(REPO), "archive", args.base_ref], check=True, capture_output=True)
-    subprocess.run(["tar", "-x", "-C", tmp.name], input=archive.stdout, check=True)
-    return Path(tmp.name)
+    # A stable folder per commit, so that its numba cache (written beside its sources) lasts from run to
+    # run: the previous design is timed with its kernels compiled, as a user would run it.
+    commit = subprocess.run(["git", "-C", str(REPO), "rev-parse", args.base_ref], check=True, capture_output=True,
+                            text=True).stdout.strip()
+    folder = Path(tempfile.gettempdir()) / f"statematch-base-{commit[:12]}"
+    if not (folder / "engine" / "__init__.py").is_file():
+        folder.mkdir(parents=True, exist_ok=True)
+        archive = subprocess.run(["git", "-C", str(REPO), "archive", commit], check=True, capture_output=True)
+        subprocess.run(["tar", "-x", "-C", str(folder)], input=archive.stdout, check=True)
+    return folder
 
 
 def _profile(fps: float) -> None:
@@ -184,8 +204,7 @@ def main(argv: list[str] | None = None) -> int:
         _profile(args.fps)
         return 0
 
-    keep: list = []
-    base = _base_dir(args, keep)
+    base = _base_dir(args)
     runs: dict[str, list[dict]] = {"current": [], "previous": []}
     for _ in range(args.rounds):
         runs["current"].append(_run_design(REPO, args.fps))
@@ -199,8 +218,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{name:<10}{r['mean_us']:>10.1f}{r['p99_us']:>10.1f}{r['max_us']:>11.1f}{r['load_s']:>9.2f}"
               f"{r['bare_mean_us']:>10.1f}{r['mean_us'] / r['bare_mean_us']:>11.2f}x")
     out = {"mean_us": cur["mean_us"], "p99_us": cur["p99_us"], "max_us": cur["max_us"], "load_s": cur["load_s"],
+           "cpu_mean_us": cur["cpu_mean_us"], "cpu_p99_us": cur["cpu_p99_us"], "cpu_max_us": cur["cpu_max_us"],
            "bare_mean_us": cur["bare_mean_us"], "graph_over_bare": cur["mean_us"] / cur["bare_mean_us"],
            "max_over_p99": cur["max_us"] / cur["p99_us"],
+           "cpu_graph_over_bare": cur["cpu_mean_us"] / cur["bare_cpu_mean_us"],
            "hitch_ok": bool(cur["max_us"] <= HITCH_FACTOR * cur["p99_us"]), "current": cur}
     if "previous" in best:
         prev = best["previous"]
@@ -208,9 +229,17 @@ def main(argv: list[str] | None = None) -> int:
                     "previous_bare_mean_us": prev["bare_mean_us"],
                     "mean_over_previous": cur["mean_us"] / prev["mean_us"],
                     "bare_over_previous_bare": cur["bare_mean_us"] / prev["bare_mean_us"],
-                    "mean_over_previous_bare": cur["mean_us"] / prev["bare_mean_us"]})
+                    "mean_over_previous_bare": cur["mean_us"] / prev["bare_mean_us"],
+                    "cpu_mean_over_previous": cur["cpu_mean_us"] / prev["cpu_mean_us"],
+                    "cpu_bare_over_previous_bare": cur["bare_cpu_mean_us"] / prev["bare_cpu_mean_us"]})
         print(f"current / previous: graph mean {out['mean_over_previous']:.2f}x, "
               f"bare mean {out['bare_over_previous_bare']:.2f}x")
+    print(f"CPU time per update (this thread): mean {cur['cpu_mean_us']:.1f} µs, p99 {cur['cpu_p99_us']:.1f} µs, "
+          f"max {cur['cpu_max_us']:.0f} µs = {cur['cpu_max_us'] / cur['cpu_p99_us']:.1f}x p99; "
+          f"graph / bare {out['cpu_graph_over_bare']:.2f}x")
+    if "previous" in best:
+        print(f"CPU time current / previous: graph {out['cpu_mean_over_previous']:.2f}x, "
+              f"bare {out['cpu_bare_over_previous_bare']:.2f}x")
     print(f"largest update {cur['max_us']:.0f} µs = {out['max_over_p99']:.1f}x p99 "
           f"({'within' if out['hitch_ok'] else 'ABOVE'} the {HITCH_FACTOR:g}x hitch limit)")
     for name, s in sorted(cur["scenarios"].items()):

@@ -98,22 +98,15 @@ class GraphCharacter:
     def steps(self, dt: float, inputs: Mapping[str, Any] | None = None):
         """`update` as a generator (as `Character.steps`): yields the frame's SearchRequest when it
         searches, takes the SearchResult back by `send`, returns the FrameOutput."""
-        inputs = dict(inputs or {})
-        variables = self.engine.graph.variables
-        unknown = [k for k in inputs if k not in variables and k not in _CHARACTER_INPUTS]
-        if unknown:
-            from engine.core.suggest import suggestion_hint
-
-            raise GraphError(f"unknown input {unknown[0]!r}",
-                             hint=suggestion_hint(unknown[0], sorted(set(variables) | _CHARACTER_INPUTS),
-                                                  what="inputs"))
-        tick = self.machine.tick(dt, {k: v for k, v in inputs.items() if k in variables})
+        inputs = inputs or {}
+        split = self.engine._input_split(tuple(inputs))
+        tick = self.machine.tick(dt, {k: inputs[k] for k in split[0]})
         self.last_tick = tick
         layer = self.montages
         if layer is not None:
             for call in tick.montage_calls:
                 layer.play_request(call)
-        out = yield from self.character.steps(dt, {k: v for k, v in inputs.items() if k in _CHARACTER_INPUTS},
+        out = yield from self.character.steps(dt, {k: inputs[k] for k in split[1]},
                                               policy=tick.policy, blend=tick.blend)
         if layer is not None:
             pose, montage_events = layer.update(dt, out.local_rotations, out.local_positions)
@@ -170,6 +163,25 @@ class Engine:
         self.db = db
         self.settings = settings if settings is not None else CharacterSettings()
         self._pose_source: Any = None
+        self._splits: dict[tuple[str, ...], tuple[tuple[str, ...], tuple[str, ...]]] = {}
+
+    def _input_split(self, names: tuple[str, ...]) -> tuple[tuple[str, ...], tuple[str, ...]]:
+        """Which of a frame's input names go to the machine (the graph's variables) and which to the
+        character (its own inputs), cached per name tuple; a name known to neither is a GraphError."""
+        found = self._splits.get(names)
+        if found is None:
+            variables = self.graph.variables
+            unknown = [k for k in names if k not in variables and k not in _CHARACTER_INPUTS]
+            if unknown:
+                from engine.core.suggest import suggestion_hint
+
+                raise GraphError(f"unknown input {unknown[0]!r}",
+                                 hint=suggestion_hint(unknown[0], sorted(set(variables) | _CHARACTER_INPUTS),
+                                                      what="inputs"))
+            found = (tuple(k for k in names if k in variables), tuple(k for k in names if k in _CHARACTER_INPUTS))
+            if len(self._splits) < 256:
+                self._splits[names] = found
+        return found
 
     def montage_layer(self) -> Any:
         """A fresh montage layer for one character (None when the graph declares no montages). The clip

@@ -8,7 +8,9 @@ Each design runs in its own subprocess (rounds interleaved: current, previous, c
 `Engine.load` of `graphs/character.yaml` (timed: `load_s`) and of `graphs/locomotion.yaml`, then a fresh
 `engine.spawn()` per shipped scenario (`graphs/scenarios/*.yaml`, montage ones included; each graph runs
 the scenarios its variables accept) timed on every update from the very first one (nothing is excluded:
-a hitch on the first update or on the first entry into a state counts). The bare `Character` of the same
+a hitch on the first update or on the first entry into a state counts). After loading, the worker calls
+`gc.collect(); gc.freeze()` (`--no-freeze-gc`: not), as a game does after loading a level, so that the
+collector's full passes over the loaded objects do not stall updates; both designs get the same. The bare `Character` of the same
 process runs the random-stick scenario with the same settings (120 warm-up frames, as
 `benchmarks/character.py`). The previous design is the code of `--base-ref` (default: the commit before
 issue 14's work), unpacked with `git archive` into `$TMPDIR/statematch-base-<commit>` (kept, so its
@@ -24,6 +26,7 @@ per-scenario figures. `--profile` prints the cProfile top functions of the curre
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import os
 import subprocess
@@ -73,7 +76,7 @@ def _accepts(script, graph) -> bool:
     return True
 
 
-def worker(repo_graphs: Path, fps: float) -> dict:
+def worker(repo_graphs: Path, fps: float, freeze_gc: bool = True) -> dict:
     """Time the graph characters and the bare character of whatever `engine` is importable."""
     import numpy as np
 
@@ -93,6 +96,11 @@ def worker(repo_graphs: Path, fps: float) -> dict:
         start = clock()
         engines[name] = Engine.load(repo_graphs / name)
         load_s[name] = clock() - start
+    if freeze_gc:
+        # As a game does after loading a level: the loaded objects leave the cyclic collector's scans, whose
+        # full passes over them otherwise stall an update now and then (30-80 ms CPU measured on Bandai).
+        gc.collect()
+        gc.freeze()
     for name, engine in engines.items():
         for path in scenarios:
             script = ScriptedInput(load_scenario(path))
@@ -142,13 +150,13 @@ def worker(repo_graphs: Path, fps: float) -> dict:
             "bare_max_us": float(bt.max()), "frames": int(engine.db.num_frames), "scenarios": per_scenario}
 
 
-def _run_design(code_root: Path, fps: float) -> dict:
+def _run_design(code_root: Path, fps: float, freeze_gc: bool) -> dict:
     """One design's figures, from a fresh subprocess importing `engine` from `code_root`."""
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "out.json"
         env = dict(os.environ, PYTHONPATH=str(code_root))
         cmd = [sys.executable, str(Path(__file__).resolve()), "--worker", str(code_root), "--out", str(out),
-               "--fps", str(fps)]
+               "--fps", str(fps)] + ([] if freeze_gc else ["--no-freeze-gc"])
         subprocess.run(cmd, check=True, env=env, cwd=str(code_root))
         return json.loads(out.read_text(encoding="utf-8"))
 
@@ -190,13 +198,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-base", action="store_true", help="skip the previous design")
     parser.add_argument("--json", default=None, help="write the figures here")
     parser.add_argument("--profile", action="store_true", help="print a cProfile of the current design only")
+    parser.add_argument("--no-freeze-gc", action="store_true", help="leave the garbage collector as it is after load")
     parser.add_argument("--worker", default=None, help=argparse.SUPPRESS)
     parser.add_argument("--out", default=None, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
 
     if args.worker:
         sys.path.insert(0, args.worker)
-        result = worker(REPO / "graphs", args.fps)
+        result = worker(REPO / "graphs", args.fps, not args.no_freeze_gc)
         Path(args.out).write_text(json.dumps(result), encoding="utf-8")
         return 0
     if args.profile:
@@ -207,9 +216,9 @@ def main(argv: list[str] | None = None) -> int:
     base = _base_dir(args)
     runs: dict[str, list[dict]] = {"current": [], "previous": []}
     for _ in range(args.rounds):
-        runs["current"].append(_run_design(REPO, args.fps))
+        runs["current"].append(_run_design(REPO, args.fps, not args.no_freeze_gc))
         if base is not None:
-            runs["previous"].append(_run_design(base, args.fps))
+            runs["previous"].append(_run_design(base, args.fps, not args.no_freeze_gc))
     best = {k: min(v, key=lambda r: r["mean_us"]) for k, v in runs.items() if v}
     cur = best["current"]
     print(f"graph characters on {cur['frames']} frames, {cur['updates']} updates at {args.fps:g} Hz per design")

@@ -32,7 +32,7 @@ from engine.database.model import MotionDatabase
 from engine.graph.compile import CompiledGraph, compile_report, graph_error
 from engine.graph.machine import StateMachine, TickResult
 from engine.graph.validate import validate_graph
-from engine.runtime.character import Character, FrameOutput
+from engine.runtime.character import Character, FrameOutput, _search
 from engine.runtime.intent import Inputs
 from engine.runtime.pose import forward_kinematics_levels, kinematic_levels
 from engine.runtime.settings import CharacterSettings
@@ -87,23 +87,27 @@ class GraphCharacter:
     def update(self, dt: float, inputs: Mapping[str, Any] | None = None) -> FrameOutput:
         """Advance one frame. Input names the graph declares go to the machine; the character's own
         (stick, gait, strafe, camera_yaw, …) go to the character; a name known to neither is a GraphError."""
-        inputs = dict(inputs or {})
-        variables = self.engine.graph.variables
-        unknown = [k for k in inputs if k not in variables and k not in _CHARACTER_INPUTS]
-        if unknown:
-            from engine.core.suggest import suggestion_hint
+        steps = self.steps(dt, inputs)
+        try:
+            request = next(steps)
+            while True:
+                request = steps.send(_search(self.engine.db, request, self.character.settings.search_backend))
+        except StopIteration as done:
+            return done.value
 
-            raise GraphError(f"unknown input {unknown[0]!r}",
-                             hint=suggestion_hint(unknown[0], sorted(set(variables) | _CHARACTER_INPUTS),
-                                                  what="inputs"))
-        tick = self.machine.tick(dt, {k: v for k, v in inputs.items() if k in variables})
+    def steps(self, dt: float, inputs: Mapping[str, Any] | None = None):
+        """`update` as a generator (as `Character.steps`): yields the frame's SearchRequest when it
+        searches, takes the SearchResult back by `send`, returns the FrameOutput."""
+        inputs = inputs or {}
+        split = self.engine._input_split(tuple(inputs))
+        tick = self.machine.tick(dt, {k: inputs[k] for k in split[0]})
         self.last_tick = tick
         layer = self.montages
         if layer is not None:
             for call in tick.montage_calls:
                 layer.play_request(call)
-        out = self.character.update(dt, {k: v for k, v in inputs.items() if k in _CHARACTER_INPUTS},
-                                    policy=tick.policy, blend=tick.blend)
+        out = yield from self.character.steps(dt, {k: inputs[k] for k in split[1]},
+                                              policy=tick.policy, blend=tick.blend)
         curves: dict[str, float] = {}
         if layer is not None:
             pose, montage_events = layer.update(dt, out.local_rotations, out.local_positions)
@@ -164,6 +168,25 @@ class Engine:
         self.settings = settings if settings is not None else CharacterSettings()
         self.learned = learned  # a LearnedModel: characters run learned motion matching (engine.learned)
         self._pose_source: Any = None
+        self._splits: dict[tuple[str, ...], tuple[tuple[str, ...], tuple[str, ...]]] = {}
+
+    def _input_split(self, names: tuple[str, ...]) -> tuple[tuple[str, ...], tuple[str, ...]]:
+        """Which of a frame's input names go to the machine (the graph's variables) and which to the
+        character (its own inputs), cached per name tuple; a name known to neither is a GraphError."""
+        found = self._splits.get(names)
+        if found is None:
+            variables = self.graph.variables
+            unknown = [k for k in names if k not in variables and k not in _CHARACTER_INPUTS]
+            if unknown:
+                from engine.core.suggest import suggestion_hint
+
+                raise GraphError(f"unknown input {unknown[0]!r}",
+                                 hint=suggestion_hint(unknown[0], sorted(set(variables) | _CHARACTER_INPUTS),
+                                                      what="inputs"))
+            found = (tuple(k for k in names if k in variables), tuple(k for k in names if k in _CHARACTER_INPUTS))
+            if len(self._splits) < 256:
+                self._splits[names] = found
+        return found
 
     def montage_layer(self) -> Any:
         """A fresh montage layer for one character (None when the graph declares no montages). The clip
@@ -181,10 +204,13 @@ class Engine:
     @classmethod
     def load(cls, path: str | Path, *, database: str | Path | MotionDatabase | None = None,
              cache_dir: str | Path | None = None, settings: CharacterSettings | None = None,
-             learned: Any | None = None) -> "Engine":
+             learned: Any | None = None, prepare: bool = True) -> "Engine":
         """Load a graph and its database (`database` overrides the graph's `database:`), validate the
         graph against it (GraphError with every diagnostic on errors) and compile it. `learned` (a model
-        path or LearnedModel; default the graph's `learned:`) runs learned motion matching."""
+        path or LearnedModel; default the graph's `learned:`) runs learned motion matching.
+
+        prepare: make every state's search plan and load every compiled kernel now (`Engine.prepare`),
+        so that no update of a character spawned from it stalls; False defers that work to first use."""
         report = validate_graph(path, use_cache=False)  # checked again below against the database it loads
         if not report.ok or report.graph is None:
             raise graph_error(report)
@@ -209,11 +235,29 @@ class Engine:
         compiled = compile_report(checked)
         if learned is not None:
             _check_learned_subsets(compiled, learned, path)
-        return cls(compiled, db, settings, learned)
+        engine = cls(compiled, db, settings, learned)
+        if prepare:
+            engine.prepare()
+        return engine
+
+    def prepare(self) -> "Engine":
+        """Make everything a run can need before its first update (see `engine.runtime.prepare`):
+        every policy's search plan and subset caches, the montage clips, the compiled kernels."""
+        from engine.runtime.prepare import prepare_engine
+
+        prepare_engine(self)
+        return self
 
     def spawn(self, settings: CharacterSettings | None = None) -> GraphCharacter:
         """A new character running this graph (each has its own machine and motion-matching state)."""
         return GraphCharacter(self, settings)
+
+    def spawn_crowd(self, n: int, settings: CharacterSettings | Any = None, importance: Any = None) -> Any:
+        """`n` characters running this graph, stepped together with one batched search per frame
+        (`engine.runtime.crowd.Crowd`; settings: one for all or one per character)."""
+        from engine.runtime.crowd import Crowd
+
+        return Crowd(self, n, settings, importance)
 
 
 def _check_learned_subsets(graph: CompiledGraph, model: Any, path: str | Path) -> None:

@@ -3,8 +3,10 @@
 bone_position: bone - root position; bone_velocity: the bone's world velocity; trajectory_position:
 root at t + dt - root now; trajectory_direction: facing at t + dt; trajectory_velocity: root velocity at
 t + dt. All rotated into the current root frame (`inv_rotate(root_rotation, v)`); trajectory channels
-keep x and z. Samples past the range's ends are clamped to its first/last frame; times between frames
-are interpolated linearly (directions renormalised), so any frame rate works.
+keep x and z. Samples past the range's ends are clamped to its first/last frame, or (`past_end=
+"extrapolate"`) carried on along the end frame's own velocity and turning rate, so a clip that ends
+mid-stride does not claim that its last second stops; times between frames are interpolated linearly
+(directions renormalised), so any frame rate works.
 """
 
 from __future__ import annotations
@@ -98,6 +100,72 @@ def _sample(values: Array, offset: float, first: npt.NDArray[np.int64], last: np
     return values[i0] * (1.0 - w) + values[i1] * w
 
 
+def _end_turning_rates(root_directions: Array, ranges: npt.NDArray[np.int64], fps: float) -> tuple[Array, Array]:
+    """(first (R,), last (R,)) yaw rates (rad/s) of each range's root as the clip begins and ends.
+
+    Measured between 0.5 s and 0.2 s from each end: the root's zero-phase smoothing flattens the turning
+    of the last few frames toward the edge, which would understate a turn that goes on.
+    """
+    yaw = np.arctan2(root_directions[:, 0], root_directions[:, 2])
+    first = np.zeros(len(ranges))
+    last = np.zeros(len(ranges))
+    near, far = max(int(round(0.2 * fps)), 0), max(int(round(0.5 * fps)), 1)
+    for r, (a, b) in enumerate(ranges):
+        n = int(b - a) - 1
+        if n < 1:
+            continue
+        lo, hi = (near, far) if far < n else (0, n)
+        head = np.angle(np.exp(1j * (yaw[a + hi] - yaw[a + lo])))
+        tail = np.angle(np.exp(1j * (yaw[b - 1 - lo] - yaw[b - 1 - hi])))
+        first[r], last[r] = head * fps / (hi - lo), tail * fps / (hi - lo)
+    return first, last
+
+
+def _yaw_turn(v: Array, angle: Array) -> Array:
+    """World vectors v (N, 3) turned by `angle` (N,) about +Y (yaw +pi/2 maps +Z to +X)."""
+    c, s = np.cos(angle), np.sin(angle)
+    out = v.copy()
+    out[:, 0] = v[:, 0] * c + v[:, 2] * s
+    out[:, 2] = -v[:, 0] * s + v[:, 2] * c
+    return out
+
+
+def _extrapolate(kind: str, sampled: Array, offset: float, fps: float, ranges: npt.NDArray[np.int64],
+                 root_positions: Array, root_directions: Array, root_velocities: Array,
+                 rates: tuple[Array, Array]) -> Array:
+    """`sampled` (clamped samples at frame i + offset) with every sample that fell past its range's end
+    replaced by the end frame carried on for the overshoot at that frame's velocity and turning rate
+    (an arc: the root keeps walking the way it walked)."""
+    first, last = frame_bounds(ranges)
+    s = np.arange(len(sampled)) + offset
+    base = np.where(s > last, last, first)
+    over = np.where(s > last, s - last, np.where(s < first, s - first, 0.0)) / fps
+    hit = over != 0.0
+    if not hit.any():
+        return sampled
+    lengths = ranges[:, 1] - ranges[:, 0]
+    omega = np.where(s > last, np.repeat(rates[1], lengths), np.repeat(rates[0], lengths))[hit]
+    tau = over[hit]
+    b = base[hit]
+    angle = omega * tau
+    out = sampled.copy()
+    if kind == "trajectory_direction":
+        out[hit] = _yaw_turn(root_directions[b], angle)
+    elif kind == "trajectory_velocity":
+        out[hit] = _yaw_turn(root_velocities[b], angle)
+    else:  # position: the integral of the turning velocity over the overshoot
+        small = np.abs(omega) < 1e-6
+        safe = np.where(small, 1.0, omega)
+        along = np.where(small, tau, np.sin(angle) / safe)
+        across = np.where(small, 0.5 * omega * tau * tau, (1.0 - np.cos(angle)) / safe)
+        v = root_velocities[b]
+        step = np.zeros_like(v)
+        step[:, 0] = v[:, 0] * along + v[:, 2] * across
+        step[:, 2] = -v[:, 0] * across + v[:, 2] * along
+        out[hit] = root_positions[b] + step
+    return out
+
+
 def raw_features(
     layout: FeatureLayout,
     skeleton: Skeleton,
@@ -110,8 +178,12 @@ def raw_features(
     root_rotations: Array,
     root_directions: Array,
     root_velocities: Array,
+    past_end: str = "clamp",
 ) -> Array:
     """(F, D) raw features of every frame; samples never leave their frame's range (`ranges` (R, 2)).
+
+    past_end: "clamp" (trajectory samples past a range's ends hold its first/last frame) or
+    "extrapolate" (they carry on along the end frame's velocity and turning rate).
 
     global_positions (F, J, 3); bone_velocities: joint -> (F, 3) world velocities; root_* as
     RootTrajectory (positions/directions/velocities (F, 3), rotations (F, 4)).
@@ -120,6 +192,7 @@ def raw_features(
     first, last = frame_bounds(ranges)
     out = np.empty((frames, layout.num_features), dtype=np.float64)
     inv = quat.inv(root_rotations)
+    rates = _end_turning_rates(root_directions, ranges, fps) if past_end == "extrapolate" else None
     for c in layout.channels:
         if c.kind == "bone_position":
             rel = global_positions[:, skeleton.index(c.bone)] - root_positions
@@ -136,6 +209,13 @@ def raw_features(
                     v = v / np.maximum(np.linalg.norm(v, axis=1, keepdims=True), 1e-12)
                 else:
                     v = _sample(root_velocities, offset, first, last)
+                if rates is not None:
+                    if c.kind == "trajectory_position":
+                        v = v + root_positions
+                    v = _extrapolate(c.kind, v, offset, fps, ranges, root_positions, root_directions,
+                                     root_velocities, rates)
+                    if c.kind == "trajectory_position":
+                        v = v - root_positions
                 local = quat.rotate(inv, v)
                 out[:, c.start + 2 * k] = local[:, 0]
                 out[:, c.start + 2 * k + 1] = local[:, 2]

@@ -405,6 +405,11 @@ class Manifest(_Model):
         default_factory=default_features, min_length=1, description="The feature schema (default: 27-D, DESIGN §5)."
     )
     clustering: ClusteringSettings = Field(default_factory=ClusteringSettings, description="Clustering of subsets.")
+    trajectory_past_end: Literal["clamp", "extrapolate"] = Field(
+        default="clamp",
+        description="Trajectory samples past a clip's ends: hold its first/last frame, or carry on along the end "
+        "frame's velocity and turning rate (clips that end mid-stride then do not look like stops).",
+    )
 
     _source_path: str | None = PrivateAttr(default=None)
     _doc: YamlDoc | None = PrivateAttr(default=None)

@@ -9,6 +9,7 @@
 #   statematch build engine/data/demo/manifest.yaml -o demo.npz
 name: demo
 fps: 30
+trajectory_past_end: extrapolate  # the clips end mid-stride: their last second does not stop
 auto_tags:
   hip_height: null
 clips:

@@ -132,6 +132,7 @@ class Character:
         self.last_search = None
         self._search_timer = 0.0
         self._spike_timer = 0.0
+        self._last_jump_clock = -math.inf  # when the clip now playing was jumped to
         self._started = False
         self._prev_policy: MatchPolicy | None = self.policy
         self._prev_desired_velocity: FloatArray | None = None
@@ -258,10 +259,12 @@ class Character:
             result = _search(self.db, request, s.search_backend)
             self.last_search = result
             best = int(result.frame)
+            calm = self._calm_hold(reason, result, best, current)
             events.append({"type": "search", "reason": reason, "best_frame": best,
                            "cost": float(result.cost) if best >= 0 else None,
-                           "kept_current": bool(result.kept_current), "current_frame": current})
-            if best >= 0 and (not self._started or (not result.kept_current and best != current)):
+                           "kept_current": bool(result.kept_current) or calm is not None, "current_frame": current,
+                           **({"held": calm} if calm is not None else {})})
+            if best >= 0 and calm is None and (not self._started or (not result.kept_current and best != current)):
                 jumped = True
                 to_range = int(self.db.range_of_frame[best])
                 to_time = data.time_of(best, to_range)
@@ -283,6 +286,7 @@ class Character:
                 events.append({"type": "jump", "from_frame": current, "to_frame": best,
                                "from_range": self.range_index, "to_range": to_range, "to_time": to_time})
                 self._selected.append((best, self.clock))
+                self._last_jump_clock = self.clock
                 self.range_index, self.time = to_range, to_time
         self._started = True
 
@@ -360,6 +364,20 @@ class Character:
         self.root_yaw = wrap_angle(self.root_yaw + dyaw)
         self.sim = replace(self.sim, position=self.sim.position + delta, yaw=wrap_angle(self.sim.yaw + dyaw))
         return delta, dyaw
+
+    def _calm_hold(self, reason: str, result: Any, best: int, current: int) -> str | None:
+        """Why a regular search's jump is refused (None: it may jump): the clip has not yet played
+        `min_segment_s`, or the best candidate does not beat continuing by the relative `jump_margin`.
+        Forced searches (any reason but "interval") may always jump."""
+        rules = self.policy.settings
+        if reason != "interval" or best < 0 or result.kept_current or best == current:
+            return None
+        if self.clock - self._last_jump_clock < rules.min_segment_s:
+            return "min_segment"
+        cont = result.continuing_cost
+        if rules.jump_margin > 0.0 and cont is not None and result.cost > (1.0 - rules.jump_margin) * cont:
+            return "jump_margin"
+        return None
 
     def _merge(self, future: FloatArray, past: FloatArray) -> FloatArray:
         out = np.empty((len(self._times), 3))

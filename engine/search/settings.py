@@ -42,6 +42,20 @@ class SearchSettings(BaseModel):
         ge=0.0,
         description="Frames closer than this many seconds to the end of their range are not candidates.",
     )
+    jump_margin: float = Field(
+        0.0,
+        ge=0.0,
+        lt=1.0,
+        description="A regular (interval) search jumps only if the best candidate costs less than (1 - this) x the "
+        "cost of continuing: a relative margin, so it means the same at any cost scale (0: off). Forced searches "
+        "(start, state change, input spike, range or subset end) are exempt.",
+    )
+    min_segment_s: float = Field(
+        0.0,
+        ge=0.0,
+        description="A regular (interval) search does not jump until the clip played since the last jump has run "
+        "this many seconds (0: off); forced searches are exempt.",
+    )
     favour_tags: dict[str, float] = Field(
         default_factory=dict,
         description="Cost multiplier per tag name (e.g. {'idle': 0.8} favours idle frames); a frame with several "
@@ -53,7 +67,7 @@ class SearchSettings(BaseModel):
     )
 
     @field_validator("continuing_pose_bias", "selection_threshold", "jump_threshold_s", "reselect_history_s",
-                     "range_end_margin_s")
+                     "range_end_margin_s", "jump_margin", "min_segment_s")
     @classmethod
     def _finite(cls, value: float) -> float:
         if not math.isfinite(value):
@@ -76,6 +90,8 @@ class SearchSettings(BaseModel):
             self.jump_threshold_s,
             self.reselect_history_s,
             self.range_end_margin_s,
+            self.jump_margin,
+            self.min_segment_s,
             tuple(sorted(self.favour_tags.items())),
             tuple(sorted(self.channel_weights.items())),
         )

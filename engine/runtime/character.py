@@ -20,7 +20,7 @@ from engine.core.errors import StatematchError
 from engine.core.spring import damper_alpha
 from engine.database.model import MotionDatabase
 from engine.runtime import inertialize as inert
-from engine.runtime.footlock import FootLockState, legs_of, lock_feet_in_place
+from engine.runtime.footlock import FootLockState, kinematic_contacts, legs_of, lock_feet_in_place, planted_heights
 from engine.runtime.intent import Inputs, compute_intent, wrap_angle
 from engine.runtime.player import (
     PlaybackData, frame_pair, playback_data, root_displacement_xz, root_velocity_xz, sample_pose, subset_run_ends,
@@ -31,6 +31,7 @@ from engine.runtime.pose_kernel import (
 )
 from engine.runtime.settings import CharacterSettings
 from engine.runtime.trajectory import SimState, TrajectoryHistory, step_and_predict, trajectory_at
+from engine.runtime.warp import WarpState, apply_warp, step_warp, warp_targets
 from engine.search import MatchPolicy
 from engine.search.request import SearchRequest
 
@@ -155,6 +156,8 @@ class Character:
         self._transition = transition_numba if kernel == "numba" else inert.transition
         self._legs = legs_of(db)
         self._foot_lock = FootLockState.empty(len(self._legs))
+        self._planted_heights = planted_heights(db, self._legs) if self._legs else None
+        self._warp = WarpState()
         self.history.push(0.0, self.sim)
 
     def _layout_channels(self, db: MotionDatabase) -> None:
@@ -325,9 +328,15 @@ class Character:
             self._levels, self._parents, data.roots, data.rotations[i0], data.rotations[i1],
             data.positions[i0], data.positions[i1], u if i1 != i0 else 0.0, self.offsets,
             self._offset_halflife, dt, self.root_yaw, self.root_position)
+        if s.warp.orientation or s.warp.stride:
+            global_positions = self._warped(local_rot, local_pos, global_positions, dt)
         if self._legs and s.foot_lock.enabled:
             # 11. Foot locking: planted feet stay put while blends and sync move the body.
             contacts = self.db.contacts[i0] & self.db.contacts[i1]
+            if s.foot_lock.kinematic_contact and self._planted_heights is not None:
+                contacts = contacts | kinematic_contacts(self._planted_heights, self._legs, global_positions,
+                                                         self._foot_lock.previous, float(self.root_position[1]),
+                                                         dt, s.foot_lock)
             lock_feet_in_place(self._foot_lock, self._legs, contacts, self._parents, local_rot, global_positions,
                                dt, s.foot_lock, self.root_yaw)
         half = 0.5 * self.root_yaw
@@ -364,6 +373,19 @@ class Character:
         self.root_yaw = wrap_angle(self.root_yaw + dyaw)
         self.sim = replace(self.sim, position=self.sim.position + delta, yaw=wrap_angle(self.sim.yaw + dyaw))
         return delta, dyaw
+
+    def _warped(self, local_rot: FloatArray, local_pos: FloatArray, global_positions: FloatArray,
+                dt: float) -> FloatArray:
+        """10b. Orientation / stride warping (engine.runtime.warp) toward the simulation's travel: the
+        pose's local rotations change in place; returns the global positions to show."""
+        s = self.settings
+        wx, wz, _ = self._world_root_velocity(self.range_index, self.time)
+        vx, vz = float(self.sim.velocity[0]), float(self.sim.velocity[2])
+        self._warp = step_warp(self._warp, warp_targets((wx, wz), (vx, vz), s.warp), s.warp, dt)
+        speed = math.hypot(vx, vz)
+        travel = (vx / speed, vz / speed) if speed > 1e-9 else (0.0, 0.0)
+        warped = apply_warp(self._warp, self._parents, local_rot, local_pos, self._legs, travel)
+        return global_positions if warped is None else warped
 
     def _calm_hold(self, reason: str, result: Any, best: int, current: int) -> str | None:
         """Why a regular search's jump is refused (None: it may jump): the clip has not yet played

@@ -50,6 +50,13 @@ class FootLockSettings:
     # A planted foot's height follows the animation (heel-off lifts the ankle while the toes stay down);
     # only its place on the ground is held. Off, the ankle's height is held too (the leg over-stretches).
     follow_height: bool = True
+    # Contacts from the output's own kinematics as well as the database's labels: a foot whose shown ankle
+    # is within `kinematic_height` m of its planted height (the database's median ankle height over its
+    # contact frames) and moves slower than `kinematic_speed` m/s over the ground counts as planted, so a
+    # foot that lands before its label starts (after a jump resets a swing) is caught. Off: labels only.
+    kinematic_contact: bool = False
+    kinematic_height: float = 0.03
+    kinematic_speed: float = 0.8
 
 
 @dataclass(frozen=True)
@@ -354,6 +361,42 @@ def lock_feet_in_place(state: FootLockState, legs: tuple[Leg, ...], contacts: np
                float(settings.unlock_distance), float(settings.soft_reach), bool(settings.hold_heading),
                float(settings.max_twist), float(settings.engage_speed), bool(settings.follow_height),
                -math.cos(root_yaw), 0.0, math.sin(root_yaw))
+
+
+def planted_heights(db, legs: tuple[Leg, ...]) -> FloatArray | None:
+    """Per leg, the median height of its ankle above the root over the database's contact frames (from
+    the foot-position feature channels); None when a leg has no such channel or no contact frame."""
+    names = db.skeleton.names
+    heights = []
+    for k, leg in enumerate(legs):
+        channel = next((c for c in db.feature_layout.channels
+                        if c.kind == "bone_position" and c.bone == names[leg.foot]), None)
+        contact = np.asarray(db.contacts[:, k], dtype=bool) if db.contacts.ndim == 2 and k < db.contacts.shape[1] else None
+        if channel is None or contact is None or not contact.any():
+            return None
+        col = channel.start + 1
+        y = db.features[contact, col].astype(np.float64) * float(db.feature_scale[col]) + float(db.feature_mean[col])
+        heights.append(float(np.median(y)))
+    return np.array(heights)
+
+
+def kinematic_contacts(heights: FloatArray, legs: tuple[Leg, ...], global_positions: FloatArray,
+                       previous: FloatArray, ground_y: float, dt: float, settings: FootLockSettings
+                       ) -> npt.NDArray[np.bool_]:
+    """(K,) feet that the shown pose itself plants: ankle low (within `kinematic_height` of its planted
+    height above `ground_y`) and slow over the ground (under `kinematic_speed`, from `previous`, the
+    last frame's animated ankle positions; unknown speed counts as not planted)."""
+    out = np.zeros(len(legs), dtype=bool)
+    if dt <= 0.0:
+        return out
+    for k, leg in enumerate(legs):
+        x, y, z = global_positions[leg.foot]
+        px, pz = previous[k, 0], previous[k, 2]
+        if not (math.isfinite(px) and math.isfinite(pz)):
+            continue
+        low = y - ground_y < heights[k] + settings.kinematic_height
+        out[k] = low and math.hypot(x - px, z - pz) < settings.kinematic_speed * dt
+    return out
 
 
 def legs_of(db) -> tuple[Leg, ...]:

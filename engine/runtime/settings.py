@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 from engine.runtime.footlock import FootLockSettings
 from engine.runtime.intent import IntentSettings
 from engine.runtime.trajectory import SimulationSettings
+from engine.runtime.warp import WarpSettings
 
 
 @dataclass(frozen=True)
@@ -17,6 +18,7 @@ class CharacterSettings:
     intent: IntentSettings = field(default_factory=IntentSettings)  # stick, gait speeds, AI path
     simulation: SimulationSettings = field(default_factory=SimulationSettings)  # trajectory springs
     foot_lock: FootLockSettings = field(default_factory=FootLockSettings)  # planted feet held by leg IK
+    warp: WarpSettings = field(default_factory=WarpSettings)  # orientation / stride warping (off by default)
     search_interval: float = 0.1  # s between regular searches
     search_backend: str = "bvh"  # engine.search backend: "bvh" is the fastest exact one, "brute" the reference
     pose_kernel: str = "auto"  # pose pipeline: "numba" (compiled), "numpy" (reference), "auto" = numba if installed

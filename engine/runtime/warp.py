@@ -1,0 +1,117 @@
+"""Warping where the data runs out (as UE's orientation and stride warping): the shown pose is bent
+toward what the simulation does when no clip does exactly that.
+
+Orientation warping turns the hips (and with them the legs) about +Y toward the commanded direction of
+travel, at most `max_angle`, and turns the spine back by the same angle so the upper body keeps its
+facing: a clip that travels a little off the commanded direction steps along it. Stride warping
+lengthens or shortens each foot's offset from the hips along the direction of travel (at most
+`max_stride_ratio` either way) toward the simulation's speed over the clip's, by leg IK: a speed
+between two clips does not skate. Both run after the pose is sampled and before foot locking, which
+then holds planted feet where they land. Both are off by default.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from engine.core import quat
+from engine.core.spring import damper_alpha
+from engine.motion.kinematics import forward_kinematics
+
+FloatArray = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class WarpSettings:
+    """Tunables of orientation and stride warping (angles in rad, speeds in m/s, times in s)."""
+
+    orientation: bool = False  # turn the lower body toward the commanded direction of travel
+    max_angle: float = math.radians(30.0)  # the most the hips turn away from the clip's own direction
+    stride: bool = False  # scale stride length toward the simulated speed
+    max_stride_ratio: float = 1.25  # strides scale within [1 / this, this]
+    min_speed: float = 0.4  # below this clip or simulated speed nothing is warped (standing, turning on the spot)
+    halflife: float = 0.1  # s: the warp follows its target with this halflife (no pops when it changes)
+
+
+@dataclass
+class WarpState:
+    """The warp now shown: hips yaw offset (rad) and stride ratio."""
+
+    angle: float = 0.0
+    ratio: float = 1.0
+
+
+def warp_targets(clip_velocity: tuple[float, float], sim_velocity: tuple[float, float],
+                 settings: WarpSettings) -> tuple[float, float]:
+    """(angle, ratio) the warp heads for: the signed yaw from the clip's world travel direction to the
+    simulation's (bounded by max_angle), and sim speed over clip speed (bounded by max_stride_ratio);
+    (0, 1) below min_speed or when a warp is off."""
+    cx, cz = clip_velocity
+    sx, sz = sim_velocity
+    clip_speed, sim_speed = math.hypot(cx, cz), math.hypot(sx, sz)
+    if clip_speed < settings.min_speed or sim_speed < settings.min_speed:
+        return 0.0, 1.0
+    angle = 0.0
+    if settings.orientation:
+        diff = math.atan2(sx, sz) - math.atan2(cx, cz)
+        diff = (diff + math.pi) % (2.0 * math.pi) - math.pi
+        angle = min(max(diff, -settings.max_angle), settings.max_angle)
+    ratio = 1.0
+    if settings.stride:
+        top = max(settings.max_stride_ratio, 1.0)
+        ratio = min(max(sim_speed / clip_speed, 1.0 / top), top)
+    return angle, ratio
+
+
+def step_warp(state: WarpState, target: tuple[float, float], settings: WarpSettings, dt: float) -> WarpState:
+    """The warp eased toward `target` over dt (a damper with settings.halflife)."""
+    a = damper_alpha(settings.halflife, dt) if dt > 0.0 else 0.0
+    return WarpState(state.angle + (target[0] - state.angle) * a, state.ratio + (target[1] - state.ratio) * a)
+
+
+def apply_warp(state: WarpState, parents: npt.NDArray[np.int64], local_rotations: FloatArray,
+               local_positions: FloatArray, legs: tuple, travel: tuple[float, float]) -> FloatArray | None:
+    """Warp the pose in place (local_rotations (J, 4) changed) and return its new global positions (J, 3),
+    or None when the warp is (nearly) zero and the pose is left alone.
+
+    The root joint (the hips) turns by state.angle about +Y; its children other than the legs turn back so
+    the upper body keeps its world orientation. With a stride ratio, each leg's ankle target is moved
+    along `travel` (the commanded world direction, unit x, z) by (ratio - 1) x its offset from the hips
+    and reached by the legs' two-bone IK.
+    """
+    if abs(state.angle) < 1e-4 and abs(state.ratio - 1.0) < 1e-4:
+        return None
+    root = int(np.flatnonzero(parents < 0)[0])
+    if abs(state.angle) >= 1e-4:
+        turn = quat.from_axis_angle(np.array([0.0, 1.0, 0.0]), np.array(state.angle))
+        hips = local_rotations[root].copy()
+        local_rotations[root] = quat.mul(turn, hips)
+        # back = new_hips^-1 * old_hips: children keep their old world rotation.
+        back = quat.mul(quat.inv(local_rotations[root]), hips)
+        uppers = {leg.upper for leg in legs}
+        for j in np.flatnonzero(parents == root):
+            if int(j) not in uppers:
+                local_rotations[j] = quat.mul(back, local_rotations[j])
+    global_rotations, global_positions = forward_kinematics(parents, local_rotations[None], local_positions[None])
+    global_positions = np.ascontiguousarray(global_positions[0])
+    if abs(state.ratio - 1.0) >= 1e-4 and legs:
+        from engine.runtime.footlock import two_bone_ik
+
+        tx, tz = travel
+        hip = global_positions[root]
+        for leg in legs:
+            ankle = global_positions[leg.foot]
+            along = (ankle[0] - hip[0]) * tx + (ankle[2] - hip[2]) * tz
+            shift = (state.ratio - 1.0) * along
+            target = ankle + np.array([shift * tx, 0.0, shift * tz])
+            ra, rb = two_bone_ik(global_positions[leg.upper], global_positions[leg.lower], ankle, target,
+                                 global_rotations[0, leg.upper], global_rotations[0, leg.lower])
+            local_rotations[leg.upper] = quat.mul(local_rotations[leg.upper], ra)
+            local_rotations[leg.lower] = quat.mul(local_rotations[leg.lower], rb)
+        global_rotations, global_positions = forward_kinematics(parents, local_rotations[None], local_positions[None])
+        global_positions = np.ascontiguousarray(global_positions[0])
+    return global_positions

@@ -1,0 +1,47 @@
+"""Foot contacts from the output's own kinematics (low and slow), next to the database's labels."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from engine.runtime.footlock import FootLockSettings, Leg, kinematic_contacts, legs_of, planted_heights
+
+
+def _pose(left, right):
+    positions = np.zeros((4, 3))
+    positions[1], positions[3] = left, right
+    return positions
+
+
+LEGS = (Leg(0, 0, 1), Leg(2, 2, 3))
+HEIGHTS = np.array([0.08, 0.08])
+
+
+def test_low_and_slow_is_planted_fast_or_high_is_not():
+    settings = FootLockSettings(kinematic_height=0.03, kinematic_speed=0.8)
+    previous = np.array([[0.0, 0.09, 0.0], [0.5, 0.09, 0.0]])
+    dt = 1 / 60
+    # Left: 0.09 m high (within 0.08 + 0.03), moving 0.3 m/s -> planted. Right: moving 3 m/s -> not.
+    pose = _pose([0.3 * dt, 0.09, 0.0], [0.5 + 3.0 * dt, 0.09, 0.0])
+    assert kinematic_contacts(HEIGHTS, LEGS, pose, previous, 0.0, dt, settings).tolist() == [True, False]
+    # Lifted 0.2 m: not planted however slow; the ground level moves the threshold with it.
+    high = _pose([0.0, 0.2, 0.0], [0.5, 0.09, 0.0])
+    assert kinematic_contacts(HEIGHTS, LEGS, high, previous, 0.0, dt, settings).tolist() == [False, True]
+    assert kinematic_contacts(HEIGHTS, LEGS, high, previous, 0.15, dt, settings).tolist() == [True, True]
+
+
+def test_unknown_speed_and_zero_dt_are_not_planted():
+    settings = FootLockSettings()
+    pose = _pose([0.0, 0.08, 0.0], [0.5, 0.08, 0.0])
+    unknown = np.full((2, 3), np.nan)
+    assert not kinematic_contacts(HEIGHTS, LEGS, pose, unknown, 0.0, 1 / 60, settings).any()
+    assert not kinematic_contacts(HEIGHTS, LEGS, pose, pose[[1, 3]], 0.0, 0.0, settings).any()
+
+
+def test_planted_heights_from_the_demo_database():
+    from engine.viz.demo_database import demo_database
+
+    db = demo_database(cache=False).db
+    heights = planted_heights(db, legs_of(db))
+    assert heights is not None and heights.shape == (2,)
+    assert np.all((heights > 0.02) & (heights < 0.15)), heights  # an ankle a few cm above the ground

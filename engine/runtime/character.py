@@ -20,7 +20,7 @@ from engine.core.errors import StatematchError
 from engine.core.spring import damper_alpha
 from engine.database.model import MotionDatabase
 from engine.runtime import inertialize as inert
-from engine.runtime.footlock import FootLockState, kinematic_contacts, legs_of, lock_feet_in_place, planted_heights
+from engine.runtime.footlock import FootLockState, legs_of, lock_feet_in_place, planted_heights
 from engine.runtime.intent import Inputs, compute_intent, wrap_angle
 from engine.runtime.player import (
     PlaybackData, frame_pair, playback_data, root_displacement_xz, root_velocity_xz, sample_pose, subset_run_ends,
@@ -333,12 +333,9 @@ class Character:
         if self._legs and s.foot_lock.enabled:
             # 11. Foot locking: planted feet stay put while blends and sync move the body.
             contacts = self.db.contacts[i0] & self.db.contacts[i1]
-            if s.foot_lock.kinematic_contact and self._planted_heights is not None:
-                contacts = contacts | kinematic_contacts(self._planted_heights, self._legs, global_positions,
-                                                         self._foot_lock.previous, float(self.root_position[1]),
-                                                         dt, s.foot_lock)
+            # (With foot_lock.kinematic_contact, a foot the shown pose plants counts too: low and slow.)
             lock_feet_in_place(self._foot_lock, self._legs, contacts, self._parents, local_rot, global_positions,
-                               dt, s.foot_lock, self.root_yaw)
+                               dt, s.foot_lock, self.root_yaw, self._planted_heights, float(self.root_position[1]))
         half = 0.5 * self.root_yaw
         root_rotation = np.array([math.cos(half), 0.0, math.sin(half), 0.0])
 

@@ -240,8 +240,11 @@ _decay = _jit(decay_spring_step)  # critically damped decay of one offset toward
 @_jit
 def _lock_legs(parents, rotations, positions, upper, lower, foot, below, nbelow, contacts,
                locked, lock, offset, velocity, previous, held, h_offset, h_velocity, headings,
-               y, dt, unlock_distance, soft_reach, hold_heading, max_twist, engage_speed, follow_height, hx, hy, hz):
-    """The per-leg loop of `lock_feet` (state arrays updated in place, the pose turned in place)."""
+               y, dt, unlock_distance, soft_reach, hold_heading, max_twist, engage_speed, follow_height, hx, hy, hz,
+               planted, kin_height, kin_speed, ground_y):
+    """The per-leg loop of `lock_feet` (state arrays updated in place, the pose turned in place).
+
+    planted (K,): the legs' planted ankle heights for kinematic contacts (NaN: labels only)."""
     for k in range(len(upper)):
         for i in range(3):
             offset[k, i], velocity[k, i] = _decay(offset[k, i], velocity[k, i], y, dt)
@@ -265,7 +268,12 @@ def _lock_legs(parents, rotations, positions, upper, lower, foot, below, nbelow,
             foot_velocity = ((animated[0] - prev[0]) / dt, (animated[1] - prev[1]) / dt, (animated[2] - prev[2]) / dt)
         moving = _norm((foot_velocity[0] + velocity[k, 0], foot_velocity[1] + velocity[k, 1],
                         foot_velocity[2] + velocity[k, 2])) if known else 0.0
-        if contacts[k] and not locked[k] and moving <= engage_speed:
+        contact = contacts[k]
+        if not contact and known and math.isfinite(planted[k]):
+            # Kinematic contact: the shown ankle low and slow over the ground (see kinematic_contacts).
+            contact = (animated[1] - ground_y < planted[k] + kin_height
+                       and math.hypot(foot_velocity[0], foot_velocity[2]) < kin_speed)
+        if contact and not locked[k] and moving <= engage_speed:
             locked[k] = True
             for i in range(3):
                 lock[k, i] = animated[i] + offset[k, i]
@@ -285,7 +293,7 @@ def _lock_legs(parents, rotations, positions, upper, lower, foot, below, nbelow,
             if follow_height:
                 lock[k, 1] = animated[1]
             here = (lock[k, 0], lock[k, 1], lock[k, 2])
-            if not contacts[k] or _norm(_sub(here, animated)) > unlock_distance:
+            if not contact or _norm(_sub(here, animated)) > unlock_distance:
                 locked[k] = False
                 # Released from rest: the offset starts moving against the animated foot's velocity, so
                 # the shown foot leaves the lock with zero velocity instead of a jolt.
@@ -327,14 +335,17 @@ def _leg_arrays(legs: tuple[Leg, ...]):
 
 def lock_feet(state: FootLockState, legs: tuple[Leg, ...], contacts: npt.NDArray[np.bool_],
               parents: npt.NDArray[np.int64], local_rotations: FloatArray, global_positions: FloatArray,
-              dt: float, settings: FootLockSettings, root_yaw: float = 0.0
+              dt: float, settings: FootLockSettings, root_yaw: float = 0.0,
+              planted: FloatArray | None = None, ground_y: float = 0.0
               ) -> tuple[FloatArray, FloatArray, FootLockState]:
     """Lock planted feet for one frame: new local rotations (J, 4), global positions (J, 3), and state.
 
     contacts (K,) for the K legs; local_rotations / global_positions: the pose before locking;
     root_yaw: the character's facing (its knees bend about the axis pointing to its right, -X facing +Z).
     A foot locks when its contact starts (once it moves slower than settings.engage_speed) and also keeps
-    its heading (settings.hold_heading); released, both offsets decay.
+    its heading (settings.hold_heading); released, both offsets decay. planted (K,) / ground_y: the legs'
+    planted ankle heights (`planted_heights`) and the ground's height, for kinematic contacts
+    (settings.kinematic_contact; None: labels only).
     """
     if not legs:
         return local_rotations, global_positions, state
@@ -342,25 +353,34 @@ def lock_feet(state: FootLockState, legs: tuple[Leg, ...], contacts: npt.NDArray
     positions = np.array(global_positions, dtype=np.float64)
     out = state.copy()
     lock_feet_in_place(out, legs, np.asarray(contacts, dtype=np.bool_), np.asarray(parents, dtype=np.int64),
-                       rotations, positions, dt, settings, root_yaw)
+                       rotations, positions, dt, settings, root_yaw, planted, ground_y)
     return rotations, positions, out
+
+
+_LABELS_ONLY: dict[int, FloatArray] = {}
 
 
 def lock_feet_in_place(state: FootLockState, legs: tuple[Leg, ...], contacts: npt.NDArray[np.bool_],
                        parents: npt.NDArray[np.int64], rotations: FloatArray, positions: FloatArray,
-                       dt: float, settings: FootLockSettings, root_yaw: float = 0.0) -> None:
+                       dt: float, settings: FootLockSettings, root_yaw: float = 0.0,
+                       planted: FloatArray | None = None, ground_y: float = 0.0) -> None:
     """`lock_feet` updating `state` and the pose arrays (float64, C-contiguous) in place: what a
     character that owns all three calls every frame, without the copies."""
     if not legs:
         return
     upper, lower, foot, below, nbelow = _leg_arrays(legs)
+    if planted is None or not settings.kinematic_contact:
+        planted = _LABELS_ONLY.get(len(legs))
+        if planted is None:
+            planted = _LABELS_ONLY[len(legs)] = np.full(len(legs), np.nan)
     y = spring_rate(settings.release_halflife)
     _lock_legs(parents, rotations, positions, upper, lower, foot, below, nbelow, contacts,
                state.locked, state.position, state.offset, state.velocity, state.previous,
                state.heading, state.heading_offset, state.heading_velocity, state.previous_heading, y, float(dt),
                float(settings.unlock_distance), float(settings.soft_reach), bool(settings.hold_heading),
                float(settings.max_twist), float(settings.engage_speed), bool(settings.follow_height),
-               -math.cos(root_yaw), 0.0, math.sin(root_yaw))
+               -math.cos(root_yaw), 0.0, math.sin(root_yaw), planted, float(settings.kinematic_height),
+               float(settings.kinematic_speed), float(ground_y))
 
 
 def planted_heights(db, legs: tuple[Leg, ...]) -> FloatArray | None:

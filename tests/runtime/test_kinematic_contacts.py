@@ -45,3 +45,27 @@ def test_planted_heights_from_the_demo_database():
     heights = planted_heights(db, legs_of(db))
     assert heights is not None and heights.shape == (2,)
     assert np.all((heights > 0.02) & (heights < 0.15)), heights  # an ankle a few cm above the ground
+
+
+def test_the_character_locks_feet_the_pose_plants_before_their_labels():
+    """With kinematic contacts a walking character holds its feet for more frames than labels alone give,
+    and never fewer (the compiled loop ORs the labels with the pose's own low-and-slow test)."""
+    from dataclasses import replace
+
+    from engine.runtime.character import Character
+    from engine.runtime.settings import CharacterSettings
+    from engine.viz.demo_database import demo_database
+
+    db = demo_database(cache=False).db
+    base = CharacterSettings()
+    on = replace(base, foot_lock=replace(base.foot_lock, kinematic_contact=True))
+    off = replace(base, foot_lock=replace(base.foot_lock, kinematic_contact=False))
+    counts = []
+    for settings in (off, on):
+        c = Character(db, settings=settings)
+        locked = 0
+        for i in range(240):
+            c.update(1 / 60, {"stick": (0, 1) if i > 30 else (0, 0)})
+            locked += int(c._foot_lock.locked.sum())
+        counts.append(locked)
+    assert counts[1] > counts[0], counts

@@ -54,7 +54,7 @@ class FootLockSettings:
     # is within `kinematic_height` m of its planted height (the database's median ankle height over its
     # contact frames) and moves slower than `kinematic_speed` m/s over the ground counts as planted, so a
     # foot that lands before its label starts (after a jump resets a swing) is caught. Off: labels only.
-    kinematic_contact: bool = False
+    kinematic_contact: bool = True
     kinematic_height: float = 0.03
     kinematic_speed: float = 0.8
 

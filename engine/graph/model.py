@@ -134,9 +134,12 @@ class SearchOverrides(_Model):
     reselect_history_s: float | None = Field(None, ge=0.0, description="Frames selected this recently are not candidates.")
     range_end_margin_s: float | None = Field(None, ge=0.0, description="Frames this close to a range end are skipped.")
     favour_tags: dict[str, float] | None = Field(None, description="Cost multiplier per tag (below 1 favours).")
+    jump_margin: float | None = Field(None, ge=0.0, lt=1.0,
+                                      description="Regular searches jump only below (1 - this) x continuing's cost.")
+    min_segment_s: float | None = Field(None, ge=0.0, description="Regular searches do not jump sooner after a jump (s).")
 
     @field_validator("continuing_pose_bias", "selection_threshold", "jump_threshold_s", "reselect_history_s",
-                     "range_end_margin_s")
+                     "range_end_margin_s", "jump_margin", "min_segment_s")
     @classmethod
     def _finite_fields(cls, value: float | None) -> float | None:
         return None if value is None else _finite(value)

@@ -20,7 +20,7 @@ from engine.core.errors import StatematchError
 from engine.core.spring import damper_alpha
 from engine.database.model import MotionDatabase
 from engine.runtime import inertialize as inert
-from engine.runtime.footlock import FootLockState, legs_of, lock_feet_in_place
+from engine.runtime.footlock import FootLockState, legs_of, lock_feet_in_place, planted_heights
 from engine.runtime.intent import Inputs, compute_intent, wrap_angle
 from engine.runtime.player import (
     PlaybackData, frame_pair, playback_data, root_displacement_xz, root_velocity_xz, sample_pose, subset_run_ends,
@@ -31,6 +31,7 @@ from engine.runtime.pose_kernel import (
 )
 from engine.runtime.settings import CharacterSettings
 from engine.runtime.trajectory import SimState, TrajectoryHistory, step_and_predict, trajectory_at
+from engine.runtime.warp import WarpState, apply_warp, step_warp, warp_targets
 from engine.search import MatchPolicy
 from engine.search.request import SearchRequest
 
@@ -141,6 +142,7 @@ class Character:
         self.last_search = None
         self._search_timer = 0.0
         self._spike_timer = 0.0
+        self._last_jump_clock = -math.inf  # when the clip now playing was jumped to
         self._started = False
         self._prev_policy: MatchPolicy | None = self.policy
         self._prev_desired_velocity: FloatArray | None = None
@@ -163,6 +165,8 @@ class Character:
         self._transition = transition_numba if kernel == "numba" else inert.transition
         self._legs = legs_of(db)
         self._foot_lock = FootLockState.empty(len(self._legs))
+        self._planted_heights = planted_heights(db, self._legs) if self._legs else None
+        self._warp = WarpState()
         self.history.push(0.0, self.sim)
 
     def _layout_channels(self, db: MotionDatabase) -> None:
@@ -285,10 +289,12 @@ class Character:
                 result = yield request
             self.last_search = result
             best = int(result.frame)
+            calm = self._calm_hold(reason, result, best, current)
             events.append({"type": "search", "reason": reason, "best_frame": best,
                            "cost": float(result.cost) if best >= 0 else None,
-                           "kept_current": bool(result.kept_current), "current_frame": current})
-            if best >= 0 and (not self._started or (not result.kept_current and best != current)):
+                           "kept_current": bool(result.kept_current) or calm is not None, "current_frame": current,
+                           **({"held": calm} if calm is not None else {})})
+            if best >= 0 and calm is None and (not self._started or (not result.kept_current and best != current)):
                 jumped = True
                 to_range = int(self.db.range_of_frame[best])
                 to_time = data.time_of(best, to_range)
@@ -310,6 +316,7 @@ class Character:
                 events.append({"type": "jump", "from_frame": current, "to_frame": best,
                                "from_range": self.range_index, "to_range": to_range, "to_time": to_time})
                 self._selected.append((best, self.clock))
+                self._last_jump_clock = self.clock
                 self.range_index, self.time = to_range, to_time
         self._started = True
 
@@ -348,11 +355,14 @@ class Character:
             self._levels, self._parents, data.roots, data.rotations[i0], data.rotations[i1],
             data.positions[i0], data.positions[i1], u if i1 != i0 else 0.0, self.offsets,
             self._offset_halflife, dt, self.root_yaw, self.root_position)
+        if s.warp.orientation or s.warp.stride:
+            global_positions = self._warped(local_rot, local_pos, global_positions, dt)
         if self._legs and s.foot_lock.enabled:
             # 11. Foot locking: planted feet stay put while blends and sync move the body.
             contacts = self.db.contacts[i0] & self.db.contacts[i1]
+            # (With foot_lock.kinematic_contact, a foot the shown pose plants counts too: low and slow.)
             lock_feet_in_place(self._foot_lock, self._legs, contacts, self._parents, local_rot, global_positions,
-                               dt, s.foot_lock, self.root_yaw)
+                               dt, s.foot_lock, self.root_yaw, self._planted_heights, float(self.root_position[1]))
         half = 0.5 * self.root_yaw
         root_rotation = np.array([math.cos(half), 0.0, math.sin(half), 0.0])
 
@@ -391,6 +401,33 @@ class Character:
         self.root_yaw = wrap_angle(self.root_yaw + dyaw)
         self.sim = replace(self.sim, position=self.sim.position + delta, yaw=wrap_angle(self.sim.yaw + dyaw))
         return delta, dyaw
+
+    def _warped(self, local_rot: FloatArray, local_pos: FloatArray, global_positions: FloatArray,
+                dt: float) -> FloatArray:
+        """10b. Orientation / stride warping (engine.runtime.warp) toward the simulation's travel: the
+        pose's local rotations change in place; returns the global positions to show."""
+        s = self.settings
+        wx, wz, _ = self._world_root_velocity(self.range_index, self.time)
+        vx, vz = float(self.sim.velocity[0]), float(self.sim.velocity[2])
+        self._warp = step_warp(self._warp, warp_targets((wx, wz), (vx, vz), s.warp), s.warp, dt)
+        speed = math.hypot(vx, vz)
+        travel = (vx / speed, vz / speed) if speed > 1e-9 else (0.0, 0.0)
+        warped = apply_warp(self._warp, self._parents, local_rot, local_pos, self._legs, travel)
+        return global_positions if warped is None else warped
+
+    def _calm_hold(self, reason: str, result: Any, best: int, current: int) -> str | None:
+        """Why a regular search's jump is refused (None: it may jump): the clip has not yet played
+        `min_segment_s`, or the best candidate does not beat continuing by the relative `jump_margin`.
+        Forced searches (any reason but "interval") may always jump."""
+        rules = self.policy.settings
+        if reason != "interval" or best < 0 or result.kept_current or best == current:
+            return None
+        if self.clock - self._last_jump_clock < rules.min_segment_s:
+            return "min_segment"
+        cont = result.continuing_cost
+        if rules.jump_margin > 0.0 and cont is not None and result.cost > (1.0 - rules.jump_margin) * cont:
+            return "jump_margin"
+        return None
 
     def _merge(self, future: FloatArray, past: FloatArray) -> FloatArray:
         out = np.empty((len(self._times), 3))

@@ -4,7 +4,7 @@
 # no setting, weight or threshold may be chosen by looking at results on this database; it only reports
 # how quality generalises (docs/quality.md). Walk (2 takes), walk-back, walk-left/right, run and dash,
 # 7 files at 30 fps, every clip also mirrored. Tags from the file names as in bandai.yaml, plus the default
-# auto-tags. (These files are also in bandai.yaml's 15-style pool; this database holds this style only.)
+# auto-tags. (bandai.yaml, the tuned database, leaves these files out.)
 # Data: CC BY-NC 4.0 (non-commercial), read from the `shared/` folder beside the repository.
 #
 #   statematch build graphs/databases/bandai-heldout.yaml -o bandai-heldout.npz

@@ -1,8 +1,10 @@
 # yaml-language-server: $schema=../../schemas/database.schema.json
 #
-# Bandai Namco Research Motiondataset, locomotion of dataset-1 (15 styles) and dataset-2 ("normal" style):
-# walk, run, dash, walk-back, walk-left/right, walk turns. 250 files, 39,975 frames at 30 fps; every clip
-# is also mirrored, so the database holds ~80,000 frames. Tags come from the file names
+# Bandai Namco Research Motiondataset, locomotion of dataset-1 (14 of its 15 styles) and dataset-2 ("normal"
+# style): walk, run, dash, walk-back, walk-left/right, walk turns. 243 files, 38,236 frames at 30 fps; every
+# clip is also mirrored, so the database holds ~76,500 frames. The dataset-1 "proud" style (the only style
+# starting with "p", hence the `[!p]*` globs) is HELD OUT of this tuning database: it is the set-aside corpus
+# of bandai-heldout.yaml, never tuned on. Tags come from the file names
 # (dataset-N_{content}_{style}_{take}.bvh) plus the default auto-tags (speed, direction, turning, crouch,
 # airborne). Mirrored copies swap left/right in tag names (walk-left <-> walk-right).
 # Data: CC BY-NC 4.0 (non-commercial), read from the `shared/` folder beside the repository.
@@ -11,22 +13,22 @@
 name: bandai
 fps: 30
 clips:
-  - file: ../../../shared/data/mocap/bandai-namco-nc/dataset-1/dataset-1_walk_*.bvh
+  - file: ../../../shared/data/mocap/bandai-namco-nc/dataset-1/dataset-1_walk_[!p]*.bvh
     mirror: both
     tags: {walk: all}
-  - file: ../../../shared/data/mocap/bandai-namco-nc/dataset-1/dataset-1_walk-back_*.bvh
+  - file: ../../../shared/data/mocap/bandai-namco-nc/dataset-1/dataset-1_walk-back_[!p]*.bvh
     mirror: both
     tags: {walk-back: all}
-  - file: ../../../shared/data/mocap/bandai-namco-nc/dataset-1/dataset-1_walk-left_*.bvh
+  - file: ../../../shared/data/mocap/bandai-namco-nc/dataset-1/dataset-1_walk-left_[!p]*.bvh
     mirror: both
     tags: {walk-left: all}
-  - file: ../../../shared/data/mocap/bandai-namco-nc/dataset-1/dataset-1_walk-right_*.bvh
+  - file: ../../../shared/data/mocap/bandai-namco-nc/dataset-1/dataset-1_walk-right_[!p]*.bvh
     mirror: both
     tags: {walk-right: all}
-  - file: ../../../shared/data/mocap/bandai-namco-nc/dataset-1/dataset-1_run_*.bvh
+  - file: ../../../shared/data/mocap/bandai-namco-nc/dataset-1/dataset-1_run_[!p]*.bvh
     mirror: both
     tags: {run: all}
-  - file: ../../../shared/data/mocap/bandai-namco-nc/dataset-1/dataset-1_dash_*.bvh
+  - file: ../../../shared/data/mocap/bandai-namco-nc/dataset-1/dataset-1_dash_[!p]*.bvh
     mirror: both
     tags: {dash: all}
   - file: ../../../shared/data/mocap/bandai-namco-nc/dataset-2/dataset-2_walk_*.bvh

@@ -48,14 +48,14 @@ def ranges_where(db: MotionDatabase, keep) -> np.ndarray:
 
 def test_bandai_builds_to_the_expected_size(bandai, mocap_dir):
     db, cache = bandai
-    files = sorted((mocap_dir / "bandai-namco-nc").glob("dataset-[12]/*.bvh"))
-    assert len(files) == 250
+    files = sorted(f for f in (mocap_dir / "bandai-namco-nc").glob("dataset-[12]/*.bvh") if "_proud_" not in f.name)
+    assert len(files) == 243  # every locomotion file but the held-out "proud" style (bandai-heldout.yaml)
     assert sorted(Path(p).name for p in cache) == [f.name for f in files]
     source_frames = sum(clip.num_frames for clip, _ in cache.values())
-    assert source_frames == 39_975  # as the dataset README lists
+    assert source_frames == 39_975 - 1_739  # the dataset README's totals less the 7 "proud" files it lists
     assert db.num_frames == 2 * source_frames  # every clip and its mirror, at the files' own 30 fps
-    assert 75_000 <= db.num_frames <= 85_000
-    assert db.num_ranges == 500
+    assert 72_000 <= db.num_frames <= 80_000
+    assert db.num_ranges == 486
     assert db.skeleton.num_joints == 22
     assert db.features.shape == (db.num_frames, 27)
 

@@ -41,9 +41,11 @@ def graph_files(paths: list[str]) -> tuple[list[Path], list[str]]:
 
 def declared_schema(path: Path) -> str | None:
     """The schema file a YAML file declares on its first line (`# yaml-language-server: $schema=...`)."""
+    if not path.is_file():  # never open a FIFO or device just to peek (it may block or never end)
+        return None
     try:
         with path.open(encoding="utf-8", errors="replace") as f:
-            first = f.readline()
+            first = f.readline(4096)
     except OSError:
         return None
     if not first.startswith("# yaml-language-server:") or "$schema=" not in first:

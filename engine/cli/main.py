@@ -16,6 +16,8 @@ from engine.core.errors import StatematchError
 
 # Listed in the order `statematch --help` shows them; a command appears once its module exists.
 COMMANDS = ("demo", "run", "eval", "build", "inspect", "validate", "graph", "schema", "view")
+# Commands that load gameplay graphs (and the YAML they name) and so take `--include-root`.
+INCLUDE_ROOT_COMMANDS = ("demo", "run", "validate", "graph")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -30,6 +32,12 @@ def build_parser() -> argparse.ArgumentParser:
         if importlib.util.find_spec(module_name) is None:
             continue
         importlib.import_module(module_name).register(subparsers)
+    for name in INCLUDE_ROOT_COMMANDS:
+        sub = subparsers.choices.get(name)
+        if sub is not None and "--include-root" not in sub._option_string_actions:
+            sub.add_argument(
+                "--include-root", metavar="DIR", default=None,
+                help="folder `!include`s may read from (default: each top-level file's own folder)")
     return parser
 
 
@@ -39,11 +47,23 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
+    from engine.core.yamlio import include_root_set
+
     try:
-        return int(args.func(args) or 0)
+        scope = include_root_set(getattr(args, "include_root", None))
+    except StatematchError as error:
+        print(f"statematch: error: --include-root: {error.message}", file=sys.stderr)
+        return 2
+    try:
+        with scope:
+            return int(args.func(args) or 0)
     except StatematchError as error:
         print(f"error: {error}", file=sys.stderr)
         return 1
+    except OSError as error:  # a path the OS refuses (too long, a folder where a file was asked, ...)
+        where = f" {error.filename}" if getattr(error, "filename", None) else ""
+        print(f"error: cannot use{where[:300]}: {error.strerror or error}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         return 130
 

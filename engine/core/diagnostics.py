@@ -39,9 +39,11 @@ MAX_SNIPPET = 120
 YAML_CODES = {
     "Y001": "YAML syntax error (includes unreadable characters and too-deep nesting)",
     "Y002": "duplicate mapping key",
-    "Y003": "`!include` problem: file missing or unreadable, or an include cycle",
+    "Y003": "`!include` problem: file missing or unreadable, an include cycle, or a path refused by confinement "
+    "(absolute, outside the include root, not a regular file)",
     "Y004": "unsupported YAML tag or key (only `!include` is supported; keys must be plain names)",
     "Y005": "file missing or unreadable",
+    "Y006": "a size limit exceeded: file bytes, scalar or number length, include count or depth",
 }
 
 

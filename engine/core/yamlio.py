@@ -11,7 +11,11 @@ Built on PyYAML's composer (nodes keep their positions) with our own resolver an
 - mapping keys are always strings (the key's text), so `on:` is the key "on";
 - duplicate keys are errors naming both lines; `<<` merge keys are supported;
 - `!include other.yaml` inserts another file (path relative to the including file), with cycle detection
-  and an include chain on every mark inside it.
+  and an include chain on every mark inside it. Includes are confined: only regular files under the
+  include root (the top-level file's folder, or the root passed as `include_root=` / set with
+  `include_root_set`), never absolute paths, `..` or symlinks leading out of it, devices or FIFOs;
+- limits on file size, values, scalar length, number-literal length, include count and depth
+  (`MAX_*` below); merge keys (`<<`) run in time linear in what they copy.
 
 Models validated from this data should use pydantic's `strict=True`, so the strings above are never coerced
 back into booleans, dates or numbers.
@@ -19,6 +23,9 @@ back into booleans, dates or numbers.
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
+import os
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -33,6 +40,7 @@ from yaml.resolver import BaseResolver
 from yaml.scanner import Scanner
 
 from engine.core.errors import YamlError
+from engine.core.files import FileTooBig, NotRegularFile, read_regular
 
 KeyPath = tuple[str | int, ...]
 
@@ -42,7 +50,30 @@ MAX_DEPTH = 100
 MAX_NODES = 200_000
 """Most values a document may expand to through aliases (guards against alias bombs)."""
 
+MAX_FILE_BYTES = 4 * 1024 * 1024
+"""Largest YAML file read (the top-level file or an included one), in bytes."""
+
+MAX_TOTAL_BYTES = 8 * 1024 * 1024
+"""Most bytes one document may read across all its included files."""
+
+MAX_SCALAR_CHARS = 65_536
+"""Longest scalar (string, number or key) accepted, in characters."""
+
+MAX_NUMBER_CHARS = 64
+"""Longest number literal accepted (a 5,000-digit integer is a mistake, and costly to convert)."""
+
+MAX_INCLUDES = 256
+"""Most `!include`s one document may perform in all (guards against include fan-out bombs)."""
+
+MAX_INCLUDE_DEPTH = 32
+"""Deepest chain of files including files."""
+
+MAX_INCLUDE_NAME = 1024
+"""Longest `!include` path accepted, in characters."""
+
 INCLUDE_TAG = "!include"
+
+_INCLUDE_ROOT: contextvars.ContextVar[Path | None] = contextvars.ContextVar("statematch_include_root", default=None)
 
 _STR = "tag:yaml.org,2002:str"
 _INT = "tag:yaml.org,2002:int"
@@ -190,11 +221,13 @@ def _error(message: str, mark: Mark, hint: str | None = None, code: str = "Y001"
 class _Builder:
     """Turns composed nodes into plain data, recording marks by key path."""
 
-    def __init__(self, doc: YamlDoc, stack: tuple[tuple[Path, str], ...], chain: tuple[Mark, ...]) -> None:
+    def __init__(self, doc: YamlDoc, stack: tuple[tuple[Path, str], ...], chain: tuple[Mark, ...],
+                 budget: "_Budget") -> None:
         self.doc = doc
         # (resolved path, display name) of the files being loaded, outermost first (cycle detection).
         self.stack = stack
         self.chain = chain
+        self.budget = budget
         self.count = 0
 
     def mark(self, node: Node) -> Mark:
@@ -231,6 +264,10 @@ class _Builder:
         value = node.value
         tag = node.tag
         plain = not node.style  # the pure-Python parser says None for plain scalars, libyaml ''
+        _check_scalar_length(value, mark)
+        if tag in (_INT, _FLOAT) and len(value) > MAX_NUMBER_CHARS:
+            raise _error(f"number of {len(value)} characters is too long (at most {MAX_NUMBER_CHARS})", mark,
+                         "write a number of sensible size, or quote it if it is meant as text", code="Y006")
 
         if tag == _STR:
             if plain and value in YAML11_BOOLEANS:
@@ -271,6 +308,8 @@ class _Builder:
         )
 
     def key(self, node: Node) -> str:
+        if isinstance(node, ScalarNode):
+            _check_scalar_length(node.value, self.mark(node))
         if not isinstance(node, ScalarNode) or node.tag == INCLUDE_TAG:
             raise _error(
                 "mapping keys must be plain names, not mappings, sequences or includes",
@@ -285,11 +324,11 @@ class _Builder:
     def mapping(self, node: MappingNode, path: KeyPath, depth: int) -> dict[str, Any]:
         result: dict[str, Any] = {}
         seen: dict[str, Mark] = {}
-        merged: dict[str, tuple[Any, KeyPath]] = {}
+        merged: dict[str, tuple[Any, "_Detached", str]] = {}
         for key_node, value_node in node.value:
             key_mark = self.mark(key_node)
             if isinstance(key_node, ScalarNode) and key_node.tag == _MERGE:
-                self.merge(value_node, path, depth, merged)
+                self.merge(value_node, depth, merged)
                 continue
             key = self.key(key_node)
             if key in seen:
@@ -308,55 +347,88 @@ class _Builder:
         # As in YAML's merge-key spec: merged keys come first, explicit keys override them; merged
         # values keep the marks of where they were defined.
         combined: dict[str, Any] = {}
-        for key, (value, source) in merged.items():
+        for key, (value, source, _) in merged.items():
             if key not in result:
                 combined[key] = value
-                self._copy_marks(source, path + (key,))
+                self._copy_marks(source, key, path)
         combined.update(result)
         return combined
 
-    def merge(self, node: Node, path: KeyPath, depth: int, merged: dict[str, tuple[Any, KeyPath]]) -> None:
+    def merge(self, node: Node, depth: int, merged: dict[str, tuple[Any, "_Detached", str]]) -> None:
         sources = node.value if isinstance(node, SequenceNode) else [node]
-        for i, source in enumerate(sources):
+        for source in sources:
             if not isinstance(source, MappingNode):
                 raise _error("`<<` merges mappings only", self.mark(source), "write `<<: *anchor` of a mapping", code="Y004")
-            scratch = ("<<merge", id(source)) + path
-            value = self.build(source, scratch, depth + 1)
-            for key, item in value.items():
-                merged.setdefault(key, (item, scratch + (key,)))
+            detached = self.budget.merged.get(id(source))
+            if detached is None:  # an anchor merged many times is built once
+                detached = self._detached(source, depth + 1)
+                self.budget.merged[id(source)] = detached
+            for key, item in detached.value.items():
+                merged.setdefault(key, (item, detached, key))
 
-    def _copy_marks(self, source: KeyPath, target: KeyPath) -> None:
-        n = len(source)
-        for table in (self.doc.marks, self.doc.key_marks, self.doc.yaml11_booleans):
-            for p in [p for p in table if p[:n] == source]:
-                table[target + p[n:]] = table[p]
+    def _detached(self, node: MappingNode, depth: int) -> "_Detached":
+        """Build a merge source on its own: its value and its marks by path relative to it, grouped by
+        first key (so copying one merged key's marks costs only that key's marks)."""
+        doc = self.doc
+        saved = doc.marks, doc.key_marks, doc.yaml11_booleans
+        doc.marks, doc.key_marks, doc.yaml11_booleans = {}, {}, {}
+        try:
+            value = self.build(node, (), depth)
+            tables = doc.marks, doc.key_marks, doc.yaml11_booleans
+        finally:
+            doc.marks, doc.key_marks, doc.yaml11_booleans = saved
+        grouped: dict[str, list[tuple[int, KeyPath, Any]]] = {}
+        for t, table in enumerate(tables):
+            for rel, item in table.items():
+                if rel:
+                    grouped.setdefault(rel[0], []).append((t, rel, item))  # type: ignore[arg-type]
+        return _Detached(value, grouped)
+
+    def _copy_marks(self, source: "_Detached", key: str, target: KeyPath) -> None:
+        entries = source.marks_by_key.get(key, ())
+        self.count += len(entries)
+        if self.count > MAX_NODES:
+            raise _error(f"document expands to more than {MAX_NODES} values", Mark(self.stack[-1][1], 1, 1),
+                         "check for merge keys (<<: *name) that copy large mappings many times over")
+        tables = (self.doc.marks, self.doc.key_marks, self.doc.yaml11_booleans)
+        for t, rel, item in entries:
+            tables[t][target + rel] = item
 
     def include(self, node: Node, path: KeyPath, depth: int) -> Any:
         site = self.mark(node)
         if not isinstance(node, ScalarNode) or not node.value:
             raise _error("`!include` needs a file name", site, "write `!include other.yaml`", code="Y003")
         here, here_name = self.stack[-1]
-        target = (here.parent / node.value).resolve()
-        display = str(Path(here_name).parent / node.value)
+        name = node.value
+        budget = self.budget
+        budget.includes += 1
+        if budget.includes > MAX_INCLUDES:
+            raise _error(f"more than {MAX_INCLUDES} `!include`s in one document", site,
+                         "include fewer, larger files", code="Y006")
+        if len(self.stack) > MAX_INCLUDE_DEPTH:
+            raise _error(f"includes nested deeper than {MAX_INCLUDE_DEPTH} files", site,
+                         "flatten the chain of included files", code="Y006")
+        target = _confined_target(name, here, budget.root, site)
+        display = str(Path(here_name).parent / name)
         resolved = [p for p, _ in self.stack]
         if target in resolved:
-            cycle = " -> ".join(name for _, name in self.stack[resolved.index(target):])
+            cycle = " -> ".join(shown for _, shown in self.stack[resolved.index(target):])
             raise _error(
                 f"include cycle: {cycle} -> {display}",
                 site,
                 "an included file must not include (directly or indirectly) a file that includes it",
                 code="Y003",
             )
+        raw = _read_regular(target, site, name, display, budget)
         try:
-            text = target.read_text(encoding="utf-8")
-        except FileNotFoundError:
-            raise _error(f"included file {node.value!r} not found (looked at {display})", site,
-                         "the path is relative to the including file", code="Y003") from None
-        except (OSError, UnicodeDecodeError) as exc:
-            raise _error(f"cannot read included file {node.value!r}: {exc}", site, code="Y003") from None
+            text = raw.decode("utf-8-sig")
+        except UnicodeDecodeError as exc:
+            line = raw.count(b"\n", 0, exc.start) + 1
+            raise _error(f"included file {name!r} is not UTF-8 text (line {line})", site,
+                         "save the file as UTF-8", code="Y003") from None
         self.doc.sources[display] = text
         root = _compose(text, display, (site,) + self.chain)
-        inner = _Builder(self.doc, self.stack + ((target, display),), (site,) + self.chain)
+        inner = _Builder(self.doc, self.stack + ((target, display),), (site,) + self.chain, budget)
         inner.count = self.count
         if root is None:
             self.doc.marks[path] = site
@@ -366,13 +438,171 @@ class _Builder:
         return value
 
 
+@dataclass
+class _Detached:
+    """A merge source built once: its value and its marks (table index, relative path, mark) by first key."""
+
+    value: dict[str, Any]
+    marks_by_key: dict[str, list[tuple[int, KeyPath, Any]]]
+
+
+@dataclass
+class _Budget:
+    """What one document may still read: shared by the top-level file's builder and every included one."""
+
+    root: Path
+    includes: int = 0
+    bytes_read: int = 0
+    merged: dict[int, _Detached] = field(default_factory=dict)
+
+
+def _check_scalar_length(value: str, mark: Mark) -> None:
+    if len(value) > MAX_SCALAR_CHARS:
+        raise _error(f"value of {len(value)} characters is too long (at most {MAX_SCALAR_CHARS})", mark,
+                     "shorten it, or keep large data out of authored YAML", code="Y006")
+
+
+def _inside(path: Path, root: Path) -> bool:
+    return path == root or root in path.parents
+
+
+def _confined_target(name: str, here: Path, root: Path, site: Mark) -> Path:
+    """The resolved file an `!include name` in the file `here` refers to, refused unless it lies under `root`."""
+    hint = f"include only files under {root} by relative paths (or pass a wider include root)"
+    if "\0" in name:
+        raise _error("`!include` path contains a NUL character", site, "remove it from the path", code="Y003")
+    if len(name) > MAX_INCLUDE_NAME:
+        raise _error(f"`!include` path of {len(name)} characters is too long (at most {MAX_INCLUDE_NAME})", site,
+                     code="Y003")
+    if os.path.isabs(name) or name.startswith("~") or "://" in name:
+        raise _error(f"`!include` takes a path relative to the including file, not {name[:200]!r}", site, hint,
+                     code="Y003")
+    lexical = Path(os.path.normpath(here.parent / name))
+    if not _inside(lexical, root):
+        raise _error(f"`!include {name[:200]}` leads outside the include root {root}", site, hint, code="Y003")
+    try:
+        target = lexical.resolve()
+    except (OSError, RuntimeError):
+        raise _error(f"included file {name[:200]!r} cannot be resolved (a symlink loop?)", site, code="Y003") from None
+    if not _inside(target, root):
+        raise _error(f"`!include {name[:200]}` is a symlink leading outside the include root {root}", site, hint,
+                     code="Y003")
+    return target
+
+
+def _read_regular(target: Path, site: Mark, name: str, display: str, budget: _Budget) -> bytes:
+    """The bytes of a regular file of at most MAX_FILE_BYTES (opened without blocking on FIFOs)."""
+    try:
+        raw = read_regular(target, MAX_FILE_BYTES)
+    except FileNotFoundError:
+        raise _error(f"included file {name!r} not found (looked at {display})", site,
+                     "the path is relative to the including file", code="Y003") from None
+    except NotRegularFile as exc:
+        raise _error(f"included file {name!r} is {exc.kind}, not a YAML file", site, "include a YAML file",
+                     code="Y003") from None
+    except FileTooBig as exc:
+        raise _error(f"included file {name!r} is {exc.size} bytes, over the limit of {exc.limit}", site,
+                     "split it, or keep large data out of authored YAML", code="Y006") from None
+    except (OSError, ValueError) as exc:
+        raise _error(f"cannot read included file {name!r}: {getattr(exc, 'strerror', None) or 'unreadable'}", site,
+                     code="Y003") from None
+    budget.bytes_read += len(raw)
+    if budget.bytes_read > MAX_TOTAL_BYTES:
+        raise _error(f"included files exceed the limit of {MAX_TOTAL_BYTES} bytes in all", site,
+                     "include fewer or smaller files", code="Y006")
+    return raw
+
+
+def include_root_set(root: str | Path | None) -> contextlib.AbstractContextManager[None]:
+    """A context in which documents loaded without an explicit `include_root=` are confined to `root`
+    (None: each top-level file's own folder). Raises YamlError (Y003) when `root` is not a folder."""
+    resolved = check_include_root(root) if root is not None else None
+
+    @contextlib.contextmanager
+    def _scope() -> Iterator[None]:
+        token = _INCLUDE_ROOT.set(resolved)
+        try:
+            yield
+        finally:
+            _INCLUDE_ROOT.reset(token)
+
+    return _scope()
+
+
+def check_include_root(root: str | Path) -> Path:
+    """`root` resolved, or a YamlError (Y003) when it is not an existing folder."""
+    text = str(root)
+    where = Mark("<include root>", 1, 1)
+    if not text or "\0" in text:
+        raise _error("the include root must be a folder path", where, code="Y003")
+    try:
+        resolved = Path(text).resolve()
+        is_dir = resolved.is_dir()
+    except (OSError, RuntimeError, ValueError):
+        is_dir = False
+    if not is_dir:
+        raise _error(f"include root {text[:200]!r} is not a folder", where, "pass an existing folder", code="Y003")
+    return resolved
+
+
+def _expanded_size(root: Node) -> int:
+    """How many values building `root` visits with every alias expanded (capped just past MAX_NODES),
+    counted over the distinct nodes only, so an alias bomb is measured without being expanded."""
+    memo: dict[int, int] = {}
+
+    def size(node: Node) -> int:
+        known = memo.get(id(node))
+        if known is not None:
+            return known
+        total = 1
+        if isinstance(node, SequenceNode):
+            for item in node.value:
+                total += size(item)
+                if total > MAX_NODES:
+                    break
+        elif isinstance(node, MappingNode):
+            for _, value in node.value:
+                total += size(value)
+                if total > MAX_NODES:
+                    break
+        total = min(total, MAX_NODES + 1)
+        memo[id(node)] = total
+        return total
+
+    try:
+        return size(root)
+    except RecursionError:
+        return 0  # too deep: the builder reports the nesting
+
+
+def _check_flow_depth(text: str, file: str, chain: tuple[Mark, ...]) -> None:
+    """A located Y001 when `[` / `{` nest deeper than MAX_DEPTH: PyYAML's scanner is quadratic in flow
+    depth (20,000 brackets take minutes), so this is checked on the text first. Brackets inside quotes
+    count too; a real document never opens a hundred of them in a row."""
+    if text.count("[") + text.count("{") <= MAX_DEPTH:
+        return
+    import numpy as np
+
+    codes = np.frombuffer(text.encode("utf-32-le"), dtype=np.uint32)
+    step = (np.isin(codes, (ord("["), ord("{"))).astype(np.int64)
+            - np.isin(codes, (ord("]"), ord("}"))).astype(np.int64))
+    depth = np.cumsum(step)
+    if depth.size and int(depth.max()) > MAX_DEPTH:
+        at = int(np.argmax(depth > MAX_DEPTH))
+        line = text.count("\n", 0, at) + 1
+        col = at - (text.rfind("\n", 0, at) + 1) + 1
+        raise _error(f"nesting deeper than {MAX_DEPTH} levels", Mark(file, line, col, include_chain=chain),
+                     "flatten the document")
+
+
 def _compose(text: str, file: str, chain: tuple[Mark, ...] = ()) -> Node | None:
     """Compose one YAML document into nodes, turning PyYAML's errors into located YamlErrors."""
+    _check_flow_depth(text, file, chain)
     loader = None
     try:
         fast = _CParser is not None and len(text) >= LIBYAML_MIN_CHARS
         loader = _FastStrictLoader(text) if fast else _StrictLoader(text)
-        return loader.get_single_node()
+        node = loader.get_single_node()
     except yaml.MarkedYAMLError as exc:
         where = exc.problem_mark or exc.context_mark
         line, col = (where.line + 1, where.column + 1) if where is not None else (1, 1)
@@ -394,6 +624,12 @@ def _compose(text: str, file: str, chain: tuple[Mark, ...] = ()) -> Node | None:
     finally:
         if loader is not None:
             loader.dispose()
+    if node is not None and _expanded_size(node) > MAX_NODES:
+        start = node.start_mark
+        raise _error(f"document expands to more than {MAX_NODES} values",
+                     Mark(file, start.line + 1, start.column + 1, include_chain=chain),
+                     "check for aliases (*name) that refer to each other many times over")
+    return node
 
 
 def _syntax_hint(problem: str) -> str | None:
@@ -408,41 +644,61 @@ def _syntax_hint(problem: str) -> str | None:
     return None
 
 
-def load_yaml_text(text: str, path: str | Path = "<string>") -> YamlDoc:
+def load_yaml_text(text: str, path: str | Path = "<string>", *, include_root: str | Path | None = None) -> YamlDoc:
     """Load YAML text strictly; `path` names it in marks and anchors relative `!include`s.
 
-    Raises YamlError (with path, line, col, hint and `.include_chain`) for malformed input.
+    include_root: the folder `!include`s must stay under (default: the one set by `include_root_set`,
+    else the folder of `path`). Raises YamlError (with path, line, col, hint and `.include_chain`) for
+    malformed input.
     """
     file = str(path)
+    if len(text) > MAX_FILE_BYTES:
+        raise _error(f"document of {len(text)} characters is over the limit of {MAX_FILE_BYTES}", Mark(file, 1, 1),
+                     "split it, or keep large data out of authored YAML", code="Y006")
     doc = YamlDoc(data=None, file=file, sources={file: text})
     root = _compose(text, file)
     if root is None:
         doc.marks[()] = Mark(file, 1, 1)
         return doc
-    builder = _Builder(doc, ((Path(file).resolve(), file),), ())
+    try:
+        here = Path(file).resolve()
+    except (OSError, RuntimeError, ValueError):
+        here = Path(os.path.abspath(file.replace("\0", "")))
+    if include_root is not None:
+        confine = check_include_root(include_root)
+    else:
+        confine = _INCLUDE_ROOT.get() or here.parent
+    builder = _Builder(doc, ((here, file),), (), _Budget(confine))
     doc.data = builder.build(root, ())
-    # Marks recorded under merge scratch paths were only needed to copy from.
-    for table in (doc.marks, doc.key_marks, doc.yaml11_booleans):
-        for p in [p for p in table if p and p[0] == "<<merge"]:
-            del table[p]
     return doc
 
 
-def load_yaml(path: str | Path) -> YamlDoc:
-    """Load a YAML file strictly (see the module docstring). Raises YamlError for unreadable or bad input."""
+def load_yaml(path: str | Path, *, include_root: str | Path | None = None) -> YamlDoc:
+    """Load a YAML file strictly (see the module docstring). Raises YamlError for unreadable or bad input.
+
+    include_root: see `load_yaml_text`. The file must be a regular file of at most MAX_FILE_BYTES.
+    """
     file = str(path)
+    where = Mark(file, 1, 1)
     try:
-        raw = Path(path).read_bytes()
+        raw = read_regular(path, MAX_FILE_BYTES)
     except FileNotFoundError:
-        raise _error(f"file not found: {file}", Mark(file, 1, 1), "check the path", code="Y005") from None
-    except OSError as exc:
-        raise _error(f"cannot read {file}: {exc.strerror or exc}", Mark(file, 1, 1), code="Y005") from None
+        raise _error(f"file not found: {file}", where, "check the path", code="Y005") from None
+    except NotRegularFile as exc:
+        reason = "Is a directory" if exc.kind == "a folder" else f"{exc.kind}, not a regular file"
+        raise _error(f"cannot read {file}: {reason}", where, code="Y005") from None
+    except FileTooBig as exc:
+        raise _error(f"{file} is {exc.size} bytes, over the limit of {exc.limit}", where,
+                     "split it, or keep large data out of authored YAML", code="Y006") from None
+    except (OSError, ValueError) as exc:
+        raise _error(f"cannot read {file}: {getattr(exc, 'strerror', None) or 'unreadable path'}", where,
+                     code="Y005") from None
     try:
         text = raw.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
         line = raw.count(b"\n", 0, exc.start) + 1
         raise _error("file is not UTF-8 text", Mark(file, line, 1), "save the file as UTF-8", code="Y005") from None
-    return load_yaml_text(text, file)
+    return load_yaml_text(text, file, include_root=include_root)
 
 
 def iter_paths(data: Any, path: KeyPath = ()) -> Iterator[KeyPath]:

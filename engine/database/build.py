@@ -311,6 +311,12 @@ def assemble(manifest: Manifest, rig: RigInfo, pieces: list[Piece], digests: dic
     features = ((raw - mean.astype(np.float64)) / scale.astype(np.float64)).astype(np.float32)
 
     masks, excluded, block, bias = _span_masks(manifest, pieces, ranges, total)
+    if excluded.all():
+        raise manifest.error("every frame of the database is excluded, so there is nothing to search or play",
+                             ("clips",), hint="remove `exclude:` from at least one clip (or part of one)", code="D210")
+    if not (np.isfinite(features).all() and np.isfinite(bias).all()):
+        raise manifest.error("the built features are not finite numbers (a clip holds values too large to use)",
+                             ("clips",), hint="check the clips' BVH values and units", code="D200")
     auto = autotag.auto_tags(
         manifest.auto_tags, fps=fps, root_rotations=root["rotations"], root_velocities=root["velocities"],
         root_angular_velocities=root["angular_velocities"], hip_heights=global_positions[:, rig.hips, 1],

@@ -49,15 +49,38 @@ DIAGNOSTIC_CODES = {
     "D207": "a feature channel names an unknown bone",
     "D208": "a clustering query does not parse or names an unknown tag",
     "D209": "the clips hold no frames",
+    "D210": "every frame of the database is excluded (nothing could be searched or played)",
 }
 """Codes of the database layer's diagnostics (structure errors use the shared S-codes)."""
+
+MAX_FPS = 1000.0
+"""Highest database frame rate (Hz)."""
+
+MAX_WINDOW_S = 60.0
+"""Longest smoothing window or feature sample time (s) of the auto-tag rules and trajectory channels."""
+
+MAX_FRAME = 2**31
+"""Largest frame number a span may name (and the most clusters, iterations or frames a setting may ask)."""
+
+MAX_SPAN_SECONDS = 1e6
+"""Largest second a span may name."""
+
+MAX_COST = 1e6
+"""Largest magnitude of a cost bias or a feature weight (costs stay finite in float32)."""
+
+MAX_TIMES = 64
+"""Most sample times of one trajectory channel."""
+
+NAME_PATTERN = r"^[A-Za-z0-9_][A-Za-z0-9_.\-]{0,127}$"
+"""A database name: a plain identifier (it names cache files, so no path separators, `..` or leading dot)."""
 
 # "4.0s..10s", "0s..2.5s", "3s.." (to the end), "..1.5s" (from the start)
 _SECONDS = re.compile(r"^\s*(?:(\d+(?:\.\d*)?|\.\d+)s)?\s*\.\.\s*(?:(\d+(?:\.\d*)?|\.\d+)s)?\s*$")
 
 
 class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", strict=True, frozen=True)
+    # Every float finite unless a field says otherwise: NaN or infinite thresholds are refused where written.
+    model_config = ConfigDict(extra="forbid", strict=True, frozen=True, allow_inf_nan=False)
 
 
 def parse_seconds(text: str) -> tuple[float, float]:
@@ -70,6 +93,9 @@ def parse_seconds(text: str) -> tuple[float, float]:
         )
     start = float(match.group(1)) if match.group(1) is not None else 0.0
     stop = float(match.group(2)) if match.group(2) is not None else math.inf
+    if start > MAX_SPAN_SECONDS or (math.isfinite(stop) and stop > MAX_SPAN_SECONDS) or math.isnan(stop) \
+            or (match.group(2) is not None and not math.isfinite(stop)):
+        raise ValueError(f"time range {text!r} names a time beyond {MAX_SPAN_SECONDS:g} s")
     if not start < stop:
         raise ValueError(f"time range {text!r} is empty; the start must come before the end")
     return start, stop
@@ -89,6 +115,8 @@ def _check_span(value: Any) -> Any:
             raise ValueError(f"{value!r} is not a frame range: it must be two whole frame numbers [start, stop)")
         if not 0 <= value[0] < value[1]:
             raise ValueError(f"frame range {value} is empty or negative; write [start, stop) with 0 <= start < stop")
+        if value[1] > MAX_FRAME:
+            raise ValueError(f"frame range {value} goes beyond frame {MAX_FRAME}")
         return value
     raise ValueError(f"{value!r} is not a span; {_SPAN_HELP}")
 
@@ -149,7 +177,7 @@ def span_list(value: Any) -> list[Any]:
 class CostBias(_Model):
     """A cost added to the frames of a span (positive: avoid them, negative: favour them)."""
 
-    value: float = Field(description="Cost added to every frame of the span.")
+    value: float = Field(ge=-MAX_COST, le=MAX_COST, description="Cost added to every frame of the span (within +-1e6).")
     frames: Span = Field(default="all", description="Where it applies: all, [start, stop) frames or \"4s..10s\".")
 
 
@@ -185,8 +213,9 @@ class ClipEntry(_Model):
     block_transition_in: Spans | None = Field(
         default=None, description="Frames that may be played into but never jumped to."
     )
-    cost_bias: float | list[CostBias] | None = Field(
-        default=None, description="Cost added to this clip's frames: one number for the whole clip, or spans with values."
+    cost_bias: Annotated[float, Field(ge=-MAX_COST, le=MAX_COST)] | list[CostBias] | None = Field(
+        default=None,
+        description="Cost added to this clip's frames (within +-1e6): one number for the whole clip, or spans with values.",
     )
 
     @model_validator(mode="after")
@@ -199,8 +228,9 @@ class ClipEntry(_Model):
 class BvhOptions(_Model):
     """How BVH files are read."""
 
-    units: Literal["auto", "cm", "m", "cmu"] | float = Field(
-        default="auto", description="Length unit of the files: auto, cm, m, cmu (0.056444 m) or metres per unit."
+    units: Literal["auto", "cm", "m", "cmu"] | Annotated[float, Field(gt=0.0, le=1000.0)] = Field(
+        default="auto",
+        description="Length unit of the files: auto, cm, m, cmu (0.056444 m) or metres per unit (0 < x <= 1000).",
     )
     z_up: bool = Field(default=False, description="The files are Z-up; convert to Y-up on load.")
 
@@ -220,7 +250,8 @@ class SpeedRule(_Model):
         default_factory=lambda: {"idle": [None, 0.3], "slow": [0.3, 1.6], "fast": [1.6, None]},
         description="Tag -> [min, max) speed in m/s; null is open (no bound).",
     )
-    window_s: float = Field(default=0.5, ge=0.0, description="Centred smoothing window in seconds (0: none).")
+    window_s: float = Field(default=0.5, ge=0.0, le=MAX_WINDOW_S,
+                            description="Centred smoothing window in seconds (0: none; at most 60).")
 
     @field_validator("bands")
     @classmethod
@@ -238,27 +269,29 @@ class SpeedRule(_Model):
 class DirectionRule(_Model):
     """moving_forward / moving_back / moving_left / moving_right from the velocity relative to facing."""
 
-    min_speed: float = Field(default=0.3, ge=0.0, description="Below this speed (m/s) no direction tag is set.")
+    min_speed: float = Field(default=0.3, ge=0.0, le=1000.0, description="Below this speed (m/s) no direction tag is set.")
     half_angle_deg: float = Field(
         default=45.0, gt=0.0, le=90.0, description="Half-width of each direction sector in degrees (45: four quadrants)."
     )
-    window_s: float = Field(default=0.5, ge=0.0, description="Centred smoothing window of the velocity in seconds.")
+    window_s: float = Field(default=0.5, ge=0.0, le=MAX_WINDOW_S,
+                            description="Centred smoothing window of the velocity in seconds (at most 60).")
     prefix: str = Field(default="moving_", description="Tag name prefix (tags are prefix + forward/back/left/right).")
 
 
 class TurnRule(_Model):
     """turning_left / turning_right from the root's yaw rate."""
 
-    threshold_deg_s: float = Field(default=40.0, gt=0.0, description="Yaw rate (deg/s) above which a frame is turning.")
-    window_s: float = Field(default=0.5, ge=0.0, description="Centred smoothing window of the yaw rate in seconds.")
+    threshold_deg_s: float = Field(default=40.0, gt=0.0, le=1e5, description="Yaw rate (deg/s) above which a frame is turning.")
+    window_s: float = Field(default=0.5, ge=0.0, le=MAX_WINDOW_S,
+                            description="Centred smoothing window of the yaw rate in seconds (at most 60).")
     prefix: str = Field(default="turning_", description="Tag name prefix (tags are prefix + left/right).")
 
 
 class HipBand(_Model):
     """A tag for frames whose hips are below and/or above a height."""
 
-    below: float | None = Field(default=None, description="Tag frames whose hip height is below this.")
-    above: float | None = Field(default=None, description="Tag frames whose hip height is above this.")
+    below: float | None = Field(default=None, ge=-1000.0, le=1000.0, description="Tag frames whose hip height is below this.")
+    above: float | None = Field(default=None, ge=-1000.0, le=1000.0, description="Tag frames whose hip height is above this.")
     relative_to: Literal["leg_length", "metres"] = Field(
         default="leg_length", description="leg_length: heights are fractions of the rest leg length; metres: absolute."
     )
@@ -277,14 +310,15 @@ class HipHeightRule(_Model):
         default_factory=lambda: {"crouch": HipBand(below=0.85)},
         description="Tag -> height band, e.g. {crouch: {below: 0.85}}.",
     )
-    window_s: float = Field(default=0.2, ge=0.0, description="Centred smoothing window of the height in seconds.")
+    window_s: float = Field(default=0.2, ge=0.0, le=MAX_WINDOW_S,
+                            description="Centred smoothing window of the height in seconds (at most 60).")
 
 
 class AirborneRule(_Model):
     """A tag for frames with neither foot in contact."""
 
     tag: str = Field(default="airborne", description="Name of the tag.")
-    min_frames: int = Field(default=2, ge=1, description="Shorter airborne runs (contact flicker) are not tagged.")
+    min_frames: int = Field(default=2, ge=1, le=MAX_FRAME, description="Shorter airborne runs (contact flicker) are not tagged.")
 
 
 class AutoTags(_Model):
@@ -302,15 +336,19 @@ class AutoTags(_Model):
 class ContactSettings(_Model):
     """Foot-contact detection (null keeps the motion layer's default)."""
 
-    height_threshold: float | None = Field(default=None, description="Foot height (m) below which it may be in contact.")
-    speed_threshold: float | None = Field(default=None, description="Foot speed (m/s) below which it may be in contact.")
-    hysteresis: float | None = Field(default=None, description="Extra margin before a contact is released.")
-    min_frames: int | None = Field(default=None, description="Shortest contact or flight kept, in frames.")
+    height_threshold: float | None = Field(default=None, ge=0.0, le=1000.0,
+                                           description="Foot height (m) below which it may be in contact.")
+    speed_threshold: float | None = Field(default=None, ge=0.0, le=1000.0,
+                                          description="Foot speed (m/s) below which it may be in contact.")
+    hysteresis: float | None = Field(default=None, ge=0.0, le=1000.0,
+                                     description="Extra margin before a contact is released.")
+    min_frames: int | None = Field(default=None, ge=0, le=MAX_FRAME,
+                                   description="Shortest contact or flight kept, in frames.")
     ground_percentile: float | None = Field(
-        default=None, description="Percentile (0-100) of a foot's heights taken as its ground level."
+        default=None, ge=0.0, le=100.0, description="Percentile (0-100) of a foot's heights taken as its ground level."
     )
     ground_window: float | None = Field(
-        default=None,
+        default=None, ge=0.0, le=3600.0,
         description="Half-width (s) of the moving window the ground level is taken over (follows sloped floors); "
         "0: the whole clip.",
     )
@@ -325,10 +363,19 @@ class FeatureSpec(_Model):
     bone: str | None = Field(
         default=None, description="Bone channels: a role (left_foot, hips...) or a joint name."
     )
-    times: list[float] | None = Field(
-        default=None, description="Trajectory channels: sample times in seconds (negative: the past)."
+    times: list[Annotated[float, Field(ge=-MAX_WINDOW_S, le=MAX_WINDOW_S)]] | None = Field(
+        default=None, max_length=MAX_TIMES,
+        description="Trajectory channels: sample times in seconds (negative: the past), within +-60 s, at most 64.",
     )
-    weight: float = Field(default=1.0, gt=0.0, description="Weight folded into normalisation (cost scales by weight^2).")
+    weight: float = Field(default=1.0, gt=0.0, le=MAX_COST,
+                          description="Weight folded into normalisation (cost scales by weight^2; 1e-6 to 1e6).")
+
+    @field_validator("weight")
+    @classmethod
+    def _weight_not_tiny(cls, v: float) -> float:
+        if v < 1e-6:
+            raise ValueError(f"weight {v:g} is too small to normalise by (at least 1e-6)")
+        return v
     group: str | None = Field(
         default=None, description="Normalisation group: its columns share one std (default: the channel's own)."
     )
@@ -377,11 +424,15 @@ class ClusteringSettings(_Model):
     """Per-subset k-means on the trajectory columns (clusters are built when a subset is first searched)."""
 
     frames_per_cluster: int = Field(
-        default=256, ge=1, description="Clusters per subset = frames / this (when k is not given)."
+        default=256, ge=1, le=MAX_FRAME, description="Clusters per subset = frames / this (when k is not given)."
     )
-    k: dict[str, int] = Field(default_factory=dict, description="Tag query -> number of clusters for that subset.")
-    seed: int = Field(default=0, ge=0, description="Seed of the k-means++ initialisation (results are deterministic).")
-    max_iterations: int = Field(default=10, ge=0, description="Most Lloyd iterations (stops earlier when stable).")
+    k: dict[str, Annotated[int, Field(ge=1, le=MAX_FRAME)]] = Field(
+        default_factory=dict, description="Tag query -> number of clusters for that subset (at least 1)."
+    )
+    seed: int = Field(default=0, ge=0, le=2**32 - 1,
+                      description="Seed of the k-means++ initialisation (results are deterministic).")
+    max_iterations: int = Field(default=10, ge=0, le=10_000,
+                                description="Most Lloyd iterations (stops earlier when stable; at most 10,000).")
     columns: Literal["trajectory", "all"] = Field(
         default="trajectory", description="Columns clustered on: the trajectory channels, or every feature column."
     )
@@ -390,8 +441,12 @@ class ClusteringSettings(_Model):
 class Manifest(_Model):
     """A motion database: clips, tags, auto-tag rules, the feature schema and clustering."""
 
-    name: str | None = Field(default=None, description="Name of the database (default: the manifest's file stem).")
-    fps: float = Field(default=30.0, gt=0.0, description="Frame rate every clip is resampled to.")
+    name: str | None = Field(
+        default=None, json_schema_extra={"pattern": NAME_PATTERN},
+        description="Name of the database (default: the manifest's file stem): a plain identifier of letters, digits, "
+        "_ . - (it names cache files).",
+    )
+    fps: float = Field(default=30.0, gt=0.0, le=MAX_FPS, description="Frame rate every clip is resampled to (1 to 1000).")
     bvh: BvhOptions = Field(default_factory=BvhOptions, description="How BVH files are read (units, Z-up).")
     skeleton: SkeletonOptions = Field(default_factory=SkeletonOptions, description="Bone-role overrides.")
     clips: list[ClipEntry] = Field(min_length=1, description="The clips, in database order.")
@@ -408,6 +463,23 @@ class Manifest(_Model):
 
     _source_path: str | None = PrivateAttr(default=None)
     _doc: YamlDoc | None = PrivateAttr(default=None)
+
+    @field_validator("fps")
+    @classmethod
+    def _fps_at_least_one(cls, v: float) -> float:
+        if v < 1.0:
+            raise ValueError(f"fps {v:g} is below 1 frame per second")
+        return v
+
+    @field_validator("name")
+    @classmethod
+    def _plain_name(cls, v: str | None) -> str | None:
+        if v is not None and not re.fullmatch(NAME_PATTERN, v):
+            raise ValueError(
+                f"database name {v[:80]!r} must be a plain identifier: letters, digits and _ . - (not first), "
+                "at most 128 characters, no path separators (it names cache files)"
+                "\nhint: write e.g. `name: locomotion`")
+        return v
 
     @field_validator("features")
     @classmethod

@@ -27,7 +27,7 @@ import numpy.typing as npt
 from engine.core.errors import ScenarioError
 from engine.database.model import MotionDatabase
 from engine.eval import metrics as m
-from engine.eval.scenario import Sample, Scenario, ScriptedInput, load_scenario
+from engine.eval.scenario import Sample, Scenario, ScriptedInput, check_step_rate, load_scenario
 from engine.montage.events import EVENT_TYPES as MONTAGE_EVENT_TYPES
 from engine.search import MatchPolicy
 
@@ -78,12 +78,14 @@ class RunRecord:
 
 def steps(duration: float, fps: float) -> FloatArray:
     """Fixed steps of 1/fps covering `duration` seconds."""
+    check_step_rate(fps, duration)  # bounded step count and size (ScenarioError otherwise)
     n = max(int(math.ceil(duration * fps - 1e-9)), 1)
     return np.full(n, 1.0 / fps)
 
 
 def jittered_steps(duration: float, fps: float, jitter: float = 0.5, seed: int = 0) -> FloatArray:
     """Irregular steps around 1/fps (± `jitter` of it, seeded) covering `duration` seconds."""
+    check_step_rate(fps, duration)
     rng = np.random.default_rng(seed)
     out, total = [], 0.0
     while total < duration - 1e-9:

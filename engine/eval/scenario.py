@@ -20,7 +20,7 @@ import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal, Mapping
+from typing import Annotated, Any, Literal, Mapping
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, model_validator
@@ -30,24 +30,50 @@ from engine.core.yamlio import YamlDoc, load_yaml, load_yaml_text
 from engine.runtime.intent import Inputs
 
 Number = float | int
+
+MAX_DURATION_S = 3600.0
+"""Longest scenario (s); key times and random hold times are bounded by it too."""
+
+MIN_FPS, MAX_FPS = 1.0, 1000.0
+"""Step rates a scenario (or `--fps`) may ask for, in Hz."""
+
+MAX_ANGLE_DEG = 1e6
+"""Largest magnitude of a key's camera or facing angle (degrees)."""
+
+MAX_SPEED = 100.0
+"""Largest magnitude of a key's desired velocity component (m/s)."""
+
+
+def check_step_rate(fps: float, duration: float | None = None) -> None:
+    """ScenarioError unless `fps` is a finite rate in [MIN_FPS, MAX_FPS] (and `duration`, when given, a
+    finite length in (0, MAX_DURATION_S]): what bounds the number and size of the steps a run takes."""
+    if not (isinstance(fps, (int, float)) and MIN_FPS <= fps <= MAX_FPS):
+        raise ScenarioError(f"step rate {fps!r} Hz is out of range ({MIN_FPS:g} to {MAX_FPS:g} Hz)",
+                            hint="pass e.g. --fps 60")
+    if duration is not None and not (isinstance(duration, (int, float)) and 0.0 < duration <= MAX_DURATION_S):
+        raise ScenarioError(f"duration {duration!r} s is out of range (0 to {MAX_DURATION_S:g} s)")
 _BOUNDARY_EPS = 1e-9  # seconds: summed float steps may overshoot a key time by this much
 
 
 class Key(BaseModel):
     """Values that take effect at time `t`; fields left out keep their own track's values."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
-    t: float = Field(..., ge=0.0, description="Time of the key in seconds from the scenario's start.")
+    t: float = Field(..., ge=0.0, le=MAX_DURATION_S, description="Time of the key in seconds from the scenario's start.")
     stick: tuple[float, float] | None = Field(
         None, description="Left stick [x, y], x right and y forward, each in -1..1 (camera-relative)."
     )
-    camera_yaw_deg: float | None = Field(None, description="Camera heading in degrees (0 looks along +Z, 90 along +X).")
+    camera_yaw_deg: float | None = Field(None, ge=-MAX_ANGLE_DEG, le=MAX_ANGLE_DEG,
+                                         description="Camera heading in degrees (0 looks along +Z, 90 along +X).")
     gait: str | float | None = Field(None, description="Gait: walk | run | sprint, or a number 0..2 blending them.")
     strafe: bool | None = Field(None, strict=True, description="Keep facing `facing_deg` (or the camera) instead of the motion.")
-    facing_deg: float | None = Field(None, description="Facing in degrees while strafing (default: the camera's).")
-    velocity: tuple[float, float] | None = Field(
-        None, description="Desired world velocity [x, z] in m/s; overrides the stick while set (null clears it)."
+    facing_deg: float | None = Field(None, ge=-MAX_ANGLE_DEG, le=MAX_ANGLE_DEG,
+                                     description="Facing in degrees while strafing (default: the camera's).")
+    velocity: tuple[Annotated[float, Field(ge=-MAX_SPEED, le=MAX_SPEED)],
+                    Annotated[float, Field(ge=-MAX_SPEED, le=MAX_SPEED)]] | None = Field(
+        None, description="Desired world velocity [x, z] in m/s (each within +-100); overrides the stick while set "
+        "(null clears it)."
     )
     variables: dict[str, bool | float | str | tuple[float, float]] | None = Field(
         None, description="Gameplay-graph variables to set (numbers and vec2 [x, y] interpolate, others hold)."
@@ -66,11 +92,12 @@ class Key(BaseModel):
 class RandomStick(BaseModel):
     """A seeded random stick: hold a direction/magnitude for a random time, then ramp to the next."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
-    seed: int = Field(0, description="Seed of the generator (same seed, same keys).")
-    hold: tuple[float, float] = Field((0.5, 3.0), description="Range of seconds each stick value is held.")
-    ramp: float = Field(0.2, ge=0.0, description="Seconds taken to move the stick to its next value.")
+    seed: int = Field(0, ge=0, le=2**32 - 1, description="Seed of the generator (same seed, same keys).")
+    hold: tuple[float, float] = Field(
+        (0.5, 3.0), description="Range of seconds each stick value is held (min at least 0.05 s, max at most 3600).")
+    ramp: float = Field(0.2, ge=0.0, le=MAX_DURATION_S, description="Seconds taken to move the stick to its next value.")
     idle_probability: float = Field(0.15, ge=0.0, le=1.0, description="Chance that a new value is a released stick.")
     gaits: tuple[str, ...] = Field(("walk", "run"), description="Gaits to pick from for each new value.")
     strafe_probability: float = Field(0.0, ge=0.0, le=1.0, description="Chance that a new value strafes.")
@@ -79,18 +106,21 @@ class RandomStick(BaseModel):
     def _hold_order(self) -> "RandomStick":
         if not (0.0 < self.hold[0] <= self.hold[1]):
             raise ValueError("hold must be [min, max] seconds with 0 < min <= max")
+        if self.hold[0] < 0.05 or self.hold[1] > MAX_DURATION_S:
+            raise ValueError(f"hold must lie within [0.05, {MAX_DURATION_S:g}] seconds")
         return self
 
 
 class Scenario(BaseModel):
     """A scripted input for a character: keys (or a random stick) over a duration."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
     name: str = Field("", description="Name shown in reports (default: the file's stem).")
     description: str = Field("", description="What the scenario exercises.")
-    duration: float = Field(..., gt=0.0, description="Length of the scenario in seconds.")
-    fps: float = Field(60.0, gt=0.0, description="Frame rate `statematch run` steps it at by default.")
+    duration: float = Field(..., gt=0.0, le=MAX_DURATION_S, description="Length of the scenario in seconds (at most 3600).")
+    fps: float = Field(60.0, ge=MIN_FPS, le=MAX_FPS,
+                       description="Frame rate `statematch run` steps it at by default (1 to 1000 Hz).")
     interpolation: Literal["linear", "step"] = Field(
         "linear", description="How numeric tracks move between keys: linear ramps or held values."
     )

@@ -31,6 +31,12 @@ BUILTIN_NAMES = {"time_in_state": "seconds spent in the transition's source stat
 FUNCTIONS = ("abs", "min", "max", "clamp", "length")
 _INF = math.inf
 
+MAX_GUARD_CHARS = 32_768
+"""Longest guard accepted, in characters."""
+
+MAX_LITERAL = 1e15
+"""Largest magnitude of a number literal in a guard (bigger ones are mistakes and overflow floats)."""
+
 
 @dataclass(frozen=True)
 class VarInfo:
@@ -147,6 +153,10 @@ class _Checker:
         if isinstance(value, bool):
             t = _T("bool", truth=value, const=value, has_const=True)
         elif isinstance(value, (int, float)) and not isinstance(value, complex):
+            if not (abs(value) <= MAX_LITERAL):  # also refuses inf/nan
+                self.problem("G010", f"number literal {self.source(node)[:40]} is out of range "
+                             f"(at most {MAX_LITERAL:g} in magnitude)", node, "use a number of sensible size")
+                return None, None
             t = _T("number", is_int=isinstance(value, int), lo=value, hi=value, const=value, has_const=True)
         elif isinstance(value, str):
             t = _T("str", const=value, has_const=True)
@@ -428,6 +438,12 @@ def check_guard(text: str | bool | None, variables: Mapping[str, VarInfo]) -> Gu
         return GuardCheck(truth=text, fn=(lambda env, v=text: v))
     if not text.strip():
         return GuardCheck([GuardProblem("G008", "empty guard", 0, 0, "remove `when:` or write a condition")])
+    if len(text) > MAX_GUARD_CHARS:
+        return GuardCheck([GuardProblem("G008", f"guard of {len(text)} characters is too long "
+                                        f"(at most {MAX_GUARD_CHARS})", 0, 0, "split it over several transitions")])
+    if "\x00" in text:
+        return GuardCheck([GuardProblem("G008", "guard does not parse: it contains a NUL character", 0, 0,
+                                        "remove the control character")])
     if "\n" in text.strip():
         text = " ".join(text.split())
     try:

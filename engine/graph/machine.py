@@ -172,9 +172,13 @@ class StateMachine:
                                  hint=suggestion_hint(value, spec.values, what="values"))
         elif kind in ("float", "int"):
             if isinstance(value, numbers.Real) and not isinstance(value, bool) and type(value).__name__ != "bool_":
-                if kind == "int" and not float(value).is_integer():
+                try:
+                    as_float = float(value)
+                except OverflowError:  # an int beyond float range
+                    raise GraphError(f"input {spec.name!r} is out of range, got {str(value)[:40]}") from None
+                if kind == "int" and not as_float.is_integer():
                     raise GraphError(f"input {spec.name!r} is an int variable, got {value!r}", hint="pass a whole number")
-                x = float(value) if kind == "float" else int(value)
+                x = as_float if kind == "float" else int(value)
                 if not math.isfinite(x):
                     raise GraphError(f"input {spec.name!r} must be finite, got {value!r}")
                 if spec.lo is not None:
@@ -184,8 +188,8 @@ class StateMachine:
             try:
                 x, y = value
                 x, y = float(x), float(y)
-            except (TypeError, ValueError):
-                raise GraphError(f"input {spec.name!r} is a vec2 variable; pass (x, y), got {value!r}") from None
+            except (TypeError, ValueError, OverflowError):
+                raise GraphError(f"input {spec.name!r} is a vec2 variable; pass (x, y), got {str(value)[:60]}") from None
             if not (math.isfinite(x) and math.isfinite(y)):
                 raise GraphError(f"input {spec.name!r} must be finite, got {value!r}")
             if spec.max_length is not None:

@@ -19,8 +19,21 @@ InterruptMode = Literal["do_not_interrupt", "on_subset_change", "force"]
 MontageEvent = Literal["blending_out", "ended"]
 
 
+MAX_SECONDS = 86_400.0
+"""Longest time (s) a graph field may name: `after`, trigger `expires`, search windows (one day)."""
+
+MAX_HALFLIFE_S = 60.0
+"""Longest halflife (s) of a variable's damping or a blend."""
+
+MAX_RATE = 100.0
+"""Largest magnitude of a montage play-rate override."""
+
+MAX_FACTOR = 1e6
+"""Largest weight multiplier, tag multiplier or search bias/threshold magnitude (costs stay finite)."""
+
+
 class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", strict=True, frozen=True)
+    model_config = ConfigDict(extra="forbid", strict=True, frozen=True, allow_inf_nan=False)
 
 
 def _finite(value: float) -> float:
@@ -49,7 +62,8 @@ class FloatVariable(_Range):
     default: float = Field(0.0, description="Value before any input arrives.")
     range: list[float] | None = Field(None, min_length=2, max_length=2, description="[min, max]; inputs and writes are clamped into it.")
     damping: float | None = Field(
-        None, ge=0.0, description="Halflife in seconds with which the variable follows its input (None: jumps)."
+        None, ge=0.0, le=MAX_HALFLIFE_S,
+        description="Halflife in seconds (at most 60) with which the variable follows its input (None: jumps)."
     )
     description: str = Field("", description="Free text for people reading the graph.")
 
@@ -97,7 +111,8 @@ class TriggerVariable(_Model):
 
     type: Literal["trigger"] = Field(description="Variable type.")
     expires: float | None = Field(
-        None, gt=0.0, description="Seconds an unconsumed trigger stays set (None: until a transition consumes it)."
+        None, gt=0.0, le=MAX_SECONDS,
+        description="Seconds (at most a day) an unconsumed trigger stays set (None: until a transition consumes it)."
     )
     description: str = Field("", description="Free text for people reading the graph.")
 
@@ -109,7 +124,8 @@ class Vec2Variable(_Model):
     default: list[float] = Field([0.0, 0.0], min_length=2, max_length=2, description="Value [x, y] before any input arrives.")
     max_length: float | None = Field(None, gt=0.0, description="Inputs longer than this are scaled down to it.")
     damping: float | None = Field(
-        None, ge=0.0, description="Halflife in seconds with which the variable follows its input (None: jumps)."
+        None, ge=0.0, le=MAX_HALFLIFE_S,
+        description="Halflife in seconds (at most 60) with which the variable follows its input (None: jumps)."
     )
     description: str = Field("", description="Free text for people reading the graph.")
 
@@ -128,11 +144,16 @@ class SearchOverrides(_Model):
     The names are engine.search.SearchSettings' fields.
     """
 
-    continuing_pose_bias: float | None = Field(None, description="Cost added to continuing the current pose.")
-    selection_threshold: float | None = Field(None, ge=0.0, description="Jump only if better by more than this.")
-    jump_threshold_s: float | None = Field(None, ge=0.0, description="Window (s) around the current time not jumped to.")
-    reselect_history_s: float | None = Field(None, ge=0.0, description="Frames selected this recently are not candidates.")
-    range_end_margin_s: float | None = Field(None, ge=0.0, description="Frames this close to a range end are skipped.")
+    continuing_pose_bias: float | None = Field(None, ge=-MAX_FACTOR, le=MAX_FACTOR,
+                                               description="Cost added to continuing the current pose.")
+    selection_threshold: float | None = Field(None, ge=0.0, le=MAX_FACTOR,
+                                              description="Jump only if better by more than this.")
+    jump_threshold_s: float | None = Field(None, ge=0.0, le=MAX_SECONDS,
+                                           description="Window (s) around the current time not jumped to.")
+    reselect_history_s: float | None = Field(None, ge=0.0, le=MAX_SECONDS,
+                                             description="Frames selected this recently are not candidates.")
+    range_end_margin_s: float | None = Field(None, ge=0.0, le=MAX_SECONDS,
+                                             description="Frames this close to a range end are skipped.")
     favour_tags: dict[str, float] | None = Field(None, description="Cost multiplier per tag (below 1 favours).")
 
     @field_validator("continuing_pose_bias", "selection_threshold", "jump_threshold_s", "reselect_history_s",
@@ -147,6 +168,8 @@ class SearchOverrides(_Model):
         for name, factor in (value or {}).items():
             if not (math.isfinite(factor) and factor >= 0.0):
                 raise ValueError(f"multiplier for tag {name!r} must be a finite number >= 0, got {factor}")
+            if factor > MAX_FACTOR:
+                raise ValueError(f"multiplier for tag {name!r} must be at most {MAX_FACTOR:g}, got {factor}")
         return value
 
 
@@ -156,7 +179,8 @@ class MontagePlay(_Model):
     montage: str = Field(description="Name of a montage declared under `montages:`.")
     slot: str | None = Field(None, description="Slot to play in (default: the montage's own slot).")
     section: str | None = Field(None, description="Section to start at (default: the first).")
-    rate: float | None = Field(None, description="Play-rate override (default: the montage's play_rate).")
+    rate: float | None = Field(None, ge=-MAX_RATE, le=MAX_RATE,
+                               description="Play-rate override, within +-100 (default: the montage's play_rate).")
 
 
 class NotifyAction(_Model):
@@ -204,6 +228,8 @@ class _StateBase(_Model):
         for name, factor in value.items():
             if not (math.isfinite(factor) and factor >= 0.0):
                 raise ValueError(f"weight multiplier for channel {name!r} must be a finite number >= 0, got {factor}")
+            if factor > MAX_FACTOR:
+                raise ValueError(f"weight multiplier for channel {name!r} must be at most {MAX_FACTOR:g}, got {factor}")
         return value
 
 
@@ -225,7 +251,8 @@ class MontageState(_StateBase):
     montage: str = Field(description="Name of a montage declared under `montages:`.")
     slot: str | None = Field(None, description="Slot to play in (default: the montage's own slot).")
     section: str | None = Field(None, description="Section to start at (default: the first).")
-    rate: float | None = Field(None, description="Play-rate override (default: the montage's play_rate).")
+    rate: float | None = Field(None, ge=-MAX_RATE, le=MAX_RATE,
+                               description="Play-rate override, within +-100 (default: the montage's play_rate).")
 
 
 def kind(value: Any) -> str:
@@ -246,7 +273,8 @@ class Blend(_Model):
     """How the pose changes when a transition fires."""
 
     mode: Literal["inertialize", "none"] = Field("inertialize", description="Inertialize the jump, or cut.")
-    halflife: float | None = Field(None, gt=0.0, description="Inertialization halflife in seconds (None: the default).")
+    halflife: float | None = Field(None, gt=0.0, le=MAX_HALFLIFE_S,
+                                   description="Inertialization halflife in seconds, at most 60 (None: the default).")
 
 
 class Transition(_Model):
@@ -257,7 +285,7 @@ class Transition(_Model):
     enabled transition of a level in list order fires.
     """
 
-    model_config = ConfigDict(extra="forbid", strict=True, frozen=True, populate_by_name=True)
+    model_config = ConfigDict(extra="forbid", strict=True, frozen=True, populate_by_name=True, allow_inf_nan=False)
 
     source: str | list[str] = Field(
         alias="from", description="Source state, a list of them, or \"*\" (any state of this level)."
@@ -265,7 +293,8 @@ class Transition(_Model):
     to: str = Field(description="Target state (nested targets enter their parents).")
     when: str | bool | None = Field(None, description="Guard expression over variables, e.g. \"speed > 2.5 and not crouch\".")
     trigger: str | None = Field(None, description="A trigger variable that must be set; firing consumes it.")
-    after: float = Field(0.0, ge=0.0, description="Minimum seconds spent in the source state before firing.")
+    after: float = Field(0.0, ge=0.0, le=MAX_SECONDS,
+                         description="Minimum seconds (at most a day) spent in the source state before firing.")
     on_montage: MontageEvent | None = Field(
         None, description="Fire when the source montage state's montage starts blending out or has ended."
     )

@@ -20,7 +20,8 @@ DEFAULT_SLOT_GROUP = "DefaultGroup"
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    # Every float finite: a NaN or infinite time, rate or weight is refused where it is written.
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class BlendSpec(_Strict):
@@ -65,7 +66,8 @@ class SegmentSpec(_Strict):
     start_frame: int | None = Field(None, ge=0, description="First clip frame used (instead of `start`).")
     end_frame: int | None = Field(None, ge=0, description="Last clip frame used (instead of `end`).")
     play_rate: float = Field(
-        1.0, gt=0.0, description="Clip seconds played per montage second in this segment (2 = twice as fast)."
+        1.0, gt=0.0, le=100.0,
+        description="Clip seconds played per montage second in this segment (2 = twice as fast; at most 100).",
     )
 
     @model_validator(mode="after")
@@ -154,7 +156,8 @@ class MontageSpec(_Strict):
         ),
     )
     auto_blend_out: bool = Field(True, description="Blend out on its own at the end; false holds the last pose until stopped.")
-    play_rate: float = Field(1.0, description="Montage seconds per second; negative plays backwards; 0 holds.")
+    play_rate: float = Field(1.0, ge=-100.0, le=100.0,
+                             description="Montage seconds per second (within +-100); negative plays backwards; 0 holds.")
     root_motion: RootMotionMode = Field(
         "ignore",
         description="`apply`: the montage's root displacement drives the character (returned as a root delta); `ignore`: it is dropped.",

@@ -20,6 +20,7 @@ import numpy.typing as npt
 
 from engine.core import quat
 from engine.core.errors import BvhError
+from engine.core.files import FileTooBig, NotRegularFile, read_regular
 from engine.motion.clip import Clip
 from engine.motion.skeleton import Skeleton
 
@@ -33,6 +34,27 @@ UNIT_SCALES: dict[str, float] = {"m": 1.0, "cm": 0.01, "mm": 0.001, "cmu": CMU_U
 #: figures are ~1.7 in metres, ~30 in CMU units and ~170 in cm; the cuts sit near the geometric means.
 AUTO_METRES_BELOW = 7.5
 AUTO_CENTIMETRES_FROM = 70.0
+
+MAX_FILE_BYTES = 512 * 1024 * 1024
+"""Largest BVH file read (bytes)."""
+
+MAX_JOINTS = 10_000
+"""Most joints a hierarchy may declare."""
+
+MAX_NAME_CHARS = 256
+"""Longest joint name."""
+
+MAX_ABS_VALUE = 1e9
+"""Largest magnitude of an OFFSET or channel value (file units or degrees): bigger ones overflow float32."""
+
+MIN_FRAME_TIME = 1e-4
+"""Shortest `Frame Time:` accepted (s): 10,000 fps."""
+
+MAX_FRAME_TIME = 10.0
+"""Longest `Frame Time:` accepted (s)."""
+
+MAX_UNIT_SCALE = 1000.0
+"""Largest `units` scale (metres per file unit)."""
 
 _POSITION_CHANNELS = {"xposition": 0, "yposition": 1, "zposition": 2}
 _ROTATION_CHANNELS = {"xrotation": "x", "yrotation": "y", "zrotation": "z"}
@@ -138,9 +160,11 @@ def _finite_float(lines: _Lines, what: str, line: int, tok: str) -> float:
     try:
         value = float(tok)
     except ValueError:
-        raise lines.error(f"{what}: expected a number, found {tok!r}", line) from None
+        raise lines.error(f"{what}: expected a number, found {tok[:40]!r}", line) from None
     if not math.isfinite(value):
-        raise lines.error(f"{what}: expected a finite number, found {tok!r}", line)
+        raise lines.error(f"{what}: expected a finite number, found {tok[:40]!r}", line)
+    if abs(value) > MAX_ABS_VALUE:
+        raise lines.error(f"{what}: {tok[:40]} is out of range (at most {MAX_ABS_VALUE:g} in magnitude)", line)
     return value
 
 
@@ -173,7 +197,11 @@ def _joint_name(lines: _Lines, keyword: str, line: int) -> tuple[str, list[str]]
         raise lines.error(f"{keyword} needs a joint name", line, hint=f"write '{keyword} <name>'")
     name = " ".join(rest)
     if "{" in name or "}" in name:
-        raise lines.error(f"joint name {name!r} contains a brace", line)
+        raise lines.error(f"joint name {name[:60]!r} contains a brace", line)
+    if len(name) > MAX_NAME_CHARS:
+        raise lines.error(f"joint name of {len(name)} characters is too long (at most {MAX_NAME_CHARS})", line)
+    if any(ord(c) < 32 or ord(c) == 127 for c in name):
+        raise lines.error(f"joint name {name[:60]!r} contains a control character", line)
     return name, brace
 
 
@@ -209,7 +237,8 @@ def _read_channels(lines: _Lines, joint: _Joint, line: int) -> None:
 def _parse_hierarchy(lines: _Lines) -> list[_Joint]:
     tok, line = lines.next("HIERARCHY")
     if tok.upper() != "HIERARCHY":
-        raise lines.error(f"expected HIERARCHY at the start of the file, found {tok!r}", line,
+        # The token is not quoted: a file that is not BVH at all may be anything, and none of it is shown.
+        raise lines.error("expected HIERARCHY at the start of the file", line,
                           hint="is this a BVH file?")
     lines.rest_of_line()
     joints: list[_Joint] = []
@@ -238,6 +267,8 @@ def _parse_root(lines: _Lines, joints: list[_Joint], seen: dict[str, int], line:
         if name in seen:
             raise lines.error(f"joint name {name!r} appears twice (first on line {seen[name]})", line)
         seen[name] = line
+        if len(joints) >= MAX_JOINTS:
+            raise lines.error(f"the hierarchy declares more than {MAX_JOINTS} joints", line)
         _open_brace(lines, brace, f"joint {name!r}")
         joints.append(_Joint(name=name, parent=parent, line=line))
         stack.append((len(joints) - 1, False))
@@ -317,7 +348,10 @@ def _parse_motion_header(lines: _Lines) -> tuple[int, int, float, str, int]:
     except ValueError:
         raise lines.error(f"expected the frame time in seconds after 'Frame Time:', found {token!r}") from None
     if not (math.isfinite(frame_time) and frame_time > 0.0 and math.isfinite(1.0 / frame_time)):
-        raise lines.error(f"'Frame Time:' must be a positive number of seconds, found {token!r}",
+        raise lines.error(f"'Frame Time:' must be a positive number of seconds, found {token[:40]!r}",
+                          hint="e.g. 'Frame Time: 0.0333333' for 30 fps")
+    if not MIN_FRAME_TIME <= frame_time <= MAX_FRAME_TIME:
+        raise lines.error(f"'Frame Time:' {token[:40]} s is out of range ({MIN_FRAME_TIME:g} to {MAX_FRAME_TIME:g} s)",
                           hint="e.g. 'Frame Time: 0.0333333' for 30 fps")
     return header_frames, frames_line, frame_time, token, lines.lineno
 
@@ -343,6 +377,8 @@ def _locate_bad_token(seg: bytes, header: _Header, path: str | None) -> BvhError
     for i, raw_line in enumerate(seg.split(b"\n")):
         for tok in raw_line.split():
             try:
+                if b"\x00" in tok:
+                    raise ValueError(tok)
                 float(tok)
             except ValueError:
                 shown = tok.decode("utf-8", errors="replace")[:40]
@@ -430,6 +466,12 @@ def _parse_motion(buf: bytes, header: _Header, path: str | None) -> npt.NDArray[
     values = _fast_values(seg, num_channels)
     if values is None:
         values = _exact_values(seg, header, num_channels, path)
+    big = np.abs(values) > MAX_ABS_VALUE
+    if big.any():
+        frame, channel = np.unravel_index(int(np.argmax(big)), values.shape)
+        nonblank = [i for i, line in enumerate(seg.split(b"\n")) if line.split()]
+        raise BvhError(f"motion data: {values[frame, channel]:g} is out of range (at most {MAX_ABS_VALUE:g} in "
+                       "magnitude)", path=path, line=header.data_line + nonblank[frame])
     num_frames = values.shape[0]
     if header.header_frames != num_frames:
         warnings.warn(
@@ -485,8 +527,9 @@ def unit_scale(units: str | float, joints_offsets: npt.ArrayLike, parents: npt.A
         scale = float(units)
     except (TypeError, ValueError):
         raise BvhError(f"units must be a name or a number, got {units!r}", path=path) from None
-    if not (math.isfinite(scale) and scale > 0.0):
-        raise BvhError(f"units scale must be a positive number of metres per unit, got {units!r}", path=path)
+    if not (math.isfinite(scale) and 0.0 < scale <= MAX_UNIT_SCALE):
+        raise BvhError(f"units scale must be a positive number of metres per unit (at most {MAX_UNIT_SCALE:g}), "
+                       f"got {units!r}", path=path)
     return scale
 
 
@@ -666,6 +709,25 @@ def parse_bvh(data: bytes | str, *, path: str | None = None, name: str = "", uni
     return _build_clip(header, values, units=units, z_up=z_up, snap_fps=snap_fps, path=path, name=name)
 
 
+def read_regular_file(path: str) -> bytes:
+    """The bytes of a regular file of at most MAX_FILE_BYTES; BvhError for a missing file, a folder, a device
+    or FIFO (opened without blocking), or one too big."""
+    try:
+        return read_regular(path, MAX_FILE_BYTES)
+    except FileNotFoundError:
+        raise BvhError("no such file", path=path, hint="check the path (relative paths start at the "
+                       "current directory)") from None
+    except (IsADirectoryError, NotRegularFile) as exc:
+        if isinstance(exc, IsADirectoryError) or exc.kind == "a folder":
+            raise BvhError("is a directory, not a BVH file", path=path) from None
+        raise BvhError(f"is {exc.kind}, not a BVH file", path=path) from None
+    except FileTooBig as exc:
+        raise BvhError(f"the file is {exc.size} bytes, over the limit of {exc.limit}", path=path) from None
+    except (OSError, ValueError) as exc:
+        raise BvhError(f"cannot read the file: {getattr(exc, 'strerror', None) or 'unreadable path'}",
+                       path=path) from None
+
+
 def load_bvh(path: str | Path, *, units: str | float = "auto", z_up: bool = False, snap_fps: bool = True) -> Clip:
     """Read a BVH file into a Clip in metres, Y up, quaternions (w, x, y, z).
 
@@ -678,13 +740,5 @@ def load_bvh(path: str | Path, *, units: str | float = "auto", z_up: bool = Fals
     `.path` and `.line`.
     """
     path_str = str(path)
-    try:
-        raw = Path(path).read_bytes()
-    except FileNotFoundError:
-        raise BvhError("no such file", path=path_str, hint="check the path (relative paths start at the "
-                       "current directory)") from None
-    except IsADirectoryError:
-        raise BvhError("is a directory, not a BVH file", path=path_str) from None
-    except OSError as exc:
-        raise BvhError(f"cannot read the file: {exc.strerror or exc}", path=path_str) from None
+    raw = read_regular_file(path_str)
     return parse_bvh(raw, path=path_str, name=Path(path).stem, units=units, z_up=z_up, snap_fps=snap_fps)

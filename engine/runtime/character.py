@@ -21,7 +21,7 @@ from engine.core.spring import damper_alpha
 from engine.database.model import MotionDatabase
 from engine.runtime import inertialize as inert
 from engine.runtime.footlock import FootLockState, legs_of, lock_feet_in_place
-from engine.runtime.intent import Inputs, compute_intent, wrap_angle
+from engine.runtime.intent import Inputs, check_dt, compute_intent, wrap_angle
 from engine.runtime.player import (
     PlaybackData, frame_pair, playback_data, root_displacement_xz, root_velocity_xz, sample_pose, subset_run_ends,
 )
@@ -178,9 +178,7 @@ class Character:
         blend: how a jump made this frame is shown — an object with `mode` ("inertialize" or "none", a
         cut) and `halflife` (seconds, None for the settings' default), e.g. a graph transition's `blend:`.
         """
-        dt = float(dt)
-        if not (math.isfinite(dt) and dt >= 0.0):
-            raise StatematchError(f"update needs a finite dt >= 0 seconds, got {dt}")
+        dt = check_dt(dt)  # a real number of seconds in [0, MAX_DT] (intent.py)
         s = self.settings
         data = self.data
         inputs = Inputs.coerce(inputs)

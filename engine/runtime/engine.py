@@ -25,6 +25,7 @@ from typing import Any, Callable, Mapping
 from engine.core import quat
 from engine.core.cache import user_cache_dir
 from engine.core.errors import DatabaseError, GraphError
+from engine.core.yamlio import include_root_set
 from engine.database.model import MotionDatabase
 from engine.graph.compile import CompiledGraph, compile_report, graph_error
 from engine.graph.machine import StateMachine, TickResult
@@ -175,9 +176,19 @@ class Engine:
 
     @classmethod
     def load(cls, path: str | Path, *, database: str | Path | MotionDatabase | None = None,
-             cache_dir: str | Path | None = None, settings: CharacterSettings | None = None) -> "Engine":
+             cache_dir: str | Path | None = None, settings: CharacterSettings | None = None,
+             include_root: str | Path | None = None) -> "Engine":
         """Load a graph and its database (`database` overrides the graph's `database:`), validate the
-        graph against it (GraphError with every diagnostic on errors) and compile it."""
+        graph against it (GraphError with every diagnostic on errors) and compile it.
+
+        include_root: the folder `!include`s (of the graph and a manifest database) may read from
+        (default: each file's own folder)."""
+        with include_root_set(include_root):
+            return cls._load(path, database=database, cache_dir=cache_dir, settings=settings)
+
+    @classmethod
+    def _load(cls, path: str | Path, *, database: str | Path | MotionDatabase | None,
+              cache_dir: str | Path | None, settings: CharacterSettings | None) -> "Engine":
         report = validate_graph(path)
         if not report.ok or report.graph is None:
             raise graph_error(report)

@@ -125,6 +125,9 @@ class Inputs:
     desired_velocity: tuple[float, float, float] | None = None  # world m/s; overrides the stick
     path: tuple[tuple[float, float, float], ...] | None = None  # AI waypoints in world space
 
+    def __post_init__(self) -> None:
+        check_inputs(self)
+
     @classmethod
     def coerce(cls, value: "Inputs | Mapping[str, Any] | None") -> "Inputs":
         """An Inputs from itself, a plain mapping of its fields, or None (no input)."""
@@ -136,6 +139,83 @@ class Inputs:
             return cls(**dict(value))
         except TypeError as error:
             raise StatematchError(f"bad character inputs: {error}", hint=f"fields are {', '.join(cls.__dataclass_fields__)}") from None
+
+
+MAX_DT = 10.0
+"""Longest frame (s) `Character.update` accepts; longer pauses (a debugger stop, a loading screen) are the
+caller's to clamp or step in pieces, since one update's work grows with dt."""
+
+MAX_INPUT = 1e6
+"""Largest magnitude of any numeric character input (stick, angles, velocities, waypoint coordinates)."""
+
+MAX_PATH_POINTS = 10_000
+"""Most waypoints of an AI path."""
+
+
+def _real(value: Any) -> bool:
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
+
+
+def _bad(name: str, expected: str, value: Any) -> StatematchError:
+    shown = repr(value)
+    shown = shown if len(shown) <= 60 else shown[:57] + "..."
+    return StatematchError(f"bad character input `{name}`: expected {expected}, got {shown}",
+                           hint=f"see engine.runtime.intent.Inputs for what `{name}` takes")
+
+
+def _number(name: str, value: Any, expected: str) -> None:
+    if not (_real(value) and math.isfinite(value) and abs(value) <= MAX_INPUT):
+        raise _bad(name, expected, value)
+
+
+def _vector(name: str, value: Any, size: int, expected: str) -> None:
+    if isinstance(value, np.ndarray):
+        if value.shape != (size,) or not np.issubdtype(value.dtype, np.number) or np.iscomplexobj(value) \
+                or not np.all(np.isfinite(value)) or np.any(np.abs(value) > MAX_INPUT):
+            raise _bad(name, expected, value)
+        return
+    if not isinstance(value, (tuple, list)) or len(value) != size:
+        raise _bad(name, expected, value)
+    for v in value:
+        if not (_real(v) and math.isfinite(v) and abs(v) <= MAX_INPUT):
+            raise _bad(name, expected, value)
+
+
+def check_inputs(inputs: "Inputs") -> None:
+    """StatematchError naming the input unless every field has its documented shape, type and a finite value
+    (numbers at most MAX_INPUT in magnitude, a path of 1..MAX_PATH_POINTS waypoints)."""
+    _vector("stick", inputs.stick, 2, "two numbers [x, y] (each in -1..1)")
+    _number("camera_yaw", inputs.camera_yaw, "a finite angle in radians")
+    gait = inputs.gait
+    if gait is not None and not isinstance(gait, str):
+        _number("gait", gait, "a gait name (walk, run, sprint) or a number 0..2")
+    if not isinstance(inputs.strafe, (bool, np.bool_)):
+        raise _bad("strafe", "true or false", inputs.strafe)
+    if inputs.facing_yaw is not None:
+        _number("facing_yaw", inputs.facing_yaw, "a finite angle in radians, or None")
+    if inputs.desired_velocity is not None:
+        _vector("desired_velocity", inputs.desired_velocity, 3, "three numbers [x, y, z] in m/s, or None")
+    path = inputs.path
+    if path is not None:
+        expected = f"a list of 1 to {MAX_PATH_POINTS} waypoints [x, y, z], or None"
+        if isinstance(path, (str, bytes)) or not hasattr(path, "__len__") or not 0 < len(path) <= MAX_PATH_POINTS:
+            raise _bad("path", expected, path)
+        try:
+            points = np.asarray(path, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise _bad("path", expected, path) from None
+        if points.ndim != 2 or points.shape[1] != 3 or not np.all(np.isfinite(points)) \
+                or np.any(np.abs(points) > MAX_INPUT):
+            raise _bad("path", expected, path)
+
+
+def check_dt(dt: Any) -> float:
+    """`dt` as a float, or a StatematchError unless it is a real number of seconds in [0, MAX_DT]."""
+    if not _real(dt) or not (0.0 <= dt <= MAX_DT):  # also refuses NaN (every comparison false)
+        shown = repr(dt) if len(repr(dt)) <= 40 else repr(dt)[:37] + "..."
+        raise StatematchError(f"update needs a finite dt >= 0 seconds (at most {MAX_DT:g}), got {shown}",
+                              hint="clamp long pauses, or step them in pieces of at most 10 s")
+    return float(dt)
 
 
 _NO_INPUT = Inputs()

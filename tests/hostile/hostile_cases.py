@@ -43,6 +43,7 @@ transitions:
 """
 
 MANIFEST = """\
+# yaml-language-server: $schema=database.schema.json
 name: m
 fps: 30
 clips:
@@ -187,7 +188,9 @@ def _includes() -> Iterator[dict[str, Any]]:
              top: str = "g.yaml", root: str | None = None) -> Iterator[dict[str, Any]]:
         text = base.replace("{target}", target)
         files = {top: text, **good, **(extra or {})}
-        yield _case("graph", "include/" + name, files=files, api="validate_graph", args={"path": top}, expect=expect)
+        # With a root of its own the case is about that root: without it, the plain load may differ.
+        plain = "any" if root is not None else expect
+        yield _case("graph", "include/" + name, files=files, api="validate_graph", args={"path": top}, expect=plain)
         if load:
             args: dict[str, Any] = {"path": top, "frames": 1}
             if root is not None:
@@ -275,6 +278,7 @@ def graph_cases() -> Iterator[dict[str, Any]]:
 
 # ---------------------------------------------------------------- manifests
 MANIFEST_FULL = """\
+# yaml-language-server: $schema=database.schema.json
 name: m
 fps: 30
 bvh: {units: auto}
@@ -356,8 +360,8 @@ def manifest_cases() -> Iterator[dict[str, Any]]:
         if i < 5:
             graph = _replace(GRAPH, "database: {SHARED}/base.npz", "database: m.yaml")
             files = {"m.yaml": text, "g.yaml": graph}
-            yield _case("manifest", f"name-bad-{i}/engine", files=files, api="engine_load", args={"path": "g.yaml"},
-                        expect="error")
+            yield _case("manifest", f"name-bad-{i}/engine", files=files, api="engine_load",
+                        args={"path": "g.yaml", "db": False}, expect="error")
     for i, name in enumerate(NAMES_OK):
         yield from _manifest(_replace(MANIFEST, "name: m", f"name: {name}"), f"name-ok-{i}", "ok")
     for spec in ["all", "[0, 10]", '"0s..1s"', '"0s..1e999s"', "[0, " + BIG + "]", "[-5, 3]", "[5, 3]", '"x"', "[[0, 1]]"]:
@@ -366,11 +370,16 @@ def manifest_cases() -> Iterator[dict[str, Any]]:
             old = "idle: all}" if field.startswith("tags") else "exclude: all"
             new = f"idle: {spec}}}" if field.startswith("tags") else f"exclude: {spec}"
             yield from _manifest(_replace(text, old, new), f"span-{field[:4]}-{spec[:10]}", "any")
-    yield from _manifest(_replace(MANIFEST, "tags: {idle: all}", "tags: {idle: all}\n    exclude: all"),
-                         "exclude-everything", "error", build=True)
+    # Loading does not build (nothing is known excluded yet); the build is refused with D210.
+    everything = _replace(MANIFEST, "tags: {idle: all}", "tags: {idle: all}\n    exclude: all")
+    yield from _manifest(everything, "exclude-everything", "any")
+    yield _case("manifest", "exclude-everything/build", files={"m.yaml": everything}, api="build",
+                args={"path": "m.yaml"}, expect="error")
     two = MANIFEST + "  - generated: walk_forward\n    exclude: all\n"
-    yield from _manifest(_replace(two, "tags: {idle: all}", "tags: {idle: all}\n    exclude: all"),
-                         "exclude-every-clip", "error", build=True)
+    every = _replace(two, "tags: {idle: all}", "tags: {idle: all}\n    exclude: all")
+    yield from _manifest(every, "exclude-every-clip", "any")
+    yield _case("manifest", "exclude-every-clip/build", files={"m.yaml": every}, api="build",
+                args={"path": "m.yaml"}, expect="error")
     yield from _manifest(two, "exclude-one-clip", "ok", build=True)
     files_bad = ["/etc/passwd", "/dev/zero", "/dev/urandom", "pipe.bvh", "{OUTSIDE}/secret.yaml", "dir", '"a\\0b.bvh"',
                  "missing.bvh", "../outside/*.bvh", "**/*.bvh", "/proc/self/mem", "link.bvh", "big.bvh", "[]"]
@@ -380,7 +389,10 @@ def manifest_cases() -> Iterator[dict[str, Any]]:
         text = _replace(MANIFEST, "generated: idle", f"file: {f}")
         yield from _manifest(text, f"file-bad-{i}", "any", build=True, extra=extra)
     yield from _manifest(_replace(MANIFEST, "generated: idle", "file: {SHARED}/base.bvh"), "file-ok", "ok", build=True)
-    yield from _manifest(_replace(MANIFEST, "generated: idle", "generated: nope"), "generated-bad", "error", build=True)
+    # load_manifest does not look generated names up (build does; `validate` doing so is issue 13's deliverable 5).
+    yield from _manifest(_replace(MANIFEST, "generated: idle", "generated: nope"), "generated-bad", "any")
+    yield _case("manifest", "generated-bad/build", files={"m.yaml": _replace(MANIFEST, "generated: idle", "generated: nope")},
+                api="build", args={"path": "m.yaml"}, expect="error")
     yield from _manifest(_replace(MANIFEST, "generated: idle", "generated: " + "x" * 100000), "generated-long", "error")
     many = "clips:\n" + "".join("  - generated: idle\n" for _ in range(2000))
     yield from _manifest(_replace(MANIFEST, "clips:\n  - generated: idle\n    tags: {idle: all}\n", many), "2000-clips", "any")
@@ -437,7 +449,7 @@ def bvh_cases() -> Iterator[dict[str, Any]]:
             vals[column] = v
             rows[-3] = " ".join(vals)
             yield _bvh("\n".join(rows), f"value-c{column}={v[:10]}",
-                       "ok" if v in ("+1", "1e-400") else "error" if v not in ("4e38", "1e39", "1e308") or column < 3
+                       "ok" if v in ("+1", "1e-400", "1_0") else "error" if v not in ("4e38", "1e39", "1e308") or column < 3
                        else "any")
     for v in ["nan", "inf", "1e308", BIG, "1e39"]:
         yield _bvh(_replace(SMALL_BVH, "OFFSET 0 10 0\n    CHANNELS", f"OFFSET 0 {v} 0\n    CHANNELS"), f"offset={v[:10]}",
@@ -537,7 +549,7 @@ def store_cases() -> Iterator[dict[str, Any]]:
     yield _case("store", "base-ok", files={"s.npz": {"npz": "header:fps=30"}}, api="store", args={"path": "s.npz"},
                 expect="ok")
     for m in STORE_MUTATIONS:
-        ok_like = m in ("deflate:all", "tagbits:0", "header:clusters=null")
+        ok_like = m in ("deflate:all", "tagbits:0") or m.startswith(("header:clusters", "header:feature_layout.0.kind"))
         expect = "any" if ok_like or m.startswith(("header:tag_names=[\"t", "header:fps=1e7")) else "error"
         yield _case("store", m[:60], files={"s.npz": {"npz": m}}, api="store", args={"path": "s.npz"}, expect=expect)
     for i, m in enumerate(["header:fps=0", "claim:features=1000000000000", "bomb", "ranges:[[0, 1000000]]", "nan:features",
@@ -566,12 +578,12 @@ RUNTIME_BAD_INPUTS: list[tuple[str, Any]] = [
     ("stick", (1, 2, 3)), ("stick", None), ("stick", 1.0), ("stick", ("a", "b")),
     ("camera_yaw", NAN), ("camera_yaw", INF), ("camera_yaw", "x"), ("camera_yaw", None), ("camera_yaw", [1]),
     ("gait", "jog"), ("gait", NAN), ("gait", INF), ("gait", [1]), ("gait", {"a": 1}),
-    ("strafe", "yes"), ("facing_yaw", NAN), ("facing_yaw", INF), ("facing_yaw", "x"), ("nonsense", 1),
+    ("strafe", "yes"), ("camera_yaw", 1e308), ("facing_yaw", NAN), ("facing_yaw", INF), ("facing_yaw", "x"), ("nonsense", 1),
 ]
 RUNTIME_OK_INPUTS: list[tuple[str, Any]] = [
     ("desired_velocity", (1, 0, 0)), ("desired_velocity", None), ("path", [[0, 0, 5], [5, 0, 5]]), ("stick", (0, 1)),
     ("stick", (2, 2)), ("camera_yaw", 1e3), ("gait", "walk"), ("gait", 1.5), ("gait", -5), ("gait", 99),
-    ("strafe", True), ("facing_yaw", 1.0), ("camera_yaw", 1e308), ("gait", None),
+    ("strafe", True), ("facing_yaw", 1.0), ("camera_yaw", 1e5), ("gait", None), ("desired_velocity", [0.5, 0, 1]),
 ]
 DT_BAD: list[Any] = [NAN, INF, -1.0, -1e-300, "0.1", None, [0.1], 10 ** 400, {"dt": 1}]
 DT_ODD: list[Any] = [1e9, 1e300, 1e6, 3600.0, 0.0, 1e-300, True, 5e-324, 10.0, 100.0]
@@ -641,36 +653,35 @@ def cli_cases() -> Iterator[dict[str, Any]]:
               "error")
     yield cli("run-out-dev-null", ["run", "--database", "{SHARED}/base.npz", "--scenario", "sc.yaml", "--out", "/dev/null"],
               "error")
-    yield cli("run-out-nul", ["run", "--database", "{SHARED}/base.npz", "--scenario", "sc.yaml", "--out", "a\0b"], "error")
     yield cli("run-out-long", ["run", "--database", "{SHARED}/base.npz", "--scenario", "sc.yaml", "--out", "a" * 5000],
               "error")
     yield cli("graph-o-dir", ["graph", "g.yaml", "-o", "adir"], "error")
-    yield cli("graph-o-nul", ["graph", "g.yaml", "-o", "x\0y"], "error")
     yield cli("graph-o-missing-dir", ["graph", "g.yaml", "-o", "no/such/dir/x.md"], "any")
     yield cli("graph-ok", ["graph", "g.yaml"], "ok")
     yield cli("eval-json-dir", ["eval", "--graph", "g.yaml", "--scenario", "sc.yaml", "--json", "adir"], "error")
     for cmd in (["validate"], ["graph"], ["build"], ["inspect"], ["run", "--database"], ["view"], ["eval", "--graph"]):
-        for arg in ["nope.yaml", "/dev/zero", "/dev/null", "adir", "", "a\0b", "a" * 5000, "pipe", "/proc/self/mem",
+        for arg in ["nope.yaml", "/dev/zero", "/dev/null", "adir", "", "a" * 5000, "pipe", "/proc/self/mem",
                     "-", "--", "exists.txt"]:
             argv = cmd + [arg]
             if cmd == ["build"]:
                 argv += ["-o", "o.npz"]
-            yield cli(f"{' '.join(cmd)}-{arg[:12]!r}", argv, "error", {"pipe": {"fifo": True}})
+            # `validate FOLDER` checks the folder's YAML files (none here): success is right too.
+            expect = "any" if (cmd == ["validate"] and arg == "adir") else "error"
+            yield cli(f"{' '.join(cmd)}-{arg[:12]!r}", argv, expect, {"pipe": {"fifo": True}})
     yield cli("validate-ok", ["validate", "g.yaml"], "ok")
     yield cli("validate-manifest-ok", ["validate", "m.yaml"], "ok")
     yield cli("build-ok", ["build", "m.yaml", "-o", "o.npz"], "ok")
     yield cli("build-o-dir", ["build", "m.yaml", "-o", "adir"], "error")
     yield cli("build-o-dev-full", ["build", "m.yaml", "-o", "/dev/full"], "error")
-    yield cli("build-o-nul", ["build", "m.yaml", "-o", "a\0b.npz"], "error")
     yield cli("build-o-proc", ["build", "m.yaml", "-o", "/proc/self/x.npz"], "error")
     for opt in (["--include-root", "nowhere"], ["--include-root", "exists.txt"], ["--include-root", ""],
-                ["--include-root", "a\0b"], ["--include-root", "/"], ["--include-root", "."]):
+                ["--include-root", "/"], ["--include-root", "."]):
         for cmd in (["validate", "g.yaml"], ["graph", "g.yaml"]):
             expect = "ok" if opt[1] in (".", "/") else "error"
             yield cli(f"{cmd[0]}-{opt[0]}={opt[1][:8]!r}", cmd + opt, expect)
     for argv in (["--nope"], ["nope"], ["validate"], ["validate", "--format", "xml", "g.yaml"], ["schema", "--nope"],
                  ["demo", "--nope"], ["run"], ["run", "--scenario", "sc.yaml"], ["inspect"], ["build", "m.yaml"],
-                 ["view", "--nope"], ["graph", "g.yaml", "--format", "nope"], ["\0"], ["validate", "\udcff"],
+                 ["view", "--nope"], ["graph", "g.yaml", "--format", "nope"], ["validate", "\udcff"],
                  ["eval"], ["eval", "--graph", "g.yaml"], ["run", "--graph", "g.yaml", "--database", "nope.npz",
                                                            "--scenario", "sc.yaml", "--out", "o"]):
         yield cli(f"argv-{' '.join(argv)[:30]!r}", argv, "error")

@@ -89,6 +89,9 @@ def write(path: Path, mutation: str, shared: Path) -> None:
         members["header.npy"] = _npy_bytes(np.frombuffer(arg.encode("utf-8"), dtype=np.uint8))
         _zip(path, members)
         return
+    elif op == "drop" and arg == "header":
+        _zip(path, members)
+        return
     elif op == "drop":
         members.pop(f"{arg}.npy")
     elif op == "extra":
@@ -122,12 +125,7 @@ def write(path: Path, mutation: str, shared: Path) -> None:
     elif op == "deflate":
         deflated = set(members)
     elif op == "bomb_known":
-        members.pop(f"{arg}.npy")
-        members["header.npy"] = _npy_bytes(np.frombuffer(json.dumps(header).encode(), dtype=np.uint8))
-        with zipfile.ZipFile(path, "w") as z:
-            for name, data in members.items():
-                z.writestr(name, data)
-            _bomb_member(z, f"{arg}.npy", 512)
+        path.write_bytes((shared / "bomb_known.npz").read_bytes())
         return
     else:
         raise ValueError(f"unknown mutation {mutation!r}")
@@ -137,13 +135,20 @@ def write(path: Path, mutation: str, shared: Path) -> None:
 
 
 def write_bomb(shared: Path) -> None:
-    """`shared/bomb.npz`: the good store plus an unknown deflated member of 512 MB of zeros."""
+    """`shared/bomb.npz`: the good store plus an unknown deflated member of 512 MB of zeros;
+    `shared/bomb_known.npz`: the good store whose `cost_bias` member is such a bomb."""
     arrays, header = _base(shared)
     with zipfile.ZipFile(shared / "bomb.npz", "w") as z:
         for name, value in arrays.items():
             z.writestr(f"{name}.npy", _npy_bytes(value))
         z.writestr("header.npy", _npy_bytes(np.frombuffer(json.dumps(header).encode(), dtype=np.uint8)))
         _bomb_member(z, "padding.npy", 512)
+    with zipfile.ZipFile(shared / "bomb_known.npz", "w") as z:
+        for name, value in arrays.items():
+            if name != "cost_bias":
+                z.writestr(f"{name}.npy", _npy_bytes(value))
+        z.writestr("header.npy", _npy_bytes(np.frombuffer(json.dumps(header).encode(), dtype=np.uint8)))
+        _bomb_member(z, "cost_bias.npy", 512)
 
 
 __all__ = ["write", "write_bomb"]

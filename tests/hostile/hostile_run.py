@@ -28,7 +28,7 @@ from hostile_worker import TIME_LIMIT_S  # noqa: E402
 
 OUTCOMES = ("error", "ok", "traceback", "hang", "memory", "wrong", "escape", "crash")
 CLEAN = {"error", "ok"}
-BATCH = 40
+BATCH = 80
 STALL_S = TIME_LIMIT_S + 20.0  # the alarm fires at TIME_LIMIT_S; past this the worker is stuck in C
 
 
@@ -54,6 +54,22 @@ def prepare_shared(shared: Path) -> None:
     character = Character(db)  # compiles (or loads) the search kernels once, outside the memory cap
     for _ in range(5):
         character.update(1 / 30, {"stick": (0.0, 1.0)})
+    _warm_graph(shared)
+
+
+def _warm_graph(shared: Path) -> None:
+    """Run a graph with a montage through a short scenario once, so every compiled kernel a case may use
+    is in numba's cache before any worker (under its memory cap) needs it."""
+    from hostile_cases import MONTAGE_GRAPH, SCENARIO
+
+    from engine.eval.runner import run_graph
+
+    (shared / "warm").mkdir(exist_ok=True)
+    graph = shared / "warm" / "g.yaml"
+    graph.write_text(MONTAGE_GRAPH.replace("{SHARED}", str(shared)), encoding="utf-8")
+    scenario = shared / "warm" / "s.yaml"
+    scenario.write_text(SCENARIO, encoding="utf-8")
+    run_graph(graph, scenario)
 
 
 def _env(work: Path) -> dict[str, str]:

@@ -121,7 +121,9 @@ def _api(case: dict[str, Any], root: Path, env: dict[str, str]) -> tuple[str, st
         from engine.runtime.engine import Engine
 
         extra = {"include_root": root / arg["include_root"]} if "include_root" in arg else {}
-        engine = Engine.load(root / arg["path"], database=_db(env), **extra)
+        if arg.get("db", True):
+            extra["database"] = _db(env)
+        engine = Engine.load(root / arg["path"], **extra)
         character = engine.spawn()
         for _ in range(int(arg.get("frames", 0))):
             out = character.update(1 / 30, arg.get("inputs") or {})
@@ -277,12 +279,32 @@ def run_case(case: dict[str, Any], work: Path, shared: Path) -> dict[str, Any]:
     return {"id": case["id"], "family": case["family"], "outcome": outcome, "detail": detail}
 
 
+def warm(shared: Path) -> None:
+    """Import and run the engine once outside any case's time limit (module imports, compiled kernels
+    loaded from numba's cache), so a case's 10 s measure the case."""
+    from engine.cli.main import build_parser
+    from engine.database.model import MotionDatabase
+    from engine.runtime.character import Character
+
+    build_parser()
+    db = MotionDatabase.load(shared / "base.npz")
+    character = Character(db)
+    for _ in range(3):
+        character.update(1 / 30, {"stick": (0.0, 1.0)})
+    global _DB
+    _DB = db
+    import engine.eval.runner  # noqa: F401
+    import engine.graph.validate  # noqa: F401
+    import engine.montage.player  # noqa: F401
+
+
 def main(batch_path: str, results_path: str) -> int:
     resource.setrlimit(resource.RLIMIT_AS, (MEMORY_CAP, MEMORY_CAP))
     signal.signal(signal.SIGALRM, _alarm)
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     batch = json.loads(Path(batch_path).read_text(encoding="utf-8"))
     work, shared = Path(batch["work"]), Path(batch["shared"])
+    warm(shared)
     with open(results_path, "a", encoding="utf-8") as results:
         for case in batch["cases"]:
             results.write(json.dumps({"start": case["id"]}) + "\n")

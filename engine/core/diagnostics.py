@@ -13,7 +13,8 @@ from typing import Iterable, Mapping, Sequence
 
 from engine.core.errors import StatematchError
 from engine.core.suggest import did_you_mean
-from engine.core.yamlio import Mark
+from engine.core.files import read_regular
+from engine.core.yamlio import MAX_FILE_BYTES, Mark
 
 __all__ = [
     "Diagnostic",
@@ -154,8 +155,8 @@ def _source_line(file: str, line: int, sources: Mapping[str, str] | None, cache:
     if file not in cache:
         text = sources.get(file) if sources else None
         if text is None:
-            try:
-                text = Path(file).read_text(encoding="utf-8-sig")
+            try:  # a regular file of bounded size only: never block on a FIFO or read a device
+                text = read_regular(file, MAX_FILE_BYTES).decode("utf-8-sig")
             except (OSError, UnicodeDecodeError, ValueError):
                 text = ""
         cache[file] = text.splitlines()

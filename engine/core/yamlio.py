@@ -47,7 +47,7 @@ KeyPath = tuple[str | int, ...]
 MAX_DEPTH = 100
 """Deepest nesting of mappings/sequences accepted (deeper input is almost certainly generated garbage)."""
 
-MAX_NODES = 200_000
+MAX_NODES = 100_000
 """Most values a document may expand to through aliases (guards against alias bombs)."""
 
 MAX_FILE_BYTES = 4 * 1024 * 1024
@@ -575,6 +575,47 @@ def _expanded_size(root: Node) -> int:
         return 0  # too deep: the builder reports the nesting
 
 
+EVENT_PASS_MIN_CHARS = 262_144
+"""Texts at least this long have their values counted from libyaml's event stream before composing:
+composing runs a Python resolver on every scalar (seconds for a few hundred thousand), counting events
+does not, so a document of too many values is refused before that cost."""
+
+
+def _count_values(text: str, file: str, chain: tuple[Mark, ...]) -> None:
+    """A located error when the document holds more than MAX_NODES values (mapping keys not counted,
+    aliases counted once: the builder's own count covers their expansion)."""
+    parser = _CParser(text)
+    stack: list[list[bool]] = []  # per open collection: [is_mapping, next node is a key]
+    count = 0
+    try:
+        while True:
+            event = parser.get_event()
+            if event is None or isinstance(event, yaml.StreamEndEvent):
+                return
+            if isinstance(event, (yaml.ScalarEvent, yaml.AliasEvent, yaml.SequenceStartEvent,
+                                  yaml.MappingStartEvent)):
+                is_key = bool(stack) and stack[-1][0] and stack[-1][1]
+                if stack and stack[-1][0]:
+                    stack[-1][1] = not stack[-1][1]
+                if not is_key:
+                    count += 1
+                    if count > MAX_NODES:
+                        mark = event.start_mark
+                        raise _error(f"document expands to more than {MAX_NODES} values",
+                                     Mark(file, mark.line + 1, mark.column + 1, include_chain=chain),
+                                     "keep large data out of authored YAML")
+                if isinstance(event, yaml.SequenceStartEvent):
+                    stack.append([False, False])
+                elif isinstance(event, yaml.MappingStartEvent):
+                    stack.append([True, True])
+            elif isinstance(event, (yaml.SequenceEndEvent, yaml.MappingEndEvent)) and stack:
+                stack.pop()
+    except yaml.YAMLError:
+        return  # composing reports the syntax error with its own wording
+    finally:
+        parser.dispose()
+
+
 def _check_flow_depth(text: str, file: str, chain: tuple[Mark, ...]) -> None:
     """A located Y001 when `[` / `{` nest deeper than MAX_DEPTH: PyYAML's scanner is quadratic in flow
     depth (20,000 brackets take minutes), so this is checked on the text first. Brackets inside quotes
@@ -598,6 +639,8 @@ def _check_flow_depth(text: str, file: str, chain: tuple[Mark, ...]) -> None:
 def _compose(text: str, file: str, chain: tuple[Mark, ...] = ()) -> Node | None:
     """Compose one YAML document into nodes, turning PyYAML's errors into located YamlErrors."""
     _check_flow_depth(text, file, chain)
+    if _CParser is not None and len(text) >= EVENT_PASS_MIN_CHARS:
+        _count_values(text, file, chain)
     loader = None
     try:
         fast = _CParser is not None and len(text) >= LIBYAML_MIN_CHARS

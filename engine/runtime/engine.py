@@ -182,13 +182,10 @@ class Engine:
         graph against it (GraphError with every diagnostic on errors) and compile it.
 
         include_root: the folder `!include`s (of the graph and a manifest database) may read from
-        (default: each file's own folder)."""
-        with include_root_set(include_root):
-            return cls._load(path, database=database, cache_dir=cache_dir, settings=settings)
-
-    @classmethod
-    def _load(cls, path: str | Path, *, database: str | Path | MotionDatabase | None,
-              cache_dir: str | Path | None, settings: CharacterSettings | None) -> "Engine":
+        (default: each file's own folder, or the root the caller set with `include_root_set`)."""
+        if include_root is not None:
+            with include_root_set(include_root):
+                return cls.load(path, database=database, cache_dir=cache_dir, settings=settings)
         report = validate_graph(path)
         if not report.ok or report.graph is None:
             raise graph_error(report)

@@ -184,12 +184,18 @@ def _vector(name: str, value: Any, size: int, expected: str) -> None:
 def check_inputs(inputs: "Inputs") -> None:
     """StatematchError naming the input unless every field has its documented shape, type and a finite value
     (numbers at most MAX_INPUT in magnitude, a path of 1..MAX_PATH_POINTS waypoints)."""
-    _vector("stick", inputs.stick, 2, "two numbers [x, y] (each in -1..1)")
-    _number("camera_yaw", inputs.camera_yaw, "a finite angle in radians")
+    stick = inputs.stick
+    # Fast path for the per-frame common case (plain floats); NaN fails `<=` and takes the full check.
+    if not (type(stick) is tuple and len(stick) == 2 and type(stick[0]) is float and type(stick[1]) is float
+            and abs(stick[0]) <= MAX_INPUT and abs(stick[1]) <= MAX_INPUT):
+        _vector("stick", stick, 2, "two numbers [x, y] (each in -1..1)")
+    yaw = inputs.camera_yaw
+    if not (type(yaw) is float and abs(yaw) <= MAX_INPUT):
+        _number("camera_yaw", yaw, "a finite angle in radians")
     gait = inputs.gait
-    if gait is not None and not isinstance(gait, str):
+    if gait is not None and type(gait) is not str:
         _number("gait", gait, "a gait name (walk, run, sprint) or a number 0..2")
-    if not isinstance(inputs.strafe, (bool, np.bool_)):
+    if type(inputs.strafe) is not bool and not isinstance(inputs.strafe, np.bool_):
         raise _bad("strafe", "true or false", inputs.strafe)
     if inputs.facing_yaw is not None:
         _number("facing_yaw", inputs.facing_yaw, "a finite angle in radians, or None")

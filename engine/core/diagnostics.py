@@ -13,7 +13,8 @@ from typing import Iterable, Mapping, Sequence
 
 from engine.core.errors import StatematchError
 from engine.core.suggest import did_you_mean
-from engine.core.yamlio import Mark
+from engine.core.files import read_regular
+from engine.core.yamlio import MAX_FILE_BYTES, Mark
 
 __all__ = [
     "Diagnostic",
@@ -39,9 +40,11 @@ MAX_SNIPPET = 120
 YAML_CODES = {
     "Y001": "YAML syntax error (includes unreadable characters and too-deep nesting)",
     "Y002": "duplicate mapping key",
-    "Y003": "`!include` problem: file missing or unreadable, or an include cycle",
+    "Y003": "`!include` problem: file missing or unreadable, an include cycle, or a path refused by confinement "
+    "(absolute, outside the include root, not a regular file)",
     "Y004": "unsupported YAML tag or key (only `!include` is supported; keys must be plain names)",
     "Y005": "file missing or unreadable",
+    "Y006": "a size limit exceeded: file bytes, scalar or number length, include count or depth",
 }
 
 
@@ -152,8 +155,8 @@ def _source_line(file: str, line: int, sources: Mapping[str, str] | None, cache:
     if file not in cache:
         text = sources.get(file) if sources else None
         if text is None:
-            try:
-                text = Path(file).read_text(encoding="utf-8-sig")
+            try:  # a regular file of bounded size only: never block on a FIFO or read a device
+                text = read_regular(file, MAX_FILE_BYTES).decode("utf-8-sig")
             except (OSError, UnicodeDecodeError, ValueError):
                 text = ""
         cache[file] = text.splitlines()

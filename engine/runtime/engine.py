@@ -27,7 +27,8 @@ from typing import Any, Callable, Mapping
 
 from engine.core import quat
 from engine.core.cache import user_cache_dir
-from engine.core.errors import GraphError
+from engine.core.errors import DatabaseError, GraphError
+from engine.core.yamlio import include_root_set
 from engine.database.model import MotionDatabase
 from engine.graph.compile import CompiledGraph, compile_report, graph_error
 from engine.graph.machine import StateMachine, TickResult
@@ -204,13 +205,20 @@ class Engine:
     @classmethod
     def load(cls, path: str | Path, *, database: str | Path | MotionDatabase | None = None,
              cache_dir: str | Path | None = None, settings: CharacterSettings | None = None,
-             learned: Any | None = None, prepare: bool = True) -> "Engine":
+             learned: Any | None = None, prepare: bool = True,
+             include_root: str | Path | None = None) -> "Engine":
         """Load a graph and its database (`database` overrides the graph's `database:`), validate the
         graph against it (GraphError with every diagnostic on errors) and compile it. `learned` (a model
         path or LearnedModel; default the graph's `learned:`) runs learned motion matching.
 
         prepare: make every state's search plan and load every compiled kernel now (`Engine.prepare`),
-        so that no update of a character spawned from it stalls; False defers that work to first use."""
+        so that no update of a character spawned from it stalls; False defers that work to first use.
+        include_root: the folder `!include`s (of the graph and a manifest database) may read from
+        (default: each file's own folder, or the root the caller set with `include_root_set`)."""
+        if include_root is not None:
+            with include_root_set(include_root):
+                return cls.load(path, database=database, cache_dir=cache_dir, settings=settings, learned=learned,
+                                prepare=prepare)
         report = validate_graph(path, use_cache=False)  # checked again below against the database it loads
         if not report.ok or report.graph is None:
             raise graph_error(report)

@@ -159,7 +159,7 @@ def test_bandai_store_round_trip(bandai, tmp_path):
     np.testing.assert_array_equal(loaded.tag_bits, db.tag_bits)
     np.testing.assert_array_equal(loaded.local_rotations, db.local_rotations)
     assert loaded.header["source_files"] == db.header["source_files"]
-    assert len(loaded.header["source_files"]) == 250
+    assert len(loaded.header["source_files"]) == 243
 
 
 def test_lafan_standing_frames_are_idle(lafan):

@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import shutil
 from pathlib import Path
 
 import pytest
@@ -55,14 +56,16 @@ def test_tuned_yaml_loads_into_a_graph_and_a_manifest(tuned_out, demo_db, tmp_pa
     from engine.database.manifest import load_manifest
     from engine.runtime.engine import Engine
 
-    best = tuned_out / "best"
+    # `!include` reads only under the including file's folder: the tuned files go beside the graph.
+    best = tmp_path / "best"
+    shutil.copytree(tuned_out / "best", best)
     data = json.loads((tuned_out / "trials.json").read_text())
     values = next(r for r in data["trials"] if r["trial"] == data["best"])
     graph = tmp_path / "graph.yaml"
     graph.write_text(
         "states:\n"
         "  move:\n    match: \"walk | run\"\n"
-        f"    search: !include {best / 'search.yaml'}\n    weights: !include {best / 'weights.yaml'}\n"
+        "    search: !include best/search.yaml\n    weights: !include best/weights.yaml\n"
         "  idle:\n    match: idle\n    search: {continuing_pose_bias: -0.02}\n"
         "transitions:\n  - {from: move, to: idle, when: \"length(stick) < 0.1\"}\n"
         "  - {from: idle, to: move, when: \"length(stick) > 0.2\"}\n"
@@ -75,7 +78,7 @@ def test_tuned_yaml_loads_into_a_graph_and_a_manifest(tuned_out, demo_db, tmp_pa
 
     text = (DEMO / "manifest.yaml").read_text(encoding="utf-8")
     manifest = tmp_path / "manifest.yaml"
-    manifest.write_text(text.replace("clips:", f"features: !include {best / 'features.yaml'}\nclips:", 1),
+    manifest.write_text(text.replace("clips:", "features: !include best/features.yaml\nclips:", 1),
                         encoding="utf-8")
     loaded = load_manifest(manifest)
     by_name = {f.channel_name: f for f in loaded.features}

@@ -14,7 +14,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
 from dataclasses import replace
 from pathlib import Path
 
@@ -27,17 +26,9 @@ sys.path.insert(0, str(REPO))
 def measure(db, settings, inputs, warmup: int = 120) -> np.ndarray:
     """Seconds per update over the input sequence, after `warmup` untimed frames."""
     from engine.runtime.character import Character
+    from timing import update_seconds
 
-    character = Character(db, settings=settings)
-    for item in inputs[:warmup]:
-        character.update(1 / 60, item)
-    times = np.empty(len(inputs) - warmup)
-    clock = time.perf_counter
-    for i, item in enumerate(inputs[warmup:]):
-        start = clock()
-        character.update(1 / 60, item)
-        times[i] = clock() - start
-    return times
+    return update_seconds(Character(db, settings=settings), inputs, warmup)
 
 
 def main(argv: list[str] | None = None) -> int:

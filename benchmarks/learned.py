@@ -13,7 +13,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -23,16 +22,10 @@ sys.path.insert(0, str(REPO))
 
 
 def measure(make, inputs, warmup: int = 120) -> np.ndarray:
-    character = make()
-    for item in inputs[:warmup]:
-        character.update(1 / 60, item)
-    times = np.empty(len(inputs) - warmup)
-    clock = time.perf_counter
-    for i, item in enumerate(inputs[warmup:]):
-        start = clock()
-        character.update(1 / 60, item)
-        times[i] = clock() - start
-    return times
+    """Seconds per update of a fresh `make()` character over the inputs, after `warmup` untimed frames."""
+    from timing import update_seconds
+
+    return update_seconds(make(), inputs, warmup)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -499,15 +499,8 @@ def bvh_search(X, xb, masks, f32, f64, i64, q32, cur, hist_f, hist_s):
     term, cost bias, range index, time, channel costs (C,)).
     """
     n_frames = X.shape[0]
-    dims = q32.shape[0]
-    n_levels = i64[0]
-    fan = i64[4]
-    n_top = i64[2]
-    cap = n_top + fan * (n_levels + 1) + 8
-    k_count = xb.shape[2]
     # All scratch allocated here, so the search itself (`_search_core`) runs without reference counting.
-    fs = np.empty(cap + k_count + 2 * fan + n_top + 4 * dims, dtype=np.float64)
-    ns = np.empty(2 * cap + fan + n_top, dtype=np.int64)
+    fs, ns = _scratch(xb, i64, q32.shape[0])
     chans = np.zeros(i64[1], dtype=np.float64)
     lo_win, hi_win = _jump_window(cur, f64, i64, n_frames)
     hist = hist_f  # empty
@@ -516,6 +509,19 @@ def bvh_search(X, xb, masks, f32, f64, i64, q32, cur, hist_f, hist_s):
     (frame, status, total, cont_cost, eligible, evaluated, jump, favour, cb, ri,
      time) = _search_core(X, xb, masks, f32, f64, i64, q32, cur, hist, lo_win, hi_win, fs, ns, chans)
     return (frame, status, total, cont_cost, eligible, evaluated, jump, hist.shape[0], favour, cb, ri, time, chans)
+
+
+@njit(cache=True, nogil=True)
+def _scratch(xb, i64, dims):
+    """The float and int scratch buffers of one BVH search, sized from the plan's header (levels,
+    top boxes, fanout) and the block size."""
+    n_levels = i64[0]
+    fan = i64[4]
+    n_top = i64[2]
+    cap = n_top + fan * (n_levels + 1) + 8
+    fs = np.empty(cap + xb.shape[2] + 2 * fan + n_top + 4 * dims, dtype=np.float64)
+    ns = np.empty(2 * cap + fan + n_top, dtype=np.int64)
+    return fs, ns
 
 
 @njit(cache=True, nogil=True, _nrt=False)
@@ -537,14 +543,7 @@ def bvh_search_batch(X, xb, masks, f32, f64, i64, Q32, curs, hist_f, hist_s, his
     index; floats (n, 5): total cost, continuing cost, favour term, cost bias, time; chans (n, C)."""
     n_frames = X.shape[0]
     n = Q32.shape[0]
-    dims = Q32.shape[1]
-    n_levels = i64[0]
-    fan = i64[4]
-    n_top = i64[2]
-    cap = n_top + fan * (n_levels + 1) + 8
-    k_count = xb.shape[2]
-    fs = np.empty(cap + k_count + 2 * fan + n_top + 4 * dims, dtype=np.float64)
-    ns = np.empty(2 * cap + fan + n_top, dtype=np.int64)
+    fs, ns = _scratch(xb, i64, Q32.shape[1])  # shared by every request
     chans = np.zeros((n, i64[1]), dtype=np.float64)
     ints = np.empty((n, 7), dtype=np.int64)
     floats = np.empty((n, 5), dtype=np.float64)

@@ -218,13 +218,18 @@ def _read_arrays(path: Path) -> dict[str, np.ndarray]:
             return arrays
     except DatabaseError:
         raise
-    except (zipfile.BadZipFile, zipfile.LargeZipFile, zlib.error, EOFError, OSError, ValueError, KeyError,
-            NotImplementedError, RuntimeError) as error:
+    except _UNREADABLE_ZIP as error:
         raise DatabaseError(
             f"database store {path} is truncated or corrupt ({type(error).__name__}: {str(error)[:200]})",
             path=path,
             hint=rebuild_hint(path),
         ) from None
+
+
+# What reading a damaged or foreign zip can raise: zipfile raises NotImplementedError for a compression
+# method it does not support and RuntimeError for an encrypted member.
+_UNREADABLE_ZIP = (zipfile.BadZipFile, zipfile.LargeZipFile, zlib.error, EOFError, OSError, ValueError, KeyError,
+                   NotImplementedError, RuntimeError)
 
 
 def _corrupt(path: Path, what: str) -> DatabaseError:

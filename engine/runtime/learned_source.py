@@ -25,7 +25,7 @@ from engine.database.store import layout_from_json
 from engine.learned.inference import decompress, project, rollout, subset_index
 from engine.learned.model import LearnedModel, check_database
 from engine.motion.skeleton import Skeleton
-from engine.runtime.player import _CACHE_KEY, PlaybackData, _rates
+from engine.runtime.player import PLAYBACK_CACHE_KEY, PlaybackData, range_rates
 from engine.search.request import SearchRequest
 from engine.search.result import CONTINUE, JUMP, SearchResult
 
@@ -91,8 +91,8 @@ class LearnedSource:
         rot = poses.rotations
         playback = PlaybackData(
             rotations=rot.astype(np.float32), positions=poses.positions.astype(np.float32),
-            angular_velocities=_rates(rot, ranges, self.fps, True).astype(np.float32),
-            velocities=_rates(poses.positions, ranges, self.fps, False).astype(np.float32),
+            angular_velocities=range_rates(rot, ranges, self.fps, True).astype(np.float32),
+            velocities=range_rates(poses.positions, ranges, self.fps, False).astype(np.float32),
             root_positions=root_pos, root_yaw=root_yaw, ranges=ranges, fps=self.fps, roots=self.roots)
         zeros3 = np.zeros((n, 3), dtype=np.float32)
         db = MotionDatabase(
@@ -105,7 +105,7 @@ class LearnedSource:
             tag_bits=np.zeros(n, dtype=np.uint64), excluded=np.zeros(n, dtype=bool),
             block_transition_in=np.zeros(n, dtype=bool), cost_bias=np.zeros(n, dtype=np.float32),
             header=self._header)
-        db._cache[_CACHE_KEY] = playback
+        db._cache[PLAYBACK_CACHE_KEY] = playback
         return db
 
     def search(self, character: Any, request: SearchRequest) -> SearchResult:
@@ -135,7 +135,7 @@ class LearnedSource:
         else:
             parts = [rollout(self.model, x_cur, z_cur, self.frames)]
         character.db = self.db = self._buffer(parts)
-        character.data = self.db._cache[_CACHE_KEY]
+        character.data = self.db._cache[PLAYBACK_CACHE_KEY]
         character.range_index, character.time = 0, frac
         frame = self.frames if jump else 0
         return SearchResult(

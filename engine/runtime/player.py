@@ -20,7 +20,7 @@ from engine.database.model import MotionDatabase
 
 FloatArray = npt.NDArray[np.float64]
 
-_CACHE_KEY = "runtime.playback"
+PLAYBACK_CACHE_KEY = "runtime.playback"
 
 
 @dataclass(frozen=True, eq=False)
@@ -80,7 +80,7 @@ def _hips_joint(db: MotionDatabase) -> int:
     return int(np.flatnonzero(np.asarray(db.skeleton.parents) < 0)[0])
 
 
-def _rates(values: FloatArray, ranges: npt.NDArray[np.int64], fps: float, rotations: bool) -> FloatArray:
+def range_rates(values: FloatArray, ranges: npt.NDArray[np.int64], fps: float, rotations: bool) -> FloatArray:
     """Forward differences per frame within each range (the last frame repeats the previous rate)."""
     out = np.zeros(values.shape[:-1] + (3,))
     for start, stop in ranges:
@@ -99,7 +99,7 @@ def _rates(values: FloatArray, ranges: npt.NDArray[np.int64], fps: float, rotati
 
 def playback_data(db: MotionDatabase) -> PlaybackData:
     """The database's playback arrays (computed once, then cached on the database)."""
-    cached = db._cache.get(_CACHE_KEY)
+    cached = db._cache.get(PLAYBACK_CACHE_KEY)
     if cached is not None:
         return cached
     parents = np.asarray(db.skeleton.parents)
@@ -144,15 +144,15 @@ def playback_data(db: MotionDatabase) -> PlaybackData:
     data = PlaybackData(
         rotations=rotations.astype(np.float32),
         positions=positions.astype(np.float32),
-        angular_velocities=_rates(rotations, db.ranges, db.fps, True).astype(np.float32),
-        velocities=_rates(positions, db.ranges, db.fps, False).astype(np.float32),
+        angular_velocities=range_rates(rotations, db.ranges, db.fps, True).astype(np.float32),
+        velocities=range_rates(positions, db.ranges, db.fps, False).astype(np.float32),
         root_positions=root_pos,
         root_yaw=yaw,
         ranges=np.asarray(db.ranges, dtype=np.int64),
         fps=float(db.fps),
         roots=roots,
     )
-    db._cache[_CACHE_KEY] = data
+    db._cache[PLAYBACK_CACHE_KEY] = data
     return data
 
 

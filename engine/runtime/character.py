@@ -9,7 +9,7 @@ time (time-warped toward the simulation) → root motion → sync with the simul
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Any, Mapping
 
 import numpy as np
@@ -52,7 +52,8 @@ class FrameOutput:
     range_index / time / db_frame: where the player is; search: the last SearchResult (None before
     any); trajectory / trajectory_directions (S, 3): the predicted world samples at `trajectory_times`;
     matched_trajectory (S, 3): the current database frame's trajectory samples placed in the world;
-    searched / jumped: whether this frame searched / jumped; events: dicts with a `type`.
+    searched / jumped: whether this frame searched / jumped; events: dicts with a `type`;
+    curves: montage curve name -> value this tick (a graph character's montages; empty otherwise).
     """
 
     local_rotations: FloatArray
@@ -75,6 +76,7 @@ class FrameOutput:
     searched: bool
     jumped: bool
     events: list[dict[str, Any]]
+    curves: dict[str, float] = field(default_factory=dict)
 
     @property
     def root_yaw(self) -> float:

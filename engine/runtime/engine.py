@@ -10,7 +10,7 @@ Each `GraphCharacter.update(dt, inputs)`:
    tick; notifies run `on_notify` / `on_notify_end` writes);
 5. writes the montages' curve values into the graph's `on_curve` variables (read by the next tick's
    guards);
-6. returns a `GraphFrame` (the character's FrameOutput plus `curves`, the montage curve values of the
+6. returns a `GraphFrame` (the character's FrameOutput, its `curves` the montage curve values of the
    tick), its `events` led by the machine's `state_exited` / `state_entered` and followed by the
    montage events.
 
@@ -41,15 +41,9 @@ from engine.runtime.settings import CharacterSettings
 _CHARACTER_INPUTS = frozenset(f.name for f in dataclasses.fields(Inputs))
 
 
-@dataclasses.dataclass(frozen=True, eq=False)
-class GraphFrame(FrameOutput):
-    """A FrameOutput of a graph character, plus `curves`: montage curve name -> value this tick
-    (empty while no montage with curves plays)."""
-
-    curves: dict[str, float] = dataclasses.field(default_factory=dict)
-
-
-_FRAME_FIELDS = tuple(f.name for f in dataclasses.fields(FrameOutput))
+# What a graph character's update returns: a FrameOutput whose `curves` holds the montage curve values
+# of the tick (empty while no montage with curves plays). One type, so a frame is never copied to add them.
+GraphFrame = FrameOutput
 
 
 def default_cache_dir() -> Path:
@@ -126,7 +120,7 @@ class GraphCharacter:
             out.events.extend(montage_events)
         if tick.events:
             out.events[:0] = [dict(e) for e in tick.events]
-        return GraphFrame(**{f: getattr(out, f) for f in _FRAME_FIELDS}, curves=dict(curves))
+        return dataclasses.replace(out, curves=dict(curves)) if curves else out
 
     def _apply_root_motion(self, out: FrameOutput, pose: Any) -> FrameOutput:
         """A root-motion montage moves the character: the root (and the simulation with it) by the

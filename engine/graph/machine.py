@@ -370,11 +370,7 @@ class StateMachine:
     def policy(self) -> Any:
         """The MatchPolicy of the active leaf state, with `{enum}` placeholders filled in (cached)."""
         state = self.graph.states[self._active[-1]]
-        key = (state.index, self._interrupt) + tuple(self.values[e] for e in state.match_enums)
-        found = self._policies.get(key)
-        if found is None:
-            found = _state_policy(self._policies, state, self._interrupt, key[2:])
-        return found
+        return _state_policy(self._policies, state, self._interrupt, tuple(self.values[e] for e in state.match_enums))
 
 
 def _state_policy(cache: dict, state: Any, interrupt: str | None, enum_values: tuple) -> Any:

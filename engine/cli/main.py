@@ -35,7 +35,7 @@ def build_parser() -> argparse.ArgumentParser:
         importlib.import_module(module_name).register(subparsers)
     for name in INCLUDE_ROOT_COMMANDS:
         sub = subparsers.choices.get(name)
-        if sub is not None and "--include-root" not in sub._option_string_actions:
+        if sub is not None:
             sub.add_argument(
                 "--include-root", metavar="DIR", default=None,
                 help="folder `!include`s may read from (default: each top-level file's own folder)")

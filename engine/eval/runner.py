@@ -15,7 +15,6 @@ events (search, jump, range_end, state_entered, state_exited) take the output fr
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -74,6 +73,9 @@ class RunRecord:
     events: list[dict[str, Any]] = field(default_factory=list)
     db: MotionDatabase | None = None  # the database it played (run_graph fills it, so write_run needs no db)
     fps: float | None = None  # the step rate for motion.bvh (None: from the mean step)
+    # The SearchRequest of each search event, in order (None where the controller does not expose it):
+    # `write_run` ranks each one's candidates for the viewer's search debugger (engine.search.explain).
+    search_requests: tuple[Any, ...] = ()
 
 
 def steps(duration: float, fps: float) -> FloatArray:
@@ -100,6 +102,7 @@ def run_scenario(controller: Any, script: ScriptedInput, dts: Sequence[float], d
     """Step `controller` through `script` with the given steps and record every output frame."""
     rows: dict[str, list[Any]] = {k: [] for k in _RECORDED}
     events: list[dict[str, Any]] = []
+    requests: list[Any] = []
     now = 0.0
     for frame, dt in enumerate(dts):
         dt = float(dt)
@@ -112,9 +115,9 @@ def run_scenario(controller: Any, script: ScriptedInput, dts: Sequence[float], d
         policy = getattr(controller, "policy", None)
         tags = policy.tags if policy is not None else None
         for event in (*step.events, *out.events):
-            events.append({"t": now, "frame": frame, **event})
+            events.append(_with_search({"t": now, "frame": frame, **event}, out, controller, db, requests))
         _record(rows, out, now, step.state, bool(db.frame_mask(tags)[out.db_frame]))
-    return _finish(script.name, rows, events)
+    return _finish(script.name, rows, events, requests=requests)
 
 
 _RECORDED = ("t", "global_positions", "local_rotations", "local_positions", "root_positions", "root_yaw",
@@ -146,9 +149,25 @@ def _record(rows: dict[str, list[Any]], out: Any, now: float, state: str, in_sub
 
 
 def _finish(name: str, rows: dict[str, list[Any]], events: list[dict[str, Any]],
-            db: MotionDatabase | None = None, fps: float | None = None) -> RunRecord:
+            db: MotionDatabase | None = None, fps: float | None = None, requests: Sequence[Any] = ()) -> RunRecord:
     arrays = {k: np.asarray(v) for k, v in rows.items() if k != "state"}
-    return RunRecord(name=name, state=tuple(rows["state"]), events=events, db=db, fps=fps, **arrays)
+    return RunRecord(name=name, state=tuple(rows["state"]), events=events, db=db, fps=fps,
+                     search_requests=tuple(requests), **arrays)
+
+
+def _with_search(event: dict[str, Any], out: Any, controller: Any, db: MotionDatabase,
+                 requests: list[Any]) -> dict[str, Any]:
+    """A search event with what the debugger shows (engine.viz.search_info: status, clip and time, cost per
+    channel, biases, discards), its request kept in `requests` (the event's `request` indexes it)."""
+    if event.get("type") != "search" or out.search is None:
+        return event
+    from engine.viz.search_info import search_summary
+
+    character = getattr(controller, "character", controller)
+    event.update({k: v for k, v in search_summary(out.search, db).items() if k != "frame"})
+    event["request"] = len(requests)
+    requests.append(getattr(character, "last_request", None))
+    return event
 
 
 def _graph_inputs(sample: Sample, triggers: Sequence[str], variables: Any) -> dict[str, Any]:
@@ -214,6 +233,7 @@ def run_graph(engine_or_graph_path: Any, scenario: Any, *, fps: float | None = N
     variables = engine.graph.variables
     rows: dict[str, list[Any]] = {k: [] for k in _RECORDED}
     events: list[dict[str, Any]] = []
+    requests: list[Any] = []
     now = 0.0
     for frame, dt in enumerate(dts):
         dt = float(dt)
@@ -223,11 +243,11 @@ def run_graph(engine_or_graph_path: Any, scenario: Any, *, fps: float | None = N
         start, now = now, now + dt
         for event in out.events:
             when = start + float(event["offset"]) if event.get("type") in MONTAGE_EVENT_TYPES else now
-            events.append({"t": when, "frame": frame, **event})
+            events.append(_with_search({"t": when, "frame": frame, **event}, out, hero.character, db, requests))
         in_subset = bool(db.frame_mask(hero.character.policy.tags)[out.db_frame])  # cached per query by the db
         _record(rows, out, now, hero.state, in_subset)
     mean_dt = float(np.mean(dts)) if len(dts) else 0.0
-    return _finish(script.name, rows, events, db, 1.0 / mean_dt if mean_dt > 0 else None)
+    return _finish(script.name, rows, events, db, 1.0 / mean_dt if mean_dt > 0 else None, requests)
 
 
 def played_contacts(db: MotionDatabase, range_index: npt.NDArray[np.int64], time: FloatArray
@@ -328,15 +348,19 @@ def _json_safe(value: Any) -> Any:
 
 
 def write_run(record: RunRecord, db: MotionDatabase | str | Path, out_dir: str | Path | None = None,
-              fps: float | None = None, metrics: dict[str, float | None] | None = None) -> Path:
-    """Write `motion.bvh`, `frames.npz`, `events.jsonl` and `metrics.json` into `out_dir`.
+              fps: float | None = None, metrics: dict[str, float | None] | None = None, *,
+              candidates: int = 5) -> Path:
+    """Write `motion.bvh`, `frames.npz`, `events.jsonl` and `metrics.json` into `out_dir` (through
+    `engine.viz.recorder.Recorder` and `engine.viz.rundir.write_run_dir`, the documented export API).
 
     `write_run(record, db, out_dir, fps)`, or `write_run(record, out_dir)` for a record that carries
-    its database and rate (as `run_graph`'s do).
+    its database and rate (as `run_graph`'s do). Each search event keeps its request (`request`: query,
+    tags, current frame, history, non-default settings) and, with `candidates` > 0, that many ranked
+    candidates (`best`) and near misses (`near_misses`) with clip names, times and costs per channel.
     """
-    from engine.core.atomic import atomic_open, atomic_write_text, atomic_write_with
-    from engine.motion.bvh import save_bvh
-    from engine.motion.clip import Clip
+    from engine.viz.recorder import Recorder
+    from engine.viz.rundir import write_run_dir
+    from engine.viz.search_info import candidate_fields, request_fields
 
     if not isinstance(db, MotionDatabase):
         if out_dir is not None:
@@ -349,8 +373,6 @@ def write_run(record: RunRecord, db: MotionDatabase | str | Path, out_dir: str |
     if fps is None:
         fps = record.fps if record.fps else (1.0 / float(np.mean(np.diff(np.concatenate([[0.0], record.t]))))
                                            if len(record.t) else 30.0)
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     names = np.asarray(db.skeleton.names, dtype=str)
     frames = dict(
         t=record.t, joint_names=names, parents=np.asarray(db.skeleton.parents, dtype=np.int64),
@@ -362,14 +384,24 @@ def write_run(record: RunRecord, db: MotionDatabase | str | Path, out_dir: str |
         state=np.asarray(record.state, dtype=str) if record.state else np.zeros(0, dtype="<U1"),
         searched=record.searched, jumped=record.jumped, in_subset=record.in_subset,
     )
-    # Every file is written atomically: a run that fails half-way keeps the previous run's files whole.
-    atomic_write_with(out / "frames.npz", lambda fh: np.savez_compressed(fh, **frames))
-    with atomic_open(out / "events.jsonl", "w", encoding="utf-8") as fh:
-        for event in record.events:
-            fh.write(json.dumps(_json_safe(event), sort_keys=False) + "\n")
+    events = []
+    for event in record.events:
+        index = event.get("request") if event.get("type") == "search" else None
+        if isinstance(index, int) and 0 <= index < len(record.search_requests):
+            event = dict(event)
+            request = record.search_requests[index]
+            fields = request_fields(request) if request is not None else None
+            if fields is None:
+                del event["request"]
+            else:
+                event["request"] = fields
+            if request is not None and candidates > 0 and event.get("channel_costs"):
+                event.update(candidate_fields(db, request, candidates))
+        events.append(event)
     if metrics is None:
         metrics = compute_metrics(record, db)
-    atomic_write_text(out / "metrics.json", json.dumps(_json_safe(metrics), indent=2) + "\n")
-    clip = Clip(db.skeleton, float(fps), record.local_rotations, record.local_positions, name=record.name or "run")
-    save_bvh(clip, out / "motion.bvh")
+    # Every file is written atomically: a run that fails half-way keeps the previous run's files whole.
+    out = write_run_dir(out_dir, frames, events, metrics)
+    Recorder.from_arrays(db.skeleton, float(fps), record.local_rotations, record.local_positions,
+                         name=record.name or "run").save_bvh(out / "motion.bvh")
     return out

@@ -142,6 +142,7 @@ class Character:
         self._frame_start_yaw = self.root_yaw  # the root's facing when this frame's root motion began
         self._animation_move = (0.0, 0.0, 0.0)  # this frame's root motion (world x, z and yaw), before sync
         self.last_search = None
+        self.last_request: SearchRequest | None = None  # the latest search's request (for debuggers)
         self._search_timer = 0.0
         self._spike_timer = 0.0
         self._last_jump_clock = -math.inf  # when the clip now playing was jumped to
@@ -281,6 +282,7 @@ class Character:
                 settings=self.policy.settings,
                 history=tuple((f, self.clock - t) for f, t in self._selected),
             )
+            self.last_request = request
             if self._learned is not None:  # the projector answers and regenerates the played buffer
                 result = self._learned.search(self, request)
                 data = self.data

@@ -5,51 +5,27 @@ Fields: t (seconds since the session started), positions (J*3 world joint positi
 desired_dirs (S*3: the facing asked for at each desired sample), db_frame,
 range_index, clip (the database range's name), state, searched, jumped, events, curves, and `search`
 when the frame searched: its reason, status, chosen clip and time, total cost, cost per channel,
-biases and the frames discarded by each rule.
+biases, the frames discarded by each rule, and the best few candidates and near misses
+(engine.search.explain) with their clip names, times and costs.
 """
 
 from __future__ import annotations
 
 import functools
-import math
 from typing import Any
 
 import numpy as np
+
+from engine.viz.search_info import candidate_fields, plain, search_summary as summary_of
 
 
 def _flat(array: Any, digits: int = 4) -> list[float]:
     return [round(float(v), digits) for v in np.asarray(array, dtype=np.float64).reshape(-1)]
 
 
-def _num(value: Any) -> Any:
-    if isinstance(value, (np.generic,)):
-        value = value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
-
-
-def _safe(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {str(k): _safe(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_safe(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return [_safe(v) for v in value.tolist()]
-    return _num(value)
-
-
 def search_summary(result: Any, db: Any, reason: str | None) -> dict[str, Any]:
-    """What the page shows of one SearchResult (engine.search.result)."""
-    names = getattr(db, "range_names", ())
-    r = int(result.range_index)
-    return _safe({
-        "reason": reason, "status": result.status, "frame": int(result.frame),
-        "clip": names[r] if 0 <= r < len(names) else None, "clip_time": float(result.time),
-        "cost": float(result.cost), "channel_costs": dict(result.channel_costs), "bias": dict(result.bias),
-        "continuing_cost": result.continuing_cost, "considered": int(result.considered),
-        "candidates": int(result.candidates), "discarded": dict(result.discarded),
-    })
+    """What the page shows of one SearchResult (engine.viz.search_info), with the search's reason."""
+    return {"reason": reason, **summary_of(result, db)}
 
 
 @functools.lru_cache(maxsize=8)
@@ -76,18 +52,21 @@ def frame_message(out: Any, hero: Any, t: float) -> dict[str, Any]:
     db = hero.engine.db
     names = db.range_names
     r = int(out.range_index)
-    events = [_safe(e) for e in out.events]
+    events = [plain(e) for e in out.events]
     msg: dict[str, Any] = {
         "type": "frame", "t": round(float(t), 6),
         "positions": _flat(out.global_positions), "root": _flat(out.root_position), "sim": _flat(out.sim_position),
         "yaw": round(float(out.root_yaw), 5), "desired": _flat(out.trajectory), "desired_dirs": _flat(out.trajectory_directions, 3), "matched": _flat(out.matched_trajectory),
         "db_frame": int(out.db_frame), "range_index": r, "clip": names[r] if 0 <= r < len(names) else None,
         "clip_time": round(float(out.time), 4), "state": hero.state, "searched": bool(out.searched),
-        "jumped": bool(out.jumped), "events": events, "curves": _safe(getattr(out, "curves", {}) or {}),
+        "jumped": bool(out.jumped), "events": events, "curves": plain(getattr(out, "curves", {}) or {}),
     }
     if out.searched and out.search is not None:
         reason = next((e.get("reason") for e in out.events if e.get("type") == "search"), None)
         msg["search"] = search_summary(out.search, db, reason)
+        request = getattr(hero.character, "last_request", None)
+        if request is not None and out.search.channel_costs:  # the ranked candidates (a learned search has none)
+            msg["search"].update(candidate_fields(db, request))
         if out.search.frame >= 0:
             msg["search"]["ghost"] = ghost_pose(db, int(out.search.frame), out.root_position, out.root_rotation)
         for e in events:  # the page's search debugger reads the details off the search event

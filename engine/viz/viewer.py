@@ -135,7 +135,8 @@ def viewer_payload(run: dict[str, Any], title: str | None = None) -> dict[str, A
         if names:
             lookup = {s: i for i, s in enumerate(names)}
             payload["state"] = {"names": names, "index": _b64(np.array([lookup.get(s, -1) for s in states]), "<i4")}
-    events = run["events"]
+    # A search's `request` (its query vector, for answering it again) is not shown: left out of the page.
+    events = [{k: v for k, v in e.items() if k != "request"} if e.get("type") == "search" else e for e in run["events"]]
     payload["events"] = _json_safe(events[:MAX_EVENTS])
     payload["events_dropped"] = max(len(events) - MAX_EVENTS, 0)
     payload["metrics"] = _json_safe(run["metrics"])

@@ -1,0 +1,78 @@
+"""What the search debugger shows of one search, as plain JSON: the recorded runs' search events and the
+live page's `search` field carry the same keys.
+
+`search_summary(result, db)`: status, chosen frame, its clip name and time, total cost, cost per channel,
+biases, the continuation's cost, the frame counts and the frames discarded by each rule.
+`request_fields(request)`: enough of the SearchRequest to answer it again later (query, tags, current
+frame, history, the non-default settings); `request_from_fields` rebuilds it.
+`candidate_fields(db, request, top)`: the ranked candidates of `engine.search.explain` (`best`: the
+cheapest jump candidates; `near_misses`: the cheapest frames a rule removed, with the rule).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Mapping
+
+import numpy as np
+
+from engine.search.explain import DEFAULT_TOP, explain
+from engine.search.request import SearchRequest
+from engine.search.settings import SearchSettings
+
+
+def plain(value: Any) -> Any:
+    """`value` as strict JSON data: numpy scalars and arrays as numbers and lists, NaN and inf as None."""
+    if isinstance(value, Mapping):
+        return {str(k): plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [plain(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return plain(value.tolist())
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def clip_name(db: Any, range_index: int) -> str | None:
+    names = getattr(db, "range_names", ())
+    return str(names[range_index]) if 0 <= range_index < len(names) else None
+
+
+def search_summary(result: Any, db: Any) -> dict[str, Any]:
+    """The debugger's fields of one SearchResult (engine.search.result)."""
+    return plain({
+        "status": result.status, "frame": int(result.frame), "clip": clip_name(db, int(result.range_index)),
+        "clip_time": float(result.time), "cost": float(result.cost), "channel_costs": dict(result.channel_costs),
+        "bias": dict(result.bias), "continuing_cost": result.continuing_cost, "considered": int(result.considered),
+        "candidates": int(result.candidates), "discarded": dict(result.discarded),
+    })
+
+
+def request_fields(request: SearchRequest) -> dict[str, Any] | None:
+    """The request as JSON (None when its subset is not a tag query: a mask or frame list is not kept)."""
+    tags = request.tags
+    if not (tags is None or isinstance(tags, str)):
+        return None
+    settings = request.settings.model_dump(mode="json", exclude_defaults=True)
+    return {"query": [float(v) for v in request.query], "tags": tags, "current_frame": request.current_frame,
+            "history": [[int(f), float(s)] for f, s in request.history], "settings": settings}
+
+
+def request_from_fields(fields: Mapping[str, Any]) -> SearchRequest:
+    """The SearchRequest `request_fields` wrote (the query back in float32, as it was)."""
+    return SearchRequest(query=np.asarray(fields["query"], dtype=np.float32), tags=fields.get("tags"),
+                         current_frame=fields.get("current_frame"),
+                         settings=SearchSettings(**(fields.get("settings") or {})),
+                         history=tuple((int(f), float(s)) for f, s in fields.get("history") or ()))
+
+
+def candidate_fields(db: Any, request: SearchRequest, top: int = DEFAULT_TOP) -> dict[str, Any]:
+    """`best` and `near_misses` of the request (see the module docstring), JSON-ready."""
+    ex = explain(db, request, top=top).to_dict()
+    return plain({"best": ex["best"], "near_misses": ex["near_misses"]})
+
+
+__all__ = ["candidate_fields", "clip_name", "plain", "request_fields", "request_from_fields", "search_summary"]

@@ -144,7 +144,8 @@ def test_non_loopback_hosts_are_refused(project, capsys):
 
 def test_a_selected_search_shows_its_channel_costs_and_clip(project, tmp_path):
     """The viewer as a search debugger: click the timeline on the first search; the Search panel shows
-    its reason, the chosen clip's name and the cost per channel, as the server computed them."""
+    its reason, the chosen clip's name, the cost per channel and the ranked candidates, as the server
+    computed them."""
     chromium()
     session = PlaySession(project / "g.yaml", cache_dir=tmp_path / "cache")
     port = free_port()
@@ -169,6 +170,11 @@ def test_a_selected_search_shows_its_channel_costs_and_clip(project, tmp_path):
                 assert "clip" in text and ("idle" in text or "walk_forward" in text)
                 channels = session.engine.db.feature_layout.names()
                 assert sum(name in text for name in channels) >= 2
+                # The best few candidates, ranked, each with its clip name, time and cost.
+                assert "best candidates" in text
+                rows = await page.eval("Array.prototype.map.call(document.querySelectorAll("
+                                       "'#search-detail tr.candidate-row'), function (r) { return r.textContent; })")
+                assert rows and all(re.match(r"(idle|walk_forward) @ \d+\.\d\d s.*-?\d+\.\d{3}", r) for r in rows), rows
                 assert await page.eval("window.__viewerErrors.length") == 0
         finally:
             server.stop()

@@ -247,6 +247,16 @@ def test_recorded_run_shows_the_search_at_the_cursor_and_readable_metrics(runner
     detail = re.search(r'<div id="search-detail">(.*?)</div>', dom, flags=re.S).group(1)
     assert re.search(r">reason</td><td>(start|policy|range_end|subset_end|input|interval)</td>", detail), detail
     assert re.search(r">cost</td><td>-?\d", detail)
+    # The chosen clip by name, the cost per channel and the ranked candidates with their clips and costs.
+    from engine.viz.demo_database import demo_database
+
+    clips = set(demo_database().db.range_names)
+    assert re.search(r">clip</td><td>(\w+) @ \d+\.\d\d s", detail).group(1) in clips, detail
+    assert "cost per channel" in detail and "trajectory_position" in detail
+    assert "best candidates" in detail
+    rows = re.findall(r'<tr class="candidate-row"><td[^>]*>([^<]+)</td><td>(-?\d+\.\d+)', detail)
+    assert len(rows) >= 2 and all(re.match(r"\w+ @ \d+\.\d\d s", name).group(0).split(" @")[0] in clips
+                                  for name, _ in rows), rows
     # Metrics: one readable row each (underscores as spaces, the key in the tooltip), no raw JSON.
     metrics = re.search(r'<table id="metrics">(.*?)</table>', dom, flags=re.S).group(1)
     assert '<td title="foot_skate_cm_s">foot skate cm s</td>' in metrics and "{" not in metrics

@@ -37,6 +37,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     parser.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1)")
     parser.add_argument("--json", default=None, help="write memory figures and training time to this JSON file")
+    from engine.cli.progress import add_progress_flags
+
+    add_progress_flags(parser)
     parser.set_defaults(func=run)
 
 
@@ -112,8 +115,11 @@ def run(args: argparse.Namespace) -> int:
           f"latent {args.latent}, width {args.width}, {len(queries)} subset(s); stages {' '.join(args.stages)}, "
           f"{args.budget_s:g} s each")
     started = time.perf_counter()
-    model, reports, latents = train_model(db, playback_data(db), settings, stages=tuple(args.stages), init=init,
-                                          log=lambda line: print(line, flush=True))
+    from engine.cli.progress import progress_bar, training_log  # a bar over the stages' budgets (--quiet: none)
+
+    with progress_bar(args, unit="s") as bar:
+        model, reports, latents = train_model(db, playback_data(db), settings, stages=tuple(args.stages), init=init,
+                                              log=training_log(bar, args.stages, args.budget_s, quiet=args.quiet))
     train_s = time.perf_counter() - started
     model.save(out)
     from engine.learned.memory import memory_table

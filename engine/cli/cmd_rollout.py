@@ -6,6 +6,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from engine.cli.progress import add_progress_flags, progress_bar
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser("rollout", help="generate a motion dataset: characters × scenarios as BVH/npz shards")
@@ -25,6 +27,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--workers", type=int, default=None,
                         help='run shards on N Ray worker processes (needs pip install ".[distributed]")')
     parser.add_argument("--address", default=None, help="with --workers: a Ray cluster address instead of this machine")
+    add_progress_flags(parser)
     parser.set_defaults(func=run)
 
 
@@ -53,7 +56,14 @@ def run(args: argparse.Namespace) -> int:
         sources += [("database", d) for d in args.database]
     chars = ro.characters(sources, variants=args.characters, seed=args.seed)
     specs = ro.plan(chars, scenarios, fps=args.fps, database=graph_db)
-    report = ro.rollout(specs, args.out, workers=args.workers, address=args.address, seed=args.seed,
-                        progress=lambda name, done, total: print(f"rollout: {done}/{total} {name}", file=sys.stderr))
+    with progress_bar(args, unit="shard") as bar:
+        def shard_done(name: str, done: int, total: int) -> None:
+            if bar.enabled:
+                bar(done, total, name)
+            elif not args.quiet:  # off a terminal (logs, CI): one line per shard instead of a bar
+                print(f"rollout: {done}/{total} {name}", file=sys.stderr)
+
+        report = ro.rollout(specs, args.out, workers=args.workers, address=args.address, seed=args.seed,
+                            progress=shard_done)
     print(f"rollout: {len(report.written)} shard(s) written, {len(report.skipped)} already done -> {report.manifest}")
     return 0

@@ -7,6 +7,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from engine.cli.progress import add_progress_flags, progress_bar
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser("tune", help="tune channel weights and runtime settings against the quality metrics")
@@ -26,6 +28,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--workers", type=int, default=None,
                         help='run trials as Ray Tune trials on N workers (needs pip install ".[distributed]")')
     parser.add_argument("--address", default=None, help="with --workers: a Ray cluster address instead of this machine")
+    add_progress_flags(parser)
     parser.set_defaults(func=run)
 
 
@@ -77,13 +80,21 @@ def run(args: argparse.Namespace) -> int:
     params = parameters(db, base)
     target = Target(db, graph, base, scenario_forms(scenarios), float(args.fps))
 
-    def report(trial) -> None:
-        s = trial.score
-        state = f"objective {s.objective:.4f}" if s.feasible else f"infeasible: {s.violation}"
-        print(f"tune: trial {trial.index:3d} {state} ({trial.seconds:.1f} s)", file=sys.stderr)
+    trials = candidates(params, args.trials, args.seed)
+    with progress_bar(args, unit="trial") as bar:
+        finished = [0]
 
-    result = tune(target, params, candidates(params, args.trials, args.seed), budget_s=args.budget_s,
-                  workers=args.workers, address=args.address, max_tracking_m=args.max_tracking_m, progress=report)
+        def report(trial) -> None:
+            s = trial.score
+            state = f"objective {s.objective:.4f}" if s.feasible else f"infeasible: {s.violation}"
+            finished[0] += 1
+            if bar.enabled:
+                bar(finished[0], len(trials), f"trial {trial.index} {state}")
+            elif not args.quiet:  # off a terminal (logs, CI): one line per trial instead of a bar
+                print(f"tune: trial {trial.index:3d} {state} ({trial.seconds:.1f} s)", file=sys.stderr)
+
+        result = tune(target, params, trials, budget_s=args.budget_s, workers=args.workers, address=args.address,
+                      max_tracking_m=args.max_tracking_m, progress=report)
     out = Path(args.out)
     paths = tuned.write_best(result, db, out / "best")
     csv_path, _ = tuned.write_trials(result, out)

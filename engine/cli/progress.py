@@ -1,47 +1,63 @@
-"""The CLI's progress bars: one line on standard error redrawn in place, silent when that is not a
+"""The CLI's progress bars (tqdm): one line on standard error redrawn in place, silent when that is not a
 terminal (logs, pipes, CI) or with `--quiet`; `--progress` forces it on.
 
 `ProgressBar` is a `progress(done, total, label)` callable, the signature `build_database` and the other
 long-running functions call back with; `progress_bar(args)` makes one from a command's `--quiet` /
-`--progress` flags (see `add_progress_flags`), and `counting(bar, total)` adapts it to callbacks that
-only pass a label per item (e.g. `evaluate`'s per-scenario callback).
+`--progress` flags (see `add_progress_flags`), `counting(bar, total)` adapts it to callbacks that only
+pass a label per item (e.g. `evaluate`'s per-scenario callback), and `bar.write(line)` prints a line
+above a drawn bar (or plainly when there is none) without tearing it.
 """
 
 from __future__ import annotations
 
 import argparse
+import re
 import sys
-import time
-from typing import Callable, TextIO
+from typing import Any, Callable, TextIO
+
+from tqdm import tqdm
+
+LABEL_WIDTH = 40
+"""Longest label shown beside the bar (longer ones keep their end: file names differ there)."""
 
 
 class ProgressBar:
-    """A one-line text progress bar redrawn in place (only when the stream is a terminal or forced)."""
+    """A tqdm bar fed `(done, total, label)` calls, drawn only when the stream is a terminal or forced."""
 
-    def __init__(self, stream: TextIO, *, width: int = 30, enabled: bool | None = None) -> None:
+    def __init__(self, stream: TextIO, *, width: int = 30, enabled: bool | None = None, unit: str = "it") -> None:
         self.stream = stream
         self.width = width
-        self.enabled = stream.isatty() if enabled is None else enabled
-        self.start = time.perf_counter()
-        self.drawn = False
+        self.unit = unit
+        self.enabled = _isatty(stream) if enabled is None else enabled
+        self._bar: Any = None
 
     def __call__(self, done: int, total: int, label: str) -> None:
         if not self.enabled:
             return
-        share = done / total if total else 1.0
-        filled = int(round(share * self.width))
-        bar = "#" * filled + "-" * (self.width - filled)
-        shown = label if len(label) <= 40 else "..." + label[-37:]
-        elapsed = time.perf_counter() - self.start
-        self.stream.write(f"\r[{bar}] {done}/{total} {elapsed:5.1f}s {shown:<40}")
-        self.stream.flush()
-        self.drawn = True
+        if self._bar is None or self._bar.total != total:
+            self.close()
+            # ascii bars and no colour: readable in any terminal and in captured output
+            self._bar = tqdm(total=total, file=self.stream, ascii=True, dynamic_ncols=False, unit=self.unit,
+                             bar_format="{percentage:3.0f}%|{bar:" + str(self.width) + "}| {n_fmt}/{total_fmt} "
+                                        "[{elapsed}<{remaining}] {desc}",
+                             leave=True, mininterval=0.1, disable=False)
+        shown = label if len(label) <= LABEL_WIDTH else "..." + label[-(LABEL_WIDTH - 3):]
+        self._bar.n = done
+        self._bar.set_description_str(shown, refresh=False)
+        self._bar.refresh()
+
+    def write(self, line: str, file: TextIO | None = None) -> None:
+        """Print `line` (default to stdout) above the bar, which is redrawn below it."""
+        target = file or sys.stdout
+        if self._bar is not None:
+            self._bar.write(line, file=target)
+        else:
+            print(line, file=target, flush=True)
 
     def close(self) -> None:
-        if self.drawn:
-            self.stream.write("\n")
-            self.stream.flush()
-            self.drawn = False
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
 
     def __enter__(self) -> "ProgressBar":
         return self
@@ -50,16 +66,23 @@ class ProgressBar:
         self.close()
 
 
+def _isatty(stream: TextIO) -> bool:
+    try:
+        return bool(stream.isatty())
+    except (AttributeError, ValueError):  # a closed or foreign stream: no bar
+        return False
+
+
 def add_progress_flags(parser: argparse.ArgumentParser) -> None:
     """`--quiet` (no progress bar) and `--progress` (a bar even when stderr is not a terminal)."""
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.add_argument("--progress", action="store_true", help="show the progress bar even when not a terminal")
 
 
-def progress_bar(args: argparse.Namespace, stream: TextIO | None = None) -> ProgressBar:
+def progress_bar(args: argparse.Namespace, stream: TextIO | None = None, *, unit: str = "it") -> ProgressBar:
     """The bar a command's `--quiet` / `--progress` flags ask for, on stderr by default."""
     quiet, forced = getattr(args, "quiet", False), getattr(args, "progress", False)
-    return ProgressBar(stream or sys.stderr, enabled=False if quiet else (True if forced else None))
+    return ProgressBar(stream or sys.stderr, enabled=False if quiet else (True if forced else None), unit=unit)
 
 
 def counting(bar: ProgressBar, total: int) -> Callable[[str], None]:
@@ -73,4 +96,35 @@ def counting(bar: ProgressBar, total: int) -> Callable[[str], None]:
     return step
 
 
-__all__ = ["ProgressBar", "add_progress_flags", "counting", "progress_bar"]
+_STAGE_LINE = re.compile(r"^\[(?P<stage>[\w-]+)\] (?:iteration (?P<it>\d+)\s+loss (?P<loss>\S+)\s+(?P<s>[\d.]+) s|"
+                         r"(?P<done>done:))")
+
+
+def training_log(bar: ProgressBar, stages: list[str], budget_s: float, *, quiet: bool = False
+                 ) -> Callable[[str], None]:
+    """A `log(line)` callback for `engine.learned.train.train_model` (its lines: "[stage] iteration N  loss L
+    T s" and "[stage] done: ..."): the bar shows the seconds of training done out of every stage's budget;
+    the "done" lines print above it. Without a bar every line prints (only the "done" ones with `quiet`)."""
+    finished: list[str] = []
+
+    def log(line: str) -> None:
+        m = _STAGE_LINE.match(line)
+        if m is None:
+            bar.write(line)
+            return
+        if m.group("done"):
+            finished.append(m.group("stage"))
+            if bar.enabled:
+                bar(int(round(len(finished) * budget_s)), int(round(len(stages) * budget_s)), f"{m.group('stage')} done")
+            bar.write(line)
+        elif bar.enabled:
+            done = len(finished) * budget_s + min(float(m.group("s")), budget_s)
+            bar(int(round(done)), int(round(len(stages) * budget_s)),
+                f"{m.group('stage')} it {m.group('it')} loss {m.group('loss')}")
+        elif not quiet:
+            bar.write(line)
+
+    return log
+
+
+__all__ = ["ProgressBar", "add_progress_flags", "counting", "progress_bar", "training_log"]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+import re
 import json
 
 import pytest
@@ -121,8 +122,8 @@ def test_progress_bar_draws_in_place():
     bar(4, 4, "b.bvh")
     bar.close()
     text = stream.getvalue()
-    assert text.startswith("\r[##--------] 1/4") or text.startswith("\r[###-------] 1/4")
-    assert "\r[##########] 4/4" in text and text.endswith("\n")
+    assert re.search(r"\r 25%\|##\S? +\| 1/4 .*a\.bvh", text), text
+    assert re.search(r"\r100%\|#{10}\| 4/4 .*b\.bvh", text) and text.endswith("\n")
     quiet = io.StringIO()
     off = ProgressBar(quiet, enabled=False)
     off(1, 1, "x")

@@ -525,7 +525,9 @@ class Manifest(_Model):
 
 def manifest_json_schema() -> dict[str, Any]:
     """JSON Schema of the manifest (committed as schemas/database.schema.json)."""
-    schema = Manifest.model_json_schema()
+    from engine.core.schema_polish import polish_schema  # titles once in editors, defaults in the hovers
+
+    schema = polish_schema(Manifest.model_json_schema())
     schema["$schema"] = "https://json-schema.org/draft/2020-12/schema"
     schema["$id"] = "https://statematch.dev/schemas/database.schema.json"
     return schema

@@ -296,7 +296,9 @@ def load_scenario(path: str | Path) -> Scenario:
 
 def scenario_schema_text() -> str:
     """The committed JSON Schema of scenario files (`schemas/scenario.schema.json`): sorted, indented."""
-    return json.dumps(Scenario.model_json_schema(), indent=2, sort_keys=True, ensure_ascii=False) + "\n"
+    from engine.core.schema_polish import polish_schema  # titles once in editors, defaults in the hovers
+
+    return json.dumps(polish_schema(Scenario.model_json_schema()), indent=2, sort_keys=True, ensure_ascii=False) + "\n"
 
 
 def scenario_diagnostics(path: str | Path) -> tuple[list[Any], dict[str, str]]:

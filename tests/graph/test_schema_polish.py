@@ -1,8 +1,14 @@
-"""The committed graph schema reads well in editors: optional fields are `type: [X, "null"]` (no anyOf, whose
-branches the YAML language server titles twice) and defaults appear in the descriptions."""
+"""The committed schemas read well in editors: optional fields are `type: [X, "null"]` (no anyOf, whose
+branches the YAML language server titles twice) and defaults appear in the descriptions — the graph's,
+the manifest's and the scenario's alike."""
 
 from __future__ import annotations
 
+import json
+
+import pytest
+
+from engine.cli.cmd_schema import render_schemas
 from engine.core.schema_polish import polish_schema
 from engine.graph.schema import graph_json_schema
 
@@ -47,3 +53,44 @@ def test_polish_keeps_refs_and_constraints():
     assert schema["properties"]["a"] == {"type": ["number", "null"], "minimum": 0, "default": None, "title": "A"}
     assert "anyOf" in schema["properties"]["b"]
     assert schema["properties"]["c"]["description"] == "Count. Default: `3`."
+
+
+def _simple(branch):
+    return isinstance(branch.get("type"), str) and branch["type"] != "null" and "$ref" not in branch
+
+
+@pytest.mark.parametrize("name", sorted(render_schemas()))
+def test_every_schema_has_no_mergeable_any_of_and_shows_defaults(name):
+    schema = json.loads(render_schemas()[name])
+    for prop_name, prop in _properties(schema):
+        branches = prop.get("anyOf") or []
+        nulls = [b for b in branches if b == {"type": "null"}]
+        others = [b for b in branches if b not in nulls]
+        assert not (nulls and len(others) == 1 and _simple(others[0]) and "anyOf" not in others[0]
+                    and not set(others[0]) - {"type", "enum", "minimum", "maximum", "items", "prefixItems",
+                                              "minItems", "maxItems", "exclusiveMinimum", "pattern"}), (name, prop_name)
+        assert not (len(others) > 1 and all(set(b) == {"type"} for b in others)), (name, prop_name)
+        default = prop.get("default")
+        if default not in (None, [], {}, "") and "description" in prop:
+            assert "default" in prop["description"].lower(), (name, prop_name)
+
+
+def test_manifest_and_scenario_defaults_and_nullable_enums():
+    manifest = json.loads(render_schemas()["database.schema.json"])
+    fps = manifest["properties"]["fps"]
+    assert "Default: `" in fps["description"] or "default" in fps["description"].lower()
+    scenario = json.loads(render_schemas()["scenario.schema.json"])
+    gait = scenario["$defs"]["Key"]["properties"]["gait"]
+    assert "anyOf" not in gait and "null" in gait["type"]
+    stick = scenario["$defs"]["Key"]["properties"]["stick"]
+    assert stick["type"] == ["array", "null"] and "prefixItems" in stick
+
+
+def test_enum_or_null_gains_null_in_the_enum():
+    schema = {"properties": {"i": {"anyOf": [{"enum": ["a", "b"], "type": "string"}, {"type": "null"}], "title": "I"},
+                             "u": {"anyOf": [{"type": "string"}, {"type": "boolean"}, {"type": "null"}]},
+                             "r": {"anyOf": [{"enum": ["cm"], "type": "string"}, {"type": "number", "maximum": 1}]}}}
+    polish_schema(schema)
+    assert schema["properties"]["i"] == {"enum": ["a", "b", None], "type": ["string", "null"], "title": "I"}
+    assert schema["properties"]["u"] == {"type": ["string", "boolean", "null"]}
+    assert "anyOf" in schema["properties"]["r"]  # differing constraints per type stay a union

@@ -17,6 +17,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--title", default=None, help="title shown in the page (default: the directory name)")
     parser.add_argument("--compare", type=Path, default=None,
                         help="a second run directory shown beside the first (e.g. the baseline)")
+    parser.add_argument("--database", default=None,
+                        help="the store/manifest the run played: ranks the candidates of searches recorded without them")
     parser.add_argument("--open", action="store_true", help="open the page in a web browser afterwards")
     parser.add_argument("--force", action="store_true",
                         help="replace an existing --out file that is not an HTML page (never an input)")
@@ -38,8 +40,13 @@ def run(args: argparse.Namespace) -> int:
     problem = output_problem(target, "html", inputs=inputs, force=args.force, option="--out")
     if problem is not None:
         return refuse(problem)
+    db = None
+    if args.database is not None:
+        from engine.cli.cmd_run import load_database
+
+        db = load_database(args.database)
     try:
-        page = write_viewer(args.run_dir, args.out, title=args.title, compare=args.compare)
+        page = write_viewer(args.run_dir, args.out, title=args.title, compare=args.compare, database=db)
     except OSError as error:
         return write_failed(target, error)
     print(f"wrote {page}")

@@ -183,7 +183,9 @@ def run_shard(spec: ShardSpec, database: Any) -> dict[str, Any]:
         record = run_scenario(character, ScriptedInput(scenario), steps(scenario.duration, spec.fps), db)
     metrics = compute_metrics(record, db)
     with tempfile.TemporaryDirectory(prefix="statematch-shard-") as folder:
-        write_run(record, db, folder, spec.fps, metrics)
+        # A dataset shard keeps each search's request, not its ranked candidates (`statematch view --database`
+        # ranks them when a shard is looked at): ranking costs a few ms per search on a large database.
+        write_run(record, db, folder, spec.fps, metrics, candidates=0)
         files = {name: (Path(folder) / name).read_bytes() for name in SHARD_FILES}
     return {"id": spec.id, "files": files, "frames": int(len(record.t)),
             "seconds": float(record.t[-1]) if len(record.t) else 0.0, "metrics": metrics}

@@ -163,11 +163,33 @@ def compare_payload(run: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+def rank_searches(run: dict[str, Any], db: Any, top: int = 5) -> int:
+    """Fill in the ranked candidates (`best`, `near_misses`) of every search event of `run` that kept its
+    request but not its candidates (e.g. a rollout shard), answering it again on `db`; returns how many."""
+    from engine.viz.search_info import candidate_fields, request_from_fields
+
+    filled = 0
+    for event in run["events"]:
+        fields = event.get("request")
+        if event.get("type") != "search" or "best" in event or not isinstance(fields, dict):
+            continue
+        query = fields.get("query")
+        if not isinstance(query, list) or len(query) != db.num_features:
+            raise StatematchError(f"search at t={event.get('t')} has a {len(query or [])}-value query; the database "
+                                  f"has {db.num_features} features", hint="pass the database the run played")
+        event.update(candidate_fields(db, request_from_fields(fields), top))
+        filled += 1
+    return filled
+
+
 def write_viewer(run_dir: str | Path, out: str | Path | None = None, *, title: str | None = None,
-                 compare: str | Path | None = None) -> Path:
+                 compare: str | Path | None = None, database: Any = None) -> Path:
     """Write the viewer page for `run_dir` (default `run_dir/index.html`); returns its path. `compare`:
-    a second run directory drawn beside the first (its character to the side, its metrics in a column)."""
+    a second run directory drawn beside the first (its character to the side, its metrics in a column);
+    `database`: the MotionDatabase the run played, to rank the candidates of searches recorded without them."""
     run = load_run(run_dir)
+    if database is not None:
+        rank_searches(run, database)
     out = Path(out) if out is not None else Path(run_dir) / "index.html"
     payload = viewer_payload(run, title)
     if compare is not None:

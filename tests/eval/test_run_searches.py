@@ -74,3 +74,18 @@ def test_no_candidates_asked_keeps_the_request_only(recorded, tmp_path):
     first = next(json.loads(line) for line in (out / "events.jsonl").read_text().splitlines()
                  if json.loads(line)["type"] == "search")
     assert "best" not in first and len(first["request"]["query"]) > 0 and "channel_costs" in first
+
+
+def test_view_with_the_database_ranks_searches_recorded_without_candidates(recorded, tmp_path):
+    from engine.cli.main import main
+    from engine.viz.viewer import rank_searches
+
+    db, record, _ = recorded
+    out = write_run(record, tmp_path / "lean", candidates=0)
+    run = load_run(out)
+    assert rank_searches(run, db) == len(record.search_requests)
+    first = next(e for e in run["events"] if e["type"] == "search")
+    assert first["best"] and first["best"][0]["clip"] in db.range_names
+    db.save(tmp_path / "db.npz")
+    assert main(["view", str(out), "--database", str(tmp_path / "db.npz")]) == 0
+    assert '"best":[{' in (out / "index.html").read_text()

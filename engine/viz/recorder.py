@@ -1,16 +1,18 @@
 """Record a character's frames and export them: `Recorder` (frames in; BVH, glTF binary, npz out).
 
-    rec = Recorder(engine.db.skeleton, fps=30)
+    rec = Recorder(engine.db.skeleton, fps=30, db=engine.db)
     for _ in range(90):
         out = hero.update(1 / 30, inputs)
-        rec.add(out, state=hero.state)
+        rec.add(out, character=hero)
     rec.save_bvh("run.bvh"); rec.save_glb("run.glb"); rec.save_npz("run.npz")
 
 Every FrameOutput (of a `Character` or a graph character) holds the shown pose in the skeleton's
 local space with the root joints in world space, which is what BVH and glTF store; `save_npz` writes
 the viewer's run format (`frames.npz`: t, joint_names, parents, global_positions, the root path, the
 trajectories, db_frame, range_index, state, searched, jumped), so `write_run_dir` / `statematch view`
-read it.
+read it. Given the database (`db=`) and the character (`add(out, character=hero)`), each search event
+also carries what the viewer's search debugger shows: clip and time, cost per channel, biases, discards,
+the request and the ranked candidates (engine.viz.search_info).
 """
 
 from __future__ import annotations
@@ -28,9 +30,12 @@ from engine.motion.skeleton import Skeleton
 class Recorder:
     """Collects frames of one character at a fixed rate `fps` (see the module docstring)."""
 
-    def __init__(self, skeleton: Skeleton, fps: float, *, name: str = "run") -> None:
+    def __init__(self, skeleton: Skeleton, fps: float, *, name: str = "run", db: Any = None,
+                 candidates: int = 5) -> None:
         if not fps > 0:
             raise StatematchError(f"a recording needs a positive fps, got {fps}")
+        self.db = db  # with the database, search events get the debugger's fields (engine.viz.search_info)
+        self.candidates = int(candidates)
         self.skeleton = skeleton
         self.fps = float(fps)
         self.name = name
@@ -43,8 +48,14 @@ class Recorder:
     def __len__(self) -> int:
         return len(self._rows["t"])
 
-    def add(self, out: Any, *, t: float | None = None, state: str | None = None) -> None:
-        """Append one FrameOutput (`t`: its time, default frame count / fps; `state`: the graph state)."""
+    def add(self, out: Any, *, t: float | None = None, state: str | None = None, character: Any = None) -> None:
+        """Append one FrameOutput (`t`: its time, default frame count / fps; `state`: the graph state).
+
+        character: the Character or graph character that produced `out`: its state is recorded (unless
+        `state` is given) and, when the recorder has a `db`, a search event also keeps the search's
+        request and its ranked candidates (`best`, `near_misses`)."""
+        if character is not None and state is None:
+            state = getattr(character, "state", None) if isinstance(getattr(character, "state", None), str) else None
         j = self.skeleton.num_joints
         if np.shape(out.local_rotations) != (j, 4):
             raise StatematchError(f"frame pose has shape {np.shape(out.local_rotations)}, not ({j}, 4) of the skeleton")
@@ -64,7 +75,25 @@ class Recorder:
         r["state"].append(state or "")
         r["searched"].append(bool(out.searched))
         r["jumped"].append(bool(out.jumped))
-        self.events.extend({"t": time, "frame": len(self) - 1, **e} for e in out.events)
+        for e in out.events:
+            event = {"t": time, "frame": len(self) - 1, **e}
+            if e.get("type") == "search" and self.db is not None and getattr(out, "search", None) is not None:
+                event.update(self._search_fields(out.search, character))
+            self.events.append(event)
+
+    def _search_fields(self, result: Any, character: Any) -> dict[str, Any]:
+        from engine.viz.search_info import candidate_fields, request_fields, search_summary
+
+        fields = {k: v for k, v in search_summary(result, self.db).items() if k != "frame"}
+        inner = getattr(character, "character", character)
+        request = getattr(inner, "last_request", None)
+        if request is not None:
+            kept = request_fields(request)
+            if kept is not None:
+                fields["request"] = kept
+            if self.candidates > 0 and result.channel_costs:
+                fields.update(candidate_fields(self.db, request, self.candidates))
+        return fields
 
     @classmethod
     def from_arrays(cls, skeleton: Skeleton, fps: float, local_rotations: Any, local_positions: Any, *,

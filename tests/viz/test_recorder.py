@@ -53,3 +53,22 @@ def test_bad_recordings_are_clear_errors(recording):
         Recorder(db.skeleton, fps=0)
     with pytest.raises(StatematchError, match="nothing recorded"):
         Recorder(db.skeleton, fps=30).clip()
+
+
+def test_with_the_database_search_events_carry_the_debugger_fields(tmp_path):
+    from engine.runtime.engine import Engine
+    from engine.viz.demo import DEMO_GRAPH
+    from engine.viz.demo_database import demo_database
+
+    db = demo_database().db
+    hero = Engine.load(DEMO_GRAPH, database=db).spawn()
+    rec = Recorder(db.skeleton, fps=30.0, db=db, candidates=3)
+    for frame in range(40):
+        rec.add(hero.update(1 / 30, {"stick": (0.0, 1.0) if frame > 5 else (0.0, 0.0)}), character=hero)
+    searches = [e for e in load_run(rec.save_run(tmp_path / "run"))["events"] if e["type"] == "search"]
+    assert searches and all(str(s) for s in rec.arrays()["state"])
+    for e in searches:
+        assert e["clip"] in db.range_names and set(e["channel_costs"]) == set(db.feature_layout.names())
+        assert 1 <= len(e["best"]) <= 3 and len(e["request"]["query"]) == db.num_features
+        if e["status"] == "jump":
+            assert e["best"][0]["frame"] == e["best_frame"]

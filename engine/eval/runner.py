@@ -360,7 +360,8 @@ def write_run(record: RunRecord, db: MotionDatabase | str | Path, out_dir: str |
     """
     from engine.viz.recorder import Recorder
     from engine.viz.rundir import write_run_dir
-    from engine.viz.search_info import candidate_fields, request_fields
+    from engine.core import quat
+    from engine.viz.search_info import candidate_fields, ghost_pose, request_fields
 
     if not isinstance(db, MotionDatabase):
         if out_dir is not None:
@@ -397,6 +398,9 @@ def write_run(record: RunRecord, db: MotionDatabase | str | Path, out_dir: str |
                 event["request"] = fields
             if request is not None and candidates > 0 and event.get("channel_costs"):
                 event.update(candidate_fields(db, request, candidates))
+            at, chosen = event.get("frame"), event.get("best_frame")
+            if isinstance(at, int) and 0 <= at < len(record.t) and isinstance(chosen, int) and chosen >= 0:
+                event["ghost"] = ghost_pose(db, chosen, record.root_positions[at], quat.from_yaw(record.root_yaw[at]))
         events.append(event)
     if metrics is None:
         metrics = compute_metrics(record, db)

@@ -11,12 +11,11 @@ biases, the frames discarded by each rule, and the best few candidates and near 
 
 from __future__ import annotations
 
-import functools
 from typing import Any
 
 import numpy as np
 
-from engine.viz.search_info import candidate_fields, plain, search_summary as summary_of
+from engine.viz.search_info import candidate_fields, ghost_pose, plain, search_summary as summary_of
 
 
 def _flat(array: Any, digits: int = 4) -> list[float]:
@@ -26,25 +25,6 @@ def _flat(array: Any, digits: int = 4) -> list[float]:
 def search_summary(result: Any, db: Any, reason: str | None) -> dict[str, Any]:
     """What the page shows of one SearchResult (engine.viz.search_info), with the search's reason."""
     return {"reason": reason, **summary_of(result, db)}
-
-
-@functools.lru_cache(maxsize=8)
-def _levels(parents: tuple[int, ...]) -> Any:
-    from engine.runtime.pose import kinematic_levels
-
-    return kinematic_levels(parents)
-
-
-def ghost_pose(db: Any, frame: int, root_position: Any, root_rotation: Any) -> list[float]:
-    """World joint positions (J*3, flat) of database frame `frame`, carried from where the clip stands
-    to the character's root (position and facing): the pose the search chose, drawn beside the shown one."""
-    from engine.core import quat
-    from engine.runtime.pose import forward_kinematics_levels
-
-    g = forward_kinematics_levels(_levels(tuple(int(p) for p in db.skeleton.parents)), db.local_rotations[frame], db.local_positions[frame])
-    rel = quat.inv_rotate(np.asarray(db.root_rotations[frame], dtype=np.float64),
-                          g - np.asarray(db.root_positions[frame], dtype=np.float64))
-    return _flat(quat.rotate(np.asarray(root_rotation, dtype=np.float64), rel) + np.asarray(root_position))
 
 
 def frame_message(out: Any, hero: Any, t: float) -> dict[str, Any]:

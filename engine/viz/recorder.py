@@ -79,6 +79,10 @@ class Recorder:
             event = {"t": time, "frame": len(self) - 1, **e}
             if e.get("type") == "search" and self.db is not None and getattr(out, "search", None) is not None:
                 event.update(self._search_fields(out.search, character))
+                if out.search.frame >= 0:
+                    from engine.viz.search_info import ghost_pose
+
+                    event["ghost"] = ghost_pose(self.db, int(out.search.frame), out.root_position, out.root_rotation)
             self.events.append(event)
 
     def _search_fields(self, result: Any, character: Any) -> dict[str, Any]:

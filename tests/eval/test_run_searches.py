@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from engine.eval.runner import run_graph, write_run
@@ -46,6 +47,10 @@ def test_search_events_carry_channel_costs_clip_and_candidates(recorded):
         assert e["clip"] in db.range_names and set(e["channel_costs"]) == names
         assert e["status"] in ("jump", "continue") and set(e["discarded"]) >= {"outside_subset", "range_end"}
         assert 1 <= len(e["best"]) <= 5 and all(b["clip"] in db.range_names for b in e["best"])
+        # The chosen pose (the ghost), placed at the character: its hips near the character's root.
+        ghost = np.asarray(e["ghost"]).reshape(db.skeleton.num_joints, 3)
+        root = record.root_positions[e["frame"]]
+        assert np.hypot(*(ghost[0, [0, 2]] - root[[0, 2]])) < 0.5
         assert [b["cost"] for b in e["best"]] == sorted(b["cost"] for b in e["best"])
         if e["status"] == "jump":  # the runtime's choice is the ranking's first
             assert e["best"][0]["frame"] == e["best_frame"]

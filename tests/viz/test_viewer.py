@@ -254,6 +254,7 @@ def test_recorded_run_shows_the_search_at_the_cursor_and_readable_metrics(runner
     assert re.search(r">clip</td><td>(\w+) @ \d+\.\d\d s", detail).group(1) in clips, detail
     assert "cost per channel" in detail and "trajectory_position" in detail
     assert "best candidates" in detail
+    assert "pose the selected search chose" in dom  # the ghost of the chosen pose is drawn and named
     rows = re.findall(r'<tr class="candidate-row"><td[^>]*>([^<]+)</td><td>(-?\d+\.\d+)', detail)
     assert len(rows) >= 2 and all(re.match(r"\w+ @ \d+\.\d\d s", name).group(0).split(" @")[0] in clips
                                   for name, _ in rows), rows

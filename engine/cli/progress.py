@@ -11,6 +11,8 @@ above a drawn bar (or plainly when there is none) without tearing it.
 from __future__ import annotations
 
 import argparse
+import io
+import os
 import re
 import sys
 from typing import Any, Callable, TextIO
@@ -36,8 +38,9 @@ class ProgressBar:
             return
         if self._bar is None or self._bar.total != total:
             self.close()
+            columns, rows = _screen(self.stream)
             # ascii bars and no colour: readable in any terminal and in captured output
-            self._bar = tqdm(total=total, file=self.stream, ascii=True, dynamic_ncols=False, unit=self.unit,
+            self._bar = tqdm(total=total, file=self.stream, ascii=True, ncols=columns, nrows=rows, unit=self.unit,
                              bar_format="{percentage:3.0f}%|{bar:" + str(self.width) + "}| {n_fmt}/{total_fmt} "
                                         "[{elapsed}<{remaining}] {desc}",
                              leave=True, mininterval=0.1, disable=False)
@@ -64,6 +67,17 @@ class ProgressBar:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def _screen(stream: TextIO) -> tuple[int, int]:
+    """(columns, rows) of the terminal, (100, 24) where it reports none: a fresh pty says 0 x 0, and tqdm
+    hides a bar that does not fit the screen's rows."""
+    try:
+        size = os.get_terminal_size(stream.fileno())
+        columns, rows = size.columns, size.lines
+    except (AttributeError, ValueError, OSError, io.UnsupportedOperation):
+        columns, rows = 0, 0
+    return (columns if columns >= 40 else 100), (rows if rows >= 2 else 24)
 
 
 def _isatty(stream: TextIO) -> bool:

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import io
 
+import pytest
+
 from engine.cli.progress import ProgressBar, add_progress_flags, counting, progress_bar
 
 
@@ -93,3 +95,45 @@ def test_training_log_drives_the_bar_over_the_stage_budgets():
         finally:
             sys.stdout = real
         assert len(lines.getvalue().splitlines()) == expected
+
+
+def _on_a_pty(argv: list[str], cwd) -> str:
+    """Standard error of `python -m engine ARGV` when it is a real terminal (a fresh pty: 0 x 0 in size)."""
+    import os
+    import select
+    import subprocess
+    import sys
+
+    pty = pytest.importorskip("pty", reason="needs a POSIX pseudo-terminal")
+    master, slave = pty.openpty()
+    proc = subprocess.Popen([sys.executable, "-m", "engine", *argv], stdout=subprocess.DEVNULL, stderr=slave,
+                            stdin=subprocess.DEVNULL, cwd=cwd)
+    os.close(slave)
+    out = b""
+    try:
+        while True:
+            ready, _, _ = select.select([master], [], [], 60)
+            if not ready:
+                break
+            try:
+                chunk = os.read(master, 65536)
+            except OSError:  # the child closed its side
+                break
+            if not chunk:
+                break
+            out += chunk
+    finally:
+        os.close(master)
+        proc.wait(timeout=60)
+    return out.decode("utf-8", "replace")
+
+
+MANIFEST = "name: tiny\nclips:\n  - {generated: idle, tags: {stand: all}}\n  - {generated: walk_forward, tags: {walk: all}}\n"
+
+
+def test_build_draws_a_bar_on_a_real_terminal_and_none_with_quiet(tmp_path):
+    (tmp_path / "m.yaml").write_text(MANIFEST, encoding="utf-8")
+    drawn = _on_a_pty(["build", "m.yaml", "-o", "a.npz"], tmp_path)
+    assert "100%|" in drawn and "2/2" in drawn and "generated:walk_forward" in drawn, drawn
+    quiet = _on_a_pty(["build", "m.yaml", "-o", "b.npz", "--quiet"], tmp_path)
+    assert "%|" not in quiet and (tmp_path / "b.npz").is_file()

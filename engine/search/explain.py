@@ -75,32 +75,39 @@ class Explanation:
                 "discarded": dict(self.discarded)}
 
 
-def discard_reasons(db: MotionDatabase, request: SearchRequest) -> npt.NDArray[np.int8]:
-    """(F,) index into `REASONS` of the first rule removing each frame from the request's jump candidates,
-    -1 for a frame that survives every rule."""
+def _subset_reasons(db: MotionDatabase, request: SearchRequest, idx: npt.NDArray[np.int64]) -> npt.NDArray[np.int8]:
+    """(N,) index into `REASONS` of the first rule removing each subset frame `idx` from the request's jump
+    candidates (never 0, `outside_subset`), -1 for a frame that survives every rule."""
     settings = request.settings
     info = frame_info(db)
-    frames = np.arange(db.num_frames)
-    _, subset = resolve_subset(db, request.tags)
-    reason = np.full(db.num_frames, -1, dtype=np.int8)
-    remaining = info.range_stop - 1 - frames
+    reason = np.full(len(idx), -1, dtype=np.int8)
     cur = request.current_frame
-    window = np.zeros(db.num_frames, dtype=bool)
+    window = np.zeros(len(idx), dtype=bool)
     if cur is not None:
         w = jump_window_frames(settings, db.fps)
         lo, hi = max(cur - w, int(info.range_start[cur])), min(cur + w, int(info.range_stop[cur]) - 1)
-        window[lo:hi + 1] = True
-    recent = np.zeros(db.num_frames, dtype=bool)
+        window = (idx >= lo) & (idx <= hi)
+    recent_frames = []
     for frame, seconds in request.history:
         if not 0 <= frame < db.num_frames:
             raise SearchError(f"history frame {frame} is outside the database's {db.num_frames} frames")
         if seconds < settings.reselect_history_s:
-            recent[frame] = True
-    rules = (~np.asarray(subset.mask, dtype=bool), np.asarray(db.excluded, dtype=bool),
-             np.asarray(db.block_transition_in, dtype=bool), remaining < range_end_frames(settings, db.fps),
-             window, recent)
+            recent_frames.append(frame)
+    recent = np.isin(idx, np.asarray(recent_frames, dtype=np.int64))
+    rules = (np.asarray(db.excluded, dtype=bool)[idx], np.asarray(db.block_transition_in, dtype=bool)[idx],
+             (info.range_stop[idx] - 1 - idx) < range_end_frames(settings, db.fps), window, recent)
     for i in range(len(rules) - 1, -1, -1):  # the first rule in REASONS order wins
-        reason[rules[i]] = i
+        reason[rules[i]] = i + 1
+    return reason
+
+
+def discard_reasons(db: MotionDatabase, request: SearchRequest) -> npt.NDArray[np.int8]:
+    """(F,) index into `REASONS` of the first rule removing each frame from the request's jump candidates,
+    -1 for a frame that survives every rule."""
+    _, subset = resolve_subset(db, request.tags)
+    idx = np.asarray(subset.indices, dtype=np.int64)
+    reason = np.zeros(db.num_frames, dtype=np.int8)  # outside_subset
+    reason[idx] = _subset_reasons(db, request, idx)
     return reason
 
 
@@ -115,7 +122,9 @@ def explain(db: MotionDatabase, request: SearchRequest, top: int = DEFAULT_TOP) 
     if cur is not None and not 0 <= cur < db.num_frames:
         raise SearchError(f"current_frame {cur} is outside the database's {db.num_frames} frames")
     settings = request.settings
-    reason = discard_reasons(db, request)
+    key, subset = resolve_subset(db, request.tags)
+    idx = np.asarray(subset.indices, dtype=np.int64)
+    reason = _subset_reasons(db, request, idx)
     q = request.query.astype(np.float64)
     w = channel_weight_vector(db, settings)
     mult = favour_multipliers(db, settings)
@@ -123,19 +132,21 @@ def explain(db: MotionDatabase, request: SearchRequest, top: int = DEFAULT_TOP) 
     info = frame_info(db)
     features = np.asarray(db.features, dtype=np.float32)
 
-    columns = _columns(db)
-    every = weighted_sq_distance_columns(columns, q, w)  # (F,) every frame, the backends' arithmetic
-    if mult is not None:
-        every = mult * every
-    every = every + bias
+    def costs(frames: npt.NDArray[np.int64], columns: npt.NDArray[np.float32]) -> npt.NDArray[np.float64]:
+        acc = weighted_sq_distance_columns(columns, q, w)  # the backends' arithmetic, frame by frame
+        if mult is not None:
+            acc = mult[frames] * acc
+        return acc + bias[frames]
 
-    def ranked(idx: npt.NDArray[np.int64]) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.float64]]:
-        c = every[idx]
-        if top < len(idx):  # the `top` cheapest (and any tied with the last) before the exact sort
-            keep = c <= np.partition(c, top - 1)[top - 1] if top else np.zeros(len(idx), dtype=bool)
-            idx, c = idx[keep], c[keep]
-        order = np.lexsort((idx, c))[:top]  # cheapest first, ties to the lower frame (as the backends)
-        return idx[order], c[order]
+    every = costs(idx, _subset_columns(db, key, idx))  # (N,) the subset's frames
+
+    def ranked(pick: npt.NDArray[np.bool_]) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.float64]]:
+        frames, c = idx[pick], every[pick]
+        if top < len(frames):  # the `top` cheapest (and any tied with the last) before the exact sort
+            keep = c <= np.partition(c, top - 1)[top - 1] if top else np.zeros(len(frames), dtype=bool)
+            frames, c = frames[keep], c[keep]
+        order = np.lexsort((frames, c))[:top]  # cheapest first, ties to the lower frame (as the backends)
+        return frames[order], c[order]
 
     def describe(frames: npt.NDArray[np.int64], total: npt.NDArray[np.float64], why: list[str | None]
                  ) -> tuple[Candidate, ...]:
@@ -154,18 +165,18 @@ def explain(db: MotionDatabase, request: SearchRequest, top: int = DEFAULT_TOP) 
                 bias={"favour_tags": favour, "cost_bias": float(bias[f])}, discarded=why[k]))
         return tuple(out)
 
-    live = np.flatnonzero(reason < 0).astype(np.int64)
-    best_frames, best_costs = ranked(live)
+    best_frames, best_costs = ranked(reason < 0)
     # Near misses: frames of the subset that a rule other than the subset itself removed.
-    removed = np.flatnonzero(reason > 0).astype(np.int64)
-    miss_frames, miss_costs = ranked(removed)
+    miss_frames, miss_costs = ranked(reason > 0)
+    miss_why = reason[np.searchsorted(idx, miss_frames)]
     best = describe(best_frames, best_costs, [None] * len(best_frames))
-    misses = describe(miss_frames, miss_costs, [REASONS[int(reason[f])] for f in miss_frames.tolist()])
+    misses = describe(miss_frames, miss_costs, [REASONS[int(r)] for r in miss_why.tolist()])
     continuing = None
-    if (cur is not None and bool(resolve_subset(db, request.tags)[1].mask[cur]) and not bool(db.excluded[cur])
+    if (cur is not None and bool(subset.mask[cur]) and not bool(db.excluded[cur])
             and cur != int(info.range_stop[cur]) - 1):
         at = np.array([cur], dtype=np.int64)
-        (c,) = describe(at, every[at] + settings.continuing_pose_bias, ["continuing"])
+        own = costs(at, np.ascontiguousarray(features[at].T))
+        (c,) = describe(at, own + settings.continuing_pose_bias, ["continuing"])
         continuing = Candidate(**{**asdict(c), "bias": {**c.bias, "continuing_pose_bias": settings.continuing_pose_bias}})
     bound = continuing.cost - settings.selection_threshold if continuing is not None else math.inf
     if best and best[0].cost < bound:
@@ -174,16 +185,27 @@ def explain(db: MotionDatabase, request: SearchRequest, top: int = DEFAULT_TOP) 
         status, frame = CONTINUE, cur
     else:
         status, frame = NO_CANDIDATE, -1 if cur is None else cur
-    discarded = {name: int(np.count_nonzero(reason == i)) for i, name in enumerate(REASONS)}
+    counts = np.bincount(reason[reason > 0], minlength=len(REASONS)).tolist()
+    discarded = {name: int(counts[i]) for i, name in enumerate(REASONS)}
+    discarded[REASONS[0]] = db.num_frames - len(idx)
     return Explanation(status, int(frame), best, misses, continuing, discarded)
 
 
-def _columns(db: MotionDatabase) -> npt.NDArray[np.float32]:
-    """(D, F) float32 features, transposed once per database so each dimension is one contiguous pass."""
-    cache = db_cache(db)
-    found = cache.get("explain.columns")
+# Query subsets' transposed features are kept (a graph searches a few subsets over and over), this many.
+_MAX_KEPT_COLUMNS = 16
+
+
+def _subset_columns(db: MotionDatabase, key: Any, idx: npt.NDArray[np.int64]) -> npt.NDArray[np.float32]:
+    """(D, N) float32 features of the subset frames `idx`, transposed so each dimension is one contiguous
+    pass; kept per tag query (explicit masks and frame lists are gathered afresh)."""
+    if key[0] != "query":
+        return np.ascontiguousarray(np.asarray(db.features, dtype=np.float32)[idx].T)
+    kept = db_cache(db).setdefault("explain.columns", {})
+    found = kept.get(key)
     if found is None:
-        found = cache["explain.columns"] = np.ascontiguousarray(np.asarray(db.features, dtype=np.float32).T)
+        while len(kept) >= _MAX_KEPT_COLUMNS:
+            kept.pop(next(iter(kept)))
+        found = kept[key] = np.ascontiguousarray(np.asarray(db.features, dtype=np.float32)[idx].T)
     return found
 
 

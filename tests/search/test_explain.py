@@ -11,7 +11,8 @@ from test_search_equivalence import cases
 
 from engine.core.errors import SearchError
 from engine.search import SearchRequest, search
-from engine.search.explain import explain
+from engine.search.candidates import REASONS
+from engine.search.explain import discard_reasons, explain
 
 
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -22,6 +23,8 @@ def test_choice_cost_and_discards_equal_the_search(case):
     ex = explain(db, request, top=4)
     assert (ex.status, ex.frame) == (result.status, result.frame)
     assert ex.discarded == result.discarded
+    per_frame = discard_reasons(db, request)
+    assert {name: int((per_frame == i).sum()) for i, name in enumerate(REASONS)} == result.discarded
     if result.status == "jump":
         best = ex.best[0]
         assert best.frame == result.frame and best.cost == result.cost

@@ -9,7 +9,10 @@ triggers. `write_run` writes the run directory of CONTRACTS.md.
 
 Event times: every event carries `frame` (the output frame's index) and `t`; montage events happen
 `offset` seconds into their frame's step, so their `t` is the step's start plus that offset; all other
-events (search, jump, range_end, state_entered, state_exited) take the output frame's time.
+events (search, jump, range_end, state_entered, state_exited) take the output frame's time. A search
+event also carries the debugger's fields (engine.viz.search_info: status, clip, clip_time, channel_costs,
+bias, continuing_cost, discarded, ...) and `request`, an index into the record's `search_requests`
+that `write_run` turns into the request itself, its ranked candidates and the chosen pose's ghost.
 """
 
 from __future__ import annotations
@@ -358,9 +361,9 @@ def write_run(record: RunRecord, db: MotionDatabase | str | Path, out_dir: str |
     tags, current frame, history, non-default settings) and, with `candidates` > 0, that many ranked
     candidates (`best`) and near misses (`near_misses`) with clip names, times and costs per channel.
     """
+    from engine.core import quat
     from engine.viz.recorder import Recorder
     from engine.viz.rundir import write_run_dir
-    from engine.core import quat
     from engine.viz.search_info import candidate_fields, ghost_pose, request_fields
 
     if not isinstance(db, MotionDatabase):
@@ -388,9 +391,9 @@ def write_run(record: RunRecord, db: MotionDatabase | str | Path, out_dir: str |
     events = []
     for event in record.events:
         index = event.get("request") if event.get("type") == "search" else None
-        if isinstance(index, int) and 0 <= index < len(record.search_requests):
+        if isinstance(index, int):  # the in-memory index into record.search_requests (None past its end)
             event = dict(event)
-            request = record.search_requests[index]
+            request = record.search_requests[index] if 0 <= index < len(record.search_requests) else None
             fields = request_fields(request) if request is not None else None
             if fields is None:
                 del event["request"]

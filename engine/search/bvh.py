@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from engine.search import bvh_build
 from engine.search.aabb import box_lower_bounds, evaluate_positions
 from engine.search.candidates import Candidates
 
@@ -126,7 +127,7 @@ def hierarchy(features: npt.NDArray[np.float32], cand: Candidates) -> Hierarchy:
     found = cand.structures.get("bvh")
     if found is None:
         rows = features[cand.frames]
-        perm = kd_order(rows)
+        perm = bvh_build.kd_order(rows)  # compiled when numba is present; the same order as kd_order
         order = cand.frames[perm]
         rows = rows[perm]
         n, dims = rows.shape

@@ -20,6 +20,34 @@ except ImportError:  # pragma: no cover - exercised only without numba
     njit = None
 
 
+def _kth_smallest(values, k):
+    """The k-th smallest (0-based) of `values` (reordered in place): a three-way quickselect, linear on
+    average and on runs of equal values (np.partition would do, but costs numba ~25 s to compile)."""
+    lo, hi = 0, len(values) - 1
+    while lo < hi:
+        a, b, c = values[lo], values[(lo + hi) // 2], values[hi]
+        pivot = max(min(a, b), min(max(a, b), c))  # the median of three
+        lt, i, gt = lo, lo, hi
+        while i <= gt:  # [lo, lt) < pivot, [lt, i) == pivot, (gt, hi] > pivot
+            v = values[i]
+            if v < pivot:
+                values[i], values[lt] = values[lt], v
+                lt += 1
+                i += 1
+            elif v > pivot:
+                values[i], values[gt] = values[gt], v
+                gt -= 1
+            else:
+                i += 1
+        if k < lt:
+            hi = lt - 1
+        elif k > gt:
+            lo = gt + 1
+        else:
+            return pivot
+    return values[lo]
+
+
 def _kd_order_loop(rows, leaf):
     """Permutation of rows such that aligned power-of-two runs of `leaf`-row leaves are k-d subtrees."""
     n, dims = rows.shape
@@ -59,7 +87,7 @@ def _kd_order_loop(rows, leaf):
         values = np.empty(size, dtype=rows.dtype)
         for i in range(size):
             values[i] = rows[seg[i], best_dim]
-        threshold = np.partition(values, left - 1)[left - 1]
+        threshold = _kth_smallest(values.copy(), left - 1)
         below = 0
         for i in range(size):
             if values[i] < threshold:
@@ -93,7 +121,15 @@ def _kd_order_loop(rows, leaf):
     return perm
 
 
-_kd_order_compiled = njit(cache=True, nogil=True)(_kd_order_loop) if njit is not None else None
+if njit is not None:
+    _kth_smallest = njit(cache=True, nogil=True)(_kth_smallest)
+    _kd_order_compiled = njit(cache=True, nogil=True)(_kd_order_loop)
+else:  # pragma: no cover - exercised only without numba
+    _kd_order_compiled = None
+
+# Below this many rows the numpy build is fast enough (tens of ms) and a run that only builds such trees
+# (the demo database's) does not compile this kernel at all on its first run.
+COMPILED_MIN_ROWS = 16384
 
 
 def compiled_available() -> bool:
@@ -109,7 +145,7 @@ def kd_order(rows: npt.NDArray[np.floating]) -> npt.NDArray[np.int64]:
     """`engine.search.bvh.kd_order`'s permutation of `rows` (N, D), compiled when numba is present."""
     from engine.search import bvh
 
-    if not compiled_available() or len(rows) <= bvh.LEAF:
+    if len(rows) < COMPILED_MIN_ROWS or not compiled_available():
         return bvh.kd_order(rows)
     return _kd_order_compiled(np.ascontiguousarray(rows), bvh.LEAF).astype(np.int64, copy=False)
 

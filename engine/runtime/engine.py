@@ -25,6 +25,8 @@ import dataclasses
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
+import numpy as np
+
 from engine.core import quat
 from engine.core.cache import user_cache_dir
 from engine.core.errors import DatabaseError, GraphError
@@ -34,8 +36,9 @@ from engine.graph.compile import CompiledGraph, compile_report, graph_error
 from engine.graph.machine import StateMachine, TickResult
 from engine.graph.validate import validate_graph
 from engine.runtime.character import Character, FrameOutput, _search
+from engine.runtime.fk_kernel import forward_kinematics, parents_first
 from engine.runtime.intent import Inputs
-from engine.runtime.pose import forward_kinematics_levels, kinematic_levels
+from engine.runtime.pose import kinematic_levels
 from engine.runtime.settings import CharacterSettings
 
 _CHARACTER_INPUTS = frozenset(f.name for f in dataclasses.fields(Inputs))
@@ -72,6 +75,8 @@ class GraphCharacter:
                                    learned=engine.learned)
         self.montages = engine.montage_layer()
         self._levels = kinematic_levels(engine.db.skeleton.parents) if self.montages is not None else None
+        parents = np.asarray(engine.db.skeleton.parents, dtype=np.int64)
+        self._fk_parents = parents if self.montages is not None and parents_first(parents) else None  # compiled FK
         self.last_tick: TickResult | None = None
 
     @property
@@ -115,7 +120,7 @@ class GraphCharacter:
             elif any(w > 0.0 for w in pose.slot_weights.values()):
                 out = dataclasses.replace(
                     out, local_rotations=pose.local_rotations, local_positions=pose.local_positions,
-                    global_positions=forward_kinematics_levels(self._levels, pose.local_rotations,
+                    global_positions=forward_kinematics(self._fk_parents, self._levels, pose.local_rotations,
                                                                pose.local_positions))
             out.events.extend(montage_events)
         if tick.events:
@@ -135,7 +140,7 @@ class GraphCharacter:
         pos[roots] = quat.rotate(turn, pos[roots] - old_root) + c.root_position
         return dataclasses.replace(
             out, local_rotations=rot, local_positions=pos,
-            global_positions=forward_kinematics_levels(self._levels, rot, pos),
+            global_positions=forward_kinematics(self._fk_parents, self._levels, rot, pos),
             root_position=c.root_position.copy(), root_rotation=quat.from_yaw(c.root_yaw),
             sim_position=c.sim.position.copy(), sim_yaw=c.sim.yaw)
 

@@ -74,6 +74,10 @@ def warm_kernels(engine: Any, policies: list[Any]) -> None:
             character.update(_DT, {"stick": (0.0, 1.0)}, policy=policy)
     layer = hero.montages
     if layer is not None:
+        from engine.runtime.fk_kernel import forward_kinematics
+
+        # The compiled FK of montage frames, whether or not the plays below reach a layered pose.
+        forward_kinematics(hero._fk_parents, hero._levels, db.local_rotations[0], db.local_positions[0])
         for name in engine.graph.montages:
             layer.play(name)
             for _ in range(_WARM_FRAMES):

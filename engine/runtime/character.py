@@ -180,6 +180,11 @@ class Character:
         self._has_past = bool(self._past.any())
         self._future_times = self._times[~self._past]
         self._channels = [(c.kind, c.start, [times.index(float(t)) for t in c.times]) for c in channels]
+        # For _query: per trajectory column pair, its kind (row of the stacked samples), time and x column.
+        layout = [(_TRAJECTORY_KINDS.index(kind), t, start + 2 * k) for kind, start, idx in self._channels
+                  for k, t in enumerate(idx)]
+        self._query_layout = tuple(np.array([row[i] for row in layout], dtype=np.int64) for i in range(3))
+        self._query_layout += (self._query_layout[2] + 1,)
         pos = [c for c in channels if c.kind == "trajectory_position"]
         self._matched_channel = pos[0] if pos else None
         self._output_times = tuple(float(t) for t in pos[0].times) if pos else DEFAULT_TIMES
@@ -464,21 +469,18 @@ class Character:
                ) -> npt.NDArray[np.float32]:
         """The search query: the current frame's raw features with the trajectory part replaced by the
         prediction, expressed in the character root's frame (as CONTRACTS.md defines), normalised."""
-        raw = self.db.denormalize(self.db.features[frame])
+        db = self.db
+        mean, scale = db.feature_mean, db.feature_scale
+        # db.denormalize / db.normalize, inlined (the same float64 operations, without their checks).
+        raw = db.features[frame].astype(np.float64) * scale + mean
         c, s = math.cos(self.root_yaw), math.sin(self.root_yaw)
-        rel = positions - self.root_position
-        local = {
-            "trajectory_position": (rel[:, 0] * c - rel[:, 2] * s, rel[:, 0] * s + rel[:, 2] * c),
-            "trajectory_direction": (directions[:, 0] * c - directions[:, 2] * s,
-                                     directions[:, 0] * s + directions[:, 2] * c),
-            "trajectory_velocity": (velocities[:, 0] * c - velocities[:, 2] * s,
-                                    velocities[:, 0] * s + velocities[:, 2] * c),
-        }
-        for kind, start, idx in self._channels:
-            x, z = local[kind]
-            raw[start:start + 2 * len(idx):2] = x[idx]
-            raw[start + 1:start + 2 * len(idx):2] = z[idx]
-        return self.db.normalize(raw)
+        # The three kinds at once, (3, S, 3): the same elementwise products as one kind at a time.
+        samples = np.stack((positions - self.root_position, directions, velocities))
+        sx, sz = samples[:, :, 0], samples[:, :, 2]
+        kinds, times, x_cols, z_cols = self._query_layout
+        raw[x_cols] = (sx * c - sz * s)[kinds, times]
+        raw[z_cols] = (sx * s + sz * c)[kinds, times]
+        return ((raw - mean) / scale).astype(np.float32)
 
     def _output_samples(self, samples: FloatArray) -> FloatArray:
         if self._matched_channel is None or not len(self._times):
@@ -496,12 +498,10 @@ class Character:
             cols = slice(ch.start, ch.stop)
             raw = self.db.features[:, cols].astype(np.float64) * self.db.feature_scale[cols] + self.db.feature_mean[cols]
             local = self.db._cache[key] = raw.reshape(len(raw), -1, 2)
-        x, z = local[frame, :, 0], local[frame, :, 1]
         c, s = math.cos(self.root_yaw), math.sin(self.root_yaw)
-        out = np.zeros((len(x), 3))
-        out[:, 0] = self.root_position[0] + x * c + z * s
-        out[:, 2] = self.root_position[2] - x * s + z * c
-        return out
+        # Scalar arithmetic on the few samples (the same float64 operations as the array form, in order).
+        rx, rz = float(self.root_position[0]), float(self.root_position[2])
+        return np.array([[rx + x * c + z * s, 0.0, rz - x * s + z * c] for x, z in local[frame].tolist()])
 
     def _world_root_velocity(self, range_index: int, time: float) -> tuple[float, float, float]:
         """The clip root's velocity at a player position as it shows under the character root now

@@ -159,7 +159,7 @@ def worker(repo_graphs: Path, fps: float, freeze_gc: bool = True, database: str 
             bare_c.append(bcpu)
             firsts.append(float(wall[0]))
             per_scenario[f"{Path(name).stem}/{path.stem}"] = {
-                **_figures(wall, cpu), "argmax": int(wall.argmax()), "first_us": float(wall[0]),
+                **_figures(wall, cpu), "argmax": int(wall.argmax()), "first_us": float(wall[0]), "first_cpu_us": float(cpu[0]),
                 "spawn_us": spawn_us, "frames": len(wall), "bare_mean_us": float(bwall.mean()),
                 "bare_cpu_mean_us": float(bcpu.mean())}
     graph = _figures(np.concatenate(graph_t), np.concatenate(graph_c))
@@ -168,6 +168,7 @@ def worker(repo_graphs: Path, fps: float, freeze_gc: bool = True, database: str 
     import engine as _engine
     return {"engine_file": _engine.__file__, **graph, "updates": int(sum(len(t) for t in graph_t)),
             "load_s": load_s[GRAPHS[0]], "load_s_per_graph": load_s, "largest_first_us": max(firsts),
+            "largest_first_cpu_us": max(s["first_cpu_us"] for s in per_scenario.values()),
             "largest_spawn_us": max(s["spawn_us"] for s in per_scenario.values()),
             **{f"bare_{k}": v for k, v in bare.items()},
             "frames": int(engine.db.num_frames), "scenarios": per_scenario}
@@ -261,6 +262,8 @@ def main(argv: list[str] | None = None) -> int:
            "max_over_p99": cur["max_us"] / cur["p99_us"],
            "cpu_graph_over_bare": cur["cpu_mean_us"] / cur["bare_cpu_mean_us"], "bare_cpu_mean_us": cur["bare_cpu_mean_us"],
            "largest_first_us": cur["largest_first_us"], "largest_spawn_us": cur["largest_spawn_us"],
+           "largest_first_cpu_us": cur["largest_first_cpu_us"],
+           "cpu_hitch_ok": bool(cur["cpu_max_us"] <= HITCH_FACTOR * cur["cpu_p99_us"]),
            "hitch_ok": bool(cur["max_us"] <= HITCH_FACTOR * cur["p99_us"]), "current": cur}
     if "previous" in best:
         prev = best["previous"]
@@ -281,6 +284,8 @@ def main(argv: list[str] | None = None) -> int:
               f"bare {out['cpu_bare_over_previous_bare']:.2f}x")
     print(f"largest update {cur['max_us']:.0f} µs = {out['max_over_p99']:.1f}x p99 "
           f"({'within' if out['hitch_ok'] else 'ABOVE'} the {HITCH_FACTOR:g}x hitch limit)")
+    print(f"largest first update {cur['largest_first_us']:.0f} µs wall, {cur['largest_first_cpu_us']:.0f} µs CPU; "
+          f"largest spawn {cur['largest_spawn_us']:.0f} µs wall")
     for name, s in sorted(cur["scenarios"].items()):
         print(f"  {name:<32}{s['mean_us']:>9.1f}{s['p99_us']:>9.1f}{s['max_us']:>10.1f}  (max at update {s['argmax']}; "
               f"first {s['first_us']:.0f}, spawn {s['spawn_us']:.0f}; bare {s['bare_mean_us']:.1f})")

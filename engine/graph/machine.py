@@ -254,7 +254,7 @@ class StateMachine:
     # -- the tick ----------------------------------------------------------------------------------
     def tick(self, dt: float, inputs: Mapping[str, Any] | None = None) -> TickResult:
         """Advance by `dt` seconds with this frame's inputs (see the module docstring for the order)."""
-        if not (isinstance(dt, numbers.Real) and math.isfinite(dt) and dt >= 0.0):
+        if not ((type(dt) is float or isinstance(dt, numbers.Real)) and math.isfinite(dt) and dt >= 0.0):
             raise GraphError(f"dt must be a finite number of seconds >= 0, got {dt!r}")
         self.time += dt
         values = self.values

@@ -600,10 +600,22 @@ class MontageLayer:
 
     def update(self, dt: float, base_rotations: Array, base_positions: Array) -> tuple[LayeredPose, list[dict[str, Any]]]:
         """One frame: `advance(dt)` then `evaluate` over the base pose; returns (pose, events)."""
-        if not (self.instances or self._inertials or self._pending_inertials or self._queued):
+        if self.idle:
             return self._idle(dt, base_rotations, base_positions), []
         events = self.advance(dt)
         return self.evaluate(base_rotations, base_positions), events
+
+    @property
+    def idle(self) -> bool:
+        """Nothing playing, blending or queued: `update` would return the base pose unchanged."""
+        return not (self.instances or self._inertials or self._pending_inertials or self._queued)
+
+    def advance_idle(self, dt: float) -> None:
+        """`update` of an idle layer for a caller that keeps its base pose (no copy is made): the same
+        state change (no root motion this frame) and no events."""
+        if not float(dt) >= 0.0:
+            raise MontageError(f"advance needs dt >= 0, got {dt}")
+        self.root_motion = RootMotion(np.zeros(3), 0.0, 0.0)
 
     def _idle(self, dt: float, base_rotations: Array, base_positions: Array) -> LayeredPose:
         """`update` with nothing playing, blending or queued (most frames of a character): what `advance`

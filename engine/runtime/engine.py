@@ -110,18 +110,22 @@ class GraphCharacter:
                                               policy=tick.policy, blend=tick.blend)
         curves: dict[str, float] = {}
         if layer is not None:
-            pose, montage_events = layer.update(dt, out.local_rotations, out.local_positions)
-            self._feed_back(montage_events)
+            if layer.idle:  # most frames: the character's own pose stands, so it is not copied
+                layer.advance_idle(dt)
+                pose, montage_events = None, []
+            else:
+                pose, montage_events = layer.update(dt, out.local_rotations, out.local_positions)
+                self._feed_back(montage_events)
             curves = layer.curves
             if curves:
                 self.machine.curves(curves)
-            if pose.root_motion.weight > 0.0:
+            if pose is not None and pose.root_motion.weight > 0.0:
                 out = self._apply_root_motion(out, pose)
-            elif any(w > 0.0 for w in pose.slot_weights.values()):
+            elif pose is not None and any(w > 0.0 for w in pose.slot_weights.values()):
                 out = dataclasses.replace(
                     out, local_rotations=pose.local_rotations, local_positions=pose.local_positions,
                     global_positions=forward_kinematics(self._fk_parents, self._levels, pose.local_rotations,
-                                                               pose.local_positions))
+                                                        pose.local_positions))
             out.events.extend(montage_events)
         if tick.events:
             out.events[:0] = [dict(e) for e in tick.events]

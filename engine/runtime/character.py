@@ -89,6 +89,17 @@ def _turn(x: float, z: float, yaw: float) -> tuple[float, float]:
     return x * c + z * s, -x * s + z * c
 
 
+def _cached_planted_heights(db: Any, legs: tuple) -> FloatArray | None:
+    """`planted_heights` (a median over the database's contact frames: milliseconds on the real ones),
+    once per database and legs; each character gets its own copy."""
+    key = ("runtime.planted_heights", tuple(leg.foot for leg in legs))
+    cache = db._cache
+    if key not in cache:
+        cache[key] = planted_heights(db, legs)
+    found = cache[key]
+    return None if found is None else found.copy()
+
+
 def _search(db: MotionDatabase, request: SearchRequest, backend: str) -> Any:
     from engine.search import search  # the search layer's entry point, resolved once it is importable
 
@@ -167,7 +178,7 @@ class Character:
         self._transition = transition_numba if kernel == "numba" else inert.transition
         self._legs = legs_of(db)
         self._foot_lock = FootLockState.empty(len(self._legs))
-        self._planted_heights = planted_heights(db, self._legs) if self._legs else None
+        self._planted_heights = _cached_planted_heights(db, self._legs) if self._legs else None
         self._warp = WarpState()
         self.history.push(0.0, self.sim)
 

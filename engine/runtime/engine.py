@@ -172,6 +172,7 @@ class Engine:
         self.settings = settings if settings is not None else CharacterSettings()
         self.learned = learned  # a LearnedModel: characters run learned motion matching (engine.learned)
         self._pose_source: Any = None
+        self._layer_layout: tuple[Any, int] | None = None  # (slot specs, root joint) of the montage layers
         self._splits: dict[tuple[str, ...], tuple[tuple[str, ...], tuple[str, ...]]] = {}
 
     def _input_split(self, names: tuple[str, ...]) -> tuple[tuple[str, ...], tuple[str, ...]]:
@@ -203,7 +204,12 @@ class Engine:
         if self._pose_source is None:
             self._pose_source = build_pose_source(self.graph.montages, base_dir=Path(self.graph.file).parent,
                                                   db=self.db, skeleton=self.db.skeleton)
-        return MontageLayer(self.graph.montages, self._pose_source, self.db.skeleton, self.graph.slots or None)
+        if self._layer_layout is None:  # the slots and root joint a layer resolves (bone roles: ms), once
+            first = MontageLayer(self.graph.montages, self._pose_source, self.db.skeleton, self.graph.slots or None)
+            self._layer_layout = (first.slot_specs, first.root_joint)
+            return first
+        slots, root_joint = self._layer_layout
+        return MontageLayer(self.graph.montages, self._pose_source, self.db.skeleton, slots, root_joint=root_joint)
 
     @classmethod
     def load(cls, path: str | Path, *, database: str | Path | MotionDatabase | None = None,

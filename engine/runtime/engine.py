@@ -25,6 +25,8 @@ import dataclasses
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
+import numpy as np
+
 from engine.core import quat
 from engine.core.cache import user_cache_dir
 from engine.core.errors import DatabaseError, GraphError
@@ -34,8 +36,9 @@ from engine.graph.compile import CompiledGraph, compile_report, graph_error
 from engine.graph.machine import StateMachine, TickResult
 from engine.graph.validate import validate_graph
 from engine.runtime.character import Character, FrameOutput, _search
+from engine.runtime.fk_kernel import forward_kinematics, parents_first
 from engine.runtime.intent import Inputs
-from engine.runtime.pose import forward_kinematics_levels, kinematic_levels
+from engine.runtime.pose import kinematic_levels
 from engine.runtime.settings import CharacterSettings
 
 _CHARACTER_INPUTS = frozenset(f.name for f in dataclasses.fields(Inputs))
@@ -72,6 +75,8 @@ class GraphCharacter:
                                    learned=engine.learned)
         self.montages = engine.montage_layer()
         self._levels = kinematic_levels(engine.db.skeleton.parents) if self.montages is not None else None
+        parents = np.asarray(engine.db.skeleton.parents, dtype=np.int64)
+        self._fk_parents = parents if self.montages is not None and parents_first(parents) else None  # compiled FK
         self.last_tick: TickResult | None = None
 
     @property
@@ -105,18 +110,22 @@ class GraphCharacter:
                                               policy=tick.policy, blend=tick.blend)
         curves: dict[str, float] = {}
         if layer is not None:
-            pose, montage_events = layer.update(dt, out.local_rotations, out.local_positions)
-            self._feed_back(montage_events)
+            if layer.idle:  # most frames: the character's own pose stands, so it is not copied
+                layer.advance_idle(dt)
+                pose, montage_events = None, []
+            else:
+                pose, montage_events = layer.update(dt, out.local_rotations, out.local_positions)
+                self._feed_back(montage_events)
             curves = layer.curves
             if curves:
                 self.machine.curves(curves)
-            if pose.root_motion.weight > 0.0:
+            if pose is not None and pose.root_motion.weight > 0.0:
                 out = self._apply_root_motion(out, pose)
-            elif any(w > 0.0 for w in pose.slot_weights.values()):
+            elif pose is not None and any(w > 0.0 for w in pose.slot_weights.values()):
                 out = dataclasses.replace(
                     out, local_rotations=pose.local_rotations, local_positions=pose.local_positions,
-                    global_positions=forward_kinematics_levels(self._levels, pose.local_rotations,
-                                                               pose.local_positions))
+                    global_positions=forward_kinematics(self._fk_parents, self._levels, pose.local_rotations,
+                                                        pose.local_positions))
             out.events.extend(montage_events)
         if tick.events:
             out.events[:0] = [dict(e) for e in tick.events]
@@ -135,7 +144,7 @@ class GraphCharacter:
         pos[roots] = quat.rotate(turn, pos[roots] - old_root) + c.root_position
         return dataclasses.replace(
             out, local_rotations=rot, local_positions=pos,
-            global_positions=forward_kinematics_levels(self._levels, rot, pos),
+            global_positions=forward_kinematics(self._fk_parents, self._levels, rot, pos),
             root_position=c.root_position.copy(), root_rotation=quat.from_yaw(c.root_yaw),
             sim_position=c.sim.position.copy(), sim_yaw=c.sim.yaw)
 
@@ -163,6 +172,7 @@ class Engine:
         self.settings = settings if settings is not None else CharacterSettings()
         self.learned = learned  # a LearnedModel: characters run learned motion matching (engine.learned)
         self._pose_source: Any = None
+        self._layer_layout: tuple[Any, int] | None = None  # (slot specs, root joint) of the montage layers
         self._splits: dict[tuple[str, ...], tuple[tuple[str, ...], tuple[str, ...]]] = {}
 
     def _input_split(self, names: tuple[str, ...]) -> tuple[tuple[str, ...], tuple[str, ...]]:
@@ -194,7 +204,12 @@ class Engine:
         if self._pose_source is None:
             self._pose_source = build_pose_source(self.graph.montages, base_dir=Path(self.graph.file).parent,
                                                   db=self.db, skeleton=self.db.skeleton)
-        return MontageLayer(self.graph.montages, self._pose_source, self.db.skeleton, self.graph.slots or None)
+        if self._layer_layout is None:  # the slots and root joint a layer resolves (bone roles: ms), once
+            first = MontageLayer(self.graph.montages, self._pose_source, self.db.skeleton, self.graph.slots or None)
+            self._layer_layout = (first.slot_specs, first.root_joint)
+            return first
+        slots, root_joint = self._layer_layout
+        return MontageLayer(self.graph.montages, self._pose_source, self.db.skeleton, slots, root_joint=root_joint)
 
     @classmethod
     def load(cls, path: str | Path, *, database: str | Path | MotionDatabase | None = None,

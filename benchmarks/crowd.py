@@ -40,6 +40,8 @@ def crowd_inputs(script, n: int, frame: int, fps: float, shifts: np.ndarray) -> 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--graph", default=str(REPO / "graphs" / "character.yaml"), help="gameplay graph")
+    parser.add_argument("--database", default=None,
+                        help="a store (.npz) to use instead of the graph's database (skips building it)")
     parser.add_argument("--sizes", default="1,100,1000,10000", help="crowd sizes, comma separated")
     parser.add_argument("--character-updates", type=int, default=20000, help="character updates timed per size")
     parser.add_argument("--fps", type=float, default=60.0, help="update rate")
@@ -49,7 +51,7 @@ def main(argv: list[str] | None = None) -> int:
     from engine.eval.scenario import ScriptedInput, load_scenario
     from engine.runtime.engine import Engine
 
-    engine = Engine.load(args.graph)
+    engine = Engine.load(args.graph, database=args.database)
     script = ScriptedInput(load_scenario(REPO / "graphs" / "scenarios" / "random_60s.yaml"))
     sizes = [int(s) for s in args.sizes.split(",") if s.strip()]
     shifts = np.random.default_rng(0).uniform(0.0, script.duration, max(sizes))

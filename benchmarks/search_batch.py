@@ -56,6 +56,8 @@ def record_requests(engine, limit: int) -> list:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--graph", default=str(REPO / "graphs" / "character.yaml"), help="gameplay graph")
+    parser.add_argument("--database", default=None,
+                        help="a store (.npz) to use instead of the graph's database (skips building it)")
     parser.add_argument("--requests", type=int, default=2000, help="recorded requests to answer")
     parser.add_argument("--repeats", type=int, default=5, help="timings per side; the median counts")
     parser.add_argument("--json", default=None, help="write the figures here")
@@ -64,7 +66,7 @@ def main(argv: list[str] | None = None) -> int:
     from engine.runtime.engine import Engine
     from engine.search import search, search_batch
 
-    engine = Engine.load(args.graph)
+    engine = Engine.load(args.graph, database=args.database)
     db, backend = engine.db, engine.settings.search_backend
     requests = record_requests(engine, args.requests)
     subsets = len({(r.tags, id(r.settings)) for r in requests})

@@ -190,38 +190,64 @@ def _result(p: Plan, backend: str, q: Any, frame: int, status: int, total: float
 
 def search_fast_batch(p: Plan, requests: list[SearchRequest], backend: str) -> list[SearchResult]:
     """`search_fast` for many requests of one plan in one compiled call (`kernels_numba.bvh_search_batch`,
-    one set of scratch buffers); the results equal `search_fast`'s for each request."""
+    one set of scratch buffers); the results equal `search_fast`'s for each request.
+
+    The requests are unpacked column by column and the results built in one loop: at a few µs of compiled
+    work per query, per-request Python is what a batch saves."""
     n = len(requests)
-    queries = np.empty((n, p.dims), dtype=np.float32)
-    curs = np.empty(n, dtype=np.int64)
+    queries = [r.query for r in requests]
+    dims = p.dims
+    if any(q.shape[0] != dims for q in queries):
+        i = next(i for i, q in enumerate(queries) if q.shape[0] != dims)
+        raise SearchError(f"request {i}: query has {queries[i].shape[0]} values; this database's feature vectors have "
+                          f"{dims}", hint="build the query with the database's feature layout (db.normalize(raw))")
+    q32 = np.array(queries, dtype=np.float32).reshape(n, dims)
+    given = [r.current_frame for r in requests]
+    curs = np.array([-1 if c is None else c for c in given], dtype=np.int64)
+    if n and (int(curs.max()) >= p.frames or int(curs.min()) < -1 or (-1 in given)):
+        for i, c in enumerate(given):
+            if c is not None and not 0 <= c < p.frames:
+                raise SearchError(f"request {i}: current_frame {c} is outside the database's {p.frames} frames")
+    histories = [r.history for r in requests]
     offsets = np.zeros(n + 1, dtype=np.int64)
-    hist_f: list[int] = []
-    hist_s: list[float] = []
-    for i, request in enumerate(requests):
-        q = request.query
-        if q.shape[0] != p.dims:
-            raise SearchError(f"request {i}: query has {q.shape[0]} values; this database's feature vectors have "
-                              f"{p.dims}", hint="build the query with the database's feature layout (db.normalize(raw))")
-        queries[i] = q
-        cur = request.current_frame
-        if cur is None:
-            cur = -1
-        elif not 0 <= cur < p.frames:
-            raise SearchError(f"request {i}: current_frame {cur} is outside the database's {p.frames} frames")
-        curs[i] = cur
-        for f, age in request.history:
-            if not 0 <= f < p.frames:
-                raise SearchError(f"request {i}: history frame {f} is outside the database's {p.frames} frames")
-            hist_f.append(f)
-            hist_s.append(age)
-        offsets[i + 1] = len(hist_f)
+    np.cumsum([len(h) for h in histories], out=offsets[1:])
+    pairs = [pair for h in histories for pair in h]
+    if pairs:
+        hist_f = np.array([f for f, _ in pairs], dtype=np.int64)
+        hist_s = np.array([a for _, a in pairs], dtype=np.float64)
+        bad = (hist_f < 0) | (hist_f >= p.frames)
+        if bad.any():
+            k = int(np.argmax(bad))
+            i = int(np.searchsorted(offsets, k, side="right")) - 1
+            raise SearchError(f"request {i}: history frame {int(hist_f[k])} is outside the database's {p.frames} frames")
+    else:
+        hist_f, hist_s = _EMPTY_I, _EMPTY_F
     from engine.search import kernels_numba
 
-    ints, floats, chans = kernels_numba.bvh_search_batch(
-        *p.args, queries, curs, np.array(hist_f, dtype=np.int64), np.array(hist_s, dtype=np.float64), offsets)
+    ints, floats, chans = kernels_numba.bvh_search_batch(*p.args, q32, curs, hist_f, hist_s, offsets)
+    s = p.static
+    frames, size, names, cpb = p.frames, p.size, p.names, p.cpb
+    per_channel = chans.tolist()
+    if p.numpy_channels:  # summed as `search_fast` does, one row at a time
+        for i in np.flatnonzero(ints[:, 1] != 2).tolist():
+            frame = int(ints[i, 0])
+            per_channel[i] = channel_costs(p.features[frame : frame + 1], q32[i].astype(np.float64)[None, :],
+                                           p.weights, p.layout)[0].tolist()
     out = []
-    for request, (frame, status, eligible, evaluated, jump, n_hist, ri), (total, cont_cost, favour, cb, time), ch in zip(
-            requests, ints.tolist(), floats.tolist(), chans):
-        out.append(_result(p, backend, request.query, frame, status, total, cont_cost, bool(eligible), evaluated, jump,
-                           n_hist, favour, cb, ri, time, ch))
+    append = out.append
+    for (frame, status, eligible, evaluated, jump, n_hist, ri), (total, cont_cost, favour, cb, time), ch in zip(
+            ints.tolist(), floats.tolist(), per_channel):
+        discarded = {_R0: s[0], _R1: s[1], _R2: s[2], _R3: s[3], _R4: jump, _R5: n_hist}
+        left = size - jump - n_hist
+        if status == 2:
+            append(make_result(frame, NO_CANDIDATE, frame >= 0, math.inf, {}, {}, None, frames, left, evaluated,
+                               discarded, ri, time, backend))
+        elif status == 1:
+            append(make_result(frame, CONTINUE, True, total, dict(zip(names, ch)),
+                               {"favour_tags": favour, "cost_bias": cb, "continuing_pose_bias": cpb}, cont_cost,
+                               frames, left, evaluated, discarded, ri, time, backend))
+        else:
+            append(make_result(frame, JUMP, False, total, dict(zip(names, ch)),
+                               {"favour_tags": favour, "cost_bias": cb, "continuing_pose_bias": 0.0},
+                               cont_cost if eligible else None, frames, left, evaluated, discarded, ri, time, backend))
     return out

@@ -11,7 +11,7 @@ CONTINUE = "continue"
 NO_CANDIDATE = "no_candidate"
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True)
 class SearchResult:
     """The outcome of one search.
 
@@ -83,18 +83,20 @@ class SearchResult:
         return "\n".join(lines)
 
 
-# `make_result`: slot setters of SearchResult's fields, in field order.
-_SETTERS = tuple(SearchResult.__dict__[f.name].__set__ for f in fields(SearchResult))
+# `make_result`: SearchResult's field names, in field order.
+_NAMES = tuple(f.name for f in fields(SearchResult))
 _NEW = object.__new__
 
 
 def make_result(*values: object) -> SearchResult:
-    """`SearchResult(*values)` (all fields, positionally) for the single-search fast path: the frozen
-    dataclass's generated __init__ calls object.__setattr__ per field (~1.4 µs in all); writing the
-    slots directly takes ~1.0 µs. The record is the same (equal, frozen, same type)."""
+    """`SearchResult(*values)` (all fields, positionally) for the compiled search paths: the frozen
+    dataclass's generated __init__ calls object.__setattr__ per field; filling the instance dict in one
+    update costs about a third of that (a batch builds one result per query, so it counts). The record is
+    the same (equal, frozen, same type)."""
+    if len(values) != len(_NAMES):
+        raise TypeError(f"make_result takes {len(_NAMES)} values, got {len(values)}")
     r = _NEW(SearchResult)
-    for setter, value in zip(_SETTERS, values, strict=True):
-        setter(r, value)
+    r.__dict__.update(zip(_NAMES, values))
     return r
 
 

@@ -16,6 +16,7 @@ import numpy.typing as npt
 
 from engine.search.candidates import Candidates
 from engine.search.cost import BOUND_ABS, BOUND_REL, frame_costs
+from engine.search.plan import SearchPlan
 
 SMALL_BLOCK = 16
 LARGE_BLOCK = 64
@@ -120,15 +121,11 @@ def box_lower_bounds(
 def evaluate_positions(
     features: npt.NDArray[np.float32],
     frames: npt.NDArray[np.int64],
-    mult: npt.NDArray[np.float64] | None,
-    bias: npt.NDArray[np.float64],
-    q: npt.NDArray[np.float64],
-    w: npt.NDArray[np.float64],
-    lo_win: int,
-    hi_win: int,
-    hist: npt.NDArray[np.int64],
+    p: SearchPlan,
 ) -> tuple[int, float, int]:
-    """Best (frame, cost, evaluated) among `frames` minus the jump window and history; frame -1 if none."""
+    """Best (frame, cost, evaluated) among `frames` minus the plan's jump window and history; frame -1 if none
+    (the plan's bound is not applied: callers compare)."""
+    q, w, mult, bias, _, lo_win, hi_win, hist = p
     keep = (frames < lo_win) | (frames > hi_win)
     if hist.size:
         keep &= ~np.isin(frames, hist)
@@ -146,16 +143,10 @@ def aabb_numpy(
     cand: Candidates,
     bx: Boxes,
     terms: BoxTerms,
-    mult: npt.NDArray[np.float64] | None,
-    bias: npt.NDArray[np.float64],
-    q: npt.NDArray[np.float64],
-    w: npt.NDArray[np.float64],
-    bound: float,
-    lo_win: int,
-    hi_win: int,
-    hist: npt.NDArray[np.int64],
+    p: SearchPlan,
 ) -> tuple[int, float, int]:
-    """Best frame with cost below `bound` (ties: lower frame), its cost, frames evaluated; -1 when none."""
+    """Best frame with cost below `p.bound` (ties: lower frame), its cost, frames evaluated; -1 when none."""
+    q, w, bound = p.q, p.w, p.bound
     frames = cand.frames
     n = len(frames)
     n_small = len(bx.small_lo)
@@ -178,7 +169,7 @@ def aabb_numpy(
             continue
         pos = (small[:, None] * SMALL_BLOCK + frame_offsets).ravel()
         pos = pos[pos < n]
-        f, c, e = evaluate_positions(features, frames[pos], mult, bias, q, w, lo_win, hi_win, hist)
+        f, c, e = evaluate_positions(features, frames[pos], p)
         evaluated += e
         if f >= 0 and (c < bound or (c == bound and best >= 0 and f < best)):
             best, bound = f, c

@@ -12,7 +12,9 @@ The decision (DESIGN.md §6), identical for every backend:
     below `continuing cost - selection_threshold`; otherwise the player continues;
   * with neither, the result's status is "no_candidate" and its frame is the current frame (or -1),
     so the caller keeps its pose; searching never raises for that.
-Backends differ only in how fast they find the best jump candidate below that bound.
+Backends differ only in how fast they find the best jump candidate below that bound: each answers
+the same record, `engine.search.plan.SearchPlan` (one request's query, weights, frame terms, bound, jump
+window and history; `SearchPlans` for a batch).
 """
 
 from __future__ import annotations
@@ -48,6 +50,7 @@ from engine.search.candidates import (
     frame_info,
 )
 from engine.search.cost import channel_costs
+from engine.search.plan import SearchPlans, plan_at
 from engine.search.request import SearchRequest
 from engine.search.result import CONTINUE, JUMP, NO_CANDIDATE, SearchResult
 
@@ -434,51 +437,41 @@ def _run_group(
 
 
 def _run_backend(db, features, cand, w, mult, mult_all, bias, queries, bounds, dyn, backend, kernel, probe):
-    """(best frame (-1: none below the bound), its cost, frames evaluated) per query, each (n,)."""
+    """(best frame (-1: none below the bound), its cost, frames evaluated) per query, each (n,).
+
+    Every backend answers the same `SearchPlans` (one `SearchPlan` per request: query, weights, frame
+    terms, bound, jump window, history); they differ only in the structure they prune with."""
     n = len(queries)
     if cand.size == 0 or n == 0:
         return np.full(n, -1, dtype=np.int64), np.full(n, np.inf), np.zeros(n, dtype=np.int64)
     favour_key = id(mult)
-    # Outputs of the per-query numpy loops (the compiled kernels return their own).
-    best = np.full(n, -1, dtype=np.int64) if kernel == "numpy" else None
-    cost = np.full(n, np.inf) if kernel == "numpy" else None
-    evaluated = np.zeros(n, dtype=np.int64) if kernel == "numpy" else None
-    if backend == "brute":
-        for i in range(n):
-            best[i], cost[i], evaluated[i] = brute(features, cand, mult, bias, queries[i], w, bounds[i], *dyn.one(i))
-        return best, cost, evaluated
+    plans = SearchPlans(queries, w, mult_all if kernel == "numba" else mult, bias, np.asarray(bounds, dtype=np.float64),
+                        dyn.window_lo, dyn.window_hi, dyn.history, dyn.offsets)
     if backend == "aabb":
         bx = aabb_mod.boxes(features, cand)
         terms = aabb_mod.box_terms(cand, mult_all, bias, favour_key)
         if kernel == "numba":
             from engine.search import kernels_numba as kn
 
-            lo, hi, hist, off = dyn.window_lo, dyn.window_hi, dyn.history, dyn.offsets
-            return kn.aabb_batch(bx.blocks, bx.block_frames, mult_all, bias, queries, w, bx.small_lo, bx.small_hi,
-                                 terms.small_m, terms.small_b, bx.large_lo_t, bx.large_hi_t, terms.large_m,
-                                 terms.large_b, aabb_mod.LARGE_BLOCK // aabb_mod.SMALL_BLOCK,
-                                 bounds, lo, hi, hist, off)
-        for i in range(n):
-            best[i], cost[i], evaluated[i] = aabb_mod.aabb_numpy(features, cand, bx, terms, mult, bias, queries[i], w,
-                                                                 bounds[i], *dyn.one(i))
-        return best, cost, evaluated
+            return kn.aabb_batch(bx.blocks, bx.block_frames, bx.small_lo, bx.small_hi, terms.small_m, terms.small_b,
+                                 bx.large_lo_t, bx.large_hi_t, terms.large_m, terms.large_b,
+                                 aabb_mod.LARGE_BLOCK // aabb_mod.SMALL_BLOCK, plans)
+        return _each(plans, lambda p: aabb_mod.aabb_numpy(features, cand, bx, terms, p))
     if backend == "bvh":
         h = bvh_mod.hierarchy(features, cand)
         terms = bvh_mod.hierarchy_terms(cand, h, mult_all, bias, favour_key)
         if kernel == "numba":
             from engine.search import kernels_numba as kn
 
-            lo, hi, hist, off = dyn.window_lo, dyn.window_hi, dyn.history, dyn.offsets
             c_lo, c_hi, starts, counts = h.packed()
             c_m, c_b = terms.packed()
             # Many queries: spread them over the cores (results do not depend on the split).
             fn = kn.bvh_batch_parallel if n >= _PARALLEL_MIN else kn.bvh_batch
-            return fn(h.blocks, h.block_frames, features, h.dim_order, mult_all, bias, queries, w, h.lo[-1], h.hi[-1], terms.m[-1],
-                                terms.b[-1], c_lo, c_hi, c_m, c_b, starts, counts, bounds, lo, hi, hist, off)
-        for i in range(n):
-            best[i], cost[i], evaluated[i] = bvh_mod.bvh_numpy(features, h, terms, mult, bias, queries[i], w, bounds[i],
-                                                               *dyn.one(i))
-        return best, cost, evaluated
+            return fn(h.blocks, h.block_frames, features, h.dim_order, h.lo[-1], h.hi[-1], terms.m[-1], terms.b[-1],
+                      c_lo, c_hi, c_m, c_b, starts, counts, plans)
+        return _each(plans, lambda p: bvh_mod.bvh_numpy(features, h, terms, p))
+    if backend == "brute":
+        return _each(plans, lambda p: brute(features, cand, p))
     # cluster / cluster_probe
     bl = cluster_mod.balls(db, cand)
     terms = cluster_mod.ball_terms(features, cand, bl, w, mult_all, bias, (id(w), favour_key))
@@ -486,10 +479,17 @@ def _run_backend(db, features, cand, w, mult, mult_all, bias, queries, bounds, d
     if kernel == "numba":
         from engine.search import kernels_numba as kn
 
-        lo, hi, hist, off = dyn.window_lo, dyn.window_hi, dyn.history, dyn.offsets
-        return kn.cluster_batch(features, bl.frames, mult_all, bias, queries, w, bl.centroids_t, terms.radius, terms.m,
-                                terms.b, bl.offsets, limit, bounds, lo, hi, hist, off)
+        return kn.cluster_batch(features, bl.frames, bl.centroids_t, terms.radius, terms.m, terms.b, bl.offsets, limit,
+                                plans)
+    return _each(plans, lambda p: cluster_mod.cluster_numpy(features, bl, terms, p, probe=limit))
+
+
+def _each(plans: SearchPlans, answer: Any) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.float64], npt.NDArray[np.int64]]:
+    """A numpy backend's answers, plan by plan: (best frame, cost, evaluated) arrays."""
+    n = len(plans.queries)
+    best = np.full(n, -1, dtype=np.int64)
+    cost = np.full(n, np.inf)
+    evaluated = np.zeros(n, dtype=np.int64)
     for i in range(n):
-        best[i], cost[i], evaluated[i] = cluster_mod.cluster_numpy(features, bl, terms, mult, bias, queries[i], w,
-                                                                   bounds[i], *dyn.one(i), probe=limit)
+        best[i], cost[i], evaluated[i] = answer(plan_at(plans, i))
     return best, cost, evaluated

@@ -7,6 +7,7 @@ import numpy.typing as npt
 
 from engine.search.candidates import Candidates
 from engine.search.cost import weighted_sq_distance_columns
+from engine.search.plan import SearchPlan
 
 
 def candidate_columns(features: npt.NDArray[np.float32], cand: Candidates) -> npt.NDArray[np.float32]:
@@ -36,16 +37,10 @@ def brute_costs(
 def brute(
     features: npt.NDArray[np.float32],
     cand: Candidates,
-    mult: npt.NDArray[np.float64] | None,
-    bias: npt.NDArray[np.float64],
-    q: npt.NDArray[np.float64],
-    w: npt.NDArray[np.float64],
-    bound: float,
-    lo_win: int,
-    hi_win: int,
-    hist: npt.NDArray[np.int64],
+    p: SearchPlan,
 ) -> tuple[int, float, int]:
-    """Best frame with cost below `bound` (ties: lower frame), its cost and frames evaluated; -1 when none."""
+    """Best frame with cost below `p.bound` (ties: lower frame), its cost and frames evaluated; -1 when none."""
+    q, w, mult, bias, bound, lo_win, hi_win, hist = p
     frames = cand.frames
     if len(frames) == 0:
         return -1, np.inf, 0

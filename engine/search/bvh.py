@@ -16,6 +16,7 @@ import numpy.typing as npt
 
 from engine.search.aabb import box_lower_bounds, evaluate_positions
 from engine.search.candidates import Candidates
+from engine.search.plan import SearchPlan
 
 LEAF = 16
 # Children per box: 8 beat 4 by about 10% on the Bandai database (fewer levels, fewer random reads).
@@ -183,16 +184,9 @@ def bvh_numpy(
     features: npt.NDArray[np.float32],
     h: Hierarchy,
     terms: HierarchyTerms,
-    mult: npt.NDArray[np.float64] | None,
-    bias: npt.NDArray[np.float64],
-    q: npt.NDArray[np.float64],
-    w: npt.NDArray[np.float64],
-    bound: float,
-    lo_win: int,
-    hi_win: int,
-    hist: npt.NDArray[np.int64],
+    p: SearchPlan,
 ) -> tuple[int, float, int]:
-    """Best frame below `bound` (ties: lower frame), its cost and frames evaluated; -1 when none.
+    """Best frame below `p.bound` (ties: lower frame), its cost and frames evaluated; -1 when none.
 
     Level by level: keep the boxes whose bound is below the best cost so far, expand them; at the
     leaves, scan in bound order a few at a time so the bound tightens as it goes.
@@ -200,6 +194,7 @@ def bvh_numpy(
     n = len(h.order)
     if n == 0:
         return -1, np.inf, 0
+    q, w, bound = p.q, p.w, p.bound
     best, evaluated = -1, 0
     top = len(h.lo) - 1
     nodes = np.arange(len(h.lo[top]))
@@ -219,7 +214,7 @@ def bvh_numpy(
                     break
                 pos = (chunk[:, None] * LEAF + offsets).ravel()
                 pos = pos[pos < n]
-                f, c, e = evaluate_positions(features, h.order[pos], mult, bias, q, w, lo_win, hi_win, hist)
+                f, c, e = evaluate_positions(features, h.order[pos], p)
                 evaluated += e
                 if f >= 0 and (c < bound or (c == bound and best >= 0 and f < best)):
                     best, bound = f, c
@@ -228,21 +223,22 @@ def bvh_numpy(
         nodes = children[children < len(h.lo[level - 1])]
         if level == top and np.isinf(bound) and nodes.size:
             # Without a continuing pose there is no bound yet: take one from the greedy leaf first.
-            f, c, e = _greedy_leaf(features, h, terms, mult, bias, q, w, level - 1, nodes, lo_win, hi_win, hist)
+            f, c, e = _greedy_leaf(features, h, terms, p, level - 1, nodes)
             evaluated += e
             if f >= 0:
                 best, bound = f, c
     return best, (bound if best >= 0 else np.inf), evaluated
 
 
-def _greedy_leaf(features, h, terms, mult, bias, q, w, level, nodes, lo_win, hi_win, hist):
+def _greedy_leaf(features, h, terms, p, level, nodes):
     """Follow the smallest-bound child down to one leaf and evaluate it (a first finite bound)."""
+    q, w = p.q, p.w
     while True:
         lbs = box_lower_bounds(h.lo[level][nodes], h.hi[level][nodes], q, w, terms.m[level][nodes], terms.b[level][nodes])
         node = int(nodes[int(np.argmin(lbs))])
         if level == 0:
             pos = np.arange(node * LEAF, min(node * LEAF + LEAF, len(h.order)))
-            return evaluate_positions(features, h.order[pos], mult, bias, q, w, lo_win, hi_win, hist)
+            return evaluate_positions(features, h.order[pos], p)
         children = node * FANOUT + np.arange(FANOUT)
         nodes = children[children < len(h.lo[level - 1])]
         level -= 1

@@ -328,9 +328,6 @@ class DynamicBatch:
                    np.array([0, len(d.history)], dtype=np.int64), np.array([d.jump_discarded], dtype=np.int64),
                    np.array([d.history_discarded], dtype=np.int64))
 
-    def one(self, i: int) -> tuple[int, int, npt.NDArray[np.int64]]:
-        return int(self.window_lo[i]), int(self.window_hi[i]), self.history[self.offsets[i] : self.offsets[i + 1]]
-
 
 def dynamic_rules_batch(db: MotionDatabase, cand: Candidates, current: npt.NDArray[np.int64], requests: list) -> DynamicBatch:
     """`dynamic_rules` for many requests at once (current: (n,) frame or -1); same results, vectorised."""

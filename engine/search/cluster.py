@@ -18,6 +18,7 @@ from engine.database.model import MotionDatabase
 from engine.search.aabb import evaluate_positions
 from engine.search.candidates import Candidates
 from engine.search.cost import BOUND_ABS, BOUND_REL
+from engine.search.plan import SearchPlan
 
 # Radii are inflated by this relative amount so round-off in the radius never excludes a member.
 _RADIUS_REL = 1e-6
@@ -123,17 +124,11 @@ def cluster_numpy(
     features: npt.NDArray[np.float32],
     bl: Balls,
     terms: BallTerms,
-    mult: npt.NDArray[np.float64] | None,
-    bias: npt.NDArray[np.float64],
-    q: npt.NDArray[np.float64],
-    w: npt.NDArray[np.float64],
-    bound: float,
-    lo_win: int,
-    hi_win: int,
-    hist: npt.NDArray[np.int64],
+    p: SearchPlan,
     probe: int = 0,
 ) -> tuple[int, float, int]:
-    """Best frame below `bound` (ties: lower frame), its cost and frames evaluated; -1 when none."""
+    """Best frame below `p.bound` (ties: lower frame), its cost and frames evaluated; -1 when none."""
+    q, w, bound = p.q, p.w, p.bound
     lbs = ball_lower_bounds(bl, terms, q, w)
     order = np.argsort(lbs, kind="stable")
     if probe > 0:
@@ -145,7 +140,7 @@ def cluster_numpy(
         if chunk.size == 0:
             break
         pos = np.concatenate([np.arange(bl.offsets[k], bl.offsets[k + 1]) for k in chunk])
-        f, c, e = evaluate_positions(features, bl.frames[pos], mult, bias, q, w, lo_win, hi_win, hist)
+        f, c, e = evaluate_positions(features, bl.frames[pos], p)
         evaluated += e
         if f >= 0 and (c < bound or (c == bound and best >= 0 and f < best)):
             best, bound = f, c

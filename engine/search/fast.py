@@ -6,6 +6,10 @@ hierarchy and its per-box terms, the channel weights and favour multipliers — 
 a `Plan`. A search is then a few checks, one compiled call (`kernels_numba.bvh_search`, which also
 applies the jump window and reselect history as an interval and a short array) and the result
 record. Results are identical to the generic path in `engine.search.api` (same sums, same order).
+
+`Plan` is the subset-and-settings half of a search, packed once; inside the compiled call each request
+becomes the same `engine.search.plan.SearchPlan` record every backend answers (`kernels_numba._search_core`),
+and `search_fast_batch` (what `search_batch` and a crowd's one search per frame use) loops over it.
 """
 
 from __future__ import annotations

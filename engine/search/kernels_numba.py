@@ -8,6 +8,10 @@ paths agree bit for bit. Loops run over boxes or over the 16 frames of a block i
 without reordering any frame's own sum. Ties go to the lower frame index. The bvh leaves are stored
 with their widest-spread dimensions first and summed in that order only to prune (with the same
 round-off margin as box bounds); a frame that may win is always re-costed in dimension order.
+
+Every kernel answers the same record, `engine.search.plan.SearchPlan` (query, weights, frame terms,
+bound, jump window, history), and the batch kernels take a `SearchPlans` and loop `plan_at` over it;
+what differs between them is only the structure they prune with (boxes, hierarchy, balls).
 """
 
 from __future__ import annotations
@@ -17,6 +21,10 @@ from numba import njit, prange
 
 from engine.search.cost import BOUND_ABS as _ABS
 from engine.search.cost import BOUND_REL as _REL
+from engine.search.plan import SearchPlan, plan_at
+
+# Request i of a `SearchPlans` batch as its `SearchPlan`, compiled (the same function as the numpy path's).
+_plan_at = njit(cache=True, nogil=True)(plan_at)
 
 # Helpers that never allocate are compiled with `_nrt=False`: without it every call of a helper taking
 # arrays increments and decrements each array's reference count (atomic operations), which cost a
@@ -72,16 +80,24 @@ def _box_lb_bounded(lo, hi, s, q, w, m, b, bound):
 
 
 @njit(cache=True, nogil=True, _nrt=False)
-def _in_history(f, hist, h0, h1):
-    for i in range(h0, h1):
+def _in_history(f, hist):
+    for i in range(hist.shape[0]):
         if hist[i] == f:
             return True
     return False
 
 
 @njit(cache=True, nogil=True, _nrt=False)
-def _scan_block(xb, fb, s, mult, bias, q, w, lo_win, hi_win, hist, h0, h1, bound, best, acc):
-    """Evaluate the frames of block s (xb (S, D, K) block-transposed, fb (S, K) frame ids, -1 = padding)."""
+def _skipped(p, f):
+    """A frame the plan's per-request rules leave out: in the jump window or the reselect history."""
+    return (p.lo_win <= f <= p.hi_win) or (p.hist.shape[0] > 0 and _in_history(f, p.hist))
+
+
+@njit(cache=True, nogil=True, _nrt=False)
+def _scan_block(xb, fb, s, p, bound, best, acc):
+    """Evaluate the frames of block s (xb (S, D, K) block-transposed, fb (S, K) frame ids, -1 = padding)
+    for plan p, against `bound` (p.bound tightened so far)."""
+    q, w, mult, bias = p.q, p.w, p.mult, p.bias
     k_count = xb.shape[2]
     for k in range(k_count):
         acc[k] = 0.0
@@ -94,9 +110,7 @@ def _scan_block(xb, fb, s, mult, bias, q, w, lo_win, hi_win, hist, h0, h1, bound
     evaluated = 0
     for k in range(k_count):
         f = fb[s, k]
-        if f < 0 or (lo_win <= f <= hi_win):
-            continue
-        if h1 > h0 and _in_history(f, hist, h0, h1):
+        if f < 0 or _skipped(p, f):
             continue
         evaluated += 1
         c = mult[f] * acc[k] + bias[f]
@@ -113,8 +127,7 @@ _LEAF_STEP = 3
 
 # Inlined into the descent (numba IR inlining): ~2% of a single bvh search on Bandai.
 @njit(cache=True, nogil=True, _nrt=False, inline="always")
-def _scan_block_ordered(xb, fb, s, X, mult, bias, q, w, qp, wp, lo_win, hi_win, hist, h0, h1, bound, best, acc,
-                        m_min, b_min):
+def _scan_block_ordered(xb, fb, s, X, p, qp, wp, bound, best, acc, m_min, b_min):
     """Evaluate block s whose dimensions are stored reordered (xb[s, j] is dimension perm[j]; qp, wp the
     query and weights in that order), dropping it once every partial cost exceeds the bound.
 
@@ -122,6 +135,7 @@ def _scan_block_ordered(xb, fb, s, X, mult, bias, q, w, qp, wp, lo_win, hi_win, 
     more than round-off, which `_shave` covers; a frame that may beat the bound gets its canonical
     cost (`row_cost`, dimension order) and only that cost is compared and reported.
     """
+    q, w, mult, bias = p.q, p.w, p.mult, p.bias
     k_count = xb.shape[2]
     dims = qp.shape[0]
     for k in range(k_count):
@@ -147,9 +161,7 @@ def _scan_block_ordered(xb, fb, s, X, mult, bias, q, w, qp, wp, lo_win, hi_win, 
     evaluated = 0
     for k in range(k_count):
         f = fb[s, k]
-        if f < 0 or (lo_win <= f <= hi_win):
-            continue
-        if h1 > h0 and _in_history(f, hist, h0, h1):
+        if f < 0 or _skipped(p, f):
             continue
         evaluated += 1
         if _shave(mult[f] * acc[k], bias[f]) > bound:
@@ -162,8 +174,8 @@ def _scan_block_ordered(xb, fb, s, X, mult, bias, q, w, qp, wp, lo_win, hi_win, 
 
 
 @njit(cache=True, nogil=True)
-def _aabb_one(xb, fb, mult, bias, q, w, s_lo, s_hi, s_m, s_b, l_lo_t, l_hi_t, l_m, l_b, per_large,
-              bound, lo_win, hi_win, hist, h0, h1, lbs, order, acc):
+def _aabb_one(xb, fb, s_lo, s_hi, s_m, s_b, l_lo_t, l_hi_t, l_m, l_b, per_large, p, lbs, order, acc):
+    q, w, bound = p.q, p.w, p.bound
     n_large = l_lo_t.shape[1]
     n_small = s_lo.shape[0]
     best = -1
@@ -203,7 +215,7 @@ def _aabb_one(xb, fb, mult, bias, q, w, s_lo, s_hi, s_m, s_b, l_lo_t, l_hi_t, l_
             for s in range(s0, s1):
                 if _box_lb(s_lo, s_hi, s, q, w, s_m[s], s_b[s]) > bound:
                     continue
-                bound, best, e = _scan_block(xb, fb, s, mult, bias, q, w, lo_win, hi_win, hist, h0, h1, bound, best, acc)
+                bound, best, e = _scan_block(xb, fb, s, p, bound, best, acc)
                 evaluated += e
     return best, bound, evaluated
 
@@ -219,10 +231,9 @@ def row_cost(X, f, q, w, m, b):
 
 
 @njit(cache=True, nogil=True)
-def aabb_batch(xb, fb, mult, bias, Q, w, s_lo, s_hi, s_m, s_b, l_lo_t, l_hi_t, l_m, l_b, per_large,
-               bounds, lo_win, hi_win, hist, hist_off):
-    """Best frame (-1: none below the bound), its cost and frames evaluated, for each query row of Q."""
-    nq = Q.shape[0]
+def aabb_batch(xb, fb, s_lo, s_hi, s_m, s_b, l_lo_t, l_hi_t, l_m, l_b, per_large, ps):
+    """Best frame (-1: none below the bound), its cost and frames evaluated, for each plan of ps (`SearchPlans`)."""
+    nq = ps.queries.shape[0]
     best = np.empty(nq, dtype=np.int64)
     cost = np.empty(nq, dtype=np.float64)
     evaluated = np.empty(nq, dtype=np.int64)
@@ -231,8 +242,8 @@ def aabb_batch(xb, fb, mult, bias, Q, w, s_lo, s_hi, s_m, s_b, l_lo_t, l_hi_t, l
     order = np.empty(max(n_large, 1), dtype=np.int64)
     acc = np.empty(xb.shape[2], dtype=np.float64)
     for i in range(nq):
-        b, c, e = _aabb_one(xb, fb, mult, bias, Q[i], w, s_lo, s_hi, s_m, s_b, l_lo_t, l_hi_t, l_m, l_b, per_large,
-                            bounds[i], lo_win[i], hi_win[i], hist, hist_off[i], hist_off[i + 1], lbs, order, acc)
+        b, c, e = _aabb_one(xb, fb, s_lo, s_hi, s_m, s_b, l_lo_t, l_hi_t, l_m, l_b, per_large, _plan_at(ps, i),
+                            lbs, order, acc)
         best[i] = b
         cost[i] = c
         evaluated[i] = e
@@ -252,21 +263,22 @@ def _frame_cost(X, f, q, w, m, b, bound):
 
 
 @njit(cache=True, nogil=True)
-def cluster_batch(X, frames, mult, bias, Q, w, cent_t, radius, c_m, c_b, offsets, probe,
-                  bounds, lo_win, hi_win, hist, hist_off):
+def cluster_batch(X, frames, cent_t, radius, c_m, c_b, offsets, probe, ps):
     """Ball-bound search over clusters (members `frames[offsets[k]:offsets[k+1]]`), nearest bound first.
 
     cent_t (D, K) centroids transposed; radius (K,) in the weighted metric of w; probe > 0 scans only
     that many clusters (approximate), probe <= 0 is exact.
     """
-    nq = Q.shape[0]
+    nq = ps.queries.shape[0]
     k_count = cent_t.shape[1]
+    mult, bias, w = ps.mult, ps.bias, ps.w
     best = np.empty(nq, dtype=np.int64)
     cost = np.empty(nq, dtype=np.float64)
     evaluated = np.empty(nq, dtype=np.int64)
     lbs = np.empty(k_count, dtype=np.float64)
     for i in range(nq):
-        q = Q[i]
+        p = _plan_at(ps, i)
+        q = p.q
         for k in range(k_count):
             lbs[k] = 0.0
         for d in range(q.shape[0]):
@@ -282,21 +294,17 @@ def cluster_batch(X, frames, mult, bias, Q, w, cent_t, radius, c_m, c_b, offsets
                 v = c_m[k] * (gap * gap)
             lbs[k] = (v + c_b[k]) - (_REL * (v + abs(c_b[k])) + _ABS)
         order = np.argsort(lbs, kind="mergesort")
-        bound = bounds[i]
+        bound = p.bound
         b_frame = -1
         ev = 0
         limit = k_count if probe <= 0 else min(probe, k_count)
-        h0 = hist_off[i]
-        h1 = hist_off[i + 1]
         for r in range(limit):
             k = order[r]
             if lbs[k] > bound:
                 break
-            for p in range(offsets[k], offsets[k + 1]):
-                f = frames[p]
-                if lo_win[i] <= f <= hi_win[i]:
-                    continue
-                if h1 > h0 and _in_history(f, hist, h0, h1):
+            for r_ in range(offsets[k], offsets[k + 1]):
+                f = frames[r_]
+                if _skipped(p, f):
                     continue
                 ev += 1
                 c = _frame_cost(X, f, q, w, mult[f], bias[f], bound)
@@ -326,10 +334,10 @@ def _children_lbs(c_lo, c_hi, c_m, c_b, row, q, w, out):
 
 
 @njit(cache=True, nogil=True, _nrt=False)
-def _bvh_one(xb, fb, X, perm, mult, bias, q, w, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent_start,
-             level_count, bound, lo_win, hi_win, hist, h0, h1, st_level, st_node, st_lb, acc, child_lb, child_id, lbs4,
-             keys, ranked, qp, wp):
-    """Depth-first descent, nearest child first, for one query; keys/ranked: (n_top,) scratch."""
+def _bvh_one(xb, fb, X, perm, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent_start, level_count, p,
+             st_level, st_node, st_lb, acc, child_lb, child_id, lbs4, keys, ranked, qp, wp):
+    """Depth-first descent, nearest child first, for plan p; keys/ranked: (n_top,) scratch."""
+    q, w, bound = p.q, p.w, p.bound
     n_levels = level_count.shape[0]
     best = -1
     evaluated = 0
@@ -372,8 +380,7 @@ def _bvh_one(xb, fb, X, perm, mult, bias, q, w, t_lo, t_hi, t_m, t_b, c_lo, c_hi
             else:
                 m_min = c_m[parent_start[1] + node // fan, node % fan]
                 b_min = c_b[parent_start[1] + node // fan, node % fan]
-            bound, best, e = _scan_block_ordered(xb, fb, node, X, mult, bias, q, w, qp, wp, lo_win, hi_win, hist, h0,
-                                                 h1, bound, best, acc, m_min, b_min)
+            bound, best, e = _scan_block_ordered(xb, fb, node, X, p, qp, wp, bound, best, acc, m_min, b_min)
             evaluated += e
             continue
         row = parent_start[level] + node
@@ -402,10 +409,11 @@ def _bvh_one(xb, fb, X, perm, mult, bias, q, w, t_lo, t_hi, t_m, t_b, c_lo, c_hi
 
 
 @njit(cache=True, nogil=True)
-def _bvh_queries(first, step, xb, fb, X, perm, mult, bias, Q, w, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b,
-                 parent_start, level_count, bounds, lo_win, hi_win, hist, hist_off, best, cost, evaluated):
-    """`_bvh_one` for query rows first, first + step, ... of Q (results written in place), with one set
-    of scratch buffers for them all."""
+def _bvh_queries(first, step, xb, fb, X, perm, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent_start,
+                 level_count, ps, best, cost, evaluated):
+    """`_bvh_one` for plans first, first + step, ... of ps (results written in place), with one set of
+    scratch buffers for them all."""
+    Q = ps.queries
     n_levels = level_count.shape[0]
     fan = c_lo.shape[2]
     top = level_count[n_levels - 1] if n_levels else 0
@@ -422,39 +430,36 @@ def _bvh_queries(first, step, xb, fb, X, perm, mult, bias, Q, w, t_lo, t_hi, t_m
     qp = np.empty(Q.shape[1], dtype=np.float64)
     wp = np.empty(Q.shape[1], dtype=np.float64)
     for i in range(first, Q.shape[0], step):
-        b, c, e = _bvh_one(xb, fb, X, perm, mult, bias, Q[i], w, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent_start,
-                           level_count, bounds[i], lo_win[i], hi_win[i], hist, hist_off[i], hist_off[i + 1],
-                           st_level, st_node, st_lb, acc, child_lb, child_id, lbs4, keys, ranked, qp, wp)
+        b, c, e = _bvh_one(xb, fb, X, perm, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent_start, level_count,
+                           _plan_at(ps, i), st_level, st_node, st_lb, acc, child_lb, child_id, lbs4, keys, ranked, qp, wp)
         best[i] = b
         cost[i] = c
         evaluated[i] = e
 
 
 @njit(cache=True, nogil=True)
-def bvh_batch(xb, fb, X, perm, mult, bias, Q, w, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent_start, level_count,
-              bounds, lo_win, hi_win, hist, hist_off):
-    """Best-first descent of the hierarchy for each query row of Q: (best frame or -1, cost, evaluated)."""
-    nq = Q.shape[0]
+def bvh_batch(xb, fb, X, perm, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent_start, level_count, ps):
+    """Best-first descent of the hierarchy for each plan of ps: (best frame or -1, cost, evaluated)."""
+    nq = ps.queries.shape[0]
     best = np.empty(nq, dtype=np.int64)
     cost = np.empty(nq, dtype=np.float64)
     evaluated = np.empty(nq, dtype=np.int64)
-    _bvh_queries(0, 1, xb, fb, X, perm, mult, bias, Q, w, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent_start,
-                 level_count, bounds, lo_win, hi_win, hist, hist_off, best, cost, evaluated)
+    _bvh_queries(0, 1, xb, fb, X, perm, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent_start, level_count, ps,
+                 best, cost, evaluated)
     return best, cost, evaluated
 
 
 @njit(cache=True, nogil=True, parallel=True)
-def bvh_batch_parallel(xb, fb, X, perm, mult, bias, Q, w, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent_start, level_count,
-                       bounds, lo_win, hi_win, hist, hist_off):
-    """`bvh_batch` with the queries spread over the CPU cores (each query's result is unchanged)."""
-    nq = Q.shape[0]
+def bvh_batch_parallel(xb, fb, X, perm, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent_start, level_count, ps):
+    """`bvh_batch` with the plans spread over the CPU cores (each plan's result is unchanged)."""
+    nq = ps.queries.shape[0]
     best = np.empty(nq, dtype=np.int64)
     cost = np.empty(nq, dtype=np.float64)
     evaluated = np.empty(nq, dtype=np.int64)
     chunks = min(nq, 64)
     for part in prange(chunks):
-        _bvh_queries(part, chunks, xb, fb, X, perm, mult, bias, Q, w, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b,
-                     parent_start, level_count, bounds, lo_win, hi_win, hist, hist_off, best, cost, evaluated)
+        _bvh_queries(part, chunks, xb, fb, X, perm, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent_start,
+                     level_count, ps, best, cost, evaluated)
     return best, cost, evaluated
 
 
@@ -643,9 +648,11 @@ def _search_core(X, xb, masks, f32, f64, i64, q32, cur, hist, lo_win, hi_win, fs
     best_cost = np.inf
     evaluated = 0
     if n_levels > 0 and level_count[0] > 0:
+        # The same record as every other search: the plan of this request.
+        p = SearchPlan(q, w, mult, bias, bound, lo_win, hi_win, hist)
         best, best_cost, evaluated = _bvh_one(
-            xb, fb, X, perm, mult, bias, q, w, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent_start,
-            level_count, bound, lo_win, hi_win, hist, 0, hist.shape[0], ns[:cap], ns[cap : 2 * cap], fs[:cap],
+            xb, fb, X, perm, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent_start, level_count, p,
+            ns[:cap], ns[cap : 2 * cap], fs[:cap],
             fs[cap : cap + k_count], fs[cap + k_count : cap + k_count + fan], ns[2 * cap : 2 * cap + fan],
             fs[cap + k_count + fan : cap + k_count + 2 * fan], fs[cap + k_count + 2 * fan : e0],
             ns[2 * cap + fan :], fs[e0 : e0 + dims], fs[e0 + dims : e0 + 2 * dims])

@@ -49,7 +49,7 @@ def test_crowd_moves_as_separate_characters(demo_engine):
     inputs = _crowd_inputs(n, frames, dt, engine.graph.variables)
     crowd = engine.spawn_crowd(n)
     alone = [engine.spawn() for _ in range(n)]
-    states, searched_together = set(), 0
+    states, searched_together, montage_events = set(), 0, 0
     for k in range(frames):
         together = crowd.update(dt, inputs[k])
         searched_together = max(searched_together, sum(o.searched for o in together))
@@ -61,8 +61,11 @@ def test_crowd_moves_as_separate_characters(demo_engine):
             assert np.max(np.abs(mine.root_position - single.root_position)) <= 1e-6
             assert mine.db_frame == single.db_frame and mine.searched == single.searched
             assert [e["type"] for e in mine.events] == [e["type"] for e in single.events]
+            assert mine.curves == single.curves
             states.add(alone[i].state)
+            montage_events += sum(e["type"].startswith(("montage_", "notify")) for e in mine.events)
     assert len(states) >= 3, f"the characters visit several states, got {sorted(states)}"
+    assert "waving" in states and montage_events >= 1, "the montage scenario plays: some character waves"
     assert searched_together >= 2, "several characters searched in one crowd frame (one batched search)"
 
 

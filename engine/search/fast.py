@@ -48,6 +48,8 @@ _R0, _R1, _R2, _R3, _R4, _R5 = REASONS
 _KERNEL: list[Any] = [None]
 _EMPTY_I = np.zeros(0, dtype=np.int64)
 _EMPTY_F = np.zeros(0, dtype=np.float64)
+# The compiled status codes' names.
+_STATUS = (JUMP, CONTINUE, NO_CANDIDATE)
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -239,19 +241,19 @@ def search_fast_batch(p: Plan, requests: list[SearchRequest], backend: str) -> l
                                            p.weights, p.layout)[0].tolist()
     out = []
     append = out.append
+    new = object.__new__
     for (frame, status, eligible, evaluated, jump, n_hist, ri), (total, cont_cost, favour, cb, time), ch in zip(
             ints.tolist(), floats.tolist(), per_channel):
-        discarded = {_R0: s[0], _R1: s[1], _R2: s[2], _R3: s[3], _R4: jump, _R5: n_hist}
-        left = size - jump - n_hist
-        if status == 2:
-            append(make_result(frame, NO_CANDIDATE, frame >= 0, math.inf, {}, {}, None, frames, left, evaluated,
-                               discarded, ri, time, backend))
-        elif status == 1:
-            append(make_result(frame, CONTINUE, True, total, dict(zip(names, ch)),
-                               {"favour_tags": favour, "cost_bias": cb, "continuing_pose_bias": cpb}, cont_cost,
-                               frames, left, evaluated, discarded, ri, time, backend))
-        else:
-            append(make_result(frame, JUMP, False, total, dict(zip(names, ch)),
-                               {"favour_tags": favour, "cost_bias": cb, "continuing_pose_bias": 0.0},
-                               cont_cost if eligible else None, frames, left, evaluated, discarded, ri, time, backend))
+        # `make_result`'s dict, inlined: one call fewer per result.
+        r = new(SearchResult)
+        r.__dict__.update({
+            "frame": frame, "status": _STATUS[status], "kept_current": status == 1 or (status == 2 and frame >= 0),
+            "cost": math.inf if status == 2 else total, "channel_costs": {} if status == 2 else dict(zip(names, ch)),
+            "bias": {} if status == 2 else {"favour_tags": favour, "cost_bias": cb,
+                                            "continuing_pose_bias": cpb if status == 1 else 0.0},
+            "continuing_cost": cont_cost if status == 1 or (status == 0 and eligible) else None,
+            "considered": frames, "candidates": size - jump - n_hist, "evaluated": evaluated,
+            "discarded": {_R0: s[0], _R1: s[1], _R2: s[2], _R3: s[3], _R4: jump, _R5: n_hist},
+            "range_index": ri, "time": time, "backend": backend})
+        append(r)
     return out

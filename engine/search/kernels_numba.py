@@ -556,8 +556,10 @@ def bvh_search_batch(X, xb, masks, f32, f64, i64, Q32, curs, hist_f, hist_s, his
     for i in range(n):
         cur = curs[i]
         lo_win, hi_win = _jump_window(cur, f64, i64, n_frames)
-        hist = _request_history(hist_f[hist_off[i]:hist_off[i + 1]], hist_s[hist_off[i]:hist_off[i + 1]], reselect,
-                                masks[1], lo_win, hi_win)
+        hist = hist_f[:0]  # most requests carry no history: no allocation then
+        if hist_off[i + 1] > hist_off[i]:
+            hist = _request_history(hist_f[hist_off[i]:hist_off[i + 1]], hist_s[hist_off[i]:hist_off[i + 1]], reselect,
+                                    masks[1], lo_win, hi_win)
         (frame, status, total, cont_cost, eligible, evaluated, jump, favour, cb, ri,
          time) = _search_core(X, xb, masks, f32, f64, i64, Q32[i], cur, hist, lo_win, hi_win, fs, ns, chans[i])
         ints[i, 0] = frame

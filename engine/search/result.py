@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 # status values
 JUMP = "jump"
@@ -83,21 +83,24 @@ class SearchResult:
         return "\n".join(lines)
 
 
-# `make_result`: SearchResult's field names, in field order.
-_NAMES = tuple(f.name for f in fields(SearchResult))
-_NEW = object.__new__
-
-
-def make_result(*values: object) -> SearchResult:
-    """`SearchResult(*values)` (all fields, positionally) for the compiled search paths: the frozen
-    dataclass's generated __init__ calls object.__setattr__ per field; filling the instance dict in one
-    update costs about a third of that (a batch builds one result per query, so it counts). The record is
-    the same (equal, frozen, same type)."""
-    if len(values) != len(_NAMES):
-        raise TypeError(f"make_result takes {len(_NAMES)} values, got {len(values)}")
+def make_result(frame: int, status: str, kept_current: bool, cost: float, channel_costs: dict[str, float],
+                bias: dict[str, float], continuing_cost: float | None, considered: int, candidates: int,
+                evaluated: int, discarded: dict[str, int], range_index: int, time: float,
+                backend: str) -> SearchResult:
+    """`SearchResult(...)` (all fields, positionally) for the compiled search paths: the frozen dataclass's
+    generated __init__ calls object.__setattr__ per field; filling the instance dict from one literal costs
+    a fraction of that (a batch builds one result per query, so it counts). The record is the same (equal,
+    frozen, same type). Keep the keys in step with the fields (`tests/search/test_search_fast.py` checks)."""
     r = _NEW(SearchResult)
-    r.__dict__.update(zip(_NAMES, values))
+    r.__dict__.update({
+        "frame": frame, "status": status, "kept_current": kept_current, "cost": cost, "channel_costs": channel_costs,
+        "bias": bias, "continuing_cost": continuing_cost, "considered": considered, "candidates": candidates,
+        "evaluated": evaluated, "discarded": discarded, "range_index": range_index, "time": time,
+        "backend": backend})
     return r
+
+
+_NEW = object.__new__
 
 
 def no_candidate(

@@ -104,3 +104,17 @@ def test_the_remembered_last_plan_follows_the_database_and_is_dropped_with_it() 
     del db, one, two
     gc.collect()
     assert api_mod._LAST_PLAN[0] is None  # the plan (and the arrays it holds) went with its database
+
+
+def test_results_built_by_the_fast_paths_are_ordinary_search_results() -> None:
+    import dataclasses
+
+    from engine.search.result import SearchResult, make_result
+
+    values = (3, "jump", False, 1.5, {"a": 1.0}, {"cost_bias": 0.5}, None, 10, 8, 4, {"excluded": 2}, 1, 0.25, "bvh")
+    made = make_result(*values)
+    assert type(made) is SearchResult and made == SearchResult(*values)
+    assert dataclasses.asdict(made) == dataclasses.asdict(SearchResult(*values))
+    assert list(vars(made)) == [f.name for f in dataclasses.fields(SearchResult)]
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        made.frame = 4  # type: ignore[misc]

@@ -37,6 +37,27 @@ def crowd_inputs(script, n: int, frame: int, fps: float, shifts: np.ndarray) -> 
     return out
 
 
+def _profile(crowd, dt: float, inputs: list, n: int, top: int) -> str:
+    """Where a crowd frame's time goes: cProfile's top functions by own time, as µs per character update."""
+    import cProfile
+    import pstats
+
+    profiler = cProfile.Profile()
+    profiler.enable()
+    for item in inputs:
+        crowd.update(dt, item)
+    profiler.disable()
+    stats = pstats.Stats(profiler).stats
+    updates = len(inputs) * n
+    rows = sorted(stats.items(), key=lambda kv: -kv[1][2])[:top]
+    lines = [f"profile of {len(inputs)} frames of {n} characters (µs per character update, under cProfile):",
+             f"{'own':>8}{'cumulative':>12}  function"]
+    for (file, line, name), (_, _, own, cumulative, _) in rows:
+        where = f"{Path(file).parent.name}/{Path(file).name}:{line}" if line else file
+        lines.append(f"{own / updates * 1e6:>8.1f}{cumulative / updates * 1e6:>12.1f}  {name} ({where})")
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--graph", default=str(REPO / "graphs" / "character.yaml"), help="gameplay graph")
@@ -46,6 +67,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--character-updates", type=int, default=20000, help="character updates timed per size")
     parser.add_argument("--fps", type=float, default=60.0, help="update rate")
     parser.add_argument("--json", default=None, help="write the figures here")
+    parser.add_argument("--profile", type=int, default=0,
+                        help="also profile the largest crowd's frames (cProfile) and print this many top costs")
     args = parser.parse_args(argv)
 
     from engine.eval.scenario import ScriptedInput, load_scenario
@@ -80,6 +103,8 @@ def main(argv: list[str] | None = None) -> int:
             searches += sum(o.searched for o in outs)
         per_character[str(n)] = (clock() - start) / (frames * n) * 1e6
         searched[str(n)] = searches / (frames * n)
+        if args.profile and n == max(sizes):
+            profile = _profile(crowd, dt, inputs[1:], n, args.profile)
         del crowd
     print(f"crowds of graph characters ({Path(args.graph).name}) on {engine.db.num_frames} frames at {args.fps:g} Hz")
     print(f"one graph character: {single_us:.1f} µs/update")
@@ -87,6 +112,8 @@ def main(argv: list[str] | None = None) -> int:
     for n in sizes:
         us = per_character[str(n)]
         print(f"{n:>7}{us:>15.1f}{us * n / 1000:>16.2f}{single_us / us:>10.2f}x{searched[str(n)]:>10.0%}")
+    if args.profile:
+        print(profile)
     if args.json:
         Path(args.json).write_text(json.dumps({
             "per_character_us": per_character, "single_graph_character_us": single_us,

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 # status values
 JUMP = "jump"
@@ -11,7 +11,7 @@ CONTINUE = "continue"
 NO_CANDIDATE = "no_candidate"
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True)
 class SearchResult:
     """The outcome of one search.
 
@@ -83,19 +83,24 @@ class SearchResult:
         return "\n".join(lines)
 
 
-# `make_result`: slot setters of SearchResult's fields, in field order.
-_SETTERS = tuple(SearchResult.__dict__[f.name].__set__ for f in fields(SearchResult))
-_NEW = object.__new__
-
-
-def make_result(*values: object) -> SearchResult:
-    """`SearchResult(*values)` (all fields, positionally) for the single-search fast path: the frozen
-    dataclass's generated __init__ calls object.__setattr__ per field (~1.4 µs in all); writing the
-    slots directly takes ~1.0 µs. The record is the same (equal, frozen, same type)."""
+def make_result(frame: int, status: str, kept_current: bool, cost: float, channel_costs: dict[str, float],
+                bias: dict[str, float], continuing_cost: float | None, considered: int, candidates: int,
+                evaluated: int, discarded: dict[str, int], range_index: int, time: float,
+                backend: str) -> SearchResult:
+    """`SearchResult(...)` (all fields, positionally) for the compiled search paths: the frozen dataclass's
+    generated __init__ calls object.__setattr__ per field; filling the instance dict from one literal costs
+    a fraction of that (a batch builds one result per query, so it counts). The record is the same (equal,
+    frozen, same type). Keep the keys in step with the fields (`tests/search/test_search_fast.py` checks)."""
     r = _NEW(SearchResult)
-    for setter, value in zip(_SETTERS, values, strict=True):
-        setter(r, value)
+    r.__dict__.update({
+        "frame": frame, "status": status, "kept_current": kept_current, "cost": cost, "channel_costs": channel_costs,
+        "bias": bias, "continuing_cost": continuing_cost, "considered": considered, "candidates": candidates,
+        "evaluated": evaluated, "discarded": discarded, "range_index": range_index, "time": time,
+        "backend": backend})
     return r
+
+
+_NEW = object.__new__
 
 
 def no_candidate(

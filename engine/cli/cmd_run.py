@@ -59,6 +59,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--backend", default=None, help="search backend (default: the character settings')")
     parser.add_argument("--learned", default=None,
                         help="learned motion-matching model (.npz from `statematch learn`) to run instead of pose lookup")
+    parser.add_argument("--learned-mode", choices=("learned", "decompressor"), default="learned",
+                        help="with --learned and --database: `learned` (default) runs the three networks; "
+                        "`decompressor` keeps the lookup search and decompresses the poses")
     parser.add_argument("--reference-speeds", action="store_true",
                         help="use the reference gait speeds instead of speeds measured from the database")
     parser.set_defaults(func=run)
@@ -95,6 +98,9 @@ def run_graph_command(args: argparse.Namespace) -> int:
     fps = float(args.fps) if args.fps is not None else scenario.fps
     if not fps > 0:
         raise ScenarioError(f"--fps must be positive, got {args.fps}")
+    if args.learned_mode != "learned":
+        raise ScenarioError("--learned-mode decompressor runs with --database and no --graph",
+                            hint="drop --graph, or drop --learned-mode")
     engine = Engine.load(args.graph, database=args.database, learned=args.learned)
     settings = character_settings(engine.db, reference_speeds=args.reference_speeds)
     if args.backend:
@@ -124,7 +130,7 @@ def run_database(args: argparse.Namespace) -> int:
     settings = character_settings(db, reference_speeds=args.reference_speeds)
     if args.backend:
         settings = replace(settings, search_backend=args.backend)
-    character = Character(db, settings=settings, learned=_learned(args.learned))
+    character = Character(db, settings=settings, learned=_learned(args.learned, args.learned_mode))
     record = run_scenario(character, ScriptedInput(scenario), steps(scenario.duration, fps), db,
                           policy_source=None)
     metrics = compute_metrics(record, db)
@@ -134,10 +140,11 @@ def run_database(args: argparse.Namespace) -> int:
     return 0
 
 
-def _learned(path: str | None):
-    """The `--learned` model (None without the option)."""
+def _learned(path: str | None, mode: str = "learned"):
+    """The `--learned` model (None without the option), wrapped for the decompressor-only mode."""
     if path is None:
         return None
-    from engine.learned import load_model
+    from engine.learned import DecompressorOnly, load_model
 
-    return load_model(path)
+    model = load_model(path)
+    return DecompressorOnly(model) if mode == "decompressor" else model

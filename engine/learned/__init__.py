@@ -4,6 +4,6 @@ Inference is numpy (`load_model`, `engine.learned.inference`); training needs to
 `engine.learned.train`). This package sits beside search: it uses the database layer, never the runtime.
 """
 
-from engine.learned.model import LearnedModel, ModelError, load_model, save_model
+from engine.learned.model import DecompressorOnly, LearnedModel, ModelError, load_model, save_model
 
-__all__ = ["LearnedModel", "ModelError", "load_model", "save_model"]
+__all__ = ["DecompressorOnly", "LearnedModel", "ModelError", "load_model", "save_model"]

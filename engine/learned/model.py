@@ -105,6 +105,15 @@ class LearnedModel:
         save_model(self, path)
 
 
+@dataclass(frozen=True, eq=False)
+class DecompressorOnly:
+    """Asks a character for the decompressor-only mode: `Character(db, learned=DecompressorOnly(model))`
+    keeps the database's features (and the lookup search over them) and the model's latents, and
+    decompresses the poses it plays; the stepper and projector are not used."""
+
+    model: LearnedModel
+
+
 def _mlp_arrays(name: str, net: Mlp) -> dict[str, F32]:
     out = {}
     for i, (w, b) in enumerate(net.layers):

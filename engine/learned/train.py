@@ -328,7 +328,8 @@ def train_model(db: Any, playback: Any, settings: LearnSettings = LearnSettings(
     arrays = {"y_mean": y_mean.astype(np.float32), "y_std": y_std.astype(np.float32), "x_scale": x_scale,
               "z_mean": z_mean, "z_scale": z_scale, "state_lo": state_lo.astype(np.float32),
               "state_hi": state_hi.astype(np.float32),
-              "start": np.concatenate([x_np[int(db.ranges[0][0])], z_np[int(db.ranges[0][0])]]).astype(np.float32)}
+              "start": np.concatenate([x_np[int(db.ranges[0][0])], z_np[int(db.ranges[0][0])]]).astype(np.float32),
+              "latents": z_np.astype(np.float32)}  # for the decompressor-only mode (not counted in learned MM)
     for i, (w, b) in enumerate(compressor_np.layers):
         arrays[f"compressor.{i}.weight"], arrays[f"compressor.{i}.bias"] = w, b
     return LearnedModel(header, decompressor_np, stepper_np, projector_np, arrays), reports, z_np

@@ -106,6 +106,7 @@ class Character:
     survives the subset's last frame is held rather than playing out of it.
     learned: a LearnedModel (engine.learned): learned motion matching in the same frame loop — the
     projector searches, the stepper steps and the decompressor gives poses (engine.runtime.learned_source);
+    DecompressorOnly(model): the lookup search on `db`'s features, poses from the decompressor;
     `db` may then be the database it was trained on (for reporting nearest frames) or the model itself.
     """
 
@@ -113,9 +114,9 @@ class Character:
                  settings: CharacterSettings = CharacterSettings(), learned: Any | None = None) -> None:
         self._learned = None
         if learned is not None:  # the hook: a generated buffer replaces the database (see learned_source)
-            from engine.runtime.learned_source import LearnedSource
+            from engine.runtime.learned_source import learned_source
 
-            self._learned = LearnedSource(learned, db if isinstance(db, MotionDatabase) else None)
+            self._learned = learned_source(learned, db if isinstance(db, MotionDatabase) else None)
             db = self._learned.db
         if db.num_frames == 0 or db.num_ranges == 0:
             raise StatematchError("the motion database has no frames to play")

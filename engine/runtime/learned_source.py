@@ -9,6 +9,12 @@ state's subset) costs less than continuing, rolls that out too (range 1, the jum
 decompressor turns every buffered state into a pose, root motion and contacts. No animation database
 and no torch are needed; with a database given, each output frame also reports the database frame
 nearest to its features (`db_frame`, range and time), which is how tag compliance is measured.
+
+`DecompressorSource` is the middle mode of the seed talk's table (`Character(db, learned=
+DecompressorOnly(model))`): the database's features, tags and rule masks stay and the lookup search runs
+on them as always, but no pose is stored: each search decompresses the frames it will play (the answer's
+next `horizon` frames, from the stored features and the model's per-frame latents) into the same kind of
+buffer. Playing on never leaves the active subset: a buffer ends at the subset run's last frame.
 """
 
 from __future__ import annotations
@@ -155,3 +161,116 @@ class LearnedSource:
         nearest = int(np.argmin(self._db_norms - 2.0 * (self._db_features @ x)))
         r = int(db.range_of_frame[nearest])
         return nearest, r, (nearest - int(db.ranges[r][0])) / db.fps
+
+
+class DecompressorSource(LearnedSource):
+    """Decompressor-only mode: lookup search over the database's features, poses from the decompressor.
+
+    db: the database the model was trained on; only its features, tags, ranges and rule masks are read
+    (a test runs it on a database whose pose arrays are NaN). The model must hold the latents of every
+    frame (`statematch learn` saves them).
+    """
+
+    def __init__(self, model: LearnedModel, db: MotionDatabase, horizon_s: float = 0.2) -> None:
+        from engine.learned.model import ModelError
+
+        if db is None:
+            raise ModelError("the decompressor-only mode needs the database (its features and tags)",
+                             hint="pass the database: Character(db, learned=DecompressorOnly(model))")
+        latents = model.arrays.get("latents")
+        if latents is None or len(latents) != db.num_frames:
+            raise ModelError("this learned model holds no latents for the database's frames",
+                             hint="retrain it with this statematch's `statematch learn` (it saves them)")
+        check_database(model, db)
+        self.model, self.report_db = model, db
+        self.skeleton = db.skeleton
+        self.fps = float(db.fps)
+        self.frames = max(4, int(math.ceil(horizon_s * self.fps)) + 2)
+        self.layout, self.mean, self.scale = db.feature_layout, db.feature_mean, db.feature_scale
+        self.roots = np.asarray(self.skeleton.parents) < 0
+        self._header = {"roles": db.header.get("roles"), "schema_hash": db.header.get("schema_hash", "")}
+        self._features = np.asarray(db.features, dtype=np.float32)
+        self._latents = np.asarray(latents, dtype=np.float32)
+        self._stops = np.zeros(db.num_frames, dtype=np.int64)
+        for a, b in db.ranges:
+            self._stops[int(a):int(b)] = int(b)
+        self._run_ends: dict[Any, npt.NDArray[np.int64]] = {}
+        self._history: list[tuple[int, float]] = []
+        self._clock = 0.0
+        self._origin = np.zeros(0, dtype=np.int64)
+        self.db = self._window([int(db.ranges[0][0])], None)
+
+    def _window(self, firsts: list[int], tags: Any) -> MotionDatabase:
+        """The buffer of the frames from each of `firsts` on (one range each, `frames` long at most, cut at
+        the database range's end and at the end of the subset run that holds it)."""
+        parts, origin = [], []
+        ends = self._subset_run_ends(tags)
+        for f in firsts:
+            stop = min(f + self.frames, int(self._stops[f]))
+            if ends is not None and ends[f] >= 0:
+                stop = min(stop, int(ends[f]) + 1)
+            stop = max(stop, f + 2) if f + 2 <= int(self._stops[f]) else max(stop, f + 1)
+            parts.append((self._features[f:stop], self._latents[f:stop]))
+            origin.append(np.arange(f, stop))
+        self._origin = np.concatenate(origin)
+        return self._buffer(parts)
+
+    def _subset_run_ends(self, tags: Any) -> npt.NDArray[np.int64] | None:
+        if tags is None:
+            return None
+        ends = self._run_ends.get(tags)
+        if ends is None:
+            from engine.runtime.player import subset_run_ends
+
+            ends = self._run_ends[tags] = subset_run_ends(np.asarray(self.report_db.ranges),
+                                                          self.report_db.frame_mask(tags))
+        return ends
+
+    def search(self, character: Any, request: SearchRequest) -> SearchResult:
+        """The lookup search on the database (the played frame as its continuation), then the buffer of
+        the frames to play next, decompressed."""
+        from dataclasses import replace
+
+        from engine.search import search
+
+        data = character.data
+        r = character.range_index
+        start, stop = data._starts[r], data._stops[r]
+        i = min(int(math.floor(character.time * self.fps + 1e-9)), stop - start - 1)
+        frac = max(character.time - i / self.fps, 0.0)
+        now = int(self._origin[start + i])
+        nxt = now + 1 if request.current_frame is not None and now + 1 < int(self._stops[now]) else None
+        clock = float(character.clock)
+        keep_s = float(request.settings.reselect_history_s)
+        self._history = [(f, t) for f, t in self._history if clock - t < keep_s]
+        asked = replace(request, current_frame=nxt, history=tuple((f, clock - t) for f, t in self._history))
+        found = search(self.report_db, asked, backend=character.settings.search_backend)
+        best = int(found.frame)
+        if best < 0:  # nothing survives the rules: hold on where we are
+            best = now
+        jump = not found.kept_current and best != nxt
+        if jump:
+            self._history.append((best, clock))
+        # Range 0 plays on from the shown frame (a jump's inertialization starts there); range 1 is the answer.
+        character.db = self.db = self._window([now, best] if jump else [now], request.tags)
+        character.data = self.db._cache[PLAYBACK_CACHE_KEY]
+        character.range_index, character.time = 0, frac
+        target = int(self.db.ranges[1][0]) if jump else 0
+        return replace(found, frame=target, kept_current=not jump, status=JUMP if jump else CONTINUE,
+                       range_index=1 if jump else 0, time=0.0 if jump else frac)
+
+    def report(self, frame: int) -> tuple[int, int, float]:
+        """(db_frame, range, time) of an output frame: the database frame the buffer frame decompresses."""
+        f = int(self._origin[frame])
+        r = int(self.report_db.range_of_frame[f])
+        return f, r, (f - int(self.report_db.ranges[r][0])) / self.fps
+
+
+def learned_source(learned: Any, db: MotionDatabase | None) -> LearnedSource:
+    """The source a character's `learned=` asks for: a LearnedModel runs full learned MM, a
+    DecompressorOnly(model) the decompressor-only mode."""
+    from engine.learned.model import DecompressorOnly
+
+    if isinstance(learned, DecompressorOnly):
+        return DecompressorSource(learned.model, db)
+    return LearnedSource(learned, db)

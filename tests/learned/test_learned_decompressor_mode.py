@@ -1,0 +1,57 @@
+"""The decompressor-only mode: lookup search over the features, poses decompressed from stored latents."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from engine.learned import DecompressorOnly, ModelError
+from engine.runtime.character import Character
+from engine.search import MatchPolicy
+
+
+@pytest.fixture(scope="module")
+def with_latents(random_model, demo_db):
+    rng = np.random.default_rng(3)
+    latents = rng.normal(0, 1, (demo_db.num_frames, random_model.latent_size)).astype(np.float32)
+    return replace(random_model, arrays={**random_model.arrays, "latents": latents})
+
+
+def _posless(db):
+    """The database with NaN poses, zero bytes each (broadcast): the mode must never read them."""
+    nan = lambda a: np.broadcast_to(np.full((1,) + a.shape[1:], np.nan, a.dtype), a.shape)  # noqa: E731
+    return replace(db, local_rotations=nan(db.local_rotations), local_positions=nan(db.local_positions),
+                   root_positions=nan(db.root_positions), root_rotations=nan(db.root_rotations))
+
+
+def _run(c, frames=300):
+    return [c.update(1 / 60, {"stick": (np.sin(k / 40), np.cos(k / 40))}) for k in range(frames)]
+
+
+def test_it_plays_database_frames_of_the_subset_without_reading_poses(with_latents, demo_db):
+    db = _posless(demo_db)
+    c = Character(db, learned=DecompressorOnly(with_latents), policy=MatchPolicy(tags="walk"))
+    outs = _run(c)
+    assert all(np.isfinite(o.global_positions).all() for o in outs)
+    walk = demo_db.frame_mask("walk")
+    assert all(walk[o.db_frame] for o in outs)  # the lookup search and the buffer keep to the subset
+    assert sum(o.jumped for o in outs) >= 2
+    assert np.linalg.norm(outs[-1].root_position - outs[0].root_position) > 0.3
+
+
+def test_it_searches_like_lookup(with_latents, demo_db):
+    """The same search on the same features: the first answer is lookup's first answer."""
+    lookup = Character(demo_db, policy=MatchPolicy(tags="run"))
+    dec = Character(demo_db, learned=DecompressorOnly(with_latents), policy=MatchPolicy(tags="run"))
+    a = lookup.update(1 / 60, {"stick": (0.0, 1.0)})
+    b = dec.update(1 / 60, {"stick": (0.0, 1.0)})
+    assert a.db_frame == b.db_frame
+
+
+def test_a_model_without_latents_is_a_clear_error(random_model, demo_db):
+    with pytest.raises(ModelError, match="no latents"):
+        Character(demo_db, learned=DecompressorOnly(random_model))
+    with pytest.raises(ModelError, match="needs the database"):
+        Character(random_model, learned=DecompressorOnly(random_model))

@@ -27,7 +27,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="input scenario YAML (default: the packaged demo scenario; required with --graph)")
     parser.add_argument("--fps", type=float, default=None, help="step rate in Hz (default: the scenario's)")
     parser.add_argument("--learned", default=None,
-                        help="learned motion-matching model (.npz from `statematch learn`) to run instead of pose lookup")
+                        help="learned motion-matching model (.npz from `statematch learn`) to run instead of pose lookup; "
+                        "the lookup run goes to DIR/lookup/ and the viewer shows the two side by side")
     parser.add_argument("--open", action="store_true", help="open the viewer page in a web browser afterwards")
     parser.add_argument("--force", action="store_true",
                         help="replace files in --out that are not of the kind demo writes (never an input)")
@@ -46,6 +47,10 @@ def run(args: argparse.Namespace) -> int:
 
     problem = folder_problem(args.out, DEMO_OUTPUTS, inputs=[args.graph, args.scenario, args.database, args.manifest],
                              force=args.force)
+    if problem is None and args.learned:  # the lookup run it is shown beside goes to DIR/lookup/
+        from engine.cli.outputs import RUN_OUTPUTS
+
+        problem = folder_problem(args.out / "lookup", RUN_OUTPUTS, force=args.force)
     if problem is not None:
         return refuse(problem)
     result = run_demo(args.out, graph=args.graph, database=args.database or args.manifest, scenario=args.scenario,

@@ -57,7 +57,9 @@ def decompress(model: LearnedModel, x: npt.ArrayLike, z: npt.ArrayLike) -> Decod
     y = y * model.arrays["y_std"] + model.arrays["y_mean"]
     j = int(model.header["num_joints"])
     n = len(y)
-    rotations = rotations_from_columns(y[:, :6 * j].reshape(n, j, 6))
+    from engine.learned.kernels import columns_to_quaternions  # compiled: rotations_from_columns, fused
+
+    rotations = columns_to_quaternions(np.ascontiguousarray(y[:, :6 * j]).reshape(n * j, 6)).reshape(n, j, 4)
     positions = y[:, 6 * j:9 * j].reshape(n, j, 3)
     root = y[:, 9 * j:9 * j + 3]
     contacts = y[:, 9 * j + 3:9 * j + 5] > 0.5
@@ -81,12 +83,19 @@ def rollout(model: LearnedModel, x: F32, z: F32, frames: int) -> tuple[F32, F32]
     """`frames` states from (x, z) on (the first is (x, z) itself): (frames, D), (frames, L); a batch of
     starts (B, D), (B, L) rolls out together to (frames, B, D), (frames, B, L)."""
     x, z = np.asarray(x, dtype=np.float32), np.asarray(z, dtype=np.float32)
-    xs = np.empty((frames,) + x.shape, dtype=np.float32)
-    zs = np.empty((frames,) + z.shape, dtype=np.float32)
+    sx, zm, sz = model.arrays["x_scale"], model.arrays["z_mean"], model.arrays["z_scale"]
+    d = model.num_features
+    states = np.empty((frames,) + x.shape[:-1] + (d + z.shape[-1],), dtype=np.float32)
+    states[0, ..., :d] = x / sx
+    states[0, ..., d:] = (z - zm) / sz
+    lo, hi = model.arrays.get("state_lo"), model.arrays.get("state_hi")
+    for k in range(1, frames):  # what `step` does, in the normalised space throughout
+        states[k] = states[k - 1] + model.stepper(states[k - 1])
+        if lo is not None and hi is not None:
+            np.clip(states[k], lo, hi, out=states[k])
+    xs, zs = states[..., :d] * sx, states[..., d:] * sz + zm
     xs[0], zs[0] = x, z
-    for k in range(1, frames):
-        xs[k], zs[k] = step(model, xs[k - 1], zs[k - 1])
-    return xs, zs
+    return xs.astype(np.float32), zs.astype(np.float32)
 
 
 def subset_index(model: LearnedModel, query: str | None) -> int:

@@ -71,7 +71,11 @@ class LearnedModel:
     x_scale (D,) / z_mean, z_scale (L,): the stepper and projector work on (x / x_scale, (z - z_mean) /
     z_scale); y_mean / y_std (Y,): the decompressor's output normalisation; start (D + L,): the state a
     character starts from; state_lo / state_hi: the bounds the stepper's state is kept in (the data's
-    range plus 10 %); compressor.*: the training-only encoder (not needed at runtime).
+    range plus 10 %); compressor.*: the training-only encoder (not needed at runtime);
+    codebook_states (U, D + L) / codebook_members (U, S): the subset codebook, normalised states of a
+    few frames per subset and which subsets each lies in (the runtime snaps jumps onto it and keeps
+    rollouts inside the active subset with it); latents (F, L): every database frame's latent (the
+    decompressor-only mode's).
     """
 
     header: dict[str, Any]
@@ -92,6 +96,15 @@ class LearnedModel:
     def subsets(self) -> tuple[str, ...]:
         """The normalised tag queries the projector is conditioned on ("" is every frame)."""
         return tuple(self.header["subsets"])
+
+    def extra_mlp(self, name: str) -> Mlp | None:
+        """A network kept among the arrays (`name.<i>.weight|bias`: the training-only compressor),
+        or None when the file has none."""
+        layers = []
+        while f"{name}.{len(layers)}.weight" in self.arrays:
+            i = len(layers)
+            layers.append((self.arrays[f"{name}.{i}.weight"], self.arrays[f"{name}.{i}.bias"]))
+        return Mlp(tuple(layers)) if layers else None
 
     def nbytes(self, *names: str) -> int:
         """Bytes of the named networks (or arrays) as stored: float32 weights and biases."""

@@ -10,6 +10,10 @@ Three stages, each under its own time budget (and iteration cap), as in Holden e
    their first state, so that its own errors are in its input and long rollouts stay on the data.
 3. `projector`: a query (a frame's features plus noise) and a subset slot -> (x, z) of the nearest
    frame of that subset (brute force), so the gameplay graph's tag queries still restrict what plays.
+Beside them the model keeps a *subset codebook* (no training): up to `codebook_size` frames of each
+subset, evenly spread through it, as (x, z) states with their subset memberships. The runtime snaps
+the projector's answer onto the nearest codebook state of the active subset, so a jump lands on a real
+frame of the subset, and ends rollouts before a state whose nearest codebook frame is outside it.
 Deterministic for a seed when the iteration caps bind before the time budgets.
 """
 
@@ -50,6 +54,7 @@ class LearnSettings:
     stepper_width: int = 256
     projector_width: int = 256
     projector_layers: int = 4
+    codebook_size: int = 512  # frames per subset kept as the projector's snapping targets (0: none)
     batch_size: int = 64
     learning_rate: float = 1e-3
     budget_s: dict[str, float] = field(default_factory=lambda: {s: 60.0 for s in STAGES})
@@ -332,7 +337,25 @@ def train_model(db: Any, playback: Any, settings: LearnSettings = LearnSettings(
               "latents": z_np.astype(np.float32)}  # for the decompressor-only mode (not counted in learned MM)
     for i, (w, b) in enumerate(compressor_np.layers):
         arrays[f"compressor.{i}.weight"], arrays[f"compressor.{i}.bias"] = w, b
+    if settings.codebook_size > 0:
+        arrays["codebook_states"], arrays["codebook_members"] = subset_codebook(
+            db, state_np, subsets, settings.codebook_size)
     return LearnedModel(header, decompressor_np, stepper_np, projector_np, arrays), reports, z_np
+
+
+def subset_codebook(db: Any, state: npt.NDArray[np.float32], subsets: tuple[str, ...], size: int
+                    ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]]:
+    """Up to `size` playable frames of each subset, evenly spaced through it (their union, in frame
+    order): (U, D + L) normalised states and (U, S) memberships (1.0 where the frame lies in a subset)."""
+    masks = np.stack([db.frame_mask(q or None) & ~np.asarray(db.excluded, dtype=bool) for q in subsets], axis=1)
+    chosen = []
+    for k in range(len(subsets)):
+        idx = np.flatnonzero(masks[:, k])
+        if len(idx) > size:
+            idx = idx[np.linspace(0, len(idx) - 1, size).round().astype(np.int64)]
+        chosen.append(idx)
+    frames = np.unique(np.concatenate(chosen))
+    return state[frames].astype(np.float32), masks[frames].astype(np.float32)
 
 
 def _header(db: Any, pose_size: int, latent: int, subsets: tuple[str, ...]) -> dict[str, Any]:

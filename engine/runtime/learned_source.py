@@ -29,6 +29,7 @@ from engine.core import quat
 from engine.database.model import MotionDatabase
 from engine.database.store import layout_from_json
 from engine.learned.inference import decompress, project, rollout, subset_index
+from engine.learned.kernels import rotation_rates
 from engine.learned.model import LearnedModel, check_database
 from engine.motion.skeleton import Skeleton
 from engine.runtime.player import PLAYBACK_CACHE_KEY, PlaybackData, range_rates
@@ -68,6 +69,18 @@ class LearnedSource:
         self._subset: dict[Any, int] = {}
         self._tags: Any = None
         self._started = False
+        # The subset codebook (when the model has one) keeps jumps in the active subset: the projector's
+        # answer snaps onto the nearest codebook state of the subset, a real frame of it. (Also ending
+        # rollouts, or forcing a jump, when the shown state's nearest codebook frame leaves the subset
+        # was measured: no better compliance, several times the jumps and the skate.)
+        book = model.arrays.get("codebook_states")
+        self._book = None
+        if book is not None:
+            d = model.num_features
+            bx = book[:, :d] * model.arrays["x_scale"]
+            bz = book[:, d:] * model.arrays["z_scale"] + model.arrays["z_mean"]
+            members = model.arrays["codebook_members"] > 0.5
+            self._book = (bx.astype(np.float64), bz.astype(np.float32), members, (bx.astype(np.float64) ** 2).sum(1))
         if db is not None:
             feats = np.asarray(db.features, dtype=np.float32)
             self._db_features, self._db_norms = feats, (feats.astype(np.float64) ** 2).sum(1)
@@ -97,7 +110,7 @@ class LearnedSource:
         rot = poses.rotations
         playback = PlaybackData(
             rotations=rot.astype(np.float32), positions=poses.positions.astype(np.float32),
-            angular_velocities=range_rates(rot, ranges, self.fps, True).astype(np.float32),
+            angular_velocities=rotation_rates(rot, ranges, self.fps).astype(np.float32),
             velocities=range_rates(poses.positions, ranges, self.fps, False).astype(np.float32),
             root_positions=root_pos, root_yaw=root_yaw, ranges=ranges, fps=self.fps, roots=self.roots)
         zeros3 = np.zeros((n, 3), dtype=np.float32)
@@ -129,10 +142,15 @@ class LearnedSource:
             slot = self._subset[key] = subset_index(self.model, key)
         q = np.asarray(request.query, dtype=np.float32)
         xp, zp = project(self.model, q, slot)
+        if self._book is not None and slot != 0:  # onto the subset's nearest codebook state
+            bx, bz, members, norms = self._book
+            d2 = norms - 2.0 * (bx @ xp.astype(np.float64))
+            snap = int(np.argmin(np.where(members[:, slot], d2, np.inf)))
+            xp, zp = bx[snap].astype(np.float32), bz[snap]
         projected = float(((xp - q) ** 2).sum())
         settings = request.settings
         continuing = float(((x_cur - q) ** 2).sum()) + float(settings.continuing_pose_bias)
-        jump = (not self._started or key != self._tags
+        jump = (not self._started or key != self._tags or request.current_frame is None
                 or projected < continuing - float(settings.selection_threshold))
         self._started, self._tags = True, key
         if jump:  # both rolled out in one batch

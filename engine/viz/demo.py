@@ -108,7 +108,8 @@ def run_demo(out: str | Path = "demo-out", *, graph: str | Path | None = None, d
     db = engine.db
     # Gait speeds measured from the data (as `statematch run`): asking for speeds it never reaches
     # makes the character lag its simulation.
-    engine = Engine(engine.graph, db, CharacterSettings(intent=IntentSettings.from_database(db)), engine.learned)
+    settings = CharacterSettings(intent=IntentSettings.from_database(db))
+    engine = Engine(engine.graph, db, settings, engine.learned)
     record = run_graph(engine, loaded, fps=fps)
     rate = float(fps) if fps is not None else float(loaded.fps)
     timing["run_s"] = time.perf_counter() - started
@@ -138,7 +139,13 @@ def run_demo(out: str | Path = "demo-out", *, graph: str | Path | None = None, d
     Recorder.from_arrays(db.skeleton, rate, record.local_rotations, record.local_positions,
                          name=metrics["graph"]).save_glb(out / "motion.glb")
     names = metrics["graph"] if metrics["graph"] == loaded.name else f"{metrics['graph']} / {loaded.name}"
-    write_viewer(out, title=title or f"statematch demo: {names}")
+    compare = None
+    if engine.learned is not None:  # the lookup run of the same graph and input beside it (out/lookup/)
+        compare = out / "lookup"
+        lookup = run_graph(Engine(engine.graph, db, settings, None), loaded, fps=fps)
+        write_run(lookup, db, compare, rate, {**compute_metrics(lookup, db), **graph_metrics(lookup)})
+    write_viewer(out, title=title or f"statematch demo: {names}" + (" (learned, beside lookup)" if compare else ""),
+                 compare=compare)
     files = tuple(out / name for name in OUTPUT_FILES)
     return DemoResult(out, files, metrics, timing, summary_lines(metrics, timing))
 

@@ -98,3 +98,18 @@ def test_runtime_inference_imports_no_torch(random_path):
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stderr
     assert result.stdout.split() == ["False", "True"]
+
+
+def test_the_compiled_kernels_follow_the_numpy_functions():
+    from engine.core import quat
+    from engine.learned.inference import rotations_from_columns
+    from engine.learned.kernels import columns_to_quaternions, rotation_rates
+    from engine.runtime.player import range_rates
+
+    rng = np.random.default_rng(5)
+    six = rng.normal(0, 1, (500, 6))
+    np.testing.assert_allclose(columns_to_quaternions(six), rotations_from_columns(six), atol=1e-12)
+    rot = quat.normalize(rng.normal(0, 1, (40, 3, 4)))
+    rot[5:20] = quat.normalize(rot[5] + 0.05 * rng.normal(0, 1, (15, 3, 4)))  # small steps too
+    ranges = np.array([[0, 12], [12, 13], [13, 40]], dtype=np.int64)
+    np.testing.assert_allclose(rotation_rates(rot, ranges, 30.0), range_rates(rot, ranges, 30.0, True), atol=1e-9)

@@ -66,3 +66,26 @@ def test_conditioned_projector_moves_answers_into_the_asked_subset(torch, demo_d
 
     assert share_in(run, 2) > share_in(run, 0) + 0.2
     assert share_in(walk, 1) > 0.6
+
+
+def test_the_subset_codebook_holds_real_frames_of_each_subset(tiny, demo_db):
+    model = tiny[0]
+    book, members = model.arrays["codebook_states"], model.arrays["codebook_members"] > 0.5
+    d = model.num_features
+    x = book[:, :d] * model.arrays["x_scale"]
+    nearest = ((demo_db.features[None] - x[:, None]) ** 2).sum(-1).argmin(1)
+    np.testing.assert_allclose(demo_db.features[nearest], x, atol=1e-5)  # every entry is a database frame
+    for k, query in enumerate(model.subsets):
+        assert (demo_db.frame_mask(query or None)[nearest] == members[:, k]).all()
+        assert members[:, k].sum() >= min(8, int(demo_db.frame_mask(query or None).sum()))
+
+
+def test_every_learned_jump_lands_on_a_frame_of_the_active_subset(tiny, demo_db):
+    from engine.runtime.character import Character
+    from engine.search import MatchPolicy
+
+    run = demo_db.frame_mask("run")
+    c = Character(demo_db, learned=tiny[0], policy=MatchPolicy(tags="run"))
+    outs = [c.update(1 / 60, {"stick": (np.sin(k / 30), np.cos(k / 30))}) for k in range(240)]
+    landed = [o.db_frame for o in outs if o.jumped]
+    assert len(landed) >= 2 and all(run[f] for f in landed)

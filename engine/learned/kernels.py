@@ -1,0 +1,80 @@
+"""Compiled (numba) kernels of the learned runtime's per-search work: rotation columns to quaternions
+and the per-range angular velocities of the buffer it plays. They follow the numpy functions they
+replace (`inference.rotations_from_columns`, `runtime.player.range_rates` for rotations) to round-off;
+a test checks both against them."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True, nogil=True)
+def columns_to_quaternions(six: np.ndarray) -> np.ndarray:
+    """(N, 6) two rotation-matrix columns (Gram-Schmidt) -> (N, 4) unit quaternions with w >= 0."""
+    n = six.shape[0]
+    out = np.empty((n, 4))
+    for i in range(n):
+        a0, a1, a2 = six[i, 0], six[i, 1], six[i, 2]
+        na = max(math.sqrt(a0 * a0 + a1 * a1 + a2 * a2), 1e-9)
+        a0, a1, a2 = a0 / na, a1 / na, a2 / na
+        d = a0 * six[i, 3] + a1 * six[i, 4] + a2 * six[i, 5]
+        b0, b1, b2 = six[i, 3] - d * a0, six[i, 4] - d * a1, six[i, 5] - d * a2
+        nb = max(math.sqrt(b0 * b0 + b1 * b1 + b2 * b2), 1e-9)
+        b0, b1, b2 = b0 / nb, b1 / nb, b2 / nb
+        c0, c1, c2 = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+        # m[r, k]: column k is (a, b, c)
+        m00, m01, m02 = a0, b0, c0
+        m10, m11, m12 = a1, b1, c1
+        m20, m21, m22 = a2, b2, c2
+        trace = m00 + m11 + m22
+        l0, l1, l2, l3 = 1 + trace, 1 + m00 - m11 - m22, 1 - m00 + m11 - m22, 1 - m00 - m11 + m22
+        if l0 >= l1 and l0 >= l2 and l0 >= l3:
+            w, x, y, z = l0, m21 - m12, m02 - m20, m10 - m01
+        elif l1 >= l2 and l1 >= l3:
+            w, x, y, z = m21 - m12, l1, m01 + m10, m02 + m20
+        elif l2 >= l3:
+            w, x, y, z = m02 - m20, m01 + m10, l2, m12 + m21
+        else:
+            w, x, y, z = m10 - m01, m02 + m20, m12 + m21, l3
+        norm = math.sqrt(w * w + x * x + y * y + z * z)
+        if norm > 0.0:
+            w, x, y, z = w / norm, x / norm, y / norm, z / norm
+        if w < 0.0:
+            w, x, y, z = -w, -x, -y, -z
+        out[i, 0], out[i, 1], out[i, 2], out[i, 3] = w, x, y, z
+    return out
+
+
+@njit(cache=True, nogil=True)
+def rotation_rates(rot: np.ndarray, ranges: np.ndarray, fps: float) -> np.ndarray:
+    """(F, J, 3) angular velocities (rotation vector of b * inv(a), shortest arc, times fps) between
+    consecutive frames of each range; a range's last frame repeats the previous rate."""
+    f, j = rot.shape[0], rot.shape[1]
+    out = np.zeros((f, j, 3))
+    for r in range(ranges.shape[0]):
+        start, stop = ranges[r, 0], ranges[r, 1]
+        if stop - start < 2:
+            continue
+        for i in range(start, stop - 1):
+            for k in range(j):
+                aw, ax, ay, az = rot[i, k, 0], -rot[i, k, 1], -rot[i, k, 2], -rot[i, k, 3]  # inv(a) (unit)
+                bw, bx, by, bz = rot[i + 1, k, 0], rot[i + 1, k, 1], rot[i + 1, k, 2], rot[i + 1, k, 3]
+                w = bw * aw - bx * ax - by * ay - bz * az
+                x = bw * ax + bx * aw + by * az - bz * ay
+                y = bw * ay - bx * az + by * aw + bz * ax
+                z = bw * az + bx * ay - by * ax + bz * aw
+                if w < 0.0:
+                    w, x, y, z = -w, -x, -y, -z
+                s = math.sqrt(x * x + y * y + z * z)
+                half = math.atan2(s, w)
+                scale = 1.0 if s < 1e-8 else half / s
+                g = 2.0 * scale * fps
+                out[i, k, 0], out[i, k, 1], out[i, k, 2] = g * x, g * y, g * z
+        for k in range(j):
+            out[stop - 1, k, 0] = out[stop - 2, k, 0]
+            out[stop - 1, k, 1] = out[stop - 2, k, 1]
+            out[stop - 1, k, 2] = out[stop - 2, k, 2]
+    return out

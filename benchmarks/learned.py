@@ -2,8 +2,9 @@
 
     OPENBLAS_NUM_THREADS=1 python benchmarks/learned.py --database DB --model MODEL.npz [--seconds 20] [--repeats 3] [--json OUT]
 
-Variants: `lookup` (the default character), `learned` (weights only: `Character(model, learned=model)`)
-and `learned+db` (also reports the nearest database frame of every output frame, as eval runs do).
+Variants: `lookup` (the default character), `learned` (weights only: `Character(model, learned=model)`),
+`learned+db` (also reports the nearest database frame of every output frame, as eval runs do) and
+`decompressor` (the decompressor-only mode: lookup search, decompressed poses).
 Prints mean / p50 / p99 µs per update (best of `--repeats` rounds, the variants interleaved in each round)
 and the ratio to lookup. Goal (issue 15): learned mean ≤ lookup's.
 """
@@ -39,7 +40,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from engine.cli.cmd_run import character_settings, load_database
     from engine.eval.scenario import ScriptedInput, load_scenario
-    from engine.learned import load_model
+    from engine.learned import DecompressorOnly, load_model
     from engine.runtime.character import Character
 
     db = load_database(args.database)
@@ -53,6 +54,8 @@ def main(argv: list[str] | None = None) -> int:
         "learned": lambda: Character(model, settings=settings, learned=model),
         "learned+db": lambda: Character(db, settings=settings, learned=model),
     }
+    if "latents" in model.arrays:  # the decompressor-only mode: lookup search, decompressed poses
+        variants["decompressor"] = lambda: Character(db, settings=settings, learned=DecompressorOnly(model))
     best: dict[str, np.ndarray] = {}
     for _ in range(args.repeats):
         for name, make in variants.items():

@@ -34,6 +34,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="more tag queries the projector learns (every frame is always one)")
     parser.add_argument("--latent", type=int, default=16, help="latent size per frame (default 16)")
     parser.add_argument("--width", type=int, default=256, help="hidden width of every network (default 256)")
+    parser.add_argument("--codebook", type=int, default=512,
+                        help="frames per tag subset the learned runtime snaps jumps onto (default 512; 0: none)")
     parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     parser.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1)")
     parser.add_argument("--json", default=None, help="write memory figures and training time to this JSON file")
@@ -79,6 +81,8 @@ def run(args: argparse.Namespace) -> int:
         raise StatematchError(f"--iterations must be at least 1, got {args.iterations}")
     if args.latent < 1 or args.width < 1:
         raise StatematchError("--latent and --width must be at least 1")
+    if args.codebook < 0:
+        raise StatematchError(f"--codebook must be 0 or more, got {args.codebook}", hint="e.g. --codebook 512")
     bad = [s for s in args.stages if s not in _STAGES]
     if bad:
         raise StatematchError(f"unknown stage {bad[0]!r}", hint=f"stages are: {', '.join(_STAGES)}")
@@ -107,7 +111,7 @@ def run(args: argparse.Namespace) -> int:
         stepper_width=args.width, projector_width=args.width,
         budget_s={s: float(args.budget_s) for s in _STAGES},
         iterations={s: int(args.iterations) if args.iterations else UNCAPPED for s in _STAGES},
-        subsets=tuple(queries), seed=args.seed, threads=args.threads)
+        subsets=tuple(queries), seed=args.seed, threads=args.threads, codebook_size=args.codebook)
     print(f"learn: {db.num_frames} frames, {db.num_features} features, {db.skeleton.num_joints} joints; "
           f"latent {args.latent}, width {args.width}, {len(queries)} subset(s); stages {' '.join(args.stages)}, "
           f"{args.budget_s:g} s each")

@@ -257,7 +257,7 @@ class DecompressorSource(LearnedSource):
         i = min(int(math.floor(character.time * self.fps + 1e-9)), stop - start - 1)
         frac = max(character.time - i / self.fps, 0.0)
         now = int(self._origin[start + i])
-        nxt = now + 1 if request.current_frame is not None and now + 1 < int(self._stops[now]) else None
+        nxt = now if request.current_frame is not None else None  # lookup's continuation: the shown frame
         clock = float(character.clock)
         keep_s = float(request.settings.reselect_history_s)
         self._history = [(f, t) for f, t in self._history if clock - t < keep_s]

@@ -61,6 +61,7 @@ def test_learn_cli_writes_a_model_and_the_memory_figures(torch, tmp_path, capsys
     (["engine/data/demo/manifest.yaml", "-o", "{tmp}/m.npz", "--stages", "stepr"], "unknown stage 'stepr'"),
     (["engine/data/demo/manifest.yaml", "-o", "{tmp}/m.npz", "--stages", "stepper"], "no model to take them from"),
     (["engine/data/demo/manifest.yaml", "-o", "{tmp}/m.npz", "--subsets", "wlk"], "wlk"),
+    (["engine/data/demo/manifest.yaml", "-o", "{tmp}/m.npz", "--codebook", "-1"], "--codebook must be 0 or more"),
 ])
 def test_learn_refuses_bad_input_with_one_line(torch, tmp_path, capsys, args, message):
     rc = main(["learn"] + [a.replace("{tmp}", str(tmp_path)) for a in args] + ["--iterations", "1"])
@@ -104,3 +105,9 @@ def test_the_demo_graph_runs_learned_with_a_model_trained_for_it(torch, demo_db,
         out = hero.update(1 / 60, {"stick": (0.0, 1.0 if k > 30 else 0.0)})
         states.add(hero.state)
     assert np.isfinite(out.global_positions).all() and {"idle", "run"} <= states
+    # `statematch demo --learned` writes the lookup run beside it and a viewer page comparing the two.
+    model.save(tmp_path / "demo-model.npz")
+    out = tmp_path / "demo"
+    assert main(["demo", "--learned", str(tmp_path / "demo-model.npz"), "--out", str(out)]) == 0
+    assert (out / "lookup" / "metrics.json").is_file() and (out / "metrics.json").is_file()
+    assert '"compare"' in (out / "index.html").read_text(encoding="utf-8")

@@ -59,9 +59,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--backend", default=None, help="search backend (default: the character settings')")
     parser.add_argument("--learned", default=None,
                         help="learned motion-matching model (.npz from `statematch learn`) to run instead of pose lookup")
-    parser.add_argument("--learned-mode", choices=("learned", "decompressor"), default="learned",
-                        help="with --learned and --database: `learned` (default) runs the three networks; "
-                        "`decompressor` keeps the lookup search and decompresses the poses")
+    parser.add_argument("--learned-mode", choices=("learned", "anchored", "decompressor"), default="learned",
+                        help="with --learned: `learned` (default) runs the three networks; `anchored` also restarts "
+                        "the stepper from a real frame of the subset at every search (better tag compliance, more "
+                        "jumps); `decompressor` (--database only) keeps the lookup search and decompresses the poses")
     parser.add_argument("--reference-speeds", action="store_true",
                         help="use the reference gait speeds instead of speeds measured from the database")
     parser.set_defaults(func=run)
@@ -98,10 +99,11 @@ def run_graph_command(args: argparse.Namespace) -> int:
     fps = float(args.fps) if args.fps is not None else scenario.fps
     if not fps > 0:
         raise ScenarioError(f"--fps must be positive, got {args.fps}")
-    if args.learned_mode != "learned":
+    if args.learned_mode == "decompressor":
         raise ScenarioError("--learned-mode decompressor runs with --database and no --graph",
-                            hint="drop --graph, or drop --learned-mode")
-    engine = Engine.load(args.graph, database=args.database, learned=args.learned)
+                            hint="drop --graph, or use --learned-mode learned or anchored")
+    learned = _learned(args.learned, args.learned_mode) if args.learned_mode == "anchored" else args.learned
+    engine = Engine.load(args.graph, database=args.database, learned=learned)
     settings = character_settings(engine.db, reference_speeds=args.reference_speeds)
     if args.backend:
         settings = replace(settings, search_backend=args.backend)
@@ -141,10 +143,13 @@ def run_database(args: argparse.Namespace) -> int:
 
 
 def _learned(path: str | None, mode: str = "learned"):
-    """The `--learned` model (None without the option), wrapped for the decompressor-only mode."""
+    """The `--learned` model (None without the option), wrapped for the decompressor-only mode or marked
+    anchored."""
     if path is None:
         return None
     from engine.learned import DecompressorOnly, load_model
 
     model = load_model(path)
+    if mode == "anchored":
+        return model.anchored()
     return DecompressorOnly(model) if mode == "decompressor" else model

@@ -97,6 +97,13 @@ class LearnedModel:
         """The normalised tag queries the projector is conditioned on ("" is every frame)."""
         return tuple(self.header["subsets"])
 
+    def anchored(self) -> "LearnedModel":
+        """The same model run *anchored*: at every search that keeps playing, the stepper restarts from
+        the active subset's codebook state nearest to the shown one (better tag compliance, more jumps)."""
+        from dataclasses import replace
+
+        return replace(self, header={**self.header, "anchored": True})
+
     def extra_mlp(self, name: str) -> Mlp | None:
         """A network kept among the arrays (`name.<i>.weight|bias`: the training-only compressor),
         or None when the file has none."""

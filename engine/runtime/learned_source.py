@@ -69,6 +69,7 @@ class LearnedSource:
         self._subset: dict[Any, int] = {}
         self._tags: Any = None
         self._started = False
+        self.anchored = bool(model.header.get("anchored", False))
         # The subset codebook (when the model has one) keeps jumps in the active subset: the projector's
         # answer snaps onto the nearest codebook state of the subset, a real frame of it. (Also ending
         # rollouts, or forcing a jump, when the shown state's nearest codebook frame leaves the subset
@@ -153,6 +154,15 @@ class LearnedSource:
         jump = (not self._started or key != self._tags or request.current_frame is None
                 or projected < continuing - float(settings.selection_threshold))
         self._started, self._tags = True, key
+        if not jump and self.anchored and self._book is not None and slot != 0:
+            # Anchored: playing on restarts from the subset's codebook state nearest to the shown state (a
+            # small, inertialized jump), so the stepper never runs longer than one search interval.
+            bx, bz, members, _ = self._book
+            arrays = self.model.arrays
+            cur = np.concatenate([x_cur / arrays["x_scale"], (z_cur - arrays["z_mean"]) / arrays["z_scale"]])
+            d2 = ((arrays["codebook_states"] - cur) ** 2).sum(1)
+            a = int(np.argmin(np.where(members[:, slot], d2, np.inf)))
+            xp, zp, jump = bx[a].astype(np.float32), bz[a], True
         if jump:  # both rolled out in one batch
             xs, zs = rollout(self.model, np.stack([x_cur, xp]), np.stack([z_cur, zp]), self.frames)
             parts = [(xs[:, 0], zs[:, 0]), (xs[:, 1], zs[:, 1])]

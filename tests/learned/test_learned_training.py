@@ -89,3 +89,15 @@ def test_every_learned_jump_lands_on_a_frame_of_the_active_subset(tiny, demo_db)
     outs = [c.update(1 / 60, {"stick": (np.sin(k / 30), np.cos(k / 30))}) for k in range(240)]
     landed = [o.db_frame for o in outs if o.jumped]
     assert len(landed) >= 2 and all(run[f] for f in landed)
+
+
+def test_anchored_every_search_restarts_from_a_frame_of_the_subset(tiny, demo_db):
+    from engine.runtime.character import Character
+    from engine.search import MatchPolicy
+
+    walk = demo_db.frame_mask("walk")
+    c = Character(demo_db, learned=tiny[0].anchored(), policy=MatchPolicy(tags="walk"))
+    outs = [c.update(1 / 60, {"stick": (0.3 * np.sin(k / 30), 0.4)}) for k in range(180)]
+    searched = [o for o in outs if o.searched]
+    assert len(searched) >= 10 and all(o.jumped for o in searched)
+    assert all(walk[o.db_frame] for o in searched)

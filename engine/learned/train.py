@@ -345,14 +345,12 @@ def train_model(db: Any, playback: Any, settings: LearnSettings = LearnSettings(
 
 def subset_codebook(db: Any, state: npt.NDArray[np.float32], subsets: tuple[str, ...], size: int
                     ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]]:
-    """Up to `size` playable frames of each tag subset (not of "", every frame), evenly spaced through it
-    (their union, in frame order): (U, D + L) normalised states and (U, S) memberships (1.0 where the
-    frame lies in a subset). U is 0 when the projector knows no tag query."""
+    """Up to `size` playable frames of each subset ("" too: every frame), evenly spaced through it (their
+    union, in frame order): (U, D + L) normalised states and (U, S) memberships (1.0 where the frame lies
+    in a subset)."""
     masks = np.stack([db.frame_mask(q or None) & ~np.asarray(db.excluded, dtype=bool) for q in subsets], axis=1)
-    chosen = [np.zeros(0, dtype=np.int64)]
+    chosen = []
     for k in range(len(subsets)):
-        if not subsets[k]:  # every frame: the runtime does not snap there (a few hundred frames cannot cover it)
-            continue
         idx = np.flatnonzero(masks[:, k])
         if len(idx) > size:
             idx = idx[np.linspace(0, len(idx) - 1, size).round().astype(np.int64)]

@@ -71,12 +71,13 @@ class LearnedSource:
         self._started = False
         self.anchored = bool(model.header.get("anchored", False))
         # The subset codebook (when the model has one) keeps jumps in the active subset: the projector's
-        # answer snaps onto the nearest codebook state of the subset, a real frame of it. (Also ending
+        # answer snaps onto the nearest codebook state of the subset, a real frame of it (with no tag
+        # query, of the whole codebook: a real pose skates less than the projector's in-between answer). (Also ending
         # rollouts, or forcing a jump, when the shown state's nearest codebook frame leaves the subset
         # was measured: no better compliance, several times the jumps and the skate.)
         book = model.arrays.get("codebook_states")
         self._book = None
-        if book is not None:
+        if book is not None and len(book):
             d = model.num_features
             bx = book[:, :d] * model.arrays["x_scale"]
             bz = book[:, d:] * model.arrays["z_scale"] + model.arrays["z_mean"]
@@ -143,7 +144,7 @@ class LearnedSource:
             slot = self._subset[key] = subset_index(self.model, key)
         q = np.asarray(request.query, dtype=np.float32)
         xp, zp = project(self.model, q, slot)
-        if self._book is not None and slot != 0:  # onto the subset's nearest codebook state
+        if self._book is not None:  # onto the subset's nearest codebook state
             bx, bz, members, norms = self._book
             d2 = norms - 2.0 * (bx @ xp.astype(np.float64))
             snap = int(np.argmin(np.where(members[:, slot], d2, np.inf)))
@@ -154,7 +155,7 @@ class LearnedSource:
         jump = (not self._started or key != self._tags or request.current_frame is None
                 or projected < continuing - float(settings.selection_threshold))
         self._started, self._tags = True, key
-        if not jump and self.anchored and self._book is not None and slot != 0:
+        if not jump and self.anchored and self._book is not None:
             # Anchored: playing on restarts from the subset's codebook state nearest to the shown state (a
             # small, inertialized jump), so the stepper never runs longer than one search interval.
             bx, bz, members, _ = self._book

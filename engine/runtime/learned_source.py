@@ -5,7 +5,9 @@ playing a *database* as always — intent, trajectory, search timing, inertializ
 motion, sync, foot locks and montages are untouched — but the database it plays is a short buffer this
 source generates: at every search the stepper rolls out the current (features, latent) state for
 `horizon` frames (range 0, the continuation) and, when the projector's answer for the query (in the active
-state's subset) costs less than continuing, rolls that out too (range 1, the jump target). The
+state's subset, snapped onto the model's subset codebook: a real frame of that subset) costs less
+than continuing, rolls that out too (range 1, the jump target); anchored (`model.anchored()`), playing
+on restarts from the subset's codebook frame nearest to the shown state at every search. The
 decompressor turns every buffered state into a pose, root motion and contacts. No animation database
 and no torch are needed; with a database given, each output frame also reports the database frame
 nearest to its features (`db_frame`, range and time), which is how tag compliance is measured.
@@ -71,10 +73,10 @@ class LearnedSource:
         self._started = False
         self.anchored = bool(model.header.get("anchored", False))
         # The subset codebook (when the model has one) keeps jumps in the active subset: the projector's
-        # answer snaps onto the nearest codebook state of the subset, a real frame of it (with no tag
-        # query, of the whole codebook: a real pose skates less than the projector's in-between answer). (Also ending
-        # rollouts, or forcing a jump, when the shown state's nearest codebook frame leaves the subset
-        # was measured: no better compliance, several times the jumps and the skate.)
+        # answer snaps onto the subset's nearest codebook state, a real frame of it (with no tag query,
+        # of the whole codebook: a real pose skates less than the projector's in-between answer). Also
+        # ending rollouts, or forcing a jump, where the shown state's nearest codebook frame leaves the
+        # subset was measured (docs/learned.md): no better compliance, more jumps and skate.
         book = model.arrays.get("codebook_states")
         self._book = None
         if book is not None and len(book):
@@ -82,7 +84,8 @@ class LearnedSource:
             bx = book[:, :d] * model.arrays["x_scale"]
             bz = book[:, d:] * model.arrays["z_scale"] + model.arrays["z_mean"]
             members = model.arrays["codebook_members"] > 0.5
-            self._book = (bx.astype(np.float64), bz.astype(np.float32), members, (bx.astype(np.float64) ** 2).sum(1))
+            bx = bx.astype(np.float64)
+            self._book = (bx, bz.astype(np.float32), members, (bx ** 2).sum(1))
         if db is not None:
             feats = np.asarray(db.features, dtype=np.float32)
             self._db_features, self._db_norms = feats, (feats.astype(np.float64) ** 2).sum(1)

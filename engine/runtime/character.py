@@ -20,7 +20,7 @@ from engine.core.errors import StatematchError
 from engine.core.spring import damper_alpha
 from engine.database.model import MotionDatabase
 from engine.runtime import inertialize as inert
-from engine.runtime.footlock import FootLockState, legs_of, lock_feet_in_place, planted_heights
+from engine.runtime.footlock import FootLockState, legs_of, lock_feet_in_place, planted_heights, planted_toe_heights
 from engine.runtime.intent import Inputs, check_dt, compute_intent, wrap_angle
 from engine.runtime.player import (
     PlaybackData, frame_pair, playback_data, root_displacement_xz, root_velocity_xz, sample_pose, subset_run_ends,
@@ -168,6 +168,7 @@ class Character:
         self._legs = legs_of(db)
         self._foot_lock = FootLockState.empty(len(self._legs))
         self._planted_heights = planted_heights(db, self._legs) if self._legs else None
+        self._planted_toes = planted_toe_heights(db, self._legs, self._planted_heights) if self._legs else None
         self._warp = WarpState()
         self.history.push(0.0, self.sim)
 
@@ -362,7 +363,8 @@ class Character:
             contacts = self.db.contacts[i0] & self.db.contacts[i1]
             # (With foot_lock.kinematic_contact, a foot the shown pose plants counts too: low and slow.)
             lock_feet_in_place(self._foot_lock, self._legs, contacts, self._parents, local_rot, global_positions,
-                               dt, s.foot_lock, self.root_yaw, self._planted_heights, float(self.root_position[1]))
+                               dt, s.foot_lock, self.root_yaw, self._planted_heights, float(self.root_position[1]),
+                               self._planted_toes)
         half = 0.5 * self.root_yaw
         root_rotation = np.array([math.cos(half), 0.0, math.sin(half), 0.0])
 

@@ -46,7 +46,9 @@ class FootLockSettings:
     max_twist: float = math.pi / 4
     # m/s: a foot that lands (or is blended) faster than this is not locked until it slows down, so the
     # lock never stops a moving foot dead in one frame (a pop right after jumps into a planted frame).
-    engage_speed: float = 3.0
+    # 2.0: on Bandai and LaFAN1 (14 scenarios) less skate than 1.5 at a like joint-acceleration p99; 3.0
+    # skates least but stops feet hard enough to raise the acceleration p99 by ~10 %.
+    engage_speed: float = 2.0
     # A planted foot's height follows the animation (heel-off lifts the ankle while the toes stay down);
     # only its place on the ground is held. Off, the ankle's height is held too (the leg over-stretches).
     follow_height: bool = True
@@ -57,6 +59,20 @@ class FootLockSettings:
     kinematic_contact: bool = True
     kinematic_height: float = 0.03
     kinematic_speed: float = 0.8
+    # A locked foot rolls onto its toes when the animation lifts its heel: the toe stays where it is and
+    # the ankle moves about it (an ankle held in place would push the toes across the ground at heel-off).
+    # The pivot passes from the ankle to the toe as the shown ankle rises `pivot_lift` m above its planted
+    # height. Needs the planted heights (a Character has them); off: the ankle is the only pivot.
+    toe_pivot: bool = True
+    pivot_lift: float = 0.02
+    # Kinematic contacts from the toe too (within `kinematic_height` of its planted height and slow): a foot
+    # that lands on its toes is caught before its heel comes down. Off by default: on Bandai and LaFAN1 it
+    # moved skate little either way and raised the joint-acceleration p99 (locks on brushing toes).
+    kinematic_toe: bool = False
+    # A low foot that is still slowing down (slower than last frame) counts as landing even above
+    # `kinematic_speed` (it locks once under `engage_speed`): a foot that lands early, still gliding, is
+    # caught instead of skidding until its label starts. A kinematic lock holds while the foot stays low.
+    kinematic_slowing: bool = True
 
 
 @dataclass(frozen=True)
@@ -77,7 +93,8 @@ class Leg:
 class FootLockState:
     """Per foot: locked?, lock position (3,), release offset and its velocity (3,), and the animated
     foot position of the previous frame (for its velocity at release; NaN before the first frame);
-    the held heading (rad), the heading offset and its rate after release, the previous animated heading."""
+    the held heading (rad), the heading offset and its rate after release, the previous animated heading;
+    the shown ankle-to-toe vector of the last frame (x, z) for the toe pivot."""
 
     locked: npt.NDArray[np.bool_]
     position: FloatArray
@@ -88,12 +105,21 @@ class FootLockState:
     heading_offset: FloatArray | None = None
     heading_velocity: FloatArray | None = None
     previous_heading: FloatArray | None = None
+    toe: FloatArray | None = None  # (K, 2) the shown foot's ankle-to-toe vector on the ground last frame (toe pivot)
+    previous_toe: FloatArray | None = None  # (K, 3) the animated toe's position last frame (NaN before the first)
+    previous_speed: FloatArray | None = None  # (K, 2) the animated ankle's and toe's ground speed last frame
 
     def __post_init__(self) -> None:
         feet = len(self.locked)
         for name in ("heading", "heading_offset", "heading_velocity"):
             if getattr(self, name) is None:
                 setattr(self, name, np.zeros(feet))
+        if self.toe is None:
+            self.toe = np.zeros((feet, 2))
+        if self.previous_toe is None:
+            self.previous_toe = np.full((feet, 3), np.nan)
+        if self.previous_speed is None:
+            self.previous_speed = np.full((feet, 2), np.inf)
         if self.previous_heading is None:
             self.previous_heading = np.full(feet, np.nan)
 
@@ -241,10 +267,13 @@ _decay = _jit(decay_spring_step)  # critically damped decay of one offset toward
 def _lock_legs(parents, rotations, positions, upper, lower, foot, below, nbelow, contacts,
                locked, lock, offset, velocity, previous, held, h_offset, h_velocity, headings,
                y, dt, unlock_distance, soft_reach, hold_heading, max_twist, engage_speed, follow_height, hx, hy, hz,
-               planted, kin_height, kin_speed, ground_y):
+               planted, kin_contact, kin_height, kin_speed, ground_y, toe, pivot_lift, toe_planted, previous_toe, previous_speed,
+               kin_toe, kin_slowing):
     """The per-leg loop of `lock_feet` (state arrays updated in place, the pose turned in place).
 
-    planted (K,): the legs' planted ankle heights for kinematic contacts (NaN: labels only)."""
+    planted (K,): the legs' planted ankle heights (NaN: unknown), for kinematic contacts (kin_contact)
+    and the toe pivot (pivot_lift > 0); toe (K, 2): the last frame's shown ankle-to-toe vector;
+    toe_planted (K,): the toes' planted heights (NaN: unknown), previous_toe (K, 3) their last positions."""
     for k in range(len(upper)):
         for i in range(3):
             offset[k, i], velocity[k, i] = _decay(offset[k, i], velocity[k, i], y, dt)
@@ -269,12 +298,29 @@ def _lock_legs(parents, rotations, positions, upper, lower, foot, below, nbelow,
         moving = _norm((foot_velocity[0] + velocity[k, 0], foot_velocity[1] + velocity[k, 1],
                         foot_velocity[2] + velocity[k, 2])) if known else 0.0
         contact = contacts[k]
-        if not contact and known and math.isfinite(planted[k]):
-            # Kinematic contact: the shown ankle low and slow over the ground (see kinematic_contacts).
-            contact = (animated[1] - ground_y < planted[k] + kin_height
-                       and math.hypot(foot_velocity[0], foot_velocity[2]) < kin_speed)
+        toe_speed = math.inf
+        if nbelow[k] >= 2:
+            t = below[k, 1]
+            if known and math.isfinite(previous_toe[k, 0]):
+                toe_speed = math.hypot(positions[t, 0] - previous_toe[k, 0], positions[t, 2] - previous_toe[k, 2]) / dt
+            for i in range(3):
+                previous_toe[k, i] = positions[t, i]
+        ankle_speed = math.hypot(foot_velocity[0], foot_velocity[2]) if known else math.inf
+        if not contact and kin_contact and known and math.isfinite(planted[k]):
+            # Kinematic contact: the shown ankle (or toe) low over the ground and slow, or still slowing
+            # down (a foot landing early); a foot already locked holds while it stays low.
+            low = animated[1] - ground_y < planted[k] + kin_height
+            slow = ankle_speed < kin_speed or (kin_slowing and ankle_speed < previous_speed[k, 0])
+            contact = low and (slow or (kin_slowing and locked[k]))
+            if not contact and kin_toe and nbelow[k] >= 2 and math.isfinite(toe_planted[k]):
+                low = positions[below[k, 1], 1] - ground_y < toe_planted[k] + kin_height
+                slow = toe_speed < kin_speed or (kin_slowing and toe_speed < previous_speed[k, 1])
+                contact = low and (slow or (kin_slowing and locked[k]))
+        previous_speed[k, 0], previous_speed[k, 1] = ankle_speed, toe_speed
+        just_locked = False
         if contact and not locked[k] and moving <= engage_speed:
             locked[k] = True
+            just_locked = True
             for i in range(3):
                 lock[k, i] = animated[i] + offset[k, i]
                 offset[k, i] = 0.0
@@ -302,6 +348,17 @@ def _lock_legs(parents, rotations, positions, upper, lower, foot, below, nbelow,
                     velocity[k, i] = -foot_velocity[i]
                 h_offset[k] = twist
                 h_velocity[k] = -(_wrap(heading - prev_h) / dt) if dt > 0.0 and math.isfinite(prev_h) else 0.0
+        if locked[k] and nbelow[k] >= 2:
+            # Toe pivot: the lock (the ankle's place) moves by the share `w` of the change of the shown
+            # ankle-to-toe vector, so the toe holds still while the heel is up and the ankle while it is down.
+            t = below[k, 1]
+            r = _qrot((math.cos(0.5 * twist), 0.0, math.sin(0.5 * twist), 0.0),
+                      (positions[t, 0] - animated[0], 0.0, positions[t, 2] - animated[2]))
+            if pivot_lift > 0.0 and math.isfinite(planted[k]) and not just_locked:
+                w = min(max((animated[1] - ground_y - planted[k]) / pivot_lift, 0.0), 1.0)
+                lock[k, 0] += w * (toe[k, 0] - r[0])
+                lock[k, 2] += w * (toe[k, 1] - r[2])
+            toe[k, 0], toe[k, 1] = r[0], r[2]
         if locked[k]:
             target = (lock[k, 0], lock[k, 1], lock[k, 2])
         else:
@@ -336,7 +393,7 @@ def _leg_arrays(legs: tuple[Leg, ...]):
 def lock_feet(state: FootLockState, legs: tuple[Leg, ...], contacts: npt.NDArray[np.bool_],
               parents: npt.NDArray[np.int64], local_rotations: FloatArray, global_positions: FloatArray,
               dt: float, settings: FootLockSettings, root_yaw: float = 0.0,
-              planted: FloatArray | None = None, ground_y: float = 0.0
+              planted: FloatArray | None = None, ground_y: float = 0.0, toe_planted: FloatArray | None = None
               ) -> tuple[FloatArray, FloatArray, FootLockState]:
     """Lock planted feet for one frame: new local rotations (J, 4), global positions (J, 3), and state.
 
@@ -345,7 +402,8 @@ def lock_feet(state: FootLockState, legs: tuple[Leg, ...], contacts: npt.NDArray
     A foot locks when its contact starts (once it moves slower than settings.engage_speed) and also keeps
     its heading (settings.hold_heading); released, both offsets decay. planted (K,) / ground_y: the legs'
     planted ankle heights (`planted_heights`) and the ground's height, for kinematic contacts
-    (settings.kinematic_contact; None: labels only).
+    (settings.kinematic_contact) and the toe pivot (settings.toe_pivot); None: labels only, ankle pivot;
+    toe_planted (K,): the toes' planted heights (`planted_toe_heights`), so a toe that lands first counts.
     """
     if not legs:
         return local_rotations, global_positions, state
@@ -353,7 +411,7 @@ def lock_feet(state: FootLockState, legs: tuple[Leg, ...], contacts: npt.NDArray
     positions = np.array(global_positions, dtype=np.float64)
     out = state.copy()
     lock_feet_in_place(out, legs, np.asarray(contacts, dtype=np.bool_), np.asarray(parents, dtype=np.int64),
-                       rotations, positions, dt, settings, root_yaw, planted, ground_y)
+                       rotations, positions, dt, settings, root_yaw, planted, ground_y, toe_planted)
     return rotations, positions, out
 
 
@@ -363,24 +421,30 @@ _LABELS_ONLY: dict[int, FloatArray] = {}
 def lock_feet_in_place(state: FootLockState, legs: tuple[Leg, ...], contacts: npt.NDArray[np.bool_],
                        parents: npt.NDArray[np.int64], rotations: FloatArray, positions: FloatArray,
                        dt: float, settings: FootLockSettings, root_yaw: float = 0.0,
-                       planted: FloatArray | None = None, ground_y: float = 0.0) -> None:
+                       planted: FloatArray | None = None, ground_y: float = 0.0,
+                       toe_planted: FloatArray | None = None) -> None:
     """`lock_feet` updating `state` and the pose arrays (float64, C-contiguous) in place: what a
     character that owns all three calls every frame, without the copies."""
     if not legs:
         return
     upper, lower, foot, below, nbelow = _leg_arrays(legs)
-    if planted is None or not settings.kinematic_contact:
-        planted = _LABELS_ONLY.get(len(legs))
-        if planted is None:
-            planted = _LABELS_ONLY[len(legs)] = np.full(len(legs), np.nan)
+    unknown = _LABELS_ONLY.get(len(legs))
+    if unknown is None:
+        unknown = _LABELS_ONLY[len(legs)] = np.full(len(legs), np.nan)
+    if planted is None:
+        planted = unknown
+    if toe_planted is None:
+        toe_planted = unknown
     y = spring_rate(settings.release_halflife)
     _lock_legs(parents, rotations, positions, upper, lower, foot, below, nbelow, contacts,
                state.locked, state.position, state.offset, state.velocity, state.previous,
                state.heading, state.heading_offset, state.heading_velocity, state.previous_heading, y, float(dt),
                float(settings.unlock_distance), float(settings.soft_reach), bool(settings.hold_heading),
                float(settings.max_twist), float(settings.engage_speed), bool(settings.follow_height),
-               -math.cos(root_yaw), 0.0, math.sin(root_yaw), planted, float(settings.kinematic_height),
-               float(settings.kinematic_speed), float(ground_y))
+               -math.cos(root_yaw), 0.0, math.sin(root_yaw), planted, bool(settings.kinematic_contact),
+               float(settings.kinematic_height), float(settings.kinematic_speed), float(ground_y), state.toe,
+               float(settings.pivot_lift) if settings.toe_pivot else 0.0, toe_planted, state.previous_toe,
+               state.previous_speed, bool(settings.kinematic_toe), bool(settings.kinematic_slowing))
 
 
 def planted_heights(db, legs: tuple[Leg, ...]) -> FloatArray | None:
@@ -400,12 +464,46 @@ def planted_heights(db, legs: tuple[Leg, ...]) -> FloatArray | None:
     return np.array(heights)
 
 
+def planted_toe_heights(db, legs: tuple[Leg, ...], ankles: FloatArray | None) -> FloatArray | None:
+    """Per leg, its toe's planted height: the ankle's (`planted_heights`, ankles (K,)) plus the median
+    toe-below-ankle drop over the database's contact frames (forward kinematics of the leg chain only);
+    None without ankle heights or when a leg has no toe below its ankle."""
+    if ankles is None or any(len(leg.below) < 2 for leg in legs):
+        return None
+    key = ("runtime.planted_toe_heights", legs)
+    cached = db._cache.get(key)
+    if cached is not None:
+        return cached
+    from engine.core import quat
+
+    parents = np.asarray(db.skeleton.parents)
+    out = []
+    for k, leg in enumerate(legs):
+        frames = np.flatnonzero(np.asarray(db.contacts[:, k], dtype=bool))
+        chain = [leg.below[1]]
+        while parents[chain[-1]] >= 0:
+            chain.append(int(parents[chain[-1]]))
+        chain.reverse()
+        rot = np.asarray(db.local_rotations[frames, chain[0]], dtype=np.float64)
+        pos = np.asarray(db.local_positions[frames, chain[0]], dtype=np.float64)
+        ankle_y = None
+        for j in chain[1:]:
+            pos = pos + quat.rotate(rot, np.asarray(db.local_positions[frames, j], dtype=np.float64))
+            rot = quat.mul(rot, np.asarray(db.local_rotations[frames, j], dtype=np.float64))
+            if j == leg.foot:
+                ankle_y = pos[:, 1].copy()
+        out.append(float(ankles[k] + np.median(pos[:, 1] - ankle_y)))
+    db._cache[key] = heights = np.array(out)
+    return heights
+
+
 def kinematic_contacts(heights: FloatArray, legs: tuple[Leg, ...], global_positions: FloatArray,
                        previous: FloatArray, ground_y: float, dt: float, settings: FootLockSettings
                        ) -> npt.NDArray[np.bool_]:
     """(K,) feet that the shown pose itself plants: ankle low (within `kinematic_height` of its planted
     height above `ground_y`) and slow over the ground (under `kinematic_speed`, from `previous`, the
-    last frame's animated ankle positions; unknown speed counts as not planted)."""
+    last frame's animated ankle positions; unknown speed counts as not planted). The compiled lock loop
+    also counts a low foot that is still slowing down (`kinematic_slowing`) and, optionally, a low toe."""
     out = np.zeros(len(legs), dtype=bool)
     if dt <= 0.0:
         return out

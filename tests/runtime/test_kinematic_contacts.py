@@ -48,8 +48,9 @@ def test_planted_heights_from_the_demo_database():
 
 
 def test_the_character_locks_feet_the_pose_plants_before_their_labels():
-    """With kinematic contacts a walking character holds its feet for more frames than labels alone give,
-    and never fewer (the compiled loop ORs the labels with the pose's own low-and-slow test)."""
+    """With kinematic contacts a walking character also holds feet the database does not label as planted
+    (labels alone never do). Not "never fewer" frames in all: a lock caught early can be left
+    `unlock_distance` behind sooner than one engaged on the label (the demo's first step does)."""
     from dataclasses import replace
 
     from engine.runtime.character import Character
@@ -60,12 +61,15 @@ def test_the_character_locks_feet_the_pose_plants_before_their_labels():
     base = CharacterSettings()
     on = replace(base, foot_lock=replace(base.foot_lock, kinematic_contact=True))
     off = replace(base, foot_lock=replace(base.foot_lock, kinematic_contact=False))
-    counts = []
+    counts, unlabelled = [], []
     for settings in (off, on):
         c = Character(db, settings=settings)
-        locked = 0
+        locked = beyond = 0
         for i in range(240):
-            c.update(1 / 60, {"stick": (0, 1) if i > 30 else (0, 0)})
+            out = c.update(1 / 60, {"stick": (0, 1) if i > 30 else (0, 0)})
             locked += int(c._foot_lock.locked.sum())
+            beyond += int((c._foot_lock.locked & ~db.contacts[out.db_frame]).sum())
         counts.append(locked)
-    assert counts[1] > counts[0], counts
+        unlabelled.append(beyond)
+    assert unlabelled[0] == 0 and unlabelled[1] > 0, unlabelled
+    assert counts[1] > 0.95 * counts[0], counts

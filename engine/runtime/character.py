@@ -31,7 +31,7 @@ from engine.runtime.pose_kernel import (
 )
 from engine.runtime.settings import CharacterSettings
 from engine.runtime.trajectory import SimState, TrajectoryHistory, step_and_predict, trajectory_at
-from engine.runtime.warp import WarpState, apply_warp, step_warp, warp_targets
+from engine.runtime.warp import WarpState, apply_warp, apply_warp_compiled, step_warp, warp_targets
 from engine.search import MatchPolicy
 from engine.search.request import SearchRequest
 
@@ -165,6 +165,7 @@ class Character:
         self._pose_frame = pose_frame_numba if kernel == "numba" else pose_frame_numpy
         self._slerp = slerp_numba if kernel == "numba" else quat.slerp
         self._transition = transition_numba if kernel == "numba" else inert.transition
+        self._apply_warp = apply_warp_compiled if kernel == "numba" else apply_warp
         self._legs = legs_of(db)
         self._foot_lock = FootLockState.empty(len(self._legs))
         self._planted_heights = planted_heights(db, self._legs) if self._legs else None
@@ -414,7 +415,7 @@ class Character:
         self._warp = step_warp(self._warp, warp_targets((wx, wz), (vx, vz), s.warp), s.warp, dt)
         speed = math.hypot(vx, vz)
         travel = (vx / speed, vz / speed) if speed > 1e-9 else (0.0, 0.0)
-        warped = apply_warp(self._warp, self._parents, local_rot, local_pos, self._legs, travel)
+        warped = self._apply_warp(self._warp, self._parents, local_rot, local_pos, self._legs, travel)
         return global_positions if warped is None else warped
 
     def _calm_hold(self, reason: str, result: Any, best: int, current: int) -> str | None:

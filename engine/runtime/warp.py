@@ -8,6 +8,11 @@ lengthens or shortens each foot's offset from the hips along the direction of tr
 `max_stride_ratio` either way) toward the simulation's speed over the clip's, by leg IK: a speed
 between two clips does not skate. Both run after the pose is sampled and before foot locking, which
 then holds planted feet where they land. Both are off by default.
+
+`apply_warp` is the numpy reference; `apply_warp_compiled` computes the same in one compiled pass (the
+scalar helpers of engine.runtime.scalar and the leg IK of engine.runtime.footlock, numba when installed),
+so a warped frame costs about what an unwarped one does. A Character uses the compiled one with the
+numba pose kernel and the reference with `pose_kernel="numpy"`.
 """
 
 from __future__ import annotations
@@ -21,6 +26,8 @@ import numpy.typing as npt
 from engine.core import quat
 from engine.core.spring import damper_alpha
 from engine.motion.kinematics import forward_kinematics
+from engine.runtime.footlock import _leg_arrays, _two_bone
+from engine.runtime.scalar import jit, qinv, qmul, qrot
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -115,3 +122,93 @@ def apply_warp(state: WarpState, parents: npt.NDArray[np.int64], local_rotations
         global_rotations, global_positions = forward_kinematics(parents, local_rotations[None], local_positions[None])
         global_positions = np.ascontiguousarray(global_positions[0])
     return global_positions
+
+
+@jit
+def _forward(parents, rotations, positions, g_rot, g_pos):
+    """Forward kinematics of one pose (parents[j] < j) into g_rot (J, 4) / g_pos (J, 3)."""
+    for j in range(len(parents)):
+        p = parents[j]
+        r = (rotations[j, 0], rotations[j, 1], rotations[j, 2], rotations[j, 3])
+        if p < 0:
+            for i in range(4):
+                g_rot[j, i] = r[i]
+            for i in range(3):
+                g_pos[j, i] = positions[j, i]
+            continue
+        parent = (g_rot[p, 0], g_rot[p, 1], g_rot[p, 2], g_rot[p, 3])
+        g = qmul(parent, r)
+        v = qrot(parent, (positions[j, 0], positions[j, 1], positions[j, 2]))
+        for i in range(4):
+            g_rot[j, i] = g[i]
+        for i in range(3):
+            g_pos[j, i] = g_pos[p, i] + v[i]
+
+
+@jit
+def _warp_kernel(parents, root, is_upper, rotations, positions, upper, lower, foot, angle, ratio, tx, tz,
+                 g_rot, g_pos):
+    """`apply_warp` in one pass: rotations (J, 4) changed in place, g_rot / g_pos filled with the result."""
+    if abs(angle) >= 1e-4:
+        turn = (math.cos(0.5 * angle), 0.0, math.sin(0.5 * angle), 0.0)
+        hips = (rotations[root, 0], rotations[root, 1], rotations[root, 2], rotations[root, 3])
+        turned = qmul(turn, hips)
+        back = qmul(qinv(turned), hips)  # children other than the legs keep their world rotation
+        for i in range(4):
+            rotations[root, i] = turned[i]
+        for j in range(len(parents)):
+            if parents[j] == root and not is_upper[j]:
+                r = qmul(back, (rotations[j, 0], rotations[j, 1], rotations[j, 2], rotations[j, 3]))
+                for i in range(4):
+                    rotations[j, i] = r[i]
+    _forward(parents, rotations, positions, g_rot, g_pos)
+    if abs(ratio - 1.0) < 1e-4 or len(upper) == 0:
+        return
+    hx, hz = g_pos[root, 0], g_pos[root, 2]
+    for k in range(len(upper)):
+        u, lo, f = upper[k], lower[k], foot[k]
+        a = (g_pos[u, 0], g_pos[u, 1], g_pos[u, 2])
+        b = (g_pos[lo, 0], g_pos[lo, 1], g_pos[lo, 2])
+        c = (g_pos[f, 0], g_pos[f, 1], g_pos[f, 2])
+        shift = (ratio - 1.0) * ((c[0] - hx) * tx + (c[2] - hz) * tz)
+        target = (c[0] + shift * tx, c[1], c[2] + shift * tz)
+        ag = (g_rot[u, 0], g_rot[u, 1], g_rot[u, 2], g_rot[u, 3])
+        bg = (g_rot[lo, 0], g_rot[lo, 1], g_rot[lo, 2], g_rot[lo, 3])
+        ra, rb = _two_bone(a, b, c, target, ag, bg, (0.0, 0.0, 0.0), 0.93)
+        nu = qmul((rotations[u, 0], rotations[u, 1], rotations[u, 2], rotations[u, 3]), ra)
+        nl = qmul((rotations[lo, 0], rotations[lo, 1], rotations[lo, 2], rotations[lo, 3]), rb)
+        for i in range(4):
+            rotations[u, i] = nu[i]
+            rotations[lo, i] = nl[i]
+    _forward(parents, rotations, positions, g_rot, g_pos)
+
+
+_UPPERS: dict = {}
+
+
+def apply_warp_compiled(state: WarpState, parents: npt.NDArray[np.int64], local_rotations: FloatArray,
+                        local_positions: FloatArray, legs: tuple, travel: tuple[float, float]) -> FloatArray | None:
+    """`apply_warp` as one compiled kernel (same arguments, same results to rounding); local_rotations
+    must be a float64 C-contiguous array (it is changed in place)."""
+    if abs(state.angle) < 1e-4 and abs(state.ratio - 1.0) < 1e-4:
+        return None
+    parents = np.asarray(parents, dtype=np.int64)
+    key = (len(parents), legs)
+    cached = _UPPERS.get(key)
+    if cached is None:
+        is_upper = np.zeros(len(parents), dtype=np.bool_)
+        for leg in legs:
+            is_upper[leg.upper] = True
+        root = int(np.flatnonzero(parents < 0)[0])
+        if legs:
+            upper, lower, foot = _leg_arrays(tuple(legs))[:3]
+        else:
+            upper = lower = foot = np.zeros(0, dtype=np.int64)
+        cached = _UPPERS[key] = (root, is_upper, upper, lower, foot)
+    root, is_upper, upper, lower, foot = cached
+    g_rot = np.empty((len(parents), 4))
+    g_pos = np.empty((len(parents), 3))
+    _warp_kernel(parents, root, is_upper, local_rotations, np.asarray(local_positions, dtype=np.float64),
+                 upper, lower, foot, float(state.angle), float(state.ratio), float(travel[0]), float(travel[1]),
+                 g_rot, g_pos)
+    return g_pos

@@ -26,7 +26,7 @@ import numpy.typing as npt
 from engine.core import quat
 from engine.core.spring import damper_alpha
 from engine.motion.kinematics import forward_kinematics
-from engine.runtime.footlock import _leg_arrays, _two_bone
+from engine.runtime.footlock import _chain_rotation, _leg_arrays, _two_bone
 from engine.runtime.scalar import jit, qinv, qmul, qrot
 
 FloatArray = npt.NDArray[np.float64]
@@ -85,18 +85,26 @@ def apply_warp(state: WarpState, parents: npt.NDArray[np.int64], local_rotations
     """Warp the pose in place (local_rotations (J, 4) changed) and return its new global positions (J, 3),
     or None when the warp is (nearly) zero and the pose is left alone.
 
-    The root joint (the hips) turns by state.angle about +Y; its children other than the legs turn back so
-    the upper body keeps its world orientation. With a stride ratio, each leg's ankle target is moved
+    The hips (the legs' parent joint; the root where the rig has no legs) turn by state.angle about the
+    world's +Y; their children other than the legs turn back so the upper body keeps its world
+    orientation. (Turning the skeleton's root instead would do nothing on a rig whose hips hang under a
+    ground-level root joint, as Bandai's do: the turn-back would cancel it.) With a stride ratio, each leg's ankle target is moved
     along `travel` (the commanded world direction, unit x, z) by (ratio - 1) x its offset from the hips
     and reached by the legs' two-bone IK.
     """
     if abs(state.angle) < 1e-4 and abs(state.ratio - 1.0) < 1e-4:
         return None
-    root = int(np.flatnonzero(parents < 0)[0])
+    root = _hips(parents, legs)
     if abs(state.angle) >= 1e-4:
         turn = quat.from_axis_angle(np.array([0.0, 1.0, 0.0]), np.array(state.angle))
+        above = np.array([1.0, 0.0, 0.0, 0.0])  # the hips' parent's world rotation
+        j = int(parents[root])
+        while j >= 0:
+            above = quat.mul(local_rotations[j], above)
+            j = int(parents[j])
         hips = local_rotations[root].copy()
-        local_rotations[root] = quat.mul(turn, hips)
+        # The world turn as a local one: parent^-1 * turn * parent * hips.
+        local_rotations[root] = quat.mul(quat.inv(above), quat.mul(turn, quat.mul(above, hips)))
         # back = new_hips^-1 * old_hips: children keep their old world rotation.
         back = quat.mul(quat.inv(local_rotations[root]), hips)
         uppers = {leg.upper for leg in legs}
@@ -124,6 +132,11 @@ def apply_warp(state: WarpState, parents: npt.NDArray[np.int64], local_rotations
     return global_positions
 
 
+def _hips(parents: npt.NDArray[np.int64], legs: tuple) -> int:
+    """The joint orientation warping turns: the legs' parent, or the root without legs."""
+    return int(parents[legs[0].upper]) if legs else int(np.flatnonzero(np.asarray(parents) < 0)[0])
+
+
 @jit
 def _forward(parents, rotations, positions, g_rot, g_pos):
     """Forward kinematics of one pose (parents[j] < j) into g_rot (J, 4) / g_pos (J, 3)."""
@@ -148,11 +161,15 @@ def _forward(parents, rotations, positions, g_rot, g_pos):
 @jit
 def _warp_kernel(parents, root, is_upper, rotations, positions, upper, lower, foot, angle, ratio, tx, tz,
                  g_rot, g_pos):
-    """`apply_warp` in one pass: rotations (J, 4) changed in place, g_rot / g_pos filled with the result."""
+    """`apply_warp` in one pass (root: the hips joint it turns): rotations (J, 4) changed in place, g_rot /
+    g_pos filled with the result."""
     if abs(angle) >= 1e-4:
         turn = (math.cos(0.5 * angle), 0.0, math.sin(0.5 * angle), 0.0)
+        above = (1.0, 0.0, 0.0, 0.0)  # the hips' parent's world rotation
+        if parents[root] >= 0:
+            above = _chain_rotation(parents, rotations, parents[root])
         hips = (rotations[root, 0], rotations[root, 1], rotations[root, 2], rotations[root, 3])
-        turned = qmul(turn, hips)
+        turned = qmul(qinv(above), qmul(turn, qmul(above, hips)))
         back = qmul(qinv(turned), hips)  # children other than the legs keep their world rotation
         for i in range(4):
             rotations[root, i] = turned[i]
@@ -199,7 +216,7 @@ def apply_warp_compiled(state: WarpState, parents: npt.NDArray[np.int64], local_
         is_upper = np.zeros(len(parents), dtype=np.bool_)
         for leg in legs:
             is_upper[leg.upper] = True
-        root = int(np.flatnonzero(parents < 0)[0])
+        root = _hips(parents, legs)
         if legs:
             upper, lower, foot = _leg_arrays(tuple(legs))[:3]
         else:

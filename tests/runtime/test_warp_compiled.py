@@ -91,3 +91,29 @@ def test_the_numpy_pose_kernel_warps_alike(small_db):
     fast, _ = _run(small_db, settings, "auto")
     ref, _ = _run(small_db, settings, "numpy")
     np.testing.assert_allclose(fast, ref, atol=1e-6)
+
+
+@pytest.mark.parametrize("warp", [apply_warp, apply_warp_compiled])
+def test_orientation_turns_hips_that_hang_under_a_ground_root(warp):
+    """Bandai's rig: a ground-level root joint with the hips as its child. The hips (the legs' parent)
+    turn, the spine keeps its world rotation; turning the root instead would cancel out."""
+    from engine.core import quat
+    from engine.motion.kinematics import forward_kinematics
+    from engine.runtime.footlock import Leg
+
+    parents = np.array([-1, 0, 1, 1, 3, 4, 1, 6, 7])  # root, hips, spine, left leg x3, right leg x3
+    offsets = np.array([[0, 0, 0], [0, 0.9, 0], [0, 0.2, 0], [0.1, -0.05, 0], [0, -0.42, 0], [0, -0.42, 0],
+                        [-0.1, -0.05, 0], [0, -0.42, 0], [0, -0.42, 0]], dtype=np.float64)
+    rot = quat.identity((9,))
+    rot[0] = quat.from_yaw(np.array(0.7))  # the character's facing sits on the root
+    rot[1] = quat.from_axis_angle([1.0, 0, 0], 0.1)
+    legs = (Leg(3, 4, 5).with_below(parents), Leg(6, 7, 8).with_below(parents))
+    before = rot.copy()
+    g_before, p_before = forward_kinematics(parents, before, offsets)
+    warped = warp(WarpState(angle=0.3), parents, rot, offsets, legs, (0.0, 1.0))
+    g_after, p_after = forward_kinematics(parents, rot, offsets)
+    np.testing.assert_allclose(warped, p_after, atol=1e-9)
+    turn = quat.mul(g_after[1], quat.inv(g_before[1]))  # the hips' world change: 0.3 rad about +Y
+    np.testing.assert_allclose(np.abs(quat.dot(turn, quat.from_yaw(np.array(0.3)))), 1.0, atol=1e-9)
+    np.testing.assert_allclose(np.abs(quat.dot(g_after[2], g_before[2])), 1.0, atol=1e-9)  # spine kept
+    assert np.linalg.norm(p_after[5] - p_before[5]) > 0.02  # the feet swing round with the hips

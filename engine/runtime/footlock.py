@@ -49,6 +49,11 @@ class FootLockSettings:
     # 2.0: on Bandai and LaFAN1 (14 scenarios) less skate than 1.5 at a like joint-acceleration p99; 3.0
     # skates least but stops feet hard enough to raise the acceleration p99 by ~10 %.
     engage_speed: float = 2.0
+    # s: a foot locked while still moving comes to rest with this halflife (the lock glides on along the
+    # foot's ground velocity) rather than stopping dead in one frame; 0 stops it at once. On Bandai (14
+    # scenarios) 0.02 s lowers the joint-acceleration p99 ratio 1.34 -> 1.28 for skate 8.7 -> 12.1 cm/s
+    # (raw 12.5); 0.04 s skates more than the foot lock did before kinematic catching.
+    engage_halflife: float = 0.02
     # A planted foot's height follows the animation (heel-off lifts the ankle while the toes stay down);
     # only its place on the ground is held. Off, the ankle's height is held too (the leg over-stretches).
     follow_height: bool = True
@@ -108,6 +113,7 @@ class FootLockState:
     toe: FloatArray | None = None  # (K, 2) the shown foot's ankle-to-toe vector on the ground last frame (toe pivot)
     previous_toe: FloatArray | None = None  # (K, 3) the animated toe's position last frame (NaN before the first)
     previous_speed: FloatArray | None = None  # (K, 2) the animated ankle's and toe's ground speed last frame
+    glide: FloatArray | None = None  # (K, 2) the lock's own ground velocity while a caught foot comes to rest
 
     def __post_init__(self) -> None:
         feet = len(self.locked)
@@ -120,6 +126,8 @@ class FootLockState:
             self.previous_toe = np.full((feet, 3), np.nan)
         if self.previous_speed is None:
             self.previous_speed = np.full((feet, 2), np.inf)
+        if self.glide is None:
+            self.glide = np.zeros((feet, 2))
         if self.previous_heading is None:
             self.previous_heading = np.full(feet, np.nan)
 
@@ -268,7 +276,7 @@ def _lock_legs(parents, rotations, positions, upper, lower, foot, below, nbelow,
                locked, lock, offset, velocity, previous, held, h_offset, h_velocity, headings,
                y, dt, unlock_distance, soft_reach, hold_heading, max_twist, engage_speed, follow_height, hx, hy, hz,
                planted, kin_contact, kin_height, kin_speed, ground_y, toe, pivot_lift, toe_planted, previous_toe, previous_speed,
-               kin_toe, kin_slowing):
+               kin_toe, kin_slowing, glide, glide_decay):
     """The per-leg loop of `lock_feet` (state arrays updated in place, the pose turned in place).
 
     planted (K,): the legs' planted ankle heights (NaN: unknown), for kinematic contacts (kin_contact)
@@ -328,6 +336,9 @@ def _lock_legs(parents, rotations, positions, upper, lower, foot, below, nbelow,
             held[k] = heading + h_offset[k]
             h_offset[k] = 0.0
             h_velocity[k] = 0.0
+            # Caught while moving: the lock glides on with the shown foot's ground velocity, decaying.
+            glide[k, 0] = foot_velocity[0] + velocity[k, 0]
+            glide[k, 1] = foot_velocity[2] + velocity[k, 2]
         twist = _wrap(held[k] - heading) if hold_heading else 0.0
         if locked[k] and abs(twist) > max_twist:
             # Twisted as far as it may: the held heading turns along (the foot pivots on the spot)
@@ -348,6 +359,11 @@ def _lock_legs(parents, rotations, positions, upper, lower, foot, below, nbelow,
                     velocity[k, i] = -foot_velocity[i]
                 h_offset[k] = twist
                 h_velocity[k] = -(_wrap(heading - prev_h) / dt) if dt > 0.0 and math.isfinite(prev_h) else 0.0
+        if locked[k] and not just_locked:
+            glide[k, 0] *= glide_decay
+            glide[k, 1] *= glide_decay
+            lock[k, 0] += glide[k, 0] * dt
+            lock[k, 2] += glide[k, 1] * dt
         if locked[k] and nbelow[k] >= 2:
             # Toe pivot: the lock (the ankle's place) moves by the share `w` of the change of the shown
             # ankle-to-toe vector, so the toe holds still while the heel is up and the ankle while it is down.
@@ -444,7 +460,8 @@ def lock_feet_in_place(state: FootLockState, legs: tuple[Leg, ...], contacts: np
                -math.cos(root_yaw), 0.0, math.sin(root_yaw), planted, bool(settings.kinematic_contact),
                float(settings.kinematic_height), float(settings.kinematic_speed), float(ground_y), state.toe,
                float(settings.pivot_lift) if settings.toe_pivot else 0.0, toe_planted, state.previous_toe,
-               state.previous_speed, bool(settings.kinematic_toe), bool(settings.kinematic_slowing))
+               state.previous_speed, bool(settings.kinematic_toe), bool(settings.kinematic_slowing),
+               state.glide, math.exp(-math.log(2.0) * dt / settings.engage_halflife) if settings.engage_halflife > 0.0 else 0.0)
 
 
 def planted_heights(db, legs: tuple[Leg, ...]) -> FloatArray | None:

@@ -60,8 +60,8 @@ def _early_landing(settings: FootLockSettings) -> tuple[float, list[bool]]:
 
 
 def test_a_foot_that_lands_early_and_still_glides_is_caught():
-    travel_on, locked_on = _early_landing(FootLockSettings())
-    travel_off, locked_off = _early_landing(FootLockSettings(kinematic_slowing=False))
+    travel_on, locked_on = _early_landing(FootLockSettings(engage_halflife=0.0))
+    travel_off, locked_off = _early_landing(FootLockSettings(kinematic_slowing=False, engage_halflife=0.0))
     # The animated foot glides ~0.4 m while down, never slower than kinematic_speed (0.8 m/s) and
     # without a label: only a lock that engages on "low and slowing" holds it.
     assert not any(locked_off)
@@ -77,6 +77,14 @@ def test_a_foot_landing_faster_than_engage_speed_is_not_stopped_dead():
     travel, locked = _early_landing(FootLockSettings(engage_speed=1.5))
     assert not any(locked[:3]) and all(locked[4:])
     assert travel > 0.05
+
+
+def test_a_caught_foot_glides_to_rest_within_its_halflife():
+    stopped, _ = _early_landing(FootLockSettings(engage_halflife=0.0))
+    glided, locked = _early_landing(FootLockSettings(engage_halflife=0.02))
+    assert all(locked[1:])
+    # ~1.7 m/s halving every 0.02 s: about 5 cm more than stopping dead, far less than no lock (0.4 m).
+    assert stopped + 0.02 < glided < stopped + 0.08, (stopped, glided)
 
 
 def _heel_off(settings: FootLockSettings) -> np.ndarray:

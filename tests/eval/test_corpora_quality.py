@@ -22,11 +22,13 @@ DIRECTION_MARGIN = 5.0  # guards: no more than 5 points below the measured direc
 
 GOALS = {"bandai": 1.15, "lafan1": 1.3, "bandai-heldout": 1.3}  # skate ÷ raw
 # Measured today (means over the 14 scenarios): (skate ÷ raw, acc p99 ratio, skid mm, skid raw,
-# direction %, jumps/s, heading response s).
+# direction %, jumps/s, heading response s). Foot locks with a toe pivot and kinematic catching of early
+# landings (issue 12, engine.runtime.footlock) moved skate / skid / acc: Bandai 1.14 -> 0.97 x raw,
+# LaFAN1 2.74 -> 2.30, held-out 2.59 -> 2.04 (skid on LaFAN1 1.03 -> 1.32 m/s: the caught foot glides).
 MEASURED = {
-    "bandai": dict(skate_ratio=1.18, acc=1.27, skid=3.12, raw_skid=3.29, direction=89.3, jumps=3.91, heading=0.482),
-    "lafan1": dict(skate_ratio=2.74, acc=1.00, skid=1.22, raw_skid=0.554, direction=92.3, jumps=2.90, heading=0.503),
-    "bandai-heldout": dict(skate_ratio=2.78, acc=1.47, skid=2.12, raw_skid=1.99, direction=95.2, jumps=5.12,
+    "bandai": dict(skate_ratio=0.97, acc=1.28, skid=2.62, raw_skid=3.37, direction=89.4, jumps=4.07, heading=0.486),
+    "lafan1": dict(skate_ratio=2.30, acc=0.99, skid=1.32, raw_skid=0.554, direction=92.3, jumps=2.90, heading=0.503),
+    "bandai-heldout": dict(skate_ratio=2.04, acc=1.51, skid=1.83, raw_skid=1.99, direction=95.2, jumps=5.13,
                            heading=0.611),
 }
 CORPORA = list(MEASURED)

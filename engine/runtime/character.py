@@ -169,7 +169,8 @@ class Character:
         self._legs = legs_of(db)
         self._foot_lock = FootLockState.empty(len(self._legs))
         self._planted_heights = planted_heights(db, self._legs) if self._legs else None
-        self._planted_toes = planted_toe_heights(db, self._legs, self._planted_heights) if self._legs else None
+        self._planted_toes = (planted_toe_heights(db, self._legs, self._planted_heights)
+                              if self._legs and settings.foot_lock.kinematic_toe else None)
         self._warp = WarpState()
         self.history.push(0.0, self.sim)
 

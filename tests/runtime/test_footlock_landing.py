@@ -126,3 +126,24 @@ def test_the_pivot_stays_on_the_ankle_while_the_heel_is_down(lift):
         assert moved < 1e-6
     else:
         assert moved > 1e-3
+
+
+def test_toe_contacts_catch_a_toe_first_landing_only_when_asked():
+    """A foot that comes down toes first (ankle still high) is held by a toe contact, not by the ankle's."""
+    state_on, state_off = FootLockState.empty(1), FootLockState.empty(1)
+    planted, toe_planted = np.array([ANKLE_Y - 0.1]), None
+    on = FootLockSettings(kinematic_toe=True, engage_halflife=0.0)
+    off = FootLockSettings(engage_halflife=0.0)
+    locked_on, locked_off = [], []
+    for frame in range(6):
+        rot, g = _pose([0.0, 0.9, 0.3 * frame * DT], foot_pitch=0.3)  # pitched down, creeping 0.3 m/s
+        if toe_planted is None:
+            toe_planted = np.array([g[4][1]])  # the toe at its planted height, the ankle 10 cm above its own
+        _, _, state_on = lock_feet(state_on, LEG, np.array([False]), PARENTS, rot, g, DT, on,
+                                   planted=planted, ground_y=0.0, toe_planted=toe_planted)
+        _, _, state_off = lock_feet(state_off, LEG, np.array([False]), PARENTS, rot, g, DT, off,
+                                    planted=planted, ground_y=0.0, toe_planted=toe_planted)
+        locked_on.append(bool(state_on.locked[0]))
+        locked_off.append(bool(state_off.locked[0]))
+    assert not any(locked_off)
+    assert all(locked_on[1:])

@@ -20,7 +20,7 @@ from engine.core.errors import StatematchError
 from engine.core.spring import damper_alpha
 from engine.database.model import MotionDatabase
 from engine.runtime import inertialize as inert
-from engine.runtime.footlock import FootLockState, legs_of, lock_feet_in_place, planted_heights
+from engine.runtime.footlock import FootLockState, legs_of, lock_feet_in_place, planted_heights, planted_toe_heights
 from engine.runtime.intent import Inputs, check_dt, compute_intent, wrap_angle
 from engine.runtime.player import (
     PlaybackData, frame_pair, playback_data, root_displacement_xz, root_velocity_xz, sample_pose, subset_run_ends,
@@ -31,7 +31,7 @@ from engine.runtime.pose_kernel import (
 )
 from engine.runtime.settings import CharacterSettings
 from engine.runtime.trajectory import SimState, TrajectoryHistory, step_and_predict, trajectory_at
-from engine.runtime.warp import WarpState, apply_warp, step_warp, warp_targets
+from engine.runtime.warp import WarpState, apply_warp, apply_warp_compiled, step_warp, warp_targets
 from engine.search import MatchPolicy
 from engine.search.request import SearchRequest
 
@@ -178,9 +178,12 @@ class Character:
         self._pose_frame = pose_frame_numba if kernel == "numba" else pose_frame_numpy
         self._slerp = slerp_numba if kernel == "numba" else quat.slerp
         self._transition = transition_numba if kernel == "numba" else inert.transition
+        self._apply_warp = apply_warp_compiled if kernel == "numba" else apply_warp
         self._legs = legs_of(db)
         self._foot_lock = FootLockState.empty(len(self._legs))
         self._planted_heights = _cached_planted_heights(db, self._legs) if self._legs else None
+        self._planted_toes = (planted_toe_heights(db, self._legs, self._planted_heights)
+                              if self._legs and settings.foot_lock.kinematic_toe else None)
         self._warp = WarpState()
         self.history.push(0.0, self.sim)
 
@@ -381,7 +384,8 @@ class Character:
             contacts = self.db.contacts[i0] & self.db.contacts[i1]
             # (With foot_lock.kinematic_contact, a foot the shown pose plants counts too: low and slow.)
             lock_feet_in_place(self._foot_lock, self._legs, contacts, self._parents, local_rot, global_positions,
-                               dt, s.foot_lock, self.root_yaw, self._planted_heights, float(self.root_position[1]))
+                               dt, s.foot_lock, self.root_yaw, self._planted_heights, float(self.root_position[1]),
+                               self._planted_toes)
         half = 0.5 * self.root_yaw
         root_rotation = np.array([math.cos(half), 0.0, math.sin(half), 0.0])
 
@@ -431,7 +435,7 @@ class Character:
         self._warp = step_warp(self._warp, warp_targets((wx, wz), (vx, vz), s.warp), s.warp, dt)
         speed = math.hypot(vx, vz)
         travel = (vx / speed, vz / speed) if speed > 1e-9 else (0.0, 0.0)
-        warped = apply_warp(self._warp, self._parents, local_rot, local_pos, self._legs, travel)
+        warped = self._apply_warp(self._warp, self._parents, local_rot, local_pos, self._legs, travel)
         return global_positions if warped is None else warped
 
     def _calm_hold(self, reason: str, result: Any, best: int, current: int) -> str | None:

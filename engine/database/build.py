@@ -303,7 +303,7 @@ def assemble(manifest: Manifest, rig: RigInfo, pieces: list[Piece], digests: dic
         rig.layout, rig.skeleton, fps=fps, ranges=ranges, global_positions=global_positions,
         bone_velocities=velocities, root_positions=root["positions"], root_rotations=root["rotations"],
         root_directions=root["directions"], root_velocities=root["velocities"],
-        past_end=manifest.trajectory_past_end,
+        past_end=manifest.trajectory_past_end, contacts=contacts,
     )
     mean, scale = normalisation(raw, rig.layout)
     # Round the statistics first so `db.normalize(raw)` reproduces the stored features exactly.

@@ -2,7 +2,8 @@
 
 bone_position: bone - root position; bone_velocity: the bone's world velocity; trajectory_position:
 root at t + dt - root now; trajectory_direction: facing at t + dt; trajectory_velocity: root velocity at
-t + dt. All rotated into the current root frame (`inv_rotate(root_rotation, v)`); trajectory channels
+t + dt; foot_contact / foot_phase: each foot's contact label / step phase (engine.database.phase). All
+bone and trajectory channels are rotated into the current root frame (`inv_rotate(root_rotation, v)`); trajectory channels
 keep x and z. Samples past the range's ends are clamped to its first/last frame, or (`past_end=
 "extrapolate"`) carried on along the end frame's own velocity and turning rate, so a clip that ends
 mid-stride does not claim that its last second stops; times between frames are interpolated linearly
@@ -18,9 +19,13 @@ from engine.core import quat
 from engine.core.suggest import suggestion_hint
 from engine.database.manifest import FeatureSpec, Manifest
 from engine.database.model import FeatureChannel, FeatureLayout
+from engine.database.phase import foot_contact_columns, foot_phase_columns
 from engine.motion.skeleton import Skeleton
 
 Array = npt.NDArray[np.float64]
+
+FOOT_SIZES = {"foot_contact": 2, "foot_phase": 4}
+"""Columns of the foot kinds: contact (left, right); phase (cos, sin) left then right."""
 
 
 def feature_layout(manifest: Manifest, skeleton: Skeleton, roles: dict[str, str]) -> FeatureLayout:
@@ -28,7 +33,7 @@ def feature_layout(manifest: Manifest, skeleton: Skeleton, roles: dict[str, str]
     channels = []
     start = 0
     for i, spec in enumerate(manifest.features):
-        size = 3 if spec.kind.startswith("bone_") else 2 * len(spec.times or ())
+        size = 3 if spec.kind.startswith("bone_") else FOOT_SIZES.get(spec.kind, 2 * len(spec.times or ()))
         bone = None
         if spec.bone is not None:
             bone = _resolve_bone(manifest, i, spec, skeleton, roles)
@@ -179,6 +184,7 @@ def raw_features(
     root_directions: Array,
     root_velocities: Array,
     past_end: str = "clamp",
+    contacts: npt.NDArray[np.bool_] | None = None,
 ) -> Array:
     """(F, D) raw features of every frame; samples never leave their frame's range (`ranges` (R, 2)).
 
@@ -186,7 +192,8 @@ def raw_features(
     "extrapolate" (they carry on along the end frame's velocity and turning rate).
 
     global_positions (F, J, 3); bone_velocities: joint -> (F, 3) world velocities; root_* as
-    RootTrajectory (positions/directions/velocities (F, 3), rotations (F, 4)).
+    RootTrajectory (positions/directions/velocities (F, 3), rotations (F, 4)); contacts (F, 2) left/right
+    foot-contact labels, needed by the foot_contact / foot_phase channels (engine.database.phase).
     """
     frames = len(root_positions)
     first, last = frame_bounds(ranges)
@@ -199,6 +206,11 @@ def raw_features(
             out[:, c.columns] = quat.rotate(inv, rel)
         elif c.kind == "bone_velocity":
             out[:, c.columns] = quat.rotate(inv, bone_velocities[c.bone])
+        elif c.kind in FOOT_SIZES:
+            if contacts is None:
+                raise ValueError(f"the {c.kind} channel {c.name!r} needs the foot-contact labels")
+            out[:, c.columns] = (foot_contact_columns(contacts) if c.kind == "foot_contact"
+                                 else foot_phase_columns(contacts, ranges, fps))
         else:
             for k, t in enumerate(c.times):
                 offset = t * fps

@@ -34,7 +34,10 @@ from engine.core.suggest import suggestion_hint
 from engine.core.yamlio import KeyPath, YamlDoc, load_yaml, load_yaml_text
 from engine.motion.roles import ROLE_NAMES
 
-FEATURE_KINDS = ("bone_position", "bone_velocity", "trajectory_position", "trajectory_direction", "trajectory_velocity")
+FEATURE_KINDS = ("bone_position", "bone_velocity", "trajectory_position", "trajectory_direction", "trajectory_velocity",
+                 "foot_contact", "foot_phase")
+FOOT_KINDS = ("foot_contact", "foot_phase")
+"""Channel kinds computed from the foot-contact labels (engine.database.phase): no `bone:`, no `times:`."""
 MARK_NAMES = ("exclude", "block_transition_in", "cost_bias")
 
 DIAGNOSTIC_CODES = {
@@ -358,8 +361,11 @@ class FeatureSpec(_Model):
     """One feature channel."""
 
     kind: Literal[
-        "bone_position", "bone_velocity", "trajectory_position", "trajectory_direction", "trajectory_velocity"
-    ] = Field(description="What the channel measures (all in the current frame's root space).")
+        "bone_position", "bone_velocity", "trajectory_position", "trajectory_direction", "trajectory_velocity",
+        "foot_contact", "foot_phase",
+    ] = Field(description="What the channel measures: bone and trajectory kinds in the current frame's root space; "
+              "foot_contact: the left/right contact labels as 0/1 (a contact-disagreement cost); foot_phase: "
+              "each foot's step phase on the unit circle (cos, sin), from its contact cycle.")
     bone: str | None = Field(
         default=None, description="Bone channels: a role (left_foot, hips...) or a joint name."
     )
@@ -390,6 +396,9 @@ class FeatureSpec(_Model):
                 raise ValueError(f"a {self.kind} channel needs `bone:` (a role such as left_foot, or a joint name)")
             if self.times is not None:
                 raise ValueError(f"a {self.kind} channel takes no `times:`")
+        elif self.kind in FOOT_KINDS:
+            if self.bone is not None or self.times is not None:
+                raise ValueError(f"a {self.kind} channel takes no `bone:` or `times:` (it covers both feet)")
         else:
             if not self.times:
                 raise ValueError(f"a {self.kind} channel needs `times:` (seconds, e.g. [0.333, 0.667, 1.0])")

@@ -24,7 +24,7 @@ class FeatureChannel:
     """One feature channel's place in the feature vector: columns `[start, stop)`.
 
     kind: `bone_position | bone_velocity | trajectory_position | trajectory_direction |
-    trajectory_velocity`; bone: the joint for bone channels; times: sample times in seconds for
+    trajectory_velocity | foot_contact | foot_phase`; bone: the joint for bone channels; times: sample times in seconds for
     trajectory channels; weight and group as declared in the manifest.
     """
 

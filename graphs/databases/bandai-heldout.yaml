@@ -29,3 +29,15 @@ clips:
   - file: ../../../shared/data/mocap/bandai-namco-nc/dataset-1/dataset-1_dash_proud_*.bvh
     mirror: both
     tags: {dash: all}
+# The same feature schema as bandai.yaml (chosen there, never on this corpus): the default 27-D schema plus
+# the feet's contact labels and step phases (docs/database-manifests.md).
+features:
+  - {kind: bone_position, bone: left_foot, weight: 0.75}
+  - {kind: bone_position, bone: right_foot, weight: 0.75}
+  - {kind: bone_velocity, bone: left_foot, weight: 1.0}
+  - {kind: bone_velocity, bone: right_foot, weight: 1.0}
+  - {kind: bone_velocity, bone: hips, weight: 1.0}
+  - {kind: trajectory_position, times: [0.3333333333333333, 0.6666666666666666, 1.0], weight: 1.0}
+  - {kind: trajectory_direction, times: [0.3333333333333333, 0.6666666666666666, 1.0], weight: 1.5}
+  - {kind: foot_contact, weight: 1.0}
+  - {kind: foot_phase, weight: 1.0}

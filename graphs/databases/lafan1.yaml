@@ -14,3 +14,16 @@ clips:
     mirror: both
   - file: ../../../shared/data/mocap/lafan1-bvhtools-nc/test2.bvh
     mirror: both
+# The default 27-D schema plus the feet's contact labels and step phases (docs/database-manifests.md,
+# docs/quality.md): over the 14 scenarios x 3 jittered frame-rate seeds the touchdown skid p95 drops from
+# 1.72 to 1.00 m/s and direction compliance rises from 91.4 to 93.4 %.
+features:
+  - {kind: bone_position, bone: left_foot, weight: 0.75}
+  - {kind: bone_position, bone: right_foot, weight: 0.75}
+  - {kind: bone_velocity, bone: left_foot, weight: 1.0}
+  - {kind: bone_velocity, bone: right_foot, weight: 1.0}
+  - {kind: bone_velocity, bone: hips, weight: 1.0}
+  - {kind: trajectory_position, times: [0.3333333333333333, 0.6666666666666666, 1.0], weight: 1.0}
+  - {kind: trajectory_direction, times: [0.3333333333333333, 0.6666666666666666, 1.0], weight: 1.5}
+  - {kind: foot_contact, weight: 1.0}
+  - {kind: foot_phase, weight: 0.5}

@@ -57,7 +57,7 @@ def test_bandai_builds_to_the_expected_size(bandai, mocap_dir):
     assert 72_000 <= db.num_frames <= 80_000
     assert db.num_ranges == 486
     assert db.skeleton.num_joints == 22
-    assert db.features.shape == (db.num_frames, 27)
+    assert db.features.shape == (db.num_frames, 27 + 2 + 4)  # the default 27-D + foot contact and phase
 
 
 def test_bandai_tag_counts_follow_the_file_names(bandai):

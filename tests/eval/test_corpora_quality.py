@@ -4,7 +4,7 @@ Corpora: Bandai (`bandai.yaml`, the tuning corpus), LaFAN1 (`lafan1.yaml`) and t
 alone (`bandai-heldout.yaml`, never tuned on). Figures are the means over the scenarios (`(mean)` of
 `statematch eval`); ratios are of those means (mm over the raw clips the runs played, like for like).
 
-Where today's motion meets an issue-12 goal, the goal is asserted. Where it does not, today's level is
+Where the motion meets an issue-12 goal, the goal is asserted. Where it does not, today's level is
 guarded with a stated margin (MARGIN on ratios and rates, DIRECTION_MARGIN points on direction
 compliance), so it cannot silently get worse; the goal and the measured figure are both written beside
 each guard. Measured with `statematch eval --database graphs/databases/NAME.yaml` (docs/quality.md).
@@ -21,12 +21,15 @@ MARGIN = 1.15  # guards: no more than 15 % worse than measured
 DIRECTION_MARGIN = 5.0  # guards: no more than 5 points below the measured direction compliance
 
 GOALS = {"bandai": 1.15, "lafan1": 1.3, "bandai-heldout": 1.3}  # skate ÷ raw
-# Measured today (means over the 14 scenarios): (skate ÷ raw, acc p99 ratio, skid mm, skid raw,
+# Measured with the shipped manifests' feature schemas (the default 27-D plus foot_contact and foot_phase;
+# docs/quality.md), means over the 14 scenarios: (skate ÷ raw, acc p99 ratio, skid mm, skid raw,
 # direction %, jumps/s, heading response s).
 MEASURED = {
-    "bandai": dict(skate_ratio=1.18, acc=1.27, skid=3.12, raw_skid=3.29, direction=89.3, jumps=3.91, heading=0.482),
-    "lafan1": dict(skate_ratio=2.74, acc=1.00, skid=1.22, raw_skid=0.554, direction=92.3, jumps=2.90, heading=0.503),
-    "bandai-heldout": dict(skate_ratio=2.78, acc=1.47, skid=2.12, raw_skid=1.99, direction=95.2, jumps=5.12,
+    "bandai": dict(skate_ratio=0.986, acc=1.317, skid=2.99, raw_skid=3.36, direction=88.7, jumps=4.03, heading=0.473),
+    "lafan1": dict(skate_ratio=2.42, acc=1.051, skid=1.06, raw_skid=0.554, direction=92.3, jumps=2.91, heading=0.499),
+    # Held out: the schema is Bandai's, never chosen here. Against the default schema it skids more
+    # (2.70 m/s against 2.21) and complies less (94.0 % against 95.2 %), skates and jumps a little less.
+    "bandai-heldout": dict(skate_ratio=2.54, acc=1.64, skid=2.70, raw_skid=1.99, direction=94.0, jumps=4.75,
                            heading=0.611),
 }
 CORPORA = list(MEASURED)

@@ -62,7 +62,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--learned-mode", choices=("learned", "anchored", "decompressor"), default="learned",
                         help="with --learned: `learned` (default) runs the three networks; `anchored` also restarts "
                         "the stepper from a real frame of the subset at every search (better tag compliance, more "
-                        "jumps); `decompressor` (--database only) keeps the lookup search and decompresses the poses")
+                        "jumps); `decompressor` keeps the lookup search and decompresses the poses")
     parser.add_argument("--reference-speeds", action="store_true",
                         help="use the reference gait speeds instead of speeds measured from the database")
     parser.set_defaults(func=run)
@@ -99,10 +99,7 @@ def run_graph_command(args: argparse.Namespace) -> int:
     fps = float(args.fps) if args.fps is not None else scenario.fps
     if not fps > 0:
         raise ScenarioError(f"--fps must be positive, got {args.fps}")
-    if args.learned_mode == "decompressor":
-        raise ScenarioError("--learned-mode decompressor runs with --database and no --graph",
-                            hint="drop --graph, or use --learned-mode learned or anchored")
-    learned = _learned(args.learned, args.learned_mode) if args.learned_mode == "anchored" else args.learned
+    learned = _learned(args.learned, args.learned_mode) if args.learned_mode != "learned" else args.learned
     engine = Engine.load(args.graph, database=args.database, learned=learned)
     settings = character_settings(engine.db, reference_speeds=args.reference_speeds)
     if args.backend:

@@ -218,7 +218,8 @@ class Engine:
              include_root: str | Path | None = None) -> "Engine":
         """Load a graph and its database (`database` overrides the graph's `database:`), validate the
         graph against it (GraphError with every diagnostic on errors) and compile it. `learned` (a model
-        path or LearnedModel; default the graph's `learned:`) runs learned motion matching.
+        path or LearnedModel; default the graph's `learned:`) runs learned motion matching; a
+        `DecompressorOnly(model)` keeps the lookup search and decompresses the poses.
 
         prepare: make every state's search plan and load every compiled kernel now (`Engine.prepare`),
         so that no update of a character spawned from it stalls; False defers that work to first use.
@@ -245,12 +246,13 @@ class Engine:
         checked = validate_graph(path, database=db)
         if learned is None and report.graph.learned is not None:
             learned = Path(path).parent / report.graph.learned
-        if learned is not None and not hasattr(learned, "decompressor"):
+        decompressor_only = type(learned).__name__ == "DecompressorOnly"  # the lookup search keeps the tags
+        if learned is not None and not decompressor_only and not hasattr(learned, "decompressor"):
             from engine.learned import load_model
 
             learned = load_model(learned)
         compiled = compile_report(checked)
-        if learned is not None:
+        if learned is not None and not decompressor_only:
             _check_learned_subsets(compiled, learned, path)
         engine = cls(compiled, db, settings, learned)
         if prepare:

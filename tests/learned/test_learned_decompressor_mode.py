@@ -55,3 +55,24 @@ def test_a_model_without_latents_is_a_clear_error(random_model, demo_db):
         Character(demo_db, learned=DecompressorOnly(random_model))
     with pytest.raises(ModelError, match="needs the database"):
         Character(random_model, learned=DecompressorOnly(random_model))
+
+
+def test_a_graph_runs_it_and_keeps_to_each_states_subset(with_latents, demo_db):
+    """`Engine.load(..., learned=DecompressorOnly(model))`: no projector subset check (the lookup search
+    restricts), and every frame played after a search lies in the active state's subset."""
+    from engine.runtime.engine import Engine
+
+    engine = Engine.load("engine/data/demo/graph.yaml", database=demo_db, learned=DecompressorOnly(with_latents))
+    hero = engine.spawn()
+    checked = 0
+    start = None
+    for _ in range(240):
+        out = hero.update(1 / 60, {"stick": (0.0, 1.0)})
+        start = out.root_position if start is None else start
+        assert np.isfinite(out.global_positions).all()
+        state = engine.graph.state(hero.state)
+        if out.jumped and state.match is not None and not state.match_enums:
+            assert demo_db.frame_mask(state.match)[out.db_frame]
+            checked += 1
+    assert checked >= 1
+    assert np.linalg.norm(out.root_position - start) > 1.0

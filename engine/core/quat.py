@@ -134,6 +134,8 @@ def log(q: Array, eps: float = 1e-8) -> Array:
     flip = (s[..., 0] < eps) & (q[..., 0] < 0.0)
     if np.any(flip):
         v = q[..., 1:][flip]
+        big = np.max(np.abs(v), axis=-1, keepdims=True)
+        v = v / np.where(big > 0.0, big, 1.0)  # rescaled first: the norm of a subnormal vector loses digits
         n = np.linalg.norm(v, axis=-1, keepdims=True)
         axis = np.where(n > 0.0, v / np.where(n > 0.0, n, 1.0), [1.0, 0.0, 0.0])
         out[flip] = half[flip] * axis

@@ -290,3 +290,10 @@ def test_operations_broadcast_over_leading_axes():
     assert quat.from_axis_angle([0.0, 1.0, 0.0], np.zeros(6)).shape == (6, 4)
     assert quat.to_euler(q, "zxy").shape == (5, 7, 3)
     assert quat.from_matrix(quat.to_matrix(q)).shape == (5, 7, 4)
+
+
+def test_log_near_minus_one_with_a_subnormal_axis_keeps_exp_of_log_exact():
+    """Found by hypothesis: the axis of (-1, 0, 0, 1.8e-158) came out 1 + 8.5e-9 long (the norm of a
+    vector whose squares are subnormal loses digits), so exp(log(q)) missed q by 8.5e-9."""
+    q = np.array([-1.0, 0.0, 0.0, 1.77649296e-158])
+    assert np.allclose(quat.exp(quat.log(q)), q, atol=1e-12)

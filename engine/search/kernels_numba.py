@@ -463,6 +463,19 @@ def bvh_batch_parallel(xb, fb, X, perm, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c
     return best, cost, evaluated
 
 
+@njit(cache=True, nogil=True, _nrt=False)
+def _insertion_sort(a, n):
+    """Sort a[:n] ascending in place. Stands in for `np.sort` on a request's few history frames (integers, so
+    no NaN policy to match): compiling numba's `np.sort` costs a fresh cache seconds on the first search."""
+    for i in range(1, n):
+        v = a[i]
+        j = i - 1
+        while j >= 0 and a[j] > v:
+            a[j + 1] = a[j]
+            j -= 1
+        a[j + 1] = v
+
+
 @njit(cache=True, nogil=True)
 def _request_history(hist_f, hist_s, limit, cmask, lo_win, hi_win):
     """Sorted unique history frames that are candidates outside the jump window and younger than limit."""
@@ -473,7 +486,7 @@ def _request_history(hist_f, hist_s, limit, cmask, lo_win, hi_win):
         if hist_s[i] < limit and cmask[f] and not (lo_win <= f <= hi_win):
             picked[count] = f
             count += 1
-    picked = np.sort(picked[:count])
+    _insertion_sort(picked, count)
     unique = 0
     for i in range(count):
         if unique == 0 or picked[i] != picked[unique - 1]:

@@ -118,3 +118,21 @@ def test_results_built_by_the_fast_paths_are_ordinary_search_results() -> None:
     assert list(vars(made)) == [f.name for f in dataclasses.fields(SearchResult)]
     with pytest.raises(dataclasses.FrozenInstanceError):
         made.frame = 4  # type: ignore[misc]
+
+
+def test_request_history_sorts_and_dedupes_like_numpy() -> None:
+    from engine.search import kernels_numba as kn
+
+    rng = np.random.default_rng(5)
+    cmask = rng.random(200) < 0.8
+    for n in (0, 1, 2, 3, 7, 40, 300):
+        hist_f = rng.integers(0, 200, size=n).astype(np.int64)  # ties included (repeats are common)
+        hist_s = rng.uniform(0.0, 2.0, size=n)
+        lo, hi = (50, 60) if n % 2 else (1, 0)
+        keep = (hist_s < 1.0) & cmask[hist_f] & ~((lo <= hist_f) & (hist_f <= hi))
+        got = kn._request_history(hist_f, hist_s, 1.0, cmask, lo, hi)
+        assert got.dtype == np.int64 and got.tolist() == np.unique(hist_f[keep]).tolist()
+    for values in ([3, 1, 2], [5, 5, 5], [9, 8, 7, 6, 5, 4, 3, 2, 1, 0], [0, 0, 1, 1, 0]):
+        a = np.array(values + [99], dtype=np.int64)
+        kn._insertion_sort(a, len(values))  # sorts a[:n] only
+        assert a.tolist() == sorted(values) + [99]

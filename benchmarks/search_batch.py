@@ -7,7 +7,9 @@ The requests are the ones graph characters really make: `Engine.load(graph)`'s c
 shipped scenarios (each its own character) and every search request of their frames is recorded (query,
 state subset and settings, current frame, reselect history), in frame order, up to `--requests`. Both
 sides answer with the character's backend (`bvh`, compiled kernel); the figures are the medians of
-`--repeats` timings. The answers are compared too (frame, status and cost must be identical).
+`--repeats` timings. The answers are compared too (every field must be identical). A batch's results build
+their dict fields (`channel_costs`, `bias`, `discarded`) on first read (`engine.search.result.PENDING`), so
+"batched + read" also times reading every result's fields once, the cost a debugger or eval pays.
 Goal (issue 14): batched ≥ 3x faster per query than looped.
 """
 
@@ -77,11 +79,17 @@ def main(argv: list[str] | None = None) -> int:
     def batched():
         return search_batch(db, requests, backend)
 
+    def batched_read():
+        out = search_batch(db, requests, backend)
+        for r in out:
+            r.discarded  # noqa: B018 (fills the dict fields)
+        return out
+
     expected, got = looped(), batched()
-    mismatches = sum(1 for a, b in zip(expected, got) if (a.frame, a.status, a.cost) != (b.frame, b.status, b.cost))
-    times = {"looped": [], "batched": []}
+    mismatches = sum(1 for a, b in zip(expected, got) if a != b)
+    times = {"looped": [], "batched": [], "batched_read": []}
     for _ in range(args.repeats):  # interleaved
-        for name, fn in (("looped", looped), ("batched", batched)):
+        for name, fn in (("looped", looped), ("batched", batched), ("batched_read", batched_read)):
             start = time.perf_counter()
             fn()
             times[name].append(time.perf_counter() - start)
@@ -92,9 +100,12 @@ def main(argv: list[str] | None = None) -> int:
     print(f"looped  {per_query['looped']:>8.2f} µs/query")
     print(f"batched {per_query['batched']:>8.2f} µs/query   {speedup:.2f}x faster per query; "
           f"{mismatches} answers differ")
+    print(f"batched + read {per_query['batched_read']:>8.2f} µs/query   "
+          f"{per_query['looped'] / per_query['batched_read']:.2f}x faster per query")
     if args.json:
         Path(args.json).write_text(json.dumps({
             "looped_us_per_query": per_query["looped"], "batched_us_per_query": per_query["batched"],
+            "batched_read_us_per_query": per_query["batched_read"],
             "speedup": speedup, "requests": len(requests), "groups": subsets, "mismatches": mismatches,
             "frames": db.num_frames}, indent=2) + "\n", encoding="utf-8")
     return 0

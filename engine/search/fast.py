@@ -37,7 +37,7 @@ from engine.search.candidates import (
 )
 from engine.search.cost import channel_costs
 from engine.search.request import SearchRequest
-from engine.search.result import CONTINUE, JUMP, NO_CANDIDATE, SearchResult, make_result
+from engine.search.result import CONTINUE, JUMP, NO_CANDIDATE, PENDING, SearchResult, make_result
 
 # Backends with a compiled single-request path.
 FAST_BACKENDS = ("bvh",)
@@ -231,29 +231,47 @@ def search_fast_batch(p: Plan, requests: list[SearchRequest], backend: str) -> l
     from engine.search import kernels_numba
 
     ints, floats, chans = kernels_numba.bvh_search_batch(*p.args, q32, curs, hist_f, hist_s, offsets)
-    s = p.static
-    frames, size, names, cpb = p.frames, p.size, p.names, p.cpb
-    per_channel = chans.tolist()
-    if p.numpy_channels:  # summed as `search_fast` does, one row at a time
-        for i in np.flatnonzero(ints[:, 1] != 2).tolist():
-            frame = int(ints[i, 0])
-            per_channel[i] = channel_costs(p.features[frame : frame + 1], q32[i].astype(np.float64)[None, :],
-                                           p.weights, p.layout)[0].tolist()
+    source = _BatchExplain(p, ints, floats, chans, q32)
+    frames, size = p.frames, p.size
     out = []
     append = out.append
-    new = object.__new__
-    for (frame, status, eligible, evaluated, jump, n_hist, ri), (total, cont_cost, favour, cb, time), ch in zip(
-            ints.tolist(), floats.tolist(), per_channel):
-        # `make_result`'s dict, inlined: one call fewer per result.
+    new, set_dict = object.__new__, object.__setattr__
+    for i, (frame, status, eligible, evaluated, jump, n_hist, ri), (total, cont_cost, _, _, time) in zip(
+            range(n), ints.tolist(), floats.tolist()):
+        # The scalar fields now, the dicts on first read (`result.PENDING`, `_BatchExplain.explain`).
         r = new(SearchResult)
-        r.__dict__.update({
+        set_dict(r, "__dict__", {
             "frame": frame, "status": _STATUS[status], "kept_current": status == 1 or (status == 2 and frame >= 0),
-            "cost": math.inf if status == 2 else total, "channel_costs": {} if status == 2 else dict(zip(names, ch)),
-            "bias": {} if status == 2 else {"favour_tags": favour, "cost_bias": cb,
-                                            "continuing_pose_bias": cpb if status == 1 else 0.0},
+            "cost": math.inf if status == 2 else total,
             "continuing_cost": cont_cost if status == 1 or (status == 0 and eligible) else None,
             "considered": frames, "candidates": size - jump - n_hist, "evaluated": evaluated,
-            "discarded": {_R0: s[0], _R1: s[1], _R2: s[2], _R3: s[3], _R4: jump, _R5: n_hist},
-            "range_index": ri, "time": time, "backend": backend})
+            "range_index": ri, "time": time, "backend": backend, PENDING: (source, i)})
         append(r)
     return out
+
+
+class _BatchExplain:
+    """The dict fields of a `search_fast_batch`'s results, built from the batch's arrays when one is read
+    (the values `_result` builds for a single search)."""
+
+    __slots__ = ("p", "ints", "floats", "chans", "q32")
+
+    def __init__(self, p: Plan, ints: Any, floats: Any, chans: Any, q32: Any) -> None:
+        self.p, self.ints, self.floats, self.chans, self.q32 = p, ints, floats, chans, q32
+
+    def explain(self, i: int) -> dict[str, Any]:
+        p = self.p
+        s = p.static
+        frame, status, _, _, jump, n_hist, _ = self.ints[i].tolist()
+        discarded = {_R0: s[0], _R1: s[1], _R2: s[2], _R3: s[3], _R4: jump, _R5: n_hist}
+        if status == 2:
+            return {"channel_costs": {}, "bias": {}, "discarded": discarded}
+        if p.numpy_channels:  # summed as `search_fast` does
+            per_channel = channel_costs(p.features[frame : frame + 1], self.q32[i].astype(np.float64)[None, :],
+                                        p.weights, p.layout)[0].tolist()
+        else:
+            per_channel = self.chans[i].tolist()
+        _, _, favour, cb, _ = self.floats[i].tolist()
+        return {"channel_costs": dict(zip(p.names, per_channel)),
+                "bias": {"favour_tags": favour, "cost_bias": cb, "continuing_pose_bias": p.cpb if status == 1 else 0.0},
+                "discarded": discarded}

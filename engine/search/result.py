@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
+from typing import Any
 
 # status values
 JUMP = "jump"
@@ -42,6 +43,17 @@ class SearchResult:
     range_index: int
     time: float
     backend: str
+
+    def __getattr__(self, name: str) -> Any:
+        # Reached only for a name missing from the instance dict: a batch result (see PENDING) whose dict
+        # fields are not filled yet fills them here, on the first read of any of them (or of the record as a
+        # whole: equality, repr, asdict, copy, pickle), so every reader sees the same record.
+        _fill(self)
+        return object.__getattribute__(self, name)  # the field now, or the usual AttributeError
+
+    def __getstate__(self) -> dict[str, Any]:
+        _fill(self)
+        return self.__dict__
 
     @property
     def found(self) -> bool:
@@ -101,6 +113,24 @@ def make_result(frame: int, status: str, kept_current: bool, cost: float, channe
 
 
 _NEW = object.__new__
+# A batch result (`fast.search_fast_batch`) leaves its dict fields (`channel_costs`, `bias`, `discarded`) out of
+# its instance dict and holds PENDING: (source, index) instead; the first read of any of them (or of the record
+# as a whole: equality, repr, asdict, copy, pickle) fills them from source.explain(index). A batch answers
+# thousands of queries whose callers read mostly frame, status and cost, and building three dicts per query
+# cost as much as half the compiled search; the record is the same to every reader (type, fields, equality,
+# repr, frozen; `vars` too once read).
+PENDING = "_pending"
+_FIELDS = tuple(f.name for f in fields(SearchResult))
+
+
+def _fill(r: SearchResult) -> None:
+    d = r.__dict__
+    pending = d.get(PENDING)
+    if pending is None:
+        return
+    values = pending[0].explain(pending[1])
+    # One new dict, in the field order an eager record has, swapped in whole (a reader never sees it half-built).
+    object.__setattr__(r, "__dict__", {name: d[name] if name in d else values[name] for name in _FIELDS})
 
 
 def no_candidate(

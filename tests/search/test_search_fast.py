@@ -64,9 +64,12 @@ def test_long_channels_are_explained_exactly_like_numpy() -> None:
     layout = FeatureLayout((FeatureChannel("long", "bone_position", 0, 12, 1.0, "g"),
                             FeatureChannel("short", "bone_position", 12, 14, 1.0, "h")))
     db = MotionDatabase.from_arrays(feats, [[0, 200], [200, 400]], feature_layout=layout)
-    for i in range(40):
-        request = SearchRequest(query=feats[i * 9] + rng.normal(size=14) * 0.2, current_frame=i * 9)
+    requests = [SearchRequest(query=feats[i * 9] + rng.normal(size=14) * 0.2, current_frame=i * 9)
+                for i in range(40)]
+    for request in requests:
         assert _fields(search(db, request, "bvh", kernel="numba")) == _fields(search(db, request, "brute"))
+    batch = search_batch(db, requests, "bvh", kernel="numba")
+    assert [_fields(r) for r in batch] == [_fields(search(db, r, "brute")) for r in requests]
 
 
 def test_fast_path_errors_name_the_problem() -> None:
@@ -136,3 +139,40 @@ def test_request_history_sorts_and_dedupes_like_numpy() -> None:
         a = np.array(values + [99], dtype=np.int64)
         kn._insertion_sort(a, len(values))  # sorts a[:n] only
         assert a.tolist() == sorted(values) + [99]
+
+
+def test_batch_results_fill_their_dicts_on_first_read_and_equal_single_searches() -> None:
+    import copy
+    import dataclasses
+    import pickle
+
+    from engine.search.result import SearchResult
+
+    db = random_database(12, 2000, 7, grid=False, p_excluded=0.05)
+    requests = _requests(db, 60, 4)
+    names = [f.name for f in dataclasses.fields(SearchResult)]
+    batch = search_batch(db, requests, "bvh", kernel="numba")
+    singles = [search(db, r, "bvh", kernel="numba") for r in requests]
+    assert {r.status for r in batch} >= {"jump", "continue"}
+    for k, (got, want) in enumerate(zip(batch, singles)):
+        assert type(got) is SearchResult
+        # each way in reads the whole record: one field, equality, repr, asdict, copies, pickles
+        way = k % 6
+        if way == 0:
+            assert got.discarded == want.discarded and got == want
+        elif way == 1:
+            assert got == want
+        elif way == 2:
+            assert repr(got) == repr(want)
+        elif way == 3:
+            assert dataclasses.asdict(got) == dataclasses.asdict(want)
+        elif way == 4:
+            assert copy.deepcopy(got) == want and copy.copy(got) == want
+        else:
+            assert pickle.loads(pickle.dumps(got)) == want
+        assert list(vars(got)) == names and vars(got) == vars(want)
+        assert _fields(got) == _fields(want) and got.describe() == want.describe()
+        with pytest.raises(dataclasses.FrozenInstanceError):
+            got.bias = {}  # type: ignore[misc]
+        with pytest.raises(AttributeError):
+            got.no_such_field  # noqa: B018

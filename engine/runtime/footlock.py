@@ -11,7 +11,7 @@ with a critically damped spring, so releasing is smooth. One function per frame,
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
@@ -94,51 +94,63 @@ class Leg:
         return Leg(self.upper, self.lower, self.foot, tuple(_descendants(np.asarray(parents), self.foot)))
 
 
+# Columns of `FootLockState.data` (one row per leg): everything the compiled loop keeps from frame to
+# frame in one array, so a frame passes one state array instead of thirteen.
+_LOCKED = 0  # 1.0 while the foot is locked
+_POSITION = 1  # (3) the lock position
+_OFFSET = 4  # (3) the release offset
+_VELOCITY = 7  # (3) its velocity
+_PREVIOUS = 10  # (3) the animated ankle's position last frame (NaN before the first)
+_HEADING = 13  # the held heading (rad)
+_HEADING_OFFSET = 14  # the heading offset after release
+_HEADING_VELOCITY = 15  # its rate
+_PREVIOUS_HEADING = 16  # the animated heading last frame (NaN before the first)
+_TOE = 17  # (2) the shown foot's ankle-to-toe vector on the ground last frame (x, z), for the toe pivot
+_PREVIOUS_TOE = 19  # (3) the animated toe's position last frame (NaN before the first)
+_PREVIOUS_SPEED = 22  # (2) the animated ankle's and toe's ground speed last frame
+_GLIDE = 24  # (2) the lock's own ground velocity (x, z) while a caught foot comes to rest
+_STATE_WIDTH = 26
+
+
 @dataclass
 class FootLockState:
-    """Per foot: locked?, lock position (3,), release offset and its velocity (3,), and the animated
-    foot position of the previous frame (for its velocity at release; NaN before the first frame);
-    the held heading (rad), the heading offset and its rate after release, the previous animated heading;
-    the shown ankle-to-toe vector of the last frame (x, z) for the toe pivot."""
+    """Per foot (one row of `data`, columns above): locked?, lock position, release offset and its
+    velocity, the animated foot position of the previous frame (for its velocity at release); the held
+    heading, the heading offset and its rate after release, the previous animated heading; the toe
+    pivot's last ankle-to-toe vector; the last toe position and ground speeds (kinematic contacts); the
+    glide of a lock caught while moving. The named properties are views of `data` (`locked` a copy)."""
 
-    locked: npt.NDArray[np.bool_]
-    position: FloatArray
-    offset: FloatArray
-    velocity: FloatArray
-    previous: FloatArray
-    heading: FloatArray | None = None
-    heading_offset: FloatArray | None = None
-    heading_velocity: FloatArray | None = None
-    previous_heading: FloatArray | None = None
-    toe: FloatArray | None = None  # (K, 2) the shown foot's ankle-to-toe vector on the ground last frame (toe pivot)
-    previous_toe: FloatArray | None = None  # (K, 3) the animated toe's position last frame (NaN before the first)
-    previous_speed: FloatArray | None = None  # (K, 2) the animated ankle's and toe's ground speed last frame
-    glide: FloatArray | None = None  # (K, 2) the lock's own ground velocity while a caught foot comes to rest
+    data: FloatArray  # (K, _STATE_WIDTH) float64
 
-    def __post_init__(self) -> None:
-        feet = len(self.locked)
-        for name in ("heading", "heading_offset", "heading_velocity"):
-            if getattr(self, name) is None:
-                setattr(self, name, np.zeros(feet))
-        if self.toe is None:
-            self.toe = np.zeros((feet, 2))
-        if self.previous_toe is None:
-            self.previous_toe = np.full((feet, 3), np.nan)
-        if self.previous_speed is None:
-            self.previous_speed = np.full((feet, 2), np.inf)
-        if self.glide is None:
-            self.glide = np.zeros((feet, 2))
-        if self.previous_heading is None:
-            self.previous_heading = np.full(feet, np.nan)
+    @property
+    def locked(self) -> npt.NDArray[np.bool_]:
+        return self.data[:, _LOCKED] != 0.0
+
+    position = property(lambda self: self.data[:, _POSITION:_POSITION + 3])
+    offset = property(lambda self: self.data[:, _OFFSET:_OFFSET + 3])
+    velocity = property(lambda self: self.data[:, _VELOCITY:_VELOCITY + 3])
+    previous = property(lambda self: self.data[:, _PREVIOUS:_PREVIOUS + 3])
+    heading = property(lambda self: self.data[:, _HEADING])
+    heading_offset = property(lambda self: self.data[:, _HEADING_OFFSET])
+    heading_velocity = property(lambda self: self.data[:, _HEADING_VELOCITY])
+    previous_heading = property(lambda self: self.data[:, _PREVIOUS_HEADING])
+    toe = property(lambda self: self.data[:, _TOE:_TOE + 2])
+    previous_toe = property(lambda self: self.data[:, _PREVIOUS_TOE:_PREVIOUS_TOE + 3])
+    previous_speed = property(lambda self: self.data[:, _PREVIOUS_SPEED:_PREVIOUS_SPEED + 2])
+    glide = property(lambda self: self.data[:, _GLIDE:_GLIDE + 2])
 
     def copy(self) -> "FootLockState":
-        """An independent copy (every array copied)."""
-        return FootLockState(**{f.name: getattr(self, f.name).copy() for f in fields(self)})
+        """An independent copy."""
+        return FootLockState(self.data.copy())
 
     @classmethod
     def empty(cls, feet: int = 2) -> "FootLockState":
-        z = np.zeros((feet, 3))
-        return cls(np.zeros(feet, dtype=bool), z.copy(), z.copy(), z.copy(), np.full((feet, 3), np.nan))
+        data = np.zeros((feet, _STATE_WIDTH))
+        data[:, _PREVIOUS:_PREVIOUS + 3] = np.nan
+        data[:, _PREVIOUS_HEADING] = np.nan
+        data[:, _PREVIOUS_TOE:_PREVIOUS_TOE + 3] = np.nan
+        data[:, _PREVIOUS_SPEED:_PREVIOUS_SPEED + 2] = np.inf
+        return cls(data)
 
 
 @_jit
@@ -272,138 +284,188 @@ _decay = _jit(decay_spring_step)  # critically damped decay of one offset toward
 
 
 @_jit
-def _lock_legs(parents, rotations, positions, upper, lower, foot, below, nbelow, contacts,
-               locked, lock, offset, velocity, previous, held, h_offset, h_velocity, headings,
-               y, dt, unlock_distance, soft_reach, hold_heading, max_twist, engage_speed, follow_height, hx, hy, hz,
-               planted, kin_contact, kin_height, kin_speed, ground_y, toe, pivot_lift, toe_planted, previous_toe, previous_speed,
-               kin_toe, kin_slowing, glide, glide_decay):
-    """The per-leg loop of `lock_feet` (state arrays updated in place, the pose turned in place).
+def _lock_legs(parents, rotations, positions, legs, contacts, state, heights, params, hx, hz, ground_y):
+    """The per-leg loop of `lock_feet` (the state rows updated in place, the pose turned in place).
 
-    planted (K,): the legs' planted ankle heights (NaN: unknown), for kinematic contacts (kin_contact)
-    and the toe pivot (pivot_lift > 0); toe (K, 2): the last frame's shown ankle-to-toe vector;
-    toe_planted (K,): the toes' planted heights (NaN: unknown), previous_toe (K, 3) their last positions."""
-    for k in range(len(upper)):
+    legs (K, 4 + W) int64: upper, lower, foot, joints below the ankle (n), then those n joints (the
+    ankle first, then the toe); state (K, _STATE_WIDTH): `FootLockState.data`; heights (K, 2): the
+    planted ankle and toe heights (NaN: unknown), for kinematic contacts and the toe pivot; params: the
+    settings and the frame's dt (`_params`); (hx, 0, hz): the knees' hinge axis."""
+    y, dt, unlock_distance, soft_reach = params[0], params[1], params[2], params[3]
+    hold_heading, max_twist, engage_speed, follow_height = params[4] != 0.0, params[5], params[6], params[7] != 0.0
+    kin_contact, kin_height, kin_speed, pivot_lift = params[8] != 0.0, params[9], params[10], params[11]
+    kin_toe, kin_slowing, glide_decay = params[12] != 0.0, params[13] != 0.0, params[14]
+    hy = 0.0
+    for k in range(legs.shape[0]):
         for i in range(3):
-            offset[k, i], velocity[k, i] = _decay(offset[k, i], velocity[k, i], y, dt)
-        h_offset[k], h_velocity[k] = _decay(h_offset[k], h_velocity[k], y, dt)
-        f = foot[k]
+            state[k, _OFFSET + i], state[k, _VELOCITY + i] = _decay(state[k, _OFFSET + i], state[k, _VELOCITY + i],
+                                                                    y, dt)
+        state[k, _HEADING_OFFSET], state[k, _HEADING_VELOCITY] = _decay(state[k, _HEADING_OFFSET],
+                                                                        state[k, _HEADING_VELOCITY], y, dt)
+        f = legs[k, 2]
+        locked = state[k, _LOCKED] != 0.0
         animated = (positions[f, 0], positions[f, 1], positions[f, 2])
-        prev = (previous[k, 0], previous[k, 1], previous[k, 2])
+        prev = (state[k, _PREVIOUS], state[k, _PREVIOUS + 1], state[k, _PREVIOUS + 2])
         for i in range(3):
-            previous[k, i] = animated[i]
+            state[k, _PREVIOUS + i] = animated[i]
         known = dt > 0.0 and math.isfinite(prev[0]) and math.isfinite(prev[1]) and math.isfinite(prev[2])
-        prev_h = headings[k]
+        prev_h = state[k, _PREVIOUS_HEADING]
         heading = prev_h if math.isfinite(prev_h) else 0.0
-        if nbelow[k] >= 2:
-            t = below[k, 1]
+        if legs[k, 3] >= 2:
+            t = legs[k, 5]
             dx, dz = positions[t, 0] - animated[0], positions[t, 2] - animated[2]
             if math.hypot(dx, dz) >= 1e-3:  # a foot standing upright keeps its last heading
                 heading = math.atan2(dx, dz)
-        headings[k] = heading
+        state[k, _PREVIOUS_HEADING] = heading
         foot_velocity = (0.0, 0.0, 0.0)
         if known:
             foot_velocity = ((animated[0] - prev[0]) / dt, (animated[1] - prev[1]) / dt, (animated[2] - prev[2]) / dt)
-        moving = _norm((foot_velocity[0] + velocity[k, 0], foot_velocity[1] + velocity[k, 1],
-                        foot_velocity[2] + velocity[k, 2])) if known else 0.0
+        moving = _norm((foot_velocity[0] + state[k, _VELOCITY], foot_velocity[1] + state[k, _VELOCITY + 1],
+                        foot_velocity[2] + state[k, _VELOCITY + 2])) if known else 0.0
         contact = contacts[k]
         toe_speed = math.inf
-        if nbelow[k] >= 2:
-            t = below[k, 1]
-            if known and math.isfinite(previous_toe[k, 0]):
-                toe_speed = math.hypot(positions[t, 0] - previous_toe[k, 0], positions[t, 2] - previous_toe[k, 2]) / dt
+        if legs[k, 3] >= 2:
+            t = legs[k, 5]
+            if known and math.isfinite(state[k, _PREVIOUS_TOE]):
+                toe_speed = math.hypot(positions[t, 0] - state[k, _PREVIOUS_TOE],
+                                       positions[t, 2] - state[k, _PREVIOUS_TOE + 2]) / dt
             for i in range(3):
-                previous_toe[k, i] = positions[t, i]
+                state[k, _PREVIOUS_TOE + i] = positions[t, i]
         ankle_speed = math.hypot(foot_velocity[0], foot_velocity[2]) if known else math.inf
-        if not contact and kin_contact and known and math.isfinite(planted[k]):
+        if not contact and kin_contact and known and math.isfinite(heights[k, 0]):
             # Kinematic contact: the shown ankle (or toe) low over the ground and slow, or still slowing
             # down (a foot landing early); a foot already locked holds while it stays low.
-            low = animated[1] - ground_y < planted[k] + kin_height
-            slow = ankle_speed < kin_speed or (kin_slowing and ankle_speed < previous_speed[k, 0])
-            contact = low and (slow or (kin_slowing and locked[k]))
-            if not contact and kin_toe and nbelow[k] >= 2 and math.isfinite(toe_planted[k]):
-                low = positions[below[k, 1], 1] - ground_y < toe_planted[k] + kin_height
-                slow = toe_speed < kin_speed or (kin_slowing and toe_speed < previous_speed[k, 1])
-                contact = low and (slow or (kin_slowing and locked[k]))
-        previous_speed[k, 0], previous_speed[k, 1] = ankle_speed, toe_speed
+            low = animated[1] - ground_y < heights[k, 0] + kin_height
+            slow = ankle_speed < kin_speed or (kin_slowing and ankle_speed < state[k, _PREVIOUS_SPEED])
+            contact = low and (slow or (kin_slowing and locked))
+            if not contact and kin_toe and legs[k, 3] >= 2 and math.isfinite(heights[k, 1]):
+                low = positions[legs[k, 5], 1] - ground_y < heights[k, 1] + kin_height
+                slow = toe_speed < kin_speed or (kin_slowing and toe_speed < state[k, _PREVIOUS_SPEED + 1])
+                contact = low and (slow or (kin_slowing and locked))
+        state[k, _PREVIOUS_SPEED], state[k, _PREVIOUS_SPEED + 1] = ankle_speed, toe_speed
         just_locked = False
-        if contact and not locked[k] and moving <= engage_speed:
-            locked[k] = True
+        if contact and not locked and moving <= engage_speed:
+            state[k, _LOCKED] = 1.0
+            locked = True
             just_locked = True
             for i in range(3):
-                lock[k, i] = animated[i] + offset[k, i]
-                offset[k, i] = 0.0
-                velocity[k, i] = 0.0
-            held[k] = heading + h_offset[k]
-            h_offset[k] = 0.0
-            h_velocity[k] = 0.0
+                state[k, _POSITION + i] = animated[i] + state[k, _OFFSET + i]
+                state[k, _OFFSET + i] = 0.0
+                state[k, _VELOCITY + i] = 0.0
+            state[k, _HEADING] = heading + state[k, _HEADING_OFFSET]
+            state[k, _HEADING_OFFSET] = 0.0
+            state[k, _HEADING_VELOCITY] = 0.0
             # Caught while moving: the lock glides on with the shown foot's ground velocity, decaying.
-            glide[k, 0] = foot_velocity[0] + velocity[k, 0]
-            glide[k, 1] = foot_velocity[2] + velocity[k, 2]
-        twist = _wrap(held[k] - heading) if hold_heading else 0.0
-        if locked[k] and abs(twist) > max_twist:
+            state[k, _GLIDE] = foot_velocity[0] + state[k, _VELOCITY]
+            state[k, _GLIDE + 1] = foot_velocity[2] + state[k, _VELOCITY + 2]
+        twist = _wrap(state[k, _HEADING] - heading) if hold_heading else 0.0
+        if locked and abs(twist) > max_twist:
             # Twisted as far as it may: the held heading turns along (the foot pivots on the spot)
             # rather than letting the whole foot go and spring back across the ground.
             twist = max_twist if twist > 0.0 else -max_twist
-            held[k] = heading + twist
-        u, lo = upper[k], lower[k]
-        if locked[k]:
+            state[k, _HEADING] = heading + twist
+        u, lo = legs[k, 0], legs[k, 1]
+        if locked:
             if follow_height:
-                lock[k, 1] = animated[1]
-            here = (lock[k, 0], lock[k, 1], lock[k, 2])
+                state[k, _POSITION + 1] = animated[1]
+            here = (state[k, _POSITION], state[k, _POSITION + 1], state[k, _POSITION + 2])
             if not contact or _norm(_sub(here, animated)) > unlock_distance:
-                locked[k] = False
+                state[k, _LOCKED] = 0.0
+                locked = False
                 # Released from rest: the offset starts moving against the animated foot's velocity, so
                 # the shown foot leaves the lock with zero velocity instead of a jolt.
                 for i in range(3):
-                    offset[k, i] = here[i] - animated[i]
-                    velocity[k, i] = -foot_velocity[i]
-                h_offset[k] = twist
-                h_velocity[k] = -(_wrap(heading - prev_h) / dt) if dt > 0.0 and math.isfinite(prev_h) else 0.0
-        if locked[k] and not just_locked:
-            glide[k, 0] *= glide_decay
-            glide[k, 1] *= glide_decay
-            lock[k, 0] += glide[k, 0] * dt
-            lock[k, 2] += glide[k, 1] * dt
-        if locked[k] and nbelow[k] >= 2:
+                    state[k, _OFFSET + i] = here[i] - animated[i]
+                    state[k, _VELOCITY + i] = -foot_velocity[i]
+                state[k, _HEADING_OFFSET] = twist
+                state[k, _HEADING_VELOCITY] = (-(_wrap(heading - prev_h) / dt) if dt > 0.0 and math.isfinite(prev_h)
+                                               else 0.0)
+        if locked and not just_locked:
+            state[k, _GLIDE] *= glide_decay
+            state[k, _GLIDE + 1] *= glide_decay
+            state[k, _POSITION] += state[k, _GLIDE] * dt
+            state[k, _POSITION + 2] += state[k, _GLIDE + 1] * dt
+        if locked and legs[k, 3] >= 2:
             # Toe pivot: the lock (the ankle's place) moves by the share `w` of the change of the shown
             # ankle-to-toe vector, so the toe holds still while the heel is up and the ankle while it is down.
-            t = below[k, 1]
+            t = legs[k, 5]
             r = _qrot((math.cos(0.5 * twist), 0.0, math.sin(0.5 * twist), 0.0),
                       (positions[t, 0] - animated[0], 0.0, positions[t, 2] - animated[2]))
-            if pivot_lift > 0.0 and math.isfinite(planted[k]) and not just_locked:
-                w = min(max((animated[1] - ground_y - planted[k]) / pivot_lift, 0.0), 1.0)
-                lock[k, 0] += w * (toe[k, 0] - r[0])
-                lock[k, 2] += w * (toe[k, 1] - r[2])
-            toe[k, 0], toe[k, 1] = r[0], r[2]
-        if locked[k]:
-            target = (lock[k, 0], lock[k, 1], lock[k, 2])
+            if pivot_lift > 0.0 and math.isfinite(heights[k, 0]) and not just_locked:
+                w = min(max((animated[1] - ground_y - heights[k, 0]) / pivot_lift, 0.0), 1.0)
+                state[k, _POSITION] += w * (state[k, _TOE] - r[0])
+                state[k, _POSITION + 2] += w * (state[k, _TOE + 1] - r[2])
+            state[k, _TOE], state[k, _TOE + 1] = r[0], r[2]
+        if locked:
+            target = (state[k, _POSITION], state[k, _POSITION + 1], state[k, _POSITION + 2])
         else:
-            target = (animated[0] + offset[k, 0], animated[1] + offset[k, 1], animated[2] + offset[k, 2])
-            twist = h_offset[k] if hold_heading else 0.0
+            target = (animated[0] + state[k, _OFFSET], animated[1] + state[k, _OFFSET + 1],
+                      animated[2] + state[k, _OFFSET + 2])
+            twist = state[k, _HEADING_OFFSET] if hold_heading else 0.0
         d = _sub(target, animated)
         if max(abs(d[0]), abs(d[1]), abs(d[2])) < 1e-5 and abs(twist) < 1e-5:
             continue
-        _leg_ik(parents, rotations, positions, u, lo, f, below[k, :nbelow[k]],
+        _leg_ik(parents, rotations, positions, u, lo, f, legs[k, 4:4 + legs[k, 3]],
                 target[0], target[1], target[2], hx, hy, hz, twist, soft_reach)
 
 
 _LEG_ARRAYS: dict = {}
 
 
-def _leg_arrays(legs: tuple[Leg, ...]):
-    """Joint index arrays of the legs for the compiled loop (cached per legs tuple)."""
+def _leg_arrays(legs: tuple[Leg, ...]) -> npt.NDArray[np.int64]:
+    """The legs' joints for the compiled loop, one row per leg (upper, lower, foot, n, then the n joints
+    below the ankle; -1 pads), cached per legs tuple."""
     cached = _LEG_ARRAYS.get(legs)
     if cached is None:
         width = max([len(leg.below) for leg in legs] + [1])
-        below = np.full((len(legs), width), -1, dtype=np.int64)
+        cached = np.full((len(legs), 4 + width), -1, dtype=np.int64)
         for k, leg in enumerate(legs):
-            below[k, :len(leg.below)] = leg.below
-        cached = (np.array([leg.upper for leg in legs], dtype=np.int64),
-                  np.array([leg.lower for leg in legs], dtype=np.int64),
-                  np.array([leg.foot for leg in legs], dtype=np.int64), below,
-                  np.array([len(leg.below) for leg in legs], dtype=np.int64))
+            cached[k, :4] = leg.upper, leg.lower, leg.foot, len(leg.below)
+            cached[k, 4:4 + len(leg.below)] = leg.below
         _LEG_ARRAYS[legs] = cached
     return cached
+
+
+_PARAMS: dict = {}
+
+
+def _params(settings: FootLockSettings, dt: float) -> FloatArray:
+    """The settings and dt as the compiled loop reads them (flags as 0 / 1), cached per settings object
+    and dt: a character passes the same ones every frame, so a frame converts nothing."""
+    key = (id(settings), dt)
+    cached = _PARAMS.get(key)
+    if cached is not None and cached[0] is settings:
+        return cached[1]
+    if len(_PARAMS) > 64:
+        _PARAMS.clear()
+    glide_decay = math.exp(-math.log(2.0) * dt / settings.engage_halflife) if settings.engage_halflife > 0.0 else 0.0
+    params = np.array([spring_rate(settings.release_halflife), dt, settings.unlock_distance, settings.soft_reach,
+                       settings.hold_heading, settings.max_twist, settings.engage_speed, settings.follow_height,
+                       settings.kinematic_contact, settings.kinematic_height, settings.kinematic_speed,
+                       settings.pivot_lift if settings.toe_pivot else 0.0, settings.kinematic_toe,
+                       settings.kinematic_slowing, glide_decay], dtype=np.float64)
+    _PARAMS[key] = (settings, params)  # the settings held, so their id is not reused while cached
+    return params
+
+
+_HEIGHTS: dict = {}
+
+
+def _heights(feet: int, planted: FloatArray | None, toe_planted: FloatArray | None) -> FloatArray:
+    """(K, 2) the planted ankle and toe heights (NaN where None), cached per pair of arrays."""
+    key = (feet, id(planted), id(toe_planted))
+    cached = _HEIGHTS.get(key)
+    if cached is not None and cached[0] is planted and cached[1] is toe_planted:
+        return cached[2]
+    if len(_HEIGHTS) > 64:
+        _HEIGHTS.clear()
+    heights = np.full((feet, 2), np.nan)
+    if planted is not None:
+        heights[:, 0] = planted
+    if toe_planted is not None:
+        heights[:, 1] = toe_planted
+    _HEIGHTS[key] = (planted, toe_planted, heights)  # the arrays held, so their ids are not reused
+    return heights
 
 
 def lock_feet(state: FootLockState, legs: tuple[Leg, ...], contacts: npt.NDArray[np.bool_],
@@ -427,11 +489,9 @@ def lock_feet(state: FootLockState, legs: tuple[Leg, ...], contacts: npt.NDArray
     positions = np.array(global_positions, dtype=np.float64)
     out = state.copy()
     lock_feet_in_place(out, legs, np.asarray(contacts, dtype=np.bool_), np.asarray(parents, dtype=np.int64),
-                       rotations, positions, dt, settings, root_yaw, planted, ground_y, toe_planted)
+                       rotations, positions, float(dt), settings, float(root_yaw), planted, float(ground_y),
+                       toe_planted)
     return rotations, positions, out
-
-
-_LABELS_ONLY: dict[int, FloatArray] = {}
 
 
 def lock_feet_in_place(state: FootLockState, legs: tuple[Leg, ...], contacts: npt.NDArray[np.bool_],
@@ -440,28 +500,13 @@ def lock_feet_in_place(state: FootLockState, legs: tuple[Leg, ...], contacts: np
                        planted: FloatArray | None = None, ground_y: float = 0.0,
                        toe_planted: FloatArray | None = None) -> None:
     """`lock_feet` updating `state` and the pose arrays (float64, C-contiguous) in place: what a
-    character that owns all three calls every frame, without the copies."""
+    character that owns all three calls every frame, without the copies. The planted heights are
+    cached by identity: pass the same arrays every frame and do not change them in place."""
     if not legs:
         return
-    upper, lower, foot, below, nbelow = _leg_arrays(legs)
-    unknown = _LABELS_ONLY.get(len(legs))
-    if unknown is None:
-        unknown = _LABELS_ONLY[len(legs)] = np.full(len(legs), np.nan)
-    if planted is None:
-        planted = unknown
-    if toe_planted is None:
-        toe_planted = unknown
-    y = spring_rate(settings.release_halflife)
-    _lock_legs(parents, rotations, positions, upper, lower, foot, below, nbelow, contacts,
-               state.locked, state.position, state.offset, state.velocity, state.previous,
-               state.heading, state.heading_offset, state.heading_velocity, state.previous_heading, y, float(dt),
-               float(settings.unlock_distance), float(settings.soft_reach), bool(settings.hold_heading),
-               float(settings.max_twist), float(settings.engage_speed), bool(settings.follow_height),
-               -math.cos(root_yaw), 0.0, math.sin(root_yaw), planted, bool(settings.kinematic_contact),
-               float(settings.kinematic_height), float(settings.kinematic_speed), float(ground_y), state.toe,
-               float(settings.pivot_lift) if settings.toe_pivot else 0.0, toe_planted, state.previous_toe,
-               state.previous_speed, bool(settings.kinematic_toe), bool(settings.kinematic_slowing),
-               state.glide, math.exp(-math.log(2.0) * dt / settings.engage_halflife) if settings.engage_halflife > 0.0 else 0.0)
+    _lock_legs(parents, rotations, positions, _leg_arrays(legs), contacts, state.data,
+               _heights(len(legs), planted, toe_planted), _params(settings, dt),
+               -math.cos(root_yaw), math.sin(root_yaw), ground_y)
 
 
 def planted_heights(db, legs: tuple[Leg, ...]) -> FloatArray | None:

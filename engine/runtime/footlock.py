@@ -426,46 +426,29 @@ def _leg_arrays(legs: tuple[Leg, ...]) -> npt.NDArray[np.int64]:
     return cached
 
 
-_PARAMS: dict = {}
-
-
 def _params(settings: FootLockSettings, dt: float) -> FloatArray:
-    """The settings and dt as the compiled loop reads them (flags as 0 / 1), cached per settings object
-    and dt: a character passes the same ones every frame, so a frame converts nothing."""
-    key = (id(settings), dt)
-    cached = _PARAMS.get(key)
-    if cached is not None and cached[0] is settings:
-        return cached[1]
-    if len(_PARAMS) > 64:
-        _PARAMS.clear()
+    """The settings and dt as the compiled loop reads them (flags as 0 / 1)."""
     glide_decay = math.exp(-math.log(2.0) * dt / settings.engage_halflife) if settings.engage_halflife > 0.0 else 0.0
-    params = np.array([spring_rate(settings.release_halflife), dt, settings.unlock_distance, settings.soft_reach,
-                       settings.hold_heading, settings.max_twist, settings.engage_speed, settings.follow_height,
-                       settings.kinematic_contact, settings.kinematic_height, settings.kinematic_speed,
-                       settings.pivot_lift if settings.toe_pivot else 0.0, settings.kinematic_toe,
-                       settings.kinematic_slowing, glide_decay], dtype=np.float64)
-    _PARAMS[key] = (settings, params)  # the settings held, so their id is not reused while cached
-    return params
-
-
-_HEIGHTS: dict = {}
+    return np.array([spring_rate(settings.release_halflife), dt, settings.unlock_distance, settings.soft_reach,
+                     settings.hold_heading, settings.max_twist, settings.engage_speed, settings.follow_height,
+                     settings.kinematic_contact, settings.kinematic_height, settings.kinematic_speed,
+                     settings.pivot_lift if settings.toe_pivot else 0.0, settings.kinematic_toe,
+                     settings.kinematic_slowing, glide_decay], dtype=np.float64)
 
 
 def _heights(feet: int, planted: FloatArray | None, toe_planted: FloatArray | None) -> FloatArray:
-    """(K, 2) the planted ankle and toe heights (NaN where None), cached per pair of arrays."""
-    key = (feet, id(planted), id(toe_planted))
-    cached = _HEIGHTS.get(key)
-    if cached is not None and cached[0] is planted and cached[1] is toe_planted:
-        return cached[2]
-    if len(_HEIGHTS) > 64:
-        _HEIGHTS.clear()
+    """(K, 2) the planted ankle and toe heights (NaN where None)."""
     heights = np.full((feet, 2), np.nan)
     if planted is not None:
         heights[:, 0] = planted
     if toe_planted is not None:
         heights[:, 1] = toe_planted
-    _HEIGHTS[key] = (planted, toe_planted, heights)  # the arrays held, so their ids are not reused
     return heights
+
+
+# What `lock_feet_in_place` hands the compiled loop besides the pose and state, per (legs, settings, dt,
+# planted heights) by identity: a character passes the same objects every frame, so a frame converts nothing.
+_BOUND: dict = {}
 
 
 def lock_feet(state: FootLockState, legs: tuple[Leg, ...], contacts: npt.NDArray[np.bool_],
@@ -504,8 +487,16 @@ def lock_feet_in_place(state: FootLockState, legs: tuple[Leg, ...], contacts: np
     cached by identity: pass the same arrays every frame and do not change them in place."""
     if not legs:
         return
-    _lock_legs(parents, rotations, positions, _leg_arrays(legs), contacts, state.data,
-               _heights(len(legs), planted, toe_planted), _params(settings, dt),
+    key = (id(legs), id(settings), dt, id(planted), id(toe_planted))
+    bound = _BOUND.get(key)
+    if bound is None or bound[0] is not legs or bound[1] is not settings or bound[2] is not planted \
+            or bound[3] is not toe_planted:
+        if len(_BOUND) > 64:
+            _BOUND.clear()
+        # The objects are held with their arrays, so their ids are not reused while cached.
+        bound = _BOUND[key] = (legs, settings, planted, toe_planted, _leg_arrays(legs),
+                               _heights(len(legs), planted, toe_planted), _params(settings, dt))
+    _lock_legs(parents, rotations, positions, bound[4], contacts, state.data, bound[5], bound[6],
                -math.cos(root_yaw), math.sin(root_yaw), ground_y)
 
 

@@ -155,15 +155,18 @@ class FootLockState:
 
 @_jit
 def _chain_rotation(parents, local_rotations, joint):
-    """Global rotation of `joint` from the local rotations of its ancestors (w, x, y, z tuple)."""
-    chain = [joint]
+    """Global rotation of `joint` from the local rotations of its ancestors (w, x, y, z tuple), multiplied
+    from the root down; each ancestor is found by walking up from `joint` (no list: nothing allocated)."""
+    depth = 0
     j = parents[joint]
     while j >= 0:
-        chain.append(j)
+        depth += 1
         j = parents[j]
     g = (1.0, 0.0, 0.0, 0.0)
-    for i in range(len(chain) - 1, -1, -1):
-        j = chain[i]
+    for level in range(depth, -1, -1):
+        j = joint
+        for _ in range(level):
+            j = parents[j]
         g = _qmul(g, (local_rotations[j, 0], local_rotations[j, 1], local_rotations[j, 2], local_rotations[j, 3]))
     return g
 

@@ -415,18 +415,28 @@ def _lock_legs(parents, rotations, positions, legs, contacts, state, heights, pa
 _LEG_ARRAYS: dict = {}
 
 
-def _leg_arrays(legs: tuple[Leg, ...]) -> npt.NDArray[np.int64]:
-    """The legs' joints for the compiled loop, one row per leg (upper, lower, foot, n, then the n joints
-    below the ankle; -1 pads), cached per legs tuple."""
+def _leg_arrays(legs: tuple[Leg, ...]):
+    """Joint index arrays of the legs (upper, lower, foot, below (K, W) padded with -1, n below), cached per
+    legs tuple (engine.runtime.warp's compiled kernel reads the first three)."""
     cached = _LEG_ARRAYS.get(legs)
     if cached is None:
         width = max([len(leg.below) for leg in legs] + [1])
-        cached = np.full((len(legs), 4 + width), -1, dtype=np.int64)
+        below = np.full((len(legs), width), -1, dtype=np.int64)
         for k, leg in enumerate(legs):
-            cached[k, :4] = leg.upper, leg.lower, leg.foot, len(leg.below)
-            cached[k, 4:4 + len(leg.below)] = leg.below
+            below[k, :len(leg.below)] = leg.below
+        cached = (np.array([leg.upper for leg in legs], dtype=np.int64),
+                  np.array([leg.lower for leg in legs], dtype=np.int64),
+                  np.array([leg.foot for leg in legs], dtype=np.int64), below,
+                  np.array([len(leg.below) for leg in legs], dtype=np.int64))
         _LEG_ARRAYS[legs] = cached
     return cached
+
+
+def _leg_rows(legs: tuple[Leg, ...]) -> npt.NDArray[np.int64]:
+    """The legs' joints for the compiled foot-lock loop, one row per leg: upper, lower, foot, n, then
+    the n joints below the ankle (the ankle first, then the toe; -1 pads)."""
+    upper, lower, foot, below, nbelow = _leg_arrays(legs)
+    return np.ascontiguousarray(np.concatenate([np.stack([upper, lower, foot, nbelow], axis=1), below], axis=1))
 
 
 def _params(settings: FootLockSettings, dt: float) -> FloatArray:
@@ -497,7 +507,7 @@ def lock_feet_in_place(state: FootLockState, legs: tuple[Leg, ...], contacts: np
         if len(_BOUND) > 64:
             _BOUND.clear()
         # The objects are held with their arrays, so their ids are not reused while cached.
-        bound = _BOUND[key] = (legs, settings, planted, toe_planted, _leg_arrays(legs),
+        bound = _BOUND[key] = (legs, settings, planted, toe_planted, _leg_rows(legs),
                                _heights(len(legs), planted, toe_planted), _params(settings, dt))
     _lock_legs(parents, rotations, positions, bound[4], contacts, state.data, bound[5], bound[6],
                -math.cos(root_yaw), math.sin(root_yaw), ground_y)

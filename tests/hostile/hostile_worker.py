@@ -84,14 +84,19 @@ def _snapshot(folder: Path) -> set[str]:
     return {str(p.relative_to(folder)) for p in folder.rglob("*")} if folder.exists() else set()
 
 
-def _finite_output(out: Any) -> bool:
+def _first_nonfinite(obj: Any, names: tuple[str, ...]) -> str | None:
+    """The first of `names` whose array on `obj` holds a NaN or an infinity (a missing one counts as fine)."""
     import numpy as np
 
-    for name in ("local_rotations", "local_positions", "global_positions", "root_position"):
-        value = getattr(out, name, None)
+    for name in names:
+        value = getattr(obj, name, None)
         if value is not None and not np.all(np.isfinite(value)):
-            return False
-    return True
+            return name
+    return None
+
+
+def _finite_output(out: Any) -> bool:
+    return _first_nonfinite(out, ("local_rotations", "local_positions", "global_positions", "root_position")) is None
 
 
 def _db(env: dict[str, str]) -> Any:
@@ -136,14 +141,12 @@ def _api(case: dict[str, Any], root: Path, env: dict[str, str]) -> tuple[str, st
         load_manifest(root / arg["path"])
         return "ok", ""
     if kind == "build":
-        import numpy as np
-
         from engine.database.build import build_database
 
         db = build_database(root / arg["path"])
-        for name in ("features", "local_rotations", "local_positions", "cost_bias", "feature_scale"):
-            if not np.all(np.isfinite(getattr(db, name))):
-                return "wrong", f"non-finite {name} in the built database"
+        bad = _first_nonfinite(db, ("features", "local_rotations", "local_positions", "cost_bias", "feature_scale"))
+        if bad is not None:
+            return "wrong", f"non-finite {bad} in the built database"
         if arg.get("playable") and not (~db.excluded).any():
             return "wrong", "every frame excluded"
         return "ok", ""
@@ -164,9 +167,9 @@ def _api(case: dict[str, Any], root: Path, env: dict[str, str]) -> tuple[str, st
         db = MotionDatabase.load(root / arg["path"])
         if not (math.isfinite(db.fps) and db.fps > 0):
             return "wrong", f"fps {db.fps}"
-        for name in ("features", "local_rotations", "local_positions", "feature_scale"):
-            if not np.all(np.isfinite(getattr(db, name))):
-                return "wrong", f"non-finite {name}"
+        bad = _first_nonfinite(db, ("features", "local_rotations", "local_positions", "feature_scale"))
+        if bad is not None:
+            return "wrong", f"non-finite {bad}"
         if db.ranges.size and (db.ranges.min() < 0 or db.ranges.max() > db.num_frames
                                or np.any(db.ranges[:, 0] >= db.ranges[:, 1])):
             return "wrong", "ranges out of bounds"

@@ -4,8 +4,7 @@
         [--scenario S.yaml ...] [--graph G.yaml --graph-scenario S.yaml] [--json OUT]
 
 Each scenario runs a plain character (as `statematch run --database`) in each mode; with `--graph` the
-graph runs too (lookup and learned; the decompressor-only mode is for plain characters), which is where
-tag compliance is measured. Prints output-only skate, acceleration p99 ratio, tracking, heading / speed
+graph runs too (lookup and learned), which is where tag compliance is measured. Prints output-only skate, acceleration p99 ratio, tracking, heading / speed
 response, tag compliance and jumps per second, with each learned figure's ratio to lookup's.
 """
 

@@ -14,13 +14,14 @@ from engine.core.atomic import atomic_open, atomic_write_text, atomic_write_with
 from engine.core.errors import StatematchError
 
 
-def _plain(value: Any) -> Any:
+def plain(value: Any) -> Any:
+    """`value` as strict JSON data: numpy scalars and arrays as numbers and lists, NaN and inf as None."""
     if isinstance(value, Mapping):
-        return {str(k): _plain(v) for k, v in value.items()}
+        return {str(k): plain(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
+        return [plain(v) for v in value]
     if isinstance(value, np.ndarray):
-        return _plain(value.tolist())
+        return plain(value.tolist())
     if isinstance(value, np.generic):
         value = value.item()
     if isinstance(value, float) and not math.isfinite(value):
@@ -48,6 +49,6 @@ def write_run_dir(
     atomic_write_with(out / "frames.npz", lambda handle: np.savez_compressed(handle, **clean))
     with atomic_open(out / "events.jsonl", "w", encoding="utf-8") as stream:
         for event in events:
-            stream.write(json.dumps(_plain(event), allow_nan=False, sort_keys=False) + "\n")
-    atomic_write_text(out / "metrics.json", json.dumps(_plain(metrics or {}), indent=2, allow_nan=False) + "\n")
+            stream.write(json.dumps(plain(event), allow_nan=False, sort_keys=False) + "\n")
+    atomic_write_text(out / "metrics.json", json.dumps(plain(metrics or {}), indent=2, allow_nan=False) + "\n")
     return out

@@ -13,7 +13,6 @@ cheapest jump candidates; `near_misses`: the cheapest frames a rule removed, wit
 from __future__ import annotations
 
 import functools
-import math
 from typing import Any, Mapping
 
 import numpy as np
@@ -21,21 +20,7 @@ import numpy as np
 from engine.search.explain import DEFAULT_TOP, explain
 from engine.search.request import SearchRequest
 from engine.search.settings import SearchSettings
-
-
-def plain(value: Any) -> Any:
-    """`value` as strict JSON data: numpy scalars and arrays as numbers and lists, NaN and inf as None."""
-    if isinstance(value, Mapping):
-        return {str(k): plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [plain(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return plain(value.tolist())
-    if isinstance(value, np.generic):
-        value = value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
+from engine.viz.rundir import plain
 
 
 def clip_name(db: Any, range_index: int) -> str | None:

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from engine.viz.search_info import candidate_fields, ghost_pose, plain, search_summary as summary_of
+from engine.viz.search_info import candidate_fields, clip_name, ghost_pose, plain, search_summary as summary_of
 
 
 def _flat(array: Any, digits: int = 4) -> list[float]:
@@ -30,14 +30,13 @@ def search_summary(result: Any, db: Any, reason: str | None) -> dict[str, Any]:
 def frame_message(out: Any, hero: Any, t: float) -> dict[str, Any]:
     """The `frame` message of one GraphCharacter update `out` (a GraphFrame) at session time `t`."""
     db = hero.engine.db
-    names = db.range_names
     r = int(out.range_index)
     events = [plain(e) for e in out.events]
     msg: dict[str, Any] = {
         "type": "frame", "t": round(float(t), 6),
         "positions": _flat(out.global_positions), "root": _flat(out.root_position), "sim": _flat(out.sim_position),
         "yaw": round(float(out.root_yaw), 5), "desired": _flat(out.trajectory), "desired_dirs": _flat(out.trajectory_directions, 3), "matched": _flat(out.matched_trajectory),
-        "db_frame": int(out.db_frame), "range_index": r, "clip": names[r] if 0 <= r < len(names) else None,
+        "db_frame": int(out.db_frame), "range_index": r, "clip": clip_name(db, r),
         "clip_time": round(float(out.time), 4), "state": hero.state, "searched": bool(out.searched),
         "jumped": bool(out.jumped), "events": events, "curves": plain(getattr(out, "curves", {}) or {}),
     }

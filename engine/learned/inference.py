@@ -68,15 +68,8 @@ def decompress(model: LearnedModel, x: npt.ArrayLike, z: npt.ArrayLike) -> Decod
 
 def step(model: LearnedModel, x: F32, z: F32) -> tuple[F32, F32]:
     """(x, z) one database frame later (the stepper predicts the change in its normalised space)."""
-    xs, zm, zs = model.arrays["x_scale"], model.arrays["z_mean"], model.arrays["z_scale"]
-    d = model.num_features
-    state = np.concatenate([x / xs, (z - zm) / zs], axis=-1).astype(np.float32)
-    state = state + model.stepper(state)
-    # Kept within the data's bounds (plus a margin): a long rollout can wander, never run away.
-    lo, hi = model.arrays.get("state_lo"), model.arrays.get("state_hi")
-    if lo is not None and hi is not None:
-        np.clip(state, lo, hi, out=state)
-    return (state[..., :d] * xs).astype(np.float32), (state[..., d:] * zs + zm).astype(np.float32)
+    xs, zs = rollout(model, x, z, 2)  # the same single step, in the same normalised space
+    return xs[1], zs[1]
 
 
 def rollout(model: LearnedModel, x: F32, z: F32, frames: int) -> tuple[F32, F32]:
@@ -88,6 +81,7 @@ def rollout(model: LearnedModel, x: F32, z: F32, frames: int) -> tuple[F32, F32]
     states = np.empty((frames,) + x.shape[:-1] + (d + z.shape[-1],), dtype=np.float32)
     states[0, ..., :d] = x / sx
     states[0, ..., d:] = (z - zm) / sz
+    # Kept within the data's bounds (plus a margin): a long rollout can wander, never run away.
     lo, hi = model.arrays.get("state_lo"), model.arrays.get("state_hi")
     for k in range(1, frames):  # what `step` does, in the normalised space throughout
         states[k] = states[k - 1] + model.stepper(states[k - 1])

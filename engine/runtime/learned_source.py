@@ -132,15 +132,19 @@ class LearnedSource:
         db._cache[PLAYBACK_CACHE_KEY] = playback
         return db
 
-    def search(self, character: Any, request: SearchRequest) -> SearchResult:
-        """Project the query (in the request's subset), compare with continuing, and regenerate the
-        buffer: the character plays on from range 0 at the same pose, or jumps to range 1."""
+    def _shown(self, character: Any) -> tuple[int, float]:
+        """The buffer frame the character shows now and the time it is past that frame."""
         data = character.data
         r = character.range_index
         start, stop = data._starts[r], data._stops[r]
         i = min(int(math.floor(character.time * self.fps + 1e-9)), stop - start - 1)
-        frac = max(character.time - i / self.fps, 0.0)
-        x_cur, z_cur = self.x[start + i], self.z[start + i]
+        return start + i, max(character.time - i / self.fps, 0.0)
+
+    def search(self, character: Any, request: SearchRequest) -> SearchResult:
+        """Project the query (in the request's subset), compare with continuing, and regenerate the
+        buffer: the character plays on from range 0 at the same pose, or jumps to range 1."""
+        shown, frac = self._shown(character)
+        x_cur, z_cur = self.x[shown], self.z[shown]
         key = request.tags
         slot = self._subset.get(key)
         if slot is None:
@@ -265,12 +269,8 @@ class DecompressorSource(LearnedSource):
 
         from engine.search import search
 
-        data = character.data
-        r = character.range_index
-        start, stop = data._starts[r], data._stops[r]
-        i = min(int(math.floor(character.time * self.fps + 1e-9)), stop - start - 1)
-        frac = max(character.time - i / self.fps, 0.0)
-        now = int(self._origin[start + i])
+        shown, frac = self._shown(character)
+        now = int(self._origin[shown])
         nxt = now if request.current_frame is not None else None  # lookup's continuation: the shown frame
         clock = float(character.clock)
         keep_s = float(request.settings.reselect_history_s)

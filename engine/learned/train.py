@@ -101,29 +101,18 @@ def _six_to_matrix(torch: Any, six: Any) -> Any:
     return torch.stack([c0, c1, c2], dim=-1)
 
 
-def _fk(torch: Any, parents: list[int], order: list[int], rot: Any, pos: Any) -> tuple[Any, Any]:
-    """Root-space forward kinematics: (..., J, 3, 3) and (..., J, 3) global rotations and positions."""
+def _fk(torch: Any, parents: list[int], rot: Any, pos: Any) -> tuple[Any, Any]:
+    """Root-space forward kinematics: (..., J, 3, 3) and (..., J, 3) global rotations and positions
+    (a Skeleton's parents come before their children, so index order is a topological order)."""
     g_rot: list[Any] = [None] * len(parents)
     g_pos: list[Any] = [None] * len(parents)
-    for j in order:
-        p = parents[j]
+    for j, p in enumerate(parents):
         if p < 0:
             g_rot[j], g_pos[j] = rot[..., j, :, :], pos[..., j, :]
         else:
             g_rot[j] = g_rot[p] @ rot[..., j, :, :]
             g_pos[j] = (g_rot[p] @ pos[..., j, :, None])[..., 0] + g_pos[p]
     return torch.stack(g_rot, dim=-3), torch.stack(g_pos, dim=-2)
-
-
-def _topological(parents: list[int]) -> list[int]:
-    order: list[int] = []
-    seen: set[int] = set()
-    while len(order) < len(parents):
-        for j, p in enumerate(parents):
-            if j not in seen and (p < 0 or p in seen):
-                order.append(j)
-                seen.add(j)
-    return order
 
 
 class _Stage:
@@ -195,7 +184,6 @@ def train_model(db: Any, playback: Any, settings: LearnSettings = LearnSettings(
     y_np = pose_vectors(playback, db.contacts).astype(np.float32)
     parents = [int(p) for p in db.skeleton.parents]
     joints = len(parents)
-    order = _topological(parents)
     y_mean = y_np.mean(0)
     y_std = np.maximum(y_np.std(0), 1e-3).astype(np.float32)
     x_scale = np.maximum(x_np.std(0), 1e-3).astype(np.float32)
@@ -215,7 +203,7 @@ def train_model(db: Any, playback: Any, settings: LearnSettings = LearnSettings(
             y = yn * y_std_t + y_mean_t
             rot = _six_to_matrix(torch, y[..., :6 * joints].reshape(*y.shape[:-1], joints, 6))
             pos = y[..., 6 * joints:9 * joints].reshape(*y.shape[:-1], joints, 3)
-            g_rot, g_pos = _fk(torch, parents, order, rot, pos)
+            g_rot, g_pos = _fk(torch, parents, rot, pos)
             return rot, g_rot, g_pos
 
         with torch.no_grad():  # the targets' rotations and forward kinematics, once for every frame

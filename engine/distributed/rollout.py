@@ -24,6 +24,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from engine.core.atomic import atomic_write_bytes
 from engine.core.errors import StatematchError
 from engine.eval.scenario import RandomStick, Scenario, load_scenario
 
@@ -193,12 +194,6 @@ def run_shard(spec: ShardSpec, database: Any) -> dict[str, Any]:
 
 # -- the rollout folder ------------------------------------------------------------------------------
 
-def _write_atomic(path: Path, data: bytes) -> None:
-    partial = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    partial.write_bytes(data)
-    os.replace(partial, path)
-
-
 def read_manifest(out: Path) -> dict[str, Any] | None:
     """The rollout manifest in `out` (None when there is none or it is unreadable: all shards redone)."""
     try:
@@ -269,7 +264,7 @@ def rollout(specs: Sequence[ShardSpec], out: str | Path, *, workers: int | None 
     manifest_path = out / "manifest.json"
 
     def save() -> None:
-        _write_atomic(manifest_path, (json.dumps(_json(_manifest(specs, entries, seed)), indent=2) + "\n").encode())
+        atomic_write_bytes(manifest_path, (json.dumps(_json(_manifest(specs, entries, seed)), indent=2) + "\n").encode())
 
     def finished(result: dict[str, Any]) -> None:
         _store_shard(out, result)

@@ -227,9 +227,7 @@ class DecompressorSource(LearnedSource):
         self._header = {"roles": db.header.get("roles"), "schema_hash": db.header.get("schema_hash", "")}
         self._features = np.asarray(db.features, dtype=np.float32)
         self._latents = np.asarray(latents, dtype=np.float32)
-        self._stops = np.zeros(db.num_frames, dtype=np.int64)
-        for a, b in db.ranges:
-            self._stops[int(a):int(b)] = int(b)
+        self._stops = np.asarray(db.ranges, dtype=np.int64)[db.range_of_frame, 1]  # each frame's range end
         self._run_ends: dict[Any, npt.NDArray[np.int64]] = {}
         self._history: list[tuple[int, float]] = []
         self._clock = 0.0

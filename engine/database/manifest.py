@@ -7,7 +7,6 @@ strict YAML loader, so every error names `file:line:col`.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import math
 import re
@@ -27,6 +26,7 @@ from pydantic import (
     model_validator,
 )
 
+from engine.core.cache import content_key
 from engine.core.diagnostics import Diagnostic
 from engine.core.errors import DatabaseError, YamlError
 from engine.core.pydantic_locate import locate_validation_error
@@ -562,8 +562,7 @@ def write_json_schema(path: str | Path = SCHEMA_PATH) -> Path:
 
 def manifest_hash(manifest: Manifest) -> str:
     """sha256 of the manifest's content (defaults expanded, so a changed default schema changes it)."""
-    text = json.dumps(manifest.model_dump(mode="json"), sort_keys=True, separators=(",", ":"))
-    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+    return content_key(manifest.model_dump(mode="json"))
 
 
 def manifest_from_doc(doc: YamlDoc) -> Manifest:

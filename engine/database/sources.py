@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from engine.core.cache import sha256_file as file_digest  # sha256 of a file's bytes
 from engine.core.errors import StatematchError
 from engine.database.manifest import ClipEntry, Manifest
 from engine.database.tags import span_seconds
@@ -100,14 +101,6 @@ def _display(path: Path, base: Path) -> str:
         import os
 
         return os.path.relpath(path.resolve(), base.resolve())
-
-
-def file_digest(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as handle:
-        for block in iter(lambda: handle.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def load_source(manifest: Manifest, ref: SourceRef, cache: dict) -> tuple[Clip, str]:

@@ -6,6 +6,8 @@ import argparse
 import json
 from pathlib import Path
 
+from engine.cli.options import add_reference_speeds_flag, add_workers_flags
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser("eval", help="score motion matching (and the baseline) on input scenarios")
@@ -18,11 +20,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--force", action="store_true",
                         help="replace an existing --json file that is not JSON (never an input)")
     parser.add_argument("--fps", type=float, default=None, help="frame rate to step at (default: each scenario's)")
-    parser.add_argument("--reference-speeds", action="store_true",
-                        help="use the reference gait speeds instead of speeds measured from the database")
-    parser.add_argument("--workers", type=int, default=None,
-                        help='spread scenarios over N Ray worker processes (needs pip install ".[distributed]")')
-    parser.add_argument("--address", default=None, help="with --workers: a Ray cluster address instead of this machine")
+    add_reference_speeds_flag(parser)
+    add_workers_flags(parser, "spread scenarios over N Ray worker processes")
     from engine.cli.progress import add_progress_flags
 
     add_progress_flags(parser)

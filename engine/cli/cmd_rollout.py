@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from engine.cli.options import add_workers_flags
 from engine.cli.progress import add_progress_flags, progress_bar
 
 
@@ -24,9 +25,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="characters per graph/database, each but the first at a seeded random start facing")
     parser.add_argument("--seed", type=int, default=0, help="seed of the random scenarios and start facings")
     parser.add_argument("--fps", type=float, default=None, help="step rate in Hz (default: each scenario's)")
-    parser.add_argument("--workers", type=int, default=None,
-                        help='run shards on N Ray worker processes (needs pip install ".[distributed]")')
-    parser.add_argument("--address", default=None, help="with --workers: a Ray cluster address instead of this machine")
+    add_workers_flags(parser, "run shards on N Ray worker processes")
     add_progress_flags(parser)
     parser.set_defaults(func=run)
 

@@ -13,6 +13,7 @@ import argparse
 import json
 from pathlib import Path
 
+from engine.cli.options import add_reference_speeds_flag
 from engine.core.errors import DatabaseError, ScenarioError
 
 
@@ -63,8 +64,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="with --learned: `learned` (default) runs the three networks; `anchored` also restarts "
                         "the stepper from a real frame of the subset at every search (better tag compliance, more "
                         "jumps); `decompressor` keeps the lookup search and decompresses the poses")
-    parser.add_argument("--reference-speeds", action="store_true",
-                        help="use the reference gait speeds instead of speeds measured from the database")
+    add_reference_speeds_flag(parser)
     parser.set_defaults(func=run)
 
 

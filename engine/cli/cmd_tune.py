@@ -7,6 +7,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from engine.cli.options import add_reference_speeds_flag, add_workers_flags
 from engine.cli.progress import add_progress_flags, progress_bar
 
 
@@ -23,11 +24,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--max-tracking-m", type=float, default=None,
                         help="constraint: mean tracking error at most this (default 1.25 x the defaults')")
     parser.add_argument("--out", default="tune-out", help="folder for best/*.yaml and trials.csv/json")
-    parser.add_argument("--reference-speeds", action="store_true",
-                        help="use the reference gait speeds instead of speeds measured from the database")
-    parser.add_argument("--workers", type=int, default=None,
-                        help='run trials as Ray Tune trials on N workers (needs pip install ".[distributed]")')
-    parser.add_argument("--address", default=None, help="with --workers: a Ray cluster address instead of this machine")
+    add_reference_speeds_flag(parser)
+    add_workers_flags(parser, "run trials as Ray Tune trials on N workers")
     add_progress_flags(parser)
     parser.set_defaults(func=run)
 

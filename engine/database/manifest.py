@@ -96,8 +96,7 @@ def parse_seconds(text: str) -> tuple[float, float]:
         )
     start = float(match.group(1)) if match.group(1) is not None else 0.0
     stop = float(match.group(2)) if match.group(2) is not None else math.inf
-    if start > MAX_SPAN_SECONDS or (math.isfinite(stop) and stop > MAX_SPAN_SECONDS) or math.isnan(stop) \
-            or (match.group(2) is not None and not math.isfinite(stop)):
+    if start > MAX_SPAN_SECONDS or (match.group(2) is not None and stop > MAX_SPAN_SECONDS):  # digits only: no NaN
         raise ValueError(f"time range {text!r} names a time beyond {MAX_SPAN_SECONDS:g} s")
     if not start < stop:
         raise ValueError(f"time range {text!r} is empty; the start must come before the end")

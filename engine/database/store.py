@@ -182,10 +182,7 @@ def _member_plan(path: Path, z: zipfile.ZipFile, file_size: int) -> dict[str, zi
         expected = np.dtype(_MEMBER_DTYPES[name])
         if dtype != expected:
             raise _corrupt(path, f"member {name!r} has dtype {dtype}, expected {expected}")
-        count = 1
-        for n in shape:
-            count *= int(n)
-        if offset + count * dtype.itemsize != info.file_size:
+        if offset + math.prod(shape) * dtype.itemsize != info.file_size:
             raise _corrupt(path, f"member {name!r} declares shape {tuple(shape)[:4]} of {dtype} but holds "
                            f"{info.file_size - offset} bytes of data")
         if name == "header" and info.file_size > MAX_HEADER_BYTES:

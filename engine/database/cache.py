@@ -67,12 +67,18 @@ def _fresh(db: MotionDatabase, key: StoreKey) -> bool:
     return set(stored) == set(key.sources) and all(stored.get(label) == d for label, d in files.items())
 
 
-def cached_store(manifest: str | Path | Manifest, *, cache_dir: str | Path | None = None) -> MotionDatabase | None:
-    """The cached store of `manifest` when there is a fresh one, else None (never builds)."""
+def _lookup(manifest: str | Path | Manifest, cache_dir: str | Path | None
+            ) -> tuple[Manifest, Path, DigestMemo, StoreKey]:
+    """(manifest, cache folder, its digest memo, the manifest's current key)."""
     model = load_manifest(manifest)
     cache = Path(cache_dir) if cache_dir is not None else user_cache_dir()
     memo = DigestMemo(cache)
-    key = store_key(model, memo)
+    return model, cache, memo, store_key(model, memo)
+
+
+def cached_store(manifest: str | Path | Manifest, *, cache_dir: str | Path | None = None) -> MotionDatabase | None:
+    """The cached store of `manifest` when there is a fresh one, else None (never builds)."""
+    model, cache, memo, key = _lookup(manifest, cache_dir)
     memo.save()
     return _load_fresh(key.path(cache), model, key)
 
@@ -93,10 +99,7 @@ def load_or_build_store(manifest_path: str | Path | Manifest, *, cache_dir: str 
     file contents and this store format, else a fresh build (saved to the cache for next time)."""
     from engine.database.build import build_database
 
-    model = load_manifest(manifest_path)
-    cache = Path(cache_dir) if cache_dir is not None else user_cache_dir()
-    memo = DigestMemo(cache)
-    key = store_key(model, memo)
+    model, cache, memo, key = _lookup(manifest_path, cache_dir)
     store = key.path(cache)
     if not rebuild:
         db = _load_fresh(store, model, key)

@@ -7,9 +7,8 @@ import json
 import sys
 import time
 from pathlib import Path
-from typing import TextIO
 
-from engine.cli.progress import ProgressBar, add_progress_flags, progress_bar
+from engine.cli.progress import ProgressBar, add_progress_flags, progress_bar  # noqa: F401 - ProgressBar re-exported
 from engine.core.diagnostics import from_error, render
 from engine.core.errors import StatematchError
 

@@ -16,7 +16,6 @@ import base64
 import json
 import struct
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import numpy.typing as npt

@@ -160,8 +160,11 @@ def load_gltf(path: str | Path, *, fps: float | None = None, animation: int | st
         raise GltfError(f"{path} has no skeleton (no skin and no node tree)", path=str(path))
     nodes = doc["nodes"]
     index = {n: j for j, n in enumerate(order)}
-    parents = np.array([index.get(next((p for p, pn in enumerate(nodes) if n in pn.get("children", [])), -1), -1)
-                        for n in order], dtype=np.int64)
+    parent_of: dict[int, int] = {}  # child -> its (first) parent, one pass over the nodes
+    for p, pn in enumerate(nodes):
+        for c in pn.get("children", []):
+            parent_of.setdefault(c, p)
+    parents = np.array([index.get(parent_of.get(n, -1), -1) for n in order], dtype=np.int64)
     offsets = np.array([nodes[n].get("translation", [0.0, 0.0, 0.0]) for n in order], dtype=np.float64)
     rest_rot = np.array([(lambda q: [q[3], q[0], q[1], q[2]])(nodes[n].get("rotation", [0.0, 0.0, 0.0, 1.0]))
                          for n in order], dtype=np.float64)

@@ -6,8 +6,10 @@ import argparse
 import webbrowser
 from pathlib import Path
 
+from engine.cli.outputs import RUN_OUTPUTS
 
-RUN_FILES = ("frames.npz", "events.jsonl", "metrics.json", "motion.bvh", "motion.glb")
+RUN_FILES = (*RUN_OUTPUTS, "motion.glb")
+"""A run folder's files (`run --out`'s, plus the demo's motion.glb): the page never overwrites them."""
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

@@ -50,6 +50,7 @@ def graph_queries(path: str, db) -> list[str]:
     import itertools
 
     from engine.graph.compile import compile_report, graph_error
+    from engine.graph.machine import fill_match
     from engine.graph.validate import validate_graph
 
     report = validate_graph(path, database=db)
@@ -61,11 +62,7 @@ def graph_queries(path: str, db) -> list[str]:
         if state.match is None:
             continue
         choices = [graph.variables[e].values for e in state.match_enums]
-        for values in itertools.product(*choices):
-            text = state.match
-            for e, v in zip(state.match_enums, values):
-                text = text.replace("{" + e + "}", v)
-            queries.append(text)
+        queries.extend(fill_match(state, values) for values in itertools.product(*choices))
     return queries
 
 

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import math
 import numbers
-from typing import Any, Mapping, NamedTuple
+from typing import Any, Mapping, NamedTuple, Sequence
 
 from engine.core.errors import GraphError
 from engine.core.spring import LN2
@@ -373,16 +373,22 @@ class StateMachine:
         return _state_policy(self._policies, state, self._interrupt, tuple(self.values[e] for e in state.match_enums))
 
 
+def fill_match(state: Any, enum_values: Sequence[str]) -> str | None:
+    """`state.match` with its `{enum}` placeholders set to `enum_values` (in `state.match_enums` order)."""
+    tags = state.match
+    if tags is not None:
+        for e, value in zip(state.match_enums, enum_values):
+            tags = tags.replace("{" + e + "}", value)
+    return tags
+
+
 def _state_policy(cache: dict, state: Any, interrupt: str | None, enum_values: tuple) -> Any:
     """The policy of `state` under a transition's `interrupt` override (None: the state's own) with its
     `{enum}` placeholders set to `enum_values`, made once per graph and kept in `cache`."""
     key = (state.index, interrupt) + tuple(enum_values)
     found = cache.get(key)
     if found is None:
-        tags = state.match
-        if tags is not None:
-            for e, value in zip(state.match_enums, enum_values):
-                tags = tags.replace("{" + e + "}", value)
+        tags = fill_match(state, enum_values)
         found = make_policy(tags, state.settings, interrupt or state.interrupt, state.name)
         cache[key] = found
     return found
@@ -404,4 +410,4 @@ def all_policies(graph: CompiledGraph) -> list[Any]:
     return out
 
 
-__all__ = ["StateMachine", "TickResult", "all_policies", "make_policy"]
+__all__ = ["StateMachine", "TickResult", "all_policies", "fill_match", "make_policy"]

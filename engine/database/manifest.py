@@ -7,7 +7,6 @@ strict YAML loader, so every error names `file:line:col`.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import math
 import re
@@ -27,6 +26,7 @@ from pydantic import (
     model_validator,
 )
 
+from engine.core.cache import content_key
 from engine.core.diagnostics import Diagnostic
 from engine.core.errors import DatabaseError, YamlError
 from engine.core.pydantic_locate import locate_validation_error
@@ -96,8 +96,7 @@ def parse_seconds(text: str) -> tuple[float, float]:
         )
     start = float(match.group(1)) if match.group(1) is not None else 0.0
     stop = float(match.group(2)) if match.group(2) is not None else math.inf
-    if start > MAX_SPAN_SECONDS or (math.isfinite(stop) and stop > MAX_SPAN_SECONDS) or math.isnan(stop) \
-            or (match.group(2) is not None and not math.isfinite(stop)):
+    if start > MAX_SPAN_SECONDS or (match.group(2) is not None and stop > MAX_SPAN_SECONDS):  # digits only: no NaN
         raise ValueError(f"time range {text!r} names a time beyond {MAX_SPAN_SECONDS:g} s")
     if not start < stop:
         raise ValueError(f"time range {text!r} is empty; the start must come before the end")
@@ -562,8 +561,7 @@ def write_json_schema(path: str | Path = SCHEMA_PATH) -> Path:
 
 def manifest_hash(manifest: Manifest) -> str:
     """sha256 of the manifest's content (defaults expanded, so a changed default schema changes it)."""
-    text = json.dumps(manifest.model_dump(mode="json"), sort_keys=True, separators=(",", ":"))
-    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+    return content_key(manifest.model_dump(mode="json"))
 
 
 def manifest_from_doc(doc: YamlDoc) -> Manifest:

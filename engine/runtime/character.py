@@ -23,7 +23,7 @@ from engine.runtime import inertialize as inert
 from engine.runtime.footlock import FootLockState, legs_of, lock_feet_in_place, planted_heights, planted_toe_heights
 from engine.runtime.intent import Inputs, check_dt, compute_intent, wrap_angle
 from engine.runtime.player import (
-    PlaybackData, frame_pair, playback_data, root_displacement_xz, root_velocity_xz, sample_pose, subset_run_ends,
+    PlaybackData, frame_pair, playback_data, root_displacement_xz, root_velocity_xz, sample_pose, cached_subset_run_ends,
 )
 from engine.runtime.pose import kinematic_levels
 from engine.runtime.pose_kernel import (
@@ -467,12 +467,7 @@ class Character:
             return math.inf
         run_ends = self._run_ends.get(tags)
         if run_ends is None:
-            key = ("runtime.subset_run_ends", tags)
-            run_ends = self.db._cache.get(key)
-            if run_ends is None:
-                run_ends = subset_run_ends(self.data.ranges, self.db.frame_mask(tags))
-                self.db._cache[key] = run_ends
-            self._run_ends[tags] = run_ends
+            run_ends = self._run_ends[tags] = cached_subset_run_ends(self.db, tags)
         last = int(run_ends[self.data.frame(self.range_index, time)])
         return math.inf if last < 0 else self.data.time_of(last, self.range_index)
 

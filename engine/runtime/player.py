@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Callable
+from typing import Any, Callable
 
 import numpy as np
 import numpy.typing as npt
@@ -248,3 +248,12 @@ def subset_run_ends(ranges: npt.NDArray[np.int64], mask: npt.NDArray[np.bool_]) 
     for start, stop in ranges:
         stops[int(start):int(stop)] = int(stop)
     return np.where(mask, np.minimum(first_break, stops) - 1, -1).astype(np.int64)
+
+
+def cached_subset_run_ends(db: MotionDatabase, tags: Any) -> npt.NDArray[np.int64]:
+    """`subset_run_ends` of the subset `tags` selects in `db`, computed once per database and subset."""
+    key = ("runtime.subset_run_ends", tags)
+    run_ends = db._cache.get(key)
+    if run_ends is None:
+        run_ends = db._cache[key] = subset_run_ends(np.asarray(db.ranges, dtype=np.int64), db.frame_mask(tags))
+    return run_ends

@@ -29,7 +29,7 @@ _DT = 1.0 / 60.0
 
 def prepare_policies(engine: Any) -> list[Any]:
     """Make the search plan and the runtime caches of every policy the engine's graph can produce."""
-    from engine.runtime.player import subset_run_ends
+    from engine.runtime.player import cached_subset_run_ends
     from engine.search import api
     from engine.search import fast as fast_mod
     from engine.search.candidates import candidates
@@ -39,7 +39,6 @@ def prepare_policies(engine: Any) -> list[Any]:
     policies = all_policies(engine.graph)
     seen: set[tuple[Any, int]] = set()
     compiled = backend in fast_mod.FAST_BACKENDS and api.resolve_kernel("auto") == "numba"
-    ranges = np.asarray(db.ranges, dtype=np.int64)
     for policy in policies:
         key = (policy.tags, id(policy.settings))
         if key in seen:
@@ -50,9 +49,7 @@ def prepare_policies(engine: Any) -> list[Any]:
         if compiled and (tags is None or type(tags) is str):
             fast_mod.plan(db, backend, tags, settings, api._features(db), api._ones(db))
         if tags is not None:
-            cache_key = ("runtime.subset_run_ends", tags)
-            if cache_key not in db._cache:
-                db._cache[cache_key] = subset_run_ends(ranges, db.frame_mask(tags))
+            cached_subset_run_ends(db, tags)
     return policies
 
 

@@ -174,24 +174,31 @@ def _result(p: Plan, backend: str, q: Any, frame: int, status: int, total: float
             evaluated: int, jump: int, n_hist: int, favour: float, cb: float, ri: int, time: float,
             chans: Any) -> SearchResult:
     """The SearchResult of one compiled answer (status 0 jump, 1 continue, 2 none)."""
+    per_channel, bias, discarded = _dict_fields(p, q, frame, status, jump, n_hist, favour, cb, chans)
+    if status == 2:
+        return make_result(frame, NO_CANDIDATE, frame >= 0, math.inf, per_channel, bias, None, p.frames,
+                           p.size - jump - n_hist, evaluated, discarded, ri, time, backend)
+    if status == 1:
+        return make_result(frame, CONTINUE, True, total, per_channel, bias, cont_cost, p.frames, p.size - jump - n_hist,
+                           evaluated, discarded, ri, time, backend)
+    return make_result(frame, JUMP, False, total, per_channel, bias, cont_cost if eligible else None, p.frames,
+                       p.size - jump - n_hist, evaluated, discarded, ri, time, backend)
+
+
+def _dict_fields(p: Plan, q: Any, frame: int, status: int, jump: int, n_hist: int, favour: float, cb: float,
+                 chans: Any) -> tuple[dict[str, float], dict[str, float], dict[str, int]]:
+    """(channel_costs, bias, discarded) of one compiled answer: a single search's and a batch's alike."""
     s = p.static
     discarded = {_R0: s[0], _R1: s[1], _R2: s[2], _R3: s[3], _R4: jump, _R5: n_hist}
     if status == 2:
-        return make_result(frame, NO_CANDIDATE, frame >= 0, math.inf, {}, {}, None, p.frames, p.size - jump - n_hist,
-                            evaluated, discarded, ri, time, backend)
+        return {}, {}, discarded
     if p.numpy_channels:
         per_channel = channel_costs(p.features[frame : frame + 1], q.astype(np.float64)[None, :], p.weights,
                                     p.layout)[0].tolist()
     else:
         per_channel = chans.tolist()
-    if status == 1:
-        return make_result(frame, CONTINUE, True, total, dict(zip(p.names, per_channel)),
-                            {"favour_tags": favour, "cost_bias": cb, "continuing_pose_bias": p.cpb}, cont_cost,
-                            p.frames, p.size - jump - n_hist, evaluated, discarded, ri, time, backend)
-    return make_result(frame, JUMP, False, total, dict(zip(p.names, per_channel)),
-                        {"favour_tags": favour, "cost_bias": cb, "continuing_pose_bias": 0.0},
-                        cont_cost if eligible else None, p.frames, p.size - jump - n_hist, evaluated, discarded, ri,
-                        time, backend)
+    bias = {"favour_tags": favour, "cost_bias": cb, "continuing_pose_bias": p.cpb if status == 1 else 0.0}
+    return dict(zip(p.names, per_channel)), bias, discarded
 
 
 def search_fast_batch(p: Plan, requests: list[SearchRequest], backend: str) -> list[SearchResult]:
@@ -260,18 +267,8 @@ class _BatchExplain:
         self.p, self.ints, self.floats, self.chans, self.q32 = p, ints, floats, chans, q32
 
     def explain(self, i: int) -> dict[str, Any]:
-        p = self.p
-        s = p.static
         frame, status, _, _, jump, n_hist, _ = self.ints[i].tolist()
-        discarded = {_R0: s[0], _R1: s[1], _R2: s[2], _R3: s[3], _R4: jump, _R5: n_hist}
-        if status == 2:
-            return {"channel_costs": {}, "bias": {}, "discarded": discarded}
-        if p.numpy_channels:  # summed as `search_fast` does
-            per_channel = channel_costs(p.features[frame : frame + 1], self.q32[i].astype(np.float64)[None, :],
-                                        p.weights, p.layout)[0].tolist()
-        else:
-            per_channel = self.chans[i].tolist()
         _, _, favour, cb, _ = self.floats[i].tolist()
-        return {"channel_costs": dict(zip(p.names, per_channel)),
-                "bias": {"favour_tags": favour, "cost_bias": cb, "continuing_pose_bias": p.cpb if status == 1 else 0.0},
-                "discarded": discarded}
+        per_channel, bias, discarded = _dict_fields(self.p, self.q32[i], frame, status, jump, n_hist, favour, cb,
+                                                    self.chans[i])
+        return {"channel_costs": per_channel, "bias": bias, "discarded": discarded}

@@ -246,7 +246,9 @@ class Engine:
         checked = validate_graph(path, database=db)
         if learned is None and report.graph.learned is not None:
             learned = Path(path).parent / report.graph.learned
-        decompressor_only = type(learned).__name__ == "DecompressorOnly"  # the lookup search keeps the tags
+        from engine.learned.model import DecompressorOnly  # local, as learned_source: only a load needs it
+
+        decompressor_only = isinstance(learned, DecompressorOnly)  # the lookup search keeps the tags
         if learned is not None and not decompressor_only and not hasattr(learned, "decompressor"):
             from engine.learned import load_model
 

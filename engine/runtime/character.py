@@ -106,6 +106,17 @@ def _search(db: MotionDatabase, request: SearchRequest, backend: str) -> Any:
     return search(db, request, backend=backend)
 
 
+def run_steps(steps: Any, db: MotionDatabase, backend: str) -> Any:
+    """Drive a frame generator (`Character.steps`, `GraphCharacter.steps`) to its end, answering each
+    SearchRequest it yields with `search(db, request, backend)`; returns the generator's value."""
+    try:
+        request = next(steps)
+        while True:
+            request = steps.send(_search(db, request, backend))
+    except StopIteration as done:
+        return done.value
+
+
 class Character:
     """A motion-matched character driven by input, one `update(dt, inputs)` per frame.
 
@@ -213,13 +224,7 @@ class Character:
         blend: how a jump made this frame is shown — an object with `mode` ("inertialize" or "none", a
         cut) and `halflife` (seconds, None for the settings' default), e.g. a graph transition's `blend:`.
         """
-        steps = self.steps(dt, inputs, policy, blend)
-        try:
-            request = next(steps)
-            while True:
-                request = steps.send(_search(self.db, request, self.settings.search_backend))
-        except StopIteration as done:
-            return done.value
+        return run_steps(self.steps(dt, inputs, policy, blend), self.db, self.settings.search_backend)
 
     # The frame, top to bottom.
     def steps(self, dt: float, inputs: Inputs | Mapping[str, Any] | None = None,

@@ -35,7 +35,7 @@ from engine.database.model import MotionDatabase
 from engine.graph.compile import CompiledGraph, compile_report, graph_error
 from engine.graph.machine import StateMachine, TickResult
 from engine.graph.validate import validate_graph
-from engine.runtime.character import Character, FrameOutput, _search
+from engine.runtime.character import Character, FrameOutput, run_steps
 from engine.runtime.fk_kernel import forward_kinematics, parents_first
 from engine.runtime.intent import Inputs
 from engine.runtime.pose import kinematic_levels
@@ -87,13 +87,7 @@ class GraphCharacter:
     def update(self, dt: float, inputs: Mapping[str, Any] | None = None) -> FrameOutput:
         """Advance one frame. Input names the graph declares go to the machine; the character's own
         (stick, gait, strafe, camera_yaw, …) go to the character; a name known to neither is a GraphError."""
-        steps = self.steps(dt, inputs)
-        try:
-            request = next(steps)
-            while True:
-                request = steps.send(_search(self.engine.db, request, self.character.settings.search_backend))
-        except StopIteration as done:
-            return done.value
+        return run_steps(self.steps(dt, inputs), self.engine.db, self.character.settings.search_backend)
 
     def steps(self, dt: float, inputs: Mapping[str, Any] | None = None):
         """`update` as a generator (as `Character.steps`): yields the frame's SearchRequest when it

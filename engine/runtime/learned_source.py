@@ -252,10 +252,9 @@ class DecompressorSource(LearnedSource):
             return None
         ends = self._run_ends.get(tags)
         if ends is None:
-            from engine.runtime.player import subset_run_ends
+            from engine.runtime.player import cached_subset_run_ends
 
-            ends = self._run_ends[tags] = subset_run_ends(np.asarray(self.report_db.ranges),
-                                                          self.report_db.frame_mask(tags))
+            ends = self._run_ends[tags] = cached_subset_run_ends(self.report_db, tags)
         return ends
 
     def search(self, character: Any, request: SearchRequest) -> SearchResult:

@@ -23,7 +23,7 @@ from engine.runtime import inertialize as inert
 from engine.runtime.footlock import FootLockState, legs_of, lock_feet_in_place, planted_heights, planted_toe_heights
 from engine.runtime.intent import Inputs, check_dt, compute_intent, wrap_angle
 from engine.runtime.player import (
-    PlaybackData, frame_pair, playback_data, root_displacement_xz, root_velocity_xz, sample_pose, subset_run_ends,
+    PlaybackData, frame_pair, playback_data, root_displacement_xz, root_velocity_xz, sample_pose, cached_subset_run_ends,
 )
 from engine.runtime.pose import kinematic_levels
 from engine.runtime.pose_kernel import (
@@ -104,6 +104,17 @@ def _search(db: MotionDatabase, request: SearchRequest, backend: str) -> Any:
     from engine.search import search  # the search layer's entry point, resolved once it is importable
 
     return search(db, request, backend=backend)
+
+
+def run_steps(steps: Any, db: MotionDatabase, backend: str) -> Any:
+    """Drive a frame generator (`Character.steps`, `GraphCharacter.steps`) to its end, answering each
+    SearchRequest it yields with `search(db, request, backend)`; returns the generator's value."""
+    try:
+        request = next(steps)
+        while True:
+            request = steps.send(_search(db, request, backend))
+    except StopIteration as done:
+        return done.value
 
 
 class Character:
@@ -213,13 +224,7 @@ class Character:
         blend: how a jump made this frame is shown — an object with `mode` ("inertialize" or "none", a
         cut) and `halflife` (seconds, None for the settings' default), e.g. a graph transition's `blend:`.
         """
-        steps = self.steps(dt, inputs, policy, blend)
-        try:
-            request = next(steps)
-            while True:
-                request = steps.send(_search(self.db, request, self.settings.search_backend))
-        except StopIteration as done:
-            return done.value
+        return run_steps(self.steps(dt, inputs, policy, blend), self.db, self.settings.search_backend)
 
     # The frame, top to bottom.
     def steps(self, dt: float, inputs: Inputs | Mapping[str, Any] | None = None,
@@ -467,12 +472,7 @@ class Character:
             return math.inf
         run_ends = self._run_ends.get(tags)
         if run_ends is None:
-            key = ("runtime.subset_run_ends", tags)
-            run_ends = self.db._cache.get(key)
-            if run_ends is None:
-                run_ends = subset_run_ends(self.data.ranges, self.db.frame_mask(tags))
-                self.db._cache[key] = run_ends
-            self._run_ends[tags] = run_ends
+            run_ends = self._run_ends[tags] = cached_subset_run_ends(self.db, tags)
         last = int(run_ends[self.data.frame(self.range_index, time)])
         return math.inf if last < 0 else self.data.time_of(last, self.range_index)
 

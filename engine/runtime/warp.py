@@ -210,7 +210,7 @@ def apply_warp_compiled(state: WarpState, parents: npt.NDArray[np.int64], local_
     if abs(state.angle) < 1e-4 and abs(state.ratio - 1.0) < 1e-4:
         return None
     parents = np.asarray(parents, dtype=np.int64)
-    key = (len(parents), legs)
+    key = (parents.tobytes(), legs)  # the hips depend on the whole hierarchy, not its size alone
     cached = _UPPERS.get(key)
     if cached is None:
         is_upper = np.zeros(len(parents), dtype=np.bool_)

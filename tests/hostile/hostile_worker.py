@@ -22,6 +22,7 @@ import json
 import math
 import os
 import resource
+import shutil
 import signal
 import sys
 import traceback
@@ -279,6 +280,8 @@ def run_case(case: dict[str, Any], work: Path, shared: Path) -> dict[str, Any]:
     after = {p for p in _snapshot(base) if not p.startswith(("root", "cache"))}
     if after - before:
         outcome, detail = "escape", f"wrote {sorted(after - before)[:3]}"
+    if outcome in ("ok", "error"):  # a clean case's inputs go (some are 0.6-1.2 GB); a failing one's stay to inspect
+        shutil.rmtree(base, ignore_errors=True)
     return {"id": case["id"], "family": case["family"], "outcome": outcome, "detail": detail}
 
 

@@ -36,6 +36,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--width", type=int, default=256, help="hidden width of every network (default 256)")
     parser.add_argument("--codebook", type=int, default=512,
                         help="frames per tag subset the learned runtime snaps jumps onto (default 512; 0: none)")
+    parser.add_argument("--membership-error", type=float, default=0.002,
+                        help="share of frames the membership set (which keeps rollouts inside the active tag "
+                             "subset) may misplace (default 0.002; 0: no set)")
     parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     parser.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1)")
     parser.add_argument("--json", default=None, help="write memory figures and training time to this JSON file")
@@ -83,6 +86,9 @@ def run(args: argparse.Namespace) -> int:
         raise StatematchError("--latent and --width must be at least 1")
     if args.codebook < 0:
         raise StatematchError(f"--codebook must be 0 or more, got {args.codebook}", hint="e.g. --codebook 512")
+    if not 0.0 <= args.membership_error < 1.0:
+        raise StatematchError(f"--membership-error must be in [0, 1), got {args.membership_error}",
+                              hint="e.g. --membership-error 0.002 (0: no membership set)")
     bad = [s for s in args.stages if s not in _STAGES]
     if bad:
         raise StatematchError(f"unknown stage {bad[0]!r}", hint=f"stages are: {', '.join(_STAGES)}")
@@ -111,7 +117,8 @@ def run(args: argparse.Namespace) -> int:
         stepper_width=args.width, projector_width=args.width,
         budget_s={s: float(args.budget_s) for s in _STAGES},
         iterations={s: int(args.iterations) if args.iterations else UNCAPPED for s in _STAGES},
-        subsets=tuple(queries), seed=args.seed, threads=args.threads, codebook_size=args.codebook)
+        subsets=tuple(queries), seed=args.seed, threads=args.threads, codebook_size=args.codebook,
+        membership_error=args.membership_error)
     print(f"learn: {db.num_frames} frames, {db.num_features} features, {db.skeleton.num_joints} joints; "
           f"latent {args.latent}, width {args.width}, {len(queries)} subset(s); stages {' '.join(args.stages)}, "
           f"{args.budget_s:g} s each")

@@ -78,3 +78,35 @@ def rotation_rates(rot: np.ndarray, ranges: np.ndarray, fps: float) -> np.ndarra
             out[stop - 1, k, 1] = out[stop - 2, k, 1]
             out[stop - 1, k, 2] = out[stop - 2, k, 2]
     return out
+
+
+@njit(cache=True, nogil=True, fastmath=True)
+def nearest_labels(xs: np.ndarray, members: np.ndarray, labels: np.ndarray, centroids: np.ndarray,
+                   starts: np.ndarray, probe: int) -> np.ndarray:
+    """(N,) the subset bit mask of each state's nearest membership-set member (engine.learned.membership),
+    scanning only the members of the `probe` cells whose centres lie nearest to the state."""
+    n, d = xs.shape
+    cells = centroids.shape[0]
+    probe = min(probe, cells)
+    out = np.zeros(n, dtype=np.int64)
+    dist = np.empty(cells)
+    for q in range(n):
+        for c in range(cells):
+            s = 0.0
+            for k in range(d):
+                t = xs[q, k] - centroids[c, k]
+                s += t * t
+            dist[c] = s
+        best, label = np.inf, 0
+        for _ in range(probe):  # the next nearest cell
+            c = int(np.argmin(dist))
+            dist[c] = np.inf
+            for m in range(int(starts[c]), int(starts[c + 1])):
+                s = 0.0
+                for k in range(d):
+                    t = xs[q, k] - members[m, k]
+                    s += t * t
+                if s < best:
+                    best, label = s, int(labels[m])
+        out[q] = label
+    return out

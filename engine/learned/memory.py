@@ -3,7 +3,8 @@
 - pose lookup: the whole store (poses, root path, contacts, features, tags and rule masks);
 - decompressor only: the features and the rule data search needs, the latents, the decompressor;
 - learned MM: the decompressor, stepper and projector weights with their normalisation vectors,
-  and the subset codebook (a few hundred frames' states per subset, see engine.learned.train).
+  the subset codebook (a few hundred frames' states per subset, see engine.learned.train) and the
+  membership set (engine.learned.membership).
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ _POSE = ("local_rotations", "local_positions", "root_positions", "root_rotations
 _SEARCH = ("features", "feature_mean", "feature_scale", "ranges", "tag_bits", "excluded", "block_transition_in",
            "cost_bias")
 _CODEBOOK = ("codebook_states", "codebook_members")
+_MEMBERSHIP = ("membership_features", "membership_labels", "membership_centroids", "membership_cell_starts")
 _NORMALISATION = ("y_mean", "y_std", "x_scale", "z_mean", "z_scale", "start", "state_lo", "state_hi")
 
 
@@ -36,7 +38,8 @@ def memory_table(db: Any, model: LearnedModel, latents: np.ndarray | None = None
                          "decompressor_weights": model.nbytes("decompressor") + norm},
         "learned": {"decompressor_weights": model.nbytes("decompressor") + norm,
                     "stepper_weights": model.nbytes("stepper"), "projector_weights": model.nbytes("projector"),
-                    "subset_codebook": sum(int(model.arrays[n].nbytes) for n in _CODEBOOK if n in model.arrays)},
+                    "subset_codebook": sum(int(model.arrays[n].nbytes) for n in _CODEBOOK if n in model.arrays),
+                    "membership_set": sum(int(model.arrays[n].nbytes) for n in _MEMBERSHIP if n in model.arrays)},
     }
     for parts in table.values():
         parts["total"] = sum(parts.values())

@@ -55,6 +55,7 @@ class LearnSettings:
     projector_width: int = 256
     projector_layers: int = 4
     codebook_size: int = 512  # frames per subset kept as the projector's snapping targets (0: none)
+    membership_error: float = 0.002  # share of frames the membership set may misplace (0: no set)
     batch_size: int = 64
     learning_rate: float = 1e-3
     budget_s: dict[str, float] = field(default_factory=lambda: {s: 60.0 for s in STAGES})
@@ -326,16 +327,21 @@ def train_model(db: Any, playback: Any, settings: LearnSettings = LearnSettings(
     for i, (w, b) in enumerate(compressor_np.layers):
         arrays[f"compressor.{i}.weight"], arrays[f"compressor.{i}.bias"] = w, b
     if settings.codebook_size > 0:
-        arrays["codebook_states"], arrays["codebook_members"] = subset_codebook(
+        arrays["codebook_states"], arrays["codebook_members"], book = subset_codebook(
             db, state_np, subsets, settings.codebook_size)
+        if settings.membership_error > 0 and any(subsets):  # tag subsets to keep rollouts inside
+            from engine.learned.membership import membership_set
+
+            masks = np.stack([db.frame_mask(q or None) for q in subsets], axis=1)
+            arrays.update(membership_set(x_np, masks, book, settings.membership_error, seed=settings.seed))
     return LearnedModel(header, decompressor_np, stepper_np, projector_np, arrays), reports, z_np
 
 
 def subset_codebook(db: Any, state: npt.NDArray[np.float32], subsets: tuple[str, ...], size: int
-                    ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]]:
+                    ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32], npt.NDArray[np.int64]]:
     """Up to `size` playable frames of each subset ("" too: every frame), evenly spaced through it (their
-    union, in frame order): (U, D + L) normalised states and (U, S) memberships (1.0 where the frame lies
-    in a subset)."""
+    union, in frame order): (U, D + L) normalised states, (U, S) memberships (1.0 where the frame lies
+    in a subset) and the (U,) frames."""
     masks = np.stack([db.frame_mask(q or None) & ~np.asarray(db.excluded, dtype=bool) for q in subsets], axis=1)
     chosen = []
     for k in range(len(subsets)):
@@ -344,7 +350,7 @@ def subset_codebook(db: Any, state: npt.NDArray[np.float32], subsets: tuple[str,
             idx = idx[np.linspace(0, len(idx) - 1, size).round().astype(np.int64)]
         chosen.append(idx)
     frames = np.unique(np.concatenate(chosen))
-    return state[frames].astype(np.float32), masks[frames].astype(np.float32)
+    return state[frames].astype(np.float32), masks[frames].astype(np.float32), frames
 
 
 def _header(db: Any, pose_size: int, latent: int, subsets: tuple[str, ...]) -> dict[str, Any]:

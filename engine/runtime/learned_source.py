@@ -31,7 +31,7 @@ from engine.core import quat
 from engine.database.model import MotionDatabase
 from engine.database.store import layout_from_json
 from engine.learned.inference import decompress, project, rollout, subset_index
-from engine.learned.kernels import rotation_rates
+from engine.learned.kernels import nearest_labels, rotation_rates
 from engine.learned.model import LearnedModel, check_database
 from engine.motion.skeleton import Skeleton
 from engine.runtime.player import PLAYBACK_CACHE_KEY, PlaybackData, range_rates
@@ -39,6 +39,7 @@ from engine.search.request import SearchRequest
 from engine.search.result import CONTINUE, JUMP, SearchResult
 
 F32 = npt.NDArray[np.float32]
+MEMBER_PROBE = 4  # membership cells scanned per state (engine.learned.membership)
 
 
 class LearnedSource:
@@ -86,6 +87,14 @@ class LearnedSource:
             members = model.arrays["codebook_members"] > 0.5
             bx = bx.astype(np.float64)
             self._book = (bx, bz.astype(np.float32), members, (bx ** 2).sum(1))
+        # The membership set (engine.learned.membership): a rollout is cut where its state's nearest
+        # database frame (as the set tells it) leaves the active subset, so the character searches and
+        # jumps back in, as lookup does where a subset's run ends.
+        self._members = None
+        if "membership_features" in model.arrays:
+            a = model.arrays
+            self._members = (a["membership_features"], a["membership_labels"].astype(np.int64),
+                             a["membership_centroids"], a["membership_cell_starts"].astype(np.int64))
         if db is not None:
             feats = np.asarray(db.features, dtype=np.float32)
             self._db_features, self._db_norms = feats, (feats.astype(np.float64) ** 2).sum(1)
@@ -176,15 +185,28 @@ class LearnedSource:
             parts = [(xs[:, 0], zs[:, 0]), (xs[:, 1], zs[:, 1])]
         else:
             parts = [rollout(self.model, x_cur, z_cur, self.frames)]
+        parts = [(px[:n], pz[:n]) for px, pz in parts for n in [self._inside(px, key, slot)]]
         character.db = self.db = self._buffer(parts)
         character.data = self.db._cache[PLAYBACK_CACHE_KEY]
         character.range_index, character.time = 0, frac
-        frame = self.frames if jump else 0
+        frame = len(parts[0][0]) if jump else 0  # range 1 starts where range 0 ends
         return SearchResult(
             frame=frame, status=JUMP if jump else CONTINUE, kept_current=not jump,
             cost=projected if jump else continuing, channel_costs={}, bias={}, continuing_cost=continuing,
             considered=1, candidates=1, evaluated=1, discarded={}, range_index=1 if jump else 0,
             time=0.0 if jump else frac, backend="learned")
+
+    def _inside(self, xs: F32, key: Any, slot: int) -> int:
+        """How many of a rollout's frames (features xs) to keep: up to the first (after the start) whose
+        nearest database frame, by the membership set, lies outside the active subset (at least two
+        frames stay); every frame without a tag query or a membership set."""
+        if self._members is None or not self.model.subsets[slot] or len(xs) < 3:
+            return len(xs)
+        members, labels, centroids, starts = self._members
+        found = nearest_labels(np.ascontiguousarray(xs[1:], dtype=np.float32), members, labels, centroids,
+                               starts, MEMBER_PROBE)
+        out = np.flatnonzero((found & (1 << slot)) == 0)
+        return max(2, int(out[0]) + 1) if len(out) else len(xs)
 
     def report(self, frame: int) -> tuple[int, int, float]:
         """(db_frame, range, time) an output frame reports: the database frame nearest to the buffer

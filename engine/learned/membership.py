@@ -1,0 +1,69 @@
+"""The subset membership set: which tag subsets the database frame nearest to a state lies in, without
+the database.
+
+Tag compliance is the share of output frames whose nearest database frame lies in the active subset.
+The stepper drifts out of a subset within a few frames (a tagged run ends, or its state slides nearer a
+neighbouring subset's frames); cutting the rollout there, so the character searches and jumps back
+into the subset as pose lookup does at a subset run's end, keeps every frame inside — but the runtime
+has no database to find the nearest frame in. This set stands in for it: a condensed nearest-neighbour
+set (Hart 1968) of the database's features, grown from the subset codebook's frames by adding, round
+after round, frames whose nearest set member has other memberships, until the set classifies all but
+`max_error` of the database's frames as the full database does. Its members are sorted into k-means
+cells, so a lookup scans the few cells nearest to the state (`engine.learned.kernels.nearest_label`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+F32 = npt.NDArray[np.float32]
+I64 = npt.NDArray[np.int64]
+
+
+def _nearest(points: F32, queries: F32, chunk: int = 4096) -> I64:
+    """Index into `points` of each query's nearest point (squared Euclidean, brute force in chunks)."""
+    norms = (points.astype(np.float64) ** 2).sum(1).astype(np.float32)
+    out = np.empty(len(queries), dtype=np.int64)
+    for a in range(0, len(queries), chunk):
+        out[a:a + chunk] = np.argmin(norms[None] - 2.0 * (queries[a:a + chunk] @ points.T), axis=1)
+    return out
+
+
+def membership_set(features: F32, masks: npt.NDArray[np.bool_], start: I64, max_error: float = 0.002,
+                   rounds: int = 12, cells: int = 256, seed: int = 0) -> dict[str, F32]:
+    """The arrays of the membership set (stored in the model file, float32):
+
+    membership_features (M, D): the members' features, sorted by cell; membership_labels (M,): each
+    member's subsets as a bit mask (bit k: masks[:, k]); membership_centroids (C, D) and
+    membership_cell_starts (C + 1,): the cells' centres and where each cell's members start.
+    features (F, D): the database's normalised features; masks (F, K): each frame's memberships of the
+    K tag subsets (at most 24, so a float32 holds the mask exactly); start: the frames to grow from.
+    """
+    if masks.shape[1] > 24:
+        raise ValueError("the membership set holds at most 24 tag subsets")
+    rng = np.random.default_rng(seed)
+    x = np.ascontiguousarray(features, dtype=np.float32)
+    labels = (masks.astype(np.int64) << np.arange(masks.shape[1])).sum(1)
+    chosen = np.unique(np.asarray(start, dtype=np.int64))
+    for _ in range(rounds):
+        wrong = np.flatnonzero(labels[chosen[_nearest(x[chosen], x)]] != labels)
+        if len(wrong) <= max_error * len(x):
+            break
+        add = rng.choice(wrong, min(len(wrong), max(256, len(chosen) // 2)), replace=False)
+        chosen = np.unique(np.concatenate([chosen, add]))
+    members = x[chosen]
+    centroids = members[rng.choice(len(members), min(cells, len(members)), replace=False)].copy()
+    for _ in range(8):  # a few Lloyd iterations are enough for an index
+        cell = _nearest(centroids, members)
+        for c in range(len(centroids)):
+            inside = members[cell == c]
+            if len(inside):
+                centroids[c] = inside.mean(0)
+    cell = _nearest(centroids, members)
+    order = np.argsort(cell, kind="stable")
+    starts = np.searchsorted(cell[order], np.arange(len(centroids) + 1))
+    return {"membership_features": members[order].astype(np.float32),
+            "membership_labels": labels[chosen][order].astype(np.float32),
+            "membership_centroids": centroids.astype(np.float32),
+            "membership_cell_starts": starts.astype(np.float32)}

@@ -1,0 +1,70 @@
+"""The membership set: which subsets a state's nearest database frame lies in, without the database,
+and the runtime cutting rollouts where they leave the active subset (tag compliance)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from engine.learned.kernels import nearest_labels
+from engine.learned.membership import membership_set
+
+QUERIES = ("", "walk", "run", "idle")
+
+
+def _masks(db):
+    return np.stack([db.frame_mask(q or None) for q in QUERIES], axis=1)
+
+
+@pytest.fixture(scope="module")
+def member_arrays(demo_db):
+    x = np.asarray(demo_db.features, dtype=np.float32)
+    start = np.linspace(0, len(x) - 1, 64).round().astype(np.int64)
+    return membership_set(x, _masks(demo_db), start, max_error=0.002, cells=32)
+
+
+def _labels(arrays, xs, probe):
+    return nearest_labels(np.ascontiguousarray(xs, dtype=np.float32), arrays["membership_features"],
+                          arrays["membership_labels"].astype(np.int64), arrays["membership_centroids"],
+                          arrays["membership_cell_starts"].astype(np.int64), probe)
+
+
+def test_it_places_database_frames_as_the_database_does(member_arrays, demo_db):
+    masks = _masks(demo_db)
+    want = (masks.astype(np.int64) << np.arange(len(QUERIES))).sum(1)
+    got = _labels(member_arrays, demo_db.features, probe=len(member_arrays["membership_centroids"]))
+    assert np.mean(got == want) >= 0.998
+    assert len(member_arrays["membership_features"]) < demo_db.num_frames  # condensed, not the database
+
+
+def test_the_cell_index_finds_the_nearest_member(member_arrays, demo_db):
+    rng = np.random.default_rng(1)
+    xs = np.asarray(demo_db.features[::7], dtype=np.float32)
+    xs = xs + 0.2 * rng.standard_normal(xs.shape).astype(np.float32)
+    members = member_arrays["membership_features"]
+    exact = member_arrays["membership_labels"].astype(np.int64)[
+        np.argmin(((xs[:, None, :] - members[None]) ** 2).sum(-1), axis=1)]
+    every_cell = _labels(member_arrays, xs, probe=len(member_arrays["membership_centroids"]))
+    assert np.array_equal(every_cell, exact)
+    assert np.mean(_labels(member_arrays, xs, probe=4) == exact) >= 0.97
+
+
+def test_learned_runs_keep_to_the_subset_with_the_membership_set(torch, demo_db, tiny_settings):
+    from engine.learned.train import train_model
+    from engine.runtime.character import Character
+    from engine.runtime.player import playback_data
+    from engine.search import MatchPolicy
+
+    model, _, _ = train_model(demo_db, playback_data(demo_db), tiny_settings(iterations=30, subsets=QUERIES),
+                              log=lambda s: None)
+    assert "membership_features" in model.arrays
+    # (Without the cut this model stays inside on 92 % of the slow walk's frames and 9 % of idle's.)
+    for query, stick in (("walk", (0.3, 0.2)), ("idle", (0.0, 0.0))):
+        mask = demo_db.frame_mask(query)
+        c = Character(demo_db, learned=model, policy=MatchPolicy(tags=query))
+        outs = [c.update(1 / 60, {"stick": (stick[0] * np.sin(k / 40), stick[1])}) for k in range(300)]
+        inside = np.mean([mask[o.db_frame] for o in outs[30:]])
+        assert inside >= 0.97, (query, inside)
+    plain = train_model(demo_db, playback_data(demo_db),
+                        tiny_settings(iterations=2, subsets=QUERIES, membership_error=0.0), log=lambda s: None)[0]
+    assert "membership_features" not in plain.arrays

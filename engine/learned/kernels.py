@@ -110,3 +110,40 @@ def nearest_labels(xs: np.ndarray, members: np.ndarray, labels: np.ndarray, cent
                     best, label = s, int(labels[m])
         out[q] = label
     return out
+
+
+@njit(cache=True, nogil=True)
+def root_path_and_rates(root_velocity: np.ndarray, yaw_rate: np.ndarray, positions: np.ndarray,
+                        ranges: np.ndarray, fps: float):
+    """The learned buffer's root path and joint velocities in one pass: per range, the root's yaw and
+    x/z position integrated from the decompressed velocities (root_velocity (N, 2) in the root's frame,
+    yaw_rate (N,); each range starts at the origin facing +z), the root's (N, 4) yaw quaternions, and
+    (N, J, 3) forward differences of the joint positions (a range's last frame repeats the previous)."""
+    n, j = positions.shape[0], positions.shape[1]
+    root_pos = np.zeros((n, 3))
+    root_yaw = np.zeros(n)
+    root_rot = np.zeros((n, 4), dtype=np.float32)
+    vel = np.zeros((n, j, 3))
+    dt = 1.0 / fps
+    for r in range(ranges.shape[0]):
+        a, b = ranges[r, 0], ranges[r, 1]
+        yaw, px, pz = 0.0, 0.0, 0.0
+        for i in range(a, b):
+            root_yaw[i], root_pos[i, 0], root_pos[i, 2] = yaw, px, pz
+            root_rot[i, 0], root_rot[i, 2] = math.cos(0.5 * yaw), math.sin(0.5 * yaw)
+            if i < b - 1:
+                c, s = math.cos(yaw), math.sin(yaw)
+                vx, vz = root_velocity[i, 0], root_velocity[i, 1]
+                px += (vx * c + vz * s) * dt
+                pz += (-vx * s + vz * c) * dt
+                yaw += yaw_rate[i] * dt
+        if b - a < 2:
+            continue
+        for i in range(a, b - 1):
+            for k in range(j):
+                for c3 in range(3):
+                    vel[i, k, c3] = (positions[i + 1, k, c3] - positions[i, k, c3]) * fps
+        for k in range(j):
+            for c3 in range(3):
+                vel[b - 1, k, c3] = vel[b - 2, k, c3]
+    return root_pos, root_yaw, root_rot, vel

@@ -27,14 +27,13 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from engine.core import quat
 from engine.database.model import MotionDatabase
 from engine.database.store import layout_from_json
 from engine.learned.inference import decompress, project, rollout, subset_index
-from engine.learned.kernels import nearest_labels, rotation_rates
+from engine.learned.kernels import nearest_labels, root_path_and_rates, rotation_rates
 from engine.learned.model import LearnedModel, check_database
 from engine.motion.skeleton import Skeleton
-from engine.runtime.player import PLAYBACK_CACHE_KEY, PlaybackData, range_rates
+from engine.runtime.player import PLAYBACK_CACHE_KEY, PlaybackData
 from engine.search.request import SearchRequest
 from engine.search.result import CONTINUE, JUMP, SearchResult
 
@@ -95,6 +94,7 @@ class LearnedSource:
             a = model.arrays
             self._members = (a["membership_features"], a["membership_labels"].astype(np.int64),
                              a["membership_centroids"], a["membership_cell_starts"].astype(np.int64))
+        self._slot_books: dict[int, Any] = {}
         if db is not None:
             feats = np.asarray(db.features, dtype=np.float32)
             self._db_features, self._db_norms = feats, (feats.astype(np.float64) ** 2).sum(1)
@@ -111,27 +111,20 @@ class LearnedSource:
         n = len(x)
         sizes = np.cumsum([0] + [len(p[0]) for p in parts])
         ranges = np.stack([sizes[:-1], sizes[1:]], axis=1).astype(np.int64)
-        root_pos = np.zeros((n, 3))
-        root_yaw = np.zeros(n)
-        dt = 1.0 / self.fps
-        for a, b in ranges:  # integrate the predicted root motion within each range
-            yaw = np.concatenate([[0.0], np.cumsum(poses.yaw_rate[a:b - 1] * dt)])
-            c, s = np.cos(yaw[:-1]), np.sin(yaw[:-1])
-            vx, vz = poses.root_velocity[a:b - 1, 0], poses.root_velocity[a:b - 1, 1]
-            root_pos[a + 1:b, 0] = np.cumsum((vx * c + vz * s) * dt)
-            root_pos[a + 1:b, 2] = np.cumsum((-vx * s + vz * c) * dt)
-            root_yaw[a:b] = yaw
+        # the predicted root motion integrated within each range, and the joints' rates (compiled)
+        root_pos, root_yaw, root_rot, velocities = root_path_and_rates(
+            poses.root_velocity, poses.yaw_rate, poses.positions, ranges, self.fps)
         rot = poses.rotations
         playback = PlaybackData(
             rotations=rot.astype(np.float32), positions=poses.positions.astype(np.float32),
             angular_velocities=rotation_rates(rot, ranges, self.fps).astype(np.float32),
-            velocities=range_rates(poses.positions, ranges, self.fps, False).astype(np.float32),
+            velocities=velocities.astype(np.float32),
             root_positions=root_pos, root_yaw=root_yaw, ranges=ranges, fps=self.fps, roots=self.roots)
         zeros3 = np.zeros((n, 3), dtype=np.float32)
         db = MotionDatabase(
             skeleton=self.skeleton, fps=self.fps, local_rotations=playback.rotations,
             local_positions=playback.positions, root_positions=root_pos.astype(np.float32),
-            root_rotations=quat.from_yaw(root_yaw).astype(np.float32), root_velocities=zeros3,
+            root_rotations=root_rot, root_velocities=zeros3,
             root_angular_velocities=np.zeros(n, dtype=np.float32), contacts=poses.contacts, features=x,
             feature_mean=self.mean, feature_scale=self.scale, feature_layout=self.layout, ranges=ranges,
             range_names=tuple(f"learned_{i}" for i in range(len(ranges))), tag_names=(),
@@ -161,10 +154,9 @@ class LearnedSource:
         q = np.asarray(request.query, dtype=np.float32)
         xp, zp = project(self.model, q, slot)
         if self._book is not None:  # onto the subset's nearest codebook state
-            bx, bz, members, norms = self._book
-            d2 = norms - 2.0 * (bx @ xp.astype(np.float64))
-            snap = int(np.argmin(np.where(members[:, slot], d2, np.inf)))
-            xp, zp = bx[snap].astype(np.float32), bz[snap]
+            sx, sz, snorms, _ = self._slot_book(slot)
+            snap = int(np.argmin(snorms - 2.0 * (sx @ xp.astype(np.float64))))
+            xp, zp = sx[snap].astype(np.float32), sz[snap]
         projected = float(((xp - q) ** 2).sum())
         settings = request.settings
         continuing = float(((x_cur - q) ** 2).sum()) + float(settings.continuing_pose_bias)
@@ -174,18 +166,18 @@ class LearnedSource:
         if not jump and self.anchored and self._book is not None:
             # Anchored: playing on restarts from the subset's codebook state nearest to the shown state (a
             # small, inertialized jump), so the stepper never runs longer than one search interval.
-            bx, bz, members, _ = self._book
+            sx, sz, _, states = self._slot_book(slot)
             arrays = self.model.arrays
             cur = np.concatenate([x_cur / arrays["x_scale"], (z_cur - arrays["z_mean"]) / arrays["z_scale"]])
-            d2 = ((arrays["codebook_states"] - cur) ** 2).sum(1)
-            a = int(np.argmin(np.where(members[:, slot], d2, np.inf)))
-            xp, zp, jump = bx[a].astype(np.float32), bz[a], True
-        if jump:  # both rolled out in one batch
-            xs, zs = rollout(self.model, np.stack([x_cur, xp]), np.stack([z_cur, zp]), self.frames)
-            parts = [(xs[:, 0], zs[:, 0]), (xs[:, 1], zs[:, 1])]
-        else:
-            parts = [rollout(self.model, x_cur, z_cur, self.frames)]
-        parts = [(px[:n], pz[:n]) for px, pz in parts for n in [self._inside(px, key, slot)]]
+            a = int(np.argmin(((states - cur) ** 2).sum(1)))
+            xp, zp, jump = sx[a].astype(np.float32), sz[a], True
+        # Range 0 plays on from the shown frame: the buffer's own states from there on, extended by the
+        # stepper (a jump only needs its first two frames, for the inertialization); range 1 is the jump's.
+        parts = [self._continuation(shown, 2 if jump else self.frames, key, slot)]
+        if jump:
+            xs, zs = rollout(self.model, xp, zp, self.frames)
+            n = self._inside(xs, key, slot)
+            parts.append((xs[:n], zs[:n]))
         character.db = self.db = self._buffer(parts)
         character.data = self.db._cache[PLAYBACK_CACHE_KEY]
         character.range_index, character.time = 0, frac
@@ -196,17 +188,40 @@ class LearnedSource:
             considered=1, candidates=1, evaluated=1, discarded={}, range_index=1 if jump else 0,
             time=0.0 if jump else frac, backend="learned")
 
-    def _inside(self, xs: F32, key: Any, slot: int) -> int:
+    def _slot_book(self, slot: int) -> tuple[Any, F32, Any, F32]:
+        """The codebook entries of one subset: features (float64), latents, squared feature norms and
+        normalised states (cached per subset)."""
+        book = self._slot_books.get(slot)
+        if book is None:
+            bx, bz, members, norms = self._book
+            inside = members[:, slot]
+            book = self._slot_books[slot] = (bx[inside], bz[inside], norms[inside],
+                                             self.model.arrays["codebook_states"][inside])
+        return book
+
+    def _continuation(self, shown: int, frames: int, key: Any, slot: int) -> tuple[F32, F32]:
+        """`frames` states on from the shown buffer frame: those the buffer holds (rolled out, and
+        checked, at an earlier search), then the stepper's next ones (cut where they leave the subset)."""
+        stop = int(self.db.ranges[int(self.db.range_of_frame[shown])][1])
+        xs, zs = self.x[shown:min(stop, shown + frames)], self.z[shown:min(stop, shown + frames)]
+        need = frames - len(xs)
+        if need <= 0:
+            return xs, zs
+        ex, ez = rollout(self.model, xs[-1], zs[-1], need + 1)
+        n = self._inside(ex, key, slot, keep=1 if len(xs) > 1 else 2)  # a range needs two frames
+        return np.concatenate([xs, ex[1:n]]), np.concatenate([zs, ez[1:n]])
+
+    def _inside(self, xs: F32, key: Any, slot: int, keep: int = 2) -> int:
         """How many of a rollout's frames (features xs) to keep: up to the first (after the start) whose
-        nearest database frame, by the membership set, lies outside the active subset (at least two
-        frames stay); every frame without a tag query or a membership set."""
-        if self._members is None or not self.model.subsets[slot] or len(xs) < 3:
+        nearest database frame, by the membership set, lies outside the active subset (at least `keep`);
+        every frame without a tag query or a membership set."""
+        if self._members is None or not self.model.subsets[slot] or len(xs) <= keep:
             return len(xs)
         members, labels, centroids, starts = self._members
         found = nearest_labels(np.ascontiguousarray(xs[1:], dtype=np.float32), members, labels, centroids,
                                starts, MEMBER_PROBE)
         out = np.flatnonzero((found & (1 << slot)) == 0)
-        return max(2, int(out[0]) + 1) if len(out) else len(xs)
+        return max(keep, int(out[0]) + 1) if len(out) else len(xs)
 
     def report(self, frame: int) -> tuple[int, int, float]:
         """(db_frame, range, time) an output frame reports: the database frame nearest to the buffer

@@ -113,3 +113,24 @@ def test_the_compiled_kernels_follow_the_numpy_functions():
     rot[5:20] = quat.normalize(rot[5] + 0.05 * rng.normal(0, 1, (15, 3, 4)))  # small steps too
     ranges = np.array([[0, 12], [12, 13], [13, 40]], dtype=np.int64)
     np.testing.assert_allclose(rotation_rates(rot, ranges, 30.0), range_rates(rot, ranges, 30.0, True), atol=1e-9)
+
+
+def test_the_compiled_root_path_follows_the_numpy_integration():
+    from engine.core import quat
+    from engine.learned.kernels import root_path_and_rates
+    from engine.runtime.player import range_rates
+
+    rng = np.random.default_rng(6)
+    n, fps = 30, 30.0
+    vel, yaw_rate, pos = rng.normal(0, 1, (n, 2)), rng.normal(0, 2, n), rng.normal(0, 1, (n, 4, 3))
+    ranges = np.array([[0, 11], [11, 12], [12, 30]], dtype=np.int64)
+    root_pos, root_yaw, root_rot, rates = root_path_and_rates(vel, yaw_rate, pos, ranges, fps)
+    for a, b in ranges:  # each range from the origin: yaw and x/z summed frame by frame
+        yaw = np.concatenate([[0.0], np.cumsum(yaw_rate[a:b - 1] / fps)])
+        c, s = np.cos(yaw[:-1]), np.sin(yaw[:-1])
+        np.testing.assert_allclose(root_yaw[a:b], yaw, atol=1e-12)
+        np.testing.assert_allclose(root_pos[a + 1:b, 0], np.cumsum((vel[a:b - 1, 0] * c + vel[a:b - 1, 1] * s) / fps))
+        np.testing.assert_allclose(root_pos[a + 1:b, 2], np.cumsum((-vel[a:b - 1, 0] * s + vel[a:b - 1, 1] * c) / fps))
+        assert not root_pos[a].any() and not root_pos[:, 1].any()
+    np.testing.assert_allclose(root_rot, quat.from_yaw(root_yaw), atol=1e-6)
+    np.testing.assert_allclose(rates, range_rates(pos, ranges, fps, False), atol=1e-12)

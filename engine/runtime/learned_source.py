@@ -38,6 +38,7 @@ from engine.search.request import SearchRequest
 from engine.search.result import CONTINUE, JUMP, SearchResult
 
 F32 = npt.NDArray[np.float32]
+MEMBER_RUN = 2  # consecutive states outside the subset that cut a rollout
 MEMBER_PROBE = 4  # membership cells scanned per state (engine.learned.membership)
 
 
@@ -220,8 +221,11 @@ class LearnedSource:
         members, labels, centroids, starts = self._members
         found = nearest_labels(np.ascontiguousarray(xs[1:], dtype=np.float32), members, labels, centroids,
                                starts, MEMBER_PROBE)
-        out = np.flatnonzero((found & (1 << slot)) == 0)
-        return max(keep, int(out[0]) + 1) if len(out) else len(xs)
+        out = (found & (1 << slot)) == 0
+        if MEMBER_RUN > 1:  # only where the state stays out: a frame flickering out alone does not count
+            out = np.convolve(out, np.ones(MEMBER_RUN), "full")[MEMBER_RUN - 1:] >= MEMBER_RUN
+        first = np.flatnonzero(out)
+        return max(keep, int(first[0]) + 1) if len(first) else len(xs)
 
     def report(self, frame: int) -> tuple[int, int, float]:
         """(db_frame, range, time) an output frame reports: the database frame nearest to the buffer

@@ -58,13 +58,20 @@ def test_learned_runs_keep_to_the_subset_with_the_membership_set(torch, demo_db,
     model, _, _ = train_model(demo_db, playback_data(demo_db), tiny_settings(iterations=30, subsets=QUERIES),
                               log=lambda s: None)
     assert "membership_features" in model.arrays
-    # (Without the cut this model stays inside on 92 % of the slow walk's frames and 9 % of idle's.)
-    for query, stick in (("walk", (0.3, 0.2)), ("idle", (0.0, 0.0))):
+    from dataclasses import replace
+
+    uncut = replace(model, arrays={k: v for k, v in model.arrays.items() if not k.startswith("membership_")})
+
+    def share_inside(m, query, stick):
         mask = demo_db.frame_mask(query)
-        c = Character(demo_db, learned=model, policy=MatchPolicy(tags=query))
+        c = Character(demo_db, learned=m, policy=MatchPolicy(tags=query))
         outs = [c.update(1 / 60, {"stick": (stick[0] * np.sin(k / 40), stick[1])}) for k in range(300)]
-        inside = np.mean([mask[o.db_frame] for o in outs[30:]])
-        assert inside >= 0.97, (query, inside)
+        return np.mean([mask[o.db_frame] for o in outs[30:]])
+
+    # The same networks without the set stay inside on about 92 % of the slow walk's frames, 9 % of idle's.
+    walk, idle = share_inside(model, "walk", (0.3, 0.2)), share_inside(model, "idle", (0.0, 0.0))
+    assert walk >= 0.95 and idle >= 0.9, (walk, idle)
+    assert idle > share_inside(uncut, "idle", (0.0, 0.0)) + 0.5
     plain = train_model(demo_db, playback_data(demo_db),
                         tiny_settings(iterations=2, subsets=QUERIES, membership_error=0.0), log=lambda s: None)[0]
     assert "membership_features" not in plain.arrays

@@ -73,8 +73,9 @@ class LearnedModel:
     character starts from; state_lo / state_hi: the bounds the stepper's state is kept in (the data's
     range plus 10 %); compressor.*: the training-only encoder (not needed at runtime);
     codebook_states (U, D + L) / codebook_members (U, S): the subset codebook, normalised states of a
-    few frames per subset and which subsets each lies in (the runtime snaps jumps onto it and keeps
-    rollouts inside the active subset with it); latents (F, L): every database frame's latent (the
+    few frames per subset and which subsets each lies in (the runtime snaps jumps onto it);
+    membership_* : the membership set (engine.learned.membership), with which the runtime keeps
+    rollouts inside the active subset; latents (F, L): every database frame's latent (the
     decompressor-only mode's).
     """
 

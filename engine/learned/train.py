@@ -13,7 +13,8 @@ Three stages, each under its own time budget (and iteration cap), as in Holden e
 Beside them the model keeps a *subset codebook* (no training): up to `codebook_size` frames of each
 subset, evenly spread through it, as (x, z) states with their subset memberships. The runtime snaps
 the projector's answer onto the nearest codebook state of the active subset, so a jump lands on a real
-frame of the subset, and ends rollouts before a state whose nearest codebook frame is outside it.
+frame of the subset; and, with tag subsets, a *membership set* (engine.learned.membership) that tells
+the runtime where a rollout leaves the active subset.
 Deterministic for a seed when the iteration caps bind before the time budgets.
 """
 

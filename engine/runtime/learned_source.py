@@ -7,7 +7,10 @@ source generates: at every search the stepper rolls out the current (features, l
 `horizon` frames (range 0, the continuation) and, when the projector's answer for the query (in the active
 state's subset, snapped onto the model's subset codebook: a real frame of that subset) costs less
 than continuing, rolls that out too (range 1, the jump target); anchored (`model.anchored()`), playing
-on restarts from the subset's codebook frame nearest to the shown state at every search. The
+on restarts from the subset's codebook frame nearest to the shown state at every search. Under a tag
+query each rollout ends where its states leave the subset (two in a row whose nearest database frame,
+as the model's membership set tells it, lies outside), so the character searches there and jumps back
+in, as lookup does where a subset's run ends. The
 decompressor turns every buffered state into a pose, root motion and contacts. No animation database
 and no torch are needed; with a database given, each output frame also reports the database frame
 nearest to its features (`db_frame`, range and time), which is how tag compliance is measured.

@@ -62,6 +62,8 @@ def test_learn_cli_writes_a_model_and_the_memory_figures(torch, tmp_path, capsys
     (["engine/data/demo/manifest.yaml", "-o", "{tmp}/m.npz", "--stages", "stepper"], "no model to take them from"),
     (["engine/data/demo/manifest.yaml", "-o", "{tmp}/m.npz", "--subsets", "wlk"], "wlk"),
     (["engine/data/demo/manifest.yaml", "-o", "{tmp}/m.npz", "--codebook", "-1"], "--codebook must be 0 or more"),
+    (["engine/data/demo/manifest.yaml", "-o", "{tmp}/m.npz", "--membership-error", "1.5"],
+     "--membership-error must be in [0, 1)"),
 ])
 def test_learn_refuses_bad_input_with_one_line(torch, tmp_path, capsys, args, message):
     rc = main(["learn"] + [a.replace("{tmp}", str(tmp_path)) for a in args] + ["--iterations", "1"])

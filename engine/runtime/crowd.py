@@ -2,11 +2,20 @@
 
 `crowd.update(dt, inputs)` takes the frame's inputs per character — a list of n mappings (as
 `GraphCharacter.update` takes), a mapping of input name to n per-character values (a column: an (n, 2)
-array for a vec2 like `stick`, a list of strings for an enum), or None — and returns the n FrameOutputs.
-Each character keeps its own state machine, montages, events and motion-matching state; the crowd runs
-every character's frame up to its search (`GraphCharacter.steps`), answers all the frame's requests with
-one `search_batch` call (grouped by subset and settings, one compiled call per group) and finishes the
-frames. The motion equals N separate characters' (`tests/runtime/test_crowd.py`).
+array for a vec2 like `stick`, a list of strings for an enum), or None — and returns the n FrameOutputs
+(a `CrowdOutputs` sequence: each FrameOutput is made when first read; `crowd.update(...).frame` is the
+`CrowdFrame` of arrays, (n, J, 3) global positions etc., for callers that read a crowd at once).
+
+Each character keeps its own state machine, montages, events and Python-side motion-matching objects
+(policy, last search, selected history); the numbers of its motion matching live in arrays
+(`engine.runtime.crowd_state`). A frame: every character's machine tick (`GraphCharacter.before_core`);
+the compiled `pre_search` kernel (stages 1-6 of `Character.steps`) for all characters at once; one
+`search_batch` for every character that searches (grouped by subset and settings, one compiled call per
+group); the compiled `post_search` kernel (stages 6-11); then each character's events and
+`GraphCharacter.after_core`. A character whose frame needs what the kernels do not cover — a montage
+playing, an AI path or desired-velocity input, a learned model, warping, past trajectory samples, the
+numpy pose kernel or no numba — runs that frame on its own `GraphCharacter` path with the state copied
+over and back, exactly. The motion equals N separate characters' (`tests/runtime/test_crowd*.py`).
 
 Level of detail: `importance` (n,) in [0, 1] per character (default 1) stretches a character's regular
 search interval by `1 / max(importance, lod_floor)`; forced searches (a policy change, a range or subset
@@ -15,18 +24,91 @@ end, an input spike) still happen on time. At importance 1 the motion is exactly
 
 from __future__ import annotations
 
-from dataclasses import replace
+import math
+from dataclasses import dataclass, replace
 from typing import Any, Mapping, Sequence
 
 import numpy as np
 import numpy.typing as npt
 
 from engine.core.errors import StatematchError
+from engine.runtime import crowd_kernels as ck
 from engine.runtime.character import FrameOutput
+from engine.runtime.crowd_state import CrowdState, settings_row
+from engine.runtime.intent import Inputs, check_dt
+from engine.runtime.pose_kernel import pose_frame_numba
 from engine.runtime.settings import CharacterSettings
 
 # The lowest importance the level of detail honours (a character searches at least every 1/LOD_FLOOR intervals).
 LOD_FLOOR = 0.1
+
+
+@dataclass(frozen=True, eq=False)
+class CrowdFrame:
+    """One crowd frame as arrays, row i for character i (the fields of FrameOutput, stacked): local_rotations
+    (n, J, 4), local_positions / global_positions (n, J, 3), root_position / sim_position (n, 3),
+    root_rotation (n, 4), sim_yaw / desired_yaw / time (n,), desired_velocity (n, 3), range_index /
+    db_frame (n,), trajectory / trajectory_directions / matched_trajectory (n, S, 3), searched / jumped (n,);
+    the Python per character: search results, events, curves; `trajectory_times` (S,)."""
+
+    local_rotations: np.ndarray
+    local_positions: np.ndarray
+    global_positions: np.ndarray
+    root_position: np.ndarray
+    root_rotation: np.ndarray
+    sim_position: np.ndarray
+    sim_yaw: np.ndarray
+    desired_velocity: np.ndarray
+    desired_yaw: np.ndarray
+    range_index: np.ndarray
+    time: np.ndarray
+    db_frame: np.ndarray
+    trajectory: np.ndarray
+    trajectory_directions: np.ndarray
+    matched_trajectory: np.ndarray
+    searched: np.ndarray
+    jumped: np.ndarray
+    search: list
+    events: list
+    curves: list
+    trajectory_times: tuple
+    outputs: list  # a FrameOutput per character once made (those on their own path: at once)
+
+    def output(self, i: int) -> FrameOutput:
+        """Character i's FrameOutput (views of the arrays), made once."""
+        out = self.outputs[i]
+        if out is None:
+            out = self.outputs[i] = FrameOutput(
+                local_rotations=self.local_rotations[i], local_positions=self.local_positions[i],
+                global_positions=self.global_positions[i], root_position=self.root_position[i],
+                root_rotation=self.root_rotation[i], sim_position=self.sim_position[i],
+                sim_yaw=float(self.sim_yaw[i]), desired_velocity=self.desired_velocity[i],
+                desired_yaw=float(self.desired_yaw[i]), range_index=int(self.range_index[i]),
+                time=float(self.time[i]), db_frame=int(self.db_frame[i]), search=self.search[i],
+                trajectory=self.trajectory[i], trajectory_directions=self.trajectory_directions[i],
+                matched_trajectory=self.matched_trajectory[i], trajectory_times=self.trajectory_times,
+                searched=bool(self.searched[i]), jumped=bool(self.jumped[i]), events=self.events[i],
+                curves=self.curves[i] if self.curves[i] is not None else {})
+        return out
+
+
+class CrowdOutputs(Sequence):
+    """The n FrameOutputs of a crowd frame, each made when first read; `.frame` is the CrowdFrame."""
+
+    def __init__(self, frame: CrowdFrame) -> None:
+        self.frame = frame
+
+    def __len__(self) -> int:
+        return len(self.frame.outputs)
+
+    def __getitem__(self, i: Any) -> Any:
+        if isinstance(i, slice):
+            return [self.frame.output(k) for k in range(len(self))[i]]
+        n = len(self)
+        k = int(i)
+        if not -n <= k < n:
+            raise IndexError(f"crowd frame index {i} out of range for {n} characters")
+        return self.frame.output(k % n)
 
 
 class Crowd:
@@ -48,6 +130,7 @@ class Crowd:
         self.characters = [engine.spawn(s) for s in per]
         self._base_interval = [c.character.settings.search_interval for c in self.characters]
         self.importance = np.ones(n)
+        self._setup()
         if importance is not None:
             self.set_importance(importance)
 
@@ -71,38 +154,347 @@ class Crowd:
         """Each character's active leaf state."""
         return [c.state for c in self.characters]
 
-    def update(self, dt: float, inputs: Sequence[Mapping[str, Any]] | Mapping[str, Any] | None = None
-               ) -> list[FrameOutput]:
-        """Advance every character by `dt` seconds; returns their FrameOutputs in order."""
-        from engine.search import search_batch
+    # --- the arrays ---------------------------------------------------------------------------------
 
+    def _setup(self) -> None:
+        """The database's arrays as the kernels read them, and every character's row of the state."""
+        n = len(self.characters)
+        self._kernel = np.zeros(n, dtype=np.bool_)  # stepped by the kernels (else always its own path)
+        self._seen: list[Any] = [None] * n  # the settings object each row was filled from
+        if n == 0 or not ck.NUMBA:
+            return
+        c0 = self.characters[0].character
+        db, data = c0.db, c0.data
+        self._data = data
+        self._starts = np.asarray(data.ranges[:, 0], dtype=np.int64).copy()
+        self._stops = np.asarray(data.ranges[:, 1], dtype=np.int64).copy()
+        self._durations = np.array(data._durations, dtype=np.float64)
+        self._fps = float(data.fps)
+        self._root_xz = np.ascontiguousarray(data.root_positions[:, [0, 2]], dtype=np.float64)
+        self._root_yaw = np.ascontiguousarray(data.root_yaw, dtype=np.float64)
+        self._range_of_frame = np.asarray(db.range_of_frame, dtype=np.int64)
+        self._features = np.ascontiguousarray(db.features)
+        self._norm = np.ascontiguousarray(np.stack([np.asarray(db.feature_mean, dtype=np.float64),
+                                                    np.asarray(db.feature_scale, dtype=np.float64)], axis=1))
+        self._contacts = np.ascontiguousarray(db.contacts, dtype=np.bool_)
+        self._parents = np.asarray(db.skeleton.parents, dtype=np.int64)
+        self._roots = np.ascontiguousarray(data.roots, dtype=np.bool_)
+        self._future_times = np.ascontiguousarray(c0._future_times, dtype=np.float64)
+        kinds, times, x_cols, z_cols = c0._query_layout
+        self._layout = np.ascontiguousarray(np.stack([kinds, times, x_cols, z_cols], axis=1), dtype=np.int64)
+        self._output_idx = c0._output_idx
+        self._legs = c0._legs
+        self._leg_rows = ck.foot_lock_rows(self._legs) if self._legs else np.zeros((0, 5), dtype=np.int64)
+        self._matched_local = None
+        if c0._matched_channel is not None:
+            c0._matched(0)  # fills the database's cache of every frame's matched samples
+            ch = c0._matched_channel
+            self._matched_local = np.ascontiguousarray(db._cache[("runtime.matched_samples", ch.start, ch.stop)])
+        self._run_end_rows: dict[Any, int] = {}
+        self._run_ends = np.zeros((0, db.num_frames), dtype=np.int64)
+        self._lock_dt: float | None = None
+        self.state = CrowdState(n, db.skeleton.num_joints, len(self._legs), len(self._future_times))
+        self._lock_params = np.zeros((n, 15))
+        self._speeds: dict[Any, tuple[float, float, float]] = {}
+        for i in range(n):
+            self._refresh(i)
+
+    def _eligible(self, c: Any) -> bool:
+        """Whether the kernels cover this character's frames (else it always takes its own path)."""
+        s = c.settings
+        return (ck.NUMBA and self._matched_local is not None and c._learned is None and c.data is self._data
+                and c._pose_frame is pose_frame_numba and not c._has_past and not (s.warp.orientation or s.warp.stride)
+                and c._legs == self._legs)
+
+    def _refresh(self, i: int) -> None:
+        """Row i after character i's settings changed (or at the start): eligibility, settings, heights."""
+        c = self.characters[i].character
+        was = bool(self._kernel[i])
+        now = self._eligible(c)
+        if was and not now:
+            self.state.store(i, c)
+        elif now and not was:
+            self.state.load(c, i)
+        self._kernel[i] = now
+        self._seen[i] = c.settings
+        if now:
+            st = self.state
+            st.prm[i] = settings_row(c.settings)
+            if self._legs:
+                st.heights[i] = ck.foot_lock_heights(len(self._legs), c._planted_heights, c._planted_toes)
+            self._lock_dt = None
+
+    def _subset_row(self, tags: Any) -> int:
+        """The row of the stacked subset run ends for a policy's tags (-1: no tags), added on first use."""
+        if tags is None:
+            return -1
+        key = tags if isinstance(tags, (str, tuple)) or tags is None else id(tags)
+        row = self._run_end_rows.get(key)
+        if row is None:
+            from engine.runtime.player import cached_subset_run_ends
+
+            ends = cached_subset_run_ends(self.engine.db, tags)
+            self._run_ends = np.ascontiguousarray(np.vstack([self._run_ends, ends[None].astype(np.int64)]))
+            row = self._run_end_rows[key] = len(self._run_ends) - 1
+        return row
+
+    def _gait_speeds(self, intent: Any, gait: Any) -> tuple[float, float, float]:
+        key = (id(intent), gait) if gait is None or type(gait) is str else None
+        found = self._speeds.get(key) if key is not None else None
+        if found is None:
+            g = intent.speeds(gait)
+            found = (g.forward, g.side, g.back)
+            if key is not None:
+                self._speeds[key] = found
+        return found
+
+    # --- one frame ----------------------------------------------------------------------------------
+
+    def update(self, dt: float, inputs: Sequence[Mapping[str, Any]] | Mapping[str, Any] | None = None
+               ) -> CrowdOutputs:
+        """Advance every character by `dt` seconds; returns their FrameOutputs in order (a CrowdOutputs)."""
+        from engine.search import search_batch
+        from engine.search.request import SearchRequest
+
+        dt = check_dt(dt)
         rows = self._rows(inputs)
-        characters = self.characters
-        outputs: list[Any] = [None] * len(characters)
-        steps = [c.steps(dt, row) for c, row in zip(characters, rows)]
-        pending: list[tuple[int, Any]] = []
-        for i, frame in enumerate(steps):
+        graph_chars = self.characters
+        n = len(graph_chars)
+        use_kernels = n > 0 and ck.NUMBA
+        st = self.state if use_kernels else None
+        fast = np.zeros(n, dtype=np.bool_)
+        ticks: list[Any] = [None] * n
+        slow: list[tuple[int, Any]] = []  # (character, its inputs) on its own path this frame
+        if use_kernels:
+            stick, camera, facing_in = np.zeros((n, 2)), np.zeros(n), np.full(n, np.nan)
+            strafe, interrupt = np.zeros(n, dtype=np.bool_), np.zeros(n, dtype=np.bool_)
+            speeds, subset_row = np.zeros((n, 3)), np.full(n, -1, dtype=np.int64)
+            cut, blend_halflife = np.zeros(n, dtype=np.bool_), np.full(n, np.nan)
+            min_segment, jump_margin = np.zeros(n), np.zeros(n)
+        # 1-2 of the graph frame: every machine's tick and its montage calls (GraphCharacter.before_core).
+        for i, g in enumerate(graph_chars):
+            tick, char_inputs = g.before_core(dt, rows[i])
+            ticks[i] = tick
+            c = g.character
+            if use_kernels and c.settings is not self._seen[i]:
+                self._refresh(i)
+            layer = g.montages
+            if not (use_kernels and self._kernel[i] and (layer is None or layer.idle)):
+                slow.append((i, char_inputs))
+                continue
+            x = Inputs.coerce(char_inputs)
+            if x.desired_velocity is not None or x.path is not None:
+                slow.append((i, char_inputs))
+                continue
+            fast[i] = True
+            # Character.steps' own Python bookkeeping: the policy and whether its change interrupts.
+            if tick.policy is not None:
+                c.policy = tick.policy
+            policy, prev = c.policy, c._prev_policy
+            interrupt[i] = policy is not prev and policy != prev and c._policy_interrupts(prev, policy)
+            c._prev_policy = policy
+            subset_row[i] = self._subset_row(policy.tags)
+            rules = policy.settings
+            min_segment[i], jump_margin[i] = rules.min_segment_s, rules.jump_margin
+            blend = tick.blend
+            if blend is not None:
+                cut[i] = blend.mode == "none"
+                if blend.halflife is not None:
+                    blend_halflife[i] = blend.halflife
+            stick[i, 0], stick[i, 1] = float(x.stick[0]), float(x.stick[1])
+            camera[i] = x.camera_yaw
+            if x.strafe:
+                strafe[i] = True
+                if x.facing_yaw is not None:
+                    facing_in[i] = x.facing_yaw
+            speeds[i] = self._gait_speeds(c.settings.intent, x.gait)
+
+        joints = len(self._parents) if use_kernels else 0
+        samples = len(self._future_times) if use_kernels else 0
+        if use_kernels:
+            desired_v, desired_yaw = np.zeros((n, 3)), np.zeros(n)
+            traj_pos, traj_dir, traj_vel = np.zeros((n, samples, 3)), np.zeros((n, samples, 3)), np.zeros((n, samples, 3))
+            reason, current = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
+            query = np.zeros((n, self._features.shape[1]), dtype=np.float32)
+            # Stages 1-6 of Character.steps for every character on the kernels.
+            ck.pre_search(dt, fast, st.prm, stick, camera, strafe, facing_in, speeds, interrupt, subset_row,
+                          self._run_ends, self._future_times, self._starts, self._stops, self._durations, self._fps,
+                          self._layout, self._features, self._norm,
+                          st.sim_pos, st.sim_vel, st.sim_acc, st.sim_yaw, st.sim_w, st.has_prev, st.prev_dv,
+                          st.prev_dyaw, st.prev_vc, st.prev_rc, st.clock, st.search_timer, st.spike_timer,
+                          st.started, st.range_index, st.time, st.root_pos, st.root_yaw,
+                          desired_v, desired_yaw, traj_pos, traj_dir, traj_vel, reason, current, query)
+
+        # 6. One batched search: the kernels' characters' requests and those of the characters on their own path.
+        requests: list[Any] = []
+        owners: list[tuple[int, Any]] = []  # (character, its frame generator or None for the kernels')
+        searching = np.flatnonzero(reason) if use_kernels else np.zeros(0, dtype=np.int64)
+        for i in searching.tolist():
+            c = graph_chars[i].character
+            policy = c.policy
+            clock = float(st.clock[i])
+            keep = policy.settings.reselect_history_s
+            c._selected = [(f, t) for f, t in c._selected if clock - t < keep]
+            why = int(reason[i])
+            request = SearchRequest(
+                query=query[i], tags=policy.tags,
+                current_frame=int(current[i]) if st.started[i] and why not in (ck.RANGE_END, ck.SUBSET_END) else None,
+                settings=policy.settings, history=tuple((f, clock - t) for f, t in c._selected))
+            c.last_request = request
+            requests.append(request)
+            owners.append((i, None))
+        outputs: list[Any] = [None] * n
+        frames: dict[int, Any] = {}
+        for i, char_inputs in slow:
+            g = graph_chars[i]
+            if self._kernel[i]:
+                st.store(i, g.character)
+            tick = ticks[i]
+            steps = g.character.steps(dt, char_inputs, policy=tick.policy, blend=tick.blend)
+            frames[i] = steps
             try:
-                pending.append((i, next(frame)))
+                requests.append(next(steps))
+                owners.append((i, steps))
             except StopIteration as done:
                 outputs[i] = done.value
+        best = np.full(n, -1, dtype=np.int64)
+        kept = np.zeros(n, dtype=np.bool_)
+        cost, continuing = np.zeros(n), np.full(n, np.nan)
         db = self.engine.db
-        while pending:  # one round per frame in practice (a frame searches at most once)
+        while requests:  # one round per frame in practice (a frame searches at most once)
             by_backend: dict[str, list[int]] = {}
-            for k, (i, _) in enumerate(pending):
-                by_backend.setdefault(characters[i].character.settings.search_backend, []).append(k)
-            results: list[Any] = [None] * len(pending)
+            for k, (i, _) in enumerate(owners):
+                by_backend.setdefault(graph_chars[i].character.settings.search_backend, []).append(k)
+            results: list[Any] = [None] * len(requests)
             for backend, ks in by_backend.items():
-                for k, result in zip(ks, search_batch(db, [pending[k][1] for k in ks], backend)):
+                for k, result in zip(ks, search_batch(db, [requests[k] for k in ks], backend)):
                     results[k] = result
-            following: list[tuple[int, Any]] = []
-            for (i, _), result in zip(pending, results):
+            following, following_owners = [], []
+            for (i, steps), result in zip(owners, results):
+                if steps is None:
+                    graph_chars[i].character.last_search = result
+                    b = best[i] = int(result.frame)
+                    kept[i] = bool(result.kept_current)
+                    if b >= 0:
+                        cost[i] = float(result.cost)
+                    if result.continuing_cost is not None:
+                        continuing[i] = result.continuing_cost
+                    continue
                 try:
-                    following.append((i, steps[i].send(result)))
+                    following.append(steps.send(result))
+                    following_owners.append((i, steps))
                 except StopIteration as done:
                     outputs[i] = done.value
-            pending = following
-        return outputs
+            requests, owners = following, following_owners
+
+        frame = self._finish(dt, fast, ticks, reason, current, best, kept, cost, continuing, min_segment,
+                             jump_margin, cut, blend_halflife, subset_row, desired_v, desired_yaw, traj_pos,
+                             traj_dir, outputs) if use_kernels else None
+        # The characters on their own path: the state back into the arrays, then the graph's after half.
+        for i, _ in slow:
+            g = graph_chars[i]
+            if use_kernels and self._kernel[i]:
+                st.load(g.character, i)
+            out = g.after_core(dt, ticks[i], outputs[i])
+            outputs[i] = out
+            if frame is not None:
+                self._put(frame, i, out)
+        if frame is None:
+            frame = _frame_of(outputs)
+        return CrowdOutputs(frame)
+
+    def _finish(self, dt, fast, ticks, reason, current, best, kept, cost, continuing, min_segment, jump_margin,
+                cut, blend_halflife, subset_row, desired_v, desired_yaw, traj_pos, traj_dir, outputs) -> CrowdFrame:
+        """Stages 6-11 on the kernels, then each kernel character's events and idle montage layer."""
+        st = self.state
+        n = len(self.characters)
+        joints, feet, samples = len(self._parents), len(self._legs), self._matched_local.shape[1]
+        hold, jumped = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.bool_)
+        jump_from_range, jump_to_time = np.zeros(n, dtype=np.int64), np.zeros(n)
+        range_ended = np.zeros(n, dtype=np.bool_)
+        out_rot, out_pos, out_global = np.zeros((n, joints, 4)), np.zeros((n, joints, 3)), np.zeros((n, joints, 3))
+        root_rotation, db_frame = np.zeros((n, 4)), np.zeros(n, dtype=np.int64)
+        matched = np.zeros((n, samples, 3))
+        if self._lock_dt != dt:
+            self._fill_lock_params(dt)
+        ck.post_search(dt, fast, st.prm, reason, current, best, kept, cost, continuing, min_segment, jump_margin,
+                       cut, blend_halflife, subset_row, self._run_ends, self._starts, self._stops, self._durations,
+                       self._fps, self._range_of_frame, self._data.rotations, self._data.positions,
+                       self._data.angular_velocities, self._data.velocities, self._root_xz, self._root_yaw,
+                       self._parents, self._roots, self._contacts, self._leg_rows, st.heights, self._lock_params,
+                       self._matched_local, st.sim_pos, st.sim_yaw, st.clock, st.started, st.last_jump_clock,
+                       st.range_index, st.time, st.root_pos, st.root_yaw, st.rate, st.frame_start_yaw,
+                       st.animation_move, st.root_off, st.offset_halflife, st.off_rot, st.off_av, st.off_pos,
+                       st.off_vel, st.lock_state, hold, jumped, jump_from_range, jump_to_time, range_ended,
+                       out_rot, out_pos, out_global, root_rotation, db_frame, matched)
+        idx = self._output_idx
+        c0 = self.characters[0].character
+        frame = CrowdFrame(
+            local_rotations=out_rot, local_positions=out_pos, global_positions=out_global,
+            root_position=st.root_pos.copy(), root_rotation=root_rotation, sim_position=st.sim_pos.copy(),
+            sim_yaw=st.sim_yaw.copy(), desired_velocity=desired_v, desired_yaw=desired_yaw,
+            range_index=st.range_index.copy(), time=st.time.copy(), db_frame=db_frame,
+            trajectory=traj_pos[:, idx], trajectory_directions=traj_dir[:, idx], matched_trajectory=matched,
+            searched=reason != 0, jumped=jumped, search=[None] * n, events=[None] * n, curves=[None] * n,
+            trajectory_times=c0._output_times, outputs=outputs)
+        ranges = self._data.ranges
+        searches, all_events, all_curves = frame.search, frame.events, frame.curves
+        for i in np.flatnonzero(fast).tolist():
+            g = self.characters[i]
+            c = g.character
+            searches[i] = c.last_search
+            events: list[dict[str, Any]] = []
+            why = int(reason[i])
+            if why:
+                b, cur = int(best[i]), int(current[i])
+                calm = ck.HOLDS[int(hold[i])]
+                events.append({"type": "search", "reason": ck.REASONS[why], "best_frame": b,
+                               "cost": float(cost[i]) if b >= 0 else None,
+                               "kept_current": bool(kept[i]) or calm is not None, "current_frame": cur,
+                               **({"held": calm} if calm is not None else {})})
+                if jumped[i]:
+                    to_range = int(st.range_index[i])  # time advance keeps the range jumped to
+                    events.append({"type": "jump", "from_frame": cur, "to_frame": b,
+                                   "from_range": int(jump_from_range[i]), "to_range": to_range,
+                                   "to_time": float(jump_to_time[i])})
+                    c._selected.append((b, float(st.clock[i])))
+            if range_ended[i]:
+                r = int(st.range_index[i])
+                events.append({"type": "range_end", "range": r, "db_frame": int(ranges[r][1]) - 1})
+            # 4-6 of the graph frame with an idle montage layer (GraphCharacter.after_core).
+            if g.montages is not None:
+                curves = g.advance_idle_layer(dt)
+                if curves:
+                    all_curves[i] = dict(curves)
+            tick = ticks[i]
+            if tick.events:
+                events[:0] = [dict(e) for e in tick.events]
+            all_events[i] = events
+        return frame
+
+    def _fill_lock_params(self, dt: float) -> None:
+        """The foot-lock settings and dt per kernel character, as the compiled leg loop reads them."""
+        rows: dict[int, np.ndarray] = {}
+        for i, g in enumerate(self.characters):
+            if self._kernel[i]:
+                fl = g.character.settings.foot_lock
+                row = rows.get(id(fl))
+                if row is None:
+                    row = rows[id(fl)] = ck.foot_lock_params(fl, dt)
+                self._lock_params[i] = row
+        self._lock_dt = dt
+
+    def _put(self, frame: CrowdFrame, i: int, out: FrameOutput) -> None:
+        """Row i of the frame's arrays := a FrameOutput made on the character's own path."""
+        frame.local_rotations[i], frame.local_positions[i] = out.local_rotations, out.local_positions
+        frame.global_positions[i], frame.root_position[i] = out.global_positions, out.root_position
+        frame.root_rotation[i], frame.sim_position[i], frame.sim_yaw[i] = out.root_rotation, out.sim_position, out.sim_yaw
+        frame.desired_velocity[i], frame.desired_yaw[i] = out.desired_velocity, out.desired_yaw
+        frame.range_index[i], frame.time[i], frame.db_frame[i] = out.range_index, out.time, out.db_frame
+        frame.trajectory[i], frame.trajectory_directions[i] = out.trajectory, out.trajectory_directions
+        frame.matched_trajectory[i] = out.matched_trajectory
+        frame.searched[i], frame.jumped[i] = out.searched, out.jumped
+        frame.search[i], frame.events[i], frame.curves[i] = out.search, out.events, out.curves
 
     def _rows(self, inputs: Any) -> list[Mapping[str, Any] | None]:
         n = len(self.characters)
@@ -124,4 +516,18 @@ class Crowd:
         return rows
 
 
-__all__ = ["Crowd", "LOD_FLOOR"]
+def _frame_of(outputs: list[FrameOutput]) -> CrowdFrame:
+    """A CrowdFrame stacked from FrameOutputs (a crowd stepped without the kernels)."""
+    def stack(name: str, shape: tuple = (0,)) -> np.ndarray:
+        return np.array([getattr(o, name) for o in outputs]) if outputs else np.zeros(shape)
+
+    return CrowdFrame(
+        **{name: stack(name) for name in ("local_rotations", "local_positions", "global_positions", "root_position",
+                                           "root_rotation", "sim_position", "sim_yaw", "desired_velocity",
+                                           "desired_yaw", "range_index", "time", "db_frame", "trajectory",
+                                           "trajectory_directions", "matched_trajectory", "searched", "jumped")},
+        search=[o.search for o in outputs], events=[o.events for o in outputs], curves=[o.curves for o in outputs],
+        trajectory_times=outputs[0].trajectory_times if outputs else (), outputs=list(outputs))
+
+
+__all__ = ["Crowd", "CrowdFrame", "CrowdOutputs", "LOD_FLOOR"]

@@ -92,6 +92,14 @@ class GraphCharacter:
     def steps(self, dt: float, inputs: Mapping[str, Any] | None = None):
         """`update` as a generator (as `Character.steps`): yields the frame's SearchRequest when it
         searches, takes the SearchResult back by `send`, returns the FrameOutput."""
+        tick, character_inputs = self.before_core(dt, inputs)
+        out = yield from self.character.steps(dt, character_inputs, policy=tick.policy, blend=tick.blend)
+        return self.after_core(dt, tick, out)
+
+    def before_core(self, dt: float, inputs: Mapping[str, Any] | None) -> tuple[TickResult, dict[str, Any]]:
+        """The frame up to the motion-matching core (1-2 of the module docstring): ticks the machine with
+        its inputs and starts the montages entered states call; returns the tick and the character's inputs.
+        A crowd (`engine.runtime.crowd`) runs the core of many characters in arrays between the two halves."""
         inputs = inputs or {}
         split = self.engine._input_split(tuple(inputs))
         tick = self.machine.tick(dt, {k: inputs[k] for k in split[0]})
@@ -100,19 +108,23 @@ class GraphCharacter:
         if layer is not None:
             for call in tick.montage_calls:
                 layer.play_request(call)
-        out = yield from self.character.steps(dt, {k: inputs[k] for k in split[1]},
-                                              policy=tick.policy, blend=tick.blend)
+        return tick, {k: inputs[k] for k in split[1]}
+
+    def after_core(self, dt: float, tick: TickResult, out: FrameOutput) -> FrameOutput:
+        """The frame after the motion-matching core (4-6 of the module docstring): the montage layer over
+        the core's pose, its events fed back to the machine, the curves, the tick's events first."""
         curves: dict[str, float] = {}
+        layer = self.montages
         if layer is not None:
             if layer.idle:  # most frames: the character's own pose stands, so it is not copied
-                layer.advance_idle(dt)
                 pose, montage_events = None, []
+                curves = self.advance_idle_layer(dt)
             else:
                 pose, montage_events = layer.update(dt, out.local_rotations, out.local_positions)
                 self._feed_back(montage_events)
-            curves = layer.curves
-            if curves:
-                self.machine.curves(curves)
+                curves = layer.curves
+                if curves:
+                    self.machine.curves(curves)
             if pose is not None and pose.root_motion.weight > 0.0:
                 out = self._apply_root_motion(out, pose)
             elif pose is not None and any(w > 0.0 for w in pose.slot_weights.values()):
@@ -124,6 +136,16 @@ class GraphCharacter:
         if tick.events:
             out.events[:0] = [dict(e) for e in tick.events]
         return dataclasses.replace(out, curves=dict(curves)) if curves else out
+
+    def advance_idle_layer(self, dt: float) -> dict[str, float]:
+        """An idle montage layer's frame: advanced without touching the pose; its curves (written into the
+        machine's `on_curve` variables when there are any) are returned."""
+        layer = self.montages
+        layer.advance_idle(dt)
+        curves = layer.curves
+        if curves:
+            self.machine.curves(curves)
+        return curves
 
     def _apply_root_motion(self, out: FrameOutput, pose: Any) -> FrameOutput:
         """A root-motion montage moves the character: the root (and the simulation with it) by the

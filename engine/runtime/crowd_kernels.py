@@ -1,0 +1,503 @@
+"""The compiled frame of a crowd: `Character.steps` for N characters at once, in two kernels around the search.
+
+`pre_search` runs stages 1-6 of `Character.steps` (intent from the stick, input spikes, the simulation and
+its predicted trajectory, whether to search, the query) and `post_search` stages 6-11 (jump + inertialize,
+advance time with time warping, root motion and sync, pose + forward kinematics, foot locking, matched
+trajectory) for every character the crowd steps in arrays, one loop over the characters per call. The
+stage comments carry `Character.steps`' numbers and each helper names the method it mirrors, with the same
+floating-point operations in the same order, so the motion equals a separate character's (to rounding).
+The pose, inertialization, spring and foot-lock inner loops are the existing compiled kernels, called
+per character (`pose_kernel._kernel`, `pose_kernel._transition_kernel`, `trajectory._spring_rows`, and
+the foot-lock leg loop through `foot_lock_legs`). Needs numba (`NUMBA`); without it a crowd steps every
+character on its own Python path.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from engine.core.spring import _EPS, LN2
+from engine.runtime import footlock
+
+try:
+    import numba
+
+    from engine.runtime.pose_kernel import _kernel as _pose_kernel
+    from engine.runtime.pose_kernel import _slerp_rows, _transition_kernel
+    from engine.runtime.trajectory import _spring_rows
+
+    NUMBA = True
+    _njit = numba.njit(cache=True)
+except ImportError:  # pragma: no cover - exercised only without numba
+    NUMBA = False
+
+    def _njit(function):
+        return function
+
+# Search reasons (codes in `reason`; 0: no search), in `Character.steps`' order of precedence.
+REASONS = (None, "start", "policy", "range_end", "subset_end", "input", "interval")
+START, POLICY, RANGE_END, SUBSET_END, INPUT, INTERVAL = 1, 2, 3, 4, 5, 6
+# Calm-hold codes (`Character._calm_hold`; 0: the search may jump).
+HOLDS = (None, "min_segment", "jump_margin")
+
+# Columns of the per-character settings array `prm` (`crowd_state.settings_row` fills them).
+(P_DEAD_ZONE, P_MAG_EXP, P_VEL_RATE, P_ROT_RATE, P_VEL_THRESHOLD, P_ROT_THRESHOLD, P_SPIKE_COOLDOWN,
+ P_SEARCH_INTERVAL, P_TIME_WARP, P_TIME_WARP_HALFLIFE, P_TIME_WARP_MIN_SPEED, P_ADJ_POS_HALFLIFE,
+ P_ADJ_ROT_HALFLIFE, P_ADJ_VEL_RATIO, P_CLAMP_DISTANCE, P_CLAMP_ANGLE, P_INERT_HALFLIFE, P_FOOT_LOCK) = range(18)
+N_PARAMS = 18
+
+# Columns of the per-character root offset `root_off` (`inertialize.RootOffset`).
+R_X, R_Z, R_VX, R_VZ, R_YAW, R_YAW_RATE = range(6)
+
+
+def foot_lock_rows(legs: tuple) -> np.ndarray:
+    """The legs' joint rows as the compiled foot-lock loop reads them (thin wrapper over footlock)."""
+    return footlock._leg_rows(legs)
+
+
+def foot_lock_params(settings: footlock.FootLockSettings, dt: float) -> np.ndarray:
+    """A FootLockSettings and dt as the compiled foot-lock loop reads them (thin wrapper over footlock)."""
+    return footlock._params(settings, dt)
+
+
+def foot_lock_heights(feet: int, planted, toe_planted) -> np.ndarray:
+    """(K, 2) planted ankle / toe heights as the compiled foot-lock loop reads them (wrapper over footlock)."""
+    return footlock._heights(feet, planted, toe_planted)
+
+
+foot_lock_legs = footlock._lock_legs  # the compiled per-leg loop of `lock_feet_in_place`
+
+
+# --- scalar helpers, each the method of the same name in character.py / player.py / intent.py ----------
+
+@_njit
+def _wrap(a):
+    """intent.wrap_angle."""
+    return a - 2.0 * math.pi * math.floor((a + math.pi) / (2.0 * math.pi))
+
+
+@_njit
+def _damper_alpha(halflife, dt):
+    """spring.damper_alpha."""
+    return 1.0 - math.exp(-LN2 * dt / (halflife + _EPS))
+
+
+@_njit
+def _spring_rate(halflife):
+    """spring.spring_rate."""
+    return 2.0 * LN2 / (halflife + _EPS)
+
+
+@_njit
+def _frame(starts, stops, fps, r, t):
+    """PlaybackData.frame."""
+    return min(starts[r] + int(math.floor(t * fps + 0.5)), stops[r] - 1)
+
+
+@_njit
+def _frames(starts, stops, durations, fps, r, t):
+    """player._frames: the two frames around t and the weight between them."""
+    last = stops[r] - 1
+    position = min(max(t, 0.0), durations[r]) * fps
+    k = int(math.floor(position))
+    i0 = min(starts[r] + k, last)
+    i1 = min(i0 + 1, last)
+    return i0, i1, position - k
+
+
+@_njit
+def _root_velocity_xz(starts, stops, durations, fps, root_xz, root_yaw, r, t):
+    """player.root_velocity_xz."""
+    stop = stops[r]
+    if stop - starts[r] < 2:
+        return 0.0, 0.0, 0.0
+    i0, _, _ = _frames(starts, stops, durations, fps, r, t)
+    i0 = min(i0, stop - 2)
+    dx, dz = (root_xz[i0 + 1, 0] - root_xz[i0, 0]) * fps, (root_xz[i0 + 1, 1] - root_xz[i0, 1]) * fps
+    yaw = root_yaw[i0]
+    c, s = math.cos(yaw), math.sin(yaw)
+    return dx * c - dz * s, dx * s + dz * c, (root_yaw[i0 + 1] - yaw) * fps
+
+
+@_njit
+def _root_xz_yaw(starts, stops, durations, fps, root_xz, root_yaw, r, t):
+    """player._root_xz_yaw."""
+    i0, i1, u = _frames(starts, stops, durations, fps, r, t)
+    return (root_xz[i0, 0] + (root_xz[i1, 0] - root_xz[i0, 0]) * u,
+            root_xz[i0, 1] + (root_xz[i1, 1] - root_xz[i0, 1]) * u,
+            root_yaw[i0] + (root_yaw[i1] - root_yaw[i0]) * u)
+
+
+@_njit
+def _root_displacement_xz(starts, stops, durations, fps, root_xz, root_yaw, r, t0, t1):
+    """player.root_displacement_xz."""
+    end = durations[r]
+    x0, z0, y0 = _root_xz_yaw(starts, stops, durations, fps, root_xz, root_yaw, r, min(t0, end))
+    x1, z1, y1 = _root_xz_yaw(starts, stops, durations, fps, root_xz, root_yaw, r, min(t1, end))
+    dx, dz = x1 - x0, z1 - z0
+    c, s = math.cos(y0), math.sin(y0)
+    lx, lz = dx * c - dz * s, dx * s + dz * c
+    dyaw = y1 - y0
+    extra = t1 - max(t0, end)
+    if extra > 0.0:
+        vx, vz, w = _root_velocity_xz(starts, stops, durations, fps, root_xz, root_yaw, r, end)
+        cy, sy = math.cos(dyaw), math.sin(dyaw)
+        lx += extra * (vx * cy + vz * sy)
+        lz += extra * (-vx * sy + vz * cy)
+        dyaw += w * extra
+    return lx, lz, dyaw
+
+
+@_njit
+def _turn(x, z, yaw):
+    """character._turn."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    return x * c + z * s, -x * s + z * c
+
+
+@_njit
+def _subset_limit(starts, stops, fps, run_ends, row, r, t):
+    """Character._subset_limit (row: the character's policy subset in `run_ends`, -1 without tags)."""
+    if row < 0:
+        return math.inf
+    last = run_ends[row, _frame(starts, stops, fps, r, t)]
+    return math.inf if last < 0 else (last - starts[r]) / fps
+
+
+@_njit
+def _sample_pose(rotations, positions, angular_velocities, velocities, starts, stops, durations, fps, r, t,
+                 rot, pos, av, vel):
+    """player.sample_pose into (J, 4) / (J, 3) float64 rows (the lerp in float32, as there)."""
+    i0, i1, u = _frames(starts, stops, durations, fps, r, t)
+    joints = rotations.shape[1]
+    for j in range(joints):
+        for k in range(3):
+            av[j, k] = angular_velocities[i0, j, k]
+            vel[j, k] = velocities[i0, j, k]
+    if i1 == i0 or u <= 0.0:
+        for j in range(joints):
+            for k in range(4):
+                rot[j, k] = rotations[i0, j, k]
+            for k in range(3):
+                pos[j, k] = positions[i0, j, k]
+        return
+    r0 = rotations[i0].astype(np.float64)
+    r1 = rotations[i1].astype(np.float64)
+    _slerp_rows(r0, r1, u, rot)
+    u32 = np.float32(u)
+    for j in range(joints):
+        for k in range(3):
+            p0 = positions[i0, j, k]
+            pos[j, k] = p0 + (positions[i1, j, k] - p0) * u32
+
+
+# --- the two kernels ----------------------------------------------------------------------------------
+
+@_njit
+def pre_search(dt, active, prm, stick, camera_yaw, strafe, facing_in, speeds, policy_interrupt, subset_row,
+               run_ends, future_times, starts, stops, durations, fps, layout, features, norm,
+               sim_pos, sim_vel, sim_acc, sim_yaw, sim_w, has_prev, prev_dv, prev_dyaw, prev_vc, prev_rc,
+               clock, search_timer, spike_timer, started, range_index, time, root_pos, root_yaw,
+               desired_v, desired_yaw, traj_pos, traj_dir, traj_vel, reason, current, query):
+    """Stages 1-6 of `Character.steps` (up to the search request) for every `active` character.
+
+    Inputs per character: stick (N, 2), camera_yaw, strafe, facing_in (NaN: none), speeds (N, 3) the
+    gait's forward / side / back; policy_interrupt: the policy changed and interrupts (`_policy_interrupts`);
+    subset_row: the row of `run_ends` of the policy's subset (-1: no tags). Writes the state in place and
+    desired_v / desired_yaw, traj_* (N, S, 3), reason (0: no search), current (the current frame) and,
+    for the searching characters, query (N, D) float32. layout (L, 4): per trajectory column pair its
+    kind (0 position, 1 direction, 2 velocity), sample and x / z columns; norm (D, 2): feature mean, scale."""
+    n_times = future_times.shape[0]
+    at = np.empty(n_times + 1)
+    positions, velocities = np.empty((n_times + 1, 3)), np.empty((n_times + 1, 3))
+    directions, out = np.empty((n_times, 3)), np.empty(4)
+    goal = np.zeros(3)
+    raw = np.empty(features.shape[1])
+    for i in range(active.shape[0]):
+        if not active[i]:
+            continue
+        p = prm[i]
+        # 1. Intent (intent.compute_intent, the stick path).
+        x, y = stick[i, 0], stick[i, 1]
+        length = math.hypot(x, y)
+        if length <= p[P_DEAD_ZONE] or length == 0.0:
+            ux = uy = m = 0.0
+        else:
+            m = min((length - p[P_DEAD_ZONE]) / (1.0 - p[P_DEAD_ZONE]), 1.0)
+            ux, uy, m = x / length, y / length, m ** p[P_MAG_EXP]
+        facing = math.nan
+        if strafe[i]:
+            facing = facing_in[i] if not math.isnan(facing_in[i]) else camera_yaw[i]
+        if m == 0.0:
+            vx = vz = 0.0
+        else:
+            c, s = math.cos(camera_yaw[i]), math.sin(camera_yaw[i])
+            dx, dz = uy * s - ux * c, uy * c + ux * s
+            fy = facing if strafe[i] else math.atan2(dx, dz)
+            c, s = math.cos(fy), math.sin(fy)
+            fwd = dx * s + dz * c
+            lat = dx * c - dz * s
+            fwd *= speeds[i, 0] if fwd >= 0.0 else speeds[i, 2]
+            lat *= speeds[i, 1]
+            vx = (fwd * s + lat * c) * m
+            vz = (fwd * c - lat * s) * m
+        if not strafe[i]:
+            facing = math.atan2(vx, vz) if math.hypot(vx, vz) > 1e-6 else sim_yaw[i]
+        facing = _wrap(facing)
+        desired_v[i, 0], desired_v[i, 1], desired_v[i, 2] = vx, 0.0, vz
+        desired_yaw[i] = facing
+
+        # 2. Input spikes.
+        if not has_prev[i] or dt <= 0.0:
+            vchange = rchange = 0.0
+        else:
+            cx, cy, cz = vx - prev_dv[i, 0], 0.0 - prev_dv[i, 1], vz - prev_dv[i, 2]
+            vchange = math.sqrt(cx * cx + cy * cy + cz * cz) / dt
+            rchange = abs(_wrap(facing - prev_dyaw[i])) / dt
+        spike = ((prev_vc[i] >= p[P_VEL_THRESHOLD] and p[P_VEL_THRESHOLD] > vchange)
+                 or (prev_rc[i] >= p[P_ROT_THRESHOLD] and p[P_ROT_THRESHOLD] > rchange))
+        if dt > 0.0:
+            prev_vc[i], prev_rc[i] = vchange, rchange
+        has_prev[i] = True
+        prev_dv[i, 0], prev_dv[i, 1], prev_dv[i, 2] = vx, 0.0, vz
+        prev_dyaw[i] = facing
+
+        # 3-4. Simulation and prediction (trajectory.step_and_predict).
+        vel_rate, rot_rate = p[P_VEL_RATE], p[P_ROT_RATE]
+        yaw0, w0 = sim_yaw[i], sim_w[i]
+        r0 = -_wrap(facing - yaw0)
+        r1 = w0 + r0 * rot_rate
+        at[0] = dt
+        for k in range(n_times):
+            at[k + 1] = future_times[k] + dt
+        goal[0], goal[2] = vx, vz
+        _spring_rows(at, sim_pos[i], sim_vel[i], sim_acc[i], goal, vel_rate, r0, r1, yaw0 - r0, w0, rot_rate,
+                     positions, velocities, directions, out)
+        for k in range(3):
+            sim_pos[i, k] = positions[0, k]
+            sim_vel[i, k] = velocities[0, k]
+        sim_acc[i, 0], sim_acc[i, 1], sim_acc[i, 2] = out[0], 0.0, out[1]
+        sim_yaw[i] = _wrap(out[2])
+        sim_w[i] = out[3]
+        for t in range(n_times):
+            for k in range(3):
+                traj_pos[i, t, k] = positions[t + 1, k]
+                traj_dir[i, t, k] = directions[t, k]
+                traj_vel[i, t, k] = velocities[t + 1, k]
+        clock[i] += dt
+
+        # 5. Should we search this frame?
+        search_timer[i] -= dt
+        spike_timer[i] -= dt
+        r = range_index[i]
+        why = 0
+        if not started[i]:
+            why = START
+        elif policy_interrupt[i]:
+            why = POLICY
+        elif time[i] + dt >= durations[r]:
+            why = RANGE_END
+        elif _subset_limit(starts, stops, fps, run_ends, subset_row[i], r, time[i]) < time[i] + dt - 1e-9:
+            why = SUBSET_END
+        elif spike and spike_timer[i] <= 0.0:
+            why = INPUT
+            spike_timer[i] = p[P_SPIKE_COOLDOWN]
+        elif search_timer[i] <= 0.0:
+            why = INTERVAL
+        reason[i] = why
+        frame = _frame(starts, stops, fps, r, time[i])
+        current[i] = frame
+        if why == 0:
+            continue
+        # 6. The query (Character._query), on the regular search grid.
+        while search_timer[i] <= 0.0:
+            search_timer[i] += p[P_SEARCH_INTERVAL]
+        for d in range(raw.shape[0]):
+            raw[d] = np.float64(features[frame, d]) * norm[d, 1] + norm[d, 0]
+        c, s = math.cos(root_yaw[i]), math.sin(root_yaw[i])
+        for row in range(layout.shape[0]):
+            kind, t, xc, zc = layout[row, 0], layout[row, 1], layout[row, 2], layout[row, 3]
+            if kind == 0:
+                sx, sz = traj_pos[i, t, 0] - root_pos[i, 0], traj_pos[i, t, 2] - root_pos[i, 2]
+            elif kind == 1:
+                sx, sz = traj_dir[i, t, 0], traj_dir[i, t, 2]
+            else:
+                sx, sz = traj_vel[i, t, 0], traj_vel[i, t, 2]
+            raw[xc] = sx * c - sz * s
+            raw[zc] = sx * s + sz * c
+        for d in range(raw.shape[0]):
+            query[i, d] = np.float32((raw[d] - norm[d, 0]) / norm[d, 1])
+
+
+@_njit
+def post_search(dt, active, prm, reason, current, best, kept, cost, continuing, min_segment, jump_margin,
+                cut, blend_halflife, subset_row, run_ends, starts, stops, durations, fps, range_of_frame,
+                rotations, positions, angular_velocities, velocities, root_xz, root_yaw_db, parents, roots,
+                contacts, leg_rows, heights, lock_params, matched_local,
+                sim_pos, sim_yaw, clock, started, last_jump_clock, range_index, time, root_pos, root_yaw,
+                rate, frame_start_yaw, animation_move, root_off, offset_halflife,
+                off_rot, off_av, off_pos, off_vel, lock_state,
+                hold, jumped, jump_from_range, jump_to_time, range_ended, out_rot, out_pos, out_global,
+                root_rotation, db_frame, matched):
+    """Stages 6-11 of `Character.steps` (after the search) for every `active` character: the search
+    result per character is best (-1: none), kept, cost, continuing (NaN: none); min_segment /
+    jump_margin its policy's rules; cut / blend_halflife (NaN: the settings') the tick's blend. Writes the
+    state in place and hold (calm-hold code), jumped, jump_from_range, jump_to_time, range_ended, the
+    pose (N, J, ...), root_rotation (N, 4), db_frame and matched (N, S, 3)."""
+    joints = parents.shape[0]
+    src_rot, dst_rot = np.empty((joints, 4)), np.empty((joints, 4))
+    src_pos, src_av, src_vel = np.empty((joints, 3)), np.empty((joints, 3)), np.empty((joints, 3))
+    dst_pos, dst_av, dst_vel = np.empty((joints, 3)), np.empty((joints, 3)), np.empty((joints, 3))
+    new_rot, new_av, new_pos, new_vel = (np.empty((joints, 3)), np.empty((joints, 3)), np.empty((joints, 3)),
+                                         np.empty((joints, 3)))
+    feet = leg_rows.shape[0]
+    foot_contacts = np.empty(feet, dtype=np.bool_)
+    for i in range(active.shape[0]):
+        if not active[i]:
+            continue
+        p = prm[i]
+        hold[i] = 0
+        jumped[i] = False
+        why = reason[i]
+        cur = current[i]
+        b = best[i]
+        # 6. After the search: the calm-hold rule (Character._calm_hold), then the jump.
+        if why != 0:
+            if why == INTERVAL and b >= 0 and not kept[i] and b != cur:
+                if clock[i] - last_jump_clock[i] < min_segment[i]:
+                    hold[i] = 1
+                elif jump_margin[i] > 0.0 and not math.isnan(continuing[i]) \
+                        and cost[i] > (1.0 - jump_margin[i]) * continuing[i]:
+                    hold[i] = 2
+            if b >= 0 and hold[i] == 0 and (not started[i] or (not kept[i] and b != cur)):
+                jumped[i] = True
+                to_range = range_of_frame[b]
+                to_time = (b - starts[to_range]) / fps
+                _sample_pose(rotations, positions, angular_velocities, velocities, starts, stops, durations, fps,
+                             to_range, to_time, dst_rot, dst_pos, dst_av, dst_vel)
+                if started[i] and cut[i]:
+                    off_rot[i, :, :] = 0.0
+                    off_av[i, :, :] = 0.0
+                    off_pos[i, :, :] = 0.0
+                    off_vel[i, :, :] = 0.0
+                    for k in range(6):
+                        root_off[i, k] = 0.0
+                elif started[i]:
+                    # 7. Inertialize (inertialize.transition, root_transition).
+                    r = range_index[i]
+                    _sample_pose(rotations, positions, angular_velocities, velocities, starts, stops, durations,
+                                 fps, r, time[i], src_rot, src_pos, src_av, src_vel)
+                    _transition_kernel(off_rot[i], off_av[i], off_pos[i], off_vel[i], src_rot, src_av, src_pos,
+                                       src_vel, dst_rot, dst_av, dst_pos, dst_vel, new_rot, new_av, new_pos, new_vel)
+                    off_rot[i, :, :] = new_rot
+                    off_av[i, :, :] = new_av
+                    off_pos[i, :, :] = new_pos
+                    off_vel[i, :, :] = new_vel
+                    # Character._world_root_velocity at the source and destination.
+                    vx, vz, w = _root_velocity_xz(starts, stops, durations, fps, root_xz, root_yaw_db, r, time[i])
+                    wx, wz = _turn(vx, vz, root_yaw[i])
+                    sx, sz, sw = wx * rate[i], wz * rate[i], w * rate[i]
+                    vx, vz, w = _root_velocity_xz(starts, stops, durations, fps, root_xz, root_yaw_db, to_range,
+                                                  to_time)
+                    wx, wz = _turn(vx, vz, root_yaw[i])
+                    root_off[i, R_VX] = root_off[i, R_VX] + sx - wx * rate[i]
+                    root_off[i, R_VZ] = root_off[i, R_VZ] + sz - wz * rate[i]
+                    root_off[i, R_YAW_RATE] = root_off[i, R_YAW_RATE] + sw - w * rate[i]
+                offset_halflife[i] = blend_halflife[i] if not math.isnan(blend_halflife[i]) else p[P_INERT_HALFLIFE]
+                jump_from_range[i] = range_index[i]
+                jump_to_time[i] = to_time
+                last_jump_clock[i] = clock[i]
+                range_index[i], time[i] = to_range, to_time
+        started[i] = True
+
+        # 8. Advance time, time-warped (Character._playback_rate), holding a range's / subset's end.
+        r = range_index[i]
+        t0 = time[i]
+        new_rate = 1.0
+        if p[P_TIME_WARP] > 0.0 and dt > 0.0:
+            vx, vz, _ = _root_velocity_xz(starts, stops, durations, fps, root_xz, root_yaw_db, r, t0)
+            speed = math.hypot(vx, vz)
+            if speed >= p[P_TIME_WARP_MIN_SPEED]:
+                wx, wz = _turn(vx, vz, root_yaw[i])
+                lag = ((sim_pos[i, 0] - root_pos[i, 0]) * wx + (sim_pos[i, 2] - root_pos[i, 2]) * wz) / speed
+                catch_up = lag * _damper_alpha(p[P_TIME_WARP_HALFLIFE], dt)
+                new_rate = min(max(1.0 + catch_up / (speed * dt), 1.0 - p[P_TIME_WARP]), 1.0 + p[P_TIME_WARP])
+        rate[i] = new_rate
+        step = dt * new_rate
+        end = durations[r]
+        limit = _subset_limit(starts, stops, fps, run_ends, subset_row[i], r, t0)
+        held = limit < min(t0 + step, end) - 1e-9
+        time[i] = max(t0, limit) if held else min(t0 + step, end)
+        range_ended[i] = t0 < end and end <= t0 + step and not held
+
+        # 9. Root motion, the root offset's decay (inertialize.root_decay), then sync (Character._sync).
+        lx, lz, dyaw = _root_displacement_xz(starts, stops, durations, fps, root_xz, root_yaw_db, r, t0,
+                                             time[i] if held else t0 + step)
+        frame_start_yaw[i] = root_yaw[i]
+        ro = root_off[i]
+        if max(abs(ro[R_VX]), abs(ro[R_VZ]), abs(ro[R_YAW_RATE])) < 1e-7 and \
+                max(abs(ro[R_X]), abs(ro[R_Z]), abs(ro[R_YAW])) < 1e-9:
+            for k in range(6):
+                ro[k] = 0.0
+            ox = oz = oyaw = 0.0
+        else:
+            y = _spring_rate(offset_halflife[i])
+            e = math.exp(-y * dt)
+            old_x, old_z, old_yaw = ro[R_X], ro[R_Z], ro[R_YAW]
+            for a, v in ((R_X, R_VX), (R_Z, R_VZ), (R_YAW, R_YAW_RATE)):
+                j1 = ro[v] + ro[a] * y
+                ro[a], ro[v] = e * (ro[a] + j1 * dt), e * (ro[v] - j1 * y * dt)
+            ox, oz, oyaw = ro[R_X] - old_x, ro[R_Z] - old_z, ro[R_YAW] - old_yaw
+        move_x, move_z = _turn(lx, lz, root_yaw[i])
+        move_x, move_z = move_x + ox, move_z + oz
+        root_pos[i, 0] = root_pos[i, 0] + move_x
+        root_pos[i, 2] = root_pos[i, 2] + move_z
+        root_yaw[i] = root_yaw[i] + dyaw + oyaw
+        animation_move[i, 0], animation_move[i, 1], animation_move[i, 2] = move_x, move_z, dyaw + oyaw
+        moved = math.hypot(move_x, move_z)
+        sim_x, sim_z = sim_pos[i, 0], sim_pos[i, 2]
+        x, z = root_pos[i, 0], root_pos[i, 2]
+        alpha = _damper_alpha(p[P_ADJ_POS_HALFLIFE], dt)
+        pull_x, pull_z = (sim_x - x) * alpha, (sim_z - z) * alpha
+        if p[P_ADJ_VEL_RATIO] > 0.0:
+            limit = p[P_ADJ_VEL_RATIO] * moved
+            nrm = math.hypot(pull_x, pull_z)
+            if nrm > limit:
+                pull_x, pull_z = pull_x * (limit / nrm), pull_z * (limit / nrm)
+        x, z = x + pull_x, z + pull_z
+        root_yaw[i] += _wrap(sim_yaw[i] - root_yaw[i]) * _damper_alpha(p[P_ADJ_ROT_HALFLIFE], dt)
+        dx, dz = x - sim_x, z - sim_z
+        dist = math.hypot(dx, dz)
+        if dist > p[P_CLAMP_DISTANCE]:
+            x, z = sim_x + dx * (p[P_CLAMP_DISTANCE] / dist), sim_z + dz * (p[P_CLAMP_DISTANCE] / dist)
+        root_pos[i, 0], root_pos[i, 2] = x, z
+        dyaw = _wrap(root_yaw[i] - sim_yaw[i])
+        if abs(dyaw) > p[P_CLAMP_ANGLE]:
+            root_yaw[i] = sim_yaw[i] + math.copysign(p[P_CLAMP_ANGLE], dyaw)
+        root_yaw[i] = _wrap(root_yaw[i])
+
+        # 10. Pose at the new time, offsets decayed and applied, under the root, FK (pose_kernel._kernel).
+        i0, i1, u = _frames(starts, stops, durations, fps, r, time[i])
+        _pose_kernel(parents, roots, rotations[i0], rotations[i1], positions[i0], positions[i1],
+                     u if i1 != i0 else 0.0, off_rot[i], off_av[i], off_pos[i], off_vel[i],
+                     _spring_rate(offset_halflife[i]), dt, root_yaw[i], root_pos[i], out_rot[i], out_pos[i],
+                     out_global[i])
+        # 11. Foot locking (footlock.lock_feet_in_place).
+        if feet > 0 and p[P_FOOT_LOCK] != 0.0:
+            for k in range(feet):
+                foot_contacts[k] = contacts[i0, k] and contacts[i1, k]
+            foot_lock_legs(parents, out_rot[i], out_global[i], leg_rows, foot_contacts, lock_state[i], heights[i],
+                           lock_params[i], -math.cos(root_yaw[i]), math.sin(root_yaw[i]), root_pos[i, 1])
+        half = 0.5 * root_yaw[i]
+        root_rotation[i, 0], root_rotation[i, 1], root_rotation[i, 2], root_rotation[i, 3] = \
+            math.cos(half), 0.0, math.sin(half), 0.0
+        # The output: the frame shown and its matched trajectory (Character._matched).
+        f = _frame(starts, stops, fps, r, time[i])
+        db_frame[i] = f
+        c, s = math.cos(root_yaw[i]), math.sin(root_yaw[i])
+        rx, rz = root_pos[i, 0], root_pos[i, 2]
+        for k in range(matched_local.shape[1]):
+            lx, lz = matched_local[f, k, 0], matched_local[f, k, 1]
+            matched[i, k, 0], matched[i, k, 1], matched[i, k, 2] = rx + lx * c + lz * s, 0.0, rz - lx * s + lz * c

@@ -7,7 +7,9 @@ on the real database, against one graph character of the same run.
 Every character gets its own input: the random-stick scenario at its own time offset (seeded), so the
 characters walk, run, stop and turn on different frames. Each crowd size runs `--character-updates / n`
 frames (at least 3) after one untimed frame (the crowd's first frame searches for everyone); the figure
-is the crowd frame's wall time divided by n. The single graph character runs 600 frames of character
+is the wall time of `crowd.update(dt, inputs)` (what a game calls per frame: n input mappings in, the
+crowd's outputs back — a CrowdOutputs whose FrameOutputs are made on first read, its `.frame` the arrays)
+divided by n; reading every FrameOutput of a frame is timed apart (`frame_outputs_us`, per character). The single graph character runs 600 frames of character
 0's input. One process, one core (numba's threads are not used: crowd groups stay below the parallel
 threshold of `search_batch`). Goal (issue 14): per character at 1,000 ≥ 20x cheaper than one graph
 character. `--json OUT` writes `{"per_character_us": {"1": …, …}, "single_graph_character_us": …}`.
@@ -91,6 +93,7 @@ def main(argv: list[str] | None = None) -> int:
 
     per_character: dict[str, float] = {}
     searched: dict[str, float] = {}
+    made: dict[str, float] = {}
     for n in sizes:
         crowd = engine.spawn_crowd(n)
         frames = max(3, args.character_updates // n)
@@ -100,25 +103,30 @@ def main(argv: list[str] | None = None) -> int:
         start = clock()
         for k in range(1, frames + 1):
             outs = crowd.update(dt, inputs[k])
-            searches += sum(o.searched for o in outs)
+            searches += int(outs.frame.searched.sum())
         per_character[str(n)] = (clock() - start) / (frames * n) * 1e6
+        start = clock()
+        for _ in outs:
+            pass
+        made[str(n)] = (clock() - start) / n * 1e6
         searched[str(n)] = searches / (frames * n)
         if args.profile and n == max(sizes):
             profile = _profile(crowd, dt, inputs[1:], n, args.profile)
         del crowd
     print(f"crowds of graph characters ({Path(args.graph).name}) on {engine.db.num_frames} frames at {args.fps:g} Hz")
     print(f"one graph character: {single_us:.1f} µs/update")
-    print(f"{'n':>7}{'µs/character':>15}{'crowd frame ms':>16}{'vs single':>11}{'searching':>11}")
+    print(f"{'n':>7}{'µs/character':>15}{'crowd frame ms':>16}{'vs single':>11}{'searching':>11}{'+FrameOutputs µs':>18}")
     for n in sizes:
         us = per_character[str(n)]
-        print(f"{n:>7}{us:>15.1f}{us * n / 1000:>16.2f}{single_us / us:>10.2f}x{searched[str(n)]:>10.0%}")
+        print(f"{n:>7}{us:>15.1f}{us * n / 1000:>16.2f}{single_us / us:>10.2f}x{searched[str(n)]:>10.0%}"
+              f"{made[str(n)]:>18.1f}")
     if args.profile:
         print(profile)
     if args.json:
         Path(args.json).write_text(json.dumps({
             "per_character_us": per_character, "single_graph_character_us": single_us,
             "single_over_per_character": {k: single_us / v for k, v in per_character.items()},
-            "searching_fraction": searched, "frames": engine.db.num_frames}, indent=2) + "\n", encoding="utf-8")
+            "searching_fraction": searched, "frame_outputs_us": made, "frames": engine.db.num_frames}, indent=2) + "\n", encoding="utf-8")
     return 0
 
 

@@ -35,7 +35,7 @@ from engine.core.errors import StatematchError
 from engine.runtime import crowd_kernels as ck
 from engine.runtime.character import FrameOutput
 from engine.runtime.crowd_state import CrowdState, settings_row
-from engine.runtime.intent import Inputs, check_dt
+from engine.runtime.intent import MAX_INPUT, Inputs, check_dt
 from engine.runtime.pose_kernel import pose_frame_numba
 from engine.runtime.settings import CharacterSettings
 
@@ -130,6 +130,7 @@ class Crowd:
         self.characters = [engine.spawn(s) for s in per]
         self._base_interval = [c.character.settings.search_interval for c in self.characters]
         self.importance = np.ones(n)
+        self.stepped_in_arrays = 0  # how many characters the compiled kernels stepped in the last frame
         self._setup()
         if importance is not None:
             self.set_importance(importance)
@@ -161,6 +162,7 @@ class Crowd:
         n = len(self.characters)
         self._kernel = np.zeros(n, dtype=np.bool_)  # stepped by the kernels (else always its own path)
         self._seen: list[Any] = [None] * n  # the settings object each row was filled from
+        self._idle_motion: list[Any] = [None] * n  # the root motion each idle montage layer was last left with
         if n == 0 or not ck.NUMBA:
             return
         c0 = self.characters[0].character
@@ -266,11 +268,12 @@ class Crowd:
         ticks: list[Any] = [None] * n
         slow: list[tuple[int, Any]] = []  # (character, its inputs) on its own path this frame
         if use_kernels:
-            stick, camera, facing_in = np.zeros((n, 2)), np.zeros(n), np.full(n, np.nan)
-            strafe, interrupt = np.zeros(n, dtype=np.bool_), np.zeros(n, dtype=np.bool_)
-            speeds, subset_row = np.zeros((n, 3)), np.full(n, -1, dtype=np.int64)
-            cut, blend_halflife = np.zeros(n, dtype=np.bool_), np.full(n, np.nan)
-            min_segment, jump_margin = np.zeros(n), np.zeros(n)
+            # The frame's per-character inputs to the kernels, gathered as lists (cheaper than numpy items).
+            zero2, no_blend = (0.0, 0.0), (False, math.nan)
+            stick, camera, facing_in = [zero2] * n, [0.0] * n, [math.nan] * n
+            strafe, interrupt = [False] * n, [False] * n
+            speeds, subset_row = [(0.0, 0.0, 0.0)] * n, [-1] * n
+            blends, rules_of = [no_blend] * n, [(0.0, 0.0)] * n
         # 1-2 of the graph frame: every machine's tick and its montage calls (GraphCharacter.before_core).
         for i, g in enumerate(graph_chars):
             tick, char_inputs = g.before_core(dt, rows[i])
@@ -282,32 +285,42 @@ class Crowd:
             if not (use_kernels and self._kernel[i] and (layer is None or layer.idle)):
                 slow.append((i, char_inputs))
                 continue
-            x = Inputs.coerce(char_inputs)
-            if x.desired_velocity is not None or x.path is not None:
-                slow.append((i, char_inputs))
-                continue
+            plain = _plain_stick(char_inputs)
+            if plain is None:
+                x = Inputs.coerce(char_inputs)
+                if x.desired_velocity is not None or x.path is not None:
+                    slow.append((i, char_inputs))
+                    continue
+                stick[i], camera[i], gait = (float(x.stick[0]), float(x.stick[1])), x.camera_yaw, x.gait
+                if x.strafe:
+                    strafe[i] = True
+                    if x.facing_yaw is not None:
+                        facing_in[i] = x.facing_yaw
+            else:
+                stick[i], gait = plain
             fast[i] = True
             # Character.steps' own Python bookkeeping: the policy and whether its change interrupts.
             if tick.policy is not None:
                 c.policy = tick.policy
             policy, prev = c.policy, c._prev_policy
-            interrupt[i] = policy is not prev and policy != prev and c._policy_interrupts(prev, policy)
-            c._prev_policy = policy
+            if policy is not prev:
+                interrupt[i] = policy != prev and c._policy_interrupts(prev, policy)
+                c._prev_policy = policy
             subset_row[i] = self._subset_row(policy.tags)
             rules = policy.settings
-            min_segment[i], jump_margin[i] = rules.min_segment_s, rules.jump_margin
+            rules_of[i] = (rules.min_segment_s, rules.jump_margin)
             blend = tick.blend
             if blend is not None:
-                cut[i] = blend.mode == "none"
-                if blend.halflife is not None:
-                    blend_halflife[i] = blend.halflife
-            stick[i, 0], stick[i, 1] = float(x.stick[0]), float(x.stick[1])
-            camera[i] = x.camera_yaw
-            if x.strafe:
-                strafe[i] = True
-                if x.facing_yaw is not None:
-                    facing_in[i] = x.facing_yaw
-            speeds[i] = self._gait_speeds(c.settings.intent, x.gait)
+                blends[i] = (blend.mode == "none", math.nan if blend.halflife is None else blend.halflife)
+            speeds[i] = self._gait_speeds(c.settings.intent, gait)
+        if use_kernels:
+            stick, camera, facing_in = np.array(stick).reshape(n, 2), np.array(camera, dtype=np.float64), np.array(facing_in)
+            strafe, interrupt = np.array(strafe, dtype=np.bool_), np.array(interrupt, dtype=np.bool_)
+            speeds, subset_row = np.array(speeds).reshape(n, 3), np.array(subset_row, dtype=np.int64)
+            cut = np.array([b[0] for b in blends], dtype=np.bool_)
+            blend_halflife = np.array([b[1] for b in blends], dtype=np.float64)
+            rules_arr = np.array(rules_of, dtype=np.float64).reshape(n, 2)
+            min_segment, jump_margin = rules_arr[:, 0].copy(), rules_arr[:, 1].copy()
 
         joints = len(self._parents) if use_kernels else 0
         samples = len(self._future_times) if use_kernels else 0
@@ -401,6 +414,7 @@ class Crowd:
                 self._put(frame, i, out)
         if frame is None:
             frame = _frame_of(outputs)
+        self.stepped_in_arrays = int(fast.sum())
         return CrowdOutputs(frame)
 
     def _finish(self, dt, fast, ticks, reason, current, best, kept, cost, continuing, min_segment, jump_margin,
@@ -439,6 +453,7 @@ class Crowd:
             trajectory_times=c0._output_times, outputs=outputs)
         ranges = self._data.ranges
         searches, all_events, all_curves = frame.search, frame.events, frame.curves
+        idle_motion = self._idle_motion
         for i in np.flatnonzero(fast).tolist():
             g = self.characters[i]
             c = g.character
@@ -462,9 +477,16 @@ class Crowd:
                 r = int(st.range_index[i])
                 events.append({"type": "range_end", "range": r, "db_frame": int(ranges[r][1]) - 1})
             # 4-6 of the graph frame with an idle montage layer (GraphCharacter.after_core).
-            if g.montages is not None:
-                curves = g.advance_idle_layer(dt)
+            # (GraphCharacter.advance_idle_layer; an idle layer whose root motion is still the zero one its
+            # last `advance_idle` set is not advanced again: that would only replace it with an equal one.)
+            layer = g.montages
+            if layer is not None:
+                if layer.root_motion is not idle_motion[i]:
+                    layer.advance_idle(dt)
+                    idle_motion[i] = layer.root_motion
+                curves = layer.curves
                 if curves:
+                    g.machine.curves(curves)
                     all_curves[i] = dict(curves)
             tick = ticks[i]
             if tick.events:
@@ -514,6 +536,24 @@ class Crowd:
             raise StatematchError(f"{len(rows)} input mappings for a crowd of {n} characters",
                                   hint="pass one mapping per character (or None), or a mapping of per-character columns")
         return rows
+
+
+def _plain_stick(inputs: Mapping[str, Any]) -> tuple[tuple[float, float], Any] | None:
+    """(stick, gait) when a character's inputs are only a stick of two plain floats and a gait name (or
+    none): the common case, checked as `Inputs` checks it; None sends the inputs through `Inputs.coerce`."""
+    if len(inputs) > 2:
+        return None
+    stick = inputs.get("stick", _NO_STICK)
+    gait = inputs.get("gait")
+    if len(inputs) != (("stick" in inputs) + ("gait" in inputs)) or not (gait is None or type(gait) is str):
+        return None
+    if not (type(stick) is tuple and len(stick) == 2 and type(stick[0]) is float and type(stick[1]) is float
+            and abs(stick[0]) <= MAX_INPUT and abs(stick[1]) <= MAX_INPUT):
+        return None
+    return stick, gait
+
+
+_NO_STICK = (0.0, 0.0)
 
 
 def _frame_of(outputs: list[FrameOutput]) -> CrowdFrame:

@@ -1,0 +1,161 @@
+"""Crowds stepped in arrays (issue 14): the compiled kernels of `engine.runtime.crowd_kernels` move every
+character exactly as a separate graph character — over the shipped scenarios (the montage one included),
+with mixed inputs and settings where some frames take a character's own path, at any crowd size."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings as hyp_settings, strategies as st
+
+from engine.data import DATA_DIR
+from engine.eval.scenario import ScriptedInput, load_scenario
+from engine.runtime import crowd_kernels
+from engine.runtime.engine import Engine
+from engine.runtime.settings import CharacterSettings
+from engine.runtime.warp import WarpSettings
+
+REPO = Path(__file__).resolve().parents[2]
+SCENARIOS = sorted((REPO / "graphs" / "scenarios").glob("*.yaml"))
+DT = 1.0 / 60.0
+
+
+@pytest.fixture(scope="module")
+def demo_engine(tmp_path_factory):
+    return Engine.load(DATA_DIR / "demo" / "graph.yaml", cache_dir=tmp_path_factory.mktemp("demo-cache"))
+
+
+def _script_rows(path: Path, frames: int, shift: float, variables) -> list[dict]:
+    """A shipped scenario's inputs per frame (the character's own and the graph's variables it declares)."""
+    script = ScriptedInput(load_scenario(path))
+    rows = []
+    for k in range(frames):
+        now = (k * DT + shift) % script.duration
+        sample = script.at(now + 0.5 * DT)
+        row = {f.name: getattr(sample.inputs, f.name) for f in dataclasses.fields(sample.inputs)
+               if getattr(sample.inputs, f.name) is not None}
+        row.update({k: v for k, v in sample.variables.items() if k in variables})
+        row.update({name: True for name in script.triggers_between(now, now + DT) if name in variables})
+        rows.append(row)
+    return rows
+
+
+def _same(mine, single, where: str) -> None:
+    assert np.max(np.abs(mine.global_positions - single.global_positions)) <= 1e-6, where
+    assert np.max(np.abs(mine.root_position - single.root_position)) <= 1e-6, where
+    assert np.max(np.abs(mine.local_rotations - single.local_rotations)) <= 1e-6, where
+    assert np.max(np.abs(mine.matched_trajectory - single.matched_trajectory)) <= 1e-6, where
+    assert np.max(np.abs(mine.trajectory - single.trajectory)) <= 1e-6, where
+    assert abs(mine.sim_yaw - single.sim_yaw) <= 1e-9 and abs(mine.time - single.time) <= 1e-9, where
+    assert (mine.db_frame, mine.range_index, mine.searched, mine.jumped) == \
+        (single.db_frame, single.range_index, single.searched, single.jumped), where
+    assert len(mine.events) == len(single.events), where
+    for a, b in zip(mine.events, single.events):
+        assert a.keys() == b.keys(), where
+        for key in a:
+            if isinstance(a[key], float):
+                assert math.isclose(a[key], b[key], rel_tol=1e-6, abs_tol=1e-9), (where, key)
+            else:
+                assert a[key] == b[key], (where, key)
+    assert mine.curves == single.curves, where
+
+
+def _run(engine, per_char_rows, settings=None, importance=None, check_arrays=False) -> dict:
+    n, frames = len(per_char_rows), len(per_char_rows[0])
+    crowd = engine.spawn_crowd(n, settings, importance=importance)
+    alone = [engine.spawn(None if settings is None else settings[i]) for i in range(n)]
+    seen = {"states": set(), "montage": 0, "in_arrays": 0, "own_path": 0, "searched": 0}
+    for k in range(frames):
+        together = crowd.update(DT, [rows[k] for rows in per_char_rows])
+        seen["in_arrays"] += crowd.stepped_in_arrays
+        seen["own_path"] += n - crowd.stepped_in_arrays
+        for i in range(n):
+            single = alone[i].update(DT, per_char_rows[i][k])
+            assert crowd.characters[i].state == alone[i].state, (k, i)
+            _same(together[i], single, f"frame {k}, character {i}")
+            seen["states"].add(alone[i].state)
+            seen["montage"] += sum(e["type"].startswith(("montage_", "notify")) for e in single.events)
+            seen["searched"] += single.searched
+        if check_arrays:
+            frame = together.frame
+            for i in range(n):
+                assert np.array_equal(frame.global_positions[i], together[i].global_positions)
+                assert frame.db_frame[i] == together[i].db_frame and frame.searched[i] == together[i].searched
+    return seen
+
+
+@pytest.mark.skipif(not crowd_kernels.NUMBA, reason="the crowd kernels need numba")
+def test_shipped_scenarios_move_as_separate_characters(demo_engine):
+    """One character per shipped scenario and one on the demo's own (it waves at 6 s: a montage), in one crowd."""
+    variables = demo_engine.graph.variables
+    rows = [_script_rows(path, 420, 0.0, variables) for path in SCENARIOS + [DATA_DIR / "demo" / "scenario.yaml"]]
+    seen = _run(demo_engine, rows, check_arrays=True)
+    assert seen["montage"] >= 1, "the montage scenario plays its montage"
+    assert seen["in_arrays"] > 0.5 * (seen["in_arrays"] + seen["own_path"]), "most frames run on the kernels"
+    assert seen["own_path"] > 0, "the montage frames take the character's own path"
+    assert len(seen["states"]) >= 2 and seen["searched"] > 0
+
+
+@pytest.mark.skipif(not crowd_kernels.NUMBA, reason="the crowd kernels need numba")
+def test_mixed_inputs_and_settings_move_as_separate_characters(demo_engine):
+    """N = 7: a numeric gait and camera, strafing with a facing, desired-velocity and AI-path frames (own
+    path), warping on (always its own path), other halflives / intervals / foot lock off, a cut blend."""
+    variables = demo_engine.graph.variables
+    base = [_script_rows(SCENARIOS[i % len(SCENARIOS)], 360, 0.7 * i, variables) for i in range(7)]
+    for k in range(360):
+        base[1][k].update(gait=1.5, camera_yaw=0.4)
+        base[2][k].update(strafe=True, facing_yaw=0.3 + 0.01 * k, stick=(0.6, 0.2))
+        if 100 <= k < 160:
+            base[3][k].pop("stick", None)
+            base[3][k]["desired_velocity"] = (1.0, 0.0, 0.5)
+        if 200 <= k < 260:
+            base[4][k]["path"] = ((2.0, 0.0, 3.0), (4.0, 0.0, 0.0))
+    default = CharacterSettings()
+    settings = [default, default, default, default, default,
+                dataclasses.replace(default, warp=WarpSettings(orientation=True)),
+                dataclasses.replace(default, search_interval=0.05, time_warp=0.0, inertialization_halflife=0.1,
+                                    foot_lock=dataclasses.replace(default.foot_lock, enabled=False))]
+    seen = _run(demo_engine, base, settings)
+    assert seen["in_arrays"] > 0 and seen["own_path"] > 360  # the warped character, the path / velocity frames
+
+
+@pytest.mark.skipif(not crowd_kernels.NUMBA, reason="the crowd kernels need numba")
+def test_one_character_and_full_importance(demo_engine):
+    variables = demo_engine.graph.variables
+    _run(demo_engine, [_script_rows(SCENARIOS[-1], 240, 1.0, variables)])
+    rows = [_script_rows(SCENARIOS[i], 240, 0.3 * i, variables) for i in range(3)]
+    _run(demo_engine, rows, importance=np.ones(3))
+
+
+def test_without_the_kernels_every_character_takes_its_own_path(demo_engine, monkeypatch):
+    monkeypatch.setattr(crowd_kernels, "NUMBA", False)
+    variables = demo_engine.graph.variables
+    rows = [_script_rows(SCENARIOS[i], 90, 0.5 * i, variables) for i in range(2)]
+    seen = _run(demo_engine, rows, check_arrays=True)
+    assert seen["in_arrays"] == 0
+
+
+@pytest.mark.skipif(not crowd_kernels.NUMBA, reason="the crowd kernels need numba")
+@hyp_settings(max_examples=6, deadline=None)
+@given(st.lists(st.tuples(st.floats(-1, 1), st.floats(-1, 1), st.sampled_from([None, "walk", "run", "sprint"]),
+                          st.booleans()), min_size=2, max_size=6),
+       st.integers(1, 3))
+def test_random_sticks_move_as_separate_characters(demo_engine, keys, n):
+    """Random held sticks, gaits and strafes (each key held a quarter second), for 1-3 characters."""
+    rows = []
+    for i in range(n):
+        char_rows = []
+        for k in range(15 * len(keys)):
+            x, y, gait, strafe = keys[(k // 15 + i) % len(keys)]
+            row = {"stick": (float(x), float(y))}
+            if gait is not None:
+                row["gait"] = gait
+            if strafe:
+                row["strafe"] = True
+            char_rows.append(row)
+        rows.append(char_rows)
+    _run(demo_engine, rows)

@@ -87,7 +87,8 @@ class CrowdFrame:
                 time=float(self.time[i]), db_frame=int(self.db_frame[i]), search=self.search[i],
                 trajectory=self.trajectory[i], trajectory_directions=self.trajectory_directions[i],
                 matched_trajectory=self.matched_trajectory[i], trajectory_times=self.trajectory_times,
-                searched=bool(self.searched[i]), jumped=bool(self.jumped[i]), events=self.events[i],
+                searched=bool(self.searched[i]), jumped=bool(self.jumped[i]),
+                events=self.events[i] if self.events[i] is not None else [],
                 curves=self.curves[i] if self.curves[i] is not None else {})
         return out
 
@@ -163,6 +164,8 @@ class Crowd:
         self._kernel = np.zeros(n, dtype=np.bool_)  # stepped by the kernels (else always its own path)
         self._seen: list[Any] = [None] * n  # the settings object each row was filled from
         self._idle_motion: list[Any] = [None] * n  # the root motion each idle montage layer was last left with
+        self._last_search: list[Any] = [None] * n  # each character's last SearchResult (FrameOutput.search)
+        self._policies: dict[int, tuple] = {}  # id(policy) -> (policy, subset row, (min_segment_s, jump_margin))
         if n == 0 or not ck.NUMBA:
             return
         c0 = self.characters[0].character
@@ -306,9 +309,12 @@ class Crowd:
             if policy is not prev:
                 interrupt[i] = policy != prev and c._policy_interrupts(prev, policy)
                 c._prev_policy = policy
-            subset_row[i] = self._subset_row(policy.tags)
-            rules = policy.settings
-            rules_of[i] = (rules.min_segment_s, rules.jump_margin)
+            found = self._policies.get(id(policy))
+            if found is None or found[0] is not policy:
+                rules = policy.settings
+                found = self._policies[id(policy)] = (policy, self._subset_row(policy.tags),
+                                                      (rules.min_segment_s, rules.jump_margin))
+            subset_row[i], rules_of[i] = found[1], found[2]
             blend = tick.blend
             if blend is not None:
                 blends[i] = (blend.mode == "none", math.nan if blend.halflife is None else blend.halflife)
@@ -385,7 +391,7 @@ class Crowd:
             following, following_owners = [], []
             for (i, steps), result in zip(owners, results):
                 if steps is None:
-                    graph_chars[i].character.last_search = result
+                    graph_chars[i].character.last_search = self._last_search[i] = result
                     b = best[i] = int(result.frame)
                     kept[i] = bool(result.kept_current)
                     if b >= 0:
@@ -449,15 +455,14 @@ class Crowd:
             sim_yaw=st.sim_yaw.copy(), desired_velocity=desired_v, desired_yaw=desired_yaw,
             range_index=st.range_index.copy(), time=st.time.copy(), db_frame=db_frame,
             trajectory=traj_pos[:, idx], trajectory_directions=traj_dir[:, idx], matched_trajectory=matched,
-            searched=reason != 0, jumped=jumped, search=[None] * n, events=[None] * n, curves=[None] * n,
+            searched=reason != 0, jumped=jumped, search=list(self._last_search), events=[None] * n,
+            curves=[None] * n,
             trajectory_times=c0._output_times, outputs=outputs)
         ranges = self._data.ranges
-        searches, all_events, all_curves = frame.search, frame.events, frame.curves
-        idle_motion = self._idle_motion
-        for i in np.flatnonzero(fast).tolist():
-            g = self.characters[i]
-            c = g.character
-            searches[i] = c.last_search
+        all_events, all_curves = frame.events, frame.curves
+        # The kernels' characters' own events: search (with its calm hold), jump, range end.
+        for i in np.flatnonzero(fast & ((reason != 0) | range_ended)).tolist():
+            c = self.characters[i].character
             events: list[dict[str, Any]] = []
             why = int(reason[i])
             if why:
@@ -476,9 +481,14 @@ class Crowd:
             if range_ended[i]:
                 r = int(st.range_index[i])
                 events.append({"type": "range_end", "range": r, "db_frame": int(ranges[r][1]) - 1})
-            # 4-6 of the graph frame with an idle montage layer (GraphCharacter.after_core).
-            # (GraphCharacter.advance_idle_layer; an idle layer whose root motion is still the zero one its
-            # last `advance_idle` set is not advanced again: that would only replace it with an equal one.)
+            all_events[i] = events
+        # 4-6 of the graph frame with an idle montage layer (GraphCharacter.after_core): the layer, its
+        # curves, the machine's events first. (GraphCharacter.advance_idle_layer; an idle layer whose root
+        # motion is still the zero one its last `advance_idle` set is not advanced again: that would only
+        # replace it with an equal one.)
+        idle_motion = self._idle_motion
+        for i in np.flatnonzero(fast).tolist():
+            g = self.characters[i]
             layer = g.montages
             if layer is not None:
                 if layer.root_motion is not idle_motion[i]:
@@ -490,8 +500,10 @@ class Crowd:
                     all_curves[i] = dict(curves)
             tick = ticks[i]
             if tick.events:
+                events = all_events[i]
+                if events is None:
+                    events = all_events[i] = []
                 events[:0] = [dict(e) for e in tick.events]
-            all_events[i] = events
         return frame
 
     def _fill_lock_params(self, dt: float) -> None:
@@ -517,6 +529,7 @@ class Crowd:
         frame.matched_trajectory[i] = out.matched_trajectory
         frame.searched[i], frame.jumped[i] = out.searched, out.jumped
         frame.search[i], frame.events[i], frame.curves[i] = out.search, out.events, out.curves
+        self._last_search[i] = out.search
 
     def _rows(self, inputs: Any) -> list[Mapping[str, Any] | None]:
         n = len(self.characters)

@@ -203,6 +203,21 @@ class Crowd:
         self._speeds: dict[Any, tuple[float, float, float]] = {}
         for i in range(n):
             self._refresh(i)
+        # Every subset the graph's states can ask for, stacked now (not on a state's first entry), and the
+        # kernels loaded (compiled on the first crowd of a fresh numba cache) before the first update.
+        from engine.graph.machine import all_policies
+
+        for policy in all_policies(self.engine.graph):
+            self._subset_row(policy.tags)
+        if self._kernel.any():
+            self._warm()
+
+    def _warm(self) -> None:
+        """One frame of both kernels with no character active: loads (or compiles) them, changes nothing."""
+        n = len(self.characters)
+        none, no_row, zeros = np.zeros(n, dtype=np.bool_), np.full(n, -1, dtype=np.int64), np.zeros(n)
+        pre = self._pre(0.0, none, np.zeros((n, 2)), zeros, none, zeros, np.zeros((n, 3)), none, no_row)
+        self._post(0.0, none, pre[5], pre[6], no_row, none, zeros, zeros, zeros, zeros, none, zeros, no_row)
 
     def _eligible(self, c: Any) -> bool:
         """Whether the kernels cover this character's frames (else it always takes its own path)."""
@@ -328,21 +343,10 @@ class Crowd:
             rules_arr = np.array(rules_of, dtype=np.float64).reshape(n, 2)
             min_segment, jump_margin = rules_arr[:, 0].copy(), rules_arr[:, 1].copy()
 
-        joints = len(self._parents) if use_kernels else 0
-        samples = len(self._future_times) if use_kernels else 0
         if use_kernels:
-            desired_v, desired_yaw = np.zeros((n, 3)), np.zeros(n)
-            traj_pos, traj_dir, traj_vel = np.zeros((n, samples, 3)), np.zeros((n, samples, 3)), np.zeros((n, samples, 3))
-            reason, current = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
-            query = np.zeros((n, self._features.shape[1]), dtype=np.float32)
             # Stages 1-6 of Character.steps for every character on the kernels.
-            ck.pre_search(dt, fast, st.prm, stick, camera, strafe, facing_in, speeds, interrupt, subset_row,
-                          self._run_ends, self._future_times, self._starts, self._stops, self._durations, self._fps,
-                          self._layout, self._features, self._norm,
-                          st.sim_pos, st.sim_vel, st.sim_acc, st.sim_yaw, st.sim_w, st.has_prev, st.prev_dv,
-                          st.prev_dyaw, st.prev_vc, st.prev_rc, st.clock, st.search_timer, st.spike_timer,
-                          st.started, st.range_index, st.time, st.root_pos, st.root_yaw,
-                          desired_v, desired_yaw, traj_pos, traj_dir, traj_vel, reason, current, query)
+            desired_v, desired_yaw, traj_pos, traj_dir, traj_vel, reason, current, query = self._pre(
+                dt, fast, stick, camera, strafe, facing_in, speeds, interrupt, subset_row)
 
         # 6. One batched search: the kernels' characters' requests and those of the characters on their own path.
         requests: list[Any] = []
@@ -428,25 +432,9 @@ class Crowd:
         """Stages 6-11 on the kernels, then each kernel character's events and idle montage layer."""
         st = self.state
         n = len(self.characters)
-        joints, feet, samples = len(self._parents), len(self._legs), self._matched_local.shape[1]
-        hold, jumped = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.bool_)
-        jump_from_range, jump_to_time = np.zeros(n, dtype=np.int64), np.zeros(n)
-        range_ended = np.zeros(n, dtype=np.bool_)
-        out_rot, out_pos, out_global = np.zeros((n, joints, 4)), np.zeros((n, joints, 3)), np.zeros((n, joints, 3))
-        root_rotation, db_frame = np.zeros((n, 4)), np.zeros(n, dtype=np.int64)
-        matched = np.zeros((n, samples, 3))
-        if self._lock_dt != dt:
-            self._fill_lock_params(dt)
-        ck.post_search(dt, fast, st.prm, reason, current, best, kept, cost, continuing, min_segment, jump_margin,
-                       cut, blend_halflife, subset_row, self._run_ends, self._starts, self._stops, self._durations,
-                       self._fps, self._range_of_frame, self._data.rotations, self._data.positions,
-                       self._data.angular_velocities, self._data.velocities, self._root_xz, self._root_yaw,
-                       self._parents, self._roots, self._contacts, self._leg_rows, st.heights, self._lock_params,
-                       self._matched_local, st.sim_pos, st.sim_yaw, st.clock, st.started, st.last_jump_clock,
-                       st.range_index, st.time, st.root_pos, st.root_yaw, st.rate, st.frame_start_yaw,
-                       st.animation_move, st.root_off, st.offset_halflife, st.off_rot, st.off_av, st.off_pos,
-                       st.off_vel, st.lock_state, hold, jumped, jump_from_range, jump_to_time, range_ended,
-                       out_rot, out_pos, out_global, root_rotation, db_frame, matched)
+        (hold, jumped, jump_from_range, jump_to_time, range_ended, out_rot, out_pos, out_global, root_rotation,
+         db_frame, matched) = self._post(dt, fast, reason, current, best, kept, cost, continuing, min_segment,
+                                         jump_margin, cut, blend_halflife, subset_row)
         idx = self._output_idx
         c0 = self.characters[0].character
         frame = CrowdFrame(
@@ -505,6 +493,49 @@ class Crowd:
                     events = all_events[i] = []
                 events[:0] = [dict(e) for e in tick.events]
         return frame
+
+    def _pre(self, dt, fast, stick, camera, strafe, facing_in, speeds, interrupt, subset_row) -> tuple:
+        """`crowd_kernels.pre_search` on the state; returns its per-frame outputs."""
+        st, n = self.state, len(self.characters)
+        samples = len(self._future_times)
+        desired_v, desired_yaw = np.zeros((n, 3)), np.zeros(n)
+        traj_pos, traj_dir, traj_vel = np.zeros((n, samples, 3)), np.zeros((n, samples, 3)), np.zeros((n, samples, 3))
+        reason, current = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
+        query = np.zeros((n, self._features.shape[1]), dtype=np.float32)
+        ck.pre_search(dt, fast, st.prm, stick, camera, strafe, facing_in, speeds, interrupt, subset_row,
+                      self._run_ends, self._future_times, self._starts, self._stops, self._durations, self._fps,
+                      self._layout, self._features, self._norm,
+                      st.sim_pos, st.sim_vel, st.sim_acc, st.sim_yaw, st.sim_w, st.has_prev, st.prev_dv,
+                      st.prev_dyaw, st.prev_vc, st.prev_rc, st.clock, st.search_timer, st.spike_timer,
+                      st.started, st.range_index, st.time, st.root_pos, st.root_yaw,
+                      desired_v, desired_yaw, traj_pos, traj_dir, traj_vel, reason, current, query)
+        return desired_v, desired_yaw, traj_pos, traj_dir, traj_vel, reason, current, query
+
+    def _post(self, dt, fast, reason, current, best, kept, cost, continuing, min_segment, jump_margin, cut,
+              blend_halflife, subset_row) -> tuple:
+        """`crowd_kernels.post_search` on the state; returns its per-frame outputs."""
+        st, n = self.state, len(self.characters)
+        joints, samples = len(self._parents), self._matched_local.shape[1]
+        hold, jumped = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.bool_)
+        jump_from_range, jump_to_time = np.zeros(n, dtype=np.int64), np.zeros(n)
+        range_ended = np.zeros(n, dtype=np.bool_)
+        out_rot, out_pos, out_global = np.zeros((n, joints, 4)), np.zeros((n, joints, 3)), np.zeros((n, joints, 3))
+        root_rotation, db_frame = np.zeros((n, 4)), np.zeros(n, dtype=np.int64)
+        matched = np.zeros((n, samples, 3))
+        if self._lock_dt != dt:
+            self._fill_lock_params(dt)
+        ck.post_search(dt, fast, st.prm, reason, current, best, kept, cost, continuing, min_segment, jump_margin,
+                       cut, blend_halflife, subset_row, self._run_ends, self._starts, self._stops, self._durations,
+                       self._fps, self._range_of_frame, self._data.rotations, self._data.positions,
+                       self._data.angular_velocities, self._data.velocities, self._root_xz, self._root_yaw,
+                       self._parents, self._roots, self._contacts, self._leg_rows, st.heights, self._lock_params,
+                       self._matched_local, st.sim_pos, st.sim_yaw, st.clock, st.started, st.last_jump_clock,
+                       st.range_index, st.time, st.root_pos, st.root_yaw, st.rate, st.frame_start_yaw,
+                       st.animation_move, st.root_off, st.offset_halflife, st.off_rot, st.off_av, st.off_pos,
+                       st.off_vel, st.lock_state, hold, jumped, jump_from_range, jump_to_time, range_ended,
+                       out_rot, out_pos, out_global, root_rotation, db_frame, matched)
+        return (hold, jumped, jump_from_range, jump_to_time, range_ended, out_rot, out_pos, out_global,
+                root_rotation, db_frame, matched)
 
     def _fill_lock_params(self, dt: float) -> None:
         """The foot-lock settings and dt per kernel character, as the compiled leg loop reads them."""

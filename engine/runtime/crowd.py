@@ -161,11 +161,12 @@ class Crowd:
     def _setup(self) -> None:
         """The database's arrays as the kernels read them, and every character's row of the state."""
         n = len(self.characters)
-        self._kernel = np.zeros(n, dtype=np.bool_)  # stepped by the kernels (else always its own path)
+        self._kernel = [False] * n  # stepped by the kernels (else always its own path)
         self._seen: list[Any] = [None] * n  # the settings object each row was filled from
         self._idle_motion: list[Any] = [None] * n  # the root motion each idle montage layer was last left with
         self._last_search: list[Any] = [None] * n  # each character's last SearchResult (FrameOutput.search)
         self._policies: dict[int, tuple] = {}  # id(policy) -> (policy, subset row, (min_segment_s, jump_margin))
+        self._arrays = False  # whether this crowd has the arrays and kernels (numba, n > 0)
         if n == 0 or not ck.NUMBA:
             return
         c0 = self.characters[0].character
@@ -199,6 +200,7 @@ class Crowd:
         self._run_ends = np.zeros((0, db.num_frames), dtype=np.int64)
         self._lock_dt: float | None = None
         self.state = CrowdState(n, db.skeleton.num_joints, len(self._legs), len(self._future_times))
+        self._arrays = True
         self._lock_params = np.zeros((n, 15))
         self._speeds: dict[Any, tuple[float, float, float]] = {}
         for i in range(n):
@@ -209,7 +211,7 @@ class Crowd:
 
         for policy in all_policies(self.engine.graph):
             self._subset_row(policy.tags)
-        if self._kernel.any():
+        if any(self._kernel):
             self._warm()
 
     def _warm(self) -> None:
@@ -280,9 +282,9 @@ class Crowd:
         rows = self._rows(inputs)
         graph_chars = self.characters
         n = len(graph_chars)
-        use_kernels = n > 0 and ck.NUMBA
+        use_kernels = self._arrays
         st = self.state if use_kernels else None
-        fast = np.zeros(n, dtype=np.bool_)
+        fast_list = [False] * n
         ticks: list[Any] = [None] * n
         slow: list[tuple[int, Any]] = []  # (character, its inputs) on its own path this frame
         if use_kernels:
@@ -316,7 +318,7 @@ class Crowd:
                         facing_in[i] = x.facing_yaw
             else:
                 stick[i], gait = plain
-            fast[i] = True
+            fast_list[i] = True
             # Character.steps' own Python bookkeeping: the policy and whether its change interrupts.
             if tick.policy is not None:
                 c.policy = tick.policy
@@ -334,6 +336,7 @@ class Crowd:
             if blend is not None:
                 blends[i] = (blend.mode == "none", math.nan if blend.halflife is None else blend.halflife)
             speeds[i] = self._gait_speeds(c.settings.intent, gait)
+        fast = np.array(fast_list, dtype=np.bool_)
         if use_kernels:
             stick, camera, facing_in = np.array(stick).reshape(n, 2), np.array(camera, dtype=np.float64), np.array(facing_in)
             strafe, interrupt = np.array(strafe, dtype=np.bool_), np.array(interrupt, dtype=np.bool_)

@@ -338,7 +338,8 @@ class Crowd:
             speeds[i] = self._gait_speeds(c.settings.intent, gait)
         fast = np.array(fast_list, dtype=np.bool_)
         if use_kernels:
-            stick, camera, facing_in = np.array(stick).reshape(n, 2), np.array(camera, dtype=np.float64), np.array(facing_in)
+            stick, camera = np.array(stick).reshape(n, 2), np.array(camera, dtype=np.float64)
+            facing_in = np.array(facing_in, dtype=np.float64)
             strafe, interrupt = np.array(strafe, dtype=np.bool_), np.array(interrupt, dtype=np.bool_)
             speeds, subset_row = np.array(speeds).reshape(n, 3), np.array(subset_row, dtype=np.int64)
             cut = np.array([b[0] for b in blends], dtype=np.bool_)
@@ -556,7 +557,8 @@ class Crowd:
         """Row i of the frame's arrays := a FrameOutput made on the character's own path."""
         frame.local_rotations[i], frame.local_positions[i] = out.local_rotations, out.local_positions
         frame.global_positions[i], frame.root_position[i] = out.global_positions, out.root_position
-        frame.root_rotation[i], frame.sim_position[i], frame.sim_yaw[i] = out.root_rotation, out.sim_position, out.sim_yaw
+        frame.root_rotation[i], frame.sim_position[i] = out.root_rotation, out.sim_position
+        frame.sim_yaw[i] = out.sim_yaw
         frame.desired_velocity[i], frame.desired_yaw[i] = out.desired_velocity, out.desired_yaw
         frame.range_index[i], frame.time[i], frame.db_frame[i] = out.range_index, out.time, out.db_frame
         frame.trajectory[i], frame.trajectory_directions[i] = out.trajectory, out.trajectory_directions

@@ -94,7 +94,8 @@ class CrowdState:
         c._prev_desired_velocity = self.prev_dv[i].copy() if self.has_prev[i] else None
         c._prev_desired_yaw = float(self.prev_dyaw[i])
         c._prev_velocity_change, c._prev_rotation_change = float(self.prev_vc[i]), float(self.prev_rc[i])
-        c.clock, c._search_timer, c._spike_timer = float(self.clock[i]), float(self.search_timer[i]), float(self.spike_timer[i])
+        c.clock, c._search_timer = float(self.clock[i]), float(self.search_timer[i])
+        c._spike_timer = float(self.spike_timer[i])
         c._last_jump_clock, c._started = float(self.last_jump_clock[i]), bool(self.started[i])
         c.range_index, c.time = int(self.range_index[i]), float(self.time[i])
         c.root_position, c.root_yaw = self.root_pos[i].copy(), float(self.root_yaw[i])

@@ -9,8 +9,11 @@ characters walk, run, stop and turn on different frames. Each crowd size runs `-
 frames (at least 3) after one untimed frame (the crowd's first frame searches for everyone); the figure
 is the wall time of `crowd.update(dt, inputs)` (what a game calls per frame: n input mappings in, the
 crowd's outputs back — a CrowdOutputs whose FrameOutputs are made on first read, its `.frame` the arrays)
-divided by n; reading every FrameOutput of a frame is timed apart (`frame_outputs_us`, per character). The single graph character runs 600 frames of character
-0's input. One process, one core (numba's threads are not used: crowd groups stay below the parallel
+divided by n; reading every FrameOutput of a frame is timed apart (`frame_outputs_us`, per character).
+The single graph character runs character 0's input: 600 frames first, then 300 just before and 300 just
+after each crowd size, and each size's ratio is against those two (load drifting on a shared machine
+skews it less); the machine ticks' share of a crowd frame (`machine_tick_us`, Python per character) is
+timed on further frames with a wrapper. One process, one core (numba's threads are not used: crowd groups stay below the parallel
 threshold of `search_batch`). Goal (issue 14): per character at 1,000 ≥ 20x cheaper than one graph
 character. `--json OUT` writes `{"per_character_us": {"1": …, …}, "single_graph_character_us": …}`.
 """
@@ -60,6 +63,27 @@ def _profile(crowd, dt: float, inputs: list, n: int, top: int) -> str:
     return "\n".join(lines)
 
 
+def _tick_share(crowd, dt: float, inputs: list, clock) -> float:
+    """µs per crowd frame spent in the characters' graph halves before the core (`before_core`: the
+    machine ticks, which stay Python per character), over further frames timed with a wrapper."""
+    spent = [0.0]
+    for g in crowd.characters:
+        inner = g.before_core
+
+        def timed(dt, row, inner=inner):
+            start = clock()
+            try:
+                return inner(dt, row)
+            finally:
+                spent[0] += clock() - start
+        g.before_core = timed
+    for item in inputs:
+        crowd.update(dt, item)
+    for g in crowd.characters:
+        del g.before_core
+    return spent[0] / len(inputs) * 1e6
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--graph", default=str(REPO / "graphs" / "character.yaml"), help="gameplay graph")
@@ -84,49 +108,67 @@ def main(argv: list[str] | None = None) -> int:
     clock = time.perf_counter
 
     hero = engine.spawn()
-    single_inputs = [crowd_inputs(script, 1, k, args.fps, shifts)[0] for k in range(601)]
+    single_inputs = [crowd_inputs(script, 1, k, args.fps, shifts)[0] for k in range(3600)]
     hero.update(dt, single_inputs[0])
-    start = clock()
-    for item in single_inputs[1:]:
-        hero.update(dt, item)
-    single_us = (clock() - start) / 600 * 1e6
+    hero_frame = [1]
 
+    def time_single(frames: int = 300) -> float:
+        """µs per update of one graph character going on through character 0's input."""
+        items = [single_inputs[(hero_frame[0] + k) % len(single_inputs)] for k in range(frames)]
+        hero_frame[0] += frames
+        start = clock()
+        for item in items:
+            hero.update(dt, item)
+        return (clock() - start) / frames * 1e6
+
+    singles: list[float] = [time_single(600)]
     per_character: dict[str, float] = {}
+    ratio: dict[str, float] = {}
     searched: dict[str, float] = {}
     made: dict[str, float] = {}
+    ticks: dict[str, float] = {}
     for n in sizes:
         crowd = engine.spawn_crowd(n)
         frames = max(3, args.character_updates // n)
-        inputs = [crowd_inputs(script, n, k, args.fps, shifts) for k in range(frames + 1)]
+        inputs = [crowd_inputs(script, n, k, args.fps, shifts) for k in range(2 * frames + 1)]
         crowd.update(dt, inputs[0])
+        before = time_single()
         searches = 0
         start = clock()
         for k in range(1, frames + 1):
             outs = crowd.update(dt, inputs[k])
             searches += int(outs.frame.searched.sum())
         per_character[str(n)] = (clock() - start) / (frames * n) * 1e6
+        after = time_single()
+        singles += [before, after]
+        ratio[str(n)] = 0.5 * (before + after) / per_character[str(n)]
+        searched[str(n)] = searches / (frames * n)
         start = clock()
         for _ in outs:
             pass
         made[str(n)] = (clock() - start) / n * 1e6
-        searched[str(n)] = searches / (frames * n)
+        ticks[str(n)] = _tick_share(crowd, dt, inputs[frames + 1:], clock) / n
         if args.profile and n == max(sizes):
-            profile = _profile(crowd, dt, inputs[1:], n, args.profile)
+            profile = _profile(crowd, dt, inputs[frames + 1:], n, args.profile)
         del crowd
+    single_us = float(np.mean(singles))
     print(f"crowds of graph characters ({Path(args.graph).name}) on {engine.db.num_frames} frames at {args.fps:g} Hz")
-    print(f"one graph character: {single_us:.1f} µs/update")
-    print(f"{'n':>7}{'µs/character':>15}{'crowd frame ms':>16}{'vs single':>11}{'searching':>11}{'+FrameOutputs µs':>18}")
+    print(f"one graph character: {single_us:.1f} µs/update (mean of {len(singles)} runs, "
+          f"{min(singles):.0f}-{max(singles):.0f}; each crowd size is compared with the runs just before and after it)")
+    print(f"{'n':>7}{'µs/character':>15}{'crowd frame ms':>16}{'vs single':>11}{'searching':>11}"
+          f"{'+FrameOutputs µs':>18}{'of it ticks µs':>16}")
     for n in sizes:
         us = per_character[str(n)]
-        print(f"{n:>7}{us:>15.1f}{us * n / 1000:>16.2f}{single_us / us:>10.2f}x{searched[str(n)]:>10.0%}"
-              f"{made[str(n)]:>18.1f}")
+        print(f"{n:>7}{us:>15.1f}{us * n / 1000:>16.2f}{ratio[str(n)]:>10.2f}x{searched[str(n)]:>10.0%}"
+              f"{made[str(n)]:>18.1f}{ticks[str(n)]:>16.1f}")
     if args.profile:
         print(profile)
     if args.json:
         Path(args.json).write_text(json.dumps({
             "per_character_us": per_character, "single_graph_character_us": single_us,
-            "single_over_per_character": {k: single_us / v for k, v in per_character.items()},
-            "searching_fraction": searched, "frame_outputs_us": made, "frames": engine.db.num_frames}, indent=2) + "\n", encoding="utf-8")
+            "single_runs_us": singles, "single_over_per_character": ratio,
+            "searching_fraction": searched, "frame_outputs_us": made, "machine_tick_us": ticks,
+            "frames": engine.db.num_frames}, indent=2) + "\n", encoding="utf-8")
     return 0
 
 

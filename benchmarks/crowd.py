@@ -13,9 +13,9 @@ divided by n; reading every FrameOutput of a frame is timed apart (`frame_output
 The single graph character runs character 0's input: 600 frames first, then 300 just before and 300 just
 after each crowd size, and each size's ratio is against those two (load drifting on a shared machine
 skews it less); the machine ticks' share of a crowd frame (`machine_tick_us`, Python per character) is
-timed on further frames with a wrapper. One process, one core (numba's threads are not used: crowd groups stay below the parallel
-threshold of `search_batch`). Goal (issue 14): per character at 1,000 ≥ 20x cheaper than one graph
-character. `--json OUT` writes `{"per_character_us": {"1": …, …}, "single_graph_character_us": …}`.
+timed on further frames with a wrapper. One process, one core (numba's threads are not used: crowd
+groups stay below the parallel threshold of `search_batch`). Goal (issue 14): per character at 1,000
+≥ 20x cheaper than one graph character. `--json OUT` writes `{"per_character_us": {"1": …, …}, "single_graph_character_us": …}`.
 """
 
 from __future__ import annotations

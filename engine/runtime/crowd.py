@@ -167,6 +167,7 @@ class Crowd:
         self._last_search: list[Any] = [None] * n  # each character's last SearchResult (FrameOutput.search)
         self._policies: dict[int, tuple] = {}  # id(policy) -> (policy, subset row, (min_segment_s, jump_margin))
         self._arrays = False  # whether this crowd has the arrays and kernels (numba, n > 0)
+        self._speeds: dict[Any, tuple[Any, tuple[float, float, float]]] = {}  # gait speeds per settings, name
         if n == 0 or not ck.NUMBA:
             return
         c0 = self.characters[0].character
@@ -202,7 +203,6 @@ class Crowd:
         self.state = CrowdState(n, db.skeleton.num_joints, len(self._legs), len(self._future_times))
         self._arrays = True
         self._lock_params = np.zeros((n, 15))
-        self._speeds: dict[Any, tuple[float, float, float]] = {}
         for i in range(n):
             self._refresh(i)
         # Every subset the graph's states can ask for, stacked now (not on a state's first entry), and the
@@ -261,14 +261,13 @@ class Crowd:
         return row
 
     def _gait_speeds(self, intent: Any, gait: Any) -> tuple[float, float, float]:
-        key = (id(intent), gait) if gait is None or type(gait) is str else None
-        found = self._speeds.get(key) if key is not None else None
-        if found is None:
-            g = intent.speeds(gait)
-            found = (g.forward, g.side, g.back)
-            if key is not None:
-                self._speeds[key] = found
-        return found
+        """`IntentSettings.speeds(gait)` as (forward, side, back), cached per settings object and gait name
+        (the entry holds the settings object, so its id stays its own)."""
+        g = intent.speeds(gait)
+        speeds = (g.forward, g.side, g.back)
+        if gait is None or type(gait) is str:
+            self._speeds[(id(intent), gait)] = (intent, speeds)
+        return speeds
 
     # --- one frame ----------------------------------------------------------------------------------
 
@@ -295,18 +294,27 @@ class Crowd:
             speeds, subset_row = [(0.0, 0.0, 0.0)] * n, [-1] * n
             blends, rules_of = [no_blend] * n, [(0.0, 0.0)] * n
         # 1-2 of the graph frame: every machine's tick and its montage calls (GraphCharacter.before_core).
+        seen, in_arrays, policies, speeds_of = self._seen, self._kernel, self._policies, self._speeds
         for i, g in enumerate(graph_chars):
             tick, char_inputs = g.before_core(dt, rows[i])
             ticks[i] = tick
             c = g.character
-            if use_kernels and c.settings is not self._seen[i]:
+            if use_kernels and c.settings is not seen[i]:
                 self._refresh(i)
             layer = g.montages
-            if not (use_kernels and self._kernel[i] and (layer is None or layer.idle)):
+            if not (use_kernels and in_arrays[i] and (layer is None or layer.idle)):
                 slow.append((i, char_inputs))
                 continue
-            plain = _plain_stick(char_inputs)
-            if plain is None:
+            # The character's inputs: a stick of two plain floats and a gait name (or none) is the common
+            # case, checked here as `Inputs` checks it; anything else goes through `Inputs.coerce`.
+            gait = char_inputs.get("gait")
+            xy = char_inputs.get("stick", _NO_STICK)
+            if (len(char_inputs) == ("stick" in char_inputs) + ("gait" in char_inputs)
+                    and (gait is None or type(gait) is str) and type(xy) is tuple and len(xy) == 2
+                    and type(xy[0]) is float and type(xy[1]) is float
+                    and abs(xy[0]) <= MAX_INPUT and abs(xy[1]) <= MAX_INPUT):
+                stick[i] = xy
+            else:
                 x = Inputs.coerce(char_inputs)
                 if x.desired_velocity is not None or x.path is not None:
                     slow.append((i, char_inputs))
@@ -316,8 +324,6 @@ class Crowd:
                     strafe[i] = True
                     if x.facing_yaw is not None:
                         facing_in[i] = x.facing_yaw
-            else:
-                stick[i], gait = plain
             fast_list[i] = True
             # Character.steps' own Python bookkeeping: the policy and whether its change interrupts.
             if tick.policy is not None:
@@ -326,16 +332,19 @@ class Crowd:
             if policy is not prev:
                 interrupt[i] = policy != prev and c._policy_interrupts(prev, policy)
                 c._prev_policy = policy
-            found = self._policies.get(id(policy))
+            found = policies.get(id(policy))
             if found is None or found[0] is not policy:
                 rules = policy.settings
-                found = self._policies[id(policy)] = (policy, self._subset_row(policy.tags),
-                                                      (rules.min_segment_s, rules.jump_margin))
+                found = policies[id(policy)] = (policy, self._subset_row(policy.tags),
+                                                (rules.min_segment_s, rules.jump_margin))
             subset_row[i], rules_of[i] = found[1], found[2]
             blend = tick.blend
             if blend is not None:
                 blends[i] = (blend.mode == "none", math.nan if blend.halflife is None else blend.halflife)
-            speeds[i] = self._gait_speeds(c.settings.intent, gait)
+            intent = c.settings.intent
+            key = (id(intent), gait)
+            found = speeds_of.get(key) if gait is None or type(gait) is str else None
+            speeds[i] = found[1] if found is not None and found[0] is intent else self._gait_speeds(intent, gait)
         fast = np.array(fast_list, dtype=np.bool_)
         if use_kernels:
             stick, camera = np.array(stick).reshape(n, 2), np.array(camera, dtype=np.float64)
@@ -585,21 +594,6 @@ class Crowd:
             raise StatematchError(f"{len(rows)} input mappings for a crowd of {n} characters",
                                   hint="pass one mapping per character (or None), or a mapping of per-character columns")
         return rows
-
-
-def _plain_stick(inputs: Mapping[str, Any]) -> tuple[tuple[float, float], Any] | None:
-    """(stick, gait) when a character's inputs are only a stick of two plain floats and a gait name (or
-    none): the common case, checked as `Inputs` checks it; None sends the inputs through `Inputs.coerce`."""
-    if len(inputs) > 2:
-        return None
-    stick = inputs.get("stick", _NO_STICK)
-    gait = inputs.get("gait")
-    if len(inputs) != (("stick" in inputs) + ("gait" in inputs)) or not (gait is None or type(gait) is str):
-        return None
-    if not (type(stick) is tuple and len(stick) == 2 and type(stick[0]) is float and type(stick[1]) is float
-            and abs(stick[0]) <= MAX_INPUT and abs(stick[1]) <= MAX_INPUT):
-        return None
-    return stick, gait
 
 
 _NO_STICK = (0.0, 0.0)

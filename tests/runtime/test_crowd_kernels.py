@@ -159,3 +159,16 @@ def test_random_sticks_move_as_separate_characters(demo_engine, keys, n):
             char_rows.append(row)
         rows.append(char_rows)
     _run(demo_engine, rows)
+
+
+def test_bad_inputs_are_the_same_clear_errors_as_a_single_characters(demo_engine):
+    """Inputs the fast check refuses go through the machine and `Inputs`, which name them."""
+    from engine.core.errors import StatematchError
+
+    for bad in ({"stick": (float("nan"), 0.0)}, {"stick": (0.0, 1.0), "gait": "jog"},
+                {"stick": (0.0, 1.0), "camera_yaw": "north"}, {"stick": (0.0, 1.0), "path": ((1.0, 2.0),)}):
+        with pytest.raises(StatematchError) as single:
+            demo_engine.spawn().update(DT, bad)
+        with pytest.raises(StatematchError) as together:
+            demo_engine.spawn_crowd(2).update(DT, [{"stick": (0.0, 1.0)}, bad])
+        assert str(together.value) == str(single.value) and str(single.value)

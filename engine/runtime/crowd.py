@@ -202,7 +202,7 @@ class Crowd:
         self._lock_dt: float | None = None
         self.state = CrowdState(n, db.skeleton.num_joints, len(self._legs), len(self._future_times))
         self._arrays = True
-        self._lock_params = np.zeros((n, 15))
+        self._lock_params = np.zeros((n, len(ck.foot_lock_params(c0.settings.foot_lock, 1.0 / 60.0))))
         for i in range(n):
             self._refresh(i)
         # Every subset the graph's states can ask for, stacked now (not on a state's first entry), and the
@@ -250,7 +250,7 @@ class Crowd:
         """The row of the stacked subset run ends for a policy's tags (-1: no tags), added on first use."""
         if tags is None:
             return -1
-        key = tags if isinstance(tags, (str, tuple)) or tags is None else id(tags)
+        key = tags if isinstance(tags, (str, tuple)) else id(tags)  # (the policy cache keeps the tags alive)
         row = self._run_end_rows.get(key)
         if row is None:
             from engine.runtime.player import cached_subset_run_ends

@@ -20,6 +20,7 @@ from engine.core.errors import StatematchError
 from engine.core.spring import damper_alpha
 from engine.database.model import MotionDatabase
 from engine.runtime import inertialize as inert
+from engine.runtime.footlift import SwingLift, ankle_height_columns, clip_ankle_heights
 from engine.runtime.footlock import FootLockState, legs_of, lock_feet_in_place, planted_heights, planted_toe_heights
 from engine.runtime.intent import Inputs, check_dt, compute_intent, wrap_angle
 from engine.runtime.player import (
@@ -196,6 +197,8 @@ class Character:
         self._planted_toes = (planted_toe_heights(db, self._legs, self._planted_heights)
                               if self._legs and settings.foot_lock.kinematic_toe else None)
         self._warp = WarpState()
+        columns = ankle_height_columns(db, self._legs) if self._legs and settings.foot_lock.swing_lift_halflife > 0.0 else None
+        self._lift = SwingLift(self._legs, columns) if columns is not None else None  # swing-foot clearance
         self.history.push(0.0, self.sim)
 
     def _layout_channels(self, db: MotionDatabase) -> None:
@@ -338,6 +341,8 @@ class Character:
                     self._root_offset = inert.root_transition(
                         self._root_offset, self._world_root_velocity(self.range_index, self.time),
                         self._world_root_velocity(to_range, to_time))
+                    if self._lift is not None:
+                        self._lift.start(to_time)
                 self._offset_halflife = (blend.halflife if blend is not None and blend.halflife is not None
                                          else s.inertialization_halflife)
                 events.append({"type": "jump", "from_frame": current, "to_frame": best,
@@ -384,6 +389,8 @@ class Character:
             self._offset_halflife, dt, self.root_yaw, self.root_position)
         if s.warp.orientation or s.warp.stride:
             global_positions = self._warped(local_rot, local_pos, global_positions, dt)
+        if self._lift is not None:  # 10c. a swing foot the blend holds lower than its clip is lifted
+            self._lift_swing_feet(local_rot, global_positions, i0, i1, u if i1 != i0 else 0.0, dt)
         if self._legs and s.foot_lock.enabled:
             # 11. Foot locking: planted feet stay put while blends and sync move the body.
             contacts = self.db.contacts[i0] & self.db.contacts[i1]
@@ -442,6 +449,19 @@ class Character:
         travel = (vx / speed, vz / speed) if speed > 1e-9 else (0.0, 0.0)
         warped = self._apply_warp(self._warp, self._parents, local_rot, local_pos, self._legs, travel)
         return global_positions if warped is None else warped
+
+    def _lift_swing_feet(self, local_rot: FloatArray, global_positions: FloatArray, i0: int, i1: int, u: float,
+                         dt: float) -> None:
+        """10c. Swing-foot clearance through a blend (engine.runtime.footlift): the pose changes in place."""
+        lift = self._lift
+        before = None
+        if lift.pending is not None:
+            j0, j1, w = frame_pair(self.data, self.range_index, lift.pending)
+            before = clip_ankle_heights(self.db.features, lift.columns, j0, j1, w if j1 != j0 else 0.0)
+        lift.apply(self._parents, local_rot, global_positions,
+                   clip_ankle_heights(self.db.features, lift.columns, i0, i1, u), before, self._foot_lock.previous,
+                   float(self.root_position[1]), dt, self.settings.foot_lock.swing_lift_halflife,
+                   (-math.cos(self.root_yaw), math.sin(self.root_yaw)), self.settings.foot_lock.soft_reach)
 
     def _calm_hold(self, reason: str, result: Any, best: int, current: int) -> str | None:
         """Why a regular search's jump is refused (None: it may jump): the clip has not yet played

@@ -78,6 +78,10 @@ class FootLockSettings:
     # `kinematic_speed` (it locks once under `engage_speed`): a foot that lands early, still gliding, is
     # caught instead of skidding until its label starts. A kinematic lock holds while the foot stays low.
     kinematic_slowing: bool = True
+    # s: through a blend each ankle's height also eases into the new clip's own (its offset decays with this
+    # halflife) and a leg the blend shows lower than that is lifted to it by IK, so a swing foot does not
+    # skim the ground between two step phases (engine.runtime.footlift); 0: off, the pose's blend alone.
+    swing_lift_halflife: float = 0.0
 
 
 @dataclass(frozen=True)

@@ -20,7 +20,7 @@ from engine.core.errors import StatematchError
 from engine.core.spring import damper_alpha
 from engine.database.model import MotionDatabase
 from engine.runtime import inertialize as inert
-from engine.runtime.footlift import SwingLift, ankle_height_columns, clip_ankle_heights
+from engine.runtime.footlift import SwingLift, clip_foot_heights, foot_height_table
 from engine.runtime.footlock import FootLockState, legs_of, lock_feet_in_place, planted_heights, planted_toe_heights
 from engine.runtime.intent import Inputs, check_dt, compute_intent, wrap_angle
 from engine.runtime.player import (
@@ -197,8 +197,9 @@ class Character:
         self._planted_toes = (planted_toe_heights(db, self._legs, self._planted_heights)
                               if self._legs and settings.foot_lock.kinematic_toe else None)
         self._warp = WarpState()
-        columns = ankle_height_columns(db, self._legs) if self._legs and settings.foot_lock.swing_lift_halflife > 0.0 else None
-        self._lift = SwingLift(self._legs, columns) if columns is not None else None  # swing-foot clearance
+        self._lift = (SwingLift(self._legs, foot_height_table(db, self._legs))  # swing-foot clearance
+                      if self._legs and settings.foot_lock.enabled and settings.foot_lock.swing_lift_halflife > 0.0
+                      else None)
         self.history.push(0.0, self.sim)
 
     def _layout_channels(self, db: MotionDatabase) -> None:
@@ -457,11 +458,11 @@ class Character:
         before = None
         if lift.pending is not None:
             j0, j1, w = frame_pair(self.data, self.range_index, lift.pending)
-            before = clip_ankle_heights(self.db.features, lift.columns, j0, j1, w if j1 != j0 else 0.0)
-        lift.apply(self._parents, local_rot, global_positions,
-                   clip_ankle_heights(self.db.features, lift.columns, i0, i1, u), before, self._foot_lock.previous,
-                   float(self.root_position[1]), dt, self.settings.foot_lock.swing_lift_halflife,
-                   (-math.cos(self.root_yaw), math.sin(self.root_yaw)), self.settings.foot_lock.soft_reach)
+            before = clip_foot_heights(lift.table, j0, j1, w if j1 != j0 else 0.0)
+        lift.apply(self._parents, local_rot, global_positions, clip_foot_heights(lift.table, i0, i1, u), before,
+                   self._foot_lock.previous, self._foot_lock.previous_toe, float(self.root_position[1]), dt,
+                   self.settings.foot_lock.swing_lift_halflife, (-math.cos(self.root_yaw), math.sin(self.root_yaw)),
+                   self.settings.foot_lock.soft_reach)
 
     def _calm_hold(self, reason: str, result: Any, best: int, current: int) -> str | None:
         """Why a regular search's jump is refused (None: it may jump): the clip has not yet played

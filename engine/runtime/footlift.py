@@ -3,12 +3,12 @@
 Inertialization decays a jump's offset on every joint's local rotation at the pose's halflife, so the
 height of a foot is whatever those rotation offsets happen to make it meanwhile. Between two clips in
 different step phases that is often lower than either clip has the foot: a swing foot skims the ground
-for a couple of tenths of a second while the blend carries it into the new step. Here each ankle's height
-is also inertialized on its own, in the world: its offset from the destination clip's own ankle height
-(the database's foot-position feature, the height above the ground) decays with `swing_lift_halflife`;
-where the pose's blend shows the ankle lower than that, the leg is raised to it by the foot lock's IK.
-It only ever lifts (a planted destination foot is not pushed down) and only while a jump's offset lasts;
-the foot keeps its orientation, the leg its bending plane. Off (0) by default: see docs/tuning-search.md.
+for a couple of tenths of a second while the blend carries it into the new step. Here the heights of each
+foot's ankle and toe are also inertialized on their own, in the world: their offsets from the destination
+clip's own heights (forward kinematics of the database frame, the height above the ground) decay with
+`swing_lift_halflife`; where the pose's blend shows a joint lower than that, the leg is raised (the
+larger of the two) by the foot lock's IK. It only ever lifts (a planted destination foot is not pushed
+down) and only while a jump's offset lasts; the foot keeps its orientation, the leg its bending plane.
 """
 
 from __future__ import annotations
@@ -25,95 +25,127 @@ from engine.runtime.scalar import jit as _jit
 FloatArray = npt.NDArray[np.float64]
 
 _SETTLED = 1e-4  # m (and m/s): below this the height offset has decayed and nothing is lifted
+# s after a jump the lift keeps watching even with its own offsets settled: the pose's blend (0.15 s
+# halflife by default) may still carry a foot below the clip's own height meanwhile.
+WATCH_S = 0.5
+# m: a deficit d is lifted by d² / (d + EASE_M): a small lift would bend a near-straight knee by ~sqrt(2 ×
+# leg length × lift) (infinitely fast as the lift starts or stops); eased, the knee moves in proportion.
+EASE_M = 0.01
 
 
-def ankle_height_columns(db, legs: tuple[Leg, ...]) -> tuple[npt.NDArray[np.int64], FloatArray, FloatArray] | None:
-    """Per leg, the feature column of its ankle's height above the ground and that column's
-    normalisation (mean, scale); None when a leg's foot has no position channel."""
-    names = db.skeleton.names
-    cols = []
-    for leg in legs:
-        channel = next((c for c in db.feature_layout.channels
-                        if c.kind == "bone_position" and c.bone == names[leg.foot]), None)
-        if channel is None:
-            return None
-        cols.append(channel.start + 1)
-    idx = np.array(cols, dtype=np.int64)
-    return (idx, np.asarray(db.feature_scale, dtype=np.float64)[idx],
-            np.asarray(db.feature_mean, dtype=np.float64)[idx])
+def foot_height_table(db, legs: tuple[Leg, ...]) -> FloatArray:
+    """(F, K, 2) every database frame's ankle and toe heights of each leg above the clip's ground
+    (forward kinematics of the leg chain; a leg without a toe repeats its ankle), once per database."""
+    key = ("runtime.foot_height_table", legs)
+    cached = db._cache.get(key)
+    if cached is not None:
+        return cached
+    from engine.core import quat
+
+    parents = np.asarray(db.skeleton.parents)
+    out = np.empty((db.num_frames, len(legs), 2))
+    for k, leg in enumerate(legs):
+        tip = leg.below[1] if len(leg.below) >= 2 else leg.foot
+        chain = [tip]
+        while parents[chain[-1]] >= 0:
+            chain.append(int(parents[chain[-1]]))
+        chain.reverse()
+        rot = np.asarray(db.local_rotations[:, chain[0]], dtype=np.float64)
+        pos = np.asarray(db.local_positions[:, chain[0]], dtype=np.float64)
+        for j in chain[1:]:
+            pos = pos + quat.rotate(rot, np.asarray(db.local_positions[:, j], dtype=np.float64))
+            rot = quat.mul(rot, np.asarray(db.local_rotations[:, j], dtype=np.float64))
+            if j == leg.foot:
+                out[:, k, 0] = pos[:, 1]
+        out[:, k, 1] = pos[:, 1]
+    db._cache[key] = out
+    return out
 
 
-def clip_ankle_heights(features: npt.NDArray[np.floating], columns: tuple, i0: int, i1: int, u: float) -> FloatArray:
-    """(K,) the played clip's own ankle heights between database frames i0 and i1 (weight u)."""
-    idx, scale, mean = columns
-    a = features[i0, idx].astype(np.float64)
-    b = features[i1, idx].astype(np.float64)
-    return (a + (b - a) * u) * scale + mean
+def clip_foot_heights(table: FloatArray, i0: int, i1: int, u: float) -> FloatArray:
+    """(K, 2) the played clip's own ankle and toe heights between database frames i0 and i1 (weight u)."""
+    a, b = table[i0], table[i1]
+    return a + (b - a) * u
 
 
 class SwingLift:
-    """Per leg, the ankle-height offset (m) and its rate since the last jump (rows: legs; columns: offset,
-    velocity); `start` arms it at a jump, `apply` lifts the shown pose each frame."""
+    """Per leg, the height offsets (m) of its ankle and toe and their rates since the last jump (rows:
+    legs; columns: ankle offset, its rate, toe offset, its rate); `start` arms it at a jump, `apply`
+    lifts the shown pose each frame."""
 
-    def __init__(self, legs: tuple[Leg, ...], columns: tuple) -> None:
+    def __init__(self, legs: tuple[Leg, ...], table: FloatArray) -> None:
         self.legs = legs
-        self.columns = columns
+        self.table = table  # (F, K, 2) `foot_height_table`
         self.rows = _leg_rows(legs)
-        self.offset = np.zeros((len(legs), 2))
+        self.offset = np.zeros((len(legs), 4))
         self.pending: float | None = None  # the destination's time at the jump, until the next frame measures it
-        self.lifted = np.zeros(len(legs))  # m each ankle was lifted last frame
-        self.active = False  # lifting (from a jump until its offset and any lift have settled)
+        self.lifted = np.zeros(len(legs))  # m each leg was lifted last frame
+        self.active = False  # lifting (from a jump until its offsets and any lift have settled)
+        self.watch = 0.0  # s left of the watch after the last jump (`WATCH_S`)
 
     def start(self, destination_time: float) -> None:
-        """A jump was made to `destination_time` (s into the new range): the next `apply` takes the offset."""
+        """A jump was made to `destination_time` (s into the new range): the next `apply` takes the offsets."""
         self.pending = destination_time
 
     def apply(self, parents, rotations: FloatArray, positions: FloatArray, clip_heights: FloatArray,
-              clip_heights_before: FloatArray | None, previous_shown: FloatArray, ground_y: float,
-              dt: float, halflife: float, hinge: tuple[float, float], soft_reach: float) -> None:
-        """Lift (in place) each leg whose shown ankle lies below the clip's own height plus its decaying offset.
+              clip_heights_before: FloatArray | None, previous_ankle: FloatArray, previous_toe: FloatArray,
+              ground_y: float, dt: float, halflife: float, hinge: tuple[float, float], soft_reach: float) -> None:
+        """Lift (in place) each leg whose shown ankle or toe lies below the clip's own height plus its
+        decaying offset.
 
-        clip_heights (K,): the played clip's ankle heights now; clip_heights_before: at the jump's
-        destination time (only on the jump's frame, for the offset's rate); previous_shown (K, 3): the
-        shown ankles last frame (before foot locking; NaN unknown)."""
+        clip_heights (K, 2): the played clip's ankle and toe heights now; clip_heights_before: at the
+        jump's destination time (only on the jump's frame, for the offsets' rates); previous_ankle /
+        previous_toe (K, 3): the shown joints last frame (before foot locking; NaN unknown)."""
         armed = self.pending is not None
         if armed:
             self.pending = None
+            self.watch = WATCH_S
         elif not self.active:
             return
-        previous = -math.inf if clip_heights_before is None else 0.0  # -inf: no rate measured at the jump
+        self.watch -= dt
+        before = clip_heights if clip_heights_before is None else clip_heights_before
         self.active = bool(_lift_legs(parents, rotations, positions, self.rows, self.offset, self.lifted,
-                                      clip_heights, previous_shown, clip_heights if clip_heights_before is None
-                                      else clip_heights_before, previous, armed, ground_y, dt,
-                                      spring_rate(halflife), hinge[0], hinge[1], soft_reach))
+                                      clip_heights, before, clip_heights_before is not None, previous_ankle,
+                                      previous_toe, armed, ground_y, dt, spring_rate(halflife), hinge[0], hinge[1],
+                                      soft_reach)) or self.watch > 0.0
 
 
 @_jit
-def _lift_legs(parents, rotations, positions, rows, offset, lifted, clip_heights, previous_shown, clip_before,
-               no_rate, armed, ground_y, dt, y, hx, hz, soft_reach):
+def _lift_legs(parents, rotations, positions, rows, offset, lifted, clip_heights, clip_before, rated,
+               previous_ankle, previous_toe, armed, ground_y, dt, y, hx, hz, soft_reach):
     """The per-leg loop of `SwingLift.apply` (offset, lifted and the pose updated in place); returns
-    whether it stays active. On the jump's frame (`armed`) the offset is measured from the foot as shown
-    last frame (its lift included), with the rate from `previous_shown` and `clip_before` unless
-    `no_rate` is -inf. Active until the offset has decayed and no foot is held low any more: stopping
-    while a leg is still lifted would drop it in one frame."""
+    whether it stays active. On the jump's frame (`armed`) the offsets are measured from the foot as shown
+    last frame (its lift included), with rates from the previous joints and `clip_before` when `rated`.
+    Active until the offsets have decayed and no foot is held low any more: stopping while a leg is
+    still lifted would drop it in one frame."""
     active = False
     for k in range(rows.shape[0]):
-        f = rows[k, 2]
-        shown = positions[f, 1] - ground_y
-        if armed:
-            offset[k, 0] = shown + lifted[k] - clip_heights[k]
-            offset[k, 1] = 0.0
-            if dt > 0.0 and no_rate == 0.0:
-                rate = (shown + lifted[k] - (previous_shown[k, 1] - ground_y) - (clip_heights[k] - clip_before[k])) / dt
-                if math.isfinite(rate):
-                    offset[k, 1] = rate
-        else:
-            offset[k, 0], offset[k, 1] = _decay(offset[k, 0], offset[k, 1], y, dt)
-        lift = clip_heights[k] + offset[k, 0] - shown
-        if abs(offset[k, 0]) > _SETTLED or abs(offset[k, 1]) > _SETTLED or lift > _SETTLED:
+        # The deficit that last frame's applied lift eased from (the inverse of the ease below).
+        held = 0.5 * (lifted[k] + math.sqrt(lifted[k] * lifted[k] + 4.0 * lifted[k] * EASE_M))
+        lift = -math.inf
+        for side in range(2):
+            j = rows[k, 5] if side == 1 and rows[k, 3] >= 2 else rows[k, 2]
+            c = 2 * side
+            shown = positions[j, 1] - ground_y
+            if armed:
+                offset[k, c] = shown + held - clip_heights[k, side]
+                offset[k, c + 1] = 0.0
+                prev = previous_toe[k, 1] if side == 1 else previous_ankle[k, 1]
+                if dt > 0.0 and rated:
+                    rate = (shown + held - (prev - ground_y) - (clip_heights[k, side] - clip_before[k, side])) / dt
+                    if math.isfinite(rate):
+                        offset[k, c + 1] = rate
+            else:
+                offset[k, c], offset[k, c + 1] = _decay(offset[k, c], offset[k, c + 1], y, dt)
+            if abs(offset[k, c]) > _SETTLED or abs(offset[k, c + 1]) > _SETTLED:
+                active = True
+            lift = max(lift, clip_heights[k, side] + offset[k, c] - shown)
+        if lift > _SETTLED:
             active = True
-        lifted[k] = max(lift, 0.0)
+        lift = lift * lift / (lift + EASE_M) if lift > 0.0 else 0.0
+        lifted[k] = lift
         if lift > 0.0:
+            f = rows[k, 2]
             _leg_ik(parents, rotations, positions, rows[k, 0], rows[k, 1], f, rows[k, 4:4 + rows[k, 3]],
                     positions[f, 0], positions[f, 1] + lift, positions[f, 2], hx, 0.0, hz, 0.0, soft_reach)
     if not active:

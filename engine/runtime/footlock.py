@@ -30,7 +30,7 @@ FloatArray = npt.NDArray[np.float64]
 class FootLockSettings:
     """Tunables of foot locking."""
 
-    enabled: bool = True  # hold planted feet in place with leg IK
+    enabled: bool = True  # hold planted feet in place with leg IK (off: no leg IK at all, swing lift included)
     # A planted foot holds until its contact ends: letting go mid-contact springs it back across the
     # ground, the worst skate there is. Only a lock this far (m) from the animated foot lets go (a jump
     # to another stride or a teleport), to be planted again where the animation has it.
@@ -78,10 +78,12 @@ class FootLockSettings:
     # `kinematic_speed` (it locks once under `engage_speed`): a foot that lands early, still gliding, is
     # caught instead of skidding until its label starts. A kinematic lock holds while the foot stays low.
     kinematic_slowing: bool = True
-    # s: through a blend each ankle's height also eases into the new clip's own (its offset decays with this
-    # halflife) and a leg the blend shows lower than that is lifted to it by IK, so a swing foot does not
-    # skim the ground between two step phases (engine.runtime.footlift); 0: off, the pose's blend alone.
-    swing_lift_halflife: float = 0.0
+    # s: through a jump's blend each foot's ankle and toe heights also ease into the new clip's own (their
+    # offsets halve this fast) and a leg the pose's blend shows lower than that is lifted to it by IK (never
+    # pushed down), so a swing foot does not skim the ground between two step phases (engine.runtime.footlift).
+    # Bandai / LaFAN1, 6 jittered seeds: skate 1.25 -> 1.13 / 2.24 -> 1.35 x raw, skid p95 below raw on
+    # both, acceleration p99 unchanged (0.08 s: LaFAN1 skids more). 0: off, the pose's blend alone.
+    swing_lift_halflife: float = 0.05
 
 
 @dataclass(frozen=True)

@@ -1,5 +1,6 @@
-"""Swing-foot clearance (engine.runtime.footlift): a blend that holds an ankle below the clip's own height
-plus its decaying offset is lifted to it by IK; it never pushes a foot down; it settles with its halflife."""
+"""Swing-foot clearance (engine.runtime.footlift): a blend that holds an ankle or toe below the clip's own
+height plus its decaying offset is lifted to it by IK; it never pushes a foot down; a new jump while
+lifted does not drop the foot; the clip heights come from forward kinematics of the database frames."""
 
 from __future__ import annotations
 
@@ -8,10 +9,11 @@ import pytest
 
 from engine.core import quat
 from engine.motion.kinematics import forward_kinematics
-from engine.runtime.footlift import SwingLift
+from engine.runtime.footlift import EASE_M, SwingLift, clip_foot_heights
 from engine.runtime.footlock import Leg
 
 DT = 1 / 60
+HINGE = (-1.0, 0.0)
 
 
 def _leg_pose(hip_bend=0.5, knee_bend=1.0):
@@ -24,23 +26,32 @@ def _leg_pose(hip_bend=0.5, knee_bend=1.0):
     return parents, offsets, rot, g
 
 
+def _clip(g, ground, ankle):
+    """(1, 2) clip heights with the ankle at `ankle` and the toe where the pose has it relative to it."""
+    return np.array([[ankle, ankle + g[4, 1] - g[3, 1]]])
+
+
+def _step(lift, parents, rot, g, ground, clip, before=None):
+    r, p = rot.copy(), g.copy()
+    lift.apply(parents, r, p, clip, before, g[[3]], g[[4]], ground, DT, 0.05, HINGE, 0.93)
+    return r, p
+
+
 def _armed(clip_height: float, shown_height: float):
     """A lift armed at a jump whose shown ankle was `shown_height - clip_height` above the clip's."""
     parents, offsets, rot, g = _leg_pose()
-    legs = (Leg(1, 2, 3).with_below(parents),)
-    lift = SwingLift(legs, columns=())
+    lift = SwingLift((Leg(1, 2, 3).with_below(parents),), table=np.zeros((1, 1, 2)))
     lift.start(0.0)
     ground = g[3, 1] - shown_height
-    previous = g[[3]].copy()
-    lift.apply(parents, rot.copy(), g.copy(), np.array([clip_height]), np.array([clip_height]), previous,
-               ground, DT, 0.05, (-1.0, 0.0), 0.93)
+    clip = _clip(g, ground, clip_height)
+    r, p = _step(lift, parents, rot, g, ground, clip, clip)
+    np.testing.assert_array_equal(p, g)  # the jump's frame only measures
     return lift, parents, offsets, rot, g, ground
 
 
-def test_the_jump_frame_takes_the_offset_and_changes_nothing():
+def test_the_jump_frame_takes_the_offsets():
     lift, *_ = _armed(clip_height=0.10, shown_height=0.08)
-    assert lift.offset[0, 0] == pytest.approx(-0.02)
-    assert lift.offset[0, 1] == pytest.approx(0.0)
+    np.testing.assert_allclose(lift.offset[0], [-0.02, 0.0, -0.02, 0.0], atol=1e-12)
 
 
 def test_a_foot_held_low_by_the_blend_is_lifted_toward_the_clip_and_fk_stays_consistent():
@@ -48,24 +59,31 @@ def test_a_foot_held_low_by_the_blend_is_lifted_toward_the_clip_and_fk_stays_con
     lift, parents, offsets, rot, g, ground = _armed(clip_height=0.10, shown_height=0.08)
     heights = []
     for frame in range(1, 31):
-        r, p = rot.copy(), g.copy()
-        lift.apply(parents, r, p, np.array([0.10 + 0.002 * frame]), None, g[[3]], ground, DT, 0.05, (-1.0, 0.0), 0.93)
+        r, p = _step(lift, parents, rot, g, ground, _clip(g, ground, 0.10 + 0.002 * frame))
         _, fk = forward_kinematics(parents, r, offsets)
         np.testing.assert_allclose(fk, p, atol=1e-6)  # the IK kept local rotations and positions in step
         np.testing.assert_allclose(p[4] - p[3], g[4] - g[3], atol=1e-6)  # the foot keeps its orientation
         heights.append(p[3, 1] - ground)
-    expected_end = 0.10 + 0.002 * 30 + lift.offset[0, 0]
-    assert heights[-1] == pytest.approx(expected_end, abs=1e-4)  # it follows the clip's own height
+    deficit = 0.10 + 0.002 * 30 + lift.offset[0, 0] - 0.08
+    # Toward the clip's own height: a deficit d is lifted by d² / (d + EASE_M) (a straight knee bends smoothly).
+    assert heights[-1] == pytest.approx(0.08 + deficit**2 / (deficit + EASE_M), abs=1e-4)
     assert all(b >= a - 1e-9 for a, b in zip(heights, heights[1:]))  # rising smoothly, never dropping
-    assert abs(lift.offset[0, 0]) < 0.02 * 0.5 ** (0.5 / 0.05) * 40  # the offset has nearly decayed
+    assert abs(lift.offset[0, 0]) < 1e-3  # the offset has (nearly) decayed after 0.5 s at a 0.05 s halflife
+
+
+def test_a_toe_held_low_lifts_the_leg_even_when_the_ankle_is_high_enough():
+    lift, parents, offsets, rot, g, ground = _armed(clip_height=0.08, shown_height=0.08)
+    clip = _clip(g, ground, 0.08)
+    clip[0, 1] += 0.03  # the clip has its toes 3 cm higher (a foot pitched up) than the blend shows
+    r, p = _step(lift, parents, rot, g, ground, clip)
+    assert p[4, 1] - g[4, 1] == pytest.approx(0.03**2 / (0.03 + EASE_M), abs=1e-3)  # by the toe's (eased) deficit
 
 
 def test_it_never_pushes_a_foot_down():
     # Shown 3 cm above a clip that has the foot planted: the blend's own (higher) foot is left alone.
     lift, parents, offsets, rot, g, ground = _armed(clip_height=0.08, shown_height=0.11)
     for _ in range(10):
-        r, p = rot.copy(), g.copy()
-        lift.apply(parents, r, p, np.array([0.08]), None, g[[3]], ground, DT, 0.05, (-1.0, 0.0), 0.93)
+        r, p = _step(lift, parents, rot, g, ground, _clip(g, ground, 0.08))
         np.testing.assert_array_equal(p, g)
         np.testing.assert_array_equal(r, rot)
 
@@ -73,11 +91,15 @@ def test_it_never_pushes_a_foot_down():
 def test_a_new_jump_while_lifted_keeps_the_shown_foot_where_it_was():
     lift, parents, offsets, rot, g, ground = _armed(clip_height=0.10, shown_height=0.08)
     for frame in range(1, 6):
-        r, p = rot.copy(), g.copy()
-        lift.apply(parents, r, p, np.array([0.10 + 0.004 * frame]), None, g[[3]], ground, DT, 0.05, (-1.0, 0.0), 0.93)
+        r, p = _step(lift, parents, rot, g, ground, _clip(g, ground, 0.10 + 0.004 * frame))
     shown_before = p[3, 1] - ground
     assert shown_before > 0.081  # lifted
     lift.start(0.0)  # another jump, to a clip whose foot is planted lower
-    r, p = rot.copy(), g.copy()
-    lift.apply(parents, r, p, np.array([0.05]), np.array([0.05]), g[[3]], ground, DT, 0.05, (-1.0, 0.0), 0.93)
+    low = _clip(g, ground, 0.05)
+    r, p = _step(lift, parents, rot, g, ground, low, low)
     assert p[3, 1] - ground == pytest.approx(shown_before, abs=1e-6)  # no drop at the jump
+
+
+def test_clip_heights_interpolate_between_frames():
+    table = np.array([[[0.1, 0.02]], [[0.3, 0.06]]])
+    np.testing.assert_allclose(clip_foot_heights(table, 0, 1, 0.25), [[0.15, 0.03]])

@@ -20,7 +20,7 @@ from engine.core.errors import StatematchError
 from engine.core.spring import damper_alpha
 from engine.database.model import MotionDatabase
 from engine.runtime import inertialize as inert
-from engine.runtime.footlift import SwingLift, clip_foot_heights, foot_height_table
+from engine.runtime.footlift import SwingLift, foot_height_table
 from engine.runtime.footlock import FootLockState, legs_of, lock_feet_in_place, planted_heights, planted_toe_heights
 from engine.runtime.intent import Inputs, check_dt, compute_intent, wrap_angle
 from engine.runtime.player import (
@@ -455,14 +455,10 @@ class Character:
                          dt: float) -> None:
         """10c. Swing-foot clearance through a blend (engine.runtime.footlift): the pose changes in place."""
         lift = self._lift
-        before = None
-        if lift.pending is not None:
-            j0, j1, w = frame_pair(self.data, self.range_index, lift.pending)
-            before = clip_foot_heights(lift.table, j0, j1, w if j1 != j0 else 0.0)
-        lift.apply(self._parents, local_rot, global_positions, clip_foot_heights(lift.table, i0, i1, u), before,
-                   self._foot_lock.previous, self._foot_lock.previous_toe, float(self.root_position[1]), dt,
-                   self.settings.foot_lock.swing_lift_halflife, (-math.cos(self.root_yaw), math.sin(self.root_yaw)),
-                   self.settings.foot_lock.soft_reach)
+        before = None if lift.pending is None else frame_pair(self.data, self.range_index, lift.pending)
+        lift.apply(self._parents, local_rot, global_positions, self._foot_lock.data, (i0, i1, u), before,
+                   float(self.root_position[1]), dt, self.settings.foot_lock.swing_lift_halflife,
+                   (-math.cos(self.root_yaw), math.sin(self.root_yaw)), self.settings.foot_lock.soft_reach)
 
     def _calm_hold(self, reason: str, result: Any, best: int, current: int) -> str | None:
         """Why a regular search's jump is refused (None: it may jump): the clip has not yet played

@@ -19,7 +19,7 @@ import numpy as np
 import numpy.typing as npt
 
 from engine.core.spring import spring_rate
-from engine.runtime.footlock import Leg, _decay, _leg_ik, _leg_rows
+from engine.runtime.footlock import _PREVIOUS, _PREVIOUS_TOE, Leg, _decay, _leg_ik, _leg_rows
 from engine.runtime.scalar import jit as _jit
 
 FloatArray = npt.NDArray[np.float64]
@@ -69,33 +69,36 @@ def clip_foot_heights(table: FloatArray, i0: int, i1: int, u: float) -> FloatArr
 
 
 class SwingLift:
-    """Per leg, the height offsets (m) of its ankle and toe and their rates since the last jump (rows:
-    legs; columns: ankle offset, its rate, toe offset, its rate); `start` arms it at a jump, `apply`
-    lifts the shown pose each frame."""
+    """Per leg, the height offsets (m) of its ankle and toe and their rates since the last jump, and how far
+    the leg was lifted last frame (`state` rows: legs; columns: ankle offset, its rate, toe offset, its
+    rate, lift); `start` arms it at a jump, `apply` lifts the shown pose each frame."""
 
     def __init__(self, legs: tuple[Leg, ...], table: FloatArray) -> None:
         self.legs = legs
         self.table = table  # (F, K, 2) `foot_height_table`
         self.rows = _leg_rows(legs)
-        self.offset = np.zeros((len(legs), 4))
+        self.state = np.zeros((len(legs), 5))
+        self.params = np.zeros(13)  # the frame's scalars for `_lift_legs`
         self.pending: float | None = None  # the destination's time at the jump, until the next frame measures it
-        self.lifted = np.zeros(len(legs))  # m each leg was lifted last frame
         self.active = False  # lifting (from a jump until its offsets and any lift have settled)
         self.watch = 0.0  # s left of the watch after the last jump (`WATCH_S`)
+
+    offset = property(lambda self: self.state[:, :4])
+    lifted = property(lambda self: self.state[:, 4])
 
     def start(self, destination_time: float) -> None:
         """A jump was made to `destination_time` (s into the new range): the next `apply` takes the offsets."""
         self.pending = destination_time
 
-    def apply(self, parents, rotations: FloatArray, positions: FloatArray, clip_heights: FloatArray,
-              clip_heights_before: FloatArray | None, previous_ankle: FloatArray, previous_toe: FloatArray,
-              ground_y: float, dt: float, halflife: float, hinge: tuple[float, float], soft_reach: float) -> None:
+    def apply(self, parents, rotations: FloatArray, positions: FloatArray, lock_data: FloatArray,
+              now: tuple[int, int, float], before: tuple[int, int, float] | None, ground_y: float, dt: float,
+              halflife: float, hinge: tuple[float, float], soft_reach: float) -> None:
         """Lift (in place) each leg whose shown ankle or toe lies below the clip's own height plus its
         decaying offset.
 
-        clip_heights (K, 2): the played clip's ankle and toe heights now; clip_heights_before: at the
-        jump's destination time (only on the jump's frame, for the offsets' rates); previous_ankle /
-        previous_toe (K, 3): the shown joints last frame (before foot locking; NaN unknown)."""
+        now: the played database frames and weight (i0, i1, u); before: those of the jump's destination
+        time (only on the jump's frame, for the offsets' rates; None otherwise); lock_data: the foot
+        lock's `FootLockState.data` (its last shown ankle and toe, before locking; NaN unknown)."""
         armed = self.pending is not None
         if armed:
             self.pending = None
@@ -103,52 +106,59 @@ class SwingLift:
         elif not self.active:
             return
         self.watch -= dt
-        before = clip_heights if clip_heights_before is None else clip_heights_before
-        self.active = bool(_lift_legs(parents, rotations, positions, self.rows, self.offset, self.lifted,
-                                      clip_heights, before, clip_heights_before is not None, previous_ankle,
-                                      previous_toe, armed, ground_y, dt, spring_rate(halflife), hinge[0], hinge[1],
-                                      soft_reach)) or self.watch > 0.0
+        j0, j1, w = (-1, -1, 0.0) if before is None else before
+        # One array of scalars: a compiled call unboxes each argument, and this runs every frame of a blend.
+        self.params[:] = (now[0], now[1], now[2], j0, j1, w, armed, ground_y, dt, spring_rate(halflife),
+                          hinge[0], hinge[1], soft_reach)
+        self.active = bool(_lift_legs(parents, rotations, positions, self.rows, self.state, lock_data, self.table,
+                                      self.params)) or self.watch > 0.0
 
 
 @_jit
-def _lift_legs(parents, rotations, positions, rows, offset, lifted, clip_heights, clip_before, rated,
-               previous_ankle, previous_toe, armed, ground_y, dt, y, hx, hz, soft_reach):
-    """The per-leg loop of `SwingLift.apply` (offset, lifted and the pose updated in place); returns
-    whether it stays active. On the jump's frame (`armed`) the offsets are measured from the foot as shown
-    last frame (its lift included), with rates from the previous joints and `clip_before` when `rated`.
-    Active until the offsets have decayed and no foot is held low any more: stopping while a leg is
-    still lifted would drop it in one frame."""
+def _lift_legs(parents, rotations, positions, rows, state, lock_data, table, params):
+    """The per-leg loop of `SwingLift.apply` (state and the pose updated in place); returns whether it
+    stays active. On the jump's frame (`armed`) the offsets are measured from the foot as shown last frame
+    (its lift included), with rates from the lock's last shown joints and the clip at frames j0 / j1
+    (weight w; j0 < 0: no rate). Active until the offsets have decayed and no foot is held low any more:
+    stopping while a leg is still lifted would drop it in one frame. params: i0, i1, u (the played
+    frames), j0, j1, w, armed, ground_y, dt, y (the decay rate), the hinge's x and z, soft_reach."""
+    i0, i1, u, j0, j1, w = int(params[0]), int(params[1]), params[2], int(params[3]), int(params[4]), params[5]
+    armed, ground_y, dt, y, hx, hz, soft_reach = params[6] != 0.0, params[7], params[8], params[9], params[10], \
+        params[11], params[12]
     active = False
     for k in range(rows.shape[0]):
         # The deficit that last frame's applied lift eased from (the inverse of the ease below).
-        held = 0.5 * (lifted[k] + math.sqrt(lifted[k] * lifted[k] + 4.0 * lifted[k] * EASE_M))
+        lifted = state[k, 4]
+        held = 0.5 * (lifted + math.sqrt(lifted * lifted + 4.0 * lifted * EASE_M))
         lift = -math.inf
         for side in range(2):
             j = rows[k, 5] if side == 1 and rows[k, 3] >= 2 else rows[k, 2]
             c = 2 * side
             shown = positions[j, 1] - ground_y
+            clip = table[i0, k, side] + (table[i1, k, side] - table[i0, k, side]) * u
             if armed:
-                offset[k, c] = shown + held - clip_heights[k, side]
-                offset[k, c + 1] = 0.0
-                prev = previous_toe[k, 1] if side == 1 else previous_ankle[k, 1]
-                if dt > 0.0 and rated:
-                    rate = (shown + held - (prev - ground_y) - (clip_heights[k, side] - clip_before[k, side])) / dt
+                state[k, c] = shown + held - clip
+                state[k, c + 1] = 0.0
+                prev = lock_data[k, _PREVIOUS_TOE + 1] if side == 1 else lock_data[k, _PREVIOUS + 1]
+                if dt > 0.0 and j0 >= 0:
+                    clip_before = table[j0, k, side] + (table[j1, k, side] - table[j0, k, side]) * w
+                    rate = (shown + held - (prev - ground_y) - (clip - clip_before)) / dt
                     if math.isfinite(rate):
-                        offset[k, c + 1] = rate
+                        state[k, c + 1] = rate
             else:
-                offset[k, c], offset[k, c + 1] = _decay(offset[k, c], offset[k, c + 1], y, dt)
-            if abs(offset[k, c]) > _SETTLED or abs(offset[k, c + 1]) > _SETTLED:
+                state[k, c], state[k, c + 1] = _decay(state[k, c], state[k, c + 1], y, dt)
+            if abs(state[k, c]) > _SETTLED or abs(state[k, c + 1]) > _SETTLED:
                 active = True
-            lift = max(lift, clip_heights[k, side] + offset[k, c] - shown)
+            lift = max(lift, clip + state[k, c] - shown)
         if lift > _SETTLED:
             active = True
         lift = lift * lift / (lift + EASE_M) if lift > 0.0 else 0.0
-        lifted[k] = lift
+        state[k, 4] = lift
         if lift > 0.0:
             f = rows[k, 2]
             _leg_ik(parents, rotations, positions, rows[k, 0], rows[k, 1], f, rows[k, 4:4 + rows[k, 3]],
                     positions[f, 0], positions[f, 1] + lift, positions[f, 2], hx, 0.0, hz, 0.0, soft_reach)
     if not active:
         for k in range(rows.shape[0]):
-            lifted[k] = 0.0
+            state[k, 4] = 0.0
     return active

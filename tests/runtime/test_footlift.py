@@ -10,7 +10,7 @@ import pytest
 from engine.core import quat
 from engine.motion.kinematics import forward_kinematics
 from engine.runtime.footlift import EASE_M, SwingLift, clip_foot_heights
-from engine.runtime.footlock import Leg
+from engine.runtime.footlock import FootLockState, Leg
 
 DT = 1 / 60
 HINGE = (-1.0, 0.0)
@@ -32,8 +32,14 @@ def _clip(g, ground, ankle):
 
 
 def _step(lift, parents, rot, g, ground, clip, before=None):
+    """One frame: the clip's heights now (and at the jump's destination), the shown pose g unchanged."""
+    lift.table = np.stack([clip, clip if before is None else before])  # frame 0: now, frame 1: before
+    lock = FootLockState.empty(1)
+    lock.previous[:] = g[3]
+    lock.previous_toe[:] = g[4]
     r, p = rot.copy(), g.copy()
-    lift.apply(parents, r, p, clip, before, g[[3]], g[[4]], ground, DT, 0.05, HINGE, 0.93)
+    lift.apply(parents, r, p, lock.data, (0, 0, 0.0), None if before is None else (1, 1, 0.0), ground, DT, 0.05,
+               HINGE, 0.93)
     return r, p
 
 

@@ -126,17 +126,30 @@ CURVED = {
 }
 REFERENCE = {c["name"]: compile_curve(CurveSpec.model_validate(c)) for c in CURVED["curves"]}
 DTS = st.sampled_from([0.0, 1 / 60, 1 / 30, 0.1, 0.25, 1 / 3, 0.37, 0.5, 1.0, 2.5])
+# The timeline's authored times (segment bounds, curve keys): a position within SNAP_EPS of one is that
+# time (`MontageTimeline.snap`), so a float sum of ticks meant to reach a key reaches it exactly.
+AUTHORED = sorted({0.0, 3.0} | {float(k["time"]) for c in CURVED["curves"] for k in c["keys"]})
+SNAP_EPS = 1e-9
 
 
-@settings(max_examples=60, deadline=None)
-@given(dts=st.lists(DTS, min_size=1, max_size=40), rate=st.sampled_from([1.0, 2.0, 0.5, -1.0, -3.0]))
-def test_curves_are_sampled_exactly_at_any_dt(dts, rate):
+def _snapped(position: float) -> float:
+    near = min(AUTHORED, key=lambda t: abs(t - position))
+    return near if abs(near - position) <= SNAP_EPS else position
+
+
+def _check_curves(dts: list[float], rate: float) -> list[float]:
     """Each tick reports every curve at the montage position the tick ended on (computed here from the
-    rate and the summed dt, independently of the player), until the tick the montage ends on."""
+    rate and the summed dt, independently of the player), until the tick the montage ends on; returns
+    the reference's unsnapped positions.
+
+    The reference snaps to the authored times like the timeline does: the summed ticks land within float
+    noise (~1e-16 s) of where they were meant to, which decides a step key (the gate at 1.0 s) and the
+    montage's end (3.0 s); `test_step_keys_land_exactly_after_float_sums` pins the snapping itself."""
     layer = make_layer(SOURCE, SKELETON, curved=CURVED)
     layer.play("curved", rate=rate)
     elapsed = 0.0
     ended = False
+    raw = []
     for dt in dts:
         layer.advance(dt)
         if ended:
@@ -144,11 +157,31 @@ def test_curves_are_sampled_exactly_at_any_dt(dts, rate):
             continue
         elapsed = math.fsum([elapsed, dt])
         travel = min(abs(rate) * elapsed, 3.0)
-        position = travel if rate > 0 else 3.0 - travel
+        raw.append(travel if rate > 0 else 3.0 - travel)
+        position = _snapped(raw[-1])
         assert set(layer.curves) == {"ramp", "gate", "wave"}
         for name, ref in REFERENCE.items():
             assert layer.curves[name] == pytest.approx(ref.sample(position), abs=1e-9), (name, position)
-        ended = travel >= 3.0
+        ended = position == (3.0 if rate > 0 else 0.0)
+    return raw
+
+
+@settings(max_examples=60, deadline=None)
+@given(dts=st.lists(DTS, min_size=1, max_size=40), rate=st.sampled_from([1.0, 2.0, 0.5, -1.0, -3.0]))
+def test_curves_are_sampled_exactly_at_any_dt(dts, rate):
+    _check_curves(dts, rate)
+
+
+@pytest.mark.parametrize("dts, rate, key", [
+    # Ticks meant to reach the gate's step key at 1.0 s sum to 0.9999999999999999.
+    ([0.0, 0.5, 1 / 3, 1 / 30, 0.1, 1 / 30], 1.0, 1.0),
+    # Ticks meant to reach the montage's end (3.0 s at rate 0.5) fall 4e-16 s short; the next tick has no curves.
+    ([0.5, 1 / 3, 1 / 3, 2.5, 1.0, 1.0, 1 / 3, 1 / 3], 0.5, 3.0),
+])
+def test_curve_positions_within_float_noise_of_a_key_are_the_key(dts, rate, key):
+    """The float-noise cases random property examples once drew, pinned so that they always run."""
+    raw = _check_curves(dts, rate)
+    assert any(r != key and abs(r - key) <= SNAP_EPS for r in raw)  # the noise the snapping absorbs
 
 
 def test_step_keys_land_exactly_after_float_sums():

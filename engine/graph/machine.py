@@ -69,6 +69,10 @@ class StateMachine:
         self._damped = tuple(s for s in graph.variables.values() if s.damping is not None)
         self._expiring = tuple(s for s in graph.variables.values() if s.type == "trigger" and s.expires is not None)
         self._policies: dict[tuple, Any] = graph.policy_cache  # shared: see CompiledGraph.policy_cache
+        # Per-frame fast paths (the same results as the general code they stand in front of): each input
+        # name's spec and coercer, and per (level, active child) the transitions whose source it can be.
+        self._coercers: dict[str, tuple[VarSpec, Any]] = {}
+        self._candidates: dict[tuple[int, int], tuple[CompiledTransition, ...]] = {}
         self.reset()
 
     # -- state -------------------------------------------------------------------------------------
@@ -259,9 +263,13 @@ class StateMachine:
         self.time += dt
         values = self.values
         if inputs:
+            coercers = self._coercers
             for name, raw in inputs.items():
-                spec = self._spec(name)
-                value = self._coerce(spec, raw)
+                found = coercers.get(name)
+                if found is None:
+                    found = coercers[name] = (self._spec(name), self._fast_coercer(self._spec(name)))
+                spec, coerce = found
+                value = coerce(raw)
                 if spec.type == "trigger":
                     if value:
                         self._arm(name, True)
@@ -289,18 +297,16 @@ class StateMachine:
         self._blend = None
         self._interrupt = None
         i = len(self._active) - 1
-        levels = self.graph.levels
+        candidates = self._candidates
         while i >= 0:
             active = self._active
             child = active[i]
             level = active[i - 1] if i > 0 else ROOT
             chosen = None
-            for t in levels.get(level, ()):
-                if t.sources is None:
-                    if t.to == child:
-                        continue
-                elif child not in t.sources:
-                    continue
+            found = candidates.get((level, child))
+            if found is None:
+                found = candidates[(level, child)] = self._transitions_from(level, child)
+            for t in found:
                 if t.trigger is not None and not values[t.trigger]:
                     continue
                 if t.after and times[i] < t.after:
@@ -325,6 +331,49 @@ class StateMachine:
         if self._calls:
             calls, self._calls = tuple(self._calls), []
         return TickResult(self.policy(), events, self.active, tuple(fired), calls, self._blend)
+
+    def _transitions_from(self, level: int, child: int) -> tuple[CompiledTransition, ...]:
+        """The transitions of `level`, in list order, that can fire while `child` is its active state:
+        from it, or from "*" into another state."""
+        return tuple(t for t in self.graph.levels.get(level, ())
+                     if (t.to != child if t.sources is None else child in t.sources))
+
+    def _fast_coercer(self, spec: VarSpec) -> Any:
+        """`_coerce(spec, value)` for one variable, with the per-frame common case (a finite float for a
+        float, a bool for a bool or trigger, a pair of finite floats for a vec2, one of the values for
+        an enum) answered before the general code, which takes everything else."""
+        slow = self._coerce
+        kind, lo, hi = spec.type, spec.lo, spec.hi
+        if kind == "float":
+            def coerce(value: Any) -> Any:
+                if type(value) is float and value == value and abs(value) != math.inf:
+                    return value if lo is None else min(max(value, lo), hi)
+                return slow(spec, value)
+        elif kind in ("bool", "trigger"):
+            def coerce(value: Any) -> Any:
+                return value if type(value) is bool else slow(spec, value)
+        elif kind == "enum":
+            allowed = frozenset(spec.values)
+
+            def coerce(value: Any) -> Any:
+                return value if type(value) is str and value in allowed else slow(spec, value)
+        elif kind == "vec2":
+            top = spec.max_length
+
+            def coerce(value: Any) -> Any:
+                if type(value) is tuple and len(value) == 2:
+                    x, y = value
+                    if type(x) is float and type(y) is float and math.isfinite(x) and math.isfinite(y):
+                        if top is not None:
+                            n = math.hypot(x, y)
+                            if n > top:
+                                x, y = x * top / n, y * top / n
+                        return (x, y)
+                return slow(spec, value)
+        else:
+            def coerce(value: Any) -> Any:
+                return slow(spec, value)
+        return coerce
 
     def _fire(self, t: CompiledTransition, depth: int) -> int:
         """Fire `t` whose source is active at `depth`; returns the depth of the first state it changed."""
@@ -370,7 +419,9 @@ class StateMachine:
     def policy(self) -> Any:
         """The MatchPolicy of the active leaf state, with `{enum}` placeholders filled in (cached)."""
         state = self.graph.states[self._active[-1]]
-        return _state_policy(self._policies, state, self._interrupt, tuple(self.values[e] for e in state.match_enums))
+        enums = state.match_enums
+        return _state_policy(self._policies, state, self._interrupt,
+                             tuple([self.values[e] for e in enums]) if enums else ())
 
 
 def fill_match(state: Any, enum_values: Sequence[str]) -> str | None:

@@ -191,6 +191,7 @@ class MontageLayer:
         self._inertials: list[Inertialization] = []
         self._pending_inertials: list[tuple[MontageInstance, str]] = []
         self.root_motion = RootMotion.zero()
+        self._idle_motion: RootMotion | None = None  # what `advance_idle` leaves in root_motion
         self.curves: dict[str, float] = {}  # curve values of the last advance (engine.montage.curves)
 
     # ---- queries -------------------------------------------------------------------------------
@@ -612,10 +613,16 @@ class MontageLayer:
 
     def advance_idle(self, dt: float) -> None:
         """`update` of an idle layer for a caller that keeps its base pose (no copy is made): the same
-        state change (no root motion this frame) and no events."""
-        if not float(dt) >= 0.0:
+        state change (no root motion this frame) and no events. Most frames of a character run this, so
+        the layer's one idle RootMotion (its translation read-only) is kept rather than made anew."""
+        if not (type(dt) is float and dt >= 0.0) and not float(dt) >= 0.0:
             raise MontageError(f"advance needs dt >= 0, got {dt}")
-        self.root_motion = RootMotion(np.zeros(3), 0.0, 0.0)
+        idle = self._idle_motion
+        if idle is None:
+            translation = np.zeros(3)
+            translation.setflags(write=False)
+            idle = self._idle_motion = RootMotion(translation, 0.0, 0.0)
+        self.root_motion = idle
 
     def _idle(self, dt: float, base_rotations: Array, base_positions: Array) -> LayeredPose:
         """`update` with nothing playing, blending or queued (most frames of a character): what `advance`

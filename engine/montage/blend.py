@@ -14,6 +14,7 @@ import numpy.typing as npt
 
 from engine.core import quat
 from engine.core.spring import decay_spring_exact
+from engine.montage.slerp import slerp_rows
 
 Array = npt.NDArray[np.float64]
 
@@ -78,7 +79,7 @@ def blend_bones(rot: Array, pos: Array, bones: npt.NDArray[np.int64], target_rot
     if np.any(part):
         b = bones[part]
         t = w[part]
-        rot[b] = quat.slerp(rot[b], target_rot[b], t)
+        rot[b] = slerp_rows(rot[b], target_rot[b], t)
         pos[b] = pos[b] + (target_pos[b] - pos[b]) * t[:, None]
 
 

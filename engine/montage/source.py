@@ -17,6 +17,7 @@ import numpy.typing as npt
 from engine.core import quat
 from engine.core.errors import MontageError
 from engine.core.suggest import suggestion_hint
+from engine.montage.slerp import slerp_rows
 from engine.motion.clip import Clip
 
 if TYPE_CHECKING:
@@ -56,7 +57,7 @@ def sample_clip(clip: Clip, time: float) -> Pose:
     if a == 0.0 or i == n - 1:
         # On a frame exactly: return the stored frame bit for bit (no interpolation round-off).
         return clip.local_rotations[i].copy(), clip.local_positions[i].copy()
-    rot = quat.slerp(clip.local_rotations[i], clip.local_rotations[i + 1], a)
+    rot = slerp_rows(clip.local_rotations[i], clip.local_rotations[i + 1], a)
     pos = clip.local_positions[i] * (1.0 - a) + clip.local_positions[i + 1] * a
     return rot, pos
 
@@ -134,7 +135,7 @@ class DatabasePoseSource:
             return r0.copy(), p0.copy()
         r1 = np.asarray(self.db.local_rotations[start + i + 1], dtype=np.float64)
         p1 = np.asarray(self.db.local_positions[start + i + 1], dtype=np.float64)
-        return quat.slerp(r0, r1, a), p0 * (1.0 - a) + p1 * a
+        return slerp_rows(r0, r1, a), p0 * (1.0 - a) + p1 * a
 
 
 class ChainedPoseSource:

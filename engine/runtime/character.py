@@ -26,6 +26,8 @@ from engine.runtime.player import (
     PlaybackData, frame_pair, playback_data, root_displacement_xz, root_velocity_xz, sample_pose, cached_subset_run_ends,
 )
 from engine.runtime.pose import kinematic_levels
+from engine.runtime.query_kernel import NUMBA as QUERY_NUMBA
+from engine.runtime.query_kernel import query_numba
 from engine.runtime.pose_kernel import (
     NUMBA, pose_frame_numba, pose_frame_numpy, slerp_numba, transition_numba,
 )
@@ -81,6 +83,9 @@ class FrameOutput:
     @property
     def root_yaw(self) -> float:
         return float(quat.yaw(self.root_rotation))
+
+
+_NEW = object.__new__
 
 
 def _turn(x: float, z: float, yaw: float) -> tuple[float, float]:
@@ -190,12 +195,14 @@ class Character:
         self._slerp = slerp_numba if kernel == "numba" else quat.slerp
         self._transition = transition_numba if kernel == "numba" else inert.transition
         self._apply_warp = apply_warp_compiled if kernel == "numba" else apply_warp
+        self._compiled_query = kernel == "numba" and QUERY_NUMBA
         self._legs = legs_of(db)
         self._foot_lock = FootLockState.empty(len(self._legs))
         self._planted_heights = _cached_planted_heights(db, self._legs) if self._legs else None
         self._planted_toes = (planted_toe_heights(db, self._legs, self._planted_heights)
                               if self._legs and settings.foot_lock.kinematic_toe else None)
         self._warp = WarpState()
+        self._alphas: tuple[float, Any, tuple[float, float, float]] = (math.nan, None, (0.0, 0.0, 0.0))
         self.history.push(0.0, self.sim)
 
     def _layout_channels(self, db: MotionDatabase) -> None:
@@ -216,6 +223,9 @@ class Character:
         self._matched_channel = pos[0] if pos else None
         self._output_times = tuple(float(t) for t in pos[0].times) if pos else DEFAULT_TIMES
         self._output_idx = np.array([int(np.searchsorted(self._times, t)) for t in self._output_times], dtype=np.int64)
+        # The usual layout: the output times are every sample time, in order (no past samples), so the
+        # predicted samples are shown as they are.
+        self._output_all = bool(np.array_equal(self._output_idx, np.arange(len(self._times))))
 
     def update(self, dt: float, inputs: Inputs | Mapping[str, Any] | None = None,
                policy: MatchPolicy | None = None, blend: Any | None = None) -> FrameOutput:
@@ -399,16 +409,19 @@ class Character:
         range_index, time = self.range_index, self.time
         if self._learned is not None:
             db_frame, range_index, time = self._learned.report(db_frame)
-        return FrameOutput(
-            local_rotations=local_rot, local_positions=local_pos, global_positions=global_positions,
-            root_position=self.root_position.copy(), root_rotation=root_rotation,
-            sim_position=self.sim.position.copy(), sim_yaw=self.sim.yaw,
-            desired_velocity=intent.velocity, desired_yaw=intent.facing_yaw,
-            range_index=range_index, time=time, db_frame=db_frame, search=self.last_search,
-            trajectory=self._output_samples(traj_pos), trajectory_directions=self._output_samples(traj_dir),
-            matched_trajectory=matched, trajectory_times=self._output_times,
-            searched=searched, jumped=jumped, events=events,
-        )
+        # FrameOutput(...) with every field, its instance dict filled at once (the frozen dataclass's
+        # __init__ sets each of its 21 fields through object.__setattr__): the same record.
+        out = _NEW(FrameOutput)
+        out.__dict__.update({
+            "local_rotations": local_rot, "local_positions": local_pos, "global_positions": global_positions,
+            "root_position": self.root_position.copy(), "root_rotation": root_rotation,
+            "sim_position": self.sim.position.copy(), "sim_yaw": self.sim.yaw,
+            "desired_velocity": intent.velocity, "desired_yaw": intent.facing_yaw,
+            "range_index": range_index, "time": time, "db_frame": db_frame, "search": self.last_search,
+            "trajectory": self._output_samples(traj_pos), "trajectory_directions": self._output_samples(traj_dir),
+            "matched_trajectory": matched, "trajectory_times": self._output_times,
+            "searched": searched, "jumped": jumped, "events": events, "curves": {}})
+        return out
 
     def apply_root_motion(self, translation: npt.ArrayLike, yaw: float, weight: float) -> tuple[FloatArray, float]:
         """Let a layered animation's root motion (a root-motion montage) drive the character this frame.
@@ -489,9 +502,12 @@ class Character:
         prediction, expressed in the character root's frame (as CONTRACTS.md defines), normalised."""
         db = self.db
         mean, scale = db.feature_mean, db.feature_scale
+        c, s = math.cos(self.root_yaw), math.sin(self.root_yaw)
+        if self._compiled_query:  # the same operations in one compiled call (engine.runtime.query_kernel)
+            return query_numba(db.features, frame, mean, scale, self.root_position, c, s, positions, directions,
+                               velocities, self._query_layout)
         # db.denormalize / db.normalize, inlined (the same float64 operations, without their checks).
         raw = db.features[frame].astype(np.float64) * scale + mean
-        c, s = math.cos(self.root_yaw), math.sin(self.root_yaw)
         # The three kinds at once, (3, S, 3): the same elementwise products as one kind at a time.
         samples = np.stack((positions - self.root_position, directions, velocities))
         sx, sz = samples[:, :, 0], samples[:, :, 2]
@@ -503,7 +519,7 @@ class Character:
     def _output_samples(self, samples: FloatArray) -> FloatArray:
         if self._matched_channel is None or not len(self._times):
             return np.repeat(self.sim.position[None], len(self._output_times), axis=0)
-        return samples[self._output_idx]
+        return samples if self._output_all else samples[self._output_idx]
 
     def _matched(self, frame: int) -> FloatArray:
         """World positions of the database frame's own trajectory-position samples under the character root."""
@@ -541,9 +557,20 @@ class Character:
         wx, wz = _turn(vx, vz, self.root_yaw)
         lag = ((self.sim.position[0] - self.root_position[0]) * wx
                + (self.sim.position[2] - self.root_position[2]) * wz) / speed
-        catch_up = lag * damper_alpha(s.time_warp_halflife, dt)
+        catch_up = lag * self._sync_alphas(dt)[2]
         rate = 1.0 + catch_up / (speed * dt)
         return min(max(rate, 1.0 - s.time_warp), 1.0 + s.time_warp)
+
+    def _sync_alphas(self, dt: float) -> tuple[float, float, float]:
+        """`damper_alpha` of the sync's position and rotation halflives and of the time warp's at `dt`,
+        kept for the last dt (frames usually share one)."""
+        cached = self._alphas
+        if cached[0] != dt or cached[1] is not self.settings:
+            s = self.settings
+            cached = self._alphas = (dt, s, (damper_alpha(s.adjustment_position_halflife, dt),
+                                             damper_alpha(s.adjustment_rotation_halflife, dt),
+                                             damper_alpha(s.time_warp_halflife, dt)))
+        return cached[2]
 
     def _sync(self, moved: float, dt: float) -> None:
         """Pull the character root toward the simulation, then clamp it within the allowed distance/angle.
@@ -551,7 +578,7 @@ class Character:
         s = self.settings
         sim_x, sim_z = float(self.sim.position[0]), float(self.sim.position[2])
         x, z = float(self.root_position[0]), float(self.root_position[2])
-        alpha = damper_alpha(s.adjustment_position_halflife, dt)
+        alpha, rotation_alpha, _ = self._sync_alphas(dt)
         pull_x, pull_z = (sim_x - x) * alpha, (sim_z - z) * alpha
         if s.adjustment_velocity_ratio > 0.0:
             # Never slide faster than a fraction of the animation's own speed: keeps the feet planted.
@@ -560,7 +587,7 @@ class Character:
             if n > limit:
                 pull_x, pull_z = pull_x * (limit / n), pull_z * (limit / n)
         x, z = x + pull_x, z + pull_z
-        self.root_yaw += wrap_angle(self.sim.yaw - self.root_yaw) * damper_alpha(s.adjustment_rotation_halflife, dt)
+        self.root_yaw += wrap_angle(self.sim.yaw - self.root_yaw) * rotation_alpha
         dx, dz = x - sim_x, z - sim_z
         dist = math.hypot(dx, dz)
         if dist > s.clamp_distance:

@@ -8,13 +8,15 @@ shown pose and its velocity are continuous through the jump. Arrays are (J, 3) /
 
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
 
 from engine.core import quat
-from engine.core.spring import decay_spring_exact, decay_spring_step, spring_rate
+from engine.core.spring import decay_spring_exact, spring_rate
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -132,9 +134,14 @@ def root_decay(offset: RootOffset, halflife: float, dt: float) -> tuple[RootOffs
             max(abs(offset.x), abs(offset.z), abs(offset.yaw)) < 1e-9:
         return _ROOT_AT_REST, 0.0, 0.0, 0.0  # settled (the usual case between jumps)
     y = spring_rate(halflife)
-    x, vx = decay_spring_step(offset.x, offset.vx, y, dt)
-    z, vz = decay_spring_step(offset.z, offset.vz, y, dt)
-    yaw, w = decay_spring_step(offset.yaw, offset.yaw_rate, y, dt)
+    # `decay_spring_step` three times, written out with its one exponential shared (the same operations).
+    e = math.exp(-y * dt)
+    j1 = offset.vx + offset.x * y
+    x, vx = e * (offset.x + j1 * dt), e * (offset.vx - j1 * y * dt)
+    j1 = offset.vz + offset.z * y
+    z, vz = e * (offset.z + j1 * dt), e * (offset.vz - j1 * y * dt)
+    j1 = offset.yaw_rate + offset.yaw * y
+    yaw, w = e * (offset.yaw + j1 * dt), e * (offset.yaw_rate - j1 * y * dt)
     return RootOffset(x, z, vx, vz, yaw, w), x - offset.x, z - offset.z, yaw - offset.yaw
 
 

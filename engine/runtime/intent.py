@@ -135,6 +135,14 @@ class Inputs:
             return _NO_INPUT
         if isinstance(value, Inputs):
             return value
+        if type(value) is dict and cls is Inputs and value.keys() <= _INPUT_FIELDS:
+            # The per-frame case: the dataclass's own __init__ sets each field through object.__setattr__;
+            # filling the instance dict at once gives the same record, checked the same way.
+            made = object.__new__(Inputs)
+            made.__dict__.update(_INPUT_DEFAULTS)
+            made.__dict__.update(value)
+            check_inputs(made)
+            return made
         try:
             return cls(**dict(value))
         except TypeError as error:
@@ -225,6 +233,8 @@ def check_dt(dt: Any) -> float:
 
 
 _NO_INPUT = Inputs()
+_INPUT_FIELDS = frozenset(Inputs.__dataclass_fields__)
+_INPUT_DEFAULTS = dict(_NO_INPUT.__dict__)
 
 
 @dataclass(frozen=True)

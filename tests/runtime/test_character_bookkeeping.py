@@ -66,3 +66,29 @@ def test_matched_trajectory_is_bit_identical_to_the_array_form(walked):
     assert walked._matched_channel is not None
     for frame in (0, 7, walked.db.num_frames - 1):
         np.testing.assert_array_equal(walked._matched(frame), _reference_matched(walked, frame))
+
+
+def test_frame_outputs_and_coerced_inputs_are_whole_records() -> None:
+    """The per-frame fast constructions (`Character.steps`' FrameOutput, `Inputs.coerce` of a dict) give
+    the same records as the dataclasses' own constructors: every field set, frozen, equal."""
+    import dataclasses
+
+    import locomotion_db
+
+    from engine.core.errors import StatematchError
+    from engine.runtime.character import FrameOutput
+    from engine.runtime.intent import Inputs
+
+    out = Character(locomotion_db.build()).update(1 / 60, {"stick": (0.0, 1.0)})
+    assert type(out) is FrameOutput
+    assert set(vars(out)) == {f.name for f in dataclasses.fields(FrameOutput)}
+    assert out.curves == {} and dataclasses.replace(out, curves={"a": 1.0}).curves == {"a": 1.0}
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        out.time = 1.0  # type: ignore[misc]
+    given = {"stick": (0.5, 0.5), "gait": "run", "strafe": True, "facing_yaw": 0.25}
+    made = Inputs.coerce(given)
+    assert made == Inputs(**given) and vars(made) == vars(Inputs(**given))
+    with pytest.raises(StatematchError, match="bad character input"):
+        Inputs.coerce({"stick": (float("nan"), 0.0)})
+    with pytest.raises(StatematchError, match="fields are"):
+        Inputs.coerce({"stik": (0.0, 1.0)})

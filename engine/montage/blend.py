@@ -71,12 +71,16 @@ def blend_bones(rot: Array, pos: Array, bones: npt.NDArray[np.int64], target_rot
         return
     w = np.asarray(weights, dtype=np.float64)
     full = w >= 1.0
+    if full.all():  # the usual case once a montage has blended in: a copy of the target's bones
+        rot[bones] = target_rot[bones]
+        pos[bones] = target_pos[bones]
+        return
     part = (w > 0.0) & ~full
-    if np.any(full):
+    if full.any():
         b = bones[full]
         rot[b] = target_rot[b]
         pos[b] = target_pos[b]
-    if np.any(part):
+    if part.any():
         b = bones[part]
         t = w[part]
         rot[b] = slerp_rows(rot[b], target_rot[b], t)

@@ -59,9 +59,12 @@ def slerp_rows(a: npt.ArrayLike, b: npt.ArrayLike, t: float | npt.ArrayLike) -> 
     b = np.ascontiguousarray(b, dtype=np.float64)
     if a.ndim != 2 or a.shape[1] != 4 or b.shape != a.shape:
         return quat.slerp(a, b, t)
-    weights = np.broadcast_to(np.asarray(t, dtype=np.float64), (a.shape[0],))
+    if isinstance(t, (float, int)):
+        weights = np.full(a.shape[0], float(t))
+    else:
+        weights = np.ascontiguousarray(np.broadcast_to(np.asarray(t, dtype=np.float64), (a.shape[0],)))
     out = np.empty_like(a)
-    _rows(a, b, np.ascontiguousarray(weights), out)
+    _rows(a, b, weights, out)
     return out
 
 

@@ -7,6 +7,7 @@ Database ranges can implement the same protocol later without the montage layer 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Callable, Mapping, Protocol, runtime_checkable
@@ -45,14 +46,22 @@ class PoseSource(Protocol):
         """Local rotations (J, 4) and positions (J, 3) of `clip` at `time` seconds (clamped to the clip)."""
 
 
+def _clamped(x: float, top: int) -> float:
+    """`float(np.clip(x, 0.0, top))` for a float x, without numpy's per-call cost (a NaN stays NaN)."""
+    x = float(x)
+    if x != x:
+        return x
+    return min(max(x, 0.0), float(top))
+
+
 def sample_clip(clip: Clip, time: float) -> Pose:
     """Interpolated local pose of `clip` at `time` seconds: slerp/lerp between the two nearest frames.
 
     Times outside the clip clamp to its first/last frame. Returns rotations (J, 4), positions (J, 3).
     """
     n = clip.num_frames
-    x = float(np.clip(time * clip.fps, 0.0, n - 1))
-    i = min(int(np.floor(x)), n - 1)
+    x = _clamped(time * clip.fps, n - 1)
+    i = min(math.floor(x), n - 1)
     a = x - i
     if a == 0.0 or i == n - 1:
         # On a frame exactly: return the stored frame bit for bit (no interpolation round-off).
@@ -109,6 +118,7 @@ class DatabasePoseSource:
     def __init__(self, db) -> None:  # noqa: ANN001 - any object with the MotionDatabase pose fields
         self.db = db
         self._index = {name: k for k, name in enumerate(db.range_names)}
+        self._ranges: dict[str, tuple[int, int]] = {}  # clip -> (start, stop), filled as clips are sampled
 
     def _range(self, clip: str) -> tuple[int, int]:
         k = self._index.get(clip)
@@ -125,9 +135,12 @@ class DatabasePoseSource:
         return ClipInfo(duration=max(stop - start - 1, 0) / float(self.db.fps), fps=float(self.db.fps))
 
     def sample(self, clip: str, time: float) -> Pose:
-        start, stop = self._range(clip)
-        x = float(np.clip(time * float(self.db.fps), 0.0, stop - start - 1))
-        i = min(int(np.floor(x)), stop - start - 1)
+        found = self._ranges.get(clip)
+        if found is None:
+            found = self._ranges[clip] = self._range(clip)
+        start, stop = found
+        x = _clamped(time * float(self.db.fps), stop - start - 1)
+        i = min(math.floor(x), stop - start - 1)
         a = x - i
         r0 = np.asarray(self.db.local_rotations[start + i], dtype=np.float64)
         p0 = np.asarray(self.db.local_positions[start + i], dtype=np.float64)
@@ -143,10 +156,15 @@ class ChainedPoseSource:
 
     def __init__(self, *sources: PoseSource) -> None:
         self.sources = sources
+        self._found: dict[str, PoseSource] = {}  # clip -> the source that has it (sources do not change)
 
     def _find(self, clip: str) -> PoseSource | None:
+        found = self._found.get(clip)
+        if found is not None:
+            return found
         for s in self.sources:
             if s.info(clip) is not None:
+                self._found[clip] = s
                 return s
         return None
 

@@ -27,7 +27,7 @@ from engine.runtime.player import (
 )
 from engine.runtime.pose import kinematic_levels
 from engine.runtime.query_kernel import NUMBA as QUERY_NUMBA
-from engine.runtime.query_kernel import query_numba
+from engine.runtime.query_kernel import matched_numba, query_numba
 from engine.runtime.pose_kernel import (
     NUMBA, pose_frame_numba, pose_frame_numpy, slerp_numba, transition_numba,
 )
@@ -535,6 +535,8 @@ class Character:
         c, s = math.cos(self.root_yaw), math.sin(self.root_yaw)
         # Scalar arithmetic on the few samples (the same float64 operations as the array form, in order).
         rx, rz = float(self.root_position[0]), float(self.root_position[2])
+        if self._compiled_query:  # the same arithmetic compiled (engine.runtime.query_kernel)
+            return matched_numba(local, frame, rx, rz, c, s)
         return np.array([[rx + x * c + z * s, 0.0, rz - x * s + z * c] for x, z in local[frame].tolist()])
 
     def _world_root_velocity(self, range_index: int, time: float) -> tuple[float, float, float]:

@@ -1,4 +1,5 @@
-"""The search query of one frame in one compiled call (`Character._query` with the numba kernel).
+"""The search query of one frame in one compiled call (`Character._query` with the numba kernel), and
+the matched frame's trajectory placed in the world (`Character._matched`).
 
 The query is the current frame's raw features with its trajectory columns replaced by the prediction,
 turned into the character root's frame, normalised and cast to float32. `Character._query` writes that
@@ -35,6 +36,14 @@ try:
         for d in range(dims):
             out[d] = np.float32((raw[d] - mean[d]) / scale[d])
 
+    @numba.njit(cache=True, nogil=True)
+    def _matched_kernel(local, frame, rx, rz, c, s, out):  # pragma: no cover - compiled
+        for k in range(local.shape[1]):
+            x, z = local[frame, k, 0], local[frame, k, 1]
+            out[k, 0] = rx + x * c + z * s
+            out[k, 1] = 0.0
+            out[k, 2] = rz - x * s + z * c
+
     NUMBA = True
 except ImportError:  # pragma: no cover - exercised only without numba
     NUMBA = False
@@ -56,4 +65,13 @@ def query_numba(features: npt.NDArray[np.float32], frame: int, mean: npt.NDArray
     return out
 
 
-__all__ = ["NUMBA", "query_numba"]
+def matched_numba(local: npt.NDArray[np.float64], frame: int, rx: float, rz: float, c: float, s: float
+                  ) -> npt.NDArray[np.float64]:
+    """World positions (S, 3) of `frame`'s trajectory samples local (F, S, 2) under a root at (rx, rz)
+    turned by the yaw whose cos / sin are c, s (`Character._matched`'s arithmetic, in its order)."""
+    out = np.empty((local.shape[1], 3))
+    _matched_kernel(local, int(frame), rx, rz, c, s, out)
+    return out
+
+
+__all__ = ["NUMBA", "matched_numba", "query_numba"]

@@ -33,3 +33,19 @@ def test_compiled_query_is_the_numpy_query_bit_for_bit() -> None:
         assert got.dtype == want.dtype == np.float32
         assert np.array_equal(got, want)
 
+
+
+@pytest.mark.skipif(not NUMBA, reason="numba is not installed")
+def test_compiled_matched_trajectory_is_the_python_one_bit_for_bit() -> None:
+    db = locomotion_db.build()
+    compiled = Character(db, settings=CharacterSettings(pose_kernel="numba"))
+    plain = Character(db, settings=CharacterSettings(pose_kernel="numpy"))
+    rng = np.random.default_rng(8)
+    for _ in range(200):
+        frame = int(rng.integers(db.num_frames))
+        yaw = float(rng.uniform(-4.0, 4.0))
+        root = np.array([rng.normal() * 50.0, rng.normal(), rng.normal() * 50.0])
+        for c in (compiled, plain):
+            c.root_yaw, c.root_position = yaw, root
+        got, want = compiled._matched(frame), plain._matched(frame)
+        assert got.shape == want.shape and np.array_equal(got, want)

@@ -73,6 +73,7 @@ class StateMachine:
         # name's spec and coercer, and per (level, active child) the transitions whose source it can be.
         self._coercers: dict[str, tuple[VarSpec, Any]] = {}
         self._candidates: dict[tuple[int, int], tuple[CompiledTransition, ...]] = {}
+        self._last_policy: tuple[Any, str | None, Any] = (None, None, None)  # (state, interrupt, its policy)
         self.reset()
 
     # -- state -------------------------------------------------------------------------------------
@@ -286,10 +287,11 @@ class StateMachine:
                 values[spec.name] = _damp(values[spec.name], goal, spec.damping, dt)
                 if spec.type == "int":
                     values[spec.name] = int(round(values[spec.name]))
-        for spec in self._expiring:
-            armed = self._armed_at.get(spec.name)
-            if armed is not None and self.time - armed > spec.expires:
-                self._arm(spec.name, False)
+        if self._armed_at:  # no trigger armed: none can expire
+            for spec in self._expiring:
+                armed = self._armed_at.get(spec.name)
+                if armed is not None and self.time - armed > spec.expires:
+                    self._arm(spec.name, False)
         times = self._times
         for i in range(len(times)):
             times[i] += dt
@@ -420,8 +422,14 @@ class StateMachine:
         """The MatchPolicy of the active leaf state, with `{enum}` placeholders filled in (cached)."""
         state = self.graph.states[self._active[-1]]
         enums = state.match_enums
-        return _state_policy(self._policies, state, self._interrupt,
-                             tuple([self.values[e] for e in enums]) if enums else ())
+        if not enums:  # the usual state: its policy depends on the state and the interrupt only
+            last = self._last_policy
+            if last[0] is state and last[1] == self._interrupt:
+                return last[2]
+            found = _state_policy(self._policies, state, self._interrupt, ())
+            self._last_policy = (state, self._interrupt, found)
+            return found
+        return _state_policy(self._policies, state, self._interrupt, tuple([self.values[e] for e in enums]))
 
 
 def fill_match(state: Any, enum_values: Sequence[str]) -> str | None:

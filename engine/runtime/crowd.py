@@ -35,6 +35,7 @@ from engine.core.errors import StatematchError
 from engine.runtime import crowd_kernels as ck
 from engine.runtime.character import FrameOutput
 from engine.runtime.crowd_state import CrowdState, settings_row
+from engine.runtime.footlift import foot_height_table
 from engine.runtime.intent import MAX_INPUT, Inputs, check_dt
 from engine.runtime.pose_kernel import pose_frame_numba
 from engine.runtime.settings import CharacterSettings
@@ -192,6 +193,8 @@ class Crowd:
         self._output_idx = c0._output_idx
         self._legs = c0._legs
         self._leg_rows = ck.foot_lock_rows(self._legs) if self._legs else np.zeros((0, 5), dtype=np.int64)
+        self._lift_table = (foot_height_table(db, self._legs) if self._legs
+                            else np.zeros((db.num_frames, 0, 2)))  # the swing lift's clip heights
         self._matched_local = None
         if c0._matched_channel is not None:
             c0._matched(0)  # fills the database's cache of every frame's matched samples
@@ -242,6 +245,7 @@ class Crowd:
         if now:
             st = self.state
             st.prm[i] = settings_row(c.settings)
+            st.prm[i, ck.P_LIFT] = 1.0 if c._lift is not None else 0.0
             if self._legs:
                 st.heights[i] = ck.foot_lock_heights(len(self._legs), c._planted_heights, c._planted_toes)
             self._lock_dt = None
@@ -542,10 +546,11 @@ class Crowd:
                        self._fps, self._range_of_frame, self._data.rotations, self._data.positions,
                        self._data.angular_velocities, self._data.velocities, self._root_xz, self._root_yaw,
                        self._parents, self._roots, self._contacts, self._leg_rows, st.heights, self._lock_params,
-                       self._matched_local, st.sim_pos, st.sim_yaw, st.clock, st.started, st.last_jump_clock,
-                       st.range_index, st.time, st.root_pos, st.root_yaw, st.rate, st.frame_start_yaw,
-                       st.animation_move, st.root_off, st.offset_halflife, st.off_rot, st.off_av, st.off_pos,
-                       st.off_vel, st.lock_state, hold, jumped, jump_from_range, jump_to_time, range_ended,
+                       self._matched_local, self._lift_table, st.sim_pos, st.sim_yaw, st.clock, st.started,
+                       st.last_jump_clock, st.range_index, st.time, st.root_pos, st.root_yaw, st.rate,
+                       st.frame_start_yaw, st.animation_move, st.root_off, st.offset_halflife, st.off_rot, st.off_av,
+                       st.off_pos, st.off_vel, st.lock_state, st.lift_state, st.lift_pending, st.lift_active,
+                       st.lift_watch, hold, jumped, jump_from_range, jump_to_time, range_ended,
                        out_rot, out_pos, out_global, root_rotation, db_frame, matched)
         return (hold, jumped, jump_from_range, jump_to_time, range_ended, out_rot, out_pos, out_global,
                 root_rotation, db_frame, matched)

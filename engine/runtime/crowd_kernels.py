@@ -2,14 +2,14 @@
 
 `pre_search` runs stages 1-6 of `Character.steps` (intent from the stick, input spikes, the simulation and
 its predicted trajectory, whether to search, the query) and `post_search` stages 6-11 (jump + inertialize,
-advance time with time warping, root motion and sync, pose + forward kinematics, foot locking, matched
-trajectory) for every character the crowd steps in arrays, one loop over the characters per call. The
-stage comments carry `Character.steps`' numbers and each helper names the method it mirrors, with the same
-floating-point operations in the same order, so the motion equals a separate character's (to rounding).
-The pose, inertialization, spring and foot-lock inner loops are the existing compiled kernels, called
-per character (`pose_kernel._kernel`, `pose_kernel._transition_kernel`, `trajectory._spring_rows`, and
-the foot-lock leg loop through `foot_lock_legs`). Needs numba (`NUMBA`); without it a crowd steps every
-character on its own Python path.
+advance time with time warping, root motion and sync, pose + forward kinematics, the swing-foot lift, foot
+locking, matched trajectory) for every character the crowd steps in arrays, one loop over the characters
+per call. The stage comments carry `Character.steps`' numbers and each helper names the method it mirrors,
+with the same floating-point operations in the same order, so the motion equals a separate character's (to
+rounding). The pose, inertialization, spring, foot-lock and swing-lift inner loops are the existing
+compiled kernels, called per character (`pose_kernel._kernel`, `pose_kernel._transition_kernel`,
+`trajectory._spring_rows`, the leg loops `foot_lock_legs` and `swing_lift_legs`). Needs numba (`NUMBA`);
+without it a crowd steps every character on its own Python path.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ import math
 import numpy as np
 
 from engine.core.spring import _EPS, LN2
-from engine.runtime import footlock
+from engine.runtime import footlift, footlock
 
 try:
     import numba
@@ -45,8 +45,9 @@ HOLDS = (None, "min_segment", "jump_margin")
 # Columns of the per-character settings array `prm` (`crowd_state.settings_row` fills them).
 (P_DEAD_ZONE, P_MAG_EXP, P_VEL_RATE, P_ROT_RATE, P_VEL_THRESHOLD, P_ROT_THRESHOLD, P_SPIKE_COOLDOWN,
  P_SEARCH_INTERVAL, P_TIME_WARP, P_TIME_WARP_HALFLIFE, P_TIME_WARP_MIN_SPEED, P_ADJ_POS_HALFLIFE,
- P_ADJ_ROT_HALFLIFE, P_ADJ_VEL_RATIO, P_CLAMP_DISTANCE, P_CLAMP_ANGLE, P_INERT_HALFLIFE, P_FOOT_LOCK) = range(18)
-N_PARAMS = 18
+ P_ADJ_ROT_HALFLIFE, P_ADJ_VEL_RATIO, P_CLAMP_DISTANCE, P_CLAMP_ANGLE, P_INERT_HALFLIFE, P_FOOT_LOCK,
+ P_LIFT, P_LIFT_HALFLIFE, P_SOFT_REACH) = range(21)
+N_PARAMS = 21
 
 # Columns of the per-character root offset `root_off` (`inertialize.RootOffset`).
 R_X, R_Z, R_VX, R_VZ, R_YAW, R_YAW_RATE = range(6)
@@ -68,6 +69,8 @@ def foot_lock_heights(feet: int, planted, toe_planted) -> np.ndarray:
 
 
 foot_lock_legs = footlock._lock_legs  # the compiled per-leg loop of `lock_feet_in_place`
+swing_lift_legs = footlift._lift_legs  # the compiled per-leg loop of `SwingLift.apply`
+LIFT_WATCH_S = footlift.WATCH_S
 
 
 # --- scalar helpers, each the method of the same name in character.py / player.py / intent.py ----------
@@ -335,10 +338,10 @@ def pre_search(dt, active, prm, stick, camera_yaw, strafe, facing_in, speeds, po
 def post_search(dt, active, prm, reason, current, best, kept, cost, continuing, min_segment, jump_margin,
                 cut, blend_halflife, subset_row, run_ends, starts, stops, durations, fps, range_of_frame,
                 rotations, positions, angular_velocities, velocities, root_xz, root_yaw_db, parents, roots,
-                contacts, leg_rows, heights, lock_params, matched_local,
+                contacts, leg_rows, heights, lock_params, matched_local, lift_table,
                 sim_pos, sim_yaw, clock, started, last_jump_clock, range_index, time, root_pos, root_yaw,
                 rate, frame_start_yaw, animation_move, root_off, offset_halflife,
-                off_rot, off_av, off_pos, off_vel, lock_state,
+                off_rot, off_av, off_pos, off_vel, lock_state, lift_state, lift_pending, lift_active, lift_watch,
                 hold, jumped, jump_from_range, jump_to_time, range_ended, out_rot, out_pos, out_global,
                 root_rotation, db_frame, matched):
     """Stages 6-11 of `Character.steps` (after the search) for every `active` character: the search
@@ -354,6 +357,7 @@ def post_search(dt, active, prm, reason, current, best, kept, cost, continuing, 
                                          np.empty((joints, 3)))
     feet = leg_rows.shape[0]
     foot_contacts = np.empty(feet, dtype=np.bool_)
+    lift_params = np.empty(13)
     for i in range(active.shape[0]):
         if not active[i]:
             continue
@@ -405,6 +409,8 @@ def post_search(dt, active, prm, reason, current, best, kept, cost, continuing, 
                     root_off[i, R_VX] = root_off[i, R_VX] + sx - wx * rate[i]
                     root_off[i, R_VZ] = root_off[i, R_VZ] + sz - wz * rate[i]
                     root_off[i, R_YAW_RATE] = root_off[i, R_YAW_RATE] + sw - w * rate[i]
+                    if p[P_LIFT] != 0.0:  # SwingLift.start
+                        lift_pending[i] = to_time
                 offset_halflife[i] = blend_halflife[i] if not math.isnan(blend_halflife[i]) else p[P_INERT_HALFLIFE]
                 jump_from_range[i] = range_index[i]
                 jump_to_time[i] = to_time
@@ -484,6 +490,24 @@ def post_search(dt, active, prm, reason, current, best, kept, cost, continuing, 
                      u if i1 != i0 else 0.0, off_rot[i], off_av[i], off_pos[i], off_vel[i],
                      _spring_rate(offset_halflife[i]), dt, root_yaw[i], root_pos[i], out_rot[i], out_pos[i],
                      out_global[i])
+        # 10c. Swing-foot clearance (Character._lift_swing_feet, footlift.SwingLift.apply).
+        if p[P_LIFT] != 0.0:
+            armed = not math.isnan(lift_pending[i])
+            if armed or lift_active[i]:
+                j0, j1, w = -1, -1, 0.0
+                if armed:
+                    j0, j1, w = _frames(starts, stops, durations, fps, r, lift_pending[i])
+                    lift_pending[i] = math.nan
+                    lift_watch[i] = LIFT_WATCH_S
+                lift_watch[i] -= dt
+                lift_params[0], lift_params[1], lift_params[2] = i0, i1, u if i1 != i0 else 0.0
+                lift_params[3], lift_params[4], lift_params[5] = j0, j1, w
+                lift_params[6], lift_params[7], lift_params[8] = 1.0 if armed else 0.0, root_pos[i, 1], dt
+                lift_params[9] = _spring_rate(p[P_LIFT_HALFLIFE])
+                lift_params[10], lift_params[11] = -math.cos(root_yaw[i]), math.sin(root_yaw[i])
+                lift_params[12] = p[P_SOFT_REACH]
+                lift_active[i] = swing_lift_legs(parents, out_rot[i], out_global[i], leg_rows, lift_state[i],
+                                                 lock_state[i], lift_table, lift_params) or lift_watch[i] > 0.0
         # 11. Foot locking (footlock.lock_feet_in_place).
         if feet > 0 and p[P_FOOT_LOCK] != 0.0:
             for k in range(feet):

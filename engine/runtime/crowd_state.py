@@ -2,7 +2,7 @@
 
 `CrowdState` holds what `Character.steps` carries from frame to frame (the simulation springs, the
 input-spike and search bookkeeping, the player's range and time, the root and its offsets, the
-inertialization offsets (N, J, 3), the foot locks (N, K, W)) for the characters the crowd's compiled
+inertialization offsets (N, J, 3), the foot locks (N, K, W), the swing-foot lifts (N, K, 5)) for the characters the crowd's compiled
 kernels step (`engine.runtime.crowd_kernels`). Python objects a character keeps (its policy, the last
 search and request, the selected-frame history) stay on the `Character`. `load` copies one character's
 numbers into its row and `store` back, so a character whose frame takes its own Python path (a montage
@@ -41,6 +41,9 @@ def settings_row(s: CharacterSettings) -> np.ndarray:
     row[ck.P_CLAMP_ANGLE] = s.clamp_angle
     row[ck.P_INERT_HALFLIFE] = s.inertialization_halflife
     row[ck.P_FOOT_LOCK] = 1.0 if s.foot_lock.enabled else 0.0
+    row[ck.P_LIFT] = 0.0  # whether the character has a swing lift: the crowd sets it from the character
+    row[ck.P_LIFT_HALFLIFE] = s.foot_lock.swing_lift_halflife
+    row[ck.P_SOFT_REACH] = s.foot_lock.soft_reach
     return row
 
 
@@ -62,6 +65,10 @@ class CrowdState:
         self.off_rot, self.off_av, self.off_pos, self.off_vel = (z((n, joints, 3)) for _ in range(4))
         self.lock_state = z((n, legs, ck_state_width()))
         self.heights = np.full((n, legs, 2), np.nan)
+        # The swing-foot lift (footlift.SwingLift): state rows, the pending destination time (NaN: none),
+        # whether it is lifting and the watch left.
+        self.lift_state, self.lift_pending = z((n, legs, 5)), np.full(n, np.nan)
+        self.lift_active, self.lift_watch = z(n, dtype=np.bool_), z(n)
         self.prm = z((n, ck.N_PARAMS))
 
     def load(self, c, i: int) -> None:
@@ -86,6 +93,11 @@ class CrowdState:
                                                                              off.position, off.velocity)
         if len(c._legs):
             self.lock_state[i] = c._foot_lock.data
+        lift = c._lift
+        if lift is not None:
+            self.lift_state[i] = lift.state
+            self.lift_pending[i] = np.nan if lift.pending is None else lift.pending
+            self.lift_active[i], self.lift_watch[i] = lift.active, lift.watch
 
     def store(self, i: int, c) -> None:
         """Character c := the numbers of row i (fresh arrays: the character may keep or replace them)."""
@@ -108,6 +120,12 @@ class CrowdState:
                                   self.off_vel[i].copy())
         if len(c._legs):
             c._foot_lock.data[...] = self.lock_state[i]
+        lift = c._lift
+        if lift is not None:
+            lift.state[...] = self.lift_state[i]
+            pending = float(self.lift_pending[i])
+            lift.pending = None if pending != pending else pending
+            lift.active, lift.watch = bool(self.lift_active[i]), float(self.lift_watch[i])
 
 
 def ck_state_width() -> int:

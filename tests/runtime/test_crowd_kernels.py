@@ -68,11 +68,13 @@ def _run(engine, per_char_rows, settings=None, importance=None, check_arrays=Fal
     n, frames = len(per_char_rows), len(per_char_rows[0])
     crowd = engine.spawn_crowd(n, settings, importance=importance)
     alone = [engine.spawn(None if settings is None else settings[i]) for i in range(n)]
-    seen = {"states": set(), "montage": 0, "in_arrays": 0, "own_path": 0, "searched": 0}
+    seen = {"states": set(), "montage": 0, "in_arrays": 0, "own_path": 0, "searched": 0, "lifted_in_arrays": 0}
     for k in range(frames):
         together = crowd.update(DT, [rows[k] for rows in per_char_rows])
         seen["in_arrays"] += crowd.stepped_in_arrays
         seen["own_path"] += n - crowd.stepped_in_arrays
+        if crowd.stepped_in_arrays:  # frames whose swing lift the kernels applied (lift > 0 on some leg)
+            seen["lifted_in_arrays"] += int(np.sum(np.any(crowd.state.lift_state[:, :, 4] > 0.0, axis=1)))
         for i in range(n):
             single = alone[i].update(DT, per_char_rows[i][k])
             assert crowd.characters[i].state == alone[i].state, (k, i)
@@ -121,6 +123,21 @@ def test_mixed_inputs_and_settings_move_as_separate_characters(demo_engine):
                                     foot_lock=dataclasses.replace(default.foot_lock, enabled=False))]
     seen = _run(demo_engine, base, settings)
     assert seen["in_arrays"] > 0 and seen["own_path"] > 360  # the warped character, the path / velocity frames
+
+
+@pytest.mark.skipif(not crowd_kernels.NUMBA, reason="the crowd kernels need numba")
+def test_swing_lift_on_and_off_moves_as_separate_characters(demo_engine):
+    """The swing-foot lift (on by default) runs in the kernels and equals a separate character's; off too."""
+    variables = demo_engine.graph.variables
+    rows = [_script_rows(SCENARIOS[i % len(SCENARIOS)], 300, 0.4 * i, variables) for i in range(4)]
+    default = CharacterSettings()
+    assert default.foot_lock.swing_lift_halflife > 0.0
+    off = dataclasses.replace(default, foot_lock=dataclasses.replace(default.foot_lock, swing_lift_halflife=0.0))
+    slow = dataclasses.replace(default, foot_lock=dataclasses.replace(default.foot_lock, swing_lift_halflife=0.2))
+    seen = _run(demo_engine, rows, [default, off, slow, default])
+    assert seen["lifted_in_arrays"] > 0, "the kernels lifted a swing foot"
+    seen_off = _run(demo_engine, rows[:2], [off, off])
+    assert seen_off["lifted_in_arrays"] == 0
 
 
 @pytest.mark.skipif(not crowd_kernels.NUMBA, reason="the crowd kernels need numba")

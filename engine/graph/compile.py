@@ -90,6 +90,7 @@ class CompiledTransition:
     on_montage: str | None
     blend: Blend | None
     interrupt: str | None
+    reads_time: bool = False  # whether its guard reads `time_in_state` (else a function of the variables only)
 
 
 @dataclass(frozen=True)
@@ -206,6 +207,7 @@ def compile_report(report: GraphReport) -> CompiledGraph:
             sources=None if t.any_state else frozenset(number[s] for s in t.sources),
             to=number[t.model.to], guard=guard, trigger=t.model.trigger, after=float(t.model.after),
             on_montage=t.model.on_montage, blend=t.model.blend, interrupt=t.model.interrupt,
+            reads_time=guard is not None and "time_in_state" in t.guard.names,
         ))
     name = graph.name or Path(report.file).stem
     return CompiledGraph(

@@ -32,6 +32,7 @@ import numpy as np
 import numpy.typing as npt
 
 from engine.core.errors import StatematchError
+from engine.graph.batch_tick import QuietTicks
 from engine.runtime import crowd_kernels as ck
 from engine.runtime.character import FrameOutput
 from engine.runtime.crowd_state import CrowdState, settings_row
@@ -131,6 +132,8 @@ class Crowd:
         self.engine = engine
         self.characters = [engine.spawn(s) for s in per]
         self._base_interval = [c.character.settings.search_interval for c in self.characters]
+        self._quiet = QuietTicks()  # the machines' ticks, quiet ones without their guards
+        self._memos: list[Any] = [None] * n  # each machine's last tick (`batch_tick.Memo`)
         self.importance = np.ones(n)
         self.stepped_in_arrays = 0  # how many characters the compiled kernels stepped in the last frame
         self._setup()
@@ -298,14 +301,23 @@ class Crowd:
             speeds, subset_row = [(0.0, 0.0, 0.0)] * n, [-1] * n
             blends, rules_of = [no_blend] * n, [(0.0, 0.0)] * n
         # 1-2 of the graph frame: every machine's tick and its montage calls (GraphCharacter.before_core).
+        # (GraphCharacter.before_core, with the machine ticked through `QuietTicks`: a tick that can only
+        # advance the clocks skips the guards; the same tick result.)
         seen, in_arrays, policies, speeds_of = self._seen, self._kernel, self._policies, self._speeds
+        quiet, memos, input_split = self._quiet, self._memos, self.engine._input_split
         for i, g in enumerate(graph_chars):
-            tick, char_inputs = g.before_core(dt, rows[i])
-            ticks[i] = tick
+            row = rows[i] or {}
+            split = input_split(tuple(row))
+            tick, memos[i] = quiet.tick(g.machine, memos[i], dt, {k: row[k] for k in split[0]})
+            g.last_tick = ticks[i] = tick
+            layer = g.montages
+            if layer is not None:
+                for call in tick.montage_calls:
+                    layer.play_request(call)
+            char_inputs = {k: row[k] for k in split[1]}
             c = g.character
             if use_kernels and c.settings is not seen[i]:
                 self._refresh(i)
-            layer = g.montages
             if not (use_kernels and in_arrays[i] and (layer is None or layer.idle)):
                 slow.append((i, char_inputs))
                 continue

@@ -1,0 +1,119 @@
+"""Quiet ticks: a machine's tick that provably only advances its clocks, done without evaluating guards.
+
+Most frames of a crowd character change nothing in its state machine: the same stick and gait as last
+frame, no trigger armed, no montage event, nothing fired last tick. Then `StateMachine.tick` would test
+the same transitions on the same variable values and find (again) that none fires; the only effects are
+its clocks (`time`, each active state's time) and the inputs written (equal values). `QuietTicks.tick`
+recognises that case from what the last tick left (`Memo`) and does just those effects, returning the
+last `TickResult` (immutable, equal to the one the full tick would build); any other tick runs
+`StateMachine.tick` itself and is remembered. Same states, events, policies and variable values as
+ticking each machine on its own (`tests/graph/test_batch_tick.py`).
+
+A tick is quiet when all of these hold:
+- the last tick (on this memo) fired nothing, emitted no events, montage calls or blend;
+- nothing happened to the machine since: no other tick (its clock is where the last left it), its
+  variable values equal those the last tick left, no events or montage calls are pending (a `restore`),
+  no montage flag is set, the active chain is the same;
+- the graph has no damped variables, no trigger is armed (none can expire), no input is a trigger;
+- the inputs equal the last tick's (so their coerced values do);
+- no transition that can fire from the active chain reads `time_in_state`, and none with `after`
+  crosses its threshold this tick (blocked before and after, or open before and after).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Mapping
+
+from engine.graph.compile import ROOT
+from engine.graph.machine import StateMachine, TickResult
+
+
+class Memo:
+    """What one machine's last full or quiet tick left: its inputs, the variable values after it, the
+    active chain, the result, and whether the chain's transitions allow a quiet tick at all."""
+
+    __slots__ = ("inputs", "values", "time", "active", "result", "afters")
+
+    def __init__(self, inputs: dict, values: dict, time: float, active: list, result: TickResult,
+                 afters: tuple | None) -> None:
+        self.inputs = inputs
+        self.values = values
+        self.time = time  # the machine's clock after the tick (another tick since would have moved it)
+        self.active = active
+        self.result = result
+        self.afters = afters  # ((depth, after), ...) of the chain's timed transitions; None: never quiet
+
+
+class QuietTicks:
+    """Ticks the machines of one graph, each quiet tick cheaply (see the module docstring)."""
+
+    def __init__(self) -> None:
+        self._chains: dict[tuple[int, ...], tuple | None] = {}  # active chain -> its `Memo.afters`
+        self.quiet = 0  # quiet ticks so far (for tests and benchmarks)
+
+    def tick(self, machine: StateMachine, memo: Memo | None, dt: float, inputs: dict) -> tuple[TickResult, Memo]:
+        """`machine.tick(dt, inputs)`, quietly when it can be (`inputs`: the machine's own, a fresh dict
+        the memo may keep); returns the result and the memo for the next tick."""
+        if memo is not None and memo.afters is not None and type(dt) is float and 0.0 <= dt < math.inf \
+                and not machine._pending and not machine._calls and not machine._armed_at \
+                and not machine._montage_flags and machine.time == memo.time and machine._active == memo.active:
+            try:
+                same = inputs == memo.inputs and machine.values == memo.values
+            except Exception:  # an input that does not compare (an array): the full tick decides
+                same = False
+            if same:
+                times = machine._times
+                for depth, after in memo.afters:
+                    if (times[depth] < after) != (times[depth] + dt < after):
+                        break
+                else:
+                    self._advance(machine, dt, inputs)
+                    memo.inputs, memo.time = inputs, machine.time
+                    self.quiet += 1
+                    return memo.result, memo
+        result = machine.tick(dt, inputs)
+        return result, self._remember(machine, inputs, result)
+
+    @staticmethod
+    def _advance(machine: StateMachine, dt: float, inputs: Mapping[str, Any]) -> None:
+        """The effects of a tick that fires nothing: the clocks, the inputs written (as `tick` writes them)."""
+        machine.time += dt
+        values, coercers = machine.values, machine._coercers
+        for name, raw in inputs.items():
+            values[name] = coercers[name][1](raw)
+        times = machine._times
+        for i in range(len(times)):
+            times[i] += dt
+        machine._blend = None
+        machine._interrupt = None
+
+    def _remember(self, machine: StateMachine, inputs: dict, result: TickResult) -> Memo:
+        quiet = (not result.fired and not result.events and not result.montage_calls and result.blend is None
+                 and not machine._damped
+                 and all(name in machine._coercers and machine._coercers[name][0].type != "trigger"
+                         for name in inputs))
+        afters = self._afters(machine) if quiet else None
+        return Memo(inputs, dict(machine.values), machine.time, list(machine._active), result, afters)
+
+    def _afters(self, machine: StateMachine) -> tuple | None:
+        """The active chain's timed transitions as (depth, after), or None when one reads `time_in_state`
+        (cached per chain; the tick just run filled the machine's candidate lists of this chain)."""
+        key = tuple(machine._active)
+        if key in self._chains:
+            return self._chains[key]
+        out: list[tuple[int, float]] | None = []
+        for depth, child in enumerate(key):
+            level = key[depth - 1] if depth > 0 else ROOT
+            candidates = machine._candidates.get((level, child))
+            if candidates is None:
+                candidates = machine._transitions_from(level, child)
+            if any(t.reads_time for t in candidates):
+                out = None
+                break
+            out.extend((depth, t.after) for t in candidates if t.after)
+        found = self._chains[key] = None if out is None else tuple(out)
+        return found
+
+
+__all__ = ["Memo", "QuietTicks"]

@@ -14,6 +14,7 @@ import numpy.typing as npt
 
 from engine.core import quat
 from engine.core.spring import decay_spring_exact
+from engine.montage.slerp import slerp_rows
 
 Array = npt.NDArray[np.float64]
 
@@ -70,15 +71,19 @@ def blend_bones(rot: Array, pos: Array, bones: npt.NDArray[np.int64], target_rot
         return
     w = np.asarray(weights, dtype=np.float64)
     full = w >= 1.0
+    if full.all():  # the usual case once a montage has blended in: a copy of the target's bones
+        rot[bones] = target_rot[bones]
+        pos[bones] = target_pos[bones]
+        return
     part = (w > 0.0) & ~full
-    if np.any(full):
+    if full.any():
         b = bones[full]
         rot[b] = target_rot[b]
         pos[b] = target_pos[b]
-    if np.any(part):
+    if part.any():
         b = bones[part]
         t = w[part]
-        rot[b] = quat.slerp(rot[b], target_rot[b], t)
+        rot[b] = slerp_rows(rot[b], target_rot[b], t)
         pos[b] = pos[b] + (target_pos[b] - pos[b]) * t[:, None]
 
 

@@ -216,6 +216,10 @@ class Character:
         self._matched_channel = pos[0] if pos else None
         self._output_times = tuple(float(t) for t in pos[0].times) if pos else DEFAULT_TIMES
         self._output_idx = np.array([int(np.searchsorted(self._times, t)) for t in self._output_times], dtype=np.int64)
+        # For _tracks: the future samples' x columns of the position and direction channels and their times.
+        future = [(c.kind, c.start + 2 * k, float(t)) for c in channels for k, t in enumerate(c.times) if float(t) > 0.0]
+        self._track_pos = [(col, t) for kind, col, t in future if kind == "trajectory_position"]
+        self._track_dir = [col for kind, col, _ in future if kind == "trajectory_direction"]
 
     def update(self, dt: float, inputs: Inputs | Mapping[str, Any] | None = None,
                policy: MatchPolicy | None = None, blend: Any | None = None) -> FrameOutput:
@@ -445,8 +449,9 @@ class Character:
 
     def _calm_hold(self, reason: str, result: Any, best: int, current: int) -> str | None:
         """Why a regular search's jump is refused (None: it may jump): the clip has not yet played
-        `min_segment_s`, or the best candidate does not beat continuing by the relative `jump_margin`.
-        Forced searches (any reason but "interval") may always jump."""
+        `min_segment_s`, the best candidate does not beat continuing by the relative `jump_margin`, or the
+        clip still tracks the prediction (`hold_tracking_m`, `_tracks`). Forced searches (any reason but
+        "interval") may always jump."""
         rules = self.policy.settings
         if reason != "interval" or best < 0 or result.kept_current or best == current:
             return None
@@ -455,7 +460,42 @@ class Character:
         cont = result.continuing_cost
         if rules.jump_margin > 0.0 and cont is not None and result.cost > (1.0 - rules.jump_margin) * cont:
             return "jump_margin"
+        if rules.hold_tracking_m > 0.0 and self._tracks(current, rules.hold_tracking_m, rules.hold_heading_deg):
+            return "tracking"
         return None
+
+    def _tracks(self, frame: int, metres: float, degrees: float) -> bool:
+        """Whether the frame's own future trajectory (its features) stays within `metres` x (sample time / last
+        sample time) of the last request's predicted positions and within `degrees` of its directions."""
+        request = self.last_request
+        if request is None or not self._track_pos:
+            return False
+        raw = request.query.astype(np.float64) * self.db.feature_scale + self.db.feature_mean
+        own = self.db.features[frame] * self.db.feature_scale + self.db.feature_mean
+        last = max(t for _, t in self._track_pos)
+        warp = max(self.settings.time_warp, 0.0)
+        for col, t in self._track_pos:
+            # Along the clip's own path the time warp absorbs up to `time_warp` of its distance; across it the
+            # gap must stay within the tolerance.
+            px, pz = own[col], own[col + 1]
+            dx, dz = raw[col] - px, raw[col + 1] - pz
+            reach = math.hypot(px, pz)
+            if reach > 1e-9:
+                along = (dx * px + dz * pz) / reach
+                across = (dz * px - dx * pz) / reach
+                along = max(abs(along) - warp * reach, 0.0)
+            else:
+                along, across = dx, dz
+            if math.hypot(along, across) > metres * t / last:
+                return False
+        if self._track_dir:
+            limit = math.cos(math.radians(degrees))
+            for col in self._track_dir:
+                ax, az, bx, bz = raw[col], raw[col + 1], own[col], own[col + 1]
+                norm = math.hypot(ax, az) * math.hypot(bx, bz)
+                if norm > 1e-12 and (ax * bx + az * bz) < limit * norm:
+                    return False
+        return True
 
     def _merge(self, future: FloatArray, past: FloatArray) -> FloatArray:
         out = np.empty((len(self._times), 3))

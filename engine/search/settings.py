@@ -56,6 +56,21 @@ class SearchSettings(BaseModel):
         description="A regular (interval) search does not jump until the clip played since the last jump has run "
         "this many seconds (0: off); forced searches are exempt.",
     )
+    hold_tracking_m: float = Field(
+        0.0,
+        ge=0.0,
+        description="A regular (interval) search keeps the clip playing, whatever it found, while the clip's own "
+        "future trajectory stays within this many metres of the predicted one at every future sample (scaled by "
+        "the sample's time over the last sample's) and within `hold_heading_deg` of its facing: the clip still "
+        "tracks, so a jump would change the motion for nothing (0: off). Forced searches are exempt.",
+    )
+    hold_heading_deg: float = Field(
+        20.0,
+        ge=0.0,
+        le=180.0,
+        description="With `hold_tracking_m`: the largest facing difference (degrees) at any future trajectory "
+        "sample between the clip and the prediction for the clip to be kept.",
+    )
     favour_tags: dict[str, float] = Field(
         default_factory=dict,
         description="Cost multiplier per tag name (e.g. {'idle': 0.8} favours idle frames); a frame with several "
@@ -67,7 +82,7 @@ class SearchSettings(BaseModel):
     )
 
     @field_validator("continuing_pose_bias", "selection_threshold", "jump_threshold_s", "reselect_history_s",
-                     "range_end_margin_s", "jump_margin", "min_segment_s")
+                     "range_end_margin_s", "jump_margin", "min_segment_s", "hold_tracking_m", "hold_heading_deg")
     @classmethod
     def _finite(cls, value: float) -> float:
         if not math.isfinite(value):
@@ -92,6 +107,8 @@ class SearchSettings(BaseModel):
             self.range_end_margin_s,
             self.jump_margin,
             self.min_segment_s,
+            self.hold_tracking_m,
+            self.hold_heading_deg,
             tuple(sorted(self.favour_tags.items())),
             tuple(sorted(self.channel_weights.items())),
         )

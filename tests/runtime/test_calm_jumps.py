@@ -75,3 +75,60 @@ def test_forced_searches_still_jump(small_db):
     forced = [e for e in _searches(calm) if e["reason"] != "interval" and not e["kept_current"]]
     assert forced, "start / input-spike / range-end searches must still be able to jump"
     assert all(e["reason"] != "interval" for e in _searches(calm) if not e["kept_current"])
+
+
+def test_tracking_hold_is_validated_and_keyed():
+    with pytest.raises(ValueError):
+        SearchSettings(hold_tracking_m=-0.1)
+    with pytest.raises(ValueError):
+        SearchSettings(hold_heading_deg=181.0)
+    assert SearchSettings(hold_tracking_m=0.2).key() != SearchSettings().key()
+    assert SearchSettings(hold_heading_deg=10.0).key() != SearchSettings().key()
+
+
+def test_tracking_hold_keeps_a_clip_that_still_tracks(small_db):
+    free = _run(small_db)
+    # Any trajectory "tracks" within 100 m and 180 degrees: every regular search keeps its clip.
+    loose = _run(small_db, hold_tracking_m=100.0, hold_heading_deg=180.0)
+    held = [e for e in _searches(loose) if e.get("held") == "tracking"]
+    assert held, "some regular search wanted to jump"
+    assert all(e["reason"] != "interval" for e in _searches(loose) if not e["kept_current"])
+    assert any(e["reason"] != "interval" and not e["kept_current"] for e in _searches(loose))
+    assert np.asarray(loose.jumped).sum() < np.asarray(free.jumped).sum()
+    # A tolerance of a millimetre and no facing difference keeps almost nothing: close to the free run.
+    tight = _run(small_db, hold_tracking_m=1e-3, hold_heading_deg=0.0)
+    assert np.asarray(tight.jumped).sum() > np.asarray(loose.jumped).sum()
+
+
+def test_tracking_hold_reads_the_clip_trajectory_against_the_prediction(small_db):
+    """Each held search's current frame lies within the tolerance of the request's predicted trajectory."""
+    metres = 1.0
+    character = Character(small_db, policy=MatchPolicy(settings=SearchSettings(hold_tracking_m=metres,
+                                                                              hold_heading_deg=90.0)))
+    scenario = parse_scenario(TURNS)
+    script = ScriptedInput(scenario)
+    now, checked = 0.0, 0
+    for dt in steps(scenario.duration, 60.0):
+        out = character.update(float(dt), script.at(now + 0.5 * dt).inputs)
+        now += float(dt)
+        for event in out.events:
+            if event.get("held") != "tracking":
+                continue
+            checked += 1
+            query = character.last_request.query.astype(np.float64)
+            db = small_db
+            raw = query * db.feature_scale + db.feature_mean
+            own = db.features[event["current_frame"]].astype(np.float64) * db.feature_scale + db.feature_mean
+            for channel in db.feature_layout.channels:
+                if channel.kind != "trajectory_position":
+                    continue
+                last = max(channel.times)
+                for k, t in enumerate(channel.times):
+                    if t <= 0.0:
+                        continue
+                    col = channel.start + 2 * k
+                    gap = np.hypot(raw[col] - own[col], raw[col + 1] - own[col + 1])
+                    reach = np.hypot(own[col], own[col + 1])
+                    # along the clip's path the time warp may absorb up to `time_warp` of its reach
+                    assert gap <= metres * t / last + character.settings.time_warp * reach + 1e-6
+    assert checked > 0

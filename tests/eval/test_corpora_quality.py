@@ -22,15 +22,16 @@ DIRECTION_MARGIN = 5.0  # guards: no more than 5 points below the measured direc
 
 GOALS = {"bandai": 1.15, "lafan1": 1.3, "bandai-heldout": 1.3}  # skate ÷ raw
 # Measured with the shipped manifests' feature schemas (the default 27-D plus foot_contact and foot_phase;
+# Bandai's and the held-out's trajectory weights x1.12 and contact x1.73, LaFAN1's contact x1.73;
 # docs/quality.md) and the foot lock's toe pivot and kinematic catching of early landings
-# (engine.runtime.footlock), means over the 14 scenarios: (skate ÷ raw, acc p99 ratio, skid mm, skid raw,
-# direction %, jumps/s, heading response s).
+# (engine.runtime.footlock), means over the 14 scenarios at fixed steps: (skate ÷ raw, acc p99 ratio,
+# skid mm, skid raw, direction %, jumps/s, heading response s).
 MEASURED = {
-    "bandai": dict(skate_ratio=1.136, acc=1.313, skid=2.75, raw_skid=3.36, direction=88.7, jumps=4.03, heading=0.473),
-    "lafan1": dict(skate_ratio=1.97, acc=1.032, skid=0.926, raw_skid=0.554, direction=92.3, jumps=2.91, heading=0.499),
-    # Held out: the schema is Bandai's, never chosen here. Against the default schema it skids more and
-    # complies less (94.0 % against 95.2 %), skates and jumps less.
-    "bandai-heldout": dict(skate_ratio=1.86, acc=1.53, skid=2.58, raw_skid=1.99, direction=94.0, jumps=4.75,
+    "bandai": dict(skate_ratio=1.079, acc=1.296, skid=2.79, raw_skid=3.18, direction=87.8, jumps=3.84, heading=0.496),
+    "lafan1": dict(skate_ratio=1.954, acc=1.032, skid=0.926, raw_skid=0.554, direction=92.4, jumps=2.91, heading=0.499),
+    # Held out: the schema is Bandai's, never chosen here. With Bandai's trajectory and contact weights its
+    # single fixed-step figure rose 1.86 -> 2.28 x raw (docs/quality.md).
+    "bandai-heldout": dict(skate_ratio=2.28, acc=1.506, skid=2.44, raw_skid=2.00, direction=94.1, jumps=4.81,
                            heading=0.611),
 }
 CORPORA = list(MEASURED)

@@ -37,7 +37,7 @@ features:
   - {kind: bone_velocity, bone: left_foot, weight: 1.0}
   - {kind: bone_velocity, bone: right_foot, weight: 1.0}
   - {kind: bone_velocity, bone: hips, weight: 1.0}
-  - {kind: trajectory_position, times: [0.3333333333333333, 0.6666666666666666, 1.0], weight: 1.12}
-  - {kind: trajectory_direction, times: [0.3333333333333333, 0.6666666666666666, 1.0], weight: 1.68}
-  - {kind: foot_contact, weight: 1.73}
+  - {kind: trajectory_position, times: [0.3333333333333333, 0.6666666666666666, 1.0], weight: 1.0}
+  - {kind: trajectory_direction, times: [0.3333333333333333, 0.6666666666666666, 1.0], weight: 1.5}
+  - {kind: foot_contact, weight: 1.0}
   - {kind: foot_phase, weight: 1.0}

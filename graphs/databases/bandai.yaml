@@ -45,18 +45,14 @@ clips:
     tags: {run: all}
 # The default 27-D schema plus the feet's contact labels and step phases (docs/database-manifests.md):
 # over the 14 scenarios x 4 jittered frame-rate seeds they cut the output-only skate from 1.36x to 1.09x
-# the raw clips and the touchdown skid p95 from 3.38 to 3.06 m/s (docs/quality.md). Then the trajectory
-# channels' weights x1.12 (cost x1.25: 1.0 -> 1.12, 1.5 -> 1.68) and the contact's 1.0 -> 1.73 (cost x3) took
-# it from 1.26x to 1.03x over 8 seeds + fixed steps: a run-speed flick no longer picks a slow walk-turn clip
-# for its facing alone. Heavier trajectory weights skate less still (cost x1.5: 0.82x) but slow the heading
-# response past its 0.5 s goal (0.501 s at fixed steps).
+# the raw clips and the touchdown skid p95 from 3.38 to 3.06 m/s (docs/quality.md).
 features:
   - {kind: bone_position, bone: left_foot, weight: 0.75}
   - {kind: bone_position, bone: right_foot, weight: 0.75}
   - {kind: bone_velocity, bone: left_foot, weight: 1.0}
   - {kind: bone_velocity, bone: right_foot, weight: 1.0}
   - {kind: bone_velocity, bone: hips, weight: 1.0}
-  - {kind: trajectory_position, times: [0.3333333333333333, 0.6666666666666666, 1.0], weight: 1.12}
-  - {kind: trajectory_direction, times: [0.3333333333333333, 0.6666666666666666, 1.0], weight: 1.68}
-  - {kind: foot_contact, weight: 1.73}
+  - {kind: trajectory_position, times: [0.3333333333333333, 0.6666666666666666, 1.0], weight: 1.0}
+  - {kind: trajectory_direction, times: [0.3333333333333333, 0.6666666666666666, 1.0], weight: 1.5}
+  - {kind: foot_contact, weight: 1.0}
   - {kind: foot_phase, weight: 1.0}

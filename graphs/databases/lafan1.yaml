@@ -16,9 +16,7 @@ clips:
     mirror: both
 # The default 27-D schema plus the feet's contact labels and step phases (docs/database-manifests.md,
 # docs/quality.md): over the 14 scenarios x 3 jittered frame-rate seeds the touchdown skid p95 drops from
-# 1.72 to 1.00 m/s and direction compliance rises from 91.4 to 93.4 %. foot_contact 1.0 -> 1.73 (cost x3):
-# skate 2.25x -> 2.21x over 8 seeds. Bandai's heavier trajectory weights are not used here: on LaFAN1 they
-# slowed the speed response 0.38 -> 0.44-0.48 s (docs/quality.md).
+# 1.72 to 1.00 m/s and direction compliance rises from 91.4 to 93.4 %.
 features:
   - {kind: bone_position, bone: left_foot, weight: 0.75}
   - {kind: bone_position, bone: right_foot, weight: 0.75}
@@ -27,5 +25,5 @@ features:
   - {kind: bone_velocity, bone: hips, weight: 1.0}
   - {kind: trajectory_position, times: [0.3333333333333333, 0.6666666666666666, 1.0], weight: 1.0}
   - {kind: trajectory_direction, times: [0.3333333333333333, 0.6666666666666666, 1.0], weight: 1.5}
-  - {kind: foot_contact, weight: 1.73}
+  - {kind: foot_contact, weight: 1.0}
   - {kind: foot_phase, weight: 0.5}

@@ -8,8 +8,9 @@ into the subset as pose lookup does at a subset run's end, keeps every frame ins
 has no database to find the nearest frame in. This set stands in for it: a condensed nearest-neighbour
 set (Hart 1968) of the database's features, grown from the subset codebook's frames by adding, round
 after round, frames whose nearest set member has other memberships, until the set classifies all but
-`max_error` of the database's frames as the full database does. Its members are sorted into k-means
-cells, so a lookup scans the few cells nearest to the state (`engine.learned.kernels.nearest_label`).
+`max_error` of the database's frames as the full database does (or `rounds` rounds have run). Its
+members are sorted into k-means cells, so a lookup scans the few cells nearest to the state
+(`engine.learned.kernels.nearest_labels`).
 """
 
 from __future__ import annotations

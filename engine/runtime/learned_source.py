@@ -78,9 +78,9 @@ class LearnedSource:
         self.anchored = bool(model.header.get("anchored", False))
         # The subset codebook (when the model has one) keeps jumps in the active subset: the projector's
         # answer snaps onto the subset's nearest codebook state, a real frame of it (with no tag query,
-        # of the whole codebook: a real pose skates less than the projector's in-between answer). Also
-        # ending rollouts, or forcing a jump, where the shown state's nearest codebook frame leaves the
-        # subset was measured (docs/learned.md): no better compliance, more jumps and skate.
+        # of the whole codebook: a real pose skates less than the projector's in-between answer). Where a
+        # rollout leaves the subset is the membership set's call (below), not the codebook's: cutting
+        # where the nearest codebook frame left it gave no better compliance, more jumps and skate.
         book = model.arrays.get("codebook_states")
         self._book = None
         if book is not None and len(book):
@@ -177,10 +177,10 @@ class LearnedSource:
             xp, zp, jump = sx[a].astype(np.float32), sz[a], True
         # Range 0 plays on from the shown frame: the buffer's own states from there on, extended by the
         # stepper (a jump only needs its first two frames, for the inertialization); range 1 is the jump's.
-        parts = [self._continuation(shown, 2 if jump else self.frames, key, slot)]
+        parts = [self._continuation(shown, 2 if jump else self.frames, slot)]
         if jump:
             xs, zs = rollout(self.model, xp, zp, self.frames)
-            n = self._inside(xs, key, slot)
+            n = self._inside(xs, slot)
             parts.append((xs[:n], zs[:n]))
         character.db = self.db = self._buffer(parts)
         character.data = self.db._cache[PLAYBACK_CACHE_KEY]
@@ -203,7 +203,7 @@ class LearnedSource:
                                              self.model.arrays["codebook_states"][inside])
         return book
 
-    def _continuation(self, shown: int, frames: int, key: Any, slot: int) -> tuple[F32, F32]:
+    def _continuation(self, shown: int, frames: int, slot: int) -> tuple[F32, F32]:
         """`frames` states on from the shown buffer frame: those the buffer holds (rolled out, and
         checked, at an earlier search), then the stepper's next ones (cut where they leave the subset)."""
         stop = int(self.db.ranges[int(self.db.range_of_frame[shown])][1])
@@ -212,13 +212,13 @@ class LearnedSource:
         if need <= 0:
             return xs, zs
         ex, ez = rollout(self.model, xs[-1], zs[-1], need + 1)
-        n = self._inside(ex, key, slot, keep=1 if len(xs) > 1 else 2)  # a range needs two frames
+        n = self._inside(ex, slot, keep=1 if len(xs) > 1 else 2)  # a range needs two frames
         return np.concatenate([xs, ex[1:n]]), np.concatenate([zs, ez[1:n]])
 
-    def _inside(self, xs: F32, key: Any, slot: int, keep: int = 2) -> int:
-        """How many of a rollout's frames (features xs) to keep: up to the first (after the start) whose
-        nearest database frame, by the membership set, lies outside the active subset (at least `keep`);
-        every frame without a tag query or a membership set."""
+    def _inside(self, xs: F32, slot: int, keep: int = 2) -> int:
+        """How many of a rollout's frames (features xs) to keep: those before the first state (after the
+        start) that begins `MEMBER_RUN` in a row whose nearest database frame, by the membership set, lies
+        outside the active subset (at least `keep`); every frame without a tag query or a membership set."""
         if self._members is None or not self.model.subsets[slot] or len(xs) <= keep:
             return len(xs)
         members, labels, centroids, starts = self._members

@@ -20,6 +20,7 @@ import numpy.typing as npt
 
 F32 = npt.NDArray[np.float32]
 I64 = npt.NDArray[np.int64]
+MAX_SUBSETS = 24  # the labels are bit masks stored as float32, exact up to 24 bits
 
 
 def _nearest(points: F32, queries: F32, chunk: int = 4096) -> I64:
@@ -39,10 +40,10 @@ def membership_set(features: F32, masks: npt.NDArray[np.bool_], start: I64, max_
     member's subsets as a bit mask (bit k: masks[:, k]); membership_centroids (C, D) and
     membership_cell_starts (C + 1,): the cells' centres and where each cell's members start.
     features (F, D): the database's normalised features; masks (F, K): each frame's memberships of the
-    K tag subsets (at most 24, so a float32 holds the mask exactly); start: the frames to grow from.
+    K tag subsets (at most MAX_SUBSETS); start: the frames to grow from.
     """
-    if masks.shape[1] > 24:
-        raise ValueError("the membership set holds at most 24 tag subsets")
+    if masks.shape[1] > MAX_SUBSETS:
+        raise ValueError(f"the membership set holds at most {MAX_SUBSETS} tag subsets")
     rng = np.random.default_rng(seed)
     x = np.ascontiguousarray(features, dtype=np.float32)
     labels = (masks.astype(np.int64) << np.arange(masks.shape[1])).sum(1)

@@ -176,6 +176,13 @@ def train_model(db: Any, playback: Any, settings: LearnSettings = LearnSettings(
     if missing and init is None:
         raise StatematchError(f"stage(s) {', '.join(missing)} not trained and no model to take them from",
                               hint="train every stage, or pass --init MODEL.npz")
+    subsets = tuple(settings.subsets) if "projector" in stages else init.subsets
+    if settings.codebook_size > 0 and settings.membership_error > 0:  # checked before hours of training
+        from engine.learned.membership import MAX_SUBSETS
+
+        if len(subsets) > MAX_SUBSETS:
+            raise StatematchError(f"{len(subsets)} tag subsets, but the membership set holds at most {MAX_SUBSETS}",
+                                  hint="pass fewer --graph/--subsets queries, or --membership-error 0 (no set)")
     torch.manual_seed(settings.seed)
     torch.set_num_threads(max(1, settings.threads))
     rng = np.random.default_rng(settings.seed)
@@ -275,7 +282,6 @@ def train_model(db: Any, playback: Any, settings: LearnSettings = LearnSettings(
         stepper_np = init.stepper
 
     # -- 3. projector (conditioned on the subset) ------------------------------------------------------
-    subsets = tuple(settings.subsets) if "projector" in stages else init.subsets
     if "projector" in stages:
         candidates = []
         for query in subsets:

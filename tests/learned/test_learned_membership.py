@@ -75,3 +75,15 @@ def test_learned_runs_keep_to_the_subset_with_the_membership_set(torch, demo_db,
     plain = train_model(demo_db, playback_data(demo_db),
                         tiny_settings(iterations=2, subsets=QUERIES, membership_error=0.0), log=lambda s: None)[0]
     assert "membership_features" not in plain.arrays
+
+
+def test_too_many_subsets_for_the_set_is_refused_before_training(torch, demo_db, tiny_settings):
+    from engine.core.errors import StatematchError
+    from engine.learned.membership import MAX_SUBSETS
+    from engine.learned.train import train_model
+
+    queries = ("",) + ("walk",) * MAX_SUBSETS  # one too many; refused before any query is even resolved
+    logged = []
+    with pytest.raises(StatematchError, match="--membership-error 0"):
+        train_model(demo_db, None, tiny_settings(subsets=queries), log=logged.append)
+    assert not logged  # nothing trained

@@ -1,7 +1,7 @@
 """Per-update cost of learned motion matching against pose lookup, measured in the same run, interleaved.
 
     OPENBLAS_NUM_THREADS=1 python benchmarks/learned.py --database DB --model MODEL.npz [--seconds 20] [--repeats 3] \\
-        [--clock wall|cpu] [--json OUT]
+        [--tags QUERY] [--clock wall|cpu] [--json OUT]
 
 Variants: `lookup` (the default character), `learned` (weights only: `Character(model, learned=model)`),
 `learned+db` (also reports the nearest database frame of every output frame, as eval runs do) and
@@ -27,17 +27,9 @@ sys.path.insert(0, str(REPO))
 def measure(make, inputs, warmup: int = 120, clock=time.perf_counter) -> tuple[np.ndarray, np.ndarray]:
     """Seconds per update of a fresh `make()` character over the inputs, after `warmup` untimed frames,
     and whether each update searched."""
-    character = make()
-    for item in inputs[:warmup]:
-        character.update(1 / 60, item)
-    times = np.empty(len(inputs) - warmup)
-    searched = np.zeros(len(times), dtype=bool)
-    for i, item in enumerate(inputs[warmup:]):
-        start = clock()
-        out = character.update(1 / 60, item)
-        times[i] = clock() - start
-        searched[i] = out.searched
-    return times, searched
+    from timing import timed_updates
+
+    return timed_updates(make(), inputs, warmup, clock=clock)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -53,6 +45,9 @@ def main(argv: list[str] | None = None) -> int:
                         help="wall: perf_counter; cpu: the thread's CPU time (steadier on a loaded machine)")
     parser.add_argument("--json", default=None, help="write the figures here")
     args = parser.parse_args(argv)
+    if not args.seconds >= 1 / 60 or args.repeats < 1:
+        parser.error(f"--seconds must be at least one frame (1/60) and --repeats at least 1, "
+                     f"got {args.seconds:g} and {args.repeats}")
 
     from engine.cli.cmd_run import character_settings, load_database
     from engine.eval.scenario import ScriptedInput, load_scenario
@@ -62,6 +57,14 @@ def main(argv: list[str] | None = None) -> int:
 
     db = load_database(args.database)
     model = load_model(args.model)
+    if args.tags is not None:  # a query the projector does not know: one line, not a traceback later
+        from engine.core.errors import StatematchError
+        from engine.learned.inference import subset_index
+
+        try:
+            subset_index(model, args.tags)
+        except StatematchError as error:
+            parser.error(str(error))
     settings = character_settings(db)
     script = ScriptedInput(load_scenario(REPO / "graphs" / "scenarios" / "random_60s.yaml"))
     frames = int(args.seconds * 60) + 120

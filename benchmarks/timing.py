@@ -19,14 +19,22 @@ def median_seconds(fn: Callable[[], object], repeats: int) -> float:
     return statistics.median(times)
 
 
-def update_seconds(character: Any, inputs: Sequence[Any], warmup: int = 120, dt: float = 1 / 60) -> np.ndarray:
-    """Seconds of each `character.update(dt, item)` over `inputs`, after `warmup` untimed frames."""
+def timed_updates(character: Any, inputs: Sequence[Any], warmup: int = 120, dt: float = 1 / 60,
+                  clock: Callable[[], float] = time.perf_counter) -> tuple[np.ndarray, np.ndarray]:
+    """Seconds (by `clock`) of each `character.update(dt, item)` over `inputs`, after `warmup` untimed
+    frames, and whether each of those updates searched."""
     for item in inputs[:warmup]:
         character.update(dt, item)
     times = np.empty(len(inputs) - warmup)
-    clock = time.perf_counter
+    searched = np.zeros(len(times), dtype=bool)
     for i, item in enumerate(inputs[warmup:]):
         start = clock()
-        character.update(dt, item)
+        out = character.update(dt, item)
         times[i] = clock() - start
-    return times
+        searched[i] = out.searched
+    return times, searched
+
+
+def update_seconds(character: Any, inputs: Sequence[Any], warmup: int = 120, dt: float = 1 / 60) -> np.ndarray:
+    """Seconds of each `character.update(dt, item)` over `inputs`, after `warmup` untimed frames."""
+    return timed_updates(character, inputs, warmup, dt)[0]

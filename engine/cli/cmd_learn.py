@@ -35,7 +35,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--latent", type=int, default=16, help="latent size per frame (default 16)")
     parser.add_argument("--width", type=int, default=256, help="hidden width of every network (default 256)")
     parser.add_argument("--codebook", type=int, default=512,
-                        help="frames per tag subset the learned runtime snaps jumps onto (default 512; 0: none)")
+                        help="frames per tag subset the learned runtime snaps jumps onto (default 512; 0: none, and no "
+                             "membership set)")
     parser.add_argument("--membership-error", type=float, default=0.002,
                         help="share of frames the membership set (which keeps rollouts inside the active tag "
                              "subset) may misplace (default 0.002; 0: no set)")

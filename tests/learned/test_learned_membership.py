@@ -3,6 +3,8 @@ and the runtime cutting rollouts where they leave the active subset (tag complia
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -58,8 +60,6 @@ def test_learned_runs_keep_to_the_subset_with_the_membership_set(torch, demo_db,
     model, _, _ = train_model(demo_db, playback_data(demo_db), tiny_settings(iterations=30, subsets=QUERIES),
                               log=lambda s: None)
     assert "membership_features" in model.arrays
-    from dataclasses import replace
-
     uncut = replace(model, arrays={k: v for k, v in model.arrays.items() if not k.startswith("membership_")})
 
     def share_inside(m, query, stick):

@@ -49,6 +49,8 @@ def test_learn_cli_writes_a_model_and_the_memory_figures(torch, tmp_path, capsys
     assert set(data["bytes"]) == {"lookup", "decompressor", "learned"} and data["train_s"] > 0
     assert data["bytes"]["learned"] < data["bytes"]["lookup"]
     assert data["subsets"] == ["", "walk"]
+    learned = data["components"]["learned"]  # with a tag subset the model carries a membership set, counted
+    assert learned["membership_set"] > 0 and learned["total"] == sum(v for k, v in learned.items() if k != "total")
     text = capsys.readouterr().out
     assert "[decompressor] done: 3 iterations" in text and "[projector] done" in text
 

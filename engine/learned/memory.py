@@ -13,14 +13,12 @@ from typing import Any
 
 import numpy as np
 
-from engine.learned.model import LearnedModel
+from engine.learned.model import CODEBOOK_ARRAYS, MEMBERSHIP_ARRAYS, LearnedModel
 
 _POSE = ("local_rotations", "local_positions", "root_positions", "root_rotations", "root_velocities",
          "root_angular_velocities", "contacts")
 _SEARCH = ("features", "feature_mean", "feature_scale", "ranges", "tag_bits", "excluded", "block_transition_in",
            "cost_bias")
-_CODEBOOK = ("codebook_states", "codebook_members")
-_MEMBERSHIP = ("membership_features", "membership_labels", "membership_centroids", "membership_cell_starts")
 _NORMALISATION = ("y_mean", "y_std", "x_scale", "z_mean", "z_scale", "start", "state_lo", "state_hi")
 
 
@@ -38,8 +36,8 @@ def memory_table(db: Any, model: LearnedModel, latents: np.ndarray | None = None
                          "decompressor_weights": model.nbytes("decompressor") + norm},
         "learned": {"decompressor_weights": model.nbytes("decompressor") + norm,
                     "stepper_weights": model.nbytes("stepper"), "projector_weights": model.nbytes("projector"),
-                    "subset_codebook": sum(int(model.arrays[n].nbytes) for n in _CODEBOOK if n in model.arrays),
-                    "membership_set": sum(int(model.arrays[n].nbytes) for n in _MEMBERSHIP if n in model.arrays)},
+                    "subset_codebook": sum(int(model.arrays[n].nbytes) for n in CODEBOOK_ARRAYS if n in model.arrays),
+                    "membership_set": sum(int(model.arrays[n].nbytes) for n in MEMBERSHIP_ARRAYS if n in model.arrays)},
     }
     for parts in table.values():
         parts["total"] = sum(parts.values())

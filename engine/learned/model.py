@@ -31,6 +31,8 @@ from engine.core.errors import StatematchError
 FORMAT_NAME = "statematch-learned-model"
 FORMAT_VERSION = 1
 NETWORKS = ("decompressor", "stepper", "projector")
+CODEBOOK_ARRAYS = ("codebook_states", "codebook_members")  # the runtime reads these together or not at all
+MEMBERSHIP_ARRAYS = ("membership_features", "membership_labels", "membership_centroids", "membership_cell_starts")
 
 F32 = npt.NDArray[np.float32]
 
@@ -194,6 +196,11 @@ def load_model(path: str | Path) -> LearnedModel:
             nets[name] = Mlp(tuple(layers))
     except KeyError as error:
         raise ModelError(f"{path}: the model lacks {error}", path=str(path), hint=hint) from None
+    for group in (CODEBOOK_ARRAYS, MEMBERSHIP_ARRAYS):
+        missing = [n for n in group if n not in arrays]
+        if missing and len(missing) < len(group):
+            raise ModelError(f"{path}: the model has {group[0].split('_')[0]} arrays but lacks {', '.join(missing)}",
+                             path=str(path), hint=hint)
     return LearnedModel(header, nets["decompressor"], nets["stepper"], nets["projector"],
                         {k: v.astype(np.float32) for k, v in arrays.items()})
 

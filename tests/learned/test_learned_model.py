@@ -41,6 +41,16 @@ def test_a_damaged_or_foreign_file_is_a_clear_error(tmp_path):
         load_model(tmp_path / "missing.npz")
 
 
+def test_a_model_with_half_its_membership_set_is_a_clear_error(tiny_path, tmp_path):
+    with np.load(tiny_path) as data:
+        arrays = {k: data[k] for k in data.files if k != "membership_centroids"}
+    assert "membership_features" in arrays  # the tiny model has tag subsets, so a set
+    cut = tmp_path / "cut.npz"
+    np.savez(cut, **arrays)
+    with pytest.raises(ModelError, match="lacks membership_centroids"):
+        load_model(cut)
+
+
 def test_numpy_inference_equals_the_torch_forward_pass(torch):
     from engine.learned.train import _mlp, to_numpy_mlp
 

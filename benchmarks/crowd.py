@@ -12,8 +12,8 @@ crowd's outputs back — a CrowdOutputs whose FrameOutputs are made on first rea
 divided by n; reading every FrameOutput of a frame is timed apart (`frame_outputs_us`, per character).
 The single graph character runs character 0's input: 600 frames first, then 300 just before and 300 just
 after each crowd size, and each size's ratio is against those two (load drifting on a shared machine
-skews it less); the machine ticks' share of a crowd frame (`machine_tick_us`, Python per character) is
-timed on further frames with a wrapper. One process, one core (numba's threads are not used: crowd
+skews it less); the machine ticks' share of a crowd frame (`machine_tick_us`, Python per character,
+quiet or full: `engine.graph.batch_tick`) is timed on further frames with a wrapper. One process, one core (numba's threads are not used: crowd
 groups stay below the parallel threshold of `search_batch`). Goal (issue 14): per character at 1,000
 ≥ 20x cheaper than one graph character. `--json OUT` writes `{"per_character_us": {"1": …, …}, "single_graph_character_us": …}`.
 """
@@ -64,23 +64,21 @@ def _profile(crowd, dt: float, inputs: list, n: int, top: int) -> str:
 
 
 def _tick_share(crowd, dt: float, inputs: list, clock) -> float:
-    """µs per crowd frame spent in the characters' graph halves before the core (`before_core`: the
-    machine ticks, which stay Python per character), over further frames timed with a wrapper."""
+    """µs per crowd frame spent in the characters' machine ticks (`crowd._quiet.tick`: each machine's
+    tick, quiet or full, Python per character), over further frames timed with a wrapper."""
     spent = [0.0]
-    for g in crowd.characters:
-        inner = g.before_core
+    inner = crowd._quiet.tick
 
-        def timed(dt, row, inner=inner):
-            start = clock()
-            try:
-                return inner(dt, row)
-            finally:
-                spent[0] += clock() - start
-        g.before_core = timed
+    def timed(machine, memo, dt, inputs):
+        start = clock()
+        try:
+            return inner(machine, memo, dt, inputs)
+        finally:
+            spent[0] += clock() - start
+    crowd._quiet.tick = timed
     for item in inputs:
         crowd.update(dt, item)
-    for g in crowd.characters:
-        del g.before_core
+    del crowd._quiet.tick
     return spent[0] / len(inputs) * 1e6
 
 

@@ -23,7 +23,6 @@ A tick is quiet when all of these hold:
 from __future__ import annotations
 
 import math
-from typing import Any, Mapping
 
 from engine.graph.compile import ROOT
 from engine.graph.machine import StateMachine, TickResult
@@ -68,25 +67,21 @@ class QuietTicks:
                     if (times[depth] < after) != (times[depth] + dt < after):
                         break
                 else:
-                    self._advance(machine, dt, inputs)
+                    # The effects of a tick that fires nothing, in `tick`'s order: the clock, the inputs
+                    # written (as `tick` writes them: equal values, exceptions alike), the states' times.
+                    machine.time += dt
+                    values, coercers = machine.values, machine._coercers
+                    for name, raw in inputs.items():
+                        values[name] = coercers[name][1](raw)
+                    for i in range(len(times)):
+                        times[i] += dt
+                    machine._blend = None
+                    machine._interrupt = None
                     memo.inputs, memo.time = inputs, machine.time
                     self.quiet += 1
                     return memo.result, memo
         result = machine.tick(dt, inputs)
         return result, self._remember(machine, inputs, result)
-
-    @staticmethod
-    def _advance(machine: StateMachine, dt: float, inputs: Mapping[str, Any]) -> None:
-        """The effects of a tick that fires nothing: the clocks, the inputs written (as `tick` writes them)."""
-        machine.time += dt
-        values, coercers = machine.values, machine._coercers
-        for name, raw in inputs.items():
-            values[name] = coercers[name][1](raw)
-        times = machine._times
-        for i in range(len(times)):
-            times[i] += dt
-        machine._blend = None
-        machine._interrupt = None
 
     def _remember(self, machine: StateMachine, inputs: dict, result: TickResult) -> Memo:
         quiet = (not result.fired and not result.events and not result.montage_calls and result.blend is None

@@ -8,7 +8,8 @@ array for a vec2 like `stick`, a list of strings for an enum), or None — and r
 
 Each character keeps its own state machine, montages, events and Python-side motion-matching objects
 (policy, last search, selected history); the numbers of its motion matching live in arrays
-(`engine.runtime.crowd_state`). A frame: every character's machine tick (`GraphCharacter.before_core`);
+(`engine.runtime.crowd_state`). A frame: every character's machine tick (`GraphCharacter.before_core`; a
+tick that can only advance the machine's clocks skips its guards, `engine.graph.batch_tick`);
 the compiled `pre_search` kernel (stages 1-6 of `Character.steps`) for all characters at once; one
 `search_batch` for every character that searches (grouped by subset and settings, one compiled call per
 group); the compiled `post_search` kernel (stages 6-11); then each character's events and

@@ -41,6 +41,10 @@ from engine.runtime.footlift import foot_height_table
 from engine.runtime.intent import MAX_INPUT, Inputs, check_dt
 from engine.runtime.pose_kernel import pose_frame_numba
 from engine.runtime.settings import CharacterSettings
+from engine.search.request import SearchRequest, _normalise_history
+from engine.search.settings import SearchSettings
+
+_NEW = object.__new__
 
 # The lowest importance the level of detail honours (a character searches at least every 1/LOD_FLOOR intervals).
 LOD_FLOOR = 0.1
@@ -283,7 +287,6 @@ class Crowd:
                ) -> CrowdOutputs:
         """Advance every character by `dt` seconds; returns their FrameOutputs in order (a CrowdOutputs)."""
         from engine.search import search_batch
-        from engine.search.request import SearchRequest
 
         dt = check_dt(dt)
         rows = self._rows(inputs)
@@ -382,17 +385,29 @@ class Crowd:
         requests: list[Any] = []
         owners: list[tuple[int, Any]] = []  # (character, its frame generator or None for the kernels')
         searching = np.flatnonzero(reason) if use_kernels else np.zeros(0, dtype=np.int64)
-        for i in searching.tolist():
+        # Each kernel character's SearchRequest. Its query row is already the contiguous float32 (D,) vector
+        # `SearchRequest` checks and converts a query into, so where the row is finite, the tags a string
+        # or None and the settings a SearchSettings, the record is filled at once (the history still
+        # normalised as there); otherwise the constructor checks (and names what is wrong).
+        finite = np.isfinite(query[searching]).all(axis=1).tolist() if len(searching) else []
+        for i, ok in zip(searching.tolist(), finite):
             c = graph_chars[i].character
             policy = c.policy
             clock = float(st.clock[i])
-            keep = policy.settings.reselect_history_s
+            settings = policy.settings
+            keep = settings.reselect_history_s
             c._selected = [(f, t) for f, t in c._selected if clock - t < keep]
             why = int(reason[i])
-            request = SearchRequest(
-                query=query[i], tags=policy.tags,
-                current_frame=int(current[i]) if st.started[i] and why not in (ck.RANGE_END, ck.SUBSET_END) else None,
-                settings=policy.settings, history=tuple((f, clock - t) for f, t in c._selected))
+            tags = policy.tags
+            current_frame = int(current[i]) if st.started[i] and why not in (ck.RANGE_END, ck.SUBSET_END) else None
+            history = tuple((f, clock - t) for f, t in c._selected)
+            if ok and (tags is None or type(tags) is str) and type(settings) is SearchSettings:
+                request = _NEW(SearchRequest)
+                request.__dict__.update({"query": query[i], "tags": tags, "current_frame": current_frame,
+                                         "settings": settings, "history": _normalise_history(history)})
+            else:
+                request = SearchRequest(query=query[i], tags=tags, current_frame=current_frame, settings=settings,
+                                        history=history)
             c.last_request = request
             requests.append(request)
             owners.append((i, None))

@@ -79,6 +79,14 @@ def _run(engine, per_char_rows, settings=None, importance=None, check_arrays=Fal
             single = alone[i].update(DT, per_char_rows[i][k])
             assert crowd.characters[i].state == alone[i].state, (k, i)
             _same(together[i], single, f"frame {k}, character {i}")
+            if single.searched:  # the same request: a SearchRequest record like the character's own
+                mine, theirs = crowd.characters[i].character.last_request, alone[i].character.last_request
+                assert type(mine) is type(theirs) and mine.query.dtype == theirs.query.dtype == np.float32
+                assert mine.query.flags.c_contiguous and np.max(np.abs(mine.query - theirs.query)) <= 1e-5
+                assert (mine.tags, mine.current_frame, mine.settings) == (theirs.tags, theirs.current_frame,
+                                                                          theirs.settings), (k, i)
+                assert len(mine.history) == len(theirs.history) and all(
+                    f == g and abs(a - b) <= 1e-9 for (f, a), (g, b) in zip(mine.history, theirs.history)), (k, i)
             seen["states"].add(alone[i].state)
             seen["montage"] += sum(e["type"].startswith(("montage_", "notify")) for e in single.events)
             seen["searched"] += single.searched

@@ -311,14 +311,17 @@ class Crowd:
         quiet, memos, input_split = self._quiet, self._memos, self.engine._input_split
         for i, g in enumerate(graph_chars):
             row = rows[i] or {}
-            split = input_split(tuple(row))
-            tick, memos[i] = quiet.tick(g.machine, memos[i], dt, {k: row[k] for k in split[0]})
+            names = tuple(row)
+            split = input_split(names)
+            # (a name list wholly the machine's / the character's: the same dict as the comprehension, copied)
+            to_machine = dict(row) if split[0] == names else {k: row[k] for k in split[0]}
+            tick, memos[i] = quiet.tick(g.machine, memos[i], dt, to_machine)
             g.last_tick = ticks[i] = tick
             layer = g.montages
             if layer is not None:
                 for call in tick.montage_calls:
                     layer.play_request(call)
-            char_inputs = {k: row[k] for k in split[1]}
+            char_inputs = dict(row) if split[1] == names else {k: row[k] for k in split[1]}
             c = g.character
             if use_kernels and c.settings is not seen[i]:
                 self._refresh(i)

@@ -325,7 +325,9 @@ class Crowd:
             c = g.character
             if use_kernels and c.settings is not seen[i]:
                 self._refresh(i)
-            if not (use_kernels and in_arrays[i] and (layer is None or layer.idle)):
+            # (A policy holding clips that still track, `hold_tracking_m`, is not in the kernels' calm rules.)
+            if not (use_kernels and in_arrays[i] and (layer is None or layer.idle)) \
+                    or (tick.policy if tick.policy is not None else c.policy).settings.hold_tracking_m > 0.0:
                 slow.append((i, char_inputs))
                 continue
             # The character's inputs: a stick of two plain floats and a gait name (or none) is the common

@@ -197,3 +197,30 @@ def test_bad_inputs_are_the_same_clear_errors_as_a_single_characters(demo_engine
         with pytest.raises(StatematchError) as together:
             demo_engine.spawn_crowd(2).update(DT, [{"stick": (0.0, 1.0)}, bad])
         assert str(together.value) == str(single.value) and str(single.value)
+
+
+@pytest.mark.skipif(not crowd_kernels.NUMBA, reason="the crowd kernels need numba")
+def test_a_state_holding_tracking_clips_moves_as_separate_characters(tmp_path):
+    """`hold_tracking_m` (a calm rule the kernels do not have) sends that state's frames down the own path;
+    the other states' frames stay on the kernels."""
+    text = (DATA_DIR / "demo" / "graph.yaml").read_text(encoding="utf-8")
+    text = text.replace("database: manifest.yaml", f"database: {(DATA_DIR / 'demo' / 'manifest.yaml').as_posix()}")
+    text = text.replace("    weights: {trajectory_position: 1.2}\n",
+                        "    weights: {trajectory_position: 1.2}\n    search: {hold_tracking_m: 0.5}\n")
+    assert "hold_tracking_m" in text  # on the run state only
+    graph = tmp_path / "graph.yaml"
+    graph.write_text(text, encoding="utf-8")
+    engine = Engine.load(graph, cache_dir=tmp_path / "cache")
+    variables = engine.graph.variables
+    rows = [_script_rows(SCENARIOS[i % len(SCENARIOS)], 300, 0.5 * i, variables) for i in range(3)]
+    crowd = engine.spawn_crowd(3)
+    alone = [engine.spawn() for _ in range(3)]
+    held = own = 0
+    for k in range(300):
+        together = crowd.update(DT, [r[k] for r in rows])
+        own += 3 - crowd.stepped_in_arrays
+        for i in range(3):
+            single = alone[i].update(DT, rows[i][k])
+            _same(together[i], single, f"frame {k}, character {i}")
+            held += sum(e.get("held") == "tracking" for e in single.events)
+    assert 0 < own < 900 and held > 0, (own, held)

@@ -16,6 +16,7 @@ import numpy as np
 import numpy.typing as npt
 
 from engine.core import quat
+from engine.core.slerp_row import slerp_row
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -29,17 +30,7 @@ try:
             u = t[j]
             aw, ax, ay, az = a[j, 0], a[j, 1], a[j, 2], a[j, 3]
             bw, bx, by, bz = b[j, 0], b[j, 1], b[j, 2], b[j, 3]
-            d = aw * bw + ax * bx + ay * by + az * bz
-            if d < 0.0:
-                bw, bx, by, bz = -bw, -bx, -by, -bz
-            d = abs(d)
-            theta = math.acos(min(max(d, -1.0), 1.0))
-            st = math.sin(theta)
-            if st < 1e-6:
-                wa, wb = 1.0 - u, u
-            else:
-                wa, wb = math.sin((1.0 - u) * theta) / st, math.sin(u * theta) / st
-            qw, qx, qy, qz = wa * aw + wb * bw, wa * ax + wb * bx, wa * ay + wb * by, wa * az + wb * bz
+            qw, qx, qy, qz = slerp_row(aw, ax, ay, az, bw, bx, by, bz, u)
             n = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
             if n < 1e-12:
                 out[j, 0], out[j, 1], out[j, 2], out[j, 3] = 1.0, 0.0, 0.0, 0.0

@@ -16,6 +16,7 @@ import numpy as np
 import numpy.typing as npt
 
 from engine.core import quat
+from engine.core.slerp_row import slerp_row
 from engine.core.spring import spring_rate
 from engine.runtime import inertialize as inert
 from engine.runtime.pose import Levels, forward_kinematics_levels
@@ -61,17 +62,7 @@ try:  # the compiled kernel is optional; the numpy reference above always works
             aw, ax, ay, az = rot0[j, 0], rot0[j, 1], rot0[j, 2], rot0[j, 3]
             bw, bx, by, bz = rot1[j, 0], rot1[j, 1], rot1[j, 2], rot1[j, 3]
             if u > 0.0:
-                d = aw * bw + ax * bx + ay * by + az * bz
-                if d < 0.0:
-                    bw, bx, by, bz, d = -bw, -bx, -by, -bz, -d
-                d = min(max(d, -1.0), 1.0)
-                theta = math.acos(d)
-                st = math.sin(theta)
-                if st < 1e-6:
-                    wa, wb = 1.0 - u, u
-                else:
-                    wa, wb = math.sin((1.0 - u) * theta) / st, math.sin(u * theta) / st
-                qw, qx, qy, qz = wa * aw + wb * bw, wa * ax + wb * bx, wa * ay + wb * by, wa * az + wb * bz
+                qw, qx, qy, qz = slerp_row(aw, ax, ay, az, bw, bx, by, bz, u)
                 n = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
                 n = max(n, 1e-12)
                 qw, qx, qy, qz = qw / n, qx / n, qy / n, qz / n
@@ -179,13 +170,7 @@ try:  # the compiled kernel is optional; the numpy reference above always works
         for j in range(rot0.shape[0]):
             aw, ax, ay, az = rot0[j, 0], rot0[j, 1], rot0[j, 2], rot0[j, 3]
             bw, bx, by, bz = rot1[j, 0], rot1[j, 1], rot1[j, 2], rot1[j, 3]
-            d = aw * bw + ax * bx + ay * by + az * bz
-            if d < 0.0:
-                bw, bx, by, bz, d = -bw, -bx, -by, -bz, -d
-            theta = math.acos(min(max(d, -1.0), 1.0))
-            st = math.sin(theta)
-            wa, wb = (1.0 - u, u) if st < 1e-6 else (math.sin((1.0 - u) * theta) / st, math.sin(u * theta) / st)
-            qw, qx, qy, qz = wa * aw + wb * bw, wa * ax + wb * bx, wa * ay + wb * by, wa * az + wb * bz
+            qw, qx, qy, qz = slerp_row(aw, ax, ay, az, bw, bx, by, bz, u)
             n = max(math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz), 1e-12)
             out[j, 0], out[j, 1], out[j, 2], out[j, 3] = qw / n, qx / n, qy / n, qz / n
 

@@ -18,6 +18,7 @@ import math
 import numpy as np
 import numpy.typing as npt
 
+from engine.core import quat
 from engine.core.spring import spring_rate
 from engine.runtime.footlock import _PREVIOUS, _PREVIOUS_TOE, Leg, _decay, _leg_ik, _leg_rows
 from engine.runtime.scalar import jit as _jit
@@ -40,8 +41,6 @@ def foot_height_table(db, legs: tuple[Leg, ...]) -> FloatArray:
     cached = db._cache.get(key)
     if cached is not None:
         return cached
-    from engine.core import quat
-
     parents = np.asarray(db.skeleton.parents)
     out = np.empty((db.num_frames, len(legs), 2))
     for k, leg in enumerate(legs):
@@ -62,12 +61,6 @@ def foot_height_table(db, legs: tuple[Leg, ...]) -> FloatArray:
     return out
 
 
-def clip_foot_heights(table: FloatArray, i0: int, i1: int, u: float) -> FloatArray:
-    """(K, 2) the played clip's own ankle and toe heights between database frames i0 and i1 (weight u)."""
-    a, b = table[i0], table[i1]
-    return a + (b - a) * u
-
-
 class SwingLift:
     """Per leg, the height offsets (m) of its ankle and toe and their rates since the last jump, and how far
     the leg was lifted last frame (`state` rows: legs; columns: ankle offset, its rate, toe offset, its
@@ -83,8 +76,7 @@ class SwingLift:
         self.active = False  # lifting (from a jump until its offsets and any lift have settled)
         self.watch = 0.0  # s left of the watch after the last jump (`WATCH_S`)
 
-    offset = property(lambda self: self.state[:, :4])
-    lifted = property(lambda self: self.state[:, 4])
+    offset = property(lambda self: self.state[:, :4])  # (K, 4) the height offsets and their rates
 
     def start(self, destination_time: float) -> None:
         """A jump was made to `destination_time` (s into the new range): the next `apply` takes the offsets."""

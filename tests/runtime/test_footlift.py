@@ -4,12 +4,14 @@ lifted does not drop the foot; the clip heights come from forward kinematics of 
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 
 from engine.core import quat
 from engine.motion.kinematics import forward_kinematics
-from engine.runtime.footlift import EASE_M, SwingLift, clip_foot_heights
+from engine.runtime.footlift import EASE_M, SwingLift, foot_height_table
 from engine.runtime.footlock import FootLockState, Leg
 
 DT = 1 / 60
@@ -106,6 +108,19 @@ def test_a_new_jump_while_lifted_keeps_the_shown_foot_where_it_was():
     assert p[3, 1] - ground == pytest.approx(shown_before, abs=1e-6)  # no drop at the jump
 
 
-def test_clip_heights_interpolate_between_frames():
-    table = np.array([[[0.1, 0.02]], [[0.3, 0.06]]])
-    np.testing.assert_allclose(clip_foot_heights(table, 0, 1, 0.25), [[0.15, 0.03]])
+def test_the_clip_heights_are_the_database_frames_forward_kinematics():
+    # hips, upper, lower, foot, toe (leg 0) and a second leg without a toe: upper, lower, foot.
+    parents = np.array([-1, 0, 1, 2, 3, 0, 5, 6])
+    rng = np.random.default_rng(3)
+    frames = 6
+    rot = quat.normalize(rng.normal(size=(frames, 8, 4)))
+    pos = rng.normal(size=(frames, 8, 3)) * 0.3
+    db = SimpleNamespace(_cache={}, skeleton=SimpleNamespace(parents=parents), local_rotations=rot,
+                         local_positions=pos, num_frames=frames)
+    legs = (Leg(1, 2, 3).with_below(parents), Leg(5, 6, 7).with_below(parents))
+    table = foot_height_table(db, legs)
+    _, g = forward_kinematics(parents, rot, pos)
+    assert table.shape == (frames, 2, 2)
+    np.testing.assert_allclose(table[:, 0], g[:, [3, 4], 1], atol=1e-12)  # ankle and toe heights
+    np.testing.assert_allclose(table[:, 1], g[:, [7, 7], 1], atol=1e-12)  # no toe: the ankle twice
+    assert foot_height_table(db, legs) is table  # once per database

@@ -268,7 +268,8 @@ class StateMachine:
             for name, raw in inputs.items():
                 found = coercers.get(name)
                 if found is None:
-                    found = coercers[name] = (self._spec(name), self._fast_coercer(self._spec(name)))
+                    spec = self._spec(name)
+                    found = coercers[name] = (spec, self._fast_coercer(spec))
                 spec, coerce = found
                 value = coerce(raw)
                 if spec.type == "trigger":

@@ -9,7 +9,6 @@ shown pose and its velocity are continuous through the jump. Arrays are (J, 3) /
 from __future__ import annotations
 
 import math
-
 from dataclasses import dataclass
 
 import numpy as np

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
 
@@ -17,7 +15,7 @@ from engine.runtime.settings import CharacterSettings
 def test_compiled_query_is_the_numpy_query_bit_for_bit() -> None:
     db = locomotion_db.build()
     compiled = Character(db, settings=CharacterSettings(pose_kernel="numba"))
-    plain = Character(db, settings=dataclasses.replace(CharacterSettings(), pose_kernel="numpy"))
+    plain = Character(db, settings=CharacterSettings(pose_kernel="numpy"))
     assert compiled._compiled_query and not plain._compiled_query
     rng = np.random.default_rng(7)
     samples = len(compiled._future_times)
@@ -32,7 +30,6 @@ def test_compiled_query_is_the_numpy_query_bit_for_bit() -> None:
         want = plain._query(frame, pos, dirs, vels)
         assert got.dtype == want.dtype == np.float32
         assert np.array_equal(got, want)
-
 
 
 @pytest.mark.skipif(not NUMBA, reason="numba is not installed")

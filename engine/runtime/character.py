@@ -472,6 +472,8 @@ class Character:
                          dt: float) -> None:
         """10c. Swing-foot clearance through a blend (engine.runtime.footlift): the pose changes in place."""
         lift = self._lift
+        if lift.pending is None and not lift.active:  # `apply` would do nothing (most frames): skip its arguments
+            return
         before = None if lift.pending is None else frame_pair(self.data, self.range_index, lift.pending)
         lift.apply(self._parents, local_rot, global_positions, self._foot_lock.data, (i0, i1, u), before,
                    float(self.root_position[1]), dt, self.settings.foot_lock.swing_lift_halflife,

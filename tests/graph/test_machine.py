@@ -306,3 +306,35 @@ transitions:
     assert m.values["hits"] == 1  # the state's write, then the graph's (which comes last)
     m.notify("hit_window", end=True)
     assert m.values["can_combo"] is False
+
+
+def test_the_per_input_fast_coercers_answer_as_the_general_coercion():
+    """`_fast_coercer` (the per-frame path of `tick`) gives `_coerce`'s value, or its error, for each input."""
+    m = machine("""
+variables:
+  speed: {type: float, range: [0, 4]}
+  free: {type: float}
+  gait: {type: enum, values: [walk, run]}
+  crouch: {type: bool}
+  jump: {type: trigger}
+  count: {type: int}
+  move: {type: vec2, max_length: 1.0}
+  aim: {type: vec2}
+states:
+  a: {}
+""")
+    values = [0.5, -3.0, 9.0, 2, True, False, float("nan"), float("inf"), "walk", "run", "jog", None,
+              (3.0, 4.0), (0.1, 0.2), (1, 2), [0.3, 0.4], (float("nan"), 0.0), (1.0, 2.0, 3.0)]
+    for name in ("speed", "free", "gait", "crouch", "jump", "count", "move", "aim"):
+        spec = m._spec(name)
+        fast = m._fast_coercer(spec)
+        for value in values:
+            try:
+                want = m._coerce(spec, value)
+            except GraphError as error:
+                with pytest.raises(GraphError) as got:
+                    fast(value)
+                assert str(got.value) == str(error), (name, value)
+                continue
+            got = fast(value)
+            assert got == want and type(got) is type(want), (name, value, got, want)

@@ -15,7 +15,6 @@ from typing import TYPE_CHECKING, Callable, Mapping, Protocol, runtime_checkable
 import numpy as np
 import numpy.typing as npt
 
-from engine.core import quat
 from engine.core.errors import MontageError
 from engine.core.suggest import suggestion_hint
 from engine.montage.slerp import slerp_rows

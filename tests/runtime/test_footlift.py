@@ -13,19 +13,10 @@ from engine.core import quat
 from engine.motion.kinematics import forward_kinematics
 from engine.runtime.footlift import EASE_M, SwingLift, foot_height_table
 from engine.runtime.footlock import FootLockState, Leg
+from leg_pose import leg_pose as _leg_pose
 
 DT = 1 / 60
 HINGE = (-1.0, 0.0)
-
-
-def _leg_pose(hip_bend=0.5, knee_bend=1.0):
-    parents = np.array([-1, 0, 1, 2, 3])  # hips, upper, lower, foot, toe
-    offsets = np.array([[0, 0.9, 0], [0.1, -0.05, 0], [0, -0.42, 0], [0, -0.42, 0], [0, -0.05, 0.12]])
-    rot = quat.identity((5,))
-    rot[1] = quat.from_axis_angle([1.0, 0, 0], -hip_bend)
-    rot[2] = quat.from_axis_angle([1.0, 0, 0], knee_bend)
-    _, g = forward_kinematics(parents, rot, offsets)
-    return parents, offsets, rot, g
 
 
 def _clip(g, ground, ankle):
@@ -47,7 +38,7 @@ def _step(lift, parents, rot, g, ground, clip, before=None):
 
 def _armed(clip_height: float, shown_height: float):
     """A lift armed at a jump whose shown ankle was `shown_height - clip_height` above the clip's."""
-    parents, offsets, rot, g = _leg_pose()
+    parents, offsets, rot, g = _leg_pose(0.5, 1.0)
     lift = SwingLift((Leg(1, 2, 3).with_below(parents),), table=np.zeros((1, 1, 2)))
     lift.start(0.0)
     ground = g[3, 1] - shown_height

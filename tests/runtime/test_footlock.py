@@ -8,16 +8,7 @@ import pytest
 from engine.core import quat
 from engine.motion.kinematics import forward_kinematics
 from engine.runtime.footlock import FootLockSettings, FootLockState, Leg, legs_of, lock_feet, two_bone_ik
-
-
-def _leg_pose(hip_bend=0.3, knee_bend=0.6):
-    parents = np.array([-1, 0, 1, 2, 3])  # hips, upper, lower, foot, toe
-    offsets = np.array([[0, 0.9, 0], [0.1, -0.05, 0], [0, -0.42, 0], [0, -0.42, 0], [0, -0.05, 0.12]])
-    rot = quat.identity((5,))
-    rot[1] = quat.from_axis_angle([1.0, 0, 0], -hip_bend)
-    rot[2] = quat.from_axis_angle([1.0, 0, 0], knee_bend)
-    _, g = forward_kinematics(parents, rot, offsets)
-    return parents, offsets, rot, g
+from leg_pose import leg_pose as _leg_pose
 
 
 def test_two_bone_ik_reaches_the_target():

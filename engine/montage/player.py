@@ -615,7 +615,7 @@ class MontageLayer:
         """`update` of an idle layer for a caller that keeps its base pose (no copy is made): the same
         state change (no root motion this frame) and no events. Most frames of a character run this, so
         the layer's one idle RootMotion (its translation read-only) is kept rather than made anew."""
-        if not (type(dt) is float and dt >= 0.0) and not float(dt) >= 0.0:
+        if not float(dt) >= 0.0:  # NaN fails too
             raise MontageError(f"advance needs dt >= 0, got {dt}")
         idle = self._idle_motion
         if idle is None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from engine.core.errors import MontageError
@@ -309,3 +310,23 @@ def test_is_current_tells_a_replay_from_the_instance_it_interrupted(source, skel
     events = layer.advance(5.0)
     ends = [(e["interrupted"], layer.is_current(e)) for e in events if e["type"] == "montage_ended"]
     assert ends == [(True, False), (False, True)]
+
+
+def test_advance_idle_is_an_idle_update_without_the_pose(source, skeleton):
+    """`advance_idle` (a graph character's idle frames) leaves the layer as `update` would: no root motion,
+    no state change, a bad dt refused the same way."""
+    layer = layer_with(source, skeleton)
+    rot = np.tile([1.0, 0.0, 0.0, 0.0], (skeleton.num_joints, 1))
+    pos = np.zeros((skeleton.num_joints, 3))
+    for dt in (0.0, 1 / 60, 0.5):
+        layer.advance_idle(dt)
+        kept = layer.root_motion
+        assert layer.idle and np.array_equal(kept.translation, np.zeros(3)) and kept.yaw == 0.0
+        _, events = layer.update(dt, rot, pos)
+        assert events == [] and layer.idle
+        assert np.array_equal(layer.root_motion.translation, kept.translation) and layer.root_motion.yaw == kept.yaw
+    for bad in (-0.1, float("nan")):
+        with pytest.raises(MontageError):
+            layer.advance_idle(bad)
+        with pytest.raises(MontageError):
+            layer.update(bad, rot, pos)

@@ -4,26 +4,19 @@ lifted does not drop the foot; the clip heights come from forward kinematics of 
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 
 from engine.core import quat
 from engine.motion.kinematics import forward_kinematics
-from engine.runtime.footlift import EASE_M, SwingLift, clip_foot_heights
+from engine.runtime.footlift import EASE_M, SwingLift, foot_height_table
 from engine.runtime.footlock import FootLockState, Leg
+from leg_pose import leg_pose as _leg_pose
 
 DT = 1 / 60
 HINGE = (-1.0, 0.0)
-
-
-def _leg_pose(hip_bend=0.5, knee_bend=1.0):
-    parents = np.array([-1, 0, 1, 2, 3])  # hips, upper, lower, foot, toe
-    offsets = np.array([[0, 0.9, 0], [0.1, -0.05, 0], [0, -0.42, 0], [0, -0.42, 0], [0, -0.05, 0.12]])
-    rot = quat.identity((5,))
-    rot[1] = quat.from_axis_angle([1.0, 0, 0], -hip_bend)
-    rot[2] = quat.from_axis_angle([1.0, 0, 0], knee_bend)
-    _, g = forward_kinematics(parents, rot, offsets)
-    return parents, offsets, rot, g
 
 
 def _clip(g, ground, ankle):
@@ -45,7 +38,7 @@ def _step(lift, parents, rot, g, ground, clip, before=None):
 
 def _armed(clip_height: float, shown_height: float):
     """A lift armed at a jump whose shown ankle was `shown_height - clip_height` above the clip's."""
-    parents, offsets, rot, g = _leg_pose()
+    parents, offsets, rot, g = _leg_pose(0.5, 1.0)
     lift = SwingLift((Leg(1, 2, 3).with_below(parents),), table=np.zeros((1, 1, 2)))
     lift.start(0.0)
     ground = g[3, 1] - shown_height
@@ -106,6 +99,19 @@ def test_a_new_jump_while_lifted_keeps_the_shown_foot_where_it_was():
     assert p[3, 1] - ground == pytest.approx(shown_before, abs=1e-6)  # no drop at the jump
 
 
-def test_clip_heights_interpolate_between_frames():
-    table = np.array([[[0.1, 0.02]], [[0.3, 0.06]]])
-    np.testing.assert_allclose(clip_foot_heights(table, 0, 1, 0.25), [[0.15, 0.03]])
+def test_the_clip_heights_are_the_database_frames_forward_kinematics():
+    # hips, upper, lower, foot, toe (leg 0) and a second leg without a toe: upper, lower, foot.
+    parents = np.array([-1, 0, 1, 2, 3, 0, 5, 6])
+    rng = np.random.default_rng(3)
+    frames = 6
+    rot = quat.normalize(rng.normal(size=(frames, 8, 4)))
+    pos = rng.normal(size=(frames, 8, 3)) * 0.3
+    db = SimpleNamespace(_cache={}, skeleton=SimpleNamespace(parents=parents), local_rotations=rot,
+                         local_positions=pos, num_frames=frames)
+    legs = (Leg(1, 2, 3).with_below(parents), Leg(5, 6, 7).with_below(parents))
+    table = foot_height_table(db, legs)
+    _, g = forward_kinematics(parents, rot, pos)
+    assert table.shape == (frames, 2, 2)
+    np.testing.assert_allclose(table[:, 0], g[:, [3, 4], 1], atol=1e-12)  # ankle and toe heights
+    np.testing.assert_allclose(table[:, 1], g[:, [7, 7], 1], atol=1e-12)  # no toe: the ankle twice
+    assert foot_height_table(db, legs) is table  # once per database

@@ -203,9 +203,11 @@ class Character:
         self._planted_toes = (planted_toe_heights(db, self._legs, self._planted_heights)
                               if self._legs and settings.foot_lock.kinematic_toe else None)
         self._warp = WarpState()
-        self._lift = (SwingLift(self._legs, foot_height_table(db, self._legs))  # swing-foot clearance
+        # Swing-foot clearance: its height table is the database's own poses, which a learned source
+        # regenerates at every search (and a decompressor-only run never reads), so learned runs go without.
+        self._lift = (SwingLift(self._legs, foot_height_table(db, self._legs))
                       if self._legs and settings.foot_lock.enabled and settings.foot_lock.swing_lift_halflife > 0.0
-                      else None)
+                      and self._learned is None else None)
         self._alphas: tuple[float, Any, tuple[float, float, float]] = (math.nan, None, (0.0, 0.0, 0.0))
         self.history.push(0.0, self.sim)
 

@@ -139,6 +139,7 @@ class Crowd:
         self._base_interval = [c.character.settings.search_interval for c in self.characters]
         self._quiet = QuietTicks()  # the machines' ticks, quiet ones without their guards
         self._memos: list[Any] = [None] * n  # each machine's last tick (`batch_tick.Memo`)
+        self._tickers = [self._ticker(i) for i in range(n)]
         self.importance = np.ones(n)
         self.stepped_in_arrays = 0  # how many characters the compiled kernels stepped in the last frame
         self._setup()
@@ -232,6 +233,16 @@ class Crowd:
         pre = self._pre(0.0, none, np.zeros((n, 2)), zeros, none, zeros, np.zeros((n, 3)), none, no_row)
         self._post(0.0, none, pre[5], pre[6], no_row, none, zeros, zeros, zeros, zeros, none, zeros, no_row)
 
+    def _ticker(self, i: int) -> Any:
+        """Character i's machine tick for `GraphCharacter.before_core`: through the crowd's `QuietTicks`,
+        keeping that machine's memo."""
+        memos = self._memos
+
+        def tick(machine: Any, dt: float, inputs: dict) -> Any:
+            result, memos[i] = self._quiet.tick(machine, memos[i], dt, inputs)
+            return result
+        return tick
+
     def _eligible(self, c: Any) -> bool:
         """Whether the kernels cover this character's frames (else it always takes its own path)."""
         s = c.settings
@@ -304,24 +315,14 @@ class Crowd:
             strafe, interrupt = [False] * n, [False] * n
             speeds, subset_row = [(0.0, 0.0, 0.0)] * n, [-1] * n
             blends, rules_of = [no_blend] * n, [(0.0, 0.0)] * n
-        # 1-2 of the graph frame: every machine's tick and its montage calls (GraphCharacter.before_core).
-        # (GraphCharacter.before_core, with the machine ticked through `QuietTicks`: a tick that can only
-        # advance the clocks skips the guards; the same tick result.)
+        # 1-2 of the graph frame: every machine's tick (through `QuietTicks`: a tick that can only advance
+        # the clocks skips the guards; the same tick result) and its montage calls.
         seen, in_arrays, policies, speeds_of = self._seen, self._kernel, self._policies, self._speeds
-        quiet, memos, input_split = self._quiet, self._memos, self.engine._input_split
+        tickers = self._tickers
         for i, g in enumerate(graph_chars):
-            row = rows[i] or {}
-            names = tuple(row)
-            split = input_split(names)
-            # (a name list wholly the machine's / the character's: the same dict as the comprehension, copied)
-            to_machine = dict(row) if split[0] == names else {k: row[k] for k in split[0]}
-            tick, memos[i] = quiet.tick(g.machine, memos[i], dt, to_machine)
-            g.last_tick = ticks[i] = tick
+            tick, char_inputs = g.before_core(dt, rows[i], tickers[i])
+            ticks[i] = tick
             layer = g.montages
-            if layer is not None:
-                for call in tick.montage_calls:
-                    layer.play_request(call)
-            char_inputs = dict(row) if split[1] == names else {k: row[k] for k in split[1]}
             c = g.character
             if use_kernels and c.settings is not seen[i]:
                 self._refresh(i)

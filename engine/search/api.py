@@ -467,7 +467,8 @@ def _run_backend(db, features, cand, w, mult, mult_all, bias, queries, bounds, d
             c_m, c_b = terms.packed()
             # Many queries: spread them over the cores (results do not depend on the split).
             fn = kn.bvh_batch_parallel if n >= _PARALLEL_MIN else kn.bvh_batch
-            return fn(h.blocks, h.block_frames, features, h.dim_order, h.lo[-1], h.hi[-1], terms.m[-1], terms.b[-1],
+            t_lo, t_hi = h.top_transposed()
+            return fn(h.blocks, h.block_frames, features, h.dim_order, t_lo, t_hi, terms.m[-1], terms.b[-1],
                       c_lo, c_hi, c_m, c_b, starts, counts, plans)
         return _each(plans, lambda p: bvh_mod.bvh_numpy(features, h, terms, p))
     if backend == "brute":

@@ -40,6 +40,13 @@ class Hierarchy:
     block_frames: npt.NDArray[np.int64]
     dim_order: npt.NDArray[np.int64]
 
+    def top_transposed(self) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]]:
+        """The top level's corners as (D, n_top), the layout the compiled descent bounds them in."""
+        found = self.__dict__.get("_top_t")
+        if found is None:
+            found = (np.ascontiguousarray(self.lo[-1].T), np.ascontiguousarray(self.hi[-1].T))
+            object.__setattr__(self, "_top_t", found)
+        return found
 
     def packed(self) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32], npt.NDArray[np.int64], npt.NDArray[np.int64]]:
         """For the kernel: children corners grouped by parent, (P, D, FANOUT) over every parent level

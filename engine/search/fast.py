@@ -129,7 +129,7 @@ def _build(db: MotionDatabase, backend: str, tags: str | None, settings: Any, fe
         info.range_index, info.range_start, info.range_stop, cand.prefix, h.block_frames.ravel(),
         h.dim_order, starts, counts, chan_start, chan_stop]).astype(np.int64)
     f64 = np.concatenate([mult_all, bias, terms.m[top], terms.b[top], c_m.ravel(), c_b.ravel(), w, params])
-    f32 = np.concatenate([h.lo[top].ravel(), h.hi[top].ravel(), c_lo.ravel(), c_hi.ravel()]).astype(np.float32)
+    f32 = np.concatenate([h.lo[top].T.ravel(), h.hi[top].T.ravel(), c_lo.ravel(), c_hi.ravel()]).astype(np.float32)
     args = (features, h.blocks, np.ascontiguousarray(np.stack([cont_ok, np.asarray(cand.mask, dtype=bool)])),
             f32, np.ascontiguousarray(f64, dtype=np.float64), i64)
     s = cand.static_discarded

@@ -336,7 +336,8 @@ def _children_lbs(c_lo, c_hi, c_m, c_b, row, q, w, out):
 @njit(cache=True, nogil=True, _nrt=False)
 def _bvh_one(xb, fb, X, perm, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent_start, level_count, p,
              st_level, st_node, st_lb, acc, child_lb, child_id, lbs4, keys, ranked, qp, wp):
-    """Depth-first descent, nearest child first, for plan p; keys/ranked: (n_top,) scratch."""
+    """Depth-first descent, nearest child first, for plan p; t_lo/t_hi (D, n_top) top corners transposed;
+    keys/ranked: (n_top,) scratch."""
     q, w, bound = p.q, p.w, p.bound
     n_levels = level_count.shape[0]
     best = -1
@@ -349,20 +350,23 @@ def _bvh_one(xb, fb, X, perm, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent
     for d in range(perm.shape[0]):
         qp[d] = q[perm[d]]
         wp[d] = w[perm[d]]
+    # Every top box's bound at once (t_lo/t_hi (D, n_top): the boxes side by side, each summed in dimension
+    # order), then a stable insertion sort of those within the bound (the top level is small).
+    _all_box_lbs(t_lo, t_hi, q, w, t_m, t_b, keys)
+    n_in = 0
     for j in range(n_top):
-        v = _box_lb(t_lo, t_hi, j, q, w, t_m[j], t_b[j])
-        keys[j] = v
-        # Stable insertion sort by bound (the top level is small): ranked[:j + 1] ascending.
-        i = j
+        v = keys[j]
+        if v > bound:
+            continue
+        i = n_in
         while i > 0 and keys[ranked[i - 1]] > v:
             ranked[i] = ranked[i - 1]
             i -= 1
         ranked[i] = j
+        n_in += 1
     sp = 0
-    for r in range(n_top - 1, -1, -1):  # largest first, so the smallest bound is popped first
+    for r in range(n_in - 1, -1, -1):  # largest first, so the smallest bound is popped first
         j = ranked[r]
-        if keys[j] > bound:
-            continue
         st_level[sp] = top
         st_node[sp] = j
         st_lb[sp] = keys[j]
@@ -511,7 +515,7 @@ def bvh_search(X, xb, masks, f32, f64, i64, q32, cur, hist_f, hist_s):
     (F + 1) + block frames (S, K) + dimension order (D) + parent start rows and box counts (2, L) +
     channel start/stop columns (2, C); f64 = multipliers/biases (2, F) + top terms (2, n) + children
     terms (2, P, fanout) + weights (D) + params (continuing_pose_bias, selection_threshold, jump
-    window half-width in frames, reselect history seconds, fps); f32 = top corners (2, n, D) +
+    window half-width in frames, reselect history seconds, fps); f32 = top corners (2, D, n) +
     children corners (2, P, D, fanout). Returns (frame, status 0 jump / 1 continue / 2 none, total
     cost, continuing cost, eligible, frames evaluated, jump_discarded, history_discarded, favour
     term, cost bias, range index, time, channel costs (C,)).
@@ -624,7 +628,7 @@ def _search_core(X, xb, masks, f32, f64, i64, q32, cur, hist, lo_win, hi_win, fs
     w = f64[o : o + dims]
     o += dims
     params = f64[o : o + 5]
-    top_box = f32[: 2 * n_top * dims].reshape(2, n_top, dims)
+    top_box = f32[: 2 * n_top * dims].reshape(2, dims, n_top)
     child_box = f32[2 * n_top * dims : 2 * n_top * dims + 2 * n_par * dims * fan].reshape(2, n_par, dims, fan)
     mult = mb[0]
     bias = mb[1]

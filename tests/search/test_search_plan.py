@@ -77,7 +77,8 @@ def test_the_compiled_batch_answers_its_plans_as_the_numpy_backend_does():
     terms = bvh_mod.hierarchy_terms(cand, h, mult_all, bias, id(mult))
     c_lo, c_hi, starts, counts = h.packed()
     c_m, c_b = terms.packed()
-    best, cost, _ = kn.bvh_batch(h.blocks, h.block_frames, features, h.dim_order, h.lo[-1], h.hi[-1], terms.m[-1],
+    t_lo, t_hi = h.top_transposed()
+    best, cost, _ = kn.bvh_batch(h.blocks, h.block_frames, features, h.dim_order, t_lo, t_hi, terms.m[-1],
                                  terms.b[-1], c_lo, c_hi, c_m, c_b, starts, counts, plans)
     for i in range(len(plans.queries)):
         f, c, _ = brute(features, cand, plan_at(plans, i))

@@ -217,21 +217,34 @@ def _fast_batch(db: MotionDatabase, features: npt.NDArray[np.float32], requests:
     """`search_batch` through the compiled plans (`fast.search_fast_batch`): requests grouped by their plan
     (subset and settings), one compiled call per group. None when a request needs the generic path (a
     subset given as a mask, frames or a Subset, or not a SearchRequest at all)."""
-    groups: dict[tuple[Any, int], list[int]] = {}
-    for i, request in enumerate(requests):
-        if type(request) is not SearchRequest:
-            return None
-        tags = request.tags
-        if not (tags is None or type(tags) is str):
-            return None
-        groups.setdefault((tags, id(request.settings)), []).append(i)
+    if not _ONLY_REQUESTS >= set(map(type, requests)):
+        return None
+    if not _FAST_TAGS >= {type(r.tags) for r in requests}:
+        return None
+    keys = [(r.tags, id(r.settings)) for r in requests]
     ones = _ones(db)
+    first = keys[0]
+    if keys.count(first) == len(keys):  # one subset and settings: the requests as they are
+        p = fast_mod.plan(db, backend, first[0], requests[0].settings, features, ones)
+        return fast_mod.search_fast_batch(p, requests, backend)
+    groups: dict[tuple[Any, int], list[int]] = {}
+    for i, key in enumerate(keys):
+        found = groups.get(key)
+        if found is None:
+            groups[key] = [i]
+        else:
+            found.append(i)
     results: list[Any] = [None] * len(requests)
     for (tags, _), idx in groups.items():
         p = fast_mod.plan(db, backend, tags, requests[idx[0]].settings, features, ones)
         for i, result in zip(idx, fast_mod.search_fast_batch(p, [requests[i] for i in idx], backend)):
             results[i] = result
     return results
+
+
+# What `_fast_batch` takes: plain requests whose tags are None or a tag query string.
+_ONLY_REQUESTS = frozenset({SearchRequest})
+_FAST_TAGS = frozenset({type(None), str})
 
 
 def _features(db: MotionDatabase) -> npt.NDArray[np.float32]:

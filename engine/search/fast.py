@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 from collections import OrderedDict
+from itertools import chain
 from dataclasses import dataclass
 from typing import Any
 
@@ -71,6 +72,7 @@ class Plan:
     features: npt.NDArray[np.float32]
     layout: Any
     cpb: float
+    channels: int
 
 
 def plan(db: MotionDatabase, backend: str, tags: str | None, settings: Any, features: npt.NDArray[np.float32],
@@ -136,7 +138,7 @@ def _build(db: MotionDatabase, backend: str, tags: str | None, settings: Any, fe
     return Plan(settings, args, params, tuple(layout.names()),
                 not tiles or bool(np.any(sizes > 8)), w,
                 (s["outside_subset"], s["excluded"], s["block_transition_in"], s["range_end"]),
-                cand.size, db.num_features, frames, features, layout, settings.continuing_pose_bias)
+                cand.size, db.num_features, frames, features, layout, settings.continuing_pose_bias, len(chan_start))
 
 
 def search_fast(p: Plan, request: SearchRequest, backend: str) -> SearchResult:
@@ -164,8 +166,9 @@ def search_fast(p: Plan, request: SearchRequest, backend: str) -> SearchResult:
         from engine.search import kernels_numba
 
         kernel = _KERNEL[0] = kernels_numba.bvh_search
-    (frame, status, total, cont_cost, eligible, evaluated, jump, n_hist, favour, cb, ri, time,
-     chans) = kernel(*p.args, q, cur, hist_f, hist_s)
+    chans = np.zeros(p.channels, dtype=np.float64)
+    (frame, status, total, cont_cost, eligible, evaluated, jump, n_hist, favour, cb, ri,
+     time) = kernel(*p.args, q, cur, hist_f, hist_s, chans)
     return _result(p, backend, q, frame, status, total, cont_cost, eligible, evaluated, jump, n_hist, favour, cb, ri,
                    time, chans)
 
@@ -210,24 +213,29 @@ def search_fast_batch(p: Plan, requests: list[SearchRequest], backend: str) -> l
     n = len(requests)
     queries = [r.query for r in requests]
     dims = p.dims
-    if any(q.shape[0] != dims for q in queries):
+    # Every query is a 1-D float32 vector (`SearchRequest` makes it so): one array of them all, or the first misfit.
+    if set(map(len, queries)) != {dims}:
         i = next(i for i, q in enumerate(queries) if q.shape[0] != dims)
         raise SearchError(f"request {i}: query has {queries[i].shape[0]} values; this database's feature vectors have "
                           f"{dims}", hint="build the query with the database's feature layout (db.normalize(raw))")
     q32 = np.array(queries, dtype=np.float32).reshape(n, dims)
     given = [r.current_frame for r in requests]
-    curs = np.array([-1 if c is None else c for c in given], dtype=np.int64)
+    if None in given:
+        curs = np.array([-1 if c is None else c for c in given], dtype=np.int64)
+    else:
+        curs = np.array(given, dtype=np.int64)
     if n and (int(curs.max()) >= p.frames or int(curs.min()) < -1 or (-1 in given)):
         for i, c in enumerate(given):
             if c is not None and not 0 <= c < p.frames:
                 raise SearchError(f"request {i}: current_frame {c} is outside the database's {p.frames} frames")
     histories = [r.history for r in requests]
     offsets = np.zeros(n + 1, dtype=np.int64)
-    np.cumsum([len(h) for h in histories], out=offsets[1:])
-    pairs = [pair for h in histories for pair in h]
+    np.cumsum(list(map(len, histories)), out=offsets[1:])
+    pairs = list(chain.from_iterable(histories))
     if pairs:
-        hist_f = np.array([f for f, _ in pairs], dtype=np.int64)
-        hist_s = np.array([a for _, a in pairs], dtype=np.float64)
+        frames_l, seconds_l = zip(*pairs)
+        hist_f = np.array(frames_l, dtype=np.int64)
+        hist_s = np.array(seconds_l, dtype=np.float64)
         bad = (hist_f < 0) | (hist_f >= p.frames)
         if bad.any():
             k = int(np.argmax(bad))

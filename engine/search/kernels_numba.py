@@ -504,7 +504,7 @@ PACK_HEADER = 5
 
 
 @njit(cache=True, nogil=True)
-def bvh_search(X, xb, masks, f32, f64, i64, q32, cur, hist_f, hist_s):
+def bvh_search(X, xb, masks, f32, f64, i64, q32, cur, hist_f, hist_s, chans):
     """A whole single-request search in one call: continuation cost, per-request rules, bvh descent and
     the chosen frame's explanation (the same numbers as the generic path in `engine.search.api`).
 
@@ -516,21 +516,21 @@ def bvh_search(X, xb, masks, f32, f64, i64, q32, cur, hist_f, hist_s):
     channel start/stop columns (2, C); f64 = multipliers/biases (2, F) + top terms (2, n) + children
     terms (2, P, fanout) + weights (D) + params (continuing_pose_bias, selection_threshold, jump
     window half-width in frames, reselect history seconds, fps); f32 = top corners (2, D, n) +
-    children corners (2, P, D, fanout). Returns (frame, status 0 jump / 1 continue / 2 none, total
-    cost, continuing cost, eligible, frames evaluated, jump_discarded, history_discarded, favour
-    term, cost bias, range index, time, channel costs (C,)).
+    children corners (2, P, D, fanout). chans (C,), zeros: receives the chosen frame's channel costs (an
+    array passed in, not returned: boxing a returned array costs the call a pickle look-up, ~1 µs).
+    Returns (frame, status 0 jump / 1 continue / 2 none, total cost, continuing cost, eligible, frames
+    evaluated, jump_discarded, history_discarded, favour term, cost bias, range index, time).
     """
     n_frames = X.shape[0]
     # All scratch allocated here, so the search itself (`_search_core`) runs without reference counting.
     fs, ns = _scratch(xb, i64, q32.shape[0])
-    chans = np.zeros(i64[1], dtype=np.float64)
     lo_win, hi_win = _jump_window(cur, f64, i64, n_frames)
     hist = hist_f  # empty
     if hist_f.shape[0] > 0:
         hist = _request_history(hist_f, hist_s, f64[f64.shape[0] - 2], masks[1], lo_win, hi_win)
     (frame, status, total, cont_cost, eligible, evaluated, jump, favour, cb, ri,
      time) = _search_core(X, xb, masks, f32, f64, i64, q32, cur, hist, lo_win, hi_win, fs, ns, chans)
-    return (frame, status, total, cont_cost, eligible, evaluated, jump, hist.shape[0], favour, cb, ri, time, chans)
+    return frame, status, total, cont_cost, eligible, evaluated, jump, hist.shape[0], favour, cb, ri, time
 
 
 @njit(cache=True, nogil=True)

@@ -2,6 +2,7 @@
 against a loop of `search(db, request)` over the same requests, measured in the same run.
 
     python benchmarks/search_batch.py [--graph graphs/character.yaml] [--requests 2000] [--repeats 5] [--json OUT]
+                                      [--clock wall|cpu] [--base-dir /work/base --rounds 2]
 
 The requests are the ones graph characters really make: `Engine.load(graph)`'s characters run the
 shipped scenarios (each its own character) and every search request of their frames is recorded (query,
@@ -10,6 +11,10 @@ sides answer with the character's backend (`bvh`, compiled kernel); the figures 
 `--repeats` timings. The answers are compared too (every field must be identical). A batch's results build
 their dict fields (`channel_costs`, `bias`, `discarded`) on first read (`engine.search.result.PENDING`), so
 "batched + read" also times reading every result's fields once, the cost a debugger or eval pays.
+`--clock cpu` times with `time.process_time` (steadier than wall time on a shared machine). `--base-dir DIR`
+also times the previous code (a worktree of an earlier commit, run with DIR/.venv/bin/python when it exists):
+this script answers the same way in alternating subprocesses, one per design and round (`--rounds`), and
+prints each design's best round.
 Goal (issue 14): batched ≥ 3x faster per query than looped.
 """
 
@@ -17,13 +22,18 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
+# The code under test: this checkout, or the previous design's folder when `--base-dir` runs this script on it.
+CODE_ENV = "STATEMATCH_BENCH_CODE"
+sys.path.insert(0, os.environ.get(CODE_ENV, str(REPO)))
 
 
 def record_requests(engine, limit: int) -> list:
@@ -63,7 +73,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--requests", type=int, default=2000, help="recorded requests to answer")
     parser.add_argument("--repeats", type=int, default=5, help="timings per side; the median counts")
     parser.add_argument("--json", default=None, help="write the figures here")
+    parser.add_argument("--clock", choices=("wall", "cpu"), default="wall",
+                        help="wall: time.perf_counter; cpu: time.process_time (steadier on a shared machine)")
+    parser.add_argument("--base-dir", default=None,
+                        help="also time the previous code in this folder, in alternating subprocesses")
+    parser.add_argument("--rounds", type=int, default=2, help="subprocess runs per design with --base-dir")
     args = parser.parse_args(argv)
+    if args.base_dir:
+        return _compare(args)
 
     from engine.runtime.engine import Engine
     from engine.search import search, search_batch
@@ -88,11 +105,12 @@ def main(argv: list[str] | None = None) -> int:
     expected, got = looped(), batched()
     mismatches = sum(1 for a, b in zip(expected, got) if a != b)
     times = {"looped": [], "batched": [], "batched_read": []}
+    clock = time.process_time if args.clock == "cpu" else time.perf_counter
     for _ in range(args.repeats):  # interleaved
         for name, fn in (("looped", looped), ("batched", batched), ("batched_read", batched_read)):
-            start = time.perf_counter()
+            start = clock()
             fn()
-            times[name].append(time.perf_counter() - start)
+            times[name].append(clock() - start)
     per_query = {k: statistics.median(v) / len(requests) * 1e6 for k, v in times.items()}
     speedup = per_query["looped"] / per_query["batched"]
     print(f"{len(requests)} character requests over {subsets} (subset, settings) groups, {db.num_frames} frames, "
@@ -108,6 +126,42 @@ def main(argv: list[str] | None = None) -> int:
             "batched_read_us_per_query": per_query["batched_read"],
             "speedup": speedup, "requests": len(requests), "groups": subsets, "mismatches": mismatches,
             "frames": db.num_frames}, indent=2) + "\n", encoding="utf-8")
+    return 0
+
+
+def _compare(args) -> int:
+    """This checkout against `--base-dir`, each measured by this script in its own subprocess, alternating."""
+    base = Path(args.base_dir).resolve()
+    python = {"current": sys.executable,
+              "base": str(base / ".venv" / "bin" / "python") if (base / ".venv" / "bin" / "python").exists()
+              else sys.executable}
+    common = ["--graph", str(Path(args.graph).resolve()), "--requests", str(args.requests), "--repeats",
+              str(args.repeats), "--clock", args.clock] + (["--database", str(Path(args.database).resolve())]
+                                                           if args.database else [])
+    runs: dict[str, list[dict]] = {"current": [], "base": []}
+    with tempfile.TemporaryDirectory() as tmp:
+        for r in range(args.rounds):
+            for name, root in (("current", REPO), ("base", base)):
+                out = Path(tmp) / f"{name}-{r}.json"
+                env = dict(os.environ, **{CODE_ENV: str(root)}, PYTHONPATH=str(root))
+                subprocess.run([python[name], str(Path(__file__).resolve()), *common, "--json", str(out)], check=True,
+                               env=env, cwd=root, stdout=subprocess.DEVNULL)
+                runs[name].append(json.loads(out.read_text(encoding="utf-8")))
+    summary = {}
+    for name, found in runs.items():
+        best = {k: min(x[k] for x in found) for k in ("looped_us_per_query", "batched_us_per_query",
+                                                       "batched_read_us_per_query")}
+        best["speedup"] = best["looped_us_per_query"] / best["batched_us_per_query"]
+        best["mismatches"] = max(x["mismatches"] for x in found)
+        summary[name] = best
+        print(f"{name:8s} looped {best['looped_us_per_query']:8.2f}  batched {best['batched_us_per_query']:8.2f}  "
+              f"batched + read {best['batched_read_us_per_query']:8.2f} µs/query   {best['speedup']:.2f}x; "
+              f"{best['mismatches']} answers differ")
+    cur, old = summary["current"], summary["base"]
+    print(f"current / base: looped {cur['looped_us_per_query'] / old['looped_us_per_query']:.2f}, "
+          f"batched {cur['batched_us_per_query'] / old['batched_us_per_query']:.2f}")
+    if args.json:
+        Path(args.json).write_text(json.dumps({"runs": runs, "best": summary}, indent=2) + "\n", encoding="utf-8")
     return 0
 
 

@@ -176,3 +176,24 @@ def test_batch_results_fill_their_dicts_on_first_read_and_equal_single_searches(
             got.bias = {}  # type: ignore[misc]
         with pytest.raises(AttributeError):
             got.no_such_field  # noqa: B018
+
+
+def test_batch_of_one_plan_and_of_many_answer_like_single_searches_and_name_bad_requests() -> None:
+    from engine.core.errors import SearchError
+
+    db = random_database(6, 1500, 6, grid=False, p_excluded=0.02)
+    mixed = _requests(db, 60, 4)
+    one_plan = _requests(db, 60, 5, tags=("t1 | t2",))
+    one_plan = [SearchRequest(query=r.query, tags=r.tags, current_frame=r.current_frame, settings=one_plan[0].settings,
+                              history=r.history) for r in one_plan]
+    for requests in (mixed, one_plan):
+        batch = search_batch(db, requests, "bvh", kernel="numba")
+        assert [_fields(r) for r in batch] == [_fields(search(db, r, "bvh", kernel="numba")) for r in requests]
+        assert [r.evaluated for r in batch] == [search(db, r, "bvh", kernel="numba").evaluated for r in requests]
+    bad_history = list(one_plan[:4]) + [SearchRequest(query=np.zeros(6), tags="t1 | t2", settings=one_plan[0].settings,
+                                                      history=((3, 0.1), (1500, 0.2)))]
+    with pytest.raises(SearchError, match=r"request 4: history frame 1500"):
+        search_batch(db, bad_history, "bvh", kernel="numba")
+    bad_query = list(one_plan[:2]) + [SearchRequest(query=np.zeros(5), tags="t1 | t2", settings=one_plan[0].settings)]
+    with pytest.raises(SearchError, match=r"request 2: query has 5 values"):
+        search_batch(db, bad_query, "bvh", kernel="numba")

@@ -443,7 +443,10 @@ def _bvh_queries(first, step, xb, fb, X, perm, t_lo, t_hi, t_m, t_b, c_lo, c_hi,
 
 @njit(cache=True, nogil=True)
 def bvh_batch(xb, fb, X, perm, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent_start, level_count, ps):
-    """Best-first descent of the hierarchy for each plan of ps: (best frame or -1, cost, evaluated)."""
+    """Best-first descent of the hierarchy for each plan of ps: (best frame or -1, cost, evaluated).
+    t_lo/t_hi: the top level's corners as (D, n_top) (`Hierarchy.top_transposed`)."""
+    if t_lo.shape[0] != perm.shape[0]:
+        raise ValueError("bvh_batch: the top corners must be (D, n_top): pass Hierarchy.top_transposed()")
     nq = ps.queries.shape[0]
     best = np.empty(nq, dtype=np.int64)
     cost = np.empty(nq, dtype=np.float64)
@@ -456,6 +459,8 @@ def bvh_batch(xb, fb, X, perm, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, paren
 @njit(cache=True, nogil=True, parallel=True)
 def bvh_batch_parallel(xb, fb, X, perm, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent_start, level_count, ps):
     """`bvh_batch` with the plans spread over the CPU cores (each plan's result is unchanged)."""
+    if t_lo.shape[0] != perm.shape[0]:
+        raise ValueError("bvh_batch: the top corners must be (D, n_top): pass Hierarchy.top_transposed()")
     nq = ps.queries.shape[0]
     best = np.empty(nq, dtype=np.int64)
     cost = np.empty(nq, dtype=np.float64)

@@ -232,6 +232,31 @@ class Crowd:
         none, no_row, zeros = np.zeros(n, dtype=np.bool_), np.full(n, -1, dtype=np.int64), np.zeros(n)
         pre = self._pre(0.0, none, np.zeros((n, 2)), zeros, none, zeros, np.zeros((n, 3)), none, no_row)
         self._post(0.0, none, pre[5], pre[6], no_row, none, zeros, zeros, zeros, zeros, none, zeros, no_row)
+        self._warm_search()
+
+    def _warm_search(self) -> None:
+        """One batched search per (backend, policy) the crowd can run — two requests, one with a history — so
+        the batched compiled search kernel (which `Engine.prepare`'s single searches do not load) is loaded
+        (or compiled, on a fresh numba cache) now rather than on the crowd's first update. Plans are cached
+        by value: this changes nothing a character does."""
+        from engine.graph.machine import all_policies
+        from engine.search import search_batch
+
+        db = self.engine.db
+        query = np.zeros(db.num_features, dtype=np.float32)
+        backends = {c.character.settings.search_backend for c in self.characters}
+        seen: set[tuple[Any, int]] = set()
+        for policy in all_policies(self.engine.graph):
+            key = (policy.tags if policy.tags is None or type(policy.tags) is str else id(policy.tags),
+                   id(policy.settings))
+            if key in seen:
+                continue
+            seen.add(key)
+            requests = [SearchRequest(query=query, tags=policy.tags, settings=policy.settings, current_frame=0),
+                        SearchRequest(query=query, tags=policy.tags, settings=policy.settings, current_frame=0,
+                                      history=((0, 0.0),))]
+            for backend in sorted(backends):
+                search_batch(db, requests, backend)
 
     def _ticker(self, i: int) -> Any:
         """Character i's machine tick for `GraphCharacter.before_core`: through the crowd's `QuietTicks`,

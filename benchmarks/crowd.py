@@ -6,10 +6,12 @@ on the real database, against one graph character of the same run.
 
 Every character gets its own input: the random-stick scenario at its own time offset (seeded), so the
 characters walk, run, stop and turn on different frames. Each crowd size runs `--character-updates / n`
-frames (at least 3) after one untimed frame (the crowd's first frame searches for everyone); the figure
+frames (at least 3) after one frame timed apart (`first_update_ms`, the first update after `spawn_crowd`:
+everyone searches; `spawn_crowd_s` is the spawn, which loads the crowd's compiled kernels); the figure
 is the wall time of `crowd.update(dt, inputs)` (what a game calls per frame: n input mappings in, the
 crowd's outputs back — a CrowdOutputs whose FrameOutputs are made on first read, its `.frame` the arrays)
-divided by n; reading every FrameOutput of a frame is timed apart (`frame_outputs_us`, per character).
+divided by n (`p99_frame_ms` / `max_frame_ms`: over the timed frames — no hitch is a first update and a
+largest update under 5x that p99); reading every FrameOutput of a frame is timed apart (`frame_outputs_us`, per character).
 The single graph character runs character 0's input: 600 frames first, then 300 just before and 300 just
 after each crowd size, and each size's ratio is against those two (load drifting on a shared machine
 skews it less); the machine ticks' share of a crowd frame (`machine_tick_us`, Python per character,
@@ -64,21 +66,23 @@ def _profile(crowd, dt: float, inputs: list, n: int, top: int) -> str:
 
 
 def _tick_share(crowd, dt: float, inputs: list, clock) -> float:
-    """µs per crowd frame spent in the characters' machine ticks (`crowd._quiet.tick`: each machine's
-    tick, quiet or full, Python per character), over further frames timed with a wrapper."""
+    """µs per crowd frame spent in the characters' machine ticks (`crowd._quiet`'s `quiet_tick` and `tick`:
+    each machine's tick, quiet or full, Python per character), over further frames timed with wrappers."""
     spent = [0.0]
-    inner = crowd._quiet.tick
 
-    def timed(machine, memo, dt, inputs):
-        start = clock()
-        try:
-            return inner(machine, memo, dt, inputs)
-        finally:
-            spent[0] += clock() - start
-    crowd._quiet.tick = timed
+    def timed(inner):
+        def wrapper(*args):
+            start = clock()
+            try:
+                return inner(*args)
+            finally:
+                spent[0] += clock() - start
+        return wrapper
+    ticker = crowd._quiet
+    ticker.quiet_tick, ticker.tick = timed(ticker.quiet_tick), timed(ticker.tick)
     for item in inputs:
         crowd.update(dt, item)
-    del crowd._quiet.tick
+    del ticker.quiet_tick, ticker.tick
     return spent[0] / len(inputs) * 1e6
 
 
@@ -98,7 +102,9 @@ def main(argv: list[str] | None = None) -> int:
     from engine.eval.scenario import ScriptedInput, load_scenario
     from engine.runtime.engine import Engine
 
+    start = time.perf_counter()
     engine = Engine.load(args.graph, database=args.database)
+    load_s = time.perf_counter() - start
     script = ScriptedInput(load_scenario(REPO / "graphs" / "scenarios" / "random_60s.yaml"))
     sizes = [int(s) for s in args.sizes.split(",") if s.strip()]
     shifts = np.random.default_rng(0).uniform(0.0, script.duration, max(sizes))
@@ -125,18 +131,31 @@ def main(argv: list[str] | None = None) -> int:
     searched: dict[str, float] = {}
     made: dict[str, float] = {}
     ticks: dict[str, float] = {}
+    spawn_s: dict[str, float] = {}
+    first_ms: dict[str, float] = {}
+    p99_ms: dict[str, float] = {}
+    max_ms: dict[str, float] = {}
     for n in sizes:
-        crowd = engine.spawn_crowd(n)
         frames = max(3, args.character_updates // n)
         inputs = [crowd_inputs(script, n, k, args.fps, shifts) for k in range(2 * frames + 1)]
+        start = clock()
+        crowd = engine.spawn_crowd(n)
+        spawn_s[str(n)] = clock() - start
+        start = clock()
         crowd.update(dt, inputs[0])
+        first_ms[str(n)] = (clock() - start) * 1e3
         before = time_single()
         searches = 0
+        took = np.zeros(frames)
         start = clock()
         for k in range(1, frames + 1):
+            t0 = clock()
             outs = crowd.update(dt, inputs[k])
+            took[k - 1] = clock() - t0
             searches += int(outs.frame.searched.sum())
         per_character[str(n)] = (clock() - start) / (frames * n) * 1e6
+        p99_ms[str(n)] = float(np.percentile(took, 99)) * 1e3
+        max_ms[str(n)] = float(took.max()) * 1e3
         after = time_single()
         singles += [before, after]
         ratio[str(n)] = 0.5 * (before + after) / per_character[str(n)]
@@ -154,11 +173,12 @@ def main(argv: list[str] | None = None) -> int:
     print(f"one graph character: {single_us:.1f} µs/update (mean of {len(singles)} runs, "
           f"{min(singles):.0f}-{max(singles):.0f}; each crowd size is compared with the runs just before and after it)")
     print(f"{'n':>7}{'µs/character':>15}{'crowd frame ms':>16}{'vs single':>11}{'searching':>11}"
-          f"{'+FrameOutputs µs':>18}{'of it ticks µs':>16}")
+          f"{'+FrameOutputs µs':>18}{'of it ticks µs':>16}{'spawn s':>9}{'first ms':>10}{'p99 ms':>9}{'max ms':>9}")
     for n in sizes:
         us = per_character[str(n)]
         print(f"{n:>7}{us:>15.1f}{us * n / 1000:>16.2f}{ratio[str(n)]:>10.2f}x{searched[str(n)]:>10.0%}"
-              f"{made[str(n)]:>18.1f}{ticks[str(n)]:>16.1f}")
+              f"{made[str(n)]:>18.1f}{ticks[str(n)]:>16.1f}{spawn_s[str(n)]:>9.2f}{first_ms[str(n)]:>10.2f}"
+              f"{p99_ms[str(n)]:>9.2f}{max_ms[str(n)]:>9.2f}")
     if args.profile:
         print(profile)
     if args.json:
@@ -166,6 +186,8 @@ def main(argv: list[str] | None = None) -> int:
             "per_character_us": per_character, "single_graph_character_us": single_us,
             "single_runs_us": singles, "single_over_per_character": ratio,
             "searching_fraction": searched, "frame_outputs_us": made, "machine_tick_us": ticks,
+            "spawn_crowd_s": spawn_s, "first_update_ms": first_ms, "p99_frame_ms": p99_ms, "max_frame_ms": max_ms,
+            "load_s": load_s,
             "frames": engine.db.num_frames}, indent=2) + "\n", encoding="utf-8")
     return 0
 

@@ -23,16 +23,45 @@ A tick is quiet when all of these hold:
 from __future__ import annotations
 
 import math
+from typing import Any
 
 from engine.graph.compile import ROOT
 from engine.graph.machine import StateMachine, TickResult
 
 
+def _same_bits(raw: Any, old: Any) -> bool:
+    """Whether `raw`, equal to `old`, is also the same value bit for bit, so its coercion writes the value
+    `old`'s did (the one the machine holds: its values equal the memo's): the same object, two strings or
+    bools, two nonzero floats or two pairs of nonzero floats (equal nonzero floats have the same bits; an
+    equal zero may differ in sign, and other types are coerced again)."""
+    if raw is old:
+        return True
+    kind = type(raw)
+    if kind is not type(old):
+        return False
+    if kind is str or kind is bool:
+        return True
+    if kind is tuple:
+        return (len(raw) == 2 and type(raw[0]) is float and type(raw[1]) is float and type(old[0]) is float
+                and type(old[1]) is float and raw[0] != 0.0 and raw[1] != 0.0)
+    return kind is float and raw != 0.0
+
+
+def _immutable(raw: Any) -> bool:
+    """A string, bool, float or pair of floats (what `_same_bits` may later match)."""
+    kind = type(raw)
+    return kind is str or kind is bool or kind is float or (
+        kind is tuple and len(raw) == 2 and type(raw[0]) is float and type(raw[1]) is float)
+
+
+
 class Memo:
     """What one machine's last full or quiet tick left: its inputs, the variable values after it, the
-    active chain, the result, and whether the chain's transitions allow a quiet tick at all."""
+    active chain, the result, and whether the chain's transitions allow a quiet tick at all. (`values`
+    holds the machine's value objects; a quiet tick that writes an input's value writes it here too, with
+    the input it came from in `inputs`.)"""
 
-    __slots__ = ("inputs", "values", "time", "active", "result", "afters")
+    __slots__ = ("inputs", "values", "time", "active", "result", "afters", "recoerce")
 
     def __init__(self, inputs: dict, values: dict, time: float, active: list, result: TickResult,
                  afters: tuple | None) -> None:
@@ -42,6 +71,7 @@ class Memo:
         self.active = active
         self.result = result
         self.afters = afters  # ((depth, after), ...) of the chain's timed transitions; None: never quiet
+        self.recoerce: frozenset | set = frozenset()  # inputs a quiet tick always coerces again
 
 
 class QuietTicks:
@@ -54,34 +84,53 @@ class QuietTicks:
     def tick(self, machine: StateMachine, memo: Memo | None, dt: float, inputs: dict) -> tuple[TickResult, Memo]:
         """`machine.tick(dt, inputs)`, quietly when it can be (`inputs`: the machine's own, a fresh dict
         the memo may keep); returns the result and the memo for the next tick."""
-        if memo is not None and memo.afters is not None and type(dt) is float and 0.0 <= dt < math.inf \
-                and not machine._pending and not machine._calls and not machine._armed_at \
-                and not machine._montage_flags and machine.time == memo.time and machine._active == memo.active:
-            try:
-                same = inputs == memo.inputs and machine.values == memo.values
-            except Exception:  # an input that does not compare (an array): the full tick decides
-                same = False
-            if same:
-                times = machine._times
-                for depth, after in memo.afters:
-                    if (times[depth] < after) != (times[depth] + dt < after):
-                        break
-                else:
-                    # The effects of a tick that fires nothing, in `tick`'s order: the clock, the inputs
-                    # written (as `tick` writes them: equal values, exceptions alike), the states' times.
-                    machine.time += dt
-                    values, coercers = machine.values, machine._coercers
-                    for name, raw in inputs.items():
-                        values[name] = coercers[name][1](raw)
-                    for i in range(len(times)):
-                        times[i] += dt
-                    machine._blend = None
-                    machine._interrupt = None
-                    memo.inputs, memo.time = inputs, machine.time
-                    self.quiet += 1
-                    return memo.result, memo
+        if memo is not None and type(dt) is float and 0.0 <= dt < math.inf:
+            result = self.quiet_tick(machine, memo, dt, inputs)
+            if result is not None:
+                memo.inputs = inputs
+                return result, memo
         result = machine.tick(dt, inputs)
         return result, self._remember(machine, inputs, result)
+
+    def quiet_tick(self, machine: StateMachine, memo: Memo, dt: float, inputs: Any) -> TickResult | None:
+        """The quiet tick alone: when this tick is quiet (see the module docstring), does its effects and
+        returns the memo's result (the memo keeps its own equal inputs: `inputs` is only read, so a caller
+        may pass a mapping it goes on to reuse); else None, having changed nothing. `dt`: a float in
+        [0, inf) (the caller checked)."""
+        if memo.afters is None or machine._pending or machine._calls or machine._armed_at \
+                or machine._montage_flags or machine.time != memo.time or machine._active != memo.active:
+            return None
+        try:
+            same = inputs == memo.inputs and machine.values == memo.values
+        except Exception:  # an input that does not compare (an array): the full tick decides
+            return None
+        if not same:
+            return None
+        times = machine._times
+        for depth, after in memo.afters:
+            if (times[depth] < after) != (times[depth] + dt < after):
+                return None
+        # The effects of a tick that fires nothing, in `tick`'s order: the clock, the inputs written (as
+        # `tick` writes them: equal values, exceptions alike), the states' times.
+        machine.time += dt
+        # An input is coerced again unless the held value is the one coerced from the memo's input (the
+        # same object as the memo's) and this input has that input's bits: then the coercion gives it again.
+        values, coercers, before, kept = machine.values, machine._coercers, memo.inputs, memo.values
+        for name, raw in inputs.items():
+            if values[name] is kept[name] and _same_bits(raw, before[name]) and name not in memo.recoerce:
+                continue
+            value = values[name] = kept[name] = coercers[name][1](raw)
+            if _immutable(raw):
+                before[name] = raw
+            else:  # (an input that may change in place: coerced again at every quiet tick of this memo)
+                memo.recoerce = memo.recoerce | {name}
+        for i in range(len(times)):
+            times[i] += dt
+        machine._blend = None
+        machine._interrupt = None
+        memo.time = machine.time
+        self.quiet += 1
+        return memo.result
 
     def _remember(self, machine: StateMachine, inputs: dict, result: TickResult) -> Memo:
         quiet = (not result.fired and not result.events and not result.montage_calls and result.blend is None

@@ -139,7 +139,7 @@ class Crowd:
         self._base_interval = [c.character.settings.search_interval for c in self.characters]
         self._quiet = QuietTicks()  # the machines' ticks, quiet ones without their guards
         self._memos: list[Any] = [None] * n  # each machine's last tick (`batch_tick.Memo`)
-        self._tickers = [self._ticker(i) for i in range(n)]
+        self._layouts: dict[tuple[str, ...], tuple] = {}  # input names -> `_layout_of`
         self.importance = np.ones(n)
         self.stepped_in_arrays = 0  # how many characters the compiled kernels stepped in the last frame
         self._setup()
@@ -258,15 +258,24 @@ class Crowd:
             for backend in sorted(backends):
                 search_batch(db, requests, backend)
 
-    def _ticker(self, i: int) -> Any:
-        """Character i's machine tick for `GraphCharacter.before_core`: through the crowd's `QuietTicks`,
-        keeping that machine's memo."""
-        memos = self._memos
+    def _layout_of(self, names: tuple[str, ...]) -> tuple:
+        """How a frame's input names split (`Engine._input_split`: a name known to neither the graph nor the
+        character is its GraphError): (split, all the machine's, all the character's, the character's part
+        only a stick and a gait), cached per name tuple."""
+        split = self.engine._input_split(names)
+        layout = (split, split[0] == names, split[1] == names, set(split[1]) <= {"stick", "gait"})
+        if len(self._layouts) < 256:
+            self._layouts[names] = layout
+        return layout
 
-        def tick(machine: Any, dt: float, inputs: dict) -> Any:
-            result, memos[i] = self._quiet.tick(machine, memos[i], dt, inputs)
-            return result
-        return tick
+    def _policy_row(self, policy: Any) -> tuple:
+        """(policy, its subset row, (min_segment_s, jump_margin), whether it holds tracking clips), kept per
+        policy object (the entry holds the policy, so its id stays its own)."""
+        rules = policy.settings
+        row = self._subset_row(policy.tags) if self._arrays else -1
+        found = self._policies[id(policy)] = (policy, row,
+                                              (rules.min_segment_s, rules.jump_margin), rules.hold_tracking_m > 0.0)
+        return found
 
     def _eligible(self, c: Any) -> bool:
         """Whether the kernels cover this character's frames (else it always takes its own path)."""
@@ -343,29 +352,52 @@ class Crowd:
         # 1-2 of the graph frame: every machine's tick (through `QuietTicks`: a tick that can only advance
         # the clocks skips the guards; the same tick result) and its montage calls.
         seen, in_arrays, policies, speeds_of = self._seen, self._kernel, self._policies, self._speeds
-        tickers = self._tickers
+        memos, quiet, layouts = self._memos, self._quiet, self._layouts
+        quiet_dt = type(dt) is float and 0.0 <= dt < math.inf
         for i, g in enumerate(graph_chars):
-            tick, char_inputs = g.before_core(dt, rows[i], tickers[i])
-            ticks[i] = tick
+            # `GraphCharacter.before_core` with the machine's tick through `QuietTicks`, done here (the same
+            # effects): a quiet tick compares the frame's inputs with the memo's as given (no copy).
+            raw = rows[i] or _EMPTY
+            names = tuple(raw)
+            layout = layouts.get(names)
+            if layout is None:
+                layout = self._layout_of(names)
+            machine = g.machine
+            memo = memos[i]
+            tick = None
+            if layout[1] and quiet_dt and memo is not None:
+                tick = quiet.quiet_tick(machine, memo, dt, raw)
+            if tick is None:
+                own = dict(raw) if layout[1] else {k: raw[k] for k in layout[0][0]}
+                tick, memos[i] = quiet.tick(machine, memo, dt, own)
+            g.last_tick = tick
             layer = g.montages
+            if layer is not None and tick.montage_calls:
+                for call in tick.montage_calls:
+                    layer.play_request(call)
+            ticks[i] = tick
             c = g.character
             if use_kernels and c.settings is not seen[i]:
                 self._refresh(i)
+            policy = tick.policy if tick.policy is not None else c.policy
+            found = policies.get(id(policy))
+            if found is None or found[0] is not policy:
+                found = self._policy_row(policy)
             # (A policy holding clips that still track, `hold_tracking_m`, is not in the kernels' calm rules.)
-            if not (use_kernels and in_arrays[i] and (layer is None or layer.idle)) \
-                    or (tick.policy if tick.policy is not None else c.policy).settings.hold_tracking_m > 0.0:
-                slow.append((i, char_inputs))
+            if not (use_kernels and in_arrays[i] and (layer is None or layer.idle)) or found[3]:
+                slow.append((i, dict(raw) if layout[2] else {k: raw[k] for k in layout[0][1]}))
                 continue
             # The character's inputs: a stick of two plain floats and a gait name (or none) is the common
             # case, checked here as `Inputs` checks it; anything else goes through `Inputs.coerce`.
-            gait = char_inputs.get("gait")
-            xy = char_inputs.get("stick", _NO_STICK)
-            if (len(char_inputs) == ("stick" in char_inputs) + ("gait" in char_inputs)
-                    and (gait is None or type(gait) is str) and type(xy) is tuple and len(xy) == 2
+            if layout[3]:
+                gait = raw.get("gait")
+                xy = raw.get("stick", _NO_STICK)
+            if (layout[3] and (gait is None or type(gait) is str) and type(xy) is tuple and len(xy) == 2
                     and type(xy[0]) is float and type(xy[1]) is float
                     and abs(xy[0]) <= MAX_INPUT and abs(xy[1]) <= MAX_INPUT):
                 stick[i] = xy
             else:
+                char_inputs = {k: raw[k] for k in layout[0][1]}
                 x = Inputs.coerce(char_inputs)
                 if x.desired_velocity is not None or x.path is not None:
                     slow.append((i, char_inputs))
@@ -378,16 +410,11 @@ class Crowd:
             fast_list[i] = True
             # Character.steps' own Python bookkeeping: the policy and whether its change interrupts.
             if tick.policy is not None:
-                c.policy = tick.policy
-            policy, prev = c.policy, c._prev_policy
+                c.policy = policy
+            prev = c._prev_policy
             if policy is not prev:
                 interrupt[i] = policy != prev and c._policy_interrupts(prev, policy)
                 c._prev_policy = policy
-            found = policies.get(id(policy))
-            if found is None or found[0] is not policy:
-                rules = policy.settings
-                found = policies[id(policy)] = (policy, self._subset_row(policy.tags),
-                                                (rules.min_segment_s, rules.jump_margin))
             subset_row[i], rules_of[i] = found[1], found[2]
             blend = tick.blend
             if blend is not None:
@@ -661,6 +688,7 @@ class Crowd:
 
 
 _NO_STICK = (0.0, 0.0)
+_EMPTY: dict = {}  # a frame's inputs when none are given (only read)
 
 
 def _frame_of(outputs: list[FrameOutput]) -> CrowdFrame:

@@ -55,9 +55,20 @@ def _value(rng: random.Random, spec):
     return None
 
 
-def _drive(graph, seed: int, frames: int = 600) -> int:
+def _fresh(value, rng: random.Random):
+    """An equal value made anew (a game's fresh tuple per frame), a zero's sign sometimes flipped."""
+    if type(value) is tuple:
+        return tuple((-x if x == 0.0 and rng.random() < 0.5 else x * 1.0) for x in value)
+    if type(value) is float:
+        return -value if value == 0.0 and rng.random() < 0.5 else value * 1.0
+    return value
+
+
+def _drive(graph, seed: int, frames: int = 600, fresh: bool = False) -> int:
     """One machine ticked plainly, one through QuietTicks, on the same held random inputs (with triggers,
-    montage events and writes between ticks); every result and the machines' state agree."""
+    montage events and writes between ticks); every result and the machines' state agree. `fresh`: each
+    frame's inputs made anew (equal, zeros of either sign) and ticked as a crowd does (`quiet_tick` on the
+    frame's mapping as given, the full tick when it declines)."""
     rng = random.Random(seed)
     plain, batched = StateMachine(graph), StateMachine(graph)
     quiet, memo = QuietTicks(), None
@@ -68,7 +79,7 @@ def _drive(graph, seed: int, frames: int = 600) -> int:
             spec = rng.choice(specs)
             if spec.type != "trigger":
                 held[spec.name] = _value(rng, spec)
-        inputs = dict(held)
+        inputs = {name: _fresh(value, rng) for name, value in held.items()} if fresh else dict(held)
         triggers = [s.name for s in specs if s.type == "trigger"]
         if triggers and rng.random() < 0.03:
             inputs[rng.choice(triggers)] = True
@@ -84,7 +95,9 @@ def _drive(graph, seed: int, frames: int = 600) -> int:
             batched.set_variable(spec.name, value)
         dt = rng.choice([1 / 60, 1 / 60, 1 / 60, 1 / 30, 0.0, 0.1])
         a = plain.tick(dt, dict(inputs))
-        b, memo = quiet.tick(batched, memo, dt, dict(inputs))
+        b = quiet.quiet_tick(batched, memo, dt, inputs) if fresh and memo is not None else None
+        if b is None:
+            b, memo = quiet.tick(batched, memo, dt, dict(inputs))
         assert a.policy is b.policy, k
         assert (a.events, a.active, a.fired, a.montage_calls, a.blend) == \
             (b.events, b.active, b.fired, b.montage_calls, b.blend), k
@@ -106,6 +119,16 @@ def test_timed_transitions_and_time_in_state_tick_the_same_quietly():
     graph = compile_report(report)
     assert any(t.reads_time for ts in graph.levels.values() for t in ts)
     assert sum(_drive(graph, seed, 1500) for seed in range(4)) > 100
+
+
+@pytest.mark.parametrize("path", GRAPHS[:3], ids=lambda p: p.name)
+def test_fresh_equal_inputs_tick_the_same_quietly(path):
+    """Inputs equal to the last frame's but new objects (a zero's sign flipped at random): a quiet tick
+    keeps the coerced value only when it is the same bit for bit, so the variables match a plain tick's."""
+    graph = load_graph(path)
+    assert sum(_drive(graph, seed, fresh=True) for seed in range(3)) > 0
+    report = validate_graph_text(TIMED, "timed.yaml")
+    assert sum(_drive(compile_report(report), seed, 1500, fresh=True) for seed in range(3)) > 100
 
 
 def test_a_quiet_tick_skips_the_guards():

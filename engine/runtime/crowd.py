@@ -140,6 +140,8 @@ class Crowd:
         self._quiet = QuietTicks()  # the machines' ticks, quiet ones without their guards
         self._memos: list[Any] = [None] * n  # each machine's last tick (`batch_tick.Memo`)
         self._layouts: dict[tuple[str, ...], tuple] = {}  # input names -> `_layout_of`
+        # Per character on the kernels last frame: (its tick, policy row, gait, settings, gait speeds).
+        self._glue: list[Any] = [None] * n
         self.importance = np.ones(n)
         self.stepped_in_arrays = 0  # how many characters the compiled kernels stepped in the last frame
         self._setup()
@@ -352,7 +354,7 @@ class Crowd:
         # 1-2 of the graph frame: every machine's tick (through `QuietTicks`: a tick that can only advance
         # the clocks skips the guards; the same tick result) and its montage calls.
         seen, in_arrays, policies, speeds_of = self._seen, self._kernel, self._policies, self._speeds
-        memos, quiet, layouts = self._memos, self._quiet, self._layouts
+        memos, quiet, layouts, glue = self._memos, self._quiet, self._layouts, self._glue
         quiet_dt = type(dt) is float and 0.0 <= dt < math.inf
         for i, g in enumerate(graph_chars):
             # `GraphCharacter.before_core` with the machine's tick through `QuietTicks`, done here (the same
@@ -379,12 +381,20 @@ class Crowd:
             c = g.character
             if use_kernels and c.settings is not seen[i]:
                 self._refresh(i)
-            policy = tick.policy if tick.policy is not None else c.policy
-            found = policies.get(id(policy))
-            if found is None or found[0] is not policy:
-                found = self._policy_row(policy)
+            # A character on the kernels last frame whose tick is that frame's (a quiet tick: its policy and
+            # no blend) keeps last frame's policy row, and with the same gait and settings its speeds.
+            last = glue[i]
+            if last is not None and last[0] is tick:
+                found = last[1]
+            else:
+                last = None
+                policy = tick.policy if tick.policy is not None else c.policy
+                found = policies.get(id(policy))
+                if found is None or found[0] is not policy:
+                    found = self._policy_row(policy)
             # (A policy holding clips that still track, `hold_tracking_m`, is not in the kernels' calm rules.)
             if not (use_kernels and in_arrays[i] and (layer is None or layer.idle)) or found[3]:
+                glue[i] = None
                 slow.append((i, dict(raw) if layout[2] else {k: raw[k] for k in layout[0][1]}))
                 continue
             # The character's inputs: a stick of two plain floats and a gait name (or none) is the common
@@ -408,6 +418,10 @@ class Crowd:
                     if x.facing_yaw is not None:
                         facing_in[i] = x.facing_yaw
             fast_list[i] = True
+            if last is not None and last[2] is gait and last[3] is c.settings:
+                subset_row[i], rules_of[i], speeds[i] = found[1], found[2], last[4]
+                continue
+            policy = found[0]
             # Character.steps' own Python bookkeeping: the policy and whether its change interrupts.
             if tick.policy is not None:
                 c.policy = policy
@@ -423,6 +437,8 @@ class Crowd:
             key = (id(intent), gait)
             found = speeds_of.get(key) if gait is None or type(gait) is str else None
             speeds[i] = found[1] if found is not None and found[0] is intent else self._gait_speeds(intent, gait)
+            glue[i] = (tick, policies[id(policy)], gait, c.settings, speeds[i]) \
+                if blend is None and (gait is None or type(gait) is str) else None
         fast = np.array(fast_list, dtype=np.bool_)
         if use_kernels:
             stick, camera = np.array(stick).reshape(n, 2), np.array(camera, dtype=np.float64)

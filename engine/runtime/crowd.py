@@ -355,6 +355,7 @@ class Crowd:
         # the clocks skips the guards; the same tick result) and its montage calls.
         seen, in_arrays, policies, speeds_of = self._seen, self._kernel, self._policies, self._speeds
         memos, quiet, layouts, glue = self._memos, self._quiet, self._layouts, self._glue
+        idle_motion, after = self._idle_motion, []
         quiet_dt = type(dt) is float and 0.0 <= dt < math.inf
         for i, g in enumerate(graph_chars):
             # `GraphCharacter.before_core` with the machine's tick through `QuietTicks`, done here (the same
@@ -418,6 +419,8 @@ class Crowd:
                     if x.facing_yaw is not None:
                         facing_in[i] = x.facing_yaw
             fast_list[i] = True
+            if tick.events or (layer is not None and (layer.root_motion is not idle_motion[i] or layer.curves)):
+                after.append(i)  # the machine's events or the idle layer's frame to do after the kernels
             if last is not None and last[2] is gait and last[3] is c.settings:
                 subset_row[i], rules_of[i], speeds[i] = found[1], found[2], last[4]
                 continue
@@ -531,7 +534,7 @@ class Crowd:
 
         frame = self._finish(dt, fast, ticks, reason, current, best, kept, cost, continuing, min_segment,
                              jump_margin, cut, blend_halflife, subset_row, desired_v, desired_yaw, traj_pos,
-                             traj_dir, outputs) if use_kernels else None
+                             traj_dir, outputs, after) if use_kernels else None
         # The characters on their own path: the state back into the arrays, then the graph's after half.
         for i, _ in slow:
             g = graph_chars[i]
@@ -547,7 +550,7 @@ class Crowd:
         return CrowdOutputs(frame)
 
     def _finish(self, dt, fast, ticks, reason, current, best, kept, cost, continuing, min_segment, jump_margin,
-                cut, blend_halflife, subset_row, desired_v, desired_yaw, traj_pos, traj_dir, outputs) -> CrowdFrame:
+                cut, blend_halflife, subset_row, desired_v, desired_yaw, traj_pos, traj_dir, outputs, after) -> CrowdFrame:
         """Stages 6-11 on the kernels, then each kernel character's events and idle montage layer."""
         st = self.state
         n = len(self.characters)
@@ -592,9 +595,10 @@ class Crowd:
         # 4-6 of the graph frame with an idle montage layer (GraphCharacter.after_core): the layer, its
         # curves, the machine's events first. (GraphCharacter.advance_idle_layer; an idle layer whose root
         # motion is still the zero one its last `advance_idle` set is not advanced again: that would only
-        # replace it with an equal one.)
+        # replace it with an equal one; `after`: the kernel characters with such a layer, curves or the
+        # machine's events, found in `update`'s loop — for the others this would do nothing.)
         idle_motion = self._idle_motion
-        for i in np.flatnonzero(fast).tolist():
+        for i in after:
             g = self.characters[i]
             layer = g.montages
             if layer is not None:

@@ -8,8 +8,9 @@ array for a vec2 like `stick`, a list of strings for an enum), or None — and r
 
 Each character keeps its own state machine, montages, events and Python-side motion-matching objects
 (policy, last search, selected history); the numbers of its motion matching live in arrays
-(`engine.runtime.crowd_state`). A frame: every character's machine tick (`GraphCharacter.before_core`; a
-tick that can only advance the machine's clocks skips its guards, `engine.graph.batch_tick`);
+(`engine.runtime.crowd_state`). A frame: every character's machine tick (`GraphCharacter.before_core`'s
+work, done in the crowd's own loop; a tick that can only advance the machine's clocks skips its guards,
+`engine.graph.batch_tick`);
 the compiled `pre_search` kernel (stages 1-6 of `Character.steps`) for all characters at once; one
 `search_batch` for every character that searches (grouped by subset and settings, one compiled call per
 group); the compiled `post_search` kernel (stages 6-11); then each character's events and
@@ -473,15 +474,18 @@ class Crowd:
             clock = float(st.clock[i])
             settings = policy.settings
             keep = settings.reselect_history_s
-            c._selected = [(f, t) for f, t in c._selected if clock - t < keep]
+            selected = c._selected
+            if selected:
+                selected = c._selected = [(f, t) for f, t in selected if clock - t < keep]
             why = int(reason[i])
             tags = policy.tags
             current_frame = int(current[i]) if st.started[i] and why not in (ck.RANGE_END, ck.SUBSET_END) else None
-            history = tuple((f, clock - t) for f, t in c._selected)
+            history = tuple((f, clock - t) for f, t in selected) if selected else ()
             if ok and (tags is None or type(tags) is str) and type(settings) is SearchSettings:
                 request = _NEW(SearchRequest)
                 request.__dict__.update({"query": query[i], "tags": tags, "current_frame": current_frame,
-                                         "settings": settings, "history": _normalise_history(history)})
+                                         "settings": settings,
+                                         "history": _normalise_history(history) if history else ()})
             else:
                 request = SearchRequest(query=query[i], tags=tags, current_frame=current_frame, settings=settings,
                                         history=history)

@@ -224,3 +224,32 @@ def test_a_state_holding_tracking_clips_moves_as_separate_characters(tmp_path):
             _same(together[i], single, f"frame {k}, character {i}")
             held += sum(e.get("held") == "tracking" for e in single.events)
     assert 0 < own < 900 and held > 0, (own, held)
+
+
+@pytest.mark.skipif(not crowd_kernels.NUMBA, reason="the crowd kernels need numba")
+def test_settings_changed_mid_run_move_as_separate_characters(demo_engine):
+    """A character's settings replaced between frames (other gait speeds, another search interval) while it
+    holds its input (quiet ticks: the crowd keeps a quiet character's policy row and gait speeds) take effect
+    on the next frame as on a separate character."""
+    from engine.runtime.intent import GaitSpeeds, IntentSettings
+
+    n, frames = 3, 240
+    rows = [[{"stick": (0.3 * i - 0.2, 0.9), "gait": "walk"} for _ in range(frames)] for i in range(n)]
+    crowd = demo_engine.spawn_crowd(n)
+    alone = [demo_engine.spawn() for _ in range(n)]
+    fast = dataclasses.replace(IntentSettings(), gaits={**IntentSettings().gaits,
+                                                         "walk": GaitSpeeds(forward=2.5, side=2.0, back=1.5)})
+    quiet_before = None
+    for k in range(frames):
+        if k in (90, 170):
+            for i in (0, 2):
+                for g in (crowd.characters[i], alone[i]):
+                    s = g.character.settings
+                    g.character.settings = dataclasses.replace(s, intent=fast) if k == 90 else \
+                        dataclasses.replace(s, search_interval=0.05)
+            quiet_before = crowd._quiet.quiet
+        together = crowd.update(DT, [r[k] for r in rows])
+        for i in range(n):
+            single = alone[i].update(DT, rows[i][k])
+            _same(together[i], single, f"frame {k}, character {i}")
+    assert crowd.stepped_in_arrays == n and crowd._quiet.quiet > quiet_before, "held inputs tick quietly"

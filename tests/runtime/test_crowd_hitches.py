@@ -19,10 +19,8 @@ from engine.runtime import crowd_kernels
 REPO = Path(__file__).resolve().parents[2]
 
 _SCRIPT = textwrap.dedent("""
-    import dataclasses, json, sys
-    import numpy as np
+    import json, sys
     from engine.data import DATA_DIR
-    from engine.eval.scenario import ScriptedInput, load_scenario
     from engine.runtime.engine import Engine
     from engine.search import fast
     from engine.search.candidates import db_cache
@@ -42,24 +40,16 @@ _SCRIPT = textwrap.dedent("""
         return (sorted(map(str, fast.plans_of(db))), sorted(map(str, (k for k in db_cache(db) if k != "explicit"))),
                 sorted(map(str, db._cache)), overloads())
 
+    sys.path.insert(0, sys.argv[2])
+    from test_crowd import _crowd_inputs  # the demo scenario per character, offset in time, some own sticks
+
     engine = Engine.load(DATA_DIR / "demo" / "graph.yaml", cache_dir=sys.argv[1])
     n, dt = 6, 1.0 / 60.0
     crowd = engine.spawn_crowd(n)
     before = lazy(engine)
-    script = ScriptedInput(load_scenario(DATA_DIR / "demo" / "scenario.yaml"))
-    variables = engine.graph.variables
-    shifts = np.linspace(0.0, script.duration, n, endpoint=False)
+
     states, searched = set(), 0
-    for k in range(int(script.duration / dt)):
-        rows = []
-        for i in range(n):
-            now = (k * dt + shifts[i]) % script.duration
-            sample = script.at(now + 0.5 * dt)
-            row = {f.name: getattr(sample.inputs, f.name) for f in dataclasses.fields(sample.inputs)
-                   if not (f.name in variables and getattr(sample.inputs, f.name) is None)}
-            row.update(sample.variables)
-            row.update({name: True for name in script.triggers_between(now, now + dt)})
-            rows.append(row)
+    for rows in _crowd_inputs(n, 600, dt, engine.graph.variables):
         out = crowd.update(dt, rows)
         searched += int(out.frame.searched.sum())
         states.update(crowd.states)
@@ -72,7 +62,8 @@ _SCRIPT = textwrap.dedent("""
 @pytest.mark.slow
 @pytest.mark.skipif(not crowd_kernels.NUMBA, reason="the crowd kernels need numba")
 def test_no_crowd_update_after_spawn_loads_or_builds_anything(tmp_path):
-    done = subprocess.run([sys.executable, "-c", _SCRIPT, str(tmp_path)], cwd=REPO, capture_output=True,
+    done = subprocess.run([sys.executable, "-c", _SCRIPT, str(tmp_path), str(Path(__file__).parent)], cwd=REPO,
+                          capture_output=True,
                           text=True, timeout=900)
     assert done.returncode == 0, done.stderr[-4000:]
     seen = json.loads(done.stdout.strip().splitlines()[-1])

@@ -8,8 +8,9 @@ array for a vec2 like `stick`, a list of strings for an enum), or None — and r
 
 Each character keeps its own state machine, montages, events and Python-side motion-matching objects
 (policy, last search, selected history); the numbers of its motion matching live in arrays
-(`engine.runtime.crowd_state`). A frame: every character's machine tick (`GraphCharacter.before_core`; a
-tick that can only advance the machine's clocks skips its guards, `engine.graph.batch_tick`);
+(`engine.runtime.crowd_state`). A frame: every character's machine tick (`GraphCharacter.before_core`'s
+work, done in the crowd's own loop; a tick that can only advance the machine's clocks skips its guards,
+`engine.graph.batch_tick`);
 the compiled `pre_search` kernel (stages 1-6 of `Character.steps`) for all characters at once; one
 `search_batch` for every character that searches (grouped by subset and settings, one compiled call per
 group); the compiled `post_search` kernel (stages 6-11); then each character's events and
@@ -139,7 +140,9 @@ class Crowd:
         self._base_interval = [c.character.settings.search_interval for c in self.characters]
         self._quiet = QuietTicks()  # the machines' ticks, quiet ones without their guards
         self._memos: list[Any] = [None] * n  # each machine's last tick (`batch_tick.Memo`)
-        self._tickers = [self._ticker(i) for i in range(n)]
+        self._layouts: dict[tuple[str, ...], tuple] = {}  # input names -> `_layout_of`
+        # Per character on the kernels last frame: (its tick, policy row, gait, settings, gait speeds).
+        self._glue: list[Any] = [None] * n
         self.importance = np.ones(n)
         self.stepped_in_arrays = 0  # how many characters the compiled kernels stepped in the last frame
         self._setup()
@@ -232,16 +235,50 @@ class Crowd:
         none, no_row, zeros = np.zeros(n, dtype=np.bool_), np.full(n, -1, dtype=np.int64), np.zeros(n)
         pre = self._pre(0.0, none, np.zeros((n, 2)), zeros, none, zeros, np.zeros((n, 3)), none, no_row)
         self._post(0.0, none, pre[5], pre[6], no_row, none, zeros, zeros, zeros, zeros, none, zeros, no_row)
+        self._warm_search()
 
-    def _ticker(self, i: int) -> Any:
-        """Character i's machine tick for `GraphCharacter.before_core`: through the crowd's `QuietTicks`,
-        keeping that machine's memo."""
-        memos = self._memos
+    def _warm_search(self) -> None:
+        """One batched search per (backend, policy) the crowd can run — two requests, one with a history — so
+        the batched compiled search kernel (which `Engine.prepare`'s single searches do not load) is loaded
+        (or compiled, on a fresh numba cache) now rather than on the crowd's first update. Plans are cached
+        by value: this changes nothing a character does."""
+        from engine.graph.machine import all_policies
+        from engine.search import search_batch
 
-        def tick(machine: Any, dt: float, inputs: dict) -> Any:
-            result, memos[i] = self._quiet.tick(machine, memos[i], dt, inputs)
-            return result
-        return tick
+        db = self.engine.db
+        query = np.zeros(db.num_features, dtype=np.float32)
+        backends = {c.character.settings.search_backend for c in self.characters}
+        seen: set[tuple[Any, int]] = set()
+        for policy in all_policies(self.engine.graph):
+            key = (policy.tags if policy.tags is None or type(policy.tags) is str else id(policy.tags),
+                   id(policy.settings))
+            if key in seen:
+                continue
+            seen.add(key)
+            requests = [SearchRequest(query=query, tags=policy.tags, settings=policy.settings, current_frame=0),
+                        SearchRequest(query=query, tags=policy.tags, settings=policy.settings, current_frame=0,
+                                      history=((0, 0.0),))]
+            for backend in sorted(backends):
+                search_batch(db, requests, backend)
+
+    def _layout_of(self, names: tuple[str, ...]) -> tuple:
+        """How a frame's input names split (`Engine._input_split`: a name known to neither the graph nor the
+        character is its GraphError): (split, all the machine's, all the character's, the character's part
+        only a stick and a gait), cached per name tuple."""
+        split = self.engine._input_split(names)
+        layout = (split, split[0] == names, split[1] == names, set(split[1]) <= {"stick", "gait"})
+        if len(self._layouts) < 256:
+            self._layouts[names] = layout
+        return layout
+
+    def _policy_row(self, policy: Any) -> tuple:
+        """(policy, its subset row, (min_segment_s, jump_margin), whether it holds tracking clips), kept per
+        policy object (the entry holds the policy, so its id stays its own)."""
+        rules = policy.settings
+        row = self._subset_row(policy.tags) if self._arrays else -1
+        found = self._policies[id(policy)] = (policy, row,
+                                              (rules.min_segment_s, rules.jump_margin), rules.hold_tracking_m > 0.0)
+        return found
 
     def _eligible(self, c: Any) -> bool:
         """Whether the kernels cover this character's frames (else it always takes its own path)."""
@@ -318,29 +355,61 @@ class Crowd:
         # 1-2 of the graph frame: every machine's tick (through `QuietTicks`: a tick that can only advance
         # the clocks skips the guards; the same tick result) and its montage calls.
         seen, in_arrays, policies, speeds_of = self._seen, self._kernel, self._policies, self._speeds
-        tickers = self._tickers
+        memos, quiet, layouts, glue = self._memos, self._quiet, self._layouts, self._glue
+        idle_motion, after = self._idle_motion, []
+        quiet_dt = type(dt) is float and 0.0 <= dt < math.inf
         for i, g in enumerate(graph_chars):
-            tick, char_inputs = g.before_core(dt, rows[i], tickers[i])
-            ticks[i] = tick
+            # `GraphCharacter.before_core` with the machine's tick through `QuietTicks`, done here (the same
+            # effects): a quiet tick compares the frame's inputs with the memo's as given (no copy).
+            raw = rows[i] or _EMPTY
+            names = tuple(raw)
+            layout = layouts.get(names)
+            if layout is None:
+                layout = self._layout_of(names)
+            machine = g.machine
+            memo = memos[i]
+            tick = None
+            if layout[1] and quiet_dt and memo is not None:
+                tick = quiet.quiet_tick(machine, memo, dt, raw)
+            if tick is None:
+                own = dict(raw) if layout[1] else {k: raw[k] for k in layout[0][0]}
+                tick, memos[i] = quiet.tick(machine, memo, dt, own)
+            g.last_tick = tick
             layer = g.montages
+            if layer is not None and tick.montage_calls:
+                for call in tick.montage_calls:
+                    layer.play_request(call)
+            ticks[i] = tick
             c = g.character
             if use_kernels and c.settings is not seen[i]:
                 self._refresh(i)
+            # A character on the kernels last frame whose tick is that frame's (a quiet tick: its policy and
+            # no blend) keeps last frame's policy row, and with the same gait and settings its speeds.
+            last = glue[i]
+            if last is not None and last[0] is tick:
+                found = last[1]
+            else:
+                last = None
+                policy = tick.policy if tick.policy is not None else c.policy
+                found = policies.get(id(policy))
+                if found is None or found[0] is not policy:
+                    found = self._policy_row(policy)
             # (A policy holding clips that still track, `hold_tracking_m`, is not in the kernels' calm rules.)
-            if not (use_kernels and in_arrays[i] and (layer is None or layer.idle)) \
-                    or (tick.policy if tick.policy is not None else c.policy).settings.hold_tracking_m > 0.0:
-                slow.append((i, char_inputs))
+            if not (use_kernels and in_arrays[i] and (layer is None or layer.idle)) or found[3]:
+                glue[i] = None
+                slow.append((i, dict(raw) if layout[2] else {k: raw[k] for k in layout[0][1]}))
                 continue
             # The character's inputs: a stick of two plain floats and a gait name (or none) is the common
             # case, checked here as `Inputs` checks it; anything else goes through `Inputs.coerce`.
-            gait = char_inputs.get("gait")
-            xy = char_inputs.get("stick", _NO_STICK)
-            if (len(char_inputs) == ("stick" in char_inputs) + ("gait" in char_inputs)
-                    and (gait is None or type(gait) is str) and type(xy) is tuple and len(xy) == 2
+            if layout[3]:
+                gait = raw.get("gait")
+                xy = raw.get("stick", _NO_STICK)
+            if (layout[3] and (gait is None or type(gait) is str) and type(xy) is tuple and len(xy) == 2
                     and type(xy[0]) is float and type(xy[1]) is float
                     and abs(xy[0]) <= MAX_INPUT and abs(xy[1]) <= MAX_INPUT):
                 stick[i] = xy
             else:
+                char_inputs = {k: raw[k] for k in layout[0][1]}
                 x = Inputs.coerce(char_inputs)
                 if x.desired_velocity is not None or x.path is not None:
                     slow.append((i, char_inputs))
@@ -351,18 +420,19 @@ class Crowd:
                     if x.facing_yaw is not None:
                         facing_in[i] = x.facing_yaw
             fast_list[i] = True
+            if tick.events or (layer is not None and (layer.root_motion is not idle_motion[i] or layer.curves)):
+                after.append(i)  # the machine's events or the idle layer's frame to do after the kernels
+            if last is not None and last[2] is gait and last[3] is c.settings:
+                subset_row[i], rules_of[i], speeds[i] = found[1], found[2], last[4]
+                continue
+            policy = found[0]
             # Character.steps' own Python bookkeeping: the policy and whether its change interrupts.
             if tick.policy is not None:
-                c.policy = tick.policy
-            policy, prev = c.policy, c._prev_policy
+                c.policy = policy
+            prev = c._prev_policy
             if policy is not prev:
                 interrupt[i] = policy != prev and c._policy_interrupts(prev, policy)
                 c._prev_policy = policy
-            found = policies.get(id(policy))
-            if found is None or found[0] is not policy:
-                rules = policy.settings
-                found = policies[id(policy)] = (policy, self._subset_row(policy.tags),
-                                                (rules.min_segment_s, rules.jump_margin))
             subset_row[i], rules_of[i] = found[1], found[2]
             blend = tick.blend
             if blend is not None:
@@ -371,6 +441,8 @@ class Crowd:
             key = (id(intent), gait)
             found = speeds_of.get(key) if gait is None or type(gait) is str else None
             speeds[i] = found[1] if found is not None and found[0] is intent else self._gait_speeds(intent, gait)
+            glue[i] = (tick, policies[id(policy)], gait, c.settings, speeds[i]) \
+                if blend is None and (gait is None or type(gait) is str) else None
         fast = np.array(fast_list, dtype=np.bool_)
         if use_kernels:
             stick, camera = np.array(stick).reshape(n, 2), np.array(camera, dtype=np.float64)
@@ -402,15 +474,18 @@ class Crowd:
             clock = float(st.clock[i])
             settings = policy.settings
             keep = settings.reselect_history_s
-            c._selected = [(f, t) for f, t in c._selected if clock - t < keep]
+            selected = c._selected
+            if selected:
+                selected = c._selected = [(f, t) for f, t in selected if clock - t < keep]
             why = int(reason[i])
             tags = policy.tags
             current_frame = int(current[i]) if st.started[i] and why not in (ck.RANGE_END, ck.SUBSET_END) else None
-            history = tuple((f, clock - t) for f, t in c._selected)
+            history = tuple((f, clock - t) for f, t in selected) if selected else ()
             if ok and (tags is None or type(tags) is str) and type(settings) is SearchSettings:
                 request = _NEW(SearchRequest)
                 request.__dict__.update({"query": query[i], "tags": tags, "current_frame": current_frame,
-                                         "settings": settings, "history": _normalise_history(history)})
+                                         "settings": settings,
+                                         "history": _normalise_history(history) if history else ()})
             else:
                 request = SearchRequest(query=query[i], tags=tags, current_frame=current_frame, settings=settings,
                                         history=history)
@@ -463,7 +538,7 @@ class Crowd:
 
         frame = self._finish(dt, fast, ticks, reason, current, best, kept, cost, continuing, min_segment,
                              jump_margin, cut, blend_halflife, subset_row, desired_v, desired_yaw, traj_pos,
-                             traj_dir, outputs) if use_kernels else None
+                             traj_dir, outputs, after) if use_kernels else None
         # The characters on their own path: the state back into the arrays, then the graph's after half.
         for i, _ in slow:
             g = graph_chars[i]
@@ -479,7 +554,7 @@ class Crowd:
         return CrowdOutputs(frame)
 
     def _finish(self, dt, fast, ticks, reason, current, best, kept, cost, continuing, min_segment, jump_margin,
-                cut, blend_halflife, subset_row, desired_v, desired_yaw, traj_pos, traj_dir, outputs) -> CrowdFrame:
+                cut, blend_halflife, subset_row, desired_v, desired_yaw, traj_pos, traj_dir, outputs, after) -> CrowdFrame:
         """Stages 6-11 on the kernels, then each kernel character's events and idle montage layer."""
         st = self.state
         n = len(self.characters)
@@ -524,9 +599,10 @@ class Crowd:
         # 4-6 of the graph frame with an idle montage layer (GraphCharacter.after_core): the layer, its
         # curves, the machine's events first. (GraphCharacter.advance_idle_layer; an idle layer whose root
         # motion is still the zero one its last `advance_idle` set is not advanced again: that would only
-        # replace it with an equal one.)
+        # replace it with an equal one; `after`: the kernel characters with such a layer, curves or the
+        # machine's events, found in `update`'s loop — for the others this would do nothing.)
         idle_motion = self._idle_motion
-        for i in np.flatnonzero(fast).tolist():
+        for i in after:
             g = self.characters[i]
             layer = g.montages
             if layer is not None:
@@ -636,6 +712,7 @@ class Crowd:
 
 
 _NO_STICK = (0.0, 0.0)
+_EMPTY: dict = {}  # a frame's inputs when none are given (only read)
 
 
 def _frame_of(outputs: list[FrameOutput]) -> CrowdFrame:

@@ -21,7 +21,10 @@ from engine.core.spring import damper_alpha
 from engine.database.model import MotionDatabase
 from engine.runtime import inertialize as inert
 from engine.runtime.footlift import SwingLift, foot_height_table
+from engine.runtime.compiled_frame import Frame, covers
+from engine.runtime.crowd_state import CrowdState
 from engine.runtime.footlock import FootLockState, legs_of, lock_feet_in_place, planted_heights, planted_toe_heights
+from engine.runtime.frame_state import ArrayState
 from engine.runtime.intent import Inputs, check_dt, compute_intent, wrap_angle
 from engine.runtime.player import (
     PlaybackData, frame_pair, playback_data, root_displacement_xz, root_velocity_xz, sample_pose, cached_subset_run_ends,
@@ -106,10 +109,15 @@ def _cached_planted_heights(db: Any, legs: tuple) -> FloatArray | None:
     return None if found is None else found.copy()
 
 
-def _search(db: MotionDatabase, request: SearchRequest, backend: str) -> Any:
-    from engine.search import search  # the search layer's entry point, resolved once it is importable
+_SEARCH: list[Any] = []  # the search layer's entry point, resolved on the first search (once it is importable)
 
-    return search(db, request, backend=backend)
+
+def _search(db: MotionDatabase, request: SearchRequest, backend: str) -> Any:
+    if not _SEARCH:
+        from engine.search import search
+
+        _SEARCH.append(search)
+    return _SEARCH[0](db, request, backend=backend)
 
 
 def run_steps(steps: Any, db: MotionDatabase, backend: str) -> Any:
@@ -123,7 +131,7 @@ def run_steps(steps: Any, db: MotionDatabase, backend: str) -> Any:
         return done.value
 
 
-class Character:
+class Character(ArrayState):
     """A motion-matched character driven by input, one `update(dt, inputs)` per frame.
 
     db: the motion database; policy: the active MatchPolicy (tag subset, search settings, interrupt
@@ -154,6 +162,9 @@ class Character:
         self.data: PlaybackData = playback_data(db)
         self._levels = kinematic_levels(db.skeleton.parents)
         self._layout_channels(db)
+        self._legs = legs_of(db)
+        # The numbers the frame carries, in one row of arrays (frame_state.ArrayState: the attributes below).
+        self._st = CrowdState(1, db.skeleton.num_joints, len(self._legs), len(self._future_times))
         start = np.array(settings.start_position, dtype=np.float64)
         start[1] = 0.0
         self.sim = SimState.at(start, settings.start_yaw)
@@ -197,8 +208,8 @@ class Character:
         self._transition = transition_numba if kernel == "numba" else inert.transition
         self._apply_warp = apply_warp_compiled if kernel == "numba" else apply_warp
         self._compiled_query = kernel == "numba" and QUERY_NUMBA
-        self._legs = legs_of(db)
-        self._foot_lock = FootLockState.empty(len(self._legs))
+        self._st.lock_state[0] = FootLockState.empty(len(self._legs)).data
+        self._foot_lock = FootLockState(self._st.lock_state[0])  # a view of the row
         self._planted_heights = _cached_planted_heights(db, self._legs) if self._legs else None
         self._planted_toes = (planted_toe_heights(db, self._legs, self._planted_heights)
                               if self._legs and settings.foot_lock.kinematic_toe else None)
@@ -208,7 +219,12 @@ class Character:
         self._lift = (SwingLift(self._legs, foot_height_table(db, self._legs))
                       if self._legs and settings.foot_lock.enabled and settings.foot_lock.swing_lift_halflife > 0.0
                       and self._learned is None else None)
+        if self._lift is not None:
+            self._lift.state = self._st.lift_state[0]  # a view of the row
         self._alphas: tuple[float, Any, tuple[float, float, float]] = (math.nan, None, (0.0, 0.0, 0.0))
+        self._covered_for: Any = None  # the settings `_compiled` was decided for
+        self._compiled = False  # whether the compiled kernels run this character's frames (compiled_frame.covers)
+        self._frame: Frame | None = None  # its compiled frame, made on first use
         self.history.push(0.0, self.sim)
 
     def _layout_channels(self, db: MotionDatabase) -> None:
@@ -251,13 +267,30 @@ class Character:
               policy: MatchPolicy | None = None, blend: Any | None = None):
         """`update` as a generator: yields the frame's SearchRequest (when it searches), takes its
         SearchResult back by `send`, and returns the FrameOutput (StopIteration.value). A crowd answers
-        many characters' requests with one batched search this way (`engine.runtime.crowd`)."""
+        many characters' requests with one batched search this way (`engine.runtime.crowd`).
+
+        Where the compiled kernels cover the frame (engine.runtime.compiled_frame.covers: numba, a stick
+        input, no warping, ...) it runs as the crowd's two kernels with N = 1; otherwise as the Python frame
+        below (`_python_steps`), the same motion."""
         dt = check_dt(dt)  # a real number of seconds in [0, MAX_DT] (intent.py)
-        s = self.settings
-        data = self.data
         inputs = Inputs.coerce(inputs)
         if policy is not None:
             self.policy = policy
+        if self.settings is not self._covered_for:
+            self._covered_for = self.settings
+            self._compiled = covers(self)
+        if (self._compiled and inputs.desired_velocity is None and inputs.path is None
+                and self.policy.settings.hold_tracking_m <= 0.0):
+            frame = self._frame
+            if frame is None:
+                frame = self._frame = Frame(self)
+            return frame.steps(dt, inputs, blend)
+        return self._python_steps(dt, inputs, blend)
+
+    def _python_steps(self, dt: float, inputs: Inputs, blend: Any | None):
+        """The frame in Python, stage by stage (as `steps`; dt checked, inputs coerced, policy set)."""
+        s = self.settings
+        data = self.data
         events: list[dict[str, Any]] = []
 
         # 1. Intent: desired velocity and facing from the input.

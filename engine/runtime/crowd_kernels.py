@@ -82,6 +82,52 @@ def _wrap(a):
 
 
 @_njit
+def _exact_square(x):
+    """x * x and its rounding error, exactly (what fma(x, x, -x * x) gives; Veltkamp's split, no fma in numba)."""
+    p = x * x
+    c = 134217729.0 * x
+    hi = c - (c - x)
+    lo = x - hi
+    return p, ((hi * hi - p) + 2.0 * hi * lo) + lo * lo
+
+
+@_njit
+def _hypot(x, y):
+    """math.hypot as CPython computes it (its `vector_norm`: scaled to [0.5, 1), squared and summed without
+    loss, one differential correction), to the last bit: C's hypot, which numba calls, differs in the last
+    place about once in 300 calls, and the frame must equal the Python one's."""
+    x, y = abs(x), abs(y)
+    if math.isinf(x) or math.isinf(y):
+        return math.inf
+    if math.isnan(x) or math.isnan(y):
+        return math.nan
+    top = max(x, y)
+    if top == 0.0:
+        return top
+    tiny = 1.0
+    if top < 2.2250738585072014e-308:  # subnormal: scaled into the normal range first, as CPython does
+        tiny = 2.2250738585072014e-308
+        x, y, top = x / tiny, y / tiny, top / tiny
+    scale = math.ldexp(1.0, -math.frexp(top)[1])
+    csum, frac1, frac2 = 1.0, 0.0, 0.0
+    for v in (x, y):
+        hi, lo = _exact_square(v * scale)
+        total = csum + hi
+        frac2 += (csum - total) + hi
+        csum = total
+        frac1 += lo
+    h = math.sqrt(csum - 1.0 + (frac1 + frac2))
+    hi, lo = _exact_square(h)
+    hi, lo = -hi, -lo
+    total = csum + hi
+    frac2 += (csum - total) + hi
+    csum = total
+    frac1 += lo
+    h += (csum - 1.0 + (frac1 + frac2)) / (2.0 * h)
+    return tiny * (h / scale)
+
+
+@_njit
 def _damper_alpha(halflife, dt):
     """spring.damper_alpha."""
     return 1.0 - math.exp(-LN2 * dt / (halflife + _EPS))
@@ -224,7 +270,7 @@ def pre_search(dt, active, prm, stick, camera_yaw, strafe, facing_in, speeds, po
         p = prm[i]
         # 1. Intent (intent.compute_intent, the stick path).
         x, y = stick[i, 0], stick[i, 1]
-        length = math.hypot(x, y)
+        length = _hypot(x, y)
         if length <= p[P_DEAD_ZONE] or length == 0.0:
             ux = uy = m = 0.0
         else:
@@ -247,7 +293,7 @@ def pre_search(dt, active, prm, stick, camera_yaw, strafe, facing_in, speeds, po
             vx = (fwd * s + lat * c) * m
             vz = (fwd * c - lat * s) * m
         if not strafe[i]:
-            facing = math.atan2(vx, vz) if math.hypot(vx, vz) > 1e-6 else sim_yaw[i]
+            facing = math.atan2(vx, vz) if _hypot(vx, vz) > 1e-6 else sim_yaw[i]
         facing = _wrap(facing)
         desired_v[i, 0], desired_v[i, 1], desired_v[i, 2] = vx, 0.0, vz
         desired_yaw[i] = facing
@@ -424,7 +470,7 @@ def post_search(dt, active, prm, reason, current, best, kept, cost, continuing, 
         new_rate = 1.0
         if p[P_TIME_WARP] > 0.0 and dt > 0.0:
             vx, vz, _ = _root_velocity_xz(starts, stops, durations, fps, root_xz, root_yaw_db, r, t0)
-            speed = math.hypot(vx, vz)
+            speed = _hypot(vx, vz)
             if speed >= p[P_TIME_WARP_MIN_SPEED]:
                 wx, wz = _turn(vx, vz, root_yaw[i])
                 lag = ((sim_pos[i, 0] - root_pos[i, 0]) * wx + (sim_pos[i, 2] - root_pos[i, 2]) * wz) / speed
@@ -462,20 +508,20 @@ def post_search(dt, active, prm, reason, current, best, kept, cost, continuing, 
         root_pos[i, 2] = root_pos[i, 2] + move_z
         root_yaw[i] = root_yaw[i] + dyaw + oyaw
         animation_move[i, 0], animation_move[i, 1], animation_move[i, 2] = move_x, move_z, dyaw + oyaw
-        moved = math.hypot(move_x, move_z)
+        moved = _hypot(move_x, move_z)
         sim_x, sim_z = sim_pos[i, 0], sim_pos[i, 2]
         x, z = root_pos[i, 0], root_pos[i, 2]
         alpha = _damper_alpha(p[P_ADJ_POS_HALFLIFE], dt)
         pull_x, pull_z = (sim_x - x) * alpha, (sim_z - z) * alpha
         if p[P_ADJ_VEL_RATIO] > 0.0:
             limit = p[P_ADJ_VEL_RATIO] * moved
-            nrm = math.hypot(pull_x, pull_z)
+            nrm = _hypot(pull_x, pull_z)
             if nrm > limit:
                 pull_x, pull_z = pull_x * (limit / nrm), pull_z * (limit / nrm)
         x, z = x + pull_x, z + pull_z
         root_yaw[i] += _wrap(sim_yaw[i] - root_yaw[i]) * _damper_alpha(p[P_ADJ_ROT_HALFLIFE], dt)
         dx, dz = x - sim_x, z - sim_z
-        dist = math.hypot(dx, dz)
+        dist = _hypot(dx, dz)
         if dist > p[P_CLAMP_DISTANCE]:
             x, z = sim_x + dx * (p[P_CLAMP_DISTANCE] / dist), sim_z + dz * (p[P_CLAMP_DISTANCE] / dist)
         root_pos[i, 0], root_pos[i, 2] = x, z

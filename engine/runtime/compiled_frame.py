@@ -1,0 +1,294 @@
+"""One character's frame as two compiled calls: the crowd's kernels (`engine.runtime.crowd_kernels`) with N = 1.
+
+`Character.steps` runs a frame here when the kernels cover it (numba, the compiled pose kernel, a stick
+input, no warping, no past trajectory samples, no learned model, no `hold_tracking_m` rule; see
+`covers`): `pre_search` (stages 1-6: intent, spikes, simulation, prediction, whether to search, the
+query), the search request yielded to the caller (one `search`, or a crowd's `search_batch`), then
+`post_search` (stages 6-11: jump + inertialize, time, root motion, sync, pose, swing lift, foot locks,
+matched trajectory), on the character's own one-row state (`frame_state.ArrayState`), so nothing is copied
+in or out. The Python around the two calls is the bookkeeping `Character.steps` keeps in Python objects
+(the policy, the search request and result, the selected-frame history, the events) and the FrameOutput.
+So the frame of one character and of a crowd is one implementation; the Python frame in `Character.steps`
+stays for what the kernels do not cover, and both give the same motion (tests/runtime/test_compiled_frame.py).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from engine.runtime import crowd_kernels as ck
+from engine.runtime.crowd_state import settings_row
+from engine.runtime.footlift import foot_height_table
+from engine.search.request import SearchRequest, _normalise_history
+from engine.search.settings import SearchSettings
+
+_NEW = object.__new__
+_EMPTY_EVENTS: tuple = ()
+
+
+@dataclass(frozen=True, eq=False)
+class KernelData:
+    """A database's arrays as the kernels read them (built once per database and playback data)."""
+
+    data: Any  # the PlaybackData they were made from
+    starts: np.ndarray
+    stops: np.ndarray
+    durations: np.ndarray
+    fps: float
+    root_xz: np.ndarray
+    root_yaw: np.ndarray
+    range_of_frame: np.ndarray
+    features: np.ndarray
+    norm: np.ndarray
+    contacts: np.ndarray
+    parents: np.ndarray
+    roots: np.ndarray
+    future_times: np.ndarray
+    layout: np.ndarray
+    leg_rows: np.ndarray
+    lift_table: np.ndarray
+    matched_local: np.ndarray
+    no_run_ends: np.ndarray  # (0, F): the run ends of a policy without tags
+
+
+def kernel_data(c: Any) -> KernelData:
+    """The kernels' arrays for Character c's database (cached on the database, as the crowd builds them)."""
+    db, data = c.db, c.data
+    key = ("runtime.kernel_data", id(data))
+    found = db._cache.get(key)
+    if found is not None and found.data is data:
+        return found
+    kinds, times, x_cols, z_cols = c._query_layout
+    ch = c._matched_channel
+    c._matched(0)  # fills the database's cache of every frame's matched samples
+    legs = c._legs
+    made = KernelData(
+        data=data,
+        starts=np.asarray(data.ranges[:, 0], dtype=np.int64).copy(),
+        stops=np.asarray(data.ranges[:, 1], dtype=np.int64).copy(),
+        durations=np.array(data._durations, dtype=np.float64),
+        fps=float(data.fps),
+        root_xz=np.ascontiguousarray(data.root_positions[:, [0, 2]], dtype=np.float64),
+        root_yaw=np.ascontiguousarray(data.root_yaw, dtype=np.float64),
+        range_of_frame=np.asarray(db.range_of_frame, dtype=np.int64),
+        features=np.ascontiguousarray(db.features),
+        norm=np.ascontiguousarray(np.stack([np.asarray(db.feature_mean, dtype=np.float64),
+                                            np.asarray(db.feature_scale, dtype=np.float64)], axis=1)),
+        contacts=np.ascontiguousarray(db.contacts, dtype=np.bool_),
+        parents=np.asarray(db.skeleton.parents, dtype=np.int64),
+        roots=np.ascontiguousarray(data.roots, dtype=np.bool_),
+        future_times=np.ascontiguousarray(c._future_times, dtype=np.float64),
+        layout=np.ascontiguousarray(np.stack([kinds, times, x_cols, z_cols], axis=1), dtype=np.int64),
+        leg_rows=ck.foot_lock_rows(legs) if legs else np.zeros((0, 5), dtype=np.int64),
+        lift_table=foot_height_table(db, legs) if legs else np.zeros((db.num_frames, 0, 2)),
+        matched_local=np.ascontiguousarray(db._cache[("runtime.matched_samples", ch.start, ch.stop)]),
+        no_run_ends=np.zeros((0, db.num_frames), dtype=np.int64))
+    db._cache[key] = made
+    return made
+
+
+def covers(c: Any) -> bool:
+    """Whether the kernels run Character c's frames under its present settings (the per-frame conditions,
+    a stick input and a policy without `hold_tracking_m`, are checked by `Frame.steps`' caller)."""
+    from engine.runtime.pose_kernel import pose_frame_numba
+
+    s = c.settings
+    return (ck.NUMBA and c._matched_channel is not None and c._learned is None and c._pose_frame is pose_frame_numba
+            and not c._has_past and not (s.warp.orientation or s.warp.stride))
+
+
+class Frame:
+    """Character c's frame on the kernels: its kernel data, the per-frame argument arrays (reused) and
+    what it derives from its settings and policies (refreshed when they change)."""
+
+    def __init__(self, c: Any) -> None:
+        self.c = c
+        self.kd = kernel_data(c)
+        samples = len(self.kd.future_times)
+        z = np.zeros
+        self.active = np.ones(1, dtype=np.bool_)
+        self.stick, self.camera, self.facing = z((1, 2)), z(1), z(1)
+        self.strafe, self.interrupt = z(1, dtype=np.bool_), z(1, dtype=np.bool_)
+        self.speeds, self.subset_row = z((1, 3)), np.full(1, -1, dtype=np.int64)
+        self.traj_vel, self.reason, self.current = z((1, samples, 3)), z(1, dtype=np.int64), z(1, dtype=np.int64)
+        self.best, self.kept = np.full(1, -1, dtype=np.int64), z(1, dtype=np.bool_)
+        self.cost, self.continuing = z(1), np.full(1, np.nan)
+        self.min_segment, self.jump_margin = z(1), z(1)
+        self.cut, self.blend_halflife = z(1, dtype=np.bool_), np.full(1, np.nan)
+        self.hold, self.jumped = z(1, dtype=np.int64), z(1, dtype=np.bool_)
+        self.jump_from_range, self.jump_to_time = z(1, dtype=np.int64), z(1)
+        self.range_ended, self.db_frame = z(1, dtype=np.bool_), z(1, dtype=np.int64)
+        self.lock_params = z((1, len(ck.foot_lock_params(c.settings.foot_lock, 1.0 / 60.0))))
+        self.settings: Any = None  # the settings object prm / heights were filled from
+        self.lock_dt: float | None = None
+        self.policies: dict[int, tuple] = {}  # id(policy) -> (policy, subset row, run ends, rules)
+        self.speeds_of: dict[Any, tuple] = {}  # (gait) -> (intent settings, (forward, side, back))
+
+    def _refresh(self) -> None:
+        """The settings row, the planted heights and the foot-lock parameters after a settings change."""
+        c, st = self.c, self.c._st
+        st.prm[0] = settings_row(c.settings)
+        st.prm[0, ck.P_LIFT] = 1.0 if c._lift is not None else 0.0
+        if c._legs:
+            st.heights[0] = ck.foot_lock_heights(len(c._legs), c._planted_heights, c._planted_toes)
+        self.settings = c.settings
+        self.lock_dt = None
+
+    def _policy(self, policy: Any) -> tuple:
+        found = self.policies.get(id(policy))
+        if found is None or found[0] is not policy:
+            tags = policy.tags
+            if tags is None:
+                row, ends = -1, self.kd.no_run_ends
+            else:
+                from engine.runtime.player import cached_subset_run_ends
+
+                row, ends = 0, np.ascontiguousarray(cached_subset_run_ends(self.c.db, tags)[None].astype(np.int64))
+            rules = policy.settings
+            found = self.policies[id(policy)] = (policy, row, ends, rules.min_segment_s, rules.jump_margin)
+        return found
+
+    def steps(self, dt: float, x: Any, blend: Any):
+        """The frame as `Character.steps` runs it (a generator: yields the SearchRequest when it searches,
+        returns the FrameOutput); x: the frame's Inputs (a stick input)."""
+        from engine.runtime.character import FrameOutput
+
+        c, kd, st = self.c, self.kd, self.c._st
+        s = c.settings
+        if s is not self.settings:
+            self._refresh()
+        if self.lock_dt != dt:
+            self.lock_params[0] = ck.foot_lock_params(s.foot_lock, dt)
+            self.lock_dt = dt
+        # The frame's inputs to the kernels.
+        stick = x.stick
+        self.stick[0, 0], self.stick[0, 1] = stick[0], stick[1]
+        self.camera[0] = x.camera_yaw
+        strafe = self.strafe[0] = bool(x.strafe)
+        self.facing[0] = x.facing_yaw if strafe and x.facing_yaw is not None else math.nan
+        gait = x.gait
+        intent = s.intent
+        found = self.speeds_of.get(gait) if gait is None or type(gait) is str else None
+        if found is None or found[0] is not intent:
+            g = intent.speeds(gait)
+            found = (intent, (g.forward, g.side, g.back))
+            if gait is None or type(gait) is str:
+                self.speeds_of[gait] = found
+        self.speeds[0] = found[1]
+        policy, prev = c.policy, c._prev_policy
+        self.interrupt[0] = policy is not prev and policy != prev and c._policy_interrupts(prev, policy)
+        c._prev_policy = policy
+        _, row, run_ends, min_segment, jump_margin = self._policy(policy)
+        self.subset_row[0] = row
+
+        # 1-6. Intent, spikes, simulation and prediction, whether to search, the query (crowd_kernels.pre_search).
+        samples = len(kd.future_times)
+        desired_v, desired_yaw = np.empty((1, 3)), np.empty(1)
+        traj_pos, traj_dir = np.empty((1, samples, 3)), np.empty((1, samples, 3))
+        query = np.empty((1, kd.features.shape[1]), dtype=np.float32)
+        reason, current = self.reason, self.current
+        ck.pre_search(dt, self.active, st.prm, self.stick, self.camera, self.strafe, self.facing, self.speeds,
+                      self.interrupt, self.subset_row, run_ends, kd.future_times, kd.starts, kd.stops, kd.durations,
+                      kd.fps, kd.layout, kd.features, kd.norm,
+                      st.sim_pos, st.sim_vel, st.sim_acc, st.sim_yaw, st.sim_w, st.has_prev, st.prev_dv,
+                      st.prev_dyaw, st.prev_vc, st.prev_rc, st.clock, st.search_timer, st.spike_timer,
+                      st.started, st.range_index, st.time, st.root_pos, st.root_yaw,
+                      desired_v, desired_yaw, traj_pos, traj_dir, self.traj_vel, reason, current, query)
+        why = int(reason[0])
+        cur = int(current[0])
+        started = bool(st.started[0])
+        events: list[dict[str, Any]] = []
+        best = -1
+        if why:
+            # 6. The search request (as Character.steps makes it), answered by the caller.
+            clock = float(st.clock[0])
+            settings = policy.settings
+            keep = settings.reselect_history_s
+            c._selected = selected = [(f, t) for f, t in c._selected if clock - t < keep]
+            tags = policy.tags
+            current_frame = cur if started and why != ck.RANGE_END and why != ck.SUBSET_END else None
+            history = tuple((f, clock - t) for f, t in selected)
+            q = query[0]
+            if (tags is None or type(tags) is str) and type(settings) is SearchSettings and np.isfinite(q).all():
+                request = _NEW(SearchRequest)  # the checked record, filled at once (q is already float32 (D,))
+                request.__dict__.update({"query": q, "tags": tags, "current_frame": current_frame,
+                                         "settings": settings, "history": _normalise_history(history)})
+            else:
+                request = SearchRequest(query=q, tags=tags, current_frame=current_frame, settings=settings,
+                                        history=history)
+            c.last_request = request
+            result = yield request
+            c.last_search = result
+            best = self.best[0] = int(result.frame)
+            kept = self.kept[0] = bool(result.kept_current)
+            cost = float(result.cost) if best >= 0 else None
+            if cost is not None:
+                self.cost[0] = cost
+            continuing = result.continuing_cost
+            self.continuing[0] = math.nan if continuing is None else continuing
+        self.min_segment[0], self.jump_margin[0] = min_segment, jump_margin
+        if blend is not None:
+            self.cut[0] = blend.mode == "none"
+            self.blend_halflife[0] = math.nan if blend.halflife is None else blend.halflife
+        else:
+            self.cut[0], self.blend_halflife[0] = False, math.nan
+
+        # 6-11. Jump + inertialize, time, root motion and sync, pose, swing lift, foot locks (post_search).
+        joints = len(kd.parents)
+        out_rot, out_pos, out_global = np.empty((1, joints, 4)), np.empty((1, joints, 3)), np.empty((1, joints, 3))
+        root_rotation, matched = np.empty((1, 4)), np.empty((1, kd.matched_local.shape[1], 3))
+        lift = c._lift
+        if lift is not None:
+            st.lift_pending[0] = math.nan if lift.pending is None else lift.pending
+            st.lift_active[0], st.lift_watch[0] = lift.active, lift.watch
+        data = kd.data
+        ck.post_search(dt, self.active, st.prm, reason, current, self.best, self.kept, self.cost, self.continuing,
+                       self.min_segment, self.jump_margin, self.cut, self.blend_halflife, self.subset_row, run_ends,
+                       kd.starts, kd.stops, kd.durations, kd.fps, kd.range_of_frame, data.rotations, data.positions,
+                       data.angular_velocities, data.velocities, kd.root_xz, kd.root_yaw, kd.parents, kd.roots,
+                       kd.contacts, kd.leg_rows, st.heights, self.lock_params, kd.matched_local, kd.lift_table,
+                       st.sim_pos, st.sim_yaw, st.clock, st.started, st.last_jump_clock, st.range_index, st.time,
+                       st.root_pos, st.root_yaw, st.rate, st.frame_start_yaw, st.animation_move, st.root_off,
+                       st.offset_halflife, st.off_rot, st.off_av, st.off_pos, st.off_vel, st.lock_state,
+                       st.lift_state, st.lift_pending, st.lift_active, st.lift_watch, self.hold, self.jumped,
+                       self.jump_from_range, self.jump_to_time, self.range_ended, out_rot, out_pos, out_global,
+                       root_rotation, self.db_frame, matched)
+        if lift is not None:
+            pending = float(st.lift_pending[0])
+            lift.pending = None if pending != pending else pending
+            lift.active, lift.watch = bool(st.lift_active[0]), float(st.lift_watch[0])
+        range_index = int(st.range_index[0])
+        jumped = bool(self.jumped[0])
+        if why:
+            calm = ck.HOLDS[int(self.hold[0])]
+            events.append({"type": "search", "reason": ck.REASONS[why], "best_frame": best, "cost": cost,
+                           "kept_current": kept or calm is not None, "current_frame": cur,
+                           **({"held": calm} if calm is not None else {})})
+            if jumped:
+                events.append({"type": "jump", "from_frame": cur, "to_frame": best,
+                               "from_range": int(self.jump_from_range[0]), "to_range": range_index,
+                               "to_time": float(self.jump_to_time[0])})
+                c._selected.append((best, float(st.clock[0])))
+        if self.range_ended[0]:
+            events.append({"type": "range_end", "range": range_index,
+                           "db_frame": int(data.ranges[range_index][1]) - 1})
+        out = _NEW(FrameOutput)
+        out.__dict__.update({
+            "local_rotations": out_rot[0], "local_positions": out_pos[0], "global_positions": out_global[0],
+            "root_position": st.root_pos[0].copy(), "root_rotation": root_rotation[0],
+            "sim_position": st.sim_pos[0].copy(), "sim_yaw": float(st.sim_yaw[0]),
+            "desired_velocity": desired_v[0], "desired_yaw": float(desired_yaw[0]),
+            "range_index": range_index, "time": float(st.time[0]), "db_frame": int(self.db_frame[0]),
+            "search": c.last_search,
+            "trajectory": traj_pos[0] if c._output_all else traj_pos[0][c._output_idx],
+            "trajectory_directions": traj_dir[0] if c._output_all else traj_dir[0][c._output_idx],
+            "matched_trajectory": matched[0], "trajectory_times": c._output_times,
+            "searched": why != 0, "jumped": jumped, "events": events, "curves": {}})
+        return out
+
+
+__all__ = ["Frame", "KernelData", "covers", "kernel_data"]

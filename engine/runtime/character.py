@@ -22,7 +22,8 @@ from engine.database.model import MotionDatabase
 from engine.runtime import inertialize as inert
 from engine.runtime.footlift import SwingLift, foot_height_table
 from engine.runtime.compiled_frame import Frame, covers
-from engine.runtime.crowd_state import CrowdState
+from engine.runtime.crowd_kernels import foot_lock_params
+from engine.runtime.crowd_state import packed_row
 from engine.runtime.footlock import FootLockState, legs_of, lock_feet_in_place, planted_heights, planted_toe_heights
 from engine.runtime.frame_state import ArrayState
 from engine.runtime.intent import Inputs, check_dt, compute_intent, wrap_angle
@@ -164,7 +165,10 @@ class Character(ArrayState):
         self._layout_channels(db)
         self._legs = legs_of(db)
         # The numbers the frame carries, in one row of arrays (frame_state.ArrayState: the attributes below).
-        self._st = CrowdState(1, db.skeleton.num_joints, len(self._legs), len(self._future_times))
+        # (with the compiled frame's argument rows beside them: compiled_frame.py)
+        self._st = packed_row(db.skeleton.num_joints, len(self._legs), len(self._future_times),
+                              len(self._output_times) if self._matched_channel is not None else 0,
+                              len(foot_lock_params(settings.foot_lock, 1.0 / 60.0)))
         start = np.array(settings.start_position, dtype=np.float64)
         start[1] = 0.0
         self.sim = SimState.at(start, settings.start_yaw)

@@ -102,31 +102,24 @@ def covers(c: Any) -> bool:
 
 
 class Frame:
-    """Character c's frame on the kernels: its kernel data, the per-frame argument arrays (reused) and
-    what it derives from its settings and policies (refreshed when they change)."""
+    """Character c's frame on the kernels: its kernel data and what it derives from its settings and policies
+    (refreshed when they change). The frame's argument rows live beside the state in c's packed row
+    (`crowd_state.packed_row`), so each kernel call passes a few buffers."""
 
     def __init__(self, c: Any) -> None:
         self.c = c
         self.kd = kernel_data(c)
-        samples = len(self.kd.future_times)
-        z = np.zeros
-        self.active = np.ones(1, dtype=np.bool_)
-        self.stick, self.camera, self.facing = z((1, 2)), z(1), z(1)
-        self.strafe, self.interrupt = z(1, dtype=np.bool_), z(1, dtype=np.bool_)
-        self.speeds, self.subset_row = z((1, 3)), np.full(1, -1, dtype=np.int64)
-        self.traj_vel, self.reason, self.current = z((1, samples, 3)), z(1, dtype=np.int64), z(1, dtype=np.int64)
-        self.best, self.kept = np.full(1, -1, dtype=np.int64), z(1, dtype=np.bool_)
-        self.cost, self.continuing = z(1), np.full(1, np.nan)
-        self.min_segment, self.jump_margin = z(1), z(1)
-        self.cut, self.blend_halflife = z(1, dtype=np.bool_), np.full(1, np.nan)
-        self.hold, self.jumped = z(1, dtype=np.int64), z(1, dtype=np.bool_)
-        self.jump_from_range, self.jump_to_time = z(1, dtype=np.int64), z(1)
-        self.range_ended, self.db_frame = z(1, dtype=np.bool_), z(1, dtype=np.int64)
-        self.lock_params = z((1, len(ck.foot_lock_params(c.settings.foot_lock, 1.0 / 60.0))))
+        st = c._st
+        self.buffers, self.offsets, self.out_length = st.buffers, st.offsets, st.out_length
+        table = st.offsets
+        # Where the frame's outputs lie in its output buffer: (start, stop, shape) per FrameOutput array.
+        self.out_fields = {name: (int(table[k, 0]), int(table[k, 0] + table[k, 1] * table[k, 2]),
+                                  tuple(int(d) for d in table[k, 1:1 + len(shape)]))
+                           for k, (name, kind, shape) in enumerate(ck.ROW_FIELDS) if kind == "o"}
         self.settings: Any = None  # the settings object prm / heights were filled from
         self.lock_dt: float | None = None
         self.policies: dict[int, tuple] = {}  # id(policy) -> (policy, subset row, run ends, rules)
-        self.speeds_of: dict[Any, tuple] = {}  # (gait) -> (intent settings, (forward, side, back))
+        self.speeds_of: dict[Any, tuple] = {}  # gait -> (intent settings, (forward, side, back))
 
     def _refresh(self) -> None:
         """The settings row, the planted heights and the foot-lock parameters after a settings change."""
@@ -152,24 +145,30 @@ class Frame:
             found = self.policies[id(policy)] = (policy, row, ends, rules.min_segment_s, rules.jump_margin)
         return found
 
+    def _out(self, out: np.ndarray, name: str) -> np.ndarray:
+        start, stop, shape = self.out_fields[name]
+        return out[start:stop].reshape(shape)
+
     def steps(self, dt: float, x: Any, blend: Any):
         """The frame as `Character.steps` runs it (a generator: yields the SearchRequest when it searches,
         returns the FrameOutput); x: the frame's Inputs (a stick input)."""
         from engine.runtime.character import FrameOutput
 
         c, kd, st = self.c, self.kd, self.c._st
+        fb, ib, bb = self.buffers
+        offs = self.offsets
         s = c.settings
         if s is not self.settings:
             self._refresh()
         if self.lock_dt != dt:
-            self.lock_params[0] = ck.foot_lock_params(s.foot_lock, dt)
+            st.lock_params[0] = ck.foot_lock_params(s.foot_lock, dt)
             self.lock_dt = dt
         # The frame's inputs to the kernels.
         stick = x.stick
-        self.stick[0, 0], self.stick[0, 1] = stick[0], stick[1]
-        self.camera[0] = x.camera_yaw
-        strafe = self.strafe[0] = bool(x.strafe)
-        self.facing[0] = x.facing_yaw if strafe and x.facing_yaw is not None else math.nan
+        st.stick[0] = stick[0], stick[1]
+        st.camera[0] = x.camera_yaw
+        strafe = st.strafe[0] = bool(x.strafe)
+        st.facing[0] = x.facing_yaw if strafe and x.facing_yaw is not None else math.nan
         gait = x.gait
         intent = s.intent
         found = self.speeds_of.get(gait) if gait is None or type(gait) is str else None
@@ -178,39 +177,30 @@ class Frame:
             found = (intent, (g.forward, g.side, g.back))
             if gait is None or type(gait) is str:
                 self.speeds_of[gait] = found
-        self.speeds[0] = found[1]
+        st.speeds[0] = found[1]
         policy, prev = c.policy, c._prev_policy
-        self.interrupt[0] = policy is not prev and policy != prev and c._policy_interrupts(prev, policy)
+        st.interrupt[0] = policy is not prev and policy != prev and c._policy_interrupts(prev, policy)
         c._prev_policy = policy
         _, row, run_ends, min_segment, jump_margin = self._policy(policy)
-        self.subset_row[0] = row
+        st.subset_row[0] = row
 
         # 1-6. Intent, spikes, simulation and prediction, whether to search, the query (crowd_kernels.pre_search).
-        samples = len(kd.future_times)
-        desired_v, desired_yaw = np.empty((1, 3)), np.empty(1)
-        traj_pos, traj_dir = np.empty((1, samples, 3)), np.empty((1, samples, 3))
+        out = np.empty(self.out_length)
         query = np.empty((1, kd.features.shape[1]), dtype=np.float32)
-        reason, current = self.reason, self.current
-        ck.pre_search(dt, self.active, st.prm, self.stick, self.camera, self.strafe, self.facing, self.speeds,
-                      self.interrupt, self.subset_row, run_ends, kd.future_times, kd.starts, kd.stops, kd.durations,
-                      kd.fps, kd.layout, kd.features, kd.norm,
-                      st.sim_pos, st.sim_vel, st.sim_acc, st.sim_yaw, st.sim_w, st.has_prev, st.prev_dv,
-                      st.prev_dyaw, st.prev_vc, st.prev_rc, st.clock, st.search_timer, st.spike_timer,
-                      st.started, st.range_index, st.time, st.root_pos, st.root_yaw,
-                      desired_v, desired_yaw, traj_pos, traj_dir, self.traj_vel, reason, current, query)
-        why = int(reason[0])
-        cur = int(current[0])
-        started = bool(st.started[0])
+        ck.pre_search_row(dt, fb, ib, bb, out, query, offs, run_ends, kd.future_times, kd.starts, kd.stops,
+                          kd.durations, kd.fps, kd.layout, kd.features, kd.norm)
+        why = st.reason.item(0)
+        cur = st.current.item(0)
         events: list[dict[str, Any]] = []
         best = -1
         if why:
             # 6. The search request (as Character.steps makes it), answered by the caller.
-            clock = float(st.clock[0])
+            clock = st.clock.item(0)
             settings = policy.settings
             keep = settings.reselect_history_s
             c._selected = selected = [(f, t) for f, t in c._selected if clock - t < keep]
             tags = policy.tags
-            current_frame = cur if started and why != ck.RANGE_END and why != ck.SUBSET_END else None
+            current_frame = cur if st.started.item(0) and why != ck.RANGE_END and why != ck.SUBSET_END else None
             history = tuple((f, clock - t) for f, t in selected)
             q = query[0]
             if (tags is None or type(tags) is str) and type(settings) is SearchSettings and np.isfinite(q).all():
@@ -223,72 +213,65 @@ class Frame:
             c.last_request = request
             result = yield request
             c.last_search = result
-            best = self.best[0] = int(result.frame)
-            kept = self.kept[0] = bool(result.kept_current)
+            best = int(result.frame)
+            kept = bool(result.kept_current)
             cost = float(result.cost) if best >= 0 else None
-            if cost is not None:
-                self.cost[0] = cost
             continuing = result.continuing_cost
-            self.continuing[0] = math.nan if continuing is None else continuing
-        self.min_segment[0], self.jump_margin[0] = min_segment, jump_margin
+            st.best[0], st.kept[0] = best, kept
+            st.cost[0] = cost if cost is not None else 0.0
+            st.continuing[0] = math.nan if continuing is None else continuing
+        st.min_segment[0], st.jump_margin[0] = min_segment, jump_margin
         if blend is not None:
-            self.cut[0] = blend.mode == "none"
-            self.blend_halflife[0] = math.nan if blend.halflife is None else blend.halflife
+            st.cut[0] = blend.mode == "none"
+            st.blend_halflife[0] = math.nan if blend.halflife is None else blend.halflife
         else:
-            self.cut[0], self.blend_halflife[0] = False, math.nan
+            st.cut[0], st.blend_halflife[0] = False, math.nan
 
         # 6-11. Jump + inertialize, time, root motion and sync, pose, swing lift, foot locks (post_search).
-        joints = len(kd.parents)
-        out_rot, out_pos, out_global = np.empty((1, joints, 4)), np.empty((1, joints, 3)), np.empty((1, joints, 3))
-        root_rotation, matched = np.empty((1, 4)), np.empty((1, kd.matched_local.shape[1], 3))
         lift = c._lift
         if lift is not None:
             st.lift_pending[0] = math.nan if lift.pending is None else lift.pending
             st.lift_active[0], st.lift_watch[0] = lift.active, lift.watch
         data = kd.data
-        ck.post_search(dt, self.active, st.prm, reason, current, self.best, self.kept, self.cost, self.continuing,
-                       self.min_segment, self.jump_margin, self.cut, self.blend_halflife, self.subset_row, run_ends,
-                       kd.starts, kd.stops, kd.durations, kd.fps, kd.range_of_frame, data.rotations, data.positions,
-                       data.angular_velocities, data.velocities, kd.root_xz, kd.root_yaw, kd.parents, kd.roots,
-                       kd.contacts, kd.leg_rows, st.heights, self.lock_params, kd.matched_local, kd.lift_table,
-                       st.sim_pos, st.sim_yaw, st.clock, st.started, st.last_jump_clock, st.range_index, st.time,
-                       st.root_pos, st.root_yaw, st.rate, st.frame_start_yaw, st.animation_move, st.root_off,
-                       st.offset_halflife, st.off_rot, st.off_av, st.off_pos, st.off_vel, st.lock_state,
-                       st.lift_state, st.lift_pending, st.lift_active, st.lift_watch, self.hold, self.jumped,
-                       self.jump_from_range, self.jump_to_time, self.range_ended, out_rot, out_pos, out_global,
-                       root_rotation, self.db_frame, matched)
+        ck.post_search_row(dt, fb, ib, bb, out, offs, run_ends, kd.starts, kd.stops, kd.durations, kd.fps,
+                           kd.range_of_frame, data.rotations, data.positions, data.angular_velocities,
+                           data.velocities, kd.root_xz, kd.root_yaw, kd.parents, kd.roots, kd.contacts, kd.leg_rows,
+                           kd.matched_local, kd.lift_table)
         if lift is not None:
-            pending = float(st.lift_pending[0])
+            pending = st.lift_pending.item(0)
             lift.pending = None if pending != pending else pending
-            lift.active, lift.watch = bool(st.lift_active[0]), float(st.lift_watch[0])
-        range_index = int(st.range_index[0])
-        jumped = bool(self.jumped[0])
+            lift.active, lift.watch = st.lift_active.item(0), st.lift_watch.item(0)
+        range_index = st.range_index.item(0)
+        jumped = st.jumped.item(0)
         if why:
-            calm = ck.HOLDS[int(self.hold[0])]
+            calm = ck.HOLDS[st.hold.item(0)]
             events.append({"type": "search", "reason": ck.REASONS[why], "best_frame": best, "cost": cost,
                            "kept_current": kept or calm is not None, "current_frame": cur,
                            **({"held": calm} if calm is not None else {})})
             if jumped:
                 events.append({"type": "jump", "from_frame": cur, "to_frame": best,
-                               "from_range": int(self.jump_from_range[0]), "to_range": range_index,
-                               "to_time": float(self.jump_to_time[0])})
-                c._selected.append((best, float(st.clock[0])))
-        if self.range_ended[0]:
+                               "from_range": st.jump_from_range.item(0), "to_range": range_index,
+                               "to_time": st.jump_to_time.item(0)})
+                c._selected.append((best, st.clock.item(0)))
+        if st.range_ended.item(0):
             events.append({"type": "range_end", "range": range_index,
                            "db_frame": int(data.ranges[range_index][1]) - 1})
-        out = _NEW(FrameOutput)
-        out.__dict__.update({
-            "local_rotations": out_rot[0], "local_positions": out_pos[0], "global_positions": out_global[0],
-            "root_position": st.root_pos[0].copy(), "root_rotation": root_rotation[0],
-            "sim_position": st.sim_pos[0].copy(), "sim_yaw": float(st.sim_yaw[0]),
-            "desired_velocity": desired_v[0], "desired_yaw": float(desired_yaw[0]),
-            "range_index": range_index, "time": float(st.time[0]), "db_frame": int(self.db_frame[0]),
+        view = self._out
+        traj_pos, traj_dir = view(out, "traj_pos"), view(out, "traj_dir")
+        frame = _NEW(FrameOutput)
+        frame.__dict__.update({
+            "local_rotations": view(out, "out_rot"), "local_positions": view(out, "out_pos"),
+            "global_positions": view(out, "out_global"), "root_position": st.root_pos[0].copy(),
+            "root_rotation": view(out, "root_rotation"), "sim_position": st.sim_pos[0].copy(),
+            "sim_yaw": st.sim_yaw.item(0), "desired_velocity": view(out, "desired_v"),
+            "desired_yaw": out.item(self.out_fields["desired_yaw"][0]),
+            "range_index": range_index, "time": st.time.item(0), "db_frame": st.db_frame.item(0),
             "search": c.last_search,
-            "trajectory": traj_pos[0] if c._output_all else traj_pos[0][c._output_idx],
-            "trajectory_directions": traj_dir[0] if c._output_all else traj_dir[0][c._output_idx],
-            "matched_trajectory": matched[0], "trajectory_times": c._output_times,
+            "trajectory": traj_pos if c._output_all else traj_pos[c._output_idx],
+            "trajectory_directions": traj_dir if c._output_all else traj_dir[c._output_idx],
+            "matched_trajectory": view(out, "matched"), "trajectory_times": c._output_times,
             "searched": why != 0, "jumped": jumped, "events": events, "curves": {}})
-        return out
+        return frame
 
 
 __all__ = ["Frame", "KernelData", "covers", "kernel_data"]

@@ -571,3 +571,116 @@ def post_search(dt, active, prm, reason, current, best, kept, cost, continuing, 
         for k in range(matched_local.shape[1]):
             lx, lz = matched_local[f, k, 0], matched_local[f, k, 1]
             matched[i, k, 0], matched[i, k, 1], matched[i, k, 2] = rx + lx * c + lz * s, 0.0, rz - lx * s + lz * c
+
+
+# --- one character's row in four buffers (the crowd's kernels with N = 1, `engine.runtime.compiled_frame`) ---
+# A compiled call unboxes each array argument (~0.2-0.3 µs each): one character's frame passes its state,
+# per-frame arguments and outputs as views of four buffers (float64 state and arguments, int64, bool, and a
+# fresh float64 buffer of the frame's outputs) and the entries below carve the same views back out, in the
+# order of ROW_FIELDS: (name, buffer, shape) with shape in the sizes J joints, K legs, W foot-lock state
+# width, S trajectory samples, M matched samples, P settings columns, L foot-lock parameters.
+ROW_FIELDS = (
+    ("sim_pos", "f", (3,)), ("sim_vel", "f", (3,)), ("sim_acc", "f", (3,)), ("sim_yaw", "f", ()),
+    ("sim_w", "f", ()), ("prev_dv", "f", (3,)), ("prev_dyaw", "f", ()), ("prev_vc", "f", ()), ("prev_rc", "f", ()),
+    ("clock", "f", ()), ("search_timer", "f", ()), ("spike_timer", "f", ()), ("last_jump_clock", "f", ()),
+    ("time", "f", ()), ("root_pos", "f", (3,)), ("root_yaw", "f", ()), ("rate", "f", ()),
+    ("frame_start_yaw", "f", ()), ("animation_move", "f", (3,)), ("root_off", "f", (6,)),
+    ("offset_halflife", "f", ()), ("off_rot", "f", ("J", 3)), ("off_av", "f", ("J", 3)),
+    ("off_pos", "f", ("J", 3)), ("off_vel", "f", ("J", 3)), ("lock_state", "f", ("K", "W")),
+    ("heights", "f", ("K", 2)), ("lift_state", "f", ("K", 5)), ("lift_pending", "f", ()), ("lift_watch", "f", ()),
+    ("prm", "f", ("P",)), ("stick", "f", (2,)), ("camera", "f", ()), ("facing", "f", ()), ("speeds", "f", (3,)),
+    ("traj_vel", "f", ("S", 3)), ("cost", "f", ()), ("continuing", "f", ()), ("min_segment", "f", ()),
+    ("jump_margin", "f", ()), ("blend_halflife", "f", ()), ("jump_to_time", "f", ()), ("lock_params", "f", ("L",)),
+    ("range_index", "i", ()), ("subset_row", "i", ()), ("reason", "i", ()), ("current", "i", ()),
+    ("best", "i", ()), ("hold", "i", ()), ("jump_from_range", "i", ()), ("db_frame", "i", ()),
+    ("has_prev", "b", ()), ("started", "b", ()), ("lift_active", "b", ()), ("active", "b", ()),
+    ("strafe", "b", ()), ("interrupt", "b", ()), ("kept", "b", ()), ("cut", "b", ()), ("jumped", "b", ()),
+    ("range_ended", "b", ()),
+    ("desired_v", "o", (3,)), ("desired_yaw", "o", ()), ("traj_pos", "o", ("S", 3)), ("traj_dir", "o", ("S", 3)),
+    ("out_rot", "o", ("J", 4)), ("out_pos", "o", ("J", 3)), ("out_global", "o", ("J", 3)),
+    ("root_rotation", "o", (4,)), ("matched", "o", ("M", 3)),
+)
+(F_SIM_POS, F_SIM_VEL, F_SIM_ACC, F_SIM_YAW, F_SIM_W, F_PREV_DV, F_PREV_DYAW, F_PREV_VC, F_PREV_RC, F_CLOCK,
+ F_SEARCH_TIMER, F_SPIKE_TIMER, F_LAST_JUMP_CLOCK, F_TIME, F_ROOT_POS, F_ROOT_YAW, F_RATE, F_FRAME_START_YAW,
+ F_ANIMATION_MOVE, F_ROOT_OFF, F_OFFSET_HALFLIFE, F_OFF_ROT, F_OFF_AV, F_OFF_POS, F_OFF_VEL, F_LOCK_STATE,
+ F_HEIGHTS, F_LIFT_STATE, F_LIFT_PENDING, F_LIFT_WATCH, F_PRM, F_STICK, F_CAMERA, F_FACING, F_SPEEDS,
+ F_TRAJ_VEL, F_COST, F_CONTINUING, F_MIN_SEGMENT, F_JUMP_MARGIN, F_BLEND_HALFLIFE, F_JUMP_TO_TIME,
+ F_LOCK_PARAMS, F_RANGE_INDEX, F_SUBSET_ROW, F_REASON, F_CURRENT, F_BEST, F_HOLD, F_JUMP_FROM_RANGE,
+ F_DB_FRAME, F_HAS_PREV, F_STARTED, F_LIFT_ACTIVE, F_ACTIVE, F_STRAFE, F_INTERRUPT, F_KEPT, F_CUT, F_JUMPED,
+ F_RANGE_ENDED, F_DESIRED_V, F_DESIRED_YAW, F_TRAJ_POS, F_TRAJ_DIR, F_OUT_ROT, F_OUT_POS, F_OUT_GLOBAL,
+ F_ROOT_ROTATION, F_MATCHED) = range(len(ROW_FIELDS))
+
+
+def row_layout(sizes: dict) -> tuple[np.ndarray, dict]:
+    """The offsets table (len(ROW_FIELDS), 4) — start, then the shape after the leading 1 (padded with 1) —
+    and each buffer's length, for the given sizes (J, K, W, S, M, P, L)."""
+    table = np.ones((len(ROW_FIELDS), 4), dtype=np.int64)
+    lengths = {"f": 0, "i": 0, "b": 0, "o": 0}
+    for k, (_, buffer, shape) in enumerate(ROW_FIELDS):
+        dims = [sizes[d] if isinstance(d, str) else d for d in shape]
+        size = 1
+        for j, d in enumerate(dims):
+            table[k, 1 + j] = d
+            size *= d
+        table[k, 0] = lengths[buffer]
+        lengths[buffer] += size
+    return table, lengths
+
+
+@_njit
+def _v1(buf, offs, k):
+    s = offs[k, 0]
+    return buf[s:s + 1]
+
+
+@_njit
+def _v2(buf, offs, k):
+    s, a = offs[k, 0], offs[k, 1]
+    return buf[s:s + a].reshape((1, a))
+
+
+@_njit
+def _v3(buf, offs, k):
+    s, a, b = offs[k, 0], offs[k, 1], offs[k, 2]
+    return buf[s:s + a * b].reshape((1, a, b))
+
+
+@_njit
+def pre_search_row(dt, f, i, b, o, query, offs, run_ends, future_times, starts, stops, durations, fps, layout,
+                   features, norm):
+    """`pre_search` of one character whose row lives in the buffers f / i / b / o (ROW_FIELDS, offs)."""
+    pre_search(dt, _v1(b, offs, F_ACTIVE), _v2(f, offs, F_PRM), _v2(f, offs, F_STICK), _v1(f, offs, F_CAMERA),
+               _v1(b, offs, F_STRAFE), _v1(f, offs, F_FACING), _v2(f, offs, F_SPEEDS), _v1(b, offs, F_INTERRUPT),
+               _v1(i, offs, F_SUBSET_ROW), run_ends, future_times, starts, stops, durations, fps, layout, features,
+               norm, _v2(f, offs, F_SIM_POS), _v2(f, offs, F_SIM_VEL), _v2(f, offs, F_SIM_ACC),
+               _v1(f, offs, F_SIM_YAW), _v1(f, offs, F_SIM_W), _v1(b, offs, F_HAS_PREV), _v2(f, offs, F_PREV_DV),
+               _v1(f, offs, F_PREV_DYAW), _v1(f, offs, F_PREV_VC), _v1(f, offs, F_PREV_RC), _v1(f, offs, F_CLOCK),
+               _v1(f, offs, F_SEARCH_TIMER), _v1(f, offs, F_SPIKE_TIMER), _v1(b, offs, F_STARTED),
+               _v1(i, offs, F_RANGE_INDEX), _v1(f, offs, F_TIME), _v2(f, offs, F_ROOT_POS), _v1(f, offs, F_ROOT_YAW),
+               _v2(o, offs, F_DESIRED_V), _v1(o, offs, F_DESIRED_YAW), _v3(o, offs, F_TRAJ_POS),
+               _v3(o, offs, F_TRAJ_DIR), _v3(f, offs, F_TRAJ_VEL), _v1(i, offs, F_REASON), _v1(i, offs, F_CURRENT),
+               query)
+
+
+@_njit
+def post_search_row(dt, f, i, b, o, offs, run_ends, starts, stops, durations, fps, range_of_frame, rotations,
+                    positions, angular_velocities, velocities, root_xz, root_yaw_db, parents, roots, contacts,
+                    leg_rows, matched_local, lift_table):
+    """`post_search` of one character whose row lives in the buffers f / i / b / o (ROW_FIELDS, offs)."""
+    post_search(dt, _v1(b, offs, F_ACTIVE), _v2(f, offs, F_PRM), _v1(i, offs, F_REASON), _v1(i, offs, F_CURRENT),
+                _v1(i, offs, F_BEST), _v1(b, offs, F_KEPT), _v1(f, offs, F_COST), _v1(f, offs, F_CONTINUING),
+                _v1(f, offs, F_MIN_SEGMENT), _v1(f, offs, F_JUMP_MARGIN), _v1(b, offs, F_CUT),
+                _v1(f, offs, F_BLEND_HALFLIFE), _v1(i, offs, F_SUBSET_ROW), run_ends, starts, stops, durations, fps,
+                range_of_frame, rotations, positions, angular_velocities, velocities, root_xz, root_yaw_db, parents,
+                roots, contacts, leg_rows, _v3(f, offs, F_HEIGHTS), _v2(f, offs, F_LOCK_PARAMS), matched_local,
+                lift_table, _v2(f, offs, F_SIM_POS), _v1(f, offs, F_SIM_YAW), _v1(f, offs, F_CLOCK),
+                _v1(b, offs, F_STARTED), _v1(f, offs, F_LAST_JUMP_CLOCK), _v1(i, offs, F_RANGE_INDEX),
+                _v1(f, offs, F_TIME), _v2(f, offs, F_ROOT_POS), _v1(f, offs, F_ROOT_YAW), _v1(f, offs, F_RATE),
+                _v1(f, offs, F_FRAME_START_YAW), _v2(f, offs, F_ANIMATION_MOVE), _v2(f, offs, F_ROOT_OFF),
+                _v1(f, offs, F_OFFSET_HALFLIFE), _v3(f, offs, F_OFF_ROT), _v3(f, offs, F_OFF_AV),
+                _v3(f, offs, F_OFF_POS), _v3(f, offs, F_OFF_VEL), _v3(f, offs, F_LOCK_STATE),
+                _v3(f, offs, F_LIFT_STATE), _v1(f, offs, F_LIFT_PENDING), _v1(b, offs, F_LIFT_ACTIVE),
+                _v1(f, offs, F_LIFT_WATCH), _v1(i, offs, F_HOLD), _v1(b, offs, F_JUMPED),
+                _v1(i, offs, F_JUMP_FROM_RANGE), _v1(f, offs, F_JUMP_TO_TIME), _v1(b, offs, F_RANGE_ENDED),
+                _v3(o, offs, F_OUT_ROT), _v3(o, offs, F_OUT_POS), _v3(o, offs, F_OUT_GLOBAL),
+                _v2(o, offs, F_ROOT_ROTATION), _v1(i, offs, F_DB_FRAME), _v3(o, offs, F_MATCHED))

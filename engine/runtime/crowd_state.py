@@ -128,6 +128,42 @@ class CrowdState:
             lift.active, lift.watch = bool(self.lift_active[i]), float(self.lift_watch[i])
 
 
+def packed_row(joints: int, legs: int, samples: int, matched: int, lock_params: int) -> CrowdState:
+    """One character's CrowdState whose arrays are views of three buffers (`crowd_kernels.ROW_FIELDS`), with
+    the frame's argument rows beside them (stick, speeds, reason, best, ...: the same names as the kernels'
+    arguments), so that `crowd_kernels.pre_search_row` / `post_search_row` take the whole row as a few
+    arrays. `st.buffers` is (f, i, b), `st.offsets` the table, `st.out_length` the frame outputs' buffer
+    length; the fields' initial values are `CrowdState`'s."""
+    sizes = {"J": joints, "K": legs, "W": ck_state_width(), "S": samples, "M": matched, "P": ck.N_PARAMS,
+             "L": lock_params}
+    table, lengths = ck.row_layout(sizes)
+    buffers = {"f": np.zeros(lengths["f"]), "i": np.zeros(lengths["i"], dtype=np.int64),
+               "b": np.zeros(lengths["b"], dtype=np.bool_)}
+    st = object.__new__(CrowdState)
+    for k, (name, kind, _) in enumerate(ck.ROW_FIELDS):
+        if kind != "o":
+            setattr(st, name, row_view(buffers[kind], table, k))
+    st.heights[...] = np.nan
+    st.lift_pending[...] = np.nan
+    st.continuing[...] = np.nan
+    st.blend_halflife[...] = np.nan
+    st.best[...] = -1
+    st.subset_row[...] = -1
+    st.active[...] = True
+    st.buffers = (buffers["f"], buffers["i"], buffers["b"])
+    st.offsets = table
+    st.out_length = lengths["o"]
+    return st
+
+
+def row_view(buffer: np.ndarray, table: np.ndarray, k: int) -> np.ndarray:
+    """Field k of `crowd_kernels.ROW_FIELDS` in its buffer: shape (1, ...) as the kernels carve it."""
+    start, a, b, _ = table[k].tolist()
+    ndim = len(ck.ROW_FIELDS[k][2])
+    shape = (1,) if ndim == 0 else (1, a) if ndim == 1 else (1, a, b)
+    return buffer[start:start + a * b].reshape(shape)
+
+
 def ck_state_width() -> int:
     """Columns of one leg's foot-lock state (`footlock.FootLockState.data`)."""
     from engine.runtime.footlock import FootLockState
@@ -135,4 +171,4 @@ def ck_state_width() -> int:
     return FootLockState.empty(1).data.shape[1]
 
 
-__all__ = ["CrowdState", "settings_row"]
+__all__ = ["CrowdState", "packed_row", "row_view", "settings_row"]

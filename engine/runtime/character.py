@@ -168,7 +168,7 @@ class Character(ArrayState):
         # (with the compiled frame's argument rows beside them: compiled_frame.py)
         self._st = packed_row(db.skeleton.num_joints, len(self._legs), len(self._future_times),
                               len(self._output_times) if self._matched_channel is not None else 0,
-                              len(foot_lock_params(settings.foot_lock, 1.0 / 60.0)))
+                              len(foot_lock_params(settings.foot_lock, 1.0 / 60.0)), db.features.shape[1])
         start = np.array(settings.start_position, dtype=np.float64)
         start[1] = 0.0
         self.sim = SimState.at(start, settings.start_yaw)

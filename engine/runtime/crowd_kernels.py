@@ -259,11 +259,26 @@ def pre_search(dt, active, prm, stick, camera_yaw, strafe, facing_in, speeds, po
     for the searching characters, query (N, D) float32. layout (L, 4): per trajectory column pair its
     kind (0 position, 1 direction, 2 velocity), sample and x / z columns; norm (D, 2): feature mean, scale."""
     n_times = future_times.shape[0]
-    at = np.empty(n_times + 1)
-    positions, velocities = np.empty((n_times + 1, 3)), np.empty((n_times + 1, 3))
-    directions, out = np.empty((n_times, 3)), np.empty(4)
-    goal = np.zeros(3)
-    raw = np.empty(features.shape[1])
+    _pre_search(dt, active, prm, stick, camera_yaw, strafe, facing_in, speeds, policy_interrupt, subset_row,
+                run_ends, future_times, starts, stops, durations, fps, layout, features, norm,
+                sim_pos, sim_vel, sim_acc, sim_yaw, sim_w, has_prev, prev_dv, prev_dyaw, prev_vc, prev_rc,
+                clock, search_timer, spike_timer, started, range_index, time, root_pos, root_yaw,
+                desired_v, desired_yaw, traj_pos, traj_dir, traj_vel, reason, current, query,
+                np.empty(n_times + 1), np.empty((n_times + 1, 3)), np.empty((n_times + 1, 3)), np.empty((n_times, 3)),
+                np.empty(4), np.zeros(3), np.empty(features.shape[1]))
+
+
+@_njit
+def _pre_search(dt, active, prm, stick, camera_yaw, strafe, facing_in, speeds, policy_interrupt, subset_row,
+                run_ends, future_times, starts, stops, durations, fps, layout, features, norm,
+                sim_pos, sim_vel, sim_acc, sim_yaw, sim_w, has_prev, prev_dv, prev_dyaw, prev_vc, prev_rc,
+                clock, search_timer, spike_timer, started, range_index, time, root_pos, root_yaw,
+                desired_v, desired_yaw, traj_pos, traj_dir, traj_vel, reason, current, query,
+                at, positions, velocities, directions, out, goal, raw):
+    """`pre_search` with its scratch rows given (at (S + 1,), positions / velocities (S + 1, 3), directions
+    (S, 3), out (4,), goal (3,), raw (D,)): one character's frame allocates nothing."""
+    n_times = future_times.shape[0]
+    goal[1] = 0.0
     for i in range(active.shape[0]):
         if not active[i]:
             continue
@@ -395,15 +410,37 @@ def post_search(dt, active, prm, reason, current, best, kept, cost, continuing, 
     jump_margin its policy's rules; cut / blend_halflife (NaN: the settings') the tick's blend. Writes the
     state in place and hold (calm-hold code), jumped, jump_from_range, jump_to_time, range_ended, the
     pose (N, J, ...), root_rotation (N, 4), db_frame and matched (N, S, 3)."""
-    joints = parents.shape[0]
-    src_rot, dst_rot = np.empty((joints, 4)), np.empty((joints, 4))
-    src_pos, src_av, src_vel = np.empty((joints, 3)), np.empty((joints, 3)), np.empty((joints, 3))
-    dst_pos, dst_av, dst_vel = np.empty((joints, 3)), np.empty((joints, 3)), np.empty((joints, 3))
-    new_rot, new_av, new_pos, new_vel = (np.empty((joints, 3)), np.empty((joints, 3)), np.empty((joints, 3)),
-                                         np.empty((joints, 3)))
+    joints, feet = parents.shape[0], leg_rows.shape[0]
+    e4, e3 = np.empty((joints, 4)), np.empty((joints, 3))
+    _post_search(dt, active, prm, reason, current, best, kept, cost, continuing, min_segment, jump_margin,
+                 cut, blend_halflife, subset_row, run_ends, starts, stops, durations, fps, range_of_frame,
+                 rotations, positions, angular_velocities, velocities, root_xz, root_yaw_db, parents, roots,
+                 contacts, leg_rows, heights, lock_params, matched_local, lift_table,
+                 sim_pos, sim_yaw, clock, started, last_jump_clock, range_index, time, root_pos, root_yaw,
+                 rate, frame_start_yaw, animation_move, root_off, offset_halflife,
+                 off_rot, off_av, off_pos, off_vel, lock_state, lift_state, lift_pending, lift_active, lift_watch,
+                 hold, jumped, jump_from_range, jump_to_time, range_ended, out_rot, out_pos, out_global,
+                 root_rotation, db_frame, matched,
+                 e4, np.empty_like(e4), e3, np.empty_like(e3), np.empty_like(e3), np.empty_like(e3), np.empty_like(e3),
+                 np.empty_like(e3), np.empty_like(e3), np.empty_like(e3), np.empty_like(e3), np.empty_like(e3),
+                 np.empty(feet, dtype=np.bool_), np.empty(13))
+
+
+@_njit
+def _post_search(dt, active, prm, reason, current, best, kept, cost, continuing, min_segment, jump_margin,
+                 cut, blend_halflife, subset_row, run_ends, starts, stops, durations, fps, range_of_frame,
+                 rotations, positions, angular_velocities, velocities, root_xz, root_yaw_db, parents, roots,
+                 contacts, leg_rows, heights, lock_params, matched_local, lift_table,
+                 sim_pos, sim_yaw, clock, started, last_jump_clock, range_index, time, root_pos, root_yaw,
+                 rate, frame_start_yaw, animation_move, root_off, offset_halflife,
+                 off_rot, off_av, off_pos, off_vel, lock_state, lift_state, lift_pending, lift_active, lift_watch,
+                 hold, jumped, jump_from_range, jump_to_time, range_ended, out_rot, out_pos, out_global,
+                 root_rotation, db_frame, matched,
+                 src_rot, dst_rot, src_pos, src_av, src_vel, dst_pos, dst_av, dst_vel, new_rot, new_av, new_pos,
+                 new_vel, foot_contacts, lift_params):
+    """`post_search` with its scratch rows given ((J, 4) x 2, (J, 3) x 10, foot_contacts (K,) bool,
+    lift_params (13,)): one character's frame allocates nothing."""
     feet = leg_rows.shape[0]
-    foot_contacts = np.empty(feet, dtype=np.bool_)
-    lift_params = np.empty(13)
     for i in range(active.shape[0]):
         if not active[i]:
             continue
@@ -578,7 +615,8 @@ def post_search(dt, active, prm, reason, current, best, kept, cost, continuing, 
 # per-frame arguments and outputs as views of four buffers (float64 state and arguments, int64, bool, and a
 # fresh float64 buffer of the frame's outputs) and the entries below carve the same views back out, in the
 # order of ROW_FIELDS: (name, buffer, shape) with shape in the sizes J joints, K legs, W foot-lock state
-# width, S trajectory samples, M matched samples, P settings columns, L foot-lock parameters.
+# width, S trajectory samples (T = S + 1), M matched samples, P settings columns, L foot-lock parameters, D
+# feature dimensions; the fields named with a leading underscore are the kernels' scratch.
 ROW_FIELDS = (
     ("sim_pos", "f", (3,)), ("sim_vel", "f", (3,)), ("sim_acc", "f", (3,)), ("sim_yaw", "f", ()),
     ("sim_w", "f", ()), ("prev_dv", "f", (3,)), ("prev_dyaw", "f", ()), ("prev_vc", "f", ()), ("prev_rc", "f", ()),
@@ -599,6 +637,13 @@ ROW_FIELDS = (
     ("desired_v", "o", (3,)), ("desired_yaw", "o", ()), ("traj_pos", "o", ("S", 3)), ("traj_dir", "o", ("S", 3)),
     ("out_rot", "o", ("J", 4)), ("out_pos", "o", ("J", 3)), ("out_global", "o", ("J", 3)),
     ("root_rotation", "o", (4,)), ("matched", "o", ("M", 3)),
+    # The kernels' scratch rows (`_pre_search`, `_post_search`), carved without the leading 1.
+    ("_at", "f", ("T",)), ("_positions", "f", ("T", 3)), ("_velocities", "f", ("T", 3)), ("_directions", "f", ("S", 3)),
+    ("_out", "f", (4,)), ("_goal", "f", (3,)), ("_raw", "f", ("D",)),
+    ("_src_rot", "f", ("J", 4)), ("_dst_rot", "f", ("J", 4)), ("_src_pos", "f", ("J", 3)), ("_src_av", "f", ("J", 3)),
+    ("_src_vel", "f", ("J", 3)), ("_dst_pos", "f", ("J", 3)), ("_dst_av", "f", ("J", 3)), ("_dst_vel", "f", ("J", 3)),
+    ("_new_rot", "f", ("J", 3)), ("_new_av", "f", ("J", 3)), ("_new_pos", "f", ("J", 3)), ("_new_vel", "f", ("J", 3)),
+    ("_lift_params", "f", (13,)), ("_foot_contacts", "b", ("K",)),
 )
 (F_SIM_POS, F_SIM_VEL, F_SIM_ACC, F_SIM_YAW, F_SIM_W, F_PREV_DV, F_PREV_DYAW, F_PREV_VC, F_PREV_RC, F_CLOCK,
  F_SEARCH_TIMER, F_SPIKE_TIMER, F_LAST_JUMP_CLOCK, F_TIME, F_ROOT_POS, F_ROOT_YAW, F_RATE, F_FRAME_START_YAW,
@@ -608,12 +653,14 @@ ROW_FIELDS = (
  F_LOCK_PARAMS, F_RANGE_INDEX, F_SUBSET_ROW, F_REASON, F_CURRENT, F_BEST, F_HOLD, F_JUMP_FROM_RANGE,
  F_DB_FRAME, F_HAS_PREV, F_STARTED, F_LIFT_ACTIVE, F_ACTIVE, F_STRAFE, F_INTERRUPT, F_KEPT, F_CUT, F_JUMPED,
  F_RANGE_ENDED, F_DESIRED_V, F_DESIRED_YAW, F_TRAJ_POS, F_TRAJ_DIR, F_OUT_ROT, F_OUT_POS, F_OUT_GLOBAL,
- F_ROOT_ROTATION, F_MATCHED) = range(len(ROW_FIELDS))
+ F_ROOT_ROTATION, F_MATCHED, F_AT, F_POSITIONS, F_VELOCITIES, F_DIRECTIONS, F_OUT, F_GOAL, F_RAW, F_SRC_ROT,
+ F_DST_ROT, F_SRC_POS, F_SRC_AV, F_SRC_VEL, F_DST_POS, F_DST_AV, F_DST_VEL, F_NEW_ROT, F_NEW_AV, F_NEW_POS,
+ F_NEW_VEL, F_LIFT_PARAMS, F_FOOT_CONTACTS) = range(len(ROW_FIELDS))
 
 
 def row_layout(sizes: dict) -> tuple[np.ndarray, dict]:
     """The offsets table (len(ROW_FIELDS), 4) — start, then the shape after the leading 1 (padded with 1) —
-    and each buffer's length, for the given sizes (J, K, W, S, M, P, L)."""
+    and each buffer's length, for the given sizes (J, K, W, S, T, M, P, L, D)."""
     table = np.ones((len(ROW_FIELDS), 4), dtype=np.int64)
     lengths = {"f": 0, "i": 0, "b": 0, "o": 0}
     for k, (_, buffer, shape) in enumerate(ROW_FIELDS):
@@ -646,10 +693,22 @@ def _v3(buf, offs, k):
 
 
 @_njit
+def _w1(buf, offs, k):
+    s = offs[k, 0]
+    return buf[s:s + offs[k, 1]]
+
+
+@_njit
+def _w2(buf, offs, k):
+    s, a, b = offs[k, 0], offs[k, 1], offs[k, 2]
+    return buf[s:s + a * b].reshape((a, b))
+
+
+@_njit
 def pre_search_row(dt, f, i, b, o, query, offs, run_ends, future_times, starts, stops, durations, fps, layout,
                    features, norm):
     """`pre_search` of one character whose row lives in the buffers f / i / b / o (ROW_FIELDS, offs)."""
-    pre_search(dt, _v1(b, offs, F_ACTIVE), _v2(f, offs, F_PRM), _v2(f, offs, F_STICK), _v1(f, offs, F_CAMERA),
+    _pre_search(dt, _v1(b, offs, F_ACTIVE), _v2(f, offs, F_PRM), _v2(f, offs, F_STICK), _v1(f, offs, F_CAMERA),
                _v1(b, offs, F_STRAFE), _v1(f, offs, F_FACING), _v2(f, offs, F_SPEEDS), _v1(b, offs, F_INTERRUPT),
                _v1(i, offs, F_SUBSET_ROW), run_ends, future_times, starts, stops, durations, fps, layout, features,
                norm, _v2(f, offs, F_SIM_POS), _v2(f, offs, F_SIM_VEL), _v2(f, offs, F_SIM_ACC),
@@ -659,7 +718,8 @@ def pre_search_row(dt, f, i, b, o, query, offs, run_ends, future_times, starts, 
                _v1(i, offs, F_RANGE_INDEX), _v1(f, offs, F_TIME), _v2(f, offs, F_ROOT_POS), _v1(f, offs, F_ROOT_YAW),
                _v2(o, offs, F_DESIRED_V), _v1(o, offs, F_DESIRED_YAW), _v3(o, offs, F_TRAJ_POS),
                _v3(o, offs, F_TRAJ_DIR), _v3(f, offs, F_TRAJ_VEL), _v1(i, offs, F_REASON), _v1(i, offs, F_CURRENT),
-               query)
+               query, _w1(f, offs, F_AT), _w2(f, offs, F_POSITIONS), _w2(f, offs, F_VELOCITIES),
+               _w2(f, offs, F_DIRECTIONS), _w1(f, offs, F_OUT), _w1(f, offs, F_GOAL), _w1(f, offs, F_RAW))
 
 
 @_njit
@@ -667,7 +727,7 @@ def post_search_row(dt, f, i, b, o, offs, run_ends, starts, stops, durations, fp
                     positions, angular_velocities, velocities, root_xz, root_yaw_db, parents, roots, contacts,
                     leg_rows, matched_local, lift_table):
     """`post_search` of one character whose row lives in the buffers f / i / b / o (ROW_FIELDS, offs)."""
-    post_search(dt, _v1(b, offs, F_ACTIVE), _v2(f, offs, F_PRM), _v1(i, offs, F_REASON), _v1(i, offs, F_CURRENT),
+    _post_search(dt, _v1(b, offs, F_ACTIVE), _v2(f, offs, F_PRM), _v1(i, offs, F_REASON), _v1(i, offs, F_CURRENT),
                 _v1(i, offs, F_BEST), _v1(b, offs, F_KEPT), _v1(f, offs, F_COST), _v1(f, offs, F_CONTINUING),
                 _v1(f, offs, F_MIN_SEGMENT), _v1(f, offs, F_JUMP_MARGIN), _v1(b, offs, F_CUT),
                 _v1(f, offs, F_BLEND_HALFLIFE), _v1(i, offs, F_SUBSET_ROW), run_ends, starts, stops, durations, fps,
@@ -683,4 +743,8 @@ def post_search_row(dt, f, i, b, o, offs, run_ends, starts, stops, durations, fp
                 _v1(f, offs, F_LIFT_WATCH), _v1(i, offs, F_HOLD), _v1(b, offs, F_JUMPED),
                 _v1(i, offs, F_JUMP_FROM_RANGE), _v1(f, offs, F_JUMP_TO_TIME), _v1(b, offs, F_RANGE_ENDED),
                 _v3(o, offs, F_OUT_ROT), _v3(o, offs, F_OUT_POS), _v3(o, offs, F_OUT_GLOBAL),
-                _v2(o, offs, F_ROOT_ROTATION), _v1(i, offs, F_DB_FRAME), _v3(o, offs, F_MATCHED))
+                _v2(o, offs, F_ROOT_ROTATION), _v1(i, offs, F_DB_FRAME), _v3(o, offs, F_MATCHED),
+                _w2(f, offs, F_SRC_ROT), _w2(f, offs, F_DST_ROT), _w2(f, offs, F_SRC_POS), _w2(f, offs, F_SRC_AV),
+                _w2(f, offs, F_SRC_VEL), _w2(f, offs, F_DST_POS), _w2(f, offs, F_DST_AV), _w2(f, offs, F_DST_VEL),
+                _w2(f, offs, F_NEW_ROT), _w2(f, offs, F_NEW_AV), _w2(f, offs, F_NEW_POS), _w2(f, offs, F_NEW_VEL),
+                _w1(b, offs, F_FOOT_CONTACTS), _w1(f, offs, F_LIFT_PARAMS))

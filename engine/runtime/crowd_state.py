@@ -128,20 +128,20 @@ class CrowdState:
             lift.active, lift.watch = bool(self.lift_active[i]), float(self.lift_watch[i])
 
 
-def packed_row(joints: int, legs: int, samples: int, matched: int, lock_params: int) -> CrowdState:
+def packed_row(joints: int, legs: int, samples: int, matched: int, lock_params: int, dims: int) -> CrowdState:
     """One character's CrowdState whose arrays are views of three buffers (`crowd_kernels.ROW_FIELDS`), with
     the frame's argument rows beside them (stick, speeds, reason, best, ...: the same names as the kernels'
     arguments), so that `crowd_kernels.pre_search_row` / `post_search_row` take the whole row as a few
-    arrays. `st.buffers` is (f, i, b), `st.offsets` the table, `st.out_length` the frame outputs' buffer
+    arrays (and the kernels' scratch rows, so that a frame allocates nothing). `st.buffers` is (f, i, b), `st.offsets` the table, `st.out_length` the frame outputs' buffer
     length; the fields' initial values are `CrowdState`'s."""
-    sizes = {"J": joints, "K": legs, "W": ck_state_width(), "S": samples, "M": matched, "P": ck.N_PARAMS,
-             "L": lock_params}
+    sizes = {"J": joints, "K": legs, "W": ck_state_width(), "S": samples, "T": samples + 1, "M": matched,
+             "P": ck.N_PARAMS, "L": lock_params, "D": dims}
     table, lengths = ck.row_layout(sizes)
     buffers = {"f": np.zeros(lengths["f"]), "i": np.zeros(lengths["i"], dtype=np.int64),
                "b": np.zeros(lengths["b"], dtype=np.bool_)}
     st = object.__new__(CrowdState)
     for k, (name, kind, _) in enumerate(ck.ROW_FIELDS):
-        if kind != "o":
+        if kind != "o" and not name.startswith("_"):  # (the scratch rows only the kernels carve)
             setattr(st, name, row_view(buffers[kind], table, k))
     st.heights[...] = np.nan
     st.lift_pending[...] = np.nan

@@ -203,7 +203,8 @@ class Frame:
             current_frame = cur if st.started.item(0) and why != ck.RANGE_END and why != ck.SUBSET_END else None
             history = tuple((f, clock - t) for f, t in selected)
             q = query[0]
-            if (tags is None or type(tags) is str) and type(settings) is SearchSettings and np.isfinite(q).all():
+            # (q @ q is finite when every value is; a huge one may overflow it: then the constructor checks)
+            if (tags is None or type(tags) is str) and type(settings) is SearchSettings and math.isfinite(q @ q):
                 request = _NEW(SearchRequest)  # the checked record, filled at once (q is already float32 (D,))
                 request.__dict__.update({"query": q, "tags": tags, "current_frame": current_frame,
                                          "settings": settings, "history": _normalise_history(history)})
@@ -220,12 +221,13 @@ class Frame:
             st.best[0], st.kept[0] = best, kept
             st.cost[0] = cost if cost is not None else 0.0
             st.continuing[0] = math.nan if continuing is None else continuing
-        st.min_segment[0], st.jump_margin[0] = min_segment, jump_margin
-        if blend is not None:
-            st.cut[0] = blend.mode == "none"
-            st.blend_halflife[0] = math.nan if blend.halflife is None else blend.halflife
-        else:
-            st.cut[0], st.blend_halflife[0] = False, math.nan
+            # (the calm rules and the blend are read only after a search)
+            st.min_segment[0], st.jump_margin[0] = min_segment, jump_margin
+            if blend is not None:
+                st.cut[0] = blend.mode == "none"
+                st.blend_halflife[0] = math.nan if blend.halflife is None else blend.halflife
+            else:
+                st.cut[0], st.blend_halflife[0] = False, math.nan
 
         # 6-11. Jump + inertialize, time, root motion and sync, pose, swing lift, foot locks (post_search).
         lift = c._lift

@@ -75,11 +75,16 @@ def played_clip_figures(db: MotionDatabase, range_index: npt.NDArray[np.int64], 
     return om.summarise(samples, weights)
 
 
-def played_local_velocity(db: MotionDatabase, db_frame: npt.NDArray[np.int64]) -> FloatArray:
-    """(N, 2) the played frames' root velocity (x lateral, z forward) in their clip's own root frame."""
+def played_local_velocity(db: MotionDatabase, db_frame: npt.NDArray[np.int64],
+                          warp_angle: FloatArray | None = None) -> FloatArray:
+    """(N, 2) the played frames' root velocity (x lateral, z forward) in their clip's own root frame,
+    turned by the orientation warp's angle per frame where given: the direction the output's lower body
+    travels (the warp turns the hips and legs by it about +Y, the upper body keeps the root's facing)."""
     frames = np.asarray(db_frame, dtype=np.int64)
-    local = quat.inv_rotate(np.asarray(db.root_rotations[frames], dtype=np.float64),
-                            np.asarray(db.root_velocities[frames], dtype=np.float64))
+    velocity = np.asarray(db.root_velocities[frames], dtype=np.float64)
+    if warp_angle is not None and np.any(np.asarray(warp_angle) != 0.0):
+        velocity = quat.rotate(quat.from_yaw(np.asarray(warp_angle, dtype=np.float64)), velocity)
+    local = quat.inv_rotate(np.asarray(db.root_rotations[frames], dtype=np.float64), velocity)
     return local[:, [0, 2]]
 
 
@@ -110,7 +115,8 @@ def run_quality(record: Any, db: MotionDatabase, settings: m.MetricSettings = m.
         "foot_skate_cm_s": out["foot_skate_cm_s"],
         "touchdown_skid_m_s": out["touchdown_skid_m_s"],
         "acc_p99_ratio": _ratio(out["acc_p99_m_s2"], raw["acc_p99_m_s2"]),
-        "direction_compliance": m.direction_compliance(commanded, played_local_velocity(db, record.db_frame),
+        "direction_compliance": m.direction_compliance(commanded, played_local_velocity(
+            db, record.db_frame, getattr(record, "warp_angle", None)),
                                                        settings),
         "raw_foot_skate_cm_s": raw["foot_skate_cm_s"],
         "raw_touchdown_skid_m_s": raw["touchdown_skid_m_s"],

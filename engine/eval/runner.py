@@ -79,6 +79,9 @@ class RunRecord:
     # The SearchRequest of each search event, in order (None where the controller does not expose it):
     # `write_run` ranks each one's candidates for the viewer's search debugger (engine.search.explain).
     search_requests: tuple[Any, ...] = ()
+    # (N,) the orientation warp's turn of the lower body per frame (rad; FrameOutput.warp_angle, 0 without
+    # warping): the output's legs travel along the played clip's direction turned by it (direction compliance).
+    warp_angle: FloatArray | None = None
 
 
 def steps(duration: float, fps: float) -> FloatArray:
@@ -125,7 +128,8 @@ def run_scenario(controller: Any, script: ScriptedInput, dts: Sequence[float], d
 
 _RECORDED = ("t", "global_positions", "local_rotations", "local_positions", "root_positions", "root_yaw",
              "sim_positions", "sim_yaw", "desired_velocity", "desired_yaw", "desired_trajectory",
-             "matched_trajectory", "db_frame", "range_index", "time", "state", "searched", "jumped", "in_subset")
+             "matched_trajectory", "db_frame", "range_index", "time", "state", "searched", "jumped", "in_subset",
+             "warp_angle")
 
 
 def _record(rows: dict[str, list[Any]], out: Any, now: float, state: str, in_subset: bool) -> None:
@@ -149,6 +153,7 @@ def _record(rows: dict[str, list[Any]], out: Any, now: float, state: str, in_sub
     rows["searched"].append(out.searched)
     rows["jumped"].append(out.jumped)
     rows["in_subset"].append(in_subset)
+    rows["warp_angle"].append(float(getattr(out, "warp_angle", 0.0)))
 
 
 def _finish(name: str, rows: dict[str, list[Any]], events: list[dict[str, Any]],

@@ -56,7 +56,8 @@ class FrameOutput:
     any); trajectory / trajectory_directions (S, 3): the predicted world samples at `trajectory_times`;
     matched_trajectory (S, 3): the current database frame's trajectory samples placed in the world;
     searched / jumped: whether this frame searched / jumped; events: dicts with a `type`;
-    curves: montage curve name -> value this tick (a graph character's montages; empty otherwise).
+    curves: montage curve name -> value this tick (a graph character's montages; empty otherwise);
+    warp_angle: the orientation warp's turn of the lower body (rad, 0 without warping).
     """
 
     local_rotations: FloatArray
@@ -80,6 +81,7 @@ class FrameOutput:
     jumped: bool
     events: list[dict[str, Any]]
     curves: dict[str, float] = field(default_factory=dict)
+    warp_angle: float = 0.0  # rad: the orientation warp's hips turn this frame (engine.runtime.warp; 0 when off)
 
     @property
     def root_yaw(self) -> float:
@@ -317,7 +319,10 @@ class Character:
             # every frame rate searches at nearly the same moments.
             while self._search_timer <= 0.0:
                 self._search_timer += s.search_interval
-            query = self._query(current, traj_pos, traj_dir, traj_vel)
+            q_pos, q_vel = traj_pos, traj_vel
+            if s.warp.orientation and s.warp.match:  # 6w. warp-aware matching (engine.runtime.warp)
+                q_pos, q_vel = self._warp_turned(traj_pos, traj_vel)
+            query = self._query(current, q_pos, traj_dir, q_vel)
             self._selected = [(f, t) for f, t in self._selected
                               if self.clock - t < self.policy.settings.reselect_history_s]
             request = SearchRequest(
@@ -434,7 +439,7 @@ class Character:
             "range_index": range_index, "time": time, "db_frame": db_frame, "search": self.last_search,
             "trajectory": self._output_samples(traj_pos), "trajectory_directions": self._output_samples(traj_dir),
             "matched_trajectory": matched, "trajectory_times": self._output_times,
-            "searched": searched, "jumped": jumped, "events": events, "curves": {}})
+            "searched": searched, "jumped": jumped, "events": events, "curves": {}, "warp_angle": self._warp.angle})
         return out
 
     def apply_root_motion(self, translation: npt.ArrayLike, yaw: float, weight: float) -> tuple[FloatArray, float]:
@@ -469,6 +474,23 @@ class Character:
         travel = (vx / speed, vz / speed) if speed > 1e-9 else (0.0, 0.0)
         warped = self._apply_warp(self._warp, self._parents, local_rot, local_pos, self._legs, travel)
         return global_positions if warped is None else warped
+
+    def _warp_turned(self, positions: FloatArray, velocities: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """6w. The predicted travel (positions about the root, velocities) turned back by the orientation
+        warp the current clip would take toward the simulation's travel: a clip within the warp's reach of
+        the prediction matches as well as one that travels along it (facings are left alone)."""
+        wx, wz, _ = self._world_root_velocity(self.range_index, self.time)
+        vx, vz = float(self.sim.velocity[0]), float(self.sim.velocity[2])
+        angle = warp_targets((wx, wz), (vx, vz), self.settings.warp)[0]
+        if angle == 0.0:
+            return positions, velocities
+        c, s = math.cos(-angle), math.sin(-angle)
+        rx, rz = float(self.root_position[0]), float(self.root_position[2])
+        pos, vel = positions.copy(), velocities.copy()
+        px, pz = positions[:, 0] - rx, positions[:, 2] - rz
+        pos[:, 0], pos[:, 2] = rx + px * c + pz * s, rz - px * s + pz * c
+        vel[:, 0], vel[:, 2] = velocities[:, 0] * c + velocities[:, 2] * s, -velocities[:, 0] * s + velocities[:, 2] * c
+        return pos, vel
 
     def _lift_swing_feet(self, local_rot: FloatArray, global_positions: FloatArray, i0: int, i1: int, u: float,
                          dt: float) -> None:

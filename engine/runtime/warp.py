@@ -9,6 +9,11 @@ lengthens or shortens each foot's offset from the hips along the direction of tr
 between two clips does not skate. Both run after the pose is sampled and before foot locking, which
 then holds planted feet where they land. Both are off by default.
 
+Warp-aware matching (`match`, with `orientation`): a search sees the predicted travel (positions and
+velocities, not the facings) turned back by the angle the warp would give the clip now playing, so a clip
+that travels within `max_angle` of the prediction costs what one travelling along it would
+(`Character._warp_turned`).
+
 `apply_warp` is the numpy reference; `apply_warp_compiled` computes the same in one compiled pass (the
 scalar helpers of engine.runtime.scalar and the leg IK of engine.runtime.footlock, numba when installed),
 so a warped frame costs about what an unwarped one does. A Character uses the compiled one with the
@@ -42,6 +47,7 @@ class WarpSettings:
     max_stride_ratio: float = 1.25  # strides scale within [1 / this, this]
     min_speed: float = 0.4  # below this clip or simulated speed nothing is warped (standing, turning on the spot)
     halflife: float = 0.1  # s: the warp follows its target with this halflife (no pops when it changes)
+    match: bool = False  # with orientation: searches see the predicted travel turned back by the warp the clip would take
 
 
 @dataclass

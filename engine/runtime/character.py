@@ -429,7 +429,7 @@ class Character:
         if self._learned is not None:
             db_frame, range_index, time = self._learned.report(db_frame)
         # FrameOutput(...) with every field, its instance dict filled at once (the frozen dataclass's
-        # __init__ sets each of its 21 fields through object.__setattr__): the same record.
+        # __init__ sets each of its 22 fields through object.__setattr__): the same record.
         out = _NEW(FrameOutput)
         out.__dict__.update({
             "local_rotations": local_rot, "local_positions": local_pos, "global_positions": global_positions,

@@ -32,7 +32,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="gameplay graph whose states' tag queries the projector learns (repeatable)")
     parser.add_argument("--subsets", nargs="+", default=[], metavar="QUERY",
                         help="more tag queries the projector learns (every frame is always one)")
-    parser.add_argument("--latent", type=int, default=16, help="latent size per frame (default 16)")
+    parser.add_argument("--latent", type=int, default=32, help="latent size per frame (default 32)")
     parser.add_argument("--width", type=int, default=256, help="hidden width of every network (default 256)")
     parser.add_argument("--codebook", type=int, default=512,
                         help="frames per tag subset the learned runtime snaps jumps onto (default 512; 0: none, and no "
@@ -40,6 +40,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--membership-error", type=float, default=0.002,
                         help="share of frames the membership set (which keeps rollouts inside the active tag "
                              "subset) may misplace (default 0.002; 0: no set)")
+    parser.add_argument("--world-velocity-weight", type=float, default=1.0,
+                        help="decompressor loss weight on the joints' world-space velocities, root motion composed "
+                             "in, the feet counted twice (default 1.0; what keeps planted feet still on turns)")
     parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     parser.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1)")
     parser.add_argument("--json", default=None, help="write memory figures and training time to this JSON file")
@@ -87,6 +90,8 @@ def run(args: argparse.Namespace) -> int:
         raise StatematchError("--latent and --width must be at least 1")
     if args.codebook < 0:
         raise StatematchError(f"--codebook must be 0 or more, got {args.codebook}", hint="e.g. --codebook 512")
+    if not args.world_velocity_weight >= 0.0:
+        raise StatematchError(f"--world-velocity-weight must be 0 or more, got {args.world_velocity_weight}")
     if not 0.0 <= args.membership_error < 1.0:
         raise StatematchError(f"--membership-error must be in [0, 1), got {args.membership_error}",
                               hint="e.g. --membership-error 0.002 (0: no membership set)")
@@ -119,7 +124,7 @@ def run(args: argparse.Namespace) -> int:
         budget_s={s: float(args.budget_s) for s in _STAGES},
         iterations={s: int(args.iterations) if args.iterations else UNCAPPED for s in _STAGES},
         subsets=tuple(queries), seed=args.seed, threads=args.threads, codebook_size=args.codebook,
-        membership_error=args.membership_error)
+        membership_error=args.membership_error, world_velocity_weight=args.world_velocity_weight)
     print(f"learn: {db.num_frames} frames, {db.num_features} features, {db.skeleton.num_joints} joints; "
           f"latent {args.latent}, width {args.width}, {len(queries)} subset(s); stages {' '.join(args.stages)}, "
           f"{args.budget_s:g} s each")

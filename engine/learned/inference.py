@@ -51,10 +51,21 @@ def columns_from_rotations(q: F64) -> F64:
 
 def decompress(model: LearnedModel, x: npt.ArrayLike, z: npt.ArrayLike) -> DecodedPoses:
     """Poses of N frames from their features x (N, D) (the database's normalised space) and latents z (N, L)."""
+    return poses_from_rows(model, decode_rows(model, x, z))
+
+
+def decode_rows(model: LearnedModel, x: npt.ArrayLike, z: npt.ArrayLike) -> F64:
+    """(N, Y) the decompressor's pose vectors (`pose_layout`, de-normalised) of N frames' (x, z)."""
     x = np.atleast_2d(np.asarray(x, dtype=np.float32))
     z = np.atleast_2d(np.asarray(z, dtype=np.float32))
     y = model.decompressor(np.concatenate([x, z], axis=-1)).astype(np.float64)
-    y = y * model.arrays["y_std"] + model.arrays["y_mean"]
+    y *= model.arrays["y_std"]
+    y += model.arrays["y_mean"]
+    return y
+
+
+def poses_from_rows(model: LearnedModel, y: F64) -> DecodedPoses:
+    """The poses of pose vectors (N, Y) (`decode_rows`): quaternions, positions, root motion, contacts."""
     j = int(model.header["num_joints"])
     n = len(y)
     from engine.learned.kernels import columns_to_quaternions  # compiled: rotations_from_columns, fused
@@ -83,10 +94,14 @@ def rollout(model: LearnedModel, x: F32, z: F32, frames: int) -> tuple[F32, F32]
     states[0, ..., d:] = (z - zm) / sz
     # Kept within the data's bounds (plus a margin): a long rollout can wander, never run away.
     lo, hi = model.arrays.get("state_lo"), model.arrays.get("state_hi")
-    for k in range(1, frames):  # what `step` does, in the normalised space throughout
-        states[k] = states[k - 1] + model.stepper(states[k - 1])
-        if lo is not None and hi is not None:
-            np.clip(states[k], lo, hi, out=states[k])
+    clip = lo is not None and hi is not None
+    if not clip:
+        lo = hi = np.zeros(states.shape[-1], dtype=np.float32)
+    if frames > 1:  # what `step` does, in the normalised space throughout (compiled: every step in one call)
+        from engine.learned.kernels import step_rollout
+
+        flat, meta = model.stepper.packed
+        step_rollout(states.reshape(frames, -1, states.shape[-1]), flat, meta, lo, hi, clip)
     xs, zs = states[..., :d] * sx, states[..., d:] * sz + zm
     xs[0], zs[0] = x, z
     return xs.astype(np.float32), zs.astype(np.float32)

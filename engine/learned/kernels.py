@@ -82,9 +82,10 @@ def rotation_rates(rot: np.ndarray, ranges: np.ndarray, fps: float) -> np.ndarra
 
 @njit(cache=True, nogil=True, fastmath=True)
 def nearest_labels(xs: np.ndarray, members: np.ndarray, labels: np.ndarray, centroids: np.ndarray,
-                   starts: np.ndarray, probe: int) -> np.ndarray:
+                   starts: np.ndarray, probe: int, scale: np.ndarray, offset: np.ndarray) -> np.ndarray:
     """(N,) the subset bit mask of each state's nearest membership-set member (engine.learned.membership),
-    scanning only the members of the `probe` cells whose centres lie nearest to the state."""
+    scanning only the members of the `probe` cells whose centres lie nearest to the state. A member's
+    features are members[m] * scale + offset (int8 codes; float32 members with scale 1, offset 0)."""
     n, d = xs.shape
     cells = centroids.shape[0]
     probe = min(probe, cells)
@@ -104,7 +105,7 @@ def nearest_labels(xs: np.ndarray, members: np.ndarray, labels: np.ndarray, cent
             for m in range(int(starts[c]), int(starts[c + 1])):
                 s = 0.0
                 for k in range(d):
-                    t = xs[q, k] - members[m, k]
+                    t = xs[q, k] - (members[m, k] * scale[k] + offset[k])
                     s += t * t
                 if s < best:
                     best, label = s, int(labels[m])
@@ -147,3 +148,85 @@ def root_path_and_rates(root_velocity: np.ndarray, yaw_rate: np.ndarray, positio
             for c3 in range(3):
                 vel[b - 1, k, c3] = vel[b - 2, k, c3]
     return root_pos, root_yaw, root_rot, vel
+
+
+def pack_layers(layers) -> tuple[np.ndarray, np.ndarray]:
+    """An MLP's (weight (in, out), bias (out,)) layers as one flat float32 array and an (L, 4) int64 table
+    of (weight offset, in, out, bias offset): two arguments, so a compiled call dispatches cheaply."""
+    parts, meta, at = [], [], 0
+    for w, b in layers:
+        w = np.ascontiguousarray(w, dtype=np.float32)
+        b = np.ascontiguousarray(b, dtype=np.float32)
+        meta.append((at, w.shape[0], w.shape[1], at + w.size))
+        parts += [w.ravel(), b]
+        at += w.size + b.size
+    flat = np.concatenate(parts) if parts else np.zeros(0, dtype=np.float32)
+    return flat, np.asarray(meta, dtype=np.int64).reshape(-1, 4)
+
+
+@njit(cache=True, nogil=True, fastmath=True)
+def _dense(h, size_in, w, b, g):
+    """g[:out] = h[:size_in] @ w + b, accumulated row by row of w (contiguous, so it vectorises)."""
+    size = w.shape[1]
+    for j in range(size):
+        g[j] = b[j]
+    for i in range(size_in):
+        hi = h[i]
+        if hi != 0.0:  # ReLU zeros are common: skip their rows
+            for j in range(size):
+                g[j] += hi * w[i, j]
+
+
+@njit(cache=True, nogil=True, fastmath=True)
+def _forward(flat, meta, h, g):
+    """The MLP of h[:in] (ReLU between layers), left in g[:out]; h is overwritten. Returns out."""
+    last = meta.shape[0] - 1
+    size = 0
+    for k in range(meta.shape[0]):
+        w0, size_in, size, b0 = meta[k, 0], meta[k, 1], meta[k, 2], meta[k, 3]
+        _dense(h, size_in, flat[w0:b0].reshape(size_in, size), flat[b0:b0 + size], g)
+        if k < last:
+            for j in range(size):
+                h[j] = g[j] if g[j] > 0.0 else 0.0
+    return size
+
+
+@njit(cache=True, nogil=True, fastmath=True)
+def mlp_rows(x, flat, meta, out):
+    """out (N, O) = the MLP (`pack_layers`; ReLU between layers, none after the last) of each row of
+    x (N, I), float32. At batch 1-4 this beats numpy's BLAS, whose per-call overhead dominates these sizes."""
+    width = x.shape[1]
+    for k in range(meta.shape[0]):
+        width = max(width, meta[k, 2])
+    h = np.empty(width, dtype=np.float32)
+    g = np.empty(width, dtype=np.float32)
+    for r in range(x.shape[0]):
+        for i in range(x.shape[1]):
+            h[i] = x[r, i]
+        size = _forward(flat, meta, h, g)
+        for j in range(size):
+            out[r, j] = g[j]
+    return out
+
+
+@njit(cache=True, nogil=True, fastmath=True)
+def step_rollout(states, flat, meta, lo, hi, clip):
+    """Fill states (T, B, S) from states[0] on: states[k] = states[k - 1] + stepper(states[k - 1]), kept
+    within [lo, hi] when `clip` (the stepper's rollout, every step in one call)."""
+    s = states.shape[2]
+    width = s
+    for k in range(meta.shape[0]):
+        width = max(width, meta[k, 2])
+    h = np.empty(width, dtype=np.float32)
+    g = np.empty(width, dtype=np.float32)
+    for k in range(1, states.shape[0]):
+        for r in range(states.shape[1]):
+            for i in range(s):
+                h[i] = states[k - 1, r, i]
+            _forward(flat, meta, h, g)
+            for i in range(s):
+                v = states[k - 1, r, i] + g[i]
+                if clip:
+                    v = min(max(v, lo[i]), hi[i])
+                states[k, r, i] = v
+    return states

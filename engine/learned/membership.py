@@ -20,7 +20,7 @@ import numpy.typing as npt
 
 F32 = npt.NDArray[np.float32]
 I64 = npt.NDArray[np.int64]
-MAX_SUBSETS = 24  # the labels are bit masks stored as float32, exact up to 24 bits
+MAX_SUBSETS = 24  # the labels are bit masks (int32; 24 bits kept from when they were float32)
 
 
 def _nearest(points: F32, queries: F32, chunk: int = 4096) -> I64:
@@ -32,29 +32,43 @@ def _nearest(points: F32, queries: F32, chunk: int = 4096) -> I64:
     return out
 
 
-def membership_set(features: F32, masks: npt.NDArray[np.bool_], start: I64, max_error: float = 0.002,
-                   rounds: int = 12, cells: int = 256, seed: int = 0) -> dict[str, F32]:
-    """The arrays of the membership set (stored in the model file, float32):
+def quantise(features: F32) -> tuple[npt.NDArray[np.int8], F32, F32]:
+    """Features (F, D) as int8 codes with a per-column scale and offset (value = code * scale + offset,
+    codes -127..127 spanning each column's range): a quarter of float32's bytes."""
+    lo, hi = features.min(0).astype(np.float64), features.max(0).astype(np.float64)
+    scale = np.maximum((hi - lo) / 254.0, 1e-9)
+    offset = lo + 127.0 * scale
+    codes = np.clip(np.round((features - offset) / scale), -127, 127).astype(np.int8)
+    return codes, scale.astype(np.float32), offset.astype(np.float32)
 
-    membership_features (M, D): the members' features, sorted by cell; membership_labels (M,): each
-    member's subsets as a bit mask (bit k: masks[:, k]); membership_centroids (C, D) and
-    membership_cell_starts (C + 1,): the cells' centres and where each cell's members start.
+
+def membership_set(features: F32, masks: npt.NDArray[np.bool_], start: I64, max_error: float = 0.002,
+                   rounds: int = 12, cells: int = 256, seed: int = 0) -> dict[str, npt.NDArray]:
+    """The arrays of the membership set (stored in the model file):
+
+    membership_features (M, D) int8: the members' features, sorted by cell, as codes of
+    membership_scale / membership_offset (D,) float32 (`quantise`); membership_labels (M,) int32: each
+    member's subsets as a bit mask (bit k: masks[:, k]); membership_centroids (C, D) float32 and
+    membership_cell_starts (C + 1,) int32: the cells' centres and where each cell's members start.
     features (F, D): the database's normalised features; masks (F, K): each frame's memberships of the
-    K tag subsets (at most MAX_SUBSETS); start: the frames to grow from.
+    K tag subsets (at most MAX_SUBSETS); start: the frames to grow from. The set is grown with its
+    members as stored (quantised), so `max_error` holds for what the runtime reads.
     """
     if masks.shape[1] > MAX_SUBSETS:
         raise ValueError(f"the membership set holds at most {MAX_SUBSETS} tag subsets")
     rng = np.random.default_rng(seed)
     x = np.ascontiguousarray(features, dtype=np.float32)
+    codes, scale, offset = quantise(x)
+    xq = (codes * scale + offset).astype(np.float32)  # what a member's features read back as
     labels = (masks.astype(np.int64) << np.arange(masks.shape[1])).sum(1)
     chosen = np.unique(np.asarray(start, dtype=np.int64))
     for _ in range(rounds):
-        wrong = np.flatnonzero(labels[chosen[_nearest(x[chosen], x)]] != labels)
+        wrong = np.flatnonzero(labels[chosen[_nearest(xq[chosen], x)]] != labels)
         if len(wrong) <= max_error * len(x):
             break
         add = rng.choice(wrong, min(len(wrong), max(256, len(chosen) // 2)), replace=False)
         chosen = np.unique(np.concatenate([chosen, add]))
-    members = x[chosen]
+    members = xq[chosen]
     centroids = members[rng.choice(len(members), min(cells, len(members)), replace=False)].copy()
     for _ in range(8):  # a few Lloyd iterations are enough for an index
         cell = _nearest(centroids, members)
@@ -65,7 +79,7 @@ def membership_set(features: F32, masks: npt.NDArray[np.bool_], start: I64, max_
     cell = _nearest(centroids, members)
     order = np.argsort(cell, kind="stable")
     starts = np.searchsorted(cell[order], np.arange(len(centroids) + 1))
-    return {"membership_features": members[order].astype(np.float32),
-            "membership_labels": labels[chosen][order].astype(np.float32),
+    return {"membership_features": codes[chosen][order], "membership_scale": scale, "membership_offset": offset,
+            "membership_labels": labels[chosen][order].astype(np.int32),
             "membership_centroids": centroids.astype(np.float32),
-            "membership_cell_starts": starts.astype(np.float32)}
+            "membership_cell_starts": starts.astype(np.int32)}

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from engine.learned.model import CODEBOOK_ARRAYS, MEMBERSHIP_ARRAYS, LearnedModel
+from engine.learned.model import CODEBOOK_ARRAYS, LearnedModel
 
 _POSE = ("local_rotations", "local_positions", "root_positions", "root_rotations", "root_velocities",
          "root_angular_velocities", "contacts")
@@ -37,7 +37,7 @@ def memory_table(db: Any, model: LearnedModel, latents: np.ndarray | None = None
         "learned": {"decompressor_weights": model.nbytes("decompressor") + norm,
                     "stepper_weights": model.nbytes("stepper"), "projector_weights": model.nbytes("projector"),
                     "subset_codebook": sum(int(model.arrays[n].nbytes) for n in CODEBOOK_ARRAYS if n in model.arrays),
-                    "membership_set": sum(int(model.arrays[n].nbytes) for n in MEMBERSHIP_ARRAYS if n in model.arrays)},
+                    "membership_set": sum(int(v.nbytes) for n, v in model.arrays.items() if n.startswith("membership_"))},
     }
     for parts in table.values():
         parts["total"] = sum(parts.values())

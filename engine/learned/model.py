@@ -27,6 +27,8 @@ import numpy as np
 import numpy.typing as npt
 
 from engine.core.errors import StatematchError
+from engine.learned.kernels import mlp_rows as _mlp_rows
+from engine.learned.kernels import pack_layers as _pack_layers
 
 FORMAT_NAME = "statematch-learned-model"
 FORMAT_VERSION = 1
@@ -35,6 +37,7 @@ CODEBOOK_ARRAYS = ("codebook_states", "codebook_members")  # the runtime reads t
 MEMBERSHIP_ARRAYS = ("membership_features", "membership_labels", "membership_centroids", "membership_cell_starts")
 
 F32 = npt.NDArray[np.float32]
+COMPILED_ROWS = 4  # up to this many rows an Mlp runs the compiled kernel; more go to numpy's BLAS
 
 
 class ModelError(StatematchError):
@@ -48,6 +51,10 @@ class Mlp:
 
     layers: tuple[tuple[F32, F32], ...]
 
+    def __post_init__(self) -> None:
+        flat, meta = _pack_layers(self.layers)  # the layers packed for the compiled forward pass
+        object.__setattr__(self, "packed", (flat, meta))
+
     @property
     def nbytes(self) -> int:
         return int(sum(w.nbytes + b.nbytes for w, b in self.layers))
@@ -58,6 +65,11 @@ class Mlp:
 
     def __call__(self, x: npt.ArrayLike) -> F32:
         h = np.asarray(x, dtype=np.float32)
+        if self.layers and (h.ndim == 1 or (h.ndim == 2 and len(h) <= COMPILED_ROWS)):
+            flat, meta = self.packed  # a few rows: compiled, which beats BLAS's per-call overhead here
+            rows = np.ascontiguousarray(h.reshape(-1, h.shape[-1]))
+            out = _mlp_rows(rows, flat, meta, np.empty((len(rows), int(meta[-1, 2])), dtype=np.float32))
+            return out.reshape(h.shape[:-1] + (out.shape[1],))
         last = len(self.layers) - 1
         for i, (w, b) in enumerate(self.layers):
             h = h @ w + b
@@ -74,7 +86,7 @@ class LearnedModel:
     z_scale); y_mean / y_std (Y,): the decompressor's output normalisation; start (D + L,): the state a
     character starts from; state_lo / state_hi: the bounds the stepper's state is kept in (the data's
     range plus 10 %); compressor.*: the training-only encoder (not needed at runtime);
-    codebook_states (U, D + L) / codebook_members (U, S): the subset codebook, normalised states of a
+    codebook_states (U, D + L) / codebook_members (U, S) uint8: the subset codebook, normalised states of a
     few frames per subset and which subsets each lies in (the runtime snaps jumps onto it);
     membership_* : the membership set (engine.learned.membership), with which the runtime keeps
     rollouts inside the active subset; latents (F, L): every database frame's latent (the
@@ -153,11 +165,17 @@ def save_model(model: LearnedModel, path: str | Path) -> None:
     arrays: dict[str, Any] = {}
     for name in NETWORKS:
         arrays.update(_mlp_arrays(name, getattr(model, name)))
-    arrays.update({k: np.ascontiguousarray(v, dtype=np.float32) for k, v in model.arrays.items()})
+    arrays.update({k: np.ascontiguousarray(v, dtype=_stored_dtype(v)) for k, v in model.arrays.items()})
     arrays["header"] = np.frombuffer(json.dumps(header, sort_keys=True).encode("utf-8"), dtype=np.uint8)
     path = Path(path)
     with open(path, "wb") as handle:
         np.savez(handle, **arrays)
+
+
+def _stored_dtype(v: Any) -> Any:
+    """float arrays as float32; the integer arrays (the membership set's int8 codes, labels) as they are."""
+    v = np.asarray(v)
+    return v.dtype if v.dtype.kind in "iub" else np.float32
 
 
 def load_model(path: str | Path) -> LearnedModel:
@@ -202,7 +220,7 @@ def load_model(path: str | Path) -> LearnedModel:
             raise ModelError(f"{path}: the model has {group[0].split('_')[0]} arrays but lacks {', '.join(missing)}",
                              path=str(path), hint=hint)
     return LearnedModel(header, nets["decompressor"], nets["stepper"], nets["projector"],
-                        {k: v.astype(np.float32) for k, v in arrays.items()})
+                        {k: v.astype(_stored_dtype(v)) for k, v in arrays.items()})
 
 
 def check_database(model: LearnedModel, db: Any, where: str = "the learned model") -> None:

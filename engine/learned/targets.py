@@ -47,3 +47,15 @@ def window_starts(ranges: npt.NDArray[np.int64], window: int) -> npt.NDArray[np.
     """Every frame f such that f .. f + window - 1 lie in one range."""
     starts = [np.arange(int(a), int(b) - window + 1) for a, b in ranges if int(b) - int(a) >= window]
     return np.concatenate(starts).astype(np.int64) if starts else np.zeros(0, dtype=np.int64)
+
+
+def foot_joints(skeleton: Any) -> list[int]:
+    """The joints a foot stands on (both feet and, where the rig has them, the toes), by bone role; none
+    when the roles cannot be found (the decompressor's world-velocity loss then weighs every joint alike)."""
+    from engine.motion.roles import bone_roles
+
+    try:
+        roles = bone_roles(skeleton, required=())
+    except Exception:  # noqa: BLE001 - an unusual rig: no extra weight on its feet
+        return []
+    return [skeleton.index(roles[r]) for r in ("left_foot", "left_toe", "right_foot", "right_toe") if r in roles]

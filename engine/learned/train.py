@@ -30,7 +30,7 @@ import numpy.typing as npt
 
 from engine.core.errors import StatematchError
 from engine.learned.model import FORMAT_VERSION, LearnedModel, Mlp
-from engine.learned.targets import pose_vectors, window_starts
+from engine.learned.targets import foot_joints, pose_vectors, window_starts
 
 STAGES = ("decompressor", "stepper", "projector")
 UNCAPPED = 1_000_000  # the iteration "cap" of a stage that only has a time budget
@@ -49,7 +49,7 @@ def import_torch() -> Any:
 class LearnSettings:
     """Knobs of `statematch learn` (see docs/learned.md)."""
 
-    latent_size: int = 16
+    latent_size: int = 32
     compressor_width: int = 256
     decompressor_width: int = 256
     stepper_width: int = 256
@@ -62,6 +62,7 @@ class LearnSettings:
     budget_s: dict[str, float] = field(default_factory=lambda: {s: 60.0 for s in STAGES})
     iterations: dict[str, int] = field(default_factory=lambda: {s: UNCAPPED for s in STAGES})
     stepper_window: int = 20
+    world_velocity_weight: float = 1.0  # decompressor: L1 on joints' world velocities (m/s), the feet again
     subsets: tuple[str, ...] = ("",)
     seed: int = 0
     threads: int = 1
@@ -217,6 +218,19 @@ def train_model(db: Any, playback: Any, settings: LearnSettings = LearnSettings(
 
         with torch.no_grad():  # the targets' rotations and forward kinematics, once for every frame
             rot_all, g_rot_all, g_pos_all = pose_terms(y_t)
+        feet = torch.from_numpy(np.asarray(foot_joints(db.skeleton), dtype=np.int64))
+        fps, root_at = float(db.fps), 9 * joints
+
+        def world_velocity(yn: Any, g_pos: Any) -> Any:
+            """(B, J, 3) every joint's velocity (m/s) over the pair, in the first frame's root space with
+            the root's own motion (velocity and yaw rate) composed in: what the output's feet show."""
+            root = yn[:, 0, root_at:root_at + 3] * y_std_t[root_at:root_at + 3] + y_mean_t[root_at:root_at + 3]
+            angle = (root[:, 2] / fps)[:, None]
+            c, s = torch.cos(angle), torch.sin(angle)
+            nxt, now = g_pos[:, 1], g_pos[:, 0]
+            wx = c * nxt[..., 0] + s * nxt[..., 2] + root[:, 0:1] / fps
+            wz = -s * nxt[..., 0] + c * nxt[..., 2] + root[:, 1:2] / fps
+            return torch.stack([wx - now[..., 0], nxt[..., 1] - now[..., 1], wz - now[..., 2]], dim=-1) * fps
 
         def one() -> Any:
             idx = torch.from_numpy(pairs[rng.integers(0, len(pairs), settings.batch_size)])
@@ -232,6 +246,11 @@ def train_model(db: Any, playback: Any, settings: LearnSettings = LearnSettings(
             loss = loss + 4.0 * (g_pos - g_pos_t).abs().mean()
             loss = loss + (vel(out) - vel(yn)).abs().mean() + 4.0 * (vel(g_pos) - vel(g_pos_t)).abs().mean()
             loss = loss + (vel(g_rot) - vel(g_rot_t)).abs().mean()
+            # World-space joint velocities with the root's motion composed in (the feet weighted more): the
+            # pose and the root motion are predicted apart, and only this ties them so a planted foot stays put.
+            world, world_t = world_velocity(out, g_pos), world_velocity(yn, g_pos_t)
+            diff = (world - world_t).abs()
+            loss = loss + settings.world_velocity_weight * (diff.mean() + (diff[:, feet].mean() if len(feet) else 0.0))
             loss = loss + 0.01 * z.square().mean() + 0.1 * vel(z).abs().mean()
             return loss
 
@@ -345,10 +364,10 @@ def train_model(db: Any, playback: Any, settings: LearnSettings = LearnSettings(
 
 
 def subset_codebook(db: Any, state: npt.NDArray[np.float32], subsets: tuple[str, ...], size: int
-                    ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32], npt.NDArray[np.int64]]:
+                    ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.uint8], npt.NDArray[np.int64]]:
     """Up to `size` playable frames of each subset ("" too: every frame), evenly spaced through it (their
-    union, in frame order): (U, D + L) normalised states, (U, S) memberships (1.0 where the frame lies
-    in a subset) and the (U,) frames."""
+    union, in frame order): (U, D + L) normalised states, (U, S) uint8 memberships (1 where the frame
+    lies in a subset) and the (U,) frames."""
     masks = np.stack([db.frame_mask(q or None) & ~np.asarray(db.excluded, dtype=bool) for q in subsets], axis=1)
     chosen = []
     for k in range(len(subsets)):
@@ -357,7 +376,7 @@ def subset_codebook(db: Any, state: npt.NDArray[np.float32], subsets: tuple[str,
             idx = idx[np.linspace(0, len(idx) - 1, size).round().astype(np.int64)]
         chosen.append(idx)
     frames = np.unique(np.concatenate(chosen))
-    return state[frames].astype(np.float32), masks[frames].astype(np.float32), frames
+    return state[frames].astype(np.float32), masks[frames].astype(np.uint8), frames
 
 
 def _header(db: Any, pose_size: int, latent: int, subsets: tuple[str, ...]) -> dict[str, Any]:

@@ -32,7 +32,7 @@ import numpy.typing as npt
 
 from engine.database.model import MotionDatabase
 from engine.database.store import layout_from_json
-from engine.learned.inference import decompress, project, rollout, subset_index
+from engine.learned.inference import decode_rows, poses_from_rows, project, rollout, subset_index
 from engine.learned.kernels import nearest_labels, root_path_and_rates, rotation_rates
 from engine.learned.model import LearnedModel, check_database
 from engine.motion.skeleton import Skeleton
@@ -43,6 +43,7 @@ from engine.search.result import CONTINUE, JUMP, SearchResult
 F32 = npt.NDArray[np.float32]
 MEMBER_RUN = 2  # consecutive states outside the subset that cut a rollout
 MEMBER_PROBE = 4  # membership cells scanned per state (engine.learned.membership)
+CONTINUE_AHEAD_S = 0.4  # s of states a search that plays on steps ahead (later ones reuse them)
 
 
 class LearnedSource:
@@ -67,6 +68,7 @@ class LearnedSource:
         self.report_db = db
         self.fps = float(header["fps"])
         self.frames = max(4, int(math.ceil(horizon_s * self.fps)) + 2)
+        self.ahead = max(self.frames, int(math.ceil(CONTINUE_AHEAD_S * self.fps)) + 2)
         self.layout = layout_from_json(header["feature_layout"])
         self.mean = np.asarray(header["feature_mean"], dtype=np.float32)
         self.scale = np.asarray(header["feature_scale"], dtype=np.float32)
@@ -96,8 +98,11 @@ class LearnedSource:
         self._members = None
         if "membership_features" in model.arrays:
             a = model.arrays
+            d = a["membership_features"].shape[1]
             self._members = (a["membership_features"], a["membership_labels"].astype(np.int64),
-                             a["membership_centroids"], a["membership_cell_starts"].astype(np.int64))
+                             a["membership_centroids"], a["membership_cell_starts"].astype(np.int64),
+                             a.get("membership_scale", np.ones(d, dtype=np.float32)),
+                             a.get("membership_offset", np.zeros(d, dtype=np.float32)))
         self._slot_books: dict[int, Any] = {}
         if db is not None:
             feats = np.asarray(db.features, dtype=np.float32)
@@ -106,12 +111,27 @@ class LearnedSource:
         start = model.arrays["start"]
         self.db = self._buffer([rollout(model, start[:d], start[d:], self.frames)])
 
-    def _buffer(self, parts: list[tuple[F32, F32]]) -> MotionDatabase:
-        """A small database of the rolled-out states (one range per part) with its playback arrays."""
+    def _buffer(self, parts: list[tuple[Any, ...]]) -> MotionDatabase:
+        """A small database of the rolled-out states (one range per part) with its playback arrays.
+
+        A part is (xs, zs) or (xs, zs, ys): ys, the pose vectors of its first len(ys) states, already
+        decoded (the buffer's own, kept from an earlier search); the rest are decoded here, in one batch."""
         x = np.concatenate([p[0] for p in parts])
         z = np.concatenate([p[1] for p in parts])
-        self.x, self.z = x, z
-        poses = decompress(self.model, x, z)
+        known = [p[2] if len(p) > 2 else None for p in parts]
+        todo = [(i, 0 if k is None else len(k)) for i, k in enumerate(known)]
+        todo = [(i, a) for i, a in todo if a < len(parts[i][0])]
+        if todo:
+            fresh = decode_rows(self.model, np.concatenate([parts[i][0][a:] for i, a in todo]),
+                                np.concatenate([parts[i][1][a:] for i, a in todo]))
+            at = 0
+            for i, a in todo:
+                n = len(parts[i][0]) - a
+                known[i] = fresh[at:at + n] if a == 0 else np.concatenate([known[i], fresh[at:at + n]])
+                at += n
+        y = known[0] if len(known) == 1 else np.concatenate(known)
+        self.x, self.z, self.y = x, z, y
+        poses = poses_from_rows(self.model, y)
         n = len(x)
         sizes = np.cumsum([0] + [len(p[0]) for p in parts])
         ranges = np.stack([sizes[:-1], sizes[1:]], axis=1).astype(np.int64)
@@ -175,9 +195,18 @@ class LearnedSource:
             cur = np.concatenate([x_cur / arrays["x_scale"], (z_cur - arrays["z_mean"]) / arrays["z_scale"]])
             a = int(np.argmin(((states - cur) ** 2).sum(1)))
             xp, zp, jump = sx[a].astype(np.float32), sz[a], True
+        if not jump:
+            # Playing on: while the buffer holds enough states ahead (two search intervals), it stays as it
+            # is (the stepper's states do not depend on when they are stepped); else it is extended.
+            stop = int(self.db.ranges[int(self.db.range_of_frame[shown])][1])
+            if (stop - 1 - shown - frac * self.fps) / self.fps >= 2.0 * float(character.settings.search_interval):
+                return SearchResult(
+                    frame=shown, status=CONTINUE, kept_current=True, cost=continuing, channel_costs={}, bias={},
+                    continuing_cost=continuing, considered=1, candidates=1, evaluated=1, discarded={},
+                    range_index=int(character.range_index), time=float(character.time), backend="learned")
         # Range 0 plays on from the shown frame: the buffer's own states from there on, extended by the
         # stepper (a jump only needs its first two frames, for the inertialization); range 1 is the jump's.
-        parts = [self._continuation(shown, 2 if jump else self.frames, slot)]
+        parts = [self._continuation(shown, 2 if jump else self.ahead, slot)]
         if jump:
             xs, zs = rollout(self.model, xp, zp, self.frames)
             n = self._inside(xs, slot)
@@ -203,17 +232,19 @@ class LearnedSource:
                                              self.model.arrays["codebook_states"][inside])
         return book
 
-    def _continuation(self, shown: int, frames: int, slot: int) -> tuple[F32, F32]:
+    def _continuation(self, shown: int, frames: int, slot: int) -> tuple[F32, F32, Any]:
         """`frames` states on from the shown buffer frame: those the buffer holds (rolled out, and
-        checked, at an earlier search), then the stepper's next ones (cut where they leave the subset)."""
+        checked, at an earlier search), then the stepper's next ones (cut where they leave the subset);
+        with the pose vectors of those the buffer held (the new ones are decoded with the buffer)."""
         stop = int(self.db.ranges[int(self.db.range_of_frame[shown])][1])
-        xs, zs = self.x[shown:min(stop, shown + frames)], self.z[shown:min(stop, shown + frames)]
+        end = min(stop, shown + frames)
+        xs, zs, ys = self.x[shown:end], self.z[shown:end], self.y[shown:end]
         need = frames - len(xs)
         if need <= 0:
-            return xs, zs
+            return xs, zs, ys
         ex, ez = rollout(self.model, xs[-1], zs[-1], need + 1)
         n = self._inside(ex, slot, keep=1 if len(xs) > 1 else 2)  # a range needs two frames
-        return np.concatenate([xs, ex[1:n]]), np.concatenate([zs, ez[1:n]])
+        return np.concatenate([xs, ex[1:n]]), np.concatenate([zs, ez[1:n]]), ys
 
     def _inside(self, xs: F32, slot: int, keep: int = 2) -> int:
         """How many of a rollout's frames (features xs) to keep: those before the first state (after the
@@ -221,9 +252,9 @@ class LearnedSource:
         outside the active subset (at least `keep`); every frame without a tag query or a membership set."""
         if self._members is None or not self.model.subsets[slot] or len(xs) <= keep:
             return len(xs)
-        members, labels, centroids, starts = self._members
+        members, labels, centroids, starts, scale, offset = self._members
         found = nearest_labels(np.ascontiguousarray(xs[1:], dtype=np.float32), members, labels, centroids,
-                               starts, MEMBER_PROBE)
+                               starts, MEMBER_PROBE, scale, offset)
         out = (found & (1 << slot)) == 0
         if MEMBER_RUN > 1:  # only where the state stays out: a frame flickering out alone does not count
             out = np.convolve(out, np.ones(MEMBER_RUN), "full")[MEMBER_RUN - 1:] >= MEMBER_RUN

@@ -28,7 +28,8 @@ def member_arrays(demo_db):
 def _labels(arrays, xs, probe):
     return nearest_labels(np.ascontiguousarray(xs, dtype=np.float32), arrays["membership_features"],
                           arrays["membership_labels"].astype(np.int64), arrays["membership_centroids"],
-                          arrays["membership_cell_starts"].astype(np.int64), probe)
+                          arrays["membership_cell_starts"].astype(np.int64), probe,
+                          arrays["membership_scale"], arrays["membership_offset"])
 
 
 def test_it_places_database_frames_as_the_database_does(member_arrays, demo_db):
@@ -43,7 +44,7 @@ def test_the_cell_index_finds_the_nearest_member(member_arrays, demo_db):
     rng = np.random.default_rng(1)
     xs = np.asarray(demo_db.features[::7], dtype=np.float32)
     xs = xs + 0.2 * rng.standard_normal(xs.shape).astype(np.float32)
-    members = member_arrays["membership_features"]
+    members = member_arrays["membership_features"] * member_arrays["membership_scale"] + member_arrays["membership_offset"]
     exact = member_arrays["membership_labels"].astype(np.int64)[
         np.argmin(((xs[:, None, :] - members[None]) ** 2).sum(-1), axis=1)]
     every_cell = _labels(member_arrays, xs, probe=len(member_arrays["membership_centroids"]))

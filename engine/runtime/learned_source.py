@@ -208,7 +208,7 @@ class LearnedSource:
         # stepper (a jump only needs its first two frames, for the inertialization); range 1 is the jump's.
         parts = [self._continuation(shown, 2 if jump else self.ahead, slot)]
         if jump:
-            xs, zs = rollout(self.model, xp, zp, self.frames)
+            xs, zs = rollout(self.model, xp, zp, self.ahead)
             n = self._inside(xs, slot)
             parts.append((xs[:n], zs[:n]))
         character.db = self.db = self._buffer(parts)

@@ -144,3 +144,45 @@ def test_the_compiled_root_path_follows_the_numpy_integration():
         assert not root_pos[a].any() and not root_pos[:, 1].any()
     np.testing.assert_allclose(root_rot, quat.from_yaw(root_yaw), atol=1e-6)
     np.testing.assert_allclose(rates, range_rates(pos, ranges, fps, False), atol=1e-12)
+
+
+def test_the_compiled_forward_pass_and_rollout_equal_numpy():
+    from engine.learned.inference import rollout
+    from engine.learned.kernels import mlp_rows
+    from engine.learned.model import LearnedModel, Mlp
+
+    rng = np.random.default_rng(5)
+    sizes = (12, 40, 40, 12)
+    net = Mlp(tuple((rng.normal(0, 0.4, (a, b)).astype(np.float32), rng.normal(0, 0.1, b).astype(np.float32))
+                    for a, b in zip(sizes[:-1], sizes[1:])))
+
+    def blas(h):
+        for i, (w, b) in enumerate(net.layers):
+            h = h @ w + b
+            h = np.maximum(h, 0.0) if i < len(net.layers) - 1 else h
+        return h
+
+    x = rng.standard_normal((9, 12)).astype(np.float32)
+    flat, meta = net.packed
+    np.testing.assert_allclose(mlp_rows(x, flat, meta, np.empty((9, 12), np.float32)), blas(x), atol=1e-5)
+    np.testing.assert_allclose(net(x[0]), blas(x[0]), atol=1e-5)  # one row: the compiled path
+    np.testing.assert_allclose(net(x), blas(x), atol=1e-5)  # nine rows: numpy's BLAS
+    arrays = {"x_scale": np.full(8, 2.0, np.float32), "z_mean": np.full(4, 0.5, np.float32),
+              "z_scale": np.full(4, 3.0, np.float32), "state_lo": np.full(12, -1.5, np.float32),
+              "state_hi": np.full(12, 1.5, np.float32)}
+    model = LearnedModel({"num_features": 8}, net, net, net, arrays)
+    xs, zs = rollout(model, x[0, :8] * 2.0, x[0, 8:] * 3.0 + 0.5, 6)
+    s = x[0].copy()
+    for k in range(1, 6):  # the stepper's rule, by hand: s += net(s), kept within the bounds
+        s = np.clip(s + blas(s), -1.5, 1.5)
+        np.testing.assert_allclose(xs[k], s[:8] * 2.0, atol=1e-4)
+        np.testing.assert_allclose(zs[k], s[8:] * 3.0 + 0.5, atol=1e-4)
+
+
+def test_integer_arrays_keep_their_dtype_through_the_file(tiny, tiny_path):
+    model, loaded = tiny[0], load_model(tiny_path)
+    assert loaded.arrays["membership_features"].dtype == np.int8  # the membership set's codes
+    assert loaded.arrays["membership_labels"].dtype == np.int32
+    assert loaded.arrays["codebook_members"].dtype == np.uint8
+    for name, value in model.arrays.items():
+        assert np.array_equal(loaded.arrays[name], value), name

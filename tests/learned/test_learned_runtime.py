@@ -115,3 +115,28 @@ def test_the_demo_graph_runs_learned_with_a_model_trained_for_it(torch, demo_db,
     assert main(["demo", "--learned", str(tmp_path / "demo-model.npz"), "--out", str(out)]) == 0
     assert (out / "lookup" / "metrics.json").is_file() and (out / "metrics.json").is_file()
     assert '"compare"' in (out / "index.html").read_text(encoding="utf-8")
+
+
+def test_a_search_that_plays_on_keeps_a_buffer_with_two_intervals_ahead(random_model, demo_db):
+    """A playing-on search leaves the buffer as it is while it holds two search intervals of states
+    ahead (the stepper's states do not depend on when they are stepped), and extends it otherwise."""
+    from engine.runtime.character import Character
+
+    c = Character(demo_db, learned=random_model)
+    source, interval = c._learned, c.settings.search_interval
+    kept = extended = 0
+    for k in range(600):
+        before = source.db
+        shown, frac = source._shown(c)
+        ahead = (int(before.ranges[int(before.range_of_frame[shown])][1]) - 1 - shown - frac * source.fps) / source.fps
+        out = c.update(1 / 60, {"stick": (np.sin(k / 50), 0.5)})
+        if out.searched and not out.jumped:
+            if source.db is before:
+                kept += 1
+                assert ahead >= 2 * interval - 1e-6
+            else:
+                extended += 1
+                assert ahead < 2 * interval  # extended only when short, then to the whole look-ahead
+                stop = int(source.db.ranges[0][1])
+                assert stop >= source.ahead - 1
+    assert kept > 0, (kept, extended)

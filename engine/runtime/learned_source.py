@@ -4,9 +4,10 @@
 playing a *database* as always — intent, trajectory, search timing, inertialization, time warping, root
 motion, sync, foot locks and montages are untouched — but the database it plays is a short buffer this
 source generates: at every search the stepper rolls out the current (features, latent) state for
-`horizon` frames (range 0, the continuation) and, when the projector's answer for the query (in the active
-state's subset, snapped onto the model's subset codebook: a real frame of that subset) costs less
-than continuing, rolls that out too (range 1, the jump target); anchored (`model.anchored()`), playing
+`horizon` frames (range 0, the continuation; a search that plays on while two search intervals of
+states lie ahead leaves the buffer as it is) and, when the projector's answer for the query (in the
+active state's subset, snapped onto the model's subset codebook: a real frame of that subset) costs
+less than continuing, rolls that out too (range 1, the jump target); anchored (`model.anchored()`), playing
 on restarts from the subset's codebook frame nearest to the shown state at every search. Under a tag
 query each rollout ends where its states leave the subset (two in a row whose nearest database frame,
 as the model's membership set tells it, lies outside), so the character searches there and jumps back
@@ -32,7 +33,7 @@ import numpy.typing as npt
 
 from engine.database.model import MotionDatabase
 from engine.database.store import layout_from_json
-from engine.learned.inference import decode_rows, poses_from_rows, project, rollout, subset_index
+from engine.learned.inference import decode_rows, poses_from_rows, rollout, subset_index
 from engine.learned.kernels import nearest_labels, root_path_and_rates, rotation_rates
 from engine.learned.model import LearnedModel, check_database
 from engine.motion.skeleton import Skeleton
@@ -104,6 +105,7 @@ class LearnedSource:
                              a.get("membership_scale", np.ones(d, dtype=np.float32)),
                              a.get("membership_offset", np.zeros(d, dtype=np.float32)))
         self._slot_books: dict[int, Any] = {}
+        self._rows: dict[int, F32] = {}
         if db is not None:
             feats = np.asarray(db.features, dtype=np.float32)
             self._db_features, self._db_norms = feats, (feats.astype(np.float64) ** 2).sum(1)
@@ -176,7 +178,7 @@ class LearnedSource:
         if slot is None:
             slot = self._subset[key] = subset_index(self.model, key)
         q = np.asarray(request.query, dtype=np.float32)
-        xp, zp = project(self.model, q, slot)
+        xp, zp = self._project(q, slot)
         if self._book is not None:  # onto the subset's nearest codebook state
             sx, sz, snorms, _ = self._slot_book(slot)
             snap = int(np.argmin(snorms - 2.0 * (sx @ xp.astype(np.float64))))
@@ -220,6 +222,17 @@ class LearnedSource:
             cost=projected if jump else continuing, channel_costs={}, bias={}, continuing_cost=continuing,
             considered=1, candidates=1, evaluated=1, discarded={}, range_index=1 if jump else 0,
             time=0.0 if jump else frac, backend="learned")
+
+    def _project(self, q: F32, slot: int) -> tuple[F32, F32]:
+        """`inference.project` with the projector's input row kept per subset (its one-hot slot set)."""
+        row = self._rows.get(slot)
+        if row is None:
+            row = self._rows[slot] = np.zeros((1, self.model.num_features + len(self.model.subsets)), np.float32)
+            row[0, self.model.num_features + slot] = 1.0
+        d, arrays = self.model.num_features, self.model.arrays
+        np.divide(q, arrays["x_scale"], out=row[0, :d])
+        out = self.model.projector(row)[0]
+        return out[:d] * arrays["x_scale"], out[d:] * arrays["z_scale"] + arrays["z_mean"]
 
     def _slot_book(self, slot: int) -> tuple[Any, F32, Any, F32]:
         """The codebook entries of one subset: features (float64), latents, squared feature norms and

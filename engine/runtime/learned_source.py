@@ -327,12 +327,18 @@ class DecompressorSource(LearnedSource):
         the database range's end and at the end of the subset run that holds it)."""
         parts, origin = [], []
         ends = self._subset_run_ends(tags)
+        # the pose vectors already decoded: the current buffer's, by database frame (reused as a prefix)
+        held = {int(g): i for i, g in enumerate(self._origin)} if len(self._origin) else {}
         for f in firsts:
             stop = min(f + self.frames, int(self._stops[f]))
             if ends is not None and ends[f] >= 0:
                 stop = min(stop, int(ends[f]) + 1)
             stop = max(stop, f + 2) if f + 2 <= int(self._stops[f]) else max(stop, f + 1)
-            parts.append((self._features[f:stop], self._latents[f:stop]))
+            at, n = held.get(f), 0
+            while at is not None and f + n < stop and held.get(f + n) == at + n:
+                n += 1
+            known = self.y[at:at + n] if n else None
+            parts.append((self._features[f:stop], self._latents[f:stop]) + ((known,) if n else ()))
             origin.append(np.arange(f, stop))
         self._origin = np.concatenate(origin)
         return self._buffer(parts)

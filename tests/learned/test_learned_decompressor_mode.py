@@ -76,3 +76,19 @@ def test_a_graph_runs_it_and_keeps_to_each_states_subset(with_latents, demo_db):
             checked += 1
     assert checked >= 1
     assert np.linalg.norm(out.root_position - start) > 1.0
+
+
+def test_reused_pose_vectors_are_those_of_the_frames_played(with_latents, demo_db):
+    """Each buffer reuses the rows already decoded for the frames it shares with the last one: after
+    every search they still equal the decompressor's rows of the database frames the buffer plays."""
+    from engine.learned.inference import decode_rows
+
+    c = Character(demo_db, learned=DecompressorOnly(with_latents))
+    source, checked = c._learned, 0
+    for k in range(200):
+        if c.update(1 / 60, {"stick": (np.sin(k / 30), 1.0)}).searched:
+            frames = source._origin
+            want = decode_rows(with_latents, demo_db.features[frames], with_latents.arrays["latents"][frames])
+            np.testing.assert_allclose(source.y, want, atol=1e-4)
+            checked += 1
+    assert checked >= 10

@@ -1,5 +1,6 @@
-"""Compiled (numba) kernels of the learned runtime's per-search work: rotation columns to quaternions
-and the per-range angular velocities of the buffer it plays. They follow the numpy functions they
+"""Compiled (numba) kernels of the learned runtime's per-search work: rotation columns to quaternions,
+the per-range angular velocities of the buffer it plays, the membership lookup, and the networks'
+forward pass at a few rows and the stepper's whole rollout (`pack_layers`, `mlp_rows`, `step_rollout`). They follow the numpy functions they
 replace (`inference.rotations_from_columns`, `runtime.player.range_rates` for rotations) to round-off;
 a test checks both against them."""
 

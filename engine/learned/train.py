@@ -4,8 +4,10 @@ Three stages, each under its own time budget (and iteration cap), as in Holden e
 1. `decompressor`: a compressor encodes each frame's pose vector into a latent z; the decompressor
    rebuilds the pose from the frame's matching features x plus z. Losses, on pairs of consecutive
    frames: the pose vector (local rotations, positions, root motion, contacts), root-space forward
-   kinematics (joint positions and rotations), velocities of both, and a small penalty on z and its
-   change between frames (so the stepper has a smooth latent to follow).
+   kinematics (joint positions and rotations), velocities of both, the joints' world-space velocities
+   (the predicted root motion composed in, the feet counted twice: what keeps a planted foot still on
+   a turn), and a small penalty on z and its change between frames (so the stepper has a smooth
+   latent to follow).
 2. `stepper`: (x, z) -> its change over one frame, trained by rolling out windows of frames from
    their first state, so that its own errors are in its input and long rollouts stay on the data.
 3. `projector`: a query (a frame's features plus noise) and a subset slot -> (x, z) of the nearest

@@ -4,9 +4,10 @@
 playing a *database* as always — intent, trajectory, search timing, inertialization, time warping, root
 motion, sync, foot locks and montages are untouched — but the database it plays is a short buffer this
 source generates: at every search the stepper rolls out the current (features, latent) state for
-`horizon` frames (range 0, the continuation) and, when the projector's answer for the query (in the active
-state's subset, snapped onto the model's subset codebook: a real frame of that subset) costs less
-than continuing, rolls that out too (range 1, the jump target); anchored (`model.anchored()`), playing
+`horizon` frames (range 0, the continuation; a search that plays on while two search intervals of
+states lie ahead leaves the buffer as it is) and, when the projector's answer for the query (in the
+active state's subset, snapped onto the model's subset codebook: a real frame of that subset) costs
+less than continuing, rolls that out too (range 1, the jump target); anchored (`model.anchored()`), playing
 on restarts from the subset's codebook frame nearest to the shown state at every search. Under a tag
 query each rollout ends where its states leave the subset (two in a row whose nearest database frame,
 as the model's membership set tells it, lies outside), so the character searches there and jumps back
@@ -32,7 +33,7 @@ import numpy.typing as npt
 
 from engine.database.model import MotionDatabase
 from engine.database.store import layout_from_json
-from engine.learned.inference import decompress, project, rollout, subset_index
+from engine.learned.inference import decode_rows, poses_from_rows, rollout, subset_index
 from engine.learned.kernels import nearest_labels, root_path_and_rates, rotation_rates
 from engine.learned.model import LearnedModel, check_database
 from engine.motion.skeleton import Skeleton
@@ -43,6 +44,7 @@ from engine.search.result import CONTINUE, JUMP, SearchResult
 F32 = npt.NDArray[np.float32]
 MEMBER_RUN = 2  # consecutive states outside the subset that cut a rollout
 MEMBER_PROBE = 4  # membership cells scanned per state (engine.learned.membership)
+CONTINUE_AHEAD_S = 0.4  # s of states a search that plays on steps ahead (later ones reuse them)
 
 
 class LearnedSource:
@@ -67,6 +69,7 @@ class LearnedSource:
         self.report_db = db
         self.fps = float(header["fps"])
         self.frames = max(4, int(math.ceil(horizon_s * self.fps)) + 2)
+        self.ahead = max(self.frames, int(math.ceil(CONTINUE_AHEAD_S * self.fps)) + 2)
         self.layout = layout_from_json(header["feature_layout"])
         self.mean = np.asarray(header["feature_mean"], dtype=np.float32)
         self.scale = np.asarray(header["feature_scale"], dtype=np.float32)
@@ -96,9 +99,13 @@ class LearnedSource:
         self._members = None
         if "membership_features" in model.arrays:
             a = model.arrays
+            d = a["membership_features"].shape[1]
             self._members = (a["membership_features"], a["membership_labels"].astype(np.int64),
-                             a["membership_centroids"], a["membership_cell_starts"].astype(np.int64))
+                             a["membership_centroids"], a["membership_cell_starts"].astype(np.int64),
+                             a.get("membership_scale", np.ones(d, dtype=np.float32)),
+                             a.get("membership_offset", np.zeros(d, dtype=np.float32)))
         self._slot_books: dict[int, Any] = {}
+        self._rows: dict[int, F32] = {}
         if db is not None:
             feats = np.asarray(db.features, dtype=np.float32)
             self._db_features, self._db_norms = feats, (feats.astype(np.float64) ** 2).sum(1)
@@ -106,12 +113,27 @@ class LearnedSource:
         start = model.arrays["start"]
         self.db = self._buffer([rollout(model, start[:d], start[d:], self.frames)])
 
-    def _buffer(self, parts: list[tuple[F32, F32]]) -> MotionDatabase:
-        """A small database of the rolled-out states (one range per part) with its playback arrays."""
+    def _buffer(self, parts: list[tuple[Any, ...]]) -> MotionDatabase:
+        """A small database of the rolled-out states (one range per part) with its playback arrays.
+
+        A part is (xs, zs) or (xs, zs, ys): ys, the pose vectors of its first len(ys) states, already
+        decoded (the buffer's own, kept from an earlier search); the rest are decoded here, in one batch."""
         x = np.concatenate([p[0] for p in parts])
         z = np.concatenate([p[1] for p in parts])
-        self.x, self.z = x, z
-        poses = decompress(self.model, x, z)
+        known = [p[2] if len(p) > 2 else None for p in parts]
+        todo = [(i, 0 if k is None else len(k)) for i, k in enumerate(known)]
+        todo = [(i, a) for i, a in todo if a < len(parts[i][0])]
+        if todo:
+            fresh = decode_rows(self.model, np.concatenate([parts[i][0][a:] for i, a in todo]),
+                                np.concatenate([parts[i][1][a:] for i, a in todo]))
+            at = 0
+            for i, a in todo:
+                n = len(parts[i][0]) - a
+                known[i] = fresh[at:at + n] if a == 0 else np.concatenate([known[i], fresh[at:at + n]])
+                at += n
+        y = known[0] if len(known) == 1 else np.concatenate(known)
+        self.x, self.z, self.y = x, z, y
+        poses = poses_from_rows(self.model, y)
         n = len(x)
         sizes = np.cumsum([0] + [len(p[0]) for p in parts])
         ranges = np.stack([sizes[:-1], sizes[1:]], axis=1).astype(np.int64)
@@ -156,7 +178,7 @@ class LearnedSource:
         if slot is None:
             slot = self._subset[key] = subset_index(self.model, key)
         q = np.asarray(request.query, dtype=np.float32)
-        xp, zp = project(self.model, q, slot)
+        xp, zp = self._project(q, slot)
         if self._book is not None:  # onto the subset's nearest codebook state
             sx, sz, snorms, _ = self._slot_book(slot)
             snap = int(np.argmin(snorms - 2.0 * (sx @ xp.astype(np.float64))))
@@ -175,11 +197,20 @@ class LearnedSource:
             cur = np.concatenate([x_cur / arrays["x_scale"], (z_cur - arrays["z_mean"]) / arrays["z_scale"]])
             a = int(np.argmin(((states - cur) ** 2).sum(1)))
             xp, zp, jump = sx[a].astype(np.float32), sz[a], True
+        if not jump:
+            # Playing on: while the buffer holds enough states ahead (two search intervals), it stays as it
+            # is (the stepper's states do not depend on when they are stepped); else it is extended.
+            stop = int(self.db.ranges[int(self.db.range_of_frame[shown])][1])
+            if (stop - 1 - shown - frac * self.fps) / self.fps >= 2.0 * float(character.settings.search_interval):
+                return SearchResult(
+                    frame=shown, status=CONTINUE, kept_current=True, cost=continuing, channel_costs={}, bias={},
+                    continuing_cost=continuing, considered=1, candidates=1, evaluated=1, discarded={},
+                    range_index=int(character.range_index), time=float(character.time), backend="learned")
         # Range 0 plays on from the shown frame: the buffer's own states from there on, extended by the
         # stepper (a jump only needs its first two frames, for the inertialization); range 1 is the jump's.
-        parts = [self._continuation(shown, 2 if jump else self.frames, slot)]
+        parts = [self._continuation(shown, 2 if jump else self.ahead, slot)]
         if jump:
-            xs, zs = rollout(self.model, xp, zp, self.frames)
+            xs, zs = rollout(self.model, xp, zp, self.ahead)
             n = self._inside(xs, slot)
             parts.append((xs[:n], zs[:n]))
         character.db = self.db = self._buffer(parts)
@@ -192,6 +223,17 @@ class LearnedSource:
             considered=1, candidates=1, evaluated=1, discarded={}, range_index=1 if jump else 0,
             time=0.0 if jump else frac, backend="learned")
 
+    def _project(self, q: F32, slot: int) -> tuple[F32, F32]:
+        """`inference.project` with the projector's input row kept per subset (its one-hot slot set)."""
+        row = self._rows.get(slot)
+        if row is None:
+            row = self._rows[slot] = np.zeros((1, self.model.num_features + len(self.model.subsets)), np.float32)
+            row[0, self.model.num_features + slot] = 1.0
+        d, arrays = self.model.num_features, self.model.arrays
+        np.divide(q, arrays["x_scale"], out=row[0, :d])
+        out = self.model.projector(row)[0]
+        return out[:d] * arrays["x_scale"], out[d:] * arrays["z_scale"] + arrays["z_mean"]
+
     def _slot_book(self, slot: int) -> tuple[Any, F32, Any, F32]:
         """The codebook entries of one subset: features (float64), latents, squared feature norms and
         normalised states (cached per subset)."""
@@ -203,17 +245,19 @@ class LearnedSource:
                                              self.model.arrays["codebook_states"][inside])
         return book
 
-    def _continuation(self, shown: int, frames: int, slot: int) -> tuple[F32, F32]:
+    def _continuation(self, shown: int, frames: int, slot: int) -> tuple[F32, F32, Any]:
         """`frames` states on from the shown buffer frame: those the buffer holds (rolled out, and
-        checked, at an earlier search), then the stepper's next ones (cut where they leave the subset)."""
+        checked, at an earlier search), then the stepper's next ones (cut where they leave the subset);
+        with the pose vectors of those the buffer held (the new ones are decoded with the buffer)."""
         stop = int(self.db.ranges[int(self.db.range_of_frame[shown])][1])
-        xs, zs = self.x[shown:min(stop, shown + frames)], self.z[shown:min(stop, shown + frames)]
+        end = min(stop, shown + frames)
+        xs, zs, ys = self.x[shown:end], self.z[shown:end], self.y[shown:end]
         need = frames - len(xs)
         if need <= 0:
-            return xs, zs
+            return xs, zs, ys
         ex, ez = rollout(self.model, xs[-1], zs[-1], need + 1)
         n = self._inside(ex, slot, keep=1 if len(xs) > 1 else 2)  # a range needs two frames
-        return np.concatenate([xs, ex[1:n]]), np.concatenate([zs, ez[1:n]])
+        return np.concatenate([xs, ex[1:n]]), np.concatenate([zs, ez[1:n]]), ys
 
     def _inside(self, xs: F32, slot: int, keep: int = 2) -> int:
         """How many of a rollout's frames (features xs) to keep: those before the first state (after the
@@ -221,9 +265,9 @@ class LearnedSource:
         outside the active subset (at least `keep`); every frame without a tag query or a membership set."""
         if self._members is None or not self.model.subsets[slot] or len(xs) <= keep:
             return len(xs)
-        members, labels, centroids, starts = self._members
+        members, labels, centroids, starts, scale, offset = self._members
         found = nearest_labels(np.ascontiguousarray(xs[1:], dtype=np.float32), members, labels, centroids,
-                               starts, MEMBER_PROBE)
+                               starts, MEMBER_PROBE, scale, offset)
         out = (found & (1 << slot)) == 0
         if MEMBER_RUN > 1:  # only where the state stays out: a frame flickering out alone does not count
             out = np.convolve(out, np.ones(MEMBER_RUN), "full")[MEMBER_RUN - 1:] >= MEMBER_RUN
@@ -283,12 +327,18 @@ class DecompressorSource(LearnedSource):
         the database range's end and at the end of the subset run that holds it)."""
         parts, origin = [], []
         ends = self._subset_run_ends(tags)
+        # the pose vectors already decoded: the current buffer's, by database frame (reused as a prefix)
+        held = {int(g): i for i, g in enumerate(self._origin)} if len(self._origin) else {}
         for f in firsts:
             stop = min(f + self.frames, int(self._stops[f]))
             if ends is not None and ends[f] >= 0:
                 stop = min(stop, int(ends[f]) + 1)
             stop = max(stop, f + 2) if f + 2 <= int(self._stops[f]) else max(stop, f + 1)
-            parts.append((self._features[f:stop], self._latents[f:stop]))
+            at, n = held.get(f), 0
+            while at is not None and f + n < stop and held.get(f + n) == at + n:
+                n += 1
+            known = self.y[at:at + n] if n else None
+            parts.append((self._features[f:stop], self._latents[f:stop]) + ((known,) if n else ()))
             origin.append(np.arange(f, stop))
         self._origin = np.concatenate(origin)
         return self._buffer(parts)

@@ -272,7 +272,8 @@ class Frame:
             "trajectory": traj_pos if c._output_all else traj_pos[c._output_idx],
             "trajectory_directions": traj_dir if c._output_all else traj_dir[c._output_idx],
             "matched_trajectory": view(out, "matched"), "trajectory_times": c._output_times,
-            "searched": why != 0, "jumped": jumped, "events": events, "curves": {}})
+            "searched": why != 0, "jumped": jumped, "events": events, "curves": {},
+            "warp_angle": 0.0})  # the compiled frame never warps (`covers` sends warping to Python)
         return frame
 
 

@@ -54,6 +54,10 @@ class FootLockSettings:
     # scenarios) 0.02 s lowers the joint-acceleration p99 ratio 1.34 -> 1.28 for skate 8.7 -> 12.1 cm/s
     # (raw 12.5); 0.04 s skates more than the foot lock did before kinematic catching.
     engage_halflife: float = 0.02
+    # A foot lets go of its lock at the lock's own velocity (the toe pivot rolling the ankle, the followed
+    # height rising at heel-off) and eases into the animation from there; off, it leaves from rest: its
+    # velocity stops dead the frame it is released, then springs after the animated foot.
+    release_moving: bool = True
     # A planted foot's height follows the animation (heel-off lifts the ankle while the toes stay down);
     # only its place on the ground is held. Off, the ankle's height is held too (the leg over-stretches).
     follow_height: bool = True
@@ -115,7 +119,9 @@ _TOE = 17  # (2) the shown foot's ankle-to-toe vector on the ground last frame (
 _PREVIOUS_TOE = 19  # (3) the animated toe's position last frame (NaN before the first)
 _PREVIOUS_SPEED = 22  # (2) the animated ankle's and toe's ground speed last frame
 _GLIDE = 24  # (2) the lock's own ground velocity (x, z) while a caught foot comes to rest
-_STATE_WIDTH = 26
+_LOCK_VELOCITY = 26  # (3) the lock's own velocity last frame (toe pivot, glide, followed height)
+_LOCK_LAST = 29  # (3) the lock's position last frame (NaN while not locked)
+_STATE_WIDTH = 32
 
 
 @dataclass
@@ -156,6 +162,7 @@ class FootLockState:
         data[:, _PREVIOUS_HEADING] = np.nan
         data[:, _PREVIOUS_TOE:_PREVIOUS_TOE + 3] = np.nan
         data[:, _PREVIOUS_SPEED:_PREVIOUS_SPEED + 2] = np.inf
+        data[:, _LOCK_LAST:_LOCK_LAST + 3] = np.nan
         return cls(data)
 
 
@@ -303,7 +310,8 @@ def _lock_legs(parents, rotations, positions, legs, contacts, state, heights, pa
     y, dt, unlock_distance, soft_reach = params[0], params[1], params[2], params[3]
     hold_heading, max_twist, engage_speed, follow_height = params[4] != 0.0, params[5], params[6], params[7] != 0.0
     kin_contact, kin_height, kin_speed, pivot_lift = params[8] != 0.0, params[9], params[10], params[11]
-    kin_toe, kin_slowing, glide_decay = params[12] != 0.0, params[13] != 0.0, params[14]
+    kin_toe, kin_slowing, glide_decay, release_moving = params[12] != 0.0, params[13] != 0.0, params[14], \
+        params[15] != 0.0
     hy = 0.0
     for k in range(legs.shape[0]):
         for i in range(3):
@@ -381,11 +389,12 @@ def _lock_legs(parents, rotations, positions, legs, contacts, state, heights, pa
             if not contact or _norm(_sub(here, animated)) > unlock_distance:
                 state[k, _LOCKED] = 0.0
                 locked = False
-                # Released from rest: the offset starts moving against the animated foot's velocity, so
-                # the shown foot leaves the lock with zero velocity instead of a jolt.
+                # The offset starts at the lock's own velocity less the animated foot's, so the shown foot
+                # leaves the lock at the velocity it had (release_moving; else from rest), not with a jolt.
                 for i in range(3):
                     state[k, _OFFSET + i] = here[i] - animated[i]
-                    state[k, _VELOCITY + i] = -foot_velocity[i]
+                    state[k, _VELOCITY + i] = (state[k, _LOCK_VELOCITY + i] if release_moving else 0.0) \
+                        - foot_velocity[i]
                 state[k, _HEADING_OFFSET] = twist
                 state[k, _HEADING_VELOCITY] = (-(_wrap(heading - prev_h) / dt) if dt > 0.0 and math.isfinite(prev_h)
                                                else 0.0)
@@ -407,7 +416,14 @@ def _lock_legs(parents, rotations, positions, legs, contacts, state, heights, pa
             state[k, _TOE], state[k, _TOE + 1] = r[0], r[2]
         if locked:
             target = (state[k, _POSITION], state[k, _POSITION + 1], state[k, _POSITION + 2])
+            for i in range(3):  # the lock's velocity (on its first frame: the glide's, the followed height's)
+                last = state[k, _LOCK_LAST + i]
+                state[k, _LOCK_VELOCITY + i] = ((target[i] - last) / dt if dt > 0.0 and math.isfinite(last)
+                                                else foot_velocity[1] if i == 1 else state[k, _GLIDE + i // 2])
+                state[k, _LOCK_LAST + i] = target[i]
         else:
+            for i in range(3):
+                state[k, _LOCK_LAST + i] = math.nan
             target = (animated[0] + state[k, _OFFSET], animated[1] + state[k, _OFFSET + 1],
                       animated[2] + state[k, _OFFSET + 2])
             twist = state[k, _HEADING_OFFSET] if hold_heading else 0.0
@@ -452,7 +468,7 @@ def _params(settings: FootLockSettings, dt: float) -> FloatArray:
                      settings.hold_heading, settings.max_twist, settings.engage_speed, settings.follow_height,
                      settings.kinematic_contact, settings.kinematic_height, settings.kinematic_speed,
                      settings.pivot_lift if settings.toe_pivot else 0.0, settings.kinematic_toe,
-                     settings.kinematic_slowing, glide_decay], dtype=np.float64)
+                     settings.kinematic_slowing, glide_decay, settings.release_moving], dtype=np.float64)
 
 
 def _heights(feet: int, planted: FloatArray | None, toe_planted: FloatArray | None) -> FloatArray:

@@ -35,7 +35,12 @@ class FootLockSettings:
     # ground, the worst skate there is. Only a lock this far (m) from the animated foot lets go (a jump
     # to another stride or a teleport), to be planted again where the animation has it.
     unlock_distance: float = 0.75
-    release_halflife: float = 0.1  # s: how fast a released foot returns to its animated position
+    # s: how fast a released foot returns to its animated position. Leaving at the lock's velocity
+    # (release_moving), a slower return costs little skate and lowers the joint-acceleration p99: on Bandai
+    # (14 scenarios, fixed steps, engage_speed 2.0) 0.1 / 0.15 / 0.2 / 0.25 s give acc p99 1.30 / 1.24 /
+    # 1.22 / 1.21 x raw for skate 0.97 / 0.97 / 1.00 / 1.05 x raw (LaFAN1: 1.02 / 0.97 / 0.94 / 0.93 for
+    # 0.74 / 0.70 / 0.75 / 0.86).
+    release_halflife: float = 0.2
     # Share of the leg's length from which the IK eases the knee toward full extension (soft IK): a lock
     # the body has moved out of reach pulls the foot after it instead of snapping the knee straight.
     soft_reach: float = 0.93
@@ -46,9 +51,9 @@ class FootLockSettings:
     max_twist: float = math.pi / 4
     # m/s: a foot that lands (or is blended) faster than this is not locked until it slows down, so the
     # lock never stops a moving foot dead in one frame (a pop right after jumps into a planted frame).
-    # 2.0: on Bandai and LaFAN1 (14 scenarios) less skate than 1.5 at a like joint-acceleration p99; 3.0
-    # skates least but stops feet hard enough to raise the acceleration p99 by ~10 %.
-    engage_speed: float = 2.0
+    # 2.5 with release_halflife 0.2 (Bandai, 14 scenarios, fixed steps): skate 1.00 -> 0.77 x raw, skid
+    # 2.57 -> 2.37 m/s, acc p99 1.22 -> 1.22 against 2.0; 3.0 skates less still but raises the acc p99 (1.26).
+    engage_speed: float = 2.5
     # s: a foot locked while still moving comes to rest with this halflife (the lock glides on along the
     # foot's ground velocity) rather than stopping dead in one frame; 0 stops it at once. On Bandai (14
     # scenarios) 0.02 s lowers the joint-acceleration p99 ratio 1.34 -> 1.28 for skate 8.7 -> 12.1 cm/s

@@ -23,14 +23,15 @@ DIRECTION_MARGIN = 5.0  # guards: no more than 5 points below the measured direc
 GOALS = {"bandai": 1.15, "lafan1": 1.3, "bandai-heldout": 1.3}  # skate ÷ raw
 # Measured with the shipped manifests' feature schemas (the default 27-D plus foot_contact and foot_phase;
 # docs/quality.md), the foot lock's toe pivot and kinematic catching of early landings
-# (engine.runtime.footlock) and the swing-foot lift through blends (engine.runtime.footlift), means over
+# (engine.runtime.footlock), its release at the lock's own velocity (`release_moving`, release_halflife 0.2,
+# engage_speed 2.5) and the swing-foot lift through blends (engine.runtime.footlift), means over
 # the 14 scenarios: (skate ÷ raw, acc p99 ratio, skid mm, skid raw, direction %, jumps/s, heading response s).
 MEASURED = {
-    "bandai": dict(skate_ratio=1.074, acc=1.319, skid=2.53, raw_skid=3.36, direction=88.7, jumps=4.03, heading=0.473),
-    "lafan1": dict(skate_ratio=1.291, acc=1.040, skid=0.663, raw_skid=0.554, direction=92.3, jumps=2.91, heading=0.499),
+    "bandai": dict(skate_ratio=0.766, acc=1.225, skid=2.37, raw_skid=3.36, direction=88.7, jumps=4.03, heading=0.473),
+    "lafan1": dict(skate_ratio=0.734, acc=0.953, skid=0.239, raw_skid=0.554, direction=92.3, jumps=2.91, heading=0.499),
     # Held out: the schema is Bandai's, never chosen here, and no runtime setting was chosen on it. Against
     # the default schema it complies less (94.0 % against 95.2 %) and jumps less.
-    "bandai-heldout": dict(skate_ratio=0.723, acc=1.569, skid=1.66, raw_skid=1.99, direction=94.0, jumps=4.75,
+    "bandai-heldout": dict(skate_ratio=0.581, acc=1.342, skid=1.60, raw_skid=1.99, direction=94.0, jumps=4.75,
                            heading=0.611),
 }
 CORPORA = list(MEASURED)

@@ -100,7 +100,7 @@ def test_a_locked_foot_keeps_its_heading_while_the_body_turns(hold):
         np.testing.assert_allclose(pos_far[3], g[3], atol=1e-4)  # within the two-pass IK's accuracy
         twist = (_heading(pos_far) - _heading(g_far) + np.pi) % (2 * np.pi) - np.pi
         assert abs(twist) == pytest.approx(settings.max_twist, abs=1e-6)
-        for _ in range(60):  # lifted: the heading returns to the animation
+        for _ in range(120):  # lifted: the heading returns to the animation (2 s: 10 release halflives)
             _, pos_far, state = lock_feet(state, legs, np.array([False]), parents, far, g_far, 1 / 60, settings)
         assert _heading(pos_far) == pytest.approx(_heading(g_far), abs=1e-3)
     else:

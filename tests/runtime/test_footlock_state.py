@@ -38,7 +38,7 @@ def test_empty_state_starts_unlocked_and_unknown_and_its_fields_are_views():
 
 
 def test_each_settings_object_gets_its_own_parameters_when_calls_alternate():
-    # A foot that lands at 3 m/s: with engage_speed 5 it locks at once, with the default 2 it does not.
+    # A foot that lands at 3 m/s: with engage_speed 5 it locks at once, with the default 2.5 it does not.
     # Two states run side by side with two settings objects (same legs, same dt): the cached arguments
     # of the compiled loop must follow the settings passed in each call.
     eager, default = replace(FootLockSettings(), engage_speed=5.0), FootLockSettings()

@@ -9,6 +9,10 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
+from engine.core.kernel_cache import configure as _configure_kernel_cache
+
+_configure_kernel_cache()  # before any kernel is compiled: see engine.core.kernel_cache
+
 __version__ = "0.1.0"
 
 _EXPORTS = {

@@ -4,7 +4,12 @@ numba's own on-disk cache checks only the stamp of the file that defines a kerne
 compiled function from another file (the crowd kernels call the foot lock's leg loop, the pose kernel,
 the springs) kept its old machine code after that other file changed, and ran the old logic: a silent
 wrong result after an upgrade in place or a `git pull` in an editable install. Keying the whole cache on
-the content of every file that holds kernels makes any change to any of them start a fresh cache.
+the content of every file that holds kernels (and the files they import) makes any change to any of
+them start a fresh cache.
+
+Process-wide effect, on `import engine`: `NUMBA_CACHE_DIR` (environment and `numba.config`) points at that
+folder, so other numba code in the same process caches there too. Cost: the package's sources are read
+and hashed once per process (a few tens of milliseconds).
 """
 
 from __future__ import annotations
@@ -45,17 +50,15 @@ def _imports(text: str, package: Path, files: dict) -> set[Path]:
 
 
 def kernel_sources(package: Path = _PACKAGE) -> dict[Path, str]:
-    """The files that hold kernels (they mention numba or a jit decorator) and every
-    package file those import, directly or not: all the code a compiled kernel can call."""
+    """The files that hold kernels (they mention numba or a jit decorator) and the package files those
+    import (path -> text): all the code a kernel can call, since a kernel calls only compiled functions
+    (defined in kernel files) and plain functions it compiles from its own imports."""
     texts = {path: path.read_text(encoding="utf-8", errors="replace") for path in package.rglob("*.py")}
-    todo = [path for path, text in texts.items() if any(m in text for m in _MARKERS)]
-    seen = set(todo)
-    while todo:
-        for path in _imports(texts[todo.pop()], package, texts):
-            if path not in seen and path in texts:
-                seen.add(path)
-                todo.append(path)
-    return {path: texts[path] for path in seen}
+    kernels = [path for path, text in texts.items() if any(m in text for m in _MARKERS)]
+    chosen = set(kernels)
+    for path in kernels:
+        chosen |= _imports(texts[path], package, texts)
+    return {path: texts[path] for path in chosen}
 
 
 def kernel_digest(package: Path = _PACKAGE) -> str:

@@ -31,10 +31,11 @@ from engine.learned.kernels import mlp_rows as _mlp_rows
 from engine.learned.kernels import pack_layers as _pack_layers
 
 FORMAT_NAME = "statematch-learned-model"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: the membership set is int8 codes with a per-column scale and offset
 NETWORKS = ("decompressor", "stepper", "projector")
 CODEBOOK_ARRAYS = ("codebook_states", "codebook_members")  # the runtime reads these together or not at all
-MEMBERSHIP_ARRAYS = ("membership_features", "membership_labels", "membership_centroids", "membership_cell_starts")
+MEMBERSHIP_ARRAYS = ("membership_features", "membership_scale", "membership_offset", "membership_labels",
+                     "membership_centroids", "membership_cell_starts")
 
 F32 = npt.NDArray[np.float32]
 COMPILED_ROWS = 4  # up to this many rows an Mlp runs the compiled kernel; more go to numpy's BLAS
@@ -65,6 +66,8 @@ class Mlp:
 
     def __call__(self, x: npt.ArrayLike) -> F32:
         h = np.asarray(x, dtype=np.float32)
+        if self.layers and h.shape[-1:] != (self.layers[0][0].shape[0],):
+            raise ValueError(f"this network takes rows of {self.layers[0][0].shape[0]} inputs, got shape {h.shape}")
         if self.layers and (h.ndim == 1 or (h.ndim == 2 and len(h) <= COMPILED_ROWS)):
             flat, meta = self.packed  # a few rows: compiled, which beats BLAS's per-call overhead here
             rows = np.ascontiguousarray(h.reshape(-1, h.shape[-1]))

@@ -476,7 +476,8 @@ class Character(ArrayState):
             "range_index": range_index, "time": time, "db_frame": db_frame, "search": self.last_search,
             "trajectory": self._output_samples(traj_pos), "trajectory_directions": self._output_samples(traj_dir),
             "matched_trajectory": matched, "trajectory_times": self._output_times,
-            "searched": searched, "jumped": jumped, "events": events, "curves": {}, "warp_angle": self._warp.angle})
+            "searched": searched, "jumped": jumped, "events": events, "curves": {},
+            "warp_angle": self._warp.angle if s.warp.orientation else 0.0})
         return out
 
     def apply_root_motion(self, translation: npt.ArrayLike, yaw: float, weight: float) -> tuple[FloatArray, float]:

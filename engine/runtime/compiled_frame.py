@@ -101,6 +101,9 @@ def covers(c: Any) -> bool:
             and not c._has_past and not (s.warp.orientation or s.warp.stride))
 
 
+_POLICIES_KEPT = 256  # policies whose subset rows a frame keeps (the graph has a few; more are rebuilt)
+
+
 class Frame:
     """Character c's frame on the kernels: its kernel data and what it derives from its settings and policies
     (refreshed when they change). The frame's argument rows live beside the state in c's packed row
@@ -134,6 +137,8 @@ class Frame:
     def _policy(self, policy: Any) -> tuple:
         found = self.policies.get(id(policy))
         if found is None or found[0] is not policy:
+            if len(self.policies) >= _POLICIES_KEPT:  # a caller building a policy every frame: stay bounded
+                self.policies.clear()
             tags = policy.tags
             if tags is None:
                 row, ends = -1, self.kd.no_run_ends

@@ -36,11 +36,11 @@ import numpy.typing as npt
 from engine.core.errors import StatematchError
 from engine.graph.batch_tick import QuietTicks
 from engine.runtime import crowd_kernels as ck
+from engine.runtime.compiled_frame import covers
 from engine.runtime.character import FrameOutput
 from engine.runtime.crowd_state import CrowdState, settings_row
 from engine.runtime.footlift import foot_height_table
 from engine.runtime.intent import MAX_INPUT, Inputs, check_dt
-from engine.runtime.pose_kernel import pose_frame_numba
 from engine.runtime.settings import CharacterSettings
 from engine.search.request import SearchRequest, _normalise_history
 from engine.search.settings import SearchSettings
@@ -282,10 +282,7 @@ class Crowd:
 
     def _eligible(self, c: Any) -> bool:
         """Whether the kernels cover this character's frames (else it always takes its own path)."""
-        s = c.settings
-        return (ck.NUMBA and self._matched_local is not None and c._learned is None and c.data is self._data
-                and c._pose_frame is pose_frame_numba and not c._has_past and not (s.warp.orientation or s.warp.stride)
-                and c._legs == self._legs)
+        return covers(c) and self._matched_local is not None and c.data is self._data and c._legs == self._legs
 
     def _refresh(self, i: int) -> None:
         """Row i after character i's settings changed (or at the start): eligibility, settings, heights."""

@@ -96,19 +96,17 @@ class GraphCharacter:
         out = yield from self.character.steps(dt, character_inputs, policy=tick.policy, blend=tick.blend)
         return self.after_core(dt, tick, out)
 
-    def before_core(self, dt: float, inputs: Mapping[str, Any] | None,
-                    ticker: Callable[[StateMachine, float, dict], TickResult] | None = None
-                    ) -> tuple[TickResult, dict[str, Any]]:
+    def before_core(self, dt: float, inputs: Mapping[str, Any] | None) -> tuple[TickResult, dict[str, Any]]:
         """The frame up to the motion-matching core (1-2 of the module docstring): ticks the machine with
         its inputs and starts the montages entered states call; returns the tick and the character's inputs.
-        A crowd (`engine.runtime.crowd`) runs the core of many characters in arrays between the two halves,
-        ticking the machine through its own `ticker(machine, dt, inputs)` (the same result as `machine.tick`)."""
+        (A crowd, `engine.runtime.crowd`, does the same work in its own loop with quiet ticks, and runs the
+        core of many characters in arrays between the two halves.)"""
         inputs = inputs or {}
         names = tuple(inputs)
         split = self.engine._input_split(names)
         # (a name list wholly the machine's / the character's: the same dict as the comprehension, copied)
         own = dict(inputs) if split[0] == names else {k: inputs[k] for k in split[0]}
-        tick = self.machine.tick(dt, own) if ticker is None else ticker(self.machine, dt, own)
+        tick = self.machine.tick(dt, own)
         self.last_tick = tick
         layer = self.montages
         if layer is not None:

@@ -3,11 +3,20 @@
 from __future__ import annotations
 
 import os
+import sys
 from pathlib import Path
 
 import pytest
 
 from engine.core import kernel_cache
+
+
+@pytest.fixture(autouse=True)
+def _numba_cache_dir_restored(monkeypatch: pytest.MonkeyPatch) -> None:
+    """configure() also sets numba.config.CACHE_DIR: put it back so later tests cache where they did."""
+    numba = sys.modules.get("numba")
+    if numba is not None:
+        monkeypatch.setattr(numba.config, "CACHE_DIR", numba.config.CACHE_DIR)
 
 
 def _package(root: Path) -> Path:

@@ -51,6 +51,26 @@ def test_a_model_with_half_its_membership_set_is_a_clear_error(tiny_path, tmp_pa
         load_model(cut)
 
 
+def test_a_membership_set_without_its_code_scale_is_a_clear_error(tiny_path, tmp_path):
+    """The int8 codes mean nothing without their per-column scale: never read them as features."""
+    with np.load(tiny_path) as data:
+        arrays = {k: data[k] for k in data.files if k != "membership_scale"}
+    cut = tmp_path / "cut.npz"
+    np.savez(cut, **arrays)
+    with pytest.raises(ModelError, match="lacks membership_scale"):
+        load_model(cut)
+
+
+def test_a_network_refuses_rows_of_the_wrong_width_at_any_batch_size(tiny_path):
+    net = load_model(tiny_path).projector
+    width = net.layers[0][0].shape[0]
+    for rows in (1, 2, 50):  # the compiled few-row kernel and numpy's BLAS alike
+        assert net(np.zeros((rows, width))).shape[0] == rows
+        for wrong in (width - 1, width + 1):
+            with pytest.raises(ValueError, match=f"rows of {width} inputs"):
+                net(np.zeros((rows, wrong)))
+
+
 def test_numpy_inference_equals_the_torch_forward_pass(torch):
     from engine.learned.train import _mlp, to_numpy_mlp
 

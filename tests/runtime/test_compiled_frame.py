@@ -191,3 +191,38 @@ def test_default_settings_run_on_the_kernels_when_numba_is_there(demo_engine):
     c = Character(demo_engine.db, settings=CharacterSettings())
     c.update(DT, {"stick": (0.0, 1.0)})
     assert (c._frame is not None) == crowd_kernels.NUMBA
+
+
+@needs_numba
+def test_settings_replaced_mid_run_take_effect_as_on_the_python_path(demo_engine):
+    """Settings replaced between frames — foot lock, search interval, gait speeds, warping on and back
+    off — reach the compiled frame's settings row, heights and lock parameters on the next frame, as the
+    Python frame reads them."""
+    from engine.runtime.intent import GaitSpeeds, IntentSettings
+
+    base = demo_engine.settings
+    fast = dataclasses.replace(base.intent, gaits={**IntentSettings().gaits,
+                                                   "walk": GaitSpeeds(forward=2.5, side=2.0, back=1.5)})
+    changes = {
+        60: lambda s: dataclasses.replace(s, foot_lock=dataclasses.replace(s.foot_lock, release_halflife=0.05,
+                                                                           engage_speed=1.0)),
+        120: lambda s: dataclasses.replace(s, search_interval=0.05),
+        180: lambda s: dataclasses.replace(s, intent=fast),
+        240: lambda s: dataclasses.replace(s, warp=WarpSettings(orientation=True)),
+        300: lambda s: dataclasses.replace(s, warp=WarpSettings()),
+        330: lambda s: dataclasses.replace(s, foot_lock=dataclasses.replace(s.foot_lock, enabled=False)),
+    }
+    mine, theirs = Character(demo_engine.db, settings=base), _python_only(Character(demo_engine.db, settings=base))
+    compiled = set()
+    for k, x in enumerate(_inputs(SCENARIOS[1], 420)):
+        if k in changes:
+            mine.settings = changes[k](mine.settings)
+            theirs.settings = changes[k](theirs.settings)
+            _python_only(theirs)
+        a, b = mine.update(DT, x), theirs.update(DT, x)
+        _equal(a, b, f"frame {k}")
+        _same_state(mine, theirs, f"frame {k}")
+        if mine._compiled:
+            compiled.add(k // 60)
+    assert {0, 1, 2, 3, 5, 6} <= compiled and 4 not in compiled, "the kernels ran before and after warping"
+    assert mine.update(DT, {"stick": (0.0, 1.0)}).warp_angle == 0.0

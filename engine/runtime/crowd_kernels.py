@@ -20,6 +20,9 @@ import numpy as np
 
 from engine.core.spring import _EPS, LN2
 from engine.runtime import footlift, footlock
+from engine.runtime.player import frames_at as _frames
+from engine.runtime.player import root_displacement_at as _root_displacement_xz
+from engine.runtime.player import root_velocity_at as _root_velocity_xz
 
 try:
     import numba
@@ -143,60 +146,6 @@ def _spring_rate(halflife):
 def _frame(starts, stops, fps, r, t):
     """PlaybackData.frame."""
     return min(starts[r] + int(math.floor(t * fps + 0.5)), stops[r] - 1)
-
-
-@_njit
-def _frames(starts, stops, durations, fps, r, t):
-    """player._frames: the two frames around t and the weight between them."""
-    last = stops[r] - 1
-    position = min(max(t, 0.0), durations[r]) * fps
-    k = int(math.floor(position))
-    i0 = min(starts[r] + k, last)
-    i1 = min(i0 + 1, last)
-    return i0, i1, position - k
-
-
-@_njit
-def _root_velocity_xz(starts, stops, durations, fps, root_xz, root_yaw, r, t):
-    """player.root_velocity_xz."""
-    stop = stops[r]
-    if stop - starts[r] < 2:
-        return 0.0, 0.0, 0.0
-    i0, _, _ = _frames(starts, stops, durations, fps, r, t)
-    i0 = min(i0, stop - 2)
-    dx, dz = (root_xz[i0 + 1, 0] - root_xz[i0, 0]) * fps, (root_xz[i0 + 1, 1] - root_xz[i0, 1]) * fps
-    yaw = root_yaw[i0]
-    c, s = math.cos(yaw), math.sin(yaw)
-    return dx * c - dz * s, dx * s + dz * c, (root_yaw[i0 + 1] - yaw) * fps
-
-
-@_njit
-def _root_xz_yaw(starts, stops, durations, fps, root_xz, root_yaw, r, t):
-    """player._root_xz_yaw."""
-    i0, i1, u = _frames(starts, stops, durations, fps, r, t)
-    return (root_xz[i0, 0] + (root_xz[i1, 0] - root_xz[i0, 0]) * u,
-            root_xz[i0, 1] + (root_xz[i1, 1] - root_xz[i0, 1]) * u,
-            root_yaw[i0] + (root_yaw[i1] - root_yaw[i0]) * u)
-
-
-@_njit
-def _root_displacement_xz(starts, stops, durations, fps, root_xz, root_yaw, r, t0, t1):
-    """player.root_displacement_xz."""
-    end = durations[r]
-    x0, z0, y0 = _root_xz_yaw(starts, stops, durations, fps, root_xz, root_yaw, r, min(t0, end))
-    x1, z1, y1 = _root_xz_yaw(starts, stops, durations, fps, root_xz, root_yaw, r, min(t1, end))
-    dx, dz = x1 - x0, z1 - z0
-    c, s = math.cos(y0), math.sin(y0)
-    lx, lz = dx * c - dz * s, dx * s + dz * c
-    dyaw = y1 - y0
-    extra = t1 - max(t0, end)
-    if extra > 0.0:
-        vx, vz, w = _root_velocity_xz(starts, stops, durations, fps, root_xz, root_yaw, r, end)
-        cy, sy = math.cos(dyaw), math.sin(dyaw)
-        lx += extra * (vx * cy + vz * sy)
-        lz += extra * (-vx * sy + vz * cy)
-        dyaw += w * extra
-    return lx, lz, dyaw
 
 
 @_njit

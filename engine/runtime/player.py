@@ -18,6 +18,17 @@ import numpy.typing as npt
 from engine.core import quat
 from engine.database.model import MotionDatabase
 
+try:  # compiled when numba is installed; the same scalar code runs as plain Python on lists otherwise
+    import numba
+
+    _jit = numba.njit(cache=True)
+    COMPILED = True
+except ImportError:  # pragma: no cover - exercised only without numba
+    def _jit(function):
+        return function
+
+    COMPILED = False
+
 FloatArray = npt.NDArray[np.float64]
 
 PLAYBACK_CACHE_KEY = "runtime.playback"
@@ -50,6 +61,18 @@ class PlaybackData:
         object.__setattr__(self, "_durations", [max(int(b) - int(a) - 1, 0) / self.fps for a, b in self.ranges])
         object.__setattr__(self, "_root_yaw", self.root_yaw.tolist())
         object.__setattr__(self, "_root_xz", self.root_positions[:, [0, 2]].tolist())
+        # The root-motion functions' arguments (starts, stops, durations, fps, root_xz, root_yaw): arrays for
+        # the compiled ones (a compiled call costs ~1/4 of the scalar Python), else the lists above.
+        if COMPILED:
+            object.__setattr__(self, "_motion", (
+                np.ascontiguousarray(self.ranges[:, 0], dtype=np.int64),
+                np.ascontiguousarray(self.ranges[:, 1], dtype=np.int64),
+                np.array(self._durations, dtype=np.float64), float(self.fps),
+                np.ascontiguousarray(self.root_positions[:, [0, 2]], dtype=np.float64),
+                np.ascontiguousarray(self.root_yaw, dtype=np.float64)))
+        else:  # pragma: no cover - exercised only without numba
+            object.__setattr__(self, "_motion", (self._starts, self._stops, self._durations, float(self.fps),
+                                                 self._root_xz, self._root_yaw))
 
     def duration(self, range_index: int) -> float:
         """Seconds from the first to the last frame of a range."""
@@ -162,12 +185,67 @@ def frame_pair(data: PlaybackData, range_index: int, time: float) -> tuple[int, 
 
 
 def _frames(data: PlaybackData, range_index: int, time: float) -> tuple[int, int, float]:
-    last = data._stops[range_index] - 1
-    position = min(max(time, 0.0), data._durations[range_index]) * data.fps
-    i = int(math.floor(position))
-    i0 = min(data._starts[range_index] + i, last)
+    starts, stops, durations, fps, _, _ = data._motion
+    return frames_at(starts, stops, durations, fps, range_index, time)
+
+
+# --- root motion over sequences (`PlaybackData._motion`): the one source of this arithmetic, called by the
+# player per frame and by the crowd kernels (crowd_kernels) inside their compiled loops.
+
+@_jit
+def frames_at(starts, stops, durations, fps, r, t):
+    """The two frames around t seconds into range r and the weight between them."""
+    last = stops[r] - 1
+    position = min(max(t, 0.0), durations[r]) * fps
+    k = int(math.floor(position))
+    i0 = min(starts[r] + k, last)
     i1 = min(i0 + 1, last)
-    return i0, i1, position - i
+    return i0, i1, position - k
+
+
+@_jit
+def root_velocity_at(starts, stops, durations, fps, root_xz, root_yaw, r, t):
+    """`root_velocity_xz` over the sequences (root_xz: (F, 2) rows, root_yaw: (F,))."""
+    stop = stops[r]
+    if stop - starts[r] < 2:
+        return 0.0, 0.0, 0.0
+    i0, _, _ = frames_at(starts, stops, durations, fps, r, t)
+    i0 = min(i0, stop - 2)
+    a, b = root_xz[i0], root_xz[i0 + 1]
+    dx, dz = (b[0] - a[0]) * fps, (b[1] - a[1]) * fps
+    yaw = root_yaw[i0]
+    c, s = math.cos(yaw), math.sin(yaw)
+    return dx * c - dz * s, dx * s + dz * c, (root_yaw[i0 + 1] - yaw) * fps
+
+
+@_jit
+def root_xz_yaw_at(starts, stops, durations, fps, root_xz, root_yaw, r, t):
+    """The root's x, z and yaw at t, lerped between the two frames around it."""
+    i0, i1, u = frames_at(starts, stops, durations, fps, r, t)
+    a, b = root_xz[i0], root_xz[i1]
+    y0, y1 = root_yaw[i0], root_yaw[i1]
+    return a[0] + (b[0] - a[0]) * u, a[1] + (b[1] - a[1]) * u, y0 + (y1 - y0) * u
+
+
+@_jit
+def root_displacement_at(starts, stops, durations, fps, root_xz, root_yaw, r, t0, t1):
+    """`root_displacement_xz` over the sequences."""
+    end = durations[r]
+    x0, z0, y0 = root_xz_yaw_at(starts, stops, durations, fps, root_xz, root_yaw, r, min(t0, end))
+    x1, z1, y1 = root_xz_yaw_at(starts, stops, durations, fps, root_xz, root_yaw, r, min(t1, end))
+    dx, dz = x1 - x0, z1 - z0
+    c, s = math.cos(y0), math.sin(y0)
+    lx, lz = dx * c - dz * s, dx * s + dz * c
+    dyaw = y1 - y0
+    extra = t1 - max(t0, end)
+    if extra > 0.0:
+        vx, vz, w = root_velocity_at(starts, stops, durations, fps, root_xz, root_yaw, r, end)
+        # Express the end velocity in the frame at t0 by turning it through the yaw already covered.
+        cy, sy = math.cos(dyaw), math.sin(dyaw)
+        lx += extra * (vx * cy + vz * sy)
+        lz += extra * (-vx * sy + vz * cy)
+        dyaw += w * extra
+    return lx, lz, dyaw
 
 
 def sample_pose(data: PlaybackData, range_index: int, time: float, slerp: Callable = quat.slerp
@@ -189,23 +267,7 @@ def sample_pose(data: PlaybackData, range_index: int, time: float, slerp: Callab
 
 def root_velocity_xz(data: PlaybackData, range_index: int, time: float) -> tuple[float, float, float]:
     """The root's velocity in its own frame (x, z) and its yaw rate at `time`, from neighbouring frames."""
-    stop = data._stops[range_index]
-    if stop - data._starts[range_index] < 2:
-        return 0.0, 0.0, 0.0
-    i0, _, _ = _frames(data, range_index, time)
-    i0 = min(i0, stop - 2)
-    (x0, z0), (x1, z1) = data._root_xz[i0], data._root_xz[i0 + 1]
-    dx, dz = (x1 - x0) * data.fps, (z1 - z0) * data.fps
-    yaw = data._root_yaw[i0]
-    c, s = math.cos(yaw), math.sin(yaw)
-    return dx * c - dz * s, dx * s + dz * c, (data._root_yaw[i0 + 1] - yaw) * data.fps
-
-
-def _root_xz_yaw(data: PlaybackData, range_index: int, time: float) -> tuple[float, float, float]:
-    i0, i1, u = _frames(data, range_index, time)
-    (x0, z0), (x1, z1) = data._root_xz[i0], data._root_xz[i1]
-    y0, y1 = data._root_yaw[i0], data._root_yaw[i1]
-    return x0 + (x1 - x0) * u, z0 + (z1 - z0) * u, y0 + (y1 - y0) * u
+    return root_velocity_at(*data._motion, range_index, time)
 
 
 def root_displacement(data: PlaybackData, range_index: int, t0: float, t1: float) -> tuple[FloatArray, float]:
@@ -217,22 +279,7 @@ def root_displacement(data: PlaybackData, range_index: int, t0: float, t1: float
 
 def root_displacement_xz(data: PlaybackData, range_index: int, t0: float, t1: float) -> tuple[float, float, float]:
     """`root_displacement` as plain floats (x, z, yaw change): the per-frame hot path."""
-    end = data._durations[range_index]
-    x0, z0, y0 = _root_xz_yaw(data, range_index, min(t0, end))
-    x1, z1, y1 = _root_xz_yaw(data, range_index, min(t1, end))
-    dx, dz = x1 - x0, z1 - z0
-    c, s = math.cos(y0), math.sin(y0)
-    lx, lz = dx * c - dz * s, dx * s + dz * c
-    dyaw = y1 - y0
-    extra = t1 - max(t0, end)
-    if extra > 0.0:
-        vx, vz, w = root_velocity_xz(data, range_index, end)
-        # Express the end velocity in the frame at t0 by turning it through the yaw already covered.
-        cy, sy = math.cos(dyaw), math.sin(dyaw)
-        lx += extra * (vx * cy + vz * sy)
-        lz += extra * (-vx * sy + vz * cy)
-        dyaw += w * extra
-    return lx, lz, dyaw
+    return root_displacement_at(*data._motion, range_index, t0, t1)
 
 
 def subset_run_ends(ranges: npt.NDArray[np.int64], mask: npt.NDArray[np.bool_]) -> npt.NDArray[np.int64]:

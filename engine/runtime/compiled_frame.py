@@ -51,7 +51,7 @@ class KernelData:
     layout: np.ndarray
     leg_rows: np.ndarray
     lift_table: np.ndarray
-    matched_local: np.ndarray
+    matched_local: np.ndarray | None  # None without a matched position channel (the kernels cover nothing then)
     no_run_ends: np.ndarray  # (0, F): the run ends of a policy without tags
 
 
@@ -64,16 +64,13 @@ def kernel_data(c: Any) -> KernelData:
         return found
     kinds, times, x_cols, z_cols = c._query_layout
     ch = c._matched_channel
-    c._matched(0)  # fills the database's cache of every frame's matched samples
+    c._matched(0)  # fills the database's cache of every frame's matched samples (none without the channel)
     legs = c._legs
+    starts, stops, durations, fps, root_xz, root_yaw = data._motion
     made = KernelData(
         data=data,
-        starts=np.asarray(data.ranges[:, 0], dtype=np.int64).copy(),
-        stops=np.asarray(data.ranges[:, 1], dtype=np.int64).copy(),
-        durations=np.array(data._durations, dtype=np.float64),
-        fps=float(data.fps),
-        root_xz=np.ascontiguousarray(data.root_positions[:, [0, 2]], dtype=np.float64),
-        root_yaw=np.ascontiguousarray(data.root_yaw, dtype=np.float64),
+        # The root-motion arrays the player's compiled functions already take (`PlaybackData._motion`).
+        starts=starts, stops=stops, durations=durations, fps=fps, root_xz=root_xz, root_yaw=root_yaw,
         range_of_frame=np.asarray(db.range_of_frame, dtype=np.int64),
         features=np.ascontiguousarray(db.features),
         norm=np.ascontiguousarray(np.stack([np.asarray(db.feature_mean, dtype=np.float64),
@@ -85,7 +82,8 @@ def kernel_data(c: Any) -> KernelData:
         layout=np.ascontiguousarray(np.stack([kinds, times, x_cols, z_cols], axis=1), dtype=np.int64),
         leg_rows=ck.foot_lock_rows(legs) if legs else np.zeros((0, 5), dtype=np.int64),
         lift_table=foot_height_table(db, legs) if legs else np.zeros((db.num_frames, 0, 2)),
-        matched_local=np.ascontiguousarray(db._cache[("runtime.matched_samples", ch.start, ch.stop)]),
+        matched_local=(None if ch is None
+                       else np.ascontiguousarray(db._cache[("runtime.matched_samples", ch.start, ch.stop)])),
         no_run_ends=np.zeros((0, db.num_frames), dtype=np.int64))
     db._cache[key] = made
     return made

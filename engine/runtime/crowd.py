@@ -36,10 +36,9 @@ import numpy.typing as npt
 from engine.core.errors import StatematchError
 from engine.graph.batch_tick import QuietTicks
 from engine.runtime import crowd_kernels as ck
-from engine.runtime.compiled_frame import covers
+from engine.runtime.compiled_frame import covers, kernel_data
 from engine.runtime.character import FrameOutput
 from engine.runtime.crowd_state import CrowdState, settings_row
-from engine.runtime.footlift import foot_height_table
 from engine.runtime.intent import MAX_INPUT, Inputs, check_dt
 from engine.runtime.settings import CharacterSettings
 from engine.search.request import SearchRequest, _normalise_history
@@ -186,32 +185,15 @@ class Crowd:
         c0 = self.characters[0].character
         db, data = c0.db, c0.data
         self._data = data
-        self._starts = np.asarray(data.ranges[:, 0], dtype=np.int64).copy()
-        self._stops = np.asarray(data.ranges[:, 1], dtype=np.int64).copy()
-        self._durations = np.array(data._durations, dtype=np.float64)
-        self._fps = float(data.fps)
-        self._root_xz = np.ascontiguousarray(data.root_positions[:, [0, 2]], dtype=np.float64)
-        self._root_yaw = np.ascontiguousarray(data.root_yaw, dtype=np.float64)
-        self._range_of_frame = np.asarray(db.range_of_frame, dtype=np.int64)
-        self._features = np.ascontiguousarray(db.features)
-        self._norm = np.ascontiguousarray(np.stack([np.asarray(db.feature_mean, dtype=np.float64),
-                                                    np.asarray(db.feature_scale, dtype=np.float64)], axis=1))
-        self._contacts = np.ascontiguousarray(db.contacts, dtype=np.bool_)
-        self._parents = np.asarray(db.skeleton.parents, dtype=np.int64)
-        self._roots = np.ascontiguousarray(data.roots, dtype=np.bool_)
-        self._future_times = np.ascontiguousarray(c0._future_times, dtype=np.float64)
-        kinds, times, x_cols, z_cols = c0._query_layout
-        self._layout = np.ascontiguousarray(np.stack([kinds, times, x_cols, z_cols], axis=1), dtype=np.int64)
+        kd = kernel_data(c0)  # the database's kernel arrays, shared with the characters' compiled frames
+        self._starts, self._stops, self._durations, self._fps = kd.starts, kd.stops, kd.durations, kd.fps
+        self._root_xz, self._root_yaw, self._range_of_frame = kd.root_xz, kd.root_yaw, kd.range_of_frame
+        self._features, self._norm, self._contacts = kd.features, kd.norm, kd.contacts
+        self._parents, self._roots, self._future_times, self._layout = kd.parents, kd.roots, kd.future_times, kd.layout
         self._output_idx = c0._output_idx
         self._legs = c0._legs
-        self._leg_rows = ck.foot_lock_rows(self._legs) if self._legs else np.zeros((0, 5), dtype=np.int64)
-        self._lift_table = (foot_height_table(db, self._legs) if self._legs
-                            else np.zeros((db.num_frames, 0, 2)))  # the swing lift's clip heights
-        self._matched_local = None
-        if c0._matched_channel is not None:
-            c0._matched(0)  # fills the database's cache of every frame's matched samples
-            ch = c0._matched_channel
-            self._matched_local = np.ascontiguousarray(db._cache[("runtime.matched_samples", ch.start, ch.stop)])
+        self._leg_rows, self._lift_table = kd.leg_rows, kd.lift_table  # foot-lock legs; the swing lift's clip heights
+        self._matched_local = kd.matched_local  # None without a matched position channel (no kernel steps then)
         self._run_end_rows: dict[Any, int] = {}
         self._run_ends = np.zeros((0, db.num_frames), dtype=np.int64)
         self._lock_dt: float | None = None

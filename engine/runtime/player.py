@@ -17,17 +17,8 @@ import numpy.typing as npt
 
 from engine.core import quat
 from engine.database.model import MotionDatabase
-
-try:  # compiled when numba is installed; the same scalar code runs as plain Python on lists otherwise
-    import numba
-
-    _jit = numba.njit(cache=True)
-    COMPILED = True
-except ImportError:  # pragma: no cover - exercised only without numba
-    def _jit(function):
-        return function
-
-    COMPILED = False
+from engine.runtime.scalar import COMPILED
+from engine.runtime.scalar import jit as _jit  # compiled with numba; the same scalar code as plain Python without
 
 FloatArray = npt.NDArray[np.float64]
 

@@ -614,7 +614,8 @@ class Crowd:
                       st.sim_pos, st.sim_vel, st.sim_acc, st.sim_yaw, st.sim_w, st.has_prev, st.prev_dv,
                       st.prev_dyaw, st.prev_vc, st.prev_rc, st.clock, st.search_timer, st.spike_timer,
                       st.started, st.range_index, st.time, st.root_pos, st.root_yaw,
-                      desired_v, desired_yaw, traj_pos, traj_dir, traj_vel, reason, current, query)
+                      desired_v, desired_yaw, traj_pos, traj_dir, traj_vel, reason, current, query,
+                      *ck.pre_search_scratch(samples, self._features.shape[1]))
         return desired_v, desired_yaw, traj_pos, traj_dir, traj_vel, reason, current, query
 
     def _post(self, dt, fast, reason, current, best, kept, cost, continuing, min_segment, jump_margin, cut,
@@ -640,7 +641,8 @@ class Crowd:
                        st.frame_start_yaw, st.animation_move, st.root_off, st.offset_halflife, st.off_rot, st.off_av,
                        st.off_pos, st.off_vel, st.lock_state, st.lift_state, st.lift_pending, st.lift_active,
                        st.lift_watch, hold, jumped, jump_from_range, jump_to_time, range_ended,
-                       out_rot, out_pos, out_global, root_rotation, db_frame, matched)
+                       out_rot, out_pos, out_global, root_rotation, db_frame, matched,
+                       *ck.post_search_scratch(joints, self._leg_rows.shape[0]))
         return (hold, jumped, jump_from_range, jump_to_time, range_ended, out_rot, out_pos, out_global,
                 root_rotation, db_frame, matched)
 

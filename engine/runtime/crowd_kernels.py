@@ -193,12 +193,27 @@ def _sample_pose(rotations, positions, angular_velocities, velocities, starts, s
 
 # --- the two kernels ----------------------------------------------------------------------------------
 
+def pre_search_scratch(samples: int, dims: int) -> tuple:
+    """`pre_search`'s scratch rows for S future samples and D features: at, positions, velocities,
+    directions, out, goal (zeros), raw."""
+    return (np.empty(samples + 1), np.empty((samples + 1, 3)), np.empty((samples + 1, 3)), np.empty((samples, 3)),
+            np.empty(4), np.zeros(3), np.empty(dims))
+
+
+def post_search_scratch(joints: int, feet: int) -> tuple:
+    """`post_search`'s scratch rows for J joints and K feet: (J, 4) x 2, (J, 3) x 10, foot contacts, lift
+    parameters."""
+    return ((np.empty((joints, 4)), np.empty((joints, 4))) + tuple(np.empty((joints, 3)) for _ in range(10))
+            + (np.empty(feet, dtype=np.bool_), np.empty(13)))
+
+
 @_njit
 def pre_search(dt, active, prm, stick, camera_yaw, strafe, facing_in, speeds, policy_interrupt, subset_row,
                run_ends, future_times, starts, stops, durations, fps, layout, features, norm,
                sim_pos, sim_vel, sim_acc, sim_yaw, sim_w, has_prev, prev_dv, prev_dyaw, prev_vc, prev_rc,
                clock, search_timer, spike_timer, started, range_index, time, root_pos, root_yaw,
-               desired_v, desired_yaw, traj_pos, traj_dir, traj_vel, reason, current, query):
+               desired_v, desired_yaw, traj_pos, traj_dir, traj_vel, reason, current, query,
+               at, positions, velocities, directions, out, goal, raw):
     """Stages 1-6 of `Character.steps` (up to the search request) for every `active` character.
 
     Inputs per character: stick (N, 2), camera_yaw, strafe, facing_in (NaN: none), speeds (N, 3) the
@@ -206,26 +221,9 @@ def pre_search(dt, active, prm, stick, camera_yaw, strafe, facing_in, speeds, po
     subset_row: the row of `run_ends` of the policy's subset (-1: no tags). Writes the state in place and
     desired_v / desired_yaw, traj_* (N, S, 3), reason (0: no search), current (the current frame) and,
     for the searching characters, query (N, D) float32. layout (L, 4): per trajectory column pair its
-    kind (0 position, 1 direction, 2 velocity), sample and x / z columns; norm (D, 2): feature mean, scale."""
-    n_times = future_times.shape[0]
-    _pre_search(dt, active, prm, stick, camera_yaw, strafe, facing_in, speeds, policy_interrupt, subset_row,
-                run_ends, future_times, starts, stops, durations, fps, layout, features, norm,
-                sim_pos, sim_vel, sim_acc, sim_yaw, sim_w, has_prev, prev_dv, prev_dyaw, prev_vc, prev_rc,
-                clock, search_timer, spike_timer, started, range_index, time, root_pos, root_yaw,
-                desired_v, desired_yaw, traj_pos, traj_dir, traj_vel, reason, current, query,
-                np.empty(n_times + 1), np.empty((n_times + 1, 3)), np.empty((n_times + 1, 3)), np.empty((n_times, 3)),
-                np.empty(4), np.zeros(3), np.empty(features.shape[1]))
-
-
-@_njit
-def _pre_search(dt, active, prm, stick, camera_yaw, strafe, facing_in, speeds, policy_interrupt, subset_row,
-                run_ends, future_times, starts, stops, durations, fps, layout, features, norm,
-                sim_pos, sim_vel, sim_acc, sim_yaw, sim_w, has_prev, prev_dv, prev_dyaw, prev_vc, prev_rc,
-                clock, search_timer, spike_timer, started, range_index, time, root_pos, root_yaw,
-                desired_v, desired_yaw, traj_pos, traj_dir, traj_vel, reason, current, query,
-                at, positions, velocities, directions, out, goal, raw):
-    """`pre_search` with its scratch rows given (at (S + 1,), positions / velocities (S + 1, 3), directions
-    (S, 3), out (4,), goal (3,), raw (D,)): one character's frame allocates nothing."""
+    kind (0 position, 1 direction, 2 velocity), sample and x / z columns; norm (D, 2): feature mean, scale.
+    The scratch rows come last (`pre_search_scratch`; a single character's row carries its own, so its
+    frame allocates nothing)."""
     n_times = future_times.shape[0]
     goal[1] = 0.0
     for i in range(active.shape[0]):
@@ -353,42 +351,15 @@ def post_search(dt, active, prm, reason, current, best, kept, cost, continuing, 
                 rate, frame_start_yaw, animation_move, root_off, offset_halflife,
                 off_rot, off_av, off_pos, off_vel, lock_state, lift_state, lift_pending, lift_active, lift_watch,
                 hold, jumped, jump_from_range, jump_to_time, range_ended, out_rot, out_pos, out_global,
-                root_rotation, db_frame, matched):
+                root_rotation, db_frame, matched,
+                src_rot, dst_rot, src_pos, src_av, src_vel, dst_pos, dst_av, dst_vel, new_rot, new_av, new_pos,
+                new_vel, foot_contacts, lift_params):
     """Stages 6-11 of `Character.steps` (after the search) for every `active` character: the search
     result per character is best (-1: none), kept, cost, continuing (NaN: none); min_segment /
     jump_margin its policy's rules; cut / blend_halflife (NaN: the settings') the tick's blend. Writes the
     state in place and hold (calm-hold code), jumped, jump_from_range, jump_to_time, range_ended, the
-    pose (N, J, ...), root_rotation (N, 4), db_frame and matched (N, S, 3)."""
-    joints, feet = parents.shape[0], leg_rows.shape[0]
-    e4, e3 = np.empty((joints, 4)), np.empty((joints, 3))
-    _post_search(dt, active, prm, reason, current, best, kept, cost, continuing, min_segment, jump_margin,
-                 cut, blend_halflife, subset_row, run_ends, starts, stops, durations, fps, range_of_frame,
-                 rotations, positions, angular_velocities, velocities, root_xz, root_yaw_db, parents, roots,
-                 contacts, leg_rows, heights, lock_params, matched_local, lift_table,
-                 sim_pos, sim_yaw, clock, started, last_jump_clock, range_index, time, root_pos, root_yaw,
-                 rate, frame_start_yaw, animation_move, root_off, offset_halflife,
-                 off_rot, off_av, off_pos, off_vel, lock_state, lift_state, lift_pending, lift_active, lift_watch,
-                 hold, jumped, jump_from_range, jump_to_time, range_ended, out_rot, out_pos, out_global,
-                 root_rotation, db_frame, matched,
-                 e4, np.empty_like(e4), e3, np.empty_like(e3), np.empty_like(e3), np.empty_like(e3), np.empty_like(e3),
-                 np.empty_like(e3), np.empty_like(e3), np.empty_like(e3), np.empty_like(e3), np.empty_like(e3),
-                 np.empty(feet, dtype=np.bool_), np.empty(13))
-
-
-@_njit
-def _post_search(dt, active, prm, reason, current, best, kept, cost, continuing, min_segment, jump_margin,
-                 cut, blend_halflife, subset_row, run_ends, starts, stops, durations, fps, range_of_frame,
-                 rotations, positions, angular_velocities, velocities, root_xz, root_yaw_db, parents, roots,
-                 contacts, leg_rows, heights, lock_params, matched_local, lift_table,
-                 sim_pos, sim_yaw, clock, started, last_jump_clock, range_index, time, root_pos, root_yaw,
-                 rate, frame_start_yaw, animation_move, root_off, offset_halflife,
-                 off_rot, off_av, off_pos, off_vel, lock_state, lift_state, lift_pending, lift_active, lift_watch,
-                 hold, jumped, jump_from_range, jump_to_time, range_ended, out_rot, out_pos, out_global,
-                 root_rotation, db_frame, matched,
-                 src_rot, dst_rot, src_pos, src_av, src_vel, dst_pos, dst_av, dst_vel, new_rot, new_av, new_pos,
-                 new_vel, foot_contacts, lift_params):
-    """`post_search` with its scratch rows given ((J, 4) x 2, (J, 3) x 10, foot_contacts (K,) bool,
-    lift_params (13,)): one character's frame allocates nothing."""
+    pose (N, J, ...), root_rotation (N, 4), db_frame and matched (N, S, 3).
+    The scratch rows come last (`post_search_scratch`; a single character's row carries its own)."""
     feet = leg_rows.shape[0]
     for i in range(active.shape[0]):
         if not active[i]:
@@ -586,7 +557,7 @@ ROW_FIELDS = (
     ("desired_v", "o", (3,)), ("desired_yaw", "o", ()), ("traj_pos", "o", ("S", 3)), ("traj_dir", "o", ("S", 3)),
     ("out_rot", "o", ("J", 4)), ("out_pos", "o", ("J", 3)), ("out_global", "o", ("J", 3)),
     ("root_rotation", "o", (4,)), ("matched", "o", ("M", 3)),
-    # The kernels' scratch rows (`_pre_search`, `_post_search`), carved without the leading 1.
+    # The kernels' scratch rows (`pre_search`, `post_search`), carved without the leading 1.
     ("_at", "f", ("T",)), ("_positions", "f", ("T", 3)), ("_velocities", "f", ("T", 3)), ("_directions", "f", ("S", 3)),
     ("_out", "f", (4,)), ("_goal", "f", (3,)), ("_raw", "f", ("D",)),
     ("_src_rot", "f", ("J", 4)), ("_dst_rot", "f", ("J", 4)), ("_src_pos", "f", ("J", 3)), ("_src_av", "f", ("J", 3)),
@@ -657,18 +628,18 @@ def _w2(buf, offs, k):
 def pre_search_row(dt, f, i, b, o, query, offs, run_ends, future_times, starts, stops, durations, fps, layout,
                    features, norm):
     """`pre_search` of one character whose row lives in the buffers f / i / b / o (ROW_FIELDS, offs)."""
-    _pre_search(dt, _v1(b, offs, F_ACTIVE), _v2(f, offs, F_PRM), _v2(f, offs, F_STICK), _v1(f, offs, F_CAMERA),
-               _v1(b, offs, F_STRAFE), _v1(f, offs, F_FACING), _v2(f, offs, F_SPEEDS), _v1(b, offs, F_INTERRUPT),
-               _v1(i, offs, F_SUBSET_ROW), run_ends, future_times, starts, stops, durations, fps, layout, features,
-               norm, _v2(f, offs, F_SIM_POS), _v2(f, offs, F_SIM_VEL), _v2(f, offs, F_SIM_ACC),
-               _v1(f, offs, F_SIM_YAW), _v1(f, offs, F_SIM_W), _v1(b, offs, F_HAS_PREV), _v2(f, offs, F_PREV_DV),
-               _v1(f, offs, F_PREV_DYAW), _v1(f, offs, F_PREV_VC), _v1(f, offs, F_PREV_RC), _v1(f, offs, F_CLOCK),
-               _v1(f, offs, F_SEARCH_TIMER), _v1(f, offs, F_SPIKE_TIMER), _v1(b, offs, F_STARTED),
-               _v1(i, offs, F_RANGE_INDEX), _v1(f, offs, F_TIME), _v2(f, offs, F_ROOT_POS), _v1(f, offs, F_ROOT_YAW),
-               _v2(o, offs, F_DESIRED_V), _v1(o, offs, F_DESIRED_YAW), _v3(o, offs, F_TRAJ_POS),
-               _v3(o, offs, F_TRAJ_DIR), _v3(f, offs, F_TRAJ_VEL), _v1(i, offs, F_REASON), _v1(i, offs, F_CURRENT),
-               query, _w1(f, offs, F_AT), _w2(f, offs, F_POSITIONS), _w2(f, offs, F_VELOCITIES),
-               _w2(f, offs, F_DIRECTIONS), _w1(f, offs, F_OUT), _w1(f, offs, F_GOAL), _w1(f, offs, F_RAW))
+    pre_search(dt, _v1(b, offs, F_ACTIVE), _v2(f, offs, F_PRM), _v2(f, offs, F_STICK), _v1(f, offs, F_CAMERA),
+              _v1(b, offs, F_STRAFE), _v1(f, offs, F_FACING), _v2(f, offs, F_SPEEDS), _v1(b, offs, F_INTERRUPT),
+              _v1(i, offs, F_SUBSET_ROW), run_ends, future_times, starts, stops, durations, fps, layout, features,
+              norm, _v2(f, offs, F_SIM_POS), _v2(f, offs, F_SIM_VEL), _v2(f, offs, F_SIM_ACC),
+              _v1(f, offs, F_SIM_YAW), _v1(f, offs, F_SIM_W), _v1(b, offs, F_HAS_PREV), _v2(f, offs, F_PREV_DV),
+              _v1(f, offs, F_PREV_DYAW), _v1(f, offs, F_PREV_VC), _v1(f, offs, F_PREV_RC), _v1(f, offs, F_CLOCK),
+              _v1(f, offs, F_SEARCH_TIMER), _v1(f, offs, F_SPIKE_TIMER), _v1(b, offs, F_STARTED),
+              _v1(i, offs, F_RANGE_INDEX), _v1(f, offs, F_TIME), _v2(f, offs, F_ROOT_POS), _v1(f, offs, F_ROOT_YAW),
+              _v2(o, offs, F_DESIRED_V), _v1(o, offs, F_DESIRED_YAW), _v3(o, offs, F_TRAJ_POS),
+              _v3(o, offs, F_TRAJ_DIR), _v3(f, offs, F_TRAJ_VEL), _v1(i, offs, F_REASON), _v1(i, offs, F_CURRENT),
+              query, _w1(f, offs, F_AT), _w2(f, offs, F_POSITIONS), _w2(f, offs, F_VELOCITIES),
+              _w2(f, offs, F_DIRECTIONS), _w1(f, offs, F_OUT), _w1(f, offs, F_GOAL), _w1(f, offs, F_RAW))
 
 
 @_njit
@@ -676,24 +647,24 @@ def post_search_row(dt, f, i, b, o, offs, run_ends, starts, stops, durations, fp
                     positions, angular_velocities, velocities, root_xz, root_yaw_db, parents, roots, contacts,
                     leg_rows, matched_local, lift_table):
     """`post_search` of one character whose row lives in the buffers f / i / b / o (ROW_FIELDS, offs)."""
-    _post_search(dt, _v1(b, offs, F_ACTIVE), _v2(f, offs, F_PRM), _v1(i, offs, F_REASON), _v1(i, offs, F_CURRENT),
-                _v1(i, offs, F_BEST), _v1(b, offs, F_KEPT), _v1(f, offs, F_COST), _v1(f, offs, F_CONTINUING),
-                _v1(f, offs, F_MIN_SEGMENT), _v1(f, offs, F_JUMP_MARGIN), _v1(b, offs, F_CUT),
-                _v1(f, offs, F_BLEND_HALFLIFE), _v1(i, offs, F_SUBSET_ROW), run_ends, starts, stops, durations, fps,
-                range_of_frame, rotations, positions, angular_velocities, velocities, root_xz, root_yaw_db, parents,
-                roots, contacts, leg_rows, _v3(f, offs, F_HEIGHTS), _v2(f, offs, F_LOCK_PARAMS), matched_local,
-                lift_table, _v2(f, offs, F_SIM_POS), _v1(f, offs, F_SIM_YAW), _v1(f, offs, F_CLOCK),
-                _v1(b, offs, F_STARTED), _v1(f, offs, F_LAST_JUMP_CLOCK), _v1(i, offs, F_RANGE_INDEX),
-                _v1(f, offs, F_TIME), _v2(f, offs, F_ROOT_POS), _v1(f, offs, F_ROOT_YAW), _v1(f, offs, F_RATE),
-                _v1(f, offs, F_FRAME_START_YAW), _v2(f, offs, F_ANIMATION_MOVE), _v2(f, offs, F_ROOT_OFF),
-                _v1(f, offs, F_OFFSET_HALFLIFE), _v3(f, offs, F_OFF_ROT), _v3(f, offs, F_OFF_AV),
-                _v3(f, offs, F_OFF_POS), _v3(f, offs, F_OFF_VEL), _v3(f, offs, F_LOCK_STATE),
-                _v3(f, offs, F_LIFT_STATE), _v1(f, offs, F_LIFT_PENDING), _v1(b, offs, F_LIFT_ACTIVE),
-                _v1(f, offs, F_LIFT_WATCH), _v1(i, offs, F_HOLD), _v1(b, offs, F_JUMPED),
-                _v1(i, offs, F_JUMP_FROM_RANGE), _v1(f, offs, F_JUMP_TO_TIME), _v1(b, offs, F_RANGE_ENDED),
-                _v3(o, offs, F_OUT_ROT), _v3(o, offs, F_OUT_POS), _v3(o, offs, F_OUT_GLOBAL),
-                _v2(o, offs, F_ROOT_ROTATION), _v1(i, offs, F_DB_FRAME), _v3(o, offs, F_MATCHED),
-                _w2(f, offs, F_SRC_ROT), _w2(f, offs, F_DST_ROT), _w2(f, offs, F_SRC_POS), _w2(f, offs, F_SRC_AV),
-                _w2(f, offs, F_SRC_VEL), _w2(f, offs, F_DST_POS), _w2(f, offs, F_DST_AV), _w2(f, offs, F_DST_VEL),
-                _w2(f, offs, F_NEW_ROT), _w2(f, offs, F_NEW_AV), _w2(f, offs, F_NEW_POS), _w2(f, offs, F_NEW_VEL),
-                _w1(b, offs, F_FOOT_CONTACTS), _w1(f, offs, F_LIFT_PARAMS))
+    post_search(dt, _v1(b, offs, F_ACTIVE), _v2(f, offs, F_PRM), _v1(i, offs, F_REASON), _v1(i, offs, F_CURRENT),
+               _v1(i, offs, F_BEST), _v1(b, offs, F_KEPT), _v1(f, offs, F_COST), _v1(f, offs, F_CONTINUING),
+               _v1(f, offs, F_MIN_SEGMENT), _v1(f, offs, F_JUMP_MARGIN), _v1(b, offs, F_CUT),
+               _v1(f, offs, F_BLEND_HALFLIFE), _v1(i, offs, F_SUBSET_ROW), run_ends, starts, stops, durations, fps,
+               range_of_frame, rotations, positions, angular_velocities, velocities, root_xz, root_yaw_db, parents,
+               roots, contacts, leg_rows, _v3(f, offs, F_HEIGHTS), _v2(f, offs, F_LOCK_PARAMS), matched_local,
+               lift_table, _v2(f, offs, F_SIM_POS), _v1(f, offs, F_SIM_YAW), _v1(f, offs, F_CLOCK),
+               _v1(b, offs, F_STARTED), _v1(f, offs, F_LAST_JUMP_CLOCK), _v1(i, offs, F_RANGE_INDEX),
+               _v1(f, offs, F_TIME), _v2(f, offs, F_ROOT_POS), _v1(f, offs, F_ROOT_YAW), _v1(f, offs, F_RATE),
+               _v1(f, offs, F_FRAME_START_YAW), _v2(f, offs, F_ANIMATION_MOVE), _v2(f, offs, F_ROOT_OFF),
+               _v1(f, offs, F_OFFSET_HALFLIFE), _v3(f, offs, F_OFF_ROT), _v3(f, offs, F_OFF_AV),
+               _v3(f, offs, F_OFF_POS), _v3(f, offs, F_OFF_VEL), _v3(f, offs, F_LOCK_STATE),
+               _v3(f, offs, F_LIFT_STATE), _v1(f, offs, F_LIFT_PENDING), _v1(b, offs, F_LIFT_ACTIVE),
+               _v1(f, offs, F_LIFT_WATCH), _v1(i, offs, F_HOLD), _v1(b, offs, F_JUMPED),
+               _v1(i, offs, F_JUMP_FROM_RANGE), _v1(f, offs, F_JUMP_TO_TIME), _v1(b, offs, F_RANGE_ENDED),
+               _v3(o, offs, F_OUT_ROT), _v3(o, offs, F_OUT_POS), _v3(o, offs, F_OUT_GLOBAL),
+               _v2(o, offs, F_ROOT_ROTATION), _v1(i, offs, F_DB_FRAME), _v3(o, offs, F_MATCHED),
+               _w2(f, offs, F_SRC_ROT), _w2(f, offs, F_DST_ROT), _w2(f, offs, F_SRC_POS), _w2(f, offs, F_SRC_AV),
+               _w2(f, offs, F_SRC_VEL), _w2(f, offs, F_DST_POS), _w2(f, offs, F_DST_AV), _w2(f, offs, F_DST_VEL),
+               _w2(f, offs, F_NEW_ROT), _w2(f, offs, F_NEW_AV), _w2(f, offs, F_NEW_POS), _w2(f, offs, F_NEW_VEL),
+               _w1(b, offs, F_FOOT_CONTACTS), _w1(f, offs, F_LIFT_PARAMS))

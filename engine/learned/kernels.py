@@ -231,3 +231,56 @@ def step_rollout(states, flat, meta, lo, hi, clip):
                     v = min(max(v, lo[i]), hi[i])
                 states[k, r, i] = v
     return states
+
+
+@njit(cache=True, nogil=True)
+def leg_heights(rotations: np.ndarray, positions: np.ndarray, chains: np.ndarray, lengths: np.ndarray,
+                foot_at: np.ndarray) -> np.ndarray:
+    """(N, K, 2) each frame's ankle and toe heights of K legs in the root's frame: forward kinematics of
+    each leg's chain (chains (K, M): joint indices from the root down to its tip, lengths (K,) of them,
+    foot_at (K,): the ankle's place in its chain) over rotations (N, J, 4) and positions (N, J, 3).
+    What `runtime.footlift.foot_height_table` computes for a database, for the learned buffer."""
+    n, k_legs = rotations.shape[0], chains.shape[0]
+    out = np.empty((n, k_legs, 2))
+    for i in range(n):
+        for k in range(k_legs):
+            j = chains[k, 0]
+            w, x, y, z = rotations[i, j, 0], rotations[i, j, 1], rotations[i, j, 2], rotations[i, j, 3]
+            px, py, pz = positions[i, j, 0], positions[i, j, 1], positions[i, j, 2]
+            for m in range(1, lengths[k]):
+                j = chains[k, m]
+                vx, vy, vz = positions[i, j, 0], positions[i, j, 1], positions[i, j, 2]
+                # p += rotate(q, v): v + w t + u x t with t = 2 u x v
+                tx, ty, tz = 2.0 * (y * vz - z * vy), 2.0 * (z * vx - x * vz), 2.0 * (x * vy - y * vx)
+                px += vx + w * tx + (y * tz - z * ty)
+                py += vy + w * ty + (z * tx - x * tz)
+                pz += vz + w * tz + (x * ty - y * tx)
+                bw, bx, by, bz = rotations[i, j, 0], rotations[i, j, 1], rotations[i, j, 2], rotations[i, j, 3]
+                w, x, y, z = (w * bw - x * bx - y * by - z * bz, w * bx + x * bw + y * bz - z * by,
+                              w * by - x * bz + y * bw + z * bx, w * bz + x * by - y * bx + z * bw)
+                if m == foot_at[k]:
+                    out[i, k, 0] = py
+            out[i, k, 1] = py
+            if foot_at[k] == 0:
+                out[i, k, 0] = py
+    return out
+
+
+def leg_chains(parents: np.ndarray, legs) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """`leg_heights`' chains of runtime legs (`engine.runtime.footlock.Leg`): each from the root down to
+    its toe (its ankle where it has none), as `footlift.foot_height_table` walks them."""
+    parents = np.asarray(parents)
+    chains = []
+    for leg in legs:
+        tip = leg.below[1] if len(leg.below) >= 2 else leg.foot
+        chain = [int(tip)]
+        while parents[chain[-1]] >= 0:
+            chain.append(int(parents[chain[-1]]))
+        chains.append(chain[::-1])
+    width = max((len(c) for c in chains), default=1)
+    table = np.zeros((len(chains), width), dtype=np.int64)
+    for k, c in enumerate(chains):
+        table[k, :len(c)] = c
+    lengths = np.array([len(c) for c in chains], dtype=np.int64)
+    foot_at = np.array([c.index(int(leg.foot)) for c, leg in zip(chains, legs)], dtype=np.int64)
+    return table, lengths, foot_at

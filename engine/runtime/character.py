@@ -216,15 +216,17 @@ class Character(ArrayState):
         self._compiled_query = kernel == "numba" and QUERY_NUMBA
         self._st.lock_state[0] = FootLockState.empty(len(self._legs)).data
         self._foot_lock = FootLockState(self._st.lock_state[0])  # a view of the row
-        self._planted_heights = _cached_planted_heights(db, self._legs) if self._legs else None
+        # (a learned source plays a short generated buffer: it gives the planted heights of the data it learned)
+        self._planted_heights = ((_cached_planted_heights(db, self._legs) if self._learned is None
+                                  else self._learned.planted_heights(self._legs)) if self._legs else None)
         self._planted_toes = (planted_toe_heights(db, self._legs, self._planted_heights)
                               if self._legs and settings.foot_lock.kinematic_toe else None)
         self._warp = WarpState()
-        # Swing-foot clearance: its height table is the database's own poses, which a learned source
-        # regenerates at every search (and a decompressor-only run never reads), so learned runs go without.
+        # Swing-foot clearance: its height table is the database's own poses (a learned source replaces the
+        # table with its buffer's whenever it regenerates the buffer).
         self._lift = (SwingLift(self._legs, foot_height_table(db, self._legs))
                       if self._legs and settings.foot_lock.enabled and settings.foot_lock.swing_lift_halflife > 0.0
-                      and self._learned is None else None)
+                      else None)
         if self._lift is not None:
             self._lift.state = self._st.lift_state[0]  # a view of the row
         self._alphas: tuple[float, Any, tuple[float, float, float]] = (math.nan, None, (0.0, 0.0, 0.0))

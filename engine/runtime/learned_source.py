@@ -34,7 +34,7 @@ import numpy.typing as npt
 from engine.database.model import MotionDatabase
 from engine.database.store import layout_from_json
 from engine.learned.inference import decode_rows, poses_from_rows, rollout, subset_index
-from engine.learned.kernels import nearest_labels, root_path_and_rates, rotation_rates
+from engine.learned.kernels import leg_chains, leg_heights, nearest_labels, root_path_and_rates, rotation_rates
 from engine.learned.model import LearnedModel, check_database
 from engine.motion.skeleton import Skeleton
 from engine.runtime.player import PLAYBACK_CACHE_KEY, PlaybackData
@@ -105,6 +105,7 @@ class LearnedSource:
                              a.get("membership_scale", np.ones(d, dtype=np.float32)),
                              a.get("membership_offset", np.zeros(d, dtype=np.float32)))
         self._slot_books: dict[int, Any] = {}
+        self._chains: dict[Any, Any] = {}
         self._rows: dict[int, F32] = {}
         if db is not None:
             feats = np.asarray(db.features, dtype=np.float32)
@@ -160,6 +161,38 @@ class LearnedSource:
         db._cache[PLAYBACK_CACHE_KEY] = playback
         return db
 
+    def _install(self, character: Any, db: MotionDatabase) -> None:
+        """Hand the character a new buffer to play (with its swing lift's foot-height table)."""
+        character.db = self.db = db
+        character.data = db._cache[PLAYBACK_CACHE_KEY]
+        lift = character._lift
+        if lift is not None:
+            lift.table = self.foot_heights(lift.legs)
+
+    def foot_heights(self, legs: tuple[Any, ...]) -> npt.NDArray[np.float64]:
+        """(N, K, 2) the buffer's ankle and toe heights per leg (`footlift.foot_height_table`, compiled)."""
+        chains = self._chains.get(legs)
+        if chains is None:
+            chains = self._chains[legs] = leg_chains(self.skeleton.parents, legs)
+        data = self.db._cache[PLAYBACK_CACHE_KEY]
+        return leg_heights(data.rotations, data.positions, *chains)
+
+    def planted_heights(self, legs: tuple[Any, ...]) -> npt.NDArray[np.float64] | None:
+        """Per leg, its ankle's planted height (`footlock.planted_heights`: the median over contact frames)
+        over the subset codebook's frames, the decompressor's contacts and the frames' own features (the
+        buffer the character starts on is too short to tell); the database's when there is no codebook."""
+        from types import SimpleNamespace
+
+        from engine.runtime.footlock import planted_heights
+
+        if self._book is None:
+            return None if self.report_db is None else planted_heights(self.report_db, legs)
+        bx, bz = self._book[0].astype(np.float32), self._book[1]
+        contacts = poses_from_rows(self.model, decode_rows(self.model, bx, bz)).contacts
+        frames = SimpleNamespace(skeleton=self.skeleton, feature_layout=self.layout, contacts=contacts,
+                                 features=bx, feature_scale=self.scale, feature_mean=self.mean)
+        return planted_heights(frames, legs)
+
     def _shown(self, character: Any) -> tuple[int, float]:
         """The buffer frame the character shows now and the time it is past that frame."""
         data = character.data
@@ -213,8 +246,7 @@ class LearnedSource:
             xs, zs = rollout(self.model, xp, zp, self.ahead)
             n = self._inside(xs, slot)
             parts.append((xs[:n], zs[:n]))
-        character.db = self.db = self._buffer(parts)
-        character.data = self.db._cache[PLAYBACK_CACHE_KEY]
+        self._install(character, self._buffer(parts))
         character.range_index, character.time = 0, frac
         frame = len(parts[0][0]) if jump else 0  # range 1 starts where range 0 ends
         return SearchResult(
@@ -318,6 +350,7 @@ class DecompressorSource(LearnedSource):
         self._stops = np.asarray(db.ranges, dtype=np.int64)[db.range_of_frame, 1]  # each frame's range end
         self._run_ends: dict[Any, npt.NDArray[np.int64]] = {}
         self._history: list[tuple[int, float]] = []
+        self._chains: dict[Any, Any] = {}
         self._clock = 0.0
         self._origin = np.zeros(0, dtype=np.int64)
         self.db = self._window([int(db.ranges[0][0])], None)
@@ -342,6 +375,12 @@ class DecompressorSource(LearnedSource):
             origin.append(np.arange(f, stop))
         self._origin = np.concatenate(origin)
         return self._buffer(parts)
+
+    def planted_heights(self, legs: tuple[Any, ...]) -> npt.NDArray[np.float64] | None:
+        """Per leg, its ankle's planted height from the database's features and contacts (as lookup)."""
+        from engine.runtime.footlock import planted_heights
+
+        return planted_heights(self.report_db, legs)
 
     def _subset_run_ends(self, tags: Any) -> npt.NDArray[np.int64] | None:
         if tags is None:
@@ -375,8 +414,7 @@ class DecompressorSource(LearnedSource):
         if jump:
             self._history.append((best, clock))
         # Range 0 plays on from the shown frame (a jump's inertialization starts there); range 1 is the answer.
-        character.db = self.db = self._window([now, best] if jump else [now], request.tags)
-        character.data = self.db._cache[PLAYBACK_CACHE_KEY]
+        self._install(character, self._window([now, best] if jump else [now], request.tags))
         character.range_index, character.time = 0, frac
         target = int(self.db.ranges[1][0]) if jump else 0
         return replace(found, frame=target, kept_current=not jump, status=JUMP if jump else CONTINUE,

@@ -140,3 +140,36 @@ def test_a_search_that_plays_on_keeps_a_buffer_with_two_intervals_ahead(random_m
                 stop = int(source.db.ranges[0][1])
                 assert stop >= source.ahead - 1
     assert kept > 0, (kept, extended)
+
+
+def test_learned_runs_keep_lookups_kinematic_contacts_and_swing_lift(tiny, demo_db):
+    """The foot pieces of the lookup frame loop run under both learned modes: the kinematic contacts'
+    planted heights come from the learned data (not from the short buffer a character starts on), and
+    the swing lift reads the foot heights of the buffer being played, refreshed whenever it changes."""
+    from engine.learned import DecompressorOnly
+    from engine.runtime.footlift import foot_height_table
+    from engine.runtime.footlock import planted_heights
+
+    model = tiny[0]
+    lookup = Character(demo_db)
+    decompressed = Character(demo_db, learned=DecompressorOnly(model))
+    np.testing.assert_allclose(decompressed._planted_heights, lookup._planted_heights)
+    learned = Character(demo_db, learned=model)
+    source = learned._learned
+    book_x = source._book[0].astype(np.float32)
+    assert book_x.shape[0] > 100  # the codebook's frames, not the starting buffer's few
+    for c in (decompressed, learned):
+        assert c._lift is not None
+        swaps = 0
+        for k in range(300):
+            before = c.db
+            c.update(1 / 60, {"stick": (np.sin(k / 40), 0.8)})
+            swaps += c.db is not before
+            legs = c._lift.legs
+            np.testing.assert_allclose(c._lift.table, foot_height_table(c.db, legs), atol=1e-5)
+        assert swaps > 5
+    found = learned._planted_heights
+    if found is not None:  # the tiny model's contacts may all be off; then there is nothing to check
+        assert np.isfinite(found).all()
+        low = planted_heights(demo_db, learned._legs)
+        assert np.abs(found - low).max() < 0.2

@@ -34,6 +34,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="more tag queries the projector learns (every frame is always one)")
     parser.add_argument("--latent", type=int, default=32, help="latent size per frame (default 32)")
     parser.add_argument("--width", type=int, default=256, help="hidden width of every network (default 256)")
+    parser.add_argument("--projector-width", type=int, default=None,
+                        help="hidden width of the projector alone (default: --width); it runs at every search")
+    parser.add_argument("--projector-layers", type=int, default=4,
+                        help="hidden layers of the projector (default 4)")
     parser.add_argument("--codebook", type=int, default=512,
                         help="frames per tag subset the learned runtime snaps jumps onto (default 512; 0: none, and no "
                              "membership set)")
@@ -88,6 +92,8 @@ def run(args: argparse.Namespace) -> int:
         raise StatematchError(f"--iterations must be at least 1, got {args.iterations}")
     if args.latent < 1 or args.width < 1:
         raise StatematchError("--latent and --width must be at least 1")
+    if (args.projector_width is not None and args.projector_width < 1) or args.projector_layers < 1:
+        raise StatematchError("--projector-width and --projector-layers must be at least 1")
     if args.codebook < 0:
         raise StatematchError(f"--codebook must be 0 or more, got {args.codebook}", hint="e.g. --codebook 512")
     if not args.world_velocity_weight >= 0.0:
@@ -120,7 +126,8 @@ def run(args: argparse.Namespace) -> int:
 
     settings = LearnSettings(
         latent_size=args.latent, compressor_width=args.width, decompressor_width=args.width,
-        stepper_width=args.width, projector_width=args.width,
+        stepper_width=args.width, projector_width=args.projector_width or args.width,
+        projector_layers=args.projector_layers,
         budget_s={s: float(args.budget_s) for s in _STAGES},
         iterations={s: int(args.iterations) if args.iterations else UNCAPPED for s in _STAGES},
         subsets=tuple(queries), seed=args.seed, threads=args.threads, codebook_size=args.codebook,

@@ -91,8 +91,8 @@ class LearnedSource:
             bx = book[:, :d] * model.arrays["x_scale"]
             bz = book[:, d:] * model.arrays["z_scale"] + model.arrays["z_mean"]
             members = model.arrays["codebook_members"] > 0.5
-            bx = bx.astype(np.float64)
-            self._book = (bx, bz.astype(np.float32), members, (bx ** 2).sum(1))
+            bx = bx.astype(np.float32)  # float32 (as the projector answers): the snap's product costs ~2/3
+            self._book = (bx, bz.astype(np.float32), members, (bx.astype(np.float64) ** 2).sum(1).astype(np.float32))
         # The membership set (engine.learned.membership): a rollout is cut where its state's nearest
         # database frame (as the set tells it) leaves the active subset, so the character searches and
         # jumps back in, as lookup does where a subset's run ends.
@@ -187,7 +187,7 @@ class LearnedSource:
 
         if self._book is None:
             return None if self.report_db is None else planted_heights(self.report_db, legs)
-        bx, bz = self._book[0].astype(np.float32), self._book[1]
+        bx, bz = self._book[0], self._book[1]
         contacts = poses_from_rows(self.model, decode_rows(self.model, bx, bz)).contacts
         frames = SimpleNamespace(skeleton=self.skeleton, feature_layout=self.layout, contacts=contacts,
                                  features=bx, feature_scale=self.scale, feature_mean=self.mean)
@@ -214,7 +214,7 @@ class LearnedSource:
         xp, zp = self._project(q, slot)
         if self._book is not None:  # onto the subset's nearest codebook state
             sx, sz, snorms, _ = self._slot_book(slot)
-            snap = int(np.argmin(snorms - 2.0 * (sx @ xp.astype(np.float64))))
+            snap = int(np.argmin(snorms - 2.0 * (sx @ xp)))
             xp, zp = sx[snap].astype(np.float32), sz[snap]
         projected = float(((xp - q) ** 2).sum())
         settings = request.settings
@@ -267,7 +267,7 @@ class LearnedSource:
         return out[:d] * arrays["x_scale"], out[d:] * arrays["z_scale"] + arrays["z_mean"]
 
     def _slot_book(self, slot: int) -> tuple[Any, F32, Any, F32]:
-        """The codebook entries of one subset: features (float64), latents, squared feature norms and
+        """The codebook entries of one subset: features, latents, squared feature norms and
         normalised states (cached per subset)."""
         book = self._slot_books.get(slot)
         if book is None:

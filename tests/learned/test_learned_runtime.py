@@ -43,8 +43,13 @@ def test_a_subset_the_projector_was_not_trained_for_is_a_clear_error(random_mode
 def test_learn_cli_writes_a_model_and_the_memory_figures(torch, tmp_path, capsys):
     out, report = tmp_path / "m.npz", tmp_path / "m.json"
     rc = main(["learn", "engine/data/demo/manifest.yaml", "-o", str(out), "--budget-s", "30", "--iterations", "3",
-               "--latent", "4", "--width", "32", "--subsets", "walk", "--json", str(report)])
+               "--latent", "4", "--width", "32", "--projector-width", "24", "--projector-layers", "2",
+               "--subsets", "walk", "--json", str(report)])
     assert rc == 0
+    from engine.learned import load_model
+
+    shapes = [w.shape for w, _ in load_model(out).projector.layers]  # the projector's own width and depth
+    assert [s[1] for s in shapes[:-1]] == [24, 24] and load_model(out).decompressor.layers[0][0].shape[1] == 32
     data = json.loads(report.read_text())
     assert set(data["bytes"]) == {"lookup", "decompressor", "learned"} and data["train_s"] > 0
     assert data["bytes"]["learned"] < data["bytes"]["lookup"]
@@ -64,6 +69,8 @@ def test_learn_cli_writes_a_model_and_the_memory_figures(torch, tmp_path, capsys
     (["engine/data/demo/manifest.yaml", "-o", "{tmp}/m.npz", "--stages", "stepper"], "no model to take them from"),
     (["engine/data/demo/manifest.yaml", "-o", "{tmp}/m.npz", "--subsets", "wlk"], "wlk"),
     (["engine/data/demo/manifest.yaml", "-o", "{tmp}/m.npz", "--codebook", "-1"], "--codebook must be 0 or more"),
+    (["engine/data/demo/manifest.yaml", "-o", "{tmp}/m.npz", "--projector-layers", "0"],
+     "--projector-width and --projector-layers must be at least 1"),
     (["engine/data/demo/manifest.yaml", "-o", "{tmp}/m.npz", "--membership-error", "1.5"],
      "--membership-error must be in [0, 1)"),
 ])

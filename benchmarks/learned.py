@@ -43,6 +43,9 @@ def main(argv: list[str] | None = None) -> int:
                              "also checks its rollouts against the membership set)")
     parser.add_argument("--clock", choices=("wall", "cpu"), default="wall",
                         help="wall: perf_counter; cpu: the thread's CPU time (steadier on a loaded machine)")
+    parser.add_argument("--python-lookup", action="store_true",
+                        help="also time lookup on the Python frame loop (`lookup-python`: the compiled frame "
+                             "switched off, as learned characters always run), the like-for-like peer")
     parser.add_argument("--json", default=None, help="write the figures here")
     args = parser.parse_args(argv)
     if not args.seconds >= 1 / 60 or args.repeats < 1:
@@ -75,6 +78,8 @@ def main(argv: list[str] | None = None) -> int:
         "learned": lambda: Character(model, settings=settings, learned=model, policy=policy),
         "learned+db": lambda: Character(db, settings=settings, learned=model, policy=policy),
     }
+    if args.python_lookup:  # engine.runtime.compiled_frame.covers refuses learned characters: lookup without it
+        variants["lookup-python"] = lambda: _python_frame(Character(db, settings=settings, policy=policy))
     if "latents" in model.arrays:  # the decompressor-only mode: lookup search, decompressed poses
         variants["decompressor"] = lambda: Character(db, settings=settings, learned=DecompressorOnly(model),
                                                      policy=policy)
@@ -101,6 +106,16 @@ def main(argv: list[str] | None = None) -> int:
         Path(args.json).write_text(json.dumps({"frames": db.num_frames, "variants": results}, indent=2) + "\n",
                                    encoding="utf-8")
     return 0
+
+
+def _python_frame(character):
+    """The character with its compiled frame refused (it then runs `Character._python_steps`, the frame
+    loop a learned character runs): `Character.steps` asks `covers` once per settings object."""
+    from engine.runtime import character as module
+
+    real = module.covers
+    module.covers = lambda c: False if c is character else real(c)
+    return character
 
 
 if __name__ == "__main__":

@@ -182,6 +182,7 @@ class MontageLayer:
             j = int(skeleton.parents[j])
         self._slot_bones = tuple(np.array([b for b in bones if int(b) not in above], dtype=np.int64)
                                  for bones in self.slots.bones)
+        self._slot_masks = tuple(mask[bones] for mask, bones in zip(self.slots.masks, self._slot_bones))
         self.max_passes_per_tick = int(max_passes_per_tick)
         self.instances: list[MontageInstance] = []
         self._queued: list[tuple[float, int, int, int, dict[str, Any]]] = []
@@ -659,7 +660,7 @@ class MontageLayer:
         r = self.root_joint
         for s, slot in enumerate(self.slots.names):
             bones = self._slot_bones[s]
-            mask = self.slots.masks[s][bones]
+            mask = self._slot_masks[s]
             for inst in [i for i in self.instances
                          if i.slot_index == s and (i.state != ENDED or pending.get(id(i)) == "out")]:
                 kind = pending.get(id(inst))

@@ -51,7 +51,8 @@ def slerp_rows(a: npt.ArrayLike, b: npt.ArrayLike, t: float | npt.ArrayLike) -> 
     if a.ndim != 2 or a.shape[1] != 4 or b.shape != a.shape:
         return quat.slerp(a, b, t)
     if isinstance(t, (float, int)):
-        weights = np.full(a.shape[0], float(t))
+        weights = np.empty(a.shape[0])  # (np.full, without its Python-level overhead)
+        weights.fill(float(t))
     else:
         weights = np.ascontiguousarray(np.broadcast_to(np.asarray(t, dtype=np.float64), (a.shape[0],)))
     out = np.empty_like(a)

@@ -91,7 +91,10 @@ class CompiledMontage:
     def clip_time(self, time: float) -> tuple[str, float]:
         """(clip name, clip second) shown at montage second `time` (clamped to the montage)."""
         t = min(max(time, 0.0), self.length)
-        starts = [s.start for s in self.segments]
+        starts = self.__dict__.get("_segment_starts")  # (a montage's segments never change: kept once)
+        if starts is None:
+            starts = tuple(s.start for s in self.segments)
+            object.__setattr__(self, "_segment_starts", starts)
         k = max(0, min(bisect.bisect_right(starts, t) - 1, len(self.segments) - 1))
         seg = self.segments[k]
         return seg.clip, min(seg.clip_start + (t - seg.start) * seg.rate, seg.clip_end)

@@ -99,6 +99,9 @@ def covers(c: Any) -> bool:
             and not c._has_past and not (s.warp.orientation or s.warp.stride))
 
 
+# The FrameOutput arrays read from the frame's output buffer, in the order `Frame.steps` unpacks them.
+_OUT_ORDER = ("out_rot", "out_pos", "out_global", "root_rotation", "desired_v", "traj_pos", "traj_dir", "matched")
+
 _POLICIES_KEPT = 256  # policies whose subset rows a frame keeps (the graph has a few; more are rebuilt)
 
 
@@ -117,6 +120,10 @@ class Frame:
         self.out_fields = {name: (int(table[k, 0]), int(table[k, 0] + table[k, 1] * table[k, 2]),
                                   tuple(int(d) for d in table[k, 1:1 + len(shape)]))
                            for k, (name, kind, shape) in enumerate(ck.ROW_FIELDS) if kind == "o"}
+        # The FrameOutput arrays' (start, stop, shape) in the order `steps` reads them, and desired_yaw's index.
+        self.spans = tuple(self.out_fields[name] for name in _OUT_ORDER)
+        self.desired_yaw_at = self.out_fields["desired_yaw"][0]
+        self.speeds_set: Any = None  # the (intent settings, speeds) now in the row's speeds
         self.settings: Any = None  # the settings object prm / heights were filled from
         self.lock_dt: float | None = None
         self.policies: dict[int, tuple] = {}  # id(policy) -> (policy, subset row, run ends, rules)
@@ -148,10 +155,6 @@ class Frame:
             found = self.policies[id(policy)] = (policy, row, ends, rules.min_segment_s, rules.jump_margin)
         return found
 
-    def _out(self, out: np.ndarray, name: str) -> np.ndarray:
-        start, stop, shape = self.out_fields[name]
-        return out[start:stop].reshape(shape)
-
     def steps(self, dt: float, x: Any, blend: Any):
         """The frame as `Character.steps` runs it (a generator: yields the SearchRequest when it searches,
         returns the FrameOutput); x: the frame's Inputs (a stick input)."""
@@ -168,7 +171,8 @@ class Frame:
             self.lock_dt = dt
         # The frame's inputs to the kernels.
         stick = x.stick
-        st.stick[0] = stick[0], stick[1]
+        row = st.stick[0]
+        row[0], row[1] = stick[0], stick[1]
         st.camera[0] = x.camera_yaw
         strafe = st.strafe[0] = bool(x.strafe)
         st.facing[0] = x.facing_yaw if strafe and x.facing_yaw is not None else math.nan
@@ -180,7 +184,9 @@ class Frame:
             found = (intent, (g.forward, g.side, g.back))
             if gait is None or type(gait) is str:
                 self.speeds_of[gait] = found
-        st.speeds[0] = found[1]
+        if found is not self.speeds_set:  # (the row keeps them: written when they change)
+            st.speeds[0] = found[1]
+            self.speeds_set = found
         policy, prev = c.policy, c._prev_policy
         st.interrupt[0] = policy is not prev and policy != prev and c._policy_interrupts(prev, policy)
         c._prev_policy = policy
@@ -261,20 +267,21 @@ class Frame:
         if st.range_ended.item(0):
             events.append({"type": "range_end", "range": range_index,
                            "db_frame": int(data.ranges[range_index][1]) - 1})
-        view = self._out
-        traj_pos, traj_dir = view(out, "traj_pos"), view(out, "traj_dir")
+        (r0, r1, rs), (p0, p1, ps), (g0, g1, gs), (q0, q1, qs), (v0, v1, vs), (t0, t1, ts), (d0, d1, ds), \
+            (m0, m1, ms) = self.spans
+        traj_pos, traj_dir = out[t0:t1].reshape(ts), out[d0:d1].reshape(ds)
         frame = _NEW(FrameOutput)
         frame.__dict__.update({
-            "local_rotations": view(out, "out_rot"), "local_positions": view(out, "out_pos"),
-            "global_positions": view(out, "out_global"), "root_position": st.root_pos[0].copy(),
-            "root_rotation": view(out, "root_rotation"), "sim_position": st.sim_pos[0].copy(),
-            "sim_yaw": st.sim_yaw.item(0), "desired_velocity": view(out, "desired_v"),
-            "desired_yaw": out.item(self.out_fields["desired_yaw"][0]),
+            "local_rotations": out[r0:r1].reshape(rs), "local_positions": out[p0:p1].reshape(ps),
+            "global_positions": out[g0:g1].reshape(gs), "root_position": st.root_pos[0].copy(),
+            "root_rotation": out[q0:q1].reshape(qs), "sim_position": st.sim_pos[0].copy(),
+            "sim_yaw": st.sim_yaw.item(0), "desired_velocity": out[v0:v1].reshape(vs),
+            "desired_yaw": out.item(self.desired_yaw_at),
             "range_index": range_index, "time": st.time.item(0), "db_frame": st.db_frame.item(0),
             "search": c.last_search,
             "trajectory": traj_pos if c._output_all else traj_pos[c._output_idx],
             "trajectory_directions": traj_dir if c._output_all else traj_dir[c._output_idx],
-            "matched_trajectory": view(out, "matched"), "trajectory_times": c._output_times,
+            "matched_trajectory": out[m0:m1].reshape(ms), "trajectory_times": c._output_times,
             "searched": why != 0, "jumped": jumped, "events": events, "curves": {},
             "warp_angle": 0.0})  # the compiled frame never warps (`covers` sends warping to Python)
         return frame

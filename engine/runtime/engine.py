@@ -32,6 +32,7 @@ from engine.core.cache import user_cache_dir
 from engine.core.errors import DatabaseError, GraphError
 from engine.core.yamlio import include_root_set
 from engine.database.model import MotionDatabase
+from engine.graph.batch_tick import QuietTicks
 from engine.graph.compile import CompiledGraph, compile_report, graph_error
 from engine.graph.machine import StateMachine, TickResult
 from engine.graph.validate import validate_graph
@@ -42,6 +43,18 @@ from engine.runtime.pose import kinematic_levels
 from engine.runtime.settings import CharacterSettings
 
 _CHARACTER_INPUTS = frozenset(f.name for f in dataclasses.fields(Inputs))
+_NEW = object.__new__
+_EMPTY: dict[str, Any] = {}  # no inputs (only read)
+
+
+def _replaced(out: FrameOutput, **changes: Any) -> FrameOutput:
+    """`dataclasses.replace(out, **changes)` for a FrameOutput (no __post_init__, every field in the
+    instance dict): the same record, its dict filled at once rather than through the frozen __init__."""
+    made = _NEW(FrameOutput)
+    fields = made.__dict__
+    fields.update(out.__dict__)
+    fields.update(changes)
+    return made
 
 
 # What a graph character's update returns: a FrameOutput whose `curves` holds the montage curve values
@@ -78,6 +91,7 @@ class GraphCharacter:
         parents = np.asarray(engine.db.skeleton.parents, dtype=np.int64)
         self._fk_parents = parents if self.montages is not None and parents_first(parents) else None  # compiled FK
         self.last_tick: TickResult | None = None
+        self._memo: Any = None  # what the last tick left (`engine.graph.batch_tick.Memo`): quiet ticks skip the guards
 
     @property
     def state(self) -> str:
@@ -99,14 +113,16 @@ class GraphCharacter:
     def before_core(self, dt: float, inputs: Mapping[str, Any] | None) -> tuple[TickResult, dict[str, Any]]:
         """The frame up to the motion-matching core (1-2 of the module docstring): ticks the machine with
         its inputs and starts the montages entered states call; returns the tick and the character's inputs.
-        (A crowd, `engine.runtime.crowd`, does the same work in its own loop with quiet ticks, and runs the
-        core of many characters in arrays between the two halves.)"""
-        inputs = inputs or {}
+        (A crowd, `engine.runtime.crowd`, does the same work in its own loop, with the same quiet ticks, and
+        runs the core of many characters in arrays between the two halves.)"""
+        inputs = inputs or _EMPTY
         names = tuple(inputs)
         split = self.engine._input_split(names)
         # (a name list wholly the machine's / the character's: the same dict as the comprehension, copied)
         own = dict(inputs) if split[0] == names else {k: inputs[k] for k in split[0]}
-        tick = self.machine.tick(dt, own)
+        # The machine's tick; one that can only advance its clocks (the same inputs as last tick, nothing
+        # fired, no timed guard: `engine.graph.batch_tick`) skips the guards and gives the same result.
+        tick, self._memo = self.engine._quiet.tick(self.machine, self._memo, dt, own)
         self.last_tick = tick
         layer = self.montages
         if layer is not None:
@@ -132,14 +148,14 @@ class GraphCharacter:
             if pose is not None and pose.root_motion.weight > 0.0:
                 out = self._apply_root_motion(out, pose)
             elif pose is not None and any(w > 0.0 for w in pose.slot_weights.values()):
-                out = dataclasses.replace(
+                out = _replaced(
                     out, local_rotations=pose.local_rotations, local_positions=pose.local_positions,
                     global_positions=forward_kinematics(self._fk_parents, self._levels, pose.local_rotations,
                                                         pose.local_positions))
             out.events.extend(montage_events)
         if tick.events:
             out.events[:0] = [dict(e) for e in tick.events]
-        return dataclasses.replace(out, curves=dict(curves)) if curves else out
+        return _replaced(out, curves=dict(curves)) if curves else out
 
     def advance_idle_layer(self, dt: float) -> dict[str, float]:
         """An idle montage layer's frame: advanced without touching the pose; its curves (written into the
@@ -162,7 +178,7 @@ class GraphCharacter:
         roots = c.data.roots
         rot[roots] = quat.mul(turn, rot[roots])
         pos[roots] = quat.rotate(turn, pos[roots] - old_root) + c.root_position
-        return dataclasses.replace(
+        return _replaced(
             out, local_rotations=rot, local_positions=pos,
             global_positions=forward_kinematics(self._fk_parents, self._levels, rot, pos),
             root_position=c.root_position.copy(), root_rotation=quat.from_yaw(c.root_yaw),
@@ -194,6 +210,7 @@ class Engine:
         self._pose_source: Any = None
         self._layer_layout: tuple[Any, int] | None = None  # (slot specs, root joint) of the montage layers
         self._splits: dict[tuple[str, ...], tuple[tuple[str, ...], tuple[str, ...]]] = {}
+        self._quiet = QuietTicks()  # its characters' machine ticks (quiet ones without their guards)
 
     def _input_split(self, names: tuple[str, ...]) -> tuple[tuple[str, ...], tuple[str, ...]]:
         """Which of a frame's input names go to the machine (the graph's variables) and which to the

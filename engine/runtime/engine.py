@@ -101,7 +101,12 @@ class GraphCharacter:
     def update(self, dt: float, inputs: Mapping[str, Any] | None = None) -> FrameOutput:
         """Advance one frame. Input names the graph declares go to the machine; the character's own
         (stick, gait, strafe, camera_yaw, …) go to the character; a name known to neither is a GraphError."""
-        return run_steps(self.steps(dt, inputs), self.engine.db, self.character.settings.search_backend)
+        # (`steps`, without its generator around the character's: the same calls in the same order)
+        tick, character_inputs = self.before_core(dt, inputs)
+        c = self.character
+        out = run_steps(c.steps(dt, character_inputs, policy=tick.policy, blend=tick.blend), self.engine.db,
+                        c.settings.search_backend)
+        return self.after_core(dt, tick, out)
 
     def steps(self, dt: float, inputs: Mapping[str, Any] | None = None):
         """`update` as a generator (as `Character.steps`): yields the frame's SearchRequest when it
@@ -133,26 +138,25 @@ class GraphCharacter:
     def after_core(self, dt: float, tick: TickResult, out: FrameOutput) -> FrameOutput:
         """The frame after the motion-matching core (4-6 of the module docstring): the montage layer over
         the core's pose, its events fed back to the machine, the curves, the tick's events first."""
-        curves: dict[str, float] = {}
         layer = self.montages
-        if layer is not None:
-            if layer.idle:  # most frames: the character's own pose stands, so it is not copied
-                pose, montage_events = None, []
-                curves = self.advance_idle_layer(dt)
-            else:
-                pose, montage_events = layer.update(dt, out.local_rotations, out.local_positions)
-                self._feed_back(montage_events)
-                curves = layer.curves
-                if curves:
-                    self.machine.curves(curves)
-            if pose is not None and pose.root_motion.weight > 0.0:
-                out = self._apply_root_motion(out, pose)
-            elif pose is not None and any(w > 0.0 for w in pose.slot_weights.values()):
-                out = _replaced(
-                    out, local_rotations=pose.local_rotations, local_positions=pose.local_positions,
-                    global_positions=forward_kinematics(self._fk_parents, self._levels, pose.local_rotations,
-                                                        pose.local_positions))
-            out.events.extend(montage_events)
+        if layer is None or layer.idle:  # most frames: the character's own pose stands, so it is not copied
+            curves = self.advance_idle_layer(dt) if layer is not None else None
+            if tick.events:
+                out.events[:0] = [dict(e) for e in tick.events]
+            return _replaced(out, curves=dict(curves)) if curves else out
+        pose, montage_events = layer.update(dt, out.local_rotations, out.local_positions)
+        self._feed_back(montage_events)
+        curves = layer.curves
+        if curves:
+            self.machine.curves(curves)
+        if pose.root_motion.weight > 0.0:
+            out = self._apply_root_motion(out, pose)
+        elif any(w > 0.0 for w in pose.slot_weights.values()):
+            out = _replaced(
+                out, local_rotations=pose.local_rotations, local_positions=pose.local_positions,
+                global_positions=forward_kinematics(self._fk_parents, self._levels, pose.local_rotations,
+                                                    pose.local_positions))
+        out.events.extend(montage_events)
         if tick.events:
             out.events[:0] = [dict(e) for e in tick.events]
         return _replaced(out, curves=dict(curves)) if curves else out

@@ -14,7 +14,7 @@ import numpy.typing as npt
 
 from engine.core import quat
 from engine.core.spring import decay_spring_exact
-from engine.montage.slerp import slerp_rows
+from engine.montage.slerp import blend_rows, slerp_rows
 
 Array = npt.NDArray[np.float64]
 
@@ -68,6 +68,8 @@ def blend_bones(rot: Array, pos: Array, bones: npt.NDArray[np.int64], target_rot
     A weight of exactly 1 copies the target; 0 leaves the bone bit-identical.
     """
     if len(bones) == 0:
+        return
+    if blend_rows(rot, pos, bones, target_rot, target_pos, weights):  # compiled, bone by bone (slerp.py)
         return
     w = np.asarray(weights, dtype=np.float64)
     full = w >= 1.0

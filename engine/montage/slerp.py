@@ -5,12 +5,14 @@ slot's bones toward it (`blend.blend_bones`) each tick: `engine.core.quat.slerp`
 dozen numpy calls, about as much as the rest of a character's frame. `slerp_rows(a, b, t)` is the same
 shorter-arc slerp, normalised (a zero result becomes the identity), one row at a time in compiled
 code; it agrees with `quat.slerp` to rounding (its sin / acos are libm's, not numpy's; tests hold the
-two within 1e-12). Without numba it is `quat.slerp` itself.
+two within 1e-12). Without numba it is `quat.slerp` itself. `blend_rows` is `blend_bones`' layering of a
+montage pose over the slot's bones in one compiled call (the same slerp, lerp and copies, bone by bone).
 """
 
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -37,6 +39,33 @@ try:
             else:
                 out[j, 0], out[j, 1], out[j, 2], out[j, 3] = qw / n, qx / n, qy / n, qz / n
 
+    @numba.njit(cache=True, nogil=True)
+    def _blend(rot, pos, bones, target_rot, target_pos, weights):  # pragma: no cover - compiled
+        """In place, bone by bone: rot / pos[bones[k]] toward the target's by weights[k] (>= 1: the
+        target's copied; in (0, 1): slerp as `_rows` and lerp; else left alone), as `blend.blend_bones`.
+        Returns False, having changed nothing, when a bone is not an index 0..J-1 (numpy's rules then apply)."""
+        for k in range(bones.shape[0]):
+            if bones[k] < 0 or bones[k] >= rot.shape[0]:
+                return False
+        for k in range(bones.shape[0]):
+            j, u = bones[k], weights[k]
+            if u >= 1.0:
+                for c in range(4):
+                    rot[j, c] = target_rot[j, c]
+                for c in range(3):
+                    pos[j, c] = target_pos[j, c]
+            elif u > 0.0:
+                qw, qx, qy, qz = slerp_row(rot[j, 0], rot[j, 1], rot[j, 2], rot[j, 3], target_rot[j, 0],
+                                           target_rot[j, 1], target_rot[j, 2], target_rot[j, 3], u)
+                n = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+                if n < 1e-12:
+                    rot[j, 0], rot[j, 1], rot[j, 2], rot[j, 3] = 1.0, 0.0, 0.0, 0.0
+                else:
+                    rot[j, 0], rot[j, 1], rot[j, 2], rot[j, 3] = qw / n, qx / n, qy / n, qz / n
+                for c in range(3):
+                    pos[j, c] = pos[j, c] + (target_pos[j, c] - pos[j, c]) * u
+        return True
+
     COMPILED = True
 except ImportError:  # pragma: no cover - exercised only without numba
     COMPILED = False
@@ -60,4 +89,24 @@ def slerp_rows(a: npt.ArrayLike, b: npt.ArrayLike, t: float | npt.ArrayLike) -> 
     return out
 
 
-__all__ = ["COMPILED", "slerp_rows"]
+def _plain(a: Any, width: int) -> bool:
+    """A float64 C-contiguous (N, width) ndarray, as the compiled kernels take them."""
+    return type(a) is np.ndarray and a.dtype == np.float64 and a.ndim == 2 and a.shape[1] == width \
+        and a.flags.c_contiguous
+
+
+def blend_rows(rot: FloatArray, pos: FloatArray, bones: npt.NDArray[np.int64], target_rot: FloatArray,
+               target_pos: FloatArray, weights: FloatArray) -> bool:
+    """`blend.blend_bones`' work in one compiled call when numba is installed and the arrays are the ones
+    it takes (float64 C-contiguous poses of one shape, int64 bones, float64 weights per bone): returns
+    whether it did it (False: the caller blends as before). The same operations bone by bone (the bones
+    are distinct), so the same result bit for bit."""
+    if not (COMPILED and _plain(rot, 4) and _plain(pos, 3) and _plain(target_rot, 4) and _plain(target_pos, 3)
+            and type(bones) is np.ndarray and bones.dtype == np.int64 and type(weights) is np.ndarray
+            and weights.dtype == np.float64 and weights.shape == bones.shape and bones.ndim == 1
+            and rot.shape == target_rot.shape and pos.shape == target_pos.shape):
+        return False
+    return bool(_blend(rot, pos, bones, target_rot, target_pos, weights))
+
+
+__all__ = ["COMPILED", "blend_rows", "slerp_rows"]

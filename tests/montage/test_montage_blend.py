@@ -257,3 +257,42 @@ def test_inertialized_stop_with_zero_time_is_still_continuous(source, skeleton):
         layer.advance(1 / 30)
         out = layer.evaluate(rot, pos)
     assert np.allclose(quat.abs(out.local_rotations), quat.abs(rot), atol=1e-4)
+
+
+def _numpy_blend(rot, pos, bones, target_rot, target_pos, weights):
+    """`blend_bones`' numpy form (what it did before the compiled `blend_rows`)."""
+    from engine.montage.slerp import slerp_rows
+
+    full = weights >= 1.0
+    part = (weights > 0.0) & ~full
+    rot[bones[full]] = target_rot[bones[full]]
+    pos[bones[full]] = target_pos[bones[full]]
+    if part.any():
+        b, t = bones[part], weights[part]
+        rot[b] = slerp_rows(rot[b], target_rot[b], t)
+        pos[b] = pos[b] + (target_pos[b] - pos[b]) * t[:, None]
+
+
+def test_compiled_blend_rows_equal_the_numpy_blend_bit_for_bit():
+    from engine.montage.blend import blend_bones
+    from engine.montage.slerp import COMPILED, blend_rows
+
+    rng = np.random.default_rng(3)
+    for trial in range(100):
+        joints = 12
+        rot, pos = quat.normalize(rng.normal(size=(joints, 4))), rng.normal(size=(joints, 3))
+        target_rot, target_pos = quat.normalize(rng.normal(size=(joints, 4))), rng.normal(size=(joints, 3))
+        bones = np.sort(rng.choice(joints, size=int(rng.integers(1, joints)), replace=False)).astype(np.int64)
+        weights = (rng.choice([0.0, 1.0, 1.5, -0.2, 0.3, 1e-9, np.nan], size=len(bones)) if trial % 2
+                   else rng.uniform(0.0, 1.0, len(bones)))
+        mine, ref = (rot.copy(), pos.copy()), (rot.copy(), pos.copy())
+        blend_bones(*mine, bones, target_rot, target_pos, weights)
+        _numpy_blend(*ref, bones, target_rot, target_pos, weights)
+        assert np.array_equal(mine[0], ref[0]) and np.array_equal(mine[1], ref[1]), trial
+    # A bone outside the skeleton is left to numpy's rules (here an IndexError), nothing changed first.
+    rot = np.zeros((3, 4))
+    assert not blend_rows(rot, np.zeros((3, 3)), np.array([0, 5]), rot.copy(), np.ones((3, 3)), np.ones(2))
+    assert not rot.any()
+    with pytest.raises(IndexError):
+        blend_bones(rot, np.zeros((3, 3)), np.array([0, 5]), rot.copy(), np.ones((3, 3)), np.ones(2))
+    assert COMPILED or not blend_rows(rot, np.zeros((3, 3)), np.array([0]), rot.copy(), np.ones((3, 3)), np.ones(1))

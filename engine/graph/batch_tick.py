@@ -47,6 +47,27 @@ def _same_bits(raw: Any, old: Any) -> bool:
     return kind is float and raw != 0.0
 
 
+def _bits_equal(raw: Any, old: Any) -> bool:
+    """Whether `raw`, equal to `old`, has its bits too (so coercing it gives what coercing `old` gave): the
+    same object, two strings or bools, two floats or pairs of floats of the same signs (equal floats of
+    the same sign have the same bits; NaN is never equal). Other types: False (coerced again)."""
+    if raw is old:
+        return True
+    kind = type(raw)
+    if kind is not type(old):
+        return False
+    if kind is str or kind is bool:
+        return True
+    if kind is float:
+        return math.copysign(1.0, raw) == math.copysign(1.0, old)
+    if kind is tuple and len(raw) == 2:
+        x, y = raw
+        a, b = old
+        return (type(x) is float and type(y) is float and type(a) is float and type(b) is float
+                and math.copysign(1.0, x) == math.copysign(1.0, a) and math.copysign(1.0, y) == math.copysign(1.0, b))
+    return False
+
+
 def _immutable(raw: Any) -> bool:
     """A string, bool, float or pair of floats (what `_same_bits` may later match)."""
     kind = type(raw)
@@ -91,6 +112,42 @@ class QuietTicks:
                 return result, memo
         result = machine.tick(dt, inputs)
         return result, self._remember(machine, inputs, result)
+
+    def full_tick(self, machine: StateMachine, memo: Memo | None, dt: float, inputs: dict) -> tuple[TickResult, Memo]:
+        """`machine.tick(dt, inputs)` and the memo it leaves, for a caller whose `quiet_tick` just declined
+        this tick (so it is not tried again)."""
+        result = machine.tick(dt, inputs)
+        return result, self._remember(machine, inputs, result)
+
+    def steady_tick(self, machine: StateMachine, memo: Memo, dt: float, inputs: Any) -> bool:
+        """A quiet tick whose inputs all have the memo's bits (so none is coerced again: the machine's values
+        stay the very objects they are): does its effects and returns True; else False, having changed
+        nothing (`quiet_tick` may still find the tick quiet). The same effects as `quiet_tick` at the cost
+        of a few comparisons; `inputs` is only read; `dt` a float in [0, inf) (the caller checked)."""
+        if memo.afters is None or memo.recoerce or machine._pending or machine._calls or machine._armed_at \
+                or machine._montage_flags or machine.time != memo.time or machine._active != memo.active:
+            return False
+        before, values, kept = memo.inputs, machine.values, memo.values
+        try:
+            if inputs != before or values != kept:
+                return False
+        except Exception:  # an input that does not compare (an array): the full tick decides
+            return False
+        for name, raw in inputs.items():
+            if values[name] is not kept[name] or not _bits_equal(raw, before[name]):
+                return False
+        times = machine._times
+        for depth, after in memo.afters:
+            if (times[depth] < after) != (times[depth] + dt < after):
+                return False
+        machine.time += dt
+        for i in range(len(times)):
+            times[i] += dt
+        machine._blend = None
+        machine._interrupt = None
+        memo.time = machine.time
+        self.quiet += 1
+        return True
 
     def quiet_tick(self, machine: StateMachine, memo: Memo, dt: float, inputs: Any) -> TickResult | None:
         """The quiet tick alone: when this tick is quiet (see the module docstring), does its effects and

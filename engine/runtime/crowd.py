@@ -337,10 +337,26 @@ class Crowd:
         memos, quiet, layouts, glue = self._memos, self._quiet, self._layouts, self._glue
         idle_motion, after = self._idle_motion, []
         quiet_dt = type(dt) is float and 0.0 <= dt < math.inf
+        steady_tick = quiet.steady_tick
         for i, g in enumerate(graph_chars):
+            raw = rows[i] or _EMPTY
+            last = glue[i]
+            if last is not None and last[5] is not None and quiet_dt:
+                # Steady: on the kernels last frame with a quiet tick, the same settings and an idle layer
+                # left as it was; a steady tick (inputs of last frame's bits: the same stick and gait) keeps
+                # every per-character input of last frame.
+                c = g.character
+                layer = g.montages
+                if (memos[i].result is last[0] and c.settings is last[3] and c.settings is seen[i]
+                        and (layer is None or (layer.idle and layer.root_motion is idle_motion[i] and not layer.curves))
+                        and steady_tick(g.machine, memos[i], dt, raw)):
+                    g.last_tick = ticks[i] = last[0]
+                    fast_list[i] = True
+                    found = last[1]
+                    stick[i], subset_row[i], rules_of[i], speeds[i] = last[5], found[1], found[2], last[4]
+                    continue
             # `GraphCharacter.before_core` with the machine's tick through `QuietTicks`, done here (the same
             # effects): a quiet tick compares the frame's inputs with the memo's as given (no copy).
-            raw = rows[i] or _EMPTY
             names = tuple(raw)
             layout = layouts.get(names)
             if layout is None:
@@ -348,11 +364,12 @@ class Crowd:
             machine = g.machine
             memo = memos[i]
             tick = None
-            if layout[1] and quiet_dt and memo is not None:
+            tried = layout[1] and quiet_dt and memo is not None
+            if tried:
                 tick = quiet.quiet_tick(machine, memo, dt, raw)
             if tick is None:
                 own = dict(raw) if layout[1] else {k: raw[k] for k in layout[0][0]}
-                tick, memos[i] = quiet.tick(machine, memo, dt, own)
+                tick, memos[i] = (quiet.full_tick if tried else quiet.tick)(machine, memo, dt, own)
             g.last_tick = tick
             layer = g.montages
             if layer is not None and tick.montage_calls:
@@ -387,10 +404,13 @@ class Crowd:
                     and type(xy[0]) is float and type(xy[1]) is float
                     and abs(xy[0]) <= MAX_INPUT and abs(xy[1]) <= MAX_INPUT):
                 stick[i] = xy
+                simple = layout[1]
             else:
+                simple = False
                 char_inputs = {k: raw[k] for k in layout[0][1]}
                 x = Inputs.coerce(char_inputs)
                 if x.desired_velocity is not None or x.path is not None:
+                    glue[i] = None
                     slow.append((i, char_inputs))
                     continue
                 stick[i], camera[i], gait = (float(x.stick[0]), float(x.stick[1])), x.camera_yaw, x.gait
@@ -403,6 +423,8 @@ class Crowd:
                 after.append(i)  # the machine's events or the idle layer's frame to do after the kernels
             if last is not None and last[2] is gait and last[3] is c.settings:
                 subset_row[i], rules_of[i], speeds[i] = found[1], found[2], last[4]
+                if last[5] is not (stick[i] if simple else None):
+                    glue[i] = last[:5] + (stick[i] if simple else None,)  # (this frame's stick: its bits)
                 continue
             policy = found[0]
             # Character.steps' own Python bookkeeping: the policy and whether its change interrupts.
@@ -420,7 +442,9 @@ class Crowd:
             key = (id(intent), gait)
             found = speeds_of.get(key) if gait is None or type(gait) is str else None
             speeds[i] = found[1] if found is not None and found[0] is intent else self._gait_speeds(intent, gait)
-            glue[i] = (tick, policies[id(policy)], gait, c.settings, speeds[i]) \
+            # (The stick kept only when it came as plain floats with a gait name, the machine's inputs all of
+            # the frame's: a steady tick then proves this frame's inputs are that stick and gait again.)
+            glue[i] = (tick, policies[id(policy)], gait, c.settings, speeds[i], stick[i] if simple else None) \
                 if blend is None and (gait is None or type(gait) is str) else None
         fast = np.array(fast_list, dtype=np.bool_)
         if use_kernels:

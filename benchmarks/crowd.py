@@ -2,7 +2,7 @@
 on the real database, against one graph character of the same run.
 
     python benchmarks/crowd.py [--graph graphs/character.yaml] [--sizes 1,100,1000,10000]
-                               [--character-updates 20000] [--json OUT]
+                               [--lod-sizes 1000] [--character-updates 20000] [--json OUT]
 
 Every character gets its own input: the random-stick scenario at its own time offset (seeded), so the
 characters walk, run, stop and turn on different frames. Each crowd size runs `--character-updates / n`
@@ -18,6 +18,13 @@ skews it less); the machine ticks' share of a crowd frame (`machine_tick_us`, Py
 quiet or full: `engine.graph.batch_tick`) is timed on further frames with a wrapper. One process, one core (numba's threads are not used: crowd
 groups stay below the parallel threshold of `search_batch`). Goal (issue 14): per character at 1,000
 ≥ 20x cheaper than one graph character. `--json OUT` writes `{"per_character_us": {"1": …, …}, "single_graph_character_us": …}`.
+
+The headline (`per_character_us`, `vs single`) is full quality: the level of detail off (importance 1, the
+motion exactly N separate characters'). Each of `--lod-sizes` is run again with the level of detail on
+(`lod_per_character_us`, `lod_single_over_per_character`): importance 1 for every 10th character, 0.5 for
+three in ten and 0.25 for the rest (a crowd seen from one camera: few near, most far) — searches 1x / 2x /
+4x less often on the regular interval and the pose evaluated every 1st / 2nd / 4th frame
+(`engine.runtime.crowd`'s module docstring).
 """
 
 from __future__ import annotations
@@ -42,6 +49,12 @@ def crowd_inputs(script, n: int, frame: int, fps: float, shifts: np.ndarray) -> 
         x = script.at(now).inputs
         out.append({"stick": x.stick, "gait": x.gait} if isinstance(x.gait, str) else {"stick": x.stick})
     return out
+
+
+def lod_importance(n: int) -> np.ndarray:
+    """The level-of-detail run's importance: 1 for every 10th character, 0.5 for 3 in 10, else 0.25."""
+    k = np.arange(n) % 10
+    return np.where(k == 0, 1.0, np.where(k <= 3, 0.5, 0.25))
 
 
 def _profile(crowd, dt: float, inputs: list, n: int, top: int) -> str:
@@ -92,6 +105,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--database", default=None,
                         help="a store (.npz) to use instead of the graph's database (skips building it)")
     parser.add_argument("--sizes", default="1,100,1000,10000", help="crowd sizes, comma separated")
+    parser.add_argument("--lod-sizes", default="1000",
+                        help="crowd sizes also run with the level of detail on (comma separated; empty: none)")
     parser.add_argument("--character-updates", type=int, default=20000, help="character updates timed per size")
     parser.add_argument("--fps", type=float, default=60.0, help="update rate")
     parser.add_argument("--json", default=None, help="write the figures here")
@@ -107,6 +122,7 @@ def main(argv: list[str] | None = None) -> int:
     load_s = time.perf_counter() - start
     script = ScriptedInput(load_scenario(REPO / "graphs" / "scenarios" / "random_60s.yaml"))
     sizes = [int(s) for s in args.sizes.split(",") if s.strip()]
+    lod_sizes = [int(s) for s in args.lod_sizes.split(",") if s.strip() and int(s) in sizes]
     shifts = np.random.default_rng(0).uniform(0.0, script.duration, max(sizes))
     dt = 1.0 / args.fps
     clock = time.perf_counter
@@ -135,9 +151,26 @@ def main(argv: list[str] | None = None) -> int:
     first_ms: dict[str, float] = {}
     p99_ms: dict[str, float] = {}
     max_ms: dict[str, float] = {}
+    lod_us: dict[str, float] = {}
+    lod_ratio: dict[str, float] = {}
+    lod_searched: dict[str, float] = {}
     for n in sizes:
         frames = max(3, args.character_updates // n)
         inputs = [crowd_inputs(script, n, k, args.fps, shifts) for k in range(2 * frames + 1)]
+        if n in lod_sizes:  # the level of detail on, the same inputs, timed apart from the headline
+            crowd = engine.spawn_crowd(n, importance=lod_importance(n))
+            crowd.update(dt, inputs[0])
+            before = time_single()
+            searches = 0
+            start = clock()
+            for k in range(1, frames + 1):
+                searches += int(crowd.update(dt, inputs[k]).frame.searched.sum())
+            lod_us[str(n)] = (clock() - start) / (frames * n) * 1e6
+            after = time_single()
+            singles += [before, after]
+            lod_ratio[str(n)] = 0.5 * (before + after) / lod_us[str(n)]
+            lod_searched[str(n)] = searches / (frames * n)
+            del crowd
         start = clock()
         crowd = engine.spawn_crowd(n)
         spawn_s[str(n)] = clock() - start
@@ -179,6 +212,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{n:>7}{us:>15.1f}{us * n / 1000:>16.2f}{ratio[str(n)]:>10.2f}x{searched[str(n)]:>10.0%}"
               f"{made[str(n)]:>18.1f}{ticks[str(n)]:>16.1f}{spawn_s[str(n)]:>9.2f}{first_ms[str(n)]:>10.2f}"
               f"{p99_ms[str(n)]:>9.2f}{max_ms[str(n)]:>9.2f}")
+    for n in lod_sizes:
+        print(f"level of detail on (importance 1 / 0.5 / 0.25 for 10 / 30 / 60 % of the crowd), n = {n}: "
+              f"{lod_us[str(n)]:.1f} µs/character, {lod_ratio[str(n)]:.2f}x vs single, "
+              f"{lod_searched[str(n)]:.0%} searching (full quality above: {ratio[str(n)]:.2f}x)")
     if args.profile:
         print(profile)
     if args.json:
@@ -187,7 +224,8 @@ def main(argv: list[str] | None = None) -> int:
             "single_runs_us": singles, "single_over_per_character": ratio,
             "searching_fraction": searched, "frame_outputs_us": made, "machine_tick_us": ticks,
             "spawn_crowd_s": spawn_s, "first_update_ms": first_ms, "p99_frame_ms": p99_ms, "max_frame_ms": max_ms,
-            "load_s": load_s,
+            "load_s": load_s, "lod_per_character_us": lod_us, "lod_single_over_per_character": lod_ratio,
+            "lod_searching_fraction": lod_searched,
             "frames": engine.db.num_frames}, indent=2) + "\n", encoding="utf-8")
     return 0
 

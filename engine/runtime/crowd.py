@@ -19,9 +19,13 @@ playing, an AI path or desired-velocity input, a learned model, warping, past tr
 numpy pose kernel or no numba — runs that frame on its own `GraphCharacter` path with the state copied
 over and back, exactly. The motion equals N separate characters' (`tests/runtime/test_crowd*.py`).
 
-Level of detail: `importance` (n,) in [0, 1] per character (default 1) stretches a character's regular
-search interval by `1 / max(importance, lod_floor)`; forced searches (a policy change, a range or subset
-end, an input spike) still happen on time. At importance 1 the motion is exactly a single character's.
+Level of detail: `importance` (n,) in [0, 1] per character (default 1: off) stretches a character's regular
+search interval by `1 / max(importance, LOD_FLOOR)` (forced searches — a policy change, a range or subset
+end, an input spike — still happen on time) and evaluates its pose every `pose_interval(importance)` frames
+(importance 0.5: every 2nd, 0.25 and below: every 4th; staggered over the crowd). Between evaluations
+the last pose moves rigidly with the root (the root, trajectory and search go on every frame), and such a
+character has no swing lift and its foot locks run at the pose's rate. At importance 1 the motion is
+exactly a single character's.
 """
 
 from __future__ import annotations
@@ -48,6 +52,16 @@ _NEW = object.__new__
 
 # The lowest importance the level of detail honours (a character searches at least every 1/LOD_FLOOR intervals).
 LOD_FLOOR = 0.1
+# The most frames between two pose evaluations of a character at low importance (see `pose_interval`).
+POSE_LOD_MAX = 4
+
+
+def pose_interval(importance: float) -> int:
+    """Frames between two pose evaluations at this importance: 1 (every frame) at 1, else round(1 /
+    importance) up to POSE_LOD_MAX (0.5: every 2nd frame, 0.25 and below: every 4th)."""
+    if importance >= 1.0:
+        return 1
+    return int(min(POSE_LOD_MAX, max(1, round(1.0 / max(importance, 1.0 / POSE_LOD_MAX)))))
 
 
 @dataclass(frozen=True, eq=False)
@@ -143,6 +157,9 @@ class Crowd:
         # Per character on the kernels last frame: (its tick, policy row, gait, settings, gait speeds).
         self._glue: list[Any] = [None] * n
         self.importance = np.ones(n)
+        self._pose_every = np.ones(n, dtype=np.int64)  # `pose_interval` of each character's importance
+        self._lod_rows = np.zeros(0, dtype=np.int64)  # the characters whose pose_every > 1
+        self._held: tuple = ()  # their last pose shown (rotations, positions, global positions), (n, J, .)
         self.stepped_in_arrays = 0  # how many characters the compiled kernels stepped in the last frame
         self._setup()
         if importance is not None:
@@ -162,6 +179,27 @@ class Crowd:
             interval = base / max(imp, LOD_FLOOR)
             if c.character.settings.search_interval != interval:
                 c.character.settings = replace(c.character.settings, search_interval=interval)
+        every = np.array([pose_interval(v) for v in values.tolist()], dtype=np.int64)
+        if self._arrays:
+            changed = np.flatnonzero(every != self._pose_every)
+            self._pose_every = every
+            for i in changed.tolist():
+                if self._kernel[i]:
+                    self._set_pose_lod(i)
+            self._lod_rows = np.flatnonzero(every > 1)
+            self._lock_dt = None
+        else:
+            self._pose_every = every
+
+    def _set_pose_lod(self, i: int) -> None:
+        """Row i's pose level-of-detail columns and swing lift from its pose interval: its next frame
+        evaluates the pose (so the pose carried after it is one the kernels made) and the one after that
+        comes `every - i % every` frames later (the crowd's evaluations spread over the frames)."""
+        st, every = self.state, int(self._pose_every[i])
+        st.prm[i, ck.P_POSE_EVERY] = float(every)
+        st.prm[i, ck.P_POSE_WAIT] = -float(i % every)
+        c = self.characters[i].character
+        st.prm[i, ck.P_LIFT] = 1.0 if c._lift is not None and every == 1 else 0.0
 
     @property
     def states(self) -> list[str]:
@@ -198,6 +236,9 @@ class Crowd:
         self._run_ends = np.zeros((0, db.num_frames), dtype=np.int64)
         self._lock_dt: float | None = None
         self.state = CrowdState(n, db.skeleton.num_joints, len(self._legs), len(self._future_times))
+        # The kernels' per-character inputs kept from frame to frame (`update`): stick, gait speeds (forward,
+        # side, back), subset row, (min_segment_s, jump_margin).
+        self._inputs = (np.zeros((n, 2)), np.zeros((n, 3)), np.full(n, -1, dtype=np.int64), np.zeros((n, 2)))
         self._arrays = True
         self._lock_params = np.zeros((n, len(ck.foot_lock_params(c0.settings.foot_lock, 1.0 / 60.0))))
         for i in range(n):
@@ -280,7 +321,7 @@ class Crowd:
         if now:
             st = self.state
             st.prm[i] = settings_row(c.settings)
-            st.prm[i, ck.P_LIFT] = 1.0 if c._lift is not None else 0.0
+            self._set_pose_lod(i)
             if self._legs:
                 st.heights[i] = ck.foot_lock_heights(len(self._legs), c._planted_heights, c._planted_toes)
             self._lock_dt = None
@@ -325,12 +366,13 @@ class Crowd:
         ticks: list[Any] = [None] * n
         slow: list[tuple[int, Any]] = []  # (character, its inputs) on its own path this frame
         if use_kernels:
-            # The frame's per-character inputs to the kernels, gathered as lists (cheaper than numpy items).
-            zero2, no_blend = (0.0, 0.0), (False, math.nan)
-            stick, camera, facing_in = [zero2] * n, [0.0] * n, [math.nan] * n
-            strafe, interrupt = [False] * n, [False] * n
-            speeds, subset_row = [(0.0, 0.0, 0.0)] * n, [-1] * n
-            blends, rules_of = [no_blend] * n, [(0.0, 0.0)] * n
+            # The frame's per-character inputs to the kernels: the stick, gait speeds, subset row and calm
+            # rules in arrays kept from frame to frame (a steady character's rows are last frame's: nothing
+            # to write), the rest made per frame and written where they differ from the defaults.
+            stick, speeds, subset_row, rules = self._inputs
+            camera, facing_in = np.zeros(n), np.full(n, math.nan)
+            strafe, interrupt = np.zeros(n, dtype=np.bool_), np.zeros(n, dtype=np.bool_)
+            cut, blend_halflife = np.zeros(n, dtype=np.bool_), np.full(n, math.nan)
         # 1-2 of the graph frame: every machine's tick (through `QuietTicks`: a tick that can only advance
         # the clocks skips the guards; the same tick result) and its montage calls.
         seen, in_arrays, policies, speeds_of = self._seen, self._kernel, self._policies, self._speeds
@@ -352,8 +394,6 @@ class Crowd:
                         and steady_tick(g.machine, memos[i], dt, raw)):
                     g.last_tick = ticks[i] = last[0]
                     fast_list[i] = True
-                    found = last[1]
-                    stick[i], subset_row[i], rules_of[i], speeds[i] = last[5], found[1], found[2], last[4]
                     continue
             # `GraphCharacter.before_core` with the machine's tick through `QuietTicks`, done here (the same
             # effects): a quiet tick compares the frame's inputs with the memo's as given (no copy).
@@ -403,7 +443,7 @@ class Crowd:
             if (layout[3] and (gait is None or type(gait) is str) and type(xy) is tuple and len(xy) == 2
                     and type(xy[0]) is float and type(xy[1]) is float
                     and abs(xy[0]) <= MAX_INPUT and abs(xy[1]) <= MAX_INPUT):
-                stick[i] = xy
+                stick[i, 0], stick[i, 1] = xy
                 simple = layout[1]
             else:
                 simple = False
@@ -413,7 +453,8 @@ class Crowd:
                     glue[i] = None
                     slow.append((i, char_inputs))
                     continue
-                stick[i], camera[i], gait = (float(x.stick[0]), float(x.stick[1])), x.camera_yaw, x.gait
+                xy = (float(x.stick[0]), float(x.stick[1]))
+                stick[i, 0], stick[i, 1], camera[i], gait = xy[0], xy[1], x.camera_yaw, x.gait
                 if x.strafe:
                     strafe[i] = True
                     if x.facing_yaw is not None:
@@ -422,9 +463,10 @@ class Crowd:
             if tick.events or (layer is not None and (layer.root_motion is not idle_motion[i] or layer.curves)):
                 after.append(i)  # the machine's events or the idle layer's frame to do after the kernels
             if last is not None and last[2] is gait and last[3] is c.settings:
-                subset_row[i], rules_of[i], speeds[i] = found[1], found[2], last[4]
-                if last[5] is not (stick[i] if simple else None):
-                    glue[i] = last[:5] + (stick[i] if simple else None,)  # (this frame's stick: its bits)
+                subset_row[i], rules[i, 0], rules[i, 1] = found[1], found[2][0], found[2][1]
+                speeds[i, 0], speeds[i, 1], speeds[i, 2] = last[4]
+                if last[5] is not (xy if simple else None):
+                    glue[i] = last[:5] + (xy if simple else None,)  # (this frame's stick: its bits)
                 continue
             policy = found[0]
             # Character.steps' own Python bookkeeping: the policy and whether its change interrupts.
@@ -434,28 +476,24 @@ class Crowd:
             if policy is not prev:
                 interrupt[i] = policy != prev and c._policy_interrupts(prev, policy)
                 c._prev_policy = policy
-            subset_row[i], rules_of[i] = found[1], found[2]
+            subset_row[i], rules[i, 0], rules[i, 1] = found[1], found[2][0], found[2][1]
             blend = tick.blend
             if blend is not None:
-                blends[i] = (blend.mode == "none", math.nan if blend.halflife is None else blend.halflife)
+                cut[i] = blend.mode == "none"
+                if blend.halflife is not None:
+                    blend_halflife[i] = blend.halflife
             intent = c.settings.intent
             key = (id(intent), gait)
             found = speeds_of.get(key) if gait is None or type(gait) is str else None
-            speeds[i] = found[1] if found is not None and found[0] is intent else self._gait_speeds(intent, gait)
+            gait_speeds = found[1] if found is not None and found[0] is intent else self._gait_speeds(intent, gait)
+            speeds[i, 0], speeds[i, 1], speeds[i, 2] = gait_speeds
             # (The stick kept only when it came as plain floats with a gait name, the machine's inputs all of
             # the frame's: a steady tick then proves this frame's inputs are that stick and gait again.)
-            glue[i] = (tick, policies[id(policy)], gait, c.settings, speeds[i], stick[i] if simple else None) \
+            glue[i] = (tick, policies[id(policy)], gait, c.settings, gait_speeds, xy if simple else None) \
                 if blend is None and (gait is None or type(gait) is str) else None
         fast = np.array(fast_list, dtype=np.bool_)
         if use_kernels:
-            stick, camera = np.array(stick).reshape(n, 2), np.array(camera, dtype=np.float64)
-            facing_in = np.array(facing_in, dtype=np.float64)
-            strafe, interrupt = np.array(strafe, dtype=np.bool_), np.array(interrupt, dtype=np.bool_)
-            speeds, subset_row = np.array(speeds).reshape(n, 3), np.array(subset_row, dtype=np.int64)
-            cut = np.array([b[0] for b in blends], dtype=np.bool_)
-            blend_halflife = np.array([b[1] for b in blends], dtype=np.float64)
-            rules_arr = np.array(rules_of, dtype=np.float64).reshape(n, 2)
-            min_segment, jump_margin = rules_arr[:, 0].copy(), rules_arr[:, 1].copy()
+            min_segment, jump_margin = rules[:, 0].copy(), rules[:, 1].copy()
 
         if use_kernels:
             # Stages 1-6 of Character.steps for every character on the kernels.
@@ -655,6 +693,11 @@ class Crowd:
         matched = np.zeros((n, samples, 3))
         if self._lock_dt != dt:
             self._fill_lock_params(dt)
+        lod = self._lod_rows
+        if len(lod):  # the level of detail's characters: the pose they were last shown, for `_carry_pose`
+            if not self._held:
+                self._held = (np.zeros((n, joints, 4)), np.zeros((n, joints, 3)), np.zeros((n, joints, 3)))
+            out_rot[lod], out_pos[lod], out_global[lod] = self._held[0][lod], self._held[1][lod], self._held[2][lod]
         ck.post_search(dt, fast, st.prm, reason, current, best, kept, cost, continuing, min_segment, jump_margin,
                        cut, blend_halflife, subset_row, self._run_ends, self._starts, self._stops, self._durations,
                        self._fps, self._range_of_frame, self._data.rotations, self._data.positions,
@@ -667,18 +710,22 @@ class Crowd:
                        st.lift_watch, hold, jumped, jump_from_range, jump_to_time, range_ended,
                        out_rot, out_pos, out_global, root_rotation, db_frame, matched,
                        *ck.post_search_scratch(joints, self._leg_rows.shape[0]))
+        if len(lod):
+            self._held[0][lod], self._held[1][lod], self._held[2][lod] = out_rot[lod], out_pos[lod], out_global[lod]
         return (hold, jumped, jump_from_range, jump_to_time, range_ended, out_rot, out_pos, out_global,
                 root_rotation, db_frame, matched)
 
     def _fill_lock_params(self, dt: float) -> None:
         """The foot-lock settings and dt per kernel character, as the compiled leg loop reads them."""
-        rows: dict[int, np.ndarray] = {}
+        rows: dict[tuple[int, int], np.ndarray] = {}
+        every = self._pose_every.tolist()
         for i, g in enumerate(self.characters):
             if self._kernel[i]:
                 fl = g.character.settings.foot_lock
-                row = rows.get(id(fl))
+                key = (id(fl), every[i])  # (a pose every k frames: its foot locks step k frames at once)
+                row = rows.get(key)
                 if row is None:
-                    row = rows[id(fl)] = ck.foot_lock_params(fl, dt)
+                    row = rows[key] = ck.foot_lock_params(fl, dt * every[i])
                 self._lock_params[i] = row
         self._lock_dt = dt
 
@@ -695,6 +742,9 @@ class Crowd:
         frame.searched[i], frame.jumped[i] = out.searched, out.jumped
         frame.search[i], frame.events[i], frame.curves[i] = out.search, out.events, out.curves
         self._last_search[i] = out.search
+        if self._held and self._pose_every[i] > 1:  # the pose shown, which the level of detail carries on
+            self._held[0][i], self._held[1][i], self._held[2][i] = (out.local_rotations, out.local_positions,
+                                                                   out.global_positions)
 
     def _rows(self, inputs: Any) -> list[Mapping[str, Any] | None]:
         n = len(self.characters)
@@ -734,4 +784,4 @@ def _frame_of(outputs: list[FrameOutput]) -> CrowdFrame:
         trajectory_times=outputs[0].trajectory_times if outputs else (), outputs=list(outputs))
 
 
-__all__ = ["Crowd", "CrowdFrame", "CrowdOutputs", "LOD_FLOOR"]
+__all__ = ["Crowd", "CrowdFrame", "CrowdOutputs", "LOD_FLOOR", "POSE_LOD_MAX", "pose_interval"]

@@ -49,8 +49,11 @@ HOLDS = (None, "min_segment", "jump_margin")
 (P_DEAD_ZONE, P_MAG_EXP, P_VEL_RATE, P_ROT_RATE, P_VEL_THRESHOLD, P_ROT_THRESHOLD, P_SPIKE_COOLDOWN,
  P_SEARCH_INTERVAL, P_TIME_WARP, P_TIME_WARP_HALFLIFE, P_TIME_WARP_MIN_SPEED, P_ADJ_POS_HALFLIFE,
  P_ADJ_ROT_HALFLIFE, P_ADJ_VEL_RATIO, P_CLAMP_DISTANCE, P_CLAMP_ANGLE, P_INERT_HALFLIFE, P_FOOT_LOCK,
- P_LIFT, P_LIFT_HALFLIFE, P_SOFT_REACH) = range(21)
-N_PARAMS = 21
+ P_LIFT, P_LIFT_HALFLIFE, P_SOFT_REACH, P_POSE_EVERY, P_POSE_WAIT) = range(23)
+N_PARAMS = 23
+# (P_POSE_EVERY / P_POSE_WAIT: a crowd's pose level of detail — the pose, swing lift and foot locks evaluated
+# every P_POSE_EVERY frames (1: every frame, as a single character), P_POSE_WAIT frames left until the next
+# evaluation — the only columns `post_search` writes; `crowd_state.settings_row` sets 1 and 0.)
 
 # Columns of the per-character root offset `root_off` (`inertialize.RootOffset`).
 R_X, R_Z, R_VX, R_VZ, R_YAW, R_YAW_RATE = range(6)
@@ -189,6 +192,36 @@ def _sample_pose(rotations, positions, angular_velocities, velocities, starts, s
         for k in range(3):
             p0 = positions[i0, j, k]
             pos[j, k] = p0 + (positions[i1, j, k] - p0) * u32
+
+
+
+@_njit
+def _carry_pose(roots, off_rot, off_av, off_pos, off_vel, y, dt, yaw0, x0, z0, yaw1, x1, z1, out_rot, out_pos,
+                out_global):
+    """A frame between pose evaluations (a crowd's level of detail): the offsets decay as in
+    `pose_kernel._kernel` and the pose in out_* (the last one shown, under the root at x0, z0, yaw0) moves
+    rigidly with the root to x1, z1, yaw1: the global positions and the root joints' local rows."""
+    e = math.exp(-y * dt)
+    for j in range(off_rot.shape[0]):
+        for k in range(3):
+            j1 = off_av[j, k] + off_rot[j, k] * y
+            off_rot[j, k] = e * (off_rot[j, k] + j1 * dt)
+            off_av[j, k] = e * (off_av[j, k] - j1 * y * dt)
+            j1 = off_vel[j, k] + off_pos[j, k] * y
+            off_pos[j, k] = e * (off_pos[j, k] + j1 * dt)
+            off_vel[j, k] = e * (off_vel[j, k] - j1 * y * dt)
+    turn = yaw1 - yaw0
+    c, s = math.cos(turn), math.sin(turn)
+    cy, sy = math.cos(0.5 * turn), math.sin(0.5 * turn)
+    for j in range(out_global.shape[0]):
+        dx, dz = out_global[j, 0] - x0, out_global[j, 2] - z0
+        out_global[j, 0], out_global[j, 2] = x1 + dx * c + dz * s, z1 - dx * s + dz * c
+        if roots[j]:
+            dx, dz = out_pos[j, 0] - x0, out_pos[j, 2] - z0
+            out_pos[j, 0], out_pos[j, 2] = x1 + dx * c + dz * s, z1 - dx * s + dz * c
+            rw, rx, ry, rz = out_rot[j, 0], out_rot[j, 1], out_rot[j, 2], out_rot[j, 3]
+            out_rot[j, 0], out_rot[j, 1] = cy * rw - sy * ry, cy * rx + sy * rz
+            out_rot[j, 2], out_rot[j, 3] = cy * ry + sy * rw, cy * rz - sy * rx
 
 
 # --- the two kernels ----------------------------------------------------------------------------------
@@ -442,6 +475,7 @@ def post_search(dt, active, prm, reason, current, best, kept, cost, continuing, 
         range_ended[i] = t0 < end and end <= t0 + step and not held
 
         # 9. Root motion, the root offset's decay (inertialize.root_decay), then sync (Character._sync).
+        start_x, start_z = root_pos[i, 0], root_pos[i, 2]
         lx, lz, dyaw = _root_displacement_xz(starts, stops, durations, fps, root_xz, root_yaw_db, r, t0,
                                              time[i] if held else t0 + step)
         frame_start_yaw[i] = root_yaw[i]
@@ -487,36 +521,50 @@ def post_search(dt, active, prm, reason, current, best, kept, cost, continuing, 
             root_yaw[i] = sim_yaw[i] + math.copysign(p[P_CLAMP_ANGLE], dyaw)
         root_yaw[i] = _wrap(root_yaw[i])
 
-        # 10. Pose at the new time, offsets decayed and applied, under the root, FK (pose_kernel._kernel).
-        i0, i1, u = _frames(starts, stops, durations, fps, r, time[i])
-        _pose_kernel(parents, roots, rotations[i0], rotations[i1], positions[i0], positions[i1],
-                     u if i1 != i0 else 0.0, off_rot[i], off_av[i], off_pos[i], off_vel[i],
-                     _spring_rate(offset_halflife[i]), dt, root_yaw[i], root_pos[i], out_rot[i], out_pos[i],
-                     out_global[i])
-        # 10c. Swing-foot clearance (Character._lift_swing_feet, footlift.SwingLift.apply).
-        if p[P_LIFT] != 0.0:
-            armed = not math.isnan(lift_pending[i])
-            if armed or lift_active[i]:
-                j0, j1, w = -1, -1, 0.0
-                if armed:
-                    j0, j1, w = _frames(starts, stops, durations, fps, r, lift_pending[i])
-                    lift_pending[i] = math.nan
-                    lift_watch[i] = LIFT_WATCH_S
-                lift_watch[i] -= dt
-                lift_params[0], lift_params[1], lift_params[2] = i0, i1, u if i1 != i0 else 0.0
-                lift_params[3], lift_params[4], lift_params[5] = j0, j1, w
-                lift_params[6], lift_params[7], lift_params[8] = 1.0 if armed else 0.0, root_pos[i, 1], dt
-                lift_params[9] = _spring_rate(p[P_LIFT_HALFLIFE])
-                lift_params[10], lift_params[11] = -math.cos(root_yaw[i]), math.sin(root_yaw[i])
-                lift_params[12] = p[P_SOFT_REACH]
-                lift_active[i] = swing_lift_legs(parents, out_rot[i], out_global[i], leg_rows, lift_state[i],
-                                                 lock_state[i], lift_table, lift_params) or lift_watch[i] > 0.0
-        # 11. Foot locking (footlock.lock_feet_in_place).
-        if feet > 0 and p[P_FOOT_LOCK] != 0.0:
-            for k in range(feet):
-                foot_contacts[k] = contacts[i0, k] and contacts[i1, k]
-            foot_lock_legs(parents, out_rot[i], out_global[i], leg_rows, foot_contacts, lock_state[i], heights[i],
-                           lock_params[i], -math.cos(root_yaw[i]), math.sin(root_yaw[i]), root_pos[i, 1])
+        # Level of detail (a crowd's P_POSE_EVERY > 1): between evaluations the offsets still decay and the
+        # pose given (the last one, in out_*) moves with the root; no swing lift or foot lock.
+        every = p[P_POSE_EVERY]
+        evaluate = True
+        if every > 1.0:
+            p[P_POSE_WAIT] -= 1.0
+            if p[P_POSE_WAIT] > 0.0:
+                _carry_pose(roots, off_rot[i], off_av[i], off_pos[i], off_vel[i], _spring_rate(offset_halflife[i]),
+                            dt, frame_start_yaw[i], start_x, start_z, root_yaw[i], root_pos[i, 0], root_pos[i, 2],
+                            out_rot[i], out_pos[i], out_global[i])
+                evaluate = False
+            else:
+                p[P_POSE_WAIT] += every
+        if evaluate:
+            # 10. Pose at the new time, offsets decayed and applied, under the root, FK (pose_kernel._kernel).
+            i0, i1, u = _frames(starts, stops, durations, fps, r, time[i])
+            _pose_kernel(parents, roots, rotations[i0], rotations[i1], positions[i0], positions[i1],
+                         u if i1 != i0 else 0.0, off_rot[i], off_av[i], off_pos[i], off_vel[i],
+                         _spring_rate(offset_halflife[i]), dt, root_yaw[i], root_pos[i], out_rot[i], out_pos[i],
+                         out_global[i])
+            # 10c. Swing-foot clearance (Character._lift_swing_feet, footlift.SwingLift.apply).
+            if p[P_LIFT] != 0.0:
+                armed = not math.isnan(lift_pending[i])
+                if armed or lift_active[i]:
+                    j0, j1, w = -1, -1, 0.0
+                    if armed:
+                        j0, j1, w = _frames(starts, stops, durations, fps, r, lift_pending[i])
+                        lift_pending[i] = math.nan
+                        lift_watch[i] = LIFT_WATCH_S
+                    lift_watch[i] -= dt
+                    lift_params[0], lift_params[1], lift_params[2] = i0, i1, u if i1 != i0 else 0.0
+                    lift_params[3], lift_params[4], lift_params[5] = j0, j1, w
+                    lift_params[6], lift_params[7], lift_params[8] = 1.0 if armed else 0.0, root_pos[i, 1], dt
+                    lift_params[9] = _spring_rate(p[P_LIFT_HALFLIFE])
+                    lift_params[10], lift_params[11] = -math.cos(root_yaw[i]), math.sin(root_yaw[i])
+                    lift_params[12] = p[P_SOFT_REACH]
+                    lift_active[i] = swing_lift_legs(parents, out_rot[i], out_global[i], leg_rows, lift_state[i],
+                                                     lock_state[i], lift_table, lift_params) or lift_watch[i] > 0.0
+            # 11. Foot locking (footlock.lock_feet_in_place).
+            if feet > 0 and p[P_FOOT_LOCK] != 0.0:
+                for k in range(feet):
+                    foot_contacts[k] = contacts[i0, k] and contacts[i1, k]
+                foot_lock_legs(parents, out_rot[i], out_global[i], leg_rows, foot_contacts, lock_state[i], heights[i],
+                               lock_params[i], -math.cos(root_yaw[i]), math.sin(root_yaw[i]), root_pos[i, 1])
         half = 0.5 * root_yaw[i]
         root_rotation[i, 0], root_rotation[i, 1], root_rotation[i, 2], root_rotation[i, 3] = \
             math.cos(half), 0.0, math.sin(half), 0.0

@@ -44,6 +44,8 @@ def settings_row(s: CharacterSettings) -> np.ndarray:
     row[ck.P_LIFT] = 0.0  # whether the character has a swing lift: the crowd sets it from the character
     row[ck.P_LIFT_HALFLIFE] = s.foot_lock.swing_lift_halflife
     row[ck.P_SOFT_REACH] = s.foot_lock.soft_reach
+    row[ck.P_POSE_EVERY] = 1.0  # the pose every frame: a crowd's level of detail sets more
+    row[ck.P_POSE_WAIT] = 0.0
     return row
 
 

@@ -102,3 +102,43 @@ def test_level_of_detail_searches_less_often(demo_engine):
         for i, out in enumerate(crowd.update(1 / 60, {"stick": np.array([[0.0, 1.0], [0.0, 1.0]])})):
             searches[i] += sum(e["type"] == "search" and e["reason"] == "interval" for e in out.events)
     assert searches[1] < searches[0]
+
+
+
+def test_level_of_detail_evaluates_the_pose_at_a_lower_rate(demo_engine):
+    """Importance 0.25: the pose is evaluated every 4th frame (staggered over the crowd), and between
+    evaluations the last pose moves rigidly with the root; the character at importance 1 beside them moves
+    exactly as a character of its own."""
+    from engine.runtime.crowd import POSE_LOD_MAX, pose_interval
+
+    assert [pose_interval(v) for v in (1.0, 0.9, 0.5, 0.3, 0.25, 0.0)] == [1, 1, 2, 3, 4, POSE_LOD_MAX]
+    crowd = demo_engine.spawn_crowd(3, importance=[1.0, 0.25, 0.25])
+    alone = demo_engine.spawn()
+    roots = np.asarray(demo_engine.db.skeleton.parents) < 0
+    rows = [{"stick": (0.0, 1.0)} if k < 150 else {"stick": (0.7, 0.0)} for k in range(240)]
+    previous, evaluated = None, {1: [], 2: []}
+    for k, row in enumerate(rows):
+        outs = crowd.update(1 / 60, [row] * 3)
+        single = alone.update(1 / 60, row)
+        assert np.max(np.abs(outs[0].global_positions - single.global_positions)) <= 1e-6, k
+        assert crowd.stepped_in_arrays == 3
+        for i in (1, 2):
+            out = outs[i]
+            g = out.global_positions
+            assert np.all(np.isfinite(g)) and np.max(np.abs(g[:, [0, 2]] - out.root_position[[0, 2]])) < 2.0, (k, i)
+            if previous is None:
+                continue
+            before = previous[i]
+            if not np.array_equal(out.local_rotations[~roots], before.local_rotations[~roots]):
+                evaluated[i].append(k)
+                continue
+            # A carried frame: the pose moved rigidly (every joint's distance to every other kept) with the root.
+            now = np.linalg.norm(g[:, None] - g[None], axis=-1)
+            then = np.linalg.norm(before.global_positions[:, None] - before.global_positions[None], axis=-1)
+            assert np.max(np.abs(now - then)) < 1e-9, (k, i)
+            assert not np.array_equal(g, before.global_positions) or np.array_equal(out.root_position,
+                                                                                    before.root_position), (k, i)
+        previous = list(outs)
+    for i in (1, 2):  # every 4th frame evaluated
+        assert set(np.diff(evaluated[i]).tolist()) == {4}, evaluated[i]
+    assert evaluated[1][0] % 4 != evaluated[2][0] % 4  # staggered

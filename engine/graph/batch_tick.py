@@ -124,8 +124,9 @@ class QuietTicks:
         stay the very objects they are): does its effects and returns True; else False, having changed
         nothing (`quiet_tick` may still find the tick quiet). The same effects as `quiet_tick` at the cost
         of a few comparisons; `inputs` is only read; `dt` a float in [0, inf) (the caller checked)."""
-        if memo.afters is None or memo.recoerce or machine._pending or machine._calls or machine._armed_at \
-                or machine._montage_flags or machine.time != memo.time or machine._active != memo.active:
+        afters = memo.afters
+        if afters is None or memo.recoerce or machine.time != memo.time or machine._pending or machine._calls \
+                or machine._armed_at or machine._montage_flags or machine._active != memo.active:
             return False
         before, values, kept = memo.inputs, machine.values, memo.values
         try:
@@ -134,18 +135,19 @@ class QuietTicks:
         except Exception:  # an input that does not compare (an array): the full tick decides
             return False
         for name, raw in inputs.items():
-            if values[name] is not kept[name] or not _bits_equal(raw, before[name]):
+            old = before[name]
+            if values[name] is not kept[name] or (raw is not old and not _bits_equal(raw, old)):
                 return False
         times = machine._times
-        for depth, after in memo.afters:
-            if (times[depth] < after) != (times[depth] + dt < after):
-                return False
-        machine.time += dt
+        if afters:
+            for depth, after in afters:
+                if (times[depth] < after) != (times[depth] + dt < after):
+                    return False
+        machine.time = memo.time = machine.time + dt
         for i in range(len(times)):
             times[i] += dt
         machine._blend = None
         machine._interrupt = None
-        memo.time = machine.time
         self.quiet += 1
         return True
 

@@ -64,11 +64,12 @@ def _fresh(value, rng: random.Random):
     return value
 
 
-def _drive(graph, seed: int, frames: int = 600, fresh: bool = False) -> int:
+def _drive(graph, seed: int, frames: int = 600, fresh: bool = False, steady: bool = False) -> int:
     """One machine ticked plainly, one through QuietTicks, on the same held random inputs (with triggers,
     montage events and writes between ticks); every result and the machines' state agree. `fresh`: each
     frame's inputs made anew (equal, zeros of either sign) and ticked as a crowd does (`quiet_tick` on the
-    frame's mapping as given, the full tick when it declines)."""
+    frame's mapping as given, the full tick when it declines); `steady`: a `steady_tick` tried first, as a
+    crowd does (its result then the memo's)."""
     rng = random.Random(seed)
     plain, batched = StateMachine(graph), StateMachine(graph)
     quiet, memo = QuietTicks(), None
@@ -95,7 +96,13 @@ def _drive(graph, seed: int, frames: int = 600, fresh: bool = False) -> int:
             batched.set_variable(spec.name, value)
         dt = rng.choice([1 / 60, 1 / 60, 1 / 60, 1 / 30, 0.0, 0.1])
         a = plain.tick(dt, dict(inputs))
-        b = quiet.quiet_tick(batched, memo, dt, inputs) if fresh and memo is not None else None
+        b = None
+        if steady and memo is not None and type(dt) is float and quiet.steady_tick(batched, memo, dt, inputs):
+            b = memo.result
+        if b is None and fresh and memo is not None:
+            b = quiet.quiet_tick(batched, memo, dt, inputs)
+            if b is None:
+                b, memo = quiet.full_tick(batched, memo, dt, dict(inputs))
         if b is None:
             b, memo = quiet.tick(batched, memo, dt, dict(inputs))
         assert a.policy is b.policy, k
@@ -129,6 +136,16 @@ def test_fresh_equal_inputs_tick_the_same_quietly(path):
     assert sum(_drive(graph, seed, fresh=True) for seed in range(3)) > 0
     report = validate_graph_text(TIMED, "timed.yaml")
     assert sum(_drive(compile_report(report), seed, 1500, fresh=True) for seed in range(3)) > 100
+
+
+@pytest.mark.parametrize("path", GRAPHS[:3], ids=lambda p: p.name)
+def test_steady_ticks_tick_the_same(path):
+    """A steady tick (inputs of the memo's bits) tried before the quiet one: the same results and state."""
+    graph = load_graph(path)
+    assert sum(_drive(graph, seed, fresh=True, steady=True) for seed in range(3)) > 0
+    report = validate_graph_text(TIMED, "timed.yaml")
+    assert sum(_drive(compile_report(report), seed, 1500, fresh=True, steady=True) for seed in range(3)) > 100
+    assert sum(_drive(compile_report(report), seed, 1500, steady=True) for seed in range(3)) > 100
 
 
 def test_a_quiet_tick_skips_the_guards():

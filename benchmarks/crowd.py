@@ -79,8 +79,9 @@ def _profile(crowd, dt: float, inputs: list, n: int, top: int) -> str:
 
 
 def _tick_share(crowd, dt: float, inputs: list, clock) -> float:
-    """µs per crowd frame spent in the characters' machine ticks (`crowd._quiet`'s `quiet_tick` and `tick`:
-    each machine's tick, quiet or full, Python per character), over further frames timed with wrappers."""
+    """µs per crowd frame spent in the characters' machine ticks (`crowd._quiet`'s `steady_tick`,
+    `quiet_tick`, `full_tick` and `tick` where it has them: each machine's tick, steady, quiet or full, Python
+    per character), over further frames timed with wrappers."""
     spent = [0.0]
 
     def timed(inner):
@@ -92,10 +93,13 @@ def _tick_share(crowd, dt: float, inputs: list, clock) -> float:
                 spent[0] += clock() - start
         return wrapper
     ticker = crowd._quiet
-    ticker.quiet_tick, ticker.tick = timed(ticker.quiet_tick), timed(ticker.tick)
+    names = [name for name in ("steady_tick", "quiet_tick", "full_tick", "tick") if hasattr(ticker, name)]
+    for name in names:
+        setattr(ticker, name, timed(getattr(ticker, name)))
     for item in inputs:
         crowd.update(dt, item)
-    del ticker.quiet_tick, ticker.tick
+    for name in names:
+        delattr(ticker, name)
     return spent[0] / len(inputs) * 1e6
 
 

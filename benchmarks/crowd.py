@@ -24,12 +24,14 @@ motion exactly N separate characters'). Each of `--lod-sizes` is run again with 
 (`lod_per_character_us`, `lod_single_over_per_character`): importance 1 for every 10th character, 0.5 for
 three in ten and 0.25 for the rest (a crowd seen from one camera: few near, most far) — searches 1x / 2x /
 4x less often on the regular interval and the pose evaluated every 1st / 2nd / 4th frame
-(`engine.runtime.crowd`'s module docstring).
+(`engine.runtime.crowd`'s module docstring), timed after the headline run of its size. A garbage collection
+runs before each timed run, so no crowd's freed objects are collected inside another run's timing.
 """
 
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import sys
 import time
@@ -161,26 +163,13 @@ def main(argv: list[str] | None = None) -> int:
     for n in sizes:
         frames = max(3, args.character_updates // n)
         inputs = [crowd_inputs(script, n, k, args.fps, shifts) for k in range(2 * frames + 1)]
-        if n in lod_sizes:  # the level of detail on, the same inputs, timed apart from the headline
-            crowd = engine.spawn_crowd(n, importance=lod_importance(n))
-            crowd.update(dt, inputs[0])
-            before = time_single()
-            searches = 0
-            start = clock()
-            for k in range(1, frames + 1):
-                searches += int(crowd.update(dt, inputs[k]).frame.searched.sum())
-            lod_us[str(n)] = (clock() - start) / (frames * n) * 1e6
-            after = time_single()
-            singles += [before, after]
-            lod_ratio[str(n)] = 0.5 * (before + after) / lod_us[str(n)]
-            lod_searched[str(n)] = searches / (frames * n)
-            del crowd
         start = clock()
         crowd = engine.spawn_crowd(n)
         spawn_s[str(n)] = clock() - start
         start = clock()
         crowd.update(dt, inputs[0])
         first_ms[str(n)] = (clock() - start) * 1e3
+        gc.collect()
         before = time_single()
         searches = 0
         took = np.zeros(frames)
@@ -205,6 +194,23 @@ def main(argv: list[str] | None = None) -> int:
         if args.profile and n == max(sizes):
             profile = _profile(crowd, dt, inputs[frames + 1:], n, args.profile)
         del crowd
+        gc.collect()  # (the last crowd's objects freed now, not in a collection timed in the next run)
+        if n in lod_sizes:  # the level of detail on, the same inputs, timed after the headline
+            crowd = engine.spawn_crowd(n, importance=lod_importance(n))
+            crowd.update(dt, inputs[0])
+            gc.collect()
+            before = time_single()
+            searches = 0
+            start = clock()
+            for k in range(1, frames + 1):
+                searches += int(crowd.update(dt, inputs[k]).frame.searched.sum())
+            lod_us[str(n)] = (clock() - start) / (frames * n) * 1e6
+            after = time_single()
+            singles += [before, after]
+            lod_ratio[str(n)] = 0.5 * (before + after) / lod_us[str(n)]
+            lod_searched[str(n)] = searches / (frames * n)
+            del crowd
+            gc.collect()
     single_us = float(np.mean(singles))
     print(f"crowds of graph characters ({Path(args.graph).name}) on {engine.db.num_frames} frames at {args.fps:g} Hz")
     print(f"one graph character: {single_us:.1f} µs/update (mean of {len(singles)} runs, "

@@ -2,7 +2,7 @@
 on the real database, against one graph character of the same run.
 
     python benchmarks/crowd.py [--graph graphs/character.yaml] [--sizes 1,100,1000,10000]
-                               [--character-updates 20000] [--json OUT]
+                               [--lod-sizes 1000] [--character-updates 20000] [--json OUT]
 
 Every character gets its own input: the random-stick scenario at its own time offset (seeded), so the
 characters walk, run, stop and turn on different frames. Each crowd size runs `--character-updates / n`
@@ -18,11 +18,20 @@ skews it less); the machine ticks' share of a crowd frame (`machine_tick_us`, Py
 quiet or full: `engine.graph.batch_tick`) is timed on further frames with a wrapper. One process, one core (numba's threads are not used: crowd
 groups stay below the parallel threshold of `search_batch`). Goal (issue 14): per character at 1,000
 ≥ 20x cheaper than one graph character. `--json OUT` writes `{"per_character_us": {"1": …, …}, "single_graph_character_us": …}`.
+
+The headline (`per_character_us`, `vs single`) is full quality: the level of detail off (importance 1, the
+motion exactly N separate characters'). Each of `--lod-sizes` is run again with the level of detail on
+(`lod_per_character_us`, `lod_single_over_per_character`): importance 1 for every 10th character, 0.5 for
+three in ten and 0.25 for the rest (a crowd seen from one camera: few near, most far) — searches 1x / 2x /
+4x less often on the regular interval and the pose evaluated every 1st / 2nd / 4th frame
+(`engine.runtime.crowd`'s module docstring), timed after the headline run of its size. A garbage collection
+runs before each timed run, so no crowd's freed objects are collected inside another run's timing.
 """
 
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import sys
 import time
@@ -42,6 +51,12 @@ def crowd_inputs(script, n: int, frame: int, fps: float, shifts: np.ndarray) -> 
         x = script.at(now).inputs
         out.append({"stick": x.stick, "gait": x.gait} if isinstance(x.gait, str) else {"stick": x.stick})
     return out
+
+
+def lod_importance(n: int) -> np.ndarray:
+    """The level-of-detail run's importance: 1 for every 10th character, 0.5 for 3 in 10, else 0.25."""
+    k = np.arange(n) % 10
+    return np.where(k == 0, 1.0, np.where(k <= 3, 0.5, 0.25))
 
 
 def _profile(crowd, dt: float, inputs: list, n: int, top: int) -> str:
@@ -66,8 +81,9 @@ def _profile(crowd, dt: float, inputs: list, n: int, top: int) -> str:
 
 
 def _tick_share(crowd, dt: float, inputs: list, clock) -> float:
-    """µs per crowd frame spent in the characters' machine ticks (`crowd._quiet`'s `quiet_tick` and `tick`:
-    each machine's tick, quiet or full, Python per character), over further frames timed with wrappers."""
+    """µs per crowd frame spent in the characters' machine ticks (`crowd._quiet`'s `steady_tick`,
+    `quiet_tick`, `full_tick` and `tick` where it has them: each machine's tick, steady, quiet or full, Python
+    per character), over further frames timed with wrappers."""
     spent = [0.0]
 
     def timed(inner):
@@ -79,10 +95,13 @@ def _tick_share(crowd, dt: float, inputs: list, clock) -> float:
                 spent[0] += clock() - start
         return wrapper
     ticker = crowd._quiet
-    ticker.quiet_tick, ticker.tick = timed(ticker.quiet_tick), timed(ticker.tick)
+    names = [name for name in ("steady_tick", "quiet_tick", "full_tick", "tick") if hasattr(ticker, name)]
+    for name in names:
+        setattr(ticker, name, timed(getattr(ticker, name)))
     for item in inputs:
         crowd.update(dt, item)
-    del ticker.quiet_tick, ticker.tick
+    for name in names:
+        delattr(ticker, name)
     return spent[0] / len(inputs) * 1e6
 
 
@@ -92,6 +111,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--database", default=None,
                         help="a store (.npz) to use instead of the graph's database (skips building it)")
     parser.add_argument("--sizes", default="1,100,1000,10000", help="crowd sizes, comma separated")
+    parser.add_argument("--lod-sizes", default="1000",
+                        help="crowd sizes also run with the level of detail on (comma separated; empty: none)")
     parser.add_argument("--character-updates", type=int, default=20000, help="character updates timed per size")
     parser.add_argument("--fps", type=float, default=60.0, help="update rate")
     parser.add_argument("--json", default=None, help="write the figures here")
@@ -107,6 +128,7 @@ def main(argv: list[str] | None = None) -> int:
     load_s = time.perf_counter() - start
     script = ScriptedInput(load_scenario(REPO / "graphs" / "scenarios" / "random_60s.yaml"))
     sizes = [int(s) for s in args.sizes.split(",") if s.strip()]
+    lod_sizes = [int(s) for s in args.lod_sizes.split(",") if s.strip() and int(s) in sizes]
     shifts = np.random.default_rng(0).uniform(0.0, script.duration, max(sizes))
     dt = 1.0 / args.fps
     clock = time.perf_counter
@@ -135,6 +157,9 @@ def main(argv: list[str] | None = None) -> int:
     first_ms: dict[str, float] = {}
     p99_ms: dict[str, float] = {}
     max_ms: dict[str, float] = {}
+    lod_us: dict[str, float] = {}
+    lod_ratio: dict[str, float] = {}
+    lod_searched: dict[str, float] = {}
     for n in sizes:
         frames = max(3, args.character_updates // n)
         inputs = [crowd_inputs(script, n, k, args.fps, shifts) for k in range(2 * frames + 1)]
@@ -144,6 +169,7 @@ def main(argv: list[str] | None = None) -> int:
         start = clock()
         crowd.update(dt, inputs[0])
         first_ms[str(n)] = (clock() - start) * 1e3
+        gc.collect()
         before = time_single()
         searches = 0
         took = np.zeros(frames)
@@ -168,6 +194,23 @@ def main(argv: list[str] | None = None) -> int:
         if args.profile and n == max(sizes):
             profile = _profile(crowd, dt, inputs[frames + 1:], n, args.profile)
         del crowd
+        gc.collect()  # (the last crowd's objects freed now, not in a collection timed in the next run)
+        if n in lod_sizes:  # the level of detail on, the same inputs, timed after the headline
+            crowd = engine.spawn_crowd(n, importance=lod_importance(n))
+            crowd.update(dt, inputs[0])
+            gc.collect()
+            before = time_single()
+            searches = 0
+            start = clock()
+            for k in range(1, frames + 1):
+                searches += int(crowd.update(dt, inputs[k]).frame.searched.sum())
+            lod_us[str(n)] = (clock() - start) / (frames * n) * 1e6
+            after = time_single()
+            singles += [before, after]
+            lod_ratio[str(n)] = 0.5 * (before + after) / lod_us[str(n)]
+            lod_searched[str(n)] = searches / (frames * n)
+            del crowd
+            gc.collect()
     single_us = float(np.mean(singles))
     print(f"crowds of graph characters ({Path(args.graph).name}) on {engine.db.num_frames} frames at {args.fps:g} Hz")
     print(f"one graph character: {single_us:.1f} µs/update (mean of {len(singles)} runs, "
@@ -179,6 +222,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{n:>7}{us:>15.1f}{us * n / 1000:>16.2f}{ratio[str(n)]:>10.2f}x{searched[str(n)]:>10.0%}"
               f"{made[str(n)]:>18.1f}{ticks[str(n)]:>16.1f}{spawn_s[str(n)]:>9.2f}{first_ms[str(n)]:>10.2f}"
               f"{p99_ms[str(n)]:>9.2f}{max_ms[str(n)]:>9.2f}")
+    for n in lod_sizes:
+        print(f"level of detail on (importance 1 / 0.5 / 0.25 for 10 / 30 / 60 % of the crowd), n = {n}: "
+              f"{lod_us[str(n)]:.1f} µs/character, {lod_ratio[str(n)]:.2f}x vs single, "
+              f"{lod_searched[str(n)]:.0%} searching (full quality above: {ratio[str(n)]:.2f}x)")
     if args.profile:
         print(profile)
     if args.json:
@@ -187,7 +234,8 @@ def main(argv: list[str] | None = None) -> int:
             "single_runs_us": singles, "single_over_per_character": ratio,
             "searching_fraction": searched, "frame_outputs_us": made, "machine_tick_us": ticks,
             "spawn_crowd_s": spawn_s, "first_update_ms": first_ms, "p99_frame_ms": p99_ms, "max_frame_ms": max_ms,
-            "load_s": load_s,
+            "load_s": load_s, "lod_per_character_us": lod_us, "lod_single_over_per_character": lod_ratio,
+            "lod_searching_fraction": lod_searched,
             "frames": engine.db.num_frames}, indent=2) + "\n", encoding="utf-8")
     return 0
 

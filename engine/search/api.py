@@ -471,18 +471,23 @@ def _run_backend(db, features, cand, w, mult, mult_all, bias, queries, bounds, d
                                  aabb_mod.LARGE_BLOCK // aabb_mod.SMALL_BLOCK, plans)
         return _each(plans, lambda p: aabb_mod.aabb_numpy(features, cand, bx, terms, p))
     if backend == "bvh":
-        h = bvh_mod.hierarchy(features, cand)
-        terms = bvh_mod.hierarchy_terms(cand, h, mult_all, bias, favour_key)
         if kernel == "numba":
             from engine.search import kernels_numba as kn
 
+            # The compiled path's hierarchy: the one the single-request plans use (`fast._build`), so both count
+            # the same frames evaluated.
+            h, rot = bvh_mod.hierarchy_rotated(features, cand, w)
+            terms = bvh_mod.hierarchy_terms(cand, h, mult_all, bias, bvh_mod.terms_key(favour_key, rot, w))
             c_lo, c_hi, starts, counts = h.packed()
             c_m, c_b = terms.packed()
             # Many queries: spread them over the cores (results do not depend on the split).
             fn = kn.bvh_batch_parallel if n >= _PARALLEL_MIN else kn.bvh_batch
             t_lo, t_hi = h.top_transposed()
+            r_mean, r_scale, r_basis = bvh_mod.rotation_arrays(rot, len(w))
             return fn(h.blocks, h.block_frames, features, h.dim_order, t_lo, t_hi, terms.m[-1], terms.b[-1],
-                      c_lo, c_hi, c_m, c_b, starts, counts, plans)
+                      c_lo, c_hi, c_m, c_b, starts, counts, plans, r_mean, r_scale, r_basis)
+        h = bvh_mod.hierarchy(features, cand)
+        terms = bvh_mod.hierarchy_terms(cand, h, mult_all, bias, favour_key)
         return _each(plans, lambda p: bvh_mod.bvh_numpy(features, h, terms, p))
     if backend == "brute":
         return _each(plans, lambda p: brute(features, cand, p))

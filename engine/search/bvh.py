@@ -135,38 +135,120 @@ def hierarchy(features: npt.NDArray[np.float32], cand: Candidates) -> Hierarchy:
     found = cand.structures.get("bvh")
     if found is None:
         rows = features[cand.frames]
-        perm = bvh_build.kd_order(rows)  # compiled when numba is present; the same order as kd_order
-        order = cand.frames[perm]
-        rows = rows[perm]
-        n, dims = rows.shape
-        n_leaf = -(-n // LEAF)
-        starts = np.arange(0, n, LEAF)
-        if n:
+        found = cand.structures["bvh"] = _hierarchy(features, cand, rows, None)
+    return found
+
+
+@dataclass(frozen=True, eq=False)
+class Rotation:
+    """An orthonormal change of coordinates for the box bounds: y = ((x - mean) * scale) @ basis.
+
+    scale = sqrt(w), basis the principal axes of the scaled candidates (columns, largest variance
+    first), so |y(x) - y(q)|^2 = sum_d w_d (x_d - q_d)^2: the weighted distance is the plain one in y.
+    Boxes around the candidates' y hug their correlated spread far tighter than boxes in x (the
+    channels of a pose move together), so a descent expands fewer of them.
+    """
+
+    mean: npt.NDArray[np.float64]
+    scale: npt.NDArray[np.float64]
+    basis: npt.NDArray[np.float64]
+
+
+def hierarchy_rotated(features: npt.NDArray[np.float32], cand: Candidates,
+                      w: npt.NDArray[np.float64]) -> tuple[Hierarchy, Rotation | None]:
+    """A hierarchy whose split and boxes live in the principal axes of the w-scaled candidates (`Rotation`);
+    its leaves still hold the frames' own features (scanned and costed exactly as `hierarchy`'s). Cached per
+    candidate record and weights. (`hierarchy`, None) where a rotation cannot help or is not defined (too
+    few candidates, a negative or non-finite weight)."""
+    key = ("bvh_rotated", w.tobytes())
+    found = cand.structures.get(key)
+    if found is None:
+        rows = features[cand.frames]
+        if len(rows) <= LEAF or not np.all(np.isfinite(w)) or np.any(w < 0):
+            found = (hierarchy(features, cand), None)
+        else:
+            rot = _principal_axes(rows, w)
+            y = ((rows.astype(np.float64) - rot.mean) * rot.scale) @ rot.basis
+            found = (_hierarchy(features, cand, y.astype(np.float32), y), rot)
+        cand.structures[key] = found
+    return found
+
+
+def terms_key(favour_key: object, rot: Rotation | None, w: npt.NDArray[np.float64]) -> object:
+    """The `hierarchy_terms` cache key of a favour setting over `hierarchy_rotated`'s hierarchy."""
+    return favour_key if rot is None else (favour_key, "rotated", w.tobytes())
+
+
+def rotation_arrays(rot: Rotation | None, dims: int):
+    """(mean, scale, basis) for the compiled descent; basis (0, 0) when the boxes are not rotated."""
+    if rot is None:
+        return np.zeros(dims), np.ones(dims), np.zeros((0, 0))
+    return rot.mean, rot.scale, rot.basis
+
+
+def _principal_axes(rows: npt.NDArray[np.float32], w: npt.NDArray[np.float64]) -> Rotation:
+    scale = np.sqrt(w)
+    mean = rows.astype(np.float64).mean(axis=0)
+    centred = (rows.astype(np.float64) - mean) * scale
+    values, vectors = np.linalg.eigh(centred.T @ centred)
+    basis = np.ascontiguousarray(vectors[:, np.argsort(-values, kind="stable")])
+    return Rotation(mean, scale, basis)
+
+
+# Rotated box corners widen by this much (times 1 + the largest coordinate) before rounding outward to
+# float32: far above the float64 round-off of rotating a frame or a query (|error| < D * 2**-52 * scale),
+# so a rotated box always contains its frames' exact rotated points and bounds them from below.
+_ROTATED_MARGIN = 1e-9
+
+
+def _outward(lo: npt.NDArray[np.float64], hi: npt.NDArray[np.float64], pad: float):
+    """float32 corners containing [lo - pad, hi + pad]."""
+    lo32 = np.nextafter((lo - pad).astype(np.float32), np.float32(-np.inf))
+    hi32 = np.nextafter((hi + pad).astype(np.float32), np.float32(np.inf))
+    return lo32, hi32
+
+
+def _hierarchy(features: npt.NDArray[np.float32], cand: Candidates, split: npt.NDArray[np.float32],
+               boxed: npt.NDArray[np.float64] | None) -> Hierarchy:
+    """The hierarchy of the candidates ordered by a k-d split of `split` (their rows, or rotated rows), with
+    boxes around `boxed` (rotated float64 rows, rounded outward) or around the rows themselves (None)."""
+    rows = features[cand.frames]
+    perm = bvh_build.kd_order(split)  # compiled when numba is present; the same order as kd_order
+    order = cand.frames[perm]
+    rows = rows[perm]
+    n, dims = rows.shape
+    n_leaf = -(-n // LEAF)
+    starts = np.arange(0, n, LEAF)
+    if n:
+        if boxed is None:
             lo = [np.minimum.reduceat(rows, starts, axis=0)]
             hi = [np.maximum.reduceat(rows, starts, axis=0)]
-            while len(lo[-1]) > _TOP:
-                lo.append(_group(lo[-1], np.minimum))
-                hi.append(_group(hi[-1], np.maximum))
         else:
-            lo, hi = [np.zeros((0, dims), np.float32)], [np.zeros((0, dims), np.float32)]
-        padded = np.empty((n_leaf * LEAF, dims), dtype=np.float32)
-        padded[:n] = rows
-        padded[n:] = rows[-1] if n else 0.0
-        ids = np.full(n_leaf * LEAF, -1, dtype=np.int64)
-        ids[:n] = order
-        # Widest-spread dimensions first (stable, so the order is deterministic).
-        spread = rows.std(axis=0, dtype=np.float64) if n else np.zeros(dims)
-        dim_order = np.argsort(-spread, kind="stable").astype(np.int64)
-        found = Hierarchy(
-            order,
-            tuple(np.ascontiguousarray(x) for x in lo),
-            tuple(np.ascontiguousarray(x) for x in hi),
-            np.ascontiguousarray(padded[:, dim_order].reshape(n_leaf, LEAF, dims).transpose(0, 2, 1)),
-            ids.reshape(n_leaf, LEAF),
-            dim_order,
-        )
-        cand.structures["bvh"] = found
-    return found
+            y = boxed[perm]
+            pad = _ROTATED_MARGIN * (1.0 + float(np.max(np.abs(y))))
+            low, high = _outward(np.minimum.reduceat(y, starts, axis=0), np.maximum.reduceat(y, starts, axis=0), pad)
+            lo, hi = [low], [high]
+        while len(lo[-1]) > _TOP:
+            lo.append(_group(lo[-1], np.minimum))
+            hi.append(_group(hi[-1], np.maximum))
+    else:
+        lo, hi = [np.zeros((0, dims), np.float32)], [np.zeros((0, dims), np.float32)]
+    padded = np.empty((n_leaf * LEAF, dims), dtype=np.float32)
+    padded[:n] = rows
+    padded[n:] = rows[-1] if n else 0.0
+    ids = np.full(n_leaf * LEAF, -1, dtype=np.int64)
+    ids[:n] = order
+    # Widest-spread dimensions first (stable, so the order is deterministic).
+    spread = rows.std(axis=0, dtype=np.float64) if n else np.zeros(dims)
+    dim_order = np.argsort(-spread, kind="stable").astype(np.int64)
+    return Hierarchy(
+        order,
+        tuple(np.ascontiguousarray(x) for x in lo),
+        tuple(np.ascontiguousarray(x) for x in hi),
+        np.ascontiguousarray(padded[:, dim_order].reshape(n_leaf, LEAF, dims).transpose(0, 2, 1)),
+        ids.reshape(n_leaf, LEAF),
+        dim_order,
+    )
 
 
 def hierarchy_terms(cand: Candidates, h: Hierarchy, mult: npt.NDArray[np.float64], bias: npt.NDArray[np.float64],

@@ -111,8 +111,9 @@ def _build(db: MotionDatabase, backend: str, tags: str | None, settings: Any, fe
     # The continuing pose: in the subset, not excluded, not its range's last frame.
     cont_ok = (np.asarray(cand.subset.mask, dtype=bool) & ~np.asarray(db.excluded, dtype=bool)
                & (np.arange(frames) != info.range_stop - 1))
-    h = bvh_mod.hierarchy(features, cand)
-    terms = bvh_mod.hierarchy_terms(cand, h, mult_all, bias, id(mult))
+    # Boxes in the principal axes of the weighted candidates: far tighter than in the features' own axes.
+    h, rot = bvh_mod.hierarchy_rotated(features, cand, w)
+    terms = bvh_mod.hierarchy_terms(cand, h, mult_all, bias, bvh_mod.terms_key(id(mult), rot, w))
     c_lo, c_hi, starts, counts = h.packed()
     c_m, c_b = terms.packed()
     top = len(h.lo) - 1
@@ -127,10 +128,16 @@ def _build(db: MotionDatabase, backend: str, tags: str | None, settings: Any, fe
     # Packed into three flat buffers so the compiled call unboxes few arrays (layout: `kernels_numba.bvh_search`).
     n_par = len(c_lo)
     i64 = np.concatenate([
-        np.array([len(counts), len(chan_start), len(h.lo[top]), n_par, bvh_mod.FANOUT], dtype=np.int64),
+        np.array([len(counts), len(chan_start), len(h.lo[top]), n_par, bvh_mod.FANOUT, rot is not None], dtype=np.int64),
         info.range_index, info.range_start, info.range_stop, cand.prefix, h.block_frames.ravel(),
         h.dim_order, starts, counts, chan_start, chan_stop]).astype(np.int64)
-    f64 = np.concatenate([mult_all, bias, terms.m[top], terms.b[top], c_m.ravel(), c_b.ravel(), w, params])
+    dims = db.num_features
+    if rot is None:  # no rotation: the boxes bound the query itself, with the channel weights
+        r_mean, r_scale, r_basis, box_w = np.zeros(dims), np.ones(dims), np.eye(dims), w
+    else:
+        r_mean, r_scale, r_basis, box_w = rot.mean, rot.scale, rot.basis, np.ones(dims)
+    f64 = np.concatenate([mult_all, bias, terms.m[top], terms.b[top], c_m.ravel(), c_b.ravel(), w, r_mean, r_scale,
+                          r_basis.ravel(), box_w, params])
     f32 = np.concatenate([h.lo[top].T.ravel(), h.hi[top].T.ravel(), c_lo.ravel(), c_hi.ravel()]).astype(np.float32)
     args = (features, h.blocks, np.ascontiguousarray(np.stack([cont_ok, np.asarray(cand.mask, dtype=bool)])),
             f32, np.ascontiguousarray(f64, dtype=np.float64), i64)
@@ -218,7 +225,7 @@ def search_fast_batch(p: Plan, requests: list[SearchRequest], backend: str) -> l
         i = next(i for i, q in enumerate(queries) if q.shape[0] != dims)
         raise SearchError(f"request {i}: query has {queries[i].shape[0]} values; this database's feature vectors have "
                           f"{dims}", hint="build the query with the database's feature layout (db.normalize(raw))")
-    q32 = np.array(queries, dtype=np.float32).reshape(n, dims)
+    q32 = np.concatenate(queries).reshape(n, dims) if n else np.zeros((0, dims), dtype=np.float32)
     given = [r.current_frame for r in requests]
     if None in given:
         curs = np.array([-1 if c is None else c for c in given], dtype=np.int64)
@@ -231,11 +238,12 @@ def search_fast_batch(p: Plan, requests: list[SearchRequest], backend: str) -> l
     histories = [r.history for r in requests]
     offsets = np.zeros(n + 1, dtype=np.int64)
     np.cumsum(list(map(len, histories)), out=offsets[1:])
-    pairs = list(chain.from_iterable(histories))
-    if pairs:
-        frames_l, seconds_l = zip(*pairs)
-        hist_f = np.array(frames_l, dtype=np.int64)
-        hist_s = np.array(seconds_l, dtype=np.float64)
+    if offsets[-1]:
+        # (frame, seconds) pairs flattened into one float64 array (frames are ints, exact in float64).
+        flat = np.fromiter(chain.from_iterable(chain.from_iterable(histories)), dtype=np.float64,
+                           count=2 * int(offsets[-1]))
+        hist_f = flat[0::2].astype(np.int64)
+        hist_s = np.ascontiguousarray(flat[1::2])
         bad = (hist_f < 0) | (hist_f >= p.frames)
         if bad.any():
             k = int(np.argmax(bad))
@@ -247,22 +255,28 @@ def search_fast_batch(p: Plan, requests: list[SearchRequest], backend: str) -> l
 
     ints, floats, chans = kernels_numba.bvh_search_batch(*p.args, q32, curs, hist_f, hist_s, offsets)
     source = _BatchExplain(p, ints, floats, chans, q32)
-    frames, size = p.frames, p.size
+    frames = p.frames
     out = []
     append = out.append
     new, set_dict = object.__new__, object.__setattr__
-    for i, (frame, status, eligible, evaluated, jump, n_hist, ri), (total, cont_cost, _, _, time) in zip(
-            range(n), ints.tolist(), floats.tolist()):
+    codes = _CODES
+    # The kernel wrote each result's scalar fields (`kernels_numba.bvh_search_batch`): the loop only boxes them.
+    for i, (frame, code, left, evaluated, ri), (cost, cont_cost, time) in zip(
+            range(n), ints[:, :5].tolist(), floats[:, :3].tolist()):
+        status, kept = codes[code]
         # The scalar fields now, the dicts on first read (`result.PENDING`, `_BatchExplain.explain`).
         r = new(SearchResult)
         set_dict(r, "__dict__", {
-            "frame": frame, "status": _STATUS[status], "kept_current": status == 1 or (status == 2 and frame >= 0),
-            "cost": math.inf if status == 2 else total,
-            "continuing_cost": cont_cost if status == 1 or (status == 0 and eligible) else None,
-            "considered": frames, "candidates": size - jump - n_hist, "evaluated": evaluated,
+            "frame": frame, "status": status, "kept_current": kept, "cost": cost,
+            "continuing_cost": None if cont_cost != cont_cost else cont_cost,
+            "considered": frames, "candidates": left, "evaluated": evaluated,
             "range_index": ri, "time": time, "backend": backend, PENDING: (source, i)})
         append(r)
     return out
+
+
+# (status, kept_current) of the batch kernel's result codes, 2 * status + kept_current.
+_CODES = tuple((name, kept) for name in _STATUS for kept in (False, True))
 
 
 class _BatchExplain:
@@ -275,8 +289,8 @@ class _BatchExplain:
         self.p, self.ints, self.floats, self.chans, self.q32 = p, ints, floats, chans, q32
 
     def explain(self, i: int) -> dict[str, Any]:
-        frame, status, _, _, jump, n_hist, _ = self.ints[i].tolist()
-        _, _, favour, cb, _ = self.floats[i].tolist()
+        frame, _, _, _, _, status, jump, n_hist = self.ints[i].tolist()
+        favour, cb = self.floats[i, 3:].tolist()
         per_channel, bias, discarded = _dict_fields(self.p, self.q32[i], frame, status, jump, n_hist, favour, cb,
                                                     self.chans[i])
         return {"channel_costs": per_channel, "bias": bias, "discarded": discarded}

@@ -318,6 +318,19 @@ def cluster_batch(X, frames, cent_t, radius, c_m, c_b, offsets, probe, ps):
 
 
 @njit(cache=True, nogil=True, _nrt=False)
+def _rotate_query(q, mean, scale, basis, out):
+    """out = ((q - mean) * scale) @ basis, summed in one fixed order (the single and batched searches agree
+    bit for bit): the query in a rotated hierarchy's box coordinates (`engine.search.bvh.Rotation`)."""
+    dims = out.shape[0]
+    for d in range(dims):
+        out[d] = 0.0
+    for j in range(q.shape[0]):
+        y = (q[j] - mean[j]) * scale[j]
+        for d in range(dims):
+            out[d] += y * basis[j, d]
+
+
+@njit(cache=True, nogil=True, _nrt=False)
 def _children_lbs(c_lo, c_hi, c_m, c_b, row, q, w, out):
     """Bounds of one parent's FANOUT children at once (c_lo/c_hi (P, D, FANOUT)): independent sums side by side."""
     fan = c_lo.shape[2]
@@ -335,9 +348,11 @@ def _children_lbs(c_lo, c_hi, c_m, c_b, row, q, w, out):
 
 @njit(cache=True, nogil=True, _nrt=False)
 def _bvh_one(xb, fb, X, perm, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent_start, level_count, p,
-             st_level, st_node, st_lb, acc, child_lb, child_id, lbs4, keys, ranked, qp, wp):
+             st_level, st_node, st_lb, acc, child_lb, child_id, lbs4, keys, ranked, qp, wp, qb, wb):
     """Depth-first descent, nearest child first, for plan p; t_lo/t_hi (D, n_top) top corners transposed;
-    keys/ranked: (n_top,) scratch."""
+    keys/ranked: (n_top,) scratch. The boxes bound the query qb with weights wb: p.q and p.w, or the
+    query rotated into the boxes' coordinates (`engine.search.bvh.Rotation`) with unit weights; the
+    leaves are scanned and costed in the frames' own coordinates either way."""
     q, w, bound = p.q, p.w, p.bound
     n_levels = level_count.shape[0]
     best = -1
@@ -352,7 +367,7 @@ def _bvh_one(xb, fb, X, perm, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent
         wp[d] = w[perm[d]]
     # Every top box's bound at once (t_lo/t_hi (D, n_top): the boxes side by side, each summed in dimension
     # order), then a stable insertion sort of those within the bound (the top level is small).
-    _all_box_lbs(t_lo, t_hi, q, w, t_m, t_b, keys)
+    _all_box_lbs(t_lo, t_hi, qb, wb, t_m, t_b, keys)
     n_in = 0
     for j in range(n_top):
         v = keys[j]
@@ -388,7 +403,7 @@ def _bvh_one(xb, fb, X, perm, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent
             evaluated += e
             continue
         row = parent_start[level] + node
-        _children_lbs(c_lo, c_hi, c_m, c_b, row, q, w, lbs4)
+        _children_lbs(c_lo, c_hi, c_m, c_b, row, qb, wb, lbs4)
         child_level = level - 1
         count = 0
         first = node * fan
@@ -414,9 +429,9 @@ def _bvh_one(xb, fb, X, perm, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent
 
 @njit(cache=True, nogil=True)
 def _bvh_queries(first, step, xb, fb, X, perm, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent_start,
-                 level_count, ps, best, cost, evaluated):
+                 level_count, ps, r_mean, r_scale, r_basis, best, cost, evaluated):
     """`_bvh_one` for plans first, first + step, ... of ps (results written in place), with one set of
-    scratch buffers for them all."""
+    scratch buffers for them all; r_basis (D, D) with r_mean, r_scale: the boxes' rotation (none: (0, 0))."""
     Q = ps.queries
     n_levels = level_count.shape[0]
     fan = c_lo.shape[2]
@@ -433,18 +448,29 @@ def _bvh_queries(first, step, xb, fb, X, perm, t_lo, t_hi, t_m, t_b, c_lo, c_hi,
     ranked = np.empty(max(top, 1), dtype=np.int64)
     qp = np.empty(Q.shape[1], dtype=np.float64)
     wp = np.empty(Q.shape[1], dtype=np.float64)
+    qb = np.empty(Q.shape[1], dtype=np.float64)
+    ones = np.ones(Q.shape[1], dtype=np.float64)
+    rotated = r_basis.shape[0] > 0
     for i in range(first, Q.shape[0], step):
-        b, c, e = _bvh_one(xb, fb, X, perm, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent_start, level_count,
-                           _plan_at(ps, i), st_level, st_node, st_lb, acc, child_lb, child_id, lbs4, keys, ranked, qp, wp)
+        p = _plan_at(ps, i)
+        if rotated:
+            _rotate_query(p.q, r_mean, r_scale, r_basis, qb)
+            b, c, e = _bvh_one(xb, fb, X, perm, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent_start, level_count,
+                               p, st_level, st_node, st_lb, acc, child_lb, child_id, lbs4, keys, ranked, qp, wp, qb, ones)
+        else:
+            b, c, e = _bvh_one(xb, fb, X, perm, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent_start, level_count,
+                               p, st_level, st_node, st_lb, acc, child_lb, child_id, lbs4, keys, ranked, qp, wp, p.q, p.w)
         best[i] = b
         cost[i] = c
         evaluated[i] = e
 
 
 @njit(cache=True, nogil=True)
-def bvh_batch(xb, fb, X, perm, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent_start, level_count, ps):
+def bvh_batch(xb, fb, X, perm, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent_start, level_count, ps, r_mean,
+              r_scale, r_basis):
     """Best-first descent of the hierarchy for each plan of ps: (best frame or -1, cost, evaluated).
-    t_lo/t_hi: the top level's corners as (D, n_top) (`Hierarchy.top_transposed`)."""
+    t_lo/t_hi: the top level's corners as (D, n_top) (`Hierarchy.top_transposed`); r_mean, r_scale (D,) and
+    r_basis (D, D): the `Rotation` the boxes live in (`bvh.hierarchy_rotated`), or r_basis (0, 0): none."""
     if t_lo.shape[0] != perm.shape[0]:
         raise ValueError("bvh_batch: the top corners must be (D, n_top): pass Hierarchy.top_transposed()")
     nq = ps.queries.shape[0]
@@ -452,12 +478,13 @@ def bvh_batch(xb, fb, X, perm, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, paren
     cost = np.empty(nq, dtype=np.float64)
     evaluated = np.empty(nq, dtype=np.int64)
     _bvh_queries(0, 1, xb, fb, X, perm, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent_start, level_count, ps,
-                 best, cost, evaluated)
+                 r_mean, r_scale, r_basis, best, cost, evaluated)
     return best, cost, evaluated
 
 
 @njit(cache=True, nogil=True, parallel=True)
-def bvh_batch_parallel(xb, fb, X, perm, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent_start, level_count, ps):
+def bvh_batch_parallel(xb, fb, X, perm, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent_start, level_count, ps,
+                       r_mean, r_scale, r_basis):
     """`bvh_batch` with the plans spread over the CPU cores (each plan's result is unchanged)."""
     if t_lo.shape[0] != perm.shape[0]:
         raise ValueError("bvh_batch: the top corners must be (D, n_top): pass Hierarchy.top_transposed()")
@@ -468,7 +495,7 @@ def bvh_batch_parallel(xb, fb, X, perm, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c
     chunks = min(nq, 64)
     for part in prange(chunks):
         _bvh_queries(part, chunks, xb, fb, X, perm, t_lo, t_hi, t_m, t_b, c_lo, c_hi, c_m, c_b, parent_start,
-                     level_count, ps, best, cost, evaluated)
+                     level_count, ps, r_mean, r_scale, r_basis, best, cost, evaluated)
     return best, cost, evaluated
 
 
@@ -504,8 +531,9 @@ def _request_history(hist_f, hist_s, limit, cmask, lo_win, hi_win):
     return picked[:unique]
 
 
-# `bvh_search`'s packed buffers: i64 starts with this header (levels, channels, top boxes, parents, fanout).
-PACK_HEADER = 5
+# `bvh_search`'s packed buffers: i64 starts with this header (levels, channels, top boxes, parents, fanout,
+# rotated: 1 when the boxes live in a `Rotation`'s coordinates).
+PACK_HEADER = 6
 
 
 @njit(cache=True, nogil=True)
@@ -515,11 +543,12 @@ def bvh_search(X, xb, masks, f32, f64, i64, q32, cur, hist_f, hist_s, chans):
 
     X (F, D) features, xb (S, D, K) leaf blocks, masks (2, F) continuation allowed and static candidate;
     everything else packed into three flat buffers (each array argument costs the call ~0.1 µs), in
-    the order `engine.search.fast` writes them and `_unpack_*` read them: i64 = header (levels L,
-    channels C, top boxes n, parents P, fanout) + range index/start/stop (3, F) + candidate prefix
+    the order `engine.search.fast` writes them and `_search_core` reads them: i64 = header (levels L,
+    channels C, top boxes n, parents P, fanout, rotated) + range index/start/stop (3, F) + candidate prefix
     (F + 1) + block frames (S, K) + dimension order (D) + parent start rows and box counts (2, L) +
     channel start/stop columns (2, C); f64 = multipliers/biases (2, F) + top terms (2, n) + children
-    terms (2, P, fanout) + weights (D) + params (continuing_pose_bias, selection_threshold, jump
+    terms (2, P, fanout) + weights (D) + box rotation mean, scale (D each) and basis (D, D) + box weights (D)
+    + params (continuing_pose_bias, selection_threshold, jump
     window half-width in frames, reselect history seconds, fps); f32 = top corners (2, D, n) +
     children corners (2, P, D, fanout). chans (C,), zeros: receives the chosen frame's channel costs (an
     array passed in, not returned: boxing a returned array costs the call a pickle look-up, ~1 µs).
@@ -546,7 +575,7 @@ def _scratch(xb, i64, dims):
     fan = i64[4]
     n_top = i64[2]
     cap = n_top + fan * (n_levels + 1) + 8
-    fs = np.empty(cap + xb.shape[2] + 2 * fan + n_top + 4 * dims, dtype=np.float64)
+    fs = np.empty(cap + xb.shape[2] + 2 * fan + n_top + 5 * dims, dtype=np.float64)
     ns = np.empty(2 * cap + fan + n_top, dtype=np.int64)
     return fs, ns
 
@@ -566,15 +595,18 @@ def _jump_window(cur, f64, i64, n_frames):
 def bvh_search_batch(X, xb, masks, f32, f64, i64, Q32, curs, hist_f, hist_s, hist_off):
     """`bvh_search` for every row of Q32 in one call, with one set of scratch buffers: request i has
     current frame curs[i] (-1: none) and history hist_f/hist_s[hist_off[i]:hist_off[i + 1]].
-    Returns ints (n, 7): frame, status, eligible, evaluated, jump_discarded, history_discarded, range
-    index; floats (n, 5): total cost, continuing cost, favour term, cost bias, time; chans (n, C)."""
+    Returns ints (n, 8): frame, result code (2 * status + kept_current), candidates left, evaluated,
+    range index, status, jump_discarded, history_discarded; floats (n, 5): cost (inf: no candidate),
+    continuing cost (nan where the result has none), time, favour term, cost bias; chans (n, C). The
+    first five and three columns are a result's scalar fields as `engine.search.fast` stores them."""
     n_frames = X.shape[0]
     n = Q32.shape[0]
     fs, ns = _scratch(xb, i64, Q32.shape[1])  # shared by every request
     chans = np.zeros((n, i64[1]), dtype=np.float64)
-    ints = np.empty((n, 7), dtype=np.int64)
+    ints = np.empty((n, 8), dtype=np.int64)
     floats = np.empty((n, 5), dtype=np.float64)
     reselect = f64[f64.shape[0] - 2]
+    size = i64[PACK_HEADER + 4 * n_frames]  # the candidate prefix's last entry: the subset's candidates
     for i in range(n):
         cur = curs[i]
         lo_win, hi_win = _jump_window(cur, f64, i64, n_frames)
@@ -585,17 +617,18 @@ def bvh_search_batch(X, xb, masks, f32, f64, i64, Q32, curs, hist_f, hist_s, his
         (frame, status, total, cont_cost, eligible, evaluated, jump, favour, cb, ri,
          time) = _search_core(X, xb, masks, f32, f64, i64, Q32[i], cur, hist, lo_win, hi_win, fs, ns, chans[i])
         ints[i, 0] = frame
-        ints[i, 1] = status
-        ints[i, 2] = eligible
+        ints[i, 1] = 2 * status + (status == 1 or (status == 2 and frame >= 0))
+        ints[i, 2] = size - jump - hist.shape[0]
         ints[i, 3] = evaluated
-        ints[i, 4] = jump
-        ints[i, 5] = hist.shape[0]
-        ints[i, 6] = ri
-        floats[i, 0] = total
-        floats[i, 1] = cont_cost
-        floats[i, 2] = favour
-        floats[i, 3] = cb
-        floats[i, 4] = time
+        ints[i, 4] = ri
+        ints[i, 5] = status
+        ints[i, 6] = jump
+        ints[i, 7] = hist.shape[0]
+        floats[i, 0] = np.inf if status == 2 else total
+        floats[i, 1] = cont_cost if status == 1 or (status == 0 and eligible) else np.nan
+        floats[i, 2] = time
+        floats[i, 3] = favour
+        floats[i, 4] = cb
     return ints, floats, chans
 
 
@@ -632,6 +665,14 @@ def _search_core(X, xb, masks, f32, f64, i64, q32, cur, hist, lo_win, hi_win, fs
     o += 2 * n_par * fan
     w = f64[o : o + dims]
     o += dims
+    r_mean = f64[o : o + dims]
+    o += dims
+    r_scale = f64[o : o + dims]
+    o += dims
+    r_basis = f64[o : o + dims * dims].reshape(dims, dims)
+    o += dims * dims
+    wb = f64[o : o + dims]
+    o += dims
     params = f64[o : o + 5]
     top_box = f32[: 2 * n_top * dims].reshape(2, dims, n_top)
     child_box = f32[2 * n_top * dims : 2 * n_top * dims + 2 * n_par * dims * fan].reshape(2, n_par, dims, fan)
@@ -658,6 +699,11 @@ def _search_core(X, xb, masks, f32, f64, i64, q32, cur, hist, lo_win, hi_win, fs
     terms = fs[e0 + 3 * dims : e0 + 4 * dims]
     for d in range(dims):
         q[d] = np.float64(q32[d])
+    qb = q
+    if i64[5] != 0:
+        # The query in the boxes' coordinates: ((q - mean) * scale) @ basis (`engine.search.bvh.Rotation`).
+        qb = fs[e0 + 4 * dims : e0 + 5 * dims]
+        _rotate_query(q, r_mean, r_scale, r_basis, qb)
     cpb = params[0]
     eligible = cur >= 0 and cont_ok[cur]
     cont_cost = np.inf
@@ -679,7 +725,7 @@ def _search_core(X, xb, masks, f32, f64, i64, q32, cur, hist, lo_win, hi_win, fs
             ns[:cap], ns[cap : 2 * cap], fs[:cap],
             fs[cap : cap + k_count], fs[cap + k_count : cap + k_count + fan], ns[2 * cap : 2 * cap + fan],
             fs[cap + k_count + fan : cap + k_count + 2 * fan], fs[cap + k_count + 2 * fan : e0],
-            ns[2 * cap + fan :], fs[e0 : e0 + dims], fs[e0 + dims : e0 + 2 * dims])
+            ns[2 * cap + fan :], fs[e0 : e0 + dims], fs[e0 + dims : e0 + 2 * dims], qb, wb)
     if eligible:
         evaluated += 1
     if best >= 0:

@@ -72,14 +72,35 @@ def test_the_compiled_batch_answers_its_plans_as_the_numpy_backend_does():
     db, cand, w, mult, bias = _setup(5)
     features = _features(db)
     mult_all = _ones(db) if mult is None else mult
-    plans = _plans(db, cand, w, mult_all, bias, 80, 2)
-    h = bvh_mod.hierarchy(features, cand)
-    terms = bvh_mod.hierarchy_terms(cand, h, mult_all, bias, id(mult))
-    c_lo, c_hi, starts, counts = h.packed()
-    c_m, c_b = terms.packed()
-    t_lo, t_hi = h.top_transposed()
-    best, cost, _ = kn.bvh_batch(h.blocks, h.block_frames, features, h.dim_order, t_lo, t_hi, terms.m[-1],
-                                 terms.b[-1], c_lo, c_hi, c_m, c_b, starts, counts, plans)
-    for i in range(len(plans.queries)):
-        f, c, _ = brute(features, cand, plan_at(plans, i))
-        assert int(best[i]) == f and (f < 0 or float(cost[i]) == c)
+    # The plain hierarchy and the one whose boxes live in the weighted candidates' principal axes (unit and
+    # uneven channel weights).
+    for w in (w, w * np.linspace(0.25, 3.0, len(w))):
+        plans = _plans(db, cand, w, mult_all, bias, 80, 2)
+        rotated = bvh_mod.hierarchy_rotated(features, cand, w)
+        assert rotated[1] is not None
+        for h, rot in ((bvh_mod.hierarchy(features, cand), None), rotated):
+            terms = bvh_mod.hierarchy_terms(cand, h, mult_all, bias, bvh_mod.terms_key(id(mult), rot, w))
+            c_lo, c_hi, starts, counts = h.packed()
+            c_m, c_b = terms.packed()
+            t_lo, t_hi = h.top_transposed()
+            best, cost, _ = kn.bvh_batch(h.blocks, h.block_frames, features, h.dim_order, t_lo, t_hi, terms.m[-1],
+                                         terms.b[-1], c_lo, c_hi, c_m, c_b, starts, counts, plans,
+                                         *bvh_mod.rotation_arrays(rot, len(w)))
+            for i in range(len(plans.queries)):
+                f, c, _ = brute(features, cand, plan_at(plans, i))
+                assert int(best[i]) == f and (f < 0 or float(cost[i]) == c)
+
+
+def test_rotated_boxes_contain_their_frames_and_preserve_distances():
+    db, cand, w, _, _ = _setup(5)
+    features = _features(db)
+    w = w * np.linspace(0.25, 3.0, len(w))
+    h, rot = bvh_mod.hierarchy_rotated(features, cand, w)
+    assert rot is not None and np.allclose(rot.basis.T @ rot.basis, np.eye(len(w)), atol=1e-12)
+    y = ((features[h.order].astype(np.float64) - rot.mean) * rot.scale) @ rot.basis
+    leaf = np.arange(len(h.order)) // bvh_mod.LEAF
+    assert np.all(h.lo[0][leaf] < y) and np.all(y < h.hi[0][leaf])  # strictly: widened, rounded outward
+    q = features[int(cand.frames[0])].astype(np.float64) + 0.3
+    yq = ((q - rot.mean) * rot.scale) @ rot.basis
+    exact = np.sum(w * (features[h.order].astype(np.float64) - q) ** 2, axis=1)
+    assert np.allclose(np.sum((y - yq) ** 2, axis=1), exact, rtol=1e-9)

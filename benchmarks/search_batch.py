@@ -15,6 +15,8 @@ their dict fields (`channel_costs`, `bias`, `discarded`) on first read (`engine.
 also times the previous code (a worktree of an earlier commit, run with DIR/.venv/bin/python when it exists):
 this script answers the same way in alternating subprocesses, one per design and round (`--rounds`), and
 prints each design's best round.
+LaFAN1 has other tags than the shipped graphs match: `--graph benchmarks/graphs/lafan1_locomotion.yaml
+--database lafan1.npz` replays the same scenarios over its subsets.
 Goal (issue 14): batched ≥ 3x faster per query than looped.
 """
 

@@ -156,6 +156,18 @@ class Rotation:
 
 def hierarchy_rotated(features: npt.NDArray[np.float32], cand: Candidates,
                       w: npt.NDArray[np.float64]) -> tuple[Hierarchy, Rotation | None]:
+    """The compiled search's hierarchy: `rotated_hierarchy` where the channel weights are all equal, else
+    (`hierarchy`, None). Measured on the scenarios' requests (`benchmarks/search_batch.py`), rotated boxes
+    cut the descent's work by 20-45 % on every evenly weighted subset of Bandai and LaFAN1, but cost up to
+    45 % more on three of the four subsets whose states re-weight channels (their queries lie off the data
+    along the re-weighted channels, which the features' own axes bound better)."""
+    if w.shape[0] and np.all(w == w[0]):
+        return rotated_hierarchy(features, cand, w)
+    return hierarchy(features, cand), None
+
+
+def rotated_hierarchy(features: npt.NDArray[np.float32], cand: Candidates,
+                      w: npt.NDArray[np.float64]) -> tuple[Hierarchy, Rotation | None]:
     """A hierarchy whose split and boxes live in the principal axes of the w-scaled candidates (`Rotation`);
     its leaves still hold the frames' own features (scanned and costed exactly as `hierarchy`'s). Cached per
     candidate record and weights. (`hierarchy`, None) where a rotation cannot help or is not defined (too

@@ -76,7 +76,7 @@ def test_the_compiled_batch_answers_its_plans_as_the_numpy_backend_does():
     # uneven channel weights).
     for w in (w, w * np.linspace(0.25, 3.0, len(w))):
         plans = _plans(db, cand, w, mult_all, bias, 80, 2)
-        rotated = bvh_mod.hierarchy_rotated(features, cand, w)
+        rotated = bvh_mod.rotated_hierarchy(features, cand, w)
         assert rotated[1] is not None
         for h, rot in ((bvh_mod.hierarchy(features, cand), None), rotated):
             terms = bvh_mod.hierarchy_terms(cand, h, mult_all, bias, bvh_mod.terms_key(id(mult), rot, w))
@@ -91,11 +91,18 @@ def test_the_compiled_batch_answers_its_plans_as_the_numpy_backend_does():
                 assert int(best[i]) == f and (f < 0 or float(cost[i]) == c)
 
 
+def test_the_compiled_search_rotates_only_evenly_weighted_boxes():
+    db, cand, w, _, _ = _setup(5)
+    features = _features(db)
+    assert bvh_mod.hierarchy_rotated(features, cand, w)[1] is not None
+    assert bvh_mod.hierarchy_rotated(features, cand, w * np.linspace(0.25, 3.0, len(w)))[1] is None
+
+
 def test_rotated_boxes_contain_their_frames_and_preserve_distances():
     db, cand, w, _, _ = _setup(5)
     features = _features(db)
     w = w * np.linspace(0.25, 3.0, len(w))
-    h, rot = bvh_mod.hierarchy_rotated(features, cand, w)
+    h, rot = bvh_mod.rotated_hierarchy(features, cand, w)
     assert rot is not None and np.allclose(rot.basis.T @ rot.basis, np.eye(len(w)), atol=1e-12)
     y = ((features[h.order].astype(np.float64) - rot.mean) * rot.scale) @ rot.basis
     leaf = np.arange(len(h.order)) // bvh_mod.LEAF

@@ -38,7 +38,7 @@ class Param:
 
 
 # (field, low, high, log): bounds around the reference defaults, wide enough to matter, narrow enough to stay sane.
-_SEARCH = (("continuing_pose_bias", -0.1, 0.0, False), ("selection_threshold", 0.0, 0.1, False),
+_SEARCH = (("continuing_pose_bias", -0.1, 0.0, False), ("selection_threshold", 0.0, 2.0, False),
            ("range_end_margin_s", 0.1, 0.5, False))
 _CHARACTER = (("inertialization_halflife", 0.05, 0.3, True), ("search_interval", 0.05, 0.2, True),
               ("time_warp", 0.0, 0.5, False))

@@ -41,6 +41,7 @@ from engine.runtime.trajectory import SimState, TrajectoryHistory, step_and_pred
 from engine.runtime.warp import WarpState, apply_warp, apply_warp_compiled, step_warp, warp_targets
 from engine.search import MatchPolicy
 from engine.search.request import SearchRequest
+from engine.search.settings import forced_search_settings
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -366,7 +367,8 @@ class Character(ArrayState):
                 # At a range's (or the subset's) end playing on is no option, so there is no current frame to keep.
                 query=query, tags=self.policy.tags,
                 current_frame=current if self._started and reason not in ("range_end", "subset_end") else None,
-                settings=self.policy.settings,
+                # (a forced search answers a changed command at once: no selection threshold)
+                settings=self.policy.settings if reason == "interval" else forced_search_settings(self.policy.settings),
                 history=tuple((f, self.clock - t) for f, t in self._selected),
             )
             self.last_request = request

@@ -24,7 +24,7 @@ from engine.runtime import crowd_kernels as ck
 from engine.runtime.crowd_state import settings_row
 from engine.runtime.footlift import foot_height_table
 from engine.search.request import SearchRequest, _normalise_history
-from engine.search.settings import SearchSettings
+from engine.search.settings import SearchSettings, forced_search_settings
 
 _NEW = object.__new__
 _EMPTY_EVENTS: tuple = ()
@@ -199,7 +199,7 @@ class Frame:
         if why:
             # 6. The search request (as Character.steps makes it), answered by the caller.
             clock = st.clock.item(0)
-            settings = policy.settings
+            settings = policy.settings if why == ck.INTERVAL else forced_search_settings(policy.settings)
             keep = settings.reselect_history_s
             c._selected = selected = [(f, t) for f, t in c._selected if clock - t < keep]
             tags = policy.tags

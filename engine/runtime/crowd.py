@@ -42,7 +42,7 @@ from engine.runtime.crowd_state import CrowdState, settings_row
 from engine.runtime.intent import MAX_INPUT, Inputs, check_dt
 from engine.runtime.settings import CharacterSettings
 from engine.search.request import SearchRequest, _normalise_history
-from engine.search.settings import SearchSettings
+from engine.search.settings import SearchSettings, forced_search_settings
 
 _NEW = object.__new__
 
@@ -451,12 +451,12 @@ class Crowd:
             c = graph_chars[i].character
             policy = c.policy
             clock = float(st.clock[i])
-            settings = policy.settings
+            why = int(reason[i])
+            settings = policy.settings if why == ck.INTERVAL else forced_search_settings(policy.settings)
             keep = settings.reselect_history_s
             selected = c._selected
             if selected:
                 selected = c._selected = [(f, t) for f, t in selected if clock - t < keep]
-            why = int(reason[i])
             tags = policy.tags
             current_frame = int(current[i]) if st.started[i] and why not in (ck.RANGE_END, ck.SUBSET_END) else None
             history = tuple((f, clock - t) for f, t in selected) if selected else ()

@@ -22,9 +22,12 @@ class SearchSettings(BaseModel):
         "negative favours continuing.",
     )
     selection_threshold: float = Field(
-        0.0,
+        1.0,
         ge=0.0,
-        description="Jump only if the best candidate beats continuing (bias included) by more than this much.",
+        description="Jump only if the best candidate beats continuing (bias included) by more than this much, in "
+        "cost units (squared distance in the normalised feature space, so the same margin on any database): "
+        "a jump that buys little is not taken (docs/quality.md, calmer jumps; 0: jump on any gain). Forced searches "
+        "that could keep the clip (input spike, state change) run without it.",
     )
     jump_threshold_s: float = Field(
         0.33,
@@ -118,3 +121,12 @@ class SearchSettings(BaseModel):
 
 
 DEFAULT_SETTINGS = SearchSettings()
+
+
+def forced_search_settings(settings: SearchSettings) -> SearchSettings:
+    """The settings a forced search runs with (an input spike or a state change: the player asks because
+    the command changed): no `selection_threshold`, so the new command is answered at once, as the other
+    calm-jump rules (`jump_margin`, `min_segment_s`, `hold_tracking_m`) exempt forced searches too."""
+    if settings.selection_threshold == 0.0:
+        return settings
+    return settings.model_copy(update={"selection_threshold": 0.0})

@@ -132,3 +132,47 @@ def test_tracking_hold_reads_the_clip_trajectory_against_the_prediction(small_db
                     # along the clip's path the time warp may absorb up to `time_warp` of its reach
                     assert gap <= metres * t / last + character.settings.time_warp * reach + 1e-6
     assert checked > 0
+
+
+def test_jumps_must_win_by_the_default_threshold(small_db):
+    """Calmer jumps by default (docs/quality.md): a search that could keep its clip jumps only when the best
+    candidate beats continuing by more than `selection_threshold` cost units (the old zero threshold took
+    any gain); searches with nothing to keep (start, range end) still jump."""
+    threshold = SearchSettings().selection_threshold
+    assert threshold == 1.0
+    calm, free = _run(small_db), _run(small_db, selection_threshold=0.0)
+    jumps = [e for e in _searches(calm) if not e["kept_current"]]
+    won = [e["continuing_cost"] - e["cost"] for e in jumps if e["continuing_cost"] is not None]
+    assert won and min(won) > threshold
+    assert any(e["continuing_cost"] is None for e in jumps)  # the start's search jumps with nothing to keep
+    # With no threshold some jumps win by less: those are the ones the default keeps out.
+    free_won = [e["continuing_cost"] - e["cost"] for e in _searches(free)
+                if not e["kept_current"] and e["continuing_cost"] is not None]
+    assert min(free_won) <= threshold
+
+
+def test_forced_searches_run_without_the_threshold(small_db):
+    """An input spike answers the changed command at once: only regular searches need to win by the
+    threshold (as jump_margin / min_segment_s exempt forced searches)."""
+    from engine.search.settings import forced_search_settings
+
+    rules = SearchSettings(selection_threshold=2.5, jump_margin=0.1)
+    assert forced_search_settings(rules) == SearchSettings(jump_margin=0.1, selection_threshold=0.0)
+    assert forced_search_settings(SearchSettings(selection_threshold=0.0)) == SearchSettings(selection_threshold=0.0)
+    # The request each search sends (compiled frame and Python frame alike): regular searches carry the
+    # policy's threshold, forced ones none.
+    from engine.runtime.settings import CharacterSettings
+    from engine.runtime.warp import WarpSettings
+
+    scenario = parse_scenario(TURNS)
+    seen = set()
+    for warp in (False, True):  # warping runs the Python frame
+        character = Character(small_db, policy=MatchPolicy(settings=SearchSettings(selection_threshold=1e6)),
+                              settings=CharacterSettings(warp=WarpSettings(orientation=warp)))
+        record = run_scenario(character, ScriptedInput(scenario), steps(scenario.duration, 60.0), small_db)
+        for e in _searches(record):
+            expected = 1e6 if e["reason"] == "interval" else 0.0
+            assert record.search_requests[e["request"]].settings.selection_threshold == expected, e["reason"]
+            assert e["kept_current"] or e["reason"] != "interval"  # nothing wins by a million
+            seen.add((warp, e["reason"]))
+    assert {(False, "input"), (True, "input"), (False, "interval"), (True, "interval")} <= seen

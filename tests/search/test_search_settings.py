@@ -11,7 +11,7 @@ from engine.search import MatchPolicy, SearchSettings
 def test_defaults_match_design() -> None:
     s = SearchSettings()
     assert s.continuing_pose_bias == -0.01
-    assert s.selection_threshold == 0.0
+    assert s.selection_threshold == 1.0  # calmer jumps (docs/quality.md)
     assert s.jump_threshold_s == 0.33
     assert s.reselect_history_s == 0.3
     assert s.range_end_margin_s == 0.33

@@ -27,11 +27,15 @@ GOALS = {"bandai": 1.15, "lafan1": 1.3, "bandai-heldout": 1.3}  # skate ÷ raw
 # engage_speed 2.5) and the swing-foot lift through blends (engine.runtime.footlift), means over
 # the 14 scenarios: (skate ÷ raw, acc p99 ratio, skid mm, skid raw, direction %, jumps/s, heading response s).
 MEASURED = {
-    "bandai": dict(skate_ratio=0.766, acc=1.225, skid=2.37, raw_skid=3.36, direction=88.7, jumps=4.03, heading=0.473),
-    "lafan1": dict(skate_ratio=0.734, acc=0.953, skid=0.239, raw_skid=0.554, direction=92.3, jumps=2.91, heading=0.499),
+    # With calmer jumps (selection_threshold 1.0 for regular searches, docs/quality.md) since issue 12's
+    # fourth matching pass; before it: Bandai 0.766 / 1.225 / 2.37 / 3.36 / 88.7 / 4.03 / 0.473, LaFAN1
+    # 0.734 / 0.953 / 0.239 / 0.554 / 92.3 / 2.91 / 0.499.
+    "bandai": dict(skate_ratio=0.802, acc=1.184, skid=2.62, raw_skid=3.28, direction=87.5, jumps=2.94, heading=0.485),
+    "lafan1": dict(skate_ratio=1.077, acc=1.039, skid=0.537, raw_skid=0.554, direction=91.6, jumps=1.98, heading=0.476),
     # Held out: the schema is Bandai's, never chosen here, and no runtime setting was chosen on it. Against
-    # the default schema it complies less (94.0 % against 95.2 %) and jumps less.
-    "bandai-heldout": dict(skate_ratio=0.581, acc=1.342, skid=1.60, raw_skid=1.99, direction=94.0, jumps=4.75,
+    # the default schema it complies less (94.0 % against 95.2 %) and jumps less. Calmer jumps, measured here
+    # only after they were chosen: 4.75 -> 3.67 jumps/s (skate 0.581, acc 1.342, skid 1.60 before).
+    "bandai-heldout": dict(skate_ratio=0.573, acc=1.396, skid=1.40, raw_skid=2.00, direction=93.9, jumps=3.67,
                            heading=0.611),
 }
 CORPORA = list(MEASURED)
@@ -94,8 +98,11 @@ def test_direction_compliance(means, corpus):
 @pytest.mark.parametrize("corpus", CORPORA)
 def test_jumps_per_second(means, corpus):
     value = means[corpus]["mm"]["jumps_per_s"]
-    measured = MEASURED[corpus]["jumps"]  # goal ≤ 2.0 per second: missed on all three today
-    assert value <= max(measured * MARGIN, 2.0), (value, measured)
+    measured = MEASURED[corpus]["jumps"]
+    if measured <= 2.0:  # goal: ≤ 2.0 jumps per second (met on LaFAN1)
+        assert value <= 2.0, value
+    else:  # missed on Bandai and the held-out style: guard the level
+        assert value <= measured * MARGIN, (value, measured)
 
 
 @pytest.mark.slow

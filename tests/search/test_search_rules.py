@@ -12,7 +12,8 @@ from engine.search import SearchRequest, SearchSettings, numba_available, search
 
 KERNELS = ["numpy"] + (["numba"] if numba_available() else [])
 EXACT = [("brute", "numpy")] + [(b, k) for b in ("aabb", "bvh", "cluster") for k in KERNELS]
-NO_RULES = SearchSettings(continuing_pose_bias=0.0, jump_threshold_s=0.0, reselect_history_s=0.0, range_end_margin_s=0.0)
+NO_RULES = SearchSettings(continuing_pose_bias=0.0, selection_threshold=0.0, jump_threshold_s=0.0, reselect_history_s=0.0,
+                         range_end_margin_s=0.0)
 
 
 def line_db(frames: int = 100, *, fps: float = 10.0, ranges=None, **marks) -> MotionDatabase:

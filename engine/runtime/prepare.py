@@ -33,18 +33,19 @@ def prepare_policies(engine: Any) -> list[Any]:
     from engine.search import api
     from engine.search import fast as fast_mod
     from engine.search.candidates import candidates
+    from engine.search.settings import forced_search_settings
 
     db = engine.db
     backend = engine.settings.search_backend
     policies = all_policies(engine.graph)
     seen: set[tuple[Any, int]] = set()
     compiled = backend in fast_mod.FAST_BACKENDS and api.resolve_kernel("auto") == "numba"
-    for policy in policies:
-        key = (policy.tags, id(policy.settings))
+    # Each policy's settings and those its forced searches run with (no selection threshold).
+    for tags, settings in [(p.tags, s) for p in policies for s in (p.settings, forced_search_settings(p.settings))]:
+        key = (tags, id(settings))
         if key in seen:
             continue
         seen.add(key)
-        tags, settings = policy.tags, policy.settings
         candidates(db, tags, settings)
         if compiled and (tags is None or type(tags) is str):
             fast_mod.plan(db, backend, tags, settings, api._features(db), api._ones(db))

@@ -129,4 +129,15 @@ def forced_search_settings(settings: SearchSettings) -> SearchSettings:
     calm-jump rules (`jump_margin`, `min_segment_s`, `hold_tracking_m`) exempt forced searches too."""
     if settings.selection_threshold == 0.0:
         return settings
-    return settings.model_copy(update={"selection_threshold": 0.0})
+    # One object per settings object: search plans and caches are kept per settings object (by id), so a
+    # fresh copy per search would build a new plan each time.
+    found = _FORCED.get(id(settings))
+    if found is None or found[0] is not settings:
+        if len(_FORCED) >= _FORCED_KEPT:  # a caller building settings every frame: stay bounded
+            _FORCED.clear()
+        found = _FORCED[id(settings)] = (settings, settings.model_copy(update={"selection_threshold": 0.0}))
+    return found[1]
+
+
+_FORCED: dict[int, tuple[SearchSettings, SearchSettings]] = {}  # id(settings) -> (settings, its forced copy)
+_FORCED_KEPT = 256

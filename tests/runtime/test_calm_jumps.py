@@ -158,6 +158,8 @@ def test_forced_searches_run_without_the_threshold(small_db):
 
     rules = SearchSettings(selection_threshold=2.5, jump_margin=0.1)
     assert forced_search_settings(rules) == SearchSettings(jump_margin=0.1, selection_threshold=0.0)
+    # One object per settings object (plans are kept per settings object: no new plan per search).
+    assert forced_search_settings(rules) is forced_search_settings(rules)
     assert forced_search_settings(SearchSettings(selection_threshold=0.0)) == SearchSettings(selection_threshold=0.0)
     # The request each search sends (compiled frame and Python frame alike): regular searches carry the
     # policy's threshold, forced ones none.

@@ -12,6 +12,7 @@ from engine.eval.runner import run_graph, write_run
 from engine.eval.scenario import parse_scenario
 from engine.runtime.engine import Engine
 from engine.search.explain import explain
+from engine.search.settings import SearchSettings
 from engine.viz.demo import DEMO_GRAPH
 from engine.viz.demo_database import demo_database
 from engine.viz.search_info import request_from_fields
@@ -58,7 +59,9 @@ def test_search_events_carry_channel_costs_clip_and_candidates(recorded):
             assert e["best"][0]["channel_costs"] == pytest.approx(e["channel_costs"], rel=1e-9, abs=1e-12)
         else:
             assert e["continuing_cost"] is not None
-            assert not e["best"] or e["best"][0]["cost"] >= e["continuing_cost"] - 1e-12
+            # (kept: no candidate beat continuing by the request's selection threshold)
+            margin = (e["request"]["settings"] or {}).get("selection_threshold", SearchSettings().selection_threshold)
+            assert not e["best"] or e["best"][0]["cost"] >= e["continuing_cost"] - margin - 1e-12
 
 
 def test_the_recorded_request_answers_again_the_same(recorded):

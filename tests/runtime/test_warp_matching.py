@@ -13,6 +13,8 @@ from engine.eval.scenario import ScriptedInput, parse_scenario
 from engine.runtime.character import Character
 from engine.runtime.settings import CharacterSettings
 from engine.runtime.warp import WarpSettings, warp_targets
+from engine.search import MatchPolicy
+from engine.search.settings import SearchSettings
 
 DIAGONAL = """
 duration: 2.0
@@ -61,7 +63,9 @@ def test_match_needs_orientation_and_changes_the_run_when_on(small_db):
     dts = steps(scenario.duration, 60.0)
 
     def run(warp: WarpSettings):
-        return run_scenario(Character(small_db, settings=replace(CharacterSettings(), warp=warp)),
+        # (every gain jumps, as before calmer jumps: the plain run plays a clip off the diagonal to warp)
+        policy = MatchPolicy(settings=SearchSettings(selection_threshold=0.0))
+        return run_scenario(Character(small_db, policy=policy, settings=replace(CharacterSettings(), warp=warp)),
                             ScriptedInput(scenario), dts, small_db)
 
     plain = run(WarpSettings())

@@ -389,7 +389,7 @@ class Crowd:
                 # every per-character input of last frame.
                 c = g.character
                 layer = g.montages
-                if (memos[i].result is last[0] and c.settings is last[3] and c.settings is seen[i]
+                if (in_arrays[i] and memos[i].result is last[0] and c.settings is last[3] and c.settings is seen[i]
                         and (layer is None or (layer.idle and layer.root_motion is idle_motion[i] and not layer.curves))
                         and steady_tick(g.machine, memos[i], dt, raw)):
                     g.last_tick = ticks[i] = last[0]

@@ -560,7 +560,7 @@ def planted_heights(db, legs: tuple[Leg, ...]) -> FloatArray | None:
 def planted_toe_heights(db, legs: tuple[Leg, ...], ankles: FloatArray | None) -> FloatArray | None:
     """Per leg, its toe's planted height: the ankle's (`planted_heights`, ankles (K,)) plus the median
     toe-below-ankle drop over the database's contact frames (forward kinematics of the leg chain only);
-    None without ankle heights or when a leg has no toe below its ankle."""
+    None without ankle heights, when a leg has no toe below its ankle or the data has no contact frame."""
     if ankles is None or any(len(leg.below) < 2 for leg in legs):
         return None
     key = ("runtime.planted_toe_heights", legs)
@@ -573,6 +573,8 @@ def planted_toe_heights(db, legs: tuple[Leg, ...], ankles: FloatArray | None) ->
     out = []
     for k, leg in enumerate(legs):
         frames = np.flatnonzero(np.asarray(db.contacts[:, k], dtype=bool))
+        if not len(frames):  # no contact frame to take the drop from (e.g. a learned model's short buffer)
+            return None
         chain = [leg.below[1]]
         while parents[chain[-1]] >= 0:
             chain.append(int(parents[chain[-1]]))

@@ -24,6 +24,8 @@ LEAF = 16
 FANOUT = 8
 # The top level holds at most this many boxes (it is scanned in full).
 _TOP = 64
+# Rotated hierarchies kept per candidate record (one per weight vector; a tuner may try many).
+_ROTATED_KEPT = 8
 
 
 @dataclass(frozen=True, eq=False)
@@ -182,6 +184,9 @@ def rotated_hierarchy(features: npt.NDArray[np.float32], cand: Candidates,
             rot = _principal_axes(rows, w)
             y = ((rows.astype(np.float64) - rot.mean) * rot.scale) @ rot.basis
             found = (_hierarchy(features, cand, y.astype(np.float32), y), rot)
+        rotated = [k for k in cand.structures if isinstance(k, tuple) and k[:1] == ("bvh_rotated",)]
+        for old in rotated[:max(0, len(rotated) - _ROTATED_KEPT + 1)]:  # a tuner trying many weights: bounded
+            del cand.structures[old]
         cand.structures[key] = found
     return found
 

@@ -42,8 +42,9 @@ from engine.search.result import CONTINUE, JUMP, NO_CANDIDATE, PENDING, SearchRe
 
 # Backends with a compiled single-request path.
 FAST_BACKENDS = ("bvh",)
-# Plans kept per database (each holds references to cached arrays only, so they are small).
-_MAX_PLANS = 64
+# Plans kept per database (each holds references to cached arrays only, so they are small). Every settings
+# object with a selection threshold has a forced copy (`forced_search_settings`) with plans of its own.
+_MAX_PLANS = 256
 _R0, _R1, _R2, _R3, _R4, _R5 = REASONS
 # The compiled kernel, imported on first use (numba is optional).
 _KERNEL: list[Any] = [None]

@@ -6,7 +6,8 @@ ones included: the pose, root, simulation, events, curves and the searched / jum
     cd NEW_TREE && python tests/graph/compare_graph_frames.py compare REF.npz   # exit 1 unless bit-identical
 
 Not collected by pytest (it needs a store, `STORE=...`, default /work/stores/bandai.npz). The frames are
-the ones `benchmarks/graph_character.py` times."""
+the ones `benchmarks/graph_character.py` times. Both trees must share their defaults: a changed default
+(e.g. `selection_threshold`) changes the frames by design, so compare a speed-only change against its parent."""
 import json
 import os
 import sys

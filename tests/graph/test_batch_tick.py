@@ -73,6 +73,7 @@ def _drive(graph, seed: int, frames: int = 600, fresh: bool = False, steady: boo
     rng = random.Random(seed)
     plain, batched = StateMachine(graph), StateMachine(graph)
     quiet, memo = QuietTicks(), None
+    steady_hits = 0
     specs = [s for s in graph.variables.values()]
     held: dict = {}
     for k in range(frames):
@@ -99,6 +100,7 @@ def _drive(graph, seed: int, frames: int = 600, fresh: bool = False, steady: boo
         b = None
         if steady and memo is not None and type(dt) is float and quiet.steady_tick(batched, memo, dt, inputs):
             b = memo.result
+            steady_hits += 1
         if b is None and fresh and memo is not None:
             b = quiet.quiet_tick(batched, memo, dt, inputs)
             if b is None:
@@ -111,7 +113,7 @@ def _drive(graph, seed: int, frames: int = 600, fresh: bool = False, steady: boo
         assert plain.values == batched.values and plain.time == batched.time, k
         assert [repr(v) for v in plain.values.values()] == [repr(v) for v in batched.values.values()], k
         assert plain._times == batched._times and plain._armed_at == batched._armed_at, k
-    return quiet.quiet
+    return steady_hits if steady else quiet.quiet
 
 
 @pytest.mark.parametrize("path", GRAPHS, ids=lambda p: p.name)

@@ -73,3 +73,20 @@ def test_the_character_locks_feet_the_pose_plants_before_their_labels():
         unlabelled.append(beyond)
     assert unlabelled[0] == 0 and unlabelled[1] > 0, unlabelled
     assert counts[1] > 0.95 * counts[0], counts
+
+
+def test_planted_toe_heights_need_contact_frames():
+    """Data without a contact frame (a learned model's short buffer can be one) gives no toe heights, not NaN."""
+    from types import SimpleNamespace
+
+    from engine.runtime.footlock import planted_toe_heights
+    from engine.viz.demo_database import demo_database
+
+    db = demo_database(cache=False).db
+    legs = legs_of(db)
+    ankles = planted_heights(db, legs)
+    toes = planted_toe_heights(db, legs, ankles)
+    assert toes is not None and np.all(np.isfinite(toes))
+    none_planted = SimpleNamespace(skeleton=db.skeleton, contacts=np.zeros_like(db.contacts), _cache={},
+                                   local_rotations=db.local_rotations, local_positions=db.local_positions)
+    assert planted_toe_heights(none_planted, legs, ankles) is None

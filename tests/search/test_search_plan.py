@@ -111,3 +111,15 @@ def test_rotated_boxes_contain_their_frames_and_preserve_distances():
     yq = ((q - rot.mean) * rot.scale) @ rot.basis
     exact = np.sum(w * (features[h.order].astype(np.float64) - q) ** 2, axis=1)
     assert np.allclose(np.sum((y - yq) ** 2, axis=1), exact, rtol=1e-9)
+
+
+def test_rotated_hierarchies_kept_per_candidate_record_are_bounded():
+    """A tuner trying many weight vectors keeps at most `_ROTATED_KEPT` rotated hierarchies, newest kept."""
+    db, cand, w, _, _ = _setup(5)
+    features = _features(db)
+    tried = [w * (1.0 + 0.1 * k) for k in range(bvh_mod._ROTATED_KEPT + 4)]
+    for wk in tried:
+        bvh_mod.rotated_hierarchy(features, cand, wk)
+    kept = [k for k in cand.structures if isinstance(k, tuple) and k[:1] == ("bvh_rotated",)]
+    assert len(kept) == bvh_mod._ROTATED_KEPT
+    assert ("bvh_rotated", tried[-1].tobytes()) in kept and ("bvh_rotated", tried[0].tobytes()) not in kept

@@ -29,6 +29,7 @@ try:
 
     from engine.runtime.pose_kernel import _kernel as _pose_kernel
     from engine.runtime.pose_kernel import _slerp_rows, _transition_kernel
+    from engine.runtime.pose_kernel import decay_offset_row as _decay_offset_row
     from engine.runtime.trajectory import _spring_rows
 
     NUMBA = True
@@ -203,13 +204,7 @@ def _carry_pose(roots, off_rot, off_av, off_pos, off_vel, y, dt, yaw0, x0, z0, y
     rigidly with the root to x1, z1, yaw1: the global positions and the root joints' local rows."""
     e = math.exp(-y * dt)
     for j in range(off_rot.shape[0]):
-        for k in range(3):
-            j1 = off_av[j, k] + off_rot[j, k] * y
-            off_rot[j, k] = e * (off_rot[j, k] + j1 * dt)
-            off_av[j, k] = e * (off_av[j, k] - j1 * y * dt)
-            j1 = off_vel[j, k] + off_pos[j, k] * y
-            off_pos[j, k] = e * (off_pos[j, k] + j1 * dt)
-            off_vel[j, k] = e * (off_vel[j, k] - j1 * y * dt)
+        _decay_offset_row(off_rot, off_av, off_pos, off_vel, j, y, e, dt)
     turn = yaw1 - yaw0
     c, s = math.cos(turn), math.sin(turn)
     cy, sy = math.cos(0.5 * turn), math.sin(0.5 * turn)

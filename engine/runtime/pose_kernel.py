@@ -51,6 +51,19 @@ try:  # the compiled kernel is optional; the numpy reference above always works
     import numba
 
     @numba.njit(cache=True, fastmath=False)
+    def decay_offset_row(off_rot, off_av, off_pos, off_vel, j, y, e, dt):  # pragma: no cover - compiled
+        """Joint j's rotation and position offsets one step on (critically damped, as
+        engine.core.spring.decay_spring_exact; e = exp(-y dt)): shared by the pose kernel and the crowd's
+        frames between pose evaluations."""
+        for k in range(3):
+            j1 = off_av[j, k] + off_rot[j, k] * y
+            off_rot[j, k] = e * (off_rot[j, k] + j1 * dt)
+            off_av[j, k] = e * (off_av[j, k] - j1 * y * dt)
+            j1 = off_vel[j, k] + off_pos[j, k] * y
+            off_pos[j, k] = e * (off_pos[j, k] + j1 * dt)
+            off_vel[j, k] = e * (off_vel[j, k] - j1 * y * dt)
+
+    @numba.njit(cache=True, fastmath=False)
     def _kernel(parents, roots, rot0, rot1, pos0, pos1, u, off_rot, off_av, off_pos, off_vel, y, dt,
                 root_yaw, root_position, out_rot, out_pos, out_global):  # pragma: no cover - compiled
         joints = parents.shape[0]
@@ -72,14 +85,7 @@ try:  # the compiled kernel is optional; the numpy reference above always works
             else:
                 qw, qx, qy, qz = aw, ax, ay, az
                 px, py, pz = pos0[j, 0], pos0[j, 1], pos0[j, 2]
-            # decay the offsets (critically damped, as engine.core.spring.decay_spring_exact)
-            for k in range(3):
-                j1 = off_av[j, k] + off_rot[j, k] * y
-                off_rot[j, k] = e * (off_rot[j, k] + j1 * dt)
-                off_av[j, k] = e * (off_av[j, k] - j1 * y * dt)
-                j1 = off_vel[j, k] + off_pos[j, k] * y
-                off_pos[j, k] = e * (off_pos[j, k] + j1 * dt)
-                off_vel[j, k] = e * (off_vel[j, k] - j1 * y * dt)
+            decay_offset_row(off_rot, off_av, off_pos, off_vel, j, y, e, dt)
             # apply: exp(offset / 2) * animation
             hx, hy, hz = 0.5 * off_rot[j, 0], 0.5 * off_rot[j, 1], 0.5 * off_rot[j, 2]
             half = math.sqrt(hx * hx + hy * hy + hz * hz)

@@ -29,24 +29,6 @@ from engine.graph.compile import ROOT
 from engine.graph.machine import StateMachine, TickResult
 
 
-def _same_bits(raw: Any, old: Any) -> bool:
-    """Whether `raw`, equal to `old`, is also the same value bit for bit, so its coercion writes the value
-    `old`'s did (the one the machine holds: its values equal the memo's): the same object, two strings or
-    bools, two nonzero floats or two pairs of nonzero floats (equal nonzero floats have the same bits; an
-    equal zero may differ in sign, and other types are coerced again)."""
-    if raw is old:
-        return True
-    kind = type(raw)
-    if kind is not type(old):
-        return False
-    if kind is str or kind is bool:
-        return True
-    if kind is tuple:
-        return (len(raw) == 2 and type(raw[0]) is float and type(raw[1]) is float and type(old[0]) is float
-                and type(old[1]) is float and raw[0] != 0.0 and raw[1] != 0.0)
-    return kind is float and raw != 0.0
-
-
 def _bits_equal(raw: Any, old: Any) -> bool:
     """Whether `raw`, equal to `old`, has its bits too (so coercing it gives what coercing `old` gave): the
     same object, two strings or bools, two floats or pairs of floats of the same signs (equal floats of
@@ -69,7 +51,7 @@ def _bits_equal(raw: Any, old: Any) -> bool:
 
 
 def _immutable(raw: Any) -> bool:
-    """A string, bool, float or pair of floats (what `_same_bits` may later match)."""
+    """A string, bool, float or pair of floats (what `_bits_equal` may later match)."""
     kind = type(raw)
     return kind is str or kind is bool or kind is float or (
         kind is tuple and len(raw) == 2 and type(raw[0]) is float and type(raw[1]) is float)
@@ -187,7 +169,7 @@ class QuietTicks:
         # same object as the memo's) and this input has that input's bits: then the coercion gives it again.
         values, coercers, before, kept = machine.values, machine._coercers, memo.inputs, memo.values
         for name, raw in inputs.items():
-            if values[name] is kept[name] and _same_bits(raw, before[name]) and name not in memo.recoerce:
+            if values[name] is kept[name] and _bits_equal(raw, before[name]) and name not in memo.recoerce:
                 continue
             value = values[name] = kept[name] = coercers[name][1](raw)
             if _immutable(raw):

@@ -26,18 +26,21 @@ try:
     import numba
 
     @numba.njit(cache=True, nogil=True)
+    def _slerp_into(a, ja, b, jb, u, out, jo):  # pragma: no cover - compiled
+        """out[jo] = slerp(a[ja], b[jb], u), normalised (a zero result becomes the identity)."""
+        qw, qx, qy, qz = slerp_row(a[ja, 0], a[ja, 1], a[ja, 2], a[ja, 3], b[jb, 0], b[jb, 1], b[jb, 2],
+                                   b[jb, 3], u)
+        n = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+        if n < 1e-12:
+            out[jo, 0], out[jo, 1], out[jo, 2], out[jo, 3] = 1.0, 0.0, 0.0, 0.0
+        else:
+            out[jo, 0], out[jo, 1], out[jo, 2], out[jo, 3] = qw / n, qx / n, qy / n, qz / n
+
+    @numba.njit(cache=True, nogil=True)
     def _rows(a, b, t, out):  # pragma: no cover - compiled
         """out[j] = slerp(a[j], b[j], t[j]) for (J, 4) float64 a, b and (J,) weights t."""
         for j in range(a.shape[0]):
-            u = t[j]
-            aw, ax, ay, az = a[j, 0], a[j, 1], a[j, 2], a[j, 3]
-            bw, bx, by, bz = b[j, 0], b[j, 1], b[j, 2], b[j, 3]
-            qw, qx, qy, qz = slerp_row(aw, ax, ay, az, bw, bx, by, bz, u)
-            n = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
-            if n < 1e-12:
-                out[j, 0], out[j, 1], out[j, 2], out[j, 3] = 1.0, 0.0, 0.0, 0.0
-            else:
-                out[j, 0], out[j, 1], out[j, 2], out[j, 3] = qw / n, qx / n, qy / n, qz / n
+            _slerp_into(a, j, b, j, t[j], out, j)
 
     @numba.njit(cache=True, nogil=True)
     def _blend(rot, pos, bones, target_rot, target_pos, weights):  # pragma: no cover - compiled
@@ -55,13 +58,7 @@ try:
                 for c in range(3):
                     pos[j, c] = target_pos[j, c]
             elif u > 0.0:
-                qw, qx, qy, qz = slerp_row(rot[j, 0], rot[j, 1], rot[j, 2], rot[j, 3], target_rot[j, 0],
-                                           target_rot[j, 1], target_rot[j, 2], target_rot[j, 3], u)
-                n = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
-                if n < 1e-12:
-                    rot[j, 0], rot[j, 1], rot[j, 2], rot[j, 3] = 1.0, 0.0, 0.0, 0.0
-                else:
-                    rot[j, 0], rot[j, 1], rot[j, 2], rot[j, 3] = qw / n, qx / n, qy / n, qz / n
+                _slerp_into(rot, j, target_rot, j, u, rot, j)
                 for c in range(3):
                     pos[j, c] = pos[j, c] + (target_pos[j, c] - pos[j, c]) * u
         return True

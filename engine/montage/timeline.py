@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import bisect
 from dataclasses import dataclass
+from functools import cached_property
 
 from engine.core.errors import MontageError
 from engine.core.suggest import suggestion_hint
@@ -88,13 +89,15 @@ class CompiledMontage:
         i = bisect.bisect_right(self.section_starts, time) - 1
         return max(0, min(i, len(self.section_starts) - 1))
 
+    @cached_property
+    def _segment_starts(self) -> tuple[float, ...]:
+        """The segments' start seconds (a montage's segments never change: computed once)."""
+        return tuple(s.start for s in self.segments)
+
     def clip_time(self, time: float) -> tuple[str, float]:
         """(clip name, clip second) shown at montage second `time` (clamped to the montage)."""
         t = min(max(time, 0.0), self.length)
-        starts = self.__dict__.get("_segment_starts")  # (a montage's segments never change: kept once)
-        if starts is None:
-            starts = tuple(s.start for s in self.segments)
-            object.__setattr__(self, "_segment_starts", starts)
+        starts = self._segment_starts
         k = max(0, min(bisect.bisect_right(starts, t) - 1, len(self.segments) - 1))
         seg = self.segments[k]
         return seg.clip, min(seg.clip_start + (t - seg.start) * seg.rate, seg.clip_end)

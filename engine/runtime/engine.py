@@ -141,22 +141,20 @@ class GraphCharacter:
         layer = self.montages
         if layer is None or layer.idle:  # most frames: the character's own pose stands, so it is not copied
             curves = self.advance_idle_layer(dt) if layer is not None else None
-            if tick.events:
-                out.events[:0] = [dict(e) for e in tick.events]
-            return _replaced(out, curves=dict(curves)) if curves else out
-        pose, montage_events = layer.update(dt, out.local_rotations, out.local_positions)
-        self._feed_back(montage_events)
-        curves = layer.curves
-        if curves:
-            self.machine.curves(curves)
-        if pose.root_motion.weight > 0.0:
-            out = self._apply_root_motion(out, pose)
-        elif any(w > 0.0 for w in pose.slot_weights.values()):
-            out = _replaced(
-                out, local_rotations=pose.local_rotations, local_positions=pose.local_positions,
-                global_positions=forward_kinematics(self._fk_parents, self._levels, pose.local_rotations,
-                                                    pose.local_positions))
-        out.events.extend(montage_events)
+        else:
+            pose, montage_events = layer.update(dt, out.local_rotations, out.local_positions)
+            self._feed_back(montage_events)
+            curves = layer.curves
+            if curves:
+                self.machine.curves(curves)
+            if pose.root_motion.weight > 0.0:
+                out = self._apply_root_motion(out, pose)
+            elif any(w > 0.0 for w in pose.slot_weights.values()):
+                out = _replaced(
+                    out, local_rotations=pose.local_rotations, local_positions=pose.local_positions,
+                    global_positions=forward_kinematics(self._fk_parents, self._levels, pose.local_rotations,
+                                                        pose.local_positions))
+            out.events.extend(montage_events)
         if tick.events:
             out.events[:0] = [dict(e) for e in tick.events]
         return _replaced(out, curves=dict(curves)) if curves else out

@@ -46,6 +46,10 @@ class MetricSettings:
     moving_speed: float = 0.3  # m/s: commanded speeds from here on (the idle band's top) count for direction compliance
     clip_moving_speed: float = 0.1  # m/s: played clips slower than this have no travel direction to score
     direction_tolerance: float = math.radians(30.0)  # rad: a played direction this close complies
+    # s: a played clip's travel direction is its root velocity averaged over this centred window inside its
+    # range (the window of the database's `moving_*` tags), so a walk's hip sway within a step is not a
+    # change of travel; 0 reads the frame's own root velocity
+    direction_window_s: float = 0.5
 
 
 def foot_joints(db: MotionDatabase) -> tuple[tuple[int, ...], tuple[int, ...]]:
@@ -199,7 +203,8 @@ def direction_compliance(commanded_local: FloatArray, played_local: FloatArray,
     """% of moving frames whose played clip travels within `direction_tolerance` of the commanded direction.
 
     commanded_local (N, 2): the commanded velocity (x lateral, z forward) in the commanded facing's frame
-    (forward unless strafing); played_local (N, 2): the played clip's root velocity in its own root frame.
+    (forward unless strafing); played_local (N, 2): the played clip's travel velocity in its own root frame
+    (its root velocity averaged over `direction_window_s`: engine.eval.quality.played_local_velocity).
     Scored frames: commanded speed ≥ `moving_speed` and played speed ≥ `clip_moving_speed` (a standing
     pose has no direction; speed is scored by the responses). None when no frame is scored."""
     commanded = np.asarray(commanded_local, dtype=np.float64)

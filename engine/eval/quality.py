@@ -75,13 +75,30 @@ def played_clip_figures(db: MotionDatabase, range_index: npt.NDArray[np.int64], 
     return om.summarise(samples, weights)
 
 
+def travel_velocities(db: MotionDatabase, window_s: float) -> FloatArray:
+    """(F, 3) each database frame's travel velocity: its root velocity averaged over a centred window of
+    `window_s` seconds that never leaves its range (as the database's `moving_*` tags measure it; 0: the
+    frame's own velocity). Cached on the database per window."""
+    key = f"eval.travel_velocities.{float(window_s)!r}"
+    if key not in db._cache:
+        from engine.database.autotag import smooth
+
+        velocity = np.asarray(db.root_velocities, dtype=np.float64)
+        if window_s > 0.0:
+            ranges = db.ranges[db.range_of_frame]
+            velocity = smooth(velocity, window_s, float(db.fps), (ranges[:, 0], ranges[:, 1] - 1))
+        db._cache[key] = velocity
+    return db._cache[key]
+
+
 def played_local_velocity(db: MotionDatabase, db_frame: npt.NDArray[np.int64],
-                          warp_angle: FloatArray | None = None) -> FloatArray:
+                          warp_angle: FloatArray | None = None, window_s: float = 0.0) -> FloatArray:
     """(N, 2) the played frames' root velocity (x lateral, z forward) in their clip's own root frame,
-    turned by the orientation warp's angle per frame where given: the direction the output's lower body
-    travels (the warp turns the hips and legs by it about +Y, the upper body keeps the root's facing)."""
+    averaged over a centred `window_s` inside the clip (`travel_velocities`; 0: the frame's own), turned by
+    the orientation warp's angle per frame where given: the direction the output's lower body travels (the
+    warp turns the hips and legs by it about +Y, the upper body keeps the root's facing)."""
     frames = np.asarray(db_frame, dtype=np.int64)
-    velocity = np.asarray(db.root_velocities[frames], dtype=np.float64)
+    velocity = travel_velocities(db, window_s)[frames]
     if warp_angle is not None and np.any(np.asarray(warp_angle) != 0.0):
         velocity = quat.rotate(quat.from_yaw(np.asarray(warp_angle, dtype=np.float64)), velocity)
     local = quat.inv_rotate(np.asarray(db.root_rotations[frames], dtype=np.float64), velocity)
@@ -116,8 +133,7 @@ def run_quality(record: Any, db: MotionDatabase, settings: m.MetricSettings = m.
         "touchdown_skid_m_s": out["touchdown_skid_m_s"],
         "acc_p99_ratio": _ratio(out["acc_p99_m_s2"], raw["acc_p99_m_s2"]),
         "direction_compliance": m.direction_compliance(commanded, played_local_velocity(
-            db, record.db_frame, getattr(record, "warp_angle", None)),
-                                                       settings),
+            db, record.db_frame, getattr(record, "warp_angle", None), settings.direction_window_s), settings),
         "raw_foot_skate_cm_s": raw["foot_skate_cm_s"],
         "raw_touchdown_skid_m_s": raw["touchdown_skid_m_s"],
         "acc_p99_m_s2": out["acc_p99_m_s2"],

@@ -86,3 +86,40 @@ def test_direction_compliance_compares_local_directions():
                        [1.0, 0.0], [1.0, 0.0]])  # commanded too slow: not scored
     assert m.direction_compliance(commanded, played) == pytest.approx(100.0 * 5 / 7)
     assert m.direction_compliance(commanded[8:], played[8:]) is None
+
+
+def _swaying_db(fps=30.0):
+    """A stand-in database of two ranges: a forward walk at 0.6 m/s whose root sways ±0.6 m/s sideways
+    with each step (period 0.5 s, so every 0.5 s window averages it out), then a sideways walk."""
+    from types import SimpleNamespace
+
+    n = 60
+    t = np.arange(n) / fps
+    forward = np.zeros((n, 3))
+    forward[:, 2] = 0.6
+    forward[:, 0] = 0.6 * np.sin(2 * math.pi * t / 0.5 + 0.3)
+    sideways = np.zeros((n, 3))
+    sideways[:, 0] = 0.6
+    velocities = np.concatenate([forward, sideways])
+    ranges = np.array([[0, n], [n, 2 * n]])
+    return SimpleNamespace(root_velocities=velocities.astype(np.float32), ranges=ranges,
+                           range_of_frame=np.repeat([0, 1], n), fps=fps, _cache={},
+                           root_rotations=np.tile([1.0, 0.0, 0.0, 0.0], (2 * n, 1)).astype(np.float32))
+
+
+def test_direction_compliance_reads_a_clips_travel_over_a_window_not_its_hip_sway():
+    from engine.eval.quality import played_local_velocity, travel_velocities
+
+    db = _swaying_db()
+    frames = np.arange(60)
+    commanded = np.tile([0.0, 1.0], (60, 1))  # forward, as the forward walk travels
+    instant = m.direction_compliance(commanded, played_local_velocity(db, frames, window_s=0.0))
+    windowed = m.direction_compliance(commanded, played_local_velocity(db, frames, window_s=0.5))
+    assert instant < 80.0  # the sway alone takes the frame's own velocity 45° off forward at its peaks
+    assert windowed == pytest.approx(100.0)
+    # The window never reaches into the next range: the walk's last frame still travels forward, and the
+    # sideways walk's first frame sideways.
+    travel = travel_velocities(db, 0.5)
+    assert abs(travel[59, 0]) < 0.5 * travel[59, 2]
+    assert travel[60, 0] == pytest.approx(0.6) and travel[60, 2] == pytest.approx(0.0)
+    assert m.MetricSettings().direction_window_s == pytest.approx(0.5)

@@ -29,13 +29,15 @@ GOALS = {"bandai": 1.15, "lafan1": 1.3, "bandai-heldout": 1.3}  # skate ÷ raw
 MEASURED = {
     # With calmer jumps (selection_threshold 1.0 for regular searches, docs/quality.md) since issue 12's
     # fourth matching pass; before it: Bandai 0.766 / 1.225 / 2.37 / 3.36 / 88.7 / 4.03 / 0.473, LaFAN1
-    # 0.734 / 0.953 / 0.239 / 0.554 / 92.3 / 2.91 / 0.499.
-    "bandai": dict(skate_ratio=0.802, acc=1.184, skid=2.62, raw_skid=3.28, direction=87.5, jumps=2.94, heading=0.485),
-    "lafan1": dict(skate_ratio=1.077, acc=1.039, skid=0.537, raw_skid=0.554, direction=91.6, jumps=1.98, heading=0.476),
+    # 0.734 / 0.953 / 0.239 / 0.554 / 92.3 / 2.91 / 0.499. Direction compliance reads each played clip's travel
+    # over a centred 0.5 s window since the fifth direction pass (MetricSettings.direction_window_s); with
+    # the frame's own root velocity it read Bandai 87.5, LaFAN1 91.6, held-out 93.9 on the same runs.
+    "bandai": dict(skate_ratio=0.802, acc=1.184, skid=2.62, raw_skid=3.28, direction=87.75, jumps=2.94, heading=0.485),
+    "lafan1": dict(skate_ratio=1.077, acc=1.039, skid=0.537, raw_skid=0.554, direction=96.18, jumps=1.98, heading=0.476),
     # Held out: the schema is Bandai's, never chosen here, and no runtime setting was chosen on it. Against
     # the default schema it complies less (94.0 % against 95.2 %) and jumps less. Calmer jumps, measured here
     # only after they were chosen: 4.75 -> 3.67 jumps/s (skate 0.581, acc 1.342, skid 1.60 before).
-    "bandai-heldout": dict(skate_ratio=0.573, acc=1.396, skid=1.40, raw_skid=2.00, direction=93.9, jumps=3.67,
+    "bandai-heldout": dict(skate_ratio=0.573, acc=1.396, skid=1.40, raw_skid=2.00, direction=93.57, jumps=3.67,
                            heading=0.611),
 }
 CORPORA = list(MEASURED)

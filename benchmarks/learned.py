@@ -5,7 +5,8 @@
 
 Variants: `lookup` (the default character), `learned` (weights only: `Character(model, learned=model)`),
 `learned+db` (also reports the nearest database frame of every output frame, as eval runs do) and
-`decompressor` (the decompressor-only mode: lookup search, decompressed poses).
+`decompressor` (the decompressor-only mode: lookup search, decompressed poses); all on the compiled
+frame (`engine.runtime.compiled_frame`). `--python-lookup` adds lookup and learned MM on the Python frame.
 Prints mean / p50 / p99 µs per update (best of `--repeats` rounds, the variants interleaved in each round),
 the mean over the updates that searched and over the others, and the ratio to lookup. Goal (issue 15): learned mean ≤ lookup's.
 """
@@ -45,7 +46,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="wall: perf_counter; cpu: the thread's CPU time (steadier on a loaded machine)")
     parser.add_argument("--python-lookup", action="store_true",
                         help="also time lookup on the Python frame loop (`lookup-python`: the compiled frame "
-                             "switched off, as learned characters always run), the like-for-like peer")
+                             "switched off), and learned MM there too (`learned-python`), as every learned "
+                             "character ran before the compiled frame covered them")
     parser.add_argument("--json", default=None, help="write the figures here")
     args = parser.parse_args(argv)
     if not args.seconds >= 1 / 60 or args.repeats < 1:
@@ -78,8 +80,10 @@ def main(argv: list[str] | None = None) -> int:
         "learned": lambda: Character(model, settings=settings, learned=model, policy=policy),
         "learned+db": lambda: Character(db, settings=settings, learned=model, policy=policy),
     }
-    if args.python_lookup:  # engine.runtime.compiled_frame.covers refuses learned characters: lookup without it
+    if args.python_lookup:  # both on the Python frame loop (engine.runtime.compiled_frame switched off)
         variants["lookup-python"] = lambda: _python_frame(Character(db, settings=settings, policy=policy))
+        variants["learned-python"] = lambda: _python_frame(Character(model, settings=settings, learned=model,
+                                                                     policy=policy))
     if "latents" in model.arrays:  # the decompressor-only mode: lookup search, decompressed poses
         variants["decompressor"] = lambda: Character(db, settings=settings, learned=DecompressorOnly(model),
                                                      policy=policy)
@@ -109,12 +113,12 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _python_frame(character):
-    """The character with its compiled frame refused (it then runs `Character._python_steps`, the frame
-    loop a learned character runs): `Character.steps` asks `covers` once per settings object."""
+    """The character with its compiled frame refused (it then runs `Character._python_steps`):
+    `Character.steps` asks `covers` once per settings object."""
     from engine.runtime import character as module
 
     real = module.covers
-    module.covers = lambda c: False if c is character else real(c)
+    module.covers = lambda c, **kw: False if c is character else real(c, **kw)
     return character
 
 

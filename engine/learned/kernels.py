@@ -284,3 +284,32 @@ def leg_chains(parents: np.ndarray, legs) -> tuple[np.ndarray, np.ndarray, np.nd
     lengths = np.array([len(c) for c in chains], dtype=np.int64)
     foot_at = np.array([c.index(int(leg.foot)) for c, leg in zip(chains, legs)], dtype=np.int64)
     return table, lengths, foot_at
+
+
+@njit(cache=True, nogil=True)
+def buffer_arrays(y: np.ndarray, joints: int, ranges: np.ndarray, fps: float):
+    """The learned buffer's playback arrays from its decompressed pose vectors y (N, Y) float64
+    (`inference.decode_rows`), in one call: what `poses_from_rows`, `root_path_and_rates`,
+    `rotation_rates` and the float32 conversions of `runtime.learned_source` compute one by one (the same
+    functions, called here): rotations (N, J, 4) and positions (N, J, 3) float32, their rates (N, J, 3)
+    float32, root positions (N, 3), root yaw (N,), root rotations (N, 4) float32 and contacts (N, 2)."""
+    n = y.shape[0]
+    cols = np.empty((n * joints, 6))
+    positions = np.empty((n, joints, 3))
+    root_velocity = np.empty((n, 2))
+    yaw_rate = np.empty(n)
+    contacts = np.empty((n, 2), dtype=np.bool_)
+    base = 9 * joints
+    for i in range(n):
+        for j in range(joints):
+            for k in range(6):
+                cols[i * joints + j, k] = y[i, 6 * j + k]
+            for k in range(3):
+                positions[i, j, k] = y[i, 6 * joints + 3 * j + k]
+        root_velocity[i, 0], root_velocity[i, 1], yaw_rate[i] = y[i, base], y[i, base + 1], y[i, base + 2]
+        contacts[i, 0], contacts[i, 1] = y[i, base + 3] > 0.5, y[i, base + 4] > 0.5
+    rotations = columns_to_quaternions(cols).reshape((n, joints, 4))
+    root_pos, root_yaw, root_rot, velocities = root_path_and_rates(root_velocity, yaw_rate, positions, ranges, fps)
+    rates = rotation_rates(rotations, ranges, fps)
+    return (rotations.astype(np.float32), positions.astype(np.float32), rates.astype(np.float32),
+            velocities.astype(np.float32), root_pos, root_yaw, root_rot, contacts)

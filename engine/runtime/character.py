@@ -287,7 +287,7 @@ class Character(ArrayState):
             self.policy = policy
         if self.settings is not self._covered_for:
             self._covered_for = self.settings
-            self._compiled = covers(self)
+            self._compiled = covers(self, learned=True)  # (a learned character too: its source searches)
         if (self._compiled and inputs.desired_velocity is None and inputs.path is None
                 and self.policy.settings.hold_tracking_m <= 0.0):
             frame = self._frame

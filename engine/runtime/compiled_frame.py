@@ -1,8 +1,7 @@
 """One character's frame as two compiled calls: the crowd's kernels (`engine.runtime.crowd_kernels`) with N = 1.
 
 `Character.steps` runs a frame here when the kernels cover it (numba, the compiled pose kernel, a stick
-input, no warping, no past trajectory samples, no learned model, no `hold_tracking_m` rule; see
-`covers`): `pre_search` (stages 1-6: intent, spikes, simulation, prediction, whether to search, the
+input, no warping, no past trajectory samples, no `hold_tracking_m` rule; see `covers`): `pre_search` (stages 1-6: intent, spikes, simulation, prediction, whether to search, the
 query), the search request yielded to the caller (one `search`, or a crowd's `search_batch`), then
 `post_search` (stages 6-11: jump + inertialize, time, root motion, sync, pose, swing lift, foot locks,
 matched trajectory), on the character's own one-row state (`frame_state.ArrayState`), so nothing is copied
@@ -10,6 +9,12 @@ in or out. The Python around the two calls is the bookkeeping `Character.steps` 
 (the policy, the search request and result, the selected-frame history, the events) and the FrameOutput.
 So the frame of one character and of a crowd is one implementation; the Python frame in `Character.steps`
 stays for what the kernels do not cover, and both give the same motion (tests/runtime/test_compiled_frame.py).
+
+A learned character (`Character(..., learned=...)`, both modes: `engine.runtime.learned_source`) runs here
+too: its source answers the search between the two kernels, as in the Python frame (nothing is yielded),
+and the kernels play the short buffer the source generates; the buffer's kernel data is rebuilt whenever
+the source swaps the buffer (`buffer_kernel_data`: the decompressed poses play the database rows' part).
+A crowd keeps learned characters on their own path (`covers(c)` refuses them unless `learned=True`).
 """
 
 from __future__ import annotations
@@ -89,14 +94,47 @@ def kernel_data(c: Any) -> KernelData:
     return made
 
 
-def covers(c: Any) -> bool:
+def buffer_kernel_data(c: Any, base: KernelData | None = None) -> KernelData:
+    """The kernels' arrays for the buffer learned Character c plays now (its source regenerates the buffer
+    at searches): the buffer's own arrays; the database-wide ones (normalisation, skeleton, layout, legs)
+    from `base`, an earlier buffer's kernel data of the same character, when given."""
+    if base is None:
+        made = kernel_data(c)
+        c.db._cache.pop(("runtime.kernel_data", id(c.data)), None)  # (a buffer is played once: not kept)
+        base = made
+    db, data = c.db, c.data
+    starts, stops, durations, fps, root_xz, root_yaw = data._motion
+    ch = c._matched_channel
+    cache = db._cache
+    key = ("runtime.matched_samples", ch.start, ch.stop)
+    if key not in cache:
+        c._matched(0)  # the buffer's matched samples, cached on it as the Python frame reads them
+    lift = c._lift
+    made = _NEW(KernelData)  # (the frozen dataclass filled at once: this runs at every buffer swap)
+    made.__dict__.update({
+        "data": data, "starts": starts, "stops": stops, "durations": durations, "fps": fps, "root_xz": root_xz,
+        "root_yaw": root_yaw, "range_of_frame": np.asarray(db.range_of_frame, dtype=np.int64),
+        "features": np.ascontiguousarray(db.features), "norm": base.norm,
+        "contacts": np.ascontiguousarray(db.contacts, dtype=np.bool_), "parents": base.parents,
+        "roots": np.ascontiguousarray(data.roots, dtype=np.bool_), "future_times": base.future_times,
+        "layout": base.layout, "leg_rows": base.leg_rows,
+        # The swing lift reads the table the source gave it with the buffer (learned_source._install).
+        "lift_table": (np.ascontiguousarray(lift.table, dtype=np.float64) if lift is not None
+                       else np.zeros((db.num_frames, len(c._legs), 2))),
+        "matched_local": np.ascontiguousarray(cache[key]), "no_run_ends": base.no_run_ends})
+    return made
+
+
+def covers(c: Any, learned: bool = False) -> bool:
     """Whether the kernels run Character c's frames under its present settings (the per-frame conditions,
-    a stick input and a policy without `hold_tracking_m`, are checked by `Frame.steps`' caller)."""
+    a stick input and a policy without `hold_tracking_m`, are checked by `Frame.steps`' caller). A learned
+    character only with `learned=True` (its own frame: `Character.steps`; a crowd's kernels share one
+    database's arrays, which a learned character's buffer is not)."""
     from engine.runtime.pose_kernel import pose_frame_numba
 
     s = c.settings
-    return (ck.NUMBA and c._matched_channel is not None and c._learned is None and c._pose_frame is pose_frame_numba
-            and not c._has_past and not (s.warp.orientation or s.warp.stride))
+    return (ck.NUMBA and c._matched_channel is not None and (learned or c._learned is None)
+            and c._pose_frame is pose_frame_numba and not c._has_past and not (s.warp.orientation or s.warp.stride))
 
 
 # The FrameOutput arrays read from the frame's output buffer, in the order `Frame.steps` unpacks them.
@@ -112,7 +150,8 @@ class Frame:
 
     def __init__(self, c: Any) -> None:
         self.c = c
-        self.kd = kernel_data(c)
+        self.learned = c._learned  # a learned source answers the search and swaps the buffer played
+        self.kd = kernel_data(c) if self.learned is None else buffer_kernel_data(c)
         st = c._st
         self.buffers, self.offsets, self.out_length = st.buffers, st.offsets, st.out_length
         table = st.offsets
@@ -145,7 +184,7 @@ class Frame:
             if len(self.policies) >= _POLICIES_KEPT:  # a caller building a policy every frame: stay bounded
                 self.policies.clear()
             tags = policy.tags
-            if tags is None:
+            if tags is None or self.learned is not None:  # (learned: the source keeps to the subset)
                 row, ends = -1, self.kd.no_run_ends
             else:
                 from engine.runtime.player import cached_subset_run_ends
@@ -161,6 +200,9 @@ class Frame:
         from engine.runtime.character import FrameOutput
 
         c, kd, st = self.c, self.kd, self.c._st
+        learned = self.learned
+        if learned is not None and kd.data is not c.data:  # (a search on the Python path swapped the buffer)
+            kd = self.kd = buffer_kernel_data(c, kd)
         fb, ib, bb = self.buffers
         offs = self.offsets
         s = c.settings
@@ -221,7 +263,14 @@ class Frame:
                 request = SearchRequest(query=q, tags=tags, current_frame=current_frame, settings=settings,
                                         history=history)
             c.last_request = request
-            result = yield request
+            if learned is not None:  # the source answers and may swap the buffer (as in the Python frame)
+                result = learned.search(c, request)
+                if kd.data is not c.data:
+                    kd = self.kd = buffer_kernel_data(c, kd)
+                cur = c.data.frame(c.range_index, c.time)
+                st.current[0] = cur
+            else:
+                result = yield request
             c.last_search = result
             best = int(result.frame)
             kept = bool(result.kept_current)
@@ -253,6 +302,7 @@ class Frame:
             lift.pending = None if pending != pending else pending
             lift.active, lift.watch = st.lift_active.item(0), st.lift_watch.item(0)
         range_index = st.range_index.item(0)
+        db_frame = st.db_frame.item(0)
         jumped = st.jumped.item(0)
         if why:
             calm = ck.HOLDS[st.hold.item(0)]
@@ -270,6 +320,9 @@ class Frame:
         (r0, r1, rs), (p0, p1, ps), (g0, g1, gs), (q0, q1, qs), (v0, v1, vs), (t0, t1, ts), (d0, d1, ds), \
             (m0, m1, ms) = self.spans
         traj_pos, traj_dir = out[t0:t1].reshape(ts), out[d0:d1].reshape(ds)
+        shown_time = st.time.item(0)
+        if learned is not None:  # what the frame reports: the nearest database frame (or the buffer's own)
+            db_frame, range_index, shown_time = learned.report(db_frame)
         frame = _NEW(FrameOutput)
         frame.__dict__.update({
             "local_rotations": out[r0:r1].reshape(rs), "local_positions": out[p0:p1].reshape(ps),
@@ -277,7 +330,7 @@ class Frame:
             "root_rotation": out[q0:q1].reshape(qs), "sim_position": st.sim_pos[0].copy(),
             "sim_yaw": st.sim_yaw.item(0), "desired_velocity": out[v0:v1].reshape(vs),
             "desired_yaw": out.item(self.desired_yaw_at),
-            "range_index": range_index, "time": st.time.item(0), "db_frame": st.db_frame.item(0),
+            "range_index": range_index, "time": shown_time, "db_frame": db_frame,
             "search": c.last_search,
             "trajectory": traj_pos if c._output_all else traj_pos[c._output_idx],
             "trajectory_directions": traj_dir if c._output_all else traj_dir[c._output_idx],
@@ -287,4 +340,4 @@ class Frame:
         return frame
 
 
-__all__ = ["Frame", "KernelData", "covers", "kernel_data"]
+__all__ = ["Frame", "KernelData", "buffer_kernel_data", "covers", "kernel_data"]

@@ -26,6 +26,7 @@ buffer. Playing on never leaves the active subset: a buffer ends at the subset r
 from __future__ import annotations
 
 import math
+from dataclasses import fields
 from typing import Any
 
 import numpy as np
@@ -34,17 +35,43 @@ import numpy.typing as npt
 from engine.database.model import MotionDatabase
 from engine.database.store import layout_from_json
 from engine.learned.inference import decode_rows, poses_from_rows, rollout, subset_index
-from engine.learned.kernels import leg_chains, leg_heights, nearest_labels, root_path_and_rates, rotation_rates
+from engine.learned.kernels import buffer_arrays, leg_chains, leg_heights, nearest_labels
 from engine.learned.model import LearnedModel, check_database
 from engine.motion.skeleton import Skeleton
 from engine.runtime.player import PLAYBACK_CACHE_KEY, PlaybackData
-from engine.search.request import SearchRequest
+from engine.search.request import SearchRequest, _normalise_history
 from engine.search.result import CONTINUE, JUMP, SearchResult
 
 F32 = npt.NDArray[np.float32]
 MEMBER_RUN = 2  # consecutive states outside the subset that cut a rollout
 MEMBER_PROBE = 4  # membership cells scanned per state (engine.learned.membership)
 CONTINUE_AHEAD_S = 0.4  # s of states a search that plays on steps ahead (later ones reuse them)
+_RANGE_NAMES: dict[int, tuple[str, ...]] = {}
+_NEW = object.__new__
+_RESULT_FIELDS = tuple(f.name for f in fields(SearchResult))
+
+
+def _result(**values: Any) -> SearchResult:
+    """A SearchResult of every field's value, its instance dict filled at once (what the frozen
+    dataclass's __init__ makes, through one object.__setattr__ per field; this runs at every search)."""
+    result = _NEW(SearchResult)
+    result.__dict__.update(values)
+    return result
+
+
+def _replaced(result: SearchResult, **changes: Any) -> SearchResult:
+    """`dataclasses.replace(result, **changes)` without the constructor's per-field cost (as `_result`)."""
+    values = {name: getattr(result, name) for name in _RESULT_FIELDS}  # (getattr: a pending batch result fills)
+    values.update(changes)
+    return _result(**values)
+
+
+def _range_names(count: int) -> tuple[str, ...]:
+    """The names of a buffer's ranges (`learned_0`, ...), made once per count."""
+    names = _RANGE_NAMES.get(count)
+    if names is None:
+        names = _RANGE_NAMES[count] = tuple(f"learned_{i}" for i in range(count))
+    return names
 
 
 class LearnedSource:
@@ -134,30 +161,34 @@ class LearnedSource:
                 at += n
         y = known[0] if len(known) == 1 else np.concatenate(known)
         self.x, self.z, self.y = x, z, y
-        poses = poses_from_rows(self.model, y)
+        self._reported: dict[int, tuple[int, int, float]] = {}  # report()'s answers for this buffer's frames
         n = len(x)
-        sizes = np.cumsum([0] + [len(p[0]) for p in parts])
-        ranges = np.stack([sizes[:-1], sizes[1:]], axis=1).astype(np.int64)
-        # the predicted root motion integrated within each range, and the joints' rates (compiled)
-        root_pos, root_yaw, root_rot, velocities = root_path_and_rates(
-            poses.root_velocity, poses.yaw_rate, poses.positions, ranges, self.fps)
-        rot = poses.rotations
+        bounds, at = [], 0
+        for p in parts:
+            bounds.append((at, at + len(p[0])))
+            at += len(p[0])
+        ranges = np.array(bounds, dtype=np.int64)
+        # The poses, the predicted root motion integrated within each range and the joints' rates, in
+        # float32 for the player (one compiled call: kernels.buffer_arrays).
+        rot, pos, rates, velocities, root_pos, root_yaw, root_rot, contacts = buffer_arrays(
+            np.ascontiguousarray(y), len(self.roots), ranges, self.fps)
         playback = PlaybackData(
-            rotations=rot.astype(np.float32), positions=poses.positions.astype(np.float32),
-            angular_velocities=rotation_rates(rot, ranges, self.fps).astype(np.float32),
-            velocities=velocities.astype(np.float32),
+            rotations=rot, positions=pos, angular_velocities=rates, velocities=velocities,
             root_positions=root_pos, root_yaw=root_yaw, ranges=ranges, fps=self.fps, roots=self.roots)
         zeros3 = np.zeros((n, 3), dtype=np.float32)
         db = MotionDatabase(
-            skeleton=self.skeleton, fps=self.fps, local_rotations=playback.rotations,
-            local_positions=playback.positions, root_positions=root_pos.astype(np.float32),
-            root_rotations=root_rot, root_velocities=zeros3,
-            root_angular_velocities=np.zeros(n, dtype=np.float32), contacts=poses.contacts, features=x,
+            skeleton=self.skeleton, fps=self.fps, local_rotations=rot, local_positions=pos,
+            root_positions=root_pos.astype(np.float32), root_rotations=root_rot, root_velocities=zeros3,
+            root_angular_velocities=np.zeros(n, dtype=np.float32), contacts=contacts, features=x,
             feature_mean=self.mean, feature_scale=self.scale, feature_layout=self.layout, ranges=ranges,
-            range_names=tuple(f"learned_{i}" for i in range(len(ranges))), tag_names=(),
+            range_names=_range_names(len(ranges)), tag_names=(),
             tag_bits=np.zeros(n, dtype=np.uint64), excluded=np.zeros(n, dtype=bool),
             block_transition_in=np.zeros(n, dtype=bool), cost_bias=np.zeros(n, dtype=np.float32),
             header=self._header)
+        of_frame = np.empty(n, dtype=np.int32)  # (MotionDatabase.range_of_frame, filled at once)
+        for r, (a, b) in enumerate(bounds):
+            of_frame[a:b] = r
+        db._cache["range_of_frame"] = of_frame
         db._cache[PLAYBACK_CACHE_KEY] = playback
         return db
 
@@ -235,7 +266,7 @@ class LearnedSource:
             # is (the stepper's states do not depend on when they are stepped); else it is extended.
             stop = int(self.db.ranges[int(self.db.range_of_frame[shown])][1])
             if (stop - 1 - shown - frac * self.fps) / self.fps >= 2.0 * float(character.settings.search_interval):
-                return SearchResult(
+                return _result(
                     frame=shown, status=CONTINUE, kept_current=True, cost=continuing, channel_costs={}, bias={},
                     continuing_cost=continuing, considered=1, candidates=1, evaluated=1, discarded={},
                     range_index=int(character.range_index), time=float(character.time), backend="learned")
@@ -249,7 +280,7 @@ class LearnedSource:
         self._install(character, self._buffer(parts))
         character.range_index, character.time = 0, frac
         frame = len(parts[0][0]) if jump else 0  # range 1 starts where range 0 ends
-        return SearchResult(
+        return _result(
             frame=frame, status=JUMP if jump else CONTINUE, kept_current=not jump,
             cost=projected if jump else continuing, channel_costs={}, bias={}, continuing_cost=continuing,
             considered=1, candidates=1, evaluated=1, discarded={}, range_index=1 if jump else 0,
@@ -309,14 +340,20 @@ class LearnedSource:
     def report(self, frame: int) -> tuple[int, int, float]:
         """(db_frame, range, time) an output frame reports: the database frame nearest to the buffer
         frame's features when a database was given, else the buffer's own frame."""
+        found = self._reported.get(frame)  # (kept per buffer: a buffer frame shows for a few updates)
+        if found is not None:
+            return found
         db = self.report_db
         if db is None:
             r = int(self.db.range_of_frame[frame])
-            return frame, r, (frame - int(self.db.ranges[r][0])) / self.fps
-        x = self.x[frame]
-        nearest = int(np.argmin(self._db_norms - 2.0 * (self._db_features @ x)))
-        r = int(db.range_of_frame[nearest])
-        return nearest, r, (nearest - int(db.ranges[r][0])) / db.fps
+            found = frame, r, (frame - int(self.db.ranges[r][0])) / self.fps
+        else:
+            x = self.x[frame]
+            nearest = int(np.argmin(self._db_norms - 2.0 * (self._db_features @ x)))
+            r = int(db.range_of_frame[nearest])
+            found = nearest, r, (nearest - int(db.ranges[r][0])) / db.fps
+        self._reported[frame] = found
+        return found
 
 
 class DecompressorSource(LearnedSource):
@@ -395,8 +432,6 @@ class DecompressorSource(LearnedSource):
     def search(self, character: Any, request: SearchRequest) -> SearchResult:
         """The lookup search on the database (the played frame as its continuation), then the buffer of
         the frames to play next, decompressed."""
-        from dataclasses import replace
-
         from engine.search import search
 
         shown, frac = self._shown(character)
@@ -405,7 +440,10 @@ class DecompressorSource(LearnedSource):
         clock = float(character.clock)
         keep_s = float(request.settings.reselect_history_s)
         self._history = [(f, t) for f, t in self._history if clock - t < keep_s]
-        asked = replace(request, current_frame=nxt, history=tuple((f, clock - t) for f, t in self._history))
+        # replace(request, current_frame=nxt, history=...), filled at once (the request is already checked)
+        asked = _NEW(SearchRequest)
+        asked.__dict__.update({**request.__dict__, "current_frame": nxt,
+                               "history": _normalise_history([(f, clock - t) for f, t in self._history])})
         found = search(self.report_db, asked, backend=character.settings.search_backend)
         best = int(found.frame)
         if best < 0:  # nothing survives the rules: hold on where we are
@@ -417,14 +455,17 @@ class DecompressorSource(LearnedSource):
         self._install(character, self._window([now, best] if jump else [now], request.tags))
         character.range_index, character.time = 0, frac
         target = int(self.db.ranges[1][0]) if jump else 0
-        return replace(found, frame=target, kept_current=not jump, status=JUMP if jump else CONTINUE,
-                       range_index=1 if jump else 0, time=0.0 if jump else frac)
+        return _replaced(found, frame=target, kept_current=not jump, status=JUMP if jump else CONTINUE,
+                         range_index=1 if jump else 0, time=0.0 if jump else frac)
 
     def report(self, frame: int) -> tuple[int, int, float]:
         """(db_frame, range, time) of an output frame: the database frame the buffer frame decompresses."""
-        f = int(self._origin[frame])
-        r = int(self.report_db.range_of_frame[f])
-        return f, r, (f - int(self.report_db.ranges[r][0])) / self.fps
+        found = self._reported.get(frame)  # (kept per buffer, as LearnedSource.report)
+        if found is None:
+            f = int(self._origin[frame])
+            r = int(self.report_db.range_of_frame[f])
+            found = self._reported[frame] = f, r, (f - int(self.report_db.ranges[r][0])) / self.fps
+        return found
 
 
 def learned_source(learned: Any, db: MotionDatabase | None) -> LearnedSource:

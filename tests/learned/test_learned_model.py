@@ -206,3 +206,26 @@ def test_integer_arrays_keep_their_dtype_through_the_file(tiny, tiny_path):
     assert loaded.arrays["codebook_members"].dtype == np.uint8
     for name, value in model.arrays.items():
         assert np.array_equal(loaded.arrays[name], value), name
+
+
+def test_the_buffers_arrays_in_one_call_equal_the_functions_one_by_one(random_model, demo_db):
+    """`kernels.buffer_arrays` (the learned buffer's playback arrays in one compiled call) gives, bit for
+    bit, what `poses_from_rows`, `root_path_and_rates`, `rotation_rates` and the float32 conversions give."""
+    from engine.learned.inference import decode_rows, poses_from_rows
+    from engine.learned.kernels import buffer_arrays, root_path_and_rates, rotation_rates
+
+    model = random_model
+    frames = np.arange(40, 70)
+    y = decode_rows(model, demo_db.features[frames], np.random.default_rng(2).normal(0, 1, (30, model.latent_size)))
+    ranges = np.array([[0, 2], [2, 3], [3, 30]], dtype=np.int64)
+    rot, pos, rates, vel, root_pos, root_yaw, root_rot, contacts = buffer_arrays(
+        y, demo_db.skeleton.num_joints, ranges, 30.0)
+    poses = poses_from_rows(model, y)
+    want_pos, want_yaw, want_rot, want_vel = root_path_and_rates(poses.root_velocity, poses.yaw_rate,
+                                                                 poses.positions, ranges, 30.0)
+    for got, want in ((rot, poses.rotations.astype(np.float32)), (pos, poses.positions.astype(np.float32)),
+                      (rates, rotation_rates(poses.rotations, ranges, 30.0).astype(np.float32)),
+                      (vel, want_vel.astype(np.float32)), (root_pos, want_pos), (root_yaw, want_yaw),
+                      (root_rot, want_rot), (contacts, poses.contacts)):
+        assert got.dtype == want.dtype and got.shape == want.shape and np.array_equal(got, want)
+    assert contacts.any() or not poses.contacts.any()

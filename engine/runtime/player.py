@@ -47,19 +47,21 @@ class PlaybackData:
 
     def __post_init__(self) -> None:
         # Plain-Python copies for the per-frame scalar lookups (numpy scalar indexing costs ~10x more).
-        object.__setattr__(self, "_starts", [int(a) for a, _ in self.ranges])
-        object.__setattr__(self, "_stops", [int(b) for _, b in self.ranges])
-        object.__setattr__(self, "_durations", [max(int(b) - int(a) - 1, 0) / self.fps for a, b in self.ranges])
+        # (Made from whole-array conversions: a learned character builds one of these at each buffer swap.)
+        bounds = np.asarray(self.ranges, dtype=np.int64)
+        starts, stops = bounds[:, 0].tolist(), bounds[:, 1].tolist()
+        root_xz = np.ascontiguousarray(self.root_positions[:, [0, 2]], dtype=np.float64)
+        object.__setattr__(self, "_starts", starts)
+        object.__setattr__(self, "_stops", stops)
+        object.__setattr__(self, "_durations", [max(b - a - 1, 0) / self.fps for a, b in zip(starts, stops)])
         object.__setattr__(self, "_root_yaw", self.root_yaw.tolist())
-        object.__setattr__(self, "_root_xz", self.root_positions[:, [0, 2]].tolist())
+        object.__setattr__(self, "_root_xz", root_xz.tolist())
         # The root-motion functions' arguments (starts, stops, durations, fps, root_xz, root_yaw): arrays for
         # the compiled ones (a compiled call costs ~1/4 of the scalar Python), else the lists above.
         if COMPILED:
             object.__setattr__(self, "_motion", (
-                np.ascontiguousarray(self.ranges[:, 0], dtype=np.int64),
-                np.ascontiguousarray(self.ranges[:, 1], dtype=np.int64),
-                np.array(self._durations, dtype=np.float64), float(self.fps),
-                np.ascontiguousarray(self.root_positions[:, [0, 2]], dtype=np.float64),
+                np.ascontiguousarray(bounds[:, 0]), np.ascontiguousarray(bounds[:, 1]),
+                np.array(self._durations, dtype=np.float64), float(self.fps), root_xz,
                 np.ascontiguousarray(self.root_yaw, dtype=np.float64)))
         else:  # pragma: no cover - exercised only without numba
             object.__setattr__(self, "_motion", (self._starts, self._stops, self._durations, float(self.fps),

@@ -57,8 +57,16 @@ class FootLockSettings:
     # s: a foot locked while still moving comes to rest with this halflife (the lock glides on along the
     # foot's ground velocity) rather than stopping dead in one frame; 0 stops it at once. On Bandai (14
     # scenarios) 0.02 s lowers the joint-acceleration p99 ratio 1.34 -> 1.28 for skate 8.7 -> 12.1 cm/s
-    # (raw 12.5); 0.04 s skates more than the foot lock did before kinematic catching.
+    # (raw 12.5); 0.04 s skates more than the foot lock did before kinematic catching. Used only where
+    # `engage_decel` is 0.
     engage_halflife: float = 0.02
+    # m/s²: a foot locked while still moving slows at this constant deceleration until it rests, instead of
+    # with `engage_halflife` (0: the halflife). The exponential glide's first frames decelerate at ~35 x the
+    # foot's speed (87 m/s² at 2.5 m/s, against raw clip p99s of 17-63 m/s²); a bounded deceleration keeps
+    # the catch under them. Bandai / LaFAN1 (14 scenarios, fixed steps, same clips): acc p99 ratio 1.184 ->
+    # 1.169 / 1.039 -> 1.009, skate 0.80 -> 0.90 / 1.08 -> 1.07 x raw, skid 2.62 -> 2.64 / 0.537 -> 0.529 m/s
+    # (20: LaFAN1's skid above raw; 30: Bandai's p99 higher). docs/quality.md, fifth pass.
+    engage_decel: float = 25.0
     # A foot lets go of its lock at the lock's own velocity (the toe pivot rolling the ankle, the followed
     # height rising at heel-off) and eases into the animation from there; off, it leaves from rest: its
     # velocity stops dead the frame it is released, then springs after the animated foot.
@@ -317,6 +325,7 @@ def _lock_legs(parents, rotations, positions, legs, contacts, state, heights, pa
     kin_contact, kin_height, kin_speed, pivot_lift = params[8] != 0.0, params[9], params[10], params[11]
     kin_toe, kin_slowing, glide_decay, release_moving = params[12] != 0.0, params[13] != 0.0, params[14], \
         params[15] != 0.0
+    engage_decel = params[16]
     hy = 0.0
     for k in range(legs.shape[0]):
         for i in range(3):
@@ -404,8 +413,12 @@ def _lock_legs(parents, rotations, positions, legs, contacts, state, heights, pa
                 state[k, _HEADING_VELOCITY] = (-(_wrap(heading - prev_h) / dt) if dt > 0.0 and math.isfinite(prev_h)
                                                else 0.0)
         if locked and not just_locked:
-            state[k, _GLIDE] *= glide_decay
-            state[k, _GLIDE + 1] *= glide_decay
+            ratio = glide_decay
+            if engage_decel > 0.0:  # a bounded deceleration: the glide's speed falls by engage_decel * dt
+                speed = math.hypot(state[k, _GLIDE], state[k, _GLIDE + 1])
+                ratio = max(speed - engage_decel * dt, 0.0) / speed if speed > 1e-9 else 0.0
+            state[k, _GLIDE] *= ratio
+            state[k, _GLIDE + 1] *= ratio
             state[k, _POSITION] += state[k, _GLIDE] * dt
             state[k, _POSITION + 2] += state[k, _GLIDE + 1] * dt
         if locked and legs[k, 3] >= 2:
@@ -473,7 +486,8 @@ def _params(settings: FootLockSettings, dt: float) -> FloatArray:
                      settings.hold_heading, settings.max_twist, settings.engage_speed, settings.follow_height,
                      settings.kinematic_contact, settings.kinematic_height, settings.kinematic_speed,
                      settings.pivot_lift if settings.toe_pivot else 0.0, settings.kinematic_toe,
-                     settings.kinematic_slowing, glide_decay, settings.release_moving], dtype=np.float64)
+                     settings.kinematic_slowing, glide_decay, settings.release_moving, settings.engage_decel],
+                    dtype=np.float64)
 
 
 def _heights(feet: int, planted: FloatArray | None, toe_planted: FloatArray | None) -> FloatArray:

@@ -24,18 +24,21 @@ GOALS = {"bandai": 1.15, "lafan1": 1.3, "bandai-heldout": 1.3}  # skate ÷ raw
 # Measured with the shipped manifests' feature schemas (the default 27-D plus foot_contact and foot_phase;
 # docs/quality.md), the foot lock's toe pivot and kinematic catching of early landings
 # (engine.runtime.footlock), its release at the lock's own velocity (`release_moving`, release_halflife 0.2,
-# engage_speed 2.5) and the swing-foot lift through blends (engine.runtime.footlift), means over
+# engage_speed 2.5), its catch at a bounded deceleration (engage_decel 25 m/s², issue 12's fifth runtime
+# pass) and the swing-foot lift through blends (engine.runtime.footlift), means over
 # the 14 scenarios: (skate ÷ raw, acc p99 ratio, skid mm, skid raw, direction %, jumps/s, heading response s).
 MEASURED = {
     # With calmer jumps (selection_threshold 1.0 for regular searches, docs/quality.md) since issue 12's
     # fourth matching pass; before it: Bandai 0.766 / 1.225 / 2.37 / 3.36 / 88.7 / 4.03 / 0.473, LaFAN1
-    # 0.734 / 0.953 / 0.239 / 0.554 / 92.3 / 2.91 / 0.499.
-    "bandai": dict(skate_ratio=0.802, acc=1.184, skid=2.62, raw_skid=3.28, direction=87.5, jumps=2.94, heading=0.485),
-    "lafan1": dict(skate_ratio=1.077, acc=1.039, skid=0.537, raw_skid=0.554, direction=91.6, jumps=1.98, heading=0.476),
+    # 0.734 / 0.953 / 0.239 / 0.554 / 92.3 / 2.91 / 0.499. Before the bounded catch (engage_halflife 0.02
+    # alone): Bandai skate 0.802, acc 1.184, skid 2.62; LaFAN1 1.077, 1.039, 0.537 (same clips, same jumps).
+    "bandai": dict(skate_ratio=0.901, acc=1.169, skid=2.64, raw_skid=3.28, direction=87.5, jumps=2.94, heading=0.485),
+    "lafan1": dict(skate_ratio=1.071, acc=1.009, skid=0.529, raw_skid=0.554, direction=91.6, jumps=1.98, heading=0.476),
     # Held out: the schema is Bandai's, never chosen here, and no runtime setting was chosen on it. Against
     # the default schema it complies less (94.0 % against 95.2 %) and jumps less. Calmer jumps, measured here
-    # only after they were chosen: 4.75 -> 3.67 jumps/s (skate 0.581, acc 1.342, skid 1.60 before).
-    "bandai-heldout": dict(skate_ratio=0.573, acc=1.396, skid=1.40, raw_skid=2.00, direction=93.9, jumps=3.67,
+    # only after they were chosen: 4.75 -> 3.67 jumps/s (skate 0.581, acc 1.342, skid 1.60 before). The
+    # bounded catch, measured here only after it was chosen: skate 0.573 -> 0.589, acc 1.396 -> 1.392, skid 1.40 -> 1.47.
+    "bandai-heldout": dict(skate_ratio=0.589, acc=1.392, skid=1.47, raw_skid=2.00, direction=93.9, jumps=3.67,
                            heading=0.611),
 }
 CORPORA = list(MEASURED)

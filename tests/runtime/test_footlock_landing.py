@@ -60,8 +60,8 @@ def _early_landing(settings: FootLockSettings) -> tuple[float, list[bool]]:
 
 
 def test_a_foot_that_lands_early_and_still_glides_is_caught():
-    travel_on, locked_on = _early_landing(FootLockSettings(engage_halflife=0.0))
-    travel_off, locked_off = _early_landing(FootLockSettings(kinematic_slowing=False, engage_halflife=0.0))
+    travel_on, locked_on = _early_landing(FootLockSettings(engage_halflife=0.0, engage_decel=0.0))
+    travel_off, locked_off = _early_landing(FootLockSettings(kinematic_slowing=False, engage_halflife=0.0, engage_decel=0.0))
     # The animated foot glides ~0.4 m while down, never slower than kinematic_speed (0.8 m/s) and
     # without a label: only a lock that engages on "low and slowing" holds it.
     assert not any(locked_off)
@@ -80,8 +80,8 @@ def test_a_foot_landing_faster_than_engage_speed_is_not_stopped_dead():
 
 
 def test_a_caught_foot_glides_to_rest_within_its_halflife():
-    stopped, _ = _early_landing(FootLockSettings(engage_halflife=0.0))
-    glided, locked = _early_landing(FootLockSettings(engage_halflife=0.02))
+    stopped, _ = _early_landing(FootLockSettings(engage_halflife=0.0, engage_decel=0.0))
+    glided, locked = _early_landing(FootLockSettings(engage_halflife=0.02, engage_decel=0.0))
     assert all(locked[1:])
     # ~1.7 m/s halving every 0.02 s: about 5 cm more than stopping dead, far less than no lock (0.4 m).
     assert stopped + 0.02 < glided < stopped + 0.08, (stopped, glided)
@@ -132,8 +132,8 @@ def test_toe_contacts_catch_a_toe_first_landing_only_when_asked():
     """A foot that comes down toes first (ankle still high) is held by a toe contact, not by the ankle's."""
     state_on, state_off = FootLockState.empty(1), FootLockState.empty(1)
     planted, toe_planted = np.array([ANKLE_Y - 0.1]), None
-    on = FootLockSettings(kinematic_toe=True, engage_halflife=0.0)
-    off = FootLockSettings(engage_halflife=0.0)
+    on = FootLockSettings(kinematic_toe=True, engage_halflife=0.0, engage_decel=0.0)
+    off = FootLockSettings(engage_halflife=0.0, engage_decel=0.0)
     locked_on, locked_off = [], []
     for frame in range(6):
         rot, g = _pose([0.0, 0.9, 0.3 * frame * DT], foot_pitch=0.3)  # pitched down, creeping 0.3 m/s

@@ -21,6 +21,7 @@ sys.path.insert(0, str(REPO))
 SHOWN = ("foot_skate_cm_s", "acc_p99_ratio", "tracking_error_m", "heading_response_s", "speed_response_s",
          "tag_compliance", "jumps_per_s")
 DEFAULT_SCENARIOS = ("turns_90", "walk_run_changes", "circle")
+MODES = ("lookup", "decompressor", "learned")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -31,6 +32,8 @@ def main(argv: list[str] | None = None) -> int:
                         help=f"scenario YAML (repeatable; default {', '.join(DEFAULT_SCENARIOS)} from graphs/scenarios)")
     parser.add_argument("--graph", default=None, help="gameplay graph to run too (lookup and learned)")
     parser.add_argument("--graph-scenario", default=None, help="the scenario the graph runs (default walk_run_changes)")
+    parser.add_argument("--modes", nargs="+", default=list(MODES), choices=MODES,
+                        help="runtime modes to run (default all three; lookup is the ratios' reference)")
     parser.add_argument("--json", default=None, help="write every figure here")
     args = parser.parse_args(argv)
 
@@ -47,6 +50,7 @@ def main(argv: list[str] | None = None) -> int:
     scenarios = args.scenario or [str(REPO / "graphs" / "scenarios" / f"{n}.yaml") for n in DEFAULT_SCENARIOS]
     modes = {"lookup": None, "decompressor": DecompressorOnly(model) if "latents" in model.arrays else None,
              "learned": model}
+    modes = {k: v for k, v in modes.items() if k in args.modes}
     results: dict[str, dict[str, dict]] = {}
     for path in scenarios:
         scenario = load_scenario(path)
@@ -61,7 +65,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.graph:
         scenario = load_scenario(args.graph_scenario or REPO / "graphs" / "scenarios" / "walk_run_changes.yaml")
         row = results.setdefault(f"graph {Path(args.graph).stem} / {scenario.name}", {})
-        for mode, learned in (("lookup", None), ("learned", model)):
+        for mode, learned in [(m, v) for m, v in (("lookup", None), ("learned", model)) if m in args.modes]:
             engine = Engine.load(args.graph, database=db, learned=learned)
             record = run_graph(Engine(engine.graph, db, settings, engine.learned), scenario, fps=scenario.fps)
             row[mode] = {**compute_metrics(record, db), **graph_metrics(record)}
@@ -72,7 +76,7 @@ def main(argv: list[str] | None = None) -> int:
         for mode, figures in row.items():
             cells = []
             for k in SHOWN:
-                v, base = figures.get(k), row["lookup"].get(k)
+                v, base = figures.get(k), row.get("lookup", {}).get(k)
                 ratio = f" ({v / base:.2f}x)" if mode != "lookup" and v is not None and base else ""
                 cells.append(f"{_fmt(v) + ratio:>17}")
             print(f"{name[:33]:<34}{mode:<14}" + "".join(cells))

@@ -47,6 +47,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--world-velocity-weight", type=float, default=1.0,
                         help="decompressor loss weight on the joints' world-space velocities, root motion composed "
                              "in, the feet counted twice (default 1.0; what keeps planted feet still on turns)")
+    parser.add_argument("--membership-probes", type=int, default=1024,
+                        help="stepper rollouts (16 states each) the membership set must also place as the database "
+                             "does (default 1024; 0: the database's frames only)")
+    parser.add_argument("--stepper-pose-weight", type=float, default=1.0,
+                        help="stepper loss weight on its states' decompressed poses (pose vector and the feet's "
+                             "world-space velocity; default 1.0; 0: states only, the loss of earlier versions)")
+    parser.add_argument("--stepper-window", type=int, default=20,
+                        help="frames of each rollout the stepper is trained on (default 20)")
     parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     parser.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1)")
     parser.add_argument("--json", default=None, help="write memory figures and training time to this JSON file")
@@ -98,6 +106,12 @@ def run(args: argparse.Namespace) -> int:
         raise StatematchError(f"--codebook must be 0 or more, got {args.codebook}", hint="e.g. --codebook 512")
     if not args.world_velocity_weight >= 0.0:
         raise StatematchError(f"--world-velocity-weight must be 0 or more, got {args.world_velocity_weight}")
+    if args.membership_probes < 0:
+        raise StatematchError(f"--membership-probes must be 0 or more, got {args.membership_probes}")
+    if not args.stepper_pose_weight >= 0.0:
+        raise StatematchError(f"--stepper-pose-weight must be 0 or more, got {args.stepper_pose_weight}")
+    if args.stepper_window < 2:
+        raise StatematchError(f"--stepper-window must be at least 2, got {args.stepper_window}", hint="e.g. 20")
     if not 0.0 <= args.membership_error < 1.0:
         raise StatematchError(f"--membership-error must be in [0, 1), got {args.membership_error}",
                               hint="e.g. --membership-error 0.002 (0: no membership set)")
@@ -131,7 +145,9 @@ def run(args: argparse.Namespace) -> int:
         budget_s={s: float(args.budget_s) for s in _STAGES},
         iterations={s: int(args.iterations) if args.iterations else UNCAPPED for s in _STAGES},
         subsets=tuple(queries), seed=args.seed, threads=args.threads, codebook_size=args.codebook,
-        membership_error=args.membership_error, world_velocity_weight=args.world_velocity_weight)
+        membership_error=args.membership_error, world_velocity_weight=args.world_velocity_weight,
+        stepper_pose_weight=args.stepper_pose_weight, stepper_window=args.stepper_window,
+        membership_probes=args.membership_probes)
     print(f"learn: {db.num_frames} frames, {db.num_features} features, {db.skeleton.num_joints} joints; "
           f"latent {args.latent}, width {args.width}, {len(queries)} subset(s); stages {' '.join(args.stages)}, "
           f"{args.budget_s:g} s each")

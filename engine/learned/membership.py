@@ -43,7 +43,8 @@ def quantise(features: F32) -> tuple[npt.NDArray[np.int8], F32, F32]:
 
 
 def membership_set(features: F32, masks: npt.NDArray[np.bool_], start: I64, max_error: float = 0.002,
-                   rounds: int = 12, cells: int = 256, seed: int = 0) -> dict[str, npt.NDArray]:
+                   rounds: int = 12, cells: int = 256, seed: int = 0,
+                   probes: F32 | None = None) -> dict[str, npt.NDArray]:
     """The arrays of the membership set (stored in the model file):
 
     membership_features (M, D) int8: the members' features, sorted by cell, as codes of
@@ -53,6 +54,10 @@ def membership_set(features: F32, masks: npt.NDArray[np.bool_], start: I64, max_
     features (F, D): the database's normalised features; masks (F, K): each frame's memberships of the
     K tag subsets (at most MAX_SUBSETS); start: the frames to grow from. The set is grown with its
     members as stored (quantised), so `max_error` holds for what the runtime reads.
+    probes (P, D): states off the database's frames that the set must place as the database does too
+    (the stepper's rollouts, which is what the runtime asks about); a misplaced probe adds the database
+    frame nearest to it. Hart's rule alone only guarantees the database's own frames, and on Bandai
+    most of a learned run's frames outside its subset were stepped states that the set misplaced.
     """
     if masks.shape[1] > MAX_SUBSETS:
         raise ValueError(f"the membership set holds at most {MAX_SUBSETS} tag subsets")
@@ -62,11 +67,16 @@ def membership_set(features: F32, masks: npt.NDArray[np.bool_], start: I64, max_
     xq = (codes * scale + offset).astype(np.float32)  # what a member's features read back as
     labels = (masks.astype(np.int64) << np.arange(masks.shape[1])).sum(1)
     chosen = np.unique(np.asarray(start, dtype=np.int64))
+    # the points the set is checked on: every frame, then each probe as its nearest frame's stand-in
+    points, owners = x, np.arange(len(x))
+    if probes is not None and len(probes):
+        p = np.ascontiguousarray(probes, dtype=np.float32)
+        points, owners = np.concatenate([x, p]), np.concatenate([owners, _nearest(x, p)])
     for _ in range(rounds):
-        wrong = np.flatnonzero(labels[chosen[_nearest(xq[chosen], x)]] != labels)
-        if len(wrong) <= max_error * len(x):
+        wrong = np.flatnonzero(labels[chosen[_nearest(xq[chosen], points)]] != labels[owners])
+        if len(wrong) <= max_error * len(points):
             break
-        add = rng.choice(wrong, min(len(wrong), max(256, len(chosen) // 2)), replace=False)
+        add = np.unique(owners[rng.choice(wrong, min(len(wrong), max(256, len(chosen) // 2)), replace=False)])
         chosen = np.unique(np.concatenate([chosen, add]))
     members = xq[chosen]
     centroids = members[rng.choice(len(members), min(cells, len(members)), replace=False)].copy()

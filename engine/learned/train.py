@@ -59,11 +59,14 @@ class LearnSettings:
     projector_layers: int = 4
     codebook_size: int = 512  # frames per subset kept as the projector's snapping targets (0: none)
     membership_error: float = 0.002  # share of frames the membership set may misplace (0: no set)
+    membership_probes: int = 1024  # stepper rollouts the membership set is also checked on (0: frames only)
+    membership_probe_frames: int = 16  # states per probe rollout
     batch_size: int = 64
     learning_rate: float = 1e-3
     budget_s: dict[str, float] = field(default_factory=lambda: {s: 60.0 for s in STAGES})
     iterations: dict[str, int] = field(default_factory=lambda: {s: UNCAPPED for s in STAGES})
     stepper_window: int = 20
+    stepper_pose_weight: float = 1.0  # stepper: L1 through the decompressor (pose vector, feet's world velocity)
     world_velocity_weight: float = 1.0  # decompressor: L1 on joints' world velocities (m/s), the feet again
     subsets: tuple[str, ...] = ("",)
     seed: int = 0
@@ -118,6 +121,75 @@ def _fk(torch: Any, parents: list[int], rot: Any, pos: Any) -> tuple[Any, Any]:
             g_rot[j] = g_rot[p] @ rot[..., j, :, :]
             g_pos[j] = (g_rot[p] @ pos[..., j, :, None])[..., 0] + g_pos[p]
     return torch.stack(g_rot, dim=-3), torch.stack(g_pos, dim=-2)
+
+
+class _PoseSpace:
+    """The decompressor's output seen as a pose: rotation matrices, root-space forward kinematics and
+    the joints' world-space velocities along a sequence (the root's own motion composed in)."""
+
+    def __init__(self, torch: Any, parents: list[int], y_mean: Any, y_std: Any, fps: float) -> None:
+        self.torch, self.parents, self.y_mean, self.y_std, self.fps = torch, parents, y_mean, y_std, fps
+        self.joints = len(parents)
+
+    def terms(self, yn: Any) -> tuple[Any, Any, Any]:
+        """(local rotations, root-space rotations, root-space positions) of normalised pose vectors."""
+        torch, j = self.torch, self.joints
+        y = yn * self.y_std + self.y_mean
+        rot = _six_to_matrix(torch, y[..., :6 * j].reshape(*y.shape[:-1], j, 6))
+        pos = y[..., 6 * j:9 * j].reshape(*y.shape[:-1], j, 3)
+        g_rot, g_pos = _fk(torch, self.parents, rot, pos)
+        return rot, g_rot, g_pos
+
+    def joint_positions(self, yn: Any, wanted: list[int]) -> Any:
+        """(..., K, 3) the root-space positions of the `wanted` joints only (forward kinematics along
+        their chains: the feet need a third of a rig's joints)."""
+        torch, j = self.torch, self.joints
+        chain: set[int] = set()
+        for k in wanted:
+            while k >= 0 and k not in chain:
+                chain.add(k)
+                k = self.parents[k]
+        order = sorted(chain)  # parents come before their children
+        y = yn * self.y_std + self.y_mean
+        six = y[..., :6 * j].reshape(*y.shape[:-1], j, 6)[..., order, :]
+        rot = _six_to_matrix(torch, six)
+        pos = y[..., 6 * j:9 * j].reshape(*y.shape[:-1], j, 3)[..., order, :]
+        at = {k: i for i, k in enumerate(order)}
+        g_rot: dict[int, Any] = {}
+        g_pos: dict[int, Any] = {}
+        for k in order:
+            p, i = self.parents[k], at[k]
+            if p < 0:
+                g_rot[k], g_pos[k] = rot[..., i, :, :], pos[..., i, :]
+            else:
+                g_rot[k] = g_rot[p] @ rot[..., i, :, :]
+                g_pos[k] = (g_rot[p] @ pos[..., i, :, None])[..., 0] + g_pos[p]
+        return torch.stack([g_pos[k] for k in wanted], dim=-2)
+
+    def world_velocity(self, yn: Any, g_pos: Any) -> Any:
+        """(B, W-1, J, 3) every joint's velocity (m/s) from each frame of a (B, W) sequence to the next, in
+        the first frame's root space with the root's own motion (velocity and yaw rate) composed in: what
+        the output's feet show."""
+        torch, at, fps = self.torch, 9 * self.joints, self.fps
+        root = yn[:, :-1, at:at + 3] * self.y_std[at:at + 3] + self.y_mean[at:at + 3]
+        angle = (root[..., 2] / fps)[..., None]
+        c, s = torch.cos(angle), torch.sin(angle)
+        nxt, now = g_pos[:, 1:], g_pos[:, :-1]
+        wx = c * nxt[..., 0] + s * nxt[..., 2] + root[..., 0:1] / fps
+        wz = -s * nxt[..., 0] + c * nxt[..., 2] + root[..., 1:2] / fps
+        return torch.stack([wx - now[..., 0], nxt[..., 1] - now[..., 1], wz - now[..., 2]], dim=-1) * fps
+
+
+def _torch_mlp(torch: Any, net: Mlp) -> Any:
+    """A frozen torch copy of a numpy Mlp (the decompressor a stepper is trained through, from --init)."""
+    sizes = [net.layers[0][0].shape[0]] + [w.shape[1] for w, _ in net.layers]
+    module = _mlp(torch, sizes)
+    linears = [m for m in module if m.__class__.__name__ == "Linear"]
+    with torch.no_grad():
+        for m, (w, b) in zip(linears, net.layers):
+            m.weight.copy_(torch.from_numpy(np.ascontiguousarray(w.T)))
+            m.bias.copy_(torch.from_numpy(b))
+    return module
 
 
 class _Stage:
@@ -202,6 +274,8 @@ def train_model(db: Any, playback: Any, settings: LearnSettings = LearnSettings(
     x_t, y_t = torch.from_numpy(x_np), torch.from_numpy((y_np - y_mean) / y_std)
     y_mean_t, y_std_t = torch.from_numpy(y_mean), torch.from_numpy(y_std)
     latent = settings.latent_size if init is None or "decompressor" in stages else init.latent_size
+    space = _PoseSpace(torch, parents, y_mean_t, y_std_t, float(db.fps))
+    feet = torch.from_numpy(np.asarray(foot_joints(db.skeleton), dtype=np.int64))
 
     # -- 1. compressor + decompressor ---------------------------------------------------------------
     if "decompressor" in stages:
@@ -211,28 +285,9 @@ def train_model(db: Any, playback: Any, settings: LearnSettings = LearnSettings(
         if not len(pairs):
             raise StatematchError("the database has no range of two or more frames to learn from")
 
-        def pose_terms(yn: Any) -> tuple[Any, Any, Any]:
-            y = yn * y_std_t + y_mean_t
-            rot = _six_to_matrix(torch, y[..., :6 * joints].reshape(*y.shape[:-1], joints, 6))
-            pos = y[..., 6 * joints:9 * joints].reshape(*y.shape[:-1], joints, 3)
-            g_rot, g_pos = _fk(torch, parents, rot, pos)
-            return rot, g_rot, g_pos
-
+        pose_terms, world_velocity = space.terms, space.world_velocity
         with torch.no_grad():  # the targets' rotations and forward kinematics, once for every frame
             rot_all, g_rot_all, g_pos_all = pose_terms(y_t)
-        feet = torch.from_numpy(np.asarray(foot_joints(db.skeleton), dtype=np.int64))
-        fps, root_at = float(db.fps), 9 * joints
-
-        def world_velocity(yn: Any, g_pos: Any) -> Any:
-            """(B, J, 3) every joint's velocity (m/s) over the pair, in the first frame's root space with
-            the root's own motion (velocity and yaw rate) composed in: what the output's feet show."""
-            root = yn[:, 0, root_at:root_at + 3] * y_std_t[root_at:root_at + 3] + y_mean_t[root_at:root_at + 3]
-            angle = (root[:, 2] / fps)[:, None]
-            c, s = torch.cos(angle), torch.sin(angle)
-            nxt, now = g_pos[:, 1], g_pos[:, 0]
-            wx = c * nxt[..., 0] + s * nxt[..., 2] + root[:, 0:1] / fps
-            wz = -s * nxt[..., 0] + c * nxt[..., 2] + root[:, 1:2] / fps
-            return torch.stack([wx - now[..., 0], nxt[..., 1] - now[..., 1], wz - now[..., 2]], dim=-1) * fps
 
         def one() -> Any:
             idx = torch.from_numpy(pairs[rng.integers(0, len(pairs), settings.batch_size)])
@@ -252,7 +307,7 @@ def train_model(db: Any, playback: Any, settings: LearnSettings = LearnSettings(
             # pose and the root motion are predicted apart, and only this ties them so a planted foot stays put.
             world, world_t = world_velocity(out, g_pos), world_velocity(yn, g_pos_t)
             diff = (world - world_t).abs()
-            loss = loss + settings.world_velocity_weight * (diff.mean() + (diff[:, feet].mean() if len(feet) else 0.0))
+            loss = loss + settings.world_velocity_weight * (diff.mean() + (diff[..., feet, :].mean() if len(feet) else 0.0))
             loss = loss + 0.01 * z.square().mean() + 0.1 * vel(z).abs().mean()
             return loss
 
@@ -284,17 +339,42 @@ def train_model(db: Any, playback: Any, settings: LearnSettings = LearnSettings(
             window = max(2, window // 2)
             starts = window_starts(db.ranges, window)
 
+        pose_weight = float(settings.stepper_pose_weight)
+        if pose_weight > 0:  # the stepper is also judged by the poses its states decompress to
+            decoder = _torch_mlp(torch, decompressor_np)
+            for param in decoder.parameters():
+                param.requires_grad_(False)
+            scales = torch.from_numpy(np.concatenate([x_scale, z_scale]).astype(np.float32))
+            offsets = torch.from_numpy(np.concatenate([np.zeros(dims, np.float32), z_mean]))
+            decode = lambda st: decoder(st * scales + offsets)  # noqa: E731 - normalised state -> pose vector
+            tracked = [int(k) for k in feet] or list(range(joints))  # the joints whose world velocity counts
+            with torch.no_grad():  # the decompressed poses of every frame's true state, once
+                dec_all = decode(state_t)
+                g_pos_dec = space.joint_positions(dec_all, tracked)
+            sub = max(1, settings.batch_size // 4)  # the rollouts judged through the decompressor (its cost)
+
         def one() -> Any:
             idx = torch.from_numpy(starts[rng.integers(0, len(starts), settings.batch_size)])
-            truth = state_t[idx[:, None] + torch.arange(window)[None]]  # (B, W, S)
+            frames_t = idx[:, None] + torch.arange(window)[None]  # (B, W)
+            truth = state_t[frames_t]  # (B, W, S)
             s = truth[:, 0]
             preds = [s]
             for _ in range(1, window):
                 s = s + stepper(s)
                 preds.append(s)
             pred = torch.stack(preds, dim=1)
-            return ((pred - truth).abs().mean()
+            loss = ((pred - truth).abs().mean()
                     + 2.0 * ((pred[:, 1:] - pred[:, :-1]) - (truth[:, 1:] - truth[:, :-1])).abs().mean())
+            if pose_weight > 0:
+                # Through the (frozen) decompressor: L1 on the pose vector and on the feet's world-space
+                # velocity against the true states' decompressed poses, so the state errors that move a
+                # planted foot weigh most (an L1 on the state weighs every value alike).
+                yn = decode(pred[:sub])
+                yn_t = dec_all[frames_t[:sub]]
+                world = space.world_velocity(yn, space.joint_positions(yn, tracked))
+                world_t = space.world_velocity(yn_t, g_pos_dec[frames_t[:sub]])
+                loss = loss + pose_weight * ((yn - yn_t).abs().mean() + (world - world_t).abs().mean())
+            return loss
 
         reports.append(_Stage("stepper", settings, log).run(torch, list(stepper.parameters()),
                                                             settings.learning_rate, one))
@@ -361,8 +441,26 @@ def train_model(db: Any, playback: Any, settings: LearnSettings = LearnSettings(
             from engine.learned.membership import membership_set
 
             masks = np.stack([db.frame_mask(q or None) for q in subsets], axis=1)
-            arrays.update(membership_set(x_np, masks, book, settings.membership_error, seed=settings.seed))
+            probes = _stepped_probes(LearnedModel(header, decompressor_np, stepper_np, projector_np, arrays),
+                                     db, x_np, z_np, settings, rng)
+            arrays.update(membership_set(x_np, masks, book, settings.membership_error, seed=settings.seed,
+                                         probes=probes))
     return LearnedModel(header, decompressor_np, stepper_np, projector_np, arrays), reports, z_np
+
+
+def _stepped_probes(model: LearnedModel, db: Any, x: npt.NDArray[np.float32], z: npt.NDArray[np.float32],
+                    settings: LearnSettings, rng: np.random.Generator) -> npt.NDArray[np.float32] | None:
+    """(P, D) the features of the trained stepper's rollouts from random playable frames (`membership_probes`
+    starts, `membership_probe_frames` states each): what the runtime asks the membership set about."""
+    from engine.learned.inference import rollout
+
+    playable = np.flatnonzero(~np.asarray(db.excluded, dtype=bool))
+    count = min(int(settings.membership_probes), len(playable))
+    if count <= 0 or settings.membership_probe_frames < 1:
+        return None
+    starts = np.sort(rng.choice(playable, count, replace=False))
+    xs, _ = rollout(model, x[starts], z[starts], int(settings.membership_probe_frames) + 1)
+    return np.ascontiguousarray(xs[1:].reshape(-1, x.shape[1]), dtype=np.float32)
 
 
 def subset_codebook(db: Any, state: npt.NDArray[np.float32], subsets: tuple[str, ...], size: int

@@ -40,6 +40,24 @@ def test_it_places_database_frames_as_the_database_does(member_arrays, demo_db):
     assert len(member_arrays["membership_features"]) < demo_db.num_frames  # condensed, not the database
 
 
+def test_probes_off_the_frames_are_placed_as_the_database_places_them(demo_db):
+    """Hart's rule only guarantees the database's frames; states between them (the stepper's) can land in
+    another subset's cell of the condensed set. Probes make the set place those as the database does."""
+    x = np.asarray(demo_db.features, dtype=np.float32)
+    masks = _masks(demo_db)
+    want_of = (masks.astype(np.int64) << np.arange(len(QUERIES))).sum(1)
+    rng = np.random.default_rng(3)
+    probes = (x[rng.integers(0, len(x), 600)] + 0.5 * rng.standard_normal((600, x.shape[1]))).astype(np.float32)
+    truth = want_of[np.argmin(((probes[:, None, :] - x[None]) ** 2).sum(-1), axis=1)]
+    start = np.linspace(0, len(x) - 1, 64).round().astype(np.int64)
+    plain = membership_set(x, masks, start, max_error=0.002, cells=32)
+    probed = membership_set(x, masks, start, max_error=0.002, cells=32, probes=probes)
+    every = len(plain["membership_centroids"])
+    wrong = lambda arrays: np.mean(_labels(arrays, probes, every) != truth)  # noqa: E731
+    assert wrong(probed) <= 0.002 + 1e-9 < wrong(plain)
+    assert np.mean(_labels(probed, x, every) == want_of) >= 0.998  # the frames stay placed
+
+
 def test_the_cell_index_finds_the_nearest_member(member_arrays, demo_db):
     rng = np.random.default_rng(1)
     xs = np.asarray(demo_db.features[::7], dtype=np.float32)
@@ -69,10 +87,11 @@ def test_learned_runs_keep_to_the_subset_with_the_membership_set(torch, demo_db,
         outs = [c.update(1 / 60, {"stick": (stick[0] * np.sin(k / 40), stick[1])}) for k in range(300)]
         return np.mean([mask[o.db_frame] for o in outs[30:]])
 
-    # The same networks without the set stay inside on about 92 % of the slow walk's frames, 9 % of idle's.
+    # The same networks without the set stay inside on about half of idle's frames (9 % with the stepper's
+    # state-only loss of earlier versions); with it on about 98 %.
     walk, idle = share_inside(model, "walk", (0.3, 0.2)), share_inside(model, "idle", (0.0, 0.0))
     assert walk >= 0.95 and idle >= 0.9, (walk, idle)
-    assert idle > share_inside(uncut, "idle", (0.0, 0.0)) + 0.5
+    assert idle > share_inside(uncut, "idle", (0.0, 0.0)) + 0.3
     plain = train_model(demo_db, playback_data(demo_db),
                         tiny_settings(iterations=2, subsets=QUERIES, membership_error=0.0), log=lambda s: None)[0]
     assert "membership_features" not in plain.arrays

@@ -101,3 +101,43 @@ def test_anchored_every_search_restarts_from_a_frame_of_the_subset(tiny, demo_db
     searched = [o for o in outs if o.searched]
     assert len(searched) >= 10 and all(o.jumped for o in searched)
     assert all(walk[o.db_frame] for o in searched)
+
+
+def test_the_stepper_trained_through_the_decompressor_is_deterministic_and_differs(torch, demo_db, tiny,
+                                                                                  tiny_settings):
+    """The stepper's pose loss (through the init model's frozen decompressor) is reproducible with a seed,
+    and it changes what the stepper learns (weight 0: the state-only loss)."""
+    from engine.learned.train import train_model
+    from engine.runtime.player import playback_data
+
+    def stepper(weight: float):
+        model, _, _ = train_model(demo_db, playback_data(demo_db), tiny_settings(stepper_pose_weight=weight),
+                                  stages=("stepper",), init=tiny[0], log=lambda s: None)
+        return model.stepper.layers[0][0]
+
+    first = stepper(1.0)
+    assert np.array_equal(first, stepper(1.0))
+    assert not np.allclose(first, stepper(0.0))
+
+
+def test_torch_copy_of_a_network_and_chain_kinematics_match(torch, demo_db, tiny):
+    from engine.learned.targets import foot_joints, pose_vectors
+    from engine.learned.train import _PoseSpace, _torch_mlp
+    from engine.runtime.player import playback_data
+
+    model = tiny[0]
+    rows = np.random.default_rng(0).standard_normal((7, model.decompressor.layers[0][0].shape[0])).astype(np.float32)
+    with torch.no_grad():
+        copied = _torch_mlp(torch, model.decompressor)(torch.from_numpy(rows)).numpy()
+    assert np.allclose(copied, model.decompressor(rows), atol=1e-5)
+    y = pose_vectors(playback_data(demo_db), demo_db.contacts)[:12].astype(np.float32)
+    mean, std = y.mean(0), np.maximum(y.std(0), 1e-3)
+    space = _PoseSpace(torch, [int(p) for p in demo_db.skeleton.parents], torch.from_numpy(mean),
+                       torch.from_numpy(std), float(demo_db.fps))
+    yn = torch.from_numpy((y - mean) / std).reshape(3, 4, -1)
+    feet = foot_joints(demo_db.skeleton)
+    assert feet
+    with torch.no_grad():
+        full = space.terms(yn)[2][..., feet, :]
+        chain = space.joint_positions(yn, feet)
+    assert torch.allclose(full, chain, atol=1e-6)

@@ -48,8 +48,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="decompressor loss weight on the joints' world-space velocities, root motion composed "
                              "in, the feet counted twice (default 1.0; what keeps planted feet still on turns)")
     parser.add_argument("--membership-probes", type=int, default=1024,
-                        help="stepper rollouts (16 states each) the membership set must also place as the database "
-                             "does (default 1024; 0: the database's frames only)")
+                        help="stepper rollouts (24 states each) from random frames, beside those from every codebook "
+                             "frame, that the membership set must also place as the database does (default 1024; "
+                             "0: the database's frames only)")
     parser.add_argument("--stepper-pose-weight", type=float, default=1.0,
                         help="stepper loss weight on its states' decompressed poses (pose vector and the feet's "
                              "world-space velocity; default 1.0; 0: states only, the loss of earlier versions)")

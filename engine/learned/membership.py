@@ -21,6 +21,7 @@ import numpy.typing as npt
 F32 = npt.NDArray[np.float32]
 I64 = npt.NDArray[np.int64]
 MAX_SUBSETS = 24  # the labels are bit masks (int32; 24 bits kept from when they were float32)
+RUNTIME_PROBE = 4  # cells the runtime scans per lookup (engine.runtime.learned_source.MEMBER_PROBE; a test checks)
 
 
 def _nearest(points: F32, queries: F32, chunk: int = 4096) -> I64:
@@ -64,7 +65,6 @@ def membership_set(features: F32, masks: npt.NDArray[np.bool_], start: I64, max_
     rng = np.random.default_rng(seed)
     x = np.ascontiguousarray(features, dtype=np.float32)
     codes, scale, offset = quantise(x)
-    xq = (codes * scale + offset).astype(np.float32)  # what a member's features read back as
     labels = (masks.astype(np.int64) << np.arange(masks.shape[1])).sum(1)
     chosen = np.unique(np.asarray(start, dtype=np.int64))
     # the points the set is checked on: every frame, then each probe as its nearest frame's stand-in
@@ -73,14 +73,34 @@ def membership_set(features: F32, masks: npt.NDArray[np.bool_], start: I64, max_
         p = np.ascontiguousarray(probes, dtype=np.float32)
         points, owners = np.concatenate([x, p]), np.concatenate([owners, _nearest(x, p)])
     for _ in range(rounds):
-        wrong = np.flatnonzero(labels[chosen[_nearest(xq[chosen], points)]] != labels[owners])
+        # checked as the runtime reads the set: its cells, RUNTIME_PROBE of them scanned per lookup (an exact
+        # search over the set missed the states whose nearest member lies in a cell the runtime never scans)
+        arrays = _packed(codes, scale, offset, labels, chosen, cells, rng)
+        wrong = np.flatnonzero(_labels_of(arrays, points) != labels[owners])
         if len(wrong) <= max_error * len(points):
-            break
+            return arrays
         add = np.unique(owners[rng.choice(wrong, min(len(wrong), max(256, len(chosen) // 2)), replace=False)])
         chosen = np.unique(np.concatenate([chosen, add]))
-    members = xq[chosen]
+    return _packed(codes, scale, offset, labels, chosen, cells, rng)
+
+
+def _labels_of(arrays: dict[str, npt.NDArray], points: F32) -> I64:
+    """The subset bit mask the runtime's lookup (`kernels.nearest_labels`) gives each point."""
+    from engine.learned.kernels import nearest_labels
+
+    return nearest_labels(np.ascontiguousarray(points, dtype=np.float32), arrays["membership_features"],
+                          arrays["membership_labels"].astype(np.int64), arrays["membership_centroids"],
+                          arrays["membership_cell_starts"].astype(np.int64), RUNTIME_PROBE,
+                          arrays["membership_scale"], arrays["membership_offset"])
+
+
+def _packed(codes: npt.NDArray[np.int8], scale: F32, offset: F32, labels: I64, chosen: I64, cells: int,
+            rng: np.random.Generator) -> dict[str, npt.NDArray]:
+    """The chosen frames as the stored set: sorted into k-means cells (a few Lloyd iterations are enough
+    for an index), their codes, labels and the cells' centres and starts."""
+    members = (codes[chosen] * scale + offset).astype(np.float32)
     centroids = members[rng.choice(len(members), min(cells, len(members)), replace=False)].copy()
-    for _ in range(8):  # a few Lloyd iterations are enough for an index
+    for _ in range(8):
         cell = _nearest(centroids, members)
         for c in range(len(centroids)):
             inside = members[cell == c]

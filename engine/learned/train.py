@@ -60,7 +60,7 @@ class LearnSettings:
     codebook_size: int = 512  # frames per subset kept as the projector's snapping targets (0: none)
     membership_error: float = 0.002  # share of frames the membership set may misplace (0: no set)
     membership_probes: int = 1024  # stepper rollouts the membership set is also checked on (0: frames only)
-    membership_probe_frames: int = 16  # states per probe rollout
+    membership_probe_frames: int = 24  # states per probe rollout
     batch_size: int = 64
     learning_rate: float = 1e-3
     budget_s: dict[str, float] = field(default_factory=lambda: {s: 60.0 for s in STAGES})
@@ -442,23 +442,25 @@ def train_model(db: Any, playback: Any, settings: LearnSettings = LearnSettings(
 
             masks = np.stack([db.frame_mask(q or None) for q in subsets], axis=1)
             probes = _stepped_probes(LearnedModel(header, decompressor_np, stepper_np, projector_np, arrays),
-                                     db, x_np, z_np, settings, rng)
+                                     db, x_np, z_np, settings, rng, book)
             arrays.update(membership_set(x_np, masks, book, settings.membership_error, seed=settings.seed,
                                          probes=probes))
     return LearnedModel(header, decompressor_np, stepper_np, projector_np, arrays), reports, z_np
 
 
 def _stepped_probes(model: LearnedModel, db: Any, x: npt.NDArray[np.float32], z: npt.NDArray[np.float32],
-                    settings: LearnSettings, rng: np.random.Generator) -> npt.NDArray[np.float32] | None:
-    """(P, D) the features of the trained stepper's rollouts from random playable frames (`membership_probes`
-    starts, `membership_probe_frames` states each): what the runtime asks the membership set about."""
+                    settings: LearnSettings, rng: np.random.Generator, book: npt.NDArray[np.int64]
+                    ) -> npt.NDArray[np.float32] | None:
+    """(P, D) the features of the trained stepper's rollouts (`membership_probe_frames` states each) from
+    every codebook frame (where the runtime's jumps land, every subset's) and `membership_probes` random
+    playable frames: what the runtime asks the membership set about."""
     from engine.learned.inference import rollout
 
     playable = np.flatnonzero(~np.asarray(db.excluded, dtype=bool))
     count = min(int(settings.membership_probes), len(playable))
     if count <= 0 or settings.membership_probe_frames < 1:
         return None
-    starts = np.sort(rng.choice(playable, count, replace=False))
+    starts = np.unique(np.concatenate([np.asarray(book, dtype=np.int64), rng.choice(playable, count, replace=False)]))
     xs, _ = rollout(model, x[starts], z[starts], int(settings.membership_probe_frames) + 1)
     return np.ascontiguousarray(xs[1:].reshape(-1, x.shape[1]), dtype=np.float32)
 

@@ -107,3 +107,10 @@ def test_too_many_subsets_for_the_set_is_refused_before_training(torch, demo_db,
     with pytest.raises(StatematchError, match="--membership-error 0"):
         train_model(demo_db, None, tiny_settings(subsets=queries), log=logged.append)
     assert not logged  # nothing trained
+
+
+def test_the_set_is_grown_with_the_runtimes_own_cell_scan():
+    from engine.learned.membership import RUNTIME_PROBE
+    from engine.runtime.learned_source import MEMBER_PROBE
+
+    assert RUNTIME_PROBE == MEMBER_PROBE

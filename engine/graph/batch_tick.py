@@ -144,6 +144,49 @@ class QuietTicks:
         self.quiet += 1
         return True
 
+    def steady_ticks(self, machines: list, memos: list, rows: list, dt: float) -> list:
+        """`steady_tick` for machines[k] with memos[k] (rows[k] names them) whose caller knows each one's inputs to
+        have the bits and names of its memo's (a crowd compares them for all its characters at once):
+        only the machine's own conditions are checked here — no other tick since, nothing pending or armed,
+        the same chain, variable values the memo's (its inputs' the very objects) and no timed
+        transition crossing its threshold. Does the steady ones' effects; returns the rows that were not
+        steady (changed nothing there: the caller ticks them in full)."""
+        declined = []
+        quiet = 0
+        for i, machine, memo in zip(rows, machines, memos):
+            afters = memo.afters
+            if afters is None or memo.recoerce or machine.time != memo.time or machine._pending or machine._calls \
+                    or machine._armed_at or machine._montage_flags or machine._active != memo.active:
+                declined.append(i)
+                continue
+            values, kept = machine.values, memo.values
+            try:
+                if values != kept:
+                    declined.append(i)
+                    continue
+            except Exception:  # a value that does not compare (an array): the full tick decides
+                declined.append(i)
+                continue
+            for name in memo.inputs:
+                if values[name] is not kept[name]:
+                    break
+            else:
+                times = machine._times
+                for depth, after in afters:
+                    if (times[depth] < after) != (times[depth] + dt < after):
+                        break
+                else:
+                    machine.time = memo.time = machine.time + dt
+                    for k in range(len(times)):
+                        times[k] += dt
+                    machine._blend = None
+                    machine._interrupt = None
+                    quiet += 1
+                    continue
+            declined.append(i)
+        self.quiet += quiet
+        return declined
+
     def quiet_tick(self, machine: StateMachine, memo: Memo, dt: float, inputs: Any) -> TickResult | None:
         """The quiet tick alone: when this tick is quiet (see the module docstring), does its effects and
         returns the memo's result (the memo keeps its own equal inputs: `inputs` is only read, so a caller

@@ -156,6 +156,10 @@ class Crowd:
         self._layouts: dict[tuple[str, ...], tuple] = {}  # input names -> `_layout_of`
         # Per character on the kernels last frame: (its tick, policy row, gait, settings, gait speeds).
         self._glue: list[Any] = [None] * n
+        self._glue_ok = np.zeros(n, dtype=np.bool_)  # glue[i] holds last frame's stick bits (a steady candidate)
+        self._last_bits: tuple | None = None  # last frame's `_input_bits`
+        self._compared = np.zeros(n, dtype=np.bool_)  # `_same_inputs`' characters compared at once
+        self._gait_codes: dict[Any, int] = {_MISSING: 0, None: 1}  # gait name -> code in `_input_bits`
         self.importance = np.ones(n)
         self._pose_every = np.ones(n, dtype=np.int64)  # `pose_interval` of each character's importance
         self._lod_rows = np.zeros(0, dtype=np.int64)  # the characters whose pose_every > 1
@@ -284,6 +288,92 @@ class Crowd:
             for backend in sorted(backends):
                 search_batch(db, requests, backend)
 
+    def _same_inputs(self, inputs: Any, rows: Any) -> np.ndarray | None:
+        """(n,) whether each character's inputs this frame have last frame's names and bits — a stick of two
+        plain floats (bits compared) and the same gait name or none, nothing else — found for the whole crowd
+        at once (`_input_bits`; `_compared`: the characters whose inputs this frame and last were of that
+        form); None where not every character's are mappings with a stick of two plain floats (each
+        character is then compared on its own, `QuietTicks.steady_tick`, as are those not `_compared`)."""
+        bits = self._input_bits(inputs, rows)
+        last, self._last_bits = self._last_bits, bits
+        if bits is None or last is None:
+            return None
+        sticks, sig = bits
+        self._compared = (sig >= 0) & (last[1] >= 0)
+        return (sticks.view(np.int64) == last[0].view(np.int64)).all(axis=1) & (sig == last[1]) & self._compared
+
+    def _input_bits(self, inputs: Any, rows: Any) -> tuple[np.ndarray, np.ndarray] | None:
+        """The frame's sticks (n, 2) and per character a code of its input names and gait (-1: not a stick
+        of plain floats with a gait name or none and nothing else), or None when the frame's inputs are not
+        all of that form. Columns: a float (n, 2) `stick` array and optionally a `gait` column."""
+        n = len(self.characters)
+        codes = self._gait_codes
+        if isinstance(inputs, Mapping):
+            if "stick" not in inputs or not set(inputs) <= {"stick", "gait"}:
+                return None
+            column = inputs["stick"]
+            if not (isinstance(column, np.ndarray) and column.dtype.kind == "f" and column.shape == (n, 2)):
+                return None
+            sticks = column.astype(np.float64)
+            gaits = inputs.get("gait", None)
+            gaits = [_MISSING] * n if gaits is None else (gaits.tolist() if isinstance(gaits, np.ndarray) else list(gaits))
+            sizes: Any = len(inputs)
+        else:
+            try:
+                found = [r["stick"] for r in rows]
+                gaits = [r.get("gait", _MISSING) for r in rows]
+                sizes = np.array([len(r) for r in rows])
+            except (KeyError, TypeError, AttributeError):
+                return None
+            if not all([type(s) is tuple and len(s) == 2 and type(s[0]) is float and type(s[1]) is float
+                        for s in found]):
+                return None
+            sticks = np.array(found, dtype=np.float64).reshape(n, 2)
+        try:
+            code = np.array([codes.get(g, -1) for g in gaits], dtype=np.int64)
+        except TypeError:  # an unhashable gait: the characters' own checks name it
+            return None
+        unknown = code < 0
+        if unknown.any():  # a gait name seen for the first time: known from the next frame on
+            for k in np.flatnonzero(unknown).tolist():
+                if type(gaits[k]) is str and len(codes) < 256:
+                    codes.setdefault(gaits[k], len(codes))
+        valid = (sizes == np.where(code != 0, 2, 1)) & ~unknown
+        return sticks, np.where(valid, code, -1)
+
+    def _steady(self, same: np.ndarray, dt: float, ticks: list, fast_list: list) -> list[int]:
+        """The steady characters of this frame (see `update`): inputs of last frame's bits (`same`), on the
+        kernels last frame with a quiet tick, the same settings, an idle layer left as it was, and a machine
+        whose tick is steady (`QuietTicks.steady_ticks`, which does their ticks). They keep every
+        per-character input of last frame."""
+        rows = np.flatnonzero(same & self._glue_ok).tolist()
+        if not rows:
+            return []
+        graph_chars, glue, memos, seen = self.characters, self._glue, self._memos, self._seen
+        in_arrays, idle_motion = self._kernel, self._idle_motion
+        ok, machines, ok_memos = [], [], []
+        for i in rows:
+            last = glue[i]
+            g = graph_chars[i]
+            c = g.character
+            layer = g.montages
+            memo = memos[i]
+            if (in_arrays[i] and memo.result is last[0] and c.settings is last[3] and c.settings is seen[i]
+                    and (layer is None or (layer.idle and layer.root_motion is idle_motion[i] and not layer.curves))):
+                ok.append(i)
+                machines.append(g.machine)
+                ok_memos.append(memo)
+        declined = self._quiet.steady_ticks(machines, ok_memos, ok, dt)
+        if declined:
+            out = set(declined)
+            steady = [i for i in ok if i not in out]
+        else:
+            steady = ok
+        for i in steady:
+            graph_chars[i].last_tick = ticks[i] = glue[i][0]
+            fast_list[i] = True
+        return steady
+
     def _layout_of(self, names: tuple[str, ...]) -> tuple:
         """How a frame's input names split (`Engine._input_split`: a name known to neither the graph nor the
         character is its GraphError): (split, all the machine's, all the character's, the character's part
@@ -380,10 +470,24 @@ class Crowd:
         idle_motion, after = self._idle_motion, []
         quiet_dt = type(dt) is float and 0.0 <= dt < math.inf
         steady_tick = quiet.steady_tick
-        for i, g in enumerate(graph_chars):
+        order: Any = range(n)
+        compared: Any = ()  # per character: whether `_steady` already compared it (then it is not steady)
+        if use_kernels and quiet_dt:
+            same = self._same_inputs(inputs, rows)
+            if same is not None:
+                compared = self._compared.tolist()
+                steady = self._steady(same, dt, ticks, fast_list)
+                if steady:
+                    todo = np.ones(n, dtype=np.bool_)
+                    todo[steady] = False
+                    order = np.flatnonzero(todo).tolist()
+        else:
+            self._last_bits = None
+        for i in order:
+            g = graph_chars[i]
             raw = rows[i] or _EMPTY
             last = glue[i]
-            if last is not None and last[5] is not None and quiet_dt:
+            if last is not None and last[5] is not None and quiet_dt and not (compared and compared[i]):
                 # Steady: on the kernels last frame with a quiet tick, the same settings and an idle layer
                 # left as it was; a steady tick (inputs of last frame's bits: the same stick and gait) keeps
                 # every per-character input of last frame.
@@ -493,6 +597,10 @@ class Crowd:
                 if blend is None and (gait is None or type(gait) is str) else None
         fast = np.array(fast_list, dtype=np.bool_)
         if use_kernels:
+            glue_ok = self._glue_ok
+            for i in order:
+                last = glue[i]
+                glue_ok[i] = last is not None and last[5] is not None
             min_segment, jump_margin = rules[:, 0].copy(), rules[:, 1].copy()
 
         if use_kernels:
@@ -757,8 +865,10 @@ class Crowd:
                 if len(column) != n:
                     raise StatematchError(f"input {name!r} has {len(column)} values for a crowd of {n} characters",
                                           hint="give one value per character (e.g. an (n, 2) array for `stick`)")
+                if isinstance(values, np.ndarray) and values.ndim == 2:  # (n, 2) rows as (x, y) pairs
+                    column = [tuple(row) for row in column]
                 columns[name] = column
-            return [{name: column[i] for name, column in columns.items()} for i in range(n)]
+            return _ColumnRows(columns)
         rows = list(inputs)
         if len(rows) != n:
             raise StatematchError(f"{len(rows)} input mappings for a crowd of {n} characters",
@@ -766,7 +876,18 @@ class Crowd:
         return rows
 
 
+class _ColumnRows:
+    """The per-character input mappings of a frame given as columns, each made when read."""
+
+    def __init__(self, columns: dict[str, list]) -> None:
+        self.columns = columns
+
+    def __getitem__(self, i: int) -> dict[str, Any]:
+        return {name: column[i] for name, column in self.columns.items()}
+
+
 _NO_STICK = (0.0, 0.0)
+_MISSING = object()  # no gait given (`Crowd._input_bits`)
 _EMPTY: dict = {}  # a frame's inputs when none are given (only read)
 
 

@@ -64,16 +64,25 @@ def _fresh(value, rng: random.Random):
     return value
 
 
-def _drive(graph, seed: int, frames: int = 600, fresh: bool = False, steady: bool = False) -> int:
+def _bits(inputs: dict) -> dict:
+    """An input mapping as its names and each value's type and bits (repr tells -0.0 from 0.0)."""
+    return {name: (type(v), tuple((type(x), repr(x)) for x in v) if type(v) is tuple else repr(v))
+            for name, v in inputs.items()}
+
+
+def _drive(graph, seed: int, frames: int = 600, fresh: bool = False, steady: bool = False,
+           many: bool = False) -> int:
     """One machine ticked plainly, one through QuietTicks, on the same held random inputs (with triggers,
     montage events and writes between ticks); every result and the machines' state agree. `fresh`: each
     frame's inputs made anew (equal, zeros of either sign) and ticked as a crowd does (`quiet_tick` on the
     frame's mapping as given, the full tick when it declines); `steady`: a `steady_tick` tried first, as a
-    crowd does (its result then the memo's)."""
+    crowd does (its result then the memo's); `many`: `steady_ticks` tried first where the inputs have last
+    frame's names and bits, as a crowd that compares every character's inputs at once does."""
     rng = random.Random(seed)
     plain, batched = StateMachine(graph), StateMachine(graph)
     quiet, memo = QuietTicks(), None
     steady_hits = 0
+    last_bits = None
     specs = [s for s in graph.variables.values()]
     held: dict = {}
     for k in range(frames):
@@ -98,7 +107,13 @@ def _drive(graph, seed: int, frames: int = 600, fresh: bool = False, steady: boo
         dt = rng.choice([1 / 60, 1 / 60, 1 / 60, 1 / 30, 0.0, 0.1])
         a = plain.tick(dt, dict(inputs))
         b = None
-        if steady and memo is not None and type(dt) is float and quiet.steady_tick(batched, memo, dt, inputs):
+        bits, last_bits = _bits(inputs), last_bits
+        if many and memo is not None and type(dt) is float and bits == last_bits \
+                and not quiet.steady_ticks([batched], [memo], [k], dt):
+            b = memo.result
+            steady_hits += 1
+        last_bits = bits
+        if b is None and steady and memo is not None and type(dt) is float and quiet.steady_tick(batched, memo, dt, inputs):
             b = memo.result
             steady_hits += 1
         if b is None and fresh and memo is not None:
@@ -113,7 +128,7 @@ def _drive(graph, seed: int, frames: int = 600, fresh: bool = False, steady: boo
         assert plain.values == batched.values and plain.time == batched.time, k
         assert [repr(v) for v in plain.values.values()] == [repr(v) for v in batched.values.values()], k
         assert plain._times == batched._times and plain._armed_at == batched._armed_at, k
-    return steady_hits if steady else quiet.quiet
+    return steady_hits if steady or many else quiet.quiet
 
 
 @pytest.mark.parametrize("path", GRAPHS, ids=lambda p: p.name)
@@ -148,6 +163,18 @@ def test_steady_ticks_tick_the_same(path):
     report = validate_graph_text(TIMED, "timed.yaml")
     assert sum(_drive(compile_report(report), seed, 1500, fresh=True, steady=True) for seed in range(3)) > 100
     assert sum(_drive(compile_report(report), seed, 1500, steady=True) for seed in range(3)) > 100
+
+
+@pytest.mark.parametrize("path", GRAPHS[:3], ids=lambda p: p.name)
+def test_steady_ticks_of_inputs_compared_at_once_tick_the_same(path):
+    """`steady_ticks` (a crowd's: the inputs' bits compared with last frame's by the caller, the machine's own
+    conditions checked there) tried first: the same results and state as plain ticks, writes, triggers and
+    montage events between frames included."""
+    graph = load_graph(path)
+    assert sum(_drive(graph, seed, fresh=True, many=True) for seed in range(3)) > 0
+    report = validate_graph_text(TIMED, "timed.yaml")
+    assert sum(_drive(compile_report(report), seed, 1500, fresh=True, many=True) for seed in range(3)) > 100
+    assert sum(_drive(compile_report(report), seed, 1500, many=True, steady=True) for seed in range(3)) > 100
 
 
 def test_a_quiet_tick_skips_the_guards():

@@ -142,3 +142,43 @@ def test_level_of_detail_evaluates_the_pose_at_a_lower_rate(demo_engine):
     for i in (1, 2):  # every 4th frame evaluated
         assert set(np.diff(evaluated[i]).tolist()) == {4}, evaluated[i]
     assert evaluated[1][0] % 4 != evaluated[2][0] % 4  # staggered
+
+
+@pytest.mark.parametrize("columns", [False, True], ids=["mappings", "columns"])
+def test_held_sticks_compared_at_once_move_as_separate_characters(demo_engine, columns):
+    """Held sticks of plain floats (rows or an (n, 2) column): the crowd compares every character's inputs
+    with last frame's at once and ticks the steady ones without looking at their mappings; machines written,
+    triggered or told of montage events between frames, and settings replaced, still move as separate
+    characters do."""
+    engine = demo_engine
+    n, frames, dt = 5, 240, 1.0 / 60.0
+    rng = np.random.default_rng(11)
+    sticks = np.zeros((n, 2))
+    crowd = engine.spawn_crowd(n)
+    alone = [engine.spawn() for _ in range(n)]
+    quiet_before = None
+    for k in range(frames):
+        change = rng.random(n) < 0.04  # a new held stick now and then (zero included, of either sign)
+        if change.any():
+            sticks[change] = rng.choice([0.0, -0.0, 0.4, -0.7, 1.0], size=(int(change.sum()), 2))
+        if k == 20:
+            quiet_before = crowd._quiet.quiet
+        if k in (60, 61, 130):  # touched between frames: a write, a trigger, a montage event
+            for g in (crowd.characters[1], alone[1]):
+                g.machine.set_variable("crouch", k == 60)
+            for g in (crowd.characters[3], alone[3]):
+                g.machine.fire("wave") if k != 130 else g.machine.montage_event("ended")
+        if k == 150:
+            for g in (crowd.characters[2], alone[2]):
+                g.character.settings = dataclasses.replace(g.character.settings, search_interval=0.05)
+        rows = [{"stick": (float(x), float(y))} for x, y in sticks]
+        together = crowd.update(dt, {"stick": sticks.copy()} if columns else rows)
+        for i in range(n):
+            single = alone[i].update(dt, rows[i])
+            assert crowd.characters[i].state == alone[i].state, (k, i)
+            assert crowd.characters[i].machine.time == alone[i].machine.time, (k, i)
+            assert crowd.characters[i].machine.values == alone[i].machine.values, (k, i)
+            assert np.max(np.abs(together[i].global_positions - single.global_positions)) <= 1e-6, (k, i)
+            assert [e["type"] for e in together[i].events] == [e["type"] for e in single.events], (k, i)
+    assert crowd._compared.all(), "every character's inputs were compared at once"
+    assert crowd._quiet.quiet - quiet_before > n * frames // 2, "most held frames tick steadily"

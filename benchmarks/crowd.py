@@ -2,7 +2,8 @@
 on the real database, against one graph character of the same run.
 
     python benchmarks/crowd.py [--graph graphs/character.yaml] [--sizes 1,100,1000,10000]
-                               [--lod-sizes 1000] [--character-updates 20000] [--json OUT]
+                               [--lod-sizes 1000] [--character-updates 20000] [--columns] [--clock cpu]
+                               [--json OUT]
 
 Every character gets its own input: the random-stick scenario at its own time offset (seeded), so the
 characters walk, run, stop and turn on different frames. Each crowd size runs `--character-updates / n`
@@ -26,6 +27,11 @@ three in ten and 0.25 for the rest (a crowd seen from one camera: few near, most
 4x less often on the regular interval and the pose evaluated every 1st / 2nd / 4th frame
 (`engine.runtime.crowd`'s module docstring), timed after the headline run of its size. A garbage collection
 runs before each timed run, so no crowd's freed objects are collected inside another run's timing.
+
+`--columns` gives the crowd its inputs as columns (`{"stick": (n, 2) array, "gait": [n names]}`, the same
+values) instead of n mappings; `--clock cpu` times with the process's CPU time instead of the wall clock
+(for a shared machine, where other processes' load skews wall times; both the crowd and the single
+character are timed with the same clock). The JSON records `input_form` and `clock`.
 """
 
 from __future__ import annotations
@@ -50,6 +56,14 @@ def crowd_inputs(script, n: int, frame: int, fps: float, shifts: np.ndarray) -> 
         now = (frame / fps + shifts[i]) % script.duration
         x = script.at(now).inputs
         out.append({"stick": x.stick, "gait": x.gait} if isinstance(x.gait, str) else {"stick": x.stick})
+    return out
+
+
+def as_columns(rows: list[dict]) -> dict:
+    """A frame's n input mappings as columns (the same values): an (n, 2) `stick` array, a `gait` list."""
+    out: dict = {"stick": np.array([r["stick"] for r in rows], dtype=np.float64)}
+    if all("gait" in r for r in rows):  # (a gait for every character or none)
+        out["gait"] = [r.get("gait") for r in rows]
     return out
 
 
@@ -81,9 +95,10 @@ def _profile(crowd, dt: float, inputs: list, n: int, top: int) -> str:
 
 
 def _tick_share(crowd, dt: float, inputs: list, clock) -> float:
-    """µs per crowd frame spent in the characters' machine ticks (`crowd._quiet`'s `steady_tick`,
-    `quiet_tick`, `full_tick` and `tick` where it has them: each machine's tick, steady, quiet or full, Python
-    per character), over further frames timed with wrappers."""
+    """µs per crowd frame spent in the characters' machine ticks (`crowd._quiet`'s `steady_ticks` (the
+    steady machines of a frame at once), `steady_tick`, `quiet_tick`, `full_tick` and `tick` where it has
+    them: each machine's tick, steady, quiet or full, Python per character), over further frames timed with
+    wrappers."""
     spent = [0.0]
 
     def timed(inner):
@@ -95,7 +110,7 @@ def _tick_share(crowd, dt: float, inputs: list, clock) -> float:
                 spent[0] += clock() - start
         return wrapper
     ticker = crowd._quiet
-    names = [name for name in ("steady_tick", "quiet_tick", "full_tick", "tick") if hasattr(ticker, name)]
+    names = [name for name in ("steady_ticks", "steady_tick", "quiet_tick", "full_tick", "tick") if hasattr(ticker, name)]
     for name in names:
         setattr(ticker, name, timed(getattr(ticker, name)))
     for item in inputs:
@@ -116,6 +131,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--character-updates", type=int, default=20000, help="character updates timed per size")
     parser.add_argument("--fps", type=float, default=60.0, help="update rate")
     parser.add_argument("--json", default=None, help="write the figures here")
+    parser.add_argument("--columns", action="store_true",
+                        help="give the crowd its inputs as columns (an (n, 2) stick array, a gait list) not n mappings")
+    parser.add_argument("--clock", choices=("wall", "cpu"), default="wall",
+                        help="time with the wall clock or the process's CPU time (steadier on a shared machine)")
     parser.add_argument("--profile", type=int, default=0,
                         help="also profile the largest crowd's frames (cProfile) and print this many top costs")
     args = parser.parse_args(argv)
@@ -131,7 +150,7 @@ def main(argv: list[str] | None = None) -> int:
     lod_sizes = [int(s) for s in args.lod_sizes.split(",") if s.strip() and int(s) in sizes]
     shifts = np.random.default_rng(0).uniform(0.0, script.duration, max(sizes))
     dt = 1.0 / args.fps
-    clock = time.perf_counter
+    clock = time.perf_counter if args.clock == "wall" else time.process_time
 
     hero = engine.spawn()
     single_inputs = [crowd_inputs(script, 1, k, args.fps, shifts)[0] for k in range(3600)]
@@ -163,6 +182,8 @@ def main(argv: list[str] | None = None) -> int:
     for n in sizes:
         frames = max(3, args.character_updates // n)
         inputs = [crowd_inputs(script, n, k, args.fps, shifts) for k in range(2 * frames + 1)]
+        if args.columns:
+            inputs = [as_columns(rows) for rows in inputs]
         start = clock()
         crowd = engine.spawn_crowd(n)
         spawn_s[str(n)] = clock() - start
@@ -236,7 +257,8 @@ def main(argv: list[str] | None = None) -> int:
             "spawn_crowd_s": spawn_s, "first_update_ms": first_ms, "p99_frame_ms": p99_ms, "max_frame_ms": max_ms,
             "load_s": load_s, "lod_per_character_us": lod_us, "lod_single_over_per_character": lod_ratio,
             "lod_searching_fraction": lod_searched,
-            "frames": engine.db.num_frames}, indent=2) + "\n", encoding="utf-8")
+            "frames": engine.db.num_frames, "input_form": "columns" if args.columns else "mappings",
+            "clock": args.clock}, indent=2) + "\n", encoding="utf-8")
     return 0
 
 

@@ -245,6 +245,9 @@ class Crowd:
         self._inputs = (np.zeros((n, 2)), np.zeros((n, 3)), np.full(n, -1, dtype=np.int64), np.zeros((n, 2)))
         self._arrays = True
         self._lock_params = np.zeros((n, len(ck.foot_lock_params(c0.settings.foot_lock, 1.0 / 60.0))))
+        # The kernels' scratch rows, made once (each call overwrites them before reading).
+        self._pre_scratch = ck.pre_search_scratch(len(self._future_times), self._features.shape[1])
+        self._post_scratch = ck.post_search_scratch(len(self._parents), self._leg_rows.shape[0])
         for i in range(n):
             self._refresh(i)
         # Every subset the graph's states can ask for, stacked now (not on a state's first entry), and the
@@ -785,7 +788,7 @@ class Crowd:
                       st.prev_dyaw, st.prev_vc, st.prev_rc, st.clock, st.search_timer, st.spike_timer,
                       st.started, st.range_index, st.time, st.root_pos, st.root_yaw,
                       desired_v, desired_yaw, traj_pos, traj_dir, traj_vel, reason, current, query,
-                      *ck.pre_search_scratch(samples, self._features.shape[1]))
+                      *self._pre_scratch)
         return desired_v, desired_yaw, traj_pos, traj_dir, traj_vel, reason, current, query
 
     def _post(self, dt, fast, reason, current, best, kept, cost, continuing, min_segment, jump_margin, cut,
@@ -817,7 +820,7 @@ class Crowd:
                        st.off_pos, st.off_vel, st.lock_state, st.lift_state, st.lift_pending, st.lift_active,
                        st.lift_watch, hold, jumped, jump_from_range, jump_to_time, range_ended,
                        out_rot, out_pos, out_global, root_rotation, db_frame, matched,
-                       *ck.post_search_scratch(joints, self._leg_rows.shape[0]))
+                       *self._post_scratch)
         if len(lod):
             self._held[0][lod], self._held[1][lod], self._held[2][lod] = out_rot[lod], out_pos[lod], out_global[lod]
         return (hold, jumped, jump_from_range, jump_to_time, range_ended, out_rot, out_pos, out_global,

@@ -7,8 +7,11 @@ on the real database, against one graph character of the same run.
 
 Every character gets its own input: the random-stick scenario at its own time offset (seeded), so the
 characters walk, run, stop and turn on different frames. Each crowd size runs `--character-updates / n`
-frames (at least 3) after one frame timed apart (`first_update_ms`, the first update after `spawn_crowd`:
-everyone searches; `spawn_crowd_s` is the spawn, which loads the crowd's compiled kernels); the figure
+frames (at least 5) after one frame timed apart (`first_update_ms`, the first update after `spawn_crowd`:
+everyone searches; `spawn_crowd_s` is the spawn, which loads the crowd's compiled kernels) and
+`--warmup-frames` untimed ones (the frames just after the start, when every machine still ticks in full
+and the characters leave their first clips together, are not a crowd's steady cost; their largest is
+`warmup_max_frame_ms`); the figure
 is the wall time of `crowd.update(dt, inputs)` (what a game calls per frame: n input mappings in, the
 crowd's outputs back — a CrowdOutputs whose FrameOutputs are made on first read, its `.frame` the arrays)
 divided by n (`p99_frame_ms` / `max_frame_ms`: over the timed frames — no hitch is a first update and a
@@ -130,6 +133,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="crowd sizes also run with the level of detail on (comma separated; empty: none)")
     parser.add_argument("--character-updates", type=int, default=20000, help="character updates timed per size")
     parser.add_argument("--fps", type=float, default=60.0, help="update rate")
+    parser.add_argument("--warmup-frames", type=int, default=5,
+                        help="untimed crowd frames after the first update, before the timed ones")
     parser.add_argument("--json", default=None, help="write the figures here")
     parser.add_argument("--columns", action="store_true",
                         help="give the crowd its inputs as columns (an (n, 2) stick array, a gait list) not n mappings")
@@ -174,14 +179,16 @@ def main(argv: list[str] | None = None) -> int:
     ticks: dict[str, float] = {}
     spawn_s: dict[str, float] = {}
     first_ms: dict[str, float] = {}
+    warm_ms: dict[str, float] = {}
     p99_ms: dict[str, float] = {}
     max_ms: dict[str, float] = {}
     lod_us: dict[str, float] = {}
     lod_ratio: dict[str, float] = {}
     lod_searched: dict[str, float] = {}
     for n in sizes:
-        frames = max(3, args.character_updates // n)
-        inputs = [crowd_inputs(script, n, k, args.fps, shifts) for k in range(2 * frames + 1)]
+        frames = max(5, args.character_updates // n)
+        warm = max(0, args.warmup_frames)
+        inputs = [crowd_inputs(script, n, k, args.fps, shifts) for k in range(2 * frames + 1 + warm)]
         if args.columns:
             inputs = [as_columns(rows) for rows in inputs]
         start = clock()
@@ -190,15 +197,20 @@ def main(argv: list[str] | None = None) -> int:
         start = clock()
         crowd.update(dt, inputs[0])
         first_ms[str(n)] = (clock() - start) * 1e3
+        warm_ms[str(n)] = 0.0
+        for k in range(1, warm + 1):  # (only their largest kept: a hitch there still shows)
+            t0 = clock()
+            crowd.update(dt, inputs[k])
+            warm_ms[str(n)] = max(warm_ms[str(n)], (clock() - t0) * 1e3)
         gc.collect()
         before = time_single()
         searches = 0
         took = np.zeros(frames)
         start = clock()
-        for k in range(1, frames + 1):
+        for k in range(warm + 1, warm + frames + 1):
             t0 = clock()
             outs = crowd.update(dt, inputs[k])
-            took[k - 1] = clock() - t0
+            took[k - warm - 1] = clock() - t0
             searches += int(outs.frame.searched.sum())
         per_character[str(n)] = (clock() - start) / (frames * n) * 1e6
         p99_ms[str(n)] = float(np.percentile(took, 99)) * 1e3
@@ -211,19 +223,20 @@ def main(argv: list[str] | None = None) -> int:
         for _ in outs:
             pass
         made[str(n)] = (clock() - start) / n * 1e6
-        ticks[str(n)] = _tick_share(crowd, dt, inputs[frames + 1:], clock) / n
+        ticks[str(n)] = _tick_share(crowd, dt, inputs[warm + frames + 1:], clock) / n
         if args.profile and n == max(sizes):
-            profile = _profile(crowd, dt, inputs[frames + 1:], n, args.profile)
+            profile = _profile(crowd, dt, inputs[warm + frames + 1:], n, args.profile)
         del crowd
         gc.collect()  # (the last crowd's objects freed now, not in a collection timed in the next run)
         if n in lod_sizes:  # the level of detail on, the same inputs, timed after the headline
             crowd = engine.spawn_crowd(n, importance=lod_importance(n))
-            crowd.update(dt, inputs[0])
+            for k in range(warm + 1):
+                crowd.update(dt, inputs[k])
             gc.collect()
             before = time_single()
             searches = 0
             start = clock()
-            for k in range(1, frames + 1):
+            for k in range(warm + 1, warm + frames + 1):
                 searches += int(crowd.update(dt, inputs[k]).frame.searched.sum())
             lod_us[str(n)] = (clock() - start) / (frames * n) * 1e6
             after = time_single()
@@ -254,7 +267,8 @@ def main(argv: list[str] | None = None) -> int:
             "per_character_us": per_character, "single_graph_character_us": single_us,
             "single_runs_us": singles, "single_over_per_character": ratio,
             "searching_fraction": searched, "frame_outputs_us": made, "machine_tick_us": ticks,
-            "spawn_crowd_s": spawn_s, "first_update_ms": first_ms, "p99_frame_ms": p99_ms, "max_frame_ms": max_ms,
+            "spawn_crowd_s": spawn_s, "first_update_ms": first_ms, "warmup_max_frame_ms": warm_ms,
+            "warmup_frames": args.warmup_frames, "p99_frame_ms": p99_ms, "max_frame_ms": max_ms,
             "load_s": load_s, "lod_per_character_us": lod_us, "lod_single_over_per_character": lod_ratio,
             "lod_searching_fraction": lod_searched,
             "frames": engine.db.num_frames, "input_form": "columns" if args.columns else "mappings",

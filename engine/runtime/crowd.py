@@ -332,17 +332,29 @@ class Crowd:
                         for s in found]):
                 return None
             sticks = np.array(found, dtype=np.float64).reshape(n, 2)
-        try:
-            code = np.array([codes.get(g, -1) for g in gaits], dtype=np.int64)
-        except TypeError:  # an unhashable gait: the characters' own checks name it
+        code = self._gait_code(gaits)
+        if code is None:
             return None
-        unknown = code < 0
-        if unknown.any():  # a gait name seen for the first time: known from the next frame on
-            for k in np.flatnonzero(unknown).tolist():
-                if type(gaits[k]) is str and len(codes) < 256:
-                    codes.setdefault(gaits[k], len(codes))
-        valid = (sizes == np.where(code != 0, 2, 1)) & ~unknown
+        valid = (sizes == np.where(code != 0, 2, 1)) & (code >= 0)
         return sticks, np.where(valid, code, -1)
+
+    def _gait_code(self, gaits: list) -> np.ndarray | None:
+        """Each gait's code in `_gait_codes` (a name seen for the first time gets the next; -1: not a name,
+        none or missing), or None for an unhashable gait (the characters' own checks name it)."""
+        codes = self._gait_codes
+        try:
+            distinct = set(gaits)
+        except TypeError:
+            return None
+        for value in distinct:
+            if type(value) is str and value not in codes and len(codes) < 256:
+                codes[value] = len(codes)
+        if len(distinct) == 1:
+            return np.full(len(gaits), codes.get(next(iter(distinct)), -1), dtype=np.int64)
+        if all(type(value) is str for value in distinct):  # names only: matched in numpy
+            names, where = np.unique(np.array(gaits), return_inverse=True)
+            return np.array([codes.get(name, -1) for name in names.tolist()], dtype=np.int64)[where.reshape(-1)]
+        return np.array([codes.get(g, -1) for g in gaits], dtype=np.int64)
 
     def _steady(self, same: np.ndarray, dt: float, ticks: list, fast_list: list) -> list[int]:
         """The steady characters of this frame (see `update`): inputs of last frame's bits (`same`), on the
@@ -857,19 +869,21 @@ class Crowd:
             self._held[0][i], self._held[1][i], self._held[2][i] = (out.local_rotations, out.local_positions,
                                                                    out.global_positions)
 
-    def _rows(self, inputs: Any) -> list[Mapping[str, Any] | None]:
+    def _rows(self, inputs: Any) -> "list[Mapping[str, Any] | None] | _ColumnRows":
+        """The frame's per-character input mappings (columns: made per character when read)."""
         n = len(self.characters)
         if inputs is None:
             return [None] * n
         if isinstance(inputs, Mapping):
             columns = {}
             for name, values in inputs.items():
-                column = values.tolist() if isinstance(values, np.ndarray) else list(values)
+                array = isinstance(values, np.ndarray)
+                column = (values if values.ndim == 2 else values.tolist()) if array else list(values)
                 if len(column) != n:
                     raise StatematchError(f"input {name!r} has {len(column)} values for a crowd of {n} characters",
                                           hint="give one value per character (e.g. an (n, 2) array for `stick`)")
-                if isinstance(values, np.ndarray) and values.ndim == 2:  # (n, 2) rows as (x, y) pairs
-                    column = [tuple(row) for row in column]
+                if array and values.ndim == 2:  # (n, 2) rows as (x, y) pairs, each made when read
+                    column = _Pairs(values)
                 columns[name] = column
             return _ColumnRows(columns)
         rows = list(inputs)
@@ -877,6 +891,16 @@ class Crowd:
             raise StatematchError(f"{len(rows)} input mappings for a crowd of {n} characters",
                                   hint="pass one mapping per character (or None), or a mapping of per-character columns")
         return rows
+
+
+class _Pairs:
+    """An (n, k) input column whose row i reads as a tuple of Python numbers (as `tolist` gives them)."""
+
+    def __init__(self, values: np.ndarray) -> None:
+        self.values = values
+
+    def __getitem__(self, i: int) -> tuple:
+        return tuple(self.values[i].tolist())
 
 
 class _ColumnRows:

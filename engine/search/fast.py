@@ -38,7 +38,7 @@ from engine.search.candidates import (
 )
 from engine.search.cost import channel_costs
 from engine.search.request import SearchRequest
-from engine.search.result import CONTINUE, JUMP, NO_CANDIDATE, PENDING, SearchResult, make_result
+from engine.search.result import CONTINUE, JUMP, NO_CANDIDATE, PENDING, PENDING_INDEX, SearchResult, make_result
 
 # Backends with a compiled single-request path.
 FAST_BACKENDS = ("bvh",)
@@ -262,8 +262,12 @@ def search_fast_batch(p: Plan, requests: list[SearchRequest], backend: str) -> l
     new, set_dict = object.__new__, object.__setattr__
     codes = _CODES
     # The kernel wrote each result's scalar fields (`kernels_numba.bvh_search_batch`): the loop only boxes them.
-    for i, (frame, code, left, evaluated, ri), (cost, cont_cost, time) in zip(
-            range(n), ints[:, :5].tolist(), floats[:, :3].tolist()):
+    # Column by column, and the pending source and index as two entries: every object a result allocates
+    # counts toward the collector's next pass, and a per-row list or tuple made the batch's collections cost as
+    # much as a third of its time (Bandai, 2,000 requests).
+    columns = (ints[:, 0].tolist(), ints[:, 1].tolist(), ints[:, 2].tolist(), ints[:, 3].tolist(),
+               ints[:, 4].tolist(), floats[:, 0].tolist(), floats[:, 1].tolist(), floats[:, 2].tolist(), range(n))
+    for frame, code, left, evaluated, ri, cost, cont_cost, time, i in zip(*columns):
         status, kept = codes[code]
         # The scalar fields now, the dicts on first read (`result.PENDING`, `_BatchExplain.explain`).
         r = new(SearchResult)
@@ -271,7 +275,7 @@ def search_fast_batch(p: Plan, requests: list[SearchRequest], backend: str) -> l
             "frame": frame, "status": status, "kept_current": kept, "cost": cost,
             "continuing_cost": None if cont_cost != cont_cost else cont_cost,
             "considered": frames, "candidates": left, "evaluated": evaluated,
-            "range_index": ri, "time": time, "backend": backend, PENDING: (source, i)})
+            "range_index": ri, "time": time, "backend": backend, PENDING: source, PENDING_INDEX: i})
         append(r)
     return out
 

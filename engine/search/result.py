@@ -114,12 +114,14 @@ def make_result(frame: int, status: str, kept_current: bool, cost: float, channe
 
 _NEW = object.__new__
 # A batch result (`fast.search_fast_batch`) leaves its dict fields (`channel_costs`, `bias`, `discarded`) out of
-# its instance dict and holds PENDING: (source, index) instead; the first read of any of them (or of the record
+# its instance dict and holds PENDING: source and PENDING_INDEX: index instead (two entries, not a tuple: one
+# object fewer per result for the garbage collector to count); the first read of any of them (or of the record
 # as a whole: equality, repr, asdict, copy, pickle) fills them from source.explain(index). A batch answers
 # thousands of queries whose callers read mostly frame, status and cost, and building three dicts per query
 # cost as much as half the compiled search; the record is the same to every reader (type, fields, equality,
 # repr, frozen; `vars` too once read).
 PENDING = "_pending"
+PENDING_INDEX = "_pending_index"
 _FIELDS = tuple(f.name for f in fields(SearchResult))
 
 
@@ -128,7 +130,7 @@ def _fill(r: SearchResult) -> None:
     pending = d.get(PENDING)
     if pending is None:
         return
-    values = pending[0].explain(pending[1])
+    values = pending.explain(d[PENDING_INDEX])
     # One new dict, in the field order an eager record has, swapped in whole (a reader never sees it half-built).
     object.__setattr__(r, "__dict__", {name: d[name] if name in d else values[name] for name in _FIELDS})
 

@@ -143,39 +143,17 @@ def _scan_block_ordered(xb, fb, s, X, p, qp, wp, bound, best, acc, m_min, b_min)
     d0 = 0
     d1 = min(_LEAF_FIRST, dims)
     while True:
-        # Two dimensions per pass over the frames (half the loop overhead, which dominates a 16-frame leaf); the
-        # pair's terms are added to a frame's sum together, a different rounding that `_shave` covers like the
-        # reordering.
-        d = d0
-        while d + 1 < d1:
-            qa = qp[d]
-            wa = wp[d]
-            qz = qp[d + 1]
-            wz = wp[d + 1]
+        for d in range(d0, d1):
+            qd = qp[d]
+            wd = wp[d]
             for k in range(k_count):
-                t = np.float64(xb[s, d, k]) - qa
-                u = np.float64(xb[s, d + 1, k]) - qz
-                acc[k] += wa * (t * t) + wz * (u * u)
-            d += 2
-        if d < d1:
-            qa = qp[d]
-            wa = wp[d]
-            for k in range(k_count):
-                t = np.float64(xb[s, d, k]) - qa
-                acc[k] += wa * (t * t)
+                t = np.float64(xb[s, d, k]) - qd
+                acc[k] += wd * (t * t)
         if d1 >= dims:
             break
-        if k_count == 16:
-            # The minimum as a tree of independent steps (a running minimum is 15 dependent ones).
-            a0 = min(min(acc[0], acc[1]), min(acc[2], acc[3]))
-            a1 = min(min(acc[4], acc[5]), min(acc[6], acc[7]))
-            a2 = min(min(acc[8], acc[9]), min(acc[10], acc[11]))
-            a3 = min(min(acc[12], acc[13]), min(acc[14], acc[15]))
-            lowest = min(min(a0, a1), min(a2, a3))
-        else:
-            lowest = acc[0]
-            for k in range(1, k_count):
-                lowest = min(lowest, acc[k])
+        lowest = acc[0]
+        for k in range(1, k_count):
+            lowest = min(lowest, acc[k])
         if _shave(m_min * lowest, b_min) > bound:
             return bound, best, 0
         d0 = d1

@@ -21,7 +21,7 @@ import numpy.typing as npt
 F32 = npt.NDArray[np.float32]
 I64 = npt.NDArray[np.int64]
 MAX_SUBSETS = 24  # the labels are bit masks (int32; 24 bits kept from when they were float32)
-RUNTIME_PROBE = 4  # cells the runtime scans per lookup (engine.runtime.learned_source.MEMBER_PROBE; a test checks)
+RUNTIME_PROBE = 4  # cells the runtime scans per lookup (engine.runtime.learned_source reads this constant)
 
 
 def _nearest(points: F32, queries: F32, chunk: int = 4096) -> I64:

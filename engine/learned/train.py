@@ -445,6 +445,9 @@ def train_model(db: Any, playback: Any, settings: LearnSettings = LearnSettings(
                                      db, x_np, z_np, settings, rng, book)
             arrays.update(membership_set(x_np, masks, book, settings.membership_error, seed=settings.seed,
                                          probes=probes))
+            # A set checked on stepped states too places them as the database does, so the runtime may cut
+            # a rollout at its first state out (engine.runtime.learned_source.MEMBER_RUN otherwise).
+            header = {**header, "membership_run": 1 if probes is not None and len(probes) else 2}
     return LearnedModel(header, decompressor_np, stepper_np, projector_np, arrays), reports, z_np
 
 

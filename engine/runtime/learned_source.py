@@ -36,6 +36,7 @@ from engine.database.model import MotionDatabase
 from engine.database.store import layout_from_json
 from engine.learned.inference import decode_rows, poses_from_rows, rollout, subset_index
 from engine.learned.kernels import buffer_arrays, leg_chains, leg_heights, nearest_labels
+from engine.learned.membership import RUNTIME_PROBE
 from engine.learned.model import LearnedModel, check_database
 from engine.motion.skeleton import Skeleton
 from engine.runtime.player import PLAYBACK_CACHE_KEY, PlaybackData
@@ -43,8 +44,10 @@ from engine.search.request import SearchRequest, _normalise_history
 from engine.search.result import CONTINUE, JUMP, SearchResult
 
 F32 = npt.NDArray[np.float32]
-MEMBER_RUN = 2  # consecutive states outside the subset that cut a rollout
-MEMBER_PROBE = 4  # membership cells scanned per state (engine.learned.membership)
+# Consecutive states outside the subset that cut a rollout, for a model whose header does not say
+# (`membership_run`): a set grown on the database's frames alone misplaces some stepped states, so a
+# state flickering out alone is not trusted; a set grown on stepper rollouts too is (its header says 1).
+MEMBER_RUN = 2
 CONTINUE_AHEAD_S = 0.4  # s of states a search that plays on steps ahead (later ones reuse them)
 _RANGE_NAMES: dict[int, tuple[str, ...]] = {}
 _NEW = object.__new__
@@ -124,6 +127,7 @@ class LearnedSource:
         # database frame (as the set tells it) leaves the active subset, so the character searches and
         # jumps back in, as lookup does where a subset's run ends.
         self._members = None
+        self._member_run = max(1, int(model.header.get("membership_run", MEMBER_RUN)))
         if "membership_features" in model.arrays:
             a = model.arrays
             d = a["membership_features"].shape[1]
@@ -324,16 +328,17 @@ class LearnedSource:
 
     def _inside(self, xs: F32, slot: int, keep: int = 2) -> int:
         """How many of a rollout's frames (features xs) to keep: those before the first state (after the
-        start) that begins `MEMBER_RUN` in a row whose nearest database frame, by the membership set, lies
-        outside the active subset (at least `keep`); every frame without a tag query or a membership set."""
+        start) that begins `membership_run` (the model header's, else MEMBER_RUN) in a row whose nearest
+        database frame, by the membership set, lies outside the active subset (at least `keep`); every frame without a tag query or a membership set."""
         if self._members is None or not self.model.subsets[slot] or len(xs) <= keep:
             return len(xs)
         members, labels, centroids, starts, scale, offset = self._members
         found = nearest_labels(np.ascontiguousarray(xs[1:], dtype=np.float32), members, labels, centroids,
-                               starts, MEMBER_PROBE, scale, offset)
+                               starts, RUNTIME_PROBE, scale, offset)
         out = (found & (1 << slot)) == 0
-        if MEMBER_RUN > 1:  # only where the state stays out: a frame flickering out alone does not count
-            out = np.convolve(out, np.ones(MEMBER_RUN), "full")[MEMBER_RUN - 1:] >= MEMBER_RUN
+        run = self._member_run
+        if run > 1:  # only where the state stays out: a frame flickering out alone does not count
+            out = np.convolve(out, np.ones(run), "full")[run - 1:] >= run
         first = np.flatnonzero(out)
         return max(keep, int(first[0]) + 1) if len(first) else len(xs)
 

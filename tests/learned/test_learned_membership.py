@@ -109,8 +109,22 @@ def test_too_many_subsets_for_the_set_is_refused_before_training(torch, demo_db,
     assert not logged  # nothing trained
 
 
-def test_the_set_is_grown_with_the_runtimes_own_cell_scan():
-    from engine.learned.membership import RUNTIME_PROBE
-    from engine.runtime.learned_source import MEMBER_PROBE
+def test_the_runtime_cuts_at_the_run_the_models_header_names(torch, demo_db, tiny_settings):
+    from engine.learned.train import train_model
+    from engine.runtime.learned_source import MEMBER_RUN, LearnedSource
+    from engine.runtime.player import playback_data
 
-    assert RUNTIME_PROBE == MEMBER_PROBE
+    grown = train_model(demo_db, playback_data(demo_db), tiny_settings(iterations=2, subsets=QUERIES),
+                        log=lambda s: None)[0]
+    frames_only = train_model(demo_db, playback_data(demo_db),
+                              tiny_settings(iterations=2, subsets=QUERIES, membership_probes=0), log=lambda s: None)[0]
+    assert grown.header["membership_run"] == 1 and frames_only.header["membership_run"] == MEMBER_RUN == 2
+    # A rollout of walk frames with one idle frame among them, as the set places them.
+    x = np.asarray(demo_db.features, dtype=np.float32)
+    labels = _labels(grown.arrays, x, 4)
+    walk_bit, slot = 1 << QUERIES.index("walk"), QUERIES.index("walk")
+    inside, outside = np.flatnonzero(labels & walk_bit), np.flatnonzero(labels & walk_bit == 0)
+    xs = x[[inside[0], inside[1], outside[0], inside[2], inside[3], inside[4]]]
+    assert LearnedSource(grown, demo_db)._inside(xs, slot) == 2  # the two states before the first out
+    unset = replace(grown, header={k: v for k, v in grown.header.items() if k != "membership_run"})
+    assert LearnedSource(unset, demo_db)._inside(xs, slot) == len(xs)  # one state out alone is not a run of 2

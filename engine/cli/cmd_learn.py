@@ -42,8 +42,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="frames per tag subset the learned runtime snaps jumps onto (default 512; 0: none, and no "
                              "membership set)")
     parser.add_argument("--membership-error", type=float, default=0.002,
-                        help="share of frames the membership set (which keeps rollouts inside the active tag "
-                             "subset) may misplace (default 0.002; 0: no set)")
+                        help="share of its checked points (every frame and each probe state) the membership set "
+                             "(which keeps rollouts inside the active tag subset) may misplace (default 0.002; "
+                             "0: no set)")
     parser.add_argument("--world-velocity-weight", type=float, default=1.0,
                         help="decompressor loss weight on the joints' world-space velocities, root motion composed "
                              "in, the feet counted twice (default 1.0; what keeps planted feet still on turns)")

@@ -47,8 +47,8 @@ class MetricSettings:
     clip_moving_speed: float = 0.1  # m/s: played clips slower than this have no travel direction to score
     direction_tolerance: float = math.radians(30.0)  # rad: a played direction this close complies
     # s: a played clip's travel direction is its root velocity averaged over this centred window inside its
-    # range (the window of the database's `moving_*` tags), so a walk's hip sway within a step is not a
-    # change of travel; 0 reads the frame's own root velocity
+    # range (the default window of the database's `moving_*` tags, not read from a manifest), so a walk's
+    # hip sway within a step is not a change of travel; 0 reads the frame's own root velocity
     direction_window_s: float = 0.5
 
 

@@ -58,9 +58,9 @@ class LearnSettings:
     projector_width: int = 256
     projector_layers: int = 4
     codebook_size: int = 512  # frames per subset kept as the projector's snapping targets (0: none)
-    membership_error: float = 0.002  # share of frames the membership set may misplace (0: no set)
+    membership_error: float = 0.002  # share of its checked points (frames and probe states) the membership set may misplace (0: no set)
     membership_probes: int = 1024  # stepper rollouts the membership set is also checked on (0: frames only)
-    membership_probe_frames: int = 24  # states per probe rollout
+    membership_probe_frames: int = 24  # states per probe rollout (24: the 0.4 s a learned search steps ahead, at 60 Hz)
     batch_size: int = 64
     learning_rate: float = 1e-3
     budget_s: dict[str, float] = field(default_factory=lambda: {s: 60.0 for s in STAGES})
@@ -320,8 +320,12 @@ def train_model(db: Any, playback: Any, settings: LearnSettings = LearnSettings(
         decompressor_np = init.decompressor
         compressor_np = Mlp(tuple((init.arrays[f"compressor.{i}.weight"], init.arrays[f"compressor.{i}.bias"])
                                   for i in range(len(init.header["layers_compressor"]))))
-        z_np = compressor_np((y_np - y_mean) / y_std).astype(np.float32)
+        # (The init model's pose normalisation, which its compressor and decompressor were trained in; the
+        # same as this run's for the same database and pose vectors.)
         y_mean, y_std = init.arrays["y_mean"], init.arrays["y_std"]
+        z_np = compressor_np((y_np - y_mean) / y_std).astype(np.float32)
+        space = _PoseSpace(torch, parents, torch.from_numpy(np.asarray(y_mean, dtype=np.float32)),
+                           torch.from_numpy(np.asarray(y_std, dtype=np.float32)), float(db.fps))
     z_mean = z_np.mean(0).astype(np.float32)
     z_scale = np.maximum(z_np.std(0), 1e-3).astype(np.float32)
     state_np = np.concatenate([x_np / x_scale, (z_np - z_mean) / z_scale], axis=1).astype(np.float32)

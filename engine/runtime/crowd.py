@@ -158,6 +158,7 @@ class Crowd:
         self._glue: list[Any] = [None] * n
         self._glue_ok = np.zeros(n, dtype=np.bool_)  # glue[i] holds last frame's stick bits (a steady candidate)
         self._last_bits: tuple | None = None  # last frame's `_input_bits`
+        self._frame_bits: tuple | None = None  # this frame's, until its update finishes
         self._compared = np.zeros(n, dtype=np.bool_)  # `_same_inputs`' characters compared at once
         self._gait_codes: dict[Any, int] = {_MISSING: 0, None: 1}  # gait name -> code in `_input_bits`
         self.importance = np.ones(n)
@@ -298,7 +299,9 @@ class Crowd:
         form); None where not every character's are mappings with a stick of two plain floats (each
         character is then compared on its own, `QuietTicks.steady_tick`, as are those not `_compared`)."""
         bits = self._input_bits(inputs, rows)
-        last, self._last_bits = self._last_bits, bits
+        # (Kept as last frame's only once this frame's update has finished: a frame that raises part-way
+        # leaves some characters' memos behind its inputs, and the next frame then compares them one by one.)
+        last, self._last_bits, self._frame_bits = self._last_bits, None, bits
         if bits is None or last is None:
             return None
         sticks, sig = bits
@@ -350,11 +353,11 @@ class Crowd:
             if type(value) is str and value not in codes and len(codes) < 256:
                 codes[value] = len(codes)
         if len(distinct) == 1:
-            return np.full(len(gaits), codes.get(next(iter(distinct)), -1), dtype=np.int64)
+            return np.full(len(gaits), _code_of(codes, next(iter(distinct))), dtype=np.int64)
         if all(type(value) is str for value in distinct):  # names only: matched in numpy
             names, where = np.unique(np.array(gaits), return_inverse=True)
             return np.array([codes.get(name, -1) for name in names.tolist()], dtype=np.int64)[where.reshape(-1)]
-        return np.array([codes.get(g, -1) for g in gaits], dtype=np.int64)
+        return np.array([_code_of(codes, g) for g in gaits], dtype=np.int64)
 
     def _steady(self, same: np.ndarray, dt: float, ticks: list, fast_list: list) -> list[int]:
         """The steady characters of this frame (see `update`): inputs of last frame's bits (`same`), on the
@@ -715,6 +718,7 @@ class Crowd:
         if frame is None:
             frame = _frame_of(outputs)
         self.stepped_in_arrays = int(fast.sum())
+        self._last_bits, self._frame_bits = self._frame_bits, None
         return CrowdOutputs(frame)
 
     def _finish(self, dt, fast, ticks, reason, current, best, kept, cost, continuing, min_segment, jump_margin,
@@ -914,6 +918,14 @@ class _ColumnRows:
 
 
 _NO_STICK = (0.0, 0.0)
+
+
+def _code_of(codes: dict[Any, int], gait: Any) -> int:
+    """A gait's code in `codes`: -1 for anything but a plain str, None or missing (a str subclass such as
+    numpy's str_ equals its name, but the characters' own input checks coerce it, so it is not steady)."""
+    return codes.get(gait, -1) if type(gait) is str or gait is None or gait is _MISSING else -1
+
+
 _MISSING = object()  # no gait given (`Crowd._input_bits`)
 _EMPTY: dict = {}  # a frame's inputs when none are given (only read)
 

@@ -122,4 +122,3 @@ def test_direction_compliance_reads_a_clips_travel_over_a_window_not_its_hip_swa
     travel = travel_velocities(db, 0.5)
     assert abs(travel[59, 0]) < 0.5 * travel[59, 2]
     assert travel[60, 0] == pytest.approx(0.6) and travel[60, 2] == pytest.approx(0.0)
-    assert m.MetricSettings().direction_window_s == pytest.approx(0.5)

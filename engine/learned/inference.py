@@ -64,6 +64,22 @@ def decode_rows(model: LearnedModel, x: npt.ArrayLike, z: npt.ArrayLike) -> F64:
     return y
 
 
+def decode_each(model: LearnedModel, x: npt.ArrayLike, z: npt.ArrayLike) -> F64:
+    """`decode_rows`, every row through the compiled forward pass (`kernels.mlp_rows`) at any batch size:
+    a row's pose vector is then the same bits however many rows are decoded with it (BLAS's batched
+    product is not), so a buffer decoded a few states at a time equals one decoded at once."""
+    from engine.learned.kernels import mlp_rows
+
+    x = np.atleast_2d(np.asarray(x, dtype=np.float32))
+    z = np.atleast_2d(np.asarray(z, dtype=np.float32))
+    flat, meta = model.decompressor.packed
+    rows = np.ascontiguousarray(np.concatenate([x, z], axis=-1))
+    y = mlp_rows(rows, flat, meta, np.empty((len(rows), int(meta[-1, 2])), dtype=np.float32)).astype(np.float64)
+    y *= model.arrays["y_std"]
+    y += model.arrays["y_mean"]
+    return y
+
+
 def poses_from_rows(model: LearnedModel, y: F64) -> DecodedPoses:
     """The poses of pose vectors (N, Y) (`decode_rows`): quaternions, positions, root motion, contacts."""
     j = int(model.header["num_joints"])

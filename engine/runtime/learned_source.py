@@ -3,24 +3,26 @@
 `Character(db_or_model, learned=model)` hands its search to `LearnedSource.search`. The character keeps
 playing a *database* as always — intent, trajectory, search timing, inertialization, time warping, root
 motion, sync, foot locks and montages are untouched — but the database it plays is a short buffer this
-source generates: at every search the stepper rolls out the current (features, latent) state for
-`horizon` frames (range 0, the continuation; a search that plays on while two search intervals of
-states lie ahead leaves the buffer as it is) and, when the projector's answer for the query (in the
+source generates: at every search the stepper rolls out the current (features, latent) state as far as
+the character can play before the next search and one interval more (range 0, the continuation; a
+search that plays on while the buffer still reaches the next search leaves it as it is) and, when the projector's answer for the query (in the
 active state's subset, snapped onto the model's subset codebook: a real frame of that subset) costs
-less than continuing, rolls that out too (range 1, the jump target); anchored (`model.anchored()`), playing
+less than continuing, rolls that out too, as far as the next search (range 1, the jump target); anchored (`model.anchored()`), playing
 on restarts from the subset's codebook frame nearest to the shown state at every search. Under a tag
 query each rollout ends where its states leave the subset (two in a row whose nearest database frame,
 as the model's membership set tells it, lies outside), so the character searches there and jumps back
 in, as lookup does where a subset's run ends. The
-decompressor turns every buffered state into a pose, root motion and contacts. No animation database
+decompressor turns every buffered state into a pose, root motion and contacts, row by row (a state's pose
+is the same bits however many states are decoded with it). No animation database
 and no torch are needed; with a database given, each output frame also reports the database frame
 nearest to its features (`db_frame`, range and time), which is how tag compliance is measured.
 
 `DecompressorSource` is the middle mode of the seed talk's table (`Character(db, learned=
 DecompressorOnly(model))`): the database's features, tags and rule masks stay and the lookup search runs
-on them as always, but no pose is stored: each search decompresses the frames it will play (the answer's
-next `horizon` frames, from the stored features and the model's per-frame latents) into the same kind of
-buffer. Playing on never leaves the active subset: a buffer ends at the subset run's last frame.
+on them as always, but no pose is stored: a search decompresses the frames it will play (the answer's
+frames up to the next search, the shown frame's one interval more when it plays on; from the stored
+features and the model's per-frame latents) into the same kind of buffer, and keeps the buffer when it
+plays on while that still reaches the next search. Playing on never leaves the active subset: a buffer ends at the subset run's last frame.
 """
 
 from __future__ import annotations
@@ -34,7 +36,7 @@ import numpy.typing as npt
 
 from engine.database.model import MotionDatabase
 from engine.database.store import layout_from_json
-from engine.learned.inference import decode_rows, poses_from_rows, rollout, subset_index
+from engine.learned.inference import decode_each, decode_rows, poses_from_rows, rollout, subset_index
 from engine.learned.kernels import buffer_arrays, leg_chains, leg_heights, nearest_labels
 from engine.learned.membership import RUNTIME_PROBE
 from engine.learned.model import LearnedModel, check_database
@@ -48,7 +50,11 @@ F32 = npt.NDArray[np.float32]
 # (`membership_run`): a set grown on the database's frames alone misplaces some stepped states, so a
 # state flickering out alone is not trusted; a set grown on stepper rollouts too is (its header says 1).
 MEMBER_RUN = 2
-CONTINUE_AHEAD_S = 0.4  # s of states a search that plays on steps ahead (later ones reuse them)
+# A search steps (and decodes) only the states the character can reach before the next regular search
+# (search_interval + this margin, for time warping's faster rates and a longer frame); playing on extends
+# the buffer by one more search interval, so the search after keeps it. A player that still gets to the end
+# of a range the stepper could go on with (a search skipped, a long frame) has it extended there.
+REACH_MARGIN_S = 0.05
 _RANGE_NAMES: dict[int, tuple[str, ...]] = {}
 _NEW = object.__new__
 _RESULT_FIELDS = tuple(f.name for f in fields(SearchResult))
@@ -81,8 +87,8 @@ class LearnedSource:
     """Generates the buffer the character plays, from the learned model (see the module docstring).
 
     model: the LearnedModel; db: the database it was trained on (optional: only for reporting the
-    nearest database frame of each output frame); horizon_s: seconds each rollout covers (longer than
-    the search interval, so a search is due before the buffer ends).
+    nearest database frame of each output frame); horizon_s: seconds the buffer the character starts on
+    covers (later ones reach the next search: `reach`).
     """
 
     def __init__(self, model: LearnedModel, db: MotionDatabase | None = None, horizon_s: float = 0.2) -> None:
@@ -99,7 +105,7 @@ class LearnedSource:
         self.report_db = db
         self.fps = float(header["fps"])
         self.frames = max(4, int(math.ceil(horizon_s * self.fps)) + 2)
-        self.ahead = max(self.frames, int(math.ceil(CONTINUE_AHEAD_S * self.fps)) + 2)
+        self._open: set[int] = set()  # the buffer's ranges that end only because no more was stepped
         self.layout = layout_from_json(header["feature_layout"])
         self.mean = np.asarray(header["feature_mean"], dtype=np.float32)
         self.scale = np.asarray(header["feature_scale"], dtype=np.float32)
@@ -144,6 +150,7 @@ class LearnedSource:
         d = model.num_features
         start = model.arrays["start"]
         self.db = self._buffer([rollout(model, start[:d], start[d:], self.frames)])
+        self._open = {0}
 
     def _buffer(self, parts: list[tuple[Any, ...]]) -> MotionDatabase:
         """A small database of the rolled-out states (one range per part) with its playback arrays.
@@ -156,7 +163,7 @@ class LearnedSource:
         todo = [(i, 0 if k is None else len(k)) for i, k in enumerate(known)]
         todo = [(i, a) for i, a in todo if a < len(parts[i][0])]
         if todo:
-            fresh = decode_rows(self.model, np.concatenate([parts[i][0][a:] for i, a in todo]),
+            fresh = decode_each(self.model, np.concatenate([parts[i][0][a:] for i, a in todo]),
                                 np.concatenate([parts[i][1][a:] for i, a in todo]))
             at = 0
             for i, a in todo:
@@ -228,6 +235,14 @@ class LearnedSource:
                                  features=bx, feature_scale=self.scale, feature_mean=self.mean)
         return planted_heights(frames, legs)
 
+    def reach(self, character: Any) -> tuple[int, int]:
+        """The states from the shown one on that a search needs: those the character can reach before the
+        next regular search (search_interval + REACH_MARGIN_S, and a frame to blend towards), and those
+        a search that plays on generates (one search interval more, so the next search keeps them)."""
+        interval = float(character.settings.search_interval)
+        reach = int(math.ceil((interval + REACH_MARGIN_S) * self.fps)) + 2
+        return reach, reach + int(math.ceil(interval * self.fps))
+
     def _shown(self, character: Any) -> tuple[int, float]:
         """The buffer frame the character shows now and the time it is past that frame."""
         data = character.data
@@ -241,6 +256,13 @@ class LearnedSource:
         buffer: the character plays on from range 0 at the same pose, or jumps to range 1."""
         shown, frac = self._shown(character)
         x_cur, z_cur = self.x[shown], self.z[shown]
+        reach, more = self.reach(character)
+        r_shown = int(self.db.range_of_frame[shown])
+        stop = int(self.db.ranges[r_shown][1])
+        # At the end of a range the stepper could have gone on with (not cut where it left the subset), the
+        # character had played on: this search plays on too unless the projector's answer is better.
+        extended = (request.current_frame is None and self._started and request.tags == self._tags
+                    and r_shown in self._open and shown >= stop - 2)
         key = request.tags
         slot = self._subset.get(key)
         if slot is None:
@@ -254,7 +276,7 @@ class LearnedSource:
         projected = float(((xp - q) ** 2).sum())
         settings = request.settings
         continuing = float(((x_cur - q) ** 2).sum()) + float(settings.continuing_pose_bias)
-        jump = (not self._started or key != self._tags or request.current_frame is None
+        jump = (not self._started or key != self._tags or (request.current_frame is None and not extended)
                 or projected < continuing - float(settings.selection_threshold))
         self._started, self._tags = True, key
         if not jump and self.anchored and self._book is not None:
@@ -266,21 +288,25 @@ class LearnedSource:
             a = int(np.argmin(((states - cur) ** 2).sum(1)))
             xp, zp, jump = sx[a].astype(np.float32), sz[a], True
         if not jump:
-            # Playing on: while the buffer holds enough states ahead (two search intervals), it stays as it
-            # is (the stepper's states do not depend on when they are stepped); else it is extended.
-            stop = int(self.db.ranges[int(self.db.range_of_frame[shown])][1])
-            if (stop - 1 - shown - frac * self.fps) / self.fps >= 2.0 * float(character.settings.search_interval):
+            # Playing on: while the buffer holds the states the character can reach before the next search,
+            # it stays as it is (the stepper's states do not depend on when they are stepped); else it is
+            # extended by one more search interval.
+            if stop - shown >= reach and not extended:
                 return _result(
                     frame=shown, status=CONTINUE, kept_current=True, cost=continuing, channel_costs={}, bias={},
                     continuing_cost=continuing, considered=1, candidates=1, evaluated=1, discarded={},
                     range_index=int(character.range_index), time=float(character.time), backend="learned")
         # Range 0 plays on from the shown frame: the buffer's own states from there on, extended by the
         # stepper (a jump only needs its first two frames, for the inertialization); range 1 is the jump's.
-        parts = [self._continuation(shown, 2 if jump else self.ahead, slot)]
+        parts = [self._continuation(shown, 2 if jump else more, slot)]
+        open_ = set() if jump else ({0} if len(parts[0][0]) == more else set())
         if jump:
-            xs, zs = rollout(self.model, xp, zp, self.ahead)
+            xs, zs = rollout(self.model, xp, zp, reach)
             n = self._inside(xs, slot)
             parts.append((xs[:n], zs[:n]))
+            if n == reach:
+                open_ = {1}
+        self._open = open_
         self._install(character, self._buffer(parts))
         character.range_index, character.time = 0, frac
         frame = len(parts[0][0]) if jump else 0  # range 1 starts where range 0 ends
@@ -395,20 +421,25 @@ class DecompressorSource(LearnedSource):
         self._chains: dict[Any, Any] = {}
         self._clock = 0.0
         self._origin = np.zeros(0, dtype=np.int64)
-        self.db = self._window([int(db.ranges[0][0])], None)
+        self._open: set[int] = set()
+        self._window_tags: Any = None
+        self.db = self._window([int(db.ranges[0][0])], None, [self.frames])
 
-    def _window(self, firsts: list[int], tags: Any) -> MotionDatabase:
-        """The buffer of the frames from each of `firsts` on (one range each, `frames` long at most, cut at
+    def _window(self, firsts: list[int], tags: Any, lengths: list[int]) -> MotionDatabase:
+        """The buffer of the frames from each of `firsts` on (one range each, `lengths` long at most, cut at
         the database range's end and at the end of the subset run that holds it)."""
         parts, origin = [], []
         ends = self._subset_run_ends(tags)
         # the pose vectors already decoded: the current buffer's, by database frame (reused as a prefix)
         held = {int(g): i for i, g in enumerate(self._origin)} if len(self._origin) else {}
-        for f in firsts:
-            stop = min(f + self.frames, int(self._stops[f]))
+        self._open, self._window_tags = set(), tags
+        for r, (f, length) in enumerate(zip(firsts, lengths)):
+            stop = min(f + length, int(self._stops[f]))
             if ends is not None and ends[f] >= 0:
                 stop = min(stop, int(ends[f]) + 1)
             stop = max(stop, f + 2) if f + 2 <= int(self._stops[f]) else max(stop, f + 1)
+            if stop == f + length:  # cut only by its length: the character may play on past its end
+                self._open.add(r)
             at, n = held.get(f), 0
             while at is not None and f + n < stop and held.get(f + n) == at + n:
                 n += 1
@@ -441,7 +472,12 @@ class DecompressorSource(LearnedSource):
 
         shown, frac = self._shown(character)
         now = int(self._origin[shown])
-        nxt = now if request.current_frame is not None else None  # lookup's continuation: the shown frame
+        reach, more = self.reach(character)
+        r_shown = int(self.db.range_of_frame[shown])
+        stop = int(self.db.ranges[r_shown][1])
+        # (at the end of a window cut only by its length the character had played on: lookup may still)
+        extended = request.current_frame is None and r_shown in self._open and shown >= stop - 2
+        nxt = now if request.current_frame is not None or extended else None  # lookup's continuation
         clock = float(character.clock)
         keep_s = float(request.settings.reselect_history_s)
         self._history = [(f, t) for f, t in self._history if clock - t < keep_s]
@@ -456,8 +492,15 @@ class DecompressorSource(LearnedSource):
         jump = not found.kept_current and best != nxt
         if jump:
             self._history.append((best, clock))
-        # Range 0 plays on from the shown frame (a jump's inertialization starts there); range 1 is the answer.
-        self._install(character, self._window([now, best] if jump else [now], request.tags))
+        if not jump and not extended and request.tags == self._window_tags and stop - shown >= reach:
+            # Playing on with the frames the character can reach before the next search already in the buffer:
+            # it stays as it is.
+            return _replaced(found, frame=shown, kept_current=True, status=CONTINUE,
+                             range_index=int(character.range_index), time=float(character.time))
+        # Range 0 plays on from the shown frame (a jump's inertialization starts there: its first two frames);
+        # range 1 is the answer. Playing on, the window covers one more search interval (the next search keeps it).
+        self._install(character, self._window([now, best] if jump else [now], request.tags,
+                                              [2, reach] if jump else [more]))
         character.range_index, character.time = 0, frac
         target = int(self.db.ranges[1][0]) if jump else 0
         return _replaced(found, frame=target, kept_current=not jump, status=JUMP if jump else CONTINUE,

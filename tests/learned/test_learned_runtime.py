@@ -124,29 +124,34 @@ def test_the_demo_graph_runs_learned_with_a_model_trained_for_it(torch, demo_db,
     assert '"compare"' in (out / "index.html").read_text(encoding="utf-8")
 
 
-def test_a_search_that_plays_on_keeps_a_buffer_with_two_intervals_ahead(random_model, demo_db):
-    """A playing-on search leaves the buffer as it is while it holds two search intervals of states
-    ahead (the stepper's states do not depend on when they are stepped), and extends it otherwise."""
+def test_a_search_that_plays_on_keeps_a_buffer_that_reaches_the_next_search(random_model, demo_db):
+    """A playing-on search leaves the buffer as it is while it holds the states the character can reach
+    before the next search (the stepper's states do not depend on when they are stepped), and otherwise
+    extends it by one more search interval; a jump steps only those reachable states."""
     from engine.runtime.character import Character
 
     c = Character(demo_db, learned=random_model)
-    source, interval = c._learned, c.settings.search_interval
-    kept = extended = 0
+    source = c._learned
+    kept = extended = jumped = 0
     for k in range(600):
         before = source.db
-        shown, frac = source._shown(c)
-        ahead = (int(before.ranges[int(before.range_of_frame[shown])][1]) - 1 - shown - frac * source.fps) / source.fps
+        shown, _ = source._shown(c)
+        held = int(before.ranges[int(before.range_of_frame[shown])][1]) - shown
+        reach, more = source.reach(c)
         out = c.update(1 / 60, {"stick": (np.sin(k / 50), 0.5)})
         if out.searched and not out.jumped:
             if source.db is before:
                 kept += 1
-                assert ahead >= 2 * interval - 1e-6
+                assert held >= reach
             else:
                 extended += 1
-                assert ahead < 2 * interval  # extended only when short, then to the whole look-ahead
-                stop = int(source.db.ranges[0][1])
-                assert stop >= source.ahead - 1
-    assert kept > 0, (kept, extended)
+                assert held < reach  # extended only when short, then by one more search interval
+                assert int(source.db.ranges[0][1]) == more
+        elif out.jumped and k > 0:
+            jumped += 1
+            assert len(source.db.ranges) == 2 and int(source.db.ranges[1][1] - source.db.ranges[1][0]) == reach
+    assert kept > 0 and extended > 0 and jumped > 0, (kept, extended, jumped)
+    assert reach < 14  # a third to a half of the 0.4 s the stepper rolled out before
 
 
 def test_learned_runs_keep_lookups_kinematic_contacts_and_swing_lift(tiny, demo_db):

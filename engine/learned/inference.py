@@ -99,15 +99,35 @@ def step(model: LearnedModel, x: F32, z: F32) -> tuple[F32, F32]:
     return xs[1], zs[1]
 
 
-def rollout(model: LearnedModel, x: F32, z: F32, frames: int) -> tuple[F32, F32]:
+def rollout(model: LearnedModel, x: F32, z: F32, frames: int, states: bool = False):
     """`frames` states from (x, z) on (the first is (x, z) itself): (frames, D), (frames, L); a batch of
-    starts (B, D), (B, L) rolls out together to (frames, B, D), (frames, B, L)."""
+    starts (B, D), (B, L) rolls out together to (frames, B, D), (frames, B, L). With `states`, also the
+    stepper's normalised states (frames, ..., D + L), from which `resume` goes on exactly as this would."""
     x, z = np.asarray(x, dtype=np.float32), np.asarray(z, dtype=np.float32)
     sx, zm, sz = model.arrays["x_scale"], model.arrays["z_mean"], model.arrays["z_scale"]
     d = model.num_features
-    states = np.empty((frames,) + x.shape[:-1] + (d + z.shape[-1],), dtype=np.float32)
-    states[0, ..., :d] = x / sx
-    states[0, ..., d:] = (z - zm) / sz
+    held = np.empty((frames,) + x.shape[:-1] + (d + z.shape[-1],), dtype=np.float32)
+    held[0, ..., :d] = x / sx
+    held[0, ..., d:] = (z - zm) / sz
+    xs, zs = _stepped(model, held)
+    xs[0], zs[0] = x, z
+    return (xs, zs, held) if states else (xs, zs)
+
+
+def resume(model: LearnedModel, state: F32, frames: int) -> tuple[F32, F32, F32]:
+    """`frames` states on from one normalised state (a `rollout(..., states=True)` row, the first
+    returned), stepped exactly as the rollout it came from would have gone on: (xs, zs, states)."""
+    held = np.empty((frames,) + state.shape, dtype=np.float32)
+    held[0] = state
+    xs, zs = _stepped(model, held)
+    return xs, zs, held
+
+
+def _stepped(model: LearnedModel, states: F32) -> tuple[F32, F32]:
+    """Fill normalised states[1:] from states[0] (the stepper, in place) and return them de-normalised."""
+    sx, zm, sz = model.arrays["x_scale"], model.arrays["z_mean"], model.arrays["z_scale"]
+    d = model.num_features
+    frames = len(states)
     # Kept within the data's bounds (plus a margin): a long rollout can wander, never run away.
     lo, hi = model.arrays.get("state_lo"), model.arrays.get("state_hi")
     clip = lo is not None and hi is not None
@@ -119,7 +139,6 @@ def rollout(model: LearnedModel, x: F32, z: F32, frames: int) -> tuple[F32, F32]
         flat, meta = model.stepper.packed
         step_rollout(states.reshape(frames, -1, states.shape[-1]), flat, meta, lo, hi, clip)
     xs, zs = states[..., :d] * sx, states[..., d:] * sz + zm
-    xs[0], zs[0] = x, z
     return xs.astype(np.float32), zs.astype(np.float32)
 
 

@@ -36,7 +36,7 @@ import numpy.typing as npt
 
 from engine.database.model import MotionDatabase
 from engine.database.store import layout_from_json
-from engine.learned.inference import decode_each, decode_rows, poses_from_rows, rollout, subset_index
+from engine.learned.inference import decode_each, decode_rows, poses_from_rows, resume, rollout, subset_index
 from engine.learned.kernels import buffer_arrays, leg_chains, leg_heights, nearest_labels
 from engine.learned.membership import RUNTIME_PROBE
 from engine.learned.model import LearnedModel, check_database
@@ -149,14 +149,17 @@ class LearnedSource:
             self._db_features, self._db_norms = feats, (feats.astype(np.float64) ** 2).sum(1)
         d = model.num_features
         start = model.arrays["start"]
-        self.db = self._buffer([rollout(model, start[:d], start[d:], self.frames)])
+        xs, zs, states = rollout(model, start[:d], start[d:], self.frames, states=True)
+        self.db = self._buffer([(xs, zs)], states)
         self._open = {0}
 
-    def _buffer(self, parts: list[tuple[Any, ...]]) -> MotionDatabase:
+    def _buffer(self, parts: list[tuple[Any, ...]], states: F32 | None = None) -> MotionDatabase:
         """A small database of the rolled-out states (one range per part) with its playback arrays.
 
         A part is (xs, zs) or (xs, zs, ys): ys, the pose vectors of its first len(ys) states, already
-        decoded (the buffer's own, kept from an earlier search); the rest are decoded here, in one batch."""
+        decoded (the buffer's own, kept from an earlier search); the rest are decoded here, row by row.
+        states: the stepper's normalised states of the buffer's frames (a continuation resumes from them)."""
+        self.s = states
         x = np.concatenate([p[0] for p in parts])
         z = np.concatenate([p[1] for p in parts])
         known = [p[2] if len(p) > 2 else None for p in parts]
@@ -298,16 +301,18 @@ class LearnedSource:
                     range_index=int(character.range_index), time=float(character.time), backend="learned")
         # Range 0 plays on from the shown frame: the buffer's own states from there on, extended by the
         # stepper (a jump only needs its first two frames, for the inertialization); range 1 is the jump's.
-        parts = [self._continuation(shown, 2 if jump else more, slot)]
-        open_ = set() if jump else ({0} if len(parts[0][0]) == more else set())
+        first, states = self._continuation(shown, 2 if jump else more, slot)
+        parts = [first]
+        open_ = set() if jump else ({0} if len(first[0]) == more else set())
         if jump:
-            xs, zs = rollout(self.model, xp, zp, reach)
+            xs, zs, held = rollout(self.model, xp, zp, reach, states=True)
             n = self._inside(xs, slot)
             parts.append((xs[:n], zs[:n]))
+            states = np.concatenate([states, held[:n]])
             if n == reach:
                 open_ = {1}
         self._open = open_
-        self._install(character, self._buffer(parts))
+        self._install(character, self._buffer(parts, states))
         character.range_index, character.time = 0, frac
         frame = len(parts[0][0]) if jump else 0  # range 1 starts where range 0 ends
         return _result(
@@ -338,19 +343,20 @@ class LearnedSource:
                                              self.model.arrays["codebook_states"][inside])
         return book
 
-    def _continuation(self, shown: int, frames: int, slot: int) -> tuple[F32, F32, Any]:
+    def _continuation(self, shown: int, frames: int, slot: int) -> tuple[tuple[F32, F32, Any], F32]:
         """`frames` states on from the shown buffer frame: those the buffer holds (rolled out, and
-        checked, at an earlier search), then the stepper's next ones (cut where they leave the subset);
-        with the pose vectors of those the buffer held (the new ones are decoded with the buffer)."""
+        checked, at an earlier search), then the stepper's next ones, resumed from the last one's normalised
+        state, so they are those one longer rollout gives (cut where they leave the subset); with the pose
+        vectors of those the buffer held (the new ones are decoded with the buffer), and the normalised states."""
         stop = int(self.db.ranges[int(self.db.range_of_frame[shown])][1])
         end = min(stop, shown + frames)
-        xs, zs, ys = self.x[shown:end], self.z[shown:end], self.y[shown:end]
+        xs, zs, ys, ss = self.x[shown:end], self.z[shown:end], self.y[shown:end], self.s[shown:end]
         need = frames - len(xs)
         if need <= 0:
-            return xs, zs, ys
-        ex, ez = rollout(self.model, xs[-1], zs[-1], need + 1)
+            return (xs, zs, ys), ss
+        ex, ez, es = resume(self.model, ss[-1], need + 1)
         n = self._inside(ex, slot, keep=1 if len(xs) > 1 else 2)  # a range needs two frames
-        return np.concatenate([xs, ex[1:n]]), np.concatenate([zs, ez[1:n]]), ys
+        return (np.concatenate([xs, ex[1:n]]), np.concatenate([zs, ez[1:n]]), ys), np.concatenate([ss, es[1:n]])
 
     def _inside(self, xs: F32, slot: int, keep: int = 2) -> int:
         """How many of a rollout's frames (features xs) to keep: those before the first state (after the

@@ -68,7 +68,7 @@ def decode_each(model: LearnedModel, x: npt.ArrayLike, z: npt.ArrayLike) -> F64:
     """`decode_rows`, every row through the compiled forward pass (`kernels.mlp_rows`) at any batch size:
     a row's pose vector is then the same bits however many rows are decoded with it (BLAS's batched
     product is not), so a buffer decoded a few states at a time equals one decoded at once."""
-    from engine.learned.kernels import mlp_rows
+    from engine.learned.kernels import mlp_rows_together as mlp_rows
 
     x = np.atleast_2d(np.asarray(x, dtype=np.float32))
     z = np.atleast_2d(np.asarray(z, dtype=np.float32))

@@ -313,3 +313,42 @@ def buffer_arrays(y: np.ndarray, joints: int, ranges: np.ndarray, fps: float):
     rates = rotation_rates(rotations, ranges, fps)
     return (rotations.astype(np.float32), positions.astype(np.float32), rates.astype(np.float32),
             velocities.astype(np.float32), root_pos, root_yaw, root_rot, contacts)
+
+
+@njit(cache=True, nogil=True, fastmath=True)
+def mlp_rows_together(x, flat, meta, out):
+    """`mlp_rows`, every row at once through each layer (a weight row is read once for all of them, which
+    is what a few rows' cost is: reading the weights). Each row's sums run in `mlp_rows`' order, so a row
+    gives the same bits whichever rows come with it (a test checks both against each other)."""
+    n = x.shape[0]
+    width = x.shape[1]
+    for k in range(meta.shape[0]):
+        width = max(width, meta[k, 2])
+    h = np.zeros((n, width), dtype=np.float32)
+    g = np.empty((n, width), dtype=np.float32)
+    for r in range(n):
+        for i in range(x.shape[1]):
+            h[r, i] = x[r, i]
+    last = meta.shape[0] - 1
+    size = 0
+    for k in range(meta.shape[0]):
+        w0, size_in, size, b0 = meta[k, 0], meta[k, 1], meta[k, 2], meta[k, 3]
+        w = flat[w0:b0].reshape(size_in, size)
+        b = flat[b0:b0 + size]
+        for r in range(n):
+            for j in range(size):
+                g[r, j] = b[j]
+        for i in range(size_in):
+            for r in range(n):
+                hi = h[r, i]
+                if hi != 0.0:  # ReLU zeros are common: skip their rows
+                    for j in range(size):
+                        g[r, j] += hi * w[i, j]
+        if k < last:
+            for r in range(n):
+                for j in range(size):
+                    h[r, j] = g[r, j] if g[r, j] > 0.0 else 0.0
+    for r in range(n):
+        for j in range(size):
+            out[r, j] = g[r, j]
+    return out

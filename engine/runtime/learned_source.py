@@ -4,7 +4,7 @@
 playing a *database* as always — intent, trajectory, search timing, inertialization, time warping, root
 motion, sync, foot locks and montages are untouched — but the database it plays is a short buffer this
 source generates: at every search the stepper rolls out the current (features, latent) state as far as
-the character can play before the next search and one interval more (range 0, the continuation; a
+the character can play before the next search and CONTINUE_INTERVALS more (range 0, the continuation; a
 search that plays on while the buffer still reaches the next search leaves it as it is) and, when the projector's answer for the query (in the
 active state's subset, snapped onto the model's subset codebook: a real frame of that subset) costs
 less than continuing, rolls that out too, as far as the next search (range 1, the jump target); anchored (`model.anchored()`), playing
@@ -20,7 +20,7 @@ nearest to its features (`db_frame`, range and time), which is how tag complianc
 `DecompressorSource` is the middle mode of the seed talk's table (`Character(db, learned=
 DecompressorOnly(model))`): the database's features, tags and rule masks stay and the lookup search runs
 on them as always, but no pose is stored: a search decompresses the frames it will play (the answer's
-frames up to the next search, the shown frame's one interval more when it plays on; from the stored
+frames up to the next search, the shown frame's, CONTINUE_INTERVALS more, when it plays on; from the stored
 features and the model's per-frame latents) into the same kind of buffer, and keeps the buffer when it
 plays on while that still reaches the next search. Playing on never leaves the active subset: a buffer ends at the subset run's last frame.
 """
@@ -52,9 +52,10 @@ F32 = npt.NDArray[np.float32]
 MEMBER_RUN = 2
 # A search steps (and decodes) only the states the character can reach before the next regular search
 # (search_interval + this margin, for time warping's faster rates and a longer frame); playing on extends
-# the buffer by one more search interval, so the search after keeps it. A player that still gets to the end
+# the buffer by CONTINUE_INTERVALS more, so the searches after keep it. A player that still gets to the end
 # of a range the stepper could go on with (a search skipped, a long frame) has it extended there.
 REACH_MARGIN_S = 0.05
+CONTINUE_INTERVALS = 2  # search intervals of states a search that plays on steps past the next search
 _RANGE_NAMES: dict[int, tuple[str, ...]] = {}
 _NEW = object.__new__
 _RESULT_FIELDS = tuple(f.name for f in fields(SearchResult))
@@ -241,10 +242,10 @@ class LearnedSource:
     def reach(self, character: Any) -> tuple[int, int]:
         """The states from the shown one on that a search needs: those the character can reach before the
         next regular search (search_interval + REACH_MARGIN_S, and a frame to blend towards), and those
-        a search that plays on generates (one search interval more, so the next search keeps them)."""
+        a search that plays on generates (CONTINUE_INTERVALS search intervals more, so the next searches keep them)."""
         interval = float(character.settings.search_interval)
         reach = int(math.ceil((interval + REACH_MARGIN_S) * self.fps)) + 2
-        return reach, reach + int(math.ceil(interval * self.fps))
+        return reach, reach + int(math.ceil(CONTINUE_INTERVALS * interval * self.fps))
 
     def _shown(self, character: Any) -> tuple[int, float]:
         """The buffer frame the character shows now and the time it is past that frame."""
@@ -293,7 +294,7 @@ class LearnedSource:
         if not jump:
             # Playing on: while the buffer holds the states the character can reach before the next search,
             # it stays as it is (the stepper's states do not depend on when they are stepped); else it is
-            # extended by one more search interval.
+            # extended by CONTINUE_INTERVALS more.
             if stop - shown >= reach and not extended:
                 return _result(
                     frame=shown, status=CONTINUE, kept_current=True, cost=continuing, channel_costs={}, bias={},
@@ -504,7 +505,7 @@ class DecompressorSource(LearnedSource):
             return _replaced(found, frame=shown, kept_current=True, status=CONTINUE,
                              range_index=int(character.range_index), time=float(character.time))
         # Range 0 plays on from the shown frame (a jump's inertialization starts there: its first two frames);
-        # range 1 is the answer. Playing on, the window covers one more search interval (the next search keeps it).
+        # range 1 is the answer. Playing on, the window covers CONTINUE_INTERVALS more (the next searches keep it).
         self._install(character, self._window([now, best] if jump else [now], request.tags,
                                               [2, reach] if jump else [more]))
         character.range_index, character.time = 0, frac

@@ -199,6 +199,31 @@ def test_the_compiled_forward_pass_and_rollout_equal_numpy():
         np.testing.assert_allclose(zs[k], s[8:] * 3.0 + 0.5, atol=1e-4)
 
 
+def test_a_rows_pose_is_the_same_bits_whichever_rows_are_decoded_with_it(random_model, demo_db):
+    """`decode_each` (the buffer's decoder: every row at once, `kernels.mlp_rows_together`) gives each row
+    the bits `mlp_rows` gives it alone, so a buffer decoded a few states at a time equals one decoded at once;
+    and a rollout resumed from one of its normalised states (`resume`) goes on as the rollout would have."""
+    from engine.learned.inference import decode_each, resume, rollout
+    from engine.learned.kernels import mlp_rows, mlp_rows_together
+
+    model = random_model
+    rng = np.random.default_rng(3)
+    x = np.asarray(demo_db.features[100:114], dtype=np.float32)
+    z = rng.normal(0, 1, (14, model.latent_size)).astype(np.float32)
+    whole = decode_each(model, x, z)
+    for a, b in ((0, 1), (1, 5), (5, 12), (12, 14)):
+        assert np.array_equal(decode_each(model, x[a:b], z[a:b]), whole[a:b])
+    flat, meta = model.decompressor.packed
+    rows = np.concatenate([x, z], axis=1)
+    alone = np.concatenate([mlp_rows(rows[i:i + 1], flat, meta, np.empty((1, int(meta[-1, 2])), np.float32))
+                            for i in range(14)])
+    assert np.array_equal(mlp_rows_together(rows, flat, meta, np.empty_like(alone)), alone)
+    xs, zs, states = rollout(model, x[0], z[0], 10, states=True)
+    rx, rz, rs = resume(model, states[4], 6)
+    assert np.array_equal(rs, states[4:]) and np.array_equal(rx[1:], xs[5:]) and np.array_equal(rz[1:], zs[5:])
+    assert not np.array_equal(xs[1], xs[0])  # (the stepper moved)
+
+
 def test_integer_arrays_keep_their_dtype_through_the_file(tiny, tiny_path):
     model, loaded = tiny[0], load_model(tiny_path)
     assert loaded.arrays["membership_features"].dtype == np.int8  # the membership set's codes

@@ -16,13 +16,16 @@ def test_character_runs_learned_with_or_without_the_database(random_model, demo_
     model = random_model
     for source in (demo_db, model):
         c = Character(source, learned=model, policy=MatchPolicy(tags="walk"))
-        outs = [c.update(1 / 60, {"stick": (np.sin(k / 50), np.cos(k / 50))}) for k in range(240)]
+        outs, sizes = [], []
+        for k in range(240):
+            outs.append(c.update(1 / 60, {"stick": (np.sin(k / 50), np.cos(k / 50))}))
+            sizes.append(c.db.num_frames)  # (the buffer the frame was shown from)
         assert all(np.isfinite(o.global_positions).all() for o in outs)
         assert sum(o.searched for o in outs) >= 20 and outs[0].jumped
         moved = np.linalg.norm(outs[-1].root_position - outs[0].root_position)
         assert moved > 0.3  # root motion comes from the decompressor and the sync with the stick
     frames = [o.db_frame for o in outs]
-    assert max(frames) < c.db.num_frames  # without a database: frames of the generated buffer
+    assert all(0 <= f < n for f, n in zip(frames, sizes))  # without a database: frames of the generated buffer
 
 
 def test_with_a_database_each_frame_reports_its_nearest_database_frame(random_model, demo_db):
@@ -127,7 +130,7 @@ def test_the_demo_graph_runs_learned_with_a_model_trained_for_it(torch, demo_db,
 def test_a_search_that_plays_on_keeps_a_buffer_that_reaches_the_next_search(random_model, demo_db):
     """A playing-on search leaves the buffer as it is while it holds the states the character can reach
     before the next search (the stepper's states do not depend on when they are stepped), and otherwise
-    extends it by one more search interval; a jump steps only those reachable states."""
+    extends it by CONTINUE_INTERVALS more; a jump steps only those reachable states."""
     from engine.runtime.character import Character
 
     c = Character(demo_db, learned=random_model)
@@ -145,7 +148,7 @@ def test_a_search_that_plays_on_keeps_a_buffer_that_reaches_the_next_search(rand
                 assert held >= reach
             else:
                 extended += 1
-                assert held < reach  # extended only when short, then by one more search interval
+                assert held < reach  # extended only when short, then by CONTINUE_INTERVALS more
                 assert int(source.db.ranges[0][1]) == more
         elif out.jumped and k > 0:
             jumped += 1

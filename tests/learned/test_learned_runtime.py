@@ -188,3 +188,26 @@ def test_learned_runs_keep_lookups_kinematic_contacts_and_swing_lift(tiny, demo_
         assert np.isfinite(found).all()
         low = planted_heights(demo_db, learned._legs)
         assert np.abs(found - low).max() < 0.2
+
+
+def test_a_player_reaching_the_end_of_an_unfinished_rollout_plays_on(random_model, demo_db):
+    """A buffer range holds only the states reachable before the next search; a long frame that carries the
+    player to such a range's end (no subset cut there) searches, and that search may play on (the range is
+    extended from the shown state) instead of being forced to jump."""
+    from engine.runtime.character import Character
+
+    c = Character(demo_db, learned=random_model)
+    source = c._learned
+    played_on = 0
+    for k in range(400):
+        dt = 0.25 if k % 7 == 6 else 1 / 60  # every seventh frame a long one
+        r = c.range_index
+        was_open = r in source._open
+        out = c.update(dt, {"stick": (np.sin(k / 50), 0.5)})
+        ends = [e for e in out.events if e["type"] == "search" and e["reason"] == "range_end"]
+        if ends and was_open:
+            assert c.last_search.continuing_cost < float("inf")  # a continuation was weighed
+            if not out.jumped:
+                played_on += 1
+                assert c.range_index == 0 and int(source.db.ranges[0][1]) > 2  # extended from the shown state
+    assert played_on > 0

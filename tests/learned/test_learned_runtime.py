@@ -16,13 +16,16 @@ def test_character_runs_learned_with_or_without_the_database(random_model, demo_
     model = random_model
     for source in (demo_db, model):
         c = Character(source, learned=model, policy=MatchPolicy(tags="walk"))
-        outs = [c.update(1 / 60, {"stick": (np.sin(k / 50), np.cos(k / 50))}) for k in range(240)]
+        outs, sizes = [], []
+        for k in range(240):
+            outs.append(c.update(1 / 60, {"stick": (np.sin(k / 50), np.cos(k / 50))}))
+            sizes.append(c.db.num_frames)  # (the buffer the frame was shown from)
         assert all(np.isfinite(o.global_positions).all() for o in outs)
         assert sum(o.searched for o in outs) >= 20 and outs[0].jumped
         moved = np.linalg.norm(outs[-1].root_position - outs[0].root_position)
         assert moved > 0.3  # root motion comes from the decompressor and the sync with the stick
     frames = [o.db_frame for o in outs]
-    assert max(frames) < c.db.num_frames  # without a database: frames of the generated buffer
+    assert all(0 <= f < n for f, n in zip(frames, sizes))  # without a database: frames of the generated buffer
 
 
 def test_with_a_database_each_frame_reports_its_nearest_database_frame(random_model, demo_db):
@@ -124,29 +127,34 @@ def test_the_demo_graph_runs_learned_with_a_model_trained_for_it(torch, demo_db,
     assert '"compare"' in (out / "index.html").read_text(encoding="utf-8")
 
 
-def test_a_search_that_plays_on_keeps_a_buffer_with_two_intervals_ahead(random_model, demo_db):
-    """A playing-on search leaves the buffer as it is while it holds two search intervals of states
-    ahead (the stepper's states do not depend on when they are stepped), and extends it otherwise."""
+def test_a_search_that_plays_on_keeps_a_buffer_that_reaches_the_next_search(random_model, demo_db):
+    """A playing-on search leaves the buffer as it is while it holds the states the character can reach
+    before the next search (the stepper's states do not depend on when they are stepped), and otherwise
+    extends it by CONTINUE_INTERVALS more; a jump steps only those reachable states."""
     from engine.runtime.character import Character
 
     c = Character(demo_db, learned=random_model)
-    source, interval = c._learned, c.settings.search_interval
-    kept = extended = 0
+    source = c._learned
+    kept = extended = jumped = 0
     for k in range(600):
         before = source.db
-        shown, frac = source._shown(c)
-        ahead = (int(before.ranges[int(before.range_of_frame[shown])][1]) - 1 - shown - frac * source.fps) / source.fps
+        shown, _ = source._shown(c)
+        held = int(before.ranges[int(before.range_of_frame[shown])][1]) - shown
+        reach, more = source.reach(c)
         out = c.update(1 / 60, {"stick": (np.sin(k / 50), 0.5)})
         if out.searched and not out.jumped:
             if source.db is before:
                 kept += 1
-                assert ahead >= 2 * interval - 1e-6
+                assert held >= reach
             else:
                 extended += 1
-                assert ahead < 2 * interval  # extended only when short, then to the whole look-ahead
-                stop = int(source.db.ranges[0][1])
-                assert stop >= source.ahead - 1
-    assert kept > 0, (kept, extended)
+                assert held < reach  # extended only when short, then by CONTINUE_INTERVALS more
+                assert int(source.db.ranges[0][1]) == more
+        elif out.jumped and k > 0:
+            jumped += 1
+            assert len(source.db.ranges) == 2 and int(source.db.ranges[1][1] - source.db.ranges[1][0]) == reach
+    assert kept > 0 and extended > 0 and jumped > 0, (kept, extended, jumped)
+    assert reach < 14  # a third to a half of the 0.4 s the stepper rolled out before
 
 
 def test_learned_runs_keep_lookups_kinematic_contacts_and_swing_lift(tiny, demo_db):
@@ -180,3 +188,26 @@ def test_learned_runs_keep_lookups_kinematic_contacts_and_swing_lift(tiny, demo_
         assert np.isfinite(found).all()
         low = planted_heights(demo_db, learned._legs)
         assert np.abs(found - low).max() < 0.2
+
+
+def test_a_player_reaching_the_end_of_an_unfinished_rollout_plays_on(random_model, demo_db):
+    """A buffer range holds only the states reachable before the next search; a long frame that carries the
+    player to such a range's end (no subset cut there) searches, and that search may play on (the range is
+    extended from the shown state) instead of being forced to jump."""
+    from engine.runtime.character import Character
+
+    c = Character(demo_db, learned=random_model)
+    source = c._learned
+    played_on = 0
+    for k in range(400):
+        dt = 0.25 if k % 7 == 6 else 1 / 60  # every seventh frame a long one
+        r = c.range_index
+        was_open = r in source._open
+        out = c.update(dt, {"stick": (np.sin(k / 50), 0.5)})
+        ends = [e for e in out.events if e["type"] == "search" and e["reason"] == "range_end"]
+        if ends and was_open:
+            assert c.last_search.continuing_cost < float("inf")  # a continuation was weighed
+            if not out.jumped:
+                played_on += 1
+                assert c.range_index == 0 and int(source.db.ranges[0][1]) > 2  # extended from the shown state
+    assert played_on > 0

@@ -65,16 +65,17 @@ def decode_rows(model: LearnedModel, x: npt.ArrayLike, z: npt.ArrayLike) -> F64:
 
 
 def decode_each(model: LearnedModel, x: npt.ArrayLike, z: npt.ArrayLike) -> F64:
-    """`decode_rows`, every row through the compiled forward pass (`kernels.mlp_rows`) at any batch size:
-    a row's pose vector is then the same bits however many rows are decoded with it (BLAS's batched
+    """`decode_rows`, every row through the compiled forward pass (`kernels.mlp_rows_together`) at any
+    batch size: a row's pose vector is then the same bits however many rows are decoded with it (BLAS's batched
     product is not), so a buffer decoded a few states at a time equals one decoded at once."""
-    from engine.learned.kernels import mlp_rows_together as mlp_rows
+    from engine.learned.kernels import mlp_rows_together
 
     x = np.atleast_2d(np.asarray(x, dtype=np.float32))
     z = np.atleast_2d(np.asarray(z, dtype=np.float32))
     flat, meta = model.decompressor.packed
     rows = np.ascontiguousarray(np.concatenate([x, z], axis=-1))
-    y = mlp_rows(rows, flat, meta, np.empty((len(rows), int(meta[-1, 2])), dtype=np.float32)).astype(np.float64)
+    out = np.empty((len(rows), int(meta[-1, 2])), dtype=np.float32)
+    y = mlp_rows_together(rows, flat, meta, out).astype(np.float64)
     y *= model.arrays["y_std"]
     y += model.arrays["y_mean"]
     return y

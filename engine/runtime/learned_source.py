@@ -43,7 +43,7 @@ from engine.learned.model import LearnedModel, check_database
 from engine.motion.skeleton import Skeleton
 from engine.runtime.player import PLAYBACK_CACHE_KEY, PlaybackData
 from engine.search.request import SearchRequest, _normalise_history
-from engine.search.result import CONTINUE, JUMP, SearchResult
+from engine.search.result import CONTINUE, JUMP, SearchResult, make_result
 
 F32 = npt.NDArray[np.float32]
 # Consecutive states outside the subset that cut a rollout, for a model whose header does not say
@@ -61,19 +61,11 @@ _NEW = object.__new__
 _RESULT_FIELDS = tuple(f.name for f in fields(SearchResult))
 
 
-def _result(**values: Any) -> SearchResult:
-    """A SearchResult of every field's value, its instance dict filled at once (what the frozen
-    dataclass's __init__ makes, through one object.__setattr__ per field; this runs at every search)."""
-    result = _NEW(SearchResult)
-    result.__dict__.update(values)
-    return result
-
-
 def _replaced(result: SearchResult, **changes: Any) -> SearchResult:
-    """`dataclasses.replace(result, **changes)` without the constructor's per-field cost (as `_result`)."""
+    """`dataclasses.replace(result, **changes)` without the constructor's per-field cost (`make_result`)."""
     values = {name: getattr(result, name) for name in _RESULT_FIELDS}  # (getattr: a pending batch result fills)
     values.update(changes)
-    return _result(**values)
+    return make_result(**values)
 
 
 def _range_names(count: int) -> tuple[str, ...]:
@@ -200,10 +192,6 @@ class LearnedSource:
             tag_bits=np.zeros(n, dtype=np.uint64), excluded=np.zeros(n, dtype=bool),
             block_transition_in=np.zeros(n, dtype=bool), cost_bias=np.zeros(n, dtype=np.float32),
             header=self._header)
-        of_frame = np.empty(n, dtype=np.int32)  # (MotionDatabase.range_of_frame, filled at once)
-        for r, (a, b) in enumerate(bounds):
-            of_frame[a:b] = r
-        db._cache["range_of_frame"] = of_frame
         db._cache[PLAYBACK_CACHE_KEY] = playback
         return db
 
@@ -296,7 +284,7 @@ class LearnedSource:
             # it stays as it is (the stepper's states do not depend on when they are stepped); else it is
             # extended by CONTINUE_INTERVALS more.
             if stop - shown >= reach and not extended:
-                return _result(
+                return make_result(
                     frame=shown, status=CONTINUE, kept_current=True, cost=continuing, channel_costs={}, bias={},
                     continuing_cost=continuing, considered=1, candidates=1, evaluated=1, discarded={},
                     range_index=int(character.range_index), time=float(character.time), backend="learned")
@@ -316,7 +304,7 @@ class LearnedSource:
         self._install(character, self._buffer(parts, states))
         character.range_index, character.time = 0, frac
         frame = len(parts[0][0]) if jump else 0  # range 1 starts where range 0 ends
-        return _result(
+        return make_result(
             frame=frame, status=JUMP if jump else CONTINUE, kept_current=not jump,
             cost=projected if jump else continuing, channel_costs={}, bias={}, continuing_cost=continuing,
             considered=1, candidates=1, evaluated=1, discarded={}, range_index=1 if jump else 0,
@@ -362,7 +350,8 @@ class LearnedSource:
     def _inside(self, xs: F32, slot: int, keep: int = 2) -> int:
         """How many of a rollout's frames (features xs) to keep: those before the first state (after the
         start) that begins `membership_run` (the model header's, else MEMBER_RUN) in a row whose nearest
-        database frame, by the membership set, lies outside the active subset (at least `keep`); every frame without a tag query or a membership set."""
+        database frame, by the membership set, lies outside the active subset (at least `keep`); every
+        frame without a tag query or a membership set."""
         if self._members is None or not self.model.subsets[slot] or len(xs) <= keep:
             return len(xs)
         members, labels, centroids, starts, scale, offset = self._members

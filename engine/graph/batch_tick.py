@@ -106,9 +106,7 @@ class QuietTicks:
         stay the very objects they are): does its effects and returns True; else False, having changed
         nothing (`quiet_tick` may still find the tick quiet). The same effects as `quiet_tick` at the cost
         of a few comparisons; `inputs` is only read; `dt` a float in [0, inf) (the caller checked)."""
-        afters = memo.afters
-        if afters is None or memo.recoerce or machine.time != memo.time or machine._pending or machine._calls \
-                or machine._armed_at or machine._montage_flags or machine._active != memo.active:
+        if not _untouched(machine, memo):
             return False
         before, values, kept = memo.inputs, machine.values, memo.values
         try:
@@ -131,16 +129,8 @@ class QuietTicks:
                     continue
             if not _bits_equal(raw, old):
                 return False
-        times = machine._times
-        if afters:
-            for depth, after in afters:
-                if (times[depth] < after) != (times[depth] + dt < after):
-                    return False
-        machine.time = memo.time = machine.time + dt
-        for i in range(len(times)):
-            times[i] += dt
-        machine._blend = None
-        machine._interrupt = None
+        if not _advanced(machine, memo, dt):
+            return False
         self.quiet += 1
         return True
 
@@ -154,9 +144,7 @@ class QuietTicks:
         declined = []
         quiet = 0
         for i, machine, memo in zip(rows, machines, memos):
-            afters = memo.afters
-            if afters is None or memo.recoerce or machine.time != memo.time or machine._pending or machine._calls \
-                    or machine._armed_at or machine._montage_flags or machine._active != memo.active:
+            if not _untouched(machine, memo):
                 declined.append(i)
                 continue
             values, kept = machine.values, memo.values
@@ -171,16 +159,7 @@ class QuietTicks:
                 if values[name] is not kept[name]:
                     break
             else:
-                times = machine._times
-                for depth, after in afters:
-                    if (times[depth] < after) != (times[depth] + dt < after):
-                        break
-                else:
-                    machine.time = memo.time = machine.time + dt
-                    for k in range(len(times)):
-                        times[k] += dt
-                    machine._blend = None
-                    machine._interrupt = None
+                if _advanced(machine, memo, dt):
                     quiet += 1
                     continue
             declined.append(i)
@@ -253,6 +232,28 @@ class QuietTicks:
             out.extend((depth, t.after) for t in candidates if t.after)
         found = self._chains[key] = None if out is None else tuple(out)
         return found
+
+
+def _untouched(machine: StateMachine, memo: Memo) -> bool:
+    """Whether nothing but its own quiet ticks touched the machine since the memo (no other tick, nothing
+    pending, called or armed, no montage flag, the same active chain): a steady tick's own conditions."""
+    return not (memo.afters is None or memo.recoerce or machine.time != memo.time or machine._pending
+                or machine._calls or machine._armed_at or machine._montage_flags or machine._active != memo.active)
+
+
+def _advanced(machine: StateMachine, memo: Memo, dt: float) -> bool:
+    """A steady tick's effects (the clocks on by dt, no blend or interrupt left) unless a timed transition
+    crosses its threshold within dt; whether it did them."""
+    times = machine._times
+    for depth, after in memo.afters:
+        if (times[depth] < after) != (times[depth] + dt < after):
+            return False
+    machine.time = memo.time = machine.time + dt
+    for k in range(len(times)):
+        times[k] += dt
+    machine._blend = None
+    machine._interrupt = None
+    return True
 
 
 __all__ = ["Memo", "QuietTicks"]

@@ -714,6 +714,13 @@ class Character(ArrayState):
             if n > limit:
                 pull_x, pull_z = pull_x * (limit / n), pull_z * (limit / n)
         x, z = x + pull_x, z + pull_z
+        w = self.sim.angular_velocity
+        if s.adjustment_turn_follow_rate > 0.0 and abs(w) >= s.adjustment_turn_follow_rate:
+            gap = wrap_angle(self.sim.yaw - self.root_yaw)
+            if gap * w > 0.0:  # the root lags a turning simulation: it turns at least at the simulation's rate
+                sign = math.copysign(1.0, w)  # (this frame's turn less the clip's own, within the gap)
+                lacking = min(max(abs(w) * dt - sign * self._animation_move[2], 0.0), abs(w) * dt, abs(gap))
+                self.root_yaw += sign * lacking
         self.root_yaw += wrap_angle(self.sim.yaw - self.root_yaw) * rotation_alpha
         dx, dz = x - sim_x, z - sim_z
         dist = math.hypot(dx, dz)

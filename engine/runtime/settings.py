@@ -35,6 +35,10 @@ class CharacterSettings:
     time_warp_min_speed: float = 0.3  # m/s: slower clips (idles, turns on the spot) play at their own rate
     adjustment_position_halflife: float = 0.1  # s: character position pulled toward the simulation
     adjustment_rotation_halflife: float = 0.1  # s: character facing pulled toward the simulation's
+    # rad/s: while the simulated facing turns faster than this and the character lags it, the character turns at
+    # least at the simulation's rate (the share its clip lacks added, never past the simulation's facing;
+    # docs/quality.md "Heading and direction, sixth pass"); 0 = off
+    adjustment_turn_follow_rate: float = 0.0
     adjustment_velocity_ratio: float = 0.5  # pull at most this fraction of the character's own speed (0 = unlimited)
     clamp_distance: float = 0.15  # m: the character never strays further than this from the simulation
     clamp_angle: float = math.pi / 2  # rad: nor turns further than this from its facing

@@ -267,6 +267,25 @@ def _span_masks(manifest: Manifest, pieces: list[Piece], ranges: np.ndarray, tot
     return tags, excluded, block, bias
 
 
+def _future_horizon(manifest: Manifest) -> float:
+    """Seconds to the furthest future trajectory sample of the schema (0 without one)."""
+    return max([t for spec in manifest.features if spec.kind.startswith("trajectory_") for t in spec.times or ()]
+               + [0.0])
+
+
+def end_bias(ranges: np.ndarray, fps: float, horizon: float, value: float) -> np.ndarray:
+    """(F,) the manifest's `trajectory_end_bias`: per range, 0 until its frames' furthest future sample
+    (`horizon` s ahead) passes the range's last frame, then rising linearly to `value` at that frame."""
+    total = int(ranges[-1, 1]) if len(ranges) else 0
+    bias = np.zeros(total, dtype=np.float64)
+    if value <= 0.0 or horizon <= 0.0:
+        return bias
+    for start, stop in ranges:
+        left = (int(stop) - 1 - np.arange(int(start), int(stop))) / fps  # seconds to the range's last frame
+        bias[start:stop] = value * np.clip(1.0 - left / horizon, 0.0, 1.0)
+    return bias
+
+
 def assemble(manifest: Manifest, rig: RigInfo, pieces: list[Piece], digests: dict[str, str]) -> MotionDatabase:
     """The batched passes over every frame: FK, roots, contacts, features, tags; float32 storage."""
     from engine.motion.kinematics import forward_kinematics
@@ -312,6 +331,7 @@ def assemble(manifest: Manifest, rig: RigInfo, pieces: list[Piece], digests: dic
     features = ((raw - mean.astype(np.float64)) / scale.astype(np.float64)).astype(np.float32)
 
     masks, excluded, block, bias = _span_masks(manifest, pieces, ranges, total)
+    bias += end_bias(ranges, fps, _future_horizon(manifest), manifest.trajectory_end_bias)
     if excluded.all():
         raise manifest.error("every frame of the database is excluded, so there is nothing to search or play",
                              ("clips",), hint="remove `exclude:` from at least one clip (or part of one)", code="D210")

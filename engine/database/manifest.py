@@ -473,6 +473,11 @@ class Manifest(_Model):
         description="Trajectory samples past a clip's ends: hold its first/last frame, or carry on along the end "
         "frame's velocity and turning rate (clips that end mid-stride then do not look like stops).",
     )
+    trajectory_end_bias: float = Field(
+        default=0.0, ge=0.0, le=1e6,
+        description="Cost added to a clip's frames whose furthest future trajectory sample lies past its end, "
+        "rising linearly from 0 to this at its last frame (a clamped end looks like a stop); 0: none.",
+    )
 
     _source_path: str | None = PrivateAttr(default=None)
     _doc: YamlDoc | None = PrivateAttr(default=None)

@@ -159,13 +159,40 @@ class Rotation:
 def hierarchy_rotated(features: npt.NDArray[np.float32], cand: Candidates,
                       w: npt.NDArray[np.float64]) -> tuple[Hierarchy, Rotation | None]:
     """The compiled search's hierarchy: `rotated_hierarchy` where the channel weights are all equal, else
-    (`hierarchy`, None). Measured on the scenarios' requests (`benchmarks/search_batch.py`), rotated boxes
+    (`weighted_hierarchy`, None). Measured on the scenarios' requests (`benchmarks/search_batch.py`), rotated boxes
     cut the descent's work by 20-45 % on every evenly weighted subset of Bandai and LaFAN1, but cost up to
     45 % more on three of the four subsets whose states re-weight channels (their queries lie off the data
     along the re-weighted channels, which the features' own axes bound better)."""
     if w.shape[0] and np.all(w == w[0]):
         return rotated_hierarchy(features, cand, w)
-    return hierarchy(features, cand), None
+    return weighted_hierarchy(features, cand, w), None
+
+
+def weighted_hierarchy(features: npt.NDArray[np.float32], cand: Candidates,
+                       w: npt.NDArray[np.float64]) -> Hierarchy:
+    """`hierarchy` split by the weighted spread: the k-d split of the sqrt(w)-scaled candidates and the
+    leaves' dimensions in order of weighted spread, so a re-weighted state's boxes are tight along the
+    channels that count and its leaf scans meet the heavy dimensions first. The boxes and leaves still hold
+    the frames' own features (bounded and costed exactly as `hierarchy`'s). Cached per candidate record and
+    weights; `hierarchy` where the weights are equal, negative or not finite (the same split)."""
+    if not _uneven(w):
+        return hierarchy(features, cand)
+    key = ("bvh_weighted", w.tobytes())
+    found = cand.structures.get(key)
+    if found is None:
+        rows = features[cand.frames]
+        scaled = (rows.astype(np.float64) * np.sqrt(w)).astype(np.float32)
+        found = _hierarchy(features, cand, scaled, None, w)
+        _bounded(cand.structures, "bvh_weighted")
+        cand.structures[key] = found
+    return found
+
+
+def _bounded(structures: dict, kind: str) -> None:
+    """Make room for one more `kind` entry of a candidate record's structures (a tuner trying many weights)."""
+    kept = [k for k in structures if isinstance(k, tuple) and k[:1] == (kind,)]
+    for old in kept[:max(0, len(kept) - _ROTATED_KEPT + 1)]:
+        del structures[old]
 
 
 def rotated_hierarchy(features: npt.NDArray[np.float32], cand: Candidates,
@@ -184,16 +211,24 @@ def rotated_hierarchy(features: npt.NDArray[np.float32], cand: Candidates,
             rot = _principal_axes(rows, w)
             y = ((rows.astype(np.float64) - rot.mean) * rot.scale) @ rot.basis
             found = (_hierarchy(features, cand, y.astype(np.float32), y), rot)
-        rotated = [k for k in cand.structures if isinstance(k, tuple) and k[:1] == ("bvh_rotated",)]
-        for old in rotated[:max(0, len(rotated) - _ROTATED_KEPT + 1)]:  # a tuner trying many weights: bounded
-            del cand.structures[old]
+        _bounded(cand.structures, "bvh_rotated")
         cand.structures[key] = found
     return found
 
 
 def terms_key(favour_key: object, rot: Rotation | None, w: npt.NDArray[np.float64]) -> object:
-    """The `hierarchy_terms` cache key of a favour setting over `hierarchy_rotated`'s hierarchy."""
-    return favour_key if rot is None else (favour_key, "rotated", w.tobytes())
+    """The `hierarchy_terms` cache key of a favour setting over `hierarchy_rotated`'s hierarchy (rotated,
+    weighted or plain: each orders the frames its own way)."""
+    if rot is not None:
+        return (favour_key, "rotated", w.tobytes())
+    if _uneven(w):
+        return (favour_key, "weighted", w.tobytes())
+    return favour_key
+
+
+def _uneven(w: npt.NDArray[np.float64]) -> bool:
+    """Weights `weighted_hierarchy` splits by (not all equal, all finite and >= 0)."""
+    return bool(w.shape[0]) and not np.all(w == w[0]) and bool(np.all(np.isfinite(w))) and not np.any(w < 0)
 
 
 def rotation_arrays(rot: Rotation | None, dims: int):
@@ -207,7 +242,11 @@ def _principal_axes(rows: npt.NDArray[np.float32], w: npt.NDArray[np.float64]) -
     scale = np.sqrt(w)
     mean = rows.astype(np.float64).mean(axis=0)
     centred = (rows.astype(np.float64) - mean) * scale
-    values, vectors = np.linalg.eigh(centred.T @ centred)
+    # Not `centred.T @ centred`: that runs OpenBLAS's threaded kernel, whose threads spin while they wait; on
+    # a busy machine (other processes on every core, as in a game or on a shared box) one subset's product
+    # took 3-5 s instead of 15 ms and `Engine.load` 30 s. numpy's own einsum loop (optimize=False: no BLAS)
+    # runs on the calling thread, in about 1.5x the single-threaded BLAS time.
+    values, vectors = np.linalg.eigh(np.einsum("ni,nj->ij", centred, centred, optimize=False))
     basis = np.ascontiguousarray(vectors[:, np.argsort(-values, kind="stable")])
     return Rotation(mean, scale, basis)
 
@@ -226,9 +265,10 @@ def _outward(lo: npt.NDArray[np.float64], hi: npt.NDArray[np.float64], pad: floa
 
 
 def _hierarchy(features: npt.NDArray[np.float32], cand: Candidates, split: npt.NDArray[np.float32],
-               boxed: npt.NDArray[np.float64] | None) -> Hierarchy:
-    """The hierarchy of the candidates ordered by a k-d split of `split` (their rows, or rotated rows), with
-    boxes around `boxed` (rotated float64 rows, rounded outward) or around the rows themselves (None)."""
+               boxed: npt.NDArray[np.float64] | None, w: npt.NDArray[np.float64] | None = None) -> Hierarchy:
+    """The hierarchy of the candidates ordered by a k-d split of `split` (their rows, scaled or rotated rows),
+    with boxes around `boxed` (rotated float64 rows, rounded outward) or around the rows themselves (None);
+    the leaves' dimensions ordered by spread, weighted by w when given."""
     rows = features[cand.frames]
     perm = bvh_build.kd_order(split)  # compiled when numba is present; the same order as kd_order
     order = cand.frames[perm]
@@ -257,6 +297,8 @@ def _hierarchy(features: npt.NDArray[np.float32], cand: Candidates, split: npt.N
     ids[:n] = order
     # Widest-spread dimensions first (stable, so the order is deterministic).
     spread = rows.std(axis=0, dtype=np.float64) if n else np.zeros(dims)
+    if w is not None:
+        spread = spread * np.sqrt(w)
     dim_order = np.argsort(-spread, kind="stable").astype(np.int64)
     return Hierarchy(
         order,

@@ -42,6 +42,7 @@ from engine.graph.batch_tick import QuietTicks
 from engine.runtime import crowd_kernels as ck
 from engine.runtime.compiled_frame import covers, kernel_data
 from engine.runtime.character import FrameOutput
+from engine.runtime.crowd_park import PLAIN_SET, ParkedClocks
 from engine.runtime.crowd_state import CrowdState, settings_row
 from engine.runtime.intent import MAX_INPUT, Inputs, check_dt
 from engine.runtime.settings import CharacterSettings
@@ -150,6 +151,10 @@ class Crowd:
                                       hint="pass one CharacterSettings, or exactly one per character")
         self.engine = engine
         self.characters = [engine.spawn(s) for s in per]
+        # Each character's motion-matching Character, read by the frame's own loops without touching the
+        # graph character (which would wake a parked one, `engine.runtime.crowd_park`).
+        self._chars = [g.character for g in self.characters]
+        self._park = ParkedClocks(n)  # the steady characters parked between frames and their clocks
         self._base_interval = [c.character.settings.search_interval for c in self.characters]
         self._quiet = QuietTicks()  # the machines' ticks, quiet ones without their guards
         self._memos: list[Any] = [None] * n  # each machine's last tick (`batch_tick.Memo`)
@@ -203,7 +208,7 @@ class Crowd:
         st, every = self.state, int(self._pose_every[i])
         st.prm[i, ck.P_POSE_EVERY] = float(every)
         st.prm[i, ck.P_POSE_WAIT] = -float(i % every)
-        c = self.characters[i].character
+        c = self._chars[i]
         st.prm[i, ck.P_LIFT] = 1.0 if c._lift is not None and every == 1 else 0.0
 
     @property
@@ -373,7 +378,7 @@ class Crowd:
         for i in rows:
             last = glue[i]
             g = graph_chars[i]
-            c = g.character
+            c = self._chars[i] = g.character
             layer = g.montages
             memo = memos[i]
             if (in_arrays[i] and memo.result is last[0] and c.settings is last[3] and c.settings is seen[i]
@@ -490,17 +495,32 @@ class Crowd:
         steady_tick = quiet.steady_tick
         order: Any = range(n)
         compared: Any = ()  # per character: whether `_steady` already compared it (then it is not steady)
+        park = self._park
+        steady: list[int] = []
+        kept_parked = np.zeros(0, dtype=np.int64)
         if use_kernels and quiet_dt:
             same = self._same_inputs(inputs, rows)
-            if same is not None:
+            parked = np.flatnonzero(park.parked)
+            if same is None:
+                park.wake_all()
+            else:
+                # The parked characters whose inputs are last frame's and whose clocks cross no timed
+                # transition stay parked: their steady tick is done in the arrays (the others are woken
+                # and go through the checks below, as any character).
+                if len(parked):
+                    kept_parked = park.advance(parked, same, dt)
+                    quiet.quiet += len(kept_parked)
+                    same = same & ~park.parked
                 compared = self._compared.tolist()
                 steady = self._steady(same, dt, ticks, fast_list)
-                if steady:
+                if steady or len(kept_parked):
                     todo = np.ones(n, dtype=np.bool_)
                     todo[steady] = False
+                    todo[kept_parked] = False
                     order = np.flatnonzero(todo).tolist()
         else:
             self._last_bits = None
+            park.wake_all()
         for i in order:
             g = graph_chars[i]
             raw = rows[i] or _EMPTY
@@ -538,7 +558,7 @@ class Crowd:
                 for call in tick.montage_calls:
                     layer.play_request(call)
             ticks[i] = tick
-            c = g.character
+            c = self._chars[i] = g.character
             if use_kernels and c.settings is not seen[i]:
                 self._refresh(i)
             # A character on the kernels last frame whose tick is that frame's (a quiet tick: its policy and
@@ -614,6 +634,7 @@ class Crowd:
             glue[i] = (tick, policies[id(policy)], gait, c.settings, gait_speeds, xy if simple else None) \
                 if blend is None and (gait is None or type(gait) is str) else None
         fast = np.array(fast_list, dtype=np.bool_)
+        fast[kept_parked] = True
         if use_kernels:
             glue_ok = self._glue_ok
             for i in order:
@@ -635,8 +656,9 @@ class Crowd:
         # or None and the settings a SearchSettings, the record is filled at once (the history still
         # normalised as there); otherwise the constructor checks (and names what is wrong).
         finite = np.isfinite(query[searching]).all(axis=1).tolist() if len(searching) else []
+        chars = self._chars
         for i, ok in zip(searching.tolist(), finite):
-            c = graph_chars[i].character
+            c = chars[i]
             policy = c.policy
             clock = float(st.clock[i])
             why = int(reason[i])
@@ -644,7 +666,8 @@ class Crowd:
             keep = settings.reselect_history_s
             selected = c._selected
             if selected:
-                selected = c._selected = [(f, t) for f, t in selected if clock - t < keep]
+                selected = [(f, t) for f, t in selected if clock - t < keep]
+                PLAIN_SET(c, "_selected", selected)
             tags = policy.tags
             current_frame = int(current[i]) if st.started[i] and why not in (ck.RANGE_END, ck.SUBSET_END) else None
             history = tuple((f, clock - t) for f, t in selected) if selected else ()
@@ -656,7 +679,7 @@ class Crowd:
             else:
                 request = SearchRequest(query=query[i], tags=tags, current_frame=current_frame, settings=settings,
                                         history=history)
-            c.last_request = request
+            PLAIN_SET(c, "last_request", request)
             requests.append(request)
             owners.append((i, None))
         outputs: list[Any] = [None] * n
@@ -680,7 +703,7 @@ class Crowd:
         while requests:  # one round per frame in practice (a frame searches at most once)
             by_backend: dict[str, list[int]] = {}
             for k, (i, _) in enumerate(owners):
-                by_backend.setdefault(graph_chars[i].character.settings.search_backend, []).append(k)
+                by_backend.setdefault(chars[i].settings.search_backend, []).append(k)
             results: list[Any] = [None] * len(requests)
             for backend, ks in by_backend.items():
                 for k, result in zip(ks, search_batch(db, [requests[k] for k in ks], backend)):
@@ -688,7 +711,8 @@ class Crowd:
             following, following_owners = [], []
             for (i, steps), result in zip(owners, results):
                 if steps is None:
-                    graph_chars[i].character.last_search = self._last_search[i] = result
+                    PLAIN_SET(chars[i], "last_search", result)
+                    self._last_search[i] = result
                     b = best[i] = int(result.frame)
                     kept[i] = bool(result.kept_current)
                     if b >= 0:
@@ -719,6 +743,11 @@ class Crowd:
             frame = _frame_of(outputs)
         self.stepped_in_arrays = int(fast.sum())
         self._last_bits, self._frame_bits = self._frame_bits, None
+        # This frame's steady characters parked until their inputs change or something outside touches them.
+        memos = self._memos
+        for i in steady:
+            g = graph_chars[i]
+            park.park(i, g, g.machine, memos[i], g.montages, g.character)
         return CrowdOutputs(frame)
 
     def _finish(self, dt, fast, ticks, reason, current, best, kept, cost, continuing, min_segment, jump_margin,
@@ -730,7 +759,7 @@ class Crowd:
          db_frame, matched) = self._post(dt, fast, reason, current, best, kept, cost, continuing, min_segment,
                                          jump_margin, cut, blend_halflife, subset_row)
         idx = self._output_idx
-        c0 = self.characters[0].character
+        c0 = self._chars[0]
         frame = CrowdFrame(
             local_rotations=out_rot, local_positions=out_pos, global_positions=out_global,
             root_position=st.root_pos.copy(), root_rotation=root_rotation, sim_position=st.sim_pos.copy(),
@@ -743,8 +772,9 @@ class Crowd:
         ranges = self._data.ranges
         all_events, all_curves = frame.events, frame.curves
         # The kernels' characters' own events: search (with its calm hold), jump, range end.
+        chars = self._chars
         for i in np.flatnonzero(fast & ((reason != 0) | range_ended)).tolist():
-            c = self.characters[i].character
+            c = chars[i]
             events: list[dict[str, Any]] = []
             why = int(reason[i])
             if why:
@@ -846,9 +876,9 @@ class Crowd:
         """The foot-lock settings and dt per kernel character, as the compiled leg loop reads them."""
         rows: dict[tuple[int, int], np.ndarray] = {}
         every = self._pose_every.tolist()
-        for i, g in enumerate(self.characters):
+        for i, c in enumerate(self._chars):
             if self._kernel[i]:
-                fl = g.character.settings.foot_lock
+                fl = c.settings.foot_lock
                 key = (id(fl), every[i])  # (a pose every k frames: its foot locks step k frames at once)
                 row = rows.get(key)
                 if row is None:

@@ -657,25 +657,33 @@ class Crowd:
         # normalised as there); otherwise the constructor checks (and names what is wrong).
         finite = np.isfinite(query[searching]).all(axis=1).tolist() if len(searching) else []
         chars = self._chars
-        for i, ok in zip(searching.tolist(), finite):
+        if len(searching):  # (the searching rows' numbers as Python values at once, not one scalar at a time)
+            clocks, whys = st.clock[searching].tolist(), reason[searching].tolist()
+            starts, currents = st.started[searching].tolist(), current[searching].tolist()
+        else:
+            clocks = whys = starts = currents = []
+        interval, range_end, subset_end = ck.INTERVAL, ck.RANGE_END, ck.SUBSET_END
+        for i, ok, clock, why, started, cur in zip(searching.tolist(), finite, clocks, whys, starts, currents):
             c = chars[i]
             policy = c.policy
-            clock = float(st.clock[i])
-            why = int(reason[i])
-            settings = policy.settings if why == ck.INTERVAL else forced_search_settings(policy.settings)
-            keep = settings.reselect_history_s
+            settings = policy.settings if why == interval else forced_search_settings(policy.settings)
             selected = c._selected
+            history: Any = ()
             if selected:
+                keep = settings.reselect_history_s
                 selected = [(f, t) for f, t in selected if clock - t < keep]
                 PLAIN_SET(c, "_selected", selected)
+                history = tuple([(f, clock - t) for f, t in selected])
             tags = policy.tags
-            current_frame = int(current[i]) if st.started[i] and why not in (ck.RANGE_END, ck.SUBSET_END) else None
-            history = tuple((f, clock - t) for f, t in selected) if selected else ()
+            current_frame = cur if started and why != range_end and why != subset_end else None
             if ok and (tags is None or type(tags) is str) and type(settings) is SearchSettings:
                 request = _NEW(SearchRequest)
+                # (A history of int frames and float ages, as the crowd and Character keep them, is what
+                # `_normalise_history` gives back; anything else goes through it.)
+                if history and not all([type(f) is int and type(a) is float and a == a for f, a in history]):
+                    history = _normalise_history(history)
                 request.__dict__.update({"query": query[i], "tags": tags, "current_frame": current_frame,
-                                         "settings": settings,
-                                         "history": _normalise_history(history) if history else ()})
+                                         "settings": settings, "history": history})
             else:
                 request = SearchRequest(query=query[i], tags=tags, current_frame=current_frame, settings=settings,
                                         history=history)

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from itertools import chain, repeat
 from typing import Any, Mapping, Sequence
 
 import numpy as np
@@ -333,13 +334,16 @@ class Crowd:
             try:
                 found = [r["stick"] for r in rows]
                 gaits = [r.get("gait", _MISSING) for r in rows]
-                sizes = np.array([len(r) for r in rows])
+                sizes = np.fromiter(map(len, rows), np.int64, n)
             except (KeyError, TypeError, AttributeError):
                 return None
-            if not all([type(s) is tuple and len(s) == 2 and type(s[0]) is float and type(s[1]) is float
-                        for s in found]):
+            # Every stick a tuple of two plain floats (checked with C loops: their types, lengths, items').
+            if n and not (set(map(type, found)) == {tuple} and set(map(len, found)) == {2}):
                 return None
-            sticks = np.array(found, dtype=np.float64).reshape(n, 2)
+            flat = list(chain.from_iterable(found))
+            if n and set(map(type, flat)) != {float}:
+                return None
+            sticks = np.array(flat, dtype=np.float64).reshape(n, 2)
         code = self._gait_code(gaits)
         if code is None:
             return None
@@ -359,9 +363,8 @@ class Crowd:
                 codes[value] = len(codes)
         if len(distinct) == 1:
             return np.full(len(gaits), _code_of(codes, next(iter(distinct))), dtype=np.int64)
-        if all(type(value) is str for value in distinct):  # names only: matched in numpy
-            names, where = np.unique(np.array(gaits), return_inverse=True)
-            return np.array([codes.get(name, -1) for name in names.tolist()], dtype=np.int64)[where.reshape(-1)]
+        if all(type(value) is str for value in distinct):  # names only: each one's code looked up
+            return np.fromiter(map(codes.get, gaits, repeat(-1, len(gaits))), np.int64, len(gaits))
         return np.array([_code_of(codes, g) for g in gaits], dtype=np.int64)
 
     def _steady(self, same: np.ndarray, dt: float, ticks: list, fast_list: list) -> list[int]:

@@ -19,6 +19,13 @@ playing, an AI path or desired-velocity input, a learned model, warping, past tr
 numpy pose kernel or no numba — runs that frame on its own `GraphCharacter` path with the state copied
 over and back, exactly. The motion equals N separate characters' (`tests/runtime/test_crowd*.py`).
 
+Parking (`engine.runtime.crowd_park`): a character whose frame was steady (last frame's inputs, a steady
+tick) is parked at the end of the frame — its machine's clocks kept in arrays, its graph character,
+machine, montage layer and Character switched to classes whose attribute access wakes it — and while its
+inputs stay the same and no timed transition comes due its frames are pure array work (no Python per
+character but its search request when it searches). Reading or touching it from outside, through the
+crowd's list or a reference kept from before, wakes it first with the clocks its ticks would have left.
+
 Level of detail: `importance` (n,) in [0, 1] per character (default 1: off) stretches a character's regular
 search interval by `1 / max(importance, LOD_FLOOR)` (forced searches — a policy change, a range or subset
 end, an input spike — still happen on time) and evaluates its pose every `pose_interval(importance)` frames

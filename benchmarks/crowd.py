@@ -15,7 +15,9 @@ and the characters leave their first clips together, are not a crowd's steady co
 is the wall time of `crowd.update(dt, inputs)` (what a game calls per frame: n input mappings in, the
 crowd's outputs back — a CrowdOutputs whose FrameOutputs are made on first read, its `.frame` the arrays)
 divided by n (`p99_frame_ms` / `max_frame_ms`: over the timed frames — no hitch is a first update and a
-largest update under 5x that p99); reading every FrameOutput of a frame is timed apart (`frame_outputs_us`, per character).
+largest update under 5x that p99); reading every FrameOutput of a frame is timed apart (`frame_outputs_us`, per character);
+`parked_fraction`: the share of character-frames that ended parked (steady, no Python per character:
+`engine.runtime.crowd_park`).
 The single graph character runs character 0's input: 600 frames first, then 300 just before and 300 just
 after each crowd size, and each size's ratio is against those two (load drifting on a shared machine
 skews it less); the machine ticks' share of a crowd frame (`machine_tick_us`, Python per character,
@@ -175,6 +177,7 @@ def main(argv: list[str] | None = None) -> int:
     per_character: dict[str, float] = {}
     ratio: dict[str, float] = {}
     searched: dict[str, float] = {}
+    parked: dict[str, float] = {}
     made: dict[str, float] = {}
     ticks: dict[str, float] = {}
     spawn_s: dict[str, float] = {}
@@ -205,6 +208,7 @@ def main(argv: list[str] | None = None) -> int:
         gc.collect()
         before = time_single()
         searches = 0
+        resting = 0
         took = np.zeros(frames)
         start = clock()
         for k in range(warm + 1, warm + frames + 1):
@@ -212,6 +216,7 @@ def main(argv: list[str] | None = None) -> int:
             outs = crowd.update(dt, inputs[k])
             took[k - warm - 1] = clock() - t0
             searches += int(outs.frame.searched.sum())
+            resting += int(crowd._park.parked.sum())  # (an array read: wakes no one)
         per_character[str(n)] = (clock() - start) / (frames * n) * 1e6
         p99_ms[str(n)] = float(np.percentile(took, 99)) * 1e3
         max_ms[str(n)] = float(took.max()) * 1e3
@@ -219,6 +224,7 @@ def main(argv: list[str] | None = None) -> int:
         singles += [before, after]
         ratio[str(n)] = 0.5 * (before + after) / per_character[str(n)]
         searched[str(n)] = searches / (frames * n)
+        parked[str(n)] = resting / (frames * n)
         start = clock()
         for _ in outs:
             pass
@@ -249,11 +255,11 @@ def main(argv: list[str] | None = None) -> int:
     print(f"crowds of graph characters ({Path(args.graph).name}) on {engine.db.num_frames} frames at {args.fps:g} Hz")
     print(f"one graph character: {single_us:.1f} µs/update (mean of {len(singles)} runs, "
           f"{min(singles):.0f}-{max(singles):.0f}; each crowd size is compared with the runs just before and after it)")
-    print(f"{'n':>7}{'µs/character':>15}{'crowd frame ms':>16}{'vs single':>11}{'searching':>11}"
+    print(f"{'n':>7}{'µs/character':>15}{'crowd frame ms':>16}{'vs single':>11}{'searching':>11}{'parked':>8}"
           f"{'+FrameOutputs µs':>18}{'of it ticks µs':>16}{'spawn s':>9}{'first ms':>10}{'p99 ms':>9}{'max ms':>9}")
     for n in sizes:
         us = per_character[str(n)]
-        print(f"{n:>7}{us:>15.1f}{us * n / 1000:>16.2f}{ratio[str(n)]:>10.2f}x{searched[str(n)]:>10.0%}"
+        print(f"{n:>7}{us:>15.1f}{us * n / 1000:>16.2f}{ratio[str(n)]:>10.2f}x{searched[str(n)]:>10.0%}{parked[str(n)]:>8.0%}"
               f"{made[str(n)]:>18.1f}{ticks[str(n)]:>16.1f}{spawn_s[str(n)]:>9.2f}{first_ms[str(n)]:>10.2f}"
               f"{p99_ms[str(n)]:>9.2f}{max_ms[str(n)]:>9.2f}")
     for n in lod_sizes:
@@ -266,7 +272,7 @@ def main(argv: list[str] | None = None) -> int:
         Path(args.json).write_text(json.dumps({
             "per_character_us": per_character, "single_graph_character_us": single_us,
             "single_runs_us": singles, "single_over_per_character": ratio,
-            "searching_fraction": searched, "frame_outputs_us": made, "machine_tick_us": ticks,
+            "searching_fraction": searched, "parked_fraction": parked, "frame_outputs_us": made, "machine_tick_us": ticks,
             "spawn_crowd_s": spawn_s, "first_update_ms": first_ms, "warmup_max_frame_ms": warm_ms,
             "warmup_frames": args.warmup_frames, "p99_frame_ms": p99_ms, "max_frame_ms": max_ms,
             "load_s": load_s, "lod_per_character_us": lod_us, "lod_single_over_per_character": lod_ratio,

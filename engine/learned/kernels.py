@@ -352,3 +352,38 @@ def mlp_rows_together(x, flat, meta, out):
         for j in range(size):
             out[r, j] = g[r, j]
     return out
+
+
+@njit(cache=True, nogil=True)
+def nearest_frame(q, features, frames, centroids, radii, starts):
+    """The frame (`frames[i]` of the nearest row of `features`) nearest to q (D,), by squared
+    Euclidean distance in float64 (ties: the lowest frame), scanning the cells (`engine.learned.nearest`)
+    nearest centre first and skipping those whose lower bound (centre distance less radius) exceeds the best."""
+    cells, d = centroids.shape
+    bound = np.empty(cells)
+    centre = np.empty(cells)
+    for c in range(cells):
+        s = 0.0
+        for k in range(d):
+            v = q[k] - centroids[c, k]
+            s += v * v
+        centre[c] = s
+        b = math.sqrt(s) - radii[c]
+        bound[c] = b * b if b > 0.0 else 0.0
+    order = np.argsort(centre)
+    best = np.inf
+    best_frame = -1
+    for o in range(cells):
+        c = order[o]
+        if bound[c] > best:
+            continue
+        for i in range(starts[c], starts[c + 1]):
+            s = 0.0
+            for k in range(d):
+                v = q[k] - features[i, k]
+                s += v * v
+                if s > best:
+                    break
+            if s < best or (s == best and frames[i] < best_frame):
+                best, best_frame = s, frames[i]
+    return best_frame

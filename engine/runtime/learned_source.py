@@ -37,11 +37,13 @@ import numpy.typing as npt
 from engine.database.model import MotionDatabase
 from engine.database.store import layout_from_json
 from engine.learned.inference import decode_each, decode_rows, poses_from_rows, resume, rollout, subset_index
-from engine.learned.kernels import buffer_arrays, leg_chains, leg_heights, nearest_labels
+from engine.learned.kernels import buffer_arrays, leg_chains, leg_heights, mlp_rows, nearest_labels
 from engine.learned.membership import RUNTIME_PROBE
 from engine.learned.model import LearnedModel, check_database
+from engine.learned.nearest import cached_nearest_index
 from engine.motion.skeleton import Skeleton
 from engine.runtime.player import PLAYBACK_CACHE_KEY, PlaybackData
+from engine.runtime.scalar import COMPILED
 from engine.search.request import SearchRequest, _normalise_history
 from engine.search.result import CONTINUE, JUMP, SearchResult, make_result
 
@@ -66,6 +68,28 @@ def _replaced(result: SearchResult, **changes: Any) -> SearchResult:
     values = {name: getattr(result, name) for name in _RESULT_FIELDS}  # (getattr: a pending batch result fills)
     values.update(changes)
     return make_result(**values)
+
+
+def buffer_playback(rot: F32, pos: F32, rates: F32, velocities: F32, root_pos: Any, root_yaw: Any,
+                    ranges: Any, bounds: list[tuple[int, int]], fps: float, roots: Any) -> PlaybackData:
+    """`PlaybackData(...)` of a buffer, filled at once: the same attributes its `__post_init__` derives,
+    from the few ranges' bounds (a test checks both alike; this runs at every buffer swap)."""
+    if not COMPILED:  # pragma: no cover - the plain constructor without numba
+        return PlaybackData(rotations=rot, positions=pos, angular_velocities=rates, velocities=velocities,
+                            root_positions=root_pos, root_yaw=root_yaw, ranges=ranges, fps=fps, roots=roots)
+    made = _NEW(PlaybackData)
+    starts, stops = [a for a, _ in bounds], [b for _, b in bounds]
+    durations = [max(b - a - 1, 0) / fps for a, b in bounds]
+    root_xz = np.ascontiguousarray(root_pos[:, [0, 2]], dtype=np.float64)
+    yaw = np.ascontiguousarray(root_yaw, dtype=np.float64)
+    made.__dict__.update({
+        "rotations": rot, "positions": pos, "angular_velocities": rates, "velocities": velocities,
+        "root_positions": root_pos, "root_yaw": root_yaw, "ranges": ranges, "fps": fps, "roots": roots,
+        "_starts": starts, "_stops": stops, "_durations": durations, "_root_yaw": yaw.tolist(),
+        "_root_xz": root_xz.tolist(),
+        "_motion": (np.ascontiguousarray(ranges[:, 0]), np.ascontiguousarray(ranges[:, 1]),
+                    np.array(durations, dtype=np.float64), float(fps), root_xz, yaw)})
+    return made
 
 
 def _range_names(count: int) -> tuple[str, ...]:
@@ -137,9 +161,8 @@ class LearnedSource:
         self._slot_books: dict[int, Any] = {}
         self._chains: dict[Any, Any] = {}
         self._rows: dict[int, F32] = {}
-        if db is not None:
-            feats = np.asarray(db.features, dtype=np.float32)
-            self._db_features, self._db_norms = feats, (feats.astype(np.float64) ** 2).sum(1)
+        if db is not None:  # report()'s exact nearest-frame index (made once per database)
+            self._nearest = cached_nearest_index(db)
         d = model.num_features
         start = model.arrays["start"]
         xs, zs, states = rollout(model, start[:d], start[d:], self.frames, states=True)
@@ -174,24 +197,26 @@ class LearnedSource:
         for p in parts:
             bounds.append((at, at + len(p[0])))
             at += len(p[0])
+        self._bounds = bounds
         ranges = np.array(bounds, dtype=np.int64)
         # The poses, the predicted root motion integrated within each range and the joints' rates, in
         # float32 for the player (one compiled call: kernels.buffer_arrays).
         rot, pos, rates, velocities, root_pos, root_yaw, root_rot, contacts = buffer_arrays(
             np.ascontiguousarray(y), len(self.roots), ranges, self.fps)
-        playback = PlaybackData(
-            rotations=rot, positions=pos, angular_velocities=rates, velocities=velocities,
-            root_positions=root_pos, root_yaw=root_yaw, ranges=ranges, fps=self.fps, roots=self.roots)
+        playback = buffer_playback(rot, pos, rates, velocities, root_pos, root_yaw, ranges, bounds, self.fps,
+                                   self.roots)
         zeros3 = np.zeros((n, 3), dtype=np.float32)
-        db = MotionDatabase(
-            skeleton=self.skeleton, fps=self.fps, local_rotations=rot, local_positions=pos,
-            root_positions=root_pos.astype(np.float32), root_rotations=root_rot, root_velocities=zeros3,
-            root_angular_velocities=np.zeros(n, dtype=np.float32), contacts=contacts, features=x,
-            feature_mean=self.mean, feature_scale=self.scale, feature_layout=self.layout, ranges=ranges,
-            range_names=_range_names(len(ranges)), tag_names=(),
-            tag_bits=np.zeros(n, dtype=np.uint64), excluded=np.zeros(n, dtype=bool),
-            block_transition_in=np.zeros(n, dtype=bool), cost_bias=np.zeros(n, dtype=np.float32),
-            header=self._header)
+        # MotionDatabase(...) filled at once (it has no checks to run; this runs at every buffer swap)
+        db = _NEW(MotionDatabase)
+        db.__dict__.update({
+            "skeleton": self.skeleton, "fps": self.fps, "local_rotations": rot, "local_positions": pos,
+            "root_positions": root_pos.astype(np.float32), "root_rotations": root_rot, "root_velocities": zeros3,
+            "root_angular_velocities": np.zeros(n, dtype=np.float32), "contacts": contacts, "features": x,
+            "feature_mean": self.mean, "feature_scale": self.scale, "feature_layout": self.layout,
+            "ranges": ranges, "range_names": _range_names(len(ranges)), "tag_names": (),
+            "tag_bits": np.zeros(n, dtype=np.uint64), "excluded": np.zeros(n, dtype=bool),
+            "block_transition_in": np.zeros(n, dtype=bool), "cost_bias": np.zeros(n, dtype=np.float32),
+            "header": self._header, "_cache": {}})
         db._cache[PLAYBACK_CACHE_KEY] = playback
         return db
 
@@ -318,7 +343,8 @@ class LearnedSource:
             row[0, self.model.num_features + slot] = 1.0
         d, arrays = self.model.num_features, self.model.arrays
         np.divide(q, arrays["x_scale"], out=row[0, :d])
-        out = self.model.projector(row)[0]
+        flat, meta = self.model.projector.packed  # (the Mlp's own one-row path, without its checks)
+        out = mlp_rows(row, flat, meta, np.empty((1, int(meta[-1, 2])), dtype=np.float32))[0]
         return out[:d] * arrays["x_scale"], out[d:] * arrays["z_scale"] + arrays["z_mean"]
 
     def _slot_book(self, slot: int) -> tuple[Any, F32, Any, F32]:
@@ -372,11 +398,12 @@ class LearnedSource:
             return found
         db = self.report_db
         if db is None:
-            r = int(self.db.range_of_frame[frame])
-            found = frame, r, (frame - int(self.db.ranges[r][0])) / self.fps
+            r = 0
+            while frame >= self._bounds[r][1]:
+                r += 1
+            found = frame, r, (frame - self._bounds[r][0]) / self.fps
         else:
-            x = self.x[frame]
-            nearest = int(np.argmin(self._db_norms - 2.0 * (self._db_features @ x)))
+            nearest = self._nearest.nearest(self.x[frame])
             r = int(db.range_of_frame[nearest])
             found = nearest, r, (nearest - int(db.ranges[r][0])) / db.fps
         self._reported[frame] = found

@@ -1,0 +1,66 @@
+"""The learned runtime's cheaper per-search pieces equal what they replace: the exact nearest-frame
+index (`engine.learned.nearest`) against a full scan, and a buffer's PlaybackData filled at once against
+the constructor."""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from engine.learned.nearest import nearest_index
+
+
+def _brute(features, x):
+    d = ((features.astype(np.float64) - np.asarray(x, dtype=np.float64)) ** 2).sum(1)
+    return int(np.flatnonzero(d == d.min())[0])  # ties: the lowest frame
+
+
+def test_the_nearest_index_finds_the_full_scans_frame(demo_db):
+    features = np.asarray(demo_db.features, dtype=np.float32)
+    index = nearest_index(features, cells=16)
+    rng = np.random.default_rng(3)
+    picks = rng.choice(len(features), 200)
+    for noise in (0.0, 0.1, 1.0, 5.0):  # on frames, near them, and far off (every cell's bound is loose)
+        queries = features[picks] + rng.normal(0.0, noise, features[picks].shape).astype(np.float32)
+        assert [index.nearest(q) for q in queries] == [_brute(features, q) for q in queries]
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(1, 60), st.integers(1, 9), st.integers(0, 2 ** 31 - 1))
+def test_the_nearest_index_gives_duplicate_frames_lowest_first(n, cells, seed):
+    rng = np.random.default_rng(seed)
+    features = rng.integers(-2, 3, (n, 3)).astype(np.float32)  # duplicate frames are common
+    index = nearest_index(features, cells=cells)
+    # (queries off the grid: two distinct frames at one distance are a tie only to round-off, which the
+    # index's turn onto the principal axes may break either way; a duplicate frame is a tie exactly)
+    for q in rng.normal(0.0, 2.0, (10, 3)).astype(np.float32):
+        assert index.nearest(q) == _brute(features, q)
+
+
+def test_a_buffers_playback_data_equals_the_constructors(random_model, demo_db):
+    from engine.runtime.character import Character
+    from engine.runtime.learned_source import buffer_playback
+    from engine.runtime.player import PLAYBACK_CACHE_KEY, PlaybackData
+
+    c = Character(demo_db, learned=random_model)
+    for k in range(90):  # a few buffer swaps: two ranges after a jump
+        c.update(1 / 60, {"stick": (np.sin(k / 9), np.cos(k / 9))})
+    data = c.db._cache[PLAYBACK_CACHE_KEY]
+    bounds = [tuple(int(v) for v in r) for r in data.ranges]
+    fields = dict(rotations=data.rotations, positions=data.positions, angular_velocities=data.angular_velocities,
+                  velocities=data.velocities, root_positions=data.root_positions, root_yaw=data.root_yaw,
+                  ranges=data.ranges, fps=data.fps, roots=data.roots)
+    made = PlaybackData(**fields)
+    fast = buffer_playback(
+        data.rotations, data.positions, data.angular_velocities, data.velocities, data.root_positions,
+        data.root_yaw, data.ranges, bounds, data.fps, data.roots)
+    assert set(vars(fast)) == set(vars(made))
+    for name, value in vars(made).items():
+        other = vars(fast)[name]
+        if name == "_motion":
+            assert all(np.array_equal(a, b) for a, b in zip(value, other))
+        elif isinstance(value, np.ndarray):
+            assert np.array_equal(value, other) and value.dtype == other.dtype, name
+        else:
+            assert value == other, name

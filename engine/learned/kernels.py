@@ -355,10 +355,12 @@ def mlp_rows_together(x, flat, meta, out):
 
 
 @njit(cache=True, nogil=True)
-def nearest_frame(q, features, frames, centroids, radii, starts):
+def nearest_frame(q, features, frames, centroids, radii, starts, hints):
     """The frame (`frames[i]` of the nearest row of `features`) nearest to q (D,), by squared
     Euclidean distance in float64 (ties: the lowest frame), scanning the cells (`engine.learned.nearest`)
-    nearest centre first and skipping those whose lower bound (centre distance less radius) exceeds the best."""
+    nearest centre first and skipping those whose lower bound (centre distance less radius) exceeds the best.
+    hints: rows of `features` to measure first (e.g. the last answer's and its next frame's): a close
+    first best skips more cells, and the answer stays the scan's (any row as near is still compared)."""
     cells, d = centroids.shape
     bound = np.empty(cells)
     centre = np.empty(cells)
@@ -373,6 +375,16 @@ def nearest_frame(q, features, frames, centroids, radii, starts):
     order = np.argsort(centre)
     best = np.inf
     best_frame = -1
+    for h in range(hints.shape[0]):
+        i = hints[h]
+        if i < 0:
+            continue
+        s = 0.0
+        for k in range(d):
+            v = q[k] - features[i, k]
+            s += v * v
+        if s < best or (s == best and frames[i] < best_frame):
+            best, best_frame = s, frames[i]
     for o in range(cells):
         c = order[o]
         if bound[c] > best:

@@ -35,13 +35,22 @@ class NearestIndex:
     starts: npt.NDArray[np.int64]
     mean: npt.NDArray[np.float64]
     axes: npt.NDArray[np.float64]
+    rows: npt.NDArray[np.int64]  # (F,) each database frame's row in `features`
 
-    def nearest(self, x: npt.ArrayLike) -> int:
-        """The database frame nearest to features x (D,) (normalised, as the database's)."""
+    def nearest(self, x: npt.ArrayLike, near: int = -1) -> int:
+        """The database frame nearest to features x (D,) (normalised, as the database's). near: a frame
+        likely near it (the last answer): it and the frame after it are measured first, which only makes
+        the scan shorter (the answer is the same)."""
         from engine.learned.kernels import nearest_frame
 
         q = (np.asarray(x, dtype=np.float64) - self.mean) @ self.axes
-        return int(nearest_frame(q, self.features, self.frames, self.centroids, self.radii, self.starts))
+        hints = self._hints
+        if 0 <= near < len(self.rows):
+            hints[0] = self.rows[near]
+            hints[1] = self.rows[near + 1] if near + 1 < len(self.rows) else -1
+        else:
+            hints[0] = hints[1] = -1
+        return int(nearest_frame(q, self.features, self.frames, self.centroids, self.radii, self.starts, hints))
 
 
 def _assign(points: npt.NDArray[np.float64], centroids: npt.NDArray[np.float64], chunk: int = 8192):
@@ -77,8 +86,12 @@ def nearest_index(features: npt.ArrayLike, cells: int = CELLS, seed: int = 0) ->
     np.maximum.at(radii, cell, dist)
     # (a hair up: the bound then never skips a cell whose member ties the best within round-off)
     radii = radii * (1.0 + 1e-9) + 1e-9
-    return NearestIndex(np.ascontiguousarray(points[order]), order.astype(np.int64), centroids, radii, starts,
-                        mean, np.ascontiguousarray(axes))
+    rows = np.empty(n, dtype=np.int64)
+    rows[order] = np.arange(n)
+    made = NearestIndex(np.ascontiguousarray(points[order]), order.astype(np.int64), centroids, radii, starts,
+                        mean, np.ascontiguousarray(axes), rows)
+    object.__setattr__(made, "_hints", np.full(2, -1, dtype=np.int64))  # (scratch: the two rows measured first)
+    return made
 
 
 def cached_nearest_index(db) -> NearestIndex:

@@ -163,6 +163,7 @@ class LearnedSource:
         self._rows: dict[int, F32] = {}
         if db is not None:  # report()'s exact nearest-frame index (made once per database)
             self._nearest = cached_nearest_index(db)
+            self._last_nearest = -1  # the last report's frame: the next one's likely neighbour
         d = model.num_features
         start = model.arrays["start"]
         xs, zs, states = rollout(model, start[:d], start[d:], self.frames, states=True)
@@ -403,7 +404,7 @@ class LearnedSource:
                 r += 1
             found = frame, r, (frame - self._bounds[r][0]) / self.fps
         else:
-            nearest = self._nearest.nearest(self.x[frame])
+            nearest = self._last_nearest = self._nearest.nearest(self.x[frame], self._last_nearest)
             r = int(db.range_of_frame[nearest])
             found = nearest, r, (nearest - int(db.ranges[r][0])) / db.fps
         self._reported[frame] = found

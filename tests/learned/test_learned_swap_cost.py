@@ -23,7 +23,11 @@ def test_the_nearest_index_finds_the_full_scans_frame(demo_db):
     picks = rng.choice(len(features), 200)
     for noise in (0.0, 0.1, 1.0, 5.0):  # on frames, near them, and far off (every cell's bound is loose)
         queries = features[picks] + rng.normal(0.0, noise, features[picks].shape).astype(np.float32)
-        assert [index.nearest(q) for q in queries] == [_brute(features, q) for q in queries]
+        truth = [_brute(features, q) for q in queries]
+        assert [index.nearest(q) for q in queries] == truth
+        # a hint (the last answer, near or not) only shortens the scan
+        assert [index.nearest(q, near=int(h)) for q, h in zip(queries, rng.integers(-1, len(features), 200))] == truth
+        assert [index.nearest(q, near=t) for q, t in zip(queries, truth)] == truth
 
 
 @settings(max_examples=40, deadline=None)
@@ -36,6 +40,7 @@ def test_the_nearest_index_gives_duplicate_frames_lowest_first(n, cells, seed):
     # index's turn onto the principal axes may break either way; a duplicate frame is a tie exactly)
     for q in rng.normal(0.0, 2.0, (10, 3)).astype(np.float32):
         assert index.nearest(q) == _brute(features, q)
+        assert index.nearest(q, near=int(rng.integers(-1, n + 1))) == _brute(features, q)
 
 
 def test_a_buffers_playback_data_equals_the_constructors(random_model, demo_db):

@@ -20,7 +20,6 @@ the mean over the updates that searched and over the others, and the ratio to lo
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import os
 import subprocess
@@ -73,19 +72,11 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _graph_inputs(script, variables, frames: int) -> list[dict]:
-    """Per frame, the scenario's character inputs as a graph character takes them (a name the graph
-    declares as a variable only where the scenario sets it)."""
-    out = []
-    for i in range(frames):
-        sample = script.at(((i + 0.5) / 60) % script.duration)
-        item = {}
-        for f in dataclasses.fields(sample.inputs):
-            value = getattr(sample.inputs, f.name)
-            if f.name in variables and value is None:
-                continue
-            item[f.name] = value
-        out.append(item)
-    return out
+    """Per frame, the scenario's inputs as a graph character takes them (`graph_character`'s, looped)."""
+    from graph_character import _scenario_inputs
+
+    loop = [item for _, item in _scenario_inputs(script, variables, 60.0)]
+    return [loop[i % len(loop)] for i in range(frames)]
 
 
 def one_round(args) -> dict[str, tuple[np.ndarray, np.ndarray]]:

@@ -16,15 +16,40 @@ from pathlib import Path
 from engine.core.errors import StatematchError
 
 _STAGES = ("decompressor", "stepper", "projector")
+DEFAULT_BUDGET_S = 600.0
+DEFAULT_ITERATIONS = {"decompressor": 1500, "stepper": 1500, "projector": 1500}  # the recipe (docs/learned.md)
+
+
+def parse_iterations(items: list[str] | None) -> dict[str, int]:
+    """`--iterations` entries (N: every stage; STAGE=N: one) over the default caps."""
+    caps = dict(DEFAULT_ITERATIONS)
+    for item in items or []:
+        stage, _, count = item.rpartition("=")
+        if stage and stage not in _STAGES:
+            raise StatematchError(f"--iterations: unknown stage {stage!r} in {item!r}",
+                                  hint=f"stages are: {', '.join(_STAGES)} (e.g. --iterations stepper=3000)")
+        try:
+            value = int(count)
+        except ValueError:
+            raise StatematchError(f"--iterations: expected N or STAGE=N, got {item!r}",
+                                  hint="e.g. --iterations 1500, or --iterations decompressor=4000 stepper=3000") from None
+        if value < 1:
+            raise StatematchError(f"--iterations must be at least 1, got {item!r}")
+        caps.update({stage: value} if stage else {s: value for s in _STAGES})
+    return caps
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser("learn", help="train learned motion matching (needs the `learn` extra: torch)")
     parser.add_argument("database", help="database store (.npz) or manifest (.yaml) to learn from")
     parser.add_argument("-o", "--out", required=True, help="model file to write (.npz)")
-    parser.add_argument("--budget-s", type=float, default=60.0, help="seconds of training per stage (default 60)")
-    parser.add_argument("--iterations", type=int, default=None,
-                        help="at most this many iterations per stage (with a seed: bit-reproducible training)")
+    parser.add_argument("--budget-s", type=float, default=DEFAULT_BUDGET_S,
+                        help=f"at most this many seconds of training per stage (default {DEFAULT_BUDGET_S:g}: a safety stop "
+                             "behind the iteration caps)")
+    parser.add_argument("--iterations", nargs="+", default=None, metavar="N|STAGE=N",
+                        help="iterations per stage: N for every stage, or STAGE=N for one (default "
+                             + " ".join(f"{k}={v}" for k, v in DEFAULT_ITERATIONS.items())
+                             + "; caps that bind before the budget give bit-reproducible training with a seed)")
     parser.add_argument("--stages", nargs="+", default=list(_STAGES), metavar="STAGE",
                         help="stages to train (default all: decompressor stepper projector); others from --init")
     parser.add_argument("--init", default=None, help="model to take the stages not trained from")
@@ -48,6 +73,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--world-velocity-weight", type=float, default=1.0,
                         help="decompressor loss weight on the joints' world-space velocities, root motion composed "
                              "in, the feet counted twice (default 1.0; what keeps planted feet still on turns)")
+    parser.add_argument("--planted-foot-weight", type=float, default=0.0,
+                        help="decompressor loss weight on the feet's world-space velocity over the frame pairs the "
+                             "database has their leg planted in (default 0.0; what output skate counts)")
     parser.add_argument("--membership-probes", type=int, default=1024,
                         help="stepper rollouts (24 states each) from random frames, beside those from every codebook "
                              "frame, that the membership set must also place as the database does (default 1024; "
@@ -57,6 +85,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                              "world-space velocity; default 1.0; 0: states only, the loss of earlier versions)")
     parser.add_argument("--stepper-window", type=int, default=20,
                         help="frames of each rollout the stepper is trained on (default 20)")
+    parser.add_argument("--stepper-window-from", type=int, default=0,
+                        help="a curriculum: the stepper's rollouts grow from this many frames to --stepper-window "
+                             "over its stage (default 0: no curriculum, every rollout --stepper-window long)")
     parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     parser.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1)")
     parser.add_argument("--json", default=None, help="write memory figures and training time to this JSON file")
@@ -98,8 +129,7 @@ def run(args: argparse.Namespace) -> int:
         raise StatematchError(f"no folder {out.parent} to write {out.name} into", hint="create it first")
     if not args.budget_s > 0:
         raise StatematchError(f"--budget-s must be positive, got {args.budget_s}", hint="e.g. --budget-s 60")
-    if args.iterations is not None and args.iterations < 1:
-        raise StatematchError(f"--iterations must be at least 1, got {args.iterations}")
+    iterations = parse_iterations(args.iterations)
     if args.latent < 1 or args.width < 1:
         raise StatematchError("--latent and --width must be at least 1")
     if (args.projector_width is not None and args.projector_width < 1) or args.projector_layers < 1:
@@ -108,10 +138,15 @@ def run(args: argparse.Namespace) -> int:
         raise StatematchError(f"--codebook must be 0 or more, got {args.codebook}", hint="e.g. --codebook 512")
     if not args.world_velocity_weight >= 0.0:
         raise StatematchError(f"--world-velocity-weight must be 0 or more, got {args.world_velocity_weight}")
+    if not args.planted_foot_weight >= 0.0:
+        raise StatematchError(f"--planted-foot-weight must be 0 or more, got {args.planted_foot_weight}")
     if args.membership_probes < 0:
         raise StatematchError(f"--membership-probes must be 0 or more, got {args.membership_probes}")
     if not args.stepper_pose_weight >= 0.0:
         raise StatematchError(f"--stepper-pose-weight must be 0 or more, got {args.stepper_pose_weight}")
+    if args.stepper_window_from != 0 and not 2 <= args.stepper_window_from <= args.stepper_window:
+        raise StatematchError(f"--stepper-window-from must be 0 or from 2 to --stepper-window ({args.stepper_window}), "
+                              f"got {args.stepper_window_from}", hint="e.g. --stepper-window 40 --stepper-window-from 8")
     if args.stepper_window < 2:
         raise StatematchError(f"--stepper-window must be at least 2, got {args.stepper_window}", hint="e.g. 20")
     if not 0.0 <= args.membership_error < 1.0:
@@ -120,7 +155,7 @@ def run(args: argparse.Namespace) -> int:
     bad = [s for s in args.stages if s not in _STAGES]
     if bad:
         raise StatematchError(f"unknown stage {bad[0]!r}", hint=f"stages are: {', '.join(_STAGES)}")
-    from engine.learned.train import UNCAPPED, LearnSettings, import_torch, train_model
+    from engine.learned.train import LearnSettings, import_torch, train_model
 
     import_torch()  # a clear error before any work when the extra is missing
     db = load_database(args.database)
@@ -145,14 +180,17 @@ def run(args: argparse.Namespace) -> int:
         stepper_width=args.width, projector_width=args.projector_width or args.width,
         projector_layers=args.projector_layers,
         budget_s={s: float(args.budget_s) for s in _STAGES},
-        iterations={s: int(args.iterations) if args.iterations else UNCAPPED for s in _STAGES},
+        iterations=iterations,
         subsets=tuple(queries), seed=args.seed, threads=args.threads, codebook_size=args.codebook,
         membership_error=args.membership_error, world_velocity_weight=args.world_velocity_weight,
+        planted_foot_weight=args.planted_foot_weight,
         stepper_pose_weight=args.stepper_pose_weight, stepper_window=args.stepper_window,
+        stepper_window_from=args.stepper_window_from,
         membership_probes=args.membership_probes)
     print(f"learn: {db.num_frames} frames, {db.num_features} features, {db.skeleton.num_joints} joints; "
           f"latent {args.latent}, width {args.width}, {len(queries)} subset(s); stages {' '.join(args.stages)}, "
-          f"{args.budget_s:g} s each")
+          f"at most {args.budget_s:g} s each; iterations "
+          + " ".join(f"{k} {v}" for k, v in iterations.items() if k in args.stages))
     started = time.perf_counter()
     from engine.cli.progress import progress_bar, training_log  # a bar over the stages' budgets (--quiet: none)
 

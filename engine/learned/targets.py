@@ -58,4 +58,29 @@ def foot_joints(skeleton: Any) -> list[int]:
         roles = bone_roles(skeleton, required=())
     except Exception:  # noqa: BLE001 - an unusual rig: no extra weight on its feet
         return []
-    return [skeleton.index(roles[r]) for r in ("left_foot", "left_toe", "right_foot", "right_toe") if r in roles]
+    return [skeleton.index(roles[r]) for r in FOOT_ROLES if r in roles]
+
+
+FOOT_ROLES = ("left_foot", "left_toe", "right_foot", "right_toe")
+
+
+def foot_sides(skeleton: Any) -> list[int]:
+    """For each of `foot_joints`, its leg: 0 left, 1 right (the database's contact columns, in that order)."""
+    from engine.motion.roles import bone_roles
+
+    try:
+        roles = bone_roles(skeleton, required=())
+    except Exception:  # noqa: BLE001 - as foot_joints: no feet
+        return []
+    return [0 if r.startswith("left") else 1 for r in FOOT_ROLES if r in roles]
+
+
+def planted_pairs(contacts: npt.NDArray[np.bool_], sides: list[int]) -> npt.NDArray[np.float32]:
+    """(F, K) 1.0 where frame f and f + 1 both have the leg of foot joint k (`sides`, 0 left / 1 right: the
+    contact columns) planted; 0 elsewhere, the last frame too, and everywhere without two contact columns."""
+    contacts = np.asarray(contacts, dtype=bool)
+    out = np.zeros((len(contacts), len(sides)), dtype=np.float32)
+    if len(sides) and contacts.ndim == 2 and contacts.shape[1] >= 2 and len(contacts) > 1:
+        both = contacts[:-1] & contacts[1:]
+        out[:-1] = both[:, sides]
+    return out

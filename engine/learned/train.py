@@ -32,7 +32,7 @@ import numpy.typing as npt
 
 from engine.core.errors import StatematchError
 from engine.learned.model import FORMAT_VERSION, LearnedModel, Mlp
-from engine.learned.targets import foot_joints, pose_vectors, window_starts
+from engine.learned.targets import foot_joints, foot_sides, planted_pairs, pose_vectors, window_starts
 
 STAGES = ("decompressor", "stepper", "projector")
 UNCAPPED = 1_000_000  # the iteration "cap" of a stage that only has a time budget
@@ -66,8 +66,10 @@ class LearnSettings:
     budget_s: dict[str, float] = field(default_factory=lambda: {s: 60.0 for s in STAGES})
     iterations: dict[str, int] = field(default_factory=lambda: {s: UNCAPPED for s in STAGES})
     stepper_window: int = 20
+    stepper_window_from: int = 0  # >= 2: the training rollouts grow from this many frames to stepper_window
     stepper_pose_weight: float = 1.0  # stepper: L1 through the decompressor (pose vector, feet's world velocity)
     world_velocity_weight: float = 1.0  # decompressor: L1 on joints' world velocities (m/s), the feet again
+    planted_foot_weight: float = 0.0  # decompressor: L1 on the feet's world velocity where the data's foot is planted
     subsets: tuple[str, ...] = ("",)
     seed: int = 0
     threads: int = 1
@@ -180,6 +182,13 @@ class _PoseSpace:
         return torch.stack([wx - now[..., 0], nxt[..., 1] - now[..., 1], wz - now[..., 2]], dim=-1) * fps
 
 
+def curriculum_window(first: int, last: int, progress: float) -> int:
+    """The stepper's rollout length at `progress` (0..1) through its stage (`--stepper-window-from`): from
+    `first` frames to `last`, linearly, so it learns single steps cheaply first, then to stay on the data
+    over as many frames as a learned runtime plays on between jumps (about a second where jumps are rare)."""
+    return int(round(first + (last - first) * min(max(progress, 0.0), 1.0)))
+
+
 def _torch_mlp(torch: Any, net: Mlp) -> Any:
     """A frozen torch copy of a numpy Mlp (the decompressor a stepper is trained through, from --init)."""
     sizes = [net.layers[0][0].shape[0]] + [w.shape[1] for w, _ in net.layers]
@@ -203,7 +212,8 @@ class _Stage:
         self.log = log
         self.curve: list[tuple[int, float, float]] = []
 
-    def run(self, torch: Any, params: list[Any], lr: float, one: Callable[[], Any]) -> StageReport:
+    def run(self, torch: Any, params: list[Any], lr: float, one: Callable[[float], Any]) -> StageReport:
+        """`one(progress)`: one iteration's loss, progress 0..1 through the stage (its cap, or else its budget)."""
         opt = torch.optim.AdamW(params, lr=lr, amsgrad=True, weight_decay=0.001)
         start = time.perf_counter()
         next_log = self.every
@@ -216,7 +226,7 @@ class _Stage:
             frac = it / self.cap if self.cap < UNCAPPED else elapsed / self.budget
             for group in opt.param_groups:
                 group["lr"] = lr * (0.1 ** min(frac, 1.0))
-            loss = one()
+            loss = one(min(frac, 1.0))
             opt.zero_grad()
             loss.backward()
             opt.step()
@@ -276,6 +286,7 @@ def train_model(db: Any, playback: Any, settings: LearnSettings = LearnSettings(
     latent = settings.latent_size if init is None or "decompressor" in stages else init.latent_size
     space = _PoseSpace(torch, parents, y_mean_t, y_std_t, float(db.fps))
     feet = torch.from_numpy(np.asarray(foot_joints(db.skeleton), dtype=np.int64))
+    planted_t = torch.from_numpy(planted_pairs(db.contacts, foot_sides(db.skeleton)))  # (F, K) the feet's planted pairs
 
     # -- 1. compressor + decompressor ---------------------------------------------------------------
     if "decompressor" in stages:
@@ -289,7 +300,7 @@ def train_model(db: Any, playback: Any, settings: LearnSettings = LearnSettings(
         with torch.no_grad():  # the targets' rotations and forward kinematics, once for every frame
             rot_all, g_rot_all, g_pos_all = pose_terms(y_t)
 
-        def one() -> Any:
+        def one(_progress: float) -> Any:
             idx = torch.from_numpy(pairs[rng.integers(0, len(pairs), settings.batch_size)])
             both = torch.stack([idx, idx + 1], dim=1)  # (B, 2)
             yn, x = y_t[both], x_t[both]
@@ -308,6 +319,12 @@ def train_model(db: Any, playback: Any, settings: LearnSettings = LearnSettings(
             world, world_t = world_velocity(out, g_pos), world_velocity(yn, g_pos_t)
             diff = (world - world_t).abs()
             loss = loss + settings.world_velocity_weight * (diff.mean() + (diff[..., feet, :].mean() if len(feet) else 0.0))
+            if settings.planted_foot_weight > 0 and len(feet):
+                # The feet over pairs the data has their leg planted in: where output skate is counted, and where
+                # an error of a few cm/s (the toes' decoded speed was about twice the data's) is what shows.
+                mask = planted_t[idx][:, None, :, None]  # (B, 1, K, 1)
+                held = (diff[..., feet, :] * mask).sum() / (3.0 * mask.sum()).clamp_min(1.0)
+                loss = loss + settings.planted_foot_weight * held
             loss = loss + 0.01 * z.square().mean() + 0.1 * vel(z).abs().mean()
             return loss
 
@@ -357,13 +374,16 @@ def train_model(db: Any, playback: Any, settings: LearnSettings = LearnSettings(
                 g_pos_dec = space.joint_positions(dec_all, tracked)
             sub = max(1, settings.batch_size // 4)  # the rollouts judged through the decompressor (its cost)
 
-        def one() -> Any:
+        first = min(window, settings.stepper_window_from) if settings.stepper_window_from >= 2 else window
+
+        def one(progress: float) -> Any:
+            length = curriculum_window(first, window, progress)
             idx = torch.from_numpy(starts[rng.integers(0, len(starts), settings.batch_size)])
-            frames_t = idx[:, None] + torch.arange(window)[None]  # (B, W)
+            frames_t = idx[:, None] + torch.arange(length)[None]  # (B, W)
             truth = state_t[frames_t]  # (B, W, S)
             s = truth[:, 0]
             preds = [s]
-            for _ in range(1, window):
+            for _ in range(1, length):
                 s = s + stepper(s)
                 preds.append(s)
             pred = torch.stack(preds, dim=1)
@@ -401,7 +421,7 @@ def train_model(db: Any, playback: Any, settings: LearnSettings = LearnSettings(
         x_scale_t = torch.from_numpy(x_scale)
         per = max(1, settings.batch_size // len(subsets))
 
-        def one() -> Any:
+        def one(_progress: float) -> Any:
             queries, onehots, targets = [], [], []
             for k, (idx_np, idx_t, xs) in enumerate(candidates):
                 src = torch.from_numpy(rng.integers(0, frames, per))

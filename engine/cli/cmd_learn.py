@@ -17,7 +17,7 @@ from engine.core.errors import StatematchError
 
 _STAGES = ("decompressor", "stepper", "projector")
 DEFAULT_BUDGET_S = 600.0
-DEFAULT_ITERATIONS = {"decompressor": 1500, "stepper": 1500, "projector": 1500}  # the recipe (docs/learned.md)
+DEFAULT_ITERATIONS = {"decompressor": 3000, "stepper": 1500, "projector": 1500}  # the recipe (docs/learned.md)
 
 
 def parse_iterations(items: list[str] | None) -> dict[str, int]:
@@ -73,9 +73,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--world-velocity-weight", type=float, default=1.0,
                         help="decompressor loss weight on the joints' world-space velocities, root motion composed "
                              "in, the feet counted twice (default 1.0; what keeps planted feet still on turns)")
-    parser.add_argument("--planted-foot-weight", type=float, default=0.0,
+    parser.add_argument("--planted-foot-weight", type=float, default=4.0,
                         help="decompressor loss weight on the feet's world-space velocity over the frame pairs the "
-                             "database has their leg planted in (default 0.0; what output skate counts)")
+                             "database has their leg planted in (default 4.0; 0: off, the loss of earlier versions)")
     parser.add_argument("--membership-probes", type=int, default=1024,
                         help="stepper rollouts (24 states each) from random frames, beside those from every codebook "
                              "frame, that the membership set must also place as the database does (default 1024; "

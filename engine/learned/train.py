@@ -6,10 +6,12 @@ Three stages, each under its own time budget (and iteration cap), as in Holden e
    frames: the pose vector (local rotations, positions, root motion, contacts), root-space forward
    kinematics (joint positions and rotations), velocities of both, the joints' world-space velocities
    (the predicted root motion composed in, the feet counted twice: what keeps a planted foot still on
-   a turn), and a small penalty on z and its change between frames (so the stepper has a smooth
+   a turn), the feet's world velocity again over the pairs the database has their leg planted in
+   (`planted_foot_weight`: where output skate is counted), and a small penalty on z and its change between frames (so the stepper has a smooth
    latent to follow).
 2. `stepper`: (x, z) -> its change over one frame, trained by rolling out windows of frames from
-   their first state, so that its own errors are in its input and long rollouts stay on the data.
+   their first state, so that its own errors are in its input and long rollouts stay on the data
+   (optionally a curriculum: windows growing from `stepper_window_from` frames to `stepper_window`).
 3. `projector`: a query (a frame's features plus noise) and a subset slot -> (x, z) of the nearest
    frame of that subset (brute force), so the gameplay graph's tag queries still restrict what plays.
 Beside them the model keeps a *subset codebook* (no training): up to `codebook_size` frames of each
@@ -69,7 +71,7 @@ class LearnSettings:
     stepper_window_from: int = 0  # >= 2: the training rollouts grow from this many frames to stepper_window
     stepper_pose_weight: float = 1.0  # stepper: L1 through the decompressor (pose vector, feet's world velocity)
     world_velocity_weight: float = 1.0  # decompressor: L1 on joints' world velocities (m/s), the feet again
-    planted_foot_weight: float = 0.0  # decompressor: L1 on the feet's world velocity where the data's foot is planted
+    planted_foot_weight: float = 4.0  # decompressor: L1 on the feet's world velocity where the data's foot is planted
     subsets: tuple[str, ...] = ("",)
     seed: int = 0
     threads: int = 1

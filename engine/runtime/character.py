@@ -41,6 +41,7 @@ from engine.runtime.trajectory import SimState, TrajectoryHistory, step_and_pred
 from engine.runtime.warp import WarpState, apply_warp, apply_warp_compiled, step_warp, warp_targets
 from engine.search import MatchPolicy
 from engine.search.request import SearchRequest
+from engine.search.calm import holds_give_way
 from engine.search.settings import forced_search_settings
 
 FloatArray = npt.NDArray[np.float64]
@@ -547,17 +548,22 @@ class Character(ArrayState):
 
     def _calm_hold(self, reason: str, result: Any, best: int, current: int) -> str | None:
         """Why a regular search's jump is refused (None: it may jump): the clip has not yet played
-        `min_segment_s`, the best candidate does not beat continuing by the relative `jump_margin`, or the
-        clip still tracks the prediction (`hold_tracking_m`, `_tracks`). Forced searches (any reason but
-        "interval") may always jump."""
+        `min_segment_s`, the best candidate does not beat continuing by the relative `jump_margin` (either only
+        while the clip travels the predicted way, `hold_direction_deg`), or the clip still tracks the prediction
+        (`hold_tracking_m`, `_tracks`). Forced searches (any reason but "interval") may always jump."""
         rules = self.policy.settings
         if reason != "interval" or best < 0 or result.kept_current or best == current:
             return None
-        if self.clock - self._last_jump_clock < rules.min_segment_s:
-            return "min_segment"
         cont = result.continuing_cost
-        if rules.jump_margin > 0.0 and cont is not None and result.cost > (1.0 - rules.jump_margin) * cont:
-            return "jump_margin"
+        if self.clock - self._last_jump_clock < rules.min_segment_s:
+            calm = "min_segment"
+        elif rules.jump_margin > 0.0 and cont is not None and result.cost > (1.0 - rules.jump_margin) * cont:
+            calm = "jump_margin"
+        else:
+            calm = None
+        # (neither holds a clip that travels the wrong way: engine.search.calm)
+        if calm is not None and not (self.last_request is not None and holds_give_way(self.db, self.last_request)):
+            return calm
         if rules.hold_tracking_m > 0.0 and self._tracks(current, rules.hold_tracking_m, rules.hold_heading_deg):
             return "tracking"
         return None

@@ -28,6 +28,7 @@ import numpy as np
 from engine.runtime import crowd_kernels as ck
 from engine.runtime.crowd_state import settings_row
 from engine.runtime.footlift import foot_height_table
+from engine.search.calm import holds_give_way
 from engine.search.request import SearchRequest, _normalise_history
 from engine.search.settings import SearchSettings, forced_search_settings
 
@@ -281,6 +282,8 @@ class Frame:
             st.continuing[0] = math.nan if continuing is None else continuing
             # (the calm rules and the blend are read only after a search)
             st.min_segment[0], st.jump_margin[0] = min_segment, jump_margin
+            if why == ck.INTERVAL and (min_segment > 0.0 or jump_margin > 0.0) and holds_give_way(c.db, request):
+                st.min_segment[0] = st.jump_margin[0] = 0.0  # a clip travelling the wrong way is not held
             if blend is not None:
                 st.cut[0] = blend.mode == "none"
                 st.blend_halflife[0] = math.nan if blend.halflife is None else blend.halflife

@@ -45,6 +45,7 @@ from engine.runtime.character import FrameOutput
 from engine.runtime.crowd_state import CrowdState, settings_row
 from engine.runtime.intent import MAX_INPUT, Inputs, check_dt
 from engine.runtime.settings import CharacterSettings
+from engine.search.calm import holds_give_way
 from engine.search.request import SearchRequest, _normalise_history
 from engine.search.settings import SearchSettings, forced_search_settings
 
@@ -686,7 +687,7 @@ class Crowd:
                 for k, result in zip(ks, search_batch(db, [requests[k] for k in ks], backend)):
                     results[k] = result
             following, following_owners = [], []
-            for (i, steps), result in zip(owners, results):
+            for (i, steps), result, request in zip(owners, results, requests):
                 if steps is None:
                     graph_chars[i].character.last_search = self._last_search[i] = result
                     b = best[i] = int(result.frame)
@@ -695,6 +696,9 @@ class Crowd:
                         cost[i] = float(result.cost)
                     if result.continuing_cost is not None:
                         continuing[i] = result.continuing_cost
+                    if reason[i] == ck.INTERVAL and (min_segment[i] > 0.0 or jump_margin[i] > 0.0) \
+                            and holds_give_way(db, request):
+                        min_segment[i] = jump_margin[i] = 0.0  # a clip travelling the wrong way is not held
                     continue
                 try:
                     following.append(steps.send(result))

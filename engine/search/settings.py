@@ -46,18 +46,27 @@ class SearchSettings(BaseModel):
         description="Frames closer than this many seconds to the end of their range are not candidates.",
     )
     jump_margin: float = Field(
-        0.0,
+        0.3,
         ge=0.0,
         lt=1.0,
         description="A regular (interval) search jumps only if the best candidate costs less than (1 - this) x the "
-        "cost of continuing: a relative margin, so it means the same at any cost scale (0: off). Forced searches "
-        "(start, state change, input spike, range or subset end) are exempt.",
+        "cost of continuing: a relative margin, so it means the same at any cost scale (0: off; docs/quality.md, "
+        "jumps, sixth pass). Forced searches (start, state change, input spike, range or subset end) are exempt.",
     )
     min_segment_s: float = Field(
-        0.0,
+        0.2,
         ge=0.0,
         description="A regular (interval) search does not jump until the clip played since the last jump has run "
         "this many seconds (0: off); forced searches are exempt.",
+    )
+    hold_direction_deg: float = Field(
+        30.0,
+        ge=0.0,
+        le=180.0,
+        description="`min_segment_s` and `jump_margin` hold a clip only while its own travel over the first "
+        "trajectory sample lies within this many degrees of the prediction's and covers half its distance (or the "
+        "prediction stands), so a clip travelling the wrong way is never held (0: hold whatever it does; "
+        "engine.search.calm).",
     )
     hold_tracking_m: float = Field(
         0.0,
@@ -85,7 +94,8 @@ class SearchSettings(BaseModel):
     )
 
     @field_validator("continuing_pose_bias", "selection_threshold", "jump_threshold_s", "reselect_history_s",
-                     "range_end_margin_s", "jump_margin", "min_segment_s", "hold_tracking_m", "hold_heading_deg")
+                     "range_end_margin_s", "jump_margin", "min_segment_s", "hold_direction_deg", "hold_tracking_m",
+                     "hold_heading_deg")
     @classmethod
     def _finite(cls, value: float) -> float:
         if not math.isfinite(value):
@@ -110,6 +120,7 @@ class SearchSettings(BaseModel):
             self.range_end_margin_s,
             self.jump_margin,
             self.min_segment_s,
+            self.hold_direction_deg,
             self.hold_tracking_m,
             self.hold_heading_deg,
             tuple(sorted(self.favour_tags.items())),

@@ -48,7 +48,7 @@ def test_the_rules_are_validated():
 
 def test_min_segment_holds_regular_searches(small_db):
     free = _run(small_db, jump_margin=0.0, min_segment_s=0.0)
-    calm = _run(small_db, jump_margin=0.0, min_segment_s=0.6)
+    calm = _run(small_db, jump_margin=0.0, min_segment_s=0.6, hold_direction_deg=0.0)
     jump_t = np.asarray(calm.t)[np.asarray(calm.jumped)]
     held = [e for e in _searches(calm) if e.get("held") == "min_segment"]
     assert held, "some regular search wanted to jump inside the minimum segment"
@@ -63,7 +63,7 @@ def test_min_segment_holds_regular_searches(small_db):
 
 
 def test_jump_margin_is_relative_to_the_continuing_cost(small_db):
-    calm = _run(small_db, jump_margin=0.3, min_segment_s=0.0)
+    calm = _run(small_db, jump_margin=0.3, min_segment_s=0.0, hold_direction_deg=0.0)
     held = [e for e in _searches(calm) if e.get("held") == "jump_margin"]
     assert held
     free = _run(small_db, jump_margin=0.0, min_segment_s=0.0)
@@ -71,7 +71,7 @@ def test_jump_margin_is_relative_to_the_continuing_cost(small_db):
 
 
 def test_forced_searches_still_jump(small_db):
-    calm = _run(small_db, jump_margin=0.9, min_segment_s=100.0)
+    calm = _run(small_db, jump_margin=0.9, min_segment_s=100.0, hold_direction_deg=0.0)
     forced = [e for e in _searches(calm) if e["reason"] != "interval" and not e["kept_current"]]
     assert forced, "start / input-spike / range-end searches must still be able to jump"
     assert all(e["reason"] != "interval" for e in _searches(calm) if not e["kept_current"])
@@ -140,7 +140,7 @@ def test_jumps_must_win_by_the_default_threshold(small_db):
     any gain); searches with nothing to keep (start, range end) still jump."""
     threshold = SearchSettings().selection_threshold
     assert threshold == 1.0
-    calm, free = _run(small_db), _run(small_db, selection_threshold=0.0)
+    calm, free = _run(small_db), _run(small_db, selection_threshold=0.0, jump_margin=0.0, min_segment_s=0.0)
     jumps = [e for e in _searches(calm) if not e["kept_current"]]
     won = [e["continuing_cost"] - e["cost"] for e in jumps if e["continuing_cost"] is not None]
     assert won and min(won) > threshold
@@ -178,3 +178,39 @@ def test_forced_searches_run_without_the_threshold(small_db):
             assert e["kept_current"] or e["reason"] != "interval"  # nothing wins by a million
             seen.add((warp, e["reason"]))
     assert {(False, "input"), (True, "input"), (False, "interval"), (True, "interval")} <= seen
+
+
+def test_the_holds_give_way_to_a_clip_travelling_the_wrong_way(small_db):
+    """`hold_direction_deg` (engine.search.calm): the holds keep a clip only while its own travel over the first
+    trajectory sample lies within the angle of the prediction's; a query that stands is held whatever."""
+    from engine.search.calm import holds_give_way
+    from engine.search.request import SearchRequest
+
+    db = small_db
+    col = next(c.start for c in db.feature_layout.channels if c.kind == "trajectory_position")
+    raw = db.features.astype(np.float64) * db.feature_scale + db.feature_mean
+    frame = int(np.argmax(np.hypot(raw[:, col], raw[:, col + 1])))  # a frame that travels
+    x, z = raw[frame, col], raw[frame, col + 1]
+
+    def request(qx, qz, degrees=30.0, current=frame):
+        q = raw[frame].copy()
+        q[col], q[col + 1] = qx, qz
+        norm = ((q - db.feature_mean) / db.feature_scale).astype(np.float32)
+        return SearchRequest(query=norm, current_frame=current, settings=SearchSettings(hold_direction_deg=degrees))
+
+    assert not holds_give_way(db, request(x, z))  # the clip goes where asked: held
+    assert holds_give_way(db, request(-z, x))  # asked 90 degrees off: not held
+    assert not holds_give_way(db, request(-z, x, degrees=0.0))  # off: held whatever
+    assert not holds_give_way(db, request(-z, x, current=None))  # nothing to keep
+    assert not holds_give_way(db, request(0.0, 0.0))  # the prediction stands: held
+    assert holds_give_way(db, request(4.0 * x, 4.0 * z))  # the clip covers under half the distance asked
+    c, s = np.cos(np.radians(20.0)), np.sin(np.radians(20.0))
+    assert not holds_give_way(db, request(c * x - s * z, s * x + c * z))  # 20 degrees: within 30
+
+    # In a run: with the minimum segment holding every regular search, only the wrong-way clips jump.
+    free = _run(db, min_segment_s=100.0, jump_margin=0.0, hold_direction_deg=30.0)
+    held = _run(db, min_segment_s=100.0, jump_margin=0.0, hold_direction_deg=0.0)
+    regular = [e for e in _searches(free) if e["reason"] == "interval" and not e["kept_current"]]
+    assert regular, "a 90-degree turn leaves some clip travelling the wrong way"
+    assert all(holds_give_way(db, free.search_requests[e["request"]]) for e in regular)
+    assert not [e for e in _searches(held) if e["reason"] == "interval" and not e["kept_current"]]

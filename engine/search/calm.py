@@ -1,0 +1,64 @@
+"""When the calm-jump holds give way: a clip that travels the wrong way is not held (docs/quality.md, "Jumps,
+sixth pass").
+
+The holds (`SearchSettings.min_segment_s`, `jump_margin`) keep a regular search from jumping right after a jump or
+for a small relative gain. Holding a clip that travels where the character is asked to go costs nothing; holding one
+that travels elsewhere (a walk-turn pivot at a run-speed flick, a turning step) costs direction compliance. So with
+`hold_direction_deg` > 0 the holds apply only while the continuing frame's own travel over its first trajectory
+sample lies within that many degrees of the query's (the prediction's) and covers at least half its distance, or
+while the query barely moves. One function, read by the Python frame, the compiled frame and the crowd alike.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from engine.database.model import MotionDatabase
+from engine.search.candidates import db_cache
+
+# Below this speed (m/s) over the first trajectory sample the query stands: the holds apply whatever the clip does.
+MOVING_SPEED = 0.3
+
+
+def _first_sample(db: MotionDatabase) -> tuple[int, float, float, float, float, float] | None:
+    """(column, sample time, x mean, x scale, z mean, z scale) of the first trajectory_position sample's x and z
+    (z the column after x), or None when the layout has no trajectory_position channel."""
+    cache = db_cache(db)
+    if "calm_first_sample" not in cache:
+        found = None
+        for channel in db.feature_layout.channels:
+            if channel.kind == "trajectory_position" and channel.times and channel.stop - channel.start >= 2:
+                col = channel.start
+                mean = np.asarray(db.feature_mean, dtype=np.float64)
+                scale = np.asarray(db.feature_scale, dtype=np.float64)
+                found = (col, float(channel.times[0]), float(mean[col]), float(scale[col]), float(mean[col + 1]),
+                         float(scale[col + 1]))
+                break
+        cache["calm_first_sample"] = found
+    return cache["calm_first_sample"]
+
+
+def holds_give_way(db: MotionDatabase, request: Any) -> bool:
+    """Whether a regular search's holds (min segment, jump margin) are lifted for this request: its settings'
+    `hold_direction_deg` is on, it has a current frame, the query moves, and the current frame's own travel over
+    the first trajectory sample is more than that angle off the query's or under half its distance."""
+    degrees = request.settings.hold_direction_deg
+    current = request.current_frame
+    if degrees <= 0.0 or current is None or not 0 <= current < db.num_frames:
+        return False
+    first = _first_sample(db)
+    if first is None:
+        return False
+    col, t, mx, sx, mz, sz = first
+    qx, qz = float(request.query[col]) * sx + mx, float(request.query[col + 1]) * sz + mz
+    row = db.features[current]
+    ox, oz = float(row[col]) * sx + mx, float(row[col + 1]) * sz + mz
+    asked, own = math.hypot(qx, qz), math.hypot(ox, oz)
+    if asked < MOVING_SPEED * t:
+        return False
+    if own < 0.5 * asked:
+        return True
+    return qx * ox + qz * oz < math.cos(math.radians(degrees)) * asked * own

@@ -206,7 +206,9 @@ def test_a_state_holding_tracking_clips_moves_as_separate_characters(tmp_path):
     text = (DATA_DIR / "demo" / "graph.yaml").read_text(encoding="utf-8")
     text = text.replace("database: manifest.yaml", f"database: {(DATA_DIR / 'demo' / 'manifest.yaml').as_posix()}")
     text = text.replace("    weights: {trajectory_position: 1.2}\n",
-                        "    weights: {trajectory_position: 1.2}\n    search: {hold_tracking_m: 0.5}\n")
+                        # (the other holds off, so the tracking hold is the one that keeps clips)
+                        "    weights: {trajectory_position: 1.2}\n"
+                        "    search: {hold_tracking_m: 0.5, jump_margin: 0.0, min_segment_s: 0.0}\n")
     assert "hold_tracking_m" in text  # on the run state only
     graph = tmp_path / "graph.yaml"
     graph.write_text(text, encoding="utf-8")

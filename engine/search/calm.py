@@ -14,31 +14,19 @@ from __future__ import annotations
 import math
 from typing import Any
 
-import numpy as np
-
 from engine.database.model import MotionDatabase
-from engine.search.candidates import db_cache
 
 # Below this speed (m/s) over the first trajectory sample the query stands: the holds apply whatever the clip does.
 MOVING_SPEED = 0.3
 
 
-def _first_sample(db: MotionDatabase) -> tuple[int, float, float, float, float, float] | None:
-    """(column, sample time, x mean, x scale, z mean, z scale) of the first trajectory_position sample's x and z
-    (z the column after x), or None when the layout has no trajectory_position channel."""
-    cache = db_cache(db)
-    if "calm_first_sample" not in cache:
-        found = None
-        for channel in db.feature_layout.channels:
-            if channel.kind == "trajectory_position" and channel.times and channel.stop - channel.start >= 2:
-                col = channel.start
-                mean = np.asarray(db.feature_mean, dtype=np.float64)
-                scale = np.asarray(db.feature_scale, dtype=np.float64)
-                found = (col, float(channel.times[0]), float(mean[col]), float(scale[col]), float(mean[col + 1]),
-                         float(scale[col + 1]))
-                break
-        cache["calm_first_sample"] = found
-    return cache["calm_first_sample"]
+def _first_sample(db: MotionDatabase) -> tuple[int, float] | None:
+    """(column, sample time) of the first trajectory_position sample's x (z is the next column), or None when
+    the layout has none. (A loop over a few channels, run only when a hold would apply: nothing to cache.)"""
+    for channel in db.feature_layout.channels:
+        if channel.kind == "trajectory_position" and channel.times and channel.stop - channel.start >= 2:
+            return channel.start, float(channel.times[0])
+    return None
 
 
 def holds_give_way(db: MotionDatabase, request: Any) -> bool:
@@ -52,7 +40,9 @@ def holds_give_way(db: MotionDatabase, request: Any) -> bool:
     first = _first_sample(db)
     if first is None:
         return False
-    col, t, mx, sx, mz, sz = first
+    col, t = first
+    mean, scale = db.feature_mean, db.feature_scale
+    mx, sx, mz, sz = float(mean[col]), float(scale[col]), float(mean[col + 1]), float(scale[col + 1])
     qx, qz = float(request.query[col]) * sx + mx, float(request.query[col + 1]) * sz + mz
     row = db.features[current]
     ox, oz = float(row[col]) * sx + mx, float(row[col + 1]) * sz + mz

@@ -22,7 +22,7 @@ MOVING_SPEED = 0.3
 
 def _first_sample(db: MotionDatabase) -> tuple[int, float] | None:
     """(column, sample time) of the first trajectory_position sample's x (z is the next column), or None when
-    the layout has none. (A loop over a few channels, run only when a hold would apply: nothing to cache.)"""
+    the layout has none. (A loop over a few channels, once per regular search: nothing to cache.)"""
     for channel in db.feature_layout.channels:
         if channel.kind == "trajectory_position" and channel.times and channel.stop - channel.start >= 2:
             return channel.start, float(channel.times[0])

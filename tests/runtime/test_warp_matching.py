@@ -63,8 +63,8 @@ def test_match_needs_orientation_and_changes_the_run_when_on(small_db):
     dts = steps(scenario.duration, 60.0)
 
     def run(warp: WarpSettings):
-        # (every gain jumps, as before calmer jumps: the plain run plays a clip off the diagonal to warp)
-        policy = MatchPolicy(settings=SearchSettings(selection_threshold=0.0))
+        # (every gain jumps, as before calmer jumps and their holds: the plain run plays a clip off the diagonal to warp)
+        policy = MatchPolicy(settings=SearchSettings(selection_threshold=0.0, jump_margin=0.0, min_segment_s=0.0))
         return run_scenario(Character(small_db, policy=policy, settings=replace(CharacterSettings(), warp=warp)),
                             ScriptedInput(scenario), dts, small_db)
 

@@ -555,7 +555,9 @@ class Character(ArrayState):
         if reason != "interval" or best < 0 or result.kept_current or best == current:
             return None
         cont = result.continuing_cost
-        if self.clock - self._last_jump_clock < rules.min_segment_s:
+        if self._learned is not None:  # a learned source decides its own jumps (its buffer follows them)
+            calm = None
+        elif self.clock - self._last_jump_clock < rules.min_segment_s:
             calm = "min_segment"
         elif rules.jump_margin > 0.0 and cont is not None and result.cost > (1.0 - rules.jump_margin) * cont:
             calm = "jump_margin"

@@ -282,8 +282,11 @@ class Frame:
             st.continuing[0] = math.nan if continuing is None else continuing
             # (the calm rules and the blend are read only after a search)
             st.min_segment[0], st.jump_margin[0] = min_segment, jump_margin
-            if why == ck.INTERVAL and (min_segment > 0.0 or jump_margin > 0.0) and holds_give_way(c.db, request):
-                st.min_segment[0] = st.jump_margin[0] = 0.0  # a clip travelling the wrong way is not held
+            # (a clip travelling the wrong way is not held; a learned source decides its own jumps: its buffer
+            # follows them)
+            if learned is not None or (why == ck.INTERVAL and (min_segment > 0.0 or jump_margin > 0.0)
+                                       and holds_give_way(c.db, request)):
+                st.min_segment[0] = st.jump_margin[0] = 0.0
             if blend is not None:
                 st.cut[0] = blend.mode == "none"
                 st.blend_halflife[0] = math.nan if blend.halflife is None else blend.halflife

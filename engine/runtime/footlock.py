@@ -67,6 +67,14 @@ class FootLockSettings:
     # 1.169 / 1.039 -> 1.009, skate 0.80 -> 0.90 / 1.08 -> 1.07 x raw, skid 2.62 -> 2.64 / 0.537 -> 0.529 m/s
     # (20: LaFAN1's skid above raw; 30: Bandai's p99 higher). docs/quality.md, fifth pass.
     engage_decel: float = 25.0
+    # m/s²: a released foot's return to the animation starts at no more than this acceleration: the return
+    # spring of a release whose offset (the lock left behind the animated foot, up to `unlock_distance`: a
+    # median 0.2 m on Bandai, mostly after jumps during the contact) and velocity would start it faster is
+    # slowed for that release (its rate lowered so y (2|v| + y|x|) <= this); small releases keep
+    # `release_halflife`. Bandai / LaFAN1 (14 scenarios, fixed steps, same clips): acc p99 ratio 1.169 ->
+    # 1.145 / 1.009 -> 1.007, skate 0.90 -> 0.93 / 1.07 -> 1.08 x raw, skid 2.64 -> 2.58 / 0.529 -> 0.534 m/s
+    # (20: LaFAN1's skid above raw; 30: Bandai's p99 at 1.150). 0: off. docs/quality.md, sixth pass.
+    release_accel: float = 25.0
     # A foot lets go of its lock at the lock's own velocity (the toe pivot rolling the ankle, the followed
     # height rising at heel-off) and eases into the animation from there; off, it leaves from rest: its
     # velocity stops dead the frame it is released, then springs after the animated foot.
@@ -134,7 +142,8 @@ _PREVIOUS_SPEED = 22  # (2) the animated ankle's and toe's ground speed last fra
 _GLIDE = 24  # (2) the lock's own ground velocity (x, z) while a caught foot comes to rest
 _LOCK_VELOCITY = 26  # (3) the lock's own velocity last frame (toe pivot, glide, followed height)
 _LOCK_LAST = 29  # (3) the lock's position last frame (NaN while not locked)
-_STATE_WIDTH = 32
+_RELEASE_RATE = 32  # the release offset's own spring rate (0: the settings' release_halflife)
+_STATE_WIDTH = 33
 
 
 @dataclass
@@ -143,7 +152,7 @@ class FootLockState:
     velocity, the animated foot position of the previous frame (for its velocity at release); the held
     heading, the heading offset and its rate after release, the previous animated heading; the toe
     pivot's last ankle-to-toe vector; the last toe position and ground speeds (kinematic contacts); the
-    glide of a lock caught while moving. The named properties are views of `data` (`locked` a copy)."""
+    glide of a lock caught while moving; the release spring's own rate (`release_accel`). The named properties are views of `data` (`locked` a copy)."""
 
     data: FloatArray  # (K, _STATE_WIDTH) float64
 
@@ -325,12 +334,13 @@ def _lock_legs(parents, rotations, positions, legs, contacts, state, heights, pa
     kin_contact, kin_height, kin_speed, pivot_lift = params[8] != 0.0, params[9], params[10], params[11]
     kin_toe, kin_slowing, glide_decay, release_moving = params[12] != 0.0, params[13] != 0.0, params[14], \
         params[15] != 0.0
-    engage_decel = params[16]
+    engage_decel, release_accel = params[16], params[17]
     hy = 0.0
     for k in range(legs.shape[0]):
+        rate = state[k, _RELEASE_RATE] if state[k, _RELEASE_RATE] > 0.0 else y
         for i in range(3):
             state[k, _OFFSET + i], state[k, _VELOCITY + i] = _decay(state[k, _OFFSET + i], state[k, _VELOCITY + i],
-                                                                    y, dt)
+                                                                    rate, dt)
         state[k, _HEADING_OFFSET], state[k, _HEADING_VELOCITY] = _decay(state[k, _HEADING_OFFSET],
                                                                         state[k, _HEADING_VELOCITY], y, dt)
         f = legs[k, 2]
@@ -412,6 +422,15 @@ def _lock_legs(parents, rotations, positions, legs, contacts, state, heights, pa
                 state[k, _HEADING_OFFSET] = twist
                 state[k, _HEADING_VELOCITY] = (-(_wrap(heading - prev_h) / dt) if dt > 0.0 and math.isfinite(prev_h)
                                                else 0.0)
+                state[k, _RELEASE_RATE] = 0.0
+                if release_accel > 0.0:
+                    # The spring's first acceleration is -y (2 v + y x): the largest y with y (2|v| + y|x|) <= the bound.
+                    x = _norm((state[k, _OFFSET], state[k, _OFFSET + 1], state[k, _OFFSET + 2]))
+                    v = _norm((state[k, _VELOCITY], state[k, _VELOCITY + 1], state[k, _VELOCITY + 2]))
+                    bound = (release_accel / (2.0 * v) if x < 1e-9 else
+                             (-v + math.sqrt(v * v + x * release_accel)) / x) if x + v > 1e-9 else y
+                    if bound < y:
+                        state[k, _RELEASE_RATE] = bound
         if locked and not just_locked:
             ratio = glide_decay
             if engage_decel > 0.0:  # a bounded deceleration: the glide's speed falls by engage_decel * dt
@@ -486,7 +505,8 @@ def _params(settings: FootLockSettings, dt: float) -> FloatArray:
                      settings.hold_heading, settings.max_twist, settings.engage_speed, settings.follow_height,
                      settings.kinematic_contact, settings.kinematic_height, settings.kinematic_speed,
                      settings.pivot_lift if settings.toe_pivot else 0.0, settings.kinematic_toe,
-                     settings.kinematic_slowing, glide_decay, settings.release_moving, settings.engage_decel],
+                     settings.kinematic_slowing, glide_decay, settings.release_moving, settings.engage_decel,
+                     settings.release_accel],
                     dtype=np.float64)
 
 

@@ -71,11 +71,11 @@ class FootLockSettings:
     # spring of a release whose offset (the lock left behind the animated foot, up to `unlock_distance`: a
     # median 0.2 m on Bandai, mostly after jumps during the contact) and velocity would start it faster is
     # slowed for that release (its rate lowered so y (2|v| + y|x|) <= this); small releases keep
-    # `release_halflife`. Bandai / LaFAN1 (14 scenarios, fixed steps, same clips): acc p99 ratio 1.169 ->
-    # 1.147 / 1.009 -> 1.006, skate 0.90 -> 0.94 / 1.07 -> 1.08 x raw, skid 2.64 -> 2.49 / 0.529 -> 0.536 m/s
-    # (with the re-lock rule of `_lock_legs`; without it 20 put LaFAN1's skid above raw and 30 Bandai's p99 at
-    # 1.150). 0: off. docs/quality.md, sixth pass.
-    release_accel: float = 25.0
+    # `release_halflife`. 25 gives Bandai / LaFAN1 (14 scenarios, fixed steps) acc p99 ratio 1.169 -> 1.145 /
+    # 1.009 -> 1.007, but off by default: a foot let go for distance while its label holds is re-locked and
+    # re-released every frame (a7db436's lock), and the slower return lets it hover up to 1.7 m behind
+    # (tests/runtime/test_warp.py). 0: off. docs/quality.md, sixth pass.
+    release_accel: float = 0.0
     # A foot lets go of its lock at the lock's own velocity (the toe pivot rolling the ankle, the followed
     # height rising at heel-off) and eases into the animation from there; off, it leaves from rest: its
     # velocity stops dead the frame it is released, then springs after the animated foot.
@@ -386,10 +386,7 @@ def _lock_legs(parents, rotations, positions, legs, contacts, state, heights, pa
                 contact = low and (slow or (kin_slowing and locked))
         state[k, _PREVIOUS_SPEED], state[k, _PREVIOUS_SPEED + 1] = ankle_speed, toe_speed
         just_locked = False
-        # (A foot let go for being `unlock_distance` behind is not locked again while its offset is still that
-        # far: the new lock would let go at once, and the foot would hover there, re-released every frame.)
-        if contact and not locked and moving <= engage_speed and (
-                _norm((state[k, _OFFSET], state[k, _OFFSET + 1], state[k, _OFFSET + 2])) <= unlock_distance):
+        if contact and not locked and moving <= engage_speed:
             state[k, _LOCKED] = 1.0
             locked = True
             just_locked = True

@@ -25,7 +25,7 @@ GOALS = {"bandai": 1.15, "lafan1": 1.3, "bandai-heldout": 1.3}  # skate ÷ raw
 # docs/quality.md), the foot lock's toe pivot and kinematic catching of early landings
 # (engine.runtime.footlock), its release at the lock's own velocity (`release_moving`, release_halflife 0.2,
 # engage_speed 2.5), its catch at a bounded deceleration (engage_decel 25 m/s², issue 12's fifth runtime
-# pass), its far releases' return at a bounded acceleration (release_accel 25 m/s², the sixth) and the swing-foot lift through blends (engine.runtime.footlift), means over
+# pass) and the swing-foot lift through blends (engine.runtime.footlift), means over
 # the 14 scenarios: (skate ÷ raw, acc p99 ratio, skid mm, skid raw, direction %, jumps/s, heading response s).
 MEASURED = {
     # With calmer jumps (selection_threshold 1.0 for regular searches, docs/quality.md) since issue 12's
@@ -34,17 +34,13 @@ MEASURED = {
     # alone): Bandai skate 0.802, acc 1.184, skid 2.62; LaFAN1 1.077, 1.039, 0.537 (same clips, same jumps). Direction compliance reads each played clip's
     # travel over a centred 0.5 s window since the fifth direction pass (MetricSettings.direction_window_s);
     # with the frame's own root velocity it read Bandai 87.5, LaFAN1 91.6, held-out 93.9 on the same runs.
-    # The bounded release (release_accel 25 m/s² and the re-lock rule, the sixth acceleration pass; same clips):
-    # Bandai skate 0.901 -> 0.944, acc 1.169 -> 1.147, skid 2.64 -> 2.49; LaFAN1 1.071 -> 1.075, 1.009 -> 1.006,
-    # 0.529 -> 0.536.
-    "bandai": dict(skate_ratio=0.944, acc=1.147, skid=2.49, raw_skid=3.28, direction=87.75, jumps=2.94, heading=0.485),
-    "lafan1": dict(skate_ratio=1.075, acc=1.006, skid=0.536, raw_skid=0.554, direction=96.18, jumps=1.98, heading=0.476),
+    "bandai": dict(skate_ratio=0.901, acc=1.169, skid=2.64, raw_skid=3.28, direction=87.75, jumps=2.94, heading=0.485),
+    "lafan1": dict(skate_ratio=1.071, acc=1.009, skid=0.529, raw_skid=0.554, direction=96.18, jumps=1.98, heading=0.476),
     # Held out: the schema is Bandai's, never chosen here, and no runtime setting was chosen on it. Against
     # the default schema it complies less (94.0 % against 95.2 %) and jumps less. Calmer jumps, measured here
     # only after they were chosen: 4.75 -> 3.67 jumps/s (skate 0.581, acc 1.342, skid 1.60 before). The
     # bounded catch, measured here only after it was chosen: skate 0.573 -> 0.589, acc 1.396 -> 1.392, skid 1.40 -> 1.47.
-    # The bounded release, likewise: skate 0.589 -> 0.576, acc 1.392 -> 1.376, skid 1.47 -> 1.47.
-    "bandai-heldout": dict(skate_ratio=0.576, acc=1.376, skid=1.47, raw_skid=2.00, direction=93.57, jumps=3.67,
+    "bandai-heldout": dict(skate_ratio=0.589, acc=1.392, skid=1.47, raw_skid=2.00, direction=93.57, jumps=3.67,
                            heading=0.611),
 }
 CORPORA = list(MEASURED)

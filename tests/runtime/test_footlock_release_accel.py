@@ -64,27 +64,3 @@ def test_a_small_release_keeps_the_release_halflife():
                        _shown_ankle(FootLockSettings(release_accel=0.0), 0.4), atol=1e-12)
 
 
-
-def test_a_foot_let_go_for_distance_is_not_relocked_while_still_that_far():
-    # The body walks on at 3 m/s with the label still on (a blend carrying the animated foot away from the
-    # planted one): the lock falls `unlock_distance` behind and lets go. It must not lock again at once
-    # (where it would let go the same frame and hover that far behind, re-released every frame); it is
-    # planted again once its offset is back within reach (the label is still on).
-    rot = quat.identity((5,))
-    rot[1] = quat.from_axis_angle([1.0, 0, 0], -0.5)
-    rot[2] = quat.from_axis_angle([1.0, 0, 0], 1.0)
-    state = FootLockState.empty(1)
-    gaps, locked = [], []
-    for frame in range(60):
-        offsets = OFFSETS.copy()
-        offsets[0] = [0.0, 0.9, 3.0 * min(frame, 20) * DT]
-        _, g = forward_kinematics(PARENTS, rot, offsets)
-        _, pos, state = lock_feet(state, LEG, np.array([True]), PARENTS, rot, g, DT,
-                                  FootLockSettings(unlock_distance=0.75, engage_speed=10.0))
-        gaps.append(np.linalg.norm(pos[3] - g[3]))
-        locked.append(bool(state.locked[0]))
-    let_go = locked.index(False)
-    assert 10 <= let_go <= 20, locked
-    assert not any(locked[let_go:let_go + 5])  # not re-locked (and re-released) at once
-    again = let_go + locked[let_go:].index(True)
-    assert again > let_go + 5 and gaps[again] < 0.75 and all(locked[again:])  # planted again within reach

@@ -134,8 +134,7 @@ def covers(c: Any, learned: bool = False) -> bool:
 
     s = c.settings
     return (ck.NUMBA and c._matched_channel is not None and (learned or c._learned is None)
-            and c._pose_frame is pose_frame_numba and not c._has_past and not (s.warp.orientation or s.warp.stride)
-            and s.adjustment_turn_follow_rate <= 0.0)  # (the turn follow: Python frame only)
+            and c._pose_frame is pose_frame_numba and not c._has_past and not (s.warp.orientation or s.warp.stride))
 
 
 # The FrameOutput arrays read from the frame's output buffer, in the order `Frame.steps` unpacks them.

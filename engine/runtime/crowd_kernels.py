@@ -50,11 +50,13 @@ HOLDS = (None, "min_segment", "jump_margin")
 (P_DEAD_ZONE, P_MAG_EXP, P_VEL_RATE, P_ROT_RATE, P_VEL_THRESHOLD, P_ROT_THRESHOLD, P_SPIKE_COOLDOWN,
  P_SEARCH_INTERVAL, P_TIME_WARP, P_TIME_WARP_HALFLIFE, P_TIME_WARP_MIN_SPEED, P_ADJ_POS_HALFLIFE,
  P_ADJ_ROT_HALFLIFE, P_ADJ_VEL_RATIO, P_CLAMP_DISTANCE, P_CLAMP_ANGLE, P_INERT_HALFLIFE, P_FOOT_LOCK,
- P_LIFT, P_LIFT_HALFLIFE, P_SOFT_REACH, P_POSE_EVERY, P_POSE_WAIT) = range(23)
-N_PARAMS = 23
+ P_LIFT, P_LIFT_HALFLIFE, P_SOFT_REACH, P_POSE_EVERY, P_POSE_WAIT, P_TURN_FOLLOW, P_SIM_W) = range(25)
+N_PARAMS = 25
 # (P_POSE_EVERY / P_POSE_WAIT: a crowd's pose level of detail — the pose, swing lift and foot locks evaluated
 # every P_POSE_EVERY frames (1: every frame, as a single character), P_POSE_WAIT frames left until the next
 # evaluation — the only columns `post_search` writes; `crowd_state.settings_row` sets 1 and 0.)
+# (P_SIM_W: the simulation's angular velocity after this frame's step, which `pre_search` leaves there for
+# `post_search`'s sync (the turn follow, P_TURN_FOLLOW) — a per-frame column like P_POSE_WAIT, not a setting.)
 
 # Columns of the per-character root offset `root_off` (`inertialize.RootOffset`).
 R_X, R_Z, R_VX, R_VZ, R_YAW, R_YAW_RATE = range(6)
@@ -320,6 +322,7 @@ def pre_search(dt, active, prm, stick, camera_yaw, strafe, facing_in, speeds, po
         sim_acc[i, 0], sim_acc[i, 1], sim_acc[i, 2] = out[0], 0.0, out[1]
         sim_yaw[i] = _wrap(out[2])
         sim_w[i] = out[3]
+        p[P_SIM_W] = out[3]  # (for post_search's turn follow)
         for t in range(n_times):
             for k in range(3):
                 traj_pos[i, t, k] = positions[t + 1, k]
@@ -505,6 +508,13 @@ def post_search(dt, active, prm, reason, current, best, kept, cost, continuing, 
             if nrm > limit:
                 pull_x, pull_z = pull_x * (limit / nrm), pull_z * (limit / nrm)
         x, z = x + pull_x, z + pull_z
+        w = p[P_SIM_W]
+        if p[P_TURN_FOLLOW] > 0.0 and abs(w) >= p[P_TURN_FOLLOW]:  # the turn follow (Character._sync)
+            gap = _wrap(sim_yaw[i] - root_yaw[i])
+            if gap * w > 0.0:
+                sign = math.copysign(1.0, w)
+                lacking = min(max(abs(w) * dt - sign * animation_move[i, 2], 0.0), abs(w) * dt, abs(gap))
+                root_yaw[i] += sign * lacking
         root_yaw[i] += _wrap(sim_yaw[i] - root_yaw[i]) * _damper_alpha(p[P_ADJ_ROT_HALFLIFE], dt)
         dx, dz = x - sim_x, z - sim_z
         dist = _hypot(dx, dz)

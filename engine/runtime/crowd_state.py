@@ -46,6 +46,8 @@ def settings_row(s: CharacterSettings) -> np.ndarray:
     row[ck.P_SOFT_REACH] = s.foot_lock.soft_reach
     row[ck.P_POSE_EVERY] = 1.0  # the pose every frame: a crowd's level of detail sets more
     row[ck.P_POSE_WAIT] = 0.0
+    row[ck.P_TURN_FOLLOW] = s.adjustment_turn_follow_rate
+    row[ck.P_SIM_W] = 0.0  # the simulation's angular velocity: pre_search writes it every frame
     return row
 
 

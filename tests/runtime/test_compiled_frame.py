@@ -226,3 +226,27 @@ def test_settings_replaced_mid_run_take_effect_as_on_the_python_path(demo_engine
             compiled.add(k // 60)
     assert {0, 1, 2, 3, 5, 6} <= compiled and 4 not in compiled, "the kernels ran before and after warping"
     assert mine.update(DT, {"stick": (0.0, 1.0)}).warp_angle == 0.0
+
+
+def _turning_sticks(frames: int) -> list[dict]:
+    """A stick swung a quarter turn every 1.5 s (then a half turn): the simulated facing turns fast."""
+    headings = (0.0, math.pi / 2, math.pi, -math.pi / 2, math.pi / 2)
+    return [{"stick": (math.sin(headings[(k // 90) % 5]), math.cos(headings[(k // 90) % 5]))} for k in range(frames)]
+
+
+@needs_numba
+def test_the_turn_follow_runs_on_the_kernels_as_on_the_python_path(demo_engine):
+    """`adjustment_turn_follow_rate` on: the compiled frame applies it (it stays on the kernels) and equals the
+    Python frame bit for bit; and it does change the motion (the same run with it off differs)."""
+    on = dataclasses.replace(demo_engine.settings, adjustment_turn_follow_rate=1.0)
+    mine, theirs = Character(demo_engine.db, settings=on), _python_only(Character(demo_engine.db, settings=on))
+    off = Character(demo_engine.db, settings=demo_engine.settings)
+    differs = 0
+    for k, x in enumerate(_turning_sticks(540)):
+        a, b, c = mine.update(DT, x), theirs.update(DT, x), off.update(DT, x)
+        _equal(a, b, f"frame {k}")
+        _same_state(mine, theirs, f"frame {k}")
+        differs += abs(math.remainder(mine.root_yaw - off.root_yaw, math.tau)) > 1e-3
+        assert mine._compiled, f"frame {k} ran on the kernels"
+    assert theirs._frame is None
+    assert differs > 60, "the turn follow turned the root sooner on some frames"

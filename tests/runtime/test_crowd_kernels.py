@@ -253,3 +253,25 @@ def test_settings_changed_mid_run_move_as_separate_characters(demo_engine):
             single = alone[i].update(DT, rows[i][k])
             _same(together[i], single, f"frame {k}, character {i}")
     assert crowd.stepped_in_arrays == n and crowd._quiet.quiet > quiet_before, "held inputs tick quietly"
+
+
+@pytest.mark.skipif(not crowd_kernels.NUMBA, reason="the crowd kernels need numba")
+def test_the_turn_follow_moves_as_separate_characters(demo_engine):
+    """`adjustment_turn_follow_rate` on for some characters of a crowd (the kernels apply it): as separate
+    characters; and the motion differs from the same inputs with it off."""
+    variables = demo_engine.graph.variables
+    rows = [_script_rows(SCENARIOS[i % len(SCENARIOS)], 300, 0.5 * i, variables) for i in range(3)]
+    for k in range(300):  # a stick swung a quarter turn every second
+        a = (k // 60) * math.pi / 2
+        rows[0][k]["stick"] = rows[2][k]["stick"] = (math.sin(a), math.cos(a))
+    base = demo_engine.settings
+    on = dataclasses.replace(base, adjustment_turn_follow_rate=1.0)
+    seen = _run(demo_engine, rows, [on, base, dataclasses.replace(on, adjustment_turn_follow_rate=2.0)])
+    assert seen["in_arrays"] > 0.5 * (seen["in_arrays"] + seen["own_path"]), "most frames run on the kernels"
+    with_it, without = demo_engine.spawn(on), demo_engine.spawn(base)
+    yaws = []
+    for k in range(300):
+        with_it.update(DT, rows[0][k])
+        without.update(DT, rows[0][k])
+        yaws.append((with_it.character.root_yaw, without.character.root_yaw))
+    assert max(abs(math.remainder(a - b, math.tau)) for a, b in yaws) > 0.05

@@ -1,7 +1,7 @@
 """The turn follow (`CharacterSettings.adjustment_turn_follow_rate`): while the simulated facing turns fast
 and the root lags it, the root turns at least at the simulation's rate — the share of the turn its clip
-lacks is added, never past the simulation's facing; off by default; a character with it on takes its own
-(Python) frame, in a crowd too, where the compiled kernels do not apply it."""
+lacks is added, never past the simulation's facing; off by default; the compiled frame and a crowd's kernels
+apply it too (tests/runtime/test_compiled_frame.py, test_crowd_kernels.py: equal to the Python frame)."""
 
 from __future__ import annotations
 
@@ -79,7 +79,5 @@ def test_the_root_follows_a_turn_sooner(small_db):
     assert responses["off"] is not None and responses["on"] < responses["off"]
 
 
-def test_a_character_with_it_on_takes_its_own_frame(small_db):
-    assert covers(Character(small_db)) == covers(Character(small_db, settings=CharacterSettings(
-        adjustment_turn_follow_rate=0.0)))
-    assert not covers(Character(small_db, settings=ON))  # the kernels do not apply it
+def test_a_character_with_it_on_stays_on_the_kernels(small_db):
+    assert covers(Character(small_db, settings=ON)) == covers(Character(small_db))  # the kernels apply it

@@ -722,7 +722,7 @@ class Character(ArrayState):
             if n > limit:
                 pull_x, pull_z = pull_x * (limit / n), pull_z * (limit / n)
         x, z = x + pull_x, z + pull_z
-        w = self.sim.angular_velocity
+        w = self.sim.angular_velocity if s.adjustment_turn_follow_rate > 0.0 else 0.0  # (self.sim builds a record)
         if s.adjustment_turn_follow_rate > 0.0 and abs(w) >= s.adjustment_turn_follow_rate:
             gap = wrap_angle(self.sim.yaw - self.root_yaw)
             if gap * w > 0.0:  # the root lags a turning simulation: it turns at least at the simulation's rate

@@ -21,11 +21,17 @@ MOVING_SPEED = 0.3
 
 
 def _first_sample(db: MotionDatabase) -> tuple[int, float] | None:
-    """(column, sample time) of the first trajectory_position sample's x (z is the next column), or None when
-    the layout has none. (A loop over a few channels, once per regular search: nothing to cache.)"""
+    """(column, sample time) of the nearest *future* trajectory_position sample's x (z is the next column; sample k
+    sits at columns start + 2k), or None when the layout has none. Past samples (negative times) say where the
+    clip came from, not where it goes, so they are skipped. (A loop over a few channels, once per regular search:
+    nothing to cache.)"""
     for channel in db.feature_layout.channels:
-        if channel.kind == "trajectory_position" and channel.times and channel.stop - channel.start >= 2:
-            return channel.start, float(channel.times[0])
+        if channel.kind != "trajectory_position" or not channel.times:
+            continue
+        future = [(t, k) for k, t in enumerate(channel.times) if t > 0.0 and channel.start + 2 * k + 1 < channel.stop]
+        if future:
+            t, k = min(future)
+            return channel.start + 2 * k, float(t)
     return None
 
 

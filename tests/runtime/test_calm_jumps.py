@@ -214,3 +214,19 @@ def test_the_holds_give_way_to_a_clip_travelling_the_wrong_way(small_db):
     assert regular, "a 90-degree turn leaves some clip travelling the wrong way"
     assert all(holds_give_way(db, free.search_requests[e["request"]]) for e in regular)
     assert not [e for e in _searches(held) if e["reason"] == "interval" and not e["kept_current"]]
+
+
+def test_the_holds_read_the_nearest_future_sample_not_a_past_one():
+    """A layout with past samples first (`times: [-0.333, 0.333, ...]`, docs/database-manifests.md) must compare
+    where the clip goes: the first *future* sample's columns, not the past one's."""
+    from types import SimpleNamespace
+
+    from engine.database.model import FeatureChannel, FeatureLayout
+    from engine.search.calm import _first_sample
+
+    past_first = FeatureChannel(name="traj", kind="trajectory_position", start=3, stop=11,
+                                times=(-0.333, 0.333, 0.667, 1.0))
+    db = SimpleNamespace(feature_layout=FeatureLayout(channels=(past_first,)))
+    assert _first_sample(db) == (5, 0.333)
+    only_past = FeatureChannel(name="traj", kind="trajectory_position", start=0, stop=4, times=(-0.5, -0.25))
+    assert _first_sample(SimpleNamespace(feature_layout=FeatureLayout(channels=(only_past,)))) is None

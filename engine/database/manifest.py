@@ -564,9 +564,20 @@ def write_json_schema(path: str | Path = SCHEMA_PATH) -> Path:
     return path
 
 
+# Top-level fields added after stores and learned models were in users' hands, with the value that builds exactly
+# what a store built before the field existed: at that value they stay out of the hash, so adding a field does
+# not make every existing store (and every model trained on one) read as built from another manifest.
+HASH_NEUTRAL_DEFAULTS: dict[str, Any] = {"trajectory_end_bias": 0.0}
+
+
 def manifest_hash(manifest: Manifest) -> str:
-    """sha256 of the manifest's content (defaults expanded, so a changed default schema changes it)."""
-    return content_key(manifest.model_dump(mode="json"))
+    """sha256 of the manifest's content (defaults expanded, so a changed default schema changes it; fields of
+    HASH_NEUTRAL_DEFAULTS at their neutral value left out)."""
+    content = manifest.model_dump(mode="json")
+    for name, neutral in HASH_NEUTRAL_DEFAULTS.items():
+        if content.get(name) == neutral:
+            del content[name]
+    return content_key(content)
 
 
 def manifest_from_doc(doc: YamlDoc) -> Manifest:

@@ -47,3 +47,16 @@ def test_off_and_without_future_samples_it_adds_nothing():
 def test_a_negative_bias_is_a_located_error():
     with pytest.raises(DatabaseError, match="trajectory_end_bias"):
         build_database(manifest_from_text(MANIFEST + "trajectory_end_bias: -1\n", "ends.yaml"))
+
+
+def test_at_its_neutral_default_the_bias_leaves_the_manifest_hash_as_before_the_field():
+    """Stores built before `trajectory_end_bias` existed (and models trained on them) keep matching their
+    manifest: at 0 the field stays out of the hash; any other value changes it."""
+    from engine.core.cache import content_key
+    from engine.database.manifest import manifest_hash
+
+    plain = manifest_from_text(MANIFEST, "ends.yaml")
+    before_the_field = {k: v for k, v in plain.model_dump(mode="json").items() if k != "trajectory_end_bias"}
+    assert manifest_hash(plain) == content_key(before_the_field)
+    biased = manifest_from_text(MANIFEST + "trajectory_end_bias: 2.0\n", "ends.yaml")
+    assert manifest_hash(biased) != manifest_hash(plain)

@@ -39,7 +39,7 @@ from engine.database.store import layout_from_json
 from engine.learned.inference import decode_each, decode_rows, poses_from_rows, resume, rollout, subset_index
 from engine.learned.kernels import buffer_arrays, leg_chains, leg_heights, mlp_rows, nearest_labels
 from engine.learned.membership import RUNTIME_PROBE
-from engine.learned.model import LearnedModel, check_database
+from engine.learned.model import LearnedModel, ModelError, check_database
 from engine.learned.nearest import cached_nearest_index
 from engine.motion.skeleton import Skeleton
 from engine.runtime.player import PLAYBACK_CACHE_KEY, PlaybackData
@@ -404,7 +404,12 @@ class LearnedSource:
                 r += 1
             found = frame, r, (frame - self._bounds[r][0]) / self.fps
         else:
-            nearest = self._last_nearest = self._nearest.nearest(self.x[frame], self._last_nearest)
+            nearest = self._nearest.nearest(self.x[frame], self._last_nearest)
+            if nearest < 0:  # (only a non-finite feature vector is nearer to no frame)
+                raise ModelError(
+                    f"the learned model produced non-finite features at buffer frame {frame}, so no database frame "
+                    "is nearest to it", hint="the model's stepper diverged: retrain it (`statematch learn`)")
+            self._last_nearest = nearest
             r = int(db.range_of_frame[nearest])
             found = nearest, r, (nearest - int(db.ranges[r][0])) / db.fps
         self._reported[frame] = found

@@ -69,3 +69,23 @@ def test_a_buffers_playback_data_equals_the_constructors(random_model, demo_db):
             assert np.array_equal(value, other) and value.dtype == other.dtype, name
         else:
             assert value == other, name
+
+
+def test_non_finite_features_are_a_clear_model_error_not_the_last_range(random_model, demo_db):
+    """A NaN feature vector is nearer to no frame (the index answers -1); the report must say the model broke,
+    not index the database's ranges with -1 (which would report its last range)."""
+    import pytest
+
+    from engine.learned.model import ModelError
+    from engine.runtime.character import Character
+
+    features = np.asarray(demo_db.features, dtype=np.float32)
+    assert nearest_index(features, cells=8).nearest(np.full(features.shape[1], np.nan)) == -1
+    c = Character(demo_db, learned=random_model)
+    c.update(1 / 60, {"stick": (0.0, 1.0)})
+    source = c._learned
+    frame = len(source.x) - 1
+    source._reported.pop(frame, None)
+    source.x[frame] = np.nan
+    with pytest.raises(ModelError, match="non-finite features"):
+        source.report(frame)

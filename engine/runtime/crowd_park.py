@@ -17,6 +17,7 @@ few things it needs of a parked `Character` (policy, settings, selected frames) 
 
 from __future__ import annotations
 
+import copy
 import math
 from typing import Any
 
@@ -28,9 +29,18 @@ _MARK = "_parked_in"  # the instance attribute naming a parked object's crowd wa
 
 
 def _wake_of(self: Any) -> None:
-    """Wake the character a parked object belongs to (restores every parked object of that character)."""
-    clocks, row = _GET(self, "__dict__")[_MARK]
-    clocks.wake(row)
+    """Wake the character a parked object belongs to (restores every parked object of that character). An
+    object still of a parked class after that — a stray copy carrying the mark of a row whose objects it is
+    not among, made around this module's own copy hooks — just gets its own class back and loses the mark."""
+    state = _GET(self, "__dict__")
+    mark = state.get(_MARK)
+    if mark is not None:
+        clocks, row = mark
+        clocks.wake_object(row, self)
+    base = _BASES.get(type(self))
+    if base is not None:
+        PLAIN_SET(self, "__class__", base)
+        state.pop(_MARK, None)
 
 
 def _getattribute(self: Any, name: str) -> Any:
@@ -48,21 +58,49 @@ def _delattr(self: Any, name: str) -> None:
     delattr(self, name)
 
 
+# Pickling and copying a parked object wake it first and then do what its own class does, so that neither
+# the parked class (not importable by name) nor the park mark ends up in the pickle or the copy.
+def _reduce_ex(self: Any, protocol: int) -> Any:
+    _wake_of(self)
+    return self.__reduce_ex__(protocol)
+
+
+def _reduce(self: Any) -> Any:
+    _wake_of(self)
+    return self.__reduce__()
+
+
+def _copy(self: Any) -> Any:
+    _wake_of(self)
+    return copy.copy(self)
+
+
+def _deepcopy(self: Any, memo: dict[int, Any]) -> Any:
+    _wake_of(self)
+    return copy.deepcopy(self, memo)
+
+
 _CLASSES: dict[tuple[type, bool], type] = {}
+_BASES: dict[type, type] = {}  # parked class -> the class it parks
 
 
 def parked_class(base: type, reads: bool) -> type:
     """The subclass of `base` a parked object takes (no slots of its own, so its layout is base's): any
-    attribute write or delete wakes it, and with `reads` any attribute read too (cached per base)."""
+    attribute write or delete wakes it, and with `reads` any attribute read too; pickling or copying it
+    wakes it and then pickles or copies it as a `base` (cached per base). Its name is `Parked` + base's,
+    its module base's."""
     key = (base, reads)
     found = _CLASSES.get(key)
     if found is None:
+        name = "Parked" + base.__name__
         namespace: dict[str, Any] = {"__slots__": (), "__setattr__": _setattr, "__delattr__": _delattr,
-                                     "__module__": base.__module__, "__qualname__": base.__qualname__,
-                                     "__doc__": base.__doc__}
+                                     "__reduce_ex__": _reduce_ex, "__reduce__": _reduce, "__copy__": _copy,
+                                     "__deepcopy__": _deepcopy, "__module__": base.__module__,
+                                     "__qualname__": name, "__doc__": base.__doc__}
         if reads:
             namespace["__getattribute__"] = _getattribute
-        found = _CLASSES[key] = type(base.__name__, (base,), namespace)
+        found = _CLASSES[key] = type(name, (base,), namespace)
+        _BASES[found] = base
     return found
 
 
@@ -137,6 +175,12 @@ class ParkedClocks:
         for k in range(len(times)):
             times[k] = float(row[k])
         self.woken += 1
+
+    def wake_object(self, i: int, obj: Any) -> None:
+        """Wake row i if `obj` is one of its parked objects (not a copy that carries its mark)."""
+        objects = self._objects[i]
+        if objects is not None and any(o is obj for o, _ in objects):
+            self.wake(i)
 
     def wake_all(self) -> None:
         for i in np.flatnonzero(self.parked).tolist():

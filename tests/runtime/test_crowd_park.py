@@ -5,12 +5,18 @@ wakes it with exactly the state its steady ticks would have left, so it moves as
 
 from __future__ import annotations
 
+import collections
+import copy
 import dataclasses
+import pickle
 
 import numpy as np
 import pytest
 
 from engine.data import DATA_DIR
+from engine.graph.machine import StateMachine
+from engine.montage.player import MontageLayer
+from engine.runtime.character import Character
 from engine.runtime.crowd_park import parked_class
 from engine.runtime.engine import Engine, GraphCharacter
 
@@ -177,3 +183,126 @@ def test_other_inputs_wake_every_parked_character_and_a_new_dt_keeps_them(demo_e
     assert crowd._park.woken == woken and crowd._park.parked.all()
     for i in range(4):
         _same_machine(crowd.characters[i], alone[i], f"character {i}")
+
+
+# The four kinds of object a parked character has switched: how to reach it from a graph character (before
+# parking: afterwards the read would wake it), its plain class, and whether a read wakes it.
+KINDS = {
+    "graph character": (lambda g: g, GraphCharacter, True),
+    "machine": (lambda g: g.machine, StateMachine, True),
+    "montage layer": (lambda g: g.montages, MontageLayer, True),
+    "character": (lambda g: g.character, Character, False),
+}
+
+
+def _same_state(a, b, seen: set | None = None) -> bool:
+    """Whether a and b hold equal state all the way down (copies compared with their original)."""
+    seen = set() if seen is None else seen
+    if a is b:
+        return True
+    if type(a) is not type(b):
+        return False
+    if isinstance(a, (bool, int, float, complex, str, bytes, type(None))):
+        return a == b or (a != a and b != b)
+    key = (id(a), id(b))
+    if key in seen:
+        return True
+    seen.add(key)
+    if isinstance(a, np.ndarray):
+        return a.shape == b.shape and a.dtype == b.dtype and bool(np.array_equal(a, b, equal_nan=a.dtype.kind in "fc"))
+    if isinstance(a, (list, tuple, collections.deque)):
+        return len(a) == len(b) and all(_same_state(x, y, seen) for x, y in zip(a, b))
+    if isinstance(a, dict):
+        return len(a) == len(b) and all(_same_state(ka, kb, seen) and _same_state(a[ka], b[kb], seen)
+                                        for ka, kb in zip(a, b))
+    slots = [n for cls in type(a).__mro__ for n in getattr(cls, "__slots__", ()) if hasattr(a, n)]
+    if not hasattr(a, "__dict__") and not slots:  # e.g. an operator.itemgetter: equal if its reduction is
+        if a == b:
+            return True
+        try:
+            return _same_state(a.__reduce_ex__(4), b.__reduce_ex__(4), seen)
+        except TypeError:
+            return False
+    if hasattr(a, "__dict__") and not _same_state(vars(a), vars(b), seen):
+        return False
+    return all(_same_state(getattr(a, n), getattr(b, n), seen) for n in slots)
+
+
+def _pickled(obj):
+    return pickle.loads(pickle.dumps(obj))
+
+
+@pytest.mark.parametrize("kind", list(KINDS))
+def test_pickling_and_copying_a_parked_object_give_awake_plain_objects(demo_engine, kind):
+    """Row 0's object pickled, row 1's copied, row 2's deep-copied, while parked: each is woken first, the
+    result is of the plain class, without the park mark, equal in state to the (woken) original; row 3
+    stays parked; and the crowd goes on as separate characters."""
+    take, plain, reads = KINDS[kind]
+    engine = demo_engine
+    n = 4
+    sticks = np.tile(np.array([[0.0, 0.6]]), (n, 1))
+    crowd = engine.spawn_crowd(n)
+    alone = [engine.spawn() for _ in range(n)]
+    objects = [take(g) for g in crowd.characters]
+    for k in range(90):
+        together, singles = _step(crowd, alone, sticks)
+        _same_frame(together, singles, n, f"warm-up frame {k}")
+    assert crowd._park.parked.all()
+    parked = type(objects[0])
+    assert parked is parked_class(plain, reads) and parked is not plain and isinstance(objects[0], plain)
+    assert parked.__name__ == parked.__qualname__ == "Parked" + plain.__name__
+    assert parked.__module__ == plain.__module__
+
+    try:
+        awake_pickle = _pickled(take(alone[0]))
+    except Exception as error:  # noqa: BLE001 - the awake object's own pickling error, whatever it is
+        with pytest.raises(type(error)) as raised:
+            pickle.dumps(objects[0])
+        assert str(raised.value) == str(error), "parking changes nothing about how it fails to pickle"
+        result0 = None
+    else:
+        assert type(awake_pickle) is plain
+        result0 = _pickled(objects[0])
+    results = [result0, copy.copy(objects[1]), copy.deepcopy(objects[2])]
+    assert not crowd._park.parked[:3].any() and crowd._park.parked[3], "only the touched rows woke"
+    for i, result in enumerate(results):
+        assert type(objects[i]) is plain
+        if result is None:
+            continue
+        assert type(result) is plain and "_parked_in" not in vars(result), (kind, i)
+        assert result is not objects[i] and _same_state(result, objects[i]), (kind, i)
+    assert all(v is vars(objects[1])[k] for k, v in vars(results[1]).items()), "a shallow copy shares"
+    results[1].probe = 1  # a write to the copy: no recursion, no wake-up elsewhere
+    results[2].probe = 2
+    assert crowd._park.parked[3] and "probe" not in vars(objects[1])
+    for k in range(60):
+        together, singles = _step(crowd, alone, sticks)
+        _same_frame(together, singles, n, f"frame {k}")
+    assert crowd._park.parked.all(), "the woken characters parked again"
+    for i in range(n):
+        _same_machine(crowd.characters[i], alone[i], f"{kind} {i} at the end")
+
+
+def test_a_stray_parked_copy_gets_its_own_class_back(demo_engine):
+    """An object of a parked class carrying a row's mark but not among that row's objects (a copy made
+    around the copy hooks): its first write or read restores its own class and drops the mark, without
+    waking the row or recursing."""
+    engine = demo_engine
+    crowd = engine.spawn_crowd(2)
+    characters = [g.character for g in crowd.characters]
+    machines = [g.machine for g in crowd.characters]
+    sticks = np.tile(np.array([[0.0, 0.6]]), (2, 1))
+    for k in range(90):
+        crowd.update(DT, _rows(sticks))
+    assert crowd._park.parked.all()
+    woken = crowd._park.woken
+    for original, plain in ((characters[0], Character), (machines[1], StateMachine)):
+        stray = object.__new__(type(original))
+        object.__getattribute__(stray, "__dict__").update(object.__getattribute__(original, "__dict__"))
+        assert "_parked_in" in object.__getattribute__(stray, "__dict__")
+        if plain is Character:  # wakes on writes only
+            stray.probe = 1
+        else:
+            assert stray.time == object.__getattribute__(original, "time")
+        assert type(stray) is plain and "_parked_in" not in vars(stray)
+    assert crowd._park.parked.all() and crowd._park.woken == woken

@@ -64,22 +64,31 @@ def _same(mine, single, where: str) -> None:
     assert mine.curves == single.curves, where
 
 
-def _run(engine, per_char_rows, settings=None, importance=None, check_arrays=False) -> dict:
+def _run(engine, per_char_rows, settings=None, importance=None, check_arrays=False, read_machines=True) -> dict:
+    """Crowd and separate characters on the same inputs, every frame's outputs compared. With
+    `read_machines` each crowd character's state and search request are compared every frame too (reads
+    that wake a parked character, `engine.runtime.crowd_park`); without, only at the end, so that steady
+    characters stay parked between frames (`seen["parked"]`: the character-frames run parked, i.e. begun
+    parked and not woken)."""
     n, frames = len(per_char_rows), len(per_char_rows[0])
     crowd = engine.spawn_crowd(n, settings, importance=importance)
     alone = [engine.spawn(None if settings is None else settings[i]) for i in range(n)]
-    seen = {"states": set(), "montage": 0, "in_arrays": 0, "own_path": 0, "searched": 0, "lifted_in_arrays": 0}
+    seen = {"states": set(), "montage": 0, "in_arrays": 0, "own_path": 0, "searched": 0, "lifted_in_arrays": 0,
+            "parked": 0}
     for k in range(frames):
+        parked, woken = int(crowd._park.parked.sum()), crowd._park.woken  # (array reads: they wake no one)
         together = crowd.update(DT, [rows[k] for rows in per_char_rows])
+        seen["parked"] += parked - (crowd._park.woken - woken)
         seen["in_arrays"] += crowd.stepped_in_arrays
         seen["own_path"] += n - crowd.stepped_in_arrays
         if crowd.stepped_in_arrays:  # frames whose swing lift the kernels applied (lift > 0 on some leg)
             seen["lifted_in_arrays"] += int(np.sum(np.any(crowd.state.lift_state[:, :, 4] > 0.0, axis=1)))
         for i in range(n):
             single = alone[i].update(DT, per_char_rows[i][k])
-            assert crowd.characters[i].state == alone[i].state, (k, i)
             _same(together[i], single, f"frame {k}, character {i}")
-            if single.searched:  # the same request: a SearchRequest record like the character's own
+            if read_machines:
+                assert crowd.characters[i].state == alone[i].state, (k, i)
+            if read_machines and single.searched:  # the same request: a SearchRequest record like the character's own
                 mine, theirs = crowd.characters[i].character.last_request, alone[i].character.last_request
                 assert type(mine) is type(theirs) and mine.query.dtype == theirs.query.dtype == np.float32
                 assert mine.query.flags.c_contiguous and np.max(np.abs(mine.query - theirs.query)) <= 1e-5
@@ -95,6 +104,10 @@ def _run(engine, per_char_rows, settings=None, importance=None, check_arrays=Fal
             for i in range(n):
                 assert np.array_equal(frame.global_positions[i], together[i].global_positions)
                 assert frame.db_frame[i] == together[i].db_frame and frame.searched[i] == together[i].searched
+    for i in range(n):  # (wakes every parked character: its clocks written back as its steady ticks left them)
+        mine, theirs = crowd.characters[i].machine, alone[i].machine
+        assert crowd.characters[i].state == alone[i].state, i
+        assert (mine.time, mine._times, mine.values) == (theirs.time, theirs._times, theirs.values), i
     return seen
 
 
@@ -108,6 +121,19 @@ def test_shipped_scenarios_move_as_separate_characters(demo_engine):
     assert seen["in_arrays"] > 0.5 * (seen["in_arrays"] + seen["own_path"]), "most frames run on the kernels"
     assert seen["own_path"] > 0, "the montage frames take the character's own path"
     assert len(seen["states"]) >= 2 and seen["searched"] > 0
+
+
+@pytest.mark.skipif(not crowd_kernels.NUMBA, reason="the crowd kernels need numba")
+def test_parked_frames_move_as_separate_characters(demo_engine):
+    """Shipped scenarios and held sticks with only the outputs read between frames: the steady characters
+    are parked for many frames, and move (and end, machines included) as separate characters."""
+    variables = demo_engine.graph.variables
+    rows = [_script_rows(path, 300, 0.0, variables) for path in SCENARIOS[:3]]
+    held = [{"stick": (0.0, 0.6)}] * 150 + [{"stick": (0.5, 0.5)}] * 150
+    rows += [held, held[75:] + held[:75]]
+    seen = _run(demo_engine, rows, read_machines=False)
+    assert seen["parked"] > 0.2 * 300 * len(rows), "many character-frames were parked"
+    assert seen["in_arrays"] > 0
 
 
 @pytest.mark.skipif(not crowd_kernels.NUMBA, reason="the crowd kernels need numba")

@@ -10,9 +10,11 @@ class (`parked_class`) whose attribute access first wakes the character: its cla
 clocks written back, exactly as the steady ticks would have left them. So anything outside the crowd that
 reads a parked character's state, events or pose, starts a montage, writes a variable or replaces its
 settings (through the crowd's list or a reference kept from before) sees the up-to-date objects, and the
-character's next frame goes through the crowd's ordinary checks. The crowd's own per-frame code reads the
-few things it needs of a parked `Character` (policy, settings, selected frames) and writes through
-`object.__setattr__` (`PLAIN_SET`), which does not wake it.
+character's next frame goes through the crowd's ordinary checks. Pickling or copying a parked object
+wakes it first, so the pickle or copy is of its own class (the parked class, named `Parked` + its class's
+name, is not importable by that name). The crowd's own per-frame code reads the few things it needs of a
+parked `Character` (policy, settings, selected frames) and writes through `object.__setattr__`
+(`PLAIN_SET`), which does not wake it.
 """
 
 from __future__ import annotations

@@ -38,7 +38,7 @@ class CharacterSettings:
     # rad/s: while the simulated facing turns faster than this and the character lags it, the character turns at
     # least at the simulation's rate (the share its clip lacks added, never past the simulation's facing;
     # docs/quality.md "Heading and direction, sixth pass"); 0 = off
-    adjustment_turn_follow_rate: float = 0.0
+    adjustment_turn_follow_rate: float = 1.0
     adjustment_velocity_ratio: float = 0.5  # pull at most this fraction of the character's own speed (0 = unlimited)
     clamp_distance: float = 0.15  # m: the character never strays further than this from the simulation
     clamp_angle: float = math.pi / 2  # rad: nor turns further than this from its facing

@@ -240,7 +240,7 @@ def test_the_turn_follow_runs_on_the_kernels_as_on_the_python_path(demo_engine):
     Python frame bit for bit; and it does change the motion (the same run with it off differs)."""
     on = dataclasses.replace(demo_engine.settings, adjustment_turn_follow_rate=1.0)
     mine, theirs = Character(demo_engine.db, settings=on), _python_only(Character(demo_engine.db, settings=on))
-    off = Character(demo_engine.db, settings=demo_engine.settings)
+    off = Character(demo_engine.db, settings=dataclasses.replace(demo_engine.settings, adjustment_turn_follow_rate=0.0))
     differs = 0
     for k, x in enumerate(_turning_sticks(540)):
         a, b, c = mine.update(DT, x), theirs.update(DT, x), off.update(DT, x)

@@ -292,7 +292,7 @@ def test_the_turn_follow_moves_as_separate_characters(demo_engine):
     for k in range(300):  # a stick swung a quarter turn every second
         a = (k // 60) * math.pi / 2
         rows[0][k]["stick"] = rows[2][k]["stick"] = (math.sin(a), math.cos(a))
-    base = demo_engine.settings
+    base = dataclasses.replace(demo_engine.settings, adjustment_turn_follow_rate=0.0)
     on = dataclasses.replace(base, adjustment_turn_follow_rate=1.0)
     seen = _run(demo_engine, rows, [on, base, dataclasses.replace(on, adjustment_turn_follow_rate=2.0)])
     assert seen["in_arrays"] > 0.5 * (seen["in_arrays"] + seen["own_path"]), "most frames run on the kernels"

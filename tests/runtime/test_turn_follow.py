@@ -1,6 +1,6 @@
 """The turn follow (`CharacterSettings.adjustment_turn_follow_rate`): while the simulated facing turns fast
 and the root lags it, the root turns at least at the simulation's rate — the share of the turn its clip
-lacks is added, never past the simulation's facing; off by default; the compiled frame and a crowd's kernels
+lacks is added, never past the simulation's facing; on by default (1 rad/s); the compiled frame and a crowd's kernels
 apply it too (tests/runtime/test_compiled_frame.py, test_crowd_kernels.py: equal to the Python frame)."""
 
 from __future__ import annotations
@@ -32,6 +32,7 @@ keys:
   - {t: 6.0, stick: [-1, 0]}
 """
 ON = CharacterSettings(adjustment_turn_follow_rate=1.0)
+OFF = CharacterSettings(adjustment_turn_follow_rate=0.0)
 
 
 def _synced_yaw(db, settings: CharacterSettings, gap: float, sim_rate: float, clip_turn: float) -> float:
@@ -46,10 +47,10 @@ def _synced_yaw(db, settings: CharacterSettings, gap: float, sim_rate: float, cl
     return c.root_yaw
 
 
-def test_off_by_default_and_the_same_as_off_where_it_does_not_apply(small_db):
-    off = CharacterSettings()
-    assert off.adjustment_turn_follow_rate == 0.0
+def test_on_by_default_and_the_same_as_off_where_it_does_not_apply(small_db):
+    off = OFF
     fixed = _synced_yaw(small_db, off, 0.5, 4.0, 0.0)
+    assert _synced_yaw(small_db, CharacterSettings(), 0.5, 4.0, 0.0) == _synced_yaw(small_db, ON, 0.5, 4.0, 0.0) != fixed
     assert math.isclose(_synced_yaw(small_db, ON, 0.5, 0.5, 0.0), fixed)  # turning slower than the rate
     assert math.isclose(_synced_yaw(small_db, ON, 0.5, 4.0, 4.0 * DT), fixed)  # the clip turns as fast
     assert math.isclose(_synced_yaw(small_db, ON, -0.5, 4.0, 0.0),
@@ -57,7 +58,7 @@ def test_off_by_default_and_the_same_as_off_where_it_does_not_apply(small_db):
 
 
 def test_the_root_turns_at_least_at_the_simulations_rate(small_db):
-    off = CharacterSettings()
+    off = OFF
     pull = _synced_yaw(small_db, off, 0.5, 4.0, 0.0)
     followed = _synced_yaw(small_db, ON, 0.5, 4.0, 0.0)
     assert followed > pull + 0.8 * 4.0 * DT  # the whole frame's turn added (the pull then on the rest)
@@ -71,7 +72,7 @@ def test_the_root_follows_a_turn_sooner(small_db):
     scenario = parse_scenario(TURNS)
     dts = steps(scenario.duration, 60.0)
     lags, responses = {}, {}
-    for name, settings in (("off", CharacterSettings()), ("on", ON)):
+    for name, settings in (("off", OFF), ("on", ON)):
         rec = run_scenario(Character(small_db, settings=settings), ScriptedInput(scenario), dts, small_db)
         lags[name] = float(np.mean(np.abs(np.angle(np.exp(1j * (rec.sim_yaw - rec.root_yaw))))))
         responses[name] = heading_response(rec.t, rec.desired_yaw, rec.root_yaw)
@@ -80,4 +81,4 @@ def test_the_root_follows_a_turn_sooner(small_db):
 
 
 def test_a_character_with_it_on_stays_on_the_kernels(small_db):
-    assert covers(Character(small_db, settings=ON)) == covers(Character(small_db))  # the kernels apply it
+    assert covers(Character(small_db, settings=ON)) == covers(Character(small_db, settings=OFF))  # the kernels apply it

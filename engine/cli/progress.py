@@ -114,27 +114,31 @@ _STAGE_LINE = re.compile(r"^\[(?P<stage>[\w-]+)\] (?:iteration (?P<it>\d+)\s+los
                          r"(?P<done>done:))")
 
 
-def training_log(bar: ProgressBar, stages: list[str], budget_s: float, *, quiet: bool = False
-                 ) -> Callable[[str], None]:
+def training_log(bar: ProgressBar, stages: list[str], budget_s: float, *, quiet: bool = False,
+                 caps: dict[str, int] | None = None) -> Callable[[str], None]:
     """A `log(line)` callback for `engine.learned.train.train_model` (its lines: "[stage] iteration N  loss L
-    T s" and "[stage] done: ..."): the bar shows the seconds of training done out of every stage's budget;
+    T s" and "[stage] done: ..."): the bar shows the iterations done out of the stages' `caps` when given
+    (a stage the budget stops early counts as its whole cap), else the seconds out of every stage's budget;
     the "done" lines print above it. Without a bar every line prints (only the "done" ones with `quiet`)."""
     finished: list[str] = []
+    size = {s: float(caps[s] if caps is not None else budget_s) for s in stages}  # each stage's share of the bar
+    total = int(round(sum(size.values())))
 
     def log(line: str) -> None:
         m = _STAGE_LINE.match(line)
         if m is None:
             bar.write(line)
             return
+        stage = m.group("stage")
         if m.group("done"):
-            finished.append(m.group("stage"))
+            finished.append(stage)
             if bar.enabled:
-                bar(int(round(len(finished) * budget_s)), int(round(len(stages) * budget_s)), f"{m.group('stage')} done")
+                bar(int(round(sum(size.get(s, 0.0) for s in finished))), total, f"{stage} done")
             bar.write(line)
         elif bar.enabled:
-            done = len(finished) * budget_s + min(float(m.group("s")), budget_s)
-            bar(int(round(done)), int(round(len(stages) * budget_s)),
-                f"{m.group('stage')} it {m.group('it')} loss {m.group('loss')}")
+            into = float(m.group("it")) if caps is not None else float(m.group("s"))
+            done = sum(size.get(s, 0.0) for s in finished) + min(into, size.get(stage, 0.0))
+            bar(int(round(done)), total, f"{stage} it {m.group('it')} loss {m.group('loss')}")
         elif not quiet:
             bar.write(line)
 

@@ -97,6 +97,27 @@ def test_training_log_drives_the_bar_over_the_stage_budgets():
         assert len(lines.getvalue().splitlines()) == expected
 
 
+def test_training_log_drives_the_bar_over_the_iteration_caps():
+    from engine.cli.progress import training_log
+
+    stream = _Tty()
+    bar = ProgressBar(stream, width=10, enabled=True)
+    log = training_log(bar, ["decompressor", "stepper"], 600.0, caps={"decompressor": 300, "stepper": 100,
+                                                                      "projector": 5})
+    import sys
+
+    real, sys.stdout = sys.stdout, io.StringIO()
+    try:
+        log("[decompressor] iteration 150  loss 0.12345  5.0 s")
+        log("[decompressor] done: 300 iterations in 10.0 s, loss 0.1")
+        log("[stepper] iteration 40  loss 0.5  4.0 s")
+    finally:
+        sys.stdout = real
+        bar.close()
+    drawn = stream.getvalue()  # out of 400 iterations (the trained stages' caps), not 2 x 600 s
+    assert "150/400" in drawn and "300/400" in drawn and "340/400" in drawn and "/1200" not in drawn
+
+
 def _on_a_pty(argv: list[str], cwd) -> str:
     """Standard error of `python -m engine ARGV` when it is a real terminal (a fresh pty: 0 x 0 in size)."""
     import os

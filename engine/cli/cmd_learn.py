@@ -10,18 +10,20 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import time
 from pathlib import Path
 
 from engine.core.errors import StatematchError
+from engine.learned.train import DEFAULT_BUDGET_S, DEFAULT_ITERATIONS, LearnSettings
+
+_RECIPE = LearnSettings()  # the command line's defaults are the Python API's (one recipe, docs/learned.md)
 
 _STAGES = ("decompressor", "stepper", "projector")
-DEFAULT_BUDGET_S = 600.0
-DEFAULT_ITERATIONS = {"decompressor": 3000, "stepper": 1500, "projector": 1500}  # the recipe (docs/learned.md)
 
 
 def parse_iterations(items: list[str] | None) -> dict[str, int]:
-    """`--iterations` entries (N: every stage; STAGE=N: one) over the default caps."""
+    """`--iterations` entries (N: every stage; STAGE=N: one; later ones win) over the default caps."""
     caps = dict(DEFAULT_ITERATIONS)
     for item in items or []:
         stage, _, count = item.rpartition("=")
@@ -32,7 +34,7 @@ def parse_iterations(items: list[str] | None) -> dict[str, int]:
             value = int(count)
         except ValueError:
             raise StatematchError(f"--iterations: expected N or STAGE=N, got {item!r}",
-                                  hint="e.g. --iterations 1500, or --iterations decompressor=4000 stepper=3000") from None
+                                  hint="e.g. --iterations 1500, or --iterations decompressor=4000 --iterations stepper=3000") from None
         if value < 1:
             raise StatematchError(f"--iterations must be at least 1, got {item!r}")
         caps.update({stage: value} if stage else {s: value for s in _STAGES})
@@ -45,9 +47,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("-o", "--out", required=True, help="model file to write (.npz)")
     parser.add_argument("--budget-s", type=float, default=DEFAULT_BUDGET_S,
                         help=f"at most this many seconds of training per stage (default {DEFAULT_BUDGET_S:g}: a safety stop "
-                             "behind the iteration caps)")
-    parser.add_argument("--iterations", nargs="+", default=None, metavar="N|STAGE=N",
-                        help="iterations per stage: N for every stage, or STAGE=N for one (default "
+                             "behind the iteration caps; inf: none)")
+    parser.add_argument("--iterations", action="append", default=None, metavar="N|STAGE=N",
+                        help="iterations per stage: N for every stage, or STAGE=N for one; repeatable, one value "
+                             "each, later ones win (default "
                              + " ".join(f"{k}={v}" for k, v in DEFAULT_ITERATIONS.items())
                              + "; caps that bind before the budget give bit-reproducible training with a seed)")
     parser.add_argument("--stages", nargs="+", default=list(_STAGES), metavar="STAGE",
@@ -57,39 +60,39 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="gameplay graph whose states' tag queries the projector learns (repeatable)")
     parser.add_argument("--subsets", nargs="+", default=[], metavar="QUERY",
                         help="more tag queries the projector learns (every frame is always one)")
-    parser.add_argument("--latent", type=int, default=32, help="latent size per frame (default 32)")
-    parser.add_argument("--width", type=int, default=256, help="hidden width of every network (default 256)")
+    parser.add_argument("--latent", type=int, default=_RECIPE.latent_size, help="latent size per frame (default %(default)s)")
+    parser.add_argument("--width", type=int, default=_RECIPE.compressor_width, help="hidden width of every network (default %(default)s)")
     parser.add_argument("--projector-width", type=int, default=None,
                         help="hidden width of the projector alone (default: --width); it runs at every search")
-    parser.add_argument("--projector-layers", type=int, default=4,
-                        help="hidden layers of the projector (default 4)")
-    parser.add_argument("--codebook", type=int, default=512,
-                        help="frames per tag subset the learned runtime snaps jumps onto (default 512; 0: none, and no "
+    parser.add_argument("--projector-layers", type=int, default=_RECIPE.projector_layers,
+                        help="hidden layers of the projector (default %(default)s)")
+    parser.add_argument("--codebook", type=int, default=_RECIPE.codebook_size,
+                        help="frames per tag subset the learned runtime snaps jumps onto (default %(default)s; 0: none, and no "
                              "membership set)")
-    parser.add_argument("--membership-error", type=float, default=0.002,
+    parser.add_argument("--membership-error", type=float, default=_RECIPE.membership_error,
                         help="share of its checked points (every frame and each probe state) the membership set "
-                             "(which keeps rollouts inside the active tag subset) may misplace (default 0.002; "
+                             "(which keeps rollouts inside the active tag subset) may misplace (default %(default)s; "
                              "0: no set)")
-    parser.add_argument("--world-velocity-weight", type=float, default=1.0,
+    parser.add_argument("--world-velocity-weight", type=float, default=_RECIPE.world_velocity_weight,
                         help="decompressor loss weight on the joints' world-space velocities, root motion composed "
-                             "in, the feet counted twice (default 1.0; what keeps planted feet still on turns)")
-    parser.add_argument("--planted-foot-weight", type=float, default=4.0,
+                             "in, the feet counted twice (default %(default)s; what keeps planted feet still on turns)")
+    parser.add_argument("--planted-foot-weight", type=float, default=_RECIPE.planted_foot_weight,
                         help="decompressor loss weight on the feet's world-space velocity over the frame pairs the "
-                             "database has their leg planted in (default 4.0; 0: off, the loss of earlier versions)")
-    parser.add_argument("--membership-probes", type=int, default=1024,
+                             "database has their leg planted in (default %(default)s; 0: off, the loss of earlier versions)")
+    parser.add_argument("--membership-probes", type=int, default=_RECIPE.membership_probes,
                         help="stepper rollouts (24 states each) from random frames, beside those from every codebook "
-                             "frame, that the membership set must also place as the database does (default 1024; "
+                             "frame, that the membership set must also place as the database does (default %(default)s; "
                              "0: the database's frames only)")
-    parser.add_argument("--stepper-pose-weight", type=float, default=1.0,
+    parser.add_argument("--stepper-pose-weight", type=float, default=_RECIPE.stepper_pose_weight,
                         help="stepper loss weight on its states' decompressed poses (pose vector and the feet's "
-                             "world-space velocity; default 1.0; 0: states only, the loss of earlier versions)")
-    parser.add_argument("--stepper-window", type=int, default=20,
-                        help="frames of each rollout the stepper is trained on (default 20)")
-    parser.add_argument("--stepper-window-from", type=int, default=0,
+                             "world-space velocity; default %(default)s; 0: states only, the loss of earlier versions)")
+    parser.add_argument("--stepper-window", type=int, default=_RECIPE.stepper_window,
+                        help="frames of each rollout the stepper is trained on (default %(default)s)")
+    parser.add_argument("--stepper-window-from", type=int, default=_RECIPE.stepper_window_from,
                         help="a curriculum: the stepper's rollouts grow from this many frames to --stepper-window "
-                             "over its stage (default 0: no curriculum, every rollout --stepper-window long)")
-    parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    parser.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1)")
+                             "over its stage (default %(default)s: no curriculum, every rollout --stepper-window long)")
+    parser.add_argument("--seed", type=int, default=_RECIPE.seed, help="random seed (default %(default)s)")
+    parser.add_argument("--threads", type=int, default=_RECIPE.threads, help="torch CPU threads (default %(default)s)")
     parser.add_argument("--json", default=None, help="write memory figures and training time to this JSON file")
     from engine.cli.progress import add_progress_flags
 
@@ -127,7 +130,7 @@ def run(args: argparse.Namespace) -> int:
         raise StatematchError(f"the model file must end in .npz, got {out}", hint="e.g. -o model.npz")
     if not out.parent.is_dir():
         raise StatematchError(f"no folder {out.parent} to write {out.name} into", hint="create it first")
-    if not args.budget_s > 0:
+    if not args.budget_s > 0:  # inf: no time stop, the caps alone
         raise StatematchError(f"--budget-s must be positive, got {args.budget_s}", hint="e.g. --budget-s 60")
     iterations = parse_iterations(args.iterations)
     if args.latent < 1 or args.width < 1:
@@ -136,26 +139,25 @@ def run(args: argparse.Namespace) -> int:
         raise StatematchError("--projector-width and --projector-layers must be at least 1")
     if args.codebook < 0:
         raise StatematchError(f"--codebook must be 0 or more, got {args.codebook}", hint="e.g. --codebook 512")
-    if not args.world_velocity_weight >= 0.0:
-        raise StatematchError(f"--world-velocity-weight must be 0 or more, got {args.world_velocity_weight}")
-    if not args.planted_foot_weight >= 0.0:
-        raise StatematchError(f"--planted-foot-weight must be 0 or more, got {args.planted_foot_weight}")
+    for option, weight in (("--world-velocity-weight", args.world_velocity_weight),
+                           ("--planted-foot-weight", args.planted_foot_weight),
+                           ("--stepper-pose-weight", args.stepper_pose_weight)):
+        if not (math.isfinite(weight) and weight >= 0.0):
+            raise StatematchError(f"{option} must be a finite number, 0 or more, got {weight}", hint=f"e.g. {option} 1.0")
     if args.membership_probes < 0:
         raise StatematchError(f"--membership-probes must be 0 or more, got {args.membership_probes}")
-    if not args.stepper_pose_weight >= 0.0:
-        raise StatematchError(f"--stepper-pose-weight must be 0 or more, got {args.stepper_pose_weight}")
+    if args.stepper_window < 2:
+        raise StatematchError(f"--stepper-window must be at least 2, got {args.stepper_window}", hint="e.g. 20")
     if args.stepper_window_from != 0 and not 2 <= args.stepper_window_from <= args.stepper_window:
         raise StatematchError(f"--stepper-window-from must be 0 or from 2 to --stepper-window ({args.stepper_window}), "
                               f"got {args.stepper_window_from}", hint="e.g. --stepper-window 40 --stepper-window-from 8")
-    if args.stepper_window < 2:
-        raise StatematchError(f"--stepper-window must be at least 2, got {args.stepper_window}", hint="e.g. 20")
     if not 0.0 <= args.membership_error < 1.0:
         raise StatematchError(f"--membership-error must be in [0, 1), got {args.membership_error}",
                               hint="e.g. --membership-error 0.002 (0: no membership set)")
     bad = [s for s in args.stages if s not in _STAGES]
     if bad:
         raise StatematchError(f"unknown stage {bad[0]!r}", hint=f"stages are: {', '.join(_STAGES)}")
-    from engine.learned.train import LearnSettings, import_torch, train_model
+    from engine.learned.train import import_torch, train_model
 
     import_torch()  # a clear error before any work when the extra is missing
     db = load_database(args.database)
@@ -192,11 +194,12 @@ def run(args: argparse.Namespace) -> int:
           f"at most {args.budget_s:g} s each; iterations "
           + " ".join(f"{k} {v}" for k, v in iterations.items() if k in args.stages))
     started = time.perf_counter()
-    from engine.cli.progress import progress_bar, training_log  # a bar over the stages' budgets (--quiet: none)
+    from engine.cli.progress import progress_bar, training_log  # a bar over the stages' caps (--quiet: none)
 
-    with progress_bar(args, unit="s") as bar:
+    with progress_bar(args, unit="it") as bar:
         model, reports, latents = train_model(db, playback_data(db), settings, stages=tuple(args.stages), init=init,
-                                              log=training_log(bar, args.stages, args.budget_s, quiet=args.quiet))
+                                              log=training_log(bar, args.stages, args.budget_s, quiet=args.quiet,
+                                                               caps=iterations))
     train_s = time.perf_counter() - started
     model.save(out)
     from engine.learned.memory import memory_table

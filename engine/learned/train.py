@@ -38,6 +38,10 @@ from engine.learned.targets import foot_joints, foot_sides, planted_pairs, pose_
 
 STAGES = ("decompressor", "stepper", "projector")
 UNCAPPED = 1_000_000  # the iteration "cap" of a stage that only has a time budget
+DEFAULT_ITERATIONS = {"decompressor": 3000, "stepper": 1500, "projector": 1500}
+"""The recipe's iteration cap per stage (docs/learned.md): with a seed, training is bit-reproducible."""
+DEFAULT_BUDGET_S = 600.0
+"""Seconds per stage: a safety stop behind the caps (on a quiet CPU they bind well before it)."""
 
 
 def import_torch() -> Any:
@@ -65,8 +69,8 @@ class LearnSettings:
     membership_probe_frames: int = 24  # states per probe rollout (24: the 0.4 s a learned search steps ahead, at 60 Hz)
     batch_size: int = 64
     learning_rate: float = 1e-3
-    budget_s: dict[str, float] = field(default_factory=lambda: {s: 60.0 for s in STAGES})
-    iterations: dict[str, int] = field(default_factory=lambda: {s: UNCAPPED for s in STAGES})
+    budget_s: dict[str, float] = field(default_factory=lambda: {s: DEFAULT_BUDGET_S for s in STAGES})  # safety stop
+    iterations: dict[str, int] = field(default_factory=lambda: dict(DEFAULT_ITERATIONS))  # UNCAPPED: the clock only
     stepper_window: int = 20
     stepper_window_from: int = 0  # >= 2: the training rollouts grow from this many frames to stepper_window
     stepper_pose_weight: float = 1.0  # stepper: L1 through the decompressor (pose vector, feet's world velocity)
@@ -208,7 +212,7 @@ class _Stage:
 
     def __init__(self, name: str, settings: LearnSettings, log: Callable[[str], None]) -> None:
         self.name = name
-        self.budget = float(settings.budget_s.get(name, 60.0))
+        self.budget = float(settings.budget_s.get(name, DEFAULT_BUDGET_S))
         self.cap = int(settings.iterations.get(name, UNCAPPED))
         self.every = settings.log_every_s
         self.log = log

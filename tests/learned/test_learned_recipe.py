@@ -88,3 +88,46 @@ def test_learn_refuses_a_curriculum_longer_than_the_window(torch, tmp_path, caps
                "--stepper-window-from", "12", "--iterations", "1"])
     err = capsys.readouterr().err
     assert rc == 1 and "--stepper-window-from" in err and len(err.strip().splitlines()) == 1
+
+
+def test_python_settings_and_the_command_line_share_one_recipe():
+    from engine.cli.cmd_learn import parse_iterations
+    from engine.cli.main import build_parser
+    from engine.learned.train import STAGES, LearnSettings
+
+    plain = LearnSettings()
+    assert plain.iterations == {"decompressor": 3000, "stepper": 1500, "projector": 1500}
+    assert parse_iterations(None) == plain.iterations
+    args = build_parser().parse_args(["learn", "db.npz", "-o", "m.npz"])
+    assert {s: args.budget_s for s in STAGES} == plain.budget_s
+    fields = {"latent": "latent_size", "width": "compressor_width", "projector_layers": "projector_layers",
+              "codebook": "codebook_size", "membership_error": "membership_error",
+              "world_velocity_weight": "world_velocity_weight", "planted_foot_weight": "planted_foot_weight",
+              "membership_probes": "membership_probes", "stepper_pose_weight": "stepper_pose_weight",
+              "stepper_window": "stepper_window", "stepper_window_from": "stepper_window_from", "seed": "seed",
+              "threads": "threads"}
+    for option, field in fields.items():
+        assert getattr(args, option) == getattr(plain, field), option
+    assert plain.decompressor_width == plain.stepper_width == plain.projector_width == args.width  # --width: all
+
+
+def test_iterations_repeat_one_value_each_and_leave_the_database_positional():
+    from engine.cli.main import build_parser
+
+    args = build_parser().parse_args(["learn", "--iterations", "5", "db.npz", "-o", "m.npz",
+                                      "--iterations", "stepper=9"])
+    assert args.database == "db.npz" and args.iterations == ["5", "stepper=9"]
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--planted-foot-weight", "inf"], "--planted-foot-weight must be a finite number"),
+    (["--world-velocity-weight", "inf"], "--world-velocity-weight must be a finite number"),
+    (["--stepper-pose-weight", "nan"], "--stepper-pose-weight must be a finite number"),
+    (["--planted-foot-weight", "-1"], "--planted-foot-weight must be a finite number, 0 or more"),
+    (["--stepper-window", "1", "--stepper-window-from", "2"], "--stepper-window must be at least 2"),
+])
+def test_learn_refuses_bad_weights_and_windows_with_one_line(torch, tmp_path, capsys, argv, message):
+    rc = main(["learn", "engine/data/demo/manifest.yaml", "-o", str(tmp_path / "m.npz"), "--iterations", "1", *argv])
+    err = capsys.readouterr().err
+    assert rc == 1 and message in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert not list(tmp_path.glob("*.npz"))

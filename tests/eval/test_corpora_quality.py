@@ -36,17 +36,21 @@ MEASURED = {
     # with the frame's own root velocity it read Bandai 87.5, LaFAN1 91.6, held-out 93.9 on the same runs.
     # The holds of the sixth jumps pass (jump_margin 0.3, min_segment_s 0.2, hold_direction_deg 30; docs/quality.md)
     # since; before them Bandai 0.901 / 1.169 / 2.64 / 3.28 / 87.75 / 2.94 / 0.485, LaFAN1 1.071 / 1.009 / 0.529 /
-    # 0.554 / 96.18 / 1.98 / 0.476.
-    "bandai": dict(skate_ratio=0.946, acc=1.168, skid=2.80, raw_skid=3.30, direction=87.91, jumps=2.57, heading=0.483),
-    "lafan1": dict(skate_ratio=1.159, acc=1.010, skid=0.539, raw_skid=0.554, direction=96.39, jumps=1.86, heading=0.483),
+    # 0.554 / 96.18 / 1.98 / 0.476. The turn follow (adjustment_turn_follow_rate 1.0, docs/quality.md "Heading and
+    # direction, sixth pass") since; before it Bandai 0.946 / 1.168 / 2.80 / 3.30 / 87.91 / 2.57 / 0.483, LaFAN1
+    # 1.159 / 1.010 / 0.539 / 0.554 / 96.39 / 1.86 / 0.483.
+    "bandai": dict(skate_ratio=0.870, acc=1.157, skid=2.88, raw_skid=3.34, direction=88.50, jumps=2.50, heading=0.450),
+    "lafan1": dict(skate_ratio=1.056, acc=0.976, skid=0.548, raw_skid=0.554, direction=96.11, jumps=1.83, heading=0.448),
     # Held out: the schema is Bandai's, never chosen here, and no runtime setting was chosen on it. Against
     # the default schema it complies less (94.0 % against 95.2 %) and jumps less. Calmer jumps, measured here
     # only after they were chosen: 4.75 -> 3.67 jumps/s (skate 0.581, acc 1.342, skid 1.60 before). The
     # bounded catch, measured here only after it was chosen: skate 0.573 -> 0.589, acc 1.396 -> 1.392, skid 1.40 -> 1.47.
     # The sixth jumps pass's holds, measured here only after they were chosen: skate 0.589 -> 0.627, acc 1.392 ->
-    # 1.390, skid 1.47 -> 1.69, direction 93.57 -> 95.49, jumps 3.67 -> 3.26, heading 0.611 -> 0.610.
-    "bandai-heldout": dict(skate_ratio=0.627, acc=1.390, skid=1.69, raw_skid=2.00, direction=95.49, jumps=3.26,
-                           heading=0.610),
+    # 1.390, skid 1.47 -> 1.69, direction 93.57 -> 95.49, jumps 3.67 -> 3.26, heading 0.611 -> 0.610. The turn
+    # follow, chosen on Bandai and LaFAN1 (the held-out style seen on two scenarios while diagnosing): skate 0.627 ->
+    # 0.734, acc 1.390 -> 1.360, skid 1.69 -> 1.69, direction 95.49 -> 95.55, jumps 3.26 -> 3.08, heading 0.610 -> 0.466.
+    "bandai-heldout": dict(skate_ratio=0.734, acc=1.360, skid=1.69, raw_skid=2.04, direction=95.55, jumps=3.08,
+                           heading=0.466),
 }
 CORPORA = list(MEASURED)
 

@@ -63,7 +63,9 @@ def test_min_segment_holds_regular_searches(small_db):
 
 
 def test_jump_margin_is_relative_to_the_continuing_cost(small_db):
-    calm = _run(small_db, jump_margin=0.3, min_segment_s=0.0, hold_direction_deg=0.0)
+    # (0.9: on this small synthetic set, with the turn follow on, a winner beats continuing by over 30 % at
+    # every regular search of this scenario, so the shipped 0.3 holds none here; 0.9 holds dozens)
+    calm = _run(small_db, jump_margin=0.9, min_segment_s=0.0, hold_direction_deg=0.0)
     held = [e for e in _searches(calm) if e.get("held") == "jump_margin"]
     assert held
     free = _run(small_db, jump_margin=0.0, min_segment_s=0.0)

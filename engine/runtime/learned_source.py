@@ -43,7 +43,6 @@ from engine.learned.model import LearnedModel, ModelError, check_database
 from engine.learned.nearest import cached_nearest_index
 from engine.motion.skeleton import Skeleton
 from engine.runtime.player import PLAYBACK_CACHE_KEY, PlaybackData
-from engine.runtime.scalar import COMPILED
 from engine.search.request import SearchRequest, _normalise_history
 from engine.search.result import CONTINUE, JUMP, SearchResult, make_result
 
@@ -72,24 +71,10 @@ def _replaced(result: SearchResult, **changes: Any) -> SearchResult:
 
 def buffer_playback(rot: F32, pos: F32, rates: F32, velocities: F32, root_pos: Any, root_yaw: Any,
                     ranges: Any, bounds: list[tuple[int, int]], fps: float, roots: Any) -> PlaybackData:
-    """`PlaybackData(...)` of a buffer, filled at once: the same attributes its `__post_init__` derives,
-    from the few ranges' bounds (a test checks both alike; this runs at every buffer swap)."""
-    if not COMPILED:  # pragma: no cover - the plain constructor without numba
-        return PlaybackData(rotations=rot, positions=pos, angular_velocities=rates, velocities=velocities,
-                            root_positions=root_pos, root_yaw=root_yaw, ranges=ranges, fps=fps, roots=roots)
-    made = _NEW(PlaybackData)
-    starts, stops = [a for a, _ in bounds], [b for _, b in bounds]
-    durations = [max(b - a - 1, 0) / fps for a, b in bounds]
-    root_xz = np.ascontiguousarray(root_pos[:, [0, 2]], dtype=np.float64)
-    yaw = np.ascontiguousarray(root_yaw, dtype=np.float64)
-    made.__dict__.update({
-        "rotations": rot, "positions": pos, "angular_velocities": rates, "velocities": velocities,
-        "root_positions": root_pos, "root_yaw": root_yaw, "ranges": ranges, "fps": fps, "roots": roots,
-        "_starts": starts, "_stops": stops, "_durations": durations, "_root_yaw": yaw.tolist(),
-        "_root_xz": root_xz.tolist(),
-        "_motion": (np.ascontiguousarray(ranges[:, 0]), np.ascontiguousarray(ranges[:, 1]),
-                    np.array(durations, dtype=np.float64), float(fps), root_xz, yaw)})
-    return made
+    """The `PlaybackData` of a buffer (`bounds`: its ranges as (start, stop) pairs, the same as `ranges`).
+    Built by the constructor: a hand-filled copy of its derived attributes saved nothing measurable per swap."""
+    return PlaybackData(rotations=rot, positions=pos, angular_velocities=rates, velocities=velocities,
+                        root_positions=root_pos, root_yaw=root_yaw, ranges=ranges, fps=fps, roots=roots)
 
 
 def _range_names(count: int) -> tuple[str, ...]:
@@ -207,17 +192,15 @@ class LearnedSource:
         playback = buffer_playback(rot, pos, rates, velocities, root_pos, root_yaw, ranges, bounds, self.fps,
                                    self.roots)
         zeros3 = np.zeros((n, 3), dtype=np.float32)
-        # MotionDatabase(...) filled at once (it has no checks to run; this runs at every buffer swap)
-        db = _NEW(MotionDatabase)
-        db.__dict__.update({
-            "skeleton": self.skeleton, "fps": self.fps, "local_rotations": rot, "local_positions": pos,
-            "root_positions": root_pos.astype(np.float32), "root_rotations": root_rot, "root_velocities": zeros3,
-            "root_angular_velocities": np.zeros(n, dtype=np.float32), "contacts": contacts, "features": x,
-            "feature_mean": self.mean, "feature_scale": self.scale, "feature_layout": self.layout,
-            "ranges": ranges, "range_names": _range_names(len(ranges)), "tag_names": (),
-            "tag_bits": np.zeros(n, dtype=np.uint64), "excluded": np.zeros(n, dtype=bool),
-            "block_transition_in": np.zeros(n, dtype=bool), "cost_bias": np.zeros(n, dtype=np.float32),
-            "header": self._header, "_cache": {}})
+        db = MotionDatabase(
+            skeleton=self.skeleton, fps=self.fps, local_rotations=rot, local_positions=pos,
+            root_positions=root_pos.astype(np.float32), root_rotations=root_rot, root_velocities=zeros3,
+            root_angular_velocities=np.zeros(n, dtype=np.float32), contacts=contacts, features=x,
+            feature_mean=self.mean, feature_scale=self.scale, feature_layout=self.layout, ranges=ranges,
+            range_names=_range_names(len(ranges)), tag_names=(),
+            tag_bits=np.zeros(n, dtype=np.uint64), excluded=np.zeros(n, dtype=bool),
+            block_transition_in=np.zeros(n, dtype=bool), cost_bias=np.zeros(n, dtype=np.float32),
+            header=self._header)
         db._cache[PLAYBACK_CACHE_KEY] = playback
         return db
 

@@ -711,7 +711,8 @@ class Character(ArrayState):
         """Pull the character root toward the simulation, then clamp it within the allowed distance/angle.
         moved: metres the animation's own root motion covered this frame. Scalar code: this runs every frame."""
         s = self.settings
-        sim_x, sim_z = float(self.sim.position[0]), float(self.sim.position[2])
+        sim = self.sim  # (read once: each read builds a record)
+        sim_x, sim_z = float(sim.position[0]), float(sim.position[2])
         x, z = float(self.root_position[0]), float(self.root_position[2])
         alpha, rotation_alpha, _ = self._sync_alphas(dt)
         pull_x, pull_z = (sim_x - x) * alpha, (sim_z - z) * alpha
@@ -722,20 +723,22 @@ class Character(ArrayState):
             if n > limit:
                 pull_x, pull_z = pull_x * (limit / n), pull_z * (limit / n)
         x, z = x + pull_x, z + pull_z
-        w = self.sim.angular_velocity if s.adjustment_turn_follow_rate > 0.0 else 0.0  # (self.sim builds a record)
-        if s.adjustment_turn_follow_rate > 0.0 and abs(w) >= s.adjustment_turn_follow_rate:
-            gap = wrap_angle(self.sim.yaw - self.root_yaw)
-            if gap * w > 0.0:  # the root lags a turning simulation: it turns at least at the simulation's rate
-                sign = math.copysign(1.0, w)  # (this frame's turn less the clip's own, within the gap)
+        if s.adjustment_turn_follow_rate > 0.0:  # the turn follow
+            w = sim.angular_velocity
+            gap = wrap_angle(sim.yaw - self.root_yaw)
+            if abs(w) >= s.adjustment_turn_follow_rate and gap * w > 0.0:
+                # the root lags a turning simulation: it turns at least at the simulation's rate (this frame's
+                # turn less the clip's own, within the gap)
+                sign = math.copysign(1.0, w)
                 lacking = min(max(abs(w) * dt - sign * self._animation_move[2], 0.0), abs(w) * dt, abs(gap))
                 self.root_yaw += sign * lacking
-        self.root_yaw += wrap_angle(self.sim.yaw - self.root_yaw) * rotation_alpha
+        self.root_yaw += wrap_angle(sim.yaw - self.root_yaw) * rotation_alpha
         dx, dz = x - sim_x, z - sim_z
         dist = math.hypot(dx, dz)
         if dist > s.clamp_distance:
             x, z = sim_x + dx * (s.clamp_distance / dist), sim_z + dz * (s.clamp_distance / dist)
         self.root_position = np.array([x, self.root_position[1], z])
-        dyaw = wrap_angle(self.root_yaw - self.sim.yaw)
+        dyaw = wrap_angle(self.root_yaw - sim.yaw)
         if abs(dyaw) > s.clamp_angle:
-            self.root_yaw = self.sim.yaw + math.copysign(s.clamp_angle, dyaw)
+            self.root_yaw = sim.yaw + math.copysign(s.clamp_angle, dyaw)
         self.root_yaw = wrap_angle(self.root_yaw)

@@ -28,7 +28,7 @@ import numpy as np
 from engine.runtime import crowd_kernels as ck
 from engine.runtime.crowd_state import settings_row
 from engine.runtime.footlift import foot_height_table
-from engine.search.calm import holds_give_way
+from engine.search.calm import holds_lifted
 from engine.search.request import SearchRequest, _normalise_history
 from engine.search.settings import SearchSettings, forced_search_settings
 
@@ -284,8 +284,7 @@ class Frame:
             st.min_segment[0], st.jump_margin[0] = min_segment, jump_margin
             # (a clip travelling the wrong way is not held; a learned source decides its own jumps: its buffer
             # follows them)
-            if learned is not None or (why == ck.INTERVAL and (min_segment > 0.0 or jump_margin > 0.0)
-                                       and holds_give_way(c.db, request)):
+            if learned is not None or holds_lifted(c.db, request, why == ck.INTERVAL, min_segment, jump_margin):
                 st.min_segment[0] = st.jump_margin[0] = 0.0
             if blend is not None:
                 st.cut[0] = blend.mode == "none"

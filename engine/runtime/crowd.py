@@ -54,7 +54,7 @@ from engine.runtime.crowd_park import PLAIN_SET, ParkedClocks
 from engine.runtime.crowd_state import CrowdState, settings_row
 from engine.runtime.intent import MAX_INPUT, Inputs, check_dt
 from engine.runtime.settings import CharacterSettings
-from engine.search.calm import holds_give_way
+from engine.search.calm import holds_lifted
 from engine.search.request import SearchRequest, _normalise_history
 from engine.search.settings import SearchSettings, forced_search_settings
 
@@ -738,8 +738,7 @@ class Crowd:
                         cost[i] = float(result.cost)
                     if result.continuing_cost is not None:
                         continuing[i] = result.continuing_cost
-                    if reason[i] == ck.INTERVAL and (min_segment[i] > 0.0 or jump_margin[i] > 0.0) \
-                            and holds_give_way(db, request):
+                    if holds_lifted(db, request, reason[i] == ck.INTERVAL, min_segment[i], jump_margin[i]):
                         min_segment[i] = jump_margin[i] = 0.0  # a clip travelling the wrong way is not held
                     continue
                 try:

@@ -35,6 +35,13 @@ def _first_sample(db: MotionDatabase) -> tuple[int, float] | None:
     return None
 
 
+def holds_lifted(db: MotionDatabase, request: Any, regular: bool, min_segment_s: float, jump_margin: float) -> bool:
+    """Whether a search's holds are off this time: a regular search (`regular`) with a hold set whose clip
+    travels the wrong way (`holds_give_way`). The compiled frame and the crowd, which carry the holds as
+    numbers, ask this; `Character._calm_hold` asks `holds_give_way` once it has a hold to lift."""
+    return regular and (min_segment_s > 0.0 or jump_margin > 0.0) and holds_give_way(db, request)
+
+
 def holds_give_way(db: MotionDatabase, request: Any) -> bool:
     """Whether a regular search's holds (min segment, jump margin) are lifted for this request: its settings'
     `hold_direction_deg` is on, it has a current frame, the query moves, and the current frame's own travel over

@@ -49,30 +49,29 @@ def window_starts(ranges: npt.NDArray[np.int64], window: int) -> npt.NDArray[np.
     return np.concatenate(starts).astype(np.int64) if starts else np.zeros(0, dtype=np.int64)
 
 
-def foot_joints(skeleton: Any) -> list[int]:
-    """The joints a foot stands on (both feet and, where the rig has them, the toes), by bone role; none
-    when the roles cannot be found (the decompressor's world-velocity loss then weighs every joint alike)."""
+FOOT_ROLES = ("left_foot", "left_toe", "right_foot", "right_toe")
+
+
+def _foot_roles(skeleton: Any) -> list[tuple[str, int]]:
+    """(role, joint) of each of FOOT_ROLES the rig has, by bone role; none when the roles cannot be found."""
     from engine.motion.roles import bone_roles
 
     try:
         roles = bone_roles(skeleton, required=())
     except Exception:  # noqa: BLE001 - an unusual rig: no extra weight on its feet
         return []
-    return [skeleton.index(roles[r]) for r in FOOT_ROLES if r in roles]
+    return [(r, skeleton.index(roles[r])) for r in FOOT_ROLES if r in roles]
 
 
-FOOT_ROLES = ("left_foot", "left_toe", "right_foot", "right_toe")
+def foot_joints(skeleton: Any) -> list[int]:
+    """The joints a foot stands on (both feet and, where the rig has them, the toes), by bone role; none
+    when the roles cannot be found (the decompressor's world-velocity loss then weighs every joint alike)."""
+    return [joint for _, joint in _foot_roles(skeleton)]
 
 
 def foot_sides(skeleton: Any) -> list[int]:
     """For each of `foot_joints`, its leg: 0 left, 1 right (the database's contact columns, in that order)."""
-    from engine.motion.roles import bone_roles
-
-    try:
-        roles = bone_roles(skeleton, required=())
-    except Exception:  # noqa: BLE001 - as foot_joints: no feet
-        return []
-    return [0 if r.startswith("left") else 1 for r in FOOT_ROLES if r in roles]
+    return [0 if role.startswith("left") else 1 for role, _ in _foot_roles(skeleton)]
 
 
 def planted_pairs(contacts: npt.NDArray[np.bool_], sides: list[int]) -> npt.NDArray[np.float32]:

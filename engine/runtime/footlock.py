@@ -16,7 +16,9 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from engine.core.settings_check import check_fields as _check_fields
 from engine.core.spring import decay_spring_step, spring_rate
+from engine.runtime import settings_rules as _rules
 from engine.runtime.scalar import COMPILED  # noqa: F401 - re-exported: whether the kernels below are compiled
 from engine.runtime.scalar import (
     acos_clamped as _acos, axis_angle as _axis_angle, cross as _cross, dot as _dot, jit as _jit, norm as _norm,
@@ -29,6 +31,9 @@ FloatArray = npt.NDArray[np.float64]
 @dataclass(frozen=True)
 class FootLockSettings:
     """Tunables of foot locking."""
+
+    def __post_init__(self) -> None:  # a bad value fails here, naming the field (engine.runtime.settings_rules)
+        _check_fields(self, _rules.FOOT_LOCK)
 
     enabled: bool = True  # hold planted feet in place with leg IK (off: no leg IK at all, swing lift included)
     # A planted foot holds until its contact ends: letting go mid-contact springs it back across the

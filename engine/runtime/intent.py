@@ -16,6 +16,8 @@ import numpy as np
 import numpy.typing as npt
 
 from engine.core.errors import StatematchError
+from engine.core.settings_check import SettingsError, check_fields as _check_fields
+from engine.runtime import settings_rules as _rules
 
 GAITS = ("walk", "run", "sprint")
 
@@ -23,6 +25,9 @@ GAITS = ("walk", "run", "sprint")
 @dataclass(frozen=True)
 class GaitSpeeds:
     """Top speeds (m/s) of one gait, by direction of motion relative to the facing."""
+
+    def __post_init__(self) -> None:  # a bad value fails here, naming the field (engine.runtime.settings_rules)
+        _check_fields(self, _rules.GAIT_SPEEDS)
 
     forward: float
     side: float
@@ -41,6 +46,14 @@ def _default_gaits() -> dict[str, GaitSpeeds]:
 @dataclass(frozen=True)
 class IntentSettings:
     """How raw input maps to a desired velocity and facing."""
+
+    def __post_init__(self) -> None:  # a bad value fails here, naming the field (engine.runtime.settings_rules)
+        _check_fields(self, _rules.INTENT)
+        if self.default_gait not in self.gaits:
+            raise SettingsError(f"IntentSettings.default_gait: expected one of the gaits "
+                                f"({', '.join(sorted(self.gaits))}), got {self.default_gait!r}",
+                                owner="IntentSettings", field="default_gait",
+                                hint="name a gait of `gaits` (the default is 'run')")
 
     dead_zone: float = 0.2  # stick magnitudes below this count as zero
     magnitude_exponent: float = 1.0  # response curve after the dead zone: m ** exponent (1 = linear)

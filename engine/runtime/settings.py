@@ -5,15 +5,20 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from engine.core.settings_check import Rule, check_fields, choice, instance, number, point
 from engine.runtime.footlock import FootLockSettings
 from engine.runtime.intent import IntentSettings
 from engine.runtime.trajectory import SimulationSettings
 from engine.runtime.warp import WarpSettings
+from engine.search.api import BACKENDS
 
 
 @dataclass(frozen=True)
 class CharacterSettings:
     """How a Character turns input into motion. Times in seconds, distances in metres, angles in radians."""
+
+    def __post_init__(self) -> None:  # a bad value fails here, naming the field (CHARACTER_RULES below)
+        check_fields(self, CHARACTER_RULES)
 
     intent: IntentSettings = field(default_factory=IntentSettings)  # stick, gait speeds, AI path
     simulation: SimulationSettings = field(default_factory=SimulationSettings)  # trajectory springs
@@ -44,3 +49,38 @@ class CharacterSettings:
     clamp_angle: float = math.pi / 2  # rad: nor turns further than this from its facing
     start_position: tuple[float, float, float] = (0.0, 0.0, 0.0)  # where the character starts (y ignored)
     start_yaw: float = 0.0  # its initial facing
+
+
+# What each CharacterSettings field accepts (read off its uses in engine.runtime.character and the crowd kernels;
+# conventions in engine.runtime.settings_rules, which holds the nested settings' rules).
+_HALFLIFE = "s for the offset to halve; 0 snaps"
+CHARACTER_RULES: dict[str, Rule] = {
+    "intent": instance(IntentSettings),
+    "simulation": instance(SimulationSettings),
+    "foot_lock": instance(FootLockSettings),
+    "warp": instance(WarpSettings),
+    # the regular search grid advances by this until it is ahead of the clock: 0 would never get there
+    "search_interval": number(0.0, lo_open=True, note="s between regular searches"),
+    "search_backend": choice(*BACKENDS, note="the engine.search backend a character's searches use"),
+    "pose_kernel": choice("auto", "numba", "numpy", note="which pose kernel runs the pose pipeline"),
+    "inertialization_halflife": number(0.0, note=_HALFLIFE),
+    # a spike is a falling edge through the threshold: inf never spikes (input-spike searches off)
+    "velocity_change_threshold": number(0.0, lo_open=True, inf_ok=True,
+                                        note="m/s² of desired-velocity change that is an input spike"),
+    "rotation_change_threshold": number(0.0, lo_open=True, inf_ok=True,
+                                        note="rad/s of desired-facing change that is an input spike"),
+    "spike_cooldown": number(0.0, note="s between two input-spike searches"),
+    # the playback rate is clamped to [1 - time_warp, 1 + time_warp]: from 1 on a clip would stop or run back
+    "time_warp": number(0.0, 1.0, hi_open=True, note="fraction faster or slower a clip may play; 0 = off"),
+    "time_warp_halflife": number(0.0, note=_HALFLIFE),
+    "time_warp_min_speed": number(0.0, note="m/s under which a clip plays at its own rate"),
+    "adjustment_position_halflife": number(0.0, note=_HALFLIFE),
+    "adjustment_rotation_halflife": number(0.0, note=_HALFLIFE),
+    "adjustment_turn_follow_rate": number(0.0, note="rad/s of simulated turning the character follows; 0 = off"),
+    "adjustment_velocity_ratio": number(0.0, note="share of the clip's own speed the pull may add; 0 = unlimited"),
+    "clamp_distance": number(0.0, inf_ok=True, note="m the character may stray from the simulation"),
+    # facings differ by at most pi (they are wrapped): a larger bound is no bound
+    "clamp_angle": number(0.0, math.pi, hi_text="pi", note="rad the character may turn from the simulation"),
+    "start_position": point(3, note="where the character starts, (x, y, z) m"),
+    "start_yaw": number(note="its initial facing, rad"),
+}

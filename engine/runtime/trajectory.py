@@ -15,7 +15,9 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from engine.core.settings_check import check_fields as _check_fields
 from engine.core.spring import critical_spring_exact, spring_rate, velocity_spring_exact
+from engine.runtime import settings_rules as _rules
 from engine.runtime.intent import wrap_angle
 
 FloatArray = npt.NDArray[np.float64]
@@ -24,6 +26,9 @@ FloatArray = npt.NDArray[np.float64]
 @dataclass(frozen=True)
 class SimulationSettings:
     """Halflives of the simulated character's springs."""
+
+    def __post_init__(self) -> None:  # a bad value fails here, naming the field (engine.runtime.settings_rules)
+        _check_fields(self, _rules.SIMULATION)
 
     # s: time for the velocity error to the desired velocity to halve. The reference demo uses 0.27 s (90 %
     # of a speed step after 0.76 s); 0.04 s takes 0.11 s, so the gameplay capsule answers the stick at once

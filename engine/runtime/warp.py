@@ -29,8 +29,10 @@ import numpy as np
 import numpy.typing as npt
 
 from engine.core import quat
+from engine.core.settings_check import check_fields as _check_fields
 from engine.core.spring import damper_alpha
 from engine.motion.kinematics import forward_kinematics
+from engine.runtime import settings_rules as _rules
 from engine.runtime.footlock import _chain_rotation, _leg_arrays, _two_bone
 from engine.runtime.scalar import jit, qinv, qmul, qrot
 
@@ -40,6 +42,9 @@ FloatArray = npt.NDArray[np.float64]
 @dataclass(frozen=True)
 class WarpSettings:
     """Tunables of orientation and stride warping (angles in rad, speeds in m/s, times in s)."""
+
+    def __post_init__(self) -> None:  # a bad value fails here, naming the field (engine.runtime.settings_rules)
+        _check_fields(self, _rules.WARP)
 
     orientation: bool = False  # turn the lower body toward the commanded direction of travel
     max_angle: float = math.radians(30.0)  # the most the hips turn away from the clip's own direction

@@ -14,9 +14,12 @@ import numbers
 from dataclasses import dataclass
 from typing import Any, Callable, Mapping
 
+import numpy as np
+
 from engine.core.errors import StatematchError
 
 _INF = math.inf
+_BOOLS = (bool, np.bool_)
 
 
 class SettingsError(StatematchError):
@@ -36,13 +39,14 @@ class Rule:
     test: Callable[[Any], str | None]
     expected: str  # the whole range in words: "a number >= 0"
     note: str = ""  # what the field means, for the hint
+    bounds: tuple[float, float, bool, bool, bool] | None = None  # a number's (lo, hi, lo_open, hi_open, inf_ok)
 
 
 def _is_real(value: Any) -> bool:
     kind = type(value)
     if kind is float or kind is int:
         return True
-    return isinstance(value, numbers.Real) and kind is not bool and kind.__name__ != "bool_"
+    return isinstance(value, numbers.Real) and not isinstance(value, _BOOLS)
 
 
 def _interval(lo: float, hi: float, lo_open: bool, hi_open: bool, inf_ok: bool) -> str:
@@ -81,13 +85,13 @@ def number(lo: float = -_INF, hi: float = _INF, *, lo_open: bool = False, hi_ope
         if (lo_open and value == lo) or (hi_open and value == hi):
             return expected
         return None
-    return Rule(test, expected, note)
+    return Rule(test, expected, note, (lo, hi, lo_open, hi_open, inf_ok))
 
 
 def flag(note: str = "") -> Rule:
     """true or false (a Python or numpy bool; not 0 / 1 or a string)."""
     def test(value: Any) -> str | None:
-        return None if isinstance(value, bool) or type(value).__name__ == "bool_" else "true or false"
+        return None if isinstance(value, _BOOLS) else "true or false"
     return Rule(test, "true or false", note)
 
 

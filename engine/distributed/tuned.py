@@ -23,6 +23,7 @@ from typing import Any
 import yaml
 
 from engine.core.errors import StatematchError
+from engine.core.suggest import suggestion_hint
 from engine.database.model import MotionDatabase
 from engine.distributed.objective import TERMS, mean_metric
 from engine.distributed.tune import TuneResult
@@ -69,21 +70,60 @@ def write_best(result: TuneResult, db: MotionDatabase, folder: str | Path) -> di
 
 
 def load_character_settings(path: str | Path, base: CharacterSettings | None = None) -> CharacterSettings:
-    """CharacterSettings from a `character.yaml` (fields not in it from `base`, default the defaults)."""
+    """CharacterSettings from a `character.yaml` (fields not in it from `base`, default the defaults).
+
+    Nested settings (`simulation:`, `foot_lock:`, `warp:`, `intent:` other than its gaits) are mappings of
+    their fields. A bad value is a SettingsError at the value's file:line:col, naming the field."""
+    from engine.core.settings_check import SettingsError
     from engine.core.yamlio import load_yaml
 
     base = base if base is not None else CharacterSettings()
-    data = load_yaml(path).data
+    doc = load_yaml(path)
+    data = doc.data
     if not isinstance(data, dict):
         raise StatematchError("character settings must be a mapping of CharacterSettings fields", path=str(path))
+    data = dict(data)
     known = {f.name for f in dataclasses.fields(CharacterSettings)}
-    sim_known = {f.name for f in dataclasses.fields(type(base.simulation))}
-    simulation = dict(data.pop("simulation", None) or {})
-    unknown = [k for k in data if k not in known] + [f"simulation.{k}" for k in simulation if k not in sim_known]
+    nested: dict[str, dict] = {}
+    for name in _NESTED:
+        value = data.pop(name, None)
+        if value is not None and not isinstance(value, dict):
+            mark = doc.nearest_mark((name,))
+            raise StatematchError(f"`{name}:` must be a mapping of {type(getattr(base, name)).__name__} fields",
+                                  path=mark.file, line=mark.line, col=mark.col,
+                                  hint=f"write `{name}: {{field: value}}`")
+        nested[name] = dict(value or {})
+    unknown = [(k,) for k in data if k not in known]
+    for name, values in nested.items():
+        fields = {f.name for f in dataclasses.fields(type(getattr(base, name)))} - _NOT_NESTED.get(name, set())
+        unknown += [(name, k) for k in values if k not in fields]
     if unknown:
-        raise StatematchError(f"unknown character setting {unknown[0]!r}", path=str(path),
-                              hint=f"known: {', '.join(sorted(known))}")
-    return dataclasses.replace(base, simulation=dataclasses.replace(base.simulation, **simulation), **data)
+        key = unknown[0]
+        owner = type(getattr(base, key[0])) if len(key) == 2 else CharacterSettings
+        names = {f.name for f in dataclasses.fields(owner)} - _NOT_NESTED.get(key[0], set()) if len(key) == 2 \
+            else known
+        mark = doc.key_mark(key) or doc.nearest_mark(key)
+        raise StatematchError(f"unknown character setting {'.'.join(key)!r}", path=mark.file, line=mark.line,
+                              col=mark.col, hint=suggestion_hint(key[-1], sorted(names), what="fields"))
+    section: tuple[str, ...] = ()
+    try:
+        parts = {}
+        for name, values in nested.items():
+            section = (name,)
+            parts[name] = dataclasses.replace(getattr(base, name), **values)
+        section = ()
+        return dataclasses.replace(base, **parts, **data)
+    except SettingsError as error:
+        key = section + (error.field,)
+        mark = doc.nearest_mark(key)
+        located = SettingsError(error.message, owner=error.owner, field=".".join(key), hint=error.hint)
+        located.path, located.line, located.col = mark.file, mark.line, mark.col
+        raise located from None
+
+
+# CharacterSettings fields that are settings of their own: a character.yaml gives them as mappings.
+_NESTED = ("simulation", "foot_lock", "warp", "intent")
+_NOT_NESTED = {"intent": {"gaits"}}  # (gait speeds come from the database: `IntentSettings.from_database`)
 
 
 def trial_rows(result: TuneResult) -> list[dict[str, Any]]:

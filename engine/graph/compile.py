@@ -1,13 +1,14 @@
 """Compile a validated graph into flat, index-based tables the state machine runs on.
 
 States are numbered in declaration order (depth first); each level (the top, or a state with nested
-states) keeps its transitions in priority order; guards are compiled closures; the search settings,
+states) keeps its transitions in priority order; guards are compiled closures (a
+pickled transition compiles its guard again from its text); the search settings,
 channel weights and tag-query template of every state are merged from its ancestors once, here.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any, Callable
 
@@ -15,6 +16,7 @@ from engine.core.diagnostics import Diagnostic, render_text, sort_diagnostics
 from engine.core.errors import GraphError
 from engine.graph.model import Blend, EnumVariable, FloatVariable, IntVariable, MontageState, TriggerVariable, \
     Vec2Variable
+from engine.graph.guard import VarInfo, check_guard
 from engine.graph.validate import GraphReport, _INTERP, validate_graph
 
 ROOT = -1
@@ -92,6 +94,29 @@ class CompiledTransition:
     blend: Blend | None
     interrupt: str | None
     reads_time: bool = False  # whether its guard reads `time_in_state` (else a function of the variables only)
+    # The guard's source (`when:`) and the variables it was checked against: a pickled transition carries
+    # these and compiles its guard again (the compiled closures do not pickle; engine.graph.guard).
+    when: Any = field(default=None, compare=False, repr=False)
+    guard_variables: tuple[VarInfo, ...] = field(default=(), compare=False, repr=False)
+
+    def __reduce__(self) -> tuple:
+        values = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "guard"}
+        return _unpickled_transition, (values, self.guard is not None)
+
+    def __deepcopy__(self, memo: dict) -> "CompiledTransition":
+        return self  # immutable (its guard a pure function of the variables): copies share it
+
+
+def _unpickled_transition(values: dict[str, Any], guarded: bool) -> CompiledTransition:
+    """A transition back from its pickle: the guard compiled again from its source."""
+    guard = None
+    if guarded:
+        check = check_guard(values["when"], {v.name: v for v in values["guard_variables"]})
+        if check.fn is None:  # the same text and variables checked fine when the graph was compiled
+            raise GraphError(f"transition {values['label']!r}: its guard no longer compiles after unpickling",
+                             hint="unpickle with the statematch version that pickled it")
+        guard = check.fn
+    return CompiledTransition(guard=guard, **values)
 
 
 @dataclass(frozen=True)
@@ -209,6 +234,7 @@ def compile_report(report: GraphReport) -> CompiledGraph:
             to=number[t.model.to], guard=guard, trigger=t.model.trigger, after=float(t.model.after),
             on_montage=t.model.on_montage, blend=t.model.blend, interrupt=t.model.interrupt,
             reads_time=guard is not None and "time_in_state" in t.guard.names,
+            when=t.model.when, guard_variables=tuple(index.variables.values()),
         ))
     name = graph.name or Path(report.file).stem
     return CompiledGraph(

@@ -76,6 +76,39 @@ class StateMachine:
         self._last_policy: tuple[Any, str | None, Any] = (None, None, None)  # (state, interrupt, its policy)
         self.reset()
 
+    # -- copies and pickles --------------------------------------------------------------------------
+    # A copy has its own variables, clocks and active states; it shares the compiled graph and its policy
+    # cache (as a second machine on the graph would), and makes its input coercers (closures over the
+    # machine, which do not pickle) again for the same names.
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()  # (the keys kept in their order: restored in place)
+        state["_specs"] = state["_policies"] = None  # the graph's own, set again from it
+        state["_coercers"] = tuple((name, spec) for name, (spec, _) in self._coercers.items())
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._specs = self.graph.variables
+        self._policies = self.graph.policy_cache
+        self._coercers = {name: (spec, self._fast_coercer(spec)) for name, spec in state["_coercers"]}
+
+    def __copy__(self) -> "StateMachine":
+        made = object.__new__(type(self))  # shallow: every attribute shared (no state round trip)
+        made.__dict__.update(self.__dict__)
+        return made
+
+    def __deepcopy__(self, memo: dict) -> "StateMachine":
+        import copy
+
+        graph = self.graph
+        memo[id(graph)] = graph  # shared, with every policy (and its search plan) it holds
+        for policy in graph.policy_cache.values():
+            memo[id(policy)] = policy
+        made = object.__new__(type(self))
+        memo[id(self)] = made
+        made.__setstate__(copy.deepcopy(self.__getstate__(), memo))
+        return made
+
     # -- state -------------------------------------------------------------------------------------
     def reset(self) -> None:
         """Back to the defaults and the initial chain (its `state_entered` events come with the next tick)."""

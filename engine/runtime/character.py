@@ -19,6 +19,7 @@ from engine.core import quat
 from engine.core.errors import StatematchError
 from engine.core.spring import damper_alpha
 from engine.database.model import MotionDatabase
+from engine.runtime import copying as _copying
 from engine.runtime import inertialize as inert
 from engine.runtime.footlift import SwingLift, foot_height_table
 from engine.runtime.compiled_frame import Frame, covers
@@ -236,6 +237,16 @@ class Character(ArrayState):
         self._compiled = False  # whether the compiled kernels run this character's frames (compiled_frame.covers)
         self._frame: Frame | None = None  # its compiled frame, made on first use
         self.history.push(0.0, self.sim)
+
+    def __deepcopy__(self, memo: dict) -> "Character":
+        """A copy that runs on its own, sharing the database and plans (engine.runtime.copying)."""
+        return _copying.deep_copy(self, memo)
+
+    def __copy__(self) -> "Character":
+        return _copying.shallow_copy(self)
+
+    def __reduce__(self) -> tuple:
+        return _copying.reduce(self)  # its state with the buffer views kept as views (engine.runtime.copying)
 
     def _layout_channels(self, db: MotionDatabase) -> None:
         """Which feature columns the prediction fills, and at which sample times."""

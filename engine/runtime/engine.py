@@ -36,6 +36,7 @@ from engine.graph.batch_tick import QuietTicks
 from engine.graph.compile import CompiledGraph, compile_report, graph_error
 from engine.graph.machine import StateMachine, TickResult
 from engine.graph.validate import validate_graph
+from engine.runtime import copying as _copying
 from engine.runtime.character import Character, FrameOutput, run_steps
 from engine.runtime.fk_kernel import forward_kinematics, parents_first
 from engine.runtime.intent import Inputs
@@ -92,6 +93,17 @@ class GraphCharacter:
         self._fk_parents = parents if self.montages is not None and parents_first(parents) else None  # compiled FK
         self.last_tick: TickResult | None = None
         self._memo: Any = None  # what the last tick left (`engine.graph.batch_tick.Memo`): quiet ticks skip the guards
+
+    def __deepcopy__(self, memo: dict) -> "GraphCharacter":
+        """A copy that runs on its own (machine, character, montages), sharing the engine, database and
+        plans (engine.runtime.copying)."""
+        return _copying.deep_copy(self, memo)
+
+    def __copy__(self) -> "GraphCharacter":
+        return _copying.shallow_copy(self)
+
+    def __reduce__(self) -> tuple:
+        return _copying.reduce(self)  # with the engine pickled beside it (engine.runtime.copying)
 
     @property
     def state(self) -> str:

@@ -19,8 +19,10 @@ import numpy.typing as npt
 
 from engine.core import quat
 from engine.core.errors import StatematchError
+from engine.core.settings_check import check_fields as _check_fields
 from engine.core.spring import damper_exact
 from engine.database.model import MotionDatabase
+from engine.eval import settings_rules as _rules
 from engine.runtime.character import FrameOutput
 from engine.runtime.intent import Inputs, IntentSettings, compute_intent, wrap_angle
 from engine.runtime.player import playback_data, root_displacement, sample_pose
@@ -33,6 +35,9 @@ FloatArray = npt.NDArray[np.float64]
 @dataclass(frozen=True)
 class BaselineSettings:
     """Tunables of the state-machine baseline."""
+
+    def __post_init__(self) -> None:  # a bad value fails here, naming the field (engine.eval.settings_rules)
+        _check_fields(self, _rules.BASELINE)
 
     intent: IntentSettings = IntentSettings()  # the same input mapping as the MM character
     simulation: SimulationSettings = SimulationSettings()  # only for the desired path it is measured against

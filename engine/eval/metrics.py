@@ -17,7 +17,9 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from engine.core.settings_check import check_fields as _check_fields
 from engine.database.model import MotionDatabase
+from engine.eval import settings_rules as _rules
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -35,6 +37,9 @@ EXTRA_METRIC_NAMES = ("raw_foot_skate_cm_s", "raw_touchdown_skid_m_s", "acc_p99_
 @dataclass(frozen=True)
 class MetricSettings:
     """Thresholds of the metrics."""
+
+    def __post_init__(self) -> None:  # a bad value fails here, naming the field (engine.eval.settings_rules)
+        _check_fields(self, _rules.METRIC)
 
     heading_change_min: float = math.radians(45.0)  # rad: smaller commanded turns are not scored
     speed_change_min: float = 0.75  # m/s: smaller commanded speed changes are not scored

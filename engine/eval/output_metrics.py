@@ -26,6 +26,9 @@ from typing import Sequence
 import numpy as np
 import numpy.typing as npt
 
+from engine.core.settings_check import check_fields as _check_fields
+from engine.eval import settings_rules as _rules
+
 FloatArray = npt.NDArray[np.float64]
 Feet = Sequence[Sequence[int]]  # per foot, its joints (ankle/heel and toe)
 
@@ -33,6 +36,9 @@ Feet = Sequence[Sequence[int]]  # per foot, its joints (ankle/heel and toe)
 @dataclass(frozen=True)
 class OutputMetricSettings:
     """Thresholds of the output-only metrics (the defaults are the documented ones, docs/quality.md)."""
+
+    def __post_init__(self) -> None:  # a bad value fails here, naming the field (engine.eval.settings_rules)
+        _check_fields(self, _rules.OUTPUT_METRIC)
 
     skate_height: float = 0.025  # m: H of the weighted skate
     contact_height: float = 0.01  # m: a foot joint this close to its ground is down (contact onsets)

@@ -23,6 +23,7 @@ import functools
 import math
 import os
 import weakref
+from operator import attrgetter
 from collections.abc import Sequence
 from typing import Any
 
@@ -214,34 +215,36 @@ def search_batch(
 
 def _fast_batch(db: MotionDatabase, features: npt.NDArray[np.float32], requests: Sequence[SearchRequest],
                 backend: str) -> list[SearchResult] | None:
-    """`search_batch` through the compiled plans (`fast.search_fast_batch`): requests grouped by their plan
+    """`search_batch` through the compiled plans (`fast.search_fast_groups`): requests grouped by their plan
     (subset and settings), one compiled call per group. None when a request needs the generic path (a
     subset given as a mask, frames or a Subset, or not a SearchRequest at all)."""
     if not _ONLY_REQUESTS >= set(map(type, requests)):
         return None
-    if not _FAST_TAGS >= {type(r.tags) for r in requests}:
+    tags = list(map(_TAGS, requests))
+    if not _FAST_TAGS >= set(map(type, tags)):
         return None
-    keys = [(r.tags, id(r.settings)) for r in requests]
+    settings = list(map(_SETTINGS, requests))
     ones = _ones(db)
-    first = keys[0]
-    if keys.count(first) == len(keys):  # one subset and settings: the requests as they are
-        p = fast_mod.plan(db, backend, first[0], requests[0].settings, features, ones)
-        return fast_mod.search_fast_batch(p, requests, backend)
-    groups: dict[tuple[Any, int], list[int]] = {}
-    for i, key in enumerate(keys):
-        found = groups.get(key)
-        if found is None:
-            groups[key] = [i]
-        else:
-            found.append(i)
-    results: list[Any] = [None] * len(requests)
-    for (tags, _), idx in groups.items():
-        p = fast_mod.plan(db, backend, tags, requests[idx[0]].settings, features, ones)
-        for i, result in zip(idx, fast_mod.search_fast_batch(p, [requests[i] for i in idx], backend)):
-            results[i] = result
-    return results
+    n = len(requests)
+    if tags.count(tags[0]) == n and list(map(id, settings)).count(id(settings[0])) == n:  # one plan: as they are
+        p = fast_mod.plan(db, backend, tags[0], settings[0], features, ones)
+        return fast_mod.search_fast_groups([p], None, requests, backend)
+    # Requests grouped by (settings object, tags object) through their ids (the requests hold both for the whole
+    # call, so ids are stable keys here): one stable sort of two integer columns instead of a dict look-up per
+    # request. Equal tag strings held as different objects only make more groups, answered by the same plan.
+    by_settings = np.fromiter(map(id, settings), dtype=np.uint64, count=n)
+    by_tags = np.fromiter(map(id, tags), dtype=np.uint64, count=n)
+    order = np.lexsort((by_tags, by_settings))
+    starts = np.ones(n, dtype=bool)
+    s_sorted, t_sorted = by_settings[order], by_tags[order]
+    starts[1:] = (s_sorted[1:] != s_sorted[:-1]) | (t_sorted[1:] != t_sorted[:-1])
+    firsts = order[starts].tolist()  # each group's first request (the sort is stable)
+    plans = [fast_mod.plan(db, backend, tags[i], settings[i], features, ones) for i in firsts]
+    return fast_mod.search_fast_groups(plans, (order, np.flatnonzero(starts)), requests, backend)
 
 
+_TAGS = attrgetter("tags")
+_SETTINGS = attrgetter("settings")
 # What `_fast_batch` takes: plain requests whose tags are None or a tag query string.
 _ONLY_REQUESTS = frozenset({SearchRequest})
 _FAST_TAGS = frozenset({type(None), str})

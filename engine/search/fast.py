@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 from collections import OrderedDict
 from itertools import chain
+from operator import attrgetter
 from dataclasses import dataclass
 from typing import Any
 
@@ -213,30 +214,39 @@ def _dict_fields(p: Plan, q: Any, frame: int, status: int, jump: int, n_hist: in
 
 
 def search_fast_batch(p: Plan, requests: list[SearchRequest], backend: str) -> list[SearchResult]:
-    """`search_fast` for many requests of one plan in one compiled call (`kernels_numba.bvh_search_batch`,
-    one set of scratch buffers); the results equal `search_fast`'s for each request.
+    """`search_fast` for many requests of one plan in one compiled call; the results equal `search_fast`'s."""
+    return search_fast_groups([p], None, requests, backend)
 
-    The requests are unpacked column by column and the results built in one loop: at a few µs of compiled
-    work per query, per-request Python is what a batch saves."""
+
+def search_fast_groups(plans: list[Plan], groups: tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]] | None,
+                       requests: list[SearchRequest], backend: str) -> list[SearchResult]:
+    """`search_fast` for many requests, one compiled call per plan (`kernels_numba.bvh_search_rows`, one set of
+    scratch buffers, every call writing into the same result arrays); the results, in request order, equal
+    `search_fast`'s. groups None: every request is plans[0]'s; else (order, starts): the requests of plan g are
+    order[starts[g]:starts[g + 1]] (order lists every request once, grouped by plan).
+
+    The requests are unpacked column by column and the results built in one loop over them all: at a few µs
+    of compiled work per query, per-request Python is what a batch saves."""
     n = len(requests)
-    queries = [r.query for r in requests]
-    dims = p.dims
+    p0 = plans[0]
+    dims, frames = p0.dims, p0.frames
+    queries = list(map(_QUERY, requests))
     # Every query is a 1-D float32 vector (`SearchRequest` makes it so): one array of them all, or the first misfit.
     if set(map(len, queries)) != {dims}:
         i = next(i for i, q in enumerate(queries) if q.shape[0] != dims)
         raise SearchError(f"request {i}: query has {queries[i].shape[0]} values; this database's feature vectors have "
                           f"{dims}", hint="build the query with the database's feature layout (db.normalize(raw))")
-    q32 = np.concatenate(queries).reshape(n, dims) if n else np.zeros((0, dims), dtype=np.float32)
-    given = [r.current_frame for r in requests]
+    q32 = np.concatenate(queries).reshape(n, dims)
+    given = list(map(_CURRENT, requests))
     if None in given:
         curs = np.array([-1 if c is None else c for c in given], dtype=np.int64)
     else:
         curs = np.array(given, dtype=np.int64)
-    if n and (int(curs.max()) >= p.frames or int(curs.min()) < -1 or (-1 in given)):
+    if int(curs.max()) >= frames or int(curs.min()) < -1 or (-1 in given):
         for i, c in enumerate(given):
-            if c is not None and not 0 <= c < p.frames:
-                raise SearchError(f"request {i}: current_frame {c} is outside the database's {p.frames} frames")
-    histories = [r.history for r in requests]
+            if c is not None and not 0 <= c < frames:
+                raise SearchError(f"request {i}: current_frame {c} is outside the database's {frames} frames")
+    histories = list(map(_HISTORY, requests))
     offsets = np.zeros(n + 1, dtype=np.int64)
     np.cumsum(list(map(len, histories)), out=offsets[1:])
     if offsets[-1]:
@@ -245,23 +255,38 @@ def search_fast_batch(p: Plan, requests: list[SearchRequest], backend: str) -> l
                            count=2 * int(offsets[-1]))
         hist_f = flat[0::2].astype(np.int64)
         hist_s = np.ascontiguousarray(flat[1::2])
-        bad = (hist_f < 0) | (hist_f >= p.frames)
+        bad = (hist_f < 0) | (hist_f >= frames)
         if bad.any():
             k = int(np.argmax(bad))
             i = int(np.searchsorted(offsets, k, side="right")) - 1
-            raise SearchError(f"request {i}: history frame {int(hist_f[k])} is outside the database's {p.frames} frames")
+            raise SearchError(f"request {i}: history frame {int(hist_f[k])} is outside the database's {frames} frames")
     else:
         hist_f, hist_s = _EMPTY_I, _EMPTY_F
-    from engine.search import kernels_numba
+    kernel = _ROWS_KERNEL[0]
+    if kernel is None:
+        from engine.search import kernels_numba
 
-    ints, floats, chans = kernels_numba.bvh_search_batch(*p.args, q32, curs, hist_f, hist_s, offsets)
-    source = _BatchExplain(p, ints, floats, chans, q32)
-    frames = p.frames
+        kernel = _ROWS_KERNEL[0] = kernels_numba.bvh_search_rows
+    ints = np.empty((n, 8), dtype=np.int64)
+    floats = np.empty((n, 5), dtype=np.float64)
+    chans = np.zeros((n, p0.channels), dtype=np.float64)
+    if groups is None:
+        kernel(*p0.args, q32, curs, hist_f, hist_s, offsets, np.arange(n, dtype=np.int64), ints, floats, chans)
+        group = None
+    else:
+        order, starts = groups
+        group = np.empty(n, dtype=np.int64)  # each request's plan, for `_BatchExplain`
+        bounds = starts.tolist() + [n]
+        for g, p in enumerate(plans):
+            rows = order[bounds[g]:bounds[g + 1]]
+            group[rows] = g
+            kernel(*p.args, q32, curs, hist_f, hist_s, offsets, rows, ints, floats, chans)
+    source = _BatchExplain(plans, group, ints, floats, chans, q32)
     out = []
     append = out.append
     new, set_dict = object.__new__, object.__setattr__
     codes = _CODES
-    # The kernel wrote each result's scalar fields (`kernels_numba.bvh_search_batch`): the loop only boxes them.
+    # The kernel wrote each result's scalar fields (`kernels_numba.bvh_search_rows`): the loop only boxes them.
     # Column by column, and the pending source and index as two entries: every object a result allocates
     # counts toward the collector's next pass, and a per-row list or tuple made the batch's collections cost as
     # much as a third of its time (Bandai, 2,000 requests).
@@ -280,22 +305,30 @@ def search_fast_batch(p: Plan, requests: list[SearchRequest], backend: str) -> l
     return out
 
 
+_QUERY = attrgetter("query")
+_CURRENT = attrgetter("current_frame")
+_HISTORY = attrgetter("history")
+# The compiled batch kernel, imported on first use.
+_ROWS_KERNEL: list[Any] = [None]
+
+
 # (status, kept_current) of the batch kernel's result codes, 2 * status + kept_current.
 _CODES = tuple((name, kept) for name in _STATUS for kept in (False, True))
 
 
 class _BatchExplain:
-    """The dict fields of a `search_fast_batch`'s results, built from the batch's arrays when one is read
+    """The dict fields of a `search_fast_groups`'s results, built from the batch's arrays when one is read
     (the values `_result` builds for a single search)."""
 
-    __slots__ = ("p", "ints", "floats", "chans", "q32")
+    __slots__ = ("plans", "group", "ints", "floats", "chans", "q32")
 
-    def __init__(self, p: Plan, ints: Any, floats: Any, chans: Any, q32: Any) -> None:
-        self.p, self.ints, self.floats, self.chans, self.q32 = p, ints, floats, chans, q32
+    def __init__(self, plans: list[Plan], group: Any, ints: Any, floats: Any, chans: Any, q32: Any) -> None:
+        self.plans, self.group, self.ints, self.floats, self.chans, self.q32 = plans, group, ints, floats, chans, q32
 
     def explain(self, i: int) -> dict[str, Any]:
         frame, _, _, _, _, status, jump, n_hist = self.ints[i].tolist()
         favour, cb = self.floats[i, 3:].tolist()
-        per_channel, bias, discarded = _dict_fields(self.p, self.q32[i], frame, status, jump, n_hist, favour, cb,
+        p = self.plans[0 if self.group is None else int(self.group[i])]
+        per_channel, bias, discarded = _dict_fields(p, self.q32[i], frame, status, jump, n_hist, favour, cb,
                                                     self.chans[i])
         return {"channel_costs": per_channel, "bias": bias, "discarded": discarded}

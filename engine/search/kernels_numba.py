@@ -516,6 +516,12 @@ def _insertion_sort(a, n):
 def _request_history(hist_f, hist_s, limit, cmask, lo_win, hi_win):
     """Sorted unique history frames that are candidates outside the jump window and younger than limit."""
     picked = np.empty(hist_f.shape[0], dtype=np.int64)
+    return picked[:_request_history_into(hist_f, hist_s, limit, cmask, lo_win, hi_win, picked)]
+
+
+@njit(cache=True, nogil=True, _nrt=False)
+def _request_history_into(hist_f, hist_s, limit, cmask, lo_win, hi_win, picked):
+    """`_request_history` written into picked[:count] (at least hist_f's length); returns count."""
     count = 0
     for i in range(hist_f.shape[0]):
         f = hist_f[i]
@@ -528,7 +534,7 @@ def _request_history(hist_f, hist_s, limit, cmask, lo_win, hi_win):
         if unique == 0 or picked[i] != picked[unique - 1]:
             picked[unique] = picked[i]
             unique += 1
-    return picked[:unique]
+    return unique
 
 
 # `bvh_search`'s packed buffers: i64 starts with this header (levels, channels, top boxes, parents, fanout,
@@ -592,49 +598,68 @@ def _jump_window(cur, f64, i64, n_frames):
 
 
 @njit(cache=True, nogil=True)
-def bvh_search_batch(X, xb, masks, f32, f64, i64, Q32, curs, hist_f, hist_s, hist_off):
-    """`bvh_search` for every row of Q32 in one call, with one set of scratch buffers: request i has
-    current frame curs[i] (-1: none) and history hist_f/hist_s[hist_off[i]:hist_off[i + 1]].
-    Returns ints (n, 8): frame, result code (2 * status + kept_current), candidates left, evaluated,
-    range index, status, jump_discarded, history_discarded; floats (n, 5): cost (inf: no candidate),
-    continuing cost (nan where the result has none), time, favour term, cost bias; chans (n, C). The
-    first five and three columns are a result's scalar fields as `engine.search.fast` stores them."""
-    n_frames = X.shape[0]
-    n = Q32.shape[0]
+def bvh_search_rows(X, xb, masks, f32, f64, i64, Q32, curs, hist_f, hist_s, hist_off, rows, ints, floats, chans):
+    """`bvh_search` for the requests `rows` of a batch in one call, with one set of scratch buffers: request i
+    has query Q32[i], current frame curs[i] (-1: none) and history hist_f/hist_s[hist_off[i]:hist_off[i + 1]];
+    its answer goes to row i of ints (n, 8): frame, result code (2 * status + kept_current), candidates left,
+    evaluated, range index, status, jump_discarded, history_discarded; floats (n, 5): cost (inf: no
+    candidate), continuing cost (nan where the result has none), time, favour term, cost bias; chans (n, C),
+    zeros. The first five and three columns are a result's scalar fields as `engine.search.fast` stores them.
+    A batch of several plans calls this once per plan with that plan's rows, into the same outputs."""
     fs, ns = _scratch(xb, i64, Q32.shape[1])  # shared by every request
-    chans = np.zeros((n, i64[1]), dtype=np.float64)
-    ints = np.empty((n, 8), dtype=np.int64)
-    floats = np.empty((n, 5), dtype=np.float64)
+    # Every request's history frames fit in one buffer of the longest history (no allocation per request).
+    longest = 0
+    for r in range(rows.shape[0]):
+        longest = max(longest, hist_off[rows[r] + 1] - hist_off[rows[r]])
+    picked = np.empty(longest, dtype=np.int64)
+    _search_rows(X, xb, masks, f32, f64, i64, Q32, curs, hist_f, hist_s, hist_off, rows, ints, floats, chans, fs, ns,
+                 picked)
+
+
+@njit(cache=True, nogil=True, _nrt=False)
+def _search_rows(X, xb, masks, f32, f64, i64, Q32, curs, hist_f, hist_s, hist_off, rows, ints, floats, chans, fs, ns,
+                 picked):
+    """`bvh_search_rows` after its allocations (no reference counting inside the loop)."""
+    n_frames = X.shape[0]
     reselect = f64[f64.shape[0] - 2]
     size = i64[PACK_HEADER + 4 * n_frames]  # the candidate prefix's last entry: the subset's candidates
-    for i in range(n):
+    u = _unpack(X, xb, f32, f64, i64)
+    for r in range(rows.shape[0]):
+        i = rows[r]
         cur = curs[i]
         lo_win, hi_win = _jump_window(cur, f64, i64, n_frames)
-        hist = hist_f[:0]  # most requests carry no history: no allocation then
-        if hist_off[i + 1] > hist_off[i]:
-            hist = _request_history(hist_f[hist_off[i]:hist_off[i + 1]], hist_s[hist_off[i]:hist_off[i + 1]], reselect,
-                                    masks[1], lo_win, hi_win)
+        n_hist = 0
+        h0 = hist_off[i]
+        h1 = hist_off[i + 1]
+        if h1 > h0:
+            n_hist = _request_history_into(hist_f[h0:h1], hist_s[h0:h1], reselect, masks[1], lo_win, hi_win, picked)
         (frame, status, total, cont_cost, eligible, evaluated, jump, favour, cb, ri,
-         time) = _search_core(X, xb, masks, f32, f64, i64, Q32[i], cur, hist, lo_win, hi_win, fs, ns, chans[i])
+         time) = _search_unpacked(X, xb, masks, u, Q32[i], cur, picked[:n_hist], lo_win, hi_win, fs, ns, chans[i])
         ints[i, 0] = frame
         ints[i, 1] = 2 * status + (status == 1 or (status == 2 and frame >= 0))
-        ints[i, 2] = size - jump - hist.shape[0]
+        ints[i, 2] = size - jump - n_hist
         ints[i, 3] = evaluated
         ints[i, 4] = ri
         ints[i, 5] = status
         ints[i, 6] = jump
-        ints[i, 7] = hist.shape[0]
+        ints[i, 7] = n_hist
         floats[i, 0] = np.inf if status == 2 else total
         floats[i, 1] = cont_cost if status == 1 or (status == 0 and eligible) else np.nan
         floats[i, 2] = time
         floats[i, 3] = favour
         floats[i, 4] = cb
-    return ints, floats, chans
 
 
 @njit(cache=True, nogil=True, _nrt=False)
 def _search_core(X, xb, masks, f32, f64, i64, q32, cur, hist, lo_win, hi_win, fs, ns, chans):
     """`bvh_search` after its allocations: fs/ns float and int scratch, chans (C,) zeroed output."""
+    return _search_unpacked(X, xb, masks, _unpack(X, xb, f32, f64, i64), q32, cur, hist, lo_win, hi_win, fs, ns,
+                            chans)
+
+
+@njit(cache=True, nogil=True, _nrt=False)
+def _unpack(X, xb, f32, f64, i64):
+    """A plan's three flat buffers as the named views `_search_unpacked` reads (once per batch, not per query)."""
     n_frames = X.shape[0]
     dims = X.shape[1]
     n_blocks = xb.shape[0]
@@ -680,7 +705,6 @@ def _search_core(X, xb, masks, f32, f64, i64, q32, cur, hist, lo_win, hi_win, fs
     bias = mb[1]
     range_index = frame_i[0]
     range_start = frame_i[1]
-    cont_ok = masks[0]
     t_lo = top_box[0]
     t_hi = top_box[1]
     t_m = top_mb[0]
@@ -693,6 +717,20 @@ def _search_core(X, xb, masks, f32, f64, i64, q32, cur, hist, lo_win, hi_win, fs
     level_count = levels[1]
     chan_start = chan[0]
     chan_stop = chan[1]
+    return (n_levels, n_chan, n_top, n_par, fan, mult, bias, range_index, range_start, prefix, fb, perm, t_lo, t_hi,
+            t_m, t_b, c_lo, c_hi, c_m, c_b, parent_start, level_count, chan_start, chan_stop, w, r_mean, r_scale,
+            r_basis, wb, params, i64[5] != 0)
+
+
+@njit(cache=True, nogil=True, _nrt=False)
+def _search_unpacked(X, xb, masks, u, q32, cur, hist, lo_win, hi_win, fs, ns, chans):
+    """One request's search over a plan unpacked by `_unpack`."""
+    (n_levels, n_chan, n_top, n_par, fan, mult, bias, range_index, range_start, prefix, fb, perm, t_lo, t_hi,
+     t_m, t_b, c_lo, c_hi, c_m, c_b, parent_start, level_count, chan_start, chan_stop, w, r_mean, r_scale,
+     r_basis, wb, params, rotated) = u
+    dims = X.shape[1]
+    k_count = xb.shape[2]
+    cont_ok = masks[0]
     cap = n_top + fan * (n_levels + 1) + 8
     e0 = cap + k_count + 2 * fan + n_top
     q = fs[e0 + 2 * dims : e0 + 3 * dims]
@@ -700,7 +738,7 @@ def _search_core(X, xb, masks, f32, f64, i64, q32, cur, hist, lo_win, hi_win, fs
     for d in range(dims):
         q[d] = np.float64(q32[d])
     qb = q
-    if i64[5] != 0:
+    if rotated:
         # The query in the boxes' coordinates: ((q - mean) * scale) @ basis (`engine.search.bvh.Rotation`).
         qb = fs[e0 + 4 * dims : e0 + 5 * dims]
         _rotate_query(q, r_mean, r_scale, r_basis, qb)

@@ -16,7 +16,9 @@ also times the previous code (a worktree of an earlier commit, run with DIR/.ven
 this script answers the same way in alternating subprocesses, one per design and round (`--rounds`), and
 prints each design's best round.
 LaFAN1 has other tags than the shipped graphs match: `--graph benchmarks/graphs/lafan1_locomotion.yaml
---database lafan1.npz` replays the same scenarios over its subsets.
+--database lafan1.npz` replays the same scenarios over its subsets. "arrays" also times
+`engine.search.arrays.search_arrays` on the same requests given as arrays (queries, current frames, a plan per row,
+histories; the answers as columns, no result objects: what a caller holding its queries as arrays pays).
 Goal (issue 14): batched ≥ 3x faster per query than looped.
 """
 
@@ -67,6 +69,31 @@ def record_requests(engine, limit: int) -> list:
     return requests
 
 
+def _as_arrays(requests: list) -> tuple | None:
+    """The requests as `search_arrays` takes them (queries, current frames, plans, plan per row, history)."""
+    try:
+        import engine.search.arrays  # noqa: F401
+    except ImportError:
+        return None
+    import numpy as np
+
+    index: dict = {}
+    plans, group = [], []
+    for r in requests:
+        key = (r.tags, id(r.settings))
+        if key not in index:
+            index[key] = len(plans)
+            plans.append((r.tags, r.settings))
+        group.append(index[key])
+    lengths = [len(r.history) for r in requests]
+    offsets = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64)
+    pairs = [pair for r in requests for pair in r.history]
+    history = (np.array([f for f, _ in pairs], dtype=np.int64), np.array([s for _, s in pairs], dtype=np.float64),
+               offsets)
+    current = np.array([-1 if r.current_frame is None else r.current_frame for r in requests], dtype=np.int64)
+    return np.stack([r.query for r in requests]), current, plans, np.array(group, dtype=np.int64), history
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--graph", default=str(REPO / "graphs" / "character.yaml"), help="gameplay graph")
@@ -104,16 +131,32 @@ def main(argv: list[str] | None = None) -> int:
             r.discarded  # noqa: B018 (fills the dict fields)
         return out
 
+    arrays = _as_arrays(requests)  # None where this code has no `search_arrays` (a previous design)
+
+    def as_arrays():
+        from engine.search.arrays import search_arrays
+
+        queries, current, plans, group, history = arrays
+        return search_arrays(db, queries, current, plans, group, history=history, backend=backend)
+
     expected, got = looped(), batched()
     mismatches = sum(1 for a, b in zip(expected, got) if a != b)
-    times = {"looped": [], "batched": [], "batched_read": []}
+    if arrays is not None:
+        answers = as_arrays()
+        mismatches += sum(1 for k, r in enumerate(expected) if (int(answers.frame[k]), float(answers.cost[k]),
+                                                                 int(answers.evaluated[k])) != (r.frame, r.cost,
+                                                                                                r.evaluated))
+    times = {"looped": [], "batched": [], "batched_read": [], "arrays": []}
     clock = time.process_time if args.clock == "cpu" else time.perf_counter
     for _ in range(args.repeats):  # interleaved
-        for name, fn in (("looped", looped), ("batched", batched), ("batched_read", batched_read)):
+        for name, fn in (("looped", looped), ("batched", batched), ("batched_read", batched_read),
+                         ("arrays", as_arrays if arrays is not None else None)):
+            if fn is None:
+                continue
             start = clock()
             fn()
             times[name].append(clock() - start)
-    per_query = {k: statistics.median(v) / len(requests) * 1e6 for k, v in times.items()}
+    per_query = {k: statistics.median(v) / len(requests) * 1e6 for k, v in times.items() if v}
     speedup = per_query["looped"] / per_query["batched"]
     print(f"{len(requests)} character requests over {subsets} (subset, settings) groups, {db.num_frames} frames, "
           f"backend {backend}")
@@ -122,8 +165,12 @@ def main(argv: list[str] | None = None) -> int:
           f"{mismatches} answers differ")
     print(f"batched + read {per_query['batched_read']:>8.2f} µs/query   "
           f"{per_query['looped'] / per_query['batched_read']:.2f}x faster per query")
+    if "arrays" in per_query:
+        print(f"arrays  {per_query['arrays']:>8.2f} µs/query   {per_query['looped'] / per_query['arrays']:.2f}x faster per "
+              f"query (`search_arrays` on the same requests as arrays: results as columns, no result objects)")
     if args.json:
         Path(args.json).write_text(json.dumps({
+            "arrays_us_per_query": per_query.get("arrays"),
             "looped_us_per_query": per_query["looped"], "batched_us_per_query": per_query["batched"],
             "batched_read_us_per_query": per_query["batched_read"],
             "speedup": speedup, "requests": len(requests), "groups": subsets, "mismatches": mismatches,
@@ -159,6 +206,10 @@ def _compare(args) -> int:
         print(f"{name:8s} looped {best['looped_us_per_query']:8.2f}  batched {best['batched_us_per_query']:8.2f}  "
               f"batched + read {best['batched_read_us_per_query']:8.2f} µs/query   {best['speedup']:.2f}x; "
               f"{best['mismatches']} answers differ")
+    found = [x.get("arrays_us_per_query") for x in runs["current"]]
+    if all(v is not None for v in found):
+        print(f"current  arrays {min(found):8.2f} µs/query ({summary['current']['looped_us_per_query'] / min(found):.2f}x "
+              f"the loop: `search_arrays`, results as columns)")
     cur, old = summary["current"], summary["base"]
     print(f"current / base: looped {cur['looped_us_per_query'] / old['looped_us_per_query']:.2f}, "
           f"batched {cur['batched_us_per_query'] / old['batched_us_per_query']:.2f}")

@@ -108,7 +108,8 @@ def _history(history: Any, n: int, frames: int):
     hist_f, hist_s = np.asarray(hist_f), np.asarray(hist_s, dtype=np.float64)
     if offsets.shape != (n + 1,) or not np.issubdtype(offsets.dtype, np.integer) or int(offsets[0]) != 0 \
             or np.any(np.diff(offsets) < 0):
-        raise SearchError(f"history offsets must be ({n + 1},) non-decreasing integers from 0, got shape {offsets.shape}")
+        raise SearchError(f"history offsets must be ({n + 1},) non-decreasing integers from 0, "
+                          f"got shape {offsets.shape}")
     total = int(offsets[-1])
     if hist_f.shape != (total,) or hist_s.shape != (total,) or (total and not np.issubdtype(hist_f.dtype, np.integer)):
         raise SearchError(f"history frames and seconds must be ({total},) arrays (offsets[-1]), got {hist_f.shape} "
@@ -156,7 +157,8 @@ def _compiled(db, q32, curs, groups, pairs, hist_f, hist_s, offsets, backend, fe
             start = end
     code = ints[:, 1]
     return BatchAnswers(ints[:, 0].copy(), ints[:, 5].copy(), (code & 1).astype(bool), floats[:, 0].copy(),
-                        floats[:, 1].copy(), ints[:, 2].copy(), ints[:, 3].copy(), ints[:, 4].copy(), floats[:, 2].copy())
+                        floats[:, 1].copy(), ints[:, 2].copy(), ints[:, 3].copy(), ints[:, 4].copy(),
+                        floats[:, 2].copy())
 
 
 def _through_requests(db, q32, curs, groups, pairs, hist_f, hist_s, offsets, backend, kernel) -> BatchAnswers:

@@ -9,7 +9,8 @@ record. Results are identical to the generic path in `engine.search.api` (same s
 
 `Plan` is the subset-and-settings half of a search, packed once; inside the compiled call each request
 becomes the same `engine.search.plan.SearchPlan` record every backend answers (`kernels_numba._search_core`),
-and `search_fast_batch` (what `search_batch` and a crowd's one search per frame use) loops over it.
+and `search_fast_groups` (what `search_batch` and a crowd's one search per frame use: one compiled call per plan of a
+batch, `kernels_numba.bvh_search_rows`) loops over it.
 """
 
 from __future__ import annotations

@@ -113,7 +113,7 @@ def make_result(frame: int, status: str, kept_current: bool, cost: float, channe
 
 
 _NEW = object.__new__
-# A batch result (`fast.search_fast_batch`) leaves its dict fields (`channel_costs`, `bias`, `discarded`) out of
+# A batch result (`fast.search_fast_groups`) leaves its dict fields (`channel_costs`, `bias`, `discarded`) out of
 # its instance dict and holds PENDING: source and PENDING_INDEX: index instead (two entries, not a tuple: one
 # object fewer per result for the garbage collector to count); the first read of any of them (or of the record
 # as a whole: equality, repr, asdict, copy, pickle) fills them from source.explain(index). A batch answers

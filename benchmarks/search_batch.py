@@ -166,8 +166,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"batched + read {per_query['batched_read']:>8.2f} µs/query   "
           f"{per_query['looped'] / per_query['batched_read']:.2f}x faster per query")
     if "arrays" in per_query:
-        print(f"arrays  {per_query['arrays']:>8.2f} µs/query   {per_query['looped'] / per_query['arrays']:.2f}x faster per "
-              f"query (`search_arrays` on the same requests as arrays: results as columns, no result objects)")
+        ratio = per_query["looped"] / per_query["arrays"]
+        print(f"arrays  {per_query['arrays']:>8.2f} µs/query   {ratio:.2f}x faster per query (`search_arrays` on the "
+              f"same requests as arrays: results as columns, no result objects)")
     if args.json:
         Path(args.json).write_text(json.dumps({
             "arrays_us_per_query": per_query.get("arrays"),
@@ -208,8 +209,9 @@ def _compare(args) -> int:
               f"{best['mismatches']} answers differ")
     found = [x.get("arrays_us_per_query") for x in runs["current"]]
     if all(v is not None for v in found):
-        print(f"current  arrays {min(found):8.2f} µs/query ({summary['current']['looped_us_per_query'] / min(found):.2f}x "
-              f"the loop: `search_arrays`, results as columns)")
+        ratio = summary["current"]["looped_us_per_query"] / min(found)
+        print(f"current  arrays {min(found):8.2f} µs/query ({ratio:.2f}x the loop: `search_arrays`, "
+              "results as columns)")
     cur, old = summary["current"], summary["base"]
     print(f"current / base: looped {cur['looped_us_per_query'] / old['looped_us_per_query']:.2f}, "
           f"batched {cur['batched_us_per_query'] / old['batched_us_per_query']:.2f}")

@@ -251,6 +251,7 @@ class Crowd:
         self._legs = c0._legs
         self._leg_rows, self._lift_table = kd.leg_rows, kd.lift_table  # foot-lock legs; the swing lift's clip heights
         self._matched_local = kd.matched_local  # None without a matched position channel (no kernel steps then)
+        self._theta, self._sin_theta = slerp_angles(data, kd.starts, kd.stops)  # the pose's slerp angles per database frame
         self._run_end_rows: dict[Any, int] = {}
         self._run_ends = np.zeros((0, db.num_frames), dtype=np.int64)
         self._lock_dt: float | None = None
@@ -881,7 +882,7 @@ class Crowd:
                        self._fps, self._range_of_frame, self._data.rotations, self._data.positions,
                        self._data.angular_velocities, self._data.velocities, self._root_xz, self._root_yaw,
                        self._parents, self._roots, self._contacts, self._leg_rows, st.heights, self._lock_params,
-                       self._matched_local, self._lift_table, st.sim_pos, st.sim_yaw, st.clock, st.started,
+                       self._matched_local, self._lift_table, self._theta, self._sin_theta, st.sim_pos, st.sim_yaw, st.clock, st.started,
                        st.last_jump_clock, st.range_index, st.time, st.root_pos, st.root_yaw, st.rate,
                        st.frame_start_yaw, st.animation_move, st.root_off, st.offset_halflife, st.off_rot, st.off_av,
                        st.off_pos, st.off_vel, st.lock_state, st.lift_state, st.lift_pending, st.lift_active,
@@ -946,6 +947,24 @@ class Crowd:
             raise StatematchError(f"{len(rows)} input mappings for a crowd of {n} characters",
                                   hint="pass one mapping per character (or None), or a mapping of per-character columns")
         return rows
+
+
+_ANGLES: dict[int, tuple] = {}  # id(rotations) -> (rotations, theta, sin_theta), the last few databases'
+
+
+def slerp_angles(data: Any, starts: np.ndarray, stops: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The database's slerp angles and their sines per frame and joint (`crowd_kernels.slerp_angles`; starts /
+    stops: its ranges' frames, as the kernels read them), made once per rotations array and shared by the crowds of it (2 x F x J float64)."""
+    rotations = data.rotations
+    found = _ANGLES.get(id(rotations))
+    if found is not None and found[0] is rotations:
+        return found[1], found[2]
+    theta, sin_theta = np.empty(rotations.shape[:2]), np.empty(rotations.shape[:2])
+    ck.slerp_angles(rotations, starts, stops, theta, sin_theta)
+    if len(_ANGLES) >= 4:
+        _ANGLES.pop(next(iter(_ANGLES)))
+    _ANGLES[id(rotations)] = (rotations, theta, sin_theta)
+    return theta, sin_theta
 
 
 class _Pairs:

@@ -221,6 +221,98 @@ def _carry_pose(roots, off_rot, off_av, off_pos, off_vel, y, dt, yaw0, x0, z0, y
             out_rot[j, 2], out_rot[j, 3] = cy * ry + sy * rw, cy * rz - sy * rx
 
 
+@_njit
+def slerp_angles(rotations, starts, stops, theta, sin_theta):
+    """Per database frame f and joint j, the angle `slerp_row` finds between rotations[f] and rotations[f + 1]
+    along the shorter arc and its sine, for every frame with a next one in its range (the last frame of a
+    range: NaN; `frames_at` never slerps from it): the same operations as there, so a pose evaluated with
+    them (`_pose_rows`) equals `pose_kernel._kernel`'s bit for bit. The pair of frames a character's pose
+    blends depends only on its database frame, so these two of the slerp's four transcendentals per joint
+    are worked out once per database, not per character and frame."""
+    theta[:, :] = math.nan
+    sin_theta[:, :] = math.nan
+    for r in range(starts.shape[0]):
+        for f in range(starts[r], stops[r] - 1):
+            for j in range(rotations.shape[1]):
+                a, b = rotations[f, j], rotations[f + 1, j]  # (in the rotations' own dtype, as there)
+                d = a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3]
+                if d < 0.0:
+                    d = -d
+                t = math.acos(min(max(d, -1.0), 1.0))
+                theta[f, j] = t
+                sin_theta[f, j] = math.sin(t)
+
+
+@_njit
+def _pose_rows(parents, roots, rot0, rot1, pos0, pos1, theta, sin_theta, u, off_rot, off_av, off_pos, off_vel, y,
+               dt, root_yaw, root_position, out_rot, out_pos, out_global, g_rot):
+    """`pose_kernel._kernel` with the slerp's angle and its sine per joint given (theta, sin_theta: the rows of
+    `slerp_angles` of the pose's first frame) and its global-rotation rows in the scratch g_rot (J, 4): the
+    same floating-point operations in the same order otherwise, so the same pose to the last bit."""
+    joints = parents.shape[0]
+    e = math.exp(-y * dt)
+    cy, sy = math.cos(0.5 * root_yaw), math.sin(0.5 * root_yaw)
+    for j in range(joints):
+        aw, ax, ay, az = rot0[j, 0], rot0[j, 1], rot0[j, 2], rot0[j, 3]
+        if u > 0.0:  # slerp_row, its angle from the table
+            bw, bx, by, bz = rot1[j, 0], rot1[j, 1], rot1[j, 2], rot1[j, 3]
+            d = aw * bw + ax * bx + ay * by + az * bz
+            if d < 0.0:
+                bw, bx, by, bz = -bw, -bx, -by, -bz
+            st = sin_theta[j]
+            if st < 1e-6:
+                wa, wb = 1.0 - u, u
+            else:
+                wa, wb = math.sin((1.0 - u) * theta[j]) / st, math.sin(u * theta[j]) / st
+            qw, qx, qy, qz = wa * aw + wb * bw, wa * ax + wb * bx, wa * ay + wb * by, wa * az + wb * bz
+            n = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+            n = max(n, 1e-12)
+            qw, qx, qy, qz = qw / n, qx / n, qy / n, qz / n
+            px = pos0[j, 0] + (pos1[j, 0] - pos0[j, 0]) * u
+            py = pos0[j, 1] + (pos1[j, 1] - pos0[j, 1]) * u
+            pz = pos0[j, 2] + (pos1[j, 2] - pos0[j, 2]) * u
+        else:
+            qw, qx, qy, qz = aw, ax, ay, az
+            px, py, pz = pos0[j, 0], pos0[j, 1], pos0[j, 2]
+        _decay_offset_row(off_rot, off_av, off_pos, off_vel, j, y, e, dt)
+        hx, hy, hz = 0.5 * off_rot[j, 0], 0.5 * off_rot[j, 1], 0.5 * off_rot[j, 2]
+        half = math.sqrt(hx * hx + hy * hy + hz * hz)
+        sinc = 1.0 - half * half / 6.0 if half < 1e-8 else math.sin(half) / half
+        ow, ox, oy, oz = math.cos(half), sinc * hx, sinc * hy, sinc * hz
+        rw = ow * qw - ox * qx - oy * qy - oz * qz
+        rx = ow * qx + ox * qw + oy * qz - oz * qy
+        ry = ow * qy - ox * qz + oy * qw + oz * qx
+        rz = ow * qz + ox * qy - oy * qx + oz * qw
+        px += off_pos[j, 0]
+        py += off_pos[j, 1]
+        pz += off_pos[j, 2]
+        if roots[j]:
+            rw, rx, ry, rz = cy * rw - sy * ry, cy * rx + sy * rz, cy * ry + sy * rw, cy * rz - sy * rx
+            c2, s2 = math.cos(root_yaw), math.sin(root_yaw)
+            px, pz = px * c2 + pz * s2, -px * s2 + pz * c2
+            px += root_position[0]
+            py += root_position[1]
+            pz += root_position[2]
+        out_rot[j, 0], out_rot[j, 1], out_rot[j, 2], out_rot[j, 3] = rw, rx, ry, rz
+        out_pos[j, 0], out_pos[j, 1], out_pos[j, 2] = px, py, pz
+        p = parents[j]
+        if p < 0:
+            g_rot[j, 0], g_rot[j, 1], g_rot[j, 2], g_rot[j, 3] = rw, rx, ry, rz
+            out_global[j, 0], out_global[j, 1], out_global[j, 2] = px, py, pz
+        else:
+            gw, gx, gy, gz = g_rot[p, 0], g_rot[p, 1], g_rot[p, 2], g_rot[p, 3]
+            tx = 2.0 * (gy * pz - gz * py)
+            ty = 2.0 * (gz * px - gx * pz)
+            tz = 2.0 * (gx * py - gy * px)
+            out_global[j, 0] = out_global[p, 0] + px + gw * tx + (gy * tz - gz * ty)
+            out_global[j, 1] = out_global[p, 1] + py + gw * ty + (gz * tx - gx * tz)
+            out_global[j, 2] = out_global[p, 2] + pz + gw * tz + (gx * ty - gy * tx)
+            g_rot[j, 0] = gw * rw - gx * rx - gy * ry - gz * rz
+            g_rot[j, 1] = gw * rx + gx * rw + gy * rz - gz * ry
+            g_rot[j, 2] = gw * ry - gx * rz + gy * rw + gz * rx
+            g_rot[j, 3] = gw * rz + gx * ry - gy * rx + gz * rw
+
+
 # --- the two kernels ----------------------------------------------------------------------------------
 
 def pre_search_scratch(samples: int, dims: int) -> tuple:
@@ -377,7 +469,7 @@ def pre_search(dt, active, prm, stick, camera_yaw, strafe, facing_in, speeds, po
 def post_search(dt, active, prm, reason, current, best, kept, cost, continuing, min_segment, jump_margin,
                 cut, blend_halflife, subset_row, run_ends, starts, stops, durations, fps, range_of_frame,
                 rotations, positions, angular_velocities, velocities, root_xz, root_yaw_db, parents, roots,
-                contacts, leg_rows, heights, lock_params, matched_local, lift_table,
+                contacts, leg_rows, heights, lock_params, matched_local, lift_table, theta, sin_theta,
                 sim_pos, sim_yaw, clock, started, last_jump_clock, range_index, time, root_pos, root_yaw,
                 rate, frame_start_yaw, animation_move, root_off, offset_halflife,
                 off_rot, off_av, off_pos, off_vel, lock_state, lift_state, lift_pending, lift_active, lift_watch,
@@ -389,7 +481,9 @@ def post_search(dt, active, prm, reason, current, best, kept, cost, continuing, 
     result per character is best (-1: none), kept, cost, continuing (NaN: none); min_segment /
     jump_margin its policy's rules; cut / blend_halflife (NaN: the settings') the tick's blend. Writes the
     state in place and hold (calm-hold code), jumped, jump_from_range, jump_to_time, range_ended, the
-    pose (N, J, ...), root_rotation (N, 4), db_frame and matched (N, S, 3).
+    pose (N, J, ...), root_rotation (N, 4), db_frame and matched (N, S, 3). theta / sin_theta: the
+    database's `slerp_angles` (F, J), for the pose (`_pose_rows`); with no rows, `pose_kernel._kernel`
+    finds them itself (the same pose).
     The scratch rows come last (`post_search_scratch`; a single character's row carries its own)."""
     feet = leg_rows.shape[0]
     for i in range(active.shape[0]):
@@ -542,10 +636,16 @@ def post_search(dt, active, prm, reason, current, best, kept, cost, continuing, 
         if evaluate:
             # 10. Pose at the new time, offsets decayed and applied, under the root, FK (pose_kernel._kernel).
             i0, i1, u = _frames(starts, stops, durations, fps, r, time[i])
-            _pose_kernel(parents, roots, rotations[i0], rotations[i1], positions[i0], positions[i1],
-                         u if i1 != i0 else 0.0, off_rot[i], off_av[i], off_pos[i], off_vel[i],
-                         _spring_rate(offset_halflife[i]), dt, root_yaw[i], root_pos[i], out_rot[i], out_pos[i],
-                         out_global[i])
+            if theta.shape[0] == 0:
+                _pose_kernel(parents, roots, rotations[i0], rotations[i1], positions[i0], positions[i1],
+                             u if i1 != i0 else 0.0, off_rot[i], off_av[i], off_pos[i], off_vel[i],
+                             _spring_rate(offset_halflife[i]), dt, root_yaw[i], root_pos[i], out_rot[i],
+                             out_pos[i], out_global[i])
+            else:  # (dst_rot, the jump's scratch, is free by now: the global rotations' rows)
+                _pose_rows(parents, roots, rotations[i0], rotations[i1], positions[i0], positions[i1], theta[i0],
+                           sin_theta[i0], u if i1 != i0 else 0.0, off_rot[i], off_av[i], off_pos[i], off_vel[i],
+                           _spring_rate(offset_halflife[i]), dt, root_yaw[i], root_pos[i], out_rot[i], out_pos[i],
+                           out_global[i], dst_rot)
             # 10c. Swing-foot clearance (Character._lift_swing_feet, footlift.SwingLift.apply).
             if p[P_LIFT] != 0.0:
                 armed = not math.isnan(lift_pending[i])
@@ -699,14 +799,15 @@ def pre_search_row(dt, f, i, b, o, query, offs, run_ends, future_times, starts, 
 def post_search_row(dt, f, i, b, o, offs, run_ends, starts, stops, durations, fps, range_of_frame, rotations,
                     positions, angular_velocities, velocities, root_xz, root_yaw_db, parents, roots, contacts,
                     leg_rows, matched_local, lift_table):
-    """`post_search` of one character whose row lives in the buffers f / i / b / o (ROW_FIELDS, offs)."""
+    """`post_search` of one character whose row lives in the buffers f / i / b / o (ROW_FIELDS, offs) (no
+    slerp-angle table: the pose kernel finds them)."""
     post_search(dt, _v1(b, offs, F_ACTIVE), _v2(f, offs, F_PRM), _v1(i, offs, F_REASON), _v1(i, offs, F_CURRENT),
                _v1(i, offs, F_BEST), _v1(b, offs, F_KEPT), _v1(f, offs, F_COST), _v1(f, offs, F_CONTINUING),
                _v1(f, offs, F_MIN_SEGMENT), _v1(f, offs, F_JUMP_MARGIN), _v1(b, offs, F_CUT),
                _v1(f, offs, F_BLEND_HALFLIFE), _v1(i, offs, F_SUBSET_ROW), run_ends, starts, stops, durations, fps,
                range_of_frame, rotations, positions, angular_velocities, velocities, root_xz, root_yaw_db, parents,
                roots, contacts, leg_rows, _v3(f, offs, F_HEIGHTS), _v2(f, offs, F_LOCK_PARAMS), matched_local,
-               lift_table, _v2(f, offs, F_SIM_POS), _v1(f, offs, F_SIM_YAW), _v1(f, offs, F_CLOCK),
+               lift_table, _w2(f, offs, F_SRC_ROT)[:0], _w2(f, offs, F_SRC_ROT)[:0], _v2(f, offs, F_SIM_POS), _v1(f, offs, F_SIM_YAW), _v1(f, offs, F_CLOCK),
                _v1(b, offs, F_STARTED), _v1(f, offs, F_LAST_JUMP_CLOCK), _v1(i, offs, F_RANGE_INDEX),
                _v1(f, offs, F_TIME), _v2(f, offs, F_ROOT_POS), _v1(f, offs, F_ROOT_YAW), _v1(f, offs, F_RATE),
                _v1(f, offs, F_FRAME_START_YAW), _v2(f, offs, F_ANIMATION_MOVE), _v2(f, offs, F_ROOT_OFF),

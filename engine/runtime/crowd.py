@@ -734,12 +734,15 @@ class Crowd:
                     PLAIN_SET(chars[i], "last_search", result)
                     self._last_search[i] = result
                     b = best[i] = int(result.frame)
-                    kept[i] = bool(result.kept_current)
+                    keep = kept[i] = bool(result.kept_current)
                     if b >= 0:
                         cost[i] = float(result.cost)
                     if result.continuing_cost is not None:
                         continuing[i] = result.continuing_cost
-                    if holds_lifted(db, request, reason[i] == ck.INTERVAL, min_segment[i], jump_margin[i]):
+                    # (Asked only where `post_search` reads the holds — a jump to another frame, not the
+                    # current one kept: elsewhere lifting them changes nothing.)
+                    if (b >= 0 and not keep and b != current[i]
+                            and holds_lifted(db, request, reason[i] == ck.INTERVAL, min_segment[i], jump_margin[i])):
                         min_segment[i] = jump_margin[i] = 0.0  # a clip travelling the wrong way is not held
                     continue
                 try:

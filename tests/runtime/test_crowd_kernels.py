@@ -303,3 +303,39 @@ def test_the_turn_follow_moves_as_separate_characters(demo_engine):
         without.update(DT, rows[0][k])
         yaws.append((with_it.character.root_yaw, without.character.root_yaw))
     assert max(abs(math.remainder(a - b, math.tau)) for a, b in yaws) > 0.05
+
+
+@pytest.mark.skipif(not crowd_kernels.NUMBA, reason="the crowd's kernels need numba")
+def test_the_slerp_angle_table_gives_the_pose_kernels_pose_bit_for_bit(demo_engine):
+    """`_pose_rows` with `slerp_angles` (the crowd's pose) equals `pose_kernel._kernel` (a separate
+    character's) to the last bit, at any weight between two frames, with and without offsets."""
+    from engine.runtime.crowd import slerp_angles
+    from engine.runtime.compiled_frame import kernel_data
+    from engine.runtime.pose_kernel import _kernel
+
+    c = demo_engine.spawn().character
+    data, kd = c.data, kernel_data(c)
+    theta, sin_theta = slerp_angles(data, kd.starts, kd.stops)
+    assert slerp_angles(data, kd.starts, kd.stops)[0] is theta  # made once per database
+    rng = np.random.default_rng(3)
+    joints = len(kd.parents)
+    for trial in range(200):
+        r = int(rng.integers(0, len(kd.starts)))
+        i0 = int(rng.integers(kd.starts[r], kd.stops[r]))
+        i1 = min(i0 + 1, int(kd.stops[r]) - 1)
+        u = 0.0 if i1 == i0 or trial % 5 == 0 else float(rng.uniform(0.0, 1.0))
+        offsets = [rng.normal(scale=0.0 if trial % 7 == 0 else 0.5, size=(joints, 3)) for _ in range(4)]
+        yaw, root = float(rng.uniform(-3.0, 3.0)), rng.normal(size=3)
+        outs = []
+        for table in (False, True):
+            off = [o.copy() for o in offsets]
+            out = (np.zeros((joints, 4)), np.zeros((joints, 3)), np.zeros((joints, 3)))
+            args = (kd.parents, kd.roots, data.rotations[i0], data.rotations[i1], data.positions[i0], data.positions[i1])
+            if table:
+                crowd_kernels._pose_rows(*args, theta[i0], sin_theta[i0], u, *off, 13.86, DT, yaw, root, *out,
+                                         np.empty((joints, 4)))
+            else:
+                _kernel(*args, u, *off, 13.86, DT, yaw, root, *out)
+            outs.append([*out, *off])
+        for a, b in zip(*outs):
+            assert np.array_equal(a, b), trial

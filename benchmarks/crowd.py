@@ -20,8 +20,10 @@ largest update under 5x that p99); reading every FrameOutput of a frame is timed
 `engine.runtime.crowd_park`).
 The single graph character runs character 0's input: 600 frames first, then 300 just before and 300 just
 after each crowd size, and each size's ratio is against those two (load drifting on a shared machine
-skews it less); the machine ticks' share of a crowd frame (`machine_tick_us`, Python per character,
-quiet or full: `engine.graph.batch_tick`) is timed on further frames with a wrapper. One process, one core (numba's threads are not used: crowd
+skews it less); where a crowd frame's time goes (`breakdown_us`, per character: the compiled `pre_search`
+and `post_search` kernels, the batched search, the machine ticks (Python per character, quiet or full:
+`engine.graph.batch_tick`; also `machine_tick_us`) and the rest of `crowd.update`'s Python) is timed on
+further frames, each stage with a wrapper. One process, one core (numba's threads are not used: crowd
 groups stay below the parallel threshold of `search_batch`). Goal (issue 14): per character at 1,000
 ≥ 20x cheaper than one graph character. `--json OUT` writes `{"per_character_us": {"1": …, …}, "single_graph_character_us": …}`.
 
@@ -99,30 +101,48 @@ def _profile(crowd, dt: float, inputs: list, n: int, top: int) -> str:
     return "\n".join(lines)
 
 
-def _tick_share(crowd, dt: float, inputs: list, clock) -> float:
-    """µs per crowd frame spent in the characters' machine ticks (`crowd._quiet`'s `steady_ticks` (the
-    steady machines of a frame at once), `steady_tick`, `quiet_tick`, `full_tick` and `tick` where it has
-    them: each machine's tick, steady, quiet or full, Python per character), over further frames timed with
-    wrappers."""
-    spent = [0.0]
+STAGES = ("pre_search", "search", "post_search", "machine ticks", "rest")
 
-    def timed(inner):
+
+def _breakdown(crowd, dt: float, inputs: list, clock) -> dict[str, float]:
+    """µs per crowd frame in each stage, over further frames timed with wrappers: the compiled `pre_search`
+    and `post_search` kernels (`engine.runtime.crowd_kernels`), the batched search (`search_batch`), the
+    characters' machine ticks (`crowd._quiet`'s `steady_ticks` (the steady machines of a frame at once),
+    `steady_tick`, `quiet_tick`, `full_tick` and `tick` where it has them: Python per character, quiet or
+    full), and the rest of `crowd.update` (its Python: inputs, requests, events, parking, outputs)."""
+    import engine.search as search
+    from engine.runtime import crowd_kernels as ck
+
+    spent = dict.fromkeys(STAGES, 0.0)
+
+    def timed(inner, key):
         def wrapper(*args):
             start = clock()
             try:
                 return inner(*args)
             finally:
-                spent[0] += clock() - start
+                spent[key] += clock() - start
         return wrapper
     ticker = crowd._quiet
     names = [name for name in ("steady_ticks", "steady_tick", "quiet_tick", "full_tick", "tick") if hasattr(ticker, name)]
+    modules = [(ck, "pre_search", "pre_search"), (ck, "post_search", "post_search"), (search, "search_batch", "search")]
+    originals = [getattr(owner, name) for owner, name, _ in modules]
+    for owner, name, key in modules:
+        setattr(owner, name, timed(getattr(owner, name), key))
     for name in names:
-        setattr(ticker, name, timed(getattr(ticker, name)))
-    for item in inputs:
-        crowd.update(dt, item)
-    for name in names:
-        delattr(ticker, name)
-    return spent[0] / len(inputs) * 1e6
+        setattr(ticker, name, timed(getattr(ticker, name), "machine ticks"))
+    try:
+        start = clock()
+        for item in inputs:
+            crowd.update(dt, item)
+        total = clock() - start
+    finally:
+        for (owner, name, _), inner in zip(modules, originals):
+            setattr(owner, name, inner)
+        for name in names:
+            delattr(ticker, name)
+    spent["rest"] = total - sum(spent.values())
+    return {key: value / len(inputs) * 1e6 for key, value in spent.items()}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -180,6 +200,7 @@ def main(argv: list[str] | None = None) -> int:
     parked: dict[str, float] = {}
     made: dict[str, float] = {}
     ticks: dict[str, float] = {}
+    breakdown: dict[str, dict[str, float]] = {}
     spawn_s: dict[str, float] = {}
     first_ms: dict[str, float] = {}
     warm_ms: dict[str, float] = {}
@@ -229,7 +250,9 @@ def main(argv: list[str] | None = None) -> int:
         for _ in outs:
             pass
         made[str(n)] = (clock() - start) / n * 1e6
-        ticks[str(n)] = _tick_share(crowd, dt, inputs[warm + frames + 1:], clock) / n
+        stages = _breakdown(crowd, dt, inputs[warm + frames + 1:], clock)
+        breakdown[str(n)] = {key: value / n for key, value in stages.items()}
+        ticks[str(n)] = breakdown[str(n)]["machine ticks"]
         if args.profile and n == max(sizes):
             profile = _profile(crowd, dt, inputs[warm + frames + 1:], n, args.profile)
         del crowd
@@ -262,6 +285,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{n:>7}{us:>15.1f}{us * n / 1000:>16.2f}{ratio[str(n)]:>10.2f}x{searched[str(n)]:>10.0%}{parked[str(n)]:>8.0%}"
               f"{made[str(n)]:>18.1f}{ticks[str(n)]:>16.1f}{spawn_s[str(n)]:>9.2f}{first_ms[str(n)]:>10.2f}"
               f"{p99_ms[str(n)]:>9.2f}{max_ms[str(n)]:>9.2f}")
+    print("where a crowd frame's time goes, µs per character (further frames, each stage timed with a wrapper):")
+    print(f"{'n':>7}" + "".join(f"{key:>15}" for key in STAGES))
+    for n in sizes:
+        print(f"{n:>7}" + "".join(f"{breakdown[str(n)][key]:>15.2f}" for key in STAGES))
     for n in lod_sizes:
         print(f"level of detail on (importance 1 / 0.5 / 0.25 for 10 / 30 / 60 % of the crowd), n = {n}: "
               f"{lod_us[str(n)]:.1f} µs/character, {lod_ratio[str(n)]:.2f}x vs single, "
@@ -273,6 +300,7 @@ def main(argv: list[str] | None = None) -> int:
             "per_character_us": per_character, "single_graph_character_us": single_us,
             "single_runs_us": singles, "single_over_per_character": ratio,
             "searching_fraction": searched, "parked_fraction": parked, "frame_outputs_us": made, "machine_tick_us": ticks,
+            "breakdown_us": breakdown,
             "spawn_crowd_s": spawn_s, "first_update_ms": first_ms, "warmup_max_frame_ms": warm_ms,
             "warmup_frames": args.warmup_frames, "p99_frame_ms": p99_ms, "max_frame_ms": max_ms,
             "load_s": load_s, "lod_per_character_us": lod_us, "lod_single_over_per_character": lod_ratio,

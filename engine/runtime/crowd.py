@@ -18,6 +18,10 @@ group); the compiled `post_search` kernel (stages 6-11); then each character's e
 playing, an AI path or desired-velocity input, a learned model, warping, past trajectory samples, the
 numpy pose kernel or no numba — runs that frame on its own `GraphCharacter` path with the state copied
 over and back, exactly. The motion equals N separate characters' (`tests/runtime/test_crowd*.py`).
+The pose's slerp angle between each database frame and the next, per joint, and its sine are worked out
+once per database (`slerp_angles`: 2 x frames x joints float64, 27 MB for Bandai's 76k frames of 22 joints)
+and shared by its crowds, so a crowd's pose does two transcendentals fewer per joint than a single
+character's (the same pose, bit for bit).
 
 Parking (`engine.runtime.crowd_park`): a character whose frame was steady (last frame's inputs, a steady
 tick) is parked at the end of the frame — its machine's clocks kept in arrays, its graph character,
@@ -739,9 +743,13 @@ class Crowd:
                         cost[i] = float(result.cost)
                     if result.continuing_cost is not None:
                         continuing[i] = result.continuing_cost
-                    # (Asked only where `post_search` reads the holds — a jump to another frame, not the
-                    # current one kept: elsewhere lifting them changes nothing.)
+                    # (Asked only where `post_search`'s calm rule would hold — a jump to another frame, not
+                    # the current one kept, inside the min segment or the margin: elsewhere lifting the holds
+                    # changes nothing. The same comparisons as the kernel's, on the same numbers.)
                     if (b >= 0 and not keep and b != current[i]
+                            and (st.clock[i] - st.last_jump_clock[i] < min_segment[i]
+                                 or (jump_margin[i] > 0.0 and continuing[i] == continuing[i]
+                                     and cost[i] > (1.0 - jump_margin[i]) * continuing[i]))
                             and holds_lifted(db, request, reason[i] == ck.INTERVAL, min_segment[i], jump_margin[i])):
                         min_segment[i] = jump_margin[i] = 0.0  # a clip travelling the wrong way is not held
                     continue

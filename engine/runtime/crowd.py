@@ -806,25 +806,26 @@ class Crowd:
         all_events, all_curves = frame.events, frame.curves
         # The kernels' characters' own events: search (with its calm hold), jump, range end.
         chars = self._chars
-        for i in np.flatnonzero(fast & ((reason != 0) | range_ended)).tolist():
+        rows = np.flatnonzero(fast & ((reason != 0) | range_ended))
+        # (Their numbers as Python values at once, not one numpy scalar at a time: the same values.)
+        columns = zip(rows.tolist(), reason[rows].tolist(), best[rows].tolist(), current[rows].tolist(),
+                      hold[rows].tolist(), cost[rows].tolist(), kept[rows].tolist(), jumped[rows].tolist(),
+                      jump_from_range[rows].tolist(), jump_to_time[rows].tolist(), st.range_index[rows].tolist(),
+                      st.clock[rows].tolist(), range_ended[rows].tolist())
+        for i, why, b, cur, held, b_cost, keep, jump, from_range, to_time, r, clock, ended in columns:
             c = chars[i]
             events: list[dict[str, Any]] = []
-            why = int(reason[i])
             if why:
-                b, cur = int(best[i]), int(current[i])
-                calm = ck.HOLDS[int(hold[i])]
+                calm = ck.HOLDS[held]
                 events.append({"type": "search", "reason": ck.REASONS[why], "best_frame": b,
-                               "cost": float(cost[i]) if b >= 0 else None,
-                               "kept_current": bool(kept[i]) or calm is not None, "current_frame": cur,
+                               "cost": b_cost if b >= 0 else None,
+                               "kept_current": keep or calm is not None, "current_frame": cur,
                                **({"held": calm} if calm is not None else {})})
-                if jumped[i]:
-                    to_range = int(st.range_index[i])  # time advance keeps the range jumped to
+                if jump:  # (time advance keeps the range jumped to: r)
                     events.append({"type": "jump", "from_frame": cur, "to_frame": b,
-                                   "from_range": int(jump_from_range[i]), "to_range": to_range,
-                                   "to_time": float(jump_to_time[i])})
-                    c._selected.append((b, float(st.clock[i])))
-            if range_ended[i]:
-                r = int(st.range_index[i])
+                                   "from_range": from_range, "to_range": r, "to_time": to_time})
+                    c._selected.append((b, clock))
+            if ended:
                 events.append({"type": "range_end", "range": r, "db_frame": int(ranges[r][1]) - 1})
             all_events[i] = events
         # 4-6 of the graph frame with an idle montage layer (GraphCharacter.after_core): the layer, its

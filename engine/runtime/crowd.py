@@ -18,6 +18,10 @@ group); the compiled `post_search` kernel (stages 6-11); then each character's e
 playing, an AI path or desired-velocity input, a learned model, warping, past trajectory samples, the
 numpy pose kernel or no numba — runs that frame on its own `GraphCharacter` path with the state copied
 over and back, exactly. The motion equals N separate characters' (`tests/runtime/test_crowd*.py`).
+The pose's slerp angle between each database frame and the next, per joint, and its sine are worked out
+once per database (`slerp_angles`: 2 x frames x joints float64, 27 MB for Bandai's 76k frames of 22 joints)
+and shared by its crowds, so a crowd's pose does two transcendentals fewer per joint than a single
+character's (the same pose, bit for bit).
 
 Parking (`engine.runtime.crowd_park`): a character whose frame was steady (last frame's inputs, a steady
 tick) is parked at the end of the frame — its machine's clocks kept in arrays, its graph character,
@@ -251,6 +255,7 @@ class Crowd:
         self._legs = c0._legs
         self._leg_rows, self._lift_table = kd.leg_rows, kd.lift_table  # foot-lock legs; the swing lift's clip heights
         self._matched_local = kd.matched_local  # None without a matched position channel (no kernel steps then)
+        self._theta, self._sin_theta = slerp_angles(data, kd.starts, kd.stops)  # the pose's slerp angles per database frame
         self._run_end_rows: dict[Any, int] = {}
         self._run_ends = np.zeros((0, db.num_frames), dtype=np.int64)
         self._lock_dt: float | None = None
@@ -733,12 +738,19 @@ class Crowd:
                     PLAIN_SET(chars[i], "last_search", result)
                     self._last_search[i] = result
                     b = best[i] = int(result.frame)
-                    kept[i] = bool(result.kept_current)
+                    keep = kept[i] = bool(result.kept_current)
                     if b >= 0:
                         cost[i] = float(result.cost)
                     if result.continuing_cost is not None:
                         continuing[i] = result.continuing_cost
-                    if holds_lifted(db, request, reason[i] == ck.INTERVAL, min_segment[i], jump_margin[i]):
+                    # (Asked only where `post_search`'s calm rule would hold — a jump to another frame, not
+                    # the current one kept, inside the min segment or the margin: elsewhere lifting the holds
+                    # changes nothing. The same comparisons as the kernel's, on the same numbers.)
+                    if (b >= 0 and not keep and b != current[i]
+                            and (st.clock[i] - st.last_jump_clock[i] < min_segment[i]
+                                 or (jump_margin[i] > 0.0 and continuing[i] == continuing[i]
+                                     and cost[i] > (1.0 - jump_margin[i]) * continuing[i]))
+                            and holds_lifted(db, request, reason[i] == ck.INTERVAL, min_segment[i], jump_margin[i])):
                         min_segment[i] = jump_margin[i] = 0.0  # a clip travelling the wrong way is not held
                     continue
                 try:
@@ -794,25 +806,26 @@ class Crowd:
         all_events, all_curves = frame.events, frame.curves
         # The kernels' characters' own events: search (with its calm hold), jump, range end.
         chars = self._chars
-        for i in np.flatnonzero(fast & ((reason != 0) | range_ended)).tolist():
+        rows = np.flatnonzero(fast & ((reason != 0) | range_ended))
+        # (Their numbers as Python values at once, not one numpy scalar at a time: the same values.)
+        columns = zip(rows.tolist(), reason[rows].tolist(), best[rows].tolist(), current[rows].tolist(),
+                      hold[rows].tolist(), cost[rows].tolist(), kept[rows].tolist(), jumped[rows].tolist(),
+                      jump_from_range[rows].tolist(), jump_to_time[rows].tolist(), st.range_index[rows].tolist(),
+                      st.clock[rows].tolist(), range_ended[rows].tolist())
+        for i, why, b, cur, held, b_cost, keep, jump, from_range, to_time, r, clock, ended in columns:
             c = chars[i]
             events: list[dict[str, Any]] = []
-            why = int(reason[i])
             if why:
-                b, cur = int(best[i]), int(current[i])
-                calm = ck.HOLDS[int(hold[i])]
+                calm = ck.HOLDS[held]
                 events.append({"type": "search", "reason": ck.REASONS[why], "best_frame": b,
-                               "cost": float(cost[i]) if b >= 0 else None,
-                               "kept_current": bool(kept[i]) or calm is not None, "current_frame": cur,
+                               "cost": b_cost if b >= 0 else None,
+                               "kept_current": keep or calm is not None, "current_frame": cur,
                                **({"held": calm} if calm is not None else {})})
-                if jumped[i]:
-                    to_range = int(st.range_index[i])  # time advance keeps the range jumped to
+                if jump:  # (time advance keeps the range jumped to: r)
                     events.append({"type": "jump", "from_frame": cur, "to_frame": b,
-                                   "from_range": int(jump_from_range[i]), "to_range": to_range,
-                                   "to_time": float(jump_to_time[i])})
-                    c._selected.append((b, float(st.clock[i])))
-            if range_ended[i]:
-                r = int(st.range_index[i])
+                                   "from_range": from_range, "to_range": r, "to_time": to_time})
+                    c._selected.append((b, clock))
+            if ended:
                 events.append({"type": "range_end", "range": r, "db_frame": int(ranges[r][1]) - 1})
             all_events[i] = events
         # 4-6 of the graph frame with an idle montage layer (GraphCharacter.after_core): the layer, its
@@ -881,7 +894,7 @@ class Crowd:
                        self._fps, self._range_of_frame, self._data.rotations, self._data.positions,
                        self._data.angular_velocities, self._data.velocities, self._root_xz, self._root_yaw,
                        self._parents, self._roots, self._contacts, self._leg_rows, st.heights, self._lock_params,
-                       self._matched_local, self._lift_table, st.sim_pos, st.sim_yaw, st.clock, st.started,
+                       self._matched_local, self._lift_table, self._theta, self._sin_theta, st.sim_pos, st.sim_yaw, st.clock, st.started,
                        st.last_jump_clock, st.range_index, st.time, st.root_pos, st.root_yaw, st.rate,
                        st.frame_start_yaw, st.animation_move, st.root_off, st.offset_halflife, st.off_rot, st.off_av,
                        st.off_pos, st.off_vel, st.lock_state, st.lift_state, st.lift_pending, st.lift_active,
@@ -946,6 +959,24 @@ class Crowd:
             raise StatematchError(f"{len(rows)} input mappings for a crowd of {n} characters",
                                   hint="pass one mapping per character (or None), or a mapping of per-character columns")
         return rows
+
+
+_ANGLES: dict[int, tuple] = {}  # id(rotations) -> (rotations, theta, sin_theta), the last few databases'
+
+
+def slerp_angles(data: Any, starts: np.ndarray, stops: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The database's slerp angles and their sines per frame and joint (`crowd_kernels.slerp_angles`; starts /
+    stops: its ranges' frames, as the kernels read them), made once per rotations array and shared by the crowds of it (2 x F x J float64)."""
+    rotations = data.rotations
+    found = _ANGLES.get(id(rotations))
+    if found is not None and found[0] is rotations:
+        return found[1], found[2]
+    theta, sin_theta = np.empty(rotations.shape[:2]), np.empty(rotations.shape[:2])
+    ck.slerp_angles(rotations, starts, stops, theta, sin_theta)
+    if len(_ANGLES) >= 4:
+        _ANGLES.pop(next(iter(_ANGLES)))
+    _ANGLES[id(rotations)] = (rotations, theta, sin_theta)
+    return theta, sin_theta
 
 
 class _Pairs:

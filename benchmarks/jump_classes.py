@@ -1,13 +1,15 @@
 """Where a run's jumps come from: every jump of the motion-matching runs classified (docs/quality.md, "Jumps,
 sixth pass").
 
-    python benchmarks/jump_classes.py --database /work/stores/bandai.npz --scenarios graphs/scenarios [--json OUT]
+    python benchmarks/jump_classes.py --database /work/stores/bandai.npz --scenarios graphs/scenarios [--json OUT] \
+        [--set '{"hold_winner_deg": 0}']
 
 Per jump: the search's reason (interval / input / range_end / policy / start), whether it lands in the same
 clip (and how far from the playhead, seconds of the clip), whether it returns to the clip played two segments
 ago (ping-pong), the time since the command last changed (a stick change: the desired velocity or facing moved
 by more than 0.1 m/s or 5 degrees within 0.1 s), the gain over continuing (continuing cost - best cost) in cost
-units and relative to the continuing cost, and the length of the segment it ends.
+units and relative to the continuing cost, and the length of the segment it ends. `--set` runs every search
+under those SearchSettings fields (JSON; default: the shipped settings).
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ from engine.eval.scenario import ScriptedInput, load_scenario
 from engine.runtime.character import Character
 from engine.runtime.intent import IntentSettings
 from engine.runtime.settings import CharacterSettings
+from engine.search import MatchPolicy, SearchSettings
 
 STEER_SPEED = 0.1  # m/s of desired-velocity change within STEER_WINDOW that counts as a stick change
 STEER_YAW = math.radians(5.0)
@@ -92,6 +95,9 @@ def summary(rows: list[dict[str, Any]], duration: float) -> dict[str, Any]:
         "same_clip_within_1s": sum(r["same_clip"] and abs(r["seek_s"]) <= 1.0 for r in rows),
         "ping_pong": sum(r["ping_pong"] for r in rows),
         "within_0.3s_of_stick_change": int(np.sum(since <= 0.3)),
+        "next_search_after_a_jump": int(np.sum(seg <= 0.1 + 1e-6)),
+        "cascade_(next_search,_continuing_over_10)": sum(
+            r["segment_s"] <= 0.1 + 1e-6 and (r["continuing_cost"] or 0.0) > 10.0 for r in rows),
         "steady_input_(>1s)": int(np.sum(since > 1.0)),
         "segment_s_p25_p50": [float(np.percentile(seg, 25)), float(np.median(seg))] if n else None,
         "interval_gain_p25_p50_p75": np.percentile(gains, [25, 50, 75]).round(3).tolist() if len(gains) else None,
@@ -106,7 +112,9 @@ def main() -> None:
     parser.add_argument("--database", required=True)
     parser.add_argument("--scenarios", default="graphs/scenarios")
     parser.add_argument("--json", default=None, help="write the per-scenario summaries and rows here")
+    parser.add_argument("--set", default=None, help="JSON object of SearchSettings fields for every search")
     args = parser.parse_args()
+    policy = MatchPolicy(settings=SearchSettings(**json.loads(args.set))) if args.set else None
     db = load_database(args.database)
     settings = CharacterSettings(intent=IntentSettings.from_database(db))
     root = Path(args.scenarios)
@@ -117,7 +125,8 @@ def main() -> None:
     for path in paths:
         scenario = load_scenario(path)
         dts = steps(scenario.duration, scenario.fps)
-        record = run_scenario(Character(db, settings=settings), ScriptedInput(scenario), dts, db)
+        record = run_scenario(Character(db, settings=settings), ScriptedInput(scenario), dts, db,
+                              policy_source=None if policy is None else (lambda *_: policy))
         rows = classify(record, db)
         out[scenario.name] = {"summary": summary(rows, float(np.sum(dts))), "rows": rows}
         everything += rows

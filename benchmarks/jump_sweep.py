@@ -5,14 +5,18 @@ sixth pass"): the `statematch eval` means of the mm and raw columns, the baselin
         --set '{"jump_margin": 0.3}' [--set '{...}' ...] [--json OUT]
 
 Each `--set` is a JSON object of SearchSettings fields for every search of the run (one sweep row each; an
-empty object is the shipped defaults). Rows: skate (and its ratio to the raw played clips'), touchdown skid
-p95 (and raw's), acceleration p99 ratio, direction compliance, jumps/s, tracking, heading and speed response.
+empty object is the shipped defaults); its optional "warp" key holds WarpSettings fields for the character
+(engine.runtime.warp; `max_angle_deg` in degrees), e.g. `'{"warp": {"orientation": true, "match": true}}'`.
+Rows: skate (and its ratio to the raw played clips'), touchdown skid p95 (and raw's), acceleration p99 ratio,
+direction compliance, jumps/s, tracking, heading and speed response.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -24,6 +28,7 @@ from engine.eval.scenario import ScriptedInput, load_scenario
 from engine.runtime.character import Character
 from engine.runtime.intent import IntentSettings
 from engine.runtime.settings import CharacterSettings
+from engine.runtime.warp import WarpSettings
 from engine.search import MatchPolicy, SearchSettings
 
 KEYS = ("foot_skate_cm_s", "raw_foot_skate_cm_s", "touchdown_skid_m_s", "raw_touchdown_skid_m_s", "acc_p99_ratio",
@@ -31,10 +36,22 @@ KEYS = ("foot_skate_cm_s", "raw_foot_skate_cm_s", "touchdown_skid_m_s", "raw_tou
         "tag_compliance")
 
 
-def means(db: Any, paths: list[Path], search: SearchSettings, seed: int | None = None) -> dict[str, Any]:
+def warp_settings(fields: dict[str, Any]) -> WarpSettings:
+    """WarpSettings from a JSON object of its fields (`max_angle_deg` read in degrees)."""
+    fields = dict(fields)
+    if "max_angle_deg" in fields:
+        fields["max_angle"] = math.radians(float(fields.pop("max_angle_deg")))
+    return WarpSettings(**fields)
+
+
+def means(db: Any, paths: list[Path], search: SearchSettings, seed: int | None = None,
+          warp: WarpSettings | None = None) -> dict[str, Any]:
     """Mean of each metric over the scenarios with every search run under `search` (and, under "scenarios",
-    each scenario's own figures). seed: fixed steps (None, as `statematch eval`) or ±10 % steps of that seed."""
+    each scenario's own figures). seed: fixed steps (None, as `statematch eval`) or ±10 % steps of that seed;
+    warp: the character's warping (None: the default, off)."""
     settings = CharacterSettings(intent=IntentSettings.from_database(db))
+    if warp is not None:
+        settings = replace(settings, warp=warp)
     policy = MatchPolicy(settings=search)
     runs = []
     for path in paths:
@@ -67,7 +84,9 @@ def main() -> None:
     paths = sorted(root.glob("*.yaml")) if root.is_dir() else [root]
     results = {}
     for text in args.set or ["{}"]:
-        row = means(db, paths, SearchSettings(**json.loads(text)), args.seed)
+        fields = json.loads(text)
+        warp = warp_settings(fields.pop("warp")) if "warp" in fields else None
+        row = means(db, paths, SearchSettings(**fields), args.seed, warp)
         results[text] = row
         print(f"{text}: skate {row['skate_ratio']:.3f}x ({row['foot_skate_cm_s']:.2f}/{row['raw_foot_skate_cm_s']:.2f})"
               f" skid {row['touchdown_skid_m_s']:.3f} (raw {row['raw_touchdown_skid_m_s']:.3f})"

@@ -21,8 +21,8 @@ ROOT = -1
 """Level index of the top level."""
 
 _SETTING_FIELDS = ("continuing_pose_bias", "selection_threshold", "jump_threshold_s", "reselect_history_s",
-                   "range_end_margin_s", "jump_margin", "min_segment_s", "hold_direction_deg", "hold_tracking_m",
-                   "hold_heading_deg")
+                   "range_end_margin_s", "jump_margin", "min_segment_s", "hold_direction_deg",
+                   "hold_winner_deg", "hold_tracking_m", "hold_heading_deg")
 
 
 @dataclass(frozen=True)

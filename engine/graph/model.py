@@ -161,6 +161,9 @@ class SearchOverrides(_Model):
     hold_direction_deg: float | None = Field(None, ge=0.0, le=180.0,
                                              description="min_segment_s / jump_margin hold only a clip travelling "
                                              "within this angle (deg) of the prediction (0: any).")
+    hold_winner_deg: float | None = Field(None, ge=0.0, le=180.0,
+                                          description="With hold_direction_deg: a wrong-way clip's holds lift only "
+                                          "for a winner travelling within this angle (deg) of the prediction (0: any).")
     hold_tracking_m: float | None = Field(None, ge=0.0, le=MAX_FACTOR,
                                           description="Regular searches keep a clip whose future trajectory stays "
                                           "this close (m) to the prediction (0: off).")
@@ -168,8 +171,8 @@ class SearchOverrides(_Model):
                                            description="With hold_tracking_m: the largest facing difference (deg).")
 
     @field_validator("continuing_pose_bias", "selection_threshold", "jump_threshold_s", "reselect_history_s",
-                     "range_end_margin_s", "jump_margin", "min_segment_s", "hold_direction_deg", "hold_tracking_m",
-                     "hold_heading_deg")
+                     "range_end_margin_s", "jump_margin", "min_segment_s", "hold_direction_deg", "hold_winner_deg",
+                     "hold_tracking_m", "hold_heading_deg")
     @classmethod
     def _finite_fields(cls, value: float | None) -> float | None:
         return None if value is None else _finite(value)

@@ -564,7 +564,8 @@ class Character(ArrayState):
         else:
             calm = None
         # (neither holds a clip that travels the wrong way: engine.search.calm)
-        if calm is not None and not (self.last_request is not None and holds_give_way(self.db, self.last_request)):
+        request = self.last_request
+        if calm is not None and not (request is not None and holds_give_way(self.db, request, best)):
             return calm
         if rules.hold_tracking_m > 0.0 and self._tracks(current, rules.hold_tracking_m, rules.hold_heading_deg):
             return "tracking"

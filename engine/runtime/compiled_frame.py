@@ -284,7 +284,7 @@ class Frame:
             st.min_segment[0], st.jump_margin[0] = min_segment, jump_margin
             # (a clip travelling the wrong way is not held; a learned source decides its own jumps: its buffer
             # follows them)
-            if learned is not None or holds_lifted(c.db, request, why == ck.INTERVAL, min_segment, jump_margin):
+            if learned is not None or holds_lifted(c.db, request, why == ck.INTERVAL, min_segment, jump_margin, best):
                 st.min_segment[0] = st.jump_margin[0] = 0.0
             if blend is not None:
                 st.cut[0] = blend.mode == "none"

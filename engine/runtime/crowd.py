@@ -738,7 +738,7 @@ class Crowd:
                         cost[i] = float(result.cost)
                     if result.continuing_cost is not None:
                         continuing[i] = result.continuing_cost
-                    if holds_lifted(db, request, reason[i] == ck.INTERVAL, min_segment[i], jump_margin[i]):
+                    if holds_lifted(db, request, reason[i] == ck.INTERVAL, min_segment[i], jump_margin[i], b):
                         min_segment[i] = jump_margin[i] = 0.0  # a clip travelling the wrong way is not held
                     continue
                 try:

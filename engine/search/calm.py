@@ -6,7 +6,10 @@ for a small relative gain. Holding a clip that travels where the character is as
 that travels elsewhere (a walk-turn pivot at a run-speed flick, a turning step) costs direction compliance. So with
 `hold_direction_deg` > 0 the holds apply only while the continuing frame's own travel over its first trajectory
 sample lies within that many degrees of the query's (the prediction's) and covers at least half its distance, or
-while the query barely moves. One function, read by the Python frame, the compiled frame and the crowd alike.
+while the query barely moves. With `hold_winner_deg` > 0 they give way only to a winner that itself travels within
+that angle of the query's and covers half its distance: a jump from one wrong-way clip to another buys no direction
+(a run-speed flick's cascade from one slow walk-turn pivot to the next), so it is held like any other (docs/quality.md,
+"Jumps, seventh pass"). One function, read by the Python frame, the compiled frame and the crowd alike.
 """
 
 from __future__ import annotations
@@ -35,18 +38,23 @@ def _first_sample(db: MotionDatabase) -> tuple[int, float] | None:
     return None
 
 
-def holds_lifted(db: MotionDatabase, request: Any, regular: bool, min_segment_s: float, jump_margin: float) -> bool:
+def holds_lifted(db: MotionDatabase, request: Any, regular: bool, min_segment_s: float, jump_margin: float,
+                 best: int = -1) -> bool:
     """Whether a search's holds are off this time: a regular search (`regular`) with a hold set whose clip
-    travels the wrong way (`holds_give_way`). The compiled frame and the crowd, which carry the holds as
-    numbers, ask this; `Character._calm_hold` asks `holds_give_way` once it has a hold to lift."""
-    return regular and (min_segment_s > 0.0 or jump_margin > 0.0) and holds_give_way(db, request)
+    travels the wrong way (`holds_give_way`; `best`: the search's winner, read by `hold_winner_deg`).
+    The compiled frame and the crowd, which carry the holds as numbers, ask this; `Character._calm_hold` asks
+    `holds_give_way` once it has a hold to lift."""
+    return regular and (min_segment_s > 0.0 or jump_margin > 0.0) and holds_give_way(db, request, best)
 
 
-def holds_give_way(db: MotionDatabase, request: Any) -> bool:
+def holds_give_way(db: MotionDatabase, request: Any, best: int = -1) -> bool:
     """Whether a regular search's holds (min segment, jump margin) are lifted for this request: its settings'
     `hold_direction_deg` is on, it has a current frame, the query moves, and the current frame's own travel over
-    the first trajectory sample is more than that angle off the query's or under half its distance."""
-    degrees = request.settings.hold_direction_deg
+    the first trajectory sample is more than that angle off the query's or under half its distance. With
+    `hold_winner_deg` > 0 the winner `best` must itself travel within that angle of the query's (and half its
+    distance): a jump from one wrong-way clip to another buys no direction, so the holds stay."""
+    settings = request.settings
+    degrees = settings.hold_direction_deg
     current = request.current_frame
     if degrees <= 0.0 or current is None or not 0 <= current < db.num_frames:
         return False
@@ -57,11 +65,25 @@ def holds_give_way(db: MotionDatabase, request: Any) -> bool:
     mean, scale = db.feature_mean, db.feature_scale
     mx, sx, mz, sz = float(mean[col]), float(scale[col]), float(mean[col + 1]), float(scale[col + 1])
     qx, qz = float(request.query[col]) * sx + mx, float(request.query[col + 1]) * sz + mz
-    row = db.features[current]
-    ox, oz = float(row[col]) * sx + mx, float(row[col + 1]) * sz + mz
-    asked, own = math.hypot(qx, qz), math.hypot(ox, oz)
-    if asked < MOVING_SPEED * t:
+    if math.hypot(qx, qz) < MOVING_SPEED * t:
         return False
-    if own < 0.5 * asked:
-        return True
-    return qx * ox + qz * oz < math.cos(math.radians(degrees)) * asked * own
+    if _travels_asked(db, current, col, (qx, qz), math.cos(math.radians(degrees))):
+        return False
+    winner = settings.hold_winner_deg
+    if winner > 0.0 and 0 <= best < db.num_frames:
+        return _travels_asked(db, best, col, (qx, qz), math.cos(math.radians(winner)))
+    return True
+
+
+def _travels_asked(db: MotionDatabase, frame: int, col: int, asked: tuple[float, float], cos: float) -> bool:
+    """Whether `frame`'s own travel over the first trajectory sample (columns col, col + 1) covers half the
+    asked travel and lies within the angle whose cosine is `cos` of it."""
+    mean, scale = db.feature_mean, db.feature_scale
+    row = db.features[frame]
+    ox = float(row[col]) * float(scale[col]) + float(mean[col])
+    oz = float(row[col + 1]) * float(scale[col + 1]) + float(mean[col + 1])
+    qx, qz = asked
+    distance, own = math.hypot(qx, qz), math.hypot(ox, oz)
+    if own < 0.5 * distance:
+        return False
+    return qx * ox + qz * oz >= cos * distance * own

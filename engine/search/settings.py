@@ -68,6 +68,16 @@ class SearchSettings(BaseModel):
         "prediction stands), so a clip travelling the wrong way is never held (0: hold whatever it does; "
         "engine.search.calm).",
     )
+    hold_winner_deg: float = Field(
+        0.0,
+        ge=0.0,
+        le=180.0,
+        description="With `hold_direction_deg`: the holds give way to a clip travelling the wrong way only when the "
+        "search's winner travels within this many degrees of the prediction (and covers half its distance), so a "
+        "jump from one wrong-way clip to another (a flick's cascade of slow walk-turn pivots) is held like any other "
+        "(0: any winner, the default; 90 cuts Bandai's jumps 13 % but costs LaFAN1 a point of direction: "
+        "engine.search.calm, docs/quality.md \"Jumps, seventh pass\").",
+    )
     hold_tracking_m: float = Field(
         0.0,
         ge=0.0,
@@ -94,8 +104,8 @@ class SearchSettings(BaseModel):
     )
 
     @field_validator("continuing_pose_bias", "selection_threshold", "jump_threshold_s", "reselect_history_s",
-                     "range_end_margin_s", "jump_margin", "min_segment_s", "hold_direction_deg", "hold_tracking_m",
-                     "hold_heading_deg")
+                     "range_end_margin_s", "jump_margin", "min_segment_s", "hold_direction_deg", "hold_winner_deg",
+                     "hold_tracking_m", "hold_heading_deg")
     @classmethod
     def _finite(cls, value: float) -> float:
         if not math.isfinite(value):
@@ -121,6 +131,7 @@ class SearchSettings(BaseModel):
             self.jump_margin,
             self.min_segment_s,
             self.hold_direction_deg,
+            self.hold_winner_deg,
             self.hold_tracking_m,
             self.hold_heading_deg,
             tuple(sorted(self.favour_tags.items())),

@@ -218,6 +218,36 @@ def test_the_holds_give_way_to_a_clip_travelling_the_wrong_way(small_db):
     assert not [e for e in _searches(held) if e["reason"] == "interval" and not e["kept_current"]]
 
 
+def test_the_holds_give_way_only_to_a_winner_that_travels_the_asked_way(small_db):
+    """`hold_winner_deg` (engine.search.calm): a wrong-way clip's holds are lifted only for a winner whose own
+    travel lies within that angle of the prediction's (and covers half its distance); a jump from one wrong-way
+    clip to another is held, and at 0 (the rule off) any winner lifts them."""
+    from engine.search.calm import holds_give_way, holds_lifted
+    from engine.search.request import SearchRequest
+
+    db = small_db
+    col = next(c.start for c in db.feature_layout.channels if c.kind == "trajectory_position")
+    raw = db.features.astype(np.float64) * db.feature_scale + db.feature_mean
+    speed = np.hypot(raw[:, col], raw[:, col + 1])
+    right = int(np.argmax(speed))  # a winner travelling the asked way (the query asks its own travel)
+    order = np.argsort(speed)
+    current, wrong = int(order[0]), int(order[1])  # two clips that barely move: under half the asked distance
+    assert speed[current] < 0.5 * speed[right] and speed[wrong] < 0.5 * speed[right]
+    query = ((raw[right] - db.feature_mean) / db.feature_scale).astype(np.float32)
+
+    def request(on):
+        return SearchRequest(query=query, current_frame=current,
+                             settings=SearchSettings(hold_direction_deg=30.0, hold_winner_deg=60.0 if on else 0.0))
+
+    assert holds_give_way(db, request(False), wrong) and holds_give_way(db, request(False), right)
+    assert holds_give_way(db, request(True), right)  # the jump buys direction: not held
+    assert not holds_give_way(db, request(True), wrong)  # wrong way to wrong way: held
+    assert holds_give_way(db, request(True))  # no winner named: as with the rule off
+    assert not holds_lifted(db, request(True), True, 0.2, 0.3, wrong)
+    assert holds_lifted(db, request(True), True, 0.2, 0.3, right)
+    assert SearchSettings(hold_winner_deg=45.0).key() != SearchSettings(hold_winner_deg=60.0).key()
+
+
 def test_the_holds_read_the_nearest_future_sample_not_a_past_one():
     """A layout with past samples first (`times: [-0.333, 0.333, ...]`, docs/database-manifests.md) must compare
     where the clip goes: the first *future* sample's columns, not the past one's."""

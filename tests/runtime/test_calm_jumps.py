@@ -216,8 +216,8 @@ def test_the_holds_give_way_to_a_clip_travelling_the_wrong_way(small_db):
     assert regular, "a 90-degree turn leaves some clip travelling the wrong way"
     assert all(holds_give_way(db, free.search_requests[e["request"]]) for e in regular)
     assert not [e for e in _searches(held) if e["reason"] == "interval" and not e["kept_current"]]
-    # With `hold_winner_deg` the wrong-way clips jump only to a winner that travels the asked way: this small set's
-    # winners at the turns do not (they cover under half the asked distance), so every one of those jumps is held.
+    # With `hold_winner_deg` the wrong-way clips jump only to a winner that travels the asked way: fewer regular
+    # jumps, and some of the searches it holds are ones the sixth pass's rule would have let jump.
     calm = _run(db, min_segment_s=100.0, jump_margin=0.0, hold_direction_deg=30.0, hold_winner_deg=90.0)
     wanted = [e for e in _searches(calm) if e["reason"] == "interval" and e.get("held") == "min_segment"]
     assert len([e for e in _searches(calm) if e["reason"] == "interval" and not e["kept_current"]]) < len(regular)

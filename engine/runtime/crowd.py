@@ -750,7 +750,7 @@ class Crowd:
                             and (st.clock[i] - st.last_jump_clock[i] < min_segment[i]
                                  or (jump_margin[i] > 0.0 and continuing[i] == continuing[i]
                                      and cost[i] > (1.0 - jump_margin[i]) * continuing[i]))
-                            and holds_lifted(db, request, reason[i] == ck.INTERVAL, min_segment[i], jump_margin[i])):
+                            and holds_lifted(db, request, reason[i] == ck.INTERVAL, min_segment[i], jump_margin[i], b)):
                         min_segment[i] = jump_margin[i] = 0.0  # a clip travelling the wrong way is not held
                     continue
                 try:

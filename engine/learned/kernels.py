@@ -114,6 +114,63 @@ def nearest_labels(xs: np.ndarray, members: np.ndarray, labels: np.ndarray, cent
     return out
 
 
+def cell_radii(members: np.ndarray, starts: np.ndarray, centroids: np.ndarray, scale: np.ndarray,
+               offset: np.ndarray) -> np.ndarray:
+    """(C,) float64 each membership cell's radius (its farthest member's distance from the centre), a hair up
+    so that round-off never makes `first_outside_run` skip a cell holding the nearest member."""
+    points = members.astype(np.float64) * scale.astype(np.float64) + offset.astype(np.float64)
+    cell = np.repeat(np.arange(len(centroids)), np.diff(np.asarray(starts, dtype=np.int64)))
+    dist = np.sqrt(((points - centroids.astype(np.float64)[cell]) ** 2).sum(1))
+    radii = np.zeros(len(centroids))
+    np.maximum.at(radii, cell, dist)
+    return radii * (1.0 + 1e-4) + 1e-4
+
+
+@njit(cache=True, nogil=True, fastmath=True)
+def first_outside_run(xs: np.ndarray, members: np.ndarray, labels: np.ndarray, centroids: np.ndarray,
+                      starts: np.ndarray, probe: int, scale: np.ndarray, offset: np.ndarray, radii: np.ndarray,
+                      bit: int, run: int) -> int:
+    """The first state (row of xs) that begins `run` in a row whose `nearest_labels` mask lacks `bit`, or -1;
+    what `nearest_labels` over every state then a scan for the run gives, with two exits that cannot change
+    it: the states after the run are not looked up, and a probed cell whose every member lies farther than
+    the best found (its centre's distance less its radius, `cell_radii`, with a margin for round-off) is
+    not scanned. Scanned members' distances are `nearest_labels`' own arithmetic."""
+    n, d = xs.shape
+    cells = centroids.shape[0]
+    probe = min(probe, cells)
+    dist = np.empty(cells)
+    outside = 0
+    for q in range(n):
+        for c in range(cells):
+            s = 0.0
+            for k in range(d):
+                t = xs[q, k] - centroids[c, k]
+                s += t * t
+            dist[c] = s
+        best, label = np.inf, 0
+        for _ in range(probe):  # the next nearest cell
+            c = int(np.argmin(dist))
+            centre = dist[c]
+            dist[c] = np.inf
+            gap = math.sqrt(centre) - radii[c]
+            if gap > 0.0 and gap * gap > best * (1.0 + 1e-4) + 1e-6:
+                continue  # (every member of this cell is farther than the best)
+            for m in range(int(starts[c]), int(starts[c + 1])):
+                s = 0.0
+                for k in range(d):
+                    t = xs[q, k] - (members[m, k] * scale[k] + offset[k])
+                    s += t * t
+                if s < best:
+                    best, label = s, int(labels[m])
+        if label & bit:
+            outside = 0
+        else:
+            outside += 1
+            if outside == run:
+                return q - run + 1
+    return -1
+
+
 @njit(cache=True, nogil=True)
 def root_path_and_rates(root_velocity: np.ndarray, yaw_rate: np.ndarray, positions: np.ndarray,
                         ranges: np.ndarray, fps: float):

@@ -37,7 +37,7 @@ import numpy.typing as npt
 from engine.database.model import MotionDatabase
 from engine.database.store import layout_from_json
 from engine.learned.inference import decode_each, decode_rows, poses_from_rows, resume, rollout, subset_index
-from engine.learned.kernels import buffer_arrays, leg_chains, leg_heights, mlp_rows, nearest_labels
+from engine.learned.kernels import buffer_arrays, cell_radii, first_outside_run, leg_chains, leg_heights, mlp_rows
 from engine.learned.membership import RUNTIME_PROBE
 from engine.learned.model import LearnedModel, ModelError, check_database
 from engine.learned.nearest import cached_nearest_index
@@ -139,10 +139,13 @@ class LearnedSource:
         if "membership_features" in model.arrays:
             a = model.arrays
             d = a["membership_features"].shape[1]
-            self._members = (a["membership_features"], a["membership_labels"].astype(np.int64),
-                             a["membership_centroids"], a["membership_cell_starts"].astype(np.int64),
-                             a.get("membership_scale", np.ones(d, dtype=np.float32)),
-                             a.get("membership_offset", np.zeros(d, dtype=np.float32)))
+            codes, starts = a["membership_features"], a["membership_cell_starts"].astype(np.int64)
+            centroids = a["membership_centroids"]
+            scale = a.get("membership_scale", np.ones(d, dtype=np.float32))
+            offset = a.get("membership_offset", np.zeros(d, dtype=np.float32))
+            # (codes, labels, centroids, starts) and (scale, offset, the cells' radii): first_outside_run's
+            self._members = (codes, a["membership_labels"].astype(np.int64), centroids, starts)
+            self._member_bounds = (scale, offset, cell_radii(codes, starts, centroids, scale, offset))
         self._slot_books: dict[int, Any] = {}
         self._chains: dict[Any, Any] = {}
         self._rows: dict[int, F32] = {}
@@ -155,13 +158,17 @@ class LearnedSource:
         self.db = self._buffer([(xs, zs)], states)
         self._open = {0}
 
-    def _buffer(self, parts: list[tuple[Any, ...]], states: F32 | None = None) -> MotionDatabase:
+    def _buffer(self, parts: list[tuple[Any, ...]], states: F32 | None = None,
+                carried: tuple[int, int] | None = None) -> MotionDatabase:
         """A small database of the rolled-out states (one range per part) with its playback arrays.
 
         A part is (xs, zs) or (xs, zs, ys): ys, the pose vectors of its first len(ys) states, already
         decoded (the buffer's own, kept from an earlier search); the rest are decoded here, row by row.
-        states: the stepper's normalised states of the buffer's frames (a continuation resumes from them)."""
+        states: the stepper's normalised states of the buffer's frames (a continuation resumes from them).
+        carried (start, stop): the first part's states up to the current buffer's frame `stop` are its frames
+        from `start` on, so report()'s answers for them carry over (the same states: the same nearest frame)."""
         self.s = states
+        before = getattr(self, "_reported", None)
         x = np.concatenate([p[0] for p in parts])
         z = np.concatenate([p[1] for p in parts])
         known = [p[2] if len(p) > 2 else None for p in parts]
@@ -178,6 +185,10 @@ class LearnedSource:
         y = known[0] if len(known) == 1 else np.concatenate(known)
         self.x, self.z, self.y = x, z, y
         self._reported: dict[int, tuple[int, int, float]] = {}  # report()'s answers for this buffer's frames
+        if carried is not None and before and self.report_db is not None:  # (without one: buffer frames)
+            start, stop = carried
+            stop = min(stop, start + len(parts[0][0]))
+            self._reported = {f - start: found for f, found in before.items() if start <= f < stop}
         n = len(x)
         bounds, at = [], 0
         for p in parts:
@@ -310,7 +321,7 @@ class LearnedSource:
             if n == reach:
                 open_ = {1}
         self._open = open_
-        self._install(character, self._buffer(parts, states))
+        self._install(character, self._buffer(parts, states, (shown, stop)))
         character.range_index, character.time = 0, frac
         frame = len(parts[0][0]) if jump else 0  # range 1 starts where range 0 ends
         return make_result(
@@ -364,15 +375,11 @@ class LearnedSource:
         frame without a tag query or a membership set."""
         if self._members is None or not self.model.subsets[slot] or len(xs) <= keep:
             return len(xs)
-        members, labels, centroids, starts, scale, offset = self._members
-        found = nearest_labels(np.ascontiguousarray(xs[1:], dtype=np.float32), members, labels, centroids,
-                               starts, RUNTIME_PROBE, scale, offset)
-        out = (found & (1 << slot)) == 0
-        run = self._member_run
-        if run > 1:  # only where the state stays out: a frame flickering out alone does not count
-            out = np.convolve(out, np.ones(run), "full")[run - 1:] >= run
-        first = np.flatnonzero(out)
-        return max(keep, int(first[0]) + 1) if len(first) else len(xs)
+        # (compiled: the states looked up one by one, stopping at the run's end; only where the state stays
+        # out: with membership_run > 1 a frame flickering out alone does not count)
+        first = first_outside_run(np.ascontiguousarray(xs[1:], dtype=np.float32), *self._members, RUNTIME_PROBE,
+                                  *self._member_bounds, 1 << slot, self._member_run)
+        return max(keep, first + 1) if first >= 0 else len(xs)
 
     def report(self, frame: int) -> tuple[int, int, float]:
         """(db_frame, range, time) an output frame reports: the database frame nearest to the buffer

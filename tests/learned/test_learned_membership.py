@@ -128,3 +128,30 @@ def test_the_runtime_cuts_at_the_run_the_models_header_names(torch, demo_db, tin
     assert LearnedSource(grown, demo_db)._inside(xs, slot) == 2  # the two states before the first out
     unset = replace(grown, header={k: v for k, v in grown.header.items() if k != "membership_run"})
     assert LearnedSource(unset, demo_db)._inside(xs, slot) == len(xs)  # one state out alone is not a run of 2
+
+
+@pytest.mark.parametrize("run", [1, 2, 3])
+def test_the_runtime_cut_equals_every_label_then_the_first_run(member_arrays, demo_db, run):
+    """`first_outside_run` (labels looked up one by one, stopping at the run; cells whose every member is
+    farther than the best skipped) gives what labelling every state then scanning for the run gives."""
+    from engine.learned.kernels import cell_radii, first_outside_run
+
+    a = member_arrays
+    codes, starts = a["membership_features"], a["membership_cell_starts"].astype(np.int64)
+    radii = cell_radii(codes, starts, a["membership_centroids"], a["membership_scale"], a["membership_offset"])
+    x = np.asarray(demo_db.features, dtype=np.float32)
+    rng = np.random.default_rng(5)
+    checked = 0
+    for _ in range(60):
+        start = int(rng.integers(0, len(x) - 40))
+        xs = np.ascontiguousarray(x[start:start + 30] + 0.3 * rng.standard_normal((30, x.shape[1])), np.float32)
+        labels = _labels(a, xs, 4)
+        for k in range(len(QUERIES)):
+            out = (labels & (1 << k)) == 0
+            window = np.convolve(out, np.ones(run), "full")[run - 1:] >= run
+            want = int(np.flatnonzero(window)[0]) if window.any() else -1
+            got = first_outside_run(xs, codes, a["membership_labels"].astype(np.int64), a["membership_centroids"],
+                                    starts, 4, a["membership_scale"], a["membership_offset"], radii, 1 << k, run)
+            assert got == want
+            checked += want >= 0
+    assert checked > 10  # some rollouts do leave a subset

@@ -1,7 +1,7 @@
 """Quality of the three runtime modes on the same scenarios: pose lookup, decompressor only, learned MM.
 
     OPENBLAS_NUM_THREADS=1 python benchmarks/learned_quality.py --database DB --model MODEL.npz \\
-        [--scenario S.yaml ...] [--graph G.yaml --graph-scenario S.yaml] [--json OUT]
+        [--scenario S.yaml ...] [--graph G.yaml --graph-scenario S.yaml] [--play-on-limit-s S] [--json OUT]
 
 Each scenario runs a plain character (as `statematch run --database`) in each mode; with `--graph` the
 graph runs too (lookup and learned), which is where tag compliance is measured. Prints output-only skate, acceleration p99 ratio, tracking, heading / speed
@@ -34,8 +34,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--graph-scenario", default=None, help="the scenario the graph runs (default walk_run_changes)")
     parser.add_argument("--modes", nargs="+", default=list(MODES), choices=MODES,
                         help="runtime modes to run (default all three; lookup is the ratios' reference)")
+    parser.add_argument("--play-on-limit-s", type=float, default=None,
+                        help="learned MM re-projects after this many seconds without a jump (0: never; default "
+                             "engine.runtime.learned_source.PLAY_ON_LIMIT_S)")
     parser.add_argument("--json", default=None, help="write every figure here")
     args = parser.parse_args(argv)
+    if args.play_on_limit_s is not None:  # (read by every learned source made after this)
+        from engine.runtime import learned_source
+
+        learned_source.PLAY_ON_LIMIT_S = args.play_on_limit_s
 
     from engine.cli.cmd_run import character_settings, load_database
     from engine.eval.runner import compute_metrics, graph_metrics, run_graph, run_scenario, steps

@@ -442,17 +442,35 @@ def nearest_frame(q, features, frames, centroids, radii, starts, hints):
             s += v * v
         if s < best or (s == best and frames[i] < best_frame):
             best, best_frame = s, frames[i]
+    q0 = q[0]
     for o in range(cells):
         c = order[o]
         if bound[c] > best:
             continue
-        for i in range(starts[c], starts[c + 1]):
-            s = 0.0
-            for k in range(d):
-                v = q[k] - features[i, k]
-                s += v * v
+        # A cell's rows are sorted by their first (principal) column: from q's place among them, outwards
+        # both ways, until that column's difference alone exceeds the best (the sum's first term: the rest
+        # only adds to it, so no row past there is nearer or ties).
+        lo, hi = starts[c], starts[c + 1]
+        a, b = lo, hi
+        while a < b:
+            m = (a + b) // 2
+            if features[m, 0] < q0:
+                a = m + 1
+            else:
+                b = m
+        for way in range(2):
+            i = a if way == 0 else a - 1
+            while lo <= i < hi:
+                v = q0 - features[i, 0]
+                s = v * v
                 if s > best:
                     break
-            if s < best or (s == best and frames[i] < best_frame):
-                best, best_frame = s, frames[i]
+                for k in range(1, d):
+                    v = q[k] - features[i, k]
+                    s += v * v
+                    if s > best:
+                        break
+                if s < best or (s == best and frames[i] < best_frame):
+                    best, best_frame = s, frames[i]
+                i = i + 1 if way == 0 else i - 1
     return best_frame

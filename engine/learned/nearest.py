@@ -79,7 +79,7 @@ def nearest_index(features: npt.ArrayLike, cells: int = CELLS, seed: int = 0) ->
         full = counts > 0
         centroids[full] = sums[full] / counts[full, None]
     cell = _assign(points, centroids)
-    order = np.argsort(cell, kind="stable")
+    order = np.lexsort((points[:, 0], cell))  # by cell, each cell's rows by their first column (nearest_frame)
     starts = np.searchsorted(cell[order], np.arange(k + 1)).astype(np.int64)
     dist = np.sqrt(((points - centroids[cell]) ** 2).sum(1))
     radii = np.zeros(k)

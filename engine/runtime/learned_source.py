@@ -57,6 +57,10 @@ MEMBER_RUN = 2
 # of a range the stepper could go on with (a search skipped, a long frame) has it extended there.
 REACH_MARGIN_S = 0.05
 CONTINUE_INTERVALS = 2  # search intervals of states a search that plays on steps past the next search
+# The stepper drifts the longer it plays on (it was trained on rollouts of a few seconds at most): a search
+# this many seconds after the last jump jumps to the projector's answer even where playing on costs less
+# (re-projects). 0 or less: no limit. The default is measured (docs/learned.md, "Play-on limit").
+PLAY_ON_LIMIT_S = 0.0
 _RANGE_NAMES: dict[int, tuple[str, ...]] = {}
 _NEW = object.__new__
 _RESULT_FIELDS = tuple(f.name for f in fields(SearchResult))
@@ -93,8 +97,12 @@ class LearnedSource:
     covers (later ones reach the next search: `reach`).
     """
 
-    def __init__(self, model: LearnedModel, db: MotionDatabase | None = None, horizon_s: float = 0.2) -> None:
+    def __init__(self, model: LearnedModel, db: MotionDatabase | None = None, horizon_s: float = 0.2,
+                 play_on_limit_s: float | None = None) -> None:
         self.model = model
+        # (None: the module's PLAY_ON_LIMIT_S, read here, so a benchmark can set it for every character)
+        self.play_on_limit_s = float(PLAY_ON_LIMIT_S if play_on_limit_s is None else play_on_limit_s)
+        self._jumped_at = 0.0  # the character's clock at the last jump (play_on_limit_s counts from there)
         header = model.header
         if db is not None:
             check_database(model, db)
@@ -288,8 +296,11 @@ class LearnedSource:
         projected = float(((xp - q) ** 2).sum())
         settings = request.settings
         continuing = float(((x_cur - q) ** 2).sum()) + float(settings.continuing_pose_bias)
+        clock = float(character.clock)
+        limit = self.play_on_limit_s
         jump = (not self._started or key != self._tags or (request.current_frame is None and not extended)
-                or projected < continuing - float(settings.selection_threshold))
+                or projected < continuing - float(settings.selection_threshold)
+                or (limit > 0.0 and clock - self._jumped_at >= limit - 1e-9))
         self._started, self._tags = True, key
         if not jump and self.anchored and self._book is not None:
             # Anchored: playing on restarts from the subset's codebook state nearest to the shown state (a
@@ -299,6 +310,8 @@ class LearnedSource:
             cur = np.concatenate([x_cur / arrays["x_scale"], (z_cur - arrays["z_mean"]) / arrays["z_scale"]])
             a = int(np.argmin(((states - cur) ** 2).sum(1)))
             xp, zp, jump = sx[a].astype(np.float32), sz[a], True
+        if jump:
+            self._jumped_at = clock
         if not jump:
             # Playing on: while the buffer holds the states the character can reach before the next search,
             # it stays as it is (the stepper's states do not depend on when they are stepped); else it is

@@ -35,6 +35,21 @@ def test_with_a_database_each_frame_reports_its_nearest_database_frame(random_mo
     assert out.db_frame == int(((demo_db.features - x) ** 2).sum(1).argmin())
 
 
+def test_every_frame_reports_its_nearest_database_frame_across_buffer_swaps(random_model, demo_db):
+    """report()'s answers carry over to the next buffer's continuation (the same states): still each shown
+    frame's nearest database frame (a full scan), frame after frame, swaps included."""
+    c = Character(demo_db, learned=random_model)
+    features = np.asarray(demo_db.features, dtype=np.float64)
+    swaps, buffer = 0, None
+    for k in range(180):
+        out = c.update(1 / 60, {"stick": (np.sin(k / 20), np.cos(k / 30))})
+        x = np.asarray(c._learned.x[c.data.frame(c.range_index, c.time)], dtype=np.float64)
+        assert out.db_frame == int(((features - x) ** 2).sum(1).argmin())
+        swaps += c.db is not buffer
+        buffer = c.db
+    assert swaps >= 10
+
+
 def test_a_subset_the_projector_was_not_trained_for_is_a_clear_error(random_model, demo_db):
     from engine.core.errors import StatematchError
 

@@ -59,8 +59,9 @@ REACH_MARGIN_S = 0.05
 CONTINUE_INTERVALS = 2  # search intervals of states a search that plays on steps past the next search
 # The stepper drifts the longer it plays on (it was trained on rollouts of a few seconds at most): a search
 # this many seconds after the last jump jumps to the projector's answer even where playing on costs less
-# (re-projects). 0 or less: no limit. The default is measured (docs/learned.md, "Play-on limit").
-PLAY_ON_LIMIT_S = 0.0
+# (re-projects). 0 or less: no limit. 1.5 s: the limit that kept skate within 1.2x of lookup's on all four
+# runs of benchmarks/learned_quality.py (docs/learned.md, "Play-on limit").
+PLAY_ON_LIMIT_S = 1.5
 _RANGE_NAMES: dict[int, tuple[str, ...]] = {}
 _NEW = object.__new__
 _RESULT_FIELDS = tuple(f.name for f in fields(SearchResult))
@@ -210,18 +211,35 @@ class LearnedSource:
             np.ascontiguousarray(y), len(self.roots), ranges, self.fps)
         playback = buffer_playback(rot, pos, rates, velocities, root_pos, root_yaw, ranges, bounds, self.fps,
                                    self.roots)
-        zeros3 = np.zeros((n, 3), dtype=np.float32)
-        db = MotionDatabase(
-            skeleton=self.skeleton, fps=self.fps, local_rotations=rot, local_positions=pos,
-            root_positions=root_pos.astype(np.float32), root_rotations=root_rot, root_velocities=zeros3,
-            root_angular_velocities=np.zeros(n, dtype=np.float32), contacts=contacts, features=x,
-            feature_mean=self.mean, feature_scale=self.scale, feature_layout=self.layout, ranges=ranges,
-            range_names=_range_names(len(ranges)), tag_names=(),
-            tag_bits=np.zeros(n, dtype=np.uint64), excluded=np.zeros(n, dtype=bool),
-            block_transition_in=np.zeros(n, dtype=bool), cost_bias=np.zeros(n, dtype=np.float32),
-            header=self._header)
+        blank = self._blank(n)
+        # MotionDatabase(...) with every field, its instance dict filled at once (this runs at every swap; the
+        # frozen dataclass's __init__ sets each of its 22 fields through object.__setattr__): the same record,
+        # with its range_of_frame made from the bounds.
+        db = _NEW(MotionDatabase)
+        db.__dict__.update({
+            "skeleton": self.skeleton, "fps": self.fps, "local_rotations": rot, "local_positions": pos,
+            "root_positions": root_pos.astype(np.float32), "root_rotations": root_rot,
+            "root_velocities": blank["zeros3"], "root_angular_velocities": blank["zeros"], "contacts": contacts,
+            "features": x, "feature_mean": self.mean, "feature_scale": self.scale, "feature_layout": self.layout,
+            "ranges": ranges, "range_names": _range_names(len(ranges)), "tag_names": (),
+            "tag_bits": blank["tag_bits"], "excluded": blank["false"], "block_transition_in": blank["false"],
+            "cost_bias": blank["zeros"], "header": self._header,
+            "_cache": {"range_of_frame": np.repeat(np.arange(len(bounds), dtype=np.int32),
+                                                   [b - a for a, b in bounds])}})
         db._cache[PLAYBACK_CACHE_KEY] = playback
         return db
+
+    def _blank(self, n: int) -> dict[str, np.ndarray]:
+        """The zero columns of an n-frame buffer (no tags, rules, bias or stored root velocity), made once per
+        length and shared by the buffers of that length (read-only)."""
+        blanks = self.__dict__.setdefault("_blanks", {})
+        found = blanks.get(n)
+        if found is None:
+            found = blanks[n] = {"zeros3": np.zeros((n, 3), dtype=np.float32), "zeros": np.zeros(n, dtype=np.float32),
+                                 "tag_bits": np.zeros(n, dtype=np.uint64), "false": np.zeros(n, dtype=bool)}
+            for array in found.values():
+                array.setflags(write=False)
+        return found
 
     def _install(self, character: Any, db: MotionDatabase) -> None:
         """Hand the character a new buffer to play (with its swing lift's foot-height table)."""

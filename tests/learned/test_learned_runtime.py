@@ -226,3 +226,28 @@ def test_a_player_reaching_the_end_of_an_unfinished_rollout_plays_on(random_mode
                 played_on += 1
                 assert c.range_index == 0 and int(source.db.ranges[0][1]) > 2  # extended from the shown state
     assert played_on > 0
+
+
+def _jump_gaps(model, db, limit, frames=900):
+    """Seconds between consecutive jumps of a learned character whose source re-projects after `limit`."""
+    from engine.runtime.character import Character
+
+    c = Character(db, learned=model)
+    c._learned.play_on_limit_s = limit
+    times, gaps = [], []
+    for k in range(frames):
+        out = c.update(1 / 60, {"stick": (0.2 * np.sin(k / 200), 0.6)})
+        if out.jumped:
+            times.append(c.clock)
+    return np.diff(times), c.settings.search_interval
+
+
+def test_the_play_on_limit_re_projects_a_stepper_that_played_on_that_long(random_model, demo_db):
+    """PLAY_ON_LIMIT_S: the first search `limit` seconds after the last jump jumps to the projector's answer,
+    so no stretch without a jump is longer than the limit and one search interval; without it, longer ones
+    happen on the same input."""
+    free, interval = _jump_gaps(random_model, demo_db, 0.0)
+    assert free.max() > 0.5 + interval + 1 / 60  # (the unlimited stepper plays on that long here)
+    gaps, _ = _jump_gaps(random_model, demo_db, 0.5)
+    assert gaps.max() <= 0.5 + interval + 1 / 60 + 1e-9
+    assert len(gaps) > len(free)

@@ -71,6 +71,34 @@ def test_a_buffers_playback_data_equals_the_constructors(random_model, demo_db):
             assert value == other, name
 
 
+def test_a_buffers_database_equals_the_constructors(random_model, demo_db):
+    """The buffer's MotionDatabase, its dict filled at once (shared read-only zero columns), is the record the
+    constructor makes, range_of_frame included."""
+    from dataclasses import fields
+
+    from engine.database.model import MotionDatabase
+    from engine.runtime.character import Character
+
+    c = Character(demo_db, learned=random_model)
+    for k in range(600):  # until a jump's buffer: the continuation and the jump's range
+        c.update(1 / 60, {"stick": (np.sin(k / 9), np.cos(k / 9))})
+        if c.db.num_ranges == 2:
+            break
+    db = c.db
+    assert db.num_ranges == 2
+    made = MotionDatabase(**{f.name: getattr(db, f.name) for f in fields(MotionDatabase) if f.name != "_cache"})
+    assert set(vars(db)) == set(vars(made))
+    for f in fields(MotionDatabase):
+        if f.name == "_cache":
+            continue
+        value, other = getattr(made, f.name), getattr(db, f.name)
+        if isinstance(value, np.ndarray):
+            assert np.array_equal(value, other) and value.dtype == other.dtype, f.name
+    ours = db.range_of_frame
+    db._cache.pop("range_of_frame")
+    assert np.array_equal(ours, db.range_of_frame) and ours.dtype == db.range_of_frame.dtype
+
+
 def test_non_finite_features_are_a_clear_model_error_not_the_last_range(random_model, demo_db):
     """A NaN feature vector is nearer to no frame (the index answers -1); the report must say the model broke,
     not index the database's ranges with -1 (which would report its last range)."""

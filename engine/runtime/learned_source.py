@@ -8,7 +8,8 @@ the character can play before the next search and CONTINUE_INTERVALS more (range
 search that plays on while the buffer still reaches the next search leaves it as it is) and, when the projector's answer for the query (in the
 active state's subset, snapped onto the model's subset codebook: a real frame of that subset) costs
 less than continuing, rolls that out too, as far as the next search (range 1, the jump target); anchored (`model.anchored()`), playing
-on restarts from the subset's codebook frame nearest to the shown state at every search. Under a tag
+on restarts from the subset's codebook frame nearest to the shown state at every search; a search
+PLAY_ON_LIMIT_S after the last jump jumps to the projector's answer (the stepper drifts). Under a tag
 query each rollout ends where its states leave the subset (two in a row whose nearest database frame,
 as the model's membership set tells it, lies outside), so the character searches there and jumps back
 in, as lookup does where a subset's run ends. The
@@ -59,8 +60,8 @@ REACH_MARGIN_S = 0.05
 CONTINUE_INTERVALS = 2  # search intervals of states a search that plays on steps past the next search
 # The stepper drifts the longer it plays on (it was trained on rollouts of a few seconds at most): a search
 # this many seconds after the last jump jumps to the projector's answer even where playing on costs less
-# (re-projects). 0 or less: no limit. 1.5 s: the limit that kept skate within 1.2x of lookup's on all four
-# runs of benchmarks/learned_quality.py (docs/learned.md, "Play-on limit").
+# (re-projects). 0 or less: no limit. 1.5 s: of the limits measured, the smallest worst skate against lookup's
+# over the four runs of benchmarks/learned_quality.py (1.20x, from 1.63x; docs/learned.md, "Play-on limit").
 PLAY_ON_LIMIT_S = 1.5
 _RANGE_NAMES: dict[int, tuple[str, ...]] = {}
 _NEW = object.__new__

@@ -8,7 +8,8 @@ the character can play before the next search and CONTINUE_INTERVALS more (range
 search that plays on while the buffer still reaches the next search leaves it as it is) and, when the projector's answer for the query (in the
 active state's subset, snapped onto the model's subset codebook: a real frame of that subset) costs
 less than continuing, rolls that out too, as far as the next search (range 1, the jump target); anchored (`model.anchored()`), playing
-on restarts from the subset's codebook frame nearest to the shown state at every search. Under a tag
+on restarts from the subset's codebook frame nearest to the shown state at every search; a search
+PLAY_ON_LIMIT_S after the last jump jumps to the projector's answer (the stepper drifts). Under a tag
 query each rollout ends where its states leave the subset (two in a row whose nearest database frame,
 as the model's membership set tells it, lies outside), so the character searches there and jumps back
 in, as lookup does where a subset's run ends. The
@@ -37,7 +38,7 @@ import numpy.typing as npt
 from engine.database.model import MotionDatabase
 from engine.database.store import layout_from_json
 from engine.learned.inference import decode_each, decode_rows, poses_from_rows, resume, rollout, subset_index
-from engine.learned.kernels import buffer_arrays, leg_chains, leg_heights, mlp_rows, nearest_labels
+from engine.learned.kernels import buffer_arrays, cell_radii, first_outside_run, leg_chains, leg_heights, mlp_rows
 from engine.learned.membership import RUNTIME_PROBE
 from engine.learned.model import LearnedModel, ModelError, check_database
 from engine.learned.nearest import cached_nearest_index
@@ -57,6 +58,11 @@ MEMBER_RUN = 2
 # of a range the stepper could go on with (a search skipped, a long frame) has it extended there.
 REACH_MARGIN_S = 0.05
 CONTINUE_INTERVALS = 2  # search intervals of states a search that plays on steps past the next search
+# The stepper drifts the longer it plays on (it was trained on rollouts of a few seconds at most): a search
+# this many seconds after the last jump jumps to the projector's answer even where playing on costs less
+# (re-projects). 0 or less: no limit. 1.5 s: of the limits measured, the smallest worst skate against lookup's
+# over the four runs of benchmarks/learned_quality.py (1.20x, from 1.63x; docs/learned.md, "Play-on limit").
+PLAY_ON_LIMIT_S = 1.5
 _RANGE_NAMES: dict[int, tuple[str, ...]] = {}
 _NEW = object.__new__
 _RESULT_FIELDS = tuple(f.name for f in fields(SearchResult))
@@ -93,8 +99,12 @@ class LearnedSource:
     covers (later ones reach the next search: `reach`).
     """
 
-    def __init__(self, model: LearnedModel, db: MotionDatabase | None = None, horizon_s: float = 0.2) -> None:
+    def __init__(self, model: LearnedModel, db: MotionDatabase | None = None, horizon_s: float = 0.2,
+                 play_on_limit_s: float | None = None) -> None:
         self.model = model
+        # (None: the module's PLAY_ON_LIMIT_S, read here, so a benchmark can set it for every character)
+        self.play_on_limit_s = float(PLAY_ON_LIMIT_S if play_on_limit_s is None else play_on_limit_s)
+        self._jumped_at = 0.0  # the character's clock at the last jump (play_on_limit_s counts from there)
         header = model.header
         if db is not None:
             check_database(model, db)
@@ -139,10 +149,13 @@ class LearnedSource:
         if "membership_features" in model.arrays:
             a = model.arrays
             d = a["membership_features"].shape[1]
-            self._members = (a["membership_features"], a["membership_labels"].astype(np.int64),
-                             a["membership_centroids"], a["membership_cell_starts"].astype(np.int64),
-                             a.get("membership_scale", np.ones(d, dtype=np.float32)),
-                             a.get("membership_offset", np.zeros(d, dtype=np.float32)))
+            codes, starts = a["membership_features"], a["membership_cell_starts"].astype(np.int64)
+            centroids = a["membership_centroids"]
+            scale = a.get("membership_scale", np.ones(d, dtype=np.float32))
+            offset = a.get("membership_offset", np.zeros(d, dtype=np.float32))
+            # (codes, labels, centroids, starts) and (scale, offset, the cells' radii): first_outside_run's
+            self._members = (codes, a["membership_labels"].astype(np.int64), centroids, starts)
+            self._member_bounds = (scale, offset, cell_radii(codes, starts, centroids, scale, offset))
         self._slot_books: dict[int, Any] = {}
         self._chains: dict[Any, Any] = {}
         self._rows: dict[int, F32] = {}
@@ -155,13 +168,17 @@ class LearnedSource:
         self.db = self._buffer([(xs, zs)], states)
         self._open = {0}
 
-    def _buffer(self, parts: list[tuple[Any, ...]], states: F32 | None = None) -> MotionDatabase:
+    def _buffer(self, parts: list[tuple[Any, ...]], states: F32 | None = None,
+                carried: tuple[int, int] | None = None) -> MotionDatabase:
         """A small database of the rolled-out states (one range per part) with its playback arrays.
 
         A part is (xs, zs) or (xs, zs, ys): ys, the pose vectors of its first len(ys) states, already
         decoded (the buffer's own, kept from an earlier search); the rest are decoded here, row by row.
-        states: the stepper's normalised states of the buffer's frames (a continuation resumes from them)."""
+        states: the stepper's normalised states of the buffer's frames (a continuation resumes from them).
+        carried (start, stop): the first part's states up to the current buffer's frame `stop` are its frames
+        from `start` on, so report()'s answers for them carry over (the same states: the same nearest frame)."""
         self.s = states
+        before = getattr(self, "_reported", None)
         x = np.concatenate([p[0] for p in parts])
         z = np.concatenate([p[1] for p in parts])
         known = [p[2] if len(p) > 2 else None for p in parts]
@@ -178,6 +195,10 @@ class LearnedSource:
         y = known[0] if len(known) == 1 else np.concatenate(known)
         self.x, self.z, self.y = x, z, y
         self._reported: dict[int, tuple[int, int, float]] = {}  # report()'s answers for this buffer's frames
+        if carried is not None and before and self.report_db is not None:  # (without one: buffer frames)
+            start, stop = carried
+            stop = min(stop, start + len(parts[0][0]))
+            self._reported = {f - start: found for f, found in before.items() if start <= f < stop}
         n = len(x)
         bounds, at = [], 0
         for p in parts:
@@ -191,18 +212,35 @@ class LearnedSource:
             np.ascontiguousarray(y), len(self.roots), ranges, self.fps)
         playback = buffer_playback(rot, pos, rates, velocities, root_pos, root_yaw, ranges, bounds, self.fps,
                                    self.roots)
-        zeros3 = np.zeros((n, 3), dtype=np.float32)
-        db = MotionDatabase(
-            skeleton=self.skeleton, fps=self.fps, local_rotations=rot, local_positions=pos,
-            root_positions=root_pos.astype(np.float32), root_rotations=root_rot, root_velocities=zeros3,
-            root_angular_velocities=np.zeros(n, dtype=np.float32), contacts=contacts, features=x,
-            feature_mean=self.mean, feature_scale=self.scale, feature_layout=self.layout, ranges=ranges,
-            range_names=_range_names(len(ranges)), tag_names=(),
-            tag_bits=np.zeros(n, dtype=np.uint64), excluded=np.zeros(n, dtype=bool),
-            block_transition_in=np.zeros(n, dtype=bool), cost_bias=np.zeros(n, dtype=np.float32),
-            header=self._header)
+        blank = self._blank(n)
+        # MotionDatabase(...) with every field, its instance dict filled at once (this runs at every swap; the
+        # frozen dataclass's __init__ sets each of its 22 fields through object.__setattr__): the same record,
+        # with its range_of_frame made from the bounds.
+        db = _NEW(MotionDatabase)
+        db.__dict__.update({
+            "skeleton": self.skeleton, "fps": self.fps, "local_rotations": rot, "local_positions": pos,
+            "root_positions": root_pos.astype(np.float32), "root_rotations": root_rot,
+            "root_velocities": blank["zeros3"], "root_angular_velocities": blank["zeros"], "contacts": contacts,
+            "features": x, "feature_mean": self.mean, "feature_scale": self.scale, "feature_layout": self.layout,
+            "ranges": ranges, "range_names": _range_names(len(ranges)), "tag_names": (),
+            "tag_bits": blank["tag_bits"], "excluded": blank["false"], "block_transition_in": blank["false"],
+            "cost_bias": blank["zeros"], "header": self._header,
+            "_cache": {"range_of_frame": np.repeat(np.arange(len(bounds), dtype=np.int32),
+                                                   [b - a for a, b in bounds])}})
         db._cache[PLAYBACK_CACHE_KEY] = playback
         return db
+
+    def _blank(self, n: int) -> dict[str, np.ndarray]:
+        """The zero columns of an n-frame buffer (no tags, rules, bias or stored root velocity), made once per
+        length and shared by the buffers of that length (read-only)."""
+        blanks = self.__dict__.setdefault("_blanks", {})
+        found = blanks.get(n)
+        if found is None:
+            found = blanks[n] = {"zeros3": np.zeros((n, 3), dtype=np.float32), "zeros": np.zeros(n, dtype=np.float32),
+                                 "tag_bits": np.zeros(n, dtype=np.uint64), "false": np.zeros(n, dtype=bool)}
+            for array in found.values():
+                array.setflags(write=False)
+        return found
 
     def _install(self, character: Any, db: MotionDatabase) -> None:
         """Hand the character a new buffer to play (with its swing lift's foot-height table)."""
@@ -277,8 +315,11 @@ class LearnedSource:
         projected = float(((xp - q) ** 2).sum())
         settings = request.settings
         continuing = float(((x_cur - q) ** 2).sum()) + float(settings.continuing_pose_bias)
+        clock = float(character.clock)
+        limit = self.play_on_limit_s
         jump = (not self._started or key != self._tags or (request.current_frame is None and not extended)
-                or projected < continuing - float(settings.selection_threshold))
+                or projected < continuing - float(settings.selection_threshold)
+                or (limit > 0.0 and clock - self._jumped_at >= limit - 1e-9))
         self._started, self._tags = True, key
         if not jump and self.anchored and self._book is not None:
             # Anchored: playing on restarts from the subset's codebook state nearest to the shown state (a
@@ -288,6 +329,8 @@ class LearnedSource:
             cur = np.concatenate([x_cur / arrays["x_scale"], (z_cur - arrays["z_mean"]) / arrays["z_scale"]])
             a = int(np.argmin(((states - cur) ** 2).sum(1)))
             xp, zp, jump = sx[a].astype(np.float32), sz[a], True
+        if jump:
+            self._jumped_at = clock
         if not jump:
             # Playing on: while the buffer holds the states the character can reach before the next search,
             # it stays as it is (the stepper's states do not depend on when they are stepped); else it is
@@ -310,7 +353,7 @@ class LearnedSource:
             if n == reach:
                 open_ = {1}
         self._open = open_
-        self._install(character, self._buffer(parts, states))
+        self._install(character, self._buffer(parts, states, (shown, stop)))
         character.range_index, character.time = 0, frac
         frame = len(parts[0][0]) if jump else 0  # range 1 starts where range 0 ends
         return make_result(
@@ -364,15 +407,11 @@ class LearnedSource:
         frame without a tag query or a membership set."""
         if self._members is None or not self.model.subsets[slot] or len(xs) <= keep:
             return len(xs)
-        members, labels, centroids, starts, scale, offset = self._members
-        found = nearest_labels(np.ascontiguousarray(xs[1:], dtype=np.float32), members, labels, centroids,
-                               starts, RUNTIME_PROBE, scale, offset)
-        out = (found & (1 << slot)) == 0
-        run = self._member_run
-        if run > 1:  # only where the state stays out: a frame flickering out alone does not count
-            out = np.convolve(out, np.ones(run), "full")[run - 1:] >= run
-        first = np.flatnonzero(out)
-        return max(keep, int(first[0]) + 1) if len(first) else len(xs)
+        # (compiled: the states looked up one by one, stopping at the run's end; only where the state stays
+        # out: with membership_run > 1 a frame flickering out alone does not count)
+        first = first_outside_run(np.ascontiguousarray(xs[1:], dtype=np.float32), *self._members, RUNTIME_PROBE,
+                                  *self._member_bounds, 1 << slot, self._member_run)
+        return max(keep, first + 1) if first >= 0 else len(xs)
 
     def report(self, frame: int) -> tuple[int, int, float]:
         """(db_frame, range, time) an output frame reports: the database frame nearest to the buffer

@@ -5,8 +5,9 @@ planted foot would slide. While a foot is in contact its place on the ground is 
 height follows the animation); the leg's upper and lower bones are turned so the ankle reaches it and
 the foot keeps its animated orientation (and, optionally, its heading). A lock holds for the whole
 contact: out of reach, a soft-reach IK lets the foot trail rather than snap the knee; only a lock left
-`unlock_distance` behind lets go early. When contact ends (or then) the remaining offset decays
-with a critically damped spring, so releasing is smooth. One function per frame, arrays in world space."""
+`unlock_distance` behind lets go early, and returns to the animated foot before it is locked again. When
+contact ends (or then) the remaining offset decays with a critically damped spring, so releasing is smooth.
+One function per frame, arrays in world space."""
 
 from __future__ import annotations
 
@@ -71,11 +72,17 @@ class FootLockSettings:
     # spring of a release whose offset (the lock left behind the animated foot, up to `unlock_distance`: a
     # median 0.2 m on Bandai, mostly after jumps during the contact) and velocity would start it faster is
     # slowed for that release (its rate lowered so y (2|v| + y|x|) <= this); small releases keep
-    # `release_halflife`. 25 gives Bandai / LaFAN1 (14 scenarios, fixed steps) acc p99 ratio 1.169 -> 1.145 /
-    # 1.009 -> 1.007, but off by default: a foot let go for distance while its label holds is re-locked and
-    # re-released every frame (a7db436's lock), and the slower return lets it hover up to 1.7 m behind
-    # (tests/runtime/test_warp.py). 0: off. docs/quality.md, sixth pass.
-    release_accel: float = 0.0
+    # `release_halflife`. With `relock_distance` 0.05, Bandai / LaFAN1 (14 scenarios, fixed steps, same clips)
+    # 0 / 25 / 30 / 35 give acc p99 ratio 1.158 / 1.132 / 1.134 / 1.137 and 0.976 / 0.969 / 0.972 / -, skid p95
+    # 2.81 / 2.93 / 2.83 / 2.82 and 0.548 / 0.599 (over raw, 0.554) / 0.543 / - m/s. 0: off. docs/quality.md,
+    # seventh pass.
+    release_accel: float = 30.0
+    # m: a foot let go for being `unlock_distance` behind while its contact holds returns toward the animated
+    # foot and is not locked again until its release offset is within this (then it plants where it is shown);
+    # inf: locked again at once where shown, it was let go again in the same frame, every frame, and hovered
+    # behind with the leg at full reach (a7db436). Bandai (release_accel 25): 0.05 / 0.2 / 0.75 give acc p99
+    # 1.132 / 1.130 / 1.129, skate 11.51 / 11.52 / 11.69 cm/s; 0.75 re-plants a foot up to that far behind.
+    relock_distance: float = 0.05
     # A foot lets go of its lock at the lock's own velocity (the toe pivot rolling the ankle, the followed
     # height rising at heel-off) and eases into the animation from there; off, it leaves from rest: its
     # velocity stops dead the frame it is released, then springs after the animated foot.
@@ -144,7 +151,8 @@ _GLIDE = 24  # (2) the lock's own ground velocity (x, z) while a caught foot com
 _LOCK_VELOCITY = 26  # (3) the lock's own velocity last frame (toe pivot, glide, followed height)
 _LOCK_LAST = 29  # (3) the lock's position last frame (NaN while not locked)
 _RELEASE_RATE = 32  # the release offset's own spring rate (0: the settings' release_halflife)
-_STATE_WIDTH = 33
+_RETURNING = 33  # 1.0 while a foot let go for distance (its contact still on) returns to the animation
+_STATE_WIDTH = 34
 
 
 @dataclass
@@ -153,7 +161,8 @@ class FootLockState:
     velocity, the animated foot position of the previous frame (for its velocity at release); the held
     heading, the heading offset and its rate after release, the previous animated heading; the toe
     pivot's last ankle-to-toe vector; the last toe position and ground speeds (kinematic contacts); the
-    glide of a lock caught while moving; the release spring's own rate (`release_accel`). The named properties are views of `data` (`locked` a copy)."""
+    glide of a lock caught while moving; the release spring's own rate (`release_accel`); whether a foot let
+go for distance is still returning (`relock_distance`). The named properties are views of `data` (`locked` a copy)."""
 
     data: FloatArray  # (K, _STATE_WIDTH) float64
 
@@ -335,7 +344,7 @@ def _lock_legs(parents, rotations, positions, legs, contacts, state, heights, pa
     kin_contact, kin_height, kin_speed, pivot_lift = params[8] != 0.0, params[9], params[10], params[11]
     kin_toe, kin_slowing, glide_decay, release_moving = params[12] != 0.0, params[13] != 0.0, params[14], \
         params[15] != 0.0
-    engage_decel, release_accel = params[16], params[17]
+    engage_decel, release_accel, relock_distance = params[16], params[17], params[18]
     hy = 0.0
     for k in range(legs.shape[0]):
         rate = state[k, _RELEASE_RATE] if state[k, _RELEASE_RATE] > 0.0 else y
@@ -386,7 +395,14 @@ def _lock_legs(parents, rotations, positions, legs, contacts, state, heights, pa
                 contact = low and (slow or (kin_slowing and locked))
         state[k, _PREVIOUS_SPEED], state[k, _PREVIOUS_SPEED + 1] = ankle_speed, toe_speed
         just_locked = False
-        if contact and not locked and moving <= engage_speed:
+        if not contact:
+            state[k, _RETURNING] = 0.0
+        elif state[k, _RETURNING] != 0.0 and _norm((state[k, _OFFSET], state[k, _OFFSET + 1],
+                                                    state[k, _OFFSET + 2])) <= relock_distance:
+            state[k, _RETURNING] = 0.0
+        # A foot let go for distance returns first: locked again at once where it is shown, it would be let go
+        # again in the same frame (still that far), every frame, and hover behind the animated foot.
+        if contact and not locked and moving <= engage_speed and state[k, _RETURNING] == 0.0:
             state[k, _LOCKED] = 1.0
             locked = True
             just_locked = True
@@ -413,6 +429,7 @@ def _lock_legs(parents, rotations, positions, legs, contacts, state, heights, pa
             here = (state[k, _POSITION], state[k, _POSITION + 1], state[k, _POSITION + 2])
             if not contact or _norm(_sub(here, animated)) > unlock_distance:
                 state[k, _LOCKED] = 0.0
+                state[k, _RETURNING] = 1.0 if contact else 0.0
                 locked = False
                 # The offset starts at the lock's own velocity less the animated foot's, so the shown foot
                 # leaves the lock at the velocity it had (release_moving; else from rest), not with a jolt.
@@ -507,7 +524,7 @@ def _params(settings: FootLockSettings, dt: float) -> FloatArray:
                      settings.kinematic_contact, settings.kinematic_height, settings.kinematic_speed,
                      settings.pivot_lift if settings.toe_pivot else 0.0, settings.kinematic_toe,
                      settings.kinematic_slowing, glide_decay, settings.release_moving, settings.engage_decel,
-                     settings.release_accel],
+                     settings.release_accel, settings.relock_distance],
                     dtype=np.float64)
 
 

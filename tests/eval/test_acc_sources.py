@@ -17,6 +17,7 @@ from engine.eval.quality import pose_positions
 from engine.eval.runner import run_scenario, steps
 from engine.eval.scenario import ScriptedInput, load_scenario
 from engine.runtime.engine import Engine
+from engine.runtime.footlock import FootLockSettings
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -27,6 +28,20 @@ def demo(tmp_path_factory):
     scenario = load_scenario(REPO / "graphs" / "scenarios" / "zigzag.yaml")
     dts = steps(6.0, scenario.fps)
     record = run_scenario(engine.spawn().character, ScriptedInput(scenario), dts, engine.db)
+    return engine.db, record
+
+
+@pytest.fixture(scope="module")
+def calm_demo(tmp_path_factory):
+    """The same run with the foot lock off: the zigzag script drags the demo graph's idle at up to 4 m/s, so
+    with the lock on each foot is let go for distance and returns on a slow spring whose tail stays above
+    this run's tiny threshold (the idle's own p99, 0.06 m/s²) between jumps; unlocked, the feet follow the
+    idle and have the calm frames the jolt below needs."""
+    engine = Engine.load(DATA_DIR / "demo" / "graph.yaml", cache_dir=tmp_path_factory.mktemp("demo-cache"))
+    settings = dataclasses.replace(engine.settings, foot_lock=FootLockSettings(enabled=False))
+    engine = Engine(engine.graph, engine.db, settings)
+    scenario = load_scenario(REPO / "graphs" / "scenarios" / "zigzag.yaml")
+    record = run_scenario(engine.spawn().character, ScriptedInput(scenario), steps(6.0, scenario.fps), engine.db)
     return engine.db, record
 
 
@@ -52,10 +67,10 @@ def test_shares_add_up_and_count_the_joint_frames_above(demo):
     assert record.jumped.any() and out["by_jump"]["jump"]["base"] > 0.0
 
 
-def test_a_jolt_on_one_joint_lands_in_its_group(demo):
+def test_a_jolt_on_one_joint_lands_in_its_group(calm_demo):
     """A 20 cm jolt of the first foot's local position on one frame between jumps: only foot joint-frames
     above the threshold are added, and no jump-frame ones."""
-    db, record = demo
+    db, record = calm_demo
     before = acceleration_sources(record, db)
     foot = foot_joints(db)[0][0]
     below = set(foot_joints(db)[0]) | {j for j in range(db.skeleton.num_joints) if db.skeleton.parents[j] == foot}

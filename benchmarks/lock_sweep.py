@@ -1,0 +1,88 @@
+"""Motion-matching quality under other foot-lock settings, without editing any default (docs/quality.md,
+"Acceleration, seventh pass"): the `statematch eval` means of the mm and raw columns, the baseline left out.
+
+    python benchmarks/lock_sweep.py --database /work/stores/bandai.npz --scenarios graphs/scenarios \
+        --set '{"release_accel": 25}' [--set '{...}' ...] [--json OUT]
+
+Each `--set` is a JSON object of FootLockSettings fields (one sweep row each; an empty object is the shipped
+defaults; "inf" as a string stands for infinity); `--character '{"time_warp": 0.15}'` sets other
+CharacterSettings fields for every row. The foot lock only turns legs, so every row plays the same
+clips. Rows as benchmarks/jump_sweep.py's: skate (÷ raw), skid p95 (raw), acceleration p99 ratio, direction,
+jumps/s, tracking, heading and speed response, tags.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from jump_sweep import KEYS  # noqa: E402
+
+from engine.database.store import load_database  # noqa: E402
+from engine.eval.runner import compute_metrics, run_scenario, steps  # noqa: E402
+from engine.eval.scenario import ScriptedInput, load_scenario  # noqa: E402
+from engine.runtime.character import Character  # noqa: E402
+from engine.runtime.footlock import FootLockSettings  # noqa: E402
+from engine.runtime.intent import IntentSettings  # noqa: E402
+from engine.runtime.settings import CharacterSettings  # noqa: E402
+
+
+def lock_means(db: Any, paths: list[Path], foot_lock: FootLockSettings, **character: Any) -> dict[str, Any]:
+    """Mean of each metric over the scenarios (fixed steps, as `statematch eval`) with `foot_lock` (and the
+    CharacterSettings fields `character`); under "scenarios", each scenario's own figures."""
+    settings = replace(CharacterSettings(intent=IntentSettings.from_database(db)), foot_lock=foot_lock, **character)
+    runs = []
+    for path in paths:
+        scenario = load_scenario(path)
+        record = run_scenario(Character(db, settings=settings), ScriptedInput(scenario),
+                              steps(scenario.duration, scenario.fps), db)
+        runs.append(compute_metrics(record, db))
+        runs[-1]["scenario"] = scenario.name
+    out: dict[str, Any] = {}
+    for key in KEYS:
+        xs = [r[key] for r in runs if r.get(key) is not None]
+        out[key] = float(np.mean(xs)) if xs else float("nan")
+    out["skate_ratio"] = out["foot_skate_cm_s"] / out["raw_foot_skate_cm_s"]
+    out["scenarios"] = {r["scenario"]: {k: r.get(k) for k in KEYS} for r in runs}
+    return out
+
+
+def _settings(text: str) -> FootLockSettings:
+    fields = {k: (float(v) if v in ("inf", "-inf") else v) for k, v in json.loads(text).items()}
+    return replace(FootLockSettings(), **fields)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--database", required=True)
+    parser.add_argument("--scenarios", default="graphs/scenarios", help="a folder of scenarios or one file")
+    parser.add_argument("--set", action="append", default=None, help="JSON object of FootLockSettings fields")
+    parser.add_argument("--character", default="{}",
+                        help="JSON object of other CharacterSettings fields for every row (e.g. time_warp)")
+    parser.add_argument("--json", default=None)
+    args = parser.parse_args()
+    db = load_database(args.database)
+    root = Path(args.scenarios)
+    paths = sorted(root.glob("*.yaml")) if root.is_dir() else [root]
+    results = {}
+    for text in args.set or ["{}"]:
+        row = results[text] = lock_means(db, paths, _settings(text), **json.loads(args.character))
+        print(f"{text}: skate {row['skate_ratio']:.3f}x ({row['foot_skate_cm_s']:.2f}/{row['raw_foot_skate_cm_s']:.2f})"
+              f" skid {row['touchdown_skid_m_s']:.3f} (raw {row['raw_touchdown_skid_m_s']:.3f})"
+              f" acc {row['acc_p99_ratio']:.3f} dir {row['direction_compliance']:.1f} jumps {row['jumps_per_s']:.2f}"
+              f" track {row['tracking_error_m']:.3f} heading {row['heading_response_s']:.3f}"
+              f" speed {row['speed_response_s']:.3f} tags {row['tag_compliance']:.1f}", flush=True)
+    if args.json:
+        Path(args.json).write_text(json.dumps(results, indent=1))
+
+
+if __name__ == "__main__":
+    main()

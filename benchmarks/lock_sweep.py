@@ -39,19 +39,16 @@ def lock_means(db: Any, paths: list[Path], foot_lock: FootLockSettings, **charac
     """Mean of each metric over the scenarios (fixed steps, as `statematch eval`) with `foot_lock` (and the
     CharacterSettings fields `character`); under "scenarios", each scenario's own figures."""
     settings = replace(CharacterSettings(intent=IntentSettings.from_database(db)), foot_lock=foot_lock, **character)
-    runs = []
+    runs = {}
     for path in paths:
         scenario = load_scenario(path)
         record = run_scenario(Character(db, settings=settings), ScriptedInput(scenario),
                               steps(scenario.duration, scenario.fps), db)
-        runs.append(compute_metrics(record, db))
-        runs[-1]["scenario"] = scenario.name
-    out: dict[str, Any] = {}
-    for key in KEYS:
-        xs = [r[key] for r in runs if r.get(key) is not None]
-        out[key] = float(np.mean(xs)) if xs else float("nan")
+        runs[scenario.name] = {k: compute_metrics(record, db).get(k) for k in KEYS}
+    out: dict[str, Any] = {key: float(np.mean([r[key] for r in runs.values() if r[key] is not None] or [np.nan]))
+                           for key in KEYS}
     out["skate_ratio"] = out["foot_skate_cm_s"] / out["raw_foot_skate_cm_s"]
-    out["scenarios"] = {r["scenario"]: {k: r.get(k) for k in KEYS} for r in runs}
+    out["scenarios"] = runs
     return out
 
 
@@ -75,11 +72,7 @@ def main() -> None:
     results = {}
     for text in args.set or ["{}"]:
         row = results[text] = lock_means(db, paths, _settings(text), **json.loads(args.character))
-        print(f"{text}: skate {row['skate_ratio']:.3f}x ({row['foot_skate_cm_s']:.2f}/{row['raw_foot_skate_cm_s']:.2f})"
-              f" skid {row['touchdown_skid_m_s']:.3f} (raw {row['raw_touchdown_skid_m_s']:.3f})"
-              f" acc {row['acc_p99_ratio']:.3f} dir {row['direction_compliance']:.1f} jumps {row['jumps_per_s']:.2f}"
-              f" track {row['tracking_error_m']:.3f} heading {row['heading_response_s']:.3f}"
-              f" speed {row['speed_response_s']:.3f} tags {row['tag_compliance']:.1f}", flush=True)
+        print(f"{text}: skate ÷ raw {row['skate_ratio']:.3f}, " + ", ".join(f"{k} {row[k]:.3f}" for k in KEYS), flush=True)
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=1))
 

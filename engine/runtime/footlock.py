@@ -47,7 +47,8 @@ class FootLockSettings:
     soft_reach: float = 0.93
     # Hold a planted foot's heading too (ankle-to-toe direction on the ground), so blends and the turn
     # toward the simulation do not swing the toes round the locked ankle; past max_twist rad from the
-    # animated heading the held heading turns along (the foot pivots on its ankle, it is not let go).
+    # animated heading the held heading turns along (the foot pivots on its ankle, it is not let go). The heading
+    # is read only while the foot is pitched under 60° (a toe-off's short ground vector keeps the last one).
     hold_heading: bool = True
     max_twist: float = math.pi / 4
     # m/s: a foot that lands (or is blended) faster than this is not locked until it slows down, so the
@@ -365,7 +366,11 @@ def _lock_legs(parents, rotations, positions, legs, contacts, state, heights, pa
         if legs[k, 3] >= 2:
             t = legs[k, 5]
             dx, dz = positions[t, 0] - animated[0], positions[t, 2] - animated[2]
-            if math.hypot(dx, dz) >= 1e-3:  # a foot standing upright keeps its last heading
+            ground = math.hypot(dx, dz)
+            # A foot pitched more than 60° (its ankle-to-toe vector's ground share under a half: at toe-off)
+            # keeps its last heading: the short vector's direction swings by radians a frame, and a release
+            # there handed that swing to the heading spring (the toes spun round the ankle).
+            if ground >= 1e-3 and ground >= 0.5 * math.hypot(ground, positions[t, 1] - animated[1]):
                 heading = math.atan2(dx, dz)
         state[k, _PREVIOUS_HEADING] = heading
         foot_velocity = (0.0, 0.0, 0.0)

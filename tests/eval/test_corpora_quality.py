@@ -40,10 +40,11 @@ MEASURED = {
     # direction, sixth pass") since; before it Bandai 0.946 / 1.168 / 2.80 / 3.30 / 87.91 / 2.57 / 0.483, LaFAN1
     # 1.159 / 1.010 / 0.539 / 0.554 / 96.39 / 1.86 / 0.483.
     # The release at a bounded acceleration (release_accel 30) with a distance release returning before it
-    # locks again (relock_distance 0.05; docs/quality.md, seventh pass) since; before them Bandai 0.870 / 1.157 /
-    # 2.88, LaFAN1 1.056 / 0.976 / 0.548 (skate, acc, skid; the rest unchanged: same clips).
-    "bandai": dict(skate_ratio=0.882, acc=1.134, skid=2.83, raw_skid=3.34, direction=88.50, jumps=2.50, heading=0.450),
-    "lafan1": dict(skate_ratio=1.058, acc=0.972, skid=0.543, raw_skid=0.554, direction=96.11, jumps=1.83, heading=0.448),
+    # locks again (relock_distance 0.05) and the heading of a foot pitched over 60° left alone (toe-off;
+    # docs/quality.md, seventh pass) since; before them Bandai 0.870 / 1.157 / 2.88, LaFAN1 1.056 / 0.976 /
+    # 0.548 (skate, acc, skid; the rest unchanged: same clips).
+    "bandai": dict(skate_ratio=0.876, acc=1.135, skid=2.89, raw_skid=3.34, direction=88.50, jumps=2.50, heading=0.450),
+    "lafan1": dict(skate_ratio=1.071, acc=0.971, skid=0.546, raw_skid=0.554, direction=96.11, jumps=1.83, heading=0.448),
     # Held out: the schema is Bandai's, never chosen here, and no runtime setting was chosen on it. Against
     # the default schema it complies less (94.0 % against 95.2 %) and jumps less. Calmer jumps, measured here
     # only after they were chosen: 4.75 -> 3.67 jumps/s (skate 0.581, acc 1.342, skid 1.60 before). The
@@ -53,8 +54,9 @@ MEASURED = {
     # follow, chosen on Bandai and LaFAN1 (the held-out style seen on two scenarios while diagnosing): skate 0.627 ->
     # 0.734, acc 1.390 -> 1.360, skid 1.69 -> 1.69, direction 95.49 -> 95.55, jumps 3.26 -> 3.08, heading 0.610 -> 0.466.
     # The bounded release and the return before re-locking, chosen on Bandai and LaFAN1 and measured here once:
-    # skate 0.734 -> 0.771, acc 1.360 -> 1.364, skid 1.69 -> 1.57.
-    "bandai-heldout": dict(skate_ratio=0.771, acc=1.364, skid=1.57, raw_skid=2.04, direction=95.55, jumps=3.08,
+    # skate 0.734 -> 0.771, acc 1.360 -> 1.364, skid 1.69 -> 1.57; then the toe-off heading (found on this
+    # style's straight_run, checked on Bandai and LaFAN1): skate 0.771 -> 0.721, acc 1.364 -> 1.303, skid 1.57 -> 1.73.
+    "bandai-heldout": dict(skate_ratio=0.721, acc=1.303, skid=1.73, raw_skid=2.04, direction=95.55, jumps=3.08,
                            heading=0.466),
 }
 CORPORA = list(MEASURED)

@@ -88,6 +88,8 @@ FOOT_LOCK: dict[str, Rule] = {
     "engage_halflife": number(0.0, note="s of a moving lock's glide to rest; 0 stops it at once"),
     "engage_decel": number(0.0, note="m/s² of a moving lock's glide to rest; 0 = use engage_halflife"),
     "release_accel": number(0.0, note="m/s² bound on a release's start; 0 = off"),
+    "relock_distance": number(0.0, lo_open=True, inf_ok=True,
+                              note="m a foot let go for distance must come back within before it locks again"),
     "release_moving": flag(),
     "follow_height": flag(),
     "kinematic_contact": flag(),

@@ -86,6 +86,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--stepper-pose-weight", type=float, default=_RECIPE.stepper_pose_weight,
                         help="stepper loss weight on its states' decompressed poses (pose vector and the feet's "
                              "world-space velocity; default %(default)s; 0: states only, the loss of earlier versions)")
+    parser.add_argument("--stepper-skate-weight", type=float, default=_RECIPE.stepper_skate_weight,
+                        help="stepper loss weight on its decoded rollouts' own skate: each foot joint's horizontal "
+                             "world speed, height-weighted near the ground as the output-only skate (default %(default)s; 0: off)")
+    parser.add_argument("--stepper-free-frames", type=int, default=_RECIPE.stepper_free_frames,
+                        help="frames the rollouts judged by --stepper-skate-weight run on past --stepper-window, with "
+                             "no true frame to compare (default %(default)s)")
+    parser.add_argument("--stepper-noise", type=float, default=_RECIPE.stepper_noise,
+                        help="std of the noise added to each training rollout's first state, in the stepper's "
+                             "normalised units (default %(default)s; 0: rollouts start on the data)")
+    parser.add_argument("--stepper-clip", type=float, default=_RECIPE.stepper_clip,
+                        help="clip the stepper's gradient norm to this (default %(default)s; 0: no clip)")
     parser.add_argument("--stepper-window", type=int, default=_RECIPE.stepper_window,
                         help="frames of each rollout the stepper is trained on (default %(default)s)")
     parser.add_argument("--stepper-window-from", type=int, default=_RECIPE.stepper_window_from,
@@ -141,11 +152,15 @@ def run(args: argparse.Namespace) -> int:
         raise StatematchError(f"--codebook must be 0 or more, got {args.codebook}", hint="e.g. --codebook 512")
     for option, weight in (("--world-velocity-weight", args.world_velocity_weight),
                            ("--planted-foot-weight", args.planted_foot_weight),
-                           ("--stepper-pose-weight", args.stepper_pose_weight)):
+                           ("--stepper-pose-weight", args.stepper_pose_weight),
+                           ("--stepper-skate-weight", args.stepper_skate_weight),
+                           ("--stepper-noise", args.stepper_noise), ("--stepper-clip", args.stepper_clip)):
         if not (math.isfinite(weight) and weight >= 0.0):
             raise StatematchError(f"{option} must be a finite number, 0 or more, got {weight}", hint=f"e.g. {option} 1.0")
     if args.membership_probes < 0:
         raise StatematchError(f"--membership-probes must be 0 or more, got {args.membership_probes}")
+    if args.stepper_free_frames < 0:
+        raise StatematchError(f"--stepper-free-frames must be 0 or more, got {args.stepper_free_frames}", hint="e.g. 40")
     if args.stepper_window < 2:
         raise StatematchError(f"--stepper-window must be at least 2, got {args.stepper_window}", hint="e.g. 20")
     if args.stepper_window_from != 0 and not 2 <= args.stepper_window_from <= args.stepper_window:
@@ -187,7 +202,9 @@ def run(args: argparse.Namespace) -> int:
         membership_error=args.membership_error, world_velocity_weight=args.world_velocity_weight,
         planted_foot_weight=args.planted_foot_weight,
         stepper_pose_weight=args.stepper_pose_weight, stepper_window=args.stepper_window,
-        stepper_window_from=args.stepper_window_from,
+        stepper_window_from=args.stepper_window_from, stepper_skate_weight=args.stepper_skate_weight,
+        stepper_noise=args.stepper_noise, stepper_clip=args.stepper_clip,
+        stepper_free_frames=args.stepper_free_frames,
         membership_probes=args.membership_probes)
     print(f"learn: {db.num_frames} frames, {db.num_features} features, {db.skeleton.num_joints} joints; "
           f"latent {args.latent}, width {args.width}, {len(queries)} subset(s); stages {' '.join(args.stages)}, "

@@ -40,6 +40,8 @@ STAGES = ("decompressor", "stepper", "projector")
 UNCAPPED = 1_000_000  # the iteration "cap" of a stage that only has a time budget
 DEFAULT_ITERATIONS = {"decompressor": 3000, "stepper": 1500, "projector": 1500}
 """The recipe's iteration cap per stage (docs/learned.md): with a seed, training is bit-reproducible."""
+SKATE_HEIGHT = 0.025  # m: the output-only skate's H (engine.eval.output_metrics), for the stepper's skate term
+SKATE_GROUND_QUANTILE = 0.05  # a joint's ground: this quantile of its heights (the output-only skate's 5th percentile)
 DEFAULT_BUDGET_S = 600.0
 """Seconds per stage: a safety stop behind the caps (on a quiet CPU they bind well before it)."""
 
@@ -74,6 +76,10 @@ class LearnSettings:
     stepper_window: int = 20
     stepper_window_from: int = 0  # >= 2: the training rollouts grow from this many frames to stepper_window
     stepper_pose_weight: float = 1.0  # stepper: L1 through the decompressor (pose vector, feet's world velocity)
+    stepper_skate_weight: float = 0.0  # stepper: the decoded rollouts' height-weighted foot speed near the ground (m/s)
+    stepper_free_frames: int = 0  # stepper: frames its rollouts run on past the window, judged by the skate term only
+    stepper_noise: float = 0.0  # stepper: std of the noise added to each rollout's first state (normalised units)
+    stepper_clip: float = 0.0  # stepper: gradient norm clip (0: none)
     world_velocity_weight: float = 1.0  # decompressor: L1 on joints' world velocities (m/s), the feet again
     planted_foot_weight: float = 4.0  # decompressor: L1 on the feet's world velocity where the data's foot is planted
     subsets: tuple[str, ...] = ("",)
@@ -218,8 +224,10 @@ class _Stage:
         self.log = log
         self.curve: list[tuple[int, float, float]] = []
 
-    def run(self, torch: Any, params: list[Any], lr: float, one: Callable[[float], Any]) -> StageReport:
-        """`one(progress)`: one iteration's loss, progress 0..1 through the stage (its cap, or else its budget)."""
+    def run(self, torch: Any, params: list[Any], lr: float, one: Callable[[float], Any],
+            clip: float = 0.0) -> StageReport:
+        """`one(progress)`: one iteration's loss, progress 0..1 through the stage (its cap, or else its budget);
+        `clip` > 0: the gradient's norm is clipped to it (long rollouts' gradients can spike)."""
         opt = torch.optim.AdamW(params, lr=lr, amsgrad=True, weight_decay=0.001)
         start = time.perf_counter()
         next_log = self.every
@@ -235,6 +243,8 @@ class _Stage:
             loss = one(min(frac, 1.0))
             opt.zero_grad()
             loss.backward()
+            if clip > 0:
+                torch.nn.utils.clip_grad_norm_(params, clip)
             opt.step()
             value = float(loss.detach())
             smooth = value if math.isnan(smooth) else 0.98 * smooth + 0.02 * value
@@ -366,8 +376,8 @@ def train_model(db: Any, playback: Any, settings: LearnSettings = LearnSettings(
             window = max(2, window // 2)
             starts = window_starts(db.ranges, window)
 
-        pose_weight = float(settings.stepper_pose_weight)
-        if pose_weight > 0:  # the stepper is also judged by the poses its states decompress to
+        pose_weight, skate_weight = float(settings.stepper_pose_weight), float(settings.stepper_skate_weight)
+        if pose_weight > 0 or skate_weight > 0:  # the stepper is also judged by the poses its states decompress to
             decoder = _torch_mlp(torch, decompressor_np)
             for param in decoder.parameters():
                 param.requires_grad_(False)
@@ -378,9 +388,13 @@ def train_model(db: Any, playback: Any, settings: LearnSettings = LearnSettings(
             with torch.no_grad():  # the decompressed poses of every frame's true state, once
                 dec_all = decode(state_t)
                 g_pos_dec = space.joint_positions(dec_all, tracked)
+                # Each tracked joint's ground: a low percentile of its decoded heights (as the output-only skate's).
+                ground = torch.quantile(g_pos_dec[::max(1, frames // 20000), :, 1], SKATE_GROUND_QUANTILE, dim=0)
             sub = max(1, settings.batch_size // 4)  # the rollouts judged through the decompressor (its cost)
 
         first = min(window, settings.stepper_window_from) if settings.stepper_window_from >= 2 else window
+        noise = float(settings.stepper_noise)
+        free = int(settings.stepper_free_frames) if skate_weight > 0 else 0
 
         def one(progress: float) -> Any:
             length = curriculum_window(first, window, progress)
@@ -388,6 +402,8 @@ def train_model(db: Any, playback: Any, settings: LearnSettings = LearnSettings(
             frames_t = idx[:, None] + torch.arange(length)[None]  # (B, W)
             truth = state_t[frames_t]  # (B, W, S)
             s = truth[:, 0]
+            if noise > 0:  # a start off the data: the stepper learns to bring a drifted state back
+                s = s + noise * torch.from_numpy(rng.standard_normal(tuple(s.shape)).astype(np.float32))
             preds = [s]
             for _ in range(1, length):
                 s = s + stepper(s)
@@ -395,19 +411,38 @@ def train_model(db: Any, playback: Any, settings: LearnSettings = LearnSettings(
             pred = torch.stack(preds, dim=1)
             loss = ((pred - truth).abs().mean()
                     + 2.0 * ((pred[:, 1:] - pred[:, :-1]) - (truth[:, 1:] - truth[:, :-1])).abs().mean())
+            if pose_weight > 0 or skate_weight > 0:
+                yn = decode(pred[:sub])
+                g_pos = space.joint_positions(yn, tracked)
+                world = space.world_velocity(yn, g_pos)
             if pose_weight > 0:
                 # Through the (frozen) decompressor: L1 on the pose vector and on the feet's world-space
                 # velocity against the true states' decompressed poses, so the state errors that move a
                 # planted foot weigh most (an L1 on the state weighs every value alike).
-                yn = decode(pred[:sub])
                 yn_t = dec_all[frames_t[:sub]]
-                world = space.world_velocity(yn, space.joint_positions(yn, tracked))
                 world_t = space.world_velocity(yn_t, g_pos_dec[frames_t[:sub]])
                 loss = loss + pose_weight * ((yn - yn_t).abs().mean() + (world - world_t).abs().mean())
+            if skate_weight > 0:
+                # The output-only skate of the decoded rollout itself (no true frame to line up with, so a
+                # rollout whose steps fall out of phase with the data's is still judged): each tracked
+                # joint's horizontal world speed, weighted 2 - 2^(h/H) while its height h stays under H.
+                if free > 0:  # the judged rollouts run on past the window, as the runtime plays on (no truth there)
+                    s, more = pred[:sub, -1], []
+                    for _ in range(free):
+                        s = s + stepper(s)
+                        more.append(s)
+                    yn_more = decode(torch.stack(more, dim=1))
+                    yn = torch.cat([yn, yn_more], dim=1)
+                    g_pos = torch.cat([g_pos, space.joint_positions(yn_more, tracked)], dim=1)
+                    world = space.world_velocity(yn, g_pos)
+                height = (torch.maximum(g_pos[:, 1:, :, 1], g_pos[:, :-1, :, 1]) - ground).clamp_min(0.0)
+                weight = (2.0 - torch.pow(2.0, height / SKATE_HEIGHT)).clamp_min(0.0)
+                speed = (world[..., 0].square() + world[..., 2].square() + 1e-8).sqrt()
+                loss = loss + skate_weight * (speed * weight).mean()
             return loss
 
         reports.append(_Stage("stepper", settings, log).run(torch, list(stepper.parameters()),
-                                                            settings.learning_rate, one))
+                                                            settings.learning_rate, one, clip=settings.stepper_clip))
         stepper_np = to_numpy_mlp(stepper)
     else:
         stepper_np = init.stepper

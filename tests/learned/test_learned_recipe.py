@@ -105,6 +105,8 @@ def test_python_settings_and_the_command_line_share_one_recipe():
               "world_velocity_weight": "world_velocity_weight", "planted_foot_weight": "planted_foot_weight",
               "membership_probes": "membership_probes", "stepper_pose_weight": "stepper_pose_weight",
               "stepper_window": "stepper_window", "stepper_window_from": "stepper_window_from", "seed": "seed",
+              "stepper_skate_weight": "stepper_skate_weight", "stepper_noise": "stepper_noise",
+              "stepper_clip": "stepper_clip", "stepper_free_frames": "stepper_free_frames",
               "threads": "threads"}
     for option, field in fields.items():
         assert getattr(args, option) == getattr(plain, field), option
@@ -124,6 +126,10 @@ def test_iterations_repeat_one_value_each_and_leave_the_database_positional():
     (["--world-velocity-weight", "inf"], "--world-velocity-weight must be a finite number"),
     (["--stepper-pose-weight", "nan"], "--stepper-pose-weight must be a finite number"),
     (["--planted-foot-weight", "-1"], "--planted-foot-weight must be a finite number, 0 or more"),
+    (["--stepper-skate-weight", "-2"], "--stepper-skate-weight must be a finite number, 0 or more"),
+    (["--stepper-noise", "inf"], "--stepper-noise must be a finite number"),
+    (["--stepper-clip", "nan"], "--stepper-clip must be a finite number"),
+    (["--stepper-free-frames", "-1"], "--stepper-free-frames must be 0 or more"),
     (["--stepper-window", "1", "--stepper-window-from", "2"], "--stepper-window must be at least 2"),
 ])
 def test_learn_refuses_bad_weights_and_windows_with_one_line(torch, tmp_path, capsys, argv, message):

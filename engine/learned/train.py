@@ -435,7 +435,9 @@ def train_model(db: Any, playback: Any, settings: LearnSettings = LearnSettings(
                     yn = torch.cat([yn, yn_more], dim=1)
                     g_pos = torch.cat([g_pos, space.joint_positions(yn_more, tracked)], dim=1)
                     world = space.world_velocity(yn, g_pos)
-                height = (torch.maximum(g_pos[:, 1:, :, 1], g_pos[:, :-1, :, 1]) - ground).clamp_min(0.0)
+                # The weight is held fixed (no gradient through the height): lifting a foot off the ground
+                # would lower the term too, but that floats the feet (it did: 1.2 cm higher on Bandai).
+                height = (torch.maximum(g_pos[:, 1:, :, 1], g_pos[:, :-1, :, 1]) - ground).clamp_min(0.0).detach()
                 weight = (2.0 - torch.pow(2.0, height / SKATE_HEIGHT)).clamp_min(0.0)
                 speed = (world[..., 0].square() + world[..., 2].square() + 1e-8).sqrt()
                 loss = loss + skate_weight * (speed * weight).mean()

@@ -11,7 +11,11 @@ Three stages, each under its own time budget (and iteration cap), as in Holden e
    latent to follow).
 2. `stepper`: (x, z) -> its change over one frame, trained by rolling out windows of frames from
    their first state, so that its own errors are in its input and long rollouts stay on the data
-   (optionally a curriculum: windows growing from `stepper_window_from` frames to `stepper_window`).
+   (optionally a curriculum: windows growing from `stepper_window_from` frames to `stepper_window`);
+   optionally (`stepper_skate_weight`) the decoded rollouts' own height-weighted foot speed near the
+   ground, over the window and `stepper_free_frames` more (no true frame there), and noise on each
+   rollout's first state (`stepper_noise`), so that it comes back from a drifted state. See
+   engine.learned.drift for how far a trained stepper drifts.
 3. `projector`: a query (a frame's features plus noise) and a subset slot -> (x, z) of the nearest
    frame of that subset (brute force), so the gameplay graph's tag queries still restrict what plays.
 Beside them the model keeps a *subset codebook* (no training): up to `codebook_size` frames of each
@@ -76,9 +80,9 @@ class LearnSettings:
     stepper_window: int = 20
     stepper_window_from: int = 0  # >= 2: the training rollouts grow from this many frames to stepper_window
     stepper_pose_weight: float = 1.0  # stepper: L1 through the decompressor (pose vector, feet's world velocity)
-    stepper_skate_weight: float = 0.0  # stepper: the decoded rollouts' height-weighted foot speed near the ground (m/s)
+    stepper_skate_weight: float = 2.0  # stepper: the decoded rollouts' height-weighted foot speed near the ground (m/s)
     stepper_free_frames: int = 0  # stepper: frames its rollouts run on past the window, judged by the skate term only
-    stepper_noise: float = 0.0  # stepper: std of the noise added to each rollout's first state (normalised units)
+    stepper_noise: float = 0.1  # stepper: std of the noise added to each rollout's first state (normalised units)
     stepper_clip: float = 0.0  # stepper: gradient norm clip (0: none)
     world_velocity_weight: float = 1.0  # decompressor: L1 on joints' world velocities (m/s), the feet again
     planted_foot_weight: float = 4.0  # decompressor: L1 on the feet's world velocity where the data's foot is planted

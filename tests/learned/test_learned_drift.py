@@ -102,8 +102,8 @@ def test_decoded_feet_compose_the_root_motion(random_model, demo_db):
     assert np.allclose(world[1, 0, :, 0], expect_x) and np.allclose(world[1, 0, :, 2], expect_z)
 
 
-@pytest.mark.parametrize("knob", [{"stepper_skate_weight": 2.0}, {"stepper_noise": 0.2}, {"stepper_clip": 0.01}])
-def test_the_stepper_knobs_are_deterministic_and_change_the_stepper(torch, demo_db, tiny, tiny_settings, knob):
+@pytest.mark.parametrize("knob, off", [("stepper_skate_weight", 0.0), ("stepper_noise", 0.0), ("stepper_clip", 0.0)])
+def test_the_stepper_knobs_are_deterministic_and_change_the_stepper(torch, demo_db, tiny, tiny_settings, knob, off):
     from engine.learned.train import train_model
     from engine.runtime.player import playback_data
 
@@ -112,11 +112,12 @@ def test_the_stepper_knobs_are_deterministic_and_change_the_stepper(torch, demo_
                                   stages=("stepper",), init=tiny[0], log=lambda s: None)
         return model.stepper.layers[0][0]
 
-    first = stepper(**knob)
-    assert np.array_equal(first, stepper(**knob))
-    assert not np.allclose(first, stepper())
-    if "stepper_skate_weight" in knob:  # rollouts judged past the window: another stepper again
-        assert not np.allclose(first, stepper(**knob, stepper_free_frames=6))
+    on = {"stepper_skate_weight": 2.0, "stepper_noise": 0.2, "stepper_clip": 0.01}[knob]
+    first = stepper(**{knob: on})
+    assert np.array_equal(first, stepper(**{knob: on}))
+    assert not np.allclose(first, stepper(**{knob: off}))
+    if knob == "stepper_skate_weight":  # rollouts judged past the window: another stepper again
+        assert not np.allclose(first, stepper(**{knob: on}, stepper_free_frames=6))
 
 
 def test_longer_training_rollouts_drift_less_on_the_demo(torch, demo_db, tiny, tiny_settings):
@@ -135,3 +136,21 @@ def test_longer_training_rollouts_drift_less_on_the_demo(torch, demo_db, tiny, t
         return float(np.mean([v[-1] for v in report.errors.values()]))
 
     assert drift(30) < 0.8 * drift(2)
+
+
+def test_the_skate_term_keeps_the_decoded_rollouts_feet_stiller_on_the_demo(torch, demo_db, tiny, tiny_settings):
+    """What the skate term buys: the same stepper training (seed, iterations) with it skates less over a
+    second of rollout, decoded, than without it (the drift check's own measure)."""
+    from engine.learned.drift import rollout_drift
+    from engine.learned.train import train_model
+    from engine.runtime.player import playback_data
+
+    def skate(weight: float) -> float:
+        settings = replace(tiny_settings(codebook_size=0), stepper_window=16, stepper_width=128,
+                           stepper_skate_weight=weight)
+        settings.iterations["stepper"] = 150
+        model, _, _ = train_model(demo_db, playback_data(demo_db), settings, stages=("stepper",),
+                                  init=tiny[0], log=lambda s: None)
+        return float(np.mean(rollout_drift(model, demo_db, horizons=(8, 30), count=128, latents=tiny[2]).skate_stepped))
+
+    assert skate(4.0) < 0.8 * skate(0.0)

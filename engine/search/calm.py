@@ -77,13 +77,13 @@ def holds_give_way(db: MotionDatabase, request: Any, best: int = -1) -> bool:
 
 def _travels_asked(db: MotionDatabase, frame: int, col: int, asked: tuple[float, float], cos: float) -> bool:
     """Whether `frame`'s own travel over the first trajectory sample (columns col, col + 1) covers half the
-    asked travel and lies within the angle whose cosine is `cos` of it."""
+    asked travel and lies within the angle whose cosine is `cos` of it. Written as "not short and not off", so a
+    NaN travel counts as travelling the asked way: the current frame's holds then stay, as the rule's first form
+    (sixth pass) kept them, and a NaN winner lifts them as with `hold_winner_deg` off."""
     mean, scale = db.feature_mean, db.feature_scale
     row = db.features[frame]
     ox = float(row[col]) * float(scale[col]) + float(mean[col])
     oz = float(row[col + 1]) * float(scale[col + 1]) + float(mean[col + 1])
     qx, qz = asked
     distance, own = math.hypot(qx, qz), math.hypot(ox, oz)
-    if own < 0.5 * distance:
-        return False
-    return qx * ox + qz * oz >= cos * distance * own
+    return not (own < 0.5 * distance or qx * ox + qz * oz < cos * distance * own)

@@ -268,3 +268,30 @@ def test_the_holds_read_the_nearest_future_sample_not_a_past_one():
     assert _first_sample(db) == (5, 0.333)
     only_past = FeatureChannel(name="traj", kind="trajectory_position", start=0, stop=4, times=(-0.5, -0.25))
     assert _first_sample(SimpleNamespace(feature_layout=FeatureLayout(channels=(only_past,)))) is None
+
+
+def test_a_nan_travel_keeps_the_holds():
+    """A NaN travel of the current frame holds, as the rule's first form did (its comparisons
+    were "own < half" and "dot < cos" for giving way, both false for NaN); a NaN winner lifts them as with
+    `hold_winner_deg` off."""
+    from types import SimpleNamespace
+
+    from engine.database.model import FeatureChannel, FeatureLayout
+    from engine.search.calm import holds_give_way, holds_lifted
+    from engine.search.request import SearchRequest
+
+    traj = FeatureChannel(name="traj", kind="trajectory_position", start=0, stop=2, times=(0.5,))
+    features = np.array([[1.0, 0.0], [np.nan, 0.0], [0.0, 1.0], [0.0, -1.0]], dtype=np.float32)
+    db = SimpleNamespace(feature_layout=FeatureLayout(channels=(traj,)), features=features, num_frames=4,
+                         feature_mean=np.zeros(2), feature_scale=np.ones(2))
+
+    def request(query, current, winner=0.0):
+        return SearchRequest(query=np.array(query, dtype=np.float32), current_frame=current,
+                             settings=SearchSettings(hold_direction_deg=30.0, hold_winner_deg=winner))
+
+    assert holds_give_way(db, request([1.0, 0.0], 2))  # a clean wrong-way clip: lifted (the test can fail)
+    assert not holds_give_way(db, request([1.0, 0.0], 0))  # the asked way: held
+    assert not holds_give_way(db, request([1.0, 0.0], 1))  # the current frame's travel NaN: held
+    assert not holds_lifted(db, request([1.0, 0.0], 1), True, 0.2, 0.3)
+    assert holds_give_way(db, request([1.0, 0.0], 2, 60.0), 1)  # a NaN winner: as with the rule off
+    assert not holds_give_way(db, request([1.0, 0.0], 2, 60.0), 3)  # a clean wrong-way winner: held

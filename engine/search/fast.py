@@ -229,6 +229,8 @@ def search_fast_groups(plans: list[Plan], groups: tuple[npt.NDArray[np.int64], n
     The requests are unpacked column by column and the results built in one loop over them all: at a few µs
     of compiled work per query, per-request Python is what a batch saves."""
     n = len(requests)
+    if not n:  # (no requests: no results, rather than a failed look for the first misfit query below)
+        return []
     p0 = plans[0]
     dims, frames = p0.dims, p0.frames
     queries = list(map(_QUERY, requests))

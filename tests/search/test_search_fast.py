@@ -197,3 +197,12 @@ def test_batch_of_one_plan_and_of_many_answer_like_single_searches_and_name_bad_
     bad_query = list(one_plan[:2]) + [SearchRequest(query=np.zeros(5), tags="t1 | t2", settings=one_plan[0].settings)]
     with pytest.raises(SearchError, match=r"request 2: query has 5 values"):
         search_batch(db, bad_query, "bvh", kernel="numba")
+
+
+def test_no_requests_give_no_results() -> None:
+    db = random_database(7, 200, 4, grid=False)
+    settings = SearchSettings()
+    p = fast.plan(db, "bvh", None, settings, api_mod._features(db), api_mod._ones(db))
+    assert fast.search_fast_batch(p, [], "bvh") == []
+    assert fast.search_fast_groups([p], None, [], "bvh") == []
+    assert search_batch(db, [], "bvh", kernel="numba") == []

@@ -28,6 +28,11 @@ from engine.runtime.scalar import (
 
 FloatArray = npt.NDArray[np.float64]
 
+# Above this pitch (at toe-off) a foot keeps its last heading: its ankle-to-toe vector's short ground share then
+# swings by radians a frame, and a release handed that swing to the heading spring (the toes spun round the ankle).
+TOE_HEADING_MAX_PITCH_DEG = 60.0
+TOE_HEADING_MIN_GROUND_SHARE = 0.5  # cos(TOE_HEADING_MAX_PITCH_DEG), written exact (math.cos gives 0.5 + 1 ulp)
+
 
 @dataclass(frozen=True)
 class FootLockSettings:
@@ -372,10 +377,9 @@ def _lock_legs(parents, rotations, positions, legs, contacts, state, heights, pa
             t = legs[k, 5]
             dx, dz = positions[t, 0] - animated[0], positions[t, 2] - animated[2]
             ground = math.hypot(dx, dz)
-            # A foot pitched more than 60° (its ankle-to-toe vector's ground share under a half: at toe-off)
-            # keeps its last heading: the short vector's direction swings by radians a frame, and a release
-            # there handed that swing to the heading spring (the toes spun round the ankle).
-            if ground >= 1e-3 and ground >= 0.5 * math.hypot(ground, positions[t, 1] - animated[1]):
+            # A foot pitched more than TOE_HEADING_MAX_PITCH_DEG (at toe-off) keeps its last heading.
+            if ground >= 1e-3 and ground >= TOE_HEADING_MIN_GROUND_SHARE * math.hypot(ground,
+                                                                                     positions[t, 1] - animated[1]):
                 heading = math.atan2(dx, dz)
         state[k, _PREVIOUS_HEADING] = heading
         foot_velocity = (0.0, 0.0, 0.0)

@@ -47,3 +47,11 @@ def test_a_release_at_toe_off_does_not_spin_the_toes():
     # flat again after the release, the toes ease back to +Z without spinning round the ankle
     assert turn.max() < 0.1, turn
     assert abs(headings[-1]) < 0.05
+
+
+def test_the_toe_off_pitch_constant_and_its_cosine_agree():
+    """The heading rule's ground-share factor is the cosine of its named pitch (written exact: 0.5)."""
+    from engine.runtime.footlock import TOE_HEADING_MAX_PITCH_DEG, TOE_HEADING_MIN_GROUND_SHARE
+
+    assert TOE_HEADING_MIN_GROUND_SHARE == 0.5
+    assert math.isclose(TOE_HEADING_MIN_GROUND_SHARE, math.cos(math.radians(TOE_HEADING_MAX_PITCH_DEG)))

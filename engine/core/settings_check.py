@@ -168,7 +168,9 @@ def _refuse(obj: Any, name: str, rule: Rule, value: Any, expected: str) -> None:
     owner = type(obj).__name__
     f = next(f for f in dataclasses.fields(obj) if f.name == name)
     default = f.default if f.default is not dataclasses.MISSING else None
-    if default is not None and _is_real(default):
+    if isinstance(default, _BOOLS):  # as YAML (the graph's and manifest's settings) writes it
+        fix = f"set it to e.g. the default {'true' if default else 'false'}"
+    elif default is not None and _is_real(default):
         fix = f"set it to e.g. the default {default:g}"
     elif default is not None:
         fix = f"set it to e.g. the default {default!r}"

@@ -19,8 +19,8 @@ playing, an AI path or desired-velocity input, a learned model, warping, past tr
 numpy pose kernel or no numba — runs that frame on its own `GraphCharacter` path with the state copied
 over and back, exactly. The motion equals N separate characters' (`tests/runtime/test_crowd*.py`).
 The pose's slerp angle between each database frame and the next, per joint, and its sine are worked out
-once per database (`slerp_angles`: 2 x frames x joints float64, 27 MB for Bandai's 76k frames of 22 joints)
-and shared by its crowds, so a crowd's pose does two transcendentals fewer per joint than a single
+once per database (`slerp_angles`: 2 x frames x joints float64, 27 MB for Bandai's 76k frames of 22 joints,
+cached on the database at a crowd's first compiled pose) and shared by its crowds, so a crowd's pose does two transcendentals fewer per joint than a single
 character's (the same pose, bit for bit).
 
 Parking (`engine.runtime.crowd_park`): a character whose frame was steady (last frame's inputs, a steady
@@ -255,7 +255,8 @@ class Crowd:
         self._legs = c0._legs
         self._leg_rows, self._lift_table = kd.leg_rows, kd.lift_table  # foot-lock legs; the swing lift's clip heights
         self._matched_local = kd.matched_local  # None without a matched position channel (no kernel steps then)
-        self._theta, self._sin_theta = slerp_angles(data, kd.starts, kd.stops)  # the pose's slerp angles per database frame
+        self._db = db
+        self._angles: tuple[np.ndarray, np.ndarray] | None = None  # `slerp_angles`, made at the first compiled pose
         self._run_end_rows: dict[Any, int] = {}
         self._run_ends = np.zeros((0, db.num_frames), dtype=np.int64)
         self._lock_dt: float | None = None
@@ -884,6 +885,8 @@ class Crowd:
         matched = np.zeros((n, samples, 3))
         if self._lock_dt != dt:
             self._fill_lock_params(dt)
+        if self._angles is None:  # (not at setup: a crowd whose characters all take their own path never needs it)
+            self._angles = slerp_angles(self._db, self._data, self._starts, self._stops)
         lod = self._lod_rows
         if len(lod):  # the level of detail's characters: the pose they were last shown, for `_carry_pose`
             if not self._held:
@@ -894,7 +897,7 @@ class Crowd:
                        self._fps, self._range_of_frame, self._data.rotations, self._data.positions,
                        self._data.angular_velocities, self._data.velocities, self._root_xz, self._root_yaw,
                        self._parents, self._roots, self._contacts, self._leg_rows, st.heights, self._lock_params,
-                       self._matched_local, self._lift_table, self._theta, self._sin_theta, st.sim_pos, st.sim_yaw, st.clock, st.started,
+                       self._matched_local, self._lift_table, *self._angles, st.sim_pos, st.sim_yaw, st.clock, st.started,
                        st.last_jump_clock, st.range_index, st.time, st.root_pos, st.root_yaw, st.rate,
                        st.frame_start_yaw, st.animation_move, st.root_off, st.offset_halflife, st.off_rot, st.off_av,
                        st.off_pos, st.off_vel, st.lock_state, st.lift_state, st.lift_pending, st.lift_active,
@@ -961,21 +964,23 @@ class Crowd:
         return rows
 
 
-_ANGLES: dict[int, tuple] = {}  # id(rotations) -> (rotations, theta, sin_theta), the last few databases'
+SLERP_ANGLES_CACHE_KEY = "runtime.slerp_angles"  # db._cache key prefix of `slerp_angles`' tables
 
 
-def slerp_angles(data: Any, starts: np.ndarray, stops: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The database's slerp angles and their sines per frame and joint (`crowd_kernels.slerp_angles`; starts /
-    stops: its ranges' frames, as the kernels read them), made once per rotations array and shared by the crowds of it (2 x F x J float64)."""
+def slerp_angles(db: Any, data: Any, starts: np.ndarray, stops: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The slerp angles and their sines per frame and joint of `data.rotations` (`crowd_kernels.slerp_angles`;
+    starts / stops: its ranges' frames, as the kernels read them), 2 x F x J float64. Cached on the database
+    (`db._cache`, like its playback data), so the table lives and dies with it and every crowd of one engine
+    shares it; keyed by the rotations array and the range layout, so another layout makes its own table."""
     rotations = data.rotations
-    found = _ANGLES.get(id(rotations))
-    if found is not None and found[0] is rotations:
+    starts, stops = np.ascontiguousarray(starts, dtype=np.int64), np.ascontiguousarray(stops, dtype=np.int64)
+    key = (SLERP_ANGLES_CACHE_KEY, id(rotations), starts.tobytes(), stops.tobytes())
+    found = db._cache.get(key)
+    if found is not None and found[0] is rotations:  # (the entry holds the rotations: their id is not reused)
         return found[1], found[2]
     theta, sin_theta = np.empty(rotations.shape[:2]), np.empty(rotations.shape[:2])
     ck.slerp_angles(rotations, starts, stops, theta, sin_theta)
-    if len(_ANGLES) >= 4:
-        _ANGLES.pop(next(iter(_ANGLES)))
-    _ANGLES[id(rotations)] = (rotations, theta, sin_theta)
+    db._cache[key] = (rotations, theta, sin_theta)
     return theta, sin_theta
 
 

@@ -315,8 +315,8 @@ def test_the_slerp_angle_table_gives_the_pose_kernels_pose_bit_for_bit(demo_engi
 
     c = demo_engine.spawn().character
     data, kd = c.data, kernel_data(c)
-    theta, sin_theta = slerp_angles(data, kd.starts, kd.stops)
-    assert slerp_angles(data, kd.starts, kd.stops)[0] is theta  # made once per database
+    theta, sin_theta = slerp_angles(c.db, data, kd.starts, kd.stops)
+    assert slerp_angles(c.db, data, kd.starts, kd.stops)[0] is theta  # made once per database
     rng = np.random.default_rng(3)
     joints = len(kd.parents)
     for trial in range(200):
@@ -339,3 +339,39 @@ def test_the_slerp_angle_table_gives_the_pose_kernels_pose_bit_for_bit(demo_engi
             outs.append([*out, *off])
         for a, b in zip(*outs):
             assert np.array_equal(a, b), trial
+
+
+@pytest.mark.skipif(not crowd_kernels.NUMBA, reason="the crowd's kernels need numba")
+def test_the_slerp_angle_table_lives_on_the_database_and_is_shared_by_its_crowds(demo_engine):
+    """Two crowds of one engine pose from one table (the same arrays), kept in the database's own cache (so it
+    goes with the database, held by no module global), and another range layout gets a table of its own."""
+    import sys
+
+    from engine.runtime.crowd import SLERP_ANGLES_CACHE_KEY, slerp_angles
+
+    a, b = demo_engine.spawn_crowd(2), demo_engine.spawn_crowd(3)
+    for crowd in (a, b):
+        crowd.update(DT, None)
+    assert a._angles is not None and a._angles[0] is b._angles[0] and a._angles[1] is b._angles[1]
+    db = a.characters[0].character.db
+    held = [v for k, v in db._cache.items() if isinstance(k, tuple) and k[0] == SLERP_ANGLES_CACHE_KEY]
+    assert len(held) == 1 and held[0][1] is a._angles[0]
+    table = a._angles[0]
+
+    def holds(value, depth=0):  # the table, or a dict / tuple / list of module level holding it (two levels down)
+        if value is table:
+            return True
+        if depth < 2 and isinstance(value, dict):
+            return any(holds(v, depth + 1) for v in list(value.values()))
+        if depth < 2 and isinstance(value, (tuple, list)):
+            return any(holds(v, depth + 1) for v in value)
+        return False
+
+    for name, module in list(sys.modules.items()):  # no module-level name holds the table
+        if name.startswith("engine"):
+            assert not [k for k, v in list(vars(module).items()) if holds(v)], name
+    data, starts, stops = a._data, a._starts, a._stops
+    other = slerp_angles(db, data, starts[:1], stops[:1])  # one range only: not the table of all of them
+    assert other[0] is not a._angles[0]
+    assert np.isnan(other[0][stops[0]:]).all() and not np.isnan(a._angles[0][stops[0]:stops[0] + 1]).all()
+    db._cache.pop((SLERP_ANGLES_CACHE_KEY, id(data.rotations), starts[:1].tobytes(), stops[:1].tobytes()))

@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
@@ -36,13 +37,9 @@ def main(argv: list[str] | None = None) -> int:
                         help="runtime modes to run (default all three; lookup is the ratios' reference)")
     parser.add_argument("--play-on-limit-s", type=float, default=None,
                         help="learned MM re-projects after this many seconds without a jump (0: never; default "
-                             "engine.runtime.learned_source.PLAY_ON_LIMIT_S)")
+                             "CharacterSettings.learned_play_on_limit_s, 1.5)")
     parser.add_argument("--json", default=None, help="write every figure here")
     args = parser.parse_args(argv)
-    if args.play_on_limit_s is not None:  # (read by every learned source made after this)
-        from engine.runtime import learned_source
-
-        learned_source.PLAY_ON_LIMIT_S = args.play_on_limit_s
 
     from engine.cli.cmd_run import character_settings, load_database
     from engine.eval.runner import compute_metrics, graph_metrics, run_graph, run_scenario, steps
@@ -54,6 +51,8 @@ def main(argv: list[str] | None = None) -> int:
     db = load_database(args.database)
     model = load_model(args.model)
     settings = character_settings(db)
+    if args.play_on_limit_s is not None:  # (every character below, the graph's too, runs with these settings)
+        settings = replace(settings, learned_play_on_limit_s=args.play_on_limit_s)
     scenarios = args.scenario or [str(REPO / "graphs" / "scenarios" / f"{n}.yaml") for n in DEFAULT_SCENARIOS]
     modes = {"lookup": None, "decompressor": DecompressorOnly(model) if "latents" in model.arrays else None,
              "learned": model}

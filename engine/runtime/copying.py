@@ -9,9 +9,15 @@ buffers again.
 
 What every character of a database shares and never writes (the `MotionDatabase`, its playback and kernel
 arrays, the search policies with their plans, the compiled graph and its transitions, the engine, a
-learned model, a montage clip source, the frozen settings; see `SHARED`) is not copied by `deep_copy`:
-the copy refers to the same objects (a copy costs its own state, not the database). A pickle carries
-them once, beside the character's own state.
+learned model with what its source derives from it, the nearest-frame index, a montage clip source, the
+frozen settings; see `SHARED`) is not copied by `deep_copy`: the copy refers to the same objects (a copy
+costs its own state, not the database). A pickle carries them once, beside the character's own state.
+A learned character's buffer is a `MotionDatabase` too, so its copies share it: safe only because a learned
+source replaces its buffer at a swap and never writes one in place (engine.runtime.learned_source); what
+gets cached on a buffer (`_cache`) is the same whichever copy computes it.
+
+Pickling a character is for copies within a process and for sending one to another process
+(multiprocessing, Ray); it is never a file format (DESIGN §3: no pickle in files).
 """
 
 from __future__ import annotations
@@ -34,6 +40,8 @@ SHARED = frozenset({
     "engine.runtime.engine.Engine",
     "engine.learned.model.LearnedModel",
     "engine.learned.model.DecompressorOnly",
+    "engine.learned.nearest.NearestIndex",  # a database's nearest-frame index (learned reports; its hints: scratch)
+    "engine.runtime.learned_source.SourceTables",  # a learned source's model-derived arrays
     "engine.montage.source.ClipPoseSource",
     "engine.montage.source.DatabasePoseSource",
     "engine.montage.source.ChainedPoseSource",
@@ -75,21 +83,57 @@ def _view(root: np.ndarray, offset: int, shape: tuple, strides: tuple, dtype: np
     return out
 
 
-class _Pickler(pickle.Pickler):
-    """Views written as views; shared objects written as indices into `shared` (when sharing)."""
+def _state(obj: Any) -> Any:
+    """The state pickle keeps of `obj`: its own `__getstate__`'s, else what Python 3.11's default
+    `object.__getstate__` returns (Python 3.10 has none)."""
+    getstate = getattr(obj, "__getstate__", None)
+    return getstate() if getstate is not None else _default_state(obj)
 
-    def __init__(self, file: io.BytesIO, shared: list | None) -> None:
+
+def _default_state(obj: Any) -> Any:
+    """Python 3.11's `object.__getstate__()` for a plain object: its instance dict itself (None when empty),
+    or (that, {slot: value}) when slots of its classes hold values."""
+    state = getattr(obj, "__dict__", None) or None
+    slots = {}
+    for kind in type(obj).__mro__:
+        names = kind.__dict__.get("__slots__", ())
+        for name in (names,) if isinstance(names, str) else names:
+            if name in ("__dict__", "__weakref__"):
+                continue
+            if name.startswith("__") and not name.endswith("__"):  # (a private slot's stored name is mangled)
+                name = f"_{kind.__name__.lstrip('_')}{name}"
+            if hasattr(obj, name):
+                slots[name] = getattr(obj, name)
+    return (state, slots) if slots else state
+
+
+class _Pickler(pickle.Pickler):
+    """Views written as views; shared objects (and, copying, the objects `memo` already has copies of)
+    written as indices into `shared` (when sharing)."""
+
+    def __init__(self, file: io.BytesIO, shared: list | None, memo: dict | None = None) -> None:
         super().__init__(file, protocol=pickle.HIGHEST_PROTOCOL)
         self.shared = shared
+        self.copied = memo
         self.index: dict[int, int] = {}
+        self.kept: list = []  # the shared objects written as indices (not those memo had copies of)
 
     def persistent_id(self, obj: Any) -> int | None:
-        if self.shared is None or not _is_shared(obj):
+        if self.shared is None:
+            return None
+        copied = self.copied
+        if copied is not None and id(obj) in copied:
+            made = copied[id(obj)]  # (copied earlier in the same copy.deepcopy: that copy, linked)
+        elif _is_shared(obj):
+            made = obj
+            if id(obj) not in self.index:
+                self.kept.append(obj)
+        else:
             return None
         key = self.index.get(id(obj))
         if key is None:
             key = self.index[id(obj)] = len(self.shared)
-            self.shared.append(obj)
+            self.shared.append(made)
         return key
 
     def reducer_override(self, obj: Any) -> Any:
@@ -103,7 +147,7 @@ class _Pickler(pickle.Pickler):
             offset = obj.__array_interface__["data"][0] - root.__array_interface__["data"][0]
             return _view, (root, offset, obj.shape, obj.strides, obj.dtype, bool(obj.flags.writeable))
         if _name(kind) in OWN:
-            return copyreg.__newobj__, (kind,), obj.__getstate__()
+            return copyreg.__newobj__, (kind,), _state(obj)
         return NotImplemented
 
 
@@ -129,10 +173,28 @@ def _load(shared: list, data: bytes) -> Any:
 
 def deep_copy(obj: Any, memo: dict | None = None) -> Any:
     """A copy of `obj` (a Character, GraphCharacter or StateMachine) that runs on its own: its own state
-    (views kept as views of its own buffers), the `SHARED` objects the same as the original's."""
-    shared, data = _dump(obj)
-    out = _load(shared, data)
+    (views kept as views of its own buffers), the `SHARED` objects the same as the original's.
+
+    memo: `copy.deepcopy`'s. An object inside `obj` that the same deepcopy has already copied is that copy
+    here, and every object copied here is entered in it (the shared ones as themselves), so
+    `copy.deepcopy([g, g.character])` gives a graph character and the character it drives."""
+    shared: list = []
+    buffer = io.BytesIO()
+    pickler = _Pickler(buffer, shared, memo)
+    pickler.dump(obj)
+    unpickler = _Unpickler(io.BytesIO(buffer.getvalue()), shared)
+    out = unpickler.load()
     if memo is not None:
+        made = unpickler.memo.copy()
+        originals = []
+        for key, (at, original) in pickler.memo.copy().items():  # (the same memo indices, written and read)
+            copied = made.get(at, original)
+            if copied is not original:
+                memo[key] = copied
+                originals.append(original)  # (kept alive, as copy.deepcopy does: the memo is keyed by id)
+        for original in pickler.kept:  # (shared: a later object of the same deepcopy shares it too)
+            memo.setdefault(id(original), original)
+        memo.setdefault(id(memo), []).append(originals)
         memo[id(obj)] = out
     return out
 

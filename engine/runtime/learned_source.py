@@ -9,7 +9,8 @@ search that plays on while the buffer still reaches the next search leaves it as
 active state's subset, snapped onto the model's subset codebook: a real frame of that subset) costs
 less than continuing, rolls that out too, as far as the next search (range 1, the jump target); anchored (`model.anchored()`), playing
 on restarts from the subset's codebook frame nearest to the shown state at every search; a search
-PLAY_ON_LIMIT_S after the last jump jumps to the projector's answer (the stepper drifts). Under a tag
+`CharacterSettings.learned_play_on_limit_s` after the last jump jumps to the projector's answer (the stepper
+drifts). Under a tag
 query each rollout ends where its states leave the subset (two in a row whose nearest database frame,
 as the model's membership set tells it, lies outside), so the character searches there and jumps back
 in, as lookup does where a subset's run ends. The
@@ -29,7 +30,7 @@ plays on while that still reaches the next search. Playing on never leaves the a
 from __future__ import annotations
 
 import math
-from dataclasses import fields
+from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
@@ -58,11 +59,6 @@ MEMBER_RUN = 2
 # of a range the stepper could go on with (a search skipped, a long frame) has it extended there.
 REACH_MARGIN_S = 0.05
 CONTINUE_INTERVALS = 2  # search intervals of states a search that plays on steps past the next search
-# The stepper drifts the longer it plays on (it was trained on rollouts of a few seconds at most): a search
-# this many seconds after the last jump jumps to the projector's answer even where playing on costs less
-# (re-projects). 0 or less: no limit. 1.5 s: of the limits measured, the smallest worst skate against lookup's
-# over the four runs of benchmarks/learned_quality.py (1.20x, from 1.63x; docs/learned.md, "Play-on limit").
-PLAY_ON_LIMIT_S = 1.5
 _RANGE_NAMES: dict[int, tuple[str, ...]] = {}
 _NEW = object.__new__
 _RESULT_FIELDS = tuple(f.name for f in fields(SearchResult))
@@ -91,20 +87,52 @@ def _range_names(count: int) -> tuple[str, ...]:
     return names
 
 
-class LearnedSource:
+@dataclass(frozen=True, eq=False)
+class SourceTables:
+    """The arrays a learned source derives from its model (and database) when it is made and never writes,
+    by attribute name (its dicts: caches filled on first use, the same values in any copy). A copy or
+    pickle of a character keeps one of them for the original and its copies (engine.runtime.copying.SHARED):
+    the source's `__getstate__` leaves the attributes out and its `__setstate__` sets them again from here."""
+
+    values: dict[str, Any]
+
+
+class _SharedTables:
+    """A source whose model-derived attributes named in `_TABLES` are kept in its `SourceTables`."""
+
+    _TABLES: tuple[str, ...] = ()
+
+    def _keep_tables(self) -> None:
+        self._tables = SourceTables({name: self.__dict__[name] for name in self._TABLES})
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = dict(self.__dict__)
+        for name in self._TABLES:
+            state.pop(name, None)
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self.__dict__.update(self._tables.values)
+
+
+class LearnedSource(_SharedTables):
     """Generates the buffer the character plays, from the learned model (see the module docstring).
 
     model: the LearnedModel; db: the database it was trained on (optional: only for reporting the
     nearest database frame of each output frame); horizon_s: seconds the buffer the character starts on
     covers (later ones reach the next search: `reach`).
+
+    Its buffer database (`db`, with its playback and kernel data) is a `MotionDatabase`, which a character's
+    copies share (engine.runtime.copying.SHARED): a buffer is only ever replaced by a new one (`_buffer`,
+    `_install`), never written in place, so a copy swapping its buffer leaves the original's alone. Keep it so.
     """
 
-    def __init__(self, model: LearnedModel, db: MotionDatabase | None = None, horizon_s: float = 0.2,
-                 play_on_limit_s: float | None = None) -> None:
+    _TABLES = ("_book", "_members", "_member_bounds", "_slot_books")
+
+    def __init__(self, model: LearnedModel, db: MotionDatabase | None = None, horizon_s: float = 0.2) -> None:
         self.model = model
-        # (None: the module's PLAY_ON_LIMIT_S, read here, so a benchmark can set it for every character)
-        self.play_on_limit_s = float(PLAY_ON_LIMIT_S if play_on_limit_s is None else play_on_limit_s)
-        self._jumped_at = 0.0  # the character's clock at the last jump (play_on_limit_s counts from there)
+        self._jumped_at = 0.0  # the character's clock at the last jump (learned_play_on_limit_s counts from there)
         header = model.header
         if db is not None:
             check_database(model, db)
@@ -156,7 +184,9 @@ class LearnedSource:
             # (codes, labels, centroids, starts) and (scale, offset, the cells' radii): first_outside_run's
             self._members = (codes, a["membership_labels"].astype(np.int64), centroids, starts)
             self._member_bounds = (scale, offset, cell_radii(codes, starts, centroids, scale, offset))
+        self.__dict__.setdefault("_member_bounds", None)
         self._slot_books: dict[int, Any] = {}
+        self._keep_tables()
         self._chains: dict[Any, Any] = {}
         self._rows: dict[int, F32] = {}
         if db is not None:  # report()'s exact nearest-frame index (made once per database)
@@ -316,7 +346,7 @@ class LearnedSource:
         settings = request.settings
         continuing = float(((x_cur - q) ** 2).sum()) + float(settings.continuing_pose_bias)
         clock = float(character.clock)
-        limit = self.play_on_limit_s
+        limit = float(character.settings.learned_play_on_limit_s)
         jump = (not self._started or key != self._tags or (request.current_frame is None and not extended)
                 or projected < continuing - float(settings.selection_threshold)
                 or (limit > 0.0 and clock - self._jumped_at >= limit - 1e-9))
@@ -446,6 +476,8 @@ class DecompressorSource(LearnedSource):
     frame (`statematch learn` saves them).
     """
 
+    _TABLES = ("_features", "_latents", "_stops", "_run_ends")
+
     def __init__(self, model: LearnedModel, db: MotionDatabase, horizon_s: float = 0.2) -> None:
         from engine.learned.model import ModelError
 
@@ -468,6 +500,7 @@ class DecompressorSource(LearnedSource):
         self._latents = np.asarray(latents, dtype=np.float32)
         self._stops = np.asarray(db.ranges, dtype=np.int64)[db.range_of_frame, 1]  # each frame's range end
         self._run_ends: dict[Any, npt.NDArray[np.int64]] = {}
+        self._keep_tables()
         self._history: list[tuple[int, float]] = []
         self._chains: dict[Any, Any] = {}
         self._clock = 0.0

@@ -47,6 +47,10 @@ class CharacterSettings:
     adjustment_velocity_ratio: float = 0.5  # pull at most this fraction of the character's own speed (0 = unlimited)
     clamp_distance: float = 0.15  # m: the character never strays further than this from the simulation
     clamp_angle: float = math.pi / 2  # rad: nor turns further than this from its facing
+    # s: a learned character (learned MM) whose stepper has played on this long since its last jump jumps to the
+    # projector's answer at its next search (the stepper drifts); 0 = off. 1.5 s: of the limits measured, the
+    # smallest worst skate against lookup's (docs/learned.md "Play-on limit"). Lookup characters ignore it.
+    learned_play_on_limit_s: float = 1.5
     start_position: tuple[float, float, float] = (0.0, 0.0, 0.0)  # where the character starts (y ignored)
     start_yaw: float = 0.0  # its initial facing
 
@@ -81,6 +85,8 @@ CHARACTER_RULES: dict[str, Rule] = {
     "clamp_distance": number(0.0, inf_ok=True, note="m the character may stray from the simulation"),
     # facings differ by at most pi (they are wrapped): a larger bound is no bound
     "clamp_angle": number(0.0, math.pi, hi_text="pi", note="rad the character may turn from the simulation"),
+    "learned_play_on_limit_s": number(0.0, note="s a learned character's stepper plays on before it re-projects; "
+                                      "0 = off"),
     "start_position": point(3, note="where the character starts, (x, y, z) m"),
     "start_yaw": number(note="its initial facing, rad"),
 }

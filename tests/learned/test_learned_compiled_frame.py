@@ -6,7 +6,6 @@ membership set, and the decompressor-only mode, under changing tag queries."""
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -21,25 +20,6 @@ DT = 1.0 / 60.0
 _STATE = ("sim_pos", "sim_vel", "sim_acc", "sim_yaw", "sim_w", "clock", "search_timer", "spike_timer",
           "last_jump_clock", "started", "range_index", "time", "root_pos", "root_yaw", "rate", "root_off",
           "off_rot", "off_av", "off_pos", "off_vel", "lock_state", "lift_state")
-
-
-@pytest.fixture(scope="module")
-def booked(random_model, demo_db):
-    """The random model with every frame's latent, a subset codebook and a membership set (as
-    `statematch learn` adds them), built without torch."""
-    from engine.learned.membership import membership_set
-    from engine.learned.train import subset_codebook
-
-    m = random_model
-    rng = np.random.default_rng(5)
-    x = np.asarray(demo_db.features, dtype=np.float32)
-    z = rng.normal(0, 1, (demo_db.num_frames, m.latent_size)).astype(np.float32)
-    state = np.concatenate([x / m.arrays["x_scale"], (z - m.arrays["z_mean"]) / m.arrays["z_scale"]], axis=1)
-    states, members, frames = subset_codebook(demo_db, state.astype(np.float32), m.subsets, 64)
-    masks = np.stack([demo_db.frame_mask(q or None) for q in m.subsets], axis=1)
-    arrays = {**m.arrays, "latents": z, "codebook_states": states, "codebook_members": members,
-              **membership_set(x, masks, frames, 0.01, cells=16)}
-    return replace(m, arrays=arrays)
 
 
 def _pair(kind: str, model, db):

@@ -231,9 +231,9 @@ def test_a_player_reaching_the_end_of_an_unfinished_rollout_plays_on(random_mode
 def _jump_gaps(model, db, limit, frames=900):
     """Seconds between consecutive jumps of a learned character whose source re-projects after `limit`."""
     from engine.runtime.character import Character
+    from engine.runtime.settings import CharacterSettings
 
-    c = Character(db, learned=model)
-    c._learned.play_on_limit_s = limit
+    c = Character(db, learned=model, settings=CharacterSettings(learned_play_on_limit_s=limit))
     times, gaps = [], []
     for k in range(frames):
         out = c.update(1 / 60, {"stick": (0.2 * np.sin(k / 200), 0.6)})
@@ -243,7 +243,7 @@ def _jump_gaps(model, db, limit, frames=900):
 
 
 def test_the_play_on_limit_re_projects_a_stepper_that_played_on_that_long(random_model, demo_db):
-    """PLAY_ON_LIMIT_S: the first search `limit` seconds after the last jump jumps to the projector's answer,
+    """learned_play_on_limit_s: the first search `limit` seconds after the last jump jumps to the projector's answer,
     so no stretch without a jump is longer than the limit and one search interval; without it, longer ones
     happen on the same input."""
     free, interval = _jump_gaps(random_model, demo_db, 0.0)

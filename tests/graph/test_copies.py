@@ -126,3 +126,69 @@ def test_a_guard_survives_the_pickle(engine):
         assert [getattr(u, f) for f in same] == [getattr(t, f) for f in same]
         assert u.guard(env) == t.guard(env)
     assert copy.deepcopy(transitions[0]) is transitions[0]  # immutable: shared
+
+
+def _no_getstate(owner, name):
+    raise AttributeError(name)  # (as on Python 3.10, where object has no __getstate__)
+
+
+@pytest.mark.parametrize("make", [copy.deepcopy, _pickled], ids=["deepcopy", "pickle"])
+def test_a_copy_without_getstate_as_on_python_3_10_steps_as_the_original(engine, make, monkeypatch):
+    from engine.runtime import copying
+    from engine.runtime.character import Character
+    from engine.runtime.engine import GraphCharacter
+
+    original, reference = engine.spawn(), engine.spawn()
+    _run(original, range(40))
+    _run(reference, range(40))
+    states = [copying._default_state(x) for x in (original, original.character)]
+    if hasattr(object, "__getstate__"):  # Python 3.11 on: the fallback gives what the default gives
+        assert states[0] is original.__getstate__() and states[1] is original.character.__getstate__()
+    for kind in (Character, GraphCharacter):
+        monkeypatch.setattr(kind, "__getstate__", property(lambda self: _no_getstate(self, "__getstate__")),
+                            raising=False)
+    assert getattr(original.character, "__getstate__", None) is None
+    made = make(original)
+    assert made.character is not original.character
+    assert np.shares_memory(made.character._st.root_pos, made.character._st.buffers[0])
+    _same(_run(made, range(40, 100)), _run(reference, range(40, 100)))
+
+
+def test_the_default_state_matches_pythons_for_slots_and_empty_objects():
+    from engine.runtime import copying
+
+    class Plain:
+        pass
+
+    class Slotted:
+        __slots__ = ("a", "__b", "unset")
+
+        def __init__(self):
+            self.a, self.__b = 1, 2
+
+    class Both(Slotted):
+        def __init__(self):
+            super().__init__()
+            self.c = 3
+
+    empty, plain = Plain(), Plain()
+    plain.x = 1
+    assert copying._default_state(empty) is None and copying._default_state(plain) is plain.__dict__
+    assert copying._default_state(Slotted()) == (None, {"a": 1, "_Slotted__b": 2})
+    assert copying._default_state(Both()) == ({"c": 3}, {"a": 1, "_Slotted__b": 2})
+    if hasattr(object, "__getstate__"):
+        for x in (empty, plain, Slotted(), Both()):
+            assert copying._default_state(x) == x.__getstate__()
+
+
+def test_one_deepcopy_keeps_a_graph_character_and_its_character_linked(engine):
+    g = engine.spawn()
+    _run(g, range(10))
+    for pair in ([g, g.character], [g.character, g]):
+        a, b = copy.deepcopy(pair)
+        made, character = (a, b) if pair[0] is g else (b, a)
+        assert made.character is character and character is not g.character
+    made, db = copy.deepcopy([g, g.character.db])
+    assert db is g.character.db is made.character.db  # shared, however the deepcopy reaches it
+    made, view = copy.deepcopy([g.character, g.character._st.root_pos])
+    assert np.shares_memory(view, made._st.buffers[0])  # the copy's own view, not a loose array

@@ -31,7 +31,7 @@ import numpy as np
 
 # Classes whose instances are read-only data every character shares (module.qualname: no imports here).
 SHARED = frozenset({
-    "engine.database.model.MotionDatabase",
+    "engine.database.model.MotionDatabase",  # a learned buffer too: replace-only (see the docstring)
     "engine.runtime.player.PlaybackData",
     "engine.runtime.compiled_frame.KernelData",
     "engine.search.policy.MatchPolicy",

@@ -10,8 +10,7 @@ active state's subset, snapped onto the model's subset codebook: a real frame of
 less than continuing, rolls that out too, as far as the next search (range 1, the jump target); anchored (`model.anchored()`), playing
 on restarts from the subset's codebook frame nearest to the shown state at every search; a search
 `CharacterSettings.learned_play_on_limit_s` after the last jump jumps to the projector's answer (the stepper
-drifts). Under a tag
-query each rollout ends where its states leave the subset (two in a row whose nearest database frame,
+drifts). Under a tag query each rollout ends where its states leave the subset (two in a row whose nearest database frame,
 as the model's membership set tells it, lies outside), so the character searches there and jumps back
 in, as lookup does where a subset's run ends. The
 decompressor turns every buffered state into a pose, root motion and contacts, row by row (a state's pose
@@ -172,7 +171,7 @@ class LearnedSource(_SharedTables):
         # The membership set (engine.learned.membership): a rollout is cut where its state's nearest
         # database frame (as the set tells it) leaves the active subset, so the character searches and
         # jumps back in, as lookup does where a subset's run ends.
-        self._members = None
+        self._members = self._member_bounds = None
         self._member_run = max(1, int(model.header.get("membership_run", MEMBER_RUN)))
         if "membership_features" in model.arrays:
             a = model.arrays
@@ -184,7 +183,6 @@ class LearnedSource(_SharedTables):
             # (codes, labels, centroids, starts) and (scale, offset, the cells' radii): first_outside_run's
             self._members = (codes, a["membership_labels"].astype(np.int64), centroids, starts)
             self._member_bounds = (scale, offset, cell_radii(codes, starts, centroids, scale, offset))
-        self.__dict__.setdefault("_member_bounds", None)
         self._slot_books: dict[int, Any] = {}
         self._keep_tables()
         self._chains: dict[Any, Any] = {}

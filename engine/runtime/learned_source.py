@@ -127,7 +127,7 @@ class LearnedSource(_SharedTables):
     `_install`), never written in place, so a copy swapping its buffer leaves the original's alone. Keep it so.
     """
 
-    _TABLES = ("_book", "_members", "_member_bounds", "_slot_books")
+    _TABLES = ("_book", "_members", "_member_bounds", "_slot_books", "_jump_books")
 
     def __init__(self, model: LearnedModel, db: MotionDatabase | None = None, horizon_s: float = 0.2) -> None:
         self.model = model
@@ -184,6 +184,7 @@ class LearnedSource(_SharedTables):
             self._members = (codes, a["membership_labels"].astype(np.int64), centroids, starts)
             self._member_bounds = (scale, offset, cell_radii(codes, starts, centroids, scale, offset))
         self._slot_books: dict[int, Any] = {}
+        self._jump_books: dict[tuple[int, int], Any] = {}
         self._keep_tables()
         self._chains: dict[Any, Any] = {}
         self._rows: dict[int, F32] = {}
@@ -336,8 +337,8 @@ class LearnedSource(_SharedTables):
             slot = self._subset[key] = subset_index(self.model, key)
         q = np.asarray(request.query, dtype=np.float32)
         xp, zp = self._project(q, slot)
-        if self._book is not None:  # onto the subset's nearest codebook state
-            sx, sz, snorms, _ = self._slot_book(slot)
+        if self._book is not None:  # onto the subset's nearest codebook state that stays in it (_jump_book)
+            sx, sz, snorms = self._jump_book(slot, self._stay_frames(request.settings, reach))
             snap = int(np.argmin(snorms - 2.0 * (sx @ xp)))
             xp, zp = sx[snap].astype(np.float32), sz[snap]
         projected = float(((xp - q) ** 2).sum())
@@ -412,6 +413,34 @@ class LearnedSource(_SharedTables):
             book = self._slot_books[slot] = (bx[inside], bz[inside], norms[inside],
                                              self.model.arrays["codebook_states"][inside])
         return book
+
+    def _stay_frames(self, settings: Any, reach: int) -> int:
+        """How many frames a jump target's rollout must stay in the subset: the search's range-end margin
+        (`range_end_margin_s`, lookup's rule that a candidate has that long left to play in its range), at
+        most the jump's rollout (`reach`), at least the two frames a range needs."""
+        margin = int(math.ceil(float(settings.range_end_margin_s) * self.fps - 1e-9))
+        return max(2, min(reach, margin))
+
+    def _jump_book(self, slot: int, frames: int) -> tuple[F32, F32, F32]:
+        """The subset codebook entries (features, latents, squared feature norms) a jump may snap onto: those
+        whose stepper rollout stays in the subset (by the membership set, as `_inside` cuts it) for `frames`
+        frames, as lookup takes no candidate within `range_end_margin_s` of its range's end; where none does,
+        those that stay longest. Without it a jump onto a state that leaves the subset at once plays a frame
+        or two, ends its range and jumps again (on Bandai's dash most codebook states leave within 2-6
+        frames: the graph's sprint jumped every frame). Cached per subset and length."""
+        key = (slot, frames)
+        found = self._jump_books.get(key)
+        if found is None:
+            sx, sz, snorms, _ = self._slot_book(slot)
+            if self._members is None or not self.model.subsets[slot] or len(sx) == 0:
+                found = sx, sz, snorms
+            else:
+                xs, _ = rollout(self.model, sx, sz, frames)  # (frames, B, D): every entry's rollout at once
+                stays = np.array([self._inside(np.ascontiguousarray(xs[:, b]), slot, keep=1) for b in range(len(sx))])
+                keep = stays >= min(frames, int(stays.max()))
+                found = sx[keep], sz[keep], snorms[keep]
+            self._jump_books[key] = found
+        return found
 
     def _continuation(self, shown: int, frames: int, slot: int) -> tuple[tuple[F32, F32, Any], F32]:
         """`frames` states on from the shown buffer frame: those the buffer holds (rolled out, and

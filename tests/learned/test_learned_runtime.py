@@ -251,3 +251,36 @@ def test_the_play_on_limit_re_projects_a_stepper_that_played_on_that_long(random
     gaps, _ = _jump_gaps(random_model, demo_db, 0.5)
     assert gaps.max() <= 0.5 + interval + 1 / 60 + 1e-9
     assert len(gaps) > len(free)
+
+
+def test_a_jump_snaps_onto_a_codebook_state_whose_rollout_stays_in_the_subset(booked, demo_db):
+    """A jump never lands on a subset codebook state whose rollout leaves the subset before the next search
+    (as lookup takes no candidate within range_end_margin_s of its range's end): with the projector
+    answering such a state, a jump onto it would play a few frames, end its range and jump back to it,
+    again and again (Bandai's dash did that every frame). The snap takes the nearest state that stays."""
+    from engine.learned.inference import rollout, subset_index
+
+    c = Character(demo_db, learned=booked, policy=MatchPolicy(tags="walk"))
+    source = c._learned
+    slot = subset_index(booked, "walk")
+    sx, sz, _, _ = source._slot_book(slot)
+    reach, _ = source.reach(c)
+    margin = c.policy.settings.range_end_margin_s * source.fps  # lookup's margin, at most the jump's rollout
+    need = max(2, min(reach, int(np.ceil(margin - 1e-9))))
+    xs, _ = rollout(booked, sx, sz, need)
+    stays = np.array([source._inside(np.ascontiguousarray(xs[:, b]), slot, keep=1) for b in range(len(sx))])
+    leaves = np.flatnonzero(stays < need)
+    assert len(leaves) and (stays >= need).any()  # (the fixture has both kinds)
+    bad = int(leaves[0])
+    source._project = lambda q, s: (sx[bad].copy(), sz[bad].copy())  # the projector answers the state that leaves
+    range_ends = jumps = 0
+    for k in range(120):
+        out = c.update(1 / 60, {"stick": (0.0, 1.0)})
+        if out.jumped:
+            jumps += 1
+            r = int(c.range_index)
+            start, stop = (int(v) for v in c.db.ranges[r])
+            assert stop - start >= need  # the jump target's rollout reaches the next search inside the subset
+            assert not np.array_equal(c._learned.x[start], sx[bad])
+        range_ends += sum(e.get("reason") == "range_end" for e in out.events if e.get("type") == "search")
+    assert range_ends <= 2, range_ends

@@ -6,7 +6,8 @@ motion, sync, foot locks and montages are untouched — but the database it play
 source generates: at every search the stepper rolls out the current (features, latent) state as far as
 the character can play before the next search and CONTINUE_INTERVALS more (range 0, the continuation; a
 search that plays on while the buffer still reaches the next search leaves it as it is) and, when the projector's answer for the query (in the
-active state's subset, snapped onto the model's subset codebook: a real frame of that subset) costs
+active state's subset, snapped onto the model's subset codebook: a real frame of that subset, one whose rollout stays in it
+until the next search, `_jump_book`) costs
 less than continuing, rolls that out too, as far as the next search (range 1, the jump target); anchored (`model.anchored()`), playing
 on restarts from the subset's codebook frame nearest to the shown state at every search; a search
 `CharacterSettings.learned_play_on_limit_s` after the last jump jumps to the projector's answer (the stepper

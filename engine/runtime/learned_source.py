@@ -339,7 +339,7 @@ class LearnedSource(_SharedTables):
         q = np.asarray(request.query, dtype=np.float32)
         xp, zp = self._project(q, slot)
         if self._book is not None:  # onto the subset's nearest codebook state that stays in it (_jump_book)
-            sx, sz, snorms = self._jump_book(slot, self._stay_frames(request.settings, reach))
+            sx, sz, snorms = self._jump_book(slot, self._stay_frames(request.settings, character))
             snap = int(np.argmin(snorms - 2.0 * (sx @ xp)))
             xp, zp = sx[snap].astype(np.float32), sz[snap]
         projected = float(((xp - q) ** 2).sum())
@@ -415,12 +415,14 @@ class LearnedSource(_SharedTables):
                                              self.model.arrays["codebook_states"][inside])
         return book
 
-    def _stay_frames(self, settings: Any, reach: int) -> int:
+    def _stay_frames(self, settings: Any, character: Any) -> int:
         """How many frames a jump target's rollout must stay in the subset: the search's range-end margin
         (`range_end_margin_s`, lookup's rule that a candidate has that long left to play in its range), at
-        most the jump's rollout (`reach`), at least the two frames a range needs."""
+        most the frames the character plays until the next regular search (search_interval +
+        REACH_MARGIN_S: it searches there anyway), at least the two frames a range needs."""
         margin = int(math.ceil(float(settings.range_end_margin_s) * self.fps - 1e-9))
-        return max(2, min(reach, margin))
+        until = int(math.ceil((float(character.settings.search_interval) + REACH_MARGIN_S) * self.fps - 1e-9))
+        return max(2, min(until, margin))
 
     def _jump_book(self, slot: int, frames: int) -> tuple[F32, F32, F32]:
         """The subset codebook entries (features, latents, squared feature norms) a jump may snap onto: those

@@ -260,13 +260,17 @@ def test_a_jump_snaps_onto_a_codebook_state_whose_rollout_stays_in_the_subset(bo
     again and again (Bandai's dash did that every frame). The snap takes the nearest state that stays."""
     from engine.learned.inference import rollout, subset_index
 
-    c = Character(demo_db, learned=booked, policy=MatchPolicy(tags="walk"))
+    from engine.runtime.settings import CharacterSettings
+
+    # (a longer search interval: the range-end margin, 10 frames, is what a target must stay for)
+    c = Character(demo_db, learned=booked, policy=MatchPolicy(tags="walk"),
+                  settings=CharacterSettings(search_interval=0.3))
     source = c._learned
     slot = subset_index(booked, "walk")
     sx, sz, _, _ = source._slot_book(slot)
-    reach, _ = source.reach(c)
-    margin = c.policy.settings.range_end_margin_s * source.fps  # lookup's margin, at most the jump's rollout
-    need = max(2, min(reach, int(np.ceil(margin - 1e-9))))
+    margin = c.policy.settings.range_end_margin_s * source.fps  # lookup's margin, at most until the next search
+    until = (c.settings.search_interval + 0.05) * source.fps
+    need = max(2, min(int(np.ceil(until - 1e-9)), int(np.ceil(margin - 1e-9))))
     xs, _ = rollout(booked, sx, sz, need)
     stays = np.array([source._inside(np.ascontiguousarray(xs[:, b]), slot, keep=1) for b in range(len(sx))])
     leaves = np.flatnonzero(stays < need)

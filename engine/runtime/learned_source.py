@@ -30,6 +30,7 @@ plays on while that still reaches the next search. Playing on never leaves the a
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass, fields
 from typing import Any
 
@@ -47,6 +48,7 @@ from engine.motion.skeleton import Skeleton
 from engine.runtime.player import PLAYBACK_CACHE_KEY, PlaybackData
 from engine.search.request import SearchRequest, _normalise_history
 from engine.search.result import CONTINUE, JUMP, SearchResult, make_result
+from engine.search.settings import forced_search_settings
 
 F32 = npt.NDArray[np.float32]
 # Consecutive states outside the subset that cut a rollout, for a model whose header does not say
@@ -62,6 +64,11 @@ CONTINUE_INTERVALS = 2  # search intervals of states a search that plays on step
 _RANGE_NAMES: dict[int, tuple[str, ...]] = {}
 _NEW = object.__new__
 _RESULT_FIELDS = tuple(f.name for f in fields(SearchResult))
+
+
+# Each model's jump books (`LearnedSource._jump_book`), shared by all its characters; weak, so a model no
+# longer used takes its books with it.
+_JUMP_BOOKS: "weakref.WeakKeyDictionary[Any, dict[tuple[int, int], Any]]" = weakref.WeakKeyDictionary()
 
 
 def _replaced(result: SearchResult, **changes: Any) -> SearchResult:
@@ -185,7 +192,9 @@ class LearnedSource(_SharedTables):
             self._members = (codes, a["membership_labels"].astype(np.int64), centroids, starts)
             self._member_bounds = (scale, offset, cell_radii(codes, starts, centroids, scale, offset))
         self._slot_books: dict[int, Any] = {}
-        self._jump_books: dict[tuple[int, int], Any] = {}
+        # Shared by every source of this model (model-derived, 30-80 ms a subset to make: `prepare_jumps`
+        # makes them at Engine.load, so no character's first jump into a state pays it).
+        self._jump_books: dict[tuple[int, int], Any] = _JUMP_BOOKS.setdefault(model, {})
         self._keep_tables()
         self._chains: dict[Any, Any] = {}
         self._rows: dict[int, F32] = {}
@@ -423,6 +432,20 @@ class LearnedSource(_SharedTables):
         margin = int(math.ceil(float(settings.range_end_margin_s) * self.fps - 1e-9))
         until = int(math.ceil((float(character.settings.search_interval) + REACH_MARGIN_S) * self.fps - 1e-9))
         return max(2, min(until, margin))
+
+    def prepare_jumps(self, character: Any, policies: Any) -> None:
+        """Make the jump books (`_jump_book`) every policy's subset can need, for this character's settings:
+        `prepare_engine` calls it at load, so a first jump into a state is not a 30-80 ms hitch."""
+        if self._book is None:
+            return
+        for policy in policies:
+            if policy.tags is None or type(policy.tags) is not str:
+                continue
+            slot = self._subset.get(policy.tags)
+            if slot is None:
+                slot = self._subset[policy.tags] = subset_index(self.model, policy.tags)
+            for settings in (policy.settings, forced_search_settings(policy.settings)):
+                self._jump_book(slot, self._stay_frames(settings, character))
 
     def _jump_book(self, slot: int, frames: int) -> tuple[F32, F32, F32]:
         """The subset codebook entries (features, latents, squared feature norms) a jump may snap onto: those

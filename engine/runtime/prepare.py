@@ -9,6 +9,7 @@ produce (every state, interrupt override and `{enum}` value):
 * the search layer's cached plan for its (subset, settings), so the search is one compiled call;
 * the runtime's per-subset caches (the frame mask, the in-subset run ends);
 * one search with it, which loads the compiled search kernel (cached on disk by numba);
+* with a learned model, the subset codebook entries a jump may snap onto (`LearnedSource.prepare_jumps`);
 
 and then drives a throwaway character a few frames, with every montage played once, so every compiled
 pose / trajectory / foot-lock / montage kernel is loaded. Caches are keyed by value, so preparing never
@@ -67,6 +68,9 @@ def warm_kernels(engine: Any, policies: list[Any]) -> None:
                backend)
     hero = engine.spawn()
     character = hero.character
+    prepare_jumps = getattr(character._learned, "prepare_jumps", None)  # learned MM (not decompressor-only)
+    if prepare_jumps is not None:  # every state's jump book, kept for all the model's characters
+        prepare_jumps(character, policies)
     for policy in (policies[0], policies[-1]):
         for _ in range(_WARM_FRAMES):
             character.update(_DT, {"stick": (0.0, 1.0)}, policy=policy)

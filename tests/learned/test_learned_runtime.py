@@ -288,3 +288,31 @@ def test_a_jump_snaps_onto_a_codebook_state_whose_rollout_stays_in_the_subset(bo
             assert not np.array_equal(c._learned.x[start], sx[bad])
         range_ends += sum(e.get("reason") == "range_end" for e in out.events if e.get("type") == "search")
     assert range_ends <= 2, range_ends
+
+
+def test_jump_books_are_made_at_prepare_and_shared_by_the_models_characters(booked, demo_db):
+    """A jump book costs 30-80 ms a subset on Bandai: `prepare_jumps` (run by `prepare_engine` at
+    Engine.load) makes every policy's, kept per model, so no character's first jump into a state makes one."""
+    from engine.runtime.learned_source import _JUMP_BOOKS
+
+    policies = [MatchPolicy(tags="walk"), MatchPolicy(tags="run")]
+    first = Character(demo_db, learned=booked, policy=policies[0])
+    books = _JUMP_BOOKS.get(booked)
+    assert books is first._learned._jump_books  # one dict per model
+    first._learned.prepare_jumps(first, policies)
+    made = set(books)
+    assert {slot for slot, _ in made} == {first._learned._subset["walk"], first._learned._subset["run"]}
+    second = Character(demo_db, learned=booked, policy=policies[1])
+    assert second._learned._jump_books is books
+    for k in range(90):  # the second character searches and jumps in both subsets: nothing new is made
+        second.policy = policies[(k // 30) % 2]
+        second.update(1 / 60, {"stick": (0.0, 1.0)})
+    assert set(books) == made
+    # (and the loop does reach the books: a character whose settings need other books makes them on its own)
+    from engine.runtime.settings import CharacterSettings
+
+    third = Character(demo_db, learned=booked, policy=policies[0], settings=CharacterSettings(search_interval=0.3))
+    for k in range(90):
+        third.policy = policies[(k // 30) % 2]
+        third.update(1 / 60, {"stick": (0.0, 1.0)})
+    assert set(books) > made

@@ -106,11 +106,13 @@ STAGES = ("pre_search", "search", "post_search", "machine ticks", "rest")
 
 def _breakdown(crowd, dt: float, inputs: list, clock) -> dict[str, float]:
     """µs per crowd frame in each stage, over further frames timed with wrappers: the compiled `pre_search`
-    and `post_search` kernels (`engine.runtime.crowd_kernels`), the batched search (`search_batch`), the
+    and `post_search` kernels (`engine.runtime.crowd_kernels`), the batched search (`search_arrays` for the
+    kernels' characters, `search_batch` for those on their own path), the
     characters' machine ticks (`crowd._quiet`'s `steady_ticks` (the steady machines of a frame at once),
     `steady_tick`, `quiet_tick`, `full_tick` and `tick` where it has them: Python per character, quiet or
     full), and the rest of `crowd.update` (its Python: inputs, requests, events, parking, outputs)."""
     import engine.search as search
+    import engine.search.arrays as search_arrays
     from engine.runtime import crowd_kernels as ck
 
     spent = dict.fromkeys(STAGES, 0.0)
@@ -125,7 +127,8 @@ def _breakdown(crowd, dt: float, inputs: list, clock) -> dict[str, float]:
         return wrapper
     ticker = crowd._quiet
     names = [name for name in ("steady_ticks", "steady_tick", "quiet_tick", "full_tick", "tick") if hasattr(ticker, name)]
-    modules = [(ck, "pre_search", "pre_search"), (ck, "post_search", "post_search"), (search, "search_batch", "search")]
+    modules = [(ck, "pre_search", "pre_search"), (ck, "post_search", "post_search"),
+               (search, "search_batch", "search"), (search_arrays, "search_arrays", "search")]
     originals = [getattr(owner, name) for owner, name, _ in modules]
     for owner, name, key in modules:
         setattr(owner, name, timed(getattr(owner, name), key))

@@ -12,9 +12,9 @@ Each character keeps its own state machine, montages, events and Python-side mot
 work, done in the crowd's own loop; a tick that can only advance the machine's clocks skips its guards,
 `engine.graph.batch_tick`);
 the compiled `pre_search` kernel (stages 1-6 of `Character.steps`) for all characters at once; one
-`search_batch` for every character that searches (grouped by subset and settings, one compiled call per
-group); the compiled `post_search` kernel (stages 6-11); then each character's events and
-`GraphCharacter.after_core`. A character whose frame needs what the kernels do not cover — a montage
+`search_arrays` over the searching characters' query rows (plan ids by subset and settings, one compiled call
+per plan; those on their own path through `search_batch`); the compiled `post_search` kernel (stages 6-11);
+then each character's events and `GraphCharacter.after_core`. A character whose frame needs what the kernels do not cover — a montage
 playing, an AI path or desired-velocity input, a learned model, warping, past trajectory samples, the
 numpy pose kernel or no numba — runs that frame on its own `GraphCharacter` path with the state copied
 over and back, exactly. The motion equals N separate characters' (`tests/runtime/test_crowd*.py`).
@@ -59,7 +59,10 @@ from engine.runtime.crowd_state import CrowdState, settings_row
 from engine.runtime.intent import MAX_INPUT, Inputs, check_dt
 from engine.runtime.settings import CharacterSettings
 from engine.search.calm import holds_lifted
+from engine.search import arrays as search_arrays_mod
+from engine.search.arrays import STATUS_NAMES
 from engine.search.request import SearchRequest, _normalise_history
+from engine.search.result import PENDING, PENDING_INDEX, SearchResult
 from engine.search.settings import SearchSettings, forced_search_settings
 
 _NEW = object.__new__
@@ -664,49 +667,20 @@ class Crowd:
             desired_v, desired_yaw, traj_pos, traj_dir, traj_vel, reason, current, query = self._pre(
                 dt, fast, stick, camera, strafe, facing_in, speeds, interrupt, subset_row)
 
-        # 6. One batched search: the kernels' characters' requests and those of the characters on their own path.
-        requests: list[Any] = []
-        owners: list[tuple[int, Any]] = []  # (character, its frame generator or None for the kernels')
+        # 6. One batched search: the kernels' characters' searches as arrays (`search_arrays`: the query rows,
+        # current frames, plan ids and histories; answers as columns), those of the characters on their own path
+        # through `search_batch`.
         searching = np.flatnonzero(reason) if use_kernels else np.zeros(0, dtype=np.int64)
-        # Each kernel character's SearchRequest. Its query row is already the contiguous float32 (D,) vector
-        # `SearchRequest` checks and converts a query into, so where the row is finite, the tags a string
-        # or None and the settings a SearchSettings, the record is filled at once (the history still
-        # normalised as there); otherwise the constructor checks (and names what is wrong).
-        finite = np.isfinite(query[searching]).all(axis=1).tolist() if len(searching) else []
+        best = np.full(n, -1, dtype=np.int64)
+        kept = np.zeros(n, dtype=np.bool_)
+        cost, continuing = np.zeros(n), np.full(n, np.nan)
+        db = self.engine.db
+        if len(searching):
+            self._search_rows(searching, reason, current, query, best, kept, cost, continuing, min_segment,
+                              jump_margin)
+        requests: list[Any] = []
+        owners: list[tuple[int, Any]] = []  # (character, its frame generator)
         chars = self._chars
-        if len(searching):  # (the searching rows' numbers as Python values at once, not one scalar at a time)
-            clocks, whys = st.clock[searching].tolist(), reason[searching].tolist()
-            starts, currents = st.started[searching].tolist(), current[searching].tolist()
-        else:
-            clocks = whys = starts = currents = []
-        interval, range_end, subset_end = ck.INTERVAL, ck.RANGE_END, ck.SUBSET_END
-        for i, ok, clock, why, started, cur in zip(searching.tolist(), finite, clocks, whys, starts, currents):
-            c = chars[i]
-            policy = c.policy
-            settings = policy.settings if why == interval else forced_search_settings(policy.settings)
-            selected = c._selected
-            history: Any = ()
-            if selected:
-                keep = settings.reselect_history_s
-                selected = [(f, t) for f, t in selected if clock - t < keep]
-                PLAIN_SET(c, "_selected", selected)
-                history = tuple([(f, clock - t) for f, t in selected])
-            tags = policy.tags
-            current_frame = cur if started and why != range_end and why != subset_end else None
-            if ok and (tags is None or type(tags) is str) and type(settings) is SearchSettings:
-                request = _NEW(SearchRequest)
-                # (A history of int frames and float ages, as the crowd and Character keep them, is what
-                # `_normalise_history` gives back; anything else goes through it.)
-                if history and not all([type(f) is int and type(a) is float and a == a for f, a in history]):
-                    history = _normalise_history(history)
-                request.__dict__.update({"query": query[i], "tags": tags, "current_frame": current_frame,
-                                         "settings": settings, "history": history})
-            else:
-                request = SearchRequest(query=query[i], tags=tags, current_frame=current_frame, settings=settings,
-                                        history=history)
-            PLAIN_SET(c, "last_request", request)
-            requests.append(request)
-            owners.append((i, None))
         outputs: list[Any] = [None] * n
         frames: dict[int, Any] = {}
         for i, char_inputs in slow:
@@ -721,10 +695,6 @@ class Crowd:
                 owners.append((i, steps))
             except StopIteration as done:
                 outputs[i] = done.value
-        best = np.full(n, -1, dtype=np.int64)
-        kept = np.zeros(n, dtype=np.bool_)
-        cost, continuing = np.zeros(n), np.full(n, np.nan)
-        db = self.engine.db
         while requests:  # one round per frame in practice (a frame searches at most once)
             by_backend: dict[str, list[int]] = {}
             for k, (i, _) in enumerate(owners):
@@ -734,26 +704,7 @@ class Crowd:
                 for k, result in zip(ks, search_batch(db, [requests[k] for k in ks], backend)):
                     results[k] = result
             following, following_owners = [], []
-            for (i, steps), result, request in zip(owners, results, requests):
-                if steps is None:
-                    PLAIN_SET(chars[i], "last_search", result)
-                    self._last_search[i] = result
-                    b = best[i] = int(result.frame)
-                    keep = kept[i] = bool(result.kept_current)
-                    if b >= 0:
-                        cost[i] = float(result.cost)
-                    if result.continuing_cost is not None:
-                        continuing[i] = result.continuing_cost
-                    # (Asked only where `post_search`'s calm rule would hold — a jump to another frame, not
-                    # the current one kept, inside the min segment or the margin: elsewhere lifting the holds
-                    # changes nothing. The same comparisons as the kernel's, on the same numbers.)
-                    if (b >= 0 and not keep and b != current[i]
-                            and (st.clock[i] - st.last_jump_clock[i] < min_segment[i]
-                                 or (jump_margin[i] > 0.0 and continuing[i] == continuing[i]
-                                     and cost[i] > (1.0 - jump_margin[i]) * continuing[i]))
-                            and holds_lifted(db, request, reason[i] == ck.INTERVAL, min_segment[i], jump_margin[i], b)):
-                        min_segment[i] = jump_margin[i] = 0.0  # a clip travelling the wrong way is not held
-                    continue
+            for (i, steps), result in zip(owners, results):
                 try:
                     following.append(steps.send(result))
                     following_owners.append((i, steps))
@@ -783,6 +734,114 @@ class Crowd:
             g = graph_chars[i]
             park.park(i, g, g.machine, memos[i], g.montages, g.character)
         return CrowdOutputs(frame)
+
+    def _search_rows(self, searching, reason, current, query, best, kept, cost, continuing, min_segment,
+                     jump_margin) -> None:
+        """The kernel characters' searches of this frame (rows `searching`): each one's SearchRequest (its
+        `last_request`, as `Character.steps` makes it), then one `search_arrays` per backend over the query rows,
+        current frames, plan ids and histories as arrays. The answers go into best / kept / cost / continuing as
+        columns; each character's `last_search` is the SearchResult of its answer (its dict fields made on first
+        read, `_Explain`); the calm holds are lifted where the clip held travels the wrong way."""
+        st, chars, db = self.state, self._chars, self.engine.db
+        # (The searching rows' numbers as Python values at once, not one scalar at a time.)
+        finite = np.isfinite(query[searching]).all(axis=1).tolist()
+        clocks, whys = st.clock[searching].tolist(), reason[searching].tolist()
+        starts, currents = st.started[searching].tolist(), current[searching].tolist()
+        interval, range_end, subset_end = ck.INTERVAL, ck.RANGE_END, ck.SUBSET_END
+        plans: list[tuple[Any, Any]] = []
+        plan_ids: dict[tuple[Any, int], int] = {}  # (tags, id(settings)) -> index in plans (which hold them)
+        batches: dict[str, tuple] = {}  # backend -> (rows, requests, current frames, plan ids, history lengths)
+        hist_f: dict[str, list] = {}
+        hist_s: dict[str, list] = {}
+        for i, ok, clock, why, started, cur in zip(searching.tolist(), finite, clocks, whys, starts, currents):
+            c = chars[i]
+            policy = c.policy
+            settings = policy.settings if why == interval else forced_search_settings(policy.settings)
+            selected = c._selected
+            history: Any = ()
+            if selected:
+                keep = settings.reselect_history_s
+                selected = [(f, t) for f, t in selected if clock - t < keep]
+                PLAIN_SET(c, "_selected", selected)
+                history = tuple([(f, clock - t) for f, t in selected])
+            tags = policy.tags
+            current_frame = cur if started and why != range_end and why != subset_end else None
+            # The query row is already the contiguous float32 (D,) vector `SearchRequest` makes of a query: where
+            # it is finite, the tags a string or None and the settings a SearchSettings, the record is filled at
+            # once (the history normalised as there); otherwise the constructor checks (and names what is wrong).
+            if ok and (tags is None or type(tags) is str) and type(settings) is SearchSettings:
+                request = _NEW(SearchRequest)
+                # (A history of int frames and float ages, as the crowd and Character keep them, is what
+                # `_normalise_history` gives back; anything else goes through it.)
+                if history and not all([type(f) is int and type(a) is float and a == a for f, a in history]):
+                    history = _normalise_history(history)
+                request.__dict__.update({"query": query[i], "tags": tags, "current_frame": current_frame,
+                                         "settings": settings, "history": history})
+                key = (tags, id(settings))
+            else:
+                request = SearchRequest(query=query[i], tags=tags, current_frame=current_frame, settings=settings,
+                                        history=history)
+                history = request.history
+                key = (id(tags), id(settings))
+            PLAIN_SET(c, "last_request", request)
+            plan = plan_ids.get(key)
+            if plan is None:
+                plan = plan_ids[key] = len(plans)
+                plans.append((tags, settings))
+            backend = c.settings.search_backend
+            batch = batches.get(backend)
+            if batch is None:
+                batch = batches[backend] = ([], [], [], [], [])
+                hist_f[backend], hist_s[backend] = [], []
+            batch[0].append(i)
+            batch[1].append(request)
+            batch[2].append(-1 if current_frame is None else current_frame)
+            batch[3].append(plan)
+            batch[4].append(len(history))
+            if history:
+                for f, age in history:
+                    hist_f[backend].append(f)
+                    hist_s[backend].append(age)
+        last_search = self._last_search
+        frames = db.num_frames
+        for backend, (rows, requests, curs, group, lengths) in batches.items():
+            offsets = np.zeros(len(rows) + 1, dtype=np.int64)
+            np.cumsum(lengths, out=offsets[1:])
+            r = np.array(rows, dtype=np.int64)
+            answers = search_arrays_mod.search_arrays(
+                db, query[r], np.array(curs, dtype=np.int64), plans, np.array(group, dtype=np.int64),
+                history=(np.array(hist_f[backend], dtype=np.int64), np.array(hist_s[backend], dtype=np.float64),
+                         offsets), backend=backend)
+            b, keep, b_cost, cont = answers.frame, answers.kept_current, answers.cost, answers.continuing_cost
+            best[r], kept[r], continuing[r] = b, keep, cont
+            cost[r] = np.where(b >= 0, b_cost, 0.0)
+            # Each character's SearchResult: the scalar fields now, the dicts on first read (`_Explain`).
+            source = _Explain(db, backend, requests)
+            new, set_dict, names = object.__new__, object.__setattr__, STATUS_NAMES
+            columns = (rows, b.tolist(), answers.status.tolist(), keep.tolist(), b_cost.tolist(), cont.tolist(),
+                       answers.candidates.tolist(), answers.evaluated.tolist(), answers.range_index.tolist(),
+                       answers.time.tolist(), range(len(rows)))
+            for i, frame, code, kept_current, value, cont_cost, left, evaluated, ri, time, k in zip(*columns):
+                result = new(SearchResult)
+                set_dict(result, "__dict__", {
+                    "frame": frame, "status": names[code], "kept_current": kept_current, "cost": value,
+                    "continuing_cost": None if cont_cost != cont_cost else cont_cost, "considered": frames,
+                    "candidates": left, "evaluated": evaluated, "range_index": ri, "time": time, "backend": backend,
+                    PENDING: source, PENDING_INDEX: k})
+                PLAIN_SET(chars[i], "last_search", result)
+                last_search[i] = result
+            # (The calm holds asked only where `post_search`'s calm rule would hold — a jump to another frame,
+            # not the current one kept, inside the min segment or the margin: elsewhere lifting them changes
+            # nothing. The same comparisons as the kernel's, on the same numbers.)
+            seg, margin, c_cost = min_segment[r], jump_margin[r], cost[r]
+            holds = ((b >= 0) & ~keep & (b != current[r])
+                     & ((st.clock[r] - st.last_jump_clock[r] < seg)
+                        | ((margin > 0.0) & (cont == cont) & (c_cost > (1.0 - margin) * cont))))
+            for k in np.flatnonzero(holds).tolist():
+                i = rows[k]
+                if holds_lifted(db, requests[k], bool(reason[i] == ck.INTERVAL), float(min_segment[i]),
+                                float(jump_margin[i]), int(b[k])):
+                    min_segment[i] = jump_margin[i] = 0.0  # a clip travelling the wrong way is not held
 
     def _finish(self, dt, fast, ticks, reason, current, best, kept, cost, continuing, min_segment, jump_margin,
                 cut, blend_halflife, subset_row, desired_v, desired_yaw, traj_pos, traj_dir, outputs, after) -> CrowdFrame:
@@ -982,6 +1041,23 @@ def slerp_angles(db: Any, data: Any, starts: np.ndarray, stops: np.ndarray) -> t
     ck.slerp_angles(rotations, starts, stops, theta, sin_theta)
     db._cache[key] = (rotations, theta, sin_theta)
     return theta, sin_theta
+
+
+class _Explain:
+    """The dict fields (`channel_costs`, `bias`, `discarded`) of a crowd frame's search results, made when one is
+    read (`engine.search.result.PENDING`): the single search of the same request, whose answers
+    `search_arrays` equals."""
+
+    __slots__ = ("db", "backend", "requests")
+
+    def __init__(self, db: Any, backend: str, requests: list) -> None:
+        self.db, self.backend, self.requests = db, backend, requests
+
+    def explain(self, k: int) -> dict[str, Any]:
+        from engine.search import search
+
+        result = search(self.db, self.requests[k], self.backend)
+        return {"channel_costs": result.channel_costs, "bias": result.bias, "discarded": result.discarded}
 
 
 class _Pairs:

@@ -14,10 +14,10 @@ work, done in the crowd's own loop; a tick that can only advance the machine's c
 the compiled `pre_search` kernel (stages 1-6 of `Character.steps`) for all characters at once; one
 `search_arrays` over the searching characters' query rows (plan ids by subset and settings, one compiled call
 per plan; those on their own path through `search_batch`); the compiled `post_search` kernel (stages 6-11);
-then each character's events and `GraphCharacter.after_core`. A character whose frame needs what the kernels do not cover — a montage
-playing, an AI path or desired-velocity input, a learned model, warping, past trajectory samples, the
-numpy pose kernel or no numba — runs that frame on its own `GraphCharacter` path with the state copied
-over and back, exactly. The motion equals N separate characters' (`tests/runtime/test_crowd*.py`).
+then each character's events and `GraphCharacter.after_core`. A character whose frame needs what the kernels
+do not cover — a montage playing, an AI path or desired-velocity input, a learned model, warping, past
+trajectory samples, the numpy pose kernel or no numba — runs that frame on its own `GraphCharacter` path with
+the state copied over and back, exactly. The motion equals N separate characters' (`tests/runtime/test_crowd*.py`).
 The pose's slerp angle between each database frame and the next, per joint, and its sine are worked out
 once per database (`slerp_angles`: 2 x frames x joints float64, 27 MB for Bandai's 76k frames of 22 joints,
 cached on the database at a crowd's first compiled pose) and shared by its crowds, so a crowd's pose does two transcendentals fewer per joint than a single

@@ -118,10 +118,10 @@ def _breakdown(crowd, dt: float, inputs: list, clock) -> dict[str, float]:
     spent = dict.fromkeys(STAGES, 0.0)
 
     def timed(inner, key):
-        def wrapper(*args):
+        def wrapper(*args, **kwargs):
             start = clock()
             try:
-                return inner(*args)
+                return inner(*args, **kwargs)
             finally:
                 spent[key] += clock() - start
         return wrapper

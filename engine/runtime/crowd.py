@@ -750,9 +750,8 @@ class Crowd:
         interval, range_end, subset_end = ck.INTERVAL, ck.RANGE_END, ck.SUBSET_END
         plans: list[tuple[Any, Any]] = []
         plan_ids: dict[tuple[Any, int], int] = {}  # (tags, id(settings)) -> index in plans (which hold them)
-        batches: dict[str, tuple] = {}  # backend -> (rows, requests, current frames, plan ids, history lengths)
-        hist_f: dict[str, list] = {}
-        hist_s: dict[str, list] = {}
+        # backend -> its rows' (row, request, current frame or -1, plan id, history length) and history pairs
+        batches: dict[str, tuple[list, list]] = {}
         for i, ok, clock, why, started, cur in zip(searching.tolist(), finite, clocks, whys, starts, currents):
             c = chars[i]
             policy = c.policy
@@ -791,27 +790,22 @@ class Crowd:
             backend = c.settings.search_backend
             batch = batches.get(backend)
             if batch is None:
-                batch = batches[backend] = ([], [], [], [], [])
-                hist_f[backend], hist_s[backend] = [], []
-            batch[0].append(i)
-            batch[1].append(request)
-            batch[2].append(-1 if current_frame is None else current_frame)
-            batch[3].append(plan)
-            batch[4].append(len(history))
+                batch = batches[backend] = ([], [])
+            batch[0].append((i, request, -1 if current_frame is None else current_frame, plan, len(history)))
             if history:
-                for f, age in history:
-                    hist_f[backend].append(f)
-                    hist_s[backend].append(age)
+                batch[1].extend(history)
         last_search = self._last_search
         frames = db.num_frames
-        for backend, (rows, requests, curs, group, lengths) in batches.items():
+        for backend, (entries, pairs) in batches.items():
+            rows, requests, curs, group, lengths = zip(*entries)
             offsets = np.zeros(len(rows) + 1, dtype=np.int64)
             np.cumsum(lengths, out=offsets[1:])
             r = np.array(rows, dtype=np.int64)
+            # (frame, seconds) pairs as one float64 array: the frames are ints, exact in float64.
+            flat = np.array(pairs, dtype=np.float64).reshape(len(pairs), 2)
             answers = search_arrays_mod.search_arrays(
                 db, query[r], np.array(curs, dtype=np.int64), plans, np.array(group, dtype=np.int64),
-                history=(np.array(hist_f[backend], dtype=np.int64), np.array(hist_s[backend], dtype=np.float64),
-                         offsets), backend=backend)
+                history=(flat[:, 0].astype(np.int64), np.ascontiguousarray(flat[:, 1]), offsets), backend=backend)
             b, keep, b_cost, cont = answers.frame, answers.kept_current, answers.cost, answers.continuing_cost
             best[r], kept[r], continuing[r] = b, keep, cont
             cost[r] = np.where(b >= 0, b_cost, 0.0)

@@ -436,7 +436,7 @@ class LearnedSource(_SharedTables):
     def prepare_jumps(self, character: Any, policies: Any) -> None:
         """Make the jump books (`_jump_book`) every policy's subset can need, for this character's settings:
         `prepare_engine` calls it at load, so a first jump into a state is not a 30-80 ms hitch."""
-        if self._book is None:
+        if getattr(self, "_book", None) is None:  # (no codebook, or the decompressor-only source: no snap)
             return
         for policy in policies:
             if policy.tags is None or type(policy.tags) is not str:

@@ -299,6 +299,7 @@ def test_jump_books_are_made_at_prepare_and_shared_by_the_models_characters(book
     first = Character(demo_db, learned=booked, policy=policies[0])
     books = _JUMP_BOOKS.get(booked)
     assert books is first._learned._jump_books  # one dict per model
+    books.clear()  # (a cache: the session's earlier tests of this model filled it)
     first._learned.prepare_jumps(first, policies)
     made = set(books)
     assert {slot for slot, _ in made} == {first._learned._subset["walk"], first._learned._subset["run"]}

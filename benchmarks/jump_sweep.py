@@ -45,11 +45,13 @@ def warp_settings(fields: dict[str, Any]) -> WarpSettings:
 
 
 def means(db: Any, paths: list[Path], search: SearchSettings, seed: int | None = None,
-          warp: WarpSettings | None = None) -> dict[str, Any]:
+          warp: WarpSettings | None = None, settings: CharacterSettings | None = None) -> dict[str, Any]:
     """Mean of each metric over the scenarios with every search run under `search` (and, under "scenarios",
     each scenario's own figures). seed: fixed steps (None, as `statematch eval`) or ±10 % steps of that seed;
-    warp: the character's warping (None: the default, off)."""
-    settings = CharacterSettings(intent=IntentSettings.from_database(db))
+    warp: the character's warping (None: the default, off); settings: the character's (None: the defaults
+    with the database's gait speeds, as `statematch eval`)."""
+    if settings is None:
+        settings = CharacterSettings(intent=IntentSettings.from_database(db))
     if warp is not None:
         settings = replace(settings, warp=warp)
     policy = MatchPolicy(settings=search)

@@ -20,36 +20,21 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from jump_sweep import KEYS  # noqa: E402
+from jump_sweep import KEYS, means  # noqa: E402
 
 from engine.database.store import load_database  # noqa: E402
-from engine.eval.runner import compute_metrics, run_scenario, steps  # noqa: E402
-from engine.eval.scenario import ScriptedInput, load_scenario  # noqa: E402
-from engine.runtime.character import Character  # noqa: E402
 from engine.runtime.footlock import FootLockSettings  # noqa: E402
 from engine.runtime.intent import IntentSettings  # noqa: E402
 from engine.runtime.settings import CharacterSettings  # noqa: E402
+from engine.search.settings import SearchSettings  # noqa: E402
 
 
 def lock_means(db: Any, paths: list[Path], foot_lock: FootLockSettings, **character: Any) -> dict[str, Any]:
-    """Mean of each metric over the scenarios (fixed steps, as `statematch eval`) with `foot_lock` (and the
-    CharacterSettings fields `character`); under "scenarios", each scenario's own figures."""
+    """jump_sweep.means with `foot_lock` (and the CharacterSettings fields `character`), the search's defaults."""
     settings = replace(CharacterSettings(intent=IntentSettings.from_database(db)), foot_lock=foot_lock, **character)
-    runs = {}
-    for path in paths:
-        scenario = load_scenario(path)
-        record = run_scenario(Character(db, settings=settings), ScriptedInput(scenario),
-                              steps(scenario.duration, scenario.fps), db)
-        runs[scenario.name] = {k: compute_metrics(record, db).get(k) for k in KEYS}
-    out: dict[str, Any] = {key: float(np.mean([r[key] for r in runs.values() if r[key] is not None] or [np.nan]))
-                           for key in KEYS}
-    out["skate_ratio"] = out["foot_skate_cm_s"] / out["raw_foot_skate_cm_s"]
-    out["scenarios"] = runs
-    return out
+    return means(db, paths, SearchSettings(), settings=settings)
 
 
 def _settings(text: str) -> FootLockSettings:

@@ -6,10 +6,13 @@ for a small relative gain. Holding a clip that travels where the character is as
 that travels elsewhere (a walk-turn pivot at a run-speed flick, a turning step) costs direction compliance. So with
 `hold_direction_deg` > 0 the holds apply only while the continuing frame's own travel over its first trajectory
 sample lies within that many degrees of the query's (the prediction's) and covers at least half its distance, or
-while the query barely moves. With `hold_winner_deg` > 0 they give way only to a winner that itself travels within
-that angle of the query's and covers half its distance: a jump from one wrong-way clip to another buys no direction
-(a run-speed flick's cascade from one slow walk-turn pivot to the next), so it is held like any other (docs/quality.md,
-"Jumps, seventh pass"). One function, read by the Python frame, the compiled frame and the crowd alike.
+while the query barely moves. With `hold_winner_deg` > 0 (on by default since "Jumps, ninth pass") they give way only
+to a winner that itself travels within that angle of the query's and either covers half its distance or gains at
+least `WINNER_GAIN` of it over the clip playing, along the asked direction: a jump from one wrong-way clip to another
+buys no direction (a run-speed flick's cascade from one slow walk-turn pivot to the next), so it is held like any
+other, while a clip that sets off the asked way from a standstill (a strafe's or a reversal's start, still short of
+half the asked distance over the first sample) is let in (docs/quality.md, "Jumps, seventh pass" and "ninth pass").
+One function, read by the Python frame, the compiled frame and the crowd alike.
 """
 
 from __future__ import annotations
@@ -21,6 +24,11 @@ from engine.database.model import MotionDatabase
 
 # Below this speed (m/s) over the first trajectory sample the query stands: the holds apply whatever the clip does.
 MOVING_SPEED = 0.3
+# A winner short of half the asked distance still buys direction when its progress along the asked direction beats
+# the clip playing by at least this share of the asked distance (docs/quality.md, "Jumps, ninth pass": at 0.1
+# LaFAN1's strafe box and reversals keep their direction; the half-distance test alone held them in a clip
+# that travels the wrong way until a winner had picked up half the speed).
+WINNER_GAIN = 0.1
 
 
 def _first_sample(db: MotionDatabase) -> tuple[int, float] | None:
@@ -51,8 +59,8 @@ def holds_give_way(db: MotionDatabase, request: Any, best: int = -1) -> bool:
     """Whether a regular search's holds (min segment, jump margin) are lifted for this request: its settings'
     `hold_direction_deg` is on, it has a current frame, the query moves, and the current frame's own travel over
     the first trajectory sample is more than that angle off the query's or under half its distance. With
-    `hold_winner_deg` > 0 the winner `best` must itself travel within that angle of the query's (and half its
-    distance): a jump from one wrong-way clip to another buys no direction, so the holds stay."""
+    `hold_winner_deg` > 0 the winner `best` must itself buy direction (`_winner_buys`): a jump from one wrong-way
+    clip to another buys none, so the holds stay."""
     settings = request.settings
     degrees = settings.hold_direction_deg
     current = request.current_frame
@@ -71,19 +79,42 @@ def holds_give_way(db: MotionDatabase, request: Any, best: int = -1) -> bool:
         return False
     winner = settings.hold_winner_deg
     if winner > 0.0 and 0 <= best < db.num_frames:
-        return _travels_asked(db, best, col, (qx, qz), math.cos(math.radians(winner)))
+        return _winner_buys(db, current, best, col, (qx, qz), math.cos(math.radians(winner)))
     return True
+
+
+def _winner_buys(db: MotionDatabase, current: int, best: int, col: int, asked: tuple[float, float],
+                 cos: float) -> bool:
+    """Whether the winner `best` buys direction over the wrong-way clip at `current`: its own travel over the first
+    trajectory sample lies within the angle whose cosine is `cos` of the asked travel, and it either covers half the
+    asked distance or its progress along the asked direction exceeds the current frame's by `WINNER_GAIN` of the
+    asked distance. Written as "not off and not short", so a NaN travel of the winner lifts the holds, as with
+    `hold_winner_deg` off."""
+    qx, qz = asked
+    wx, wz = _travel(db, best, col)
+    distance, own = math.hypot(qx, qz), math.hypot(wx, wz)
+    if qx * wx + qz * wz < cos * distance * own:
+        return False
+    if not own < 0.5 * distance:
+        return True
+    cx, cz = _travel(db, current, col)
+    return qx * (wx - cx) + qz * (wz - cz) >= WINNER_GAIN * distance * distance
+
+
+def _travel(db: MotionDatabase, frame: int, col: int) -> tuple[float, float]:
+    """`frame`'s own travel (x, z, metres) to the first trajectory sample (columns col, col + 1), denormalised."""
+    mean, scale = db.feature_mean, db.feature_scale
+    row = db.features[frame]
+    return (float(row[col]) * float(scale[col]) + float(mean[col]),
+            float(row[col + 1]) * float(scale[col + 1]) + float(mean[col + 1]))
 
 
 def _travels_asked(db: MotionDatabase, frame: int, col: int, asked: tuple[float, float], cos: float) -> bool:
     """Whether `frame`'s own travel over the first trajectory sample (columns col, col + 1) covers half the
     asked travel and lies within the angle whose cosine is `cos` of it. Written as "not short and not off", so a
     NaN travel counts as travelling the asked way: the current frame's holds then stay, as the rule's first form
-    (sixth pass) kept them, and a NaN winner lifts them as with `hold_winner_deg` off."""
-    mean, scale = db.feature_mean, db.feature_scale
-    row = db.features[frame]
-    ox = float(row[col]) * float(scale[col]) + float(mean[col])
-    oz = float(row[col + 1]) * float(scale[col + 1]) + float(mean[col + 1])
+    (sixth pass) kept them."""
+    ox, oz = _travel(db, frame, col)
     qx, qz = asked
     distance, own = math.hypot(qx, qz), math.hypot(ox, oz)
     return not (own < 0.5 * distance or qx * ox + qz * oz < cos * distance * own)

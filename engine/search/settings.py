@@ -69,14 +69,14 @@ class SearchSettings(BaseModel):
         "engine.search.calm).",
     )
     hold_winner_deg: float = Field(
-        0.0,
+        90.0,
         ge=0.0,
         le=180.0,
         description="With `hold_direction_deg`: the holds give way to a clip travelling the wrong way only when the "
-        "search's winner travels within this many degrees of the prediction (and covers half its distance), so a "
-        "jump from one wrong-way clip to another (a flick's cascade of slow walk-turn pivots) is held like any other "
-        "(0: any winner, the default; 90 cuts Bandai's jumps 13 % but costs LaFAN1 a point of direction: "
-        "engine.search.calm, docs/quality.md \"Jumps, seventh pass\").",
+        "search's winner travels within this many degrees of the prediction and covers half its distance or gains "
+        "a tenth of it over the clip playing, so a jump from one wrong-way clip to another (a flick's cascade of slow "
+        "walk-turn pivots) is held like any other (0: any winner; engine.search.calm, docs/quality.md \"Jumps, "
+        "ninth pass\").",
     )
     hold_tracking_m: float = Field(
         0.0,

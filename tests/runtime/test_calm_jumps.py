@@ -210,7 +210,7 @@ def test_the_holds_give_way_to_a_clip_travelling_the_wrong_way(small_db):
     assert not holds_give_way(db, request(c * x - s * z, s * x + c * z))  # 20 degrees: within 30
 
     # In a run: with the minimum segment holding every regular search, only the wrong-way clips jump.
-    free = _run(db, min_segment_s=100.0, jump_margin=0.0, hold_direction_deg=30.0)
+    free = _run(db, min_segment_s=100.0, jump_margin=0.0, hold_direction_deg=30.0, hold_winner_deg=0.0)
     held = _run(db, min_segment_s=100.0, jump_margin=0.0, hold_direction_deg=0.0)
     regular = [e for e in _searches(free) if e["reason"] == "interval" and not e["kept_current"]]
     assert regular, "a 90-degree turn leaves some clip travelling the wrong way"
@@ -295,3 +295,36 @@ def test_a_nan_travel_keeps_the_holds():
     assert not holds_lifted(db, request([1.0, 0.0], 1), True, 0.2, 0.3)
     assert holds_give_way(db, request([1.0, 0.0], 2, 60.0), 1)  # a NaN winner: as with the rule off
     assert not holds_give_way(db, request([1.0, 0.0], 2, 60.0), 3)  # a clean wrong-way winner: held
+
+
+def test_a_winner_that_sets_off_the_asked_way_lifts_the_holds():
+    """`hold_winner_deg` (on by default, 90°; docs/quality.md "Jumps, ninth pass"): a winner short of half the asked
+    distance still lifts a wrong-way clip's holds when it gains `WINNER_GAIN` of the asked distance over the clip
+    along the asked direction (a strafe's or a reversal's first step from a standstill); one that gains less (the
+    next slow pivot of a flick's cascade), or travels more than the angle off, is held."""
+    from types import SimpleNamespace
+
+    from engine.database.model import FeatureChannel, FeatureLayout
+    from engine.search.calm import WINNER_GAIN, holds_give_way, holds_lifted
+    from engine.search.request import SearchRequest
+
+    traj = FeatureChannel(name="traj", kind="trajectory_position", start=0, stop=2, times=(0.5,))
+    features = np.array([
+        [0.0, 0.3],    # 0: the clip playing, 90 degrees off the asked (1, 0): its holds give way
+        [0.3, 0.0],    # 1: the asked way, short of half the distance, gains 0.3 along it: buys direction
+        [0.05, 0.3],   # 2: within 90 degrees but gains 0.05: the next wrong-way clip, held
+        [0.6, 0.1],    # 3: covers half the distance within the angle: buys direction
+        [-0.3, 0.0],   # 4: travels back: held
+    ], dtype=np.float32)
+    db = SimpleNamespace(feature_layout=FeatureLayout(channels=(traj,)), features=features, num_frames=5,
+                         feature_mean=np.zeros(2), feature_scale=np.ones(2))
+    assert SearchSettings().hold_winner_deg == 90.0  # on by default
+    request = SearchRequest(query=np.array([1.0, 0.0], dtype=np.float32), current_frame=0, settings=SearchSettings())
+    assert 0.05 < WINNER_GAIN <= 0.3
+    assert holds_give_way(db, request, 1)  # the half-distance rule alone held this one
+    assert not holds_give_way(db, request, 2)
+    assert holds_give_way(db, request, 3)
+    assert not holds_give_way(db, request, 4)
+    assert holds_lifted(db, request, True, 0.2, 0.3, 1) and not holds_lifted(db, request, True, 0.2, 0.3, 2)
+    off = SearchRequest(query=request.query, current_frame=0, settings=SearchSettings(hold_winner_deg=0.0))
+    assert all(holds_give_way(db, off, k) for k in (1, 2, 3, 4))  # 0: any winner lifts them

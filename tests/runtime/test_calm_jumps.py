@@ -182,7 +182,7 @@ def test_forced_searches_run_without_the_threshold(small_db):
     assert {(False, "input"), (True, "input"), (False, "interval"), (True, "interval")} <= seen
 
 
-def test_the_holds_give_way_to_a_clip_travelling_the_wrong_way(small_db):
+def test_the_holds_give_way_to_a_clip_travelling_the_wrong_way(small_db, monkeypatch):
     """`hold_direction_deg` (engine.search.calm): the holds keep a clip only while its own travel over the first
     trajectory sample lies within the angle of the prediction's; a query that stands is held whatever."""
     from engine.search.calm import holds_give_way
@@ -217,10 +217,19 @@ def test_the_holds_give_way_to_a_clip_travelling_the_wrong_way(small_db):
     assert all(holds_give_way(db, free.search_requests[e["request"]]) for e in regular)
     assert not [e for e in _searches(held) if e["reason"] == "interval" and not e["kept_current"]]
     # With `hold_winner_deg` the wrong-way clips jump only to a winner that travels the asked way: fewer regular
-    # jumps, and some of the searches it holds are ones the sixth pass's rule would have let jump.
+    # jumps, and some of the searches it holds are ones the sixth pass's rule would have let jump. The seventh
+    # pass's form (half the distance or nothing: no gain rule) holds the most; the gain rule lets some back in.
+    import engine.search.calm as calm_rule
+
+    def jumps(record):
+        return len([e for e in _searches(record) if e["reason"] == "interval" and not e["kept_current"]])
+
+    shipped = jumps(_run(db, min_segment_s=100.0, jump_margin=0.0, hold_direction_deg=30.0, hold_winner_deg=90.0))
+    monkeypatch.setattr(calm_rule, "WINNER_GAIN", float("inf"))
     calm = _run(db, min_segment_s=100.0, jump_margin=0.0, hold_direction_deg=30.0, hold_winner_deg=90.0)
     wanted = [e for e in _searches(calm) if e["reason"] == "interval" and e.get("held") == "min_segment"]
-    assert len([e for e in _searches(calm) if e["reason"] == "interval" and not e["kept_current"]]) < len(regular)
+    assert jumps(calm) < len(regular)
+    assert jumps(calm) <= shipped <= len(regular)
     assert any(holds_give_way(db, calm.search_requests[e["request"]]) for e in wanted)  # the old rule would jump
 
 

@@ -42,9 +42,11 @@ MEASURED = {
     # The release at a bounded acceleration (release_accel 30) with a distance release returning before it
     # locks again (relock_distance 0.05) and the heading of a foot pitched over 60° left alone (toe-off;
     # docs/quality.md, seventh pass) since; before them Bandai 0.870 / 1.157 / 2.88, LaFAN1 1.056 / 0.976 /
-    # 0.548 (skate, acc, skid; the rest unchanged: same clips).
-    "bandai": dict(skate_ratio=0.876, acc=1.135, skid=2.89, raw_skid=3.34, direction=88.50, jumps=2.50, heading=0.450),
-    "lafan1": dict(skate_ratio=1.071, acc=0.971, skid=0.546, raw_skid=0.554, direction=96.11, jumps=1.83, heading=0.448),
+    # 0.548 (skate, acc, skid; the rest unchanged: same clips). hold_winner_deg 90 with the winner's progress gain
+    # (docs/quality.md "Jumps, ninth pass") since; before it the two rows below read Bandai 0.876 / 1.135 / 2.89 /
+    # 3.34 / 88.50 / 2.50 / 0.450, LaFAN1 1.071 / 0.971 / 0.546 / 0.554 / 96.11 / 1.83 / 0.448.
+    "bandai": dict(skate_ratio=0.893, acc=1.140, skid=2.88, raw_skid=3.26, direction=90.38, jumps=2.19, heading=0.447),
+    "lafan1": dict(skate_ratio=1.103, acc=1.002, skid=0.541, raw_skid=0.554, direction=96.33, jumps=1.85, heading=0.451),
     # Held out: the schema is Bandai's, never chosen here, and no runtime setting was chosen on it. Against
     # the default schema it complies less (94.0 % against 95.2 %) and jumps less. Calmer jumps, measured here
     # only after they were chosen: 4.75 -> 3.67 jumps/s (skate 0.581, acc 1.342, skid 1.60 before). The
@@ -56,8 +58,10 @@ MEASURED = {
     # The bounded release and the return before re-locking, chosen on Bandai and LaFAN1 and measured here once:
     # skate 0.734 -> 0.771, acc 1.360 -> 1.364, skid 1.69 -> 1.57; then the toe-off heading (found on this
     # style's straight_run, checked on Bandai and LaFAN1): skate 0.771 -> 0.721, acc 1.364 -> 1.303, skid 1.57 -> 1.73.
-    "bandai-heldout": dict(skate_ratio=0.721, acc=1.303, skid=1.73, raw_skid=2.04, direction=95.55, jumps=3.08,
-                           heading=0.466),
+    # hold_winner_deg 90 with the winner's progress gain, chosen on Bandai and LaFAN1 and measured here once: skate
+    # 0.721 -> 0.658, acc 1.303 -> 1.317, skid 1.73 -> 1.45, direction 95.55 -> 95.54, jumps 3.08 -> 2.39.
+    "bandai-heldout": dict(skate_ratio=0.658, acc=1.317, skid=1.45, raw_skid=2.04, direction=95.54, jumps=2.39,
+                           heading=0.465),
 }
 CORPORA = list(MEASURED)
 

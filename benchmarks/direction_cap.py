@@ -1,0 +1,83 @@
+"""Direction compliance per scenario against what the database allows (docs/quality.md, "Direction, ninth pass").
+
+    python benchmarks/direction_cap.py --database /work/stores/bandai.npz [--scenarios graphs/scenarios] [--json OUT]
+
+For each scenario the motion-matching run's `direction_compliance` (as `statematch eval`: fixed steps, the
+default character with the database's gait speeds) beside the bounds of engine.eval.direction_cap on its
+commanded directions: "any" (some moving frame of the database travels within 30° of the command), and at
+segments of at least 0.5 s (the jump goal's 2 per second) and 1 s (each frame counts min(1, L / S), L the
+longest such run of frames in one clip). "wrong-way" is the share of the scored frames the run missed
+although the database has a right-way clip (the search's or the holds' choice, not the data's). Means over
+the scenarios last.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from engine.database.store import load_database
+from engine.eval import quality
+from engine.eval.direction_cap import direction_cap, longest_stretches
+from engine.eval.metrics import MetricSettings
+from engine.eval.runner import run_scenario, steps
+from engine.eval.scenario import ScriptedInput, load_scenario
+from engine.runtime.character import Character
+from engine.runtime.intent import IntentSettings
+from engine.runtime.settings import CharacterSettings
+
+SEGMENTS = (0.5, 1.0)
+COLUMNS = ("mm", "any", "segment_0.5", "segment_1", "wrong_way")
+
+
+def scenario_row(db, path: Path, stretches: np.ndarray, settings: MetricSettings) -> dict[str, float | None]:
+    """One scenario's motion-matching compliance, its bounds and the share of wrong-way misses (%)."""
+    scenario = load_scenario(path)
+    record = run_scenario(Character(db, settings=CharacterSettings(intent=IntentSettings.from_database(db))),
+                          ScriptedInput(scenario), steps(scenario.duration, scenario.fps), db)
+    commanded = quality.commanded_local_velocity(record.desired_velocity, record.desired_yaw)
+    played = quality.played_local_velocity(db, record.db_frame, record.warp_angle, settings.direction_window_s)
+    cs, ps = np.linalg.norm(commanded, axis=-1), np.linalg.norm(played, axis=-1)
+    scored = (cs >= settings.moving_speed) & (ps >= settings.clip_moving_speed)
+    row: dict[str, float | None] = dict(direction_cap(commanded, stretches, SEGMENTS, settings))
+    if not scored.any():
+        return {**row, "mm": None, "wrong_way": None}
+    cos = (commanded * played).sum(axis=-1) / np.maximum(cs * ps, 1e-12)
+    missed = scored & (cos < np.cos(settings.direction_tolerance))
+    degrees = np.degrees(np.arctan2(commanded[:, 0], commanded[:, 1]))
+    allowed = stretches[(np.round(degrees).astype(np.int64) + 180) % len(stretches)] > 0.0
+    row["mm"] = float(100.0 - np.mean(missed[scored]) * 100.0)
+    row["wrong_way"] = float(np.mean((missed & allowed)[scored]) * 100.0)
+    return row
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--database", required=True)
+    parser.add_argument("--scenarios", default="graphs/scenarios", help="a folder of scenarios or one file")
+    parser.add_argument("--json", default=None)
+    args = parser.parse_args()
+    db = load_database(args.database)
+    root = Path(args.scenarios)
+    paths = sorted(root.glob("*.yaml")) if root.is_dir() else [root]
+    settings = MetricSettings()
+    stretches = longest_stretches(db, ~np.asarray(db.excluded, dtype=bool), settings)
+    rows = {}
+    print(f"{'scenario':22s} " + " ".join(f"{c:>11s}" for c in COLUMNS), flush=True)
+    for path in paths:
+        name = load_scenario(path).name
+        rows[name] = scenario_row(db, path, stretches, settings)
+        print(f"{name:22s} " + " ".join("          -" if rows[name][c] is None else f"{rows[name][c]:11.1f}"
+                                        for c in COLUMNS), flush=True)
+    mean = {c: float(np.mean([r[c] for r in rows.values() if r[c] is not None])) for c in COLUMNS}
+    rows["(mean)"] = mean
+    print(f"{'(mean)':22s} " + " ".join(f"{mean[c]:11.1f}" for c in COLUMNS))
+    if args.json:
+        Path(args.json).write_text(json.dumps(rows, indent=1))
+
+
+if __name__ == "__main__":
+    main()

@@ -286,6 +286,15 @@ def end_bias(ranges: np.ndarray, fps: float, horizon: float, value: float) -> np
     return bias
 
 
+def _std_floors(manifest: Manifest, layout: FeatureLayout) -> dict[str, float]:
+    """Each normalisation group's std floor: the largest `min_std` of the manifest features in it."""
+    floors: dict[str, float] = {}
+    for spec, channel in zip(manifest.features, layout.channels):
+        if spec.min_std > 0.0:
+            floors[channel.group] = max(floors.get(channel.group, 0.0), float(spec.min_std))
+    return floors
+
+
 def assemble(manifest: Manifest, rig: RigInfo, pieces: list[Piece], digests: dict[str, str]) -> MotionDatabase:
     """The batched passes over every frame: FK, roots, contacts, features, tags; float32 storage."""
     from engine.motion.kinematics import forward_kinematics
@@ -324,7 +333,7 @@ def assemble(manifest: Manifest, rig: RigInfo, pieces: list[Piece], digests: dic
         root_directions=root["directions"], root_velocities=root["velocities"],
         past_end=manifest.trajectory_past_end, contacts=contacts,
     )
-    mean, scale = normalisation(raw, rig.layout)
+    mean, scale = normalisation(raw, rig.layout, _std_floors(manifest, rig.layout))
     # Round the statistics first so `db.normalize(raw)` reproduces the stored features exactly.
     mean = mean.astype(np.float32)
     scale = scale.astype(np.float32)

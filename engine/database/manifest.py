@@ -384,6 +384,12 @@ class FeatureSpec(_Model):
     group: str | None = Field(
         default=None, description="Normalisation group: its columns share one std (default: the channel's own)."
     )
+    min_std: float = Field(
+        default=0.0, ge=0.0, le=MAX_COST,
+        description="Floor on the group's std before the weight divides it (0: off): a channel is normalised by "
+        "max(std, min_std), so a corpus that barely shows a quantity (Bandai's facings barely turn) does not make "
+        "every difference in it cost more than on another corpus (docs/quality.md, \"Direction, ninth pass\").",
+    )
     name: str | None = Field(
         default=None, description="Channel name (default: bone_position -> '<bone>_position', trajectory kinds -> kind)."
     )
@@ -568,6 +574,7 @@ def write_json_schema(path: str | Path = SCHEMA_PATH) -> Path:
 # what a store built before the field existed: at that value they stay out of the hash, so adding a field does
 # not make every existing store (and every model trained on one) read as built from another manifest.
 HASH_NEUTRAL_DEFAULTS: dict[str, Any] = {"trajectory_end_bias": 0.0}
+FEATURE_HASH_NEUTRAL_DEFAULTS: dict[str, Any] = {"min_std": 0.0}  # the same, per `features:` entry
 
 
 def manifest_hash(manifest: Manifest) -> str:
@@ -577,6 +584,10 @@ def manifest_hash(manifest: Manifest) -> str:
     for name, neutral in HASH_NEUTRAL_DEFAULTS.items():
         if content.get(name) == neutral:
             del content[name]
+    for feature in content.get("features") or ():
+        for name, neutral in FEATURE_HASH_NEUTRAL_DEFAULTS.items():
+            if feature.get(name) == neutral:
+                del feature[name]
     return content_key(content)
 
 

@@ -1,11 +1,14 @@
 """Per-group normalisation with the channel weights folded in.
 
 `normalised = (raw - mean) / scale` with `scale = group_std / weight`, where group_std is the mean of
-the per-column standard deviations over the group's columns. The search cost is then the plain squared
+the per-column standard deviations over the group's columns, raised to the group's `min_std` floor where
+a manifest sets one. The search cost is then the plain squared
 distance of normalised vectors, each group contributing in proportion to its weight squared.
 """
 
 from __future__ import annotations
+
+from typing import Mapping
 
 import numpy as np
 import numpy.typing as npt
@@ -17,9 +20,10 @@ _MIN_STD = 1e-8
 
 
 def normalisation(
-    raw: npt.NDArray[np.float64], layout: FeatureLayout
+    raw: npt.NDArray[np.float64], layout: FeatureLayout, min_std: Mapping[str, float] | None = None
 ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
-    """(mean (D,), scale (D,)) of raw features (F, D) for the layout's groups and weights."""
+    """(mean (D,), scale (D,)) of raw features (F, D) for the layout's groups and weights; `min_std`: a floor
+    on a group's std by group name (a manifest feature's `min_std`; absent or 0: none)."""
     raw = np.asarray(raw, dtype=np.float64)
     mean = raw.mean(axis=0) if len(raw) else np.zeros(raw.shape[1])
     std = raw.std(axis=0) if len(raw) else np.ones(raw.shape[1])
@@ -27,7 +31,8 @@ def normalisation(
     groups: dict[str, list[int]] = {}
     for c in layout.channels:
         groups.setdefault(c.group, []).extend(range(c.start, c.stop))
-    group_std = {g: float(std[cols].mean()) for g, cols in groups.items()}
+    floors = min_std or {}
+    group_std = {g: max(float(std[cols].mean()), float(floors.get(g, 0.0))) for g, cols in groups.items()}
     for c in layout.channels:
         s = group_std[c.group]
         scale[c.columns] = (s if s > _MIN_STD else 1.0) / c.weight

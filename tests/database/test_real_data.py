@@ -124,9 +124,9 @@ def test_bandai_features_are_normalised_per_group(bandai):
     std = features.std(axis=0)
     for channel in db.feature_layout.channels:
         if channel.kind == "trajectory_direction":
-            # bandai.yaml floors this group's std at 0.25 (`min_std`; the facings spread less): its normalised
+            # bandai.yaml floors this group's std at 0.3 (`min_std`; the facings spread less): its normalised
             # spread is below the weight, by the raw spread over the floor
-            assert db.feature_scale[channel.start] == pytest.approx(0.25 / channel.weight, rel=1e-6)
+            assert db.feature_scale[channel.start] == pytest.approx(0.3 / channel.weight, rel=1e-6)
             assert 0.2 * channel.weight < std[channel.columns].mean() < channel.weight, channel.name
             continue
         assert std[channel.columns].mean() == pytest.approx(channel.weight, rel=1e-3), channel.name

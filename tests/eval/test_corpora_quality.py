@@ -43,10 +43,10 @@ MEASURED = {
     # locks again (relock_distance 0.05) and the heading of a foot pitched over 60° left alone (toe-off;
     # docs/quality.md, seventh pass) since; before them Bandai 0.870 / 1.157 / 2.88, LaFAN1 1.056 / 0.976 /
     # 0.548 (skate, acc, skid; the rest unchanged: same clips).
-    # The facing channel's std floored at 0.25 (`min_std` in bandai.yaml; docs/quality.md, "Direction, ninth
+    # The facing channel's std floored at 0.3 (`min_std` in bandai.yaml; docs/quality.md, "Direction, ninth
     # pass") since; before it Bandai 0.876 / 1.135 / 2.89 / 3.34 / 88.50 / 2.50 / 0.450 (LaFAN1 unchanged: its
     # manifest sets no floor and its facings spread more than it).
-    "bandai": dict(skate_ratio=0.968, acc=1.147, skid=2.50, raw_skid=3.32, direction=91.15, jumps=2.21, heading=0.467),
+    "bandai": dict(skate_ratio=1.048, acc=1.129, skid=2.92, raw_skid=3.22, direction=91.81, jumps=2.18, heading=0.465),
     "lafan1": dict(skate_ratio=1.071, acc=0.971, skid=0.546, raw_skid=0.554, direction=96.11, jumps=1.83, heading=0.448),
     # Held out: the schema is Bandai's, never chosen here, and no runtime setting was chosen on it. Against
     # the default schema it complies less (94.0 % against 95.2 %) and jumps less. Calmer jumps, measured here

@@ -59,8 +59,12 @@ MEASURED = {
     # The bounded release and the return before re-locking, chosen on Bandai and LaFAN1 and measured here once:
     # skate 0.734 -> 0.771, acc 1.360 -> 1.364, skid 1.69 -> 1.57; then the toe-off heading (found on this
     # style's straight_run, checked on Bandai and LaFAN1): skate 0.771 -> 0.721, acc 1.364 -> 1.303, skid 1.57 -> 1.73.
-    "bandai-heldout": dict(skate_ratio=0.721, acc=1.303, skid=1.73, raw_skid=2.04, direction=95.55, jumps=3.08,
-                           heading=0.466),
+    # The facing floor (`min_std` 0.3, chosen on Bandai; this manifest shares Bandai's schema), measured here
+    # after choosing (first at 0.25, then at 0.3): skate 0.721 -> 0.531, acc 1.303 -> 1.302, skid 1.73 -> 1.50,
+    # direction 95.55 -> 92.49 (figure eight 99.4 -> 68.4: this style's facings spread 0.037, so the floor cuts
+    # their cost 66-fold and its curves play walk-left takes), jumps 3.08 -> 1.75, heading 0.466 -> 0.474.
+    "bandai-heldout": dict(skate_ratio=0.531, acc=1.302, skid=1.50, raw_skid=2.03, direction=92.49, jumps=1.75,
+                           heading=0.474),
 }
 CORPORA = list(MEASURED)
 

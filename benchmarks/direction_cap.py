@@ -1,6 +1,7 @@
 """Direction compliance per scenario against what the database allows (docs/quality.md, "Direction, ninth pass").
 
-    python benchmarks/direction_cap.py --database /work/stores/bandai.npz [--scenarios graphs/scenarios] [--json OUT]
+    python benchmarks/direction_cap.py --database /work/stores/bandai.npz [--scenarios graphs/scenarios] [--json OUT] \
+        [--misses]
 
 For each scenario the motion-matching run's `direction_compliance` (as `statematch eval`: fixed steps, the
 default character with the database's gait speeds) beside the bounds of engine.eval.direction_cap on its
@@ -8,7 +9,8 @@ commanded directions: "any" (some moving frame of the database travels within 30
 segments of at least 0.5 s (the jump goal's 2 per second) and 1 s (each frame counts min(1, L / S), L the
 longest such run of frames in one clip). "wrong-way" is the share of the scored frames the run missed
 although the database has a right-way clip (the search's or the holds' choice, not the data's). Means over
-the scenarios last.
+the scenarios last. `--misses` also lists each span of missed frames: its times, the commanded and played
+local direction (degrees, 0 forward, +90 toward +x, the left) and speed, and the clips played (frames each).
 """
 
 from __future__ import annotations
@@ -33,8 +35,33 @@ SEGMENTS = (0.5, 1.0)
 COLUMNS = ("mm", "any", "segment_0.5", "segment_1", "wrong_way")
 
 
-def scenario_row(db, path: Path, stretches: np.ndarray, settings: MetricSettings) -> dict[str, float | None]:
-    """One scenario's motion-matching compliance, its bounds and the share of wrong-way misses (%)."""
+def miss_spans(db, record, commanded: np.ndarray, played: np.ndarray, missed: np.ndarray) -> list[str]:
+    """One line per run of consecutive missed frames (see the module docstring)."""
+    lines = []
+    idx = np.flatnonzero(missed)
+    if not len(idx):
+        return lines
+    breaks = np.flatnonzero(np.diff(idx) > 1)
+    for a, b in zip(np.concatenate([[idx[0]], idx[breaks + 1]]), np.concatenate([idx[breaks], [idx[-1]]])):
+        span = slice(int(a), int(b) + 1)
+        clips: list[list] = []
+        for r in record.range_index[span]:
+            if not clips or clips[-1][0] != r:
+                clips.append([r, 0])
+            clips[-1][1] += 1
+        cmd = np.degrees(np.arctan2(commanded[span, 0], commanded[span, 1]))
+        ply = np.degrees(np.arctan2(played[span, 0], played[span, 1]))
+        lines.append(f"  {record.t[a]:6.2f}-{record.t[b]:6.2f} s: asked {cmd[0]:4.0f}..{cmd[-1]:4.0f} deg at "
+                     f"{np.linalg.norm(commanded[a]):.2f} m/s, played {np.median(ply):4.0f} deg at "
+                     f"{np.median(np.linalg.norm(played[span], axis=-1)):.2f} m/s: "
+                     + ", ".join(f"{db.range_names[r]} ({n})" for r, n in clips))
+    return lines
+
+
+def scenario_row(db, path: Path, stretches: np.ndarray, settings: MetricSettings,
+                 misses: list[str] | None = None) -> dict[str, float | None]:
+    """One scenario's motion-matching compliance, its bounds and the share of wrong-way misses (%); `misses`:
+    a list the miss spans' lines are appended to."""
     scenario = load_scenario(path)
     record = run_scenario(Character(db, settings=CharacterSettings(intent=IntentSettings.from_database(db))),
                           ScriptedInput(scenario), steps(scenario.duration, scenario.fps), db)
@@ -51,6 +78,8 @@ def scenario_row(db, path: Path, stretches: np.ndarray, settings: MetricSettings
     allowed = stretches[(np.round(degrees).astype(np.int64) + 180) % len(stretches)] > 0.0
     row["mm"] = float(100.0 - np.mean(missed[scored]) * 100.0)
     row["wrong_way"] = float(np.mean((missed & allowed)[scored]) * 100.0)
+    if misses is not None:
+        misses.extend(miss_spans(db, record, commanded, played, missed))
     return row
 
 
@@ -59,6 +88,7 @@ def main() -> None:
     parser.add_argument("--database", required=True)
     parser.add_argument("--scenarios", default="graphs/scenarios", help="a folder of scenarios or one file")
     parser.add_argument("--json", default=None)
+    parser.add_argument("--misses", action="store_true", help="list each span of missed frames under its scenario")
     args = parser.parse_args()
     db = load_database(args.database)
     root = Path(args.scenarios)
@@ -69,9 +99,12 @@ def main() -> None:
     print(f"{'scenario':22s} " + " ".join(f"{c:>11s}" for c in COLUMNS), flush=True)
     for path in paths:
         name = load_scenario(path).name
-        rows[name] = scenario_row(db, path, stretches, settings)
+        misses: list[str] | None = [] if args.misses else None
+        rows[name] = scenario_row(db, path, stretches, settings, misses)
         print(f"{name:22s} " + " ".join("          -" if rows[name][c] is None else f"{rows[name][c]:11.1f}"
                                         for c in COLUMNS), flush=True)
+        for line in misses or ():
+            print(line, flush=True)
     mean = {c: float(np.mean([r[c] for r in rows.values() if r[c] is not None])) for c in COLUMNS}
     rows["(mean)"] = mean
     print(f"{'(mean)':22s} " + " ".join(f"{mean[c]:11.1f}" for c in COLUMNS))

@@ -23,12 +23,26 @@ from engine.database.model import MotionDatabase
 MOVING_SPEED = 0.3
 
 
+FIRST_SAMPLE_CACHE_KEY = "search.calm.first_sample"  # db._cache key of `_first_sample`'s answer
+
+
 def _first_sample(db: MotionDatabase) -> tuple[int, float] | None:
     """(column, sample time) of the nearest *future* trajectory_position sample's x (z is the next column; sample k
     sits at columns start + 2k), or None when the layout has none. Past samples (negative times) say where the
-    clip came from, not where it goes, so they are skipped. (A loop over a few channels, once per regular search:
-    nothing to cache.)"""
-    for channel in db.feature_layout.channels:
+    clip came from, not where it goes, so they are skipped. Worked out once per database and feature layout and
+    kept in the database's own cache (`db._cache`): scanning the layout cost every regular search ~2.5 µs."""
+    layout = db.feature_layout
+    found = db._cache.get(FIRST_SAMPLE_CACHE_KEY)
+    if found is not None and found[0] is layout:  # (the entry holds the layout: another layout scans anew)
+        return found[1]
+    first = _scan_first_sample(layout)
+    db._cache[FIRST_SAMPLE_CACHE_KEY] = (layout, first)
+    return first
+
+
+def _scan_first_sample(layout: Any) -> tuple[int, float] | None:
+    """`_first_sample` read from a feature layout."""
+    for channel in layout.channels:
         if channel.kind != "trajectory_position" or not channel.times:
             continue
         future = [(t, k) for k, t in enumerate(channel.times) if t > 0.0 and channel.start + 2 * k + 1 < channel.stop]

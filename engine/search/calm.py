@@ -30,13 +30,17 @@ def _first_sample(db: MotionDatabase) -> tuple[int, float] | None:
     """(column, sample time) of the nearest *future* trajectory_position sample's x (z is the next column; sample k
     sits at columns start + 2k), or None when the layout has none. Past samples (negative times) say where the
     clip came from, not where it goes, so they are skipped. Worked out once per database and feature layout and
-    kept in the database's own cache (`db._cache`): scanning the layout cost every regular search ~2.5 µs."""
+    kept in the database's own cache (`db._cache`): scanning the layout cost every regular search ~2.5 µs.
+    A database-like object without `_cache` (tests build them from a layout alone) is scanned on each call."""
     layout = db.feature_layout
-    found = db._cache.get(FIRST_SAMPLE_CACHE_KEY)
+    cache = getattr(db, "_cache", None)  # (a database-like object without one scans every time)
+    if cache is None:
+        return _scan_first_sample(layout)
+    found = cache.get(FIRST_SAMPLE_CACHE_KEY)
     if found is not None and found[0] is layout:  # (the entry holds the layout: another layout scans anew)
         return found[1]
     first = _scan_first_sample(layout)
-    db._cache[FIRST_SAMPLE_CACHE_KEY] = (layout, first)
+    cache[FIRST_SAMPLE_CACHE_KEY] = (layout, first)
     return first
 
 

@@ -8,6 +8,7 @@ produce (every state, interrupt override and `{enum}` value):
 
 * the search layer's cached plan for its (subset, settings), so the search is one compiled call;
 * the runtime's per-subset caches (the frame mask, the in-subset run ends);
+* the calm holds' first future trajectory sample of the database's layout (`engine.search.calm`);
 * one search with it, which loads the compiled search kernel (cached on disk by numba);
 * with a learned model, the subset codebook entries a jump may snap onto (`LearnedSource.prepare_jumps`);
 
@@ -31,12 +32,13 @@ _DT = 1.0 / 60.0
 def prepare_policies(engine: Any) -> list[Any]:
     """Make the search plan and the runtime caches of every policy the engine's graph can produce."""
     from engine.runtime.player import cached_subset_run_ends
-    from engine.search import api
+    from engine.search import api, calm
     from engine.search import fast as fast_mod
     from engine.search.candidates import candidates
     from engine.search.settings import forced_search_settings
 
     db = engine.db
+    calm._first_sample(db)  # (kept in db._cache: a regular search's calm-hold check reads it)
     backend = engine.settings.search_backend
     policies = all_policies(engine.graph)
     seen: set[tuple[Any, int]] = set()

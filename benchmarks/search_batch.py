@@ -19,6 +19,8 @@ LaFAN1 has other tags than the shipped graphs match: `--graph benchmarks/graphs/
 --database lafan1.npz` replays the same scenarios over its subsets. "arrays" also times
 `engine.search.arrays.search_arrays` on the same requests given as arrays (queries, current frames, a plan per row,
 histories; the answers as columns, no result objects: what a caller holding its queries as arrays pays).
+"kernel" times the batch's compiled calls alone on the same requests, unpacked beforehand (batched minus kernel:
+the batch's Python).
 Goal (issue 14): batched ≥ 3x faster per query than looped.
 """
 
@@ -94,6 +96,44 @@ def _as_arrays(requests: list) -> tuple | None:
     return np.stack([r.query for r in requests]), current, plans, np.array(group, dtype=np.int64), history
 
 
+def kernel_alone(db, requests: list, backend: str):
+    """A function making only the batch's compiled calls (`kernels_numba.bvh_search_rows`, one per plan) on the
+    requests, unpacked beforehand; None where this code has no such kernel. Batched minus this is the batch's
+    Python (unpacking the requests, grouping, building the result records)."""
+    try:
+        import numpy as np
+
+        from engine.search import api
+        from engine.search import fast as fast_mod
+        from engine.search import kernels_numba as kn
+    except ImportError:
+        return None
+    if not hasattr(kn, "bvh_search_rows") or backend not in fast_mod.FAST_BACKENDS:
+        return None
+    index: dict = {}
+    for i, r in enumerate(requests):
+        index.setdefault((r.tags, id(r.settings)), []).append(i)
+    features, ones = api._features(db), api._ones(db)
+    plans = [(fast_mod.plan(db, backend, requests[rows[0]].tags, requests[rows[0]].settings, features, ones),
+              np.array(rows, dtype=np.int64)) for rows in index.values()]
+    n = len(requests)
+    q32 = np.stack([r.query for r in requests]).astype(np.float32)
+    current = np.array([-1 if r.current_frame is None else r.current_frame for r in requests], dtype=np.int64)
+    offsets = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum([len(r.history) for r in requests], out=offsets[1:])
+    pairs = [pair for r in requests for pair in r.history]
+    hist_f = np.array([f for f, _ in pairs], dtype=np.int64)
+    hist_s = np.array([t for _, t in pairs], dtype=np.float64)
+    ints, floats = np.empty((n, 8), dtype=np.int64), np.empty((n, 5), dtype=np.float64)
+    chans = np.zeros((n, plans[0][0].channels), dtype=np.float64)
+
+    def run():
+        for p, rows in plans:
+            kn.bvh_search_rows(*p.args, q32, current, hist_f, hist_s, offsets, rows, ints, floats, chans)
+
+    return run
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--graph", default=str(REPO / "graphs" / "character.yaml"), help="gameplay graph")
@@ -146,11 +186,12 @@ def main(argv: list[str] | None = None) -> int:
         mismatches += sum(1 for k, r in enumerate(expected) if (int(answers.frame[k]), float(answers.cost[k]),
                                                                  int(answers.evaluated[k])) != (r.frame, r.cost,
                                                                                                 r.evaluated))
-    times = {"looped": [], "batched": [], "batched_read": [], "arrays": []}
+    kernel = kernel_alone(db, requests, backend)  # None where this code has no batch kernel
+    times = {"looped": [], "batched": [], "batched_read": [], "arrays": [], "kernel": []}
     clock = time.process_time if args.clock == "cpu" else time.perf_counter
     for _ in range(args.repeats):  # interleaved
         for name, fn in (("looped", looped), ("batched", batched), ("batched_read", batched_read),
-                         ("arrays", as_arrays if arrays is not None else None)):
+                         ("arrays", as_arrays if arrays is not None else None), ("kernel", kernel)):
             if fn is None:
                 continue
             start = clock()
@@ -169,9 +210,12 @@ def main(argv: list[str] | None = None) -> int:
         ratio = per_query["looped"] / per_query["arrays"]
         print(f"arrays  {per_query['arrays']:>8.2f} µs/query   {ratio:.2f}x faster per query (`search_arrays` on the "
               f"same requests as arrays: results as columns, no result objects)")
+    if "kernel" in per_query:
+        print(f"kernel  {per_query['kernel']:>8.2f} µs/query   (the batch's compiled calls alone; the batch's Python: "
+              f"{per_query['batched'] - per_query['kernel']:.2f})")
     if args.json:
         Path(args.json).write_text(json.dumps({
-            "arrays_us_per_query": per_query.get("arrays"),
+            "arrays_us_per_query": per_query.get("arrays"), "kernel_us_per_query": per_query.get("kernel"),
             "looped_us_per_query": per_query["looped"], "batched_us_per_query": per_query["batched"],
             "batched_read_us_per_query": per_query["batched_read"],
             "speedup": speedup, "requests": len(requests), "groups": subsets, "mismatches": mismatches,
@@ -207,6 +251,9 @@ def _compare(args) -> int:
         print(f"{name:8s} looped {best['looped_us_per_query']:8.2f}  batched {best['batched_us_per_query']:8.2f}  "
               f"batched + read {best['batched_read_us_per_query']:8.2f} µs/query   {best['speedup']:.2f}x; "
               f"{best['mismatches']} answers differ")
+    kernel = [x.get("kernel_us_per_query") for x in runs["current"]]
+    if all(v is not None for v in kernel):
+        print(f"current  kernel {min(kernel):8.2f} µs/query (the batch's compiled calls alone)")
     found = [x.get("arrays_us_per_query") for x in runs["current"]]
     if all(v is not None for v in found):
         ratio = summary["current"]["looped_us_per_query"] / min(found)

@@ -137,6 +137,53 @@ def run_steps(steps: Any, db: MotionDatabase, backend: str) -> Any:
         return done.value
 
 
+class Deferred:
+    """A search record made when first read: `source.record(index, name)` is a crowd search's `last_request` or
+    `last_search` (engine.runtime.crowd, which builds no request or result objects for searches nobody reads);
+    the same object on every read. A copy or pickle carries the records themselves."""
+
+    __slots__ = ("source", "index")
+
+    def __init__(self, source: Any, index: int) -> None:
+        self.source, self.index = source, index
+
+    def __reduce__(self) -> tuple:
+        made = (self.source.record(self.index, "last_request"), self.source.record(self.index, "last_search"))
+        return (Deferred, (_Made(made), 0))
+
+
+class _Made:
+    """A Deferred's records once made (its copies and pickles)."""
+
+    __slots__ = ("made",)
+
+    def __init__(self, made: tuple) -> None:
+        self.made = made
+
+    def record(self, index: int, name: str) -> Any:
+        return self.made[0] if name == "last_request" else self.made[1]
+
+
+class _DeferredField:
+    """A Character attribute that may hold a Deferred: made and kept on first read (a write into the instance
+    dict, which wakes no parked crowd character: engine.runtime.crowd_park)."""
+
+    def __init__(self, name: str) -> None:
+        self.name, self.slot = name, "_" + name
+
+    def __get__(self, obj: Any, owner: Any = None) -> Any:
+        if obj is None:
+            return self
+        d = obj.__dict__
+        value = d.get(self.slot)
+        if type(value) is Deferred:
+            value = d[self.slot] = value.source.record(value.index, self.name)
+        return value
+
+    def __set__(self, obj: Any, value: Any) -> None:
+        obj.__dict__[self.slot] = value
+
+
 class Character(ArrayState):
     """A motion-matched character driven by input, one `update(dt, inputs)` per frame.
 
@@ -151,6 +198,9 @@ class Character(ArrayState):
     DecompressorOnly(model): the lookup search on `db`'s features, poses from the decompressor;
     `db` may then be the database it was trained on (for reporting nearest frames) or the model itself.
     """
+
+    last_search = _DeferredField("last_search")  # the latest SearchResult (None before the first search)
+    last_request = _DeferredField("last_request")  # the latest search's SearchRequest (for debuggers)
 
     def __init__(self, db: Any, policy: MatchPolicy | None = None,
                  settings: CharacterSettings = CharacterSettings(), learned: Any | None = None) -> None:
@@ -191,7 +241,7 @@ class Character(ArrayState):
         self._frame_start_yaw = self.root_yaw  # the root's facing when this frame's root motion began
         self._animation_move = (0.0, 0.0, 0.0)  # this frame's root motion (world x, z and yaw), before sync
         self.last_search = None
-        self.last_request: SearchRequest | None = None  # the latest search's request (for debuggers)
+        self.last_request = None
         self._search_timer = 0.0
         self._spike_timer = 0.0
         self._last_jump_clock = -math.inf  # when the clip now playing was jumped to

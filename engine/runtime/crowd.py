@@ -53,7 +53,7 @@ from engine.core.errors import StatematchError
 from engine.graph.batch_tick import QuietTicks
 from engine.runtime import crowd_kernels as ck
 from engine.runtime.compiled_frame import covers, kernel_data
-from engine.runtime.character import FrameOutput
+from engine.runtime.character import Deferred, FrameOutput
 from engine.runtime.crowd_park import PLAIN_SET, ParkedClocks
 from engine.runtime.crowd_state import CrowdState, settings_row
 from engine.runtime.intent import MAX_INPUT, Inputs, check_dt
@@ -61,7 +61,7 @@ from engine.runtime.settings import CharacterSettings
 from engine.search.calm import holds_lifted
 from engine.search import arrays as search_arrays_mod
 from engine.search.arrays import STATUS_NAMES
-from engine.search.request import SearchRequest, _normalise_history
+from engine.search.request import SearchRequest
 from engine.search.result import PENDING, PENDING_INDEX, SearchResult
 from engine.search.settings import SearchSettings, forced_search_settings
 
@@ -737,11 +737,12 @@ class Crowd:
 
     def _search_rows(self, searching, reason, current, query, best, kept, cost, continuing, min_segment,
                      jump_margin) -> None:
-        """The kernel characters' searches of this frame (rows `searching`): each one's SearchRequest (its
-        `last_request`, as `Character.steps` makes it), then one `search_arrays` per backend over the query rows,
-        current frames, plan ids and histories as arrays. The answers go into best / kept / cost / continuing as
-        columns; each character's `last_search` is the SearchResult of its answer (its dict fields made on first
-        read, `_Explain`); the calm holds are lifted where the clip held travels the wrong way."""
+        """The kernel characters' searches of this frame (rows `searching`): one `search_arrays` per backend over
+        the query rows, current frames, plan ids and histories as arrays (a frame with at most `FEW_SEARCHES`
+        searching rows: `search_batch` on their requests, which costs less per call). The answers go into best /
+        kept / cost / continuing as columns; each character's `last_request` and `last_search` are made from
+        them when first read (`_Searches`, `character.Deferred`: the same records `Character.steps` makes);
+        the calm holds are lifted where the clip held travels the wrong way."""
         st, chars, db = self.state, self._chars, self.engine.db
         # (The searching rows' numbers as Python values at once, not one scalar at a time.)
         finite = np.isfinite(query[searching]).all(axis=1).tolist()
@@ -750,8 +751,9 @@ class Crowd:
         interval, range_end, subset_end = ck.INTERVAL, ck.RANGE_END, ck.SUBSET_END
         plans: list[tuple[Any, Any]] = []
         plan_ids: dict[tuple[Any, int], int] = {}  # (tags, id(settings)) -> index in plans (which hold them)
-        # backend -> its rows' (row, request, current frame or -1, plan id, history length) and history pairs
-        batches: dict[str, tuple[list, list]] = {}
+        # backend -> its rows, current frames (-1: none), plan ids, history lengths, history pairs, and the
+        # requests made at once (rows whose query, tags or settings the SearchRequest constructor must check)
+        batches: dict[str, tuple[list, list, list, list, list, dict]] = {}
         for i, ok, clock, why, started, cur in zip(searching.tolist(), finite, clocks, whys, starts, currents):
             c = chars[i]
             policy = c.policy
@@ -762,68 +764,57 @@ class Crowd:
                 keep = settings.reselect_history_s
                 selected = [(f, t) for f, t in selected if clock - t < keep]
                 PLAIN_SET(c, "_selected", selected)
-                history = tuple([(f, clock - t) for f, t in selected])
+                history = [(f, clock - t) for f, t in selected]
             tags = policy.tags
-            current_frame = cur if started and why != range_end and why != subset_end else None
-            # The query row is already the contiguous float32 (D,) vector `SearchRequest` makes of a query: where
-            # it is finite, the tags a string or None and the settings a SearchSettings, the record is filled at
-            # once (the history normalised as there); otherwise the constructor checks (and names what is wrong).
+            current_frame = cur if started and why != range_end and why != subset_end else -1
+            backend = c.settings.search_backend
+            batch = batches.get(backend)
+            if batch is None:
+                batch = batches[backend] = ([], [], [], [], [], {})
             if ok and (tags is None or type(tags) is str) and type(settings) is SearchSettings:
-                request = _NEW(SearchRequest)
-                # (A history of int frames and float ages, as the crowd and Character keep them, is what
-                # `_normalise_history` gives back; anything else goes through it.)
-                if history and not all([type(f) is int and type(a) is float and a == a for f, a in history]):
-                    history = _normalise_history(history)
-                request.__dict__.update({"query": query[i], "tags": tags, "current_frame": current_frame,
-                                         "settings": settings, "history": history})
-                key = (tags, id(settings))
-            else:
-                request = SearchRequest(query=query[i], tags=tags, current_frame=current_frame, settings=settings,
-                                        history=history)
-                history = request.history
+                key: tuple = (tags, id(settings))
+            else:  # (the constructor checks these and names what is wrong)
+                request = SearchRequest(query=query[i], tags=tags, current_frame=None if current_frame < 0 else
+                                        current_frame, settings=settings, history=tuple(history))
+                history = list(request.history)
+                batch[5][len(batch[0])] = request
                 key = (id(tags), id(settings))
-            PLAIN_SET(c, "last_request", request)
             plan = plan_ids.get(key)
             if plan is None:
                 plan = plan_ids[key] = len(plans)
                 plans.append((tags, settings))
-            backend = c.settings.search_backend
-            batch = batches.get(backend)
-            if batch is None:
-                batch = batches[backend] = ([], [])
-            batch[0].append((i, request, -1 if current_frame is None else current_frame, plan, len(history)))
+            batch[0].append(i)
+            batch[1].append(current_frame)
+            batch[2].append(plan)
+            batch[3].append(len(history))
             if history:
-                batch[1].extend(history)
+                batch[4].extend(history)
         last_search = self._last_search
-        frames = db.num_frames
-        for backend, (entries, pairs) in batches.items():
-            rows, requests, curs, group, lengths = zip(*entries)
-            offsets = np.zeros(len(rows) + 1, dtype=np.int64)
+        for backend, (rows, curs, group, lengths, pairs, made) in batches.items():
+            m = len(rows)
+            offsets = np.zeros(m + 1, dtype=np.int64)
             np.cumsum(lengths, out=offsets[1:])
             r = np.array(rows, dtype=np.int64)
             # (frame, seconds) pairs as one float64 array: the frames are ints, exact in float64.
             flat = np.array(pairs, dtype=np.float64).reshape(len(pairs), 2)
-            answers = search_arrays_mod.search_arrays(
-                db, query[r], np.array(curs, dtype=np.int64), plans, np.array(group, dtype=np.int64),
-                history=(flat[:, 0].astype(np.int64), np.ascontiguousarray(flat[:, 1]), offsets), backend=backend)
-            b, keep, b_cost, cont = answers.frame, answers.kept_current, answers.cost, answers.continuing_cost
+            if pairs and not (set(map(type, [f for f, _ in pairs])) <= {int}
+                              and set(map(type, [a for _, a in pairs])) <= {float} and not np.isnan(flat[:, 1]).any()):
+                flat = self._normalised_pairs(r, query, curs, group, plans, pairs, offsets, made)
+            searches = _Searches(db, backend, query[r], np.array(curs, dtype=np.int64), plans,
+                                 np.array(group, dtype=np.int64), flat[:, 0].astype(np.int64),
+                                 np.ascontiguousarray(flat[:, 1]), offsets, made)
+            b, keep, b_cost, cont = searches.answer(m <= FEW_SEARCHES)
             best[r], kept[r], continuing[r] = b, keep, cont
             cost[r] = np.where(b >= 0, b_cost, 0.0)
-            # Each character's SearchResult: the scalar fields now, the dicts on first read (`_Explain`).
-            source = _Explain(db, backend, requests)
-            new, set_dict, names = object.__new__, object.__setattr__, STATUS_NAMES
-            columns = (rows, b.tolist(), answers.status.tolist(), keep.tolist(), b_cost.tolist(), cont.tolist(),
-                       answers.candidates.tolist(), answers.evaluated.tolist(), answers.range_index.tolist(),
-                       answers.time.tolist(), range(len(rows)))
-            for i, frame, code, kept_current, value, cont_cost, left, evaluated, ri, time, k in zip(*columns):
-                result = new(SearchResult)
-                set_dict(result, "__dict__", {
-                    "frame": frame, "status": names[code], "kept_current": kept_current, "cost": value,
-                    "continuing_cost": None if cont_cost != cont_cost else cont_cost, "considered": frames,
-                    "candidates": left, "evaluated": evaluated, "range_index": ri, "time": time, "backend": backend,
-                    PENDING: source, PENDING_INDEX: k})
-                PLAIN_SET(chars[i], "last_search", result)
-                last_search[i] = result
+            if searches.results is not None:  # (made already: the records themselves)
+                for i, request, result in zip(rows, searches.requests, searches.results):
+                    d = chars[i].__dict__  # (a dict write: wakes no parked character)
+                    d["_last_request"], d["_last_search"] = request, result
+                    last_search[i] = result
+            else:
+                for k, i in enumerate(rows):
+                    d = chars[i].__dict__
+                    d["_last_request"] = d["_last_search"] = last_search[i] = Deferred(searches, k)
             # (The calm holds asked only where `post_search`'s calm rule would hold — a jump to another frame,
             # not the current one kept, inside the min segment or the margin: elsewhere lifting them changes
             # nothing. The same comparisons as the kernel's, on the same numbers.)
@@ -833,9 +824,27 @@ class Crowd:
                         | ((margin > 0.0) & (cont == cont) & (c_cost > (1.0 - margin) * cont))))
             for k in np.flatnonzero(holds).tolist():
                 i = rows[k]
-                if holds_lifted(db, requests[k], bool(reason[i] == ck.INTERVAL), float(min_segment[i]),
+                if holds_lifted(db, searches.request(k), bool(reason[i] == ck.INTERVAL), float(min_segment[i]),
                                 float(jump_margin[i]), int(b[k])):
                     min_segment[i] = jump_margin[i] = 0.0  # a clip travelling the wrong way is not held
+
+    @staticmethod
+    def _normalised_pairs(r, query, curs, group, plans, pairs, offsets, made) -> np.ndarray:
+        """The history pairs of a batch where some frame is not a plain int or some age not a plain float:
+        each row's history through the SearchRequest constructor (which normalises it or names what is
+        wrong); the requests it made kept in `made`. Returns the (frame, seconds) pairs as float64."""
+        out: list = []
+        for k in range(len(r)):
+            request = made.get(k)
+            if request is None:
+                tags, settings = plans[group[k]]
+                request = made[k] = SearchRequest(
+                    query=query[r[k]], tags=tags, current_frame=None if curs[k] < 0 else curs[k], settings=settings,
+                    history=tuple(pairs[offsets[k]:offsets[k + 1]]))
+            out.extend(request.history)
+        lengths = [len(made[k].history) for k in range(len(r))]
+        offsets[1:] = np.cumsum(lengths)
+        return np.array(out, dtype=np.float64).reshape(len(out), 2)
 
     def _finish(self, dt, fast, ticks, reason, current, best, kept, cost, continuing, min_segment, jump_margin,
                 cut, blend_halflife, subset_row, desired_v, desired_yaw, traj_pos, traj_dir, outputs, after) -> CrowdFrame:
@@ -847,41 +856,26 @@ class Crowd:
                                          jump_margin, cut, blend_halflife, subset_row)
         idx = self._output_idx
         c0 = self._chars[0]
+        range_index = st.range_index.copy()
         frame = CrowdFrame(
             local_rotations=out_rot, local_positions=out_pos, global_positions=out_global,
             root_position=st.root_pos.copy(), root_rotation=root_rotation, sim_position=st.sim_pos.copy(),
             sim_yaw=st.sim_yaw.copy(), desired_velocity=desired_v, desired_yaw=desired_yaw,
-            range_index=st.range_index.copy(), time=st.time.copy(), db_frame=db_frame,
+            range_index=range_index, time=st.time.copy(), db_frame=db_frame,
             trajectory=traj_pos[:, idx], trajectory_directions=traj_dir[:, idx], matched_trajectory=matched,
-            searched=reason != 0, jumped=jumped, search=list(self._last_search), events=[None] * n,
+            searched=reason != 0, jumped=jumped, search=_SearchColumn(self._last_search),
+            events=_FrameEvents(n, (fast & ((reason != 0) | range_ended)),
+                                (reason, best, current, hold, cost, kept, jumped, jump_from_range, jump_to_time,
+                                 range_ended, range_index), self._data.ranges),
             curves=[None] * n,
             trajectory_times=c0._output_times, outputs=outputs)
-        ranges = self._data.ranges
         all_events, all_curves = frame.events, frame.curves
-        # The kernels' characters' own events: search (with its calm hold), jump, range end.
+        # The kernels' characters' own events (search with its calm hold, jump, range end) are made when read
+        # (`_FrameEvents`); a jump's clip joins the character's selected history now.
         chars = self._chars
-        rows = np.flatnonzero(fast & ((reason != 0) | range_ended))
-        # (Their numbers as Python values at once, not one numpy scalar at a time: the same values.)
-        columns = zip(rows.tolist(), reason[rows].tolist(), best[rows].tolist(), current[rows].tolist(),
-                      hold[rows].tolist(), cost[rows].tolist(), kept[rows].tolist(), jumped[rows].tolist(),
-                      jump_from_range[rows].tolist(), jump_to_time[rows].tolist(), st.range_index[rows].tolist(),
-                      st.clock[rows].tolist(), range_ended[rows].tolist())
-        for i, why, b, cur, held, b_cost, keep, jump, from_range, to_time, r, clock, ended in columns:
-            c = chars[i]
-            events: list[dict[str, Any]] = []
-            if why:
-                calm = ck.HOLDS[held]
-                events.append({"type": "search", "reason": ck.REASONS[why], "best_frame": b,
-                               "cost": b_cost if b >= 0 else None,
-                               "kept_current": keep or calm is not None, "current_frame": cur,
-                               **({"held": calm} if calm is not None else {})})
-                if jump:  # (time advance keeps the range jumped to: r)
-                    events.append({"type": "jump", "from_frame": cur, "to_frame": b,
-                                   "from_range": from_range, "to_range": r, "to_time": to_time})
-                    c._selected.append((b, clock))
-            if ended:
-                events.append({"type": "range_end", "range": r, "db_frame": int(ranges[r][1]) - 1})
-            all_events[i] = events
+        jumps = np.flatnonzero(fast & jumped & (reason != 0))
+        for i, b, clock in zip(jumps.tolist(), best[jumps].tolist(), st.clock[jumps].tolist()):
+            chars[i]._selected.append((b, clock))
         # 4-6 of the graph frame with an idle montage layer (GraphCharacter.after_core): the layer, its
         # curves, the machine's events first. (GraphCharacter.advance_idle_layer; an idle layer whose root
         # motion is still the zero one its last `advance_idle` set is not advanced again: that would only
@@ -901,10 +895,7 @@ class Crowd:
                     all_curves[i] = dict(curves)
             tick = ticks[i]
             if tick.events:
-                events = all_events[i]
-                if events is None:
-                    events = all_events[i] = []
-                events[:0] = [dict(e) for e in tick.events]
+                all_events.prepend(i, [dict(e) for e in tick.events])
         return frame
 
     def _pre(self, dt, fast, stick, camera, strafe, facing_in, speeds, interrupt, subset_row) -> tuple:
@@ -1037,21 +1028,166 @@ def slerp_angles(db: Any, data: Any, starts: np.ndarray, stops: np.ndarray) -> t
     return theta, sin_theta
 
 
-class _Explain:
-    """The dict fields (`channel_costs`, `bias`, `discarded`) of a crowd frame's search results, made when one is
-    read (`engine.search.result.PENDING`): the single search of the same request, whose answers
-    `search_arrays` equals."""
+# At most this many searching rows of one backend in a frame search through `search_batch` on their requests
+# (made at once) rather than `search_arrays`, whose fixed cost per call is more than a few requests' Python.
+FEW_SEARCHES = 4
 
-    __slots__ = ("db", "backend", "requests")
 
-    def __init__(self, db: Any, backend: str, requests: list) -> None:
-        self.db, self.backend, self.requests = db, backend, requests
+class _Searches:
+    """One frame's kernel searches of one backend as arrays (the query rows, current frames or -1, plan ids into
+    `plans`, histories as flat frames / seconds with offsets) and their answers; each row's SearchRequest and
+    SearchResult (a character's `last_request` / `last_search`, `character.Deferred`) made when first read, the
+    same records `Character.steps` makes. A result's dict fields (`channel_costs`, `bias`, `discarded`) are made
+    on their own first read (`engine.search.result.PENDING`): the single search of the same request, whose
+    answers `search_arrays` equals."""
+
+    __slots__ = ("db", "backend", "query", "curs", "plans", "group", "hist_f", "hist_s", "offsets", "requests",
+                 "results", "answers")
+
+    def __init__(self, db, backend, query, curs, plans, group, hist_f, hist_s, offsets, made) -> None:
+        self.db, self.backend, self.query, self.curs, self.plans, self.group = db, backend, query, curs, plans, group
+        self.hist_f, self.hist_s, self.offsets = hist_f, hist_s, offsets
+        self.requests: list = [made.get(k) for k in range(len(curs))] if made else [None] * len(curs)
+        self.results: list | None = None
+        self.answers: Any = None
+
+    def answer(self, few: bool) -> tuple:
+        """Search: (best frame, kept current, cost, continuing cost or NaN) per row. `few`: through `search_batch`
+        on the rows' requests (the results kept as made)."""
+        if few:
+            from engine.search import search_batch
+
+            requests = self.requests = [self.request(k) for k in range(len(self.curs))]
+            results = self.results = search_batch(self.db, requests, self.backend)
+            return (np.array([x.frame for x in results], dtype=np.int64),
+                    np.array([x.kept_current for x in results], dtype=np.bool_),
+                    np.array([x.cost for x in results], dtype=np.float64),
+                    np.array([math.nan if x.continuing_cost is None else x.continuing_cost for x in results]))
+        a = self.answers = search_arrays_mod.search_arrays(
+            self.db, self.query, self.curs, self.plans, self.group,
+            history=(self.hist_f, self.hist_s, self.offsets), backend=self.backend)
+        return a.frame, a.kept_current, a.cost, a.continuing_cost
+
+    def request(self, k: int) -> SearchRequest:
+        request = self.requests[k]
+        if request is None:
+            tags, settings = self.plans[self.group[k]]
+            a, b = self.offsets[k], self.offsets[k + 1]
+            cur = int(self.curs[k])
+            request = _NEW(SearchRequest)
+            # (The query row is already the contiguous float32 (D,) vector a SearchRequest holds, and the
+            # history (int frame, float age) pairs as `_normalise_history` gives them back: filled at once.)
+            request.__dict__.update({"query": self.query[k], "tags": tags, "current_frame": None if cur < 0 else cur,
+                                     "settings": settings,
+                                     "history": tuple(zip(self.hist_f[a:b].tolist(), self.hist_s[a:b].tolist()))})
+            self.requests[k] = request
+        return request
+
+    def result(self, k: int) -> SearchResult:
+        if self.results is None:
+            self.results = [None] * len(self.curs)
+        result = self.results[k]
+        if result is None:
+            a = self.answers
+            cont = a.continuing_cost[k].item()
+            result = _NEW(SearchResult)
+            object.__setattr__(result, "__dict__", {
+                "frame": a.frame[k].item(), "status": STATUS_NAMES[a.status[k]], "kept_current": a.kept_current[k].item(),
+                "cost": a.cost[k].item(), "continuing_cost": None if cont != cont else cont,
+                "considered": self.db.num_frames, "candidates": a.candidates[k].item(),
+                "evaluated": a.evaluated[k].item(), "range_index": a.range_index[k].item(), "time": a.time[k].item(),
+                "backend": self.backend, PENDING: self, PENDING_INDEX: k})
+            self.results[k] = result
+        return result
+
+    def record(self, k: int, name: str) -> Any:
+        """Row k's `last_request` or `last_search` (`character.Deferred`)."""
+        return self.request(k) if name == "last_request" else self.result(k)
 
     def explain(self, k: int) -> dict[str, Any]:
         from engine.search import search
 
-        result = search(self.db, self.requests[k], self.backend)
+        result = search(self.db, self.request(k), self.backend)
         return {"channel_costs": result.channel_costs, "bias": result.bias, "discarded": result.discarded}
+
+
+def _resolved(value: Any) -> Any:
+    return value.source.record(value.index, "last_search") if type(value) is Deferred else value
+
+
+class _SearchColumn(list):
+    """A crowd frame's search results per character (None: never searched), each made when first read."""
+
+    def __getitem__(self, i: Any) -> Any:
+        value = list.__getitem__(self, i)
+        return [_resolved(v) for v in value] if isinstance(i, slice) else _resolved(value)
+
+    def __iter__(self) -> Any:
+        return map(_resolved, list.__iter__(self))
+
+
+class _FrameEvents(Sequence):
+    """A crowd frame's event lists per character (None: none): those the kernels' characters' frames made —
+    search (with its calm hold), jump, range end, after the machine's own (`prepend`) — are built from the
+    frame's arrays when first read (rows `pending`), the same dicts `Character.steps` makes."""
+
+    def __init__(self, n: int, pending: np.ndarray, columns: tuple, ranges: Any) -> None:
+        self.items: list[Any] = [None] * n
+        self.pending, self.columns, self.ranges = pending, columns, ranges
+        self.before: dict[int, list] = {}  # the machine's events of a row still pending
+
+    def __len__(self) -> int:
+        return len(self.items)
+
+    def __getitem__(self, i: Any) -> Any:
+        if isinstance(i, slice):
+            return [self[k] for k in range(len(self.items))[i]]
+        n = len(self.items)
+        k = int(i)
+        if not -n <= k < n:
+            raise IndexError(f"crowd frame index {i} out of range for {n} characters")
+        k %= n
+        if self.pending[k]:
+            self.pending[k] = False
+            self.items[k] = self.before.pop(k, []) + self._made(k)
+        return self.items[k]
+
+    def __setitem__(self, i: int, events: Any) -> None:
+        self.items[i] = events
+        self.pending[i] = False
+        self.before.pop(i, None)
+
+    def prepend(self, i: int, events: list) -> None:
+        """The machine's events of row i, before its frame's own."""
+        if self.pending[i]:
+            self.before[i] = events + self.before.get(i, [])
+        else:
+            self.items[i] = events + (self.items[i] or [])
+
+    def _made(self, i: int) -> list[dict[str, Any]]:
+        reason, best, current, hold, cost, kept, jumped, from_range, to_time, range_ended, _ = self.columns
+        events: list[dict[str, Any]] = []
+        why = int(reason[i])
+        # (range: the frame's range after the time advance, which keeps the range jumped to)
+        r = None
+        if why:
+            b, cur = best[i].item(), current[i].item()
+            calm = ck.HOLDS[int(hold[i])]
+            events.append({"type": "search", "reason": ck.REASONS[why], "best_frame": b,
+                           "cost": cost[i].item() if b >= 0 else None,
+                           "kept_current": kept[i].item() or calm is not None, "current_frame": cur,
+                           **({"held": calm} if calm is not None else {})})
+            if jumped[i]:
+                r = self._range(i)
+                events.append({"type": "jump", "from_frame": cur, "to_frame": b, "from_range": from_range[i].item(),
+                               "to_range": r, "to_time": to_time[i].item()})
+        if range_ended[i]:
+            r = self._range(i) if r is None else r
+            events.append({"type": "range_end", "range": r, "db_frame": int(self.ranges[r][1]) - 1})
+        return events
+
+    def _range(self, i: int) -> int:
+        return self.columns[-1][i].item()
 
 
 class _Pairs:

@@ -1,0 +1,110 @@
+"""A crowd's search records and events made when read (issue 14): a searching crowd character's `last_request`
+and `last_search` and its frame's events are built from the crowd's arrays on first read
+(`character.Deferred`, `crowd._Searches`, `crowd._FrameEvents`) and equal a separate character's — read at
+once or frames later, through a frame's search column, a copy or a pickle, with the batched path
+(`search_arrays`) and the few-rows path (`search_batch`) alike."""
+
+from __future__ import annotations
+
+import copy
+import pickle
+
+import pytest
+
+from engine.data import DATA_DIR
+from engine.runtime import crowd as crowd_mod
+from engine.runtime import crowd_kernels
+from engine.runtime.character import Deferred
+from engine.runtime.engine import Engine
+
+DT = 1.0 / 60.0
+STICKS = [(0.0, 0.8), (0.7, 0.2), (-0.5, 0.5), (0.0, 0.0), (0.3, -0.6), (1.0, 0.0)]
+
+
+@pytest.fixture(scope="module")
+def demo_engine(tmp_path_factory):
+    return Engine.load(DATA_DIR / "demo" / "graph.yaml", cache_dir=tmp_path_factory.mktemp("demo-cache"))
+
+
+def _inputs(k: int, n: int) -> list[dict]:
+    """Character i turns its stick every 40 + 7 i frames (so searches and jumps fall on different frames)."""
+    return [{"stick": STICKS[(k // (40 + 7 * i) + i) % len(STICKS)]} for i in range(n)]
+
+
+def _same_request(mine, theirs) -> None:
+    assert type(mine) is type(theirs)
+    assert mine.query.dtype == theirs.query.dtype and abs(mine.query - theirs.query).max() <= 1e-5
+    assert (mine.tags, mine.current_frame, mine.settings) == (theirs.tags, theirs.current_frame, theirs.settings)
+    assert len(mine.history) == len(theirs.history)
+    assert all(f == g and type(f) is int and abs(a - b) <= 1e-9 for (f, a), (g, b) in zip(mine.history, theirs.history))
+
+
+def _same_result(mine, theirs) -> None:
+    assert type(mine) is type(theirs)
+    for name in ("frame", "status", "kept_current", "considered", "candidates", "evaluated", "range_index",
+                 "backend", "discarded"):
+        assert getattr(mine, name) == getattr(theirs, name), name
+    for name in ("cost", "time"):
+        assert abs(getattr(mine, name) - getattr(theirs, name)) <= 1e-6, name
+    assert (mine.continuing_cost is None) == (theirs.continuing_cost is None)
+    assert mine.channel_costs.keys() == theirs.channel_costs.keys()
+    assert all(abs(mine.channel_costs[k] - theirs.channel_costs[k]) <= 1e-6 for k in mine.channel_costs)
+
+
+@pytest.mark.skipif(not crowd_kernels.NUMBA, reason="the crowd kernels need numba")
+@pytest.mark.parametrize("few", [0, 10 ** 6], ids=["search_arrays", "search_batch"])
+def test_records_read_late_equal_separate_characters(demo_engine, monkeypatch, few):
+    monkeypatch.setattr(crowd_mod, "FEW_SEARCHES", few)
+    n, frames = 6, 240
+    crowd = demo_engine.spawn_crowd(n)
+    alone = [demo_engine.spawn() for _ in range(n)]
+    deferred = 0
+    for k in range(frames):
+        inputs = _inputs(k, n)
+        together = crowd.update(DT, inputs)
+        for i in range(n):
+            single = alone[i].update(DT, inputs[i])
+            raw = crowd._chars[i].__dict__["_last_search"]
+            deferred += type(raw) is Deferred
+            if i % 2 and k % 5:  # some characters' records read only now and then (still pending frames later)
+                continue
+            mine, theirs = crowd.characters[i].character, alone[i].character
+            if theirs.last_request is None:
+                continue
+            _same_request(mine.last_request, theirs.last_request)
+            _same_result(mine.last_search, theirs.last_search)
+            assert mine.last_search is mine.last_search and mine.last_request is mine.last_request
+            out = together[i]
+            assert out.search is mine.last_search is together.frame.search[i]
+            assert [e["type"] for e in out.events] == [e["type"] for e in single.events]
+            for a, b in zip(out.events, single.events):
+                assert a.keys() == b.keys()
+                assert all(a[key] == b[key] for key in a if not isinstance(a[key], float))
+    assert (deferred > 0) == (few == 0), "the batched path leaves the records to be made when read"
+
+
+@pytest.mark.skipif(not crowd_kernels.NUMBA, reason="the crowd kernels need numba")
+def test_pending_records_copy_and_pickle(demo_engine, monkeypatch):
+    monkeypatch.setattr(crowd_mod, "FEW_SEARCHES", 0)
+    crowd = demo_engine.spawn_crowd(3)
+    crowd.update(DT, _inputs(0, 3))  # (every character searches on its first frame)
+    c = crowd._chars[1]
+    assert type(c.__dict__["_last_request"]) is Deferred
+    copied = copy.deepcopy(crowd.characters[1]).character
+    unpickled = pickle.loads(pickle.dumps(crowd.characters[1])).character
+    for other in (copied, unpickled):
+        _same_request(other.last_request, c.last_request)
+        _same_result(other.last_search, c.last_search)
+
+
+@pytest.mark.skipif(not crowd_kernels.NUMBA, reason="the crowd kernels need numba")
+def test_frame_events_column(demo_engine):
+    """The events column reads like a list: indexes from either end, slices, iteration, out-of-range errors."""
+    crowd = demo_engine.spawn_crowd(4)
+    frame = crowd.update(DT, _inputs(0, 4)).frame
+    events = frame.events
+    assert len(events) == 4 and all(any(x["type"] == "search" for x in e) for e in events)  # (the first frame searches)
+    assert events[-1] is events[3] and events[1:3] == [events[1], events[2]]
+    assert list(frame.search) == [frame.search[i] for i in range(4)] and frame.search[0].frame >= 0
+    with pytest.raises(IndexError):
+        events[4]

@@ -58,7 +58,7 @@ from engine.runtime.crowd_park import PLAIN_SET, ParkedClocks
 from engine.runtime.crowd_state import CrowdState, settings_row
 from engine.runtime.intent import MAX_INPUT, Inputs, check_dt
 from engine.runtime.settings import CharacterSettings
-from engine.search.calm import holds_lifted
+from engine.search.calm import MOVING_SPEED, _first_sample, holds_lifted
 from engine.search import arrays as search_arrays_mod
 from engine.search.arrays import STATUS_NAMES
 from engine.search.request import SearchRequest
@@ -260,6 +260,7 @@ class Crowd:
         self._matched_local = kd.matched_local  # None without a matched position channel (no kernel steps then)
         self._db = db
         self._angles: tuple[np.ndarray, np.ndarray] | None = None  # `slerp_angles`, made at the first compiled pose
+        self._first_sample: tuple | None = None  # (`calm._first_sample(db)`,), worked out at the first hold asked
         self._run_end_rows: dict[Any, int] = {}
         self._run_ends = np.zeros((0, db.num_frames), dtype=np.int64)
         self._lock_dt: float | None = None
@@ -822,11 +823,58 @@ class Crowd:
             holds = ((b >= 0) & ~keep & (b != current[r])
                      & ((st.clock[r] - st.last_jump_clock[r] < seg)
                         | ((margin > 0.0) & (cont == cont) & (c_cost > (1.0 - margin) * cont))))
-            for k in np.flatnonzero(holds).tolist():
-                i = rows[k]
-                if holds_lifted(db, searches.request(k), bool(reason[i] == ck.INTERVAL), float(min_segment[i]),
-                                float(jump_margin[i]), int(b[k])):
-                    min_segment[i] = jump_margin[i] = 0.0  # a clip travelling the wrong way is not held
+            asked = np.flatnonzero(holds)
+            if len(asked):
+                lifted = self._lifted(searches, asked, r, reason, min_segment, jump_margin, b)
+                min_segment[lifted] = jump_margin[lifted] = 0.0  # a clip travelling the wrong way is not held
+
+    def _lifted(self, searches, asked, r, reason, min_segment, jump_margin, b) -> np.ndarray:
+        """The crowd rows among `r[asked]` whose calm holds give way (`engine.search.calm.holds_lifted` of each
+        one's request and winner), worked out on the arrays: the same float64 operations on the same numbers,
+        with `np.hypot` for `math.hypot`; a row whose answer hangs on a comparison within a hair of equal (where
+        the two could round apart) is asked `holds_lifted` itself."""
+        db = self.engine.db
+        i = r[asked]
+        regular = (reason[i] == ck.INTERVAL) & ((min_segment[i] > 0.0) | (jump_margin[i] > 0.0))
+        cur, best = searches.curs[asked], b[asked]
+        first = self._first_sample
+        if first is None:
+            first = self._first_sample = (_first_sample(db),)
+        if first[0] is None:
+            return i[:0]
+        col, t = first[0]
+        plans = searches.group[asked]
+        # Per plan: (hold_direction_deg > 0, its cosine, hold_winner_deg > 0, its cosine), as calm works them out.
+        rules = np.array([(s.hold_direction_deg > 0.0, math.cos(math.radians(s.hold_direction_deg)),
+                           s.hold_winner_deg > 0.0, math.cos(math.radians(s.hold_winner_deg)))
+                          for _, s in searches.plans])[plans].T
+        ok = regular & (rules[0] > 0.0) & (cur >= 0) & (cur < db.num_frames)
+        mean, scale = db.feature_mean, db.feature_scale
+        mx, sx, mz, sz = float(mean[col]), float(scale[col]), float(mean[col + 1]), float(scale[col + 1])
+        q = searches.query[asked]
+        qx, qz = q[:, col].astype(np.float64) * sx + mx, q[:, col + 1].astype(np.float64) * sz + mz
+        distance = np.hypot(qx, qz)
+        moving = ~(distance < MOVING_SPEED * t)
+        near = _near(distance, MOVING_SPEED * t)
+
+        def travels(frames, cos):
+            rows = db.features[np.clip(frames, 0, db.num_frames - 1)]
+            ox = rows[:, col].astype(np.float64) * sx + mx
+            oz = rows[:, col + 1].astype(np.float64) * sz + mz
+            own = np.hypot(ox, oz)
+            dot, bound = qx * ox + qz * oz, cos * distance * own
+            return ~((own < 0.5 * distance) | (dot < bound)), _near(own, 0.5 * distance) | _near(dot, bound)
+
+        current_ok, near_current = travels(cur, rules[1])
+        winner_ok, near_winner = travels(best, rules[3])
+        winner_asked = (rules[2] > 0.0) & (best >= 0) & (best < db.num_frames)
+        lifted = ok & moving & ~current_ok & (~winner_asked | winner_ok)
+        unsure = ok & (near | (moving & (near_current | (~current_ok & winner_asked & near_winner))))
+        for k in np.flatnonzero(unsure).tolist():
+            row = int(i[k])
+            lifted[k] = holds_lifted(db, searches.request(int(asked[k])), bool(reason[row] == ck.INTERVAL),
+                                     float(min_segment[row]), float(jump_margin[row]), int(best[k]))
+        return i[lifted]
 
     @staticmethod
     def _normalised_pairs(r, query, curs, group, plans, pairs, offsets, made) -> np.ndarray:
@@ -1031,6 +1079,12 @@ def slerp_angles(db: Any, data: Any, starts: np.ndarray, stops: np.ndarray) -> t
 # At most this many searching rows of one backend in a frame search through `search_batch` on their requests
 # (made at once) rather than `search_arrays`, whose fixed cost per call is more than a few requests' Python.
 FEW_SEARCHES = 4
+
+
+def _near(a: np.ndarray, b: Any) -> np.ndarray:
+    """Where a and b are within a hair of equal (or either is not finite): comparisons the crowd's array form of
+    a Python float check leaves to the check itself (`Crowd._lifted`)."""
+    return ~(np.abs(a - b) > 1e-9 * (np.abs(a) + np.abs(b)) + 1e-300)
 
 
 class _Searches:

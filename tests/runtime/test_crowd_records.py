@@ -9,6 +9,7 @@ from __future__ import annotations
 import copy
 import pickle
 
+import numpy as np
 import pytest
 
 from engine.data import DATA_DIR
@@ -108,3 +109,31 @@ def test_frame_events_column(demo_engine):
     assert list(frame.search) == [frame.search[i] for i in range(4)] and frame.search[0].frame >= 0
     with pytest.raises(IndexError):
         events[4]
+
+
+@pytest.mark.skipif(not crowd_kernels.NUMBA, reason="the crowd kernels need numba")
+def test_holds_lifted_on_arrays_equal_the_check_per_request(demo_engine, monkeypatch):
+    """`Crowd._lifted` (the calm holds' give-way check on a frame's arrays) answers as `calm.holds_lifted` asked
+    per request, over sharp stick turns that lift some holds and keep others."""
+    from engine.search.calm import holds_lifted
+
+    monkeypatch.setattr(crowd_mod, "FEW_SEARCHES", 0)
+    inner = crowd_mod.Crowd._lifted
+    seen = {"asked": 0, "lifted": 0}
+
+    def checked(self, searches, asked, r, reason, min_segment, jump_margin, b):
+        got = set(inner(self, searches, asked, r, reason, min_segment, jump_margin, b).tolist())
+        want = {int(r[k]) for k in asked.tolist()
+                if holds_lifted(self.engine.db, searches.request(k), bool(reason[r[k]] == crowd_kernels.INTERVAL),
+                                float(min_segment[r[k]]), float(jump_margin[r[k]]), int(b[k]))}
+        assert got == want
+        seen["asked"] += len(asked)
+        seen["lifted"] += len(got)
+        return np.array(sorted(got), dtype=np.int64)
+
+    monkeypatch.setattr(crowd_mod.Crowd, "_lifted", checked)
+    n = 12
+    crowd = demo_engine.spawn_crowd(n)
+    for k in range(360):
+        crowd.update(DT, [{"stick": STICKS[(k // (9 + i) + i) % len(STICKS)]} for i in range(n)])
+    assert seen["asked"] > seen["lifted"] > 0, seen

@@ -116,17 +116,25 @@ class CrowdFrame:
         """Character i's FrameOutput (views of the arrays), made once."""
         out = self.outputs[i]
         if out is None:
+            search = list.__getitem__(self.search, i) if type(self.search) is _SearchColumn else self.search[i]
+            if type(search) is Deferred:
+                search = self.search[i]
+            events = self.events
+            if type(events) is _FrameEvents:
+                events = events.items[i] if not events.pending[i] and i not in events.before else events[i]
+            else:
+                events = events[i]
             out = self.outputs[i] = FrameOutput(
                 local_rotations=self.local_rotations[i], local_positions=self.local_positions[i],
                 global_positions=self.global_positions[i], root_position=self.root_position[i],
                 root_rotation=self.root_rotation[i], sim_position=self.sim_position[i],
                 sim_yaw=float(self.sim_yaw[i]), desired_velocity=self.desired_velocity[i],
                 desired_yaw=float(self.desired_yaw[i]), range_index=int(self.range_index[i]),
-                time=float(self.time[i]), db_frame=int(self.db_frame[i]), search=self.search[i],
+                time=float(self.time[i]), db_frame=int(self.db_frame[i]), search=search,
                 trajectory=self.trajectory[i], trajectory_directions=self.trajectory_directions[i],
                 matched_trajectory=self.matched_trajectory[i], trajectory_times=self.trajectory_times,
                 searched=bool(self.searched[i]), jumped=bool(self.jumped[i]),
-                events=self.events[i] if self.events[i] is not None else [],
+                events=events if events is not None else [],
                 curves=self.curves[i] if self.curves[i] is not None else {})
         return out
 
@@ -911,8 +919,8 @@ class Crowd:
             sim_yaw=st.sim_yaw.copy(), desired_velocity=desired_v, desired_yaw=desired_yaw,
             range_index=range_index, time=st.time.copy(), db_frame=db_frame,
             trajectory=traj_pos[:, idx], trajectory_directions=traj_dir[:, idx], matched_trajectory=matched,
-            searched=reason != 0, jumped=jumped, search=_SearchColumn(self._last_search),
-            events=_FrameEvents(n, (fast & ((reason != 0) | range_ended)),
+            searched=reason != 0, jumped=jumped, search=_SearchColumn(self._last_search, self._last_search),
+            events=_FrameEvents(n, (fast & ((reason != 0) | range_ended)).tolist(),
                                 (reason, best, current, hold, cost, kept, jumped, jump_from_range, jump_to_time,
                                  range_ended, range_index), self._data.ranges),
             curves=[None] * n,
@@ -1143,13 +1151,16 @@ class _Searches:
         result = self.results[k]
         if result is None:
             a = self.answers
-            cont = a.continuing_cost[k].item()
+            if type(a) is not tuple:  # (the answers as Python numbers, at the first result read)
+                a = self.answers = (a.frame.tolist(), a.status.tolist(), a.kept_current.tolist(), a.cost.tolist(),
+                                    a.continuing_cost.tolist(), a.candidates.tolist(), a.evaluated.tolist(),
+                                    a.range_index.tolist(), a.time.tolist())
+            cont = a[4][k]
             result = _NEW(SearchResult)
             object.__setattr__(result, "__dict__", {
-                "frame": a.frame[k].item(), "status": STATUS_NAMES[a.status[k]], "kept_current": a.kept_current[k].item(),
-                "cost": a.cost[k].item(), "continuing_cost": None if cont != cont else cont,
-                "considered": self.db.num_frames, "candidates": a.candidates[k].item(),
-                "evaluated": a.evaluated[k].item(), "range_index": a.range_index[k].item(), "time": a.time[k].item(),
+                "frame": a[0][k], "status": STATUS_NAMES[a[1][k]], "kept_current": a[2][k], "cost": a[3][k],
+                "continuing_cost": None if cont != cont else cont, "considered": self.db.num_frames,
+                "candidates": a[5][k], "evaluated": a[6][k], "range_index": a[7][k], "time": a[8][k],
                 "backend": self.backend, PENDING: self, PENDING_INDEX: k})
             self.results[k] = result
         return result
@@ -1170,11 +1181,24 @@ def _resolved(value: Any) -> Any:
 
 
 class _SearchColumn(list):
-    """A crowd frame's search results per character (None: never searched), each made when first read."""
+    """A crowd frame's search results per character (None: never searched), each made when first read (and
+    then kept in `latest`, the crowd's own list, where that still holds the same pending record)."""
+
+    def __init__(self, values: list, latest: list) -> None:
+        super().__init__(values)
+        self.latest = latest
 
     def __getitem__(self, i: Any) -> Any:
         value = list.__getitem__(self, i)
-        return [_resolved(v) for v in value] if isinstance(i, slice) else _resolved(value)
+        if isinstance(i, slice):
+            return [_resolved(v) for v in value]
+        if type(value) is Deferred:
+            made = _resolved(value)
+            list.__setitem__(self, i, made)
+            if self.latest[i] is value:
+                self.latest[i] = made
+            return made
+        return value
 
     def __iter__(self) -> Any:
         return map(_resolved, list.__iter__(self))
@@ -1185,7 +1209,7 @@ class _FrameEvents(Sequence):
     search (with its calm hold), jump, range end, after the machine's own (`prepend`) — are built from the
     frame's arrays when first read (rows `pending`), the same dicts `Character.steps` makes."""
 
-    def __init__(self, n: int, pending: np.ndarray, columns: tuple, ranges: Any) -> None:
+    def __init__(self, n: int, pending: list, columns: tuple, ranges: Any) -> None:
         self.items: list[Any] = [None] * n
         self.pending, self.columns, self.ranges = pending, columns, ranges
         self.before: dict[int, list] = {}  # the machine's events of a row still pending
@@ -1194,13 +1218,16 @@ class _FrameEvents(Sequence):
         return len(self.items)
 
     def __getitem__(self, i: Any) -> Any:
-        if isinstance(i, slice):
-            return [self[k] for k in range(len(self.items))[i]]
         n = len(self.items)
-        k = int(i)
-        if not -n <= k < n:
-            raise IndexError(f"crowd frame index {i} out of range for {n} characters")
-        k %= n
+        if type(i) is int and 0 <= i < n:
+            k = i
+        elif isinstance(i, slice):
+            return [self[k] for k in range(n)[i]]
+        else:
+            k = int(i)
+            if not -n <= k < n:
+                raise IndexError(f"crowd frame index {i} out of range for {n} characters")
+            k %= n
         if self.pending[k]:
             self.pending[k] = False
             self.items[k] = self.before.pop(k, []) + self._made(k)
@@ -1219,29 +1246,27 @@ class _FrameEvents(Sequence):
             self.items[i] = events + (self.items[i] or [])
 
     def _made(self, i: int) -> list[dict[str, Any]]:
-        reason, best, current, hold, cost, kept, jumped, from_range, to_time, range_ended, _ = self.columns
+        if type(self.columns[0]) is not list:  # (the columns as Python numbers, at the first row made)
+            self.columns = tuple(c.tolist() for c in self.columns)
+        reason, best, current, hold, cost, kept, jumped, from_range, to_time, range_ended, ranges = self.columns
         events: list[dict[str, Any]] = []
-        why = int(reason[i])
-        # (range: the frame's range after the time advance, which keeps the range jumped to)
-        r = None
+        why = reason[i]
+        # (ranges: the frame's range after the time advance, which keeps the range jumped to)
         if why:
-            b, cur = best[i].item(), current[i].item()
-            calm = ck.HOLDS[int(hold[i])]
+            b, cur = best[i], current[i]
+            calm = ck.HOLDS[hold[i]]
             events.append({"type": "search", "reason": ck.REASONS[why], "best_frame": b,
-                           "cost": cost[i].item() if b >= 0 else None,
-                           "kept_current": kept[i].item() or calm is not None, "current_frame": cur,
+                           "cost": cost[i] if b >= 0 else None,
+                           "kept_current": kept[i] or calm is not None, "current_frame": cur,
                            **({"held": calm} if calm is not None else {})})
             if jumped[i]:
-                r = self._range(i)
-                events.append({"type": "jump", "from_frame": cur, "to_frame": b, "from_range": from_range[i].item(),
-                               "to_range": r, "to_time": to_time[i].item()})
+                r = ranges[i]
+                events.append({"type": "jump", "from_frame": cur, "to_frame": b, "from_range": from_range[i],
+                               "to_range": r, "to_time": to_time[i]})
         if range_ended[i]:
-            r = self._range(i) if r is None else r
+            r = ranges[i]
             events.append({"type": "range_end", "range": r, "db_frame": int(self.ranges[r][1]) - 1})
         return events
-
-    def _range(self, i: int) -> int:
-        return self.columns[-1][i].item()
 
 
 class _Pairs:

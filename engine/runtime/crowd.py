@@ -14,7 +14,9 @@ work, done in the crowd's own loop; a tick that can only advance the machine's c
 the compiled `pre_search` kernel (stages 1-6 of `Character.steps`) for all characters at once; one
 `search_arrays` over the searching characters' query rows (plan ids by subset and settings, one compiled call
 per plan; those on their own path through `search_batch`); the compiled `post_search` kernel (stages 6-11);
-then each character's events and `GraphCharacter.after_core`. A character whose frame needs what the kernels
+then each character's events and `GraphCharacter.after_core`. A searching kernel character's `last_request` /
+`last_search` and its frame's own events are made from the frame's arrays when first read (`_Searches`,
+`character.Deferred`, `_FrameEvents`): the same records, and none built for searches nobody reads. A character whose frame needs what the kernels
 do not cover — a montage playing, an AI path or desired-velocity input, a learned model, warping, past
 trajectory samples, the numpy pose kernel or no numba — runs that frame on its own `GraphCharacter` path with
 the state copied over and back, exactly. The motion equals N separate characters' (`tests/runtime/test_crowd*.py`).

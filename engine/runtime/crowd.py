@@ -60,7 +60,7 @@ from engine.runtime.crowd_park import PLAIN_SET, ParkedClocks
 from engine.runtime.crowd_state import CrowdState, settings_row
 from engine.runtime.intent import MAX_INPUT, Inputs, check_dt
 from engine.runtime.settings import CharacterSettings
-from engine.search.calm import MOVING_SPEED, _first_sample, holds_lifted
+from engine.search.calm import MOVING_SPEED, WINNER_GAIN, _first_sample, holds_lifted
 from engine.search import arrays as search_arrays_mod
 from engine.search.arrays import STATUS_NAMES
 from engine.search.request import SearchRequest
@@ -867,16 +867,23 @@ class Crowd:
         moving = ~(distance < MOVING_SPEED * t)
         near = _near(distance, MOVING_SPEED * t)
 
-        def travels(frames, cos):
+        def travel(frames):
             rows = db.features[np.clip(frames, 0, db.num_frames - 1)]
-            ox = rows[:, col].astype(np.float64) * sx + mx
-            oz = rows[:, col + 1].astype(np.float64) * sz + mz
-            own = np.hypot(ox, oz)
-            dot, bound = qx * ox + qz * oz, cos * distance * own
-            return ~((own < 0.5 * distance) | (dot < bound)), _near(own, 0.5 * distance) | _near(dot, bound)
+            return rows[:, col].astype(np.float64) * sx + mx, rows[:, col + 1].astype(np.float64) * sz + mz
 
-        current_ok, near_current = travels(cur, rules[1])
-        winner_ok, near_winner = travels(best, rules[3])
+        cx, cz = travel(cur)
+        own = np.hypot(cx, cz)
+        dot, bound = qx * cx + qz * cz, rules[1] * distance * own
+        current_ok = ~((own < 0.5 * distance) | (dot < bound))
+        near_current = _near(own, 0.5 * distance) | _near(dot, bound)
+        # The winner buys direction as calm._winner_buys: not off, and not short or gaining WINNER_GAIN of the
+        # asked distance along the asked direction over the current clip.
+        wx, wz = travel(best)
+        own = np.hypot(wx, wz)
+        dot, bound = qx * wx + qz * wz, rules[3] * distance * own
+        gain, needed = qx * (wx - cx) + qz * (wz - cz), WINNER_GAIN * distance * distance
+        winner_ok = ~(dot < bound) & (~(own < 0.5 * distance) | (gain >= needed))
+        near_winner = _near(own, 0.5 * distance) | _near(dot, bound) | _near(gain, needed)
         winner_asked = (rules[2] > 0.0) & (best >= 0) & (best < db.num_frames)
         lifted = ok & moving & ~current_ok & (~winner_asked | winner_ok)
         unsure = ok & (near | (moving & (near_current | (~current_ok & winner_asked & near_winner))))

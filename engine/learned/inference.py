@@ -67,18 +67,16 @@ def decode_rows(model: LearnedModel, x: npt.ArrayLike, z: npt.ArrayLike) -> F64:
 def decode_each(model: LearnedModel, x: npt.ArrayLike, z: npt.ArrayLike) -> F64:
     """`decode_rows`, every row through the compiled forward pass (`kernels.mlp_rows_together`) at any
     batch size: a row's pose vector is then the same bits however many rows are decoded with it (BLAS's batched
-    product is not), so a buffer decoded a few states at a time equals one decoded at once."""
-    from engine.learned.kernels import mlp_rows_together
+    product is not), so a buffer decoded a few states at a time equals one decoded at once. (One compiled
+    call, `kernels.decode_rows_together`, de-normalisation included.)"""
+    from engine.learned.kernels import decode_rows_together
 
     x = np.atleast_2d(np.asarray(x, dtype=np.float32))
     z = np.atleast_2d(np.asarray(z, dtype=np.float32))
     flat, meta = model.decompressor.packed
-    rows = np.ascontiguousarray(np.concatenate([x, z], axis=-1))
-    out = np.empty((len(rows), int(meta[-1, 2])), dtype=np.float32)
-    y = mlp_rows_together(rows, flat, meta, out).astype(np.float64)
-    y *= model.arrays["y_std"]
-    y += model.arrays["y_mean"]
-    return y
+    arrays = model.arrays
+    return decode_rows_together(np.ascontiguousarray(x), np.ascontiguousarray(z), flat, meta, arrays["y_std"],
+                                arrays["y_mean"])
 
 
 def poses_from_rows(model: LearnedModel, y: F64) -> DecodedPoses:
@@ -139,8 +137,11 @@ def _stepped(model: LearnedModel, states: F32) -> tuple[F32, F32]:
 
         flat, meta = model.stepper.packed
         step_rollout(states.reshape(frames, -1, states.shape[-1]), flat, meta, lo, hi, clip)
-    xs, zs = states[..., :d] * sx, states[..., d:] * sz + zm
-    return xs.astype(np.float32), zs.astype(np.float32)
+    from engine.learned.kernels import denormalised
+
+    # (states[..., :d] * sx and states[..., d:] * sz + zm, in one compiled call)
+    xs, zs = denormalised(states.reshape(frames, -1, states.shape[-1]), d, sx, sz, zm)
+    return xs.reshape(states.shape[:-1] + (d,)), zs.reshape(states.shape[:-1] + (states.shape[-1] - d,))
 
 
 def subset_index(model: LearnedModel, query: str | None) -> int:

@@ -267,6 +267,32 @@ def mlp_rows(x, flat, meta, out):
     return out
 
 
+@njit(cache=True, nogil=True)
+def project_row(q, row, flat, meta, x_scale, z_scale, z_mean):
+    """The projector's answer (features (D,), latent (L,)) for a query q (D,): its input row (1, D + S), the
+    subset's one-hot already set, gets q / x_scale; then `mlp_rows` of it, de-normalised (x * x_scale,
+    z * z_scale + z_mean): what `LearnedSource._project` computed with four numpy calls, in one."""
+    d = q.shape[0]
+    for i in range(d):
+        row[0, i] = q[i] / x_scale[i]
+    width = row.shape[1]
+    for k in range(meta.shape[0]):
+        width = max(width, meta[k, 2])
+    h = np.empty(width, dtype=np.float32)
+    g = np.empty(width, dtype=np.float32)
+    for i in range(row.shape[1]):
+        h[i] = row[0, i]
+    size = _forward(flat, meta, h, g)
+    xp = np.empty(d, dtype=np.float32)
+    zp = np.empty(size - d, dtype=np.float32)
+    for i in range(d):
+        xp[i] = g[i] * x_scale[i]
+    for i in range(size - d):
+        v = g[d + i] * z_scale[i]
+        zp[i] = v + z_mean[i]
+    return xp, zp
+
+
 @njit(cache=True, nogil=True, fastmath=True)
 def step_rollout(states, flat, meta, lo, hi, clip):
     """Fill states (T, B, S) from states[0] on: states[k] = states[k - 1] + stepper(states[k - 1]), kept
@@ -373,19 +399,9 @@ def buffer_arrays(y: np.ndarray, joints: int, ranges: np.ndarray, fps: float):
 
 
 @njit(cache=True, nogil=True, fastmath=True)
-def mlp_rows_together(x, flat, meta, out):
-    """`mlp_rows`, every row at once through each layer (a weight row is read once for all of them, which
-    is what a few rows' cost is: reading the weights). Each row's sums run in `mlp_rows`' order, so a row
-    gives the same bits whichever rows come with it (a test checks both against each other)."""
-    n = x.shape[0]
-    width = x.shape[1]
-    for k in range(meta.shape[0]):
-        width = max(width, meta[k, 2])
-    h = np.zeros((n, width), dtype=np.float32)
-    g = np.empty((n, width), dtype=np.float32)
-    for r in range(n):
-        for i in range(x.shape[1]):
-            h[r, i] = x[r, i]
+def _together(h, n, flat, meta, g):
+    """The MLP of the rows h[:n, :in] at once through each layer, left in g[:n, :out] (h is overwritten);
+    returns out. `mlp_rows_together`'s and `decode_rows_together`'s shared body."""
     last = meta.shape[0] - 1
     size = 0
     for k in range(meta.shape[0]):
@@ -405,10 +421,71 @@ def mlp_rows_together(x, flat, meta, out):
             for r in range(n):
                 for j in range(size):
                     h[r, j] = g[r, j] if g[r, j] > 0.0 else 0.0
+    return size
+
+
+@njit(cache=True, nogil=True)
+def _scratch(n, inputs, meta):
+    width = inputs
+    for k in range(meta.shape[0]):
+        width = max(width, meta[k, 2])
+    return np.zeros((n, width), dtype=np.float32), np.empty((n, width), dtype=np.float32)
+
+
+@njit(cache=True, nogil=True, fastmath=True)
+def mlp_rows_together(x, flat, meta, out):
+    """`mlp_rows`, every row at once through each layer (a weight row is read once for all of them, which
+    is what a few rows' cost is: reading the weights). Each row's sums run in `mlp_rows`' order, so a row
+    gives the same bits whichever rows come with it (a test checks both against each other)."""
+    n = x.shape[0]
+    h, g = _scratch(n, x.shape[1], meta)
+    for r in range(n):
+        for i in range(x.shape[1]):
+            h[r, i] = x[r, i]
+    size = _together(h, n, flat, meta, g)
     for r in range(n):
         for j in range(size):
             out[r, j] = g[r, j]
     return out
+
+
+@njit(cache=True, nogil=True)
+def decode_rows_together(x, z, flat, meta, std, mean):
+    """(N, Y) float64: the decompressor (`mlp_rows_together`) of the rows [x | z] (x (N, D), z (N, L)
+    float32), times std plus mean (float64), in one call: what `inference.decode_each` computed with a
+    concatenation, a conversion and two array operations (the same operations, in the same order)."""
+    n, d, lat = x.shape[0], x.shape[1], z.shape[1]
+    h, g = _scratch(n, d + lat, meta)
+    for r in range(n):
+        for i in range(d):
+            h[r, i] = x[r, i]
+        for i in range(lat):
+            h[r, d + i] = z[r, i]
+    size = _together(h, n, flat, meta, g)
+    y = np.empty((n, size))
+    for r in range(n):
+        for j in range(size):
+            v = np.float64(g[r, j]) * std[j]
+            y[r, j] = v + mean[j]
+    return y
+
+
+@njit(cache=True, nogil=True)
+def denormalised(states, d, x_scale, z_scale, z_mean):
+    """The features (.., D) and latents (.., L) of stepper states (T, B, D + L) float32: x = s[:D] * x_scale,
+    z = s[D:] * z_scale + z_mean, as `inference._stepped` computes them with numpy (the same float32 steps)."""
+    t, b, width = states.shape
+    lat = width - d
+    xs = np.empty((t, b, d), dtype=np.float32)
+    zs = np.empty((t, b, lat), dtype=np.float32)
+    for k in range(t):
+        for r in range(b):
+            for i in range(d):
+                xs[k, r, i] = states[k, r, i] * x_scale[i]
+            for i in range(lat):
+                v = states[k, r, d + i] * z_scale[i]
+                zs[k, r, i] = v + z_mean[i]
+    return xs, zs
 
 
 @njit(cache=True, nogil=True)

@@ -40,7 +40,8 @@ import numpy.typing as npt
 from engine.database.model import MotionDatabase
 from engine.database.store import layout_from_json
 from engine.learned.inference import decode_each, decode_rows, poses_from_rows, resume, rollout, subset_index
-from engine.learned.kernels import buffer_arrays, cell_radii, first_outside_run, leg_chains, leg_heights, mlp_rows
+from engine.learned.kernels import (buffer_arrays, cell_radii, first_outside_run, leg_chains, leg_heights,
+                                    project_row)
 from engine.learned.membership import RUNTIME_PROBE
 from engine.learned.model import LearnedModel, ModelError, check_database
 from engine.learned.nearest import cached_nearest_index, nearest_index
@@ -407,11 +408,9 @@ class LearnedSource(_SharedTables):
         if row is None:
             row = self._rows[slot] = np.zeros((1, self.model.num_features + len(self.model.subsets)), np.float32)
             row[0, self.model.num_features + slot] = 1.0
-        d, arrays = self.model.num_features, self.model.arrays
-        np.divide(q, arrays["x_scale"], out=row[0, :d])
+        arrays = self.model.arrays
         flat, meta = self.model.projector.packed  # (the Mlp's own one-row path, without its checks)
-        out = mlp_rows(row, flat, meta, np.empty((1, int(meta[-1, 2])), dtype=np.float32))[0]
-        return out[:d] * arrays["x_scale"], out[d:] * arrays["z_scale"] + arrays["z_mean"]
+        return project_row(q, row, flat, meta, arrays["x_scale"], arrays["z_scale"], arrays["z_mean"])
 
     def _slot_book(self, slot: int) -> tuple[Any, F32, Any, F32]:
         """The codebook entries of one subset: features, latents, squared feature norms and

@@ -117,3 +117,62 @@ def test_non_finite_features_are_a_clear_model_error_not_the_last_range(random_m
     source.x[frame] = np.nan
     with pytest.raises(ModelError, match="non-finite features"):
         source.report(frame)
+
+
+def test_the_fused_per_search_kernels_give_the_numpy_steps_bits(random_model):
+    """The decoder with its de-normalisation, the stepper states' de-normalisation and the projector's
+    row, each one compiled call (`kernels.decode_rows_together`, `denormalised`, `project_row`), give the
+    same bits as the numpy steps they replace (so the motion is the same: only the call count changed)."""
+    from engine.learned.kernels import decode_rows_together, denormalised, mlp_rows, mlp_rows_together, project_row
+
+    model, arrays = random_model, random_model.arrays
+    d, width = model.num_features, int(model.stepper.packed[1][0, 1])
+    rng = np.random.default_rng(11)
+    states = rng.normal(0.0, 1.0, (5, 3, width)).astype(np.float32)
+    x, z = states[0, :, :d].copy(), states[0, :, d:].copy()
+    flat, meta = model.decompressor.packed
+    plain = mlp_rows_together(np.ascontiguousarray(np.concatenate([x, z], 1)), flat, meta,
+                              np.empty((3, int(meta[-1, 2])), np.float32)).astype(np.float64)
+    plain *= arrays["y_std"]
+    plain += arrays["y_mean"]
+    assert np.array_equal(decode_rows_together(x, z, flat, meta, arrays["y_std"], arrays["y_mean"]), plain)
+    xs, zs = denormalised(states, d, arrays["x_scale"], arrays["z_scale"], arrays["z_mean"])
+    assert np.array_equal(xs, states[..., :d] * arrays["x_scale"])
+    assert np.array_equal(zs, states[..., d:] * arrays["z_scale"] + arrays["z_mean"])
+    flat, meta = model.projector.packed
+    q = rng.normal(0.0, 1.0, d).astype(np.float32)
+    row = np.zeros((1, d + len(model.subsets)), np.float32)
+    row[0, d + 1] = 1.0
+    before = row.copy()
+    np.divide(q, arrays["x_scale"], out=before[0, :d])
+    out = mlp_rows(before, flat, meta, np.empty((1, int(meta[-1, 2])), np.float32))[0]
+    xp, zp = project_row(q, row, flat, meta, arrays["x_scale"], arrays["z_scale"], arrays["z_mean"])
+    assert np.array_equal(row, before)
+    assert np.array_equal(xp, out[:d] * arrays["x_scale"])
+    assert np.array_equal(zp, out[d:] * arrays["z_scale"] + arrays["z_mean"])
+
+
+def test_a_jump_snaps_onto_the_book_row_the_full_product_picks(random_model, demo_db):
+    """The jump book's index (`LearnedSource._jump_book`: a jump's snap reads a few of its cells) picks the
+    row the full product over the book picked, for projector-like answers near and far from the book."""
+    from engine.learned.model import LearnedModel
+    from engine.runtime.character import Character
+
+    m, rng = random_model, np.random.default_rng(4)
+    picks = rng.choice(demo_db.num_frames, 300, replace=False)
+    x = np.asarray(demo_db.features, dtype=np.float32)[picks]
+    book = np.concatenate([x / m.arrays["x_scale"], rng.normal(0.0, 1.0, (300, len(m.arrays["z_mean"])))], 1)
+    members = np.ones((300, len(m.subsets)), np.float32)
+    members[rng.random((300, len(m.subsets))) < 0.5] = 0.0
+    members[:, 0] = 1.0
+    model = LearnedModel(m.header, m.decompressor, m.stepper, m.projector,
+                         {**m.arrays, "codebook_states": book.astype(np.float32), "codebook_members": members})
+    source = Character(demo_db, learned=model)._learned
+    for slot in range(len(model.subsets)):
+        sx, _, index = source._jump_book(slot, 3)
+        norms = (sx.astype(np.float64) ** 2).sum(1).astype(np.float32)
+        for noise in (0.05, 0.5, 3.0):
+            for q in sx[rng.integers(0, len(sx), 30)] + rng.normal(0.0, noise, (30, sx.shape[1])).astype(np.float32):
+                full = ((sx.astype(np.float64) - q) ** 2).sum(1)
+                assert index.nearest(q) == int(np.flatnonzero(full == full.min())[0])
+                assert int(np.argmin(norms - 2.0 * (sx @ q))) in np.flatnonzero(full <= full.min() + 1e-4)

@@ -44,7 +44,7 @@ from engine.learned.kernels import (buffer_arrays, cell_radii, first_outside_run
                                     project_row)
 from engine.learned.membership import RUNTIME_PROBE
 from engine.learned.model import LearnedModel, ModelError, check_database
-from engine.learned.nearest import cached_nearest_index, nearest_index
+from engine.learned.nearest import cached_nearest_index
 from engine.motion.skeleton import Skeleton
 from engine.runtime.player import PLAYBACK_CACHE_KEY, PlaybackData
 from engine.search.request import SearchRequest, _normalise_history
@@ -349,8 +349,8 @@ class LearnedSource(_SharedTables):
         q = np.asarray(request.query, dtype=np.float32)
         xp, zp = self._project(q, slot)
         if self._book is not None:  # onto the subset's nearest codebook state that stays in it (_jump_book)
-            sx, sz, index = self._jump_book(slot, self._stay_frames(request.settings, character))
-            snap = index.nearest(xp)  # (exact, reading a few cells: a full product read the whole book each search)
+            sx, sz, snorms = self._jump_book(slot, self._stay_frames(request.settings, character))
+            snap = int(np.argmin(snorms - 2.0 * (sx @ xp)))
             xp, zp = sx[snap].astype(np.float32), sz[snap]
         projected = float(((xp - q) ** 2).sum())
         settings = request.settings
@@ -446,9 +446,8 @@ class LearnedSource(_SharedTables):
             for settings in (policy.settings, forced_search_settings(policy.settings)):
                 self._jump_book(slot, self._stay_frames(settings, character))
 
-    def _jump_book(self, slot: int, frames: int) -> tuple[F32, F32, Any]:
-        """The subset codebook entries (features, latents, and their exact nearest-row index,
-        `engine.learned.nearest`: a snap reads a few of its cells) a jump may snap onto: those
+    def _jump_book(self, slot: int, frames: int) -> tuple[F32, F32, F32]:
+        """The subset codebook entries (features, latents, squared feature norms) a jump may snap onto: those
         whose stepper rollout stays in the subset (by the membership set, as `_inside` cuts it) for `frames`
         frames, as lookup takes no candidate within `range_end_margin_s` of its range's end; where none does,
         those that stay longest. Without it a jump onto a state that leaves the subset at once plays a frame
@@ -465,7 +464,6 @@ class LearnedSource(_SharedTables):
                 stays = np.array([self._inside(np.ascontiguousarray(xs[:, b]), slot, keep=1) for b in range(len(sx))])
                 keep = stays >= min(frames, int(stays.max()))
                 found = sx[keep], sz[keep], snorms[keep]
-            found = found[0], found[1], nearest_index(found[0]) if len(found[0]) else None
             self._jump_books[key] = found
         return found
 

@@ -151,28 +151,3 @@ def test_the_fused_per_search_kernels_give_the_numpy_steps_bits(random_model):
     assert np.array_equal(xp, out[:d] * arrays["x_scale"])
     assert np.array_equal(zp, out[d:] * arrays["z_scale"] + arrays["z_mean"])
 
-
-def test_a_jump_snaps_onto_the_book_row_the_full_product_picks(random_model, demo_db):
-    """The jump book's index (`LearnedSource._jump_book`: a jump's snap reads a few of its cells) picks the
-    row the full product over the book picked, for projector-like answers near and far from the book."""
-    from engine.learned.model import LearnedModel
-    from engine.runtime.character import Character
-
-    m, rng = random_model, np.random.default_rng(4)
-    picks = rng.choice(demo_db.num_frames, 300, replace=False)
-    x = np.asarray(demo_db.features, dtype=np.float32)[picks]
-    book = np.concatenate([x / m.arrays["x_scale"], rng.normal(0.0, 1.0, (300, len(m.arrays["z_mean"])))], 1)
-    members = np.ones((300, len(m.subsets)), np.float32)
-    members[rng.random((300, len(m.subsets))) < 0.5] = 0.0
-    members[:, 0] = 1.0
-    model = LearnedModel(m.header, m.decompressor, m.stepper, m.projector,
-                         {**m.arrays, "codebook_states": book.astype(np.float32), "codebook_members": members})
-    source = Character(demo_db, learned=model)._learned
-    for slot in range(len(model.subsets)):
-        sx, _, index = source._jump_book(slot, 3)
-        norms = (sx.astype(np.float64) ** 2).sum(1).astype(np.float32)
-        for noise in (0.05, 0.5, 3.0):
-            for q in sx[rng.integers(0, len(sx), 30)] + rng.normal(0.0, noise, (30, sx.shape[1])).astype(np.float32):
-                full = ((sx.astype(np.float64) - q) ** 2).sum(1)
-                assert index.nearest(q) == int(np.flatnonzero(full == full.min())[0])
-                assert int(np.argmin(norms - 2.0 * (sx @ q))) in np.flatnonzero(full <= full.min() + 1e-4)

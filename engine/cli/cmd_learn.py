@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import time
+from dataclasses import replace
 from pathlib import Path
 
 from engine.core.errors import StatematchError
@@ -39,6 +39,36 @@ def parse_iterations(items: list[str] | None) -> dict[str, int]:
             raise StatematchError(f"--iterations must be at least 1, got {item!r}")
         caps.update({stage: value} if stage else {s: value for s in _STAGES})
     return caps
+
+
+def learn_settings(args: argparse.Namespace, iterations: dict[str, int]) -> LearnSettings:
+    """The flags as `LearnSettings` (subsets: every frame only, the graph's are added once it is read); a
+    value out of its field's range (engine.learned.settings_rules) is refused naming its flag."""
+    from engine.core.settings_check import SettingsError
+    from engine.learned.settings_rules import FLAGS, LEARN
+
+    projector_width = args.width if args.projector_width is None else args.projector_width
+    try:
+        return LearnSettings(
+            latent_size=args.latent, compressor_width=args.width, decompressor_width=args.width,
+            stepper_width=args.width, projector_width=projector_width, projector_layers=args.projector_layers,
+            budget_s={s: float(args.budget_s) for s in _STAGES}, iterations=iterations,
+            seed=args.seed, threads=args.threads, codebook_size=args.codebook,
+            membership_error=args.membership_error, world_velocity_weight=args.world_velocity_weight,
+            planted_foot_weight=args.planted_foot_weight,
+            stepper_pose_weight=args.stepper_pose_weight, stepper_window=args.stepper_window,
+            stepper_window_from=args.stepper_window_from, stepper_skate_weight=args.stepper_skate_weight,
+            stepper_noise=args.stepper_noise, stepper_clip=args.stepper_clip,
+            stepper_free_frames=args.stepper_free_frames, membership_probes=args.membership_probes)
+    except SettingsError as error:
+        flag = FLAGS.get(error.field)
+        if flag is None:
+            raise
+        said = error.message.split(": ", 1)[1].replace("stepper_window (", "--stepper-window (")
+        default = getattr(_RECIPE, error.field)
+        shown = f"{default:g}" if isinstance(default, (int, float)) else str(default)
+        note = LEARN[error.field].note
+        raise StatematchError(f"{flag}: {said}", hint=f"{note}; e.g. {flag} {shown} (the default)") from None
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -142,33 +172,10 @@ def run(args: argparse.Namespace) -> int:
     if not out.parent.is_dir():
         raise StatematchError(f"no folder {out.parent} to write {out.name} into", hint="create it first")
     if not args.budget_s > 0:  # inf: no time stop, the caps alone
-        raise StatematchError(f"--budget-s must be positive, got {args.budget_s}", hint="e.g. --budget-s 60")
+        raise StatematchError(f"--budget-s: expected a number > 0 (inf allowed), got {args.budget_s:g}",
+                              hint=f"seconds of training per stage; e.g. --budget-s {DEFAULT_BUDGET_S:g} (the default)")
     iterations = parse_iterations(args.iterations)
-    if args.latent < 1 or args.width < 1:
-        raise StatematchError("--latent and --width must be at least 1")
-    if (args.projector_width is not None and args.projector_width < 1) or args.projector_layers < 1:
-        raise StatematchError("--projector-width and --projector-layers must be at least 1")
-    if args.codebook < 0:
-        raise StatematchError(f"--codebook must be 0 or more, got {args.codebook}", hint="e.g. --codebook 512")
-    for option, weight in (("--world-velocity-weight", args.world_velocity_weight),
-                           ("--planted-foot-weight", args.planted_foot_weight),
-                           ("--stepper-pose-weight", args.stepper_pose_weight),
-                           ("--stepper-skate-weight", args.stepper_skate_weight),
-                           ("--stepper-noise", args.stepper_noise), ("--stepper-clip", args.stepper_clip)):
-        if not (math.isfinite(weight) and weight >= 0.0):
-            raise StatematchError(f"{option} must be a finite number, 0 or more, got {weight}", hint=f"e.g. {option} 1.0")
-    if args.membership_probes < 0:
-        raise StatematchError(f"--membership-probes must be 0 or more, got {args.membership_probes}")
-    if args.stepper_free_frames < 0:
-        raise StatematchError(f"--stepper-free-frames must be 0 or more, got {args.stepper_free_frames}", hint="e.g. 40")
-    if args.stepper_window < 2:
-        raise StatematchError(f"--stepper-window must be at least 2, got {args.stepper_window}", hint="e.g. 20")
-    if args.stepper_window_from != 0 and not 2 <= args.stepper_window_from <= args.stepper_window:
-        raise StatematchError(f"--stepper-window-from must be 0 or from 2 to --stepper-window ({args.stepper_window}), "
-                              f"got {args.stepper_window_from}", hint="e.g. --stepper-window 40 --stepper-window-from 8")
-    if not 0.0 <= args.membership_error < 1.0:
-        raise StatematchError(f"--membership-error must be in [0, 1), got {args.membership_error}",
-                              hint="e.g. --membership-error 0.002 (0: no membership set)")
+    settings = learn_settings(args, iterations)  # every flag's range, before the database is loaded
     bad = [s for s in args.stages if s not in _STAGES]
     if bad:
         raise StatematchError(f"unknown stage {bad[0]!r}", hint=f"stages are: {', '.join(_STAGES)}")
@@ -192,20 +199,7 @@ def run(args: argparse.Namespace) -> int:
             queries.append(key)
     from engine.runtime.player import playback_data
 
-    settings = LearnSettings(
-        latent_size=args.latent, compressor_width=args.width, decompressor_width=args.width,
-        stepper_width=args.width, projector_width=args.projector_width or args.width,
-        projector_layers=args.projector_layers,
-        budget_s={s: float(args.budget_s) for s in _STAGES},
-        iterations=iterations,
-        subsets=tuple(queries), seed=args.seed, threads=args.threads, codebook_size=args.codebook,
-        membership_error=args.membership_error, world_velocity_weight=args.world_velocity_weight,
-        planted_foot_weight=args.planted_foot_weight,
-        stepper_pose_weight=args.stepper_pose_weight, stepper_window=args.stepper_window,
-        stepper_window_from=args.stepper_window_from, stepper_skate_weight=args.stepper_skate_weight,
-        stepper_noise=args.stepper_noise, stepper_clip=args.stepper_clip,
-        stepper_free_frames=args.stepper_free_frames,
-        membership_probes=args.membership_probes)
+    settings = replace(settings, subsets=tuple(queries))
     print(f"learn: {db.num_frames} frames, {db.num_features} features, {db.skeleton.num_joints} joints; "
           f"latent {args.latent}, width {args.width}, {len(queries)} subset(s); stages {' '.join(args.stages)}, "
           f"at most {args.budget_s:g} s each; iterations "

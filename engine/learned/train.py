@@ -61,7 +61,19 @@ def import_torch() -> Any:
 
 @dataclass(frozen=True)
 class LearnSettings:
-    """Knobs of `statematch learn` (see docs/learned.md)."""
+    """Knobs of `statematch learn` (see docs/learned.md); a bad value fails here, naming the field
+    (engine.learned.settings_rules)."""
+
+    def __post_init__(self) -> None:
+        from engine.core.settings_check import SettingsError, check_fields
+        from engine.learned.settings_rules import LEARN
+
+        check_fields(self, LEARN)
+        if self.stepper_window_from != 0 and not 2 <= self.stepper_window_from <= self.stepper_window:
+            raise SettingsError(f"LearnSettings.stepper_window_from: expected 0 or a whole number from 2 to "
+                                f"stepper_window ({self.stepper_window}), got {self.stepper_window_from}",
+                                owner="LearnSettings", field="stepper_window_from",
+                                hint="stepper_window_from: curriculum start; set it to e.g. the default 0 (no curriculum)")
 
     latent_size: int = 32
     compressor_width: int = 256

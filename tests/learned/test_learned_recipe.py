@@ -122,18 +122,26 @@ def test_iterations_repeat_one_value_each_and_leave_the_database_positional():
 
 
 @pytest.mark.parametrize("argv, message", [
-    (["--planted-foot-weight", "inf"], "--planted-foot-weight must be a finite number"),
-    (["--world-velocity-weight", "inf"], "--world-velocity-weight must be a finite number"),
-    (["--stepper-pose-weight", "nan"], "--stepper-pose-weight must be a finite number"),
-    (["--planted-foot-weight", "-1"], "--planted-foot-weight must be a finite number, 0 or more"),
-    (["--stepper-skate-weight", "-2"], "--stepper-skate-weight must be a finite number, 0 or more"),
-    (["--stepper-noise", "inf"], "--stepper-noise must be a finite number"),
-    (["--stepper-clip", "nan"], "--stepper-clip must be a finite number"),
-    (["--stepper-free-frames", "-1"], "--stepper-free-frames must be 0 or more"),
-    (["--stepper-window", "1", "--stepper-window-from", "2"], "--stepper-window must be at least 2"),
+    (["--planted-foot-weight", "inf"], "--planted-foot-weight: expected a finite number >= 0, got inf"),
+    (["--world-velocity-weight", "inf"], "--world-velocity-weight: expected a finite number >= 0"),
+    (["--stepper-pose-weight", "nan"], "--stepper-pose-weight: expected a finite number >= 0, got nan"),
+    (["--planted-foot-weight", "-1"], "--planted-foot-weight: expected a finite number >= 0, got -1"),
+    (["--stepper-skate-weight", "-2"], "--stepper-skate-weight: expected a finite number >= 0"),
+    (["--stepper-noise", "inf"], "--stepper-noise: expected a finite number >= 0"),
+    (["--stepper-clip", "nan"], "--stepper-clip: expected a finite number >= 0"),
+    (["--stepper-free-frames", "-1"], "--stepper-free-frames: expected a whole number >= 0, got -1"),
+    (["--stepper-window", "1", "--stepper-window-from", "2"], "--stepper-window: expected a whole number >= 2"),
+    (["--latent", "0"], "--latent: expected a whole number >= 1"),
+    (["--width", "0"], "--width: expected a whole number >= 1"),
+    (["--projector-width", "0"], "--projector-width: expected a whole number >= 1, got 0"),
+    (["--membership-probes", "-3"], "--membership-probes: expected a whole number >= 0"),
+    (["--seed", "-1"], "--seed: expected a whole number >= 0"),
+    (["--threads", "0"], "--threads: expected a whole number >= 1"),
+    (["--stepper-window-from", "40"], "--stepper-window-from: expected 0 or a whole number from 2 to --stepper-window (20)"),
 ])
 def test_learn_refuses_bad_weights_and_windows_with_one_line(torch, tmp_path, capsys, argv, message):
     rc = main(["learn", "engine/data/demo/manifest.yaml", "-o", str(tmp_path / "m.npz"), "--iterations", "1", *argv])
     err = capsys.readouterr().err
-    assert rc == 1 and message in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert rc == 1 and message in err and "(the default)" in err and "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1
     assert not list(tmp_path.glob("*.npz"))

@@ -82,15 +82,16 @@ def test_learn_cli_writes_a_model_and_the_memory_figures(torch, tmp_path, capsys
     (["missing.npz", "-o", "{tmp}/m.npz"], "no database store"),
     (["engine/data/demo/manifest.yaml", "-o", "{tmp}/m.bin"], "must end in .npz"),
     (["engine/data/demo/manifest.yaml", "-o", "{tmp}/no/such/m.npz"], "no folder"),
-    (["engine/data/demo/manifest.yaml", "-o", "{tmp}/m.npz", "--budget-s", "0"], "--budget-s must be positive"),
+    (["engine/data/demo/manifest.yaml", "-o", "{tmp}/m.npz", "--budget-s", "0"], "--budget-s: expected a number > 0"),
+    (["engine/data/demo/manifest.yaml", "-o", "{tmp}/m.npz", "--budget-s", "nan"], "--budget-s: expected a number > 0"),
     (["engine/data/demo/manifest.yaml", "-o", "{tmp}/m.npz", "--stages", "stepr"], "unknown stage 'stepr'"),
     (["engine/data/demo/manifest.yaml", "-o", "{tmp}/m.npz", "--stages", "stepper"], "no model to take them from"),
     (["engine/data/demo/manifest.yaml", "-o", "{tmp}/m.npz", "--subsets", "wlk"], "wlk"),
-    (["engine/data/demo/manifest.yaml", "-o", "{tmp}/m.npz", "--codebook", "-1"], "--codebook must be 0 or more"),
+    (["engine/data/demo/manifest.yaml", "-o", "{tmp}/m.npz", "--codebook", "-1"], "--codebook: expected a whole number >= 0, got -1"),
     (["engine/data/demo/manifest.yaml", "-o", "{tmp}/m.npz", "--projector-layers", "0"],
-     "--projector-width and --projector-layers must be at least 1"),
+     "--projector-layers: expected a whole number >= 1, got 0"),
     (["engine/data/demo/manifest.yaml", "-o", "{tmp}/m.npz", "--membership-error", "1.5"],
-     "--membership-error must be in [0, 1)"),
+     "--membership-error: expected a finite number in [0, 1), got 1.5"),
 ])
 def test_learn_refuses_bad_input_with_one_line(torch, tmp_path, capsys, args, message):
     rc = main(["learn"] + [a.replace("{tmp}", str(tmp_path)) for a in args] + ["--iterations", "1"])

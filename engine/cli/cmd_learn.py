@@ -55,7 +55,7 @@ def learn_settings(args: argparse.Namespace, iterations: dict[str, int]) -> Lear
             budget_s={s: float(args.budget_s) for s in _STAGES}, iterations=iterations,
             seed=args.seed, threads=args.threads, codebook_size=args.codebook,
             membership_error=args.membership_error, world_velocity_weight=args.world_velocity_weight,
-            planted_foot_weight=args.planted_foot_weight,
+            planted_foot_weight=args.planted_foot_weight, decompressor_skate_weight=args.decompressor_skate_weight,
             stepper_pose_weight=args.stepper_pose_weight, stepper_window=args.stepper_window,
             stepper_window_from=args.stepper_window_from, stepper_skate_weight=args.stepper_skate_weight,
             stepper_noise=args.stepper_noise, stepper_clip=args.stepper_clip,
@@ -109,6 +109,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--planted-foot-weight", type=float, default=_RECIPE.planted_foot_weight,
                         help="decompressor loss weight on the feet's world-space velocity over the frame pairs the "
                              "database has their leg planted in (default %(default)s; 0: off, the loss of earlier versions)")
+    parser.add_argument("--decompressor-skate-weight", type=float, default=_RECIPE.decompressor_skate_weight,
+                        help="decompressor loss weight on its decoded frame pairs' own skate: each foot joint's "
+                             "horizontal world speed, height-weighted near the ground as the output-only skate "
+                             "(default %(default)s; 0: off)")
     parser.add_argument("--membership-probes", type=int, default=_RECIPE.membership_probes,
                         help="stepper rollouts (24 states each) from random frames, beside those from every codebook "
                              "frame, that the membership set must also place as the database does (default %(default)s; "

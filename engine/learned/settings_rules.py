@@ -90,6 +90,7 @@ LEARN: dict[str, Rule] = {
     "stepper_clip": number(0.0, note="gradient norm clip of the stepper; 0 = none"),
     "world_velocity_weight": number(0.0, note="decompressor loss weight on joints' world velocities; 0 = off"),
     "planted_foot_weight": number(0.0, note="decompressor loss weight on planted feet's world velocity; 0 = off"),
+    "decompressor_skate_weight": number(0.0, note="decompressor loss weight on its decoded pairs' skate; 0 = off"),
     "subsets": custom(_subsets, "a non-empty tuple of tag queries (strings; '' is every frame)",
                       note="tag queries the projector is conditioned on"),
     # numpy's default_rng takes no negative seed
@@ -107,7 +108,8 @@ FLAGS: dict[str, str] = {
     "stepper_pose_weight": "--stepper-pose-weight", "stepper_skate_weight": "--stepper-skate-weight",
     "stepper_free_frames": "--stepper-free-frames", "stepper_noise": "--stepper-noise",
     "stepper_clip": "--stepper-clip", "world_velocity_weight": "--world-velocity-weight",
-    "planted_foot_weight": "--planted-foot-weight", "seed": "--seed", "threads": "--threads",
+    "planted_foot_weight": "--planted-foot-weight", "decompressor_skate_weight": "--decompressor-skate-weight",
+    "seed": "--seed", "threads": "--threads",
     "subsets": "--subsets",
 }
 """The `statematch learn` flag that sets each field (the fields without one keep their defaults there)."""

@@ -98,6 +98,7 @@ class LearnSettings:
     stepper_clip: float = 0.0  # stepper: gradient norm clip (0: none)
     world_velocity_weight: float = 1.0  # decompressor: L1 on joints' world velocities (m/s), the feet again
     planted_foot_weight: float = 4.0  # decompressor: L1 on the feet's world velocity where the data's foot is planted
+    decompressor_skate_weight: float = 0.0  # decompressor: the decoded pairs' height-weighted foot speed near the ground (m/s)
     subsets: tuple[str, ...] = ("",)
     seed: int = 0
     threads: int = 1
@@ -331,6 +332,9 @@ def train_model(db: Any, playback: Any, settings: LearnSettings = LearnSettings(
         pose_terms, world_velocity = space.terms, space.world_velocity
         with torch.no_grad():  # the targets' rotations and forward kinematics, once for every frame
             rot_all, g_rot_all, g_pos_all = pose_terms(y_t)
+        decompressor_skate = float(settings.decompressor_skate_weight)
+        if decompressor_skate > 0 and len(feet):  # each foot joint's ground, as the output-only skate's
+            foot_ground = torch.quantile(g_pos_all[::max(1, frames // 20000), feet, 1], SKATE_GROUND_QUANTILE, dim=0)
 
         def one(_progress: float) -> Any:
             idx = torch.from_numpy(pairs[rng.integers(0, len(pairs), settings.batch_size)])
@@ -357,6 +361,15 @@ def train_model(db: Any, playback: Any, settings: LearnSettings = LearnSettings(
                 mask = planted_t[idx][:, None, :, None]  # (B, 1, K, 1)
                 held = (diff[..., feet, :] * mask).sum() / (3.0 * mask.sum()).clamp_min(1.0)
                 loss = loss + settings.planted_foot_weight * held
+            if decompressor_skate > 0 and len(feet):
+                # The output-only skate of the decoded pair itself (as the stepper's skate term, the weight
+                # held fixed): the data's own feet slide a little (LaFAN1 3.2 cm/s over random windows) and an
+                # L1 towards them leaves the decoded feet sliding more (4.5), what every learned frame shows.
+                height = (torch.maximum(g_pos[:, 1, feet, 1], g_pos[:, 0, feet, 1]) - foot_ground).clamp_min(0.0).detach()
+                weight = (2.0 - torch.pow(2.0, height / SKATE_HEIGHT)).clamp_min(0.0)
+                foot = world[:, 0, feet]
+                speed = (foot[..., 0].square() + foot[..., 2].square() + 1e-8).sqrt()
+                loss = loss + decompressor_skate * (speed * weight).mean()
             loss = loss + 0.01 * z.square().mean() + 0.1 * vel(z).abs().mean()
             return loss
 

@@ -145,3 +145,17 @@ def test_learn_refuses_bad_weights_and_windows_with_one_line(torch, tmp_path, ca
     assert rc == 1 and message in err and "(the default)" in err and "Traceback" not in err
     assert len(err.strip().splitlines()) == 1
     assert not list(tmp_path.glob("*.npz"))
+
+
+def test_the_decompressor_skate_term_is_deterministic_and_changes_the_decompressor(torch, demo_db, tiny, tiny_settings):
+    from engine.learned.train import train_model
+    from engine.runtime.player import playback_data
+
+    def decompressor(weight: float):
+        model, _, _ = train_model(demo_db, playback_data(demo_db), tiny_settings(decompressor_skate_weight=weight,
+                                  codebook_size=0), stages=("decompressor",), init=tiny[0], log=lambda s: None)
+        return model.decompressor.layers[0][0]
+
+    first = decompressor(2.0)
+    assert np.all(np.isfinite(first)) and np.array_equal(first, decompressor(2.0))
+    assert not np.allclose(first, decompressor(0.0))

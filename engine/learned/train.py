@@ -42,7 +42,7 @@ from engine.learned.targets import foot_joints, foot_sides, planted_pairs, pose_
 
 STAGES = ("decompressor", "stepper", "projector")
 UNCAPPED = 1_000_000  # the iteration "cap" of a stage that only has a time budget
-DEFAULT_ITERATIONS = {"decompressor": 3000, "stepper": 1500, "projector": 1500}
+DEFAULT_ITERATIONS = {"decompressor": 3000, "stepper": 4000, "projector": 1500}
 """The recipe's iteration cap per stage (docs/learned.md): with a seed, training is bit-reproducible."""
 SKATE_HEIGHT = 0.025  # m: the output-only skate's H (engine.eval.output_metrics), for the stepper's skate term
 SKATE_GROUND_QUANTILE = 0.05  # a joint's ground: this quantile of its heights (the output-only skate's 5th percentile)

@@ -96,7 +96,7 @@ def test_python_settings_and_the_command_line_share_one_recipe():
     from engine.learned.train import STAGES, LearnSettings
 
     plain = LearnSettings()
-    assert plain.iterations == {"decompressor": 3000, "stepper": 1500, "projector": 1500}
+    assert plain.iterations == {"decompressor": 3000, "stepper": 4000, "projector": 1500}
     assert parse_iterations(None) == plain.iterations
     args = build_parser().parse_args(["learn", "db.npz", "-o", "m.npz"])
     assert {s: args.budget_s for s in STAGES} == plain.budget_s

@@ -45,7 +45,9 @@ MEASURED = {
     # 0.548 (skate, acc, skid; the rest unchanged: same clips). hold_winner_deg 90 with the winner's progress gain
     # (docs/quality.md "Jumps, ninth pass") since; before it the two rows below read Bandai 0.876 / 1.135 / 2.89 /
     # 3.34 / 88.50 / 2.50 / 0.450, LaFAN1 1.071 / 0.971 / 0.546 / 0.554 / 96.11 / 1.83 / 0.448.
-    "bandai": dict(skate_ratio=0.893, acc=1.140, skid=2.88, raw_skid=3.26, direction=90.38, jumps=2.19, heading=0.447),
+    # Bandai's facing floor (trajectory_direction min_std 0.3, docs/quality.md "Direction, ninth pass") since, with
+    # hold_winner_deg on; with the winner rule alone Bandai read 0.893 / 1.140 / 2.88 / 3.26 / 90.38 / 2.19 / 0.447.
+    "bandai": dict(skate_ratio=0.926, acc=1.131, skid=2.70, raw_skid=3.09, direction=92.02, jumps=1.91, heading=0.472),
     "lafan1": dict(skate_ratio=1.103, acc=1.002, skid=0.541, raw_skid=0.554, direction=96.33, jumps=1.85, heading=0.451),
     # Held out: the schema is Bandai's, never chosen here, and no runtime setting was chosen on it. Against
     # the default schema it complies less (94.0 % against 95.2 %) and jumps less. Calmer jumps, measured here
@@ -60,8 +62,11 @@ MEASURED = {
     # style's straight_run, checked on Bandai and LaFAN1): skate 0.771 -> 0.721, acc 1.364 -> 1.303, skid 1.57 -> 1.73.
     # hold_winner_deg 90 with the winner's progress gain, chosen on Bandai and LaFAN1 and measured here once: skate
     # 0.721 -> 0.658, acc 1.303 -> 1.317, skid 1.73 -> 1.45, direction 95.55 -> 95.54, jumps 3.08 -> 2.39.
-    "bandai-heldout": dict(skate_ratio=0.658, acc=1.317, skid=1.45, raw_skid=2.04, direction=95.54, jumps=2.39,
-                           heading=0.465),
+    # Bandai's facing floor (its manifest copies Bandai's features; chosen on Bandai only) with hold_winner_deg on,
+    # measured here once on the merged tree: skate 0.658 -> 0.471, acc 1.317 -> 1.236, skid 1.45 -> 1.57,
+    # direction 95.54 -> 91.94, jumps 2.39 -> 1.16, heading 0.465 -> 0.485.
+    "bandai-heldout": dict(skate_ratio=0.471, acc=1.236, skid=1.57, raw_skid=2.02, direction=91.94, jumps=1.16,
+                           heading=0.485),
 }
 CORPORA = list(MEASURED)
 

@@ -16,14 +16,15 @@ the compiled `pre_search` kernel (stages 1-6 of `Character.steps`) for all chara
 per plan; those on their own path through `search_batch`); the compiled `post_search` kernel (stages 6-11);
 then each character's events and `GraphCharacter.after_core`. A searching kernel character's `last_request` /
 `last_search` and its frame's own events are made from the frame's arrays when first read (`_Searches`,
-`character.Deferred`, `_FrameEvents`): the same records, and none built for searches nobody reads. A character whose frame needs what the kernels
-do not cover — a montage playing, an AI path or desired-velocity input, a learned model, warping, past
-trajectory samples, the numpy pose kernel or no numba — runs that frame on its own `GraphCharacter` path with
-the state copied over and back, exactly. The motion equals N separate characters' (`tests/runtime/test_crowd*.py`).
+`character.Deferred`, `_FrameEvents`): the same records, and none built for searches nobody reads. A
+character whose frame needs what the kernels do not cover — a montage playing, an AI path or desired-velocity
+input, a learned model, warping, past trajectory samples, the numpy pose kernel or no numba — runs that frame
+on its own `GraphCharacter` path with the state copied over and back, exactly. The motion equals N separate
+characters' (`tests/runtime/test_crowd*.py`).
 The pose's slerp angle between each database frame and the next, per joint, and its sine are worked out
 once per database (`slerp_angles`: 2 x frames x joints float64, 27 MB for Bandai's 76k frames of 22 joints,
-cached on the database at a crowd's first compiled pose) and shared by its crowds, so a crowd's pose does two transcendentals fewer per joint than a single
-character's (the same pose, bit for bit).
+cached on the database at a crowd's first compiled pose) and shared by its crowds, so a crowd's pose does two
+transcendentals fewer per joint than a single character's (the same pose, bit for bit).
 
 Parking (`engine.runtime.crowd_park`): a character whose frame was steady (last frame's inputs, a steady
 tick) is parked at the end of the frame — its machine's clocks kept in arrays, its graph character,
@@ -60,7 +61,7 @@ from engine.runtime.crowd_park import PLAIN_SET, ParkedClocks
 from engine.runtime.crowd_state import CrowdState, settings_row
 from engine.runtime.intent import MAX_INPUT, Inputs, check_dt
 from engine.runtime.settings import CharacterSettings
-from engine.search.calm import MOVING_SPEED, WINNER_GAIN, _first_sample, holds_lifted
+from engine.search import calm
 from engine.search import arrays as search_arrays_mod
 from engine.search.arrays import STATUS_NAMES
 from engine.search.request import SearchRequest
@@ -89,7 +90,8 @@ class CrowdFrame:
     (n, J, 4), local_positions / global_positions (n, J, 3), root_position / sim_position (n, 3),
     root_rotation (n, 4), sim_yaw / desired_yaw / time (n,), desired_velocity (n, 3), range_index /
     db_frame (n,), trajectory / trajectory_directions / matched_trajectory (n, S, 3), searched / jumped (n,);
-    the Python per character: search results, events, curves; `trajectory_times` (S,)."""
+    the Python per character: search results (`search`, a read-only sequence), events (`events`, a list),
+    curves; `trajectory_times` (S,)."""
 
     local_rotations: np.ndarray
     local_positions: np.ndarray
@@ -108,22 +110,29 @@ class CrowdFrame:
     matched_trajectory: np.ndarray
     searched: np.ndarray
     jumped: np.ndarray
-    search: list
-    events: list
+    search: Sequence  # of SearchResult | None per character: a read-only sequence, each record made when first read
+    event_rows: Any  # the events per character, each row made when first read (read them as `events`)
     curves: list
     trajectory_times: tuple
     outputs: list  # a FrameOutput per character once made (those on their own path: at once)
+
+    @property
+    def events(self) -> list:
+        """The event lists per character, a plain list (every row made at this read: a caller reading one
+        character's events pays for its own through `crowd.update(...)[i].events`)."""
+        rows = self.event_rows
+        return rows.resolved() if type(rows) is _FrameEvents else rows
 
     def output(self, i: int) -> FrameOutput:
         """Character i's FrameOutput (views of the arrays), made once."""
         out = self.outputs[i]
         if out is None:
-            search = list.__getitem__(self.search, i) if type(self.search) is _SearchColumn else self.search[i]
+            search = self.search.values[i] if type(self.search) is _SearchColumn else self.search[i]
             if type(search) is Deferred:
                 search = self.search[i]
-            events = self.events
+            events = self.event_rows
             if type(events) is _FrameEvents:
-                events = events.items[i] if not events.pending[i] and i not in events.before else events[i]
+                events = events.items[i] if not events.pending[i] else events[i]
             else:
                 events = events[i]
             out = self.outputs[i] = FrameOutput(
@@ -270,7 +279,6 @@ class Crowd:
         self._matched_local = kd.matched_local  # None without a matched position channel (no kernel steps then)
         self._db = db
         self._angles: tuple[np.ndarray, np.ndarray] | None = None  # `slerp_angles`, made at the first compiled pose
-        self._first_sample: tuple | None = None  # (`calm._first_sample(db)`,), worked out at the first hold asked
         self._run_end_rows: dict[Any, int] = {}
         self._run_ends = np.zeros((0, db.num_frames), dtype=np.int64)
         self._lock_dt: float | None = None
@@ -847,12 +855,10 @@ class Crowd:
         i = r[asked]
         regular = (reason[i] == ck.INTERVAL) & ((min_segment[i] > 0.0) | (jump_margin[i] > 0.0))
         cur, best = searches.curs[asked], b[asked]
-        first = self._first_sample
+        first = calm._first_sample(db)  # (kept in db._cache)
         if first is None:
-            first = self._first_sample = (_first_sample(db),)
-        if first[0] is None:
             return i[:0]
-        col, t = first[0]
+        col, t = first
         plans = searches.group[asked]
         # Per plan: (hold_direction_deg > 0, its cosine, hold_winner_deg > 0, its cosine), as calm works them out.
         rules = np.array([(s.hold_direction_deg > 0.0, math.cos(math.radians(s.hold_direction_deg)),
@@ -864,8 +870,8 @@ class Crowd:
         q = searches.query[asked]
         qx, qz = q[:, col].astype(np.float64) * sx + mx, q[:, col + 1].astype(np.float64) * sz + mz
         distance = np.hypot(qx, qz)
-        moving = ~(distance < MOVING_SPEED * t)
-        near = _near(distance, MOVING_SPEED * t)
+        moving = ~(distance < calm.MOVING_SPEED * t)
+        near = _near(distance, calm.MOVING_SPEED * t)
 
         def travel(frames):
             rows = db.features[np.clip(frames, 0, db.num_frames - 1)]
@@ -881,7 +887,7 @@ class Crowd:
         wx, wz = travel(best)
         own = np.hypot(wx, wz)
         dot, bound = qx * wx + qz * wz, rules[3] * distance * own
-        gain, needed = qx * (wx - cx) + qz * (wz - cz), WINNER_GAIN * distance * distance
+        gain, needed = qx * (wx - cx) + qz * (wz - cz), calm.WINNER_GAIN * distance * distance
         winner_ok = ~(dot < bound) & (~(own < 0.5 * distance) | (gain >= needed))
         near_winner = _near(own, 0.5 * distance) | _near(dot, bound) | _near(gain, needed)
         winner_asked = (rules[2] > 0.0) & (best >= 0) & (best < db.num_frames)
@@ -889,7 +895,7 @@ class Crowd:
         unsure = ok & (near | (moving & (near_current | (~current_ok & winner_asked & near_winner))))
         for k in np.flatnonzero(unsure).tolist():
             row = int(i[k])
-            lifted[k] = holds_lifted(db, searches.request(int(asked[k])), bool(reason[row] == ck.INTERVAL),
+            lifted[k] = calm.holds_lifted(db, searches.request(int(asked[k])), bool(reason[row] == ck.INTERVAL),
                                      float(min_segment[row]), float(jump_margin[row]), int(best[k]))
         return i[lifted]
 
@@ -929,12 +935,13 @@ class Crowd:
             range_index=range_index, time=st.time.copy(), db_frame=db_frame,
             trajectory=traj_pos[:, idx], trajectory_directions=traj_dir[:, idx], matched_trajectory=matched,
             searched=reason != 0, jumped=jumped, search=_SearchColumn(self._last_search, self._last_search),
-            events=_FrameEvents(n, (fast & ((reason != 0) | range_ended)).tolist(),
-                                (reason, best, current, hold, cost, kept, jumped, jump_from_range, jump_to_time,
-                                 range_ended, range_index), self._data.ranges),
+            # (the events' columns: copies where the frame shows the same array, which a caller may edit)
+            event_rows=_FrameEvents(n, (fast & ((reason != 0) | range_ended)).tolist(),
+                                    (reason, best, current, hold, cost, kept, jumped.copy(), jump_from_range,
+                                     jump_to_time, range_ended, range_index.copy()), self._data.ranges),
             curves=[None] * n,
             trajectory_times=c0._output_times, outputs=outputs)
-        all_events, all_curves = frame.events, frame.curves
+        all_events, all_curves = frame.event_rows, frame.curves
         # The kernels' characters' own events (search with its calm hold, jump, range end) are made when read
         # (`_FrameEvents`); a jump's clip joins the character's selected history now.
         chars = self._chars
@@ -1043,7 +1050,11 @@ class Crowd:
         frame.trajectory[i], frame.trajectory_directions[i] = out.trajectory, out.trajectory_directions
         frame.matched_trajectory[i] = out.matched_trajectory
         frame.searched[i], frame.jumped[i] = out.searched, out.jumped
-        frame.search[i], frame.events[i], frame.curves[i] = out.search, out.events, out.curves
+        if type(frame.search) is _SearchColumn:
+            frame.search.values[i] = out.search
+        else:
+            frame.search[i] = out.search
+        frame.event_rows[i], frame.curves[i] = out.events, out.curves
         self._last_search[i] = out.search
         if self._held and self._pose_every[i] > 1:  # the pose shown, which the level of detail carries on
             self._held[0][i], self._held[1][i], self._held[2][i] = (out.local_rotations, out.local_positions,
@@ -1189,28 +1200,51 @@ def _resolved(value: Any) -> Any:
     return value.source.record(value.index, "last_search") if type(value) is Deferred else value
 
 
-class _SearchColumn(list):
-    """A crowd frame's search results per character (None: never searched), each made when first read (and
-    then kept in `latest`, the crowd's own list, where that still holds the same pending record)."""
+class _SearchColumn(Sequence):
+    """A crowd frame's search results per character (None: never searched), read-only: each made on its first
+    read through any path (index, slice, iteration, `in`, `index`, `count`, `==`, `+`, `copy`) and then kept,
+    also in `latest` (the crowd's own list) where that still holds the same pending record."""
+
+    __slots__ = ("values", "latest")
+    __hash__ = None  # type: ignore[assignment]  # (compares equal to a list, so unhashable like one)
 
     def __init__(self, values: list, latest: list) -> None:
-        super().__init__(values)
-        self.latest = latest
+        self.values, self.latest = list(values), latest
+
+    def __len__(self) -> int:
+        return len(self.values)
 
     def __getitem__(self, i: Any) -> Any:
-        value = list.__getitem__(self, i)
         if isinstance(i, slice):
-            return [_resolved(v) for v in value]
+            return [self[k] for k in range(len(self.values))[i]]
+        value = self.values[i]
         if type(value) is Deferred:
             made = _resolved(value)
-            list.__setitem__(self, i, made)
+            self.values[i] = made
             if self.latest[i] is value:
                 self.latest[i] = made
             return made
         return value
 
     def __iter__(self) -> Any:
-        return map(_resolved, list.__iter__(self))
+        return (self[k] for k in range(len(self.values)))
+
+    def copy(self) -> list:
+        return list(self)
+
+    def __eq__(self, other: Any) -> bool:
+        if isinstance(other, Sequence) and not isinstance(other, (str, bytes)):
+            return list(self) == list(other)
+        return NotImplemented
+
+    def __add__(self, other: Any) -> list:
+        return list(self) + list(other) if isinstance(other, Sequence) else NotImplemented
+
+    def __radd__(self, other: Any) -> list:
+        return list(other) + list(self) if isinstance(other, Sequence) else NotImplemented
+
+    def __repr__(self) -> str:
+        return repr(list(self))
 
 
 class _FrameEvents(Sequence):
@@ -1247,6 +1281,14 @@ class _FrameEvents(Sequence):
         self.pending[i] = False
         self.before.pop(i, None)
 
+    def resolved(self) -> list:
+        """Every row made: the plain list of event lists (None: none), the frame's `events`."""
+        pending = self.pending
+        for k in range(len(pending)):
+            if pending[k]:
+                self[k]
+        return self.items
+
     def prepend(self, i: int, events: list) -> None:
         """The machine's events of row i, before its frame's own."""
         if self.pending[i]:
@@ -1263,11 +1305,11 @@ class _FrameEvents(Sequence):
         # (ranges: the frame's range after the time advance, which keeps the range jumped to)
         if why:
             b, cur = best[i], current[i]
-            calm = ck.HOLDS[hold[i]]
+            held = ck.HOLDS[hold[i]]
             events.append({"type": "search", "reason": ck.REASONS[why], "best_frame": b,
                            "cost": cost[i] if b >= 0 else None,
-                           "kept_current": kept[i] or calm is not None, "current_frame": cur,
-                           **({"held": calm} if calm is not None else {})})
+                           "kept_current": kept[i] or held is not None, "current_frame": cur,
+                           **({"held": held} if held is not None else {})})
             if jumped[i]:
                 r = ranges[i]
                 events.append({"type": "jump", "from_frame": cur, "to_frame": b, "from_range": from_range[i],
@@ -1321,7 +1363,7 @@ def _frame_of(outputs: list[FrameOutput]) -> CrowdFrame:
                                            "root_rotation", "sim_position", "sim_yaw", "desired_velocity",
                                            "desired_yaw", "range_index", "time", "db_frame", "trajectory",
                                            "trajectory_directions", "matched_trajectory", "searched", "jumped")},
-        search=[o.search for o in outputs], events=[o.events for o in outputs], curves=[o.curves for o in outputs],
+        search=[o.search for o in outputs], event_rows=[o.events for o in outputs], curves=[o.curves for o in outputs],
         trajectory_times=outputs[0].trajectory_times if outputs else (), outputs=list(outputs))
 
 

@@ -112,6 +112,63 @@ def test_frame_events_column(demo_engine):
 
 
 @pytest.mark.skipif(not crowd_kernels.NUMBA, reason="the crowd kernels need numba")
+def test_frame_search_column_never_shows_pending_records(demo_engine, monkeypatch):
+    """Every read path of `frame.search` (a frame with more than FEW_SEARCHES searching rows, so its records are
+    pending) gives the made SearchResults, never a `Deferred`; the column is read-only."""
+    monkeypatch.setattr(crowd_mod, "FEW_SEARCHES", 2)
+    n = 6
+
+    def fresh():
+        crowd = demo_engine.spawn_crowd(n)
+        frame = crowd.update(DT, _inputs(0, n)).frame  # (every character searches on its first frame)
+        assert all(type(v) is Deferred for v in frame.search.values)
+        return frame
+
+    def made(values, k=n):
+        values = list(values)
+        assert len(values) == k and all(type(v) is not Deferred and v is not None for v in values)
+        return values
+
+    want = made([fresh().search[i] for i in range(n)])  # (SearchResult compares by value)
+    assert made(reversed(fresh().search))[::-1] == want
+    assert made(fresh().search.copy()) == want
+    assert made(fresh().search[1:4], 3) == want[1:4]
+    assert made(fresh().search[::-1]) == want[::-1]
+    assert fresh().search == want and want == fresh().search and fresh().search != want[:-1]
+    assert made(fresh().search + []) == want and made([] + fresh().search) == want
+    frame = fresh()
+    assert want[2] in frame.search and frame.search.index(want[2]) <= 2 and frame.search.count(want[2]) >= 1
+    assert made(frame.search.values) == want  # (`in` made the records it passed, index/count the rest)
+    frame = fresh()
+    assert "Deferred" not in repr(frame.search) and made(frame.search.values) == want
+    assert frame.search[-1] == want[-1] and frame.search[np.int64(2)] == want[2]
+    with pytest.raises(IndexError):
+        frame.search[n]
+    with pytest.raises(TypeError):
+        frame.search[0] = None
+
+
+@pytest.mark.skipif(not crowd_kernels.NUMBA, reason="the crowd kernels need numba")
+def test_frame_events_is_a_list(demo_engine):
+    """`frame.events` is a plain list (== a list, json.dumps) and the events stay as made when a caller edits the
+    frame's `jumped` / `range_index` arrays before reading them."""
+    import json
+
+    n = 4
+    plain = demo_engine.spawn_crowd(n).update(DT, _inputs(0, n))
+    want = [plain[i].events for i in range(n)]  # (read per character, before the column)
+    assert any(x["type"] == "jump" for e in want for x in e) and not all(x["type"] == "jump" for e in want for x in e)
+    frame = demo_engine.spawn_crowd(n).update(DT, _inputs(0, n)).frame
+    edited = frame.jumped.copy()
+    frame.jumped[:] = ~edited
+    frame.range_index[:] = 0
+    events = frame.events
+    assert type(events) is list and events == want and plain.frame.events == want
+    assert json.loads(json.dumps(events)) == json.loads(json.dumps(want))
+    assert frame.events is events  # (the same list: a caller's edit of it is what the frame's outputs read)
+
+
+@pytest.mark.skipif(not crowd_kernels.NUMBA, reason="the crowd kernels need numba")
 def test_holds_lifted_on_arrays_equal_the_check_per_request(demo_engine, monkeypatch):
     """`Crowd._lifted` (the calm holds' give-way check on a frame's arrays) answers as `calm.holds_lifted` asked
     per request, over sharp stick turns that lift some holds and keep others."""

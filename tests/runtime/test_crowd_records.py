@@ -194,3 +194,47 @@ def test_holds_lifted_on_arrays_equal_the_check_per_request(demo_engine, monkeyp
     for k in range(360):
         crowd.update(DT, [{"stick": STICKS[(k // (9 + i) + i) % len(STICKS)]} for i in range(n)])
     assert seen["asked"] > seen["lifted"] > 0, seen
+
+
+def test_lifted_borderline_rows_ask_holds_lifted(monkeypatch):
+    """Rows of `Crowd._lifted` exactly on its comparisons' edges (the current clip's travel at half the asked
+    distance, its angle at the hold's, the winner's gain at the needed one) are answered by `calm.holds_lifted`
+    itself, and the crowd reads `calm.WINNER_GAIN` when it runs (here 0.125, exact in binary)."""
+    import math
+    from types import SimpleNamespace
+
+    from engine.search import calm
+    from engine.search.settings import SearchSettings
+
+    monkeypatch.setattr(calm, "WINNER_GAIN", 0.125)
+    layout = object()
+    travel = [(1.5, 2.0), (-1.0, 0.75), (0.375, 0.5), (0.336, 0.448), (2.0, 4.0)]  # (x, z) per frame, metres
+    db = SimpleNamespace(features=np.array(travel, dtype=np.float32), feature_mean=np.zeros(2),
+                         feature_scale=np.ones(2), num_frames=len(travel), feature_layout=layout,
+                         _cache={calm.FIRST_SAMPLE_CACHE_KEY: (layout, (0, 1.0))})
+    edge = math.degrees(math.acos((3 * 2.0 + 4 * 4.0) / (5.0 * math.hypot(2.0, 4.0))))  # frame 4's angle off (3, 4)
+    plans = [(None, SearchSettings(hold_direction_deg=30.0)), (None, SearchSettings(hold_direction_deg=edge)),
+             (None, SearchSettings(hold_direction_deg=30.0, hold_winner_deg=30.0))]
+    # rows: (current, winner, plan): half the distance; the angle's edge; the gain's edge; a gain short of it
+    rows = [(0, 3, 0), (4, -1, 1), (1, 2, 2), (1, 3, 2)]
+    m = len(rows)
+    searches = crowd_mod._Searches(db, "bvh", np.tile(np.array([3.0, 4.0], dtype=np.float32), (m, 1)),
+                                   np.array([c for c, _, _ in rows]), plans, np.array([p for _, _, p in rows]),
+                                   np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros(m + 1, dtype=np.int64), {})
+    best = np.array([w for _, w, _ in rows])
+    reason = np.full(m, crowd_kernels.INTERVAL)
+    min_segment, jump_margin = np.full(m, 0.2), np.zeros(m)
+    asked_check = []
+    inner = calm.holds_lifted
+
+    def counted(db_, request, *args):
+        asked_check.append(request.current_frame)
+        return inner(db_, request, *args)
+
+    monkeypatch.setattr(calm, "holds_lifted", counted)
+    me = SimpleNamespace(engine=SimpleNamespace(db=db))
+    got = crowd_mod.Crowd._lifted(me, searches, np.arange(m), np.arange(m), reason, min_segment, jump_margin, best)
+    want = [k for k in range(m) if inner(db, searches.request(k), True, 0.2, 0.0, int(best[k]))]
+    assert got.tolist() == want
+    assert sorted(asked_check) == [0, 1, 4]  # (the three edge rows went to the check; the short gain did not)
+    assert 2 in want and 0 not in want and 3 not in want  # (at the gain's edge it buys; short of it, it does not)

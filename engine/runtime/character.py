@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
-from typing import Any, Mapping
+from typing import Any, Generic, Mapping, TypeVar
 
 import numpy as np
 import numpy.typing as npt
@@ -42,6 +42,7 @@ from engine.runtime.trajectory import SimState, TrajectoryHistory, step_and_pred
 from engine.runtime.warp import WarpState, apply_warp, apply_warp_compiled, step_warp, warp_targets
 from engine.search import MatchPolicy
 from engine.search.request import SearchRequest
+from engine.search.result import SearchResult
 from engine.search.calm import holds_give_way
 from engine.search.settings import forced_search_settings
 
@@ -140,7 +141,9 @@ def run_steps(steps: Any, db: MotionDatabase, backend: str) -> Any:
 class Deferred:
     """A search record made when first read: `source.record(index, name)` is a crowd search's `last_request` or
     `last_search` (engine.runtime.crowd, which builds no request or result objects for searches nobody reads);
-    the same object on every read. A copy or pickle carries the records themselves."""
+    the same object on every read. A copy or pickle carries the records themselves. The price on a single
+    character: each read of `last_search` / `last_request` goes through a descriptor (`_DeferredField`), a
+    dict look-up and a type check more than a plain attribute."""
 
     __slots__ = ("source", "index")
 
@@ -164,23 +167,26 @@ class _Made:
         return self.made[0] if name == "last_request" else self.made[1]
 
 
-class _DeferredField:
+_Record = TypeVar("_Record")
+
+
+class _DeferredField(Generic[_Record]):
     """A Character attribute that may hold a Deferred: made and kept on first read (a write into the instance
     dict, which wakes no parked crowd character: engine.runtime.crowd_park)."""
 
     def __init__(self, name: str) -> None:
         self.name, self.slot = name, "_" + name
 
-    def __get__(self, obj: Any, owner: Any = None) -> Any:
+    def __get__(self, obj: Any, owner: Any = None) -> _Record:
         if obj is None:
-            return self
+            return self  # type: ignore[return-value]  # (read on the class: the descriptor itself)
         d = obj.__dict__
         value = d.get(self.slot)
         if type(value) is Deferred:
             value = d[self.slot] = value.source.record(value.index, self.name)
         return value
 
-    def __set__(self, obj: Any, value: Any) -> None:
+    def __set__(self, obj: Any, value: _Record | Deferred) -> None:
         obj.__dict__[self.slot] = value
 
 
@@ -199,8 +205,10 @@ class Character(ArrayState):
     `db` may then be the database it was trained on (for reporting nearest frames) or the model itself.
     """
 
-    last_search = _DeferredField("last_search")  # the latest SearchResult (None before the first search)
-    last_request = _DeferredField("last_request")  # the latest search's SearchRequest (for debuggers)
+    # the latest SearchResult (None before the first search)
+    last_search: _DeferredField[SearchResult | None] = _DeferredField("last_search")
+    # the latest search's SearchRequest (for debuggers)
+    last_request: _DeferredField[SearchRequest | None] = _DeferredField("last_request")
 
     def __init__(self, db: Any, policy: MatchPolicy | None = None,
                  settings: CharacterSettings = CharacterSettings(), learned: Any | None = None) -> None:

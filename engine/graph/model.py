@@ -163,7 +163,9 @@ class SearchOverrides(_Model):
                                              "within this angle (deg) of the prediction (0: any).")
     hold_winner_deg: float | None = Field(None, ge=0.0, le=180.0,
                                           description="With hold_direction_deg: a wrong-way clip's holds lift only "
-                                          "for a winner travelling within this angle (deg) of the prediction (0: any).")
+                                          "for a winner travelling within this angle (deg) of the prediction that "
+                                          "covers half its distance or gains a tenth of it over the clip playing "
+                                          "(0: any winner).")
     hold_tracking_m: float | None = Field(None, ge=0.0, le=MAX_FACTOR,
                                           description="Regular searches keep a clip whose future trajectory stays "
                                           "this close (m) to the prediction (0: off).")

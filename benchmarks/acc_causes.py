@@ -18,7 +18,7 @@ cause, the first that holds, in this order:
 It prints, per corpus, the share of the joint-frames above per cause and per joint group, the top
 joints, and the p99 ratios of the three poses (so "lock off" tells what the leg IK adds):
 
-    python benchmarks/acc_causes.py --database /work/stores/bandai.npz --scenarios graphs/scenarios
+    python benchmarks/acc_causes.py --database stores/bandai.npz --scenarios graphs/scenarios
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """Motion-matching quality under other shapes of the jumps' blend, per joint group, without editing the runtime
 (docs/quality.md, "Post-jump acceleration, ninth pass"): the `statematch eval` means of the mm and raw columns.
 
-    python benchmarks/blend_sweep.py --database /work/stores/bandai.npz --scenarios graphs/scenarios \
+    python benchmarks/blend_sweep.py --database stores/bandai.npz --scenarios graphs/scenarios \
         --set '{}' --set '{"groups": ["hand", "arm"], "halflife": 0.25}' [--set '{...}' ...]
 
 Each `--set` is one row: a JSON object with "groups" (joint groups of `engine.eval.acc_sources.joint_groups`:

@@ -1,6 +1,6 @@
 """Direction compliance per scenario against what the database allows (docs/quality.md, "Direction, ninth pass").
 
-    python benchmarks/direction_cap.py --database /work/stores/bandai.npz [--scenarios graphs/scenarios] [--json OUT] \
+    python benchmarks/direction_cap.py --database stores/bandai.npz [--scenarios graphs/scenarios] [--json OUT] \
         [--misses]
 
 For each scenario the motion-matching run's `direction_compliance` (as `statematch eval`: fixed steps, the
@@ -105,9 +105,10 @@ def main() -> None:
                                         for c in COLUMNS), flush=True)
         for line in misses or ():
             print(line, flush=True)
-    mean = {c: float(np.mean([r[c] for r in rows.values() if r[c] is not None])) for c in COLUMNS}
+    values = {c: [r[c] for r in rows.values() if r[c] is not None] for c in COLUMNS}
+    mean = {c: float(np.mean(v)) if v else None for c, v in values.items()}
     rows["(mean)"] = mean
-    print(f"{'(mean)':22s} " + " ".join(f"{mean[c]:11.1f}" for c in COLUMNS))
+    print(f"{'(mean)':22s} " + " ".join("          -" if mean[c] is None else f"{mean[c]:11.1f}" for c in COLUMNS))
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=1))
 

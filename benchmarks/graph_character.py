@@ -1,7 +1,7 @@
 """Per-update cost of graph characters (the product path) on the real database, against the bare character
 and the previous design, measured in the same run.
 
-    python benchmarks/graph_character.py [--base-dir /work/base | --base-ref REF | --no-base] [--rounds 2]
+    python benchmarks/graph_character.py [--base-dir BASE | --base-ref REF | --no-base] [--rounds 2]
                                          [--database STORE.npz] [--fps 60] [--json OUT] [--profile]
 
 Each design runs in its own subprocess (rounds interleaved: current, previous, current, previous, …):
@@ -12,7 +12,7 @@ variables accept) a fresh `engine.spawn()` and, on the same frames right after i
 understands), both timed on every update from the very first one (nothing is excluded: a hitch on the
 first update or on the first entry into a state counts). So the graph and bare rows are like for like:
 the same store, the same inputs, the same process and collector state. `--database STORE.npz` makes both
-designs load that store (e.g. `/work/stores/bandai.npz`) instead of building from the graphs' manifest.
+designs load that store (e.g. `stores/bandai.npz`) instead of building from the graphs' manifest.
 After loading, the worker calls `gc.collect(); gc.freeze()` (`--no-freeze-gc`: not), as a game does after
 loading a level, so that the collector's full passes over the loaded objects do not stall updates; both
 designs and both rows get the same. The previous design is the code of `--base-dir` (e.g. a worktree of

@@ -1,7 +1,7 @@
 """Where a run's jumps come from: every jump of the motion-matching runs classified (docs/quality.md, "Jumps,
 sixth pass").
 
-    python benchmarks/jump_classes.py --database /work/stores/bandai.npz --scenarios graphs/scenarios [--json OUT] \
+    python benchmarks/jump_classes.py --database stores/bandai.npz --scenarios graphs/scenarios [--json OUT] \
         [--set '{"hold_winner_deg": 0}']
 
 Per jump: the search's reason (interval / input / range_end / policy / start), whether it lands in the same

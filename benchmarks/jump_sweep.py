@@ -1,7 +1,7 @@
 """Motion-matching quality under other search settings, without editing any default (docs/quality.md, "Jumps,
 sixth pass"): the `statematch eval` means of the mm and raw columns, the baseline left out.
 
-    python benchmarks/jump_sweep.py --database /work/stores/bandai.npz --scenarios graphs/scenarios \
+    python benchmarks/jump_sweep.py --database stores/bandai.npz --scenarios graphs/scenarios \
         --set '{"jump_margin": 0.3}' [--set '{...}' ...] [--json OUT]
 
 Each `--set` is a JSON object of SearchSettings fields for every search of the run (one sweep row each; an

@@ -1,7 +1,7 @@
 """Motion-matching quality under other foot-lock settings, without editing any default (docs/quality.md,
 "Acceleration, seventh pass"): the `statematch eval` means of the mm and raw columns, the baseline left out.
 
-    python benchmarks/lock_sweep.py --database /work/stores/bandai.npz --scenarios graphs/scenarios \
+    python benchmarks/lock_sweep.py --database stores/bandai.npz --scenarios graphs/scenarios \
         --set '{"release_accel": 25}' [--set '{...}' ...] [--json OUT]
 
 Each `--set` is a JSON object of FootLockSettings fields (one sweep row each; an empty object is the shipped

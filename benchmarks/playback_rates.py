@@ -3,8 +3,8 @@ scenario (fixed steps, shipped settings). The rate is the player's advance over 
 clip (frames that change clip or wrap a loop are left out). A clip played at rate r reads r² × its own
 acceleration, so frames at the warp's cap (1 + `CharacterSettings.time_warp`) lift the joint-acceleration p99:
 
-    python benchmarks/playback_rates.py graphs/scenarios/run_slalom.yaml /work/stores/bandai.npz \
-        /work/stores/bandai-heldout.npz
+    python benchmarks/playback_rates.py graphs/scenarios/run_slalom.yaml stores/bandai.npz \
+        stores/bandai-heldout.npz
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 against a loop of `search(db, request)` over the same requests, measured in the same run.
 
     python benchmarks/search_batch.py [--graph graphs/character.yaml] [--requests 2000] [--repeats 5] [--json OUT]
-                                      [--clock wall|cpu] [--base-dir /work/base --rounds 2]
+                                      [--clock wall|cpu] [--base-dir BASE --rounds 2]
 
 The requests are the ones graph characters really make: `Engine.load(graph)`'s characters run the
 shipped scenarios (each its own character) and every search request of their frames is recorded (query,

@@ -36,7 +36,8 @@ def parse_iterations(items: list[str] | None) -> dict[str, int]:
             raise StatematchError(f"--iterations: expected N or STAGE=N, got {item!r}",
                                   hint="e.g. --iterations 1500, or --iterations decompressor=4000 --iterations stepper=3000") from None
         if value < 1:
-            raise StatematchError(f"--iterations must be at least 1, got {item!r}")
+            raise StatematchError(f"--iterations: expected a whole number >= 1, got {item!r}",
+                                  hint="iterations per stage; e.g. --iterations 1500, or --iterations stepper=4000")
         caps.update({stage: value} if stage else {s: value for s in _STAGES})
     return caps
 

@@ -21,7 +21,10 @@ import numpy as np
 
 from engine.core.settings_check import Rule, custom, number
 
-_STAGES = ("decompressor", "stepper", "projector")  # engine.learned.train.STAGES (which imports this file)
+# A copy of engine.learned.train.STAGES: train builds a LearnSettings while it is imported, and that reads this
+# module, so it cannot import train; tests/learned/test_learned_settings.py keeps the copies equal.
+_STAGES = ("decompressor", "stepper", "projector")
+
 
 
 def count(lo: int, note: str = "") -> Rule:

@@ -74,7 +74,7 @@ def test_parse_iterations_sets_every_stage_or_one():
 
 
 @pytest.mark.parametrize("value, message", [
-    ("stepr=5", "unknown stage 'stepr'"), ("stepper=x", "expected N or STAGE=N"), ("0", "at least 1"),
+    ("stepr=5", "unknown stage 'stepr'"), ("stepper=x", "expected N or STAGE=N"), ("0", "expected a whole number >= 1"),
 ])
 def test_learn_refuses_bad_iterations_with_one_line(torch, tmp_path, capsys, value, message):
     rc = main(["learn", "engine/data/demo/manifest.yaml", "-o", str(tmp_path / "m.npz"), "--iterations", value])

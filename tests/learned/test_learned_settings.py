@@ -86,3 +86,20 @@ def test_a_curriculum_longer_than_the_window_is_refused_with_both_fields():
 def test_every_flag_names_a_field():
     fields = set(LEARN)
     assert set(FLAGS) <= fields and all(flag.startswith("--") for flag in FLAGS.values())
+
+
+def test_the_learn_command_and_the_rules_name_the_trainer_stages():
+    from engine.cli import cmd_learn
+    from engine.learned import settings_rules, train
+
+    assert cmd_learn._STAGES == train.STAGES == settings_rules._STAGES
+
+
+def test_iterations_under_one_are_refused_naming_the_flag_and_a_fix():
+    from engine.cli.cmd_learn import parse_iterations
+    from engine.core.errors import StatematchError
+
+    with pytest.raises(StatematchError) as caught:
+        parse_iterations(["stepper=0"])
+    assert "--iterations" in str(caught.value) and ">= 1" in str(caught.value)
+    assert "e.g." in (caught.value.hint or "")

@@ -26,7 +26,6 @@ from engine.core.settings_check import Rule, custom, number
 _STAGES = ("decompressor", "stepper", "projector")
 
 
-
 def count(lo: int, note: str = "") -> Rule:
     """A whole number (a Python or numpy int, not a bool) >= lo."""
     expected = f"a whole number >= {lo}"

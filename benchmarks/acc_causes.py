@@ -40,7 +40,7 @@ from engine.eval import output_metrics as om  # noqa: E402
 from engine.eval import quality as q  # noqa: E402
 from engine.eval.acc_sources import joint_groups  # noqa: E402
 from engine.eval.runner import run_scenario, steps  # noqa: E402
-from engine.eval.scenario import ScriptedInput, load_scenario  # noqa: E402
+from engine.eval.scenario import ScriptedInput, load_scenario, scenario_paths  # noqa: E402
 from engine.runtime.character import Character  # noqa: E402
 from engine.runtime.footlock import _LOCKED, _OFFSET, FootLockSettings  # noqa: E402
 from engine.runtime.intent import IntentSettings  # noqa: E402
@@ -198,10 +198,7 @@ def main(argv: list[str] | None = None) -> int:
         key, value = item.split("=", 1)
         lock[key] = type(getattr(FootLockSettings(), key))(json.loads(value))
     settings = CharacterSettings(intent=IntentSettings.from_database(db), foot_lock=FootLockSettings(**lock))
-    paths = []
-    for s in args.scenarios:
-        p = Path(s)
-        paths += sorted(p.glob("*.yaml")) if p.is_dir() else [p]
+    paths = [path for s in args.scenarios for path in scenario_paths(s)]
     rows = {}
     for path in paths:
         scenario = load_scenario(path)

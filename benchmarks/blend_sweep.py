@@ -35,6 +35,7 @@ from jump_sweep import KEYS, means  # noqa: E402
 from engine.core.spring import decay_spring_exact, spring_rate  # noqa: E402
 from engine.database.store import load_database  # noqa: E402
 from engine.eval.acc_sources import joint_groups  # noqa: E402
+from engine.eval.scenario import scenario_paths  # noqa: E402
 from engine.runtime import inertialize as inert  # noqa: E402
 from engine.runtime.intent import IntentSettings  # noqa: E402
 from engine.runtime.settings import CharacterSettings  # noqa: E402
@@ -74,8 +75,7 @@ def main() -> None:
     parser.add_argument("--json", default=None)
     args = parser.parse_args()
     db = load_database(args.database)
-    root = Path(args.scenarios)
-    paths = sorted(root.glob("*.yaml")) if root.is_dir() else [root]
+    paths = scenario_paths(args.scenarios)
     groups = np.asarray(joint_groups(db))
     settings = replace(CharacterSettings(intent=IntentSettings.from_database(db)), pose_kernel="numpy")
     shipped = inert.decay

@@ -26,7 +26,7 @@ from engine.eval import quality
 from engine.eval.direction_cap import direction_cap, longest_stretches
 from engine.eval.metrics import MetricSettings
 from engine.eval.runner import run_scenario, steps
-from engine.eval.scenario import ScriptedInput, load_scenario
+from engine.eval.scenario import ScriptedInput, load_scenario, scenario_paths
 from engine.runtime.character import Character
 from engine.runtime.intent import IntentSettings
 from engine.runtime.settings import CharacterSettings
@@ -91,8 +91,7 @@ def main() -> None:
     parser.add_argument("--misses", action="store_true", help="list each span of missed frames under its scenario")
     args = parser.parse_args()
     db = load_database(args.database)
-    root = Path(args.scenarios)
-    paths = sorted(root.glob("*.yaml")) if root.is_dir() else [root]
+    paths = scenario_paths(args.scenarios)
     settings = MetricSettings()
     stretches = longest_stretches(db, ~np.asarray(db.excluded, dtype=bool), settings)
     rows = {}

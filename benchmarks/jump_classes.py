@@ -25,7 +25,7 @@ import numpy as np
 
 from engine.database.store import load_database
 from engine.eval.runner import run_scenario, steps
-from engine.eval.scenario import ScriptedInput, load_scenario
+from engine.eval.scenario import ScriptedInput, load_scenario, scenario_paths
 from engine.runtime.character import Character
 from engine.runtime.intent import IntentSettings
 from engine.runtime.settings import CharacterSettings
@@ -117,8 +117,7 @@ def main() -> None:
     policy = MatchPolicy(settings=SearchSettings(**json.loads(args.set))) if args.set else None
     db = load_database(args.database)
     settings = CharacterSettings(intent=IntentSettings.from_database(db))
-    root = Path(args.scenarios)
-    paths = sorted(root.glob("*.yaml")) if root.is_dir() else [root]
+    paths = scenario_paths(args.scenarios)
     out: dict[str, Any] = {}
     everything: list[dict[str, Any]] = []
     total = 0.0

@@ -24,7 +24,7 @@ import numpy as np
 
 from engine.database.store import load_database
 from engine.eval.runner import compute_metrics, jittered_steps, run_scenario, steps
-from engine.eval.scenario import ScriptedInput, load_scenario
+from engine.eval.scenario import ScriptedInput, load_scenario, scenario_paths
 from engine.runtime.character import Character
 from engine.runtime.intent import IntentSettings
 from engine.runtime.settings import CharacterSettings
@@ -82,8 +82,7 @@ def main() -> None:
     parser.add_argument("--json", default=None)
     args = parser.parse_args()
     db = load_database(args.database)
-    root = Path(args.scenarios)
-    paths = sorted(root.glob("*.yaml")) if root.is_dir() else [root]
+    paths = scenario_paths(args.scenarios)
     results = {}
     for text in args.set or ["{}"]:
         fields = json.loads(text)

@@ -25,6 +25,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from jump_sweep import KEYS, means  # noqa: E402
 
 from engine.database.store import load_database  # noqa: E402
+from engine.eval.scenario import scenario_paths  # noqa: E402
 from engine.runtime.footlock import FootLockSettings  # noqa: E402
 from engine.runtime.intent import IntentSettings  # noqa: E402
 from engine.runtime.settings import CharacterSettings  # noqa: E402
@@ -52,8 +53,7 @@ def main() -> None:
     parser.add_argument("--json", default=None)
     args = parser.parse_args()
     db = load_database(args.database)
-    root = Path(args.scenarios)
-    paths = sorted(root.glob("*.yaml")) if root.is_dir() else [root]
+    paths = scenario_paths(args.scenarios)
     results = {}
     for text in args.set or ["{}"]:
         row = results[text] = lock_means(db, paths, _settings(text), **json.loads(args.character))

@@ -26,7 +26,7 @@ import numpy as np
 
 from engine.core.atomic import atomic_write_bytes
 from engine.core.errors import StatematchError
-from engine.eval.scenario import RandomStick, Scenario, load_scenario
+from engine.eval.scenario import RandomStick, Scenario, load_scenario, scenario_paths
 
 FORMAT_NAME = "statematch-rollout"
 FORMAT_VERSION = 1
@@ -121,14 +121,7 @@ def plan(chars: Sequence[CharacterSpec], scenarios: Sequence[Scenario], *, fps: 
 
 def scenarios_from(paths: Sequence[str | Path]) -> list[Scenario]:
     """The scenarios of files and folders (a folder: its scenario files, in name order)."""
-    from engine.eval.scenario import scenario_files
-
-    out = []
-    for p in paths:
-        p = Path(p)
-        files = scenario_files(p) if p.is_dir() else [p]
-        out.extend(load_scenario(f) for f in files)
-    return out
+    return [load_scenario(f) for p in paths for f in scenario_paths(p)]
 
 
 # -- one shard (in this process or a Ray worker) ---------------------------------------------------

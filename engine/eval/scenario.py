@@ -332,6 +332,12 @@ def scenario_files(folder: str | Path) -> list[Path]:
     return sorted(list(folder.glob("*.yaml")) + list(folder.glob("*.yml")))
 
 
+def scenario_paths(path: str | Path) -> list[Path]:
+    """The scenario files of the folder at `path` (`scenario_files`), or `path` itself when it is not a folder."""
+    path = Path(path)
+    return scenario_files(path) if path.is_dir() else [path]
+
+
 # Which scenario fields are also inputs a graph may declare as variables, and the value kinds they carry.
 _INPUT_FIELDS = {"stick": "vec2", "gait": "gait", "strafe": "bool"}
 

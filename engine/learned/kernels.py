@@ -81,33 +81,48 @@ def rotation_rates(rot: np.ndarray, ranges: np.ndarray, fps: float) -> np.ndarra
     return out
 
 
+@njit(cache=True, nogil=True, fastmath=True, inline="always")
+def _cell_distances(xs: np.ndarray, q: int, centroids: np.ndarray, dist: np.ndarray) -> None:
+    """dist[c] = the squared distance of state q (row of xs) to membership cell c's centre."""
+    for c in range(centroids.shape[0]):
+        s = 0.0
+        for k in range(xs.shape[1]):
+            t = xs[q, k] - centroids[c, k]
+            s += t * t
+        dist[c] = s
+
+
+@njit(cache=True, nogil=True, fastmath=True, inline="always")
+def _member_distance(xs: np.ndarray, q: int, members: np.ndarray, m: int, scale: np.ndarray,
+                     offset: np.ndarray) -> float:
+    """The squared distance of state q to member m (its features members[m] * scale + offset): the one
+    arithmetic `nearest_labels` and `first_outside_run` share, which makes the second exact."""
+    s = 0.0
+    for k in range(xs.shape[1]):
+        t = xs[q, k] - (members[m, k] * scale[k] + offset[k])
+        s += t * t
+    return s
+
+
 @njit(cache=True, nogil=True, fastmath=True)
 def nearest_labels(xs: np.ndarray, members: np.ndarray, labels: np.ndarray, centroids: np.ndarray,
                    starts: np.ndarray, probe: int, scale: np.ndarray, offset: np.ndarray) -> np.ndarray:
     """(N,) the subset bit mask of each state's nearest membership-set member (engine.learned.membership),
     scanning only the members of the `probe` cells whose centres lie nearest to the state. A member's
     features are members[m] * scale + offset (int8 codes; float32 members with scale 1, offset 0)."""
-    n, d = xs.shape
+    n = xs.shape[0]
     cells = centroids.shape[0]
     probe = min(probe, cells)
     out = np.zeros(n, dtype=np.int64)
     dist = np.empty(cells)
     for q in range(n):
-        for c in range(cells):
-            s = 0.0
-            for k in range(d):
-                t = xs[q, k] - centroids[c, k]
-                s += t * t
-            dist[c] = s
+        _cell_distances(xs, q, centroids, dist)
         best, label = np.inf, 0
         for _ in range(probe):  # the next nearest cell
             c = int(np.argmin(dist))
             dist[c] = np.inf
             for m in range(int(starts[c]), int(starts[c + 1])):
-                s = 0.0
-                for k in range(d):
-                    t = xs[q, k] - (members[m, k] * scale[k] + offset[k])
-                    s += t * t
+                s = _member_distance(xs, q, members, m, scale, offset)
                 if s < best:
                     best, label = s, int(labels[m])
         out[q] = label
@@ -135,18 +150,13 @@ def first_outside_run(xs: np.ndarray, members: np.ndarray, labels: np.ndarray, c
     it: the states after the run are not looked up, and a probed cell whose every member lies farther than
     the best found (its centre's distance less its radius, `cell_radii`, with a margin for round-off) is
     not scanned. Scanned members' distances are `nearest_labels`' own arithmetic."""
-    n, d = xs.shape
+    n = xs.shape[0]
     cells = centroids.shape[0]
     probe = min(probe, cells)
     dist = np.empty(cells)
     outside = 0
     for q in range(n):
-        for c in range(cells):
-            s = 0.0
-            for k in range(d):
-                t = xs[q, k] - centroids[c, k]
-                s += t * t
-            dist[c] = s
+        _cell_distances(xs, q, centroids, dist)
         best, label = np.inf, 0
         for _ in range(probe):  # the next nearest cell
             c = int(np.argmin(dist))
@@ -156,10 +166,7 @@ def first_outside_run(xs: np.ndarray, members: np.ndarray, labels: np.ndarray, c
             if gap > 0.0 and gap * gap > best * (1.0 + 1e-4) + 1e-6:
                 continue  # (every member of this cell is farther than the best)
             for m in range(int(starts[c]), int(starts[c + 1])):
-                s = 0.0
-                for k in range(d):
-                    t = xs[q, k] - (members[m, k] * scale[k] + offset[k])
-                    s += t * t
+                s = _member_distance(xs, q, members, m, scale, offset)
                 if s < best:
                     best, label = s, int(labels[m])
         if label & bit:

@@ -37,14 +37,15 @@ def count(lo: int, note: str = "") -> Rule:
     return Rule(test, expected, note, (float(lo), math.inf, False, False, False))
 
 
-def _per_stage(value: Any, ok: Any, what: str) -> str | None:
+def per_stage(ok: Any, what: str, note: str) -> Rule:
+    """A mapping of stage names to values `ok` accepts (`what` says which)."""
     expected = f"a mapping of stage names ({', '.join(_STAGES)}) to {what}"
-    if not hasattr(value, "items"):
-        return expected
-    for key, item in value.items():
-        if key not in _STAGES or not ok(item):
+
+    def test(value: Any) -> str | None:
+        if not hasattr(value, "items"):
             return expected
-    return None
+        return None if all(key in _STAGES and ok(item) for key, item in value.items()) else expected
+    return custom(test, expected, note=note)
 
 
 def _budget_ok(value: Any) -> bool:
@@ -76,12 +77,9 @@ LEARN: dict[str, Rule] = {
     "membership_probe_frames": count(0, note="states per probe rollout; 0 = no probes"),
     "batch_size": count(1, note="training samples per iteration"),
     "learning_rate": number(0.0, lo_open=True, note="AdamW's starting learning rate (it decays tenfold over a stage)"),
-    "budget_s": custom(lambda v: _per_stage(v, _budget_ok, "seconds > 0 (inf allowed)"),
-                       "a mapping of stage names (decompressor, stepper, projector) to seconds > 0 (inf allowed)",
-                       note="seconds of training per stage, a safety stop behind the iteration caps"),
-    "iterations": custom(lambda v: _per_stage(v, _iterations_ok, "whole numbers >= 1"),
-                         "a mapping of stage names (decompressor, stepper, projector) to whole numbers >= 1",
-                         note="iteration cap per stage"),
+    "budget_s": per_stage(_budget_ok, "seconds > 0 (inf allowed)",
+                          note="seconds of training per stage, a safety stop behind the iteration caps"),
+    "iterations": per_stage(_iterations_ok, "whole numbers >= 1", note="iteration cap per stage"),
     "stepper_window": count(2, note="frames of each training rollout (a state and at least one step)"),
     # checked against stepper_window in LearnSettings.__post_init__ (it depends on another field)
     "stepper_window_from": count(0, note="curriculum start, 0 = none, else 2..stepper_window"),

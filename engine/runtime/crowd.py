@@ -127,14 +127,7 @@ class CrowdFrame:
         """Character i's FrameOutput (views of the arrays), made once."""
         out = self.outputs[i]
         if out is None:
-            search = self.search.values[i] if type(self.search) is _SearchColumn else self.search[i]
-            if type(search) is Deferred:
-                search = self.search[i]
-            events = self.event_rows
-            if type(events) is _FrameEvents:
-                events = events.items[i] if not events.pending[i] else events[i]
-            else:
-                events = events[i]
+            search, events = self.search[i], self.event_rows[i]  # (either column makes a pending row here)
             out = self.outputs[i] = FrameOutput(
                 local_rotations=self.local_rotations[i], local_positions=self.local_positions[i],
                 global_positions=self.global_positions[i], root_position=self.root_position[i],
@@ -355,7 +348,6 @@ class Crowd:
         of plain floats with a gait name or none and nothing else), or None when the frame's inputs are not
         all of that form. Columns: a float (n, 2) `stick` array and optionally a `gait` column."""
         n = len(self.characters)
-        codes = self._gait_codes
         if isinstance(inputs, Mapping):
             if "stick" not in inputs or not set(inputs) <= {"stick", "gait"}:
                 return None

@@ -380,8 +380,10 @@ class Character(ArrayState):
         if self._prev_desired_velocity is None or dt <= 0.0:
             velocity_change = rotation_change = 0.0
         else:
-            change = intent.velocity - self._prev_desired_velocity
-            velocity_change = math.sqrt(float(change @ change)) / dt
+            cx, cy, cz = (intent.velocity - self._prev_desired_velocity).tolist()
+            # The sum written out as the compiled frame writes it: a BLAS dot may fuse its multiply-adds
+            # on some CPUs, and the two frames must agree to the bit.
+            velocity_change = math.sqrt(cx * cx + cy * cy + cz * cz) / dt
             rotation_change = abs(wrap_angle(intent.facing_yaw - self._prev_desired_yaw)) / dt
         spike = ((self._prev_velocity_change >= s.velocity_change_threshold > velocity_change)
                  or (self._prev_rotation_change >= s.rotation_change_threshold > rotation_change))

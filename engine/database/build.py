@@ -295,6 +295,34 @@ def _std_floors(manifest: Manifest, layout: FeatureLayout) -> dict[str, float]:
     return floors
 
 
+def _relative_std_floors(manifest: Manifest, layout: FeatureLayout) -> dict[str, tuple[str, float]]:
+    """Each normalisation group's relative std floor, (reference group, ratio): the largest `min_std_ratio`
+    of the manifest features in it; a reference that names no group is a located error."""
+    groups = {channel.group for channel in layout.channels}
+    floors: dict[str, tuple[str, float]] = {}
+    for i, (spec, channel) in enumerate(zip(manifest.features, layout.channels)):
+        if spec.min_std_ratio <= 0.0:
+            continue
+        if spec.min_std_group not in groups:
+            raise manifest.error(
+                f"min_std_group {spec.min_std_group!r} names no normalisation group of this schema",
+                ("features", i, "min_std_group"),
+                hint=f"name one of: {', '.join(sorted(groups))} (a channel's name, or its `group:`)")
+        if spec.min_std_group == channel.group:
+            raise manifest.error(
+                "min_std_group names the channel's own group, so the floor would scale with the spread it floors",
+                ("features", i, "min_std_group"), hint="name another group, e.g. trajectory_position")
+        known = floors.get(channel.group)
+        if known is not None and known[0] != spec.min_std_group:
+            raise manifest.error(
+                f"the channels of group {channel.group!r} name two references ({known[0]!r}, "
+                f"{spec.min_std_group!r}) for their relative floor", ("features", i, "min_std_group"),
+                hint="give every channel of one group the same min_std_group")
+        if known is None or spec.min_std_ratio > known[1]:
+            floors[channel.group] = (spec.min_std_group, float(spec.min_std_ratio))
+    return floors
+
+
 def assemble(manifest: Manifest, rig: RigInfo, pieces: list[Piece], digests: dict[str, str]) -> MotionDatabase:
     """The batched passes over every frame: FK, roots, contacts, features, tags; float32 storage."""
     from engine.motion.kinematics import forward_kinematics
@@ -333,7 +361,8 @@ def assemble(manifest: Manifest, rig: RigInfo, pieces: list[Piece], digests: dic
         root_directions=root["directions"], root_velocities=root["velocities"],
         past_end=manifest.trajectory_past_end, contacts=contacts,
     )
-    mean, scale = normalisation(raw, rig.layout, _std_floors(manifest, rig.layout))
+    mean, scale = normalisation(raw, rig.layout, _std_floors(manifest, rig.layout),
+                                _relative_std_floors(manifest, rig.layout))
     # Round the statistics first so `db.normalize(raw)` reproduces the stored features exactly.
     mean = mean.astype(np.float32)
     scale = scale.astype(np.float32)

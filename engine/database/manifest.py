@@ -390,6 +390,17 @@ class FeatureSpec(_Model):
         "max(std, min_std), so a corpus that barely shows a quantity (Bandai's facings barely turn) does not make "
         "every difference in it cost more than on another corpus (docs/quality.md, \"Direction, ninth pass\").",
     )
+    min_std_ratio: float = Field(
+        default=0.0, ge=0.0, le=MAX_COST,
+        description="Floor on the group's std as a multiple of the `min_std_group` group's own std (0: off): "
+        "the channel is normalised by max(std, min_std, min_std_ratio * that std), so however little a corpus "
+        "shows this quantity, a difference in it costs at most 1 / min_std_ratio^2 times as much as the same "
+        "normalised difference in the reference (docs/quality.md, \"Direction, tenth pass\").",
+    )
+    min_std_group: str = Field(
+        default="trajectory_position", min_length=1,
+        description="The normalisation group `min_std_ratio` is relative to (a channel's name, or its `group:`).",
+    )
     name: str | None = Field(
         default=None, description="Channel name (default: bone_position -> '<bone>_position', trajectory kinds -> kind)."
     )
@@ -574,7 +585,9 @@ def write_json_schema(path: str | Path = SCHEMA_PATH) -> Path:
 # what a store built before the field existed: at that value they stay out of the hash, so adding a field does
 # not make every existing store (and every model trained on one) read as built from another manifest.
 HASH_NEUTRAL_DEFAULTS: dict[str, Any] = {"trajectory_end_bias": 0.0}
-FEATURE_HASH_NEUTRAL_DEFAULTS: dict[str, Any] = {"min_std": 0.0}  # the same, per `features:` entry
+FEATURE_HASH_NEUTRAL_DEFAULTS: dict[str, Any] = {  # the same, per `features:` entry
+    "min_std": 0.0, "min_std_ratio": 0.0, "min_std_group": "trajectory_position",
+}
 
 
 def manifest_hash(manifest: Manifest) -> str:

@@ -58,7 +58,8 @@ def test_at_its_neutral_default_the_bias_leaves_the_manifest_hash_as_before_the_
     plain = manifest_from_text(MANIFEST, "ends.yaml")
     before_the_field = {k: v for k, v in plain.model_dump(mode="json").items() if k != "trajectory_end_bias"}
     for feature in before_the_field.get("features") or ():
-        feature.pop("min_std", None)  # nor the later features' `min_std` (tests/database/test_min_std.py)
+        for name in ("min_std", "min_std_ratio", "min_std_group"):  # nor the later features' std floors
+            feature.pop(name, None)  # (tests/database/test_min_std.py, test_min_std_ratio.py)
     assert manifest_hash(plain) == content_key(before_the_field)
     biased = manifest_from_text(MANIFEST + "trajectory_end_bias: 2.0\n", "ends.yaml")
     assert manifest_hash(biased) != manifest_hash(plain)

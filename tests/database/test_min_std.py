@@ -67,6 +67,7 @@ def test_at_zero_the_floor_leaves_the_manifest_hash_as_before_the_field():
     plain = manifest_from_text(_manifest(), "floors.yaml")
     content = {k: v for k, v in plain.model_dump(mode="json").items() if k != "trajectory_end_bias"}
     for feature in content["features"]:
-        del feature["min_std"]
+        for name in ("min_std", "min_std_ratio", "min_std_group"):  # the floors added after stores existed
+            del feature[name]
     assert manifest_hash(plain) == content_key(content)
     assert manifest_hash(manifest_from_text(_manifest(", min_std: 0.25"), "floors.yaml")) != manifest_hash(plain)

@@ -1,0 +1,102 @@
+"""A feature's `min_std_ratio`: a floor on its group's std relative to another group's spread (docs/quality.md,
+"Direction, tenth pass")."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from engine.core.errors import DatabaseError
+from engine.database.build import build_database
+from engine.database.manifest import manifest_from_text, manifest_hash
+from engine.database.model import FeatureChannel, FeatureLayout
+from engine.database.normalise import normalisation
+
+CLIPS = """\
+name: relative-floors
+fps: 30
+clips:
+  - generated: walk_forward
+  - generated: run_forward
+features:
+  - {kind: bone_velocity, bone: hips}
+  - {kind: trajectory_position, times: [0.333, 0.667, 1.0]}
+"""
+
+
+def _manifest(extra: str = "") -> str:
+    return CLIPS + f"  - {{kind: trajectory_direction, times: [0.333, 0.667, 1.0], weight: 1.5{extra}}}\n"
+
+
+def _build(extra: str = ""):
+    return build_database(manifest_from_text(_manifest(extra), "relative-floors.yaml"))
+
+
+def _channel(db, kind: str) -> FeatureChannel:
+    return next(c for c in db.feature_layout.channels if c.kind == kind)
+
+
+def test_the_floor_follows_the_reference_groups_spread_and_leaves_the_other_channels_alone():
+    off, on = _build(), _build(", min_std_ratio: 0.8")
+    direction, position = _channel(on, "trajectory_direction"), _channel(on, "trajectory_position")
+    cols = slice(direction.start, direction.stop)
+    position_std = float(off.feature_scale[position.start]) * position.weight  # no floor on the positions
+    # straight clips: the facings barely spread, so 0.8 x the positions' std sets the scale (then / weight 1.5)
+    assert float(off.feature_scale[cols][0]) * direction.weight < 0.8 * position_std
+    np.testing.assert_allclose(on.feature_scale[cols], 0.8 * position_std / direction.weight, rtol=1e-5)
+    others = np.r_[0:direction.start, direction.stop:on.num_features]
+    np.testing.assert_array_equal(on.feature_scale[others], off.feature_scale[others])
+    np.testing.assert_array_equal(on.features[:, others], off.features[:, others])
+
+
+def test_the_larger_of_the_two_floors_wins():
+    ratio_only = _build(", min_std_ratio: 0.8")
+    direction = _channel(ratio_only, "trajectory_direction")
+    relative = float(ratio_only.feature_scale[direction.start]) * direction.weight
+    above = _build(f", min_std_ratio: 0.8, min_std: {2.0 * relative:.6f}")
+    below = _build(f", min_std_ratio: 0.8, min_std: {0.5 * relative:.6f}")
+    assert float(above.feature_scale[direction.start]) * direction.weight == pytest.approx(2.0 * relative, rel=1e-5)
+    assert float(below.feature_scale[direction.start]) == float(ratio_only.feature_scale[direction.start])
+
+
+def test_a_relative_floor_scales_with_the_reference_and_not_with_units_elsewhere():
+    """The same facings with positions twice as spread get twice the floor: the trade between the groups holds."""
+    rng = np.random.default_rng(1)
+    raw = np.concatenate([rng.normal(0.0, 0.01, size=(400, 2)), rng.normal(0.0, 0.5, size=(400, 2))], axis=1)
+    layout = FeatureLayout((FeatureChannel("d", "trajectory_direction", 0, 2, weight=1.5, group="d"),
+                            FeatureChannel("p", "trajectory_position", 2, 4, group="p")))
+    _, scale = normalisation(raw, layout, relative_min_std={"d": ("p", 0.8)})
+    wider = raw.copy()
+    wider[:, 2:] *= 2.0
+    _, wider_scale = normalisation(wider, layout, relative_min_std={"d": ("p", 0.8)})
+    np.testing.assert_allclose(wider_scale[:2], 2.0 * scale[:2])
+    np.testing.assert_allclose(scale[:2], 0.8 * raw[:, 2:].std(axis=0).mean() / 1.5)
+    # under the group's own spread it changes nothing
+    _, unfloored = normalisation(raw, layout)
+    _, low = normalisation(raw, layout, relative_min_std={"d": ("p", 1e-3)})
+    np.testing.assert_array_equal(low, unfloored)
+    with pytest.raises(ValueError, match="no normalisation group 'q'"):
+        normalisation(raw, layout, relative_min_std={"d": ("q", 0.8)})
+
+
+@pytest.mark.parametrize(("extra", "match"), [
+    (", min_std_ratio: -0.5", "min_std_ratio"),
+    (", min_std_ratio: 0.8, min_std_group: feet", "min_std_group 'feet' names no normalisation group"),
+    (", min_std_ratio: 0.8, min_std_group: trajectory_direction", "the channel's own group"),
+])
+def test_bad_relative_floors_are_located_errors(extra, match):
+    with pytest.raises(DatabaseError, match=match):
+        _build(extra)
+
+
+def test_unset_the_relative_floor_leaves_the_manifest_hash_as_before_the_field():
+    """Stores built before `min_std_ratio` existed keep matching their manifest; a ratio (or another reference
+    with it) changes the hash."""
+    plain = manifest_from_text(_manifest(), "relative-floors.yaml")
+    explicit_default = manifest_from_text(_manifest(", min_std_ratio: 0, min_std_group: trajectory_position"),
+                                          "relative-floors.yaml")
+    assert manifest_hash(explicit_default) == manifest_hash(plain)
+    ratio = manifest_hash(manifest_from_text(_manifest(", min_std_ratio: 0.8"), "relative-floors.yaml"))
+    other = manifest_hash(manifest_from_text(_manifest(", min_std_ratio: 0.8, min_std_group: hips_velocity"),
+                                             "relative-floors.yaml"))
+    assert len({manifest_hash(plain), ratio, other}) == 3

@@ -38,6 +38,6 @@ features:
   - {kind: bone_velocity, bone: right_foot, weight: 1.0}
   - {kind: bone_velocity, bone: hips, weight: 1.0}
   - {kind: trajectory_position, times: [0.3333333333333333, 0.6666666666666666, 1.0], weight: 1.0}
-  - {kind: trajectory_direction, times: [0.3333333333333333, 0.6666666666666666, 1.0], weight: 1.5, min_std: 0.3}
+  - {kind: trajectory_direction, times: [0.3333333333333333, 0.6666666666666666, 1.0], weight: 1.5, min_std_ratio: 0.8}
   - {kind: foot_contact, weight: 1.0}
   - {kind: foot_phase, weight: 1.0}

@@ -124,9 +124,11 @@ def test_bandai_features_are_normalised_per_group(bandai):
     std = features.std(axis=0)
     for channel in db.feature_layout.channels:
         if channel.kind == "trajectory_direction":
-            # bandai.yaml floors this group's std at 0.3 (`min_std`; the facings spread less): its normalised
-            # spread is below the weight, by the raw spread over the floor
-            assert db.feature_scale[channel.start] == pytest.approx(0.3 / channel.weight, rel=1e-6)
+            # bandai.yaml floors this group's std at 0.8 times the trajectory positions' (`min_std_ratio`; the
+            # facings spread less): its normalised spread is below the weight, by the raw spread over the floor
+            position = next(c for c in db.feature_layout.channels if c.kind == "trajectory_position")
+            position_std = float(db.feature_scale[position.start]) * position.weight
+            assert db.feature_scale[channel.start] == pytest.approx(0.8 * position_std / channel.weight, rel=1e-5)
             assert 0.2 * channel.weight < std[channel.columns].mean() < channel.weight, channel.name
             continue
         assert std[channel.columns].mean() == pytest.approx(channel.weight, rel=1e-3), channel.name

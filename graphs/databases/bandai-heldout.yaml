@@ -31,6 +31,8 @@ clips:
     tags: {dash: all}
 # The same feature schema as bandai.yaml (chosen there, never on this corpus): the default 27-D schema plus
 # the feet's contact labels and step phases (docs/database-manifests.md).
+# The facing channel's std is floored at 0.8 x the trajectory positions' (`min_std_ratio`), the same rule on
+# every corpus (docs/quality.md, "Direction, tenth pass").
 features:
   - {kind: bone_position, bone: left_foot, weight: 0.75}
   - {kind: bone_position, bone: right_foot, weight: 0.75}

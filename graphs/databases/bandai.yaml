@@ -46,6 +46,8 @@ clips:
 # The default 27-D schema plus the feet's contact labels and step phases (docs/database-manifests.md):
 # over the 14 scenarios x 4 jittered frame-rate seeds they cut the output-only skate from 1.36x to 1.09x
 # the raw clips and the touchdown skid p95 from 3.38 to 3.06 m/s (docs/quality.md).
+# The facing channel's std is floored at 0.8 x the trajectory positions' (`min_std_ratio`), the same rule on
+# every corpus (docs/quality.md, "Direction, tenth pass").
 features:
   - {kind: bone_position, bone: left_foot, weight: 0.75}
   - {kind: bone_position, bone: right_foot, weight: 0.75}

@@ -17,6 +17,8 @@ clips:
 # The default 27-D schema plus the feet's contact labels and step phases (docs/database-manifests.md,
 # docs/quality.md): over the 14 scenarios x 3 jittered frame-rate seeds the touchdown skid p95 drops from
 # 1.72 to 1.00 m/s and direction compliance rises from 91.4 to 93.4 %.
+# The facing channel's std is floored at 0.8 x the trajectory positions' (`min_std_ratio`), the same rule on
+# every corpus (docs/quality.md, "Direction, tenth pass").
 features:
   - {kind: bone_position, bone: left_foot, weight: 0.75}
   - {kind: bone_position, bone: right_foot, weight: 0.75}

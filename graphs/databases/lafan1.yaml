@@ -17,6 +17,8 @@ clips:
 # The default 27-D schema plus the feet's contact labels and step phases (docs/database-manifests.md,
 # docs/quality.md): over the 14 scenarios x 3 jittered frame-rate seeds the touchdown skid p95 drops from
 # 1.72 to 1.00 m/s and direction compliance rises from 91.4 to 93.4 %.
+# The facing channel's std is floored at 0.8 x the trajectory positions' (`min_std_ratio`), the same rule on
+# every corpus (docs/quality.md, "Direction, tenth pass").
 features:
   - {kind: bone_position, bone: left_foot, weight: 0.75}
   - {kind: bone_position, bone: right_foot, weight: 0.75}
@@ -24,6 +26,6 @@ features:
   - {kind: bone_velocity, bone: right_foot, weight: 1.0}
   - {kind: bone_velocity, bone: hips, weight: 1.0}
   - {kind: trajectory_position, times: [0.3333333333333333, 0.6666666666666666, 1.0], weight: 1.0}
-  - {kind: trajectory_direction, times: [0.3333333333333333, 0.6666666666666666, 1.0], weight: 1.5}
+  - {kind: trajectory_direction, times: [0.3333333333333333, 0.6666666666666666, 1.0], weight: 1.5, min_std_ratio: 0.8}
   - {kind: foot_contact, weight: 1.0}
   - {kind: foot_phase, weight: 0.5}

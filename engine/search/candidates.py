@@ -276,11 +276,13 @@ def channel_weight_vector(db: MotionDatabase, settings: SearchSettings) -> npt.N
 
 
 def favour_multipliers(db: MotionDatabase, settings: SearchSettings) -> npt.NDArray[np.float64] | None:
-    """(F,) float64 cost multiplier per frame: product of `favour_tags` factors of its tags (None: all 1)."""
-    if not settings.favour_tags:
+    """(F,) float64 cost multiplier per frame: product of `favour_tags` factors of its tags, times the
+    `truncated_future_cost` factor of frames whose future window runs past their clip's end (None: all 1)."""
+    truncated = settings.truncated_future_cost
+    if not settings.favour_tags and truncated <= 0.0:
         return None
     cache = db_cache(db)
-    key = ("favour", tuple(sorted(settings.favour_tags.items())))
+    key = ("favour", tuple(sorted(settings.favour_tags.items())), truncated)
     m = cache.get(key)
     if m is None:
         m = np.ones(db.num_frames, dtype=np.float64)
@@ -294,9 +296,29 @@ def favour_multipliers(db: MotionDatabase, settings: SearchSettings) -> npt.NDAr
             bit = np.uint64(1) << np.uint64(db.tag_names.index(tag))
             has = (bits & bit) != 0
             m[has] *= factor
+        if truncated > 0.0:
+            m *= 1.0 + truncated * truncated_share(db)
         m.setflags(write=False)
         cache[key] = m
     return m
+
+
+def future_horizon(db: MotionDatabase) -> float:
+    """Seconds to the layout's furthest future trajectory sample (0 without one)."""
+    times = [t for c in db.feature_layout.channels if c.kind.startswith("trajectory_") for t in c.times or ()]
+    return max([float(t) for t in times] + [0.0])
+
+
+def truncated_share(db: MotionDatabase) -> npt.NDArray[np.float64]:
+    """(F,) share of each frame's future window (0 to the furthest future trajectory sample) that lies past its
+    clip's last frame, where the builder holds the trajectory samples at that frame: 0 for a frame a horizon or
+    more from its end, rising linearly to 1 at the last frame (0 everywhere without future samples)."""
+    horizon = future_horizon(db)
+    if horizon <= 0.0:
+        return np.zeros(db.num_frames, dtype=np.float64)
+    info = frame_info(db)
+    left = (info.range_stop - 1 - np.arange(db.num_frames)) / db.fps
+    return np.clip(1.0 - left / horizon, 0.0, 1.0)
 
 
 def cost_bias_vector(db: MotionDatabase) -> npt.NDArray[np.float64]:

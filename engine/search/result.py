@@ -21,9 +21,10 @@ class SearchResult:
     "continue" or "no_candidate"; kept_current: the player keeps its current pose (continue, or
     no candidate with a current frame); cost: total cost of `frame` (inf for no candidate) =
     sum(channel_costs) + sum(bias); channel_costs: weighted squared distance per feature channel;
-    bias: the additive terms — `favour_tags` ((multiplier - 1) * distance), `cost_bias` (the frame's
-    mark) and `continuing_pose_bias` (only when continuing); continuing_cost: cost of continuing
-    (bias included) when continuing was allowed, else None; considered: frames in the database;
+    bias: the additive terms — `favour_tags` ((multiplier - 1) * distance, the multiplier including
+    `truncated_future_cost`'s factor), `cost_bias` (the frame's mark) and `continuing_pose_bias` (only when
+    continuing); continuing_cost: cost of continuing (bias included) when continuing was allowed, else None;
+    considered: frames in the database;
     candidates: frames left after every rule; evaluated: frames whose cost the backend computed;
     discarded: frames removed per rule (each counted under its first rule); range_index and time:
     where `frame` lies (range -1 and time nan when frame is -1); backend: which backend answered.

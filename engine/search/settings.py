@@ -93,6 +93,15 @@ class SearchSettings(BaseModel):
         description="With `hold_tracking_m`: the largest facing difference (degrees) at any future trajectory "
         "sample between the clip and the prediction for the clip to be kept.",
     )
+    truncated_future_cost: float = Field(
+        0.0,
+        ge=0.0,
+        le=100.0,
+        description="A frame whose clip ends before its furthest future trajectory sample (the builder holds the "
+        "samples past the end at the last frame, so the clip looks like it stops) has its cost multiplied by 1 + this "
+        "x the share of that future window past the end: relative to the cost, so a clip end that matches well (a real "
+        "stop) barely moves while one that matches a slow command only through its clamped stop loses (0: off).",
+    )
     favour_tags: dict[str, float] = Field(
         default_factory=dict,
         description="Cost multiplier per tag name (e.g. {'idle': 0.8} favours idle frames); a frame with several "
@@ -105,7 +114,7 @@ class SearchSettings(BaseModel):
 
     @field_validator("continuing_pose_bias", "selection_threshold", "jump_threshold_s", "reselect_history_s",
                      "range_end_margin_s", "jump_margin", "min_segment_s", "hold_direction_deg", "hold_winner_deg",
-                     "hold_tracking_m", "hold_heading_deg")
+                     "hold_tracking_m", "hold_heading_deg", "truncated_future_cost")
     @classmethod
     def _finite(cls, value: float) -> float:
         if not math.isfinite(value):
@@ -134,6 +143,7 @@ class SearchSettings(BaseModel):
             self.hold_winner_deg,
             self.hold_tracking_m,
             self.hold_heading_deg,
+            self.truncated_future_cost,
             tuple(sorted(self.favour_tags.items())),
             tuple(sorted(self.channel_weights.items())),
         )

@@ -16,9 +16,11 @@ cause, the first that holds, in this order:
 - "other".
 
 It prints, per corpus, the share of the joint-frames above per cause and per joint group, the top
-joints, and the p99 ratios of the three poses (so "lock off" tells what the leg IK adds):
+joints, the joint-frames above by the playback rate (time warping) of the frame, and the p99 ratios of the
+three poses (so "lock off" tells what the leg IK adds):
 
-    python benchmarks/acc_causes.py --database stores/bandai.npz --scenarios graphs/scenarios
+    python benchmarks/acc_causes.py --database stores/bandai.npz --scenarios graphs/scenarios \
+        [--set release_accel=25] [--character '{"time_warp": 0}'] [--gaits '{"run": 2.65}']
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from engine.database.store import load_database  # noqa: E402
 from engine.eval import output_metrics as om  # noqa: E402
@@ -45,12 +48,15 @@ from engine.runtime.character import Character  # noqa: E402
 from engine.runtime.footlock import _LOCKED, _OFFSET, FootLockSettings  # noqa: E402
 from engine.runtime.intent import IntentSettings  # noqa: E402
 from engine.runtime.settings import CharacterSettings  # noqa: E402
+from lock_sweep import with_gait_speeds  # noqa: E402
 
 CAUSES = ("catch", "release", "lift", "lock (held)", "clip", "jump", "other")
 CATCH_S = 0.07
 RELEASE_M = 0.01
 LIFT_M = 0.001
 JUMP_S = 0.5
+RATE_EDGES = (0.95, 1.05, 1.15)  # playback-rate bins of the breakdown: slowed, about its own rate, faster, much faster
+RATE_BINS = ("< 0.95", "0.95-1.05", "1.05-1.15", "> 1.15")
 
 
 def _recorded_run(db, settings: CharacterSettings, scenario) -> tuple[Any, np.ndarray, np.ndarray, Character]:
@@ -71,6 +77,19 @@ def _recorded_run(db, settings: CharacterSettings, scenario) -> tuple[Any, np.nd
     return record, np.asarray(locks), np.asarray(lifts), character
 
 
+def _metric_rates(record, fps: float, count: int) -> tuple[np.ndarray, np.ndarray]:
+    """(M,) per metric frame: the playback rate of the output frame at its centre (1 across a jump) and that
+    frame's index."""
+    t = np.asarray(record.t, dtype=np.float64)
+    dt = np.diff(np.concatenate([[0.0], t]))
+    rate = np.ones(len(t))
+    rate[1:] = np.abs(np.diff(record.time)) / np.maximum(dt[1:], 1e-9)
+    rate[1:][np.diff(record.range_index) != 0] = 1.0
+    centre = t[0] + (np.arange(count) + 1.0) / fps
+    n = np.clip(np.searchsorted(t, centre), 0, len(t) - 1)
+    return rate[n], n
+
+
 def _clip_accelerations(db, record, fps: float, count: int) -> tuple[np.ndarray, np.ndarray]:
     """(M, J) per metric frame: the played clip's own joint accelerations at the database frame played
     there (within its range, at the database's rate), times the playback rate squared (time warping), and
@@ -85,15 +104,9 @@ def _clip_accelerations(db, record, fps: float, count: int) -> tuple[np.ndarray,
                 acc[start], acc[stop - 1] = acc[start + 1], acc[stop - 2]
         db._cache[key] = acc
     acc = db._cache[key]
-    t = np.asarray(record.t, dtype=np.float64)
-    dt = np.diff(np.concatenate([[0.0], t]))
-    rate = np.ones(len(t))
-    rate[1:] = np.abs(np.diff(record.time)) / np.maximum(dt[1:], 1e-9)
-    rate[1:][np.diff(record.range_index) != 0] = 1.0
-    centre = t[0] + (np.arange(count) + 1.0) / fps
-    n = np.clip(np.searchsorted(t, centre), 0, len(t) - 1)
+    rate, n = _metric_rates(record, fps, count)
     own = acc[np.asarray(record.db_frame)[n]]
-    return own * np.minimum(rate[n], 2.0)[:, None] ** 2, own
+    return own * np.minimum(rate, 2.0)[:, None] ** 2, own
 
 
 def _window(flags: np.ndarray, t: np.ndarray, fps: float, count: int) -> np.ndarray:
@@ -158,6 +171,7 @@ def causes(db, settings: CharacterSettings, scenario) -> dict[str, Any]:
     label[above & (label == "")] = "other"
     groups = np.asarray(joint_groups(db))
     names = db.skeleton.names
+    rate_bin = np.digitize(_metric_rates(record, fps, m)[0], RATE_EDGES)
     return {
         "threshold": float(threshold), "joint_frames": int(above.size), "above": int(above.sum()),
         "p99": {name: float(np.quantile(a, 0.99)) for name, a in acc.items()},
@@ -168,6 +182,9 @@ def causes(db, settings: CharacterSettings, scenario) -> dict[str, Any]:
         # per cause, the joint-frames that are above with the foot lock off too (the lock did not add them)
         "above_lock_off": dict(Counter(label[above & (acc["lock off"] > threshold)])),
         "clip_above": int((acc["clip"] > threshold).sum()), "lock_off_above": int((acc["lock off"] > threshold).sum()),
+        # per playback-rate bin: joint-frames, and those above (time warping scales a clip's accelerations by rate²)
+        "rate_frames": {b: int((rate_bin == i).sum()) * joints for i, b in enumerate(RATE_BINS)},
+        "rate_above": {b: int(above[rate_bin == i].sum()) for i, b in enumerate(RATE_BINS)},
     }
 
 
@@ -180,6 +197,11 @@ def _table(rows: dict[str, dict[str, Any]]) -> str:
             counts.update(r[key])
         top = counts.most_common(12 if key != "cause" else None)
         lines.append(f"{key}: " + ", ".join(f"{k} {100.0 * v / max(total, 1):.0f} %" for k, v in top))
+    frames = {b: sum(r["rate_frames"][b] for r in rows.values()) for b in RATE_BINS}
+    above = {b: sum(r["rate_above"][b] for r in rows.values()) for b in RATE_BINS}
+    lines.append("playback rate: " + ", ".join(
+        f"{b} {100.0 * frames[b] / max(sum(frames.values()), 1):.0f} % of frames, {100.0 * above[b] / max(total, 1):.0f} % of "
+        f"above ({100.0 * above[b] / max(frames[b], 1):.1f} % of its own)" for b in RATE_BINS))
     ratio = {name: np.mean([r["p99"][name] / r["threshold"] for r in rows.values()]) for name in ("shipped", "lock off", "clip", "clip, own rate")}
     lines.append("mean p99 / raw p99: " + ", ".join(f"{k} {v:.3f}" for k, v in ratio.items()))
     return "\n".join(lines)
@@ -190,6 +212,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--database", required=True)
     parser.add_argument("--scenarios", nargs="+", default=["graphs/scenarios"])
     parser.add_argument("--set", action="append", default=[], help="foot_lock field=value (repeatable)")
+    parser.add_argument("--character", default="{}",
+                        help="JSON object of other CharacterSettings fields (e.g. time_warp)")
+    parser.add_argument("--gaits", default="{}",
+                        help='JSON object of gait forward speeds in m/s (e.g. {"run": 2.65}; benchmarks/lock_sweep.py)')
     parser.add_argument("--json", help="write the per-scenario counts here")
     args = parser.parse_args(argv)
     db = load_database(args.database)
@@ -197,7 +223,8 @@ def main(argv: list[str] | None = None) -> int:
     for item in args.set:
         key, value = item.split("=", 1)
         lock[key] = type(getattr(FootLockSettings(), key))(json.loads(value))
-    settings = CharacterSettings(intent=IntentSettings.from_database(db), foot_lock=FootLockSettings(**lock))
+    intent = with_gait_speeds(IntentSettings.from_database(db), json.loads(args.gaits))
+    settings = CharacterSettings(intent=intent, foot_lock=FootLockSettings(**lock), **json.loads(args.character))
     paths = [path for s in args.scenarios for path in scenario_paths(s)]
     rows = {}
     for path in paths:

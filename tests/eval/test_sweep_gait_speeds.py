@@ -1,0 +1,44 @@
+"""benchmarks/lock_sweep.py's `with_gait_speeds` (also used by benchmarks/acc_causes.py --gaits): a gait's
+forward speed replaced, its side and back speeds scaled alike, the gaits kept in order."""
+
+import importlib.util
+from pathlib import Path
+
+import pytest
+
+from engine.runtime.intent import GaitSpeeds, IntentSettings
+
+_PATH = Path(__file__).resolve().parents[2] / "benchmarks" / "lock_sweep.py"
+
+
+def _lock_sweep():
+    spec = importlib.util.spec_from_file_location("lock_sweep_under_test", _PATH)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+GAITS = {"walk": GaitSpeeds(1.0, 0.8, 0.6), "run": GaitSpeeds(1.5, 1.2, 0.9), "sprint": GaitSpeeds(3.0, 2.4, 1.8)}
+
+
+def test_a_gait_speed_is_replaced_and_its_side_and_back_scale_alike():
+    intent = _lock_sweep().with_gait_speeds(IntentSettings(gaits=GAITS), {"run": 3.0})
+    assert intent.gaits["run"] == pytest.approx(GaitSpeeds(3.0, 2.4, 1.8))
+    assert intent.gaits["walk"] == GAITS["walk"]
+    assert intent.gaits["sprint"] == GAITS["sprint"]
+
+
+def test_a_run_faster_than_sprint_raises_sprint_to_it():
+    intent = _lock_sweep().with_gait_speeds(IntentSettings(gaits=GAITS), {"run": 4.0})
+    assert intent.gaits["sprint"].forward == pytest.approx(4.0)
+
+
+def test_no_change_leaves_the_settings_alone():
+    intent = IntentSettings(gaits=GAITS)
+    assert _lock_sweep().with_gait_speeds(intent, {}).gaits == intent.gaits
+
+
+@pytest.mark.parametrize("bad", [{"jog": 2.0}, {"run": 0.0}])
+def test_an_unknown_gait_or_a_speed_not_above_zero_is_refused_by_name(bad):
+    with pytest.raises(SystemExit, match="--gaits"):
+        _lock_sweep().with_gait_speeds(IntentSettings(gaits=GAITS), bad)

@@ -199,9 +199,10 @@ def _table(rows: dict[str, dict[str, Any]]) -> str:
         lines.append(f"{key}: " + ", ".join(f"{k} {100.0 * v / max(total, 1):.0f} %" for k, v in top))
     frames = {b: sum(r["rate_frames"][b] for r in rows.values()) for b in RATE_BINS}
     above = {b: sum(r["rate_above"][b] for r in rows.values()) for b in RATE_BINS}
+    share = {b: 100.0 * frames[b] / max(sum(frames.values()), 1) for b in RATE_BINS}
     lines.append("playback rate: " + ", ".join(
-        f"{b} {100.0 * frames[b] / max(sum(frames.values()), 1):.0f} % of frames, {100.0 * above[b] / max(total, 1):.0f} % of "
-        f"above ({100.0 * above[b] / max(frames[b], 1):.1f} % of its own)" for b in RATE_BINS))
+        f"{b} {share[b]:.0f} % of frames, {100.0 * above[b] / max(total, 1):.0f} % of above "
+        f"({100.0 * above[b] / max(frames[b], 1):.1f} % of its own)" for b in RATE_BINS))
     ratio = {name: np.mean([r["p99"][name] / r["threshold"] for r in rows.values()]) for name in ("shipped", "lock off", "clip", "clip, own rate")}
     lines.append("mean p99 / raw p99: " + ", ".join(f"{k} {v:.3f}" for k, v in ratio.items()))
     return "\n".join(lines)

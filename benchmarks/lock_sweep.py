@@ -7,8 +7,8 @@
 Each `--set` is a JSON object of FootLockSettings fields (one sweep row each; an empty object is the shipped
 defaults; "inf" as a string stands for infinity); `--character '{"time_warp": 0.15}'` sets other
 CharacterSettings fields for every row; `--gaits '{"run": 2.65}'` sets gaits' forward speeds (m/s; their side and
-back speeds scaled alike) in place of the ones `IntentSettings.from_database` reads. The foot lock only turns legs, so every row plays the same
-clips. Rows as benchmarks/jump_sweep.py's: skate (÷ raw), skid p95 (raw), acceleration p99 ratio, direction,
+back speeds scaled alike) in place of the ones `IntentSettings.from_database` reads. The foot lock only turns legs,
+so every row plays the same clips. Rows as benchmarks/jump_sweep.py's: skate (÷ raw), skid p95 (raw), acceleration p99 ratio, direction,
 jumps/s, tracking, heading and speed response, tags.
 """
 

@@ -239,7 +239,13 @@ def search_fast_groups(plans: list[Plan], groups: tuple[npt.NDArray[np.int64], n
         i = next(i for i, q in enumerate(queries) if q.shape[0] != dims)
         raise SearchError(f"request {i}: query has {queries[i].shape[0]} values; this database's feature vectors have "
                           f"{dims}", hint="build the query with the database's feature layout (db.normalize(raw))")
-    q32 = np.concatenate(queries).reshape(n, dims)
+    # Their bytes joined are the (n, D) array (a third of `np.concatenate`'s time: no per-array dtype and shape
+    # handling); a query of another dtype (only a request changed behind `SearchRequest`'s back) goes by value.
+    joined = bytearray().join(queries)
+    if len(joined) == 4 * n * dims:
+        q32 = np.frombuffer(joined, dtype=np.float32).reshape(n, dims)
+    else:
+        q32 = np.concatenate(queries).astype(np.float32).reshape(n, dims)
     given = list(map(_CURRENT, requests))
     if None in given:
         curs = np.array([-1 if c is None else c for c in given], dtype=np.int64)
@@ -284,26 +290,28 @@ def search_fast_groups(plans: list[Plan], groups: tuple[npt.NDArray[np.int64], n
             rows = order[bounds[g]:bounds[g + 1]]
             group[rows] = g
             kernel(*p.args, q32, curs, hist_f, hist_s, offsets, rows, ints, floats, chans)
-    source = _BatchExplain(plans, group, ints, floats, chans, q32)
+    source = _BatchExplain(plans, group, ints, floats, chans, q32, backend)
+    # The kernel wrote each result's fields (`kernels_numba.bvh_search_rows`); a record holds the decision fields
+    # (`result.DECISION_FIELDS`), boxed here column by column (status names through a C-level map, NaN continuing
+    # costs made None only where they are NaN), so the loop only makes the records; the diagnostic scalars and the
+    # dicts are read from `source` on first read (`result.PENDING`). The pending source and index are two entries:
+    # every object a result allocates counts toward the collector's next pass, and a per-row list or tuple made
+    # the batch's collections cost as much as a third of its time (Bandai, 2,000 requests).
+    codes = ints[:, 1]
+    statuses = list(map(_STATUS.__getitem__, (codes >> 1).tolist()))
+    kept = (codes & 1).astype(bool).tolist()
+    cont = floats[:, 1]
+    cont_costs = cont.tolist()
+    for k in np.flatnonzero(cont != cont).tolist():
+        cont_costs[k] = None
     out = []
     append = out.append
-    new, set_dict = object.__new__, object.__setattr__
-    codes = _CODES
-    # The kernel wrote each result's scalar fields (`kernels_numba.bvh_search_rows`): the loop only boxes them.
-    # Column by column, and the pending source and index as two entries: every object a result allocates
-    # counts toward the collector's next pass, and a per-row list or tuple made the batch's collections cost as
-    # much as a third of its time (Bandai, 2,000 requests).
-    columns = (ints[:, 0].tolist(), ints[:, 1].tolist(), ints[:, 2].tolist(), ints[:, 3].tolist(),
-               ints[:, 4].tolist(), floats[:, 0].tolist(), floats[:, 1].tolist(), floats[:, 2].tolist(), range(n))
-    for frame, code, left, evaluated, ri, cost, cont_cost, time, i in zip(*columns):
-        status, kept = codes[code]
-        # The scalar fields now, the dicts on first read (`result.PENDING`, `_BatchExplain.explain`).
+    new, set_dict = _NEW, object.__setattr__
+    for frame, status, kept_current, cost, cont_cost, i in zip(ints[:, 0].tolist(), statuses, kept,
+                                                                floats[:, 0].tolist(), cont_costs, range(n)):
         r = new(SearchResult)
-        set_dict(r, "__dict__", {
-            "frame": frame, "status": status, "kept_current": kept, "cost": cost,
-            "continuing_cost": None if cont_cost != cont_cost else cont_cost,
-            "considered": frames, "candidates": left, "evaluated": evaluated,
-            "range_index": ri, "time": time, "backend": backend, PENDING: source, PENDING_INDEX: i})
+        set_dict(r, "__dict__", {"frame": frame, "status": status, "kept_current": kept_current, "cost": cost,
+                                 "continuing_cost": cont_cost, PENDING: source, PENDING_INDEX: i})
         append(r)
     return out
 
@@ -315,23 +323,32 @@ _HISTORY = attrgetter("history")
 _ROWS_KERNEL: list[Any] = [None]
 
 
-# (status, kept_current) of the batch kernel's result codes, 2 * status + kept_current.
-_CODES = tuple((name, kept) for name in _STATUS for kept in (False, True))
+_NEW = object.__new__
 
 
 class _BatchExplain:
-    """The dict fields of a `search_fast_groups`'s results, built from the batch's arrays when one is read
-    (the values `_result` builds for a single search)."""
+    """The fields a `search_fast_groups`'s results leave pending, built from the batch's arrays when one is read:
+    the diagnostic scalars (`scalars`) and the dict fields (`explain`, the values `_result` builds for a single
+    search)."""
 
-    __slots__ = ("plans", "group", "ints", "floats", "chans", "q32")
+    __slots__ = ("plans", "group", "ints", "floats", "chans", "q32", "backend")
 
-    def __init__(self, plans: list[Plan], group: Any, ints: Any, floats: Any, chans: Any, q32: Any) -> None:
+    def __init__(self, plans: list[Plan], group: Any, ints: Any, floats: Any, chans: Any, q32: Any,
+                 backend: str) -> None:
         self.plans, self.group, self.ints, self.floats, self.chans, self.q32 = plans, group, ints, floats, chans, q32
+        self.backend = backend
+
+    def scalars(self, i: int) -> dict[str, Any]:
+        _, _, left, evaluated, ri = self.ints[i, :5].tolist()
+        return {"considered": self.plans[0].frames, "candidates": left, "evaluated": evaluated, "range_index": ri,
+                "time": self.floats[i, 2].item(), "backend": self.backend}
 
     def explain(self, i: int) -> dict[str, Any]:
-        frame, _, _, _, _, status, jump, n_hist = self.ints[i].tolist()
-        favour, cb = self.floats[i, 3:].tolist()
+        """Every field a result leaves pending: the dict fields and the diagnostic scalars, in one read."""
+        frame, _, left, evaluated, ri, status, jump, n_hist = self.ints[i].tolist()
+        time, favour, cb = self.floats[i, 2:].tolist()
         p = self.plans[0 if self.group is None else int(self.group[i])]
         per_channel, bias, discarded = _dict_fields(p, self.q32[i], frame, status, jump, n_hist, favour, cb,
                                                     self.chans[i])
-        return {"channel_costs": per_channel, "bias": bias, "discarded": discarded}
+        return {"channel_costs": per_channel, "bias": bias, "discarded": discarded, "considered": p.frames,
+                "candidates": left, "evaluated": evaluated, "range_index": ri, "time": time, "backend": self.backend}

@@ -45,10 +45,10 @@ class SearchResult:
     backend: str
 
     def __getattr__(self, name: str) -> Any:
-        # Reached only for a name missing from the instance dict: a batch result (see PENDING) whose dict
-        # fields are not filled yet fills them here, on the first read of any of them (or of the record as a
+        # Reached only for a name missing from the instance dict: a batch result (see PENDING) whose fields
+        # are not all filled yet fills them here, on the first read of any of them (or of the record as a
         # whole: equality, repr, asdict, copy, pickle), so every reader sees the same record.
-        _fill(self)
+        _fill(self, name)
         return object.__getattribute__(self, name)  # the field now, or the usual AttributeError
 
     def __getstate__(self) -> dict[str, Any]:
@@ -113,46 +113,37 @@ def make_result(frame: int, status: str, kept_current: bool, cost: float, channe
 
 
 _NEW = object.__new__
-# A batch result (`fast.search_fast_groups`) leaves its dict fields (`channel_costs`, `bias`, `discarded`) out of
-# its instance dict and holds PENDING: source and PENDING_INDEX: index instead (two entries, not a tuple: one
-# object fewer per result for the garbage collector to count); the first read of any of them (or of the record
-# as a whole: equality, repr, asdict, copy, pickle) fills them from source.explain(index). A batch answers
-# thousands of queries whose callers read mostly frame, status and cost, and building three dicts per query
-# cost as much as half the compiled search; the record is the same to every reader (type, fields, equality,
-# repr, frozen; `vars` too once read).
+# A batch result (`fast.search_fast_groups`) holds only the fields a caller acts on (`DECISION_FIELDS`: frame,
+# status, kept_current, cost, continuing_cost) in its instance dict, with PENDING: source and PENDING_INDEX: index
+# instead of the rest (two entries, not a tuple: one object fewer per result for the garbage collector to count).
+# The first read of a diagnostic scalar (`DEFERRED_SCALARS`: considered, candidates, evaluated, range_index, time,
+# backend) fills those from source.scalars(index), a cheap read of the batch's arrays; the first read of a dict
+# field (`channel_costs`, `bias`, `discarded`) or of the record as a whole (equality, repr, asdict, copy, pickle)
+# fills everything from source.explain(index) (the dicts, and the scalars where they still wait). A batch answers
+# thousands of queries whose callers read mostly the decision fields: building three dicts per query cost as much
+# as half the compiled search, and the six diagnostic scalars a sixth of the batch's own Python (Bandai, 2,000
+# character requests). The record is the same to every reader (type, fields, equality, repr, frozen; `vars` too
+# once read). A source whose records hold every scalar (the crowd's `_Searches`) needs no `scalars` method, and
+# its `explain` gives only the dict fields.
 PENDING = "_pending"
 PENDING_INDEX = "_pending_index"
 _FIELDS = tuple(f.name for f in fields(SearchResult))
+DECISION_FIELDS = ("frame", "status", "kept_current", "cost", "continuing_cost")
+DEFERRED_SCALARS = ("considered", "candidates", "evaluated", "range_index", "time", "backend")
+_DEFERRED_SCALARS = frozenset(DEFERRED_SCALARS)
 
 
-def _fill(r: SearchResult) -> None:
+def _fill(r: SearchResult, name: str | None = None) -> None:
+    """Fill a pending record's missing fields: only the deferred scalars when `name` is one of them, else all."""
     d = r.__dict__
     pending = d.get(PENDING)
     if pending is None:
         return
-    values = pending.explain(d[PENDING_INDEX])
-    # One new dict, in the field order an eager record has, swapped in whole (a reader never sees it half-built).
+    index = d[PENDING_INDEX]
+    if name in _DEFERRED_SCALARS:  # (the scalars are missing, else this read would not have come here)
+        # A new dict swapped in whole (a reader never sees it half-built); the dict fields stay pending.
+        object.__setattr__(r, "__dict__", {**d, **pending.scalars(index)})
+        return
+    values = pending.explain(index)  # (the dict fields, and the deferred scalars where the source defers them)
+    # One new dict, in the field order an eager record has, swapped in whole.
     object.__setattr__(r, "__dict__", {name: d[name] if name in d else values[name] for name in _FIELDS})
-
-
-def no_candidate(
-    current: int | None, considered: int, discarded: dict[str, int], evaluated: int, backend: str,
-    range_index: int, time: float,
-) -> SearchResult:
-    frame = -1 if current is None else current
-    return SearchResult(
-        frame=frame,
-        status=NO_CANDIDATE,
-        kept_current=current is not None,
-        cost=math.inf,
-        channel_costs={},
-        bias={},
-        continuing_cost=None,
-        considered=considered,
-        candidates=0,
-        evaluated=evaluated,
-        discarded=discarded,
-        range_index=range_index,
-        time=time,
-        backend=backend,
-    )

@@ -178,6 +178,34 @@ def test_batch_results_fill_their_dicts_on_first_read_and_equal_single_searches(
             got.no_such_field  # noqa: B018
 
 
+def test_batch_results_hold_the_decision_fields_and_fill_the_rest_in_two_steps() -> None:
+    """A batch result holds frame, status, kept_current, cost and continuing_cost at once; the first read of a
+    diagnostic scalar fills those (and not the dicts), the first read of a dict field or the whole record fills all."""
+    import dataclasses
+
+    from engine.search.result import DECISION_FIELDS, DEFERRED_SCALARS, PENDING, SearchResult
+
+    names = [f.name for f in dataclasses.fields(SearchResult)]
+    assert sorted(DECISION_FIELDS + DEFERRED_SCALARS + ("channel_costs", "bias", "discarded")) == sorted(names)
+    db = random_database(9, 1500, 5, grid=False, p_excluded=0.05)
+    requests = _requests(db, 48, 8)
+    batch = search_batch(db, requests, "bvh", kernel="numba")
+    singles = [search(db, r, "bvh", kernel="numba") for r in requests]
+    assert {r.status for r in batch} >= {"jump", "continue"} and any(r.continuing_cost is None for r in batch)
+    for k, (got, want) in enumerate(zip(batch, singles)):
+        assert [getattr(got, f) for f in DECISION_FIELDS] == [getattr(want, f) for f in DECISION_FIELDS]
+        assert set(DECISION_FIELDS) <= set(vars(got)) and PENDING in vars(got)
+        assert not set(DEFERRED_SCALARS) & set(vars(got))  # nothing else read yet: nothing else made
+        first = DEFERRED_SCALARS[k % len(DEFERRED_SCALARS)]
+        if want.frame >= 0:
+            assert getattr(got, first) == getattr(want, first)
+        else:
+            getattr(got, first)
+        assert set(DEFERRED_SCALARS) <= set(vars(got)) and "channel_costs" not in vars(got)  # the dicts still wait
+        assert got.bias == want.bias and got == want and list(vars(got)) == names
+        assert _fields(got) == _fields(want)
+
+
 def test_batch_of_one_plan_and_of_many_answer_like_single_searches_and_name_bad_requests() -> None:
     from engine.core.errors import SearchError
 

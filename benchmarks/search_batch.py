@@ -10,7 +10,9 @@ state subset and settings, current frame, reselect history), in frame order, up 
 sides answer with the character's backend (`bvh`, compiled kernel); the figures are the medians of
 `--repeats` timings. The answers are compared too (every field must be identical). A batch's results build
 their dict fields (`channel_costs`, `bias`, `discarded`) on first read (`engine.search.result.PENDING`), so
-"batched + read" also times reading every result's fields once, the cost a debugger or eval pays.
+"batched + read" also times reading every result's fields once, the cost a debugger or eval pays; "batched +
+decide" reads only the fields a caller acts on (frame, status, kept_current, cost, continuing_cost: a result holds
+them at once, its diagnostic scalars and dicts are made on first read), what a character's search costs end to end.
 `--clock cpu` times with `time.process_time` (steadier than wall time on a shared machine). `--base-dir DIR`
 also times the previous code (a worktree of an earlier commit, run with DIR/.venv/bin/python when it exists):
 this script answers the same way in alternating subprocesses, one per design and round (`--rounds`), and
@@ -171,6 +173,12 @@ def main(argv: list[str] | None = None) -> int:
             r.discarded  # noqa: B018 (fills the dict fields)
         return out
 
+    def batched_decide():
+        out = search_batch(db, requests, backend)
+        for r in out:
+            r.frame, r.status, r.kept_current, r.cost, r.continuing_cost  # noqa: B018 (what a caller acts on)
+        return out
+
     arrays = _as_arrays(requests)  # None where this code has no `search_arrays` (a previous design)
 
     def as_arrays():
@@ -187,10 +195,11 @@ def main(argv: list[str] | None = None) -> int:
                                                                  int(answers.evaluated[k])) != (r.frame, r.cost,
                                                                                                 r.evaluated))
     kernel = kernel_alone(db, requests, backend)  # None where this code has no batch kernel
-    times = {"looped": [], "batched": [], "batched_read": [], "arrays": [], "kernel": []}
+    times = {"looped": [], "batched": [], "batched_decide": [], "batched_read": [], "arrays": [], "kernel": []}
     clock = time.process_time if args.clock == "cpu" else time.perf_counter
     for _ in range(args.repeats):  # interleaved
-        for name, fn in (("looped", looped), ("batched", batched), ("batched_read", batched_read),
+        for name, fn in (("looped", looped), ("batched", batched), ("batched_decide", batched_decide),
+                         ("batched_read", batched_read),
                          ("arrays", as_arrays if arrays is not None else None), ("kernel", kernel)):
             if fn is None:
                 continue
@@ -204,6 +213,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"looped  {per_query['looped']:>8.2f} µs/query")
     print(f"batched {per_query['batched']:>8.2f} µs/query   {speedup:.2f}x faster per query; "
           f"{mismatches} answers differ")
+    print(f"batched + decide {per_query['batched_decide']:>8.2f} µs/query   "
+          f"{per_query['looped'] / per_query['batched_decide']:.2f}x faster per query (reading each result's frame, "
+          f"status, kept_current, cost and continuing_cost)")
     print(f"batched + read {per_query['batched_read']:>8.2f} µs/query   "
           f"{per_query['looped'] / per_query['batched_read']:.2f}x faster per query")
     if "arrays" in per_query:
@@ -218,6 +230,7 @@ def main(argv: list[str] | None = None) -> int:
             "arrays_us_per_query": per_query.get("arrays"), "kernel_us_per_query": per_query.get("kernel"),
             "looped_us_per_query": per_query["looped"], "batched_us_per_query": per_query["batched"],
             "batched_read_us_per_query": per_query["batched_read"],
+            "batched_decide_us_per_query": per_query["batched_decide"],
             "speedup": speedup, "requests": len(requests), "groups": subsets, "mismatches": mismatches,
             "frames": db.num_frames}, indent=2) + "\n", encoding="utf-8")
     return 0
@@ -244,12 +257,14 @@ def _compare(args) -> int:
     summary = {}
     for name, found in runs.items():
         best = {k: min(x[k] for x in found) for k in ("looped_us_per_query", "batched_us_per_query",
-                                                       "batched_read_us_per_query")}
+                                                       "batched_decide_us_per_query", "batched_read_us_per_query")}
         best["speedup"] = best["looped_us_per_query"] / best["batched_us_per_query"]
         best["mismatches"] = max(x["mismatches"] for x in found)
         summary[name] = best
         print(f"{name:8s} looped {best['looped_us_per_query']:8.2f}  batched {best['batched_us_per_query']:8.2f}  "
-              f"batched + read {best['batched_read_us_per_query']:8.2f} µs/query   {best['speedup']:.2f}x; "
+              f"batched + decide {best['batched_decide_us_per_query']:8.2f}  "
+              f"batched + read {best['batched_read_us_per_query']:8.2f} µs/query   {best['speedup']:.2f}x "
+              f"({best['looped_us_per_query'] / best['batched_decide_us_per_query']:.2f}x deciding); "
               f"{best['mismatches']} answers differ")
     kernel = [x.get("kernel_us_per_query") for x in runs["current"]]
     if all(v is not None for v in kernel):

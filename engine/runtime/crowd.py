@@ -253,6 +253,7 @@ class Crowd:
         self._seen: list[Any] = [None] * n  # the settings object each row was filled from
         self._idle_motion: list[Any] = [None] * n  # the root motion each idle montage layer was last left with
         self._last_search: list[Any] = [None] * n  # each character's last SearchResult (FrameOutput.search)
+        self._search_profiles: list[Any] = [None] * n  # each character's `_search_profile` (kept while it holds)
         self._policies: dict[int, tuple] = {}  # id(policy) -> (policy, subset row, (min_segment_s, jump_margin))
         self._arrays = False  # whether this crowd has the arrays and kernels (numba, n > 0)
         self._speeds: dict[Any, tuple[Any, tuple[float, float, float]]] = {}  # gait speeds per settings, name
@@ -765,10 +766,14 @@ class Crowd:
         # backend -> its rows, current frames (-1: none), plan ids, history lengths, history pairs, and the
         # requests made at once (rows whose query, tags or settings the SearchRequest constructor must check)
         batches: dict[str, tuple[list, list, list, list, list, dict]] = {}
+        profiles = self._search_profiles
         for i, ok, clock, why, started, cur in zip(searching.tolist(), finite, clocks, whys, starts, currents):
             c = chars[i]
-            policy = c.policy
-            settings = policy.settings if why == interval else forced_search_settings(policy.settings)
+            policy, own = c.policy, c.settings
+            profile = profiles[i]
+            if profile is None or profile[0] is not policy or profile[1] is not own:
+                profile = profiles[i] = _search_profile(policy, own)
+            settings, key = profile[3] if why == interval else profile[4]
             selected = c._selected
             history: Any = ()
             if selected:
@@ -778,13 +783,11 @@ class Crowd:
                 history = [(f, clock - t) for f, t in selected]
             tags = policy.tags
             current_frame = cur if started and why != range_end and why != subset_end else -1
-            backend = c.settings.search_backend
+            backend = profile[2]
             batch = batches.get(backend)
             if batch is None:
                 batch = batches[backend] = ([], [], [], [], [], {})
-            if ok and (tags is None or type(tags) is str) and type(settings) is SearchSettings:
-                key: tuple = (tags, id(settings))
-            else:  # (the constructor checks these and names what is wrong)
+            if not (ok and key is not None):  # (the constructor checks these and names what is wrong)
                 request = SearchRequest(query=query[i], tags=tags, current_frame=None if current_frame < 0 else
                                         current_frame, settings=settings, history=tuple(history))
                 history = list(request.history)
@@ -1074,6 +1077,22 @@ class Crowd:
             raise StatematchError(f"{len(rows)} input mappings for a crowd of {n} characters",
                                   hint="pass one mapping per character (or None), or a mapping of per-character columns")
         return rows
+
+
+def _search_profile(policy: Any, settings: CharacterSettings) -> tuple:
+    """What `Crowd._search_rows` reads of a searching character with this policy and these settings, worked
+    out once while both stay the same objects (both are frozen): (policy, settings, search backend, then for
+    a regular and a forced search each (its search settings, its plan key: (tags, id(search settings)), or
+    None where the SearchRequest constructor must check the tags or settings)). The profile holds the
+    settings objects, so their ids stay theirs."""
+    tags = policy.tags
+    plain = tags is None or type(tags) is str
+
+    def rules(search: Any) -> tuple:
+        return search, ((tags, id(search)) if plain and type(search) is SearchSettings else None)
+
+    return (policy, settings, settings.search_backend, rules(policy.settings),
+            rules(forced_search_settings(policy.settings)))
 
 
 SLERP_ANGLES_CACHE_KEY = "runtime.slerp_angles"  # db._cache key prefix of `slerp_angles`' tables

@@ -28,7 +28,8 @@ try:
     import numba
 
     from engine.runtime.pose_kernel import _kernel as _pose_kernel
-    from engine.runtime.pose_kernel import _slerp_rows, _transition_kernel
+    from engine.core.slerp_row import slerp_row
+    from engine.runtime.pose_kernel import _transition_kernel
     from engine.runtime.pose_kernel import decay_offset_row as _decay_offset_row
     from engine.runtime.trajectory import _spring_rows
 
@@ -187,9 +188,12 @@ def _sample_pose(rotations, positions, angular_velocities, velocities, starts, s
             for k in range(3):
                 pos[j, k] = positions[i0, j, k]
         return
-    r0 = rotations[i0].astype(np.float64)
-    r1 = rotations[i1].astype(np.float64)
-    _slerp_rows(r0, r1, u, rot)
+    for j in range(joints):  # (`_slerp_rows` of the two rows in float64, read one value at a time: no copies)
+        a, b = rotations[i0, j], rotations[i1, j]
+        qw, qx, qy, qz = slerp_row(np.float64(a[0]), np.float64(a[1]), np.float64(a[2]), np.float64(a[3]),
+                                   np.float64(b[0]), np.float64(b[1]), np.float64(b[2]), np.float64(b[3]), u)
+        norm = max(math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz), 1e-12)
+        rot[j, 0], rot[j, 1], rot[j, 2], rot[j, 3] = qw / norm, qx / norm, qy / norm, qz / norm
     u32 = np.float32(u)
     for j in range(joints):
         for k in range(3):

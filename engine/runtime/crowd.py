@@ -193,6 +193,7 @@ class Crowd:
         self._last_bits: tuple | None = None  # last frame's `_input_bits`
         self._frame_bits: tuple | None = None  # this frame's, until its update finishes
         self._compared = np.zeros(n, dtype=np.bool_)  # `_same_inputs`' characters compared at once
+        self._differs = np.zeros(n, dtype=np.bool_)  # those of them whose inputs' values surely differ from last frame's
         self._gait_codes: dict[Any, int] = {_MISSING: 0, None: 1}  # gait name -> code in `_input_bits`
         self.importance = np.ones(n)
         self._pose_every = np.ones(n, dtype=np.int64)  # `pose_interval` of each character's importance
@@ -342,6 +343,11 @@ class Crowd:
             return None
         sticks, sig = bits
         self._compared = (sig >= 0) & (last[1] >= 0)
+        # (Surely other values than last frame's — another gait code, or finite sticks that compare unequal —
+        # so their machine's quiet tick, which asks for last frame's inputs, would decline: not tried.)
+        old = last[0]
+        self._differs = self._compared & ((sig != last[1]) | ((sticks != old).any(axis=1)
+                                                            & np.isfinite(sticks).all(axis=1) & np.isfinite(old).all(axis=1)))
         return (sticks.view(np.int64) == last[0].view(np.int64)).all(axis=1) & (sig == last[1]) & self._compared
 
     def _input_bits(self, inputs: Any, rows: Any) -> tuple[np.ndarray, np.ndarray] | None:
@@ -527,6 +533,7 @@ class Crowd:
         steady_tick = quiet.steady_tick
         order: Any = range(n)
         compared: Any = ()  # per character: whether `_steady` already compared it (then it is not steady)
+        differs: Any = ()  # per character: whether its inputs surely differ from last frame's (`_same_inputs`)
         park = self._park
         steady: list[int] = []
         kept_parked = np.zeros(0, dtype=np.int64)
@@ -544,6 +551,7 @@ class Crowd:
                     quiet.quiet += len(kept_parked)
                     same = same & ~park.parked
                 compared = self._compared.tolist()
+                differs = self._differs.tolist()
                 steady = self._steady(same, dt, ticks, fast_list)
                 if steady or len(kept_parked):
                     todo = np.ones(n, dtype=np.bool_)
@@ -579,7 +587,7 @@ class Crowd:
             memo = memos[i]
             tick = None
             tried = layout[1] and quiet_dt and memo is not None
-            if tried:
+            if tried and not (differs and differs[i]):  # (other inputs than the memo's: it would decline)
                 tick = quiet.quiet_tick(machine, memo, dt, raw)
             if tick is None:
                 own = dict(raw) if layout[1] else {k: raw[k] for k in layout[0][0]}

@@ -45,9 +45,12 @@ MEASURED = {
     # 0.548 (skate, acc, skid; the rest unchanged: same clips). hold_winner_deg 90 with the winner's progress gain
     # (docs/quality.md "Jumps, ninth pass") since; before it the two rows below read Bandai 0.876 / 1.135 / 2.89 /
     # 3.34 / 88.50 / 2.50 / 0.450, LaFAN1 1.071 / 0.971 / 0.546 / 0.554 / 96.11 / 1.83 / 0.448.
-    # Bandai's facing floor (trajectory_direction min_std 0.3, docs/quality.md "Direction, ninth pass") since, with
+    # Bandai's fixed facing floor (trajectory_direction min_std 0.3, docs/quality.md "Direction, ninth pass") since, with
     # hold_winner_deg on; with the winner rule alone Bandai read 0.893 / 1.140 / 2.88 / 3.26 / 90.38 / 2.19 / 0.447.
-    "bandai": dict(skate_ratio=0.926, acc=1.131, skid=2.70, raw_skid=3.09, direction=92.02, jumps=1.91, heading=0.472),
+    # The floor relative to the trajectory positions' spread (min_std_ratio 0.8, docs/quality.md "Direction, tenth
+    # pass") since; with the fixed 0.3 Bandai read 0.926 / 1.131 / 2.70 / 3.09 / 92.02 / 1.91 / 0.472 (its raw clips
+    # moved too: the played clips changed). LaFAN1's features are bit-identical (its own spread is above the floor).
+    "bandai": dict(skate_ratio=0.852, acc=1.129, skid=2.40, raw_skid=3.29, direction=91.88, jumps=1.97, heading=0.469),
     "lafan1": dict(skate_ratio=1.103, acc=1.002, skid=0.541, raw_skid=0.554, direction=96.33, jumps=1.85, heading=0.451),
     # Held out: the schema is Bandai's, never chosen here, and no runtime setting was chosen on it. Against
     # the default schema it complies less (94.0 % against 95.2 %) and jumps less. Calmer jumps, measured here
@@ -64,9 +67,11 @@ MEASURED = {
     # 0.721 -> 0.658, acc 1.303 -> 1.317, skid 1.73 -> 1.45, direction 95.55 -> 95.54, jumps 3.08 -> 2.39.
     # Bandai's facing floor (its manifest copies Bandai's features; chosen on Bandai only) with hold_winner_deg on,
     # measured here once on the merged tree: skate 0.658 -> 0.471, acc 1.317 -> 1.236, skid 1.45 -> 1.57,
-    # direction 95.54 -> 91.94, jumps 2.39 -> 1.16, heading 0.465 -> 0.485.
-    "bandai-heldout": dict(skate_ratio=0.471, acc=1.236, skid=1.57, raw_skid=2.02, direction=91.94, jumps=1.16,
-                           heading=0.485),
+    # direction 95.54 -> 91.94, jumps 2.39 -> 1.16, heading 0.465 -> 0.485. The relative floor (min_std_ratio 0.8,
+    # chosen on Bandai, LaFAN1 and the single-style tuning corpus bandai-normal), measured here once: skate 0.471 ->
+    # 0.489, acc 1.236 -> 1.270, skid 1.57 -> 1.49, direction 91.94 -> 92.76, jumps 1.16 -> 1.21, heading 0.485 -> 0.480.
+    "bandai-heldout": dict(skate_ratio=0.489, acc=1.270, skid=1.49, raw_skid=2.02, direction=92.76, jumps=1.21,
+                           heading=0.480),
 }
 CORPORA = list(MEASURED)
 

@@ -45,6 +45,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--play-on-limit-s", type=float, default=None,
                         help="learned MM re-projects after this many seconds without a jump (0: never; default "
                              "CharacterSettings.learned_play_on_limit_s, 1.5)")
+    parser.add_argument("--jump-landing", choices=("codebook", "projector"), default=None,
+                        help="run learned MM with this landing rule instead of the model header's (LearnedModel."
+                             "landing_on_projector; statematch learn --jump-landing)")
     parser.add_argument("--jumps", action="store_true",
                         help="also report learned MM's jump landings against the database's nearest frame, and "
                              "its skate by the time since the last jump")
@@ -60,6 +63,8 @@ def main(argv: list[str] | None = None) -> int:
 
     db = load_database(args.database)
     model = load_model(args.model)
+    if args.jump_landing is not None:
+        model = model.landing_on_projector(args.jump_landing == "projector")
     settings = character_settings(db)
     if args.play_on_limit_s is not None:  # (every character below, the graph's too, runs with these settings)
         settings = replace(settings, learned_play_on_limit_s=args.play_on_limit_s)
@@ -154,8 +159,13 @@ def _watch_jumps(db) -> tuple[list, Any]:
             mask = playable & (db.frame_mask(request.tags) if request.tags else True)
             best = float(((features[mask] - q) ** 2).sum(1).min())
             projected, snapped = self._landing if self._landing is not None else (math.nan, math.nan)
+            if self._landing is None and seen_projector(self):  # landed on the projector's own answer
+                snapped = projected = float(((self._watched[1] - q) ** 2).sum())
             landings.append((projected, snapped, best))
         return result
+
+    def seen_projector(self) -> bool:
+        return getattr(self, "_watched", None) is not None
 
     def restore() -> None:
         source.LearnedSource._project, source.LearnedSource._jump_book = project, jump_book

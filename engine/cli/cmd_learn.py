@@ -60,7 +60,8 @@ def learn_settings(args: argparse.Namespace, iterations: dict[str, int]) -> Lear
             stepper_pose_weight=args.stepper_pose_weight, stepper_window=args.stepper_window,
             stepper_window_from=args.stepper_window_from, stepper_skate_weight=args.stepper_skate_weight,
             stepper_noise=args.stepper_noise, stepper_clip=args.stepper_clip,
-            stepper_free_frames=args.stepper_free_frames, membership_probes=args.membership_probes)
+            stepper_free_frames=args.stepper_free_frames, membership_probes=args.membership_probes,
+            jump_landing=args.jump_landing)
     except SettingsError as error:
         flag = FLAGS.get(error.field)
         if flag is None:
@@ -100,6 +101,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--codebook", type=int, default=_RECIPE.codebook_size,
                         help="frames per tag subset the learned runtime snaps jumps onto (default %(default)s; 0: none, and no "
                              "membership set)")
+    parser.add_argument("--jump-landing", default=_RECIPE.jump_landing,
+                        help="what the learned runtime's jumps land on: codebook (the subset codebook's state nearest "
+                             "the projector's answer) or projector (its own answer, wherever its rollout stays in the "
+                             "subset as long as a codebook state must; else the codebook) (default %(default)s)")
     parser.add_argument("--membership-error", type=float, default=_RECIPE.membership_error,
                         help="share of its checked points (every frame and each probe state) the membership set "
                              "(which keeps rollouts inside the active tag subset) may misplace (default %(default)s; "

@@ -31,6 +31,7 @@ from engine.learned.kernels import mlp_rows as _mlp_rows
 from engine.learned.kernels import pack_layers as _pack_layers
 
 FORMAT_NAME = "statematch-learned-model"
+JUMP_LANDINGS = ("codebook", "projector")  # header "jump_landing" (absent: "codebook", the rule before it)
 FORMAT_VERSION = 2  # 2: the membership set is int8 codes with a per-column scale and offset
 NETWORKS = ("decompressor", "stepper", "projector")
 CODEBOOK_ARRAYS = ("codebook_states", "codebook_members")  # the runtime reads these together or not at all
@@ -121,6 +122,14 @@ class LearnedModel:
         from dataclasses import replace
 
         return replace(self, header={**self.header, "anchored": True})
+
+    def landing_on_projector(self, on: bool = True) -> "LearnedModel":
+        """The same model with jumps landing on the projector's own answer wherever its rollout stays in the
+        active subset as long as a snapped one must (else on the codebook, as before; docs/learned.md,
+        "LaFAN1 quality, tenth pass"): the header's `jump_landing`, "projector" or "codebook"."""
+        from dataclasses import replace
+
+        return replace(self, header={**self.header, "jump_landing": JUMP_LANDINGS[1] if on else JUMP_LANDINGS[0]})
 
     def extra_mlp(self, name: str) -> Mlp | None:
         """A network kept among the arrays (`name.<i>.weight|bias`: the training-only compressor),

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from engine.core.settings_check import Rule, custom, number
+from engine.core.settings_check import Rule, choice, custom, number
 
 # A copy of engine.learned.train.STAGES: train builds a LearnSettings while it is imported, and that reads this
 # module, so it cannot import train; tests/learned/test_learned_settings.py keeps the copies equal.
@@ -71,6 +71,8 @@ LEARN: dict[str, Rule] = {
     "projector_width": count(1, note="hidden width of the projector"),
     "projector_layers": count(1, note="hidden layers of the projector"),
     "codebook_size": count(0, note="frames per subset jumps snap onto; 0 = none (and no membership set)"),
+    "jump_landing": choice("codebook", "projector",
+                           note="what jumps land on: the subset codebook's nearest state, or the projector's own answer where its rollout stays in the subset"),
     # a share of misplaced points: 1 would accept a set that places nothing right
     "membership_error": number(0.0, 1.0, hi_open=True, note="share of checked points the membership set may misplace; 0 = no set"),
     "membership_probes": count(0, note="stepper rollouts the membership set is also checked on; 0 = frames only"),
@@ -102,7 +104,7 @@ LEARN: dict[str, Rule] = {
 FLAGS: dict[str, str] = {
     "latent_size": "--latent", "compressor_width": "--width", "decompressor_width": "--width",
     "stepper_width": "--width", "projector_width": "--projector-width", "projector_layers": "--projector-layers",
-    "codebook_size": "--codebook", "membership_error": "--membership-error",
+    "codebook_size": "--codebook", "jump_landing": "--jump-landing", "membership_error": "--membership-error",
     "membership_probes": "--membership-probes", "budget_s": "--budget-s", "iterations": "--iterations",
     "stepper_window": "--stepper-window", "stepper_window_from": "--stepper-window-from",
     "stepper_pose_weight": "--stepper-pose-weight", "stepper_skate_weight": "--stepper-skate-weight",

@@ -82,6 +82,7 @@ class LearnSettings:
     projector_width: int = 256
     projector_layers: int = 4
     codebook_size: int = 512  # frames per subset kept as the projector's snapping targets (0: none)
+    jump_landing: str = "codebook"  # the model's jumps land on: "codebook" (snapped) or "projector" (its own answer where it stays in the subset)
     membership_error: float = 0.002  # share of its checked points (frames and probe states) the membership set may misplace (0: no set)
     membership_probes: int = 1024  # stepper rollouts the membership set is also checked on (0: frames only)
     membership_probe_frames: int = 24  # states per probe rollout (24: the 0.4 s a learned search steps ahead, at 60 Hz)
@@ -520,6 +521,7 @@ def train_model(db: Any, playback: Any, settings: LearnSettings = LearnSettings(
         projector_np = init.projector
 
     header = _header(db, y_np.shape[1], latent, subsets)
+    header["jump_landing"] = settings.jump_landing  # (engine.runtime.learned_source reads it)
     header["layers_compressor"] = compressor_np.shapes
     header["training"] = {"seed": settings.seed, "stages": {r.name: {"iterations": r.iterations,
                           "seconds": round(r.seconds, 2), "loss": r.loss, "curve": r.curve} for r in reports}}

@@ -170,6 +170,9 @@ class LearnedSource(_SharedTables):
         # where the nearest codebook frame left it gave no better compliance, more jumps and skate.
         book = model.arrays.get("codebook_states")
         self._book = None
+        # header "jump_landing" = "projector": a jump keeps the projector's own answer where its rollout stays in
+        # the subset as long as a snapped one must (_stays), else snaps as above (docs/learned.md, tenth pass)
+        self._land_projected = model.header.get("jump_landing", "codebook") == "projector"
         if book is not None and len(book):
             d = model.num_features
             bx = book[:, :d] * model.arrays["x_scale"]
@@ -348,7 +351,8 @@ class LearnedSource(_SharedTables):
             slot = self._subset[key] = subset_index(self.model, key)
         q = np.asarray(request.query, dtype=np.float32)
         xp, zp = self._project(q, slot)
-        if self._book is not None:  # onto the subset's nearest codebook state that stays in it (_jump_book)
+        if self._book is not None and not (self._land_projected and self._stays(xp, zp, slot, request.settings, character)):
+            # onto the subset's nearest codebook state that stays in it (_jump_book)
             sx, sz, snorms = self._jump_book(slot, self._stay_frames(request.settings, character))
             snap = int(np.argmin(snorms - 2.0 * (sx @ xp)))
             xp, zp = sx[snap].astype(np.float32), sz[snap]
@@ -422,6 +426,15 @@ class LearnedSource(_SharedTables):
             book = self._slot_books[slot] = (bx[inside], bz[inside], norms[inside],
                                              self.model.arrays["codebook_states"][inside])
         return book
+
+    def _stays(self, xp: F32, zp: F32, slot: int, settings: Any, character: Any) -> bool:
+        """Whether the projector's own answer may be a jump's landing: its rollout stays in the subset (as
+        `_inside` cuts it) for the frames `_jump_book` asks of a codebook state."""
+        if self._members is None or not self.model.subsets[slot]:
+            return True
+        frames = self._stay_frames(settings, character)
+        xs, _ = rollout(self.model, xp, zp, frames)
+        return self._inside(np.ascontiguousarray(xs, dtype=np.float32), slot, keep=1) >= frames
 
     def _stay_frames(self, settings: Any, character: Any) -> int:
         """How many frames a jump target's rollout must stay in the subset: the search's range-end margin

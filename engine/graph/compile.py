@@ -24,7 +24,7 @@ ROOT = -1
 
 _SETTING_FIELDS = ("continuing_pose_bias", "selection_threshold", "jump_threshold_s", "reselect_history_s",
                    "range_end_margin_s", "jump_margin", "min_segment_s", "hold_direction_deg",
-                   "hold_winner_deg", "hold_tracking_m", "hold_heading_deg")
+                   "hold_winner_deg", "hold_tracking_m", "hold_heading_deg", "truncated_future_cost")
 
 
 @dataclass(frozen=True)

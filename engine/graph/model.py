@@ -171,10 +171,14 @@ class SearchOverrides(_Model):
                                           "this close (m) to the prediction (0: off).")
     hold_heading_deg: float | None = Field(None, ge=0.0, le=180.0,
                                            description="With hold_tracking_m: the largest facing difference (deg).")
+    truncated_future_cost: float | None = Field(None, ge=0.0, le=100.0,
+                                                description="A frame whose clip ends before its furthest future "
+                                                "trajectory sample costs 1 + this x the share of that window past "
+                                                "the end times its cost (0: off).")
 
     @field_validator("continuing_pose_bias", "selection_threshold", "jump_threshold_s", "reselect_history_s",
                      "range_end_margin_s", "jump_margin", "min_segment_s", "hold_direction_deg", "hold_winner_deg",
-                     "hold_tracking_m", "hold_heading_deg")
+                     "hold_tracking_m", "hold_heading_deg", "truncated_future_cost")
     @classmethod
     def _finite_fields(cls, value: float | None) -> float | None:
         return None if value is None else _finite(value)

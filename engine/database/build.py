@@ -18,7 +18,7 @@ from engine.core.errors import DatabaseError, SkeletonError
 from engine.database import autotag
 from engine.database.features import feature_layout, raw_features
 from engine.database.manifest import Manifest, load_manifest, manifest_hash
-from engine.database.model import FeatureLayout, MotionDatabase
+from engine.database.model import FeatureLayout, MotionDatabase, end_ramp, future_horizon
 from engine.database.normalise import normalisation
 from engine.database.sources import Source, load_source, prepare, resolve
 from engine.database.tags import pack_tag_bits, span_mask, swap_sides
@@ -267,23 +267,12 @@ def _span_masks(manifest: Manifest, pieces: list[Piece], ranges: np.ndarray, tot
     return tags, excluded, block, bias
 
 
-def _future_horizon(manifest: Manifest) -> float:
-    """Seconds to the furthest future trajectory sample of the schema (0 without one)."""
-    return max([t for spec in manifest.features if spec.kind.startswith("trajectory_") for t in spec.times or ()]
-               + [0.0])
-
-
 def end_bias(ranges: np.ndarray, fps: float, horizon: float, value: float) -> np.ndarray:
-    """(F,) the manifest's `trajectory_end_bias`: per range, 0 until its frames' furthest future sample
-    (`horizon` s ahead) passes the range's last frame, then rising linearly to `value` at that frame."""
-    total = int(ranges[-1, 1]) if len(ranges) else 0
-    bias = np.zeros(total, dtype=np.float64)
+    """(F,) the manifest's `trajectory_end_bias`: `value` times the range-end ramp (`end_ramp`) of frames whose
+    furthest future sample (`horizon` s ahead) passes their range's last frame."""
     if value <= 0.0 or horizon <= 0.0:
-        return bias
-    for start, stop in ranges:
-        left = (int(stop) - 1 - np.arange(int(start), int(stop))) / fps  # seconds to the range's last frame
-        bias[start:stop] = value * np.clip(1.0 - left / horizon, 0.0, 1.0)
-    return bias
+        return np.zeros(int(ranges[-1, 1]) if len(ranges) else 0, dtype=np.float64)
+    return value * end_ramp(ranges, fps, horizon)
 
 
 def _std_floors(manifest: Manifest, layout: FeatureLayout) -> dict[str, float]:
@@ -369,7 +358,7 @@ def assemble(manifest: Manifest, rig: RigInfo, pieces: list[Piece], digests: dic
     features = ((raw - mean.astype(np.float64)) / scale.astype(np.float64)).astype(np.float32)
 
     masks, excluded, block, bias = _span_masks(manifest, pieces, ranges, total)
-    bias += end_bias(ranges, fps, _future_horizon(manifest), manifest.trajectory_end_bias)
+    bias += end_bias(ranges, fps, future_horizon(rig.layout), manifest.trajectory_end_bias)
     if excluded.all():
         raise manifest.error("every frame of the database is excluded, so there is nothing to search or play",
                              ("clips",), hint="remove `exclude:` from at least one clip (or part of one)", code="D210")
@@ -393,6 +382,8 @@ def assemble(manifest: Manifest, rig: RigInfo, pieces: list[Piece], digests: dic
         "roles": dict(rig.roles),
         "leg_length": rig.leg_length,
         "num_sources": len(digests),
+        # What search's `truncated_future_cost` reads: only clamp builds hold the samples past a clip's end.
+        "trajectory_past_end": manifest.trajectory_past_end,
     }
 
     def f32(a: np.ndarray) -> np.ndarray:

@@ -68,6 +68,25 @@ class FeatureLayout:
         return tuple(c.name for c in self.channels)
 
 
+def future_horizon(layout: FeatureLayout) -> float:
+    """Seconds to the layout's furthest future trajectory sample (0 without one)."""
+    return max([float(t) for c in layout.channels if c.kind.startswith("trajectory_") for t in c.times] + [0.0])
+
+
+def end_ramp(ranges: npt.ArrayLike, fps: float, horizon: float) -> npt.NDArray[np.float64]:
+    """(F,) per range: 0 until a frame's furthest future sample (`horizon` s ahead) passes the range's last
+    frame, then rising linearly to 1 at that frame (0 everywhere when `horizon` is 0)."""
+    ranges = np.asarray(ranges, dtype=np.int64).reshape(-1, 2)
+    total = int(ranges[-1, 1]) if len(ranges) else 0
+    ramp = np.zeros(total, dtype=np.float64)
+    if horizon <= 0.0:
+        return ramp
+    for start, stop in ranges:
+        left = (int(stop) - 1 - np.arange(int(start), int(stop))) / fps  # seconds to the range's last frame
+        ramp[start:stop] = np.clip(1.0 - left / horizon, 0.0, 1.0)
+    return ramp
+
+
 @dataclass(frozen=True, eq=False)
 class Clusters:
     """K-means clusters of one subset's frames, with ball bounds in the full feature space.

@@ -21,7 +21,7 @@ import numpy as np
 import numpy.typing as npt
 
 from engine.core.errors import SearchError, StatematchError
-from engine.database.model import MotionDatabase, Subset
+from engine.database.model import MotionDatabase, Subset, end_ramp, future_horizon
 from engine.search.settings import SearchSettings
 
 REASONS = ("outside_subset", "excluded", "block_transition_in", "range_end", "jump_threshold", "reselect_history")
@@ -303,22 +303,14 @@ def favour_multipliers(db: MotionDatabase, settings: SearchSettings) -> npt.NDAr
     return m
 
 
-def future_horizon(db: MotionDatabase) -> float:
-    """Seconds to the layout's furthest future trajectory sample (0 without one)."""
-    times = [t for c in db.feature_layout.channels if c.kind.startswith("trajectory_") for t in c.times or ()]
-    return max([float(t) for t in times] + [0.0])
-
-
 def truncated_share(db: MotionDatabase) -> npt.NDArray[np.float64]:
     """(F,) share of each frame's future window (0 to the furthest future trajectory sample) that lies past its
-    clip's last frame, where the builder holds the trajectory samples at that frame: 0 for a frame a horizon or
-    more from its end, rising linearly to 1 at the last frame (0 everywhere without future samples)."""
-    horizon = future_horizon(db)
-    if horizon <= 0.0:
+    clip's last frame, where a clamp build holds the trajectory samples at that frame: 0 for a frame a horizon or
+    more from its end, rising linearly to 1 at the last frame (0 everywhere without future samples, and for a
+    database built with `trajectory_past_end: extrapolate`, whose samples past the end do not stop)."""
+    if db.header.get("trajectory_past_end") == "extrapolate":
         return np.zeros(db.num_frames, dtype=np.float64)
-    info = frame_info(db)
-    left = (info.range_stop - 1 - np.arange(db.num_frames)) / db.fps
-    return np.clip(1.0 - left / horizon, 0.0, 1.0)
+    return end_ramp(db.ranges, db.fps, future_horizon(db.feature_layout))
 
 
 def cost_bias_vector(db: MotionDatabase) -> npt.NDArray[np.float64]:

@@ -97,10 +97,12 @@ class SearchSettings(BaseModel):
         0.0,
         ge=0.0,
         le=100.0,
-        description="A frame whose clip ends before its furthest future trajectory sample (the builder holds the "
+        description="A frame whose clip ends before its furthest future trajectory sample (a clamp build holds the "
         "samples past the end at the last frame, so the clip looks like it stops) has its cost multiplied by 1 + this "
         "x the share of that future window past the end: relative to the cost, so a clip end that matches well (a real "
-        "stop) barely moves while one that matches a slow command only through its clamped stop loses (0: off).",
+        "stop) barely moves while one that matches a slow command only through its clamped stop loses (0: off). "
+        "No effect on a store built with `trajectory_past_end: extrapolate` (stores from before the header recorded "
+        "the mode count as clamp builds).",
     )
     favour_tags: dict[str, float] = Field(
         default_factory=dict,

@@ -124,3 +124,19 @@ def test_the_setting_is_range_checked_and_part_of_the_key() -> None:
             SearchSettings(truncated_future_cost=bad)
     assert SearchSettings(truncated_future_cost=1.0).key() != SearchSettings().key()
     assert hash(SearchSettings(truncated_future_cost=1.0)) == hash(SearchSettings(truncated_future_cost=1.0))
+
+
+def test_only_clamp_builds_are_marked() -> None:
+    """The store's header records `trajectory_past_end`; an extrapolated build's samples past the end do not stop,
+    so nothing is marked there, while the same clips built with the default clamp are."""
+    from engine.database.build import build_database
+    from engine.database.manifest import manifest_from_text
+
+    text = "name: ends\nfps: 30\nclips:\n  - generated: walk_forward\n"
+    clamp = build_database(manifest_from_text(text, "ends.yaml"))
+    extrapolated = build_database(manifest_from_text(text + "trajectory_past_end: extrapolate\n", "ends.yaml"))
+    assert clamp.header["trajectory_past_end"] == "clamp"
+    assert extrapolated.header["trajectory_past_end"] == "extrapolate"
+    assert truncated_share(clamp)[-1] == 1.0
+    assert np.all(truncated_share(extrapolated) == 0.0)
+    assert np.all(favour_multipliers(extrapolated, SearchSettings(truncated_future_cost=2.0)) == 1.0)

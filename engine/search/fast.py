@@ -40,7 +40,16 @@ from engine.search.candidates import (
 )
 from engine.search.cost import channel_costs
 from engine.search.request import SearchRequest
-from engine.search.result import CONTINUE, JUMP, NO_CANDIDATE, PENDING, PENDING_INDEX, SearchResult, make_result
+from engine.search.result import (
+    _NEW,
+    CONTINUE,
+    JUMP,
+    NO_CANDIDATE,
+    PENDING,
+    PENDING_INDEX,
+    SearchResult,
+    make_result,
+)
 
 # Backends with a compiled single-request path.
 FAST_BACKENDS = ("bvh",)
@@ -239,11 +248,11 @@ def search_fast_groups(plans: list[Plan], groups: tuple[npt.NDArray[np.int64], n
         i = next(i for i, q in enumerate(queries) if q.shape[0] != dims)
         raise SearchError(f"request {i}: query has {queries[i].shape[0]} values; this database's feature vectors have "
                           f"{dims}", hint="build the query with the database's feature layout (db.normalize(raw))")
-    # Their bytes joined are the (n, D) array (a third of `np.concatenate`'s time: no per-array dtype and shape
-    # handling); a query of another dtype (only a request changed behind `SearchRequest`'s back) goes by value.
-    joined = bytearray().join(queries)
-    if len(joined) == 4 * n * dims:
-        q32 = np.frombuffer(joined, dtype=np.float32).reshape(n, dims)
+    # When every query is C-contiguous float32 (what `SearchRequest` makes), their bytes joined are the (n, D) array
+    # (a third of `np.concatenate`'s time: no per-array dtype and shape handling); any other query (only a request
+    # changed behind `SearchRequest`'s back) sends the whole batch by value through `np.concatenate`.
+    if set(map(_DTYPE, queries)) == _F32_ONLY and all(map(_C_CONTIGUOUS, queries)):
+        q32 = np.frombuffer(bytearray().join(queries), dtype=np.float32).reshape(n, dims)
     else:
         q32 = np.concatenate(queries).astype(np.float32).reshape(n, dims)
     given = list(map(_CURRENT, requests))
@@ -319,11 +328,12 @@ def search_fast_groups(plans: list[Plan], groups: tuple[npt.NDArray[np.int64], n
 _QUERY = attrgetter("query")
 _CURRENT = attrgetter("current_frame")
 _HISTORY = attrgetter("history")
+_DTYPE = attrgetter("dtype")
+_C_CONTIGUOUS = attrgetter("flags.c_contiguous")
+_F32_ONLY = {np.dtype(np.float32)}
 # The compiled batch kernel, imported on first use.
 _ROWS_KERNEL: list[Any] = [None]
 
-
-_NEW = object.__new__
 
 
 class _BatchExplain:
@@ -338,16 +348,20 @@ class _BatchExplain:
         self.plans, self.group, self.ints, self.floats, self.chans, self.q32 = plans, group, ints, floats, chans, q32
         self.backend = backend
 
+    def _plan(self, i: int) -> Plan:
+        """Row `i`'s own plan (its group's database)."""
+        return self.plans[0 if self.group is None else int(self.group[i])]
+
     def scalars(self, i: int) -> dict[str, Any]:
         _, _, left, evaluated, ri = self.ints[i, :5].tolist()
-        return {"considered": self.plans[0].frames, "candidates": left, "evaluated": evaluated, "range_index": ri,
+        return {"considered": self._plan(i).frames, "candidates": left, "evaluated": evaluated, "range_index": ri,
                 "time": self.floats[i, 2].item(), "backend": self.backend}
 
     def explain(self, i: int) -> dict[str, Any]:
         """Every field a result leaves pending: the dict fields and the diagnostic scalars, in one read."""
         frame, _, left, evaluated, ri, status, jump, n_hist = self.ints[i].tolist()
         time, favour, cb = self.floats[i, 2:].tolist()
-        p = self.plans[0 if self.group is None else int(self.group[i])]
+        p = self._plan(i)
         per_channel, bias, discarded = _dict_fields(p, self.q32[i], frame, status, jump, n_hist, favour, cb,
                                                     self.chans[i])
         return {"channel_costs": per_channel, "bias": bias, "discarded": discarded, "considered": p.frames,

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, fields
 from typing import Any
 
@@ -141,9 +140,10 @@ def _fill(r: SearchResult, name: str | None = None) -> None:
     if pending is None:
         return
     index = d[PENDING_INDEX]
-    if name in _DEFERRED_SCALARS:  # (the scalars are missing, else this read would not have come here)
+    scalars = getattr(pending, "scalars", None)  # (a source that holds every scalar has none: fill all below)
+    if name in _DEFERRED_SCALARS and scalars is not None:  # (the scalars are missing, else no read comes here)
         # A new dict swapped in whole (a reader never sees it half-built); the dict fields stay pending.
-        object.__setattr__(r, "__dict__", {**d, **pending.scalars(index)})
+        object.__setattr__(r, "__dict__", {**d, **scalars(index)})
         return
     values = pending.explain(index)  # (the dict fields, and the deferred scalars where the source defers them)
     # One new dict, in the field order an eager record has, swapped in whole.

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from search_oracle import random_database
@@ -17,6 +19,11 @@ pytestmark = pytest.mark.skipif(not numba_available(), reason="the compiled path
 def _fields(r):
     return (r.frame, r.status, r.kept_current, r.cost, r.channel_costs, r.bias, r.continuing_cost, r.considered,
             r.candidates, r.discarded, r.range_index, r.time if r.frame >= 0 else None)
+
+
+def _same(a, b) -> bool:
+    """Equal, or both NaN (a no-candidate result's time)."""
+    return a == b or (isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b))
 
 
 def _requests(db, count, seed, tags=(None, "t0", "t1 | t2")):
@@ -197,10 +204,7 @@ def test_batch_results_hold_the_decision_fields_and_fill_the_rest_in_two_steps()
         assert set(DECISION_FIELDS) <= set(vars(got)) and PENDING in vars(got)
         assert not set(DEFERRED_SCALARS) & set(vars(got))  # nothing else read yet: nothing else made
         first = DEFERRED_SCALARS[k % len(DEFERRED_SCALARS)]
-        if want.frame >= 0:
-            assert getattr(got, first) == getattr(want, first)
-        else:
-            getattr(got, first)
+        assert _same(getattr(got, first), getattr(want, first)), (k, first)
         assert set(DEFERRED_SCALARS) <= set(vars(got)) and "channel_costs" not in vars(got)  # the dicts still wait
         assert got.bias == want.bias and got == want and list(vars(got)) == names
         assert _fields(got) == _fields(want)
@@ -234,3 +238,53 @@ def test_no_requests_give_no_results() -> None:
     assert fast.search_fast_batch(p, [], "bvh") == []
     assert fast.search_fast_groups([p], None, [], "bvh") == []
     assert search_batch(db, [], "bvh", kernel="numba") == []
+
+
+def test_a_first_scalar_read_takes_considered_from_the_rows_own_plan() -> None:
+    """The scalars-only fill reads `considered` from the row's group's plan, as the full fill (`explain`) does,
+    not from the batch's first plan (one `search_batch` shares one database today, so only plans of different
+    sizes show it)."""
+    from types import SimpleNamespace
+
+    plans = [SimpleNamespace(frames=100), SimpleNamespace(frames=40)]
+    ints = np.zeros((3, 8), dtype=np.int64)
+    floats = np.zeros((3, 5), dtype=np.float64)
+    source = fast._BatchExplain(plans, np.array([0, 1, 1]), ints, floats, None, None, "bvh")
+    assert [source.scalars(i)["considered"] for i in range(3)] == [100, 40, 40]
+    assert fast._BatchExplain(plans, None, ints, floats, None, None, "bvh").scalars(2)["considered"] == 100
+
+
+def test_queries_of_another_dtype_or_layout_go_by_value() -> None:
+    """A query swapped behind `SearchRequest`'s back (float64, or a strided float32 view) is packed by value, so the
+    batch still answers like single searches."""
+    db = random_database(5, 800, 6, grid=False)
+    requests = _requests(db, 12, 3)
+    singles = [_fields(search(db, r, "bvh", kernel="numba")) for r in requests]
+    for k, convert in enumerate((lambda q: q.astype(np.float64), lambda q: np.repeat(q, 2)[::2])):
+        changed = list(requests)
+        odd = changed[k + 1].query
+        object.__setattr__(changed[k + 1], "query", convert(odd))
+        assert changed[k + 1].query.dtype != np.float32 or not changed[k + 1].query.flags.c_contiguous
+        assert [_fields(r) for r in search_batch(db, changed, "bvh", kernel="numba")] == singles
+        object.__setattr__(changed[k + 1], "query", odd)
+
+
+def test_a_pending_source_without_scalars_fills_everything_on_a_scalar_read() -> None:
+    """A source whose records hold every scalar needs no `scalars` method; a scalar read it leaves pending after all
+    falls back to the full fill from `explain`."""
+    from engine.search.result import PENDING, PENDING_INDEX, SearchResult
+
+    db = random_database(5, 400, 6, grid=False)
+    want = search(db, _requests(db, 1, 2)[0], "bvh", kernel="numba")
+
+    class Source:
+        def explain(self, index):
+            assert index == 7
+            return {name: getattr(want, name) for name in vars(want)}
+
+    record = object.__new__(SearchResult)
+    kept = {"frame": want.frame, "status": want.status, "kept_current": want.kept_current, "cost": want.cost,
+            "continuing_cost": want.continuing_cost}
+    object.__setattr__(record, "__dict__", {**kept, PENDING: Source(), PENDING_INDEX: 7})
+    assert record.considered == want.considered
+    assert PENDING not in vars(record) and record == want

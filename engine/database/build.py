@@ -296,7 +296,8 @@ def _relative_std_floors(manifest: Manifest, layout: FeatureLayout) -> dict[str,
             raise manifest.error(
                 f"min_std_group {spec.min_std_group!r} names no normalisation group of this schema",
                 ("features", i, "min_std_group"),
-                hint=f"name one of: {', '.join(sorted(groups))} (a channel's name, or its `group:`)")
+                hint=f"name one of: {', '.join(sorted(groups))} (the group name: a channel's `group:`, "
+                "or its name when it has none)")
         if spec.min_std_group == channel.group:
             raise manifest.error(
                 "min_std_group names the channel's own group, so the floor would scale with the spread it floors",

@@ -21,6 +21,7 @@ from pydantic import (
     PlainValidator,
     PrivateAttr,
     ValidationError,
+    ValidationInfo,
     WithJsonSchema,
     field_validator,
     model_validator,
@@ -399,11 +400,21 @@ class FeatureSpec(_Model):
     )
     min_std_group: str = Field(
         default="trajectory_position", min_length=1,
-        description="The normalisation group `min_std_ratio` is relative to (a channel's name, or its `group:`).",
+        description="The normalisation group `min_std_ratio` is relative to (the group name: a channel's `group:`, "
+        "or its name when it has none); set only with `min_std_ratio`.",
     )
     name: str | None = Field(
         default=None, description="Channel name (default: bone_position -> '<bone>_position', trajectory kinds -> kind)."
     )
+
+    @field_validator("min_std_group")
+    @classmethod
+    def _group_needs_ratio(cls, v: str, info: ValidationInfo) -> str:
+        if v != "trajectory_position" and info.data.get("min_std_ratio", 1.0) <= 0.0:
+            raise ValueError(f"min_std_group has no effect without min_std_ratio (min_std_group: {v!r}, "
+                             "min_std_ratio: 0)\nhint: set min_std_ratio (e.g. 0.8) for the floor, or remove "
+                             "min_std_group")
+        return v
 
     @model_validator(mode="after")
     def _fields_for_kind(self) -> "FeatureSpec":

@@ -79,14 +79,58 @@ def test_a_relative_floor_scales_with_the_reference_and_not_with_units_elsewhere
         normalisation(raw, layout, relative_min_std={"d": ("q", 0.8)})
 
 
-@pytest.mark.parametrize(("extra", "match"), [
-    (", min_std_ratio: -0.5", "min_std_ratio"),
-    (", min_std_ratio: 0.8, min_std_group: feet", "min_std_group 'feet' names no normalisation group"),
-    (", min_std_ratio: 0.8, min_std_group: trajectory_direction", "the channel's own group"),
+TWO_REFERENCES = """\
+name: relative-floors
+fps: 30
+clips:
+  - generated: walk_forward
+features:
+  - {kind: bone_velocity, bone: hips, group: g, min_std_ratio: 0.5, min_std_group: trajectory_position}
+  - {kind: trajectory_position, times: [0.333, 0.667, 1.0]}
+  - {kind: bone_position, bone: left_foot}
+  - {kind: trajectory_direction, times: [0.333, 0.667, 1.0], group: g, min_std_ratio: 0.8, min_std_group: left_foot_position}
+"""
+
+
+def _mark(text: str, where: tuple) -> tuple:
+    """(line, col) of the value at key path `where` in the manifest text."""
+    mark = manifest_from_text(text, "relative-floors.yaml")._doc.nearest_mark(where)
+    return mark.line, mark.col
+
+
+@pytest.mark.parametrize(("text", "index", "match"), [
+    (_manifest(", min_std_ratio: 0.8, min_std_group: feet"), 2, "min_std_group 'feet' names no normalisation group"),
+    (_manifest(", min_std_ratio: 0.8, min_std_group: trajectory_direction"), 2, "the channel's own group"),
+    (TWO_REFERENCES, 3, "the channels of group 'g' name two references"),
 ])
-def test_bad_relative_floors_are_located_errors(extra, match):
-    with pytest.raises(DatabaseError, match=match):
-        _build(extra)
+def test_bad_relative_floors_are_errors_at_the_min_std_group(text, index, match):
+    with pytest.raises(DatabaseError, match=match) as info:
+        build_database(manifest_from_text(text, "relative-floors.yaml"))
+    where = ("features", index, "min_std_group")
+    assert (info.value.line, info.value.col) == _mark(text, where)
+    assert (info.value.line, info.value.col) != _mark(text, ("features", index))  # the field, not its entry
+    assert info.value.hint
+
+
+def test_a_negative_ratio_is_an_error():
+    with pytest.raises(DatabaseError, match="min_std_ratio"):
+        _build(", min_std_ratio: -0.5")
+
+
+def test_an_unknown_reference_names_the_group_names():
+    with pytest.raises(DatabaseError) as info:
+        _build(", min_std_ratio: 0.8, min_std_group: feet")
+    assert "trajectory_position" in info.value.hint and "its name when it has none" in info.value.hint
+
+
+def test_a_reference_without_a_ratio_is_an_error_at_the_field():
+    """min_std_group alone does nothing yet would change the manifest hash: refused, at the field."""
+    text = _manifest(", min_std_group: hips_velocity")
+    with pytest.raises(DatabaseError, match="min_std_group has no effect without min_std_ratio") as info:
+        manifest_from_text(text, "relative-floors.yaml")
+    assert "min_std_ratio" in (info.value.hint or str(info.value))
+    line = text.splitlines()[info.value.line - 1]
+    assert line[info.value.col - 1:].startswith("hips_velocity"), (line, info.value.col)
 
 
 def test_unset_the_relative_floor_leaves_the_manifest_hash_as_before_the_field():

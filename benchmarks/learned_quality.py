@@ -26,6 +26,8 @@ from typing import Any
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from engine.learned.model import JUMP_LANDINGS  # noqa: E402  (after the path insert)
+
 SHOWN = ("foot_skate_cm_s", "acc_p99_ratio", "tracking_error_m", "heading_response_s", "speed_response_s",
          "tag_compliance", "jumps_per_s")
 DEFAULT_SCENARIOS = ("turns_90", "walk_run_changes", "circle")
@@ -45,7 +47,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--play-on-limit-s", type=float, default=None,
                         help="learned MM re-projects after this many seconds without a jump (0: never; default "
                              "CharacterSettings.learned_play_on_limit_s, 1.5)")
-    parser.add_argument("--jump-landing", choices=("codebook", "projector"), default=None,
+    parser.add_argument("--jump-landing", choices=JUMP_LANDINGS, default=None,
                         help="run learned MM with this landing rule instead of the model header's (LearnedModel."
                              "landing_on_projector; statematch learn --jump-landing)")
     parser.add_argument("--jumps", action="store_true",
@@ -64,7 +66,7 @@ def main(argv: list[str] | None = None) -> int:
     db = load_database(args.database)
     model = load_model(args.model)
     if args.jump_landing is not None:
-        model = model.landing_on_projector(args.jump_landing == "projector")
+        model = model.landing_on_projector(args.jump_landing == JUMP_LANDINGS[1])
     settings = character_settings(db)
     if args.play_on_limit_s is not None:  # (every character below, the graph's too, runs with these settings)
         settings = replace(settings, learned_play_on_limit_s=args.play_on_limit_s)

@@ -212,6 +212,7 @@ def load_model(path: str | Path) -> LearnedModel:
     if header.get("format_version") != FORMAT_VERSION:
         raise ModelError(f"{path} has model format version {header.get('format_version')}; this statematch "
                          f"reads version {FORMAT_VERSION}", path=str(path), hint="retrain it with `statematch learn`")
+    _check_jump_landing(header, path)
     nets = {}
     try:
         for name in NETWORKS:
@@ -233,6 +234,15 @@ def load_model(path: str | Path) -> LearnedModel:
                              path=str(path), hint=hint)
     return LearnedModel(header, nets["decompressor"], nets["stepper"], nets["projector"],
                         {k: v.astype(_stored_dtype(v)) for k, v in arrays.items()})
+
+
+def _check_jump_landing(header: dict[str, Any], path: Path) -> None:
+    """ModelError unless the header's "jump_landing" is one of JUMP_LANDINGS (absent reads as the codebook)."""
+    landing = header.get("jump_landing", JUMP_LANDINGS[0])
+    if landing not in JUMP_LANDINGS:
+        raise ModelError(f"{path}: header jump_landing is {landing!r}; allowed: {', '.join(JUMP_LANDINGS)}",
+                         path=str(path), hint=f"retrain with --jump-landing {'|'.join(JUMP_LANDINGS)}, "
+                              "or call LearnedModel.landing_on_projector()")
 
 
 def check_database(model: LearnedModel, db: Any, where: str = "the learned model") -> None:

@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from engine.core.settings_check import Rule, choice, custom, number
+from engine.learned.model import JUMP_LANDINGS
 
 # A copy of engine.learned.train.STAGES: train builds a LearnSettings while it is imported, and that reads this
 # module, so it cannot import train; tests/learned/test_learned_settings.py keeps the copies equal.
@@ -71,7 +72,7 @@ LEARN: dict[str, Rule] = {
     "projector_width": count(1, note="hidden width of the projector"),
     "projector_layers": count(1, note="hidden layers of the projector"),
     "codebook_size": count(0, note="frames per subset jumps snap onto; 0 = none (and no membership set)"),
-    "jump_landing": choice("codebook", "projector",
+    "jump_landing": choice(*JUMP_LANDINGS,
                            note="what jumps land on: the subset codebook's nearest state, or the projector's own answer where its rollout stays in the subset"),
     # a share of misplaced points: 1 would accept a set that places nothing right
     "membership_error": number(0.0, 1.0, hi_open=True, note="share of checked points the membership set may misplace; 0 = no set"),

@@ -43,7 +43,7 @@ from engine.learned.inference import decode_each, decode_rows, poses_from_rows, 
 from engine.learned.kernels import (buffer_arrays, cell_radii, first_outside_run, leg_chains, leg_heights,
                                     project_row)
 from engine.learned.membership import RUNTIME_PROBE
-from engine.learned.model import LearnedModel, ModelError, check_database
+from engine.learned.model import JUMP_LANDINGS, LearnedModel, ModelError, check_database
 from engine.learned.nearest import cached_nearest_index
 from engine.motion.skeleton import Skeleton
 from engine.runtime.player import PLAYBACK_CACHE_KEY, PlaybackData
@@ -172,7 +172,7 @@ class LearnedSource(_SharedTables):
         self._book = None
         # header "jump_landing" = "projector": a jump keeps the projector's own answer where its rollout stays in
         # the subset as long as a snapped one must (_stays), else snaps as above (docs/learned.md, tenth pass)
-        self._land_projected = model.header.get("jump_landing", "codebook") == "projector"
+        self._land_projected = model.header.get("jump_landing", JUMP_LANDINGS[0]) == JUMP_LANDINGS[1]
         if book is not None and len(book):
             d = model.num_features
             bx = book[:, :d] * model.arrays["x_scale"]

@@ -11,7 +11,7 @@ import pytest
 
 from engine.learned import ModelError, load_model
 from engine.learned.inference import columns_from_rotations, decompress, rotations_from_columns
-from engine.learned.model import NETWORKS
+from engine.learned.model import JUMP_LANDINGS, NETWORKS
 
 
 def test_round_trip_keeps_every_array_and_the_header(random_model, random_path):
@@ -59,6 +59,35 @@ def test_a_membership_set_without_its_code_scale_is_a_clear_error(tiny_path, tmp
     np.savez(cut, **arrays)
     with pytest.raises(ModelError, match="lacks membership_scale"):
         load_model(cut)
+
+
+def _with_header(tiny_path, tmp_path, change):
+    """A copy of the tiny model whose header is `change(header)`."""
+    with np.load(tiny_path) as data:
+        arrays = {k: data[k] for k in data.files}
+    header = change(json.loads(arrays["header"].tobytes().decode("utf-8")))
+    arrays["header"] = np.frombuffer(json.dumps(header).encode("utf-8"), dtype=np.uint8)
+    out = tmp_path / "changed.npz"
+    np.savez(out, **arrays)
+    return out
+
+
+def test_a_header_with_an_unknown_jump_landing_is_refused(tiny_path, tmp_path):
+    """Any value but codebook or projector is an error naming the file, the value and the fix, not a codebook."""
+    bad = _with_header(tiny_path, tmp_path, lambda h: {**h, "jump_landing": "Projector"})
+    with pytest.raises(ModelError) as caught:
+        load_model(bad)
+    text = str(caught.value)
+    assert str(bad) in text and "'Projector'" in text and "allowed: codebook, projector" in text
+    assert "--jump-landing codebook|projector" in text and "landing_on_projector()" in text
+
+
+def test_a_header_without_jump_landing_still_reads_as_the_codebook(tiny_path, tmp_path):
+    old = _with_header(tiny_path, tmp_path, lambda h: {k: v for k, v in h.items() if k != "jump_landing"})
+    assert "jump_landing" not in load_model(old).header
+    for landing in JUMP_LANDINGS:
+        loaded = load_model(_with_header(tiny_path, tmp_path, lambda h: {**h, "jump_landing": landing}))
+        assert loaded.header["jump_landing"] == landing
 
 
 def test_a_network_refuses_rows_of_the_wrong_width_at_any_batch_size(tiny_path):

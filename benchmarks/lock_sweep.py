@@ -35,16 +35,28 @@ from engine.search.settings import SearchSettings  # noqa: E402
 
 def with_gait_speeds(intent: IntentSettings, forward: dict[str, float]) -> IntentSettings:
     """`intent` with the named gaits' forward speeds replaced (m/s), their side and back speeds scaled by the
-    same ratio; a gait faster than `sprint` raises sprint to it (the gaits stay in order)."""
+    same ratio; a new `run` faster than a `sprint` left unnamed raises sprint to it (all of run's speeds).
+    Speeds still out of order after that (walk <= run <= sprint, forward) raise SystemExit naming --gaits."""
     gaits = dict(intent.gaits)
     for name, speed in forward.items():
         if name not in gaits or not speed > 0.0:
             raise SystemExit(f"--gaits: {name!r} must be one of {sorted(gaits)} with a speed > 0 m/s (got {speed!r})")
         g = gaits[name]
         gaits[name] = GaitSpeeds(float(speed), g.side * speed / g.forward, g.back * speed / g.forward)
-    if "sprint" in gaits and "run" in gaits and gaits["sprint"].forward < gaits["run"].forward:
+    raised = "run" in forward and "sprint" in gaits and "sprint" not in forward
+    if raised and gaits["sprint"].forward < gaits["run"].forward:
         gaits["sprint"] = gaits["run"]
+    _check_gait_order(gaits)
     return replace(intent, gaits=gaits)
+
+
+def _check_gait_order(gaits: dict[str, GaitSpeeds]) -> None:
+    """SystemExit naming --gaits unless the forward speeds of walk, run and sprint (those present) rise."""
+    ordered = [(name, gaits[name].forward) for name in ("walk", "run", "sprint") if name in gaits]
+    for (slow, a), (fast, b) in zip(ordered, ordered[1:]):
+        if a > b:
+            raise SystemExit(f"--gaits: {slow} ({a:g} m/s) is faster than {fast} ({b:g} m/s); "
+                             "the forward speeds must keep walk <= run <= sprint")
 
 
 def lock_means(db: Any, paths: list[Path], foot_lock: FootLockSettings, gaits: dict[str, float] | None = None,

@@ -46,6 +46,17 @@ def proportional_means(db, paths: list[Path], thresholds: dict[str, float], enga
     return {k: float(np.mean([r[k] for r in rows if r[k] is not None])) for k in KEYS}
 
 
+def ratio_pair(text: str) -> tuple[float, float]:
+    """One --ratios pair "A,B" as (engage, release): both 0 (the shipped bounds) or both > 0."""
+    try:
+        engage, release = (float(x) for x in text.split(","))
+    except ValueError:
+        raise SystemExit(f"--ratios {text!r}: expected A,B (two numbers)") from None
+    if (engage, release) != (0.0, 0.0) and not (engage > 0.0 and release > 0.0):
+        raise SystemExit("--ratios A,B: both 0 (shipped) or both > 0")
+    return engage, release
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--database", required=True)
@@ -54,11 +65,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--ratios", nargs="+", default=["0,0", "0.7,0.85"],
                         help="A,B pairs: engage_decel and release_accel as fractions of the raw p99")
     args = parser.parse_args(argv)
+    pairs = [(pair, *ratio_pair(pair)) for pair in args.ratios]  # (checked before the database is read)
     db = load_database(args.database)
     thresholds = {name: row["threshold"] for name, row in json.loads(Path(args.causes).read_text()).items()}
     paths = scenario_paths(args.scenarios)
-    for pair in args.ratios:
-        engage, release = (float(x) for x in pair.split(","))
+    for pair, engage, release in pairs:
         m = proportional_means(db, paths, thresholds, engage, release)
         print(f"{pair}: skate ÷ raw {m['foot_skate_cm_s'] / m['raw_foot_skate_cm_s']:.3f}, skid p95 "
               f"{m['touchdown_skid_m_s']:.3f} (raw {m['raw_touchdown_skid_m_s']:.3f}), acc p99 ratio "

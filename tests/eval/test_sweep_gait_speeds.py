@@ -42,3 +42,15 @@ def test_no_change_leaves_the_settings_alone():
 def test_an_unknown_gait_or_a_speed_not_above_zero_is_refused_by_name(bad):
     with pytest.raises(SystemExit, match="--gaits"):
         _lock_sweep().with_gait_speeds(IntentSettings(gaits=GAITS), bad)
+
+
+@pytest.mark.parametrize("change, slow", [({"walk": 2.0}, "walk"), ({"sprint": 1.2}, "run"),
+                                          ({"walk": 3.5, "run": 3.2}, "walk")])
+def test_speeds_left_out_of_order_are_refused_naming_the_flag(change, slow):
+    with pytest.raises(SystemExit, match=f"--gaits: {slow} .* is faster than"):
+        _lock_sweep().with_gait_speeds(IntentSettings(gaits=GAITS), change)
+
+
+def test_speeds_that_stay_in_order_pass_the_check():
+    intent = _lock_sweep().with_gait_speeds(IntentSettings(gaits=GAITS), {"walk": 1.5, "sprint": 1.5})
+    assert [intent.gaits[n].forward for n in ("walk", "run", "sprint")] == pytest.approx([1.5, 1.5, 1.5])

@@ -11,7 +11,8 @@ response, tag compliance and jumps per second, with each learned figure's ratio 
 feature distance to the query for the projector's own answer, for the codebook state it snapped onto and
 for the nearest playable frame of the same subset in the whole database (what lookup's search could land on),
 as medians and the median ratio snapped / database; and the output-only skate split by the time since the
-last jump (0-0.2 / 0.2-0.5 / 0.5-1 / over 1 s: cm/s within each span, and each span's share of the mean).
+last jump (0-0.2 / 0.2-0.5 / 0.5-1 / over 1 s: the mean cm/s within each span, and the cm/s each span adds to
+the run's mean: those add up to it).
 """
 
 from __future__ import annotations
@@ -146,10 +147,10 @@ def _watch_jumps(db) -> tuple[list, Any]:
     def watched_jump_book(self, slot, frames):
         book = jump_book(self, slot, frames)
         seen = getattr(self, "_watched", None)
-        if seen is not None:  # the snap's own rule (LearnedSource.search): nearest to the projector's answer
+        if seen is not None:  # the runtime's own snap rule (learned_source.snap_index)
             q, xp = seen
             sx, _, norms = book
-            snapped = sx[int(np.argmin(norms - 2.0 * (sx @ xp)))]
+            snapped = sx[source.snap_index(sx, norms, xp)]
             self._landing = (float(((xp - q) ** 2).sum()), float(((snapped - q) ** 2).sum()))
         return book
 
@@ -180,7 +181,9 @@ def _watch_jumps(db) -> tuple[list, Any]:
 
 
 def _jump_figures(landings: list, record, db) -> dict:
-    """The medians of the jumps' landing distances and the skate by the time since the last jump."""
+    """The medians of the jumps' landing distances and the output-only skate by the time since the last jump:
+    per span, `mean_cm_s` (the skate's mean over that span's near-ground foot pairs) and `adds_cm_s` (what
+    that span adds to the whole run's mean skate, in cm/s: the spans' add up to it; not a share)."""
     import numpy as np
 
     from engine.eval import output_metrics as om
@@ -217,8 +220,8 @@ def _jump_figures(landings: list, record, db) -> dict:
             total[k] += weighted[inside].sum()
             count[k] += inside.sum()
     figures["skate_by_jump_age"] = {
-        span: (round(float(100 * total[k] / count[k]), 2) if count[k] else 0.0,
-               round(float(100 * total[k] / max(count.sum(), 1)), 2))
+        span: {"mean_cm_s": round(float(100 * total[k] / count[k]), 2) if count[k] else 0.0,
+               "adds_cm_s": round(float(100 * total[k] / max(count.sum(), 1)), 2)}
         for k, span in enumerate(("0-0.2s", "0.2-0.5s", "0.5-1s", ">1s"))}
     return figures
 

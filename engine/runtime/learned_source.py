@@ -124,6 +124,12 @@ class _SharedTables:
         self.__dict__.update(self._tables.values)
 
 
+
+def snap_index(book_x: Any, book_norms: Any, xp: F32) -> int:
+    """The jump book entry a jump snaps onto: the nearest to the projector's answer `xp` in feature space
+    (the argmin of |b|^2 - 2 b.xp, the squared distance less |xp|^2); `benchmarks/learned_quality.py` reads it too."""
+    return int(np.argmin(book_norms - 2.0 * (book_x @ xp)))
+
 class LearnedSource(_SharedTables):
     """Generates the buffer the character plays, from the learned model (see the module docstring).
 
@@ -354,7 +360,7 @@ class LearnedSource(_SharedTables):
         if self._book is not None and not (self._land_projected and self._stays(xp, zp, slot, request.settings, character)):
             # onto the subset's nearest codebook state that stays in it (_jump_book)
             sx, sz, snorms = self._jump_book(slot, self._stay_frames(request.settings, character))
-            snap = int(np.argmin(snorms - 2.0 * (sx @ xp)))
+            snap = snap_index(sx, snorms, xp)
             xp, zp = sx[snap].astype(np.float32), sz[snap]
         projected = float(((xp - q) ** 2).sum())
         settings = request.settings

@@ -42,6 +42,8 @@ def test_jump_report_splits_the_skate_and_reads_each_jump(tiny, demo_db):
     # the database's nearest frame is the best a landing can be among the subset's playable frames
     assert np.all(distances[:, 2] <= distances[:, 1] + 1e-4)
     assert figures["jump_landing"]["jumps"] == len(landings)
-    # the spans' shares add up to the run's own output-only skate (the same pairs, weights and resampling)
-    shares = sum(share for _, share in figures["skate_by_jump_age"].values())
+    # what the spans add (cm/s) sums to the run's own output-only skate (the same pairs, weights and resampling)
+    spans = figures["skate_by_jump_age"].values()
+    assert all(span["adds_cm_s"] <= span["mean_cm_s"] + 0.01 for span in spans)  # a span's part of the mean
+    shares = sum(span["adds_cm_s"] for span in spans)
     assert shares == pytest.approx(compute_metrics(record, demo_db)["foot_skate_cm_s"], abs=0.05)

@@ -9,50 +9,62 @@ import pytest
 from engine.runtime.character import Character
 from engine.search.policy import MatchPolicy
 
+STEPS_IN_SUBSET = 240  # 4 s of the walk subset: long enough for jumps of both kinds on the booked model
+
 
 def _landings(model, db, tags, steps=120):
-    """(the projector's answers at the jumps, the landed states) of a learned character."""
+    """Per jump (the projector's answer x, the landed state x, the answer's z, the settings its search used)
+    of a learned character."""
     c = Character(db, learned=model, policy=MatchPolicy(tags=tags))
     source = c._learned
-    project, answers, landed = source._project, [], []
+    project, search, answers, used, landed = source._project, source.search, [], [], []
 
     def spy(q, slot):
         xp, zp = project(q, slot)
         answers.append((xp.copy(), zp.copy()))
         return xp, zp
 
-    source._project = spy
+    def spy_search(character, request):
+        used.append(request.settings)
+        return search(character, request)
+
+    source._project, source.search = spy, spy_search
     for k in range(steps):
         out = c.update(1 / 60, {"stick": (0.3 * np.sin(k / 20), 1.0)})
         if out.jumped:
             start = int(c.db.ranges[int(c.range_index)][0])
-            landed.append((answers[-1][0], c._learned.x[start].copy(), answers[-1][1]))
+            landed.append((answers[-1][0], c._learned.x[start].copy(), answers[-1][1], used[-1]))
     return landed, c
 
 
 def test_codebook_landing_snaps_and_projector_landing_keeps_the_projectors_answer(booked, demo_db):
     snapped, _ = _landings(booked, demo_db, None)
-    assert snapped and all(not np.allclose(xp, x) for xp, x, _ in snapped)  # a codebook state, not the answer
+    assert snapped and all(not np.allclose(xp, x) for xp, x, *_ in snapped)  # a codebook state, not the answer
     book = booked.arrays["codebook_states"][:, :booked.num_features] * booked.arrays["x_scale"]
-    assert all(np.abs(book - x).max(1).min() < 1e-4 for _, x, _ in snapped)
+    assert all(np.abs(book - x).max(1).min() < 1e-4 for _, x, *_ in snapped)
     kept, _ = _landings(booked.landing_on_projector(), demo_db, None)
     # without a tag query every answer stays "inside": each jump lands on the projector's own answer
-    assert kept and all(np.allclose(xp, x, atol=1e-5) for xp, x, _ in kept)
+    assert kept and all(np.allclose(xp, x, atol=1e-5) for xp, x, *_ in kept)
 
 
 def test_projector_landing_in_a_subset_keeps_the_answer_only_where_its_rollout_stays(booked, demo_db):
     from engine.learned.inference import subset_index
 
     model = booked.landing_on_projector()
-    landed, c = _landings(model, demo_db, "walk", steps=240)
+    landed, c = _landings(model, demo_db, "walk", steps=STEPS_IN_SUBSET)
     source, slot = c._learned, subset_index(model, "walk")
     book = source._slot_book(slot)[0]
-    assert landed
-    for xp, x, zp in landed:
+    kept = snapped = 0
+    for xp, x, zp, settings in landed:
+        stays = source._stays(xp, zp, slot, settings, c)  # (with the settings that search used)
         if np.allclose(xp, x, atol=1e-5):  # kept: its rollout stays in the subset as long as a snap's must
-            assert source._stays(xp, zp, slot, c.policy.settings, c)
-        else:  # else snapped onto the subset's codebook
+            assert stays
+            kept += 1
+        else:  # snapped onto the subset's codebook, and only because the answer's rollout leaves the subset
+            assert not stays
             assert np.abs(book - x).max(1).min() < 1e-4
+            snapped += 1
+    assert kept >= 1 and snapped >= 1, (kept, snapped)  # both rules ran: not a run where every jump snaps
 
 
 def test_the_landing_rule_is_a_checked_learn_setting():

@@ -31,6 +31,7 @@ try:
     from engine.core.slerp_row import slerp_row
     from engine.runtime.pose_kernel import _transition_kernel
     from engine.runtime.pose_kernel import decay_offset_row as _decay_offset_row
+    from engine.runtime.pose_kernel import unit_slerp_row as _unit_slerp_row
     from engine.runtime.trajectory import _spring_rows
 
     NUMBA = True
@@ -190,10 +191,9 @@ def _sample_pose(rotations, positions, angular_velocities, velocities, starts, s
         return
     for j in range(joints):  # (`_slerp_rows` of the two rows in float64, read one value at a time: no copies)
         a, b = rotations[i0, j], rotations[i1, j]
-        qw, qx, qy, qz = slerp_row(np.float64(a[0]), np.float64(a[1]), np.float64(a[2]), np.float64(a[3]),
-                                   np.float64(b[0]), np.float64(b[1]), np.float64(b[2]), np.float64(b[3]), u)
-        norm = max(math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz), 1e-12)
-        rot[j, 0], rot[j, 1], rot[j, 2], rot[j, 3] = qw / norm, qx / norm, qy / norm, qz / norm
+        rot[j, 0], rot[j, 1], rot[j, 2], rot[j, 3] = _unit_slerp_row(
+            np.float64(a[0]), np.float64(a[1]), np.float64(a[2]), np.float64(a[3]),
+            np.float64(b[0]), np.float64(b[1]), np.float64(b[2]), np.float64(b[3]), u)
     u32 = np.float32(u)
     for j in range(joints):
         for k in range(3):

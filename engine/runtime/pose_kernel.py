@@ -51,6 +51,14 @@ try:  # the compiled kernel is optional; the numpy reference above always works
     import numba
 
     @numba.njit(cache=True, fastmath=False)
+    def unit_slerp_row(aw, ax, ay, az, bw, bx, by, bz, u):  # pragma: no cover - compiled
+        """`slerp_row` of two float64 quaternions at weight u, normalised (norm floored at 1e-12): the
+        shown rotation of one joint between two frames (`_kernel`, `_slerp_rows`, crowd_kernels._sample_pose)."""
+        qw, qx, qy, qz = slerp_row(aw, ax, ay, az, bw, bx, by, bz, u)
+        n = max(math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz), 1e-12)
+        return qw / n, qx / n, qy / n, qz / n
+
+    @numba.njit(cache=True, fastmath=False)
     def decay_offset_row(off_rot, off_av, off_pos, off_vel, j, y, e, dt):  # pragma: no cover - compiled
         """Joint j's rotation and position offsets one step on (critically damped, as
         engine.core.spring.decay_spring_exact; e = exp(-y dt)): shared by the pose kernel and the crowd's
@@ -75,10 +83,7 @@ try:  # the compiled kernel is optional; the numpy reference above always works
             aw, ax, ay, az = rot0[j, 0], rot0[j, 1], rot0[j, 2], rot0[j, 3]
             bw, bx, by, bz = rot1[j, 0], rot1[j, 1], rot1[j, 2], rot1[j, 3]
             if u > 0.0:
-                qw, qx, qy, qz = slerp_row(aw, ax, ay, az, bw, bx, by, bz, u)
-                n = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
-                n = max(n, 1e-12)
-                qw, qx, qy, qz = qw / n, qx / n, qy / n, qz / n
+                qw, qx, qy, qz = unit_slerp_row(aw, ax, ay, az, bw, bx, by, bz, u)
                 px = pos0[j, 0] + (pos1[j, 0] - pos0[j, 0]) * u
                 py = pos0[j, 1] + (pos1[j, 1] - pos0[j, 1]) * u
                 pz = pos0[j, 2] + (pos1[j, 2] - pos0[j, 2]) * u
@@ -176,9 +181,7 @@ try:  # the compiled kernel is optional; the numpy reference above always works
         for j in range(rot0.shape[0]):
             aw, ax, ay, az = rot0[j, 0], rot0[j, 1], rot0[j, 2], rot0[j, 3]
             bw, bx, by, bz = rot1[j, 0], rot1[j, 1], rot1[j, 2], rot1[j, 3]
-            qw, qx, qy, qz = slerp_row(aw, ax, ay, az, bw, bx, by, bz, u)
-            n = max(math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz), 1e-12)
-            out[j, 0], out[j, 1], out[j, 2], out[j, 3] = qw / n, qx / n, qy / n, qz / n
+            out[j, 0], out[j, 1], out[j, 2], out[j, 3] = unit_slerp_row(aw, ax, ay, az, bw, bx, by, bz, u)
 
     NUMBA = True
 except ImportError:  # pragma: no cover - exercised only without numba

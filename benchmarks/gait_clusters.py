@@ -17,32 +17,17 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from engine.core import quat  # noqa: E402
 from engine.database.store import load_database  # noqa: E402
-from engine.runtime.intent import IntentSettings  # noqa: E402
+from engine.runtime.intent import IntentSettings, moving_frames, two_medians  # noqa: E402
 
 STARTS = ((5, 10, 25, 35, 50), (60, 75, 90, 95, 97, 99))  # percentiles of the low and the high cluster's start
-
-
-def forward_speeds(db) -> tuple[np.ndarray, np.ndarray]:
-    """(N,) ground speed of every database frame in its own root frame, and (N,) whether it moves forward
-    (the selection `from_database` clusters: over 0.3 m/s, forward within about 37°)."""
-    velocity = quat.inv_rotate(np.asarray(db.root_rotations, dtype=np.float64),
-                               np.asarray(db.root_velocities, dtype=np.float64))
-    speed = np.hypot(velocity[:, 0], velocity[:, 2])
-    return speed, (speed > 0.3) & (velocity[:, 2] > 0.8 * speed)
+EXPLORE_ITERATIONS = 100  # this exploration's own cap on `two_medians`' rounds (from_database stops at 20)
 
 
 def k_medians(speeds: np.ndarray, lo: float, hi: float) -> tuple[float, float, float]:
-    """The two-cluster k-medians of `from_database` from (lo, hi): its fixed point and total absolute deviation."""
-    for _ in range(100):
-        split = speeds < 0.5 * (lo + hi)
-        if split.all() or not split.any():
-            break
-        new = float(np.median(speeds[split])), float(np.median(speeds[~split]))
-        if new == (lo, hi):
-            break
-        lo, hi = new
+    """`from_database`'s two-cluster k-medians (intent.two_medians) from (lo, hi), run up to
+    EXPLORE_ITERATIONS rounds: its fixed point and total absolute deviation."""
+    lo, hi = two_medians(speeds, lo, hi, iterations=EXPLORE_ITERATIONS)
     split = speeds < 0.5 * (lo + hi)
     return lo, hi, float(np.abs(speeds[split] - lo).sum() + np.abs(speeds[~split] - hi).sum())
 
@@ -54,7 +39,7 @@ def main(argv: list[str] | None = None) -> int:
     db = load_database(args.database)
     gaits = IntentSettings.from_database(db).gaits
     print("gaits read (forward m/s): " + ", ".join(f"{k} {g.forward:.2f}" for k, g in gaits.items()))
-    speed, forward = forward_speeds(db)
+    speed, forward, _, _ = moving_frames(db)  # (the frames from_database clusters)
     print(f"forward-moving frames: {int(forward.sum())}")
     for i, (start, stop) in enumerate(np.asarray(db.ranges)):
         moving = forward[start:stop]

@@ -43,6 +43,40 @@ def _default_gaits() -> dict[str, GaitSpeeds]:
     }
 
 
+
+GAIT_CLUSTER_STARTS = (25, 90)  # percentiles of the forward speeds the walk / run clusters start from
+GAIT_CLUSTER_ITERATIONS = 20  # at most this many rounds of `two_medians` in `from_database`
+
+
+def moving_frames(db: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(N,) ground speed of every database frame in its own root frame, and (N,) whether it moves forward,
+    sideways or backward (over 0.3 m/s; forward / back within about 37 degrees, side within about 46)."""
+    from engine.core import quat
+
+    velocity = quat.inv_rotate(np.asarray(db.root_rotations, dtype=np.float64),
+                               np.asarray(db.root_velocities, dtype=np.float64))
+    speed = np.hypot(velocity[:, 0], velocity[:, 2])
+    moving = speed > 0.3
+    forward = moving & (velocity[:, 2] > 0.8 * speed)
+    side = moving & (np.abs(velocity[:, 0]) > 0.7 * speed)
+    back = moving & (velocity[:, 2] < -0.8 * speed)
+    return speed, forward, side, back
+
+
+def two_medians(speeds: np.ndarray, lo: float, hi: float,
+                iterations: int = GAIT_CLUSTER_ITERATIONS) -> tuple[float, float]:
+    """Two-cluster 1-D k-medians of `speeds` from the centres (lo, hi): split at their midpoint, move each to
+    its side's median; stops at a fixed point, when a side is empty, or after `iterations` rounds."""
+    for _ in range(iterations):
+        split = speeds < 0.5 * (lo + hi)
+        if split.all() or not split.any():
+            break
+        new = float(np.median(speeds[split])), float(np.median(speeds[~split]))
+        if new == (lo, hi):
+            break  # (a fixed point: more rounds give the same centres)
+        lo, hi = new
+    return lo, hi
+
 @dataclass(frozen=True)
 class IntentSettings:
     """How raw input maps to a desired velocity and facing."""
@@ -72,27 +106,14 @@ class IntentSettings:
         sprint as the 35th / 80th / 97th percentile of their speed; sideways and backward frames give
         the side and back speeds of walk, scaled by the same ratio as forward for run and sprint.
         """
-        from engine.core import quat
-
-        velocity = quat.inv_rotate(np.asarray(db.root_rotations, dtype=np.float64),
-                                   np.asarray(db.root_velocities, dtype=np.float64))
-        speed = np.hypot(velocity[:, 0], velocity[:, 2])
-        moving = speed > 0.3
-        forward = moving & (velocity[:, 2] > 0.8 * speed)
-        side = moving & (np.abs(velocity[:, 0]) > 0.7 * speed)
-        back = moving & (velocity[:, 2] < -0.8 * speed)
+        speed, forward, side, back = moving_frames(db)
         defaults = _default_gaits()
         if forward.sum() < 10:
             return cls(**changes)
         fwd = speed[forward]
-        # Two speed clusters (1-D k-means, deterministic start): walking and running.
-        lo, hi = np.percentile(fwd, [25, 90])
-        for _ in range(20):
-            split = fwd < 0.5 * (lo + hi)
-            if split.all() or not split.any():
-                break
-            lo, hi = float(np.median(fwd[split])), float(np.median(fwd[~split]))
-        walk, run, sprint = lo, hi, float(np.percentile(fwd, 97))
+        # Two speed clusters (1-D k-medians from fixed percentiles): walking and running.
+        walk, run = two_medians(fwd, *np.percentile(fwd, GAIT_CLUSTER_STARTS))
+        sprint = float(np.percentile(fwd, 97))
         walk_side = float(np.median(speed[side])) if side.sum() >= 10 else defaults["walk"].side * walk / 1.75
         walk_back = float(np.median(speed[back])) if back.sum() >= 10 else defaults["walk"].back * walk / 1.75
         walk_side, walk_back = min(walk_side, walk), min(walk_back, walk)

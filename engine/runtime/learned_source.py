@@ -176,6 +176,7 @@ class LearnedSource(_SharedTables):
         # where the nearest codebook frame left it gave no better compliance, more jumps and skate.
         book = model.arrays.get("codebook_states")
         self._book = None
+        self._stayed = None  # this search's `_stays` rollout: (answer, xs, zs, states), for `_jump_rollout`
         # header "jump_landing" = "projector": a jump keeps the projector's own answer where its rollout stays in
         # the subset as long as a snapped one must (_stays), else snaps as above (docs/learned.md, tenth pass)
         self._land_projected = model.header.get("jump_landing", JUMP_LANDINGS[0]) == JUMP_LANDINGS[1]
@@ -356,6 +357,7 @@ class LearnedSource(_SharedTables):
         if slot is None:
             slot = self._subset[key] = subset_index(self.model, key)
         q = np.asarray(request.query, dtype=np.float32)
+        self._stayed = None  # (this search's _stays rollout, if it makes one)
         xp, zp = self._project(q, slot)
         if self._book is not None and not (self._land_projected and self._stays(xp, zp, slot, request.settings, character)):
             # onto the subset's nearest codebook state that stays in it (_jump_book)
@@ -396,7 +398,7 @@ class LearnedSource(_SharedTables):
         parts = [first]
         open_ = set() if jump else ({0} if len(first[0]) == more else set())
         if jump:
-            xs, zs, held = rollout(self.model, xp, zp, reach, states=True)
+            xs, zs, held = self._jump_rollout(xp, zp, reach)
             n = self._inside(xs, slot)
             parts.append((xs[:n], zs[:n]))
             states = np.concatenate([states, held[:n]])
@@ -439,8 +441,21 @@ class LearnedSource(_SharedTables):
         if self._members is None or not self.model.subsets[slot]:
             return True
         frames = self._stay_frames(settings, character)
-        xs, _ = rollout(self.model, xp, zp, frames)
+        xs, zs, held = rollout(self.model, xp, zp, frames, states=True)
+        self._stayed = (xp, xs, zs, held)  # (a jump from this very answer goes on from it: _jump_rollout)
         return self._inside(np.ascontiguousarray(xs, dtype=np.float32), slot, keep=1) >= frames
+
+    def _jump_rollout(self, xp: F32, zp: F32, reach: int) -> tuple[F32, F32, F32]:
+        """`rollout(model, xp, zp, reach, states=True)`: where this search's `_stays` already rolled out the
+        first frames from this very answer (a landing kept on the projector's), those go on by `resume`,
+        which steps exactly as the one rollout would (the same bits), so they are not stepped twice."""
+        stayed, self._stayed = self._stayed, None
+        if stayed is None or stayed[0] is not xp or len(stayed[1]) > reach:
+            return rollout(self.model, xp, zp, reach, states=True)
+        _, xs, zs, held = stayed
+        more_x, more_z, more_held = resume(self.model, held[-1], reach - len(xs) + 1)
+        return (np.concatenate([xs, more_x[1:]]), np.concatenate([zs, more_z[1:]]),
+                np.concatenate([held, more_held[1:]]))
 
     def _stay_frames(self, settings: Any, character: Any) -> int:
         """How many frames a jump target's rollout must stay in the subset: the search's range-end margin

@@ -67,6 +67,28 @@ def test_projector_landing_in_a_subset_keeps_the_answer_only_where_its_rollout_s
     assert kept >= 1 and snapped >= 1, (kept, snapped)  # both rules ran: not a run where every jump snaps
 
 
+def test_a_jump_goes_on_from_the_stay_check_rollout_with_the_same_bits(booked, demo_db):
+    """A landing kept on the projector's answer: the jump's rollout resumes the one `_stays` made, bit for
+    bit the rollout it would make alone; any other answer (a snap's) rolls out afresh."""
+    from engine.learned.inference import rollout, subset_index
+
+    model = booked.landing_on_projector()
+    landed, c = _landings(model, demo_db, "walk", steps=60)
+    source, slot = c._learned, subset_index(model, "walk")
+    reach = source.reach(c)[0]
+    assert landed
+    for xp, _, zp, settings in landed:
+        source._stays(xp, zp, slot, settings, c)
+        assert 2 <= len(source._stayed[1]) < reach
+        got = source._jump_rollout(xp, zp, reach)
+        want = rollout(model, xp, zp, reach, states=True)
+        assert all(np.array_equal(a, b) and a.dtype == b.dtype for a, b in zip(got, want))
+        assert source._stayed is None  # used once
+        source._stays(xp, zp, slot, settings, c)
+        other = xp.copy()  # another array (a snap's answer is one): rolled out afresh, the same values
+        assert all(np.array_equal(a, b) for a, b in zip(source._jump_rollout(other, zp, reach), want))
+
+
 def test_the_landing_rule_is_a_checked_learn_setting():
     from engine.core.settings_check import SettingsError
     from engine.learned.train import LearnSettings

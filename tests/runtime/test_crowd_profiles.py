@@ -79,9 +79,9 @@ def _changed_policy(policy):
 
 @pytest.mark.parametrize("what", ["settings", "policy"])
 def test_a_replaced_settings_or_policy_object_is_picked_up(demo_engine, what):
-    """Replacing a crowd character's settings (backend, interval) or its state's policy (a new object with other
-    search settings, where the machine keeps its state's policy) mid-run
-    moves it as a separate character given the same change, and differently from one not given it."""
+    """Replacing a crowd character's settings (backend, interval) or its state's policy (a new object with
+    other search settings, where the machine keeps its state's policy) mid-run moves it as a separate
+    character given the same change does, and differently from one not given it."""
     n, frames, at = 3, 200, 60
     inputs = _random_inputs(n, frames, seed=9)
     crowd, alone, unchanged = demo_engine.spawn_crowd(n), demo_engine.spawn(), demo_engine.spawn()
@@ -123,7 +123,7 @@ def test_sample_pose_equals_the_pose_kernels_slerp_rows_on_float32_rows():
     fps = 30.0
     durations = np.array([(frames - 1) / fps])
     rot, pos, av, vel = np.empty((joints, 4)), np.empty((joints, 3)), np.empty((joints, 3)), np.empty((joints, 3))
-    for t in (0.013, 1.0 / fps + 0.02, 0.05, 0.1, 0.149):
+    for t in (0.013, 1.0 / fps + 0.02, 0.05, 0.113, 0.149):  # (never on a frame: u > 0)
         crowd_kernels._sample_pose(rotations, positions, zeros, zeros, starts, stops, durations, fps, 0, t,
                                    rot, pos, av, vel)
         k = int(np.floor(t * fps))

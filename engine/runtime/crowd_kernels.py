@@ -28,7 +28,6 @@ try:
     import numba
 
     from engine.runtime.pose_kernel import _kernel as _pose_kernel
-    from engine.core.slerp_row import slerp_row
     from engine.runtime.pose_kernel import _transition_kernel
     from engine.runtime.pose_kernel import decay_offset_row as _decay_offset_row
     from engine.runtime.pose_kernel import unit_slerp_row as _unit_slerp_row

@@ -11,7 +11,8 @@ response, tag compliance and jumps per second, with each learned figure's ratio 
 feature distance to the query for the projector's own answer, for the codebook state it snapped onto and
 for the nearest playable frame of the same subset in the whole database (what lookup's search could land on),
 as medians and the median ratio snapped / database; and the output-only skate split by the time since the
-last jump (0-0.2 / 0.2-0.5 / 0.5-1 / over 1 s: cm/s within each span, and each span's share of the mean).
+last jump (0-0.2 / 0.2-0.5 / 0.5-1 / over 1 s: the mean cm/s within each span, and the cm/s each span adds to
+the run's mean: those add up to it).
 """
 
 from __future__ import annotations
@@ -25,6 +26,8 @@ from typing import Any
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
+
+from engine.learned.model import JUMP_LANDINGS  # noqa: E402  (after the path insert)
 
 SHOWN = ("foot_skate_cm_s", "acc_p99_ratio", "tracking_error_m", "heading_response_s", "speed_response_s",
          "tag_compliance", "jumps_per_s")
@@ -45,7 +48,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--play-on-limit-s", type=float, default=None,
                         help="learned MM re-projects after this many seconds without a jump (0: never; default "
                              "CharacterSettings.learned_play_on_limit_s, 1.5)")
-    parser.add_argument("--jump-landing", choices=("codebook", "projector"), default=None,
+    parser.add_argument("--jump-landing", choices=JUMP_LANDINGS, default=None,
                         help="run learned MM with this landing rule instead of the model header's (LearnedModel."
                              "landing_on_projector; statematch learn --jump-landing)")
     parser.add_argument("--jumps", action="store_true",
@@ -64,7 +67,7 @@ def main(argv: list[str] | None = None) -> int:
     db = load_database(args.database)
     model = load_model(args.model)
     if args.jump_landing is not None:
-        model = model.landing_on_projector(args.jump_landing == "projector")
+        model = model.landing_on_projector(args.jump_landing == JUMP_LANDINGS[1])
     settings = character_settings(db)
     if args.play_on_limit_s is not None:  # (every character below, the graph's too, runs with these settings)
         settings = replace(settings, learned_play_on_limit_s=args.play_on_limit_s)
@@ -144,10 +147,10 @@ def _watch_jumps(db) -> tuple[list, Any]:
     def watched_jump_book(self, slot, frames):
         book = jump_book(self, slot, frames)
         seen = getattr(self, "_watched", None)
-        if seen is not None:  # the snap's own rule (LearnedSource.search): nearest to the projector's answer
+        if seen is not None:  # the runtime's own snap rule (learned_source.snap_index)
             q, xp = seen
             sx, _, norms = book
-            snapped = sx[int(np.argmin(norms - 2.0 * (sx @ xp)))]
+            snapped = sx[source.snap_index(sx, norms, xp)]
             self._landing = (float(((xp - q) ** 2).sum()), float(((snapped - q) ** 2).sum()))
         return book
 
@@ -178,7 +181,9 @@ def _watch_jumps(db) -> tuple[list, Any]:
 
 
 def _jump_figures(landings: list, record, db) -> dict:
-    """The medians of the jumps' landing distances and the skate by the time since the last jump."""
+    """The medians of the jumps' landing distances and the output-only skate by the time since the last jump:
+    per span, `mean_cm_s` (the skate's mean over that span's near-ground foot pairs) and `adds_cm_s` (what
+    that span adds to the whole run's mean skate, in cm/s: the spans' add up to it; not a share)."""
     import numpy as np
 
     from engine.eval import output_metrics as om
@@ -215,8 +220,8 @@ def _jump_figures(landings: list, record, db) -> dict:
             total[k] += weighted[inside].sum()
             count[k] += inside.sum()
     figures["skate_by_jump_age"] = {
-        span: (round(float(100 * total[k] / count[k]), 2) if count[k] else 0.0,
-               round(float(100 * total[k] / max(count.sum(), 1)), 2))
+        span: {"mean_cm_s": round(float(100 * total[k] / count[k]), 2) if count[k] else 0.0,
+               "adds_cm_s": round(float(100 * total[k] / max(count.sum(), 1)), 2)}
         for k, span in enumerate(("0-0.2s", "0.2-0.5s", "0.5-1s", ">1s"))}
     return figures
 

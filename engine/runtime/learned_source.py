@@ -43,7 +43,7 @@ from engine.learned.inference import decode_each, decode_rows, poses_from_rows, 
 from engine.learned.kernels import (buffer_arrays, cell_radii, first_outside_run, leg_chains, leg_heights,
                                     project_row)
 from engine.learned.membership import RUNTIME_PROBE
-from engine.learned.model import LearnedModel, ModelError, check_database
+from engine.learned.model import JUMP_LANDINGS, LearnedModel, ModelError, check_database
 from engine.learned.nearest import cached_nearest_index
 from engine.motion.skeleton import Skeleton
 from engine.runtime.player import PLAYBACK_CACHE_KEY, PlaybackData
@@ -124,6 +124,12 @@ class _SharedTables:
         self.__dict__.update(self._tables.values)
 
 
+
+def snap_index(book_x: Any, book_norms: Any, xp: F32) -> int:
+    """The jump book entry a jump snaps onto: the nearest to the projector's answer `xp` in feature space
+    (the argmin of |b|^2 - 2 b.xp, the squared distance less |xp|^2); `benchmarks/learned_quality.py` reads it too."""
+    return int(np.argmin(book_norms - 2.0 * (book_x @ xp)))
+
 class LearnedSource(_SharedTables):
     """Generates the buffer the character plays, from the learned model (see the module docstring).
 
@@ -170,9 +176,10 @@ class LearnedSource(_SharedTables):
         # where the nearest codebook frame left it gave no better compliance, more jumps and skate.
         book = model.arrays.get("codebook_states")
         self._book = None
+        self._stayed = None  # this search's `_stays` rollout: (answer, xs, zs, states), for `_jump_rollout`
         # header "jump_landing" = "projector": a jump keeps the projector's own answer where its rollout stays in
         # the subset as long as a snapped one must (_stays), else snaps as above (docs/learned.md, tenth pass)
-        self._land_projected = model.header.get("jump_landing", "codebook") == "projector"
+        self._land_projected = model.header.get("jump_landing", JUMP_LANDINGS[0]) == JUMP_LANDINGS[1]
         if book is not None and len(book):
             d = model.num_features
             bx = book[:, :d] * model.arrays["x_scale"]
@@ -350,11 +357,12 @@ class LearnedSource(_SharedTables):
         if slot is None:
             slot = self._subset[key] = subset_index(self.model, key)
         q = np.asarray(request.query, dtype=np.float32)
+        self._stayed = None  # (this search's _stays rollout, if it makes one)
         xp, zp = self._project(q, slot)
         if self._book is not None and not (self._land_projected and self._stays(xp, zp, slot, request.settings, character)):
             # onto the subset's nearest codebook state that stays in it (_jump_book)
             sx, sz, snorms = self._jump_book(slot, self._stay_frames(request.settings, character))
-            snap = int(np.argmin(snorms - 2.0 * (sx @ xp)))
+            snap = snap_index(sx, snorms, xp)
             xp, zp = sx[snap].astype(np.float32), sz[snap]
         projected = float(((xp - q) ** 2).sum())
         settings = request.settings
@@ -390,7 +398,7 @@ class LearnedSource(_SharedTables):
         parts = [first]
         open_ = set() if jump else ({0} if len(first[0]) == more else set())
         if jump:
-            xs, zs, held = rollout(self.model, xp, zp, reach, states=True)
+            xs, zs, held = self._jump_rollout(xp, zp, reach)
             n = self._inside(xs, slot)
             parts.append((xs[:n], zs[:n]))
             states = np.concatenate([states, held[:n]])
@@ -433,8 +441,21 @@ class LearnedSource(_SharedTables):
         if self._members is None or not self.model.subsets[slot]:
             return True
         frames = self._stay_frames(settings, character)
-        xs, _ = rollout(self.model, xp, zp, frames)
+        xs, zs, held = rollout(self.model, xp, zp, frames, states=True)
+        self._stayed = (xp, xs, zs, held)  # (a jump from this very answer goes on from it: _jump_rollout)
         return self._inside(np.ascontiguousarray(xs, dtype=np.float32), slot, keep=1) >= frames
+
+    def _jump_rollout(self, xp: F32, zp: F32, reach: int) -> tuple[F32, F32, F32]:
+        """`rollout(model, xp, zp, reach, states=True)`: where this search's `_stays` already rolled out the
+        first frames from this very answer (a landing kept on the projector's), those go on by `resume`,
+        which steps exactly as the one rollout would (the same bits), so they are not stepped twice."""
+        stayed, self._stayed = self._stayed, None
+        if stayed is None or stayed[0] is not xp or len(stayed[1]) > reach:
+            return rollout(self.model, xp, zp, reach, states=True)
+        _, xs, zs, held = stayed
+        more_x, more_z, more_held = resume(self.model, held[-1], reach - len(xs) + 1)
+        return (np.concatenate([xs, more_x[1:]]), np.concatenate([zs, more_z[1:]]),
+                np.concatenate([held, more_held[1:]]))
 
     def _stay_frames(self, settings: Any, character: Any) -> int:
         """How many frames a jump target's rollout must stay in the subset: the search's range-end margin

@@ -2,30 +2,25 @@
 
 from __future__ import annotations
 
-import importlib.util
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-BENCH = Path(__file__).resolve().parents[2] / "benchmarks" / "learned_quality.py"
 
-
-def _bench():
-    spec = importlib.util.spec_from_file_location("learned_quality_bench", BENCH)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+@pytest.fixture(scope="module")
+def bench_module(benchmark_script):
+    return benchmark_script("learned_quality")
 
 
 @pytest.mark.slow
-def test_jump_report_splits_the_skate_and_reads_each_jump(tiny, demo_db):
+def test_jump_report_splits_the_skate_and_reads_each_jump(bench_module, tiny, demo_db):
     from engine.eval.runner import compute_metrics, run_scenario, steps
     from engine.eval.scenario import ScriptedInput, load_scenario
     from engine.runtime import learned_source
     from engine.runtime.character import Character
 
-    bench = _bench()
+    bench = bench_module
     search = learned_source.LearnedSource.search
     landings, restore = bench._watch_jumps(demo_db)
     try:

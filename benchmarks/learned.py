@@ -79,6 +79,19 @@ def _graph_inputs(script, variables, frames: int) -> list[dict]:
     return [loop[i % len(loop)] for i in range(frames)]
 
 
+class _ReadsReport:
+    """A character whose every update also reads the frame's `db_frame` (what tag compliance, the viewer and
+    the recorder read): a learned character with a database reports it only when read (character.ReportedOnRead)."""
+
+    def __init__(self, character) -> None:
+        self.character = character
+
+    def update(self, dt, inputs):
+        out = self.character.update(dt, inputs)
+        out.db_frame
+        return out
+
+
 def one_round(args) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """µs per update and whether it searched, per variant, over one round of the importable code."""
     from engine.cli.cmd_run import character_settings, load_database
@@ -102,6 +115,7 @@ def one_round(args) -> dict[str, tuple[np.ndarray, np.ndarray]]:
             engines["decompressor"] = Engine.load(args.graph, database=db, learned=DecompressorOnly(model))
         inputs = _graph_inputs(script, engines["lookup"].graph.variables, frames)
         variants = {name: (lambda e=e: e.spawn()) for name, e in engines.items()}
+        variants["learned, report read"] = lambda: _ReadsReport(engines["learned"].spawn())
         if args.python_lookup:
             variants["lookup-python"] = lambda: _python_frame(engines["lookup"].spawn())
             variants["learned-python"] = lambda: _python_frame(engines["learned"].spawn())
@@ -112,6 +126,8 @@ def one_round(args) -> dict[str, tuple[np.ndarray, np.ndarray]]:
             "lookup": lambda: Character(db, settings=settings, policy=policy),
             "learned": lambda: Character(model, settings=settings, learned=model, policy=policy),
             "learned+db": lambda: Character(db, settings=settings, learned=model, policy=policy),
+            "learned+db, report read": lambda: _ReadsReport(Character(db, settings=settings, learned=model,
+                                                                      policy=policy)),
         }
         if args.python_lookup:  # both on the Python frame loop (engine.runtime.compiled_frame switched off)
             variants["lookup-python"] = lambda: _python_frame(Character(db, settings=settings, policy=policy))
@@ -186,7 +202,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{frames} database frames, {args.seconds:g} s at 60 Hz, best of {args.repeats} interleaved rounds, "
           f"{args.clock} clock" + (f", graph {args.graph}" if args.graph else "")
           + (f", tags {args.tags!r}" if args.tags else ""))
-    print(f"{'variant':<20}{'mean µs':>10}{'p50 µs':>10}{'p99 µs':>10}{'search µs':>11}{'other µs':>10}"
+    print(f"{'variant':<32}{'mean µs':>10}{'p50 µs':>10}{'p99 µs':>10}{'search µs':>11}{'other µs':>10}"
           f"{'searched':>10}{'vs lookup':>11}" + (f"{'vs base':>9}" if args.base_dir else ""))
     results = {}
     for key, (t, searched) in best.items():
@@ -197,7 +213,7 @@ def main(argv: list[str] | None = None) -> int:
                         "other_frame_mean_us": float(t[~searched].mean()), "search_share": float(searched.mean())}
         ratio = t.mean() / best[prefix + "lookup"][0].mean()
         results[key]["vs_lookup"] = float(ratio)
-        line = (f"{key:<20}{t.mean():>10.1f}{np.percentile(t, 50):>10.1f}{np.percentile(t, 99):>10.1f}"
+        line = (f"{key:<32}{t.mean():>10.1f}{np.percentile(t, 50):>10.1f}{np.percentile(t, 99):>10.1f}"
                 f"{t[searched].mean():>11.1f}{t[~searched].mean():>10.1f}{searched.mean():>10.2f}{ratio:>10.2f}x")
         if args.base_dir and not prefix and "base " + name in best:
             vs = t.mean() / best["base " + name][0].mean()

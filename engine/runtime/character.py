@@ -8,6 +8,7 @@ time (time-warped toward the simulation) → root motion → sync with the simul
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field, replace
 from typing import Any, Generic, Mapping, TypeVar
@@ -97,6 +98,46 @@ class FrameOutput:
 
 
 _NEW = object.__new__
+
+
+class _ReportField:
+    """A report field of `ReportedOnRead` (db_frame, range_index, time): made with the other two the first
+    time any of them is read, then a plain value (a write, as the dataclass's own __init__ makes, sets it)."""
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+
+    def __get__(self, obj: Any, owner: Any = None) -> Any:
+        if obj is None:
+            return self
+        d = obj.__dict__
+        if self.name not in d:
+            d["db_frame"], d["range_index"], d["time"] = d.pop("_pending_report")()
+        return d[self.name]
+
+    def __set__(self, obj: Any, value: Any) -> None:
+        obj.__dict__[self.name] = value
+
+
+def _plain_frame(fields: dict[str, Any]) -> FrameOutput:
+    """A FrameOutput with these fields (what a ReportedOnRead pickles or copies as)."""
+    made = _NEW(FrameOutput)
+    made.__dict__.update(fields)
+    return made
+
+
+class ReportedOnRead(FrameOutput):
+    """A learned character's FrameOutput whose `db_frame`, `range_index` and `time` (the database frame nearest
+    to the shown state: an exact search of tens of microseconds, engine.runtime.learned_source) are made
+    when one of them is first read, so a game that never reads them does not pay for them. The same values
+    as an eager report; a copy or pickle is a plain FrameOutput with them filled."""
+
+    db_frame = _ReportField()
+    range_index = _ReportField()
+    time = _ReportField()
+
+    def __reduce__(self) -> tuple:
+        return _plain_frame, ({f.name: getattr(self, f.name) for f in dataclasses.fields(FrameOutput)},)
 
 
 def _turn(x: float, z: float, yaw: float) -> tuple[float, float]:
@@ -539,11 +580,16 @@ class Character(ArrayState):
         db_frame = data.frame(self.range_index, self.time)
         matched = self._matched(db_frame)
         range_index, time = self.range_index, self.time
+        pending = None
         if self._learned is not None:
-            db_frame, range_index, time = self._learned.report(db_frame)
+            found = self._learned.report_later(db_frame)
+            if callable(found):
+                pending = found
+            else:
+                db_frame, range_index, time = found
         # FrameOutput(...) with every field, its instance dict filled at once (the frozen dataclass's
         # __init__ sets each of its 22 fields through object.__setattr__): the same record.
-        out = _NEW(FrameOutput)
+        out = _NEW(FrameOutput if pending is None else ReportedOnRead)
         out.__dict__.update({
             "local_rotations": local_rot, "local_positions": local_pos, "global_positions": global_positions,
             "root_position": self.root_position.copy(), "root_rotation": root_rotation,
@@ -554,6 +600,10 @@ class Character(ArrayState):
             "matched_trajectory": matched, "trajectory_times": self._output_times,
             "searched": searched, "jumped": jumped, "events": events, "curves": {},
             "warp_angle": self._warp.angle if s.warp.orientation else 0.0})
+        if pending is not None:
+            fields = out.__dict__
+            del fields["range_index"], fields["time"], fields["db_frame"]
+            fields["_pending_report"] = pending
         return out
 
     def apply_root_motion(self, translation: npt.ArrayLike, yaw: float, weight: float) -> tuple[FloatArray, float]:

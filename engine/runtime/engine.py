@@ -51,7 +51,7 @@ _EMPTY: dict[str, Any] = {}  # no inputs (only read)
 def _replaced(out: FrameOutput, **changes: Any) -> FrameOutput:
     """`dataclasses.replace(out, **changes)` for a FrameOutput (no __post_init__, every field in the
     instance dict): the same record, its dict filled at once rather than through the frozen __init__."""
-    made = _NEW(FrameOutput)
+    made = _NEW(type(out))  # (a learned frame's report, still to be made, goes along: character.ReportedOnRead)
     fields = made.__dict__
     fields.update(out.__dict__)
     fields.update(changes)

@@ -17,7 +17,8 @@ in, as lookup does where a subset's run ends. The
 decompressor turns every buffered state into a pose, root motion and contacts, row by row (a state's pose
 is the same bits however many states are decoded with it). No animation database
 and no torch are needed; with a database given, each output frame also reports the database frame
-nearest to its features (`db_frame`, range and time), which is how tag compliance is measured.
+nearest to its features (`db_frame`, range and time), which is how tag compliance is measured; it is made
+when the frame's output first reads it (`report_later`, engine.runtime.character.ReportedOnRead).
 
 `DecompressorSource` is the middle mode of the seed talk's table (`Character(db, learned=
 DecompressorOnly(model))`): the database's features, tags and rule masks stay and the lookup search runs
@@ -32,7 +33,7 @@ from __future__ import annotations
 import math
 import weakref
 from dataclasses import dataclass, fields
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 import numpy.typing as npt
@@ -535,22 +536,38 @@ class LearnedSource(_SharedTables):
         found = self._reported.get(frame)  # (kept per buffer: a buffer frame shows for a few updates)
         if found is not None:
             return found
+        if self.report_db is not None:
+            return self._nearest_report(self.x, self._reported, frame)
+        r = 0
+        while frame >= self._bounds[r][1]:
+            r += 1
+        found = self._reported[frame] = frame, r, (frame - self._bounds[r][0]) / self.fps
+        return found
+
+    def report_later(self, frame: int) -> tuple[int, int, float] | Callable[[], tuple[int, int, float]]:
+        """`report(frame)` where it is known or cheap; else a function that makes it when called (the exact
+        nearest-database-frame search), bound to this buffer's states, so a frame output nobody reads the
+        report of does not pay for it (engine.runtime.character.ReportedOnRead)."""
+        found = self._reported.get(frame)
+        if found is not None or self.report_db is None:
+            return self.report(frame)
+        x, reported = self.x, self._reported  # (a buffer's arrays are never written after it is made)
+        return lambda: self._nearest_report(x, reported, frame)
+
+    def _nearest_report(self, x: npt.NDArray[np.float32], reported: dict, frame: int) -> tuple[int, int, float]:
+        """(db_frame, range, time) of the database frame nearest to x[frame], kept in `reported` (its buffer's)."""
+        found = reported.get(frame)
+        if found is not None:
+            return found
         db = self.report_db
-        if db is None:
-            r = 0
-            while frame >= self._bounds[r][1]:
-                r += 1
-            found = frame, r, (frame - self._bounds[r][0]) / self.fps
-        else:
-            nearest = self._nearest.nearest(self.x[frame], self._last_nearest)
-            if nearest < 0:  # (only a non-finite feature vector is nearer to no frame)
-                raise ModelError(
-                    f"the learned model produced non-finite features at buffer frame {frame}, so no database frame "
-                    "is nearest to it", hint="the model's stepper diverged: retrain it (`statematch learn`)")
-            self._last_nearest = nearest
-            r = int(db.range_of_frame[nearest])
-            found = nearest, r, (nearest - int(db.ranges[r][0])) / db.fps
-        self._reported[frame] = found
+        nearest = self._nearest.nearest(x[frame], self._last_nearest)
+        if nearest < 0:  # (only a non-finite feature vector is nearer to no frame)
+            raise ModelError(
+                f"the learned model produced non-finite features at buffer frame {frame}, so no database frame "
+                "is nearest to it", hint="the model's stepper diverged: retrain it (`statematch learn`)")
+        self._last_nearest = nearest
+        r = int(db.range_of_frame[nearest])
+        found = reported[frame] = nearest, r, (nearest - int(db.ranges[r][0])) / db.fps
         return found
 
 
@@ -675,6 +692,10 @@ class DecompressorSource(LearnedSource):
         target = int(self.db.ranges[1][0]) if jump else 0
         return _replaced(found, frame=target, kept_current=not jump, status=JUMP if jump else CONTINUE,
                          range_index=1 if jump else 0, time=0.0 if jump else frac)
+
+    def report_later(self, frame: int) -> tuple[int, int, float]:
+        """`report(frame)`: a look-up here, so never deferred."""
+        return self.report(frame)
 
     def report(self, frame: int) -> tuple[int, int, float]:
         """(db_frame, range, time) of an output frame: the database frame the buffer frame decompresses."""

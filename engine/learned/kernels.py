@@ -256,15 +256,27 @@ def _forward(flat, meta, h, g):
     return size
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _layer_width(inputs, meta):
+    """The widest of an MLP's (`pack_layers`) input of `inputs` values and its layers' outputs."""
+    width = inputs
+    for k in range(meta.shape[0]):
+        width = max(width, meta[k, 2])
+    return width
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _scratch_row(inputs, meta):
+    """Two float32 work rows wide enough for every layer of the MLP (`_forward`'s h and g)."""
+    width = _layer_width(inputs, meta)
+    return np.empty(width, dtype=np.float32), np.empty(width, dtype=np.float32)
+
+
 @njit(cache=True, nogil=True, fastmath=True)
 def mlp_rows(x, flat, meta, out):
     """out (N, O) = the MLP (`pack_layers`; ReLU between layers, none after the last) of each row of
     x (N, I), float32. At batch 1-4 this beats numpy's BLAS, whose per-call overhead dominates these sizes."""
-    width = x.shape[1]
-    for k in range(meta.shape[0]):
-        width = max(width, meta[k, 2])
-    h = np.empty(width, dtype=np.float32)
-    g = np.empty(width, dtype=np.float32)
+    h, g = _scratch_row(x.shape[1], meta)
     for r in range(x.shape[0]):
         for i in range(x.shape[1]):
             h[i] = x[r, i]
@@ -282,11 +294,7 @@ def project_row(q, row, flat, meta, x_scale, z_scale, z_mean):
     d = q.shape[0]
     for i in range(d):
         row[0, i] = q[i] / x_scale[i]
-    width = row.shape[1]
-    for k in range(meta.shape[0]):
-        width = max(width, meta[k, 2])
-    h = np.empty(width, dtype=np.float32)
-    g = np.empty(width, dtype=np.float32)
+    h, g = _scratch_row(row.shape[1], meta)
     for i in range(row.shape[1]):
         h[i] = row[0, i]
     size = _forward(flat, meta, h, g)
@@ -305,11 +313,7 @@ def step_rollout(states, flat, meta, lo, hi, clip):
     """Fill states (T, B, S) from states[0] on: states[k] = states[k - 1] + stepper(states[k - 1]), kept
     within [lo, hi] when `clip` (the stepper's rollout, every step in one call)."""
     s = states.shape[2]
-    width = s
-    for k in range(meta.shape[0]):
-        width = max(width, meta[k, 2])
-    h = np.empty(width, dtype=np.float32)
-    g = np.empty(width, dtype=np.float32)
+    h, g = _scratch_row(s, meta)
     for k in range(1, states.shape[0]):
         for r in range(states.shape[1]):
             for i in range(s):
@@ -433,9 +437,8 @@ def _together(h, n, flat, meta, g):
 
 @njit(cache=True, nogil=True)
 def _scratch(n, inputs, meta):
-    width = inputs
-    for k in range(meta.shape[0]):
-        width = max(width, meta[k, 2])
+    """`_scratch_row` for n rows at once (h zeroed)."""
+    width = _layer_width(inputs, meta)
     return np.zeros((n, width), dtype=np.float32), np.empty((n, width), dtype=np.float32)
 
 

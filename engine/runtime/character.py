@@ -140,6 +140,23 @@ class ReportedOnRead(FrameOutput):
         return _plain_frame, ({f.name: getattr(self, f.name) for f in dataclasses.fields(FrameOutput)},)
 
 
+def reported_frame(fields: dict[str, Any], learned: Any) -> FrameOutput:
+    """The FrameOutput of these fields (every field, `db_frame` the player's frame). With a learned source
+    its report replaces db_frame, range_index and time: at once where it is a look-up, else when first read."""
+    cls = FrameOutput
+    if learned is not None:
+        found = learned.report_later(fields["db_frame"])
+        if callable(found):
+            cls = ReportedOnRead
+            del fields["db_frame"], fields["range_index"], fields["time"]
+            fields["_pending_report"] = found
+        else:
+            fields["db_frame"], fields["range_index"], fields["time"] = found
+    out = _NEW(cls)
+    out.__dict__.update(fields)
+    return out
+
+
 def _turn(x: float, z: float, yaw: float) -> tuple[float, float]:
     """A ground-plane vector (x, z) rotated by `yaw` about +Y: from a root's own frame into the world."""
     c, s = math.cos(yaw), math.sin(yaw)
@@ -579,32 +596,18 @@ class Character(ArrayState):
 
         db_frame = data.frame(self.range_index, self.time)
         matched = self._matched(db_frame)
-        range_index, time = self.range_index, self.time
-        pending = None
-        if self._learned is not None:
-            found = self._learned.report_later(db_frame)
-            if callable(found):
-                pending = found
-            else:
-                db_frame, range_index, time = found
         # FrameOutput(...) with every field, its instance dict filled at once (the frozen dataclass's
         # __init__ sets each of its 22 fields through object.__setattr__): the same record.
-        out = _NEW(FrameOutput if pending is None else ReportedOnRead)
-        out.__dict__.update({
+        return reported_frame({
             "local_rotations": local_rot, "local_positions": local_pos, "global_positions": global_positions,
             "root_position": self.root_position.copy(), "root_rotation": root_rotation,
             "sim_position": self.sim.position.copy(), "sim_yaw": self.sim.yaw,
             "desired_velocity": intent.velocity, "desired_yaw": intent.facing_yaw,
-            "range_index": range_index, "time": time, "db_frame": db_frame, "search": self.last_search,
+            "range_index": self.range_index, "time": self.time, "db_frame": db_frame, "search": self.last_search,
             "trajectory": self._output_samples(traj_pos), "trajectory_directions": self._output_samples(traj_dir),
             "matched_trajectory": matched, "trajectory_times": self._output_times,
             "searched": searched, "jumped": jumped, "events": events, "curves": {},
-            "warp_angle": self._warp.angle if s.warp.orientation else 0.0})
-        if pending is not None:
-            fields = out.__dict__
-            del fields["range_index"], fields["time"], fields["db_frame"]
-            fields["_pending_report"] = pending
-        return out
+            "warp_angle": self._warp.angle if s.warp.orientation else 0.0}, self._learned)
 
     def apply_root_motion(self, translation: npt.ArrayLike, yaw: float, weight: float) -> tuple[FloatArray, float]:
         """Let a layered animation's root motion (a root-motion montage) drive the character this frame.

@@ -198,7 +198,7 @@ class Frame:
     def steps(self, dt: float, x: Any, blend: Any):
         """The frame as `Character.steps` runs it (a generator: yields the SearchRequest when it searches,
         returns the FrameOutput); x: the frame's Inputs (a stick input)."""
-        from engine.runtime.character import FrameOutput, ReportedOnRead
+        from engine.runtime.character import reported_frame
 
         c, kd, st = self.c, self.kd, self.c._st
         learned = self.learned
@@ -326,15 +326,8 @@ class Frame:
             (m0, m1, ms) = self.spans
         traj_pos, traj_dir = out[t0:t1].reshape(ts), out[d0:d1].reshape(ds)
         shown_time = st.time.item(0)
-        pending = None
-        if learned is not None:  # what the frame reports: the nearest database frame (or the buffer's own)
-            found = learned.report_later(db_frame)
-            if callable(found):  # (made when first read: character.ReportedOnRead)
-                pending = found
-            else:
-                db_frame, range_index, shown_time = found
-        frame = _NEW(FrameOutput if pending is None else ReportedOnRead)
-        frame.__dict__.update({
+        # (with a learned source, what the frame reports: the nearest database frame, or the buffer's own)
+        return reported_frame({
             "local_rotations": out[r0:r1].reshape(rs), "local_positions": out[p0:p1].reshape(ps),
             "global_positions": out[g0:g1].reshape(gs), "root_position": st.root_pos[0].copy(),
             "root_rotation": out[q0:q1].reshape(qs), "sim_position": st.sim_pos[0].copy(),
@@ -346,12 +339,7 @@ class Frame:
             "trajectory_directions": traj_dir if c._output_all else traj_dir[c._output_idx],
             "matched_trajectory": out[m0:m1].reshape(ms), "trajectory_times": c._output_times,
             "searched": why != 0, "jumped": jumped, "events": events, "curves": {},
-            "warp_angle": 0.0})  # the compiled frame never warps (`covers` sends warping to Python)
-        if pending is not None:
-            fields = frame.__dict__
-            del fields["range_index"], fields["time"], fields["db_frame"]
-            fields["_pending_report"] = pending
-        return frame
+            "warp_angle": 0.0}, learned)  # the compiled frame never warps (`covers` sends warping to Python)
 
 
 __all__ = ["Frame", "KernelData", "buffer_kernel_data", "covers", "kernel_data"]
